@@ -1,0 +1,309 @@
+//! Road inputs: ISO 8608 random profiles (two tracks) and the rectangular bump, and the
+//! rigid-wheel envelope through which a tire sees them.
+//!
+//! A profile is a function of the distance along the road, so a rear wheel at x − wheelbase sees
+//! the front wheel's track delayed by wheelbase/speed without any bookkeeping.
+
+use std::f64::consts::PI;
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rustfft::{FftPlanner, num_complex::Complex};
+use serde::{Deserialize, Serialize};
+
+/// ISO 8608 reference spatial frequency n0, cycles/m.
+pub const N0_CYCLES_PER_M: f64 = 0.1;
+/// Band of spatial frequencies a profile carries (ISO 8608's 0.011–2.83 cycles/m).
+pub const BAND_CYCLES_PER_M: (f64, f64) = (0.011, 2.83);
+
+/// ISO 8608 road class, A (best) to H.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum RoadClass {
+    A,
+    B,
+    C,
+    D,
+    E,
+    F,
+    G,
+    H,
+}
+
+impl RoadClass {
+    pub const ALL: [RoadClass; 8] = [
+        Self::A,
+        Self::B,
+        Self::C,
+        Self::D,
+        Self::E,
+        Self::F,
+        Self::G,
+        Self::H,
+    ];
+
+    /// Geometric mean of the class's displacement PSD at n0, m³ (A 16e-6, each class ×4).
+    pub fn gd_n0_m3(self) -> f64 {
+        16e-6 * 4f64.powi(self as i32)
+    }
+
+    /// The displacement PSD Gd(n) = Gd(n0)·(n/n0)⁻², m³, for n in cycles/m.
+    pub fn psd_m3(self, n_cycles_per_m: f64) -> f64 {
+        self.gd_n0_m3() * (n_cycles_per_m / N0_CYCLES_PER_M).powi(-2)
+    }
+}
+
+/// One of the two wheel tracks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Track {
+    Left,
+    Right,
+}
+
+/// A seeded two-track ISO 8608 profile sampled on a regular grid, linear between samples.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RandomProfile {
+    pub class: RoadClass,
+    pub seed: u64,
+    pub start_m: f64,
+    pub step_m: f64,
+    pub left_m: Vec<f64>,
+    pub right_m: Vec<f64>,
+}
+
+/// Distance over which a profile fades in from flat, so a car settled on flat ground starts smoothly.
+const FADE_IN_M: f64 = 5.0;
+
+impl RandomProfile {
+    /// Generates `length_m` of road from `start_m` with samples every `step_m`. Each track is a
+    /// sum of harmonics at the FFT frequencies k/(N·step) within [`BAND_CYCLES_PER_M`], amplitude
+    /// √(2·Gd(n)·Δn), phase uniform from a ChaCha8 stream seeded by `seed` (left and right drawn
+    /// from independent streams).
+    pub fn generate(class: RoadClass, seed: u64, start_m: f64, length_m: f64, step_m: f64) -> Self {
+        let n = ((length_m / step_m).ceil() as usize + 1).max(16);
+        let track = |stream: u64| {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            rng.set_stream(stream);
+            let dn = 1.0 / (n as f64 * step_m);
+            let mut spectrum = vec![Complex::new(0.0, 0.0); n];
+            for k in 1..n.div_ceil(2) {
+                let freq = k as f64 * dn;
+                let phase = 2.0 * PI * rng.random::<f64>();
+                if freq < BAND_CYCLES_PER_M.0 || freq > BAND_CYCLES_PER_M.1 {
+                    continue;
+                }
+                let amplitude = (2.0 * class.psd_m3(freq) * dn).sqrt();
+                spectrum[k] = Complex::from_polar(amplitude / 2.0, phase);
+                spectrum[n - k] = spectrum[k].conj();
+            }
+            FftPlanner::new().plan_fft_inverse(n).process(&mut spectrum);
+            spectrum
+                .iter()
+                .enumerate()
+                .map(|(i, c)| c.re * fade_in(i as f64 * step_m))
+                .collect::<Vec<f64>>()
+        };
+        Self {
+            class,
+            seed,
+            start_m,
+            step_m,
+            left_m: track(1),
+            right_m: track(2),
+        }
+    }
+
+    /// End of the sampled stretch; beyond it (and before `start_m`) the road is flat.
+    pub fn end_m(&self) -> f64 {
+        self.start_m + (self.left_m.len() - 1) as f64 * self.step_m
+    }
+
+    pub fn height_m(&self, track: Track, x_m: f64) -> f64 {
+        let samples = match track {
+            Track::Left => &self.left_m,
+            Track::Right => &self.right_m,
+        };
+        let u = (x_m - self.start_m) / self.step_m;
+        if u < 0.0 || u >= (samples.len() - 1) as f64 {
+            return 0.0;
+        }
+        let i = u.floor() as usize;
+        let w = u - i as f64;
+        samples[i] * (1.0 - w) + samples[i + 1] * w
+    }
+}
+
+fn fade_in(distance_m: f64) -> f64 {
+    if distance_m >= FADE_IN_M {
+        1.0
+    } else {
+        0.5 - 0.5 * (PI * distance_m / FADE_IN_M).cos()
+    }
+}
+
+/// The rectangular speed bump across the whole road (paper §4.1: 70 mm high).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Bump {
+    pub height_m: f64,
+    /// Extent along the road.
+    pub length_m: f64,
+    /// Distance of the bump's leading edge ahead of the front axle's start position.
+    pub position_m: f64,
+}
+
+impl Bump {
+    fn height_at(&self, x_m: f64) -> f64 {
+        if x_m >= self.position_m && x_m <= self.position_m + self.length_m {
+            self.height_m
+        } else {
+            0.0
+        }
+    }
+}
+
+/// Everything under the wheels: an optional random profile plus an optional bump.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Road {
+    pub profile: Option<RandomProfile>,
+    pub bump: Option<Bump>,
+    /// Radius of the rigid wheel whose envelope filters the surface.
+    pub wheel_radius_m: f64,
+}
+
+impl Road {
+    /// Height of the visible surface (what the cameras see) at distance `x_m`.
+    pub fn surface_height_m(&self, track: Track, x_m: f64) -> f64 {
+        self.profile
+            .as_ref()
+            .map_or(0.0, |p| p.height_m(track, x_m))
+            + self.bump.map_or(0.0, |b| b.height_at(x_m))
+    }
+
+    /// Vertical input to the tire spring at wheel-centre distance `x_m`: how far a rigid wheel of
+    /// radius R resting on the surface is lifted, max over |p − x| ≤ R of h(p) + √(R² − (p − x)²) − R.
+    /// A point follower of this height is the tire/road interaction of both the MuJoCo model and
+    /// the reference; over a rectangular bump the wheel climbs the edge on a circular arc.
+    pub fn wheel_input_m(&self, track: Track, x_m: f64) -> f64 {
+        let r = self.wheel_radius_m;
+        let lift = |p: f64| {
+            let d = p - x_m;
+            self.surface_height_m(track, p) + (r * r - d * d).max(0.0).sqrt() - r
+        };
+        let samples = 64;
+        let mut best = (0..=samples)
+            .map(|i| lift(x_m - r + 2.0 * r * i as f64 / samples as f64))
+            .fold(f64::MIN, f64::max);
+        if let Some(b) = self.bump {
+            // The bump's corners are where the envelope is decided; sample them exactly.
+            for edge in [b.position_m, b.position_m + b.length_m] {
+                if (edge - x_m).abs() <= r {
+                    let d = edge - x_m;
+                    let on_edge = self
+                        .profile
+                        .as_ref()
+                        .map_or(0.0, |p| p.height_m(track, edge))
+                        + b.height_m;
+                    best = best.max(on_edge + (r * r - d * d).sqrt() - r);
+                }
+            }
+        }
+        best
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Welch estimate of the one-sided PSD of `x` (spacing `dx`) with Hann windows, 50 % overlap.
+    fn welch_psd(x: &[f64], dx: f64, segment: usize) -> Vec<(f64, f64)> {
+        let window: Vec<f64> = (0..segment)
+            .map(|i| 0.5 - 0.5 * (2.0 * PI * i as f64 / segment as f64).cos())
+            .collect();
+        let power: f64 = window.iter().map(|w| w * w).sum();
+        let fft = FftPlanner::new().plan_fft_forward(segment);
+        let mut acc = vec![0.0; segment / 2];
+        let mut count = 0;
+        let mut start = 0;
+        while start + segment <= x.len() {
+            let mut buf: Vec<Complex<f64>> = (0..segment)
+                .map(|i| Complex::new(x[start + i] * window[i], 0.0))
+                .collect();
+            fft.process(&mut buf);
+            for (k, a) in acc.iter_mut().enumerate() {
+                *a += 2.0 * buf[k].norm_sqr() * dx / power;
+            }
+            count += 1;
+            start += segment / 2;
+        }
+        acc.iter()
+            .enumerate()
+            .map(|(k, a)| (k as f64 / (segment as f64 * dx), a / count as f64))
+            .collect()
+    }
+
+    #[test]
+    fn class_b_profile_has_the_iso_8608_spectrum() {
+        let dx = 0.05;
+        let p = RandomProfile::generate(RoadClass::B, 7, 0.0, 8000.0, dx);
+        for track in [&p.left_m, &p.right_m] {
+            let psd = welch_psd(&track[(FADE_IN_M / dx) as usize..], dx, 4096);
+            // Compare in octave bands from 0.05 to 2 cycles/m: each band averages enough lines
+            // that the Welch scatter is a few per cent, so ±20 % is a genuine spectral check.
+            let mut lo = 0.05;
+            while lo < 2.0 {
+                let hi = (lo * 2.0f64).min(2.0);
+                let band: Vec<_> = psd.iter().filter(|(n, _)| *n >= lo && *n < hi).collect();
+                let measured = band.iter().map(|(_, g)| g).sum::<f64>() / band.len() as f64;
+                let expected = band
+                    .iter()
+                    .map(|(n, _)| RoadClass::B.psd_m3(*n))
+                    .sum::<f64>()
+                    / band.len() as f64;
+                let ratio = measured / expected;
+                assert!(
+                    (0.8..1.25).contains(&ratio),
+                    "band {lo:.3}-{hi:.3} cycles/m: measured/expected = {ratio:.3}"
+                );
+                lo = hi;
+            }
+        }
+    }
+
+    #[test]
+    fn profiles_are_seeded_and_tracks_differ() {
+        let a = RandomProfile::generate(RoadClass::C, 3, 0.0, 100.0, 0.02);
+        let b = RandomProfile::generate(RoadClass::C, 3, 0.0, 100.0, 0.02);
+        let c = RandomProfile::generate(RoadClass::C, 4, 0.0, 100.0, 0.02);
+        assert_eq!(a, b);
+        assert_ne!(a.left_m, c.left_m);
+        assert_ne!(a.left_m, a.right_m);
+        assert_eq!(
+            a.height_m(Track::Left, 0.0),
+            0.0,
+            "profiles fade in from flat"
+        );
+    }
+
+    #[test]
+    fn wheel_climbs_the_bump_edge_on_an_arc() {
+        let road = Road {
+            profile: None,
+            bump: Some(Bump {
+                height_m: 0.07,
+                length_m: 1.0,
+                position_m: 10.0,
+            }),
+            wheel_radius_m: 0.3,
+        };
+        assert_eq!(road.wheel_input_m(Track::Left, 9.0), 0.0);
+        assert!((road.wheel_input_m(Track::Left, 10.5) - 0.07).abs() < 1e-12);
+        // Wheel centre 0.1 m before the edge: the corner touches the tire at 0.3 m radius.
+        let expected = 0.07 + (0.09f64 - 0.01).sqrt() - 0.3;
+        assert!((road.wheel_input_m(Track::Right, 9.9) - expected).abs() < 1e-12);
+        // The edge contact begins where the arc meets the ground: √(R² − (R − H)²) before it.
+        let onset = (0.09f64 - 0.23f64.powi(2)).sqrt();
+        assert!(road.wheel_input_m(Track::Left, 10.0 - onset - 1e-3) < 1e-9);
+        assert!(road.wheel_input_m(Track::Left, 10.0 - onset + 1e-2) > 1e-4);
+    }
+}
