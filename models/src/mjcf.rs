@@ -1,0 +1,518 @@
+//! MJCF scene generation: the 7-DOF car as MuJoCo bodies, the road it drives on (the same road
+//! its tires feel), the cones, the stereo cameras and the IMU.
+//!
+//! How the MuJoCo model equals the reference (checked by linearisation in the tests):
+//! * Chassis: slide x (held at the scenario speed by a velocity servo), slide z, pitch and roll
+//!   hinges, all through the centre of gravity; its inertial frame sits there.
+//! * Wheels: child bodies on slide joints along the chassis z axis whose stiffness/damping are
+//!   the suspension, `springref` set so the design ride height is the static equilibrium. Their
+//!   mass sits at the height of the pitch/roll axes: hanging lower, it would add m·h² to the body
+//!   inertias. All visual geometry is massless (`inertiafromgeom="false"`).
+//! * Tires: a spatial tendon from the wheel's mass centre down to a road-follower site (a mocap
+//!   body the simulator places under it at the road input of
+//!   [`crate::road::Road::wheel_input_m`] every step), stiffness = tire stiffness, a dead band
+//!   beyond the unloaded length so the tire cannot pull: a linear spring while in contact, and
+//!   the wheel lifts off the road like a real one. The tendon starts at the axes' height, not at
+//!   the drawn hub 0.25 m lower: there, the preloaded tires (the car's whole weight) would add a
+//!   destabilising moment of weight × 0.25 m per radian, −3 % on the roll frequency — a load
+//!   path the 7-DOF model does not have.
+//! * Contacts are disabled: nothing touches but through the tendons.
+
+use std::fmt::Write;
+
+use crate::road::Track;
+use crate::scenario::Scenario;
+use crate::vehicle::{Corner, GRAVITY_M_PER_S2};
+
+/// Names shared with the simulator that loads the scene.
+pub mod names {
+    use crate::Corner;
+
+    pub const CHASSIS: &str = "chassis";
+    pub const JOINT_X: &str = "travel";
+    pub const JOINT_Z: &str = "bounce";
+    pub const JOINT_PITCH: &str = "pitch";
+    pub const JOINT_ROLL: &str = "roll";
+    pub const DRIVE: &str = "drive";
+    pub const CAMERA_LEFT: &str = "camera_left";
+    pub const CAMERA_RIGHT: &str = "camera_right";
+    pub const IMU_SITE: &str = "imu";
+    pub const IMU_GYRO: &str = "imu_gyro";
+    pub const IMU_ACCEL: &str = "imu_accel";
+    pub const IMU_QUAT: &str = "imu_quat";
+    pub const TRUTH_CAMERA_POS: &str = "truth_camera_pos";
+
+    pub fn truth_hub(c: Corner) -> String {
+        format!("truth_hub_{c}")
+    }
+
+    pub fn wheel(c: Corner) -> String {
+        format!("wheel_{c}")
+    }
+    pub fn suspension(c: Corner) -> String {
+        format!("suspension_{c}")
+    }
+    pub fn hub(c: Corner) -> String {
+        format!("hub_{c}")
+    }
+    pub fn follower(c: Corner) -> String {
+        format!("road_{c}")
+    }
+    pub fn tire(c: Corner) -> String {
+        format!("tire_{c}")
+    }
+}
+
+/// Static geometry derived from a scenario, shared by the scene and the simulator.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CarGeometry {
+    /// Chassis (CG) position at t = 0: front axle at x = 0.
+    pub cg_start: [f64; 3],
+    /// Wheel mass centre (and tire attachment) relative to the CG, per corner: at the CG's height.
+    pub wheel_offset: [[f64; 3]; 4],
+    /// Loaded tire radius at equilibrium, per corner (where the hub is drawn).
+    pub loaded_radius_m: [f64; 4],
+    /// Tire tendon length at which the tire carries no load, per corner.
+    pub tire_free_length_m: [f64; 4],
+    /// Left and right eye positions relative to the CG.
+    pub eye_offset: [[f64; 3]; 2],
+    pub imu_offset: [f64; 3],
+}
+
+impl CarGeometry {
+    pub fn new(s: &Scenario) -> Self {
+        let v = &s.vehicle;
+        let corners = s.reference().corners;
+        let suspension = v.static_suspension_forces_n();
+        let loaded_radius_m: [f64; 4] = std::array::from_fn(|i| {
+            let tire_load = suspension[i] + corners[i].unsprung_kg * GRAVITY_M_PER_S2;
+            v.tire_radius_m - tire_load / corners[i].tire_n_per_m
+        });
+        let mount = s.camera.mount(v);
+        let half = s.camera.baseline_m / 2.0;
+        Self {
+            cg_start: [-v.cg_to_front_axle_m, 0.0, v.cg_height_m],
+            wheel_offset: std::array::from_fn(|i| [corners[i].x_m, corners[i].y_m, 0.0]),
+            tire_free_length_m: std::array::from_fn(|i| {
+                v.cg_height_m + v.tire_radius_m - loaded_radius_m[i]
+            }),
+            loaded_radius_m,
+            eye_offset: [[mount.x_m, half, mount.z_m], [mount.x_m, -half, mount.z_m]],
+            imu_offset: [mount.x_m, 0.0, mount.z_m],
+        }
+    }
+}
+
+/// The track a corner runs on.
+pub fn track_of(c: Corner) -> Track {
+    if c.is_left() {
+        Track::Left
+    } else {
+        Track::Right
+    }
+}
+
+fn f(x: f64) -> String {
+    // Enough digits that MuJoCo parses back exactly what the reference model uses.
+    let s = format!("{x:.9}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" { "0".into() } else { s.into() }
+}
+
+fn v3(a: [f64; 3]) -> String {
+    format!("{} {} {}", f(a[0]), f(a[1]), f(a[2]))
+}
+
+/// Writes the MJCF document of a scenario.
+pub fn scene(s: &Scenario) -> String {
+    let g = CarGeometry::new(s);
+    let mut x = String::new();
+    let travel = s.speed_mps * s.duration_s;
+    let _ = writeln!(x, "<mujoco model=\"bumpstop {}\">", s.name);
+    let _ = writeln!(
+        x,
+        "  <compiler angle=\"radian\" inertiafromgeom=\"false\" autolimits=\"true\"/>"
+    );
+    let _ = writeln!(
+        x,
+        "  <option timestep=\"{}\" integrator=\"{}\" gravity=\"0 0 {}\">\n    <flag contact=\"disable\"/>\n  </option>",
+        f(s.sim.timestep_s),
+        s.sim.integrator.mjcf_name(),
+        f(-GRAVITY_M_PER_S2)
+    );
+    let [w, h] = s.camera.resolution;
+    let _ = writeln!(x, "  <statistic extent=\"20\" center=\"10 0 1\"/>");
+    let _ = writeln!(
+        x,
+        "  <visual>\n    <global offwidth=\"{w}\" offheight=\"{h}\"/>\n    <quality shadowsize=\"0\" offsamples=\"0\"/>\n    <map znear=\"0.005\" zfar=\"20\"/>\n    <headlight ambient=\"0.35 0.35 0.35\" diffuse=\"0.5 0.5 0.5\"/>\n  </visual>"
+    );
+    let field = s.road.profile.as_ref().map(|p| HeightField::new(s, p));
+    write_assets(&mut x, s, field.as_ref());
+    let _ = writeln!(x, "  <worldbody>");
+    let _ = writeln!(
+        x,
+        "    <light name=\"sun\" directional=\"true\" castshadow=\"false\" pos=\"0 0 50\" dir=\"0.3 0.2 -1\" diffuse=\"0.7 0.7 0.7\"/>"
+    );
+    write_road(&mut x, s, field.as_ref(), travel);
+    write_cones(&mut x, s, travel);
+    for c in Corner::ALL {
+        let hub = add(g.cg_start, g.wheel_offset[c.index()]);
+        let _ = writeln!(
+            x,
+            "    <body name=\"{}\" mocap=\"true\" pos=\"{}\">\n      <site name=\"{}\" size=\"0.02\" rgba=\"1 0 0 0.5\" group=\"3\"/>\n    </body>",
+            names::follower(c),
+            v3([hub[0], hub[1], 0.0]),
+            names::follower(c)
+        );
+    }
+    write_car(&mut x, s, &g);
+    let _ = writeln!(x, "  </worldbody>");
+    let _ = writeln!(x, "  <tendon>");
+    let corners = s.reference().corners;
+    for c in Corner::ALL {
+        // Dead band [free length, 1 km]: no force once the tire is unloaded (lift-off).
+        let _ = writeln!(
+            x,
+            "    <spatial name=\"{}\" stiffness=\"{}\" springlength=\"{} 1000\" damping=\"0\" width=\"0.004\" rgba=\"0.1 0.1 0.1 1\" group=\"3\">\n      <site site=\"{}\"/>\n      <site site=\"{}\"/>\n    </spatial>",
+            names::tire(c),
+            f(corners[c.index()].tire_n_per_m),
+            f(g.tire_free_length_m[c.index()]),
+            names::hub(c),
+            names::follower(c)
+        );
+    }
+    let _ = writeln!(x, "  </tendon>");
+    let total_mass = s.vehicle.body_mass_kg + corners.iter().map(|c| c.unsprung_kg).sum::<f64>();
+    // A servo with a 0.1 s time constant holds the speed against the small drag of tilted tires.
+    let _ = writeln!(
+        x,
+        "  <actuator>\n    <velocity name=\"{}\" joint=\"{}\" kv=\"{}\"/>\n  </actuator>",
+        names::DRIVE,
+        names::JOINT_X,
+        f(total_mass * 10.0)
+    );
+    let _ = writeln!(
+        x,
+        "  <sensor>\n    <gyro name=\"{}\" site=\"{}\"/>\n    <accelerometer name=\"{}\" site=\"{}\"/>\n    <framequat name=\"{}\" objtype=\"site\" objname=\"{}\"/>",
+        names::IMU_GYRO,
+        names::IMU_SITE,
+        names::IMU_ACCEL,
+        names::IMU_SITE,
+        names::IMU_QUAT,
+        names::IMU_SITE
+    );
+    // Ground truth, evaluated by MuJoCo with the rest of the state at the start of each step.
+    let _ = writeln!(
+        x,
+        "    <framepos name=\"{}\" objtype=\"site\" objname=\"{}\"/>",
+        names::TRUTH_CAMERA_POS,
+        names::IMU_SITE
+    );
+    for c in Corner::ALL {
+        let _ = writeln!(
+            x,
+            "    <framepos name=\"{}\" objtype=\"site\" objname=\"{}\"/>",
+            names::truth_hub(c),
+            names::hub(c)
+        );
+    }
+    let _ = writeln!(x, "  </sensor>");
+    let _ = writeln!(x, "</mujoco>");
+    x
+}
+
+fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+/// A frustum as a convex mesh: base radius r0 at z0, top radius r1 at z1.
+fn frustum(name: &str, r0: f64, r1: f64, z0: f64, z1: f64) -> String {
+    let n = 24;
+    let mut verts = Vec::new();
+    for (r, z) in [(r0, z0), (r1, z1)] {
+        for k in 0..n {
+            let a = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+            verts.push(v3([r * a.cos(), r * a.sin(), z]));
+        }
+    }
+    format!(
+        "    <mesh name=\"{name}\" vertex=\"{}\"/>\n",
+        verts.join("  ")
+    )
+}
+
+fn write_assets(x: &mut String, s: &Scenario, field: Option<&HeightField>) {
+    let h = s.scene.cone_height_m;
+    let r = 0.18 * h / 0.7;
+    let radius_at = |z: f64| r + (0.02 - r) * z / h;
+    let _ = writeln!(x, "  <asset>");
+    let _ = writeln!(
+        x,
+        "    <texture name=\"grass\" type=\"2d\" builtin=\"checker\" rgb1=\"0.32 0.45 0.25\" rgb2=\"0.28 0.40 0.22\" width=\"64\" height=\"64\"/>"
+    );
+    let _ = writeln!(
+        x,
+        "    <material name=\"grass\" texture=\"grass\" texrepeat=\"200 200\"/>"
+    );
+    let _ = writeln!(
+        x,
+        "    <texture name=\"asphalt\" type=\"2d\" builtin=\"flat\" rgb1=\"0.30 0.30 0.31\" rgb2=\"0.25 0.25 0.26\" mark=\"random\" random=\"0.3\" markrgb=\"0.45 0.45 0.45\" width=\"256\" height=\"256\"/>"
+    );
+    let _ = writeln!(
+        x,
+        "    <material name=\"asphalt\" texture=\"asphalt\" texrepeat=\"400 2\"/>"
+    );
+    let _ = writeln!(x, "    <material name=\"bump\" rgba=\"0.95 0.8 0.1 1\"/>");
+    let _ = writeln!(x, "    <material name=\"cone\" rgba=\"1.0 0.42 0.0 1\"/>");
+    let _ = writeln!(x, "    <material name=\"band\" rgba=\"0.95 0.95 0.95 1\"/>");
+    let _ = writeln!(x, "    <material name=\"body\" rgba=\"0.2 0.3 0.6 0.3\"/>");
+    let _ = writeln!(x, "    <material name=\"tire\" rgba=\"0.08 0.08 0.08 1\"/>");
+    // Cone: orange body with a white band over it (texture for stereo matching).
+    x.push_str(&frustum("cone", r, 0.02, 0.0, h));
+    x.push_str(&frustum(
+        "cone_band",
+        radius_at(0.45 * h) + 0.004,
+        radius_at(0.7 * h) + 0.004,
+        0.45 * h,
+        0.7 * h,
+    ));
+    if let Some(hf) = field {
+        x.push_str(&hf.asset(s.scene.road_width_m));
+    }
+    let _ = writeln!(x, "  </asset>");
+}
+
+/// A random profile as a MuJoCo height field: rows across the road at −w/2, −t/2, 0, t/2, w/2
+/// (each track runs exactly along a row), columns at the profile's samples, so the visible
+/// surface is the one the tires feel. Between the tracks the surface blends linearly; outside
+/// them it holds the track's height.
+struct HeightField {
+    nrow: usize,
+    ncol: usize,
+    /// Normalised to [0, 1] as MuJoCo stores it, row-major.
+    elevation: Vec<f64>,
+    lowest_m: f64,
+    span_m: f64,
+    x_range_m: (f64, f64),
+}
+
+impl HeightField {
+    fn new(s: &Scenario, p: &crate::road::RandomProfile) -> Self {
+        let (w, t) = (s.scene.road_width_m / 2.0, s.vehicle.track_m / 2.0);
+        let ys = [-w, -t, 0.0, t, w];
+        let ncol = p.left_m.len();
+        let raw: Vec<f64> = ys
+            .iter()
+            .flat_map(|&y| {
+                let u = ((y + t) / (2.0 * t)).clamp(0.0, 1.0);
+                (0..ncol).map(move |i| p.right_m[i] * (1.0 - u) + p.left_m[i] * u)
+            })
+            .collect();
+        let (lo, hi) = raw
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+        let span = (hi - lo).max(1e-6);
+        Self {
+            nrow: ys.len(),
+            ncol,
+            elevation: raw.iter().map(|v| (v - lo) / span).collect(),
+            lowest_m: lo,
+            span_m: span,
+            x_range_m: (p.start_m, p.end_m()),
+        }
+    }
+
+    fn asset(&self, road_width_m: f64) -> String {
+        let data: Vec<String> = self.elevation.iter().map(|v| format!("{v:.6}")).collect();
+        format!(
+            "    <hfield name=\"road\" nrow=\"{}\" ncol=\"{}\" size=\"{} {} {} 0.05\" elevation=\"{}\"/>\n",
+            self.nrow,
+            self.ncol,
+            f((self.x_range_m.1 - self.x_range_m.0) / 2.0),
+            f(road_width_m / 2.0),
+            f(self.span_m),
+            data.join(" ")
+        )
+    }
+
+    fn geom(&self) -> String {
+        format!(
+            "    <geom name=\"road\" type=\"hfield\" hfield=\"road\" pos=\"{} 0 {}\" material=\"asphalt\"/>\n",
+            f((self.x_range_m.0 + self.x_range_m.1) / 2.0),
+            f(self.lowest_m)
+        )
+    }
+}
+
+fn write_road(x: &mut String, s: &Scenario, field: Option<&HeightField>, travel: f64) {
+    let length = travel + 120.0;
+    let _ = writeln!(
+        x,
+        "    <geom name=\"ground\" type=\"plane\" size=\"{} {} 0.1\" pos=\"{} 0 -0.002\" material=\"grass\"/>",
+        f(length),
+        f(length),
+        f(length / 2.0 - 20.0)
+    );
+    match field {
+        Some(hf) => x.push_str(&hf.geom()),
+        None => {
+            let _ = writeln!(
+                x,
+                "    <geom name=\"road\" type=\"box\" size=\"{} {} 0.01\" pos=\"{} 0 -0.01\" material=\"asphalt\"/>",
+                f(length / 2.0),
+                f(s.scene.road_width_m / 2.0),
+                f(length / 2.0 - 20.0)
+            );
+        }
+    }
+    if let Some(b) = s.road.bump {
+        let _ = writeln!(
+            x,
+            "    <geom name=\"bump\" type=\"box\" size=\"{} {} {}\" pos=\"{} 0 {}\" material=\"bump\"/>",
+            f(b.length_m / 2.0),
+            f(s.scene.road_width_m / 2.0),
+            f(b.height_m / 2.0),
+            f(b.position_m + b.length_m / 2.0),
+            f(b.height_m / 2.0)
+        );
+    }
+}
+
+fn write_cones(x: &mut String, s: &Scenario, travel: f64) {
+    let g = CarGeometry::new(s);
+    let camera_x0 = g.cg_start[0] + g.imu_offset[0];
+    let l = &s.scene;
+    let last = camera_x0 + travel + 45.0;
+    let mut k = 0;
+    loop {
+        let cx = camera_x0 + l.first_cone_m + k as f64 * l.cone_spacing_m;
+        if cx > last {
+            break;
+        }
+        let side = if k % 2 == 0 { 1.0 } else { -1.0 };
+        let track = if side > 0.0 {
+            Track::Left
+        } else {
+            Track::Right
+        };
+        let cz = s.road.surface_height_m(track, cx);
+        // Two world geoms a cone, no bodies: MuJoCo's per-body and per-geom passes over hundreds of
+        // cones would otherwise cost more than the car.
+        let p = v3([cx, side * l.cone_lateral_m, cz]);
+        let _ = writeln!(
+            x,
+            "    <geom name=\"cone_{k}\" type=\"mesh\" mesh=\"cone\" material=\"cone\" pos=\"{p}\"/>"
+        );
+        let _ = writeln!(
+            x,
+            "    <geom type=\"mesh\" mesh=\"cone_band\" material=\"band\" pos=\"{p}\"/>"
+        );
+        k += 1;
+    }
+}
+
+fn write_car(x: &mut String, s: &Scenario, g: &CarGeometry) {
+    let v = &s.vehicle;
+    let corners = s.reference().corners;
+    let suspension = v.static_suspension_forces_n();
+    let _ = writeln!(
+        x,
+        "    <body name=\"{}\" pos=\"{}\">",
+        names::CHASSIS,
+        v3(g.cg_start)
+    );
+    for (name, kind, axis) in [
+        (names::JOINT_X, "slide", "1 0 0"),
+        (names::JOINT_Z, "slide", "0 0 1"),
+        (names::JOINT_PITCH, "hinge", "0 1 0"),
+        (names::JOINT_ROLL, "hinge", "1 0 0"),
+    ] {
+        let _ = writeln!(
+            x,
+            "      <joint name=\"{name}\" type=\"{kind}\" axis=\"{axis}\"/>"
+        );
+    }
+    let yaw_inertia = 0.9 * (v.pitch_inertia_kg_m2 + v.roll_inertia_kg_m2);
+    let _ = writeln!(
+        x,
+        "      <inertial pos=\"0 0 0\" mass=\"{}\" diaginertia=\"{} {} {}\"/>",
+        f(v.body_mass_kg),
+        f(v.roll_inertia_kg_m2),
+        f(v.pitch_inertia_kg_m2),
+        f(yaw_inertia)
+    );
+    let body_len = v.wheelbase_m + 1.6;
+    let body_center_x = (v.cg_to_front_axle_m - v.cg_to_rear_axle_m()) / 2.0;
+    let roof = s.camera.height_m - v.cg_height_m;
+    let _ = writeln!(
+        x,
+        "      <geom name=\"body\" type=\"box\" size=\"{} {} {}\" pos=\"{} 0 {}\" material=\"body\" group=\"1\"/>",
+        f(body_len / 2.0),
+        f(v.track_m / 2.0 + 0.1),
+        f((roof - 0.1) / 2.0 + 0.15),
+        f(body_center_x),
+        f((roof - 0.1) / 2.0 - 0.15 - 0.05)
+    );
+    // Cameras look along +x with image x to the right (−y) and image y up (+z): MuJoCo cameras
+    // look down their −z axis.
+    let [fw, fh] = s.camera.sensor_mm;
+    let [w, h] = s.camera.resolution;
+    for (name, eye) in [
+        (names::CAMERA_LEFT, g.eye_offset[0]),
+        (names::CAMERA_RIGHT, g.eye_offset[1]),
+    ] {
+        let _ = writeln!(
+            x,
+            "      <camera name=\"{name}\" mode=\"fixed\" pos=\"{}\" xyaxes=\"0 -1 0 0 0 1\" focal=\"{} {}\" sensorsize=\"{} {}\" resolution=\"{w} {h}\"/>",
+            v3(eye),
+            f(s.camera.focal_mm * 1e-3),
+            f(s.camera.focal_mm * 1e-3),
+            f(fw * 1e-3),
+            f(fh * 1e-3)
+        );
+    }
+    let _ = writeln!(
+        x,
+        "      <site name=\"{}\" pos=\"{}\" size=\"0.02\" rgba=\"0 1 0 1\" group=\"3\"/>",
+        names::IMU_SITE,
+        v3(g.imu_offset)
+    );
+    for c in Corner::ALL {
+        let i = c.index();
+        let cp = &corners[i];
+        let hub_z = g.loaded_radius_m[i] - v.cg_height_m;
+        let _ = writeln!(
+            x,
+            "      <body name=\"{}\" pos=\"{}\">",
+            names::wheel(c),
+            v3(g.wheel_offset[i])
+        );
+        // springref: at q = 0 the spring carries its static share of the body weight.
+        let _ = writeln!(
+            x,
+            "        <joint name=\"{}\" type=\"slide\" axis=\"0 0 1\" stiffness=\"{}\" damping=\"{}\" springref=\"{}\"/>",
+            names::suspension(c),
+            f(cp.spring_n_per_m),
+            f(cp.damper_n_s_per_m),
+            f(-suspension[i] / cp.spring_n_per_m)
+        );
+        let _ = writeln!(
+            x,
+            "        <inertial pos=\"0 0 0\" mass=\"{}\" diaginertia=\"1e-3 1e-3 1e-3\"/>",
+            f(cp.unsprung_kg)
+        );
+        let _ = writeln!(
+            x,
+            "        <geom type=\"cylinder\" size=\"{} 0.1\" pos=\"0 0 {}\" euler=\"1.5707963 0 0\" material=\"tire\" group=\"1\"/>",
+            f(v.tire_radius_m),
+            f(hub_z)
+        );
+        let _ = writeln!(
+            x,
+            "        <site name=\"{}\" size=\"0.02\" group=\"3\"/>",
+            names::hub(c)
+        );
+        let _ = writeln!(x, "      </body>");
+    }
+    let _ = writeln!(x, "    </body>");
+}

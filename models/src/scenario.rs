@@ -1,0 +1,422 @@
+//! Scenarios: one TOML file says which car (preset, overrides, faults) drives over which road
+//! (bump and/or ISO 8608 profile) at which speed, with which sensors. The format is documented in
+//! the README; every key is checked, unknown keys are errors.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::rig::CameraRig;
+use crate::road::{Bump, RandomProfile, Road, RoadClass, Track};
+use crate::{Fault, FaultSpec, FullCar, ModelError, VehicleOverrides, VehicleParams, config};
+
+/// The paper's scenarios, shipped in the binary (also in `models/scenarios/`).
+const BUILTIN: [(&str, &str); 4] = [
+    ("bump-5kmh", include_str!("../scenarios/bump-5kmh.toml")),
+    ("bump-10kmh", include_str!("../scenarios/bump-10kmh.toml")),
+    ("bump-20kmh", include_str!("../scenarios/bump-20kmh.toml")),
+    (
+        "road-b-20kmh",
+        include_str!("../scenarios/road-b-20kmh.toml"),
+    ),
+];
+
+/// MuJoCo integrator for the physics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Integrator {
+    /// Fourth-order Runge–Kutta: no measurable frequency error at 1 kHz (the default).
+    Rk4,
+    /// MuJoCo's implicit-in-velocity integrator.
+    Implicitfast,
+    /// Semi-implicit Euler: lowers the 12 Hz wheel-hop modes by ≈ 0.7 % at 1 ms.
+    Euler,
+}
+
+impl Integrator {
+    pub fn mjcf_name(self) -> &'static str {
+        match self {
+            Integrator::Rk4 => "RK4",
+            Integrator::Implicitfast => "implicitfast",
+            Integrator::Euler => "Euler",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RoadSpec {
+    class: RoadClass,
+    seed: u64,
+    #[serde(default = "default_road_step")]
+    step_m: f64,
+}
+
+fn default_road_step() -> f64 {
+    0.05
+}
+
+/// `[sim]`: physics and sampling.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimSettings {
+    pub timestep_s: f64,
+    pub integrator: Integrator,
+    pub imu_rate_hz: f64,
+}
+
+impl Default for SimSettings {
+    fn default() -> Self {
+        Self {
+            timestep_s: 0.001,
+            integrator: Integrator::Rk4,
+            imu_rate_hz: 400.0,
+        }
+    }
+}
+
+/// `[scene]`: the markers along the road (paper Fig. 5: road cones, several in view).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SceneLayout {
+    /// Distance of the first cone ahead of the camera's start position.
+    pub first_cone_m: f64,
+    /// Distance between successive cones, which alternate between the road sides.
+    pub cone_spacing_m: f64,
+    /// Lateral offset of the cones from the centreline.
+    pub cone_lateral_m: f64,
+    pub cone_height_m: f64,
+    /// Width of the road surface (and of the bump across it).
+    pub road_width_m: f64,
+}
+
+impl Default for SceneLayout {
+    fn default() -> Self {
+        Self {
+            first_cone_m: 8.0,
+            cone_spacing_m: 3.0,
+            cone_lateral_m: 1.8,
+            cone_height_m: 0.7,
+            road_width_m: 3.0,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ScenarioFile {
+    name: Option<String>,
+    #[serde(default = "default_preset")]
+    preset: String,
+    speed_kmh: f64,
+    duration_s: f64,
+    #[serde(default)]
+    vehicle: VehicleOverrides,
+    #[serde(default)]
+    faults: Vec<FaultSpec>,
+    bump: Option<Bump>,
+    road: Option<RoadSpec>,
+    #[serde(default)]
+    camera: CameraRig,
+    #[serde(default)]
+    sim: SimSettings,
+    #[serde(default)]
+    scene: SceneLayout,
+}
+
+fn default_preset() -> String {
+    "default".into()
+}
+
+/// A checked scenario, ready to generate a scene and a reference model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    pub name: String,
+    pub preset: String,
+    pub vehicle: VehicleParams,
+    pub faults: Vec<Fault>,
+    pub speed_mps: f64,
+    pub duration_s: f64,
+    pub road: Road,
+    pub camera: CameraRig,
+    pub sim: SimSettings,
+    pub scene: SceneLayout,
+}
+
+impl Scenario {
+    /// Names of the built-in scenarios.
+    pub fn builtin_names() -> Vec<&'static str> {
+        BUILTIN.iter().map(|(n, _)| *n).collect()
+    }
+
+    pub fn builtin(name: &str) -> Result<Self, ModelError> {
+        let (_, text) = BUILTIN.iter().find(|(n, _)| *n == name).ok_or_else(|| {
+            ModelError::invalid(
+                "--scenario",
+                "scenario",
+                format!(
+                    "unknown built-in `{name}`, expected one of {}",
+                    Self::builtin_names().join(", ")
+                ),
+            )
+        })?;
+        Self::from_toml(text, &format!("{name}.toml"))
+    }
+
+    /// Loads a scenario file; a name of a built-in scenario is accepted where no such file exists.
+    pub fn load(path: &Path) -> Result<Self, ModelError> {
+        match std::fs::read_to_string(path) {
+            Ok(text) => Self::from_toml(&text, &path.display().to_string()),
+            Err(source) => match path.to_str().filter(|n| Self::builtin_names().contains(n)) {
+                Some(name) => Self::builtin(name),
+                None => Err(ModelError::Read {
+                    file: path.to_path_buf(),
+                    source,
+                }),
+            },
+        }
+    }
+
+    pub fn from_toml(text: &str, origin: &str) -> Result<Self, ModelError> {
+        let file: ScenarioFile = config::from_toml(text, origin)?;
+        let vehicle = VehicleParams::preset(&file.preset)
+            .map_err(|_| {
+                ModelError::invalid(
+                    origin,
+                    "preset",
+                    format!(
+                        "unknown preset `{}`, expected one of {}",
+                        file.preset,
+                        VehicleParams::preset_names().join(", ")
+                    ),
+                )
+            })?
+            .with_overrides(&file.vehicle, origin)?;
+        let faults = file
+            .faults
+            .iter()
+            .enumerate()
+            .map(|(i, spec)| Fault::from_spec(spec, &vehicle, origin, &format!("faults[{i}]")))
+            .collect::<Result<Vec<_>, _>>()?;
+        let positive = |key: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(v)
+            } else {
+                Err(ModelError::invalid(
+                    origin,
+                    key,
+                    format!("expected a number > 0, got {v}"),
+                ))
+            }
+        };
+        let speed_mps = positive("speed_kmh", file.speed_kmh)? / 3.6;
+        let duration_s = positive("duration_s", file.duration_s)?;
+        if let Some(b) = &file.bump {
+            positive("bump.height_m", b.height_m)?;
+            positive("bump.length_m", b.length_m)?;
+            if !(b.position_m.is_finite() && b.position_m >= 0.0) {
+                return Err(ModelError::invalid(
+                    origin,
+                    "bump.position_m",
+                    format!("expected a distance >= 0, got {}", b.position_m),
+                ));
+            }
+            if b.height_m >= vehicle.tire_radius_m {
+                return Err(ModelError::invalid(
+                    origin,
+                    "bump.height_m",
+                    format!(
+                        "expected less than the tire radius ({} m), got {}",
+                        vehicle.tire_radius_m, b.height_m
+                    ),
+                ));
+            }
+        }
+        let profile = match &file.road {
+            Some(r) => {
+                positive("road.step_m", r.step_m)?;
+                if r.step_m > 0.1 {
+                    return Err(ModelError::invalid(
+                        origin,
+                        "road.step_m",
+                        format!(
+                            "expected at most 0.1 m (the ISO band reaches 2.83 cycles/m), got {}",
+                            r.step_m
+                        ),
+                    ));
+                }
+                // Long enough for the run plus the cameras' look-ahead.
+                let length = speed_mps * duration_s + 60.0;
+                Some(RandomProfile::generate(
+                    r.class, r.seed, 0.0, length, r.step_m,
+                ))
+            }
+            None => None,
+        };
+        let sim = file.sim;
+        positive("sim.timestep_s", sim.timestep_s)?;
+        positive("sim.imu_rate_hz", sim.imu_rate_hz)?;
+        if sim.imu_rate_hz * sim.timestep_s > 1.0 + 1e-9 {
+            return Err(ModelError::invalid(
+                origin,
+                "sim.imu_rate_hz",
+                format!(
+                    "expected at most the physics rate ({} Hz), got {}",
+                    1.0 / sim.timestep_s,
+                    sim.imu_rate_hz
+                ),
+            ));
+        }
+        file.camera.validate(origin, &vehicle)?;
+        let scene = file.scene;
+        for (key, v) in [
+            ("scene.first_cone_m", scene.first_cone_m),
+            ("scene.cone_spacing_m", scene.cone_spacing_m),
+            ("scene.cone_lateral_m", scene.cone_lateral_m),
+            ("scene.cone_height_m", scene.cone_height_m),
+            ("scene.road_width_m", scene.road_width_m),
+        ] {
+            positive(key, v)?;
+        }
+        if scene.road_width_m < vehicle.track_m + 0.3 {
+            return Err(ModelError::invalid(
+                origin,
+                "scene.road_width_m",
+                format!(
+                    "expected at least the track + 0.3 m ({} m), got {}",
+                    vehicle.track_m + 0.3,
+                    scene.road_width_m
+                ),
+            ));
+        }
+        Ok(Self {
+            name: file.name.unwrap_or_else(|| {
+                Path::new(origin)
+                    .file_stem()
+                    .map_or_else(|| origin.to_string(), |s| s.to_string_lossy().into_owned())
+            }),
+            preset: file.preset,
+            road: Road {
+                profile,
+                bump: file.bump,
+                wheel_radius_m: vehicle.tire_radius_m,
+            },
+            vehicle,
+            faults,
+            speed_mps,
+            duration_s,
+            camera: file.camera,
+            sim,
+            scene,
+        })
+    }
+
+    /// The reference model of this scenario's (faulted) car.
+    pub fn reference(&self) -> FullCar {
+        FullCar::new(&self.vehicle, &self.faults)
+    }
+
+    /// Road input under each wheel (FL, FR, RL, RR) when the front axle has travelled `x_m`
+    /// from its start. The wheels move with the body; small pitch/roll shifts of their contact
+    /// points are second order and ignored here (the simulator uses the true wheel positions).
+    pub fn wheel_inputs_m(&self, front_axle_x_m: f64) -> [f64; 4] {
+        let rear = front_axle_x_m - self.vehicle.wheelbase_m;
+        [
+            self.road.wheel_input_m(Track::Left, front_axle_x_m),
+            self.road.wheel_input_m(Track::Right, front_axle_x_m),
+            self.road.wheel_input_m(Track::Left, rear),
+            self.road.wheel_input_m(Track::Right, rear),
+        ]
+    }
+
+    /// Number of physics steps in the run.
+    pub fn steps(&self) -> usize {
+        (self.duration_s / self.sim.timestep_s).round() as usize
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MINIMAL: &str = "speed_kmh = 10.0\nduration_s = 2.0\n";
+
+    fn err(text: &str) -> String {
+        Scenario::from_toml(text, "s.toml").unwrap_err().to_string()
+    }
+
+    #[test]
+    fn builtins_load() {
+        for name in Scenario::builtin_names() {
+            let s = Scenario::builtin(name).unwrap();
+            assert_eq!(s.name, name);
+        }
+        let s = Scenario::builtin("bump-10kmh").unwrap();
+        assert!((s.speed_mps - 10.0 / 3.6).abs() < 1e-12);
+        assert_eq!(s.road.bump.unwrap().height_m, 0.07);
+    }
+
+    #[test]
+    fn bad_input_names_file_key_and_expectation() {
+        let cases = [
+            (
+                format!("{MINIMAL}colour = 1\n"),
+                "s.toml:3: colour: unknown field `colour`",
+            ),
+            (
+                "speed_kmh = \"fast\"\nduration_s = 1.0\n".to_string(),
+                "s.toml:1: speed_kmh: invalid type: string \"fast\", expected f64",
+            ),
+            (
+                format!(
+                    "{MINIMAL}[[faults]]\ncomponent = \"spring\"\ncorner = \"RR\"\nratio = 2.0\n"
+                ),
+                "s.toml: faults[0].ratio: expected a ratio in (0, 1.5], got 2",
+            ),
+            (
+                format!("{MINIMAL}preset = \"racing\"\n"),
+                "s.toml: preset: unknown preset `racing`, expected one of default, paper-verbatim",
+            ),
+            (
+                format!("{MINIMAL}[bump]\nheight_m = 0.07\nlength_m = 1.0\n"),
+                "s.toml:3: bump: missing field `position_m`",
+            ),
+            (
+                format!("{MINIMAL}[vehicle]\ntrack_m = -1.0\n"),
+                "s.toml: vehicle.track_m: expected a number > 0, got -1",
+            ),
+            (
+                "duration_s = 2.0\n".to_string(),
+                "s.toml:1: (document): missing field `speed_kmh`",
+            ),
+            (
+                format!("{MINIMAL}[camera]\nresolution = [640]\n"),
+                "s.toml:4: camera.resolution: invalid length 1, expected an array of length 2",
+            ),
+        ];
+        for (text, expected) in cases {
+            let e = err(&text);
+            assert!(e.starts_with(expected), "\n got: {e}\nwant: {expected}");
+            assert!(!e.contains('\n'), "one line: {e}");
+        }
+    }
+
+    #[test]
+    fn missing_file_is_a_read_error_naming_it() {
+        let e = Scenario::load(Path::new("/nonexistent/run.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("/nonexistent/run.toml: cannot read"), "{e}");
+    }
+
+    #[test]
+    fn rear_wheels_see_the_front_track_a_wheelbase_later() {
+        let s = Scenario::builtin("road-b-20kmh").unwrap();
+        let l = s.vehicle.wheelbase_m;
+        for x in [12.0, 37.5, 80.25] {
+            let now = s.wheel_inputs_m(x);
+            let later = s.wheel_inputs_m(x + l);
+            assert!((now[0] - later[2]).abs() < 1e-12 && (now[1] - later[3]).abs() < 1e-12);
+        }
+    }
+}
