@@ -1,1 +1,13 @@
-fn main() {}
+//! The `bumpstop` binary: parse flags, run, map errors to exit codes (1: the request failed,
+//! 2: bad flags, from clap).
+
+use clap::Parser;
+
+fn main() {
+    let cli = bumpstop::cli::Cli::parse();
+    let stdout = std::io::stdout();
+    if let Err(e) = bumpstop::commands::run(&cli.command, &mut stdout.lock()) {
+        eprintln!("bumpstop: error: {e:#}");
+        std::process::exit(1);
+    }
+}

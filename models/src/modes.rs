@@ -140,41 +140,46 @@ fn assign_labels(modes: &mut [Mode]) {
     order.sort_by(|&a, &b| body_share(&modes[b]).total_cmp(&body_share(&modes[a])));
     let (body, wheels) = order.split_at(3);
     for (group, labels) in [(body, &ModeLabel::ALL[..3]), (wheels, &ModeLabel::ALL[3..])] {
-        // Groups of 3 and 4: trying every permutation (≤ 24) is exact and cheap. Modes are in
-        // frequency order, so ties go to the first (lower) frequency.
+        // Modes in frequency order, so ties go to the lower frequency.
         let mut group: Vec<usize> = group.to_vec();
         group.sort();
-        let mut best: Option<(f64, Vec<usize>)> = None;
-        for perm in permutations(labels.len()) {
-            let score: f64 = perm
-                .iter()
-                .enumerate()
-                .map(|(g, &l)| labels[l].claim(&modes[group[g]].energy_share))
-                .sum();
-            if best.as_ref().is_none_or(|(s, _)| score > *s + 1e-6) {
-                best = Some((score, perm));
-            }
-        }
-        for (g, &l) in best.expect("non-empty group").1.iter().enumerate() {
+        let cost: Vec<Vec<f64>> = group
+            .iter()
+            .map(|&g| {
+                labels
+                    .iter()
+                    .map(|l| -l.claim(&modes[g].energy_share))
+                    .collect()
+            })
+            .collect();
+        for (g, l) in best_assignment(&cost).into_iter().enumerate() {
             modes[group[g]].label = labels[l];
         }
     }
 }
 
-fn permutations(n: usize) -> Vec<Vec<usize>> {
-    if n == 0 {
-        return vec![vec![]];
-    }
-    let mut out = Vec::new();
-    for p in permutations(n - 1) {
-        for i in 0..n {
-            let mut q = p.clone();
-            q.insert(i, n - 1);
-            out.push(q);
+/// The one-to-one assignment of rows to columns of a square cost matrix with the least total
+/// cost, by trying every permutation: exact, and cheap for the ≤ 7 modes of a car (5040).
+/// Among equal totals (within 1e-9 relative) the lexicographically first permutation wins.
+pub fn best_assignment(cost: &[Vec<f64>]) -> Vec<usize> {
+    let n = cost.len();
+    let mut perm: Vec<usize> = (0..n).collect();
+    let total = |p: &[usize]| p.iter().enumerate().map(|(r, &c)| cost[r][c]).sum::<f64>();
+    let mut best = (total(&perm), perm.clone());
+    // Lexicographic next-permutation walk.
+    while let Some(i) = (1..n).rev().find(|&i| perm[i - 1] < perm[i]) {
+        let j = (i..n)
+            .rev()
+            .find(|&j| perm[j] > perm[i - 1])
+            .expect("a larger element exists");
+        perm.swap(i - 1, j);
+        perm[i..].reverse();
+        let t = total(&perm);
+        if t < best.0 - 1e-9 * best.0.abs().max(1e-12) {
+            best = (t, perm.clone());
         }
     }
-    out.sort();
-    out
+    best.1
 }
 
 /// Shape as a DOF-name → (re, im) table, for reports.
@@ -215,6 +220,19 @@ mod tests {
             let residual = (q * phi).norm() / car.stiffness_matrix().norm();
             assert!(residual < 1e-9, "{:?}: residual {residual}", m.label);
         }
+    }
+
+    #[test]
+    fn best_assignment_finds_the_cheapest_permutation() {
+        // Greedy (row by row) would take 0→0 (cost 1) and then pay 10 for 1→1.
+        let cost = vec![vec![1.0, 2.0], vec![3.0, 10.0]];
+        assert_eq!(best_assignment(&cost), vec![1, 0]);
+        let three = vec![
+            vec![4.0, 1.0, 3.0],
+            vec![2.0, 0.0, 5.0],
+            vec![3.0, 2.0, 2.0],
+        ];
+        assert_eq!(best_assignment(&three), vec![1, 0, 2]);
     }
 
     #[test]

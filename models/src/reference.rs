@@ -95,6 +95,15 @@ impl FullCar {
         kr
     }
 
+    /// Static displacement under constant road inputs: the solution of K·q = K_r·r.
+    pub fn static_response(&self, inputs_m: [f64; 4]) -> Vector7 {
+        let r = nalgebra::Vector4::from(inputs_m);
+        self.stiffness_matrix()
+            .lu()
+            .solve(&(self.road_input_matrix() * r))
+            .expect("K is positive definite")
+    }
+
     pub fn state_space(&self) -> StateSpace {
         let m_inv = self
             .mass_matrix()

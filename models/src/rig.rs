@@ -86,7 +86,7 @@ impl CameraRig {
                 ),
             ));
         }
-        if !(self.height_m > vehicle.cg_height_m) {
+        if self.height_m.is_nan() || self.height_m <= vehicle.cg_height_m {
             return Err(ModelError::invalid(
                 origin,
                 "camera.height_m",

@@ -1,5 +1,17 @@
-//! tmp
+//! Sensor sources of bumpstop. Today: the MuJoCo [`Simulation`] of a [`bumpstop_models::Scenario`]
+//! — physics at the scenario's timestep, an ideal IMU at its own rate ([`ImuSample`]) and the
+//! ground truth of every step ([`TruthSample`]) — and its [`Linearisation`] for checking the scene
+//! against the reference model.
+//!
+//! Depends on `bumpstop-models` (what to simulate) and MuJoCo (behind the default `sim` feature);
+//! never on `bench`. The monitor in `bench` builds without the `sim` feature, so without MuJoCo.
+
+#[cfg(feature = "sim")]
 pub mod linearise;
+#[cfg(feature = "sim")]
 pub mod sim;
-pub use linearise::Linearisation;
+
+#[cfg(feature = "sim")]
+pub use linearise::{Linearisation, ModeMatch};
+#[cfg(feature = "sim")]
 pub use sim::{ImuSample, Record, SimError, Simulation, TruthSample};

@@ -1,7 +1,8 @@
 //! Linearisation of the MuJoCo car about its static equilibrium (MuJoCo's own finite-difference
 //! transition Jacobian), for comparison with the reference model's exact modes.
 
-use bumpstop_models::Scenario;
+use bumpstop_models::modes::best_assignment;
+use bumpstop_models::{Mode, Scenario};
 use faer::Mat;
 use nalgebra::{Complex, DMatrix};
 
@@ -54,6 +55,25 @@ impl Simulation {
     }
 }
 
+/// A mode of the linearised MuJoCo model paired with the exact mode it stands for.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModeMatch {
+    pub exact: Mode,
+    pub pole: Complex<f64>,
+    pub frequency_hz: f64,
+    pub damping_ratio: f64,
+}
+
+impl ModeMatch {
+    /// Relative errors (MuJoCo / exact − 1) of frequency and damping ratio.
+    pub fn relative_errors(&self) -> (f64, f64) {
+        (
+            self.frequency_hz / self.exact.frequency_hz - 1.0,
+            self.damping_ratio / self.exact.damping_ratio - 1.0,
+        )
+    }
+}
+
 /// The discrete-time transition matrix of one physics step, x⁺ = A·x, x = (qpos, qvel).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Linearisation {
@@ -92,5 +112,39 @@ impl Linearisation {
             .collect();
         poles.sort_by(|a, b| a.norm().total_cmp(&b.norm()));
         poles
+    }
+
+    /// Pairs each exact mode with a distinct oscillatory pole so that the summed relative
+    /// distances |λ_MuJoCo − λ_exact|/|λ_exact| are least: nearest-first pairing would mix up the
+    /// four wheel-hop modes, 0.1 % apart, as soon as an integrator shifts them by more.
+    pub fn match_modes(&self, exact: &[Mode]) -> Vec<ModeMatch> {
+        let poles = self.oscillatory_poles();
+        assert_eq!(
+            poles.len(),
+            exact.len(),
+            "one oscillatory pole per exact mode"
+        );
+        let cost: Vec<Vec<f64>> = exact
+            .iter()
+            .map(|m| {
+                poles
+                    .iter()
+                    .map(|p| (p - m.eigenvalue).norm() / m.eigenvalue.norm())
+                    .collect()
+            })
+            .collect();
+        best_assignment(&cost)
+            .into_iter()
+            .enumerate()
+            .map(|(i, j)| {
+                let p = poles[j];
+                ModeMatch {
+                    exact: exact[i].clone(),
+                    pole: p,
+                    frequency_hz: p.norm() / (2.0 * std::f64::consts::PI),
+                    damping_ratio: -p.re / p.norm(),
+                }
+            })
+            .collect()
     }
 }

@@ -1,0 +1,227 @@
+//! The `bumpstop` binary as a user runs it: real subprocesses, real files, real MuJoCo.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bumpstop(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_bumpstop"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn stdout(o: &Output) -> String {
+    assert!(
+        o.status.success(),
+        "failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8(o.stdout.clone()).unwrap()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("bumpstop-cli-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn demo_reports_the_three_speeds_against_half_the_bump_height() {
+    let json: serde_json::Value =
+        serde_json::from_str(&stdout(&bumpstop(&["demo", "--json"]))).unwrap();
+    // Similar triangles: one axle 70 mm up lifts the mid-wheelbase camera by 35 mm. The
+    // reference model's static answer differs only through its 45/55 load split on the springs.
+    let quasi_static = json["quasi_static_mm"].as_f64().unwrap();
+    assert!((quasi_static - 35.0).abs() < 1.0, "{quasi_static}");
+    let runs = json["runs"].as_array().unwrap();
+    let speeds: Vec<f64> = runs
+        .iter()
+        .map(|r| r["speed_kmh"].as_f64().unwrap())
+        .collect();
+    assert_eq!(speeds, [5.0, 10.0, 20.0]);
+    for r in runs {
+        let peak = r["camera_peak_mm"].as_f64().unwrap();
+        assert!(peak > quasi_static && peak < 70.0, "{r}");
+        assert!(r["pitch_peak_deg"].as_f64().unwrap() > 1.0, "{r}");
+    }
+    let text = stdout(&bumpstop(&["demo"]));
+    assert!(text.contains("20 km/h") && text.contains("2.0 m"), "{text}");
+}
+
+#[test]
+fn modes_json_lists_seven_labelled_modes_and_faults_move_them() {
+    let parse = |args: &[&str]| -> serde_json::Value {
+        serde_json::from_str(&stdout(&bumpstop(args))).unwrap()
+    };
+    let healthy = parse(&["modes", "--json"]);
+    let modes = healthy["modes"].as_array().unwrap();
+    let labels: std::collections::BTreeSet<&str> =
+        modes.iter().map(|m| m["label"].as_str().unwrap()).collect();
+    assert_eq!(labels.len(), 7);
+    assert!(labels.contains("bounce") && labels.contains("wheel-hop RR"));
+    assert!(modes[0]["shape"]["z"]["re"].is_f64());
+    let pitch = |v: &serde_json::Value| {
+        v["modes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|m| m["label"] == "pitch")
+            .unwrap()["frequency_hz"]
+            .as_f64()
+            .unwrap()
+    };
+    let soft = parse(&["modes", "--fault", "spring:RR:0.6", "--json"]);
+    assert!(pitch(&soft) < pitch(&healthy));
+    let verbatim = parse(&["modes", "--preset", "paper-verbatim", "--json"]);
+    let hop = verbatim["modes"].as_array().unwrap().last().unwrap()["frequency_hz"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        hop < 8.0,
+        "23 200 N/m tires put wheel hop near 5 Hz, got {hop}"
+    );
+}
+
+#[test]
+fn exported_mjcf_loads_in_mujoco() {
+    let dir = scratch("mjcf");
+    for name in ["bump-10kmh", "road-b-20kmh"] {
+        let out = dir.join(format!("{name}.xml"));
+        stdout(&bumpstop(&[
+            "export",
+            "mjcf",
+            "--scenario",
+            name,
+            "-o",
+            out.to_str().unwrap(),
+        ]));
+        let model =
+            mujoco_rs::prelude::MjModel::from_xml(&out).unwrap_or_else(|e| panic!("{name}: {e:?}"));
+        assert_eq!(model.ffi().ncam, 2, "two eyes");
+        assert_eq!(model.ffi().nmocap, 4, "four road followers");
+        assert_eq!(
+            model.ffi().nv,
+            8,
+            "travel + bounce, pitch, roll + four wheels"
+        );
+    }
+}
+
+fn scenario_file(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn bad_input_gives_one_line_naming_file_and_key_and_writes_nothing() {
+    let dir = scratch("bad");
+    let base = "speed_kmh = 10.0\nduration_s = 2.0\n";
+    let cases = [
+        (
+            "unknown.toml",
+            format!("{base}wheels = 4\n"),
+            "unknown.toml:3: wheels: unknown field `wheels`",
+        ),
+        (
+            "type.toml",
+            "speed_kmh = \"x\"\nduration_s = 2.0\n".to_string(),
+            "type.toml:1: speed_kmh: invalid type",
+        ),
+        (
+            "ratio.toml",
+            format!("{base}[[faults]]\ncomponent = \"damper\"\ncorner = \"FL\"\nratio = 0.0\n"),
+            "ratio.toml: faults[0].ratio: expected a ratio in (0, 1.5]",
+        ),
+        (
+            "preset.toml",
+            format!("preset = \"tank\"\n{base}"),
+            "preset.toml: preset: unknown preset `tank`",
+        ),
+    ];
+    for (name, text, expected) in cases {
+        let path = scenario_file(&dir, name, &text);
+        let out = dir.join(format!("{name}.xml"));
+        let o = bumpstop(&[
+            "export",
+            "mjcf",
+            "--scenario",
+            path.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{name}: {err}");
+        assert_eq!(err.lines().count(), 1, "{name}: one line: {err}");
+        assert!(
+            err.contains(&format!("{}/{expected}", dir.display())),
+            "{name}: {err}"
+        );
+        assert!(!out.exists(), "{name}: nothing written");
+    }
+    let o = bumpstop(&[
+        "export",
+        "mjcf",
+        "--scenario",
+        "/no/such/file.toml",
+        "-o",
+        dir.join("x.xml").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("/no/such/file.toml: cannot read"));
+    let o = bumpstop(&["modes", "--fault", "spring:RR:2"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        String::from_utf8_lossy(&o.stderr)
+            .contains("--fault: spring:RR:2: expected a ratio in (0, 1.5]")
+    );
+    let o = bumpstop(&["modes", "--preset", "sporty"]);
+    assert_eq!(o.status.code(), Some(1));
+    let o = bumpstop(&[
+        "export",
+        "mjcf",
+        "--scenario",
+        "bump-5kmh",
+        "-o",
+        "/no/such/dir/out.xml",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("does not exist"));
+}
+
+#[test]
+fn every_command_has_help() {
+    for args in [
+        &["--help"][..],
+        &["demo", "--help"],
+        &["modes", "--help"],
+        &["export", "mjcf", "--help"],
+        &["bench", "physics", "--help"],
+    ] {
+        let text = stdout(&bumpstop(args));
+        assert!(text.contains("Usage:"), "{args:?}: {text}");
+    }
+}
+
+#[test]
+fn physics_benchmark_prints_real_time_factors() {
+    let o = bumpstop(&[
+        "bench",
+        "physics",
+        "--scenario",
+        "bump-20kmh",
+        "--seconds",
+        "0.5",
+        "--integrator",
+        "rk4",
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let f = &v["figures"][0];
+    assert_eq!(f["integrator"], "rk4");
+    assert!(f["real_time_factor"].as_f64().unwrap() > 1.0);
+    assert!(
+        f["worst_frequency_error"].as_f64().unwrap() < 1e-3,
+        "RK4 at 1 ms reproduces the modes"
+    );
+}

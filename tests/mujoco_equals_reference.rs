@@ -1,0 +1,116 @@
+//! The MuJoCo car is the reference 7-DOF model: same modes (linearised about equilibrium), same
+//! linear-regime time response. Every later check of the monitor leans on this.
+
+use bumpstop_models::reference::point_displacement_m;
+use bumpstop_sensors::Linearisation;
+use bumpstop_tests::{peak, rms_difference, scenario, simulate};
+
+fn check_modes(case: &str, faults: &str) {
+    let s = scenario(&format!("speed_kmh = 20.0\nduration_s = 1.0\n{faults}"));
+    let matches = Linearisation::at_rest(&s)
+        .unwrap()
+        .match_modes(&s.reference().modes());
+    assert_eq!(
+        matches.len(),
+        7,
+        "{case}: every exact mode has a MuJoCo pole"
+    );
+    for m in matches {
+        let (df, dz) = m.relative_errors();
+        let mode = &m.exact;
+        println!(
+            "{case:12} {:14} exact {:.4} Hz ζ {:.4}  MuJoCo {:.4} Hz ζ {:.4}",
+            mode.label.name(),
+            mode.frequency_hz,
+            mode.damping_ratio,
+            m.frequency_hz,
+            m.damping_ratio
+        );
+        assert!(
+            df.abs() < 0.01,
+            "{} frequency off by {:.3} %",
+            mode.label.name(),
+            df * 100.0
+        );
+        assert!(
+            dz.abs() < 0.03,
+            "{} damping off by {:.3} %",
+            mode.label.name(),
+            dz * 100.0
+        );
+    }
+}
+
+#[test]
+fn healthy_car_modes_match() {
+    check_modes("healthy", "");
+}
+
+#[test]
+fn soft_spring_modes_match() {
+    check_modes(
+        "spring:RR:0.6",
+        "[[faults]]\ncomponent = \"spring\"\ncorner = \"RR\"\nratio = 0.6\n",
+    );
+}
+
+#[test]
+fn weak_damper_modes_match() {
+    check_modes(
+        "damper:FL:0.5",
+        "[[faults]]\ncomponent = \"damper\"\ncorner = \"FL\"\nratio = 0.5\n",
+    );
+}
+
+#[test]
+fn flat_tire_modes_match() {
+    check_modes(
+        "tire:RL:150kPa",
+        "[[faults]]\ncomponent = \"tire\"\ncorner = \"RL\"\npressure_kpa = 150.0\n",
+    );
+}
+
+#[test]
+fn paper_verbatim_preset_with_two_faults_matches() {
+    check_modes(
+        "verbatim+2",
+        "preset = \"paper-verbatim\"\n[[faults]]\ncomponent = \"spring\"\ncorner = \"FR\"\nratio = 0.8\n[[faults]]\ncomponent = \"damper\"\ncorner = \"RR\"\nratio = 1.3\n",
+    );
+}
+
+#[test]
+fn small_bump_response_matches_the_reference() {
+    // 5 mm keeps every tire loaded and every angle small: the linear regime.
+    let s = scenario(
+        "speed_kmh = 10.0\nduration_s = 8.0\n[bump]\nheight_m = 0.005\nlength_m = 0.5\nposition_m = 5.0\n",
+    );
+    let record = simulate(&s);
+    // The reference gets exactly the road inputs MuJoCo's tires got, held over each step.
+    let inputs: Vec<[f64; 4]> = record.truth.iter().map(|t| t.road_m).collect();
+    let q = s.reference().response(&inputs, s.sim.timestep_s);
+    let mount = s.camera.mount(&s.vehicle);
+    // response[k] is the state after input k, i.e. at truth[k + 1].
+    let n = record.truth.len() - 1;
+    let start = &record.truth[0];
+    let mj_z: Vec<f64> = record.truth[1..]
+        .iter()
+        .map(|t| t.camera_dz_m(start))
+        .collect();
+    let ref_z: Vec<f64> = q[..n]
+        .iter()
+        .map(|q| point_displacement_m(q, mount.x_m, 0.0))
+        .collect();
+    let mj_pitch: Vec<f64> = record.truth[1..].iter().map(|t| t.pitch_rad).collect();
+    let ref_pitch: Vec<f64> = q[..n].iter().map(|q| q[1]).collect();
+    let z_error = rms_difference(&mj_z, &ref_z) / peak(&ref_z);
+    let pitch_error = rms_difference(&mj_pitch, &ref_pitch) / peak(&ref_pitch);
+    println!(
+        "camera dz: peak {:.3} mm, RMS error {:.4} % of peak; pitch: peak {:.4} mrad, RMS error {:.4} %",
+        peak(&ref_z) * 1e3,
+        z_error * 100.0,
+        peak(&ref_pitch) * 1e3,
+        pitch_error * 100.0
+    );
+    assert!(peak(&ref_z) > 0.004, "the bump must move the camera");
+    assert!(z_error < 0.02 && pitch_error < 0.02);
+}
