@@ -19,6 +19,10 @@ pub enum Command {
     Demo(DemoArgs),
     /// Print the exact modes of the reference 7-DOF model (frequency, damping, shape)
     Modes(ModesArgs),
+    /// The reference model's response to a scenario's road, as a channel record (CSV)
+    SimulateLinear(SimulateLinearArgs),
+    /// Identify modes (ACS-SSI) in a channel record
+    Identify(IdentifyArgs),
     /// Write a scenario in another format
     #[command(subcommand)]
     Export(ExportCommand),
@@ -51,6 +55,53 @@ pub struct ModesArgs {
     pub json: bool,
 }
 
+#[derive(Debug, Args)]
+pub struct SimulateLinearArgs {
+    /// Scenario (file or built-in name) with a `[road]` to drive over
+    #[arg(long, default_value = "road-b-20kmh")]
+    pub scenario: PathBuf,
+    /// Output sample rate; must divide the physics rate
+    #[arg(long, default_value_t = 100.0)]
+    pub rate_hz: f64,
+    /// White measurement noise, as a fraction of each channel's standard deviation
+    #[arg(long, default_value_t = 0.0)]
+    pub noise: f64,
+    /// Seed of the noise
+    #[arg(long, default_value_t = 1)]
+    pub noise_seed: u64,
+    /// Output CSV file (`time` + acc_FL, acc_FR, acc_RL, acc_RR, z, pitch, roll)
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct IdentifyArgs {
+    /// Channel record: CSV with a `time` column (s) and channels named acc_FL…acc_RR, z, pitch, roll
+    #[arg(long)]
+    pub input: PathBuf,
+    /// Channels to use, comma-separated (default: all columns)
+    #[arg(long, value_delimiter = ',')]
+    pub channels: Vec<String>,
+    /// Vehicle preset of the reference model that labels the modes
+    #[arg(long, default_value = "default")]
+    pub preset: String,
+    /// Speed during the record, km/h: enables the road-corrected pass (with --preset's wheelbase)
+    #[arg(long)]
+    pub speed_kmh: Option<f64>,
+    /// ACS segment length, seconds
+    #[arg(long, default_value_t = 20.0)]
+    pub segment_s: f64,
+    /// Block rows of the Toeplitz matrix
+    #[arg(long, default_value_t = 40)]
+    pub block_rows: usize,
+    /// Highest model order of the stabilisation diagram
+    #[arg(long, default_value_t = 80)]
+    pub max_order: usize,
+    /// Print the result as JSON
+    #[arg(long)]
+    pub json: bool,
+}
+
 #[derive(Debug, Subcommand)]
 pub enum ExportCommand {
     /// Write the MuJoCo scene (MJCF) of a scenario
@@ -71,6 +122,18 @@ pub struct ExportMjcfArgs {
 pub enum BenchCommand {
     /// Real-time factor of the physics (no rendering) for each MuJoCo integrator
     Physics(BenchPhysicsArgs),
+    /// Time of one identification: 600 s x 4 channels at 100 Hz, 40 block rows, orders to 80
+    Ssi(BenchSsiArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct BenchSsiArgs {
+    /// Repetitions (the median is reported)
+    #[arg(long, default_value_t = 5)]
+    pub repeat: usize,
+    /// Print the figures as JSON
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

@@ -3,7 +3,9 @@
 pub mod bench;
 pub mod demo;
 pub mod export;
+pub mod identify;
 pub mod modes;
+pub mod simulate_linear;
 
 use std::io::Write;
 
@@ -14,6 +16,8 @@ pub fn run(command: &Command, out: &mut dyn Write) -> anyhow::Result<()> {
     match command {
         Command::Demo(a) => demo::run(a, out),
         Command::Modes(a) => modes::run(a, out),
+        Command::SimulateLinear(a) => simulate_linear::run(a, out),
+        Command::Identify(a) => identify::run(a, out),
         Command::Export(e) => export::run(e, out),
         Command::Bench(b) => bench::run(b, out),
     }

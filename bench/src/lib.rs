@@ -12,3 +12,5 @@
 pub mod cli;
 pub mod commands;
 pub mod harness;
+pub mod modal;
+pub mod records;

@@ -225,3 +225,120 @@ fn physics_benchmark_prints_real_time_factors() {
         "RK4 at 1 ms reproduces the modes"
     );
 }
+
+#[test]
+fn simulate_linear_writes_a_record_that_identify_reads() {
+    let dir = scratch("linear");
+    let csv = dir.join("road.csv");
+    stdout(&bumpstop(&[
+        "simulate-linear",
+        "--scenario",
+        "road-b-20kmh",
+        "--noise",
+        "0.05",
+        "-o",
+        csv.to_str().unwrap(),
+    ]));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.starts_with("time,acc_FL,acc_FR,acc_RL,acc_RR,z,pitch,roll\n"));
+    assert_eq!(text.lines().count(), 1 + 12_000, "120 s at 100 Hz");
+    let v: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
+        "identify",
+        "--input",
+        csv.to_str().unwrap(),
+        "--channels",
+        "acc_FL,acc_FR,acc_RL,acc_RR",
+        "--speed-kmh",
+        "20",
+        "--json",
+    ])))
+    .unwrap();
+    let passes = v["passes"].as_array().unwrap();
+    assert_eq!(passes.len(), 2);
+    assert_eq!(passes[0]["method"], "plain");
+    assert_eq!(passes[1]["method"], "road-corrected");
+    // The plain pass finds the lowest body mode, whatever its bias: a cluster between 1 and 2 Hz.
+    let modes = v["modes"].as_array().unwrap();
+    assert!(
+        modes
+            .iter()
+            .any(|m| (1.0..2.0).contains(&m["frequency_hz"].as_f64().unwrap())),
+        "{v}"
+    );
+}
+
+#[test]
+fn identify_rejects_bad_records_naming_the_file_and_channel() {
+    let dir = scratch("badrec");
+    let rows = |f: &dyn Fn(usize) -> String| -> String {
+        (0..3000)
+            .map(|k| format!("{:.2},{}\n", k as f64 * 0.01, f(k)))
+            .collect()
+    };
+    let cases: Vec<(&str, String, &str)> = vec![
+        (
+            "nan.csv",
+            format!(
+                "time,a,b\n{}",
+                rows(&|k| format!(
+                    "{},{}",
+                    (k as f64).sin(),
+                    if k == 7 {
+                        "NaN".to_string()
+                    } else {
+                        (k as f64 * 0.3).cos().to_string()
+                    }
+                ))
+            ),
+            "channel `b`: sample 7 is NaN",
+        ),
+        (
+            "flat.csv",
+            format!(
+                "time,a,b\n{}",
+                rows(&|k| format!("{},1.5", (k as f64).sin()))
+            ),
+            "channel `b`: is constant",
+        ),
+        (
+            "short.csv",
+            "time,a\n0,1\n0.01,2\n0.02,1\n".to_string(),
+            "block rows need segments",
+        ),
+        (
+            "ragged.csv",
+            "time,a,b\n0,1,2\n0.01,2\n".to_string(),
+            "ragged.csv:3",
+        ),
+        (
+            "words.csv",
+            "time,a\n0,1\n0.01,x\n".to_string(),
+            "words.csv:3: column `a`: expected a number",
+        ),
+        (
+            "notime.csv",
+            "t,a\n0,1\n".to_string(),
+            "notime.csv:1: expected the first column to be `time`",
+        ),
+    ];
+    for (name, text, expected) in cases {
+        let path = dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        let o = bumpstop(&["identify", "--input", path.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{name}: {err}");
+        assert!(
+            err.contains(expected) && err.contains(name),
+            "{name}: {err}"
+        );
+        assert_eq!(err.lines().count(), 1, "{name}: {err}");
+    }
+    let o = bumpstop(&[
+        "identify",
+        "--input",
+        dir.join("flat.csv").to_str().unwrap(),
+        "--channels",
+        "a,zz",
+    ]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--channels: `zz` is not a column"));
+}

@@ -14,9 +14,11 @@
 //! This crate must not depend on MuJoCo, the bus or the monitor: `sensors` and `bench` build on
 //! it, never the other way round.
 
+pub mod channels;
 mod config;
 mod error;
 pub mod fault;
+pub mod linear_run;
 pub mod mjcf;
 pub mod modes;
 pub mod reference;

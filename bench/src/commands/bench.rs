@@ -7,8 +7,85 @@ use anyhow::Result;
 use crate::cli::BenchCommand;
 
 #[cfg(not(feature = "sim"))]
-pub fn run(_: &BenchCommand, _: &mut dyn Write) -> Result<()> {
-    anyhow::bail!("bench: this bumpstop was built without the `sim` feature (MuJoCo)")
+pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
+    match command {
+        BenchCommand::Ssi(a) => ssi(a, out),
+        BenchCommand::Physics(_) => anyhow::bail!(
+            "bench physics: this bumpstop was built without the `sim` feature (MuJoCo)"
+        ),
+    }
+}
+
+/// The SSI benchmark of the modal-identification issue: 600 s × 4 channels at 100 Hz (the
+/// reference model's class-B response at 20 km/h), 40 block rows, orders 2…80, full
+/// stabilisation and clustering, one core. Reports the plain pass alone and with the jackknife.
+fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
+    use std::time::Instant;
+
+    use bumpstop_models::Scenario;
+    use bumpstop_models::linear_run::{Noise, linear_road_record};
+
+    use crate::modal::identify::{IdentifyConfig, identify};
+    use crate::modal::labels::Projection;
+    let s = Scenario::from_toml(
+        "speed_kmh = 20.0\nduration_s = 600.0\n[road]\nclass = \"B\"\nseed = 1\n",
+        "bench",
+    )?;
+    let record = linear_road_record(
+        &s,
+        100.0,
+        Some(Noise {
+            fraction: 0.05,
+            seed: 1,
+        }),
+    )?
+    .select(&bumpstop_models::channels::CORNER_ACCELERATIONS)
+    .map_err(|m| anyhow::anyhow!("missing channel {m}"))?;
+    let exact = s.reference().modes();
+    let projection = Projection {
+        car: s.reference(),
+        camera_x_m: s.camera.mount(&s.vehicle).x_m,
+    };
+    let time = |jackknife_groups: usize| -> Result<f64> {
+        let cfg = IdentifyConfig {
+            jackknife_groups,
+            ..IdentifyConfig::default()
+        };
+        let mut runs = Vec::new();
+        for _ in 0..args.repeat.max(1) {
+            let t = Instant::now();
+            identify(&record, &projection, &exact, &cfg)?;
+            runs.push(t.elapsed().as_secs_f64());
+        }
+        runs.sort_by(f64::total_cmp);
+        Ok(runs[runs.len() / 2])
+    };
+    let plain = time(0)?;
+    let with_jackknife = time(IdentifyConfig::default().jackknife_groups)?;
+    if args.json {
+        writeln!(
+            out,
+            "{}",
+            serde_json::json!({ "samples": record.len(), "channels": record.names.len(), "identify_ms": plain * 1e3, "identify_with_jackknife_ms": with_jackknife * 1e3, "target_ms": 30.0 })
+        )?;
+        return Ok(());
+    }
+    writeln!(
+        out,
+        "ACS-SSI, 600 s x 4 channels at 100 Hz, 40 block rows, orders 2..80, stabilisation + clustering, one core"
+    )?;
+    writeln!(
+        out,
+        "  identification:                 {:8.1} ms (target 30 ms: ratio {:.2})",
+        plain * 1e3,
+        plain * 1e3 / 30.0
+    )?;
+    writeln!(
+        out,
+        "  with jackknife over 6 groups:   {:8.1} ms",
+        with_jackknife * 1e3
+    )?;
+    Ok(())
 }
 
 #[cfg(feature = "sim")]
@@ -17,7 +94,10 @@ pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
     use bumpstop_models::scenario::Integrator;
 
     use crate::cli::IntegratorArg;
-    let BenchCommand::Physics(args) = command;
+    let args = match command {
+        BenchCommand::Physics(a) => a,
+        BenchCommand::Ssi(a) => return ssi(a, out),
+    };
     let scenario = Scenario::load(&args.scenario)?;
     let seconds = args.seconds.unwrap_or(scenario.duration_s);
     if !(seconds.is_finite() && seconds > 0.0) {

@@ -1,0 +1,97 @@
+//! `bumpstop identify`: ACS-SSI on a channel record, plain and (with the speed) road-corrected.
+
+use std::io::Write;
+
+use anyhow::{Result, bail};
+use bumpstop_models::{FullCar, VehicleParams};
+
+use crate::cli::IdentifyArgs;
+use crate::modal::identify::{IdentifyConfig, identify};
+use crate::modal::labels::Projection;
+use crate::modal::road::RoadKinematics;
+use crate::modal::ssi::SsiParams;
+
+pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
+    let record = crate::records::read_csv(&args.input)?;
+    let record = if args.channels.is_empty() {
+        record
+    } else {
+        let names: Vec<&str> = args.channels.iter().map(String::as_str).collect();
+        record.select(&names).map_err(|missing| {
+            anyhow::anyhow!(
+                "--channels: `{missing}` is not a column of {} (columns: {})",
+                args.input.display(),
+                record.names.join(", ")
+            )
+        })?
+    };
+    let vehicle = VehicleParams::preset(&args.preset)?;
+    let road = match args.speed_kmh {
+        Some(v) if v.is_finite() && v > 0.0 => Some(RoadKinematics {
+            speed_mps: v / 3.6,
+            wheelbase_m: vehicle.wheelbase_m,
+        }),
+        Some(v) => bail!("--speed-kmh: expected a speed > 0, got {v}"),
+        None => None,
+    };
+    let cfg = IdentifyConfig {
+        ssi: SsiParams {
+            block_rows: args.block_rows,
+            max_order: args.max_order,
+            ..SsiParams::default()
+        },
+        segment_s: args.segment_s,
+        road,
+        ..IdentifyConfig::default()
+    };
+    let car = FullCar::new(&vehicle, &[]);
+    let camera = bumpstop_models::CameraRig::default();
+    let projection = Projection {
+        car: car.clone(),
+        camera_x_m: camera.mount(&vehicle).x_m,
+    };
+    let results = identify(&record, &projection, &car.modes(), &cfg)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", args.input.display()))?;
+    if args.json {
+        let passes: Vec<serde_json::Value> = results.iter().map(|r| serde_json::json!({ "method": r.method, "channels": r.channels, "segments": r.segments, "modes": r.modes })).collect();
+        let plain = &results[0];
+        writeln!(
+            out,
+            "{}",
+            serde_json::to_string_pretty(
+                &serde_json::json!({ "modes": plain.modes, "passes": passes })
+            )?
+        )?;
+        return Ok(());
+    }
+    for r in &results {
+        writeln!(
+            out,
+            "{:?} ACS-SSI on {} ({} segments of {} s): {} modes",
+            r.method,
+            r.channels.join(", "),
+            r.segments,
+            args.segment_s,
+            r.modes.len()
+        )?;
+        writeln!(
+            out,
+            "{:<14} {:>10} {:>9} {:>8} {:>8} {:>6} {:>6}",
+            "label", "f [Hz]", "±std", "zeta", "±std", "MAC", "poles"
+        )?;
+        for m in &r.modes {
+            writeln!(
+                out,
+                "{:<14} {:>10.4} {:>9.4} {:>8.4} {:>8.4} {:>6} {:>6}",
+                m.label.as_deref().unwrap_or("-"),
+                m.frequency_hz,
+                m.frequency_std_hz,
+                m.damping_ratio,
+                m.damping_std,
+                m.mac_to_reference.map_or("-".into(), |v| format!("{v:.3}")),
+                m.poles_in_cluster
+            )?;
+        }
+    }
+    Ok(())
+}

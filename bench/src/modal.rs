@@ -1,0 +1,29 @@
+//! Modal identification of the monitor: ACS-SSI (covariance-driven stochastic subspace
+//! identification on averaged correlation signals) with a stabilisation diagram, automatic
+//! clustering of stable poles into physical modes, jackknife uncertainty over segments, labels by
+//! MAC against the reference model, and a correction for road excitation that is not white
+//! ([`road`]).
+//!
+//! It takes any multichannel record ([`bumpstop_models::channels::ChannelRecord`]); it does not
+//! depend on MuJoCo.
+
+pub mod cluster;
+pub mod correlation;
+pub mod identify;
+pub mod labels;
+pub mod road;
+pub mod ssi;
+pub mod stabilisation;
+
+/// Why an identification could not run; a mode that is not found is a result, not an error.
+#[derive(Debug, thiserror::Error)]
+pub enum ModalError {
+    #[error("channel `{channel}`: {message}")]
+    Channel { channel: String, message: String },
+    #[error("record: {0}")]
+    Record(String),
+    #[error("parameters: {0}")]
+    Params(String),
+    #[error("numerical failure: {0}")]
+    Numerical(String),
+}

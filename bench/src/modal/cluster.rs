@@ -1,0 +1,114 @@
+//! Automatic clustering of stable poles into physical modes.
+//!
+//! Rule: walking the stable poles from low to high model order, a pole joins the cluster whose
+//! median frequency is within `frequency_tol` (relative) and whose representative shape has
+//! MAC ≥ `min_mac` with it, else it starts a cluster (pitch and roll of a car are 1.3 % apart in
+//! frequency: the shape, not the frequency, tells them apart). A cluster is a physical mode if
+//! poles from at least `min_share` of the diagram's orders joined it; smaller clusters are
+//! noise or computational modes and are dropped.
+
+use nalgebra::Complex;
+use serde::Serialize;
+
+use super::ssi::{Pole, mac};
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ClusterRule {
+    pub frequency_tol: f64,
+    pub min_mac: f64,
+    pub min_share: f64,
+}
+
+impl Default for ClusterRule {
+    fn default() -> Self {
+        Self {
+            frequency_tol: 0.03,
+            min_mac: 0.9,
+            min_share: 0.3,
+        }
+    }
+}
+
+/// A cluster of stable poles: one physical mode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PoleCluster {
+    pub poles: Vec<Pole>,
+    pub frequency_hz: f64,
+    pub frequency_spread_hz: f64,
+    pub damping_ratio: f64,
+    pub damping_spread: f64,
+    /// Shape of the member closest to the median frequency.
+    pub shape: Vec<Complex<f64>>,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+fn spread(v: &[f64]) -> f64 {
+    let m = v.iter().sum::<f64>() / v.len() as f64;
+    (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len().max(2) - 1) as f64).sqrt()
+}
+
+/// Clusters `stable` poles from a diagram of `orders` model orders.
+pub fn cluster(stable: &[Pole], orders: usize, rule: &ClusterRule) -> Vec<PoleCluster> {
+    let mut sorted: Vec<&Pole> = stable.iter().collect();
+    sorted.sort_by(|a, b| {
+        a.order
+            .cmp(&b.order)
+            .then(a.frequency_hz.total_cmp(&b.frequency_hz))
+    });
+    let mut groups: Vec<Vec<&Pole>> = Vec::new();
+    for p in sorted {
+        let fits = |g: &Vec<&Pole>| {
+            let f = median(g.iter().map(|q| q.frequency_hz).collect());
+            (p.frequency_hz - f).abs() <= rule.frequency_tol * f
+                && mac(&g[0].shape, &p.shape) >= rule.min_mac
+        };
+        let best = groups.iter_mut().filter(|g| fits(g)).min_by(|a, b| {
+            let d = |g: &Vec<&Pole>| {
+                (median(g.iter().map(|q| q.frequency_hz).collect()) - p.frequency_hz).abs()
+            };
+            d(a).total_cmp(&d(b))
+        });
+        match best {
+            // One pole per order: a second one from the same order stays out.
+            Some(g) if g.iter().all(|q| q.order != p.order) => g.push(p),
+            Some(_) => {}
+            None => groups.push(vec![p]),
+        }
+    }
+    let mut out: Vec<PoleCluster> = groups
+        .into_iter()
+        .filter(|g| g.len() as f64 >= rule.min_share * orders as f64)
+        .map(|g| {
+            let freqs: Vec<f64> = g.iter().map(|p| p.frequency_hz).collect();
+            let damps: Vec<f64> = g.iter().map(|p| p.damping_ratio).collect();
+            let f = median(freqs.clone());
+            let rep = g
+                .iter()
+                .min_by(|a, b| {
+                    (a.frequency_hz - f)
+                        .abs()
+                        .total_cmp(&(b.frequency_hz - f).abs())
+                })
+                .expect("non-empty");
+            PoleCluster {
+                frequency_hz: f,
+                frequency_spread_hz: spread(&freqs),
+                damping_ratio: median(damps.clone()),
+                damping_spread: spread(&damps),
+                shape: rep.shape.clone(),
+                poles: g.into_iter().cloned().collect(),
+            }
+        })
+        .collect();
+    out.sort_by(|a, b| a.frequency_hz.total_cmp(&b.frequency_hz));
+    out
+}

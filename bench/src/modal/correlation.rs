@@ -1,0 +1,115 @@
+//! Output correlations, the raw material of covariance-driven SSI. ACS-SSI (averaged correlation
+//! signals, paper §3.1) estimates them per segment and averages, which both tames the variance
+//! and lets several records (e.g. several runs or speeds) feed one identification.
+
+use std::ops::Range;
+
+/// Correlation matrices R_k = E[y(t + k)·y(t)ᵀ] for lags k = 0..=max_lag of l channels,
+/// accumulated over one or more segments (each segment's mean removed first).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Correlations {
+    pub channels: usize,
+    pub max_lag: usize,
+    /// Σ over segments of Σ_t y_a(t + k)·y_b(t), at `sums[(k·l + a)·l + b]`.
+    sums: Vec<f64>,
+    /// Number of products in each lag's sums.
+    counts: Vec<f64>,
+}
+
+impl Correlations {
+    pub fn zero(channels: usize, max_lag: usize) -> Self {
+        Self {
+            channels,
+            max_lag,
+            sums: vec![0.0; (max_lag + 1) * channels * channels],
+            counts: vec![0.0; max_lag + 1],
+        }
+    }
+
+    /// Correlations of one segment `range` of channel-major `data`.
+    pub fn of_segment(data: &[Vec<f64>], range: Range<usize>, max_lag: usize) -> Self {
+        let l = data.len();
+        let n = range.len();
+        assert!(n > max_lag, "a segment must be longer than the largest lag");
+        let centred: Vec<Vec<f64>> = data
+            .iter()
+            .map(|c| {
+                let s = &c[range.clone()];
+                let mean = s.iter().sum::<f64>() / n as f64;
+                s.iter().map(|v| v - mean).collect()
+            })
+            .collect();
+        let mut out = Self::zero(l, max_lag);
+        for k in 0..=max_lag {
+            for a in 0..l {
+                let ya = &centred[a][k..];
+                for (b, yb) in centred.iter().enumerate() {
+                    out.sums[(k * l + a) * l + b] = dot(ya, &yb[..n - k]);
+                }
+            }
+            out.counts[k] = (n - k) as f64;
+        }
+        out
+    }
+
+    /// Adds another accumulation (same channels and lags).
+    pub fn add(&mut self, other: &Correlations) {
+        assert_eq!(
+            (self.channels, self.max_lag),
+            (other.channels, other.max_lag)
+        );
+        self.sums
+            .iter_mut()
+            .zip(&other.sums)
+            .for_each(|(a, b)| *a += b);
+        self.counts
+            .iter_mut()
+            .zip(&other.counts)
+            .for_each(|(a, b)| *a += b);
+    }
+
+    /// R_k[a][b], the average over all accumulated products.
+    pub fn at(&self, k: usize, a: usize, b: usize) -> f64 {
+        self.sums[(k * self.channels + a) * self.channels + b] / self.counts[k]
+    }
+}
+
+/// A dot product in four independent lanes, so the compiler can vectorise it.
+fn dot(x: &[f64], y: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let (xc, yc) = (x.chunks_exact(4), y.chunks_exact(4));
+    let tail: f64 = xc
+        .remainder()
+        .iter()
+        .zip(yc.remainder())
+        .map(|(a, b)| a * b)
+        .sum();
+    for (a, b) in xc.zip(yc) {
+        for i in 0..4 {
+            acc[i] += a[i] * b[i];
+        }
+    }
+    acc.iter().sum::<f64>() + tail
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn matches_a_direct_sum_and_averages_by_product_count() {
+        let a: Vec<f64> = (0..50).map(|i| ((i * 7) % 11) as f64).collect();
+        let b: Vec<f64> = (0..50).map(|i| ((i * 3) % 5) as f64 - 1.0).collect();
+        let data = vec![a.clone(), b.clone()];
+        let c = Correlations::of_segment(&data, 0..50, 3);
+        let (ma, mb) = (a.iter().sum::<f64>() / 50.0, b.iter().sum::<f64>() / 50.0);
+        let direct: f64 = (0..47).map(|t| (a[t + 3] - ma) * (b[t] - mb)).sum::<f64>() / 47.0;
+        assert!((c.at(3, 0, 1) - direct).abs() < 1e-12);
+        let mut two = c.clone();
+        two.add(&c);
+        assert!(
+            (two.at(3, 0, 1) - direct).abs() < 1e-12,
+            "averaging equal parts changes nothing"
+        );
+    }
+}

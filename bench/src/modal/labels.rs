@@ -1,0 +1,90 @@
+//! Labels for identified modes: MAC against the reference model's exact shapes projected onto
+//! the measured channels, and rigid-body shapes projected onto the four body corners.
+//!
+//! Rule: a cluster and an exact mode are candidates if their MAC is at least [`MIN_LABEL_MAC`]
+//! and their frequencies are within a factor 1.6 of each other (faults move modes by tens of per
+//! cent, not by factors); the candidate pairs with the highest MAC are taken first, one label per
+//! mode. A cluster without a candidate stays unlabelled.
+
+use bumpstop_models::channels::ChannelRole;
+use bumpstop_models::{FullCar, Mode, ModeLabel};
+use nalgebra::Complex;
+
+use super::ssi::mac;
+
+pub const MIN_LABEL_MAC: f64 = 0.8;
+
+/// Geometry needed to put 7-DOF shapes on channels: the car and the camera's x from the CG.
+#[derive(Debug, Clone)]
+pub struct Projection {
+    pub car: FullCar,
+    pub camera_x_m: f64,
+}
+
+impl Projection {
+    /// Shape of an exact mode on the channels (`None` if a channel has no known meaning).
+    /// Accelerations differ from displacements by λ², a common factor MAC ignores.
+    pub fn on_channels(&self, mode: &Mode, roles: &[ChannelRole]) -> Option<Vec<Complex<f64>>> {
+        let [z, th, ph] = [mode.shape[0], mode.shape[1], mode.shape[2]];
+        roles
+            .iter()
+            .map(|r| match r {
+                ChannelRole::CornerAcceleration(c) => {
+                    let p = &self.car.corners[c.index()];
+                    Some(z - th * p.x_m + ph * p.y_m)
+                }
+                ChannelRole::CameraZ => Some(z - th * self.camera_x_m),
+                ChannelRole::Pitch => Some(th),
+                ChannelRole::Roll => Some(ph),
+                ChannelRole::Other => None,
+            })
+            .collect()
+    }
+
+    /// Vertical motion of the four body corners (FL, FR, RL, RR) from a shape measured on
+    /// rigid-body channels (z at the camera, pitch, roll); `None` if those are not all present.
+    pub fn corners_from_rigid_body(
+        &self,
+        shape: &[Complex<f64>],
+        roles: &[ChannelRole],
+    ) -> Option<[Complex<f64>; 4]> {
+        let find = |want: ChannelRole| roles.iter().position(|r| *r == want).map(|i| shape[i]);
+        let (z, th, ph) = (
+            find(ChannelRole::CameraZ)?,
+            find(ChannelRole::Pitch)?,
+            find(ChannelRole::Roll)?,
+        );
+        Some(std::array::from_fn(|i| {
+            let p = &self.car.corners[i];
+            z - th * (p.x_m - self.camera_x_m) + ph * p.y_m
+        }))
+    }
+}
+
+/// For each identified shape (with its frequency), the label and MAC it gets, or `None`.
+pub fn assign(
+    identified: &[(f64, Vec<Complex<f64>>)],
+    exact: &[Mode],
+    projected: &[Vec<Complex<f64>>],
+) -> Vec<Option<(ModeLabel, f64)>> {
+    let mut pairs = Vec::new();
+    for (i, (f, shape)) in identified.iter().enumerate() {
+        for (j, m) in exact.iter().enumerate() {
+            let ratio = f / m.frequency_hz;
+            let value = mac(shape, &projected[j]);
+            if value >= MIN_LABEL_MAC && (1.0 / 1.6..=1.6).contains(&ratio) {
+                pairs.push((value, i, j));
+            }
+        }
+    }
+    pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let mut out = vec![None; identified.len()];
+    let mut taken = vec![false; exact.len()];
+    for (value, i, j) in pairs {
+        if out[i].is_none() && !taken[j] {
+            out[i] = Some((exact[j].label, value));
+            taken[j] = true;
+        }
+    }
+    out
+}

@@ -1,0 +1,34 @@
+//! Road excitation is not white: the correction.
+//!
+//! Covariance SSI assumes the outputs are driven by white noise, so that every output correlation
+//! R(t), t > 0, is a sum of decaying modes Φ_k·e^{λ_k t}·G_k (the factorisation T = O·Γ of the
+//! Toeplitz matrix). A road drives the rear wheels with the front wheels' input delayed by
+//! τ = wheelbase / speed. Writing h_f, h_r for the responses to the front and rear inputs,
+//! R(t) = R_ff(t) + R_rr(t) + R_fr(t + τ) + R_rf(t − τ), and the last term, for 0 ≤ t < τ, is
+//! the mirror image R_fr(τ − t)ᵀ of a decay: a correlation growing towards lag τ, with left and
+//! right shapes swapped. SSI fits it with wrong poles — on the reference model at 20 km/h the
+//! plain estimates of pitch and roll land 15–20 % high and stay there however long the record.
+//!
+//! For t ≥ τ every term is a proper modal decay again, so the road-corrected pass builds its
+//! Toeplitz matrix from lags ≥ τ only ([`super::ssi::SsiParams::lag_offset`] = ⌈τ·fs⌉), where the
+//! factorisation T = O·A^{offset}·Γ holds. Measured on the reference model's class-B responses at
+//! 20 km/h (1200 s, corner accelerations), this moves pitch from +18 % to within about 2 % and
+//! roll from +20 % to within about 4 %. The price is variance: the correlations beyond τ are
+//! weaker, and on 120 s records the corrected pass does not yet find the body modes reliably.
+//! A second, unremoved departure from whiteness is the road spectrum itself: band-limited
+//! (ISO's 0.011–2.83 cycles/m) and seen through the rigid-wheel envelope, it is not a rational
+//! spectrum, and SSI answers it with lightly damped spurious poles near the band edge.
+
+/// What the bench knows about the excitation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RoadKinematics {
+    pub speed_mps: f64,
+    pub wheelbase_m: f64,
+}
+
+impl RoadKinematics {
+    /// Delay between the front and the rear wheels' inputs, seconds.
+    pub fn delay_s(&self) -> f64 {
+        self.wheelbase_m / self.speed_mps
+    }
+}

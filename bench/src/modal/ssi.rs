@@ -1,0 +1,249 @@
+//! Covariance-driven stochastic subspace identification (paper §3.1): block Toeplitz matrix of
+//! output correlations, its SVD, and for every model order the system matrices (A, C) and their
+//! poles and mode shapes.
+//!
+//! With i block rows and l channels the Toeplitz matrix T (i·l × i·l) holds R_{i+r−c} in block
+//! (r, c), and factors as T = O·Γ with O = [C; CA; …; CA^{i−1}] the observability matrix. From the
+//! SVD T = U·S·Vᵀ, O_n = U_n·S_n^{1/2} for order n; A_n solves O_n↑·A_n = O_n↓ (O without its
+//! last / first block row) in the least-squares sense, C_n is O_n's first block row. Because O_n
+//! is U_n scaled, the normal equations of every order are leading blocks of two matrices built
+//! once: G = U↑ᵀU↑ and H = U↑ᵀU↓, so A_n = S_n^{−1/2}·G_n⁻¹·H_n·S_n^{1/2}.
+
+use faer::{Mat, Side, linalg::solvers::Solve};
+use nalgebra::Complex;
+
+use super::ModalError;
+use super::correlation::Correlations;
+
+/// Tuning of the identification.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SsiParams {
+    /// Block rows i of the Toeplitz matrix: it uses lags 1 … 2i − 1.
+    pub block_rows: usize,
+    pub min_order: usize,
+    pub max_order: usize,
+    pub order_step: usize,
+    /// Lags skipped before the Toeplitz matrix starts: block (r, c) holds R_{offset+i+r−c}.
+    /// Zero is classic covariance SSI; see [`super::road`] for why a road needs more.
+    pub lag_offset: usize,
+}
+
+impl Default for SsiParams {
+    fn default() -> Self {
+        Self {
+            block_rows: 40,
+            min_order: 2,
+            max_order: 80,
+            order_step: 2,
+            lag_offset: 0,
+        }
+    }
+}
+
+/// One pole of one model order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pole {
+    pub order: usize,
+    /// Continuous-time eigenvalue, 1/s.
+    pub lambda: Complex<f64>,
+    pub frequency_hz: f64,
+    pub damping_ratio: f64,
+    /// Mode shape on the measured channels, scaled so its largest component is 1 (real).
+    pub shape: Vec<Complex<f64>>,
+}
+
+/// Poles of every model order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SsiResult {
+    pub orders: Vec<(usize, Vec<Pole>)>,
+    pub singular_values: Vec<f64>,
+}
+
+/// Runs SSI on averaged correlations sampled at `rate_hz`.
+pub fn identify_poles(
+    corr: &Correlations,
+    rate_hz: f64,
+    p: &SsiParams,
+) -> Result<SsiResult, ModalError> {
+    let (i, l) = (p.block_rows, corr.channels);
+    let last_lag = p.lag_offset + 2 * i - 1;
+    if corr.max_lag < last_lag {
+        return Err(ModalError::Params(format!(
+            "{i} block rows from lag offset {} need correlations to lag {last_lag}, got {}",
+            p.lag_offset, corr.max_lag
+        )));
+    }
+    let rows = i * l;
+    let max_order = p.max_order.min(rows - l);
+    if p.min_order == 0 || p.min_order > max_order || p.order_step == 0 {
+        return Err(ModalError::Params(format!(
+            "orders {}..={} step {} with {} Toeplitz rows",
+            p.min_order, p.max_order, p.order_step, rows
+        )));
+    }
+    let toeplitz = Mat::<f64>::from_fn(rows, rows, |r, c| {
+        corr.at(p.lag_offset + i + r / l - c / l, r % l, c % l)
+    });
+    let svd = toeplitz
+        .thin_svd()
+        .map_err(|e| ModalError::Numerical(format!("SVD of the Toeplitz matrix: {e:?}")))?;
+    let (u, s) = (svd.U(), svd.S().column_vector());
+    let singular_values: Vec<f64> = (0..rows).map(|k| s[k]).collect();
+    if !(singular_values[0] > 0.0 && singular_values[0].is_finite()) {
+        return Err(ModalError::Numerical(
+            "the correlations are zero or not finite".into(),
+        ));
+    }
+    let u_up = u.subrows(0, rows - l).subcols(0, max_order);
+    let u_down = u.subrows(l, rows - l).subcols(0, max_order);
+    let g = u_up.transpose() * u_up;
+    let h = u_up.transpose() * u_down;
+    let mut orders = Vec::new();
+    let mut n = p.min_order;
+    while n <= max_order {
+        if singular_values[n - 1] <= singular_values[0] * 1e-13 {
+            break;
+        }
+        let chol = g
+            .submatrix(0, 0, n, n)
+            .llt(Side::Lower)
+            .map_err(|e| ModalError::Numerical(format!("order {n}: {e:?}")))?;
+        let x = chol.solve(h.submatrix(0, 0, n, n));
+        let sq: Vec<f64> = (0..n).map(|k| singular_values[k].sqrt()).collect();
+        let a = Mat::<f64>::from_fn(n, n, |r, c| x[(r, c)] * sq[c] / sq[r]);
+        let c_mat = Mat::<f64>::from_fn(l, n, |r, c| u[(r, c)] * sq[c]);
+        let eig = a
+            .eigen()
+            .map_err(|e| ModalError::Numerical(format!("order {n}: {e:?}")))?;
+        let (values, vectors) = (eig.S(), eig.U());
+        let mut poles = Vec::new();
+        for k in 0..n {
+            let mu = Complex::new(values[k].re, values[k].im);
+            if mu.im <= 0.0 || mu.norm() == 0.0 {
+                continue;
+            }
+            let lambda = mu.ln() * rate_hz;
+            let raw: Vec<Complex<f64>> = (0..l)
+                .map(|ch| {
+                    (0..n)
+                        .map(|j| {
+                            Complex::new(vectors[(j, k)].re, vectors[(j, k)].im) * c_mat[(ch, j)]
+                        })
+                        .sum()
+                })
+                .collect();
+            let big = *raw
+                .iter()
+                .max_by(|a, b| a.norm().total_cmp(&b.norm()))
+                .expect("channels");
+            if !(big.norm() > 0.0 && lambda.re.is_finite()) {
+                continue;
+            }
+            poles.push(Pole {
+                order: n,
+                lambda,
+                frequency_hz: lambda.norm() / (2.0 * std::f64::consts::PI),
+                damping_ratio: -lambda.re / lambda.norm(),
+                shape: raw.iter().map(|v| v / big).collect(),
+            });
+        }
+        poles.sort_by(|a, b| a.frequency_hz.total_cmp(&b.frequency_hz));
+        orders.push((n, poles));
+        n += p.order_step;
+    }
+    Ok(SsiResult {
+        orders,
+        singular_values,
+    })
+}
+
+/// Modal assurance criterion |φᴴψ|² / (φᴴφ·ψᴴψ): 1 for collinear shapes, 0 for orthogonal ones.
+pub fn mac(a: &[Complex<f64>], b: &[Complex<f64>]) -> f64 {
+    let cross: Complex<f64> = a.iter().zip(b).map(|(x, y)| x.conj() * y).sum();
+    let na: f64 = a.iter().map(|x| x.norm_sqr()).sum();
+    let nb: f64 = b.iter().map(|x| x.norm_sqr()).sum();
+    if na == 0.0 || nb == 0.0 {
+        0.0
+    } else {
+        cross.norm_sqr() / (na * nb)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    /// Output of a known discrete-time system driven by white noise: two modes (f, ζ) realised
+    /// exactly at the sampling rate, observed on three channels with a little white noise.
+    fn synthetic(modes: &[(f64, f64)], rate: f64, n: usize, seed: u64) -> Vec<Vec<f64>> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut gauss = move || {
+            let (u1, u2): (f64, f64) = (rng.random::<f64>().max(1e-300), rng.random());
+            (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+        };
+        let dt = 1.0 / rate;
+        // Each mode as a real 2×2 block with eigenvalues e^{λ·dt}.
+        let blocks: Vec<[f64; 4]> = modes
+            .iter()
+            .map(|&(f, z)| {
+                let w = 2.0 * std::f64::consts::PI * f;
+                let lam = Complex::new(-z * w, w * (1.0 - z * z).sqrt());
+                let mu = (lam * dt).exp();
+                [mu.re, -mu.im, mu.im, mu.re]
+            })
+            .collect();
+        let c = [
+            [1.0, 0.3, 0.5, -0.2],
+            [0.4, -0.7, 1.0, 0.6],
+            [-0.3, 0.2, 0.8, 0.9],
+        ];
+        let mut x = vec![0.0; 2 * modes.len()];
+        let mut out: Vec<Vec<f64>> = (0..3).map(|_| Vec::with_capacity(n)).collect();
+        for _ in 0..n {
+            for (ch, row) in c.iter().enumerate() {
+                let y: f64 = row.iter().zip(&x).map(|(a, b)| a * b).sum();
+                out[ch].push(y + 0.02 * gauss());
+            }
+            let mut next = vec![0.0; x.len()];
+            for (m, b) in blocks.iter().enumerate() {
+                let (p, q) = (x[2 * m], x[2 * m + 1]);
+                next[2 * m] = b[0] * p + b[1] * q + gauss();
+                next[2 * m + 1] = b[2] * p + b[3] * q + gauss();
+            }
+            x = next;
+        }
+        out
+    }
+
+    #[test]
+    fn recovers_the_poles_of_a_known_system() {
+        let modes = [(1.5, 0.05), (5.0, 0.1)];
+        let data = synthetic(&modes, 50.0, 100_000, 1);
+        let corr = Correlations::of_segment(&data, 0..100_000, 39);
+        let p = SsiParams {
+            block_rows: 20,
+            min_order: 4,
+            max_order: 4,
+            order_step: 2,
+            lag_offset: 0,
+        };
+        let r = identify_poles(&corr, 50.0, &p).unwrap();
+        let poles = &r.orders[0].1;
+        assert_eq!(poles.len(), 2, "{poles:?}");
+        for ((f, z), pole) in modes.iter().zip(poles) {
+            assert!((pole.frequency_hz / f - 1.0).abs() < 0.01, "{pole:?}");
+            assert!((pole.damping_ratio / z - 1.0).abs() < 0.1, "{pole:?}");
+        }
+        // Order 4 explains the correlations: the fifth singular value is small.
+        assert!(r.singular_values[4] < 0.05 * r.singular_values[3]);
+    }
+
+    #[test]
+    fn mac_is_one_for_scaled_shapes_and_zero_for_orthogonal_ones() {
+        let a = [Complex::new(1.0, 0.0), Complex::new(0.0, 2.0)];
+        let b = a.map(|v| v * Complex::new(0.3, -1.2));
+        assert!((mac(&a, &b) - 1.0).abs() < 1e-12);
+        assert!(mac(&a, &[Complex::new(0.0, 2.0), Complex::new(1.0, 0.0)]) < 1e-12);
+    }
+}

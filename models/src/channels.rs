@@ -1,0 +1,89 @@
+//! Multichannel records: equally sampled signals with named channels, the input of modal
+//! identification. Channel names carry their meaning (see [`ChannelRole`]); units are SI.
+
+use crate::Corner;
+
+/// What a channel measures, from its name: `acc_FL` … `acc_RR` (body-corner vertical
+/// acceleration above each suspension mount, m/s²), `z` (camera vertical displacement, m),
+/// `pitch` and `roll` (rad). Anything else is kept as [`ChannelRole::Other`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ChannelRole {
+    CornerAcceleration(Corner),
+    CameraZ,
+    Pitch,
+    Roll,
+    Other,
+}
+
+impl ChannelRole {
+    pub fn from_name(name: &str) -> Self {
+        match name {
+            "z" => ChannelRole::CameraZ,
+            "pitch" => ChannelRole::Pitch,
+            "roll" => ChannelRole::Roll,
+            _ => name
+                .strip_prefix("acc_")
+                .and_then(Corner::parse)
+                .map_or(ChannelRole::Other, ChannelRole::CornerAcceleration),
+        }
+    }
+
+    pub fn name(self) -> String {
+        match self {
+            ChannelRole::CornerAcceleration(c) => format!("acc_{c}"),
+            ChannelRole::CameraZ => "z".into(),
+            ChannelRole::Pitch => "pitch".into(),
+            ChannelRole::Roll => "roll".into(),
+            ChannelRole::Other => "other".into(),
+        }
+    }
+}
+
+/// The channel sets bumpstop knows by name.
+pub const CORNER_ACCELERATIONS: [&str; 4] = ["acc_FL", "acc_FR", "acc_RL", "acc_RR"];
+pub const CAMERA_RIGID_BODY: [&str; 3] = ["z", "pitch", "roll"];
+
+/// Equally sampled channels, `data[c][k]` is channel c at time `start_s + k / rate_hz`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ChannelRecord {
+    pub rate_hz: f64,
+    pub start_s: f64,
+    pub names: Vec<String>,
+    pub data: Vec<Vec<f64>>,
+}
+
+impl ChannelRecord {
+    pub fn len(&self) -> usize {
+        self.data.first().map_or(0, Vec::len)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    pub fn roles(&self) -> Vec<ChannelRole> {
+        self.names
+            .iter()
+            .map(|n| ChannelRole::from_name(n))
+            .collect()
+    }
+
+    /// The named channels, in the order given; `None` names the first one missing.
+    pub fn select(&self, names: &[&str]) -> Result<ChannelRecord, String> {
+        let mut data = Vec::new();
+        for n in names {
+            let i = self
+                .names
+                .iter()
+                .position(|m| m == n)
+                .ok_or_else(|| n.to_string())?;
+            data.push(self.data[i].clone());
+        }
+        Ok(ChannelRecord {
+            rate_hz: self.rate_hz,
+            start_s: self.start_s,
+            names: names.iter().map(|n| n.to_string()).collect(),
+            data,
+        })
+    }
+}

@@ -1,0 +1,165 @@
+//! The reference model driven over a scenario's road: the channels a perfect sensor set would
+//! record (body-corner accelerations, camera vertical displacement, pitch, roll), optionally with
+//! white measurement noise. Cheap data with an exact answer, for tests and users.
+
+use std::f64::consts::PI;
+
+use nalgebra::DVector;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::channels::{CAMERA_RIGID_BODY, CORNER_ACCELERATIONS, ChannelRecord};
+use crate::reference::NDOF;
+use crate::{ModelError, Scenario};
+
+/// Measurement noise added to every channel: Gaussian, white, standard deviation `fraction` ×
+/// the channel's own standard deviation, drawn from a ChaCha8 stream seeded by `seed`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Noise {
+    pub fraction: f64,
+    pub seed: u64,
+}
+
+/// Simulates the scenario's reference model over its road for its duration (physics at the
+/// scenario's timestep, zero-order hold on the tire inputs) and samples the channels at `rate_hz`,
+/// which must divide the physics rate.
+pub fn linear_road_record(
+    s: &Scenario,
+    rate_hz: f64,
+    noise: Option<Noise>,
+) -> Result<ChannelRecord, ModelError> {
+    let dt = s.sim.timestep_s;
+    let every = 1.0 / (rate_hz * dt);
+    if !(rate_hz > 0.0 && (every - every.round()).abs() < 1e-9 && every.round() >= 1.0) {
+        return Err(ModelError::invalid(
+            "--rate",
+            "rate_hz",
+            format!(
+                "expected a rate dividing the physics rate ({} Hz), got {rate_hz}",
+                1.0 / dt
+            ),
+        ));
+    }
+    let every = every.round() as usize;
+    let car = s.reference();
+    let ss = car.state_space();
+    let (phi, gamma) = ss.discretise(dt);
+    let mount = s.camera.mount(&s.vehicle);
+    let mut x = DVector::zeros(2 * NDOF);
+    let mut data = vec![Vec::new(); CORNER_ACCELERATIONS.len() + CAMERA_RIGID_BODY.len()];
+    for k in 0..s.steps() {
+        let u = DVector::from_column_slice(&s.wheel_inputs_m(s.speed_mps * k as f64 * dt));
+        if k % every == 0 {
+            let xdot = &ss.a * &x + &ss.b * &u;
+            let (q, qdd) = (x.rows(0, NDOF), xdot.rows(NDOF, NDOF));
+            for (c, corner) in car.corners.iter().enumerate() {
+                data[c].push(qdd[0] - corner.x_m * qdd[1] + corner.y_m * qdd[2]);
+            }
+            data[4].push(q[0] - mount.x_m * q[1]);
+            data[5].push(q[1]);
+            data[6].push(q[2]);
+        }
+        x = &phi * &x + &gamma * &u;
+    }
+    if let Some(n) = noise {
+        let mut rng = ChaCha8Rng::seed_from_u64(n.seed);
+        for channel in &mut data {
+            let mean = channel.iter().sum::<f64>() / channel.len() as f64;
+            let std = (channel.iter().map(|v| (v - mean).powi(2)).sum::<f64>()
+                / channel.len() as f64)
+                .sqrt();
+            for v in channel.iter_mut() {
+                // Box–Muller: two uniforms give one standard normal.
+                let (u1, u2): (f64, f64) =
+                    (rng.random::<f64>().max(f64::MIN_POSITIVE), rng.random());
+                *v += n.fraction * std * (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos();
+            }
+        }
+    }
+    Ok(ChannelRecord {
+        rate_hz,
+        start_s: 0.0,
+        names: CORNER_ACCELERATIONS
+            .iter()
+            .chain(CAMERA_RIGID_BODY.iter())
+            .map(|n| n.to_string())
+            .collect(),
+        data,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn channels_are_consistent_with_each_other() {
+        let s = Scenario::from_toml(
+            "speed_kmh = 20.0\nduration_s = 20.0\n[road]\nclass = \"B\"\nseed = 3\n",
+            "t",
+        )
+        .unwrap();
+        let r = linear_road_record(&s, 100.0, None).unwrap();
+        assert_eq!(
+            r.names,
+            ["acc_FL", "acc_FR", "acc_RL", "acc_RR", "z", "pitch", "roll"]
+        );
+        assert_eq!(r.len(), 2000);
+        // The camera's vertical acceleration (second difference of z) must agree with the corner
+        // accelerations interpolated to mid-wheelbase on the centreline.
+        let v = &s.vehicle;
+        let mount = s.camera.mount(v);
+        let (a, b) = (v.cg_to_front_axle_m, v.cg_to_rear_axle_m());
+        let w_front = (mount.x_m + b) / (a + b);
+        let dt = 0.01;
+        let mut worst: f64 = 0.0;
+        let mut scale: f64 = 0.0;
+        for k in 500..1999 {
+            let zdd = (r.data[4][k + 1] - 2.0 * r.data[4][k] + r.data[4][k - 1]) / (dt * dt);
+            let front = (r.data[0][k] + r.data[1][k]) / 2.0;
+            let rear = (r.data[2][k] + r.data[3][k]) / 2.0;
+            let interp = w_front * front + (1.0 - w_front) * rear;
+            worst = worst.max((zdd - interp).abs());
+            scale = scale.max(interp.abs());
+        }
+        // A second difference at 100 Hz errs by (ω·dt)²/12 ≈ 5 % at the 12 Hz wheel hop.
+        assert!(worst < 0.05 * scale, "worst {worst} of {scale}");
+        assert!(
+            linear_road_record(&s, 300.0, None).is_err(),
+            "300 Hz does not divide 1 kHz"
+        );
+    }
+
+    #[test]
+    fn noise_has_the_requested_size() {
+        let s = Scenario::from_toml(
+            "speed_kmh = 20.0\nduration_s = 30.0\n[road]\nclass = \"B\"\nseed = 3\n",
+            "t",
+        )
+        .unwrap();
+        let clean = linear_road_record(&s, 100.0, None).unwrap();
+        let noisy = linear_road_record(
+            &s,
+            100.0,
+            Some(Noise {
+                fraction: 0.05,
+                seed: 9,
+            }),
+        )
+        .unwrap();
+        for c in 0..clean.names.len() {
+            let d: Vec<f64> = clean.data[c]
+                .iter()
+                .zip(&noisy.data[c])
+                .map(|(a, b)| b - a)
+                .collect();
+            let rms = |x: &[f64]| (x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64).sqrt();
+            let ratio = rms(&d) / rms(&clean.data[c]);
+            assert!(
+                (0.045..0.055).contains(&ratio),
+                "{}: {ratio}",
+                clean.names[c]
+            );
+        }
+    }
+}
