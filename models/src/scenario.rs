@@ -179,18 +179,7 @@ impl Scenario {
 
     pub fn from_toml(text: &str, origin: &str) -> Result<Self, ModelError> {
         let file: ScenarioFile = config::from_toml(text, origin)?;
-        let vehicle = VehicleParams::preset(&file.preset)
-            .map_err(|_| {
-                ModelError::invalid(
-                    origin,
-                    "preset",
-                    format!(
-                        "unknown preset `{}`, expected one of {}",
-                        file.preset,
-                        VehicleParams::preset_names().join(", ")
-                    ),
-                )
-            })?
+        let vehicle = VehicleParams::preset_in(&file.preset, origin)?
             .with_overrides(&file.vehicle, origin)?;
         let faults = file
             .faults

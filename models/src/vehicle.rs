@@ -132,11 +132,16 @@ impl VehicleParams {
         PRESETS.iter().map(|(n, _)| *n).collect()
     }
 
-    /// An embedded preset by name (`default`, `paper-verbatim`).
+    /// An embedded preset by name (`default`, `paper-verbatim`), asked for by `--preset`.
     pub fn preset(name: &str) -> Result<Self, ModelError> {
+        Self::preset_in(name, "--preset")
+    }
+
+    /// An embedded preset named in `origin` (a file, or a flag), which error messages cite.
+    pub fn preset_in(name: &str, origin: &str) -> Result<Self, ModelError> {
         let (_, text) = PRESETS.iter().find(|(n, _)| *n == name).ok_or_else(|| {
             ModelError::invalid(
-                "--preset",
+                origin,
                 "preset",
                 format!(
                     "unknown preset `{name}`, expected one of {}",
