@@ -1,6 +1,8 @@
 //! Shared helpers of bumpstop's end-to-end tests: build scenarios, run the real simulator, pair
 //! its modes and responses with the reference model's.
 
+pub mod exact_correlation;
+
 use bumpstop_models::Scenario;
 use bumpstop_sensors::{Record, Simulation};
 

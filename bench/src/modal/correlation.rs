@@ -68,6 +68,19 @@ impl Correlations {
             .for_each(|(a, b)| *a += b);
     }
 
+    /// Correlations given exactly (R_k as l×l matrices, k = 0..=max_lag), e.g. from a model.
+    pub fn set_exact(&mut self, lags: &[nalgebra::DMatrix<f64>]) {
+        let l = self.channels;
+        for (k, m) in lags.iter().enumerate().take(self.max_lag + 1) {
+            for a in 0..l {
+                for b in 0..l {
+                    self.sums[(k * l + a) * l + b] = m[(a, b)];
+                }
+            }
+            self.counts[k] = 1.0;
+        }
+    }
+
     /// R_k[a][b], the average over all accumulated products.
     pub fn at(&self, k: usize, a: usize, b: usize) -> f64 {
         self.sums[(k * self.channels + a) * self.channels + b] / self.counts[k]

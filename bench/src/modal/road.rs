@@ -11,13 +11,16 @@
 //!
 //! For t ≥ τ every term is a proper modal decay again, so the road-corrected pass builds its
 //! Toeplitz matrix from lags ≥ τ only ([`super::ssi::SsiParams::lag_offset`] = ⌈τ·fs⌉), where the
-//! factorisation T = O·A^{offset}·Γ holds. Measured on the reference model's class-B responses at
-//! 20 km/h (1200 s, corner accelerations), this moves pitch from +18 % to within about 2 % and
-//! roll from +20 % to within about 4 %. The price is variance: the correlations beyond τ are
+//! factorisation T = O·A^{offset}·Γ holds. (Below τ the correlations are also exactly those of a
+//! linear system, one with every pole λ and its mirror −λ*: SSI at twice the order finds both.)
+//!
+//! Checked on exact correlations of the reference car with a delayed rear input
+//! (`tests/road_correction.rs`): plain SSI errs by 15 % on the body modes, lags ≥ τ give every
+//! mode to 1e-6. On estimated correlations the price is variance: the correlations beyond τ are
 //! weaker, and on 120 s records the corrected pass does not yet find the body modes reliably.
-//! A second, unremoved departure from whiteness is the road spectrum itself: band-limited
-//! (ISO's 0.011–2.83 cycles/m) and seen through the rigid-wheel envelope, it is not a rational
-//! spectrum, and SSI answers it with lightly damped spurious poles near the band edge.
+//! Measured on ISO 8608 responses, a second departure from whiteness remains: the band-limited
+//! road spectrum (0.011–2.83 cycles/m, a brick wall at 15.7 Hz at 20 km/h) seen through the
+//! rigid-wheel envelope is not rational, and SSI answers it with lightly damped spurious poles.
 
 /// What the bench knows about the excitation.
 #[derive(Debug, Clone, Copy, PartialEq)]

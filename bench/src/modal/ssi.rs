@@ -104,10 +104,11 @@ pub fn identify_poles(
         if singular_values[n - 1] <= singular_values[0] * 1e-13 {
             break;
         }
-        let chol = g
-            .submatrix(0, 0, n, n)
-            .llt(Side::Lower)
-            .map_err(|e| ModalError::Numerical(format!("order {n}: {e:?}")))?;
+        // G_n stops being numerically positive definite once U↑'s leading columns are nearly
+        // dependent: the orders beyond carry no more information, so the diagram ends there.
+        let Ok(chol) = g.submatrix(0, 0, n, n).llt(Side::Lower) else {
+            break;
+        };
         let x = chol.solve(h.submatrix(0, 0, n, n));
         let sq: Vec<f64> = (0..n).map(|k| singular_values[k].sqrt()).collect();
         let a = Mat::<f64>::from_fn(n, n, |r, c| x[(r, c)] * sq[c] / sq[r]);
