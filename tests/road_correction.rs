@@ -5,7 +5,10 @@
 //! derivation in `bench/src/modal/road.rs` says.
 
 use bumpstop::modal::correlation::Correlations;
-use bumpstop::modal::ssi::{Pole, SsiParams, identify_poles};
+use bumpstop::modal::labels::Projection;
+use bumpstop::modal::ssi::{Pole, SsiParams, identify_poles, mac};
+use bumpstop_models::Corner;
+use bumpstop_models::channels::ChannelRole;
 use bumpstop_models::{FullCar, Mode, VehicleParams};
 use bumpstop_tests::exact_correlation::delayed_road_correlations;
 
@@ -66,10 +69,27 @@ fn plain_ssi_is_biased_by_the_delayed_rear_input() {
 }
 
 #[test]
-fn lags_from_the_delay_on_give_the_exact_modes() {
+fn lags_from_the_delay_on_give_the_exact_modes_and_shapes() {
     let found = poles(DELAY, 40, 14);
-    for m in car().modes() {
+    let c = car();
+    let projection = Projection {
+        car: c.clone(),
+        camera_x_m: 0.0,
+    };
+    let roles: Vec<ChannelRole> = Corner::ALL
+        .iter()
+        .map(|&k| ChannelRole::CornerAcceleration(k))
+        .collect();
+    for m in c.modes() {
         let p = nearest(&found, &m, 1.0);
+        // Corner displacements and corner accelerations share shapes (a factor λ² apart).
+        let reference = projection.on_channels(&m, &roles).unwrap();
+        assert!(
+            mac(&p.shape, &reference) > 0.9999,
+            "{}: MAC {}",
+            m.label.name(),
+            mac(&p.shape, &reference)
+        );
         assert!(
             (p.frequency_hz / m.frequency_hz - 1.0).abs() < 1e-6,
             "{}: {p:?}",

@@ -124,6 +124,38 @@ pub enum BenchCommand {
     Physics(BenchPhysicsArgs),
     /// Time of one identification: 600 s x 4 channels at 100 Hz, 40 block rows, orders to 80
     Ssi(BenchSsiArgs),
+    /// Accuracy of modal identification over seeded class-B roads (reference model, plain and road-corrected)
+    Modal(BenchModalArgs),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ChannelSetArg {
+    /// Body-corner vertical accelerations acc_FL … acc_RR
+    Corners,
+    /// Camera vertical displacement, pitch and roll
+    Camera,
+}
+
+#[derive(Debug, Args)]
+pub struct BenchModalArgs {
+    /// Number of seeded roads
+    #[arg(long, default_value_t = 20)]
+    pub seeds: u64,
+    /// Record length per road, seconds
+    #[arg(long, default_value_t = 120.0)]
+    pub duration_s: f64,
+    /// Speed, km/h
+    #[arg(long, default_value_t = 20.0)]
+    pub speed_kmh: f64,
+    /// White measurement noise as a fraction of each channel's standard deviation
+    #[arg(long, default_value_t = 0.05)]
+    pub noise: f64,
+    /// Channel set
+    #[arg(long, value_enum, default_value = "corners")]
+    pub channels: ChannelSetArg,
+    /// Print the figures as JSON
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]

@@ -3,5 +3,6 @@
 
 #[cfg(feature = "sim")]
 pub mod demo;
+pub mod modal_validation;
 #[cfg(feature = "sim")]
 pub mod physics;

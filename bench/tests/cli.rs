@@ -342,3 +342,25 @@ fn identify_rejects_bad_records_naming_the_file_and_channel() {
     ]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("--channels: `zz` is not a column"));
 }
+
+#[test]
+fn modal_campaign_reports_plain_and_corrected_for_every_exact_mode() {
+    let o = bumpstop(&[
+        "bench",
+        "modal",
+        "--seeds",
+        "2",
+        "--duration-s",
+        "60",
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let rows = v["modes"].as_array().unwrap();
+    assert_eq!(rows.len(), 14, "7 exact modes x 2 methods");
+    assert!(
+        rows.iter()
+            .all(|r| r["seeds"] == 2 && r["found"].as_u64().unwrap() <= 2)
+    );
+    let o = bumpstop(&["bench", "modal", "--seeds", "0"]);
+    assert_eq!(o.status.code(), Some(1));
+}

@@ -122,8 +122,9 @@ mod tests {
             worst = worst.max((zdd - interp).abs());
             scale = scale.max(interp.abs());
         }
-        // A second difference at 100 Hz errs by (ω·dt)²/12 ≈ 5 % at the 12 Hz wheel hop.
-        assert!(worst < 0.05 * scale, "worst {worst} of {scale}");
+        // A second difference at 100 Hz errs by (ω·dt)²/12: 5 % at the 12 Hz wheel hop, 8 % at
+        // the 16 Hz the envelope still lets through.
+        assert!(worst < 0.1 * scale, "worst {worst} of {scale}");
         assert!(
             linear_road_record(&s, 300.0, None).is_err(),
             "300 Hz does not divide 1 kHz"

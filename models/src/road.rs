@@ -8,12 +8,11 @@ use std::f64::consts::PI;
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rustfft::{FftPlanner, num_complex::Complex};
 use serde::{Deserialize, Serialize};
 
 /// ISO 8608 reference spatial frequency n0, cycles/m.
 pub const N0_CYCLES_PER_M: f64 = 0.1;
-/// Band of spatial frequencies a profile carries (ISO 8608's 0.011–2.83 cycles/m).
+/// ISO 8608's band of spatial frequencies, 0.011–2.83 cycles/m; profiles follow Gd(n) over it.
 pub const BAND_CYCLES_PER_M: (f64, f64) = (0.011, 2.83);
 
 /// ISO 8608 road class, A (best) to H.
@@ -74,32 +73,38 @@ pub struct RandomProfile {
 const FADE_IN_M: f64 = 5.0;
 
 impl RandomProfile {
-    /// Generates `length_m` of road from `start_m` with samples every `step_m`. Each track is a
-    /// sum of harmonics at the FFT frequencies k/(N·step) within [`BAND_CYCLES_PER_M`], amplitude
-    /// √(2·Gd(n)·Δn), phase uniform from a ChaCha8 stream seeded by `seed` (left and right drawn
-    /// from independent streams).
+    /// Generates `length_m` of road from `start_m` with samples every `step_m`. Each track is
+    /// spatially filtered white noise, dh/dx = −a·h + b·ξ(x), whose one-sided PSD
+    /// 2·b² / (a² + 4π²n²) is Gd(n0)·(n/n0)⁻² for n ≫ a/2π with b² = 2π²·Gd(n0)·n0²; the corner
+    /// a/2π is the ISO band's lower edge, 0.011 cycles/m (−5 % at 0.05 cycles/m). Sampled exactly
+    /// (an AR(1) recursion with the process's own step correlation), from a ChaCha8 stream seeded
+    /// by `seed` (left and right independent). Unlike a sum of harmonics cut at the band's upper
+    /// edge, the spectrum has no brick wall: a rational spectrum, like a real road's roughness
+    /// continuing to short wavelengths, which the tire envelope then filters.
     pub fn generate(class: RoadClass, seed: u64, start_m: f64, length_m: f64, step_m: f64) -> Self {
         let n = ((length_m / step_m).ceil() as usize + 1).max(16);
+        let a = 2.0 * PI * BAND_CYCLES_PER_M.0;
+        let b2 = 2.0 * PI * PI * class.gd_n0_m3() * N0_CYCLES_PER_M * N0_CYCLES_PER_M;
+        let phi = (-a * step_m).exp();
+        let stationary_sd = (b2 / (2.0 * a)).sqrt();
+        let innovation_sd = stationary_sd * (1.0 - phi * phi).sqrt();
         let track = |stream: u64| {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             rng.set_stream(stream);
-            let dn = 1.0 / (n as f64 * step_m);
-            let mut spectrum = vec![Complex::new(0.0, 0.0); n];
-            for k in 1..n.div_ceil(2) {
-                let freq = k as f64 * dn;
-                let phase = 2.0 * PI * rng.random::<f64>();
-                if freq < BAND_CYCLES_PER_M.0 || freq > BAND_CYCLES_PER_M.1 {
-                    continue;
-                }
-                let amplitude = (2.0 * class.psd_m3(freq) * dn).sqrt();
-                spectrum[k] = Complex::from_polar(amplitude / 2.0, phase);
-                spectrum[n - k] = spectrum[k].conj();
-            }
-            FftPlanner::new().plan_fft_inverse(n).process(&mut spectrum);
-            spectrum
-                .iter()
-                .enumerate()
-                .map(|(i, c)| c.re * fade_in(i as f64 * step_m))
+            let mut gauss = move || {
+                // Box–Muller: two uniforms give one standard normal.
+                let (u1, u2): (f64, f64) =
+                    (rng.random::<f64>().max(f64::MIN_POSITIVE), rng.random());
+                (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos()
+            };
+            // Start in the stationary distribution, then fade in from flat.
+            let mut h = stationary_sd * gauss();
+            (0..n)
+                .map(|i| {
+                    let v = h * fade_in(i as f64 * step_m);
+                    h = phi * h + innovation_sd * gauss();
+                    v
+                })
                 .collect::<Vec<f64>>()
         };
         Self {
@@ -214,6 +219,7 @@ impl Road {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rustfft::{FftPlanner, num_complex::Complex};
 
     /// Welch estimate of the one-sided PSD of `x` (spacing `dx`) with Hann windows, 50 % overlap.
     fn welch_psd(x: &[f64], dx: f64, segment: usize) -> Vec<(f64, f64)> {
@@ -249,7 +255,8 @@ mod tests {
         for track in [&p.left_m, &p.right_m] {
             let psd = welch_psd(&track[(FADE_IN_M / dx) as usize..], dx, 4096);
             // Compare in octave bands from 0.05 to 2 cycles/m: each band averages enough lines
-            // that the Welch scatter is a few per cent, so ±20 % is a genuine spectral check.
+            // that the Welch scatter is a few per cent, so ±20 % is a genuine spectral check
+            // (the generator's corner at 0.011 cycles/m costs 5 % at the lowest band's edge).
             let mut lo = 0.05;
             while lo < 2.0 {
                 let hi = (lo * 2.0f64).min(2.0);

@@ -10,10 +10,109 @@ use crate::cli::BenchCommand;
 pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
     match command {
         BenchCommand::Ssi(a) => ssi(a, out),
+        BenchCommand::Modal(a) => modal(a, out),
         BenchCommand::Physics(_) => anyhow::bail!(
             "bench physics: this bumpstop was built without the `sim` feature (MuJoCo)"
         ),
     }
+}
+
+/// Accuracy campaign: identification on the reference model's responses to seeded roads.
+fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
+    use bumpstop_models::channels::{CAMERA_RIGID_BODY, CORNER_ACCELERATIONS};
+
+    use crate::cli::ChannelSetArg;
+    use crate::harness::modal_validation::{Campaign, run};
+    if !(args.duration_s.is_finite()
+        && args.duration_s > 0.0
+        && args.speed_kmh.is_finite()
+        && args.speed_kmh > 0.0)
+    {
+        anyhow::bail!("--duration-s and --speed-kmh: expected numbers > 0");
+    }
+    if args.seeds == 0 {
+        anyhow::bail!("--seeds: expected at least 1");
+    }
+    let channels: Vec<String> = match args.channels {
+        ChannelSetArg::Corners => CORNER_ACCELERATIONS.iter().map(|s| s.to_string()).collect(),
+        ChannelSetArg::Camera => CAMERA_RIGID_BODY.iter().map(|s| s.to_string()).collect(),
+    };
+    let campaign = Campaign {
+        scenario_toml: format!(
+            "speed_kmh = {}\nduration_s = {}\n[road]\nclass = \"B\"\nseed = 1\n",
+            args.speed_kmh, args.duration_s
+        ),
+        seeds: args.seeds,
+        noise_fraction: args.noise,
+        channels: channels.clone(),
+    };
+    let rows = run(&campaign)?;
+    if args.json {
+        writeln!(
+            out,
+            "{}",
+            serde_json::to_string_pretty(
+                &serde_json::json!({ "channels": channels, "modes": rows })
+            )?
+        )?;
+        return Ok(());
+    }
+    writeln!(
+        out,
+        "modal identification on {} class-B roads, {} s at {} km/h, {} % noise, channels {}",
+        args.seeds,
+        args.duration_s,
+        args.speed_kmh,
+        args.noise * 100.0,
+        channels.join(", ")
+    )?;
+    writeln!(
+        out,
+        "{:<15} {:<13} {:>9} {:>7} {:>12} {:>9} {:>9} {:>12} {:>8}",
+        "method",
+        "mode",
+        "exact Hz",
+        "found",
+        "mean f err",
+        "f err sd",
+        "coverage",
+        "mean ζ err",
+        "min MAC"
+    )?;
+    for r in rows {
+        if r.found == 0 {
+            writeln!(
+                out,
+                "{:<15} {:<13} {:>9.3} {:>4}/{:<2} {:>12} {:>9} {:>9.2} {:>12} {:>8}",
+                format!("{:?}", r.method).to_lowercase(),
+                r.label,
+                r.exact_frequency_hz,
+                0,
+                r.seeds,
+                "-",
+                "-",
+                0.0,
+                "-",
+                "-"
+            )?;
+            continue;
+        }
+        writeln!(
+            out,
+            "{:<15} {:<13} {:>9.3} {:>4}/{:<2} {:>11.2}% {:>8.2}% {:>9.2} {:>11.1}% {:>8.3}",
+            format!("{:?}", r.method).to_lowercase(),
+            r.label,
+            r.exact_frequency_hz,
+            r.found,
+            r.seeds,
+            r.mean_frequency_error * 100.0,
+            r.frequency_error_sd * 100.0,
+            r.coverage,
+            r.mean_damping_error * 100.0,
+            r.min_mac
+        )?;
+    }
+    Ok(())
 }
 
 /// The SSI benchmark of the modal-identification issue: 600 s × 4 channels at 100 Hz (the
@@ -97,6 +196,7 @@ pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
     let args = match command {
         BenchCommand::Physics(a) => a,
         BenchCommand::Ssi(a) => return ssi(a, out),
+        BenchCommand::Modal(a) => return modal(a, out),
     };
     let scenario = Scenario::load(&args.scenario)?;
     let seconds = args.seconds.unwrap_or(scenario.duration_s);

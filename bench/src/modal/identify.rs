@@ -192,6 +192,10 @@ fn plain_plan(record: &ChannelRecord, cfg: &IdentifyConfig) -> Vec<BandPlan> {
     }]
 }
 
+/// The two consistent views of a delayed-input record (see [`super::road`]): lags at or beyond
+/// the delay (proper modal decays), and lags below it (decays plus their mirror images, so twice
+/// the order; the mirrored poles have negative damping and are rejected as inadmissible). The
+/// first resolves the slow body modes best, the second the fast wheel-hop modes and bounce.
 fn corrected_plan(
     record: &ChannelRecord,
     cfg: &IdentifyConfig,
@@ -204,12 +208,48 @@ fn corrected_plan(
             "road delay wheelbase/speed must be positive, got {tau} s"
         )));
     }
-    // Every lag of the Toeplitz matrix at or beyond the front-rear delay.
     let offset = (tau * fs).ceil() as usize;
-    let mut plan = plain_plan(record, cfg).remove(0);
-    plan.name = "full, lags from the front-rear delay on";
-    plan.ssi.lag_offset = offset;
-    Ok(vec![plan])
+    let mut beyond = plain_plan(record, cfg).remove(0);
+    beyond.name = "lags beyond the front-rear delay";
+    beyond.ssi.lag_offset = offset;
+    let mut plans = vec![beyond];
+    let l = record.data.len();
+    let rows = (offset.saturating_sub(1) / 2).min(cfg.ssi.block_rows);
+    if rows >= 3 {
+        let mut below = plain_plan(record, cfg).remove(0);
+        below.name = "lags below the front-rear delay";
+        below.ssi.block_rows = rows;
+        below.ssi.max_order = (2 * cfg.ssi.max_order).min(rows * l - l);
+        plans.push(below);
+    }
+    Ok(plans)
+}
+
+/// Where several bands found the same mode (frequency within 5 %, MAC ≥ 0.8), keeps the estimate
+/// with the smaller jackknife standard error (the cluster spread where the jackknife is missing).
+fn keep_best_of_duplicates(modes: Vec<IdentifiedMode>) -> Vec<IdentifiedMode> {
+    let score = |m: &IdentifiedMode| {
+        let s = if m.frequency_std_hz.is_finite() && m.frequency_std_hz > 0.0 {
+            m.frequency_std_hz
+        } else {
+            m.cluster_frequency_spread_hz + 1e-9
+        };
+        s / m.frequency_hz
+    };
+    let mut order: Vec<usize> = (0..modes.len()).collect();
+    order.sort_by(|&a, &b| score(&modes[a]).total_cmp(&score(&modes[b])));
+    let mut kept: Vec<IdentifiedMode> = Vec::new();
+    for i in order {
+        let m = &modes[i];
+        let duplicate = kept.iter().any(|k| {
+            (k.frequency_hz - m.frequency_hz).abs() <= 0.05 * m.frequency_hz
+                && mac(&k.shape_values, &m.shape_values) >= 0.8
+        });
+        if !duplicate {
+            kept.push(m.clone());
+        }
+    }
+    kept
 }
 
 /// Correlations per segment of a band's data.
@@ -288,6 +328,9 @@ fn run_pass(
             band_hz: plan.band_hz,
             diagram,
         });
+    }
+    if method == Method::RoadCorrected {
+        modes = keep_best_of_duplicates(modes);
     }
     modes.sort_by(|a, b| a.frequency_hz.total_cmp(&b.frequency_hz));
     if let Some(projected) = exact

@@ -2,9 +2,13 @@
 //! the measured channels, and rigid-body shapes projected onto the four body corners.
 //!
 //! Rule: a cluster and an exact mode are candidates if their MAC is at least [`MIN_LABEL_MAC`]
-//! and their frequencies are within a factor 1.6 of each other (faults move modes by tens of per
-//! cent, not by factors); the candidate pairs with the highest MAC are taken first, one label per
-//! mode. A cluster without a candidate stays unlabelled.
+//! and their frequencies are within a factor [`MAX_FREQUENCY_RATIO`] of each other (faults move
+//! modes by up to a few tens of per cent); candidate pairs are taken best score first, score =
+//! MAC − 2·|ln(f/f_exact)|, one label per mode. Frequency weighs in because shapes alone cannot
+//! tell the modes of this car apart: on the body corners the wheel-hop shapes are nearly
+//! collinear with the body modes' (MAC ≈ 0.99 between roll and an anti-phase hop mode), and
+//! pitch and roll, 1.3 % apart in frequency, come out of finite records as mixtures of the two.
+//! A cluster without a candidate stays unlabelled.
 
 use bumpstop_models::channels::ChannelRole;
 use bumpstop_models::{FullCar, Mode, ModeLabel};
@@ -12,7 +16,8 @@ use nalgebra::Complex;
 
 use super::ssi::mac;
 
-pub const MIN_LABEL_MAC: f64 = 0.8;
+pub const MIN_LABEL_MAC: f64 = 0.6;
+pub const MAX_FREQUENCY_RATIO: f64 = 1.35;
 
 /// Geometry needed to put 7-DOF shapes on channels: the car and the camera's x from the CG.
 #[derive(Debug, Clone)]
@@ -70,17 +75,17 @@ pub fn assign(
     let mut pairs = Vec::new();
     for (i, (f, shape)) in identified.iter().enumerate() {
         for (j, m) in exact.iter().enumerate() {
-            let ratio = f / m.frequency_hz;
+            let log_ratio = (f / m.frequency_hz).ln().abs();
             let value = mac(shape, &projected[j]);
-            if value >= MIN_LABEL_MAC && (1.0 / 1.6..=1.6).contains(&ratio) {
-                pairs.push((value, i, j));
+            if value >= MIN_LABEL_MAC && log_ratio <= MAX_FREQUENCY_RATIO.ln() {
+                pairs.push((value - 2.0 * log_ratio, value, i, j));
             }
         }
     }
     pairs.sort_by(|a, b| b.0.total_cmp(&a.0));
     let mut out = vec![None; identified.len()];
     let mut taken = vec![false; exact.len()];
-    for (value, i, j) in pairs {
+    for (_, value, i, j) in pairs {
         if out[i].is_none() && !taken[j] {
             out[i] = Some((exact[j].label, value));
             taken[j] = true;

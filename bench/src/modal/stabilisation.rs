@@ -21,9 +21,9 @@ pub struct StabilityCriteria {
 impl Default for StabilityCriteria {
     fn default() -> Self {
         Self {
-            frequency_tol: 0.01,
-            damping_tol: 0.05,
-            min_mac: 0.98,
+            frequency_tol: 0.02,
+            damping_tol: 0.1,
+            min_mac: 0.95,
             max_damping: 0.7,
             band_hz: (0.3, 40.0),
         }

@@ -1,0 +1,118 @@
+//! Closed-loop check of modal identification on the reference model's road responses: many
+//! seeded roads, each identified, every labelled mode compared with the exact one.
+
+use bumpstop_models::linear_run::{Noise, linear_road_record};
+use bumpstop_models::{ModeLabel, Scenario};
+use serde::Serialize;
+
+use crate::modal::ModalError;
+use crate::modal::identify::{IdentifyConfig, Method, identify};
+use crate::modal::labels::Projection;
+use crate::modal::road::RoadKinematics;
+
+/// One campaign: `seeds` roads of the scenario's class at its speed, `duration_s` each.
+#[derive(Debug, Clone)]
+pub struct Campaign {
+    pub scenario_toml: String,
+    pub seeds: u64,
+    pub noise_fraction: f64,
+    pub channels: Vec<String>,
+}
+
+/// How one exact mode fared over the seeds, for one method.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ModeSummary {
+    pub method: Method,
+    pub label: String,
+    pub exact_frequency_hz: f64,
+    pub exact_damping_ratio: f64,
+    /// Seeds in which a mode got this label.
+    pub found: usize,
+    pub seeds: u64,
+    /// Mean and scatter over seeds of f/f_exact − 1.
+    pub mean_frequency_error: f64,
+    pub frequency_error_sd: f64,
+    pub mean_damping_error: f64,
+    pub min_mac: f64,
+    /// Share of seeds whose estimate ± 2 reported standard errors holds the exact frequency.
+    pub coverage: f64,
+}
+
+/// Runs the campaign; the scenario's `[road]` seed is replaced by 1 … seeds.
+pub fn run(c: &Campaign) -> Result<Vec<ModeSummary>, ModalError> {
+    let mut rows: Vec<(Method, ModeLabel, f64, f64, f64, bool)> = Vec::new();
+    let mut exact_modes = Vec::new();
+    for seed in 1..=c.seeds {
+        let text = c
+            .scenario_toml
+            .replace("seed = 1", &format!("seed = {seed}"));
+        let s = Scenario::from_toml(&text, "campaign")
+            .map_err(|e| ModalError::Params(e.to_string()))?;
+        let names: Vec<&str> = c.channels.iter().map(String::as_str).collect();
+        let noise = (c.noise_fraction > 0.0).then_some(Noise {
+            fraction: c.noise_fraction,
+            seed: 10_000 + seed,
+        });
+        let record = linear_road_record(&s, 100.0, noise)
+            .map_err(|e| ModalError::Params(e.to_string()))?
+            .select(&names)
+            .map_err(|m| ModalError::Params(format!("no channel {m}")))?;
+        let exact = s.reference().modes();
+        let projection = Projection {
+            car: s.reference(),
+            camera_x_m: s.camera.mount(&s.vehicle).x_m,
+        };
+        let cfg = IdentifyConfig {
+            road: Some(RoadKinematics {
+                speed_mps: s.speed_mps,
+                wheelbase_m: s.vehicle.wheelbase_m,
+            }),
+            ..IdentifyConfig::default()
+        };
+        for result in identify(&record, &projection, &exact, &cfg)? {
+            for m in &result.modes {
+                let Some(label) = m.label_id else { continue };
+                let e = exact
+                    .iter()
+                    .find(|e| e.label == label)
+                    .expect("labels come from the exact modes");
+                let covered = (m.frequency_hz - e.frequency_hz).abs() <= 2.0 * m.frequency_std_hz;
+                rows.push((
+                    result.method,
+                    label,
+                    m.frequency_hz / e.frequency_hz - 1.0,
+                    m.damping_ratio / e.damping_ratio - 1.0,
+                    m.mac_to_reference.unwrap_or(0.0),
+                    covered,
+                ));
+            }
+        }
+        exact_modes = exact;
+    }
+    let mut out = Vec::new();
+    for method in [Method::Plain, Method::RoadCorrected] {
+        for e in &exact_modes {
+            let r: Vec<_> = rows
+                .iter()
+                .filter(|r| r.0 == method && r.1 == e.label)
+                .collect();
+            let n = r.len().max(1) as f64;
+            let mean = r.iter().map(|r| r.2).sum::<f64>() / n;
+            out.push(ModeSummary {
+                method,
+                label: e.label.name(),
+                exact_frequency_hz: e.frequency_hz,
+                exact_damping_ratio: e.damping_ratio,
+                found: r.len(),
+                seeds: c.seeds,
+                mean_frequency_error: mean,
+                frequency_error_sd: (r.iter().map(|r| (r.2 - mean).powi(2)).sum::<f64>() / n)
+                    .sqrt(),
+                mean_damping_error: r.iter().map(|r| r.3).sum::<f64>() / n,
+                min_mac: r.iter().map(|r| r.4).fold(1.0, f64::min),
+                coverage: r.iter().filter(|r| r.5).count() as f64 / c.seeds as f64,
+            });
+        }
+    }
+    Ok(out)
+}
