@@ -3,7 +3,7 @@
 
 use bumpstop_models::reference::point_displacement_m;
 use bumpstop_sensors::Linearisation;
-use bumpstop_tests::{peak, rms_difference, scenario, simulate};
+use bumpstop_tests::{peak, rms, rms_difference, scenario, simulate};
 
 fn check_modes(case: &str, faults: &str) {
     let s = scenario(&format!("speed_kmh = 20.0\nduration_s = 1.0\n{faults}"));
@@ -113,4 +113,42 @@ fn small_bump_response_matches_the_reference() {
     );
     assert!(peak(&ref_z) > 0.004, "the bump must move the camera");
     assert!(z_error < 0.02 && pitch_error < 0.02);
+}
+
+#[test]
+fn random_road_channels_match_the_reference() {
+    // Class-B road at 20 km/h: the corner accelerometers, camera height, pitch and roll that
+    // MuJoCo records equal the reference model's driven by the tire inputs MuJoCo applied (the
+    // road is rough down to 5 cm: a millimetre of travel lag already changes the inputs).
+    let s = scenario("speed_kmh = 20.0\nduration_s = 20.0\n[road]\nclass = \"B\"\nseed = 4\n");
+    let record = simulate(&s);
+    let mujoco = record.channels(10);
+    let inputs: Vec<[f64; 4]> = record.truth.iter().map(|t| t.road_m).collect();
+    let reference = bumpstop_models::linear_run::linear_record(&s, &inputs, 100.0, None).unwrap();
+    assert_eq!(mujoco.names, reference.names);
+    assert_eq!(mujoco.len(), reference.len());
+    // And the car keeps the scenario's speed, so the reference over the nominal wheel positions
+    // sees the same road too.
+    let nominal = bumpstop_models::linear_run::linear_road_record(&s, 100.0, None).unwrap();
+    let last = record.truth.last().unwrap();
+    assert!(
+        (last.travel_m - s.speed_mps * last.time_s).abs() < 1e-3,
+        "travel {} vs {}",
+        last.travel_m,
+        s.speed_mps * last.time_s
+    );
+    for (c, name) in reference.names.iter().enumerate() {
+        let error = rms_difference(&mujoco.data[c], &reference.data[c]) / rms(&reference.data[c]);
+        let nominal_error =
+            rms_difference(&mujoco.data[c], &nominal.data[c]) / rms(&nominal.data[c]);
+        println!(
+            "{name:7} RMS difference {:.3} % of the channel's RMS ({:.3} % against nominal wheel positions)",
+            error * 100.0,
+            nominal_error * 100.0
+        );
+        assert!(
+            error < 0.02 && nominal_error < 0.05,
+            "{name}: {error} {nominal_error}"
+        );
+    }
 }

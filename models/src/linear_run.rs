@@ -29,6 +29,20 @@ pub fn linear_road_record(
     noise: Option<Noise>,
 ) -> Result<ChannelRecord, ModelError> {
     let dt = s.sim.timestep_s;
+    let inputs: Vec<[f64; 4]> = (0..s.steps())
+        .map(|k| s.wheel_inputs_m(s.speed_mps * k as f64 * dt))
+        .collect();
+    linear_record(s, &inputs, rate_hz, noise)
+}
+
+/// The same for given tire inputs, one per physics step (e.g. those a simulator applied).
+pub fn linear_record(
+    s: &Scenario,
+    inputs_m: &[[f64; 4]],
+    rate_hz: f64,
+    noise: Option<Noise>,
+) -> Result<ChannelRecord, ModelError> {
+    let dt = s.sim.timestep_s;
     let every = 1.0 / (rate_hz * dt);
     if !(rate_hz > 0.0 && (every - every.round()).abs() < 1e-9 && every.round() >= 1.0) {
         return Err(ModelError::invalid(
@@ -47,8 +61,8 @@ pub fn linear_road_record(
     let mount = s.camera.mount(&s.vehicle);
     let mut x = DVector::zeros(2 * NDOF);
     let mut data = vec![Vec::new(); CORNER_ACCELERATIONS.len() + CAMERA_RIGID_BODY.len()];
-    for k in 0..s.steps() {
-        let u = DVector::from_column_slice(&s.wheel_inputs_m(s.speed_mps * k as f64 * dt));
+    for (k, input) in inputs_m.iter().enumerate() {
+        let u = DVector::from_column_slice(input);
         if k % every == 0 {
             let xdot = &ss.a * &x + &ss.b * &u;
             let (q, qdd) = (x.rows(0, NDOF), xdot.rows(NDOF, NDOF));

@@ -45,6 +45,13 @@ pub mod names {
     pub fn truth_hub(c: Corner) -> String {
         format!("truth_hub_{c}")
     }
+    /// Site on the body above a suspension mount (the classic corner vibration sensor).
+    pub fn body_corner(c: Corner) -> String {
+        format!("body_{c}")
+    }
+    pub fn corner_accel(c: Corner) -> String {
+        format!("accel_{c}")
+    }
 
     pub fn wheel(c: Corner) -> String {
         format!("wheel_{c}")
@@ -214,6 +221,14 @@ pub fn scene(s: &Scenario) -> String {
             "    <framepos name=\"{}\" objtype=\"site\" objname=\"{}\"/>",
             names::truth_hub(c),
             names::hub(c)
+        );
+    }
+    for c in Corner::ALL {
+        let _ = writeln!(
+            x,
+            "    <accelerometer name=\"{}\" site=\"{}\"/>",
+            names::corner_accel(c),
+            names::body_corner(c)
         );
     }
     let _ = writeln!(x, "  </sensor>");
@@ -477,6 +492,16 @@ fn write_car(x: &mut String, s: &Scenario, g: &CarGeometry) {
         names::IMU_SITE,
         v3(g.imu_offset)
     );
+    for c in Corner::ALL {
+        let p = &corners[c.index()];
+        let _ = writeln!(
+            x,
+            "      <site name=\"{}\" pos=\"{} {} 0\" size=\"0.02\" group=\"3\"/>",
+            names::body_corner(c),
+            f(p.x_m),
+            f(p.y_m)
+        );
+    }
     for c in Corner::ALL {
         let i = c.index();
         let cp = &corners[i];

@@ -6,10 +6,12 @@
 
 use std::sync::Arc;
 
+use bumpstop_models::channels::{CAMERA_RIGID_BODY, CORNER_ACCELERATIONS, ChannelRecord};
 use bumpstop_models::mjcf::{self, CarGeometry, names, track_of};
+use bumpstop_models::vehicle::GRAVITY_M_PER_S2;
 use bumpstop_models::{Corner, Scenario};
 use mujoco_rs::prelude::*;
-use nalgebra::{Rotation3, Vector3};
+use nalgebra::{Quaternion, Rotation3, UnitQuaternion, Vector3};
 
 /// What can go wrong when building or running a simulation.
 #[derive(Debug, thiserror::Error)]
@@ -45,6 +47,9 @@ pub struct TruthSample {
     pub camera_pos_m: [f64; 3],
     /// Orientation of the rig, world ← rig, as (w, x, y, z).
     pub camera_quat: [f64; 4],
+    /// Vertical (world z) acceleration of the body above each suspension mount, gravity removed
+    /// (FL, FR, RL, RR), from MuJoCo accelerometers there.
+    pub body_corner_accel_m_per_s2: [f64; 4],
 }
 
 impl TruthSample {
@@ -71,6 +76,47 @@ pub struct Record {
     pub imu: Vec<ImuSample>,
 }
 
+impl Record {
+    /// The truth as a channel record for modal identification, every `every`-th physics step:
+    /// body-corner accelerations, camera vertical displacement from its start, pitch, roll (the
+    /// channels of [`bumpstop_models::linear_run::linear_road_record`]).
+    pub fn channels(&self, every: usize) -> ChannelRecord {
+        let every = every.max(1);
+        let picked: Vec<&TruthSample> = self.truth.iter().step_by(every).collect();
+        let start = self.truth.first().copied();
+        let dt = match self.truth.get(1) {
+            Some(t) => t.time_s - self.truth[0].time_s,
+            None => 1.0,
+        };
+        let mut data: Vec<Vec<f64>> = (0..4)
+            .map(|i| {
+                picked
+                    .iter()
+                    .map(|t| t.body_corner_accel_m_per_s2[i])
+                    .collect()
+            })
+            .collect();
+        data.push(
+            picked
+                .iter()
+                .map(|t| start.map_or(0.0, |s| t.camera_dz_m(&s)))
+                .collect(),
+        );
+        data.push(picked.iter().map(|t| t.pitch_rad).collect());
+        data.push(picked.iter().map(|t| t.roll_rad).collect());
+        ChannelRecord {
+            rate_hz: 1.0 / (dt * every as f64),
+            start_s: start.map_or(0.0, |s| s.time_s),
+            names: CORNER_ACCELERATIONS
+                .iter()
+                .chain(CAMERA_RIGID_BODY.iter())
+                .map(|n| n.to_string())
+                .collect(),
+            data,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy)]
 struct Ids {
     mocap: [usize; 4],
@@ -79,6 +125,7 @@ struct Ids {
     quat_adr: usize,
     camera_pos_adr: usize,
     hub_pos_adr: [usize; 4],
+    corner_accel_adr: [usize; 4],
     qpos_x: usize,
     qpos_z: usize,
     qpos_pitch: usize,
@@ -124,7 +171,9 @@ impl Simulation {
         let mut mocap = [0; 4];
         let mut hub_pos_adr = [0; 4];
         let mut qpos_suspension = [0; 4];
+        let mut corner_accel_adr = [0; 4];
         for c in Corner::ALL {
+            corner_accel_adr[c.index()] = sensor(&names::corner_accel(c))?;
             site(&names::hub(c))?;
             let body = id(MjtObjBase::mjOBJ_BODY, "body", &names::follower(c))?;
             mocap[c.index()] = model.body_mocapid()[body] as usize;
@@ -139,6 +188,7 @@ impl Simulation {
             quat_adr: sensor(names::IMU_QUAT)?,
             camera_pos_adr: sensor(names::TRUTH_CAMERA_POS)?,
             hub_pos_adr,
+            corner_accel_adr,
             qpos_suspension,
             qpos_x: qpos(names::JOINT_X)?,
             qpos_z: qpos(names::JOINT_Z)?,
@@ -193,12 +243,18 @@ impl Simulation {
     }
 
     /// Puts each road follower under its hub at the road input for the hub's position.
+    ///
+    /// The input is the road at the hub's position at the step's start (held over the step, as
+    /// the reference model's zero-order hold has it). The follower itself sits half a step of
+    /// travel ahead: the hub moves v·dt during the step, and a follower left behind would tilt
+    /// the preloaded tire tendons and push the car forward (≈ 60 N, +0.09 % speed at 20 km/h).
     pub(crate) fn place_followers(&mut self) {
         let hubs = self.hub_positions();
+        let ahead = 0.5 * self.data.qvel()[self.ids.qvel_x] * self.scenario.sim.timestep_s;
         for c in Corner::ALL {
             let hub = hubs[c.index()];
             let input = self.scenario.road.wheel_input_m(track_of(c), hub.x);
-            self.data.mocap_pos_mut()[self.ids.mocap[c.index()]] = [hub.x, hub.y, input];
+            self.data.mocap_pos_mut()[self.ids.mocap[c.index()]] = [hub.x + ahead, hub.y, input];
         }
     }
 
@@ -217,6 +273,12 @@ impl Simulation {
             s[ids.quat_adr + 2],
             s[ids.quat_adr + 3],
         ];
+        // Accelerometers read specific force in the body frame: a = R·f + g.
+        let attitude =
+            UnitQuaternion::from_quaternion(Quaternion::new(quat[0], quat[1], quat[2], quat[3]));
+        let vertical = |adr: usize| {
+            (attitude * Vector3::new(s[adr], s[adr + 1], s[adr + 2])).z - GRAVITY_M_PER_S2
+        };
         let truth = TruthSample {
             time_s,
             travel_m: qpos[ids.qpos_x],
@@ -229,6 +291,7 @@ impl Simulation {
             road_m: std::array::from_fn(|i| d.mocap_pos()[ids.mocap[i]][2]),
             camera_pos_m: at(ids.camera_pos_adr),
             camera_quat: quat,
+            body_corner_accel_m_per_s2: std::array::from_fn(|i| vertical(ids.corner_accel_adr[i])),
         };
         let imu = ImuSample {
             time_s,
