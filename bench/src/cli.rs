@@ -136,6 +136,12 @@ pub enum ChannelSetArg {
     Camera,
 }
 
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SourceArg {
+    Reference,
+    Mujoco,
+}
+
 #[derive(Debug, Args)]
 pub struct BenchModalArgs {
     /// Number of seeded roads
@@ -153,6 +159,9 @@ pub struct BenchModalArgs {
     /// Channel set
     #[arg(long, value_enum, default_value = "corners")]
     pub channels: ChannelSetArg,
+    /// Records from the reference model or from MuJoCo truth
+    #[arg(long, value_enum, default_value = "reference")]
+    pub source: SourceArg,
     /// Print the figures as JSON
     #[arg(long)]
     pub json: bool,

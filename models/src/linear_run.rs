@@ -75,22 +75,7 @@ pub fn linear_record(
         }
         x = &phi * &x + &gamma * &u;
     }
-    if let Some(n) = noise {
-        let mut rng = ChaCha8Rng::seed_from_u64(n.seed);
-        for channel in &mut data {
-            let mean = channel.iter().sum::<f64>() / channel.len() as f64;
-            let std = (channel.iter().map(|v| (v - mean).powi(2)).sum::<f64>()
-                / channel.len() as f64)
-                .sqrt();
-            for v in channel.iter_mut() {
-                // Box–Muller: two uniforms give one standard normal.
-                let (u1, u2): (f64, f64) =
-                    (rng.random::<f64>().max(f64::MIN_POSITIVE), rng.random());
-                *v += n.fraction * std * (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos();
-            }
-        }
-    }
-    Ok(ChannelRecord {
+    let mut record = ChannelRecord {
         rate_hz,
         start_s: 0.0,
         names: CORNER_ACCELERATIONS
@@ -99,7 +84,29 @@ pub fn linear_record(
             .map(|n| n.to_string())
             .collect(),
         data,
-    })
+    };
+    if let Some(n) = noise {
+        n.add_to(&mut record);
+    }
+    Ok(record)
+}
+
+impl Noise {
+    /// Adds the noise to every channel of a record.
+    pub fn add_to(&self, record: &mut ChannelRecord) {
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
+        for channel in &mut record.data {
+            let n = channel.len() as f64;
+            let mean = channel.iter().sum::<f64>() / n;
+            let std = (channel.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt();
+            for v in channel.iter_mut() {
+                // Box–Muller: two uniforms give one standard normal.
+                let (u1, u2): (f64, f64) =
+                    (rng.random::<f64>().max(f64::MIN_POSITIVE), rng.random());
+                *v += self.fraction * std * (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos();
+            }
+        }
+    }
 }
 
 #[cfg(test)]

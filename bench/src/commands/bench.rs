@@ -45,6 +45,10 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
         seeds: args.seeds,
         noise_fraction: args.noise,
         channels: channels.clone(),
+        source: match args.source {
+            crate::cli::SourceArg::Reference => crate::harness::modal_validation::Source::Reference,
+            crate::cli::SourceArg::Mujoco => crate::harness::modal_validation::Source::Mujoco,
+        },
     };
     let rows = run(&campaign)?;
     if args.json {
@@ -59,8 +63,9 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
     }
     writeln!(
         out,
-        "modal identification on {} class-B roads, {} s at {} km/h, {} % noise, channels {}",
+        "modal identification on {} class-B roads ({:?} records), {} s at {} km/h, {} % noise, channels {}",
         args.seeds,
+        args.source,
         args.duration_s,
         args.speed_kmh,
         args.noise * 100.0,

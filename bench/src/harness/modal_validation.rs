@@ -10,6 +10,16 @@ use crate::modal::identify::{IdentifyConfig, Method, identify};
 use crate::modal::labels::Projection;
 use crate::modal::road::RoadKinematics;
 
+/// Where the records come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Source {
+    /// The reference model's exact response ([`linear_road_record`]).
+    Reference,
+    /// MuJoCo truth signals (body-corner accelerometers, camera pose), with the `sim` feature.
+    Mujoco,
+}
+
 /// One campaign: `seeds` roads of the scenario's class at its speed, `duration_s` each.
 #[derive(Debug, Clone)]
 pub struct Campaign {
@@ -17,6 +27,42 @@ pub struct Campaign {
     pub seeds: u64,
     pub noise_fraction: f64,
     pub channels: Vec<String>,
+    pub source: Source,
+}
+
+fn record_of(
+    c: &Campaign,
+    s: &Scenario,
+    seed: u64,
+) -> Result<bumpstop_models::channels::ChannelRecord, ModalError> {
+    let params = |e: String| ModalError::Params(e);
+    match c.source {
+        Source::Reference => {
+            let noise = (c.noise_fraction > 0.0).then_some(Noise {
+                fraction: c.noise_fraction,
+                seed: 10_000 + seed,
+            });
+            linear_road_record(s, 100.0, noise).map_err(|e| params(e.to_string()))
+        }
+        #[cfg(feature = "sim")]
+        Source::Mujoco => {
+            let every = (0.01 / s.sim.timestep_s).round().max(1.0) as usize;
+            let mut record = bumpstop_sensors::Simulation::new(s)
+                .and_then(|mut sim| sim.run())
+                .map_err(|e| params(e.to_string()))?
+                .channels(every);
+            if c.noise_fraction > 0.0 {
+                Noise {
+                    fraction: c.noise_fraction,
+                    seed: 10_000 + seed,
+                }
+                .add_to(&mut record);
+            }
+            Ok(record)
+        }
+        #[cfg(not(feature = "sim"))]
+        Source::Mujoco => Err(params("MuJoCo records need the `sim` feature".into())),
+    }
 }
 
 /// How one exact mode fared over the seeds, for one method.
@@ -49,12 +95,7 @@ pub fn run(c: &Campaign) -> Result<Vec<ModeSummary>, ModalError> {
         let s = Scenario::from_toml(&text, "campaign")
             .map_err(|e| ModalError::Params(e.to_string()))?;
         let names: Vec<&str> = c.channels.iter().map(String::as_str).collect();
-        let noise = (c.noise_fraction > 0.0).then_some(Noise {
-            fraction: c.noise_fraction,
-            seed: 10_000 + seed,
-        });
-        let record = linear_road_record(&s, 100.0, noise)
-            .map_err(|e| ModalError::Params(e.to_string()))?
+        let record = record_of(c, &s, seed)?
             .select(&names)
             .map_err(|m| ModalError::Params(format!("no channel {m}")))?;
         let exact = s.reference().modes();
