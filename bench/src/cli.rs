@@ -89,7 +89,7 @@ pub struct IdentifyArgs {
     #[arg(long)]
     pub speed_kmh: Option<f64>,
     /// ACS segment length, seconds
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, default_value_t = 10.0)]
     pub segment_s: f64,
     /// Block rows of the Toeplitz matrix
     #[arg(long, default_value_t = 40)]
@@ -140,6 +140,8 @@ pub enum ChannelSetArg {
 pub enum SourceArg {
     Reference,
     Mujoco,
+    /// Control case: rear wheels on an independent road (white inputs, as SSI assumes)
+    IndependentRear,
 }
 
 #[derive(Debug, Args)]

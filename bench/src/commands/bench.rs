@@ -48,6 +48,9 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
         source: match args.source {
             crate::cli::SourceArg::Reference => crate::harness::modal_validation::Source::Reference,
             crate::cli::SourceArg::Mujoco => crate::harness::modal_validation::Source::Mujoco,
+            crate::cli::SourceArg::IndependentRear => {
+                crate::harness::modal_validation::Source::IndependentRear
+            }
         },
     };
     let rows = run(&campaign)?;
@@ -186,7 +189,8 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
     )?;
     writeln!(
         out,
-        "  with jackknife over 6 groups:   {:8.1} ms",
+        "  with jackknife over {} groups:  {:8.1} ms",
+        IdentifyConfig::default().jackknife_groups,
         with_jackknife * 1e3
     )?;
     Ok(())

@@ -1,7 +1,8 @@
 //! Closed-loop check of modal identification on the reference model's road responses: many
 //! seeded roads, each identified, every labelled mode compared with the exact one.
 
-use bumpstop_models::linear_run::{Noise, linear_road_record};
+use bumpstop_models::linear_run::{Noise, linear_record, linear_road_record};
+use bumpstop_models::road::{RandomProfile, Road, Track};
 use bumpstop_models::{ModeLabel, Scenario};
 use serde::Serialize;
 
@@ -18,6 +19,9 @@ pub enum Source {
     Reference,
     /// MuJoCo truth signals (body-corner accelerometers, camera pose), with the `sim` feature.
     Mujoco,
+    /// Control case: the reference model with the rear wheels on a road of their own
+    /// (independent of the front), so the inputs are as white as SSI assumes.
+    IndependentRear,
 }
 
 /// One campaign: `seeds` roads of the scenario's class at its speed, `duration_s` each.
@@ -62,6 +66,41 @@ fn record_of(
         }
         #[cfg(not(feature = "sim"))]
         Source::Mujoco => Err(params("MuJoCo records need the `sim` feature".into())),
+        Source::IndependentRear => {
+            let profile = s
+                .road
+                .profile
+                .as_ref()
+                .ok_or_else(|| params("the campaign needs a [road]".into()))?;
+            let rear = Road {
+                profile: Some(RandomProfile::generate(
+                    profile.class,
+                    profile.seed + 1_000_000,
+                    profile.start_m,
+                    profile.end_m() - profile.start_m,
+                    profile.step_m,
+                )),
+                ..s.road.clone()
+            };
+            let dt = s.sim.timestep_s;
+            let inputs: Vec<[f64; 4]> = (0..s.steps())
+                .map(|k| {
+                    let x = s.speed_mps * k as f64 * dt;
+                    let front = s.wheel_inputs_m(x);
+                    [
+                        front[0],
+                        front[1],
+                        rear.wheel_input_m(Track::Left, x),
+                        rear.wheel_input_m(Track::Right, x),
+                    ]
+                })
+                .collect();
+            let noise = (c.noise_fraction > 0.0).then_some(Noise {
+                fraction: c.noise_fraction,
+                seed: 10_000 + seed,
+            });
+            linear_record(s, &inputs, 100.0, noise).map_err(|e| params(e.to_string()))
+        }
     }
 }
 

@@ -36,8 +36,8 @@ impl Default for IdentifyConfig {
             ssi: SsiParams::default(),
             criteria: StabilityCriteria::default(),
             cluster: ClusterRule::default(),
-            segment_s: 20.0,
-            jackknife_groups: 6,
+            segment_s: 10.0,
+            jackknife_groups: 12,
             road: None,
         }
     }
