@@ -97,6 +97,12 @@ pub struct IdentifyArgs {
     /// Highest model order of the stabilisation diagram
     #[arg(long, default_value_t = 80)]
     pub max_order: usize,
+    /// Folder for the stabilisation diagrams and mode-shape plots (PNG); default: INPUT.plots/
+    #[arg(long, conflicts_with = "no_plots")]
+    pub plots: Option<PathBuf>,
+    /// Write no plots
+    #[arg(long)]
+    pub no_plots: bool,
     /// Print the result as JSON
     #[arg(long)]
     pub json: bool,

@@ -13,4 +13,5 @@ pub mod cli;
 pub mod commands;
 pub mod harness;
 pub mod modal;
+pub mod plots;
 pub mod records;

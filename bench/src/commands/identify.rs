@@ -52,6 +52,28 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
     };
     let results = identify(&record, &projection, &car.modes(), &cfg)
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.input.display()))?;
+    let mut written = Vec::new();
+    if !args.no_plots {
+        let dir = args
+            .plots
+            .clone()
+            .unwrap_or_else(|| args.input.with_extension("plots"));
+        std::fs::create_dir_all(&dir).map_err(|e| {
+            anyhow::anyhow!("{}: cannot create the plot folder: {e}", dir.display())
+        })?;
+        let roles = record.roles();
+        for r in &results {
+            let method = serde_json::to_value(r.method)?
+                .as_str()
+                .unwrap_or("pass")
+                .to_string();
+            let diagram = dir.join(format!("stabilisation-{method}.png"));
+            crate::plots::stabilisation_diagram(&diagram, r)?;
+            let shapes = dir.join(format!("mode-shapes-{method}.png"));
+            crate::plots::mode_shapes(&shapes, r, &roles)?;
+            written.extend([diagram, shapes]);
+        }
+    }
     if args.json {
         let passes: Vec<serde_json::Value> = results.iter().map(|r| serde_json::json!({ "method": r.method, "channels": r.channels, "segments": r.segments, "modes": r.modes })).collect();
         let plain = &results[0];
@@ -63,6 +85,9 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
             )?
         )?;
         return Ok(());
+    }
+    for p in &written {
+        writeln!(out, "wrote {}", p.display())?;
     }
     for r in &results {
         writeln!(

@@ -1,0 +1,228 @@
+//! PNG plots of a modal identification: the stabilisation diagram of every band and the mode
+//! shapes on the four body corners (as the paper's Fig. 13 draws them). Text uses DejaVu Sans
+//! from Debian's fonts-dejavu-core, which the set-up installs.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use bumpstop_models::channels::ChannelRole;
+use nalgebra::Complex;
+use plotters::prelude::*;
+
+use crate::modal::identify::{Identification, IdentifiedMode};
+use crate::modal::stabilisation::Stability;
+
+pub const FONT_PATH: &str = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
+
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    #[error("{}: cannot load the plot font ({message}); install fonts-dejavu-core (.ci/setup does)", path.display())]
+    Font { path: PathBuf, message: String },
+    #[error("{}: cannot draw: {message}", path.display())]
+    Draw { path: PathBuf, message: String },
+}
+
+fn font() -> Result<(), PlotError> {
+    static LOADED: OnceLock<Result<(), String>> = OnceLock::new();
+    LOADED
+        .get_or_init(|| {
+            let bytes = std::fs::read(FONT_PATH).map_err(|e| e.to_string())?;
+            let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+            plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
+                .map_err(|_| "not a TrueType font".to_string())
+        })
+        .clone()
+        .map_err(|message| PlotError::Font {
+            path: FONT_PATH.into(),
+            message,
+        })
+}
+
+fn draw_err<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> PlotError + '_ {
+    move |e| PlotError::Draw {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+/// Stabilisation diagram: model order against frequency, one panel per band; stable poles
+/// filled, frequency-only hollow, new ones as dots; identified modes as vertical lines.
+pub fn stabilisation_diagram(path: &Path, ident: &Identification) -> Result<(), PlotError> {
+    font()?;
+    let err = draw_err(path);
+    let height = 420 * ident.bands.len().max(1) as u32;
+    let root = BitMapBackend::new(path, (1100, height)).into_drawing_area();
+    root.fill(&WHITE).map_err(&err)?;
+    let panels = root.split_evenly((ident.bands.len().max(1), 1));
+    for (band, area) in ident.bands.iter().zip(panels.iter()) {
+        let max_order = band.diagram.iter().map(|p| p.order).max().unwrap_or(2) as f64;
+        let (lo, hi) = band.band_hz;
+        let mut chart = ChartBuilder::on(area)
+            .caption(
+                format!(
+                    "{:?}: {} ({} Hz, {} block rows, lags from {})",
+                    ident.method,
+                    band.name,
+                    band.rate_hz,
+                    band.block_rows,
+                    band.lag_offset + 1
+                ),
+                ("sans-serif", 18),
+            )
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(48)
+            .build_cartesian_2d(lo.max(0.0)..hi, 0.0..max_order + 2.0)
+            .map_err(&err)?;
+        chart
+            .configure_mesh()
+            .x_desc("frequency [Hz]")
+            .y_desc("model order")
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(&err)?;
+        let points = |kind: Stability| {
+            band.diagram
+                .iter()
+                .filter(move |p| p.stability == kind)
+                .map(|p| (p.frequency_hz, p.order as f64))
+        };
+        chart
+            .draw_series(
+                points(Stability::New).map(|c| Circle::new(c, 1, BLACK.mix(0.35).filled())),
+            )
+            .map_err(&err)?;
+        chart
+            .draw_series(
+                points(Stability::Frequency).map(|c| Circle::new(c, 3, RGBColor(230, 120, 0))),
+            )
+            .map_err(&err)?;
+        chart
+            .draw_series(points(Stability::Stable).map(|c| Circle::new(c, 3, BLUE.filled())))
+            .map_err(&err)?
+            .label("stable (f, ζ, MAC)")
+            .legend(|(x, y)| Circle::new((x, y), 3, BLUE.filled()));
+        for m in ident
+            .modes
+            .iter()
+            .filter(|m| m.frequency_hz >= lo && m.frequency_hz <= hi)
+        {
+            let colour = if m.label.is_some() {
+                RED
+            } else {
+                RGBColor(120, 120, 120)
+            };
+            chart
+                .draw_series(LineSeries::new(
+                    [(m.frequency_hz, 0.0), (m.frequency_hz, max_order + 2.0)],
+                    colour.stroke_width(1),
+                ))
+                .map_err(&err)?;
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    m.label.clone().unwrap_or_else(|| "?".into()),
+                    (m.frequency_hz, max_order + 1.0),
+                    ("sans-serif", 13).into_font().color(&colour),
+                )))
+                .map_err(&err)?;
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .draw()
+            .map_err(&err)?;
+    }
+    root.present().map_err(&err)
+}
+
+/// The shape of a mode on the body corners FL, FR, RL, RR, if the channels allow it.
+fn corner_shape(m: &IdentifiedMode, roles: &[ChannelRole]) -> Option<[Complex<f64>; 4]> {
+    if let Some(c) = &m.corner_shape {
+        return Some(std::array::from_fn(|i| Complex::new(c[i].re, c[i].im)));
+    }
+    let at = |k: usize| {
+        roles
+            .iter()
+            .position(|r| *r == ChannelRole::CornerAcceleration(bumpstop_models::Corner::ALL[k]))
+            .map(|i| m.shape_values[i])
+    };
+    Some([at(0)?, at(1)?, at(2)?, at(3)?])
+}
+
+/// Mode shapes on the body corners: one panel per mode, real part as bars (phase-aligned, largest
+/// corner = 1), imaginary part as dots.
+pub fn mode_shapes(
+    path: &Path,
+    ident: &Identification,
+    roles: &[ChannelRole],
+) -> Result<(), PlotError> {
+    font()?;
+    let err = draw_err(path);
+    let modes: Vec<(&IdentifiedMode, [Complex<f64>; 4])> = ident
+        .modes
+        .iter()
+        .filter_map(|m| corner_shape(m, roles).map(|s| (m, s)))
+        .collect();
+    let cols = 4usize;
+    let rows = modes.len().div_ceil(cols).max(1);
+    let root = BitMapBackend::new(path, (300 * cols as u32, 260 * rows as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(&err)?;
+    for ((m, shape), area) in modes.iter().zip(root.split_evenly((rows, cols)).iter()) {
+        let big = *shape
+            .iter()
+            .max_by(|a, b| a.norm().total_cmp(&b.norm()))
+            .expect("four corners");
+        let s: Vec<Complex<f64>> = shape.iter().map(|c| c / big).collect();
+        let mut chart = ChartBuilder::on(area)
+            .caption(
+                format!(
+                    "{} {:.3} Hz",
+                    m.label.as_deref().unwrap_or("unlabelled"),
+                    m.frequency_hz
+                ),
+                ("sans-serif", 15),
+            )
+            .margin(8)
+            .x_label_area_size(24)
+            .y_label_area_size(36)
+            .build_cartesian_2d((0..3).into_segmented(), -1.1..1.1)
+            .map_err(&err)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_label_formatter(&|v| match v {
+                SegmentValue::CenterOf(i) => ["FL", "FR", "RL", "RR"]
+                    .get(*i as usize)
+                    .unwrap_or(&"")
+                    .to_string(),
+                _ => String::new(),
+            })
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(&err)?;
+        chart
+            .draw_series(s.iter().enumerate().map(|(i, c)| {
+                let (y0, y1) = if c.re >= 0.0 {
+                    (0.0, c.re)
+                } else {
+                    (c.re, 0.0)
+                };
+                Rectangle::new(
+                    [
+                        (SegmentValue::Exact(i as i32), y0),
+                        (SegmentValue::Exact(i as i32 + 1), y1),
+                    ],
+                    BLUE.mix(0.6).filled(),
+                )
+            }))
+            .map_err(&err)?;
+        chart
+            .draw_series(s.iter().enumerate().map(|(i, c)| {
+                Circle::new((SegmentValue::CenterOf(i as i32), c.im), 3, RED.filled())
+            }))
+            .map_err(&err)?;
+    }
+    root.present().map_err(&err)
+}
