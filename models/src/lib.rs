@@ -18,6 +18,7 @@ pub mod channels;
 mod config;
 mod error;
 pub mod fault;
+pub mod imu;
 pub mod linear_run;
 pub mod mjcf;
 pub mod modes;

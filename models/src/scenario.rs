@@ -6,6 +6,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::imu::{ImuFile, ImuNoiseSpec};
 use crate::rig::CameraRig;
 use crate::road::{Bump, RandomProfile, Road, RoadClass, Track};
 use crate::{Fault, FaultSpec, FullCar, ModelError, VehicleOverrides, VehicleParams, config};
@@ -122,6 +123,8 @@ struct ScenarioFile {
     sim: SimSettings,
     #[serde(default)]
     scene: SceneLayout,
+    #[serde(default)]
+    imu: ImuFile,
 }
 
 fn default_preset() -> String {
@@ -141,6 +144,7 @@ pub struct Scenario {
     pub camera: CameraRig,
     pub sim: SimSettings,
     pub scene: SceneLayout,
+    pub imu: ImuNoiseSpec,
 }
 
 impl Scenario {
@@ -297,6 +301,7 @@ impl Scenario {
             camera: file.camera,
             sim,
             scene,
+            imu: ImuNoiseSpec::from_file(&file.imu, origin)?,
         })
     }
 
@@ -381,6 +386,14 @@ mod tests {
             (
                 format!("{MINIMAL}[camera]\nresolution = [640]\n"),
                 "s.toml:4: camera.resolution: invalid length 1, expected an array of length 2",
+            ),
+            (
+                format!("{MINIMAL}[imu]\nprofile = \"military\"\n"),
+                "s.toml:4: imu.profile: unknown variant `military`",
+            ),
+            (
+                format!("{MINIMAL}[imu.gyro]\nnoise_density = -1.0\n"),
+                "s.toml: imu.gyro.noise_density: expected a number >= 0, got -1",
             ),
         ];
         for (text, expected) in cases {

@@ -6,6 +6,7 @@
 //! Depends on `bumpstop-models` (what to simulate) and MuJoCo (behind the default `sim` feature);
 //! never on `bench`. The monitor in `bench` builds without the `sim` feature, so without MuJoCo.
 
+pub mod imu_noise;
 #[cfg(feature = "sim")]
 pub mod linearise;
 #[cfg(feature = "sim")]

@@ -10,6 +10,8 @@ use bumpstop_models::channels::{CAMERA_RIGID_BODY, CORNER_ACCELERATIONS, Channel
 use bumpstop_models::mjcf::{self, CarGeometry, names, track_of};
 use bumpstop_models::vehicle::GRAVITY_M_PER_S2;
 use bumpstop_models::{Corner, Scenario};
+
+use crate::imu_noise::ImuNoise;
 use mujoco_rs::prelude::*;
 use nalgebra::{Quaternion, Rotation3, UnitQuaternion, Vector3};
 
@@ -59,8 +61,9 @@ impl TruthSample {
     }
 }
 
-/// One IMU reading (ideal sensor): rates and specific force in the IMU frame (x forward, y left,
-/// z up), orientation world ← IMU as (w, x, y, z).
+/// One IMU reading: rates and specific force in the IMU frame (x forward, y left, z up),
+/// orientation world ← IMU as (w, x, y, z) — ideal, or with the scenario's `[imu]` noise and
+/// the onboard attitude filter of [`crate::imu_noise`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ImuSample {
     pub time_s: f64,
@@ -144,6 +147,7 @@ pub struct Simulation {
     step: u64,
     imu_taken: u64,
     last: Option<(TruthSample, ImuSample)>,
+    noise: ImuNoise,
 }
 
 impl Simulation {
@@ -207,6 +211,7 @@ impl Simulation {
             step: 0,
             imu_taken: 0,
             last: None,
+            noise: ImuNoise::new(&scenario.imu, scenario.sim.imu_rate_hz),
         })
     }
 
@@ -333,7 +338,7 @@ impl Simulation {
                 ),
                 _ => ImuSample { time_s: t, ..now },
             };
-            imu.push(sample);
+            imu.push(self.noise.apply(&sample));
             self.imu_taken += 1;
         }
         self.last = Some((truth, now));
@@ -459,5 +464,51 @@ mod tests {
             imu[10]
         );
         assert!(imu[10].gyro_rad_per_s.iter().all(|w| w.abs() < 1e-3));
+    }
+
+    #[test]
+    fn consumer_imu_adds_its_noise_and_keeps_attitude() {
+        let text = "speed_kmh = 20.0\nduration_s = 5.0\n[bump]\nheight_m = 0.02\nlength_m = 1.0\nposition_m = 2.0\n";
+        let run = |extra: &str| {
+            let s = Scenario::from_toml(&format!("{text}{extra}"), "t").unwrap();
+            Simulation::new(&s).unwrap().run().unwrap()
+        };
+        let ideal = run("");
+        let noisy = run("[imu]\nprofile = \"consumer\"\nseed = 7\n");
+        assert_eq!(ideal.imu.len(), noisy.imu.len());
+        let (gyro, _) = bumpstop_models::imu::ImuProfile::Consumer.triads();
+        let diff: Vec<f64> = ideal
+            .imu
+            .iter()
+            .zip(&noisy.imu)
+            .map(|(a, b)| b.gyro_rad_per_s[1] - a.gyro_rad_per_s[1])
+            .collect();
+        let mean = diff.iter().sum::<f64>() / diff.len() as f64;
+        let sd = (diff.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / diff.len() as f64).sqrt();
+        let expected = gyro.noise_density * 400f64.sqrt();
+        assert!(
+            (0.8..1.25).contains(&(sd / expected)),
+            "gyro noise sd {sd} vs {expected}"
+        );
+        // The onboard filter tracks the truth through the bump's pitching.
+        let worst = ideal
+            .imu
+            .iter()
+            .zip(&noisy.imu)
+            .map(|(a, b)| {
+                let dot: f64 = a
+                    .orientation
+                    .iter()
+                    .zip(&b.orientation)
+                    .map(|(x, y)| x * y)
+                    .sum();
+                2.0 * dot.abs().min(1.0).acos()
+            })
+            .fold(0.0, f64::max);
+        assert!(
+            worst.to_degrees() < 0.5,
+            "attitude error {:.3} deg",
+            worst.to_degrees()
+        );
     }
 }
