@@ -132,6 +132,24 @@ pub enum BenchCommand {
     Ssi(BenchSsiArgs),
     /// Accuracy of modal identification over seeded class-B roads (reference model, plain and road-corrected)
     Modal(BenchModalArgs),
+    /// Rendered stereo pairs per second and the real-time factor of physics with rendering
+    Render(BenchRenderArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct BenchRenderArgs {
+    /// Scenario (file or built-in name)
+    #[arg(long, default_value = "bump-10kmh")]
+    pub scenario: PathBuf,
+    /// Simulated seconds
+    #[arg(long, default_value_t = 2.0)]
+    pub seconds: f64,
+    /// Stereo frame rate; each frame is rendered at the first physics step at or after its stamp
+    #[arg(long, default_value_t = 90.0)]
+    pub rate_hz: f64,
+    /// Print the figures as JSON
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

@@ -364,3 +364,15 @@ fn modal_campaign_reports_plain_and_corrected_for_every_exact_mode() {
     let o = bumpstop(&["bench", "modal", "--seeds", "0"]);
     assert_eq!(o.status.code(), Some(1));
 }
+
+#[test]
+fn render_benchmark_renders_stereo_pairs_through_egl() {
+    let o = bumpstop(&["bench", "render", "--seconds", "0.1", "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(
+        (v["width"].as_u64(), v["height"].as_u64()),
+        (Some(640), Some(480))
+    );
+    assert_eq!(v["frames"], 9, "frames at 0, 1/90, …, 8/90 s within 0.1 s");
+    assert!(v["pairs_per_s"].as_f64().unwrap() > 1.0);
+}

@@ -263,6 +263,10 @@ fn write_assets(x: &mut String, s: &Scenario, field: Option<&HeightField>) {
     let _ = writeln!(x, "  <asset>");
     let _ = writeln!(
         x,
+        "    <texture name=\"sky\" type=\"skybox\" builtin=\"gradient\" rgb1=\"0.55 0.7 0.9\" rgb2=\"0.9 0.93 0.97\" width=\"64\" height=\"64\"/>"
+    );
+    let _ = writeln!(
+        x,
         "    <texture name=\"grass\" type=\"2d\" builtin=\"checker\" rgb1=\"0.32 0.45 0.25\" rgb2=\"0.28 0.40 0.22\" width=\"64\" height=\"64\"/>"
     );
     let _ = writeln!(

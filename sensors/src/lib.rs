@@ -9,6 +9,8 @@
 pub mod imu_noise;
 #[cfg(feature = "sim")]
 pub mod linearise;
+#[cfg(feature = "render")]
+pub mod render;
 #[cfg(feature = "sim")]
 pub mod sim;
 

@@ -26,6 +26,10 @@ pub enum SimError {
         kind: &'static str,
         name: String,
     },
+    #[error(
+        "rendering scenario `{scenario}` failed: {message} (offscreen rendering needs EGL: libegl1 and Mesa, see .ci/setup)"
+    )]
+    Render { scenario: String, message: String },
     #[error("simulation of `{scenario}` diverged at t = {time_s:.4} s (state no longer finite)")]
     Diverged { scenario: String, time_s: f64 },
 }

@@ -11,10 +11,85 @@ pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
     match command {
         BenchCommand::Ssi(a) => ssi(a, out),
         BenchCommand::Modal(a) => modal(a, out),
+        BenchCommand::Render(_) => {
+            anyhow::bail!("bench render: this bumpstop was built without the `render` feature")
+        }
         BenchCommand::Physics(_) => anyhow::bail!(
             "bench physics: this bumpstop was built without the `sim` feature (MuJoCo)"
         ),
     }
+}
+
+#[cfg(not(feature = "render"))]
+fn render(_: &crate::cli::BenchRenderArgs, _: &mut dyn Write) -> Result<()> {
+    anyhow::bail!("bench render: this bumpstop was built without the `render` feature")
+}
+
+/// Rendering benchmark: stereo pairs per second alone, and physics + rendering at the frame rate.
+#[cfg(feature = "render")]
+fn render(args: &crate::cli::BenchRenderArgs, out: &mut dyn Write) -> Result<()> {
+    use std::time::Instant;
+
+    use bumpstop_models::Scenario;
+    use bumpstop_sensors::Simulation;
+    use bumpstop_sensors::render::StereoRenderer;
+    let scenario = Scenario::load(&args.scenario)?;
+    if !(args.seconds.is_finite()
+        && args.seconds > 0.0
+        && args.rate_hz.is_finite()
+        && args.rate_hz > 0.0)
+    {
+        anyhow::bail!("--seconds and --rate-hz: expected numbers > 0");
+    }
+    let mut sim = Simulation::new(&scenario)?;
+    let mut renderer = StereoRenderer::new(&sim)?;
+    let pairs = 20;
+    let start = Instant::now();
+    for _ in 0..pairs {
+        renderer.render(&mut sim)?;
+    }
+    let pair_s = start.elapsed().as_secs_f64() / pairs as f64;
+    let steps = (args.seconds / scenario.sim.timestep_s).round() as usize;
+    let mut imu = Vec::new();
+    let mut frames = 0u64;
+    let start = Instant::now();
+    for _ in 0..steps {
+        let t = sim.step(&mut imu)?;
+        if (frames as f64) / args.rate_hz <= t.time_s + 1e-12 {
+            renderer.render(&mut sim)?;
+            frames += 1;
+        }
+        imu.clear();
+    }
+    let wall = start.elapsed().as_secs_f64();
+    let rtf = steps as f64 * scenario.sim.timestep_s / wall;
+    let [w, h] = scenario.camera.resolution;
+    if args.json {
+        writeln!(
+            out,
+            "{}",
+            serde_json::json!({ "width": w, "height": h, "pairs_per_s": 1.0 / pair_s, "ms_per_pair": pair_s * 1e3, "frame_rate_hz": args.rate_hz, "frames": frames, "real_time_factor_with_rendering": rtf, "target_pairs_per_s": 45.0 })
+        )?;
+        return Ok(());
+    }
+    writeln!(
+        out,
+        "offscreen stereo rendering (EGL), {w}x{h} per eye, scenario {}",
+        scenario.name
+    )?;
+    writeln!(
+        out,
+        "  stereo pairs:                    {:8.1} /s ({:.1} ms a pair; target 45 /s: ratio {:.2})",
+        1.0 / pair_s,
+        pair_s * 1e3,
+        1.0 / pair_s / 45.0
+    )?;
+    writeln!(
+        out,
+        "  physics + pairs at {:.0} Hz:        {:8.2} x real time ({frames} pairs in {:.2} s)",
+        args.rate_hz, rtf, wall
+    )?;
+    Ok(())
 }
 
 /// Accuracy campaign: identification on the reference model's responses to seeded roads.
@@ -206,6 +281,7 @@ pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
         BenchCommand::Physics(a) => a,
         BenchCommand::Ssi(a) => return ssi(a, out),
         BenchCommand::Modal(a) => return modal(a, out),
+        BenchCommand::Render(a) => return render(a, out),
     };
     let scenario = Scenario::load(&args.scenario)?;
     let seconds = args.seconds.unwrap_or(scenario.duration_s);
