@@ -32,6 +32,6 @@ pub use error::ModelError;
 pub use fault::{Component, Fault, FaultSpec, faulted_corners};
 pub use modes::{Mode, ModeLabel};
 pub use reference::FullCar;
-pub use rig::CameraRig;
+pub use rig::{CameraInfo, CameraRig, Eye};
 pub use scenario::Scenario;
 pub use vehicle::{Corner, CornerParams, VehicleOverrides, VehicleParams};

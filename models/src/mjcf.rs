@@ -162,6 +162,7 @@ pub fn scene(s: &Scenario) -> String {
     );
     write_road(&mut x, s, field.as_ref(), travel);
     write_cones(&mut x, s, travel);
+    write_markers(&mut x, s);
     for c in Corner::ALL {
         let hub = add(g.cg_start, g.wheel_offset[c.index()]);
         let _ = writeln!(
@@ -282,6 +283,11 @@ fn write_assets(x: &mut String, s: &Scenario, field: Option<&HeightField>) {
         "    <material name=\"asphalt\" texture=\"asphalt\" texrepeat=\"400 2\"/>"
     );
     let _ = writeln!(x, "    <material name=\"bump\" rgba=\"0.95 0.8 0.1 1\"/>");
+    // Markers glow (emission): unshaded, their image is a uniform disc whose centroid is the centre.
+    let _ = writeln!(
+        x,
+        "    <material name=\"marker\" rgba=\"1 0 1 1\" emission=\"1\" specular=\"0\"/>"
+    );
     let _ = writeln!(x, "    <material name=\"cone\" rgba=\"1.0 0.42 0.0 1\"/>");
     let _ = writeln!(x, "    <material name=\"band\" rgba=\"0.95 0.95 0.95 1\"/>");
     let _ = writeln!(x, "    <material name=\"body\" rgba=\"0.2 0.3 0.6 0.3\"/>");
@@ -393,6 +399,16 @@ fn write_road(x: &mut String, s: &Scenario, field: Option<&HeightField>, travel:
             f(b.height_m / 2.0),
             f(b.position_m + b.length_m / 2.0),
             f(b.height_m / 2.0)
+        );
+    }
+}
+
+fn write_markers(x: &mut String, s: &Scenario) {
+    for (k, p) in s.scene.markers.iter().enumerate() {
+        let _ = writeln!(
+            x,
+            "    <geom name=\"marker_{k}\" type=\"sphere\" size=\"0.03\" pos=\"{}\" material=\"marker\"/>",
+            v3(*p)
         );
     }
 }

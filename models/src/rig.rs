@@ -100,9 +100,83 @@ impl CameraRig {
     }
 }
 
+/// One eye of the stereo pair.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Eye {
+    Left,
+    Right,
+}
+
+/// Calibration of one eye as ROS's `sensor_msgs/CameraInfo` carries it (plumb_bob, no
+/// distortion, rectified): K, D, R and P row-major; P of the right eye holds −fx·B. Pixel
+/// coordinates are those of ROS/OpenCV: the centre of the top-left pixel is (0, 0), so the
+/// principal point of MuJoCo's centred camera is ((w − 1)/2, (h − 1)/2).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CameraInfo {
+    pub width: u32,
+    pub height: u32,
+    pub distortion_model: &'static str,
+    pub d: [f64; 5],
+    pub k: [f64; 9],
+    pub r: [f64; 9],
+    pub p: [f64; 12],
+}
+
+impl CameraInfo {
+    /// Pixel (u, v) of a point (x right, y down, z forward: the optical frame), or `None` behind.
+    pub fn project(&self, optical: [f64; 3]) -> Option<[f64; 2]> {
+        let [x, y, z] = optical;
+        if z <= 0.0 {
+            return None;
+        }
+        let p = &self.p;
+        // P·[x y z 1]ᵀ in the left eye's frame; for the right eye the point must be given in the
+        // left frame, so the baseline term shifts it.
+        let w = p[8] * x + p[9] * y + p[10] * z + p[11];
+        Some([
+            (p[0] * x + p[1] * y + p[2] * z + p[3]) / w,
+            (p[4] * x + p[5] * y + p[6] * z + p[7]) / w,
+        ])
+    }
+}
+
+impl CameraRig {
+    pub fn camera_info(&self, eye: Eye) -> CameraInfo {
+        let [fx, fy] = self.focal_px();
+        let [w, h] = self.resolution;
+        let (cx, cy) = ((w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0);
+        let tx = match eye {
+            Eye::Left => 0.0,
+            Eye::Right => -fx * self.baseline_m,
+        };
+        CameraInfo {
+            width: w,
+            height: h,
+            distortion_model: "plumb_bob",
+            d: [0.0; 5],
+            k: [fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0],
+            r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            p: [fx, 0.0, cx, tx, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn right_eye_projection_is_shifted_by_the_disparity() {
+        let rig = CameraRig::default();
+        let (l, r) = (rig.camera_info(Eye::Left), rig.camera_info(Eye::Right));
+        let p = [0.4, -0.2, 10.0];
+        let (ul, ur) = (l.project(p).unwrap(), r.project(p).unwrap());
+        // Disparity f·B/Z = 1422.2·0.13/10 ≈ 18.5 px, rows equal (rectified).
+        assert!(((ul[0] - ur[0]) - rig.focal_px()[0] * 0.13 / 10.0).abs() < 1e-9);
+        assert_eq!(ul[1], ur[1]);
+        assert_eq!(l.project([0.0, 0.0, -1.0]), None);
+    }
 
     #[test]
     fn paper_rig_has_the_design_focal_length_and_field_of_view() {

@@ -77,7 +77,7 @@ impl Default for SimSettings {
 }
 
 /// `[scene]`: the markers along the road (paper Fig. 5: road cones, several in view).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SceneLayout {
     /// Distance of the first cone ahead of the camera's start position.
@@ -89,6 +89,10 @@ pub struct SceneLayout {
     pub cone_height_m: f64,
     /// Width of the road surface (and of the bump across it).
     pub road_width_m: f64,
+    /// Calibration markers: small magenta spheres (radius 3 cm) at these world points (x from the
+    /// front axle's start, y left, z up), e.g. to check the camera model against the renderer.
+    #[serde(default)]
+    pub markers: Vec<[f64; 3]>,
 }
 
 impl Default for SceneLayout {
@@ -99,6 +103,7 @@ impl Default for SceneLayout {
             cone_lateral_m: 1.8,
             cone_height_m: 0.7,
             road_width_m: 3.0,
+            markers: Vec::new(),
         }
     }
 }

@@ -65,8 +65,12 @@ impl StereoRenderer {
         })
     }
 
-    /// Renders both eyes for the simulation's current state.
+    /// Renders both eyes for the simulation's current state (time [`Simulation::time_s`]).
     pub fn render(&mut self, sim: &mut Simulation) -> Result<StereoFrame, SimError> {
+        // After an RK4 step MuJoCo's poses are those of its last stage: recompute them for the
+        // state the step ended in.
+        sim.data.kinematics();
+        sim.data.camlight();
         let scenario = sim.scenario().name.clone();
         let err = |e: mujoco_rs::prelude::RendererError| SimError::Render {
             scenario: scenario.clone(),
@@ -89,10 +93,89 @@ impl StereoRenderer {
     }
 }
 
+/// A world point in the left eye's optical frame (x right, y down, z forward), the frame in
+/// which both eyes' [`bumpstop_models::CameraInfo`] project; from MuJoCo's camera pose.
+pub fn to_left_optical(sim: &mut Simulation, world: [f64; 3]) -> Result<[f64; 3], SimError> {
+    let id = sim
+        .model()
+        .name_to_id(MjtObjBase::mjOBJ_CAMERA, names::CAMERA_LEFT)
+        .ok_or_else(|| SimError::Missing {
+            scenario: sim.scenario().name.clone(),
+            kind: "camera",
+            name: names::CAMERA_LEFT.into(),
+        })?;
+    sim.data.kinematics();
+    sim.data.camlight();
+    let (pos, m) = (sim.data.cam_xpos()[id], sim.data.cam_xmat()[id]);
+    let d = [world[0] - pos[0], world[1] - pos[1], world[2] - pos[2]];
+    // cam_xmat's columns are the camera axes (x right, y up, z backwards) in world coordinates.
+    let along = |c: usize| m[c] * d[0] + m[3 + c] * d[1] + m[6 + c] * d[2];
+    Ok([along(0), -along(1), -along(2)])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use bumpstop_models::Scenario;
+    use bumpstop_models::{Eye, Scenario};
+
+    #[test]
+    fn calibration_markers_land_where_camera_info_projects_them() {
+        let markers = [
+            [12.0, 0.5, 0.6],
+            [15.0, -1.0, 0.3],
+            [20.0, 0.0, 1.2],
+            [9.0, 0.3, 1.0],
+        ];
+        let text = format!(
+            "speed_kmh = 10.0\nduration_s = 1.0\n[scene]\nmarkers = [{}]\n",
+            markers
+                .iter()
+                .map(|m| format!("[{}, {}, {}]", m[0], m[1], m[2]))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        let s = Scenario::from_toml(&text, "markers.toml").unwrap();
+        let mut sim = Simulation::new(&s).unwrap();
+        for _ in 0..50 {
+            sim.step(&mut Vec::new()).unwrap();
+        }
+        let frame = StereoRenderer::new(&sim).unwrap().render(&mut sim).unwrap();
+        for (eye, image) in [(Eye::Left, &frame.left), (Eye::Right, &frame.right)] {
+            let info = s.camera.camera_info(eye);
+            for m in markers {
+                let [u, v] = info.project(to_left_optical(&mut sim, m).unwrap()).unwrap();
+                // Centroid of the magenta pixels within 15 px of the prediction (pixel centres at
+                // integer coordinates, as CameraInfo has them).
+                let (mut su, mut sv, mut n) = (0.0, 0.0, 0.0);
+                for row in (v as i64 - 15).max(0)..(v as i64 + 16).min(frame.height as i64) {
+                    for col in (u as i64 - 15).max(0)..(u as i64 + 16).min(frame.width as i64) {
+                        let p = &image[(row as usize * frame.width + col as usize) * 3..][..3];
+                        if p[0] > 200 && p[1] < 90 && p[2] > 200 {
+                            su += col as f64;
+                            sv += row as f64;
+                            n += 1.0;
+                        }
+                    }
+                }
+                assert!(
+                    n >= 10.0,
+                    "{eye:?} {m:?}: marker not found near ({u:.1}, {v:.1})"
+                );
+                let error = ((su / n - u).powi(2) + (sv / n - v).powi(2)).sqrt();
+                println!(
+                    "{eye:?} {m:?}: centroid ({:.2}, {:.2}) vs ({u:.2}, {v:.2})",
+                    su / n,
+                    sv / n
+                );
+                assert!(
+                    error < 0.5,
+                    "{eye:?} {m:?}: centroid ({:.2}, {:.2}) vs projection ({u:.2}, {v:.2})",
+                    su / n,
+                    sv / n
+                );
+            }
+        }
+    }
 
     #[test]
     fn both_eyes_see_the_cones_and_differ_by_the_baseline() {
