@@ -43,6 +43,15 @@ impl ChannelRole {
 pub const CORNER_ACCELERATIONS: [&str; 4] = ["acc_FL", "acc_FR", "acc_RL", "acc_RR"];
 pub const CAMERA_RIGID_BODY: [&str; 3] = ["z", "pitch", "roll"];
 
+/// The full set a vehicle record carries: corner accelerations, then the camera's rigid body.
+pub fn vehicle_channel_names() -> Vec<String> {
+    CORNER_ACCELERATIONS
+        .iter()
+        .chain(CAMERA_RIGID_BODY.iter())
+        .map(|n| n.to_string())
+        .collect()
+}
+
 /// Equally sampled channels, `data[c][k]` is channel c at time `start_s + k / rate_hz`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ChannelRecord {

@@ -8,7 +8,7 @@ use nalgebra::DVector;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::channels::{CAMERA_RIGID_BODY, CORNER_ACCELERATIONS, ChannelRecord};
+use crate::channels::{ChannelRecord, vehicle_channel_names};
 use crate::reference::NDOF;
 use crate::{ModelError, Scenario};
 
@@ -60,7 +60,7 @@ pub fn linear_record(
     let (phi, gamma) = ss.discretise(dt);
     let mount = s.camera.mount(&s.vehicle);
     let mut x = DVector::zeros(2 * NDOF);
-    let mut data = vec![Vec::new(); CORNER_ACCELERATIONS.len() + CAMERA_RIGID_BODY.len()];
+    let mut data = vec![Vec::new(); vehicle_channel_names().len()];
     for (k, input) in inputs_m.iter().enumerate() {
         let u = DVector::from_column_slice(input);
         if k % every == 0 {
@@ -78,11 +78,7 @@ pub fn linear_record(
     let mut record = ChannelRecord {
         rate_hz,
         start_s: 0.0,
-        names: CORNER_ACCELERATIONS
-            .iter()
-            .chain(CAMERA_RIGID_BODY.iter())
-            .map(|n| n.to_string())
-            .collect(),
+        names: vehicle_channel_names(),
         data,
     };
     if let Some(n) = noise {

@@ -6,7 +6,7 @@
 
 use std::sync::Arc;
 
-use bumpstop_models::channels::{CAMERA_RIGID_BODY, CORNER_ACCELERATIONS, ChannelRecord};
+use bumpstop_models::channels::{ChannelRecord, vehicle_channel_names};
 use bumpstop_models::mjcf::{self, CarGeometry, names, track_of};
 use bumpstop_models::vehicle::GRAVITY_M_PER_S2;
 use bumpstop_models::{Corner, Scenario};
@@ -114,11 +114,7 @@ impl Record {
         ChannelRecord {
             rate_hz: 1.0 / (dt * every as f64),
             start_s: start.map_or(0.0, |s| s.time_s),
-            names: CORNER_ACCELERATIONS
-                .iter()
-                .chain(CAMERA_RIGID_BODY.iter())
-                .map(|n| n.to_string())
-                .collect(),
+            names: vehicle_channel_names(),
             data,
         }
     }
