@@ -1,11 +1,13 @@
-//! The bench side of bumpstop: the harness that runs scenarios and reports against ground truth,
-//! and the `bumpstop` command line. (The monitor — vision, decoupling, modal and fault
-//! identification — joins here, and must keep building without the `sim` feature, i.e. without
-//! MuJoCo, as it would on a vehicle computer.)
+//! The bench side of bumpstop: the monitor, the harness that runs scenarios and reports against
+//! ground truth, and the `bumpstop` command line. The monitor must keep building without the
+//! `sim` feature, i.e. without MuJoCo, as it would on a vehicle computer.
 //!
+//! * [`modal`] is the monitor's modal identification (ACS-SSI with the road correction), fed by
+//!   [`records`] (CSV channel records) and drawn by [`plots`].
 //! * [`cli`] holds the raw flags (clap); [`commands`] turns them into checked requests, one file
 //!   per subcommand, and prints results as text or JSON.
-//! * [`harness`] runs scenarios: the bump demo, the physics benchmark.
+//! * [`harness`] runs scenarios: the bump demo, the physics benchmark, the modal accuracy
+//!   campaign. (Vision, decoupling and fault identification are still to come.)
 //!
 //! Depends on `bumpstop-models` and `bumpstop-sensors`; nothing depends on it.
 

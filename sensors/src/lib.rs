@@ -1,10 +1,12 @@
-//! Sensor sources of bumpstop. Today: the MuJoCo [`Simulation`] of a [`bumpstop_models::Scenario`]
-//! — physics at the scenario's timestep, an ideal IMU at its own rate ([`ImuSample`]) and the
-//! ground truth of every step ([`TruthSample`]) — and its [`Linearisation`] for checking the scene
-//! against the reference model.
+//! Sensor sources of bumpstop. Today: the MuJoCo [`Simulation`] of a
+//! [`bumpstop_models::Scenario`] — physics at the scenario's timestep, the IMU at its own rate
+//! ([`ImuSample`], ideal or with the noise and onboard attitude filter of [`imu_noise`]), and
+//! the ground truth of every step ([`TruthSample`], also as a channel record for modal
+//! identification); its [`Linearisation`] for checking the scene against the reference model;
+//! and offscreen stereo rendering through EGL (`render` feature).
 //!
-//! Depends on `bumpstop-models` (what to simulate) and MuJoCo (behind the default `sim` feature);
-//! never on `bench`. The monitor in `bench` builds without the `sim` feature, so without MuJoCo.
+//! Depends on `bumpstop-models` (what to simulate) and MuJoCo (behind the default `sim`
+//! feature); never on `bench`. The monitor in `bench` builds without `sim`, so without MuJoCo.
 
 pub mod imu_noise;
 #[cfg(feature = "sim")]
