@@ -81,7 +81,7 @@ impl Correlations {
         }
     }
 
-    /// R_k[a][b], the average over all accumulated products.
+    /// Entry (a, b) of R_k, the average over all accumulated products.
     pub fn at(&self, k: usize, a: usize, b: usize) -> f64 {
         self.sums[(k * self.channels + a) * self.channels + b] / self.counts[k]
     }
