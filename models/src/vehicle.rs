@@ -240,7 +240,7 @@ impl VehicleParams {
         self.wheelbase_m - self.cg_to_front_axle_m
     }
 
-    /// The healthy corners (faults are applied by [`crate::FaultSet::apply`]).
+    /// The healthy corners (faults are applied by [`crate::faulted_corners`]).
     pub fn corners(&self) -> [CornerParams; 4] {
         Corner::ALL.map(|corner| {
             let front = corner.is_front();
