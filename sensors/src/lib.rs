@@ -3,7 +3,8 @@
 //! ([`ImuSample`], ideal or with the noise and onboard attitude filter of [`imu_noise`]), and
 //! the ground truth of every step ([`TruthSample`], also as a channel record for modal
 //! identification); its [`Linearisation`] for checking the scene against the reference model;
-//! and offscreen stereo rendering through EGL (`render` feature).
+//! offscreen stereo rendering through EGL (`render` feature); and the wire format of the bus:
+//! ROS 2 messages in CDR ([`messages`]) on ROS-like keys ([`topics`]).
 //!
 //! Depends on `bumpstop-models` (what to simulate) and MuJoCo (behind the default `sim`
 //! feature); never on `bench`. The monitor in `bench` builds without `sim`, so without MuJoCo.
@@ -11,10 +12,12 @@
 pub mod imu_noise;
 #[cfg(feature = "sim")]
 pub mod linearise;
+pub mod messages;
 #[cfg(feature = "render")]
 pub mod render;
 #[cfg(feature = "sim")]
 pub mod sim;
+pub mod topics;
 
 #[cfg(feature = "sim")]
 pub use linearise::{Linearisation, ModeMatch};

@@ -1,0 +1,257 @@
+//! The wire format: ROS 2 messages (`sensor_msgs/Image`, `sensor_msgs/CameraInfo`,
+//! `sensor_msgs/Imu` and their parts) in CDR little-endian with the 4-byte encapsulation header,
+//! byte for byte what a ROS 2 node (or a Zenoh–ROS 2 bridge) sends, so that standard tooling
+//! decodes them. [`encode`] and [`decode`] are the one entry point; field layouts follow the
+//! `.msg` definitions (fixed arrays inline, sequences and strings with a u32 length, strings
+//! NUL-terminated).
+
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+/// `builtin_interfaces/Time`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct Time {
+    pub sec: i32,
+    pub nanosec: u32,
+}
+
+impl Time {
+    /// A sensor-time stamp from seconds (sim time or device clock).
+    pub fn from_seconds(t: f64) -> Self {
+        let sec = t.floor();
+        let mut nanosec = ((t - sec) * 1e9).round() as u32;
+        let mut sec = sec as i32;
+        if nanosec >= 1_000_000_000 {
+            sec += 1;
+            nanosec -= 1_000_000_000;
+        }
+        Self { sec, nanosec }
+    }
+
+    pub fn seconds(&self) -> f64 {
+        self.sec as f64 + self.nanosec as f64 * 1e-9
+    }
+}
+
+/// `std_msgs/Header`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Header {
+    pub stamp: Time,
+    pub frame_id: String,
+}
+
+/// `sensor_msgs/Image`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Image {
+    pub header: Header,
+    pub height: u32,
+    pub width: u32,
+    /// `rgb8`, `bgr8` or `mono8` here.
+    pub encoding: String,
+    pub is_bigendian: u8,
+    /// Bytes per row.
+    pub step: u32,
+    #[serde(with = "serde_bytes")]
+    pub data: Vec<u8>,
+}
+
+/// `sensor_msgs/RegionOfInterest`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct RegionOfInterest {
+    pub x_offset: u32,
+    pub y_offset: u32,
+    pub height: u32,
+    pub width: u32,
+    pub do_rectify: bool,
+}
+
+/// `sensor_msgs/CameraInfo`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CameraInfo {
+    pub header: Header,
+    pub height: u32,
+    pub width: u32,
+    pub distortion_model: String,
+    pub d: Vec<f64>,
+    pub k: [f64; 9],
+    pub r: [f64; 9],
+    pub p: [f64; 12],
+    pub binning_x: u32,
+    pub binning_y: u32,
+    pub roi: RegionOfInterest,
+}
+
+impl CameraInfo {
+    /// The message for a rig's eye calibration.
+    pub fn from_calibration(c: &bumpstop_models::CameraInfo, header: Header) -> Self {
+        Self {
+            header,
+            height: c.height,
+            width: c.width,
+            distortion_model: c.distortion_model.to_string(),
+            d: c.d.to_vec(),
+            k: c.k,
+            r: c.r,
+            p: c.p,
+            binning_x: 0,
+            binning_y: 0,
+            roi: RegionOfInterest::default(),
+        }
+    }
+}
+
+/// `geometry_msgs/Quaternion`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Quaternion {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+    pub w: f64,
+}
+
+/// `geometry_msgs/Vector3`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Vector3 {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+}
+
+/// `sensor_msgs/Imu`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Imu {
+    pub header: Header,
+    pub orientation: Quaternion,
+    pub orientation_covariance: [f64; 9],
+    pub angular_velocity: Vector3,
+    pub angular_velocity_covariance: [f64; 9],
+    pub linear_acceleration: Vector3,
+    pub linear_acceleration_covariance: [f64; 9],
+}
+
+/// A message that cannot be decoded.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot decode {type_name} ({bytes} bytes): {message}")]
+pub struct DecodeError {
+    pub type_name: &'static str,
+    pub bytes: usize,
+    pub message: String,
+}
+
+/// CDR little-endian with the encapsulation header (0x00 0x01 0x00 0x00).
+pub fn encode<T: Serialize>(message: &T) -> Vec<u8> {
+    cdr::serialize::<_, _, cdr::CdrLe>(message, cdr::Infinite)
+        .expect("ROS 2 message types always serialise")
+}
+
+/// Decodes a CDR message of type `T`; truncated, corrupt or wrongly typed bytes are an error.
+pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
+    let type_name = std::any::type_name::<T>()
+        .rsplit("::")
+        .next()
+        .unwrap_or("message");
+    let err = |message: String| DecodeError {
+        type_name,
+        bytes: bytes.len(),
+        message,
+    };
+    if bytes.len() < 4 || bytes[..2] != [0x00, 0x01] {
+        return Err(err(
+            "expected the CDR little-endian encapsulation header 00 01 00 00".into(),
+        ));
+    }
+    cdr::deserialize::<T>(bytes).map_err(|e| err(e.to_string()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn header(frame: &str) -> Header {
+        Header {
+            stamp: Time { sec: 1, nanosec: 2 },
+            frame_id: frame.into(),
+        }
+    }
+
+    #[test]
+    fn header_bytes_are_the_ros2_cdr_layout() {
+        // Encapsulation, sec (i32), nanosec (u32), string length incl. NUL, chars, NUL.
+        let bytes = encode(&header("cam"));
+        assert_eq!(
+            bytes,
+            [
+                0, 1, 0, 0, 1, 0, 0, 0, 2, 0, 0, 0, 4, 0, 0, 0, b'c', b'a', b'm', 0
+            ]
+        );
+    }
+
+    #[test]
+    fn doubles_align_to_eight_bytes_from_the_payload_start() {
+        // Header "im" ends at payload offset 15: one pad byte before the quaternion.
+        let imu = Imu {
+            header: header("im"),
+            orientation: Quaternion {
+                x: 0.0,
+                y: 0.0,
+                z: 0.0,
+                w: 1.0,
+            },
+            orientation_covariance: [0.0; 9],
+            angular_velocity: Vector3 {
+                x: 0.1,
+                y: 0.2,
+                z: 0.3,
+            },
+            angular_velocity_covariance: [0.0; 9],
+            linear_acceleration: Vector3 {
+                x: 0.0,
+                y: 0.0,
+                z: 9.81,
+            },
+            linear_acceleration_covariance: [0.0; 9],
+        };
+        let bytes = encode(&imu);
+        assert_eq!(bytes.len(), 4 + 16 + 8 * (4 + 9 + 3 + 9 + 3 + 9));
+        assert_eq!(
+            f64::from_le_bytes(bytes[4 + 16 + 24..4 + 16 + 32].try_into().unwrap()),
+            1.0,
+            "w at payload offset 40"
+        );
+        assert_eq!(decode::<Imu>(&bytes).unwrap(), imu);
+    }
+
+    #[test]
+    fn images_round_trip_and_bad_bytes_are_errors() {
+        let image = Image {
+            header: header("camera_left"),
+            height: 2,
+            width: 3,
+            encoding: "rgb8".into(),
+            is_bigendian: 0,
+            step: 9,
+            data: (0..18).collect(),
+        };
+        let bytes = encode(&image);
+        assert_eq!(decode::<Image>(&bytes).unwrap(), image);
+        for cut in [0, 3, 10, bytes.len() - 1] {
+            assert!(
+                decode::<Image>(&bytes[..cut]).is_err(),
+                "truncated at {cut}"
+            );
+        }
+        let e = decode::<CameraInfo>(&encode(&header("x"))).unwrap_err();
+        assert!(e.to_string().starts_with("cannot decode CameraInfo"), "{e}");
+    }
+
+    #[test]
+    fn stamps_keep_nanoseconds() {
+        let t = Time::from_seconds(12.345_678_901);
+        assert_eq!((t.sec, t.nanosec), (12, 345_678_901));
+        assert!((t.seconds() - 12.345_678_901).abs() < 1e-9);
+        assert_eq!(
+            Time::from_seconds(0.999_999_999_9),
+            Time { sec: 1, nanosec: 0 }
+        );
+    }
+}
