@@ -11,9 +11,7 @@ pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
     match command {
         BenchCommand::Ssi(a) => ssi(a, out),
         BenchCommand::Modal(a) => modal(a, out),
-        BenchCommand::Render(_) => {
-            anyhow::bail!("bench render: this bumpstop was built without the `render` feature")
-        }
+        BenchCommand::Render(a) => render(a, out),
         BenchCommand::Physics(_) => anyhow::bail!(
             "bench physics: this bumpstop was built without the `sim` feature (MuJoCo)"
         ),
