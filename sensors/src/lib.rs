@@ -13,6 +13,7 @@ pub mod imu_noise;
 #[cfg(feature = "sim")]
 pub mod linearise;
 pub mod messages;
+pub mod recording;
 #[cfg(feature = "render")]
 pub mod render;
 #[cfg(feature = "sim")]

@@ -129,6 +129,89 @@ pub struct Imu {
     pub linear_acceleration_covariance: [f64; 9],
 }
 
+/// A ROS 2 message type: its name and its `ros2msg` definition (the type's fields, then each
+/// nested type after a `===` separator and a `MSG: pkg/Type` line, as rosbag2 and Foxglove read
+/// schemas from MCAP files).
+pub trait RosMessage: Serialize {
+    const TYPE: &'static str;
+    const DEFINITION: &'static str;
+}
+
+macro_rules! nested {
+    ($($name:literal => $def:expr),*) => {
+        concat!($("================================================================================\nMSG: ", $name, "\n", $def),*)
+    };
+}
+
+impl RosMessage for Image {
+    const TYPE: &'static str = "sensor_msgs/msg/Image";
+    const DEFINITION: &'static str = concat!(
+        "std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\nuint8 is_bigendian\nuint32 step\nuint8[] data\n",
+        nested!("std_msgs/Header" => "builtin_interfaces/Time stamp\nstring frame_id\n", "builtin_interfaces/Time" => "int32 sec\nuint32 nanosec\n")
+    );
+}
+
+impl RosMessage for CameraInfo {
+    const TYPE: &'static str = "sensor_msgs/msg/CameraInfo";
+    const DEFINITION: &'static str = concat!(
+        "std_msgs/Header header\nuint32 height\nuint32 width\nstring distortion_model\nfloat64[] d\nfloat64[9] k\nfloat64[9] r\nfloat64[12] p\nuint32 binning_x\nuint32 binning_y\nsensor_msgs/RegionOfInterest roi\n",
+        nested!(
+            "std_msgs/Header" => "builtin_interfaces/Time stamp\nstring frame_id\n",
+            "builtin_interfaces/Time" => "int32 sec\nuint32 nanosec\n",
+            "sensor_msgs/RegionOfInterest" => "uint32 x_offset\nuint32 y_offset\nuint32 height\nuint32 width\nbool do_rectify\n"
+        )
+    );
+}
+
+impl RosMessage for Imu {
+    const TYPE: &'static str = "sensor_msgs/msg/Imu";
+    const DEFINITION: &'static str = concat!(
+        "std_msgs/Header header\ngeometry_msgs/Quaternion orientation\nfloat64[9] orientation_covariance\ngeometry_msgs/Vector3 angular_velocity\nfloat64[9] angular_velocity_covariance\ngeometry_msgs/Vector3 linear_acceleration\nfloat64[9] linear_acceleration_covariance\n",
+        nested!(
+            "std_msgs/Header" => "builtin_interfaces/Time stamp\nstring frame_id\n",
+            "builtin_interfaces/Time" => "int32 sec\nuint32 nanosec\n",
+            "geometry_msgs/Quaternion" => "float64 x\nfloat64 y\nfloat64 z\nfloat64 w\n",
+            "geometry_msgs/Vector3" => "float64 x\nfloat64 y\nfloat64 z\n"
+        )
+    );
+}
+
+/// `geometry_msgs/Point`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Point {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+}
+
+/// `geometry_msgs/Pose`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Pose {
+    pub position: Point,
+    pub orientation: Quaternion,
+}
+
+/// `geometry_msgs/PoseStamped`: ground-truth poses.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct PoseStamped {
+    pub header: Header,
+    pub pose: Pose,
+}
+
+impl RosMessage for PoseStamped {
+    const TYPE: &'static str = "geometry_msgs/msg/PoseStamped";
+    const DEFINITION: &'static str = concat!(
+        "std_msgs/Header header\ngeometry_msgs/Pose pose\n",
+        nested!(
+            "std_msgs/Header" => "builtin_interfaces/Time stamp\nstring frame_id\n",
+            "builtin_interfaces/Time" => "int32 sec\nuint32 nanosec\n",
+            "geometry_msgs/Pose" => "geometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n",
+            "geometry_msgs/Point" => "float64 x\nfloat64 y\nfloat64 z\n",
+            "geometry_msgs/Quaternion" => "float64 x\nfloat64 y\nfloat64 z\nfloat64 w\n"
+        )
+    );
+}
+
 /// A message that cannot be decoded.
 #[derive(Debug, thiserror::Error)]
 #[error("cannot decode {type_name} ({bytes} bytes): {message}")]

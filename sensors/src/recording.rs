@@ -1,0 +1,173 @@
+//! Recording to MCAP with the ROS 2 schemas (`ros2msg` schema encoding, `cdr` message encoding),
+//! the layout rosbag2 and Foxglove read. A recording is written to `<file>.partial` and renamed
+//! when it is finished, so a run that fails leaves no half-written file under the real name.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use crate::messages::{RosMessage, Time, encode};
+
+/// What can go wrong while recording.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error("{}: cannot write: {message}", path.display())]
+    Write { path: PathBuf, message: String },
+}
+
+/// An MCAP file being written.
+pub struct Recorder {
+    writer: mcap::Writer<BufWriter<File>>,
+    partial: PathBuf,
+    path: PathBuf,
+    schemas: BTreeMap<&'static str, u16>,
+    channels: BTreeMap<String, u16>,
+    sequence: u32,
+}
+
+impl std::fmt::Debug for Recorder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Recorder")
+            .field("path", &self.path)
+            .field("channels", &self.channels)
+            .finish()
+    }
+}
+
+impl Recorder {
+    pub fn create(path: &Path) -> Result<Self, RecordError> {
+        let err = |e: &dyn std::fmt::Display| RecordError::Write {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        };
+        let partial = PathBuf::from(format!("{}.partial", path.display()));
+        let file = File::create(&partial).map_err(|e| err(&e))?;
+        let writer = mcap::Writer::new(BufWriter::new(file)).map_err(|e| err(&e))?;
+        Ok(Self {
+            writer,
+            partial,
+            path: path.to_path_buf(),
+            schemas: BTreeMap::new(),
+            channels: BTreeMap::new(),
+            sequence: 0,
+        })
+    }
+
+    fn err(&self, e: impl std::fmt::Display) -> RecordError {
+        RecordError::Write {
+            path: self.path.clone(),
+            message: e.to_string(),
+        }
+    }
+
+    /// Writes `message` on `topic`, logged at its sensor stamp.
+    pub fn write<T: RosMessage>(
+        &mut self,
+        topic: &str,
+        stamp: Time,
+        message: &T,
+    ) -> Result<(), RecordError> {
+        let schema = match self.schemas.get(T::TYPE) {
+            Some(&id) => id,
+            None => {
+                let id = self
+                    .writer
+                    .add_schema(T::TYPE, "ros2msg", T::DEFINITION.as_bytes())
+                    .map_err(|e| self.err(e))?;
+                self.schemas.insert(T::TYPE, id);
+                id
+            }
+        };
+        let channel = match self.channels.get(topic) {
+            Some(&id) => id,
+            None => {
+                let id = self
+                    .writer
+                    .add_channel(schema, topic, "cdr", &BTreeMap::new())
+                    .map_err(|e| self.err(e))?;
+                self.channels.insert(topic.to_string(), id);
+                id
+            }
+        };
+        let ns = stamp.sec as u64 * 1_000_000_000 + stamp.nanosec as u64;
+        self.sequence += 1;
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: self.sequence,
+            log_time: ns,
+            publish_time: ns,
+        };
+        self.writer
+            .write_to_known_channel(&header, &encode(message))
+            .map_err(|e| self.err(e))
+    }
+
+    /// Finishes the file and moves it to its real name; returns the number of messages.
+    pub fn finish(mut self) -> Result<u32, RecordError> {
+        self.writer.finish().map_err(|e| self.err(e))?;
+        std::fs::rename(&self.partial, &self.path).map_err(|e| self.err(e))?;
+        Ok(self.sequence)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::messages::{Header, Imu, decode};
+
+    #[test]
+    fn messages_come_back_with_their_schema_topic_and_stamp() {
+        let dir = std::env::temp_dir().join(format!("bumpstop-rec-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("imu.mcap");
+        let mut r = Recorder::create(&path).unwrap();
+        assert!(
+            !path.exists(),
+            "nothing under the real name while recording"
+        );
+        for k in 0..10 {
+            let stamp = Time::from_seconds(k as f64 * 0.0025);
+            let imu = Imu {
+                header: Header {
+                    stamp,
+                    frame_id: "imu".into(),
+                },
+                orientation: Default::default(),
+                orientation_covariance: [0.0; 9],
+                angular_velocity: Default::default(),
+                angular_velocity_covariance: [0.0; 9],
+                linear_acceleration: crate::messages::Vector3 {
+                    x: 0.0,
+                    y: 0.0,
+                    z: 9.81 + k as f64,
+                },
+                linear_acceleration_covariance: [0.0; 9],
+            };
+            r.write("bumpstop/imu/data", stamp, &imu).unwrap();
+        }
+        assert_eq!(r.finish().unwrap(), 10);
+        let bytes = std::fs::read(&path).unwrap();
+        let messages: Vec<_> = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .map(|m| m.unwrap())
+            .collect();
+        assert_eq!(messages.len(), 10);
+        let m = &messages[3];
+        assert_eq!(m.channel.topic, "bumpstop/imu/data");
+        assert_eq!(m.channel.message_encoding, "cdr");
+        let schema = m.channel.schema.as_ref().unwrap();
+        assert_eq!(
+            (schema.name.as_str(), schema.encoding.as_str()),
+            ("sensor_msgs/msg/Imu", "ros2msg")
+        );
+        assert!(
+            std::str::from_utf8(&schema.data)
+                .unwrap()
+                .contains("MSG: geometry_msgs/Vector3")
+        );
+        assert_eq!(m.log_time, 7_500_000);
+        let imu: Imu = decode(&m.data).unwrap();
+        assert_eq!(imu.linear_acceleration.z, 12.81);
+    }
+}
