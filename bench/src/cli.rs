@@ -17,6 +17,8 @@ pub struct Cli {
 pub enum Command {
     /// Drive the 70 mm bump at 5, 10 and 20 km/h in MuJoCo and report the camera's motion
     Demo(DemoArgs),
+    /// Simulate a scenario and record its sensors (stereo images, camera info, IMU, truth) to MCAP
+    Sim(SimArgs),
     /// Print the exact modes of the reference 7-DOF model (frequency, damping, shape)
     Modes(ModesArgs),
     /// The reference model's response to a scenario's road, as a channel record (CSV)
@@ -36,6 +38,28 @@ pub struct DemoArgs {
     /// Print the results as JSON
     #[arg(long)]
     pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct SimArgs {
+    /// Scenario file (TOML), or the name of a built-in scenario
+    #[arg(long)]
+    pub scenario: PathBuf,
+    /// Write the run to this MCAP file (ROS 2 schemas, CDR); required until the bus exists
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// Simulated seconds (default: the scenario's duration)
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+    /// Stereo frame rate
+    #[arg(long, default_value_t = 90.0)]
+    pub camera_rate_hz: f64,
+    /// Skip rendering: IMU and truth only
+    #[arg(long)]
+    pub no_images: bool,
+    /// Namespace of the topics
+    #[arg(long, default_value = "bumpstop")]
+    pub namespace: String,
 }
 
 #[derive(Debug, Args)]

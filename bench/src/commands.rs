@@ -5,6 +5,7 @@ pub mod demo;
 pub mod export;
 pub mod identify;
 pub mod modes;
+pub mod sim;
 pub mod simulate_linear;
 
 use std::io::Write;
@@ -15,6 +16,7 @@ use crate::cli::Command;
 pub fn run(command: &Command, out: &mut dyn Write) -> anyhow::Result<()> {
     match command {
         Command::Demo(a) => demo::run(a, out),
+        Command::Sim(a) => sim::run(a, out),
         Command::Modes(a) => modes::run(a, out),
         Command::SimulateLinear(a) => simulate_linear::run(a, out),
         Command::Identify(a) => identify::run(a, out),

@@ -376,3 +376,69 @@ fn render_benchmark_renders_stereo_pairs_through_egl() {
     assert_eq!(v["frames"], 9, "frames at 0, 1/90, …, 8/90 s within 0.1 s");
     assert!(v["pairs_per_s"].as_f64().unwrap() > 1.0);
 }
+
+#[test]
+fn sim_records_images_camera_info_imu_and_truth_to_mcap() {
+    use bumpstop_sensors::messages::{CameraInfo, Image, Imu, decode};
+    let dir = scratch("sim");
+    let path = dir.join("run.mcap");
+    stdout(&bumpstop(&[
+        "sim",
+        "--scenario",
+        "bump-20kmh",
+        "--duration-s",
+        "0.2",
+        "--record",
+        path.to_str().unwrap(),
+    ]));
+    let bytes = std::fs::read(&path).unwrap();
+    let mut counts = std::collections::BTreeMap::<String, usize>::new();
+    let mut last_imu_ns = 0;
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        *counts.entry(m.channel.topic.clone()).or_default() += 1;
+        match m.channel.topic.as_str() {
+            "bumpstop/camera/left/image_raw" => {
+                let image: Image = decode(&m.data).unwrap();
+                assert_eq!(
+                    (
+                        image.width,
+                        image.height,
+                        image.encoding.as_str(),
+                        image.data.len()
+                    ),
+                    (640, 480, "rgb8", 640 * 480 * 3)
+                );
+            }
+            "bumpstop/camera/right/camera_info" => {
+                let info: CameraInfo = decode(&m.data).unwrap();
+                assert!(info.p[3] < -180.0, "right eye P holds -fx*B: {}", info.p[3]);
+            }
+            "bumpstop/imu/data" => {
+                let imu: Imu = decode(&m.data).unwrap();
+                assert!(
+                    m.log_time > last_imu_ns || last_imu_ns == 0,
+                    "IMU in stamp order"
+                );
+                last_imu_ns = m.log_time;
+                assert!((imu.linear_acceleration.z - 9.81).abs() < 0.5);
+            }
+            _ => {}
+        }
+    }
+    // 0.2 s: IMU at 400 Hz, stereo at 90 Hz (frames at 1/90 s steps from the first step's end).
+    assert_eq!(counts["bumpstop/imu/data"], 80, "{counts:?}");
+    assert_eq!(counts["bumpstop/truth/camera_pose"], 200);
+    let pairs = counts["bumpstop/camera/left/image_raw"];
+    assert!((18..=19).contains(&pairs), "{counts:?}");
+    for topic in [
+        "bumpstop/camera/right/image_raw",
+        "bumpstop/camera/left/camera_info",
+        "bumpstop/camera/right/camera_info",
+    ] {
+        assert_eq!(counts[topic], pairs, "{topic}");
+    }
+    let o = bumpstop(&["sim", "--scenario", "bump-20kmh"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--record"));
+}
