@@ -136,6 +136,20 @@ pub struct IdentifyArgs {
 pub enum ExportCommand {
     /// Write the MuJoCo scene (MJCF) of a scenario
     Mjcf(ExportMjcfArgs),
+    /// Convert an MCAP recording to the EuRoC dataset layout (cam0, cam1, imu0, ground truth)
+    Euroc(ExportEurocArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ExportEurocArgs {
+    /// MCAP recording (from `bumpstop sim --record`)
+    pub input: PathBuf,
+    /// Output folder (created; must not exist yet)
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Namespace of the topics in the recording
+    #[arg(long, default_value = "bumpstop")]
+    pub namespace: String,
 }
 
 #[derive(Debug, Args)]

@@ -13,6 +13,7 @@
 
 pub mod cli;
 pub mod commands;
+pub mod euroc;
 pub mod harness;
 pub mod modal;
 pub mod plots;

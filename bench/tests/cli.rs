@@ -442,3 +442,75 @@ fn sim_records_images_camera_info_imu_and_truth_to_mcap() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--record"));
 }
+
+#[test]
+fn euroc_export_lays_out_cameras_imu_and_ground_truth() {
+    let dir = scratch("euroc");
+    let mcap = dir.join("run.mcap");
+    stdout(&bumpstop(&[
+        "sim",
+        "--scenario",
+        "bump-20kmh",
+        "--duration-s",
+        "0.1",
+        "--record",
+        mcap.to_str().unwrap(),
+    ]));
+    let out = dir.join("dataset");
+    let _ = std::fs::remove_dir_all(&out);
+    stdout(&bumpstop(&[
+        "export",
+        "euroc",
+        mcap.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]));
+    let mav = out.join("mav0");
+    for cam in ["cam0", "cam1"] {
+        let csv = std::fs::read_to_string(mav.join(cam).join("data.csv")).unwrap();
+        let rows: Vec<&str> = csv.lines().skip(1).collect();
+        assert_eq!(rows.len(), 10, "{cam}: 10 frames in 0.1 s at 90 Hz");
+        let file = rows[0].split(',').nth(1).unwrap();
+        let png = std::fs::read(mav.join(cam).join("data").join(file)).unwrap();
+        assert!(png.starts_with(b"\x89PNG"));
+        let yaml = std::fs::read_to_string(mav.join(cam).join("sensor.yaml")).unwrap();
+        assert!(
+            yaml.contains("intrinsics: [1422.2222222222222, 1422.2222222222222, 319.5, 239.5]"),
+            "{yaml}"
+        );
+    }
+    let cam1 = std::fs::read_to_string(mav.join("cam1/sensor.yaml")).unwrap();
+    assert!(
+        cam1.contains("-1.0, 0.0, 0.0, -0.065"),
+        "right eye 65 mm to the right: {cam1}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(mav.join("imu0/data.csv"))
+            .unwrap()
+            .lines()
+            .count(),
+        41
+    );
+    assert_eq!(
+        std::fs::read_to_string(mav.join("state_groundtruth_estimate0/data.csv"))
+            .unwrap()
+            .lines()
+            .count(),
+        101
+    );
+    // A truncated recording is refused with a message and leaves nothing behind.
+    let bytes = std::fs::read(&mcap).unwrap();
+    let cut = dir.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let bad_out = dir.join("bad");
+    let o = bumpstop(&[
+        "export",
+        "euroc",
+        cut.to_str().unwrap(),
+        "-o",
+        bad_out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("corrupt or truncated MCAP"));
+    assert!(!bad_out.exists() && !dir.join("bad.partial").exists());
+}

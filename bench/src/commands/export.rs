@@ -12,6 +12,7 @@ use crate::commands::write_atomically;
 pub fn run(command: &ExportCommand, out: &mut dyn Write) -> Result<()> {
     match command {
         ExportCommand::Mjcf(args) => mjcf_file(args, out),
+        ExportCommand::Euroc(args) => crate::euroc::export(args, out),
     }
 }
 

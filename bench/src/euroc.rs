@@ -1,0 +1,198 @@
+//! MCAP recording → EuRoC (ASL) dataset layout: `mav0/cam0/data/<ns>.png` + `data.csv` +
+//! `sensor.yaml` (left eye), `cam1` (right eye), `imu0/data.csv` + `sensor.yaml`,
+//! `state_groundtruth_estimate0/data.csv` (the camera rig's true pose). The body frame is the
+//! IMU's (x forward, y left, z up); camera extrinsics T_BS map the optical frame (x right, y
+//! down, z forward) into it. Written into `<dir>.partial` and renamed when complete.
+
+use std::fmt::Write as _;
+use std::io::Write;
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use bumpstop_sensors::messages::{CameraInfo, Image, Imu, PoseStamped, decode};
+use bumpstop_sensors::topics::Topics;
+
+use crate::cli::ExportEurocArgs;
+
+fn nanoseconds(stamp: &bumpstop_sensors::messages::Time) -> u64 {
+    stamp.sec as u64 * 1_000_000_000 + stamp.nanosec as u64
+}
+
+fn camera_yaml(info: &CameraInfo, baseline_y_m: f64, rate_hz: f64) -> String {
+    // Optical axes in body coordinates, as columns: x_S = −y_B, y_S = −z_B, z_S = +x_B.
+    format!(
+        "sensor_type: camera\ncomment: bumpstop stereo eye (rectified, no distortion)\nT_BS:\n  cols: 4\n  rows: 4\n  data: [0.0, 0.0, 1.0, 0.0,\n         -1.0, 0.0, 0.0, {baseline_y_m},\n         0.0, -1.0, 0.0, 0.0,\n         0.0, 0.0, 0.0, 1.0]\nrate_hz: {rate_hz}\nresolution: [{}, {}]\ncamera_model: pinhole\nintrinsics: [{}, {}, {}, {}]\ndistortion_model: radial-tangential\ndistortion_coefficients: [0.0, 0.0, 0.0, 0.0]\n",
+        info.width, info.height, info.k[0], info.k[4], info.k[2], info.k[5]
+    )
+}
+
+pub fn export(args: &ExportEurocArgs, out: &mut dyn Write) -> Result<()> {
+    if args.output.exists() {
+        bail!(
+            "{}: already exists; give a new folder",
+            args.output.display()
+        );
+    }
+    let partial = std::path::PathBuf::from(format!("{}.partial", args.output.display()));
+    if partial.exists() {
+        std::fs::remove_dir_all(&partial)
+            .with_context(|| format!("{}: cannot clear", partial.display()))?;
+    }
+    match write_dataset(args, &partial) {
+        Ok((frames, imu)) => {
+            std::fs::rename(&partial, &args.output)
+                .with_context(|| format!("{}: cannot create", args.output.display()))?;
+            writeln!(
+                out,
+                "wrote {} ({} + {} frames, {imu} IMU samples)",
+                Path::new(&args.output).display(),
+                frames[0],
+                frames[1]
+            )?;
+            Ok(())
+        }
+        Err(e) => {
+            // Nothing half-written stays behind.
+            let _ = std::fs::remove_dir_all(&partial);
+            Err(e)
+        }
+    }
+}
+
+/// Writes the dataset into `partial`; returns the frame counts per eye and the IMU count.
+fn write_dataset(args: &ExportEurocArgs, partial: &Path) -> Result<([usize; 2], usize)> {
+    let input = args.input.display().to_string();
+    let bytes = std::fs::read(&args.input).with_context(|| format!("{input}: cannot read"))?;
+    let mav = partial.join("mav0");
+    for sub in [
+        "cam0/data",
+        "cam1/data",
+        "imu0",
+        "state_groundtruth_estimate0",
+    ] {
+        std::fs::create_dir_all(mav.join(sub))
+            .with_context(|| format!("{}: cannot create", mav.join(sub).display()))?;
+    }
+    let topics = Topics::new(&args.namespace);
+    let eyes = [
+        (bumpstop_models::Eye::Left, "cam0"),
+        (bumpstop_models::Eye::Right, "cam1"),
+    ];
+    let mut cam_csv = [
+        String::from("#timestamp [ns],filename\n"),
+        String::from("#timestamp [ns],filename\n"),
+    ];
+    let mut infos: [Option<CameraInfo>; 2] = [None, None];
+    let mut stamps: [Vec<u64>; 2] = [Vec::new(), Vec::new()];
+    let mut imu_csv = String::from(
+        "#timestamp [ns],w_RS_S_x [rad s^-1],w_RS_S_y [rad s^-1],w_RS_S_z [rad s^-1],a_RS_S_x [m s^-2],a_RS_S_y [m s^-2],a_RS_S_z [m s^-2]\n",
+    );
+    let mut imu_stamps = Vec::new();
+    let mut truth_csv = String::from(
+        "#timestamp [ns],p_RS_R_x [m],p_RS_R_y [m],p_RS_R_z [m],q_RS_w [],q_RS_x [],q_RS_y [],q_RS_z []\n",
+    );
+    let stream = mcap::MessageStream::new(&bytes)
+        .map_err(|e| anyhow::anyhow!("{input}: not a readable MCAP file: {e}"))?;
+    for message in stream {
+        let m = message.map_err(|e| anyhow::anyhow!("{input}: corrupt or truncated MCAP: {e}"))?;
+        let topic = m.channel.topic.as_str();
+        let bad = |e: bumpstop_sensors::messages::DecodeError| {
+            anyhow::anyhow!("{input}: topic {topic}: {e}")
+        };
+        for (k, (eye, cam)) in eyes.iter().enumerate() {
+            if topic == topics.image(*eye) {
+                let image: Image = decode(&m.data).map_err(bad)?;
+                if image.encoding != "rgb8"
+                    || image.data.len() != (image.step * image.height) as usize
+                    || image.step != 3 * image.width
+                {
+                    bail!(
+                        "{input}: topic {topic}: image of {} bytes does not match its header ({}x{}, step {}, {})",
+                        image.data.len(),
+                        image.width,
+                        image.height,
+                        image.step,
+                        image.encoding
+                    );
+                }
+                let ns = nanoseconds(&image.header.stamp);
+                let name = format!("{ns}.png");
+                image::save_buffer(
+                    mav.join(cam).join("data").join(&name),
+                    &image.data,
+                    image.width,
+                    image.height,
+                    image::ColorType::Rgb8,
+                )
+                .with_context(|| format!("{}: cannot write {name}", partial.display()))?;
+                let _ = writeln!(cam_csv[k], "{ns},{name}");
+                stamps[k].push(ns);
+            } else if topic == topics.camera_info(*eye) && infos[k].is_none() {
+                infos[k] = Some(decode(&m.data).map_err(bad)?);
+            }
+        }
+        if topic == topics.imu() {
+            let imu: Imu = decode(&m.data).map_err(bad)?;
+            let (w, a) = (imu.angular_velocity, imu.linear_acceleration);
+            let ns = nanoseconds(&imu.header.stamp);
+            let _ = writeln!(
+                imu_csv,
+                "{ns},{},{},{},{},{},{}",
+                w.x, w.y, w.z, a.x, a.y, a.z
+            );
+            imu_stamps.push(ns);
+        } else if topic == topics.truth("camera_pose") {
+            let p: PoseStamped = decode(&m.data).map_err(bad)?;
+            let (x, q) = (p.pose.position, p.pose.orientation);
+            let _ = writeln!(
+                truth_csv,
+                "{},{},{},{},{},{},{},{}",
+                nanoseconds(&p.header.stamp),
+                x.x,
+                x.y,
+                x.z,
+                q.w,
+                q.x,
+                q.y,
+                q.z
+            );
+        }
+    }
+    let rate = |s: &[u64]| {
+        if s.len() > 1 {
+            (s.len() - 1) as f64 * 1e9 / (s[s.len() - 1] - s[0]) as f64
+        } else {
+            0.0
+        }
+    };
+    for (k, (_, cam)) in eyes.iter().enumerate() {
+        let info = infos[k].as_ref().with_context(|| {
+            format!(
+                "{input}: no CameraInfo for {cam} (topic {})",
+                topics.camera_info(eyes[k].0)
+            )
+        })?;
+        // The right eye's P holds −fx·B; the left eye sits at +B/2 on the body's y axis.
+        let baseline = -infos[1].as_ref().map_or(0.0, |r| r.p[3] / r.p[0]);
+        let y = if k == 0 {
+            baseline / 2.0
+        } else {
+            -baseline / 2.0
+        };
+        std::fs::write(mav.join(cam).join("data.csv"), &cam_csv[k])?;
+        std::fs::write(
+            mav.join(cam).join("sensor.yaml"),
+            camera_yaml(info, y, rate(&stamps[k])),
+        )?;
+    }
+    std::fs::write(mav.join("imu0/data.csv"), &imu_csv)?;
+    std::fs::write(
+        mav.join("imu0/sensor.yaml"),
+        format!(
+            "sensor_type: imu\ncomment: bumpstop IMU at the camera's pitch axis (body frame)\nT_BS:\n  cols: 4\n  rows: 4\n  data: [1.0, 0.0, 0.0, 0.0,\n         0.0, 1.0, 0.0, 0.0,\n         0.0, 0.0, 1.0, 0.0,\n         0.0, 0.0, 0.0, 1.0]\nrate_hz: {}\n",
+            rate(&imu_stamps)
+        ),
+    )?;
+    std::fs::write(mav.join("state_groundtruth_estimate0/data.csv"), &truth_csv)?;
+    Ok(([stamps[0].len(), stamps[1].len()], imu_stamps.len()))
+}
