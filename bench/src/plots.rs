@@ -120,7 +120,7 @@ pub fn stabilisation_diagram(path: &Path, ident: &Identification) -> Result<(), 
                 .map_err(&err)?;
             chart
                 .draw_series(std::iter::once(Text::new(
-                    m.label.clone().unwrap_or_else(|| "?".into()),
+                    m.label.map_or_else(|| "?".to_string(), |l| l.name()),
                     (m.frequency_hz, max_order + 1.0),
                     ("sans-serif", 13).into_font().color(&colour),
                 )))
@@ -179,7 +179,8 @@ pub fn mode_shapes(
             .caption(
                 format!(
                     "{} {:.3} Hz",
-                    m.label.as_deref().unwrap_or("unlabelled"),
+                    m.label
+                        .map_or_else(|| "unlabelled".to_string(), |l| l.name()),
                     m.frequency_hz
                 ),
                 ("sans-serif", 15),

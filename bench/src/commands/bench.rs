@@ -94,6 +94,8 @@ fn render(args: &crate::cli::BenchRenderArgs, out: &mut dyn Write) -> Result<()>
 fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
     use bumpstop_models::channels::{CAMERA_RIGID_BODY, CORNER_ACCELERATIONS};
 
+    use bumpstop_models::Scenario;
+
     use crate::cli::ChannelSetArg;
     use crate::harness::modal_validation::{Campaign, run};
     if !(args.duration_s.is_finite()
@@ -111,10 +113,13 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
         ChannelSetArg::Camera => CAMERA_RIGID_BODY.iter().map(|s| s.to_string()).collect(),
     };
     let campaign = Campaign {
-        scenario_toml: format!(
-            "speed_kmh = {}\nduration_s = {}\n[road]\nclass = \"B\"\nseed = 1\n",
-            args.speed_kmh, args.duration_s
-        ),
+        scenario: Scenario::from_toml(
+            &format!(
+                "speed_kmh = {}\nduration_s = {}\n[road]\nclass = \"B\"\nseed = 1\n",
+                args.speed_kmh, args.duration_s
+            ),
+            "bench modal",
+        )?,
         seeds: args.seeds,
         noise_fraction: args.noise,
         channels: channels.clone(),

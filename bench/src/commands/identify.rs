@@ -108,7 +108,7 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
             writeln!(
                 out,
                 "{:<14} {:>10.4} {:>9.4} {:>8.4} {:>8.4} {:>6} {:>6}",
-                m.label.as_deref().unwrap_or("-"),
+                m.label.map_or("-".to_string(), |l| l.name()),
                 m.frequency_hz,
                 m.frequency_std_hz,
                 m.damping_ratio,

@@ -27,7 +27,8 @@ pub enum Source {
 /// One campaign: `seeds` roads of the scenario's class at its speed, `duration_s` each.
 #[derive(Debug, Clone)]
 pub struct Campaign {
-    pub scenario_toml: String,
+    /// The scenario with its `[road]`; each campaign seed replaces the road's seed.
+    pub scenario: Scenario,
     pub seeds: u64,
     pub noise_fraction: f64,
     pub channels: Vec<String>,
@@ -123,16 +124,29 @@ pub struct ModeSummary {
     pub coverage: f64,
 }
 
-/// Runs the campaign; the scenario's `[road]` seed is replaced by 1 … seeds.
+/// The scenario on the road of the same class and extent generated from `seed`.
+fn seeded(base: &Scenario, seed: u64) -> Result<Scenario, ModalError> {
+    let p =
+        base.road.profile.as_ref().ok_or_else(|| {
+            ModalError::Params("a campaign needs a scenario with a [road]".into())
+        })?;
+    let mut s = base.clone();
+    s.road.profile = Some(RandomProfile::generate(
+        p.class,
+        seed,
+        p.start_m,
+        p.end_m() - p.start_m,
+        p.step_m,
+    ));
+    Ok(s)
+}
+
+/// Runs the campaign over roads seeded 1 … seeds.
 pub fn run(c: &Campaign) -> Result<Vec<ModeSummary>, ModalError> {
     let mut rows: Vec<(Method, ModeLabel, f64, f64, f64, bool)> = Vec::new();
     let mut exact_modes = Vec::new();
     for seed in 1..=c.seeds {
-        let text = c
-            .scenario_toml
-            .replace("seed = 1", &format!("seed = {seed}"));
-        let s = Scenario::from_toml(&text, "campaign")
-            .map_err(|e| ModalError::Params(e.to_string()))?;
+        let s = seeded(&c.scenario, seed)?;
         let names: Vec<&str> = c.channels.iter().map(String::as_str).collect();
         let record = record_of(c, &s, seed)?
             .select(&names)
@@ -151,7 +165,7 @@ pub fn run(c: &Campaign) -> Result<Vec<ModeSummary>, ModalError> {
         };
         for result in identify(&record, &projection, &exact, &cfg)? {
             for m in &result.modes {
-                let Some(label) = m.label_id else { continue };
+                let Some(label) = m.label else { continue };
                 let e = exact
                     .iter()
                     .find(|e| e.label == label)

@@ -61,7 +61,8 @@ pub struct ShapeComponent {
 /// One identified mode.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct IdentifiedMode {
-    pub label: Option<String>,
+    /// Serialised as its name (`bounce`, `wheel-hop RR`, …).
+    pub label: Option<ModeLabel>,
     pub frequency_hz: f64,
     /// Jackknife standard error over segment groups (0 when not computed).
     pub frequency_std_hz: f64,
@@ -75,8 +76,6 @@ pub struct IdentifiedMode {
     pub shape: Vec<ShapeComponent>,
     /// For rigid-body channels: the shape on the body corners FL, FR, RL, RR.
     pub corner_shape: Option<Vec<ShapeComponent>>,
-    #[serde(skip)]
-    pub label_id: Option<ModeLabel>,
     #[serde(skip)]
     pub shape_values: Vec<Complex<f64>>,
 }
@@ -316,7 +315,6 @@ fn run_pass(
                 corner_shape: projection
                     .corners_from_rigid_body(&c.shape, &roles)
                     .map(|s| components(&["FL", "FR", "RL", "RR"].map(String::from), &s)),
-                label_id: None,
                 shape_values: c.shape.clone(),
             });
         }
@@ -344,8 +342,7 @@ fn run_pass(
             .collect();
         for (m, l) in modes.iter_mut().zip(assign(&identified, exact, &projected)) {
             if let Some((label, value)) = l {
-                m.label = Some(label.name());
-                m.label_id = Some(label);
+                m.label = Some(label);
                 m.mac_to_reference = Some(value);
             }
         }
