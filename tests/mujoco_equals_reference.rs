@@ -122,7 +122,7 @@ fn random_road_channels_match_the_reference() {
     // road is rough down to 5 cm: a millimetre of travel lag already changes the inputs).
     let s = scenario("speed_kmh = 20.0\nduration_s = 20.0\n[road]\nclass = \"B\"\nseed = 4\n");
     let record = simulate(&s);
-    let mujoco = record.channels(10);
+    let mujoco = record.channels(9);
     let inputs: Vec<[f64; 4]> = record.truth.iter().map(|t| t.road_m).collect();
     let reference = bumpstop_models::linear_run::linear_record(&s, &inputs, 100.0, None).unwrap();
     assert_eq!(mujoco.names, reference.names);

@@ -17,8 +17,12 @@ pub struct Cli {
 pub enum Command {
     /// Drive the 70 mm bump at 5, 10 and 20 km/h in MuJoCo and report the camera's motion
     Demo(DemoArgs),
-    /// Simulate a scenario and record its sensors (stereo images, camera info, IMU, truth) to MCAP
+    /// Simulate a scenario and publish its sensors (stereo images, camera info, IMU, truth) on the bus
     Sim(SimArgs),
+    /// Record everything on the bus to MCAP
+    Record(RecordArgs),
+    /// Publish an MCAP recording on the bus as if it were live sensors
+    Replay(ReplayArgs),
     /// Print the exact modes of the reference 7-DOF model (frequency, damping, shape)
     Modes(ModesArgs),
     /// The reference model's response to a scenario's road, as a channel record (CSV)
@@ -40,26 +44,117 @@ pub struct DemoArgs {
     pub json: bool,
 }
 
+/// Where the bus is: Zenoh endpoints and the namespace of the keys.
+#[derive(Debug, Clone, Args)]
+pub struct BusArgs {
+    /// Zenoh endpoint to connect to, e.g. tcp/192.168.1.20:7447 (repeatable). Default: sources
+    /// listen on tcp/127.0.0.1:7447 and sinks connect there; nothing leaves the machine
+    #[arg(long, value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+    /// Zenoh endpoint to listen on (repeatable)
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+    /// Zenoh configuration file (JSON5); --connect and --listen override its endpoints
+    #[arg(long, value_name = "FILE")]
+    pub zenoh_config: Option<PathBuf>,
+    /// Send every byte over the link instead of through Zenoh shared memory between processes
+    /// on this machine
+    #[arg(long)]
+    pub no_shared_memory: bool,
+    /// Namespace of the keys (`<ns>/camera/left/image_raw`, `<ns>/imu/data`, …)
+    #[arg(long, default_value = "bumpstop")]
+    pub namespace: String,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PacingArg {
+    /// As fast as the slowest consumer takes it; nothing is lost
+    Lockstep,
+    /// Sensor time follows the wall clock (× --rate); consumers never slow it; missed deadlines
+    /// are reported
+    Realtime,
+    /// As fast as possible, no back-pressure (for recording)
+    Fast,
+}
+
 #[derive(Debug, Args)]
 pub struct SimArgs {
     /// Scenario file (TOML), or the name of a built-in scenario
     #[arg(long)]
     pub scenario: PathBuf,
-    /// Write the run to this MCAP file (ROS 2 schemas, CDR); required until the bus exists
+    /// Also write the run to this MCAP file (ROS 2 schemas, CDR)
     #[arg(long)]
     pub record: Option<PathBuf>,
     /// Simulated seconds (default: the scenario's duration)
     #[arg(long)]
     pub duration_s: Option<f64>,
-    /// Stereo frame rate
+    /// Stereo frame rate; must divide the physics rate
     #[arg(long, default_value_t = 90.0)]
     pub camera_rate_hz: f64,
     /// Skip rendering: IMU and truth only
     #[arg(long)]
     pub no_images: bool,
-    /// Namespace of the topics
-    #[arg(long, default_value = "bumpstop")]
-    pub namespace: String,
+    /// How sensor time relates to the wall clock
+    #[arg(long, value_enum, default_value = "lockstep")]
+    pub pacing: PacingArg,
+    /// Speed of sensor time against the wall clock with --pacing realtime
+    #[arg(long, default_value_t = 1.0)]
+    pub rate: f64,
+    /// A message later than this past its deadline (--pacing realtime) counts as missed
+    #[arg(long, default_value_t = 2.0)]
+    pub late_ms: f64,
+    /// Before the first message, wait up to this many seconds for a subscriber on every key,
+    /// then start anyway (default: 1 s with lockstep, 0 otherwise)
+    #[arg(long, value_name = "SECONDS")]
+    pub wait_for_subscribers: Option<f64>,
+    /// Publish nothing (no Zenoh session); needs --record
+    #[arg(long, requires = "record")]
+    pub no_bus: bool,
+    #[command(flatten)]
+    pub bus: BusArgs,
+}
+
+#[derive(Debug, Args)]
+pub struct RecordArgs {
+    /// MCAP file to write (ROS 2 schemas, CDR); written as FILE.partial and renamed when done
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Stop after this many sources have said their end of stream (0: only on Ctrl-C or
+    /// --stop-after-s)
+    #[arg(long, default_value_t = 1)]
+    pub sources: usize,
+    /// Stop after this many wall-clock seconds
+    #[arg(long, value_name = "SECONDS")]
+    pub stop_after_s: Option<f64>,
+    /// Messages that may wait in the receive queue; a full queue pushes back on lock-step sources
+    #[arg(long, default_value_t = 256)]
+    pub queue: usize,
+    /// Print the summary as JSON
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub bus: BusArgs,
+}
+
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// MCAP recording to publish
+    pub input: PathBuf,
+    /// Speed against the wall clock (1.0: as recorded); consumers never slow it down
+    #[arg(long, default_value_t = 1.0, conflicts_with = "fast")]
+    pub rate: f64,
+    /// As fast as the slowest consumer takes it, nothing lost
+    #[arg(long)]
+    pub fast: bool,
+    /// A message later than this past its deadline (with --rate) counts as missed
+    #[arg(long, default_value_t = 2.0)]
+    pub late_ms: f64,
+    /// Before the first message, wait up to this many seconds for a subscriber, then start
+    /// anyway (default: 1 s with --fast, 0 otherwise)
+    #[arg(long, value_name = "SECONDS")]
+    pub wait_for_subscribers: Option<f64>,
+    #[command(flatten)]
+    pub bus: BusArgs,
 }
 
 #[derive(Debug, Args)]
@@ -172,6 +267,29 @@ pub enum BenchCommand {
     Modal(BenchModalArgs),
     /// Rendered stereo pairs per second and the real-time factor of physics with rendering
     Render(BenchRenderArgs),
+    /// Loss, ordering, latency and throughput of 90 Hz stereo + 400 Hz IMU through Zenoh
+    Bus(BenchBusArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct BenchBusArgs {
+    /// Seconds of 90 Hz stereo + 400 Hz IMU, paced in real time
+    #[arg(long, default_value_t = 10.0)]
+    pub seconds: f64,
+    /// Image size
+    #[arg(long, default_value_t = 640)]
+    pub width: u32,
+    #[arg(long, default_value_t = 480)]
+    pub height: u32,
+    /// Stereo pairs for the throughput phase (as fast as the bus takes them; 0 skips it)
+    #[arg(long, default_value_t = 500)]
+    pub burst_pairs: usize,
+    /// Also measure without Zenoh shared memory (TCP only)
+    #[arg(long)]
+    pub compare_tcp: bool,
+    /// Print the figures as JSON
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]

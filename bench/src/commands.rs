@@ -5,6 +5,8 @@ pub mod demo;
 pub mod export;
 pub mod identify;
 pub mod modes;
+pub mod record;
+pub mod replay;
 pub mod sim;
 pub mod simulate_linear;
 
@@ -17,6 +19,8 @@ pub fn run(command: &Command, out: &mut dyn Write) -> anyhow::Result<()> {
     match command {
         Command::Demo(a) => demo::run(a, out),
         Command::Sim(a) => sim::run(a, out),
+        Command::Record(a) => record::run(a, out),
+        Command::Replay(a) => replay::run(a, out),
         Command::Modes(a) => modes::run(a, out),
         Command::SimulateLinear(a) => simulate_linear::run(a, out),
         Command::Identify(a) => identify::run(a, out),
@@ -46,4 +50,80 @@ pub fn write_atomically(path: &std::path::Path, contents: &[u8]) -> anyhow::Resu
     let tmp = dir.join(format!(".{}.partial", name.to_string_lossy()));
     std::fs::write(&tmp, contents).with_context(|| format!("{}: cannot write", tmp.display()))?;
     std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot write", path.display()))
+}
+
+/// The bus options as the sensors crate takes them.
+pub fn bus_config(args: &crate::cli::BusArgs) -> bumpstop_sensors::bus::BusConfig {
+    bumpstop_sensors::bus::BusConfig {
+        connect: args.connect.clone(),
+        listen: args.listen.clone(),
+        config_file: args.zenoh_config.clone(),
+        shared_memory: !args.no_shared_memory,
+    }
+}
+
+/// Set once Ctrl-C (SIGINT) or SIGTERM arrives; long-running commands finish their files and
+/// stop. The handler is installed on first use.
+pub fn interrupted() -> bool {
+    use std::sync::OnceLock;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    static FLAG: OnceLock<&'static AtomicBool> = OnceLock::new();
+    let flag = FLAG.get_or_init(|| {
+        let flag: &'static AtomicBool = Box::leak(Box::new(AtomicBool::new(false)));
+        // If another handler is installed already, Ctrl-C keeps its default meaning.
+        let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
+        flag
+    });
+    flag.load(Ordering::SeqCst)
+}
+
+/// Checks a `--rate`-like factor.
+pub fn positive(flag: &str, value: f64) -> anyhow::Result<f64> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        anyhow::bail!("{flag}: expected a number > 0, got {value}")
+    }
+}
+
+/// Waits for subscribers as `--wait-for-subscribers` says (default 1 s for lossless pacing, no
+/// wait otherwise); a source with nobody listening still runs, with a note on stderr.
+pub fn wait_for_subscribers(
+    outlet: &bumpstop_sensors::bus::Outlet,
+    flag: Option<f64>,
+    lossless: bool,
+    who: &str,
+) -> anyhow::Result<()> {
+    let seconds = match flag {
+        Some(0.0) => return Ok(()),
+        Some(s) => positive("--wait-for-subscribers", s)?,
+        None if lossless => 1.0,
+        None => return Ok(()),
+    };
+    match outlet.wait_for_subscribers(std::time::Duration::from_secs_f64(seconds)) {
+        Err(bumpstop_sensors::bus::BusError::NoSubscriber { keys, .. }) => {
+            eprintln!(
+                "{who}: no subscriber on {} after {seconds} s; publishing anyway",
+                keys.join(", ")
+            );
+            Ok(())
+        }
+        r => Ok(r?),
+    }
+}
+
+/// Ends a source's run on the bus; sinks that did not acknowledge it are named on stderr.
+pub fn finish_outlet(
+    outlet: bumpstop_sensors::bus::Outlet,
+    who: &str,
+) -> anyhow::Result<bumpstop_sensors::bus::EndOfStream> {
+    let finished = outlet.finish()?;
+    if !finished.unacknowledged.is_empty() {
+        eprintln!(
+            "{who}: no acknowledgement of the end of stream after {} s from sinks {}; they may miss the last messages",
+            bumpstop_sensors::bus::Outlet::ACK_TIMEOUT.as_secs(),
+            finished.unacknowledged.join(", ")
+        );
+    }
+    Ok(finished.end)
 }

@@ -1,6 +1,7 @@
 //! Scenario runners of the bench: each runs the real simulator and reports against the
 //! reference model's ground truth.
 
+pub mod bus_traffic;
 #[cfg(feature = "sim")]
 pub mod demo;
 pub mod modal_validation;

@@ -5,6 +5,7 @@ use clap::Parser;
 
 fn main() {
     let cli = bumpstop::cli::Cli::parse();
+    bumpstop_sensors::bus::init_logging();
     let stdout = std::io::stdout();
     if let Err(e) = bumpstop::commands::run(&cli.command, &mut stdout.lock()) {
         eprintln!("bumpstop: error: {e:#}");

@@ -390,6 +390,7 @@ fn sim_records_images_camera_info_imu_and_truth_to_mcap() {
         "0.2",
         "--record",
         path.to_str().unwrap(),
+        "--no-bus",
     ]));
     let bytes = std::fs::read(&path).unwrap();
     let mut counts = std::collections::BTreeMap::<String, usize>::new();
@@ -426,11 +427,11 @@ fn sim_records_images_camera_info_imu_and_truth_to_mcap() {
             _ => {}
         }
     }
-    // 0.2 s: IMU at 400 Hz, stereo at 90 Hz (frames at 1/90 s steps from the first step's end).
+    // 0.2 s: IMU at 400 Hz, physics at 900 Hz, stereo at 90 Hz (t = 0, 1/90, …, 0.2 s).
     assert_eq!(counts["bumpstop/imu/data"], 80, "{counts:?}");
-    assert_eq!(counts["bumpstop/truth/camera_pose"], 200);
+    assert_eq!(counts["bumpstop/truth/camera_pose"], 180);
     let pairs = counts["bumpstop/camera/left/image_raw"];
-    assert!((18..=19).contains(&pairs), "{counts:?}");
+    assert_eq!(pairs, 19, "{counts:?}");
     for topic in [
         "bumpstop/camera/right/image_raw",
         "bumpstop/camera/left/camera_info",
@@ -438,9 +439,27 @@ fn sim_records_images_camera_info_imu_and_truth_to_mcap() {
     ] {
         assert_eq!(counts[topic], pairs, "{topic}");
     }
-    let o = bumpstop(&["sim", "--scenario", "bump-20kmh"]);
-    assert_eq!(o.status.code(), Some(1));
+    let o = bumpstop(&["sim", "--scenario", "bump-20kmh", "--no-bus"]);
+    assert_eq!(o.status.code(), Some(2), "--no-bus needs --record");
     assert!(String::from_utf8_lossy(&o.stderr).contains("--record"));
+    let o = bumpstop(&[
+        "sim",
+        "--scenario",
+        "bump-20kmh",
+        "--no-bus",
+        "--record",
+        path.to_str().unwrap(),
+        "--camera-rate-hz",
+        "70",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains(
+            "--camera-rate-hz: expected a rate that divides the physics rate 900 Hz, got 70"
+        ),
+        "{e}"
+    );
 }
 
 #[test]
@@ -455,6 +474,7 @@ fn euroc_export_lays_out_cameras_imu_and_ground_truth() {
         "0.1",
         "--record",
         mcap.to_str().unwrap(),
+        "--no-bus",
     ]));
     let out = dir.join("dataset");
     let _ = std::fs::remove_dir_all(&out);
@@ -496,7 +516,8 @@ fn euroc_export_lays_out_cameras_imu_and_ground_truth() {
             .unwrap()
             .lines()
             .count(),
-        101
+        91,
+        "header + a pose per physics step at 900 Hz"
     );
     // A truncated recording is refused with a message and leaves nothing behind.
     let bytes = std::fs::read(&mcap).unwrap();

@@ -143,8 +143,8 @@ mod tests {
         // the 16 Hz the envelope still lets through.
         assert!(worst < 0.1 * scale, "worst {worst} of {scale}");
         assert!(
-            linear_road_record(&s, 300.0, None).is_err(),
-            "300 Hz does not divide 1 kHz"
+            linear_road_record(&s, 250.0, None).is_err(),
+            "250 Hz does not divide 900 Hz"
         );
     }
 

@@ -26,7 +26,7 @@ const BUILTIN: [(&str, &str); 4] = [
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Integrator {
-    /// Fourth-order Runge–Kutta: no measurable frequency error at 1 kHz (the default).
+    /// Fourth-order Runge–Kutta: no measurable frequency error at the default 900 Hz.
     Rk4,
     /// MuJoCo's implicit-in-velocity integrator.
     Implicitfast,
@@ -69,7 +69,8 @@ pub struct SimSettings {
 impl Default for SimSettings {
     fn default() -> Self {
         Self {
-            timestep_s: 0.001,
+            // 900 Hz: a whole number of steps per 90 Hz camera frame and per 100 Hz record sample.
+            timestep_s: 1.0 / 900.0,
             integrator: Integrator::Rk4,
             imu_rate_hz: 400.0,
         }

@@ -9,15 +9,19 @@
 //! Depends on `bumpstop-models` (what to simulate) and MuJoCo (behind the default `sim`
 //! feature); never on `bench`. The monitor in `bench` builds without `sim`, so without MuJoCo.
 
+pub mod bus;
 pub mod imu_noise;
 #[cfg(feature = "sim")]
 pub mod linearise;
 pub mod messages;
+pub mod pacing;
 pub mod recording;
 #[cfg(feature = "render")]
 pub mod render;
 #[cfg(feature = "sim")]
 pub mod sim;
+#[cfg(feature = "render")]
+pub mod sim_source;
 pub mod topics;
 
 #[cfg(feature = "sim")]

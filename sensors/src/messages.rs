@@ -227,8 +227,10 @@ pub fn encode<T: Serialize>(message: &T) -> Vec<u8> {
         .expect("ROS 2 message types always serialise")
 }
 
-/// Decodes a CDR message of type `T`; truncated, corrupt or wrongly typed bytes are an error.
-pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
+/// Decodes a CDR message of type `T`; truncated, corrupt or wrongly typed bytes are an error, and
+/// so are bytes left over after the message beyond the ≤ 3 bytes of final padding some ROS 2
+/// middlewares add (a longer message of another type decoded as `T` leaves them).
+pub fn decode<T: DeserializeOwned + Serialize>(bytes: &[u8]) -> Result<T, DecodeError> {
     let type_name = std::any::type_name::<T>()
         .rsplit("::")
         .next()
@@ -243,7 +245,133 @@ pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
             "expected the CDR little-endian encapsulation header 00 01 00 00".into(),
         ));
     }
-    cdr::deserialize::<T>(bytes).map_err(|e| err(e.to_string()))
+    let message = cdr::deserialize::<T>(bytes).map_err(|e| err(e.to_string()))?;
+    let used = 4 + cdr::calc_serialized_size(&message) as usize;
+    if bytes.len() > used + 3 {
+        return Err(err(format!(
+            "{} bytes left over after the message ({used} bytes)",
+            bytes.len() - used
+        )));
+    }
+    Ok(message)
+}
+
+/// The ROS 2 types the bus carries, by name (`sensor_msgs/msg/Image`, …).
+pub const TYPES: [&str; 4] = [Image::TYPE, CameraInfo::TYPE, Imu::TYPE, PoseStamped::TYPE];
+
+/// The `ros2msg` definition of a type the bus carries, by its name.
+pub fn definition(type_name: &str) -> Option<&'static str> {
+    match type_name {
+        Image::TYPE => Some(Image::DEFINITION),
+        CameraInfo::TYPE => Some(CameraInfo::DEFINITION),
+        Imu::TYPE => Some(Imu::DEFINITION),
+        PoseStamped::TYPE => Some(PoseStamped::DEFINITION),
+        _ => None,
+    }
+}
+
+/// What is wrong with a message received or read as `type_name`.
+#[derive(Debug, thiserror::Error)]
+pub enum MessageError {
+    #[error("unknown message type {0:?} (expected one of {TYPES:?})")]
+    UnknownType(String),
+    #[error(transparent)]
+    Decode(#[from] DecodeError),
+    #[error("{0}")]
+    Inconsistent(String),
+}
+
+/// Checks that `bytes` are a well-formed `type_name` message and returns its sensor stamp.
+/// Images are also checked for a size that agrees with their header (known encoding, `step` ≥
+/// `width` × bytes per pixel, `data` = `step` × `height`).
+pub fn check(type_name: &str, bytes: &[u8]) -> Result<Time, MessageError> {
+    Ok(match type_name {
+        Image::TYPE => {
+            let image: Image = decode(bytes)?;
+            image.check_size()?;
+            image.header.stamp
+        }
+        CameraInfo::TYPE => decode::<CameraInfo>(bytes)?.header.stamp,
+        Imu::TYPE => {
+            let imu: Imu = decode(bytes)?;
+            imu.header.stamp
+        }
+        PoseStamped::TYPE => decode::<PoseStamped>(bytes)?.header.stamp,
+        other => return Err(MessageError::UnknownType(other.to_string())),
+    })
+}
+
+impl Image {
+    /// Bytes per pixel of the encodings the bench reads.
+    pub fn bytes_per_pixel(encoding: &str) -> Option<u32> {
+        match encoding {
+            "rgb8" | "bgr8" => Some(3),
+            "mono8" => Some(1),
+            _ => None,
+        }
+    }
+
+    /// The size checks of [`check`].
+    pub fn check_size(&self) -> Result<(), MessageError> {
+        let bad = |m: String| Err(MessageError::Inconsistent(m));
+        let Some(bpp) = Self::bytes_per_pixel(&self.encoding) else {
+            return bad(format!(
+                "image encoding {:?}: expected rgb8, bgr8 or mono8",
+                self.encoding
+            ));
+        };
+        if (self.step as u64) < self.width as u64 * bpp as u64 {
+            return bad(format!(
+                "image step {} is less than width {} × {bpp} bytes",
+                self.step, self.width
+            ));
+        }
+        let expected = self.step as u64 * self.height as u64;
+        if self.data.len() as u64 != expected {
+            return bad(format!(
+                "image data has {} bytes, header says {expected} (step {} × height {})",
+                self.data.len(),
+                self.step,
+                self.height
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// One encoded message as the bus carries it and a recording stores it: its key (topic), type,
+/// sensor stamp and CDR bytes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Encoded {
+    pub topic: String,
+    pub type_name: String,
+    pub stamp: Time,
+    pub bytes: Vec<u8>,
+}
+
+impl Encoded {
+    pub fn new<T: RosMessage>(topic: impl Into<String>, stamp: Time, message: &T) -> Self {
+        Self {
+            topic: topic.into(),
+            type_name: T::TYPE.to_string(),
+            stamp,
+            bytes: encode(message),
+        }
+    }
+}
+
+impl Time {
+    /// Nanoseconds since the clock's zero (negative stamps clamp to 0).
+    pub fn nanoseconds(&self) -> u64 {
+        (self.sec.max(0) as u64) * 1_000_000_000 + self.nanosec as u64
+    }
+
+    pub fn from_nanoseconds(ns: u64) -> Self {
+        Self {
+            sec: (ns / 1_000_000_000) as i32,
+            nanosec: (ns % 1_000_000_000) as u32,
+        }
+    }
 }
 
 #[cfg(test)]
@@ -325,6 +453,46 @@ mod tests {
         }
         let e = decode::<CameraInfo>(&encode(&header("x"))).unwrap_err();
         assert!(e.to_string().starts_with("cannot decode CameraInfo"), "{e}");
+        let mut short = image.clone();
+        short.data.pop();
+        let e = check(Image::TYPE, &encode(&short)).unwrap_err();
+        assert!(e.to_string().contains("17 bytes, header says 18"), "{e}");
+        assert!(check(Image::TYPE, &bytes).is_ok());
+    }
+
+    #[test]
+    fn a_message_of_another_type_is_refused() {
+        let imu = Imu {
+            header: header("imu"),
+            orientation: Quaternion {
+                x: 0.01,
+                y: -0.02,
+                z: 0.3,
+                w: 0.95,
+            },
+            orientation_covariance: [1e-4; 9],
+            angular_velocity: Vector3 {
+                x: 0.1,
+                y: -0.05,
+                z: 0.01,
+            },
+            angular_velocity_covariance: [1e-6; 9],
+            linear_acceleration: Vector3 {
+                x: 0.3,
+                y: -0.1,
+                z: 9.81,
+            },
+            linear_acceleration_covariance: [1e-3; 9],
+        };
+        let bytes = encode(&imu);
+        for t in [Image::TYPE, CameraInfo::TYPE, PoseStamped::TYPE] {
+            assert!(check(t, &bytes).is_err(), "Imu read as {t}");
+        }
+        assert_eq!(check(Imu::TYPE, &bytes).unwrap(), imu.header.stamp);
+        assert!(matches!(
+            check("std_msgs/msg/String", &bytes),
+            Err(MessageError::UnknownType(_))
+        ));
     }
 
     #[test]

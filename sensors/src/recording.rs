@@ -7,7 +7,7 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use crate::messages::{RosMessage, Time, encode};
+use crate::messages::{Encoded, RosMessage, Time, definition, encode};
 
 /// What can go wrong while recording.
 #[derive(Debug, thiserror::Error)]
@@ -21,9 +21,11 @@ pub struct Recorder {
     writer: mcap::Writer<BufWriter<File>>,
     partial: PathBuf,
     path: PathBuf,
-    schemas: BTreeMap<&'static str, u16>,
-    channels: BTreeMap<String, u16>,
+    schemas: BTreeMap<String, u16>,
+    /// Channel id and message type per topic.
+    channels: BTreeMap<String, (u16, String)>,
     sequence: u32,
+    finished: bool,
 }
 
 impl std::fmt::Debug for Recorder {
@@ -51,6 +53,7 @@ impl Recorder {
             schemas: BTreeMap::new(),
             channels: BTreeMap::new(),
             sequence: 0,
+            finished: false,
         })
     }
 
@@ -68,29 +71,60 @@ impl Recorder {
         stamp: Time,
         message: &T,
     ) -> Result<(), RecordError> {
-        let schema = match self.schemas.get(T::TYPE) {
+        self.write_raw(topic, T::TYPE, stamp, &encode(message))
+    }
+
+    /// Writes an already encoded message.
+    pub fn write_encoded(&mut self, message: &Encoded) -> Result<(), RecordError> {
+        self.write_raw(
+            &message.topic,
+            &message.type_name,
+            message.stamp,
+            &message.bytes,
+        )
+    }
+
+    /// Writes CDR `bytes` of type `type_name` (one of [`crate::messages::TYPES`]) on `topic`,
+    /// logged at `stamp`.
+    pub fn write_raw(
+        &mut self,
+        topic: &str,
+        type_name: &str,
+        stamp: Time,
+        bytes: &[u8],
+    ) -> Result<(), RecordError> {
+        let schema = match self.schemas.get(type_name) {
             Some(&id) => id,
             None => {
+                let Some(definition) = definition(type_name) else {
+                    return Err(self.err(format!("{topic}: no schema for type {type_name:?}")));
+                };
                 let id = self
                     .writer
-                    .add_schema(T::TYPE, "ros2msg", T::DEFINITION.as_bytes())
+                    .add_schema(type_name, "ros2msg", definition.as_bytes())
                     .map_err(|e| self.err(e))?;
-                self.schemas.insert(T::TYPE, id);
+                self.schemas.insert(type_name.to_string(), id);
                 id
             }
         };
         let channel = match self.channels.get(topic) {
-            Some(&id) => id,
+            Some(&(id, ref t)) if t == type_name => id,
+            Some((_, t)) => {
+                return Err(self.err(format!(
+                    "{topic}: carries {t}, cannot also record {type_name} on it"
+                )));
+            }
             None => {
                 let id = self
                     .writer
                     .add_channel(schema, topic, "cdr", &BTreeMap::new())
                     .map_err(|e| self.err(e))?;
-                self.channels.insert(topic.to_string(), id);
+                self.channels
+                    .insert(topic.to_string(), (id, type_name.to_string()));
                 id
             }
         };
-        let ns = stamp.sec as u64 * 1_000_000_000 + stamp.nanosec as u64;
+        let ns = stamp.nanoseconds();
         self.sequence += 1;
         let header = mcap::records::MessageHeader {
             channel_id: channel,
@@ -99,7 +133,7 @@ impl Recorder {
             publish_time: ns,
         };
         self.writer
-            .write_to_known_channel(&header, &encode(message))
+            .write_to_known_channel(&header, bytes)
             .map_err(|e| self.err(e))
     }
 
@@ -107,7 +141,22 @@ impl Recorder {
     pub fn finish(mut self) -> Result<u32, RecordError> {
         self.writer.finish().map_err(|e| self.err(e))?;
         std::fs::rename(&self.partial, &self.path).map_err(|e| self.err(e))?;
+        self.finished = true;
         Ok(self.sequence)
+    }
+
+    /// Messages written so far.
+    pub fn messages(&self) -> u32 {
+        self.sequence
+    }
+}
+
+impl Drop for Recorder {
+    /// A recording dropped before [`Recorder::finish`] (an error on the way) leaves nothing.
+    fn drop(&mut self) {
+        if !self.finished {
+            let _ = std::fs::remove_file(&self.partial);
+        }
     }
 }
 

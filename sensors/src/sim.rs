@@ -447,10 +447,10 @@ mod tests {
         let s = Scenario::builtin("bump-20kmh").unwrap();
         let mut sim = Simulation::new(&s).unwrap();
         let mut imu = Vec::new();
-        for _ in 0..1000 {
+        for _ in 0..900 {
             sim.step(&mut imu).unwrap();
         }
-        // 0 .. 0.999 s at 400 Hz: stamps 0, 2.5 ms, ..., 997.5 ms.
+        // 900 steps of 1/900 s, 0 .. 0.999 s at 400 Hz: stamps 0, 2.5 ms, ..., 997.5 ms.
         assert_eq!(imu.len(), 400);
         for (k, m) in imu.iter().enumerate() {
             assert!((m.time_s - k as f64 / 400.0).abs() < 1e-12);

@@ -53,6 +53,53 @@ impl Topics {
     pub fn truth(&self, what: &str) -> String {
         self.key(&format!("truth/{}", what.trim_matches('/')))
     }
+
+    /// The true camera pose (`geometry_msgs/PoseStamped`, world frame).
+    pub fn camera_pose(&self) -> String {
+        self.truth("camera_pose")
+    }
+
+    /// The bench's own control key: a source's end-of-stream summary (JSON).
+    pub fn end_of_stream(&self) -> String {
+        self.key("bench/end_of_stream")
+    }
+
+    /// The liveliness token of a bench sink (record, monitor) with Zenoh id `zid`.
+    pub fn sink(&self, zid: &str) -> String {
+        self.key(&format!("bench/sink/{zid}"))
+    }
+
+    /// Where a sink acknowledges end of stream `stream` once it holds every earlier message.
+    pub fn ack(&self, stream: &str, zid: &str) -> String {
+        self.key(&format!("bench/ack/{stream}/{zid}"))
+    }
+
+    /// Whether `key` is one of the bench's own control keys rather than a sensor's.
+    pub fn is_control(&self, key: &str) -> bool {
+        key.starts_with(&self.key("bench/"))
+    }
+
+    /// Every key of the namespace.
+    pub fn everything(&self) -> String {
+        self.key("**")
+    }
+
+    /// The message type a key carries by its name, for publishers that do not say it in the
+    /// sample's encoding (e.g. a ROS 2 bridge).
+    pub fn type_for(key: &str) -> Option<&'static str> {
+        use crate::messages::{CameraInfo, Image, Imu, PoseStamped, RosMessage};
+        if key.ends_with("/image_raw") || key == "image_raw" {
+            Some(Image::TYPE)
+        } else if key.ends_with("/camera_info") || key == "camera_info" {
+            Some(CameraInfo::TYPE)
+        } else if key.ends_with("imu/data") {
+            Some(Imu::TYPE)
+        } else if key.ends_with("truth/camera_pose") {
+            Some(PoseStamped::TYPE)
+        } else {
+            None
+        }
+    }
 }
 
 #[cfg(test)]
@@ -70,5 +117,13 @@ mod tests {
         assert_eq!(t.imu(), "bumpstop/imu/data");
         assert_eq!(t.truth("camera_pose"), "bumpstop/truth/camera_pose");
         assert_eq!(Topics::new("").imu(), "imu/data");
+        assert_eq!(t.everything(), "bumpstop/**");
+        assert_eq!(Topics::new("").everything(), "**");
+        assert_eq!(
+            Topics::type_for(&t.image(Eye::Right)),
+            Some("sensor_msgs/msg/Image")
+        );
+        assert_eq!(Topics::type_for(&t.imu()), Some("sensor_msgs/msg/Imu"));
+        assert_eq!(Topics::type_for(&t.end_of_stream()), None);
     }
 }

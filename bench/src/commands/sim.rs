@@ -1,6 +1,6 @@
-//! `bumpstop sim`: run a scenario and record what its sensors would publish. The bus is not
-//! built yet, so `--record` is required: the MCAP file holds exactly the messages the bus will
-//! carry (same keys, same CDR payloads, sensor-time stamps).
+//! `bumpstop sim`: run a scenario and publish what its sensors see on the bus — stereo images
+//! and camera info at the camera rate, IMU at its rate, the true camera pose every step — paced
+//! lock-step, in real time or as fast as possible; optionally recorded to MCAP in the same pass.
 
 use std::io::Write;
 
@@ -13,129 +13,152 @@ pub fn run(_: &SimArgs, _: &mut dyn Write) -> Result<()> {
     anyhow::bail!("sim: this bumpstop was built without the `render` feature (MuJoCo and EGL)")
 }
 
+/// The pacing the flags ask for.
+pub fn pacing(arg: crate::cli::PacingArg, rate: f64) -> Result<bumpstop_sensors::pacing::Pacing> {
+    use crate::cli::PacingArg;
+    use bumpstop_sensors::pacing::Pacing;
+    Ok(match arg {
+        PacingArg::Lockstep => Pacing::Lockstep,
+        PacingArg::Realtime => Pacing::Realtime {
+            rate: super::positive("--rate", rate)?,
+        },
+        PacingArg::Fast => Pacing::Fast,
+    })
+}
+
+/// A progress bar on stderr (hidden when stderr is not a terminal) over `total_s` of sensor time.
+pub fn progress(total_s: f64) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::with_draw_target(
+        Some((total_s * 1e3).round().max(1.0) as u64),
+        indicatif::ProgressDrawTarget::stderr(),
+    );
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:30} {msg}")
+            .expect("a valid template")
+            .progress_chars("=> "),
+    );
+    bar
+}
+
+/// Shows sensor time `t_s` of `total_s` and the real-time factor on `bar`.
+pub fn show_progress(bar: &indicatif::ProgressBar, t_s: f64, total_s: f64, wall_s: f64) {
+    bar.set_position((t_s * 1e3).round() as u64);
+    bar.set_message(format!(
+        "sensor time {t_s:.2} / {total_s:.2} s, {:.2}x real time",
+        t_s / wall_s.max(1e-9)
+    ));
+}
+
 #[cfg(feature = "render")]
 pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
-    use std::time::Instant;
+    use std::time::{Duration, Instant};
 
-    use bumpstop_models::{Eye, Scenario};
-    use bumpstop_sensors::Simulation;
-    use bumpstop_sensors::messages::{
-        CameraInfo, Header, Image, Imu, Point, Pose, PoseStamped, Quaternion, Time, Vector3,
-    };
+    use bumpstop_models::Scenario;
+    use bumpstop_sensors::bus::{Bus, Role};
+    use bumpstop_sensors::pacing::Pacer;
     use bumpstop_sensors::recording::Recorder;
-    use bumpstop_sensors::render::StereoRenderer;
+    use bumpstop_sensors::sim_source::SimSource;
     use bumpstop_sensors::topics::Topics;
 
-    let Some(path) = &args.record else {
-        anyhow::bail!(
-            "sim: the Zenoh bus is not built yet; give --record FILE.mcap to record the run"
-        );
-    };
     let mut scenario = Scenario::load(&args.scenario)?;
     if let Some(d) = args.duration_s {
-        if !(d.is_finite() && d > 0.0) {
-            anyhow::bail!("--duration-s: expected a duration > 0, got {d}");
+        scenario.duration_s = super::positive("--duration-s", d)?;
+    }
+    let pacing = pacing(args.pacing, args.rate)?;
+    let late = Duration::from_secs_f64(super::positive("--late-ms", args.late_ms)? * 1e-3);
+    let topics = Topics::new(&args.bus.namespace);
+    let mut source = SimSource::new(
+        &scenario,
+        topics.clone(),
+        args.camera_rate_hz,
+        !args.no_images,
+    )
+    .map_err(|e| match e {
+        bumpstop_sensors::sim_source::SourceError::Setting { field, message } => {
+            anyhow::anyhow!("--{}: {message}", field.replace('_', "-"))
         }
-        scenario.duration_s = d;
-    }
-    if !(args.camera_rate_hz.is_finite() && args.camera_rate_hz > 0.0) {
-        anyhow::bail!(
-            "--camera-rate-hz: expected a rate > 0, got {}",
-            args.camera_rate_hz
-        );
-    }
-    let topics = Topics::new(&args.namespace);
-    let mut sim = Simulation::new(&scenario)?;
-    let mut renderer = if args.no_images {
+        e => e.into(),
+    })?;
+    let bus = if args.no_bus {
         None
     } else {
-        Some(StereoRenderer::new(&sim)?)
+        Some(Bus::open(&super::bus_config(&args.bus), Role::Source)?)
     };
-    let mut recorder = Recorder::create(path)?;
-    let header = |t: f64, frame: &str| Header {
-        stamp: Time::from_seconds(t),
-        frame_id: frame.to_string(),
-    };
-    let start = Instant::now();
-    let (mut imu_count, mut frames) = (0u64, 0u64);
-    let mut imu = Vec::new();
-    for _ in 0..scenario.steps() {
-        let truth = sim.step(&mut imu)?;
-        for s in imu.drain(..) {
-            let [w, x, y, z] = s.orientation;
-            let msg = Imu {
-                header: header(s.time_s, "imu"),
-                orientation: Quaternion { x, y, z, w },
-                orientation_covariance: [0.0; 9],
-                angular_velocity: Vector3 {
-                    x: s.gyro_rad_per_s[0],
-                    y: s.gyro_rad_per_s[1],
-                    z: s.gyro_rad_per_s[2],
-                },
-                angular_velocity_covariance: [0.0; 9],
-                linear_acceleration: Vector3 {
-                    x: s.accel_m_per_s2[0],
-                    y: s.accel_m_per_s2[1],
-                    z: s.accel_m_per_s2[2],
-                },
-                linear_acceleration_covariance: [0.0; 9],
-            };
-            recorder.write(&topics.imu(), msg.header.stamp, &msg)?;
-            imu_count += 1;
+    let mut outlet = bus
+        .as_ref()
+        .map(|b| b.outlet(&topics, "sim", pacing.lossless()));
+    if let Some(o) = outlet.as_mut() {
+        for (key, type_name) in source.keys() {
+            o.declare(&key, type_name)?;
         }
-        let [w, x, y, z] = truth.camera_quat;
-        let [px, py, pz] = truth.camera_pos_m;
-        let pose = PoseStamped {
-            header: header(truth.time_s, "world"),
-            pose: Pose {
-                position: Point {
-                    x: px,
-                    y: py,
-                    z: pz,
-                },
-                orientation: Quaternion { x, y, z, w },
-            },
-        };
-        recorder.write(&topics.truth("camera_pose"), pose.header.stamp, &pose)?;
-        if let Some(r) = renderer.as_mut() {
-            // The state after the step is at sim.time_s(): a frame is due once its stamp is reached.
-            let t = sim.time_s();
-            if frames as f64 / args.camera_rate_hz <= t + 1e-9 {
-                let frame = r.render(&mut sim)?;
-                for (eye, data) in [(Eye::Left, frame.left), (Eye::Right, frame.right)] {
-                    let frame_id = match eye {
-                        Eye::Left => "camera_left",
-                        Eye::Right => "camera_right",
-                    };
-                    let image = Image {
-                        header: header(t, frame_id),
-                        height: frame.height as u32,
-                        width: frame.width as u32,
-                        encoding: "rgb8".into(),
-                        is_bigendian: 0,
-                        step: 3 * frame.width as u32,
-                        data,
-                    };
-                    recorder.write(&topics.image(eye), image.header.stamp, &image)?;
-                    let info = CameraInfo::from_calibration(
-                        &scenario.camera.camera_info(eye),
-                        header(t, frame_id),
-                    );
-                    recorder.write(&topics.camera_info(eye), info.header.stamp, &info)?;
-                }
-                frames += 1;
+        super::wait_for_subscribers(o, args.wait_for_subscribers, pacing.lossless(), "sim")?;
+    }
+    let mut recorder = args.record.as_deref().map(Recorder::create).transpose()?;
+    let mut pacer = Pacer::new(pacing, late);
+    let total = source.duration_s();
+    let bar = progress(total);
+    let start = Instant::now();
+    let mut messages = Vec::new();
+    let mut interrupted = false;
+    while source.next_step(&mut messages)? {
+        for m in messages.drain(..) {
+            if let Some(span) = pacer.wait(m.stamp.seconds()) {
+                bar.println(format!("sim: {span}"));
+            }
+            if let Some(o) = outlet.as_mut() {
+                o.publish(&m)?;
+            }
+            if let Some(r) = recorder.as_mut() {
+                r.write_encoded(&m)?;
             }
         }
+        show_progress(&bar, source.time_s(), total, start.elapsed().as_secs_f64());
+        if super::interrupted() {
+            interrupted = true;
+            break;
+        }
     }
-    let messages = recorder.finish()?;
+    if let Some(span) = pacer.finish() {
+        bar.println(format!("sim: {span}"));
+    }
+    bar.finish_and_clear();
+    let published = outlet.map(|o| super::finish_outlet(o, "sim")).transpose()?;
+    if let Some(b) = bus {
+        b.close()?;
+    }
     let wall = start.elapsed().as_secs_f64();
+    let simulated = source.time_s();
     writeln!(
         out,
-        "wrote {}: {messages} messages ({frames} stereo pairs, {imu_count} IMU samples, truth per step) for {:.2} s simulated in {:.2} s ({:.2}x real time)",
-        path.display(),
-        scenario.duration_s,
+        "{}{:.2} s simulated in {:.2} s ({:.2}x real time, pacing {}): {} stereo pairs, {} IMU samples, truth per step",
+        if interrupted { "interrupted: " } else { "" },
+        simulated,
         wall,
-        scenario.duration_s / wall
+        simulated / wall,
+        pacing.name(),
+        source.frames,
+        source.imu_samples
     )?;
+    if let Some(end) = published {
+        let n: u64 = end.published.values().sum();
+        writeln!(
+            out,
+            "published {n} messages on {} keys under {}",
+            end.published.len(),
+            topics.everything()
+        )?;
+    }
+    if pacer.missed > 0 {
+        writeln!(
+            out,
+            "missed {} deadlines (worst {:.1} ms late)",
+            pacer.missed,
+            pacer.worst.as_secs_f64() * 1e3
+        )?;
+    }
+    if let (Some(r), Some(path)) = (recorder, &args.record) {
+        let n = r.finish()?;
+        writeln!(out, "wrote {}: {n} messages", path.display())?;
+    }
     Ok(())
 }

@@ -1,0 +1,212 @@
+//! `bumpstop record`: subscribe to everything under the namespace and write it to MCAP with the
+//! ROS 2 schemas. Each message is checked before it is written — its type from the sample's
+//! encoding or, failing that, from its key; its bytes decode as that type; an image's size agrees
+//! with its header — and one that fails is dropped, counted and logged. Delivery is tallied per
+//! key (sequence gaps, reordering, and what the source's end-of-stream says it sent).
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::time::{Duration, Instant};
+
+use anyhow::Result;
+use bumpstop_sensors::bus::{Bus, Delivery, EndOfStream, Received, Role, Tally};
+use bumpstop_sensors::messages::check;
+use bumpstop_sensors::recording::Recorder;
+use bumpstop_sensors::topics::Topics;
+use serde::Serialize;
+
+use crate::cli::RecordArgs;
+
+/// Drop reasons are logged in full for the first few per key, then only counted.
+const LOGGED_DROPS_PER_KEY: u64 = 5;
+
+/// Why a received message is refused, if it is.
+fn refuse(r: &Received) -> std::result::Result<(&str, bumpstop_sensors::messages::Time), String> {
+    let by_key = Topics::type_for(&r.topic);
+    let type_name = match (r.type_name.as_deref(), by_key) {
+        (Some(said), Some(expected)) if said != expected => {
+            return Err(format!("carries {expected}, got a message of type {said}"));
+        }
+        (Some(said), _) => said,
+        (None, Some(expected)) => expected,
+        (None, None) => return Err("no message type in the sample's encoding or its key".into()),
+    };
+    check(type_name, &r.bytes)
+        .map(|stamp| (type_name, stamp))
+        .map_err(|e| e.to_string())
+}
+
+/// Latency percentiles over received messages, in ms.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct LatencyMs {
+    pub median: f64,
+    pub p99: f64,
+    pub max: f64,
+}
+
+impl LatencyMs {
+    pub fn of(mut samples: Vec<f64>) -> Option<Self> {
+        if samples.is_empty() {
+            return None;
+        }
+        samples.sort_by(f64::total_cmp);
+        let at = |q: f64| samples[((samples.len() - 1) as f64 * q).round() as usize];
+        Some(Self {
+            median: at(0.5),
+            p99: at(0.99),
+            max: at(1.0),
+        })
+    }
+}
+
+#[derive(Debug, Serialize)]
+struct KeySummary {
+    #[serde(flatten)]
+    tally: bumpstop_sensors::bus::KeyTally,
+    lost: u64,
+}
+
+#[derive(Debug, Serialize)]
+struct Summary {
+    file: String,
+    messages: u32,
+    received: u64,
+    dropped: u64,
+    lost: u64,
+    gaps: u64,
+    reordered: u64,
+    stopped_by: &'static str,
+    sources: Vec<EndOfStream>,
+    latency_ms: Option<LatencyMs>,
+    keys: BTreeMap<String, KeySummary>,
+}
+
+pub fn run(args: &RecordArgs, out: &mut dyn Write) -> Result<()> {
+    let stop_after = args
+        .stop_after_s
+        .map(|s| super::positive("--stop-after-s", s).map(Duration::from_secs_f64))
+        .transpose()?;
+    if args.sources == 0 && stop_after.is_none() {
+        // Only Ctrl-C ends it; say so.
+        eprintln!("record: --sources 0: recording until Ctrl-C");
+    }
+    let topics = Topics::new(&args.bus.namespace);
+    // The session may wait for its source; a file that cannot be written is said before that.
+    let mut recorder = Recorder::create(&args.output)?;
+    super::interrupted();
+    let bus = Bus::open(&super::bus_config(&args.bus), Role::Sink)?;
+    let inlet = bus.inlet(&topics, args.queue)?;
+    super::interrupted();
+    let start = Instant::now();
+    let mut tally = Tally::default();
+    let mut sources: Vec<EndOfStream> = Vec::new();
+    let mut lost: BTreeMap<String, u64> = BTreeMap::new();
+    let mut latencies = Vec::new();
+    let stopped_by = loop {
+        if super::interrupted() {
+            break "interrupt";
+        }
+        if stop_after.is_some_and(|d| start.elapsed() >= d) {
+            break "time";
+        }
+        let Some(delivery) = inlet.recv_timeout(Duration::from_millis(50))? else {
+            continue;
+        };
+        match delivery {
+            Delivery::Message(r) => match refuse(&r) {
+                Ok((type_name, stamp)) => {
+                    recorder.write_raw(&r.topic, type_name, stamp, &r.bytes)?;
+                    tally.receive(&r.topic, r.sequence);
+                    if let Some(l) = r.latency() {
+                        latencies.push(l.as_secs_f64() * 1e3);
+                    }
+                }
+                Err(why) => {
+                    tally.drop(&r.topic);
+                    let n = tally.keys[&r.topic].dropped;
+                    if n <= LOGGED_DROPS_PER_KEY {
+                        eprintln!("record: dropped a message on {}: {why}", r.topic);
+                    }
+                    if n == LOGGED_DROPS_PER_KEY {
+                        eprintln!("record: further drops on {} are only counted", r.topic);
+                    }
+                }
+            },
+            Delivery::End(end) => {
+                for (k, n) in tally.lost(&end) {
+                    *lost.entry(k).or_default() += n;
+                }
+                sources.push(end);
+                if args.sources > 0 && sources.len() >= args.sources {
+                    break "end of stream";
+                }
+            }
+            Delivery::BadControl { topic, message } => {
+                eprintln!("record: ignored a message on {topic}: {message}");
+            }
+        }
+    };
+    drop(inlet);
+    bus.close()?;
+    let messages = recorder.finish()?;
+    let summary = Summary {
+        file: args.output.display().to_string(),
+        messages,
+        received: tally.total_received(),
+        dropped: tally.total_dropped(),
+        lost: lost.values().sum(),
+        gaps: tally.total_gaps(),
+        reordered: tally.total_reordered(),
+        stopped_by,
+        sources,
+        latency_ms: LatencyMs::of(latencies),
+        keys: tally
+            .keys
+            .iter()
+            .map(|(k, t)| {
+                (
+                    k.clone(),
+                    KeySummary {
+                        tally: t.clone(),
+                        lost: lost.get(k).copied().unwrap_or(0),
+                    },
+                )
+            })
+            .collect(),
+    };
+    if args.json {
+        writeln!(out, "{}", serde_json::to_string_pretty(&summary)?)?;
+        return Ok(());
+    }
+    writeln!(
+        out,
+        "wrote {}: {} messages (stopped by {}); dropped {}, lost {}, gaps {}, reordered {}",
+        summary.file,
+        summary.messages,
+        summary.stopped_by,
+        summary.dropped,
+        summary.lost,
+        summary.gaps,
+        summary.reordered
+    )?;
+    if let Some(l) = summary.latency_ms {
+        writeln!(
+            out,
+            "latency: median {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+            l.median, l.p99, l.max
+        )?;
+    }
+    writeln!(
+        out,
+        "{:<40} {:>9} {:>8} {:>6} {:>6} {:>9}",
+        "key", "received", "dropped", "lost", "gaps", "reordered"
+    )?;
+    for (k, s) in &summary.keys {
+        writeln!(
+            out,
+            "{:<40} {:>9} {:>8} {:>6} {:>6} {:>9}",
+            k, s.tally.received, s.tally.dropped, s.lost, s.tally.gaps, s.tally.reordered
+        )?;
+    }
+    Ok(())
+}

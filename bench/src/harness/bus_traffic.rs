@@ -1,0 +1,302 @@
+//! The bus under the bench's traffic: two Zenoh sessions on loopback (a source listening, a sink
+//! connecting, as two processes would), 90 Hz stereo `Image` pairs with their `CameraInfo` and
+//! 400 Hz `Imu` paced in real time and published lossless; then a burst of stereo pairs as fast
+//! as the bus takes them. The sink tallies every key (gaps, reordering, what the source's
+//! end-of-stream says it sent) and the latency from `put` to receipt.
+
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use bumpstop_models::Eye;
+use bumpstop_sensors::bus::{Bus, BusConfig, Delivery, Role, Tally};
+use bumpstop_sensors::messages::{
+    CameraInfo, Encoded, Header, Image, Imu, Quaternion, RosMessage, Time, Vector3,
+};
+use bumpstop_sensors::pacing::{Pacer, Pacing};
+use bumpstop_sensors::topics::Topics;
+use serde::Serialize;
+
+use crate::commands::record::LatencyMs;
+
+/// What to send.
+#[derive(Debug, Clone, Copy)]
+pub struct Traffic {
+    pub seconds: f64,
+    pub width: u32,
+    pub height: u32,
+    pub burst_pairs: usize,
+    pub shared_memory: bool,
+}
+
+/// What arrived.
+#[derive(Debug, Clone, Serialize)]
+pub struct BusFigures {
+    pub shared_memory: bool,
+    pub seconds: f64,
+    pub published: u64,
+    pub received: u64,
+    pub lost: u64,
+    pub gaps: u64,
+    pub reordered: u64,
+    /// Messages the generator sent more than 2 ms after their stamp's wall time, and the worst.
+    pub missed_deadlines: u64,
+    pub worst_late_ms: f64,
+    pub image_latency_ms: Option<LatencyMs>,
+    pub imu_latency_ms: Option<LatencyMs>,
+    /// Burst phase: stereo pairs per second and payload MB/s from first to last receipt.
+    pub burst_pairs_per_s: Option<f64>,
+    pub burst_mb_per_s: Option<f64>,
+}
+
+const CAMERA_HZ: f64 = 90.0;
+const IMU_HZ: f64 = 400.0;
+
+#[derive(Debug, Default)]
+struct Phase {
+    tally: Tally,
+    lost: u64,
+    image_ms: Vec<f64>,
+    imu_ms: Vec<f64>,
+    first: Option<Instant>,
+    last: Option<Instant>,
+    bytes: u64,
+}
+
+fn free_port() -> Result<u16> {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").context("no free loopback port")?;
+    Ok(l.local_addr()?.port())
+}
+
+fn image(t: f64, eye: Eye, width: u32, height: u32, frame: u64) -> Image {
+    // A moving pattern, so that no two frames carry the same bytes.
+    let data = (0..(3 * width * height) as usize)
+        .map(|i| (i as u64).wrapping_mul(31).wrapping_add(frame * 7) as u8)
+        .collect();
+    Image {
+        header: Header {
+            stamp: Time::from_seconds(t),
+            frame_id: match eye {
+                Eye::Left => "camera_left".into(),
+                Eye::Right => "camera_right".into(),
+            },
+        },
+        height,
+        width,
+        encoding: "rgb8".into(),
+        is_bigendian: 0,
+        step: 3 * width,
+        data,
+    }
+}
+
+fn imu(t: f64) -> Imu {
+    Imu {
+        header: Header {
+            stamp: Time::from_seconds(t),
+            frame_id: "imu".into(),
+        },
+        orientation: Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 1.0,
+        },
+        orientation_covariance: [0.0; 9],
+        angular_velocity: Vector3::default(),
+        angular_velocity_covariance: [0.0; 9],
+        linear_acceleration: Vector3 {
+            x: 0.0,
+            y: 0.0,
+            z: 9.81,
+        },
+        linear_acceleration_covariance: [0.0; 9],
+    }
+}
+
+fn info(t: f64, width: u32, height: u32) -> CameraInfo {
+    let rig = bumpstop_models::CameraRig {
+        resolution: [width, height],
+        ..bumpstop_models::Scenario::builtin("bump-10kmh")
+            .expect("built-in scenario")
+            .camera
+    };
+    CameraInfo::from_calibration(
+        &rig.camera_info(Eye::Left),
+        Header {
+            stamp: Time::from_seconds(t),
+            frame_id: "camera_left".into(),
+        },
+    )
+}
+
+/// Sets the stamp of an encoded message with a header: the header's `Time` opens the CDR
+/// payload (bytes 4–11 after the encapsulation).
+fn restamp(m: &mut Encoded, t: f64) {
+    let stamp = Time::from_seconds(t);
+    m.stamp = stamp;
+    m.bytes[4..8].copy_from_slice(&stamp.sec.to_le_bytes());
+    m.bytes[8..12].copy_from_slice(&stamp.nanosec.to_le_bytes());
+}
+
+/// Sends the traffic and reports what arrived.
+pub fn measure(traffic: Traffic) -> Result<BusFigures> {
+    let port = free_port()?;
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let config = |listen: bool| BusConfig {
+        listen: if listen {
+            vec![endpoint.clone()]
+        } else {
+            vec![]
+        },
+        connect: if listen {
+            vec![]
+        } else {
+            vec![endpoint.clone()]
+        },
+        config_file: None,
+        shared_memory: traffic.shared_memory,
+    };
+    let topics = Topics::new("bench");
+    let source = Bus::open(&config(true), Role::Source)?;
+    let sink = Bus::open(&config(false), Role::Sink)?;
+    let inlet = sink.inlet(&topics, 256)?;
+    let (done, phases) = mpsc::channel::<Phase>();
+    let receiver = std::thread::spawn(move || -> Result<()> {
+        let mut phase = Phase::default();
+        let mut ends = 0;
+        while ends < 2 {
+            let Some(d) = inlet.recv_timeout(Duration::from_secs(30))? else {
+                anyhow::bail!("bench bus: nothing arrived for 30 s");
+            };
+            match d {
+                Delivery::Message(r) => {
+                    let now = Instant::now();
+                    phase.first.get_or_insert(now);
+                    phase.last = Some(now);
+                    phase.bytes += r.bytes.len() as u64;
+                    phase.tally.receive(&r.topic, r.sequence);
+                    let ms = r.latency().map(|l| l.as_secs_f64() * 1e3);
+                    match r.type_name.as_deref() {
+                        Some(Image::TYPE) => phase.image_ms.extend(ms),
+                        Some(Imu::TYPE) => phase.imu_ms.extend(ms),
+                        _ => {}
+                    }
+                }
+                Delivery::End(end) => {
+                    phase.lost = phase.tally.lost(&end).values().sum();
+                    ends += 1;
+                    done.send(std::mem::take(&mut phase))
+                        .context("bench bus: the source went away")?;
+                }
+                Delivery::BadControl { .. } => {}
+            }
+        }
+        Ok(())
+    });
+
+    // Phase 1: real-time paced 90 Hz stereo + 400 Hz IMU, lossless.
+    let mut outlet = source.outlet(&topics, "bench", true);
+    for eye in [Eye::Left, Eye::Right] {
+        outlet.declare(&topics.image(eye), Image::TYPE)?;
+        outlet.declare(&topics.camera_info(eye), CameraInfo::TYPE)?;
+    }
+    outlet.declare(&topics.imu(), Imu::TYPE)?;
+    outlet.wait_for_subscribers(Duration::from_secs(10))?;
+    let mut pacer = Pacer::new(Pacing::Realtime { rate: 1.0 }, Duration::from_millis(2));
+    let (w, h) = (traffic.width, traffic.height);
+    let frames = (traffic.seconds * CAMERA_HZ).round() as u64;
+    let imus = (traffic.seconds * IMU_HZ).round() as u64;
+    // Images are encoded ahead (8 per eye) and restamped, so that the generator keeps pace.
+    let pool: Vec<[Encoded; 2]> = (0..8u64)
+        .map(|k| {
+            [Eye::Left, Eye::Right].map(|eye| {
+                Encoded::new(
+                    topics.image(eye),
+                    Time::default(),
+                    &image(0.0, eye, w, h, k),
+                )
+            })
+        })
+        .collect();
+    let infos = [Eye::Left, Eye::Right]
+        .map(|eye| Encoded::new(topics.camera_info(eye), Time::default(), &info(0.0, w, h)));
+    let imu_message = Encoded::new(topics.imu(), Time::default(), &imu(0.0));
+    let (mut f, mut i) = (0u64, 0u64);
+    while f < frames || i < imus {
+        let tf = f as f64 / CAMERA_HZ;
+        let ti = i as f64 / IMU_HZ;
+        if f < frames && (i >= imus || tf <= ti) {
+            pacer.wait(tf);
+            for k in 0..2 {
+                let mut m = pool[(f % 8) as usize][k].clone();
+                restamp(&mut m, tf);
+                outlet.publish(&m)?;
+                let mut m = infos[k].clone();
+                restamp(&mut m, tf);
+                outlet.publish(&m)?;
+            }
+            f += 1;
+        } else {
+            pacer.wait(ti);
+            let mut m = imu_message.clone();
+            restamp(&mut m, ti);
+            outlet.publish(&m)?;
+            i += 1;
+        }
+    }
+    let published: u64 = outlet.finish()?.end.published.values().sum();
+    let paced = phases
+        .recv_timeout(Duration::from_secs(60))
+        .context("bench bus: the sink did not finish the paced phase")?;
+
+    // Phase 2: a burst of stereo pairs, as fast as the bus takes them.
+    let mut outlet = source.outlet(&topics, "bench-burst", true);
+    let pairs: Vec<[Encoded; 2]> = (0..traffic.burst_pairs.min(8))
+        .map(|k| {
+            let t = k as f64 / CAMERA_HZ;
+            [Eye::Left, Eye::Right].map(|eye| {
+                Encoded::new(
+                    topics.image(eye),
+                    Time::from_seconds(t),
+                    &image(t, eye, w, h, k as u64),
+                )
+            })
+        })
+        .collect();
+    for k in 0..traffic.burst_pairs {
+        for m in &pairs[k % pairs.len().max(1)] {
+            outlet.publish(m)?;
+        }
+    }
+    outlet.finish()?;
+    let burst = phases
+        .recv_timeout(Duration::from_secs(120))
+        .context("bench bus: the sink did not finish the burst")?;
+    receiver
+        .join()
+        .map_err(|_| anyhow::anyhow!("bench bus: the receiver panicked"))??;
+    sink.close()?;
+    source.close()?;
+
+    let burst_s = match (burst.first, burst.last) {
+        (Some(a), Some(b)) if traffic.burst_pairs > 1 => Some((b - a).as_secs_f64()),
+        _ => None,
+    };
+    let per_pair = burst_s.map(|s| s / (traffic.burst_pairs - 1) as f64);
+    Ok(BusFigures {
+        shared_memory: traffic.shared_memory,
+        seconds: traffic.seconds,
+        published,
+        received: paced.tally.total_received(),
+        lost: paced.lost,
+        gaps: paced.tally.total_gaps(),
+        reordered: paced.tally.total_reordered(),
+        missed_deadlines: pacer.missed,
+        worst_late_ms: pacer.worst.as_secs_f64() * 1e3,
+        image_latency_ms: LatencyMs::of(paced.image_ms),
+        imu_latency_ms: LatencyMs::of(paced.imu_ms),
+        burst_pairs_per_s: per_pair.map(|p| 1.0 / p),
+        burst_mb_per_s: burst_s.map(|s| burst.bytes as f64 / s / 1e6),
+    })
+}

@@ -1,0 +1,426 @@
+//! The bus end to end: separate `bumpstop` processes (sim, record, replay) talking over Zenoh on
+//! loopback, each test on its own port, and the recordings they write compared byte for byte.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use bumpstop_sensors::bus::{Bus, BusConfig, Role};
+use bumpstop_sensors::messages::{
+    Encoded, Header, Image, Imu, Quaternion, RosMessage, Time, Vector3,
+};
+use bumpstop_sensors::topics::Topics;
+
+fn bumpstop(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_bumpstop"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn spawn(args: &[&str]) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_bumpstop"))
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the binary starts")
+}
+
+/// Waits for a child for at most `limit`; a hang is a failure, not a stuck test.
+fn finish(mut child: Child, limit: Duration) -> Output {
+    let start = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > limit {
+            child.kill().unwrap();
+            let o = child.wait_with_output().unwrap();
+            panic!("hung for {limit:?}: {}", String::from_utf8_lossy(&o.stderr));
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.wait_with_output().unwrap()
+}
+
+fn ok(o: &Output) -> String {
+    assert!(
+        o.status.success(),
+        "failed ({:?}): {}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8(o.stdout.clone()).unwrap()
+}
+
+fn json(o: &Output) -> serde_json::Value {
+    let out = ok(o);
+    serde_json::from_str(&out).unwrap_or_else(|e| {
+        panic!(
+            "no JSON on stdout ({e}): {out}\nstderr: {}",
+            String::from_utf8_lossy(&o.stderr)
+        )
+    })
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("bumpstop-bus-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn endpoint() -> String {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    format!("tcp/127.0.0.1:{}", l.local_addr().unwrap().port())
+}
+
+/// Every message of a recording: (topic, log time, bytes), in file order.
+fn messages(path: &Path) -> Vec<(String, u64, Vec<u8>)> {
+    let bytes = std::fs::read(path).unwrap();
+    mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| {
+            let m = m.unwrap();
+            (m.channel.topic.clone(), m.log_time, m.data.into_owned())
+        })
+        .collect()
+}
+
+/// Messages grouped per topic in order (arrival across keys may interleave differently).
+fn per_topic(
+    messages: &[(String, u64, Vec<u8>)],
+) -> std::collections::BTreeMap<String, Vec<(u64, &[u8])>> {
+    let mut m = std::collections::BTreeMap::<String, Vec<(u64, &[u8])>>::new();
+    for (topic, t, bytes) in messages {
+        m.entry(topic.clone()).or_default().push((*t, bytes));
+    }
+    m
+}
+
+fn record(output: &Path, connect: &str) -> Child {
+    spawn(&[
+        "record",
+        "-o",
+        output.to_str().unwrap(),
+        "--connect",
+        connect,
+        "--json",
+    ])
+}
+
+#[test]
+fn sim_to_record_to_replay_to_record_is_identical() {
+    let dir = scratch("round-trip");
+    let (first, second, direct) = (
+        dir.join("first.mcap"),
+        dir.join("second.mcap"),
+        dir.join("direct.mcap"),
+    );
+    let e1 = endpoint();
+    let recorder = record(&first, &e1);
+    let sim = ok(&bumpstop(&[
+        "sim",
+        "--scenario",
+        "bump-20kmh",
+        "--duration-s",
+        "0.5",
+        "--listen",
+        &e1,
+        "--wait-for-subscribers",
+        "30",
+        "--record",
+        direct.to_str().unwrap(),
+    ]));
+    assert!(sim.contains("published 834 messages on 6 keys"), "{sim}");
+    let r1 = json(&finish(recorder, Duration::from_secs(60)));
+    assert_eq!(r1["stopped_by"], "end of stream");
+    for field in ["lost", "dropped", "gaps", "reordered"] {
+        assert_eq!(r1[field], 0, "{field}: {r1}");
+    }
+    assert_eq!(r1["messages"], 834, "46 pairs × 4 + 200 IMU + 450 poses");
+
+    let e2 = endpoint();
+    let recorder = record(&second, &e2);
+    let replay = ok(&bumpstop(&[
+        "replay",
+        first.to_str().unwrap(),
+        "--fast",
+        "--listen",
+        &e2,
+        "--wait-for-subscribers",
+        "30",
+    ]));
+    assert!(replay.contains("replayed"), "{replay}");
+    let r2 = json(&finish(recorder, Duration::from_secs(60)));
+    assert_eq!(
+        (r2["lost"].as_u64(), r2["messages"].as_u64()),
+        (Some(0), Some(834)),
+        "{r2}"
+    );
+
+    // Same keys, stamps and bytes — images, camera info, IMU and truth — in every recording.
+    let (a, b, d) = (messages(&first), messages(&second), messages(&direct));
+    assert_eq!(a.len(), 834);
+    let (pa, pb, pd) = (per_topic(&a), per_topic(&b), per_topic(&d));
+    assert_eq!(pa, pb, "replayed and recorded again");
+    assert_eq!(pa, pd, "through the bus vs written by the sim itself");
+    let imu = &pa["bumpstop/imu/data"];
+    assert!(imu.windows(2).all(|w| w[1].0 - w[0].0 == 2_500_000));
+    let images = &pa["bumpstop/camera/left/image_raw"];
+    assert_eq!(images.len(), 46);
+    assert!(images[0].1.len() > 640 * 480 * 3);
+}
+
+#[test]
+fn ten_seconds_of_stereo_and_imu_cross_the_bus_without_loss() {
+    let v = json(&bumpstop(&[
+        "bench",
+        "bus",
+        "--seconds",
+        "10",
+        "--burst-pairs",
+        "50",
+        "--json",
+    ]));
+    let f = &v["figures"][0];
+    // 900 stereo pairs with their camera info, 4000 IMU samples.
+    assert_eq!(f["published"], 7600, "{f}");
+    assert_eq!(f["received"], 7600, "{f}");
+    for field in ["lost", "gaps", "reordered"] {
+        assert_eq!(f[field], 0, "{field}: {f}");
+    }
+    assert!(f["image_latency_ms"]["median"].as_f64().unwrap() > 0.0);
+    assert!(f["burst_pairs_per_s"].as_f64().unwrap() > 0.0);
+}
+
+fn imu(t: f64) -> Imu {
+    Imu {
+        header: Header {
+            stamp: Time::from_seconds(t),
+            frame_id: "imu".into(),
+        },
+        orientation: Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 1.0,
+        },
+        orientation_covariance: [0.0; 9],
+        angular_velocity: Vector3::default(),
+        angular_velocity_covariance: [0.0; 9],
+        linear_acceleration: Vector3 {
+            x: 0.0,
+            y: 0.0,
+            z: 9.81,
+        },
+        linear_acceleration_covariance: [0.0; 9],
+    }
+}
+
+#[test]
+fn record_drops_wrong_types_and_inconsistent_images_and_keeps_the_rest() {
+    let dir = scratch("bad-input");
+    let path = dir.join("run.mcap");
+    let e = endpoint();
+    let recorder = record(&path, &e);
+    let topics = Topics::new("bumpstop");
+    let bus = Bus::open(
+        &BusConfig {
+            listen: vec![e.clone()],
+            ..Default::default()
+        },
+        Role::Source,
+    )
+    .unwrap();
+    let mut outlet = bus.outlet(&topics, "test", true);
+    let left = topics.image(bumpstop_models::Eye::Left);
+    outlet.declare(&topics.imu(), Imu::TYPE).unwrap();
+    outlet
+        .wait_for_subscribers(Duration::from_secs(30))
+        .unwrap();
+    let good = Encoded::new(topics.imu(), Time::from_seconds(0.1), &imu(0.1));
+    outlet.publish(&good).unwrap();
+    // One publisher per key and type: the outlet refuses another type on a declared key.
+    assert!(
+        outlet
+            .publish_bytes(&topics.imu(), Image::TYPE, good.bytes.clone())
+            .is_err()
+    );
+    // An IMU message on the image key, saying so (a second outlet on the same session, so
+    // that its messages stay in order with the first one's).
+    let mut wrong = bus.outlet(&topics, "wrong", true);
+    wrong
+        .publish_bytes(&left, Imu::TYPE, good.bytes.clone())
+        .unwrap();
+    // An image whose data disagrees with its header, and bytes that are no message at all.
+    let short = Image {
+        header: Header {
+            stamp: Time::from_seconds(0.1),
+            frame_id: "camera_left".into(),
+        },
+        height: 480,
+        width: 640,
+        encoding: "rgb8".into(),
+        is_bigendian: 0,
+        step: 1920,
+        data: vec![0; 1920 * 479],
+    };
+    outlet
+        .publish(&Encoded::new(left.clone(), short.header.stamp, &short))
+        .unwrap();
+    outlet
+        .publish_bytes(&topics.imu(), Imu::TYPE, vec![0, 1, 0, 0, 7])
+        .unwrap();
+    // A NaN is a well-formed message: the recorder keeps it (the monitor flags it).
+    let mut nan = imu(0.2);
+    nan.linear_acceleration.z = f64::NAN;
+    outlet
+        .publish(&Encoded::new(topics.imu(), Time::from_seconds(0.2), &nan))
+        .unwrap();
+    outlet.finish().unwrap();
+    wrong.finish().unwrap();
+    let o = finish(recorder, Duration::from_secs(60));
+    let v = json(&o);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("carries sensor_msgs/msg/Image, got a message of type sensor_msgs/msg/Imu"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("image data has 919680 bytes, header says 921600"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("cannot decode"), "{stderr}");
+    assert_eq!(
+        v["keys"]["bumpstop/camera/left/image_raw"]["dropped"], 2,
+        "{v}"
+    );
+    assert_eq!(v["keys"]["bumpstop/imu/data"]["dropped"], 1, "{v}");
+    assert_eq!(v["keys"]["bumpstop/imu/data"]["received"], 2, "{v}");
+    assert_eq!(v["lost"], 0, "dropped messages arrived: none lost");
+    let kept = messages(&path);
+    assert_eq!(kept.len(), 2);
+    assert!(
+        kept.iter()
+            .all(|(topic, _, _)| topic == "bumpstop/imu/data")
+    );
+    assert_eq!(kept[0].2, good.bytes);
+}
+
+#[test]
+fn replay_refuses_missing_and_corrupt_recordings_and_still_ends_the_stream() {
+    let dir = scratch("corrupt");
+    let path = dir.join("run.mcap");
+    ok(&bumpstop(&[
+        "sim",
+        "--scenario",
+        "bump-20kmh",
+        "--duration-s",
+        "0.5",
+        "--no-images",
+        "--no-bus",
+        "--record",
+        path.to_str().unwrap(),
+    ]));
+    let bytes = std::fs::read(&path).unwrap();
+    let cut = dir.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let e = endpoint();
+    let out = dir.join("out.mcap");
+    let recorder = record(&out, &e);
+    let o = bumpstop(&[
+        "replay",
+        cut.to_str().unwrap(),
+        "--fast",
+        "--listen",
+        &e,
+        "--wait-for-subscribers",
+        "30",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("cut.mcap: not a readable MCAP file after"),
+        "{err}"
+    );
+    let v = json(&finish(recorder, Duration::from_secs(60)));
+    assert_eq!(
+        v["stopped_by"], "end of stream",
+        "the recorder is not left hanging"
+    );
+    assert_eq!(v["lost"], 0);
+    assert!(v["messages"].as_u64().unwrap() > 100);
+
+    let o = bumpstop(&["replay", dir.join("absent.mcap").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("absent.mcap: cannot read"));
+}
+
+#[test]
+fn record_finishes_its_file_on_ctrl_c_and_refuses_an_unwritable_path() {
+    let dir = scratch("interrupt");
+    let path = dir.join("run.mcap");
+    let e = endpoint();
+    let recorder = spawn(&[
+        "record",
+        "-o",
+        path.to_str().unwrap(),
+        "--connect",
+        &e,
+        "--sources",
+        "0",
+        "--json",
+    ]);
+    ok(&bumpstop(&[
+        "sim",
+        "--scenario",
+        "bump-20kmh",
+        "--duration-s",
+        "0.3",
+        "--no-images",
+        "--listen",
+        &e,
+        "--wait-for-subscribers",
+        "30",
+    ]));
+    std::thread::sleep(Duration::from_millis(300));
+    let status = Command::new("kill")
+        .args(["-INT", &recorder.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let v = json(&finish(recorder, Duration::from_secs(30)));
+    assert_eq!(v["stopped_by"], "interrupt");
+    // 0.3 s: 120 IMU samples and 270 poses, all in a finished file.
+    assert_eq!(v["messages"], 390, "{v}");
+    assert_eq!(messages(&path).len(), 390);
+    assert!(!dir.join("run.mcap.partial").exists());
+
+    let o = bumpstop(&["record", "-o", "/nonexistent/dir/run.mcap"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent/dir/run.mcap"));
+}
+
+#[test]
+fn realtime_pacing_follows_the_wall_clock() {
+    let e = endpoint();
+    let start = Instant::now();
+    let out = ok(&bumpstop(&[
+        "sim",
+        "--scenario",
+        "bump-20kmh",
+        "--duration-s",
+        "1",
+        "--no-images",
+        "--pacing",
+        "realtime",
+        "--rate",
+        "2",
+        "--listen",
+        &e,
+    ]));
+    assert!(
+        start.elapsed() >= Duration::from_millis(490),
+        "1 s of sensor time at 2x takes half a second"
+    );
+    assert!(out.contains("pacing realtime"), "{out}");
+}

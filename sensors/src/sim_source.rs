@@ -1,0 +1,220 @@
+//! The simulator as a sensor source: each physics step becomes the bus messages a real rig would
+//! send — IMU samples (`<ns>/imu/data`), the true camera pose (`<ns>/truth/camera_pose`) and,
+//! when a frame is due, both eyes' images and camera info — all stamped in sim time.
+
+use bumpstop_models::{Eye, Scenario};
+
+use crate::messages::{
+    CameraInfo, Encoded, Header, Image, Imu, Point, Pose, PoseStamped, Quaternion, Time, Vector3,
+};
+use crate::render::StereoRenderer;
+use crate::sim::{ImuSample, SimError, Simulation};
+use crate::topics::Topics;
+
+/// Frame names in the message headers.
+pub const FRAME_LEFT: &str = "camera_left";
+pub const FRAME_RIGHT: &str = "camera_right";
+pub const FRAME_IMU: &str = "imu";
+pub const FRAME_WORLD: &str = "world";
+
+/// What the source was asked for that it cannot do.
+#[derive(Debug, thiserror::Error)]
+pub enum SourceError {
+    #[error("{field}: {message}")]
+    Setting {
+        field: &'static str,
+        message: String,
+    },
+    #[error(transparent)]
+    Sim(#[from] SimError),
+}
+
+/// A scenario's simulation publishing what its sensors see.
+#[derive(Debug)]
+pub struct SimSource {
+    sim: Simulation,
+    renderer: Option<StereoRenderer>,
+    topics: Topics,
+    steps_per_frame: usize,
+    step: usize,
+    steps: usize,
+    imu: Vec<ImuSample>,
+    /// Stereo pairs and IMU samples produced so far.
+    pub frames: u64,
+    pub imu_samples: u64,
+}
+
+fn header(t: f64, frame: &str) -> Header {
+    Header {
+        stamp: Time::from_seconds(t),
+        frame_id: frame.to_string(),
+    }
+}
+
+impl SimSource {
+    /// `camera_rate_hz` must divide the physics rate; `images` false skips rendering.
+    pub fn new(
+        scenario: &Scenario,
+        topics: Topics,
+        camera_rate_hz: f64,
+        images: bool,
+    ) -> Result<Self, SourceError> {
+        let physics_hz = 1.0 / scenario.sim.timestep_s;
+        let ratio = physics_hz / camera_rate_hz;
+        if !(camera_rate_hz.is_finite() && camera_rate_hz > 0.0)
+            || ratio < 1.0 - 1e-9
+            || (ratio - ratio.round()).abs() > 1e-6
+        {
+            return Err(SourceError::Setting {
+                field: "camera_rate_hz",
+                message: format!(
+                    "expected a rate that divides the physics rate {} Hz, got {camera_rate_hz}",
+                    (physics_hz * 1e6).round() / 1e6
+                ),
+            });
+        }
+        let sim = Simulation::new(scenario)?;
+        let renderer = if images {
+            Some(StereoRenderer::new(&sim)?)
+        } else {
+            None
+        };
+        Ok(Self {
+            sim,
+            renderer,
+            topics,
+            steps_per_frame: ratio.round() as usize,
+            step: 0,
+            steps: scenario.steps(),
+            imu: Vec::new(),
+            frames: 0,
+            imu_samples: 0,
+        })
+    }
+
+    /// Every key the source publishes on, with its type.
+    pub fn keys(&self) -> Vec<(String, &'static str)> {
+        use crate::messages::RosMessage;
+        let mut keys = vec![
+            (self.topics.imu(), Imu::TYPE),
+            (self.topics.camera_pose(), PoseStamped::TYPE),
+        ];
+        if self.renderer.is_some() {
+            for eye in [Eye::Left, Eye::Right] {
+                keys.push((self.topics.image(eye), Image::TYPE));
+                keys.push((self.topics.camera_info(eye), CameraInfo::TYPE));
+            }
+        }
+        keys
+    }
+
+    pub fn simulation(&self) -> &Simulation {
+        &self.sim
+    }
+
+    /// Sim time after the last step.
+    pub fn time_s(&self) -> f64 {
+        self.sim.time_s()
+    }
+
+    pub fn duration_s(&self) -> f64 {
+        self.steps as f64 * self.sim.scenario().sim.timestep_s
+    }
+
+    /// Advances one physics step and appends its messages to `out` in stamp order; `false`
+    /// once the scenario's duration is done.
+    pub fn next_step(&mut self, out: &mut Vec<Encoded>) -> Result<bool, SourceError> {
+        if self.step >= self.steps {
+            return Ok(false);
+        }
+        // Frames at exact multiples of the frame period: the first one of the initial state.
+        if self.step == 0 {
+            self.render(out)?;
+        }
+        let truth = self.sim.step(&mut self.imu)?;
+        self.step += 1;
+        for s in self.imu.drain(..) {
+            let [w, x, y, z] = s.orientation;
+            let [gx, gy, gz] = s.gyro_rad_per_s;
+            let [ax, ay, az] = s.accel_m_per_s2;
+            let msg = Imu {
+                header: header(s.time_s, FRAME_IMU),
+                orientation: Quaternion { x, y, z, w },
+                orientation_covariance: [0.0; 9],
+                angular_velocity: Vector3 {
+                    x: gx,
+                    y: gy,
+                    z: gz,
+                },
+                angular_velocity_covariance: [0.0; 9],
+                linear_acceleration: Vector3 {
+                    x: ax,
+                    y: ay,
+                    z: az,
+                },
+                linear_acceleration_covariance: [0.0; 9],
+            };
+            out.push(Encoded::new(self.topics.imu(), msg.header.stamp, &msg));
+            self.imu_samples += 1;
+        }
+        let [w, x, y, z] = truth.camera_quat;
+        let [px, py, pz] = truth.camera_pos_m;
+        let pose = PoseStamped {
+            header: header(truth.time_s, FRAME_WORLD),
+            pose: Pose {
+                position: Point {
+                    x: px,
+                    y: py,
+                    z: pz,
+                },
+                orientation: Quaternion { x, y, z, w },
+            },
+        };
+        out.push(Encoded::new(
+            self.topics.camera_pose(),
+            pose.header.stamp,
+            &pose,
+        ));
+        if self.step.is_multiple_of(self.steps_per_frame) {
+            self.render(out)?;
+        }
+        Ok(true)
+    }
+
+    /// Both eyes' images and camera info of the current state, if rendering.
+    fn render(&mut self, out: &mut Vec<Encoded>) -> Result<(), SourceError> {
+        let Some(r) = self.renderer.as_mut() else {
+            return Ok(());
+        };
+        let t = self.sim.time_s();
+        let frame = r.render(&mut self.sim)?;
+        let camera = &self.sim.scenario().camera;
+        for (eye, data, frame_id) in [
+            (Eye::Left, frame.left, FRAME_LEFT),
+            (Eye::Right, frame.right, FRAME_RIGHT),
+        ] {
+            let image = Image {
+                header: header(t, frame_id),
+                height: frame.height as u32,
+                width: frame.width as u32,
+                encoding: "rgb8".into(),
+                is_bigendian: 0,
+                step: 3 * frame.width as u32,
+                data,
+            };
+            out.push(Encoded::new(
+                self.topics.image(eye),
+                image.header.stamp,
+                &image,
+            ));
+            let info = CameraInfo::from_calibration(&camera.camera_info(eye), header(t, frame_id));
+            out.push(Encoded::new(
+                self.topics.camera_info(eye),
+                info.header.stamp,
+                &info,
+            ));
+        }
+        self.frames += 1;
+        Ok(())
+    }
+}
