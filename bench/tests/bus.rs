@@ -168,6 +168,63 @@ fn sim_to_record_to_replay_to_record_is_identical() {
     let images = &pa["bumpstop/camera/left/image_raw"];
     assert_eq!(images.len(), 46);
     assert!(images[0].1.len() > 640 * 480 * 3);
+
+    // Foxglove's own reader and ROS 2 decoder read the recording with our schemas: every
+    // message, the fields as we wrote them.
+    let f = foxglove(&second);
+    for (topic, messages) in &pa {
+        assert_eq!(f[topic]["count"], messages.len(), "{topic}: {f}");
+    }
+    let image = &f["bumpstop/camera/left/image_raw"];
+    assert_eq!(image["schema"], "sensor_msgs/msg/Image");
+    let first = &image["first"];
+    assert_eq!(
+        (
+            &first["width"],
+            &first["height"],
+            &first["encoding"],
+            &first["data_len"]
+        ),
+        (
+            &serde_json::json!(640),
+            &serde_json::json!(480),
+            &serde_json::json!("rgb8"),
+            &serde_json::json!(921600)
+        )
+    );
+    let ours: Image = bumpstop_sensors::messages::decode(images[0].1).unwrap();
+    let sum: u64 = ours.data[..1000].iter().map(|&b| b as u64).sum();
+    assert_eq!(first["data_sum"], sum);
+    let info = &f["bumpstop/camera/right/camera_info"]["first"];
+    assert!(info["p"][3].as_f64().unwrap() < -180.0, "{info}");
+    assert_eq!(info["distortion_model"], "plumb_bob");
+    let imu = &f["bumpstop/imu/data"]["first"];
+    assert_eq!(
+        (&imu["stamp_ns"], &imu["frame_id"]),
+        (&serde_json::json!(0), &serde_json::json!("imu"))
+    );
+    assert!((imu["az"].as_f64().unwrap() - 9.81).abs() < 0.5, "{imu}");
+    let pose = &f["bumpstop/truth/camera_pose"];
+    assert_eq!(pose["schema"], "geometry_msgs/msg/PoseStamped");
+    assert!(pose["first"]["z"].as_f64().unwrap() > 1.0);
+}
+
+/// What Foxglove's reference reader and ROS 2 decoder make of a recording.
+fn foxglove(path: &Path) -> serde_json::Value {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let lib = root.join(".python");
+    assert!(
+        lib.join("mcap_ros2").is_dir(),
+        "{}: missing; run `bash .ci/setup`",
+        lib.display()
+    );
+    let o = Command::new("python3")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/foxglove_decode.py"))
+        .arg(path)
+        .env("PYTHONPATH", &lib)
+        .output()
+        .expect("python3 runs");
+    json(&o)
 }
 
 #[test]
