@@ -127,3 +127,14 @@ pub fn finish_outlet(
     }
     Ok(finished.end)
 }
+
+/// The chunk compression the flag names.
+pub fn compression(arg: crate::cli::CompressionArg) -> bumpstop_sensors::recording::Compression {
+    use crate::cli::CompressionArg;
+    use bumpstop_sensors::recording::Compression;
+    match arg {
+        CompressionArg::None => Compression::None,
+        CompressionArg::Lz4 => Compression::Lz4,
+        CompressionArg::Zstd => Compression::Zstd,
+    }
+}

@@ -218,7 +218,13 @@ fn foxglove(path: &Path) -> serde_json::Value {
         "{}: missing; run `bash .ci/setup`",
         lib.display()
     );
-    let o = Command::new("python3")
+    // Debian's interpreter, where set-up installed the decompressors (python3-zstandard, -lz4).
+    let python = if Path::new("/usr/bin/python3").exists() {
+        "/usr/bin/python3"
+    } else {
+        "python3"
+    };
+    let o = Command::new(python)
         .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/foxglove_decode.py"))
         .arg(path)
         .env("PYTHONPATH", &lib)
@@ -288,7 +294,7 @@ fn record_drops_wrong_types_and_inconsistent_images_and_keeps_the_rest() {
         Role::Source,
     )
     .unwrap();
-    let mut outlet = bus.outlet(&topics, "test", true);
+    let mut outlet = bus.outlet(&topics, "test", true).unwrap();
     let left = topics.image(bumpstop_models::Eye::Left);
     outlet.declare(&topics.imu(), Imu::TYPE).unwrap();
     outlet
@@ -304,7 +310,7 @@ fn record_drops_wrong_types_and_inconsistent_images_and_keeps_the_rest() {
     );
     // An IMU message on the image key, saying so (a second outlet on the same session, so
     // that its messages stay in order with the first one's).
-    let mut wrong = bus.outlet(&topics, "wrong", true);
+    let mut wrong = bus.outlet(&topics, "wrong", true).unwrap();
     wrong
         .publish_bytes(&left, Imu::TYPE, good.bytes.clone())
         .unwrap();
@@ -377,6 +383,8 @@ fn replay_refuses_missing_and_corrupt_recordings_and_still_ends_the_stream() {
         "--no-bus",
         "--record",
         path.to_str().unwrap(),
+        "--compression",
+        "none",
     ]));
     let bytes = std::fs::read(&path).unwrap();
     let cut = dir.join("cut.mcap");

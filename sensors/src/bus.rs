@@ -162,8 +162,25 @@ impl Bus {
 
     /// An outlet for a source named `source`; `lossless` blocks the publisher while a consumer
     /// is behind (lock-step), otherwise a message that cannot be queued is dropped.
-    pub fn outlet(&self, topics: &Topics, source: &str, lossless: bool) -> Outlet {
-        Outlet {
+    pub fn outlet(
+        &self,
+        topics: &Topics,
+        source: &str,
+        lossless: bool,
+    ) -> Result<Outlet, BusError> {
+        let end_key = topics.end_of_stream();
+        let end = self
+            .session
+            .declare_publisher(end_key.clone())
+            .encoding(Encoding::APPLICATION_JSON)
+            .congestion_control(CongestionControl::Block)
+            .wait()
+            .map_err(|e| BusError::Key {
+                key: end_key.clone(),
+                message: e.to_string(),
+            })?;
+        Ok(Outlet {
+            end,
             session: self.session.clone(),
             topics: topics.clone(),
             congestion: if lossless {
@@ -172,9 +189,9 @@ impl Bus {
                 CongestionControl::Drop
             },
             publishers: BTreeMap::new(),
-            end_key: topics.end_of_stream(),
+            end_key,
             source: source.to_string(),
-        }
+        })
     }
 
     /// Receives every message under `topics`' namespace; up to `capacity` samples wait in the
@@ -227,11 +244,15 @@ impl Bus {
 /// Sends Zenoh's own log to stderr (stdout carries results): `RUST_LOG` if set, warnings and
 /// errors otherwise.
 pub fn init_logging() {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    use std::io::IsTerminal;
+    // A sink that starts before its source is expected to wait: not worth a warning.
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+        tracing_subscriber::EnvFilter::new("warn,zenoh::net::runtime::orchestrator=error")
+    });
     let subscriber = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
         .finish();
     let _ = tracing::subscriber::set_global_default(subscriber);
 }
@@ -264,6 +285,9 @@ struct KeyPublisher {
 pub struct Outlet {
     session: zenoh::Session,
     topics: Topics,
+    /// The end-of-stream publisher: declared first, so that a source can wait for sinks before
+    /// it has any sensor key.
+    end: Publisher<'static>,
     congestion: CongestionControl,
     publishers: BTreeMap<String, KeyPublisher>,
     end_key: String,
@@ -342,14 +366,19 @@ impl Outlet {
         Ok(())
     }
 
-    /// Waits until every declared key has a subscriber, for at most `timeout`.
+    /// Waits until every declared key (and the end-of-stream key) has a subscriber, for at most
+    /// `timeout`.
     pub fn wait_for_subscribers(&self, timeout: Duration) -> Result<(), BusError> {
         let start = Instant::now();
         loop {
             let mut missing = Vec::new();
-            for (key, p) in &self.publishers {
-                let matching = p
-                    .publisher
+            let keys = self
+                .publishers
+                .iter()
+                .map(|(k, p)| (k, &p.publisher))
+                .chain([(&self.end_key, &self.end)]);
+            for (key, publisher) in keys {
+                let matching = publisher
                     .matching_status()
                     .wait()
                     .map(|s| s.matching())
@@ -418,10 +447,8 @@ impl Outlet {
         };
         let mut waiting = live_sinks();
         let json = serde_json::to_vec(&end).expect("counts serialise");
-        self.session
-            .put(self.end_key.clone(), json)
-            .encoding(Encoding::APPLICATION_JSON)
-            .congestion_control(CongestionControl::Block)
+        self.end
+            .put(json)
             .wait()
             .map_err(|e| key_err(&self.end_key, &e))?;
         let start = Instant::now();

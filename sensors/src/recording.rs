@@ -37,15 +37,37 @@ impl std::fmt::Debug for Recorder {
     }
 }
 
+/// Chunk compression of a recording (Foxglove and rosbag2 read all three).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Compression {
+    #[default]
+    None,
+    Lz4,
+    /// Zstandard at level 1: the fastest level, most of the size gain.
+    Zstd,
+}
+
 impl Recorder {
+    /// An uncompressed recording.
     pub fn create(path: &Path) -> Result<Self, RecordError> {
+        Self::create_with(path, Compression::None)
+    }
+
+    pub fn create_with(path: &Path, compression: Compression) -> Result<Self, RecordError> {
         let err = |e: &dyn std::fmt::Display| RecordError::Write {
             path: path.to_path_buf(),
             message: e.to_string(),
         };
         let partial = PathBuf::from(format!("{}.partial", path.display()));
         let file = File::create(&partial).map_err(|e| err(&e))?;
-        let writer = mcap::Writer::new(BufWriter::new(file)).map_err(|e| err(&e))?;
+        let options = match compression {
+            Compression::None => mcap::WriteOptions::new().compression(None),
+            Compression::Lz4 => mcap::WriteOptions::new().compression(Some(mcap::Compression::Lz4)),
+            Compression::Zstd => mcap::WriteOptions::new()
+                .compression(Some(mcap::Compression::Zstd))
+                .compression_level(1),
+        };
+        let writer = options.create(BufWriter::new(file)).map_err(|e| err(&e))?;
         Ok(Self {
             writer,
             partial,

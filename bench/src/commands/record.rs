@@ -92,7 +92,7 @@ pub fn run(args: &RecordArgs, out: &mut dyn Write) -> Result<()> {
     }
     let topics = Topics::new(&args.bus.namespace);
     // The session may wait for its source; a file that cannot be written is said before that.
-    let mut recorder = Recorder::create(&args.output)?;
+    let mut recorder = Recorder::create_with(&args.output, super::compression(args.compression))?;
     super::interrupted();
     let bus = Bus::open(&super::bus_config(&args.bus), Role::Sink)?;
     let inlet = bus.inlet(&topics, args.queue)?;

@@ -49,23 +49,22 @@ pub fn run(args: &ReplayArgs, out: &mut dyn Write) -> Result<()> {
     let reader = mcap::io::MessageReader::new(BufReader::with_capacity(1 << 20, file));
     let topics = Topics::new(&args.bus.namespace);
     let bus = Bus::open(&super::bus_config(&args.bus), Role::Source)?;
-    let mut outlet = bus.outlet(&topics, "replay", pacing.lossless());
+    let mut outlet = bus.outlet(&topics, "replay", pacing.lossless())?;
     // Every key is declared, and waited for, before the first message where the file lists its
     // channels; otherwise keys are declared as they come.
-    let listed = summary(&args.input);
-    if let Some(s) = &listed {
+    if let Some(s) = summary(&args.input) {
         for c in s.channels.values() {
             if let Some(schema) = &c.schema {
                 outlet.declare(&c.topic, &schema.name)?;
             }
         }
-        super::wait_for_subscribers(
-            &outlet,
-            args.wait_for_subscribers,
-            pacing.lossless(),
-            "replay",
-        )?;
     }
+    super::wait_for_subscribers(
+        &outlet,
+        args.wait_for_subscribers,
+        pacing.lossless(),
+        "replay",
+    )?;
     let mut pacer = Pacer::new(pacing, late);
     let bar =
         indicatif::ProgressBar::with_draw_target(None, indicatif::ProgressDrawTarget::stderr());
@@ -104,15 +103,6 @@ pub fn run(args: &ReplayArgs, out: &mut dyn Write) -> Result<()> {
         let t = message.log_time as f64 * 1e-9;
         first_s.get_or_insert(t);
         last_s = t;
-        if count == 0 && listed.is_none() {
-            outlet.declare(&message.channel.topic, &schema.name)?;
-            super::wait_for_subscribers(
-                &outlet,
-                args.wait_for_subscribers,
-                pacing.lossless(),
-                "replay",
-            )?;
-        }
         if let Some(span) = pacer.wait(t) {
             bar.println(format!("replay: {span}"));
         }

@@ -86,14 +86,19 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
     };
     let mut outlet = bus
         .as_ref()
-        .map(|b| b.outlet(&topics, "sim", pacing.lossless()));
+        .map(|b| b.outlet(&topics, "sim", pacing.lossless()))
+        .transpose()?;
     if let Some(o) = outlet.as_mut() {
         for (key, type_name) in source.keys() {
             o.declare(&key, type_name)?;
         }
         super::wait_for_subscribers(o, args.wait_for_subscribers, pacing.lossless(), "sim")?;
     }
-    let mut recorder = args.record.as_deref().map(Recorder::create).transpose()?;
+    let mut recorder = args
+        .record
+        .as_deref()
+        .map(|p| Recorder::create_with(p, super::compression(args.compression)))
+        .transpose()?;
     let mut pacer = Pacer::new(pacing, late);
     let total = source.duration_s();
     let bar = progress(total);

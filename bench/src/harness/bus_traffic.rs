@@ -196,7 +196,7 @@ pub fn measure(traffic: Traffic) -> Result<BusFigures> {
     });
 
     // Phase 1: real-time paced 90 Hz stereo + 400 Hz IMU, lossless.
-    let mut outlet = source.outlet(&topics, "bench", true);
+    let mut outlet = source.outlet(&topics, "bench", true)?;
     for eye in [Eye::Left, Eye::Right] {
         outlet.declare(&topics.image(eye), Image::TYPE)?;
         outlet.declare(&topics.camera_info(eye), CameraInfo::TYPE)?;
@@ -251,7 +251,7 @@ pub fn measure(traffic: Traffic) -> Result<BusFigures> {
         .context("bench bus: the sink did not finish the paced phase")?;
 
     // Phase 2: a burst of stereo pairs, as fast as the bus takes them.
-    let mut outlet = source.outlet(&topics, "bench-burst", true);
+    let mut outlet = source.outlet(&topics, "bench-burst", true)?;
     let pairs: Vec<[Encoded; 2]> = (0..traffic.burst_pairs.min(8))
         .map(|k| {
             let t = k as f64 / CAMERA_HZ;
