@@ -4,6 +4,8 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
+use bumpstop_models::scenario::Gl;
+
 /// bumpstop: hardware-in-the-loop bench for suspension fault identification from a roof-mounted
 /// stereo camera and an IMU.
 #[derive(Debug, Parser)]
@@ -11,6 +13,18 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
+}
+
+impl Command {
+    /// The OpenGL a command's flags ask for, if any: OSMesa must be chosen (`MUJOCO_GL`)
+    /// before any thread starts.
+    pub fn gl(&self) -> Option<GlArg> {
+        match self {
+            Command::Sim(a) => a.gl,
+            Command::Bench(BenchCommand::Render(a)) => a.gl,
+            _ => None,
+        }
+    }
 }
 
 #[derive(Debug, Subcommand)]
@@ -78,6 +92,14 @@ pub enum PacingArg {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum GlArg {
+    /// EGL (Mesa llvmpipe without a GPU, the NVIDIA driver with one)
+    Egl,
+    /// OSMesa, Mesa's off-screen software renderer
+    Osmesa,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum CompressionArg {
     None,
     Lz4,
@@ -105,6 +127,9 @@ pub struct SimArgs {
     /// Skip rendering: IMU and truth only
     #[arg(long)]
     pub no_images: bool,
+    /// OpenGL of the renderer (default: the scenario's `[render] gl`, egl)
+    #[arg(long, value_enum)]
+    pub gl: Option<GlArg>,
     /// How sensor time relates to the wall clock
     #[arg(long, value_enum, default_value = "lockstep")]
     pub pacing: PacingArg,
@@ -317,6 +342,9 @@ pub struct BenchRenderArgs {
     /// Stereo frame rate; each frame is rendered at the first physics step at or after its stamp
     #[arg(long, default_value_t = 90.0)]
     pub rate_hz: f64,
+    /// OpenGL of the renderer (default: the scenario's `[render] gl`, egl)
+    #[arg(long, value_enum)]
+    pub gl: Option<GlArg>,
     /// Print the figures as JSON
     #[arg(long)]
     pub json: bool,
@@ -394,4 +422,13 @@ pub struct BenchPhysicsArgs {
     /// Print the figures as JSON
     #[arg(long)]
     pub json: bool,
+}
+
+impl From<GlArg> for Gl {
+    fn from(g: GlArg) -> Self {
+        match g {
+            GlArg::Egl => Gl::Egl,
+            GlArg::Osmesa => Gl::Osmesa,
+        }
+    }
 }

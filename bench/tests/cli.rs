@@ -373,8 +373,52 @@ fn render_benchmark_renders_stereo_pairs_through_egl() {
         (v["width"].as_u64(), v["height"].as_u64()),
         (Some(640), Some(480))
     );
-    assert_eq!(v["frames"], 9, "frames at 0, 1/90, …, 8/90 s within 0.1 s");
+    assert_eq!(v["frames"], 10, "frames at 0, 1/90, …, 9/90 s within 0.1 s");
     assert!(v["pairs_per_s"].as_f64().unwrap() > 1.0);
+    assert_eq!(v["gl"], "egl");
+}
+
+#[test]
+fn osmesa_renders_the_frames_egl_renders() {
+    use bumpstop_sensors::messages::{Image, decode};
+    let dir = scratch("osmesa");
+    let first_left = |gl: &str| {
+        let path = dir.join(format!("{gl}.mcap"));
+        stdout(&bumpstop(&[
+            "sim",
+            "--scenario",
+            "bump-10kmh",
+            "--duration-s",
+            "0.02",
+            "--gl",
+            gl,
+            "--no-bus",
+            "--record",
+            path.to_str().unwrap(),
+        ]));
+        let bytes = std::fs::read(&path).unwrap();
+        let m = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .map(|m| m.unwrap())
+            .find(|m| m.channel.topic == "bumpstop/camera/left/image_raw")
+            .expect("a left image");
+        decode::<Image>(&m.data).unwrap()
+    };
+    let (egl, osmesa) = (first_left("egl"), first_left("osmesa"));
+    assert_eq!((osmesa.width, osmesa.height), (640, 480));
+    let differ = egl
+        .data
+        .iter()
+        .zip(&osmesa.data)
+        .filter(|(a, b)| a.abs_diff(**b) > 8)
+        .count();
+    assert!(
+        differ < egl.data.len() / 100,
+        "{differ} of {} bytes differ by more than 8",
+        egl.data.len()
+    );
+    let top = &osmesa.data[..3];
+    assert!(top[2] > top[0] && top[2] > 150, "sky at the top: {top:?}");
 }
 
 #[test]

@@ -149,16 +149,19 @@ pub fn scene(s: &Scenario) -> String {
     );
     let [w, h] = s.camera.resolution;
     let _ = writeln!(x, "  <statistic extent=\"20\" center=\"10 0 1\"/>");
+    let shadow = if s.render.shadows { 4096 } else { 0 };
+    let samples = s.render.multisample;
     let _ = writeln!(
         x,
-        "  <visual>\n    <global offwidth=\"{w}\" offheight=\"{h}\"/>\n    <quality shadowsize=\"0\" offsamples=\"0\"/>\n    <map znear=\"0.005\" zfar=\"20\"/>\n    <headlight ambient=\"0.35 0.35 0.35\" diffuse=\"0.5 0.5 0.5\"/>\n  </visual>"
+        "  <visual>\n    <global offwidth=\"{w}\" offheight=\"{h}\"/>\n    <quality shadowsize=\"{shadow}\" offsamples=\"{samples}\"/>\n    <map znear=\"0.005\" zfar=\"20\"/>\n    <headlight ambient=\"0.35 0.35 0.35\" diffuse=\"0.5 0.5 0.5\"/>\n  </visual>"
     );
     let field = s.road.profile.as_ref().map(|p| HeightField::new(s, p));
     write_assets(&mut x, s, field.as_ref());
     let _ = writeln!(x, "  <worldbody>");
     let _ = writeln!(
         x,
-        "    <light name=\"sun\" directional=\"true\" castshadow=\"false\" pos=\"0 0 50\" dir=\"0.3 0.2 -1\" diffuse=\"0.7 0.7 0.7\"/>"
+        "    <light name=\"sun\" directional=\"true\" castshadow=\"{}\" pos=\"0 0 50\" dir=\"0.3 0.2 -1\" diffuse=\"0.7 0.7 0.7\"/>",
+        s.render.shadows
     );
     write_road(&mut x, s, field.as_ref(), travel);
     write_cones(&mut x, s, travel);
@@ -560,4 +563,27 @@ fn write_car(x: &mut String, s: &Scenario, g: &CarGeometry) {
         let _ = writeln!(x, "      </body>");
     }
     let _ = writeln!(x, "    </body>");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn render_settings_reach_the_scene() {
+        let fast = Scenario::builtin("bump-10kmh").unwrap();
+        let x = scene(&fast);
+        assert!(x.contains("shadowsize=\"0\" offsamples=\"0\""));
+        assert!(x.contains("castshadow=\"false\""));
+        let slow = Scenario::from_toml(
+            "speed_kmh = 10.0\nduration_s = 1.0\n[render]\nshadows = true\nmultisample = 4\n",
+            "slow.toml",
+        )
+        .unwrap();
+        let x = scene(&slow);
+        assert!(x.contains("shadowsize=\"4096\" offsamples=\"4\""));
+        assert!(x.contains("castshadow=\"true\""));
+        let e = Scenario::from_toml("[render]\ngl = \"vulkan\"\n", "bad.toml").unwrap_err();
+        assert!(e.to_string().contains("render.gl"), "{e}");
+    }
 }

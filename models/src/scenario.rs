@@ -77,6 +77,39 @@ impl Default for SimSettings {
     }
 }
 
+/// Which OpenGL the offscreen renderer runs on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Gl {
+    /// EGL: Mesa llvmpipe on a CPU-only machine, the NVIDIA driver where a GPU exists.
+    #[default]
+    Egl,
+    /// OSMesa (Mesa's off-screen software renderer, `libOSMesa.so.8`).
+    Osmesa,
+}
+
+/// `[render]`: how the cameras' images are rendered. The defaults are the fast ones: no shadows
+/// and no multisampling (each costs about 6x on a CPU renderer).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RenderSettings {
+    pub gl: Gl,
+    /// The sun casts shadows (shadow map 4096 px).
+    pub shadows: bool,
+    /// Multisample anti-aliasing samples of the offscreen buffer (0: off).
+    pub multisample: u32,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        Self {
+            gl: Gl::Egl,
+            shadows: false,
+            multisample: 0,
+        }
+    }
+}
+
 /// `[scene]`: the markers along the road (paper Fig. 5: road cones, several in view).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -131,6 +164,8 @@ struct ScenarioFile {
     scene: SceneLayout,
     #[serde(default)]
     imu: ImuFile,
+    #[serde(default)]
+    render: RenderSettings,
 }
 
 fn default_preset() -> String {
@@ -151,6 +186,7 @@ pub struct Scenario {
     pub sim: SimSettings,
     pub scene: SceneLayout,
     pub imu: ImuNoiseSpec,
+    pub render: RenderSettings,
 }
 
 impl Scenario {
@@ -308,6 +344,7 @@ impl Scenario {
             sim,
             scene,
             imu: ImuNoiseSpec::from_file(&file.imu, origin)?,
+            render: file.render,
         })
     }
 

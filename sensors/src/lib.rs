@@ -14,6 +14,8 @@ pub mod imu_noise;
 #[cfg(feature = "sim")]
 pub mod linearise;
 pub mod messages;
+#[cfg(feature = "render")]
+pub mod osmesa;
 pub mod pacing;
 pub mod recording;
 #[cfg(feature = "render")]

@@ -1,12 +1,15 @@
 //! Offscreen stereo rendering of a simulation: both eyes of the roof camera through EGL (Mesa's
-//! llvmpipe on a CPU-only machine, the NVIDIA driver where one exists), RGB with top-down rows.
+//! llvmpipe on a CPU-only machine, the NVIDIA driver where one exists) or OSMesa (scenario
+//! `[render] gl`), RGB with top-down rows.
 //! The car's own body and wheels (geom group 1) are hidden, as a roof camera looking ahead
-//! does not see them; multisampling and shadows are off in the scene (`quality`).
+//! does not see them; multisampling and shadows are off unless the scenario's `[render]` asks.
 
 use bumpstop_models::mjcf::names;
+use bumpstop_models::scenario::Gl;
 use mujoco_rs::prelude::*;
 use mujoco_rs::renderer::MjRenderer;
 
+use crate::osmesa::OsmesaContext;
 use crate::{SimError, Simulation};
 
 /// One rendered stereo pair.
@@ -19,20 +22,50 @@ pub struct StereoFrame {
     pub right: Vec<u8>,
 }
 
-/// An EGL renderer with the scenario's camera resolution.
-#[derive(Debug)]
+/// MuJoCo's renderer on an OSMesa context. Fields drop in order: MuJoCo's GL resources go
+/// while the OSMesa context is still current.
+struct OsmesaBackend {
+    scene: MjvScene,
+    context: MjrContext,
+    option: MjvOption,
+    gl: OsmesaContext,
+    rgb: Vec<u8>,
+}
+
+enum Backend {
+    Egl(Box<MjRenderer>),
+    Osmesa(Box<OsmesaBackend>),
+}
+
+/// A stereo renderer with the scenario's camera resolution, on the scenario's OpenGL
+/// (`[render] gl`).
 pub struct StereoRenderer {
-    renderer: MjRenderer,
+    backend: Backend,
+    gl: Gl,
     left: usize,
     right: usize,
     width: usize,
     height: usize,
 }
 
+impl std::fmt::Debug for StereoRenderer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("StereoRenderer")
+            .field("gl", &self.gl)
+            .field("width", &self.width)
+            .field("height", &self.height)
+            .finish()
+    }
+}
+
 impl StereoRenderer {
     pub fn new(sim: &Simulation) -> Result<Self, SimError> {
         let model = sim.model();
         let scenario = &sim.scenario().name;
+        let fail = |message: String| SimError::Render {
+            scenario: scenario.clone(),
+            message,
+        };
         let camera = |name: &str| {
             model
                 .name_to_id(MjtObjBase::mjOBJ_CAMERA, name)
@@ -46,23 +79,49 @@ impl StereoRenderer {
         let [w, h] = sim.scenario().camera.resolution;
         let mut opts = MjvOption::default();
         opts.geomgroup[1] = 0;
-        let renderer = MjRenderer::builder()
-            .width(w)
-            .height(h)
-            .camera(MjvCamera::new_fixed(left))
-            .opts(opts)
-            .build(model)
-            .map_err(|e| SimError::Render {
-                scenario: scenario.clone(),
-                message: format!("{e}"),
-            })?;
+        let gl = sim.scenario().render.gl;
+        let backend = match gl {
+            Gl::Egl => Backend::Egl(Box::new(
+                MjRenderer::builder()
+                    .width(w)
+                    .height(h)
+                    .camera(MjvCamera::new_fixed(left))
+                    .opts(opts)
+                    .build(model)
+                    .map_err(|e| fail(format!("{e}")))?,
+            )),
+            Gl::Osmesa => {
+                if std::env::var("MUJOCO_GL").as_deref() != Ok("osmesa") {
+                    return Err(fail(
+                        "OSMesa rendering needs MUJOCO_GL=osmesa in the environment before the program starts (bumpstop --gl osmesa sets it)".into(),
+                    ));
+                }
+                let gl = OsmesaContext::new(w, h).map_err(fail)?;
+                // SAFETY: the OSMesa context was made current on this thread just above.
+                let mut context = unsafe { MjrContext::new(model) };
+                context.offscreen();
+                Backend::Osmesa(Box::new(OsmesaBackend {
+                    scene: MjvScene::new(model, model.ffi().ngeom as usize + 100),
+                    context,
+                    option: opts,
+                    gl,
+                    rgb: vec![0; w as usize * h as usize * 3],
+                }))
+            }
+        };
         Ok(Self {
-            renderer,
+            backend,
+            gl,
             left,
             right,
             width: w as usize,
             height: h as usize,
         })
+    }
+
+    /// The OpenGL this renderer runs on.
+    pub fn gl(&self) -> Gl {
+        self.gl
     }
 
     /// Renders both eyes for the simulation's current state (time [`Simulation::time_s`]).
@@ -72,21 +131,49 @@ impl StereoRenderer {
         sim.data.kinematics();
         sim.data.camlight();
         let scenario = sim.scenario().name.clone();
-        let err = |e: mujoco_rs::prelude::RendererError| SimError::Render {
+        let fail = |message: String| SimError::Render {
             scenario: scenario.clone(),
-            message: format!("{e}"),
+            message,
         };
-        let mut eye = |id: usize, r: &mut MjRenderer| -> Result<Vec<u8>, SimError> {
-            r.set_camera(MjvCamera::new_fixed(id));
-            r.sync_data(&mut sim.data).map_err(err)?;
-            r.render().map_err(err)?;
-            Ok(r.rgb_flat().expect("RGB rendering is on").to_vec())
+        let (width, height) = (self.width, self.height);
+        let mut eye = |id: usize, backend: &mut Backend| -> Result<Vec<u8>, SimError> {
+            match backend {
+                Backend::Egl(r) => {
+                    r.set_camera(MjvCamera::new_fixed(id));
+                    r.sync_data(&mut sim.data)
+                        .map_err(|e| fail(format!("{e}")))?;
+                    r.render().map_err(|e| fail(format!("{e}")))?;
+                    Ok(r.rgb_flat().expect("RGB rendering is on").to_vec())
+                }
+                Backend::Osmesa(o) => {
+                    o.gl.make_current().map_err(&fail)?;
+                    let mut camera = MjvCamera::new_fixed(id);
+                    o.scene.update(
+                        &mut sim.data,
+                        &o.option,
+                        &MjvPerturb::default(),
+                        &mut camera,
+                    );
+                    let viewport = MjrRectangle::new(0, 0, width as i32, height as i32);
+                    o.scene.render(&viewport, &o.context);
+                    o.context
+                        .read_pixels(Some(&mut o.rgb), None, &viewport)
+                        .map_err(|e| fail(format!("{e}")))?;
+                    // OpenGL reads rows bottom-up.
+                    let row = width * 3;
+                    let mut image = Vec::with_capacity(o.rgb.len());
+                    for r in (0..height).rev() {
+                        image.extend_from_slice(&o.rgb[r * row..(r + 1) * row]);
+                    }
+                    Ok(image)
+                }
+            }
         };
-        let left = eye(self.left, &mut self.renderer)?;
-        let right = eye(self.right, &mut self.renderer)?;
+        let left = eye(self.left, &mut self.backend)?;
+        let right = eye(self.right, &mut self.backend)?;
         Ok(StereoFrame {
-            width: self.width,
-            height: self.height,
+            width,
+            height,
             left,
             right,
         })

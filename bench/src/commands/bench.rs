@@ -104,7 +104,10 @@ fn render(args: &crate::cli::BenchRenderArgs, out: &mut dyn Write) -> Result<()>
     use bumpstop_models::Scenario;
     use bumpstop_sensors::Simulation;
     use bumpstop_sensors::render::StereoRenderer;
-    let scenario = Scenario::load(&args.scenario)?;
+    let mut scenario = Scenario::load(&args.scenario)?;
+    if let Some(gl) = args.gl {
+        scenario.render.gl = gl.into();
+    }
     if !(args.seconds.is_finite()
         && args.seconds > 0.0
         && args.rate_hz.is_finite()
@@ -114,38 +117,48 @@ fn render(args: &crate::cli::BenchRenderArgs, out: &mut dyn Write) -> Result<()>
     }
     let mut sim = Simulation::new(&scenario)?;
     let mut renderer = StereoRenderer::new(&sim)?;
-    let pairs = 20;
+    // The first frames compile shaders and upload textures: not part of the rate.
+    for _ in 0..5 {
+        renderer.render(&mut sim)?;
+    }
+    let pairs = 40;
     let start = Instant::now();
     for _ in 0..pairs {
         renderer.render(&mut sim)?;
     }
     let pair_s = start.elapsed().as_secs_f64() / pairs as f64;
-    let steps = (args.seconds / scenario.sim.timestep_s).round() as usize;
-    let mut imu = Vec::new();
-    let mut frames = 0u64;
+    drop(renderer);
+    // What `bumpstop sim` does per step, short of the bus: physics, IMU, truth, frames at the
+    // rate, every message encoded.
+    scenario.duration_s = args.seconds;
+    let mut source = bumpstop_sensors::sim_source::SimSource::new(
+        &scenario,
+        bumpstop_sensors::topics::Topics::new("bench"),
+        args.rate_hz,
+        true,
+    )
+    .map_err(|e| anyhow::anyhow!("--rate-hz: {e}"))?;
+    let mut messages = Vec::new();
     let start = Instant::now();
-    for _ in 0..steps {
-        let t = sim.step(&mut imu)?;
-        if (frames as f64) / args.rate_hz <= t.time_s + 1e-12 {
-            renderer.render(&mut sim)?;
-            frames += 1;
-        }
-        imu.clear();
+    while source.next_step(&mut messages)? {
+        messages.clear();
     }
     let wall = start.elapsed().as_secs_f64();
-    let rtf = steps as f64 * scenario.sim.timestep_s / wall;
+    let rtf = source.time_s() / wall;
+    let frames = source.frames;
     let [w, h] = scenario.camera.resolution;
+    let gl = format!("{:?}", scenario.render.gl).to_lowercase();
     if args.json {
         writeln!(
             out,
             "{}",
-            serde_json::json!({ "width": w, "height": h, "pairs_per_s": 1.0 / pair_s, "ms_per_pair": pair_s * 1e3, "frame_rate_hz": args.rate_hz, "frames": frames, "real_time_factor_with_rendering": rtf, "target_pairs_per_s": 45.0 })
+            serde_json::json!({ "gl": gl, "width": w, "height": h, "pairs_per_s": 1.0 / pair_s, "ms_per_pair": pair_s * 1e3, "frame_rate_hz": args.rate_hz, "frames": frames, "real_time_factor_with_rendering": rtf, "target_pairs_per_s": 45.0 })
         )?;
         return Ok(());
     }
     writeln!(
         out,
-        "offscreen stereo rendering (EGL), {w}x{h} per eye, scenario {}",
+        "offscreen stereo rendering ({gl}), {w}x{h} per eye, scenario {}",
         scenario.name
     )?;
     writeln!(
@@ -157,7 +170,7 @@ fn render(args: &crate::cli::BenchRenderArgs, out: &mut dyn Write) -> Result<()>
     )?;
     writeln!(
         out,
-        "  physics + pairs at {:.0} Hz:        {:8.2} x real time ({frames} pairs in {:.2} s)",
+        "  physics + pairs at {:.0} Hz:        {:8.2} x real time ({frames} pairs in {:.2} s, messages encoded)",
         args.rate_hz, rtf, wall
     )?;
     Ok(())

@@ -64,6 +64,9 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
     if let Some(d) = args.duration_s {
         scenario.duration_s = super::positive("--duration-s", d)?;
     }
+    if let Some(gl) = args.gl {
+        scenario.render.gl = gl.into();
+    }
     let pacing = pacing(args.pacing, args.rate)?;
     let late = Duration::from_secs_f64(super::positive("--late-ms", args.late_ms)? * 1e-3);
     let topics = Topics::new(&args.bus.namespace);
