@@ -196,7 +196,17 @@ fn every_command_has_help() {
         &["demo", "--help"],
         &["modes", "--help"],
         &["export", "mjcf", "--help"],
+        &["export", "euroc", "--help"],
+        &["sim", "--help"],
+        &["record", "--help"],
+        &["replay", "--help"],
+        &["identify", "--help"],
+        &["simulate-linear", "--help"],
         &["bench", "physics", "--help"],
+        &["bench", "render", "--help"],
+        &["bench", "bus", "--help"],
+        &["bench", "ssi", "--help"],
+        &["bench", "modal", "--help"],
     ] {
         let text = stdout(&bumpstop(args));
         assert!(text.contains("Usage:"), "{args:?}: {text}");
