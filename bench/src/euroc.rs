@@ -62,7 +62,8 @@ pub fn export(args: &ExportEurocArgs, out: &mut dyn Write) -> Result<()> {
 /// Writes the dataset into `partial`; returns the frame counts per eye and the IMU count.
 fn write_dataset(args: &ExportEurocArgs, partial: &Path) -> Result<([usize; 2], usize)> {
     let input = args.input.display().to_string();
-    let bytes = std::fs::read(&args.input).with_context(|| format!("{input}: cannot read"))?;
+    // Streamed: memory stays bounded whatever the recording's length.
+    let file = std::fs::File::open(&args.input).with_context(|| format!("{input}: cannot read"))?;
     let mav = partial.join("mav0");
     for sub in [
         "cam0/data",
@@ -91,8 +92,7 @@ fn write_dataset(args: &ExportEurocArgs, partial: &Path) -> Result<([usize; 2], 
     let mut truth_csv = String::from(
         "#timestamp [ns],p_RS_R_x [m],p_RS_R_y [m],p_RS_R_z [m],q_RS_w [],q_RS_x [],q_RS_y [],q_RS_z []\n",
     );
-    let stream = mcap::MessageStream::new(&bytes)
-        .map_err(|e| anyhow::anyhow!("{input}: not a readable MCAP file: {e}"))?;
+    let stream = mcap::io::MessageReader::new(std::io::BufReader::with_capacity(1 << 20, file));
     for message in stream {
         let m = message.map_err(|e| anyhow::anyhow!("{input}: corrupt or truncated MCAP: {e}"))?;
         let topic = m.channel.topic.as_str();

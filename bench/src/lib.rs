@@ -18,3 +18,4 @@ pub mod harness;
 pub mod modal;
 pub mod plots;
 pub mod records;
+pub mod sync;
