@@ -19,3 +19,4 @@ pub mod modal;
 pub mod plots;
 pub mod records;
 pub mod sync;
+pub mod vision;

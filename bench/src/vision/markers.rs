@@ -1,0 +1,245 @@
+//! Marker segmentation: the orange road cones of the scene (paper Fig. 5), each with a white
+//! band. Colour threshold, morphological opening, connected components (OpenCV); a cone's
+//! marker is the area centroid of its orange tip — the component directly above the band — in
+//! pixel coordinates with pixel centres at integers (the convention of CameraInfo).
+//!
+//! The threshold is one pass over the RGB bytes in Rust: a cone's orange keeps its hue under any
+//! lighting (g/r ≈ 0.42, b ≈ 0), which excludes the yellow bump, the white band, road, grass and
+//! sky; that is several times cheaper than converting the frame to HSV first.
+
+use opencv::core::{self, Mat, Size};
+use opencv::imgproc;
+use opencv::prelude::*;
+
+/// A cone tip found in one image.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Blob {
+    /// Area centroid, pixels (column, row).
+    pub u: f64,
+    pub v: f64,
+    pub area: u32,
+    /// Bounding box: left, top, width, height.
+    pub bbox: [i32; 4],
+}
+
+/// What can go wrong in segmentation.
+#[derive(Debug, thiserror::Error)]
+pub enum VisionError {
+    #[error("image {width}x{height} with {bytes} bytes: expected {expected} bytes of rgb8")]
+    Size {
+        width: u32,
+        height: u32,
+        bytes: usize,
+        expected: usize,
+    },
+    #[error("{0}")]
+    Calibration(String),
+    #[error("OpenCV: {0}")]
+    OpenCv(#[from] opencv::Error),
+}
+
+/// Segmentation settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MarkerSettings {
+    /// Smallest tip area, pixels (smaller tips are too far for useful depth).
+    pub min_area: u32,
+    /// Largest gap between a tip and the band's lower orange part, as a fraction of the tip's height.
+    pub band_gap: f64,
+}
+
+impl Default for MarkerSettings {
+    fn default() -> Self {
+        Self {
+            min_area: 20,
+            band_gap: 0.8,
+        }
+    }
+}
+
+/// Whether an RGB pixel is cone orange.
+#[inline]
+pub fn is_orange(r: u8, g: u8, b: u8) -> bool {
+    let (r, g, b) = (r as u16, g as u16, b as u16);
+    r >= 90 && 4 * g >= r && 100 * g <= 65 * r && 10 * b <= 3 * r
+}
+
+/// The orange mask of an rgb8 image (255 orange, 0 not), row-major.
+pub fn orange_mask(rgb: &[u8], width: u32, height: u32) -> Result<Vec<u8>, VisionError> {
+    let expected = width as usize * height as usize * 3;
+    if rgb.len() != expected {
+        return Err(VisionError::Size {
+            width,
+            height,
+            bytes: rgb.len(),
+            expected,
+        });
+    }
+    Ok(rgb
+        .chunks_exact(3)
+        .map(|p| if is_orange(p[0], p[1], p[2]) { 255 } else { 0 })
+        .collect())
+}
+
+/// Centroid of the mask's pixels inside `bbox` grown by a pixel sideways and upwards through
+/// the tip's thin rows (which the opening trimmed) as long as each row above has orange in the
+/// box's columns; never downwards, towards the band: the whole tip silhouette.
+fn silhouette_centroid(
+    mask: &[u8],
+    width: u32,
+    height: u32,
+    bbox: [i32; 4],
+) -> Option<(f64, f64, u32)> {
+    let [l, t, w, h] = bbox;
+    let (u0, u1) = (
+        (l - 1).max(0) as usize,
+        ((l + w + 1).min(width as i32)) as usize,
+    );
+    let row = |v: i32| &mask[v as usize * width as usize..][..width as usize][u0..u1];
+    let mut top = t;
+    while top > 0 && t - top < h && row(top - 1).iter().any(|&m| m != 0) {
+        top -= 1;
+    }
+    let (mut su, mut sv, mut n) = (0.0, 0.0, 0u32);
+    for v in top..(t + h).min(height as i32) {
+        for (i, &m) in row(v).iter().enumerate() {
+            if m != 0 {
+                su += (u0 + i) as f64;
+                sv += v as f64;
+                n += 1;
+            }
+        }
+    }
+    (n > 0).then(|| (su / n as f64, sv / n as f64, n))
+}
+
+/// The cone tips in an rgb8 image.
+pub fn detect(
+    rgb: &[u8],
+    width: u32,
+    height: u32,
+    settings: &MarkerSettings,
+) -> Result<Vec<Blob>, VisionError> {
+    let raw = orange_mask(rgb, width, height)?;
+    let mask = Mat::new_rows_cols_with_data(height as i32, width as i32, &raw)?;
+    let kernel = imgproc::get_structuring_element_def(imgproc::MORPH_RECT, Size::new(3, 3))?;
+    let mut opened = Mat::default();
+    imgproc::morphology_ex_def(&mask, &mut opened, imgproc::MORPH_OPEN, &kernel)?;
+    let (mut labels, mut stats, mut centroids) = (Mat::default(), Mat::default(), Mat::default());
+    let n = imgproc::connected_components_with_stats(
+        &opened,
+        &mut labels,
+        &mut stats,
+        &mut centroids,
+        8,
+        core::CV_32S,
+    )?;
+    let mut parts = Vec::new();
+    for label in 1..n {
+        let stat = |k: i32| -> Result<i32, VisionError> { Ok(*stats.at_2d::<i32>(label, k)?) };
+        let area = stat(imgproc::CC_STAT_AREA)?;
+        if area < 4 {
+            continue;
+        }
+        parts.push(Blob {
+            u: *centroids.at_2d::<f64>(label, 0)?,
+            v: *centroids.at_2d::<f64>(label, 1)?,
+            area: area as u32,
+            bbox: [
+                stat(imgproc::CC_STAT_LEFT)?,
+                stat(imgproc::CC_STAT_TOP)?,
+                stat(imgproc::CC_STAT_WIDTH)?,
+                stat(imgproc::CC_STAT_HEIGHT)?,
+            ],
+        });
+    }
+    // A tip has the band's lower orange part just below it, wider, overlapping its columns.
+    let tips = parts
+        .iter()
+        .filter(|tip| {
+            if tip.area < settings.min_area {
+                return false;
+            }
+            let [l, t, w, h] = tip.bbox;
+            let bottom = t + h;
+            let gap = (settings.band_gap * h as f64).ceil() as i32 + 1;
+            parts.iter().any(|base| {
+                let [bl, bt, bw, _] = base.bbox;
+                base.area > tip.area
+                    && bt >= bottom
+                    && bt <= bottom + gap
+                    && bl <= l
+                    && bl + bw >= l + w
+                    && base.u > l as f64
+                    && base.u < (l + w) as f64
+                    && bt > t
+            })
+        })
+        .filter_map(|tip| {
+            // The tip's bounding box ends at the band: only the tip's own pixels are in it.
+            let (u, v, area) = silhouette_centroid(&raw, width, height, tip.bbox)?;
+            Some(Blob { u, v, area, ..*tip })
+        })
+        .collect();
+    Ok(tips)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cone_orange_is_told_from_the_bump_the_band_road_grass_and_sky() {
+        for (rgb, orange) in [
+            ([255, 107, 0], true),
+            ([150, 63, 0], true),
+            ([240, 200, 30], false),
+            ([240, 240, 240], false),
+            ([90, 90, 90], false),
+            ([40, 90, 30], false),
+            ([170, 200, 235], false),
+        ] {
+            assert_eq!(is_orange(rgb[0], rgb[1], rgb[2]), orange, "{rgb:?}");
+        }
+    }
+
+    #[test]
+    fn a_drawn_banded_cone_gives_its_tip_centroid() {
+        // A 9-wide, 12-high tip triangle above a 3-row white band and a wider base.
+        let (w, h) = (40u32, 40u32);
+        let mut img = vec![0u8; (w * h * 3) as usize];
+        let mut paint = |u: u32, v: u32, c: [u8; 3]| {
+            img[((v * w + u) * 3) as usize..][..3].copy_from_slice(&c);
+        };
+        let mut sum = (0.0, 0.0, 0.0);
+        for v in 10..22u32 {
+            let half = (v - 10) / 3;
+            for u in 20 - half..=20 + half {
+                paint(u, v, [255, 107, 0]);
+                sum = (sum.0 + u as f64, sum.1 + v as f64, sum.2 + 1.0);
+            }
+        }
+        for v in 22..25 {
+            for u in 15..=25 {
+                paint(u, v, [240, 240, 240]);
+            }
+        }
+        for v in 25..35 {
+            for u in 13..=27 {
+                paint(u, v, [255, 107, 0]);
+            }
+        }
+        let tips = detect(&img, w, h, &MarkerSettings::default()).unwrap();
+        assert_eq!(tips.len(), 1, "{tips:?}");
+        let t = tips[0];
+        // The whole silhouette, thin rows included.
+        assert!((t.u - sum.0 / sum.2).abs() < 1e-9, "{t:?}");
+        assert!(
+            (t.v - sum.1 / sum.2).abs() < 1e-9,
+            "{t:?} vs {}",
+            sum.1 / sum.2
+        );
+        assert_eq!(t.area, sum.2 as u32);
+        let e = detect(&img[3..], w, h, &MarkerSettings::default()).unwrap_err();
+        assert!(e.to_string().contains("expected 4800 bytes"), "{e}");
+    }
+}

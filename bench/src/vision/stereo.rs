@@ -1,0 +1,162 @@
+//! Stereo geometry of the markers: rectification of the marker points from each eye's
+//! calibration (`sensor_msgs/CameraInfo`: K, D, R, P — OpenCV's `undistortPoints`, so only the
+//! points are remapped, never the frames), matching left/right tips along the epipolar rows,
+//! and the 3D point of each match by the paper's eq. (1)–(2):
+//! `Z = f·B/d`, `X = (u − cx)·Z/f`, `Y = (v − cy)·Z/f` with `d = u_left − u_right`, in the left
+//! eye's rectified optical frame (x right, y down, z forward).
+
+use bumpstop_sensors::messages::CameraInfo;
+use opencv::core::{self, Mat, Point2d, Vector};
+use opencv::prelude::*;
+
+use super::markers::{Blob, VisionError};
+
+/// One eye's calibration as OpenCV takes it.
+#[derive(Debug)]
+struct EyeCalibration {
+    k: Mat,
+    d: Mat,
+    r: Mat,
+    p: Mat,
+    identity: bool,
+}
+
+impl EyeCalibration {
+    fn new(info: &CameraInfo) -> Result<Self, VisionError> {
+        let k = Mat::new_rows_cols_with_data(3, 3, &info.k)?.try_clone()?;
+        let d = if info.d.is_empty() {
+            Mat::zeros(1, 5, core::CV_64F)?.to_mat()?
+        } else {
+            Mat::new_rows_cols_with_data(1, info.d.len() as i32, &info.d)?.try_clone()?
+        };
+        let r = Mat::new_rows_cols_with_data(3, 3, &info.r)?.try_clone()?;
+        let p = Mat::new_rows_cols_with_data(3, 4, &info.p)?.try_clone()?;
+        // Already rectified and undistorted (the simulator's eyes): points stay as they are.
+        let identity = info.d.iter().all(|&v| v == 0.0)
+            && info.r == [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+            && info.k[..3] == info.p[..3]
+            && info.k[3..6] == info.p[4..7]
+            && info.k[6..9] == info.p[8..11];
+        Ok(Self {
+            k,
+            d,
+            r,
+            p,
+            identity,
+        })
+    }
+
+    fn rectify(&self, blobs: &[Blob]) -> Result<Vec<Blob>, VisionError> {
+        if self.identity || blobs.is_empty() {
+            return Ok(blobs.to_vec());
+        }
+        let src: Vector<Point2d> = blobs.iter().map(|b| Point2d::new(b.u, b.v)).collect();
+        let mut dst: Vector<Point2d> = Vector::new();
+        opencv::calib3d::undistort_points(&src, &mut dst, &self.k, &self.d, &self.r, &self.p)?;
+        Ok(blobs
+            .iter()
+            .zip(dst.iter())
+            .map(|(b, p)| Blob {
+                u: p.x,
+                v: p.y,
+                ..*b
+            })
+            .collect())
+    }
+}
+
+/// A rectified stereo pair's geometry.
+#[derive(Debug)]
+pub struct StereoRig {
+    eyes: [EyeCalibration; 2],
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+    pub baseline_m: f64,
+}
+
+/// A marker seen by both eyes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StereoMarker {
+    /// Rectified tips.
+    pub left: Blob,
+    pub right: Blob,
+    pub disparity_px: f64,
+    /// In the left eye's rectified optical frame, metres.
+    pub position_m: [f64; 3],
+}
+
+/// How far apart the rows of a left and a right tip may be, pixels.
+pub const ROW_TOLERANCE_PX: f64 = 1.5;
+
+impl StereoRig {
+    /// From both eyes' camera info; the right eye's P holds −fx·B.
+    pub fn new(left: &CameraInfo, right: &CameraInfo) -> Result<Self, VisionError> {
+        let fx = left.p[0];
+        let baseline_m = -right.p[3] / right.p[0];
+        if !(fx > 0.0 && baseline_m > 0.0 && baseline_m.is_finite()) {
+            return Err(VisionError::Calibration(format!(
+                "camera info: expected fx > 0 and a right-eye P[3] = -fx*B < 0, got fx {fx}, P[3] {}",
+                right.p[3]
+            )));
+        }
+        Ok(Self {
+            eyes: [EyeCalibration::new(left)?, EyeCalibration::new(right)?],
+            fx,
+            fy: left.p[5],
+            cx: left.p[2],
+            cy: left.p[6],
+            baseline_m,
+        })
+    }
+
+    /// Rectifies both eyes' tips, matches them along the rows and triangulates each match.
+    /// A tip matches the right-eye tip with positive disparity nearest its row (within
+    /// [`ROW_TOLERANCE_PX`], areas within a factor 1.6), each tip used once.
+    pub fn triangulate(
+        &self,
+        left: &[Blob],
+        right: &[Blob],
+    ) -> Result<Vec<StereoMarker>, VisionError> {
+        let left = self.eyes[0].rectify(left)?;
+        let right = self.eyes[1].rectify(right)?;
+        let mut candidates = Vec::new();
+        for (i, l) in left.iter().enumerate() {
+            for (j, r) in right.iter().enumerate() {
+                let dv = (l.v - r.v).abs();
+                let d = l.u - r.u;
+                let ratio = l.area.max(r.area) as f64 / l.area.min(r.area).max(1) as f64;
+                if dv <= ROW_TOLERANCE_PX && d > 0.0 && ratio <= 1.6 {
+                    candidates.push((dv, i, j));
+                }
+            }
+        }
+        candidates.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let (mut used_l, mut used_r) = (vec![false; left.len()], vec![false; right.len()]);
+        let mut out = Vec::new();
+        for (_, i, j) in candidates {
+            if used_l[i] || used_r[j] {
+                continue;
+            }
+            used_l[i] = true;
+            used_r[j] = true;
+            let (l, r) = (left[i], right[j]);
+            let d = l.u - r.u;
+            let z = self.fx * self.baseline_m / d;
+            let v = (l.v + r.v) / 2.0;
+            out.push(StereoMarker {
+                left: l,
+                right: r,
+                disparity_px: d,
+                position_m: [
+                    (l.u - self.cx) * z / self.fx,
+                    (v - self.cy) * z / self.fy,
+                    z,
+                ],
+            });
+        }
+        out.sort_by(|a, b| a.position_m[2].total_cmp(&b.position_m[2]));
+        Ok(out)
+    }
+}
