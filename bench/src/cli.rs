@@ -37,6 +37,8 @@ pub enum Command {
     Record(RecordArgs),
     /// Publish an MCAP recording on the bus as if it were live sensors
     Replay(ReplayArgs),
+    /// Run the monitor (stereo markers + IMU -> camera vertical displacement) on a recording or the bus
+    Monitor(MonitorArgs),
     /// Print the exact modes of the reference 7-DOF model (frequency, damping, shape)
     Modes(ModesArgs),
     /// The reference model's response to a scenario's road, as a channel record (CSV)
@@ -169,6 +171,21 @@ pub struct RecordArgs {
     #[arg(long, default_value_t = 256)]
     pub queue: usize,
     /// Print the summary as JSON
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub bus: BusArgs,
+}
+
+#[derive(Debug, Args)]
+pub struct MonitorArgs {
+    /// MCAP recording to read (default: subscribe to the bus until a source ends its stream)
+    #[arg(long)]
+    pub input: Option<PathBuf>,
+    /// Write the displacement per frame and method to this CSV file (with truth where known)
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    /// Print the report as JSON
     #[arg(long)]
     pub json: bool,
     #[command(flatten)]

@@ -5,6 +5,7 @@ pub mod demo;
 pub mod export;
 pub mod identify;
 pub mod modes;
+pub mod monitor;
 pub mod record;
 pub mod replay;
 pub mod sim;
@@ -21,6 +22,7 @@ pub fn run(command: &Command, out: &mut dyn Write) -> anyhow::Result<()> {
         Command::Sim(a) => sim::run(a, out),
         Command::Record(a) => record::run(a, out),
         Command::Replay(a) => replay::run(a, out),
+        Command::Monitor(a) => monitor::run(a, out),
         Command::Modes(a) => modes::run(a, out),
         Command::SimulateLinear(a) => simulate_linear::run(a, out),
         Command::Identify(a) => identify::run(a, out),

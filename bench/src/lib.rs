@@ -13,9 +13,11 @@
 
 pub mod cli;
 pub mod commands;
+pub mod decoupling;
 pub mod euroc;
 pub mod harness;
 pub mod modal;
+pub mod monitor;
 pub mod plots;
 pub mod records;
 pub mod sync;

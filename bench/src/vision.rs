@@ -4,6 +4,7 @@
 
 pub mod markers;
 pub mod stereo;
+pub mod tracking;
 
 pub use markers::{Blob, MarkerSettings, VisionError, detect};
 pub use stereo::{StereoMarker, StereoRig};

@@ -1,0 +1,235 @@
+//! `bumpstop monitor`: run the monitor on a recording (`--input run.mcap`) or on the live bus,
+//! write the displacement per method and frame (CSV), and — where the input carries the
+//! simulator's truth (`<ns>/truth/camera_pose`) — compare each method with it.
+
+use std::io::Write;
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use bumpstop_sensors::messages::{PoseStamped, decode};
+use bumpstop_sensors::topics::Topics;
+use serde::Serialize;
+
+use crate::cli::MonitorArgs;
+use crate::monitor::{Counts, Monitor, Sample};
+
+/// One method's error against truth.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct MethodErrors {
+    pub samples: usize,
+    pub peak_mm: f64,
+    pub peak_error_mm: f64,
+    pub rms_error_mm: f64,
+}
+
+/// A monitor run against truth.
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    pub samples: usize,
+    pub truth_peak_mm: Option<f64>,
+    pub exact: Option<MethodErrors>,
+    pub paper: Option<MethodErrors>,
+    pub counts: Counts,
+    pub flagged: FlagCounts,
+}
+
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct FlagCounts {
+    pub marker_lost: usize,
+    pub handover: usize,
+    pub imu_gap: usize,
+}
+
+/// Truth heights of the rig by stamp.
+#[derive(Debug, Default)]
+pub struct Truth {
+    poses: Vec<(u64, f64)>,
+}
+
+impl Truth {
+    pub fn push(&mut self, bytes: &[u8]) {
+        if let Ok(p) = decode::<PoseStamped>(bytes) {
+            self.poses
+                .push((p.header.stamp.nanoseconds(), p.pose.position.z));
+        }
+    }
+
+    /// Height at a stamp, linearly interpolated.
+    pub fn at(&mut self, stamp_ns: u64) -> Option<f64> {
+        if !self.poses.is_sorted_by_key(|p| p.0) {
+            self.poses.sort_by_key(|p| p.0);
+        }
+        let i = self.poses.partition_point(|p| p.0 < stamp_ns);
+        let (s1, z1) = *self.poses.get(i)?;
+        if s1 == stamp_ns || i == 0 {
+            return (s1 == stamp_ns).then_some(z1);
+        }
+        let (s0, z0) = self.poses[i - 1];
+        Some(z0 + (z1 - z0) * (stamp_ns - s0) as f64 / (s1 - s0) as f64)
+    }
+}
+
+/// Compares the samples with truth (displacement from the first sample's stamp).
+pub fn compare(samples: &[Sample], truth: &mut Truth, counts: &Counts) -> Report {
+    let mut flagged = FlagCounts::default();
+    for s in samples {
+        flagged.marker_lost += s.flags.marker_lost as usize;
+        flagged.handover += s.flags.handover as usize;
+        flagged.imu_gap += s.flags.imu_gap as usize;
+    }
+    let zero = samples.first().and_then(|s| truth.at(s.stamp_ns));
+    let truth_dz: Vec<Option<f64>> = samples
+        .iter()
+        .map(|s| Some(truth.at(s.stamp_ns)? - zero?))
+        .collect();
+    let truth_peak = truth_dz.iter().flatten().copied().reduce(f64::max);
+    let errors = |get: fn(&Sample) -> Option<f64>| -> Option<MethodErrors> {
+        let pairs: Vec<(f64, f64)> = samples
+            .iter()
+            .zip(&truth_dz)
+            .filter_map(|(s, t)| Some((get(s)?, (*t)?)))
+            .collect();
+        if pairs.is_empty() {
+            return None;
+        }
+        let peak = pairs.iter().map(|p| p.0).fold(f64::MIN, f64::max);
+        let rms =
+            (pairs.iter().map(|p| (p.0 - p.1).powi(2)).sum::<f64>() / pairs.len() as f64).sqrt();
+        Some(MethodErrors {
+            samples: pairs.len(),
+            peak_mm: peak * 1e3,
+            peak_error_mm: (peak - truth_peak?) * 1e3,
+            rms_error_mm: rms * 1e3,
+        })
+    };
+    Report {
+        samples: samples.len(),
+        truth_peak_mm: truth_peak.map(|p| p * 1e3),
+        exact: errors(|s| s.exact_m),
+        paper: errors(|s| s.paper_m),
+        counts: counts.clone(),
+        flagged,
+    }
+}
+
+/// Runs the monitor over a recording; returns its samples, the truth it carried and its counts.
+pub fn run_recording(path: &Path, namespace: &str) -> Result<(Vec<Sample>, Truth, Monitor)> {
+    let input = path.display().to_string();
+    let file = std::fs::File::open(path).with_context(|| format!("{input}: cannot read"))?;
+    let topics = Topics::new(namespace);
+    let mut monitor = Monitor::new(topics.clone());
+    let mut truth = Truth::default();
+    let mut samples = Vec::new();
+    for m in mcap::io::MessageReader::new(std::io::BufReader::with_capacity(1 << 20, file)) {
+        let m = m.map_err(|e| anyhow::anyhow!("{input}: not a readable MCAP file: {e}"))?;
+        if m.channel.topic == topics.camera_pose() {
+            truth.push(&m.data);
+        } else {
+            samples.extend(monitor.feed(&m.channel.topic, &m.data));
+        }
+    }
+    samples.extend(monitor.finish());
+    Ok((samples, truth, monitor))
+}
+
+fn write_csv(path: &Path, samples: &[Sample], truth: &mut Truth) -> Result<()> {
+    let zero = samples.first().and_then(|s| truth.at(s.stamp_ns));
+    let mut text =
+        String::from("time,truth_m,exact_m,paper_m,markers,marker_lost,handover,imu_gap\n");
+    let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6}"));
+    for s in samples {
+        let t = truth.at(s.stamp_ns).zip(zero).map(|(z, z0)| z - z0);
+        text += &format!(
+            "{:.6},{},{},{},{},{},{},{}\n",
+            s.stamp_ns as f64 * 1e-9,
+            opt(t),
+            opt(s.exact_m),
+            opt(s.paper_m),
+            s.markers,
+            s.flags.marker_lost as u8,
+            s.flags.handover as u8,
+            s.flags.imu_gap as u8
+        );
+    }
+    super::write_atomically(path, text.as_bytes())
+}
+
+pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
+    let (samples, mut truth, monitor) = match &args.input {
+        Some(path) => run_recording(path, &args.bus.namespace)?,
+        None => run_bus(args)?,
+    };
+    if let Some(csv) = &args.csv {
+        write_csv(csv, &samples, &mut truth)?;
+    }
+    for line in &monitor.log {
+        eprintln!("monitor: refused {line}");
+    }
+    let report = compare(&samples, &mut truth, &monitor.counts);
+    if args.json {
+        writeln!(out, "{}", serde_json::to_string_pretty(&report)?)?;
+        return Ok(());
+    }
+    writeln!(
+        out,
+        "monitor: {} samples from {} stereo pairs ({} images, {} IMU samples; {} frames without partner, {} messages refused)",
+        report.samples,
+        report.counts.pairs,
+        report.counts.images,
+        report.counts.imu,
+        report.counts.alone,
+        report.counts.refused
+    )?;
+    writeln!(
+        out,
+        "flags: marker lost {}, handover {}, IMU gap {}",
+        report.flagged.marker_lost, report.flagged.handover, report.flagged.imu_gap
+    )?;
+    if let Some(t) = report.truth_peak_mm {
+        writeln!(out, "truth peak {t:.2} mm")?;
+        for (name, e) in [("exact", report.exact), ("paper", report.paper)] {
+            if let Some(e) = e {
+                writeln!(
+                    out,
+                    "{name:>6}: peak {:7.2} mm, peak error {:+6.2} mm, RMS error {:5.2} mm ({} samples)",
+                    e.peak_mm, e.peak_error_mm, e.rms_error_mm, e.samples
+                )?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The monitor on the live bus, until a source ends its stream (or Ctrl-C).
+fn run_bus(args: &MonitorArgs) -> Result<(Vec<Sample>, Truth, Monitor)> {
+    use bumpstop_sensors::bus::{Bus, Delivery, Role};
+    let topics = Topics::new(&args.bus.namespace);
+    let bus = Bus::open(&super::bus_config(&args.bus), Role::Sink)?;
+    // Images wait in a short queue: a monitor behind its camera pushes back on a lock-step
+    // source rather than losing frames.
+    let inlet = bus.inlet(&topics, 64)?;
+    super::interrupted();
+    let mut monitor = Monitor::new(topics.clone());
+    let mut truth = Truth::default();
+    let mut samples = Vec::new();
+    loop {
+        if super::interrupted() {
+            break;
+        }
+        match inlet.recv_timeout(std::time::Duration::from_millis(50))? {
+            Some(Delivery::Message(r)) => {
+                if r.topic == topics.camera_pose() {
+                    truth.push(&r.bytes);
+                } else {
+                    samples.extend(monitor.feed(&r.topic, &r.bytes));
+                }
+            }
+            Some(Delivery::End(_)) => break,
+            Some(Delivery::BadControl { .. }) | None => {}
+        }
+    }
+    samples.extend(monitor.finish());
+    drop(inlet);
+    bus.close()?;
+    Ok((samples, truth, monitor))
+}

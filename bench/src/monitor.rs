@@ -1,0 +1,314 @@
+//! The monitor under test: bus messages in — left/right `Image`s, their `CameraInfo`, `Imu` —
+//! the camera's vertical displacement out, per method and frame, with quality flags. It knows
+//! nothing of the simulator: the same code runs on simulated, replayed or real sensors.
+//!
+//! Each image's cone tips are found on arrival; frames are paired by stamp ([`crate::sync`]);
+//! a pair waits until the IMU has passed its stamp (or gives up after [`IMU_WAIT_NS`] and is
+//! flagged), then its tips are matched and placed in 3D, tracked, and decoupled
+//! ([`crate::decoupling`]). Malformed messages are counted and logged, never fatal.
+
+use std::collections::{BTreeSet, VecDeque};
+
+use bumpstop_models::Eye;
+use bumpstop_sensors::messages::{CameraInfo, Image, Imu, decode};
+use bumpstop_sensors::topics::Topics;
+use serde::Serialize;
+
+use crate::decoupling::{Exact, ExactSettings, Flags, Paper, RigGeometry};
+use crate::sync::{AttitudeAt, AttitudeTrack, Paired, StereoPairer};
+use crate::vision::tracking::{Tracker, TrackerSettings};
+use crate::vision::{Blob, MarkerSettings, StereoRig, detect};
+
+/// How long a stereo pair waits for the IMU to pass its stamp (in sensor time of newer frames).
+pub const IMU_WAIT_NS: u64 = 100_000_000;
+
+/// One output sample.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Sample {
+    pub stamp_ns: u64,
+    /// Vertical displacement of the rig, metres, per method.
+    pub exact_m: Option<f64>,
+    pub paper_m: Option<f64>,
+    /// Stereo markers matched in this frame.
+    pub markers: usize,
+    pub flags: Flags,
+}
+
+/// What the monitor has seen and refused.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct Counts {
+    pub images: u64,
+    pub pairs: u64,
+    /// Frames whose partner never came.
+    pub alone: u64,
+    pub imu: u64,
+    /// Messages refused (malformed, wrong encoding, NaN attitude), each logged.
+    pub refused: u64,
+}
+
+struct Waiting {
+    stamp_ns: u64,
+    left: Vec<Blob>,
+    right: Vec<Blob>,
+}
+
+/// The monitor's state.
+pub struct Monitor {
+    topics: Topics,
+    infos: [Option<CameraInfo>; 2],
+    rig: Option<(StereoRig, RigGeometry)>,
+    markers: MarkerSettings,
+    pairer: StereoPairer<Vec<Blob>>,
+    attitude: AttitudeTrack,
+    waiting: VecDeque<Waiting>,
+    tracker: Tracker,
+    exact: Exact,
+    paper: Paper,
+    newest_frame_ns: u64,
+    pub counts: Counts,
+    /// The last few refusals, for the report.
+    pub log: Vec<String>,
+}
+
+impl std::fmt::Debug for Monitor {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Monitor")
+            .field("counts", &self.counts)
+            .finish()
+    }
+}
+
+impl Monitor {
+    pub fn new(topics: Topics) -> Self {
+        Self {
+            topics,
+            infos: [None, None],
+            rig: None,
+            markers: MarkerSettings::default(),
+            // Stamps of one pair agree within 1 ms; a frame waits 50 ms for its partner.
+            pairer: StereoPairer::new(1_000_000, 50_000_000),
+            // 400 Hz IMU: more than 20 ms between samples is a gap.
+            attitude: AttitudeTrack::new(20_000_000, 2_000_000_000),
+            waiting: VecDeque::new(),
+            tracker: Tracker::new(TrackerSettings::default()),
+            exact: Exact::new(ExactSettings::default()),
+            paper: Paper::default(),
+            newest_frame_ns: 0,
+            counts: Counts::default(),
+            log: Vec::new(),
+        }
+    }
+
+    fn refuse(&mut self, topic: &str, why: impl std::fmt::Display) {
+        self.counts.refused += 1;
+        if self.log.len() < 20 {
+            self.log.push(format!("{topic}: {why}"));
+        }
+    }
+
+    /// Feeds one bus message (CDR bytes on its key); returns the samples it completes.
+    pub fn feed(&mut self, topic: &str, bytes: &[u8]) -> Vec<Sample> {
+        for eye in [Eye::Left, Eye::Right] {
+            let k = match eye {
+                Eye::Left => 0,
+                Eye::Right => 1,
+            };
+            if topic == self.topics.image(eye) {
+                return self.image(topic, eye, bytes);
+            }
+            if topic == self.topics.camera_info(eye) {
+                match decode::<CameraInfo>(bytes) {
+                    Ok(info) if self.infos[k].as_ref() != Some(&info) => {
+                        self.infos[k] = Some(info);
+                        self.rig = None;
+                        if let [Some(l), Some(r)] = &self.infos {
+                            match StereoRig::new(l, r) {
+                                Ok(rig) => {
+                                    let geometry = RigGeometry {
+                                        baseline_m: rig.baseline_m,
+                                        focal_px: rig.fy,
+                                        height_px: l.height as f64,
+                                    };
+                                    self.rig = Some((rig, geometry));
+                                }
+                                Err(e) => self.refuse(topic, e),
+                            }
+                        }
+                    }
+                    Ok(_) => {}
+                    Err(e) => self.refuse(topic, e),
+                }
+                return self.drain(false);
+            }
+        }
+        if topic == self.topics.imu() {
+            match decode::<Imu>(bytes) {
+                Ok(imu) => {
+                    let o = imu.orientation;
+                    if self
+                        .attitude
+                        .push(imu.header.stamp.nanoseconds(), [o.w, o.x, o.y, o.z])
+                    {
+                        self.counts.imu += 1;
+                    } else {
+                        self.refuse(topic, "attitude is not a rotation (NaN or zero quaternion)");
+                    }
+                }
+                Err(e) => self.refuse(topic, e),
+            }
+            return self.drain(false);
+        }
+        Vec::new()
+    }
+
+    fn image(&mut self, topic: &str, eye: Eye, bytes: &[u8]) -> Vec<Sample> {
+        let image: Image = match decode(bytes) {
+            Ok(i) => i,
+            Err(e) => {
+                self.refuse(topic, e);
+                return Vec::new();
+            }
+        };
+        if let Err(e) = image.check_size() {
+            self.refuse(topic, e);
+            return Vec::new();
+        }
+        let rgb = match image.encoding.as_str() {
+            "rgb8" if image.step == 3 * image.width => image.data,
+            "bgr8" if image.step == 3 * image.width => {
+                let mut d = image.data;
+                d.chunks_exact_mut(3).for_each(|p| p.swap(0, 2));
+                d
+            }
+            other => {
+                self.refuse(
+                    topic,
+                    format!(
+                        "{other} image (step {}): the cone detector needs packed rgb8 or bgr8",
+                        image.step
+                    ),
+                );
+                return Vec::new();
+            }
+        };
+        let blobs = match detect(&rgb, image.width, image.height, &self.markers) {
+            Ok(b) => b,
+            Err(e) => {
+                self.refuse(topic, e);
+                return Vec::new();
+            }
+        };
+        self.counts.images += 1;
+        let stamp = image.header.stamp.nanoseconds();
+        self.newest_frame_ns = self.newest_frame_ns.max(stamp);
+        for p in self.pairer.push(eye, stamp, blobs) {
+            match p {
+                Paired::Pair {
+                    stamp_ns,
+                    left,
+                    right,
+                } => {
+                    self.counts.pairs += 1;
+                    let at = self.waiting.partition_point(|w| w.stamp_ns <= stamp_ns);
+                    self.waiting.insert(
+                        at,
+                        Waiting {
+                            stamp_ns,
+                            left,
+                            right,
+                        },
+                    );
+                }
+                Paired::Alone { .. } => self.counts.alone += 1,
+            }
+        }
+        self.drain(false)
+    }
+
+    /// Processes the waiting pairs whose attitude is known (all of them at the end).
+    fn drain(&mut self, end: bool) -> Vec<Sample> {
+        let mut out = Vec::new();
+        while let Some(w) = self.waiting.front() {
+            if self.rig.is_none() {
+                break;
+            }
+            let waited = self.newest_frame_ns.saturating_sub(w.stamp_ns) > IMU_WAIT_NS;
+            let (attitude, gap) = match self.attitude.at(w.stamp_ns) {
+                AttitudeAt::Known(q) => (Some(q), false),
+                AttitudeAt::Gap { attitude, .. } => (Some(attitude), true),
+                AttitudeAt::Pending if !(end || waited) => break,
+                AttitudeAt::Pending | AttitudeAt::Lost => (None, true),
+            };
+            let w = self.waiting.pop_front().expect("front exists");
+            out.push(self.process(w, attitude, gap));
+        }
+        out
+    }
+
+    fn process(
+        &mut self,
+        w: Waiting,
+        attitude: Option<nalgebra::UnitQuaternion<f64>>,
+        imu_gap: bool,
+    ) -> Sample {
+        let (rig, geometry) = self.rig.as_ref().expect("checked by drain");
+        let geometry = *geometry;
+        let markers = match rig.triangulate(&w.left, &w.right) {
+            Ok(m) => m,
+            Err(e) => {
+                self.refuse("stereo", e);
+                Vec::new()
+            }
+        };
+        self.tracker.update(w.stamp_ns, &markers);
+        let seen: BTreeSet<u64> = self
+            .tracker
+            .tracks
+            .iter()
+            .filter(|t| t.missed == 0)
+            .map(|t| t.id)
+            .collect();
+        let mut flags = Flags {
+            imu_gap,
+            ..Flags::default()
+        };
+        let (exact, paper) = match attitude {
+            Some(q) => {
+                let (e, fe) = self.exact.update(
+                    w.stamp_ns as f64 * 1e-9,
+                    &self.tracker.tracks,
+                    &seen,
+                    &q,
+                    &geometry,
+                );
+                let (p, fp) = self
+                    .paper
+                    .update(&self.tracker.tracks, &seen, &q, &geometry);
+                flags.marker_lost = fe.marker_lost && fp.marker_lost;
+                flags.handover = fe.handover || fp.handover;
+                (e, p)
+            }
+            None => {
+                flags.marker_lost = markers.is_empty();
+                (None, None)
+            }
+        };
+        Sample {
+            stamp_ns: w.stamp_ns,
+            exact_m: exact,
+            paper_m: paper,
+            markers: markers.len(),
+            flags,
+        }
+    }
+
+    /// End of input: pairs still waiting are processed, frames still alone counted.
+    pub fn finish(&mut self) -> Vec<Sample> {
+        for p in self.pairer.flush() {
+            if let Paired::Alone { .. } = p {
+                self.counts.alone += 1;
+            }
+        }
+        self.drain(true)
+    }
+}
