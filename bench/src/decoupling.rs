@@ -25,9 +25,9 @@
 //!   removing it (2·D·tan θ of error, metres at 10 m), and `k` scales the result by ≈ 0.34:
 //!   the method is reported as measured.
 
-use std::collections::{BTreeMap, BTreeSet, VecDeque};
+use std::collections::{BTreeMap, BTreeSet};
 
-use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Matrix4, UnitQuaternion, Vector3, Vector4};
 use serde::Serialize;
 
 use crate::vision::tracking::Track;
@@ -72,53 +72,91 @@ pub fn pitch_up(q: &UnitQuaternion<f64>) -> f64 {
 /// Settings of the exact decoupling.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ExactSettings {
-    /// Frames over which a marker's range is fused, and the fewest before it is used.
-    pub window: usize,
+    /// Frames a marker needs before it is used.
     pub min_frames: usize,
     /// Frames over which a new marker is anchored to the running output.
     pub anchor_frames: usize,
+    /// Ridge weight on the pitch term of the range model (keeps it at 0 until pitch varies).
+    pub pitch_ridge: f64,
 }
 
 impl Default for ExactSettings {
     fn default() -> Self {
         Self {
-            window: 400,
             min_frames: 8,
             anchor_frames: 10,
+            pitch_ridge: 1e-4,
         }
     }
 }
 
-#[derive(Debug, Default)]
+/// What one frame tells about a marker: the regressors of its range model at that time, and
+/// the geometry that turns the modelled range into the marker's height relative to the rig.
+#[derive(Debug, Clone, Copy)]
+struct Look {
+    /// 1, τ, τ², sin θ (τ from the marker's first frame, θ pitch nose up).
+    x: Vector4<f64>,
+    /// Forward (along the rig's heading, horizontal) and vertical components of R·M·ray, and
+    /// of the eye offset R·e.
+    ray_forward: f64,
+    ray_up: f64,
+    eye_forward: f64,
+    eye_up: f64,
+}
+
+impl Look {
+    /// The marker's height relative to the rig centre for forward distance `forward`.
+    fn height(&self, forward: f64) -> f64 {
+        let z = (forward - self.eye_forward) / self.ray_forward;
+        z * self.ray_up + self.eye_up
+    }
+}
+
+#[derive(Debug)]
 struct MarkerState {
-    /// (stamp s, horizontal range from the eye) per frame.
-    ranges: VecDeque<(f64, f64)>,
-    /// Offset once anchored: Δz = offset − h.
-    offset: Option<f64>,
-    /// Sum and count of (output + h) while anchoring.
-    anchoring: (f64, usize),
+    t0: f64,
+    /// Normal equations of the range model f(t) = a + b·τ + c·τ² + κ·sin θ(t): the marker's
+    /// forward distance from the rig, which the car's travel makes smooth; κ takes the rig's
+    /// fore-aft motion as the body pitches.
+    ata: Matrix4<f64>,
+    atb: Vector4<f64>,
+    frames: usize,
+    /// Frames anchoring it, with the output then; anchored once there are enough.
+    anchor: Vec<(Look, f64)>,
+    anchored: bool,
 }
 
-/// Causal least-squares quadratic through (t, y), evaluated at the last t.
-fn fit_last(points: &VecDeque<(f64, f64)>) -> f64 {
-    let n = points.len();
-    let (t_last, y_last) = *points.back().expect("at least one point");
-    if n < 3 {
-        return y_last;
+impl MarkerState {
+    fn new(t0: f64) -> Self {
+        Self {
+            t0,
+            ata: Matrix4::zeros(),
+            atb: Vector4::zeros(),
+            frames: 0,
+            anchor: Vec::new(),
+            anchored: false,
+        }
     }
-    // Centre on the last time for conditioning; solve the 3×3 normal equations.
-    let mut a = Matrix3::zeros();
-    let mut b = Vector3::zeros();
-    for &(t, y) in points {
-        let x = t - t_last;
-        let row = Vector3::new(1.0, x, x * x);
-        a += row * row.transpose();
-        b += row * y;
+
+    fn coefficients(&self, ridge: f64) -> Option<Vector4<f64>> {
+        let mut a = self.ata;
+        a[(3, 3)] += ridge * self.frames as f64;
+        a.lu().solve(&self.atb)
     }
-    a.lu().solve(&b).map_or(y_last, |c| c[0])
+
+    /// The offset of Δz = offset − h, from the anchoring frames under the current model.
+    fn offset(&self, c: &Vector4<f64>) -> f64 {
+        let sum: f64 = self
+            .anchor
+            .iter()
+            .map(|(look, out)| out + look.height(c.dot(&look.x)))
+            .sum();
+        sum / self.anchor.len() as f64
+    }
 }
 
-/// Rigid-body decoupling with depth fused over time and anchored hand-over.
+/// Rigid-body decoupling with each marker's range modelled over its whole history and
+/// anchors re-evaluated as the model improves.
 #[derive(Debug, Default)]
 pub struct Exact {
     pub settings: ExactSettings,
@@ -149,64 +187,77 @@ impl Exact {
         self.markers.retain(|id, _| live.contains(id));
         let r = attitude.to_rotation_matrix();
         let m = RigGeometry::m();
-        let mut heights = Vec::new();
+        // The rig's heading, horizontal.
+        let heading = {
+            let x = r * Vector3::x();
+            Vector3::new(x.x, x.y, 0.0).normalize()
+        };
+        let eye = r * rig.eye();
+        let sin_pitch = pitch_up(attitude).sin();
+        // (id, look, coefficients, depth)
+        let mut usable = Vec::new();
         for t in tracks.iter().filter(|t| seen_now.contains(&t.id)) {
             let p = t.last().marker.position_m;
-            let ray = Vector3::new(p[0] / p[2], p[1] / p[2], 1.0);
-            let dir = r * (m * ray);
-            let horizontal = dir.x.hypot(dir.y);
-            let state = self.markers.entry(t.id).or_default();
-            state.ranges.push_back((stamp_s, p[2] * horizontal));
-            if state.ranges.len() > self.settings.window {
-                state.ranges.pop_front();
-            }
-            if state.ranges.len() < self.settings.min_frames {
+            let ray = r * (m * Vector3::new(p[0] / p[2], p[1] / p[2], 1.0));
+            let state = self
+                .markers
+                .entry(t.id)
+                .or_insert_with(|| MarkerState::new(stamp_s));
+            let tau = stamp_s - state.t0;
+            let look = Look {
+                x: Vector4::new(1.0, tau, tau * tau, sin_pitch),
+                ray_forward: ray.dot(&heading),
+                ray_up: ray.z,
+                eye_forward: eye.dot(&heading),
+                eye_up: eye.z,
+            };
+            let forward = p[2] * look.ray_forward + look.eye_forward;
+            state.ata += look.x * look.x.transpose();
+            state.atb += look.x * forward;
+            state.frames += 1;
+            if state.frames < self.settings.min_frames {
                 continue;
             }
-            let z = fit_last(&state.ranges) / horizontal;
-            let h = z * dir.z + (r * rig.eye()).z;
-            heights.push((t.id, h, z));
+            if let Some(c) = state.coefficients(self.settings.pitch_ridge) {
+                usable.push((t.id, look, c, p[2]));
+            }
         }
         let mut flags = Flags::default();
-        let anchored: Vec<(u64, f64, f64)> = heights
+        let anchored: Vec<_> = usable
             .iter()
-            .copied()
-            .filter(|(id, _, _)| self.markers[id].offset.is_some())
+            .filter(|(id, ..)| self.markers[id].anchored)
             .collect();
         let output = if anchored.is_empty() {
             // Start, or every anchored marker lost: anchor afresh on what is seen now.
-            if heights.is_empty() {
+            if usable.is_empty() {
                 flags.marker_lost = true;
                 None
             } else {
                 let base = self.last.unwrap_or(0.0);
-                if self.last.is_some() {
-                    flags.handover = true;
-                }
-                for (id, h, _) in &heights {
+                flags.handover = self.last.is_some();
+                for (id, look, ..) in &usable {
                     let s = self.markers.get_mut(id).expect("entered above");
-                    s.offset = Some(base + h);
+                    s.anchor = vec![(*look, base)];
+                    s.anchored = true;
                 }
                 Some(base)
             }
         } else {
             let (mut num, mut den) = (0.0, 0.0);
-            for (id, h, z) in &anchored {
+            for (id, look, c, z) in &anchored {
+                let s = &self.markers[id];
                 let w = 1.0 / (z * z);
-                num += w * (self.markers[id].offset.expect("anchored") - h);
+                num += w * (s.offset(c) - look.height(c.dot(&look.x)));
                 den += w;
             }
             Some(num / den)
         };
         if let Some(out) = output {
-            for (id, h, _) in &heights {
+            for (id, look, ..) in &usable {
                 let s = self.markers.get_mut(id).expect("entered above");
-                if s.offset.is_none() {
-                    s.anchoring.0 += out + h;
-                    s.anchoring.1 += 1;
-                    if s.anchoring.1 >= self.settings.anchor_frames {
-                        s.offset = Some(s.anchoring.0 / s.anchoring.1 as f64);
-                    }
+                if !s.anchored {
+                    s.anchor.push((*look, out));
+                    s.anchored = s.anchor.len() >= self.settings.anchor_frames;
                 }
             }
         }
@@ -303,17 +354,6 @@ impl Paper {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn quadratic_fit_recovers_a_parabola_at_its_last_point() {
-        let pts: VecDeque<(f64, f64)> = (0..10)
-            .map(|k| {
-                let t = k as f64 * 0.1;
-                (t, 3.0 - 2.0 * t + 0.5 * t * t)
-            })
-            .collect();
-        assert!((fit_last(&pts) - (3.0 - 1.8 + 0.5 * 0.81)).abs() < 1e-12);
-    }
 
     #[test]
     fn pitch_is_nose_up_positive() {
