@@ -29,7 +29,7 @@ impl Command {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Drive the 70 mm bump at 5, 10 and 20 km/h in MuJoCo and report the camera's motion
+    /// Drive the 70 mm bump at 5, 10 and 20 km/h: render, publish on the bus, run the monitor, compare with truth
     Demo(DemoArgs),
     /// Simulate a scenario and publish its sensors (stereo images, camera info, IMU, truth) on the bus
     Sim(SimArgs),
@@ -58,6 +58,9 @@ pub struct DemoArgs {
     /// Print the results as JSON
     #[arg(long)]
     pub json: bool,
+    /// Write measured-vs-truth displacement plots (PNG, one per speed) into this folder
+    #[arg(long)]
+    pub plots: Option<PathBuf>,
 }
 
 /// Where the bus is: Zenoh endpoints and the namespace of the keys.

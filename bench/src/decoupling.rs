@@ -48,7 +48,22 @@ pub struct Flags {
 pub struct RigGeometry {
     pub baseline_m: f64,
     pub focal_px: f64,
+    pub width_px: f64,
     pub height_px: f64,
+}
+
+impl RigGeometry {
+    /// A marker's weight fades to 0 within this many pixels of the image border, so that one
+    /// leaving the view hands over without a step.
+    pub const EDGE_FADE_PX: f64 = 40.0;
+
+    fn edge_weight(&self, u: f64, v: f64) -> f64 {
+        let d = u
+            .min(self.width_px - 1.0 - u)
+            .min(v)
+            .min(self.height_px - 1.0 - v);
+        (d / Self::EDGE_FADE_PX).clamp(0.0, 1.0)
+    }
 }
 
 impl RigGeometry {
@@ -74,8 +89,10 @@ pub fn pitch_up(q: &UnitQuaternion<f64>) -> f64 {
 pub struct ExactSettings {
     /// Frames a marker needs before it is used.
     pub min_frames: usize,
-    /// Frames over which a new marker is anchored to the running output.
+    /// Frames over which a new marker is anchored to the running output, and over which its
+    /// weight then rises to full.
     pub anchor_frames: usize,
+    pub fade_in_frames: usize,
     /// Ridge weight on the pitch term of the range model (keeps it at 0 until pitch varies).
     pub pitch_ridge: f64,
 }
@@ -85,6 +102,7 @@ impl Default for ExactSettings {
         Self {
             min_frames: 8,
             anchor_frames: 10,
+            fade_in_frames: 30,
             pitch_ridge: 1e-4,
         }
     }
@@ -124,6 +142,8 @@ struct MarkerState {
     /// Frames anchoring it, with the output then; anchored once there are enough.
     anchor: Vec<(Look, f64)>,
     anchored: bool,
+    /// Frames since anchored.
+    since_anchored: usize,
 }
 
 impl MarkerState {
@@ -135,6 +155,7 @@ impl MarkerState {
             frames: 0,
             anchor: Vec::new(),
             anchored: false,
+            since_anchored: 0,
         }
     }
 
@@ -219,7 +240,9 @@ impl Exact {
                 continue;
             }
             if let Some(c) = state.coefficients(self.settings.pitch_ridge) {
-                usable.push((t.id, look, c, p[2]));
+                let b = t.last().marker.left;
+                let edge = rig.edge_weight(b.u, b.v);
+                usable.push((t.id, look, c, p[2], edge));
             }
         }
         let mut flags = Flags::default();
@@ -239,23 +262,34 @@ impl Exact {
                     let s = self.markers.get_mut(id).expect("entered above");
                     s.anchor = vec![(*look, base)];
                     s.anchored = true;
+                    // The first markers carry the output at once.
+                    s.since_anchored = self.settings.fade_in_frames;
                 }
                 Some(base)
             }
         } else {
             let (mut num, mut den) = (0.0, 0.0);
-            for (id, look, c, z) in &anchored {
+            for (id, look, c, z, edge) in &anchored {
                 let s = &self.markers[id];
-                let w = 1.0 / (z * z);
+                let age =
+                    ((s.since_anchored + 1) as f64 / self.settings.fade_in_frames as f64).min(1.0);
+                let w = edge * age / (z * z);
                 num += w * (s.offset(c) - look.height(c.dot(&look.x)));
                 den += w;
             }
-            Some(num / den)
+            if den > 0.0 {
+                Some(num / den)
+            } else {
+                // Every anchored marker at the border: hold the last value.
+                self.last
+            }
         };
         if let Some(out) = output {
             for (id, look, ..) in &usable {
                 let s = self.markers.get_mut(id).expect("entered above");
-                if !s.anchored {
+                if s.anchored {
+                    s.since_anchored += 1;
+                } else {
                     s.anchor.push((*look, out));
                     s.anchored = s.anchor.len() >= self.settings.anchor_frames;
                 }

@@ -2,7 +2,7 @@
 //! reference model's ground truth.
 
 pub mod bus_traffic;
-#[cfg(feature = "sim")]
+#[cfg(feature = "render")]
 pub mod demo;
 pub mod modal_validation;
 #[cfg(feature = "sim")]

@@ -227,3 +227,77 @@ pub fn mode_shapes(
     }
     root.present().map_err(&err)
 }
+
+/// Measured vs true vertical displacement of the camera over time for one demo run (as the
+/// paper's Fig. 19–20 draw it).
+#[cfg(feature = "render")]
+pub fn displacement(path: &Path, run: &crate::harness::demo::DemoRun) -> Result<(), PlotError> {
+    font()?;
+    let err = draw_err(path);
+    let mm = |v: Option<f64>| v.map(|v| v * 1e3);
+    let (t0, t1) = (
+        run.series.first().map_or(0.0, |s| s.time_s),
+        run.series.last().map_or(1.0, |s| s.time_s),
+    );
+    let values: Vec<f64> = run
+        .series
+        .iter()
+        .flat_map(|s| [mm(s.truth_m), mm(s.exact_m)])
+        .flatten()
+        .collect();
+    let lo = values.iter().copied().fold(0.0, f64::min) - 10.0;
+    let hi = values.iter().copied().fold(0.0, f64::max) + 15.0;
+    let root = BitMapBackend::new(path, (1000, 500)).into_drawing_area();
+    root.fill(&WHITE).map_err(&err)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "70 mm bump at {:.0} km/h: camera vertical displacement",
+                run.speed_kmh
+            ),
+            ("sans-serif", 22),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(t0..t1, lo..hi)
+        .map_err(&err)?;
+    chart
+        .configure_mesh()
+        .x_desc("time [s]")
+        .y_desc("displacement [mm]")
+        .label_style(("sans-serif", 15))
+        .draw()
+        .map_err(&err)?;
+    let series = |pick: fn(&crate::harness::demo::SeriesPoint) -> Option<f64>| {
+        run.series
+            .iter()
+            .filter_map(move |s| pick(s).map(|v| (s.time_s, (v * 1e3).clamp(lo, hi))))
+            .collect::<Vec<_>>()
+    };
+    for (name, color, points) in [
+        ("truth (MuJoCo)", RED, series(|s| s.truth_m)),
+        (
+            "paper eq. (3)-(7)",
+            RGBColor(150, 150, 150),
+            series(|s| s.paper_m),
+        ),
+        ("exact (stereo + IMU)", BLUE, series(|s| s.exact_m)),
+    ] {
+        chart
+            .draw_series(LineSeries::new(points, color.stroke_width(2)))
+            .map_err(&err)?
+            .label(name)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            });
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .draw()
+        .map_err(&err)?;
+    root.present().map_err(&err)
+}

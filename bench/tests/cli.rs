@@ -26,9 +26,15 @@ fn scratch(name: &str) -> PathBuf {
 }
 
 #[test]
-fn demo_reports_the_three_speeds_against_half_the_bump_height() {
-    let json: serde_json::Value =
-        serde_json::from_str(&stdout(&bumpstop(&["demo", "--json"]))).unwrap();
+fn demo_runs_the_bump_through_the_bus_and_the_monitor_at_three_speeds() {
+    let plots = scratch("demo-plots");
+    let json: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
+        "demo",
+        "--json",
+        "--plots",
+        plots.to_str().unwrap(),
+    ])))
+    .unwrap();
     // Similar triangles: one axle 70 mm up lifts the mid-wheelbase camera by 35 mm. The
     // reference model's static answer differs only through its 45/55 load split on the springs.
     let quasi_static = json["quasi_static_mm"].as_f64().unwrap();
@@ -40,12 +46,24 @@ fn demo_reports_the_three_speeds_against_half_the_bump_height() {
         .collect();
     assert_eq!(speeds, [5.0, 10.0, 20.0]);
     for r in runs {
-        let peak = r["camera_peak_mm"].as_f64().unwrap();
-        assert!(peak > quasi_static && peak < 70.0, "{r}");
-        assert!(r["pitch_peak_deg"].as_f64().unwrap() > 1.0, "{r}");
+        let truth = r["truth_peak_mm"].as_f64().unwrap();
+        assert!(truth > quasi_static && truth < 70.0, "{r}");
+        // Regression guard on today's figures (the target is 1 mm / 0.5 mm).
+        let exact = &r["methods"]["exact"];
+        assert!(exact["peak_error_mm"].as_f64().unwrap().abs() < 3.0, "{r}");
+        assert!(exact["rms_error_mm"].as_f64().unwrap() < 3.0, "{r}");
+        assert!(
+            r["methods"]["paper"]["rms_error_mm"].as_f64().is_some(),
+            "{r}"
+        );
+        assert!(r["pairs"].as_u64().unwrap() > 300, "{r}");
+        let png = plots.join(format!("bump-{}kmh.png", r["speed_kmh"].as_f64().unwrap()));
+        assert!(
+            std::fs::metadata(&png).unwrap().len() > 10_000,
+            "{}",
+            png.display()
+        );
     }
-    let text = stdout(&bumpstop(&["demo"]));
-    assert!(text.contains("20 km/h") && text.contains("2.0 m"), "{text}");
 }
 
 #[test]

@@ -42,10 +42,17 @@ impl OsmesaContext {
     /// Loads OSMesa, creates an RGBA context with a 24-bit depth and 8-bit stencil buffer and
     /// makes it current on this thread.
     pub fn new(width: u32, height: u32) -> Result<Self, String> {
+        // Global, so that MuJoCo's GL loader finds OSMesaGetProcAddress before any other GL
+        // library the process has loaded (OpenCV brings libGLX).
         let library = LIBRARIES
             .iter()
-            // SAFETY: loading Mesa's OSMesa runs only its library initialisers.
-            .find_map(|name| unsafe { libloading::Library::new(name) }.ok())
+            .find_map(|name| {
+                use libloading::os::unix::{Library, RTLD_GLOBAL, RTLD_NOW};
+                // SAFETY: loading Mesa's OSMesa runs only its library initialisers.
+                unsafe { Library::open(Some(name), RTLD_NOW | RTLD_GLOBAL) }
+                    .ok()
+                    .map(libloading::Library::from)
+            })
             .ok_or_else(|| {
                 format!(
                     "cannot load OSMesa ({}); install libosmesa6",

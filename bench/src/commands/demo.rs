@@ -1,4 +1,5 @@
-//! `bumpstop demo`: the README's main job.
+//! `bumpstop demo`: the README's main job — the bump at three speeds, rendered, through the bus
+//! and the monitor, against the simulator's truth.
 
 use std::io::Write;
 
@@ -6,14 +7,24 @@ use anyhow::Result;
 
 use crate::cli::DemoArgs;
 
-#[cfg(not(feature = "sim"))]
+#[cfg(not(feature = "render"))]
 pub fn run(_: &DemoArgs, _: &mut dyn Write) -> Result<()> {
-    anyhow::bail!("demo: this bumpstop was built without the `sim` feature (MuJoCo)")
+    anyhow::bail!("demo: this bumpstop was built without the `render` feature (MuJoCo and EGL)")
 }
 
-#[cfg(feature = "sim")]
+#[cfg(feature = "render")]
 pub fn run(args: &DemoArgs, out: &mut dyn Write) -> Result<()> {
+    if let Some(dir) = &args.plots {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| anyhow::anyhow!("{}: cannot create: {e}", dir.display()))?;
+    }
     let report = crate::harness::demo::run()?;
+    if let Some(dir) = &args.plots {
+        for r in &report.runs {
+            let path = dir.join(format!("bump-{:.0}kmh.png", r.speed_kmh));
+            crate::plots::displacement(&path, r)?;
+        }
+    }
     if args.json {
         writeln!(out, "{}", serde_json::to_string_pretty(&report)?)?;
         return Ok(());
@@ -21,32 +32,42 @@ pub fn run(args: &DemoArgs, out: &mut dyn Write) -> Result<()> {
     let b = report.bump;
     writeln!(
         out,
-        "bumpstop demo: {:.0} mm x {:.1} m rectangular bump {:.0} m ahead; MuJoCo truth at the roof camera (mid-wheelbase)",
+        "bumpstop demo: {:.0} mm x {:.1} m rectangular bump {:.0} m ahead; rendered stereo + IMU on the bus -> monitor, vs MuJoCo truth",
         b.height_m * 1e3,
         b.length_m,
         b.position_m
     )?;
     writeln!(
         out,
-        "{:>8}  {:>16}  {:>10}  {:>15}  {:>13}",
-        "speed", "camera peak", "at", "pitch peak", "peak/static"
+        "{:>8}  {:>11}  {:<6} {:>10} {:>11} {:>10}  {:>6} {:>9}",
+        "speed", "truth peak", "method", "peak", "peak error", "RMS error", "pairs", "handovers"
     )?;
     for r in &report.runs {
-        writeln!(
-            out,
-            "{:>5.0} km/h  {:>11.1} mm  {:>8.2} s  {:>11.2} deg  {:>13.2}",
-            r.speed_kmh, r.camera_peak_mm, r.camera_peak_time_s, r.pitch_peak_deg, r.amplification
-        )?;
+        for (k, (name, m)) in r.methods.iter().enumerate() {
+            let lead = if k == 0 {
+                format!("{:>5.0} km/h  {:>8.1} mm", r.speed_kmh, r.truth_peak_mm)
+            } else {
+                format!("{:>8}  {:>11}", "", "")
+            };
+            let tail = if k == 0 {
+                format!("  {:>6} {:>9}", r.pairs, r.handovers)
+            } else {
+                String::new()
+            };
+            writeln!(
+                out,
+                "{lead}  {name:<6} {:>7.1} mm {:>+8.2} mm {:>7.2} mm{tail}",
+                m.peak_mm, m.peak_error_mm, m.rms_error_mm
+            )?;
+        }
     }
     writeln!(
         out,
         "Quasi-static camera rise with the front axle on the bump: {:.1} mm = half the bump height at mid-wheelbase\n\
-         (the paper's ~35 mm). The bump is {:.1} m long: shorter than the {:.2} m wheelbase, so the axles climb it one\n\
-         after the other, and long enough for each to rest on it. The dynamic peaks exceed the static rise by the\n\
-         bounce/pitch overshoot (damping ratio ~0.21): a rigid wheel climbs the 70 mm edge within centimetres.",
+         (the paper's ~35 mm); the dynamic peaks exceed it by the bounce/pitch overshoot (damping ratio ~0.21).\n\
+         exact: rigid-body decoupling from the IMU attitude and the stereo markers; paper: eq. (3)-(7) as printed\n\
+         (see README: its rear-wheel case and its scale k do not hold as printed).",
         report.quasi_static_mm,
-        b.length_m,
-        bumpstop_models::VehicleParams::preset("default")?.wheelbase_m
     )?;
     Ok(())
 }

@@ -1,5 +1,7 @@
-//! The bump demo (paper §4.2): the 70 mm rectangular bump at 5, 10 and 20 km/h, the camera's
-//! vertical displacement and pitch from MuJoCo truth.
+//! The bump demo (paper §4.2) end to end: the 70 mm rectangular bump at 5, 10 and 20 km/h,
+//! rendered, published on a private Zenoh bus (two sessions on loopback, lock-step), received
+//! by the monitor — which sees only the bus messages — and its camera displacement per method
+//! compared with the simulator's truth (`<ns>/truth/camera_pose`, on the same bus).
 //!
 //! Why a 2.0 m bump: the paper's ≈ 35 mm is the similar-triangles value for a car resting with
 //! one axle on the bump — the mid-wheelbase camera rises by half the bump height. That needs a
@@ -9,26 +11,68 @@
 //! pitch overshoot (ζ ≈ 0.21 ⇒ up to e^(−πζ/√(1−ζ²)) ≈ 50 %), because a rigid wheel climbs a
 //! 70 mm edge within a few centimetres of travel.
 
+use std::collections::BTreeMap;
+use std::time::Duration;
+
+use anyhow::{Context, Result};
 use bumpstop_models::Scenario;
 use bumpstop_models::reference::point_displacement_m;
 use bumpstop_models::road::Bump;
-use bumpstop_sensors::{SimError, Simulation};
+use bumpstop_sensors::bus::{Bus, BusConfig, Delivery, Role};
+use bumpstop_sensors::sim_source::SimSource;
+use bumpstop_sensors::topics::Topics;
 use serde::Serialize;
+
+use crate::commands::monitor::{MethodErrors, Truth, compare};
+use crate::monitor::{Monitor, Sample};
 
 /// The paper's three speeds, as built-in scenarios.
 pub const SCENARIOS: [&str; 3] = ["bump-5kmh", "bump-10kmh", "bump-20kmh"];
+
+/// One method's figures at one speed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MethodFigures {
+    pub peak_mm: f64,
+    pub peak_error_mm: f64,
+    pub rms_error_mm: f64,
+}
+
+impl From<MethodErrors> for MethodFigures {
+    fn from(e: MethodErrors) -> Self {
+        Self {
+            peak_mm: e.peak_mm,
+            peak_error_mm: e.peak_error_mm,
+            rms_error_mm: e.rms_error_mm,
+        }
+    }
+}
 
 /// One speed's result.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DemoRun {
     pub speed_kmh: f64,
-    /// Largest upward displacement of the camera from its start height.
-    pub camera_peak_mm: f64,
-    pub camera_peak_time_s: f64,
-    /// Largest |pitch| of the body.
-    pub pitch_peak_deg: f64,
-    /// camera_peak_mm / quasi_static_mm.
+    /// Largest upward displacement of the camera (rig centre) from its height at the monitor's
+    /// first sample, from truth.
+    pub truth_peak_mm: f64,
+    /// truth_peak_mm / quasi_static_mm.
     pub amplification: f64,
+    pub methods: BTreeMap<String, MethodFigures>,
+    /// Stereo pairs the monitor processed, and samples flagged.
+    pub pairs: u64,
+    pub marker_lost: usize,
+    pub handovers: usize,
+    /// The per-frame series, for plots.
+    #[serde(skip)]
+    pub series: Vec<SeriesPoint>,
+}
+
+/// One frame of a run: time and the displacement from truth and per method, metres.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SeriesPoint {
+    pub time_s: f64,
+    pub truth_m: Option<f64>,
+    pub exact_m: Option<f64>,
+    pub paper_m: Option<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -39,8 +83,74 @@ pub struct DemoReport {
     pub runs: Vec<DemoRun>,
 }
 
-/// Runs the three bump scenarios in MuJoCo.
-pub fn run() -> Result<DemoReport, SimError> {
+fn free_endpoint() -> Result<String> {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").context("no free loopback port")?;
+    Ok(format!("tcp/127.0.0.1:{}", l.local_addr()?.port()))
+}
+
+/// Runs one scenario through the bus into the monitor.
+pub fn run_scenario(s: &Scenario) -> Result<(Vec<Sample>, Truth, Monitor)> {
+    let endpoint = free_endpoint()?;
+    let topics = Topics::new("demo");
+    let sink = Bus::open(
+        &BusConfig {
+            connect: vec![endpoint.clone()],
+            ..Default::default()
+        },
+        Role::Sink,
+    )?;
+    let inlet = sink.inlet(&topics, 64)?;
+    let scenario = s.clone();
+    let source_topics = topics.clone();
+    // The simulator (MuJoCo and its GL context) lives on its own thread, as a separate
+    // process would.
+    let source = std::thread::spawn(move || -> Result<()> {
+        let bus = Bus::open(
+            &BusConfig {
+                listen: vec![endpoint],
+                ..Default::default()
+            },
+            Role::Source,
+        )?;
+        let mut sim = SimSource::new(&scenario, source_topics.clone(), 90.0, true)?;
+        let mut outlet = bus.outlet(&source_topics, "demo", true)?;
+        for (key, type_name) in sim.keys() {
+            outlet.declare(&key, type_name)?;
+        }
+        outlet.wait_for_subscribers(Duration::from_secs(30))?;
+        let mut messages = Vec::new();
+        while sim.next_step(&mut messages)? {
+            for m in messages.drain(..) {
+                outlet.publish(&m)?;
+            }
+        }
+        outlet.finish()?;
+        bus.close()?;
+        Ok(())
+    });
+    let mut monitor = Monitor::new(topics.clone());
+    let mut truth = Truth::default();
+    let mut samples = Vec::new();
+    loop {
+        match inlet.recv_timeout(Duration::from_secs(60))? {
+            Some(Delivery::Message(r)) if r.topic == topics.camera_pose() => truth.push(&r.bytes),
+            Some(Delivery::Message(r)) => samples.extend(monitor.feed(&r.topic, &r.bytes)),
+            Some(Delivery::End(_)) => break,
+            Some(Delivery::BadControl { .. }) => {}
+            None => anyhow::bail!("demo: the simulator sent nothing for 60 s"),
+        }
+    }
+    samples.extend(monitor.finish());
+    source
+        .join()
+        .map_err(|_| anyhow::anyhow!("demo: the simulator thread panicked"))??;
+    drop(inlet);
+    sink.close()?;
+    Ok((samples, truth, monitor))
+}
+
+/// Runs the three bump scenarios end to end.
+pub fn run() -> Result<DemoReport> {
     let scenarios: Vec<Scenario> = SCENARIOS
         .iter()
         .map(|n| Scenario::builtin(n).expect("built-in scenarios are valid"))
@@ -56,26 +166,37 @@ pub fn run() -> Result<DemoReport, SimError> {
     ) * 1e3;
     let mut runs = Vec::new();
     for s in &scenarios {
-        let record = Simulation::new(s)?.run()?;
-        let start = record.truth[0];
-        let (camera_peak_time_s, peak_m) = record
-            .truth
+        let (samples, mut truth, monitor) = run_scenario(s)?;
+        let report = compare(&samples, &mut truth, &monitor.counts);
+        let truth_peak_mm = report.truth_peak_mm.context("demo: no truth on the bus")?;
+        let mut methods = BTreeMap::new();
+        for (name, e) in [("exact", report.exact), ("paper", report.paper)] {
+            if let Some(e) = e {
+                methods.insert(name.to_string(), e.into());
+            }
+        }
+        let zero = samples.first().and_then(|x| truth.at(x.stamp_ns));
+        let series = samples
             .iter()
-            .map(|t| (t.time_s, t.camera_dz_m(&start)))
-            .fold(
-                (0.0, f64::MIN),
-                |best, x| if x.1 > best.1 { x } else { best },
-            );
-        let pitch_peak = record
-            .truth
-            .iter()
-            .fold(0.0f64, |m, t| m.max(t.pitch_rad.abs()));
+            .map(|x| {
+                let t = truth.at(x.stamp_ns).zip(zero).map(|(z, z0)| z - z0);
+                SeriesPoint {
+                    time_s: x.stamp_ns as f64 * 1e-9,
+                    truth_m: t,
+                    exact_m: x.exact_m,
+                    paper_m: x.paper_m,
+                }
+            })
+            .collect();
         runs.push(DemoRun {
             speed_kmh: s.speed_mps * 3.6,
-            camera_peak_mm: peak_m * 1e3,
-            camera_peak_time_s,
-            pitch_peak_deg: pitch_peak.to_degrees(),
-            amplification: peak_m * 1e3 / quasi_static_mm,
+            truth_peak_mm,
+            amplification: truth_peak_mm / quasi_static_mm,
+            methods,
+            pairs: report.counts.pairs,
+            marker_lost: report.flagged.marker_lost,
+            handovers: report.flagged.handover,
+            series,
         });
     }
     Ok(DemoReport {
