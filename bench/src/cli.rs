@@ -328,6 +328,21 @@ pub enum BenchCommand {
     Render(BenchRenderArgs),
     /// Loss, ordering, latency and throughput of 90 Hz stereo + 400 Hz IMU through Zenoh
     Bus(BenchBusArgs),
+    /// Monitor throughput (stereo pairs/s on one core) on rendered frames, and full-frame SGBM on the same
+    Monitor(BenchMonitorArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct BenchMonitorArgs {
+    /// Stereo pairs rendered from the 10 km/h bump scenario and fed to the monitor
+    #[arg(long, default_value_t = 180)]
+    pub pairs: usize,
+    /// Pairs for the full-frame SGBM comparison
+    #[arg(long, default_value_t = 10)]
+    pub sgbm_pairs: usize,
+    /// Print the figures as JSON
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]
