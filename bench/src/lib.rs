@@ -2,12 +2,15 @@
 //! ground truth, and the `bumpstop` command line. The monitor must keep building without the
 //! `sim` feature, i.e. without MuJoCo, as it would on a vehicle computer.
 //!
+//! * [`monitor`] is the monitor under test: bus messages in ([`sync`] pairs frames and
+//!   interpolates the IMU attitude, [`vision`] finds and places the cone markers, [`decoupling`]
+//!   turns them into the camera's vertical displacement), per-frame samples with flags out.
 //! * [`modal`] is the monitor's modal identification (ACS-SSI with the road correction), fed by
 //!   [`records`] (CSV channel records) and drawn by [`plots`].
 //! * [`cli`] holds the raw flags (clap); [`commands`] turns them into checked requests, one file
 //!   per subcommand, and prints results as text or JSON.
 //! * [`harness`] runs scenarios: the bump demo, the physics benchmark, the modal accuracy
-//!   campaign. (Vision, decoupling and fault identification are still to come.)
+//!   campaign. (Fault identification is still to come.)
 //!
 //! Depends on `bumpstop-models` and `bumpstop-sensors`; nothing depends on it.
 

@@ -218,6 +218,8 @@ fn every_command_has_help() {
         &["sim", "--help"],
         &["record", "--help"],
         &["replay", "--help"],
+        &["monitor", "--help"],
+        &["bench", "monitor", "--help"],
         &["identify", "--help"],
         &["simulate-linear", "--help"],
         &["bench", "physics", "--help"],
