@@ -61,6 +61,17 @@ pub struct DemoArgs {
     /// Write measured-vs-truth displacement plots (PNG, one per speed) into this folder
     #[arg(long)]
     pub plots: Option<PathBuf>,
+    /// IMU noise profile of the runs
+    #[arg(long, value_enum, default_value = "ideal")]
+    pub imu: ImuArg,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ImuArg {
+    Ideal,
+    /// MEMS class: white noise, bias instability, random walk; onboard attitude filter
+    Consumer,
+    Tactical,
 }
 
 /// Where the bus is: Zenoh endpoints and the namespace of the keys.

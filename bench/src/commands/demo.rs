@@ -18,7 +18,13 @@ pub fn run(args: &DemoArgs, out: &mut dyn Write) -> Result<()> {
         std::fs::create_dir_all(dir)
             .map_err(|e| anyhow::anyhow!("{}: cannot create: {e}", dir.display()))?;
     }
-    let report = crate::harness::demo::run()?;
+    use bumpstop_models::imu::ImuProfile;
+    let imu = match args.imu {
+        crate::cli::ImuArg::Ideal => ImuProfile::Ideal,
+        crate::cli::ImuArg::Consumer => ImuProfile::Consumer,
+        crate::cli::ImuArg::Tactical => ImuProfile::Tactical,
+    };
+    let report = crate::harness::demo::run(imu)?;
     if let Some(dir) = &args.plots {
         for r in &report.runs {
             let path = dir.join(format!("bump-{:.0}kmh.png", r.speed_kmh));
@@ -32,10 +38,11 @@ pub fn run(args: &DemoArgs, out: &mut dyn Write) -> Result<()> {
     let b = report.bump;
     writeln!(
         out,
-        "bumpstop demo: {:.0} mm x {:.1} m rectangular bump {:.0} m ahead; rendered stereo + IMU on the bus -> monitor, vs MuJoCo truth",
+        "bumpstop demo: {:.0} mm x {:.1} m rectangular bump {:.0} m ahead; rendered stereo + {} IMU on the bus -> monitor, vs MuJoCo truth",
         b.height_m * 1e3,
         b.length_m,
-        b.position_m
+        b.position_m,
+        format!("{:?}", report.imu).to_lowercase()
     )?;
     writeln!(
         out,

@@ -16,6 +16,7 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use bumpstop_models::Scenario;
+use bumpstop_models::imu::{ImuNoiseSpec, ImuProfile};
 use bumpstop_models::reference::point_displacement_m;
 use bumpstop_models::road::Bump;
 use bumpstop_sensors::bus::{Bus, BusConfig, Delivery, Role};
@@ -77,6 +78,7 @@ pub struct SeriesPoint {
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DemoReport {
+    pub imu: ImuProfile,
     pub bump: Bump,
     /// Camera rise with the front axle resting on the bump (reference model, static).
     pub quasi_static_mm: f64,
@@ -149,11 +151,21 @@ pub fn run_scenario(s: &Scenario) -> Result<(Vec<Sample>, Truth, Monitor)> {
     Ok((samples, truth, monitor))
 }
 
-/// Runs the three bump scenarios end to end.
-pub fn run() -> Result<DemoReport> {
+/// Runs the three bump scenarios end to end with the IMU of `imu`.
+pub fn run(imu: ImuProfile) -> Result<DemoReport> {
+    let (gyro, accel) = imu.triads();
     let scenarios: Vec<Scenario> = SCENARIOS
         .iter()
-        .map(|n| Scenario::builtin(n).expect("built-in scenarios are valid"))
+        .map(|n| {
+            let mut s = Scenario::builtin(n).expect("built-in scenarios are valid");
+            s.imu = ImuNoiseSpec {
+                profile: imu,
+                gyro,
+                accel,
+                seed: 1,
+            };
+            s
+        })
         .collect();
     let first = &scenarios[0];
     let bump = first.road.bump.expect("the bump scenarios have a bump");
@@ -200,6 +212,7 @@ pub fn run() -> Result<DemoReport> {
         });
     }
     Ok(DemoReport {
+        imu,
         bump,
         quasi_static_mm,
         runs,
