@@ -186,12 +186,122 @@ pub struct Exact {
     last: Option<f64>,
 }
 
+/// The look of a marker at optical position `p` under `attitude`, `tau` after its first frame.
+fn look_at(p: [f64; 3], tau: f64, attitude: &UnitQuaternion<f64>, rig: &RigGeometry) -> Look {
+    let r = attitude.to_rotation_matrix();
+    let heading = {
+        let x = r * Vector3::x();
+        Vector3::new(x.x, x.y, 0.0).normalize()
+    };
+    let eye = r * rig.eye();
+    let ray = r * (RigGeometry::m() * Vector3::new(p[0] / p[2], p[1] / p[2], 1.0));
+    Look {
+        x: Vector4::new(1.0, tau, tau * tau, pitch_up(attitude).sin()),
+        ray_forward: ray.dot(&heading),
+        ray_up: ray.z,
+        eye_forward: eye.dot(&heading),
+        eye_up: eye.z,
+    }
+}
+
 impl Exact {
     pub fn new(settings: ExactSettings) -> Self {
         Self {
             settings,
             ..Default::default()
         }
+    }
+
+    /// The attitude that makes the anchored markers seen now agree best on the displacement
+    /// (a pitch error moves each marker's estimate by its range times the error, a roll error by
+    /// its lateral offset times the error), by Gauss–Newton on pitch and roll about `start`,
+    /// pulled towards `prior` (an IMU attitude and its weight, 1/rad²) where given. With fewer
+    /// than three such markers, `start` is kept.
+    pub fn agreeing_attitude(
+        &self,
+        stamp_s: f64,
+        tracks: &[Track],
+        seen_now: &BTreeSet<u64>,
+        start: &UnitQuaternion<f64>,
+        prior: Option<(&UnitQuaternion<f64>, f64)>,
+        rig: &RigGeometry,
+    ) -> UnitQuaternion<f64> {
+        let markers: Vec<(&MarkerState, Vector4<f64>, [f64; 3])> = tracks
+            .iter()
+            .filter(|t| seen_now.contains(&t.id))
+            .filter_map(|t| {
+                let s = self.markers.get(&t.id)?;
+                if !s.anchored || s.frames < self.settings.min_frames {
+                    return None;
+                }
+                let c = s.coefficients(self.settings.pitch_ridge)?;
+                Some((s, c, t.last().marker.position_m))
+            })
+            .collect();
+        if markers.len() < 3 {
+            return *start;
+        }
+        let turn = |d: &[f64; 2]| start * UnitQuaternion::from_euler_angles(d[1], -d[0], 0.0);
+        let residuals = |d: &[f64; 2]| -> Vec<f64> {
+            let q = turn(d);
+            let est: Vec<(f64, f64)> = markers
+                .iter()
+                .map(|(s, c, p)| {
+                    let look = look_at(*p, stamp_s - s.t0, &q, rig);
+                    (
+                        s.offset(c) - look.height(c.dot(&look.x)),
+                        1.0 / (p[2] * p[2]),
+                    )
+                })
+                .collect();
+            let wsum: f64 = est.iter().map(|e| e.1).sum();
+            let mean = est.iter().map(|e| e.0 * e.1).sum::<f64>() / wsum;
+            let mut r: Vec<f64> = est
+                .iter()
+                .map(|(v, w)| (w / wsum).sqrt() * (v - mean))
+                .collect();
+            if let Some((imu, weight)) = prior {
+                let rel = imu.inverse() * q;
+                let (roll, pitch, _) = rel.euler_angles();
+                r.push(weight.sqrt() * pitch);
+                r.push(weight.sqrt() * roll);
+            }
+            r
+        };
+        let mut d = [0.0f64; 2];
+        for _ in 0..4 {
+            let r0 = residuals(&d);
+            let h = 1e-6;
+            let cols: Vec<Vec<f64>> = (0..2)
+                .map(|k| {
+                    let mut dk = d;
+                    dk[k] += h;
+                    residuals(&dk)
+                        .iter()
+                        .zip(&r0)
+                        .map(|(a, b)| (a - b) / h)
+                        .collect()
+                })
+                .collect();
+            let (mut a, mut g) = (
+                nalgebra::Matrix2::<f64>::zeros(),
+                nalgebra::Vector2::<f64>::zeros(),
+            );
+            for i in 0..r0.len() {
+                let j = nalgebra::Vector2::new(cols[0][i], cols[1][i]);
+                a += j * j.transpose();
+                g += j * r0[i];
+            }
+            let Some(step) = (a + nalgebra::Matrix2::identity() * 1e-12).lu().solve(&g) else {
+                break;
+            };
+            d[0] -= step[0];
+            d[1] -= step[1];
+            if step.norm() < 1e-9 {
+                break;
+            }
+        }
+        turn(&d)
     }
 
     /// The displacement at `stamp_s` from this frame's tracks (those seen in it) and the
@@ -206,32 +316,15 @@ impl Exact {
     ) -> (Option<f64>, Flags) {
         let live: BTreeSet<u64> = tracks.iter().map(|t| t.id).collect();
         self.markers.retain(|id, _| live.contains(id));
-        let r = attitude.to_rotation_matrix();
-        let m = RigGeometry::m();
-        // The rig's heading, horizontal.
-        let heading = {
-            let x = r * Vector3::x();
-            Vector3::new(x.x, x.y, 0.0).normalize()
-        };
-        let eye = r * rig.eye();
-        let sin_pitch = pitch_up(attitude).sin();
-        // (id, look, coefficients, depth)
+        // (id, look, coefficients, depth, edge weight)
         let mut usable = Vec::new();
         for t in tracks.iter().filter(|t| seen_now.contains(&t.id)) {
             let p = t.last().marker.position_m;
-            let ray = r * (m * Vector3::new(p[0] / p[2], p[1] / p[2], 1.0));
             let state = self
                 .markers
                 .entry(t.id)
                 .or_insert_with(|| MarkerState::new(stamp_s));
-            let tau = stamp_s - state.t0;
-            let look = Look {
-                x: Vector4::new(1.0, tau, tau * tau, sin_pitch),
-                ray_forward: ray.dot(&heading),
-                ray_up: ray.z,
-                eye_forward: eye.dot(&heading),
-                eye_up: eye.z,
-            };
+            let look = look_at(p, stamp_s - state.t0, attitude, rig);
             let forward = p[2] * look.ray_forward + look.eye_forward;
             state.ata += look.x * look.x.transpose();
             state.atb += look.x * forward;

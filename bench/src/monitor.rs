@@ -19,6 +19,10 @@ use crate::sync::{AttitudeAt, AttitudeTrack, Paired, StereoPairer};
 use crate::vision::tracking::{Tracker, TrackerSettings};
 use crate::vision::{Blob, MarkerSettings, StereoRig, detect};
 
+/// Weight of the IMU attitude against the markers' agreement in the `vision` method
+/// (m²/rad²: 1 mm of disagreement weighs like 1 mrad of attitude).
+pub const VISION_PRIOR: f64 = 1.0;
+
 /// How long a stereo pair waits for the IMU to pass its stamp (in sensor time of newer frames).
 pub const IMU_WAIT_NS: u64 = 100_000_000;
 
@@ -29,6 +33,8 @@ pub struct Sample {
     /// Vertical displacement of the rig, metres, per method.
     pub exact_m: Option<f64>,
     pub paper_m: Option<f64>,
+    /// The attitude that makes the markers agree, pulled towards the IMU's.
+    pub vision_m: Option<f64>,
     /// Stereo markers matched in this frame.
     pub markers: usize,
     pub flags: Flags,
@@ -64,6 +70,7 @@ pub struct Monitor {
     tracker: Tracker,
     exact: Exact,
     paper: Paper,
+    vision: Exact,
     newest_frame_ns: u64,
     pub counts: Counts,
     /// The last few refusals, for the report.
@@ -93,6 +100,7 @@ impl Monitor {
             tracker: Tracker::new(TrackerSettings::default()),
             exact: Exact::new(ExactSettings::default()),
             paper: Paper::default(),
+            vision: Exact::new(ExactSettings::default()),
             newest_frame_ns: 0,
             counts: Counts::default(),
             log: Vec::new(),
@@ -273,8 +281,20 @@ impl Monitor {
             imu_gap,
             ..Flags::default()
         };
-        let (exact, paper) = match attitude {
+        let (exact, paper, vision) = match attitude {
             Some(q) => {
+                let stamp_s = w.stamp_ns as f64 * 1e-9;
+                let qv = self.vision.agreeing_attitude(
+                    stamp_s,
+                    &self.tracker.tracks,
+                    &seen,
+                    &q,
+                    Some((&q, VISION_PRIOR)),
+                    &geometry,
+                );
+                let (v, _) =
+                    self.vision
+                        .update(stamp_s, &self.tracker.tracks, &seen, &qv, &geometry);
                 let (e, fe) = self.exact.update(
                     w.stamp_ns as f64 * 1e-9,
                     &self.tracker.tracks,
@@ -287,17 +307,18 @@ impl Monitor {
                     .update(&self.tracker.tracks, &seen, &q, &geometry);
                 flags.marker_lost = fe.marker_lost && fp.marker_lost;
                 flags.handover = fe.handover || fp.handover;
-                (e, p)
+                (e, p, v)
             }
             None => {
                 flags.marker_lost = markers.is_empty();
-                (None, None)
+                (None, None, None)
             }
         };
         Sample {
             stamp_ns: w.stamp_ns,
             exact_m: exact,
             paper_m: paper,
+            vision_m: vision,
             markers: markers.len(),
             flags,
         }

@@ -29,6 +29,7 @@ pub struct Report {
     pub truth_peak_mm: Option<f64>,
     pub exact: Option<MethodErrors>,
     pub paper: Option<MethodErrors>,
+    pub vision: Option<MethodErrors>,
     pub counts: Counts,
     pub flagged: FlagCounts,
 }
@@ -107,6 +108,7 @@ pub fn compare(samples: &[Sample], truth: &mut Truth, counts: &Counts) -> Report
         truth_peak_mm: truth_peak.map(|p| p * 1e3),
         exact: errors(|s| s.exact_m),
         paper: errors(|s| s.paper_m),
+        vision: errors(|s| s.vision_m),
         counts: counts.clone(),
         flagged,
     }
@@ -134,16 +136,18 @@ pub fn run_recording(path: &Path, namespace: &str) -> Result<(Vec<Sample>, Truth
 
 fn write_csv(path: &Path, samples: &[Sample], truth: &mut Truth) -> Result<()> {
     let zero = samples.first().and_then(|s| truth.at(s.stamp_ns));
-    let mut text =
-        String::from("time,truth_m,exact_m,paper_m,markers,marker_lost,handover,imu_gap\n");
+    let mut text = String::from(
+        "time,truth_m,exact_m,vision_m,paper_m,markers,marker_lost,handover,imu_gap\n",
+    );
     let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6}"));
     for s in samples {
         let t = truth.at(s.stamp_ns).zip(zero).map(|(z, z0)| z - z0);
         text += &format!(
-            "{:.6},{},{},{},{},{},{},{}\n",
+            "{:.6},{},{},{},{},{},{},{},{}\n",
             s.stamp_ns as f64 * 1e-9,
             opt(t),
             opt(s.exact_m),
+            opt(s.vision_m),
             opt(s.paper_m),
             s.markers,
             s.flags.marker_lost as u8,
@@ -187,7 +191,11 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
     )?;
     if let Some(t) = report.truth_peak_mm {
         writeln!(out, "truth peak {t:.2} mm")?;
-        for (name, e) in [("exact", report.exact), ("paper", report.paper)] {
+        for (name, e) in [
+            ("exact", report.exact),
+            ("vision", report.vision),
+            ("paper", report.paper),
+        ] {
             if let Some(e) = e {
                 writeln!(
                     out,

@@ -182,7 +182,11 @@ pub fn run(imu: ImuProfile) -> Result<DemoReport> {
         let report = compare(&samples, &mut truth, &monitor.counts);
         let truth_peak_mm = report.truth_peak_mm.context("demo: no truth on the bus")?;
         let mut methods = BTreeMap::new();
-        for (name, e) in [("exact", report.exact), ("paper", report.paper)] {
+        for (name, e) in [
+            ("exact", report.exact),
+            ("vision", report.vision),
+            ("paper", report.paper),
+        ] {
             if let Some(e) = e {
                 methods.insert(name.to_string(), e.into());
             }
