@@ -212,11 +212,17 @@ impl Exact {
         }
     }
 
+    /// Anchored markers needed before their agreement corrects the attitude.
+    pub const AGREEING_MARKERS: usize = 4;
+    /// Largest correction of pitch or roll from the markers' agreement (about 1.1°).
+    pub const MAX_CORRECTION_RAD: f64 = 0.02;
+
     /// The attitude that makes the anchored markers seen now agree best on the displacement
     /// (a pitch error moves each marker's estimate by its range times the error, a roll error by
     /// its lateral offset times the error), by Gauss–Newton on pitch and roll about `start`,
-    /// pulled towards `prior` (an IMU attitude and its weight, 1/rad²) where given. With fewer
-    /// than three such markers, `start` is kept.
+    /// pulled towards `prior` (an IMU attitude and its weight, m²/rad²) where given, by at most
+    /// [`Self::MAX_CORRECTION_RAD`]. With fewer than [`Self::AGREEING_MARKERS`] such markers,
+    /// `start` is kept.
     pub fn agreeing_attitude(
         &self,
         stamp_s: f64,
@@ -238,7 +244,7 @@ impl Exact {
                 Some((s, c, t.last().marker.position_m))
             })
             .collect();
-        if markers.len() < 3 {
+        if markers.len() < Self::AGREEING_MARKERS {
             return *start;
         }
         let turn = |d: &[f64; 2]| start * UnitQuaternion::from_euler_angles(d[1], -d[0], 0.0);
@@ -295,8 +301,8 @@ impl Exact {
             let Some(step) = (a + nalgebra::Matrix2::identity() * 1e-12).lu().solve(&g) else {
                 break;
             };
-            d[0] -= step[0];
-            d[1] -= step[1];
+            d[0] = (d[0] - step[0]).clamp(-Self::MAX_CORRECTION_RAD, Self::MAX_CORRECTION_RAD);
+            d[1] = (d[1] - step[1]).clamp(-Self::MAX_CORRECTION_RAD, Self::MAX_CORRECTION_RAD);
             if step.norm() < 1e-9 {
                 break;
             }

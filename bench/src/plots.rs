@@ -282,6 +282,11 @@ pub fn displacement(path: &Path, run: &crate::harness::demo::DemoRun) -> Result<
             RGBColor(150, 150, 150),
             series(|s| s.paper_m),
         ),
+        (
+            "vision (markers agree, IMU prior)",
+            RGBColor(0, 150, 0),
+            series(|s| s.vision_m),
+        ),
         ("exact (stereo + IMU)", BLUE, series(|s| s.exact_m)),
     ] {
         chart

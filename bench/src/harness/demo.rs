@@ -73,6 +73,7 @@ pub struct SeriesPoint {
     pub time_s: f64,
     pub truth_m: Option<f64>,
     pub exact_m: Option<f64>,
+    pub vision_m: Option<f64>,
     pub paper_m: Option<f64>,
 }
 
@@ -200,6 +201,7 @@ pub fn run(imu: ImuProfile) -> Result<DemoReport> {
                     time_s: x.stamp_ns as f64 * 1e-9,
                     truth_m: t,
                     exact_m: x.exact_m,
+                    vision_m: x.vision_m,
                     paper_m: x.paper_m,
                 }
             })
