@@ -489,3 +489,43 @@ fn realtime_pacing_follows_the_wall_clock() {
     );
     assert!(out.contains("pacing realtime"), "{out}");
 }
+
+#[test]
+fn the_monitor_on_the_live_bus_publishes_its_displacement() {
+    let dir = scratch("monitor");
+    let path = dir.join("run.mcap");
+    let e = endpoint();
+    let recorder = record(&path, &e);
+    let monitor = spawn(&["monitor", "--connect", &e, "--json"]);
+    std::thread::sleep(Duration::from_millis(500));
+    ok(&bumpstop(&[
+        "sim",
+        "--scenario",
+        "bump-20kmh",
+        "--duration-s",
+        "1.0",
+        "--listen",
+        &e,
+        "--wait-for-subscribers",
+        "30",
+    ]));
+    let report = json(&finish(monitor, Duration::from_secs(60)));
+    assert!(report["samples"].as_u64().unwrap() > 60, "{report}");
+    assert_eq!(report["counts"]["refused"], 0, "{report}");
+    // Still on level road: every method's displacement is small.
+    assert!(
+        report["exact"]["rms_error_mm"].as_f64().unwrap() < 5.0,
+        "{report}"
+    );
+    let r = json(&finish(recorder, Duration::from_secs(60)));
+    assert_eq!(r["lost"], 0, "{r}");
+    let all = messages(&path);
+    let got = per_topic(&all);
+    let exact = got
+        .get("bumpstop/monitor/exact/displacement")
+        .expect("the monitor's output on the bus");
+    assert!(exact.len() > 30, "{} displacement messages", exact.len());
+    let first: bumpstop_sensors::messages::PointStamped =
+        bumpstop_sensors::messages::decode(exact[0].1).unwrap();
+    assert!(first.point.z.abs() < 0.005, "{first:?}");
+}

@@ -2,7 +2,8 @@
 //! messages on their keys and an [`Inlet`] that receives everything under a namespace.
 //!
 //! Defaults keep every byte on the machine: peer mode, multicast scouting off, a source listening
-//! on [`DEFAULT_ENDPOINT`] (loopback) and sinks connecting to it with their own `listen` empty.
+//! on [`DEFAULT_ENDPOINT`] (loopback) and sinks connecting to it, each listening on an ephemeral
+//! loopback port ([`SINK_LISTEN`]) so that sinks reach each other too.
 //! `--connect`/`--listen` endpoints or a Zenoh configuration file open it to other machines.
 //!
 //! Every sample carries its payload's type as the Zenoh encoding (`application/cdr;<type>`) and a
@@ -30,12 +31,15 @@ use crate::topics::Topics;
 /// Where a source listens and a sink connects when no endpoint is given.
 pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
 
+/// Where a sink listens when not told: an ephemeral port on loopback.
+pub const SINK_LISTEN: &str = "tcp/127.0.0.1:0";
+
 /// Which side of the bus a session is on; it picks the default endpoints.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Role {
     /// Publishes sensors (sim, replay): listens on [`DEFAULT_ENDPOINT`].
     Source,
-    /// Consumes them (record, monitor): connects to [`DEFAULT_ENDPOINT`], listens nowhere.
+    /// Consumes them (record, monitor): connects to [`DEFAULT_ENDPOINT`], listens on loopback.
     Sink,
 }
 
@@ -91,15 +95,23 @@ fn set(config: &mut zenoh::Config, field: &str, json5: &str) -> Result<(), BusEr
 }
 
 impl BusConfig {
-    /// The endpoints a session of `role` listens on and connects to.
+    /// The endpoints a session of `role` listens on and connects to. A sink listens on an
+    /// ephemeral loopback port unless told otherwise, so that sinks reach each other through
+    /// Zenoh's gossip (a recorder records what a monitor publishes) without opening anything
+    /// beyond the machine.
     pub fn endpoints(&self, role: Role) -> (Vec<String>, Vec<String>) {
-        let given = !self.listen.is_empty() || !self.connect.is_empty();
-        if given || self.config_file.is_some() {
+        if self.config_file.is_some() {
             return (self.listen.clone(), self.connect.clone());
         }
-        match role {
-            Role::Source => (vec![DEFAULT_ENDPOINT.into()], vec![]),
-            Role::Sink => (vec![], vec![DEFAULT_ENDPOINT.into()]),
+        let given = !self.listen.is_empty() || !self.connect.is_empty();
+        let (listen, connect) = match (role, given) {
+            (_, true) => (self.listen.clone(), self.connect.clone()),
+            (Role::Source, false) => (vec![DEFAULT_ENDPOINT.into()], vec![]),
+            (Role::Sink, false) => (vec![], vec![DEFAULT_ENDPOINT.into()]),
+        };
+        match (role, listen.is_empty()) {
+            (Role::Sink, true) => (vec![SINK_LISTEN.into()], connect),
+            _ => (listen, connect),
         }
     }
 
@@ -686,11 +698,17 @@ mod tests {
         );
         assert_eq!(
             c.endpoints(Role::Sink),
-            (vec![], vec![DEFAULT_ENDPOINT.to_string()])
+            (
+                vec![SINK_LISTEN.to_string()],
+                vec![DEFAULT_ENDPOINT.to_string()]
+            )
         );
         let z = c.zenoh_config(Role::Sink).unwrap();
         assert_eq!(z.get_json("scouting/multicast/enabled").unwrap(), "false");
-        assert_eq!(z.get_json("listen/endpoints").unwrap(), "[]");
+        assert_eq!(
+            z.get_json("listen/endpoints").unwrap(),
+            format!("[\"{SINK_LISTEN}\"]")
+        );
         let c = BusConfig {
             listen: vec!["tcp/127.0.0.1:0".into()],
             ..Default::default()
@@ -698,6 +716,15 @@ mod tests {
         assert_eq!(
             c.endpoints(Role::Sink),
             (vec!["tcp/127.0.0.1:0".to_string()], vec![])
+        );
+        let c = BusConfig {
+            connect: vec!["tcp/127.0.0.1:9000".into()],
+            ..Default::default()
+        };
+        assert_eq!(
+            c.endpoints(Role::Sink).0,
+            vec![SINK_LISTEN.to_string()],
+            "a sink told only where to connect still listens on loopback"
         );
         let bad = BusConfig {
             connect: vec!["carrier-pigeon".into()],

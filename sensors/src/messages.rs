@@ -212,6 +212,25 @@ impl RosMessage for PoseStamped {
     );
 }
 
+/// `geometry_msgs/PointStamped`: the monitor's output (the rig's vertical displacement in z).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct PointStamped {
+    pub header: Header,
+    pub point: Point,
+}
+
+impl RosMessage for PointStamped {
+    const TYPE: &'static str = "geometry_msgs/msg/PointStamped";
+    const DEFINITION: &'static str = concat!(
+        "std_msgs/Header header\ngeometry_msgs/Point point\n",
+        nested!(
+            "std_msgs/Header" => "builtin_interfaces/Time stamp\nstring frame_id\n",
+            "builtin_interfaces/Time" => "int32 sec\nuint32 nanosec\n",
+            "geometry_msgs/Point" => "float64 x\nfloat64 y\nfloat64 z\n"
+        )
+    );
+}
+
 /// A message that cannot be decoded.
 #[derive(Debug, thiserror::Error)]
 #[error("cannot decode {type_name} ({bytes} bytes): {message}")]
@@ -257,7 +276,13 @@ pub fn decode<T: DeserializeOwned + Serialize>(bytes: &[u8]) -> Result<T, Decode
 }
 
 /// The ROS 2 types the bus carries, by name (`sensor_msgs/msg/Image`, …).
-pub const TYPES: [&str; 4] = [Image::TYPE, CameraInfo::TYPE, Imu::TYPE, PoseStamped::TYPE];
+pub const TYPES: [&str; 5] = [
+    Image::TYPE,
+    CameraInfo::TYPE,
+    Imu::TYPE,
+    PoseStamped::TYPE,
+    PointStamped::TYPE,
+];
 
 /// The `ros2msg` definition of a type the bus carries, by its name.
 pub fn definition(type_name: &str) -> Option<&'static str> {
@@ -266,6 +291,7 @@ pub fn definition(type_name: &str) -> Option<&'static str> {
         CameraInfo::TYPE => Some(CameraInfo::DEFINITION),
         Imu::TYPE => Some(Imu::DEFINITION),
         PoseStamped::TYPE => Some(PoseStamped::DEFINITION),
+        PointStamped::TYPE => Some(PointStamped::DEFINITION),
         _ => None,
     }
 }
@@ -297,6 +323,7 @@ pub fn check(type_name: &str, bytes: &[u8]) -> Result<Time, MessageError> {
             imu.header.stamp
         }
         PoseStamped::TYPE => decode::<PoseStamped>(bytes)?.header.stamp,
+        PointStamped::TYPE => decode::<PointStamped>(bytes)?.header.stamp,
         other => return Err(MessageError::UnknownType(other.to_string())),
     })
 }

@@ -59,6 +59,12 @@ impl Topics {
         self.truth("camera_pose")
     }
 
+    /// The monitor's output of one method (`geometry_msgs/PointStamped`, the rig's vertical
+    /// displacement in `point.z`, metres): `<ns>/monitor/<method>/displacement`.
+    pub fn displacement(&self, method: &str) -> String {
+        self.key(&format!("monitor/{method}/displacement"))
+    }
+
     /// The bench's own control key: a source's end-of-stream summary (JSON).
     pub fn end_of_stream(&self) -> String {
         self.key("bench/end_of_stream")
@@ -87,7 +93,7 @@ impl Topics {
     /// The message type a key carries by its name, for publishers that do not say it in the
     /// sample's encoding (e.g. a ROS 2 bridge).
     pub fn type_for(key: &str) -> Option<&'static str> {
-        use crate::messages::{CameraInfo, Image, Imu, PoseStamped, RosMessage};
+        use crate::messages::{CameraInfo, Image, Imu, PointStamped, PoseStamped, RosMessage};
         if key.ends_with("/image_raw") || key == "image_raw" {
             Some(Image::TYPE)
         } else if key.ends_with("/camera_info") || key == "camera_info" {
@@ -96,6 +102,8 @@ impl Topics {
             Some(Imu::TYPE)
         } else if key.ends_with("truth/camera_pose") {
             Some(PoseStamped::TYPE)
+        } else if key.ends_with("/displacement") {
+            Some(PointStamped::TYPE)
         } else {
             None
         }

@@ -219,10 +219,41 @@ fn run_bus(args: &MonitorArgs) -> Result<(Vec<Sample>, Truth, Monitor)> {
     super::interrupted();
     let mut monitor = Monitor::new(topics.clone());
     let mut truth = Truth::default();
-    let mut samples = Vec::new();
+    let mut samples: Vec<Sample> = Vec::new();
+    // The output goes back on the bus, per method; consumers never slow the monitor down.
+    let mut outlet = bus.outlet(&topics, "monitor", false)?;
+    let mut published = 0;
+    let publish = |samples: &[Sample], outlet: &mut bumpstop_sensors::bus::Outlet| -> Result<()> {
+        use bumpstop_sensors::messages::{Encoded, Header, Point, PointStamped, Time};
+        for s in samples {
+            let stamp = Time::from_nanoseconds(s.stamp_ns);
+            for (method, value) in [
+                ("exact", s.exact_m),
+                ("vision", s.vision_m),
+                ("paper", s.paper_m),
+            ] {
+                if let Some(z) = value {
+                    let msg = PointStamped {
+                        header: Header {
+                            stamp,
+                            frame_id: "rig".into(),
+                        },
+                        point: Point { x: 0.0, y: 0.0, z },
+                    };
+                    outlet.publish(&Encoded::new(topics.displacement(method), stamp, &msg))?;
+                }
+            }
+        }
+        Ok(())
+    };
     loop {
         if super::interrupted() {
             break;
+        }
+        let done = samples.len();
+        if done > published {
+            publish(&samples[published..], &mut outlet)?;
+            published = done;
         }
         match inlet.recv_timeout(std::time::Duration::from_millis(50))? {
             Some(Delivery::Message(r)) => {
@@ -237,7 +268,9 @@ fn run_bus(args: &MonitorArgs) -> Result<(Vec<Sample>, Truth, Monitor)> {
         }
     }
     samples.extend(monitor.finish());
+    publish(&samples[published..], &mut outlet)?;
     drop(inlet);
+    drop(outlet);
     bus.close()?;
     Ok((samples, truth, monitor))
 }
