@@ -108,7 +108,7 @@ fn monitor(args: &crate::cli::BenchMonitorArgs, out: &mut dyn Write) -> Result<(
         writeln!(
             out,
             "{}",
-            serde_json::json!({ "pairs": pairs, "samples": samples, "pairs_per_s": pairs_per_s, "ms_per_pair": 1e3 / pairs_per_s, "target_pairs_per_s": 500.0, "sgbm_pairs": n_sgbm, "sgbm_ms_per_pair": sgbm_ms })
+            serde_json::json!({ "pairs": pairs, "samples": samples, "pairs_per_s": pairs_per_s, "ms_per_pair": 1e3 / pairs_per_s, "target_pairs_per_s": 500.0, "sgbm_pairs": n_sgbm, "sgbm_ms_per_pair": (n_sgbm > 0).then_some(sgbm_ms) })
         )?;
         return Ok(());
     }
@@ -122,11 +122,13 @@ fn monitor(args: &crate::cli::BenchMonitorArgs, out: &mut dyn Write) -> Result<(
         1e3 / pairs_per_s,
         pairs_per_s / 500.0
     )?;
-    writeln!(
-        out,
-        "  full-frame SGBM:    {:8.1} pairs/s ({sgbm_ms:.1} ms a pair, 64 disparities, 5x5 blocks; disparity only)",
-        1e3 / sgbm_ms
-    )?;
+    if n_sgbm > 0 {
+        writeln!(
+            out,
+            "  full-frame SGBM:    {:8.1} pairs/s ({sgbm_ms:.1} ms a pair, 64 disparities, 5x5 blocks; disparity only)",
+            1e3 / sgbm_ms
+        )?;
+    }
     Ok(())
 }
 

@@ -120,7 +120,16 @@ pub fn detect(
     settings: &MarkerSettings,
 ) -> Result<Vec<Blob>, VisionError> {
     let raw = orange_mask(rgb, width, height)?;
-    let mask = Mat::new_rows_cols_with_data(height as i32, width as i32, &raw)?;
+    // Morphology and components only over the band of rows that holds orange at all (one
+    // pixel of margin for the opening).
+    let w = width as usize;
+    let has_orange = |v: &usize| raw[v * w..(v + 1) * w].iter().any(|&m| m != 0);
+    let Some(first) = (0..height as usize).find(has_orange) else {
+        return Ok(Vec::new());
+    };
+    let last = (0..height as usize).rev().find(has_orange).unwrap_or(first);
+    let (r0, r1) = (first.saturating_sub(1), (last + 2).min(height as usize));
+    let mask = Mat::new_rows_cols_with_data((r1 - r0) as i32, width as i32, &raw[r0 * w..r1 * w])?;
     let kernel = imgproc::get_structuring_element_def(imgproc::MORPH_RECT, Size::new(3, 3))?;
     let mut opened = Mat::default();
     imgproc::morphology_ex_def(&mask, &mut opened, imgproc::MORPH_OPEN, &kernel)?;
@@ -142,11 +151,11 @@ pub fn detect(
         }
         parts.push(Blob {
             u: *centroids.at_2d::<f64>(label, 0)?,
-            v: *centroids.at_2d::<f64>(label, 1)?,
+            v: *centroids.at_2d::<f64>(label, 1)? + r0 as f64,
             area: area as u32,
             bbox: [
                 stat(imgproc::CC_STAT_LEFT)?,
-                stat(imgproc::CC_STAT_TOP)?,
+                stat(imgproc::CC_STAT_TOP)? + r0 as i32,
                 stat(imgproc::CC_STAT_WIDTH)?,
                 stat(imgproc::CC_STAT_HEIGHT)?,
             ],
