@@ -6,9 +6,7 @@ use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use bumpstop_sensors::bus::{Bus, BusConfig, Role};
-use bumpstop_sensors::messages::{
-    Encoded, Header, Image, Imu, Quaternion, RosMessage, Time, Vector3,
-};
+use bumpstop_sensors::messages::{Encoded, Header, Image, Imu, RosMessage, Time};
 use bumpstop_sensors::topics::Topics;
 
 fn bumpstop(args: &[&str]) -> Output {
@@ -256,27 +254,10 @@ fn ten_seconds_of_stereo_and_imu_cross_the_bus_without_loss() {
 }
 
 fn imu(t: f64) -> Imu {
-    Imu {
-        header: Header {
-            stamp: Time::from_seconds(t),
-            frame_id: "imu".into(),
-        },
-        orientation: Quaternion {
-            x: 0.0,
-            y: 0.0,
-            z: 0.0,
-            w: 1.0,
-        },
-        orientation_covariance: [0.0; 9],
-        angular_velocity: Vector3::default(),
-        angular_velocity_covariance: [0.0; 9],
-        linear_acceleration: Vector3 {
-            x: 0.0,
-            y: 0.0,
-            z: 9.81,
-        },
-        linear_acceleration_covariance: [0.0; 9],
-    }
+    Imu::level(Header {
+        stamp: Time::from_seconds(t),
+        frame_id: "imu".into(),
+    })
 }
 
 #[test]

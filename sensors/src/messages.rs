@@ -129,6 +129,31 @@ pub struct Imu {
     pub linear_acceleration_covariance: [f64; 9],
 }
 
+impl Imu {
+    /// An IMU at rest and level: identity orientation, +g on z, no rotation, covariances
+    /// unknown (zero, the ROS convention).
+    pub fn level(header: Header) -> Self {
+        Self {
+            header,
+            orientation: Quaternion {
+                x: 0.0,
+                y: 0.0,
+                z: 0.0,
+                w: 1.0,
+            },
+            orientation_covariance: [0.0; 9],
+            angular_velocity: Vector3::default(),
+            angular_velocity_covariance: [0.0; 9],
+            linear_acceleration: Vector3 {
+                x: 0.0,
+                y: 0.0,
+                z: bumpstop_models::vehicle::GRAVITY_M_PER_S2,
+            },
+            linear_acceleration_covariance: [0.0; 9],
+        }
+    }
+}
+
 /// A ROS 2 message type: its name and its `ros2msg` definition (the type's fields, then each
 /// nested type after a `===` separator and a `MSG: pkg/Type` line, as rosbag2 and Foxglove read
 /// schemas from MCAP files).

@@ -10,9 +10,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use bumpstop_models::Eye;
 use bumpstop_sensors::bus::{Bus, BusConfig, Delivery, Role, Tally};
-use bumpstop_sensors::messages::{
-    CameraInfo, Encoded, Header, Image, Imu, Quaternion, RosMessage, Time, Vector3,
-};
+use bumpstop_sensors::messages::{CameraInfo, Encoded, Header, Image, Imu, RosMessage, Time};
 use bumpstop_sensors::pacing::{Pacer, Pacing};
 use bumpstop_sensors::topics::Topics;
 use serde::Serialize;
@@ -91,27 +89,10 @@ fn image(t: f64, eye: Eye, width: u32, height: u32, frame: u64) -> Image {
 }
 
 fn imu(t: f64) -> Imu {
-    Imu {
-        header: Header {
-            stamp: Time::from_seconds(t),
-            frame_id: "imu".into(),
-        },
-        orientation: Quaternion {
-            x: 0.0,
-            y: 0.0,
-            z: 0.0,
-            w: 1.0,
-        },
-        orientation_covariance: [0.0; 9],
-        angular_velocity: Vector3::default(),
-        angular_velocity_covariance: [0.0; 9],
-        linear_acceleration: Vector3 {
-            x: 0.0,
-            y: 0.0,
-            z: 9.81,
-        },
-        linear_acceleration_covariance: [0.0; 9],
-    }
+    Imu::level(Header {
+        stamp: Time::from_seconds(t),
+        frame_id: "imu".into(),
+    })
 }
 
 fn info(t: f64, width: u32, height: u32) -> CameraInfo {
