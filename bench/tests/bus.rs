@@ -67,8 +67,7 @@ fn scratch(name: &str) -> PathBuf {
 }
 
 fn endpoint() -> String {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-    format!("tcp/127.0.0.1:{}", l.local_addr().unwrap().port())
+    bumpstop_sensors::bus::free_loopback_endpoint().unwrap()
 }
 
 /// Every message of a recording: (topic, log time, bytes), in file order.
@@ -282,7 +281,7 @@ fn record_drops_wrong_types_and_inconsistent_images_and_keeps_the_rest() {
         .wait_for_subscribers(Duration::from_secs(30))
         .unwrap();
     let good = Encoded::new(topics.imu(), Time::from_seconds(0.1), &imu(0.1));
-    outlet.publish(&good).unwrap();
+    outlet.publish(good.clone()).unwrap();
     // One publisher per key and type: the outlet refuses another type on a declared key.
     assert!(
         outlet
@@ -309,7 +308,7 @@ fn record_drops_wrong_types_and_inconsistent_images_and_keeps_the_rest() {
         data: vec![0; 1920 * 479],
     };
     outlet
-        .publish(&Encoded::new(left.clone(), short.header.stamp, &short))
+        .publish(Encoded::new(left.clone(), short.header.stamp, &short))
         .unwrap();
     outlet
         .publish_bytes(&topics.imu(), Imu::TYPE, vec![0, 1, 0, 0, 7])
@@ -318,7 +317,7 @@ fn record_drops_wrong_types_and_inconsistent_images_and_keeps_the_rest() {
     let mut nan = imu(0.2);
     nan.linear_acceleration.z = f64::NAN;
     outlet
-        .publish(&Encoded::new(topics.imu(), Time::from_seconds(0.2), &nan))
+        .publish(Encoded::new(topics.imu(), Time::from_seconds(0.2), &nan))
         .unwrap();
     outlet.finish().unwrap();
     wrong.finish().unwrap();

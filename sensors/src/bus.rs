@@ -34,6 +34,19 @@ pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
 /// Where a sink listens when not told: an ephemeral port on loopback.
 pub const SINK_LISTEN: &str = "tcp/127.0.0.1:0";
 
+/// A loopback endpoint on a port free right now (for private buses in one process and tests;
+/// another program may take the port before it is listened on).
+pub fn free_loopback_endpoint() -> Result<String, BusError> {
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map_err(|e| BusError::Config {
+            field: "listen/endpoints".into(),
+            message: format!("no free loopback port: {e}"),
+        })?
+        .port();
+    Ok(format!("tcp/127.0.0.1:{port}"))
+}
+
 /// Which side of the bus a session is on; it picks the default endpoints.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Role {
@@ -349,9 +362,9 @@ impl Outlet {
         Ok(())
     }
 
-    /// Publishes one message on its key.
-    pub fn publish(&mut self, message: &Encoded) -> Result<(), BusError> {
-        self.publish_bytes(&message.topic, &message.type_name, message.bytes.clone())
+    /// Publishes one message on its key (its bytes move into the sample: no copy).
+    pub fn publish(&mut self, message: Encoded) -> Result<(), BusError> {
+        self.publish_bytes(&message.topic, &message.type_name, message.bytes)
     }
 
     /// Publishes CDR `bytes` of `type_name` on `key`.

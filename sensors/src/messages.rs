@@ -162,9 +162,35 @@ pub trait RosMessage: Serialize {
     const DEFINITION: &'static str;
 }
 
+/// The `ros2msg` text of each nested type the bus's messages use: one definition per type.
+macro_rules! definition_of {
+    ("std_msgs/Header") => {
+        "builtin_interfaces/Time stamp\nstring frame_id\n"
+    };
+    ("builtin_interfaces/Time") => {
+        "int32 sec\nuint32 nanosec\n"
+    };
+    ("sensor_msgs/RegionOfInterest") => {
+        "uint32 x_offset\nuint32 y_offset\nuint32 height\nuint32 width\nbool do_rectify\n"
+    };
+    ("geometry_msgs/Quaternion") => {
+        "float64 x\nfloat64 y\nfloat64 z\nfloat64 w\n"
+    };
+    ("geometry_msgs/Vector3") => {
+        "float64 x\nfloat64 y\nfloat64 z\n"
+    };
+    ("geometry_msgs/Point") => {
+        "float64 x\nfloat64 y\nfloat64 z\n"
+    };
+    ("geometry_msgs/Pose") => {
+        "geometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n"
+    };
+}
+
+/// The nested types' definitions, each after a separator and its `MSG:` line.
 macro_rules! nested {
-    ($($name:literal => $def:expr),*) => {
-        concat!($("================================================================================\nMSG: ", $name, "\n", $def),*)
+    ($($name:tt),*) => {
+        concat!($("================================================================================\nMSG: ", $name, "\n", definition_of!($name)),*)
     };
 }
 
@@ -172,7 +198,7 @@ impl RosMessage for Image {
     const TYPE: &'static str = "sensor_msgs/msg/Image";
     const DEFINITION: &'static str = concat!(
         "std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\nuint8 is_bigendian\nuint32 step\nuint8[] data\n",
-        nested!("std_msgs/Header" => "builtin_interfaces/Time stamp\nstring frame_id\n", "builtin_interfaces/Time" => "int32 sec\nuint32 nanosec\n")
+        nested!("std_msgs/Header", "builtin_interfaces/Time")
     );
 }
 
@@ -181,9 +207,9 @@ impl RosMessage for CameraInfo {
     const DEFINITION: &'static str = concat!(
         "std_msgs/Header header\nuint32 height\nuint32 width\nstring distortion_model\nfloat64[] d\nfloat64[9] k\nfloat64[9] r\nfloat64[12] p\nuint32 binning_x\nuint32 binning_y\nsensor_msgs/RegionOfInterest roi\n",
         nested!(
-            "std_msgs/Header" => "builtin_interfaces/Time stamp\nstring frame_id\n",
-            "builtin_interfaces/Time" => "int32 sec\nuint32 nanosec\n",
-            "sensor_msgs/RegionOfInterest" => "uint32 x_offset\nuint32 y_offset\nuint32 height\nuint32 width\nbool do_rectify\n"
+            "std_msgs/Header",
+            "builtin_interfaces/Time",
+            "sensor_msgs/RegionOfInterest"
         )
     );
 }
@@ -193,10 +219,10 @@ impl RosMessage for Imu {
     const DEFINITION: &'static str = concat!(
         "std_msgs/Header header\ngeometry_msgs/Quaternion orientation\nfloat64[9] orientation_covariance\ngeometry_msgs/Vector3 angular_velocity\nfloat64[9] angular_velocity_covariance\ngeometry_msgs/Vector3 linear_acceleration\nfloat64[9] linear_acceleration_covariance\n",
         nested!(
-            "std_msgs/Header" => "builtin_interfaces/Time stamp\nstring frame_id\n",
-            "builtin_interfaces/Time" => "int32 sec\nuint32 nanosec\n",
-            "geometry_msgs/Quaternion" => "float64 x\nfloat64 y\nfloat64 z\nfloat64 w\n",
-            "geometry_msgs/Vector3" => "float64 x\nfloat64 y\nfloat64 z\n"
+            "std_msgs/Header",
+            "builtin_interfaces/Time",
+            "geometry_msgs/Quaternion",
+            "geometry_msgs/Vector3"
         )
     );
 }
@@ -228,11 +254,11 @@ impl RosMessage for PoseStamped {
     const DEFINITION: &'static str = concat!(
         "std_msgs/Header header\ngeometry_msgs/Pose pose\n",
         nested!(
-            "std_msgs/Header" => "builtin_interfaces/Time stamp\nstring frame_id\n",
-            "builtin_interfaces/Time" => "int32 sec\nuint32 nanosec\n",
-            "geometry_msgs/Pose" => "geometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n",
-            "geometry_msgs/Point" => "float64 x\nfloat64 y\nfloat64 z\n",
-            "geometry_msgs/Quaternion" => "float64 x\nfloat64 y\nfloat64 z\nfloat64 w\n"
+            "std_msgs/Header",
+            "builtin_interfaces/Time",
+            "geometry_msgs/Pose",
+            "geometry_msgs/Point",
+            "geometry_msgs/Quaternion"
         )
     );
 }
@@ -249,9 +275,9 @@ impl RosMessage for PointStamped {
     const DEFINITION: &'static str = concat!(
         "std_msgs/Header header\ngeometry_msgs/Point point\n",
         nested!(
-            "std_msgs/Header" => "builtin_interfaces/Time stamp\nstring frame_id\n",
-            "builtin_interfaces/Time" => "int32 sec\nuint32 nanosec\n",
-            "geometry_msgs/Point" => "float64 x\nfloat64 y\nfloat64 z\n"
+            "std_msgs/Header",
+            "builtin_interfaces/Time",
+            "geometry_msgs/Point"
         )
     );
 }

@@ -115,6 +115,17 @@ impl Pacer {
         None
     }
 
+    /// One line on the deadlines missed over the run, if any were.
+    pub fn summary(&self) -> Option<String> {
+        (self.missed > 0).then(|| {
+            format!(
+                "missed {} deadlines (worst {:.1} ms late)",
+                self.missed,
+                self.worst.as_secs_f64() * 1e3
+            )
+        })
+    }
+
     /// The span still open at the end of the run, if any.
     pub fn finish(&mut self) -> Option<MissedSpan> {
         self.open.take()
@@ -140,6 +151,7 @@ mod tests {
         assert_eq!((span.first_s, span.last_s), (10.03, 10.031));
         assert!(span.worst >= Duration::from_millis(15), "{span}");
         assert_eq!(p.missed, 2);
+        assert!(p.summary().unwrap().starts_with("missed 2 deadlines"));
         assert_eq!(p.finish(), None);
     }
 

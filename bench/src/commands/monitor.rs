@@ -45,20 +45,24 @@ pub struct FlagCounts {
 #[derive(Debug, Default)]
 pub struct Truth {
     poses: Vec<(u64, f64)>,
+    /// Whether `poses` is out of stamp order (poses usually arrive in order).
+    unsorted: bool,
 }
 
 impl Truth {
     pub fn push(&mut self, bytes: &[u8]) {
         if let Ok(p) = decode::<PoseStamped>(bytes) {
-            self.poses
-                .push((p.header.stamp.nanoseconds(), p.pose.position.z));
+            let stamp = p.header.stamp.nanoseconds();
+            self.unsorted |= self.poses.last().is_some_and(|l| l.0 > stamp);
+            self.poses.push((stamp, p.pose.position.z));
         }
     }
 
     /// Height at a stamp, linearly interpolated.
     pub fn at(&mut self, stamp_ns: u64) -> Option<f64> {
-        if !self.poses.is_sorted_by_key(|p| p.0) {
+        if self.unsorted {
             self.poses.sort_by_key(|p| p.0);
+            self.unsorted = false;
         }
         let i = self.poses.partition_point(|p| p.0 < stamp_ns);
         let (s1, z1) = *self.poses.get(i)?;
@@ -240,7 +244,7 @@ fn run_bus(args: &MonitorArgs) -> Result<(Vec<Sample>, Truth, Monitor)> {
                         },
                         point: Point { x: 0.0, y: 0.0, z },
                     };
-                    outlet.publish(&Encoded::new(topics.displacement(method), stamp, &msg))?;
+                    outlet.publish(Encoded::new(topics.displacement(method), stamp, &msg))?;
                 }
             }
         }

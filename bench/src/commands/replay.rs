@@ -148,13 +148,8 @@ pub fn run(args: &ReplayArgs, out: &mut dyn Write) -> Result<()> {
             format!("rate {}", args.rate)
         }
     )?;
-    if pacer.missed > 0 {
-        writeln!(
-            out,
-            "missed {} deadlines (worst {:.1} ms late)",
-            pacer.missed,
-            pacer.worst.as_secs_f64() * 1e3
-        )?;
+    if let Some(line) = pacer.summary() {
+        writeln!(out, "{line}")?;
     }
     Ok(())
 }

@@ -113,11 +113,11 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
             if let Some(span) = pacer.wait(m.stamp.seconds()) {
                 bar.println(format!("sim: {span}"));
             }
-            if let Some(o) = outlet.as_mut() {
-                o.publish(&m)?;
-            }
             if let Some(r) = recorder.as_mut() {
                 r.write_encoded(&m)?;
+            }
+            if let Some(o) = outlet.as_mut() {
+                o.publish(m)?;
             }
         }
         show_progress(&bar, source.time_s(), total, start.elapsed().as_secs_f64());
@@ -156,13 +156,8 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
             topics.everything()
         )?;
     }
-    if pacer.missed > 0 {
-        writeln!(
-            out,
-            "missed {} deadlines (worst {:.1} ms late)",
-            pacer.missed,
-            pacer.worst.as_secs_f64() * 1e3
-        )?;
+    if let Some(line) = pacer.summary() {
+        writeln!(out, "{line}")?;
     }
     if let (Some(r), Some(path)) = (recorder, &args.record) {
         let n = r.finish()?;

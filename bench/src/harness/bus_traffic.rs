@@ -61,11 +61,6 @@ struct Phase {
     bytes: u64,
 }
 
-fn free_port() -> Result<u16> {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").context("no free loopback port")?;
-    Ok(l.local_addr()?.port())
-}
-
 fn image(t: f64, eye: Eye, width: u32, height: u32, frame: u64) -> Image {
     // A moving pattern, so that no two frames carry the same bytes.
     let data = (0..(3 * width * height) as usize)
@@ -122,8 +117,7 @@ fn restamp(m: &mut Encoded, t: f64) {
 
 /// Sends the traffic and reports what arrived.
 pub fn measure(traffic: Traffic) -> Result<BusFigures> {
-    let port = free_port()?;
-    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let endpoint = bumpstop_sensors::bus::free_loopback_endpoint()?;
     let config = |listen: bool| BusConfig {
         listen: if listen {
             vec![endpoint.clone()]
@@ -212,17 +206,17 @@ pub fn measure(traffic: Traffic) -> Result<BusFigures> {
             for k in 0..2 {
                 let mut m = pool[(f % 8) as usize][k].clone();
                 restamp(&mut m, tf);
-                outlet.publish(&m)?;
+                outlet.publish(m)?;
                 let mut m = infos[k].clone();
                 restamp(&mut m, tf);
-                outlet.publish(&m)?;
+                outlet.publish(m)?;
             }
             f += 1;
         } else {
             pacer.wait(ti);
             let mut m = imu_message.clone();
             restamp(&mut m, ti);
-            outlet.publish(&m)?;
+            outlet.publish(m)?;
             i += 1;
         }
     }
@@ -247,7 +241,7 @@ pub fn measure(traffic: Traffic) -> Result<BusFigures> {
         .collect();
     for k in 0..traffic.burst_pairs {
         for m in &pairs[k % pairs.len().max(1)] {
-            outlet.publish(m)?;
+            outlet.publish(m.clone())?;
         }
     }
     outlet.finish()?;

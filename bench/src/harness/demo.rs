@@ -86,14 +86,9 @@ pub struct DemoReport {
     pub runs: Vec<DemoRun>,
 }
 
-fn free_endpoint() -> Result<String> {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").context("no free loopback port")?;
-    Ok(format!("tcp/127.0.0.1:{}", l.local_addr()?.port()))
-}
-
 /// Runs one scenario through the bus into the monitor.
 pub fn run_scenario(s: &Scenario) -> Result<(Vec<Sample>, Truth, Monitor)> {
-    let endpoint = free_endpoint()?;
+    let endpoint = bumpstop_sensors::bus::free_loopback_endpoint()?;
     let topics = Topics::new("demo");
     let sink = Bus::open(
         &BusConfig {
@@ -124,7 +119,7 @@ pub fn run_scenario(s: &Scenario) -> Result<(Vec<Sample>, Truth, Monitor)> {
         let mut messages = Vec::new();
         while sim.next_step(&mut messages)? {
             for m in messages.drain(..) {
-                outlet.publish(&m)?;
+                outlet.publish(m)?;
             }
         }
         outlet.finish()?;

@@ -1,9 +1,7 @@
 //! Marker tracks across frames: each stereo marker joins the track whose last image position
 //! and disparity it is nearest (a cone moves a few pixels a frame at 90 Hz), or starts a new
-//! one; a track not seen for a few frames ends. Each track keeps its recent history, from which
-//! the decoupling fuses depth over time.
-
-use std::collections::VecDeque;
+//! one; a track not seen for a few frames ends. The decoupling keeps what it needs of each
+//! track's past itself.
 
 use super::stereo::StereoMarker;
 
@@ -18,17 +16,16 @@ pub struct Observation {
 #[derive(Debug, Clone)]
 pub struct Track {
     pub id: u64,
-    pub history: VecDeque<Observation>,
+    last: Observation,
     pub missed: u32,
     /// Frames seen in all.
     pub seen: u64,
 }
 
 impl Track {
+    /// The newest observation.
     pub fn last(&self) -> &Observation {
-        self.history
-            .back()
-            .expect("a track has at least one observation")
+        &self.last
     }
 }
 
@@ -41,8 +38,6 @@ pub struct TrackerSettings {
     pub disparity_gate: f64,
     /// Frames a track may go unseen before it ends.
     pub max_missed: u32,
-    /// Observations kept per track.
-    pub history: usize,
 }
 
 impl Default for TrackerSettings {
@@ -51,7 +46,6 @@ impl Default for TrackerSettings {
             gate_px: 15.0,
             disparity_gate: 0.2,
             max_missed: 3,
-            history: 180,
         }
     }
 }
@@ -97,13 +91,10 @@ impl Tracker {
             track_used[ti] = true;
             marker_used[mi] = true;
             let t = &mut self.tracks[ti];
-            t.history.push_back(Observation {
+            t.last = Observation {
                 stamp_ns,
                 marker: markers[mi],
-            });
-            if t.history.len() > s.history {
-                t.history.pop_front();
-            }
+            };
             t.missed = 0;
             t.seen += 1;
         }
@@ -124,10 +115,10 @@ impl Tracker {
             if !marker_used[mi] {
                 self.tracks.push(Track {
                     id: self.next_id,
-                    history: VecDeque::from([Observation {
+                    last: Observation {
                         stamp_ns,
                         marker: *m,
-                    }]),
+                    },
                     missed: 0,
                     seen: 1,
                 });
