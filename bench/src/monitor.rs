@@ -14,14 +14,14 @@ use bumpstop_sensors::messages::{CameraInfo, Image, Imu, decode};
 use bumpstop_sensors::topics::Topics;
 use serde::Serialize;
 
-use crate::decoupling::{Exact, ExactSettings, Flags, Paper, RigGeometry};
+use crate::decoupling::{FilterSettings, Flags, MarkerFilter, Paper, RigGeometry};
 use crate::sync::{AttitudeAt, AttitudeTrack, Paired, StereoPairer};
 use crate::vision::tracking::{Tracker, TrackerSettings};
 use crate::vision::{Blob, MarkerSettings, StereoRig, detect};
 
-/// Weight of the IMU attitude against the markers' agreement in the `vision` method
-/// (m²/rad²: 1 mm of disagreement weighs like 1 mrad of attitude).
-pub const VISION_PRIOR: f64 = 1.0;
+/// The IMU attitude's tilt error the `vision` method assumes when the IMU does not give its
+/// orientation covariance, rad (about 0.6°, a consumer MEMS attitude filter in motion).
+pub const DEFAULT_TILT_SIGMA_RAD: f64 = 0.01;
 
 /// How long a stereo pair waits for the IMU to pass its stamp (in sensor time of newer frames).
 pub const IMU_WAIT_NS: u64 = 100_000_000;
@@ -68,10 +68,12 @@ pub struct Monitor {
     attitude: AttitudeTrack,
     waiting: VecDeque<Waiting>,
     tracker: Tracker,
-    exact: Exact,
+    exact: MarkerFilter,
     paper: Paper,
-    vision: Exact,
+    vision: MarkerFilter,
     newest_frame_ns: u64,
+    /// Stamp of the last frame decoupled (the accelerometer is integrated from there).
+    last_frame_ns: Option<u64>,
     pub counts: Counts,
     /// The last few refusals, for the report.
     pub log: Vec<String>,
@@ -98,12 +100,29 @@ impl Monitor {
             attitude: AttitudeTrack::new(20_000_000, 2_000_000_000),
             waiting: VecDeque::new(),
             tracker: Tracker::new(TrackerSettings::default()),
-            exact: Exact::new(ExactSettings::default()),
+            exact: MarkerFilter::new(FilterSettings::default()),
             paper: Paper::default(),
-            vision: Exact::new(ExactSettings::default()),
+            vision: MarkerFilter::new(FilterSettings::vision(DEFAULT_TILT_SIGMA_RAD)),
             newest_frame_ns: 0,
+            last_frame_ns: None,
             counts: Counts::default(),
             log: Vec::new(),
+        }
+    }
+
+    /// The IMU's own tilt accuracy, where it gives one (ROS: all zeros is unknown), sets the
+    /// `vision` method's attitude error model before it starts.
+    fn tilt_sigma(&mut self, covariance: &[f64; 9]) {
+        let (pitch, roll) = (covariance[0], covariance[4]);
+        let started = self.vision.started();
+        if let Some(model) = self.vision.settings.attitude.as_mut()
+            && pitch.is_finite()
+            && roll.is_finite()
+            && pitch > 0.0
+            && roll > 0.0
+            && !started
+        {
+            model.sigma_rad = pitch.max(roll).sqrt();
         }
     }
 
@@ -153,10 +172,13 @@ impl Monitor {
         if topic == self.topics.imu() {
             match decode::<Imu>(bytes) {
                 Ok(imu) => {
-                    let o = imu.orientation;
-                    if self
-                        .attitude
-                        .push(imu.header.stamp.nanoseconds(), [o.w, o.x, o.y, o.z])
+                    let (o, a) = (imu.orientation, imu.linear_acceleration);
+                    self.tilt_sigma(&imu.orientation_covariance);
+                    if self.attitude.push(
+                        imu.header.stamp.nanoseconds(),
+                        [o.w, o.x, o.y, o.z],
+                        [a.x, a.y, a.z],
+                    )
                     {
                         self.counts.imu += 1;
                     } else {
@@ -284,27 +306,18 @@ impl Monitor {
         let (exact, paper, vision) = match attitude {
             Some(q) => {
                 let stamp_s = w.stamp_ns as f64 * 1e-9;
-                let qv = self.vision.agreeing_attitude(
-                    stamp_s,
-                    &self.tracker.tracks,
-                    &seen,
-                    &q,
-                    Some((&q, VISION_PRIOR)),
-                    &geometry,
-                );
-                let (v, _) =
-                    self.vision
-                        .update(stamp_s, &self.tracker.tracks, &seen, &qv, &geometry);
-                let (e, fe) = self.exact.update(
-                    w.stamp_ns as f64 * 1e-9,
-                    &self.tracker.tracks,
-                    &seen,
-                    &q,
-                    &geometry,
-                );
-                let (p, fp) = self
-                    .paper
-                    .update(&self.tracker.tracks, &seen, &q, &geometry);
+                let motion = self
+                    .last_frame_ns
+                    .and_then(|t0| self.attitude.vertical_motion(t0, w.stamp_ns));
+                self.last_frame_ns = Some(w.stamp_ns);
+                let tracks = &self.tracker.tracks;
+                let (v, _) = self
+                    .vision
+                    .update(stamp_s, tracks, &seen, &q, motion, &geometry);
+                let (e, fe) = self
+                    .exact
+                    .update(stamp_s, tracks, &seen, &q, motion, &geometry);
+                let (p, fp) = self.paper.update(tracks, &seen, &q, &geometry);
                 flags.marker_lost = fe.marker_lost && fp.marker_lost;
                 flags.handover = fe.handover || fp.handover;
                 (e, p, v)

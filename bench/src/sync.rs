@@ -6,7 +6,7 @@
 use std::collections::{BTreeMap, VecDeque};
 
 use bumpstop_models::Eye;
-use nalgebra::UnitQuaternion;
+use nalgebra::{UnitQuaternion, Vector3};
 
 /// What the pairer hands out.
 #[derive(Debug, Clone, PartialEq)]
@@ -122,10 +122,39 @@ pub enum AttitudeAt {
     Lost,
 }
 
-/// IMU attitude samples in stamp order, interpolated on the shorter arc.
+/// Standard gravity, m/s²: the accelerometer's specific force minus this is the acceleration
+/// (a local difference is the accelerometer-bias state's to absorb).
+pub const GRAVITY: f64 = 9.80665;
+
+/// One IMU sample: attitude (world ← IMU) and specific force in the IMU frame, when known.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct ImuSample {
+    stamp_ns: u64,
+    attitude: UnitQuaternion<f64>,
+    accel: Option<Vector3<f64>>,
+}
+
+impl ImuSample {
+    /// World-vertical acceleration, m/s² (specific force rotated to the world, minus gravity).
+    fn vertical(&self) -> Option<f64> {
+        self.accel.map(|f| (self.attitude * f).z - GRAVITY)
+    }
+}
+
+/// How the rig moved vertically between two stamps, from the accelerometer: the change of
+/// vertical velocity `∫a dt` and the displacement beyond the initial velocity's,
+/// `∫(t₁ − s)·a(s) ds` (a linear between samples).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VerticalMotion {
+    pub dv_m_s: f64,
+    pub dd_m: f64,
+}
+
+/// IMU samples in stamp order: attitude interpolated on the shorter arc, acceleration
+/// integrated between stamps.
 #[derive(Debug)]
 pub struct AttitudeTrack {
-    samples: VecDeque<(u64, UnitQuaternion<f64>)>,
+    samples: VecDeque<ImuSample>,
     max_gap_ns: u64,
     keep_ns: u64,
     /// Samples refused (not finite, zero quaternion).
@@ -144,8 +173,9 @@ impl AttitudeTrack {
         }
     }
 
-    /// Adds a sample (w, x, y, z); returns `false` for a sample that is no attitude (NaN, zero).
-    pub fn push(&mut self, stamp_ns: u64, wxyz: [f64; 4]) -> bool {
+    /// Adds a sample: attitude (w, x, y, z) and specific force (x, y, z, m/s²; a non-finite one
+    /// is kept as unknown); returns `false` for a sample that is no attitude (NaN, zero).
+    pub fn push(&mut self, stamp_ns: u64, wxyz: [f64; 4], accel: [f64; 3]) -> bool {
         let [w, x, y, z] = wxyz;
         let q = nalgebra::Quaternion::new(w, x, y, z);
         let n = q.norm();
@@ -153,23 +183,30 @@ impl AttitudeTrack {
             self.refused += 1;
             return false;
         }
-        let q = UnitQuaternion::from_quaternion(q);
+        let sample = ImuSample {
+            stamp_ns,
+            attitude: UnitQuaternion::from_quaternion(q),
+            accel: accel
+                .iter()
+                .all(|a| a.is_finite())
+                .then(|| Vector3::from(accel)),
+        };
         // Usually the newest: insert from the back.
         let at = self
             .samples
             .iter()
-            .rposition(|(s, _)| *s <= stamp_ns)
+            .rposition(|s| s.stamp_ns <= stamp_ns)
             .map_or(0, |i| i + 1);
-        if at > 0 && self.samples[at - 1].0 == stamp_ns {
-            self.samples[at - 1].1 = q;
+        if at > 0 && self.samples[at - 1].stamp_ns == stamp_ns {
+            self.samples[at - 1] = sample;
         } else {
-            self.samples.insert(at, (stamp_ns, q));
+            self.samples.insert(at, sample);
         }
-        let newest = self.samples.back().map_or(0, |s| s.0);
+        let newest = self.samples.back().map_or(0, |s| s.stamp_ns);
         while self
             .samples
             .front()
-            .is_some_and(|s| s.0 + self.keep_ns < newest)
+            .is_some_and(|s| s.stamp_ns + self.keep_ns < newest)
         {
             self.samples.pop_front();
         }
@@ -178,25 +215,26 @@ impl AttitudeTrack {
 
     /// Stamp of the newest sample.
     pub fn newest_ns(&self) -> Option<u64> {
-        self.samples.back().map(|s| s.0)
+        self.samples.back().map(|s| s.stamp_ns)
     }
 
     pub fn at(&self, stamp_ns: u64) -> AttitudeAt {
-        let Some(&(last, q_last)) = self.samples.back() else {
+        let Some(newest) = self.samples.back() else {
             return AttitudeAt::Pending;
         };
+        let last = newest.stamp_ns;
         if stamp_ns > last {
             return AttitudeAt::Pending;
         }
         if stamp_ns == last {
-            return AttitudeAt::Known(q_last);
+            return AttitudeAt::Known(newest.attitude);
         }
-        let i = self.samples.partition_point(|(s, _)| *s <= stamp_ns);
+        let i = self.samples.partition_point(|s| s.stamp_ns <= stamp_ns);
         if i == 0 {
             return AttitudeAt::Lost;
         }
-        let (s0, q0) = self.samples[i - 1];
-        let (s1, q1) = self.samples[i];
+        let (s0, q0) = (self.samples[i - 1].stamp_ns, self.samples[i - 1].attitude);
+        let (s1, q1) = (self.samples[i].stamp_ns, self.samples[i].attitude);
         let t = (stamp_ns - s0) as f64 / (s1 - s0) as f64;
         let q = q0.try_slerp(&q1, t, 1e-12).unwrap_or(q0);
         if s1 - s0 > self.max_gap_ns {
@@ -207,6 +245,55 @@ impl AttitudeTrack {
         } else {
             AttitudeAt::Known(q)
         }
+    }
+
+    /// The vertical motion from the accelerometer between `t0_ns` and `t1_ns`, or `None` where
+    /// the samples do not cover the span without a gap or hold no acceleration.
+    pub fn vertical_motion(&self, t0_ns: u64, t1_ns: u64) -> Option<VerticalMotion> {
+        if t1_ns < t0_ns {
+            return None;
+        }
+        let first = self.samples.partition_point(|s| s.stamp_ns <= t0_ns);
+        let last = self.samples.partition_point(|s| s.stamp_ns < t1_ns);
+        if first == 0 || last >= self.samples.len() {
+            return None;
+        }
+        // Knots: t0, the samples strictly inside, t1; acceleration linear between samples.
+        let value = |i: usize| self.samples[i].vertical();
+        let at = |t: u64, i: usize| -> Option<f64> {
+            // `i` is the first sample after t (or at it).
+            let (s0, s1) = (&self.samples[i - 1], &self.samples[i]);
+            if s1.stamp_ns - s0.stamp_ns > self.max_gap_ns {
+                return None;
+            }
+            let w = (t - s0.stamp_ns) as f64 / (s1.stamp_ns - s0.stamp_ns) as f64;
+            Some(value(i - 1)? * (1.0 - w) + value(i)? * w)
+        };
+        let mut knots = vec![(t0_ns, at(t0_ns, first)?)];
+        for i in first..last {
+            knots.push((self.samples[i].stamp_ns, value(i)?));
+        }
+        let end = if self.samples[last].stamp_ns == t1_ns {
+            value(last)?
+        } else {
+            at(t1_ns, last)?
+        };
+        knots.push((t1_ns, end));
+        let (mut dv, mut dd) = (0.0, 0.0);
+        for k in knots.windows(2) {
+            let ((s0, a0), (s1, a1)) = (k[0], k[1]);
+            if s1 - s0 > self.max_gap_ns {
+                return None;
+            }
+            let h = (s1 - s0) as f64 * 1e-9;
+            let (u0, u1) = ((t1_ns - s0) as f64 * 1e-9, (t1_ns - s1) as f64 * 1e-9);
+            dv += h * (a0 + a1) / 2.0;
+            dd += h * (a0 * (2.0 * u0 + u1) + a1 * (u0 + 2.0 * u1)) / 6.0;
+        }
+        Some(VerticalMotion {
+            dv_m_s: dv,
+            dd_m: dd,
+        })
     }
 }
 
@@ -259,11 +346,12 @@ mod tests {
             [q.w, q.i, q.j, q.k]
         };
         assert_eq!(a.at(0), AttitudeAt::Pending);
-        a.push(0, pitch(0.0));
-        a.push(5_000_000, pitch(1.0));
-        a.push(2_500_000, pitch(0.5)); // late
-        a.push(30_000_000, pitch(3.0)); // after a 25 ms gap
-        assert!(!a.push(31_000_000, [f64::NAN, 0.0, 0.0, 0.0]));
+        let g = [0.0, 0.0, GRAVITY];
+        a.push(0, pitch(0.0), g);
+        a.push(5_000_000, pitch(1.0), g);
+        a.push(2_500_000, pitch(0.5), g); // late
+        a.push(30_000_000, pitch(3.0), g); // after a 25 ms gap
+        assert!(!a.push(31_000_000, [f64::NAN, 0.0, 0.0, 0.0], g));
         assert_eq!(a.refused, 1);
         let angle = |q: UnitQuaternion<f64>| q.euler_angles().1.to_degrees();
         match a.at(1_250_000) {
@@ -278,5 +366,29 @@ mod tests {
             other => panic!("{other:?}"),
         }
         assert_eq!(a.at(30_000_001), AttitudeAt::Pending);
+    }
+
+    #[test]
+    fn vertical_acceleration_integrates_exactly_for_a_linear_ramp() {
+        // a(t) = 2t m/s² upwards (level), sampled at 400 Hz: v = t², d = t³/3 from rest.
+        let mut track = AttitudeTrack::new(10_000_000, 10_000_000_000);
+        let level = [1.0, 0.0, 0.0, 0.0];
+        for k in 0..=400u64 {
+            let t = k as f64 / 400.0;
+            track.push(k * 2_500_000, level, [0.0, 0.0, GRAVITY + 2.0 * t]);
+        }
+        // From 0.1 s to 0.6 s (stamps between samples too).
+        let m = track.vertical_motion(100_000_000, 600_000_000).unwrap();
+        let (t0, t1) = (0.1f64, 0.6f64);
+        assert!((m.dv_m_s - (t1 * t1 - t0 * t0)).abs() < 1e-12, "{m:?}");
+        // d(t1) − d(t0) − v(t0)·(t1 − t0)
+        let dd = (t1.powi(3) - t0.powi(3)) / 3.0 - t0 * t0 * (t1 - t0);
+        assert!((m.dd_m - dd).abs() < 1e-12, "{m:?}");
+        let m = track.vertical_motion(101_000_000, 101_700_000).unwrap();
+        assert!((m.dv_m_s - (0.1017f64.powi(2) - 0.101f64.powi(2))).abs() < 1e-12);
+        // Beyond the newest sample, or with the accelerometer unknown: nothing.
+        assert!(track.vertical_motion(900_000_000, 1_100_000_000).is_none());
+        track.push(1_002_500_000, level, [f64::NAN, 0.0, 0.0]);
+        assert!(track.vertical_motion(999_000_000, 1_001_000_000).is_none());
     }
 }

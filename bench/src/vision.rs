@@ -6,7 +6,7 @@ pub mod markers;
 pub mod stereo;
 pub mod tracking;
 
-pub use markers::{Blob, MarkerSettings, VisionError, detect};
+pub use markers::{Blob, ConeTip, MarkerSettings, VisionError, detect};
 pub use stereo::{StereoMarker, StereoRig};
 
 #[cfg(all(test, feature = "render"))]

@@ -1,0 +1,496 @@
+//! The `exact` and `vision` decoupling as one Kalman filter over the rig's vertical motion and
+//! the markers it sees.
+//!
+//! State: the rig's displacement `d` and vertical velocity `v`, the accelerometer's vertical
+//! bias, the rig's fore-aft shift per unit sine of pitch `κ`, with `vision`
+//! the IMU attitude's pitch and roll error (a Gauss–Markov process: slow, bounded), and per
+//! marker in view its fixed height `H` and the coefficients of its forward range
+//! `f(τ) = a + b·τ + c·τ² + κ·sin θ` (τ from its first frame).
+//!
+//! Between frames `d` and `v` follow the accelerometer's world-vertical acceleration; each
+//! frame each marker gives two measurements: its range from the disparity (coarse, ∝ Z²) and
+//! the rigid-body relation `H − d = h(ray, f) + β·sin ε`, with `h` the height the ray and the
+//! modelled range put it at relative to the rig (fine: the ray is known to a fraction of a
+//! pixel, ∝ Z) and `β·sin ε` the drop of the tip centroid as the cone is seen more from above
+//! (ε the line of sight's depression; β from the cone's shape, [`ConeTip::centroid_drop_m`]:
+//! left out, each marker's height sinks ≈ 1.5 mm along its track and the output drifts). A new marker enters with an unknown height, which co-visibility with the
+//! others fixes, so hand-over has no step; a marker leaving is marginalised (its rows are
+//! dropped). Everything is linear except `h`'s dependence on the attitude correction, which is
+//! linearised at the current estimate (an extended filter).
+
+use std::collections::{BTreeSet, HashMap};
+
+use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
+
+use super::{Flags, RigGeometry, pitch_up};
+use crate::sync::VerticalMotion;
+use crate::vision::ConeTip;
+use crate::vision::tracking::Track;
+
+/// The IMU attitude's error, as `vision` models it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeErrorModel {
+    /// Stationary standard deviation of the pitch and roll errors, rad.
+    pub sigma_rad: f64,
+    /// Correlation time, s.
+    pub correlation_s: f64,
+}
+
+/// Filter settings; noise figures measured on rendered runs (see the README).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FilterSettings {
+    /// Marker centroid noise, pixels.
+    pub pixel_sigma: f64,
+    /// Disparity noise, pixels.
+    pub disparity_sigma: f64,
+    /// White acceleration error the motion model allows with the accelerometer (its noise and
+    /// what 400 Hz sampling misses of a bump's edge), m/s²/√Hz.
+    pub accel_noise: f64,
+    /// The same without an accelerometer (the motion then is a random walk in velocity).
+    pub free_accel_noise: f64,
+    /// Accelerometer bias random walk, m/s²/√s, and its initial standard deviation, m/s².
+    pub bias_walk: f64,
+    pub bias_sigma: f64,
+    /// The tip centroid's drop per unit sine of depression (β), m.
+    pub centroid_drop_m: f64,
+    /// Prior standard deviation of κ, m.
+    pub pitch_shift_sigma: f64,
+    /// `Some` to estimate the IMU attitude's error from the markers (`vision`).
+    pub attitude: Option<AttitudeErrorModel>,
+    /// Frames a track needs before it is used.
+    pub min_frames: u64,
+    /// A marker whose range or height is further than this many standard deviations from the
+    /// prediction is skipped for the frame (a stereo mismatch, a track that jumped to another
+    /// cone) ...
+    pub gate_sigmas: f64,
+    /// ... and after this many such frames in a row it is dropped and starts afresh.
+    pub strikes: u32,
+    /// Without a marker measurement for this long, the output stops.
+    pub coast_s: f64,
+}
+
+impl Default for FilterSettings {
+    fn default() -> Self {
+        Self {
+            pixel_sigma: 0.2,
+            disparity_sigma: 0.2,
+            accel_noise: 0.002,
+            free_accel_noise: 3.0,
+            bias_walk: 1e-3,
+            bias_sigma: 0.05,
+            centroid_drop_m: ConeTip::default().centroid_drop_m(),
+            pitch_shift_sigma: 1.0,
+            attitude: None,
+            min_frames: 3,
+            gate_sigmas: 6.0,
+            strikes: 3,
+            coast_s: 0.5,
+        }
+    }
+}
+
+impl FilterSettings {
+    /// `vision`: the attitude error estimated, for an IMU whose tilt error is about `sigma_rad`.
+    pub fn vision(sigma_rad: f64) -> Self {
+        Self {
+            attitude: Some(AttitudeErrorModel {
+                sigma_rad,
+                correlation_s: 10.0,
+            }),
+            ..Self::default()
+        }
+    }
+}
+
+// Global state indices.
+const D: usize = 0;
+const V: usize = 1;
+const BIAS: usize = 2;
+const KAPPA: usize = 3;
+const PITCH: usize = 4;
+const ROLL: usize = 5;
+/// Per marker: H, a, b, c.
+const PER_MARKER: usize = 4;
+
+/// A marker in the state.
+#[derive(Debug, Clone, Copy)]
+struct Slot {
+    t0: f64,
+    /// Frames in a row its measurements failed the gate.
+    strikes: u32,
+}
+
+/// What one frame says about a marker, under an attitude.
+#[derive(Debug, Clone, Copy)]
+struct Look {
+    /// Forward (horizontal, along the heading) and vertical parts of the ray R·M·(x/z, y/z, 1)
+    /// and of the eye offset R·e; the sine of the ray's depression.
+    ray_forward: f64,
+    ray_up: f64,
+    eye_forward: f64,
+    eye_up: f64,
+    depression_sin: f64,
+}
+
+impl Look {
+    fn new(p: [f64; 3], attitude: &UnitQuaternion<f64>, rig: &RigGeometry) -> Self {
+        let r = attitude.to_rotation_matrix();
+        let heading = {
+            let x = r * Vector3::x();
+            Vector3::new(x.x, x.y, 0.0).normalize()
+        };
+        let eye = r * rig.eye();
+        let ray = r * (RigGeometry::m() * Vector3::new(p[0] / p[2], p[1] / p[2], 1.0));
+        Self {
+            ray_forward: ray.dot(&heading),
+            ray_up: ray.z,
+            eye_forward: eye.dot(&heading),
+            eye_up: eye.z,
+            depression_sin: -ray.z / ray.norm(),
+        }
+    }
+
+    /// Slope of the height over the forward range.
+    fn slope(&self) -> f64 {
+        self.ray_up / self.ray_forward
+    }
+
+    /// The marker's height relative to the rig centre for forward range `forward`.
+    fn height(&self, forward: f64) -> f64 {
+        (forward - self.eye_forward) * self.slope() + self.eye_up
+    }
+}
+
+/// The filter.
+#[derive(Debug)]
+pub struct MarkerFilter {
+    pub settings: FilterSettings,
+    x: DVector<f64>,
+    p: DMatrix<f64>,
+    /// Markers in the state, in block order.
+    slots: Vec<(u64, Slot)>,
+    index: HashMap<u64, usize>,
+    last_stamp: Option<f64>,
+    last_measured: Option<f64>,
+    behind: BTreeSet<u64>,
+    /// Measurements skipped by the gate.
+    pub gated: u64,
+}
+
+impl MarkerFilter {
+    pub fn new(settings: FilterSettings) -> Self {
+        Self {
+            settings,
+            x: DVector::zeros(0),
+            p: DMatrix::zeros(0, 0),
+            slots: Vec::new(),
+            index: HashMap::new(),
+            last_stamp: None,
+            last_measured: None,
+            behind: BTreeSet::new(),
+            gated: 0,
+        }
+    }
+
+    /// Whether the filter has seen its first marker (settings are fixed from then on).
+    pub fn started(&self) -> bool {
+        self.last_stamp.is_some()
+    }
+
+    fn globals(&self) -> usize {
+        if self.settings.attitude.is_some() { 6 } else { 4 }
+    }
+
+    /// The attitude correction estimated now (pitch nose up, roll), rad.
+    pub fn attitude_correction(&self) -> [f64; 2] {
+        if self.settings.attitude.is_some() && !self.x.is_empty() {
+            [self.x[PITCH], self.x[ROLL]]
+        } else {
+            [0.0; 2]
+        }
+    }
+
+    fn corrected(&self, attitude: &UnitQuaternion<f64>, d: [f64; 2]) -> UnitQuaternion<f64> {
+        if self.settings.attitude.is_none() {
+            return *attitude;
+        }
+        attitude * UnitQuaternion::from_euler_angles(d[1], -d[0], 0.0)
+    }
+
+    fn start(&mut self) {
+        let s = &self.settings;
+        let n = self.globals();
+        self.x = DVector::zeros(n);
+        let mut var = vec![
+            1e-12,
+            0.01f64.powi(2),
+            s.bias_sigma.powi(2),
+            s.pitch_shift_sigma.powi(2),
+        ];
+        if let Some(a) = s.attitude {
+            var.extend([a.sigma_rad.powi(2); 2]);
+        }
+        self.p = DMatrix::from_diagonal(&DVector::from_vec(var));
+        self.slots.clear();
+        self.index.clear();
+    }
+
+    fn rebuild_index(&mut self) {
+        self.index = self
+            .slots
+            .iter()
+            .enumerate()
+            .map(|(k, (id, _))| (*id, k))
+            .collect();
+    }
+
+    fn block(&self, k: usize) -> usize {
+        self.globals() + PER_MARKER * k
+    }
+
+    /// Drops the markers no longer tracked (marginalising them out).
+    fn forget(&mut self, live: &BTreeSet<u64>) {
+        let mut k = self.slots.len();
+        while k > 0 {
+            k -= 1;
+            if !live.contains(&self.slots[k].0) {
+                self.remove_slot(k);
+            }
+        }
+        self.rebuild_index();
+    }
+
+    fn remove_slot(&mut self, k: usize) {
+        let at = self.block(k);
+        self.x = self.x.clone().remove_rows(at, PER_MARKER);
+        self.p = self
+            .p
+            .clone()
+            .remove_rows(at, PER_MARKER)
+            .remove_columns(at, PER_MARKER);
+        self.slots.remove(k);
+    }
+
+    /// Adds a marker with its height near `height_guess` and range near `range_guess`, both
+    /// loosely.
+    fn enter(&mut self, id: u64, t0: f64, height_guess: f64, range_guess: f64) {
+        let n = self.x.len();
+        let mut x = self.x.clone().resize_vertically(n + PER_MARKER, 0.0);
+        x[n] = height_guess;
+        x[n + 1] = range_guess;
+        let mut p = self.p.clone().resize(n + PER_MARKER, n + PER_MARKER, 0.0);
+        for (i, sd) in [1.0, 5.0, 30.0, 3.0].into_iter().enumerate() {
+            p[(n + i, n + i)] = sd * sd;
+        }
+        self.x = x;
+        self.p = p;
+        self.slots.push((id, Slot { t0, strikes: 0 }));
+        self.index.insert(id, self.slots.len() - 1);
+    }
+
+    fn predict(&mut self, dt: f64, motion: Option<VerticalMotion>) {
+        let s = self.settings;
+        let n = self.x.len();
+        // x_d += v·dt + dd − bias·dt²/2, x_v += dv − bias·dt.
+        let (dv, dd, q) = match motion {
+            Some(m) => (m.dv_m_s, m.dd_m, s.accel_noise.powi(2)),
+            None => (0.0, 0.0, s.free_accel_noise.powi(2)),
+        };
+        let use_bias = motion.is_some();
+        let mut f = DMatrix::<f64>::identity(n, n);
+        f[(D, V)] = dt;
+        if use_bias {
+            f[(D, BIAS)] = -dt * dt / 2.0;
+            f[(V, BIAS)] = -dt;
+        }
+        let phi = s
+            .attitude
+            .map(|a| (-dt / a.correlation_s).exp())
+            .unwrap_or(1.0);
+        if s.attitude.is_some() {
+            f[(PITCH, PITCH)] = phi;
+            f[(ROLL, ROLL)] = phi;
+        }
+        let x = &self.x;
+        let mut nx = x.clone();
+        nx[D] = x[D] + dt * x[V] + dd + f[(D, BIAS)] * x[BIAS];
+        nx[V] = x[V] + dv + f[(V, BIAS)] * x[BIAS];
+        if s.attitude.is_some() {
+            nx[PITCH] *= phi;
+            nx[ROLL] *= phi;
+        }
+        // Only the global rows and columns change: P ← F P Fᵀ on them.
+        let g = self.globals();
+        let fg = f.view((0, 0), (g, g)).into_owned();
+        let top = &fg * self.p.view((0, 0), (g, n));
+        let mut p = self.p.clone();
+        p.view_mut((0, 0), (g, n)).copy_from(&top);
+        let left = p.view((0, 0), (n, g)) * fg.transpose();
+        p.view_mut((0, 0), (n, g)).copy_from(&left);
+        p[(D, D)] += q * dt.powi(3) / 3.0;
+        p[(D, V)] += q * dt * dt / 2.0;
+        p[(V, D)] += q * dt * dt / 2.0;
+        p[(V, V)] += q * dt;
+        p[(BIAS, BIAS)] += s.bias_walk.powi(2) * dt;
+        if let Some(a) = s.attitude {
+            let w = a.sigma_rad.powi(2) * (1.0 - phi * phi);
+            p[(PITCH, PITCH)] += w;
+            p[(ROLL, ROLL)] += w;
+        }
+        self.x = nx;
+        self.p = p;
+    }
+
+    /// P·hᵀ and the innovation variance h·P·hᵀ + r of a measurement row (sparse).
+    fn project(&self, row: &[(usize, f64)], r: f64) -> (DVector<f64>, f64) {
+        let mut ph = DVector::<f64>::zeros(self.x.len());
+        for &(j, h) in row {
+            ph.axpy(h, &self.p.column(j), 1.0);
+        }
+        let s = row.iter().map(|&(j, h)| h * ph[j]).sum::<f64>() + r;
+        (ph, s)
+    }
+
+    fn gated(&self, innovation: f64, s: f64) -> bool {
+        innovation * innovation > self.settings.gate_sigmas.powi(2) * s
+    }
+
+    /// The Kalman update for one scalar measurement.
+    fn apply(&mut self, ph: &DVector<f64>, s: f64, innovation: f64) {
+        let k = ph / s;
+        self.x.axpy(innovation, &k, 1.0);
+        self.p.ger(-1.0, &k, ph, 1.0);
+    }
+
+    /// The displacement at `stamp_s` from this frame's tracks (those seen in it), the IMU
+    /// attitude at the frame's stamp and the accelerometer's motion since the previous frame.
+    pub fn update(
+        &mut self,
+        stamp_s: f64,
+        tracks: &[Track],
+        seen_now: &BTreeSet<u64>,
+        attitude: &UnitQuaternion<f64>,
+        motion: Option<VerticalMotion>,
+        rig: &RigGeometry,
+    ) -> (Option<f64>, Flags) {
+        let mut flags = Flags::default();
+        let usable: Vec<&Track> = tracks
+            .iter()
+            .filter(|t| seen_now.contains(&t.id) && t.seen >= self.settings.min_frames)
+            .filter(|t| {
+                let m = t.last().marker;
+                !rig.clipped(&m.left) && !rig.clipped(&m.right)
+            })
+            .collect();
+        match self.last_stamp {
+            None if usable.is_empty() => {
+                flags.marker_lost = true;
+                return (None, flags);
+            }
+            None => self.start(),
+            Some(t) => self.predict((stamp_s - t).max(0.0), motion),
+        }
+        self.last_stamp = Some(stamp_s);
+        let live: BTreeSet<u64> = tracks.iter().map(|t| t.id).collect();
+        self.forget(&live);
+        let theta_sin = pitch_up(attitude).sin();
+        let beta = self.settings.centroid_drop_m;
+        let mut measured = BTreeSet::new();
+        for t in usable {
+            let obs = t.last().marker;
+            let p = obs.position_m;
+            let d_hat = self.attitude_correction();
+            let q = self.corrected(attitude, d_hat);
+            let look = Look::new(p, &q, rig);
+            let range = p[2] * look.ray_forward + look.eye_forward;
+            if !self.index.contains_key(&t.id) {
+                let guess = self.x[D] + look.height(range) + beta * look.depression_sin;
+                self.enter(t.id, stamp_s, guess, range - self.x[KAPPA] * theta_sin);
+            }
+            let k = self.index[&t.id];
+            let b = self.block(k);
+            let tau = stamp_s - self.slots[k].1.t0;
+            let basis = [1.0, tau, tau * tau];
+            let modelled = |x: &DVector<f64>| {
+                basis
+                    .iter()
+                    .enumerate()
+                    .map(|(i, e)| e * x[b + 1 + i])
+                    .sum::<f64>()
+                    + x[KAPPA] * theta_sin
+            };
+            let edge = rig.edge_weight(obs.left.u, obs.left.v);
+            if edge < 0.05 {
+                continue;
+            }
+            // Range from the disparity: f(τ) = range.
+            let z = p[2];
+            let sigma_f = (z * z * self.settings.disparity_sigma / (rig.focal_px * rig.baseline_m))
+                .max(0.01)
+                / edge;
+            let mut range_row: Vec<(usize, f64)> = basis
+                .iter()
+                .enumerate()
+                .map(|(i, e)| (b + 1 + i, *e))
+                .collect();
+            range_row.push((KAPPA, theta_sin));
+            // Rigid body: 0 = H − d − h(ray, f) − β·sin ε.
+            let slope = look.slope();
+            let mut height_row: Vec<(usize, f64)> = vec![(b, 1.0), (D, -1.0)];
+            height_row.extend(basis.iter().enumerate().map(|(i, e)| (b + 1 + i, -slope * e)));
+            height_row.push((KAPPA, -slope * theta_sin));
+            let sigma_h = z * self.settings.pixel_sigma / rig.focal_px / edge;
+            let height_innovation = |x: &DVector<f64>| {
+                let f_hat = modelled(x);
+                -(x[b] - x[D] - look.height(f_hat) - beta * look.depression_sin)
+            };
+            if self.settings.attitude.is_some() {
+                let f_hat = modelled(&self.x);
+                let eps = 1e-6;
+                for (axis, j) in [(0usize, PITCH), (1, ROLL)] {
+                    let mut dd = d_hat;
+                    dd[axis] += eps;
+                    let h = Look::new(p, &self.corrected(attitude, dd), rig).height(f_hat);
+                    height_row.push((j, -(h - look.height(f_hat)) / eps));
+                }
+            }
+            // Both must pass the gate before either is used.
+            let range_innovation = range - modelled(&self.x);
+            let (ph_f, s_f) = self.project(&range_row, sigma_f * sigma_f);
+            let s_h = self.project(&height_row, sigma_h * sigma_h).1;
+            if self.gated(range_innovation, s_f) || self.gated(height_innovation(&self.x), s_h) {
+                self.gated += 1;
+                self.slots[k].1.strikes += 1;
+                if self.slots[k].1.strikes >= self.settings.strikes {
+                    self.remove_slot(k);
+                    self.rebuild_index();
+                }
+                continue;
+            }
+            self.slots[k].1.strikes = 0;
+            self.apply(&ph_f, s_f, range_innovation);
+            let (ph_h, s_h) = self.project(&height_row, sigma_h * sigma_h);
+            let innovation = height_innovation(&self.x);
+            self.apply(&ph_h, s_h, innovation);
+            measured.insert(t.id);
+        }
+        // Keep P symmetric against round-off.
+        let sym = (&self.p + self.p.transpose()) * 0.5;
+        self.p = sym;
+        if measured.is_empty() {
+            flags.marker_lost = true;
+        } else {
+            self.last_measured = Some(stamp_s);
+        }
+        if !measured.is_empty() && !self.behind.is_empty() && measured != self.behind {
+            flags.handover = true;
+        }
+        if !measured.is_empty() {
+            self.behind = measured;
+        }
+        let fresh = self
+            .last_measured
+            .is_some_and(|t| stamp_s - t <= self.settings.coast_s);
+        (fresh.then(|| self.x[D]), flags)
+    }
+}
