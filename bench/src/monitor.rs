@@ -14,7 +14,7 @@ use bumpstop_sensors::messages::{CameraInfo, Image, Imu, decode};
 use bumpstop_sensors::topics::Topics;
 use serde::Serialize;
 
-use crate::decoupling::{FilterSettings, Flags, MarkerFilter, Paper, RigGeometry};
+use crate::decoupling::{AttitudeCorrection, FilterSettings, Flags, MarkerFilter, Paper, RigGeometry};
 use crate::sync::{AttitudeAt, AttitudeTrack, Paired, StereoPairer};
 use crate::vision::tracking::{Tracker, TrackerSettings};
 use crate::vision::{Blob, MarkerSettings, StereoRig, detect};
@@ -22,6 +22,9 @@ use crate::vision::{Blob, MarkerSettings, StereoRig, detect};
 /// The IMU attitude's tilt error the `vision` method assumes when the IMU does not give its
 /// orientation covariance, rad (about 0.6°, a consumer MEMS attitude filter in motion).
 pub const DEFAULT_TILT_SIGMA_RAD: f64 = 0.01;
+
+/// How slowly the IMU's tilt error changes, s (an attitude filter's tilt time constant).
+pub const TILT_CORRELATION_S: f64 = 5.0;
 
 /// How long a stereo pair waits for the IMU to pass its stamp (in sensor time of newer frames).
 pub const IMU_WAIT_NS: u64 = 100_000_000;
@@ -70,6 +73,9 @@ pub struct Monitor {
     tracker: Tracker,
     exact: MarkerFilter,
     paper: Paper,
+    /// `vision`: the IMU attitude corrected by the markers' disagreement, then the `exact`
+    /// filter on it.
+    vision_attitude: AttitudeCorrection,
     vision: MarkerFilter,
     newest_frame_ns: u64,
     /// Stamp of the last frame decoupled (the accelerometer is integrated from there).
@@ -102,7 +108,8 @@ impl Monitor {
             tracker: Tracker::new(TrackerSettings::default()),
             exact: MarkerFilter::new(FilterSettings::default()),
             paper: Paper::default(),
-            vision: MarkerFilter::new(FilterSettings::vision(DEFAULT_TILT_SIGMA_RAD)),
+            vision_attitude: AttitudeCorrection::new(DEFAULT_TILT_SIGMA_RAD, TILT_CORRELATION_S),
+            vision: MarkerFilter::new(FilterSettings::default()),
             newest_frame_ns: 0,
             last_frame_ns: None,
             counts: Counts::default(),
@@ -114,15 +121,9 @@ impl Monitor {
     /// `vision` method's attitude error model before it starts.
     fn tilt_sigma(&mut self, covariance: &[f64; 9]) {
         let (pitch, roll) = (covariance[0], covariance[4]);
-        let started = self.vision.started();
-        if let Some(model) = self.vision.settings.attitude.as_mut()
-            && pitch.is_finite()
-            && roll.is_finite()
-            && pitch > 0.0
-            && roll > 0.0
-            && !started
+        if pitch.is_finite() && roll.is_finite() && pitch > 0.0 && roll > 0.0 && !self.vision.started()
         {
-            model.sigma_rad = pitch.max(roll).sqrt();
+            self.vision_attitude = AttitudeCorrection::new(pitch.max(roll).sqrt(), TILT_CORRELATION_S);
         }
     }
 
@@ -311,9 +312,18 @@ impl Monitor {
                     .and_then(|t0| self.attitude.vertical_motion(t0, w.stamp_ns));
                 self.last_frame_ns = Some(w.stamp_ns);
                 let tracks = &self.tracker.tracks;
+                self.vision_attitude.predict(stamp_s);
+                let predicted = self.vision_attitude.apply(&q);
+                if let Some((delta, covariance)) =
+                    self.vision
+                        .agreement(stamp_s, tracks, &seen, &predicted, &geometry)
+                {
+                    self.vision_attitude.update(delta, covariance);
+                }
+                let qv = self.vision_attitude.apply(&q);
                 let (v, _) = self
                     .vision
-                    .update(stamp_s, tracks, &seen, &q, motion, &geometry);
+                    .update(stamp_s, tracks, &seen, &qv, motion, &geometry);
                 let (e, fe) = self
                     .exact
                     .update(stamp_s, tracks, &seen, &q, motion, &geometry);

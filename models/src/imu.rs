@@ -186,6 +186,19 @@ impl ImuNoiseSpec {
         })
     }
 
+    /// The attitude filter's tilt (pitch, roll) accuracy the IMU states in its messages, rad:
+    /// ideal 1e-5 rad (exact but for interpolation); consumer MEMS 0.5°, tactical 0.05°, the
+    /// order of such units' dynamic attitude accuracy (our filter's tilt error over a 70 mm
+    /// bump measured ≈ 0.5° with the consumer figures).
+    pub fn tilt_sigma_rad(&self) -> f64 {
+        let deg = std::f64::consts::PI / 180.0;
+        match self.profile {
+            _ if self.is_ideal() => 1e-5,
+            ImuProfile::Tactical => 0.05 * deg,
+            ImuProfile::Consumer | ImuProfile::Ideal => 0.5 * deg,
+        }
+    }
+
     pub fn is_ideal(&self) -> bool {
         self.gyro.is_zero() && self.accel.is_zero()
     }

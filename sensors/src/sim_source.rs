@@ -39,6 +39,8 @@ pub struct SimSource {
     step: usize,
     steps: usize,
     imu: Vec<ImuSample>,
+    /// Orientation covariance published with each IMU sample (tilt known, yaw unknown).
+    orientation_covariance: [f64; 9],
     /// Stereo pairs and IMU samples produced so far.
     pub frames: u64,
     pub imu_samples: u64,
@@ -87,6 +89,10 @@ impl SimSource {
             step: 0,
             steps: scenario.steps(),
             imu: Vec::new(),
+            orientation_covariance: {
+                let tilt = scenario.imu.tilt_sigma_rad().powi(2);
+                [tilt, 0.0, 0.0, 0.0, tilt, 0.0, 0.0, 0.0, 1e6]
+            },
             frames: 0,
             imu_samples: 0,
         })
@@ -140,7 +146,7 @@ impl SimSource {
             let msg = Imu {
                 header: header(s.time_s, FRAME_IMU),
                 orientation: Quaternion { x, y, z, w },
-                orientation_covariance: [0.0; 9],
+                orientation_covariance: self.orientation_covariance,
                 angular_velocity: Vector3 {
                     x: gx,
                     y: gy,

@@ -2,9 +2,7 @@
 //! the markers it sees.
 //!
 //! State: the rig's displacement `d` and vertical velocity `v`, the accelerometer's vertical
-//! bias, the rig's fore-aft shift per unit sine of pitch `κ`, with `vision`
-//! the IMU attitude's pitch and roll error (a Gauss–Markov process: slow, bounded), and per
-//! marker in view its fixed height `H` and the coefficients of its forward range
+//! bias, the rig's fore-aft shift per unit sine of pitch `κ`, and per marker in view its fixed height `H` and the coefficients of its forward range
 //! `f(τ) = a + b·τ + c·τ² + κ·sin θ` (τ from its first frame).
 //!
 //! Between frames `d` and `v` follow the accelerometer's world-vertical acceleration; each
@@ -15,26 +13,22 @@
 //! (ε the line of sight's depression; β from the cone's shape, [`ConeTip::centroid_drop_m`]:
 //! left out, each marker's height sinks ≈ 1.5 mm along its track and the output drifts). A new marker enters with an unknown height, which co-visibility with the
 //! others fixes, so hand-over has no step; a marker leaving is marginalised (its rows are
-//! dropped). Everything is linear except `h`'s dependence on the attitude correction, which is
-//! linearised at the current estimate (an extended filter).
+//! dropped). Everything is linear.
+//!
+//! `vision` runs the same filter on an attitude corrected by [`AttitudeCorrection`]: per frame,
+//! the pitch and roll that make the settled markers agree (a rotation moves each marker's height
+//! by its range times the angle, a translation all alike; the displacement is eliminated per
+//! frame, so only markers at several depths inform it), smoothed as a slow, bounded error of
+//! the IMU's (Gauss–Markov) that starts at zero: what the markers cannot see stays the IMU's.
 
 use std::collections::{BTreeSet, HashMap};
 
-use nalgebra::{DMatrix, DVector, UnitQuaternion, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix2, UnitQuaternion, Vector2, Vector3};
 
 use super::{Flags, RigGeometry, pitch_up};
 use crate::sync::VerticalMotion;
 use crate::vision::ConeTip;
 use crate::vision::tracking::Track;
-
-/// The IMU attitude's error, as `vision` models it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AttitudeErrorModel {
-    /// Stationary standard deviation of the pitch and roll errors, rad.
-    pub sigma_rad: f64,
-    /// Correlation time, s.
-    pub correlation_s: f64,
-}
 
 /// Filter settings; noise figures measured on rendered runs (see the README).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -55,10 +49,9 @@ pub struct FilterSettings {
     pub centroid_drop_m: f64,
     /// Prior standard deviation of κ, m.
     pub pitch_shift_sigma: f64,
-    /// `Some` to estimate the IMU attitude's error from the markers (`vision`).
-    pub attitude: Option<AttitudeErrorModel>,
-    /// Frames a track needs before it is used.
+    /// Frames a track needs before it is used, and before it informs the attitude correction.
     pub min_frames: u64,
+    pub settle_frames: u64,
     /// A marker whose range or height is further than this many standard deviations from the
     /// prediction is skipped for the frame (a stereo mismatch, a track that jumped to another
     /// cone) ...
@@ -77,27 +70,14 @@ impl Default for FilterSettings {
             accel_noise: 0.002,
             free_accel_noise: 3.0,
             bias_walk: 1e-3,
-            bias_sigma: 0.05,
+            bias_sigma: 0.01,
             centroid_drop_m: ConeTip::default().centroid_drop_m(),
             pitch_shift_sigma: 1.0,
-            attitude: None,
             min_frames: 3,
+            settle_frames: 30,
             gate_sigmas: 6.0,
             strikes: 3,
             coast_s: 0.5,
-        }
-    }
-}
-
-impl FilterSettings {
-    /// `vision`: the attitude error estimated, for an IMU whose tilt error is about `sigma_rad`.
-    pub fn vision(sigma_rad: f64) -> Self {
-        Self {
-            attitude: Some(AttitudeErrorModel {
-                sigma_rad,
-                correlation_s: 10.0,
-            }),
-            ..Self::default()
         }
     }
 }
@@ -107,8 +87,7 @@ const D: usize = 0;
 const V: usize = 1;
 const BIAS: usize = 2;
 const KAPPA: usize = 3;
-const PITCH: usize = 4;
-const ROLL: usize = 5;
+const GLOBALS: usize = 4;
 /// Per marker: H, a, b, c.
 const PER_MARKER: usize = 4;
 
@@ -118,6 +97,72 @@ struct Slot {
     t0: f64,
     /// Frames in a row its measurements failed the gate.
     strikes: u32,
+    /// Frames it was measured in.
+    frames: u64,
+}
+
+/// `attitude` turned by a pitch (nose up) and roll (left side up) correction, rad.
+fn corrected(attitude: &UnitQuaternion<f64>, d: [f64; 2]) -> UnitQuaternion<f64> {
+    attitude * UnitQuaternion::from_euler_angles(d[1], -d[0], 0.0)
+}
+
+/// The IMU attitude's pitch and roll error, as `vision` estimates it: a Gauss–Markov process
+/// (bounded by `sigma_rad`, correlated over `correlation_s`) starting at zero, updated by
+/// [`MarkerFilter::agreement`] each frame.
+#[derive(Debug, Clone)]
+pub struct AttitudeCorrection {
+    pub sigma_rad: f64,
+    pub correlation_s: f64,
+    delta: Vector2<f64>,
+    p: Matrix2<f64>,
+    last_stamp: Option<f64>,
+}
+
+impl AttitudeCorrection {
+    pub fn new(sigma_rad: f64, correlation_s: f64) -> Self {
+        Self {
+            sigma_rad,
+            correlation_s,
+            delta: Vector2::zeros(),
+            p: Matrix2::identity() * sigma_rad * sigma_rad,
+            last_stamp: None,
+        }
+    }
+
+    /// The correction now (pitch nose up, roll left side up), rad.
+    pub fn correction(&self) -> [f64; 2] {
+        [self.delta[0], self.delta[1]]
+    }
+
+    /// Moves the estimate on to `stamp_s`.
+    pub fn predict(&mut self, stamp_s: f64) {
+        if let Some(t) = self.last_stamp {
+            let phi = (-(stamp_s - t).max(0.0) / self.correlation_s).exp();
+            self.delta *= phi;
+            self.p = self.p * phi * phi
+                + Matrix2::identity() * self.sigma_rad.powi(2) * (1.0 - phi * phi);
+        }
+        self.last_stamp = Some(stamp_s);
+    }
+
+    /// `attitude` corrected.
+    pub fn apply(&self, attitude: &UnitQuaternion<f64>) -> UnitQuaternion<f64> {
+        corrected(attitude, self.correction())
+    }
+
+    /// Takes a further correction `relative` (measured on the corrected attitude) with its
+    /// covariance.
+    pub fn update(&mut self, relative: Vector2<f64>, covariance: Matrix2<f64>) {
+        let Some(gain) = (self.p + covariance)
+            .try_inverse()
+            .map(|s| self.p * s)
+        else {
+            return;
+        };
+        self.delta += gain * relative;
+        self.p = (Matrix2::identity() - gain) * self.p;
+        self.p = (self.p + self.p.transpose()) * 0.5;
+    }
 }
 
 /// What one frame says about a marker, under an attitude.
@@ -197,40 +242,16 @@ impl MarkerFilter {
         self.last_stamp.is_some()
     }
 
-    fn globals(&self) -> usize {
-        if self.settings.attitude.is_some() { 6 } else { 4 }
-    }
-
-    /// The attitude correction estimated now (pitch nose up, roll), rad.
-    pub fn attitude_correction(&self) -> [f64; 2] {
-        if self.settings.attitude.is_some() && !self.x.is_empty() {
-            [self.x[PITCH], self.x[ROLL]]
-        } else {
-            [0.0; 2]
-        }
-    }
-
-    fn corrected(&self, attitude: &UnitQuaternion<f64>, d: [f64; 2]) -> UnitQuaternion<f64> {
-        if self.settings.attitude.is_none() {
-            return *attitude;
-        }
-        attitude * UnitQuaternion::from_euler_angles(d[1], -d[0], 0.0)
-    }
-
     fn start(&mut self) {
         let s = &self.settings;
-        let n = self.globals();
-        self.x = DVector::zeros(n);
-        let mut var = vec![
+        self.x = DVector::zeros(GLOBALS);
+        let var = [
             1e-12,
             0.01f64.powi(2),
             s.bias_sigma.powi(2),
             s.pitch_shift_sigma.powi(2),
         ];
-        if let Some(a) = s.attitude {
-            var.extend([a.sigma_rad.powi(2); 2]);
-        }
-        self.p = DMatrix::from_diagonal(&DVector::from_vec(var));
+        self.p = DMatrix::from_diagonal(&DVector::from_row_slice(&var));
         self.slots.clear();
         self.index.clear();
     }
@@ -245,7 +266,7 @@ impl MarkerFilter {
     }
 
     fn block(&self, k: usize) -> usize {
-        self.globals() + PER_MARKER * k
+        GLOBALS + PER_MARKER * k
     }
 
     /// Drops the markers no longer tracked (marginalising them out).
@@ -278,13 +299,40 @@ impl MarkerFilter {
         let mut x = self.x.clone().resize_vertically(n + PER_MARKER, 0.0);
         x[n] = height_guess;
         x[n + 1] = range_guess;
+        // Every marker closes in at the car's speed: a new one starts from what the others
+        // say of it (weighted by their certainty), if they know.
+        let mut sd = [1.0, 5.0, 30.0, 3.0];
+        let (mut num, mut den) = ([0.0; 2], [0.0; 2]);
+        for k in 0..self.slots.len() {
+            let b = self.block(k);
+            for i in 0..2 {
+                let var = self.p[(b + 2 + i, b + 2 + i)];
+                if var < 1.0 {
+                    num[i] += self.x[b + 2 + i] / var;
+                    den[i] += 1.0 / var;
+                }
+            }
+        }
+        for i in 0..2 {
+            if den[i] > 0.0 {
+                x[n + 2 + i] = num[i] / den[i];
+                sd[2 + i] = [2.0, 1.0][i];
+            }
+        }
         let mut p = self.p.clone().resize(n + PER_MARKER, n + PER_MARKER, 0.0);
-        for (i, sd) in [1.0, 5.0, 30.0, 3.0].into_iter().enumerate() {
+        for (i, sd) in sd.into_iter().enumerate() {
             p[(n + i, n + i)] = sd * sd;
         }
         self.x = x;
         self.p = p;
-        self.slots.push((id, Slot { t0, strikes: 0 }));
+        self.slots.push((
+            id,
+            Slot {
+                t0,
+                strikes: 0,
+                frames: 0,
+            },
+        ));
         self.index.insert(id, self.slots.len() - 1);
     }
 
@@ -303,24 +351,12 @@ impl MarkerFilter {
             f[(D, BIAS)] = -dt * dt / 2.0;
             f[(V, BIAS)] = -dt;
         }
-        let phi = s
-            .attitude
-            .map(|a| (-dt / a.correlation_s).exp())
-            .unwrap_or(1.0);
-        if s.attitude.is_some() {
-            f[(PITCH, PITCH)] = phi;
-            f[(ROLL, ROLL)] = phi;
-        }
         let x = &self.x;
         let mut nx = x.clone();
         nx[D] = x[D] + dt * x[V] + dd + f[(D, BIAS)] * x[BIAS];
         nx[V] = x[V] + dv + f[(V, BIAS)] * x[BIAS];
-        if s.attitude.is_some() {
-            nx[PITCH] *= phi;
-            nx[ROLL] *= phi;
-        }
         // Only the global rows and columns change: P ← F P Fᵀ on them.
-        let g = self.globals();
+        let g = GLOBALS;
         let fg = f.view((0, 0), (g, g)).into_owned();
         let top = &fg * self.p.view((0, 0), (g, n));
         let mut p = self.p.clone();
@@ -332,11 +368,6 @@ impl MarkerFilter {
         p[(V, D)] += q * dt * dt / 2.0;
         p[(V, V)] += q * dt;
         p[(BIAS, BIAS)] += s.bias_walk.powi(2) * dt;
-        if let Some(a) = s.attitude {
-            let w = a.sigma_rad.powi(2) * (1.0 - phi * phi);
-            p[(PITCH, PITCH)] += w;
-            p[(ROLL, ROLL)] += w;
-        }
         self.x = nx;
         self.p = p;
     }
@@ -361,6 +392,70 @@ impl MarkerFilter {
         self.x.axpy(innovation, &k, 1.0);
         self.p.ger(-1.0, &k, ph, 1.0);
     }
+
+    /// The pitch and roll correction (nose up, left side up; rad) of `attitude` that makes the
+    /// settled markers seen now agree, with its covariance — the displacement eliminated, so
+    /// only their spread in range and sideways informs it. `None` with fewer than
+    /// [`Self::AGREEING_MARKERS`] of them or no spread.
+    pub fn agreement(
+        &self,
+        stamp_s: f64,
+        tracks: &[Track],
+        seen_now: &BTreeSet<u64>,
+        attitude: &UnitQuaternion<f64>,
+        rig: &RigGeometry,
+    ) -> Option<(Vector2<f64>, Matrix2<f64>)> {
+        let theta_sin = pitch_up(attitude).sin();
+        let beta = self.settings.centroid_drop_m;
+        let eps = 1e-6;
+        // (y, ∂y/∂δ, weight) per marker: y = H − h − β·sin ε, which is d for every marker.
+        let mut rows: Vec<(f64, Vector2<f64>, f64)> = Vec::new();
+        for t in tracks.iter().filter(|t| seen_now.contains(&t.id)) {
+            let Some(&k) = self.index.get(&t.id) else {
+                continue;
+            };
+            let obs = t.last().marker;
+            if self.slots[k].1.frames < self.settings.settle_frames
+                || rig.clipped(&obs.left)
+                || rig.clipped(&obs.right)
+            {
+                continue;
+            }
+            let b = self.block(k);
+            let tau = stamp_s - self.slots[k].1.t0;
+            let f = self.x[b + 1] + self.x[b + 2] * tau + self.x[b + 3] * tau * tau
+                + self.x[KAPPA] * theta_sin;
+            let y = |q: &UnitQuaternion<f64>| {
+                let look = Look::new(obs.position_m, q, rig);
+                self.x[b] - look.height(f) - beta * look.depression_sin
+            };
+            let y0 = y(attitude);
+            let j = Vector2::new(
+                (y(&corrected(attitude, [eps, 0.0])) - y0) / eps,
+                (y(&corrected(attitude, [0.0, eps])) - y0) / eps,
+            );
+            let z = obs.position_m[2];
+            let sigma = z * self.settings.pixel_sigma / rig.focal_px;
+            rows.push((y0, j, 1.0 / (sigma * sigma + self.p[(b, b)])));
+        }
+        if rows.len() < Self::AGREEING_MARKERS {
+            return None;
+        }
+        let wsum: f64 = rows.iter().map(|r| r.2).sum();
+        let y_mean = rows.iter().map(|r| r.0 * r.2).sum::<f64>() / wsum;
+        let j_mean = rows.iter().map(|r| r.1 * r.2).sum::<Vector2<f64>>() / wsum;
+        let (mut a, mut g) = (Matrix2::zeros(), Vector2::zeros());
+        for (y, j, w) in &rows {
+            let dj = j - j_mean;
+            a += dj * dj.transpose() * *w;
+            g += dj * (y - y_mean) * *w;
+        }
+        let cov = a.try_inverse()?;
+        Some((-(cov * g), cov))
+    }
+
+    /// Settled markers needed for [`Self::agreement`].
+    pub const AGREEING_MARKERS: usize = 4;
 
     /// The displacement at `stamp_s` from this frame's tracks (those seen in it), the IMU
     /// attitude at the frame's stamp and the accelerometer's motion since the previous frame.
@@ -399,9 +494,7 @@ impl MarkerFilter {
         for t in usable {
             let obs = t.last().marker;
             let p = obs.position_m;
-            let d_hat = self.attitude_correction();
-            let q = self.corrected(attitude, d_hat);
-            let look = Look::new(p, &q, rig);
+            let look = Look::new(p, attitude, rig);
             let range = p[2] * look.ray_forward + look.eye_forward;
             if !self.index.contains_key(&t.id) {
                 let guess = self.x[D] + look.height(range) + beta * look.depression_sin;
@@ -444,16 +537,6 @@ impl MarkerFilter {
                 let f_hat = modelled(x);
                 -(x[b] - x[D] - look.height(f_hat) - beta * look.depression_sin)
             };
-            if self.settings.attitude.is_some() {
-                let f_hat = modelled(&self.x);
-                let eps = 1e-6;
-                for (axis, j) in [(0usize, PITCH), (1, ROLL)] {
-                    let mut dd = d_hat;
-                    dd[axis] += eps;
-                    let h = Look::new(p, &self.corrected(attitude, dd), rig).height(f_hat);
-                    height_row.push((j, -(h - look.height(f_hat)) / eps));
-                }
-            }
             // Both must pass the gate before either is used.
             let range_innovation = range - modelled(&self.x);
             let (ph_f, s_f) = self.project(&range_row, sigma_f * sigma_f);
@@ -468,6 +551,7 @@ impl MarkerFilter {
                 continue;
             }
             self.slots[k].1.strikes = 0;
+            self.slots[k].1.frames += 1;
             self.apply(&ph_f, s_f, range_innovation);
             let (ph_h, s_h) = self.project(&height_row, sigma_h * sigma_h);
             let innovation = height_innovation(&self.x);
