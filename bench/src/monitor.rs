@@ -14,7 +14,9 @@ use bumpstop_sensors::messages::{CameraInfo, Image, Imu, decode};
 use bumpstop_sensors::topics::Topics;
 use serde::Serialize;
 
-use crate::decoupling::{AttitudeCorrection, FilterSettings, Flags, MarkerFilter, Paper, RigGeometry};
+use crate::decoupling::{
+    AttitudeCorrection, FilterSettings, Flags, MarkerFilter, Paper, RigGeometry,
+};
 use crate::sync::{AttitudeAt, AttitudeTrack, Paired, StereoPairer};
 use crate::vision::tracking::{Tracker, TrackerSettings};
 use crate::vision::{Blob, MarkerSettings, StereoRig, detect};
@@ -25,6 +27,10 @@ pub const DEFAULT_TILT_SIGMA_RAD: f64 = 0.01;
 
 /// How slowly the IMU's tilt error changes, s (an attitude filter's tilt time constant).
 pub const TILT_CORRELATION_S: f64 = 5.0;
+
+/// Frames over which the markers' agreement errors are correlated (a marker's centroid error
+/// changes as it crosses pixel rows: seconds); the per-frame covariance is scaled by it.
+pub const AGREEMENT_CORRELATED_FRAMES: f64 = 300.0;
 
 /// How long a stereo pair waits for the IMU to pass its stamp (in sensor time of newer frames).
 pub const IMU_WAIT_NS: u64 = 100_000_000;
@@ -121,9 +127,14 @@ impl Monitor {
     /// `vision` method's attitude error model before it starts.
     fn tilt_sigma(&mut self, covariance: &[f64; 9]) {
         let (pitch, roll) = (covariance[0], covariance[4]);
-        if pitch.is_finite() && roll.is_finite() && pitch > 0.0 && roll > 0.0 && !self.vision.started()
+        if pitch.is_finite()
+            && roll.is_finite()
+            && pitch > 0.0
+            && roll > 0.0
+            && !self.vision.started()
         {
-            self.vision_attitude = AttitudeCorrection::new(pitch.max(roll).sqrt(), TILT_CORRELATION_S);
+            self.vision_attitude =
+                AttitudeCorrection::new(pitch.max(roll).sqrt(), TILT_CORRELATION_S);
         }
     }
 
@@ -179,8 +190,7 @@ impl Monitor {
                         imu.header.stamp.nanoseconds(),
                         [o.w, o.x, o.y, o.z],
                         [a.x, a.y, a.z],
-                    )
-                    {
+                    ) {
                         self.counts.imu += 1;
                     } else {
                         self.refuse(topic, "attitude is not a rotation (NaN or zero quaternion)");
@@ -314,11 +324,14 @@ impl Monitor {
                 let tracks = &self.tracker.tracks;
                 self.vision_attitude.predict(stamp_s);
                 let predicted = self.vision_attitude.apply(&q);
-                if let Some((delta, covariance)) =
-                    self.vision
-                        .agreement(stamp_s, tracks, &seen, &predicted, &geometry)
+                if let Some((delta, covariance)) = self
+                    .vision
+                    .agreement(stamp_s, tracks, &seen, &predicted, &geometry)
                 {
-                    self.vision_attitude.update(delta, covariance);
+                    // The markers' errors persist over hundreds of frames: one frame's
+                    // agreement is worth far less than its formal covariance says.
+                    self.vision_attitude
+                        .update(delta, covariance * AGREEMENT_CORRELATED_FRAMES);
                 }
                 let qv = self.vision_attitude.apply(&q);
                 let (v, _) = self

@@ -48,10 +48,15 @@ fn demo_runs_the_bump_through_the_bus_and_the_monitor_at_three_speeds() {
     for r in runs {
         let truth = r["truth_peak_mm"].as_f64().unwrap();
         assert!(truth > quasi_static && truth < 70.0, "{r}");
-        // Regression guard on today's figures (the target is 1 mm / 0.5 mm).
-        let exact = &r["methods"]["exact"];
-        assert!(exact["peak_error_mm"].as_f64().unwrap().abs() < 3.0, "{r}");
-        assert!(exact["rms_error_mm"].as_f64().unwrap() < 3.0, "{r}");
+        // The target with the ideal IMU: peak error ≤ 1 mm, RMS ≤ 0.5 mm.
+        for method in ["exact", "vision"] {
+            let m = &r["methods"][method];
+            assert!(
+                m["peak_error_mm"].as_f64().unwrap().abs() <= 1.0,
+                "{method}: {r}"
+            );
+            assert!(m["rms_error_mm"].as_f64().unwrap() <= 0.5, "{method}: {r}");
+        }
         assert!(
             r["methods"]["paper"]["rms_error_mm"].as_f64().is_some(),
             "{r}"

@@ -153,10 +153,7 @@ impl AttitudeCorrection {
     /// Takes a further correction `relative` (measured on the corrected attitude) with its
     /// covariance.
     pub fn update(&mut self, relative: Vector2<f64>, covariance: Matrix2<f64>) {
-        let Some(gain) = (self.p + covariance)
-            .try_inverse()
-            .map(|s| self.p * s)
-        else {
+        let Some(gain) = (self.p + covariance).try_inverse().map(|s| self.p * s) else {
             return;
         };
         self.delta += gain * relative;
@@ -423,7 +420,9 @@ impl MarkerFilter {
             }
             let b = self.block(k);
             let tau = stamp_s - self.slots[k].1.t0;
-            let f = self.x[b + 1] + self.x[b + 2] * tau + self.x[b + 3] * tau * tau
+            let f = self.x[b + 1]
+                + self.x[b + 2] * tau
+                + self.x[b + 3] * tau * tau
                 + self.x[KAPPA] * theta_sin;
             let y = |q: &UnitQuaternion<f64>| {
                 let look = Look::new(obs.position_m, q, rig);
@@ -530,7 +529,12 @@ impl MarkerFilter {
             // Rigid body: 0 = H − d − h(ray, f) − β·sin ε.
             let slope = look.slope();
             let mut height_row: Vec<(usize, f64)> = vec![(b, 1.0), (D, -1.0)];
-            height_row.extend(basis.iter().enumerate().map(|(i, e)| (b + 1 + i, -slope * e)));
+            height_row.extend(
+                basis
+                    .iter()
+                    .enumerate()
+                    .map(|(i, e)| (b + 1 + i, -slope * e)),
+            );
             height_row.push((KAPPA, -slope * theta_sin));
             let sigma_h = z * self.settings.pixel_sigma / rig.focal_px / edge;
             let height_innovation = |x: &DVector<f64>| {
