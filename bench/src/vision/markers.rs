@@ -3,9 +3,12 @@
 //! marker is the area centroid of its orange tip — the component directly above the band — in
 //! pixel coordinates with pixel centres at integers (the convention of CameraInfo).
 //!
-//! The threshold is one pass over the RGB bytes in Rust: a cone's orange keeps its hue under any
+//! The threshold is a test on the RGB bytes in Rust: a cone's orange keeps its hue under any
 //! lighting (g/r ≈ 0.42, b ≈ 0), which excludes the yellow bump, the white band, road, grass and
-//! sky; that is several times cheaper than converting the frame to HSV first.
+//! sky; that is several times cheaper than converting the frame to HSV first. A coarse pass
+//! (every second pixel of every second row) finds the 16-pixel tiles that hold orange; only
+//! they get the full-resolution mask, and morphology and components run per region of such
+//! tiles (1.05 → 0.4 ms an image; same blobs).
 
 use opencv::core::{self, Mat, Size};
 use opencv::imgproc;
@@ -148,6 +151,129 @@ pub fn orange_mask(rgb: &[u8], width: u32, height: u32) -> Result<Vec<u8>, Visio
         .collect())
 }
 
+/// Side of the tiles the coarse search marks, pixels.
+const TILE: usize = 16;
+
+/// The orange mask where it matters and the regions (rows r0..r1, columns c0..c1) that hold
+/// orange. A coarse pass tests every second pixel of every second row (any blob the 3×3
+/// opening keeps is at least 3 pixels across, so it is hit) and marks 16-pixel tiles; the
+/// marked tiles and their neighbours get the full-resolution mask, and each connected group of
+/// them is one region, at least a tile of non-orange margin around every hit. Elsewhere the
+/// mask is 0, as the full test would leave it.
+#[allow(clippy::type_complexity)]
+fn orange_regions(
+    rgb: &[u8],
+    width: u32,
+    height: u32,
+) -> Result<(Vec<u8>, Vec<[usize; 4]>), VisionError> {
+    let (w, h) = (width as usize, height as usize);
+    let expected = w * h * 3;
+    if rgb.len() != expected {
+        return Err(VisionError::Size {
+            width,
+            height,
+            bytes: rgb.len(),
+            expected,
+        });
+    }
+    let (tw, th) = (w.div_ceil(TILE), h.div_ceil(TILE));
+    let mut hit = vec![false; tw * th];
+    for v in (0..h).step_by(2) {
+        let row = &rgb[v * w * 3..(v + 1) * w * 3];
+        for u in (0..w).step_by(2) {
+            let p = &row[u * 3..u * 3 + 3];
+            if is_orange(p[0], p[1], p[2]) {
+                hit[(v / TILE) * tw + u / TILE] = true;
+            }
+        }
+    }
+    // Grow by a tile, then fill the mask there.
+    let mut marked = vec![false; tw * th];
+    for ty in 0..th {
+        for tx in 0..tw {
+            if hit[ty * tw + tx] {
+                for y in ty.saturating_sub(1)..(ty + 2).min(th) {
+                    for x in tx.saturating_sub(1)..(tx + 2).min(tw) {
+                        marked[y * tw + x] = true;
+                    }
+                }
+            }
+        }
+    }
+    let mut mask = vec![0u8; w * h];
+    for ty in 0..th {
+        for tx in 0..tw {
+            if !marked[ty * tw + tx] {
+                continue;
+            }
+            let (u0, u1) = (tx * TILE, ((tx + 1) * TILE).min(w));
+            for v in ty * TILE..((ty + 1) * TILE).min(h) {
+                let src = &rgb[(v * w + u0) * 3..(v * w + u1) * 3];
+                let dst = &mut mask[v * w + u0..v * w + u1];
+                for (m, p) in dst.iter_mut().zip(src.chunks_exact(3)) {
+                    *m = if is_orange(p[0], p[1], p[2]) { 255 } else { 0 };
+                }
+            }
+        }
+    }
+    // Connected groups of marked tiles, as pixel rectangles.
+    let mut seen = vec![false; tw * th];
+    let mut regions = Vec::new();
+    for start in 0..tw * th {
+        if !marked[start] || seen[start] {
+            continue;
+        }
+        let (mut x0, mut x1, mut y0, mut y1) = (tw, 0, th, 0);
+        let mut stack = vec![start];
+        seen[start] = true;
+        while let Some(i) = stack.pop() {
+            let (x, y) = (i % tw, i / tw);
+            (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
+            for (dx, dy) in (-1i64..=1).flat_map(|dx| (-1i64..=1).map(move |dy| (dx, dy))) {
+                let (nx, ny) = (x as i64 + dx, y as i64 + dy);
+                if nx < 0 || ny < 0 || nx >= tw as i64 || ny >= th as i64 {
+                    continue;
+                }
+                let j = ny as usize * tw + nx as usize;
+                if marked[j] && !seen[j] {
+                    seen[j] = true;
+                    stack.push(j);
+                }
+            }
+        }
+        regions.push([
+            y0 * TILE,
+            ((y1 + 1) * TILE).min(h),
+            x0 * TILE,
+            ((x1 + 1) * TILE).min(w),
+        ]);
+    }
+    // Groups whose rectangles overlap are merged: no component is seen from two regions.
+    let overlap =
+        |a: &[usize; 4], b: &[usize; 4]| a[0] < b[1] && b[0] < a[1] && a[2] < b[3] && b[2] < a[3];
+    let mut merged = true;
+    while merged {
+        merged = false;
+        'pairs: for i in 0..regions.len() {
+            for j in i + 1..regions.len() {
+                if overlap(&regions[i], &regions[j]) {
+                    let b = regions.swap_remove(j);
+                    let a = &mut regions[i];
+                    *a = [
+                        a[0].min(b[0]),
+                        a[1].max(b[1]),
+                        a[2].min(b[2]),
+                        a[3].max(b[3]),
+                    ];
+                    merged = true;
+                    break 'pairs;
+                }
+            }
+        }
+    }
+    Ok((mask, regions))
+}
+
 /// Centroid of the mask's pixels inside `bbox` grown by a pixel sideways and upwards through
 /// the tip's thin rows (which the opening trimmed) as long as each row above has orange in the
 /// box's columns; never downwards, towards the band: the whole tip silhouette.
@@ -187,47 +313,47 @@ pub fn detect(
     height: u32,
     settings: &MarkerSettings,
 ) -> Result<Vec<Blob>, VisionError> {
-    let raw = orange_mask(rgb, width, height)?;
-    // Morphology and components only over the band of rows that holds orange at all (one
-    // pixel of margin for the opening).
+    let (raw, regions) = orange_regions(rgb, width, height)?;
     let w = width as usize;
-    let has_orange = |v: &usize| raw[v * w..(v + 1) * w].iter().any(|&m| m != 0);
-    let Some(first) = (0..height as usize).find(has_orange) else {
-        return Ok(Vec::new());
-    };
-    let last = (0..height as usize).rev().find(has_orange).unwrap_or(first);
-    let (r0, r1) = (first.saturating_sub(1), (last + 2).min(height as usize));
-    let mask = Mat::new_rows_cols_with_data((r1 - r0) as i32, width as i32, &raw[r0 * w..r1 * w])?;
     let kernel = imgproc::get_structuring_element_def(imgproc::MORPH_RECT, Size::new(3, 3))?;
-    let mut opened = Mat::default();
-    imgproc::morphology_ex_def(&mask, &mut opened, imgproc::MORPH_OPEN, &kernel)?;
-    let (mut labels, mut stats, mut centroids) = (Mat::default(), Mat::default(), Mat::default());
-    let n = imgproc::connected_components_with_stats(
-        &opened,
-        &mut labels,
-        &mut stats,
-        &mut centroids,
-        8,
-        core::CV_32S,
-    )?;
     let mut parts = Vec::new();
-    for label in 1..n {
-        let stat = |k: i32| -> Result<i32, VisionError> { Ok(*stats.at_2d::<i32>(label, k)?) };
-        let area = stat(imgproc::CC_STAT_AREA)?;
-        if area < 4 {
-            continue;
+    for [r0, r1, c0, c1] in regions {
+        let band =
+            Mat::new_rows_cols_with_data((r1 - r0) as i32, width as i32, &raw[r0 * w..r1 * w])?;
+        let mask = Mat::roi(
+            &band,
+            core::Rect::new(c0 as i32, 0, (c1 - c0) as i32, (r1 - r0) as i32),
+        )?;
+        let mut opened = Mat::default();
+        imgproc::morphology_ex_def(&mask, &mut opened, imgproc::MORPH_OPEN, &kernel)?;
+        let (mut labels, mut stats, mut centroids) =
+            (Mat::default(), Mat::default(), Mat::default());
+        let n = imgproc::connected_components_with_stats(
+            &opened,
+            &mut labels,
+            &mut stats,
+            &mut centroids,
+            8,
+            core::CV_32S,
+        )?;
+        for label in 1..n {
+            let stat = |k: i32| -> Result<i32, VisionError> { Ok(*stats.at_2d::<i32>(label, k)?) };
+            let area = stat(imgproc::CC_STAT_AREA)?;
+            if area < 4 {
+                continue;
+            }
+            parts.push(Blob {
+                u: *centroids.at_2d::<f64>(label, 0)? + c0 as f64,
+                v: *centroids.at_2d::<f64>(label, 1)? + r0 as f64,
+                area: area as u32,
+                bbox: [
+                    stat(imgproc::CC_STAT_LEFT)? + c0 as i32,
+                    stat(imgproc::CC_STAT_TOP)? + r0 as i32,
+                    stat(imgproc::CC_STAT_WIDTH)?,
+                    stat(imgproc::CC_STAT_HEIGHT)?,
+                ],
+            });
         }
-        parts.push(Blob {
-            u: *centroids.at_2d::<f64>(label, 0)?,
-            v: *centroids.at_2d::<f64>(label, 1)? + r0 as f64,
-            area: area as u32,
-            bbox: [
-                stat(imgproc::CC_STAT_LEFT)?,
-                stat(imgproc::CC_STAT_TOP)? + r0 as i32,
-                stat(imgproc::CC_STAT_WIDTH)?,
-                stat(imgproc::CC_STAT_HEIGHT)?,
-            ],
-        });
     }
     // A tip has the band's lower orange part just below it, wider, overlapping its columns.
     let tips = parts
@@ -295,6 +421,37 @@ mod tests {
             assert!((drop / e.sin() - beta).abs() < 0.05 * beta, "{e}: {drop}");
         }
         assert!((ConeTip::scaled(1.4).centroid_drop_m() - 2.0 * beta).abs() < 0.1 * beta);
+    }
+
+    #[test]
+    fn the_coarse_search_masks_every_blob_the_opening_could_keep() {
+        // Orange rectangles, 3 to 9 pixels across, anywhere (tile borders included), on grey.
+        let (w, h) = (640u32, 480u32);
+        let mut img = vec![90u8; (w * h * 3) as usize];
+        let mut state = 7u64;
+        let mut next = |n: u64| {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 33) % n
+        };
+        for _ in 0..60 {
+            let (bw, bh) = (3 + next(7) as u32, 3 + next(7) as u32);
+            let (u0, v0) = (next((w - bw) as u64) as u32, next((h - bh) as u64) as u32);
+            for v in v0..v0 + bh {
+                for u in u0..u0 + bw {
+                    img[((v * w + u) * 3) as usize..][..3].copy_from_slice(&[255, 107, 0]);
+                }
+            }
+        }
+        let (mask, regions) = orange_regions(&img, w, h).unwrap();
+        assert!(mask == orange_mask(&img, w, h).unwrap());
+        for (i, a) in regions.iter().enumerate() {
+            for b in &regions[i + 1..] {
+                assert!(
+                    !(a[0] < b[1] && b[0] < a[1] && a[2] < b[3] && b[2] < a[3]),
+                    "{a:?} overlaps {b:?}"
+                );
+            }
+        }
     }
 
     #[test]
