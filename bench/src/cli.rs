@@ -116,6 +116,24 @@ pub enum GlArg {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CameraArg {
+    /// Both eyes render rgb8 images
+    Rendered,
+    /// Each eye publishes its cone tips' pixel positions (geometry_msgs/PolygonStamped on
+    /// <ns>/camera/<eye>/markers), projected from the true pose with calibrated noise
+    Projected,
+}
+
+impl From<CameraArg> for bumpstop_models::CameraMode {
+    fn from(c: CameraArg) -> Self {
+        match c {
+            CameraArg::Rendered => Self::Rendered,
+            CameraArg::Projected => Self::Projected,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum CompressionArg {
     None,
     Lz4,
@@ -146,6 +164,10 @@ pub struct SimArgs {
     /// OpenGL of the renderer (default: the scenario's `[render] gl`, egl)
     #[arg(long, value_enum)]
     pub gl: Option<GlArg>,
+    /// Rendered images, or projected cone tips without rendering (default: the scenario's
+    /// `[camera] mode`, rendered)
+    #[arg(long, value_enum)]
+    pub camera: Option<CameraArg>,
     /// How sensor time relates to the wall clock
     #[arg(long, value_enum, default_value = "lockstep")]
     pub pacing: PacingArg,
@@ -341,6 +363,21 @@ pub enum BenchCommand {
     Bus(BenchBusArgs),
     /// Monitor throughput (stereo pairs/s on one core) on rendered frames, and full-frame SGBM on the same
     Monitor(BenchMonitorArgs),
+    /// Pixel noise of the `projected` camera mode: rendered cone tips against their projection
+    Projection(BenchProjectionArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct BenchProjectionArgs {
+    /// Scenario file or built-in name
+    #[arg(long, default_value = "bump-10kmh")]
+    pub scenario: PathBuf,
+    /// Frames rendered (at 90 Hz from the start)
+    #[arg(long, default_value_t = 360)]
+    pub frames: usize,
+    /// Print the figures as JSON
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]

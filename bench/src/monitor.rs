@@ -10,7 +10,7 @@
 use std::collections::{BTreeSet, VecDeque};
 
 use bumpstop_models::Eye;
-use bumpstop_sensors::messages::{CameraInfo, Image, Imu, decode};
+use bumpstop_sensors::messages::{CameraInfo, Image, Imu, PolygonStamped, decode};
 use bumpstop_sensors::topics::Topics;
 use serde::Serialize;
 
@@ -155,6 +155,9 @@ impl Monitor {
             if topic == self.topics.image(eye) {
                 return self.image(topic, eye, bytes);
             }
+            if topic == self.topics.markers(eye) {
+                return self.projected(topic, eye, bytes);
+            }
             if topic == self.topics.camera_info(eye) {
                 match decode::<CameraInfo>(bytes) {
                     Ok(info) if self.infos[k].as_ref() != Some(&info) => {
@@ -240,8 +243,49 @@ impl Monitor {
                 return Vec::new();
             }
         };
+        self.frame(eye, image.header.stamp.nanoseconds(), blobs)
+    }
+
+    /// One eye's tips from the `projected` camera mode (x = u, y = v, z = area, pixels): the
+    /// same path as an image's after the detector.
+    fn projected(&mut self, topic: &str, eye: Eye, bytes: &[u8]) -> Vec<Sample> {
+        let msg: PolygonStamped = match decode(bytes) {
+            Ok(m) => m,
+            Err(e) => {
+                self.refuse(topic, e);
+                return Vec::new();
+            }
+        };
+        let mut blobs = Vec::with_capacity(msg.polygon.points.len());
+        for p in &msg.polygon.points {
+            if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite() && p.z >= 0.0) {
+                self.refuse(
+                    topic,
+                    format!(
+                        "tip ({}, {}, area {}) is not a pixel position",
+                        p.x, p.y, p.z
+                    ),
+                );
+                return Vec::new();
+            }
+            if (p.z as f64) < self.markers.min_area as f64 {
+                continue;
+            }
+            let (u, v) = (p.x as f64, p.y as f64);
+            blobs.push(Blob {
+                u,
+                v,
+                area: p.z.round() as u32,
+                // A point: the source publishes only tips seen whole.
+                bbox: [u.floor() as i32, v.floor() as i32, 1, 1],
+            });
+        }
+        self.frame(eye, msg.header.stamp.nanoseconds(), blobs)
+    }
+
+    /// One eye's tips at `stamp`, into the stereo pairing.
+    fn frame(&mut self, eye: Eye, stamp: u64, blobs: Vec<Blob>) -> Vec<Sample> {
         self.counts.images += 1;
-        let stamp = image.header.stamp.nanoseconds();
         self.newest_frame_ns = self.newest_frame_ns.max(stamp);
         for p in self.pairer.push(eye, stamp, blobs) {
             match p {

@@ -614,3 +614,84 @@ fn euroc_export_lays_out_cameras_imu_and_ground_truth() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("corrupt or truncated MCAP"));
     assert!(!bad_out.exists() && !dir.join("bad.partial").exists());
 }
+
+#[test]
+fn projected_camera_mode_feeds_the_monitor_without_rendering() {
+    // The fast path: cone tips projected from the true pose with calibrated pixel noise; the
+    // same monitor after the image stage meets the bump's accuracy target on them.
+    let dir = scratch("projected");
+    let run = dir.join("projected.mcap");
+    stdout(&bumpstop(&[
+        "sim",
+        "--scenario",
+        "bump-10kmh",
+        "--camera",
+        "projected",
+        "--no-bus",
+        "--record",
+        run.to_str().unwrap(),
+    ]));
+    // Tips and camera info on the bus keys, no images: a small file.
+    let size = std::fs::metadata(&run).unwrap().len();
+    assert!(size < 5_000_000, "{size} bytes");
+    let v: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
+        "monitor",
+        "--input",
+        run.to_str().unwrap(),
+        "--json",
+    ])))
+    .unwrap();
+    assert_eq!(v["counts"]["pairs"].as_u64(), Some(730), "{v}");
+    for method in ["exact", "vision"] {
+        let m = &v[method];
+        assert!(
+            m["peak_error_mm"].as_f64().unwrap().abs() <= 1.0,
+            "{method}: {v}"
+        );
+        assert!(m["rms_error_mm"].as_f64().unwrap() <= 0.5, "{method}: {v}");
+    }
+    // A bad mode names the key.
+    let bad = scenario_file(
+        &dir,
+        "bad-mode.toml",
+        "speed_kmh = 10.0\nduration_s = 1.0\n[camera]\nmode = \"painted\"\n",
+    );
+    let out = dir.join("bad.mcap");
+    let o = bumpstop(&[
+        "sim",
+        "--scenario",
+        bad.to_str().unwrap(),
+        "--no-bus",
+        "--record",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(!out.exists());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("bad-mode.toml") && err.contains("mode"),
+        "{err}"
+    );
+}
+
+#[test]
+fn projected_tips_land_where_the_renderer_draws_them() {
+    // The projected mode's geometry against the renderer: the detector's centroids on rendered
+    // frames sit on the noiseless projected tips within the noise the mode then adds.
+    let v: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
+        "bench",
+        "projection",
+        "--frames",
+        "30",
+        "--json",
+    ])))
+    .unwrap();
+    assert!(v["tips"].as_u64().unwrap() > 150, "{v}");
+    for (mean, sd, most) in [
+        ("u_mean_px", "u_sd_px", 0.06),
+        ("v_mean_px", "v_sd_px", 0.3),
+    ] {
+        assert!(v[mean].as_f64().unwrap().abs() < 0.05, "{v}");
+        assert!(v[sd].as_f64().unwrap() < most, "{v}");
+    }
+}

@@ -15,6 +15,7 @@
 //! it, never the other way round.
 
 pub mod channels;
+pub mod cone;
 mod config;
 mod error;
 pub mod fault;
@@ -32,6 +33,6 @@ pub use error::ModelError;
 pub use fault::{Component, Fault, FaultSpec, faulted_corners};
 pub use modes::{Mode, ModeLabel};
 pub use reference::FullCar;
-pub use rig::{CameraInfo, CameraRig, Eye};
+pub use rig::{CameraInfo, CameraMode, CameraRig, Eye};
 pub use scenario::Scenario;
 pub use vehicle::{Corner, CornerParams, VehicleOverrides, VehicleParams};

@@ -17,6 +17,21 @@ pub struct CameraRig {
     pub baseline_m: f64,
     /// Height of the optical centres above the (flat) road at rest.
     pub height_m: f64,
+    /// `rendered` (default): both eyes render images. `projected`: each eye publishes the cone
+    /// tips' pixel positions instead, projected from the true camera pose through the same
+    /// camera model, with `projected_noise_px` (u, v) of Gaussian noise — minutes of road
+    /// without rendering.
+    pub mode: CameraMode,
+    pub projected_noise_px: [f64; 2],
+}
+
+/// How the cameras produce their frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum CameraMode {
+    #[default]
+    Rendered,
+    Projected,
 }
 
 impl Default for CameraRig {
@@ -27,9 +42,17 @@ impl Default for CameraRig {
             resolution: [640, 480],
             baseline_m: 0.13,
             height_m: 1.45,
+            mode: CameraMode::Rendered,
+            projected_noise_px: PROJECTED_NOISE_PX,
         }
     }
 }
+
+/// Pixel noise of a projected tip (u, v): the spread of rendered tip centroids about the
+/// projection of the same cone point (`bumpstop bench projection`, 360 frames of the 10 km/h
+/// bump, 5282 tips: mean +0.001 / +0.017 px, sd 0.026 / 0.168 px — rows quantise the tip's
+/// bottom edge, columns hardly matter on a symmetric silhouette).
+pub const PROJECTED_NOISE_PX: [f64; 2] = [0.026, 0.168];
 
 /// Where the rig sits on the body, relative to the centre of gravity (vehicle frame, metres).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -67,6 +90,20 @@ impl CameraRig {
             ("camera.sensor_mm[1]", self.sensor_mm[1]),
             ("camera.baseline_m", self.baseline_m),
         ];
+        if !self
+            .projected_noise_px
+            .iter()
+            .all(|n| n.is_finite() && *n >= 0.0)
+        {
+            return Err(ModelError::invalid(
+                origin,
+                "camera.projected_noise_px",
+                format!(
+                    "expected [u, v] pixels >= 0, got {:?}",
+                    self.projected_noise_px
+                ),
+            ));
+        }
         for (key, v) in checks {
             if !(v.is_finite() && v > 0.0) {
                 return Err(ModelError::invalid(

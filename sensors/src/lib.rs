@@ -17,6 +17,8 @@ pub mod messages;
 #[cfg(feature = "render")]
 pub mod osmesa;
 pub mod pacing;
+#[cfg(feature = "sim")]
+pub mod projector;
 pub mod recording;
 #[cfg(feature = "render")]
 pub mod render;

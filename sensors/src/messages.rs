@@ -182,6 +182,12 @@ macro_rules! definition_of {
     ("geometry_msgs/Point") => {
         "float64 x\nfloat64 y\nfloat64 z\n"
     };
+    ("geometry_msgs/Polygon") => {
+        "geometry_msgs/Point32[] points\n"
+    };
+    ("geometry_msgs/Point32") => {
+        "float32 x\nfloat32 y\nfloat32 z\n"
+    };
     ("geometry_msgs/Pose") => {
         "geometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n"
     };
@@ -282,6 +288,41 @@ impl RosMessage for PointStamped {
     );
 }
 
+/// `geometry_msgs/Point32`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Point32 {
+    pub x: f32,
+    pub y: f32,
+    pub z: f32,
+}
+
+/// `geometry_msgs/Polygon`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Polygon {
+    pub points: Vec<Point32>,
+}
+
+/// `geometry_msgs/PolygonStamped`: the cone tips one eye sees in the `projected` camera mode,
+/// one point per tip: x = u, y = v (pixels, CameraInfo's convention), z = tip area (pixels).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct PolygonStamped {
+    pub header: Header,
+    pub polygon: Polygon,
+}
+
+impl RosMessage for PolygonStamped {
+    const TYPE: &'static str = "geometry_msgs/msg/PolygonStamped";
+    const DEFINITION: &'static str = concat!(
+        "std_msgs/Header header\ngeometry_msgs/Polygon polygon\n",
+        nested!(
+            "std_msgs/Header",
+            "builtin_interfaces/Time",
+            "geometry_msgs/Polygon",
+            "geometry_msgs/Point32"
+        )
+    );
+}
+
 /// A message that cannot be decoded.
 #[derive(Debug, thiserror::Error)]
 #[error("cannot decode {type_name} ({bytes} bytes): {message}")]
@@ -327,12 +368,13 @@ pub fn decode<T: DeserializeOwned + Serialize>(bytes: &[u8]) -> Result<T, Decode
 }
 
 /// The ROS 2 types the bus carries, by name (`sensor_msgs/msg/Image`, …).
-pub const TYPES: [&str; 5] = [
+pub const TYPES: [&str; 6] = [
     Image::TYPE,
     CameraInfo::TYPE,
     Imu::TYPE,
     PoseStamped::TYPE,
     PointStamped::TYPE,
+    PolygonStamped::TYPE,
 ];
 
 /// The `ros2msg` definition of a type the bus carries, by its name.
@@ -343,6 +385,7 @@ pub fn definition(type_name: &str) -> Option<&'static str> {
         Imu::TYPE => Some(Imu::DEFINITION),
         PoseStamped::TYPE => Some(PoseStamped::DEFINITION),
         PointStamped::TYPE => Some(PointStamped::DEFINITION),
+        PolygonStamped::TYPE => Some(PolygonStamped::DEFINITION),
         _ => None,
     }
 }
@@ -375,6 +418,7 @@ pub fn check(type_name: &str, bytes: &[u8]) -> Result<Time, MessageError> {
         }
         PoseStamped::TYPE => decode::<PoseStamped>(bytes)?.header.stamp,
         PointStamped::TYPE => decode::<PointStamped>(bytes)?.header.stamp,
+        PolygonStamped::TYPE => decode::<PolygonStamped>(bytes)?.header.stamp,
         other => return Err(MessageError::UnknownType(other.to_string())),
     })
 }

@@ -180,25 +180,7 @@ impl StereoRenderer {
     }
 }
 
-/// A world point in the left eye's optical frame (x right, y down, z forward), the frame in
-/// which both eyes' [`bumpstop_models::CameraInfo`] project; from MuJoCo's camera pose.
-pub fn to_left_optical(sim: &mut Simulation, world: [f64; 3]) -> Result<[f64; 3], SimError> {
-    let id = sim
-        .model()
-        .name_to_id(MjtObjBase::mjOBJ_CAMERA, names::CAMERA_LEFT)
-        .ok_or_else(|| SimError::Missing {
-            scenario: sim.scenario().name.clone(),
-            kind: "camera",
-            name: names::CAMERA_LEFT.into(),
-        })?;
-    sim.data.kinematics();
-    sim.data.camlight();
-    let (pos, m) = (sim.data.cam_xpos()[id], sim.data.cam_xmat()[id]);
-    let d = [world[0] - pos[0], world[1] - pos[1], world[2] - pos[2]];
-    // cam_xmat's columns are the camera axes (x right, y up, z backwards) in world coordinates.
-    let along = |c: usize| m[c] * d[0] + m[3 + c] * d[1] + m[6 + c] * d[2];
-    Ok([along(0), -along(1), -along(2)])
-}
+pub use crate::projector::to_left_optical;
 
 #[cfg(test)]
 mod tests {

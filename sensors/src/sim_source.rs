@@ -2,11 +2,13 @@
 //! send — IMU samples (`<ns>/imu/data`), the true camera pose (`<ns>/truth/camera_pose`) and,
 //! when a frame is due, both eyes' images and camera info — all stamped in sim time.
 
-use bumpstop_models::{Eye, Scenario};
+use bumpstop_models::{CameraMode, Eye, Scenario};
 
 use crate::messages::{
-    CameraInfo, Encoded, Header, Image, Imu, Point, Pose, PoseStamped, Quaternion, Time, Vector3,
+    CameraInfo, Encoded, Header, Image, Imu, Point, Point32, Polygon, PolygonStamped, Pose,
+    PoseStamped, Quaternion, Time, Vector3,
 };
+use crate::projector::Projector;
 use crate::render::StereoRenderer;
 use crate::sim::{ImuSample, SimError, Simulation};
 use crate::topics::Topics;
@@ -34,6 +36,8 @@ pub enum SourceError {
 pub struct SimSource {
     sim: Simulation,
     renderer: Option<StereoRenderer>,
+    /// The `projected` camera mode's tips, instead of rendered images.
+    projector: Option<Projector>,
     topics: Topics,
     steps_per_frame: usize,
     step: usize,
@@ -76,14 +80,18 @@ impl SimSource {
             });
         }
         let sim = Simulation::new(scenario)?;
-        let renderer = if images {
+        let projected = scenario.camera.mode == CameraMode::Projected;
+        let renderer = if images && !projected {
             Some(StereoRenderer::new(&sim)?)
         } else {
             None
         };
+        // The noise is seeded from the IMU's seed: one seed per run.
+        let projector = (images && projected).then(|| Projector::new(&sim, scenario.imu.seed));
         Ok(Self {
             sim,
             renderer,
+            projector,
             topics,
             steps_per_frame: ratio.round() as usize,
             step: 0,
@@ -105,9 +113,14 @@ impl SimSource {
             (self.topics.imu(), Imu::TYPE),
             (self.topics.camera_pose(), PoseStamped::TYPE),
         ];
-        if self.renderer.is_some() {
-            for eye in [Eye::Left, Eye::Right] {
+        for eye in [Eye::Left, Eye::Right] {
+            if self.renderer.is_some() {
                 keys.push((self.topics.image(eye), Image::TYPE));
+            }
+            if self.projector.is_some() {
+                keys.push((self.topics.markers(eye), PolygonStamped::TYPE));
+            }
+            if self.renderer.is_some() || self.projector.is_some() {
                 keys.push((self.topics.camera_info(eye), CameraInfo::TYPE));
             }
         }
@@ -187,10 +200,52 @@ impl SimSource {
         Ok(true)
     }
 
-    /// Both eyes' images and camera info of the current state, if rendering.
+    /// Both eyes' projected tips and camera info of the current state.
+    fn project(&mut self, out: &mut Vec<Encoded>) -> Result<(), SourceError> {
+        let Some(p) = self.projector.as_mut() else {
+            return Ok(());
+        };
+        let t = self.sim.time_s();
+        let tips = p.project(&mut self.sim, false)?;
+        let camera = &self.sim.scenario().camera;
+        for ((eye, frame_id), tips) in [(Eye::Left, FRAME_LEFT), (Eye::Right, FRAME_RIGHT)]
+            .into_iter()
+            .zip(tips)
+        {
+            let msg = PolygonStamped {
+                header: header(t, frame_id),
+                polygon: Polygon {
+                    points: tips
+                        .iter()
+                        .map(|tip| Point32 {
+                            x: tip.u as f32,
+                            y: tip.v as f32,
+                            z: tip.area_px as f32,
+                        })
+                        .collect(),
+                },
+            };
+            out.push(Encoded::new(
+                self.topics.markers(eye),
+                msg.header.stamp,
+                &msg,
+            ));
+            let info = CameraInfo::from_calibration(&camera.camera_info(eye), header(t, frame_id));
+            out.push(Encoded::new(
+                self.topics.camera_info(eye),
+                info.header.stamp,
+                &info,
+            ));
+        }
+        self.frames += 1;
+        Ok(())
+    }
+
+    /// Both eyes' images and camera info of the current state, if rendering; the projected
+    /// tips in the `projected` camera mode.
     fn render(&mut self, out: &mut Vec<Encoded>) -> Result<(), SourceError> {
         let Some(r) = self.renderer.as_mut() else {
-            return Ok(());
+            return self.project(out);
         };
         let t = self.sim.time_s();
         let frame = r.render(&mut self.sim)?;

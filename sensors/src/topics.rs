@@ -44,6 +44,12 @@ impl Topics {
         self.key(&format!("camera/{}/camera_info", Self::eye(eye)))
     }
 
+    /// `geometry_msgs/PolygonStamped` of one eye's cone tips in the `projected` camera mode:
+    /// `<ns>/camera/<eye>/markers`.
+    pub fn markers(&self, eye: Eye) -> String {
+        self.key(&format!("camera/{}/markers", Self::eye(eye)))
+    }
+
     /// `sensor_msgs/Imu` at the camera's pitch axis: `<ns>/imu/data`.
     pub fn imu(&self) -> String {
         self.key("imu/data")
@@ -93,7 +99,9 @@ impl Topics {
     /// The message type a key carries by its name, for publishers that do not say it in the
     /// sample's encoding (e.g. a ROS 2 bridge).
     pub fn type_for(key: &str) -> Option<&'static str> {
-        use crate::messages::{CameraInfo, Image, Imu, PointStamped, PoseStamped, RosMessage};
+        use crate::messages::{
+            CameraInfo, Image, Imu, PointStamped, PolygonStamped, PoseStamped, RosMessage,
+        };
         if key.ends_with("/image_raw") || key == "image_raw" {
             Some(Image::TYPE)
         } else if key.ends_with("/camera_info") || key == "camera_info" {
@@ -104,6 +112,8 @@ impl Topics {
             Some(PoseStamped::TYPE)
         } else if key.ends_with("/displacement") {
             Some(PointStamped::TYPE)
+        } else if key.ends_with("/markers") {
+            Some(PolygonStamped::TYPE)
         } else {
             None
         }

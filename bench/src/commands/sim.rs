@@ -67,6 +67,9 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
     if let Some(gl) = args.gl {
         scenario.render.gl = gl.into();
     }
+    if let Some(camera) = args.camera {
+        scenario.camera.mode = camera.into();
+    }
     let pacing = pacing(args.pacing, args.rate)?;
     let late = Duration::from_secs_f64(super::positive("--late-ms", args.late_ms)? * 1e-3);
     let topics = Topics::new(&args.bus.namespace);

@@ -14,6 +14,8 @@ use opencv::core::{self, Mat, Size};
 use opencv::imgproc;
 use opencv::prelude::*;
 
+pub use bumpstop_models::cone::ConeTip;
+
 /// A cone tip found in one image.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Blob {
@@ -56,74 +58,6 @@ impl Default for MarkerSettings {
             min_area: 20,
             band_gap: 0.8,
         }
-    }
-}
-
-/// The orange tip of the cones, the part above the white band: a frustum. Defaults: the
-/// scene's 0.7 m cone (`models/src/mjcf.rs`: base radius 0.18 m, top 0.02 m, band from 0.45 to
-/// 0.7 of the height, standing 4 mm proud of the cone); [`ConeTip::scaled`] for other heights.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ConeTip {
-    pub bottom_radius_m: f64,
-    pub top_radius_m: f64,
-    pub height_m: f64,
-}
-
-impl Default for ConeTip {
-    fn default() -> Self {
-        Self::scaled(0.7)
-    }
-}
-
-impl ConeTip {
-    /// The scene's cone design at `cone_height_m`.
-    pub fn scaled(cone_height_m: f64) -> Self {
-        let h = cone_height_m;
-        let (base, top) = (0.18 * h / 0.7, 0.02);
-        let radius_at = |z: f64| base + (top - base) * z / h;
-        Self {
-            bottom_radius_m: radius_at(0.7 * h),
-            top_radius_m: top,
-            height_m: 0.3 * h,
-        }
-    }
-
-    /// Height of the tip silhouette's area centroid above the tip's bottom, seen from
-    /// `elevation` rad above the horizon (orthographic: the cone is small against its range):
-    /// the silhouette is the hull of the bottom and top circles' ellipses, column by column.
-    fn centroid_height(&self, elevation: f64) -> f64 {
-        const COLUMNS: usize = 400;
-        const LEVELS: usize = 100;
-        let (r0, r1, h) = (self.bottom_radius_m, self.top_radius_m, self.height_m);
-        let (c, s) = (elevation.cos(), elevation.sin());
-        let (mut area, mut moment) = (0.0, 0.0);
-        for i in 0..COLUMNS {
-            let u = -r0 + (i as f64 + 0.5) * 2.0 * r0 / COLUMNS as f64;
-            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-            for k in 0..=LEVELS {
-                let z = h * k as f64 / LEVELS as f64;
-                let r = r0 + (r1 - r0) * z / h;
-                if u.abs() <= r {
-                    let half = s * (r * r - u * u).sqrt();
-                    lo = lo.min(z * c - half);
-                    hi = hi.max(z * c + half);
-                }
-            }
-            if hi > lo {
-                area += hi - lo;
-                moment += (hi * hi - lo * lo) / 2.0;
-            }
-        }
-        // Image height back to height on the axis.
-        moment / area / c
-    }
-
-    /// How far the centroid's apparent height drops per unit sine of the line of sight's
-    /// depression, metres (≈ 0.029 m for the 0.7 m cone): seen more from above as the car
-    /// nears, the bottom ellipse widens the silhouette downwards.
-    pub fn centroid_drop_m(&self) -> f64 {
-        let e: f64 = 0.08;
-        (self.centroid_height(0.0) - self.centroid_height(e)) / e.sin()
     }
 }
 
@@ -406,31 +340,15 @@ mod tests {
     }
 
     #[test]
-    fn the_tip_centroid_drops_as_the_cone_is_seen_from_above() {
-        let tip = ConeTip::default();
-        assert!((tip.bottom_radius_m - 0.068).abs() < 1e-12, "{tip:?}");
-        // Side on: the frustum's trapezoid, centroid h·(r0 + 2·r1)/(3·(r0 + r1)).
-        let (r0, r1, h) = (tip.bottom_radius_m, tip.top_radius_m, tip.height_m);
-        let trapezoid = h * (r0 + 2.0 * r1) / (3.0 * (r0 + r1));
-        assert!((tip.centroid_height(0.0) - trapezoid).abs() < 2e-4);
-        let beta = tip.centroid_drop_m();
-        assert!((0.02..0.04).contains(&beta), "{beta}");
-        // Linear in the sine over the depressions the camera sees cones at (0.03–0.12 rad).
-        for e in [0.03f64, 0.12] {
-            let drop = tip.centroid_height(0.0) - tip.centroid_height(e);
-            assert!((drop / e.sin() - beta).abs() < 0.05 * beta, "{e}: {drop}");
-        }
-        assert!((ConeTip::scaled(1.4).centroid_drop_m() - 2.0 * beta).abs() < 0.1 * beta);
-    }
-
-    #[test]
     fn the_coarse_search_masks_every_blob_the_opening_could_keep() {
         // Orange rectangles, 3 to 9 pixels across, anywhere (tile borders included), on grey.
         let (w, h) = (640u32, 480u32);
         let mut img = vec![90u8; (w * h * 3) as usize];
         let mut state = 7u64;
         let mut next = |n: u64| {
-            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (state >> 33) % n
         };
         for _ in 0..60 {

@@ -1,0 +1,163 @@
+//! The `projected` camera mode: each eye's cone tips as pixel positions, without rendering.
+//! A tip's rendered area centroid is the projection of a point on the cone's axis whose height
+//! depends on how steeply the eye looks down at it ([`ConeTip::centroid_height`]); that point is
+//! put through the left eye's true pose (MuJoCo's camera) and each eye's CameraInfo, and
+//! Gaussian pixel noise is added (its size measured on rendered frames:
+//! `bumpstop bench projection`). A tip is published where the detector would see it whole: in
+//! front, its box inside the image, its silhouette at least the detector's smallest area.
+//! Occlusion between cones is not modelled (on the scenes' staggered rows it does not occur
+//! before the cones leave the view).
+
+use bumpstop_models::cone::{ConeTip, mesh_centre_height_m};
+use bumpstop_models::{CameraInfo, Eye};
+use mujoco_rs::prelude::*;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::imu_noise::gauss;
+use bumpstop_models::mjcf::names;
+
+use crate::sim::{SimError, Simulation};
+
+/// Smallest tip silhouette published, pixels: rendered tips are found down to about this size
+/// (the detector's 3×3 opening removes smaller ones; `bumpstop bench projection` frames).
+pub const MIN_AREA_PX: f64 = 40.0;
+
+/// One projected tip: pixel position (u, v) and silhouette area, pixels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProjectedTip {
+    pub u: f64,
+    pub v: f64,
+    pub area_px: f64,
+}
+
+/// Projects the scene's cone tips into both eyes.
+#[derive(Debug)]
+pub struct Projector {
+    /// Cone base centres, world.
+    cones: Vec<[f64; 3]>,
+    tip: ConeTip,
+    /// Height of the tip's bottom above the cone's base.
+    tip_bottom_m: f64,
+    info: [CameraInfo; 2],
+    noise_px: [f64; 2],
+    rng: ChaCha8Rng,
+}
+
+/// The left eye's position and orientation (MuJoCo's cam_xmat, columns x right, y up, z back).
+fn left_eye(sim: &mut Simulation) -> Result<([f64; 3], [f64; 9]), SimError> {
+    let id = sim
+        .model()
+        .name_to_id(MjtObjBase::mjOBJ_CAMERA, names::CAMERA_LEFT)
+        .ok_or_else(|| SimError::Missing {
+            scenario: sim.scenario().name.clone(),
+            kind: "camera",
+            name: names::CAMERA_LEFT.into(),
+        })?;
+    sim.data.kinematics();
+    sim.data.camlight();
+    Ok((sim.data.cam_xpos()[id], sim.data.cam_xmat()[id]))
+}
+
+fn optical(eye: &([f64; 3], [f64; 9]), world: [f64; 3]) -> [f64; 3] {
+    let (pos, m) = eye;
+    let d = [world[0] - pos[0], world[1] - pos[1], world[2] - pos[2]];
+    let along = |c: usize| m[c] * d[0] + m[3 + c] * d[1] + m[6 + c] * d[2];
+    [along(0), -along(1), -along(2)]
+}
+
+/// A world point in the left eye's optical frame (x right, y down, z forward), the frame in
+/// which both eyes' [`bumpstop_models::CameraInfo`] project; from MuJoCo's camera pose.
+pub fn to_left_optical(sim: &mut Simulation, world: [f64; 3]) -> Result<[f64; 3], SimError> {
+    Ok(optical(&left_eye(sim)?, world))
+}
+
+impl Projector {
+    pub fn new(sim: &Simulation, seed: u64) -> Self {
+        let model = sim.model();
+        let scenario = sim.scenario();
+        let h = scenario.scene.cone_height_m;
+        let centre = mesh_centre_height_m(h);
+        let cones = (0..)
+            .map_while(|k| model.name_to_id(MjtObjBase::mjOBJ_GEOM, &format!("cone_{k}")))
+            .map(|id| {
+                let [x, y, z] = model.geom_pos()[id];
+                [x, y, z - centre]
+            })
+            .collect();
+        let rig = &scenario.camera;
+        Self {
+            cones,
+            tip: ConeTip::scaled(h),
+            tip_bottom_m: 0.7 * h,
+            info: [rig.camera_info(Eye::Left), rig.camera_info(Eye::Right)],
+            noise_px: rig.projected_noise_px,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        }
+    }
+
+    /// The tips each eye sees now (left, right); without noise with `noiseless`.
+    pub fn project(
+        &mut self,
+        sim: &mut Simulation,
+        noiseless: bool,
+    ) -> Result<[Vec<ProjectedTip>; 2], SimError> {
+        let eye = left_eye(sim)?;
+        let focal = self.info[0].k[0];
+        let (r0, r1, l) = (
+            self.tip.bottom_radius_m,
+            self.tip.top_radius_m,
+            self.tip.height_m,
+        );
+        let mut out = [Vec::new(), Vec::new()];
+        for c in &self.cones {
+            let mid = [c[0], c[1], c[2] + self.tip_bottom_m + l / 2.0];
+            let d = [mid[0] - eye.0[0], mid[1] - eye.0[1], mid[2] - eye.0[2]];
+            let depression = (-d[2]).atan2(d[0].hypot(d[1]));
+            let point = [
+                c[0],
+                c[1],
+                c[2] + self.tip_bottom_m + self.tip.centroid_height(depression),
+            ];
+            let p = optical(&eye, point);
+            if p[2] < 1.0 {
+                continue;
+            }
+            let scale = focal / p[2];
+            let area_px = (r0 + r1) * l * scale * scale;
+            if area_px < MIN_AREA_PX {
+                continue;
+            }
+            let (half_w, half_h) = (r0 * scale + 1.0, l * scale / 2.0 + 1.0);
+            let mut tips = [None, None];
+            for (k, info) in self.info.iter().enumerate() {
+                let Some([u, v]) = info.project(p) else {
+                    continue;
+                };
+                let inside = u - half_w > 0.0
+                    && v - half_h > 0.0
+                    && u + half_w < info.width as f64 - 1.0
+                    && v + half_h < info.height as f64 - 1.0;
+                if inside {
+                    tips[k] = Some([u, v]);
+                }
+            }
+            // The detector reports a tip per eye; one cut off in either eye is not matched.
+            if let [Some(a), Some(b)] = tips {
+                for (k, [u, v]) in [(0, a), (1, b)] {
+                    let (nu, nv) = if noiseless {
+                        (0.0, 0.0)
+                    } else {
+                        (gauss(&mut self.rng), gauss(&mut self.rng))
+                    };
+                    out[k].push(ProjectedTip {
+                        u: u + self.noise_px[0] * nu,
+                        v: v + self.noise_px[1] * nv,
+                        area_px,
+                    });
+                }
+            }
+        }
+        Ok(out)
+    }
+}
