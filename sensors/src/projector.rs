@@ -23,6 +23,9 @@ use crate::sim::{SimError, Simulation};
 /// (the detector's 3×3 opening removes smaller ones; `bumpstop bench projection` frames).
 pub const MIN_AREA_PX: f64 = 40.0;
 
+/// Depressions tabulated, mrad (beyond: the last value; cones in view are seen at 30–150).
+const TABLE_MRAD: usize = 400;
+
 /// One projected tip: pixel position (u, v) and silhouette area, pixels.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ProjectedTip {
@@ -37,6 +40,9 @@ pub struct Projector {
     /// Cone base centres, world.
     cones: Vec<[f64; 3]>,
     tip: ConeTip,
+    /// The tip centroid's height above the tip's bottom at depressions 0, 1, 2, … mrad
+    /// (interpolated between).
+    centroid_table: Vec<f64>,
     /// Height of the tip's bottom above the cone's base.
     tip_bottom_m: f64,
     info: [CameraInfo; 2],
@@ -86,14 +92,25 @@ impl Projector {
             })
             .collect();
         let rig = &scenario.camera;
+        let tip = ConeTip::scaled(h);
         Self {
             cones,
-            tip: ConeTip::scaled(h),
+            centroid_table: (0..=TABLE_MRAD)
+                .map(|k| tip.centroid_height(k as f64 * 1e-3))
+                .collect(),
+            tip,
             tip_bottom_m: 0.7 * h,
             info: [rig.camera_info(Eye::Left), rig.camera_info(Eye::Right)],
             noise_px: rig.projected_noise_px,
             rng: ChaCha8Rng::seed_from_u64(seed),
         }
+    }
+
+    fn centroid_height(&self, depression: f64) -> f64 {
+        let x = (depression.abs() * 1e3).min(TABLE_MRAD as f64);
+        let k = (x.floor() as usize).min(TABLE_MRAD - 1);
+        let w = x - k as f64;
+        self.centroid_table[k] * (1.0 - w) + self.centroid_table[k + 1] * w
     }
 
     /// The tips each eye sees now (left, right); without noise with `noiseless`.
@@ -112,17 +129,17 @@ impl Projector {
         let mut out = [Vec::new(), Vec::new()];
         for c in &self.cones {
             let mid = [c[0], c[1], c[2] + self.tip_bottom_m + l / 2.0];
+            if optical(&eye, mid)[2] < 1.0 {
+                continue;
+            }
             let d = [mid[0] - eye.0[0], mid[1] - eye.0[1], mid[2] - eye.0[2]];
             let depression = (-d[2]).atan2(d[0].hypot(d[1]));
             let point = [
                 c[0],
                 c[1],
-                c[2] + self.tip_bottom_m + self.tip.centroid_height(depression),
+                c[2] + self.tip_bottom_m + self.centroid_height(depression),
             ];
             let p = optical(&eye, point);
-            if p[2] < 1.0 {
-                continue;
-            }
             let scale = focal / p[2];
             let area_px = (r0 + r1) * l * scale * scale;
             if area_px < MIN_AREA_PX {
