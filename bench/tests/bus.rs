@@ -475,7 +475,17 @@ fn the_monitor_on_the_live_bus_publishes_its_displacement() {
     let dir = scratch("monitor");
     let path = dir.join("run.mcap");
     let e = endpoint();
-    let recorder = record(&path, &e);
+    // Two sources end their streams: the sim and the monitor.
+    let recorder = spawn(&[
+        "record",
+        "-o",
+        path.to_str().unwrap(),
+        "--connect",
+        &e,
+        "--sources",
+        "2",
+        "--json",
+    ]);
     let monitor = spawn(&["monitor", "--connect", &e, "--json"]);
     std::thread::sleep(Duration::from_millis(500));
     ok(&bumpstop(&[
@@ -508,4 +518,16 @@ fn the_monitor_on_the_live_bus_publishes_its_displacement() {
     let first: bumpstop_sensors::messages::PointStamped =
         bumpstop_sensors::messages::decode(exact[0].1).unwrap();
     assert!(first.point.z.abs() < 0.005, "{first:?}");
+    // A quality record for every frame the monitor processed, flags included.
+    let quality = got
+        .get("bumpstop/monitor/quality")
+        .expect("the monitor's quality on the bus");
+    assert_eq!(quality.len() as u64, report["samples"].as_u64().unwrap());
+    let q: bumpstop_sensors::messages::StringMessage =
+        bumpstop_sensors::messages::decode(quality[0].1).unwrap();
+    let q: serde_json::Value = serde_json::from_str(&q.data).unwrap();
+    assert!(
+        q["markers"].as_u64().is_some() && q["marker_lost"].is_boolean(),
+        "{q}"
+    );
 }

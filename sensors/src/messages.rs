@@ -323,6 +323,17 @@ impl RosMessage for PolygonStamped {
     );
 }
 
+/// `std_msgs/String`: the monitor's per-frame quality as JSON.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct StringMessage {
+    pub data: String,
+}
+
+impl RosMessage for StringMessage {
+    const TYPE: &'static str = "std_msgs/msg/String";
+    const DEFINITION: &'static str = "string data\n";
+}
+
 /// A message that cannot be decoded.
 #[derive(Debug, thiserror::Error)]
 #[error("cannot decode {type_name} ({bytes} bytes): {message}")]
@@ -368,13 +379,14 @@ pub fn decode<T: DeserializeOwned + Serialize>(bytes: &[u8]) -> Result<T, Decode
 }
 
 /// The ROS 2 types the bus carries, by name (`sensor_msgs/msg/Image`, …).
-pub const TYPES: [&str; 6] = [
+pub const TYPES: [&str; 7] = [
     Image::TYPE,
     CameraInfo::TYPE,
     Imu::TYPE,
     PoseStamped::TYPE,
     PointStamped::TYPE,
     PolygonStamped::TYPE,
+    StringMessage::TYPE,
 ];
 
 /// The `ros2msg` definition of a type the bus carries, by its name.
@@ -386,6 +398,7 @@ pub fn definition(type_name: &str) -> Option<&'static str> {
         PoseStamped::TYPE => Some(PoseStamped::DEFINITION),
         PointStamped::TYPE => Some(PointStamped::DEFINITION),
         PolygonStamped::TYPE => Some(PolygonStamped::DEFINITION),
+        StringMessage::TYPE => Some(StringMessage::DEFINITION),
         _ => None,
     }
 }
@@ -419,6 +432,20 @@ pub fn check(type_name: &str, bytes: &[u8]) -> Result<Time, MessageError> {
         PoseStamped::TYPE => decode::<PoseStamped>(bytes)?.header.stamp,
         PointStamped::TYPE => decode::<PointStamped>(bytes)?.header.stamp,
         PolygonStamped::TYPE => decode::<PolygonStamped>(bytes)?.header.stamp,
+        StringMessage::TYPE => {
+            // The bench's JSON strings carry their stamp (`"stamp_ns"`).
+            let m: StringMessage = decode(bytes)?;
+            let stamp = serde_json::from_str::<serde_json::Value>(&m.data)
+                .ok()
+                .and_then(|v| v["stamp_ns"].as_u64())
+                .ok_or_else(|| {
+                    MessageError::Inconsistent(format!(
+                        "std_msgs/String {:?}: expected JSON with a \"stamp_ns\" field",
+                        m.data.chars().take(60).collect::<String>()
+                    ))
+                })?;
+            Time::from_nanoseconds(stamp)
+        }
         other => return Err(MessageError::UnknownType(other.to_string())),
     })
 }

@@ -71,6 +71,12 @@ impl Topics {
         self.key(&format!("monitor/{method}/displacement"))
     }
 
+    /// The monitor's per-frame quality (`std_msgs/String`, JSON: stamp, markers, flags), also
+    /// for frames without a displacement: `<ns>/monitor/quality`.
+    pub fn quality(&self) -> String {
+        self.key("monitor/quality")
+    }
+
     /// The bench's own control key: a source's end-of-stream summary (JSON).
     pub fn end_of_stream(&self) -> String {
         self.key("bench/end_of_stream")
@@ -101,6 +107,7 @@ impl Topics {
     pub fn type_for(key: &str) -> Option<&'static str> {
         use crate::messages::{
             CameraInfo, Image, Imu, PointStamped, PolygonStamped, PoseStamped, RosMessage,
+            StringMessage,
         };
         if key.ends_with("/image_raw") || key == "image_raw" {
             Some(Image::TYPE)
@@ -110,6 +117,8 @@ impl Topics {
             Some(Imu::TYPE)
         } else if key.ends_with("truth/camera_pose") {
             Some(PoseStamped::TYPE)
+        } else if key.ends_with("monitor/quality") {
+            Some(StringMessage::TYPE)
         } else if key.ends_with("/displacement") {
             Some(PointStamped::TYPE)
         } else if key.ends_with("/markers") {

@@ -228,9 +228,23 @@ fn run_bus(args: &MonitorArgs) -> Result<(Vec<Sample>, Truth, Monitor)> {
     let mut outlet = bus.outlet(&topics, "monitor", false)?;
     let mut published = 0;
     let publish = |samples: &[Sample], outlet: &mut bumpstop_sensors::bus::Outlet| -> Result<()> {
-        use bumpstop_sensors::messages::{Encoded, Header, Point, PointStamped, Time};
+        use bumpstop_sensors::messages::{
+            Encoded, Header, Point, PointStamped, StringMessage, Time,
+        };
         for s in samples {
             let stamp = Time::from_nanoseconds(s.stamp_ns);
+            // Every frame's quality, with or without a displacement.
+            let quality = StringMessage {
+                data: serde_json::json!({
+                    "stamp_ns": s.stamp_ns,
+                    "markers": s.markers,
+                    "marker_lost": s.flags.marker_lost,
+                    "handover": s.flags.handover,
+                    "imu_gap": s.flags.imu_gap,
+                })
+                .to_string(),
+            };
+            outlet.publish(Encoded::new(topics.quality(), stamp, &quality))?;
             for (method, value) in [
                 ("exact", s.exact_m),
                 ("vision", s.vision_m),
@@ -274,7 +288,9 @@ fn run_bus(args: &MonitorArgs) -> Result<(Vec<Sample>, Truth, Monitor)> {
     samples.extend(monitor.finish());
     publish(&samples[published..], &mut outlet)?;
     drop(inlet);
-    drop(outlet);
+    // The monitor's own end of stream: a recorder waiting for it (`record --sources 2`) gets
+    // the last samples, which come after the sensors' end.
+    outlet.finish()?;
     bus.close()?;
     Ok((samples, truth, monitor))
 }
