@@ -639,9 +639,21 @@ mod tests {
         }
         assert_eq!(check(Imu::TYPE, &bytes).unwrap(), imu.header.stamp);
         assert!(matches!(
-            check("std_msgs/msg/String", &bytes),
+            check("std_msgs/msg/Float64", &bytes),
             Err(MessageError::UnknownType(_))
         ));
+        // A string that is no bench JSON has no stamp.
+        let text = encode(&StringMessage {
+            data: "hello".into(),
+        });
+        assert!(check(StringMessage::TYPE, &text).is_err());
+        let quality = encode(&StringMessage {
+            data: r#"{"stamp_ns":1500000000,"markers":3}"#.into(),
+        });
+        assert_eq!(
+            check(StringMessage::TYPE, &quality).unwrap(),
+            Time::from_nanoseconds(1_500_000_000)
+        );
     }
 
     #[test]
