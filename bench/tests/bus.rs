@@ -94,12 +94,19 @@ fn per_topic(
 }
 
 fn record(output: &Path, connect: &str) -> Child {
+    record_sources(output, connect, "1")
+}
+
+/// A recorder that stops after `sources` ends of stream ("0": only when interrupted).
+fn record_sources(output: &Path, connect: &str, sources: &str) -> Child {
     spawn(&[
         "record",
         "-o",
         output.to_str().unwrap(),
         "--connect",
         connect,
+        "--sources",
+        sources,
         "--json",
     ])
 }
@@ -405,16 +412,7 @@ fn record_finishes_its_file_on_ctrl_c_and_refuses_an_unwritable_path() {
     let dir = scratch("interrupt");
     let path = dir.join("run.mcap");
     let e = endpoint();
-    let recorder = spawn(&[
-        "record",
-        "-o",
-        path.to_str().unwrap(),
-        "--connect",
-        &e,
-        "--sources",
-        "0",
-        "--json",
-    ]);
+    let recorder = record_sources(&path, &e, "0");
     ok(&bumpstop(&[
         "sim",
         "--scenario",
@@ -476,16 +474,7 @@ fn the_monitor_on_the_live_bus_publishes_its_displacement() {
     let path = dir.join("run.mcap");
     let e = endpoint();
     // Two sources end their streams: the sim and the monitor.
-    let recorder = spawn(&[
-        "record",
-        "-o",
-        path.to_str().unwrap(),
-        "--connect",
-        &e,
-        "--sources",
-        "2",
-        "--json",
-    ]);
+    let recorder = record_sources(&path, &e, "2");
     let monitor = spawn(&["monitor", "--connect", &e, "--json"]);
     std::thread::sleep(Duration::from_millis(500));
     ok(&bumpstop(&[

@@ -200,6 +200,13 @@ impl SimSource {
         Ok(true)
     }
 
+    /// One eye's CameraInfo at `t`, as a message.
+    fn camera_info(&self, eye: Eye, t: f64, frame_id: &str) -> Encoded {
+        let rig = &self.sim.scenario().camera;
+        let info = CameraInfo::from_calibration(&rig.camera_info(eye), header(t, frame_id));
+        Encoded::new(self.topics.camera_info(eye), info.header.stamp, &info)
+    }
+
     /// Both eyes' projected tips and camera info of the current state.
     fn project(&mut self, out: &mut Vec<Encoded>) -> Result<(), SourceError> {
         let Some(p) = self.projector.as_mut() else {
@@ -207,7 +214,6 @@ impl SimSource {
         };
         let t = self.sim.time_s();
         let tips = p.project(&mut self.sim, false)?;
-        let camera = &self.sim.scenario().camera;
         for ((eye, frame_id), tips) in [(Eye::Left, FRAME_LEFT), (Eye::Right, FRAME_RIGHT)]
             .into_iter()
             .zip(tips)
@@ -230,12 +236,7 @@ impl SimSource {
                 msg.header.stamp,
                 &msg,
             ));
-            let info = CameraInfo::from_calibration(&camera.camera_info(eye), header(t, frame_id));
-            out.push(Encoded::new(
-                self.topics.camera_info(eye),
-                info.header.stamp,
-                &info,
-            ));
+            out.push(self.camera_info(eye, t, frame_id));
         }
         self.frames += 1;
         Ok(())
@@ -249,7 +250,6 @@ impl SimSource {
         };
         let t = self.sim.time_s();
         let frame = r.render(&mut self.sim)?;
-        let camera = &self.sim.scenario().camera;
         for (eye, data, frame_id) in [
             (Eye::Left, frame.left, FRAME_LEFT),
             (Eye::Right, frame.right, FRAME_RIGHT),
@@ -268,12 +268,7 @@ impl SimSource {
                 image.header.stamp,
                 &image,
             ));
-            let info = CameraInfo::from_calibration(&camera.camera_info(eye), header(t, frame_id));
-            out.push(Encoded::new(
-                self.topics.camera_info(eye),
-                info.header.stamp,
-                &info,
-            ));
+            out.push(self.camera_info(eye, t, frame_id));
         }
         self.frames += 1;
         Ok(())

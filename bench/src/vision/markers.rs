@@ -68,8 +68,8 @@ pub fn is_orange(r: u8, g: u8, b: u8) -> bool {
     r >= 90 && 4 * g >= r && 100 * g <= 65 * r && 10 * b <= 3 * r
 }
 
-/// The orange mask of an rgb8 image (255 orange, 0 not), row-major.
-pub fn orange_mask(rgb: &[u8], width: u32, height: u32) -> Result<Vec<u8>, VisionError> {
+/// That `rgb` holds `width` × `height` rgb8 pixels.
+fn check_size(rgb: &[u8], width: u32, height: u32) -> Result<(), VisionError> {
     let expected = width as usize * height as usize * 3;
     if rgb.len() != expected {
         return Err(VisionError::Size {
@@ -79,10 +79,7 @@ pub fn orange_mask(rgb: &[u8], width: u32, height: u32) -> Result<Vec<u8>, Visio
             expected,
         });
     }
-    Ok(rgb
-        .chunks_exact(3)
-        .map(|p| if is_orange(p[0], p[1], p[2]) { 255 } else { 0 })
-        .collect())
+    Ok(())
 }
 
 /// Side of the tiles the coarse search marks, pixels.
@@ -100,16 +97,8 @@ fn orange_regions(
     width: u32,
     height: u32,
 ) -> Result<(Vec<u8>, Vec<[usize; 4]>), VisionError> {
+    check_size(rgb, width, height)?;
     let (w, h) = (width as usize, height as usize);
-    let expected = w * h * 3;
-    if rgb.len() != expected {
-        return Err(VisionError::Size {
-            width,
-            height,
-            bytes: rgb.len(),
-            expected,
-        });
-    }
     let (tw, th) = (w.div_ceil(TILE), h.div_ceil(TILE));
     let mut hit = vec![false; tw * th];
     for v in (0..h).step_by(2) {
@@ -361,7 +350,12 @@ mod tests {
             }
         }
         let (mask, regions) = orange_regions(&img, w, h).unwrap();
-        assert!(mask == orange_mask(&img, w, h).unwrap());
+        // The whole frame tested pixel by pixel gives the same mask.
+        let full: Vec<u8> = img
+            .chunks_exact(3)
+            .map(|p| if is_orange(p[0], p[1], p[2]) { 255 } else { 0 })
+            .collect();
+        assert!(mask == full);
         for (i, a) in regions.iter().enumerate() {
             for b in &regions[i + 1..] {
                 assert!(
