@@ -1,9 +1,25 @@
-//! The road cones the monitor tracks (paper Fig. 5): their shape as the scene builds it
-//! (`mjcf.rs`) and what it means for the tip silhouette's area centroid.
+//! The road cones the monitor tracks (paper Fig. 5): their shape, which the scene builds
+//! (`mjcf.rs`), and what it means for the tip silhouette's area centroid.
 
-/// The orange tip of the cones, the part above the white band: a frustum. Defaults: the
-/// scene's 0.7 m cone (`models/src/mjcf.rs`: base radius 0.18 m, top 0.02 m, band from 0.45 to
-/// 0.7 of the height, standing 4 mm proud of the cone); [`ConeTip::scaled`] for other heights.
+/// The scene's cone design: an orange frustum, base radius 0.18 m per 0.7 m of height, top
+/// radius 0.02 m, with a white band over it from 0.45 to 0.7 of the height, standing
+/// [`BAND_PROUD_M`] proud of the cone.
+pub fn base_radius_m(cone_height_m: f64) -> f64 {
+    0.18 * cone_height_m / 0.7
+}
+pub const TOP_RADIUS_M: f64 = 0.02;
+/// The band's bottom and top, as fractions of the cone's height.
+pub const BAND: [f64; 2] = [0.45, 0.7];
+pub const BAND_PROUD_M: f64 = 0.004;
+
+/// The cone's radius at height `z` above its base.
+pub fn radius_at(cone_height_m: f64, z: f64) -> f64 {
+    let r = base_radius_m(cone_height_m);
+    r + (TOP_RADIUS_M - r) * z / cone_height_m
+}
+
+/// The orange tip of the cones, the part above the white band: a frustum. Default: the
+/// scene's 0.7 m cone; [`ConeTip::scaled`] for other heights.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ConeTip {
     pub bottom_radius_m: f64,
@@ -17,11 +33,10 @@ impl Default for ConeTip {
     }
 }
 
-/// Height above its base of the scene cone's centre of mass (a solid frustum, base radius
-/// 0.18·h/0.7, top 0.02 m): where MuJoCo puts a mesh geom's frame, so `geom_pos` minus this
-/// is the base.
+/// Height above its base of the scene cone's centre of mass (a solid frustum): where MuJoCo
+/// puts a mesh geom's frame, so `geom_pos` minus this is the base.
 pub fn mesh_centre_height_m(cone_height_m: f64) -> f64 {
-    let (h, r0, r1) = (cone_height_m, 0.18 * cone_height_m / 0.7, 0.02);
+    let (h, r0, r1) = (cone_height_m, base_radius_m(cone_height_m), TOP_RADIUS_M);
     h * (r0 * r0 + 2.0 * r0 * r1 + 3.0 * r1 * r1) / (4.0 * (r0 * r0 + r0 * r1 + r1 * r1))
 }
 
@@ -29,12 +44,10 @@ impl ConeTip {
     /// The scene's cone design at `cone_height_m`.
     pub fn scaled(cone_height_m: f64) -> Self {
         let h = cone_height_m;
-        let (base, top) = (0.18 * h / 0.7, 0.02);
-        let radius_at = |z: f64| base + (top - base) * z / h;
         Self {
-            bottom_radius_m: radius_at(0.7 * h),
-            top_radius_m: top,
-            height_m: 0.3 * h,
+            bottom_radius_m: radius_at(h, BAND[1] * h),
+            top_radius_m: TOP_RADIUS_M,
+            height_m: (1.0 - BAND[1]) * h,
         }
     }
 

@@ -20,6 +20,7 @@
 
 use std::fmt::Write;
 
+use crate::cone;
 use crate::road::Track;
 use crate::scenario::Scenario;
 use crate::vehicle::{Corner, GRAVITY_M_PER_S2};
@@ -262,8 +263,7 @@ fn frustum(name: &str, r0: f64, r1: f64, z0: f64, z1: f64) -> String {
 
 fn write_assets(x: &mut String, s: &Scenario, field: Option<&HeightField>) {
     let h = s.scene.cone_height_m;
-    let r = 0.18 * h / 0.7;
-    let radius_at = |z: f64| r + (0.02 - r) * z / h;
+    let radius_at = |z: f64| cone::radius_at(h, z);
     let _ = writeln!(x, "  <asset>");
     let _ = writeln!(
         x,
@@ -296,13 +296,20 @@ fn write_assets(x: &mut String, s: &Scenario, field: Option<&HeightField>) {
     let _ = writeln!(x, "    <material name=\"body\" rgba=\"0.2 0.3 0.6 0.3\"/>");
     let _ = writeln!(x, "    <material name=\"tire\" rgba=\"0.08 0.08 0.08 1\"/>");
     // Cone: orange body with a white band over it (texture for stereo matching).
-    x.push_str(&frustum("cone", r, 0.02, 0.0, h));
+    x.push_str(&frustum(
+        "cone",
+        cone::base_radius_m(h),
+        cone::TOP_RADIUS_M,
+        0.0,
+        h,
+    ));
+    let [band0, band1] = cone::BAND.map(|f| f * h);
     x.push_str(&frustum(
         "cone_band",
-        radius_at(0.45 * h) + 0.004,
-        radius_at(0.7 * h) + 0.004,
-        0.45 * h,
-        0.7 * h,
+        radius_at(band0) + cone::BAND_PROUD_M,
+        radius_at(band1) + cone::BAND_PROUD_M,
+        band0,
+        band1,
     ));
     if let Some(hf) = field {
         x.push_str(&hf.asset(s.scene.road_width_m));

@@ -8,7 +8,7 @@
 //! Occlusion between cones is not modelled (on the scenes' staggered rows it does not occur
 //! before the cones leave the view).
 
-use bumpstop_models::cone::{ConeTip, mesh_centre_height_m};
+use bumpstop_models::cone::{self, ConeTip, mesh_centre_height_m};
 use bumpstop_models::{CameraInfo, Eye};
 use mujoco_rs::prelude::*;
 use rand::SeedableRng;
@@ -99,7 +99,7 @@ impl Projector {
                 .map(|k| tip.centroid_height(k as f64 * 1e-3))
                 .collect(),
             tip,
-            tip_bottom_m: 0.7 * h,
+            tip_bottom_m: cone::BAND[1] * h,
             info: [rig.camera_info(Eye::Left), rig.camera_info(Eye::Right)],
             noise_px: rig.projected_noise_px,
             rng: ChaCha8Rng::seed_from_u64(seed),
