@@ -489,6 +489,18 @@ mod tests {
         m.feed(&topics.image(Eye::Left), &image(0.35, "mono8", 1, false));
         m.feed(&topics.image(Eye::Right), &image(0.35, "rgb8", 3, true));
         m.feed(&topics.image(Eye::Right), &[0, 1, 0, 0, 9, 9]);
+        // Projected tips with a NaN: refused, named.
+        let tips = PolygonStamped {
+            header: header(0.36, "camera_left"),
+            polygon: bumpstop_sensors::messages::Polygon {
+                points: vec![bumpstop_sensors::messages::Point32 {
+                    x: f32::NAN,
+                    y: 240.0,
+                    z: 50.0,
+                }],
+            },
+        };
+        m.feed(&topics.markers(Eye::Left), &encode(&tips));
         samples.extend(m.finish());
         assert_eq!(samples.len(), 2, "{samples:?}");
         assert!(
@@ -499,7 +511,14 @@ mod tests {
         assert!(!samples[0].flags.imu_gap);
         assert!(samples[1].flags.imu_gap, "0.2 s lies in the IMU gap");
         assert_eq!(m.counts.alone, 1);
-        assert_eq!(m.counts.refused, 4, "{:?}", m.log);
+        assert_eq!(m.counts.refused, 5, "{:?}", m.log);
+        assert!(
+            m.log
+                .iter()
+                .any(|l| l.contains("markers") && l.contains("NaN")),
+            "{:?}",
+            m.log
+        );
         assert!(m.log.iter().any(|l| l.contains("NaN")), "{:?}", m.log);
         assert!(m.log.iter().any(|l| l.contains("mono8")), "{:?}", m.log);
         assert!(
