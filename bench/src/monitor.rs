@@ -28,8 +28,10 @@ pub const DEFAULT_TILT_SIGMA_RAD: f64 = 0.01;
 /// How slowly the IMU's tilt error changes, s (an attitude filter's tilt time constant).
 pub const TILT_CORRELATION_S: f64 = 5.0;
 
-/// Frames over which the markers' agreement errors are correlated (a marker's centroid error
-/// changes as it crosses pixel rows: seconds); the per-frame covariance is scaled by it.
+/// Frames over which the markers' agreement errors are taken as correlated (a marker's
+/// centroid error changes as it crosses pixel rows: seconds); the per-frame covariance is
+/// scaled by it. Chosen, not measured: of 1, 30 and 300 on the consumer-IMU bump runs, 300
+/// gave the smallest `vision` error (30–34 mm RMS).
 pub const AGREEMENT_CORRELATED_FRAMES: f64 = 300.0;
 
 /// How long a stereo pair waits for the IMU to pass its stamp (in sensor time of newer frames).
@@ -519,7 +521,11 @@ mod tests {
             "{:?}",
             m.log
         );
-        assert!(m.log.iter().any(|l| l.contains("NaN")), "{:?}", m.log);
+        assert!(
+            m.log.iter().any(|l| l.contains("imu") && l.contains("NaN")),
+            "{:?}",
+            m.log
+        );
         assert!(m.log.iter().any(|l| l.contains("mono8")), "{:?}", m.log);
         assert!(
             m.log.iter().any(|l| l.contains("header says")),

@@ -2,8 +2,9 @@
 //! the markers it sees.
 //!
 //! State: the rig's displacement `d` and vertical velocity `v`, the accelerometer's vertical
-//! bias, the rig's fore-aft shift per unit sine of pitch `κ`, and per marker in view its fixed height `H` and the coefficients of its forward range
-//! `f(τ) = a + b·τ + c·τ² + κ·sin θ` (τ from its first frame).
+//! bias, the rig's fore-aft shift per unit sine of pitch `κ`, and per marker in view its
+//! fixed height `H` and the coefficients of its forward range `f(τ) = a + b·τ + c·τ² + κ·sin θ`
+//! (τ from its first frame).
 //!
 //! Between frames `d` and `v` follow the accelerometer's world-vertical acceleration; each
 //! frame each marker gives two measurements: its range from the disparity (coarse, ∝ Z²) and
@@ -11,9 +12,10 @@
 //! modelled range put it at relative to the rig (fine: the ray is known to a fraction of a
 //! pixel, ∝ Z) and `β·sin ε` the drop of the tip centroid as the cone is seen more from above
 //! (ε the line of sight's depression; β from the cone's shape, [`ConeTip::centroid_drop_m`]:
-//! left out, each marker's height sinks ≈ 1.5 mm along its track and the output drifts). A new marker enters with an unknown height, which co-visibility with the
-//! others fixes, so hand-over has no step; a marker leaving is marginalised (its rows are
-//! dropped). Everything is linear.
+//! left out, each marker's height sinks ≈ 1.5 mm along its track and the output drifts). A
+//! new marker enters with an unknown height, which co-visibility with the others fixes, so
+//! hand-over has no step; a marker leaving is marginalised (its rows are dropped). Everything
+//! is linear.
 //!
 //! `vision` runs the same filter on an attitude corrected by [`AttitudeCorrection`]: per frame,
 //! the pitch and roll that make the settled markers agree (a rotation moves each marker's height
@@ -21,16 +23,18 @@
 //! frame, so only markers at several depths inform it), smoothed as a slow, bounded error of
 //! the IMU's (Gauss–Markov) that starts at zero: what the markers cannot see stays the IMU's.
 
-use std::collections::{BTreeSet, HashMap};
+use std::collections::BTreeSet;
 
-use nalgebra::{DMatrix, DVector, Matrix2, UnitQuaternion, Vector2, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix2, Matrix4, UnitQuaternion, Vector2, Vector3};
 
 use super::{Flags, RigGeometry, pitch_up};
 use crate::sync::VerticalMotion;
 use crate::vision::ConeTip;
 use crate::vision::tracking::Track;
 
-/// Filter settings; noise figures measured on rendered runs (see the README).
+/// Filter settings. The centroid noise is about what `bumpstop bench projection` measures on
+/// rendered tips (0.17 px in v); the disparity noise, the motion and bias figures and the
+/// gate were chosen on the rendered bump runs.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FilterSettings {
     /// Marker centroid noise, pixels.
@@ -211,12 +215,9 @@ pub struct MarkerFilter {
     p: DMatrix<f64>,
     /// Markers in the state, in block order.
     slots: Vec<(u64, Slot)>,
-    index: HashMap<u64, usize>,
     last_stamp: Option<f64>,
     last_measured: Option<f64>,
     behind: BTreeSet<u64>,
-    /// Measurements skipped by the gate.
-    pub gated: u64,
 }
 
 impl MarkerFilter {
@@ -226,11 +227,9 @@ impl MarkerFilter {
             x: DVector::zeros(0),
             p: DMatrix::zeros(0, 0),
             slots: Vec::new(),
-            index: HashMap::new(),
             last_stamp: None,
             last_measured: None,
             behind: BTreeSet::new(),
-            gated: 0,
         }
     }
 
@@ -250,16 +249,17 @@ impl MarkerFilter {
         ];
         self.p = DMatrix::from_diagonal(&DVector::from_row_slice(&var));
         self.slots.clear();
-        self.index.clear();
     }
 
-    fn rebuild_index(&mut self) {
-        self.index = self
-            .slots
-            .iter()
-            .enumerate()
-            .map(|(k, (id, _))| (*id, k))
-            .collect();
+    /// The slot of marker `id` (a frame sees about ten).
+    fn slot_of(&self, id: u64) -> Option<usize> {
+        self.slots.iter().position(|(s, _)| *s == id)
+    }
+
+    /// Forward range of the marker whose block starts at `b`, `tau` after its first frame,
+    /// under state `x`.
+    fn modelled_range(x: &DVector<f64>, b: usize, tau: f64, theta_sin: f64) -> f64 {
+        x[b + 1] + x[b + 2] * tau + x[b + 3] * tau * tau + x[KAPPA] * theta_sin
     }
 
     fn block(&self, k: usize) -> usize {
@@ -275,7 +275,6 @@ impl MarkerFilter {
                 self.remove_slot(k);
             }
         }
-        self.rebuild_index();
     }
 
     fn remove_slot(&mut self, k: usize) {
@@ -330,7 +329,6 @@ impl MarkerFilter {
                 frames: 0,
             },
         ));
-        self.index.insert(id, self.slots.len() - 1);
     }
 
     fn predict(&mut self, dt: f64, motion: Option<VerticalMotion>) {
@@ -341,32 +339,27 @@ impl MarkerFilter {
             Some(m) => (m.dv_m_s, m.dd_m, s.accel_noise.powi(2)),
             None => (0.0, 0.0, s.free_accel_noise.powi(2)),
         };
-        let use_bias = motion.is_some();
-        let mut f = DMatrix::<f64>::identity(n, n);
-        f[(D, V)] = dt;
-        if use_bias {
-            f[(D, BIAS)] = -dt * dt / 2.0;
-            f[(V, BIAS)] = -dt;
+        // F differs from the identity only in the global block.
+        let mut fg = Matrix4::<f64>::identity();
+        fg[(D, V)] = dt;
+        if motion.is_some() {
+            fg[(D, BIAS)] = -dt * dt / 2.0;
+            fg[(V, BIAS)] = -dt;
         }
-        let x = &self.x;
-        let mut nx = x.clone();
-        nx[D] = x[D] + dt * x[V] + dd + f[(D, BIAS)] * x[BIAS];
-        nx[V] = x[V] + dv + f[(V, BIAS)] * x[BIAS];
-        // Only the global rows and columns change: P ← F P Fᵀ on them.
-        let g = GLOBALS;
-        let fg = f.view((0, 0), (g, g)).into_owned();
-        let top = &fg * self.p.view((0, 0), (g, n));
-        let mut p = self.p.clone();
-        p.view_mut((0, 0), (g, n)).copy_from(&top);
-        let left = p.view((0, 0), (n, g)) * fg.transpose();
-        p.view_mut((0, 0), (n, g)).copy_from(&left);
+        let x = &mut self.x;
+        x[D] += dt * x[V] + dd + fg[(D, BIAS)] * x[BIAS];
+        x[V] += dv + fg[(V, BIAS)] * x[BIAS];
+        // P ← F P Fᵀ: only the global rows and columns change.
+        let top = fg * self.p.view((0, 0), (GLOBALS, n));
+        self.p.view_mut((0, 0), (GLOBALS, n)).copy_from(&top);
+        let left = self.p.view((0, 0), (n, GLOBALS)) * fg.transpose();
+        self.p.view_mut((0, 0), (n, GLOBALS)).copy_from(&left);
+        let p = &mut self.p;
         p[(D, D)] += q * dt.powi(3) / 3.0;
         p[(D, V)] += q * dt * dt / 2.0;
         p[(V, D)] += q * dt * dt / 2.0;
         p[(V, V)] += q * dt;
         p[(BIAS, BIAS)] += s.bias_walk.powi(2) * dt;
-        self.x = nx;
-        self.p = p;
     }
 
     /// P·hᵀ and the innovation variance h·P·hᵀ + r of a measurement row (sparse).
@@ -408,7 +401,7 @@ impl MarkerFilter {
         // (y, ∂y/∂δ, weight) per marker: y = H − h − β·sin ε, which is d for every marker.
         let mut rows: Vec<(f64, Vector2<f64>, f64)> = Vec::new();
         for t in tracks.iter().filter(|t| seen_now.contains(&t.id)) {
-            let Some(&k) = self.index.get(&t.id) else {
+            let Some(k) = self.slot_of(t.id) else {
                 continue;
             };
             let obs = t.last().marker;
@@ -420,10 +413,7 @@ impl MarkerFilter {
             }
             let b = self.block(k);
             let tau = stamp_s - self.slots[k].1.t0;
-            let f = self.x[b + 1]
-                + self.x[b + 2] * tau
-                + self.x[b + 3] * tau * tau
-                + self.x[KAPPA] * theta_sin;
+            let f = Self::modelled_range(&self.x, b, tau, theta_sin);
             let y = |q: &UnitQuaternion<f64>| {
                 let look = Look::new(obs.position_m, q, rig);
                 self.x[b] - look.height(f) - beta * look.depression_sin
@@ -493,28 +483,24 @@ impl MarkerFilter {
         for t in usable {
             let obs = t.last().marker;
             let p = obs.position_m;
-            let look = Look::new(p, attitude, rig);
-            let range = p[2] * look.ray_forward + look.eye_forward;
-            if !self.index.contains_key(&t.id) {
-                let guess = self.x[D] + look.height(range) + beta * look.depression_sin;
-                self.enter(t.id, stamp_s, guess, range - self.x[KAPPA] * theta_sin);
-            }
-            let k = self.index[&t.id];
-            let b = self.block(k);
-            let tau = stamp_s - self.slots[k].1.t0;
-            let basis = [1.0, tau, tau * tau];
-            let modelled = |x: &DVector<f64>| {
-                basis
-                    .iter()
-                    .enumerate()
-                    .map(|(i, e)| e * x[b + 1 + i])
-                    .sum::<f64>()
-                    + x[KAPPA] * theta_sin
-            };
             let edge = rig.edge_weight(obs.left.u, obs.left.v);
             if edge < 0.05 {
                 continue;
             }
+            let look = Look::new(p, attitude, rig);
+            let range = p[2] * look.ray_forward + look.eye_forward;
+            let k = match self.slot_of(t.id) {
+                Some(k) => k,
+                None => {
+                    let guess = self.x[D] + look.height(range) + beta * look.depression_sin;
+                    self.enter(t.id, stamp_s, guess, range - self.x[KAPPA] * theta_sin);
+                    self.slots.len() - 1
+                }
+            };
+            let b = self.block(k);
+            let tau = stamp_s - self.slots[k].1.t0;
+            let basis = [1.0, tau, tau * tau];
+            let modelled = |x: &DVector<f64>| Self::modelled_range(x, b, tau, theta_sin);
             // Range from the disparity: f(τ) = range.
             let z = p[2];
             let sigma_f = (z * z * self.settings.disparity_sigma / (rig.focal_px * rig.baseline_m))
@@ -546,11 +532,9 @@ impl MarkerFilter {
             let (ph_f, s_f) = self.project(&range_row, sigma_f * sigma_f);
             let s_h = self.project(&height_row, sigma_h * sigma_h).1;
             if self.gated(range_innovation, s_f) || self.gated(height_innovation(&self.x), s_h) {
-                self.gated += 1;
                 self.slots[k].1.strikes += 1;
                 if self.slots[k].1.strikes >= self.settings.strikes {
                     self.remove_slot(k);
-                    self.rebuild_index();
                 }
                 continue;
             }
