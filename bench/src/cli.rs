@@ -287,9 +287,19 @@ pub struct SimulateLinearArgs {
 
 #[derive(Debug, Args)]
 pub struct IdentifyArgs {
-    /// Channel record: CSV with a `time` column (s) and channels named acc_FL…acc_RR, z, pitch, roll
+    /// Channel record: CSV with a `time` column (s) and channels named acc_FL…acc_RR, z, pitch,
+    /// roll; or an MCAP recording, read as z (see --z-from), pitch, roll (IMU orientation)
     #[arg(long)]
     pub input: PathBuf,
+    /// MCAP input: where `z` comes from (a monitor method is computed if not recorded)
+    #[arg(long, value_enum, default_value = "exact")]
+    pub z_from: crate::records::ZSource,
+    /// MCAP input: rate of the common grid the channels are resampled onto, Hz
+    #[arg(long, default_value_t = 100.0)]
+    pub rate_hz: f64,
+    /// MCAP input: namespace of the topics in the recording
+    #[arg(long, default_value = "bumpstop")]
+    pub namespace: String,
     /// Channels to use, comma-separated (default: all columns)
     #[arg(long, value_delimiter = ',')]
     pub channels: Vec<String>,

@@ -98,3 +98,191 @@ pub fn write_csv(path: &Path, record: &ChannelRecord) -> Result<()> {
         .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     crate::commands::write_atomically(path, &bytes)
 }
+
+/// Where the `z` channel of a record read from an MCAP recording comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ZSource {
+    /// The monitor's `exact` displacement (recorded, or computed by running the monitor)
+    Exact,
+    /// The monitor's `vision` displacement
+    Vision,
+    /// The monitor's `paper` displacement
+    Paper,
+    /// The simulator's true camera pose (`truth/camera_pose`)
+    Truth,
+}
+
+impl ZSource {
+    fn method(self) -> Option<&'static str> {
+        match self {
+            Self::Exact => Some("exact"),
+            Self::Vision => Some("vision"),
+            Self::Paper => Some("paper"),
+            Self::Truth => None,
+        }
+    }
+}
+
+/// Whether a file starts with the MCAP magic bytes.
+pub fn is_mcap(path: &Path) -> bool {
+    use std::io::Read;
+    let mut magic = [0u8; 8];
+    std::fs::File::open(path)
+        .and_then(|mut f| f.read_exact(&mut magic))
+        .is_ok()
+        && magic == *b"\x89MCAP0\r\n"
+}
+
+/// Longest stretch without a sample that resampling bridges by interpolation.
+pub const MAX_MCAP_GAP_S: f64 = 0.1;
+
+/// A time series of one channel: (stamp in ns, value).
+type Series = Vec<(u64, f64)>;
+
+/// Pitch and roll of an attitude world ← body built as pitch about y, then roll about x (the
+/// scene's hinge order; a heading about z in front of them changes neither).
+fn pitch_roll(q: &bumpstop_sensors::messages::Quaternion) -> Option<(f64, f64)> {
+    let q = nalgebra::Quaternion::new(q.w, q.x, q.y, q.z);
+    let n = q.norm();
+    if !(n.is_finite() && n > 0.5 && n < 2.0) {
+        return None;
+    }
+    let r = nalgebra::UnitQuaternion::from_quaternion(q).to_rotation_matrix();
+    let m = r.matrix();
+    Some((
+        (-m[(2, 0)]).clamp(-1.0, 1.0).asin(),
+        m[(2, 1)].atan2(m[(2, 2)]),
+    ))
+}
+
+/// Reads the rigid-body channels `z` (from `z_source`), `pitch`, `roll` (from the IMU's
+/// orientation) of an MCAP recording, resampled onto a common grid at `rate_hz` by linear
+/// interpolation over the span all three cover. When `z_source` is a monitor method and the
+/// recording holds no monitor output, the monitor runs over the recording first. Errors name the
+/// file, the channel and the topic; a gap longer than [`MAX_MCAP_GAP_S`] is refused.
+pub fn read_mcap(
+    path: &Path,
+    namespace: &str,
+    z_source: ZSource,
+    rate_hz: f64,
+) -> Result<ChannelRecord> {
+    use bumpstop_sensors::messages::{Imu, PointStamped, PoseStamped, decode};
+    use bumpstop_sensors::topics::Topics;
+    let file = path.display();
+    if !(rate_hz.is_finite() && rate_hz > 0.0) {
+        bail!("--rate-hz: expected a rate > 0, got {rate_hz}");
+    }
+    let topics = Topics::new(namespace);
+    let z_topic = match z_source.method() {
+        Some(m) => topics.displacement(m),
+        None => topics.camera_pose(),
+    };
+    let reader = std::fs::File::open(path).with_context(|| format!("{file}: cannot read"))?;
+    let (mut z, mut pitch, mut roll): (Series, Series, Series) = Default::default();
+    let mut refused = 0u64;
+    for m in mcap::io::MessageReader::new(std::io::BufReader::with_capacity(1 << 20, reader)) {
+        let m = m.map_err(|e| anyhow::anyhow!("{file}: not a readable MCAP file: {e}"))?;
+        let topic = &m.channel.topic;
+        if *topic == topics.imu() {
+            match decode::<Imu>(&m.data).ok().and_then(|imu| {
+                pitch_roll(&imu.orientation).map(|a| (imu.header.stamp.nanoseconds(), a))
+            }) {
+                Some((t, (p, r))) => {
+                    pitch.push((t, p));
+                    roll.push((t, r));
+                }
+                None => refused += 1,
+            }
+        } else if *topic == z_topic {
+            let sample = match z_source {
+                ZSource::Truth => decode::<PoseStamped>(&m.data)
+                    .ok()
+                    .map(|p| (p.header.stamp.nanoseconds(), p.pose.position.z)),
+                _ => decode::<PointStamped>(&m.data)
+                    .ok()
+                    .map(|p| (p.header.stamp.nanoseconds(), p.point.z)),
+            };
+            match sample.filter(|s| s.1.is_finite()) {
+                Some(s) => z.push(s),
+                None => refused += 1,
+            }
+        }
+    }
+    if refused > 0 {
+        eprintln!("{file}: {refused} malformed or non-finite messages skipped");
+    }
+    if z.is_empty() && z_source != ZSource::Truth {
+        let method = z_source.method().expect("a monitor method");
+        eprintln!("{file}: no `{z_topic}` recorded; running the monitor over the recording");
+        let (samples, _, _) = crate::commands::monitor::run_recording(path, namespace)?;
+        z = samples
+            .iter()
+            .filter_map(|s| {
+                let v = match method {
+                    "exact" => s.exact_m,
+                    "vision" => s.vision_m,
+                    _ => s.paper_m,
+                };
+                v.map(|v| (s.stamp_ns, v))
+            })
+            .collect();
+    }
+    let mut channels = [
+        ("z", z, z_topic),
+        ("pitch", pitch, topics.imu()),
+        ("roll", roll, topics.imu()),
+    ];
+    for (name, s, topic) in &mut channels {
+        if s.len() < 2 {
+            bail!(
+                "{file}: channel `{name}`: expected samples on `{topic}`, found {}",
+                s.len()
+            );
+        }
+        s.sort_by_key(|p| p.0);
+        s.dedup_by_key(|p| p.0);
+    }
+    let start = channels
+        .iter()
+        .map(|c| c.1[0].0)
+        .max()
+        .expect("three channels");
+    let end = channels
+        .iter()
+        .map(|c| c.1[c.1.len() - 1].0)
+        .min()
+        .expect("three channels");
+    if end <= start {
+        bail!("{file}: the channels z, pitch and roll do not overlap in time");
+    }
+    let step_ns = 1e9 / rate_hz;
+    let n = ((end - start) as f64 / step_ns).floor() as usize + 1;
+    let mut data = Vec::with_capacity(3);
+    for (name, s, topic) in &channels {
+        let mut out = Vec::with_capacity(n);
+        let mut j = 0;
+        for k in 0..n {
+            let t = start + (k as f64 * step_ns).round() as u64;
+            while j + 2 < s.len() && s[j + 1].0 <= t {
+                j += 1;
+            }
+            let ((t0, v0), (t1, v1)) = (s[j], s[j + 1]);
+            if (t1 - t0) as f64 * 1e-9 > MAX_MCAP_GAP_S {
+                bail!(
+                    "{file}: channel `{name}` (`{topic}`): no sample between {:.3} s and {:.3} s, expected gaps under {MAX_MCAP_GAP_S} s",
+                    t0 as f64 * 1e-9,
+                    t1 as f64 * 1e-9
+                );
+            }
+            let w = (t.min(t1) - t0.min(t)) as f64 / (t1 - t0) as f64;
+            out.push(v0 + (v1 - v0) * w);
+        }
+        data.push(out);
+    }
+    Ok(ChannelRecord {
+        rate_hz,
+        start_s: start as f64 * 1e-9,
+        names: channels.iter().map(|c| c.0.to_string()).collect(),
+        data,
+    })
+}

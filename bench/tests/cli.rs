@@ -695,3 +695,117 @@ fn projected_tips_land_where_the_renderer_draws_them() {
         assert!(v[sd].as_f64().unwrap() < most, "{v}");
     }
 }
+
+#[test]
+fn identify_reads_rigid_body_channels_from_an_mcap_recording() {
+    // A projected road run recorded to MCAP: z from the monitor (run over the recording, since
+    // it holds no monitor output) or the true camera pose, pitch and roll from the IMU — checked
+    // against MuJoCo's own hinge angles and camera position.
+    let dir = scratch("identify-mcap");
+    let toml = "speed_kmh = 20.0\nduration_s = 25.0\n[road]\nclass = \"B\"\nseed = 3\n";
+    let scenario_path = scenario_file(&dir, "road.toml", toml);
+    let run = dir.join("road.mcap");
+    stdout(&bumpstop(&[
+        "sim",
+        "--scenario",
+        scenario_path.to_str().unwrap(),
+        "--camera",
+        "projected",
+        "--no-bus",
+        "--record",
+        run.to_str().unwrap(),
+    ]));
+    let scenario = bumpstop_models::Scenario::from_toml(toml, "road.toml").unwrap();
+    let truth = bumpstop_sensors::Simulation::new(&scenario)
+        .and_then(|mut s| s.run())
+        .unwrap()
+        .truth;
+    use bumpstop::records::{ZSource, read_mcap};
+    let true_at = |t: f64| {
+        let k = truth.partition_point(|s| s.time_s < t - 1e-9);
+        truth[k]
+    };
+    let from_truth = read_mcap(&run, "bumpstop", ZSource::Truth, 100.0).unwrap();
+    assert_eq!(from_truth.names, ["z", "pitch", "roll"]);
+    assert!(from_truth.len() > 2400, "{} samples", from_truth.len());
+    let (mut worst_angle, mut worst_z, mut angle_scale): (f64, f64, f64) = (0.0, 0.0, 0.0);
+    for k in (0..from_truth.len()).step_by(7) {
+        let s = true_at(from_truth.start_s + k as f64 / 100.0);
+        worst_angle = worst_angle
+            .max((from_truth.data[1][k] - s.pitch_rad).abs())
+            .max((from_truth.data[2][k] - s.roll_rad).abs());
+        angle_scale = angle_scale.max(s.pitch_rad.abs()).max(s.roll_rad.abs());
+        worst_z = worst_z.max((from_truth.data[0][k] - s.camera_pos_m[2]).abs());
+    }
+    assert!(
+        angle_scale > 3e-3,
+        "the road moves the body: {angle_scale} rad"
+    );
+    assert!(
+        worst_angle < 1e-3 * angle_scale,
+        "pitch/roll from the IMU vs MuJoCo's hinges: {worst_angle} rad"
+    );
+    assert!(worst_z < 1e-6, "z from the camera pose: {worst_z} m");
+    // The monitor's exact displacement follows the true camera height (minus its start).
+    let exact = read_mcap(&run, "bumpstop", ZSource::Exact, 100.0).unwrap();
+    let z0 = from_truth.data[0][0];
+    let n = exact.len().min(from_truth.len());
+    let offset = ((exact.start_s - from_truth.start_s) * 100.0).round() as usize;
+    let diffs: Vec<f64> = (0..n - offset)
+        .map(|k| exact.data[0][k] - (from_truth.data[0][k + offset] - z0))
+        .collect();
+    let mean = diffs.iter().sum::<f64>() / diffs.len() as f64;
+    let rms = (diffs.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / diffs.len() as f64).sqrt();
+    assert!(rms < 3e-3, "monitor z vs truth: {rms} m RMS");
+    // The command reads it: modes as JSON.
+    let v: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
+        "identify",
+        "--input",
+        run.to_str().unwrap(),
+        "--z-from",
+        "truth",
+        "--segment-s",
+        "5",
+        "--no-plots",
+        "--json",
+    ])))
+    .unwrap();
+    assert_eq!(
+        v["passes"][0]["channels"],
+        serde_json::json!(["z", "pitch", "roll"])
+    );
+
+    // An IMU that stops for half a second: refused, naming the channel and the topic.
+    let gap = dir.join("gap.mcap");
+    let mut rec = bumpstop_sensors::recording::Recorder::create(&gap).unwrap();
+    use bumpstop_sensors::messages::{Header, Imu, Point, PointStamped, Time};
+    for k in 0..2000u64 {
+        let t = Time::from_nanoseconds(k * 5_000_000);
+        let header = Header {
+            stamp: t,
+            frame_id: "imu".into(),
+        };
+        if !(800..900).contains(&k) {
+            rec.write("bumpstop/imu/data", t, &Imu::level(header.clone()))
+                .unwrap();
+        }
+        let point = PointStamped {
+            header,
+            point: Point {
+                x: 0.0,
+                y: 0.0,
+                z: (k as f64 * 0.1).sin(),
+            },
+        };
+        rec.write("bumpstop/monitor/exact/displacement", t, &point)
+            .unwrap();
+    }
+    rec.finish().unwrap();
+    let o = bumpstop(&["identify", "--input", gap.to_str().unwrap(), "--no-plots"]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("gap.mcap") && err.contains("`pitch`") && err.contains("imu/data"),
+        "{err}"
+    );
+}

@@ -12,7 +12,11 @@ use crate::modal::road::RoadKinematics;
 use crate::modal::ssi::SsiParams;
 
 pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
-    let record = crate::records::read_csv(&args.input)?;
+    let record = if crate::records::is_mcap(&args.input) {
+        crate::records::read_mcap(&args.input, &args.namespace, args.z_from, args.rate_hz)?
+    } else {
+        crate::records::read_csv(&args.input)?
+    };
     let record = if args.channels.is_empty() {
         record
     } else {
