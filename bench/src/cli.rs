@@ -479,6 +479,10 @@ pub struct BenchModalArgs {
     /// Records from the reference model or from MuJoCo truth
     #[arg(long, value_enum, default_value = "reference")]
     pub source: SourceArg,
+    /// Compare healthy and faulted records seed by seed instead (COMPONENT:CORNER:RATIO, e.g.
+    /// spring:RR:0.6): identified frequency and damping changes against the exact ones
+    #[arg(long)]
+    pub fault: Option<String>,
     /// Print the figures as JSON
     #[arg(long)]
     pub json: bool,

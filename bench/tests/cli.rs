@@ -401,6 +401,61 @@ fn modal_campaign_reports_plain_and_corrected_for_every_exact_mode() {
 }
 
 #[test]
+fn fault_campaign_compares_identified_changes_with_the_exact_ones() {
+    let v: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
+        "bench",
+        "modal",
+        "--seeds",
+        "2",
+        "--duration-s",
+        "60",
+        "--fault",
+        "spring:RL:0.6",
+        "--json",
+    ])))
+    .unwrap();
+    assert_eq!(v["fault"], "spring:RL:0.6");
+    let rows = v["shifts"].as_array().unwrap();
+    assert_eq!(rows.len(), 14, "7 exact modes x 2 methods");
+    // The exact changes come from the faulted reference model (`modes --fault`).
+    let exact = |fault: Option<&str>| -> serde_json::Value {
+        let mut args = vec!["modes", "--json"];
+        if let Some(f) = fault {
+            args.extend(["--fault", f]);
+        }
+        serde_json::from_str(&stdout(&bumpstop(&args))).unwrap()
+    };
+    let (healthy, faulted) = (exact(None), exact(Some("spring:RL:0.6")));
+    for r in rows {
+        let label = r["label"].as_str().unwrap();
+        let f = |v: &serde_json::Value| {
+            v["modes"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|m| m["label"] == label)
+                .unwrap()["frequency_hz"]
+                .as_f64()
+                .unwrap()
+        };
+        let expected = f(&faulted) / f(&healthy) - 1.0;
+        assert!(
+            (r["exact_frequency_shift"].as_f64().unwrap() - expected).abs() < 1e-9,
+            "{label}: {r}"
+        );
+        assert!(r["found"].as_u64().unwrap() <= 2);
+    }
+    // A softer spring lowers the lowest body mode the corner takes part in.
+    assert!(
+        rows.iter()
+            .any(|r| r["exact_frequency_shift"].as_f64().unwrap() < -0.01)
+    );
+    let o = bumpstop(&["bench", "modal", "--seeds", "1", "--fault", "spring:XX:0.6"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--fault"));
+}
+
+#[test]
 fn render_benchmark_renders_stereo_pairs_through_egl() {
     let o = bumpstop(&["bench", "render", "--seconds", "0.1", "--json"]);
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();

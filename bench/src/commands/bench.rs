@@ -365,6 +365,75 @@ fn render(args: &crate::cli::BenchRenderArgs, out: &mut dyn Write) -> Result<()>
 }
 
 /// Accuracy campaign: identification on the reference model's responses to seeded roads.
+fn modal_fault(
+    args: &crate::cli::BenchModalArgs,
+    campaign: &crate::harness::modal_validation::Campaign,
+    fault: bumpstop_models::Fault,
+    channels: &[String],
+    out: &mut dyn Write,
+) -> Result<()> {
+    let rows = crate::harness::modal_validation::fault_shifts(campaign, fault)?;
+    let name = args.fault.as_deref().unwrap_or_default();
+    if args.json {
+        let v = serde_json::json!({ "fault": name, "channels": channels, "shifts": rows });
+        writeln!(out, "{}", serde_json::to_string_pretty(&v)?)?;
+        return Ok(());
+    }
+    writeln!(
+        out,
+        "fault {name}: healthy vs faulted on the same {} class-B roads ({:?} records), {} s at {} km/h, {} % noise, channels {}",
+        args.seeds,
+        args.source,
+        args.duration_s,
+        args.speed_kmh,
+        args.noise * 100.0,
+        channels.join(", ")
+    )?;
+    writeln!(
+        out,
+        "{:<15} {:<13} {:>9} {:>10} {:>7} {:>11} {:>9} {:>6} {:>10} {:>10}",
+        "method",
+        "mode",
+        "exact Hz",
+        "exact Δf",
+        "found",
+        "mean Δf",
+        "Δf sd",
+        "sign",
+        "exact Δζ",
+        "mean Δζ"
+    )?;
+    for r in rows {
+        let pct = |v: f64| format!("{:+.2}%", 100.0 * v);
+        let (mean, sd, sign, dz) = if r.found == 0 {
+            ("-".into(), "-".into(), "-".into(), "-".into())
+        } else {
+            (
+                pct(r.mean_frequency_shift),
+                format!("{:.2}%", 100.0 * r.frequency_shift_sd),
+                format!("{:.2}", r.sign_agreement),
+                pct(r.mean_damping_shift),
+            )
+        };
+        writeln!(
+            out,
+            "{:<15} {:<13} {:>9.3} {:>10} {:>4}/{:<2} {:>11} {:>9} {:>6} {:>10} {:>10}",
+            format!("{:?}", r.method).to_lowercase(),
+            r.label,
+            r.exact_healthy_hz,
+            pct(r.exact_frequency_shift),
+            r.found,
+            r.seeds,
+            mean,
+            sd,
+            sign,
+            pct(r.exact_damping_shift),
+            dz
+        )?;
+    }
+    Ok(())
+}
+
 fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
     use bumpstop_models::channels::{CAMERA_RIGID_BODY, CORNER_ACCELERATIONS};
 
@@ -405,6 +474,10 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
             }
         },
     };
+    if let Some(text) = &args.fault {
+        let fault = bumpstop_models::Fault::parse(text, &campaign.scenario.vehicle)?;
+        return modal_fault(args, &campaign, fault, &channels, out);
+    }
     let rows = run(&campaign)?;
     if args.json {
         writeln!(

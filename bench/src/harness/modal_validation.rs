@@ -3,11 +3,11 @@
 
 use bumpstop_models::linear_run::{Noise, linear_record, linear_road_record};
 use bumpstop_models::road::{RandomProfile, Road, Track};
-use bumpstop_models::{ModeLabel, Scenario};
+use bumpstop_models::{Fault, ModeLabel, Scenario};
 use serde::Serialize;
 
 use crate::modal::ModalError;
-use crate::modal::identify::{IdentifyConfig, Method, identify};
+use crate::modal::identify::{Identification, IdentifyConfig, Method, identify};
 use crate::modal::labels::Projection;
 use crate::modal::road::RoadKinematics;
 
@@ -141,29 +141,40 @@ fn seeded(base: &Scenario, seed: u64) -> Result<Scenario, ModalError> {
     Ok(s)
 }
 
+/// Identifies the record of scenario `s` (road seed `seed`), labelling against `labels_from`'s
+/// reference model.
+fn identify_seed(
+    c: &Campaign,
+    s: &Scenario,
+    labels_from: &Scenario,
+    seed: u64,
+) -> Result<Vec<Identification>, ModalError> {
+    let names: Vec<&str> = c.channels.iter().map(String::as_str).collect();
+    let record = record_of(c, s, seed)?
+        .select(&names)
+        .map_err(|m| ModalError::Params(format!("no channel {m}")))?;
+    let projection = Projection {
+        car: labels_from.reference(),
+        camera_x_m: labels_from.camera.mount(&labels_from.vehicle).x_m,
+    };
+    let cfg = IdentifyConfig {
+        road: Some(RoadKinematics {
+            speed_mps: s.speed_mps,
+            wheelbase_m: s.vehicle.wheelbase_m,
+        }),
+        ..IdentifyConfig::default()
+    };
+    identify(&record, &projection, &labels_from.reference().modes(), &cfg)
+}
+
 /// Runs the campaign over roads seeded 1 … seeds.
 pub fn run(c: &Campaign) -> Result<Vec<ModeSummary>, ModalError> {
     let mut rows: Vec<(Method, ModeLabel, f64, f64, f64, bool)> = Vec::new();
     let mut exact_modes = Vec::new();
     for seed in 1..=c.seeds {
         let s = seeded(&c.scenario, seed)?;
-        let names: Vec<&str> = c.channels.iter().map(String::as_str).collect();
-        let record = record_of(c, &s, seed)?
-            .select(&names)
-            .map_err(|m| ModalError::Params(format!("no channel {m}")))?;
         let exact = s.reference().modes();
-        let projection = Projection {
-            car: s.reference(),
-            camera_x_m: s.camera.mount(&s.vehicle).x_m,
-        };
-        let cfg = IdentifyConfig {
-            road: Some(RoadKinematics {
-                speed_mps: s.speed_mps,
-                wheelbase_m: s.vehicle.wheelbase_m,
-            }),
-            ..IdentifyConfig::default()
-        };
-        for result in identify(&record, &projection, &exact, &cfg)? {
+        for result in identify_seed(c, &s, &s, seed)? {
             for m in &result.modes {
                 let Some(label) = m.label else { continue };
                 let e = exact
@@ -205,6 +216,90 @@ pub fn run(c: &Campaign) -> Result<Vec<ModeSummary>, ModalError> {
                 mean_damping_error: r.iter().map(|r| r.3).sum::<f64>() / n,
                 min_mac: r.iter().map(|r| r.4).fold(1.0, f64::min),
                 coverage: r.iter().filter(|r| r.5).count() as f64 / c.seeds as f64,
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// How one mode's identified change under a fault compares with the exact change, for one
+/// method: relative changes f_faulted/f_healthy − 1 (and the same for ζ), healthy and faulted
+/// records on the same road and noise seed, both labelled against the healthy car (as a monitor
+/// would).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FaultShift {
+    pub method: Method,
+    pub label: String,
+    pub exact_healthy_hz: f64,
+    pub exact_frequency_shift: f64,
+    pub exact_damping_shift: f64,
+    /// Seeds in which the mode got its label in both records.
+    pub found: usize,
+    pub seeds: u64,
+    pub mean_frequency_shift: f64,
+    pub frequency_shift_sd: f64,
+    pub mean_damping_shift: f64,
+    /// Share of those seeds whose identified frequency change has the exact change's sign.
+    pub sign_agreement: f64,
+}
+
+/// Runs the campaign healthy and with `fault`, seed by seed, and compares the changes.
+pub fn fault_shifts(c: &Campaign, fault: Fault) -> Result<Vec<FaultShift>, ModalError> {
+    let healthy_modes = c.scenario.reference().modes();
+    let mut faulted_scenario = c.scenario.clone();
+    faulted_scenario.faults.push(fault);
+    let faulted_modes = faulted_scenario.reference().modes();
+    let mut rows: Vec<(Method, ModeLabel, f64, f64)> = Vec::new();
+    for seed in 1..=c.seeds {
+        let healthy = seeded(&c.scenario, seed)?;
+        let mut faulted = healthy.clone();
+        faulted.faults.push(fault);
+        let before = identify_seed(c, &healthy, &healthy, seed)?;
+        let after = identify_seed(c, &faulted, &healthy, seed)?;
+        for (b, a) in before.iter().zip(&after) {
+            for mb in &b.modes {
+                let Some(label) = mb.label else { continue };
+                if let Some(ma) = a.modes.iter().find(|m| m.label == Some(label)) {
+                    rows.push((
+                        b.method,
+                        label,
+                        ma.frequency_hz / mb.frequency_hz - 1.0,
+                        ma.damping_ratio / mb.damping_ratio - 1.0,
+                    ));
+                }
+            }
+        }
+    }
+    let mut out = Vec::new();
+    for method in [Method::Plain, Method::RoadCorrected] {
+        for h in &healthy_modes {
+            let Some(f) = faulted_modes.iter().find(|m| m.label == h.label) else {
+                continue;
+            };
+            let exact_shift = f.frequency_hz / h.frequency_hz - 1.0;
+            let r: Vec<_> = rows
+                .iter()
+                .filter(|r| r.0 == method && r.1 == h.label)
+                .collect();
+            let n = r.len().max(1) as f64;
+            let mean = r.iter().map(|r| r.2).sum::<f64>() / n;
+            out.push(FaultShift {
+                method,
+                label: h.label.name(),
+                exact_healthy_hz: h.frequency_hz,
+                exact_frequency_shift: exact_shift,
+                exact_damping_shift: f.damping_ratio / h.damping_ratio - 1.0,
+                found: r.len(),
+                seeds: c.seeds,
+                mean_frequency_shift: mean,
+                frequency_shift_sd: (r.iter().map(|r| (r.2 - mean).powi(2)).sum::<f64>() / n)
+                    .sqrt(),
+                mean_damping_shift: r.iter().map(|r| r.3).sum::<f64>() / n,
+                sign_agreement: r
+                    .iter()
+                    .filter(|r| r.2.signum() == exact_shift.signum())
+                    .count() as f64
+                    / n,
             });
         }
     }
