@@ -1,4 +1,4 @@
-//! Channel records as CSV files: a `time` column in seconds, then one column per channel,
+//! Channel records: CSV files (a `time` column in seconds, then one column per channel,
 //! named by role (`acc_FL` … `acc_RR`, `z`, `pitch`, `roll`, see
 //! [`bumpstop_models::channels::ChannelRole`]). Rows must be equally spaced in time.
 
@@ -7,8 +7,20 @@ use std::path::Path;
 use anyhow::{Context, Result, bail};
 use bumpstop_models::channels::ChannelRecord;
 
-/// Reads a record; errors name the file, the line and the column.
-pub fn read_csv(path: &Path) -> Result<ChannelRecord> {
+use crate::modal::correlation::SegmentedCorrelations;
+use crate::modal::identify::{
+    CorrelationInput, IdentifyConfig, check_enough, check_varies, max_lag, segment_samples,
+};
+
+/// Streams a record's rows through ACS-SSI's correlation accumulation, one segment in memory at
+/// a time: memory does not grow with the record (an hour at 100 Hz reads like two minutes).
+/// `channels` picks columns (empty: all). Errors name the file, the line and the column or
+/// channel.
+pub fn csv_correlations(
+    path: &Path,
+    channels: &[String],
+    cfg: &IdentifyConfig,
+) -> Result<CorrelationInput> {
     let file = path.display();
     let mut reader =
         csv::Reader::from_path(path).with_context(|| format!("{file}: cannot read"))?;
@@ -27,8 +39,34 @@ pub fn read_csv(path: &Path) -> Result<ChannelRecord> {
     if header.len() < 2 {
         bail!("{file}:1: expected at least one channel column after `time`");
     }
-    let mut time = Vec::new();
-    let mut data = vec![Vec::new(); header.len() - 1];
+    let columns: Vec<usize> = if channels.is_empty() {
+        (1..header.len()).collect()
+    } else {
+        channels
+            .iter()
+            .map(|c| {
+                header[1..]
+                    .iter()
+                    .position(|h| h == c)
+                    .map(|i| i + 1)
+                    .ok_or_else(|| {
+                        anyhow::anyhow!(
+                            "--channels: `{c}` is not a column of {file} (columns: {})",
+                            header[1..].join(", ")
+                        )
+                    })
+            })
+            .collect::<Result<_>>()?
+    };
+    let names: Vec<String> = columns.iter().map(|&c| header[c].clone()).collect();
+    let l = names.len();
+    let modal = |e: crate::modal::ModalError| anyhow::anyhow!("{file}: {e}");
+    let mut range = vec![(f64::MAX, f64::MIN); l];
+    let mut segment: Vec<Vec<f64>> = vec![Vec::new(); l];
+    let (mut first_time, mut previous, mut dt): (f64, f64, f64) = (0.0, 0.0, 0.0);
+    let mut corr: Option<(SegmentedCorrelations, usize)> = None;
+    let mut samples = 0usize;
+    let mut values = vec![0.0; header.len()];
     for (i, row) in reader.records().enumerate() {
         let line = i + 2;
         let row = row.with_context(|| format!("{file}:{line}: malformed row"))?;
@@ -40,45 +78,71 @@ pub fn read_csv(path: &Path) -> Result<ChannelRecord> {
             );
         }
         for (c, cell) in row.iter().enumerate() {
-            let v: f64 = cell.trim().parse().map_err(|_| {
+            values[c] = cell.trim().parse().map_err(|_| {
                 anyhow::anyhow!(
                     "{file}:{line}: column `{}`: expected a number, got {cell:?}",
                     header[c]
                 )
             })?;
-            if c == 0 {
-                time.push(v)
-            } else {
-                data[c - 1].push(v)
+        }
+        let t = values[0];
+        match samples {
+            0 => first_time = t,
+            1 => {
+                dt = t - first_time;
+                if !(dt > 0.0 && dt.is_finite()) {
+                    bail!(
+                        "{file}:{line}: column `time`: expected increasing times, got {first_time} then {t}"
+                    );
+                }
+                let rate = 1.0 / dt;
+                let seg = segment_samples(rate, cfg).map_err(modal)?;
+                let lags = max_lag(rate, l, cfg).map_err(modal)?;
+                corr = Some((
+                    SegmentedCorrelations::new(l, lags, cfg.jackknife_groups),
+                    seg,
+                ));
+            }
+            _ => {
+                if ((t - previous) / dt - 1.0).abs() > 1e-3 {
+                    bail!(
+                        "{file}:{line}: column `time`: expected equal steps of {dt} s, got {} s",
+                        t - previous
+                    );
+                }
             }
         }
+        previous = t;
+        for (k, &c) in columns.iter().enumerate() {
+            let v = values[c];
+            if !v.is_finite() {
+                bail!(
+                    "{file}:{line}: channel `{}`: sample {samples} is {v}, expected a finite number",
+                    names[k]
+                );
+            }
+            range[k] = (range[k].0.min(v), range[k].1.max(v));
+            segment[k].push(v);
+        }
+        samples += 1;
+        if let Some((corr, seg)) = corr.as_mut()
+            && segment[0].len() == *seg
+        {
+            corr.add_segment(&segment);
+            segment.iter_mut().for_each(Vec::clear);
+        }
     }
-    if time.len() < 2 {
-        bail!(
-            "{file}: expected at least two rows of samples, got {}",
-            time.len()
-        );
+    let Some((corr, _)) = corr else {
+        bail!("{file}: expected at least two rows of samples, got {samples}");
+    };
+    for (name, (lo, hi)) in names.iter().zip(&range) {
+        check_varies(name, *lo, *hi).map_err(modal)?;
     }
-    let dt = (time[time.len() - 1] - time[0]) / (time.len() - 1) as f64;
-    if !(dt > 0.0 && dt.is_finite()) {
-        bail!(
-            "{file}: column `time`: expected increasing times, got {} … {}",
-            time[0],
-            time[time.len() - 1]
-        );
-    }
-    if let Some(k) = (1..time.len()).find(|&k| ((time[k] - time[k - 1]) / dt - 1.0).abs() > 1e-3) {
-        bail!(
-            "{file}:{}: column `time`: expected equal steps of {dt} s, got {} s",
-            k + 2,
-            time[k] - time[k - 1]
-        );
-    }
-    Ok(ChannelRecord {
+    check_enough(samples, corr.segments, 1.0 / dt, cfg).map_err(modal)?;
+    Ok(CorrelationInput {
+        names,
         rate_hz: 1.0 / dt,
-        start_s: time[0],
-        names: header[1..].to_vec(),
-        data,
+        corr,
     })
 }
 

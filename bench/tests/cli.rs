@@ -338,7 +338,7 @@ fn identify_rejects_bad_records_naming_the_file_and_channel() {
         (
             "short.csv",
             "time,a\n0,1\n0.01,2\n0.02,1\n".to_string(),
-            "block rows need segments",
+            "expected at least one whole 10 s segment",
         ),
         (
             "ragged.csv",

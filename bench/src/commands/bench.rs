@@ -594,11 +594,35 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
     };
     let plain = time(0)?;
     let with_jackknife = time(IdentifyConfig::default().jackknife_groups)?;
+    // Memory: an hour (the 600 s record six times) streamed from CSV through the correlation
+    // accumulation; the peak resident set grows by what one segment and the groups' sums hold.
+    let dir = std::env::temp_dir().join(format!("bumpstop-bench-ssi-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let hour_csv = dir.join("hour.csv");
+    let mut hour = record.clone();
+    for c in &mut hour.data {
+        let once = c.clone();
+        (0..5).for_each(|_| c.extend_from_slice(&once));
+    }
+    crate::records::write_csv(&hour_csv, &hour)?;
+    drop(hour);
+    // Resets the peak (VmHWM) to the current resident set (Linux).
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
+    let before_kb = resident_kb("VmRSS");
+    crate::modal::identify::identify_correlations(
+        &crate::records::csv_correlations(&hour_csv, &[], &IdentifyConfig::default())?,
+        &projection,
+        &exact,
+        &IdentifyConfig::default(),
+    )?;
+    let growth_mb = (resident_kb("VmHWM") - before_kb).max(0.0) / 1024.0;
+    let hour_mb = (std::fs::metadata(&hour_csv)?.len() as f64) / 1e6;
+    std::fs::remove_dir_all(&dir)?;
     if args.json {
         writeln!(
             out,
             "{}",
-            serde_json::json!({ "samples": record.len(), "channels": record.names.len(), "identify_ms": plain * 1e3, "identify_with_jackknife_ms": with_jackknife * 1e3, "target_ms": 30.0 })
+            serde_json::json!({ "samples": record.len(), "channels": record.names.len(), "identify_ms": plain * 1e3, "identify_with_jackknife_ms": with_jackknife * 1e3, "target_ms": 30.0, "hour_csv_mb": hour_mb, "hour_peak_rss_growth_mb": growth_mb })
         )?;
         return Ok(());
     }
@@ -618,7 +642,23 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
         IdentifyConfig::default().jackknife_groups,
         with_jackknife * 1e3
     )?;
+    writeln!(
+        out,
+        "  an hour streamed from CSV ({hour_mb:.0} MB), identified: peak resident memory grew {growth_mb:.1} MB"
+    )?;
     Ok(())
+}
+
+/// A field of /proc/self/status in kB (0 where it cannot be read).
+fn resident_kb(field: &str) -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with(field))
+                .and_then(|l| l.split_whitespace().nth(1)?.parse().ok())
+        })
+        .unwrap_or(0.0)
 }
 
 #[cfg(feature = "sim")]

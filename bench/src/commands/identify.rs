@@ -6,29 +6,12 @@ use anyhow::{Result, bail};
 use bumpstop_models::{FullCar, VehicleParams};
 
 use crate::cli::IdentifyArgs;
-use crate::modal::identify::{IdentifyConfig, identify};
+use crate::modal::identify::{IdentifyConfig, correlations_of, identify_correlations};
 use crate::modal::labels::Projection;
 use crate::modal::road::RoadKinematics;
 use crate::modal::ssi::SsiParams;
 
 pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
-    let record = if crate::records::is_mcap(&args.input) {
-        crate::records::read_mcap(&args.input, &args.namespace, args.z_from, args.rate_hz)?
-    } else {
-        crate::records::read_csv(&args.input)?
-    };
-    let record = if args.channels.is_empty() {
-        record
-    } else {
-        let names: Vec<&str> = args.channels.iter().map(String::as_str).collect();
-        record.select(&names).map_err(|missing| {
-            anyhow::anyhow!(
-                "--channels: `{missing}` is not a column of {} (columns: {})",
-                args.input.display(),
-                record.names.join(", ")
-            )
-        })?
-    };
     let vehicle = VehicleParams::preset(&args.preset)?;
     let road = match args.speed_kmh {
         Some(v) if v.is_finite() && v > 0.0 => Some(RoadKinematics {
@@ -54,7 +37,26 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
         car: car.clone(),
         camera_x_m: camera.mount(&vehicle).x_m,
     };
-    let results = identify(&record, &projection, &car.modes(), &cfg)
+    let input = if crate::records::is_mcap(&args.input) {
+        let record =
+            crate::records::read_mcap(&args.input, &args.namespace, args.z_from, args.rate_hz)?;
+        let record = if args.channels.is_empty() {
+            record
+        } else {
+            let names: Vec<&str> = args.channels.iter().map(String::as_str).collect();
+            record.select(&names).map_err(|missing| {
+                anyhow::anyhow!(
+                    "--channels: `{missing}` is not one of {}'s channels (z, pitch, roll)",
+                    args.input.display()
+                )
+            })?
+        };
+        correlations_of(&record, &cfg)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", args.input.display()))?
+    } else {
+        crate::records::csv_correlations(&args.input, &args.channels, &cfg)?
+    };
+    let results = identify_correlations(&input, &projection, &car.modes(), &cfg)
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.input.display()))?;
     let mut written = Vec::new();
     if !args.no_plots {
@@ -65,7 +67,7 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
         std::fs::create_dir_all(&dir).map_err(|e| {
             anyhow::anyhow!("{}: cannot create the plot folder: {e}", dir.display())
         })?;
-        let roles = record.roles();
+        let roles = input.roles();
         for r in &results {
             let method = serde_json::to_value(r.method)?
                 .as_str()

@@ -87,6 +87,62 @@ impl Correlations {
     }
 }
 
+/// Correlations of a record kept per jackknife group of segments (segment k joins group
+/// k mod G), so that memory does not grow with the record's length: G · (lags + 1) · l² sums.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SegmentedCorrelations {
+    pub groups: Vec<Correlations>,
+    /// Segments added so far.
+    pub segments: usize,
+}
+
+impl SegmentedCorrelations {
+    pub fn new(channels: usize, max_lag: usize, groups: usize) -> Self {
+        Self {
+            groups: vec![Correlations::zero(channels, max_lag); groups.max(1)],
+            segments: 0,
+        }
+    }
+
+    pub fn channels(&self) -> usize {
+        self.groups[0].channels
+    }
+
+    pub fn max_lag(&self) -> usize {
+        self.groups[0].max_lag
+    }
+
+    /// Adds one segment (channel-major, every channel the same length).
+    pub fn add_segment(&mut self, segment: &[Vec<f64>]) {
+        let n = segment[0].len();
+        let g = self.segments % self.groups.len();
+        let c = Correlations::of_segment(segment, 0..n, self.max_lag());
+        self.groups[g].add(&c);
+        self.segments += 1;
+    }
+
+    /// Groups that hold at least one segment.
+    pub fn filled_groups(&self) -> usize {
+        self.segments.min(self.groups.len())
+    }
+
+    /// All segments, averaged.
+    pub fn total(&self) -> Correlations {
+        self.without(None)
+    }
+
+    /// All segments but those of group `left_out`, averaged.
+    pub fn without(&self, left_out: Option<usize>) -> Correlations {
+        let mut all = Correlations::zero(self.channels(), self.max_lag());
+        for (g, c) in self.groups.iter().enumerate().take(self.filled_groups()) {
+            if Some(g) != left_out {
+                all.add(c);
+            }
+        }
+        all
+    }
+}
+
 /// A dot product in four independent lanes, so the compiler can vectorise it.
 fn dot(x: &[f64], y: &[f64]) -> f64 {
     let mut acc = [0.0; 4];
@@ -124,5 +180,36 @@ mod tests {
             (two.at(3, 0, 1) - direct).abs() < 1e-12,
             "averaging equal parts changes nothing"
         );
+    }
+
+    #[test]
+    fn segments_go_round_robin_into_groups_and_a_group_can_be_left_out() {
+        let seg = |k: usize| -> Vec<Vec<f64>> {
+            vec![
+                (0..40).map(|i| ((i * (k + 3)) % 7) as f64).collect(),
+                (0..40).map(|i| ((i + k) % 5) as f64).collect(),
+            ]
+        };
+        let mut grouped = SegmentedCorrelations::new(2, 4, 3);
+        let mut all = Correlations::zero(2, 4);
+        let mut without_1 = Correlations::zero(2, 4);
+        for k in 0..7 {
+            grouped.add_segment(&seg(k));
+            let c = Correlations::of_segment(&seg(k), 0..40, 4);
+            all.add(&c);
+            if k % 3 != 1 {
+                without_1.add(&c);
+            }
+        }
+        let close = |a: &Correlations, b: &Correlations| {
+            (0..=4).all(|k| {
+                (0..2).all(|i| (0..2).all(|j| (a.at(k, i, j) - b.at(k, i, j)).abs() < 1e-12))
+            })
+        };
+        assert_eq!(grouped.segments, 7);
+        assert!(close(&grouped.total(), &all));
+        assert!(close(&grouped.without(Some(1)), &without_1));
+        assert!(!close(&grouped.without(Some(0)), &without_1));
+        assert_eq!(SegmentedCorrelations::new(2, 4, 12).filled_groups(), 0);
     }
 }

@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use super::ModalError;
 use super::cluster::{ClusterRule, PoleCluster, cluster};
-use super::correlation::Correlations;
+use super::correlation::{Correlations, SegmentedCorrelations};
 use super::labels::{Projection, assign};
 use super::road::RoadKinematics;
 use super::ssi::{SsiParams, identify_poles, mac};
@@ -100,17 +100,91 @@ pub struct Identification {
     pub bands: Vec<Band>,
 }
 
-/// A band to run: data pre-filtered and resampled, SSI settings, band of interest.
+/// A band to run on the record's correlations: SSI settings, band of interest.
 struct BandPlan {
     name: &'static str,
-    data: Vec<Vec<f64>>,
     rate_hz: f64,
     ssi: SsiParams,
     band_hz: (f64, f64),
 }
 
-/// Checks a record: enough samples, finite, not constant, equal lengths.
-pub fn check_record(record: &ChannelRecord, cfg: &IdentifyConfig) -> Result<(), ModalError> {
+/// The part of an identification that does not grow with the record: averaged correlations
+/// per jackknife group of segments, channel names and sample rate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CorrelationInput {
+    pub names: Vec<String>,
+    pub rate_hz: f64,
+    pub corr: SegmentedCorrelations,
+}
+
+impl CorrelationInput {
+    pub fn roles(&self) -> Vec<ChannelRole> {
+        self.names
+            .iter()
+            .map(|n| ChannelRole::from_name(n))
+            .collect()
+    }
+}
+
+/// Samples per ACS segment at `rate_hz`, checked against the block rows asked for.
+pub fn segment_samples(rate_hz: f64, cfg: &IdentifyConfig) -> Result<usize, ModalError> {
+    let segment = (cfg.segment_s * rate_hz).round() as usize;
+    let needed = 2 * cfg.ssi.block_rows + 1;
+    if cfg.segment_s.is_nan() || cfg.segment_s <= 0.0 || segment <= needed {
+        return Err(ModalError::Params(format!(
+            "{} s segments at {rate_hz} Hz hold {segment} samples: {} block rows need more than {needed}",
+            cfg.segment_s, cfg.ssi.block_rows
+        )));
+    }
+    Ok(segment)
+}
+
+/// The largest correlation lag any pass of `cfg` reads at `rate_hz`.
+pub fn max_lag(rate_hz: f64, channels: usize, cfg: &IdentifyConfig) -> Result<usize, ModalError> {
+    let mut plans = plain_plan(rate_hz, cfg);
+    if let Some(road) = cfg.road {
+        plans.extend(corrected_plan(rate_hz, channels, cfg, road)?);
+    }
+    Ok(plans
+        .iter()
+        .map(|p| p.ssi.lag_offset + 2 * p.ssi.block_rows)
+        .max()
+        .expect("a plan"))
+}
+
+/// Refuses a channel that is constant (`lo`..`hi` its range).
+pub fn check_varies(name: &str, lo: f64, hi: f64) -> Result<(), ModalError> {
+    if hi - lo <= f64::EPSILON * hi.abs().max(lo.abs()).max(1e-300) {
+        return Err(ModalError::Channel {
+            channel: name.to_string(),
+            message: "is constant, expected a varying signal".into(),
+        });
+    }
+    Ok(())
+}
+
+/// Refuses a record without one whole segment.
+pub fn check_enough(
+    samples: usize,
+    segments: usize,
+    rate_hz: f64,
+    cfg: &IdentifyConfig,
+) -> Result<(), ModalError> {
+    if segments == 0 {
+        return Err(ModalError::Record(format!(
+            "{samples} samples at {rate_hz} Hz: expected at least one whole {} s segment",
+            cfg.segment_s
+        )));
+    }
+    Ok(())
+}
+
+/// Checks an in-memory record (equal lengths, finite, varying, long enough) and accumulates its
+/// correlations segment by segment.
+pub fn correlations_of(
+    record: &ChannelRecord,
+    cfg: &IdentifyConfig,
+) -> Result<CorrelationInput, ModalError> {
     if record.names.is_empty() {
         return Err(ModalError::Record("no channels".into()));
     }
@@ -136,19 +210,26 @@ pub fn check_record(record: &ChannelRecord, cfg: &IdentifyConfig) -> Result<(), 
         let (lo, hi) = d
             .iter()
             .fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
-        if hi - lo <= f64::EPSILON * hi.abs().max(lo.abs()).max(1e-300) {
-            return Err(err("is constant, expected a varying signal".into()));
-        }
+        check_varies(name, lo, hi)?;
     }
-    let segment = (cfg.segment_s * record.rate_hz).round() as usize;
-    let needed = 2 * cfg.ssi.block_rows + 1;
-    if segment <= needed || n < segment {
-        return Err(ModalError::Record(format!(
-            "{n} samples at {} Hz: {} block rows need segments of more than {needed} samples and at least one whole {} s segment",
-            record.rate_hz, cfg.ssi.block_rows, cfg.segment_s
-        )));
+    let segment = segment_samples(record.rate_hz, cfg)?;
+    let l = record.names.len();
+    let mut corr =
+        SegmentedCorrelations::new(l, max_lag(record.rate_hz, l, cfg)?, cfg.jackknife_groups);
+    for k in 0..n / segment {
+        let part: Vec<Vec<f64>> = record
+            .data
+            .iter()
+            .map(|c| c[k * segment..(k + 1) * segment].to_vec())
+            .collect();
+        corr.add_segment(&part);
     }
-    Ok(())
+    check_enough(n, corr.segments, record.rate_hz, cfg)?;
+    Ok(CorrelationInput {
+        names: record.names.clone(),
+        rate_hz: record.rate_hz,
+        corr,
+    })
 }
 
 /// Runs the plain pass and, if `cfg.road` is set, the road-corrected one.
@@ -158,34 +239,42 @@ pub fn identify(
     exact: &[Mode],
     cfg: &IdentifyConfig,
 ) -> Result<Vec<Identification>, ModalError> {
-    check_record(record, cfg)?;
+    identify_correlations(&correlations_of(record, cfg)?, projection, exact, cfg)
+}
+
+/// [`identify`] on correlations accumulated elsewhere (e.g. streamed from a file).
+pub fn identify_correlations(
+    input: &CorrelationInput,
+    projection: &Projection,
+    exact: &[Mode],
+    cfg: &IdentifyConfig,
+) -> Result<Vec<Identification>, ModalError> {
     let mut out = vec![run_pass(
-        record,
+        input,
         projection,
         exact,
         cfg,
         Method::Plain,
-        plain_plan(record, cfg),
+        plain_plan(input.rate_hz, cfg),
     )?];
     if let Some(road) = cfg.road {
         out.push(run_pass(
-            record,
+            input,
             projection,
             exact,
             cfg,
             Method::RoadCorrected,
-            corrected_plan(record, cfg, road)?,
+            corrected_plan(input.rate_hz, input.names.len(), cfg, road)?,
         )?);
     }
     Ok(out)
 }
 
-fn plain_plan(record: &ChannelRecord, cfg: &IdentifyConfig) -> Vec<BandPlan> {
-    let top = cfg.criteria.band_hz.1.min(0.45 * record.rate_hz);
+fn plain_plan(rate_hz: f64, cfg: &IdentifyConfig) -> Vec<BandPlan> {
+    let top = cfg.criteria.band_hz.1.min(0.45 * rate_hz);
     vec![BandPlan {
         name: "full",
-        data: record.data.clone(),
-        rate_hz: record.rate_hz,
+        rate_hz,
         ssi: cfg.ssi,
         band_hz: (cfg.criteria.band_hz.0, top),
     }]
@@ -196,11 +285,11 @@ fn plain_plan(record: &ChannelRecord, cfg: &IdentifyConfig) -> Vec<BandPlan> {
 /// the order; the mirrored poles have negative damping and are rejected as inadmissible). The
 /// first resolves the slow body modes best, the second the fast wheel-hop modes and bounce.
 fn corrected_plan(
-    record: &ChannelRecord,
+    fs: f64,
+    l: usize,
     cfg: &IdentifyConfig,
     road: RoadKinematics,
 ) -> Result<Vec<BandPlan>, ModalError> {
-    let fs = record.rate_hz;
     let tau = road.delay_s();
     if !(tau.is_finite() && tau > 0.0) {
         return Err(ModalError::Params(format!(
@@ -208,14 +297,13 @@ fn corrected_plan(
         )));
     }
     let offset = (tau * fs).ceil() as usize;
-    let mut beyond = plain_plan(record, cfg).remove(0);
+    let mut beyond = plain_plan(fs, cfg).remove(0);
     beyond.name = "lags beyond the front-rear delay";
     beyond.ssi.lag_offset = offset;
     let mut plans = vec![beyond];
-    let l = record.data.len();
     let rows = (offset.saturating_sub(1) / 2).min(cfg.ssi.block_rows);
     if rows >= 3 {
-        let mut below = plain_plan(record, cfg).remove(0);
+        let mut below = plain_plan(fs, cfg).remove(0);
         below.name = "lags below the front-rear delay";
         below.ssi.block_rows = rows;
         below.ssi.max_order = (2 * cfg.ssi.max_order).min(rows * l - l);
@@ -251,20 +339,6 @@ fn keep_best_of_duplicates(modes: Vec<IdentifiedMode>) -> Vec<IdentifiedMode> {
     kept
 }
 
-/// Correlations per segment of a band's data.
-fn segment_correlations(
-    data: &[Vec<f64>],
-    rate_hz: f64,
-    segment_s: f64,
-    max_lag: usize,
-) -> Vec<Correlations> {
-    let n = data[0].len();
-    let seg = ((segment_s * rate_hz).round() as usize).max(max_lag + 2);
-    (0..n / seg)
-        .map(|k| Correlations::of_segment(data, k * seg..(k + 1) * seg, max_lag))
-        .collect()
-}
-
 fn clusters_of(
     corr: &Correlations,
     plan: &BandPlan,
@@ -281,25 +355,19 @@ fn clusters_of(
 }
 
 fn run_pass(
-    record: &ChannelRecord,
+    input: &CorrelationInput,
     projection: &Projection,
     exact: &[Mode],
     cfg: &IdentifyConfig,
     method: Method,
     plans: Vec<BandPlan>,
 ) -> Result<Identification, ModalError> {
-    let roles: Vec<ChannelRole> = record.roles();
+    let roles: Vec<ChannelRole> = input.roles();
     let mut modes = Vec::new();
     let mut bands = Vec::new();
-    let mut segments = 0;
     for plan in plans {
-        let max_lag = plan.ssi.lag_offset + 2 * plan.ssi.block_rows;
-        let parts = segment_correlations(&plan.data, plan.rate_hz, cfg.segment_s, max_lag);
-        segments = parts.len();
-        let mut all = Correlations::zero(plan.data.len(), max_lag);
-        parts.iter().for_each(|p| all.add(p));
-        let (diagram, clusters) = clusters_of(&all, &plan, cfg)?;
-        let spread = jackknife(&parts, &plan, cfg, &clusters)?;
+        let (diagram, clusters) = clusters_of(&input.corr.total(), &plan, cfg)?;
+        let spread = jackknife(&input.corr, &plan, cfg, &clusters)?;
         for (c, (f_std, z_std)) in clusters.iter().zip(spread) {
             modes.push(IdentifiedMode {
                 label: None,
@@ -311,7 +379,7 @@ fn run_pass(
                 cluster_frequency_spread_hz: c.frequency_spread_hz,
                 cluster_damping_spread: c.damping_spread,
                 poles_in_cluster: c.poles.len(),
-                shape: components(&record.names, &c.shape),
+                shape: components(&input.names, &c.shape),
                 corner_shape: projection
                     .corners_from_rigid_body(&c.shape, &roles)
                     .map(|s| components(&["FL", "FR", "RL", "RR"].map(String::from), &s)),
@@ -349,36 +417,29 @@ fn run_pass(
     }
     Ok(Identification {
         method,
-        channels: record.names.clone(),
-        segments,
+        channels: input.names.clone(),
+        segments: input.corr.segments,
         modes,
         bands,
     })
 }
 
 /// Jackknife standard errors of each cluster's frequency and damping: leave one group of
-/// segments out, identify again, match the mode (frequency within 5 %, MAC ≥ 0.8), and scale the
+/// segments out (segment k belongs to group k mod G), identify again, match the mode (frequency within 5 %, MAC ≥ 0.8), and scale the
 /// scatter of the replicates by (G − 1)/G. Groups where the mode is not found are skipped.
 fn jackknife(
-    parts: &[Correlations],
+    corr: &SegmentedCorrelations,
     plan: &BandPlan,
     cfg: &IdentifyConfig,
     clusters: &[PoleCluster],
 ) -> Result<Vec<(f64, f64)>, ModalError> {
-    let groups = cfg.jackknife_groups.min(parts.len());
-    if groups < 3 {
+    let groups = corr.filled_groups();
+    if cfg.jackknife_groups < 3 || groups < 3 {
         return Ok(vec![(0.0, 0.0); clusters.len()]);
     }
-    let per = parts.len() / groups;
     let mut replicates: Vec<Vec<(f64, f64)>> = vec![Vec::new(); clusters.len()];
     for g in 0..groups {
-        let mut corr = Correlations::zero(parts[0].channels, parts[0].max_lag);
-        for (k, p) in parts.iter().enumerate() {
-            if k / per != g || k >= groups * per {
-                corr.add(p);
-            }
-        }
-        let (_, found) = clusters_of(&corr, plan, cfg)?;
+        let (_, found) = clusters_of(&corr.without(Some(g)), plan, cfg)?;
         for (c, reps) in clusters.iter().zip(replicates.iter_mut()) {
             let best = found
                 .iter()
