@@ -12,6 +12,8 @@ pub mod correlation;
 pub mod identify;
 pub mod labels;
 pub mod road;
+pub mod road_model;
+pub mod spectra;
 pub mod ssi;
 pub mod stabilisation;
 

@@ -10,6 +10,7 @@ use bumpstop_models::channels::ChannelRecord;
 use crate::modal::correlation::SegmentedCorrelations;
 use crate::modal::identify::{
     CorrelationInput, IdentifyConfig, check_enough, check_varies, max_lag, segment_samples,
+    spectral_accumulator,
 };
 
 /// Streams a record's rows through ACS-SSI's correlation accumulation, one segment in memory at
@@ -65,6 +66,9 @@ pub fn csv_correlations(
     let mut segment: Vec<Vec<f64>> = vec![Vec::new(); l];
     let (mut first_time, mut previous, mut dt): (f64, f64, f64) = (0.0, 0.0, 0.0);
     let mut corr: Option<(SegmentedCorrelations, usize)> = None;
+    let mut spectra: Option<crate::modal::spectra::SpectralAccumulator> = None;
+    let mut first_row: Vec<f64> = Vec::new();
+    let mut picked = vec![0.0; l];
     let mut samples = 0usize;
     let mut values = vec![0.0; header.len()];
     for (i, row) in reader.records().enumerate() {
@@ -102,6 +106,10 @@ pub fn csv_correlations(
                     SegmentedCorrelations::new(l, lags, cfg.jackknife_groups),
                     seg,
                 ));
+                spectra = spectral_accumulator(&names, rate, cfg);
+                if let Some(acc) = spectra.as_mut() {
+                    acc.push(&first_row);
+                }
             }
             _ => {
                 if ((t - previous) / dt - 1.0).abs() > 1e-3 {
@@ -123,6 +131,12 @@ pub fn csv_correlations(
             }
             range[k] = (range[k].0.min(v), range[k].1.max(v));
             segment[k].push(v);
+            picked[k] = v;
+        }
+        match spectra.as_mut() {
+            Some(acc) => acc.push(&picked),
+            None if samples == 0 => first_row = picked.clone(),
+            None => {}
         }
         samples += 1;
         if let Some((corr, seg)) = corr.as_mut()
@@ -143,6 +157,7 @@ pub fn csv_correlations(
         names,
         rate_hz: 1.0 / dt,
         corr,
+        spectra: spectra.map(crate::modal::spectra::SpectralAccumulator::finish),
     })
 }
 

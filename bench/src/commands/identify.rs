@@ -6,7 +6,7 @@ use anyhow::{Result, bail};
 use bumpstop_models::{FullCar, VehicleParams};
 
 use crate::cli::IdentifyArgs;
-use crate::modal::identify::{IdentifyConfig, correlations_of, identify_correlations};
+use crate::modal::identify::{IdentifyConfig, Method, correlations_of, identify_correlations};
 use crate::modal::labels::Projection;
 use crate::modal::road::RoadKinematics;
 use crate::modal::ssi::SsiParams;
@@ -73,15 +73,18 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
                 .as_str()
                 .unwrap_or("pass")
                 .to_string();
-            let diagram = dir.join(format!("stabilisation-{method}.png"));
-            crate::plots::stabilisation_diagram(&diagram, r)?;
+            if !r.bands.is_empty() {
+                let diagram = dir.join(format!("stabilisation-{method}.png"));
+                crate::plots::stabilisation_diagram(&diagram, r)?;
+                written.push(diagram);
+            }
             let shapes = dir.join(format!("mode-shapes-{method}.png"));
             crate::plots::mode_shapes(&shapes, r, &roles)?;
-            written.extend([diagram, shapes]);
+            written.push(shapes);
         }
     }
     if args.json {
-        let passes: Vec<serde_json::Value> = results.iter().map(|r| serde_json::json!({ "method": r.method, "channels": r.channels, "segments": r.segments, "modes": r.modes })).collect();
+        let passes: Vec<serde_json::Value> = results.iter().map(|r| serde_json::json!({ "method": r.method, "channels": r.channels, "segments": r.segments, "modes": r.modes, "corner_ratios": r.corner_ratios })).collect();
         let plain = &results[0];
         writeln!(
             out,
@@ -96,15 +99,33 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
         writeln!(out, "wrote {}", p.display())?;
     }
     for r in &results {
+        let (unit, length) = match r.method {
+            Method::RoadModel => ("Welch windows", IdentifyConfig::default().model_segment_s),
+            _ => ("segments", args.segment_s),
+        };
         writeln!(
             out,
-            "{:?} ACS-SSI on {} ({} segments of {} s): {} modes",
-            r.method,
+            "{} on {} ({} {unit} of {length} s): {} modes",
+            r.method.describe(),
             r.channels.join(", "),
             r.segments,
-            args.segment_s,
             r.modes.len()
         )?;
+        if let Some(c) = &r.corner_ratios {
+            let fmt = |v: &[f64; 4]| {
+                v.iter()
+                    .map(|x| format!("{x:.3}"))
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            };
+            writeln!(
+                out,
+                "corner parameters / nominal (FL FR RL RR): spring {}, damper {}, tire {}",
+                fmt(&c.spring),
+                fmt(&c.damper),
+                fmt(&c.tire)
+            )?;
+        }
         writeln!(
             out,
             "{:<14} {:>10} {:>9} {:>8} {:>8} {:>6} {:>6}",

@@ -195,7 +195,7 @@ pub fn run(c: &Campaign) -> Result<Vec<ModeSummary>, ModalError> {
         exact_modes = exact;
     }
     let mut out = Vec::new();
-    for method in [Method::Plain, Method::RoadCorrected] {
+    for method in Method::ALL {
         for e in &exact_modes {
             let r: Vec<_> = rows
                 .iter()
@@ -271,7 +271,7 @@ pub fn fault_shifts(c: &Campaign, fault: Fault) -> Result<Vec<FaultShift>, Modal
         }
     }
     let mut out = Vec::new();
-    for method in [Method::Plain, Method::RoadCorrected] {
+    for method in Method::ALL {
         for h in &healthy_modes {
             let Some(f) = faulted_modes.iter().find(|m| m.label == h.label) else {
                 continue;

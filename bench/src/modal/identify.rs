@@ -12,6 +12,8 @@ use super::cluster::{ClusterRule, PoleCluster, cluster};
 use super::correlation::{Correlations, SegmentedCorrelations};
 use super::labels::{Projection, assign};
 use super::road::RoadKinematics;
+use super::road_model::{self, CornerRatios};
+use super::spectra::{Spectra, SpectralAccumulator, differences_for};
 use super::ssi::{SsiParams, identify_poles, mac};
 use super::stabilisation::{DiagramPoint, StabilityCriteria, stabilise};
 
@@ -26,8 +28,11 @@ pub struct IdentifyConfig {
     pub segment_s: f64,
     /// Jackknife groups of segments for the uncertainty (0: none).
     pub jackknife_groups: usize,
-    /// Known speed and wheelbase: enables the road-corrected pass.
+    /// Known speed and wheelbase: enables the road-corrected pass and the road-model fit.
     pub road: Option<RoadKinematics>,
+    /// Welch window of the road-model fit's spectra, seconds (half-overlapping Hann).
+    pub model_segment_s: f64,
+    pub model_band_hz: (f64, f64),
 }
 
 impl Default for IdentifyConfig {
@@ -39,6 +44,8 @@ impl Default for IdentifyConfig {
             segment_s: 10.0,
             jackknife_groups: 12,
             road: None,
+            model_segment_s: 40.0,
+            model_band_hz: (0.5, 20.0),
         }
     }
 }
@@ -49,6 +56,21 @@ impl Default for IdentifyConfig {
 pub enum Method {
     Plain,
     RoadCorrected,
+    /// The reference structure with fitted corner parameters, driven by the delayed road
+    /// ([`super::road_model`]).
+    RoadModel,
+}
+
+impl Method {
+    pub const ALL: [Method; 3] = [Method::Plain, Method::RoadCorrected, Method::RoadModel];
+
+    pub fn describe(self) -> &'static str {
+        match self {
+            Method::Plain => "plain ACS-SSI",
+            Method::RoadCorrected => "road-corrected ACS-SSI",
+            Method::RoadModel => "road-model fit",
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -95,9 +117,12 @@ pub struct Band {
 pub struct Identification {
     pub method: Method,
     pub channels: Vec<String>,
+    /// ACS segments, or Welch windows for the road-model fit.
     pub segments: usize,
     pub modes: Vec<IdentifiedMode>,
     pub bands: Vec<Band>,
+    /// The road-model fit's corner parameters as ratios to the nominal car.
+    pub corner_ratios: Option<CornerRatios>,
 }
 
 /// A band to run on the record's correlations: SSI settings, band of interest.
@@ -110,11 +135,13 @@ struct BandPlan {
 
 /// The part of an identification that does not grow with the record: averaged correlations
 /// per jackknife group of segments, channel names and sample rate.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct CorrelationInput {
     pub names: Vec<String>,
     pub rate_hz: f64,
     pub corr: SegmentedCorrelations,
+    /// Spectra for the road-model fit (when the road is known).
+    pub spectra: Option<Spectra>,
 }
 
 impl CorrelationInput {
@@ -124,6 +151,29 @@ impl CorrelationInput {
             .map(|n| ChannelRole::from_name(n))
             .collect()
     }
+}
+
+/// The spectral accumulator of the road-model fit for `names` at `rate_hz`, if `cfg` knows the
+/// road and the window is long enough to mean anything.
+pub fn spectral_accumulator(
+    names: &[String],
+    rate_hz: f64,
+    cfg: &IdentifyConfig,
+) -> Option<SpectralAccumulator> {
+    cfg.road?;
+    let segment = (cfg.model_segment_s * rate_hz).round() as usize;
+    (segment >= 16).then(|| {
+        SpectralAccumulator::new(
+            rate_hz,
+            segment,
+            names
+                .iter()
+                .map(|n| differences_for(ChannelRole::from_name(n)))
+                .collect(),
+            cfg.model_band_hz,
+            cfg.jackknife_groups,
+        )
+    })
 }
 
 /// Samples per ACS segment at `rate_hz`, checked against the block rows asked for.
@@ -216,6 +266,16 @@ pub fn correlations_of(
     let l = record.names.len();
     let mut corr =
         SegmentedCorrelations::new(l, max_lag(record.rate_hz, l, cfg)?, cfg.jackknife_groups);
+    let mut spectra = spectral_accumulator(&record.names, record.rate_hz, cfg);
+    if let Some(acc) = spectra.as_mut() {
+        let mut row = vec![0.0; l];
+        for t in 0..n {
+            row.iter_mut()
+                .zip(&record.data)
+                .for_each(|(r, c)| *r = c[t]);
+            acc.push(&row);
+        }
+    }
     for k in 0..n / segment {
         let part: Vec<Vec<f64>> = record
             .data
@@ -229,6 +289,7 @@ pub fn correlations_of(
         names: record.names.clone(),
         rate_hz: record.rate_hz,
         corr,
+        spectra: spectra.map(SpectralAccumulator::finish),
     })
 }
 
@@ -266,8 +327,67 @@ pub fn identify_correlations(
             Method::RoadCorrected,
             corrected_plan(input.rate_hz, input.names.len(), cfg, road)?,
         )?);
+        if let Some(spectra) = input.spectra.as_ref().filter(|s| s.windows > 0) {
+            out.push(model_pass(input, spectra, projection, exact, road)?);
+        }
     }
     Ok(out)
+}
+
+/// The road-model fit as an identification: the fitted car's modes, labelled by its own energy
+/// shares (as the reference's are), shapes on the channels, MAC against the reference mode of
+/// the same label.
+fn model_pass(
+    input: &CorrelationInput,
+    spectra: &Spectra,
+    projection: &Projection,
+    exact: &[Mode],
+    road: RoadKinematics,
+) -> Result<Identification, ModalError> {
+    let roles = input.roles();
+    let fit = road_model::fit(
+        spectra,
+        &roles,
+        &projection.car,
+        projection.camera_x_m,
+        road,
+    )?;
+    let modes = road_model::modes_with_spread(&fit)
+        .into_iter()
+        .filter_map(|(m, f_std, z_std)| {
+            let raw = projection.on_channels(&m, &roles)?;
+            let big = *raw.iter().max_by(|a, b| a.norm().total_cmp(&b.norm()))?;
+            let shape: Vec<Complex<f64>> = raw.iter().map(|v| v / big).collect();
+            let reference = exact
+                .iter()
+                .find(|e| e.label == m.label)
+                .and_then(|e| projection.on_channels(e, &roles));
+            Some(IdentifiedMode {
+                label: Some(m.label),
+                frequency_hz: m.frequency_hz,
+                frequency_std_hz: f_std,
+                damping_ratio: m.damping_ratio,
+                damping_std: z_std,
+                mac_to_reference: reference.map(|r| mac(&shape, &r)),
+                cluster_frequency_spread_hz: 0.0,
+                cluster_damping_spread: 0.0,
+                poles_in_cluster: 0,
+                shape: components(&input.names, &shape),
+                corner_shape: projection
+                    .corners_from_rigid_body(&shape, &roles)
+                    .map(|s| components(&["FL", "FR", "RL", "RR"].map(String::from), &s)),
+                shape_values: shape,
+            })
+        })
+        .collect();
+    Ok(Identification {
+        method: Method::RoadModel,
+        channels: input.names.clone(),
+        segments: spectra.windows,
+        modes,
+        bands: Vec::new(),
+        corner_ratios: Some(fit.ratios),
+    })
 }
 
 fn plain_plan(rate_hz: f64, cfg: &IdentifyConfig) -> Vec<BandPlan> {
@@ -421,6 +541,7 @@ fn run_pass(
         segments: input.corr.segments,
         modes,
         bands,
+        corner_ratios: None,
     })
 }
 

@@ -1,0 +1,414 @@
+//! Road-model fit: the delayed-input correction done by modelling the input rather than by
+//! dropping lags. The car's masses, inertias and geometry are known (the reference model's);
+//! the spring, damper and tire of every corner are not. The road is two independent ISO 8608
+//! tracks, displacement density ∝ 1/(ω² + a²) with a = 2π·0.011 cycles/m·v (the band's lower
+//! edge), and each rear wheel sees its front wheel's track τ = wheelbase/speed later. The
+//! output spectrum is then S(ω) = s·G(ω)·G(ω)ᴴ/(ω² + a²) + diag(σ²), G = (channels ← road
+//! inputs of the 7-DOF model) × (inputs ← tracks, with e^{−iωτ} on the rear), and the twelve
+//! corner parameters, the input level s and the channels' white noise σ² are fitted to the
+//! measured spectra by Whittle's likelihood, Σ_ω ln det S + tr(S⁻¹Ŝ) (Fisher scoring with
+//! Levenberg–Marquardt damping). The modes are those of the fitted model; the corner parameters
+//! as ratios to nominal are what a fault verdict needs.
+//!
+//! Parameters are logarithms of ratios to the nominal car, so they stay positive and the first
+//! guess is the nominal car (a monitor knows the car it watches; the fault is what it looks for).
+
+use bumpstop_models::channels::ChannelRole;
+use bumpstop_models::{FullCar, Mode};
+use nalgebra::{Complex, DMatrix, SMatrix};
+use serde::Serialize;
+
+use super::ModalError;
+use super::road::RoadKinematics;
+use super::spectra::Spectra;
+
+type C = Complex<f64>;
+
+/// Largest change of a corner parameter the fit may reach, as a factor either way.
+const MAX_RATIO: f64 = 5.0;
+const MAX_ITERATIONS: usize = 80;
+/// Iterations of a jackknife replicate, warm-started from the full fit.
+const REPLICATE_ITERATIONS: usize = 20;
+
+/// Fitted corner parameters as ratios to the nominal car, FL, FR, RL, RR.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CornerRatios {
+    pub spring: [f64; 4],
+    pub damper: [f64; 4],
+    pub tire: [f64; 4],
+}
+
+#[derive(Debug, Clone)]
+pub struct RoadModelFit {
+    pub car: FullCar,
+    pub ratios: CornerRatios,
+    pub iterations: usize,
+    /// Jackknife replicates of the car (one per left-out group of windows).
+    pub replicates: Vec<FullCar>,
+}
+
+/// What each channel measures: body-point motion (z, pitch, roll weights) and whether it is an
+/// acceleration (× −ω²).
+#[derive(Debug, Clone, Copy)]
+struct Row {
+    lever: [f64; 3],
+    acceleration: bool,
+}
+
+fn rows(roles: &[ChannelRole], car: &FullCar, camera_x_m: f64) -> Result<Vec<Row>, ModalError> {
+    roles
+        .iter()
+        .map(|r| {
+            match r {
+            ChannelRole::CornerAcceleration(c) => Ok(Row {
+                lever: car.corners[c.index()].body_lever(),
+                acceleration: true,
+            }),
+            ChannelRole::CameraZ => Ok(Row {
+                lever: [1.0, -camera_x_m, 0.0],
+                acceleration: false,
+            }),
+            ChannelRole::Pitch => Ok(Row {
+                lever: [0.0, 1.0, 0.0],
+                acceleration: false,
+            }),
+            ChannelRole::Roll => Ok(Row {
+                lever: [0.0, 0.0, 1.0],
+                acceleration: false,
+            }),
+            ChannelRole::Other => Err(ModalError::Params(
+                "the road-model fit needs channels of known meaning (acc_FL…acc_RR, z, pitch, roll)"
+                    .into(),
+            )),
+        }
+        })
+        .collect()
+}
+
+/// Everything a model evaluation needs besides the parameters.
+struct Problem<'a> {
+    nominal: &'a FullCar,
+    rows: Vec<Row>,
+    /// Per channel, 1 / the RMS of its measured density over the band (conditioning).
+    scale: Vec<f64>,
+    frequencies_hz: &'a [f64],
+    tau_s: f64,
+    road_corner: f64,
+}
+
+impl Problem<'_> {
+    fn channels(&self) -> usize {
+        self.rows.len()
+    }
+
+    fn parameters(&self) -> usize {
+        13 + self.channels()
+    }
+
+    fn car(&self, p: &[f64]) -> FullCar {
+        let mut car = self.nominal.clone();
+        for (i, c) in car.corners.iter_mut().enumerate() {
+            c.spring_n_per_m *= p[i].exp();
+            c.damper_n_s_per_m *= p[4 + i].exp();
+            c.tire_n_per_m *= p[8 + i].exp();
+        }
+        car
+    }
+
+    /// Model spectra at every bin, `[(bin·l + a)·l + b]`, in the scaled channels.
+    fn spectra(&self, p: &[f64]) -> Vec<C> {
+        let car = self.car(p);
+        let (m, k, c, kr) = (
+            car.mass_matrix(),
+            car.stiffness_matrix(),
+            car.damping_matrix(),
+            car.road_input_matrix(),
+        );
+        let l = self.channels();
+        let level = p[12].exp();
+        let mut out = Vec::with_capacity(self.frequencies_hz.len() * l * l);
+        for &f in self.frequencies_hz {
+            let w = 2.0 * std::f64::consts::PI * f;
+            let dynamic = SMatrix::<C, 7, 7>::from_fn(|r, q| {
+                C::new(k[(r, q)] - w * w * m[(r, q)], w * c[(r, q)])
+            });
+            let delay = C::from_polar(1.0, -w * self.tau_s);
+            // Road inputs FL, FR, RL, RR from the left and right tracks.
+            let tracks = SMatrix::<C, 4, 2>::from_fn(|i, t| {
+                let side = if i % 2 == 0 { 0 } else { 1 };
+                match (i < 2, side == t) {
+                    (_, false) => C::new(0.0, 0.0),
+                    (true, true) => C::new(1.0, 0.0),
+                    (false, true) => delay,
+                }
+            });
+            let rhs = kr.map(|v| C::new(v, 0.0)) * tracks;
+            let q = dynamic
+                .lu()
+                .solve(&rhs)
+                .unwrap_or_else(SMatrix::<C, 7, 2>::zeros);
+            let input = level / (w * w + self.road_corner * self.road_corner);
+            let g: Vec<[C; 2]> = self
+                .rows
+                .iter()
+                .zip(&self.scale)
+                .map(|(row, s)| {
+                    let factor = if row.acceleration { -w * w } else { 1.0 } * s;
+                    std::array::from_fn(|t| {
+                        (0..3).map(|d| q[(d, t)] * row.lever[d]).sum::<C>() * factor
+                    })
+                })
+                .collect();
+            for a in 0..l {
+                for b in 0..l {
+                    let mut v = (g[a][0] * g[b][0].conj() + g[a][1] * g[b][1].conj()) * input;
+                    if a == b {
+                        v += p[13 + a].exp();
+                    }
+                    out.push(v);
+                }
+            }
+        }
+        out
+    }
+}
+
+/// Per bin: S⁻¹ (l×l) and ln det S; `None` if some S is not positive definite.
+fn inverses(s: &[C], l: usize) -> Option<(Vec<DMatrix<C>>, f64)> {
+    let mut out = Vec::with_capacity(s.len() / (l * l));
+    let mut logdet = 0.0;
+    for chunk in s.chunks(l * l) {
+        let m = DMatrix::from_row_slice(l, l, chunk);
+        let chol = m.cholesky()?;
+        logdet += 2.0 * (0..l).map(|i| chol.l_dirty()[(i, i)].re.ln()).sum::<f64>();
+        out.push(chol.inverse());
+    }
+    Some((out, logdet))
+}
+
+/// Whittle's negative log-likelihood (up to constants).
+fn nll(problem: &Problem, measured: &[C], p: &[f64]) -> f64 {
+    let l = problem.channels();
+    let s = problem.spectra(p);
+    let Some((inv, logdet)) = inverses(&s, l) else {
+        return f64::INFINITY;
+    };
+    let trace: f64 = inv
+        .iter()
+        .zip(measured.chunks(l * l))
+        .map(|(i, m)| {
+            (0..l)
+                .map(|a| (0..l).map(|b| (i[(a, b)] * m[b * l + a]).re).sum::<f64>())
+                .sum::<f64>()
+        })
+        .sum();
+    logdet + trace
+}
+
+/// Fisher scoring from `start` for at most `iterations`; returns the parameters and the
+/// iterations used.
+fn scoring(
+    problem: &Problem,
+    measured: &[C],
+    start: &[f64],
+    iterations: usize,
+) -> (Vec<f64>, usize) {
+    let l = problem.channels();
+    let n = problem.parameters();
+    let mut p = start.to_vec();
+    let mut value = nll(problem, measured, &p);
+    let mut mu = 1e-3;
+    let bound = MAX_RATIO.ln();
+    let mut used = 0;
+    for it in 0..iterations {
+        used = it + 1;
+        let s = problem.spectra(&p);
+        let Some((inv, _)) = inverses(&s, l) else {
+            break;
+        };
+        let h = 1e-6;
+        // A_i = S⁻¹·∂S/∂p_i per bin, by forward differences.
+        let derivatives: Vec<Vec<DMatrix<C>>> = (0..n)
+            .map(|i| {
+                let mut q = p.clone();
+                q[i] += h;
+                let sq = problem.spectra(&q);
+                sq.chunks(l * l)
+                    .zip(s.chunks(l * l))
+                    .zip(&inv)
+                    .map(|((a, b), inv)| {
+                        let d = DMatrix::from_fn(l, l, |r, c| (a[r * l + c] - b[r * l + c]) / h);
+                        inv * d
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut grad = vec![0.0; n];
+        let mut fisher = DMatrix::<f64>::zeros(n, n);
+        for (k, m) in measured.chunks(l * l).enumerate() {
+            let measured_k = DMatrix::from_row_slice(l, l, m);
+            let w = &inv[k] * measured_k; // S⁻¹Ŝ
+            for i in 0..n {
+                let a = &derivatives[i][k];
+                grad[i] += a.trace().re - (a * &w).trace().re;
+                for j in i..n {
+                    let v = (a * &derivatives[j][k]).trace().re;
+                    fisher[(i, j)] += v;
+                    if j != i {
+                        fisher[(j, i)] += v;
+                    }
+                }
+            }
+        }
+        let mut improved = false;
+        for _ in 0..12 {
+            let mut damped = fisher.clone();
+            for i in 0..n {
+                damped[(i, i)] += mu * fisher[(i, i)].max(1e-12);
+            }
+            let Some(step) = damped.lu().solve(&nalgebra::DVector::from_iterator(
+                n,
+                grad.iter().map(|g| -g),
+            )) else {
+                mu *= 10.0;
+                continue;
+            };
+            let trial: Vec<f64> = p
+                .iter()
+                .zip(step.iter())
+                .enumerate()
+                .map(|(i, (v, d))| {
+                    let t = v + d;
+                    if i < 12 { t.clamp(-bound, bound) } else { t }
+                })
+                .collect();
+            let v = nll(problem, measured, &trial);
+            if v < value {
+                let change = trial
+                    .iter()
+                    .zip(&p)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                p = trial;
+                value = v;
+                mu = (mu / 3.0).max(1e-9);
+                improved = change > 1e-7;
+                break;
+            }
+            mu *= 4.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    (p, used)
+}
+
+/// Fits the model to `spectra`; jackknife replicates leave out one group of windows each.
+pub fn fit(
+    spectra: &Spectra,
+    roles: &[ChannelRole],
+    nominal: &FullCar,
+    camera_x_m: f64,
+    road: RoadKinematics,
+) -> Result<RoadModelFit, ModalError> {
+    let l = roles.len();
+    if spectra.windows == 0 || spectra.channels != l {
+        return Err(ModalError::Record(
+            "no whole spectral window for the road-model fit".into(),
+        ));
+    }
+    let measured_raw = spectra.estimate(None);
+    let bins = spectra.frequencies_hz.len();
+    let scale: Vec<f64> = (0..l)
+        .map(|a| {
+            let mean = (0..bins)
+                .map(|k| measured_raw[(k * l + a) * l + a].re)
+                .sum::<f64>()
+                / bins as f64;
+            1.0 / mean.max(1e-300).sqrt()
+        })
+        .collect();
+    let scaled = |raw: Vec<C>, scale: &[f64]| -> Vec<C> {
+        raw.iter()
+            .enumerate()
+            .map(|(i, v)| v * scale[(i / l) % l] * scale[i % l])
+            .collect()
+    };
+    let measured = scaled(measured_raw, &scale);
+    let problem = Problem {
+        nominal,
+        rows: rows(roles, nominal, camera_x_m)?,
+        scale: scale.clone(),
+        frequencies_hz: &spectra.frequencies_hz,
+        tau_s: road.delay_s(),
+        road_corner: 2.0
+            * std::f64::consts::PI
+            * bumpstop_models::road::BAND_CYCLES_PER_M.0
+            * road.speed_mps,
+    };
+    // First guess: the nominal car, the input level matching the measured power, 1 % noise.
+    let mut start = vec![0.0; problem.parameters()];
+    start[13..].iter_mut().for_each(|v| *v = 0.01f64.ln());
+    let model = problem.spectra(&start);
+    let trace = |s: &[C]| {
+        (0..bins)
+            .map(|k| (0..l).map(|a| s[(k * l + a) * l + a].re).sum::<f64>())
+            .sum::<f64>()
+    };
+    start[12] = (trace(&measured) / trace(&model).max(1e-300)).ln();
+    let (p, iterations) = scoring(&problem, &measured, &start, MAX_ITERATIONS);
+    if !p.iter().all(|v| v.is_finite()) {
+        return Err(ModalError::Numerical("the road-model fit diverged".into()));
+    }
+    let groups = spectra.filled_groups();
+    let replicates = if groups >= 3 {
+        (0..groups)
+            .map(|g| {
+                let m = scaled(spectra.estimate(Some(g)), &scale);
+                problem.car(&scoring(&problem, &m, &p, REPLICATE_ITERATIONS).0)
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let ratio = |offset: usize| std::array::from_fn(|i| p[offset + i].exp());
+    Ok(RoadModelFit {
+        car: problem.car(&p),
+        ratios: CornerRatios {
+            spring: ratio(0),
+            damper: ratio(4),
+            tire: ratio(8),
+        },
+        iterations,
+        replicates,
+    })
+}
+
+/// The fitted car's modes with jackknife standard errors of frequency and damping (matched by
+/// label; NaN where fewer than three replicates have the mode).
+pub fn modes_with_spread(fit: &RoadModelFit) -> Vec<(Mode, f64, f64)> {
+    let replicate_modes: Vec<Vec<Mode>> = fit.replicates.iter().map(|c| c.modes()).collect();
+    fit.car
+        .modes()
+        .into_iter()
+        .map(|m| {
+            let reps: Vec<(f64, f64)> = replicate_modes
+                .iter()
+                .filter_map(|ms| ms.iter().find(|r| r.label == m.label))
+                .map(|r| (r.frequency_hz, r.damping_ratio))
+                .collect();
+            let g = reps.len() as f64;
+            if reps.len() < 3 {
+                return (m, f64::NAN, f64::NAN);
+            }
+            let mean_f = reps.iter().map(|r| r.0).sum::<f64>() / g;
+            let mean_z = reps.iter().map(|r| r.1).sum::<f64>() / g;
+            let sf =
+                ((g - 1.0) / g * reps.iter().map(|r| (r.0 - mean_f).powi(2)).sum::<f64>()).sqrt();
+            let sz =
+                ((g - 1.0) / g * reps.iter().map(|r| (r.1 - mean_z).powi(2)).sum::<f64>()).sqrt();
+            (m, sf, sz)
+        })
+        .collect()
+}

@@ -1,0 +1,231 @@
+//! Cross-spectral density matrices of a record, for the road-model fit ([`super::road_model`]):
+//! Welch's method — Hann windows of `segment` samples, each starting half a window after the
+//! previous one — accumulated window by window into jackknife groups (window k into group
+//! k mod G), so memory does not grow with the record.
+//!
+//! Displacement and angle channels carry most of their power far below the band (the body follows
+//! the road); through a window's side lobes it would leak into the band and bias the estimate.
+//! They are differenced twice before windowing, and the estimate divided by the differencing
+//! filter's response afterwards: the leak falls by (ω·Δt)⁴ where the power is.
+
+use std::collections::VecDeque;
+use std::sync::Arc;
+
+use nalgebra::Complex;
+use rustfft::{Fft, FftPlanner};
+
+/// How many times a channel is differenced before windowing.
+pub fn differences_for(role: bumpstop_models::channels::ChannelRole) -> usize {
+    use bumpstop_models::channels::ChannelRole;
+    match role {
+        ChannelRole::CornerAcceleration(_) | ChannelRole::Other => 0,
+        ChannelRole::CameraZ | ChannelRole::Pitch | ChannelRole::Roll => 2,
+    }
+}
+
+/// Estimated spectra: per band bin an l×l Hermitian matrix, per jackknife group.
+#[derive(Debug, Clone)]
+pub struct Spectra {
+    pub channels: usize,
+    /// Frequencies of the bins, Hz.
+    pub frequencies_hz: Vec<f64>,
+    /// Per group: Σ over its windows of X·Xᴴ at `[(bin·l + a)·l + b]`, already scaled and
+    /// corrected for the differencing.
+    groups: Vec<Vec<Complex<f64>>>,
+    counts: Vec<usize>,
+    pub windows: usize,
+}
+
+impl Spectra {
+    /// Groups that hold at least one window.
+    pub fn filled_groups(&self) -> usize {
+        self.counts.iter().filter(|&&c| c > 0).count()
+    }
+
+    /// The averaged estimate over every window but those of group `left_out`.
+    pub fn estimate(&self, left_out: Option<usize>) -> Vec<Complex<f64>> {
+        let mut out = vec![Complex::new(0.0, 0.0); self.groups[0].len()];
+        let mut n = 0;
+        for (g, (sums, &count)) in self.groups.iter().zip(&self.counts).enumerate() {
+            if Some(g) == left_out || count == 0 {
+                continue;
+            }
+            out.iter_mut().zip(sums).for_each(|(o, s)| *o += s);
+            n += count;
+        }
+        let inv = 1.0 / n.max(1) as f64;
+        out.iter_mut().for_each(|o| *o *= inv);
+        out
+    }
+}
+
+/// Takes samples one at a time; emits a window every `segment / 2` samples once full.
+#[allow(missing_debug_implementations)]
+pub struct SpectralAccumulator {
+    rate_hz: f64,
+    segment: usize,
+    differences: Vec<usize>,
+    previous: Vec<[f64; 2]>,
+    seen: usize,
+    buffer: Vec<VecDeque<f64>>,
+    fft: Arc<dyn Fft<f64>>,
+    window: Vec<f64>,
+    first_bin: usize,
+    last_bin: usize,
+    spectra: Spectra,
+    scratch: Vec<Complex<f64>>,
+    transformed: Vec<Vec<Complex<f64>>>,
+}
+
+impl SpectralAccumulator {
+    /// `differences[a]` for each channel (see [`differences_for`]); bins inside `band_hz`.
+    pub fn new(
+        rate_hz: f64,
+        segment: usize,
+        differences: Vec<usize>,
+        band_hz: (f64, f64),
+        groups: usize,
+    ) -> Self {
+        let l = differences.len();
+        let resolution = rate_hz / segment as f64;
+        let first_bin = ((band_hz.0 / resolution).ceil() as usize).max(1);
+        let last_bin = ((band_hz.1.min(0.45 * rate_hz) / resolution).floor() as usize)
+            .min(segment / 2)
+            .max(first_bin);
+        let window: Vec<f64> = (0..segment)
+            .map(|k| {
+                let s = (std::f64::consts::PI * k as f64 / segment as f64).sin();
+                s * s
+            })
+            .collect();
+        let bins = last_bin - first_bin + 1;
+        Self {
+            rate_hz,
+            segment,
+            previous: vec![[0.0; 2]; l],
+            seen: 0,
+            buffer: vec![VecDeque::with_capacity(segment + 1); l],
+            fft: FftPlanner::new().plan_fft_forward(segment),
+            window,
+            first_bin,
+            last_bin,
+            spectra: Spectra {
+                channels: l,
+                frequencies_hz: (first_bin..=last_bin)
+                    .map(|k| k as f64 * resolution)
+                    .collect(),
+                groups: vec![vec![Complex::new(0.0, 0.0); bins * l * l]; groups.max(1)],
+                counts: vec![0; groups.max(1)],
+                windows: 0,
+            },
+            differences,
+            scratch: vec![Complex::new(0.0, 0.0); segment],
+            transformed: vec![Vec::with_capacity(bins); l],
+        }
+    }
+
+    /// Adds one sample of every channel. The differences of the first two samples take the
+    /// record as flat before it starts (under the Hann taper's zero).
+    pub fn push(&mut self, sample: &[f64]) {
+        for (a, &y) in sample.iter().enumerate() {
+            let [p1, p2] = match self.seen {
+                0 => [y, y],
+                1 => [self.previous[a][0], self.previous[a][0]],
+                _ => self.previous[a],
+            };
+            let v = match self.differences[a] {
+                0 => y,
+                1 => y - p1,
+                _ => y - 2.0 * p1 + p2,
+            };
+            let b = &mut self.buffer[a];
+            b.push_back(v);
+            if b.len() > self.segment {
+                b.pop_front();
+            }
+            self.previous[a] = [y, p1];
+        }
+        self.seen += 1;
+        if self.seen >= self.segment && (self.seen - self.segment).is_multiple_of(self.segment / 2)
+        {
+            self.window();
+        }
+    }
+
+    fn window(&mut self) {
+        let l = self.buffer.len();
+        let n = self.segment;
+        for a in 0..l {
+            let mean = self.buffer[a].iter().sum::<f64>() / n as f64;
+            for (k, (s, v)) in self.scratch.iter_mut().zip(&self.buffer[a]).enumerate() {
+                *s = Complex::new((v - mean) * self.window[k], 0.0);
+            }
+            self.fft.process(&mut self.scratch);
+            self.transformed[a].clear();
+            self.transformed[a].extend_from_slice(&self.scratch[self.first_bin..=self.last_bin]);
+        }
+        // One-sided density: 2 / (fs · Σw²), then undo the differencing filters.
+        let scale = 2.0 / (self.rate_hz * self.window.iter().map(|w| w * w).sum::<f64>());
+        let g = self.spectra.windows % self.spectra.groups.len();
+        let sums = &mut self.spectra.groups[g];
+        for (k, bin) in (self.first_bin..=self.last_bin).enumerate() {
+            let w = 2.0 * std::f64::consts::PI * bin as f64 / n as f64;
+            let d = Complex::new(1.0 - w.cos(), w.sin()); // 1 − e^{−iω·Δt}
+            let filter: Vec<Complex<f64>> = self
+                .differences
+                .iter()
+                .map(|&m| d.powi(m.min(2) as i32))
+                .collect();
+            for a in 0..l {
+                for b in 0..l {
+                    let x = self.transformed[a][k] * self.transformed[b][k].conj();
+                    sums[(k * l + a) * l + b] += x * scale / (filter[a] * filter[b].conj());
+                }
+            }
+        }
+        self.spectra.counts[g] += 1;
+        self.spectra.windows += 1;
+    }
+
+    pub fn finish(self) -> Spectra {
+        self.spectra
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn white_noise_has_its_variance_spread_flat_and_differencing_is_undone() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let rate = 100.0;
+        // Channel 0 white; channel 1 its running sum twice (a random walk of a random walk):
+        // its second difference is channel 0 again, so after the correction the cross-spectrum
+        // equals channel 0's spectrum divided by the double integration.
+        let mut acc = SpectralAccumulator::new(rate, 1000, vec![0, 2], (1.0, 40.0), 3);
+        let (mut s1, mut s2) = (0.0, 0.0);
+        for _ in 0..200_000 {
+            let x: f64 = rng.random::<f64>() - 0.5;
+            s1 += x;
+            s2 += s1;
+            acc.push(&[x, s2]);
+        }
+        let spectra = acc.finish();
+        assert_eq!(spectra.filled_groups(), 3);
+        let est = spectra.estimate(None);
+        // Uniform on (−½, ½): variance 1/12, one-sided density 2·σ²/fs.
+        let expected = 2.0 / 12.0 / rate;
+        let l = 2;
+        let bins = spectra.frequencies_hz.len();
+        let mean: f64 = (0..bins).map(|k| est[k * l * l].re).sum::<f64>() / bins as f64;
+        assert!((mean / expected - 1.0).abs() < 0.02, "{mean} vs {expected}");
+        for k in (0..bins).step_by(50) {
+            let w = 2.0 * std::f64::consts::PI * spectra.frequencies_hz[k] / rate;
+            let d2 = (2.0 - 2.0 * w.cos()).powi(2);
+            let ratio = est[(k * l + 1) * l + 1].re * d2 / est[k * l * l].re;
+            assert!((ratio - 1.0).abs() < 0.05, "bin {k}: {ratio}");
+        }
+    }
+}
