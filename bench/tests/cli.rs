@@ -864,3 +864,80 @@ fn identify_reads_rigid_body_channels_from_an_mcap_recording() {
         "{err}"
     );
 }
+
+#[test]
+fn road_model_fit_finds_a_weak_spring_and_the_faulted_modes() {
+    // The reference model's time-domain response (its own discretisation, the ISO generator and
+    // the rigid-wheel envelope) to a class-B road with the RR spring at 60 %, 5 % noise; the
+    // fit starts from the healthy car and must find the fault and the faulted car's modes.
+    let dir = scratch("road-model");
+    let scenario = scenario_file(
+        &dir,
+        "weak.toml",
+        "speed_kmh = 20.0\nduration_s = 120.0\n[road]\nclass = \"B\"\nseed = 7\n\
+         [[faults]]\ncomponent = \"spring\"\ncorner = \"RR\"\nratio = 0.6\n",
+    );
+    let csv = dir.join("weak.csv");
+    stdout(&bumpstop(&[
+        "simulate-linear",
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--noise",
+        "0.05",
+        "-o",
+        csv.to_str().unwrap(),
+    ]));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
+        "identify",
+        "--input",
+        csv.to_str().unwrap(),
+        "--channels",
+        "acc_FL,acc_FR,acc_RL,acc_RR",
+        "--speed-kmh",
+        "20",
+        "--no-plots",
+        "--json",
+    ])))
+    .unwrap();
+    let pass = v["passes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["method"] == "road-model")
+        .expect("a road-model pass");
+    let ratios = &pass["corner_ratios"];
+    let spring: Vec<f64> = ratios["spring"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r.as_f64().unwrap())
+        .collect();
+    assert!((spring[3] - 0.6).abs() < 0.05, "RR spring {spring:?}");
+    for healthy in &spring[..3] {
+        assert!((healthy - 1.0).abs() < 0.05, "{spring:?}");
+    }
+    let exact: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
+        "modes",
+        "--fault",
+        "spring:RR:0.6",
+        "--json",
+    ])))
+    .unwrap();
+    for label in ["bounce", "pitch", "roll"] {
+        let f = |modes: &serde_json::Value| {
+            modes
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|m| m["label"] == label)
+                .unwrap_or_else(|| panic!("{label} in {modes}"))["frequency_hz"]
+                .as_f64()
+                .unwrap()
+        };
+        let (found, truth) = (f(&pass["modes"]), f(&exact["modes"]));
+        assert!(
+            (found / truth - 1.0).abs() < 0.01,
+            "{label}: {found} vs {truth}"
+        );
+    }
+}

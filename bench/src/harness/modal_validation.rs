@@ -120,7 +120,8 @@ pub struct ModeSummary {
     pub frequency_error_sd: f64,
     pub mean_damping_error: f64,
     pub min_mac: f64,
-    /// Share of seeds whose estimate ± 2 reported standard errors holds the exact frequency.
+    /// Share of seeds whose 95 % interval (estimate ± t·jackknife standard error, t of Student
+    /// with replicates − 1 degrees of freedom) holds the exact frequency.
     pub coverage: f64,
 }
 
@@ -181,7 +182,7 @@ pub fn run(c: &Campaign) -> Result<Vec<ModeSummary>, ModalError> {
                     .iter()
                     .find(|e| e.label == label)
                     .expect("labels come from the exact modes");
-                let covered = (m.frequency_hz - e.frequency_hz).abs() <= 2.0 * m.frequency_std_hz;
+                let covered = (m.frequency_hz - e.frequency_hz).abs() <= m.frequency_ci95_hz;
                 rows.push((
                     result.method,
                     label,

@@ -95,6 +95,11 @@ pub struct IdentifiedMode {
     pub cluster_frequency_spread_hz: f64,
     pub cluster_damping_spread: f64,
     pub poles_in_cluster: usize,
+    /// Jackknife replicates that found the mode.
+    pub replicates: usize,
+    /// Half-width of the 95 % interval of the frequency: Student's t with replicates − 1
+    /// degrees of freedom times the jackknife standard error (NaN without replicates).
+    pub frequency_ci95_hz: f64,
     pub shape: Vec<ShapeComponent>,
     /// For rigid-body channels: the shape on the body corners FL, FR, RL, RR.
     pub corner_shape: Option<Vec<ShapeComponent>>,
@@ -354,7 +359,7 @@ fn model_pass(
     )?;
     let modes = road_model::modes_with_spread(&fit)
         .into_iter()
-        .filter_map(|(m, f_std, z_std)| {
+        .filter_map(|(m, f_std, z_std, replicates)| {
             let raw = projection.on_channels(&m, &roles)?;
             let big = *raw.iter().max_by(|a, b| a.norm().total_cmp(&b.norm()))?;
             let shape: Vec<Complex<f64>> = raw.iter().map(|v| v / big).collect();
@@ -372,6 +377,8 @@ fn model_pass(
                 cluster_frequency_spread_hz: 0.0,
                 cluster_damping_spread: 0.0,
                 poles_in_cluster: 0,
+                replicates,
+                frequency_ci95_hz: t95(replicates) * f_std,
                 shape: components(&input.names, &shape),
                 corner_shape: projection
                     .corners_from_rigid_body(&shape, &roles)
@@ -488,7 +495,7 @@ fn run_pass(
     for plan in plans {
         let (diagram, clusters) = clusters_of(&input.corr.total(), &plan, cfg)?;
         let spread = jackknife(&input.corr, &plan, cfg, &clusters)?;
-        for (c, (f_std, z_std)) in clusters.iter().zip(spread) {
+        for (c, (f_std, z_std, replicates)) in clusters.iter().zip(spread) {
             modes.push(IdentifiedMode {
                 label: None,
                 frequency_hz: c.frequency_hz,
@@ -499,6 +506,8 @@ fn run_pass(
                 cluster_frequency_spread_hz: c.frequency_spread_hz,
                 cluster_damping_spread: c.damping_spread,
                 poles_in_cluster: c.poles.len(),
+                replicates,
+                frequency_ci95_hz: t95(replicates) * f_std,
                 shape: components(&input.names, &c.shape),
                 corner_shape: projection
                     .corners_from_rigid_body(&c.shape, &roles)
@@ -553,10 +562,10 @@ fn jackknife(
     plan: &BandPlan,
     cfg: &IdentifyConfig,
     clusters: &[PoleCluster],
-) -> Result<Vec<(f64, f64)>, ModalError> {
+) -> Result<Vec<(f64, f64, usize)>, ModalError> {
     let groups = corr.filled_groups();
     if cfg.jackknife_groups < 3 || groups < 3 {
-        return Ok(vec![(0.0, 0.0); clusters.len()]);
+        return Ok(vec![(0.0, 0.0, 0); clusters.len()]);
     }
     let mut replicates: Vec<Vec<(f64, f64)>> = vec![Vec::new(); clusters.len()];
     for g in 0..groups {
@@ -583,16 +592,30 @@ fn jackknife(
         .map(|reps| {
             let g = reps.len() as f64;
             if reps.len() < 3 {
-                return (f64::NAN, f64::NAN);
+                return (f64::NAN, f64::NAN, reps.len());
             }
             let mean = |k: fn(&(f64, f64)) -> f64| reps.iter().map(k).sum::<f64>() / g;
             let (mf, mz) = (mean(|r| r.0), mean(|r| r.1));
             let var = |k: fn(&(f64, f64)) -> f64, m: f64| {
                 (g - 1.0) / g * reps.iter().map(|r| (k(r) - m).powi(2)).sum::<f64>()
             };
-            (var(|r| r.0, mf).sqrt(), var(|r| r.1, mz).sqrt())
+            (var(|r| r.0, mf).sqrt(), var(|r| r.1, mz).sqrt(), reps.len())
         })
         .collect())
+}
+
+/// Two-sided 95 % quantile of Student's t for a jackknife over `replicates` (replicates − 1
+/// degrees of freedom); NaN below two replicates.
+pub fn t95(replicates: usize) -> f64 {
+    const T: [f64; 12] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
+    ];
+    match replicates {
+        0 | 1 => f64::NAN,
+        r if r - 1 <= T.len() => T[r - 2],
+        r if r <= 31 => 2.1,
+        _ => 1.96,
+    }
 }
 
 fn components(names: &[String], shape: &[Complex<f64>]) -> Vec<ShapeComponent> {

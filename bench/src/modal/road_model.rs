@@ -385,9 +385,9 @@ pub fn fit(
     })
 }
 
-/// The fitted car's modes with jackknife standard errors of frequency and damping (matched by
-/// label; NaN where fewer than three replicates have the mode).
-pub fn modes_with_spread(fit: &RoadModelFit) -> Vec<(Mode, f64, f64)> {
+/// The fitted car's modes with jackknife standard errors of frequency and damping and the
+/// number of replicates (matched by label; NaN where fewer than three replicates have it).
+pub fn modes_with_spread(fit: &RoadModelFit) -> Vec<(Mode, f64, f64, usize)> {
     let replicate_modes: Vec<Vec<Mode>> = fit.replicates.iter().map(|c| c.modes()).collect();
     fit.car
         .modes()
@@ -400,7 +400,7 @@ pub fn modes_with_spread(fit: &RoadModelFit) -> Vec<(Mode, f64, f64)> {
                 .collect();
             let g = reps.len() as f64;
             if reps.len() < 3 {
-                return (m, f64::NAN, f64::NAN);
+                return (m, f64::NAN, f64::NAN, reps.len());
             }
             let mean_f = reps.iter().map(|r| r.0).sum::<f64>() / g;
             let mean_z = reps.iter().map(|r| r.1).sum::<f64>() / g;
@@ -408,7 +408,7 @@ pub fn modes_with_spread(fit: &RoadModelFit) -> Vec<(Mode, f64, f64)> {
                 ((g - 1.0) / g * reps.iter().map(|r| (r.0 - mean_f).powi(2)).sum::<f64>()).sqrt();
             let sz =
                 ((g - 1.0) / g * reps.iter().map(|r| (r.1 - mean_z).powi(2)).sum::<f64>()).sqrt();
-            (m, sf, sz)
+            (m, sf, sz, reps.len())
         })
         .collect()
 }
