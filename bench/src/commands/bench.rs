@@ -501,13 +501,14 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
     )?;
     writeln!(
         out,
-        "{:<15} {:<13} {:>9} {:>7} {:>12} {:>9} {:>9} {:>12} {:>8}",
+        "{:<15} {:<13} {:>9} {:>7} {:>12} {:>9} {:>9} {:>9} {:>12} {:>8}",
         "method",
         "mode",
         "exact Hz",
         "found",
         "mean f err",
         "f err sd",
+        "max |err|",
         "coverage",
         "mean ζ err",
         "min MAC"
@@ -516,12 +517,13 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
         if r.found == 0 {
             writeln!(
                 out,
-                "{:<15} {:<13} {:>9.3} {:>4}/{:<2} {:>12} {:>9} {:>9.2} {:>12} {:>8}",
+                "{:<15} {:<13} {:>9.3} {:>4}/{:<2} {:>12} {:>9} {:>9} {:>9.2} {:>12} {:>8}",
                 format!("{:?}", r.method).to_lowercase(),
                 r.label,
                 r.exact_frequency_hz,
                 0,
                 r.seeds,
+                "-",
                 "-",
                 "-",
                 0.0,
@@ -532,7 +534,7 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
         }
         writeln!(
             out,
-            "{:<15} {:<13} {:>9.3} {:>4}/{:<2} {:>11.2}% {:>8.2}% {:>9.2} {:>11.1}% {:>8.3}",
+            "{:<15} {:<13} {:>9.3} {:>4}/{:<2} {:>11.2}% {:>8.2}% {:>8.2}% {:>9.2} {:>11.1}% {:>8.3}",
             format!("{:?}", r.method).to_lowercase(),
             r.label,
             r.exact_frequency_hz,
@@ -540,6 +542,7 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
             r.seeds,
             r.mean_frequency_error * 100.0,
             r.frequency_error_sd * 100.0,
+            r.max_frequency_error * 100.0,
             r.coverage,
             r.mean_damping_error * 100.0,
             r.min_mac
@@ -594,6 +597,25 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
     };
     let plain = time(0)?;
     let with_jackknife = time(IdentifyConfig::default().jackknife_groups)?;
+    // The road-model fit on the same record (its spectra, the fit and its jackknife).
+    let model_cfg = IdentifyConfig {
+        road: Some(crate::modal::road::RoadKinematics {
+            speed_mps: s.speed_mps,
+            wheelbase_m: s.vehicle.wheelbase_m,
+        }),
+        ..IdentifyConfig::default()
+    };
+    let input = crate::modal::identify::correlations_of(&record, &model_cfg)?;
+    let spectra = input.spectra.as_ref().expect("the road is known");
+    let t = Instant::now();
+    let fit = crate::modal::road_model::fit(
+        spectra,
+        &input.roles(),
+        &projection.car,
+        projection.camera_x_m,
+        model_cfg.road.expect("set above"),
+    )?;
+    let model_s = t.elapsed().as_secs_f64();
     // Memory: an hour (the 600 s record six times) streamed from CSV through the correlation
     // accumulation; the peak resident set grows by what one segment and the groups' sums hold.
     let dir = std::env::temp_dir().join(format!("bumpstop-bench-ssi-{}", std::process::id()));
@@ -622,7 +644,7 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
         writeln!(
             out,
             "{}",
-            serde_json::json!({ "samples": record.len(), "channels": record.names.len(), "identify_ms": plain * 1e3, "identify_with_jackknife_ms": with_jackknife * 1e3, "target_ms": 30.0, "hour_csv_mb": hour_mb, "hour_peak_rss_growth_mb": growth_mb })
+            serde_json::json!({ "samples": record.len(), "channels": record.names.len(), "identify_ms": plain * 1e3, "identify_with_jackknife_ms": with_jackknife * 1e3, "target_ms": 30.0, "hour_csv_mb": hour_mb, "hour_peak_rss_growth_mb": growth_mb, "road_model_fit_ms": model_s * 1e3, "road_model_iterations": fit.iterations, "road_model_windows": spectra.windows })
         )?;
         return Ok(());
     }
@@ -641,6 +663,14 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
         "  with jackknife over {} groups:  {:8.1} ms",
         IdentifyConfig::default().jackknife_groups,
         with_jackknife * 1e3
+    )?;
+    writeln!(
+        out,
+        "  road-model fit ({} Welch windows, {} iterations, jackknife over {} groups): {:8.1} ms",
+        spectra.windows,
+        fit.iterations,
+        fit.replicates.len(),
+        model_s * 1e3
     )?;
     writeln!(
         out,

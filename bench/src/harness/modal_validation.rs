@@ -118,6 +118,8 @@ pub struct ModeSummary {
     /// Mean and scatter over seeds of f/f_exact − 1.
     pub mean_frequency_error: f64,
     pub frequency_error_sd: f64,
+    /// The largest |f/f_exact − 1| of any seed.
+    pub max_frequency_error: f64,
     pub mean_damping_error: f64,
     pub min_mac: f64,
     /// Share of seeds whose 95 % interval (estimate ± t·jackknife standard error, t of Student
@@ -214,6 +216,7 @@ pub fn run(c: &Campaign) -> Result<Vec<ModeSummary>, ModalError> {
                 mean_frequency_error: mean,
                 frequency_error_sd: (r.iter().map(|r| (r.2 - mean).powi(2)).sum::<f64>() / n)
                     .sqrt(),
+                max_frequency_error: r.iter().map(|r| r.2.abs()).fold(0.0, f64::max),
                 mean_damping_error: r.iter().map(|r| r.3).sum::<f64>() / n,
                 min_mac: r.iter().map(|r| r.4).fold(1.0, f64::min),
                 coverage: r.iter().filter(|r| r.5).count() as f64 / c.seeds as f64,
