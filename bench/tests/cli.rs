@@ -289,9 +289,10 @@ fn simulate_linear_writes_a_record_that_identify_reads() {
     ])))
     .unwrap();
     let passes = v["passes"].as_array().unwrap();
-    assert_eq!(passes.len(), 2);
+    assert_eq!(passes.len(), 3);
     assert_eq!(passes[0]["method"], "plain");
     assert_eq!(passes[1]["method"], "road-corrected");
+    assert_eq!(passes[2]["method"], "road-model");
     // The plain pass finds the lowest body mode, whatever its bias: a cluster between 1 and 2 Hz.
     let modes = v["modes"].as_array().unwrap();
     assert!(
@@ -391,11 +392,16 @@ fn modal_campaign_reports_plain_and_corrected_for_every_exact_mode() {
     ]);
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     let rows = v["modes"].as_array().unwrap();
-    assert_eq!(rows.len(), 14, "7 exact modes x 2 methods");
+    assert_eq!(rows.len(), 21, "7 exact modes x 3 methods");
     assert!(
         rows.iter()
             .all(|r| r["seeds"] == 2 && r["found"].as_u64().unwrap() <= 2)
     );
+    // The road-model fit finds the body modes in both seeds, within 1 % of the exact ones.
+    for r in rows.iter().filter(|r| r["method"] == "road-model").take(3) {
+        assert_eq!(r["found"], 2, "{r}");
+        assert!(r["max_frequency_error"].as_f64().unwrap() < 0.01, "{r}");
+    }
     let o = bumpstop(&["bench", "modal", "--seeds", "0"]);
     assert_eq!(o.status.code(), Some(1));
 }
@@ -416,7 +422,7 @@ fn fault_campaign_compares_identified_changes_with_the_exact_ones() {
     .unwrap();
     assert_eq!(v["fault"], "spring:RL:0.6");
     let rows = v["shifts"].as_array().unwrap();
-    assert_eq!(rows.len(), 14, "7 exact modes x 2 methods");
+    assert_eq!(rows.len(), 21, "7 exact modes x 3 methods");
     // The exact changes come from the faulted reference model (`modes --fault`).
     let exact = |fault: Option<&str>| -> serde_json::Value {
         let mut args = vec!["modes", "--json"];
@@ -450,6 +456,17 @@ fn fault_campaign_compares_identified_changes_with_the_exact_ones() {
         rows.iter()
             .any(|r| r["exact_frequency_shift"].as_f64().unwrap() < -0.01)
     );
+    // The road-model fit reproduces the body modes' changes: sign, and size within 0.5 points.
+    for r in rows.iter().filter(|r| r["method"] == "road-model").take(3) {
+        let (exact, found) = (
+            r["exact_frequency_shift"].as_f64().unwrap(),
+            r["mean_frequency_shift"].as_f64().unwrap(),
+        );
+        assert!((found - exact).abs() < 0.005, "{r}");
+        if exact.abs() > 0.005 {
+            assert_eq!(r["sign_agreement"], 1.0, "{r}");
+        }
+    }
     let o = bumpstop(&["bench", "modal", "--seeds", "1", "--fault", "spring:XX:0.6"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--fault"));

@@ -596,6 +596,16 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
         Ok(runs[runs.len() / 2])
     };
     let plain = time(0)?;
+    let correlations = {
+        let mut runs = Vec::new();
+        for _ in 0..args.repeat.max(1) {
+            let t = Instant::now();
+            crate::modal::identify::correlations_of(&record, &IdentifyConfig::default())?;
+            runs.push(t.elapsed().as_secs_f64());
+        }
+        runs.sort_by(f64::total_cmp);
+        runs[runs.len() / 2]
+    };
     let with_jackknife = time(IdentifyConfig::default().jackknife_groups)?;
     // The road-model fit on the same record (its spectra, the fit and its jackknife).
     let model_cfg = IdentifyConfig {
@@ -644,7 +654,7 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
         writeln!(
             out,
             "{}",
-            serde_json::json!({ "samples": record.len(), "channels": record.names.len(), "identify_ms": plain * 1e3, "identify_with_jackknife_ms": with_jackknife * 1e3, "target_ms": 30.0, "hour_csv_mb": hour_mb, "hour_peak_rss_growth_mb": growth_mb, "road_model_fit_ms": model_s * 1e3, "road_model_iterations": fit.iterations, "road_model_windows": spectra.windows })
+            serde_json::json!({ "samples": record.len(), "channels": record.names.len(), "identify_ms": plain * 1e3, "correlations_ms": correlations * 1e3, "identify_with_jackknife_ms": with_jackknife * 1e3, "target_ms": 30.0, "hour_csv_mb": hour_mb, "hour_peak_rss_growth_mb": growth_mb, "road_model_fit_ms": model_s * 1e3, "road_model_iterations": fit.iterations, "road_model_windows": spectra.windows })
         )?;
         return Ok(());
     }
@@ -657,6 +667,11 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
         "  identification:                 {:8.1} ms (target 30 ms: ratio {:.2})",
         plain * 1e3,
         plain * 1e3 / 30.0
+    )?;
+    writeln!(
+        out,
+        "    of which the correlations:       {:8.1} ms",
+        correlations * 1e3
     )?;
     writeln!(
         out,
