@@ -3,9 +3,11 @@
 //! the spring, damper and tire of every corner are not. The road is two independent ISO 8608
 //! tracks, displacement density ∝ 1/(ω² + a²) with a = 2π·0.011 cycles/m·v (the band's lower
 //! edge), and each rear wheel sees its front wheel's track τ = wheelbase/speed later. The
-//! output spectrum is then S(ω) = s·G(ω)·G(ω)ᴴ/(ω² + a²) + diag(σ²), G = (channels ← road
-//! inputs of the 7-DOF model) × (inputs ← tracks, with e^{−iωτ} on the rear), and the twelve
-//! corner parameters, the input level s and the channels' white noise σ² are fitted to the
+//! output spectrum is then S(ω) = s·G(ω)·G(ω)ᴴ/((ω² + a²)·(1 + (ω/ω_c)⁴)) + diag(σ²), G =
+//! (channels ← road inputs of the 7-DOF model) × (inputs ← tracks, with e^{−iωτ} on the rear);
+//! the low-pass ω_c stands for what shortens the road a tire feels (its rigid-wheel envelope,
+//! the profile's sampling). The twelve corner parameters, the input level s, ω_c and the
+//! channels' white noise σ² are fitted to the
 //! measured spectra by Whittle's likelihood, Σ_ω ln det S + tr(S⁻¹Ŝ) (Fisher scoring with
 //! Levenberg–Marquardt damping). The modes are those of the fitted model; the corner parameters
 //! as ratios to nominal are what a fault verdict needs.
@@ -102,7 +104,7 @@ impl Problem<'_> {
     }
 
     fn parameters(&self) -> usize {
-        13 + self.channels()
+        14 + self.channels()
     }
 
     fn car(&self, p: &[f64]) -> FullCar {
@@ -147,7 +149,9 @@ impl Problem<'_> {
                 .lu()
                 .solve(&rhs)
                 .unwrap_or_else(SMatrix::<C, 7, 2>::zeros);
-            let input = level / (w * w + self.road_corner * self.road_corner);
+            let corner = p[13].exp();
+            let input = level
+                / ((w * w + self.road_corner * self.road_corner) * (1.0 + (w / corner).powi(4)));
             let g: Vec<[C; 2]> = self
                 .rows
                 .iter()
@@ -163,7 +167,7 @@ impl Problem<'_> {
                 for b in 0..l {
                     let mut v = (g[a][0] * g[b][0].conj() + g[a][1] * g[b][1].conj()) * input;
                     if a == b {
-                        v += p[13 + a].exp();
+                        v += p[14 + a].exp();
                     }
                     out.push(v);
                 }
@@ -349,7 +353,8 @@ pub fn fit(
     };
     // First guess: the nominal car, the input level matching the measured power, 1 % noise.
     let mut start = vec![0.0; problem.parameters()];
-    start[13..].iter_mut().for_each(|v| *v = 0.01f64.ln());
+    start[13] = (2.0 * std::f64::consts::PI * 30.0f64).ln();
+    start[14..].iter_mut().for_each(|v| *v = 0.01f64.ln());
     let model = problem.spectra(&start);
     let trace = |s: &[C]| {
         (0..bins)
