@@ -377,6 +377,37 @@ fn identify_rejects_bad_records_naming_the_file_and_channel() {
         "a,zz",
     ]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("--channels: `zz` is not a column"));
+    // Channels of unknown meaning: the road-model fit cannot place them, the SSI passes run.
+    let other = dir.join("other.csv");
+    std::fs::write(
+        &other,
+        format!(
+            "time,a,b\n{}",
+            rows(&|k| format!(
+                "{},{}",
+                (k as f64 * 0.7).sin() + ((k * 7919 % 1000) as f64) / 3000.0,
+                (k as f64 * 0.3).cos() + ((k * 104_729 % 997) as f64) / 3000.0
+            ))
+        ),
+    )
+    .unwrap();
+    let v: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
+        "identify",
+        "--input",
+        other.to_str().unwrap(),
+        "--speed-kmh",
+        "20",
+        "--no-plots",
+        "--json",
+    ])))
+    .unwrap();
+    let methods: Vec<&str> = v["passes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["method"].as_str().unwrap())
+        .collect();
+    assert_eq!(methods, ["plain", "road-corrected"]);
 }
 
 #[test]

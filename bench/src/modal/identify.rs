@@ -332,7 +332,10 @@ pub fn identify_correlations(
             Method::RoadCorrected,
             corrected_plan(input.rate_hz, input.names.len(), cfg, road)?,
         )?);
-        if let Some(spectra) = input.spectra.as_ref().filter(|s| s.windows > 0) {
+        // The road model needs to know what every channel measures; records with other
+        // channels get the two SSI passes only.
+        let known = input.roles().iter().all(|r| *r != ChannelRole::Other);
+        if let Some(spectra) = input.spectra.as_ref().filter(|s| s.windows > 0 && known) {
             out.push(model_pass(input, spectra, projection, exact, road)?);
         }
     }
