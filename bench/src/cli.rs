@@ -306,7 +306,8 @@ pub struct IdentifyArgs {
     /// Vehicle preset of the reference model that labels the modes
     #[arg(long, default_value = "default")]
     pub preset: String,
-    /// Speed during the record, km/h: enables the road-corrected pass (with --preset's wheelbase)
+    /// Speed during the record, km/h: enables the road-corrected pass and the road-model fit (with
+    /// --preset's car and wheelbase)
     #[arg(long)]
     pub speed_kmh: Option<f64>,
     /// ACS segment length, seconds

@@ -294,12 +294,21 @@ fn simulate_linear_writes_a_record_that_identify_reads() {
     assert_eq!(passes[1]["method"], "road-corrected");
     assert_eq!(passes[2]["method"], "road-model");
     // The plain pass finds the lowest body mode, whatever its bias: a cluster between 1 and 2 Hz.
-    let modes = v["modes"].as_array().unwrap();
+    let plain = passes[0]["modes"].as_array().unwrap();
     assert!(
-        modes
+        plain
             .iter()
             .any(|m| (1.0..2.0).contains(&m["frequency_hz"].as_f64().unwrap())),
         "{v}"
+    );
+    // The headline is the road-model fit's: all seven modes, labelled, with intervals.
+    assert_eq!(v["method"], "road-model");
+    let modes = v["modes"].as_array().unwrap();
+    assert_eq!(modes.len(), 7, "{v}");
+    assert!(
+        modes
+            .iter()
+            .all(|m| m["label"].is_string() && m["frequency_ci95_hz"].as_f64().unwrap() > 0.0)
     );
 }
 

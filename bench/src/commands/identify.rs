@@ -85,12 +85,16 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
     }
     if args.json {
         let passes: Vec<serde_json::Value> = results.iter().map(|r| serde_json::json!({ "method": r.method, "channels": r.channels, "segments": r.segments, "modes": r.modes, "corner_ratios": r.corner_ratios })).collect();
-        let plain = &results[0];
+        // The headline: the road-model fit where it ran (the most accurate), else plain ACS-SSI.
+        let best = results
+            .iter()
+            .find(|r| r.method == Method::RoadModel)
+            .unwrap_or(&results[0]);
         writeln!(
             out,
             "{}",
             serde_json::to_string_pretty(
-                &serde_json::json!({ "modes": plain.modes, "passes": passes })
+                &serde_json::json!({ "method": best.method, "modes": best.modes, "passes": passes })
             )?
         )?;
         return Ok(());
