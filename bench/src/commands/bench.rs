@@ -418,7 +418,7 @@ fn modal_fault(
         writeln!(
             out,
             "{:<15} {:<13} {:>9.3} {:>10} {:>4}/{:<2} {:>11} {:>9} {:>6} {:>10} {:>10}",
-            format!("{:?}", r.method).to_lowercase(),
+            method_name(r.method),
             r.label,
             r.exact_healthy_hz,
             pct(r.exact_frequency_shift),
@@ -518,7 +518,7 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
             writeln!(
                 out,
                 "{:<15} {:<13} {:>9.3} {:>4}/{:<2} {:>12} {:>9} {:>9} {:>9.2} {:>12} {:>8}",
-                format!("{:?}", r.method).to_lowercase(),
+                method_name(r.method),
                 r.label,
                 r.exact_frequency_hz,
                 0,
@@ -535,7 +535,7 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
         writeln!(
             out,
             "{:<15} {:<13} {:>9.3} {:>4}/{:<2} {:>11.2}% {:>8.2}% {:>8.2}% {:>9.2} {:>11.1}% {:>8.3}",
-            format!("{:?}", r.method).to_lowercase(),
+            method_name(r.method),
             r.label,
             r.exact_frequency_hz,
             r.found,
@@ -777,4 +777,12 @@ pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
         )?;
     }
     Ok(())
+}
+
+/// A method's name as the JSON spells it (`plain`, `road-corrected`, `road-model`).
+fn method_name(method: crate::modal::identify::Method) -> String {
+    serde_json::to_value(method)
+        .ok()
+        .and_then(|v| v.as_str().map(String::from))
+        .unwrap_or_default()
 }
