@@ -261,23 +261,22 @@ fn physics_benchmark_prints_real_time_factors() {
     );
 }
 
-#[test]
-fn simulate_linear_writes_a_record_that_identify_reads() {
-    let dir = scratch("linear");
-    let csv = dir.join("road.csv");
+/// The reference model's response to `scenario` (file or built-in name), 5 % noise, as CSV.
+fn simulate_linear(scenario: &str, csv: &Path) {
     stdout(&bumpstop(&[
         "simulate-linear",
         "--scenario",
-        "road-b-20kmh",
+        scenario,
         "--noise",
         "0.05",
         "-o",
         csv.to_str().unwrap(),
     ]));
-    let text = std::fs::read_to_string(&csv).unwrap();
-    assert!(text.starts_with("time,acc_FL,acc_FR,acc_RL,acc_RR,z,pitch,roll\n"));
-    assert_eq!(text.lines().count(), 1 + 12_000, "120 s at 100 Hz");
-    let v: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
+}
+
+/// `identify --json` on the corner accelerations of `csv`, driven at 20 km/h.
+fn identify_corners(csv: &Path, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec![
         "identify",
         "--input",
         csv.to_str().unwrap(),
@@ -286,8 +285,20 @@ fn simulate_linear_writes_a_record_that_identify_reads() {
         "--speed-kmh",
         "20",
         "--json",
-    ])))
-    .unwrap();
+    ];
+    args.extend_from_slice(extra);
+    serde_json::from_str(&stdout(&bumpstop(&args))).unwrap()
+}
+
+#[test]
+fn simulate_linear_writes_a_record_that_identify_reads() {
+    let dir = scratch("linear");
+    let csv = dir.join("road.csv");
+    simulate_linear("road-b-20kmh", &csv);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.starts_with("time,acc_FL,acc_FR,acc_RL,acc_RR,z,pitch,roll\n"));
+    assert_eq!(text.lines().count(), 1 + 12_000, "120 s at 100 Hz");
+    let v = identify_corners(&csv, &[]);
     let passes = v["passes"].as_array().unwrap();
     assert_eq!(passes.len(), 3);
     assert_eq!(passes[0]["method"], "plain");
@@ -935,27 +946,8 @@ fn road_model_fit_finds_a_weak_spring_and_the_faulted_modes() {
          [[faults]]\ncomponent = \"spring\"\ncorner = \"RR\"\nratio = 0.6\n",
     );
     let csv = dir.join("weak.csv");
-    stdout(&bumpstop(&[
-        "simulate-linear",
-        "--scenario",
-        scenario.to_str().unwrap(),
-        "--noise",
-        "0.05",
-        "-o",
-        csv.to_str().unwrap(),
-    ]));
-    let v: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
-        "identify",
-        "--input",
-        csv.to_str().unwrap(),
-        "--channels",
-        "acc_FL,acc_FR,acc_RL,acc_RR",
-        "--speed-kmh",
-        "20",
-        "--no-plots",
-        "--json",
-    ])))
-    .unwrap();
+    simulate_linear(scenario.to_str().unwrap(), &csv);
+    let v = identify_corners(&csv, &["--no-plots"]);
     let pass = v["passes"]
         .as_array()
         .unwrap()

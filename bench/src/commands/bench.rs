@@ -381,13 +381,8 @@ fn modal_fault(
     }
     writeln!(
         out,
-        "fault {name}: healthy vs faulted on the same {} class-B roads ({:?} records), {} s at {} km/h, {} % noise, channels {}",
-        args.seeds,
-        args.source,
-        args.duration_s,
-        args.speed_kmh,
-        args.noise * 100.0,
-        channels.join(", ")
+        "fault {name}: healthy vs faulted on the same {}",
+        campaign_line(args, channels)
     )?;
     writeln!(
         out,
@@ -491,13 +486,8 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
     }
     writeln!(
         out,
-        "modal identification on {} class-B roads ({:?} records), {} s at {} km/h, {} % noise, channels {}",
-        args.seeds,
-        args.source,
-        args.duration_s,
-        args.speed_kmh,
-        args.noise * 100.0,
-        channels.join(", ")
+        "modal identification on {}",
+        campaign_line(args, &channels)
     )?;
     writeln!(
         out,
@@ -777,6 +767,19 @@ pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
         )?;
     }
     Ok(())
+}
+
+/// What a campaign ran on: seeds, source, length, speed, noise, channels.
+fn campaign_line(args: &crate::cli::BenchModalArgs, channels: &[String]) -> String {
+    format!(
+        "{} class-B roads ({:?} records), {} s at {} km/h, {} % noise, channels {}",
+        args.seeds,
+        args.source,
+        args.duration_s,
+        args.speed_kmh,
+        args.noise * 100.0,
+        channels.join(", ")
+    )
 }
 
 /// A method's name as the JSON spells it (`plain`, `road-corrected`, `road-model`).

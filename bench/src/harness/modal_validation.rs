@@ -127,6 +127,14 @@ pub struct ModeSummary {
     pub coverage: f64,
 }
 
+/// Mean and (population) standard deviation; zeros for no values.
+fn mean_and_sd(values: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
+    let n = values.clone().count().max(1) as f64;
+    let mean = values.clone().sum::<f64>() / n;
+    let var = values.map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    (mean, var.sqrt())
+}
+
 /// The scenario on the road of the same class and extent generated from `seed`.
 fn seeded(base: &Scenario, seed: u64) -> Result<Scenario, ModalError> {
     let p =
@@ -205,7 +213,7 @@ pub fn run(c: &Campaign) -> Result<Vec<ModeSummary>, ModalError> {
                 .filter(|r| r.0 == method && r.1 == e.label)
                 .collect();
             let n = r.len().max(1) as f64;
-            let mean = r.iter().map(|r| r.2).sum::<f64>() / n;
+            let (mean, sd) = mean_and_sd(r.iter().map(|r| r.2));
             out.push(ModeSummary {
                 method,
                 label: e.label.name(),
@@ -214,8 +222,7 @@ pub fn run(c: &Campaign) -> Result<Vec<ModeSummary>, ModalError> {
                 found: r.len(),
                 seeds: c.seeds,
                 mean_frequency_error: mean,
-                frequency_error_sd: (r.iter().map(|r| (r.2 - mean).powi(2)).sum::<f64>() / n)
-                    .sqrt(),
+                frequency_error_sd: sd,
                 max_frequency_error: r.iter().map(|r| r.2.abs()).fold(0.0, f64::max),
                 mean_damping_error: r.iter().map(|r| r.3).sum::<f64>() / n,
                 min_mac: r.iter().map(|r| r.4).fold(1.0, f64::min),
@@ -286,7 +293,7 @@ pub fn fault_shifts(c: &Campaign, fault: Fault) -> Result<Vec<FaultShift>, Modal
                 .filter(|r| r.0 == method && r.1 == h.label)
                 .collect();
             let n = r.len().max(1) as f64;
-            let mean = r.iter().map(|r| r.2).sum::<f64>() / n;
+            let (mean, sd) = mean_and_sd(r.iter().map(|r| r.2));
             out.push(FaultShift {
                 method,
                 label: h.label.name(),
@@ -296,8 +303,7 @@ pub fn fault_shifts(c: &Campaign, fault: Fault) -> Result<Vec<FaultShift>, Modal
                 found: r.len(),
                 seeds: c.seeds,
                 mean_frequency_shift: mean,
-                frequency_shift_sd: (r.iter().map(|r| (r.2 - mean).powi(2)).sum::<f64>() / n)
-                    .sqrt(),
+                frequency_shift_sd: sd,
                 mean_damping_shift: r.iter().map(|r| r.3).sum::<f64>() / n,
                 sign_agreement: r
                     .iter()
