@@ -19,6 +19,14 @@ fn stdout(o: &Output) -> String {
     String::from_utf8(o.stdout.clone()).unwrap()
 }
 
+/// `sim --scenario SCENARIO --no-bus --record PATH EXTRA…`: a run recorded to MCAP, no bus.
+fn sim_to_mcap(scenario: &str, path: &Path, extra: &[&str]) -> Output {
+    let mut args = vec!["sim", "--scenario", scenario, "--no-bus", "--record"];
+    args.push(path.to_str().unwrap());
+    args.extend_from_slice(extra);
+    bumpstop(&args)
+}
+
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("bumpstop-cli-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -542,18 +550,11 @@ fn osmesa_renders_the_frames_egl_renders() {
     let dir = scratch("osmesa");
     let first_left = |gl: &str| {
         let path = dir.join(format!("{gl}.mcap"));
-        stdout(&bumpstop(&[
-            "sim",
-            "--scenario",
+        stdout(&sim_to_mcap(
             "bump-10kmh",
-            "--duration-s",
-            "0.02",
-            "--gl",
-            gl,
-            "--no-bus",
-            "--record",
-            path.to_str().unwrap(),
-        ]));
+            &path,
+            &["--duration-s", "0.02", "--gl", gl],
+        ));
         let bytes = std::fs::read(&path).unwrap();
         let m = mcap::MessageStream::new(&bytes)
             .unwrap()
@@ -584,16 +585,7 @@ fn sim_records_images_camera_info_imu_and_truth_to_mcap() {
     use bumpstop_sensors::messages::{CameraInfo, Image, Imu, decode};
     let dir = scratch("sim");
     let path = dir.join("run.mcap");
-    stdout(&bumpstop(&[
-        "sim",
-        "--scenario",
-        "bump-20kmh",
-        "--duration-s",
-        "0.2",
-        "--record",
-        path.to_str().unwrap(),
-        "--no-bus",
-    ]));
+    stdout(&sim_to_mcap("bump-20kmh", &path, &["--duration-s", "0.2"]));
     let bytes = std::fs::read(&path).unwrap();
     let mut counts = std::collections::BTreeMap::<String, usize>::new();
     let mut last_imu_ns = 0;
@@ -644,16 +636,7 @@ fn sim_records_images_camera_info_imu_and_truth_to_mcap() {
     let o = bumpstop(&["sim", "--scenario", "bump-20kmh", "--no-bus"]);
     assert_eq!(o.status.code(), Some(2), "--no-bus needs --record");
     assert!(String::from_utf8_lossy(&o.stderr).contains("--record"));
-    let o = bumpstop(&[
-        "sim",
-        "--scenario",
-        "bump-20kmh",
-        "--no-bus",
-        "--record",
-        path.to_str().unwrap(),
-        "--camera-rate-hz",
-        "70",
-    ]);
+    let o = sim_to_mcap("bump-20kmh", &path, &["--camera-rate-hz", "70"]);
     assert_eq!(o.status.code(), Some(1));
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(
@@ -668,16 +651,7 @@ fn sim_records_images_camera_info_imu_and_truth_to_mcap() {
 fn euroc_export_lays_out_cameras_imu_and_ground_truth() {
     let dir = scratch("euroc");
     let mcap = dir.join("run.mcap");
-    stdout(&bumpstop(&[
-        "sim",
-        "--scenario",
-        "bump-20kmh",
-        "--duration-s",
-        "0.1",
-        "--record",
-        mcap.to_str().unwrap(),
-        "--no-bus",
-    ]));
+    stdout(&sim_to_mcap("bump-20kmh", &mcap, &["--duration-s", "0.1"]));
     let out = dir.join("dataset");
     let _ = std::fs::remove_dir_all(&out);
     stdout(&bumpstop(&[
@@ -744,16 +718,7 @@ fn projected_camera_mode_feeds_the_monitor_without_rendering() {
     // same monitor after the image stage meets the bump's accuracy target on them.
     let dir = scratch("projected");
     let run = dir.join("projected.mcap");
-    stdout(&bumpstop(&[
-        "sim",
-        "--scenario",
-        "bump-10kmh",
-        "--camera",
-        "projected",
-        "--no-bus",
-        "--record",
-        run.to_str().unwrap(),
-    ]));
+    stdout(&sim_to_mcap("bump-10kmh", &run, &["--camera", "projected"]));
     // Tips and camera info on the bus keys, no images: a small file.
     let size = std::fs::metadata(&run).unwrap().len();
     assert!(size < 5_000_000, "{size} bytes");
@@ -780,14 +745,7 @@ fn projected_camera_mode_feeds_the_monitor_without_rendering() {
         "speed_kmh = 10.0\nduration_s = 1.0\n[camera]\nmode = \"painted\"\n",
     );
     let out = dir.join("bad.mcap");
-    let o = bumpstop(&[
-        "sim",
-        "--scenario",
-        bad.to_str().unwrap(),
-        "--no-bus",
-        "--record",
-        out.to_str().unwrap(),
-    ]);
+    let o = sim_to_mcap(bad.to_str().unwrap(), &out, &[]);
     assert_eq!(o.status.code(), Some(1));
     assert!(!out.exists());
     let err = String::from_utf8_lossy(&o.stderr);
@@ -828,16 +786,11 @@ fn identify_reads_rigid_body_channels_from_an_mcap_recording() {
     let toml = "speed_kmh = 20.0\nduration_s = 25.0\n[road]\nclass = \"B\"\nseed = 3\n";
     let scenario_path = scenario_file(&dir, "road.toml", toml);
     let run = dir.join("road.mcap");
-    stdout(&bumpstop(&[
-        "sim",
-        "--scenario",
+    stdout(&sim_to_mcap(
         scenario_path.to_str().unwrap(),
-        "--camera",
-        "projected",
-        "--no-bus",
-        "--record",
-        run.to_str().unwrap(),
-    ]));
+        &run,
+        &["--camera", "projected"],
+    ));
     let scenario = bumpstop_models::Scenario::from_toml(toml, "road.toml").unwrap();
     let truth = bumpstop_sensors::Simulation::new(&scenario)
         .and_then(|mut s| s.run())

@@ -26,11 +26,16 @@ use super::spectra::Spectra;
 
 type C = Complex<f64>;
 
-/// Largest change of a corner parameter the fit may reach, as a factor either way.
+/// Largest change of a corner parameter the fit may reach, as a factor either way (chosen: far
+/// beyond any fault of interest, short of where the model stops meaning anything).
 const MAX_RATIO: f64 = 5.0;
+/// Iteration limits (chosen; the fits of the campaigns converge in about 60 and 10).
 const MAX_ITERATIONS: usize = 80;
 /// Iterations of a jackknife replicate, warm-started from the full fit.
 const REPLICATE_ITERATIONS: usize = 20;
+/// First guesses (chosen): the input's low-pass corner well above the band, 1 % white noise.
+const START_CORNER_HZ: f64 = 30.0;
+const START_NOISE: f64 = 0.01;
 
 /// Fitted corner parameters as ratios to the nominal car, FL, FR, RL, RR.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -190,14 +195,19 @@ fn inverses(s: &[C], l: usize) -> Option<(Vec<DMatrix<C>>, f64)> {
     Some((out, logdet))
 }
 
-/// Whittle's negative log-likelihood (up to constants).
-fn nll(problem: &Problem, measured: &[C], p: &[f64]) -> f64 {
+/// The model at `p`: its spectra, their inverses and Whittle's negative log-likelihood
+/// Σ ln det S + tr(S⁻¹Ŝ) (up to constants); `None` where some S is not positive definite.
+struct Evaluation {
+    spectra: Vec<C>,
+    inverses: Vec<DMatrix<C>>,
+    value: f64,
+}
+
+fn evaluate(problem: &Problem, measured: &[C], p: &[f64]) -> Option<Evaluation> {
     let l = problem.channels();
-    let s = problem.spectra(p);
-    let Some((inv, logdet)) = inverses(&s, l) else {
-        return f64::INFINITY;
-    };
-    let trace: f64 = inv
+    let spectra = problem.spectra(p);
+    let (inverses, logdet) = inverses(&spectra, l)?;
+    let trace: f64 = inverses
         .iter()
         .zip(measured.chunks(l * l))
         .map(|(i, m)| {
@@ -206,7 +216,11 @@ fn nll(problem: &Problem, measured: &[C], p: &[f64]) -> f64 {
                 .sum::<f64>()
         })
         .sum();
-    logdet + trace
+    Some(Evaluation {
+        spectra,
+        inverses,
+        value: logdet + trace,
+    })
 }
 
 /// Fisher scoring from `start` for at most `iterations`; returns the parameters and the
@@ -220,16 +234,15 @@ fn scoring(
     let l = problem.channels();
     let n = problem.parameters();
     let mut p = start.to_vec();
-    let mut value = nll(problem, measured, &p);
+    let Some(mut current) = evaluate(problem, measured, &p) else {
+        return (p, 0);
+    };
     let mut mu = 1e-3;
     let bound = MAX_RATIO.ln();
     let mut used = 0;
     for it in 0..iterations {
         used = it + 1;
-        let s = problem.spectra(&p);
-        let Some((inv, _)) = inverses(&s, l) else {
-            break;
-        };
+        let (s, inv) = (&current.spectra, &current.inverses);
         let h = 1e-6;
         // A_i = S⁻¹·∂S/∂p_i per bin, by forward differences.
         let derivatives: Vec<Vec<DMatrix<C>>> = (0..n)
@@ -239,7 +252,7 @@ fn scoring(
                 let sq = problem.spectra(&q);
                 sq.chunks(l * l)
                     .zip(s.chunks(l * l))
-                    .zip(&inv)
+                    .zip(inv)
                     .map(|((a, b), inv)| {
                         let d = DMatrix::from_fn(l, l, |r, c| (a[r * l + c] - b[r * l + c]) / h);
                         inv * d
@@ -286,20 +299,22 @@ fn scoring(
                     if i < 12 { t.clamp(-bound, bound) } else { t }
                 })
                 .collect();
-            let v = nll(problem, measured, &trial);
-            if v < value {
-                let change = trial
-                    .iter()
-                    .zip(&p)
-                    .map(|(a, b)| (a - b).abs())
-                    .fold(0.0, f64::max);
-                p = trial;
-                value = v;
-                mu = (mu / 3.0).max(1e-9);
-                improved = change > 1e-7;
-                break;
-            }
-            mu *= 4.0;
+            let Some(trial_eval) =
+                evaluate(problem, measured, &trial).filter(|e| e.value < current.value)
+            else {
+                mu *= 4.0;
+                continue;
+            };
+            let change = trial
+                .iter()
+                .zip(&p)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            p = trial;
+            current = trial_eval;
+            mu = (mu / 3.0).max(1e-9);
+            improved = change > 1e-7;
+            break;
         }
         if !improved {
             break;
@@ -351,10 +366,10 @@ pub fn fit(
             * bumpstop_models::road::BAND_CYCLES_PER_M.0
             * road.speed_mps,
     };
-    // First guess: the nominal car, the input level matching the measured power, 1 % noise.
+    // First guess: the nominal car, the input level matching the measured power.
     let mut start = vec![0.0; problem.parameters()];
-    start[13] = (2.0 * std::f64::consts::PI * 30.0f64).ln();
-    start[14..].iter_mut().for_each(|v| *v = 0.01f64.ln());
+    start[13] = (2.0 * std::f64::consts::PI * START_CORNER_HZ).ln();
+    start[14..].iter_mut().for_each(|v| *v = START_NOISE.ln());
     let model = problem.spectra(&start);
     let trace = |s: &[C]| {
         (0..bins)

@@ -62,7 +62,6 @@ impl Spectra {
 /// Takes samples one at a time; emits a window every `segment / 2` samples once full.
 #[allow(missing_debug_implementations)]
 pub struct SpectralAccumulator {
-    rate_hz: f64,
     segment: usize,
     differences: Vec<usize>,
     previous: Vec<[f64; 2]>,
@@ -75,6 +74,9 @@ pub struct SpectralAccumulator {
     spectra: Spectra,
     scratch: Vec<Complex<f64>>,
     transformed: Vec<Vec<Complex<f64>>>,
+    /// Per bin and channel pair: the one-sided density scale 2 / (fs · Σw²) over the
+    /// differencing filters' response D_a·conj(D_b), D = (1 − e^{−iω·Δt})^d.
+    correction: Vec<Complex<f64>>,
 }
 
 impl SpectralAccumulator {
@@ -99,8 +101,22 @@ impl SpectralAccumulator {
             })
             .collect();
         let bins = last_bin - first_bin + 1;
+        let scale = 2.0 / (rate_hz * window.iter().map(|w| w * w).sum::<f64>());
+        let mut correction = Vec::with_capacity(bins * l * l);
+        for bin in first_bin..=last_bin {
+            let w = 2.0 * std::f64::consts::PI * bin as f64 / segment as f64;
+            let d = Complex::new(1.0 - w.cos(), w.sin());
+            let filter: Vec<Complex<f64>> = differences
+                .iter()
+                .map(|&m| d.powi(m.min(2) as i32))
+                .collect();
+            for fa in &filter {
+                for fb in &filter {
+                    correction.push(scale / (fa * fb.conj()));
+                }
+            }
+        }
         Self {
-            rate_hz,
             segment,
             previous: vec![[0.0; 2]; l],
             seen: 0,
@@ -120,6 +136,7 @@ impl SpectralAccumulator {
             },
             differences,
             scratch: vec![Complex::new(0.0, 0.0); segment],
+            correction,
             transformed: vec![Vec::with_capacity(bins); l],
         }
     }
@@ -164,22 +181,14 @@ impl SpectralAccumulator {
             self.transformed[a].clear();
             self.transformed[a].extend_from_slice(&self.scratch[self.first_bin..=self.last_bin]);
         }
-        // One-sided density: 2 / (fs · Σw²), then undo the differencing filters.
-        let scale = 2.0 / (self.rate_hz * self.window.iter().map(|w| w * w).sum::<f64>());
         let g = self.spectra.windows % self.spectra.groups.len();
         let sums = &mut self.spectra.groups[g];
-        for (k, bin) in (self.first_bin..=self.last_bin).enumerate() {
-            let w = 2.0 * std::f64::consts::PI * bin as f64 / n as f64;
-            let d = Complex::new(1.0 - w.cos(), w.sin()); // 1 − e^{−iω·Δt}
-            let filter: Vec<Complex<f64>> = self
-                .differences
-                .iter()
-                .map(|&m| d.powi(m.min(2) as i32))
-                .collect();
+        for k in 0..self.last_bin - self.first_bin + 1 {
             for a in 0..l {
                 for b in 0..l {
+                    let i = (k * l + a) * l + b;
                     let x = self.transformed[a][k] * self.transformed[b][k].conj();
-                    sums[(k * l + a) * l + b] += x * scale / (filter[a] * filter[b].conj());
+                    sums[i] += x * self.correction[i];
                 }
             }
         }
