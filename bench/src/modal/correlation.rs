@@ -4,6 +4,9 @@
 
 use std::ops::Range;
 
+use faer::linalg::matmul::matmul;
+use faer::{Accum, Mat, MatRef, Par};
+
 /// Correlation matrices R_k = E[y(t + k)·y(t)ᵀ] for lags k = 0..=max_lag of l channels,
 /// accumulated over one or more segments (each segment's mean removed first).
 #[derive(Debug, Clone, PartialEq)]
@@ -27,27 +30,49 @@ impl Correlations {
     }
 
     /// Correlations of one segment `range` of channel-major `data`.
+    ///
+    /// Each centred channel is followed by `max_lag` zeros, so that the n × (max_lag + 1) matrix
+    /// Z_a whose column k is y_a(k … k + n − 1) is a view of that buffer with unit column
+    /// stride; then one product Z_aᵀ·Y (Y the n × l segment) holds Σ_t y_a(t + k)·y_b(t) for
+    /// every lag k and channel b, each over its n − k products.
     pub fn of_segment(data: &[Vec<f64>], range: Range<usize>, max_lag: usize) -> Self {
         let l = data.len();
         let n = range.len();
         assert!(n > max_lag, "a segment must be longer than the largest lag");
-        let centred: Vec<Vec<f64>> = data
-            .iter()
-            .map(|c| {
-                let s = &c[range.clone()];
-                let mean = s.iter().sum::<f64>() / n as f64;
-                s.iter().map(|v| v - mean).collect()
-            })
-            .collect();
+        let stride = n + max_lag;
+        let mut padded = vec![0.0; l * stride];
+        for (c, out) in data.iter().zip(padded.chunks_exact_mut(stride)) {
+            let s = &c[range.clone()];
+            let mean = s.iter().sum::<f64>() / n as f64;
+            out.iter_mut().zip(s).for_each(|(o, v)| *o = v - mean);
+        }
+        let y = MatRef::from_column_major_slice_with_stride(&padded, n, l, stride);
+        let mut product = Mat::<f64>::zeros(max_lag + 1, l);
         let mut out = Self::zero(l, max_lag);
-        for k in 0..=max_lag {
-            for a in 0..l {
-                let ya = &centred[a][k..];
-                for (b, yb) in centred.iter().enumerate() {
-                    out.sums[(k * l + a) * l + b] = dot(ya, &yb[..n - k]);
+        for a in 0..l {
+            let z = MatRef::from_column_major_slice_with_stride(
+                &padded[a * stride..],
+                n,
+                max_lag + 1,
+                1,
+            );
+            matmul(
+                product.as_mut(),
+                Accum::Replace,
+                z.transpose(),
+                y,
+                1.0,
+                Par::Seq,
+            );
+            for k in 0..=max_lag {
+                for b in 0..l {
+                    out.sums[(k * l + a) * l + b] = product[(k, b)];
                 }
             }
-            out.counts[k] = (n - k) as f64;
+        }
+        clear_upper_vector_state();
+        for (k, count) in out.counts.iter_mut().enumerate() {
+            *count = (n - k) as f64;
         }
         out
     }
@@ -144,21 +169,17 @@ impl SegmentedCorrelations {
 }
 
 /// A dot product in four independent lanes, so the compiler can vectorise it.
-fn dot(x: &[f64], y: &[f64]) -> f64 {
-    let mut acc = [0.0; 4];
-    let (xc, yc) = (x.chunks_exact(4), y.chunks_exact(4));
-    let tail: f64 = xc
-        .remainder()
-        .iter()
-        .zip(yc.remainder())
-        .map(|(a, b)| a * b)
-        .sum();
-    for (a, b) in xc.zip(yc) {
-        for i in 0..4 {
-            acc[i] += a[i] * b[i];
-        }
+/// faer's products of this shape run in hand-written AVX kernels (private-gemm-x86 0.1) that
+/// return with the upper halves of the vector registers dirty; until something clears them, every
+/// SSE instruction after pays a merge penalty (measured: the road-model fit that follows an
+/// identification ran 60 % slower). Compiled AVX code clears them on exit; this does the same.
+fn clear_upper_vector_state() {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the processor has AVX (checked just above), all that vzeroupper needs; it
+        // leaves the lower 128 bits, all that non-AVX code uses, untouched.
+        unsafe { std::arch::x86_64::_mm256_zeroupper() }
     }
-    acc.iter().sum::<f64>() + tail
 }
 
 #[cfg(test)]

@@ -5,15 +5,27 @@
 //! With i block rows and l channels the Toeplitz matrix T (i·l × i·l) holds R_{i+r−c} in block
 //! (r, c), and factors as T = O·Γ with O = [C; CA; …; CA^{i−1}] the observability matrix. From the
 //! SVD T = U·S·Vᵀ, O_n = U_n·S_n^{1/2} for order n; A_n solves O_n↑·A_n = O_n↓ (O without its
-//! last / first block row) in the least-squares sense, C_n is O_n's first block row. Because O_n
-//! is U_n scaled, the normal equations of every order are leading blocks of two matrices built
-//! once: G = U↑ᵀU↑ and H = U↑ᵀU↓, so A_n = S_n^{−1/2}·G_n⁻¹·H_n·S_n^{1/2}.
+//! last / first block row) in the least-squares sense, C_n is O_n's first block row. A_n is
+//! similar to B_n = (U_n↑)⁺·U_n↓, and one QR factorisation U↑ = Q·R serves every order (the
+//! multi-order scheme of Döhler & Mevel): U_n↑ = Q_n·R_n, so B_n = R_n⁻¹·(QᵀU↓)_n, which is
+//! similar to the leading n × n block of the single matrix M = (QᵀU↓)·R⁻¹.
+//!
+//! Each order's eigenproblem is a real Schur decomposition (nalgebra's: for these small matrices
+//! twice as fast as faer's blocked eigensolver, measured) with eigenvectors by back substitution.
 
-use faer::{Mat, Side, linalg::solvers::Solve};
-use nalgebra::Complex;
+use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
+use faer::{Mat, Par};
+use nalgebra::{Complex, DMatrix, Schur};
 
 use super::ModalError;
 use super::correlation::Correlations;
+
+/// A pivot of U↑'s QR below this fraction of the largest marks its leading columns as dependent
+/// (chosen: about where a Cholesky factorisation of U↑ᵀU↑ would fail in double precision).
+const PIVOT_TOLERANCE: f64 = 1e-8;
+
+/// Francis iterations allowed per row before the Schur decomposition gives up (LAPACK's figure).
+const SCHUR_ITERATIONS_PER_ROW: usize = 30;
 
 /// Tuning of the identification.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -96,48 +108,52 @@ pub fn identify_poles(
     }
     let u_up = u.subrows(0, rows - l).subcols(0, max_order);
     let u_down = u.subrows(l, rows - l).subcols(0, max_order);
-    let g = u_up.transpose() * u_up;
-    let h = u_up.transpose() * u_down;
+    // M_n's eigenvector w is B_n's R_n⁻¹·w, whose shape is U_top·R_n⁻¹·w = W_n·w with
+    // W = U_top·R⁻¹ (R⁻¹ is upper triangular, so W_n is W's leading columns).
+    let qr = u_up.qr();
+    let r = qr.thin_R();
+    let largest_pivot = (0..max_order).map(|k| r[(k, k)].abs()).fold(0.0, f64::max);
+    // U↑'s leading columns stop being independent once a pivot of R vanishes: the orders beyond
+    // carry no more information, so the diagram ends there.
+    let usable = (0..max_order)
+        .take_while(|&k| r[(k, k)].abs() > PIVOT_TOLERANCE * largest_pivot)
+        .count();
+    let r = r.submatrix(0, 0, usable, usable);
+    // Mᵀ and Wᵀ, from Rᵀ·Mᵀ = (QᵀU↓)ᵀ and Rᵀ·Wᵀ = U_topᵀ.
+    let mut m_t = (qr.compute_thin_Q().transpose() * u_down)
+        .submatrix(0, 0, usable, usable)
+        .transpose()
+        .to_owned();
+    solve_lower_triangular_in_place(r.transpose(), m_t.as_mut(), Par::Seq);
+    let mut w_t = u.subrows(0, l).subcols(0, usable).transpose().to_owned();
+    solve_lower_triangular_in_place(r.transpose(), w_t.as_mut(), Par::Seq);
     let mut orders = Vec::new();
     let mut n = p.min_order;
-    while n <= max_order {
+    while n <= usable {
         if singular_values[n - 1] <= singular_values[0] * 1e-13 {
             break;
         }
-        // G_n stops being numerically positive definite once U↑'s leading columns are nearly
-        // dependent: the orders beyond carry no more information, so the diagram ends there.
-        let Ok(chol) = g.submatrix(0, 0, n, n).llt(Side::Lower) else {
-            break;
-        };
-        let x = chol.solve(h.submatrix(0, 0, n, n));
-        let sq: Vec<f64> = (0..n).map(|k| singular_values[k].sqrt()).collect();
-        let a = Mat::<f64>::from_fn(n, n, |r, c| x[(r, c)] * sq[c] / sq[r]);
-        let c_mat = Mat::<f64>::from_fn(l, n, |r, c| u[(r, c)] * sq[c]);
-        let eig = a
-            .eigen()
-            .map_err(|e| ModalError::Numerical(format!("order {n}: {e:?}")))?;
-        let (values, vectors) = (eig.S(), eig.U());
+        let m_n = DMatrix::<f64>::from_fn(n, n, |r, c| m_t[(c, r)]);
+        let (q, t) = Schur::try_new(m_n, f64::EPSILON, SCHUR_ITERATIONS_PER_ROW * n.max(10))
+            .ok_or_else(|| {
+                ModalError::Numerical(format!("order {n}: the Schur iteration did not converge"))
+            })?
+            .unpack();
+        // Shapes of the Schur vectors x: W_n·Q·x.
+        let wq = DMatrix::<f64>::from_fn(l, n, |ch, c| {
+            (0..n).map(|j| w_t[(j, ch)] * q[(j, c)]).sum::<f64>()
+        });
         let mut poles = Vec::new();
-        for k in 0..n {
-            let mu = Complex::new(values[k].re, values[k].im);
-            if mu.im <= 0.0 || mu.norm() == 0.0 {
-                continue;
-            }
+        for (mu, x) in complex_eigenvectors(&t) {
             let lambda = mu.ln() * rate_hz;
             let raw: Vec<Complex<f64>> = (0..l)
-                .map(|ch| {
-                    (0..n)
-                        .map(|j| {
-                            Complex::new(vectors[(j, k)].re, vectors[(j, k)].im) * c_mat[(ch, j)]
-                        })
-                        .sum()
-                })
+                .map(|ch| x.iter().enumerate().map(|(j, v)| v * wq[(ch, j)]).sum())
                 .collect();
             let big = *raw
                 .iter()
                 .max_by(|a, b| a.norm().total_cmp(&b.norm()))
                 .expect("channels");
-            if !(big.norm() > 0.0 && lambda.re.is_finite()) {
+            if !(big.norm() > 0.0 && big.norm().is_finite() && lambda.re.is_finite()) {
                 continue;
             }
             poles.push(Pole {
@@ -156,6 +172,64 @@ pub fn identify_poles(
         orders,
         singular_values,
     })
+}
+
+/// The eigenvalues with positive imaginary part of a real quasi-triangular Schur factor `t`
+/// (one per 2×2 block) and their eigenvectors, by back substitution: x is zero below the block,
+/// solves the block, then every row above it in turn (pairs of rows where a 2×2 block sits).
+fn complex_eigenvectors(t: &DMatrix<f64>) -> Vec<(Complex<f64>, Vec<Complex<f64>>)> {
+    let n = t.nrows();
+    let norm = t.iter().fold(0.0, |m: f64, v| m.max(v.abs()));
+    // Stands in for a vanishing pivot (a repeated eigenvalue), as LAPACK's trevc does.
+    let tiny = f64::EPSILON * norm.max(f64::MIN_POSITIVE);
+    let nonzero = |c: Complex<f64>| {
+        if c.norm() < tiny {
+            Complex::new(tiny, 0.0)
+        } else {
+            c
+        }
+    };
+    let mut out = Vec::new();
+    for p in 0..n.saturating_sub(1) {
+        if t[(p + 1, p)] == 0.0 {
+            continue;
+        }
+        let (a, b, c, d) = (t[(p, p)], t[(p, p + 1)], t[(p + 1, p)], t[(p + 1, p + 1)]);
+        let half_gap = 0.5 * (a - d);
+        let discriminant = b * c + half_gap * half_gap;
+        if discriminant >= 0.0 {
+            continue; // real pair: not an oscillating mode
+        }
+        let mu = Complex::new(0.5 * (a + d), (-discriminant).sqrt());
+        let mut x = vec![Complex::new(0.0, 0.0); p + 2];
+        x[p] = Complex::new(b, 0.0);
+        x[p + 1] = mu - a;
+        let rest = |x: &[Complex<f64>], row: usize, from: usize| -> Complex<f64> {
+            (from..p + 2).map(|k| x[k] * t[(row, k)]).sum()
+        };
+        let mut j = p;
+        while j > 0 {
+            let row = j - 1;
+            if row > 0 && t[(row, row - 1)] != 0.0 {
+                // Rows row−1 and row hold a 2×2 block: solve it for x[row−1], x[row].
+                let (r0, r1) = (-rest(&x, row - 1, row + 1), -rest(&x, row, row + 1));
+                let (m00, m01) = (
+                    t[(row - 1, row - 1)] - mu,
+                    Complex::new(t[(row - 1, row)], 0.0),
+                );
+                let (m10, m11) = (Complex::new(t[(row, row - 1)], 0.0), t[(row, row)] - mu);
+                let det = nonzero(m00 * m11 - m01 * m10);
+                x[row - 1] = (r0 * m11 - m01 * r1) / det;
+                x[row] = (m00 * r1 - m10 * r0) / det;
+                j -= 2;
+            } else {
+                x[row] = -rest(&x, row, row + 1) / nonzero(t[(row, row)] - mu);
+                j -= 1;
+            }
+        }
+        out.push((mu, x));
+    }
+    out
 }
 
 /// Modal assurance criterion |φᴴψ|² / (φᴴφ·ψᴴψ): 1 for collinear shapes, 0 for orthogonal ones.
@@ -238,6 +312,35 @@ mod tests {
         }
         // Order 4 explains the correlations: the fifth singular value is small.
         assert!(r.singular_values[4] < 0.05 * r.singular_values[3]);
+    }
+
+    #[test]
+    fn schur_eigenvectors_solve_the_eigenproblem() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let a = DMatrix::<f64>::from_fn(12, 12, |_, _| rng.random::<f64>() - 0.5);
+        let (q, t) = Schur::new(a.clone()).unpack();
+        let pairs = complex_eigenvectors(&t);
+        let expected = a
+            .complex_eigenvalues()
+            .iter()
+            .filter(|e| e.im > 0.0)
+            .count();
+        assert!(expected >= 3, "the test wants several complex pairs");
+        assert_eq!(pairs.len(), expected);
+        for (mu, x) in pairs {
+            let mut v = [Complex::new(0.0, 0.0); 12];
+            for (r, vr) in v.iter_mut().enumerate() {
+                *vr = x.iter().enumerate().map(|(c, xc)| xc * q[(r, c)]).sum();
+            }
+            let norm: f64 = v.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
+            for r in 0..12 {
+                let av: Complex<f64> = (0..12).map(|c| v[c] * a[(r, c)]).sum();
+                assert!(
+                    (av - mu * v[r]).norm() < 1e-10 * norm,
+                    "row {r} of A·v = μ·v"
+                );
+            }
+        }
     }
 
     #[test]
