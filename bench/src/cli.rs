@@ -224,6 +224,9 @@ pub struct MonitorArgs {
     /// Print the report as JSON
     #[arg(long)]
     pub json: bool,
+    /// What the `vision` method may assume about the markers' heights
+    #[arg(long, value_enum, default_value_t)]
+    pub marker_heights: crate::monitor::MarkerHeights,
     #[command(flatten)]
     pub bus: BusArgs,
 }

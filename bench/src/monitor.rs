@@ -28,11 +28,27 @@ pub const DEFAULT_TILT_SIGMA_RAD: f64 = 0.01;
 /// How slowly the IMU's tilt error changes, s (an attitude filter's tilt time constant).
 pub const TILT_CORRELATION_S: f64 = 5.0;
 
-/// Frames over which the markers' agreement errors are taken as correlated (a marker's
-/// centroid error changes as it crosses pixel rows: seconds); the per-frame covariance is
-/// scaled by it. Chosen, not measured: of 1, 30 and 300 on the consumer-IMU bump runs, 300
-/// gave the smallest `vision` error (30–34 mm RMS).
+/// Frames over which the markers' agreement errors are taken as correlated when it rests on
+/// their learnt heights (markers of unknown heights: a height learnt under an earlier correction
+/// carries its error along); the per-frame covariance is scaled by it. Chosen, not measured: of
+/// 1, 30 and 300 on the consumer-IMU bump runs, 300 gave the smallest `vision` error.
 pub const AGREEMENT_CORRELATED_FRAMES: f64 = 300.0;
+
+/// How far the tips of the markers scatter in height by default, m: identical cones on one flat
+/// ground (the sim's scene is exactly level; a cone on the bump stands out and is left out of the
+/// agreement). Chosen: 2 and 5 mm give the same consumer-IMU errors within 1.5 mm RMS.
+pub const LEVEL_MARKER_SPREAD_M: f64 = 0.005;
+
+/// What `vision` may assume about the markers' heights.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum MarkerHeights {
+    /// Identical markers on one flat ground, tips level within 5 mm (the scene's cones): a
+    /// lasting tilt error of the IMU shows as markers at different ranges disagreeing.
+    #[default]
+    Level,
+    /// Each marker's height learnt from its own track: only changes of the tilt error show.
+    Unknown,
+}
 
 /// How long a stereo pair waits for the IMU to pass its stamp (in sensor time of newer frames).
 pub const IMU_WAIT_NS: u64 = 100_000_000;
@@ -117,11 +133,25 @@ impl Monitor {
             exact: MarkerFilter::new(FilterSettings::default()),
             paper: Paper::default(),
             vision_attitude: AttitudeCorrection::new(DEFAULT_TILT_SIGMA_RAD, TILT_CORRELATION_S),
-            vision: MarkerFilter::new(FilterSettings::default()),
+            vision: MarkerFilter::new(FilterSettings {
+                level_markers_m: Some(LEVEL_MARKER_SPREAD_M),
+                ..FilterSettings::default()
+            }),
             newest_frame_ns: 0,
             last_frame_ns: None,
             counts: Counts::default(),
             log: Vec::new(),
+        }
+    }
+
+    /// Sets what `vision` assumes about the markers' heights; before the first frame only (the
+    /// filter's settings are fixed once it runs).
+    pub fn set_marker_heights(&mut self, heights: MarkerHeights) {
+        if !self.vision.started() {
+            self.vision.settings.level_markers_m = match heights {
+                MarkerHeights::Level => Some(LEVEL_MARKER_SPREAD_M),
+                MarkerHeights::Unknown => None,
+            };
         }
     }
 
@@ -374,10 +404,16 @@ impl Monitor {
                     .vision
                     .agreement(stamp_s, tracks, &seen, &predicted, &geometry)
                 {
-                    // The markers' errors persist over hundreds of frames: one frame's
-                    // agreement is worth far less than its formal covariance says.
-                    self.vision_attitude
-                        .update(delta, covariance * AGREEMENT_CORRELATED_FRAMES);
+                    // Level markers: a frame's agreement rests on its own rays and disparities,
+                    // so its errors are that frame's. Learnt heights carry theirs over hundreds
+                    // of frames: one frame's agreement is then worth far less than its formal
+                    // covariance says.
+                    let correlated = if self.vision.settings.level_markers_m.is_some() {
+                        1.0
+                    } else {
+                        AGREEMENT_CORRELATED_FRAMES
+                    };
+                    self.vision_attitude.update(delta, covariance * correlated);
                 }
                 let qv = self.vision_attitude.apply(&q);
                 let (v, _) = self

@@ -293,7 +293,11 @@ pub fn read_mcap(
     if z.is_empty() && z_source != ZSource::Truth {
         let method = z_source.method().expect("a monitor method");
         eprintln!("{file}: no `{z_topic}` recorded; running the monitor over the recording");
-        let (samples, _, _) = crate::commands::monitor::run_recording(path, namespace)?;
+        let (samples, _, _) = crate::commands::monitor::run_recording(
+            path,
+            namespace,
+            crate::monitor::MarkerHeights::default(),
+        )?;
         z = samples
             .iter()
             .filter_map(|s| {

@@ -756,6 +756,57 @@ fn projected_camera_mode_feeds_the_monitor_without_rendering() {
 }
 
 #[test]
+fn vision_beats_imu_only_exact_with_a_consumer_imu() {
+    // A consumer IMU's onboard filter tilts by milliradians (gyro drift, the bump's lever-arm
+    // accelerations); at 5-15 m that is centimetres of height for `exact`. `vision` holds the
+    // level cones to one height, which shows the tilt, and corrects it.
+    let dir = scratch("consumer");
+    for speed in [5.0, 20.0] {
+        let scenario = scenario_file(
+            &dir,
+            &format!("consumer-{speed}.toml"),
+            &format!(
+                "speed_kmh = {speed}\nduration_s = {}\n[bump]\nheight_m = 0.07\nlength_m = 2.0\n\
+                 position_m = 10.0\n[imu]\nprofile = \"consumer\"\n",
+                81.0 / speed
+            ),
+        );
+        let run = dir.join(format!("consumer-{speed}.mcap"));
+        stdout(&sim_to_mcap(
+            scenario.to_str().unwrap(),
+            &run,
+            &["--camera", "projected"],
+        ));
+        let monitor = |heights: &str| -> serde_json::Value {
+            serde_json::from_str(&stdout(&bumpstop(&[
+                "monitor",
+                "--input",
+                run.to_str().unwrap(),
+                "--marker-heights",
+                heights,
+                "--json",
+            ])))
+            .unwrap()
+        };
+        let v = monitor("level");
+        let rms = |m: &str| v[m]["rms_error_mm"].as_f64().unwrap();
+        assert!(rms("exact") > 10.0, "the IMU's tilt shows in exact: {v}");
+        assert!(rms("vision") < 0.3 * rms("exact"), "{v}");
+        assert!(rms("vision") < 6.0, "{v}");
+        assert!(
+            v["vision"]["peak_error_mm"].as_f64().unwrap().abs() < 3.0,
+            "{v}"
+        );
+        // Markers of unknown heights: only changes of the tilt show; still a result.
+        let unknown = monitor("unknown");
+        assert!(
+            unknown["vision"]["rms_error_mm"].as_f64().is_some(),
+            "{unknown}"
+        );
+    }
+}
+
+#[test]
 fn projected_tips_land_where_the_renderer_draws_them() {
     // The projected mode's geometry against the renderer: the detector's centroids on rendered
     // frames sit on the noiseless projected tips within the noise the mode then adds.

@@ -11,7 +11,7 @@ use bumpstop_sensors::topics::Topics;
 use serde::Serialize;
 
 use crate::cli::MonitorArgs;
-use crate::monitor::{Counts, Monitor, Sample};
+use crate::monitor::{Counts, MarkerHeights, Monitor, Sample};
 
 /// One method's error against truth.
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -119,11 +119,16 @@ pub fn compare(samples: &[Sample], truth: &mut Truth, counts: &Counts) -> Report
 }
 
 /// Runs the monitor over a recording; returns its samples, the truth it carried and its counts.
-pub fn run_recording(path: &Path, namespace: &str) -> Result<(Vec<Sample>, Truth, Monitor)> {
+pub fn run_recording(
+    path: &Path,
+    namespace: &str,
+    heights: MarkerHeights,
+) -> Result<(Vec<Sample>, Truth, Monitor)> {
     let input = path.display().to_string();
     let file = std::fs::File::open(path).with_context(|| format!("{input}: cannot read"))?;
     let topics = Topics::new(namespace);
     let mut monitor = Monitor::new(topics.clone());
+    monitor.set_marker_heights(heights);
     let mut truth = Truth::default();
     let mut samples = Vec::new();
     for m in mcap::io::MessageReader::new(std::io::BufReader::with_capacity(1 << 20, file)) {
@@ -164,7 +169,7 @@ fn write_csv(path: &Path, samples: &[Sample], truth: &mut Truth) -> Result<()> {
 
 pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
     let (samples, mut truth, monitor) = match &args.input {
-        Some(path) => run_recording(path, &args.bus.namespace)?,
+        Some(path) => run_recording(path, &args.bus.namespace, args.marker_heights)?,
         None => run_bus(args)?,
     };
     if let Some(csv) = &args.csv {
@@ -222,6 +227,7 @@ fn run_bus(args: &MonitorArgs) -> Result<(Vec<Sample>, Truth, Monitor)> {
     let inlet = bus.inlet(&topics, 64)?;
     super::interrupted();
     let mut monitor = Monitor::new(topics.clone());
+    monitor.set_marker_heights(args.marker_heights);
     let mut truth = Truth::default();
     let mut samples: Vec<Sample> = Vec::new();
     // The output goes back on the bus, per method; consumers never slow the monitor down.

@@ -18,10 +18,18 @@
 //! is linear.
 //!
 //! `vision` runs the same filter on an attitude corrected by [`AttitudeCorrection`]: per frame,
-//! the pitch and roll that make the settled markers agree (a rotation moves each marker's height
-//! by its range times the angle, a translation all alike; the displacement is eliminated per
-//! frame, so only markers at several depths inform it), smoothed as a slow, bounded error of
-//! the IMU's (Gauss–Markov) that starts at zero: what the markers cannot see stays the IMU's.
+//! the pitch and roll that make the markers agree (a rotation moves each marker's height by its
+//! range times the angle, a translation all alike; the displacement is eliminated per frame, so
+//! only markers at several depths inform it), smoothed as a slow, bounded error of the IMU's
+//! (Gauss–Markov) that starts at zero: what the markers cannot see stays the IMU's.
+//!
+//! What "agree" means decides what can be seen. With each marker on its own learnt height, a
+//! lasting tilt error δ cannot: it shifts a marker's height by range·δ, which its learnt height
+//! absorbs, and as the car closes in every marker then drifts alike, by speed·δ per second —
+//! exactly a vertical motion (speed·δ = 7 mm/s for 5 mrad at 5 km/h). Identical cones on one
+//! flat ground share one height ([`FilterSettings::level_markers_m`]): then markers at
+//! different ranges seen together disagree by Δrange·δ at once, and each frame measures the
+//! tilt itself, from its own rays and disparities only.
 
 use std::collections::BTreeSet;
 
@@ -64,6 +72,11 @@ pub struct FilterSettings {
     pub strikes: u32,
     /// Without a marker measurement for this long, the output stops.
     pub coast_s: f64,
+    /// Whether the markers' tips stand level (identical cones on one flat ground) and how far
+    /// their heights scatter, m: the agreement then asks the markers seen together to share one
+    /// height instead of each keeping the height learnt for it, which makes a lasting tilt error
+    /// visible too. Markers that stand out (a cone on the bump) are left out of it.
+    pub level_markers_m: Option<f64>,
 }
 
 impl Default for FilterSettings {
@@ -82,6 +95,7 @@ impl Default for FilterSettings {
             gate_sigmas: 6.0,
             strikes: 3,
             coast_s: 0.5,
+            level_markers_m: None,
         }
     }
 }
@@ -384,9 +398,11 @@ impl MarkerFilter {
     }
 
     /// The pitch and roll correction (nose up, left side up; rad) of `attitude` that makes the
-    /// settled markers seen now agree, with its covariance — the displacement eliminated, so
-    /// only their spread in range and sideways informs it. `None` with fewer than
-    /// [`Self::AGREEING_MARKERS`] of them or no spread.
+    /// markers seen now agree, with its covariance — the displacement eliminated, so only their
+    /// spread in range and sideways informs it. With [`FilterSettings::level_markers_m`] they
+    /// agree on one common height (an absolute tilt measurement; markers that stand out are left
+    /// out one by one), otherwise each settled marker on its learnt height (only changes of the
+    /// tilt show). `None` with fewer than [`Self::AGREEING_MARKERS`] of them or no spread.
     pub fn agreement(
         &self,
         stamp_s: f64,
@@ -400,48 +416,94 @@ impl MarkerFilter {
         let eps = 1e-6;
         // (y, ∂y/∂δ, weight) per marker: y = H − h − β·sin ε, which is d for every marker.
         let mut rows: Vec<(f64, Vector2<f64>, f64)> = Vec::new();
+        let level = self.settings.level_markers_m;
         for t in tracks.iter().filter(|t| seen_now.contains(&t.id)) {
-            let Some(k) = self.slot_of(t.id) else {
-                continue;
-            };
             let obs = t.last().marker;
-            if self.slots[k].1.frames < self.settings.settle_frames
-                || rig.clipped(&obs.left)
-                || rig.clipped(&obs.right)
-            {
+            if rig.clipped(&obs.left) || rig.clipped(&obs.right) {
                 continue;
             }
-            let b = self.block(k);
-            let tau = stamp_s - self.slots[k].1.t0;
-            let f = Self::modelled_range(&self.x, b, tau, theta_sin);
+            let z = obs.position_m[2];
+            let sigma = z * self.settings.pixel_sigma / rig.focal_px;
+            // Height, forward range (None: from this frame's disparity under the attitude
+            // tried) and the variance they add. Level markers share one height (0 here: the
+            // common height goes with the displacement) and take the frame's own range, so
+            // nothing the filter learnt under earlier corrections feeds back; otherwise each
+            // settled marker's own height and modelled range.
+            let (height, modelled, variance) = match level {
+                Some(spread) => {
+                    if t.seen < self.settings.min_frames {
+                        continue;
+                    }
+                    let sigma_f =
+                        z * z * self.settings.disparity_sigma / (rig.focal_px * rig.baseline_m);
+                    let slope = Look::new(obs.position_m, attitude, rig).slope();
+                    (0.0, None, spread * spread + (sigma_f * slope).powi(2))
+                }
+                None => {
+                    let Some(k) = self.slot_of(t.id) else {
+                        continue;
+                    };
+                    if self.slots[k].1.frames < self.settings.settle_frames {
+                        continue;
+                    }
+                    let b = self.block(k);
+                    let tau = stamp_s - self.slots[k].1.t0;
+                    let f = Self::modelled_range(&self.x, b, tau, theta_sin);
+                    (self.x[b], Some(f), self.p[(b, b)])
+                }
+            };
             let y = |q: &UnitQuaternion<f64>| {
                 let look = Look::new(obs.position_m, q, rig);
-                self.x[b] - look.height(f) - beta * look.depression_sin
+                let range = modelled.unwrap_or(z * look.ray_forward + look.eye_forward);
+                height - look.height(range) - beta * look.depression_sin
             };
             let y0 = y(attitude);
             let j = Vector2::new(
                 (y(&corrected(attitude, [eps, 0.0])) - y0) / eps,
                 (y(&corrected(attitude, [0.0, eps])) - y0) / eps,
             );
-            let z = obs.position_m[2];
-            let sigma = z * self.settings.pixel_sigma / rig.focal_px;
-            rows.push((y0, j, 1.0 / (sigma * sigma + self.p[(b, b)])));
+            rows.push((y0, j, 1.0 / (sigma * sigma + variance)));
         }
-        if rows.len() < Self::AGREEING_MARKERS {
-            return None;
+        loop {
+            if rows.len() < Self::AGREEING_MARKERS {
+                return None;
+            }
+            let wsum: f64 = rows.iter().map(|r| r.2).sum();
+            let y_mean = rows.iter().map(|r| r.0 * r.2).sum::<f64>() / wsum;
+            let j_mean = rows.iter().map(|r| r.1 * r.2).sum::<Vector2<f64>>() / wsum;
+            let (mut a, mut g) = (Matrix2::zeros(), Vector2::zeros());
+            for (y, j, w) in &rows {
+                let dj = j - j_mean;
+                a += dj * dj.transpose() * *w;
+                g += dj * (y - y_mean) * *w;
+            }
+            let cov = a.try_inverse()?;
+            let delta = -(cov * g);
+            if self.settings.level_markers_m.is_none() {
+                return Some((delta, cov));
+            }
+            // The marker furthest from the common height, in its standard deviations.
+            let (worst, score) = rows
+                .iter()
+                .enumerate()
+                .map(|(k, (y, j, w))| {
+                    (
+                        k,
+                        ((y - y_mean) + (j - j_mean).dot(&delta)).abs() * w.sqrt(),
+                    )
+                })
+                .max_by(|a, b| a.1.total_cmp(&b.1))
+                .expect("rows");
+            if score <= Self::LEVEL_GATE_SIGMAS {
+                return Some((delta, cov));
+            }
+            rows.swap_remove(worst);
         }
-        let wsum: f64 = rows.iter().map(|r| r.2).sum();
-        let y_mean = rows.iter().map(|r| r.0 * r.2).sum::<f64>() / wsum;
-        let j_mean = rows.iter().map(|r| r.1 * r.2).sum::<Vector2<f64>>() / wsum;
-        let (mut a, mut g) = (Matrix2::zeros(), Vector2::zeros());
-        for (y, j, w) in &rows {
-            let dj = j - j_mean;
-            a += dj * dj.transpose() * *w;
-            g += dj * (y - y_mean) * *w;
-        }
-        let cov = a.try_inverse()?;
-        Some((-(cov * g), cov))
     }
+
+    /// A marker further than this many standard deviations from the common height of
+    /// [`FilterSettings::level_markers_m`] is left out of the agreement (chosen).
+    pub const LEVEL_GATE_SIGMAS: f64 = 4.0;
 
     /// Settled markers needed for [`Self::agreement`].
     pub const AGREEING_MARKERS: usize = 4;
