@@ -187,15 +187,16 @@ impl ImuNoiseSpec {
     }
 
     /// The attitude filter's tilt (pitch, roll) accuracy the IMU states in its messages, rad:
-    /// ideal 1e-5 rad (exact but for interpolation); consumer MEMS 0.5°, tactical 0.05°, the
-    /// order of such units' dynamic attitude accuracy (our filter's tilt error over a 70 mm
-    /// bump measured ≈ 0.5° with the consumer figures).
+    /// ideal 1e-5 rad (exact but for interpolation), otherwise 0.5°. Measured over the 70 mm
+    /// bump at 5–20 km/h, the onboard filter's pitch error is 2–4 mrad RMS, 6–12 mrad at most,
+    /// for the consumer and the tactical figures alike: the accelerations the accelerometer
+    /// feels at the bump (the rig's lever arm to the pitch centre), not the sensor's grade, make
+    /// it.
     pub fn tilt_sigma_rad(&self) -> f64 {
-        let deg = std::f64::consts::PI / 180.0;
-        match self.profile {
-            _ if self.is_ideal() => 1e-5,
-            ImuProfile::Tactical => 0.05 * deg,
-            ImuProfile::Consumer | ImuProfile::Ideal => 0.5 * deg,
+        if self.is_ideal() {
+            1e-5
+        } else {
+            0.5 * std::f64::consts::PI / 180.0
         }
     }
 
