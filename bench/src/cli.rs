@@ -227,6 +227,11 @@ pub struct MonitorArgs {
     /// What the `vision` method may assume about the markers' heights
     #[arg(long, value_enum, default_value_t)]
     pub marker_heights: crate::monitor::MarkerHeights,
+    /// Ignore the IMU: `vision` on the cameras alone (needs level markers); `exact` and
+    /// `paper`, which need the IMU's attitude, give nothing. Without any IMU messages this is
+    /// what happens anyway
+    #[arg(long)]
+    pub no_imu: bool,
     #[command(flatten)]
     pub bus: BusArgs,
 }

@@ -50,6 +50,14 @@ pub enum MarkerHeights {
     Unknown,
 }
 
+/// Without an IMU, the tilt prior of `vision`: the rig's mount and the road's grade, rad.
+pub const CAMERA_ONLY_TILT_SIGMA_RAD: f64 = 0.05;
+
+/// Without an IMU, how fast the tilt may change, s (Gauss–Markov correlation time with the
+/// 0.05 rad prior: the body's pitching at 1–2 Hz must be followed frame by frame). Chosen on the
+/// projected bump runs: 0.3–3 s give the same errors within 0.4 mm RMS, 10 s and longer lag.
+pub const CAMERA_ONLY_TILT_CORRELATION_S: f64 = 1.0;
+
 /// How long a stereo pair waits for the IMU to pass its stamp (in sensor time of newer frames).
 pub const IMU_WAIT_NS: u64 = 100_000_000;
 
@@ -101,6 +109,10 @@ pub struct Monitor {
     /// filter on it.
     vision_attitude: AttitudeCorrection,
     vision: MarkerFilter,
+    /// `vision` on the cameras alone, whatever IMU messages come.
+    ignore_imu: bool,
+    /// Whether the markers' agreement has measured the tilt yet.
+    tilt_measured: bool,
     newest_frame_ns: u64,
     /// Stamp of the last frame decoupled (the accelerometer is integrated from there).
     last_frame_ns: Option<u64>,
@@ -137,6 +149,8 @@ impl Monitor {
                 level_markers_m: Some(LEVEL_MARKER_SPREAD_M),
                 ..FilterSettings::default()
             }),
+            ignore_imu: false,
+            tilt_measured: false,
             newest_frame_ns: 0,
             last_frame_ns: None,
             counts: Counts::default(),
@@ -217,6 +231,9 @@ impl Monitor {
             }
         }
         if topic == self.topics.imu() {
+            if self.ignore_imu {
+                return Vec::new();
+            }
             match decode::<Imu>(bytes) {
                 Ok(imu) => {
                     let (o, a) = (imu.orientation, imu.linear_acceleration);
@@ -352,6 +369,7 @@ impl Monitor {
             }
             let waited = self.newest_frame_ns.saturating_sub(w.stamp_ns) > IMU_WAIT_NS;
             let (attitude, gap) = match self.attitude.at(w.stamp_ns) {
+                _ if self.ignore_imu => (None, false),
                 AttitudeAt::Known(q) => (Some(q), false),
                 AttitudeAt::Gap { attitude, .. } => (Some(attitude), true),
                 AttitudeAt::Pending if !(end || waited) => break,
@@ -390,35 +408,15 @@ impl Monitor {
             imu_gap,
             ..Flags::default()
         };
+        let stamp_s = w.stamp_ns as f64 * 1e-9;
         let (exact, paper, vision) = match attitude {
             Some(q) => {
-                let stamp_s = w.stamp_ns as f64 * 1e-9;
                 let motion = self
                     .last_frame_ns
                     .and_then(|t0| self.attitude.vertical_motion(t0, w.stamp_ns));
                 self.last_frame_ns = Some(w.stamp_ns);
+                let v = self.vision_step(stamp_s, &seen, &q, motion, &geometry);
                 let tracks = &self.tracker.tracks;
-                self.vision_attitude.predict(stamp_s);
-                let predicted = self.vision_attitude.apply(&q);
-                if let Some((delta, covariance)) = self
-                    .vision
-                    .agreement(stamp_s, tracks, &seen, &predicted, &geometry)
-                {
-                    // Level markers: a frame's agreement rests on its own rays and disparities,
-                    // so its errors are that frame's. Learnt heights carry theirs over hundreds
-                    // of frames: one frame's agreement is then worth far less than its formal
-                    // covariance says.
-                    let correlated = if self.vision.settings.level_markers_m.is_some() {
-                        1.0
-                    } else {
-                        AGREEMENT_CORRELATED_FRAMES
-                    };
-                    self.vision_attitude.update(delta, covariance * correlated);
-                }
-                let qv = self.vision_attitude.apply(&q);
-                let (v, _) = self
-                    .vision
-                    .update(stamp_s, tracks, &seen, &qv, motion, &geometry);
                 let (e, fe) = self
                     .exact
                     .update(stamp_s, tracks, &seen, &q, motion, &geometry);
@@ -426,6 +424,20 @@ impl Monitor {
                 flags.marker_lost = fe.marker_lost && fp.marker_lost;
                 flags.handover = fe.handover || fp.handover;
                 (e, p, v)
+            }
+            None if self.camera_only() => {
+                // No IMU: the level markers give the whole tilt, from a level rig onwards,
+                // and the motion model runs without an accelerometer.
+                if !self.vision.started() {
+                    self.vision_attitude = AttitudeCorrection::new(
+                        CAMERA_ONLY_TILT_SIGMA_RAD,
+                        CAMERA_ONLY_TILT_CORRELATION_S,
+                    );
+                }
+                let level = nalgebra::UnitQuaternion::identity();
+                let v = self.vision_step(stamp_s, &seen, &level, None, &geometry);
+                flags.marker_lost = v.is_none();
+                (None, None, v)
             }
             None => {
                 flags.marker_lost = markers.is_empty();
@@ -440,6 +452,56 @@ impl Monitor {
             markers: markers.len(),
             flags,
         }
+    }
+
+    /// `vision` for one frame: the markers' agreement corrects `attitude`, then the filter runs
+    /// on the corrected attitude.
+    fn vision_step(
+        &mut self,
+        stamp_s: f64,
+        seen: &BTreeSet<u64>,
+        attitude: &nalgebra::UnitQuaternion<f64>,
+        motion: Option<crate::sync::VerticalMotion>,
+        geometry: &RigGeometry,
+    ) -> Option<f64> {
+        let tracks = &self.tracker.tracks;
+        self.vision_attitude.predict(stamp_s);
+        let predicted = self.vision_attitude.apply(attitude);
+        if let Some((delta, covariance)) = self
+            .vision
+            .agreement(stamp_s, tracks, seen, &predicted, geometry)
+        {
+            // Level markers: a frame's agreement rests on its own rays and disparities, so its
+            // errors are that frame's. Learnt heights carry theirs over hundreds of frames: one
+            // frame's agreement is then worth far less than its formal covariance says.
+            let correlated = if self.vision.settings.level_markers_m.is_some() {
+                1.0
+            } else {
+                AGREEMENT_CORRELATED_FRAMES
+            };
+            self.vision_attitude.update(delta, covariance * correlated);
+            self.tilt_measured = true;
+        }
+        if self.camera_only() && !self.tilt_measured {
+            // Without an IMU the tilt is unknown until the markers have measured it once:
+            // heights learnt before would carry the error.
+            return None;
+        }
+        let corrected = self.vision_attitude.apply(attitude);
+        self.vision
+            .update(stamp_s, tracks, seen, &corrected, motion, geometry)
+            .0
+    }
+
+    /// Whether `vision` runs on the cameras alone: the IMU is ignored, or none has been heard,
+    /// and the markers are level (only then do they give the tilt itself).
+    fn camera_only(&self) -> bool {
+        (self.ignore_imu || self.counts.imu == 0) && self.vision.settings.level_markers_m.is_some()
+    }
+
+    /// Ignores the IMU: `vision` on the cameras alone, `exact` and `paper` give nothing.
+    pub fn set_ignore_imu(&mut self, ignore: bool) {
+        self.ignore_imu = ignore;
     }
 
     /// End of input: pairs still waiting are processed, frames still alone counted.

@@ -297,6 +297,7 @@ pub fn read_mcap(
             path,
             namespace,
             crate::monitor::MarkerHeights::default(),
+            false,
         )?;
         z = samples
             .iter()

@@ -777,18 +777,12 @@ fn vision_beats_imu_only_exact_with_a_consumer_imu() {
             &run,
             &["--camera", "projected"],
         ));
-        let monitor = |heights: &str| -> serde_json::Value {
-            serde_json::from_str(&stdout(&bumpstop(&[
-                "monitor",
-                "--input",
-                run.to_str().unwrap(),
-                "--marker-heights",
-                heights,
-                "--json",
-            ])))
-            .unwrap()
+        let monitor = |extra: &[&str]| -> serde_json::Value {
+            let mut args = vec!["monitor", "--input", run.to_str().unwrap(), "--json"];
+            args.extend_from_slice(extra);
+            serde_json::from_str(&stdout(&bumpstop(&args))).unwrap()
         };
-        let v = monitor("level");
+        let v = monitor(&["--marker-heights", "level"]);
         let rms = |m: &str| v[m]["rms_error_mm"].as_f64().unwrap();
         assert!(rms("exact") > 10.0, "the IMU's tilt shows in exact: {v}");
         assert!(rms("vision") < 0.3 * rms("exact"), "{v}");
@@ -798,11 +792,24 @@ fn vision_beats_imu_only_exact_with_a_consumer_imu() {
             "{v}"
         );
         // Markers of unknown heights: only changes of the tilt show; still a result.
-        let unknown = monitor("unknown");
+        let unknown = monitor(&["--marker-heights", "unknown"]);
         assert!(
             unknown["vision"]["rms_error_mm"].as_f64().is_some(),
             "{unknown}"
         );
+        // The cameras alone: the level markers give the whole tilt; nothing from the IMU.
+        let cameras = monitor(&["--no-imu"]);
+        assert!(
+            cameras["exact"].is_null() && cameras["paper"].is_null(),
+            "{cameras}"
+        );
+        assert_eq!(cameras["counts"]["imu"].as_u64(), Some(0), "{cameras}");
+        let vision = &cameras["vision"];
+        assert!(
+            vision["peak_error_mm"].as_f64().unwrap().abs() < 3.0,
+            "{cameras}"
+        );
+        assert!(vision["rms_error_mm"].as_f64().unwrap() < 10.0, "{cameras}");
     }
 }
 

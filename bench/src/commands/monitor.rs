@@ -123,12 +123,14 @@ pub fn run_recording(
     path: &Path,
     namespace: &str,
     heights: MarkerHeights,
+    ignore_imu: bool,
 ) -> Result<(Vec<Sample>, Truth, Monitor)> {
     let input = path.display().to_string();
     let file = std::fs::File::open(path).with_context(|| format!("{input}: cannot read"))?;
     let topics = Topics::new(namespace);
     let mut monitor = Monitor::new(topics.clone());
     monitor.set_marker_heights(heights);
+    monitor.set_ignore_imu(ignore_imu);
     let mut truth = Truth::default();
     let mut samples = Vec::new();
     for m in mcap::io::MessageReader::new(std::io::BufReader::with_capacity(1 << 20, file)) {
@@ -169,7 +171,7 @@ fn write_csv(path: &Path, samples: &[Sample], truth: &mut Truth) -> Result<()> {
 
 pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
     let (samples, mut truth, monitor) = match &args.input {
-        Some(path) => run_recording(path, &args.bus.namespace, args.marker_heights)?,
+        Some(path) => run_recording(path, &args.bus.namespace, args.marker_heights, args.no_imu)?,
         None => run_bus(args)?,
     };
     if let Some(csv) = &args.csv {
@@ -228,6 +230,7 @@ fn run_bus(args: &MonitorArgs) -> Result<(Vec<Sample>, Truth, Monitor)> {
     super::interrupted();
     let mut monitor = Monitor::new(topics.clone());
     monitor.set_marker_heights(args.marker_heights);
+    monitor.set_ignore_imu(args.no_imu);
     let mut truth = Truth::default();
     let mut samples: Vec<Sample> = Vec::new();
     // The output goes back on the bus, per method; consumers never slow the monitor down.
