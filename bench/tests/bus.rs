@@ -472,9 +472,20 @@ fn realtime_pacing_follows_the_wall_clock() {
 fn the_monitor_on_the_live_bus_publishes_its_displacement() {
     let dir = scratch("monitor");
     let path = dir.join("run.mcap");
-    let e = endpoint();
-    // Two sources end their streams: the sim and the monitor.
-    let recorder = record_sources(&path, &e, "2");
+    let (e, e_recorder) = (endpoint(), endpoint());
+    // Two sources end their streams: the sim and the monitor. The recorder listens and the sim
+    // connects to it as its session opens: the monitor's subscriptions alone satisfy the sim's
+    // wait, so a recorder that had to find the sim itself could miss the first frames.
+    let recorder = spawn(&[
+        "record",
+        "-o",
+        path.to_str().unwrap(),
+        "--listen",
+        &e_recorder,
+        "--sources",
+        "2",
+        "--json",
+    ]);
     let monitor = spawn(&["monitor", "--connect", &e, "--json"]);
     std::thread::sleep(Duration::from_millis(500));
     ok(&bumpstop(&[
@@ -485,6 +496,8 @@ fn the_monitor_on_the_live_bus_publishes_its_displacement() {
         "1.0",
         "--listen",
         &e,
+        "--connect",
+        &e_recorder,
         "--wait-for-subscribers",
         "30",
     ]));

@@ -100,6 +100,10 @@ impl Default for FilterSettings {
     }
 }
 
+/// A marker's height is known well enough to stand for the others' (level markers) once its
+/// variance is below this, m² (chosen: (2 cm)²).
+const LEVEL_REFERENCE_VARIANCE: f64 = 4e-4;
+
 // Global state indices.
 const D: usize = 0;
 const V: usize = 1;
@@ -333,6 +337,22 @@ impl MarkerFilter {
         for (i, sd) in sd.into_iter().enumerate() {
             p[(n + i, n + i)] = sd * sd;
         }
+        // Level markers: the new one's height is the best-known marker's, give or take the
+        // spread (a copy of its row and column, plus the spread on the diagonal), so that a
+        // tilt error of the moment it enters is not frozen into its height.
+        if let Some(spread) = self.settings.level_markers_m {
+            let known = (0..self.slots.len())
+                .map(|k| self.block(k))
+                .min_by(|a, b| self.p[(*a, *a)].total_cmp(&self.p[(*b, *b)]));
+            if let Some(b) = known.filter(|b| self.p[(*b, *b)] < LEVEL_REFERENCE_VARIANCE) {
+                x[n] = self.x[b];
+                for j in 0..n {
+                    p[(n, j)] = self.p[(b, j)];
+                    p[(j, n)] = self.p[(j, b)];
+                }
+                p[(n, n)] = self.p[(b, b)] + spread * spread;
+            }
+        }
         self.x = x;
         self.p = p;
         self.slots.push((
@@ -414,7 +434,8 @@ impl MarkerFilter {
         let theta_sin = pitch_up(attitude).sin();
         let beta = self.settings.centroid_drop_m;
         let eps = 1e-6;
-        // (y, ∂y/∂δ, weight) per marker: y = H − h − β·sin ε, which is d for every marker.
+        // (y, ∂y/∂δ, weight) per marker: y = H − h − β·sin ε, which is d for every marker
+        // (for level markers y = −h − β·sin ε = d − H, H their common height).
         let mut rows: Vec<(f64, Vector2<f64>, f64)> = Vec::new();
         let level = self.settings.level_markers_m;
         for t in tracks.iter().filter(|t| seen_now.contains(&t.id)) {
@@ -505,7 +526,7 @@ impl MarkerFilter {
     /// [`FilterSettings::level_markers_m`] is left out of the agreement (chosen).
     pub const LEVEL_GATE_SIGMAS: f64 = 4.0;
 
-    /// Settled markers needed for [`Self::agreement`].
+    /// Markers needed for [`Self::agreement`].
     pub const AGREEING_MARKERS: usize = 4;
 
     /// The displacement at `stamp_s` from this frame's tracks (those seen in it), the IMU
