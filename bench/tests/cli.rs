@@ -811,6 +811,19 @@ fn vision_beats_imu_only_exact_with_a_consumer_imu() {
         );
         assert!(vision["rms_error_mm"].as_f64().unwrap() < 10.0, "{cameras}");
     }
+    // Without the IMU, markers of unknown heights cannot give the tilt: refused by name.
+    let run = dir.join("consumer-5.mcap");
+    let o = bumpstop(&[
+        "monitor",
+        "--input",
+        run.to_str().unwrap(),
+        "--no-imu",
+        "--marker-heights",
+        "unknown",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--no-imu") && err.contains("level"), "{err}");
 }
 
 #[test]

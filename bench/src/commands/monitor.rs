@@ -170,6 +170,12 @@ fn write_csv(path: &Path, samples: &[Sample], truth: &mut Truth) -> Result<()> {
 }
 
 pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
+    if args.no_imu && args.marker_heights == MarkerHeights::Unknown {
+        anyhow::bail!(
+            "--no-imu with --marker-heights unknown: without the IMU only level markers give the \
+             tilt; use --marker-heights level"
+        );
+    }
     let (samples, mut truth, monitor) = match &args.input {
         Some(path) => run_recording(path, &args.bus.namespace, args.marker_heights, args.no_imu)?,
         None => run_bus(args)?,

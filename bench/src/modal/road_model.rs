@@ -52,6 +52,8 @@ pub struct RoadModelFit {
     pub iterations: usize,
     /// Jackknife replicates of the car (one per left-out group of windows).
     pub replicates: Vec<FullCar>,
+    /// [`Spectra::jackknife_variance_factor`] of the windows fitted.
+    pub variance_factor: f64,
 }
 
 /// What each channel measures: body-point motion (z, pitch, roll weights) and whether it is an
@@ -402,6 +404,7 @@ pub fn fit(
         },
         iterations,
         replicates,
+        variance_factor: spectra.jackknife_variance_factor(),
     })
 }
 
@@ -424,10 +427,9 @@ pub fn modes_with_spread(fit: &RoadModelFit) -> Vec<(Mode, f64, f64, usize)> {
             }
             let mean_f = reps.iter().map(|r| r.0).sum::<f64>() / g;
             let mean_z = reps.iter().map(|r| r.1).sum::<f64>() / g;
-            let sf =
-                ((g - 1.0) / g * reps.iter().map(|r| (r.0 - mean_f).powi(2)).sum::<f64>()).sqrt();
-            let sz =
-                ((g - 1.0) / g * reps.iter().map(|r| (r.1 - mean_z).powi(2)).sum::<f64>()).sqrt();
+            let spread = |d: f64| ((g - 1.0) / g * d * fit.variance_factor).sqrt();
+            let sf = spread(reps.iter().map(|r| (r.0 - mean_f).powi(2)).sum::<f64>());
+            let sz = spread(reps.iter().map(|r| (r.1 - mean_z).powi(2)).sum::<f64>());
             (m, sf, sz, reps.len())
         })
         .collect()

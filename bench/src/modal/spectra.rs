@@ -34,9 +34,20 @@ pub struct Spectra {
     groups: Vec<Vec<Complex<f64>>>,
     counts: Vec<usize>,
     pub windows: usize,
+    /// Correlation of the periodograms of two neighbouring (half-overlapping) windows, ρ =
+    /// (Σ w(n)·w(n + N/2) / Σ w²)² (Welch 1967): 1/36 for Hann.
+    pub neighbour_correlation: f64,
 }
 
 impl Spectra {
+    /// What a jackknife over the groups, which takes them as independent, misses of the
+    /// variance: neighbouring windows fall in different groups and share half their samples, so
+    /// the variance of the average is larger by 1 + 2ρ·(K − 1)/K for K windows.
+    pub fn jackknife_variance_factor(&self) -> f64 {
+        let k = self.windows.max(1) as f64;
+        1.0 + 2.0 * self.neighbour_correlation * (k - 1.0) / k
+    }
+
     /// Groups that hold at least one window.
     pub fn filled_groups(&self) -> usize {
         self.counts.iter().filter(|&&c| c > 0).count()
@@ -100,6 +111,13 @@ impl SpectralAccumulator {
                 s * s
             })
             .collect();
+        let neighbour_correlation = {
+            let half = segment / 2;
+            let shared: f64 = (0..segment - half)
+                .map(|k| window[k] * window[k + half])
+                .sum();
+            (shared / window.iter().map(|w| w * w).sum::<f64>()).powi(2)
+        };
         let bins = last_bin - first_bin + 1;
         let scale = 2.0 / (rate_hz * window.iter().map(|w| w * w).sum::<f64>());
         let mut correction = Vec::with_capacity(bins * l * l);
@@ -133,6 +151,7 @@ impl SpectralAccumulator {
                 groups: vec![vec![Complex::new(0.0, 0.0); bins * l * l]; groups.max(1)],
                 counts: vec![0; groups.max(1)],
                 windows: 0,
+                neighbour_correlation,
             },
             differences,
             scratch: vec![Complex::new(0.0, 0.0); segment],
@@ -223,6 +242,9 @@ mod tests {
         }
         let spectra = acc.finish();
         assert_eq!(spectra.filled_groups(), 3);
+        // Hann at half overlap: Σ over the shared half of sin²·cos², over Σ sin⁴: (N/16)/(3N/8)
+        // = 1/6, squared.
+        assert!((spectra.neighbour_correlation - 1.0 / 36.0).abs() < 1e-9);
         let est = spectra.estimate(None);
         // Uniform on (−½, ½): variance 1/12, one-sided density 2·σ²/fs.
         let expected = 2.0 / 12.0 / rate;
