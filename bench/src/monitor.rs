@@ -158,15 +158,16 @@ impl Monitor {
         }
     }
 
-    /// Sets what `vision` assumes about the markers' heights; before the first frame only (the
-    /// filter's settings are fixed once it runs).
-    pub fn set_marker_heights(&mut self, heights: MarkerHeights) {
-        if !self.vision.started() {
-            self.vision.settings.level_markers_m = match heights {
-                MarkerHeights::Level => Some(LEVEL_MARKER_SPREAD_M),
-                MarkerHeights::Unknown => None,
-            };
-        }
+    /// A monitor whose `vision` assumes `heights` of the markers and, with `ignore_imu`, runs on
+    /// the cameras alone.
+    pub fn with_options(topics: Topics, heights: MarkerHeights, ignore_imu: bool) -> Self {
+        let mut m = Self::new(topics);
+        m.vision.settings.level_markers_m = match heights {
+            MarkerHeights::Level => Some(LEVEL_MARKER_SPREAD_M),
+            MarkerHeights::Unknown => None,
+        };
+        m.ignore_imu = ignore_imu;
+        m
     }
 
     /// The IMU's own tilt accuracy, where it gives one (ROS: all zeros is unknown), sets the
@@ -428,7 +429,7 @@ impl Monitor {
             None if self.camera_only() => {
                 // No IMU: the level markers give the whole tilt, from a level rig onwards,
                 // and the motion model runs without an accelerometer.
-                if !self.vision.started() {
+                if !self.tilt_measured {
                     self.vision_attitude = AttitudeCorrection::new(
                         CAMERA_ONLY_TILT_SIGMA_RAD,
                         CAMERA_ONLY_TILT_CORRELATION_S,
@@ -497,11 +498,6 @@ impl Monitor {
     /// and the markers are level (only then do they give the tilt itself).
     fn camera_only(&self) -> bool {
         (self.ignore_imu || self.counts.imu == 0) && self.vision.settings.level_markers_m.is_some()
-    }
-
-    /// Ignores the IMU: `vision` on the cameras alone, `exact` and `paper` give nothing.
-    pub fn set_ignore_imu(&mut self, ignore: bool) {
-        self.ignore_imu = ignore;
     }
 
     /// End of input: pairs still waiting are processed, frames still alone counted.

@@ -94,17 +94,18 @@ fn per_topic(
 }
 
 fn record(output: &Path, connect: &str) -> Child {
-    record_sources(output, connect, "1")
+    record_sources(output, ["--connect", connect], "1")
 }
 
 /// A recorder that stops after `sources` ends of stream ("0": only when interrupted).
-fn record_sources(output: &Path, connect: &str, sources: &str) -> Child {
+/// `bus` is the recorder's endpoint flag and endpoint (`--connect E` or `--listen E`).
+fn record_sources(output: &Path, bus: [&str; 2], sources: &str) -> Child {
     spawn(&[
         "record",
         "-o",
         output.to_str().unwrap(),
-        "--connect",
-        connect,
+        bus[0],
+        bus[1],
         "--sources",
         sources,
         "--json",
@@ -412,7 +413,7 @@ fn record_finishes_its_file_on_ctrl_c_and_refuses_an_unwritable_path() {
     let dir = scratch("interrupt");
     let path = dir.join("run.mcap");
     let e = endpoint();
-    let recorder = record_sources(&path, &e, "0");
+    let recorder = record_sources(&path, ["--connect", &e], "0");
     ok(&bumpstop(&[
         "sim",
         "--scenario",
@@ -476,16 +477,7 @@ fn the_monitor_on_the_live_bus_publishes_its_displacement() {
     // Two sources end their streams: the sim and the monitor. The recorder listens and the sim
     // connects to it as its session opens: the monitor's subscriptions alone satisfy the sim's
     // wait, so a recorder that had to find the sim itself could miss the first frames.
-    let recorder = spawn(&[
-        "record",
-        "-o",
-        path.to_str().unwrap(),
-        "--listen",
-        &e_recorder,
-        "--sources",
-        "2",
-        "--json",
-    ]);
+    let recorder = record_sources(&path, ["--listen", &e_recorder], "2");
     let monitor = spawn(&["monitor", "--connect", &e, "--json"]);
     std::thread::sleep(Duration::from_millis(500));
     ok(&bumpstop(&[

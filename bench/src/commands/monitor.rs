@@ -128,9 +128,7 @@ pub fn run_recording(
     let input = path.display().to_string();
     let file = std::fs::File::open(path).with_context(|| format!("{input}: cannot read"))?;
     let topics = Topics::new(namespace);
-    let mut monitor = Monitor::new(topics.clone());
-    monitor.set_marker_heights(heights);
-    monitor.set_ignore_imu(ignore_imu);
+    let mut monitor = Monitor::with_options(topics.clone(), heights, ignore_imu);
     let mut truth = Truth::default();
     let mut samples = Vec::new();
     for m in mcap::io::MessageReader::new(std::io::BufReader::with_capacity(1 << 20, file)) {
@@ -234,9 +232,7 @@ fn run_bus(args: &MonitorArgs) -> Result<(Vec<Sample>, Truth, Monitor)> {
     // source rather than losing frames.
     let inlet = bus.inlet(&topics, 64)?;
     super::interrupted();
-    let mut monitor = Monitor::new(topics.clone());
-    monitor.set_marker_heights(args.marker_heights);
-    monitor.set_ignore_imu(args.no_imu);
+    let mut monitor = Monitor::with_options(topics.clone(), args.marker_heights, args.no_imu);
     let mut truth = Truth::default();
     let mut samples: Vec<Sample> = Vec::new();
     // The output goes back on the bus, per method; consumers never slow the monitor down.

@@ -500,7 +500,7 @@ impl MarkerFilter {
             }
             let cov = a.try_inverse()?;
             let delta = -(cov * g);
-            if self.settings.level_markers_m.is_none() {
+            if level.is_none() {
                 return Some((delta, cov));
             }
             // The marker furthest from the common height, in its standard deviations.

@@ -168,7 +168,6 @@ impl SegmentedCorrelations {
     }
 }
 
-/// A dot product in four independent lanes, so the compiler can vectorise it.
 /// faer's products of this shape run in hand-written AVX kernels (private-gemm-x86 0.1) that
 /// return with the upper halves of the vector registers dirty; until something clears them, every
 /// SSE instruction after pays a merge penalty (measured: the road-model fit that follows an
