@@ -7,11 +7,7 @@ use std::path::Path;
 use anyhow::{Context, Result, bail};
 use bumpstop_models::channels::ChannelRecord;
 
-use crate::modal::correlation::SegmentedCorrelations;
-use crate::modal::identify::{
-    CorrelationInput, IdentifyConfig, check_enough, check_varies, max_lag, segment_samples,
-    spectral_accumulator,
-};
+use crate::modal::identify::{CorrelationInput, CorrelationStream, IdentifyConfig};
 
 /// Streams a record's rows through ACS-SSI's correlation accumulation, one segment in memory at
 /// a time: memory does not grow with the record (an hour at 100 Hz reads like two minutes).
@@ -60,17 +56,13 @@ pub fn csv_correlations(
             .collect::<Result<_>>()?
     };
     let names: Vec<String> = columns.iter().map(|&c| header[c].clone()).collect();
-    let l = names.len();
     let modal = |e: crate::modal::ModalError| anyhow::anyhow!("{file}: {e}");
-    let mut range = vec![(f64::MAX, f64::MIN); l];
-    let mut segment: Vec<Vec<f64>> = vec![Vec::new(); l];
     let (mut first_time, mut previous, mut dt): (f64, f64, f64) = (0.0, 0.0, 0.0);
-    let mut corr: Option<(SegmentedCorrelations, usize)> = None;
-    let mut spectra: Option<crate::modal::spectra::SpectralAccumulator> = None;
+    let mut stream: Option<CorrelationStream> = None;
     let mut first_row: Vec<f64> = Vec::new();
-    let mut picked = vec![0.0; l];
-    let mut samples = 0usize;
+    let mut picked = vec![0.0; names.len()];
     let mut values = vec![0.0; header.len()];
+    let mut rows = 0usize;
     for (i, row) in reader.records().enumerate() {
         let line = i + 2;
         let row = row.with_context(|| format!("{file}:{line}: malformed row"))?;
@@ -90,8 +82,15 @@ pub fn csv_correlations(
             })?;
         }
         let t = values[0];
-        match samples {
-            0 => first_time = t,
+        picked
+            .iter_mut()
+            .zip(&columns)
+            .for_each(|(p, &c)| *p = values[c]);
+        match rows {
+            0 => {
+                first_time = t;
+                first_row = picked.clone();
+            }
             1 => {
                 dt = t - first_time;
                 if !(dt > 0.0 && dt.is_finite()) {
@@ -99,17 +98,10 @@ pub fn csv_correlations(
                         "{file}:{line}: column `time`: expected increasing times, got {first_time} then {t}"
                     );
                 }
-                let rate = 1.0 / dt;
-                let seg = segment_samples(rate, cfg).map_err(modal)?;
-                let lags = max_lag(rate, l, cfg).map_err(modal)?;
-                corr = Some((
-                    SegmentedCorrelations::new(l, lags, cfg.jackknife_groups),
-                    seg,
-                ));
-                spectra = spectral_accumulator(&names, rate, cfg);
-                if let Some(acc) = spectra.as_mut() {
-                    acc.push(&first_row);
-                }
+                let mut s = CorrelationStream::new(&names, 1.0 / dt, cfg).map_err(modal)?;
+                s.push(&first_row)
+                    .map_err(|e| anyhow::anyhow!("{file}:{}: {e}", line - 1))?;
+                stream = Some(s);
             }
             _ => {
                 if ((t - previous) / dt - 1.0).abs() > 1e-3 {
@@ -121,44 +113,16 @@ pub fn csv_correlations(
             }
         }
         previous = t;
-        for (k, &c) in columns.iter().enumerate() {
-            let v = values[c];
-            if !v.is_finite() {
-                bail!(
-                    "{file}:{line}: channel `{}`: sample {samples} is {v}, expected a finite number",
-                    names[k]
-                );
-            }
-            range[k] = (range[k].0.min(v), range[k].1.max(v));
-            segment[k].push(v);
-            picked[k] = v;
+        if let Some(s) = stream.as_mut() {
+            s.push(&picked)
+                .map_err(|e| anyhow::anyhow!("{file}:{line}: {e}"))?;
         }
-        match spectra.as_mut() {
-            Some(acc) => acc.push(&picked),
-            None if samples == 0 => first_row = picked.clone(),
-            None => {}
-        }
-        samples += 1;
-        if let Some((corr, seg)) = corr.as_mut()
-            && segment[0].len() == *seg
-        {
-            corr.add_segment(&segment);
-            segment.iter_mut().for_each(Vec::clear);
-        }
+        rows += 1;
     }
-    let Some((corr, _)) = corr else {
-        bail!("{file}: expected at least two rows of samples, got {samples}");
+    let Some(stream) = stream else {
+        bail!("{file}: expected at least two rows of samples, got {rows}");
     };
-    for (name, (lo, hi)) in names.iter().zip(&range) {
-        check_varies(name, *lo, *hi).map_err(modal)?;
-    }
-    check_enough(samples, corr.segments, 1.0 / dt, cfg).map_err(modal)?;
-    Ok(CorrelationInput {
-        names,
-        rate_hz: 1.0 / dt,
-        corr,
-        spectra: spectra.map(crate::modal::spectra::SpectralAccumulator::finish),
-    })
+    stream.finish().map_err(modal)
 }
 
 /// Writes a record atomically.
@@ -234,18 +198,232 @@ fn pitch_roll(q: &bumpstop_sensors::messages::Quaternion) -> Option<(f64, f64)> 
     ))
 }
 
+/// The rigid-body channels of an MCAP recording, in the order their rows come.
+pub const MCAP_CHANNELS: [&str; 3] = ["z", "pitch", "roll"];
+
 /// Reads the rigid-body channels `z` (from `z_source`), `pitch`, `roll` (from the IMU's
-/// orientation) of an MCAP recording, resampled onto a common grid at `rate_hz` by linear
-/// interpolation over the span all three cover. When `z_source` is a monitor method and the
-/// recording holds no monitor output, the monitor runs over the recording first. Errors name the
-/// file, the channel and the topic; a gap longer than [`MAX_MCAP_GAP_S`] is refused.
+/// orientation) of an MCAP recording into memory; see [`resample_mcap`].
 pub fn read_mcap(
     path: &Path,
     namespace: &str,
     z_source: ZSource,
     rate_hz: f64,
 ) -> Result<ChannelRecord> {
+    let mut data = vec![Vec::new(); MCAP_CHANNELS.len()];
+    let start_s = resample_mcap(path, namespace, z_source, rate_hz, &mut |row| {
+        data.iter_mut().zip(row).for_each(|(d, &v)| d.push(v));
+        Ok(())
+    })?;
+    Ok(ChannelRecord {
+        rate_hz,
+        start_s,
+        names: MCAP_CHANNELS.iter().map(|c| c.to_string()).collect(),
+        data,
+    })
+}
+
+/// Streams the rigid-body channels of an MCAP recording (`channels` picks some of `z`, `pitch`,
+/// `roll`; empty: all) through the identification's accumulation: with time-ordered topics
+/// memory does not grow with the recording (see [`resample_mcap`]).
+pub fn mcap_correlations(
+    path: &Path,
+    namespace: &str,
+    z_source: ZSource,
+    rate_hz: f64,
+    channels: &[String],
+    cfg: &IdentifyConfig,
+) -> Result<CorrelationInput> {
+    let file = path.display();
+    let picked: Vec<usize> = if channels.is_empty() {
+        (0..MCAP_CHANNELS.len()).collect()
+    } else {
+        channels
+            .iter()
+            .map(|c| {
+                MCAP_CHANNELS.iter().position(|m| m == c).ok_or_else(|| {
+                    anyhow::anyhow!(
+                        "--channels: `{c}` is not one of {file}'s channels ({})",
+                        MCAP_CHANNELS.join(", ")
+                    )
+                })
+            })
+            .collect::<Result<_>>()?
+    };
+    let names: Vec<String> = picked
+        .iter()
+        .map(|&i| MCAP_CHANNELS[i].to_string())
+        .collect();
+    if !(rate_hz.is_finite() && rate_hz > 0.0) {
+        bail!("--rate-hz: expected a rate > 0, got {rate_hz}");
+    }
+    let mut stream =
+        CorrelationStream::new(&names, rate_hz, cfg).map_err(|e| anyhow::anyhow!("{file}: {e}"))?;
+    let mut values = vec![0.0; picked.len()];
+    resample_mcap(path, namespace, z_source, rate_hz, &mut |row| {
+        values
+            .iter_mut()
+            .zip(&picked)
+            .for_each(|(v, &i)| *v = row[i]);
+        stream
+            .push(&values)
+            .map_err(|e| anyhow::anyhow!("{file}: {e}"))
+    })?;
+    stream.finish().map_err(|e| anyhow::anyhow!("{file}: {e}"))
+}
+
+/// One channel's samples as they arrive, linearly interpolated onto the grid start + k·step,
+/// k < n; what is interpolated waits in `ready` until the other channels reach it.
+struct Resampler {
+    start_ns: u64,
+    step_ns: f64,
+    n: usize,
+    next: usize,
+    previous: Option<(u64, f64)>,
+    ready: std::collections::VecDeque<f64>,
+}
+
+impl Resampler {
+    fn new(start_ns: u64, step_ns: f64, n: usize) -> Self {
+        Self {
+            start_ns,
+            step_ns,
+            n,
+            next: 0,
+            previous: None,
+            ready: std::collections::VecDeque::new(),
+        }
+    }
+
+    fn grid_ns(&self, k: usize) -> u64 {
+        self.start_ns + (k as f64 * self.step_ns).round() as u64
+    }
+
+    /// A sample at `t` no earlier than the previous one (a repeated stamp keeps the first); on a
+    /// gap that a grid point falls in, the gap's ends.
+    fn push(&mut self, t: u64, v: f64) -> std::result::Result<(), (u64, u64)> {
+        if let Some((t0, v0)) = self.previous {
+            if t <= t0 {
+                return Ok(());
+            }
+            while self.next < self.n && self.grid_ns(self.next) < t {
+                if (t - t0) as f64 * 1e-9 > MAX_MCAP_GAP_S {
+                    return Err((t0, t));
+                }
+                let w = (self.grid_ns(self.next) - t0) as f64 / (t - t0) as f64;
+                self.ready.push_back(v0 + (v - v0) * w);
+                self.next += 1;
+            }
+        }
+        self.previous = Some((t, v));
+        Ok(())
+    }
+
+    /// The grid points at the last sample's stamp.
+    fn finish(&mut self) {
+        if let Some((t0, v0)) = self.previous {
+            while self.next < self.n && self.grid_ns(self.next) <= t0 {
+                self.ready.push_back(v0);
+                self.next += 1;
+            }
+        }
+    }
+}
+
+/// What the first pass learns of a channel.
+#[derive(Debug, Clone, Copy)]
+struct Span {
+    count: usize,
+    first_ns: u64,
+    last_ns: u64,
+    /// Stamps never go back.
+    ordered: bool,
+}
+
+impl Default for Span {
+    fn default() -> Self {
+        Self {
+            count: 0,
+            first_ns: u64::MAX,
+            last_ns: 0,
+            ordered: true,
+        }
+    }
+}
+
+impl Span {
+    fn add(&mut self, t: u64) {
+        if self.count > 0 && t < self.last_ns {
+            self.ordered = false;
+        }
+        self.count += 1;
+        self.first_ns = self.first_ns.min(t);
+        self.last_ns = self.last_ns.max(t);
+    }
+}
+
+/// Calls `f(channel, stamp_ns, value)` for every sample of [`MCAP_CHANNELS`] in file order
+/// (`z` from `z_topic`, pitch and roll from each IMU message); returns how many messages on
+/// those topics were malformed or not finite.
+fn mcap_samples(
+    path: &Path,
+    topics: &bumpstop_sensors::topics::Topics,
+    z_topic: &str,
+    z_source: ZSource,
+    f: &mut dyn FnMut(usize, u64, f64) -> Result<()>,
+) -> Result<u64> {
     use bumpstop_sensors::messages::{Imu, PointStamped, PoseStamped, decode};
+    let file = path.display();
+    let reader = std::fs::File::open(path).with_context(|| format!("{file}: cannot read"))?;
+    let imu_topic = topics.imu();
+    let mut refused = 0u64;
+    for m in mcap::io::MessageReader::new(std::io::BufReader::with_capacity(1 << 20, reader)) {
+        let m = m.map_err(|e| anyhow::anyhow!("{file}: not a readable MCAP file: {e}"))?;
+        let topic = &m.channel.topic;
+        if *topic == imu_topic {
+            match decode::<Imu>(&m.data).ok().and_then(|imu| {
+                pitch_roll(&imu.orientation).map(|a| (imu.header.stamp.nanoseconds(), a))
+            }) {
+                Some((t, (p, r))) => {
+                    f(1, t, p)?;
+                    f(2, t, r)?;
+                }
+                None => refused += 1,
+            }
+        } else if topic == z_topic {
+            let sample = match z_source {
+                ZSource::Truth => decode::<PoseStamped>(&m.data)
+                    .ok()
+                    .map(|p| (p.header.stamp.nanoseconds(), p.pose.position.z)),
+                _ => decode::<PointStamped>(&m.data)
+                    .ok()
+                    .map(|p| (p.header.stamp.nanoseconds(), p.point.z)),
+            };
+            match sample.filter(|s| s.1.is_finite()) {
+                Some((t, v)) => f(0, t, v)?,
+                None => refused += 1,
+            }
+        }
+    }
+    Ok(refused)
+}
+
+/// Resamples the rigid-body channels [`MCAP_CHANNELS`] — `z` from `z_source`, `pitch` and
+/// `roll` from the IMU's orientation — of an MCAP recording onto a common grid at `rate_hz` by
+/// linear interpolation over the span all three cover, handing each row to `row`; returns the
+/// grid's start in seconds. When `z_source` is a monitor method and the recording holds no
+/// monitor output, the monitor runs over the recording first (its output is held in memory).
+///
+/// Two passes over the file: the first finds each channel's span; the second interpolates as the
+/// messages come, so memory holds only what one topic runs ahead of another in the file. A
+/// channel whose stamps go back somewhere is read whole and sorted instead. Errors name the file,
+/// the channel and the topic; a gap longer than [`MAX_MCAP_GAP_S`] is refused.
+pub fn resample_mcap(
+    path: &Path,
+    namespace: &str,
+    z_source: ZSource,
+    rate_hz: f64,
+    row: &mut dyn FnMut(&[f64; 3]) -> Result<()>,
+) -> Result<f64> {
     use bumpstop_sensors::topics::Topics;
     let file = path.display();
     if !(rate_hz.is_finite() && rate_hz > 0.0) {
@@ -256,41 +434,24 @@ pub fn read_mcap(
         Some(m) => topics.displacement(m),
         None => topics.camera_pose(),
     };
-    let reader = std::fs::File::open(path).with_context(|| format!("{file}: cannot read"))?;
-    let (mut z, mut pitch, mut roll): (Series, Series, Series) = Default::default();
-    let mut refused = 0u64;
-    for m in mcap::io::MessageReader::new(std::io::BufReader::with_capacity(1 << 20, reader)) {
-        let m = m.map_err(|e| anyhow::anyhow!("{file}: not a readable MCAP file: {e}"))?;
-        let topic = &m.channel.topic;
-        if *topic == topics.imu() {
-            match decode::<Imu>(&m.data).ok().and_then(|imu| {
-                pitch_roll(&imu.orientation).map(|a| (imu.header.stamp.nanoseconds(), a))
-            }) {
-                Some((t, (p, r))) => {
-                    pitch.push((t, p));
-                    roll.push((t, r));
-                }
-                None => refused += 1,
-            }
-        } else if *topic == z_topic {
-            let sample = match z_source {
-                ZSource::Truth => decode::<PoseStamped>(&m.data)
-                    .ok()
-                    .map(|p| (p.header.stamp.nanoseconds(), p.pose.position.z)),
-                _ => decode::<PointStamped>(&m.data)
-                    .ok()
-                    .map(|p| (p.header.stamp.nanoseconds(), p.point.z)),
-            };
-            match sample.filter(|s| s.1.is_finite()) {
-                Some(s) => z.push(s),
-                None => refused += 1,
-            }
+    let topic_of = |c: usize| {
+        if c == 0 {
+            z_topic.clone()
+        } else {
+            topics.imu()
         }
-    }
+    };
+    let mut spans = [Span::default(); 3];
+    let refused = mcap_samples(path, &topics, &z_topic, z_source, &mut |c, t, _| {
+        spans[c].add(t);
+        Ok(())
+    })?;
     if refused > 0 {
         eprintln!("{file}: {refused} malformed or non-finite messages skipped");
     }
-    if z.is_empty() && z_source != ZSource::Truth {
+    // z from the monitor run over the recording, when the recording has none.
+    let mut z_memory: Option<Series> = None;
+    if spans[0].count == 0 && z_source != ZSource::Truth {
         let method = z_source.method().expect("a monitor method");
         eprintln!("{file}: no `{z_topic}` recorded; running the monitor over the recording");
         let (samples, _, _) = crate::commands::monitor::run_recording(
@@ -299,7 +460,7 @@ pub fn read_mcap(
             crate::monitor::MarkerHeights::default(),
             false,
         )?;
-        z = samples
+        let mut z: Series = samples
             .iter()
             .filter_map(|s| {
                 let v = match method {
@@ -310,30 +471,30 @@ pub fn read_mcap(
                 v.map(|v| (s.stamp_ns, v))
             })
             .collect();
+        z.sort_by_key(|p| p.0);
+        z.dedup_by_key(|p| p.0);
+        spans[0] = Span::default();
+        z.iter().for_each(|p| spans[0].add(p.0));
+        z_memory = Some(z);
     }
-    let mut channels = [
-        ("z", z, z_topic),
-        ("pitch", pitch, topics.imu()),
-        ("roll", roll, topics.imu()),
-    ];
-    for (name, s, topic) in &mut channels {
-        if s.len() < 2 {
+    for (c, span) in spans.iter().enumerate() {
+        if span.count < 2 {
             bail!(
-                "{file}: channel `{name}`: expected samples on `{topic}`, found {}",
-                s.len()
+                "{file}: channel `{}`: expected samples on `{}`, found {}",
+                MCAP_CHANNELS[c],
+                topic_of(c),
+                span.count
             );
         }
-        s.sort_by_key(|p| p.0);
-        s.dedup_by_key(|p| p.0);
     }
-    let start = channels
+    let start = spans
         .iter()
-        .map(|c| c.1[0].0)
+        .map(|s| s.first_ns)
         .max()
         .expect("three channels");
-    let end = channels
+    let end = spans
         .iter()
-        .map(|c| c.1[c.1.len() - 1].0)
+        .map(|s| s.last_ns)
         .min()
         .expect("three channels");
     if end <= start {
@@ -341,32 +502,144 @@ pub fn read_mcap(
     }
     let step_ns = 1e9 / rate_hz;
     let n = ((end - start) as f64 / step_ns).floor() as usize + 1;
-    let mut data = Vec::with_capacity(3);
-    for (name, s, topic) in &channels {
-        let mut out = Vec::with_capacity(n);
-        let mut j = 0;
-        for k in 0..n {
-            let t = start + (k as f64 * step_ns).round() as u64;
-            while j + 2 < s.len() && s[j + 1].0 <= t {
-                j += 1;
-            }
-            let ((t0, v0), (t1, v1)) = (s[j], s[j + 1]);
-            if (t1 - t0) as f64 * 1e-9 > MAX_MCAP_GAP_S {
-                bail!(
-                    "{file}: channel `{name}` (`{topic}`): no sample between {:.3} s and {:.3} s, expected gaps under {MAX_MCAP_GAP_S} s",
-                    t0 as f64 * 1e-9,
-                    t1 as f64 * 1e-9
-                );
-            }
-            let w = (t.min(t1) - t0.min(t)) as f64 / (t1 - t0) as f64;
-            out.push(v0 + (v1 - v0) * w);
+    let mut grids: [Resampler; 3] = std::array::from_fn(|_| Resampler::new(start, step_ns, n));
+    let mut emitted = 0usize;
+    let feed = |grids: &mut [Resampler; 3], c: usize, t: u64, v: f64| -> Result<()> {
+        grids[c].push(t, v).map_err(|(t0, t1)| {
+            anyhow::anyhow!(
+                "{file}: channel `{}` (`{}`): no sample between {:.3} s and {:.3} s, expected gaps under {MAX_MCAP_GAP_S} s",
+                MCAP_CHANNELS[c],
+                topic_of(c),
+                t0 as f64 * 1e-9,
+                t1 as f64 * 1e-9
+            )
+        })
+    };
+    let mut drain = |grids: &mut [Resampler; 3]| -> Result<()> {
+        while grids.iter().all(|g| !g.ready.is_empty()) {
+            let r: [f64; 3] = std::array::from_fn(|c| grids[c].ready.pop_front().expect("ready"));
+            row(&r)?;
+            emitted += 1;
         }
-        data.push(out);
+        Ok(())
+    };
+    if spans.iter().all(|s| s.ordered) {
+        let mut z_next = 0;
+        mcap_samples(path, &topics, &z_topic, z_source, &mut |c, t, v| {
+            if let Some(z) = &z_memory {
+                while z_next < z.len() && z[z_next].0 <= t {
+                    feed(&mut grids, 0, z[z_next].0, z[z_next].1)?;
+                    z_next += 1;
+                }
+            }
+            feed(&mut grids, c, t, v)?;
+            drain(&mut grids)
+        })?;
+        for &(t, v) in z_memory.iter().flatten().skip(z_next) {
+            feed(&mut grids, 0, t, v)?;
+        }
+    } else {
+        let mut series: [Series; 3] = Default::default();
+        mcap_samples(path, &topics, &z_topic, z_source, &mut |c, t, v| {
+            series[c].push((t, v));
+            Ok(())
+        })?;
+        if let Some(z) = z_memory.take() {
+            series[0] = z;
+        }
+        for (c, s) in series.iter_mut().enumerate() {
+            s.sort_by_key(|p| p.0);
+            for &(t, v) in s.iter() {
+                feed(&mut grids, c, t, v)?;
+            }
+        }
     }
-    Ok(ChannelRecord {
-        rate_hz,
-        start_s: start as f64 * 1e-9,
-        names: channels.iter().map(|c| c.0.to_string()).collect(),
-        data,
-    })
+    grids.iter_mut().for_each(Resampler::finish);
+    drain(&mut grids)?;
+    if emitted != n {
+        bail!("{file}: resampled {emitted} of {n} grid points (a bug: please report it)");
+    }
+    Ok(start as f64 * 1e-9)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bumpstop_sensors::messages::{Header, Imu, Point, PointStamped, Quaternion, Time};
+    use bumpstop_sensors::recording::Recorder;
+
+    /// IMU at 400 Hz pitching as 0.01·sin(t), z at 30 Hz as sin(2t); `z_last` writes every z
+    /// message after all IMU ones and in reverse (a recorder that flushed a topic late).
+    fn write(path: &Path, z_last: bool) {
+        let mut rec = Recorder::create(path).unwrap();
+        let z: Vec<(Time, PointStamped)> = (0..300u64)
+            .map(|k| {
+                let t = Time::from_nanoseconds(k * 33_333_333);
+                let header = Header {
+                    stamp: t,
+                    frame_id: "camera".into(),
+                };
+                let point = Point {
+                    x: 0.0,
+                    y: 0.0,
+                    z: (2.0 * t.nanoseconds() as f64 * 1e-9).sin(),
+                };
+                (t, PointStamped { header, point })
+            })
+            .collect();
+        let mut next_z = 0;
+        for k in 0..4000u64 {
+            let t = Time::from_nanoseconds(k * 2_500_000);
+            while !z_last && next_z < z.len() && z[next_z].0.nanoseconds() <= t.nanoseconds() {
+                rec.write(
+                    "bumpstop/monitor/exact/displacement",
+                    z[next_z].0,
+                    &z[next_z].1,
+                )
+                .unwrap();
+                next_z += 1;
+            }
+            let half = 0.005 * (t.nanoseconds() as f64 * 1e-9).sin();
+            let mut imu = Imu::level(Header {
+                stamp: t,
+                frame_id: "imu".into(),
+            });
+            imu.orientation = Quaternion {
+                w: half.cos(),
+                x: 0.0,
+                y: half.sin(),
+                z: 0.0,
+            };
+            rec.write("bumpstop/imu/data", t, &imu).unwrap();
+        }
+        if z_last {
+            for (t, p) in z.iter().rev() {
+                rec.write("bumpstop/monitor/exact/displacement", *t, p)
+                    .unwrap();
+            }
+        }
+        rec.finish().unwrap();
+    }
+
+    #[test]
+    fn mcap_channels_are_interpolated_onto_the_grid_whatever_the_file_order() {
+        let dir = std::env::temp_dir().join(format!("bumpstop-records-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (ordered, late) = (dir.join("ordered.mcap"), dir.join("late.mcap"));
+        write(&ordered, false);
+        write(&late, true);
+        let a = read_mcap(&ordered, "bumpstop", ZSource::Exact, 100.0).unwrap();
+        let b = read_mcap(&late, "bumpstop", ZSource::Exact, 100.0).unwrap();
+        assert_eq!(a, b);
+        // The span all three cover: z ends at 299/30 s, the IMU at 3999/400 s.
+        assert_eq!(a.len(), 997);
+        for k in (0..a.len()).step_by(13) {
+            let t = a.start_s + k as f64 / 100.0;
+            // Linear interpolation of sin(2t) between samples 1/30 s apart: error ≤ 4·h²/8.
+            assert!((a.data[0][k] - (2.0 * t).sin()).abs() < 6e-4, "z at {t}");
+            assert!((a.data[1][k] - 0.01 * t.sin()).abs() < 1e-6, "pitch at {t}");
+            assert!(a.data[2][k].abs() < 1e-12, "roll at {t}");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

@@ -6,7 +6,7 @@ use anyhow::{Result, bail};
 use bumpstop_models::{FullCar, VehicleParams};
 
 use crate::cli::IdentifyArgs;
-use crate::modal::identify::{IdentifyConfig, Method, correlations_of, identify_correlations};
+use crate::modal::identify::{IdentifyConfig, Method, identify_correlations};
 use crate::modal::labels::Projection;
 use crate::modal::road::RoadKinematics;
 use crate::modal::ssi::SsiParams;
@@ -38,21 +38,14 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
         camera_x_m: camera.mount(&vehicle).x_m,
     };
     let input = if crate::records::is_mcap(&args.input) {
-        let record =
-            crate::records::read_mcap(&args.input, &args.namespace, args.z_from, args.rate_hz)?;
-        let record = if args.channels.is_empty() {
-            record
-        } else {
-            let names: Vec<&str> = args.channels.iter().map(String::as_str).collect();
-            record.select(&names).map_err(|missing| {
-                anyhow::anyhow!(
-                    "--channels: `{missing}` is not one of {}'s channels (z, pitch, roll)",
-                    args.input.display()
-                )
-            })?
-        };
-        correlations_of(&record, &cfg)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", args.input.display()))?
+        crate::records::mcap_correlations(
+            &args.input,
+            &args.namespace,
+            args.z_from,
+            args.rate_hz,
+            &args.channels,
+            &cfg,
+        )?
     } else {
         crate::records::csv_correlations(&args.input, &args.channels, &cfg)?
     };

@@ -223,15 +223,98 @@ pub fn check_enough(
     samples: usize,
     segments: usize,
     rate_hz: f64,
-    cfg: &IdentifyConfig,
+    segment_s: f64,
 ) -> Result<(), ModalError> {
     if segments == 0 {
         return Err(ModalError::Record(format!(
-            "{samples} samples at {rate_hz} Hz: expected at least one whole {} s segment",
-            cfg.segment_s
+            "{samples} samples at {rate_hz} Hz: expected at least one whole {segment_s} s segment"
         )));
     }
     Ok(())
+}
+
+/// Takes a record's samples one row at a time and accumulates what an identification needs (the
+/// segments' correlations, the road-model fit's spectra), holding one segment: memory does not
+/// grow with the record. Checks every sample is finite, and on [`Self::finish`] that every
+/// channel varies and one whole segment came.
+#[allow(missing_debug_implementations)]
+pub struct CorrelationStream {
+    names: Vec<String>,
+    rate_hz: f64,
+    segment_s: f64,
+    segment_len: usize,
+    segment: Vec<Vec<f64>>,
+    corr: SegmentedCorrelations,
+    spectra: Option<SpectralAccumulator>,
+    range: Vec<(f64, f64)>,
+    samples: usize,
+}
+
+impl CorrelationStream {
+    pub fn new(names: &[String], rate_hz: f64, cfg: &IdentifyConfig) -> Result<Self, ModalError> {
+        if names.is_empty() {
+            return Err(ModalError::Record("no channels".into()));
+        }
+        let l = names.len();
+        let segment_len = segment_samples(rate_hz, cfg)?;
+        Ok(Self {
+            names: names.to_vec(),
+            rate_hz,
+            segment_s: cfg.segment_s,
+            segment_len,
+            segment: vec![Vec::with_capacity(segment_len); l],
+            corr: SegmentedCorrelations::new(l, max_lag(rate_hz, l, cfg)?, cfg.jackknife_groups),
+            spectra: spectral_accumulator(names, rate_hz, cfg),
+            range: vec![(f64::MAX, f64::MIN); l],
+            samples: 0,
+        })
+    }
+
+    /// Samples taken so far.
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
+    /// One sample of every channel, in the order of the names.
+    pub fn push(&mut self, row: &[f64]) -> Result<(), ModalError> {
+        for (k, &v) in row.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(ModalError::Channel {
+                    channel: self.names[k].clone(),
+                    message: format!("sample {} is {v}, expected a finite number", self.samples),
+                });
+            }
+            self.range[k] = (self.range[k].0.min(v), self.range[k].1.max(v));
+            self.segment[k].push(v);
+        }
+        if let Some(acc) = self.spectra.as_mut() {
+            acc.push(row);
+        }
+        self.samples += 1;
+        if self.segment[0].len() == self.segment_len {
+            self.corr.add_segment(&self.segment);
+            self.segment.iter_mut().for_each(Vec::clear);
+        }
+        Ok(())
+    }
+
+    pub fn finish(self) -> Result<CorrelationInput, ModalError> {
+        for (name, (lo, hi)) in self.names.iter().zip(&self.range) {
+            check_varies(name, *lo, *hi)?;
+        }
+        check_enough(
+            self.samples,
+            self.corr.segments,
+            self.rate_hz,
+            self.segment_s,
+        )?;
+        Ok(CorrelationInput {
+            names: self.names,
+            rate_hz: self.rate_hz,
+            corr: self.corr,
+            spectra: self.spectra.map(SpectralAccumulator::finish),
+        })
+    }
 }
 
 /// Checks an in-memory record (equal lengths, finite, varying, long enough) and accumulates its
@@ -245,57 +328,26 @@ pub fn correlations_of(
     }
     let n = record.data[0].len();
     for (name, d) in record.names.iter().zip(&record.data) {
-        let err = |m: String| ModalError::Channel {
-            channel: name.clone(),
-            message: m,
-        };
         if d.len() != n {
-            return Err(err(format!(
-                "has {} samples, expected {n} like `{}`",
-                d.len(),
-                record.names[0]
-            )));
-        }
-        if let Some(k) = d.iter().position(|v| !v.is_finite()) {
-            return Err(err(format!(
-                "sample {k} is {}, expected a finite number",
-                d[k]
-            )));
-        }
-        let (lo, hi) = d
-            .iter()
-            .fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
-        check_varies(name, lo, hi)?;
-    }
-    let segment = segment_samples(record.rate_hz, cfg)?;
-    let l = record.names.len();
-    let mut corr =
-        SegmentedCorrelations::new(l, max_lag(record.rate_hz, l, cfg)?, cfg.jackknife_groups);
-    let mut spectra = spectral_accumulator(&record.names, record.rate_hz, cfg);
-    if let Some(acc) = spectra.as_mut() {
-        let mut row = vec![0.0; l];
-        for t in 0..n {
-            row.iter_mut()
-                .zip(&record.data)
-                .for_each(|(r, c)| *r = c[t]);
-            acc.push(&row);
+            return Err(ModalError::Channel {
+                channel: name.clone(),
+                message: format!(
+                    "has {} samples, expected {n} like `{}`",
+                    d.len(),
+                    record.names[0]
+                ),
+            });
         }
     }
-    for k in 0..n / segment {
-        let part: Vec<Vec<f64>> = record
-            .data
-            .iter()
-            .map(|c| c[k * segment..(k + 1) * segment].to_vec())
-            .collect();
-        corr.add_segment(&part);
+    let mut stream = CorrelationStream::new(&record.names, record.rate_hz, cfg)?;
+    let mut row = vec![0.0; record.names.len()];
+    for t in 0..n {
+        row.iter_mut()
+            .zip(&record.data)
+            .for_each(|(r, c)| *r = c[t]);
+        stream.push(&row)?;
     }
-    check_enough(n, corr.segments, record.rate_hz, cfg)?;
-    Ok(CorrelationInput {
-        names: record.names.clone(),
-        rate_hz: record.rate_hz,
-        corr,
-        spectra: spectra.map(SpectralAccumulator::finish),
-    })
+    stream.finish()
 }
 
 /// Runs the plain pass and, if `cfg.road` is set, the road-corrected one.
