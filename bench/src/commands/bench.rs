@@ -556,16 +556,17 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
         "speed_kmh = 20.0\nduration_s = 600.0\n[road]\nclass = \"B\"\nseed = 1\n",
         "bench",
     )?;
-    let record = linear_road_record(
+    let full = linear_road_record(
         &s,
         100.0,
         Some(Noise {
             fraction: 0.05,
             seed: 1,
         }),
-    )?
-    .select(&bumpstop_models::channels::CORNER_ACCELERATIONS)
-    .map_err(|m| anyhow::anyhow!("missing channel {m}"))?;
+    )?;
+    let record = full
+        .select(&bumpstop_models::channels::CORNER_ACCELERATIONS)
+        .map_err(|m| anyhow::anyhow!("missing channel {m}"))?;
     let exact = s.reference().modes();
     let projection = Projection {
         car: s.reference(),
@@ -639,12 +640,48 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
     )?;
     let growth_mb = (resident_kb("VmHWM") - before_kb).max(0.0) / 1024.0;
     let hour_mb = (std::fs::metadata(&hour_csv)?.len() as f64) / 1e6;
+    std::fs::remove_file(&hour_csv)?;
+    // The same hour as an MCAP recording: the monitor's displacement and the IMU's attitude at
+    // 100 Hz, streamed by `identify` from the file.
+    let hour_mcap = dir.join("hour.mcap");
+    let rigid = full
+        .select(&crate::records::MCAP_CHANNELS)
+        .map_err(|m| anyhow::anyhow!("missing channel {m}"))?;
+    write_rigid_body_mcap(&hour_mcap, &rigid, 6)?;
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
+    let before_kb = resident_kb("VmRSS");
+    crate::modal::identify::identify_correlations(
+        &crate::records::mcap_correlations(
+            &hour_mcap,
+            "bumpstop",
+            crate::records::ZSource::Exact,
+            100.0,
+            &[],
+            &IdentifyConfig::default(),
+        )?,
+        &projection,
+        &exact,
+        &IdentifyConfig::default(),
+    )?;
+    let mcap_growth_mb = (resident_kb("VmHWM") - before_kb).max(0.0) / 1024.0;
+    // Control: the same file read whole into memory first.
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
+    let before_kb = resident_kb("VmRSS");
+    let whole = crate::records::read_mcap(
+        &hour_mcap,
+        "bumpstop",
+        crate::records::ZSource::Exact,
+        100.0,
+    )?;
+    let in_memory_mb = (resident_kb("VmHWM") - before_kb).max(0.0) / 1024.0;
+    drop(whole);
+    let mcap_mb = (std::fs::metadata(&hour_mcap)?.len() as f64) / 1e6;
     std::fs::remove_dir_all(&dir)?;
     if args.json {
         writeln!(
             out,
             "{}",
-            serde_json::json!({ "samples": record.len(), "channels": record.names.len(), "identify_ms": plain * 1e3, "correlations_ms": correlations * 1e3, "identify_with_jackknife_ms": with_jackknife * 1e3, "target_ms": 30.0, "hour_csv_mb": hour_mb, "hour_peak_rss_growth_mb": growth_mb, "road_model_fit_ms": model_s * 1e3, "road_model_iterations": fit.iterations, "road_model_windows": spectra.windows })
+            serde_json::json!({ "samples": record.len(), "channels": record.names.len(), "identify_ms": plain * 1e3, "correlations_ms": correlations * 1e3, "identify_with_jackknife_ms": with_jackknife * 1e3, "target_ms": 30.0, "hour_csv_mb": hour_mb, "hour_peak_rss_growth_mb": growth_mb, "hour_mcap_mb": mcap_mb, "hour_mcap_peak_rss_growth_mb": mcap_growth_mb, "hour_mcap_in_memory_growth_mb": in_memory_mb, "road_model_fit_ms": model_s * 1e3, "road_model_iterations": fit.iterations, "road_model_windows": spectra.windows })
         )?;
         return Ok(());
     }
@@ -681,6 +718,49 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
         out,
         "  an hour streamed from CSV ({hour_mb:.0} MB), identified: peak resident memory grew {growth_mb:.1} MB"
     )?;
+    writeln!(
+        out,
+        "  an hour streamed from MCAP ({mcap_mb:.0} MB, z + IMU at 100 Hz): peak resident memory grew {mcap_growth_mb:.1} MB (read whole into memory instead: {in_memory_mb:.1} MB)"
+    )?;
+    Ok(())
+}
+
+/// Writes `rigid` (z, pitch, roll) `repeats` times over as an MCAP recording: z as the monitor's
+/// exact displacement, pitch and roll as the IMU's attitude (pitch about y, then roll about x).
+fn write_rigid_body_mcap(
+    path: &std::path::Path,
+    rigid: &bumpstop_models::channels::ChannelRecord,
+    repeats: usize,
+) -> Result<()> {
+    use bumpstop_sensors::messages::{Header, Imu, Point, PointStamped, Quaternion, Time};
+    use nalgebra::{UnitQuaternion, Vector3};
+    let topics = bumpstop_sensors::topics::Topics::new("bumpstop");
+    let mut rec = bumpstop_sensors::recording::Recorder::create(path)?;
+    let n = rigid.len();
+    for k in 0..n * repeats {
+        let t = Time::from_nanoseconds((k as f64 * 1e9 / rigid.rate_hz).round() as u64);
+        let header = |frame: &str| Header {
+            stamp: t,
+            frame_id: frame.into(),
+        };
+        let [z, pitch, roll] = [0, 1, 2].map(|c| rigid.data[c][k % n]);
+        let point = PointStamped {
+            header: header("camera"),
+            point: Point { x: 0.0, y: 0.0, z },
+        };
+        rec.write(&topics.displacement("exact"), t, &point)?;
+        let q = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), pitch)
+            * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), roll);
+        let mut imu = Imu::level(header("imu"));
+        imu.orientation = Quaternion {
+            w: q.w,
+            x: q.i,
+            y: q.j,
+            z: q.k,
+        };
+        rec.write(&topics.imu(), t, &imu)?;
+    }
+    rec.finish()?;
     Ok(())
 }
 
