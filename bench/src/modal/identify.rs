@@ -277,24 +277,49 @@ impl CorrelationStream {
 
     /// One sample of every channel, in the order of the names.
     pub fn push(&mut self, row: &[f64]) -> Result<(), ModalError> {
-        for (k, &v) in row.iter().enumerate() {
-            if !v.is_finite() {
+        let columns: Vec<&[f64]> = row.iter().map(std::slice::from_ref).collect();
+        self.extend(&columns)
+    }
+
+    /// Equally long runs of samples, one per channel in the order of the names (a whole
+    /// in-memory record at once: column by column rather than row by row).
+    pub fn extend(&mut self, columns: &[&[f64]]) -> Result<(), ModalError> {
+        let n = columns[0].len();
+        for (k, c) in columns.iter().enumerate() {
+            if let Some(i) = c.iter().position(|v| !v.is_finite()) {
                 return Err(ModalError::Channel {
                     channel: self.names[k].clone(),
-                    message: format!("sample {} is {v}, expected a finite number", self.samples),
+                    message: format!(
+                        "sample {} is {}, expected a finite number",
+                        self.samples + i,
+                        c[i]
+                    ),
                 });
             }
-            self.range[k] = (self.range[k].0.min(v), self.range[k].1.max(v));
-            self.segment[k].push(v);
+            self.range[k] = c
+                .iter()
+                .fold(self.range[k], |(lo, hi), &v| (lo.min(v), hi.max(v)));
         }
         if let Some(acc) = self.spectra.as_mut() {
-            acc.push(row);
+            let mut row = vec![0.0; columns.len()];
+            for t in 0..n {
+                row.iter_mut().zip(columns).for_each(|(r, c)| *r = c[t]);
+                acc.push(&row);
+            }
         }
-        self.samples += 1;
-        if self.segment[0].len() == self.segment_len {
-            self.corr.add_segment(&self.segment);
-            self.segment.iter_mut().for_each(Vec::clear);
+        let mut t = 0;
+        while t < n {
+            let take = (self.segment_len - self.segment[0].len()).min(n - t);
+            for (s, c) in self.segment.iter_mut().zip(columns) {
+                s.extend_from_slice(&c[t..t + take]);
+            }
+            t += take;
+            if self.segment[0].len() == self.segment_len {
+                self.corr.add_segment(&self.segment);
+                self.segment.iter_mut().for_each(Vec::clear);
+            }
         }
+        self.samples += n;
         Ok(())
     }
 
@@ -340,13 +365,8 @@ pub fn correlations_of(
         }
     }
     let mut stream = CorrelationStream::new(&record.names, record.rate_hz, cfg)?;
-    let mut row = vec![0.0; record.names.len()];
-    for t in 0..n {
-        row.iter_mut()
-            .zip(&record.data)
-            .for_each(|(r, c)| *r = c[t]);
-        stream.push(&row)?;
-    }
+    let columns: Vec<&[f64]> = record.data.iter().map(Vec::as_slice).collect();
+    stream.extend(&columns)?;
     stream.finish()
 }
 
