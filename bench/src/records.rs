@@ -36,25 +36,10 @@ pub fn csv_correlations(
     if header.len() < 2 {
         bail!("{file}:1: expected at least one channel column after `time`");
     }
-    let columns: Vec<usize> = if channels.is_empty() {
-        (1..header.len()).collect()
-    } else {
-        channels
-            .iter()
-            .map(|c| {
-                header[1..]
-                    .iter()
-                    .position(|h| h == c)
-                    .map(|i| i + 1)
-                    .ok_or_else(|| {
-                        anyhow::anyhow!(
-                            "--channels: `{c}` is not a column of {file} (columns: {})",
-                            header[1..].join(", ")
-                        )
-                    })
-            })
-            .collect::<Result<_>>()?
-    };
+    let columns: Vec<usize> = pick_channels(channels, &header[1..], &file)?
+        .into_iter()
+        .map(|i| i + 1)
+        .collect();
     let names: Vec<String> = columns.iter().map(|&c| header[c].clone()).collect();
     let modal = |e: crate::modal::ModalError| anyhow::anyhow!("{file}: {e}");
     let (mut first_time, mut previous, mut dt): (f64, f64, f64) = (0.0, 0.0, 0.0);
@@ -123,6 +108,35 @@ pub fn csv_correlations(
         bail!("{file}: expected at least two rows of samples, got {rows}");
     };
     stream.finish().map_err(modal)
+}
+
+/// Indices into `available` of the `--channels` asked for (empty: all of them).
+fn pick_channels<S: AsRef<str>>(
+    wanted: &[String],
+    available: &[S],
+    file: &std::path::Display,
+) -> Result<Vec<usize>> {
+    if wanted.is_empty() {
+        return Ok((0..available.len()).collect());
+    }
+    wanted
+        .iter()
+        .map(|c| {
+            available
+                .iter()
+                .position(|a| a.as_ref() == c)
+                .ok_or_else(|| {
+                    anyhow::anyhow!(
+                        "--channels: `{c}` is not a channel of {file} (channels: {})",
+                        available
+                            .iter()
+                            .map(AsRef::as_ref)
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    )
+                })
+        })
+        .collect()
 }
 
 /// Writes a record atomically.
@@ -234,21 +248,7 @@ pub fn mcap_correlations(
     cfg: &IdentifyConfig,
 ) -> Result<CorrelationInput> {
     let file = path.display();
-    let picked: Vec<usize> = if channels.is_empty() {
-        (0..MCAP_CHANNELS.len()).collect()
-    } else {
-        channels
-            .iter()
-            .map(|c| {
-                MCAP_CHANNELS.iter().position(|m| m == c).ok_or_else(|| {
-                    anyhow::anyhow!(
-                        "--channels: `{c}` is not one of {file}'s channels ({})",
-                        MCAP_CHANNELS.join(", ")
-                    )
-                })
-            })
-            .collect::<Result<_>>()?
-    };
+    let picked = pick_channels(channels, &MCAP_CHANNELS, &file)?;
     let names: Vec<String> = picked
         .iter()
         .map(|&i| MCAP_CHANNELS[i].to_string())
@@ -640,6 +640,22 @@ mod tests {
             assert!((a.data[1][k] - 0.01 * t.sin()).abs() < 1e-6, "pitch at {t}");
             assert!(a.data[2][k].abs() < 1e-12, "roll at {t}");
         }
+        // `--channels` picks and orders them; a constant one and an unknown one are refused.
+        let cfg = IdentifyConfig {
+            segment_s: 2.0,
+            ..IdentifyConfig::default()
+        };
+        let pick = |names: &[&str]| {
+            let names: Vec<String> = names.iter().map(|n| n.to_string()).collect();
+            mcap_correlations(&late, "bumpstop", ZSource::Exact, 100.0, &names, &cfg)
+        };
+        let input = pick(&["pitch", "z"]).unwrap();
+        assert_eq!(input.names, ["pitch", "z"]);
+        assert_eq!(input.corr.segments, 4);
+        let err = pick(&["z", "roll"]).err().unwrap().to_string();
+        assert!(err.contains("late.mcap") && err.contains("`roll`") && err.contains("constant"));
+        let err = pick(&["zz"]).err().unwrap().to_string();
+        assert!(err.contains("`zz` is not a channel") && err.contains("z, pitch, roll"));
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -404,7 +404,7 @@ fn identify_rejects_bad_records_naming_the_file_and_channel() {
         "--channels",
         "a,zz",
     ]);
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--channels: `zz` is not a column"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--channels: `zz` is not a channel"));
     // Channels of unknown meaning: the road-model fit cannot place them, the SSI passes run.
     let other = dir.join("other.csv");
     std::fs::write(
