@@ -434,7 +434,7 @@ fn model_pass(
     )?;
     let modes = road_model::modes_with_spread(&fit)
         .into_iter()
-        .filter_map(|(m, f_std, z_std, replicates)| {
+        .filter_map(|(m, f_std, z_std, replicates, f_ci95)| {
             let raw = projection.on_channels(&m, &roles)?;
             let big = *raw.iter().max_by(|a, b| a.norm().total_cmp(&b.norm()))?;
             let shape: Vec<Complex<f64>> = raw.iter().map(|v| v / big).collect();
@@ -453,7 +453,7 @@ fn model_pass(
                 cluster_damping_spread: 0.0,
                 poles_in_cluster: 0,
                 replicates,
-                frequency_ci95_hz: t95(replicates) * f_std,
+                frequency_ci95_hz: f_ci95,
                 shape: components(&input.names, &shape),
                 corner_shape: projection
                     .corners_from_rigid_body(&shape, &roles)

@@ -16,7 +16,7 @@
 //! guess is the nominal car (a monitor knows the car it watches; the fault is what it looks for).
 
 use bumpstop_models::channels::ChannelRole;
-use bumpstop_models::{FullCar, Mode};
+use bumpstop_models::{FullCar, Mode, ModeLabel};
 use nalgebra::{Complex, DMatrix, SMatrix};
 use serde::Serialize;
 
@@ -54,6 +54,9 @@ pub struct RoadModelFit {
     pub replicates: Vec<FullCar>,
     /// [`Spectra::jackknife_variance_factor`] of the windows fitted.
     pub variance_factor: f64,
+    /// Per mode of the fitted car: standard errors of frequency and damping ratio from the
+    /// information the spectra hold (the inverse Fisher information of the Welch estimate).
+    pub model_spread: Vec<(ModeLabel, f64, f64)>,
 }
 
 /// What each channel measures: body-point motion (z, pitch, roll weights) and whether it is an
@@ -225,6 +228,54 @@ fn evaluate(problem: &Problem, measured: &[C], p: &[f64]) -> Option<Evaluation> 
     })
 }
 
+/// Whittle's Fisher information per unit weight, Σ_bins tr(S⁻¹∂_iS·S⁻¹∂_jS), and the gradient of
+/// the objective at `p` (whose evaluation is `current`); derivatives by forward differences.
+fn fisher_and_gradient(
+    problem: &Problem,
+    measured: &[C],
+    p: &[f64],
+    current: &Evaluation,
+) -> (DMatrix<f64>, Vec<f64>) {
+    let l = problem.channels();
+    let n = problem.parameters();
+    let (s, inv) = (&current.spectra, &current.inverses);
+    let h = 1e-6;
+    // A_i = S⁻¹·∂S/∂p_i per bin.
+    let derivatives: Vec<Vec<DMatrix<C>>> = (0..n)
+        .map(|i| {
+            let mut q = p.to_vec();
+            q[i] += h;
+            let sq = problem.spectra(&q);
+            sq.chunks(l * l)
+                .zip(s.chunks(l * l))
+                .zip(inv)
+                .map(|((a, b), inv)| {
+                    let d = DMatrix::from_fn(l, l, |r, c| (a[r * l + c] - b[r * l + c]) / h);
+                    inv * d
+                })
+                .collect()
+        })
+        .collect();
+    let mut grad = vec![0.0; n];
+    let mut fisher = DMatrix::<f64>::zeros(n, n);
+    for (k, m) in measured.chunks(l * l).enumerate() {
+        let measured_k = DMatrix::from_row_slice(l, l, m);
+        let w = &inv[k] * measured_k; // S⁻¹Ŝ
+        for i in 0..n {
+            let a = &derivatives[i][k];
+            grad[i] += a.trace().re - (a * &w).trace().re;
+            for j in i..n {
+                let v = (a * &derivatives[j][k]).trace().re;
+                fisher[(i, j)] += v;
+                if j != i {
+                    fisher[(j, i)] += v;
+                }
+            }
+        }
+    }
+    (fisher, grad)
+}
+
 /// Fisher scoring from `start` for at most `iterations`; returns the parameters and the
 /// iterations used.
 fn scoring(
@@ -233,7 +284,6 @@ fn scoring(
     start: &[f64],
     iterations: usize,
 ) -> (Vec<f64>, usize) {
-    let l = problem.channels();
     let n = problem.parameters();
     let mut p = start.to_vec();
     let Some(mut current) = evaluate(problem, measured, &p) else {
@@ -244,41 +294,7 @@ fn scoring(
     let mut used = 0;
     for it in 0..iterations {
         used = it + 1;
-        let (s, inv) = (&current.spectra, &current.inverses);
-        let h = 1e-6;
-        // A_i = S⁻¹·∂S/∂p_i per bin, by forward differences.
-        let derivatives: Vec<Vec<DMatrix<C>>> = (0..n)
-            .map(|i| {
-                let mut q = p.clone();
-                q[i] += h;
-                let sq = problem.spectra(&q);
-                sq.chunks(l * l)
-                    .zip(s.chunks(l * l))
-                    .zip(inv)
-                    .map(|((a, b), inv)| {
-                        let d = DMatrix::from_fn(l, l, |r, c| (a[r * l + c] - b[r * l + c]) / h);
-                        inv * d
-                    })
-                    .collect()
-            })
-            .collect();
-        let mut grad = vec![0.0; n];
-        let mut fisher = DMatrix::<f64>::zeros(n, n);
-        for (k, m) in measured.chunks(l * l).enumerate() {
-            let measured_k = DMatrix::from_row_slice(l, l, m);
-            let w = &inv[k] * measured_k; // S⁻¹Ŝ
-            for i in 0..n {
-                let a = &derivatives[i][k];
-                grad[i] += a.trace().re - (a * &w).trace().re;
-                for j in i..n {
-                    let v = (a * &derivatives[j][k]).trace().re;
-                    fisher[(i, j)] += v;
-                    if j != i {
-                        fisher[(j, i)] += v;
-                    }
-                }
-            }
-        }
+        let (fisher, grad) = fisher_and_gradient(problem, measured, &p, &current);
         let mut improved = false;
         for _ in 0..12 {
             let mut damped = fisher.clone();
@@ -383,6 +399,12 @@ pub fn fit(
     if !p.iter().all(|v| v.is_finite()) {
         return Err(ModalError::Numerical("the road-model fit diverged".into()));
     }
+    let model_spread = evaluate(&problem, &measured, &p)
+        .map(|e| {
+            let (fisher, _) = fisher_and_gradient(&problem, &measured, &p, &e);
+            model_spread(&problem, &p, &(fisher * spectra.information_per_bin()))
+        })
+        .unwrap_or_default();
     let groups = spectra.filled_groups();
     let replicates = if groups >= 3 {
         (0..groups)
@@ -405,12 +427,56 @@ pub fn fit(
         iterations,
         replicates,
         variance_factor: spectra.jackknife_variance_factor(),
+        model_spread,
     })
 }
 
-/// The fitted car's modes with jackknife standard errors of frequency and damping and the
-/// number of replicates (matched by label; NaN where fewer than three replicates have it).
-pub fn modes_with_spread(fit: &RoadModelFit) -> Vec<(Mode, f64, f64, usize)> {
+/// Standard errors of the fitted car's modal frequencies and damping ratios from the
+/// parameters' information: gᵀ·I⁺·g with g the modes' derivatives in the corner parameters.
+/// The pseudo-inverse gives directions the spectra do not see (a low-pass corner far above the
+/// band, a noise level far below the signal) no variance; they do not move the modes either.
+fn model_spread(
+    problem: &Problem,
+    p: &[f64],
+    information: &DMatrix<f64>,
+) -> Vec<(ModeLabel, f64, f64)> {
+    let scale = information.diagonal().amax().max(1e-300);
+    let Ok(covariance) = information.clone().pseudo_inverse(1e-12 * scale) else {
+        return Vec::new();
+    };
+    let base = problem.car(p).modes();
+    let h = 1e-5;
+    let shifted: Vec<Vec<Mode>> = (0..12)
+        .map(|i| {
+            let mut q = p.to_vec();
+            q[i] += h;
+            problem.car(&q).modes()
+        })
+        .collect();
+    base.iter()
+        .filter_map(|m| {
+            let mut gf = nalgebra::DVector::zeros(12);
+            let mut gz = nalgebra::DVector::zeros(12);
+            for (i, modes) in shifted.iter().enumerate() {
+                let r = modes.iter().find(|r| r.label == m.label)?;
+                gf[i] = (r.frequency_hz - m.frequency_hz) / h;
+                gz[i] = (r.damping_ratio - m.damping_ratio) / h;
+            }
+            let c = covariance.view((0, 0), (12, 12));
+            let var = |g: &nalgebra::DVector<f64>| (g.transpose() * c * g)[(0, 0)].max(0.0);
+            Some((m.label, var(&gf).sqrt(), var(&gz).sqrt()))
+        })
+        .collect()
+}
+
+/// The fitted car's modes with standard errors of frequency and damping, the number of
+/// jackknife replicates and the 95 % half-width of the frequency (matched by label). Each error
+/// is the larger of the jackknife's (NaN where fewer than three replicates have the mode; its
+/// interval uses Student's t) and the information's ([`RoadModelFit::model_spread`], normal
+/// quantile): the jackknife over a few windows scatters (its interval ranged 0.38–1.23 % for
+/// bounce over 20 camera-channel seeds), and no estimate from these spectra can do better than
+/// their information allows.
+pub fn modes_with_spread(fit: &RoadModelFit) -> Vec<(Mode, f64, f64, usize, f64)> {
     let replicate_modes: Vec<Vec<Mode>> = fit.replicates.iter().map(|c| c.modes()).collect();
     fit.car
         .modes()
@@ -422,15 +488,24 @@ pub fn modes_with_spread(fit: &RoadModelFit) -> Vec<(Mode, f64, f64, usize)> {
                 .map(|r| (r.frequency_hz, r.damping_ratio))
                 .collect();
             let g = reps.len() as f64;
-            if reps.len() < 3 {
-                return (m, f64::NAN, f64::NAN, reps.len());
-            }
-            let mean_f = reps.iter().map(|r| r.0).sum::<f64>() / g;
-            let mean_z = reps.iter().map(|r| r.1).sum::<f64>() / g;
-            let spread = |d: f64| ((g - 1.0) / g * d * fit.variance_factor).sqrt();
-            let sf = spread(reps.iter().map(|r| (r.0 - mean_f).powi(2)).sum::<f64>());
-            let sz = spread(reps.iter().map(|r| (r.1 - mean_z).powi(2)).sum::<f64>());
-            (m, sf, sz, reps.len())
+            let (jf, jz) = if reps.len() < 3 {
+                (f64::NAN, f64::NAN)
+            } else {
+                let mean_f = reps.iter().map(|r| r.0).sum::<f64>() / g;
+                let mean_z = reps.iter().map(|r| r.1).sum::<f64>() / g;
+                let spread = |d: f64| ((g - 1.0) / g * d * fit.variance_factor).sqrt();
+                (
+                    spread(reps.iter().map(|r| (r.0 - mean_f).powi(2)).sum::<f64>()),
+                    spread(reps.iter().map(|r| (r.1 - mean_z).powi(2)).sum::<f64>()),
+                )
+            };
+            let (mf, mz) = fit
+                .model_spread
+                .iter()
+                .find(|s| s.0 == m.label)
+                .map_or((f64::NAN, f64::NAN), |s| (s.1, s.2));
+            let ci95 = (super::identify::t95(reps.len()) * jf).max(1.96 * mf);
+            (m, jf.max(mf), jz.max(mz), reps.len(), ci95)
         })
         .collect()
 }

@@ -37,6 +37,9 @@ pub struct Spectra {
     /// Correlation of the periodograms of two neighbouring (half-overlapping) windows, ρ =
     /// (Σ w(n)·w(n + N/2) / Σ w²)² (Welch 1967): 1/36 for Hann.
     pub neighbour_correlation: f64,
+    /// 1 + 2·Σ_j c_j² for the correlation c_j of one window's transform at bins j apart, on a
+    /// white spectrum (c_j = Σ w²·cos(2πjn/N) / Σ w²: −2/3 and 1/6 for Hann, so 1.944).
+    pub bin_correlation_factor: f64,
 }
 
 impl Spectra {
@@ -46,6 +49,13 @@ impl Spectra {
     pub fn jackknife_variance_factor(&self) -> f64 {
         let k = self.windows.max(1) as f64;
         1.0 + 2.0 * self.neighbour_correlation * (k - 1.0) / k
+    }
+
+    /// How many independent Fourier frequencies' worth of information one bin of the estimate
+    /// holds: the windows' number, less what their overlap shares, over what neighbouring bins of
+    /// one window share. What Whittle's Fisher information per bin is multiplied by.
+    pub fn information_per_bin(&self) -> f64 {
+        self.windows as f64 / self.jackknife_variance_factor() / self.bin_correlation_factor
     }
 
     /// Groups that hold at least one window.
@@ -118,6 +128,24 @@ impl SpectralAccumulator {
                 .sum();
             (shared / window.iter().map(|w| w * w).sum::<f64>()).powi(2)
         };
+        let bin_correlation_factor = {
+            let power: f64 = window.iter().map(|w| w * w).sum();
+            1.0 + 2.0
+                * (1..=8)
+                    .map(|j| {
+                        let c: f64 = window
+                            .iter()
+                            .enumerate()
+                            .map(|(n, w)| {
+                                w * w
+                                    * (2.0 * std::f64::consts::PI * (j * n) as f64 / segment as f64)
+                                        .cos()
+                            })
+                            .sum();
+                        (c / power).powi(2)
+                    })
+                    .sum::<f64>()
+        };
         let bins = last_bin - first_bin + 1;
         let scale = 2.0 / (rate_hz * window.iter().map(|w| w * w).sum::<f64>());
         let mut correction = Vec::with_capacity(bins * l * l);
@@ -152,6 +180,7 @@ impl SpectralAccumulator {
                 counts: vec![0; groups.max(1)],
                 windows: 0,
                 neighbour_correlation,
+                bin_correlation_factor,
             },
             differences,
             scratch: vec![Complex::new(0.0, 0.0); segment],
@@ -245,6 +274,10 @@ mod tests {
         // Hann at half overlap: Σ over the shared half of sin²·cos², over Σ sin⁴: (N/16)/(3N/8)
         // = 1/6, squared.
         assert!((spectra.neighbour_correlation - 1.0 / 36.0).abs() < 1e-9);
+        // Bins one and two apart: (2/3)² and (1/6)².
+        assert!(
+            (spectra.bin_correlation_factor - (1.0 + 2.0 * (4.0 / 9.0 + 1.0 / 36.0))).abs() < 1e-9
+        );
         let est = spectra.estimate(None);
         // Uniform on (−½, ½): variance 1/12, one-sided density 2·σ²/fs.
         let expected = 2.0 / 12.0 / rate;
