@@ -629,16 +629,15 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
     }
     crate::records::write_csv(&hour_csv, &hour)?;
     drop(hour);
-    // Resets the peak (VmHWM) to the current resident set (Linux).
-    let _ = std::fs::write("/proc/self/clear_refs", "5");
-    let before_kb = resident_kb("VmRSS");
-    crate::modal::identify::identify_correlations(
-        &crate::records::csv_correlations(&hour_csv, &[], &IdentifyConfig::default())?,
-        &projection,
-        &exact,
-        &IdentifyConfig::default(),
-    )?;
-    let growth_mb = (resident_kb("VmHWM") - before_kb).max(0.0) / 1024.0;
+    let (_, growth_mb) = peak_growth_mb(|| {
+        crate::modal::identify::identify_correlations(
+            &crate::records::csv_correlations(&hour_csv, &[], &IdentifyConfig::default())?,
+            &projection,
+            &exact,
+            &IdentifyConfig::default(),
+        )
+        .map_err(Into::into)
+    })?;
     let hour_mb = (std::fs::metadata(&hour_csv)?.len() as f64) / 1e6;
     std::fs::remove_file(&hour_csv)?;
     // The same hour as an MCAP recording: the monitor's displacement and the IMU's attitude at
@@ -648,33 +647,31 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
         .select(&crate::records::MCAP_CHANNELS)
         .map_err(|m| anyhow::anyhow!("missing channel {m}"))?;
     write_rigid_body_mcap(&hour_mcap, &rigid, 6)?;
-    let _ = std::fs::write("/proc/self/clear_refs", "5");
-    let before_kb = resident_kb("VmRSS");
-    crate::modal::identify::identify_correlations(
-        &crate::records::mcap_correlations(
+    let (_, mcap_growth_mb) = peak_growth_mb(|| {
+        crate::modal::identify::identify_correlations(
+            &crate::records::mcap_correlations(
+                &hour_mcap,
+                "bumpstop",
+                crate::records::ZSource::Exact,
+                100.0,
+                &[],
+                &IdentifyConfig::default(),
+            )?,
+            &projection,
+            &exact,
+            &IdentifyConfig::default(),
+        )
+        .map_err(Into::into)
+    })?;
+    // Control: the same file read whole into memory first.
+    let (_, in_memory_mb) = peak_growth_mb(|| {
+        crate::records::read_mcap(
             &hour_mcap,
             "bumpstop",
             crate::records::ZSource::Exact,
             100.0,
-            &[],
-            &IdentifyConfig::default(),
-        )?,
-        &projection,
-        &exact,
-        &IdentifyConfig::default(),
-    )?;
-    let mcap_growth_mb = (resident_kb("VmHWM") - before_kb).max(0.0) / 1024.0;
-    // Control: the same file read whole into memory first.
-    let _ = std::fs::write("/proc/self/clear_refs", "5");
-    let before_kb = resident_kb("VmRSS");
-    let whole = crate::records::read_mcap(
-        &hour_mcap,
-        "bumpstop",
-        crate::records::ZSource::Exact,
-        100.0,
-    )?;
-    let in_memory_mb = (resident_kb("VmHWM") - before_kb).max(0.0) / 1024.0;
-    drop(whole);
+        )
+    })?;
     let mcap_mb = (std::fs::metadata(&hour_mcap)?.len() as f64) / 1e6;
     std::fs::remove_dir_all(&dir)?;
     if args.json {
@@ -762,6 +759,15 @@ fn write_rigid_body_mcap(
     }
     rec.finish()?;
     Ok(())
+}
+
+/// What `f` returns and how far it raised the peak resident set above the resident set before
+/// it, MB (Linux: the peak is reset to the current set first).
+fn peak_growth_mb<T>(f: impl FnOnce() -> Result<T>) -> Result<(T, f64)> {
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
+    let before_kb = resident_kb("VmRSS");
+    let value = f()?;
+    Ok((value, (resident_kb("VmHWM") - before_kb).max(0.0) / 1024.0))
 }
 
 /// A field of /proc/self/status in kB (0 where it cannot be read).

@@ -248,6 +248,8 @@ pub struct CorrelationStream {
     spectra: Option<SpectralAccumulator>,
     range: Vec<(f64, f64)>,
     samples: usize,
+    /// One row for the spectral accumulator (reused).
+    row: Vec<f64>,
 }
 
 impl CorrelationStream {
@@ -267,12 +269,8 @@ impl CorrelationStream {
             spectra: spectral_accumulator(names, rate_hz, cfg),
             range: vec![(f64::MAX, f64::MIN); l],
             samples: 0,
+            row: vec![0.0; l],
         })
-    }
-
-    /// Samples taken so far.
-    pub fn samples(&self) -> usize {
-        self.samples
     }
 
     /// One sample of every channel, in the order of the names.
@@ -301,10 +299,12 @@ impl CorrelationStream {
                 .fold(self.range[k], |(lo, hi), &v| (lo.min(v), hi.max(v)));
         }
         if let Some(acc) = self.spectra.as_mut() {
-            let mut row = vec![0.0; columns.len()];
             for t in 0..n {
-                row.iter_mut().zip(columns).for_each(|(r, c)| *r = c[t]);
-                acc.push(&row);
+                self.row
+                    .iter_mut()
+                    .zip(columns)
+                    .for_each(|(r, c)| *r = c[t]);
+                acc.push(&self.row);
             }
         }
         let mut t = 0;

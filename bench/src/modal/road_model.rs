@@ -276,22 +276,24 @@ fn fisher_and_gradient(
     (fisher, grad)
 }
 
-/// Fisher scoring from `start` for at most `iterations`; returns the parameters and the
-/// iterations used.
+/// Fisher scoring from `start` for at most `iterations`; returns the parameters, the iterations
+/// used and the Fisher information of the last point scored (the fitted point, or the one a
+/// step before where the iterations ran out; `None` if the start is not a valid model).
 fn scoring(
     problem: &Problem,
     measured: &[C],
     start: &[f64],
     iterations: usize,
-) -> (Vec<f64>, usize) {
+) -> (Vec<f64>, usize, Option<DMatrix<f64>>) {
     let n = problem.parameters();
     let mut p = start.to_vec();
     let Some(mut current) = evaluate(problem, measured, &p) else {
-        return (p, 0);
+        return (p, 0, None);
     };
     let mut mu = 1e-3;
     let bound = MAX_RATIO.ln();
     let mut used = 0;
+    let mut information = None;
     for it in 0..iterations {
         used = it + 1;
         let (fisher, grad) = fisher_and_gradient(problem, measured, &p, &current);
@@ -334,11 +336,12 @@ fn scoring(
             improved = change > 1e-7;
             break;
         }
+        information = Some(fisher);
         if !improved {
             break;
         }
     }
-    (p, used)
+    (p, used, information)
 }
 
 /// Fits the model to `spectra`; jackknife replicates leave out one group of windows each.
@@ -395,15 +398,12 @@ pub fn fit(
             .sum::<f64>()
     };
     start[12] = (trace(&measured) / trace(&model).max(1e-300)).ln();
-    let (p, iterations) = scoring(&problem, &measured, &start, MAX_ITERATIONS);
+    let (p, iterations, information) = scoring(&problem, &measured, &start, MAX_ITERATIONS);
     if !p.iter().all(|v| v.is_finite()) {
         return Err(ModalError::Numerical("the road-model fit diverged".into()));
     }
-    let model_spread = evaluate(&problem, &measured, &p)
-        .map(|e| {
-            let (fisher, _) = fisher_and_gradient(&problem, &measured, &p, &e);
-            model_spread(&problem, &p, &(fisher * spectra.information_per_bin()))
-        })
+    let model_spread = information
+        .map(|fisher| model_spread(&problem, &p, &(fisher * spectra.information_per_bin())))
         .unwrap_or_default();
     let groups = spectra.filled_groups();
     let replicates = if groups >= 3 {
