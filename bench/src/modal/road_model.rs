@@ -9,7 +9,9 @@
 //! the profile's sampling). The twelve corner parameters, the input level s, ω_c and the
 //! channels' white noise σ² are fitted to the
 //! measured spectra by Whittle's likelihood, Σ_ω ln det S + tr(S⁻¹Ŝ) (Fisher scoring with
-//! Levenberg–Marquardt damping). The modes are those of the fitted model; the corner parameters
+//! Levenberg–Marquardt damping), S read as the Welch estimate reads it
+//! ([`Spectra::expected`]: the window's mean over neighbouring bins, which the delay turns into
+//! power where the model at one frequency would hold only noise). The modes are those of the fitted model; the corner parameters
 //! as ratios to nominal are what a fault verdict needs.
 //!
 //! Parameters are logarithms of ratios to the nominal car, so they stay positive and the first
@@ -103,7 +105,10 @@ struct Problem<'a> {
     rows: Vec<Row>,
     /// Per channel, 1 / the RMS of its measured density over the band (conditioning).
     scale: Vec<f64>,
-    frequencies_hz: &'a [f64],
+    /// The estimate the model is compared with; the model is evaluated at its
+    /// [`Spectra::model_frequencies_hz`] and read through [`Spectra::expected`].
+    estimate: &'a Spectra,
+    model_frequencies_hz: Vec<f64>,
     tau_s: f64,
     road_corner: f64,
 }
@@ -127,8 +132,14 @@ impl Problem<'_> {
         car
     }
 
-    /// Model spectra at every bin, `[(bin·l + a)·l + b]`, in the scaled channels.
+    /// What the estimate of the model's spectra reads at every bin, `[(bin·l + a)·l + b]`, in
+    /// the scaled channels.
     fn spectra(&self, p: &[f64]) -> Vec<C> {
+        self.estimate.expected(&self.density(p))
+    }
+
+    /// The model's spectral density at [`Self::model_frequencies_hz`].
+    fn density(&self, p: &[f64]) -> Vec<C> {
         let car = self.car(p);
         let (m, k, c, kr) = (
             car.mass_matrix(),
@@ -138,8 +149,8 @@ impl Problem<'_> {
         );
         let l = self.channels();
         let level = p[12].exp();
-        let mut out = Vec::with_capacity(self.frequencies_hz.len() * l * l);
-        for &f in self.frequencies_hz {
+        let mut out = Vec::with_capacity(self.model_frequencies_hz.len() * l * l);
+        for &f in &self.model_frequencies_hz {
             let w = 2.0 * std::f64::consts::PI * f;
             let dynamic = SMatrix::<C, 7, 7>::from_fn(|r, q| {
                 C::new(k[(r, q)] - w * w * m[(r, q)], w * c[(r, q)])
@@ -380,7 +391,8 @@ pub fn fit(
         nominal,
         rows: rows(roles, nominal, camera_x_m)?,
         scale: scale.clone(),
-        frequencies_hz: &spectra.frequencies_hz,
+        estimate: spectra,
+        model_frequencies_hz: spectra.model_frequencies_hz(),
         tau_s: road.delay_s(),
         road_corner: 2.0
             * std::f64::consts::PI

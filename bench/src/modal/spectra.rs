@@ -7,6 +7,14 @@
 //! the road); through a window's side lobes it would leak into the band and bias the estimate.
 //! They are differenced twice before windowing, and the estimate divided by the differencing
 //! filter's response afterwards: the leak falls by (ω·Δt)⁴ where the power is.
+//!
+//! A window's bin is not the spectrum at its centre but a weighted mean over its neighbours
+//! (for Hann, exactly 1/6, 2/3, 1/6 of the bins below, at and above it, asymptotically in the
+//! window's length). On the diagonal that hardly matters for a smooth spectrum; but a car's body
+//! channels are driven by two road tracks, so their spectral matrix has rank two plus noise, and
+//! the rear wheels' delay turns that rank-two subspace from bin to bin. The mean over three bins
+//! then has power in the direction the model keeps for noise alone — at the body modes, several
+//! times the noise. [`Spectra::expected`] gives what an estimate of a model spectrum should read.
 
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -40,6 +48,12 @@ pub struct Spectra {
     /// 1 + 2·Σ_j c_j² for the correlation c_j of one window's transform at bins j apart, on a
     /// white spectrum (c_j = Σ w²·cos(2πjn/N) / Σ w²: −2/3 and 1/6 for Hann, so 1.944).
     pub bin_correlation_factor: f64,
+    /// Weight of the bins j = −J … J around a bin in its expectation: |W_j|² / Σ|W_j|² for the
+    /// window's transform W at whole bins (Hann: 1/6, 2/3, 1/6).
+    kernel: Vec<f64>,
+    /// Per channel, the differencing filter's response D = (1 − e^{−iω·Δt})^d at the bins of
+    /// [`Spectra::model_frequencies_hz`], `[bin·l + a]`.
+    filters: Vec<Complex<f64>>,
 }
 
 impl Spectra {
@@ -56,6 +70,44 @@ impl Spectra {
     /// one window share. What Whittle's Fisher information per bin is multiplied by.
     pub fn information_per_bin(&self) -> f64 {
         self.windows as f64 / self.jackknife_variance_factor() / self.bin_correlation_factor
+    }
+
+    /// Where a model must be evaluated for [`Spectra::expected`]: the bins and J more on either
+    /// side.
+    pub fn model_frequencies_hz(&self) -> Vec<f64> {
+        let half = (self.kernel.len() / 2) as f64;
+        let first = self.frequencies_hz[0];
+        let step = self.frequencies_hz.get(1).map_or(0.0, |f| f - first);
+        (0..self.frequencies_hz.len() + self.kernel.len() - 1)
+            .map(|i| first + (i as f64 - half) * step)
+            .collect()
+    }
+
+    /// What the estimate of spectra `model` reads at each bin (`model` at
+    /// [`Spectra::model_frequencies_hz`], indexed `[(bin·l + a)·l + b]`): the kernel's mean over
+    /// the neighbouring bins, taken where the estimate is taken — after differencing — and
+    /// corrected as the estimate is.
+    pub fn expected(&self, model: &[Complex<f64>]) -> Vec<Complex<f64>> {
+        let l = self.channels;
+        let bins = self.frequencies_hz.len();
+        let mut out = Vec::with_capacity(bins * l * l);
+        for k in 0..bins {
+            let centre = k + self.kernel.len() / 2;
+            for a in 0..l {
+                for b in 0..l {
+                    let response =
+                        |i: usize| self.filters[i * l + a] * self.filters[i * l + b].conj();
+                    let sum: Complex<f64> = self
+                        .kernel
+                        .iter()
+                        .enumerate()
+                        .map(|(j, w)| model[((k + j) * l + a) * l + b] * response(k + j) * *w)
+                        .sum();
+                    out.push(sum / response(centre));
+                }
+            }
+        }
+        out
     }
 
     /// Groups that hold at least one window.
@@ -146,16 +198,46 @@ impl SpectralAccumulator {
                     })
                     .sum::<f64>()
         };
+        let kernel = {
+            // |W_j|² of the window's transform at whole bins, kept while above 1e-9 of the
+            // centre's (Hann: exactly three).
+            let at = |j: i64| {
+                window
+                    .iter()
+                    .enumerate()
+                    .map(|(n, w)| {
+                        Complex::from_polar(
+                            *w,
+                            -2.0 * std::f64::consts::PI * (j * n as i64) as f64 / segment as f64,
+                        )
+                    })
+                    .sum::<Complex<f64>>()
+                    .norm_sqr()
+            };
+            let centre = at(0);
+            let reach = (1..=8).take_while(|&j| at(j) > 1e-9 * centre).count() as i64;
+            let weights: Vec<f64> = (-reach..=reach).map(at).collect();
+            let total: f64 = weights.iter().sum();
+            weights.iter().map(|w| w / total).collect::<Vec<f64>>()
+        };
+        let reach = kernel.len() / 2;
         let bins = last_bin - first_bin + 1;
+        let response = |bin: i64| -> Vec<Complex<f64>> {
+            let w = 2.0 * std::f64::consts::PI * bin as f64 / segment as f64;
+            let d = Complex::new(1.0 - w.cos(), w.sin());
+            differences
+                .iter()
+                .map(|&m| d.powi(m.min(2) as i32))
+                .collect()
+        };
+        let filters: Vec<Complex<f64>> = (first_bin as i64 - reach as i64
+            ..=last_bin as i64 + reach as i64)
+            .flat_map(response)
+            .collect();
         let scale = 2.0 / (rate_hz * window.iter().map(|w| w * w).sum::<f64>());
         let mut correction = Vec::with_capacity(bins * l * l);
         for bin in first_bin..=last_bin {
-            let w = 2.0 * std::f64::consts::PI * bin as f64 / segment as f64;
-            let d = Complex::new(1.0 - w.cos(), w.sin());
-            let filter: Vec<Complex<f64>> = differences
-                .iter()
-                .map(|&m| d.powi(m.min(2) as i32))
-                .collect();
+            let filter = response(bin as i64);
             for fa in &filter {
                 for fb in &filter {
                     correction.push(scale / (fa * fb.conj()));
@@ -181,6 +263,8 @@ impl SpectralAccumulator {
                 windows: 0,
                 neighbour_correlation,
                 bin_correlation_factor,
+                kernel,
+                filters,
             },
             differences,
             scratch: vec![Complex::new(0.0, 0.0); segment],
@@ -291,5 +375,61 @@ mod tests {
             let ratio = est[(k * l + 1) * l + 1].re * d2 / est[k * l * l].re;
             assert!((ratio - 1.0).abs() < 0.05, "bin {k}: {ratio}");
         }
+    }
+
+    #[test]
+    fn a_delayed_copy_reads_as_the_kernel_says_not_as_fully_coherent() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        // Channel 1 is channel 0 twenty samples later: coherence one at every frequency, the
+        // cross-spectrum's phase turning by 2π·20/200 from one 200-sample bin to the next.
+        let (rate, segment, delay) = (100.0, 200, 20);
+        let mut acc = SpectralAccumulator::new(rate, segment, vec![0, 0], (1.0, 40.0), 1);
+        let x: Vec<f64> = (0..80_000).map(|_| rng.random::<f64>() - 0.5).collect();
+        for n in delay..x.len() {
+            acc.push(&[x[n], x[n - delay]]);
+        }
+        let spectra = acc.finish();
+        assert_eq!(spectra.kernel.len(), 3);
+        assert!((spectra.kernel[0] - 1.0 / 6.0).abs() < 1e-12);
+        assert!((spectra.kernel[1] - 2.0 / 3.0).abs() < 1e-12);
+        let density = 2.0 / 12.0 / rate;
+        let model: Vec<Complex<f64>> = spectra
+            .model_frequencies_hz()
+            .iter()
+            .flat_map(|f| {
+                let cross = Complex::from_polar(
+                    density,
+                    -2.0 * std::f64::consts::PI * f * delay as f64 / rate,
+                );
+                [
+                    Complex::new(density, 0.0),
+                    cross,
+                    cross.conj(),
+                    Complex::new(density, 0.0),
+                ]
+            })
+            .collect();
+        let coherence = |s: &[Complex<f64>], k: usize| {
+            s[k * 4 + 1].norm_sqr() / (s[k * 4].re * s[k * 4 + 3].re)
+        };
+        let expected = spectra.expected(&model);
+        let measured = spectra.estimate(None);
+        let bins = spectra.frequencies_hz.len();
+        let mean =
+            |s: &[Complex<f64>]| (0..bins).map(|k| coherence(s, k)).sum::<f64>() / bins as f64;
+        // (2/3 + 1/3·cos 0.2π)² = 0.877 for every bin.
+        let exact = (2.0 / 3.0 + (0.2 * std::f64::consts::PI).cos() / 3.0).powi(2);
+        assert!(
+            (mean(&expected) - exact).abs() < 1e-9,
+            "{}",
+            mean(&expected)
+        );
+        assert!(
+            (mean(&measured) - exact).abs() < 0.01,
+            "{} vs {exact}",
+            mean(&measured)
+        );
+        assert!(mean(&measured) < 0.9);
     }
 }
