@@ -978,6 +978,9 @@ fn road_model_fit_finds_a_weak_spring_and_the_faulted_modes() {
         .iter()
         .find(|p| p["method"] == "road-model")
         .expect("a road-model pass");
+    // The right car at the right speed explains the spectra.
+    let dispersion = pass["residual_dispersion"].as_f64().unwrap();
+    assert!((0.7..1.3).contains(&dispersion), "dispersion {dispersion}");
     let ratios = &pass["corner_ratios"];
     let spring: Vec<f64> = ratios["spring"]
         .as_array()
@@ -1012,5 +1015,43 @@ fn road_model_fit_finds_a_weak_spring_and_the_faulted_modes() {
             (found / truth - 1.0).abs() < 0.01,
             "{label}: {found} vs {truth}"
         );
+    }
+    // Told the wrong speed (the rear delay 10–25 % off), the fit cannot explain the spectra:
+    // the text says so, or the fit ends on a car no road-driven record could come from and
+    // the command fails with a reason — never a panic, never a quiet answer.
+    let csv_arg = csv.to_str().unwrap();
+    let wrong = |channels: &str, kmh: &str| {
+        bumpstop(&[
+            "identify",
+            "--input",
+            csv_arg,
+            "--channels",
+            channels,
+            "--speed-kmh",
+            kmh,
+            "--no-plots",
+        ])
+    };
+    let o = wrong("acc_FL,acc_FR,acc_RL,acc_RR", "25");
+    let text = stdout(&o);
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("residual dispersion"))
+        .unwrap_or_else(|| panic!("no dispersion line in {text}"));
+    let value: f64 = line.split_whitespace().nth(2).unwrap().parse().unwrap();
+    assert!(value > 1.5, "{line}");
+    assert!(
+        line.contains("here it does not — check --speed-kmh"),
+        "{line}"
+    );
+    let o = wrong("z,pitch,roll", "18");
+    let err = String::from_utf8_lossy(&o.stderr);
+    if o.status.success() {
+        let text = stdout(&o);
+        assert!(text.contains("here it does not"), "{text}");
+    } else {
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(err.contains("check --speed-kmh"), "{err}");
     }
 }

@@ -86,8 +86,16 @@ pub struct Mode {
 }
 
 impl FullCar {
-    /// The seven under-damped modes, ordered by frequency.
+    /// The seven under-damped modes, ordered by frequency. Panics for a car with fewer (see
+    /// [`FullCar::try_modes`]); a car built from a vehicle preset and its faults has seven.
     pub fn modes(&self) -> Vec<Mode> {
+        self.try_modes()
+            .expect("the full car has seven under-damped modes")
+    }
+
+    /// The seven under-damped modes, ordered by frequency; `None` where some are over-damped
+    /// (as a fit wandering far from any real car can make them).
+    pub fn try_modes(&self) -> Option<Vec<Mode>> {
         let ss = self.state_space();
         let n = ss.a.nrows();
         let a = Mat::<f64>::from_fn(n, n, |i, j| ss.a[(i, j)]);
@@ -123,14 +131,12 @@ impl FullCar {
                 }
             })
             .collect();
-        assert_eq!(
-            modes.len(),
-            NDOF,
-            "the full car has seven under-damped modes"
-        );
+        if modes.len() != NDOF {
+            return None;
+        }
         modes.sort_by(|a, b| a.frequency_hz.total_cmp(&b.frequency_hz));
         assign_labels(&mut modes);
-        modes
+        Some(modes)
     }
 }
 

@@ -9,6 +9,7 @@ use crate::cli::IdentifyArgs;
 use crate::modal::identify::{IdentifyConfig, Method, identify_correlations};
 use crate::modal::labels::Projection;
 use crate::modal::road::RoadKinematics;
+use crate::modal::road_model::MISFIT_DISPERSION;
 use crate::modal::ssi::SsiParams;
 
 pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
@@ -77,7 +78,7 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
         }
     }
     if args.json {
-        let passes: Vec<serde_json::Value> = results.iter().map(|r| serde_json::json!({ "method": r.method, "channels": r.channels, "segments": r.segments, "modes": r.modes, "corner_ratios": r.corner_ratios })).collect();
+        let passes: Vec<serde_json::Value> = results.iter().map(|r| serde_json::json!({ "method": r.method, "channels": r.channels, "segments": r.segments, "modes": r.modes, "corner_ratios": r.corner_ratios, "residual_dispersion": r.residual_dispersion })).collect();
         // The headline: the road-model fit where it ran (the most accurate), else plain ACS-SSI.
         let best = results
             .iter()
@@ -121,6 +122,17 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
                 fmt(&c.spring),
                 fmt(&c.damper),
                 fmt(&c.tire)
+            )?;
+        }
+        if let Some(d) = r.residual_dispersion {
+            writeln!(
+                out,
+                "residual dispersion {d:.2} (about 1 when the model explains the spectra{})",
+                if d > MISFIT_DISPERSION {
+                    "; here it does not — check --speed-kmh, --preset and the channels"
+                } else {
+                    ""
+                }
             )?;
         }
         writeln!(

@@ -128,6 +128,8 @@ pub struct Identification {
     pub bands: Vec<Band>,
     /// The road-model fit's corner parameters as ratios to the nominal car.
     pub corner_ratios: Option<CornerRatios>,
+    /// The road-model fit's [`road_model::RoadModelFit::residual_dispersion`].
+    pub residual_dispersion: Option<f64>,
 }
 
 /// A band to run on the record's correlations: SSI settings, band of interest.
@@ -469,6 +471,7 @@ fn model_pass(
         modes,
         bands: Vec::new(),
         corner_ratios: Some(fit.ratios),
+        residual_dispersion: Some(fit.residual_dispersion),
     })
 }
 
@@ -626,6 +629,7 @@ fn run_pass(
         modes,
         bands,
         corner_ratios: None,
+        residual_dispersion: None,
     })
 }
 

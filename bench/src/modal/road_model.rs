@@ -39,6 +39,11 @@ const REPLICATE_ITERATIONS: usize = 20;
 const START_CORNER_HZ: f64 = 30.0;
 const START_NOISE: f64 = 0.01;
 
+/// A [`RoadModelFit::residual_dispersion`] above which the model does not explain the spectra
+/// (chosen: fits of the right car at the right speed read 0.92–1.17 on 24 records of 120 s,
+/// both channel sets; a wrong speed reads 8–27).
+pub const MISFIT_DISPERSION: f64 = 1.5;
+
 /// Fitted corner parameters as ratios to the nominal car, FL, FR, RL, RR.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CornerRatios {
@@ -59,6 +64,12 @@ pub struct RoadModelFit {
     /// Per mode of the fitted car: standard errors of frequency and damping ratio from the
     /// information the spectra hold (the inverse Fisher information of the Welch estimate).
     pub model_spread: Vec<(ModeLabel, f64, f64)>,
+    /// How well the fitted model explains the spectra: the variance over the bins of the
+    /// standardised residual tr(S⁻¹Ŝ)/l, over the variance Gaussian spectra of the model would
+    /// give it (1 / (l·K), K the windows less their overlap). About 1 when the model explains the
+    /// estimate; well above 1 when it cannot — a wrong speed or car, a road not of two
+    /// independent tracks.
+    pub residual_dispersion: f64,
 }
 
 /// What each channel measures: body-point motion (z, pitch, roll weights) and whether it is an
@@ -414,9 +425,27 @@ pub fn fit(
     if !p.iter().all(|v| v.is_finite()) {
         return Err(ModalError::Numerical("the road-model fit diverged".into()));
     }
+    if problem.car(&p).try_modes().is_none() {
+        let ratios = |offset: usize| {
+            (0..4)
+                .map(|i| format!("{:.2}", p[offset + i].exp()))
+                .collect::<Vec<_>>()
+                .join(" ")
+        };
+        return Err(ModalError::Numerical(format!(
+            "the road-model fit reached a car with an over-damped mode (spring {}, damper {}, \
+             tire {} of nominal, FL FR RL RR): the model does not explain these spectra — check \
+             --speed-kmh, --preset and the channels",
+            ratios(0),
+            ratios(4),
+            ratios(8)
+        )));
+    }
     let model_spread = information
         .map(|fisher| model_spread(&problem, &p, &(fisher * spectra.information_per_bin())))
         .unwrap_or_default();
+    let residual_dispersion = evaluate(&problem, &measured, &p)
+        .map_or(f64::NAN, |e| dispersion(&e, &measured, l, spectra));
     let groups = spectra.filled_groups();
     let replicates = if groups >= 3 {
         (0..groups)
@@ -440,7 +469,23 @@ pub fn fit(
         replicates,
         variance_factor: spectra.jackknife_variance_factor(),
         model_spread,
+        residual_dispersion,
     })
+}
+
+/// [`RoadModelFit::residual_dispersion`] of the model evaluated in `e`.
+fn dispersion(e: &Evaluation, measured: &[C], l: usize, spectra: &Spectra) -> f64 {
+    let residuals: Vec<f64> = e
+        .inverses
+        .iter()
+        .zip(measured.chunks(l * l))
+        .map(|(inv, m)| (inv * DMatrix::from_row_slice(l, l, m)).trace().re / l as f64)
+        .collect();
+    let n = residuals.len() as f64;
+    let mean = residuals.iter().sum::<f64>() / n;
+    let variance = residuals.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n;
+    let windows = spectra.windows as f64 / spectra.jackknife_variance_factor();
+    variance * l as f64 * windows
 }
 
 /// Standard errors of the fitted car's modal frequencies and damping ratios from the
@@ -456,13 +501,15 @@ fn model_spread(
     let Ok(covariance) = information.clone().pseudo_inverse(1e-12 * scale) else {
         return Vec::new();
     };
-    let base = problem.car(p).modes();
+    let Some(base) = problem.car(p).try_modes() else {
+        return Vec::new();
+    };
     let h = 1e-5;
-    let shifted: Vec<Vec<Mode>> = (0..12)
+    let shifted: Vec<Option<Vec<Mode>>> = (0..12)
         .map(|i| {
             let mut q = p.to_vec();
             q[i] += h;
-            problem.car(&q).modes()
+            problem.car(&q).try_modes()
         })
         .collect();
     base.iter()
@@ -470,7 +517,7 @@ fn model_spread(
             let mut gf = nalgebra::DVector::zeros(12);
             let mut gz = nalgebra::DVector::zeros(12);
             for (i, modes) in shifted.iter().enumerate() {
-                let r = modes.iter().find(|r| r.label == m.label)?;
+                let r = modes.as_ref()?.iter().find(|r| r.label == m.label)?;
                 gf[i] = (r.frequency_hz - m.frequency_hz) / h;
                 gz[i] = (r.damping_ratio - m.damping_ratio) / h;
             }
@@ -489,7 +536,12 @@ fn model_spread(
 /// bounce over 20 camera-channel seeds), and no estimate from these spectra can do better than
 /// their information allows.
 pub fn modes_with_spread(fit: &RoadModelFit) -> Vec<(Mode, f64, f64, usize, f64)> {
-    let replicate_modes: Vec<Vec<Mode>> = fit.replicates.iter().map(|c| c.modes()).collect();
+    // Replicates that wandered to an over-damped car hold no mode.
+    let replicate_modes: Vec<Vec<Mode>> = fit
+        .replicates
+        .iter()
+        .map(|c| c.try_modes().unwrap_or_default())
+        .collect();
     fit.car
         .modes()
         .into_iter()
