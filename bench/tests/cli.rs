@@ -1017,8 +1017,8 @@ fn road_model_fit_finds_a_weak_spring_and_the_faulted_modes() {
         );
     }
     // Told the wrong speed (the rear delay 10–25 % off), the fit cannot explain the spectra:
-    // the text says so, or the fit ends on a car no road-driven record could come from and
-    // the command fails with a reason — never a panic, never a quiet answer.
+    // the dispersion says so, or the fit ends on a car no road-driven record could come from
+    // and the command fails with a reason — never a panic.
     let csv_arg = csv.to_str().unwrap();
     let wrong = |channels: &str, kmh: &str| {
         bumpstop(&[
@@ -1032,24 +1032,27 @@ fn road_model_fit_finds_a_weak_spring_and_the_faulted_modes() {
             "--no-plots",
         ])
     };
-    let o = wrong("acc_FL,acc_FR,acc_RL,acc_RR", "25");
-    let text = stdout(&o);
-    let line = text
-        .lines()
-        .find(|l| l.starts_with("residual dispersion"))
-        .unwrap_or_else(|| panic!("no dispersion line in {text}"));
-    let value: f64 = line.split_whitespace().nth(2).unwrap().parse().unwrap();
-    assert!(value > 1.5, "{line}");
-    assert!(
-        line.contains("here it does not — check --speed-kmh"),
-        "{line}"
-    );
+    let dispersion_of = |o: &Output| {
+        let text = stdout(o);
+        let line = text
+            .lines()
+            .find(|l| l.starts_with("residual dispersion"))
+            .unwrap_or_else(|| panic!("no dispersion line in {text}"))
+            .to_owned();
+        line.split_whitespace()
+            .nth(2)
+            .unwrap()
+            .parse::<f64>()
+            .unwrap()
+    };
+    let value = dispersion_of(&wrong("acc_FL,acc_FR,acc_RL,acc_RR", "25"));
+    assert!(value > 5.0, "dispersion {value} at the wrong speed");
     let o = wrong("z,pitch,roll", "18");
-    let err = String::from_utf8_lossy(&o.stderr);
     if o.status.success() {
-        let text = stdout(&o);
-        assert!(text.contains("here it does not"), "{text}");
+        let value = dispersion_of(&o);
+        assert!(value > 5.0, "dispersion {value} at the wrong speed");
     } else {
+        let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{err}");
         assert!(!err.contains("panicked"), "{err}");
         assert!(err.contains("check --speed-kmh"), "{err}");

@@ -9,7 +9,6 @@ use crate::cli::IdentifyArgs;
 use crate::modal::identify::{IdentifyConfig, Method, identify_correlations};
 use crate::modal::labels::Projection;
 use crate::modal::road::RoadKinematics;
-use crate::modal::road_model::MISFIT_DISPERSION;
 use crate::modal::ssi::SsiParams;
 
 pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
@@ -127,12 +126,9 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
         if let Some(d) = r.residual_dispersion {
             writeln!(
                 out,
-                "residual dispersion {d:.2} (about 1 when the model explains the spectra{})",
-                if d > MISFIT_DISPERSION {
-                    "; here it does not — check --speed-kmh, --preset and the channels"
-                } else {
-                    ""
-                }
+                "residual dispersion {d:.2} (1 when the model explains the spectra within their \
+                 scatter; a wrong speed or car, or measurement errors other than white noise, \
+                 raise it)"
             )?;
         }
         writeln!(

@@ -39,11 +39,6 @@ const REPLICATE_ITERATIONS: usize = 20;
 const START_CORNER_HZ: f64 = 30.0;
 const START_NOISE: f64 = 0.01;
 
-/// A [`RoadModelFit::residual_dispersion`] above which the model does not explain the spectra
-/// (chosen: fits of the right car at the right speed read 0.92–1.17 on 24 records of 120 s,
-/// both channel sets; a wrong speed reads 8–27).
-pub const MISFIT_DISPERSION: f64 = 1.5;
-
 /// Fitted corner parameters as ratios to the nominal car, FL, FR, RL, RR.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CornerRatios {
@@ -67,8 +62,10 @@ pub struct RoadModelFit {
     /// How well the fitted model explains the spectra: the variance over the bins of the
     /// standardised residual tr(S⁻¹Ŝ)/l, over the variance Gaussian spectra of the model would
     /// give it (1 / (l·K), K the windows less their overlap). About 1 when the model explains the
-    /// estimate; well above 1 when it cannot — a wrong speed or car, a road not of two
-    /// independent tracks.
+    /// estimate (0.92–1.17 on the reference model's records); above when it cannot — a wrong
+    /// speed or car (7–27 measured), a road not of two independent tracks, or measurement
+    /// errors that are not white noise (the monitor's `vision` displacement: 17, with the modes
+    /// still within 1 %). A figure to read, not a verdict.
     pub residual_dispersion: f64,
 }
 
