@@ -11,8 +11,8 @@
 //! measured spectra by Whittle's likelihood, Σ_ω ln det S + tr(S⁻¹Ŝ) (Fisher scoring with
 //! Levenberg–Marquardt damping), S read as the Welch estimate reads it
 //! ([`Spectra::expected`]: the window's mean over neighbouring bins, which the delay turns into
-//! power where the model at one frequency would hold only noise). The modes are those of the fitted model; the corner parameters
-//! as ratios to nominal are what a fault verdict needs.
+//! power where the model at one frequency would hold only noise). The modes are those of the
+//! fitted model; the corner parameters as ratios to nominal are what a fault verdict needs.
 //!
 //! Parameters are logarithms of ratios to the nominal car, so they stay positive and the first
 //! guess is the nominal car (a monitor knows the car it watches; the fault is what it looks for).
