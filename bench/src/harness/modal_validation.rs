@@ -122,8 +122,8 @@ pub struct ModeSummary {
     pub max_frequency_error: f64,
     pub mean_damping_error: f64,
     pub min_mac: f64,
-    /// Share of seeds whose 95 % interval (estimate ± t·jackknife standard error, t of Student
-    /// with replicates − 1 degrees of freedom) holds the exact frequency.
+    /// Share of seeds whose 95 % interval (estimate ±
+    /// [`crate::modal::identify::IdentifiedMode::frequency_ci95_hz`]) holds the exact frequency.
     pub coverage: f64,
 }
 

@@ -86,7 +86,8 @@ pub struct IdentifiedMode {
     /// Serialised as its name (`bounce`, `wheel-hop RR`, …).
     pub label: Option<ModeLabel>,
     pub frequency_hz: f64,
-    /// Jackknife standard error over segment groups (0 when not computed).
+    /// Standard error: the jackknife's over segment groups (0 when not computed); for the
+    /// road-model fit the larger of the jackknife's and the spectra's information's.
     pub frequency_std_hz: f64,
     pub damping_ratio: f64,
     pub damping_std: f64,
@@ -98,7 +99,8 @@ pub struct IdentifiedMode {
     /// Jackknife replicates that found the mode.
     pub replicates: usize,
     /// Half-width of the 95 % interval of the frequency: Student's t with replicates − 1
-    /// degrees of freedom times the jackknife standard error (NaN without replicates).
+    /// degrees of freedom times the jackknife standard error (NaN without replicates); for the
+    /// road-model fit at least 1.96 times the information's standard error.
     pub frequency_ci95_hz: f64,
     pub shape: Vec<ShapeComponent>,
     /// For rigid-body channels: the shape on the body corners FL, FR, RL, RR.

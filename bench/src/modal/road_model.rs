@@ -219,11 +219,13 @@ fn inverses(s: &[C], l: usize) -> Option<(Vec<DMatrix<C>>, f64)> {
     Some((out, logdet))
 }
 
-/// The model at `p`: its spectra, their inverses and Whittle's negative log-likelihood
-/// Σ ln det S + tr(S⁻¹Ŝ) (up to constants); `None` where some S is not positive definite.
+/// The model at `p`: its spectra, their inverses, per bin tr(S⁻¹Ŝ) and Whittle's negative
+/// log-likelihood Σ ln det S + tr(S⁻¹Ŝ) (up to constants); `None` where some S is not positive
+/// definite.
 struct Evaluation {
     spectra: Vec<C>,
     inverses: Vec<DMatrix<C>>,
+    traces: Vec<f64>,
     value: f64,
 }
 
@@ -231,7 +233,7 @@ fn evaluate(problem: &Problem, measured: &[C], p: &[f64]) -> Option<Evaluation> 
     let l = problem.channels();
     let spectra = problem.spectra(p);
     let (inverses, logdet) = inverses(&spectra, l)?;
-    let trace: f64 = inverses
+    let traces: Vec<f64> = inverses
         .iter()
         .zip(measured.chunks(l * l))
         .map(|(i, m)| {
@@ -239,11 +241,13 @@ fn evaluate(problem: &Problem, measured: &[C], p: &[f64]) -> Option<Evaluation> 
                 .map(|a| (0..l).map(|b| (i[(a, b)] * m[b * l + a]).re).sum::<f64>())
                 .sum::<f64>()
         })
-        .sum();
+        .collect();
+    let value = logdet + traces.iter().sum::<f64>();
     Some(Evaluation {
         spectra,
         inverses,
-        value: logdet + trace,
+        traces,
+        value,
     })
 }
 
@@ -295,19 +299,29 @@ fn fisher_and_gradient(
     (fisher, grad)
 }
 
-/// Fisher scoring from `start` for at most `iterations`; returns the parameters, the iterations
-/// used and the Fisher information of the last point scored (the fitted point, or the one a
-/// step before where the iterations ran out; `None` if the start is not a valid model).
-fn scoring(
-    problem: &Problem,
-    measured: &[C],
-    start: &[f64],
+/// Where Fisher scoring ended.
+struct Scored {
+    parameters: Vec<f64>,
     iterations: usize,
-) -> (Vec<f64>, usize, Option<DMatrix<f64>>) {
+    /// The Fisher information of the last point scored (the fitted point, or the one a step
+    /// before where the iterations ran out).
+    information: Option<DMatrix<f64>>,
+    /// The model at `parameters`.
+    evaluation: Option<Evaluation>,
+}
+
+/// Fisher scoring from `start` for at most `iterations` (information and evaluation `None` if
+/// the start is not a valid model).
+fn scoring(problem: &Problem, measured: &[C], start: &[f64], iterations: usize) -> Scored {
     let n = problem.parameters();
     let mut p = start.to_vec();
     let Some(mut current) = evaluate(problem, measured, &p) else {
-        return (p, 0, None);
+        return Scored {
+            parameters: p,
+            iterations: 0,
+            information: None,
+            evaluation: None,
+        };
     };
     let mut mu = 1e-3;
     let bound = MAX_RATIO.ln();
@@ -360,7 +374,12 @@ fn scoring(
             break;
         }
     }
-    (p, used, information)
+    Scored {
+        parameters: p,
+        iterations: used,
+        information,
+        evaluation: Some(current),
+    }
 }
 
 /// Fits the model to `spectra`; jackknife replicates leave out one group of windows each.
@@ -418,11 +437,17 @@ pub fn fit(
             .sum::<f64>()
     };
     start[12] = (trace(&measured) / trace(&model).max(1e-300)).ln();
-    let (p, iterations, information) = scoring(&problem, &measured, &start, MAX_ITERATIONS);
+    let Scored {
+        parameters: p,
+        iterations,
+        information,
+        evaluation,
+    } = scoring(&problem, &measured, &start, MAX_ITERATIONS);
     if !p.iter().all(|v| v.is_finite()) {
         return Err(ModalError::Numerical("the road-model fit diverged".into()));
     }
-    if problem.car(&p).try_modes().is_none() {
+    let car = problem.car(&p);
+    let Some(modes) = car.try_modes() else {
         let ratios = |offset: usize| {
             (0..4)
                 .map(|i| format!("{:.2}", p[offset + i].exp()))
@@ -437,18 +462,24 @@ pub fn fit(
             ratios(4),
             ratios(8)
         )));
-    }
+    };
     let model_spread = information
-        .map(|fisher| model_spread(&problem, &p, &(fisher * spectra.information_per_bin())))
+        .map(|fisher| {
+            model_spread(
+                &problem,
+                &p,
+                &modes,
+                &(fisher * spectra.information_per_bin()),
+            )
+        })
         .unwrap_or_default();
-    let residual_dispersion = evaluate(&problem, &measured, &p)
-        .map_or(f64::NAN, |e| dispersion(&e, &measured, l, spectra));
+    let residual_dispersion = evaluation.map_or(f64::NAN, |e| dispersion(&e, l, spectra));
     let groups = spectra.filled_groups();
     let replicates = if groups >= 3 {
         (0..groups)
             .map(|g| {
                 let m = scaled(spectra.estimate(Some(g)), &scale);
-                problem.car(&scoring(&problem, &m, &p, REPLICATE_ITERATIONS).0)
+                problem.car(&scoring(&problem, &m, &p, REPLICATE_ITERATIONS).parameters)
             })
             .collect()
     } else {
@@ -456,7 +487,7 @@ pub fn fit(
     };
     let ratio = |offset: usize| std::array::from_fn(|i| p[offset + i].exp());
     Ok(RoadModelFit {
-        car: problem.car(&p),
+        car,
         ratios: CornerRatios {
             spring: ratio(0),
             damper: ratio(4),
@@ -471,16 +502,11 @@ pub fn fit(
 }
 
 /// [`RoadModelFit::residual_dispersion`] of the model evaluated in `e`.
-fn dispersion(e: &Evaluation, measured: &[C], l: usize, spectra: &Spectra) -> f64 {
-    let residuals: Vec<f64> = e
-        .inverses
-        .iter()
-        .zip(measured.chunks(l * l))
-        .map(|(inv, m)| (inv * DMatrix::from_row_slice(l, l, m)).trace().re / l as f64)
-        .collect();
-    let n = residuals.len() as f64;
-    let mean = residuals.iter().sum::<f64>() / n;
-    let variance = residuals.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n;
+fn dispersion(e: &Evaluation, l: usize, spectra: &Spectra) -> f64 {
+    let residuals = e.traces.iter().map(|t| t / l as f64);
+    let n = e.traces.len() as f64;
+    let mean = residuals.clone().sum::<f64>() / n;
+    let variance = residuals.map(|r| (r - mean).powi(2)).sum::<f64>() / n;
     let windows = spectra.windows as f64 / spectra.jackknife_variance_factor();
     variance * l as f64 * windows
 }
@@ -492,13 +518,11 @@ fn dispersion(e: &Evaluation, measured: &[C], l: usize, spectra: &Spectra) -> f6
 fn model_spread(
     problem: &Problem,
     p: &[f64],
+    base: &[Mode],
     information: &DMatrix<f64>,
 ) -> Vec<(ModeLabel, f64, f64)> {
     let scale = information.diagonal().amax().max(1e-300);
     let Ok(covariance) = information.clone().pseudo_inverse(1e-12 * scale) else {
-        return Vec::new();
-    };
-    let Some(base) = problem.car(p).try_modes() else {
         return Vec::new();
     };
     let h = 1e-5;
