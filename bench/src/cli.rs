@@ -492,7 +492,7 @@ pub struct BenchModalArgs {
     /// spring:RR:0.6): identified frequency and damping changes against the exact ones
     #[arg(long)]
     pub fault: Option<String>,
-    /// Print the figures as JSON
+    /// Print the figures as JSON, each mode with its worst seed and every seed's result
     #[arg(long)]
     pub json: bool,
 }

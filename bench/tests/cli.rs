@@ -460,6 +460,25 @@ fn modal_campaign_reports_plain_and_corrected_for_every_exact_mode() {
     for r in rows.iter().filter(|r| r["method"] == "road-model").take(3) {
         assert_eq!(r["found"], 2, "{r}");
         assert!(r["max_frequency_error"].as_f64().unwrap() < 0.01, "{r}");
+        // Every seed's result is listed, and the worst one is the largest of them.
+        let per_seed = r["per_seed"].as_array().unwrap();
+        let seeds: Vec<u64> = per_seed
+            .iter()
+            .map(|p| p["seed"].as_u64().unwrap())
+            .collect();
+        assert_eq!(seeds, [1, 2], "{r}");
+        let worst = per_seed
+            .iter()
+            .max_by(|a, b| {
+                let e = |p: &&serde_json::Value| p["frequency_error"].as_f64().unwrap().abs();
+                e(a).total_cmp(&e(b))
+            })
+            .unwrap();
+        assert_eq!(r["worst_seed"], worst["seed"], "{r}");
+        assert_eq!(
+            worst["frequency_error"].as_f64().unwrap().abs(),
+            r["max_frequency_error"].as_f64().unwrap()
+        );
     }
     let o = bumpstop(&["bench", "modal", "--seeds", "0"]);
     assert_eq!(o.status.code(), Some(1));

@@ -491,7 +491,7 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
     )?;
     writeln!(
         out,
-        "{:<15} {:<13} {:>9} {:>7} {:>12} {:>9} {:>9} {:>9} {:>12} {:>8}",
+        "{:<15} {:<13} {:>9} {:>7} {:>12} {:>9} {:>9} {:>6} {:>9} {:>12} {:>8}",
         "method",
         "mode",
         "exact Hz",
@@ -499,6 +499,7 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
         "mean f err",
         "f err sd",
         "max |err|",
+        "(seed)",
         "coverage",
         "mean ζ err",
         "min MAC"
@@ -507,12 +508,13 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
         if r.found == 0 {
             writeln!(
                 out,
-                "{:<15} {:<13} {:>9.3} {:>4}/{:<2} {:>12} {:>9} {:>9} {:>9.2} {:>12} {:>8}",
+                "{:<15} {:<13} {:>9.3} {:>4}/{:<2} {:>12} {:>9} {:>9} {:>6} {:>9.2} {:>12} {:>8}",
                 method_name(r.method),
                 r.label,
                 r.exact_frequency_hz,
                 0,
                 r.seeds,
+                "-",
                 "-",
                 "-",
                 "-",
@@ -524,7 +526,7 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
         }
         writeln!(
             out,
-            "{:<15} {:<13} {:>9.3} {:>4}/{:<2} {:>11.2}% {:>8.2}% {:>8.2}% {:>9.2} {:>11.1}% {:>8.3}",
+            "{:<15} {:<13} {:>9.3} {:>4}/{:<2} {:>11.2}% {:>8.2}% {:>8.2}% {:>6} {:>9.2} {:>11.1}% {:>8.3}",
             method_name(r.method),
             r.label,
             r.exact_frequency_hz,
@@ -533,6 +535,7 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
             r.mean_frequency_error * 100.0,
             r.frequency_error_sd * 100.0,
             r.max_frequency_error * 100.0,
+            r.worst_seed.map_or("-".into(), |s| format!("({s})")),
             r.coverage,
             r.mean_damping_error * 100.0,
             r.min_mac

@@ -125,6 +125,23 @@ pub struct ModeSummary {
     /// Share of seeds whose 95 % interval (estimate ±
     /// [`crate::modal::identify::IdentifiedMode::frequency_ci95_hz`]) holds the exact frequency.
     pub coverage: f64,
+    /// The seed of the largest |f/f_exact − 1| (none if no seed found the mode).
+    pub worst_seed: Option<u64>,
+    /// Every seed that found the mode, in seed order: what the figures above summarise.
+    pub per_seed: Vec<SeedResult>,
+}
+
+/// One seed's identification of one exact mode.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SeedResult {
+    pub seed: u64,
+    /// f/f_exact − 1.
+    pub frequency_error: f64,
+    /// ζ/ζ_exact − 1.
+    pub damping_error: f64,
+    pub mac: f64,
+    /// Whether the 95 % interval holds the exact frequency.
+    pub covered: bool,
 }
 
 /// Mean and (population) standard deviation; zeros for no values.
@@ -180,7 +197,7 @@ fn identify_seed(
 
 /// Runs the campaign over roads seeded 1 … seeds.
 pub fn run(c: &Campaign) -> Result<Vec<ModeSummary>, ModalError> {
-    let mut rows: Vec<(Method, ModeLabel, f64, f64, f64, bool)> = Vec::new();
+    let mut rows: Vec<(Method, ModeLabel, SeedResult)> = Vec::new();
     let mut exact_modes = Vec::new();
     for seed in 1..=c.seeds {
         let s = seeded(&c.scenario, seed)?;
@@ -196,10 +213,13 @@ pub fn run(c: &Campaign) -> Result<Vec<ModeSummary>, ModalError> {
                 rows.push((
                     result.method,
                     label,
-                    m.frequency_hz / e.frequency_hz - 1.0,
-                    m.damping_ratio / e.damping_ratio - 1.0,
-                    m.mac_to_reference.unwrap_or(0.0),
-                    covered,
+                    SeedResult {
+                        seed,
+                        frequency_error: m.frequency_hz / e.frequency_hz - 1.0,
+                        damping_error: m.damping_ratio / e.damping_ratio - 1.0,
+                        mac: m.mac_to_reference.unwrap_or(0.0),
+                        covered,
+                    },
                 ));
             }
         }
@@ -208,12 +228,16 @@ pub fn run(c: &Campaign) -> Result<Vec<ModeSummary>, ModalError> {
     let mut out = Vec::new();
     for method in Method::ALL {
         for e in &exact_modes {
-            let r: Vec<_> = rows
+            let r: Vec<&SeedResult> = rows
                 .iter()
                 .filter(|r| r.0 == method && r.1 == e.label)
+                .map(|r| &r.2)
                 .collect();
             let n = r.len().max(1) as f64;
-            let (mean, sd) = mean_and_sd(r.iter().map(|r| r.2));
+            let (mean, sd) = mean_and_sd(r.iter().map(|r| r.frequency_error));
+            let worst = r
+                .iter()
+                .max_by(|a, b| a.frequency_error.abs().total_cmp(&b.frequency_error.abs()));
             out.push(ModeSummary {
                 method,
                 label: e.label.name(),
@@ -223,10 +247,12 @@ pub fn run(c: &Campaign) -> Result<Vec<ModeSummary>, ModalError> {
                 seeds: c.seeds,
                 mean_frequency_error: mean,
                 frequency_error_sd: sd,
-                max_frequency_error: r.iter().map(|r| r.2.abs()).fold(0.0, f64::max),
-                mean_damping_error: r.iter().map(|r| r.3).sum::<f64>() / n,
-                min_mac: r.iter().map(|r| r.4).fold(1.0, f64::min),
-                coverage: r.iter().filter(|r| r.5).count() as f64 / c.seeds as f64,
+                max_frequency_error: worst.map_or(0.0, |w| w.frequency_error.abs()),
+                mean_damping_error: r.iter().map(|r| r.damping_error).sum::<f64>() / n,
+                min_mac: r.iter().map(|r| r.mac).fold(1.0, f64::min),
+                coverage: r.iter().filter(|r| r.covered).count() as f64 / c.seeds as f64,
+                worst_seed: worst.map(|w| w.seed),
+                per_seed: r.into_iter().cloned().collect(),
             });
         }
     }
