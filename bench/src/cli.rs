@@ -318,6 +318,11 @@ pub struct IdentifyArgs {
     /// --preset's car and wheelbase)
     #[arg(long)]
     pub speed_kmh: Option<f64>,
+    /// Road-model fit: hold the rear wheels' delay at wheelbase/speed instead of fitting it
+    /// (within ±10 % of it; the fit prints the delay and the speed it implies). Only for a speed
+    /// known to better than 0.05 %: 0.1 % off moves pitch by 1 % on corner accelerations
+    #[arg(long, requires = "speed_kmh")]
+    pub fixed_delay: bool,
     /// ACS segment length, seconds
     #[arg(long, default_value_t = 10.0)]
     pub segment_s: f64,
@@ -492,6 +497,10 @@ pub struct BenchModalArgs {
     /// spring:RR:0.6): identified frequency and damping changes against the exact ones
     #[arg(long)]
     pub fault: Option<String>,
+    /// Hold the rear delay at wheelbase/speed instead of fitting it (as `identify
+    /// --fixed-delay`)
+    #[arg(long)]
+    pub fixed_delay: bool,
     /// Print the figures as JSON, each mode with its worst seed and every seed's result
     #[arg(long)]
     pub json: bool,

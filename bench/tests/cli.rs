@@ -1035,7 +1035,8 @@ fn road_model_fit_finds_a_weak_spring_and_the_faulted_modes() {
             "{label}: {found} vs {truth}"
         );
     }
-    // Told the wrong speed (the rear delay 10–25 % off), the fit cannot explain the spectra:
+    // Told the wrong speed (the rear delay 10–25 % off) and held to it, the fit cannot explain
+    // the spectra:
     // the dispersion says so, or the fit ends on a car no road-driven record could come from
     // and the command fails with a reason — never a panic.
     let csv_arg = csv.to_str().unwrap();
@@ -1048,6 +1049,7 @@ fn road_model_fit_finds_a_weak_spring_and_the_faulted_modes() {
             channels,
             "--speed-kmh",
             kmh,
+            "--fixed-delay",
             "--no-plots",
         ])
     };
@@ -1076,4 +1078,96 @@ fn road_model_fit_finds_a_weak_spring_and_the_faulted_modes() {
         assert!(!err.contains("panicked"), "{err}");
         assert!(err.contains("check --speed-kmh"), "{err}");
     }
+}
+
+#[test]
+fn a_fitted_delay_takes_a_rough_speed_to_the_right_modes_and_the_true_speed() {
+    // A healthy car at 20 km/h, told 19 or 21 km/h (the rear delay 5 % off): the fit finds the
+    // delay, the speed it implies is 20 km/h and the body modes are the exact ones. Held at
+    // the delay of a speed 1 % off, the fit bends the car instead.
+    let dir = scratch("fit-delay");
+    let scenario = scenario_file(
+        &dir,
+        "healthy.toml",
+        "speed_kmh = 20.0\nduration_s = 120.0\n[road]\nclass = \"B\"\nseed = 3\n",
+    );
+    let csv = dir.join("healthy.csv");
+    simulate_linear(scenario.to_str().unwrap(), &csv);
+    let exact: serde_json::Value =
+        serde_json::from_str(&stdout(&bumpstop(&["modes", "--json"]))).unwrap();
+    let frequency = |modes: &serde_json::Value, label: &str| {
+        modes
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|m| m["label"] == label)
+            .unwrap_or_else(|| panic!("{label} in {modes}"))["frequency_hz"]
+            .as_f64()
+            .unwrap()
+    };
+    for told in ["19", "21"] {
+        let v: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
+            "identify",
+            "--input",
+            csv.to_str().unwrap(),
+            "--channels",
+            "acc_FL,acc_FR,acc_RL,acc_RR",
+            "--speed-kmh",
+            told,
+            "--no-plots",
+            "--json",
+        ])))
+        .unwrap();
+        let pass = v["passes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["method"] == "road-model")
+            .expect("a road-model pass");
+        let delay = &pass["fitted_delay"];
+        let speed_kmh = delay["speed_mps"].as_f64().unwrap() * 3.6;
+        let std_kmh = delay["speed_std_mps"].as_f64().unwrap() * 3.6;
+        assert!((speed_kmh - 20.0).abs() < 0.04, "told {told}: {delay}");
+        assert!(std_kmh > 0.0 && std_kmh < 0.04, "told {told}: {delay}");
+        assert!(
+            (delay["given_s"].as_f64().unwrap() * told.parse::<f64>().unwrap() / 3.6 - 2.46).abs()
+                < 1e-9,
+            "{delay}"
+        );
+        for label in ["bounce", "pitch", "roll"] {
+            let (found, truth) = (
+                frequency(&pass["modes"], label),
+                frequency(&exact["modes"], label),
+            );
+            assert!(
+                (found / truth - 1.0).abs() < 0.005,
+                "told {told}, {label}: {found} vs {truth}"
+            );
+        }
+    }
+    let held: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
+        "identify",
+        "--input",
+        csv.to_str().unwrap(),
+        "--channels",
+        "acc_FL,acc_FR,acc_RL,acc_RR",
+        "--speed-kmh",
+        "20.2",
+        "--fixed-delay",
+        "--no-plots",
+        "--json",
+    ])))
+    .unwrap();
+    assert!(held["passes"][2]["fitted_delay"].is_null(), "{held}");
+    let pitch = frequency(&held["modes"], "pitch") / frequency(&exact["modes"], "pitch") - 1.0;
+    assert!(pitch > 0.05, "pitch {pitch} with the delay held 1 % off");
+    // Holding the delay needs a speed.
+    let o = bumpstop(&[
+        "identify",
+        "--input",
+        csv.to_str().unwrap(),
+        "--fixed-delay",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--speed-kmh"));
 }

@@ -461,6 +461,7 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
         seeds: args.seeds,
         noise_fraction: args.noise,
         channels: channels.clone(),
+        fit_delay: !args.fixed_delay,
         source: match args.source {
             crate::cli::SourceArg::Reference => crate::harness::modal_validation::Source::Reference,
             crate::cli::SourceArg::Mujoco => crate::harness::modal_validation::Source::Mujoco,
@@ -618,6 +619,7 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
         &projection.car,
         projection.camera_x_m,
         model_cfg.road.expect("set above"),
+        model_cfg.fit_delay,
     )?;
     let model_s = t.elapsed().as_secs_f64();
     // Memory: an hour (the 600 s record six times) streamed from CSV through the correlation
@@ -861,13 +863,18 @@ pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
 /// What a campaign ran on: seeds, source, length, speed, noise, channels.
 fn campaign_line(args: &crate::cli::BenchModalArgs, channels: &[String]) -> String {
     format!(
-        "{} class-B roads ({:?} records), {} s at {} km/h, {} % noise, channels {}",
+        "{} class-B roads ({:?} records), {} s at {} km/h, {} % noise, channels {}{}",
         args.seeds,
         args.source,
         args.duration_s,
         args.speed_kmh,
         args.noise * 100.0,
-        channels.join(", ")
+        channels.join(", "),
+        if args.fixed_delay {
+            ", rear delay held at wheelbase/speed"
+        } else {
+            ""
+        }
     )
 }
 

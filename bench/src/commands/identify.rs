@@ -29,6 +29,7 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
         },
         segment_s: args.segment_s,
         road,
+        fit_delay: !args.fixed_delay,
         ..IdentifyConfig::default()
     };
     let car = FullCar::new(&vehicle, &[]);
@@ -77,7 +78,7 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
         }
     }
     if args.json {
-        let passes: Vec<serde_json::Value> = results.iter().map(|r| serde_json::json!({ "method": r.method, "channels": r.channels, "segments": r.segments, "modes": r.modes, "corner_ratios": r.corner_ratios, "residual_dispersion": r.residual_dispersion })).collect();
+        let passes: Vec<serde_json::Value> = results.iter().map(|r| serde_json::json!({ "method": r.method, "channels": r.channels, "segments": r.segments, "modes": r.modes, "corner_ratios": r.corner_ratios, "residual_dispersion": r.residual_dispersion, "fitted_delay": r.fitted_delay })).collect();
         // The headline: the road-model fit where it ran (the most accurate), else plain ACS-SSI.
         let best = results
             .iter()
@@ -121,6 +122,19 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
                 fmt(&c.spring),
                 fmt(&c.damper),
                 fmt(&c.tire)
+            )?;
+        }
+        if let Some(d) = &r.fitted_delay {
+            writeln!(
+                out,
+                "rear delay {:.5} s ± {:.5} (given {:.5} s): wheelbase / delay = {:.3} ± {:.3} \
+                 km/h (given {})",
+                d.delay_s,
+                d.std_s,
+                d.given_s,
+                d.speed_mps * 3.6,
+                d.speed_std_mps * 3.6,
+                args.speed_kmh.unwrap_or(f64::NAN)
             )?;
         }
         if let Some(d) = r.residual_dispersion {

@@ -33,6 +33,8 @@ pub struct Campaign {
     pub noise_fraction: f64,
     pub channels: Vec<String>,
     pub source: Source,
+    /// Fit the rear delay rather than take it from the speed ([`IdentifyConfig::fit_delay`]).
+    pub fit_delay: bool,
 }
 
 fn record_of(
@@ -190,6 +192,7 @@ fn identify_seed(
             speed_mps: s.speed_mps,
             wheelbase_m: s.vehicle.wheelbase_m,
         }),
+        fit_delay: c.fit_delay,
         ..IdentifyConfig::default()
     };
     identify(&record, &projection, &labels_from.reference().modes(), &cfg)

@@ -33,6 +33,11 @@ pub struct IdentifyConfig {
     /// Welch window of the road-model fit's spectra, seconds (half-overlapping Hann).
     pub model_segment_s: f64,
     pub model_band_hz: (f64, f64),
+    /// Fit the rear wheels' delay too (within ±10 % of wheelbase/speed) rather than take it
+    /// from the speed. On by default: held at wheelbase/speed, the fit is only as good as the
+    /// speed — on corner accelerations a speed 0.1 % off moves pitch by 1 %, 1 % off by 18 %
+    /// (20 seeds) — while the spectra pin the delay to 0.004 % (corners) or 0.13 % (camera).
+    pub fit_delay: bool,
 }
 
 impl Default for IdentifyConfig {
@@ -46,6 +51,7 @@ impl Default for IdentifyConfig {
             road: None,
             model_segment_s: 40.0,
             model_band_hz: (0.5, 20.0),
+            fit_delay: true,
         }
     }
 }
@@ -132,6 +138,8 @@ pub struct Identification {
     pub corner_ratios: Option<CornerRatios>,
     /// The road-model fit's [`road_model::RoadModelFit::residual_dispersion`].
     pub residual_dispersion: Option<f64>,
+    /// The road-model fit's rear delay, when fitted ([`IdentifyConfig::fit_delay`]).
+    pub fitted_delay: Option<road_model::FittedDelay>,
 }
 
 /// A band to run on the record's correlations: SSI settings, band of interest.
@@ -412,7 +420,14 @@ pub fn identify_correlations(
         // channels get the two SSI passes only.
         let known = input.roles().iter().all(|r| *r != ChannelRole::Other);
         if let Some(spectra) = input.spectra.as_ref().filter(|s| s.windows > 0 && known) {
-            out.push(model_pass(input, spectra, projection, exact, road)?);
+            out.push(model_pass(
+                input,
+                spectra,
+                projection,
+                exact,
+                road,
+                cfg.fit_delay,
+            )?);
         }
     }
     Ok(out)
@@ -427,6 +442,7 @@ fn model_pass(
     projection: &Projection,
     exact: &[Mode],
     road: RoadKinematics,
+    fit_delay: bool,
 ) -> Result<Identification, ModalError> {
     let roles = input.roles();
     let fit = road_model::fit(
@@ -435,6 +451,7 @@ fn model_pass(
         &projection.car,
         projection.camera_x_m,
         road,
+        fit_delay,
     )?;
     let modes = road_model::modes_with_spread(&fit)
         .into_iter()
@@ -474,6 +491,7 @@ fn model_pass(
         bands: Vec::new(),
         corner_ratios: Some(fit.ratios),
         residual_dispersion: Some(fit.residual_dispersion),
+        fitted_delay: fit.delay,
     })
 }
 
@@ -632,6 +650,7 @@ fn run_pass(
         bands,
         corner_ratios: None,
         residual_dispersion: None,
+        fitted_delay: None,
     })
 }
 

@@ -2,13 +2,12 @@
 //! dropping lags. The car's masses, inertias and geometry are known (the reference model's);
 //! the spring, damper and tire of every corner are not. The road is two independent ISO 8608
 //! tracks, displacement density ∝ 1/(ω² + a²) with a = 2π·0.011 cycles/m·v (the band's lower
-//! edge), and each rear wheel sees its front wheel's track τ = wheelbase/speed later. The
-//! output spectrum is then S(ω) = s·G(ω)·G(ω)ᴴ/((ω² + a²)·(1 + (ω/ω_c)⁴)) + diag(σ²), G =
+//! edge), and each rear wheel sees its front wheel's track τ later, τ fitted from
+//! wheelbase/speed (or held there). The output spectrum is then S(ω) = s·G(ω)·G(ω)ᴴ/((ω² + a²)·(1 + (ω/ω_c)⁴)) + diag(σ²), G =
 //! (channels ← road inputs of the 7-DOF model) × (inputs ← tracks, with e^{−iωτ} on the rear);
 //! the low-pass ω_c stands for what shortens the road a tire feels (its rigid-wheel envelope,
-//! the profile's sampling). The twelve corner parameters, the input level s, ω_c and the
-//! channels' white noise σ² are fitted to the
-//! measured spectra by Whittle's likelihood, Σ_ω ln det S + tr(S⁻¹Ŝ) (Fisher scoring with
+//! the profile's sampling). The twelve corner parameters, the input level s, ω_c, the
+//! channels' white noise σ² and τ are fitted to the measured spectra by Whittle's likelihood, Σ_ω ln det S + tr(S⁻¹Ŝ) (Fisher scoring with
 //! Levenberg–Marquardt damping), S read as the Welch estimate reads it
 //! ([`Spectra::expected`]: the window's mean over neighbouring bins, which the delay turns into
 //! power where the model at one frequency would hold only noise). The modes are those of the
@@ -16,6 +15,12 @@
 //!
 //! Parameters are logarithms of ratios to the nominal car, so they stay positive and the first
 //! guess is the nominal car (a monitor knows the car it watches; the fault is what it looks for).
+//!
+//! The delay is fitted because the spectra know it far better than a speedometer: held at
+//! wheelbase/speed with the speed 0.1 % off, a corner-acceleration fit moves pitch by 1 %
+//! (1 % off: bounce +4.5 %, pitch +18 %, roll +12 %, 20 seeds), while fitted it lands within
+//! 0.008 % of the true delay from a speed 5 % off (camera channels: 0.25 %), the modes as with
+//! the exact speed.
 
 use bumpstop_models::channels::ChannelRole;
 use bumpstop_models::{FullCar, Mode, ModeLabel};
@@ -31,6 +36,11 @@ type C = Complex<f64>;
 /// Largest change of a corner parameter the fit may reach, as a factor either way (chosen: far
 /// beyond any fault of interest, short of where the model stops meaning anything).
 const MAX_RATIO: f64 = 5.0;
+/// Largest change of the rear delay the fit may reach from wheelbase/speed, as a factor either
+/// way (chosen: a speed known to 10 %, far worse than any speedometer).
+const MAX_DELAY_RATIO: f64 = 1.1;
+/// Steps of the grid over the delay's range the fit starts from (chosen: 1 % apart at ±10 %).
+const DELAY_GRID: usize = 20;
 /// Iteration limits (chosen; the fits of the campaigns converge in about 60 and 10).
 const MAX_ITERATIONS: usize = 80;
 /// Iterations of a jackknife replicate, warm-started from the full fit.
@@ -67,6 +77,20 @@ pub struct RoadModelFit {
     /// errors that are not white noise (the monitor's `vision` displacement: 17, with the modes
     /// still within 1 %). A figure to read, not a verdict.
     pub residual_dispersion: f64,
+    /// The rear wheels' delay, when fitted rather than taken from the speed.
+    pub delay: Option<FittedDelay>,
+}
+
+/// The rear wheels' delay behind the front ones, fitted to the spectra, and the speed it
+/// implies with the preset's wheelbase (standard errors from the spectra's information).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FittedDelay {
+    /// Wheelbase / the speed given, where the fit started.
+    pub given_s: f64,
+    pub delay_s: f64,
+    pub std_s: f64,
+    pub speed_mps: f64,
+    pub speed_std_mps: f64,
 }
 
 /// What each channel measures: body-point motion (z, pitch, roll weights) and whether it is an
@@ -117,7 +141,10 @@ struct Problem<'a> {
     /// [`Spectra::model_frequencies_hz`] and read through [`Spectra::expected`].
     estimate: &'a Spectra,
     model_frequencies_hz: Vec<f64>,
+    /// The rear wheels' delay the speed gives, wheelbase/speed.
     tau_s: f64,
+    /// Whether the delay is fitted too (from `tau_s`, within a factor [`MAX_DELAY_RATIO`]).
+    fit_delay: bool,
     road_corner: f64,
 }
 
@@ -127,7 +154,16 @@ impl Problem<'_> {
     }
 
     fn parameters(&self) -> usize {
-        14 + self.channels()
+        14 + self.channels() + usize::from(self.fit_delay)
+    }
+
+    /// Index of the fitted delay's logarithm, if it is fitted.
+    fn delay_index(&self) -> Option<usize> {
+        self.fit_delay.then(|| 14 + self.channels())
+    }
+
+    fn delay_s(&self, p: &[f64]) -> f64 {
+        self.delay_index().map_or(self.tau_s, |i| p[i].exp())
     }
 
     fn car(&self, p: &[f64]) -> FullCar {
@@ -157,13 +193,14 @@ impl Problem<'_> {
         );
         let l = self.channels();
         let level = p[12].exp();
+        let tau_s = self.delay_s(p);
         let mut out = Vec::with_capacity(self.model_frequencies_hz.len() * l * l);
         for &f in &self.model_frequencies_hz {
             let w = 2.0 * std::f64::consts::PI * f;
             let dynamic = SMatrix::<C, 7, 7>::from_fn(|r, q| {
                 C::new(k[(r, q)] - w * w * m[(r, q)], w * c[(r, q)])
             });
-            let delay = C::from_polar(1.0, -w * self.tau_s);
+            let delay = C::from_polar(1.0, -w * tau_s);
             // Road inputs FL, FR, RL, RR from the left and right tracks.
             let tracks = SMatrix::<C, 4, 2>::from_fn(|i, t| {
                 let side = if i % 2 == 0 { 0 } else { 1 };
@@ -325,6 +362,7 @@ fn scoring(problem: &Problem, measured: &[C], start: &[f64], iterations: usize) 
     };
     let mut mu = 1e-3;
     let bound = MAX_RATIO.ln();
+    let delay_bound = MAX_DELAY_RATIO.ln();
     let mut used = 0;
     let mut information = None;
     for it in 0..iterations {
@@ -349,7 +387,14 @@ fn scoring(problem: &Problem, measured: &[C], start: &[f64], iterations: usize) 
                 .enumerate()
                 .map(|(i, (v, d))| {
                     let t = v + d;
-                    if i < 12 { t.clamp(-bound, bound) } else { t }
+                    if i < 12 {
+                        t.clamp(-bound, bound)
+                    } else if Some(i) == problem.delay_index() {
+                        let given = problem.tau_s.ln();
+                        t.clamp(given - delay_bound, given + delay_bound)
+                    } else {
+                        t
+                    }
                 })
                 .collect();
             let Some(trial_eval) =
@@ -389,6 +434,7 @@ pub fn fit(
     nominal: &FullCar,
     camera_x_m: f64,
     road: RoadKinematics,
+    fit_delay: bool,
 ) -> Result<RoadModelFit, ModalError> {
     let l = roles.len();
     if spectra.windows == 0 || spectra.channels != l {
@@ -421,6 +467,7 @@ pub fn fit(
         estimate: spectra,
         model_frequencies_hz: spectra.model_frequencies_hz(),
         tau_s: road.delay_s(),
+        fit_delay,
         road_corner: 2.0
             * std::f64::consts::PI
             * bumpstop_models::road::BAND_CYCLES_PER_M.0
@@ -429,7 +476,12 @@ pub fn fit(
     // First guess: the nominal car, the input level matching the measured power.
     let mut start = vec![0.0; problem.parameters()];
     start[13] = (2.0 * std::f64::consts::PI * START_CORNER_HZ).ln();
-    start[14..].iter_mut().for_each(|v| *v = START_NOISE.ln());
+    start[14..14 + l]
+        .iter_mut()
+        .for_each(|v| *v = START_NOISE.ln());
+    if let Some(i) = problem.delay_index() {
+        start[i] = problem.tau_s.ln();
+    }
     let model = problem.spectra(&start);
     let trace = |s: &[C]| {
         (0..bins)
@@ -437,6 +489,22 @@ pub fn fit(
             .sum::<f64>()
     };
     start[12] = (trace(&measured) / trace(&model).max(1e-300)).ln();
+    if let Some(i) = problem.delay_index() {
+        // The likelihood is not convex in the delay (started 5 % off, a corner-acceleration
+        // fit locked onto a car 14 % soft): start from the best of a grid over the range.
+        let given = problem.tau_s.ln();
+        let bound = MAX_DELAY_RATIO.ln();
+        let value = |v: f64| {
+            let mut q = start.clone();
+            q[i] = v;
+            evaluate(&problem, &measured, &q).map_or(f64::INFINITY, |e| e.value)
+        };
+        start[i] = (0..=DELAY_GRID)
+            .map(|k| given - bound + 2.0 * bound * k as f64 / DELAY_GRID as f64)
+            .map(|v| (v, value(v)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map_or(given, |(v, _)| v);
+    }
     let Scored {
         parameters: p,
         iterations,
@@ -464,6 +532,7 @@ pub fn fit(
         )));
     };
     let model_spread = information
+        .as_ref()
         .map(|fisher| {
             model_spread(
                 &problem,
@@ -474,6 +543,28 @@ pub fn fit(
         })
         .unwrap_or_default();
     let residual_dispersion = evaluation.map_or(f64::NAN, |e| dispersion(&e, l, spectra));
+    let delay = problem.delay_index().map(|i| {
+        let delay_s = p[i].exp();
+        // The information's standard error, as for the modes (the pseudo-inverse of the Welch
+        // estimate's Fisher information); the delay is fitted as its logarithm.
+        let std_s = information
+            .as_ref()
+            .and_then(|fisher| {
+                let fisher = fisher * spectra.information_per_bin();
+                let scale = fisher.diagonal().amax().max(1e-300);
+                fisher.pseudo_inverse(1e-12 * scale).ok()
+            })
+            .map_or(f64::NAN, |covariance| {
+                delay_s * covariance[(i, i)].max(0.0).sqrt()
+            });
+        FittedDelay {
+            given_s: problem.tau_s,
+            delay_s,
+            std_s,
+            speed_mps: road.wheelbase_m / delay_s,
+            speed_std_mps: road.wheelbase_m / delay_s * std_s / delay_s,
+        }
+    });
     let groups = spectra.filled_groups();
     let replicates = if groups >= 3 {
         (0..groups)
@@ -498,6 +589,7 @@ pub fn fit(
         variance_factor: spectra.jackknife_variance_factor(),
         model_spread,
         residual_dispersion,
+        delay,
     })
 }
 
