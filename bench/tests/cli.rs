@@ -1129,6 +1129,7 @@ fn a_fitted_delay_takes_a_rough_speed_to_the_right_modes_and_the_true_speed() {
         let std_kmh = delay["speed_std_mps"].as_f64().unwrap() * 3.6;
         assert!((speed_kmh - 20.0).abs() < 0.04, "told {told}: {delay}");
         assert!(std_kmh > 0.0 && std_kmh < 0.04, "told {told}: {delay}");
+        assert_eq!(delay["at_limit"], false, "told {told}: {delay}");
         assert!(
             (delay["given_s"].as_f64().unwrap() * told.parse::<f64>().unwrap() / 3.6 - 2.46).abs()
                 < 1e-9,
@@ -1145,6 +1146,20 @@ fn a_fitted_delay_takes_a_rough_speed_to_the_right_modes_and_the_true_speed() {
             );
         }
     }
+    // 10 % off, the true delay lies just beyond the fit's range: the fit says so.
+    let far: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
+        "identify",
+        "--input",
+        csv.to_str().unwrap(),
+        "--channels",
+        "acc_FL,acc_FR,acc_RL,acc_RR",
+        "--speed-kmh",
+        "18",
+        "--no-plots",
+        "--json",
+    ])))
+    .unwrap();
+    assert_eq!(far["passes"][2]["fitted_delay"]["at_limit"], true, "{far}");
     let held: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
         "identify",
         "--input",

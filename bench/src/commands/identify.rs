@@ -136,6 +136,13 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
                 d.speed_std_mps * 3.6,
                 args.speed_kmh.unwrap_or(f64::NAN)
             )?;
+            if d.at_limit {
+                writeln!(
+                    out,
+                    "the delay ended on the edge of its range (±10 % of wheelbase/speed): the \
+                     speed given is that far off, or the model does not fit these spectra"
+                )?;
+            }
         }
         if let Some(d) = r.residual_dispersion {
             writeln!(

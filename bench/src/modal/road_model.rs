@@ -91,6 +91,9 @@ pub struct FittedDelay {
     pub std_s: f64,
     pub speed_mps: f64,
     pub speed_std_mps: f64,
+    /// Whether the delay ended on the edge of its range ([`MAX_DELAY_RATIO`] either way): the
+    /// speed given is that far off, or the model does not fit.
+    pub at_limit: bool,
 }
 
 /// What each channel measures: body-point motion (z, pitch, roll weights) and whether it is an
@@ -563,6 +566,7 @@ pub fn fit(
             std_s,
             speed_mps: road.wheelbase_m / delay_s,
             speed_std_mps: road.wheelbase_m / delay_s * std_s / delay_s,
+            at_limit: (p[i] - problem.tau_s.ln()).abs() >= MAX_DELAY_RATIO.ln() * (1.0 - 1e-9),
         }
     });
     let groups = spectra.filled_groups();
