@@ -284,6 +284,11 @@ fn simulate_linear(scenario: &str, csv: &Path) {
 
 /// `identify --json` on the corner accelerations of `csv`, driven at 20 km/h.
 fn identify_corners(csv: &Path, extra: &[&str]) -> serde_json::Value {
+    identify_corners_told(csv, "20", extra)
+}
+
+/// `identify --json` on the corner accelerations of `csv`, told the speed `kmh`.
+fn identify_corners_told(csv: &Path, kmh: &str, extra: &[&str]) -> serde_json::Value {
     let mut args = vec![
         "identify",
         "--input",
@@ -291,11 +296,33 @@ fn identify_corners(csv: &Path, extra: &[&str]) -> serde_json::Value {
         "--channels",
         "acc_FL,acc_FR,acc_RL,acc_RR",
         "--speed-kmh",
-        "20",
+        kmh,
         "--json",
     ];
     args.extend_from_slice(extra);
     serde_json::from_str(&stdout(&bumpstop(&args))).unwrap()
+}
+
+/// The road-model pass of `identify --json` output.
+fn road_model_pass(v: &serde_json::Value) -> &serde_json::Value {
+    v["passes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["method"] == "road-model")
+        .expect("a road-model pass")
+}
+
+/// The frequency of the mode labelled `label` in a JSON list of modes.
+fn frequency_of(modes: &serde_json::Value, label: &str) -> f64 {
+    modes
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|m| m["label"] == label)
+        .unwrap_or_else(|| panic!("{label} in {modes}"))["frequency_hz"]
+        .as_f64()
+        .unwrap()
 }
 
 #[test]
@@ -991,12 +1018,7 @@ fn road_model_fit_finds_a_weak_spring_and_the_faulted_modes() {
     let csv = dir.join("weak.csv");
     simulate_linear(scenario.to_str().unwrap(), &csv);
     let v = identify_corners(&csv, &["--no-plots"]);
-    let pass = v["passes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|p| p["method"] == "road-model")
-        .expect("a road-model pass");
+    let pass = road_model_pass(&v);
     // The right car at the right speed explains the spectra.
     let dispersion = pass["residual_dispersion"].as_f64().unwrap();
     assert!((0.7..1.3).contains(&dispersion), "dispersion {dispersion}");
@@ -1019,25 +1041,17 @@ fn road_model_fit_finds_a_weak_spring_and_the_faulted_modes() {
     ])))
     .unwrap();
     for label in ["bounce", "pitch", "roll"] {
-        let f = |modes: &serde_json::Value| {
-            modes
-                .as_array()
-                .unwrap()
-                .iter()
-                .find(|m| m["label"] == label)
-                .unwrap_or_else(|| panic!("{label} in {modes}"))["frequency_hz"]
-                .as_f64()
-                .unwrap()
-        };
-        let (found, truth) = (f(&pass["modes"]), f(&exact["modes"]));
+        let (found, truth) = (
+            frequency_of(&pass["modes"], label),
+            frequency_of(&exact["modes"], label),
+        );
         assert!(
             (found / truth - 1.0).abs() < 0.01,
             "{label}: {found} vs {truth}"
         );
     }
     // Told the wrong speed (the rear delay 10–25 % off) and held to it, the fit cannot explain
-    // the spectra:
-    // the dispersion says so, or the fit ends on a car no road-driven record could come from
+    // the spectra: the dispersion says so, or the fit ends on a car no road-driven record could come from
     // and the command fails with a reason — never a panic.
     let csv_arg = csv.to_str().unwrap();
     let wrong = |channels: &str, kmh: &str| {
@@ -1095,35 +1109,9 @@ fn a_fitted_delay_takes_a_rough_speed_to_the_right_modes_and_the_true_speed() {
     simulate_linear(scenario.to_str().unwrap(), &csv);
     let exact: serde_json::Value =
         serde_json::from_str(&stdout(&bumpstop(&["modes", "--json"]))).unwrap();
-    let frequency = |modes: &serde_json::Value, label: &str| {
-        modes
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|m| m["label"] == label)
-            .unwrap_or_else(|| panic!("{label} in {modes}"))["frequency_hz"]
-            .as_f64()
-            .unwrap()
-    };
     for told in ["19", "21"] {
-        let v: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
-            "identify",
-            "--input",
-            csv.to_str().unwrap(),
-            "--channels",
-            "acc_FL,acc_FR,acc_RL,acc_RR",
-            "--speed-kmh",
-            told,
-            "--no-plots",
-            "--json",
-        ])))
-        .unwrap();
-        let pass = v["passes"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|p| p["method"] == "road-model")
-            .expect("a road-model pass");
+        let v = identify_corners_told(&csv, told, &["--no-plots"]);
+        let pass = road_model_pass(&v);
         let delay = &pass["fitted_delay"];
         let speed_kmh = delay["speed_mps"].as_f64().unwrap() * 3.6;
         let std_kmh = delay["speed_std_mps"].as_f64().unwrap() * 3.6;
@@ -1137,8 +1125,8 @@ fn a_fitted_delay_takes_a_rough_speed_to_the_right_modes_and_the_true_speed() {
         );
         for label in ["bounce", "pitch", "roll"] {
             let (found, truth) = (
-                frequency(&pass["modes"], label),
-                frequency(&exact["modes"], label),
+                frequency_of(&pass["modes"], label),
+                frequency_of(&exact["modes"], label),
             );
             assert!(
                 (found / truth - 1.0).abs() < 0.005,
@@ -1147,34 +1135,16 @@ fn a_fitted_delay_takes_a_rough_speed_to_the_right_modes_and_the_true_speed() {
         }
     }
     // 10 % off, the true delay lies just beyond the fit's range: the fit says so.
-    let far: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
-        "identify",
-        "--input",
-        csv.to_str().unwrap(),
-        "--channels",
-        "acc_FL,acc_FR,acc_RL,acc_RR",
-        "--speed-kmh",
-        "18",
-        "--no-plots",
-        "--json",
-    ])))
-    .unwrap();
-    assert_eq!(far["passes"][2]["fitted_delay"]["at_limit"], true, "{far}");
-    let held: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
-        "identify",
-        "--input",
-        csv.to_str().unwrap(),
-        "--channels",
-        "acc_FL,acc_FR,acc_RL,acc_RR",
-        "--speed-kmh",
-        "20.2",
-        "--fixed-delay",
-        "--no-plots",
-        "--json",
-    ])))
-    .unwrap();
-    assert!(held["passes"][2]["fitted_delay"].is_null(), "{held}");
-    let pitch = frequency(&held["modes"], "pitch") / frequency(&exact["modes"], "pitch") - 1.0;
+    let far = identify_corners_told(&csv, "18", &["--no-plots"]);
+    assert_eq!(
+        road_model_pass(&far)["fitted_delay"]["at_limit"],
+        true,
+        "{far}"
+    );
+    let held = identify_corners_told(&csv, "20.2", &["--fixed-delay", "--no-plots"]);
+    assert!(road_model_pass(&held)["fitted_delay"].is_null(), "{held}");
+    let pitch =
+        frequency_of(&held["modes"], "pitch") / frequency_of(&exact["modes"], "pitch") - 1.0;
     assert!(pitch > 0.05, "pitch {pitch} with the delay held 1 % off");
     // Holding the delay needs a speed.
     let o = bumpstop(&[

@@ -148,8 +148,8 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
             writeln!(
                 out,
                 "residual dispersion {d:.2} (1 when the model explains the spectra within their \
-                 scatter; a wrong speed or car, or measurement errors other than white noise, \
-                 raise it)"
+                 scatter; a wrong car, a speed beyond the delay's reach or held wrong, or \
+                 measurement errors other than white noise raise it)"
             )?;
         }
         writeln!(

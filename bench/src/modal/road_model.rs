@@ -73,7 +73,7 @@ pub struct RoadModelFit {
     /// standardised residual tr(S⁻¹Ŝ)/l, over the variance Gaussian spectra of the model would
     /// give it (1 / (l·K), K the windows less their overlap). About 1 when the model explains the
     /// estimate (0.92–1.17 on the reference model's records); above when it cannot — a wrong
-    /// speed or car (7–27 measured), a road not of two independent tracks, or measurement
+    /// car, a speed held 10–25 % off (7–27 measured) or beyond the fitted delay's reach, a road not of two independent tracks, or measurement
     /// errors that are not white noise (the monitor's `vision` displacement: 17, with the modes
     /// still within 1 %). A figure to read, not a verdict.
     pub residual_dispersion: f64,
