@@ -501,6 +501,10 @@ pub struct BenchModalArgs {
     /// --fixed-delay`)
     #[arg(long)]
     pub fixed_delay: bool,
+    /// Tell the identification the speed × (1 + this), as a speedometer's error would (e.g.
+    /// 0.05); the records are driven at --speed-kmh
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub speed_error: f64,
     /// Print the figures as JSON, each mode with its worst seed and every seed's result
     #[arg(long)]
     pub json: bool,

@@ -507,8 +507,55 @@ fn modal_campaign_reports_plain_and_corrected_for_every_exact_mode() {
             r["max_frequency_error"].as_f64().unwrap()
         );
     }
+    // The fitted delay is within 0.1 % of wheelbase/speed in both seeds.
+    assert_eq!(v["delay"]["fitted"], 2, "{}", v["delay"]);
+    assert!(v["delay"]["max_error"].as_f64().unwrap() < 1e-3);
     let o = bumpstop(&["bench", "modal", "--seeds", "0"]);
     assert_eq!(o.status.code(), Some(1));
+}
+
+#[test]
+fn modal_campaign_told_a_wrong_speed_fits_the_delay_or_bends_the_car_when_held() {
+    let campaign = |extra: &[&str]| -> serde_json::Value {
+        let mut args = vec![
+            "bench",
+            "modal",
+            "--seeds",
+            "1",
+            "--duration-s",
+            "60",
+            "--speed-error",
+            "0.05",
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        serde_json::from_str(&stdout(&bumpstop(&args))).unwrap()
+    };
+    let bounce = |v: &serde_json::Value| {
+        v["modes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["method"] == "road-model" && r["label"] == "bounce")
+            .unwrap()["max_frequency_error"]
+            .as_f64()
+            .unwrap()
+    };
+    // Told 21 km/h for a 20 km/h record: the fitted delay is the true one, bounce as exact.
+    let fitted = campaign(&[]);
+    assert!(
+        fitted["delay"]["max_error"].as_f64().unwrap() < 1e-3,
+        "{fitted}"
+    );
+    assert_eq!(fitted["delay"]["at_limit"], 0);
+    assert!(bounce(&fitted) < 0.01, "{fitted}");
+    // Held at the wrong speed's delay, the fit bends the car.
+    let held = campaign(&["--fixed-delay"]);
+    assert!(held["delay"].is_null(), "{held}");
+    assert!(bounce(&held) > 0.02, "{held}");
+    let o = bumpstop(&["bench", "modal", "--speed-error", "0.9"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--speed-error"));
 }
 
 #[test]

@@ -443,6 +443,12 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
     {
         anyhow::bail!("--duration-s and --speed-kmh: expected numbers > 0");
     }
+    if !(args.speed_error.is_finite() && args.speed_error.abs() < 0.5) {
+        anyhow::bail!(
+            "--speed-error: expected a fraction between -0.5 and 0.5, got {}",
+            args.speed_error
+        );
+    }
     if args.seeds == 0 {
         anyhow::bail!("--seeds: expected at least 1");
     }
@@ -462,6 +468,7 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
         noise_fraction: args.noise,
         channels: channels.clone(),
         fit_delay: !args.fixed_delay,
+        speed_error: args.speed_error,
         source: match args.source {
             crate::cli::SourceArg::Reference => crate::harness::modal_validation::Source::Reference,
             crate::cli::SourceArg::Mujoco => crate::harness::modal_validation::Source::Mujoco,
@@ -474,17 +481,20 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
         let fault = bumpstop_models::Fault::parse(text, &campaign.scenario.vehicle)?;
         return modal_fault(args, &campaign, fault, &channels, out);
     }
-    let rows = run(&campaign)?;
+    let summary = run(&campaign)?;
     if args.json {
         writeln!(
             out,
             "{}",
-            serde_json::to_string_pretty(
-                &serde_json::json!({ "channels": channels, "modes": rows })
-            )?
+            serde_json::to_string_pretty(&serde_json::json!({
+                "channels": channels,
+                "modes": summary.modes,
+                "delay": summary.delay
+            }))?
         )?;
         return Ok(());
     }
+    let rows = summary.modes;
     writeln!(
         out,
         "modal identification on {}",
@@ -540,6 +550,22 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
             r.coverage,
             r.mean_damping_error * 100.0,
             r.min_mac
+        )?;
+    }
+    if let Some(d) = summary.delay {
+        writeln!(
+            out,
+            "road-model rear delay (fitted in {}/{} seeds): error {:+.4} % mean, {:.4} % sd, \
+             {:.4} % worst; over its standard error RMS {:.2}, coverage {:.2}; {} on the edge \
+             of its range",
+            d.fitted,
+            args.seeds,
+            d.mean_error * 100.0,
+            d.error_sd * 100.0,
+            d.max_error * 100.0,
+            d.rms_standardised_error,
+            d.coverage,
+            d.at_limit
         )?;
     }
     Ok(())
@@ -863,7 +889,7 @@ pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
 /// What a campaign ran on: seeds, source, length, speed, noise, channels.
 fn campaign_line(args: &crate::cli::BenchModalArgs, channels: &[String]) -> String {
     format!(
-        "{} class-B roads ({:?} records), {} s at {} km/h, {} % noise, channels {}{}",
+        "{} class-B roads ({:?} records), {} s at {} km/h, {} % noise, channels {}{}{}",
         args.seeds,
         args.source,
         args.duration_s,
@@ -874,6 +900,11 @@ fn campaign_line(args: &crate::cli::BenchModalArgs, channels: &[String]) -> Stri
             ", rear delay held at wheelbase/speed"
         } else {
             ""
+        },
+        if args.speed_error != 0.0 {
+            format!(", told the speed {:+} % off", args.speed_error * 100.0)
+        } else {
+            String::new()
         }
     )
 }

@@ -35,6 +35,8 @@ pub struct Campaign {
     pub source: Source,
     /// Fit the rear delay rather than take it from the speed ([`IdentifyConfig::fit_delay`]).
     pub fit_delay: bool,
+    /// The identification is told the speed × (1 + this): a speedometer's error.
+    pub speed_error: f64,
 }
 
 fn record_of(
@@ -189,7 +191,7 @@ fn identify_seed(
     };
     let cfg = IdentifyConfig {
         road: Some(RoadKinematics {
-            speed_mps: s.speed_mps,
+            speed_mps: s.speed_mps * (1.0 + c.speed_error),
             wheelbase_m: s.vehicle.wheelbase_m,
         }),
         fit_delay: c.fit_delay,
@@ -198,14 +200,43 @@ fn identify_seed(
     identify(&record, &projection, &labels_from.reference().modes(), &cfg)
 }
 
+/// How the road-model fit's delay fared over the seeds: relative errors τ̂/τ − 1 against the
+/// true wheelbase/speed.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DelaySummary {
+    /// Seeds whose road-model fit ran.
+    pub fitted: usize,
+    pub mean_error: f64,
+    pub error_sd: f64,
+    pub max_error: f64,
+    /// Root mean square of the error over the reported standard error.
+    pub rms_standardised_error: f64,
+    /// Share of fitted seeds whose ±1.96 standard errors hold the true delay.
+    pub coverage: f64,
+    /// Seeds whose delay ended on the edge of its range.
+    pub at_limit: usize,
+}
+
+/// A campaign's outcome: per exact mode and method, and the fitted delay (when fitted).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CampaignSummary {
+    pub modes: Vec<ModeSummary>,
+    pub delay: Option<DelaySummary>,
+}
+
 /// Runs the campaign over roads seeded 1 … seeds.
-pub fn run(c: &Campaign) -> Result<Vec<ModeSummary>, ModalError> {
+pub fn run(c: &Campaign) -> Result<CampaignSummary, ModalError> {
     let mut rows: Vec<(Method, ModeLabel, SeedResult)> = Vec::new();
+    let mut delays: Vec<(f64, f64, bool)> = Vec::new();
     let mut exact_modes = Vec::new();
     for seed in 1..=c.seeds {
         let s = seeded(&c.scenario, seed)?;
         let exact = s.reference().modes();
+        let tau_s = s.vehicle.wheelbase_m / s.speed_mps;
         for result in identify_seed(c, &s, &s, seed)? {
+            if let Some(d) = result.fitted_delay {
+                delays.push((d.delay_s / tau_s - 1.0, d.std_s / tau_s, d.at_limit));
+            }
             for m in &result.modes {
                 let Some(label) = m.label else { continue };
                 let e = exact
@@ -259,7 +290,21 @@ pub fn run(c: &Campaign) -> Result<Vec<ModeSummary>, ModalError> {
             });
         }
     }
-    Ok(out)
+    let delay = (!delays.is_empty()).then(|| {
+        let n = delays.len() as f64;
+        let (mean, sd) = mean_and_sd(delays.iter().map(|d| d.0));
+        DelaySummary {
+            fitted: delays.len(),
+            mean_error: mean,
+            error_sd: sd,
+            max_error: delays.iter().map(|d| d.0.abs()).fold(0.0, f64::max),
+            rms_standardised_error: (delays.iter().map(|d| (d.0 / d.1).powi(2)).sum::<f64>() / n)
+                .sqrt(),
+            coverage: delays.iter().filter(|d| d.0.abs() <= 1.96 * d.1).count() as f64 / n,
+            at_limit: delays.iter().filter(|d| d.2).count(),
+        }
+    });
+    Ok(CampaignSummary { modes: out, delay })
 }
 
 /// How one mode's identified change under a fault compares with the exact change, for one
