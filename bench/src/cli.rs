@@ -318,9 +318,9 @@ pub struct IdentifyArgs {
     /// --preset's car and wheelbase)
     #[arg(long)]
     pub speed_kmh: Option<f64>,
-    /// Road-model fit: hold the rear wheels' delay at wheelbase/speed instead of fitting it
-    /// (within ±10 % of it; the fit prints the delay and the speed it implies). Only for a speed
-    /// known to better than 0.05 %: 0.1 % off moves pitch by 1 % on corner accelerations
+    /// Road-model fit: hold the rear wheels' delay at wheelbase/speed. By default it is fitted
+    /// within ±10 % of that, and the delay and the speed it implies are printed; hold it only for
+    /// a speed known to better than 0.05 % (0.1 % off moves pitch by 1 % on corner accelerations)
     #[arg(long, requires = "speed_kmh")]
     pub fixed_delay: bool,
     /// ACS segment length, seconds
