@@ -139,8 +139,9 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
             if d.at_limit {
                 writeln!(
                     out,
-                    "the delay ended on the edge of its range (±10 % of wheelbase/speed): the \
-                     speed given is that far off, or the model does not fit these spectra"
+                    "the delay ended on the edge of its range (±{:.0} % of wheelbase/speed): the \
+                     speed given is that far off, or the model does not fit these spectra",
+                    (crate::modal::road_model::MAX_DELAY_RATIO - 1.0) * 100.0
                 )?;
             }
         }

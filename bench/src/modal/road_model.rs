@@ -3,14 +3,15 @@
 //! the spring, damper and tire of every corner are not. The road is two independent ISO 8608
 //! tracks, displacement density ∝ 1/(ω² + a²) with a = 2π·0.011 cycles/m·v (the band's lower
 //! edge), and each rear wheel sees its front wheel's track τ later, τ fitted from
-//! wheelbase/speed (or held there). The output spectrum is then S(ω) = s·G(ω)·G(ω)ᴴ/((ω² + a²)·(1 + (ω/ω_c)⁴)) + diag(σ²), G =
+//! wheelbase/speed (or held there). The output spectrum is then
+//! S(ω) = s·G(ω)·G(ω)ᴴ/((ω² + a²)·(1 + (ω/ω_c)⁴)) + diag(σ²), G =
 //! (channels ← road inputs of the 7-DOF model) × (inputs ← tracks, with e^{−iωτ} on the rear);
 //! the low-pass ω_c stands for what shortens the road a tire feels (its rigid-wheel envelope,
 //! the profile's sampling). The twelve corner parameters, the input level s, ω_c, the
-//! channels' white noise σ² and τ are fitted to the measured spectra by Whittle's likelihood, Σ_ω ln det S + tr(S⁻¹Ŝ) (Fisher scoring with
-//! Levenberg–Marquardt damping), S read as the Welch estimate reads it
-//! ([`Spectra::expected`]: the window's mean over neighbouring bins, which the delay turns into
-//! power where the model at one frequency would hold only noise). The modes are those of the
+//! channels' white noise σ² and τ are fitted to the measured spectra by Whittle's likelihood,
+//! Σ_ω ln det S + tr(S⁻¹Ŝ) (Fisher scoring with Levenberg–Marquardt damping), S read as the
+//! Welch estimate reads it ([`Spectra::expected`]: the window's mean over neighbouring bins,
+//! which the delay turns into power where the model at one frequency would hold only noise). The modes are those of the
 //! fitted model; the corner parameters as ratios to nominal are what a fault verdict needs.
 //!
 //! Parameters are logarithms of ratios to the nominal car, so they stay positive and the first
@@ -38,7 +39,7 @@ type C = Complex<f64>;
 const MAX_RATIO: f64 = 5.0;
 /// Largest change of the rear delay the fit may reach from wheelbase/speed, as a factor either
 /// way (chosen: a speed known to 10 %, far worse than any speedometer).
-const MAX_DELAY_RATIO: f64 = 1.1;
+pub const MAX_DELAY_RATIO: f64 = 1.1;
 /// Steps of the grid over the delay's range the fit starts from (chosen: 1 % apart at ±10 %).
 const DELAY_GRID: usize = 20;
 /// Iteration limits (chosen; the fits of the campaigns converge in about 60 and 10).
@@ -73,8 +74,8 @@ pub struct RoadModelFit {
     /// standardised residual tr(S⁻¹Ŝ)/l, over the variance Gaussian spectra of the model would
     /// give it (1 / (l·K), K the windows less their overlap). About 1 when the model explains the
     /// estimate (0.92–1.17 on the reference model's records); above when it cannot — a wrong
-    /// car, a speed held 10–25 % off (7–27 measured) or beyond the fitted delay's reach, a road not of two independent tracks, or measurement
-    /// errors that are not white noise (the monitor's `vision` displacement: 17, with the modes
+    /// car, a speed held 10–25 % off (7–27 measured) or beyond the fitted delay's reach, a road
+    /// not of two independent tracks, or measurement errors that are not white noise (the monitor's `vision` displacement: 17, with the modes
     /// still within 1 %). A figure to read, not a verdict.
     pub residual_dispersion: f64,
     /// The rear wheels' delay, when fitted rather than taken from the speed.
@@ -167,6 +168,12 @@ impl Problem<'_> {
 
     fn delay_s(&self, p: &[f64]) -> f64 {
         self.delay_index().map_or(self.tau_s, |i| p[i].exp())
+    }
+
+    /// The range of the delay's logarithm: wheelbase/speed within [`MAX_DELAY_RATIO`] either way.
+    fn delay_range(&self) -> (f64, f64) {
+        let (given, bound) = (self.tau_s.ln(), MAX_DELAY_RATIO.ln());
+        (given - bound, given + bound)
     }
 
     fn car(&self, p: &[f64]) -> FullCar {
@@ -365,7 +372,7 @@ fn scoring(problem: &Problem, measured: &[C], start: &[f64], iterations: usize) 
     };
     let mut mu = 1e-3;
     let bound = MAX_RATIO.ln();
-    let delay_bound = MAX_DELAY_RATIO.ln();
+    let (delay_low, delay_high) = problem.delay_range();
     let mut used = 0;
     let mut information = None;
     for it in 0..iterations {
@@ -393,8 +400,7 @@ fn scoring(problem: &Problem, measured: &[C], start: &[f64], iterations: usize) 
                     if i < 12 {
                         t.clamp(-bound, bound)
                     } else if Some(i) == problem.delay_index() {
-                        let given = problem.tau_s.ln();
-                        t.clamp(given - delay_bound, given + delay_bound)
+                        t.clamp(delay_low, delay_high)
                     } else {
                         t
                     }
@@ -495,18 +501,17 @@ pub fn fit(
     if let Some(i) = problem.delay_index() {
         // The likelihood is not convex in the delay (started 5 % off, a corner-acceleration
         // fit locked onto a car 14 % soft): start from the best of a grid over the range.
-        let given = problem.tau_s.ln();
-        let bound = MAX_DELAY_RATIO.ln();
+        let (low, high) = problem.delay_range();
         let value = |v: f64| {
             let mut q = start.clone();
             q[i] = v;
             evaluate(&problem, &measured, &q).map_or(f64::INFINITY, |e| e.value)
         };
         start[i] = (0..=DELAY_GRID)
-            .map(|k| given - bound + 2.0 * bound * k as f64 / DELAY_GRID as f64)
+            .map(|k| low + (high - low) * k as f64 / DELAY_GRID as f64)
             .map(|v| (v, value(v)))
             .min_by(|a, b| a.1.total_cmp(&b.1))
-            .map_or(given, |(v, _)| v);
+            .map_or(start[i], |(v, _)| v);
     }
     let Scored {
         parameters: p,
@@ -534,39 +539,35 @@ pub fn fit(
             ratios(8)
         )));
     };
-    let model_spread = information
+    // The parameters' covariance the Welch estimate's information allows: the pseudo-inverse of
+    // its Fisher information (see `model_spread`).
+    let covariance = information.and_then(|fisher| {
+        let fisher = fisher * spectra.information_per_bin();
+        let scale = fisher.diagonal().amax().max(1e-300);
+        fisher.pseudo_inverse(1e-12 * scale).ok()
+    });
+    let model_spread = covariance
         .as_ref()
-        .map(|fisher| {
-            model_spread(
-                &problem,
-                &p,
-                &modes,
-                &(fisher * spectra.information_per_bin()),
-            )
-        })
+        .map(|c| model_spread(&problem, &p, &modes, c))
         .unwrap_or_default();
     let residual_dispersion = evaluation.map_or(f64::NAN, |e| dispersion(&e, l, spectra));
     let delay = problem.delay_index().map(|i| {
         let delay_s = p[i].exp();
-        // The information's standard error, as for the modes (the pseudo-inverse of the Welch
-        // estimate's Fisher information); the delay is fitted as its logarithm.
-        let std_s = information
+        // The information's standard error, as for the modes; the delay is fitted as its
+        // logarithm.
+        let std_s = covariance
             .as_ref()
-            .and_then(|fisher| {
-                let fisher = fisher * spectra.information_per_bin();
-                let scale = fisher.diagonal().amax().max(1e-300);
-                fisher.pseudo_inverse(1e-12 * scale).ok()
-            })
-            .map_or(f64::NAN, |covariance| {
-                delay_s * covariance[(i, i)].max(0.0).sqrt()
-            });
+            .map_or(f64::NAN, |c| delay_s * c[(i, i)].max(0.0).sqrt());
         FittedDelay {
             given_s: problem.tau_s,
             delay_s,
             std_s,
             speed_mps: road.wheelbase_m / delay_s,
             speed_std_mps: road.wheelbase_m / delay_s * std_s / delay_s,
-            at_limit: (p[i] - problem.tau_s.ln()).abs() >= MAX_DELAY_RATIO.ln() * (1.0 - 1e-9),
+            at_limit: {
+                let (low, high) = problem.delay_range();
+                p[i] <= low + 1e-9 || p[i] >= high - 1e-9
+            },
         }
     });
     let groups = spectra.filled_groups();
@@ -608,19 +609,15 @@ fn dispersion(e: &Evaluation, l: usize, spectra: &Spectra) -> f64 {
 }
 
 /// Standard errors of the fitted car's modal frequencies and damping ratios from the
-/// parameters' information: gᵀ·I⁺·g with g the modes' derivatives in the corner parameters.
-/// The pseudo-inverse gives directions the spectra do not see (a low-pass corner far above the
+/// parameters' covariance I⁺ (the pseudo-inverse of their information): gᵀ·I⁺·g with g the
+/// modes' derivatives in the corner parameters. The pseudo-inverse gives directions the spectra do not see (a low-pass corner far above the
 /// band, a noise level far below the signal) no variance; they do not move the modes either.
 fn model_spread(
     problem: &Problem,
     p: &[f64],
     base: &[Mode],
-    information: &DMatrix<f64>,
+    covariance: &DMatrix<f64>,
 ) -> Vec<(ModeLabel, f64, f64)> {
-    let scale = information.diagonal().amax().max(1e-300);
-    let Ok(covariance) = information.clone().pseudo_inverse(1e-12 * scale) else {
-        return Vec::new();
-    };
     let h = 1e-5;
     let shifted: Vec<Option<Vec<Mode>>> = (0..12)
         .map(|i| {
