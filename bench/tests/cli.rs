@@ -466,6 +466,122 @@ fn identify_rejects_bad_records_naming_the_file_and_channel() {
 }
 
 #[test]
+fn a_road_model_fit_that_cannot_explain_the_record_says_so_and_keeps_the_ssi_passes() {
+    let dir = scratch("unexplained");
+    // Independent white noise on z, pitch and roll: no car on a road gives that. The fit ends
+    // on an over-damped car; the command fails after writing the SSI passes out.
+    let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+    let mut uniform = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let mut text = String::from("time,z,pitch,roll\n");
+    for k in 0..12_000 {
+        text += &format!(
+            "{:.2},{:e},{:e},{:e}\n",
+            k as f64 * 0.01,
+            uniform(),
+            uniform(),
+            uniform()
+        );
+    }
+    let white = dir.join("white.csv");
+    std::fs::write(&white, text).unwrap();
+    let args = [
+        "identify",
+        "--input",
+        white.to_str().unwrap(),
+        "--speed-kmh",
+        "20",
+        "--no-plots",
+    ];
+    let o = bumpstop(&args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("white.csv")
+            && err.contains("road-model fit failed")
+            && err.contains("check --speed-kmh"),
+        "{err}"
+    );
+    assert!(
+        out.contains("plain ACS-SSI on z, pitch, roll") && out.contains("road-corrected"),
+        "{out}"
+    );
+    let o = bumpstop(&[&args[..], &["--json"]].concat());
+    assert_eq!(o.status.code(), Some(1));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let methods: Vec<&str> = v["passes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["method"].as_str().unwrap())
+        .collect();
+    assert_eq!(methods, ["plain", "road-corrected"]);
+    assert!(
+        v["road_model_error"]
+            .as_str()
+            .unwrap()
+            .contains("over-damped"),
+        "{v}"
+    );
+
+    // A car record with its channels mislabelled (z read as roll, pitch as z, roll as pitch):
+    // the fit runs into the edge of its parameters' range, and says which.
+    let csv = dir.join("road.csv");
+    simulate_linear("road-b-20kmh", &csv);
+    let good = identify_corners(&csv, &[]);
+    assert_eq!(
+        road_model_pass(&good)["corner_ratios"]["at_limit"],
+        serde_json::json!([])
+    );
+    assert!(good["road_model_error"].is_null());
+    let record = std::fs::read_to_string(&csv).unwrap();
+    let swapped: String = record
+        .lines()
+        .enumerate()
+        .map(|(i, line)| {
+            let c: Vec<&str> = line.split(',').collect();
+            if i == 0 {
+                "time,roll,z,pitch\n".to_string()
+            } else {
+                format!("{},{},{},{}\n", c[0], c[5], c[6], c[7])
+            }
+        })
+        .collect();
+    let mislabelled = dir.join("mislabelled.csv");
+    std::fs::write(&mislabelled, swapped).unwrap();
+    let args = [
+        "identify",
+        "--input",
+        mislabelled.to_str().unwrap(),
+        "--speed-kmh",
+        "20",
+        "--no-plots",
+    ];
+    let text = stdout(&bumpstop(&args));
+    assert!(text.contains("on the edge of their range"), "{text}");
+    let v: serde_json::Value =
+        serde_json::from_str(&stdout(&bumpstop(&[&args[..], &["--json"]].concat()))).unwrap();
+    let at_limit = road_model_pass(&v)["corner_ratios"]["at_limit"]
+        .as_array()
+        .unwrap()
+        .clone();
+    assert!(!at_limit.is_empty(), "{v}");
+    assert!(
+        at_limit
+            .iter()
+            .all(|p| p.as_str().is_some_and(|p| p.starts_with("spring ")
+                || p.starts_with("damper ")
+                || p.starts_with("tire "))),
+        "{v}"
+    );
+}
+
+#[test]
 fn modal_campaign_reports_plain_and_corrected_for_every_exact_mode() {
     let o = bumpstop(&[
         "bench",

@@ -6,7 +6,7 @@ use anyhow::{Result, bail};
 use bumpstop_models::{FullCar, VehicleParams};
 
 use crate::cli::IdentifyArgs;
-use crate::modal::identify::{IdentifyConfig, Method, identify_correlations};
+use crate::modal::identify::{IdentifyConfig, Method, Passes, identify_passes};
 use crate::modal::labels::Projection;
 use crate::modal::road::RoadKinematics;
 use crate::modal::ssi::SsiParams;
@@ -50,8 +50,18 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
     } else {
         crate::records::csv_correlations(&args.input, &args.channels, &cfg)?
     };
-    let results = identify_correlations(&input, &projection, &car.modes(), &cfg)
+    let Passes {
+        passes: results,
+        model_failure,
+    } = identify_passes(&input, &projection, &car.modes(), &cfg)
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.input.display()))?;
+    // A failed road-model fit fails the command, after the SSI passes are written out.
+    let failed = |e: &crate::modal::ModalError| {
+        anyhow::anyhow!(
+            "{}: the road-model fit failed (the SSI passes above stand): {e}",
+            args.input.display()
+        )
+    };
     let mut written = Vec::new();
     if !args.no_plots {
         let dir = args
@@ -88,10 +98,10 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
             out,
             "{}",
             serde_json::to_string_pretty(
-                &serde_json::json!({ "method": best.method, "modes": best.modes, "passes": passes })
+                &serde_json::json!({ "method": best.method, "modes": best.modes, "passes": passes, "road_model_error": model_failure.as_ref().map(ToString::to_string) })
             )?
         )?;
-        return Ok(());
+        return model_failure.as_ref().map_or(Ok(()), |e| Err(failed(e)));
     }
     for p in &written {
         writeln!(out, "wrote {}", p.display())?;
@@ -123,6 +133,16 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
                 fmt(&c.damper),
                 fmt(&c.tire)
             )?;
+            if !c.at_limit.is_empty() {
+                writeln!(
+                    out,
+                    "on the edge of their range (×{} either way), where the fit was stopped: {} — \
+                     the model does not explain these spectra (check --speed-kmh, --preset and \
+                     the channels)",
+                    crate::modal::road_model::MAX_RATIO,
+                    c.at_limit.join(", ")
+                )?;
+            }
         }
         if let Some(d) = &r.fitted_delay {
             writeln!(
@@ -172,5 +192,5 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
             )?;
         }
     }
-    Ok(())
+    model_failure.as_ref().map_or(Ok(()), |e| Err(failed(e)))
 }

@@ -399,6 +399,31 @@ pub fn identify_correlations(
     exact: &[Mode],
     cfg: &IdentifyConfig,
 ) -> Result<Vec<Identification>, ModalError> {
+    match identify_passes(input, projection, exact, cfg)? {
+        Passes {
+            model_failure: Some(e),
+            ..
+        } => Err(e),
+        Passes { passes, .. } => Ok(passes),
+    }
+}
+
+/// What [`identify_passes`] gives: the passes that ran, and why the road-model fit did not
+/// give one when it failed (the SSI passes stand without it).
+#[derive(Debug)]
+pub struct Passes {
+    pub passes: Vec<Identification>,
+    pub model_failure: Option<ModalError>,
+}
+
+/// [`identify_correlations`], keeping the SSI passes when the road-model fit fails.
+pub fn identify_passes(
+    input: &CorrelationInput,
+    projection: &Projection,
+    exact: &[Mode],
+    cfg: &IdentifyConfig,
+) -> Result<Passes, ModalError> {
+    let mut model_failure = None;
     let mut out = vec![run_pass(
         input,
         projection,
@@ -420,17 +445,16 @@ pub fn identify_correlations(
         // channels get the two SSI passes only.
         let known = input.roles().iter().all(|r| *r != ChannelRole::Other);
         if let Some(spectra) = input.spectra.as_ref().filter(|s| s.windows > 0 && known) {
-            out.push(model_pass(
-                input,
-                spectra,
-                projection,
-                exact,
-                road,
-                cfg.fit_delay,
-            )?);
+            match model_pass(input, spectra, projection, exact, road, cfg.fit_delay) {
+                Ok(pass) => out.push(pass),
+                Err(e) => model_failure = Some(e),
+            }
         }
     }
-    Ok(out)
+    Ok(Passes {
+        passes: out,
+        model_failure,
+    })
 }
 
 /// The road-model fit as an identification: the fitted car's modes, labelled by its own energy

@@ -36,7 +36,7 @@ type C = Complex<f64>;
 
 /// Largest change of a corner parameter the fit may reach, as a factor either way (chosen: far
 /// beyond any fault of interest, short of where the model stops meaning anything).
-const MAX_RATIO: f64 = 5.0;
+pub const MAX_RATIO: f64 = 5.0;
 /// Largest change of the rear delay the fit may reach from wheelbase/speed, as a factor either
 /// way (chosen: a speed known to 10 %, far worse than any speedometer).
 pub const MAX_DELAY_RATIO: f64 = 1.1;
@@ -56,6 +56,10 @@ pub struct CornerRatios {
     pub spring: [f64; 4],
     pub damper: [f64; 4],
     pub tire: [f64; 4],
+    /// The parameters that ended on the edge of their range ([`MAX_RATIO`] either way), e.g.
+    /// "damper FR": the fit was stopped there rather than put there by the spectra, so the
+    /// model does not explain them (a speed held wrong, the wrong preset or channels).
+    pub at_limit: Vec<String>,
 }
 
 #[derive(Debug, Clone)]
@@ -582,12 +586,26 @@ pub fn fit(
         Vec::new()
     };
     let ratio = |offset: usize| std::array::from_fn(|i| p[offset + i].exp());
+    let bound = MAX_RATIO.ln();
+    let at_limit = ["spring", "damper", "tire"]
+        .iter()
+        .enumerate()
+        .flat_map(|(k, kind)| {
+            let p = &p;
+            ["FL", "FR", "RL", "RR"]
+                .iter()
+                .enumerate()
+                .filter(move |(i, _)| p[4 * k + i].abs() >= bound - 1e-9)
+                .map(move |(_, corner)| format!("{kind} {corner}"))
+        })
+        .collect();
     Ok(RoadModelFit {
         car,
         ratios: CornerRatios {
             spring: ratio(0),
             damper: ratio(4),
             tire: ratio(8),
+            at_limit,
         },
         iterations,
         replicates,
