@@ -512,8 +512,8 @@ pub struct BenchModalArgs {
 
 #[derive(Debug, Args)]
 pub struct BenchSsiArgs {
-    /// Repetitions (the median is reported)
-    #[arg(long, default_value_t = 5)]
+    /// Repetitions (the median is reported, and the fastest)
+    #[arg(long, default_value_t = 11)]
     pub repeat: usize,
     /// Print the figures as JSON
     #[arg(long)]

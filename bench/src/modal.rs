@@ -9,6 +9,7 @@
 
 pub mod cluster;
 pub mod correlation;
+pub mod eigen;
 pub mod identify;
 pub mod labels;
 pub mod road;

@@ -602,7 +602,9 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
         car: s.reference(),
         camera_x_m: s.camera.mount(&s.vehicle).x_m,
     };
-    let time = |jackknife_groups: usize| -> Result<f64> {
+    // Median and fastest of the repetitions: on a shared machine the slow ones are its other
+    // work, not the code's.
+    let time = |jackknife_groups: usize| -> Result<(f64, f64)> {
         let cfg = IdentifyConfig {
             jackknife_groups,
             ..IdentifyConfig::default()
@@ -614,9 +616,9 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
             runs.push(t.elapsed().as_secs_f64());
         }
         runs.sort_by(f64::total_cmp);
-        Ok(runs[runs.len() / 2])
+        Ok((runs[runs.len() / 2], runs[0]))
     };
-    let plain = time(0)?;
+    let (plain, fastest) = time(0)?;
     let correlations = {
         let mut runs = Vec::new();
         for _ in 0..args.repeat.max(1) {
@@ -627,7 +629,7 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
         runs.sort_by(f64::total_cmp);
         runs[runs.len() / 2]
     };
-    let with_jackknife = time(IdentifyConfig::default().jackknife_groups)?;
+    let (with_jackknife, _) = time(IdentifyConfig::default().jackknife_groups)?;
     // The road-model fit on the same record (its spectra, the fit and its jackknife).
     let model_cfg = IdentifyConfig {
         road: Some(crate::modal::road::RoadKinematics {
@@ -709,7 +711,7 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
         writeln!(
             out,
             "{}",
-            serde_json::json!({ "samples": record.len(), "channels": record.names.len(), "identify_ms": plain * 1e3, "correlations_ms": correlations * 1e3, "identify_with_jackknife_ms": with_jackknife * 1e3, "target_ms": 30.0, "hour_csv_mb": hour_mb, "hour_peak_rss_growth_mb": growth_mb, "hour_mcap_mb": mcap_mb, "hour_mcap_peak_rss_growth_mb": mcap_growth_mb, "hour_mcap_in_memory_growth_mb": in_memory_mb, "road_model_fit_ms": model_s * 1e3, "road_model_iterations": fit.iterations, "road_model_windows": spectra.windows })
+            serde_json::json!({ "samples": record.len(), "channels": record.names.len(), "identify_ms": plain * 1e3, "identify_fastest_ms": fastest * 1e3, "repeat": args.repeat.max(1), "correlations_ms": correlations * 1e3, "identify_with_jackknife_ms": with_jackknife * 1e3, "target_ms": 30.0, "hour_csv_mb": hour_mb, "hour_peak_rss_growth_mb": growth_mb, "hour_mcap_mb": mcap_mb, "hour_mcap_peak_rss_growth_mb": mcap_growth_mb, "hour_mcap_in_memory_growth_mb": in_memory_mb, "road_model_fit_ms": model_s * 1e3, "road_model_iterations": fit.iterations, "road_model_windows": spectra.windows })
         )?;
         return Ok(());
     }
@@ -719,8 +721,10 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
     )?;
     writeln!(
         out,
-        "  identification:                 {:8.1} ms (target 30 ms: ratio {:.2})",
+        "  identification:                 {:8.1} ms (median of {}, fastest {:.1} ms; target 30 ms: ratio {:.2})",
         plain * 1e3,
+        args.repeat.max(1),
+        fastest * 1e3,
         plain * 1e3 / 30.0
     )?;
     writeln!(

@@ -37,7 +37,7 @@ pub struct PoleCluster {
     pub frequency_spread_hz: f64,
     pub damping_ratio: f64,
     pub damping_spread: f64,
-    /// Shape of the member closest to the median frequency.
+    /// Shape of the member at the median frequency (the lower middle one for an even count).
     pub shape: Vec<Complex<f64>>,
 }
 
@@ -91,14 +91,11 @@ pub fn cluster(stable: &[Pole], orders: usize, rule: &ClusterRule) -> Vec<PoleCl
             let freqs: Vec<f64> = g.iter().map(|p| p.frequency_hz).collect();
             let damps: Vec<f64> = g.iter().map(|p| p.damping_ratio).collect();
             let f = median(freqs.clone());
-            let rep = g
-                .iter()
-                .min_by(|a, b| {
-                    (a.frequency_hz - f)
-                        .abs()
-                        .total_cmp(&(b.frequency_hz - f).abs())
-                })
-                .expect("non-empty");
+            // The pole at the median (the lower of the middle two for an even count): the one
+            // nearest the median would be a tie there, broken by rounding.
+            let mut by_frequency = g.clone();
+            by_frequency.sort_by(|a, b| a.frequency_hz.total_cmp(&b.frequency_hz));
+            let rep = by_frequency[(by_frequency.len() - 1) / 2];
             PoleCluster {
                 frequency_hz: f,
                 frequency_spread_hz: spread(&freqs),

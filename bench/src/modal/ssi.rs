@@ -10,22 +10,22 @@
 //! multi-order scheme of Döhler & Mevel): U_n↑ = Q_n·R_n, so B_n = R_n⁻¹·(QᵀU↓)_n, which is
 //! similar to the leading n × n block of the single matrix M = (QᵀU↓)·R⁻¹.
 //!
-//! Each order's eigenproblem is a real Schur decomposition (nalgebra's: for these small matrices
-//! twice as fast as faer's blocked eigensolver, measured) with eigenvectors by back substitution.
+//! Each order's eigenproblem is solved by [`super::eigen`]: eigenvalues by an eigenvalues-only
+//! QR iteration, eigenvectors by inverse iteration, both on M_n's Hessenberg form.
 
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::svd;
 use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
 use faer::{Mat, Par};
-use nalgebra::{Complex, DMatrix, Schur};
+use nalgebra::Complex;
 
 use super::ModalError;
 use super::correlation::Correlations;
+use super::eigen::{Hessenberg, Scratch};
 
 /// A pivot of U↑'s QR below this fraction of the largest marks its leading columns as dependent
 /// (chosen: about where a Cholesky factorisation of U↑ᵀU↑ would fail in double precision).
 const PIVOT_TOLERANCE: f64 = 1e-8;
-
-/// Francis iterations allowed per row before the Schur decomposition gives up (LAPACK's figure).
-const SCHUR_ITERATIONS_PER_ROW: usize = 30;
 
 /// Tuning of the identification.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -96,10 +96,28 @@ pub fn identify_poles(
     let toeplitz = Mat::<f64>::from_fn(rows, rows, |r, c| {
         corr.at(p.lag_offset + i + r / l - c / l, r % l, c % l)
     });
-    let svd = toeplitz
-        .thin_svd()
-        .map_err(|e| ModalError::Numerical(format!("SVD of the Toeplitz matrix: {e:?}")))?;
-    let (u, s) = (svd.U(), svd.S().column_vector());
+    // The left singular vectors and the singular values only (V is never used).
+    let mut u = Mat::<f64>::zeros(rows, rows);
+    let mut s = faer::diag::Diag::<f64>::zeros(rows);
+    let scratch = svd::svd_scratch::<f64>(
+        rows,
+        rows,
+        svd::ComputeSvdVectors::Thin,
+        svd::ComputeSvdVectors::No,
+        Par::Seq,
+        Default::default(),
+    );
+    svd::svd(
+        toeplitz.as_ref(),
+        s.as_mut(),
+        Some(u.as_mut()),
+        None,
+        Par::Seq,
+        MemStack::new(&mut MemBuffer::new(scratch)),
+        Default::default(),
+    )
+    .map_err(|e| ModalError::Numerical(format!("SVD of the Toeplitz matrix: {e:?}")))?;
+    let s = s.column_vector();
     let singular_values: Vec<f64> = (0..rows).map(|k| s[k]).collect();
     if !(singular_values[0] > 0.0 && singular_values[0].is_finite()) {
         return Err(ModalError::Numerical(
@@ -133,21 +151,22 @@ pub fn identify_poles(
         if singular_values[n - 1] <= singular_values[0] * 1e-13 {
             break;
         }
-        let m_n = DMatrix::<f64>::from_fn(n, n, |r, c| m_t[(c, r)]);
-        let (q, t) = Schur::try_new(m_n, f64::EPSILON, SCHUR_ITERATIONS_PER_ROW * n.max(10))
-            .ok_or_else(|| {
-                ModalError::Numerical(format!("order {n}: the Schur iteration did not converge"))
-            })?
-            .unpack();
-        // Shapes of the Schur vectors x: W_n·Q·x.
-        let wq = DMatrix::<f64>::from_fn(l, n, |ch, c| {
-            (0..n).map(|j| w_t[(j, ch)] * q[(j, c)]).sum::<f64>()
-        });
+        let hess = Hessenberg::new(n, |r, c| m_t[(c, r)]);
+        let values = hess.eigenvalues().ok_or_else(|| {
+            ModalError::Numerical(format!("order {n}: the QR iteration did not converge"))
+        })?;
+        // Shapes of H's eigenvectors y: W_n·P·y.
+        let mut wp: Vec<Vec<f64>> = (0..l)
+            .map(|ch| (0..n).map(|j| w_t[(j, ch)]).collect())
+            .collect();
+        hess.times_basis(&mut wp);
         let mut poles = Vec::new();
-        for (mu, x) in complex_eigenvectors(&t) {
+        let mut scratch = Scratch::default();
+        for mu in values.into_iter().filter(|v| v.im > 0.0) {
+            let x = hess.eigenvector(mu, &mut scratch);
             let lambda = mu.ln() * rate_hz;
             let raw: Vec<Complex<f64>> = (0..l)
-                .map(|ch| x.iter().enumerate().map(|(j, v)| v * wq[(ch, j)]).sum())
+                .map(|ch| x.iter().zip(&wp[ch]).map(|(v, w)| v * *w).sum())
                 .collect();
             let big = *raw
                 .iter()
@@ -172,64 +191,6 @@ pub fn identify_poles(
         orders,
         singular_values,
     })
-}
-
-/// The eigenvalues with positive imaginary part of a real quasi-triangular Schur factor `t`
-/// (one per 2×2 block) and their eigenvectors, by back substitution: x is zero below the block,
-/// solves the block, then every row above it in turn (pairs of rows where a 2×2 block sits).
-fn complex_eigenvectors(t: &DMatrix<f64>) -> Vec<(Complex<f64>, Vec<Complex<f64>>)> {
-    let n = t.nrows();
-    let norm = t.iter().fold(0.0, |m: f64, v| m.max(v.abs()));
-    // Stands in for a vanishing pivot (a repeated eigenvalue), as LAPACK's trevc does.
-    let tiny = f64::EPSILON * norm.max(f64::MIN_POSITIVE);
-    let nonzero = |c: Complex<f64>| {
-        if c.norm() < tiny {
-            Complex::new(tiny, 0.0)
-        } else {
-            c
-        }
-    };
-    let mut out = Vec::new();
-    for p in 0..n.saturating_sub(1) {
-        if t[(p + 1, p)] == 0.0 {
-            continue;
-        }
-        let (a, b, c, d) = (t[(p, p)], t[(p, p + 1)], t[(p + 1, p)], t[(p + 1, p + 1)]);
-        let half_gap = 0.5 * (a - d);
-        let discriminant = b * c + half_gap * half_gap;
-        if discriminant >= 0.0 {
-            continue; // real pair: not an oscillating mode
-        }
-        let mu = Complex::new(0.5 * (a + d), (-discriminant).sqrt());
-        let mut x = vec![Complex::new(0.0, 0.0); p + 2];
-        x[p] = Complex::new(b, 0.0);
-        x[p + 1] = mu - a;
-        let rest = |x: &[Complex<f64>], row: usize, from: usize| -> Complex<f64> {
-            (from..p + 2).map(|k| x[k] * t[(row, k)]).sum()
-        };
-        let mut j = p;
-        while j > 0 {
-            let row = j - 1;
-            if row > 0 && t[(row, row - 1)] != 0.0 {
-                // Rows row−1 and row hold a 2×2 block: solve it for x[row−1], x[row].
-                let (r0, r1) = (-rest(&x, row - 1, row + 1), -rest(&x, row, row + 1));
-                let (m00, m01) = (
-                    t[(row - 1, row - 1)] - mu,
-                    Complex::new(t[(row - 1, row)], 0.0),
-                );
-                let (m10, m11) = (Complex::new(t[(row, row - 1)], 0.0), t[(row, row)] - mu);
-                let det = nonzero(m00 * m11 - m01 * m10);
-                x[row - 1] = (r0 * m11 - m01 * r1) / det;
-                x[row] = (m00 * r1 - m10 * r0) / det;
-                j -= 2;
-            } else {
-                x[row] = -rest(&x, row, row + 1) / nonzero(t[(row, row)] - mu);
-                j -= 1;
-            }
-        }
-        out.push((mu, x));
-    }
-    out
 }
 
 /// Modal assurance criterion |φᴴψ|² / (φᴴφ·ψᴴψ): 1 for collinear shapes, 0 for orthogonal ones.
@@ -312,35 +273,6 @@ mod tests {
         }
         // Order 4 explains the correlations: the fifth singular value is small.
         assert!(r.singular_values[4] < 0.05 * r.singular_values[3]);
-    }
-
-    #[test]
-    fn schur_eigenvectors_solve_the_eigenproblem() {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let a = DMatrix::<f64>::from_fn(12, 12, |_, _| rng.random::<f64>() - 0.5);
-        let (q, t) = Schur::new(a.clone()).unpack();
-        let pairs = complex_eigenvectors(&t);
-        let expected = a
-            .complex_eigenvalues()
-            .iter()
-            .filter(|e| e.im > 0.0)
-            .count();
-        assert!(expected >= 3, "the test wants several complex pairs");
-        assert_eq!(pairs.len(), expected);
-        for (mu, x) in pairs {
-            let mut v = [Complex::new(0.0, 0.0); 12];
-            for (r, vr) in v.iter_mut().enumerate() {
-                *vr = x.iter().enumerate().map(|(c, xc)| xc * q[(r, c)]).sum();
-            }
-            let norm: f64 = v.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
-            for r in 0..12 {
-                let av: Complex<f64> = (0..12).map(|c| v[c] * a[(r, c)]).sum();
-                assert!(
-                    (av - mu * v[r]).norm() < 1e-10 * norm,
-                    "row {r} of A·v = μ·v"
-                );
-            }
-        }
     }
 
     #[test]
