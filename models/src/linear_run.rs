@@ -45,12 +45,19 @@ pub fn linear_record(
     let dt = s.sim.timestep_s;
     let every = 1.0 / (rate_hz * dt);
     if !(rate_hz > 0.0 && (every - every.round()).abs() < 1e-9 && every.round() >= 1.0) {
+        let physics_hz = 1.0 / dt;
+        let examples: Vec<String> = [10, 9, 6, 5, 4, 3, 2]
+            .iter()
+            .map(|k| physics_hz / f64::from(*k))
+            .filter(|r| (r - r.round()).abs() < 1e-9)
+            .map(|r| format!("{r}"))
+            .collect();
         return Err(ModelError::invalid(
-            "--rate",
+            "--rate-hz",
             "rate_hz",
             format!(
-                "expected a rate dividing the physics rate ({} Hz), got {rate_hz}",
-                1.0 / dt
+                "expected a rate dividing the physics rate ({physics_hz} Hz: e.g. {}), got {rate_hz}",
+                examples.join(", ")
             ),
         ));
     }
