@@ -42,72 +42,80 @@ pub fn csv_correlations(
         .collect();
     let names: Vec<String> = columns.iter().map(|&c| header[c].clone()).collect();
     let modal = |e: crate::modal::ModalError| anyhow::anyhow!("{file}: {e}");
-    let (mut first_time, mut previous, mut dt): (f64, f64, f64) = (0.0, 0.0, 0.0);
-    let mut stream: Option<CorrelationStream> = None;
-    let mut first_row: Vec<f64> = Vec::new();
-    let mut picked = vec![0.0; names.len()];
-    let mut values = vec![0.0; header.len()];
-    let mut rows = 0usize;
-    for (i, row) in reader.records().enumerate() {
-        let line = i + 2;
-        let row = row.with_context(|| format!("{file}:{line}: malformed row"))?;
-        if row.len() != header.len() {
-            bail!(
-                "{file}:{line}: expected {} columns like the header, got {}",
-                header.len(),
-                row.len()
-            );
-        }
-        for (c, cell) in row.iter().enumerate() {
-            values[c] = cell.trim().parse().map_err(|_| {
-                anyhow::anyhow!(
-                    "{file}:{line}: column `{}`: expected a number, got {cell:?}",
-                    header[c]
-                )
-            })?;
-        }
-        let t = values[0];
-        picked
-            .iter_mut()
-            .zip(&columns)
-            .for_each(|(p, &c)| *p = values[c]);
-        match rows {
-            0 => {
-                first_time = t;
-                first_row = picked.clone();
+    // Two passes: the first finds the sample rate from the whole span (the first step alone,
+    // rounded to the file's decimals, can be 1e-4 off: at 300 Hz with six decimals a 40 s
+    // window then misses the record's end by a sample), the second streams the samples.
+    let rows_of = |stream: Option<&mut CorrelationStream>, dt: f64| -> Result<CsvSpan> {
+        let mut reader =
+            csv::Reader::from_path(path).with_context(|| format!("{file}: cannot read"))?;
+        let mut stream = stream;
+        let mut span = CsvSpan::default();
+        let mut picked = vec![0.0; names.len()];
+        let mut values = vec![0.0; header.len()];
+        for (i, row) in reader.records().enumerate() {
+            let line = i + 2;
+            let row = row.with_context(|| format!("{file}:{line}: malformed row"))?;
+            if row.len() != header.len() {
+                bail!(
+                    "{file}:{line}: expected {} columns like the header, got {}",
+                    header.len(),
+                    row.len()
+                );
             }
-            1 => {
-                dt = t - first_time;
-                if !(dt > 0.0 && dt.is_finite()) {
-                    bail!(
-                        "{file}:{line}: column `time`: expected increasing times, got {first_time} then {t}"
-                    );
-                }
-                let mut s = CorrelationStream::new(&names, 1.0 / dt, cfg).map_err(modal)?;
-                s.push(&first_row)
-                    .map_err(|e| anyhow::anyhow!("{file}:{}: {e}", line - 1))?;
-                stream = Some(s);
+            for (c, cell) in row.iter().enumerate() {
+                values[c] = cell.trim().parse().map_err(|_| {
+                    anyhow::anyhow!(
+                        "{file}:{line}: column `{}`: expected a number, got {cell:?}",
+                        header[c]
+                    )
+                })?;
             }
-            _ => {
-                if ((t - previous) / dt - 1.0).abs() > 1e-3 {
-                    bail!(
-                        "{file}:{line}: column `time`: expected equal steps of {dt} s, got {} s",
-                        t - previous
-                    );
-                }
+            let t = values[0];
+            if span.rows == 0 {
+                span.first_s = t;
+            } else if !(t > span.last_s && t.is_finite()) {
+                bail!(
+                    "{file}:{line}: column `time`: expected increasing times, got {} then {t}",
+                    span.last_s
+                );
+            } else if dt > 0.0 && ((t - span.last_s) / dt - 1.0).abs() > 1e-3 {
+                bail!(
+                    "{file}:{line}: column `time`: expected equal steps of {dt} s, got {} s",
+                    t - span.last_s
+                );
+            }
+            span.last_s = t;
+            span.rows += 1;
+            if let Some(s) = stream.as_mut() {
+                picked
+                    .iter_mut()
+                    .zip(&columns)
+                    .for_each(|(p, &c)| *p = values[c]);
+                s.push(&picked)
+                    .map_err(|e| anyhow::anyhow!("{file}:{line}: {e}"))?;
             }
         }
-        previous = t;
-        if let Some(s) = stream.as_mut() {
-            s.push(&picked)
-                .map_err(|e| anyhow::anyhow!("{file}:{line}: {e}"))?;
-        }
-        rows += 1;
-    }
-    let Some(stream) = stream else {
-        bail!("{file}: expected at least two rows of samples, got {rows}");
+        Ok(span)
     };
+    let span = rows_of(None, 0.0)?;
+    if span.rows < 2 {
+        bail!(
+            "{file}: expected at least two rows of samples, got {}",
+            span.rows
+        );
+    }
+    let dt = (span.last_s - span.first_s) / (span.rows - 1) as f64;
+    let mut stream = CorrelationStream::new(&names, 1.0 / dt, cfg).map_err(modal)?;
+    rows_of(Some(&mut stream), dt)?;
     stream.finish().map_err(modal)
+}
+
+/// First and last time of a CSV record and its number of rows.
+#[derive(Debug, Default)]
+struct CsvSpan {
+    first_s: f64,
+    last_s: f64,
+    rows: usize,
 }
 
 /// Indices into `available` of the `--channels` asked for (empty: all of them).
@@ -619,6 +627,37 @@ mod tests {
             }
         }
         rec.finish().unwrap();
+    }
+
+    #[test]
+    fn a_csv_rate_comes_from_the_whole_span_not_its_rounded_first_step() {
+        // 120 s at 300 Hz with six-decimal stamps: the first step reads 0.003333 s (300.03 Hz),
+        // which would make a 40 s window 12 001 samples and leave room for four, not five.
+        let dir = std::env::temp_dir().join(format!("bumpstop-csv-rate-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("r300.csv");
+        let mut text = String::from("time,z,pitch\n");
+        for k in 0..36_000u32 {
+            let t = f64::from(k) / 300.0;
+            let hash = |m: u32| f64::from(k.wrapping_mul(m) % 1000) / 1000.0;
+            text += &format!(
+                "{t:.6},{},{}\n",
+                (3.0 * t).sin() + hash(7919),
+                hash(104_729)
+            );
+        }
+        std::fs::write(&path, text).unwrap();
+        let cfg = IdentifyConfig {
+            road: Some(crate::modal::road::RoadKinematics {
+                speed_mps: 20.0 / 3.6,
+                wheelbase_m: 2.46,
+            }),
+            ..IdentifyConfig::default()
+        };
+        let input = csv_correlations(&path, &[], &cfg).unwrap();
+        assert!((input.rate_hz - 300.0).abs() < 1e-6, "{}", input.rate_hz);
+        assert_eq!(input.spectra.unwrap().windows, 5);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
