@@ -669,6 +669,49 @@ fn modal_campaign_told_a_wrong_speed_fits_the_delay_or_bends_the_car_when_held()
     let held = campaign(&["--fixed-delay"]);
     assert!(held["delay"].is_null(), "{held}");
     assert!(bounce(&held) > 0.02, "{held}");
+    assert_eq!(held["model_failures"], serde_json::json!([]), "{held}");
+    assert_eq!(
+        fitted["corners_at_limit"],
+        serde_json::json!([]),
+        "{fitted}"
+    );
+    // Held 30 % off, seed by seed the fit fails or runs to the edge of its range; the campaign
+    // goes on and says which seeds did which (here: three fail, one runs to the edge).
+    let args = [
+        "bench",
+        "modal",
+        "--seeds",
+        "4",
+        "--speed-error",
+        "-0.3",
+        "--fixed-delay",
+        "--json",
+    ];
+    let wild: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&args))).unwrap();
+    let failed: Vec<u64> = wild["model_failures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| {
+            assert!(f["reason"].as_str().unwrap().contains("over-damped"), "{f}");
+            f["seed"].as_u64().unwrap()
+        })
+        .collect();
+    assert!(!failed.is_empty(), "{wild}");
+    let found = wild["modes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["method"] == "road-model" && r["label"] == "bounce")
+        .unwrap()["found"]
+        .as_u64()
+        .unwrap();
+    assert_eq!(found + failed.len() as u64, 4, "{wild}");
+    let edge = wild["corners_at_limit"].as_array().unwrap();
+    assert!(
+        edge.iter().all(|s| !failed.contains(&s.as_u64().unwrap())),
+        "{wild}"
+    );
     let o = bumpstop(&["bench", "modal", "--speed-error", "0.9"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--speed-error"));

@@ -372,10 +372,11 @@ fn modal_fault(
     channels: &[String],
     out: &mut dyn Write,
 ) -> Result<()> {
-    let rows = crate::harness::modal_validation::fault_shifts(campaign, fault)?;
+    let campaign_result = crate::harness::modal_validation::fault_shifts(campaign, fault)?;
+    let rows = campaign_result.shifts;
     let name = args.fault.as_deref().unwrap_or_default();
     if args.json {
-        let v = serde_json::json!({ "fault": name, "channels": channels, "shifts": rows });
+        let v = serde_json::json!({ "fault": name, "channels": channels, "shifts": rows, "model_failures": campaign_result.model_failures });
         writeln!(out, "{}", serde_json::to_string_pretty(&v)?)?;
         return Ok(());
     }
@@ -426,7 +427,7 @@ fn modal_fault(
             dz
         )?;
     }
-    Ok(())
+    model_failures(&campaign_result.model_failures, out)
 }
 
 fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
@@ -489,7 +490,9 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
             serde_json::to_string_pretty(&serde_json::json!({
                 "channels": channels,
                 "modes": summary.modes,
-                "delay": summary.delay
+                "delay": summary.delay,
+                "model_failures": summary.model_failures,
+                "corners_at_limit": summary.corners_at_limit
             }))?
         )?;
         return Ok(());
@@ -566,6 +569,36 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
             d.rms_standardised_error,
             d.coverage,
             d.at_limit
+        )?;
+    }
+    if !summary.corners_at_limit.is_empty() {
+        writeln!(
+            out,
+            "road-model corner parameters on the edge of their range in {} of {} seeds ({}): \
+             the model does not explain those records",
+            summary.corners_at_limit.len(),
+            args.seeds,
+            summary
+                .corners_at_limit
+                .iter()
+                .map(u64::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
+        )?;
+    }
+    model_failures(&summary.model_failures, out)
+}
+
+/// One line per seed whose road-model fit failed (the campaign went on without it).
+fn model_failures(
+    failures: &[crate::harness::modal_validation::ModelFailure],
+    out: &mut dyn Write,
+) -> Result<()> {
+    for f in failures {
+        writeln!(
+            out,
+            "road-model fit failed on seed {} ({}): {}",
+            f.seed, f.record, f.reason
         )?;
     }
     Ok(())

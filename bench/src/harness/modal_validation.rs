@@ -7,7 +7,9 @@ use bumpstop_models::{Fault, ModeLabel, Scenario};
 use serde::Serialize;
 
 use crate::modal::ModalError;
-use crate::modal::identify::{Identification, IdentifyConfig, Method, identify};
+use crate::modal::identify::{
+    Identification, IdentifyConfig, Method, Passes, correlations_of, identify_passes,
+};
 use crate::modal::labels::Projection;
 use crate::modal::road::RoadKinematics;
 
@@ -180,7 +182,7 @@ fn identify_seed(
     s: &Scenario,
     labels_from: &Scenario,
     seed: u64,
-) -> Result<Vec<Identification>, ModalError> {
+) -> Result<Passes, ModalError> {
     let names: Vec<&str> = c.channels.iter().map(String::as_str).collect();
     let record = record_of(c, s, seed)?
         .select(&names)
@@ -197,7 +199,39 @@ fn identify_seed(
         fit_delay: c.fit_delay,
         ..IdentifyConfig::default()
     };
-    identify(&record, &projection, &labels_from.reference().modes(), &cfg)
+    identify_passes(
+        &correlations_of(&record, &cfg)?,
+        &projection,
+        &labels_from.reference().modes(),
+        &cfg,
+    )
+}
+
+/// A seed whose road-model fit failed: the campaign goes on without it (the mode counts say
+/// how many seeds each method found a mode in), and says why.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ModelFailure {
+    pub seed: u64,
+    /// Which record of the seed: "healthy" or "faulted" in a fault campaign, else "record".
+    pub record: &'static str,
+    pub reason: String,
+}
+
+/// The passes of a seed, its road-model failure (if any) noted in `failures`.
+fn passes_noting(
+    passes: Passes,
+    seed: u64,
+    record: &'static str,
+    failures: &mut Vec<ModelFailure>,
+) -> Vec<Identification> {
+    if let Some(e) = passes.model_failure {
+        failures.push(ModelFailure {
+            seed,
+            record,
+            reason: e.to_string(),
+        });
+    }
+    passes.passes
 }
 
 /// How the road-model fit's delay fared over the seeds: relative errors τ̂/τ − 1 against the
@@ -222,6 +256,10 @@ pub struct DelaySummary {
 pub struct CampaignSummary {
     pub modes: Vec<ModeSummary>,
     pub delay: Option<DelaySummary>,
+    pub model_failures: Vec<ModelFailure>,
+    /// Seeds whose road-model fit ended with a corner parameter on the edge of its range
+    /// ([`crate::modal::road_model::CornerRatios::at_limit`]).
+    pub corners_at_limit: Vec<u64>,
 }
 
 /// Runs the campaign over roads seeded 1 … seeds.
@@ -229,11 +267,21 @@ pub fn run(c: &Campaign) -> Result<CampaignSummary, ModalError> {
     let mut rows: Vec<(Method, ModeLabel, SeedResult)> = Vec::new();
     let mut delays: Vec<(f64, f64, bool)> = Vec::new();
     let mut exact_modes = Vec::new();
+    let mut model_failures = Vec::new();
+    let mut corners_at_limit = Vec::new();
     for seed in 1..=c.seeds {
         let s = seeded(&c.scenario, seed)?;
         let exact = s.reference().modes();
         let tau_s = s.vehicle.wheelbase_m / s.speed_mps;
-        for result in identify_seed(c, &s, &s, seed)? {
+        let passes = identify_seed(c, &s, &s, seed)?;
+        for result in passes_noting(passes, seed, "record", &mut model_failures) {
+            if result
+                .corner_ratios
+                .as_ref()
+                .is_some_and(|r| !r.at_limit.is_empty())
+            {
+                corners_at_limit.push(seed);
+            }
             if let Some(d) = result.fitted_delay {
                 delays.push((d.delay_s / tau_s - 1.0, d.std_s / tau_s, d.at_limit));
             }
@@ -304,7 +352,12 @@ pub fn run(c: &Campaign) -> Result<CampaignSummary, ModalError> {
             at_limit: delays.iter().filter(|d| d.2).count(),
         }
     });
-    Ok(CampaignSummary { modes: out, delay })
+    Ok(CampaignSummary {
+        modes: out,
+        delay,
+        model_failures,
+        corners_at_limit,
+    })
 }
 
 /// How one mode's identified change under a fault compares with the exact change, for one
@@ -329,19 +382,32 @@ pub struct FaultShift {
 }
 
 /// Runs the campaign healthy and with `fault`, seed by seed, and compares the changes.
-pub fn fault_shifts(c: &Campaign, fault: Fault) -> Result<Vec<FaultShift>, ModalError> {
+/// A fault campaign's outcome: per mode and method, and the seeds whose road-model fit failed.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FaultCampaign {
+    pub shifts: Vec<FaultShift>,
+    pub model_failures: Vec<ModelFailure>,
+}
+
+pub fn fault_shifts(c: &Campaign, fault: Fault) -> Result<FaultCampaign, ModalError> {
     let healthy_modes = c.scenario.reference().modes();
     let mut faulted_scenario = c.scenario.clone();
     faulted_scenario.faults.push(fault);
     let faulted_modes = faulted_scenario.reference().modes();
     let mut rows: Vec<(Method, ModeLabel, f64, f64)> = Vec::new();
+    let mut model_failures = Vec::new();
     for seed in 1..=c.seeds {
         let healthy = seeded(&c.scenario, seed)?;
         let mut faulted = healthy.clone();
         faulted.faults.push(fault);
         let before = identify_seed(c, &healthy, &healthy, seed)?;
+        let before = passes_noting(before, seed, "healthy", &mut model_failures);
         let after = identify_seed(c, &faulted, &healthy, seed)?;
-        for (b, a) in before.iter().zip(&after) {
+        let after = passes_noting(after, seed, "faulted", &mut model_failures);
+        for b in &before {
+            let Some(a) = after.iter().find(|a| a.method == b.method) else {
+                continue;
+            };
             for mb in &b.modes {
                 let Some(label) = mb.label else { continue };
                 if let Some(ma) = a.modes.iter().find(|m| m.label == Some(label)) {
@@ -387,5 +453,8 @@ pub fn fault_shifts(c: &Campaign, fault: Fault) -> Result<Vec<FaultShift>, Modal
             });
         }
     }
-    Ok(out)
+    Ok(FaultCampaign {
+        shifts: out,
+        model_failures,
+    })
 }
