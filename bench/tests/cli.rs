@@ -465,6 +465,19 @@ fn identify_rejects_bad_records_naming_the_file_and_channel() {
     assert_eq!(methods, ["plain", "road-corrected"]);
 }
 
+/// `identify --input PATH --speed-kmh 20 --no-plots`, all channels of the file.
+fn identify_at_20_kmh(path: &Path) -> [&str; 6] {
+    let input = path.to_str().unwrap();
+    [
+        "identify",
+        "--input",
+        input,
+        "--speed-kmh",
+        "20",
+        "--no-plots",
+    ]
+}
+
 #[test]
 fn a_road_model_fit_that_cannot_explain_the_record_says_so_and_keeps_the_ssi_passes() {
     let dir = scratch("unexplained");
@@ -489,14 +502,7 @@ fn a_road_model_fit_that_cannot_explain_the_record_says_so_and_keeps_the_ssi_pas
     }
     let white = dir.join("white.csv");
     std::fs::write(&white, text).unwrap();
-    let args = [
-        "identify",
-        "--input",
-        white.to_str().unwrap(),
-        "--speed-kmh",
-        "20",
-        "--no-plots",
-    ];
+    let args = identify_at_20_kmh(&white);
     let o = bumpstop(&args);
     let err = String::from_utf8_lossy(&o.stderr);
     let out = String::from_utf8_lossy(&o.stdout);
@@ -554,14 +560,7 @@ fn a_road_model_fit_that_cannot_explain_the_record_says_so_and_keeps_the_ssi_pas
         .collect();
     let mislabelled = dir.join("mislabelled.csv");
     std::fs::write(&mislabelled, swapped).unwrap();
-    let args = [
-        "identify",
-        "--input",
-        mislabelled.to_str().unwrap(),
-        "--speed-kmh",
-        "20",
-        "--no-plots",
-    ];
+    let args = identify_at_20_kmh(&mislabelled);
     let text = stdout(&bumpstop(&args));
     assert!(text.contains("on the edge of their range"), "{text}");
     let v: serde_json::Value =

@@ -3,11 +3,13 @@
 //! the eigenvalues alone (updates kept to the unreduced block: no Schur form, no accumulated
 //! basis), and each complex eigenvector by one step of inverse iteration on the Hessenberg matrix.
 //!
-//! Why not a library's: the identification must run 40 eigenproblems of orders 2…80 in a few
-//! milliseconds. nalgebra's Schur decomposition took 18 ms for them (its eigenvalues alone 12 ms),
-//! faer's eigenvalues alone 23 ms (its blocked QR starts at order 75); the eigenvalues-only
-//! iteration here takes a fraction of that, since it never touches the converged parts of the
-//! matrix. Checked against nalgebra's eigenvalues and against A·v = μ·v in the tests.
+//! Why not a library's: the identification runs 40 eigenproblems of orders 2…80 and has 30 ms
+//! for all of it. nalgebra's real Schur decomposition took 18 ms for them (its eigenvalues alone
+//! 12 ms), faer's eigenvalues alone 23 ms (its blocked QR starts at order 75). Here the
+//! reductions take ≈ 3 ms, the eigenvalues ≈ 6.6 ms (the QR sweeps never touch the converged
+//! part of the matrix) and the eigenvectors ≈ 4.4 ms (measured in `bench ssi`'s identification,
+//! which went from 28 to 22.5 ms). Checked against nalgebra's eigenvalues and against A·v = μ·v
+//! in the tests.
 
 use nalgebra::Complex;
 
@@ -79,10 +81,6 @@ impl Hessenberg {
             reflectors,
             norm,
         }
-    }
-
-    pub fn dim(&self) -> usize {
-        self.n
     }
 
     #[cfg(test)]
