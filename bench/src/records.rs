@@ -19,6 +19,7 @@ pub fn csv_correlations(
     cfg: &IdentifyConfig,
 ) -> Result<CorrelationInput> {
     let file = path.display();
+    regular_file(path)?;
     let mut reader =
         csv::Reader::from_path(path).with_context(|| format!("{file}: cannot read"))?;
     let header: Vec<String> = reader
@@ -106,7 +107,9 @@ pub fn csv_correlations(
     }
     let dt = (span.last_s - span.first_s) / (span.rows - 1) as f64;
     let mut stream = CorrelationStream::new(&names, 1.0 / dt, cfg).map_err(modal)?;
-    rows_of(Some(&mut stream), dt)?;
+    if rows_of(Some(&mut stream), dt)?.rows != span.rows {
+        bail!("{file}: changed while being read");
+    }
     stream.finish().map_err(modal)
 }
 
@@ -189,6 +192,20 @@ impl ZSource {
 }
 
 /// Whether a file starts with the MCAP magic bytes.
+/// Refuses a path that is not a regular file: records are read twice (a CSV's first pass finds
+/// its sample rate, an MCAP's each channel's span) and their first bytes say which they are, so
+/// a pipe would be half consumed.
+pub fn regular_file(path: &Path) -> Result<()> {
+    match std::fs::metadata(path) {
+        Ok(m) if m.is_file() => Ok(()),
+        Ok(_) => bail!(
+            "{}: expected a regular file (records are read twice); save the stream to a file first",
+            path.display()
+        ),
+        Err(e) => bail!("{}: cannot read: {e}", path.display()),
+    }
+}
+
 pub fn is_mcap(path: &Path) -> bool {
     use std::io::Read;
     let mut magic = [0u8; 8];

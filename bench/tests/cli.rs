@@ -432,6 +432,10 @@ fn identify_rejects_bad_records_naming_the_file_and_channel() {
         "a,zz",
     ]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("--channels: `zz` is not a channel"));
+    // Records are read twice: a folder (or a pipe) is refused before anything is read.
+    let o = bumpstop(&["identify", "--input", dir.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("expected a regular file"));
     // Channels of unknown meaning: the road-model fit cannot place them, the SSI passes run.
     let other = dir.join("other.csv");
     std::fs::write(

@@ -38,6 +38,7 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
         car: car.clone(),
         camera_x_m: camera.mount(&vehicle).x_m,
     };
+    crate::records::regular_file(&args.input)?;
     let input = if crate::records::is_mcap(&args.input) {
         crate::records::mcap_correlations(
             &args.input,
