@@ -296,7 +296,8 @@ pub struct SimulateLinearArgs {
 #[derive(Debug, Args)]
 pub struct IdentifyArgs {
     /// Channel record: CSV with a `time` column (s) and channels named acc_FL…acc_RR, z, pitch,
-    /// roll; or an MCAP recording, read as z (see --z-from), pitch, roll (IMU orientation)
+    /// roll; or an MCAP recording, read as z (see --z-from), pitch, roll (IMU orientation). A
+    /// regular file, not a pipe: it is read twice
     #[arg(long)]
     pub input: PathBuf,
     /// MCAP input: where `z` comes from (a monitor method is computed if not recorded)
