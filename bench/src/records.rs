@@ -63,7 +63,9 @@ pub fn csv_correlations(
                     row.len()
                 );
             }
-            for (c, cell) in row.iter().enumerate() {
+            // The first pass needs the times only; the second reads (and checks) every cell.
+            let cells = if stream.is_some() { row.len() } else { 1 };
+            for (c, cell) in row.iter().enumerate().take(cells) {
                 values[c] = cell.trim().parse().map_err(|_| {
                     anyhow::anyhow!(
                         "{file}:{line}: column `{}`: expected a number, got {cell:?}",
@@ -191,7 +193,6 @@ impl ZSource {
     }
 }
 
-/// Whether a file starts with the MCAP magic bytes.
 /// Refuses a path that is not a regular file: records are read twice (a CSV's first pass finds
 /// its sample rate, an MCAP's each channel's span) and their first bytes say which they are, so
 /// a pipe would be half consumed.
@@ -206,6 +207,7 @@ pub fn regular_file(path: &Path) -> Result<()> {
     }
 }
 
+/// Whether a file starts with the MCAP magic bytes.
 pub fn is_mcap(path: &Path) -> bool {
     use std::io::Read;
     let mut magic = [0u8; 8];

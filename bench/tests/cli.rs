@@ -313,6 +313,16 @@ fn road_model_pass(v: &serde_json::Value) -> &serde_json::Value {
         .expect("a road-model pass")
 }
 
+/// The methods of the passes of `identify --json` output, in order.
+fn pass_methods(v: &serde_json::Value) -> Vec<&str> {
+    v["passes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["method"].as_str().unwrap())
+        .collect()
+}
+
 /// The frequency of the mode labelled `label` in a JSON list of modes.
 fn frequency_of(modes: &serde_json::Value, label: &str) -> f64 {
     modes
@@ -334,11 +344,8 @@ fn simulate_linear_writes_a_record_that_identify_reads() {
     assert!(text.starts_with("time,acc_FL,acc_FR,acc_RL,acc_RR,z,pitch,roll\n"));
     assert_eq!(text.lines().count(), 1 + 12_000, "120 s at 100 Hz");
     let v = identify_corners(&csv, &[]);
+    assert_eq!(pass_methods(&v), ["plain", "road-corrected", "road-model"]);
     let passes = v["passes"].as_array().unwrap();
-    assert_eq!(passes.len(), 3);
-    assert_eq!(passes[0]["method"], "plain");
-    assert_eq!(passes[1]["method"], "road-corrected");
-    assert_eq!(passes[2]["method"], "road-model");
     // The plain pass finds the lowest body mode, whatever its bias: a cluster between 1 and 2 Hz.
     let plain = passes[0]["modes"].as_array().unwrap();
     assert!(
@@ -460,13 +467,7 @@ fn identify_rejects_bad_records_naming_the_file_and_channel() {
         "--json",
     ])))
     .unwrap();
-    let methods: Vec<&str> = v["passes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|p| p["method"].as_str().unwrap())
-        .collect();
-    assert_eq!(methods, ["plain", "road-corrected"]);
+    assert_eq!(pass_methods(&v), ["plain", "road-corrected"]);
 }
 
 /// `identify --input PATH --speed-kmh 20 --no-plots`, all channels of the file.
@@ -524,13 +525,7 @@ fn a_road_model_fit_that_cannot_explain_the_record_says_so_and_keeps_the_ssi_pas
     let o = bumpstop(&[&args[..], &["--json"]].concat());
     assert_eq!(o.status.code(), Some(1));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    let methods: Vec<&str> = v["passes"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|p| p["method"].as_str().unwrap())
-        .collect();
-    assert_eq!(methods, ["plain", "road-corrected"]);
+    assert_eq!(pass_methods(&v), ["plain", "road-corrected"]);
     assert!(
         v["road_model_error"]
             .as_str()

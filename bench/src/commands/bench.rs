@@ -637,31 +637,31 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
     };
     // Median and fastest of the repetitions: on a shared machine the slow ones are its other
     // work, not the code's.
-    let time = |jackknife_groups: usize| -> Result<(f64, f64)> {
-        let cfg = IdentifyConfig {
-            jackknife_groups,
-            ..IdentifyConfig::default()
-        };
+    let timed = |run: &dyn Fn() -> Result<()>| -> Result<(f64, f64)> {
         let mut runs = Vec::new();
         for _ in 0..args.repeat.max(1) {
             let t = Instant::now();
-            identify(&record, &projection, &exact, &cfg)?;
+            run()?;
             runs.push(t.elapsed().as_secs_f64());
         }
         runs.sort_by(f64::total_cmp);
         Ok((runs[runs.len() / 2], runs[0]))
     };
-    let (plain, fastest) = time(0)?;
-    let correlations = {
-        let mut runs = Vec::new();
-        for _ in 0..args.repeat.max(1) {
-            let t = Instant::now();
-            crate::modal::identify::correlations_of(&record, &IdentifyConfig::default())?;
-            runs.push(t.elapsed().as_secs_f64());
-        }
-        runs.sort_by(f64::total_cmp);
-        runs[runs.len() / 2]
+    let time = |jackknife_groups: usize| {
+        let cfg = IdentifyConfig {
+            jackknife_groups,
+            ..IdentifyConfig::default()
+        };
+        timed(&|| {
+            identify(&record, &projection, &exact, &cfg)?;
+            Ok(())
+        })
     };
+    let (plain, fastest) = time(0)?;
+    let (correlations, _) = timed(&|| {
+        crate::modal::identify::correlations_of(&record, &IdentifyConfig::default())?;
+        Ok(())
+    })?;
     let (with_jackknife, _) = time(IdentifyConfig::default().jackknife_groups)?;
     // The road-model fit on the same record (its spectra, the fit and its jackknife).
     let model_cfg = IdentifyConfig {

@@ -381,7 +381,6 @@ pub struct FaultShift {
     pub sign_agreement: f64,
 }
 
-/// Runs the campaign healthy and with `fault`, seed by seed, and compares the changes.
 /// A fault campaign's outcome: per mode and method, and the seeds whose road-model fit failed.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FaultCampaign {
@@ -389,6 +388,7 @@ pub struct FaultCampaign {
     pub model_failures: Vec<ModelFailure>,
 }
 
+/// Runs the campaign healthy and with `fault`, seed by seed, and compares the changes.
 pub fn fault_shifts(c: &Campaign, fault: Fault) -> Result<FaultCampaign, ModalError> {
     let healthy_modes = c.scenario.reference().modes();
     let mut faulted_scenario = c.scenario.clone();
