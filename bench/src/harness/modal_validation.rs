@@ -251,7 +251,8 @@ pub struct DelaySummary {
     pub at_limit: usize,
 }
 
-/// A campaign's outcome: per exact mode and method, and the fitted delay (when fitted).
+/// A campaign's outcome: per exact mode and method, the fitted delay (when fitted), and the
+/// seeds whose road-model fit failed or ran to the edge of its range.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CampaignSummary {
     pub modes: Vec<ModeSummary>,
