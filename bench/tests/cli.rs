@@ -534,8 +534,8 @@ fn a_road_model_fit_that_cannot_explain_the_record_says_so_and_keeps_the_ssi_pas
         "{v}"
     );
 
-    // A car record with its channels mislabelled (z read as roll, pitch as z, roll as pitch):
-    // the fit runs into the edge of its parameters' range, and says which.
+    // Told 14 km/h for a 20 km/h record and held to its delay, the fit runs into the edge of its
+    // parameters' range, and says which.
     let csv = dir.join("road.csv");
     simulate_linear("road-b-20kmh", &csv);
     let good = identify_corners(&csv, &[]);
@@ -544,6 +544,35 @@ fn a_road_model_fit_that_cannot_explain_the_record_says_so_and_keeps_the_ssi_pas
         serde_json::json!([])
     );
     assert!(good["road_model_error"].is_null());
+    let held = identify_corners_told(&csv, "14", &["--fixed-delay", "--no-plots"]);
+    let at_limit = road_model_pass(&held)["corner_ratios"]["at_limit"]
+        .as_array()
+        .unwrap()
+        .clone();
+    assert!(!at_limit.is_empty(), "{held}");
+    assert!(
+        at_limit
+            .iter()
+            .all(|p| p.as_str().is_some_and(|p| p.starts_with("spring ")
+                || p.starts_with("damper ")
+                || p.starts_with("tire "))),
+        "{held}"
+    );
+    let text = stdout(&bumpstop(&[
+        "identify",
+        "--input",
+        csv.to_str().unwrap(),
+        "--channels",
+        "acc_FL,acc_FR,acc_RL,acc_RR",
+        "--speed-kmh",
+        "14",
+        "--fixed-delay",
+        "--no-plots",
+    ]));
+    assert!(text.contains("on the edge of their range"), "{text}");
+    // The same record with its channels mislabelled (z read as roll, pitch as z, roll as
+    // pitch): the fit runs into the edge of the range or onto an over-damped car, and says so
+    // either way.
     let record = std::fs::read_to_string(&csv).unwrap();
     let swapped: String = record
         .lines()
@@ -559,24 +588,18 @@ fn a_road_model_fit_that_cannot_explain_the_record_says_so_and_keeps_the_ssi_pas
         .collect();
     let mislabelled = dir.join("mislabelled.csv");
     std::fs::write(&mislabelled, swapped).unwrap();
-    let args = identify_at_20_kmh(&mislabelled);
-    let text = stdout(&bumpstop(&args));
-    assert!(text.contains("on the edge of their range"), "{text}");
-    let v: serde_json::Value =
-        serde_json::from_str(&stdout(&bumpstop(&[&args[..], &["--json"]].concat()))).unwrap();
-    let at_limit = road_model_pass(&v)["corner_ratios"]["at_limit"]
-        .as_array()
-        .unwrap()
-        .clone();
-    assert!(!at_limit.is_empty(), "{v}");
-    assert!(
-        at_limit
-            .iter()
-            .all(|p| p.as_str().is_some_and(|p| p.starts_with("spring ")
-                || p.starts_with("damper ")
-                || p.starts_with("tire "))),
-        "{v}"
+    let o = bumpstop(&identify_at_20_kmh(&mislabelled));
+    let (text, err) = (
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr),
     );
+    if o.status.success() {
+        assert!(text.contains("on the edge of their range"), "{text}");
+    } else {
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(err.contains("does not explain these spectra"), "{err}");
+        assert!(text.contains("road-corrected"), "{text}");
+    }
 }
 
 #[test]
@@ -674,7 +697,7 @@ fn modal_campaign_told_a_wrong_speed_fits_the_delay_or_bends_the_car_when_held()
         "{fitted}"
     );
     // Held 30 % off, seed by seed the fit fails or runs to the edge of its range; the campaign
-    // goes on and says which seeds did which (here: three fail, one runs to the edge).
+    // goes on and says which seeds did which.
     let args = [
         "bench",
         "modal",
@@ -695,7 +718,6 @@ fn modal_campaign_told_a_wrong_speed_fits_the_delay_or_bends_the_car_when_held()
             f["seed"].as_u64().unwrap()
         })
         .collect();
-    assert!(!failed.is_empty(), "{wild}");
     let found = wild["modes"]
         .as_array()
         .unwrap()
@@ -710,6 +732,7 @@ fn modal_campaign_told_a_wrong_speed_fits_the_delay_or_bends_the_car_when_held()
         edge.iter().all(|s| !failed.contains(&s.as_u64().unwrap())),
         "{wild}"
     );
+    assert_eq!(edge.len() + failed.len(), 4, "{wild}");
     let o = bumpstop(&["bench", "modal", "--speed-error", "0.9"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--speed-error"));
@@ -1255,8 +1278,9 @@ fn road_model_fit_finds_a_weak_spring_and_the_faulted_modes() {
         );
     }
     // Told the wrong speed (the rear delay 10–25 % off) and held to it, the fit cannot explain
-    // the spectra: the dispersion says so, or the fit ends on a car no road-driven record could come from
-    // and the command fails with a reason — never a panic.
+    // the spectra: the dispersion says so, the fit names the parameters it ran to the edge of
+    // their range, or it ends on a car no road-driven record could come from and the command
+    // fails with a reason — never a panic.
     let csv_arg = csv.to_str().unwrap();
     let wrong = |channels: &str, kmh: &str| {
         bumpstop(&[
@@ -1289,7 +1313,10 @@ fn road_model_fit_finds_a_weak_spring_and_the_faulted_modes() {
     let o = wrong("z,pitch,roll", "18");
     if o.status.success() {
         let value = dispersion_of(&o);
-        assert!(value > 5.0, "dispersion {value} at the wrong speed");
+        assert!(
+            value > 5.0 || stdout(&o).contains("on the edge of their range"),
+            "dispersion {value} at the wrong speed"
+        );
     } else {
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{err}");

@@ -44,10 +44,16 @@ pub const MAX_DELAY_RATIO: f64 = 1.1;
 const DELAY_GRID: usize = 20;
 /// Iteration limits (chosen; the fits of the campaigns converge in about 60 and 10).
 const MAX_ITERATIONS: usize = 80;
+/// Largest change of any parameter's logarithm in one scoring step (chosen: a factor 1.65).
+const MAX_STEP: f64 = 0.5;
 /// Iterations of a jackknife replicate, warm-started from the full fit.
 const REPLICATE_ITERATIONS: usize = 20;
 /// First guesses (chosen): the input's low-pass corner well above the band, 1 % white noise.
 const START_CORNER_HZ: f64 = 30.0;
+/// The range of the input's low-pass corner (chosen: from the body modes to ten times the
+/// band's top, where it no longer shapes the band; unbounded, it drifts off to infinity on
+/// channels that do not see it, and the fit's steps go to it rather than to the car).
+const CORNER_RANGE_HZ: [f64; 2] = [1.0, 200.0];
 const START_NOISE: f64 = 0.01;
 
 /// Fitted corner parameters as ratios to the nominal car, FL, FR, RL, RR.
@@ -78,7 +84,8 @@ pub struct RoadModelFit {
     /// standardised residual tr(S⁻¹Ŝ)/l, over the variance Gaussian spectra of the model would
     /// give it (1 / (l·K), K the windows less their overlap). About 1 when the model explains the
     /// estimate (0.92–1.17 on the reference model's records); above when it cannot — a wrong
-    /// car, a speed held 10–25 % off (7–27 measured) or beyond the fitted delay's reach, a road
+    /// car, a speed held 10–30 % off (corner accelerations: 6–14 measured; the camera channels
+    /// 2.6–3.1, with parameters on the edge of their range) or beyond the fitted delay's reach, a road
     /// not of two independent tracks, or measurement errors that are not white noise (the monitor's `vision` displacement: 17, with the modes
     /// still within 1 %). A figure to read, not a verdict.
     pub residual_dispersion: f64,
@@ -178,6 +185,21 @@ impl Problem<'_> {
     fn delay_range(&self) -> (f64, f64) {
         let (given, bound) = (self.tau_s.ln(), MAX_DELAY_RATIO.ln());
         (given - bound, given + bound)
+    }
+
+    /// Each parameter's range: the corner parameters within [`MAX_RATIO`] either way, the
+    /// low-pass corner within [`CORNER_RANGE_HZ`], the delay within [`Self::delay_range`].
+    fn ranges(&self) -> Vec<(f64, f64)> {
+        let bound = MAX_RATIO.ln();
+        let corner = CORNER_RANGE_HZ.map(|f| (2.0 * std::f64::consts::PI * f).ln());
+        (0..self.parameters())
+            .map(|i| match i {
+                0..=11 => (-bound, bound),
+                13 => (corner[0], corner[1]),
+                _ if Some(i) == self.delay_index() => self.delay_range(),
+                _ => (f64::NEG_INFINITY, f64::INFINITY),
+            })
+            .collect()
     }
 
     fn car(&self, p: &[f64]) -> FullCar {
@@ -375,40 +397,56 @@ fn scoring(problem: &Problem, measured: &[C], start: &[f64], iterations: usize) 
         };
     };
     let mut mu = 1e-3;
-    let bound = MAX_RATIO.ln();
-    let (delay_low, delay_high) = problem.delay_range();
+    let ranges = problem.ranges();
     let mut used = 0;
     let mut information = None;
     for it in 0..iterations {
         used = it + 1;
         let (fisher, grad) = fisher_and_gradient(problem, measured, &p, &current);
+        // A parameter on the edge of its range that the step would push beyond it is held for
+        // the step (else the clamp undoes most of the step and the rest crawls).
+        let at_edge = |i: usize, direction: f64| {
+            let (low, high) = ranges[i];
+            (p[i] <= low + 1e-9 && direction < 0.0) || (p[i] >= high - 1e-9 && direction > 0.0)
+        };
         let mut improved = false;
         for _ in 0..12 {
-            let mut damped = fisher.clone();
-            for i in 0..n {
-                damped[(i, i)] += mu * fisher[(i, i)].max(1e-12);
-            }
-            let Some(step) = damped.lu().solve(&nalgebra::DVector::from_iterator(
-                n,
-                grad.iter().map(|g| -g),
-            )) else {
+            let mut held: Vec<bool> = (0..n).map(|i| at_edge(i, -grad[i])).collect();
+            let step = loop {
+                let mut damped = fisher.clone();
+                let mut rhs = nalgebra::DVector::from_iterator(n, grad.iter().map(|g| -g));
+                for i in 0..n {
+                    damped[(i, i)] += mu * fisher[(i, i)].max(1e-12);
+                    if held[i] {
+                        damped.row_mut(i).fill(0.0);
+                        damped.column_mut(i).fill(0.0);
+                        damped[(i, i)] = 1.0;
+                        rhs[i] = 0.0;
+                    }
+                }
+                let Some(step) = damped.lu().solve(&rhs) else {
+                    break None;
+                };
+                let pushed: Vec<usize> = (0..n)
+                    .filter(|&i| !held[i] && at_edge(i, step[i]))
+                    .collect();
+                if pushed.is_empty() {
+                    break Some(step);
+                }
+                pushed.into_iter().for_each(|i| held[i] = true);
+            };
+            let Some(step) = step else {
                 mu *= 10.0;
                 continue;
             };
+            // A direction the spectra hardly see (the low-pass corner far above the band) has
+            // almost no information, so its step can be thousands: cap it.
+            let step = step.scale((MAX_STEP / step.amax().max(1e-300)).min(1.0));
             let trial: Vec<f64> = p
                 .iter()
                 .zip(step.iter())
-                .enumerate()
-                .map(|(i, (v, d))| {
-                    let t = v + d;
-                    if i < 12 {
-                        t.clamp(-bound, bound)
-                    } else if Some(i) == problem.delay_index() {
-                        t.clamp(delay_low, delay_high)
-                    } else {
-                        t
-                    }
-                })
+                .zip(&ranges)
+                .map(|((v, d), (low, high))| (v + d).clamp(*low, *high))
                 .collect();
             let Some(trial_eval) =
                 evaluate(problem, measured, &trial).filter(|e| e.value < current.value)
@@ -440,15 +478,25 @@ fn scoring(problem: &Problem, measured: &[C], start: &[f64], iterations: usize) 
     }
 }
 
-/// Fits the model to `spectra`; jackknife replicates leave out one group of windows each.
-pub fn fit(
-    spectra: &Spectra,
+/// Spectra `[(bin·l + a)·l + b]` in the channels scaled by `scale`.
+fn scaled(raw: &[C], scale: &[f64]) -> Vec<C> {
+    let l = scale.len();
+    raw.iter()
+        .enumerate()
+        .map(|(i, v)| v * scale[(i / l) % l] * scale[i % l])
+        .collect()
+}
+
+/// The fit's problem for `spectra`, the measured spectra scaled as the model is, and the first
+/// guess.
+fn prepare<'a>(
+    spectra: &'a Spectra,
     roles: &[ChannelRole],
-    nominal: &FullCar,
+    nominal: &'a FullCar,
     camera_x_m: f64,
     road: RoadKinematics,
     fit_delay: bool,
-) -> Result<RoadModelFit, ModalError> {
+) -> Result<(Problem<'a>, Vec<C>, Vec<f64>), ModalError> {
     let l = roles.len();
     if spectra.windows == 0 || spectra.channels != l {
         return Err(ModalError::Record(
@@ -466,13 +514,7 @@ pub fn fit(
             1.0 / mean.max(1e-300).sqrt()
         })
         .collect();
-    let scaled = |raw: Vec<C>, scale: &[f64]| -> Vec<C> {
-        raw.iter()
-            .enumerate()
-            .map(|(i, v)| v * scale[(i / l) % l] * scale[i % l])
-            .collect()
-    };
-    let measured = scaled(measured_raw, &scale);
+    let measured = scaled(&measured_raw, &scale);
     let problem = Problem {
         nominal,
         rows: rows(roles, nominal, camera_x_m)?,
@@ -517,6 +559,19 @@ pub fn fit(
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .map_or(start[i], |(v, _)| v);
     }
+    Ok((problem, measured, start))
+}
+
+/// Fits the model to `spectra`; jackknife replicates leave out one group of windows each.
+pub fn fit(
+    spectra: &Spectra,
+    roles: &[ChannelRole],
+    nominal: &FullCar,
+    camera_x_m: f64,
+    road: RoadKinematics,
+    fit_delay: bool,
+) -> Result<RoadModelFit, ModalError> {
+    let (problem, measured, start) = prepare(spectra, roles, nominal, camera_x_m, road, fit_delay)?;
     let Scored {
         parameters: p,
         iterations,
@@ -554,7 +609,8 @@ pub fn fit(
         .as_ref()
         .map(|c| model_spread(&problem, &p, &modes, c))
         .unwrap_or_default();
-    let residual_dispersion = evaluation.map_or(f64::NAN, |e| dispersion(&e, l, spectra));
+    let residual_dispersion =
+        evaluation.map_or(f64::NAN, |e| dispersion(&e, problem.channels(), spectra));
     let delay = problem.delay_index().map(|i| {
         let delay_s = p[i].exp();
         // The information's standard error, as for the modes; the delay is fitted as its
@@ -578,7 +634,7 @@ pub fn fit(
     let replicates = if groups >= 3 {
         (0..groups)
             .map(|g| {
-                let m = scaled(spectra.estimate(Some(g)), &scale);
+                let m = scaled(&spectra.estimate(Some(g)), &problem.scale);
                 problem.car(&scoring(&problem, &m, &p, REPLICATE_ITERATIONS).parameters)
             })
             .collect()
@@ -704,4 +760,74 @@ pub fn modes_with_spread(fit: &RoadModelFit) -> Vec<(Mode, f64, f64, usize, f64)
             (m, jf.max(mf), jz.max(mz), reps.len(), ci95)
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use bumpstop_models::Scenario;
+    use bumpstop_models::channels::CAMERA_RIGID_BODY;
+    use bumpstop_models::linear_run::{Noise, linear_road_record};
+
+    use super::*;
+    use crate::modal::identify::{IdentifyConfig, correlations_of};
+
+    /// A start the spectra hardly see (the low-pass corner at the top of its range, springs 3 %
+    /// stiff) and the usual one lead to the same car: the fit ends where the likelihood is
+    /// stationary, not where its steps stopped being accepted. On this record the fit used to
+    /// stop after two steps, the corner's step there being thousands.
+    #[test]
+    fn the_fit_lands_on_the_same_car_from_a_start_it_hardly_sees() {
+        let s = Scenario::from_toml(
+            "speed_kmh = 20.0\nduration_s = 120.0\n[road]\nclass = \"B\"\nseed = 7\n",
+            "test",
+        )
+        .unwrap();
+        let record = linear_road_record(
+            &s,
+            100.0,
+            Some(Noise {
+                fraction: 0.05,
+                seed: 10_007,
+            }),
+        )
+        .unwrap()
+        .select(&CAMERA_RIGID_BODY)
+        .unwrap();
+        let road = RoadKinematics {
+            speed_mps: s.speed_mps,
+            wheelbase_m: s.vehicle.wheelbase_m,
+        };
+        let cfg = IdentifyConfig {
+            road: Some(road),
+            ..IdentifyConfig::default()
+        };
+        let input = correlations_of(&record, &cfg).unwrap();
+        let spectra = input.spectra.as_ref().unwrap();
+        let nominal = s.reference();
+        let camera_x_m = s.camera.mount(&s.vehicle).x_m;
+        let (problem, measured, start) =
+            prepare(spectra, &record.roles(), &nominal, camera_x_m, road, true).unwrap();
+        let mut other = start.clone();
+        other[..4].iter_mut().for_each(|v| *v = 1.03f64.ln());
+        other[13] = problem.ranges()[13].1;
+        let a = scoring(&problem, &measured, &start, MAX_ITERATIONS);
+        let b = scoring(&problem, &measured, &other, MAX_ITERATIONS);
+        for fit in [&a, &b] {
+            assert!(
+                fit.iterations < MAX_ITERATIONS,
+                "{} iterations",
+                fit.iterations
+            );
+        }
+        for i in 0..12 {
+            assert!(
+                (a.parameters[i] - b.parameters[i]).abs() < 1e-3,
+                "parameter {i}: {} from the usual start, {} from the other",
+                a.parameters[i].exp(),
+                b.parameters[i].exp()
+            );
+        }
+        // And away from the start: this record's springs are not the nominal ones.
+        assert!(a.parameters[..4].iter().any(|v| v.abs() > 0.01));
+    }
 }
