@@ -42,7 +42,8 @@ pub const MAX_RATIO: f64 = 5.0;
 pub const MAX_DELAY_RATIO: f64 = 1.1;
 /// Steps of the grid over the delay's range the fit starts from (chosen: 1 % apart at ±10 %).
 const DELAY_GRID: usize = 20;
-/// Iteration limits (chosen; the fits of the campaigns converge in about 60 and 10).
+/// Iteration limits (chosen; the campaigns' 120 s fits converge in 10–60, their replicates in
+/// about 10).
 const MAX_ITERATIONS: usize = 80;
 /// Largest change of any parameter's logarithm in one scoring step (chosen: a factor 1.65).
 const MAX_STEP: f64 = 0.5;
@@ -50,7 +51,7 @@ const MAX_STEP: f64 = 0.5;
 const REPLICATE_ITERATIONS: usize = 20;
 /// First guesses (chosen): the input's low-pass corner well above the band, 1 % white noise.
 const START_CORNER_HZ: f64 = 30.0;
-/// The range of the input's low-pass corner (chosen: from the body modes to ten times the
+/// The range of the input's low-pass corner (chosen: from below the body modes to ten times the
 /// band's top, where it no longer shapes the band; unbounded, it drifts off to infinity on
 /// channels that do not see it, and the fit's steps go to it rather than to the car).
 const CORNER_RANGE_HZ: [f64; 2] = [1.0, 200.0];
