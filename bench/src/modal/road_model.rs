@@ -440,6 +440,12 @@ fn scoring(problem: &Problem, measured: &[C], start: &[f64], iterations: usize) 
                 mu *= 10.0;
                 continue;
             };
+            // What the quadratic model expects the whole step to gain.
+            let expected_gain = -grad
+                .iter()
+                .zip(step.iter())
+                .map(|(g, d)| g * d)
+                .sum::<f64>();
             // A direction the spectra hardly see (the low-pass corner far above the band) has
             // almost no information, so its step can be thousands: cap it.
             let step = step.scale((MAX_STEP / step.amax().max(1e-300)).min(1.0));
@@ -463,7 +469,10 @@ fn scoring(problem: &Problem, measured: &[C], start: &[f64], iterations: usize) 
             p = trial;
             current = trial_eval;
             mu = (mu / 3.0).max(1e-9);
-            improved = change > 1e-7;
+            // Converged when nothing moves or nothing more is to be gained: a direction the
+            // likelihood hardly bends in (a tire the channels barely see) otherwise zig-zags
+            // for the rest of the iterations at a gain of 1e-10 of the value.
+            improved = change > 1e-7 && expected_gain > 1e-9 * current.value.abs().max(1.0);
             break;
         }
         information = Some(fisher);
