@@ -21,12 +21,13 @@
 
 use std::f64::consts::PI;
 
+use bumpstop::harness::modal_validation::seeded;
 use bumpstop::modal::identify::{IdentifyConfig, correlations_of};
 use bumpstop::modal::road::RoadKinematics;
 use bumpstop::modal::road_model;
 use bumpstop_models::channels::{CAMERA_RIGID_BODY, CORNER_ACCELERATIONS, ChannelRole};
 use bumpstop_models::linear_run::{Noise, linear_road_record};
-use bumpstop_models::road::{BAND_CYCLES_PER_M, N0_CYCLES_PER_M, RandomProfile};
+use bumpstop_models::road::{BAND_CYCLES_PER_M, N0_CYCLES_PER_M};
 use bumpstop_models::{FullCar, ModeLabel, Scenario};
 use nalgebra::{DMatrix, DVector};
 
@@ -69,13 +70,7 @@ impl Model<'_> {
     }
 
     fn car(&self, p: &[f64]) -> FullCar {
-        let mut car = self.nominal.clone();
-        for (i, c) in car.corners.iter_mut().enumerate() {
-            c.spring_n_per_m *= p[i].exp();
-            c.damper_n_s_per_m *= p[4 + i].exp();
-            c.tire_n_per_m *= p[8 + i].exp();
-        }
-        car
+        road_model::scaled_car(self.nominal, p)
     }
 
     fn system(&self, p: &[f64]) -> System {
@@ -407,14 +402,7 @@ fn main() {
     };
     println!("bounce/pitch/roll frequency errors, %");
     for seed in seeds {
-        let mut s = base.clone();
-        s.road.profile = Some(RandomProfile::generate(
-            profile.class,
-            seed,
-            profile.start_m,
-            profile.end_m() - profile.start_m,
-            profile.step_m,
-        ));
+        let s = seeded(&base, seed).unwrap();
         let noise = (noise > 0.0).then_some(Noise {
             fraction: noise,
             seed: 10_000 + seed,

@@ -287,8 +287,8 @@ fn identify_corners(csv: &Path, extra: &[&str]) -> serde_json::Value {
     identify_corners_told(csv, "20", extra)
 }
 
-/// `identify --json` on the corner accelerations of `csv`, told the speed `kmh`.
-fn identify_corners_told(csv: &Path, kmh: &str, extra: &[&str]) -> serde_json::Value {
+/// `identify` of the corner accelerations of `csv`, told the speed `kmh`.
+fn identify_corners_args<'a>(csv: &'a Path, kmh: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
     let mut args = vec![
         "identify",
         "--input",
@@ -297,9 +297,14 @@ fn identify_corners_told(csv: &Path, kmh: &str, extra: &[&str]) -> serde_json::V
         "acc_FL,acc_FR,acc_RL,acc_RR",
         "--speed-kmh",
         kmh,
-        "--json",
     ];
     args.extend_from_slice(extra);
+    args
+}
+
+/// `identify --json` on the corner accelerations of `csv`, told the speed `kmh`.
+fn identify_corners_told(csv: &Path, kmh: &str, extra: &[&str]) -> serde_json::Value {
+    let args = identify_corners_args(csv, kmh, &[extra, &["--json"]].concat());
     serde_json::from_str(&stdout(&bumpstop(&args))).unwrap()
 }
 
@@ -558,17 +563,11 @@ fn a_road_model_fit_that_cannot_explain_the_record_says_so_and_keeps_the_ssi_pas
                 || p.starts_with("tire "))),
         "{held}"
     );
-    let text = stdout(&bumpstop(&[
-        "identify",
-        "--input",
-        csv.to_str().unwrap(),
-        "--channels",
-        "acc_FL,acc_FR,acc_RL,acc_RR",
-        "--speed-kmh",
+    let text = stdout(&bumpstop(&identify_corners_args(
+        &csv,
         "14",
-        "--fixed-delay",
-        "--no-plots",
-    ]));
+        &["--fixed-delay", "--no-plots"],
+    )));
     assert!(text.contains("on the edge of their range"), "{text}");
     // The same record with its channels mislabelled (z read as roll, pitch as z, roll as
     // pitch): the fit runs into the edge of the range or onto an over-damped car, and says so

@@ -159,7 +159,7 @@ fn mean_and_sd(values: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
 }
 
 /// The scenario on the road of the same class and extent generated from `seed`.
-fn seeded(base: &Scenario, seed: u64) -> Result<Scenario, ModalError> {
+pub fn seeded(base: &Scenario, seed: u64) -> Result<Scenario, ModalError> {
     let p =
         base.road.profile.as_ref().ok_or_else(|| {
             ModalError::Params("a campaign needs a scenario with a [road]".into())

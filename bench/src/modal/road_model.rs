@@ -147,6 +147,18 @@ fn rows(roles: &[ChannelRole], car: &FullCar, camera_x_m: f64) -> Result<Vec<Row
         .collect()
 }
 
+/// `nominal` with its corner parameters scaled by e^p: p[0..4] the springs, p[4..8] the dampers,
+/// p[8..12] the tires, FL FR RL RR (the fit's first twelve parameters).
+pub fn scaled_car(nominal: &FullCar, p: &[f64]) -> FullCar {
+    let mut car = nominal.clone();
+    for (i, c) in car.corners.iter_mut().enumerate() {
+        c.spring_n_per_m *= p[i].exp();
+        c.damper_n_s_per_m *= p[4 + i].exp();
+        c.tire_n_per_m *= p[8 + i].exp();
+    }
+    car
+}
+
 /// Everything a model evaluation needs besides the parameters.
 struct Problem<'a> {
     nominal: &'a FullCar,
@@ -204,13 +216,7 @@ impl Problem<'_> {
     }
 
     fn car(&self, p: &[f64]) -> FullCar {
-        let mut car = self.nominal.clone();
-        for (i, c) in car.corners.iter_mut().enumerate() {
-            c.spring_n_per_m *= p[i].exp();
-            c.damper_n_s_per_m *= p[4 + i].exp();
-            c.tire_n_per_m *= p[8 + i].exp();
-        }
-        car
+        scaled_car(self.nominal, p)
     }
 
     /// What the estimate of the model's spectra reads at every bin, `[(bin·l + a)·l + b]`, in
