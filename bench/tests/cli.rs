@@ -695,6 +695,7 @@ fn modal_campaign_told_a_wrong_speed_fits_the_delay_or_bends_the_car_when_held()
         serde_json::json!([]),
         "{fitted}"
     );
+    assert_eq!(fitted["unconverged"], serde_json::json!([]), "{fitted}");
     // Held 30 % off, seed by seed the fit fails or runs to the edge of its range; the campaign
     // goes on and says which seeds did which.
     let args = [
@@ -1245,7 +1246,8 @@ fn road_model_fit_finds_a_weak_spring_and_the_faulted_modes() {
     simulate_linear(scenario.to_str().unwrap(), &csv);
     let v = identify_corners(&csv, &["--no-plots"]);
     let pass = road_model_pass(&v);
-    // The right car at the right speed explains the spectra.
+    // The right car at the right speed explains the spectra, and the fit got there.
+    assert_eq!(pass["converged"], true, "{pass}");
     let dispersion = pass["residual_dispersion"].as_f64().unwrap();
     assert!((0.7..1.3).contains(&dispersion), "dispersion {dispersion}");
     let ratios = &pass["corner_ratios"];

@@ -492,7 +492,8 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
                 "modes": summary.modes,
                 "delay": summary.delay,
                 "model_failures": summary.model_failures,
-                "corners_at_limit": summary.corners_at_limit
+                "corners_at_limit": summary.corners_at_limit,
+                "unconverged": summary.unconverged
             }))?
         )?;
         return Ok(());
@@ -580,6 +581,21 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
             args.seeds,
             summary
                 .corners_at_limit
+                .iter()
+                .map(u64::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
+        )?;
+    }
+    if !summary.unconverged.is_empty() {
+        writeln!(
+            out,
+            "road-model fit stopped at its iteration limit before converging in {} of {} seeds \
+             ({})",
+            summary.unconverged.len(),
+            args.seeds,
+            summary
+                .unconverged
                 .iter()
                 .map(u64::to_string)
                 .collect::<Vec<_>>()

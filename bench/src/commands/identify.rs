@@ -89,7 +89,7 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
         }
     }
     if args.json {
-        let passes: Vec<serde_json::Value> = results.iter().map(|r| serde_json::json!({ "method": r.method, "channels": r.channels, "segments": r.segments, "modes": r.modes, "corner_ratios": r.corner_ratios, "residual_dispersion": r.residual_dispersion, "fitted_delay": r.fitted_delay })).collect();
+        let passes: Vec<serde_json::Value> = results.iter().map(|r| serde_json::json!({ "method": r.method, "channels": r.channels, "segments": r.segments, "modes": r.modes, "corner_ratios": r.corner_ratios, "residual_dispersion": r.residual_dispersion, "fitted_delay": r.fitted_delay, "converged": r.converged })).collect();
         // The headline: the road-model fit where it ran (the most accurate), else plain ACS-SSI.
         let best = results
             .iter()
@@ -144,6 +144,14 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
                     c.at_limit.join(", ")
                 )?;
             }
+        }
+        if r.converged == Some(false) {
+            writeln!(
+                out,
+                "the fit stopped at its limit of {} iterations before converging: its result is \
+                 where it stopped, not an optimum",
+                crate::modal::road_model::MAX_ITERATIONS
+            )?;
         }
         if let Some(d) = &r.fitted_delay {
             writeln!(

@@ -261,6 +261,9 @@ pub struct CampaignSummary {
     /// Seeds whose road-model fit ended with a corner parameter on the edge of its range
     /// ([`crate::modal::road_model::CornerRatios::at_limit`]).
     pub corners_at_limit: Vec<u64>,
+    /// Seeds whose road-model fit stopped at its iteration limit still gaining
+    /// ([`crate::modal::road_model::RoadModelFit::converged`]).
+    pub unconverged: Vec<u64>,
 }
 
 /// Runs the campaign over roads seeded 1 … seeds.
@@ -270,6 +273,7 @@ pub fn run(c: &Campaign) -> Result<CampaignSummary, ModalError> {
     let mut exact_modes = Vec::new();
     let mut model_failures = Vec::new();
     let mut corners_at_limit = Vec::new();
+    let mut unconverged = Vec::new();
     for seed in 1..=c.seeds {
         let s = seeded(&c.scenario, seed)?;
         let exact = s.reference().modes();
@@ -282,6 +286,9 @@ pub fn run(c: &Campaign) -> Result<CampaignSummary, ModalError> {
                 .is_some_and(|r| !r.at_limit.is_empty())
             {
                 corners_at_limit.push(seed);
+            }
+            if result.converged == Some(false) {
+                unconverged.push(seed);
             }
             if let Some(d) = result.fitted_delay {
                 delays.push((d.delay_s / tau_s - 1.0, d.std_s / tau_s, d.at_limit));
@@ -358,6 +365,7 @@ pub fn run(c: &Campaign) -> Result<CampaignSummary, ModalError> {
         delay,
         model_failures,
         corners_at_limit,
+        unconverged,
     })
 }
 

@@ -140,6 +140,8 @@ pub struct Identification {
     pub residual_dispersion: Option<f64>,
     /// The road-model fit's rear delay, when fitted ([`IdentifyConfig::fit_delay`]).
     pub fitted_delay: Option<road_model::FittedDelay>,
+    /// Whether the road-model fit converged ([`road_model::RoadModelFit::converged`]).
+    pub converged: Option<bool>,
 }
 
 /// A band to run on the record's correlations: SSI settings, band of interest.
@@ -516,6 +518,7 @@ fn model_pass(
         corner_ratios: Some(fit.ratios),
         residual_dispersion: Some(fit.residual_dispersion),
         fitted_delay: fit.delay,
+        converged: Some(fit.converged),
     })
 }
 
@@ -675,6 +678,7 @@ fn run_pass(
         corner_ratios: None,
         residual_dispersion: None,
         fitted_delay: None,
+        converged: None,
     })
 }
 

@@ -44,7 +44,7 @@ pub const MAX_DELAY_RATIO: f64 = 1.1;
 const DELAY_GRID: usize = 20;
 /// Iteration limits (chosen; the campaigns' 120 s fits converge in 10–60, their replicates in
 /// about 10).
-const MAX_ITERATIONS: usize = 80;
+pub const MAX_ITERATIONS: usize = 80;
 /// Largest change of any parameter's logarithm in one scoring step (chosen: a factor 1.65).
 const MAX_STEP: f64 = 0.5;
 /// Iterations of a jackknife replicate, warm-started from the full fit.
@@ -74,6 +74,9 @@ pub struct RoadModelFit {
     pub car: FullCar,
     pub ratios: CornerRatios,
     pub iterations: usize,
+    /// Whether the fit stopped because nothing more was to be gained, rather than at
+    /// [`MAX_ITERATIONS`] (then its result is where it stopped, not an optimum).
+    pub converged: bool,
     /// Jackknife replicates of the car (one per left-out group of windows).
     pub replicates: Vec<FullCar>,
     /// [`Spectra::jackknife_variance_factor`] of the windows fitted.
@@ -388,6 +391,9 @@ struct Scored {
     information: Option<DMatrix<f64>>,
     /// The model at `parameters`.
     evaluation: Option<Evaluation>,
+    /// Whether scoring stopped because no step gained anything more, rather than at its
+    /// iteration limit.
+    converged: bool,
 }
 
 /// Fisher scoring from `start` for at most `iterations` (information and evaluation `None` if
@@ -401,12 +407,14 @@ fn scoring(problem: &Problem, measured: &[C], start: &[f64], iterations: usize) 
             iterations: 0,
             information: None,
             evaluation: None,
+            converged: false,
         };
     };
     let mut mu = 1e-3;
     let ranges = problem.ranges();
     let mut used = 0;
     let mut information = None;
+    let mut converged = false;
     for it in 0..iterations {
         used = it + 1;
         let (fisher, grad) = fisher_and_gradient(problem, measured, &p, &current);
@@ -483,6 +491,7 @@ fn scoring(problem: &Problem, measured: &[C], start: &[f64], iterations: usize) 
         }
         information = Some(fisher);
         if !improved {
+            converged = true;
             break;
         }
     }
@@ -491,6 +500,7 @@ fn scoring(problem: &Problem, measured: &[C], start: &[f64], iterations: usize) 
         iterations: used,
         information,
         evaluation: Some(current),
+        converged,
     }
 }
 
@@ -593,6 +603,7 @@ pub fn fit(
         iterations,
         information,
         evaluation,
+        converged,
     } = scoring(&problem, &measured, &start, MAX_ITERATIONS);
     if !p.iter().all(|v| v.is_finite()) {
         return Err(ModalError::Numerical("the road-model fit diverged".into()));
@@ -680,6 +691,7 @@ pub fn fit(
             at_limit,
         },
         iterations,
+        converged,
         replicates,
         variance_factor: spectra.jackknife_variance_factor(),
         model_spread,
@@ -843,7 +855,10 @@ mod tests {
                 b.parameters[i].exp()
             );
         }
+        assert!(a.converged && b.converged);
         // And away from the start: this record's springs are not the nominal ones.
         assert!(a.parameters[..4].iter().any(|v| v.abs() > 0.01));
+        // Stopped by its limit, a fit says it did not converge.
+        assert!(!scoring(&problem, &measured, &start, 2).converged);
     }
 }
