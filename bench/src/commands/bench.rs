@@ -572,34 +572,30 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
             d.at_limit
         )?;
     }
-    if !summary.corners_at_limit.is_empty() {
-        writeln!(
-            out,
-            "road-model corner parameters on the edge of their range in {} of {} seeds ({}): \
-             the model does not explain those records",
-            summary.corners_at_limit.len(),
+    let seeds = |list: &[u64]| {
+        format!(
+            "{} of {} seeds ({})",
+            list.len(),
             args.seeds,
-            summary
-                .corners_at_limit
-                .iter()
+            list.iter()
                 .map(u64::to_string)
                 .collect::<Vec<_>>()
                 .join(", ")
+        )
+    };
+    if !summary.corners_at_limit.is_empty() {
+        writeln!(
+            out,
+            "road-model corner parameters on the edge of their range in {}: the model does not \
+             explain those records",
+            seeds(&summary.corners_at_limit)
         )?;
     }
     if !summary.unconverged.is_empty() {
         writeln!(
             out,
-            "road-model fit stopped at its iteration limit before converging in {} of {} seeds \
-             ({})",
-            summary.unconverged.len(),
-            args.seeds,
-            summary
-                .unconverged
-                .iter()
-                .map(u64::to_string)
-                .collect::<Vec<_>>()
-                .join(", ")
+            "road-model fit stopped at its iteration limit before converging in {}",
+            seeds(&summary.unconverged)
         )?;
     }
     model_failures(&summary.model_failures, out)
