@@ -276,8 +276,12 @@ fn fit(model: &Model, y: &[DVector<f64>], start: &[f64], free: &[bool]) -> Fitte
             }
             for i in 0..n {
                 let sd = &s_inv * &de[i];
-                for j in 0..n {
-                    hessian[(i, j)] += 2.0 * de[j].dot(&sd);
+                for j in i..n {
+                    let v = 2.0 * de[j].dot(&sd);
+                    hessian[(i, j)] += v;
+                    if j != i {
+                        hessian[(j, i)] += v;
+                    }
                 }
             }
         }
@@ -453,15 +457,9 @@ fn main() {
             start[4 + i] = whittle.ratios.damper[i].ln();
             start[8 + i] = whittle.ratios.tire[i].ln();
         }
-        for (a, channel) in y
-            .iter()
-            .fold(vec![0.0; l], |acc, v| {
-                acc.iter().zip(v.iter()).map(|(s, x)| s + x * x).collect()
-            })
-            .iter()
-            .enumerate()
-        {
-            start[13 + a] = (1e-3 * channel / y.len() as f64).ln();
+        for a in 0..l {
+            let power = y.iter().map(|v| v[a] * v[a]).sum::<f64>() / y.len() as f64;
+            start[13 + a] = (1e-3 * power).ln();
         }
         start[model.parameters() - 1] = whittle.delay.map_or(road.delay_s(), |d| d.delay_s).ln();
         let n = model.parameters();

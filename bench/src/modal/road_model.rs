@@ -162,6 +162,18 @@ pub fn scaled_car(nominal: &FullCar, p: &[f64]) -> FullCar {
     car
 }
 
+/// Which edge of `range` the parameter `v` is on: −1 the low one, +1 the high one, 0 neither
+/// (within 1e-9 of a bound counts as on it).
+fn edge((low, high): (f64, f64), v: f64) -> f64 {
+    if v <= low + 1e-9 {
+        -1.0
+    } else if v >= high - 1e-9 {
+        1.0
+    } else {
+        0.0
+    }
+}
+
 /// Everything a model evaluation needs besides the parameters.
 struct Problem<'a> {
     nominal: &'a FullCar,
@@ -420,10 +432,7 @@ fn scoring(problem: &Problem, measured: &[C], start: &[f64], iterations: usize) 
         let (fisher, grad) = fisher_and_gradient(problem, measured, &p, &current);
         // A parameter on the edge of its range that the step would push beyond it is held for
         // the step (else the clamp undoes most of the step and the rest crawls).
-        let at_edge = |i: usize, direction: f64| {
-            let (low, high) = ranges[i];
-            (p[i] <= low + 1e-9 && direction < 0.0) || (p[i] >= high - 1e-9 && direction > 0.0)
-        };
+        let at_edge = |i: usize, direction: f64| edge(ranges[i], p[i]) * direction > 0.0;
         let mut improved = false;
         for _ in 0..12 {
             let mut held: Vec<bool> = (0..n).map(|i| at_edge(i, -grad[i])).collect();
@@ -651,10 +660,7 @@ pub fn fit(
             std_s,
             speed_mps: road.wheelbase_m / delay_s,
             speed_std_mps: road.wheelbase_m / delay_s * std_s / delay_s,
-            at_limit: {
-                let (low, high) = problem.delay_range();
-                p[i] <= low + 1e-9 || p[i] >= high - 1e-9
-            },
+            at_limit: edge(problem.delay_range(), p[i]) != 0.0,
         }
     });
     let groups = spectra.filled_groups();
@@ -669,16 +675,16 @@ pub fn fit(
         Vec::new()
     };
     let ratio = |offset: usize| std::array::from_fn(|i| p[offset + i].exp());
-    let bound = MAX_RATIO.ln();
+    let ranges = problem.ranges();
     let at_limit = ["spring", "damper", "tire"]
         .iter()
         .enumerate()
         .flat_map(|(k, kind)| {
-            let p = &p;
+            let (p, ranges) = (&p, &ranges);
             ["FL", "FR", "RL", "RR"]
                 .iter()
                 .enumerate()
-                .filter(move |(i, _)| p[4 * k + i].abs() >= bound - 1e-9)
+                .filter(move |(i, _)| edge(ranges[4 * k + i], p[4 * k + i]) != 0.0)
                 .map(move |(_, corner)| format!("{kind} {corner}"))
         })
         .collect();
