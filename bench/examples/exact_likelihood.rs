@@ -146,6 +146,9 @@ impl Model<'_> {
                 }
                 ChannelRole::Pitch => h[(row, 1)] = 1.0,
                 ChannelRole::Roll => h[(row, 2)] = 1.0,
+                // The state's velocities follow its seven displacements.
+                ChannelRole::PitchRate => h[(row, 8)] = 1.0,
+                ChannelRole::RollRate => h[(row, 9)] = 1.0,
                 ChannelRole::CornerAcceleration(c) => {
                     // q̈ = A·x + B·u, u = (front tracks, rear inputs now).
                     for (dof, lever) in car.corners[c.index()].body_lever().iter().enumerate() {
@@ -427,7 +430,11 @@ fn main() {
             &nominal,
             camera_x_m,
             road,
-            true,
+            // The exact likelihood's tracks are ISO 8608's n⁻²: the same model on both sides.
+            road_model::FitOptions {
+                fit_delay: true,
+                road_shape: false,
+            },
         )
         .unwrap();
         let model = Model {

@@ -232,8 +232,23 @@ pub struct MonitorArgs {
     /// what happens anyway
     #[arg(long)]
     pub no_imu: bool,
+    /// Where the attitude comes from: the gyro integrated and pulled slowly (0.05 /s) towards
+    /// the IMU's orientation, or that orientation as reported (its onboard filter corrects tilt
+    /// from the accelerometer, which on a pitching body feels the lever-arm accelerations)
+    #[arg(long, value_enum, default_value_t)]
+    pub attitude: crate::monitor::AttitudeSource,
     #[command(flatten)]
     pub bus: BusArgs,
+}
+
+impl MonitorArgs {
+    pub fn options(&self) -> crate::monitor::MonitorOptions {
+        crate::monitor::MonitorOptions {
+            marker_heights: self.marker_heights,
+            ignore_imu: self.no_imu,
+            attitude: self.attitude,
+        }
+    }
 }
 
 #[derive(Debug, Args)]
@@ -296,8 +311,9 @@ pub struct SimulateLinearArgs {
 #[derive(Debug, Args)]
 pub struct IdentifyArgs {
     /// Channel record: CSV with a `time` column (s) and channels named acc_FL…acc_RR, z, pitch,
-    /// roll; or an MCAP recording, read as z (see --z-from), pitch, roll (IMU orientation). A
-    /// regular file, not a pipe: it is read twice
+    /// roll, pitch_rate, roll_rate (rad/s); or an MCAP recording, read as z (see --z-from),
+    /// pitch_rate, roll_rate (the IMU's gyro) — or pitch, roll (the IMU's orientation) with
+    /// --channels. A regular file, not a pipe: it is read twice
     #[arg(long)]
     pub input: PathBuf,
     /// MCAP input: where `z` comes from (a monitor method is computed if not recorded)
@@ -309,7 +325,8 @@ pub struct IdentifyArgs {
     /// MCAP input: namespace of the topics in the recording
     #[arg(long, default_value = "bumpstop")]
     pub namespace: String,
-    /// Channels to use, comma-separated (default: all columns)
+    /// Channels to use, comma-separated (default: a CSV's every column; an MCAP's z,
+    /// pitch_rate, roll_rate — also pitch, roll)
     #[arg(long, value_delimiter = ',')]
     pub channels: Vec<String>,
     /// Vehicle preset of the reference model that labels the modes
@@ -324,6 +341,11 @@ pub struct IdentifyArgs {
     /// a speed known to better than 0.05 % (0.1 % off moves pitch by 1 % on corner accelerations)
     #[arg(long, requires = "speed_kmh")]
     pub fixed_delay: bool,
+    /// Road-model fit: hold the road spectrum at ISO 8608's n⁻². By default its slope and
+    /// curvature (in log-log) are fitted too, since measured roads have waviness 1.5–3.5, often
+    /// two slopes
+    #[arg(long, requires = "speed_kmh")]
+    pub iso_road: bool,
     /// ACS segment length, seconds
     #[arg(long, default_value_t = 10.0)]
     pub segment_s: f64,
@@ -464,6 +486,8 @@ pub enum ChannelSetArg {
     Corners,
     /// Camera vertical displacement, pitch and roll
     Camera,
+    /// Camera vertical displacement and the gyro's pitch and roll rates
+    CameraRates,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -472,6 +496,9 @@ pub enum SourceArg {
     Mujoco,
     /// Control case: rear wheels on an independent road (white inputs, as SSI assumes)
     IndependentRear,
+    /// The whole chain: MuJoCo with the scenario's camera and IMU, recorded to MCAP, z from
+    /// the monitor (--z-from), rates from the gyro; no noise added (--noise is ignored)
+    Monitor,
 }
 
 #[derive(Debug, Args)]
@@ -491,9 +518,21 @@ pub struct BenchModalArgs {
     /// Channel set
     #[arg(long, value_enum, default_value = "corners")]
     pub channels: ChannelSetArg,
-    /// Records from the reference model or from MuJoCo truth
+    /// Records from the reference model, from MuJoCo truth, or through the whole chain
     #[arg(long, value_enum, default_value = "reference")]
     pub source: SourceArg,
+    /// The roads (and, with --source monitor, the camera and IMU): a scenario with a [road],
+    /// whose class, spectrum and step every seed keeps (default: class B, ISO 8608's n⁻²);
+    /// --speed-kmh and --duration-s override its own
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// --source monitor: which of the monitor's displacements is z
+    #[arg(long, value_enum, default_value = "exact")]
+    pub z_from: crate::records::ZSource,
+    /// Hold the road spectrum at ISO 8608's n⁻² instead of fitting its shape (as `identify
+    /// --iso-road`)
+    #[arg(long)]
+    pub iso_road: bool,
     /// Compare healthy and faulted records seed by seed instead (COMPONENT:CORNER:RATIO, e.g.
     /// spring:RR:0.6): identified frequency and damping changes against the exact ones
     #[arg(long)]

@@ -50,6 +50,28 @@ pub enum MarkerHeights {
     Unknown,
 }
 
+/// Where the monitor's attitude comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum AttitudeSource {
+    /// The gyro integrated, pulled slowly towards the IMU's orientation
+    /// ([`crate::sync::GYRO_TILT_GAIN_PER_S`]): the motion from the gyro, without the onboard
+    /// filter's tilt corrections at the body modes (samples without a gyro: the orientation).
+    #[default]
+    Gyro,
+    /// The IMU's reported orientation as it is (its onboard filter's).
+    Orientation,
+}
+
+/// How a monitor is set up.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct MonitorOptions {
+    /// What `vision` may assume about the markers' heights.
+    pub marker_heights: MarkerHeights,
+    /// `vision` on the cameras alone, whatever IMU messages come.
+    pub ignore_imu: bool,
+    pub attitude: AttitudeSource,
+}
+
 /// Without an IMU, the tilt prior of `vision`: the rig's mount and the road's grade, rad.
 pub const CAMERA_ONLY_TILT_SIGMA_RAD: f64 = 0.05;
 
@@ -158,15 +180,15 @@ impl Monitor {
         }
     }
 
-    /// A monitor whose `vision` assumes `heights` of the markers and, with `ignore_imu`, runs on
-    /// the cameras alone.
-    pub fn with_options(topics: Topics, heights: MarkerHeights, ignore_imu: bool) -> Self {
+    /// A monitor set up as `options` say.
+    pub fn with_options(topics: Topics, options: MonitorOptions) -> Self {
         let mut m = Self::new(topics);
-        m.vision.settings.level_markers_m = match heights {
+        m.vision.settings.level_markers_m = match options.marker_heights {
             MarkerHeights::Level => Some(LEVEL_MARKER_SPREAD_M),
             MarkerHeights::Unknown => None,
         };
-        m.ignore_imu = ignore_imu;
+        m.ignore_imu = options.ignore_imu;
+        m.attitude.from_gyro = options.attitude == AttitudeSource::Gyro;
         m
     }
 
@@ -237,12 +259,17 @@ impl Monitor {
             }
             match decode::<Imu>(bytes) {
                 Ok(imu) => {
-                    let (o, a) = (imu.orientation, imu.linear_acceleration);
+                    let (o, a, w) = (
+                        imu.orientation,
+                        imu.linear_acceleration,
+                        imu.angular_velocity,
+                    );
                     self.tilt_sigma(&imu.orientation_covariance);
-                    if self.attitude.push(
+                    if self.attitude.push_with_gyro(
                         imu.header.stamp.nanoseconds(),
                         [o.w, o.x, o.y, o.z],
                         [a.x, a.y, a.z],
+                        [w.x, w.y, w.z],
                     ) {
                         self.counts.imu += 1;
                     } else {

@@ -239,33 +239,59 @@ fn pitch_roll(q: &bumpstop_sensors::messages::Quaternion) -> Option<(f64, f64)> 
     ))
 }
 
-/// The rigid-body channels of an MCAP recording, in the order their rows come.
-pub const MCAP_CHANNELS: [&str; 3] = ["z", "pitch", "roll"];
+/// The channels an MCAP recording can give: `z` (from a [`ZSource`]), `pitch` and `roll` (from
+/// the IMU's orientation: its onboard attitude filter), `pitch_rate` and `roll_rate` (the IMU's
+/// gyro, rad/s about its y and x axes: the motion without the filter's tilt corrections, which
+/// on a pitching body follow the accelerometer's lever-arm accelerations).
+pub const MCAP_CHANNELS: [&str; 5] = ["z", "pitch", "roll", "pitch_rate", "roll_rate"];
 
-/// Reads the rigid-body channels `z` (from `z_source`), `pitch`, `roll` (from the IMU's
-/// orientation) of an MCAP recording into memory; see [`resample_mcap`].
+/// What an MCAP recording gives when `--channels` names none: the displacement and the gyro's
+/// rates ([`bumpstop_models::channels::CAMERA_WITH_RATES`]).
+pub const DEFAULT_MCAP_CHANNELS: [&str; 3] = bumpstop_models::channels::CAMERA_WITH_RATES;
+
+/// Indices into [`MCAP_CHANNELS`] of `channels` (empty: [`DEFAULT_MCAP_CHANNELS`]).
+fn mcap_picked(channels: &[String], file: &std::path::Display) -> Result<Vec<usize>> {
+    let wanted: Vec<String> = if channels.is_empty() {
+        DEFAULT_MCAP_CHANNELS
+            .iter()
+            .map(|c| c.to_string())
+            .collect()
+    } else {
+        channels.to_vec()
+    };
+    pick_channels(&wanted, &MCAP_CHANNELS, file)
+}
+
+/// Reads channels of an MCAP recording (`channels`: names of [`MCAP_CHANNELS`]; empty:
+/// [`DEFAULT_MCAP_CHANNELS`]) into memory; see [`resample_mcap`].
 pub fn read_mcap(
     path: &Path,
     namespace: &str,
     z_source: ZSource,
     rate_hz: f64,
+    channels: &[&str],
 ) -> Result<ChannelRecord> {
-    let mut data = vec![Vec::new(); MCAP_CHANNELS.len()];
-    let start_s = resample_mcap(path, namespace, z_source, rate_hz, &mut |row| {
+    let wanted: Vec<String> = channels.iter().map(|c| c.to_string()).collect();
+    let picked = mcap_picked(&wanted, &path.display())?;
+    let mut data = vec![Vec::new(); picked.len()];
+    let start_s = resample_mcap(path, namespace, z_source, rate_hz, &picked, &mut |row| {
         data.iter_mut().zip(row).for_each(|(d, &v)| d.push(v));
         Ok(())
     })?;
     Ok(ChannelRecord {
         rate_hz,
         start_s,
-        names: MCAP_CHANNELS.iter().map(|c| c.to_string()).collect(),
+        names: picked
+            .iter()
+            .map(|&i| MCAP_CHANNELS[i].to_string())
+            .collect(),
         data,
     })
 }
 
-/// Streams the rigid-body channels of an MCAP recording (`channels` picks some of `z`, `pitch`,
-/// `roll`; empty: all) through the identification's accumulation: with time-ordered topics
-/// memory does not grow with the recording (see [`resample_mcap`]).
+/// Streams channels of an MCAP recording (`channels` picks some of [`MCAP_CHANNELS`]; empty:
+/// [`DEFAULT_MCAP_CHANNELS`]) through the identification's accumulation: with time-ordered
+/// topics memory does not grow with the recording (see [`resample_mcap`]).
 pub fn mcap_correlations(
     path: &Path,
     namespace: &str,
@@ -275,7 +301,7 @@ pub fn mcap_correlations(
     cfg: &IdentifyConfig,
 ) -> Result<CorrelationInput> {
     let file = path.display();
-    let picked = pick_channels(channels, &MCAP_CHANNELS, &file)?;
+    let picked = mcap_picked(channels, &file)?;
     let names: Vec<String> = picked
         .iter()
         .map(|&i| MCAP_CHANNELS[i].to_string())
@@ -285,15 +311,8 @@ pub fn mcap_correlations(
     }
     let mut stream =
         CorrelationStream::new(&names, rate_hz, cfg).map_err(|e| anyhow::anyhow!("{file}: {e}"))?;
-    let mut values = vec![0.0; picked.len()];
-    resample_mcap(path, namespace, z_source, rate_hz, &mut |row| {
-        values
-            .iter_mut()
-            .zip(&picked)
-            .for_each(|(v, &i)| *v = row[i]);
-        stream
-            .push(&values)
-            .map_err(|e| anyhow::anyhow!("{file}: {e}"))
+    resample_mcap(path, namespace, z_source, rate_hz, &picked, &mut |row| {
+        stream.push(row).map_err(|e| anyhow::anyhow!("{file}: {e}"))
     })?;
     stream.finish().map_err(|e| anyhow::anyhow!("{file}: {e}"))
 }
@@ -389,13 +408,15 @@ impl Span {
 }
 
 /// Calls `f(channel, stamp_ns, value)` for every sample of [`MCAP_CHANNELS`] in file order
-/// (`z` from `z_topic`, pitch and roll from each IMU message); returns how many messages on
-/// those topics were malformed or not finite.
+/// (`z` from `z_topic`; pitch, roll and the gyro's rates from each IMU message); returns how
+/// many messages on those topics were malformed or had a non-finite value of a channel in
+/// `needed` (indices into [`MCAP_CHANNELS`]).
 fn mcap_samples(
     path: &Path,
     topics: &bumpstop_sensors::topics::Topics,
     z_topic: &str,
     z_source: ZSource,
+    needed: &[usize],
     f: &mut dyn FnMut(usize, u64, f64) -> Result<()>,
 ) -> Result<u64> {
     use bumpstop_sensors::messages::{Imu, PointStamped, PoseStamped, decode};
@@ -407,14 +428,30 @@ fn mcap_samples(
         let m = m.map_err(|e| anyhow::anyhow!("{file}: not a readable MCAP file: {e}"))?;
         let topic = &m.channel.topic;
         if *topic == imu_topic {
-            match decode::<Imu>(&m.data).ok().and_then(|imu| {
-                pitch_roll(&imu.orientation).map(|a| (imu.header.stamp.nanoseconds(), a))
-            }) {
-                Some((t, (p, r))) => {
-                    f(1, t, p)?;
-                    f(2, t, r)?;
+            let Ok(imu) = decode::<Imu>(&m.data) else {
+                refused += 1;
+                continue;
+            };
+            let t = imu.header.stamp.nanoseconds();
+            let angles = pitch_roll(&imu.orientation);
+            let w = imu.angular_velocity;
+            let rates = [w.x, w.y]
+                .iter()
+                .all(|v| v.is_finite())
+                .then_some((w.y, w.x));
+            for (c, value) in [(1, angles.map(|a| a.0)), (2, angles.map(|a| a.1))]
+                .into_iter()
+                .chain([(3, rates.map(|r| r.0)), (4, rates.map(|r| r.1))])
+            {
+                if let Some(v) = value {
+                    f(c, t, v)?;
                 }
-                None => refused += 1,
+            }
+            let missing = |c: usize| needed.contains(&c);
+            if (angles.is_none() && (missing(1) || missing(2)))
+                || (rates.is_none() && (missing(3) || missing(4)))
+            {
+                refused += 1;
             }
         } else if topic == z_topic {
             let sample = match z_source {
@@ -434,10 +471,10 @@ fn mcap_samples(
     Ok(refused)
 }
 
-/// Resamples the rigid-body channels [`MCAP_CHANNELS`] — `z` from `z_source`, `pitch` and
-/// `roll` from the IMU's orientation — of an MCAP recording onto a common grid at `rate_hz` by
-/// linear interpolation over the span all three cover, handing each row to `row`; returns the
-/// grid's start in seconds. When `z_source` is a monitor method and the recording holds no
+/// Resamples the channels `picked` (indices into [`MCAP_CHANNELS`]: `z` from `z_source`, the
+/// others from the IMU) of an MCAP recording onto a common grid at `rate_hz` by linear
+/// interpolation over the span they all cover, handing each row (in `picked`'s order) to `row`;
+/// returns the grid's start in seconds. When `z_source` is a monitor method and the recording holds no
 /// monitor output, the monitor runs over the recording first (its output is held in memory).
 ///
 /// Two passes over the file: the first finds each channel's span; the second interpolates as the
@@ -449,7 +486,8 @@ pub fn resample_mcap(
     namespace: &str,
     z_source: ZSource,
     rate_hz: f64,
-    row: &mut dyn FnMut(&[f64; 3]) -> Result<()>,
+    picked: &[usize],
+    row: &mut dyn FnMut(&[f64]) -> Result<()>,
 ) -> Result<f64> {
     use bumpstop_sensors::topics::Topics;
     let file = path.display();
@@ -468,9 +506,16 @@ pub fn resample_mcap(
             topics.imu()
         }
     };
-    let mut spans = [Span::default(); 3];
-    let refused = mcap_samples(path, &topics, &z_topic, z_source, &mut |c, t, _| {
-        spans[c].add(t);
+    // Position in `picked` of each MCAP channel, if picked.
+    let slot: Vec<Option<usize>> = (0..MCAP_CHANNELS.len())
+        .map(|c| picked.iter().position(|&p| p == c))
+        .collect();
+    let n_picked = picked.len();
+    let mut spans = vec![Span::default(); n_picked];
+    let refused = mcap_samples(path, &topics, &z_topic, z_source, picked, &mut |c, t, _| {
+        if let Some(i) = slot[c] {
+            spans[i].add(t);
+        }
         Ok(())
     })?;
     if refused > 0 {
@@ -478,14 +523,14 @@ pub fn resample_mcap(
     }
     // z from the monitor run over the recording, when the recording has none.
     let mut z_memory: Option<Series> = None;
-    if spans[0].count == 0 && z_source != ZSource::Truth {
+    let z_slot = slot[0];
+    if z_slot.is_some_and(|i| spans[i].count == 0) && z_source != ZSource::Truth {
         let method = z_source.method().expect("a monitor method");
         eprintln!("{file}: no `{z_topic}` recorded; running the monitor over the recording");
         let (samples, _, _) = crate::commands::monitor::run_recording(
             path,
             namespace,
-            crate::monitor::MarkerHeights::default(),
-            false,
+            crate::monitor::MonitorOptions::default(),
         )?;
         let mut z: Series = samples
             .iter()
@@ -500,11 +545,12 @@ pub fn resample_mcap(
             .collect();
         z.sort_by_key(|p| p.0);
         z.dedup_by_key(|p| p.0);
-        spans[0] = Span::default();
-        z.iter().for_each(|p| spans[0].add(p.0));
+        let i = z_slot.expect("z is picked");
+        spans[i] = Span::default();
+        z.iter().for_each(|p| spans[i].add(p.0));
         z_memory = Some(z);
     }
-    for (c, span) in spans.iter().enumerate() {
+    for (span, &c) in spans.iter().zip(picked) {
         if span.count < 2 {
             bail!(
                 "{file}: channel `{}`: expected samples on `{}`, found {}",
@@ -518,21 +564,31 @@ pub fn resample_mcap(
         .iter()
         .map(|s| s.first_ns)
         .max()
-        .expect("three channels");
+        .context("no channels picked")?;
     let end = spans
         .iter()
         .map(|s| s.last_ns)
         .min()
-        .expect("three channels");
+        .context("no channels picked")?;
     if end <= start {
-        bail!("{file}: the channels z, pitch and roll do not overlap in time");
+        let names: Vec<&str> = picked.iter().map(|&c| MCAP_CHANNELS[c]).collect();
+        bail!(
+            "{file}: the channels {} do not overlap in time",
+            names.join(", ")
+        );
     }
     let step_ns = 1e9 / rate_hz;
     let n = ((end - start) as f64 / step_ns).floor() as usize + 1;
-    let mut grids: [Resampler; 3] = std::array::from_fn(|_| Resampler::new(start, step_ns, n));
+    let mut grids: Vec<Resampler> = (0..n_picked)
+        .map(|_| Resampler::new(start, step_ns, n))
+        .collect();
     let mut emitted = 0usize;
-    let feed = |grids: &mut [Resampler; 3], c: usize, t: u64, v: f64| -> Result<()> {
-        grids[c].push(t, v).map_err(|(t0, t1)| {
+    // `c` is an MCAP channel; one not picked is passed over.
+    let feed = |grids: &mut [Resampler], c: usize, t: u64, v: f64| -> Result<()> {
+        let Some(i) = slot[c] else {
+            return Ok(());
+        };
+        grids[i].push(t, v).map_err(|(t0, t1)| {
             anyhow::anyhow!(
                 "{file}: channel `{}` (`{}`): no sample between {:.3} s and {:.3} s, expected gaps under {MAX_MCAP_GAP_S} s",
                 MCAP_CHANNELS[c],
@@ -542,17 +598,20 @@ pub fn resample_mcap(
             )
         })
     };
-    let mut drain = |grids: &mut [Resampler; 3]| -> Result<()> {
+    let mut values = vec![0.0; n_picked];
+    let mut drain = |grids: &mut [Resampler]| -> Result<()> {
         while grids.iter().all(|g| !g.ready.is_empty()) {
-            let r: [f64; 3] = std::array::from_fn(|c| grids[c].ready.pop_front().expect("ready"));
-            row(&r)?;
+            for (v, g) in values.iter_mut().zip(grids.iter_mut()) {
+                *v = g.ready.pop_front().expect("ready");
+            }
+            row(&values)?;
             emitted += 1;
         }
         Ok(())
     };
     if spans.iter().all(|s| s.ordered) {
         let mut z_next = 0;
-        mcap_samples(path, &topics, &z_topic, z_source, &mut |c, t, v| {
+        mcap_samples(path, &topics, &z_topic, z_source, picked, &mut |c, t, v| {
             if let Some(z) = &z_memory {
                 while z_next < z.len() && z[z_next].0 <= t {
                     feed(&mut grids, 0, z[z_next].0, z[z_next].1)?;
@@ -566,9 +625,11 @@ pub fn resample_mcap(
             feed(&mut grids, 0, t, v)?;
         }
     } else {
-        let mut series: [Series; 3] = Default::default();
-        mcap_samples(path, &topics, &z_topic, z_source, &mut |c, t, v| {
-            series[c].push((t, v));
+        let mut series: Vec<Series> = vec![Series::new(); MCAP_CHANNELS.len()];
+        mcap_samples(path, &topics, &z_topic, z_source, picked, &mut |c, t, v| {
+            if slot[c].is_some() {
+                series[c].push((t, v));
+            }
             Ok(())
         })?;
         if let Some(z) = z_memory.take() {
@@ -637,6 +698,7 @@ mod tests {
                 y: half.sin(),
                 z: 0.0,
             };
+            imu.angular_velocity.y = 0.01 * (t.nanoseconds() as f64 * 1e-9).cos();
             rec.write("bumpstop/imu/data", t, &imu).unwrap();
         }
         if z_last {
@@ -686,8 +748,9 @@ mod tests {
         let (ordered, late) = (dir.join("ordered.mcap"), dir.join("late.mcap"));
         write(&ordered, false);
         write(&late, true);
-        let a = read_mcap(&ordered, "bumpstop", ZSource::Exact, 100.0).unwrap();
-        let b = read_mcap(&late, "bumpstop", ZSource::Exact, 100.0).unwrap();
+        let all = MCAP_CHANNELS;
+        let a = read_mcap(&ordered, "bumpstop", ZSource::Exact, 100.0, &all).unwrap();
+        let b = read_mcap(&late, "bumpstop", ZSource::Exact, 100.0, &all).unwrap();
         assert_eq!(a, b);
         // The span all three cover: z ends at 299/30 s, the IMU at 3999/400 s.
         assert_eq!(a.len(), 997);
@@ -697,7 +760,17 @@ mod tests {
             assert!((a.data[0][k] - (2.0 * t).sin()).abs() < 6e-4, "z at {t}");
             assert!((a.data[1][k] - 0.01 * t.sin()).abs() < 1e-6, "pitch at {t}");
             assert!(a.data[2][k].abs() < 1e-12, "roll at {t}");
+            // The gyro's rates, linear between samples 2.5 ms apart.
+            assert!(
+                (a.data[3][k] - 0.01 * t.cos()).abs() < 1e-7,
+                "pitch rate at {t}"
+            );
+            assert_eq!(a.data[4][k], 0.0, "roll rate at {t}");
         }
+        // By default: the displacement and the gyro's rates.
+        let rates = read_mcap(&late, "bumpstop", ZSource::Exact, 100.0, &[]).unwrap();
+        assert_eq!(rates.names, ["z", "pitch_rate", "roll_rate"]);
+        assert_eq!(rates.data[1], a.data[3]);
         // `--channels` picks and orders them; a constant one and an unknown one are refused.
         let cfg = IdentifyConfig {
             segment_s: 2.0,

@@ -132,7 +132,18 @@ struct ImuSample {
     stamp_ns: u64,
     attitude: UnitQuaternion<f64>,
     accel: Option<Vector3<f64>>,
+    /// Angular rate in the IMU frame, rad/s, when known.
+    gyro: Option<Vector3<f64>>,
 }
+
+/// Gain with which the monitor's own attitude (the gyro integrated) is pulled towards the IMU's
+/// reported orientation, 1/s. The IMU's onboard filter corrects its tilt from the accelerometer,
+/// which on a pitching body feels the lever-arm accelerations (h·θ̈ at the rig): an error in
+/// quadrature with the motion at the body modes. Through this gain only k/ω of it reaches the
+/// band (0.5 % at 1.5 Hz), while the gyro's bias leaves a lasting tilt of bias/k (consumer
+/// grade, 8 °/h: 0.8 mrad) and its noise a slow wander of N/√(2k) (0.8 mrad over ≈ 20 s) — both
+/// below the band, where the marker heights absorb a lasting tilt. Chosen, not tuned.
+pub const GYRO_TILT_GAIN_PER_S: f64 = 0.05;
 
 impl ImuSample {
     /// World-vertical acceleration, m/s² (specific force rotated to the world, minus gravity).
@@ -157,6 +168,10 @@ pub struct AttitudeTrack {
     samples: VecDeque<ImuSample>,
     max_gap_ns: u64,
     keep_ns: u64,
+    /// Whether the attitude is the monitor's own, the gyro integrated and pulled towards the
+    /// reported orientation with [`GYRO_TILT_GAIN_PER_S`] (where samples carry a gyro), rather
+    /// than the orientation as reported.
+    pub from_gyro: bool,
     /// Samples refused (not finite, zero quaternion).
     pub refused: u64,
 }
@@ -169,13 +184,29 @@ impl AttitudeTrack {
             samples: VecDeque::new(),
             max_gap_ns,
             keep_ns,
+            from_gyro: true,
             refused: 0,
         }
     }
 
-    /// Adds a sample: attitude (w, x, y, z) and specific force (x, y, z, m/s²; a non-finite one
-    /// is kept as unknown); returns `false` for a sample that is no attitude (NaN, zero).
+    /// Adds a sample without a gyro; see [`Self::push_with_gyro`].
     pub fn push(&mut self, stamp_ns: u64, wxyz: [f64; 4], accel: [f64; 3]) -> bool {
+        self.push_with_gyro(stamp_ns, wxyz, accel, [f64::NAN; 3])
+    }
+
+    /// Adds a sample: attitude (w, x, y, z), specific force (x, y, z, m/s²) and angular rate (x,
+    /// y, z, rad/s; a non-finite vector is kept as unknown); returns `false` for a sample that is
+    /// no attitude (NaN, zero). With [`Self::from_gyro`], a sample after the newest carries the
+    /// attitude integrated from the newest's by the mean of their rates and pulled towards its
+    /// own orientation; a late sample, one after a gap or one without a gyro takes its
+    /// orientation as reported.
+    pub fn push_with_gyro(
+        &mut self,
+        stamp_ns: u64,
+        wxyz: [f64; 4],
+        accel: [f64; 3],
+        gyro: [f64; 3],
+    ) -> bool {
         let [w, x, y, z] = wxyz;
         let q = nalgebra::Quaternion::new(w, x, y, z);
         let n = q.norm();
@@ -183,14 +214,26 @@ impl AttitudeTrack {
             self.refused += 1;
             return false;
         }
-        let sample = ImuSample {
+        let finite = |v: [f64; 3]| v.iter().all(|a| a.is_finite()).then(|| Vector3::from(v));
+        let mut sample = ImuSample {
             stamp_ns,
             attitude: UnitQuaternion::from_quaternion(q),
-            accel: accel
-                .iter()
-                .all(|a| a.is_finite())
-                .then(|| Vector3::from(accel)),
+            accel: finite(accel),
+            gyro: finite(gyro),
         };
+        if let (true, Some(last), Some(w1)) = (self.from_gyro, self.samples.back(), sample.gyro)
+            && let Some(w0) = last.gyro
+            && stamp_ns > last.stamp_ns
+            && stamp_ns - last.stamp_ns <= self.max_gap_ns
+        {
+            let dt = (stamp_ns - last.stamp_ns) as f64 * 1e-9;
+            // Body rates: the rotation acts on the right (world ← IMU).
+            let turned = last.attitude * UnitQuaternion::from_scaled_axis((w0 + w1) * (dt / 2.0));
+            let pull = (GYRO_TILT_GAIN_PER_S * dt).min(1.0);
+            sample.attitude = turned
+                .try_slerp(&sample.attitude, pull, 1e-12)
+                .unwrap_or(turned);
+        }
         // Usually the newest: insert from the back.
         let at = self
             .samples

@@ -1145,18 +1145,41 @@ fn identify_reads_rigid_body_channels_from_an_mcap_recording() {
         let k = truth.partition_point(|s| s.time_s < t - 1e-9);
         truth[k]
     };
-    let from_truth = read_mcap(&run, "bumpstop", ZSource::Truth, 100.0).unwrap();
-    assert_eq!(from_truth.names, ["z", "pitch", "roll"]);
+    let from_truth = read_mcap(
+        &run,
+        "bumpstop",
+        ZSource::Truth,
+        100.0,
+        &bumpstop::records::MCAP_CHANNELS,
+    )
+    .unwrap();
+    assert_eq!(from_truth.names, bumpstop::records::MCAP_CHANNELS);
     assert!(from_truth.len() > 2400, "{} samples", from_truth.len());
     let (mut worst_angle, mut worst_z, mut angle_scale): (f64, f64, f64) = (0.0, 0.0, 0.0);
+    let (mut worst_rate, mut rate_scale): (f64, f64) = (0.0, 0.0);
     for k in (0..from_truth.len()).step_by(7) {
-        let s = true_at(from_truth.start_s + k as f64 / 100.0);
+        let t = from_truth.start_s + k as f64 / 100.0;
+        let s = true_at(t);
         worst_angle = worst_angle
             .max((from_truth.data[1][k] - s.pitch_rad).abs())
             .max((from_truth.data[2][k] - s.roll_rad).abs());
         angle_scale = angle_scale.max(s.pitch_rad.abs()).max(s.roll_rad.abs());
         worst_z = worst_z.max((from_truth.data[0][k] - s.camera_pos_m[2]).abs());
+        // The gyro's rates against MuJoCo's hinge angles differenced over ±10 ms.
+        let (before, after) = (true_at(t - 0.01), true_at(t + 0.01));
+        let dt = after.time_s - before.time_s;
+        for (c, rate) in [
+            (3, (after.pitch_rad - before.pitch_rad) / dt),
+            (4, (after.roll_rad - before.roll_rad) / dt),
+        ] {
+            worst_rate = worst_rate.max((from_truth.data[c][k] - rate).abs());
+            rate_scale = rate_scale.max(rate.abs());
+        }
     }
+    assert!(
+        worst_rate < 0.02 * rate_scale,
+        "pitch/roll rates from the gyro vs MuJoCo's hinges: {worst_rate} of {rate_scale} rad/s"
+    );
     assert!(
         angle_scale > 3e-3,
         "the road moves the body: {angle_scale} rad"
@@ -1167,7 +1190,7 @@ fn identify_reads_rigid_body_channels_from_an_mcap_recording() {
     );
     assert!(worst_z < 1e-6, "z from the camera pose: {worst_z} m");
     // The monitor's exact displacement follows the true camera height (minus its start).
-    let exact = read_mcap(&run, "bumpstop", ZSource::Exact, 100.0).unwrap();
+    let exact = read_mcap(&run, "bumpstop", ZSource::Exact, 100.0, &["z"]).unwrap();
     let z0 = from_truth.data[0][0];
     let n = exact.len().min(from_truth.len());
     let offset = ((exact.start_s - from_truth.start_s) * 100.0).round() as usize;

@@ -5,13 +5,17 @@ use crate::Corner;
 
 /// What a channel measures, from its name: `acc_FL` … `acc_RR` (body-corner vertical
 /// acceleration above each suspension mount, m/s²), `z` (camera vertical displacement, m),
-/// `pitch` and `roll` (rad). Anything else is kept as [`ChannelRole::Other`].
+/// `pitch` and `roll` (rad), `pitch_rate` and `roll_rate` (rad/s: a gyro's rates about the body's
+/// y and x axes, which carry the motion without an attitude filter's errors). Anything else is
+/// kept as [`ChannelRole::Other`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ChannelRole {
     CornerAcceleration(Corner),
     CameraZ,
     Pitch,
     Roll,
+    PitchRate,
+    RollRate,
     Other,
 }
 
@@ -21,10 +25,22 @@ impl ChannelRole {
             "z" => ChannelRole::CameraZ,
             "pitch" => ChannelRole::Pitch,
             "roll" => ChannelRole::Roll,
+            "pitch_rate" => ChannelRole::PitchRate,
+            "roll_rate" => ChannelRole::RollRate,
             _ => name
                 .strip_prefix("acc_")
                 .and_then(Corner::parse)
                 .map_or(ChannelRole::Other, ChannelRole::CornerAcceleration),
+        }
+    }
+
+    /// How many times the channel is differentiated from a displacement or angle: 0, 1 for a
+    /// rate, 2 for an acceleration.
+    pub fn derivative(self) -> u32 {
+        match self {
+            ChannelRole::CornerAcceleration(_) => 2,
+            ChannelRole::PitchRate | ChannelRole::RollRate => 1,
+            ChannelRole::CameraZ | ChannelRole::Pitch | ChannelRole::Roll | ChannelRole::Other => 0,
         }
     }
 
@@ -34,6 +50,8 @@ impl ChannelRole {
             ChannelRole::CameraZ => "z".into(),
             ChannelRole::Pitch => "pitch".into(),
             ChannelRole::Roll => "roll".into(),
+            ChannelRole::PitchRate => "pitch_rate".into(),
+            ChannelRole::RollRate => "roll_rate".into(),
             ChannelRole::Other => "other".into(),
         }
     }
@@ -42,6 +60,9 @@ impl ChannelRole {
 /// The channel sets bumpstop knows by name.
 pub const CORNER_ACCELERATIONS: [&str; 4] = ["acc_FL", "acc_FR", "acc_RL", "acc_RR"];
 pub const CAMERA_RIGID_BODY: [&str; 3] = ["z", "pitch", "roll"];
+/// The camera's displacement with the gyro's rates: what a monitor measures without trusting an
+/// attitude filter.
+pub const CAMERA_WITH_RATES: [&str; 3] = ["z", "pitch_rate", "roll_rate"];
 
 /// The full set a vehicle record carries: corner accelerations, then the camera's rigid body.
 pub fn vehicle_channel_names() -> Vec<String> {

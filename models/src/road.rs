@@ -51,6 +51,60 @@ impl RoadClass {
     }
 }
 
+/// The shape of a profile's displacement PSD: ISO 8608's Gd(n) = Gd(n0)·(n/n0)^−w with w = 2 by
+/// default, or what measured roads show — another waviness, two slopes meeting at a break, a
+/// generator's cut at the band's upper edge. The level Gd(n0) is the class's.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RoadSpectrum {
+    /// Waviness w (above the break, if there are two slopes); ISO 8608: 2.
+    pub waviness: f64,
+    /// Two slopes: the waviness below `break_cycles_per_m` (measured roads: often steeper).
+    pub waviness_low: Option<f64>,
+    /// Where the two slopes meet, cycles/m; the level stays Gd(n0) at n0 whichever side of it.
+    pub break_cycles_per_m: f64,
+    /// No roughness above this spatial frequency, cycles/m (many generators cut at 2.83).
+    pub cut_cycles_per_m: Option<f64>,
+}
+
+impl Default for RoadSpectrum {
+    fn default() -> Self {
+        Self {
+            waviness: 2.0,
+            waviness_low: None,
+            break_cycles_per_m: N0_CYCLES_PER_M,
+            cut_cycles_per_m: None,
+        }
+    }
+}
+
+impl RoadSpectrum {
+    /// ISO 8608's own shape: one slope, w = 2, no cut (the generator's AR(1) path).
+    pub fn is_iso(&self) -> bool {
+        self.waviness == 2.0 && self.waviness_low.is_none() && self.cut_cycles_per_m.is_none()
+    }
+
+    /// The shape relative to the level at n0: Gd(n)/Gd(n0). Below the ISO band's lower edge
+    /// (0.011 cycles/m) the density is held flat, so the profile's variance stays finite.
+    pub fn shape(&self, n_cycles_per_m: f64) -> f64 {
+        if self.cut_cycles_per_m.is_some_and(|c| n_cycles_per_m > c) {
+            return 0.0;
+        }
+        let n = n_cycles_per_m.max(BAND_CYCLES_PER_M.0);
+        let (n0, b, high) = (N0_CYCLES_PER_M, self.break_cycles_per_m, self.waviness);
+        let Some(low) = self.waviness_low else {
+            return (n / n0).powf(-high);
+        };
+        // Continuous at the break, the level set at n0 on whichever slope n0 lies.
+        match (n >= b, n0 >= b) {
+            (true, true) => (n / n0).powf(-high),
+            (false, false) => (n / n0).powf(-low),
+            (false, true) => (b / n0).powf(-high) * (n / b).powf(-low),
+            (true, false) => (b / n0).powf(-low) * (n / b).powf(-high),
+        }
+    }
+}
+
 /// One of the two wheel tracks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Track {
@@ -62,6 +116,7 @@ pub enum Track {
 #[derive(Debug, Clone, PartialEq)]
 pub struct RandomProfile {
     pub class: RoadClass,
+    pub spectrum: RoadSpectrum,
     pub seed: u64,
     pub start_m: f64,
     pub step_m: f64,
@@ -82,7 +137,7 @@ impl RandomProfile {
     /// edge, the spectrum has no brick wall: a rational spectrum, like a real road's roughness
     /// continuing to short wavelengths, which the tire envelope then filters.
     pub fn generate(class: RoadClass, seed: u64, start_m: f64, length_m: f64, step_m: f64) -> Self {
-        let n = ((length_m / step_m).ceil() as usize + 1).max(16);
+        let n = samples(length_m, step_m);
         let a = 2.0 * PI * BAND_CYCLES_PER_M.0;
         let b2 = 2.0 * PI * PI * class.gd_n0_m3() * N0_CYCLES_PER_M * N0_CYCLES_PER_M;
         let phi = (-a * step_m).exp();
@@ -91,30 +146,85 @@ impl RandomProfile {
         let track = |stream: u64| {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             rng.set_stream(stream);
-            let mut gauss = move || {
-                // Box–Muller: two uniforms give one standard normal.
-                let (u1, u2): (f64, f64) =
-                    (rng.random::<f64>().max(f64::MIN_POSITIVE), rng.random());
-                (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos()
-            };
             // Start in the stationary distribution, then fade in from flat.
-            let mut h = stationary_sd * gauss();
+            let mut h = stationary_sd * gauss(&mut rng);
             (0..n)
                 .map(|i| {
                     let v = h * fade_in(i as f64 * step_m);
-                    h = phi * h + innovation_sd * gauss();
+                    h = phi * h + innovation_sd * gauss(&mut rng);
                     v
                 })
                 .collect::<Vec<f64>>()
         };
         Self {
             class,
+            spectrum: RoadSpectrum::default(),
             seed,
             start_m,
             step_m,
             left_m: track(1),
             right_m: track(2),
         }
+    }
+
+    /// A profile of any [`RoadSpectrum`]: ISO 8608's shape by [`Self::generate`] (so its seeds
+    /// keep their roads), any other by spectral synthesis — each track's Fourier coefficients
+    /// complex Gaussian with variance Gd(n)·Δn on a grid of twice the length (the profile is one
+    /// period of it, so its two ends are unrelated), inverse FFT, the same 5 m fade-in.
+    pub fn generate_shaped(
+        class: RoadClass,
+        spectrum: RoadSpectrum,
+        seed: u64,
+        start_m: f64,
+        length_m: f64,
+        step_m: f64,
+    ) -> Self {
+        if spectrum.is_iso() {
+            return Self::generate(class, seed, start_m, length_m, step_m);
+        }
+        let n = samples(length_m, step_m);
+        let grid = (2 * n).next_power_of_two();
+        let dn = 1.0 / (grid as f64 * step_m);
+        let ifft = rustfft::FftPlanner::new().plan_fft_inverse(grid);
+        let track = |stream: u64| {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            rng.set_stream(stream);
+            let mut coefficients = vec![rustfft::num_complex::Complex::new(0.0, 0.0); grid];
+            for (k, c) in coefficients.iter_mut().enumerate().take(grid / 2).skip(1) {
+                let g = class.gd_n0_m3() * spectrum.shape(k as f64 * dn);
+                // Re(Σ c_k e^{iωx}) with c_k ~ CN(0, 2·G·Δn): variance G·Δn per line.
+                let sd = (g * dn).sqrt();
+                *c = rustfft::num_complex::Complex::new(sd * gauss(&mut rng), sd * gauss(&mut rng));
+            }
+            ifft.process(&mut coefficients);
+            coefficients
+                .iter()
+                .take(n)
+                .enumerate()
+                .map(|(i, c)| c.re * fade_in(i as f64 * step_m))
+                .collect::<Vec<f64>>()
+        };
+        Self {
+            class,
+            spectrum,
+            seed,
+            start_m,
+            step_m,
+            left_m: track(1),
+            right_m: track(2),
+        }
+    }
+
+    /// The same kind of road (class, spectrum, extent, sampling) from another seed.
+    pub fn reseeded(&self, seed: u64) -> Self {
+        Self::generate_shaped(
+            self.class,
+            self.spectrum,
+            seed,
+            self.start_m,
+            self.end_m() - self.start_m,
+            self.step_m,
+        )
     }
 
     /// End of the sampled stretch; beyond it (and before `start_m`) the road is flat.
@@ -135,6 +245,17 @@ impl RandomProfile {
         let w = u - i as f64;
         samples[i] * (1.0 - w) + samples[i + 1] * w
     }
+}
+
+/// Samples of a profile `length_m` long at `step_m` (at least 16).
+fn samples(length_m: f64, step_m: f64) -> usize {
+    ((length_m / step_m).ceil() as usize + 1).max(16)
+}
+
+/// A standard normal from two uniforms (Box–Muller).
+fn gauss(rng: &mut ChaCha8Rng) -> f64 {
+    let (u1, u2): (f64, f64) = (rng.random::<f64>().max(f64::MIN_POSITIVE), rng.random());
+    (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos()
 }
 
 fn fade_in(distance_m: f64) -> f64 {
@@ -248,26 +369,20 @@ mod tests {
             .collect()
     }
 
-    #[test]
-    fn class_b_profile_has_the_iso_8608_spectrum() {
-        let dx = 0.05;
-        let p = RandomProfile::generate(RoadClass::B, 7, 0.0, 8000.0, dx);
+    /// Checks both tracks' Welch PSD against `expected` in octave bands from 0.05 cycles/m up to
+    /// `top`: each band averages enough lines that the Welch scatter is a few per cent, so ±20 %
+    /// is a genuine spectral check.
+    fn assert_spectrum(p: &RandomProfile, top: f64, expected: impl Fn(f64) -> f64) {
+        let dx = p.step_m;
         for track in [&p.left_m, &p.right_m] {
             let psd = welch_psd(&track[(FADE_IN_M / dx) as usize..], dx, 4096);
-            // Compare in octave bands from 0.05 to 2 cycles/m: each band averages enough lines
-            // that the Welch scatter is a few per cent, so ±20 % is a genuine spectral check
-            // (the generator's corner at 0.011 cycles/m costs 5 % at the lowest band's edge).
             let mut lo = 0.05;
-            while lo < 2.0 {
-                let hi = (lo * 2.0f64).min(2.0);
+            while lo < top {
+                let hi = (lo * 2.0f64).min(top);
                 let band: Vec<_> = psd.iter().filter(|(n, _)| *n >= lo && *n < hi).collect();
                 let measured = band.iter().map(|(_, g)| g).sum::<f64>() / band.len() as f64;
-                let expected = band
-                    .iter()
-                    .map(|(n, _)| RoadClass::B.psd_m3(*n))
-                    .sum::<f64>()
-                    / band.len() as f64;
-                let ratio = measured / expected;
+                let model = band.iter().map(|(n, _)| expected(*n)).sum::<f64>() / band.len() as f64;
+                let ratio = measured / model;
                 assert!(
                     (0.8..1.25).contains(&ratio),
                     "band {lo:.3}-{hi:.3} cycles/m: measured/expected = {ratio:.3}"
@@ -275,6 +390,67 @@ mod tests {
                 lo = hi;
             }
         }
+    }
+
+    #[test]
+    fn class_b_profile_has_the_iso_8608_spectrum() {
+        // The generator's corner at 0.011 cycles/m costs 5 % at the lowest band's edge.
+        let p = RandomProfile::generate(RoadClass::B, 7, 0.0, 8000.0, 0.05);
+        assert_spectrum(&p, 2.0, |n| RoadClass::B.psd_m3(n));
+    }
+
+    #[test]
+    fn shaped_profiles_have_their_waviness_slopes_and_cut() {
+        let level = RoadClass::C.gd_n0_m3();
+        for w in [1.5, 2.5, 3.0] {
+            let spectrum = RoadSpectrum {
+                waviness: w,
+                ..RoadSpectrum::default()
+            };
+            let p = RandomProfile::generate_shaped(RoadClass::C, spectrum, 3, 0.0, 8000.0, 0.05);
+            assert_spectrum(&p, 4.0, |n| level * (n / N0_CYCLES_PER_M).powf(-w));
+        }
+        // Two slopes (w 3 below 0.2 cycles/m, 2 above, level at n0 on the steep one) and a cut:
+        // nothing above it, the slopes below.
+        let spectrum = RoadSpectrum {
+            waviness: 2.0,
+            waviness_low: Some(3.0),
+            break_cycles_per_m: 0.2,
+            cut_cycles_per_m: Some(2.83),
+        };
+        let p = RandomProfile::generate_shaped(RoadClass::C, spectrum, 4, 0.0, 8000.0, 0.05);
+        let expected = |n: f64| {
+            let at_break = level * 2f64.powf(-3.0);
+            if n < 0.2 {
+                level * (n / N0_CYCLES_PER_M).powf(-3.0)
+            } else {
+                at_break * (n / 0.2).powf(-2.0)
+            }
+        };
+        assert_spectrum(&p, 2.8, expected);
+        let psd = welch_psd(&p.left_m[100..], 0.05, 4096);
+        let above: f64 = psd.iter().filter(|(n, _)| *n > 3.0).map(|(_, g)| g).sum();
+        let below: f64 = psd
+            .iter()
+            .filter(|(n, _)| (2.0..2.6).contains(n))
+            .map(|(_, g)| g)
+            .sum();
+        assert!(
+            above < 1e-3 * below,
+            "cut: {above:e} above 3 cycles/m vs {below:e}"
+        );
+        // ISO's own shape through the shaped entry point is the AR(1) road of the same seed.
+        assert_eq!(
+            RandomProfile::generate_shaped(
+                RoadClass::B,
+                RoadSpectrum::default(),
+                5,
+                0.0,
+                50.0,
+                0.05
+            ),
+            RandomProfile::generate(RoadClass::B, 5, 0.0, 50.0, 0.05)
+        );
     }
 
     #[test]

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::imu::{ImuFile, ImuNoiseSpec};
 use crate::rig::CameraRig;
-use crate::road::{Bump, RandomProfile, Road, RoadClass, Track};
+use crate::road::{Bump, RandomProfile, Road, RoadClass, RoadSpectrum, Track};
 use crate::{Fault, FaultSpec, FullCar, ModelError, VehicleOverrides, VehicleParams, config};
 
 /// The paper's scenarios, shipped in the binary (also in `models/scenarios/`).
@@ -51,6 +51,20 @@ struct RoadSpec {
     seed: u64,
     #[serde(default = "default_road_step")]
     step_m: f64,
+    #[serde(default = "default_waviness")]
+    waviness: f64,
+    waviness_low: Option<f64>,
+    #[serde(default = "default_break")]
+    break_cycles_per_m: f64,
+    cut_cycles_per_m: Option<f64>,
+}
+
+fn default_waviness() -> f64 {
+    RoadSpectrum::default().waviness
+}
+
+fn default_break() -> f64 {
+    RoadSpectrum::default().break_cycles_per_m
 }
 
 fn default_road_step() -> f64 {
@@ -280,10 +294,43 @@ impl Scenario {
                         ),
                     ));
                 }
+                for (key, w) in [
+                    ("road.waviness", Some(r.waviness)),
+                    ("road.waviness_low", r.waviness_low),
+                ] {
+                    if let Some(w) = w.filter(|w| !(0.5..=5.0).contains(w)) {
+                        return Err(ModelError::invalid(
+                            origin,
+                            key,
+                            format!("expected a waviness within 0.5–5 (ISO 8608: 2), got {w}"),
+                        ));
+                    }
+                }
+                positive("road.break_cycles_per_m", r.break_cycles_per_m)?;
+                if let Some(cut) = r.cut_cycles_per_m {
+                    positive("road.cut_cycles_per_m", cut)?;
+                    let nyquist = 0.5 / r.step_m;
+                    if cut > nyquist {
+                        return Err(ModelError::invalid(
+                            origin,
+                            "road.cut_cycles_per_m",
+                            format!(
+                                "expected at most the profile's Nyquist frequency 0.5/step_m = \
+                                 {nyquist} cycles/m, got {cut}"
+                            ),
+                        ));
+                    }
+                }
+                let spectrum = RoadSpectrum {
+                    waviness: r.waviness,
+                    waviness_low: r.waviness_low,
+                    break_cycles_per_m: r.break_cycles_per_m,
+                    cut_cycles_per_m: r.cut_cycles_per_m,
+                };
                 // Long enough for the run plus the cameras' look-ahead.
                 let length = speed_mps * duration_s + 60.0;
-                Some(RandomProfile::generate(
-                    r.class, r.seed, 0.0, length, r.step_m,
+                Some(RandomProfile::generate_shaped(
+                    r.class, spectrum, r.seed, 0.0, length, r.step_m,
                 ))
             }
             None => None,
@@ -435,6 +482,14 @@ mod tests {
                 "s.toml:4: imu.profile: unknown variant `military`",
             ),
             (
+                format!("{MINIMAL}[road]\nclass = \"B\"\nseed = 1\nwaviness = 7.0\n"),
+                "s.toml: road.waviness: expected a waviness within 0.5–5 (ISO 8608: 2), got 7",
+            ),
+            (
+                format!("{MINIMAL}[road]\nclass = \"B\"\nseed = 1\ncut_cycles_per_m = 20.0\n"),
+                "s.toml: road.cut_cycles_per_m: expected at most the profile's Nyquist frequency",
+            ),
+            (
                 format!("{MINIMAL}[imu.gyro]\nnoise_density = -1.0\n"),
                 "s.toml: imu.gyro.noise_density: expected a number >= 0, got -1",
             ),
@@ -452,6 +507,29 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.starts_with("/nonexistent/run.toml: cannot read"), "{e}");
+    }
+
+    #[test]
+    fn road_spectrum_keys_reach_the_profile() {
+        let s = Scenario::from_toml(
+            &format!(
+                "{MINIMAL}[road]\nclass = \"B\"\nseed = 2\nwaviness = 2.5\nwaviness_low = 3.0\n\
+                 break_cycles_per_m = 0.15\ncut_cycles_per_m = 2.83\n"
+            ),
+            "s.toml",
+        )
+        .unwrap();
+        let p = s.road.profile.unwrap();
+        assert_eq!(
+            p.spectrum,
+            RoadSpectrum {
+                waviness: 2.5,
+                waviness_low: Some(3.0),
+                break_cycles_per_m: 0.15,
+                cut_cycles_per_m: Some(2.83),
+            }
+        );
+        assert!(p.left_m.iter().any(|h| h.abs() > 1e-4));
     }
 
     #[test]

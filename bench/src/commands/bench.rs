@@ -433,8 +433,6 @@ fn modal_fault(
 fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
     use bumpstop_models::channels::{CAMERA_RIGID_BODY, CORNER_ACCELERATIONS};
 
-    use bumpstop_models::Scenario;
-
     use crate::cli::ChannelSetArg;
     use crate::harness::modal_validation::{Campaign, run};
     if !(args.duration_s.is_finite()
@@ -456,19 +454,19 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
     let channels: Vec<String> = match args.channels {
         ChannelSetArg::Corners => CORNER_ACCELERATIONS.iter().map(|s| s.to_string()).collect(),
         ChannelSetArg::Camera => CAMERA_RIGID_BODY.iter().map(|s| s.to_string()).collect(),
+        ChannelSetArg::CameraRates => bumpstop_models::channels::CAMERA_WITH_RATES
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
     };
     let campaign = Campaign {
-        scenario: Scenario::from_toml(
-            &format!(
-                "speed_kmh = {}\nduration_s = {}\n[road]\nclass = \"B\"\nseed = 1\n",
-                args.speed_kmh, args.duration_s
-            ),
-            "bench modal",
-        )?,
+        scenario: campaign_scenario(args)?,
         seeds: args.seeds,
         noise_fraction: args.noise,
         channels: channels.clone(),
         fit_delay: !args.fixed_delay,
+        fit_road_shape: !args.iso_road,
+        z_from: args.z_from,
         speed_error: args.speed_error,
         source: match args.source {
             crate::cli::SourceArg::Reference => crate::harness::modal_validation::Source::Reference,
@@ -476,6 +474,7 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
             crate::cli::SourceArg::IndependentRear => {
                 crate::harness::modal_validation::Source::IndependentRear
             }
+            crate::cli::SourceArg::Monitor => crate::harness::modal_validation::Source::Monitor,
         },
     };
     if let Some(text) = &args.fault {
@@ -493,12 +492,14 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
                 "delay": summary.delay,
                 "model_failures": summary.model_failures,
                 "corners_at_limit": summary.corners_at_limit,
-                "unconverged": summary.unconverged
+                "unconverged": summary.unconverged,
+                "ratios": summary.ratios,
+                "dispersions": summary.dispersions
             }))?
         )?;
         return Ok(());
     }
-    let rows = summary.modes;
+    let rows = summary.modes.clone();
     writeln!(
         out,
         "modal identification on {}",
@@ -598,6 +599,55 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
             seeds(&summary.unconverged)
         )?;
     }
+    for (i, r) in summary.ratios.iter().enumerate() {
+        if i == 0 {
+            writeln!(
+                out,
+                "road-model corner ratios (truth 1): {:<10} {:>9} {:>8} {:>9} {:>6} {:>9} {:>11}",
+                "parameter", "mean err", "sd", "max |err|", "(seed)", "coverage", "out 99.9 %"
+            )?;
+        }
+        writeln!(
+            out,
+            "{:>35} {:<10} {:>8.2}% {:>7.2}% {:>8.2}% {:>6} {:>9.2} {:>11}",
+            "",
+            r.name,
+            r.mean_error * 100.0,
+            r.error_sd * 100.0,
+            r.max_error * 100.0,
+            r.worst_seed.map_or("-".into(), |s| format!("({s})")),
+            r.coverage,
+            r.outside_999.len()
+        )?;
+    }
+    if !summary.dispersions.is_empty() {
+        let d: Vec<f64> = summary.dispersions.iter().map(|d| d.1).collect();
+        let (lo, hi) = d
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(lo, hi), v| (lo.min(*v), hi.max(*v)));
+        let mut sorted = d.clone();
+        sorted.sort_by(f64::total_cmp);
+        writeln!(
+            out,
+            "road-model residual dispersion: median {:.2}, range {lo:.2}–{hi:.2}",
+            sorted[sorted.len() / 2]
+        )?;
+    }
+    let outside: Vec<String> = summary
+        .modes
+        .iter()
+        .filter(|m| {
+            m.method == crate::modal::identify::Method::RoadModel && !m.outside_999.is_empty()
+        })
+        .map(|m| format!("{} {:?}", m.label, m.outside_999))
+        .collect();
+    if !outside.is_empty() {
+        writeln!(
+            out,
+            "seeds outside their own 99.9 % interval: {}",
+            outside.join("; ")
+        )?;
+    }
     model_failures(&summary.model_failures, out)
 }
 
@@ -692,7 +742,7 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
         &projection.car,
         projection.camera_x_m,
         model_cfg.road.expect("set above"),
-        model_cfg.fit_delay,
+        model_cfg.fit_options(),
     )?;
     let model_s = t.elapsed().as_secs_f64();
     // Memory: an hour (the 600 s record six times) streamed from CSV through the correlation
@@ -722,8 +772,10 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
     // 100 Hz, streamed by `identify` from the file.
     let hour_mcap = dir.join("hour.mcap");
     let rigid = full
-        .select(&crate::records::MCAP_CHANNELS)
+        .select(&bumpstop_models::channels::CAMERA_RIGID_BODY)
         .map_err(|m| anyhow::anyhow!("missing channel {m}"))?;
+    // Written with the attitude only (no gyro), so read as z, pitch, roll.
+    let attitude = bumpstop_models::channels::CAMERA_RIGID_BODY;
     write_rigid_body_mcap(&hour_mcap, &rigid, 6)?;
     let (_, mcap_growth_mb) = peak_growth_mb(|| {
         crate::modal::identify::identify_correlations(
@@ -732,7 +784,7 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
                 "bumpstop",
                 crate::records::ZSource::Exact,
                 100.0,
-                &[],
+                &attitude.map(String::from),
                 &IdentifyConfig::default(),
             )?,
             &projection,
@@ -748,6 +800,7 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
             "bumpstop",
             crate::records::ZSource::Exact,
             100.0,
+            &attitude,
         )
     })?;
     let mcap_mb = (std::fs::metadata(&hour_mcap)?.len() as f64) / 1e6;
@@ -936,9 +989,47 @@ pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
 }
 
 /// What a campaign ran on: seeds, source, length, speed, noise, channels.
+/// The campaign's scenario: `--scenario`'s (its road regenerated for `--speed-kmh` ×
+/// `--duration-s`), or a class-B road.
+fn campaign_scenario(args: &crate::cli::BenchModalArgs) -> Result<bumpstop_models::Scenario> {
+    use bumpstop_models::Scenario;
+    let Some(path) = &args.scenario else {
+        return Ok(Scenario::from_toml(
+            &format!(
+                "speed_kmh = {}\nduration_s = {}\n[road]\nclass = \"B\"\nseed = 1\n",
+                args.speed_kmh, args.duration_s
+            ),
+            "bench modal",
+        )?);
+    };
+    let mut s = Scenario::load(path)?;
+    let Some(p) = s.road.profile.clone() else {
+        anyhow::bail!(
+            "{}: a campaign needs a scenario with a [road]",
+            path.display()
+        );
+    };
+    s.speed_mps = args.speed_kmh / 3.6;
+    s.duration_s = args.duration_s;
+    // Long enough for the run plus the cameras' look-ahead, as the scenario's own.
+    s.road.profile = Some(bumpstop_models::road::RandomProfile::generate_shaped(
+        p.class,
+        p.spectrum,
+        p.seed,
+        p.start_m,
+        s.speed_mps * s.duration_s + 60.0,
+        p.step_m,
+    ));
+    Ok(s)
+}
+
 fn campaign_line(args: &crate::cli::BenchModalArgs, channels: &[String]) -> String {
+    let road = match &args.scenario {
+        Some(p) => format!("roads of {}", p.display()),
+        None => "class-B roads".into(),
+    };
     format!(
-        "{} class-B roads ({:?} records), {} s at {} km/h, {} % noise, channels {}{}{}",
+        "{} {road} ({:?} records), {} s at {} km/h, {} % noise, channels {}{}{}",
         args.seeds,
         args.source,
         args.duration_s,

@@ -30,6 +30,7 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
         segment_s: args.segment_s,
         road,
         fit_delay: !args.fixed_delay,
+        fit_road_shape: !args.iso_road,
         ..IdentifyConfig::default()
     };
     let car = FullCar::new(&vehicle, &[]);
@@ -89,7 +90,7 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
         }
     }
     if args.json {
-        let passes: Vec<serde_json::Value> = results.iter().map(|r| serde_json::json!({ "method": r.method, "channels": r.channels, "segments": r.segments, "modes": r.modes, "corner_ratios": r.corner_ratios, "residual_dispersion": r.residual_dispersion, "fitted_delay": r.fitted_delay, "converged": r.converged })).collect();
+        let passes: Vec<serde_json::Value> = results.iter().map(|r| serde_json::json!({ "method": r.method, "channels": r.channels, "segments": r.segments, "modes": r.modes, "corner_ratios": r.corner_ratios, "residual_dispersion": r.residual_dispersion, "fitted_delay": r.fitted_delay, "converged": r.converged, "skipped_orders": r.skipped_orders })).collect();
         // The headline: the road-model fit where it ran (the most accurate), else plain ACS-SSI.
         let best = results
             .iter()
@@ -144,6 +145,15 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
                     c.at_limit.join(", ")
                 )?;
             }
+        }
+        if !r.skipped_orders.is_empty() {
+            let orders: Vec<String> = r.skipped_orders.iter().map(ToString::to_string).collect();
+            writeln!(
+                out,
+                "model orders {} left out: no eigenvalue solver converged on them (the \
+                 stabilisation diagram goes on without them)",
+                orders.join(", ")
+            )?;
         }
         if r.converged == Some(false) {
             writeln!(

@@ -11,7 +11,7 @@ use bumpstop_sensors::topics::Topics;
 use serde::Serialize;
 
 use crate::cli::MonitorArgs;
-use crate::monitor::{Counts, MarkerHeights, Monitor, Sample};
+use crate::monitor::{Counts, Monitor, MonitorOptions, Sample};
 
 /// One method's error against truth.
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -122,13 +122,12 @@ pub fn compare(samples: &[Sample], truth: &mut Truth, counts: &Counts) -> Report
 pub fn run_recording(
     path: &Path,
     namespace: &str,
-    heights: MarkerHeights,
-    ignore_imu: bool,
+    options: MonitorOptions,
 ) -> Result<(Vec<Sample>, Truth, Monitor)> {
     let input = path.display().to_string();
     let file = std::fs::File::open(path).with_context(|| format!("{input}: cannot read"))?;
     let topics = Topics::new(namespace);
-    let mut monitor = Monitor::with_options(topics.clone(), heights, ignore_imu);
+    let mut monitor = Monitor::with_options(topics.clone(), options);
     let mut truth = Truth::default();
     let mut samples = Vec::new();
     for m in mcap::io::MessageReader::new(std::io::BufReader::with_capacity(1 << 20, file)) {
@@ -168,14 +167,14 @@ fn write_csv(path: &Path, samples: &[Sample], truth: &mut Truth) -> Result<()> {
 }
 
 pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
-    if args.no_imu && args.marker_heights == MarkerHeights::Unknown {
+    if args.no_imu && args.marker_heights == crate::monitor::MarkerHeights::Unknown {
         anyhow::bail!(
             "--no-imu with --marker-heights unknown: without the IMU only level markers give the \
              tilt; use --marker-heights level"
         );
     }
     let (samples, mut truth, monitor) = match &args.input {
-        Some(path) => run_recording(path, &args.bus.namespace, args.marker_heights, args.no_imu)?,
+        Some(path) => run_recording(path, &args.bus.namespace, args.options())?,
         None => run_bus(args)?,
     };
     if let Some(csv) = &args.csv {
@@ -232,7 +231,7 @@ fn run_bus(args: &MonitorArgs) -> Result<(Vec<Sample>, Truth, Monitor)> {
     // source rather than losing frames.
     let inlet = bus.inlet(&topics, 64)?;
     super::interrupted();
-    let mut monitor = Monitor::with_options(topics.clone(), args.marker_heights, args.no_imu);
+    let mut monitor = Monitor::with_options(topics.clone(), args.options());
     let mut truth = Truth::default();
     let mut samples: Vec<Sample> = Vec::new();
     // The output goes back on the bus, per method; consumers never slow the monitor down.

@@ -2,7 +2,7 @@
 //! seeded roads, each identified, every labelled mode compared with the exact one.
 
 use bumpstop_models::linear_run::{Noise, linear_record, linear_road_record};
-use bumpstop_models::road::{RandomProfile, Road, Track};
+use bumpstop_models::road::{Road, Track};
 use bumpstop_models::{Fault, ModeLabel, Scenario};
 use serde::Serialize;
 
@@ -24,6 +24,11 @@ pub enum Source {
     /// Control case: the reference model with the rear wheels on a road of their own
     /// (independent of the front), so the inputs are as white as SSI assumes.
     IndependentRear,
+    /// The whole chain, as a user runs it: MuJoCo with the scenario's camera and IMU recorded to
+    /// MCAP (`sim --record`), read back by `identify`'s reader — `z` from the monitor run over
+    /// the recording ([`Campaign::z_from`]), the rates from the gyro, pitch and roll from the
+    /// IMU's orientation. No noise is added: the sensors' own is there. With the `sim` feature.
+    Monitor,
 }
 
 /// One campaign: `seeds` roads of the scenario's class at its speed, `duration_s` each.
@@ -39,6 +44,10 @@ pub struct Campaign {
     pub fit_delay: bool,
     /// The identification is told the speed × (1 + this): a speedometer's error.
     pub speed_error: f64,
+    /// [`Source::Monitor`]: which of the monitor's displacements is `z`.
+    pub z_from: crate::records::ZSource,
+    /// Fit the road spectrum's shape ([`IdentifyConfig::fit_road_shape`]).
+    pub fit_road_shape: bool,
 }
 
 fn record_of(
@@ -73,6 +82,9 @@ fn record_of(
         }
         #[cfg(not(feature = "sim"))]
         Source::Mujoco => Err(params("MuJoCo records need the `sim` feature".into())),
+        Source::Monitor => Err(params(
+            "monitor records are read from their recording (monitor_input)".into(),
+        )),
         Source::IndependentRear => {
             let profile = s
                 .road
@@ -80,13 +92,7 @@ fn record_of(
                 .as_ref()
                 .ok_or_else(|| params("the campaign needs a [road]".into()))?;
             let rear = Road {
-                profile: Some(RandomProfile::generate(
-                    profile.class,
-                    profile.seed + 1_000_000,
-                    profile.start_m,
-                    profile.end_m() - profile.start_m,
-                    profile.step_m,
-                )),
+                profile: Some(profile.reseeded(profile.seed + 1_000_000)),
                 ..s.road.clone()
             };
             let dt = s.sim.timestep_s;
@@ -133,6 +139,8 @@ pub struct ModeSummary {
     pub coverage: f64,
     /// The seed of the largest |f/f_exact − 1| (none if no seed found the mode).
     pub worst_seed: Option<u64>,
+    /// Seeds whose error lies beyond their own 99.9 % interval (the 95 % half-width × 3.29/1.96).
+    pub outside_999: Vec<u64>,
     /// Every seed that found the mode, in seed order: what the figures above summarise.
     pub per_seed: Vec<SeedResult>,
 }
@@ -148,6 +156,29 @@ pub struct SeedResult {
     pub mac: f64,
     /// Whether the 95 % interval holds the exact frequency.
     pub covered: bool,
+    /// Whether the 99.9 % interval does.
+    pub covered_999: bool,
+}
+
+/// The 99.9 % interval's half-width from the 95 % one (normal quantiles 3.29 and 1.96).
+const CI999_OVER_CI95: f64 = 3.2905 / 1.9600;
+
+/// How one corner parameter's ratio fared over the seeds (road-model fit), against the truth
+/// (the campaign's nominal is the scenario's own car, so the truth is 1).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RatioSummary {
+    /// e.g. "damper FR".
+    pub name: String,
+    pub seeds: usize,
+    /// Mean and scatter of ratio − 1.
+    pub mean_error: f64,
+    pub error_sd: f64,
+    pub max_error: f64,
+    pub worst_seed: Option<u64>,
+    /// Share of seeds whose 95 % interval holds 1.
+    pub coverage: f64,
+    /// Seeds whose 99.9 % interval does not.
+    pub outside_999: Vec<u64>,
 }
 
 /// Mean and (population) standard deviation; zeros for no values.
@@ -158,21 +189,65 @@ fn mean_and_sd(values: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
     (mean, var.sqrt())
 }
 
-/// The scenario on the road of the same class and extent generated from `seed`.
+/// The scenario on the road of the same class, spectrum and extent generated from `seed`, with
+/// the IMU's noise seeded from it too (10 000 + seed).
 pub fn seeded(base: &Scenario, seed: u64) -> Result<Scenario, ModalError> {
     let p =
         base.road.profile.as_ref().ok_or_else(|| {
             ModalError::Params("a campaign needs a scenario with a [road]".into())
         })?;
     let mut s = base.clone();
-    s.road.profile = Some(RandomProfile::generate(
-        p.class,
-        seed,
-        p.start_m,
-        p.end_m() - p.start_m,
-        p.step_m,
-    ));
+    s.road.profile = Some(p.reseeded(seed));
+    s.imu.seed = 10_000 + seed;
     Ok(s)
+}
+
+/// [`Source::Monitor`]: the scenario simulated and recorded to a scratch MCAP file as `sim
+/// --record` writes it, then read by `identify`'s MCAP reader (the monitor run over it).
+#[cfg(feature = "render")]
+fn monitor_input(
+    c: &Campaign,
+    s: &Scenario,
+    seed: u64,
+    cfg: &IdentifyConfig,
+) -> Result<crate::modal::identify::CorrelationInput, ModalError> {
+    use bumpstop_sensors::recording::Recorder;
+    use bumpstop_sensors::sim_source::SimSource;
+    let failed = |e: String| ModalError::Record(format!("seed {seed}: {e}"));
+    let dir = std::env::temp_dir().join(format!("bumpstop-campaign-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).map_err(|e| failed(e.to_string()))?;
+    let path = dir.join(format!("seed-{seed}.mcap"));
+    let topics = bumpstop_sensors::topics::Topics::new("bumpstop");
+    let record = || -> Result<(), String> {
+        let mut source =
+            SimSource::new(s, topics.clone(), 90.0, true).map_err(|e| e.to_string())?;
+        let mut recorder = Recorder::create(&path).map_err(|e| e.to_string())?;
+        let mut messages = Vec::new();
+        while source.next_step(&mut messages).map_err(|e| e.to_string())? {
+            for m in messages.drain(..) {
+                recorder.write_encoded(&m).map_err(|e| e.to_string())?;
+            }
+        }
+        recorder.finish().map(|_| ()).map_err(|e| e.to_string())
+    };
+    let input = record().and_then(|()| {
+        crate::records::mcap_correlations(&path, "bumpstop", c.z_from, 100.0, &c.channels, cfg)
+            .map_err(|e| format!("{e:#}"))
+    });
+    let _ = std::fs::remove_file(&path);
+    input.map_err(failed)
+}
+
+#[cfg(not(feature = "render"))]
+fn monitor_input(
+    _: &Campaign,
+    _: &Scenario,
+    _: u64,
+    _: &IdentifyConfig,
+) -> Result<crate::modal::identify::CorrelationInput, ModalError> {
+    Err(ModalError::Params(
+        "monitor records need the `render` feature".into(),
+    ))
 }
 
 /// Identifies the record of scenario `s` (road seed `seed`), labelling against `labels_from`'s
@@ -183,10 +258,6 @@ fn identify_seed(
     labels_from: &Scenario,
     seed: u64,
 ) -> Result<Passes, ModalError> {
-    let names: Vec<&str> = c.channels.iter().map(String::as_str).collect();
-    let record = record_of(c, s, seed)?
-        .select(&names)
-        .map_err(|m| ModalError::Params(format!("no channel {m}")))?;
     let projection = Projection {
         car: labels_from.reference(),
         camera_x_m: labels_from.camera.mount(&labels_from.vehicle).x_m,
@@ -197,14 +268,19 @@ fn identify_seed(
             wheelbase_m: s.vehicle.wheelbase_m,
         }),
         fit_delay: c.fit_delay,
+        fit_road_shape: c.fit_road_shape,
         ..IdentifyConfig::default()
     };
-    identify_passes(
-        &correlations_of(&record, &cfg)?,
-        &projection,
-        &labels_from.reference().modes(),
-        &cfg,
-    )
+    let input = if c.source == Source::Monitor {
+        monitor_input(c, s, seed, &cfg)?
+    } else {
+        let names: Vec<&str> = c.channels.iter().map(String::as_str).collect();
+        let record = record_of(c, s, seed)?
+            .select(&names)
+            .map_err(|m| ModalError::Params(format!("no channel {m}")))?;
+        correlations_of(&record, &cfg)?
+    };
+    identify_passes(&input, &projection, &labels_from.reference().modes(), &cfg)
 }
 
 /// A seed whose road-model fit failed: the campaign goes on without it (the mode counts say
@@ -264,6 +340,10 @@ pub struct CampaignSummary {
     /// Seeds whose road-model fit stopped at its iteration limit still gaining
     /// ([`crate::modal::road_model::RoadModelFit::converged`]).
     pub unconverged: Vec<u64>,
+    /// The road-model fit's corner ratios, springs, dampers, tires, FL … RR.
+    pub ratios: Vec<RatioSummary>,
+    /// Per seed the road-model fit's residual dispersion.
+    pub dispersions: Vec<(u64, f64)>,
 }
 
 /// Runs the campaign over roads seeded 1 … seeds.
@@ -274,6 +354,8 @@ pub fn run(c: &Campaign) -> Result<CampaignSummary, ModalError> {
     let mut model_failures = Vec::new();
     let mut corners_at_limit = Vec::new();
     let mut unconverged = Vec::new();
+    let mut ratio_rows = Vec::new();
+    let mut dispersions = Vec::new();
     for seed in 1..=c.seeds {
         let s = seeded(&c.scenario, seed)?;
         let exact = s.reference().modes();
@@ -293,13 +375,21 @@ pub fn run(c: &Campaign) -> Result<CampaignSummary, ModalError> {
             if let Some(d) = result.fitted_delay {
                 delays.push((d.delay_s / tau_s - 1.0, d.std_s / tau_s, d.at_limit));
             }
+            if let Some(r) = &result.corner_ratios {
+                ratio_rows.push((seed, r.clone()));
+            }
+            if let Some(d) = result.residual_dispersion {
+                dispersions.push((seed, d));
+            }
             for m in &result.modes {
                 let Some(label) = m.label else { continue };
                 let e = exact
                     .iter()
                     .find(|e| e.label == label)
                     .expect("labels come from the exact modes");
-                let covered = (m.frequency_hz - e.frequency_hz).abs() <= m.frequency_ci95_hz;
+                let miss = (m.frequency_hz - e.frequency_hz).abs();
+                let covered = miss <= m.frequency_ci95_hz;
+                let covered_999 = miss <= CI999_OVER_CI95 * m.frequency_ci95_hz;
                 rows.push((
                     result.method,
                     label,
@@ -309,6 +399,7 @@ pub fn run(c: &Campaign) -> Result<CampaignSummary, ModalError> {
                         damping_error: m.damping_ratio / e.damping_ratio - 1.0,
                         mac: m.mac_to_reference.unwrap_or(0.0),
                         covered,
+                        covered_999,
                     },
                 ));
             }
@@ -342,6 +433,11 @@ pub fn run(c: &Campaign) -> Result<CampaignSummary, ModalError> {
                 min_mac: r.iter().map(|r| r.mac).fold(1.0, f64::min),
                 coverage: r.iter().filter(|r| r.covered).count() as f64 / c.seeds as f64,
                 worst_seed: worst.map(|w| w.seed),
+                outside_999: r
+                    .iter()
+                    .filter(|r| !r.covered_999)
+                    .map(|r| r.seed)
+                    .collect(),
                 per_seed: r.into_iter().cloned().collect(),
             });
         }
@@ -366,7 +462,63 @@ pub fn run(c: &Campaign) -> Result<CampaignSummary, ModalError> {
         model_failures,
         corners_at_limit,
         unconverged,
+        ratios: ratio_summaries(&ratio_rows),
+        dispersions,
     })
+}
+
+/// The twelve corner ratios' figures over the seeds' fits (the truth is 1).
+fn ratio_summaries(rows: &[(u64, crate::modal::road_model::CornerRatios)]) -> Vec<RatioSummary> {
+    if rows.is_empty() {
+        return Vec::new();
+    }
+    (0..12)
+        .map(|i| {
+            let (kind, corner) = (
+                ["spring", "damper", "tire"][i / 4],
+                bumpstop_models::Corner::ALL[i % 4],
+            );
+            let values: Vec<(u64, f64, [f64; 2])> = rows
+                .iter()
+                .map(|(seed, r)| {
+                    let (v, ci) = match i / 4 {
+                        0 => (r.spring, r.spring_ci95),
+                        1 => (r.damper, r.damper_ci95),
+                        _ => (r.tire, r.tire_ci95),
+                    };
+                    (*seed, v[i % 4], ci[i % 4])
+                })
+                .collect();
+            let (mean, sd) = mean_and_sd(values.iter().map(|v| v.1 - 1.0));
+            let worst = values
+                .iter()
+                .max_by(|a, b| (a.1 - 1.0).abs().total_cmp(&(b.1 - 1.0).abs()));
+            // The intervals are symmetric in the logarithm: 99.9 % is the 95 % one's log
+            // half-width × 3.29/1.96.
+            let outside_999 = values
+                .iter()
+                .filter(|(_, v, [lo, hi])| {
+                    let half = (hi / lo).ln() / 2.0 * CI999_OVER_CI95;
+                    v.ln().abs() > half
+                })
+                .map(|v| v.0)
+                .collect();
+            RatioSummary {
+                name: format!("{kind} {corner}"),
+                seeds: values.len(),
+                mean_error: mean,
+                error_sd: sd,
+                max_error: worst.map_or(0.0, |w| (w.1 - 1.0).abs()),
+                worst_seed: worst.map(|w| w.0),
+                coverage: values
+                    .iter()
+                    .filter(|(_, _, [lo, hi])| *lo <= 1.0 && 1.0 <= *hi)
+                    .count() as f64
+                    / values.len() as f64,
+                outside_999,
+            }
+        })
+        .collect()
 }
 
 /// How one mode's identified change under a fault compares with the exact change, for one

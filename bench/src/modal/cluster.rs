@@ -41,6 +41,15 @@ pub struct PoleCluster {
     pub shape: Vec<Complex<f64>>,
 }
 
+impl PoleCluster {
+    /// The continuous-time eigenvalue of the cluster's frequency and damping ratio.
+    pub fn lambda(&self) -> Complex<f64> {
+        let w = 2.0 * std::f64::consts::PI * self.frequency_hz;
+        let z = self.damping_ratio;
+        Complex::new(-z * w, w * (1.0 - z * z).max(0.0).sqrt())
+    }
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();

@@ -99,6 +99,17 @@ impl Hessenberg {
         }
     }
 
+    /// All n eigenvalues: this module's QR where it converges, else nalgebra's real Schur
+    /// decomposition of H (the fast sweep can cycle on a rare matrix despite its exceptional
+    /// shifts: seen at one order of a camera record on a w = 3.5 road); `None` if neither does.
+    pub fn eigenvalues_or_schur(&self) -> Option<Vec<C>> {
+        self.eigenvalues().or_else(|| {
+            let h = nalgebra::DMatrix::from_row_slice(self.n, self.n, &self.h);
+            nalgebra::linalg::Schur::try_new(h, f64::EPSILON, 100 * self.n.max(10))
+                .map(|s| s.complex_eigenvalues().iter().copied().collect())
+        })
+    }
+
     /// All n eigenvalues (complex pairs as conjugates), or None when the QR iteration did not
     /// converge.
     pub fn eigenvalues(&self) -> Option<Vec<C>> {

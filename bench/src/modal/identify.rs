@@ -2,6 +2,8 @@
 //! orders → stabilisation → clustering → labels, with jackknife uncertainty over segments; run
 //! plain (classic covariance SSI) and, when the road kinematics are known, road-corrected.
 
+use std::collections::BTreeSet;
+
 use bumpstop_models::channels::{ChannelRecord, ChannelRole};
 use bumpstop_models::{Mode, ModeLabel};
 use nalgebra::Complex;
@@ -38,6 +40,20 @@ pub struct IdentifyConfig {
     /// speed — on corner accelerations a speed 0.1 % off moves pitch by 1 %, 1 % off by 18 %
     /// (20 seeds) — while the spectra pin the delay to 0.004 % (corners) or 0.13 % (camera).
     pub fit_delay: bool,
+    /// Fit the road spectrum's shape too (slope and curvature on top of ISO 8608's n⁻²): on by
+    /// default, since measured roads have waviness 1.5–3.5, often two slopes, and a fit held to
+    /// n⁻² bends the car to explain another road ([`road_model::FitOptions::road_shape`]).
+    pub fit_road_shape: bool,
+}
+
+impl IdentifyConfig {
+    /// What the road-model fit fits beyond the car.
+    pub fn fit_options(&self) -> road_model::FitOptions {
+        road_model::FitOptions {
+            fit_delay: self.fit_delay,
+            road_shape: self.fit_road_shape,
+        }
+    }
 }
 
 impl Default for IdentifyConfig {
@@ -52,6 +68,7 @@ impl Default for IdentifyConfig {
             model_segment_s: 40.0,
             model_band_hz: (0.5, 20.0),
             fit_delay: true,
+            fit_road_shape: true,
         }
     }
 }
@@ -142,6 +159,9 @@ pub struct Identification {
     pub fitted_delay: Option<road_model::FittedDelay>,
     /// Whether the road-model fit converged ([`road_model::RoadModelFit::converged`]).
     pub converged: Option<bool>,
+    /// SSI model orders left out of the diagram (of the record or of a jackknife replicate)
+    /// because no eigenvalue solver converged on them ([`super::ssi::SsiResult::skipped_orders`]).
+    pub skipped_orders: Vec<usize>,
 }
 
 /// A band to run on the record's correlations: SSI settings, band of interest.
@@ -447,7 +467,7 @@ pub fn identify_passes(
         // channels get the two SSI passes only.
         let known = input.roles().iter().all(|r| *r != ChannelRole::Other);
         if let Some(spectra) = input.spectra.as_ref().filter(|s| s.windows > 0 && known) {
-            match model_pass(input, spectra, projection, exact, road, cfg.fit_delay) {
+            match model_pass(input, spectra, projection, exact, road, cfg.fit_options()) {
                 Ok(pass) => out.push(pass),
                 Err(e) => model_failure = Some(e),
             }
@@ -468,7 +488,7 @@ fn model_pass(
     projection: &Projection,
     exact: &[Mode],
     road: RoadKinematics,
-    fit_delay: bool,
+    options: road_model::FitOptions,
 ) -> Result<Identification, ModalError> {
     let roles = input.roles();
     let fit = road_model::fit(
@@ -477,7 +497,7 @@ fn model_pass(
         &projection.car,
         projection.camera_x_m,
         road,
-        fit_delay,
+        options,
     )?;
     let modes = road_model::modes_with_spread(&fit)
         .into_iter()
@@ -503,7 +523,7 @@ fn model_pass(
                 frequency_ci95_hz: f_ci95,
                 shape: components(&input.names, &shape),
                 corner_shape: projection
-                    .corners_from_rigid_body(&shape, &roles)
+                    .corners_from_rigid_body(&shape, &roles, m.eigenvalue)
                     .map(|s| components(&["FL", "FR", "RL", "RR"].map(String::from), &s)),
                 shape_values: shape,
             })
@@ -519,6 +539,7 @@ fn model_pass(
         residual_dispersion: Some(fit.residual_dispersion),
         fitted_delay: fit.delay,
         converged: Some(fit.converged),
+        skipped_orders: Vec::new(),
     })
 }
 
@@ -591,11 +612,18 @@ fn keep_best_of_duplicates(modes: Vec<IdentifiedMode>) -> Vec<IdentifiedMode> {
     kept
 }
 
+/// One band's stabilisation diagram, its clusters and the orders skipped on the way.
+struct BandClusters {
+    diagram: Vec<DiagramPoint>,
+    clusters: Vec<PoleCluster>,
+    skipped_orders: Vec<usize>,
+}
+
 fn clusters_of(
     corr: &Correlations,
     plan: &BandPlan,
     cfg: &IdentifyConfig,
-) -> Result<(Vec<DiagramPoint>, Vec<PoleCluster>), ModalError> {
+) -> Result<BandClusters, ModalError> {
     let result = identify_poles(corr, plan.rate_hz, &plan.ssi)?;
     let criteria = StabilityCriteria {
         band_hz: plan.band_hz,
@@ -603,7 +631,11 @@ fn clusters_of(
     };
     let (diagram, stable) = stabilise(&result, &criteria);
     let clusters = cluster(&stable, result.orders.len(), &cfg.cluster);
-    Ok((diagram, clusters))
+    Ok(BandClusters {
+        diagram,
+        clusters,
+        skipped_orders: result.skipped_orders,
+    })
 }
 
 fn run_pass(
@@ -617,9 +649,15 @@ fn run_pass(
     let roles: Vec<ChannelRole> = input.roles();
     let mut modes = Vec::new();
     let mut bands = Vec::new();
+    let mut skipped_orders = BTreeSet::new();
     for plan in plans {
-        let (diagram, clusters) = clusters_of(&input.corr.total(), &plan, cfg)?;
-        let spread = jackknife(&input.corr, &plan, cfg, &clusters)?;
+        let BandClusters {
+            diagram,
+            clusters,
+            skipped_orders: skipped,
+        } = clusters_of(&input.corr.total(), &plan, cfg)?;
+        skipped_orders.extend(skipped);
+        let spread = jackknife(&input.corr, &plan, cfg, &clusters, &mut skipped_orders)?;
         for (c, (f_std, z_std, replicates)) in clusters.iter().zip(spread) {
             modes.push(IdentifiedMode {
                 label: None,
@@ -635,7 +673,7 @@ fn run_pass(
                 frequency_ci95_hz: t95(replicates) * f_std,
                 shape: components(&input.names, &c.shape),
                 corner_shape: projection
-                    .corners_from_rigid_body(&c.shape, &roles)
+                    .corners_from_rigid_body(&c.shape, &roles, c.lambda())
                     .map(|s| components(&["FL", "FR", "RL", "RR"].map(String::from), &s)),
                 shape_values: c.shape.clone(),
             });
@@ -679,6 +717,7 @@ fn run_pass(
         residual_dispersion: None,
         fitted_delay: None,
         converged: None,
+        skipped_orders: skipped_orders.into_iter().collect(),
     })
 }
 
@@ -690,6 +729,7 @@ fn jackknife(
     plan: &BandPlan,
     cfg: &IdentifyConfig,
     clusters: &[PoleCluster],
+    skipped_orders: &mut BTreeSet<usize>,
 ) -> Result<Vec<(f64, f64, usize)>, ModalError> {
     let groups = corr.filled_groups();
     if cfg.jackknife_groups < 3 || groups < 3 {
@@ -697,7 +737,9 @@ fn jackknife(
     }
     let mut replicates: Vec<Vec<(f64, f64)>> = vec![Vec::new(); clusters.len()];
     for g in 0..groups {
-        let (_, found) = clusters_of(&corr.without(Some(g)), plan, cfg)?;
+        let band = clusters_of(&corr.without(Some(g)), plan, cfg)?;
+        skipped_orders.extend(band.skipped_orders);
+        let found = band.clusters;
         for (c, reps) in clusters.iter().zip(replicates.iter_mut()) {
             let best = found
                 .iter()

@@ -41,23 +41,32 @@ impl Projection {
                 ChannelRole::CameraZ => Some(z - th * self.camera_x_m),
                 ChannelRole::Pitch => Some(th),
                 ChannelRole::Roll => Some(ph),
+                // A rate is the angle times λ: not a common factor where displacements sit
+                // beside it.
+                ChannelRole::PitchRate => Some(th * mode.eigenvalue),
+                ChannelRole::RollRate => Some(ph * mode.eigenvalue),
                 ChannelRole::Other => None,
             })
             .collect()
     }
 
     /// Vertical motion of the four body corners (FL, FR, RL, RR) from a shape measured on
-    /// rigid-body channels (z at the camera, pitch, roll); `None` if those are not all present.
+    /// rigid-body channels (z at the camera, pitch or its rate, roll or its rate) of a mode with
+    /// eigenvalue `lambda`; `None` if those are not all present.
     pub fn corners_from_rigid_body(
         &self,
         shape: &[Complex<f64>],
         roles: &[ChannelRole],
+        lambda: Complex<f64>,
     ) -> Option<[Complex<f64>; 4]> {
         let find = |want: ChannelRole| roles.iter().position(|r| *r == want).map(|i| shape[i]);
+        let angle = |angle: ChannelRole, rate: ChannelRole| {
+            find(angle).or_else(|| find(rate).map(|v| v / lambda))
+        };
         let (z, th, ph) = (
             find(ChannelRole::CameraZ)?,
-            find(ChannelRole::Pitch)?,
-            find(ChannelRole::Roll)?,
+            angle(ChannelRole::Pitch, ChannelRole::PitchRate)?,
+            angle(ChannelRole::Roll, ChannelRole::RollRate)?,
         );
         Some(std::array::from_fn(|i| {
             let p = &self.car.corners[i];

@@ -57,6 +57,36 @@ const START_CORNER_HZ: f64 = 30.0;
 const CORNER_RANGE_HZ: [f64; 2] = [1.0, 200.0];
 const START_NOISE: f64 = 0.01;
 
+/// What the fit fits beyond the car.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FitOptions {
+    /// The rear delay (from wheelbase/speed, within [`MAX_DELAY_RATIO`]), else held there.
+    pub fit_delay: bool,
+    /// The road spectrum's shape: a slope and a curvature of its logarithm against
+    /// log-frequency on top of ISO 8608's n⁻² ([`ROAD_SLOPE_RANGE`], [`ROAD_CURVATURE_RANGE`]),
+    /// else ISO 8608's n⁻² as it is.
+    pub road_shape: bool,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        Self {
+            fit_delay: true,
+            road_shape: true,
+        }
+    }
+}
+
+/// Range of the fitted change of the road's waviness from ISO 8608's 2 (chosen: waviness 0.5–4,
+/// measured roads span 1.5–3.5).
+pub const ROAD_SLOPE_RANGE: (f64, f64) = (-1.5, 2.0);
+/// Range of the fitted curvature of the road's log-spectrum against ln(ω/ω_ref) (chosen: two
+/// slopes a waviness of ±2 apart meeting in the band, smoothed, fall within it).
+pub const ROAD_CURVATURE_RANGE: (f64, f64) = (-1.5, 1.5);
+/// Where the shape's slope and curvature pivot, Hz (chosen: the body modes, so that the level
+/// and the shape are fitted nearly independently there).
+const ROAD_SHAPE_PIVOT_HZ: f64 = 1.5;
+
 /// Fitted corner parameters as ratios to the nominal car, FL, FR, RL, RR.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CornerRatios {
@@ -67,6 +97,54 @@ pub struct CornerRatios {
     /// "damper FR": the fit was stopped there rather than put there by the spectra, so the
     /// model does not explain them (a speed held wrong, the wrong preset or channels).
     pub at_limit: Vec<String>,
+    /// 95 % intervals of each ratio, `[low, high]`, in the order of the ratios: the larger of
+    /// the jackknife's (Student's t over the replicates) and the information's (normal
+    /// quantile), taken on the logarithm as fitted, as for the modes
+    /// ([`modes_with_spread`]).
+    pub spring_ci95: [[f64; 2]; 4],
+    pub damper_ci95: [[f64; 2]; 4],
+    pub tire_ci95: [[f64; 2]; 4],
+}
+
+/// Per corner parameter (springs, dampers, tires, FL … RR) the 95 % half-width of its
+/// log-ratio: the larger of the jackknife's over `replicates` (Student's t; their variance
+/// scaled by `variance_factor`) and the information's (1.96 × √ of `covariance`'s diagonal).
+fn log_ratio_half_widths(
+    nominal: &FullCar,
+    p: &[f64],
+    replicates: &[FullCar],
+    variance_factor: f64,
+    covariance: Option<&DMatrix<f64>>,
+) -> [f64; 12] {
+    let log_ratios = |car: &FullCar| -> [f64; 12] {
+        std::array::from_fn(|i| {
+            let (c, n) = (&car.corners[i % 4], &nominal.corners[i % 4]);
+            match i / 4 {
+                0 => (c.spring_n_per_m / n.spring_n_per_m).ln(),
+                1 => (c.damper_n_s_per_m / n.damper_n_s_per_m).ln(),
+                _ => (c.tire_n_per_m / n.tire_n_per_m).ln(),
+            }
+        })
+    };
+    let reps: Vec<[f64; 12]> = replicates.iter().map(log_ratios).collect();
+    let g = reps.len() as f64;
+    std::array::from_fn(|i| {
+        let jackknife = if reps.len() < 3 {
+            0.0
+        } else {
+            let mean = reps.iter().map(|r| r[i]).sum::<f64>() / g;
+            let d = reps.iter().map(|r| (r[i] - mean).powi(2)).sum::<f64>();
+            super::identify::t95(reps.len()) * ((g - 1.0) / g * d * variance_factor).sqrt()
+        };
+        let information = covariance.map_or(0.0, |c| 1.96 * c[(i, i)].max(0.0).sqrt());
+        // Where the information is missing and the jackknife too, nothing is known.
+        let w = jackknife.max(information);
+        if w > 0.0 || p[i].is_nan() {
+            w
+        } else {
+            f64::INFINITY
+        }
+    })
 }
 
 #[derive(Debug, Clone)]
@@ -112,40 +190,35 @@ pub struct FittedDelay {
     pub at_limit: bool,
 }
 
-/// What each channel measures: body-point motion (z, pitch, roll weights) and whether it is an
-/// acceleration (× −ω²).
+/// What each channel measures: body-point motion (z, pitch, roll weights), differentiated
+/// `derivative` times (a rate × iω, an acceleration × −ω²).
 #[derive(Debug, Clone, Copy)]
 struct Row {
     lever: [f64; 3],
-    acceleration: bool,
+    derivative: u32,
 }
 
 fn rows(roles: &[ChannelRole], car: &FullCar, camera_x_m: f64) -> Result<Vec<Row>, ModalError> {
     roles
         .iter()
         .map(|r| {
-            match r {
-            ChannelRole::CornerAcceleration(c) => Ok(Row {
-                lever: car.corners[c.index()].body_lever(),
-                acceleration: true,
-            }),
-            ChannelRole::CameraZ => Ok(Row {
-                lever: [1.0, -camera_x_m, 0.0],
-                acceleration: false,
-            }),
-            ChannelRole::Pitch => Ok(Row {
-                lever: [0.0, 1.0, 0.0],
-                acceleration: false,
-            }),
-            ChannelRole::Roll => Ok(Row {
-                lever: [0.0, 0.0, 1.0],
-                acceleration: false,
-            }),
-            ChannelRole::Other => Err(ModalError::Params(
-                "the road-model fit needs channels of known meaning (acc_FL…acc_RR, z, pitch, roll)"
-                    .into(),
-            )),
-        }
+            let lever = match r {
+                ChannelRole::CornerAcceleration(c) => car.corners[c.index()].body_lever(),
+                ChannelRole::CameraZ => [1.0, -camera_x_m, 0.0],
+                ChannelRole::Pitch | ChannelRole::PitchRate => [0.0, 1.0, 0.0],
+                ChannelRole::Roll | ChannelRole::RollRate => [0.0, 0.0, 1.0],
+                ChannelRole::Other => {
+                    return Err(ModalError::Params(
+                        "the road-model fit needs channels of known meaning (acc_FL…acc_RR, z, \
+                         pitch, roll, pitch_rate, roll_rate)"
+                            .into(),
+                    ));
+                }
+            };
+            Ok(Row {
+                lever,
+                derivative: r.derivative(),
+            })
         })
         .collect()
 }
@@ -186,8 +259,8 @@ struct Problem<'a> {
     model_frequencies_hz: Vec<f64>,
     /// The rear wheels' delay the speed gives, wheelbase/speed.
     tau_s: f64,
-    /// Whether the delay is fitted too (from `tau_s`, within a factor [`MAX_DELAY_RATIO`]).
-    fit_delay: bool,
+    /// Whether the delay and the road's shape are fitted too.
+    options: FitOptions,
     road_corner: f64,
 }
 
@@ -197,12 +270,30 @@ impl Problem<'_> {
     }
 
     fn parameters(&self) -> usize {
-        14 + self.channels() + usize::from(self.fit_delay)
+        14 + self.channels()
+            + usize::from(self.options.fit_delay)
+            + 2 * usize::from(self.options.road_shape)
     }
 
     /// Index of the fitted delay's logarithm, if it is fitted.
     fn delay_index(&self) -> Option<usize> {
-        self.fit_delay.then(|| 14 + self.channels())
+        self.options.fit_delay.then(|| 14 + self.channels())
+    }
+
+    /// Index of the road shape's slope (the curvature follows it), if it is fitted.
+    fn shape_index(&self) -> Option<usize> {
+        self.options
+            .road_shape
+            .then(|| 14 + self.channels() + usize::from(self.options.fit_delay))
+    }
+
+    /// The road shape's factor at ω: exp(−e·x + c·x²) with x = ln(√(ω² + a²)/ω_ref).
+    fn road_shape(&self, p: &[f64], w: f64) -> f64 {
+        self.shape_index().map_or(1.0, |i| {
+            let pivot = 2.0 * std::f64::consts::PI * ROAD_SHAPE_PIVOT_HZ;
+            let x = ((w * w + self.road_corner * self.road_corner).sqrt() / pivot).ln();
+            (-p[i] * x + p[i + 1] * x * x).exp()
+        })
     }
 
     fn delay_s(&self, p: &[f64]) -> f64 {
@@ -225,6 +316,8 @@ impl Problem<'_> {
                 0..=11 => (-bound, bound),
                 13 => (corner[0], corner[1]),
                 _ if Some(i) == self.delay_index() => self.delay_range(),
+                _ if Some(i) == self.shape_index() => ROAD_SLOPE_RANGE,
+                _ if self.shape_index().map(|s| s + 1) == Some(i) => ROAD_CURVATURE_RANGE,
                 _ => (f64::NEG_INFINITY, f64::INFINITY),
             })
             .collect()
@@ -274,14 +367,14 @@ impl Problem<'_> {
                 .solve(&rhs)
                 .unwrap_or_else(SMatrix::<C, 7, 2>::zeros);
             let corner = p[13].exp();
-            let input = level
+            let input = level * self.road_shape(p, w)
                 / ((w * w + self.road_corner * self.road_corner) * (1.0 + (w / corner).powi(4)));
             let g: Vec<[C; 2]> = self
                 .rows
                 .iter()
                 .zip(&self.scale)
                 .map(|(row, s)| {
-                    let factor = if row.acceleration { -w * w } else { 1.0 } * s;
+                    let factor = C::new(0.0, w).powu(row.derivative) * s;
                     std::array::from_fn(|t| {
                         (0..3).map(|d| q[(d, t)] * row.lever[d]).sum::<C>() * factor
                     })
@@ -530,7 +623,7 @@ fn prepare<'a>(
     nominal: &'a FullCar,
     camera_x_m: f64,
     road: RoadKinematics,
-    fit_delay: bool,
+    options: FitOptions,
 ) -> Result<(Problem<'a>, Vec<C>, Vec<f64>), ModalError> {
     let l = roles.len();
     if spectra.windows == 0 || spectra.channels != l {
@@ -557,7 +650,7 @@ fn prepare<'a>(
         estimate: spectra,
         model_frequencies_hz: spectra.model_frequencies_hz(),
         tau_s: road.delay_s(),
-        fit_delay,
+        options,
         road_corner: 2.0
             * std::f64::consts::PI
             * bumpstop_models::road::BAND_CYCLES_PER_M.0
@@ -604,9 +697,9 @@ pub fn fit(
     nominal: &FullCar,
     camera_x_m: f64,
     road: RoadKinematics,
-    fit_delay: bool,
+    options: FitOptions,
 ) -> Result<RoadModelFit, ModalError> {
-    let (problem, measured, start) = prepare(spectra, roles, nominal, camera_x_m, road, fit_delay)?;
+    let (problem, measured, start) = prepare(spectra, roles, nominal, camera_x_m, road, options)?;
     let Scored {
         parameters: p,
         iterations,
@@ -675,6 +768,19 @@ pub fn fit(
         Vec::new()
     };
     let ratio = |offset: usize| std::array::from_fn(|i| p[offset + i].exp());
+    let half = log_ratio_half_widths(
+        problem.nominal,
+        &p,
+        &replicates,
+        spectra.jackknife_variance_factor(),
+        covariance.as_ref(),
+    );
+    let interval = |offset: usize| {
+        std::array::from_fn(|i| {
+            let (v, h) = (p[offset + i], half[offset + i]);
+            [(v - h).exp(), (v + h).exp()]
+        })
+    };
     let ranges = problem.ranges();
     let at_limit = ["spring", "damper", "tire"]
         .iter()
@@ -695,6 +801,9 @@ pub fn fit(
             damper: ratio(4),
             tire: ratio(8),
             at_limit,
+            spring_ci95: interval(0),
+            damper_ci95: interval(4),
+            tire_ci95: interval(8),
         },
         iterations,
         converged,
@@ -839,8 +948,15 @@ mod tests {
         let spectra = input.spectra.as_ref().unwrap();
         let nominal = s.reference();
         let camera_x_m = s.camera.mount(&s.vehicle).x_m;
-        let (problem, measured, start) =
-            prepare(spectra, &record.roles(), &nominal, camera_x_m, road, true).unwrap();
+        let (problem, measured, start) = prepare(
+            spectra,
+            &record.roles(),
+            &nominal,
+            camera_x_m,
+            road,
+            FitOptions::default(),
+        )
+        .unwrap();
         let mut other = start.clone();
         other[..4].iter_mut().for_each(|v| *v = 1.03f64.ln());
         other[13] = problem.ranges()[13].1;

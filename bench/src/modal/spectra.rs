@@ -27,6 +27,7 @@ pub fn differences_for(role: bumpstop_models::channels::ChannelRole) -> usize {
     use bumpstop_models::channels::ChannelRole;
     match role {
         ChannelRole::CornerAcceleration(_) | ChannelRole::Other => 0,
+        ChannelRole::PitchRate | ChannelRole::RollRate => 1,
         ChannelRole::CameraZ | ChannelRole::Pitch | ChannelRole::Roll => 2,
     }
 }

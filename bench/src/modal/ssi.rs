@@ -69,6 +69,9 @@ pub struct Pole {
 pub struct SsiResult {
     pub orders: Vec<(usize, Vec<Pole>)>,
     pub singular_values: Vec<f64>,
+    /// Orders left out because no eigenvalue solver converged on them (the diagram goes on
+    /// without them).
+    pub skipped_orders: Vec<usize>,
 }
 
 /// Runs SSI on averaged correlations sampled at `rate_hz`.
@@ -146,15 +149,18 @@ pub fn identify_poles(
     let mut w_t = u.subrows(0, l).subcols(0, usable).transpose().to_owned();
     solve_lower_triangular_in_place(r.transpose(), w_t.as_mut(), Par::Seq);
     let mut orders = Vec::new();
+    let mut skipped_orders = Vec::new();
     let mut n = p.min_order;
     while n <= usable {
         if singular_values[n - 1] <= singular_values[0] * 1e-13 {
             break;
         }
         let hess = Hessenberg::new(n, |r, c| m_t[(c, r)]);
-        let values = hess.eigenvalues().ok_or_else(|| {
-            ModalError::Numerical(format!("order {n}: the QR iteration did not converge"))
-        })?;
+        let Some(values) = hess.eigenvalues_or_schur() else {
+            skipped_orders.push(n);
+            n += p.order_step;
+            continue;
+        };
         // Shapes of H's eigenvectors y: W_n·P·y.
         let mut wp: Vec<Vec<f64>> = (0..l)
             .map(|ch| (0..n).map(|j| w_t[(j, ch)]).collect())
@@ -190,6 +196,7 @@ pub fn identify_poles(
     Ok(SsiResult {
         orders,
         singular_values,
+        skipped_orders,
     })
 }
 
