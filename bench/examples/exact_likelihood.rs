@@ -434,6 +434,7 @@ fn main() {
             road_model::FitOptions {
                 fit_delay: true,
                 road_shape: false,
+                red_noise: false,
             },
         )
         .unwrap();

@@ -434,4 +434,41 @@ mod tests {
         track.push(1_002_500_000, level, [f64::NAN, 0.0, 0.0]);
         assert!(track.vertical_motion(999_000_000, 1_001_000_000).is_none());
     }
+
+    #[test]
+    fn the_gyro_carries_the_motion_past_an_attitude_filters_error() {
+        // Pitching at 1.5 Hz (3 mrad), the reported orientation off by 2 mrad at that frequency
+        // (as an onboard filter's tilt correction from lever-arm accelerations is; it starts
+        // level, as the sim's filter does): integrated from the gyro and pulled slowly towards
+        // the orientation, the attitude keeps k/ω = 0.5 % of that error; as reported, all of it.
+        let w = 2.0 * std::f64::consts::PI * 1.5;
+        let truth = |t: f64| 0.003 * (w * t).sin();
+        let pitch_of = |q: UnitQuaternion<f64>| q.euler_angles().1;
+        let worst = |from_gyro: bool| {
+            let mut track = AttitudeTrack::new(10_000_000, 1_000_000_000);
+            track.from_gyro = from_gyro;
+            let mut worst: f64 = 0.0;
+            for k in 0..4000u64 {
+                let t = k as f64 / 400.0;
+                let reported = truth(t) + 0.002 * (w * t).sin();
+                let q = UnitQuaternion::from_euler_angles(0.0, reported, 0.0);
+                let rate = 0.003 * w * (w * t).cos();
+                track.push_with_gyro(
+                    k * 2_500_000,
+                    [q.w, q.i, q.j, q.k],
+                    [0.0, 0.0, GRAVITY],
+                    [0.0, rate, 0.0],
+                );
+                if t > 5.0 {
+                    let AttitudeAt::Known(q) = track.at(k * 2_500_000) else {
+                        panic!("known at the newest sample")
+                    };
+                    worst = worst.max((pitch_of(q) - truth(t)).abs());
+                }
+            }
+            worst
+        };
+        assert!(worst(true) < 2.5e-5, "from the gyro: {} rad", worst(true));
+        assert!(worst(false) > 1.9e-3, "as reported: {} rad", worst(false));
+    }
 }

@@ -1213,9 +1213,10 @@ fn identify_reads_rigid_body_channels_from_an_mcap_recording() {
         "--json",
     ])))
     .unwrap();
+    // By default: the displacement and the gyro's rates (not the IMU's attitude filter).
     assert_eq!(
         v["passes"][0]["channels"],
-        serde_json::json!(["z", "pitch", "roll"])
+        serde_json::json!(["z", "pitch_rate", "roll_rate"])
     );
 
     // An IMU that stops for half a second: refused, naming the channel and the topic.
@@ -1248,9 +1249,88 @@ fn identify_reads_rigid_body_channels_from_an_mcap_recording() {
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
-        err.contains("gap.mcap") && err.contains("`pitch`") && err.contains("imu/data"),
+        err.contains("gap.mcap") && err.contains("`pitch_rate`") && err.contains("imu/data"),
         "{err}"
     );
+}
+
+#[test]
+fn a_record_whose_eigenvalue_iteration_cycled_identifies_without_error() {
+    // A camera record of a w = 3.5 road (../shared/data/identify-qr-failure.csv, kept as a
+    // regression case) on which one model order's QR iteration used to cycle and end the
+    // command: now that order falls back on a Schur decomposition (or is skipped, and named).
+    let csv = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/identify-qr-failure.csv");
+    let v: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
+        "identify",
+        "--input",
+        csv.to_str().unwrap(),
+        "--speed-kmh",
+        "20",
+        "--no-plots",
+        "--json",
+    ])))
+    .unwrap();
+    let passes = v["passes"].as_array().unwrap();
+    assert_eq!(passes.len(), 3, "plain, road-corrected and road-model: {v}");
+    for p in passes {
+        assert!(p["skipped_orders"].is_array(), "{p}");
+    }
+}
+
+#[test]
+fn a_consumer_imu_road_drive_identifies_the_healthy_car_through_the_monitor() {
+    // The chain as a user runs it: a class-B road at 20 km/h, projected camera, consumer IMU,
+    // recorded; `identify` runs the monitor over the recording (z from `exact`) and takes the
+    // gyro's rates. The healthy car must come out: body modes within 1.5 % (about 3 of this
+    // record's standard errors) and no corner spring or damper more than 15 % off.
+    let dir = scratch("chain");
+    let scenario = scenario_file(
+        &dir,
+        "road.toml",
+        "speed_kmh = 20.0\nduration_s = 120.0\n[road]\nclass = \"B\"\nseed = 31\n\
+         [camera]\nmode = \"projected\"\n[imu]\nprofile = \"consumer\"\nseed = 5\n",
+    );
+    let run = dir.join("road.mcap");
+    stdout(&sim_to_mcap(scenario.to_str().unwrap(), &run, &[]));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
+        "identify",
+        "--input",
+        run.to_str().unwrap(),
+        "--speed-kmh",
+        "20",
+        "--no-plots",
+        "--json",
+    ])))
+    .unwrap();
+    assert_eq!(v["method"], "road-model", "{v}");
+    let exact =
+        bumpstop_models::Scenario::from_toml("speed_kmh = 20.0\nduration_s = 1.0\n", "nominal")
+            .unwrap()
+            .reference()
+            .modes();
+    for label in ["bounce", "pitch", "roll"] {
+        let m = v["modes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|m| m["label"] == label)
+            .unwrap_or_else(|| panic!("no {label}: {v}"));
+        let truth = exact.iter().find(|e| e.label.name() == label).unwrap();
+        let error = m["frequency_hz"].as_f64().unwrap() / truth.frequency_hz - 1.0;
+        assert!(error.abs() < 0.015, "{label}: {:+.2} %", error * 100.0);
+    }
+    let pass = v["passes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["method"] == "road-model")
+        .unwrap();
+    for kind in ["spring", "damper"] {
+        for r in pass["corner_ratios"][kind].as_array().unwrap() {
+            let r = r.as_f64().unwrap();
+            assert!((r - 1.0).abs() < 0.15, "{kind} ratio {r}: {pass}");
+        }
+    }
 }
 
 #[test]

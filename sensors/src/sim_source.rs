@@ -45,9 +45,20 @@ pub struct SimSource {
     imu: Vec<ImuSample>,
     /// Orientation covariance published with each IMU sample (tilt known, yaw unknown).
     orientation_covariance: [f64; 9],
+    /// Covariances of each gyro and accelerometer reading: their white noise per sample,
+    /// density² × rate (a floor of 1e-12 for the ideal unit: all zeros would read as unknown).
+    angular_velocity_covariance: [f64; 9],
+    linear_acceleration_covariance: [f64; 9],
     /// Stereo pairs and IMU samples produced so far.
     pub frames: u64,
     pub imu_samples: u64,
+}
+
+/// A diagonal covariance of one reading of white noise of `density` (per √Hz) sampled at
+/// `rate_hz`.
+fn reading_covariance(density: f64, rate_hz: f64) -> [f64; 9] {
+    let v = (density * density * rate_hz).max(1e-12);
+    [v, 0.0, 0.0, 0.0, v, 0.0, 0.0, 0.0, v]
 }
 
 fn header(t: f64, frame: &str) -> Header {
@@ -101,6 +112,14 @@ impl SimSource {
                 let tilt = scenario.imu.tilt_sigma_rad().powi(2);
                 [tilt, 0.0, 0.0, 0.0, tilt, 0.0, 0.0, 0.0, 1e6]
             },
+            angular_velocity_covariance: reading_covariance(
+                scenario.imu.gyro.noise_density,
+                scenario.sim.imu_rate_hz,
+            ),
+            linear_acceleration_covariance: reading_covariance(
+                scenario.imu.accel.noise_density,
+                scenario.sim.imu_rate_hz,
+            ),
             frames: 0,
             imu_samples: 0,
         })
@@ -165,13 +184,13 @@ impl SimSource {
                     y: gy,
                     z: gz,
                 },
-                angular_velocity_covariance: [0.0; 9],
+                angular_velocity_covariance: self.angular_velocity_covariance,
                 linear_acceleration: Vector3 {
                     x: ax,
                     y: ay,
                     z: az,
                 },
-                linear_acceleration_covariance: [0.0; 9],
+                linear_acceleration_covariance: self.linear_acceleration_covariance,
             };
             out.push(Encoded::new(self.topics.imu(), msg.header.stamp, &msg));
             self.imu_samples += 1;

@@ -44,6 +44,9 @@ pub struct IdentifyConfig {
     /// default, since measured roads have waviness 1.5–3.5, often two slopes, and a fit held to
     /// n⁻² bends the car to explain another road ([`road_model::FitOptions::road_shape`]).
     pub fit_road_shape: bool,
+    /// Give displacement and angle channels a red noise term too
+    /// ([`road_model::FitOptions::red_noise`]).
+    pub red_noise: bool,
 }
 
 impl IdentifyConfig {
@@ -52,6 +55,7 @@ impl IdentifyConfig {
         road_model::FitOptions {
             fit_delay: self.fit_delay,
             road_shape: self.fit_road_shape,
+            red_noise: self.red_noise,
         }
     }
 }
@@ -69,6 +73,7 @@ impl Default for IdentifyConfig {
             model_band_hz: (0.5, 20.0),
             fit_delay: true,
             fit_road_shape: true,
+            red_noise: true,
         }
     }
 }

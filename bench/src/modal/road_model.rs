@@ -66,6 +66,12 @@ pub struct FitOptions {
     /// log-frequency on top of ISO 8608's n⁻² ([`ROAD_SLOPE_RANGE`], [`ROAD_CURVATURE_RANGE`]),
     /// else ISO 8608's n⁻² as it is.
     pub road_shape: bool,
+    /// The camera displacement's noise has a red part too, ∝ ω⁻⁴ (level fitted): what a
+    /// monitor's displacement carries below its markers' fusion crossover (the gyro's attitude
+    /// error × range, which the accelerometer's integration hands over to the markers there),
+    /// else every channel's noise is white. (Angles from an IMU's filter are not given one:
+    /// with the road's shape free it made their noise split ambiguous; their rates are white.)
+    pub red_noise: bool,
 }
 
 impl Default for FitOptions {
@@ -73,6 +79,7 @@ impl Default for FitOptions {
         Self {
             fit_delay: true,
             road_shape: true,
+            red_noise: true,
         }
     }
 }
@@ -83,6 +90,14 @@ pub const ROAD_SLOPE_RANGE: (f64, f64) = (-1.5, 2.0);
 /// Range of the fitted curvature of the road's log-spectrum against ln(ω/ω_ref) (chosen: two
 /// slopes a waviness of ±2 apart meeting in the band, smoothed, fall within it).
 pub const ROAD_CURVATURE_RANGE: (f64, f64) = (-1.5, 1.5);
+/// Where the red noise's level is taken, Hz (the band's lower edge), and its start there: a
+/// hundredth of the white noise's (chosen).
+const RED_NOISE_PIVOT_HZ: f64 = 0.5;
+const START_RED_NOISE: f64 = 1e-4;
+/// Lowest red noise level (its logarithm's bound), relative to the channel's mean density:
+/// below it the term is nothing, and unbounded its logarithm drifts off (chosen).
+const RED_NOISE_FLOOR: f64 = 1e-9;
+
 /// Where the shape's slope and curvature pivot, Hz (chosen: the body modes, so that the level
 /// and the shape are fitted nearly independently there).
 const ROAD_SHAPE_PIVOT_HZ: f64 = 1.5;
@@ -196,6 +211,8 @@ pub struct FittedDelay {
 struct Row {
     lever: [f64; 3],
     derivative: u32,
+    /// Whether its noise may be red ([`FitOptions::red_noise`]): the camera's displacement.
+    red: bool,
 }
 
 fn rows(roles: &[ChannelRole], car: &FullCar, camera_x_m: f64) -> Result<Vec<Row>, ModalError> {
@@ -218,6 +235,7 @@ fn rows(roles: &[ChannelRole], car: &FullCar, camera_x_m: f64) -> Result<Vec<Row
             Ok(Row {
                 lever,
                 derivative: r.derivative(),
+                red: *r == ChannelRole::CameraZ,
             })
         })
         .collect()
@@ -273,6 +291,22 @@ impl Problem<'_> {
         14 + self.channels()
             + usize::from(self.options.fit_delay)
             + 2 * usize::from(self.options.road_shape)
+            + self.red_channels().len()
+    }
+
+    /// The channels with a red noise term (the camera's displacement), in order.
+    fn red_channels(&self) -> Vec<usize> {
+        if !self.options.red_noise {
+            return Vec::new();
+        }
+        (0..self.channels()).filter(|&a| self.rows[a].red).collect()
+    }
+
+    /// Index of the first red noise level (one per [`Self::red_channels`]).
+    fn red_index(&self) -> usize {
+        14 + self.channels()
+            + usize::from(self.options.fit_delay)
+            + 2 * usize::from(self.options.road_shape)
     }
 
     /// Index of the fitted delay's logarithm, if it is fitted.
@@ -318,6 +352,7 @@ impl Problem<'_> {
                 _ if Some(i) == self.delay_index() => self.delay_range(),
                 _ if Some(i) == self.shape_index() => ROAD_SLOPE_RANGE,
                 _ if self.shape_index().map(|s| s + 1) == Some(i) => ROAD_CURVATURE_RANGE,
+                _ if i >= self.red_index() => (RED_NOISE_FLOOR.ln(), f64::INFINITY),
                 _ => (f64::NEG_INFINITY, f64::INFINITY),
             })
             .collect()
@@ -346,7 +381,12 @@ impl Problem<'_> {
         let level = p[12].exp();
         let tau_s = self.delay_s(p);
         let mut out = Vec::with_capacity(self.model_frequencies_hz.len() * l * l);
+        let mut red = vec![0.0; l];
+        for (k, a) in self.red_channels().into_iter().enumerate() {
+            red[a] = p[self.red_index() + k].exp();
+        }
         for &f in &self.model_frequencies_hz {
+            let reddening = (RED_NOISE_PIVOT_HZ / f).powi(4);
             let w = 2.0 * std::f64::consts::PI * f;
             let dynamic = SMatrix::<C, 7, 7>::from_fn(|r, q| {
                 C::new(k[(r, q)] - w * w * m[(r, q)], w * c[(r, q)])
@@ -384,7 +424,7 @@ impl Problem<'_> {
                 for b in 0..l {
                     let mut v = (g[a][0] * g[b][0].conj() + g[a][1] * g[b][1].conj()) * input;
                     if a == b {
-                        v += p[14 + a].exp();
+                        v += p[14 + a].exp() + red[a] * reddening;
                     }
                     out.push(v);
                 }
@@ -662,6 +702,10 @@ fn prepare<'a>(
     start[14..14 + l]
         .iter_mut()
         .for_each(|v| *v = START_NOISE.ln());
+    let red = problem.red_index();
+    start[red..red + problem.red_channels().len()]
+        .iter_mut()
+        .for_each(|v| *v = START_RED_NOISE.ln());
     if let Some(i) = problem.delay_index() {
         start[i] = problem.tau_s.ln();
     }
@@ -911,6 +955,8 @@ mod tests {
     use bumpstop_models::channels::CAMERA_RIGID_BODY;
     use bumpstop_models::linear_run::{Noise, linear_road_record};
 
+    use rand::SeedableRng;
+
     use super::*;
     use crate::modal::identify::{IdentifyConfig, correlations_of};
 
@@ -982,5 +1028,163 @@ mod tests {
         assert!(a.parameters[..4].iter().any(|v| v.abs() > 0.01));
         // Stopped by its limit, a fit says it did not converge.
         assert!(!scoring(&problem, &measured, &start, 2).converged);
+    }
+
+    /// The fit of `record` (channels as named) on scenario `s`'s road, with `options`.
+    fn fit_of(
+        s: &Scenario,
+        record: &bumpstop_models::channels::ChannelRecord,
+        options: FitOptions,
+    ) -> RoadModelFit {
+        let road = RoadKinematics {
+            speed_mps: s.speed_mps,
+            wheelbase_m: s.vehicle.wheelbase_m,
+        };
+        let cfg = IdentifyConfig {
+            road: Some(road),
+            ..IdentifyConfig::default()
+        };
+        let input = correlations_of(record, &cfg).unwrap();
+        fit(
+            input.spectra.as_ref().unwrap(),
+            &record.roles(),
+            &s.reference(),
+            s.camera.mount(&s.vehicle).x_m,
+            road,
+            options,
+        )
+        .unwrap()
+    }
+
+    /// The largest |ratio − 1| of the corner parameters.
+    fn worst_ratio(r: &CornerRatios) -> f64 {
+        r.spring
+            .iter()
+            .chain(&r.damper)
+            .chain(&r.tire)
+            .map(|v| (v - 1.0).abs())
+            .fold(0.0, f64::max)
+    }
+
+    /// On a road of waviness 3 (measured roads: 1.5–3.5) the fit held to ISO 8608's n⁻² bends
+    /// the healthy car to explain the road (tires 20–30 % stiff on corner accelerations, 20
+    /// seeds), while the fit of the road's slope and curvature finds the car, its 12 ratios
+    /// within their intervals. Ground truth: the reference model's response to that road.
+    #[test]
+    fn the_road_spectrum_shape_is_fitted_not_forced_on_the_car() {
+        let s = Scenario::from_toml(
+            "speed_kmh = 20.0\nduration_s = 120.0\n[road]\nclass = \"B\"\nseed = 4\nwaviness = 3.0\n",
+            "test",
+        )
+        .unwrap();
+        let record = linear_road_record(
+            &s,
+            100.0,
+            Some(Noise {
+                fraction: 0.05,
+                seed: 10_004,
+            }),
+        )
+        .unwrap()
+        .select(&bumpstop_models::channels::CORNER_ACCELERATIONS)
+        .unwrap();
+        let iso = fit_of(
+            &s,
+            &record,
+            FitOptions {
+                road_shape: false,
+                ..FitOptions::default()
+            },
+        );
+        let shaped = fit_of(&s, &record, FitOptions::default());
+        assert!(
+            worst_ratio(&iso.ratios) > 0.1,
+            "held to n⁻²: {:?}",
+            iso.ratios
+        );
+        assert!(worst_ratio(&shaped.ratios) < 0.05, "{:?}", shaped.ratios);
+        let covered = |v: &[f64; 4], ci: &[[f64; 2]; 4]| {
+            v.iter()
+                .zip(ci)
+                .all(|(v, [lo, hi])| lo <= v && *lo <= 1.0 && 1.0 <= *hi)
+        };
+        let r = &shaped.ratios;
+        assert!(
+            covered(&r.spring, &r.spring_ci95) && covered(&r.damper, &r.damper_ci95),
+            "{r:?}"
+        );
+    }
+
+    /// A displacement whose error is red (white noise through two poles at 0.3 Hz: ∝ ω⁻⁴ across
+    /// the band, as a monitor's is where the gyro's attitude error × range reaches it), 0.6 of
+    /// z's own RMS: with the red term the body modes stay within their 99.9 % intervals,
+    /// without it the fit is confidently wrong.
+    #[test]
+    fn a_red_displacement_error_is_modelled_as_noise() {
+        let s = Scenario::from_toml(
+            "speed_kmh = 20.0\nduration_s = 120.0\n[road]\nclass = \"B\"\nseed = 9\n",
+            "test",
+        )
+        .unwrap();
+        let mut record = linear_road_record(
+            &s,
+            100.0,
+            Some(Noise {
+                fraction: 0.02,
+                seed: 10_009,
+            }),
+        )
+        .unwrap()
+        .select(&CAMERA_RIGID_BODY)
+        .unwrap();
+        // Two real poles at 0.3 Hz over white noise (seeded), scaled to z's own size.
+        let a = (-2.0 * std::f64::consts::PI * 0.3 / record.rate_hz).exp();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let (mut y1, mut y2) = (0.0, 0.0);
+        let red: Vec<f64> = (0..record.len())
+            .map(|_| {
+                let w: f64 = rand::RngExt::random::<f64>(&mut rng) - 0.5;
+                y1 = a * y1 + w;
+                y2 = a * y2 + y1;
+                y2
+            })
+            .collect();
+        let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+        let scale = 0.6 * rms(&record.data[0]) / rms(&red);
+        record.data[0]
+            .iter_mut()
+            .zip(&red)
+            .for_each(|(z, r)| *z += scale * r);
+        let exact = s.reference().modes();
+        // The body modes' largest error in their own standard errors, and in per cent.
+        let worst_mode = |fit: &RoadModelFit| {
+            modes_with_spread(fit)
+                .iter()
+                .take(3)
+                .zip(&exact)
+                .map(|((m, f_std, ..), e)| {
+                    let error = m.frequency_hz - e.frequency_hz;
+                    ((error / f_std).abs(), (error / e.frequency_hz).abs())
+                })
+                .fold((0.0, 0.0), |a: (f64, f64), b| (a.0.max(b.0), a.1.max(b.1)))
+        };
+        let white = fit_of(
+            &s,
+            &record,
+            FitOptions {
+                red_noise: false,
+                ..FitOptions::default()
+            },
+        );
+        let red = fit_of(&s, &record, FitOptions::default());
+        let (red_z, red_error) = worst_mode(&red);
+        let (white_z, white_error) = worst_mode(&white);
+        // With the red term: within its 99.9 % interval (1.2 % here); without: a confident
+        // wrong car (7.8 %, many of its standard errors).
+        assert!(red_z < 3.29, "with the red term: {red_error} ({red_z} sd)");
+        assert!(
+            white_z > 3.29 && white_error > 3.0 * red_error,
+            "white only: {white_error} ({white_z} sd) vs {red_error}"
+        );
     }
 }
