@@ -66,10 +66,11 @@ pub struct FitOptions {
     /// log-frequency on top of ISO 8608's n⁻² ([`ROAD_SLOPE_RANGE`], [`ROAD_CURVATURE_RANGE`]),
     /// else ISO 8608's n⁻² as it is.
     pub road_shape: bool,
-    /// The camera displacement's noise has a red part too, ∝ ω⁻⁴ (level fitted): what a
-    /// monitor's displacement carries below its markers' fusion crossover (the gyro's attitude
-    /// error × range, which the accelerometer's integration hands over to the markers there),
-    /// else every channel's noise is white. (Angles from an IMU's filter are not given one:
+    /// The camera displacement's noise has red parts too, ∝ ω⁻² and ω⁻⁴ (levels fitted): what
+    /// a monitor's displacement carries — steps at marker hand-overs (a random walk), and below
+    /// its markers' fusion crossover the gyro's attitude error × range, which the
+    /// accelerometer's integration hands over to the markers there — else every channel's
+    /// noise is white. (Angles from an IMU's filter are not given one:
     /// with the road's shape free it made their noise split ambiguous; their rates are white.)
     pub red_noise: bool,
 }
@@ -90,13 +91,17 @@ pub const ROAD_SLOPE_RANGE: (f64, f64) = (-1.5, 2.0);
 /// Range of the fitted curvature of the road's log-spectrum against ln(ω/ω_ref) (chosen: two
 /// slopes a waviness of ±2 apart meeting in the band, smoothed, fall within it).
 pub const ROAD_CURVATURE_RANGE: (f64, f64) = (-1.5, 1.5);
-/// Where the red noise's level is taken, Hz (the band's lower edge), and its start there: a
-/// hundredth of the white noise's (chosen).
+/// Where the red noise's levels are taken, Hz (the band's lower edge); they start at a tenth of
+/// the white noise's start (chosen).
 const RED_NOISE_PIVOT_HZ: f64 = 0.5;
-const START_RED_NOISE: f64 = 1e-4;
+/// The red noise's parts, ∝ ω⁻ⁿ: a random walk (the displacement's steps at marker hand-overs,
+/// ω⁻²) and what the fusion crossover lets through of the gyro's attitude error (ω⁻⁴).
+const RED_SLOPES: [i32; 2] = [2, 4];
+const START_RED_NOISE: f64 = 1e-3;
 /// Lowest red noise level (its logarithm's bound), relative to the channel's mean density:
-/// below it the term is nothing, and unbounded its logarithm drifts off (chosen).
-const RED_NOISE_FLOOR: f64 = 1e-9;
+/// below it the term is nothing beside the displacement's own power at the band's lower edge,
+/// and nearer zero the fit crawls towards it for its iterations (chosen).
+const RED_NOISE_FLOOR: f64 = 1e-5;
 
 /// Where the shape's slope and curvature pivot, Hz (chosen: the body modes, so that the level
 /// and the shape are fitted nearly independently there).
@@ -291,7 +296,7 @@ impl Problem<'_> {
         14 + self.channels()
             + usize::from(self.options.fit_delay)
             + 2 * usize::from(self.options.road_shape)
-            + self.red_channels().len()
+            + RED_SLOPES.len() * self.red_channels().len()
     }
 
     /// The channels with a red noise term (the camera's displacement), in order.
@@ -302,7 +307,7 @@ impl Problem<'_> {
         (0..self.channels()).filter(|&a| self.rows[a].red).collect()
     }
 
-    /// Index of the first red noise level (one per [`Self::red_channels`]).
+    /// Index of the first red noise level ([`RED_SLOPES`] per [`Self::red_channels`]).
     fn red_index(&self) -> usize {
         14 + self.channels()
             + usize::from(self.options.fit_delay)
@@ -381,12 +386,14 @@ impl Problem<'_> {
         let level = p[12].exp();
         let tau_s = self.delay_s(p);
         let mut out = Vec::with_capacity(self.model_frequencies_hz.len() * l * l);
-        let mut red = vec![0.0; l];
+        let mut red = vec![[0.0; RED_SLOPES.len()]; l];
         for (k, a) in self.red_channels().into_iter().enumerate() {
-            red[a] = p[self.red_index() + k].exp();
+            for (j, level) in red[a].iter_mut().enumerate() {
+                *level = p[self.red_index() + RED_SLOPES.len() * k + j].exp();
+            }
         }
         for &f in &self.model_frequencies_hz {
-            let reddening = (RED_NOISE_PIVOT_HZ / f).powi(4);
+            let reddening = RED_SLOPES.map(|n| (RED_NOISE_PIVOT_HZ / f).powi(n));
             let w = 2.0 * std::f64::consts::PI * f;
             let dynamic = SMatrix::<C, 7, 7>::from_fn(|r, q| {
                 C::new(k[(r, q)] - w * w * m[(r, q)], w * c[(r, q)])
@@ -424,7 +431,12 @@ impl Problem<'_> {
                 for b in 0..l {
                     let mut v = (g[a][0] * g[b][0].conj() + g[a][1] * g[b][1].conj()) * input;
                     if a == b {
-                        v += p[14 + a].exp() + red[a] * reddening;
+                        v += p[14 + a].exp()
+                            + red[a]
+                                .iter()
+                                .zip(&reddening)
+                                .map(|(r, d)| r * d)
+                                .sum::<f64>();
                     }
                     out.push(v);
                 }
@@ -703,7 +715,7 @@ fn prepare<'a>(
         .iter_mut()
         .for_each(|v| *v = START_NOISE.ln());
     let red = problem.red_index();
-    start[red..red + problem.red_channels().len()]
+    start[red..red + RED_SLOPES.len() * problem.red_channels().len()]
         .iter_mut()
         .for_each(|v| *v = START_RED_NOISE.ln());
     if let Some(i) = problem.delay_index() {
