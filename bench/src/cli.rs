@@ -74,6 +74,17 @@ pub enum ImuArg {
     Tactical,
 }
 
+impl ImuArg {
+    /// The profile's name in a scenario's `[imu] profile`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Ideal => "ideal",
+            Self::Consumer => "consumer",
+            Self::Tactical => "tactical",
+        }
+    }
+}
+
 /// Where the bus is: Zenoh endpoints and the namespace of the keys.
 #[derive(Debug, Clone, Args)]
 pub struct BusArgs {
@@ -412,6 +423,30 @@ pub enum BenchCommand {
     Monitor(BenchMonitorArgs),
     /// Pixel noise of the `projected` camera mode: rendered cone tips against their projection
     Projection(BenchProjectionArgs),
+    /// The monitor on a seeded family of bumps (heights, lengths, speeds, cone layouts, both
+    /// presets) per IMU grade: median and worst peak/RMS error of `exact` and `vision`
+    Bumps(BenchBumpsArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct BenchBumpsArgs {
+    /// Bumps in the family (seeds 1 … N)
+    #[arg(long, default_value_t = 20)]
+    pub cases: u64,
+    /// IMU grades to drive each bump with (comma-separated)
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "ideal,tactical,consumer"
+    )]
+    pub imu: Vec<ImuArg>,
+    /// Camera mode: projected cone tips (fast) or rendered frames
+    #[arg(long, value_enum, default_value = "projected")]
+    pub camera: CameraArg,
+    /// Print every run and the figures as JSON
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]

@@ -1,6 +1,8 @@
 //! Scenario runners of the bench: each runs the real simulator and reports against the
 //! reference model's ground truth.
 
+#[cfg(feature = "render")]
+pub mod bump_family;
 pub mod bus_traffic;
 #[cfg(feature = "render")]
 pub mod demo;

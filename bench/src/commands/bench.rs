@@ -15,10 +15,147 @@ pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
         BenchCommand::Bus(a) => bus(a, out),
         BenchCommand::Monitor(a) => monitor(a, out),
         BenchCommand::Projection(a) => projection(a, out),
+        BenchCommand::Bumps(a) => bumps(a, out),
         BenchCommand::Physics(_) => anyhow::bail!(
             "bench physics: this bumpstop was built without the `sim` feature (MuJoCo)"
         ),
     }
+}
+
+/// The monitor over a seeded family of bumps, per IMU grade: median and worst error of `exact`
+/// and `vision`, against the targets (ideal IMU ≤ 1 mm RMS, consumer `vision` ≤ 5 mm RMS on
+/// every bump, `vision` never worse than `exact` by more than 1 mm with the ideal IMU).
+#[cfg(feature = "render")]
+fn bumps(args: &crate::cli::BenchBumpsArgs, out: &mut dyn Write) -> Result<()> {
+    use crate::harness::bump_family::{BumpCase, BumpRun, run_case, spread};
+    if args.cases == 0 {
+        anyhow::bail!("--cases: expected at least 1");
+    }
+    let camera = match args.camera {
+        crate::cli::CameraArg::Rendered => "rendered",
+        crate::cli::CameraArg::Projected => "projected",
+    };
+    let cases: Vec<BumpCase> = (1..=args.cases).map(BumpCase::seeded).collect();
+    let bar = indicatif::ProgressBar::new(cases.len() as u64 * args.imu.len() as u64);
+    let mut runs: Vec<BumpRun> = Vec::new();
+    for imu in &args.imu {
+        for c in &cases {
+            runs.push(run_case(c, imu.name(), camera).map_err(|e| anyhow::anyhow!("{e}"))?);
+            bar.inc(1);
+        }
+    }
+    bar.finish_and_clear();
+    let mut summary = Vec::new();
+    for imu in &args.imu {
+        let mine: Vec<BumpRun> = runs
+            .iter()
+            .filter(|r| r.imu == imu.name())
+            .cloned()
+            .collect();
+        let figure =
+            |name: &str, f: &dyn Fn(&BumpRun) -> Option<f64>| (name.to_string(), spread(&mine, f));
+        let rows = vec![
+            figure("exact RMS", &|r| r.exact.map(|e| e.rms_error_mm)),
+            figure("exact |peak|", &|r| r.exact.map(|e| e.peak_error_mm.abs())),
+            figure("vision RMS", &|r| r.vision.map(|e| e.rms_error_mm)),
+            figure("vision |peak|", &|r| {
+                r.vision.map(|e| e.peak_error_mm.abs())
+            }),
+            figure("vision − exact RMS", &|r| {
+                Some(r.vision?.rms_error_mm - r.exact?.rms_error_mm)
+            }),
+        ];
+        summary.push((imu.name(), rows));
+    }
+    if args.json {
+        let figures: serde_json::Map<String, serde_json::Value> = summary
+            .iter()
+            .map(|(imu, rows)| {
+                let rows: serde_json::Map<String, serde_json::Value> = rows
+                    .iter()
+                    .map(|(n, s)| (n.clone(), serde_json::json!(s)))
+                    .collect();
+                (imu.to_string(), serde_json::Value::Object(rows))
+            })
+            .collect();
+        writeln!(
+            out,
+            "{}",
+            serde_json::to_string_pretty(
+                &serde_json::json!({ "camera": camera, "cases": cases, "figures": figures, "runs": runs })
+            )?
+        )?;
+        return Ok(());
+    }
+    writeln!(
+        out,
+        "bumpstop bench bumps: {} bumps ({:.0}–{:.0} mm high, {:.1}–{:.1} m long, {:.0}–{:.0} km/h, \
+         cone layouts and presets varied; seeds 1–{}), {camera} camera",
+        cases.len(),
+        crate::harness::bump_family::HEIGHT_M.0 * 1e3,
+        crate::harness::bump_family::HEIGHT_M.1 * 1e3,
+        crate::harness::bump_family::LENGTH_M.0,
+        crate::harness::bump_family::LENGTH_M.1,
+        crate::harness::bump_family::SPEED_KMH.0,
+        crate::harness::bump_family::SPEED_KMH.1,
+        args.cases
+    )?;
+    writeln!(
+        out,
+        "{:<10} {:<20} {:>10} {:>10} {:>7}",
+        "IMU", "figure (mm)", "median", "worst", "(seed)"
+    )?;
+    for (imu, rows) in &summary {
+        for (name, s) in rows {
+            match s {
+                Some(s) => writeln!(
+                    out,
+                    "{imu:<10} {name:<20} {:>10.2} {:>10.2} {:>7}",
+                    s.median,
+                    s.worst,
+                    format!("({})", s.worst_seed)
+                )?,
+                None => writeln!(out, "{imu:<10} {name:<20} {:>10} {:>10}", "-", "-")?,
+            }
+        }
+    }
+    let count = |imu: &str, pass: &dyn Fn(&BumpRun) -> bool| {
+        let mine: Vec<&BumpRun> = runs.iter().filter(|r| r.imu == imu).collect();
+        (mine.iter().filter(|r| pass(r)).count(), mine.len())
+    };
+    let within = |e: Option<crate::commands::monitor::MethodErrors>, mm: f64| {
+        e.is_some_and(|e| e.rms_error_mm <= mm)
+    };
+    let targets = [
+        (
+            "ideal",
+            "exact ≤ 1 mm RMS",
+            &(|r: &BumpRun| within(r.exact, 1.0)) as &dyn Fn(&BumpRun) -> bool,
+        ),
+        ("ideal", "vision ≤ 1 mm RMS", &|r: &BumpRun| {
+            within(r.vision, 1.0)
+        }),
+        (
+            "ideal",
+            "vision − exact ≤ 1 mm RMS",
+            &|r: &BumpRun| matches!((r.vision, r.exact), (Some(v), Some(e)) if v.rms_error_mm - e.rms_error_mm <= 1.0),
+        ),
+        ("consumer", "vision ≤ 5 mm RMS", &|r: &BumpRun| {
+            within(r.vision, 5.0)
+        }),
+    ];
+    for (imu, what, pass) in targets {
+        let (n, of) = count(imu, pass);
+        if of > 0 {
+            writeln!(out, "target {imu} {what}: {n} of {of} bumps")?;
+        }
+    }
+    Ok(())
+}
+
+#[cfg(not(feature = "render"))]
+fn bumps(_: &crate::cli::BenchBumpsArgs, _: &mut dyn Write) -> Result<()> {
+    anyhow::bail!("bench bumps: this bumpstop was built without the `render` feature")
 }
 
 #[cfg(not(feature = "render"))]
@@ -929,6 +1066,7 @@ pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
         BenchCommand::Bus(a) => return bus(a, out),
         BenchCommand::Monitor(a) => return monitor(a, out),
         BenchCommand::Projection(a) => return projection(a, out),
+        BenchCommand::Bumps(a) => return bumps(a, out),
     };
     let scenario = Scenario::load(&args.scenario)?;
     let seconds = args.seconds.unwrap_or(scenario.duration_s);

@@ -634,6 +634,15 @@ fn scoring(problem: &Problem, measured: &[C], start: &[f64], iterations: usize) 
                 .zip(&p)
                 .map(|(a, b)| (a - b).abs())
                 .fold(0.0, f64::max);
+            if std::env::var("XDBG").is_ok() {
+                let (imax, dmax) = trial
+                    .iter()
+                    .zip(&p)
+                    .map(|(a, b)| (a - b).abs())
+                    .enumerate()
+                    .fold((0, 0.0), |m, (i, d)| if d > m.1 { (i, d) } else { m });
+                eprintln!("it {it} gain {expected_gain:.3e} value {:.6e} max change p[{imax}] {dmax:.2e} mu {mu:.1e} n {n}", trial_eval.value);
+            }
             p = trial;
             current = trial_eval;
             mu = (mu / 3.0).max(1e-9);

@@ -1,0 +1,172 @@
+//! Bumps beyond the demo's: a seeded family of rectangular bumps (height, length, speed, cone
+//! layout, preset), each driven in MuJoCo with a given IMU grade and camera mode, the simulator's
+//! messages fed to the monitor in-process, and each decoupling method's displacement compared
+//! with MuJoCo's true camera height.
+
+use bumpstop_models::Scenario;
+use bumpstop_sensors::sim_source::SimSource;
+use bumpstop_sensors::topics::Topics;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+
+use crate::commands::monitor::{MethodErrors, Truth, compare};
+use crate::monitor::{Monitor, MonitorOptions};
+
+/// The family's ranges (the issue's): heights 30–100 mm, lengths 0.3–4 m, speeds 5–30 km/h;
+/// the bump 8–12 m ahead, cones first 6–10 m ahead, 2.5–4 m apart, 1.5–2.2 m to the side; the
+/// two presets alternate.
+pub const HEIGHT_M: (f64, f64) = (0.03, 0.10);
+pub const LENGTH_M: (f64, f64) = (0.3, 4.0);
+pub const SPEED_KMH: (f64, f64) = (5.0, 30.0);
+
+/// One member of the family.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BumpCase {
+    pub seed: u64,
+    pub preset: &'static str,
+    pub height_m: f64,
+    pub length_m: f64,
+    pub position_m: f64,
+    pub speed_kmh: f64,
+    pub first_cone_m: f64,
+    pub cone_spacing_m: f64,
+    pub cone_lateral_m: f64,
+}
+
+impl BumpCase {
+    /// The case of `seed` (the same seed, the same bump).
+    pub fn seeded(seed: u64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut within = |(lo, hi): (f64, f64)| lo + (hi - lo) * rng.random::<f64>();
+        Self {
+            seed,
+            preset: if seed.is_multiple_of(2) {
+                "paper-verbatim"
+            } else {
+                "default"
+            },
+            height_m: within(HEIGHT_M),
+            length_m: within(LENGTH_M),
+            position_m: within((8.0, 12.0)),
+            speed_kmh: within(SPEED_KMH),
+            first_cone_m: within((6.0, 10.0)),
+            cone_spacing_m: within((2.5, 4.0)),
+            cone_lateral_m: within((1.5, 2.2)),
+        }
+    }
+
+    /// The scenario: the car from rest on flat ground over the bump, until both axles are 4 m
+    /// past it, with `imu` (a profile name) seeded by the case and `camera` (rendered or
+    /// projected).
+    pub fn scenario(&self, imu: &str, camera: &str) -> Result<Scenario, String> {
+        let travel = self.position_m + self.length_m + 2.5 + 4.0;
+        let duration = travel / (self.speed_kmh / 3.6);
+        let text = format!(
+            "preset = \"{}\"\nspeed_kmh = {}\nduration_s = {duration}\n\
+             [bump]\nheight_m = {}\nlength_m = {}\nposition_m = {}\n\
+             [camera]\nmode = \"{camera}\"\n\
+             [scene]\nfirst_cone_m = {}\ncone_spacing_m = {}\ncone_lateral_m = {}\n\
+             [imu]\nprofile = \"{imu}\"\nseed = {}\n",
+            self.preset,
+            self.speed_kmh,
+            self.height_m,
+            self.length_m,
+            self.position_m,
+            self.first_cone_m,
+            self.cone_spacing_m,
+            self.cone_lateral_m,
+            1000 + self.seed,
+        );
+        Scenario::from_toml(&text, &format!("bump case {}", self.seed)).map_err(|e| e.to_string())
+    }
+}
+
+/// A case's outcome for one IMU grade.
+#[derive(Debug, Clone, Serialize)]
+pub struct BumpRun {
+    pub case: BumpCase,
+    pub imu: String,
+    pub truth_peak_mm: Option<f64>,
+    pub exact: Option<MethodErrors>,
+    pub vision: Option<MethodErrors>,
+    pub pairs: u64,
+}
+
+/// Drives `case` with `imu` and `camera`, the monitor fed the simulator's messages in order.
+pub fn run_case(case: &BumpCase, imu: &str, camera: &str) -> Result<BumpRun, String> {
+    let scenario = case.scenario(imu, camera)?;
+    let topics = Topics::new("bumps");
+    let mut source =
+        SimSource::new(&scenario, topics.clone(), 90.0, true).map_err(|e| e.to_string())?;
+    let mut monitor = Monitor::with_options(topics.clone(), MonitorOptions::default());
+    let mut truth = Truth::default();
+    let mut samples = Vec::new();
+    let mut messages = Vec::new();
+    while source.next_step(&mut messages).map_err(|e| e.to_string())? {
+        for m in messages.drain(..) {
+            if m.topic == topics.camera_pose() {
+                truth.push(&m.bytes);
+            } else {
+                samples.extend(monitor.feed(&m.topic, &m.bytes));
+            }
+        }
+    }
+    samples.extend(monitor.finish());
+    let report = compare(&samples, &mut truth, &monitor.counts);
+    Ok(BumpRun {
+        case: case.clone(),
+        imu: imu.to_string(),
+        truth_peak_mm: report.truth_peak_mm,
+        exact: report.exact,
+        vision: report.vision,
+        pairs: monitor.counts.pairs,
+    })
+}
+
+/// Median and worst of a figure over runs.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Spread {
+    pub median: f64,
+    pub worst: f64,
+    /// The seed of the worst.
+    pub worst_seed: u64,
+}
+
+/// `figure` over the runs that have it (`None` if none has).
+pub fn spread(runs: &[BumpRun], figure: impl Fn(&BumpRun) -> Option<f64>) -> Option<Spread> {
+    let mut values: Vec<(f64, u64)> = runs
+        .iter()
+        .filter_map(|r| figure(r).map(|v| (v, r.case.seed)))
+        .collect();
+    if values.is_empty() {
+        return None;
+    }
+    values.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let worst = *values.last().expect("not empty");
+    Some(Spread {
+        median: values[values.len() / 2].0,
+        worst: worst.0,
+        worst_seed: worst.1,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cases_are_seeded_within_the_ranges_and_load() {
+        assert_eq!(BumpCase::seeded(3), BumpCase::seeded(3));
+        assert_ne!(BumpCase::seeded(3), BumpCase::seeded(4));
+        for seed in 1..=50 {
+            let c = BumpCase::seeded(seed);
+            assert!((HEIGHT_M.0..HEIGHT_M.1).contains(&c.height_m));
+            assert!((LENGTH_M.0..LENGTH_M.1).contains(&c.length_m));
+            assert!((SPEED_KMH.0..SPEED_KMH.1).contains(&c.speed_kmh));
+            let s = c.scenario("consumer", "projected").unwrap();
+            assert_eq!(s.road.bump.unwrap().height_m, c.height_m);
+            assert_eq!(s.preset, c.preset);
+        }
+    }
+}
