@@ -47,6 +47,8 @@ const DELAY_GRID: usize = 20;
 pub const MAX_ITERATIONS: usize = 80;
 /// Largest change of any parameter's logarithm in one scoring step (chosen: a factor 1.65).
 const MAX_STEP: f64 = 0.5;
+/// The same for the logarithms of the channels' noise levels (chosen: a factor 20).
+const MAX_NOISE_STEP: f64 = 3.0;
 /// Iterations of a jackknife replicate, warm-started from the full fit.
 const REPLICATE_ITERATIONS: usize = 20;
 /// First guesses (chosen): the input's low-pass corner well above the band, 1 % white noise.
@@ -56,6 +58,10 @@ const START_CORNER_HZ: f64 = 30.0;
 /// channels that do not see it, and the fit's steps go to it rather than to the car).
 const CORNER_RANGE_HZ: [f64; 2] = [1.0, 200.0];
 const START_NOISE: f64 = 0.01;
+/// Lowest white noise level, relative to the channel's mean density (chosen: far below any
+/// sensor's; a noiseless channel — the ideal IMU's gyro — otherwise walks its logarithm down
+/// by a step each iteration, gaining nothing, until the iterations run out).
+const WHITE_NOISE_FLOOR: f64 = 1e-10;
 
 /// What the fit fits beyond the car.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -339,6 +345,16 @@ impl Problem<'_> {
         self.delay_index().map_or(self.tau_s, |i| p[i].exp())
     }
 
+    /// Largest change of parameter `i` in one scoring step: [`MAX_STEP`], or
+    /// [`MAX_NOISE_STEP`] for the noise levels.
+    fn max_step(&self, i: usize) -> f64 {
+        if (14..14 + self.channels()).contains(&i) || i >= self.red_index() {
+            MAX_NOISE_STEP
+        } else {
+            MAX_STEP
+        }
+    }
+
     /// The range of the delay's logarithm: wheelbase/speed within [`MAX_DELAY_RATIO`] either way.
     fn delay_range(&self) -> (f64, f64) {
         let (given, bound) = (self.tau_s.ln(), MAX_DELAY_RATIO.ln());
@@ -358,6 +374,9 @@ impl Problem<'_> {
                 _ if Some(i) == self.shape_index() => ROAD_SLOPE_RANGE,
                 _ if self.shape_index().map(|s| s + 1) == Some(i) => ROAD_CURVATURE_RANGE,
                 _ if i >= self.red_index() => (RED_NOISE_FLOOR.ln(), f64::INFINITY),
+                _ if (14..14 + self.channels()).contains(&i) => {
+                    (WHITE_NOISE_FLOOR.ln(), f64::INFINITY)
+                }
                 _ => (f64::NEG_INFINITY, f64::INFINITY),
             })
             .collect()
@@ -616,7 +635,14 @@ fn scoring(problem: &Problem, measured: &[C], start: &[f64], iterations: usize) 
                 .sum::<f64>();
             // A direction the spectra hardly see (the low-pass corner far above the band) has
             // almost no information, so its step can be thousands: cap it.
-            let step = step.scale((MAX_STEP / step.amax().max(1e-300)).min(1.0));
+            // Noise levels may move further: a level far below the channel's power changes
+            // nothing (its step gains nothing until it is on its floor), and capped like the
+            // car's parameters it walked down for dozens of iterations with everything else's
+            // steps scaled down with it.
+            let shrink = (0..n)
+                .map(|i| problem.max_step(i) / step[i].abs().max(1e-300))
+                .fold(1.0, f64::min);
+            let step = step.scale(shrink);
             let trial: Vec<f64> = p
                 .iter()
                 .zip(step.iter())
@@ -634,15 +660,6 @@ fn scoring(problem: &Problem, measured: &[C], start: &[f64], iterations: usize) 
                 .zip(&p)
                 .map(|(a, b)| (a - b).abs())
                 .fold(0.0, f64::max);
-            if std::env::var("XDBG").is_ok() {
-                let (imax, dmax) = trial
-                    .iter()
-                    .zip(&p)
-                    .map(|(a, b)| (a - b).abs())
-                    .enumerate()
-                    .fold((0, 0.0), |m, (i, d)| if d > m.1 { (i, d) } else { m });
-                eprintln!("it {it} gain {expected_gain:.3e} value {:.6e} max change p[{imax}] {dmax:.2e} mu {mu:.1e} n {n}", trial_eval.value);
-            }
             p = trial;
             current = trial_eval;
             mu = (mu / 3.0).max(1e-9);
