@@ -413,7 +413,8 @@ pub enum BenchCommand {
     Physics(BenchPhysicsArgs),
     /// Time of one identification: 600 s x 4 channels at 100 Hz, 40 block rows, orders to 80
     Ssi(BenchSsiArgs),
-    /// Accuracy of modal identification over seeded class-B roads (reference model, plain and road-corrected)
+    /// Accuracy of modal identification over seeded roads (reference model, MuJoCo truth or the
+    /// whole chain through the monitor): modes, corner ratios and their coverage
     Modal(BenchModalArgs),
     /// Rendered stereo pairs per second and the real-time factor of physics with rendering
     Render(BenchRenderArgs),

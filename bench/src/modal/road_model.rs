@@ -58,6 +58,11 @@ const START_CORNER_HZ: f64 = 30.0;
 /// channels that do not see it, and the fit's steps go to it rather than to the car).
 const CORNER_RANGE_HZ: [f64; 2] = [1.0, 200.0];
 const START_NOISE: f64 = 0.01;
+/// Where the body modes are, Hz, and the least share of some channel's power there that must be
+/// the car's for the fit to mean anything (chosen: the monitor's consumer-IMU z keeps about 0.75
+/// there, the rate channels more).
+const BODY_BAND_HZ: (f64, f64) = (1.0, 2.0);
+const MIN_SIGNAL_SHARE: f64 = 0.5;
 /// Lowest white noise level, relative to the channel's mean density (chosen: far below any
 /// sensor's; a noiseless channel — the ideal IMU's gyro — otherwise walks its logarithm down
 /// by a step each iteration, gaining nothing, until the iterations run out).
@@ -392,6 +397,47 @@ impl Problem<'_> {
         self.estimate.expected(&self.density(p))
     }
 
+    /// Channel `a`'s noise density at `f` Hz: white, plus the red parts where it has them.
+    fn noise(&self, p: &[f64], a: usize, f: f64) -> f64 {
+        let red = self
+            .red_channels()
+            .iter()
+            .position(|&c| c == a)
+            .map_or(0.0, |k| {
+                RED_SLOPES
+                    .iter()
+                    .enumerate()
+                    .map(|(j, n)| {
+                        p[self.red_index() + RED_SLOPES.len() * k + j].exp()
+                            * (RED_NOISE_PIVOT_HZ / f).powi(*n)
+                    })
+                    .sum()
+            });
+        p[14 + a].exp() + red
+    }
+
+    /// Per channel, the share of the model's power in `band_hz` that is the car's (not noise).
+    fn signal_shares(&self, p: &[f64], band_hz: (f64, f64)) -> Vec<f64> {
+        let l = self.channels();
+        let density = self.density(p);
+        (0..l)
+            .map(|a| {
+                let (mut total, mut noise) = (0.0, 0.0);
+                for (k, &f) in self.model_frequencies_hz.iter().enumerate() {
+                    if (band_hz.0..=band_hz.1).contains(&f) {
+                        total += density[(k * l + a) * l + a].re;
+                        noise += self.noise(p, a, f);
+                    }
+                }
+                if total > 0.0 {
+                    1.0 - noise / total
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    }
+
     /// The model's spectral density at [`Self::model_frequencies_hz`].
     fn density(&self, p: &[f64]) -> Vec<C> {
         let car = self.car(p);
@@ -405,14 +451,7 @@ impl Problem<'_> {
         let level = p[12].exp();
         let tau_s = self.delay_s(p);
         let mut out = Vec::with_capacity(self.model_frequencies_hz.len() * l * l);
-        let mut red = vec![[0.0; RED_SLOPES.len()]; l];
-        for (k, a) in self.red_channels().into_iter().enumerate() {
-            for (j, level) in red[a].iter_mut().enumerate() {
-                *level = p[self.red_index() + RED_SLOPES.len() * k + j].exp();
-            }
-        }
         for &f in &self.model_frequencies_hz {
-            let reddening = RED_SLOPES.map(|n| (RED_NOISE_PIVOT_HZ / f).powi(n));
             let w = 2.0 * std::f64::consts::PI * f;
             let dynamic = SMatrix::<C, 7, 7>::from_fn(|r, q| {
                 C::new(k[(r, q)] - w * w * m[(r, q)], w * c[(r, q)])
@@ -450,12 +489,7 @@ impl Problem<'_> {
                 for b in 0..l {
                     let mut v = (g[a][0] * g[b][0].conj() + g[a][1] * g[b][1].conj()) * input;
                     if a == b {
-                        v += p[14 + a].exp()
-                            + red[a]
-                                .iter()
-                                .zip(&reddening)
-                                .map(|(r, d)| r * d)
-                                .sum::<f64>();
+                        v += self.noise(p, a, f);
                     }
                     out.push(v);
                 }
@@ -791,6 +825,22 @@ pub fn fit(
     } = scoring(&problem, &measured, &start, MAX_ITERATIONS);
     if !p.iter().all(|v| v.is_finite()) {
         return Err(ModalError::Numerical("the road-model fit diverged".into()));
+    }
+    // A record whose every channel is mostly noise at the body modes carries no car the fit
+    // could find: its corner parameters would be whatever the start was (channels of white
+    // noise: dispersion 1.05, one damper on the edge, the rest anything).
+    let shares = problem.signal_shares(&p, BODY_BAND_HZ);
+    let best = shares.iter().copied().fold(0.0, f64::max);
+    if best < MIN_SIGNAL_SHARE {
+        return Err(ModalError::Numerical(format!(
+            "the fitted noise explains these spectra: at the body modes ({}–{} Hz) at most {:.0} % \
+             of any channel's power is the car's (expected at least {:.0} %) — no car in this \
+             record; check --speed-kmh, --preset and the channels",
+            BODY_BAND_HZ.0,
+            BODY_BAND_HZ.1,
+            best * 100.0,
+            MIN_SIGNAL_SHARE * 100.0
+        )));
     }
     let car = problem.car(&p);
     let Some(modes) = car.try_modes() else {
