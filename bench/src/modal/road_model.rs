@@ -1048,14 +1048,19 @@ mod tests {
     use super::*;
     use crate::modal::identify::{IdentifyConfig, correlations_of};
 
-    /// A start the spectra hardly see (the low-pass corner at the top of its range, springs 3 %
-    /// stiff) and the usual one lead to the same car: the fit ends where the likelihood is
-    /// stationary, not where its steps stopped being accepted. On this record the fit used to
-    /// stop after two steps, the corner's step there being thousands.
-    #[test]
-    fn the_fit_lands_on_the_same_car_from_a_start_it_hardly_sees() {
+    /// A 120 s class-B road at 20 km/h (`road_extra` added to its `[road]`, road seed `seed`)
+    /// and the reference model's 100 Hz record of `channels` on it, with white noise of
+    /// `fraction` (seeded 10 000 + seed).
+    fn reference_case(
+        seed: u64,
+        road_extra: &str,
+        fraction: f64,
+        channels: &[&str],
+    ) -> (Scenario, bumpstop_models::channels::ChannelRecord) {
         let s = Scenario::from_toml(
-            "speed_kmh = 20.0\nduration_s = 120.0\n[road]\nclass = \"B\"\nseed = 7\n",
+            &format!(
+                "speed_kmh = 20.0\nduration_s = 120.0\n[road]\nclass = \"B\"\nseed = {seed}\n{road_extra}"
+            ),
             "test",
         )
         .unwrap();
@@ -1063,13 +1068,23 @@ mod tests {
             &s,
             100.0,
             Some(Noise {
-                fraction: 0.05,
-                seed: 10_007,
+                fraction,
+                seed: 10_000 + seed,
             }),
         )
         .unwrap()
-        .select(&CAMERA_RIGID_BODY)
+        .select(channels)
         .unwrap();
+        (s, record)
+    }
+
+    /// A start the spectra hardly see (the low-pass corner at the top of its range, springs 3 %
+    /// stiff) and the usual one lead to the same car: the fit ends where the likelihood is
+    /// stationary, not where its steps stopped being accepted. On this record the fit used to
+    /// stop after two steps, the corner's step there being thousands.
+    #[test]
+    fn the_fit_lands_on_the_same_car_from_a_start_it_hardly_sees() {
+        let (s, record) = reference_case(7, "", 0.05, &CAMERA_RIGID_BODY);
         let road = RoadKinematics {
             speed_mps: s.speed_mps,
             wheelbase_m: s.vehicle.wheelbase_m,
@@ -1160,22 +1175,12 @@ mod tests {
     /// within their intervals. Ground truth: the reference model's response to that road.
     #[test]
     fn the_road_spectrum_shape_is_fitted_not_forced_on_the_car() {
-        let s = Scenario::from_toml(
-            "speed_kmh = 20.0\nduration_s = 120.0\n[road]\nclass = \"B\"\nseed = 4\nwaviness = 3.0\n",
-            "test",
-        )
-        .unwrap();
-        let record = linear_road_record(
-            &s,
-            100.0,
-            Some(Noise {
-                fraction: 0.05,
-                seed: 10_004,
-            }),
-        )
-        .unwrap()
-        .select(&bumpstop_models::channels::CORNER_ACCELERATIONS)
-        .unwrap();
+        let (s, record) = reference_case(
+            4,
+            "waviness = 3.0\n",
+            0.05,
+            &bumpstop_models::channels::CORNER_ACCELERATIONS,
+        );
         let iso = fit_of(
             &s,
             &record,
@@ -1209,22 +1214,7 @@ mod tests {
     /// without it the fit is confidently wrong.
     #[test]
     fn a_red_displacement_error_is_modelled_as_noise() {
-        let s = Scenario::from_toml(
-            "speed_kmh = 20.0\nduration_s = 120.0\n[road]\nclass = \"B\"\nseed = 9\n",
-            "test",
-        )
-        .unwrap();
-        let mut record = linear_road_record(
-            &s,
-            100.0,
-            Some(Noise {
-                fraction: 0.02,
-                seed: 10_009,
-            }),
-        )
-        .unwrap()
-        .select(&CAMERA_RIGID_BODY)
-        .unwrap();
+        let (s, mut record) = reference_case(9, "", 0.02, &CAMERA_RIGID_BODY);
         // Two real poles at 0.3 Hz over white noise (seeded), scaled to z's own size.
         let a = (-2.0 * std::f64::consts::PI * 0.3 / record.rate_hz).exp();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
