@@ -399,20 +399,19 @@ impl Problem<'_> {
 
     /// Channel `a`'s noise density at `f` Hz: white, plus the red parts where it has them.
     fn noise(&self, p: &[f64], a: usize, f: f64) -> f64 {
-        let red = self
-            .red_channels()
-            .iter()
-            .position(|&c| c == a)
-            .map_or(0.0, |k| {
-                RED_SLOPES
-                    .iter()
-                    .enumerate()
-                    .map(|(j, n)| {
-                        p[self.red_index() + RED_SLOPES.len() * k + j].exp()
-                            * (RED_NOISE_PIVOT_HZ / f).powi(*n)
-                    })
-                    .sum()
-            });
+        // Channel a's place among the red channels, without the list (this runs per bin).
+        let slot = (self.options.red_noise && self.rows[a].red)
+            .then(|| self.rows[..a].iter().filter(|r| r.red).count());
+        let red = slot.map_or(0.0, |k| {
+            RED_SLOPES
+                .iter()
+                .enumerate()
+                .map(|(j, n)| {
+                    p[self.red_index() + RED_SLOPES.len() * k + j].exp()
+                        * (RED_NOISE_PIVOT_HZ / f).powi(*n)
+                })
+                .sum()
+        });
         p[14 + a].exp() + red
     }
 
