@@ -31,7 +31,7 @@
 //! different ranges seen together disagree by Δrange·δ at once, and each frame measures the
 //! tilt itself, from its own rays and disparities only.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 
 use nalgebra::{DMatrix, DVector, Matrix2, Matrix4, UnitQuaternion, Vector2, Vector3};
 
@@ -121,6 +121,8 @@ struct Slot {
     strikes: u32,
     /// Frames it was measured in.
     frames: u64,
+    /// Whether it is taken to stand level with the others (level markers only).
+    level: bool,
 }
 
 /// `attitude` turned by a pitch (nose up) and roll (left side up) correction, rad.
@@ -184,6 +186,16 @@ impl AttitudeCorrection {
     }
 }
 
+/// The markers' agreement on a tilt correction: the correction and its covariance, and the
+/// weighted means it is taken about.
+struct Agreement {
+    delta: Vector2<f64>,
+    cov: Matrix2<f64>,
+    y_mean: f64,
+    j_mean: Vector2<f64>,
+    wsum: f64,
+}
+
 /// What one frame says about a marker, under an attitude.
 #[derive(Debug, Clone, Copy)]
 struct Look {
@@ -236,7 +248,28 @@ pub struct MarkerFilter {
     last_stamp: Option<f64>,
     last_measured: Option<f64>,
     behind: BTreeSet<u64>,
+    /// Markers found not to stand level with the others (a cone on the bump): their heights
+    /// are their own from then on, and the agreement leaves them out.
+    off_level: BTreeSet<u64>,
+    /// Per marker, its agreement residuals summed (level markers only).
+    level_evidence: BTreeMap<u64, Evidence>,
+    /// The level markers whose evidence has been weighed and found level, as of the last
+    /// agreement, and whether it could weigh any (it needs more than
+    /// [`Self::AGREEING_MARKERS`]): while it can, an untried level marker waits.
+    tried_level: BTreeSet<u64>,
+    trying: bool,
 }
+
+/// A marker's agreement residuals (standard deviations), summed with a fading memory.
+#[derive(Debug, Clone, Copy, Default)]
+struct Evidence {
+    sum: f64,
+    weight: f64,
+    frames: u64,
+}
+
+/// The fading of [`Evidence`] per frame (chosen: a memory of about 20 frames).
+const LEVEL_EVIDENCE_FADE: f64 = 0.95;
 
 impl MarkerFilter {
     pub fn new(settings: FilterSettings) -> Self {
@@ -248,6 +281,10 @@ impl MarkerFilter {
             last_stamp: None,
             last_measured: None,
             behind: BTreeSet::new(),
+            off_level: BTreeSet::new(),
+            level_evidence: BTreeMap::new(),
+            tried_level: BTreeSet::new(),
+            trying: false,
         }
     }
 
@@ -286,6 +323,8 @@ impl MarkerFilter {
 
     /// Drops the markers no longer tracked (marginalising them out).
     fn forget(&mut self, live: &BTreeSet<u64>) {
+        self.off_level.retain(|id| live.contains(id));
+        self.level_evidence.retain(|id, _| live.contains(id));
         let mut k = self.slots.len();
         while k > 0 {
             k -= 1;
@@ -294,6 +333,22 @@ impl MarkerFilter {
             }
         }
     }
+
+    /// Marker `k` does not stand level with the others: its height becomes its own (unknown,
+    /// uncorrelated), and it is no longer taken as level.
+    fn release(&mut self, k: usize) {
+        let b = self.block(k);
+        self.p.row_mut(b).fill(0.0);
+        self.p.column_mut(b).fill(0.0);
+        self.p[(b, b)] = 1.0;
+        self.slots[k].1.level = false;
+        self.off_level.insert(self.slots[k].0);
+    }
+
+    /// A level marker whose summed agreement residuals ([`Evidence`]) reach this many
+    /// standard deviations stands elsewhere (a cone on the bump): it is left out of the
+    /// agreement and its height in the filter becomes its own (chosen).
+    pub const LEVEL_RELEASE_SIGMAS: f64 = 5.0;
 
     fn remove_slot(&mut self, k: usize) {
         let at = self.block(k);
@@ -337,11 +392,16 @@ impl MarkerFilter {
         for (i, sd) in sd.into_iter().enumerate() {
             p[(n + i, n + i)] = sd * sd;
         }
-        // Level markers: the new one's height is the best-known marker's, give or take the
-        // spread (a copy of its row and column, plus the spread on the diagonal), so that a
-        // tilt error of the moment it enters is not frozen into its height.
-        if let Some(spread) = self.settings.level_markers_m {
+        // Level markers: the new one's height is the best-known settled level marker's, give
+        // or take the spread (a copy of its row and column, plus the spread on the diagonal),
+        // so that a tilt error of the moment it enters is not frozen into its height.
+        let level = self.settings.level_markers_m.is_some() && !self.off_level.contains(&id);
+        if let Some(spread) = self.settings.level_markers_m.filter(|_| level) {
             let known = (0..self.slots.len())
+                .filter(|k| {
+                    let slot = &self.slots[*k].1;
+                    slot.level && slot.frames >= self.settings.settle_frames
+                })
                 .map(|k| self.block(k))
                 .min_by(|a, b| self.p[(*a, *a)].total_cmp(&self.p[(*b, *b)]));
             if let Some(b) = known.filter(|b| self.p[(*b, *b)] < LEVEL_REFERENCE_VARIANCE) {
@@ -361,6 +421,7 @@ impl MarkerFilter {
                 t0,
                 strikes: 0,
                 frames: 0,
+                level,
             },
         ));
     }
@@ -424,7 +485,7 @@ impl MarkerFilter {
     /// out one by one), otherwise each settled marker on its learnt height (only changes of the
     /// tilt show). `None` with fewer than [`Self::AGREEING_MARKERS`] of them or no spread.
     pub fn agreement(
-        &self,
+        &mut self,
         stamp_s: f64,
         tracks: &[Track],
         seen_now: &BTreeSet<u64>,
@@ -437,8 +498,12 @@ impl MarkerFilter {
         // (y, ∂y/∂δ, weight) per marker: y = H − h − β·sin ε, which is d for every marker
         // (for level markers y = −h − β·sin ε = d − H, H their common height).
         let mut rows: Vec<(f64, Vector2<f64>, f64)> = Vec::new();
+        let mut ids: Vec<u64> = Vec::new();
         let level = self.settings.level_markers_m;
-        for t in tracks.iter().filter(|t| seen_now.contains(&t.id)) {
+        for t in tracks
+            .iter()
+            .filter(|t| seen_now.contains(&t.id) && !self.off_level.contains(&t.id))
+        {
             let obs = t.last().marker;
             if rig.clipped(&obs.left) || rig.clipped(&obs.right) {
                 continue;
@@ -484,39 +549,103 @@ impl MarkerFilter {
                 (y(&corrected(attitude, [0.0, eps])) - y0) / eps,
             );
             rows.push((y0, j, 1.0 / (sigma * sigma + variance)));
+            ids.push(t.id);
         }
-        loop {
-            if rows.len() < Self::AGREEING_MARKERS {
-                return None;
-            }
+        let fit = |rows: &[(f64, Vector2<f64>, f64)]| -> Option<Agreement> {
             let wsum: f64 = rows.iter().map(|r| r.2).sum();
             let y_mean = rows.iter().map(|r| r.0 * r.2).sum::<f64>() / wsum;
             let j_mean = rows.iter().map(|r| r.1 * r.2).sum::<Vector2<f64>>() / wsum;
             let (mut a, mut g) = (Matrix2::zeros(), Vector2::zeros());
-            for (y, j, w) in &rows {
+            for (y, j, w) in rows {
                 let dj = j - j_mean;
                 a += dj * dj.transpose() * *w;
                 g += dj * (y - y_mean) * *w;
             }
             let cov = a.try_inverse()?;
-            let delta = -(cov * g);
-            if level.is_none() {
-                return Some((delta, cov));
+            Some(Agreement {
+                delta: -(cov * g),
+                cov,
+                y_mean,
+                j_mean,
+                wsum,
+            })
+        };
+        // Each marker against the common height the others agree on (left out of the fit, so
+        // that a marker off the level cannot tilt the fit towards itself — with the cones
+        // alternating sides, one high cone is otherwise half absorbed by a roll): its residual
+        // in standard deviations.
+        let left_out = |rows: &[(f64, Vector2<f64>, f64)], k: usize| -> Option<f64> {
+            let mut others = rows.to_vec();
+            let (y, j, w) = others.swap_remove(k);
+            let f = fit(&others)?;
+            let dj = j - f.j_mean;
+            let residual = (y - f.y_mean) + dj.dot(&f.delta);
+            let variance = 1.0 / w + 1.0 / f.wsum + (dj.transpose() * f.cov * dj)[0];
+            Some(residual / variance.sqrt())
+        };
+        if level.is_some() && rows.len() > Self::AGREEING_MARKERS {
+            // One frame's residual is a few standard deviations at most (its ranges come from
+            // its own disparities); a cone off the level stands out the same way frame after
+            // frame, so the residuals are summed per marker (fading over ~20 frames).
+            let scores: Vec<(usize, f64)> = (0..rows.len())
+                .filter_map(|k| left_out(&rows, k).map(|z| (k, z)))
+                .collect();
+            let mut worst: Option<(usize, f64)> = None;
+            for (k, z) in scores {
+                let e = self.level_evidence.entry(ids[k]).or_default();
+                e.sum = LEVEL_EVIDENCE_FADE * e.sum + z;
+                e.weight = LEVEL_EVIDENCE_FADE * e.weight + 1.0;
+                e.frames += 1;
+                let stat = e.sum.abs() / e.weight.sqrt();
+                if e.frames >= self.settings.min_frames
+                    && stat > Self::LEVEL_RELEASE_SIGMAS
+                    && worst.is_none_or(|w| stat > w.1)
+                {
+                    worst = Some((k, stat));
+                }
             }
-            // The marker furthest from the common height, in its standard deviations.
-            let (worst, score) = rows
-                .iter()
-                .enumerate()
-                .map(|(k, (y, j, w))| {
-                    (
-                        k,
-                        ((y - y_mean) + (j - j_mean).dot(&delta)).abs() * w.sqrt(),
-                    )
-                })
-                .max_by(|a, b| a.1.total_cmp(&b.1))
-                .expect("rows");
+            if let Some((k, _)) = worst {
+                let id = ids[k];
+                match self.slot_of(id) {
+                    Some(slot) if self.slots[slot].1.level => self.release(slot),
+                    _ => {
+                        self.off_level.insert(id);
+                    }
+                }
+            }
+            self.trying = true;
+            self.tried_level.clear();
+            // Only markers with evidence enough to have been found out take part.
+            let mut k = rows.len();
+            while k > 0 {
+                k -= 1;
+                let tried = self
+                    .level_evidence
+                    .get(&ids[k])
+                    .is_some_and(|e| e.frames >= self.settings.min_frames);
+                if !tried || self.off_level.contains(&ids[k]) {
+                    rows.swap_remove(k);
+                    ids.swap_remove(k);
+                } else {
+                    self.tried_level.insert(ids[k]);
+                }
+            }
+        } else {
+            self.trying = false;
+        }
+        loop {
+            if rows.len() < Self::AGREEING_MARKERS {
+                return None;
+            }
+            let all = fit(&rows)?;
+            if level.is_none() {
+                return Some((all.delta, all.cov));
+            }
+            let (worst, score) = (0..rows.len())
+                .filter_map(|k| left_out(&rows, k).map(|z| (k, z.abs())))
+                .max_by(|a, b| a.1.total_cmp(&b.1))?;
             if score <= Self::LEVEL_GATE_SIGMAS {
-                return Some((delta, cov));
+                return Some((all.delta, all.cov));
             }
             rows.swap_remove(worst);
         }
@@ -544,6 +673,14 @@ impl MarkerFilter {
         let usable: Vec<&Track> = tracks
             .iter()
             .filter(|t| seen_now.contains(&t.id) && t.seen >= self.settings.min_frames)
+            .filter(|t| {
+                // Level markers wait until the agreement has tried them (a cone on the bump
+                // would pull the common height until found out).
+                self.settings.level_markers_m.is_none()
+                    || !self.trying
+                    || self.tried_level.contains(&t.id)
+                    || self.off_level.contains(&t.id)
+            })
             .filter(|t| {
                 let m = t.last().marker;
                 !rig.clipped(&m.left) && !rig.clipped(&m.right)
