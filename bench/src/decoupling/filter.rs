@@ -350,6 +350,10 @@ impl MarkerFilter {
     /// agreement and its height in the filter becomes its own (chosen).
     pub const LEVEL_RELEASE_SIGMAS: f64 = 5.0;
 
+    /// A level marker whose summed agreement residuals are beyond this many standard
+    /// deviations sits out the agreement's fit until they fall back (chosen).
+    pub const LEVEL_SUSPECT_SIGMAS: f64 = 3.0;
+
     fn remove_slot(&mut self, k: usize) {
         let at = self.block(k);
         self.x = self.x.clone().remove_rows(at, PER_MARKER);
@@ -604,8 +608,9 @@ impl MarkerFilter {
                     worst = Some((k, stat));
                 }
             }
-            if let Some((k, _)) = worst {
+            if let Some((k, st)) = worst {
                 let id = ids[k];
+                eprintln!("DEBUG off-level {id} at {stamp_s:.3} stat {st}");
                 match self.slot_of(id) {
                     Some(slot) if self.slots[slot].1.level => self.release(slot),
                     _ => {
@@ -615,15 +620,24 @@ impl MarkerFilter {
             }
             self.trying = true;
             self.tried_level.clear();
-            // Only markers with evidence enough to have been found out take part.
+            // Only markers with evidence enough to have been found out take part, and none
+            // under suspicion (its evidence beyond [`Self::LEVEL_SUSPECT_SIGMAS`]).
             let mut k = rows.len();
             while k > 0 {
                 k -= 1;
-                let tried = self
-                    .level_evidence
-                    .get(&ids[k])
-                    .is_some_and(|e| e.frames >= self.settings.min_frames);
-                if !tried || self.off_level.contains(&ids[k]) {
+                let (tried, suspect) =
+                    self.level_evidence
+                        .get(&ids[k])
+                        .map_or((false, false), |e| {
+                            (
+                                e.frames >= self.settings.min_frames,
+                                e.sum.abs() / e.weight.sqrt() > Self::LEVEL_SUSPECT_SIGMAS,
+                            )
+                        });
+                if suspect {
+                    rows.swap_remove(k);
+                    ids.swap_remove(k);
+                } else if !tried || self.off_level.contains(&ids[k]) {
                     rows.swap_remove(k);
                     ids.swap_remove(k);
                 } else {
