@@ -431,9 +431,12 @@ pub enum BenchCommand {
 
 #[derive(Debug, Args)]
 pub struct BenchBumpsArgs {
-    /// Bumps in the family (seeds 1 … N)
+    /// Bumps in the family (seeds FIRST … FIRST + N − 1)
     #[arg(long, default_value_t = 20)]
     pub cases: u64,
+    /// The first bump's seed (seeds beyond 20 were never looked at while tuning)
+    #[arg(long, default_value_t = 1)]
+    pub first_seed: u64,
     /// IMU grades to drive each bump with (comma-separated)
     #[arg(
         long,

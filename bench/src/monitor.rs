@@ -508,7 +508,6 @@ impl Monitor {
                 AGREEMENT_CORRELATED_FRAMES
             };
             self.vision_attitude.update(delta, covariance * correlated);
-            eprintln!("DEBUG agree {stamp_s:.3} {:?} {:?}", delta, self.vision_attitude.correction());
             self.tilt_measured = true;
         }
         if self.camera_only() && !self.tilt_measured {

@@ -35,7 +35,8 @@ fn bumps(args: &crate::cli::BenchBumpsArgs, out: &mut dyn Write) -> Result<()> {
         crate::cli::CameraArg::Rendered => "rendered",
         crate::cli::CameraArg::Projected => "projected",
     };
-    let cases: Vec<BumpCase> = (1..=args.cases).map(BumpCase::seeded).collect();
+    let seeds = args.first_seed..args.first_seed.saturating_add(args.cases);
+    let cases: Vec<BumpCase> = seeds.clone().map(BumpCase::seeded).collect();
     let bar = indicatif::ProgressBar::new(cases.len() as u64 * args.imu.len() as u64);
     let mut runs: Vec<BumpRun> = Vec::new();
     for imu in &args.imu {
@@ -90,7 +91,7 @@ fn bumps(args: &crate::cli::BenchBumpsArgs, out: &mut dyn Write) -> Result<()> {
     writeln!(
         out,
         "bumpstop bench bumps: {} bumps ({:.0}–{:.0} mm high, {:.1}–{:.1} m long, {:.0}–{:.0} km/h, \
-         cone layouts and presets varied; seeds 1–{}), {camera} camera",
+         cone layouts and presets varied; seeds {}–{}), {camera} camera",
         cases.len(),
         crate::harness::bump_family::HEIGHT_M.0 * 1e3,
         crate::harness::bump_family::HEIGHT_M.1 * 1e3,
@@ -98,7 +99,8 @@ fn bumps(args: &crate::cli::BenchBumpsArgs, out: &mut dyn Write) -> Result<()> {
         crate::harness::bump_family::LENGTH_M.1,
         crate::harness::bump_family::SPEED_KMH.0,
         crate::harness::bump_family::SPEED_KMH.1,
-        args.cases
+        seeds.start,
+        seeds.end - 1
     )?;
     writeln!(
         out,

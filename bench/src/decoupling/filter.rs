@@ -503,6 +503,7 @@ impl MarkerFilter {
         // (for level markers y = −h − β·sin ε = d − H, H their common height).
         let mut rows: Vec<(f64, Vector2<f64>, f64)> = Vec::new();
         let mut ids: Vec<u64> = Vec::new();
+        let mut evidence_rows: Vec<(f64, Vector2<f64>, f64)> = Vec::new();
         let level = self.settings.level_markers_m;
         for t in tracks
             .iter()
@@ -542,18 +543,52 @@ impl MarkerFilter {
                     (self.x[b], Some(f), self.p[(b, b)])
                 }
             };
-            let y = |q: &UnitQuaternion<f64>| {
-                let look = Look::new(obs.position_m, q, rig);
-                let range = modelled.unwrap_or(z * look.ray_forward + look.eye_forward);
-                height - look.height(range) - beta * look.depression_sin
+            let row = |modelled: Option<f64>, variance: f64| {
+                let y = |q: &UnitQuaternion<f64>| {
+                    let look = Look::new(obs.position_m, q, rig);
+                    let range = modelled.unwrap_or(z * look.ray_forward + look.eye_forward);
+                    height - look.height(range) - beta * look.depression_sin
+                };
+                let y0 = y(attitude);
+                let j = Vector2::new(
+                    (y(&corrected(attitude, [eps, 0.0])) - y0) / eps,
+                    (y(&corrected(attitude, [0.0, eps])) - y0) / eps,
+                );
+                (y0, j, 1.0 / (sigma * sigma + variance))
             };
-            let y0 = y(attitude);
-            let j = Vector2::new(
-                (y(&corrected(attitude, [eps, 0.0])) - y0) / eps,
-                (y(&corrected(attitude, [0.0, eps])) - y0) / eps,
-            );
-            rows.push((y0, j, 1.0 / (sigma * sigma + variance)));
+            rows.push(row(modelled, variance));
             ids.push(t.id);
+            // Whether a level marker stands level is weighed on the filter's range for it
+            // (fitted over its frames, far better than one frame's disparity; it does not
+            // depend on the tilt) where it has one.
+            if let Some(spread) = level {
+                let modelled = self.slot_of(t.id).and_then(|k| {
+                    let slot = &self.slots[k].1;
+                    (slot.frames >= self.settings.min_frames).then(|| {
+                        let b = self.block(k);
+                        let tau = stamp_s - slot.t0;
+                        let h = [
+                            (b + 1, 1.0),
+                            (b + 2, tau),
+                            (b + 3, tau * tau),
+                            (KAPPA, theta_sin),
+                        ];
+                        let var: f64 = h
+                            .iter()
+                            .flat_map(|&(i, hi)| h.iter().map(move |&(j, hj)| (i, j, hi * hj)))
+                            .map(|(i, j, w)| w * self.p[(i, j)])
+                            .sum();
+                        (Self::modelled_range(&self.x, b, tau, theta_sin), var)
+                    })
+                });
+                evidence_rows.push(match modelled {
+                    Some((f, var)) => {
+                        let slope = Look::new(obs.position_m, attitude, rig).slope();
+                        row(Some(f), spread * spread + var * slope * slope)
+                    }
+                    None => *rows.last().expect("just pushed"),
+                });
+            }
         }
         let fit = |rows: &[(f64, Vector2<f64>, f64)]| -> Option<Agreement> {
             let wsum: f64 = rows.iter().map(|r| r.2).sum();
@@ -592,7 +627,7 @@ impl MarkerFilter {
             // its own disparities); a cone off the level stands out the same way frame after
             // frame, so the residuals are summed per marker (fading over ~20 frames).
             let scores: Vec<(usize, f64)> = (0..rows.len())
-                .filter_map(|k| left_out(&rows, k).map(|z| (k, z)))
+                .filter_map(|k| left_out(&evidence_rows, k).map(|z| (k, z)))
                 .collect();
             let mut worst: Option<(usize, f64)> = None;
             for (k, z) in scores {
@@ -608,9 +643,8 @@ impl MarkerFilter {
                     worst = Some((k, stat));
                 }
             }
-            if let Some((k, st)) = worst {
+            if let Some((k, _)) = worst {
                 let id = ids[k];
-                eprintln!("DEBUG off-level {id} at {stamp_s:.3} stat {st}");
                 match self.slot_of(id) {
                     Some(slot) if self.slots[slot].1.level => self.release(slot),
                     _ => {
