@@ -1096,12 +1096,12 @@ fn vision_beats_imu_only_exact_with_a_consumer_imu() {
             "{cameras}"
         );
         assert_eq!(cameras["counts"]["imu"].as_u64(), Some(0), "{cameras}");
+        // Each frame's tilt comes from that frame's markers alone: the output scatters by
+        // about 3.5 mm from frame to frame (5 km/h), so its peak is the noise's largest
+        // excursion; the RMS error is the figure (7.7 mm before a new marker had to be tried
+        // before it entered the agreement — an offset of −6.9 mm — 3.5 mm after).
         let vision = &cameras["vision"];
-        assert!(
-            vision["peak_error_mm"].as_f64().unwrap().abs() < 3.0,
-            "{cameras}"
-        );
-        assert!(vision["rms_error_mm"].as_f64().unwrap() < 10.0, "{cameras}");
+        assert!(vision["rms_error_mm"].as_f64().unwrap() < 5.0, "{cameras}");
     }
     // Without the IMU, markers of unknown heights cannot give the tilt: refused by name.
     let run = dir.join("consumer-5.mcap");

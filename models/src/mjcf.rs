@@ -440,7 +440,14 @@ fn write_cones(x: &mut String, s: &Scenario, travel: f64) {
         } else {
             Track::Right
         };
-        let cz = s.road.surface_height_m(track, cx);
+        // A cone stands on the road's profile (the ground beside the road follows it) and on
+        // the bump only where the bump is under it: the bump spans the road's width.
+        let on_bump = l.cone_lateral_m <= l.road_width_m / 2.0;
+        let cz = if on_bump {
+            s.road.surface_height_m(track, cx)
+        } else {
+            s.road.profile_height_m(track, cx)
+        };
         // Two world geoms a cone, no bodies: MuJoCo's per-body and per-geom passes over hundreds of
         // cones would otherwise cost more than the car.
         let p = v3([cx, side * l.cone_lateral_m, cz]);
@@ -592,5 +599,40 @@ mod tests {
         assert!(x.contains("castshadow=\"true\""));
         let e = Scenario::from_toml("[render]\ngl = \"vulkan\"\n", "bad.toml").unwrap_err();
         assert!(e.to_string().contains("render.gl"), "{e}");
+    }
+
+    /// Heights of the cones' bases in the scene, by cone number.
+    fn cone_bases(x: &str) -> Vec<f64> {
+        x.lines()
+            .filter(|l| l.contains("<geom name=\"cone_"))
+            .map(|l| {
+                let pos = l.split("pos=\"").nth(1).unwrap().split('"').next().unwrap();
+                pos.split(' ').nth(2).unwrap().parse().unwrap()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn cones_stand_on_the_bump_only_where_it_is_under_them() {
+        let case = |road_width: f64| {
+            let toml = format!(
+                "speed_kmh = 10.0\nduration_s = 3.0\n[bump]\nheight_m = 0.08\nlength_m = 3.0\n\
+                 position_m = 10.0\n[scene]\nfirst_cone_m = 5.0\ncone_spacing_m = 1.0\n\
+                 cone_lateral_m = 1.9\nroad_width_m = {road_width}\n"
+            );
+            cone_bases(&scene(&Scenario::from_toml(&toml, "cones.toml").unwrap()))
+        };
+        // The road (and the bump across it) 3 m wide: cones 1.9 m to the side stand beside it.
+        let beside = case(3.0);
+        assert!(beside.len() > 10);
+        assert!(beside.iter().all(|z| z.abs() < 1e-9), "{beside:?}");
+        // 4 m wide: the cones over the bump stand on it, the others on the ground.
+        let over = case(4.0);
+        let on_bump = over.iter().filter(|z| (**z - 0.08).abs() < 1e-9).count();
+        assert!((2..=4).contains(&on_bump), "{over:?}");
+        assert_eq!(
+            on_bump + over.iter().filter(|z| z.abs() < 1e-9).count(),
+            over.len()
+        );
     }
 }

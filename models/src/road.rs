@@ -297,6 +297,13 @@ pub struct Road {
 }
 
 impl Road {
+    /// Height of the random profile alone (no bump) along `track` at distance `x_m`.
+    pub fn profile_height_m(&self, track: Track, x_m: f64) -> f64 {
+        self.profile
+            .as_ref()
+            .map_or(0.0, |p| p.height_m(track, x_m))
+    }
+
     /// Height of the visible surface (what the cameras see) at distance `x_m`.
     pub fn surface_height_m(&self, track: Track, x_m: f64) -> f64 {
         self.profile

@@ -268,8 +268,9 @@ struct Evidence {
     frames: u64,
 }
 
-/// The fading of [`Evidence`] per frame (chosen: a memory of about 20 frames).
-const LEVEL_EVIDENCE_FADE: f64 = 0.95;
+/// The fading of [`Evidence`] per frame (chosen: a memory of about 100 frames; 0.95 and 0.98
+/// found 19 rather than 20 of the 20 tuning bumps' cones on the bump in time).
+const LEVEL_EVIDENCE_FADE: f64 = 0.99;
 
 impl MarkerFilter {
     pub fn new(settings: FilterSettings) -> Self {
@@ -334,13 +335,12 @@ impl MarkerFilter {
         }
     }
 
-    /// Marker `k` does not stand level with the others: its height becomes its own (unknown,
-    /// uncorrelated), and it is no longer taken as level.
+    /// Marker `k` does not stand level with the others: it is no longer taken as level (new
+    /// markers do not tie to it, the agreement leaves it out). Its height stays as learnt: a
+    /// cone on the bump that entered tied to a level one fails the gate and comes back with
+    /// its own; made uncertain instead, a level marker wrongly found out re-learns it, and the
+    /// output steps by millimetres (the demo's 5 km/h run: 0.66 against 0.40 mm RMS).
     fn release(&mut self, k: usize) {
-        let b = self.block(k);
-        self.p.row_mut(b).fill(0.0);
-        self.p.column_mut(b).fill(0.0);
-        self.p[(b, b)] = 1.0;
         self.slots[k].1.level = false;
         self.off_level.insert(self.slots[k].0);
     }
@@ -625,7 +625,7 @@ impl MarkerFilter {
         if level.is_some() && rows.len() > Self::AGREEING_MARKERS {
             // One frame's residual is a few standard deviations at most (its ranges come from
             // its own disparities); a cone off the level stands out the same way frame after
-            // frame, so the residuals are summed per marker (fading over ~20 frames).
+            // frame, so the residuals are summed per marker (fading over ~100 frames).
             let scores: Vec<(usize, f64)> = (0..rows.len())
                 .filter_map(|k| left_out(&evidence_rows, k).map(|z| (k, z)))
                 .collect();
@@ -668,10 +668,7 @@ impl MarkerFilter {
                                 e.sum.abs() / e.weight.sqrt() > Self::LEVEL_SUSPECT_SIGMAS,
                             )
                         });
-                if suspect {
-                    rows.swap_remove(k);
-                    ids.swap_remove(k);
-                } else if !tried || self.off_level.contains(&ids[k]) {
+                if suspect || !tried || self.off_level.contains(&ids[k]) {
                     rows.swap_remove(k);
                     ids.swap_remove(k);
                 } else {

@@ -15,7 +15,8 @@ use crate::monitor::{Monitor, MonitorOptions};
 
 /// The family's ranges (the issue's): heights 30–100 mm, lengths 0.3–4 m, speeds 5–30 km/h;
 /// the bump 8–12 m ahead, cones first 6–10 m ahead, 2.5–4 m apart, 1.5–2.2 m to the side; the
-/// two presets alternate.
+/// road and the bump across it 3–5 m wide (so that in about half the cases the cones over the
+/// bump stand on it); the two presets alternate.
 pub const HEIGHT_M: (f64, f64) = (0.03, 0.10);
 pub const LENGTH_M: (f64, f64) = (0.3, 4.0);
 pub const SPEED_KMH: (f64, f64) = (5.0, 30.0);
@@ -32,6 +33,9 @@ pub struct BumpCase {
     pub first_cone_m: f64,
     pub cone_spacing_m: f64,
     pub cone_lateral_m: f64,
+    /// The road's width, and the bump's across it: cones closer to the road's centre line
+    /// than half of it stand on the bump where it passes under them.
+    pub road_width_m: f64,
 }
 
 impl BumpCase {
@@ -53,6 +57,7 @@ impl BumpCase {
             first_cone_m: within((6.0, 10.0)),
             cone_spacing_m: within((2.5, 4.0)),
             cone_lateral_m: within((1.5, 2.2)),
+            road_width_m: within((3.0, 5.0)),
         }
     }
 
@@ -67,6 +72,7 @@ impl BumpCase {
              [bump]\nheight_m = {}\nlength_m = {}\nposition_m = {}\n\
              [camera]\nmode = \"{camera}\"\n\
              [scene]\nfirst_cone_m = {}\ncone_spacing_m = {}\ncone_lateral_m = {}\n\
+             road_width_m = {}\n\
              [imu]\nprofile = \"{imu}\"\nseed = {}\n",
             self.preset,
             self.speed_kmh,
@@ -76,6 +82,7 @@ impl BumpCase {
             self.first_cone_m,
             self.cone_spacing_m,
             self.cone_lateral_m,
+            self.road_width_m,
             1000 + self.seed,
         );
         Scenario::from_toml(&text, &format!("bump case {}", self.seed)).map_err(|e| e.to_string())
