@@ -1045,6 +1045,39 @@ fn projected_camera_mode_feeds_the_monitor_without_rendering() {
 }
 
 #[test]
+fn vision_finds_out_a_cone_standing_on_the_bump() {
+    // A 92 mm x 2.3 m bump across a 5 m road: the cones 2.15 m to the side stand on it as it
+    // passes under them, 92 mm above the others, and the nearest of them is the best measured.
+    // Taken as level it pulled `vision` 20 mm off with an ideal IMU and 53 mm with a consumer
+    // one; found out by its residuals, it keeps its own height.
+    let dir = scratch("cone-on-bump");
+    for (imu, bound_mm) in [("ideal", 1.0), ("consumer", 5.0)] {
+        let scenario = scenario_file(
+            &dir,
+            &format!("{imu}.toml"),
+            &format!(
+                "preset = \"paper-verbatim\"\nspeed_kmh = 26.4\nduration_s = 2.73\n\
+                 [bump]\nheight_m = 0.092\nlength_m = 2.33\nposition_m = 11.16\n\
+                 [camera]\nmode = \"projected\"\n\
+                 [scene]\nfirst_cone_m = 6.89\ncone_spacing_m = 3.51\ncone_lateral_m = 2.15\n\
+                 road_width_m = 5.0\n[imu]\nprofile = \"{imu}\"\nseed = 1002\n"
+            ),
+        );
+        let run = dir.join(format!("{imu}.mcap"));
+        stdout(&sim_to_mcap(scenario.to_str().unwrap(), &run, &[]));
+        let v: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
+            "monitor",
+            "--input",
+            run.to_str().unwrap(),
+            "--json",
+        ])))
+        .unwrap();
+        let rms = v["vision"]["rms_error_mm"].as_f64().unwrap();
+        assert!(rms < bound_mm, "{imu}: {v}");
+    }
+}
+
+#[test]
 fn vision_beats_imu_only_exact_with_a_consumer_imu() {
     // A consumer IMU's onboard filter tilts by milliradians (gyro drift, the bump's lever-arm
     // accelerations); at 5-15 m that is centimetres of height for `exact`. `vision` holds the
