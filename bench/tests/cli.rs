@@ -27,6 +27,13 @@ fn sim_to_mcap(scenario: &str, path: &Path, extra: &[&str]) -> Output {
     bumpstop(&args)
 }
 
+/// `bumpstop monitor --input RUN --json` with `extra` arguments, its report parsed.
+fn monitor_json(run: &Path, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec!["monitor", "--input", run.to_str().unwrap(), "--json"];
+    args.extend_from_slice(extra);
+    serde_json::from_str(&stdout(&bumpstop(&args))).unwrap()
+}
+
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("bumpstop-cli-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -1011,13 +1018,7 @@ fn projected_camera_mode_feeds_the_monitor_without_rendering() {
     // Tips and camera info on the bus keys, no images: a small file.
     let size = std::fs::metadata(&run).unwrap().len();
     assert!(size < 5_000_000, "{size} bytes");
-    let v: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
-        "monitor",
-        "--input",
-        run.to_str().unwrap(),
-        "--json",
-    ])))
-    .unwrap();
+    let v = monitor_json(&run, &[]);
     assert_eq!(v["counts"]["pairs"].as_u64(), Some(730), "{v}");
     for method in ["exact", "vision"] {
         let m = &v[method];
@@ -1065,13 +1066,7 @@ fn vision_finds_out_a_cone_standing_on_the_bump() {
         );
         let run = dir.join(format!("{imu}.mcap"));
         stdout(&sim_to_mcap(scenario.to_str().unwrap(), &run, &[]));
-        let v: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
-            "monitor",
-            "--input",
-            run.to_str().unwrap(),
-            "--json",
-        ])))
-        .unwrap();
+        let v = monitor_json(&run, &[]);
         let rms = v["vision"]["rms_error_mm"].as_f64().unwrap();
         assert!(rms < bound_mm, "{imu}: {v}");
     }
@@ -1099,11 +1094,7 @@ fn vision_beats_imu_only_exact_with_a_consumer_imu() {
             &run,
             &["--camera", "projected"],
         ));
-        let monitor = |extra: &[&str]| -> serde_json::Value {
-            let mut args = vec!["monitor", "--input", run.to_str().unwrap(), "--json"];
-            args.extend_from_slice(extra);
-            serde_json::from_str(&stdout(&bumpstop(&args))).unwrap()
-        };
+        let monitor = |extra: &[&str]| monitor_json(&run, extra);
         let v = monitor(&["--marker-heights", "level"]);
         let rms = |m: &str| v[m]["rms_error_mm"].as_f64().unwrap();
         // The attitude from the gyro keeps the onboard filter's error out of the body modes,
