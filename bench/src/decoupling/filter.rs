@@ -347,7 +347,7 @@ impl MarkerFilter {
 
     /// A level marker whose summed agreement residuals ([`Evidence`]) reach this many
     /// standard deviations stands elsewhere (a cone on the bump): it is left out of the
-    /// agreement and its height in the filter becomes its own (chosen).
+    /// agreement for good and no new marker ties its height to it (chosen).
     pub const LEVEL_RELEASE_SIGMAS: f64 = 5.0;
 
     /// A level marker whose summed agreement residuals are beyond this many standard
@@ -686,9 +686,12 @@ impl MarkerFilter {
             if level.is_none() {
                 return Some((all.delta, all.cov));
             }
-            let (worst, score) = (0..rows.len())
+            let Some((worst, score)) = (0..rows.len())
                 .filter_map(|k| left_out(&rows, k).map(|z| (k, z.abs())))
-                .max_by(|a, b| a.1.total_cmp(&b.1))?;
+                .max_by(|a, b| a.1.total_cmp(&b.1))
+            else {
+                return Some((all.delta, all.cov));
+            };
             if score <= Self::LEVEL_GATE_SIGMAS {
                 return Some((all.delta, all.cov));
             }
