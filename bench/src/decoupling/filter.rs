@@ -269,7 +269,7 @@ struct Evidence {
 }
 
 /// The fading of [`Evidence`] per frame (chosen: a memory of about 100 frames; 0.95 and 0.98
-/// found 19 rather than 20 of the 20 tuning bumps' cones on the bump in time).
+/// found the cones on one or two of the 20 tuning bumps too late).
 const LEVEL_EVIDENCE_FADE: f64 = 0.99;
 
 impl MarkerFilter {
