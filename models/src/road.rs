@@ -306,10 +306,7 @@ impl Road {
 
     /// Height of the visible surface (what the cameras see) at distance `x_m`.
     pub fn surface_height_m(&self, track: Track, x_m: f64) -> f64 {
-        self.profile
-            .as_ref()
-            .map_or(0.0, |p| p.height_m(track, x_m))
-            + self.bump.map_or(0.0, |b| b.height_at(x_m))
+        self.profile_height_m(track, x_m) + self.bump.map_or(0.0, |b| b.height_at(x_m))
     }
 
     /// Vertical input to the tire spring at wheel-centre distance `x_m`: how far a rigid wheel of

@@ -268,6 +268,13 @@ struct Evidence {
     frames: u64,
 }
 
+impl Evidence {
+    /// The summed residuals in standard deviations of their sum.
+    fn sigmas(&self) -> f64 {
+        self.sum.abs() / self.weight.sqrt()
+    }
+}
+
 /// The fading of [`Evidence`] per frame (chosen: a memory of about 100 frames; 0.95 and 0.98
 /// found the cones on one or two of the 20 tuning bumps too late).
 const LEVEL_EVIDENCE_FADE: f64 = 0.99;
@@ -635,7 +642,7 @@ impl MarkerFilter {
                 e.sum = LEVEL_EVIDENCE_FADE * e.sum + z;
                 e.weight = LEVEL_EVIDENCE_FADE * e.weight + 1.0;
                 e.frames += 1;
-                let stat = e.sum.abs() / e.weight.sqrt();
+                let stat = e.sigmas();
                 if e.frames >= self.settings.min_frames
                     && stat > Self::LEVEL_RELEASE_SIGMAS
                     && worst.is_none_or(|w| stat > w.1)
@@ -665,7 +672,7 @@ impl MarkerFilter {
                         .map_or((false, false), |e| {
                             (
                                 e.frames >= self.settings.min_frames,
-                                e.sum.abs() / e.weight.sqrt() > Self::LEVEL_SUSPECT_SIGMAS,
+                                e.sigmas() > Self::LEVEL_SUSPECT_SIGMAS,
                             )
                         });
                 if suspect || !tried || self.off_level.contains(&ids[k]) {
