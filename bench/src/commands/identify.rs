@@ -90,7 +90,7 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
         }
     }
     if args.json {
-        let passes: Vec<serde_json::Value> = results.iter().map(|r| serde_json::json!({ "method": r.method, "channels": r.channels, "segments": r.segments, "modes": r.modes, "corner_ratios": r.corner_ratios, "residual_dispersion": r.residual_dispersion, "fitted_delay": r.fitted_delay, "converged": r.converged, "skipped_orders": r.skipped_orders })).collect();
+        let passes: Vec<serde_json::Value> = results.iter().map(|r| serde_json::json!({ "method": r.method, "channels": r.channels, "segments": r.segments, "modes": r.modes, "corner_ratios": r.corner_ratios, "residual_dispersion": r.residual_dispersion, "fitted_delay": r.fitted_delay, "fitted_road": r.fitted_road, "converged": r.converged, "skipped_orders": r.skipped_orders })).collect();
         // The headline: the road-model fit where it ran (the most accurate), else plain ACS-SSI.
         let best = results
             .iter()
@@ -184,6 +184,9 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
                 )?;
             }
         }
+        if let Some(road) = &r.fitted_road {
+            writeln!(out, "{}", describe_road(road))?;
+        }
         if let Some(d) = r.residual_dispersion {
             writeln!(
                 out,
@@ -212,4 +215,27 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
         }
     }
     model_failure.as_ref().map_or(Ok(()), |e| Err(failed(e)))
+}
+
+/// One line on the fitted road spectrum, as a road description gives it.
+fn describe_road(road: &crate::modal::road_model::FittedRoad) -> String {
+    let mut line = match (road.waviness_low, road.break_hz, road.break_cycles_per_m) {
+        (Some(low), Some(hz), Some(n)) => format!(
+            "road spectrum: waviness {:.2} above a break at {hz:.2} Hz ({n:.3} cycles/m), {low:.2} \
+             below it (ISO 8608: 2)",
+            road.waviness
+        ),
+        _ => format!(
+            "road spectrum: waviness {:.2} at 1.5 Hz, curvature {:+.2} (ISO 8608: 2, 0)",
+            road.waviness,
+            road.curvature.unwrap_or(0.0)
+        ),
+    };
+    if !road.at_limit.is_empty() {
+        line.push_str(&format!(
+            "; on the edge of its range: {}",
+            road.at_limit.join(", ")
+        ));
+    }
+    line
 }

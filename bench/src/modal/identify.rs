@@ -162,6 +162,8 @@ pub struct Identification {
     pub residual_dispersion: Option<f64>,
     /// The road-model fit's rear delay, when fitted ([`IdentifyConfig::fit_delay`]).
     pub fitted_delay: Option<road_model::FittedDelay>,
+    /// The road-model fit's road shape, when fitted ([`IdentifyConfig::fit_road_shape`]).
+    pub fitted_road: Option<road_model::FittedRoad>,
     /// Whether the road-model fit converged ([`road_model::RoadModelFit::converged`]).
     pub converged: Option<bool>,
     /// SSI model orders left out of the diagram (of the record or of a jackknife replicate)
@@ -543,6 +545,7 @@ fn model_pass(
         corner_ratios: Some(fit.ratios),
         residual_dispersion: Some(fit.residual_dispersion),
         fitted_delay: fit.delay,
+        fitted_road: fit.road,
         converged: Some(fit.converged),
         skipped_orders: Vec::new(),
     })
@@ -721,6 +724,7 @@ fn run_pass(
         corner_ratios: None,
         residual_dispersion: None,
         fitted_delay: None,
+        fitted_road: None,
         converged: None,
         skipped_orders: skipped_orders.into_iter().collect(),
     })

@@ -73,9 +73,9 @@ const WHITE_NOISE_FLOOR: f64 = 1e-10;
 pub struct FitOptions {
     /// The rear delay (from wheelbase/speed, within [`MAX_DELAY_RATIO`]), else held there.
     pub fit_delay: bool,
-    /// The road spectrum's shape: a slope and a curvature of its logarithm against
-    /// log-frequency on top of ISO 8608's n⁻² ([`ROAD_SLOPE_RANGE`], [`ROAD_CURVATURE_RANGE`]),
-    /// else ISO 8608's n⁻² as it is.
+    /// The road spectrum's shape on top of ISO 8608's n⁻² ([`RoadShape`]: a slope and,
+    /// where some channel is a rate or an acceleration, a break of the slope at a fitted
+    /// frequency, else a curvature), else ISO 8608's n⁻² as it is.
     pub road_shape: bool,
     /// The camera displacement's noise has red parts too, ∝ ω⁻² and ω⁻⁴ (levels fitted): what
     /// a monitor's displacement carries — steps at marker hand-overs (a random walk), and below
@@ -117,6 +117,59 @@ const RED_NOISE_FLOOR: f64 = 1e-5;
 /// Where the shape's slope and curvature pivot, Hz (chosen: the body modes, so that the level
 /// and the shape are fitted nearly independently there).
 const ROAD_SHAPE_PIVOT_HZ: f64 = 1.5;
+/// Range of the fitted change of waviness below the break (chosen: ISO 8608's two-slope roads
+/// and the measured ones differ by up to 2).
+pub const ROAD_BREAK_CHANGE_RANGE: (f64, f64) = (-2.5, 2.5);
+/// Range of the break's frequency, Hz (chosen: from the band's lower edge to well above the
+/// body modes; beyond it a break is a single slope to the band).
+pub const ROAD_BREAK_RANGE_HZ: (f64, f64) = (0.5, 8.0);
+/// How sharply the slope breaks: the width of the bend in ln-frequency (chosen: measured on the
+/// chain's two-slope roads, a bend 0.4 wide leaves the dampers 6–7 % stiff, 0.15 wide 2.5–4 %).
+const ROAD_BREAK_WIDTH: f64 = 0.15;
+/// A change of waviness at the break below which its frequency is held (chosen: a hundredth
+/// of a waviness bends the spectrum by 0.3 % across the band).
+const IDLE_BREAK_CHANGE: f64 = 0.01;
+/// The grid the break is started from (a break the size of nothing has no gradient in its
+/// frequency): changes of waviness and break frequencies tried, the best taken.
+const BREAK_GRID: (usize, usize) = (5, 8);
+/// The least gain of log-likelihood an iteration must expect for the fit to go on (chosen: it
+/// moves a parameter by about 0.05 of its standard error).
+const LIKELIHOOD_GAIN_FLOOR: f64 = 1e-3;
+
+/// The form of the road spectrum's fitted shape, a factor on ISO 8608's n⁻²: with x =
+/// ln(√(ω² + a²)/ω_ref), e^(−e·x + …).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RoadShape {
+    /// A slope e and a curvature c·x²: smooth, for channel sets of displacements and angles
+    /// only, whose spectra fall as ω⁻⁴ above the body modes so that their noise hides the road's
+    /// shape there (a slope break, free to sit at the body modes, trades with the dampers:
+    /// reference camera channels on a two-slope road, dampers +7…+9 % with it).
+    Curved,
+    /// A slope e and a break: below the frequency f_b the waviness changes by d (ISO 8608's
+    /// two-slope roads), bent over [`ROAD_BREAK_WIDTH`]. For channel sets with a rate or an
+    /// acceleration, which see the road's shape above the body modes (the chain's two-slope
+    /// roads: dampers +9…+10 % curved, +2.5…+4 % with the break).
+    TwoSlope,
+}
+
+/// The fitted road shape, as a road description reads it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FittedRoad {
+    pub shape: RoadShape,
+    /// ISO 8608's waviness w (displacement density ∝ n^−w) above the break, or at the pivot
+    /// for the curved shape.
+    pub waviness: f64,
+    /// [`RoadShape::TwoSlope`]: the waviness below the break and where it is, Hz and (with the
+    /// speed) cycles per metre.
+    pub waviness_low: Option<f64>,
+    pub break_hz: Option<f64>,
+    pub break_cycles_per_m: Option<f64>,
+    /// [`RoadShape::Curved`]: the curvature of the log-spectrum against ln-frequency.
+    pub curvature: Option<f64>,
+    /// Shape parameters that ended on the edge of their range, e.g. "break frequency".
+    pub at_limit: Vec<String>,
+}
 
 /// Fitted corner parameters as ratios to the nominal car, FL, FR, RL, RR.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -204,6 +257,8 @@ pub struct RoadModelFit {
     pub residual_dispersion: f64,
     /// The rear wheels' delay, when fitted rather than taken from the speed.
     pub delay: Option<FittedDelay>,
+    /// The road spectrum's fitted shape, when fitted ([`FitOptions::road_shape`]).
+    pub road: Option<FittedRoad>,
 }
 
 /// The rear wheels' delay behind the front ones, fitted to the spectra, and the speed it
@@ -306,7 +361,7 @@ impl Problem<'_> {
     fn parameters(&self) -> usize {
         14 + self.channels()
             + usize::from(self.options.fit_delay)
-            + 2 * usize::from(self.options.road_shape)
+            + self.shape_parameters()
             + RED_SLOPES.len() * self.red_channels().len()
     }
 
@@ -320,9 +375,25 @@ impl Problem<'_> {
 
     /// Index of the first red noise level ([`RED_SLOPES`] per [`Self::red_channels`]).
     fn red_index(&self) -> usize {
-        14 + self.channels()
-            + usize::from(self.options.fit_delay)
-            + 2 * usize::from(self.options.road_shape)
+        14 + self.channels() + usize::from(self.options.fit_delay) + self.shape_parameters()
+    }
+
+    /// The form of the road's shape these channels can see ([`RoadShape`]).
+    fn shape_form(&self) -> RoadShape {
+        if self.rows.iter().any(|r| r.derivative > 0) {
+            RoadShape::TwoSlope
+        } else {
+            RoadShape::Curved
+        }
+    }
+
+    /// How many parameters the road's shape has: none where it is held at n⁻².
+    fn shape_parameters(&self) -> usize {
+        match (self.options.road_shape, self.shape_form()) {
+            (false, _) => 0,
+            (true, RoadShape::Curved) => 2,
+            (true, RoadShape::TwoSlope) => 3,
+        }
     }
 
     /// Index of the fitted delay's logarithm, if it is fitted.
@@ -330,19 +401,87 @@ impl Problem<'_> {
         self.options.fit_delay.then(|| 14 + self.channels())
     }
 
-    /// Index of the road shape's slope (the curvature follows it), if it is fitted.
+    /// Index of the road shape's slope (the curvature, or the break's change of waviness and
+    /// its ln-frequency, follow it), if it is fitted.
     fn shape_index(&self) -> Option<usize> {
         self.options
             .road_shape
             .then(|| 14 + self.channels() + usize::from(self.options.fit_delay))
     }
 
-    /// The road shape's factor at ω: exp(−e·x + c·x²) with x = ln(√(ω² + a²)/ω_ref).
+    /// The road shape's factor at ω ([`RoadShape`]), x = ln(√(ω² + a²)/ω_ref): exp(−e·x +
+    /// c·x²), or exp(−e·x + d·s·softplus((x_b − x)/s)) with x_b the break's and s
+    /// [`ROAD_BREAK_WIDTH`] — slope −e above the break, −(e + d) below it.
     fn road_shape(&self, p: &[f64], w: f64) -> f64 {
         self.shape_index().map_or(1.0, |i| {
             let pivot = 2.0 * std::f64::consts::PI * ROAD_SHAPE_PIVOT_HZ;
             let x = ((w * w + self.road_corner * self.road_corner).sqrt() / pivot).ln();
-            (-p[i] * x + p[i + 1] * x * x).exp()
+            match self.shape_form() {
+                RoadShape::Curved => (-p[i] * x + p[i + 1] * x * x).exp(),
+                RoadShape::TwoSlope => {
+                    let u = (p[i + 2] - x) / ROAD_BREAK_WIDTH;
+                    let softplus = u.max(0.0) + (-u.abs()).exp().ln_1p();
+                    (-p[i] * x + p[i + 1] * ROAD_BREAK_WIDTH * softplus).exp()
+                }
+            }
+        })
+    }
+
+    /// Whether parameter `i` is the break's frequency while the break changes the slope by
+    /// nothing that matters (below [`IDLE_BREAK_CHANGE`]): its likelihood is flat there, and
+    /// steps in it gain nothing but keep the fit from converging. Held until the change grows.
+    fn break_is_idle(&self, p: &[f64], i: usize) -> bool {
+        self.shape_form() == RoadShape::TwoSlope
+            && self
+                .shape_index()
+                .is_some_and(|s| i == s + 2 && p[s + 1].abs() < IDLE_BREAK_CHANGE)
+    }
+
+    /// The range of the break's ln-frequency against the shape's pivot.
+    fn break_range(&self) -> (f64, f64) {
+        let x = |f: f64| (f / ROAD_SHAPE_PIVOT_HZ).ln();
+        (x(ROAD_BREAK_RANGE_HZ.0), x(ROAD_BREAK_RANGE_HZ.1))
+    }
+
+    /// The road the shape parameters in `p` describe (`None` where the shape is held).
+    fn fitted_road(&self, p: &[f64], speed_mps: f64) -> Option<FittedRoad> {
+        let i = self.shape_index()?;
+        let ranges = self.ranges();
+        let on_edge =
+            |k: usize, name: &str| (edge(ranges[i + k], p[i + k]) != 0.0).then(|| name.to_string());
+        let waviness = 2.0 + p[i];
+        Some(match self.shape_form() {
+            RoadShape::Curved => FittedRoad {
+                shape: RoadShape::Curved,
+                waviness,
+                waviness_low: None,
+                break_hz: None,
+                break_cycles_per_m: None,
+                curvature: Some(p[i + 1]),
+                at_limit: [on_edge(0, "slope"), on_edge(1, "curvature")]
+                    .into_iter()
+                    .flatten()
+                    .collect(),
+            },
+            RoadShape::TwoSlope => {
+                let break_hz = ROAD_SHAPE_PIVOT_HZ * p[i + 2].exp();
+                FittedRoad {
+                    shape: RoadShape::TwoSlope,
+                    waviness,
+                    waviness_low: Some(waviness + p[i + 1]),
+                    break_hz: Some(break_hz),
+                    break_cycles_per_m: Some(break_hz / speed_mps),
+                    curvature: None,
+                    at_limit: [
+                        on_edge(0, "slope"),
+                        on_edge(1, "change of slope"),
+                        on_edge(2, "break frequency"),
+                    ]
+                    .into_iter()
+                    .flatten()
+                    .collect(),
+                }
+            }
         })
     }
 
@@ -377,7 +516,11 @@ impl Problem<'_> {
                 13 => (corner[0], corner[1]),
                 _ if Some(i) == self.delay_index() => self.delay_range(),
                 _ if Some(i) == self.shape_index() => ROAD_SLOPE_RANGE,
-                _ if self.shape_index().map(|s| s + 1) == Some(i) => ROAD_CURVATURE_RANGE,
+                _ if self.shape_index().map(|s| s + 1) == Some(i) => match self.shape_form() {
+                    RoadShape::Curved => ROAD_CURVATURE_RANGE,
+                    RoadShape::TwoSlope => ROAD_BREAK_CHANGE_RANGE,
+                },
+                _ if self.shape_index().map(|s| s + 2) == Some(i) => self.break_range(),
                 _ if i >= self.red_index() => (RED_NOISE_FLOOR.ln(), f64::INFINITY),
                 _ if (14..14 + self.channels()).contains(&i) => {
                     (WHITE_NOISE_FLOOR.ln(), f64::INFINITY)
@@ -632,7 +775,9 @@ fn scoring(problem: &Problem, measured: &[C], start: &[f64], iterations: usize) 
         let at_edge = |i: usize, direction: f64| edge(ranges[i], p[i]) * direction > 0.0;
         let mut improved = false;
         for _ in 0..12 {
-            let mut held: Vec<bool> = (0..n).map(|i| at_edge(i, -grad[i])).collect();
+            let mut held: Vec<bool> = (0..n)
+                .map(|i| at_edge(i, -grad[i]) || problem.break_is_idle(&p, i))
+                .collect();
             let step = loop {
                 let mut damped = fisher.clone();
                 let mut rhs = nalgebra::DVector::from_iterator(n, grad.iter().map(|g| -g));
@@ -699,7 +844,14 @@ fn scoring(problem: &Problem, measured: &[C], start: &[f64], iterations: usize) 
             // Converged when nothing moves or nothing more is to be gained: a direction the
             // likelihood hardly bends in (a tire the channels barely see) otherwise zig-zags
             // for the rest of the iterations at a gain of 1e-10 of the value.
-            improved = change > 1e-7 && expected_gain > 1e-9 * current.value.abs().max(1.0);
+            // Nor is a gain worth going on for that changes the log-likelihood (the value ×
+            // the bins' information) by less than [`LIKELIHOOD_GAIN_FLOOR`]: along a flat
+            // valley (a slope's break against the slope itself) the fit otherwise crawls at a
+            // hundred-thousandth per step to its iteration limit, moving nothing by a standard
+            // error.
+            let floor = (1e-9 * current.value.abs().max(1.0))
+                .max(LIKELIHOOD_GAIN_FLOOR / problem.estimate.information_per_bin());
+            improved = change > 1e-7 && expected_gain > floor;
             break;
         }
         information = Some(fisher);
@@ -787,6 +939,35 @@ fn prepare<'a>(
             .sum::<f64>()
     };
     start[12] = (trace(&measured) / trace(&model).max(1e-300)).ln();
+    if let Some(i) = problem
+        .shape_index()
+        .filter(|_| problem.shape_form() == RoadShape::TwoSlope)
+    {
+        // A break of no size has no gradient in its frequency: start from the best of a grid
+        // of changes (within 0.6 of their range) and frequencies, the level matched to each.
+        let (changes, breaks) = BREAK_GRID;
+        let (d, b) = (ROAD_BREAK_CHANGE_RANGE, problem.break_range());
+        let candidates = (0..changes).flat_map(|j| {
+            (0..breaks).map(move |k| {
+                (
+                    0.6 * (d.0 + (d.1 - d.0) * j as f64 / (changes - 1) as f64),
+                    b.0 + (b.1 - b.0) * (k as f64 + 0.5) / breaks as f64,
+                )
+            })
+        });
+        let mut best = (f64::INFINITY, start.clone());
+        for (change, at) in candidates {
+            let mut q = start.clone();
+            q[i + 1] = change;
+            q[i + 2] = at;
+            q[12] += (trace(&measured) / trace(&problem.spectra(&q)).max(1e-300)).ln();
+            let v = evaluate(&problem, &measured, &q).map_or(f64::INFINITY, |e| e.value);
+            if v < best.0 {
+                best = (v, q);
+            }
+        }
+        start = best.1;
+    }
     if let Some(i) = problem.delay_index() {
         // The likelihood is not convex in the delay (started 5 % off, a corner-acceleration
         // fit locked onto a car 14 % soft): start from the best of a grid over the range.
@@ -942,6 +1123,7 @@ pub fn fit(
         variance_factor: spectra.jackknife_variance_factor(),
         model_spread,
         residual_dispersion,
+        road: problem.fitted_road(&p, delay.map_or(road.speed_mps, |d| d.speed_mps)),
         delay,
     })
 }
@@ -1117,10 +1299,19 @@ mod tests {
                 fit.iterations
             );
         }
+        // The same car to a tenth of each parameter's standard error (the fit stops where an
+        // iteration would gain less than LIKELIHOOD_GAIN_FLOOR, so a direction the spectra
+        // hardly see — this record's tires — is left where it lies to within that).
+        let fisher = a.information.clone().unwrap() * spectra.information_per_bin();
+        let covariance = fisher
+            .clone()
+            .pseudo_inverse(1e-12 * fisher.diagonal().amax())
+            .unwrap();
         for i in 0..12 {
+            let tolerance = (0.1 * covariance[(i, i)].sqrt()).max(1e-3);
             assert!(
-                (a.parameters[i] - b.parameters[i]).abs() < 1e-3,
-                "parameter {i}: {} from the usual start, {} from the other",
+                (a.parameters[i] - b.parameters[i]).abs() < tolerance,
+                "parameter {i}: {} from the usual start, {} from the other (tolerance {tolerance})",
                 a.parameters[i].exp(),
                 b.parameters[i].exp()
             );
@@ -1205,6 +1396,40 @@ mod tests {
             covered(&r.spring, &r.spring_ci95) && covered(&r.damper, &r.damper_ci95),
             "{r:?}"
         );
+    }
+
+    /// On ISO 8608's two-slope road (waviness 3.5 below 0.25 cycles/m, 2 above: the break at
+    /// 1.4 Hz, among the body modes) corner accelerations see the road's shape on either side
+    /// of the modes: the fit places the break and finds the car, its 12 ratios within 3 % and
+    /// within their intervals. Ground truth: the scenario's road and the reference model.
+    #[test]
+    fn a_two_slope_road_is_fitted_with_its_break() {
+        let (s, record) = reference_case(
+            3,
+            "waviness_low = 3.5\nbreak_cycles_per_m = 0.25\n",
+            0.05,
+            &bumpstop_models::channels::CORNER_ACCELERATIONS,
+        );
+        let fit = fit_of(&s, &record, FitOptions::default());
+        let road = fit.road.clone().unwrap();
+        assert_eq!(road.shape, RoadShape::TwoSlope);
+        let (low, n) = (road.waviness_low.unwrap(), road.break_cycles_per_m.unwrap());
+        assert!((road.waviness - 2.0).abs() < 0.3, "{road:?}");
+        assert!((low - 3.5).abs() < 0.5, "{road:?}");
+        assert!((0.18..0.35).contains(&n), "{road:?}");
+        assert!(worst_ratio(&fit.ratios) < 0.03, "{:?}", fit.ratios);
+        // Within its own 99.9 % interval (3.29 standard errors, the 95 % one's 1.96 wide).
+        let r = &fit.ratios;
+        for (v, ci) in [
+            (&r.spring, &r.spring_ci95),
+            (&r.damper, &r.damper_ci95),
+            (&r.tire, &r.tire_ci95),
+        ] {
+            for (v, [lo, hi]) in v.iter().zip(ci) {
+                let half = (hi / lo).ln() / 2.0 * 3.29 / 1.96;
+                assert!(v.ln().abs() <= half, "{v} in [{lo}, {hi}]");
+            }
+        }
     }
 
     /// A displacement whose error is red (white noise through two poles at 0.3 Hz: ∝ ω⁻⁴ across
