@@ -1496,6 +1496,41 @@ fn road_model_fit_finds_a_weak_spring_and_the_faulted_modes() {
 }
 
 #[test]
+fn identify_reports_the_road_it_fitted() {
+    // ISO 8608's two-slope road (waviness 3.5 below 0.25 cycles/m, 2 above; the scenario's
+    // truth), corner accelerations: `identify` names the break it fitted, in the JSON and in
+    // its report; held at n⁻² it reports no road shape.
+    let dir = scratch("fitted-road");
+    let scenario = scenario_file(
+        &dir,
+        "two-slope.toml",
+        "speed_kmh = 20.0\nduration_s = 120.0\n[road]\nclass = \"B\"\nseed = 5\n\
+         waviness_low = 3.5\nbreak_cycles_per_m = 0.25\n",
+    );
+    let csv = dir.join("two-slope.csv");
+    simulate_linear(scenario.to_str().unwrap(), &csv);
+    let v = identify_corners_told(&csv, "20", &["--no-plots"]);
+    let road = &road_model_pass(&v)["fitted_road"];
+    assert_eq!(road["shape"], "two-slope", "{road}");
+    let value = |k: &str| road[k].as_f64().unwrap();
+    assert!((value("waviness") - 2.0).abs() < 0.3, "{road}");
+    assert!((value("waviness_low") - 3.5).abs() < 0.5, "{road}");
+    assert!(
+        (0.18..0.35).contains(&value("break_cycles_per_m")),
+        "{road}"
+    );
+    let text = stdout(&bumpstop(&identify_corners_args(
+        &csv,
+        "20",
+        &["--no-plots"],
+    )));
+    assert!(text.contains("road spectrum: waviness"), "{text}");
+    assert!(text.contains("cycles/m"), "{text}");
+    let held = identify_corners_told(&csv, "20", &["--iso-road", "--no-plots"]);
+    assert!(road_model_pass(&held)["fitted_road"].is_null(), "{held}");
+}
+
+#[test]
 fn a_fitted_delay_takes_a_rough_speed_to_the_right_modes_and_the_true_speed() {
     // A healthy car at 20 km/h, told 19 or 21 km/h (the rear delay 5 % off): the fit finds the
     // delay, the speed it implies is 20 km/h and the body modes are the exact ones. Held at
