@@ -226,8 +226,9 @@ fn describe_road(road: &crate::modal::road_model::FittedRoad) -> String {
             road.waviness
         ),
         _ => format!(
-            "road spectrum: waviness {:.2} at 1.5 Hz, curvature {:+.2} (ISO 8608: 2, 0)",
+            "road spectrum: waviness {:.2} at {} Hz, curvature {:+.2} (ISO 8608: 2, 0)",
             road.waviness,
+            crate::modal::road_model::ROAD_SHAPE_PIVOT_HZ,
             road.curvature.unwrap_or(0.0)
         ),
     };

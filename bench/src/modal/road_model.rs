@@ -116,7 +116,7 @@ const RED_NOISE_FLOOR: f64 = 1e-5;
 
 /// Where the shape's slope and curvature pivot, Hz (chosen: the body modes, so that the level
 /// and the shape are fitted nearly independently there).
-const ROAD_SHAPE_PIVOT_HZ: f64 = 1.5;
+pub const ROAD_SHAPE_PIVOT_HZ: f64 = 1.5;
 /// Range of the fitted change of waviness below the break (chosen: ISO 8608's two-slope roads
 /// and the measured ones differ by up to 2).
 pub const ROAD_BREAK_CHANGE_RANGE: (f64, f64) = (-2.5, 2.5);
