@@ -45,6 +45,10 @@ pub enum Command {
     SimulateLinear(SimulateLinearArgs),
     /// Identify modes (ACS-SSI) in a channel record
     Identify(IdentifyArgs),
+    /// Fault verdict on a channel record: healthy, fault (part, corner, degree) or unknown
+    Diagnose(DiagnoseArgs),
+    /// Learn the healthy car from one or more healthy drives, as a baseline for `diagnose`
+    Baseline(BaselineArgs),
     /// Write a scenario in another format
     #[command(subcommand)]
     Export(ExportCommand),
@@ -319,14 +323,9 @@ pub struct SimulateLinearArgs {
     pub output: PathBuf,
 }
 
-#[derive(Debug, Args)]
-pub struct IdentifyArgs {
-    /// Channel record: CSV with a `time` column (s) and channels named acc_FL…acc_RR, z, pitch,
-    /// roll, pitch_rate, roll_rate (rad/s); or an MCAP recording, read as z (see --z-from),
-    /// pitch_rate, roll_rate (the IMU's gyro) — or pitch, roll (the IMU's orientation) with
-    /// --channels. A regular file, not a pipe: it is read twice
-    #[arg(long)]
-    pub input: PathBuf,
+/// Where a channel record's channels come from and what car and speed it was driven with.
+#[derive(Debug, Clone, Args)]
+pub struct RecordReadArgs {
     /// MCAP input: where `z` comes from (a monitor method is computed if not recorded)
     #[arg(long, value_enum, default_value = "exact")]
     pub z_from: crate::records::ZSource,
@@ -343,6 +342,29 @@ pub struct IdentifyArgs {
     /// Vehicle preset of the reference model that labels the modes
     #[arg(long, default_value = "default")]
     pub preset: String,
+}
+
+impl RecordReadArgs {
+    pub fn record_read(&self) -> crate::records::RecordRead {
+        crate::records::RecordRead {
+            z_source: self.z_from,
+            rate_hz: self.rate_hz,
+            namespace: self.namespace.clone(),
+            channels: self.channels.clone(),
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct IdentifyArgs {
+    /// Channel record: CSV with a `time` column (s) and channels named acc_FL…acc_RR, z, pitch,
+    /// roll, pitch_rate, roll_rate (rad/s); or an MCAP recording, read as z (see --z-from),
+    /// pitch_rate, roll_rate (the IMU's gyro) — or pitch, roll (the IMU's orientation) with
+    /// --channels. A regular file, not a pipe: it is read twice
+    #[arg(long)]
+    pub input: PathBuf,
+    #[command(flatten)]
+    pub read: RecordReadArgs,
     /// Speed during the record, km/h: enables the road-corrected pass and the road-model fit (with
     /// --preset's car and wheelbase)
     #[arg(long)]
@@ -375,6 +397,45 @@ pub struct IdentifyArgs {
     /// Print the result as JSON
     #[arg(long)]
     pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct DiagnoseArgs {
+    /// Channel record (MCAP recording or CSV, as for `identify`)
+    #[arg(long)]
+    pub input: PathBuf,
+    #[command(flatten)]
+    pub read: RecordReadArgs,
+    /// Speed during the record, km/h (the road-model fit needs it)
+    #[arg(long)]
+    pub speed_kmh: f64,
+    /// Baseline of the healthy car (from `bumpstop baseline`); default: the preset's nominal car
+    #[arg(long)]
+    pub baseline: Option<PathBuf>,
+    /// Chance that a healthy car is called faulted (shared over the twelve parts tested)
+    #[arg(long, default_value_t = crate::diagnosis::DEFAULT_FALSE_ALARM)]
+    pub false_alarm: f64,
+    /// Residual dispersion above which the record counts as not explained by the model
+    #[arg(long, default_value_t = crate::diagnosis::DEFAULT_MAX_DISPERSION)]
+    pub max_dispersion: f64,
+    /// Print the result as JSON
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct BaselineArgs {
+    /// A healthy drive's channel record (repeatable; MCAP or CSV, as for `identify`)
+    #[arg(long, required = true)]
+    pub input: Vec<PathBuf>,
+    #[command(flatten)]
+    pub read: RecordReadArgs,
+    /// Speed during the drives, km/h
+    #[arg(long)]
+    pub speed_kmh: f64,
+    /// Where to write the baseline (JSON)
+    #[arg(short, long)]
+    pub output: PathBuf,
 }
 
 #[derive(Debug, Subcommand)]

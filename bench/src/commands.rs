@@ -1,7 +1,9 @@
 //! One module per subcommand: check the flags, call the library, print text or JSON.
 
+pub mod baseline;
 pub mod bench;
 pub mod demo;
+pub mod diagnose;
 pub mod export;
 pub mod identify;
 pub mod modes;
@@ -26,6 +28,8 @@ pub fn run(command: &Command, out: &mut dyn Write) -> anyhow::Result<()> {
         Command::Modes(a) => modes::run(a, out),
         Command::SimulateLinear(a) => simulate_linear::run(a, out),
         Command::Identify(a) => identify::run(a, out),
+        Command::Diagnose(a) => diagnose::run(a, out),
+        Command::Baseline(a) => baseline::run(a, out),
         Command::Export(e) => export::run(e, out),
         Command::Bench(b) => bench::run(b, out),
     }

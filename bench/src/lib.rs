@@ -10,13 +10,16 @@
 //! * [`cli`] holds the raw flags (clap); [`commands`] turns them into checked requests, one file
 //!   per subcommand, and prints results as text or JSON.
 //! * [`harness`] runs scenarios: the bump demo, the physics benchmark, the modal accuracy
-//!   campaign. (Fault identification is still to come.)
+//!   campaign.
+//! * [`diagnosis`] gives the fault verdict: a drive's identification against a baseline of the
+//!   healthy car, model-based (corner ratios) and by the paper's modal signature.
 //!
 //! Depends on `bumpstop-models` and `bumpstop-sensors`; nothing depends on it.
 
 pub mod cli;
 pub mod commands;
 pub mod decoupling;
+pub mod diagnosis;
 pub mod euroc;
 pub mod harness;
 pub mod modal;

@@ -193,6 +193,38 @@ impl ZSource {
     }
 }
 
+/// How to read a channel record's channels: for MCAP recordings where z comes from, the grid's
+/// rate and the topics' namespace; for both, the channels picked (empty: the default set).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordRead {
+    pub z_source: ZSource,
+    pub rate_hz: f64,
+    pub namespace: String,
+    pub channels: Vec<String>,
+}
+
+/// A channel record's correlations and spectra, from an MCAP recording or a CSV record (told
+/// apart by their first bytes).
+pub fn correlations(
+    path: &Path,
+    read: &RecordRead,
+    cfg: &IdentifyConfig,
+) -> Result<CorrelationInput> {
+    regular_file(path)?;
+    if is_mcap(path) {
+        mcap_correlations(
+            path,
+            &read.namespace,
+            read.z_source,
+            read.rate_hz,
+            &read.channels,
+            cfg,
+        )
+    } else {
+        csv_correlations(path, &read.channels, cfg)
+    }
+}
+
 /// Refuses a path that is not a regular file: records are read twice (a CSV's first pass finds
 /// its sample rate, an MCAP's each channel's span) and their first bytes say which they are, so
 /// a pipe would be half consumed.

@@ -1592,3 +1592,172 @@ fn a_fitted_delay_takes_a_rough_speed_to_the_right_modes_and_the_true_speed() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--speed-kmh"));
 }
+
+/// `diagnose --json` on the corner accelerations of `csv` (20 km/h), with `extra` arguments.
+fn diagnose_corners(csv: &Path, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec![
+        "diagnose",
+        "--input",
+        csv.to_str().unwrap(),
+        "--speed-kmh",
+        "20",
+        "--channels",
+        "acc_FL,acc_FR,acc_RL,acc_RR",
+        "--json",
+    ];
+    args.extend_from_slice(extra);
+    serde_json::from_str(&stdout(&bumpstop(&args))).unwrap()
+}
+
+/// A class-B road at 20 km/h for 120 s, seed `seed`, with `faults` (TOML `[[faults]]` tables).
+fn road_scenario(dir: &Path, name: &str, seed: u32, faults: &str) -> PathBuf {
+    scenario_file(
+        dir,
+        name,
+        &format!(
+            "speed_kmh = 20.0\nduration_s = 120.0\n[road]\nclass = \"B\"\nseed = {seed}\n{faults}"
+        ),
+    )
+}
+
+#[test]
+fn diagnose_names_the_weak_part_and_its_degree_and_passes_the_healthy_car() {
+    // The reference model's records (the vibration-sensor channel set, 5 % noise): a damper at
+    // 70 % on one road, the healthy car on another.
+    let dir = scratch("diagnose");
+    let weak = dir.join("weak.csv");
+    let healthy = dir.join("healthy.csv");
+    let faults = "[[faults]]\ncomponent = \"damper\"\ncorner = \"RR\"\nratio = 0.7\n";
+    simulate_linear(
+        road_scenario(&dir, "weak.toml", 12, faults)
+            .to_str()
+            .unwrap(),
+        &weak,
+    );
+    simulate_linear(
+        road_scenario(&dir, "healthy.toml", 11, "")
+            .to_str()
+            .unwrap(),
+        &healthy,
+    );
+    let check_fault = |v: &serde_json::Value| {
+        assert_eq!(v["verdict"], "fault", "{v}");
+        assert_eq!(v["component"], "damper", "{v}");
+        assert_eq!(v["corner"], "RR", "{v}");
+        let ratio = v["ratio"].as_f64().unwrap();
+        let [lo, hi] = [0, 1].map(|i| v["ratio_interval"][i].as_f64().unwrap());
+        assert!(
+            (ratio - 0.7).abs() < 0.05 && lo < ratio && ratio < hi,
+            "{v}"
+        );
+        assert!(hi - lo < 0.2, "a degree worth stating: {lo}–{hi}");
+        assert!(v["statistic"].as_f64().unwrap() > v["threshold"].as_f64().unwrap());
+        assert!(v["p_value"].as_f64().unwrap() < 0.05);
+        assert!(v["reason"].is_null());
+    };
+    let v = diagnose_corners(&weak, &[]);
+    check_fault(&v);
+    assert_eq!(v["baseline"], "nominal");
+    assert_eq!(v["candidates"].as_array().unwrap().len(), 12);
+    assert_eq!(v["modal_signature"]["method"], "modal");
+    let v = diagnose_corners(&healthy, &[]);
+    assert_eq!(v["verdict"], "healthy", "{v}");
+    assert!(v["statistic"].as_f64().unwrap() < v["threshold"].as_f64().unwrap());
+    assert!(v["component"].is_null() && v["ratio"].is_null());
+    // A baseline learnt from the healthy drive, the weak one against it.
+    let file = dir.join("baseline.json");
+    let text = stdout(&bumpstop(&[
+        "baseline",
+        "--input",
+        healthy.to_str().unwrap(),
+        "--speed-kmh",
+        "20",
+        "--channels",
+        "acc_FL,acc_FR,acc_RL,acc_RR",
+        "-o",
+        file.to_str().unwrap(),
+    ]));
+    assert!(text.contains("from 1 drive(s)"), "{text}");
+    let v = diagnose_corners(&weak, &["--baseline", file.to_str().unwrap()]);
+    check_fault(&v);
+    assert_eq!(v["baseline"], "learnt");
+    // The text form says the same.
+    let text = stdout(&bumpstop(&[
+        "diagnose",
+        "--input",
+        weak.to_str().unwrap(),
+        "--speed-kmh",
+        "20",
+        "--channels",
+        "acc_FL,acc_FR,acc_RL,acc_RR",
+    ]));
+    assert!(
+        text.contains("model-based (corner ratios): fault: damper RR"),
+        "{text}"
+    );
+    assert!(text.contains("modal signature (ACS-SSI): "), "{text}");
+
+    // Bad input: one line naming what is wrong, non-zero exit, nothing written.
+    let empty = scenario_file(&dir, "empty.json", "");
+    let wrong = scenario_file(&dir, "wrong.json", "{\"format\": \"bumpstop-baseline/1\"}");
+    let cases: [(Vec<&str>, &str); 5] = [
+        (
+            vec!["--baseline", empty.to_str().unwrap()],
+            "empty.json: empty",
+        ),
+        (
+            vec!["--baseline", wrong.to_str().unwrap()],
+            "wrong.json: not a baseline",
+        ),
+        (
+            vec!["--false-alarm", "2"],
+            "--false-alarm: expected a probability",
+        ),
+        (
+            vec!["--max-dispersion=-1"],
+            "--max-dispersion: expected a number > 0",
+        ),
+        // Learnt on corner accelerations, asked of the body channels.
+        (
+            vec![
+                "--baseline",
+                file.to_str().unwrap(),
+                "--channels",
+                "z,pitch,roll",
+            ],
+            "differ from the baseline's",
+        ),
+    ];
+    for (extra, expected) in cases {
+        let mut args = vec![
+            "diagnose",
+            "--input",
+            weak.to_str().unwrap(),
+            "--speed-kmh",
+            "20",
+        ];
+        args.extend_from_slice(&extra);
+        if !extra.contains(&"--channels") {
+            args.extend_from_slice(&["--channels", "acc_FL,acc_FR,acc_RL,acc_RR"]);
+        }
+        let o = bumpstop(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{extra:?} passed");
+        assert!(err.contains(expected), "{extra:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+    }
+    let missing = dir.join("none.csv");
+    let out = dir.join("never.json");
+    let o = bumpstop(&[
+        "baseline",
+        "--input",
+        missing.to_str().unwrap(),
+        "--speed-kmh",
+        "20",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("none.csv"));
+    assert!(!out.exists(), "nothing written");
+}

@@ -12,7 +12,7 @@ use crate::modal::road::RoadKinematics;
 use crate::modal::ssi::SsiParams;
 
 pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
-    let vehicle = VehicleParams::preset(&args.preset)?;
+    let vehicle = VehicleParams::preset(&args.read.preset)?;
     let road = match args.speed_kmh {
         Some(v) if v.is_finite() && v > 0.0 => Some(RoadKinematics {
             speed_mps: v / 3.6,
@@ -39,19 +39,7 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
         car: car.clone(),
         camera_x_m: camera.mount(&vehicle).x_m,
     };
-    crate::records::regular_file(&args.input)?;
-    let input = if crate::records::is_mcap(&args.input) {
-        crate::records::mcap_correlations(
-            &args.input,
-            &args.namespace,
-            args.z_from,
-            args.rate_hz,
-            &args.channels,
-            &cfg,
-        )?
-    } else {
-        crate::records::csv_correlations(&args.input, &args.channels, &cfg)?
-    };
+    let input = crate::records::correlations(&args.input, &args.read.record_read(), &cfg)?;
     let Passes {
         passes: results,
         model_failure,

@@ -101,7 +101,7 @@ impl Method {
     }
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct ShapeComponent {
     pub channel: String,
     pub re: f64,

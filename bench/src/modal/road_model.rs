@@ -188,6 +188,11 @@ pub struct CornerRatios {
     pub spring_ci95: [[f64; 2]; 4],
     pub damper_ci95: [[f64; 2]; 4],
     pub tire_ci95: [[f64; 2]; 4],
+    /// Covariance of the twelve log-ratios (springs, dampers, tires, FL … RR): the variances
+    /// those intervals imply ((half-width / 1.96)²; infinite where nothing is known), the
+    /// correlations the information gives (none where it is missing). What a diagnosis weighs a
+    /// departure from its baseline with.
+    pub log_covariance: [[f64; 12]; 12],
 }
 
 /// Per corner parameter (springs, dampers, tires, FL … RR) the 95 % half-width of its
@@ -228,6 +233,31 @@ fn log_ratio_half_widths(
         } else {
             f64::INFINITY
         }
+    })
+}
+
+/// [`CornerRatios::log_covariance`] from the 95 % half-widths and the information's covariance
+/// (whose correlations it keeps).
+fn log_ratio_covariance(half: &[f64; 12], information: Option<&DMatrix<f64>>) -> [[f64; 12]; 12] {
+    let sd: [f64; 12] = std::array::from_fn(|i| half[i] / 1.96);
+    let correlation = |i: usize, j: usize| {
+        if i == j {
+            return 1.0;
+        }
+        information.map_or(0.0, |c| {
+            let scale = (c[(i, i)] * c[(j, j)]).sqrt();
+            if scale > 0.0 && scale.is_finite() {
+                (c[(i, j)] / scale).clamp(-1.0, 1.0)
+            } else {
+                0.0
+            }
+        })
+    };
+    std::array::from_fn(|i| {
+        std::array::from_fn(|j| {
+            let r = correlation(i, j);
+            if r == 0.0 { 0.0 } else { r * sd[i] * sd[j] }
+        })
     })
 }
 
@@ -1116,6 +1146,7 @@ pub fn fit(
             spring_ci95: interval(0),
             damper_ci95: interval(4),
             tire_ci95: interval(8),
+            log_covariance: log_ratio_covariance(&half, covariance.as_ref()),
         },
         iterations,
         converged,

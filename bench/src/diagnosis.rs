@@ -1,0 +1,524 @@
+//! Fault diagnosis: is a suspension part failing, which one, at which corner, how badly — from a
+//! record's identification and a baseline of the healthy car, never from the simulator.
+//!
+//! Two verdicts on the same drive, side by side:
+//! * **model-based** (ours): the road-model fit's twelve corner log-ratios with their covariance
+//!   against the baseline's. Each single-part hypothesis (spring, damper or tire at one corner)
+//!   is tested by its generalised likelihood ratio ([`hypotheses`]); the largest decides, against
+//!   a threshold that keeps the false-alarm rate at the rate asked for over the twelve
+//!   (Bonferroni). The fault's degree is that hypothesis' best ratio with its interval.
+//! * **modal signature** (the paper's §3.2, §4.3): the changes of the body modes' frequencies
+//!   and damping ratios as ACS-SSI identifies them, mapped to a part and a degree through the
+//!   reference model's modes (the healthy car with that one part scaled). A left–right
+//!   symmetric car's modal frequencies cannot tell a corner from its mirror twin; the verdict
+//!   names both. MAC against the baseline's shapes is reported beside it.
+//!
+//! A verdict is `healthy`, `fault` (with the part and its degree) or `unknown` (the fit failed or
+//! ended on an edge, the residual dispersion says the model does not explain the record, or the
+//! departure is not one part's): each with its statistic, threshold and p-value. A fault is a
+//! result, not an error.
+
+pub mod baseline;
+pub mod drive;
+pub mod hypotheses;
+
+use anyhow::{Result, bail};
+use bumpstop_models::{Component, Corner, FullCar};
+use nalgebra::{DMatrix, DVector};
+use serde::Serialize;
+
+use self::baseline::{BODY_MODES, Baseline};
+use self::drive::Drive;
+use self::hypotheses::{Departure, Weighted, chi_square_p, chi_square_quantile};
+use crate::modal::road_model::{CornerRatios, scaled_car};
+
+/// The false-alarm rate a healthy car is called faulted with, unless asked otherwise.
+pub const DEFAULT_FALSE_ALARM: f64 = 0.05;
+/// Residual dispersion above which the road model is taken not to explain the record (the
+/// reference model's records: 0.92–1.17; the chain's `exact` channels on ISO and two-slope
+/// roads: 0.9–1.6; a speed held 10 % off: 6 and more).
+pub const DEFAULT_MAX_DISPERSION: f64 = 2.0;
+/// Once one part is isolated, what remains of the departure must be chance at this tail
+/// probability, else no single part explains it.
+pub const RESIDUAL_P: f64 = 1e-3;
+
+/// What the diagnosis is asked to hold to.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DiagnosisOptions {
+    /// The chance a healthy car is called faulted.
+    pub false_alarm: f64,
+    pub max_dispersion: f64,
+}
+
+impl Default for DiagnosisOptions {
+    fn default() -> Self {
+        Self {
+            false_alarm: DEFAULT_FALSE_ALARM,
+            max_dispersion: DEFAULT_MAX_DISPERSION,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum VerdictKind {
+    Healthy,
+    Fault,
+    Unknown,
+}
+
+/// One single-part hypothesis as tested.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Candidate {
+    pub component: Component,
+    pub corner: Corner,
+    /// The part's best ratio to the baseline's, and its 95 % interval.
+    pub ratio: f64,
+    pub ratio_interval: [f64; 2],
+    /// Its likelihood-ratio statistic (χ² with one degree of freedom when nothing changed) and
+    /// tail probability (not adjusted for the twelve tried).
+    pub statistic: f64,
+    pub p_value: f64,
+}
+
+/// The whole departure from the baseline: d'Σ⁻¹d, χ² with `dof` degrees when nothing changed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Overall {
+    pub statistic: f64,
+    pub dof: usize,
+    pub threshold: f64,
+    pub p_value: f64,
+}
+
+/// A body mode against the baseline's (modal signature).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ModeChange {
+    pub label: String,
+    pub frequency_hz: f64,
+    pub baseline_frequency_hz: f64,
+    pub damping_ratio: f64,
+    pub baseline_damping_ratio: f64,
+    /// MAC of the identified shape against the baseline's (the reference model's for the
+    /// nominal baseline).
+    pub mac: Option<f64>,
+}
+
+/// A verdict and what it rests on.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Verdict {
+    /// "model" (corner ratios) or "modal" (the paper's modal signature).
+    pub method: &'static str,
+    pub verdict: VerdictKind,
+    pub component: Option<Component>,
+    /// The corner, or a corner and its mirror twin ("RL/RR") where the evidence cannot tell them
+    /// apart.
+    pub corner: Option<String>,
+    pub ratio: Option<f64>,
+    pub ratio_interval: Option<[f64; 2]>,
+    /// The largest single-part statistic, the threshold it is held to (the false-alarm rate
+    /// shared over the parts tried) and its p-value (adjusted for them).
+    pub statistic: Option<f64>,
+    pub threshold: Option<f64>,
+    pub p_value: Option<f64>,
+    pub reason: Option<String>,
+    pub false_alarm_rate: f64,
+    pub departure: Option<Overall>,
+    /// Every hypothesis tested, strongest first.
+    pub candidates: Vec<Candidate>,
+    /// Modal signature: the body modes compared, and those left out (not found by ACS-SSI, or
+    /// not in the baseline).
+    pub modes: Vec<ModeChange>,
+    pub missing_modes: Vec<String>,
+}
+
+impl Verdict {
+    fn unknown(method: &'static str, options: &DiagnosisOptions, reason: String) -> Self {
+        Self {
+            method,
+            verdict: VerdictKind::Unknown,
+            component: None,
+            corner: None,
+            ratio: None,
+            ratio_interval: None,
+            statistic: None,
+            threshold: None,
+            p_value: None,
+            reason: Some(reason),
+            false_alarm_rate: options.false_alarm,
+            departure: None,
+            candidates: Vec::new(),
+            modes: Vec::new(),
+            missing_modes: Vec::new(),
+        }
+    }
+
+    /// One line a person reads.
+    pub fn describe(&self) -> String {
+        let test = match (self.statistic, self.threshold, self.p_value) {
+            (Some(s), Some(t), Some(p)) => {
+                format!(" (statistic {s:.1}, threshold {t:.1}, p = {p:.2e})")
+            }
+            _ => String::new(),
+        };
+        match self.verdict {
+            VerdictKind::Healthy => format!("healthy{test}"),
+            VerdictKind::Fault => format!(
+                "fault: {} {} at {:.0} % of the baseline (95 % interval {:.0}–{:.0} %){test}",
+                self.component.map_or("?", |c| c.name()),
+                self.corner.as_deref().unwrap_or("?"),
+                self.ratio.unwrap_or(f64::NAN) * 100.0,
+                self.ratio_interval.map_or(f64::NAN, |i| i[0]) * 100.0,
+                self.ratio_interval.map_or(f64::NAN, |i| i[1]) * 100.0,
+            ),
+            VerdictKind::Unknown => format!(
+                "unknown: {}{test}",
+                self.reason.as_deref().unwrap_or("no reason given")
+            ),
+        }
+    }
+}
+
+/// The twelve parts in the fit's order: springs, dampers, tires, FL … RR.
+fn part(k: usize) -> (Component, Corner) {
+    let component = [Component::Spring, Component::Damper, Component::Tire][k / 4];
+    (component, Corner::ALL[k % 4])
+}
+
+fn log_ratios(r: &CornerRatios) -> [f64; 12] {
+    std::array::from_fn(|i| match i / 4 {
+        0 => r.spring[i % 4].ln(),
+        1 => r.damper[i % 4].ln(),
+        _ => r.tire[i % 4].ln(),
+    })
+}
+
+/// Checks that a drive can be compared with a baseline at all (an error, not a verdict).
+pub fn check_compatible(drive: &Drive, baseline: &Baseline, preset: &str) -> Result<()> {
+    if baseline.preset != preset {
+        bail!(
+            "the baseline is of preset `{}`, the drive of `{preset}`: a baseline is of one car",
+            baseline.preset
+        );
+    }
+    if let Some(m) = drive.model().or(drive.ssi())
+        && !baseline.channels.is_empty()
+        && m.channels != baseline.channels
+    {
+        bail!(
+            "{}: channels {} differ from the baseline's {} — learn a baseline on the same channel set",
+            drive.input.display(),
+            m.channels.join(","),
+            baseline.channels.join(",")
+        );
+    }
+    Ok(())
+}
+
+/// The tested hypotheses turned into a verdict: the strongest against the shared threshold, what
+/// remains of the departure once it is explained, and the departure as a whole.
+fn decide(
+    method: &'static str,
+    options: &DiagnosisOptions,
+    weighted: &Weighted,
+    candidates: Vec<(Candidate, DVector<f64>)>,
+) -> Verdict {
+    let tried = candidates.len().max(1);
+    let threshold = chi_square_quantile(options.false_alarm / tried as f64, 1);
+    let total = weighted.chi_square();
+    let departure = Overall {
+        statistic: total,
+        dof: weighted.rank,
+        threshold: chi_square_quantile(options.false_alarm, weighted.rank),
+        p_value: chi_square_p(total, weighted.rank),
+    };
+    let mut candidates = candidates;
+    candidates.sort_by(|a, b| b.0.statistic.total_cmp(&a.0.statistic));
+    let mut verdict = Verdict::unknown(method, options, String::new());
+    verdict.reason = None;
+    verdict.departure = Some(departure);
+    let Some((best, column)) = candidates.first().cloned() else {
+        verdict.reason = Some("nothing to test: no parameter of this record is known".into());
+        return verdict;
+    };
+    // A mirror twin: a hypothesis this evidence cannot tell from the best (same response).
+    let twins: Vec<&Candidate> = candidates
+        .iter()
+        .skip(1)
+        .filter(|(c, col)| {
+            c.component == best.component
+                && (c.statistic - best.statistic).abs() <= 1e-6 * best.statistic.max(1.0)
+                && (col - &column).norm() <= 1e-6 * column.norm().max(1e-12)
+        })
+        .map(|(c, _)| c)
+        .collect();
+    let corner = std::iter::once(best.corner.name())
+        .chain(twins.iter().map(|c| c.corner.name()))
+        .collect::<Vec<_>>();
+    let mut corner = corner;
+    corner.sort_unstable();
+    verdict.statistic = Some(best.statistic);
+    verdict.threshold = Some(threshold);
+    verdict.p_value = Some((best.p_value * tried as f64).min(1.0));
+    verdict.candidates = candidates.into_iter().map(|(c, _)| c).collect();
+    if best.statistic > threshold {
+        let rest = (total - best.statistic).max(0.0);
+        let dof = weighted.rank.saturating_sub(1);
+        let rest_threshold = chi_square_quantile(RESIDUAL_P, dof);
+        if dof > 0 && rest > rest_threshold {
+            verdict.verdict = VerdictKind::Unknown;
+            verdict.reason = Some(format!(
+                "no single part explains the departure: {} {} would leave χ² {rest:.1} on {dof} \
+                 degrees of freedom (more than {rest_threshold:.1}, p < {RESIDUAL_P}) — several \
+                 parts changed, a load, or a record the model does not fit",
+                best.component.name(),
+                corner.join("/")
+            ));
+            return verdict;
+        }
+        verdict.verdict = VerdictKind::Fault;
+        verdict.component = Some(best.component);
+        verdict.corner = Some(corner.join("/"));
+        verdict.ratio = Some(best.ratio);
+        verdict.ratio_interval = Some(best.ratio_interval);
+    } else if total > departure.threshold {
+        verdict.verdict = VerdictKind::Unknown;
+        verdict.reason = Some(format!(
+            "the car departs from the baseline (χ² {total:.1} on {} degrees of freedom, more than \
+             {:.1}) but no single part does — several small changes, a load, or a record the \
+             model does not fit",
+            weighted.rank, departure.threshold
+        ));
+    } else {
+        verdict.verdict = VerdictKind::Healthy;
+    }
+    verdict
+}
+
+fn candidate(k: usize, t: hypotheses::Tested) -> Candidate {
+    let (component, corner) = part(k);
+    let h = 1.96 * t.log_degree_std;
+    Candidate {
+        component,
+        corner,
+        ratio: t.log_degree.exp(),
+        ratio_interval: [(t.log_degree - h).exp(), (t.log_degree + h).exp()],
+        statistic: t.statistic,
+        p_value: chi_square_p(t.statistic, 1),
+    }
+}
+
+/// The model-based verdict: the road-model fit's corner ratios against the baseline's.
+pub fn model_verdict(drive: &Drive, baseline: &Baseline, options: &DiagnosisOptions) -> Verdict {
+    const METHOD: &str = "model";
+    let Some(pass) = drive.model() else {
+        let why = drive.model_failure.clone().unwrap_or_else(|| {
+            "the road-model fit did not run: not every channel is of known meaning".into()
+        });
+        return Verdict::unknown(
+            METHOD,
+            options,
+            format!("the road-model fit gave no car: {why}"),
+        );
+    };
+    let Some(ratios) = pass.corner_ratios.as_ref() else {
+        return Verdict::unknown(METHOD, options, "the road-model fit gave no ratios".into());
+    };
+    if !ratios.at_limit.is_empty() {
+        return Verdict::unknown(
+            METHOD,
+            options,
+            format!(
+                "the fit ended on the edge of its range ({}): the model does not explain the record",
+                ratios.at_limit.join(", ")
+            ),
+        );
+    }
+    if pass.converged == Some(false) {
+        return Verdict::unknown(
+            METHOD,
+            options,
+            "the fit stopped at its iteration limit before converging".into(),
+        );
+    }
+    if let Some(d) = pass.residual_dispersion
+        && (d.is_nan() || d > options.max_dispersion)
+    {
+        return Verdict::unknown(
+            METHOD,
+            options,
+            format!(
+                "residual dispersion {d:.2} is above {:.2}: the model does not explain the record \
+                 (a speed given wrong, another car, or measurement errors that are not noise)",
+                options.max_dispersion
+            ),
+        );
+    }
+    let x = log_ratios(ratios);
+    let departure = Departure {
+        d: DVector::from_fn(12, |i, _| x[i] - baseline.log_ratios[i]),
+        covariance: DMatrix::from_fn(12, 12, |i, j| {
+            ratios.log_covariance[i][j] + baseline.log_covariance[i][j]
+        }),
+    };
+    let weighted = Weighted::new(&departure);
+    let candidates = (0..12)
+        .filter_map(|k| {
+            let column = DVector::from_fn(12, |i, _| f64::from(u8::from(i == k)));
+            let response = |delta: f64| Some(&column * delta);
+            let t = weighted.test(&response)?;
+            Some((candidate(k, t), column.clone()))
+        })
+        .collect();
+    decide(METHOD, options, &weighted, candidates)
+}
+
+/// Frequencies then damping ratios of the body modes (NaN where a mode is missing).
+fn modal_features(modes: &[bumpstop_models::Mode]) -> Option<DVector<f64>> {
+    let found: Vec<&bumpstop_models::Mode> = BODY_MODES
+        .iter()
+        .map(|l| modes.iter().find(|m| m.label == *l))
+        .collect::<Option<_>>()?;
+    Some(DVector::from_fn(6, |i, _| {
+        let m = found[i % 3];
+        if i < 3 {
+            m.frequency_hz
+        } else {
+            m.damping_ratio
+        }
+    }))
+}
+
+/// The modal-signature verdict (the paper's): ACS-SSI's body modes against the baseline's,
+/// mapped to a part through the reference model.
+pub fn modal_verdict(
+    drive: &Drive,
+    baseline: &Baseline,
+    options: &DiagnosisOptions,
+) -> Result<Verdict> {
+    const METHOD: &str = "modal";
+    let Some(pass) = drive.ssi() else {
+        return Ok(Verdict::unknown(
+            METHOD,
+            options,
+            "no ACS-SSI pass ran".into(),
+        ));
+    };
+    let mut changes = Vec::new();
+    let mut y = DVector::zeros(6);
+    let mut var = DVector::from_element(6, f64::INFINITY);
+    let mut missing = Vec::new();
+    for (i, label) in BODY_MODES.iter().enumerate() {
+        // A mode ACS-SSI did not find, or the baseline lacks, says nothing: its features are
+        // left out (pitch and roll 0.03 Hz apart at ζ 0.2 are often one cluster on the road).
+        let found = pass.modes.iter().find(|m| m.label == Some(*label));
+        let (Some(m), Some(b)) = (found, baseline.mode(*label)) else {
+            missing.push(label.name());
+            continue;
+        };
+        y[i] = m.frequency_hz - b.frequency_hz;
+        y[3 + i] = m.damping_ratio - b.damping_ratio;
+        var[i] = m.frequency_std_hz.powi(2) + b.frequency_std_hz.powi(2);
+        var[3 + i] = m.damping_std.powi(2) + b.damping_std.powi(2);
+        changes.push(ModeChange {
+            label: label.name(),
+            frequency_hz: m.frequency_hz,
+            baseline_frequency_hz: b.frequency_hz,
+            damping_ratio: m.damping_ratio,
+            baseline_damping_ratio: b.damping_ratio,
+            mac: if b.shape.is_empty() {
+                m.mac_to_reference
+            } else {
+                shape_mac(&m.shape, &b.shape)
+            },
+        });
+    }
+    if changes.is_empty() {
+        return Ok(Verdict::unknown(
+            METHOD,
+            options,
+            format!(
+                "ACS-SSI found none of the body modes the baseline has ({})",
+                missing.join(", ")
+            ),
+        ));
+    }
+    // An uncertainty the identification could not give says nothing about that feature.
+    for v in var.iter_mut() {
+        if !v.is_finite() || *v <= 0.0 {
+            *v = f64::INFINITY;
+        }
+    }
+    let weighted = Weighted::new(&Departure {
+        d: y,
+        covariance: DMatrix::from_diagonal(&var),
+    });
+    let healthy: FullCar = baseline.car()?;
+    let Some(base) = healthy.try_modes().as_deref().and_then(modal_features) else {
+        bail!("the baseline's car has an over-damped body mode");
+    };
+    let candidates = (0..12)
+        .filter_map(|k| {
+            let response = |delta: f64| {
+                let mut p = [0.0; 12];
+                p[k] = delta;
+                let car = scaled_car(&healthy, &p);
+                Some(modal_features(&car.try_modes()?)? - &base)
+            };
+            let t = weighted.test(&response)?;
+            let h = 1e-4;
+            let column = (response(h)? - response(0.0)?) / h;
+            Some((candidate(k, t), column))
+        })
+        .collect();
+    let mut verdict = decide(METHOD, options, &weighted, candidates);
+    verdict.modes = changes;
+    verdict.missing_modes = missing;
+    Ok(verdict)
+}
+
+/// MAC of two shapes given on the same channels (matched by name).
+fn shape_mac(
+    a: &[crate::modal::identify::ShapeComponent],
+    b: &[crate::modal::identify::ShapeComponent],
+) -> Option<f64> {
+    use nalgebra::Complex;
+    let pairs: Vec<(Complex<f64>, Complex<f64>)> = a
+        .iter()
+        .filter_map(|x| {
+            let y = b.iter().find(|y| y.channel == x.channel)?;
+            Some((Complex::new(x.re, x.im), Complex::new(y.re, y.im)))
+        })
+        .collect();
+    if pairs.is_empty() {
+        return None;
+    }
+    let cross: Complex<f64> = pairs.iter().map(|(x, y)| x.conj() * y).sum();
+    let aa: f64 = pairs.iter().map(|(x, _)| x.norm_sqr()).sum();
+    let bb: f64 = pairs.iter().map(|(_, y)| y.norm_sqr()).sum();
+    Some(cross.norm_sqr() / (aa * bb))
+}
+
+/// Both verdicts on one drive.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Diagnosis {
+    pub input: String,
+    pub baseline: String,
+    pub model: Verdict,
+    pub modal: Verdict,
+}
+
+/// Diagnoses a drive against a baseline: both verdicts.
+pub fn diagnose(
+    drive: &Drive,
+    baseline: &Baseline,
+    preset: &str,
+    options: &DiagnosisOptions,
+) -> Result<Diagnosis> {
+    check_compatible(drive, baseline, preset)?;
+    Ok(Diagnosis {
+        input: drive.input.display().to_string(),
+        baseline: baseline.source.clone(),
+        model: model_verdict(drive, baseline, options),
+        modal: modal_verdict(drive, baseline, options)?,
+    })
+}

@@ -1,0 +1,83 @@
+//! A drive: one channel record identified for a diagnosis — the SSI passes (the paper's modal
+//! signature reads them) and the road-model fit (the corner ratios).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Result, bail};
+use bumpstop_models::{FullCar, VehicleParams};
+
+use crate::modal::identify::{Identification, IdentifyConfig, Method, Passes, identify_passes};
+use crate::modal::labels::Projection;
+use crate::modal::road::RoadKinematics;
+use crate::records::RecordRead;
+
+/// What a drive was: the car's preset, its speed, and how its record is read.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DriveSetup {
+    pub preset: String,
+    pub speed_kmh: f64,
+    pub read: RecordRead,
+}
+
+/// A record identified.
+#[derive(Debug, Clone)]
+pub struct Drive {
+    pub input: PathBuf,
+    pub speed_kmh: f64,
+    pub passes: Vec<Identification>,
+    /// Why the road-model fit gave no car, where it gave none.
+    pub model_failure: Option<String>,
+}
+
+impl Drive {
+    /// The road-model fit's pass, where it ran.
+    pub fn model(&self) -> Option<&Identification> {
+        self.passes.iter().find(|p| p.method == Method::RoadModel)
+    }
+
+    /// The paper's pass: ACS-SSI with the road correction (plain where that did not run).
+    pub fn ssi(&self) -> Option<&Identification> {
+        self.passes
+            .iter()
+            .find(|p| p.method == Method::RoadCorrected)
+            .or_else(|| self.passes.iter().find(|p| p.method == Method::Plain))
+    }
+}
+
+/// The nominal car of a preset and the camera's position on it, as the identification labels
+/// modes with.
+pub fn projection(vehicle: &VehicleParams) -> Projection {
+    Projection {
+        car: FullCar::new(vehicle, &[]),
+        camera_x_m: bumpstop_models::CameraRig::default().mount(vehicle).x_m,
+    }
+}
+
+/// Identifies the record at `path` with every pass a diagnosis reads.
+pub fn identify(path: &Path, setup: &DriveSetup) -> Result<Drive> {
+    let vehicle = VehicleParams::preset(&setup.preset)?;
+    let v = setup.speed_kmh;
+    if !(v.is_finite() && v > 0.0) {
+        bail!("--speed-kmh: expected a speed > 0, got {v}");
+    }
+    let cfg = IdentifyConfig {
+        road: Some(RoadKinematics {
+            speed_mps: v / 3.6,
+            wheelbase_m: vehicle.wheelbase_m,
+        }),
+        ..IdentifyConfig::default()
+    };
+    let projection = projection(&vehicle);
+    let input = crate::records::correlations(path, &setup.read, &cfg)?;
+    let Passes {
+        passes,
+        model_failure,
+    } = identify_passes(&input, &projection, &projection.car.modes(), &cfg)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    Ok(Drive {
+        input: path.to_path_buf(),
+        speed_kmh: v,
+        passes,
+        model_failure: model_failure.map(|e| e.to_string()),
+    })
+}
