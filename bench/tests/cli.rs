@@ -1761,3 +1761,34 @@ fn diagnose_names_the_weak_part_and_its_degree_and_passes_the_healthy_car() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("none.csv"));
     assert!(!out.exists(), "nothing written");
 }
+
+#[test]
+fn diagnose_finds_a_weak_spring_through_the_monitor_on_a_random_road() {
+    // The whole chain: MuJoCo on a class-B road, projected camera, consumer IMU, the monitor's
+    // `exact` z and the gyro rates, the road-model fit, the verdict against the nominal car.
+    let dir = scratch("diagnose-chain");
+    let scenario = scenario_file(
+        &dir,
+        "weak.toml",
+        "speed_kmh = 20.0\nduration_s = 120.0\n[[faults]]\ncomponent = \"spring\"\n\
+         corner = \"RR\"\nratio = 0.7\n[road]\nclass = \"B\"\nseed = 5\n\
+         [camera]\nmode = \"projected\"\n[imu]\nprofile = \"consumer\"\nseed = 10005\n",
+    );
+    let run = dir.join("weak.mcap");
+    stdout(&sim_to_mcap(scenario.to_str().unwrap(), &run, &[]));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
+        "diagnose",
+        "--input",
+        run.to_str().unwrap(),
+        "--speed-kmh",
+        "20",
+        "--json",
+    ])))
+    .unwrap();
+    assert_eq!(v["verdict"], "fault", "{v}");
+    assert_eq!(v["component"], "spring", "{v}");
+    assert_eq!(v["corner"], "RR", "{v}");
+    let [lo, hi] = [0, 1].map(|i| v["ratio_interval"][i].as_f64().unwrap());
+    assert!(lo < 0.7 && 0.7 < hi, "interval {lo}–{hi}");
+    assert!((v["ratio"].as_f64().unwrap() - 0.7).abs() < 0.05, "{v}");
+}
