@@ -3,7 +3,7 @@
 //!
 //! * [`VehicleParams`] (paper Table 1 + DESIGN.md's assumptions, presets `default` and
 //!   `paper-verbatim`) and [`Fault`]s (component × corner × ratio) give the per-corner
-//!   [`CornerParams`] of a car.
+//!   [`CornerParams`] of a car; [`Load`]s (a passenger, luggage) add mass to its body.
 //! * [`road`] holds ISO 8608 profiles and the rectangular bump, and the rigid-wheel envelope
 //!   through which the tires see them.
 //! * [`FullCar`] is the linear 7-DOF reference: M, C, K, state space, exact [`Mode`]s and the
@@ -21,6 +21,7 @@ mod error;
 pub mod fault;
 pub mod imu;
 pub mod linear_run;
+pub mod load;
 pub mod mjcf;
 pub mod modes;
 pub mod reference;
@@ -31,6 +32,7 @@ pub mod vehicle;
 
 pub use error::ModelError;
 pub use fault::{Component, Fault, FaultSpec, faulted_corners};
+pub use load::Load;
 pub use modes::{Mode, ModeLabel};
 pub use reference::FullCar;
 pub use rig::{CameraInfo, CameraMode, CameraRig, Eye};

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use crate::imu::{ImuFile, ImuNoiseSpec};
 use crate::rig::CameraRig;
 use crate::road::{Bump, RandomProfile, Road, RoadClass, RoadSpectrum, Track};
-use crate::{Fault, FaultSpec, FullCar, ModelError, VehicleOverrides, VehicleParams, config};
+use crate::{Fault, FaultSpec, FullCar, Load, ModelError, VehicleOverrides, VehicleParams, config};
 
 /// The paper's scenarios, shipped in the binary (also in `models/scenarios/`).
 const BUILTIN: [(&str, &str); 4] = [
@@ -168,6 +168,8 @@ struct ScenarioFile {
     vehicle: VehicleOverrides,
     #[serde(default)]
     faults: Vec<FaultSpec>,
+    #[serde(default)]
+    loads: Vec<Load>,
     bump: Option<Bump>,
     road: Option<RoadSpec>,
     #[serde(default)]
@@ -191,8 +193,11 @@ fn default_preset() -> String {
 pub struct Scenario {
     pub name: String,
     pub preset: String,
+    /// The car as it drives: the preset, its overrides and the loads on board.
     pub vehicle: VehicleParams,
     pub faults: Vec<Fault>,
+    /// The loads on board (already in `vehicle`).
+    pub loads: Vec<Load>,
     pub speed_mps: f64,
     pub duration_s: f64,
     pub road: Road,
@@ -239,8 +244,12 @@ impl Scenario {
 
     pub fn from_toml(text: &str, origin: &str) -> Result<Self, ModelError> {
         let file: ScenarioFile = config::from_toml(text, origin)?;
-        let vehicle = VehicleParams::preset_in(&file.preset, origin)?
+        let unloaded = VehicleParams::preset_in(&file.preset, origin)?
             .with_overrides(&file.vehicle, origin)?;
+        for (i, load) in file.loads.iter().enumerate() {
+            load.validate(&unloaded, origin, &format!("loads[{i}]"))?;
+        }
+        let vehicle = crate::load::loaded(&unloaded, &file.loads);
         let faults = file
             .faults
             .iter()
@@ -385,6 +394,7 @@ impl Scenario {
             },
             vehicle,
             faults,
+            loads: file.loads,
             speed_mps,
             duration_s,
             camera: file.camera,
@@ -456,6 +466,14 @@ mod tests {
                     "{MINIMAL}[[faults]]\ncomponent = \"spring\"\ncorner = \"RR\"\nratio = 2.0\n"
                 ),
                 "s.toml: faults[0].ratio: expected a ratio in (0, 1.5], got 2",
+            ),
+            (
+                format!("{MINIMAL}[[loads]]\nmass_kg = 80.0\nx_m = 12.0\n"),
+                "s.toml: loads[0].x_m: expected a position on the body",
+            ),
+            (
+                format!("{MINIMAL}[[loads]]\nmass_kg = 80.0\nseat = 1\n"),
+                "s.toml:5: loads[0].seat: unknown field `seat`",
             ),
             (
                 format!("{MINIMAL}preset = \"racing\"\n"),

@@ -13,7 +13,12 @@ pub fn run(args: &ModesArgs, out: &mut dyn Write) -> Result<()> {
     let (vehicle, mut faults, source) = match &args.scenario {
         Some(path) => {
             let s = Scenario::load(path)?;
-            (s.vehicle, s.faults, format!("scenario {}", s.name))
+            let loads: Vec<String> = s
+                .loads
+                .iter()
+                .map(|l| format!(" + {:.0} kg at {:.2} m behind the front axle", l.mass_kg, l.x_m))
+                .collect();
+            (s.vehicle, s.faults, format!("scenario {}{}", s.name, loads.concat()))
         }
         None => (
             VehicleParams::preset(&args.preset)?,
