@@ -49,6 +49,10 @@ pub enum Command {
     Diagnose(DiagnoseArgs),
     /// Learn the healthy car from one or more healthy drives, as a baseline for `diagnose`
     Baseline(BaselineArgs),
+    /// Run a validation suite closed-loop (sim -> monitor -> identification -> verdict) against truth
+    Validate(ValidateArgs),
+    /// Join the JSON reports of a suite's shards into one report (JSON, JUnit XML, Markdown)
+    Merge(MergeArgs),
     /// Write a scenario in another format
     #[command(subcommand)]
     Export(ExportCommand),
@@ -434,6 +438,39 @@ pub struct BaselineArgs {
     #[arg(long)]
     pub speed_kmh: f64,
     /// Where to write the baseline (JSON)
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct ValidateArgs {
+    /// Suite: a TOML file, or a built-in suite's name (paper)
+    #[arg(default_value = "paper")]
+    pub suite: String,
+    /// Folder for report.json, junit.xml, report.md and degree.png [default: validate-SUITE]
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Run shard I of N (case k runs on shard k mod N); default: SLURM_ARRAY_TASK_ID and
+    /// SLURM_ARRAY_TASK_COUNT, or JOB_COMPLETION_INDEX with --shard-count, where set
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// Number of shards where the index comes from JOB_COMPLETION_INDEX (Kubernetes)
+    #[arg(long)]
+    pub shard_count: Option<usize>,
+    /// Chance that a healthy car is called faulted (the verdict's threshold)
+    #[arg(long, default_value_t = crate::diagnosis::DEFAULT_FALSE_ALARM)]
+    pub false_alarm: f64,
+    /// Print the report as JSON
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// The shards' report.json files
+    #[arg(required = true)]
+    pub reports: Vec<PathBuf>,
+    /// Folder for the merged report.json, junit.xml and report.md
     #[arg(short, long)]
     pub output: PathBuf,
 }

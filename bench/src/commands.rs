@@ -6,12 +6,14 @@ pub mod demo;
 pub mod diagnose;
 pub mod export;
 pub mod identify;
+pub mod merge;
 pub mod modes;
 pub mod monitor;
 pub mod record;
 pub mod replay;
 pub mod sim;
 pub mod simulate_linear;
+pub mod validate;
 
 use std::io::Write;
 
@@ -30,6 +32,8 @@ pub fn run(command: &Command, out: &mut dyn Write) -> anyhow::Result<()> {
         Command::Identify(a) => identify::run(a, out),
         Command::Diagnose(a) => diagnose::run(a, out),
         Command::Baseline(a) => baseline::run(a, out),
+        Command::Validate(a) => validate::run(a, out),
+        Command::Merge(a) => merge::run(a, out),
         Command::Export(e) => export::run(e, out),
         Command::Bench(b) => bench::run(b, out),
     }

@@ -9,3 +9,7 @@ pub mod demo;
 pub mod modal_validation;
 #[cfg(feature = "sim")]
 pub mod physics;
+pub mod report;
+pub mod suite;
+#[cfg(feature = "render")]
+pub mod validation;

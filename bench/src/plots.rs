@@ -306,3 +306,71 @@ pub fn displacement(path: &Path, run: &crate::harness::demo::DemoRun) -> Result<
         .map_err(&err)?;
     root.present().map_err(&err)
 }
+
+/// A validation's fault degrees: the model-based verdict's ratio (with its 95 % interval)
+/// against the true one, and the diagonal they should lie on.
+pub fn degree_plot(path: &Path, points: &[(f64, f64, [f64; 2])]) -> Result<(), PlotError> {
+    font()?;
+    let err = draw_err(path);
+    let root = BitMapBackend::new(path, (640, 560)).into_drawing_area();
+    root.fill(&WHITE).map_err(&err)?;
+    let hi = points
+        .iter()
+        .map(|p| p.0.max(p.2[1]))
+        .fold(1.05f64, f64::max)
+        .min(1.6);
+    let lo = points
+        .iter()
+        .map(|p| p.0.min(p.2[0]))
+        .fold(0.5f64, f64::min)
+        .max(0.0);
+    let mut chart = ChartBuilder::on(&root)
+        .caption("fault degree: fitted against true", ("sans-serif", 20))
+        .margin(14)
+        .x_label_area_size(40)
+        .y_label_area_size(52)
+        .build_cartesian_2d(lo..hi, lo..hi)
+        .map_err(&err)?;
+    chart
+        .configure_mesh()
+        .x_desc("true ratio of the faulted part")
+        .y_desc("fitted ratio (95 % interval)")
+        .draw()
+        .map_err(&err)?;
+    chart
+        .draw_series(LineSeries::new([(lo, lo), (hi, hi)], BLACK.mix(0.4)))
+        .map_err(&err)?;
+    // Runs of one truth are spread sideways a little so their intervals stay apart.
+    let spread = 0.004;
+    let mut seen: Vec<(f64, usize)> = Vec::new();
+    let placed: Vec<(f64, f64, [f64; 2])> = points
+        .iter()
+        .map(|&(t, r, i)| {
+            let k = match seen.iter_mut().find(|(v, _)| (*v - t).abs() < 1e-9) {
+                Some((_, n)) => {
+                    *n += 1;
+                    *n
+                }
+                None => {
+                    seen.push((t, 0));
+                    0
+                }
+            };
+            (t + spread * (k as f64 - 2.0), r, i)
+        })
+        .collect();
+    chart
+        .draw_series(placed.iter().map(|&(x, _, [a, b])| {
+            PathElement::new([(x, a), (x, b)], BLUE.mix(0.6).stroke_width(1))
+        }))
+        .map_err(&err)?;
+    chart
+        .draw_series(
+            placed
+                .iter()
+                .map(|&(x, r, _)| Circle::new((x, r), 3, BLUE.filled())),
+        )
+        .map_err(&err)?;
+    root.present().map_err(&err)?;
+    Ok(())
+}

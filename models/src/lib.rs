@@ -16,7 +16,7 @@
 
 pub mod channels;
 pub mod cone;
-mod config;
+pub mod config;
 mod error;
 pub mod fault;
 pub mod imu;

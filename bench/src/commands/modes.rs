@@ -16,9 +16,18 @@ pub fn run(args: &ModesArgs, out: &mut dyn Write) -> Result<()> {
             let loads: Vec<String> = s
                 .loads
                 .iter()
-                .map(|l| format!(" + {:.0} kg at {:.2} m behind the front axle", l.mass_kg, l.x_m))
+                .map(|l| {
+                    format!(
+                        " + {:.0} kg at {:.2} m behind the front axle",
+                        l.mass_kg, l.x_m
+                    )
+                })
                 .collect();
-            (s.vehicle, s.faults, format!("scenario {}{}", s.name, loads.concat()))
+            (
+                s.vehicle,
+                s.faults,
+                format!("scenario {}{}", s.name, loads.concat()),
+            )
         }
         None => (
             VehicleParams::preset(&args.preset)?,

@@ -1,0 +1,34 @@
+//! `bumpstop merge`: a suite's shard reports joined into one.
+
+use std::io::Write;
+
+use anyhow::{Context, Result, bail};
+
+use crate::cli::MergeArgs;
+use crate::harness::report;
+
+pub fn run(args: &MergeArgs, out: &mut dyn Write) -> Result<()> {
+    let mut reports = Vec::new();
+    for p in &args.reports {
+        let file = p.display().to_string();
+        let text = std::fs::read_to_string(p).with_context(|| format!("{file}: cannot read"))?;
+        let value: serde_json::Value = serde_json::from_str(&text)
+            .map_err(|e| anyhow::anyhow!("{file}: not a validation report ({e})"))?;
+        reports.push((file, value));
+    }
+    let merged = report::merge(&reports)?;
+    for p in report::write_all(&args.output, &merged)? {
+        writeln!(out, "wrote {}", p.display())?;
+    }
+    let failed = merged["failed"].as_u64().unwrap_or(0);
+    writeln!(
+        out,
+        "{} of {} cases passed",
+        merged["passed"],
+        merged["cases"].as_array().map_or(0, Vec::len)
+    )?;
+    if failed > 0 {
+        bail!("{failed} case(s) failed");
+    }
+    Ok(())
+}

@@ -1,0 +1,165 @@
+//! `bumpstop validate`: a suite's cases run closed-loop and judged against their truth.
+
+use std::io::Write;
+
+use anyhow::{Result, bail};
+
+use crate::cli::ValidateArgs;
+
+/// The shard asked for: `--shard I/N`, else the scheduler's environment (Slurm array, or a
+/// Kubernetes Indexed Job's index with `--shard-count`).
+pub fn shard(args: &ValidateArgs) -> Result<Option<(usize, usize)>> {
+    let parse = |what: &str, i: &str, n: &str| -> Result<(usize, usize)> {
+        let (Ok(i), Ok(n)) = (i.trim().parse::<usize>(), n.trim().parse::<usize>()) else {
+            bail!("{what}: expected I/N with whole numbers, got {i}/{n}");
+        };
+        if n == 0 || i >= n {
+            bail!("{what}: expected 0 ≤ I < N, got {i}/{n}");
+        }
+        Ok((i, n))
+    };
+    if let Some(text) = &args.shard {
+        let Some((i, n)) = text.split_once('/') else {
+            bail!("--shard: expected I/N, e.g. 0/4, got {text}");
+        };
+        return parse("--shard", i, n).map(Some);
+    }
+    let env = |k: &str| std::env::var(k).ok();
+    if let (Some(i), Some(n)) = (env("SLURM_ARRAY_TASK_ID"), env("SLURM_ARRAY_TASK_COUNT")) {
+        return parse("SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT", &i, &n).map(Some);
+    }
+    if let Some(i) = env("JOB_COMPLETION_INDEX") {
+        let Some(n) = args.shard_count else {
+            bail!("JOB_COMPLETION_INDEX is set: give the number of shards with --shard-count");
+        };
+        return parse("JOB_COMPLETION_INDEX/--shard-count", &i, &n.to_string()).map(Some);
+    }
+    Ok(None)
+}
+
+#[cfg(not(feature = "render"))]
+pub fn run(_: &ValidateArgs, _: &mut dyn Write) -> Result<()> {
+    bail!("validate: this bumpstop was built without the `render` feature (MuJoCo)")
+}
+
+#[cfg(feature = "render")]
+pub fn run(args: &ValidateArgs, out: &mut dyn Write) -> Result<()> {
+    use crate::harness::suite::Suite;
+    use crate::harness::{report, validation};
+
+    let options =
+        super::diagnose::options(args.false_alarm, crate::diagnosis::DEFAULT_MAX_DISPERSION)?;
+    let shard = shard(args)?;
+    let suite = Suite::load(&args.suite)?;
+    let dir = args
+        .output
+        .clone()
+        .unwrap_or_else(|| std::path::PathBuf::from(format!("validate-{}", suite.name)));
+    let mine: Vec<usize> = (0..suite.cases.len())
+        .filter(|k| shard.is_none_or(|(i, n)| k % n == i))
+        .collect();
+    let runs: u64 = mine
+        .iter()
+        .map(|&k| suite.cases[k].seeds.len() as u64)
+        .sum();
+    let scratch = validation::scratch_dir()?;
+    let bar = indicatif::ProgressBar::with_draw_target(
+        Some(runs),
+        indicatif::ProgressDrawTarget::stderr(),
+    );
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} runs, {elapsed} {msg}")
+            .expect("a valid template")
+            .progress_chars("=> "),
+    );
+    let start = std::time::Instant::now();
+    let mut results = Vec::new();
+    for &k in &mine {
+        let case = &suite.cases[k];
+        let mut case_runs = Vec::new();
+        for &seed in &case.seeds {
+            bar.set_message(format!("{} seed {seed}", case.name));
+            case_runs.push(validation::run_seed(case, seed, &scratch, &options));
+            bar.inc(1);
+        }
+        results.push(validation::case_result(k, case, case_runs));
+    }
+    bar.finish_and_clear();
+    let _ = std::fs::remove_dir_all(&scratch);
+    let cases: Vec<serde_json::Value> = results
+        .iter()
+        .map(serde_json::to_value)
+        .collect::<Result<_, _>>()?;
+    let r = report::report(&suite.name, shard, &cases, start.elapsed().as_secs_f64());
+    let written = report::write_all(&dir, &r)?;
+    if args.json {
+        writeln!(out, "{}", serde_json::to_string_pretty(&r)?)?;
+    } else {
+        writeln!(
+            out,
+            "bumpstop validate {}{}: {} cases, {runs} runs, {:.0} s",
+            suite.name,
+            shard.map_or(String::new(), |(i, n)| format!(" (shard {i}/{n})")),
+            results.len(),
+            start.elapsed().as_secs_f64()
+        )?;
+        writeln!(
+            out,
+            "{:<48} {:<8} {:<10} {:>6}  model-based verdicts | modal signature",
+            "case", "channels", "expected", "passed"
+        )?;
+        for c in &results {
+            let passed = c.runs.iter().filter(|r| r.passed).count();
+            let says = |pick: &dyn Fn(&validation::Run) -> Option<&crate::diagnosis::Verdict>| {
+                c.runs
+                    .iter()
+                    .map(|r| pick(r).map_or("error".to_string(), short))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
+            writeln!(
+                out,
+                "{:<48} {:<8} {:<10} {:>3}/{:<2}  {} | {}{}",
+                c.name,
+                c.channels,
+                c.expect.name(),
+                passed,
+                c.runs.len(),
+                says(&|r| r.verdict.as_ref()),
+                says(&|r| r.modal_signature.as_ref()),
+                if c.passed { "" } else { "  FAILED" }
+            )?;
+        }
+        for p in &written {
+            writeln!(out, "wrote {}", p.display())?;
+        }
+    }
+    let failed = results.iter().filter(|c| !c.passed).count();
+    if failed > 0 {
+        let first = results
+            .iter()
+            .find(|c| !c.passed)
+            .and_then(|c| c.runs.iter().find(|r| !r.passed).map(|r| (c, r)));
+        let why = first.map_or(String::new(), |(c, r)| {
+            format!(" (first: {}, seed {}: {})", c.name, r.seed, r.judgement)
+        });
+        bail!("{failed} of {} case(s) failed{why}", results.len());
+    }
+    Ok(())
+}
+
+/// A verdict in a few words.
+#[cfg(feature = "render")]
+fn short(v: &crate::diagnosis::Verdict) -> String {
+    use crate::diagnosis::VerdictKind;
+    match v.verdict {
+        VerdictKind::Fault => format!(
+            "{} {} {:.2}",
+            v.component.map_or("?", |c| c.name()),
+            v.corner.as_deref().unwrap_or("?"),
+            v.ratio.unwrap_or(f64::NAN)
+        ),
+        VerdictKind::Healthy => "healthy".into(),
+        VerdictKind::Unknown => "unknown".into(),
+    }
+}

@@ -1,0 +1,277 @@
+//! A validation's reports: JSON (the record every other form is made from, so that `merge` can
+//! join shards), JUnit XML (one testcase per case, its figures in system-out) and Markdown.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use serde_json::{Value, json};
+
+/// The format tag of a validation's JSON report.
+pub const FORMAT: &str = "bumpstop-validation/1";
+
+/// The JSON report of a suite's cases (all, or one shard's).
+pub fn report(suite: &str, shard: Option<(usize, usize)>, cases: &[Value], wall_s: f64) -> Value {
+    let failed = cases.iter().filter(|c| c["passed"] != true).count();
+    json!({
+        "format": FORMAT,
+        "suite": suite,
+        "shard": shard.map(|(i, n)| format!("{i}/{n}")),
+        "cases": cases,
+        "passed": cases.len() - failed,
+        "failed": failed,
+        "wall_s": wall_s,
+    })
+}
+
+/// Joins shard reports of one suite into one, cases in suite order.
+pub fn merge(reports: &[(String, Value)]) -> Result<Value> {
+    let Some((_, first)) = reports.first() else {
+        bail!("merge: expected at least one report");
+    };
+    let suite = first["suite"].as_str().unwrap_or_default().to_string();
+    let mut cases: Vec<Value> = Vec::new();
+    let mut wall_s = 0.0;
+    for (file, r) in reports {
+        if r["format"] != FORMAT {
+            bail!("{file}: format {}, expected \"{FORMAT}\"", r["format"]);
+        }
+        if r["suite"] != suite.as_str() {
+            bail!(
+                "{file}: suite {} differs from the first report's \"{suite}\"",
+                r["suite"]
+            );
+        }
+        for c in r["cases"]
+            .as_array()
+            .with_context(|| format!("{file}: cases: expected a list"))?
+        {
+            if cases.iter().any(|k| k["index"] == c["index"]) {
+                bail!("{file}: case {} is in two reports", c["name"]);
+            }
+            cases.push(c.clone());
+        }
+        wall_s += r["wall_s"].as_f64().unwrap_or(0.0);
+    }
+    cases.sort_by_key(|c| c["index"].as_u64().unwrap_or(u64::MAX));
+    Ok(report(&suite, None, &cases, wall_s))
+}
+
+fn xml_escape(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            c if (c as u32) < 0x20 && !matches!(c, '\n' | '\t' | '\r') => {}
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// One line per run: seed, pass, what the model-based verdict and the modal signature said.
+fn run_lines(case: &Value) -> Vec<String> {
+    case["runs"]
+        .as_array()
+        .map(|runs| {
+            runs.iter()
+                .map(|r| {
+                    let modal = r["modal_signature"]["verdict"].as_str().unwrap_or("-");
+                    format!(
+                        "seed {}: {} — {} (modal signature: {modal}; {:.1} s)",
+                        r["seed"],
+                        if r["passed"] == true { "pass" } else { "FAIL" },
+                        r["judgement"].as_str().unwrap_or(""),
+                        r["wall_s"].as_f64().unwrap_or(0.0)
+                    )
+                })
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// JUnit XML: one testsuite, one testcase per case.
+pub fn junit(r: &Value) -> String {
+    let cases = r["cases"].as_array().cloned().unwrap_or_default();
+    let suite = r["suite"].as_str().unwrap_or("suite");
+    let mut x = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
+    let _ = writeln!(
+        x,
+        "<testsuites name=\"bumpstop validate\" tests=\"{}\" failures=\"{}\" time=\"{:.1}\">",
+        cases.len(),
+        r["failed"],
+        r["wall_s"].as_f64().unwrap_or(0.0)
+    );
+    let _ = writeln!(
+        x,
+        "  <testsuite name=\"{}\" tests=\"{}\" failures=\"{}\">",
+        xml_escape(suite),
+        cases.len(),
+        r["failed"]
+    );
+    for c in &cases {
+        let time: f64 = c["runs"].as_array().map_or(0.0, |rs| {
+            rs.iter().map(|r| r["wall_s"].as_f64().unwrap_or(0.0)).sum()
+        });
+        let _ = writeln!(
+            x,
+            "    <testcase classname=\"{}.{}\" name=\"{}\" time=\"{time:.1}\">",
+            xml_escape(suite),
+            c["channels"].as_str().unwrap_or(""),
+            xml_escape(c["name"].as_str().unwrap_or(""))
+        );
+        let lines = run_lines(c);
+        if c["passed"] != true {
+            let failed: Vec<&String> = lines.iter().filter(|l| l.contains(": FAIL")).collect();
+            let _ = writeln!(
+                x,
+                "      <failure message=\"{}\">{}</failure>",
+                xml_escape(failed.first().map_or("no runs", |l| l.as_str())),
+                xml_escape(
+                    &failed
+                        .iter()
+                        .map(|l| l.as_str())
+                        .collect::<Vec<_>>()
+                        .join("\n")
+                )
+            );
+        }
+        let _ = writeln!(
+            x,
+            "      <system-out>{}</system-out>",
+            xml_escape(&lines.join("\n"))
+        );
+        let _ = writeln!(x, "    </testcase>");
+    }
+    x.push_str("  </testsuite>\n</testsuites>\n");
+    x
+}
+
+/// A verdict in a few words for the tables.
+fn short(v: &Value) -> String {
+    match v["verdict"].as_str() {
+        Some("fault") => format!(
+            "{} {} {:.2}",
+            v["component"].as_str().unwrap_or("?"),
+            v["corner"].as_str().unwrap_or("?"),
+            v["ratio"].as_f64().unwrap_or(f64::NAN)
+        ),
+        Some(k) => k.to_string(),
+        None => "—".into(),
+    }
+}
+
+/// The Markdown report: a table of cases, then every run.
+pub fn markdown(r: &Value, plot: Option<&str>) -> String {
+    let cases = r["cases"].as_array().cloned().unwrap_or_default();
+    let mut m = String::new();
+    let _ = writeln!(
+        m,
+        "# bumpstop validate: {}\n",
+        r["suite"].as_str().unwrap_or("")
+    );
+    let _ = writeln!(
+        m,
+        "{} of {} cases passed ({:.0} s of runs).\n",
+        r["passed"],
+        cases.len(),
+        r["wall_s"].as_f64().unwrap_or(0.0)
+    );
+    m.push_str("| case | channels | expected | truth | seeds passed | model-based verdicts | modal-signature verdicts |\n");
+    m.push_str("| --- | --- | --- | --- | --- | --- | --- |\n");
+    for c in &cases {
+        let runs = c["runs"].as_array().cloned().unwrap_or_default();
+        let passed = runs.iter().filter(|r| r["passed"] == true).count();
+        let truth = if c["truth"].is_null() {
+            "—".to_string()
+        } else {
+            format!(
+                "{} {} {:.2}",
+                c["truth"]["component"].as_str().unwrap_or(""),
+                c["truth"]["corner"].as_str().unwrap_or(""),
+                c["truth"]["ratio"].as_f64().unwrap_or(f64::NAN)
+            )
+        };
+        let model: Vec<String> = runs.iter().map(|r| short(&r["verdict"])).collect();
+        let modal: Vec<String> = runs.iter().map(|r| short(&r["modal_signature"])).collect();
+        let _ = writeln!(
+            m,
+            "| {}{} | {} | {} | {truth} | {passed}/{} | {} | {} |",
+            c["name"].as_str().unwrap_or(""),
+            if c["passed"] == true {
+                ""
+            } else {
+                " **FAILED**"
+            },
+            c["channels"].as_str().unwrap_or(""),
+            c["expect"].as_str().unwrap_or(""),
+            runs.len(),
+            model.join(", "),
+            modal.join(", ")
+        );
+    }
+    if let Some(p) = plot {
+        let _ = writeln!(m, "\n![fitted against true ratios]({p})");
+    }
+    m.push_str("\n## Runs\n\n");
+    for c in &cases {
+        let _ = writeln!(m, "**{}**\n", c["name"].as_str().unwrap_or(""));
+        for l in run_lines(c) {
+            let _ = writeln!(m, "- {l}");
+        }
+        m.push('\n');
+    }
+    m
+}
+
+/// The points of the degree plot: (true ratio, fitted ratio, interval) of every fault run whose
+/// model-based verdict named a part.
+pub fn degree_points(r: &Value) -> Vec<(f64, f64, [f64; 2])> {
+    let mut points = Vec::new();
+    for c in r["cases"].as_array().into_iter().flatten() {
+        let Some(truth) = c["truth"]["ratio"].as_f64() else {
+            continue;
+        };
+        for run in c["runs"].as_array().into_iter().flatten() {
+            let v = &run["verdict"];
+            if let (Some(ratio), Some(lo), Some(hi)) = (
+                v["ratio"].as_f64(),
+                v["ratio_interval"][0].as_f64(),
+                v["ratio_interval"][1].as_f64(),
+            ) {
+                points.push((truth, ratio, [lo, hi]));
+            }
+        }
+    }
+    points
+}
+
+/// Writes report.json, junit.xml, report.md (and degree.png) into `dir`, each atomically.
+pub fn write_all(dir: &Path, r: &Value) -> Result<Vec<std::path::PathBuf>> {
+    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    let mut written = Vec::new();
+    let mut put = |name: &str, bytes: &[u8]| -> Result<()> {
+        let p = dir.join(name);
+        crate::commands::write_atomically(&p, bytes)?;
+        written.push(p);
+        Ok(())
+    };
+    put("report.json", serde_json::to_string_pretty(r)?.as_bytes())?;
+    put("junit.xml", junit(r).as_bytes())?;
+    let points = degree_points(r);
+    let plot = if points.is_empty() {
+        None
+    } else {
+        crate::plots::degree_plot(&dir.join("degree.png"), &points)?;
+        Some("degree.png")
+    };
+    put("report.md", markdown(r, plot).as_bytes())?;
+    if plot.is_some() {
+        written.push(dir.join("degree.png"));
+    }
+    Ok(written)
+}

@@ -1,0 +1,318 @@
+//! Validation suites: TOML files of cases, each a scenario with faults and loads, driven on
+//! seeded roads through a channel set, with the verdict it must give. `validate` runs them.
+//!
+//! ```toml
+//! name = "my-suite"
+//! scenario = "road-b-20kmh"   # default for every case: a file (relative to the suite) or a built-in
+//! seeds = [1, 2]              # road seed N, IMU seed 10 000 + N
+//! channels = "monitor"        # monitor (z + gyro rates, MuJoCo) | corners (reference model)
+//! imu = "consumer"            # ideal | consumer | tactical (monitor channels)
+//! duration_s = 120.0          # default: the scenario's
+//!
+//! [[cases]]
+//! name = "spring RR 80 %"
+//! faults = ["spring:RR:0.8"]  # COMPONENT:CORNER:RATIO or tire:RR:200kPa
+//! expect = "fault"            # healthy | fault | not-fault (healthy or unknown: loads)
+//! degree_tolerance = 0.05     # |ratio − truth| allowed for a fault (default 0.05)
+//! loads = [{ mass_kg = 100.0, x_m = 3.06 }]
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Result, bail};
+use bumpstop_models::imu::{ImuFile, ImuNoiseSpec, ImuProfile};
+use bumpstop_models::rig::CameraMode;
+use bumpstop_models::{Fault, Load, Scenario};
+use serde::{Deserialize, Serialize};
+
+/// The degree a fault verdict may miss the truth by, unless a case says otherwise (the issue's
+/// "within 5 points").
+pub const DEFAULT_DEGREE_TOLERANCE: f64 = 0.05;
+
+/// The built-in suites, by name.
+pub const BUILTIN: [(&str, &str); 1] = [("paper", include_str!("../../suites/paper.toml"))];
+
+/// Which channels a case is identified on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ChannelSet {
+    /// The monitor's `exact` z and the IMU's gyro rates, from MuJoCo with the projected camera.
+    Monitor,
+    /// Four body-corner accelerometers (the vibration-sensor baseline), from the reference model
+    /// with 5 % white noise.
+    Corners,
+}
+
+impl ChannelSet {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Monitor => "monitor",
+            Self::Corners => "corners",
+        }
+    }
+}
+
+/// The verdict a case must give.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Expect {
+    Healthy,
+    Fault,
+    /// Healthy or unknown, never a fault: a load on a healthy car.
+    NotFault,
+}
+
+impl Expect {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Healthy => "healthy",
+            Self::Fault => "fault",
+            Self::NotFault => "not-fault",
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SuiteFile {
+    name: Option<String>,
+    scenario: Option<String>,
+    seeds: Option<Vec<u64>>,
+    channels: Option<ChannelSet>,
+    imu: Option<ImuProfile>,
+    duration_s: Option<f64>,
+    #[serde(default)]
+    cases: Vec<CaseFile>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CaseFile {
+    name: String,
+    scenario: Option<String>,
+    seeds: Option<Vec<u64>>,
+    channels: Option<ChannelSet>,
+    imu: Option<ImuProfile>,
+    duration_s: Option<f64>,
+    #[serde(default)]
+    faults: Vec<String>,
+    #[serde(default)]
+    loads: Vec<Load>,
+    expect: Expect,
+    degree_tolerance: Option<f64>,
+}
+
+/// A checked case: the scenario with its faults and loads applied (road and IMU seeds still the
+/// scenario's; [`Case::seeded`] sets them).
+#[derive(Debug, Clone)]
+pub struct Case {
+    pub name: String,
+    pub scenario: Scenario,
+    pub seeds: Vec<u64>,
+    pub channels: ChannelSet,
+    pub expect: Expect,
+    /// The fault the verdict must name (for `expect = "fault"`: exactly one).
+    pub fault: Option<Fault>,
+    pub degree_tolerance: f64,
+}
+
+#[derive(Debug, Clone)]
+pub struct Suite {
+    pub name: String,
+    pub cases: Vec<Case>,
+}
+
+impl Suite {
+    /// A suite file, or a built-in suite's name where no such file exists.
+    pub fn load(name_or_path: &str) -> Result<Self> {
+        let path = Path::new(name_or_path);
+        match std::fs::read_to_string(path) {
+            Ok(text) => Self::parse(&text, &path.display().to_string(), path.parent()),
+            Err(e) => match BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
+                Some((name, text)) => Self::parse(text, &format!("{name}.toml"), None),
+                None => bail!(
+                    "{name_or_path}: cannot read ({e}); expected a suite file or a built-in suite ({})",
+                    BUILTIN.map(|(n, _)| n).join(", ")
+                ),
+            },
+        }
+    }
+
+    /// Parses a suite; `dir` is where relative scenario paths are looked up.
+    pub fn parse(text: &str, origin: &str, dir: Option<&Path>) -> Result<Self> {
+        let file: SuiteFile = bumpstop_models::config::from_toml(text, origin)?;
+        if file.cases.is_empty() {
+            bail!("{origin}: cases: expected at least one [[cases]]");
+        }
+        let mut names = std::collections::BTreeSet::new();
+        let cases = file
+            .cases
+            .iter()
+            .enumerate()
+            .map(|(i, c)| {
+                let at = |key: &str| format!("{origin}: cases[{i}] ({}).{key}", c.name);
+                if !names.insert(c.name.clone()) {
+                    bail!("{}: a case of that name comes earlier", at("name"));
+                }
+                let scenario_name = c
+                    .scenario
+                    .as_deref()
+                    .or(file.scenario.as_deref())
+                    .unwrap_or("road-b-20kmh");
+                let scenario_path = match dir {
+                    Some(d)
+                        if !d.as_os_str().is_empty() && Path::new(scenario_name).is_relative() =>
+                    {
+                        let p = d.join(scenario_name);
+                        if p.exists() {
+                            p
+                        } else {
+                            PathBuf::from(scenario_name)
+                        }
+                    }
+                    _ => PathBuf::from(scenario_name),
+                };
+                let mut scenario = Scenario::load(&scenario_path)
+                    .map_err(|e| anyhow::anyhow!("{}: {e}", at("scenario")))?;
+                if scenario.road.profile.is_none() {
+                    bail!(
+                        "{}: `{scenario_name}` has no [road] to seed",
+                        at("scenario")
+                    );
+                }
+                if let Some(d) = c.duration_s.or(file.duration_s) {
+                    if !(d.is_finite() && d > 0.0) {
+                        bail!("{}: expected seconds > 0, got {d}", at("duration_s"));
+                    }
+                    scenario.duration_s = d;
+                }
+                let channels = c.channels.or(file.channels).unwrap_or(ChannelSet::Monitor);
+                if channels == ChannelSet::Monitor {
+                    scenario.camera.mode = CameraMode::Projected;
+                    if let Some(profile) = c.imu.or(file.imu) {
+                        scenario.imu = ImuNoiseSpec::from_file(
+                            &ImuFile {
+                                profile: Some(profile),
+                                ..ImuFile::default()
+                            },
+                            origin,
+                        )?;
+                    }
+                }
+                let mut faults = Vec::new();
+                for (k, text) in c.faults.iter().enumerate() {
+                    let f = Fault::parse(text, &scenario.vehicle)
+                        .map_err(|e| anyhow::anyhow!("{}: {e}", at(&format!("faults[{k}]"))))?;
+                    faults.push(f);
+                }
+                scenario.faults.extend(faults.iter().copied());
+                for (k, load) in c.loads.iter().enumerate() {
+                    load.validate(&scenario.vehicle, origin, &format!("cases[{i}].loads[{k}]"))?;
+                }
+                scenario.vehicle = bumpstop_models::load::loaded(&scenario.vehicle, &c.loads);
+                scenario.loads.extend(c.loads.iter().copied());
+                let fault = match (c.expect, scenario.faults.as_slice()) {
+                    (Expect::Fault, [f]) => Some(*f),
+                    (Expect::Fault, _) => bail!(
+                        "{}: expect = \"fault\" needs exactly one fault, the case has {}",
+                        at("faults"),
+                        scenario.faults.len()
+                    ),
+                    (_, []) => None,
+                    (_, _) => bail!("{}: a case with faults must expect \"fault\"", at("expect")),
+                };
+                let seeds = c
+                    .seeds
+                    .clone()
+                    .or(file.seeds.clone())
+                    .unwrap_or_else(|| vec![1]);
+                if seeds.is_empty() {
+                    bail!("{}: expected at least one seed", at("seeds"));
+                }
+                let degree_tolerance = c.degree_tolerance.unwrap_or(DEFAULT_DEGREE_TOLERANCE);
+                if !(degree_tolerance.is_finite() && degree_tolerance > 0.0) {
+                    bail!(
+                        "{}: expected a ratio > 0, got {degree_tolerance}",
+                        at("degree_tolerance")
+                    );
+                }
+                Ok(Case {
+                    name: c.name.clone(),
+                    scenario,
+                    seeds,
+                    channels,
+                    expect: c.expect,
+                    fault,
+                    degree_tolerance,
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Self {
+            name: file.name.unwrap_or_else(|| {
+                Path::new(origin)
+                    .file_stem()
+                    .map_or("suite".into(), |s| s.to_string_lossy().into_owned())
+            }),
+            cases,
+        })
+    }
+}
+
+impl Case {
+    /// The case's scenario on road seed `seed`, IMU seed 10 000 + `seed`.
+    pub fn seeded(&self, seed: u64) -> Result<Scenario> {
+        super::modal_validation::seeded(&self.scenario, seed).map_err(|e| anyhow::anyhow!("{e}"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_builtin_paper_suite_parses_with_one_fault_per_fault_case() {
+        let s = Suite::load("paper").unwrap();
+        assert_eq!(s.name, "paper");
+        assert!(s.cases.len() >= 7);
+        for c in &s.cases {
+            assert_eq!(c.fault.is_some(), c.expect == Expect::Fault, "{}", c.name);
+            assert_eq!(c.scenario.camera.mode, CameraMode::Projected);
+        }
+    }
+
+    #[test]
+    fn a_bad_suite_is_one_line_naming_the_case_and_key() {
+        let cases = [
+            (
+                "[[cases]]\nname = \"a\"\nexpect = \"sick\"\n",
+                "cases[0].expect",
+            ),
+            (
+                "[[cases]]\nname = \"a\"\nexpect = \"fault\"\n",
+                "cases[0] (a).faults: expect = \"fault\" needs exactly one fault",
+            ),
+            (
+                "[[cases]]\nname = \"a\"\nexpect = \"healthy\"\nscenario = \"nowhere.toml\"\n",
+                "cases[0] (a).scenario",
+            ),
+            (
+                "[[cases]]\nname = \"a\"\nexpect = \"fault\"\nfaults = [\"spring:XX:0.8\"]\n",
+                "cases[0] (a).faults[0]",
+            ),
+            (
+                "[[cases]]\nname = \"a\"\nexpect = \"healthy\"\nscenario = \"bump-5kmh\"\n",
+                "has no [road]",
+            ),
+            ("name = \"x\"\n", "cases: expected at least one"),
+            (
+                "[[cases]]\nname = \"a\"\nexpect = \"healthy\"\n[[cases]]\nname = \"a\"\nexpect = \"healthy\"\n",
+                "cases[1] (a).name",
+            ),
+        ];
+        for (text, expected) in cases {
+            let e = format!("{:#}", Suite::parse(text, "s.toml", None).unwrap_err());
+            assert!(e.contains(expected), "{e}\nwant {expected}");
+            assert!(!e.contains('\n'), "{e}");
+        }
+    }
+}

@@ -1,0 +1,239 @@
+//! Closed-loop validation: each case of a suite driven on its seeded roads (MuJoCo and the
+//! monitor, or the reference model's corner accelerations), identified, diagnosed against the
+//! preset's nominal car, and the verdict judged against the case's truth.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use bumpstop_models::Scenario;
+use serde::Serialize;
+
+use super::suite::{Case, ChannelSet, Expect};
+use crate::diagnosis::baseline::Baseline;
+use crate::diagnosis::drive::{Drive, DriveSetup, identify};
+use crate::diagnosis::{DiagnosisOptions, Verdict, VerdictKind, diagnose};
+use crate::records::{RecordRead, ZSource};
+
+/// White noise on the reference model's corner accelerations, as a fraction of each channel's
+/// standard deviation (the modal campaign's).
+pub const CORNER_NOISE: f64 = 0.05;
+
+/// The truth a fault case is judged against.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Truth {
+    pub component: bumpstop_models::Component,
+    pub corner: bumpstop_models::Corner,
+    pub ratio: f64,
+}
+
+/// One seed of a case, run and judged.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Run {
+    pub seed: u64,
+    pub passed: bool,
+    /// Why it failed, or what it was judged on.
+    pub judgement: String,
+    /// The model-based verdict (the one judged) and the modal signature beside it; none where
+    /// the run failed before a verdict.
+    pub verdict: Option<Verdict>,
+    pub modal_signature: Option<Verdict>,
+    pub error: Option<String>,
+    pub wall_s: f64,
+}
+
+/// A case's runs.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CaseResult {
+    pub index: usize,
+    pub name: String,
+    pub channels: &'static str,
+    pub expect: Expect,
+    pub truth: Option<Truth>,
+    pub degree_tolerance: f64,
+    pub passed: bool,
+    pub runs: Vec<Run>,
+}
+
+/// Writes the scenario's sensor stream as `sim --record` does, into `path`.
+fn record_mujoco(s: &Scenario, path: &Path) -> Result<()> {
+    use bumpstop_sensors::recording::Recorder;
+    use bumpstop_sensors::sim_source::SimSource;
+    let topics = bumpstop_sensors::topics::Topics::new("bumpstop");
+    let mut source = SimSource::new(s, topics, 90.0, true)?;
+    let mut recorder = Recorder::create(path)?;
+    let mut messages = Vec::new();
+    while source.next_step(&mut messages)? {
+        for m in messages.drain(..) {
+            recorder.write_encoded(&m)?;
+        }
+    }
+    recorder.finish()?;
+    Ok(())
+}
+
+/// The case's drive on `seed`: simulated, written to `scratch`, identified.
+fn drive(case: &Case, seed: u64, scratch: &Path) -> Result<Drive> {
+    let s = case.seeded(seed)?;
+    let (path, channels) = match case.channels {
+        ChannelSet::Monitor => {
+            let path = scratch.join(format!("case-{}-seed-{seed}.mcap", slug(&case.name)));
+            record_mujoco(&s, &path).with_context(|| format!("simulating seed {seed}"))?;
+            (path, Vec::new())
+        }
+        ChannelSet::Corners => {
+            use bumpstop_models::linear_run::{Noise, linear_road_record};
+            let path = scratch.join(format!("case-{}-seed-{seed}.csv", slug(&case.name)));
+            let noise = Noise {
+                fraction: CORNER_NOISE,
+                seed: 10_000 + seed,
+            };
+            let record = linear_road_record(&s, 100.0, Some(noise))?;
+            crate::records::write_csv(&path, &record)?;
+            let names = ["acc_FL", "acc_FR", "acc_RL", "acc_RR"];
+            (path, names.map(String::from).to_vec())
+        }
+    };
+    let setup = DriveSetup {
+        preset: s.preset.clone(),
+        speed_kmh: s.speed_mps * 3.6,
+        read: RecordRead {
+            z_source: ZSource::Exact,
+            rate_hz: 100.0,
+            namespace: "bumpstop".into(),
+            channels,
+        },
+    };
+    let drive = identify(&path, &setup);
+    let _ = std::fs::remove_file(&path);
+    drive
+}
+
+/// A file-name-safe form of a case name.
+pub fn slug(name: &str) -> String {
+    name.chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '-' })
+        .collect()
+}
+
+/// Whether `v` is what `case` expects.
+fn judge(case: &Case, v: &Verdict) -> (bool, String) {
+    match (case.expect, v.verdict) {
+        (Expect::Healthy, VerdictKind::Healthy) => (true, "healthy, as expected".into()),
+        (Expect::NotFault, VerdictKind::Healthy | VerdictKind::Unknown) => {
+            (true, format!("{}, not a fault, as expected", v.describe()))
+        }
+        (Expect::Fault, VerdictKind::Fault) => {
+            let f = case.fault.expect("a fault case has its fault");
+            let corner_ok = v
+                .corner
+                .as_deref()
+                .is_some_and(|c| c.split('/').any(|x| x == f.corner.name()));
+            let ratio = v.ratio.unwrap_or(f64::NAN);
+            let miss = (ratio - f.ratio).abs();
+            if v.component != Some(f.component) || !corner_ok {
+                (
+                    false,
+                    format!("wrong part: {} (truth {})", v.describe(), f.label()),
+                )
+            } else if miss.is_nan() || miss > case.degree_tolerance {
+                (
+                    false,
+                    format!(
+                        "degree {:.3} is {:.1} points from the truth {:.3} (tolerance {:.1})",
+                        ratio,
+                        miss * 100.0,
+                        f.ratio,
+                        case.degree_tolerance * 100.0
+                    ),
+                )
+            } else {
+                (
+                    true,
+                    format!(
+                        "{} (truth {}, {:+.1} points)",
+                        v.describe(),
+                        f.label(),
+                        (ratio - f.ratio) * 100.0
+                    ),
+                )
+            }
+        }
+        (_, _) => (
+            false,
+            format!(
+                "expected {}, got {}",
+                expect_name(case.expect),
+                v.describe()
+            ),
+        ),
+    }
+}
+
+pub fn expect_name(e: Expect) -> &'static str {
+    match e {
+        Expect::Healthy => "healthy",
+        Expect::Fault => "fault",
+        Expect::NotFault => "not a fault (healthy or unknown)",
+    }
+}
+
+/// Runs one seed of a case: never an error — a run that fails is a failed run, with its reason.
+pub fn run_seed(case: &Case, seed: u64, scratch: &Path, options: &DiagnosisOptions) -> Run {
+    let start = Instant::now();
+    let result = (|| -> Result<(Verdict, Verdict)> {
+        let d = drive(case, seed, scratch)?;
+        let baseline = Baseline::nominal(&case.scenario.preset)?;
+        let diagnosis = diagnose(&d, &baseline, &case.scenario.preset, options)?;
+        Ok((diagnosis.model, diagnosis.modal))
+    })();
+    let wall_s = start.elapsed().as_secs_f64();
+    match result {
+        Ok((model, modal)) => {
+            let (passed, judgement) = judge(case, &model);
+            Run {
+                seed,
+                passed,
+                judgement,
+                verdict: Some(model),
+                modal_signature: Some(modal),
+                error: None,
+                wall_s,
+            }
+        }
+        Err(e) => Run {
+            seed,
+            passed: false,
+            judgement: format!("the run failed: {e:#}"),
+            verdict: None,
+            modal_signature: None,
+            error: Some(format!("{e:#}")),
+            wall_s,
+        },
+    }
+}
+
+/// The case's result from its runs.
+pub fn case_result(index: usize, case: &Case, runs: Vec<Run>) -> CaseResult {
+    CaseResult {
+        index,
+        name: case.name.clone(),
+        channels: case.channels.name(),
+        expect: case.expect,
+        truth: case.fault.map(|f| Truth {
+            component: f.component,
+            corner: f.corner,
+            ratio: f.ratio,
+        }),
+        degree_tolerance: case.degree_tolerance,
+        passed: !runs.is_empty() && runs.iter().all(|r| r.passed),
+        runs,
+    }
+}
+
+/// A scratch folder for the runs' records (removed as each run ends).
+pub fn scratch_dir() -> Result<PathBuf> {
+    let dir = std::env::temp_dir().join(format!("bumpstop-validate-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    Ok(dir)
+}
