@@ -1792,3 +1792,123 @@ fn diagnose_finds_a_weak_spring_through_the_monitor_on_a_random_road() {
     assert!(lo < 0.7 && 0.7 < hi, "interval {lo}–{hi}");
     assert!((v["ratio"].as_f64().unwrap() - 0.7).abs() < 0.05, "{v}");
 }
+
+#[test]
+fn validate_runs_a_suite_closed_loop_reports_it_and_shards_merge_to_the_same_report() {
+    let dir = scratch("validate");
+    // Corner accelerations (the reference model) keep this quick; one case through MuJoCo and
+    // the monitor; one case that must fail (a tolerance no fit meets) without stopping the rest.
+    let suite = scenario_file(
+        &dir,
+        "mini.toml",
+        "name = \"mini\"\nseeds = [4]\nchannels = \"corners\"\n\
+         [[cases]]\nname = \"healthy\"\nexpect = \"healthy\"\n\
+         [[cases]]\nname = \"damper RR 70 %\"\nfaults = [\"damper:RR:0.7\"]\nexpect = \"fault\"\n\
+         [[cases]]\nname = \"too strict\"\nfaults = [\"spring:RR:0.7\"]\nexpect = \"fault\"\n\
+         degree_tolerance = 1e-6\n\
+         [[cases]]\nname = \"monitor spring RR 70 %\"\nchannels = \"monitor\"\nimu = \"consumer\"\n\
+         faults = [\"spring:RR:0.7\"]\nexpect = \"fault\"\n",
+    );
+    let run = |out: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "validate",
+            suite.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        bumpstop(&args)
+    };
+    let whole = dir.join("whole");
+    let o = run(&whole, &[]);
+    assert!(!o.status.success(), "a failed case fails the command");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("1 of 4 case(s) failed") && err.contains("too strict"),
+        "{err}"
+    );
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("damper RR 70 %") && text.contains("FAILED"),
+        "{text}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(whole.join("report.json")).unwrap()).unwrap();
+    let cases = report["cases"].as_array().unwrap();
+    assert_eq!(cases.len(), 4);
+    let passed: Vec<bool> = cases.iter().map(|c| c["passed"] == true).collect();
+    assert_eq!(passed, [true, true, false, true], "{report}");
+    assert_eq!(cases[1]["runs"][0]["verdict"]["component"], "damper");
+    assert_eq!(cases[3]["runs"][0]["verdict"]["corner"], "RR");
+    // JUnit: one testcase per case, the failure with its reason, figures in system-out.
+    let junit = std::fs::read_to_string(whole.join("junit.xml")).unwrap();
+    assert_eq!(junit.matches("<testcase ").count(), 4);
+    assert_eq!(junit.matches("<failure ").count(), 1);
+    assert!(junit.contains("tests=\"4\" failures=\"1\""), "{junit}");
+    assert!(junit.contains("<system-out>seed 4: pass"), "{junit}");
+    let md = std::fs::read_to_string(whole.join("report.md")).unwrap();
+    assert!(md.contains("| too strict **FAILED** |"), "{md}");
+    assert!(whole.join("degree.png").exists());
+
+    // Two shards and a merge give the same cases and verdicts.
+    let mut shard_reports = Vec::new();
+    for i in 0..2 {
+        let out = dir.join(format!("shard{i}"));
+        run(&out, &["--shard", &format!("{i}/2")]);
+        shard_reports.push(out.join("report.json"));
+    }
+    let merged = dir.join("merged");
+    let o = bumpstop(&[
+        "merge",
+        shard_reports[0].to_str().unwrap(),
+        shard_reports[1].to_str().unwrap(),
+        "-o",
+        merged.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success(), "the merged report has the failed case");
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(merged.join("report.json")).unwrap())
+            .unwrap();
+    // The same verdicts; figures to 1e-6 (the last digits of a fit are not bit-reproducible).
+    let strip = |v: &serde_json::Value| -> Vec<String> {
+        v["cases"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| {
+                let r = &c["runs"][0]["verdict"];
+                format!(
+                    "{} {} {} {} {} {:.6}",
+                    c["name"],
+                    c["passed"],
+                    r["verdict"],
+                    r["component"],
+                    r["corner"],
+                    r["ratio"].as_f64().unwrap_or(0.0)
+                )
+            })
+            .collect()
+    };
+    assert_eq!(strip(&m), strip(&report));
+    // Bad shard flags and a bad suite: one line, exit 1.
+    for (extra, expected) in [
+        (vec!["--shard", "2/2"], "--shard: expected 0 ≤ I < N"),
+        (vec!["--shard", "x"], "--shard: expected I/N"),
+    ] {
+        let o = run(&dir.join("never"), &extra);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(expected), "{err}");
+    }
+    let bad = scenario_file(
+        &dir,
+        "bad.toml",
+        "[[cases]]\nname = \"a\"\nexpect = \"maybe\"\n",
+    );
+    let o = bumpstop(&["validate", bad.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("cases[0].expect"),
+        "{err}"
+    );
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+}

@@ -44,7 +44,7 @@ pub fn run(_: &ValidateArgs, _: &mut dyn Write) -> Result<()> {
 
 #[cfg(feature = "render")]
 pub fn run(args: &ValidateArgs, out: &mut dyn Write) -> Result<()> {
-    use crate::harness::suite::Suite;
+    use crate::harness::suite::{ChannelSet, Suite};
     use crate::harness::{report, validation};
 
     let options =
@@ -62,9 +62,17 @@ pub fn run(args: &ValidateArgs, out: &mut dyn Write) -> Result<()> {
         .iter()
         .map(|&k| suite.cases[k].seeds.len() as u64)
         .sum();
+    let mut sets: Vec<ChannelSet> = mine.iter().map(|&k| suite.cases[k].channels).collect();
+    sets.sort_by_key(|c| c.name());
+    sets.dedup();
+    let baseline_runs: u64 = sets
+        .iter()
+        .filter_map(|&c| suite.baseline_case(c))
+        .map(|c| c.seeds.len() as u64)
+        .sum();
     let scratch = validation::scratch_dir()?;
     let bar = indicatif::ProgressBar::with_draw_target(
-        Some(runs),
+        Some(runs + baseline_runs),
         indicatif::ProgressDrawTarget::stderr(),
     );
     bar.set_style(
@@ -73,13 +81,31 @@ pub fn run(args: &ValidateArgs, out: &mut dyn Write) -> Result<()> {
             .progress_chars("=> "),
     );
     let start = std::time::Instant::now();
+    let preset = &suite.cases[mine.first().copied().unwrap_or(0)]
+        .scenario
+        .preset;
+    let mut baselines = Vec::new();
+    for &set in &sets {
+        bar.set_message(format!("learning the {} baseline", set.name()));
+        let b =
+            validation::learn_baseline(suite.baseline_case(set), preset, &scratch, &|| bar.inc(1))
+                .map_err(|e| anyhow::anyhow!("{}: {e:#}", args.suite))?;
+        baselines.push((set, b));
+    }
     let mut results = Vec::new();
     for &k in &mine {
         let case = &suite.cases[k];
+        let baseline = &baselines
+            .iter()
+            .find(|(s, _)| *s == case.channels)
+            .expect("a baseline per channel set")
+            .1;
         let mut case_runs = Vec::new();
         for &seed in &case.seeds {
             bar.set_message(format!("{} seed {seed}", case.name));
-            case_runs.push(validation::run_seed(case, seed, &scratch, &options));
+            case_runs.push(validation::run_seed(
+                case, seed, &scratch, baseline, &options,
+            ));
             bar.inc(1);
         }
         results.push(validation::case_result(k, case, case_runs));
@@ -90,7 +116,23 @@ pub fn run(args: &ValidateArgs, out: &mut dyn Write) -> Result<()> {
         .iter()
         .map(serde_json::to_value)
         .collect::<Result<_, _>>()?;
-    let r = report::report(&suite.name, shard, &cases, start.elapsed().as_secs_f64());
+    let baseline_json: Vec<serde_json::Value> = baselines
+        .iter()
+        .map(|(set, b)| {
+            serde_json::json!({
+                "channels": set.name(),
+                "source": b.source,
+                "seeds": suite.baseline_case(*set).map(|c| c.seeds.clone()),
+            })
+        })
+        .collect();
+    let r = report::report(
+        &suite.name,
+        shard,
+        &serde_json::Value::from(baseline_json),
+        &cases,
+        start.elapsed().as_secs_f64(),
+    );
     let written = report::write_all(&dir, &r)?;
     if args.json {
         writeln!(out, "{}", serde_json::to_string_pretty(&r)?)?;

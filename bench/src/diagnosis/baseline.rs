@@ -38,8 +38,8 @@ pub struct Baseline {
     /// their covariance (of the mean over the drives).
     pub log_ratios: [f64; 12],
     pub log_covariance: [[f64; 12]; 12],
-    /// The body modes as the paper's ACS-SSI identifies them (bounce, pitch, roll), with the
-    /// standard errors of their mean.
+    /// The body modes as the paper's ACS-SSI identifies them (bounce, pitch, roll: those it
+    /// found in at least two drives), with the standard errors of their mean.
     pub modes: Vec<BaselineMode>,
 }
 
@@ -255,7 +255,8 @@ impl Baseline {
 }
 
 /// The drives' SSI body modes, averaged over the drives where ACS-SSI found them (a mode found
-/// in fewer than half is left out): standard error of the mean from the drives' own errors, or
+/// in fewer than two of them, or in none of a single drive, is left out: on the road pitch and
+/// roll, 0.03 Hz apart at ζ 0.2, are often one cluster): standard error of the mean from the drives' own errors, or
 /// from their scatter where that is larger.
 fn learnt_modes(drives: &[Drive]) -> Vec<BaselineMode> {
     BODY_MODES
@@ -265,7 +266,7 @@ fn learnt_modes(drives: &[Drive]) -> Vec<BaselineMode> {
                 .iter()
                 .filter_map(|d| d.ssi()?.modes.iter().find(|m| m.label == Some(label)))
                 .collect();
-            if found.is_empty() || 2 * found.len() < drives.len() {
+            if found.is_empty() || found.len() < drives.len().min(2) {
                 return None;
             }
             let n = found.len() as f64;

@@ -11,12 +11,19 @@ use serde_json::{Value, json};
 pub const FORMAT: &str = "bumpstop-validation/1";
 
 /// The JSON report of a suite's cases (all, or one shard's).
-pub fn report(suite: &str, shard: Option<(usize, usize)>, cases: &[Value], wall_s: f64) -> Value {
+pub fn report(
+    suite: &str,
+    shard: Option<(usize, usize)>,
+    baselines: &Value,
+    cases: &[Value],
+    wall_s: f64,
+) -> Value {
     let failed = cases.iter().filter(|c| c["passed"] != true).count();
     json!({
         "format": FORMAT,
         "suite": suite,
         "shard": shard.map(|(i, n)| format!("{i}/{n}")),
+        "baselines": baselines,
         "cases": cases,
         "passed": cases.len() - failed,
         "failed": failed,
@@ -54,7 +61,22 @@ pub fn merge(reports: &[(String, Value)]) -> Result<Value> {
         wall_s += r["wall_s"].as_f64().unwrap_or(0.0);
     }
     cases.sort_by_key(|c| c["index"].as_u64().unwrap_or(u64::MAX));
-    Ok(report(&suite, None, &cases, wall_s))
+    // Every shard learns the same baselines (same seeds); the union is kept.
+    let mut baselines: Vec<Value> = Vec::new();
+    for (_, r) in reports {
+        for b in r["baselines"].as_array().into_iter().flatten() {
+            if !baselines.contains(b) {
+                baselines.push(b.clone());
+            }
+        }
+    }
+    Ok(report(
+        &suite,
+        None,
+        &Value::from(baselines),
+        &cases,
+        wall_s,
+    ))
 }
 
 fn xml_escape(s: &str) -> String {

@@ -8,6 +8,7 @@
 //! channels = "monitor"        # monitor (z + gyro rates, MuJoCo) | corners (reference model)
 //! imu = "consumer"            # ideal | consumer | tactical (monitor channels)
 //! duration_s = 120.0          # default: the scenario's
+//! baseline_seeds = [101, 102] # learn the healthy car from these drives (default: the preset's)
 //!
 //! [[cases]]
 //! name = "spring RR 80 %"
@@ -81,6 +82,7 @@ struct SuiteFile {
     channels: Option<ChannelSet>,
     imu: Option<ImuProfile>,
     duration_s: Option<f64>,
+    baseline_seeds: Option<Vec<u64>>,
     #[serde(default)]
     cases: Vec<CaseFile>,
 }
@@ -120,6 +122,16 @@ pub struct Case {
 pub struct Suite {
     pub name: String,
     pub cases: Vec<Case>,
+    /// Per channel set in use, the healthy drives a baseline is learnt from (`baseline_seeds`:
+    /// the suite's scenario, no faults, no loads); none: the preset's nominal car.
+    pub baselines: Vec<Case>,
+}
+
+impl Suite {
+    /// The baseline drives of a channel set, where the suite learns one.
+    pub fn baseline_case(&self, channels: ChannelSet) -> Option<&Case> {
+        self.baselines.iter().find(|c| c.channels == channels)
+    }
 }
 
 impl Suite {
@@ -154,51 +166,16 @@ impl Suite {
                 if !names.insert(c.name.clone()) {
                     bail!("{}: a case of that name comes earlier", at("name"));
                 }
-                let scenario_name = c
-                    .scenario
-                    .as_deref()
-                    .or(file.scenario.as_deref())
-                    .unwrap_or("road-b-20kmh");
-                let scenario_path = match dir {
-                    Some(d)
-                        if !d.as_os_str().is_empty() && Path::new(scenario_name).is_relative() =>
-                    {
-                        let p = d.join(scenario_name);
-                        if p.exists() {
-                            p
-                        } else {
-                            PathBuf::from(scenario_name)
-                        }
-                    }
-                    _ => PathBuf::from(scenario_name),
-                };
-                let mut scenario = Scenario::load(&scenario_path)
-                    .map_err(|e| anyhow::anyhow!("{}: {e}", at("scenario")))?;
-                if scenario.road.profile.is_none() {
-                    bail!(
-                        "{}: `{scenario_name}` has no [road] to seed",
-                        at("scenario")
-                    );
-                }
-                if let Some(d) = c.duration_s.or(file.duration_s) {
-                    if !(d.is_finite() && d > 0.0) {
-                        bail!("{}: expected seconds > 0, got {d}", at("duration_s"));
-                    }
-                    scenario.duration_s = d;
-                }
                 let channels = c.channels.or(file.channels).unwrap_or(ChannelSet::Monitor);
-                if channels == ChannelSet::Monitor {
-                    scenario.camera.mode = CameraMode::Projected;
-                    if let Some(profile) = c.imu.or(file.imu) {
-                        scenario.imu = ImuNoiseSpec::from_file(
-                            &ImuFile {
-                                profile: Some(profile),
-                                ..ImuFile::default()
-                            },
-                            origin,
-                        )?;
-                    }
-                }
+                let mut scenario = base_scenario(
+                    c.scenario.as_deref().or(file.scenario.as_deref()),
+                    dir,
+                    channels,
+                    c.imu.or(file.imu),
+                    c.duration_s.or(file.duration_s),
+                    origin,
+                )
+                .map_err(|e| anyhow::anyhow!("{}{e:#}", at("")))?;
                 let mut faults = Vec::new();
                 for (k, text) in c.faults.iter().enumerate() {
                     let f = Fault::parse(text, &scenario.vehicle)
@@ -247,7 +224,37 @@ impl Suite {
                 })
             })
             .collect::<Result<Vec<_>>>()?;
+        let mut baselines = Vec::new();
+        if let Some(seeds) = &file.baseline_seeds {
+            if seeds.is_empty() {
+                bail!("{origin}: baseline_seeds: expected at least one seed, or no key");
+            }
+            for channels in [ChannelSet::Monitor, ChannelSet::Corners] {
+                if !cases.iter().any(|c| c.channels == channels) {
+                    continue;
+                }
+                let scenario = base_scenario(
+                    file.scenario.as_deref(),
+                    dir,
+                    channels,
+                    file.imu,
+                    file.duration_s,
+                    origin,
+                )
+                .map_err(|e| anyhow::anyhow!("{origin}: {e:#}"))?;
+                baselines.push(Case {
+                    name: format!("baseline ({})", channels.name()),
+                    scenario,
+                    seeds: seeds.clone(),
+                    channels,
+                    expect: Expect::Healthy,
+                    fault: None,
+                    degree_tolerance: DEFAULT_DEGREE_TOLERANCE,
+                });
+            }
+        }
         Ok(Self {
+            baselines,
             name: file.name.unwrap_or_else(|| {
                 Path::new(origin)
                     .file_stem()
@@ -256,6 +263,50 @@ impl Suite {
             cases,
         })
     }
+}
+
+/// The scenario a case starts from, with the suite's settings for its channel set: the
+/// projected camera and the IMU asked for (monitor channels), the duration asked for. Errors
+/// start with the key they concern (`scenario`, `duration_s`).
+fn base_scenario(
+    name: Option<&str>,
+    dir: Option<&Path>,
+    channels: ChannelSet,
+    imu: Option<ImuProfile>,
+    duration_s: Option<f64>,
+    origin: &str,
+) -> Result<Scenario> {
+    let name = name.unwrap_or("road-b-20kmh");
+    let path = match dir {
+        Some(d) if !d.as_os_str().is_empty() && Path::new(name).is_relative() => {
+            let p = d.join(name);
+            if p.exists() { p } else { PathBuf::from(name) }
+        }
+        _ => PathBuf::from(name),
+    };
+    let mut scenario = Scenario::load(&path).map_err(|e| anyhow::anyhow!("scenario: {e}"))?;
+    if scenario.road.profile.is_none() {
+        bail!("scenario: `{name}` has no [road] to seed");
+    }
+    if let Some(d) = duration_s {
+        if !(d.is_finite() && d > 0.0) {
+            bail!("duration_s: expected seconds > 0, got {d}");
+        }
+        scenario.duration_s = d;
+    }
+    if channels == ChannelSet::Monitor {
+        scenario.camera.mode = CameraMode::Projected;
+        if let Some(profile) = imu {
+            scenario.imu = ImuNoiseSpec::from_file(
+                &ImuFile {
+                    profile: Some(profile),
+                    ..ImuFile::default()
+                },
+                origin,
+            )?;
+        }
+    }
+    Ok(scenario)
 }
 
 impl Case {

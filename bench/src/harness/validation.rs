@@ -72,8 +72,29 @@ fn record_mujoco(s: &Scenario, path: &Path) -> Result<()> {
     Ok(())
 }
 
+/// The baseline a case set is diagnosed against: learnt from `drives` of the healthy car, or
+/// the preset's nominal car.
+pub fn learn_baseline(
+    drives: Option<&Case>,
+    preset: &str,
+    scratch: &Path,
+    progress: &dyn Fn(),
+) -> Result<Baseline> {
+    let Some(case) = drives else {
+        return Baseline::nominal(preset);
+    };
+    let mut found = Vec::new();
+    for &seed in &case.seeds {
+        found.push(
+            drive(case, seed, scratch).with_context(|| format!("{}: seed {seed}", case.name))?,
+        );
+        progress();
+    }
+    Baseline::learn(preset, &found).with_context(|| case.name.clone())
+}
+
 /// The case's drive on `seed`: simulated, written to `scratch`, identified.
-fn drive(case: &Case, seed: u64, scratch: &Path) -> Result<Drive> {
+pub fn drive(case: &Case, seed: u64, scratch: &Path) -> Result<Drive> {
     let s = case.seeded(seed)?;
     let (path, channels) = match case.channels {
         ChannelSet::Monitor => {
@@ -179,12 +200,17 @@ pub fn expect_name(e: Expect) -> &'static str {
 }
 
 /// Runs one seed of a case: never an error — a run that fails is a failed run, with its reason.
-pub fn run_seed(case: &Case, seed: u64, scratch: &Path, options: &DiagnosisOptions) -> Run {
+pub fn run_seed(
+    case: &Case,
+    seed: u64,
+    scratch: &Path,
+    baseline: &Baseline,
+    options: &DiagnosisOptions,
+) -> Run {
     let start = Instant::now();
     let result = (|| -> Result<(Verdict, Verdict)> {
         let d = drive(case, seed, scratch)?;
-        let baseline = Baseline::nominal(&case.scenario.preset)?;
-        let diagnosis = diagnose(&d, &baseline, &case.scenario.preset, options)?;
+        let diagnosis = diagnose(&d, baseline, &case.scenario.preset, options)?;
         Ok((diagnosis.model, diagnosis.modal))
     })();
     let wall_s = start.elapsed().as_secs_f64();
