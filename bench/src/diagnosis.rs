@@ -222,6 +222,13 @@ fn decide(
     weighted: &Weighted,
     candidates: Vec<(Candidate, DVector<f64>)>,
 ) -> Verdict {
+    if weighted.rank == 0 {
+        return Verdict::unknown(
+            method,
+            options,
+            "nothing to weigh: no feature of this record has a known uncertainty".into(),
+        );
+    }
     let tried = candidates.len().max(1);
     let threshold = chi_square_quantile(options.false_alarm / tried as f64, 1);
     let total = weighted.chi_square();

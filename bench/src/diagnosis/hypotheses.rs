@@ -55,6 +55,14 @@ impl Weighted {
             })
             .collect();
         let m = keep.len();
+        if m == 0 {
+            return Self {
+                keep,
+                information: DMatrix::zeros(0, 0),
+                d: DVector::zeros(0),
+                rank: 0,
+            };
+        }
         let sub = DMatrix::from_fn(m, m, |a, b| departure.covariance[(keep[a], keep[b])]);
         // Standardised first, so one tolerance serves entries of any scale.
         let s = DVector::from_fn(m, |a, _| sub[(a, a)].sqrt());
@@ -255,6 +263,20 @@ mod tests {
         let t = w.test(&response).unwrap();
         assert!((t.log_degree - truth).abs() < 1e-6, "{t:?}");
         assert!((t.statistic - w.chi_square()).abs() < 1e-6 * w.chi_square());
+    }
+
+    /// Nothing of finite variance: nothing to weigh, and no panic (ACS-SSI modes without
+    /// uncertainties gave this).
+    #[test]
+    fn a_departure_with_nothing_known_weighs_nothing() {
+        let w = Weighted::new(&Departure {
+            d: DVector::from_vec(vec![0.1, 0.2]),
+            covariance: DMatrix::from_diagonal(&DVector::from_vec(vec![f64::INFINITY, f64::NAN])),
+        });
+        assert_eq!(w.rank, 0);
+        assert_eq!(w.chi_square(), 0.0);
+        let t = w.test(&|delta| Some(DVector::from_vec(vec![delta, delta])));
+        assert!(t.is_none_or(|t| t.statistic == 0.0), "{t:?}");
     }
 
     #[test]
