@@ -247,6 +247,10 @@ fn every_command_has_help() {
         &["bench", "bus", "--help"],
         &["bench", "ssi", "--help"],
         &["bench", "modal", "--help"],
+        &["diagnose", "--help"],
+        &["baseline", "--help"],
+        &["validate", "--help"],
+        &["merge", "--help"],
     ] {
         let text = stdout(&bumpstop(args));
         assert!(text.contains("Usage:"), "{args:?}: {text}");
