@@ -24,6 +24,7 @@ pub mod euroc;
 pub mod harness;
 pub mod modal;
 pub mod monitor;
+pub mod output;
 pub mod plots;
 pub mod records;
 pub mod sync;

@@ -7,6 +7,9 @@
 //! flagged), then its tips are matched and placed in 3D, tracked, and decoupled
 //! ([`crate::decoupling`]). Malformed messages are counted and logged, never fatal.
 
+pub mod recording;
+pub mod truth;
+
 use std::collections::{BTreeSet, VecDeque};
 
 use bumpstop_models::Eye;

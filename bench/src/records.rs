@@ -166,7 +166,7 @@ pub fn write_csv(path: &Path, record: &ChannelRecord) -> Result<()> {
     let bytes = w
         .into_inner()
         .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    crate::commands::write_atomically(path, &bytes)
+    crate::output::write_atomically(path, &bytes)
 }
 
 /// Where the `z` channel of a record read from an MCAP recording comes from.
@@ -559,7 +559,7 @@ pub fn resample_mcap(
     if z_slot.is_some_and(|i| spans[i].count == 0) && z_source != ZSource::Truth {
         let method = z_source.method().expect("a monitor method");
         eprintln!("{file}: no `{z_topic}` recorded; running the monitor over the recording");
-        let (samples, _, _) = crate::commands::monitor::run_recording(
+        let (samples, _, _) = crate::monitor::recording::run_recording(
             path,
             namespace,
             crate::monitor::MonitorOptions::default(),

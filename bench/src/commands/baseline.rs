@@ -30,7 +30,7 @@ pub fn run(args: &BaselineArgs, out: &mut dyn Write) -> Result<()> {
     }
     bar.finish_and_clear();
     let baseline = Baseline::learn(&args.read.preset, &drives)?;
-    crate::commands::write_atomically(
+    crate::output::write_atomically(
         &args.output,
         serde_json::to_string_pretty(&baseline)?.as_bytes(),
     )?;

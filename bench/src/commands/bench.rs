@@ -125,7 +125,7 @@ fn bumps(args: &crate::cli::BenchBumpsArgs, out: &mut dyn Write) -> Result<()> {
         let mine: Vec<&BumpRun> = runs.iter().filter(|r| r.imu == imu).collect();
         (mine.iter().filter(|r| pass(r)).count(), mine.len())
     };
-    let within = |e: Option<crate::commands::monitor::MethodErrors>, mm: f64| {
+    let within = |e: Option<crate::monitor::truth::MethodErrors>, mm: f64| {
         e.is_some_and(|e| e.rms_error_mm <= mm)
     };
     let targets = [

@@ -10,7 +10,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use crate::commands::monitor::{MethodErrors, Truth, compare};
+use crate::monitor::truth::{MethodErrors, Truth, compare};
 use crate::monitor::{Monitor, MonitorOptions};
 
 /// The family's ranges (the issue's): heights 30–100 mm, lengths 0.3–4 m, speeds 5–30 km/h;

@@ -24,7 +24,7 @@ use bumpstop_sensors::sim_source::SimSource;
 use bumpstop_sensors::topics::Topics;
 use serde::Serialize;
 
-use crate::commands::monitor::{MethodErrors, Truth, compare};
+use crate::monitor::truth::{MethodErrors, Truth, compare};
 use crate::monitor::{Monitor, Sample};
 
 /// The paper's three speeds, as built-in scenarios.

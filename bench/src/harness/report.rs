@@ -278,7 +278,7 @@ pub fn write_all(dir: &Path, r: &Value) -> Result<Vec<std::path::PathBuf>> {
     let mut written = Vec::new();
     let mut put = |name: &str, bytes: &[u8]| -> Result<()> {
         let p = dir.join(name);
-        crate::commands::write_atomically(&p, bytes)?;
+        crate::output::write_atomically(&p, bytes)?;
         written.push(p);
         Ok(())
     };
