@@ -53,6 +53,8 @@ pub enum Command {
     Validate(ValidateArgs),
     /// Join the JSON reports of a suite's shards into one report (JSON, JUnit XML, Markdown)
     Merge(MergeArgs),
+    /// Sweep one part's fault size: the body modes (exact) and the fitted ratio (over seeds), plotted
+    Sweep(SweepArgs),
     /// Write a scenario in another format
     #[command(subcommand)]
     Export(ExportCommand),
@@ -473,6 +475,42 @@ pub struct MergeArgs {
     /// Folder for the merged report.json, junit.xml and report.md
     #[arg(short, long)]
     pub output: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    /// The part swept, COMPONENT:CORNER, e.g. spring:RR
+    #[arg(long, required_unless_present = "findings")]
+    pub fault: Option<String>,
+    /// Ratios of the part to sweep, comma-separated
+    #[arg(long, value_delimiter = ',', default_value = "1.0,0.9,0.8,0.7,0.6,0.5")]
+    pub ratios: Vec<f64>,
+    /// Vehicle preset
+    #[arg(long, default_value = "default")]
+    pub preset: String,
+    /// Road seeds per ratio for the fitted ratio (class-B road, 120 s, 20 km/h; 0: exact modes only)
+    #[arg(long, default_value_t = 0)]
+    pub seeds: u64,
+    /// Channels the fitted ratio comes from
+    #[arg(long, value_enum, default_value = "corners")]
+    pub channels: SweepChannels,
+    /// Folder for sweep.png and sweep.json [default: sweep-COMPONENT-CORNER]
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Check the paper's qualitative findings (§3.2, §4.3.4) on the reference model instead
+    #[arg(long)]
+    pub findings: bool,
+    /// Print the result as JSON
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SweepChannels {
+    /// The reference model's four body-corner accelerations, 5 % noise
+    Corners,
+    /// MuJoCo, projected camera, consumer IMU, the monitor's z and the gyro rates
+    Monitor,
 }
 
 #[derive(Debug, Subcommand)]

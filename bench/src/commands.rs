@@ -13,6 +13,7 @@ pub mod record;
 pub mod replay;
 pub mod sim;
 pub mod simulate_linear;
+pub mod sweep;
 pub mod validate;
 
 use std::io::Write;
@@ -34,6 +35,7 @@ pub fn run(command: &Command, out: &mut dyn Write) -> anyhow::Result<()> {
         Command::Baseline(a) => baseline::run(a, out),
         Command::Validate(a) => validate::run(a, out),
         Command::Merge(a) => merge::run(a, out),
+        Command::Sweep(a) => sweep::run(a, out),
         Command::Export(e) => export::run(e, out),
         Command::Bench(b) => bench::run(b, out),
     }

@@ -11,5 +11,6 @@ pub mod modal_validation;
 pub mod physics;
 pub mod report;
 pub mod suite;
+pub mod sweep;
 #[cfg(feature = "render")]
 pub mod validation;

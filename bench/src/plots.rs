@@ -374,3 +374,83 @@ pub fn degree_plot(path: &Path, points: &[(f64, f64, [f64; 2])]) -> Result<(), P
     root.present().map_err(&err)?;
     Ok(())
 }
+
+/// A fault sweep as the paper draws it (Figs. 14, 16, 17): the body modes' natural frequency,
+/// damping ratio and shape change (1 − MAC) against the faulted part's ratio.
+pub fn sweep_plot(
+    path: &Path,
+    title: &str,
+    points: &[crate::harness::sweep::SweepPoint],
+) -> Result<(), PlotError> {
+    use bumpstop_models::ModeLabel;
+    font()?;
+    let err = draw_err(path);
+    let root = BitMapBackend::new(path, (1500, 460)).into_drawing_area();
+    root.fill(&WHITE).map_err(&err)?;
+    let panels = root.split_evenly((1, 3));
+    let (lo, hi) = points.iter().fold((f64::MAX, f64::MIN), |(a, b), p| {
+        (a.min(p.ratio), b.max(p.ratio))
+    });
+    let series = |label: ModeLabel, pick: fn(&crate::harness::sweep::SweptMode) -> f64| {
+        points
+            .iter()
+            .filter_map(move |p| {
+                let m = p.modes.iter().find(|m| m.label == label)?;
+                Some((p.ratio, pick(m)))
+            })
+            .collect::<Vec<_>>()
+    };
+    type Pick = fn(&crate::harness::sweep::SweptMode) -> f64;
+    let picks: [(&str, Pick); 3] = [
+        ("natural frequency [Hz]", |m| m.frequency_hz),
+        ("damping ratio", |m| m.damping_ratio),
+        ("shape change 1 − MAC", |m| m.shape_change),
+    ];
+    let colours = [BLUE, RED, RGBColor(230, 140, 0)];
+    for ((name, pick), area) in picks.iter().zip(panels.iter()) {
+        let all: Vec<f64> = [ModeLabel::Bounce, ModeLabel::Pitch, ModeLabel::Roll]
+            .iter()
+            .flat_map(|&l| series(l, *pick).into_iter().map(|p| p.1))
+            .collect();
+        let (ymin, ymax) = all
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+        let pad = ((ymax - ymin) * 0.08).max(1e-6);
+        let mut chart = ChartBuilder::on(area)
+            .caption(format!("{title}: {name}"), ("sans-serif", 16))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(56)
+            .build_cartesian_2d(lo..hi, (ymin - pad)..(ymax + pad))
+            .map_err(&err)?;
+        chart
+            .configure_mesh()
+            .x_desc("ratio of the faulted part")
+            .y_desc(*name)
+            .draw()
+            .map_err(&err)?;
+        for (label, colour) in [ModeLabel::Bounce, ModeLabel::Pitch, ModeLabel::Roll]
+            .iter()
+            .zip(colours)
+        {
+            chart
+                .draw_series(LineSeries::new(
+                    series(*label, *pick),
+                    colour.stroke_width(2),
+                ))
+                .map_err(&err)?
+                .label(label.name())
+                .legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK.mix(0.3))
+            .draw()
+            .map_err(&err)?;
+    }
+    root.present().map_err(&err)?;
+    Ok(())
+}

@@ -251,6 +251,7 @@ fn every_command_has_help() {
         &["baseline", "--help"],
         &["validate", "--help"],
         &["merge", "--help"],
+        &["sweep", "--help"],
     ] {
         let text = stdout(&bumpstop(args));
         assert!(text.contains("Usage:"), "{args:?}: {text}");
@@ -1915,4 +1916,56 @@ fn validate_runs_a_suite_closed_loop_reports_it_and_shards_merge_to_the_same_rep
         "{err}"
     );
     assert_eq!(err.trim().lines().count(), 1, "{err}");
+}
+
+#[test]
+fn sweep_draws_the_modes_against_the_fault_size_and_checks_the_papers_findings() {
+    let dir = scratch("sweep");
+    let out = dir.join("sw");
+    let text = stdout(&bumpstop(&[
+        "sweep",
+        "--fault",
+        "damper:RR",
+        "--ratios",
+        "1.0,0.8,0.6",
+        "-o",
+        out.to_str().unwrap(),
+    ]));
+    assert!(text.contains("damper RR"), "{text}");
+    assert!(out.join("sweep.png").exists());
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
+    let exact = v["exact"].as_array().unwrap();
+    assert_eq!(exact.len(), 3);
+    // Truth from `modes --fault`: the same reference model, asked directly.
+    let modes: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
+        "modes",
+        "--fault",
+        "damper:RR:0.6",
+        "--json",
+    ])))
+    .unwrap();
+    let pitch = |ms: &serde_json::Value| {
+        ms.as_array()
+            .unwrap()
+            .iter()
+            .find(|m| m["label"] == "pitch")
+            .unwrap()["damping_ratio"]
+            .as_f64()
+            .unwrap()
+    };
+    assert!((pitch(&exact[2]["modes"]) - pitch(&modes["modes"])).abs() < 1e-12);
+    let f: serde_json::Value =
+        serde_json::from_str(&stdout(&bumpstop(&["sweep", "--findings", "--json"]))).unwrap();
+    let findings = f["findings"].as_array().unwrap();
+    assert!(findings.len() >= 6);
+    for x in findings {
+        assert!(
+            x["agrees"].is_boolean() && !x["evidence"].as_str().unwrap().is_empty(),
+            "{x}"
+        );
+    }
+    let o = bumpstop(&["sweep", "--fault", "spring:XX"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("unknown corner `XX`"));
 }
