@@ -43,8 +43,9 @@ pub const MAX_DELAY_RATIO: f64 = 1.1;
 /// Steps of the grid over the delay's range the fit starts from (chosen: 1 % apart at ±10 %).
 const DELAY_GRID: usize = 20;
 /// Iteration limits (chosen; the campaigns' 120 s fits converge in 10–60, their replicates in
-/// about 10).
-pub const MAX_ITERATIONS: usize = 80;
+/// about 10; a few roads' faulted cars need more: road seed 8 with the RR tire or damper at 80 %
+/// stopped unconverged at 80 and converges within 200, to the right part).
+pub const MAX_ITERATIONS: usize = 200;
 /// Largest change of any parameter's logarithm in one scoring step (chosen: a factor 1.65).
 const MAX_STEP: f64 = 0.5;
 /// The same for the logarithms of the channels' noise levels (chosen: a factor 20).
