@@ -30,7 +30,7 @@ use serde::Serialize;
 use self::baseline::{BODY_MODES, Baseline};
 use self::drive::Drive;
 use self::hypotheses::{Departure, Weighted, chi_square_p, chi_square_quantile};
-use crate::modal::road_model::{CornerRatios, scaled_car};
+use crate::modal::road_model::scaled_car;
 
 /// The false-alarm rate a healthy car is called faulted with, unless asked otherwise.
 pub const DEFAULT_FALSE_ALARM: f64 = 0.05;
@@ -182,14 +182,6 @@ impl Verdict {
 fn part(k: usize) -> (Component, Corner) {
     let component = [Component::Spring, Component::Damper, Component::Tire][k / 4];
     (component, Corner::ALL[k % 4])
-}
-
-fn log_ratios(r: &CornerRatios) -> [f64; 12] {
-    std::array::from_fn(|i| match i / 4 {
-        0 => r.spring[i % 4].ln(),
-        1 => r.damper[i % 4].ln(),
-        _ => r.tire[i % 4].ln(),
-    })
 }
 
 /// Checks that a drive can be compared with a baseline at all (an error, not a verdict).
@@ -360,7 +352,7 @@ pub fn model_verdict(drive: &Drive, baseline: &Baseline, options: &DiagnosisOpti
             ),
         );
     }
-    let x = log_ratios(ratios);
+    let x = ratios.log_ratios();
     let departure = Departure {
         d: DVector::from_fn(12, |i, _| x[i] - baseline.log_ratios[i]),
         covariance: DMatrix::from_fn(12, 12, |i, j| {
@@ -489,20 +481,14 @@ fn shape_mac(
     b: &[crate::modal::identify::ShapeComponent],
 ) -> Option<f64> {
     use nalgebra::Complex;
-    let pairs: Vec<(Complex<f64>, Complex<f64>)> = a
+    let (x, y): (Vec<Complex<f64>>, Vec<Complex<f64>>) = a
         .iter()
         .filter_map(|x| {
             let y = b.iter().find(|y| y.channel == x.channel)?;
             Some((Complex::new(x.re, x.im), Complex::new(y.re, y.im)))
         })
-        .collect();
-    if pairs.is_empty() {
-        return None;
-    }
-    let cross: Complex<f64> = pairs.iter().map(|(x, y)| x.conj() * y).sum();
-    let aa: f64 = pairs.iter().map(|(x, _)| x.norm_sqr()).sum();
-    let bb: f64 = pairs.iter().map(|(_, y)| y.norm_sqr()).sum();
-    Some(cross.norm_sqr() / (aa * bb))
+        .unzip();
+    (!x.is_empty()).then(|| crate::modal::ssi::mac(&x, &y))
 }
 
 /// Both verdicts on one drive.

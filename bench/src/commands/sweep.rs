@@ -10,20 +10,13 @@ use bumpstop_models::{Component, Corner, VehicleParams};
 use crate::cli::SweepArgs;
 use crate::harness::sweep::{exact_sweep, paper_findings};
 
-/// `COMPONENT:CORNER`.
-fn part(text: &str) -> Result<(Component, Corner)> {
-    let Some((c, k)) = text.split_once(':') else {
+/// `COMPONENT:CORNER`, read as a fault's first two fields.
+fn part(text: &str, vehicle: &VehicleParams) -> Result<(Component, Corner)> {
+    if text.split(':').count() != 2 {
         bail!("--fault: expected COMPONENT:CORNER, e.g. spring:RR, got {text}");
-    };
-    let component = match c.to_ascii_lowercase().as_str() {
-        "spring" => Component::Spring,
-        "damper" => Component::Damper,
-        "tire" | "tyre" => Component::Tire,
-        other => bail!("--fault: unknown component `{other}`, expected spring, damper or tire"),
-    };
-    let corner = Corner::parse(k)
-        .with_context(|| format!("--fault: unknown corner `{k}`, expected FL, FR, RL or RR"))?;
-    Ok((component, corner))
+    }
+    let f = bumpstop_models::Fault::parse(&format!("{text}:1.0"), vehicle)?;
+    Ok((f.component, f.corner))
 }
 
 pub fn run(args: &SweepArgs, out: &mut dyn Write) -> Result<()> {
@@ -55,7 +48,7 @@ pub fn run(args: &SweepArgs, out: &mut dyn Write) -> Result<()> {
         }
         return Ok(());
     }
-    let (component, corner) = part(args.fault.as_deref().unwrap_or_default())?;
+    let (component, corner) = part(args.fault.as_deref().unwrap_or_default(), &vehicle)?;
     if args.ratios.is_empty() {
         bail!("--ratios: expected at least one ratio");
     }

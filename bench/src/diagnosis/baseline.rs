@@ -138,14 +138,7 @@ impl Baseline {
             fits.push((m, r));
         }
         let n = fits.len() as f64;
-        let log = |r: &CornerRatios| -> [f64; 12] {
-            std::array::from_fn(|i| match i / 4 {
-                0 => r.spring[i % 4].ln(),
-                1 => r.damper[i % 4].ln(),
-                _ => r.tire[i % 4].ln(),
-            })
-        };
-        let logs: Vec<[f64; 12]> = fits.iter().map(|(_, r)| log(r)).collect();
+        let logs: Vec<[f64; 12]> = fits.iter().map(|(_, r)| r.log_ratios()).collect();
         let mean: [f64; 12] = std::array::from_fn(|i| logs.iter().map(|l| l[i]).sum::<f64>() / n);
         let covariance: [[f64; 12]; 12] = std::array::from_fn(|i| {
             std::array::from_fn(|j| {

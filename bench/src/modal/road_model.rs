@@ -196,6 +196,17 @@ pub struct CornerRatios {
     pub log_covariance: [[f64; 12]; 12],
 }
 
+impl CornerRatios {
+    /// The twelve log-ratios in the fit's order: springs, dampers, tires, FL … RR.
+    pub fn log_ratios(&self) -> [f64; 12] {
+        std::array::from_fn(|i| match i / 4 {
+            0 => self.spring[i % 4].ln(),
+            1 => self.damper[i % 4].ln(),
+            _ => self.tire[i % 4].ln(),
+        })
+    }
+}
+
 /// Per corner parameter (springs, dampers, tires, FL … RR) the 95 % half-width of its
 /// log-ratio: the larger of the jackknife's over `replicates` (Student's t; their variance
 /// scaled by `variance_factor`) and the information's (1.96 × √ of `covariance`'s diagonal).
