@@ -109,6 +109,19 @@ pub fn paper_findings(
             .and_then(|(_, s)| s[k])
             .unwrap_or((f64::NAN, f64::NAN, f64::NAN))
     };
+    // One quantity (0 frequency, 1 damping ratio) of one part's shifts, mode by mode.
+    let modes3 = |c: Component, q: usize| {
+        let v = |k| {
+            let s = get(c, k);
+            if q == 0 { s.0 } else { s.1 }
+        };
+        format!(
+            "bounce {}, pitch {}, roll {}",
+            pct(v(0)),
+            pct(v(1)),
+            pct(v(2))
+        )
+    };
     // "Decreases in spring stiffness, damper damping and tire pressure all lead to a decrease in
     // the natural frequency of the bounce and pitch modes."
     let lowers: Vec<String> = parts
@@ -155,23 +168,13 @@ pub fn paper_findings(
         section: "§3.2.1",
         claim: "a weaker spring lowers all three body frequencies, the pitch mode's the most",
         agrees: (0..3).all(|k| s(k).0 < 0.0) && s(1).0 <= s(0).0 && s(1).0 <= s(2).0,
-        evidence: format!(
-            "bounce {}, pitch {}, roll {}",
-            pct(s(0).0),
-            pct(s(1).0),
-            pct(s(2).0)
-        ),
+        evidence: modes3(Component::Spring, 0),
     });
     out.push(Finding {
         section: "§3.2.1",
         claim: "a weaker spring raises the damping ratios of the three modes",
         agrees: (0..3).all(|k| s(k).1 > 0.0),
-        evidence: format!(
-            "bounce {}, pitch {}, roll {}",
-            pct(s(0).1),
-            pct(s(1).1),
-            pct(s(2).1)
-        ),
+        evidence: modes3(Component::Spring, 1),
     });
     // §3.2.2: a weaker damper lowers the natural frequency and the damping ratio of the modes.
     let d = |k| get(Component::Damper, k);
@@ -180,23 +183,16 @@ pub fn paper_findings(
         claim: "a weaker damper lowers the three natural frequencies",
         agrees: (0..3).all(|k| d(k).0 < -1e-6),
         evidence: format!(
-            "bounce {}, pitch {}, roll {} (a damper does not enter the undamped frequency of a \
-             single mass; here only through the modes' coupling)",
-            pct(d(0).0),
-            pct(d(1).0),
-            pct(d(2).0)
+            "{} (a damper does not enter the undamped frequency of a single mass; here only \
+             through the modes' coupling)",
+            modes3(Component::Damper, 0)
         ),
     });
     out.push(Finding {
         section: "§3.2.2",
         claim: "a weaker damper lowers the three damping ratios",
         agrees: (0..3).all(|k| d(k).1 < 0.0),
-        evidence: format!(
-            "bounce {}, pitch {}, roll {}",
-            pct(d(0).1),
-            pct(d(1).1),
-            pct(d(2).1)
-        ),
+        evidence: modes3(Component::Damper, 1),
     });
     // §3.2.3: a softer tire lowers frequency and damping ratio of all three, pitch the most.
     let t = |k| get(Component::Tire, k);
@@ -207,13 +203,9 @@ pub fn paper_findings(
             && t(1).0 <= t(0).0
             && t(1).0 <= t(2).0,
         evidence: format!(
-            "frequency: bounce {}, pitch {}, roll {}; damping ratio: bounce {}, pitch {}, roll {}",
-            pct(t(0).0),
-            pct(t(1).0),
-            pct(t(2).0),
-            pct(t(0).1),
-            pct(t(1).1),
-            pct(t(2).1)
+            "frequency: {}; damping ratio: {}",
+            modes3(Component::Tire, 0),
+            modes3(Component::Tire, 1)
         ),
     });
     // §3.2 summary: the mode shape changes more noticeably than frequency and damping ratio.
