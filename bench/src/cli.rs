@@ -202,6 +202,11 @@ pub struct SimArgs {
     /// then start anyway (default: 1 s with lockstep, 0 otherwise)
     #[arg(long, value_name = "SECONDS")]
     pub wait_for_subscribers: Option<f64>,
+    /// Before the first message, also wait until this many bench sinks (record, monitor) are
+    /// alive, so each gets the run from its first message; fails if they are not within
+    /// --wait-for-subscribers (default then: 30 s)
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    pub wait_for_sinks: usize,
     /// Publish nothing (no Zenoh session); needs --record
     #[arg(long, requires = "record")]
     pub no_bus: bool,
@@ -259,7 +264,44 @@ pub struct MonitorArgs {
     #[arg(long, value_enum, default_value_t)]
     pub attitude: crate::monitor::AttitudeSource,
     #[command(flatten)]
+    pub diagnosis: OnlineDiagnosisArgs,
+    #[command(flatten)]
     pub bus: BusArgs,
+}
+
+/// The running diagnosis of `monitor` on the live bus.
+#[derive(Debug, Args)]
+#[command(next_help_heading = "Running diagnosis (live bus)")]
+pub struct OnlineDiagnosisArgs {
+    /// Publish a running fault verdict on `<ns>/monitor/diagnosis` (JSON, as `diagnose --json`
+    /// prints it, with the window it rests on): the last --window-s of the displacement and the
+    /// gyro's rates, every --every-s of sensor time, and once more at the end of the stream
+    #[arg(long, requires = "speed_kmh")]
+    pub diagnose: bool,
+    /// Speed of the drive, km/h (the road-model fit needs it)
+    #[arg(long)]
+    pub speed_kmh: Option<f64>,
+    /// Baseline of the healthy car (from `bumpstop baseline`); default: the preset's nominal car
+    #[arg(long)]
+    pub baseline: Option<PathBuf>,
+    /// Vehicle preset of the reference model
+    #[arg(long, default_value = "default")]
+    pub preset: String,
+    /// The window each verdict rests on, seconds of sensor time
+    #[arg(long, default_value_t = 120.0)]
+    pub window_s: f64,
+    /// A verdict every so many seconds of sensor time
+    #[arg(long, default_value_t = 10.0)]
+    pub every_s: f64,
+    /// Which method's displacement the diagnosis reads
+    #[arg(long, value_enum, default_value = "exact")]
+    pub diagnose_from: crate::records::ZSource,
+    /// Chance that a healthy car is called faulted (shared over the twelve parts tested)
+    #[arg(long, default_value_t = crate::diagnosis::DEFAULT_FALSE_ALARM)]
+    pub false_alarm: f64,
+    /// Residual dispersion above which a window counts as not explained by the model
+    #[arg(long, default_value_t = crate::diagnosis::DEFAULT_MAX_DISPERSION)]
+    pub max_dispersion: f64,
 }
 
 impl MonitorArgs {
@@ -289,6 +331,11 @@ pub struct ReplayArgs {
     /// anyway (default: 1 s with --fast, 0 otherwise)
     #[arg(long, value_name = "SECONDS")]
     pub wait_for_subscribers: Option<f64>,
+    /// Before the first message, also wait until this many bench sinks (record, monitor) are
+    /// alive, so each gets the run from its first message; fails if they are not within
+    /// --wait-for-subscribers (default then: 30 s)
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    pub wait_for_sinks: usize,
     #[command(flatten)]
     pub bus: BusArgs,
 }

@@ -80,16 +80,24 @@ pub fn positive(flag: &str, value: f64) -> anyhow::Result<f64> {
 pub fn wait_for_subscribers(
     outlet: &bumpstop_sensors::bus::Outlet,
     flag: Option<f64>,
+    sinks: usize,
     lossless: bool,
     who: &str,
 ) -> anyhow::Result<()> {
     let seconds = match flag {
-        Some(0.0) => return Ok(()),
+        Some(0.0) if sinks == 0 => return Ok(()),
         Some(s) => positive("--wait-for-subscribers", s)?,
+        None if sinks > 0 => 30.0,
         None if lossless => 1.0,
         None => return Ok(()),
     };
-    match outlet.wait_for_subscribers(std::time::Duration::from_secs_f64(seconds)) {
+    let timeout = std::time::Duration::from_secs_f64(seconds);
+    let start = std::time::Instant::now();
+    if sinks > 0 {
+        // Those sinks first: the subscribers they bring count for the keys too.
+        outlet.wait_for_sinks(sinks, timeout)?;
+    }
+    match outlet.wait_for_subscribers(timeout.saturating_sub(start.elapsed())) {
         Err(bumpstop_sensors::bus::BusError::NoSubscriber { keys, .. }) => {
             eprintln!(
                 "{who}: no subscriber on {} after {seconds} s; publishing anyway",

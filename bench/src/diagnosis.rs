@@ -21,6 +21,7 @@
 pub mod baseline;
 pub mod drive;
 pub mod hypotheses;
+pub mod online;
 
 use anyhow::{Result, bail};
 use bumpstop_models::{Component, Corner, FullCar};
@@ -132,7 +133,7 @@ pub struct Verdict {
 }
 
 impl Verdict {
-    fn unknown(method: &'static str, options: &DiagnosisOptions, reason: String) -> Self {
+    pub fn unknown(method: &'static str, options: &DiagnosisOptions, reason: String) -> Self {
         Self {
             method,
             verdict: VerdictKind::Unknown,
@@ -498,6 +499,22 @@ pub struct Diagnosis {
     pub baseline: String,
     pub model: Verdict,
     pub modal: Verdict,
+}
+
+impl Diagnosis {
+    /// The JSON form: the model-based verdict's fields at the top, the modal signature beside it.
+    pub fn to_json(&self) -> serde_json::Value {
+        let mut top = serde_json::to_value(&self.model).expect("a verdict serialises");
+        if let Some(map) = top.as_object_mut() {
+            map.insert("input".into(), self.input.clone().into());
+            map.insert("baseline".into(), self.baseline.clone().into());
+            map.insert(
+                "modal_signature".into(),
+                serde_json::to_value(&self.modal).expect("a verdict serialises"),
+            );
+        }
+        top
+    }
 }
 
 /// Diagnoses a drive against a baseline: both verdicts.

@@ -183,7 +183,7 @@ pub enum ZSource {
 }
 
 impl ZSource {
-    fn method(self) -> Option<&'static str> {
+    pub fn method(self) -> Option<&'static str> {
         match self {
             Self::Exact => Some("exact"),
             Self::Vision => Some("vision"),
@@ -347,6 +347,66 @@ pub fn mcap_correlations(
         stream.push(row).map_err(|e| anyhow::anyhow!("{file}: {e}"))
     })?;
     stream.finish().map_err(|e| anyhow::anyhow!("{file}: {e}"))
+}
+
+/// Resamples in-memory time series (each sorted by stamp, stamps in ns; `names` name them in
+/// errors) onto one grid at `rate_hz` over `[start_ns, end_ns]`, handing each row to `row` —
+/// the same linear interpolation as [`resample_mcap`], and the same refusal of gaps longer than
+/// [`MAX_MCAP_GAP_S`]. Each series must cover the span.
+pub fn resample_series(
+    series: &[&[(u64, f64)]],
+    names: &[&str],
+    rate_hz: f64,
+    (start_ns, end_ns): (u64, u64),
+    row: &mut dyn FnMut(&[f64]) -> Result<()>,
+) -> Result<()> {
+    if !(rate_hz.is_finite() && rate_hz > 0.0) {
+        bail!("rate: expected a rate > 0, got {rate_hz}");
+    }
+    if end_ns <= start_ns {
+        bail!("an empty span: {start_ns}–{end_ns} ns");
+    }
+    let step_ns = 1e9 / rate_hz;
+    let n = ((end_ns - start_ns) as f64 / step_ns).floor() as usize + 1;
+    let mut grids: Vec<Resampler> = series
+        .iter()
+        .map(|_| Resampler::new(start_ns, step_ns, n))
+        .collect();
+    for ((g, s), name) in grids.iter_mut().zip(series).zip(names) {
+        let (Some(first), Some(last)) = (s.first(), s.last()) else {
+            bail!("channel `{name}`: no samples");
+        };
+        if first.0 > start_ns || last.0 < end_ns {
+            bail!(
+                "channel `{name}`: its samples span {:.3}–{:.3} s, expected {:.3}–{:.3} s",
+                first.0 as f64 * 1e-9,
+                last.0 as f64 * 1e-9,
+                start_ns as f64 * 1e-9,
+                end_ns as f64 * 1e-9
+            );
+        }
+        for &(t, v) in s.iter() {
+            g.push(t, v).map_err(|(t0, t1)| {
+                anyhow::anyhow!(
+                    "channel `{name}`: no sample between {:.3} s and {:.3} s, expected gaps under {MAX_MCAP_GAP_S} s",
+                    t0 as f64 * 1e-9,
+                    t1 as f64 * 1e-9
+                )
+            })?;
+        }
+        g.finish();
+    }
+    let mut values = vec![0.0; grids.len()];
+    for _ in 0..n {
+        for (v, g) in values.iter_mut().zip(grids.iter_mut()) {
+            *v = g
+                .ready
+                .pop_front()
+                .context("a grid point short (a bug: please report it)")?;
+        }
+        row(&values)?;
+    }
+    Ok(())
 }
 
 /// One channel's samples as they arrive, linearly interpolated onto the grid start + k·step,

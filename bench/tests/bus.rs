@@ -525,3 +525,158 @@ fn the_monitor_on_the_live_bus_publishes_its_displacement() {
         "{q}"
     );
 }
+
+#[test]
+fn the_monitor_publishes_a_running_verdict_that_record_keeps() {
+    // sim → bus → monitor --diagnose → bus → record: MuJoCo on a class-B road with the right
+    // rear spring at 60 %, projected camera, consumer IMU. A 60 s window every 20 s of a 70 s
+    // drive: two verdicts while the window fills, one on 0–60 s, one on the last 60 s.
+    let dir = scratch("diagnosis");
+    let scenario = dir.join("weak.toml");
+    std::fs::write(
+        &scenario,
+        "speed_kmh = 20.0\nduration_s = 70.0\n[[faults]]\ncomponent = \"spring\"\n\
+         corner = \"RR\"\nratio = 0.6\n[road]\nclass = \"B\"\nseed = 7\n\
+         [camera]\nmode = \"projected\"\n[imu]\nprofile = \"consumer\"\nseed = 10007\n",
+    )
+    .unwrap();
+    let path = dir.join("run.mcap");
+    let (e_monitor, e_recorder) = (endpoint(), endpoint());
+    let recorder = record_sources(&path, ["--listen", &e_recorder], "2");
+    let monitor = spawn(&[
+        "monitor",
+        "--listen",
+        &e_monitor,
+        "--diagnose",
+        "--speed-kmh",
+        "20",
+        "--window-s",
+        "60",
+        "--every-s",
+        "20",
+        "--json",
+    ]);
+    // Both sinks get the drive from its first message.
+    ok(&bumpstop(&[
+        "sim",
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--connect",
+        &e_monitor,
+        "--connect",
+        &e_recorder,
+        "--wait-for-sinks",
+        "2",
+    ]));
+    let report = json(&finish(monitor, Duration::from_secs(180)));
+    let verdicts = report["diagnosis"].as_array().expect("the verdicts");
+    let summary: Vec<(f64, &str)> = verdicts
+        .iter()
+        .map(|v| {
+            (
+                v["window"]["end_s"].as_f64().unwrap(),
+                v["verdict"].as_str().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(summary.len(), 4, "{summary:?}");
+    for ((v, end), (_, verdict)) in verdicts.iter().zip([20.0, 40.0, 60.0, 70.0]).zip(summary) {
+        assert!(
+            (v["window"]["end_s"].as_f64().unwrap() - end).abs() < 0.5,
+            "{v}"
+        );
+        if end < 60.0 {
+            assert_eq!(verdict, "unknown", "{v}");
+            assert!(
+                v["reason"].as_str().unwrap().starts_with("collecting"),
+                "{v}"
+            );
+        } else {
+            // The scenario's truth: spring RR at 60 %.
+            assert!((v["window"]["duration_s"].as_f64().unwrap() - 60.0).abs() < 0.5);
+            assert_eq!(v["windows_skipped"], 0, "{v}");
+            assert_eq!(verdict, "fault", "{v}");
+            assert_eq!(v["component"], "spring", "{v}");
+            assert_eq!(v["corner"], "RR", "{v}");
+            assert!((v["ratio"].as_f64().unwrap() - 0.6).abs() < 0.05, "{v}");
+            assert!(v["statistic"].as_f64() > v["threshold"].as_f64(), "{v}");
+        }
+    }
+    let r = json(&finish(recorder, Duration::from_secs(60)));
+    assert_eq!(r["keys"]["bumpstop/monitor/diagnosis"]["lost"], 0, "{r}");
+    // The recording keeps every verdict as the monitor gave it.
+    let all = messages(&path);
+    let kept: Vec<serde_json::Value> = per_topic(&all)
+        .get("bumpstop/monitor/diagnosis")
+        .expect("the verdicts recorded")
+        .iter()
+        .map(|(_, bytes)| {
+            let m: bumpstop_sensors::messages::StringMessage =
+                bumpstop_sensors::messages::decode(bytes).unwrap();
+            serde_json::from_str(&m.data).unwrap()
+        })
+        .collect();
+    assert_eq!(&kept, verdicts);
+    // Nothing else under the namespace was refused: other sinks' acknowledgements are not data.
+    assert_eq!(r["dropped"], 0, "{r}");
+}
+
+#[test]
+fn the_running_diagnosis_refuses_what_it_cannot_do() {
+    for (args, expected) in [
+        (
+            vec![
+                "monitor",
+                "--input",
+                "x.mcap",
+                "--diagnose",
+                "--speed-kmh",
+                "20",
+            ],
+            "--diagnose runs on the live bus",
+        ),
+        (
+            vec![
+                "monitor",
+                "--diagnose",
+                "--speed-kmh",
+                "20",
+                "--window-s",
+                "5",
+            ],
+            "--window-s: expected at least 20 s",
+        ),
+        (
+            vec!["monitor", "--diagnose", "--speed-kmh", "0"],
+            "--speed-kmh: expected a speed > 0",
+        ),
+        (
+            vec![
+                "monitor",
+                "--diagnose",
+                "--speed-kmh",
+                "20",
+                "--diagnose-from",
+                "truth",
+            ],
+            "--diagnose-from truth",
+        ),
+        (
+            vec![
+                "monitor",
+                "--diagnose",
+                "--speed-kmh",
+                "20",
+                "--baseline",
+                "/no/such.json",
+            ],
+            "/no/such.json",
+        ),
+        (vec!["monitor", "--diagnose"], "--speed-kmh"),
+    ] {
+        let o = bumpstop(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_ne!(o.status.code(), Some(0), "{args:?}");
+        assert!(err.contains(expected), "{args:?}: {err}");
+    }
+}

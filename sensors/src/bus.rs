@@ -23,7 +23,7 @@ use zenoh::bytes::{Encoding, ZBytes};
 use zenoh::handlers::FifoChannelHandler;
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::qos::CongestionControl;
-use zenoh::sample::Sample;
+use zenoh::sample::{Locality, Sample};
 
 use crate::messages::Encoded;
 use crate::topics::Topics;
@@ -96,6 +96,12 @@ pub enum BusError {
     Key { key: String, message: String },
     #[error("no subscriber on {keys:?} after {waited_s} s")]
     NoSubscriber { keys: Vec<String>, waited_s: f64 },
+    #[error("{live} of the {count} bench sinks asked for alive after {waited_s} s")]
+    TooFewSinks {
+        live: usize,
+        count: usize,
+        waited_s: f64,
+    },
 }
 
 fn set(config: &mut zenoh::Config, field: &str, json5: &str) -> Result<(), BusError> {
@@ -199,6 +205,7 @@ impl Bus {
             .declare_publisher(end_key.clone())
             .encoding(Encoding::APPLICATION_JSON)
             .congestion_control(CongestionControl::Block)
+            .allowed_destination(Locality::Remote)
             .wait()
             .map_err(|e| BusError::Key {
                 key: end_key.clone(),
@@ -332,6 +339,21 @@ impl std::fmt::Debug for Outlet {
 impl Outlet {
     /// Declares the publisher of `key` for messages of `type_name` (publishing declares it too).
     pub fn declare(&mut self, key: &str, type_name: &str) -> Result<(), BusError> {
+        self.declare_with(key, type_name, self.congestion)
+    }
+
+    /// Declares `key` as one whose messages are never dropped, whatever the outlet's congestion
+    /// control (a rare verdict beside frames that may be).
+    pub fn declare_lossless(&mut self, key: &str, type_name: &str) -> Result<(), BusError> {
+        self.declare_with(key, type_name, CongestionControl::Block)
+    }
+
+    fn declare_with(
+        &mut self,
+        key: &str,
+        type_name: &str,
+        congestion: CongestionControl,
+    ) -> Result<(), BusError> {
         if let Some(p) = self.publishers.get(key) {
             if p.type_name != type_name {
                 return Err(BusError::Key {
@@ -345,7 +367,10 @@ impl Outlet {
             .session
             .declare_publisher(key.to_string())
             .encoding(Encoding::APPLICATION_CDR.with_schema(type_name.to_string()))
-            .congestion_control(self.congestion)
+            .congestion_control(congestion)
+            // Never to this session's own subscribers: a sink that also publishes (the monitor)
+            // would otherwise fill its own inlet from the thread that empties it, and stall.
+            .allowed_destination(Locality::Remote)
             .wait()
             .map_err(|e| BusError::Key {
                 key: key.into(),
@@ -425,6 +450,44 @@ impl Outlet {
         }
     }
 
+    /// The Zenoh ids of the bench sinks (record, monitor) alive on the bus now.
+    pub fn live_sinks(&self) -> BTreeSet<String> {
+        let sinks_key = self.topics.sink("*");
+        let Ok(replies) = self.session.liveliness().get(sinks_key).wait() else {
+            return BTreeSet::new();
+        };
+        let mut zids = BTreeSet::new();
+        while let Ok(reply) = replies.recv() {
+            if let Ok(sample) = reply.result()
+                && let Some(zid) = sample.key_expr().as_str().rsplit('/').next()
+            {
+                zids.insert(zid.to_string());
+            }
+        }
+        zids
+    }
+
+    /// Waits until at least `count` bench sinks are alive, for at most `timeout`. A sink
+    /// declares its subscription before its liveliness, so a sink seen here receives from the
+    /// first message on.
+    pub fn wait_for_sinks(&self, count: usize, timeout: Duration) -> Result<(), BusError> {
+        let start = Instant::now();
+        loop {
+            let live = self.live_sinks().len();
+            if live >= count {
+                return Ok(());
+            }
+            if start.elapsed() >= timeout {
+                return Err(BusError::TooFewSinks {
+                    live,
+                    count,
+                    waited_s: timeout.as_secs_f64(),
+                });
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
     /// Messages published so far per key.
     pub fn published(&self) -> BTreeMap<String, u64> {
         self.publishers
@@ -455,21 +518,7 @@ impl Outlet {
             .with(zenoh::handlers::FifoChannel::new(64))
             .wait()
             .map_err(|e| key_err(&acks_key, &e))?;
-        let sinks_key = self.topics.sink("*");
-        let live_sinks = || -> BTreeSet<String> {
-            let Ok(replies) = self.session.liveliness().get(sinks_key.clone()).wait() else {
-                return BTreeSet::new();
-            };
-            let mut zids = BTreeSet::new();
-            while let Ok(reply) = replies.recv() {
-                if let Ok(sample) = reply.result()
-                    && let Some(zid) = sample.key_expr().as_str().rsplit('/').next()
-                {
-                    zids.insert(zid.to_string());
-                }
-            }
-            zids
-        };
+        let live_sinks = || self.live_sinks();
         let mut waiting = live_sinks();
         let json = serde_json::to_vec(&end).expect("counts serialise");
         self.end
@@ -588,15 +637,31 @@ impl std::fmt::Debug for Inlet {
 }
 
 impl Inlet {
-    /// The next delivery, or `None` if nothing came within `timeout`.
+    /// The next delivery, or `None` if nothing came within `timeout`. Other sinks'
+    /// acknowledgements and the like are the bench's own traffic, not data: passed over.
     pub fn recv_timeout(&self, timeout: Duration) -> Result<Option<Delivery>, BusError> {
-        let sample = self
-            .subscriber
-            .recv_timeout(timeout)
-            .map_err(|e| BusError::Key {
-                key: self.subscriber.key_expr().as_str().to_string(),
-                message: e.to_string(),
-            })?;
+        let deadline = Instant::now() + timeout;
+        let sample = loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            let sample = self
+                .subscriber
+                .recv_timeout(left)
+                .map_err(|e| BusError::Key {
+                    key: self.subscriber.key_expr().as_str().to_string(),
+                    message: e.to_string(),
+                })?;
+            match sample {
+                Some(s)
+                    if s.key_expr().as_str() != self.end_key
+                        && self.topics.is_control(s.key_expr().as_str()) =>
+                {
+                    if left.is_zero() {
+                        break None;
+                    }
+                }
+                other => break other,
+            }
+        };
         Ok(sample.map(|s| {
             if s.key_expr().as_str() == self.end_key {
                 let bytes = s.payload().to_bytes();
@@ -745,6 +810,43 @@ mod tests {
         };
         let e = bad.zenoh_config(Role::Sink).unwrap_err().to_string();
         assert!(e.starts_with("connect/endpoints"), "{e}");
+    }
+
+    #[test]
+    fn a_sink_that_publishes_never_fills_its_own_inlet() {
+        // The monitor's shape: one session subscribes to the namespace and publishes under it
+        // from the thread that empties the inlet. Its own messages must not come back to it
+        // (with a 4-sample queue, the fifth would block this thread for good).
+        let bus = Bus::open(
+            &BusConfig {
+                listen: vec![free_loopback_endpoint().unwrap()],
+                connect: vec![],
+                config_file: None,
+                shared_memory: false,
+            },
+            Role::Sink,
+        )
+        .unwrap();
+        let topics = Topics::new("selftest");
+        let inlet = bus.inlet(&topics, 4).unwrap();
+        let mut outlet = bus.outlet(&topics, "monitor", true).unwrap();
+        let msg = crate::messages::StringMessage { data: "x".into() };
+        for k in 0..100 {
+            outlet
+                .publish(crate::messages::Encoded::new(
+                    topics.quality(),
+                    crate::messages::Time::from_nanoseconds(k),
+                    &msg,
+                ))
+                .unwrap();
+        }
+        assert!(
+            inlet
+                .recv_timeout(Duration::from_millis(200))
+                .unwrap()
+                .is_none()
+        );
+        assert_eq!(outlet.published()[&topics.quality()], 100);
     }
 
     #[test]

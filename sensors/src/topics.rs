@@ -77,6 +77,12 @@ impl Topics {
         self.key("monitor/quality")
     }
 
+    /// The monitor's running fault verdict (`std_msgs/String`, JSON: the verdict, its test and
+    /// the window it rests on): `<ns>/monitor/diagnosis`.
+    pub fn diagnosis(&self) -> String {
+        self.key("monitor/diagnosis")
+    }
+
     /// The bench's own control key: a source's end-of-stream summary (JSON).
     pub fn end_of_stream(&self) -> String {
         self.key("bench/end_of_stream")
@@ -117,7 +123,7 @@ impl Topics {
             Some(Imu::TYPE)
         } else if key.ends_with("truth/camera_pose") {
             Some(PoseStamped::TYPE)
-        } else if key.ends_with("monitor/quality") {
+        } else if key.ends_with("monitor/quality") || key.ends_with("monitor/diagnosis") {
             Some(StringMessage::TYPE)
         } else if key.ends_with("/displacement") {
             Some(PointStamped::TYPE)

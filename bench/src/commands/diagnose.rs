@@ -25,7 +25,11 @@ pub fn run(args: &DiagnoseArgs, out: &mut dyn Write) -> Result<()> {
     let drive = identify(&args.input, &setup)?;
     let diagnosis = diagnose(&drive, &baseline, &args.read.preset, &options)?;
     if args.json {
-        writeln!(out, "{}", serde_json::to_string_pretty(&json(&diagnosis))?)?;
+        writeln!(
+            out,
+            "{}",
+            serde_json::to_string_pretty(&diagnosis.to_json())?
+        )?;
     } else {
         write_text(&diagnosis, out)?;
     }
@@ -44,20 +48,6 @@ pub fn options(false_alarm: f64, max_dispersion: f64) -> Result<DiagnosisOptions
         false_alarm,
         max_dispersion,
     })
-}
-
-/// The JSON form: the model-based verdict's fields at the top, the modal signature beside it.
-pub fn json(d: &Diagnosis) -> serde_json::Value {
-    let mut top = serde_json::to_value(&d.model).expect("a verdict serialises");
-    if let Some(map) = top.as_object_mut() {
-        map.insert("input".into(), d.input.clone().into());
-        map.insert("baseline".into(), d.baseline.clone().into());
-        map.insert(
-            "modal_signature".into(),
-            serde_json::to_value(&d.modal).expect("a verdict serialises"),
-        );
-    }
-    top
 }
 
 fn write_text(d: &Diagnosis, out: &mut dyn Write) -> Result<()> {

@@ -4,11 +4,17 @@
 
 use std::io::Write;
 use std::path::Path;
+use std::sync::Arc;
 
 use anyhow::Result;
+use bumpstop_sensors::bus::Outlet;
+use bumpstop_sensors::messages::{Encoded, RosMessage, StringMessage, Time};
 use bumpstop_sensors::topics::Topics;
 
 use crate::cli::MonitorArgs;
+use crate::diagnosis::baseline::Baseline;
+use crate::diagnosis::drive::DriveSetup;
+use crate::diagnosis::online::{Online, OnlineSettings, Published};
 use crate::monitor::recording::run_recording;
 use crate::monitor::truth::{Truth, compare};
 use crate::monitor::{Monitor, Sample};
@@ -44,9 +50,11 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
              tilt; use --marker-heights level"
         );
     }
+    let online = online_settings(args)?;
+    let mut verdicts = Vec::new();
     let (samples, mut truth, monitor) = match &args.input {
         Some(path) => run_recording(path, &args.bus.namespace, args.options())?,
-        None => run_bus(args)?,
+        None => run_bus(args, online, &mut verdicts)?,
     };
     if let Some(csv) = &args.csv {
         write_csv(csv, &samples, &mut truth)?;
@@ -56,7 +64,17 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
     }
     let report = compare(&samples, &mut truth, &monitor.counts);
     if args.json {
-        writeln!(out, "{}", serde_json::to_string_pretty(&report)?)?;
+        let mut json = serde_json::to_value(&report)?;
+        if args.diagnosis.diagnose
+            && let Some(map) = json.as_object_mut()
+        {
+            let published: Vec<serde_json::Value> = verdicts
+                .iter()
+                .map(|v| serde_json::from_str(&v.json))
+                .collect::<Result<_, _>>()?;
+            map.insert("diagnosis".into(), published.into());
+        }
+        writeln!(out, "{}", serde_json::to_string_pretty(&json)?)?;
         return Ok(());
     }
     writeln!(
@@ -90,11 +108,94 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
             }
         }
     }
+    if args.diagnosis.diagnose {
+        let topics = Topics::new(&args.bus.namespace);
+        writeln!(
+            out,
+            "diagnosis: {} verdicts on {}",
+            verdicts.len(),
+            topics.diagnosis()
+        )?;
+        if let Some(last) = verdicts.last() {
+            writeln!(
+                out,
+                "  last, to {:.1} s: {}",
+                last.end_ns as f64 * 1e-9,
+                last.summary
+            )?;
+        }
+    }
     Ok(())
 }
 
+/// The running diagnosis' set-up from the flags, checked before anything starts.
+fn online_settings(args: &MonitorArgs) -> Result<Option<Arc<OnlineSettings>>> {
+    let d = &args.diagnosis;
+    if !d.diagnose {
+        return Ok(None);
+    }
+    if args.input.is_some() {
+        anyhow::bail!(
+            "--diagnose runs on the live bus; for a recording use `bumpstop diagnose --input`"
+        );
+    }
+    let Some(method) = d.diagnose_from.method() else {
+        anyhow::bail!(
+            "--diagnose-from truth: the running diagnosis reads the monitor's own output (exact, vision or paper)"
+        );
+    };
+    let segment_s = crate::modal::identify::IdentifyConfig::default().segment_s;
+    if !(d.window_s.is_finite() && d.window_s >= 2.0 * segment_s) {
+        anyhow::bail!(
+            "--window-s: expected at least {} s (two {segment_s} s segments), got {}",
+            2.0 * segment_s,
+            d.window_s
+        );
+    }
+    if !(d.every_s.is_finite() && d.every_s > 0.0) {
+        anyhow::bail!("--every-s: expected seconds > 0, got {}", d.every_s);
+    }
+    let options = super::diagnose::options(d.false_alarm, d.max_dispersion)?;
+    let baseline = match &d.baseline {
+        Some(path) => Baseline::load(path)?,
+        None => Baseline::nominal(&d.preset)?,
+    };
+    let setup = DriveSetup {
+        preset: d.preset.clone(),
+        speed_kmh: d.speed_kmh.unwrap_or(f64::NAN),
+        read: crate::records::RecordRead {
+            z_source: d.diagnose_from,
+            rate_hz: 100.0,
+            namespace: args.bus.namespace.clone(),
+            channels: Vec::new(),
+        },
+    };
+    // The speed and preset fail here, not in the first window.
+    crate::diagnosis::drive::config(&setup)?;
+    if baseline.preset != setup.preset {
+        anyhow::bail!(
+            "--baseline: of preset `{}`, the drive of `{}`: a baseline is of one car",
+            baseline.preset,
+            setup.preset
+        );
+    }
+    Ok(Some(Arc::new(OnlineSettings {
+        method,
+        window_s: d.window_s,
+        every_s: d.every_s,
+        rate_hz: setup.read.rate_hz,
+        setup,
+        baseline,
+        options,
+    })))
+}
+
 /// The monitor on the live bus, until a source ends its stream (or Ctrl-C).
-fn run_bus(args: &MonitorArgs) -> Result<(Vec<Sample>, Truth, Monitor)> {
+fn run_bus(
+    args: &MonitorArgs,
+    online: Option<Arc<OnlineSettings>>,
+    verdicts: &mut Vec<Published>,
+) -> Result<(Vec<Sample>, Truth, Monitor)> {
     use bumpstop_sensors::bus::{Bus, Delivery, Role};
     let topics = Topics::new(&args.bus.namespace);
     let bus = Bus::open(&super::bus_config(&args.bus), Role::Sink)?;
@@ -107,11 +208,27 @@ fn run_bus(args: &MonitorArgs) -> Result<(Vec<Sample>, Truth, Monitor)> {
     let mut samples: Vec<Sample> = Vec::new();
     // The output goes back on the bus, per method; consumers never slow the monitor down.
     let mut outlet = bus.outlet(&topics, "monitor", false)?;
-    let mut published = 0;
-    let publish = |samples: &[Sample], outlet: &mut bumpstop_sensors::bus::Outlet| -> Result<()> {
-        use bumpstop_sensors::messages::{
-            Encoded, Header, Point, PointStamped, StringMessage, Time,
+    // Verdicts are few and none may be lost.
+    let diagnosis_key = topics.diagnosis();
+    let mut online = online.map(Online::start);
+    if online.is_some() {
+        outlet.declare_lossless(&diagnosis_key, StringMessage::TYPE)?;
+    }
+    let mut post = |v: Published, outlet: &mut Outlet| -> Result<()> {
+        let msg = StringMessage {
+            data: v.json.clone(),
         };
+        outlet.publish(Encoded::new(
+            diagnosis_key.clone(),
+            Time::from_nanoseconds(v.end_ns),
+            &msg,
+        ))?;
+        verdicts.push(v);
+        Ok(())
+    };
+    let mut published = 0;
+    let publish = |samples: &[Sample], outlet: &mut Outlet| -> Result<()> {
+        use bumpstop_sensors::messages::{Header, Point, PointStamped};
         for s in samples {
             let stamp = Time::from_nanoseconds(s.stamp_ns);
             // Every frame's quality, with or without a displacement.
@@ -152,13 +269,24 @@ fn run_bus(args: &MonitorArgs) -> Result<(Vec<Sample>, Truth, Monitor)> {
         let done = samples.len();
         if done > published {
             publish(&samples[published..], &mut outlet)?;
-            published = done;
         }
+        // Also without new samples: the worker's verdicts as they finish.
+        if let Some(online) = online.as_mut() {
+            for v in online.push_samples(&samples[published..]) {
+                post(v, &mut outlet)?;
+            }
+        }
+        published = done;
         match inlet.recv_timeout(std::time::Duration::from_millis(50))? {
             Some(Delivery::Message(r)) => {
                 if r.topic == topics.camera_pose() {
                     truth.push(&r.bytes);
                 } else {
+                    if r.topic == topics.imu()
+                        && let Some(online) = online.as_mut()
+                    {
+                        online.push_imu(&r.bytes);
+                    }
                     samples.extend(monitor.feed(&r.topic, &r.bytes));
                 }
             }
@@ -168,6 +296,11 @@ fn run_bus(args: &MonitorArgs) -> Result<(Vec<Sample>, Truth, Monitor)> {
     }
     samples.extend(monitor.finish());
     publish(&samples[published..], &mut outlet)?;
+    if let Some(online) = online {
+        for v in online.finish(&samples[published..]) {
+            post(v, &mut outlet)?;
+        }
+    }
     drop(inlet);
     // The monitor's own end of stream: a recorder waiting for it (`record --sources 2`) gets
     // the last samples, which come after the sensors' end.

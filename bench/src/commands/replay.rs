@@ -62,6 +62,7 @@ pub fn run(args: &ReplayArgs, out: &mut dyn Write) -> Result<()> {
     super::wait_for_subscribers(
         &outlet,
         args.wait_for_subscribers,
+        args.wait_for_sinks,
         pacing.lossless(),
         "replay",
     )?;

@@ -98,7 +98,13 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
         for (key, type_name) in source.keys() {
             o.declare(&key, type_name)?;
         }
-        super::wait_for_subscribers(o, args.wait_for_subscribers, pacing.lossless(), "sim")?;
+        super::wait_for_subscribers(
+            o,
+            args.wait_for_subscribers,
+            args.wait_for_sinks,
+            pacing.lossless(),
+            "sim",
+        )?;
     }
     let mut recorder = args
         .record

@@ -6,7 +6,9 @@ use std::path::{Path, PathBuf};
 use anyhow::{Result, bail};
 use bumpstop_models::{FullCar, VehicleParams};
 
-use crate::modal::identify::{Identification, IdentifyConfig, Method, Passes, identify_passes};
+use crate::modal::identify::{
+    CorrelationInput, Identification, IdentifyConfig, Method, Passes, identify_passes,
+};
 use crate::modal::labels::Projection;
 use crate::modal::road::RoadKinematics;
 use crate::records::RecordRead;
@@ -55,28 +57,45 @@ pub fn projection(vehicle: &VehicleParams) -> Projection {
 
 /// Identifies the record at `path` with every pass a diagnosis reads.
 pub fn identify(path: &Path, setup: &DriveSetup) -> Result<Drive> {
+    let cfg = config(setup)?;
+    let input = crate::records::correlations(path, &setup.read, &cfg)?;
+    identify_input(&input, path, setup, &cfg)
+}
+
+/// The identification's set-up for a drive: its preset's wheelbase and its speed for the road
+/// passes.
+pub fn config(setup: &DriveSetup) -> Result<IdentifyConfig> {
     let vehicle = VehicleParams::preset(&setup.preset)?;
     let v = setup.speed_kmh;
     if !(v.is_finite() && v > 0.0) {
         bail!("--speed-kmh: expected a speed > 0, got {v}");
     }
-    let cfg = IdentifyConfig {
+    Ok(IdentifyConfig {
         road: Some(RoadKinematics {
             speed_mps: v / 3.6,
             wheelbase_m: vehicle.wheelbase_m,
         }),
         ..IdentifyConfig::default()
-    };
-    let projection = projection(&vehicle);
-    let input = crate::records::correlations(path, &setup.read, &cfg)?;
+    })
+}
+
+/// Identifies a record already reduced to its correlations (`source` names it: a file, or a
+/// window of the bus).
+pub fn identify_input(
+    input: &CorrelationInput,
+    source: &Path,
+    setup: &DriveSetup,
+    cfg: &IdentifyConfig,
+) -> Result<Drive> {
+    let projection = projection(&VehicleParams::preset(&setup.preset)?);
     let Passes {
         passes,
         model_failure,
-    } = identify_passes(&input, &projection, &projection.car.modes(), &cfg)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    } = identify_passes(input, &projection, &projection.car.modes(), cfg)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", source.display()))?;
     Ok(Drive {
-        input: path.to_path_buf(),
-        speed_kmh: v,
+        input: source.to_path_buf(),
+        speed_kmh: setup.speed_kmh,
         passes,
         model_failure: model_failure.map(|e| e.to_string()),
     })

@@ -1,0 +1,587 @@
+//! The running diagnosis: the monitor's displacement and the IMU's gyro rates kept over a sliding
+//! window; every so often of sensor time the window is identified and diagnosed on a worker
+//! thread, so the monitor never waits for it. Each verdict is the `diagnose` command's JSON
+//! with the window it rests on.
+//!
+//! Until the window is full a verdict is `unknown` ("collecting"); at the end of the stream the
+//! last window is diagnosed whatever its length. A worker behind its windows drops the oldest
+//! one waiting and counts it (`windows_skipped`), so a slow machine gives fewer verdicts, never
+//! a monitor that falls behind its sensors.
+
+use std::collections::VecDeque;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
+
+use anyhow::Result;
+use bumpstop_sensors::messages::{Imu, decode};
+
+use super::baseline::Baseline;
+use super::drive::{DriveSetup, config, identify_input};
+use super::{Diagnosis, DiagnosisOptions, Verdict, diagnose};
+use crate::modal::identify::CorrelationStream;
+use crate::monitor::Sample;
+
+/// The channels a window is identified on: the displacement and the gyro's rates.
+pub const CHANNELS: [&str; 3] = bumpstop_models::channels::CAMERA_WITH_RATES;
+
+/// How the running diagnosis is set up.
+#[derive(Debug, Clone)]
+pub struct OnlineSettings {
+    /// Which of the monitor's methods gives `z`: "exact", "vision" or "paper".
+    pub method: &'static str,
+    pub window_s: f64,
+    pub every_s: f64,
+    /// The grid the window is resampled onto, Hz.
+    pub rate_hz: f64,
+    pub setup: DriveSetup,
+    pub baseline: Baseline,
+    pub options: DiagnosisOptions,
+}
+
+/// A window of channels, cut from the stream and ready to identify.
+#[derive(Debug, Clone)]
+pub struct Window {
+    pub start_ns: u64,
+    pub end_ns: u64,
+    /// z, pitch rate, roll rate: (stamp ns, value), sorted.
+    pub series: [Vec<(u64, f64)>; 3],
+    /// Windows dropped before this one because the worker was busy.
+    pub skipped: u64,
+    /// The stream's last window.
+    pub last: bool,
+}
+
+/// What the stream is cut into windows from.
+#[derive(Debug)]
+pub struct RunningDiagnosis {
+    settings: Arc<OnlineSettings>,
+    series: [VecDeque<(u64, f64)>; 3],
+    /// Where both channels first had a sample, and the next tick after it.
+    first_ns: Option<u64>,
+    next_tick_ns: u64,
+    /// The end of the last window diagnosed.
+    last_end_ns: Option<u64>,
+}
+
+impl RunningDiagnosis {
+    pub fn new(settings: Arc<OnlineSettings>) -> Self {
+        Self {
+            settings,
+            series: Default::default(),
+            first_ns: None,
+            next_tick_ns: 0,
+            last_end_ns: None,
+        }
+    }
+
+    pub fn settings(&self) -> &OnlineSettings {
+        &self.settings
+    }
+
+    /// One monitor sample: its displacement by the chosen method, where it has one.
+    pub fn push_sample(&mut self, s: &Sample) {
+        let z = match self.settings.method {
+            "exact" => s.exact_m,
+            "vision" => s.vision_m,
+            _ => s.paper_m,
+        };
+        if let Some(z) = z.filter(|z| z.is_finite()) {
+            push(&mut self.series[0], s.stamp_ns, z);
+        }
+    }
+
+    /// One IMU message's bytes (already counted by the monitor; a malformed one is skipped).
+    pub fn push_imu(&mut self, bytes: &[u8]) {
+        let Ok(imu) = decode::<Imu>(bytes) else {
+            return;
+        };
+        let w = imu.angular_velocity;
+        if w.x.is_finite() && w.y.is_finite() {
+            let t = imu.header.stamp.nanoseconds();
+            push(&mut self.series[1], t, w.y);
+            push(&mut self.series[2], t, w.x);
+        }
+    }
+
+    /// The newest stamp every channel has reached.
+    fn reached_ns(&self) -> Option<u64> {
+        self.series
+            .iter()
+            .map(|s| s.back().map(|p| p.0))
+            .min()
+            .flatten()
+    }
+
+    /// What the stream gives at the next tick of sensor time, once every channel has passed it:
+    /// a full window to diagnose, or how many seconds the window holds so far.
+    pub fn tick(&mut self) -> Option<Tick> {
+        let reached = self.reached_ns()?;
+        let first = self.first()?;
+        if reached < self.next_tick_ns {
+            return None;
+        }
+        let end = self.next_tick_ns;
+        self.next_tick_ns += seconds_ns(self.settings.every_s);
+        let window = seconds_ns(self.settings.window_s);
+        self.trim(end.saturating_sub(window));
+        if end - first < window {
+            return Some(Tick::Collecting {
+                end_ns: end,
+                held_s: (end - first) as f64 * 1e-9,
+            });
+        }
+        Some(Tick::Window(self.cut(end - window, end, false)))
+    }
+
+    /// Where every channel has begun (once they all have).
+    fn first(&mut self) -> Option<u64> {
+        if self.first_ns.is_none() {
+            let starts: Option<Vec<u64>> =
+                self.series.iter().map(|s| s.front().map(|p| p.0)).collect();
+            let f = starts?.into_iter().max()?;
+            self.first_ns = Some(f);
+            self.next_tick_ns = f + seconds_ns(self.settings.every_s);
+        }
+        self.first_ns
+    }
+
+    /// The stream's last window, unless the last one diagnosed ends within a second of it.
+    pub fn last(&mut self) -> Option<Window> {
+        let end = self.reached_ns()?;
+        let first = self.first()?;
+        if self.last_end_ns.is_some_and(|e| end < e + 1_000_000_000) || end <= first {
+            return None;
+        }
+        let start = end
+            .saturating_sub(seconds_ns(self.settings.window_s))
+            .max(first);
+        Some(self.cut(start, end, true))
+    }
+
+    fn cut(&mut self, start_ns: u64, end_ns: u64, last: bool) -> Window {
+        self.last_end_ns = Some(end_ns);
+        let copy = |s: &VecDeque<(u64, f64)>| -> Vec<(u64, f64)> {
+            // The sample at or before the start and the one at or after the end bound the
+            // interpolation.
+            let from = s.partition_point(|p| p.0 <= start_ns).saturating_sub(1);
+            let to = (s.partition_point(|p| p.0 < end_ns) + 1).min(s.len());
+            s.range(from..to).copied().collect()
+        };
+        Window {
+            start_ns,
+            end_ns,
+            series: [
+                copy(&self.series[0]),
+                copy(&self.series[1]),
+                copy(&self.series[2]),
+            ],
+            skipped: 0,
+            last,
+        }
+    }
+
+    /// Forgets what is older than a second before `start_ns`.
+    fn trim(&mut self, start_ns: u64) {
+        let keep = start_ns.saturating_sub(1_000_000_000);
+        for s in &mut self.series {
+            while s.len() > 2 && s[1].0 < keep {
+                s.pop_front();
+            }
+        }
+    }
+}
+
+/// What a tick of the running diagnosis gives.
+#[derive(Debug)]
+pub enum Tick {
+    Window(Window),
+    Collecting { end_ns: u64, held_s: f64 },
+}
+
+fn seconds_ns(s: f64) -> u64 {
+    (s * 1e9).round() as u64
+}
+
+/// Appends a sample in stamp order: a stamp no newer than the last is dropped (a repeated or
+/// reordered message).
+fn push(series: &mut VecDeque<(u64, f64)>, t: u64, v: f64) {
+    if series.back().is_none_or(|p| p.0 < t) {
+        series.push_back((t, v));
+    }
+}
+
+/// One running verdict: the JSON the bus carries and a line a person reads.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Published {
+    pub end_ns: u64,
+    pub json: String,
+    pub summary: String,
+}
+
+/// A verdict as the bus carries it: the `diagnose` command's JSON, the window it rests on.
+/// `took_s`: the worker's wall seconds on it (whether it keeps up with the step).
+fn verdict_json(
+    diagnosis: &Diagnosis,
+    settings: &OnlineSettings,
+    w: (u64, u64, u64),
+    took_s: Option<f64>,
+) -> Published {
+    let (start_ns, end_ns, skipped) = w;
+    let mut json = diagnosis.to_json();
+    if let Some(map) = json.as_object_mut() {
+        map.insert("took_s".into(), took_s.into());
+        map.insert("stamp_ns".into(), end_ns.into());
+        map.insert(
+            "window".into(),
+            serde_json::json!({
+                "start_s": start_ns as f64 * 1e-9,
+                "end_s": end_ns as f64 * 1e-9,
+                "duration_s": (end_ns - start_ns) as f64 * 1e-9,
+            }),
+        );
+        map.insert("windows_skipped".into(), skipped.into());
+        map.insert("z_from".into(), settings.method.into());
+        map.insert("speed_kmh".into(), settings.setup.speed_kmh.into());
+    }
+    Published {
+        end_ns,
+        json: json.to_string(),
+        summary: diagnosis.model.describe(),
+    }
+}
+
+/// Both verdicts `unknown` for `reason`.
+fn unknown(settings: &OnlineSettings, input: String, reason: String) -> Diagnosis {
+    Diagnosis {
+        input,
+        baseline: settings.baseline.source.clone(),
+        model: Verdict::unknown("model", &settings.options, reason.clone()),
+        modal: Verdict::unknown("modal", &settings.options, reason),
+    }
+}
+
+fn window_name(start_ns: u64, end_ns: u64) -> String {
+    format!(
+        "bus window {:.1}–{:.1} s",
+        start_ns as f64 * 1e-9,
+        end_ns as f64 * 1e-9
+    )
+}
+
+/// The verdict while the window fills.
+pub fn collecting(settings: &OnlineSettings, end_ns: u64, held_s: f64) -> Published {
+    let start_ns = end_ns - seconds_ns(held_s);
+    let reason = format!(
+        "collecting: the window holds {held_s:.1} s of the {:.1} s it needs",
+        settings.window_s
+    );
+    let d = unknown(settings, window_name(start_ns, end_ns), reason);
+    verdict_json(&d, settings, (start_ns, end_ns, 0), None)
+}
+
+/// Identifies and diagnoses one window; an identification that fails is an `unknown` verdict
+/// with its reason, never an error.
+pub fn diagnose_window(window: &Window, settings: &OnlineSettings) -> Published {
+    let name = window_name(window.start_ns, window.end_ns);
+    let started = std::time::Instant::now();
+    let d = run_window(window, settings, &name)
+        .unwrap_or_else(|e| unknown(settings, name.clone(), format!("{e:#}")));
+    verdict_json(
+        &d,
+        settings,
+        (window.start_ns, window.end_ns, window.skipped),
+        Some(started.elapsed().as_secs_f64()),
+    )
+}
+
+fn run_window(window: &Window, settings: &OnlineSettings, name: &str) -> Result<Diagnosis> {
+    let cfg = config(&settings.setup)?;
+    let names: Vec<String> = CHANNELS.iter().map(|c| c.to_string()).collect();
+    let mut stream = CorrelationStream::new(&names, settings.rate_hz, &cfg)?;
+    let series: Vec<&[(u64, f64)]> = window.series.iter().map(Vec::as_slice).collect();
+    crate::records::resample_series(
+        &series,
+        &CHANNELS,
+        settings.rate_hz,
+        (window.start_ns, window.end_ns),
+        &mut |row| Ok(stream.push(row)?),
+    )?;
+    let input = stream.finish()?;
+    let drive = identify_input(&input, &PathBuf::from(name), &settings.setup, &cfg)?;
+    diagnose(
+        &drive,
+        &settings.baseline,
+        &settings.setup.preset,
+        &settings.options,
+    )
+}
+
+/// Diagnoses windows on its own thread, in order.
+#[derive(Debug)]
+pub struct Worker {
+    windows: Option<SyncSender<Window>>,
+    verdicts: Receiver<Published>,
+    handle: Option<std::thread::JoinHandle<()>>,
+    /// Windows dropped so far because the worker was busy.
+    pub skipped: u64,
+}
+
+/// Windows that may wait for the worker.
+const QUEUE: usize = 2;
+
+impl Worker {
+    pub fn spawn(settings: Arc<OnlineSettings>) -> Self {
+        let (windows, inbox) = std::sync::mpsc::sync_channel::<Window>(QUEUE);
+        let (outbox, verdicts) = std::sync::mpsc::channel();
+        let handle = std::thread::Builder::new()
+            .name("diagnosis".into())
+            .spawn(move || {
+                for w in inbox {
+                    if outbox.send(diagnose_window(&w, &settings)).is_err() {
+                        break;
+                    }
+                }
+            })
+            .expect("a thread starts");
+        Self {
+            windows: Some(windows),
+            verdicts,
+            handle: Some(handle),
+            skipped: 0,
+        }
+    }
+
+    /// Hands a window over; a window that finds the queue full is dropped and counted, except
+    /// the stream's last, which waits.
+    pub fn submit(&mut self, mut window: Window) {
+        let Some(tx) = &self.windows else {
+            return;
+        };
+        window.skipped = self.skipped;
+        if window.last {
+            let _ = tx.send(window);
+            return;
+        }
+        match tx.try_send(window) {
+            Ok(()) => {}
+            Err(TrySendError::Full(_)) => self.skipped += 1,
+            Err(TrySendError::Disconnected(_)) => {}
+        }
+    }
+
+    /// The verdicts finished so far.
+    pub fn ready(&self) -> Vec<Published> {
+        self.verdicts.try_iter().collect()
+    }
+
+    /// Waits for every window handed over; their verdicts.
+    pub fn finish(mut self) -> Vec<Published> {
+        self.windows = None;
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+        self.verdicts.try_iter().collect()
+    }
+}
+
+/// The running diagnosis as a monitor drives it: the stream cut into windows, each diagnosed on
+/// the worker, the verdicts handed back in order to publish.
+#[derive(Debug)]
+pub struct Online {
+    running: RunningDiagnosis,
+    worker: Worker,
+}
+
+impl Online {
+    pub fn start(settings: Arc<OnlineSettings>) -> Self {
+        Self {
+            running: RunningDiagnosis::new(settings.clone()),
+            worker: Worker::spawn(settings),
+        }
+    }
+
+    pub fn push_imu(&mut self, bytes: &[u8]) {
+        self.running.push_imu(bytes);
+    }
+
+    /// The monitor's new samples; the verdicts ready to publish (while the window fills, and
+    /// those the worker has finished).
+    pub fn push_samples(&mut self, samples: &[Sample]) -> Vec<Published> {
+        samples.iter().for_each(|s| self.running.push_sample(s));
+        let mut out = Vec::new();
+        while let Some(tick) = self.running.tick() {
+            match tick {
+                Tick::Window(w) => self.worker.submit(w),
+                Tick::Collecting { end_ns, held_s } => {
+                    out.push(collecting(self.running.settings(), end_ns, held_s))
+                }
+            }
+        }
+        out.extend(self.worker.ready());
+        out
+    }
+
+    /// At the end of the stream: the last window diagnosed, every verdict still to come.
+    pub fn finish(mut self, samples: &[Sample]) -> Vec<Published> {
+        let mut out = self.push_samples(samples);
+        if let Some(w) = self.running.last() {
+            self.worker.submit(w);
+        }
+        out.extend(self.worker.finish());
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::decoupling::Flags;
+    use crate::records::{RecordRead, ZSource};
+    use bumpstop_sensors::messages::{Header, Time, encode};
+
+    fn settings(window_s: f64, every_s: f64) -> Arc<OnlineSettings> {
+        Arc::new(OnlineSettings {
+            method: "exact",
+            window_s,
+            every_s,
+            rate_hz: 100.0,
+            setup: DriveSetup {
+                preset: "default".into(),
+                speed_kmh: 20.0,
+                read: RecordRead {
+                    z_source: ZSource::Exact,
+                    rate_hz: 100.0,
+                    namespace: "bumpstop".into(),
+                    channels: Vec::new(),
+                },
+            },
+            baseline: Baseline::nominal("default").unwrap(),
+            options: DiagnosisOptions::default(),
+        })
+    }
+
+    fn sample(t: f64) -> Sample {
+        Sample {
+            stamp_ns: (t * 1e9) as u64,
+            exact_m: Some((2.0 * t).sin() * 1e-3),
+            paper_m: None,
+            vision_m: None,
+            markers: 3,
+            flags: Flags::default(),
+        }
+    }
+
+    fn imu(t: f64) -> Vec<u8> {
+        let mut m = Imu::level(Header {
+            stamp: Time::from_seconds(t),
+            frame_id: "imu".into(),
+        });
+        m.angular_velocity.y = (3.0 * t).cos() * 0.01;
+        m.angular_velocity.x = (5.0 * t).cos() * 0.01;
+        encode(&m)
+    }
+
+    /// Feeds `from..to` s: z at 30 Hz, the IMU at 100 Hz; the ticks it gives.
+    fn feed(r: &mut RunningDiagnosis, from: f64, to: f64) -> Vec<Tick> {
+        let mut ticks = Vec::new();
+        let mut t = from;
+        while t < to {
+            r.push_imu(&imu(t));
+            if ((t * 100.0).round() as u64).is_multiple_of(3) {
+                r.push_sample(&sample(t));
+            }
+            ticks.extend(std::iter::from_fn(|| r.tick()));
+            t += 0.01;
+        }
+        ticks
+    }
+
+    #[test]
+    fn windows_slide_by_the_step_and_the_last_one_ends_the_stream() {
+        let mut r = RunningDiagnosis::new(settings(40.0, 10.0));
+        let ticks = feed(&mut r, 0.0, 55.0);
+        let ends: Vec<(f64, Option<f64>)> = ticks
+            .iter()
+            .map(|t| match t {
+                Tick::Collecting { end_ns, .. } => (*end_ns as f64 * 1e-9, None),
+                Tick::Window(w) => (w.end_ns as f64 * 1e-9, Some(w.start_ns as f64 * 1e-9)),
+            })
+            .collect();
+        let expected = [
+            (10.0, None),
+            (20.0, None),
+            (30.0, None),
+            (40.0, Some(0.0)),
+            (50.0, Some(10.0)),
+        ];
+        assert_eq!(ends.len(), expected.len(), "{ends:?}");
+        for ((end, start), (e, s)) in ends.iter().zip(expected) {
+            assert!((end - e).abs() < 1e-6, "{ends:?}");
+            assert_eq!(start.map(|v| v.round()), s, "{ends:?}");
+        }
+        // Every window's series bound it, so it resamples without a gap or a missing end.
+        let last = r.last().expect("a last window");
+        assert!(last.last);
+        assert!((last.end_ns as f64 * 1e-9 - 54.99).abs() < 0.02, "{last:?}");
+        assert!((last.end_ns - last.start_ns) as f64 * 1e-9 - 40.0 < 1e-6);
+        for w in ticks
+            .iter()
+            .filter_map(|t| match t {
+                Tick::Window(w) => Some(w),
+                Tick::Collecting { .. } => None,
+            })
+            .chain([&last])
+        {
+            let series: Vec<&[(u64, f64)]> = w.series.iter().map(Vec::as_slice).collect();
+            let mut rows = 0;
+            crate::records::resample_series(
+                &series,
+                &CHANNELS,
+                100.0,
+                (w.start_ns, w.end_ns),
+                &mut |_| {
+                    rows += 1;
+                    Ok(())
+                },
+            )
+            .unwrap();
+            assert_eq!(
+                rows,
+                ((w.end_ns - w.start_ns) as f64 * 1e-7).floor() as usize + 1
+            );
+        }
+        // Memory holds a window and a step, not the stream.
+        assert!(r.series[1].len() < 100 * 52, "{}", r.series[1].len());
+        // Nothing new since: no second last window.
+        assert!(r.last().is_none());
+    }
+
+    #[test]
+    fn a_window_that_cannot_be_identified_is_an_unknown_verdict_with_its_reason() {
+        // 30 s of a constant displacement: the identification refuses it; the verdict says so.
+        let settings = settings(20.0, 10.0);
+        let mut r = RunningDiagnosis::new(settings.clone());
+        let mut t = 0.0;
+        while t < 30.0 {
+            r.push_imu(&imu(t));
+            let mut s = sample(t);
+            s.exact_m = Some(0.0);
+            r.push_sample(&s);
+            t += 0.01;
+        }
+        let w = r.last().unwrap();
+        let v: serde_json::Value =
+            serde_json::from_str(&diagnose_window(&w, &settings).json).unwrap();
+        assert_eq!(v["verdict"], "unknown", "{v}");
+        assert!(
+            v["reason"]
+                .as_str()
+                .unwrap()
+                .contains("channel `z`: is constant"),
+            "{v}"
+        );
+        assert_eq!(v["modal_signature"]["verdict"], "unknown", "{v}");
+        assert!(v["ratio"].is_null() && v["component"].is_null(), "{v}");
+    }
+}
