@@ -5,6 +5,8 @@
 pub mod bump_family;
 pub mod bus_traffic;
 #[cfg(feature = "render")]
+pub mod closed_loop;
+#[cfg(feature = "render")]
 pub mod demo;
 pub mod modal_validation;
 #[cfg(feature = "sim")]

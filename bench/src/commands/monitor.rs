@@ -14,7 +14,7 @@ use bumpstop_sensors::topics::Topics;
 use crate::cli::MonitorArgs;
 use crate::diagnosis::baseline::Baseline;
 use crate::diagnosis::drive::DriveSetup;
-use crate::diagnosis::online::{Online, OnlineSettings, Published};
+use crate::diagnosis::online::{Online, OnlineSettings, Published, Windowing};
 use crate::monitor::recording::run_recording;
 use crate::monitor::truth::{Truth, compare};
 use crate::monitor::{Monitor, Sample};
@@ -180,9 +180,11 @@ fn online_settings(args: &MonitorArgs) -> Result<Option<Arc<OnlineSettings>>> {
         );
     }
     Ok(Some(Arc::new(OnlineSettings {
-        method,
-        window_s: d.window_s,
-        every_s: d.every_s,
+        windowing: Windowing {
+            method,
+            window_s: d.window_s,
+            every_s: d.every_s,
+        },
         rate_hz: setup.read.rate_hz,
         setup,
         baseline,

@@ -17,7 +17,7 @@ use anyhow::Result;
 use bumpstop_sensors::messages::{Imu, decode};
 
 use super::baseline::Baseline;
-use super::drive::{DriveSetup, config, identify_input};
+use super::drive::{Drive, DriveSetup, config, identify_input};
 use super::{Diagnosis, DiagnosisOptions, Verdict, diagnose};
 use crate::modal::identify::CorrelationStream;
 use crate::monitor::Sample;
@@ -25,13 +25,30 @@ use crate::monitor::Sample;
 /// The channels a window is identified on: the displacement and the gyro's rates.
 pub const CHANNELS: [&str; 3] = bumpstop_models::channels::CAMERA_WITH_RATES;
 
-/// How the running diagnosis is set up.
-#[derive(Debug, Clone)]
-pub struct OnlineSettings {
+/// How the stream is cut into windows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Windowing {
     /// Which of the monitor's methods gives `z`: "exact", "vision" or "paper".
     pub method: &'static str,
     pub window_s: f64,
     pub every_s: f64,
+}
+
+impl Windowing {
+    /// One window over the whole stream, cut at its end.
+    pub fn whole(method: &'static str) -> Self {
+        Self {
+            method,
+            window_s: f64::INFINITY,
+            every_s: f64::INFINITY,
+        }
+    }
+}
+
+/// How the running diagnosis is set up.
+#[derive(Debug, Clone)]
+pub struct OnlineSettings {
+    pub windowing: Windowing,
     /// The grid the window is resampled onto, Hz.
     pub rate_hz: f64,
     pub setup: DriveSetup,
@@ -55,7 +72,7 @@ pub struct Window {
 /// What the stream is cut into windows from.
 #[derive(Debug)]
 pub struct RunningDiagnosis {
-    settings: Arc<OnlineSettings>,
+    windowing: Windowing,
     series: [VecDeque<(u64, f64)>; 3],
     /// Where both channels first had a sample, and the next tick after it.
     first_ns: Option<u64>,
@@ -65,9 +82,9 @@ pub struct RunningDiagnosis {
 }
 
 impl RunningDiagnosis {
-    pub fn new(settings: Arc<OnlineSettings>) -> Self {
+    pub fn new(windowing: Windowing) -> Self {
         Self {
-            settings,
+            windowing,
             series: Default::default(),
             first_ns: None,
             next_tick_ns: 0,
@@ -75,13 +92,9 @@ impl RunningDiagnosis {
         }
     }
 
-    pub fn settings(&self) -> &OnlineSettings {
-        &self.settings
-    }
-
     /// One monitor sample: its displacement by the chosen method, where it has one.
     pub fn push_sample(&mut self, s: &Sample) {
-        let z = match self.settings.method {
+        let z = match self.windowing.method {
             "exact" => s.exact_m,
             "vision" => s.vision_m,
             _ => s.paper_m,
@@ -122,8 +135,10 @@ impl RunningDiagnosis {
             return None;
         }
         let end = self.next_tick_ns;
-        self.next_tick_ns += seconds_ns(self.settings.every_s);
-        let window = seconds_ns(self.settings.window_s);
+        self.next_tick_ns = self
+            .next_tick_ns
+            .saturating_add(seconds_ns(self.windowing.every_s));
+        let window = seconds_ns(self.windowing.window_s);
         self.trim(end.saturating_sub(window));
         if end - first < window {
             return Some(Tick::Collecting {
@@ -141,7 +156,7 @@ impl RunningDiagnosis {
                 self.series.iter().map(|s| s.front().map(|p| p.0)).collect();
             let f = starts?.into_iter().max()?;
             self.first_ns = Some(f);
-            self.next_tick_ns = f + seconds_ns(self.settings.every_s);
+            self.next_tick_ns = f.saturating_add(seconds_ns(self.windowing.every_s));
         }
         self.first_ns
     }
@@ -154,7 +169,7 @@ impl RunningDiagnosis {
             return None;
         }
         let start = end
-            .saturating_sub(seconds_ns(self.settings.window_s))
+            .saturating_sub(seconds_ns(self.windowing.window_s))
             .max(first);
         Some(self.cut(start, end, true))
     }
@@ -241,7 +256,7 @@ fn verdict_json(
             }),
         );
         map.insert("windows_skipped".into(), skipped.into());
-        map.insert("z_from".into(), settings.method.into());
+        map.insert("z_from".into(), settings.windowing.method.into());
         map.insert("speed_kmh".into(), settings.setup.speed_kmh.into());
     }
     Published {
@@ -274,7 +289,7 @@ pub fn collecting(settings: &OnlineSettings, end_ns: u64, held_s: f64) -> Publis
     let start_ns = end_ns - seconds_ns(held_s);
     let reason = format!(
         "collecting: the window holds {held_s:.1} s of the {:.1} s it needs",
-        settings.window_s
+        settings.windowing.window_s
     );
     let d = unknown(settings, window_name(start_ns, end_ns), reason);
     verdict_json(&d, settings, (start_ns, end_ns, 0), None)
@@ -295,20 +310,30 @@ pub fn diagnose_window(window: &Window, settings: &OnlineSettings) -> Published 
     )
 }
 
-fn run_window(window: &Window, settings: &OnlineSettings, name: &str) -> Result<Diagnosis> {
-    let cfg = config(&settings.setup)?;
+/// Identifies one window as a drive (`name` names it), its channels resampled onto `rate_hz`.
+pub fn identify_window(
+    window: &Window,
+    setup: &DriveSetup,
+    rate_hz: f64,
+    name: &str,
+) -> Result<Drive> {
+    let cfg = config(setup)?;
     let names: Vec<String> = CHANNELS.iter().map(|c| c.to_string()).collect();
-    let mut stream = CorrelationStream::new(&names, settings.rate_hz, &cfg)?;
+    let mut stream = CorrelationStream::new(&names, rate_hz, &cfg)?;
     let series: Vec<&[(u64, f64)]> = window.series.iter().map(Vec::as_slice).collect();
     crate::records::resample_series(
         &series,
         &CHANNELS,
-        settings.rate_hz,
+        rate_hz,
         (window.start_ns, window.end_ns),
         &mut |row| Ok(stream.push(row)?),
     )?;
     let input = stream.finish()?;
-    let drive = identify_input(&input, &PathBuf::from(name), &settings.setup, &cfg)?;
+    identify_input(&input, &PathBuf::from(name), setup, &cfg)
+}
+
+fn run_window(window: &Window, settings: &OnlineSettings, name: &str) -> Result<Diagnosis> {
+    let drive = identify_window(window, &settings.setup, settings.rate_hz, name)?;
     diagnose(
         &drive,
         &settings.baseline,
@@ -389,6 +414,7 @@ impl Worker {
 /// the worker, the verdicts handed back in order to publish.
 #[derive(Debug)]
 pub struct Online {
+    settings: Arc<OnlineSettings>,
     running: RunningDiagnosis,
     worker: Worker,
 }
@@ -396,8 +422,9 @@ pub struct Online {
 impl Online {
     pub fn start(settings: Arc<OnlineSettings>) -> Self {
         Self {
-            running: RunningDiagnosis::new(settings.clone()),
-            worker: Worker::spawn(settings),
+            running: RunningDiagnosis::new(settings.windowing),
+            worker: Worker::spawn(settings.clone()),
+            settings,
         }
     }
 
@@ -414,7 +441,7 @@ impl Online {
             match tick {
                 Tick::Window(w) => self.worker.submit(w),
                 Tick::Collecting { end_ns, held_s } => {
-                    out.push(collecting(self.running.settings(), end_ns, held_s))
+                    out.push(collecting(&self.settings, end_ns, held_s))
                 }
             }
         }
@@ -442,9 +469,11 @@ mod tests {
 
     fn settings(window_s: f64, every_s: f64) -> Arc<OnlineSettings> {
         Arc::new(OnlineSettings {
-            method: "exact",
-            window_s,
-            every_s,
+            windowing: Windowing {
+                method: "exact",
+                window_s,
+                every_s,
+            },
             rate_hz: 100.0,
             setup: DriveSetup {
                 preset: "default".into(),
@@ -499,7 +528,7 @@ mod tests {
 
     #[test]
     fn windows_slide_by_the_step_and_the_last_one_ends_the_stream() {
-        let mut r = RunningDiagnosis::new(settings(40.0, 10.0));
+        let mut r = RunningDiagnosis::new(settings(40.0, 10.0).windowing);
         let ticks = feed(&mut r, 0.0, 55.0);
         let ends: Vec<(f64, Option<f64>)> = ticks
             .iter()
@@ -561,7 +590,7 @@ mod tests {
     fn a_window_that_cannot_be_identified_is_an_unknown_verdict_with_its_reason() {
         // 30 s of a constant displacement: the identification refuses it; the verdict says so.
         let settings = settings(20.0, 10.0);
-        let mut r = RunningDiagnosis::new(settings.clone());
+        let mut r = RunningDiagnosis::new(settings.windowing);
         let mut t = 0.0;
         while t < 30.0 {
             r.push_imu(&imu(t));

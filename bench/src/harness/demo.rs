@@ -12,20 +12,16 @@
 //! 70 mm edge within a few centimetres of travel.
 
 use std::collections::BTreeMap;
-use std::time::Duration;
 
 use anyhow::{Context, Result};
 use bumpstop_models::Scenario;
 use bumpstop_models::imu::{ImuNoiseSpec, ImuProfile};
 use bumpstop_models::reference::point_displacement_m;
 use bumpstop_models::road::Bump;
-use bumpstop_sensors::bus::{Bus, BusConfig, Delivery, Role};
-use bumpstop_sensors::sim_source::SimSource;
-use bumpstop_sensors::topics::Topics;
 use serde::Serialize;
 
 use crate::monitor::truth::{MethodErrors, Truth, compare};
-use crate::monitor::{Monitor, Sample};
+use crate::monitor::{Monitor, MonitorOptions, Sample};
 
 /// The paper's three speeds, as built-in scenarios.
 pub const SCENARIOS: [&str; 3] = ["bump-5kmh", "bump-10kmh", "bump-20kmh"];
@@ -88,63 +84,8 @@ pub struct DemoReport {
 
 /// Runs one scenario through the bus into the monitor.
 pub fn run_scenario(s: &Scenario) -> Result<(Vec<Sample>, Truth, Monitor)> {
-    let endpoint = bumpstop_sensors::bus::free_loopback_endpoint()?;
-    let topics = Topics::new("demo");
-    let sink = Bus::open(
-        &BusConfig {
-            connect: vec![endpoint.clone()],
-            ..Default::default()
-        },
-        Role::Sink,
-    )?;
-    let inlet = sink.inlet(&topics, 64)?;
-    let scenario = s.clone();
-    let source_topics = topics.clone();
-    // The simulator (MuJoCo and its GL context) lives on its own thread, as a separate
-    // process would.
-    let source = std::thread::spawn(move || -> Result<()> {
-        let bus = Bus::open(
-            &BusConfig {
-                listen: vec![endpoint],
-                ..Default::default()
-            },
-            Role::Source,
-        )?;
-        let mut sim = SimSource::new(&scenario, source_topics.clone(), 90.0, true)?;
-        let mut outlet = bus.outlet(&source_topics, "demo", true)?;
-        for (key, type_name) in sim.keys() {
-            outlet.declare(&key, type_name)?;
-        }
-        outlet.wait_for_subscribers(Duration::from_secs(30))?;
-        let mut messages = Vec::new();
-        while sim.next_step(&mut messages)? {
-            for m in messages.drain(..) {
-                outlet.publish(m)?;
-            }
-        }
-        outlet.finish()?;
-        bus.close()?;
-        Ok(())
-    });
-    let mut monitor = Monitor::new(topics.clone());
-    let mut truth = Truth::default();
-    let mut samples = Vec::new();
-    loop {
-        match inlet.recv_timeout(Duration::from_secs(60))? {
-            Some(Delivery::Message(r)) if r.topic == topics.camera_pose() => truth.push(&r.bytes),
-            Some(Delivery::Message(r)) => samples.extend(monitor.feed(&r.topic, &r.bytes)),
-            Some(Delivery::End(_)) => break,
-            Some(Delivery::BadControl { .. }) => {}
-            None => anyhow::bail!("demo: the simulator sent nothing for 60 s"),
-        }
-    }
-    samples.extend(monitor.finish());
-    source
-        .join()
-        .map_err(|_| anyhow::anyhow!("demo: the simulator thread panicked"))??;
-    drop(inlet);
-    sink.close()?;
-    Ok((samples, truth, monitor))
+    super::closed_loop::run_over_bus(s, "demo", MonitorOptions::default(), &mut |_| {})
+        .context("demo")
 }
 
 /// Runs the three bump scenarios end to end with the IMU of `imu`.

@@ -1,6 +1,6 @@
-//! Closed-loop validation: each case of a suite driven on its seeded roads (MuJoCo and the
-//! monitor, or the reference model's corner accelerations), identified, diagnosed against the
-//! preset's nominal car, and the verdict judged against the case's truth.
+//! Closed-loop validation: each case of a suite driven on its seeded roads (MuJoCo → Zenoh →
+//! the monitor, or the reference model's corner accelerations), identified, diagnosed against
+//! its baseline, and the verdict judged against the case's truth.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -55,21 +55,29 @@ pub struct CaseResult {
     pub runs: Vec<Run>,
 }
 
-/// Writes the scenario's sensor stream as `sim --record` does, into `path`.
-fn record_mujoco(s: &Scenario, path: &Path) -> Result<()> {
-    use bumpstop_sensors::recording::Recorder;
-    use bumpstop_sensors::sim_source::SimSource;
+/// The scenario closed-loop: the simulator publishing on a private Zenoh bus, the monitor on
+/// it, and the monitor's `exact` displacement with the IMU's gyro rates — as `monitor
+/// --diagnose` takes them from the bus — cut as one window over the whole drive and identified.
+fn drive_over_bus(s: &Scenario, setup: &DriveSetup, name: &str) -> Result<Drive> {
+    use crate::diagnosis::online::{RunningDiagnosis, Windowing, identify_window};
     let topics = bumpstop_sensors::topics::Topics::new("bumpstop");
-    let mut source = SimSource::new(s, topics, 90.0, true)?;
-    let mut recorder = Recorder::create(path)?;
-    let mut messages = Vec::new();
-    while source.next_step(&mut messages)? {
-        for m in messages.drain(..) {
-            recorder.write_encoded(&m)?;
-        }
-    }
-    recorder.finish()?;
-    Ok(())
+    let mut running = RunningDiagnosis::new(Windowing::whole("exact"));
+    let imu = topics.imu();
+    let (samples, _, _) = super::closed_loop::run_over_bus(
+        s,
+        "bumpstop",
+        crate::monitor::MonitorOptions::default(),
+        &mut |r| {
+            if r.topic == imu {
+                running.push_imu(&r.bytes);
+            }
+        },
+    )?;
+    samples.iter().for_each(|x| running.push_sample(x));
+    let window = running
+        .last()
+        .context("the monitor gave no displacement, or the IMU no rates")?;
+    identify_window(&window, setup, setup.read.rate_hz, name)
 }
 
 /// The baseline a case set is diagnosed against: learnt from `drives` of the healthy car, or
@@ -96,11 +104,21 @@ pub fn learn_baseline(
 /// The case's drive on `seed`: simulated, written to `scratch`, identified.
 pub fn drive(case: &Case, seed: u64, scratch: &Path) -> Result<Drive> {
     let s = case.seeded(seed)?;
+    let mut setup = DriveSetup {
+        preset: s.preset.clone(),
+        speed_kmh: s.speed_mps * 3.6,
+        read: RecordRead {
+            z_source: ZSource::Exact,
+            rate_hz: 100.0,
+            namespace: "bumpstop".into(),
+            channels: Vec::new(),
+        },
+    };
     let (path, channels) = match case.channels {
         ChannelSet::Monitor => {
-            let path = scratch.join(format!("case-{}-seed-{seed}.mcap", slug(&case.name)));
-            record_mujoco(&s, &path).with_context(|| format!("simulating seed {seed}"))?;
-            (path, Vec::new())
+            let name = format!("{} seed {seed} over the bus", case.name);
+            return drive_over_bus(&s, &setup, &name)
+                .with_context(|| format!("seed {seed} closed-loop"));
         }
         ChannelSet::Corners => {
             use bumpstop_models::linear_run::{Noise, linear_road_record};
@@ -115,16 +133,7 @@ pub fn drive(case: &Case, seed: u64, scratch: &Path) -> Result<Drive> {
             (path, names.map(String::from).to_vec())
         }
     };
-    let setup = DriveSetup {
-        preset: s.preset.clone(),
-        speed_kmh: s.speed_mps * 3.6,
-        read: RecordRead {
-            z_source: ZSource::Exact,
-            rate_hz: 100.0,
-            namespace: "bumpstop".into(),
-            channels,
-        },
-    };
+    setup.read.channels = channels;
     let drive = identify(&path, &setup);
     let _ = std::fs::remove_file(&path);
     drive
