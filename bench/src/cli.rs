@@ -499,13 +499,8 @@ pub struct ValidateArgs {
     /// Folder for report.json, junit.xml, report.md and degree.png [default: validate-SUITE]
     #[arg(short, long)]
     pub output: Option<PathBuf>,
-    /// Run shard I of N (case k runs on shard k mod N); default: SLURM_ARRAY_TASK_ID and
-    /// SLURM_ARRAY_TASK_COUNT, or JOB_COMPLETION_INDEX with --shard-count, where set
-    #[arg(long, value_name = "I/N")]
-    pub shard: Option<String>,
-    /// Number of shards where the index comes from JOB_COMPLETION_INDEX (Kubernetes)
-    #[arg(long)]
-    pub shard_count: Option<usize>,
+    #[command(flatten)]
+    pub shard: ShardArgs,
     /// Chance that a healthy car is called faulted (the verdict's threshold)
     #[arg(long, default_value_t = crate::diagnosis::DEFAULT_FALSE_ALARM)]
     pub false_alarm: f64,
@@ -516,12 +511,24 @@ pub struct ValidateArgs {
 
 #[derive(Debug, Args)]
 pub struct MergeArgs {
-    /// The shards' report.json files
+    /// The shards' report.json files (from `validate`) or sweep.json files (from `sweep`)
     #[arg(required = true)]
     pub reports: Vec<PathBuf>,
-    /// Folder for the merged report.json, junit.xml and report.md
+    /// Folder for the merged report.json, junit.xml and report.md (or sweep.json and its plots)
     #[arg(short, long)]
     pub output: PathBuf,
+}
+
+/// Which share of the runs this process takes, for schedulers that start many.
+#[derive(Debug, Args)]
+pub struct ShardArgs {
+    /// Run shard I of N (run k runs on shard k mod N); default: SLURM_ARRAY_TASK_ID and
+    /// SLURM_ARRAY_TASK_COUNT, or JOB_COMPLETION_INDEX with --shard-count, where set
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// Number of shards where the index comes from JOB_COMPLETION_INDEX (Kubernetes)
+    #[arg(long)]
+    pub shard_count: Option<usize>,
 }
 
 #[derive(Debug, Args)]
@@ -547,12 +554,17 @@ pub struct SweepArgs {
     /// Check the paper's qualitative findings (§3.2, §4.3.4) on the reference model instead
     #[arg(long)]
     pub findings: bool,
+    /// With --seeds: the (ratio, seed) runs in order, run k on shard k mod N; `merge` joins
+    /// the shards' sweep.json
+    #[command(flatten)]
+    pub shard: ShardArgs,
     /// Print the result as JSON
     #[arg(long)]
     pub json: bool,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
 pub enum SweepChannels {
     /// The reference model's four body-corner accelerations, 5 % noise
     Corners,

@@ -135,3 +135,35 @@ pub fn compression(arg: crate::cli::CompressionArg) -> bumpstop_sensors::recordi
         CompressionArg::Zstd => Compression::Zstd,
     }
 }
+
+/// The shard asked for: `--shard I/N`, else the scheduler's environment (Slurm array, or a
+/// Kubernetes Indexed Job's index with `--shard-count`).
+pub fn shard(args: &crate::cli::ShardArgs) -> anyhow::Result<Option<(usize, usize)>> {
+    use anyhow::bail;
+    let parse = |what: &str, i: &str, n: &str| -> anyhow::Result<(usize, usize)> {
+        let (Ok(i), Ok(n)) = (i.trim().parse::<usize>(), n.trim().parse::<usize>()) else {
+            bail!("{what}: expected I/N with whole numbers, got {i}/{n}");
+        };
+        if n == 0 || i >= n {
+            bail!("{what}: expected 0 ≤ I < N, got {i}/{n}");
+        }
+        Ok((i, n))
+    };
+    if let Some(text) = &args.shard {
+        let Some((i, n)) = text.split_once('/') else {
+            bail!("--shard: expected I/N, e.g. 0/4, got {text}");
+        };
+        return parse("--shard", i, n).map(Some);
+    }
+    let env = |k: &str| std::env::var(k).ok();
+    if let (Some(i), Some(n)) = (env("SLURM_ARRAY_TASK_ID"), env("SLURM_ARRAY_TASK_COUNT")) {
+        return parse("SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT", &i, &n).map(Some);
+    }
+    if let Some(i) = env("JOB_COMPLETION_INDEX") {
+        let Some(n) = args.shard_count else {
+            bail!("JOB_COMPLETION_INDEX is set: give the number of shards with --shard-count");
+        };
+        return parse("JOB_COMPLETION_INDEX/--shard-count", &i, &n.to_string()).map(Some);
+    }
+    Ok(None)
+}

@@ -1969,3 +1969,85 @@ fn sweep_draws_the_modes_against_the_fault_size_and_checks_the_papers_findings()
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown corner `XX`"));
 }
+
+#[test]
+fn sweep_shards_merge_to_the_whole_sweep() {
+    // Two ratios × two seeds on corner accelerations: 4 fitted runs, over 3 shards (0 and 3 on
+    // shard 0, 1 on shard 1, 2 on shard 2), merged, equal the unsharded sweep's runs.
+    let dir = scratch("sweep-shards");
+    let sweep = |out: &Path, shard: Option<&str>| -> serde_json::Value {
+        let mut args = vec![
+            "sweep",
+            "--fault",
+            "spring:FL",
+            "--ratios",
+            "1.0,0.8",
+            "--seeds",
+            "2",
+            "-o",
+            out.to_str().unwrap(),
+            "--json",
+        ];
+        if let Some(s) = shard {
+            args.extend(["--shard", s]);
+        }
+        serde_json::from_str(&stdout(&bumpstop(&args))).unwrap()
+    };
+    let whole = sweep(&dir.join("whole"), None);
+    let mut files = Vec::new();
+    for (i, runs) in [(0, 2), (1, 1), (2, 1)] {
+        let out = dir.join(format!("shard-{i}"));
+        let v = sweep(&out, Some(&format!("{i}/3")));
+        assert_eq!(v["fitted"].as_array().unwrap().len(), runs, "{v}");
+        files.push(out.join("sweep.json"));
+    }
+    let merged_dir = dir.join("merged");
+    let mut args = vec!["merge"];
+    let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
+    args.extend(names.iter().map(String::as_str));
+    args.extend(["-o", merged_dir.to_str().unwrap()]);
+    stdout(&bumpstop(&args));
+    let merged: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(merged_dir.join("sweep.json")).unwrap())
+            .unwrap();
+    assert!(merged_dir.join("fitted.png").exists());
+    let runs = |v: &serde_json::Value| -> Vec<(u64, f64, f64)> {
+        v["fitted"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|f| {
+                (
+                    f["seed"].as_u64().unwrap(),
+                    f["true_ratio"].as_f64().unwrap(),
+                    f["fitted_ratio"].as_f64().unwrap(),
+                )
+            })
+            .collect()
+    };
+    let (a, b) = (runs(&whole), runs(&merged));
+    assert_eq!(a.len(), 4);
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!((x.0, x.1), (y.0, y.1));
+        assert!((x.2 - y.2).abs() < 1e-6, "{x:?} vs {y:?}");
+    }
+    // A shard missing, or one given twice, is refused by name.
+    let o = bumpstop(&[
+        "merge",
+        &names[0],
+        &names[1],
+        "-o",
+        dir.join("x").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("shard(s) 2/3 missing"));
+    let o = bumpstop(&[
+        "merge",
+        &names[0],
+        &names[0],
+        "-o",
+        dir.join("y").to_str().unwrap(),
+    ]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("given twice"));
+}

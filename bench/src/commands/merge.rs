@@ -1,4 +1,4 @@
-//! `bumpstop merge`: a suite's shard reports joined into one.
+//! `bumpstop merge`: a suite's shard reports joined into one (or a sweep's shards).
 
 use std::io::Write;
 
@@ -15,6 +15,16 @@ pub fn run(args: &MergeArgs, out: &mut dyn Write) -> Result<()> {
         let value: serde_json::Value = serde_json::from_str(&text)
             .map_err(|e| anyhow::anyhow!("{file}: not a validation report ({e})"))?;
         reports.push((file, value));
+    }
+    // Sweeps' shards (sweep.json) or validation reports (report.json), told by their format.
+    if reports
+        .first()
+        .is_some_and(|(_, v)| v["format"] == super::sweep::SWEEP_FORMAT)
+    {
+        for p in super::sweep::merge_sweeps(&reports, &args.output)? {
+            writeln!(out, "wrote {}", p.display())?;
+        }
+        return Ok(());
     }
     let merged = report::merge(&reports)?;
     for p in report::write_all(&args.output, &merged)? {

@@ -52,29 +52,29 @@ pub fn run(args: &SweepArgs, out: &mut dyn Write) -> Result<()> {
     if args.ratios.is_empty() {
         bail!("--ratios: expected at least one ratio");
     }
+    let shard = super::shard(&args.shard)?;
+    if shard.is_some() && args.seeds == 0 {
+        bail!("--shard: only the fitted runs (--seeds N) are split; the exact sweep is instant");
+    }
     let points = exact_sweep(&vehicle, component, corner, &args.ratios)?;
-    let fitted = fitted(args, component, corner)?;
+    let fitted = fitted(args, component, corner, shard)?;
     let dir = args.output.clone().unwrap_or_else(|| {
         std::path::PathBuf::from(format!("sweep-{}-{}", component.name(), corner.name()))
     });
-    std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    let json = serde_json::json!({
+        "format": SWEEP_FORMAT,
+        "component": component,
+        "corner": corner,
+        "preset": args.preset,
+        "ratios": args.ratios,
+        "seeds": args.seeds,
+        "channels": args.channels,
+        "shard": shard.map(|(i, n)| format!("{i}/{n}")),
+        "exact": points,
+        "fitted": fitted,
+    });
+    let written = write_sweep(&dir, &json, &points, &fitted)?;
     let title = format!("{} {}", component.name(), corner.name());
-    let png = dir.join("sweep.png");
-    crate::plots::sweep_plot(&png, &title, &points)?;
-    let mut written = vec![png];
-    if !fitted.is_empty() {
-        let p = dir.join("fitted.png");
-        let pts: Vec<(f64, f64, [f64; 2])> = fitted
-            .iter()
-            .map(|f| (f.true_ratio, f.fitted_ratio, f.ratio_interval))
-            .collect();
-        crate::plots::degree_plot(&p, &pts)?;
-        written.push(p);
-    }
-    let json = serde_json::json!({ "component": component, "corner": corner, "preset": args.preset, "exact": points, "fitted": fitted });
-    let file = dir.join("sweep.json");
-    crate::output::write_atomically(&file, serde_json::to_string_pretty(&json)?.as_bytes())?;
-    written.push(file);
     if args.json {
         writeln!(out, "{}", serde_json::to_string_pretty(&json)?)?;
         return Ok(());
@@ -128,18 +128,144 @@ pub fn run(args: &SweepArgs, out: &mut dyn Write) -> Result<()> {
     Ok(())
 }
 
+/// What a sweep.json says it is.
+pub const SWEEP_FORMAT: &str = "bumpstop-sweep/1";
+
+/// Writes a sweep's sweep.json, sweep.png and (with fitted runs) fitted.png into `dir`.
+pub fn write_sweep(
+    dir: &std::path::Path,
+    json: &serde_json::Value,
+    points: &[crate::harness::sweep::SweepPoint],
+    fitted: &[Fitted],
+) -> Result<Vec<std::path::PathBuf>> {
+    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    let title = format!(
+        "{} {}",
+        json["component"].as_str().unwrap_or("?"),
+        json["corner"].as_str().unwrap_or("?")
+    );
+    let png = dir.join("sweep.png");
+    crate::plots::sweep_plot(&png, &title, points)?;
+    let mut written = vec![png];
+    if !fitted.is_empty() {
+        let p = dir.join("fitted.png");
+        let pts: Vec<(f64, f64, [f64; 2])> = fitted
+            .iter()
+            .map(|f| (f.true_ratio, f.fitted_ratio, f.ratio_interval))
+            .collect();
+        crate::plots::degree_plot(&p, &pts)?;
+        written.push(p);
+    }
+    let file = dir.join("sweep.json");
+    crate::output::write_atomically(&file, serde_json::to_string_pretty(json)?.as_bytes())?;
+    written.push(file);
+    Ok(written)
+}
+
+/// Joins shards' sweep.json (`(file, JSON)`) of one sweep into `dir`: the fitted runs of every
+/// shard, in run order; the shards must be of the same sweep, each once, none missing.
+pub fn merge_sweeps(
+    shards: &[(String, serde_json::Value)],
+    dir: &std::path::Path,
+) -> Result<Vec<std::path::PathBuf>> {
+    let Some((first_file, first)) = shards.first() else {
+        bail!("merge: expected at least one sweep.json");
+    };
+    let same = [
+        "component",
+        "corner",
+        "preset",
+        "ratios",
+        "seeds",
+        "channels",
+        "exact",
+    ];
+    let mut seen = std::collections::BTreeSet::new();
+    let mut count = None;
+    let mut fitted: Vec<Fitted> = Vec::new();
+    for (file, v) in shards {
+        if v["format"] != SWEEP_FORMAT {
+            bail!(
+                "{file}: format {}, expected \"{SWEEP_FORMAT}\"",
+                v["format"]
+            );
+        }
+        for key in same {
+            if v[key] != first[key] {
+                bail!("{file}: {key} differs from {first_file}'s: not shards of one sweep");
+            }
+        }
+        let Some((i, n)) = v["shard"]
+            .as_str()
+            .and_then(|s| s.split_once('/'))
+            .and_then(|(i, n)| Some((i.parse::<usize>().ok()?, n.parse::<usize>().ok()?)))
+        else {
+            bail!("{file}: shard: expected \"I/N\" (a sweep run with --shard)");
+        };
+        if *count.get_or_insert(n) != n {
+            bail!(
+                "{file}: shard {i}/{n}, but {first_file} is of {} shards",
+                count.unwrap_or(0)
+            );
+        }
+        if !seen.insert(i) {
+            bail!("{file}: shard {i}/{n} is given twice");
+        }
+        let mut f: Vec<Fitted> = serde_json::from_value(v["fitted"].clone())
+            .map_err(|e| anyhow::anyhow!("{file}: fitted: {e}"))?;
+        fitted.append(&mut f);
+    }
+    let n = count.unwrap_or(0);
+    if seen.len() != n {
+        let missing: Vec<String> = (0..n)
+            .filter(|i| !seen.contains(i))
+            .map(|i| format!("{i}/{n}"))
+            .collect();
+        bail!("merge: shard(s) {} missing", missing.join(", "));
+    }
+    // Run order: ratio as listed, then seed.
+    let ratios: Vec<f64> = serde_json::from_value(first["ratios"].clone())?;
+    let rank = |f: &Fitted| {
+        let r = ratios
+            .iter()
+            .position(|&x| x == f.true_ratio)
+            .unwrap_or(usize::MAX);
+        (r, f.seed)
+    };
+    fitted.sort_by_key(rank);
+    let vehicle = VehicleParams::preset(first["preset"].as_str().unwrap_or_default())?;
+    let (component, corner) = part(
+        &format!(
+            "{}:{}",
+            first["component"].as_str().unwrap_or_default(),
+            first["corner"].as_str().unwrap_or_default()
+        ),
+        &vehicle,
+    )?;
+    let points = exact_sweep(&vehicle, component, corner, &ratios)?;
+    let mut json = first.clone();
+    json["shard"] = serde_json::Value::Null;
+    json["fitted"] = serde_json::to_value(&fitted)?;
+    write_sweep(dir, &json, &points, &fitted)
+}
+
 /// The fitted part's ratio on one seeded road.
-#[derive(Debug, Clone, serde::Serialize)]
-struct Fitted {
-    seed: u64,
-    true_ratio: f64,
-    fitted_ratio: f64,
-    ratio_interval: [f64; 2],
-    verdict: String,
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct Fitted {
+    pub seed: u64,
+    pub true_ratio: f64,
+    pub fitted_ratio: f64,
+    pub ratio_interval: [f64; 2],
+    pub verdict: String,
 }
 
 #[cfg(not(feature = "render"))]
-fn fitted(args: &SweepArgs, _: Component, _: Corner) -> Result<Vec<Fitted>> {
+fn fitted(
+    args: &SweepArgs,
+    _: Component,
+    _: Corner,
+    _: Option<(usize, usize)>,
+) -> Result<Vec<Fitted>> {
     if args.seeds > 0 {
         bail!("--seeds: this bumpstop was built without the `render` feature (MuJoCo)");
     }
@@ -147,9 +273,15 @@ fn fitted(args: &SweepArgs, _: Component, _: Corner) -> Result<Vec<Fitted>> {
 }
 
 /// With `--seeds`: every ratio on road seeds 1…N, identified and diagnosed against the nominal
-/// car; the fitted ratio of the swept part.
+/// car; the fitted ratio of the swept part. With a shard, only the runs k (ratio-major over
+/// the seeds) with k mod N = I.
 #[cfg(feature = "render")]
-fn fitted(args: &SweepArgs, component: Component, corner: Corner) -> Result<Vec<Fitted>> {
+fn fitted(
+    args: &SweepArgs,
+    component: Component,
+    corner: Corner,
+    shard: Option<(usize, usize)>,
+) -> Result<Vec<Fitted>> {
     use crate::diagnosis::baseline::Baseline;
     use crate::diagnosis::{DiagnosisOptions, diagnose};
     use crate::harness::suite::{Case, ChannelSet, Expect};
@@ -163,13 +295,16 @@ fn fitted(args: &SweepArgs, component: Component, corner: Corner) -> Result<Vec<
     };
     let scratch = validation::scratch_dir()?;
     let baseline = Baseline::nominal(&args.preset)?;
-    let total = args.ratios.len() as u64 * args.seeds;
+    let mine = |k: u64| shard.is_none_or(|(i, n)| k % n as u64 == i as u64);
+    let total = (0..args.ratios.len() as u64 * args.seeds)
+        .filter(|&k| mine(k))
+        .count() as u64;
     let bar = indicatif::ProgressBar::with_draw_target(
         Some(total),
         indicatif::ProgressDrawTarget::stderr(),
     );
     let mut out = Vec::new();
-    for &ratio in &args.ratios {
+    for (r, &ratio) in args.ratios.iter().enumerate() {
         let mut scenario = bumpstop_models::Scenario::builtin("road-b-20kmh")?;
         scenario.preset = args.preset.clone();
         scenario.vehicle = VehicleParams::preset(&args.preset)?;
@@ -195,6 +330,9 @@ fn fitted(args: &SweepArgs, component: Component, corner: Corner) -> Result<Vec<
             degree_tolerance: crate::harness::suite::DEFAULT_DEGREE_TOLERANCE,
         };
         for seed in 1..=args.seeds {
+            if !mine(r as u64 * args.seeds + seed - 1) {
+                continue;
+            }
             bar.set_message(format!("ratio {ratio} seed {seed}"));
             let drive = validation::drive(&case, seed, &scratch)?;
             let d = diagnose(
