@@ -81,6 +81,7 @@ struct SuiteFile {
     seeds: Option<Vec<u64>>,
     channels: Option<ChannelSet>,
     imu: Option<ImuProfile>,
+    camera: Option<CameraMode>,
     duration_s: Option<f64>,
     baseline_seeds: Option<Vec<u64>>,
     #[serde(default)]
@@ -95,6 +96,7 @@ struct CaseFile {
     seeds: Option<Vec<u64>>,
     channels: Option<ChannelSet>,
     imu: Option<ImuProfile>,
+    camera: Option<CameraMode>,
     duration_s: Option<f64>,
     #[serde(default)]
     faults: Vec<String>,
@@ -172,6 +174,7 @@ impl Suite {
                     dir,
                     channels,
                     c.imu.or(file.imu),
+                    c.camera.or(file.camera),
                     c.duration_s.or(file.duration_s),
                     origin,
                 )
@@ -238,6 +241,7 @@ impl Suite {
                     dir,
                     channels,
                     file.imu,
+                    file.camera,
                     file.duration_s,
                     origin,
                 )
@@ -265,14 +269,16 @@ impl Suite {
     }
 }
 
-/// The scenario a case starts from, with the suite's settings for its channel set: the
-/// projected camera and the IMU asked for (monitor channels), the duration asked for. Errors
+/// The scenario a case starts from, with the suite's settings for its channel set: the camera
+/// asked for (default projected) and the IMU asked for (monitor channels), the duration asked
+/// for. Errors
 /// start with the key they concern (`scenario`, `duration_s`).
 fn base_scenario(
     name: Option<&str>,
     dir: Option<&Path>,
     channels: ChannelSet,
     imu: Option<ImuProfile>,
+    camera: Option<CameraMode>,
     duration_s: Option<f64>,
     origin: &str,
 ) -> Result<Scenario> {
@@ -295,7 +301,7 @@ fn base_scenario(
         scenario.duration_s = d;
     }
     if channels == ChannelSet::Monitor {
-        scenario.camera.mode = CameraMode::Projected;
+        scenario.camera.mode = camera.unwrap_or(CameraMode::Projected);
         if let Some(profile) = imu {
             scenario.imu = ImuNoiseSpec::from_file(
                 &ImuFile {
@@ -332,6 +338,15 @@ mod tests {
     }
 
     #[test]
+    fn the_camera_is_projected_unless_a_case_asks_for_rendered_frames() {
+        let text = "camera = \"rendered\"\n[[cases]]\nname = \"r\"\nexpect = \"healthy\"\n\
+                    [[cases]]\nname = \"p\"\nexpect = \"healthy\"\ncamera = \"projected\"\n";
+        let s = Suite::parse(text, "s.toml", None).unwrap();
+        assert_eq!(s.cases[0].scenario.camera.mode, CameraMode::Rendered);
+        assert_eq!(s.cases[1].scenario.camera.mode, CameraMode::Projected);
+    }
+
+    #[test]
     fn a_bad_suite_is_one_line_naming_the_case_and_key() {
         let cases = [
             (
@@ -355,6 +370,10 @@ mod tests {
                 "has no [road]",
             ),
             ("name = \"x\"\n", "cases: expected at least one"),
+            (
+                "[[cases]]\nname = \"a\"\nexpect = \"healthy\"\ncamera = \"pinhole\"\n",
+                "cases[0].camera",
+            ),
             (
                 "[[cases]]\nname = \"a\"\nexpect = \"healthy\"\n[[cases]]\nname = \"a\"\nexpect = \"healthy\"\n",
                 "cases[1] (a).name",
