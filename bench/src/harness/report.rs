@@ -28,7 +28,79 @@ pub fn report(
         "passed": cases.len() - failed,
         "failed": failed,
         "wall_s": wall_s,
+        "calibration": calibration(cases),
     })
+}
+
+/// Healthy runs a channel set needs before its threshold is calibrated on them.
+pub const MIN_CALIBRATION_RUNS: usize = 20;
+
+/// Per channel set with at least [`MIN_CALIBRATION_RUNS`] healthy runs (cases expecting
+/// `healthy`): the threshold their largest single-part statistics exceed in no more than the
+/// false-alarm rate of the runs (an `unknown` verdict counts as not called), and per fault case
+/// how many runs the strongest hypothesis names the right part and corner above it.
+pub fn calibration(cases: &[Value]) -> Value {
+    let mut out = serde_json::Map::new();
+    let channel_sets: std::collections::BTreeSet<&str> = cases
+        .iter()
+        .filter_map(|c| c["channels"].as_str())
+        .collect();
+    for set in channel_sets {
+        let of_set = || cases.iter().filter(move |c| c["channels"] == set);
+        let healthy: Vec<&Value> = of_set()
+            .filter(|c| c["expect"] == "healthy")
+            .flat_map(|c| c["runs"].as_array().into_iter().flatten())
+            .filter(|r| !r["verdict"].is_null())
+            .collect();
+        if healthy.len() < MIN_CALIBRATION_RUNS {
+            continue;
+        }
+        let rate = healthy[0]["verdict"]["false_alarm_rate"]
+            .as_f64()
+            .unwrap_or(crate::diagnosis::DEFAULT_FALSE_ALARM);
+        let mut stats: Vec<f64> = healthy
+            .iter()
+            .map(|r| {
+                r["verdict"]["statistic"]
+                    .as_f64()
+                    .unwrap_or(f64::NEG_INFINITY)
+            })
+            .collect();
+        stats.sort_by(|a, b| b.total_cmp(a));
+        // The largest threshold that at most `rate` of the runs exceed.
+        let allowed = (rate * stats.len() as f64).floor() as usize;
+        let threshold = stats[allowed.min(stats.len() - 1)].max(0.0);
+        let called = stats.iter().filter(|&&v| v > threshold).count();
+        let detection: Vec<Value> = of_set()
+            .filter(|c| c["expect"] == "fault" && !c["truth"].is_null())
+            .map(|c| {
+                let runs = c["runs"].as_array().cloned().unwrap_or_default();
+                let right = runs
+                    .iter()
+                    .filter(|r| {
+                        let v = &r["verdict"];
+                        let best = &v["candidates"][0];
+                        v["verdict"] != "unknown"
+                            && best["statistic"].as_f64().is_some_and(|t| t > threshold)
+                            && best["component"] == c["truth"]["component"]
+                            && best["corner"] == c["truth"]["corner"]
+                    })
+                    .count();
+                json!({"case": c["name"], "runs": runs.len(), "detected": right})
+            })
+            .collect();
+        out.insert(
+            set.to_string(),
+            json!({
+                "healthy_runs": stats.len(),
+                "false_alarm_rate": rate,
+                "threshold": threshold,
+                "healthy_called": called,
+                "detection": detection,
+            }),
+        );
+    }
+    Value::Object(out)
 }
 
 /// Joins shard reports of one suite into one, cases in suite order.
@@ -239,6 +311,30 @@ pub fn markdown(r: &Value, plot: Option<&str>) -> String {
     if let Some(p) = plot {
         let _ = writeln!(m, "\n![fitted against true ratios]({p})");
     }
+    if let Some(cal) = r["calibration"].as_object().filter(|c| !c.is_empty()) {
+        m.push_str("\n## Detection at a threshold calibrated on the healthy runs\n\n");
+        for (set, c) in cal {
+            let _ = writeln!(
+                m,
+                "{set}: {} healthy runs; the threshold {:.2} calls {} of them ({:.0} % asked for).\n",
+                c["healthy_runs"],
+                c["threshold"].as_f64().unwrap_or(f64::NAN),
+                c["healthy_called"],
+                c["false_alarm_rate"].as_f64().unwrap_or(f64::NAN) * 100.0
+            );
+            m.push_str("| case | detected, right part and corner |\n| --- | --- |\n");
+            for d in c["detection"].as_array().into_iter().flatten() {
+                let _ = writeln!(
+                    m,
+                    "| {} | {}/{} |",
+                    d["case"].as_str().unwrap_or(""),
+                    d["detected"],
+                    d["runs"]
+                );
+            }
+            m.push('\n');
+        }
+    }
     m.push_str("\n## Runs\n\n");
     for c in &cases {
         let _ = writeln!(m, "**{}**\n", c["name"].as_str().unwrap_or(""));
@@ -296,4 +392,47 @@ pub fn write_all(dir: &Path, r: &Value) -> Result<Vec<std::path::PathBuf>> {
         written.push(dir.join("degree.png"));
     }
     Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(verdict: &str, statistic: f64, part: (&str, &str)) -> Value {
+        json!({"verdict": {
+            "verdict": verdict,
+            "statistic": statistic,
+            "false_alarm_rate": 0.05,
+            "candidates": [{"component": part.0, "corner": part.1, "statistic": statistic}],
+        }})
+    }
+
+    #[test]
+    fn the_threshold_is_calibrated_on_the_healthy_runs_and_detection_counted_above_it() {
+        // Healthy statistics 1…20: at 5 %, one run may be called, so the threshold is 19.
+        let healthy: Vec<Value> = (1..=20)
+            .map(|k| run("healthy", k as f64, ("spring", "FL")))
+            .collect();
+        let fault = vec![
+            run("fault", 25.0, ("damper", "RR")),
+            run("healthy", 18.0, ("damper", "RR")),
+            run("fault", 30.0, ("damper", "RL")),
+            run("unknown", 40.0, ("damper", "RR")),
+        ];
+        let cases = vec![
+            json!({"name": "h", "channels": "monitor", "expect": "healthy", "truth": null, "runs": healthy}),
+            json!({"name": "d", "channels": "monitor", "expect": "fault",
+                   "truth": {"component": "damper", "corner": "RR", "ratio": 0.8}, "runs": fault}),
+            json!({"name": "c", "channels": "corners", "expect": "healthy", "truth": null,
+                   "runs": [run("healthy", 1.0, ("tire", "FL"))]}),
+        ];
+        let c = calibration(&cases);
+        let m = &c["monitor"];
+        assert_eq!(m["threshold"], 19.0);
+        assert_eq!(m["healthy_called"], 1);
+        assert_eq!(m["detection"][0]["detected"], 1);
+        assert_eq!(m["detection"][0]["runs"], 4);
+        // Too few healthy runs on the corner set to calibrate anything.
+        assert!(c.get("corners").is_none());
+    }
 }
