@@ -644,7 +644,7 @@ fn the_running_diagnosis_refuses_what_it_cannot_do() {
                 "--window-s",
                 "5",
             ],
-            "--window-s: expected at least 20 s",
+            "--window-s: expected at least 40 s",
         ),
         (
             vec!["monitor", "--diagnose", "--speed-kmh", "0"],

@@ -473,11 +473,20 @@ pub fn identify_passes(
         // The road model needs to know what every channel measures; records with other
         // channels get the two SSI passes only.
         let known = input.roles().iter().all(|r| *r != ChannelRole::Other);
-        if let Some(spectra) = input.spectra.as_ref().filter(|s| s.windows > 0 && known) {
-            match model_pass(input, spectra, projection, exact, road, cfg.fit_options()) {
-                Ok(pass) => out.push(pass),
-                Err(e) => model_failure = Some(e),
+        match input.spectra.as_ref() {
+            Some(spectra) if known && spectra.windows > 0 => {
+                match model_pass(input, spectra, projection, exact, road, cfg.fit_options()) {
+                    Ok(pass) => out.push(pass),
+                    Err(e) => model_failure = Some(e),
+                }
             }
+            Some(_) if known => {
+                model_failure = Some(ModalError::Record(format!(
+                    "the record is shorter than the road-model fit's {} s segment",
+                    cfg.model_segment_s
+                )))
+            }
+            _ => {}
         }
     }
     Ok(Passes {
