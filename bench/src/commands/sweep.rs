@@ -328,6 +328,7 @@ fn fitted(
             expect: Expect::Fault,
             fault: Some(fault),
             degree_tolerance: crate::harness::suite::DEFAULT_DEGREE_TOLERANCE,
+            limits: None,
         };
         for seed in 1..=args.seeds {
             if !mine(r as u64 * args.seeds + seed - 1) {

@@ -121,6 +121,22 @@ pub fn run(args: &ValidateArgs, out: &mut dyn Write) -> Result<()> {
         )?;
         for c in &results {
             let passed = c.runs.iter().filter(|r| r.passed).count();
+            if c.expect == crate::harness::suite::Expect::TracksTruth {
+                // No verdict: the figures against the truth.
+                let figures: Vec<&str> = c.runs.iter().map(|r| r.judgement.as_str()).collect();
+                writeln!(
+                    out,
+                    "{:<48} {:<8} {:<12} {:>1}/{:<2}  {}{}",
+                    c.name,
+                    c.channels,
+                    c.expect.name(),
+                    passed,
+                    c.runs.len(),
+                    figures.join("; "),
+                    if c.passed { "" } else { "  FAILED" }
+                )?;
+                continue;
+            }
             let says = |pick: &dyn Fn(&validation::Run) -> Option<&crate::diagnosis::Verdict>| {
                 c.runs
                     .iter()

@@ -61,7 +61,23 @@ pub enum Expect {
     Fault,
     /// Healthy or unknown, never a fault: a load on a healthy car.
     NotFault,
+    /// The monitor's `exact` displacement follows the simulator's truth within the case's
+    /// limits (the demo's bump checks); no diagnosis.
+    TracksTruth,
 }
+
+/// How closely a `tracks-truth` case's displacement must follow the truth, mm.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct DisplacementLimits {
+    pub rms_error_mm: f64,
+    pub peak_error_mm: f64,
+}
+
+/// The demo's targets for `exact` on the bump: RMS error ≤ 0.5 mm, peak error ≤ 1 mm.
+pub const DEFAULT_LIMITS: DisplacementLimits = DisplacementLimits {
+    rms_error_mm: 0.5,
+    peak_error_mm: 1.0,
+};
 
 impl Expect {
     pub fn name(self) -> &'static str {
@@ -69,6 +85,7 @@ impl Expect {
             Self::Healthy => "healthy",
             Self::Fault => "fault",
             Self::NotFault => "not-fault",
+            Self::TracksTruth => "tracks-truth",
         }
     }
 }
@@ -104,6 +121,8 @@ struct CaseFile {
     loads: Vec<Load>,
     expect: Expect,
     degree_tolerance: Option<f64>,
+    max_rms_error_mm: Option<f64>,
+    max_peak_error_mm: Option<f64>,
 }
 
 /// A checked case: the scenario with its faults and loads applied (road and IMU seeds still the
@@ -118,6 +137,8 @@ pub struct Case {
     /// The fault the verdict must name (for `expect = "fault"`: exactly one).
     pub fault: Option<Fault>,
     pub degree_tolerance: f64,
+    /// For `expect = "tracks-truth"`.
+    pub limits: Option<DisplacementLimits>,
 }
 
 #[derive(Debug, Clone)]
@@ -169,9 +190,40 @@ impl Suite {
                     bail!("{}: a case of that name comes earlier", at("name"));
                 }
                 let channels = c.channels.or(file.channels).unwrap_or(ChannelSet::Monitor);
+                let tracks = c.expect == Expect::TracksTruth;
+                if tracks && channels != ChannelSet::Monitor {
+                    bail!(
+                        "{}: expect = \"tracks-truth\" checks the monitor's displacement: needs channels = \"monitor\"",
+                        at("channels")
+                    );
+                }
+                let limits = if tracks {
+                    let l = DisplacementLimits {
+                        rms_error_mm: c.max_rms_error_mm.unwrap_or(DEFAULT_LIMITS.rms_error_mm),
+                        peak_error_mm: c.max_peak_error_mm.unwrap_or(DEFAULT_LIMITS.peak_error_mm),
+                    };
+                    for (key, v) in [
+                        ("max_rms_error_mm", l.rms_error_mm),
+                        ("max_peak_error_mm", l.peak_error_mm),
+                    ] {
+                        if !(v.is_finite() && v > 0.0) {
+                            bail!("{}: expected millimetres > 0, got {v}", at(key));
+                        }
+                    }
+                    Some(l)
+                } else {
+                    if c.max_rms_error_mm.is_some() || c.max_peak_error_mm.is_some() {
+                        bail!(
+                            "{}: only a case with expect = \"tracks-truth\" has displacement limits",
+                            at("max_rms_error_mm")
+                        );
+                    }
+                    None
+                };
                 let mut scenario = base_scenario(
                     c.scenario.as_deref().or(file.scenario.as_deref()),
                     dir,
+                    !tracks,
                     channels,
                     c.imu.or(file.imu),
                     c.camera.or(file.camera),
@@ -224,6 +276,7 @@ impl Suite {
                     expect: c.expect,
                     fault,
                     degree_tolerance,
+                    limits,
                 })
             })
             .collect::<Result<Vec<_>>>()?;
@@ -239,6 +292,7 @@ impl Suite {
                 let scenario = base_scenario(
                     file.scenario.as_deref(),
                     dir,
+                    true,
                     channels,
                     file.imu,
                     file.camera,
@@ -254,6 +308,7 @@ impl Suite {
                     expect: Expect::Healthy,
                     fault: None,
                     degree_tolerance: DEFAULT_DEGREE_TOLERANCE,
+                    limits: None,
                 });
             }
         }
@@ -276,6 +331,7 @@ impl Suite {
 fn base_scenario(
     name: Option<&str>,
     dir: Option<&Path>,
+    needs_road: bool,
     channels: ChannelSet,
     imu: Option<ImuProfile>,
     camera: Option<CameraMode>,
@@ -291,7 +347,7 @@ fn base_scenario(
         _ => PathBuf::from(name),
     };
     let mut scenario = Scenario::load(&path).map_err(|e| anyhow::anyhow!("scenario: {e}"))?;
-    if scenario.road.profile.is_none() {
+    if needs_road && scenario.road.profile.is_none() {
         bail!("scenario: `{name}` has no [road] to seed");
     }
     if let Some(d) = duration_s {
@@ -316,8 +372,14 @@ fn base_scenario(
 }
 
 impl Case {
-    /// The case's scenario on road seed `seed`, IMU seed 10 000 + `seed`.
+    /// The case's scenario on road seed `seed`, IMU seed 10 000 + `seed` (a scenario without a
+    /// random road, such as a bump: the IMU seed only).
     pub fn seeded(&self, seed: u64) -> Result<Scenario> {
+        if self.scenario.road.profile.is_none() {
+            let mut s = self.scenario.clone();
+            s.imu.seed = 10_000 + seed;
+            return Ok(s);
+        }
         super::modal_validation::seeded(&self.scenario, seed).map_err(|e| anyhow::anyhow!("{e}"))
     }
 }
@@ -334,6 +396,18 @@ mod tests {
         for c in &s.cases {
             assert_eq!(c.fault.is_some(), c.expect == Expect::Fault, "{}", c.name);
             assert_eq!(c.scenario.camera.mode, CameraMode::Projected);
+        }
+        // The demo's three bump checks, with the demo's limits and an ideal IMU.
+        let bumps: Vec<&Case> = s
+            .cases
+            .iter()
+            .filter(|c| c.expect == Expect::TracksTruth)
+            .collect();
+        assert_eq!(bumps.len(), 3);
+        for c in bumps {
+            assert_eq!(c.limits, Some(DEFAULT_LIMITS));
+            assert!(c.scenario.road.bump.is_some(), "{}", c.name);
+            assert_eq!(c.scenario.imu.profile, ImuProfile::Ideal);
         }
     }
 
@@ -373,6 +447,18 @@ mod tests {
             (
                 "[[cases]]\nname = \"a\"\nexpect = \"healthy\"\ncamera = \"pinhole\"\n",
                 "cases[0].camera",
+            ),
+            (
+                "[[cases]]\nname = \"a\"\nexpect = \"healthy\"\nmax_rms_error_mm = 1.0\n",
+                "cases[0] (a).max_rms_error_mm: only a case with expect = \"tracks-truth\"",
+            ),
+            (
+                "[[cases]]\nname = \"b\"\nexpect = \"tracks-truth\"\nchannels = \"corners\"\nscenario = \"bump-5kmh\"\n",
+                "cases[0] (b).channels: expect = \"tracks-truth\" checks the monitor's displacement",
+            ),
+            (
+                "[[cases]]\nname = \"b\"\nexpect = \"tracks-truth\"\nscenario = \"bump-5kmh\"\nmax_peak_error_mm = -1\n",
+                "cases[0] (b).max_peak_error_mm: expected millimetres > 0",
             ),
             (
                 "[[cases]]\nname = \"a\"\nexpect = \"healthy\"\n[[cases]]\nname = \"a\"\nexpect = \"healthy\"\n",

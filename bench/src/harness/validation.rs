@@ -205,6 +205,57 @@ pub fn expect_name(e: Expect) -> &'static str {
         Expect::Healthy => "healthy",
         Expect::Fault => "fault",
         Expect::NotFault => "not a fault (healthy or unknown)",
+        Expect::TracksTruth => "the displacement following the truth",
+    }
+}
+
+/// A `tracks-truth` run: the scenario closed-loop over the bus, the monitor's `exact`
+/// displacement against the truth the bus carried.
+fn track(case: &Case, seed: u64) -> Run {
+    let start = Instant::now();
+    let limits = case.limits.unwrap_or(super::suite::DEFAULT_LIMITS);
+    let result = (|| -> Result<crate::monitor::truth::MethodErrors> {
+        let s = case.seeded(seed)?;
+        let (samples, mut truth, monitor) = super::closed_loop::run_over_bus(
+            &s,
+            "bumpstop",
+            crate::monitor::MonitorOptions::default(),
+            &mut |_| {},
+        )?;
+        let report = crate::monitor::truth::compare(&samples, &mut truth, &monitor.counts);
+        report
+            .exact
+            .context("no `exact` displacement with truth beside it")
+    })();
+    let wall_s = start.elapsed().as_secs_f64();
+    let (passed, judgement, error) = match result {
+        Ok(e) => {
+            let passed = e.rms_error_mm <= limits.rms_error_mm
+                && e.peak_error_mm.abs() <= limits.peak_error_mm;
+            let figures = format!(
+                "exact: peak {:.2} mm, peak error {:+.2} mm (limit {:.2}), RMS error {:.2} mm (limit {:.2})",
+                e.peak_mm,
+                e.peak_error_mm,
+                limits.peak_error_mm,
+                e.rms_error_mm,
+                limits.rms_error_mm
+            );
+            (passed, figures, None)
+        }
+        Err(e) => (
+            false,
+            format!("the run failed: {e:#}"),
+            Some(format!("{e:#}")),
+        ),
+    };
+    Run {
+        seed,
+        passed,
+        judgement,
+        verdict: None,
+        modal_signature: None,
+        error,
+        wall_s,
     }
 }
 
@@ -216,6 +267,9 @@ pub fn run_seed(
     baseline: &Baseline,
     options: &DiagnosisOptions,
 ) -> Run {
+    if case.expect == Expect::TracksTruth {
+        return track(case, seed);
+    }
     let start = Instant::now();
     let result = (|| -> Result<(Verdict, Verdict)> {
         let d = drive(case, seed, scratch)?;
