@@ -225,9 +225,11 @@ impl Suite {
                     dir,
                     !tracks,
                     channels,
-                    c.imu.or(file.imu),
-                    c.camera.or(file.camera),
-                    c.duration_s.or(file.duration_s),
+                    Settings {
+                        imu: c.imu.or(file.imu),
+                        camera: c.camera.or(file.camera),
+                        duration_s: c.duration_s.or(file.duration_s),
+                    },
                     origin,
                 )
                 .map_err(|e| anyhow::anyhow!("{}{e:#}", at("")))?;
@@ -294,9 +296,11 @@ impl Suite {
                     dir,
                     true,
                     channels,
-                    file.imu,
-                    file.camera,
-                    file.duration_s,
+                    Settings {
+                        imu: file.imu,
+                        camera: file.camera,
+                        duration_s: file.duration_s,
+                    },
                     origin,
                 )
                 .map_err(|e| anyhow::anyhow!("{origin}: {e:#}"))?;
@@ -324,20 +328,30 @@ impl Suite {
     }
 }
 
+/// What a case (or the suite for it) sets on its scenario.
+#[derive(Debug, Clone, Copy)]
+struct Settings {
+    imu: Option<ImuProfile>,
+    camera: Option<CameraMode>,
+    duration_s: Option<f64>,
+}
+
 /// The scenario a case starts from, with the suite's settings for its channel set: the camera
 /// asked for (default projected) and the IMU asked for (monitor channels), the duration asked
-/// for. Errors
-/// start with the key they concern (`scenario`, `duration_s`).
+/// for. Errors start with the key they concern (`scenario`, `duration_s`).
 fn base_scenario(
     name: Option<&str>,
     dir: Option<&Path>,
     needs_road: bool,
     channels: ChannelSet,
-    imu: Option<ImuProfile>,
-    camera: Option<CameraMode>,
-    duration_s: Option<f64>,
+    settings: Settings,
     origin: &str,
 ) -> Result<Scenario> {
+    let Settings {
+        imu,
+        camera,
+        duration_s,
+    } = settings;
     let name = name.unwrap_or("road-b-20kmh");
     let path = match dir {
         Some(d) if !d.as_os_str().is_empty() && Path::new(name).is_relative() => {
