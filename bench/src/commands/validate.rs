@@ -121,22 +121,6 @@ pub fn run(args: &ValidateArgs, out: &mut dyn Write) -> Result<()> {
         )?;
         for c in &results {
             let passed = c.runs.iter().filter(|r| r.passed).count();
-            if c.expect == crate::harness::suite::Expect::TracksTruth {
-                // No verdict: the figures against the truth.
-                let figures: Vec<&str> = c.runs.iter().map(|r| r.judgement.as_str()).collect();
-                writeln!(
-                    out,
-                    "{:<48} {:<8} {:<12} {:>1}/{:<2}  {}{}",
-                    c.name,
-                    c.channels,
-                    c.expect.name(),
-                    passed,
-                    c.runs.len(),
-                    figures.join("; "),
-                    if c.passed { "" } else { "  FAILED" }
-                )?;
-                continue;
-            }
             let says = |pick: &dyn Fn(&validation::Run) -> Option<&crate::diagnosis::Verdict>| {
                 c.runs
                     .iter()
@@ -144,16 +128,25 @@ pub fn run(args: &ValidateArgs, out: &mut dyn Write) -> Result<()> {
                     .collect::<Vec<_>>()
                     .join(", ")
             };
+            // A tracks-truth case has no verdict: its figures against the truth instead.
+            let results = if c.expect == crate::harness::suite::Expect::TracksTruth {
+                let figures: Vec<&str> = c.runs.iter().map(|r| r.judgement.as_str()).collect();
+                figures.join("; ")
+            } else {
+                format!(
+                    "{} | {}",
+                    says(&|r| r.verdict.as_ref()),
+                    says(&|r| r.modal_signature.as_ref())
+                )
+            };
             writeln!(
                 out,
-                "{:<48} {:<8} {:<10} {:>3}/{:<2}  {} | {}{}",
+                "{:<48} {:<8} {:<10} {:>3}/{:<2}  {results}{}",
                 c.name,
                 c.channels,
                 c.expect.name(),
                 passed,
                 c.runs.len(),
-                says(&|r| r.verdict.as_ref()),
-                says(&|r| r.modal_signature.as_ref()),
                 if c.passed { "" } else { "  FAILED" }
             )?;
         }
