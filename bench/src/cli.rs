@@ -493,7 +493,7 @@ pub struct BaselineArgs {
 
 #[derive(Debug, Args)]
 pub struct ValidateArgs {
-    /// Suite: a TOML file, or a built-in suite's name (paper)
+    /// Suite: a TOML file, or a built-in suite's name (paper, rendered)
     #[arg(default_value = "paper")]
     pub suite: String,
     /// Folder for report.json, junit.xml, report.md and degree.png [default: validate-SUITE]

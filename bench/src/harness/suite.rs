@@ -31,7 +31,10 @@ use serde::{Deserialize, Serialize};
 pub const DEFAULT_DEGREE_TOLERANCE: f64 = 0.05;
 
 /// The built-in suites, by name.
-pub const BUILTIN: [(&str, &str); 1] = [("paper", include_str!("../../suites/paper.toml"))];
+pub const BUILTIN: [(&str, &str); 2] = [
+    ("paper", include_str!("../../suites/paper.toml")),
+    ("rendered", include_str!("../../suites/rendered.toml")),
+];
 
 /// Which channels a case is identified on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -423,6 +426,24 @@ mod tests {
             assert!(c.scenario.road.bump.is_some(), "{}", c.name);
             assert_eq!(c.scenario.imu.profile, ImuProfile::Ideal);
         }
+    }
+
+    #[test]
+    fn the_builtin_rendered_suite_renders_one_drive_per_component() {
+        let s = Suite::load("rendered").unwrap();
+        let parts: Vec<bumpstop_models::Component> = s
+            .cases
+            .iter()
+            .map(|c| {
+                assert_eq!(c.scenario.camera.mode, CameraMode::Rendered, "{}", c.name);
+                c.fault.expect("a fault case").component
+            })
+            .collect();
+        use bumpstop_models::Component;
+        assert_eq!(
+            parts,
+            [Component::Spring, Component::Damper, Component::Tire]
+        );
     }
 
     #[test]
