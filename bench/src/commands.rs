@@ -86,6 +86,9 @@ pub fn wait_for_subscribers(
 ) -> anyhow::Result<()> {
     let seconds = match flag {
         Some(0.0) if sinks == 0 => return Ok(()),
+        Some(0.0) => anyhow::bail!(
+            "--wait-for-sinks {sinks} with --wait-for-subscribers 0: nothing would be waited for; give the wait in seconds"
+        ),
         Some(s) => positive("--wait-for-subscribers", s)?,
         None if sinks > 0 => 30.0,
         None if lossless => 1.0,

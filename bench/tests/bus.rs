@@ -622,6 +622,48 @@ fn the_monitor_publishes_a_running_verdict_that_record_keeps() {
 }
 
 #[test]
+fn a_source_told_to_wait_for_sinks_that_never_come_fails_naming_them() {
+    let e = endpoint();
+    let o = bumpstop(&[
+        "sim",
+        "--scenario",
+        "bump-5kmh",
+        "--camera",
+        "projected",
+        "--duration-s",
+        "0.1",
+        "--listen",
+        &e,
+        "--wait-for-sinks",
+        "1",
+        "--wait-for-subscribers",
+        "1",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("0 of the 1 bench sinks asked for alive after 1 s"),
+        "{err}"
+    );
+    let o = bumpstop(&[
+        "sim",
+        "--scenario",
+        "bump-5kmh",
+        "--listen",
+        &e,
+        "--wait-for-sinks",
+        "1",
+        "--wait-for-subscribers",
+        "0",
+    ]);
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("nothing would be waited for"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+#[test]
 fn the_running_diagnosis_refuses_what_it_cannot_do() {
     for (args, expected) in [
         (
