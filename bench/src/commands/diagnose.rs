@@ -13,10 +13,7 @@ use crate::diagnosis::{Diagnosis, DiagnosisOptions, Verdict, diagnose};
 pub fn run(args: &DiagnoseArgs, out: &mut dyn Write) -> Result<()> {
     let options = options(args.false_alarm, args.max_dispersion)?;
     // The baseline first: a bad file fails before minutes of identification.
-    let baseline = match &args.baseline {
-        Some(path) => Baseline::load(path)?,
-        None => Baseline::nominal(&args.read.preset)?,
-    };
+    let baseline = Baseline::for_drive(args.baseline.as_deref(), &args.read.preset)?;
     let setup = DriveSetup {
         preset: args.read.preset.clone(),
         speed_kmh: args.speed_kmh,

@@ -155,10 +155,7 @@ fn online_settings(args: &MonitorArgs) -> Result<Option<Arc<OnlineSettings>>> {
         anyhow::bail!("--every-s: expected seconds > 0, got {}", d.every_s);
     }
     let options = super::diagnose::options(d.false_alarm, d.max_dispersion)?;
-    let baseline = match &d.baseline {
-        Some(path) => Baseline::load(path)?,
-        None => Baseline::nominal(&d.preset)?,
-    };
+    let baseline = Baseline::for_drive(d.baseline.as_deref(), &d.preset)?;
     let setup = DriveSetup {
         preset: d.preset.clone(),
         speed_kmh: d.speed_kmh.unwrap_or(f64::NAN),
@@ -169,22 +166,14 @@ fn online_settings(args: &MonitorArgs) -> Result<Option<Arc<OnlineSettings>>> {
             channels: Vec::new(),
         },
     };
-    // The speed and preset fail here, not in the first window.
+    // The speed fails here, not in the first window.
     crate::diagnosis::drive::config(&setup)?;
-    if baseline.preset != setup.preset {
-        anyhow::bail!(
-            "--baseline: of preset `{}`, the drive of `{}`: a baseline is of one car",
-            baseline.preset,
-            setup.preset
-        );
-    }
     Ok(Some(Arc::new(OnlineSettings {
         windowing: Windowing {
             method,
             window_s: d.window_s,
             every_s: d.every_s,
         },
-        rate_hz: setup.read.rate_hz,
         setup,
         baseline,
         options,

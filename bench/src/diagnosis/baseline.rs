@@ -211,6 +211,23 @@ impl Baseline {
         self.modes.iter().find(|m| m.label == label.name())
     }
 
+    /// The baseline a drive of `preset` is diagnosed against: the file at `path` (refused when
+    /// it is of another preset), or the preset's nominal car.
+    pub fn for_drive(path: Option<&Path>, preset: &str) -> Result<Self> {
+        let Some(path) = path else {
+            return Self::nominal(preset);
+        };
+        let b = Self::load(path)?;
+        if b.preset != preset {
+            bail!(
+                "{}: a baseline of preset `{}`, the drive is of `{preset}`: a baseline is of one car",
+                path.display(),
+                b.preset
+            );
+        }
+        Ok(b)
+    }
+
     /// Reads and checks a baseline file.
     pub fn load(path: &Path) -> Result<Self> {
         let file = path.display();

@@ -49,8 +49,7 @@ impl Windowing {
 #[derive(Debug, Clone)]
 pub struct OnlineSettings {
     pub windowing: Windowing,
-    /// The grid the window is resampled onto, Hz.
-    pub rate_hz: f64,
+    /// The drive; `setup.read.rate_hz` is the grid the window is resampled onto.
     pub setup: DriveSetup,
     pub baseline: Baseline,
     pub options: DiagnosisOptions,
@@ -310,13 +309,10 @@ pub fn diagnose_window(window: &Window, settings: &OnlineSettings) -> Published 
     )
 }
 
-/// Identifies one window as a drive (`name` names it), its channels resampled onto `rate_hz`.
-pub fn identify_window(
-    window: &Window,
-    setup: &DriveSetup,
-    rate_hz: f64,
-    name: &str,
-) -> Result<Drive> {
+/// Identifies one window as a drive (`name` names it), its channels resampled onto
+/// `setup.read.rate_hz`.
+pub fn identify_window(window: &Window, setup: &DriveSetup, name: &str) -> Result<Drive> {
+    let rate_hz = setup.read.rate_hz;
     let cfg = config(setup)?;
     let names: Vec<String> = CHANNELS.iter().map(|c| c.to_string()).collect();
     let mut stream = CorrelationStream::new(&names, rate_hz, &cfg)?;
@@ -333,7 +329,7 @@ pub fn identify_window(
 }
 
 fn run_window(window: &Window, settings: &OnlineSettings, name: &str) -> Result<Diagnosis> {
-    let drive = identify_window(window, &settings.setup, settings.rate_hz, name)?;
+    let drive = identify_window(window, &settings.setup, name)?;
     diagnose(
         &drive,
         &settings.baseline,
@@ -474,7 +470,6 @@ mod tests {
                 window_s,
                 every_s,
             },
-            rate_hz: 100.0,
             setup: DriveSetup {
                 preset: "default".into(),
                 speed_kmh: 20.0,

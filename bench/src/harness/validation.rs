@@ -77,7 +77,7 @@ fn drive_over_bus(s: &Scenario, setup: &DriveSetup, name: &str) -> Result<Drive>
     let window = running
         .last()
         .context("the monitor gave no displacement, or the IMU no rates")?;
-    identify_window(&window, setup, setup.read.rate_hz, name)
+    identify_window(&window, setup, name)
 }
 
 /// The baseline a case set is diagnosed against: learnt from `drives` of the healthy car, or
