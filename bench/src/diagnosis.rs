@@ -13,6 +13,12 @@
 //!   symmetric car's modal frequencies cannot tell a corner from its mirror twin; the verdict
 //!   names both. MAC against the baseline's shapes is reported beside it.
 //!
+//! A load is not a fault, yet more mass on the same springs looks like softer springs (and
+//! dampers). The model-based verdict also tests a point load on the body, its mass and where it
+//! sits, through the fit's own first-order answer to a change of the body's mass
+//! ([`crate::modal::road_model::CornerRatios::mass_response`]); where a load explains the departure at least as well as
+//! any one part does, the car is healthy and carries that load (its estimate is reported).
+//!
 //! A verdict is `healthy`, `fault` (with the part and its degree) or `unknown` (the fit failed or
 //! ended on an edge, the residual dispersion says the model does not explain the record, or the
 //! departure is not one part's): each with its statistic, threshold and p-value. A fault is a
@@ -24,14 +30,15 @@ pub mod hypotheses;
 pub mod online;
 
 use anyhow::{Result, bail};
-use bumpstop_models::{Component, Corner, FullCar};
+use bumpstop_models::load::{MAX_LOAD_KG, body_extent};
+use bumpstop_models::{Component, Corner, FullCar, VehicleParams};
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
 use self::baseline::{BODY_MODES, Baseline};
 use self::drive::Drive;
-use self::hypotheses::{Departure, Weighted, chi_square_p, chi_square_quantile};
-use crate::modal::road_model::scaled_car;
+use self::hypotheses::{Departure, SecantSearch, Weighted, chi_square_p, chi_square_quantile};
+use crate::modal::road_model::{LoadProbe, load_response, scaled_car};
 
 /// The false-alarm rate a healthy car is called faulted with, unless asked otherwise.
 pub const DEFAULT_FALSE_ALARM: f64 = 0.05;
@@ -104,6 +111,31 @@ pub struct ModeChange {
     pub mac: Option<f64>,
 }
 
+/// Body points a load is tried at, per metre along and across (chosen: a seat's width is
+/// 0.5 m; the statistic changes little over 0.1 m).
+const LOAD_GRID_PER_M: f64 = 10.0;
+/// Degrees of freedom of the load hypothesis: its mass and where it sits, along and across.
+const LOAD_DOF: usize = 3;
+
+/// A point load on the body that explains the departure: its mass (added to the baseline's
+/// car; a mass taken off is not tried — on the corner accelerations a boot load then looked
+/// like 240 kg taken off the front), where it sits (as a scenario's `loads` say it: behind the front
+/// axle; off the centreline, on either side — the model's body is left–right symmetric in its
+/// mass, see [`bumpstop_models::load`]), each with its 95 % profile interval over the grid
+/// tried, and its likelihood-ratio statistic (about χ² with three degrees of freedom when
+/// nothing changed).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LoadEstimate {
+    pub mass_kg: f64,
+    pub mass_interval_kg: [f64; 2],
+    pub x_m: f64,
+    pub x_interval_m: [f64; 2],
+    pub y_m: f64,
+    pub y_interval_m: [f64; 2],
+    pub statistic: f64,
+    pub p_value: f64,
+}
+
 /// A verdict and what it rests on.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Verdict {
@@ -130,6 +162,8 @@ pub struct Verdict {
     /// not in the baseline).
     pub modes: Vec<ModeChange>,
     pub missing_modes: Vec<String>,
+    /// The load that explains the departure best, where one is significant (model-based only).
+    pub load: Option<LoadEstimate>,
 }
 
 impl Verdict {
@@ -150,6 +184,7 @@ impl Verdict {
             candidates: Vec::new(),
             modes: Vec::new(),
             missing_modes: Vec::new(),
+            load: None,
         }
     }
 
@@ -162,7 +197,10 @@ impl Verdict {
             _ => String::new(),
         };
         match self.verdict {
-            VerdictKind::Healthy => format!("healthy{test}"),
+            VerdictKind::Healthy => match &self.load {
+                Some(l) => format!("healthy{test}, carrying {}", l.describe()),
+                None => format!("healthy{test}"),
+            },
             VerdictKind::Fault => format!(
                 "fault: {} {} at {:.0} % of the baseline (95 % interval {:.0}–{:.0} %){test}",
                 self.component.map_or("?", |c| c.name()),
@@ -176,6 +214,26 @@ impl Verdict {
                 self.reason.as_deref().unwrap_or("no reason given")
             ),
         }
+    }
+}
+
+impl LoadEstimate {
+    /// "a load of about 80 kg (95 % interval 62–98 kg) 1.2 m behind the front axle (1.0–1.4 m),
+    /// 0.4 m off the centreline (0.0–0.8 m)".
+    pub fn describe(&self) -> String {
+        format!(
+            "a load of about {:.0} kg (95 % interval {:.0}–{:.0} kg) {:.1} m behind the front \
+             axle ({:.1}–{:.1} m), {:.1} m off the centreline ({:.1}–{:.1} m)",
+            self.mass_kg,
+            self.mass_interval_kg[0],
+            self.mass_interval_kg[1],
+            self.x_m,
+            self.x_interval_m[0],
+            self.x_interval_m[1],
+            self.y_m,
+            self.y_interval_m[0],
+            self.y_interval_m[1],
+        )
     }
 }
 
@@ -214,6 +272,7 @@ fn decide(
     options: &DiagnosisOptions,
     weighted: &Weighted,
     candidates: Vec<(Candidate, DVector<f64>)>,
+    load: Option<LoadEstimate>,
 ) -> Verdict {
     if weighted.rank == 0 {
         return Verdict::unknown(
@@ -260,6 +319,40 @@ fn decide(
     verdict.threshold = Some(threshold);
     verdict.p_value = Some((best.p_value * tried as f64).min(1.0));
     verdict.candidates = candidates.into_iter().map(|(c, _)| c).collect();
+    // A significant load that leaves at least as likely a remainder as the best part explains
+    // the departure better: the car is healthy and loaded, or — if even the load leaves too
+    // much — not known.
+    let load_threshold = chi_square_quantile(options.false_alarm, LOAD_DOF);
+    if let Some(load) = load.filter(|l| l.statistic > load_threshold) {
+        let rest_p = |explained: f64, dof: usize| {
+            chi_square_p(
+                (total - explained).max(0.0),
+                weighted.rank.saturating_sub(dof),
+            )
+        };
+        let (load_p, part_p) = (rest_p(load.statistic, LOAD_DOF), rest_p(best.statistic, 1));
+        if load_p >= part_p {
+            if load_p < RESIDUAL_P && weighted.rank > LOAD_DOF {
+                verdict.verdict = VerdictKind::Unknown;
+                verdict.reason = Some(format!(
+                    "neither one part nor one load explains the departure: {} would leave \
+                     p = {load_p:.1e} — several parts changed, or a record the model does not fit",
+                    load.describe()
+                ));
+            } else {
+                verdict.verdict = VerdictKind::Healthy;
+                verdict.reason = Some(format!(
+                    "{} explains the departure better than any one part (what remains: \
+                     p = {load_p:.2}, against {part_p:.1e} for {} {}); a load is not a fault",
+                    load.describe(),
+                    best.component.name(),
+                    corner.join("/")
+                ));
+            }
+            verdict.load = Some(load);
+            return verdict;
+        }
+    }
     if best.statistic > threshold {
         let rest = (total - best.statistic).max(0.0);
         let dof = weighted.rank.saturating_sub(1);
@@ -369,7 +462,148 @@ pub fn model_verdict(drive: &Drive, baseline: &Baseline, options: &DiagnosisOpti
             Some((candidate(k, t), column.clone()))
         })
         .collect();
-    decide(METHOD, options, &weighted, candidates)
+    let load = VehicleParams::preset(&baseline.preset)
+        .ok()
+        .zip(ratios.mass_response.as_ref())
+        .and_then(|(vehicle, response)| {
+            let coarse = best_load(&weighted, response, &vehicle)?;
+            // A load worth weighing against the parts is tested exactly.
+            let worth = coarse.statistic > chi_square_quantile(options.false_alarm, LOAD_DOF);
+            Some(match drive.load_probe.as_ref() {
+                Some(probe) if worth => {
+                    exact_load(&weighted, response, probe, baseline, &vehicle, &coarse)
+                        .unwrap_or(coarse)
+                }
+                _ => coarse,
+            })
+        });
+    decide(METHOD, options, &weighted, candidates, load)
+}
+
+/// Most fits a load's exact test runs (chosen: the secant settles to a kilogram in 3–5).
+const EXACT_LOAD_FITS: usize = 6;
+/// The largest step of a load's exact test, unless half the coarse mass is more (chosen).
+const EXACT_LOAD_MIN_STEP_KG: f64 = 20.0;
+
+/// The load `coarse` found through the fit's first-order response, its mass tested again
+/// through the fit itself: the departure a load of m kg there gives is what the fit makes of
+/// the baseline's car carrying it ([`LoadProbe::fitted_log_ratios`]). The intervals keep the
+/// grid's profile (the mass's scaled to the exact mass).
+fn exact_load(
+    weighted: &Weighted,
+    mass_response: &[[f64; 6]; 12],
+    probe: &LoadProbe,
+    baseline: &Baseline,
+    vehicle: &VehicleParams,
+    coarse: &LoadEstimate,
+) -> Option<LoadEstimate> {
+    let x = vehicle.cg_to_front_axle_m - coarse.x_m;
+    let y = coarse.y_m;
+    let response = |mass: f64| {
+        let extra = [
+            [mass, -mass * x, 0.0],
+            [-mass * x, mass * x * x, 0.0],
+            [0.0, 0.0, mass * y * y],
+        ];
+        let fitted = probe.fitted_log_ratios(&baseline.log_ratios, &extra)?;
+        Some(DVector::from_fn(12, |i, _| {
+            fitted[i] - baseline.log_ratios[i]
+        }))
+    };
+    let slope = DVector::from_row_slice(&load_response(mass_response, x, y));
+    // The first-order response can be far off (a boot load's pitch inertia on corner
+    // accelerations), so each step stays within half the coarse mass.
+    let m = coarse.mass_kg;
+    let t = weighted.test_secant(
+        &response,
+        &slope,
+        SecantSearch {
+            start: m,
+            range: (0.0, MAX_LOAD_KG),
+            evaluations: EXACT_LOAD_FITS,
+            tolerance: 1.0,
+            max_step: (0.5 * m.abs()).max(EXACT_LOAD_MIN_STEP_KG),
+        },
+    )?;
+    let scale = if coarse.mass_kg * t.log_degree > 0.0 {
+        t.log_degree / coarse.mass_kg
+    } else {
+        1.0
+    };
+    let h = 1.96 * t.log_degree_std;
+    let [a, b] = coarse.mass_interval_kg.map(|v| v * scale);
+    Some(LoadEstimate {
+        mass_kg: t.log_degree,
+        mass_interval_kg: [
+            (t.log_degree - h).min(a.min(b)).max(0.0),
+            (t.log_degree + h).max(a.max(b)),
+        ],
+        statistic: t.statistic,
+        p_value: chi_square_p(t.statistic, LOAD_DOF),
+        ..coarse.clone()
+    })
+}
+
+/// The point load that explains the departure best, over a grid of body points
+/// ([`LOAD_GRID_PER_M`] per metre within [`body_extent`], on one side of the centreline), its
+/// mass fitted at each; the intervals are those of the profile likelihood over the grid (every
+/// point and mass within χ²₁(95 %) of the best).
+fn best_load(
+    weighted: &Weighted,
+    mass_response: &[[f64; 6]; 12],
+    vehicle: &VehicleParams,
+) -> Option<LoadEstimate> {
+    let ([front, rear], [_, side]) = body_extent(vehicle);
+    // Whole steps within each range.
+    let steps = |low: f64, high: f64| {
+        let (first, last) = (
+            (low * LOAD_GRID_PER_M).ceil() as i64,
+            (high * LOAD_GRID_PER_M).floor() as i64,
+        );
+        (first..=last).map(|i| i as f64 / LOAD_GRID_PER_M)
+    };
+    let tried: Vec<(f64, f64, hypotheses::Tested)> = steps(front, rear)
+        .flat_map(|x| steps(0.0, side).map(move |y| (x, y)))
+        .filter_map(|(x_m, y_m)| {
+            // The fit's frame: forward of the nominal centre of gravity.
+            let column = DVector::from_row_slice(&load_response(
+                mass_response,
+                vehicle.cg_to_front_axle_m - x_m,
+                y_m,
+            ));
+            let t = weighted.test_linear(&column, (0.0, MAX_LOAD_KG))?;
+            Some((x_m, y_m, t))
+        })
+        .collect();
+    let (x_m, y_m, best) = *tried
+        .iter()
+        .max_by(|a, b| a.2.statistic.total_cmp(&b.2.statistic))?;
+    let floor = best.statistic - chi_square_quantile(0.05, 1);
+    let (mut mass, mut x, mut y) = ([f64::INFINITY, f64::NEG_INFINITY], [x_m; 2], [y_m; 2]);
+    let widen = |range: &mut [f64; 2], low: f64, high: f64| {
+        range[0] = range[0].min(low);
+        range[1] = range[1].max(high);
+    };
+    for (px, py, t) in &tried {
+        let room = t.statistic - floor;
+        if room < 0.0 {
+            continue;
+        }
+        let h = t.log_degree_std * room.sqrt();
+        widen(&mut mass, (t.log_degree - h).max(0.0), t.log_degree + h);
+        widen(&mut x, *px, *px);
+        widen(&mut y, *py, *py);
+    }
+    Some(LoadEstimate {
+        mass_kg: best.log_degree,
+        mass_interval_kg: mass,
+        x_m,
+        x_interval_m: x,
+        y_m,
+        y_interval_m: y,
+        statistic: best.statistic,
+        p_value: chi_square_p(best.statistic, LOAD_DOF),
+    })
 }
 
 /// Frequencies then damping ratios of the body modes (NaN where a mode is missing).
@@ -470,7 +704,7 @@ pub fn modal_verdict(
             Some((candidate(k, t), column))
         })
         .collect();
-    let mut verdict = decide(METHOD, options, &weighted, candidates);
+    let mut verdict = decide(METHOD, options, &weighted, candidates, None);
     verdict.modes = changes;
     verdict.missing_modes = missing;
     Ok(verdict)

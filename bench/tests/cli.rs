@@ -1768,6 +1768,56 @@ fn diagnose_names_the_weak_part_and_its_degree_and_passes_the_healthy_car() {
 }
 
 #[test]
+fn a_passenger_is_a_load_not_a_fault() {
+    // The reference model's corner accelerations with 80 kg on the front right seat: to a fit
+    // that holds the masses at the preset's the car departs from the nominal one far beyond
+    // chance, yet no part does on its own; a load at the seat explains it.
+    let dir = scratch("diagnose-load");
+    let csv = dir.join("seat.csv");
+    let loads = "[[loads]]\nmass_kg = 80.0\nx_m = 1.2\ny_m = -0.37\n";
+    simulate_linear(
+        road_scenario(&dir, "seat.toml", 2, loads).to_str().unwrap(),
+        &csv,
+    );
+    let v = diagnose_corners(&csv, &[]);
+    assert_eq!(v["verdict"], "healthy", "{v}");
+    let departure = &v["departure"];
+    assert!(
+        departure["statistic"].as_f64().unwrap() > departure["threshold"].as_f64().unwrap(),
+        "{v}"
+    );
+    let best = v["candidates"][0]["statistic"].as_f64().unwrap();
+    let load = &v["load"];
+    let within = |key: &str, truth: f64| {
+        let [lo, hi] = [0, 1].map(|i| load[key][i].as_f64().unwrap());
+        assert!(
+            lo <= truth && truth <= hi,
+            "{key} {lo}–{hi} misses {truth}: {v}"
+        );
+    };
+    within("mass_interval_kg", 80.0);
+    within("x_interval_m", 1.2);
+    within("y_interval_m", 0.37);
+    assert!(load["statistic"].as_f64().unwrap() > best, "{v}");
+    assert!(
+        v["reason"]
+            .as_str()
+            .unwrap()
+            .contains("a load is not a fault"),
+        "{v}"
+    );
+    // The healthy car on its own carries none.
+    let healthy = dir.join("healthy.csv");
+    simulate_linear(
+        road_scenario(&dir, "healthy.toml", 2, "").to_str().unwrap(),
+        &healthy,
+    );
+    let v = diagnose_corners(&healthy, &[]);
+    assert_eq!(v["verdict"], "healthy", "{v}");
+    assert!(v["load"].is_null(), "{v}");
+}
+
+#[test]
 fn diagnose_finds_a_weak_spring_through_the_monitor_on_a_random_road() {
     // The whole chain: MuJoCo on a class-B road, projected camera, consumer IMU, the monitor's
     // `exact` z and the gyro rates, the road-model fit, the verdict against the nominal car.

@@ -46,8 +46,7 @@ impl Load {
                 ),
             ));
         }
-        // On the body: from 1 m ahead of the front axle to 1.5 m behind the rear one.
-        let (front, rear) = (-1.0, vehicle.wheelbase_m + 1.5);
+        let ([front, rear], [_, half]) = body_extent(vehicle);
         if !(self.x_m.is_finite() && (front..=rear).contains(&self.x_m)) {
             return Err(bad(
                 "x_m",
@@ -57,7 +56,6 @@ impl Load {
                 ),
             ));
         }
-        let half = vehicle.track_m / 2.0 + 0.3;
         if !(self.y_m.is_finite() && self.y_m.abs() <= half) {
             return Err(bad(
                 "y_m",
@@ -69,6 +67,14 @@ impl Load {
         }
         Ok(())
     }
+}
+
+/// Where on the body a load may sit: `[front, rear]` behind the front axle (from 1 m ahead of it
+/// to 1.5 m behind the rear one) and `[right, left]` of the centreline (the track's half and
+/// 0.3 m more).
+pub fn body_extent(vehicle: &VehicleParams) -> ([f64; 2], [f64; 2]) {
+    let half = vehicle.track_m / 2.0 + 0.3;
+    ([-1.0, vehicle.wheelbase_m + 1.5], [-half, half])
 }
 
 /// The car with `loads` on board.

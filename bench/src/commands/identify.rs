@@ -43,6 +43,7 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
     let Passes {
         passes: results,
         model_failure,
+        ..
     } = identify_passes(&input, &projection, &car.modes(), &cfg)
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.input.display()))?;
     // A failed road-model fit fails the command, after the SSI passes are written out.

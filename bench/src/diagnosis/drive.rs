@@ -11,6 +11,7 @@ use crate::modal::identify::{
 };
 use crate::modal::labels::Projection;
 use crate::modal::road::RoadKinematics;
+use crate::modal::road_model::LoadProbe;
 use crate::records::RecordRead;
 
 /// What a drive was: the car's preset, its speed, and how its record is read.
@@ -29,6 +30,8 @@ pub struct Drive {
     pub passes: Vec<Identification>,
     /// Why the road-model fit gave no car, where it gave none.
     pub model_failure: Option<String>,
+    /// The road-model fit kept, to test a load on it exactly.
+    pub load_probe: Option<LoadProbe>,
 }
 
 impl Drive {
@@ -91,6 +94,7 @@ pub fn identify_input(
     let Passes {
         passes,
         model_failure,
+        load_probe,
     } = identify_passes(input, &projection, &projection.car.modes(), cfg)
         .map_err(|e| anyhow::anyhow!("{}: {e}", source.display()))?;
     Ok(Drive {
@@ -98,5 +102,6 @@ pub fn identify_input(
         speed_kmh: setup.speed_kmh,
         passes,
         model_failure: model_failure.map(|e| e.to_string()),
+        load_probe,
     })
 }

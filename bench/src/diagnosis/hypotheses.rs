@@ -152,6 +152,94 @@ impl Weighted {
     }
 }
 
+impl Weighted {
+    /// A hypothesis whose departure is linear in its size, d = s·`column`, s within `range`:
+    /// its best size (least squares in Σ⁻¹, clamped), the size's standard error and the
+    /// statistic (the size and its error in [`Tested::log_degree`] and `log_degree_std`, in the
+    /// column's units); None where the column is invisible to this departure's weight.
+    pub fn test_linear(&self, column: &DVector<f64>, range: (f64, f64)) -> Option<Tested> {
+        let g = self.restrict(column);
+        let wg = &self.information * &g;
+        let info = g.dot(&wg);
+        if !(info.is_finite() && info > 0.0) {
+            return None;
+        }
+        let size = (wg.dot(&self.d) / info).clamp(range.0, range.1);
+        let base = self.chi_square();
+        Some(Tested {
+            log_degree: size,
+            log_degree_std: info.recip().sqrt(),
+            statistic: (base - self.distance(&(&self.d - &g * size))).max(0.0),
+        })
+    }
+}
+
+impl Weighted {
+    /// A hypothesis whose response is costly to evaluate (a fit per size): Gauss–Newton on its
+    /// size as `search` says, the Jacobian first `slope` and then the secant through the last
+    /// two sizes tried. Its statistic is that of the best size evaluated; the size's error is
+    /// the last Jacobian's.
+    pub fn test_secant(
+        &self,
+        response: &dyn Fn(f64) -> Option<DVector<f64>>,
+        slope: &DVector<f64>,
+        search: SecantSearch,
+    ) -> Option<Tested> {
+        let SecantSearch {
+            start,
+            range,
+            evaluations,
+            tolerance,
+            max_step,
+        } = search;
+        let base = self.chi_square();
+        let mut size = start.clamp(range.0, range.1);
+        let mut jacobian = self.restrict(slope);
+        let mut r = self.restrict(&response(size)?);
+        let mut best = (self.distance(&(&self.d - &r)), size);
+        for _ in 1..evaluations {
+            let wj = &self.information * &jacobian;
+            let info = jacobian.dot(&wj);
+            if !(info.is_finite() && info > 0.0) {
+                break;
+            }
+            let step = (wj.dot(&(&self.d - &r)) / info).clamp(-max_step, max_step);
+            let next = (size + step).clamp(range.0, range.1);
+            if (next - size).abs() < tolerance {
+                break;
+            }
+            let r_next = self.restrict(&response(next)?);
+            jacobian = (&r_next - &r) / (next - size);
+            (size, r) = (next, r_next);
+            let distance = self.distance(&(&self.d - &r));
+            if distance < best.0 {
+                best = (distance, size);
+            }
+        }
+        let info = jacobian.dot(&(&self.information * &jacobian));
+        Some(Tested {
+            log_degree: best.1,
+            log_degree_std: if info > 0.0 {
+                info.recip().sqrt()
+            } else {
+                f64::INFINITY
+            },
+            statistic: (base - best.0).max(0.0),
+        })
+    }
+}
+
+/// How [`Weighted::test_secant`] searches: from `start` within `range`, at most `evaluations`
+/// responses or until a step is under `tolerance`, each step at most `max_step`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SecantSearch {
+    pub start: f64,
+    pub range: (f64, f64),
+    pub evaluations: usize,
+    pub tolerance: f64,
+    pub max_step: f64,
+}
+
 /// The upper-tail probability of χ² with `dof` degrees of freedom.
 pub fn chi_square_p(statistic: f64, dof: usize) -> f64 {
     if dof == 0 {
@@ -263,6 +351,44 @@ mod tests {
         let t = w.test(&response).unwrap();
         assert!((t.log_degree - truth).abs() < 1e-6, "{t:?}");
         assert!((t.statistic - w.chi_square()).abs() < 1e-6 * w.chi_square());
+    }
+
+    /// The secant test follows a saturating response (a load's, in kilograms) from the size a
+    /// straight-line response gave to the true size within a few evaluations; the linear test
+    /// on that straight line misses it by more than 10 kg.
+    #[test]
+    fn the_secant_reaches_a_saturating_response_from_its_first_order_slope() {
+        let covariance = DMatrix::from_diagonal(&DVector::from_vec(vec![1e-6, 4e-6, 1e-6]));
+        let direction = DVector::from_vec(vec![1.0, -0.5, 0.2]);
+        // Slope 1e-3 per kg at zero, less than half of it by 100 kg.
+        let response = |m: f64| Some(&direction * (0.1 * (m / 100.0).tanh()));
+        let truth = 80.0;
+        let d = response(truth).unwrap();
+        let w = Weighted::new(&Departure { d, covariance });
+        let slope = &direction * 1e-3;
+        let linear = w.test_linear(&slope, (-1000.0, 1000.0)).unwrap();
+        assert!((linear.log_degree - truth).abs() > 10.0, "{linear:?}");
+        let calls = std::cell::Cell::new(0);
+        let counted = |m: f64| {
+            calls.set(calls.get() + 1);
+            response(m)
+        };
+        let t = w
+            .test_secant(
+                &counted,
+                &slope,
+                SecantSearch {
+                    start: linear.log_degree,
+                    range: (-1000.0, 1000.0),
+                    evaluations: 8,
+                    tolerance: 0.01,
+                    max_step: 50.0,
+                },
+            )
+            .unwrap();
+        assert!((t.log_degree - truth).abs() < 0.1, "{t:?}");
+        assert!((t.statistic - w.chi_square()).abs() < 1e-6 * w.chi_square());
+        assert!(calls.get() <= 8, "{} evaluations", calls.get());
     }
 
     /// Nothing of finite variance: nothing to weigh, and no panic (ACS-SSI modes without

@@ -443,6 +443,8 @@ pub fn identify_correlations(
 pub struct Passes {
     pub passes: Vec<Identification>,
     pub model_failure: Option<ModalError>,
+    /// The road-model fit kept, for a diagnosis' load hypothesis.
+    pub load_probe: Option<road_model::LoadProbe>,
 }
 
 /// [`identify_correlations`], keeping the SSI passes when the road-model fit fails.
@@ -453,6 +455,7 @@ pub fn identify_passes(
     cfg: &IdentifyConfig,
 ) -> Result<Passes, ModalError> {
     let mut model_failure = None;
+    let mut load_probe = None;
     let mut out = vec![run_pass(
         input,
         projection,
@@ -476,7 +479,10 @@ pub fn identify_passes(
         match input.spectra.as_ref() {
             Some(spectra) if known && spectra.windows > 0 => {
                 match model_pass(input, spectra, projection, exact, road, cfg.fit_options()) {
-                    Ok(pass) => out.push(pass),
+                    Ok((pass, probe)) => {
+                        out.push(pass);
+                        load_probe = Some(probe);
+                    }
                     Err(e) => model_failure = Some(e),
                 }
             }
@@ -492,6 +498,7 @@ pub fn identify_passes(
     Ok(Passes {
         passes: out,
         model_failure,
+        load_probe,
     })
 }
 
@@ -505,7 +512,7 @@ fn model_pass(
     exact: &[Mode],
     road: RoadKinematics,
     options: road_model::FitOptions,
-) -> Result<Identification, ModalError> {
+) -> Result<(Identification, road_model::LoadProbe), ModalError> {
     let roles = input.roles();
     let fit = road_model::fit(
         spectra,
@@ -545,7 +552,7 @@ fn model_pass(
             })
         })
         .collect();
-    Ok(Identification {
+    let pass = Identification {
         method: Method::RoadModel,
         channels: input.names.clone(),
         segments: spectra.windows,
@@ -557,7 +564,8 @@ fn model_pass(
         fitted_road: fit.road,
         converged: Some(fit.converged),
         skipped_orders: Vec::new(),
-    })
+    };
+    Ok((pass, fit.probe))
 }
 
 fn plain_plan(rate_hz: f64, cfg: &IdentifyConfig) -> Vec<BandPlan> {

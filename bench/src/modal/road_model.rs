@@ -50,6 +50,9 @@ pub const MAX_ITERATIONS: usize = 200;
 const MAX_STEP: f64 = 0.5;
 /// The same for the logarithms of the channels' noise levels (chosen: a factor 20).
 const MAX_NOISE_STEP: f64 = 3.0;
+/// Iterations of a [`LoadProbe`] fit, started at the car it is asked about (chosen: they
+/// converge in 5–20).
+const PROBE_ITERATIONS: usize = 60;
 /// Iterations of a jackknife replicate, warm-started from the full fit.
 const REPLICATE_ITERATIONS: usize = 20;
 /// First guesses (chosen): the input's low-pass corner well above the band, 1 % white noise.
@@ -194,6 +197,39 @@ pub struct CornerRatios {
     /// correlations the information gives (none where it is missing). What a diagnosis weighs a
     /// departure from its baseline with.
     pub log_covariance: [[f64; 12]; 12],
+    /// What the fit, which holds the masses at the preset's, makes of a change of the body's
+    /// mass matrix, to first order: the departure of the twelve log-ratios (rows, in their order)
+    /// per unit change of each entry of that matrix about the nominal centre of gravity
+    /// (columns [`MASS_ENTRIES`]: kg, kg·m, kg·m²) — the pseudo-true shift F⁻¹·I₍p,m₎ of a
+    /// misspecified likelihood ([`load_response`] for a load). None where the fit has no
+    /// information.
+    pub mass_response: Option<[[f64; 6]; 12]>,
+}
+
+/// The body mass matrix's entries [`CornerRatios::mass_response`] is given for, (row, column)
+/// of (z, pitch, roll); an off-diagonal entry changes with its mirror.
+pub const MASS_ENTRIES: [(usize, usize); 6] = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
+
+/// The departure of the twelve log-ratios a load of 1 kg `x_m` forward of the nominal centre of
+/// gravity and `y_m` off the centreline gives, from a fit's [`CornerRatios::mass_response`].
+/// The load is put on the body as [`bumpstop_models::load::loaded`] puts it: its mass on the
+/// centreline with its pitch lever (mass matrix + l·lᵀ, l = (1, −x) in z and pitch), its lateral
+/// place in the roll inertia alone (+ y²), so which side it sits on is not seen.
+pub fn load_response(mass_response: &[[f64; 6]; 12], x_m: f64, y_m: f64) -> [f64; 12] {
+    let weights = MASS_ENTRIES.map(|entry| match entry {
+        (0, 0) => 1.0,
+        (0, 1) => -x_m,
+        (1, 1) => x_m * x_m,
+        (2, 2) => y_m * y_m,
+        _ => 0.0,
+    });
+    std::array::from_fn(|i| {
+        mass_response[i]
+            .iter()
+            .zip(&weights)
+            .map(|(g, w)| g * w)
+            .sum()
+    })
 }
 
 impl CornerRatios {
@@ -301,6 +337,56 @@ pub struct RoadModelFit {
     pub delay: Option<FittedDelay>,
     /// The road spectrum's fitted shape, when fitted ([`FitOptions::road_shape`]).
     pub road: Option<FittedRoad>,
+    /// The fit kept, to ask what it would make of another car ([`LoadProbe`]).
+    pub probe: LoadProbe,
+}
+
+/// A fit kept with its spectra, so a diagnosis can ask exactly what the fit makes of a car
+/// with a load (the mass response is its first-order answer, good to 10 kg; at 80 kg the
+/// fitted road shape takes up part of a load and the dampers move half as far as it says).
+#[derive(Debug, Clone)]
+pub struct LoadProbe {
+    spectra: Spectra,
+    roles: Vec<ChannelRole>,
+    nominal: FullCar,
+    camera_x_m: f64,
+    road: RoadKinematics,
+    options: FitOptions,
+    fitted: Vec<f64>,
+}
+
+impl LoadProbe {
+    /// The twelve log-ratios the fit finds on the model's own spectra (no estimation error) of
+    /// the car with corner log-ratios `corners`, this fit's road and noise, and `extra` added
+    /// to the body's mass matrix (z, pitch, roll about the nominal centre of gravity). None
+    /// where that model has no valid spectra.
+    pub fn fitted_log_ratios(
+        &self,
+        corners: &[f64; 12],
+        extra: &[[f64; 3]; 3],
+    ) -> Option<[f64; 12]> {
+        let (problem, _) = setup(
+            &self.spectra,
+            &self.roles,
+            &self.nominal,
+            self.camera_x_m,
+            self.road,
+            self.options,
+        )
+        .ok()?;
+        let mut start = self.fitted.clone();
+        start[..12].copy_from_slice(corners);
+        let extra = SMatrix::<f64, 3, 3>::from_fn(|r, c| extra[r][c]);
+        let spectra = problem
+            .estimate
+            .expected(&problem.density_with(&start, &extra));
+        inverses(&spectra, problem.channels())?;
+        let p = scoring(&problem, &spectra, &start, PROBE_ITERATIONS).parameters;
+        p[..12]
+            .iter()
+            .all(|v| v.is_finite())
+            .then(|| std::array::from_fn(|i| p[i]))
+    }
 }
 
 /// The rear wheels' delay behind the front ones, fitted to the spectra, and the speed it
@@ -624,9 +710,20 @@ impl Problem<'_> {
 
     /// The model's spectral density at [`Self::model_frequencies_hz`].
     fn density(&self, p: &[f64]) -> Vec<C> {
+        self.density_with(p, &SMatrix::zeros())
+    }
+
+    /// [`Self::density`] with `extra` added to the body's mass matrix (z, pitch, roll, about the
+    /// nominal centre of gravity): what a load on the body does ([`mass_response`]).
+    fn density_with(&self, p: &[f64], extra: &SMatrix<f64, 3, 3>) -> Vec<C> {
         let car = self.car(p);
-        let (m, k, c, kr) = (
-            car.mass_matrix(),
+        let mut m = car.mass_matrix();
+        for r in 0..3 {
+            for q in 0..3 {
+                m[(r, q)] += extra[(r, q)];
+            }
+        }
+        let (k, c, kr) = (
             car.stiffness_matrix(),
             car.damping_matrix(),
             car.road_input_matrix(),
@@ -738,24 +835,16 @@ fn fisher_and_gradient(
 ) -> (DMatrix<f64>, Vec<f64>) {
     let l = problem.channels();
     let n = problem.parameters();
-    let (s, inv) = (&current.spectra, &current.inverses);
     let h = 1e-6;
     // A_i = S⁻¹·∂S/∂p_i per bin.
     let derivatives: Vec<Vec<DMatrix<C>>> = (0..n)
         .map(|i| {
             let mut q = p.to_vec();
             q[i] += h;
-            let sq = problem.spectra(&q);
-            sq.chunks(l * l)
-                .zip(s.chunks(l * l))
-                .zip(inv)
-                .map(|((a, b), inv)| {
-                    let d = DMatrix::from_fn(l, l, |r, c| (a[r * l + c] - b[r * l + c]) / h);
-                    inv * d
-                })
-                .collect()
+            relative_change(&problem.spectra(&q), current, l, h)
         })
         .collect();
+    let inv = &current.inverses;
     let mut grad = vec![0.0; n];
     let mut fisher = DMatrix::<f64>::zeros(n, n);
     for (k, m) in measured.chunks(l * l).enumerate() {
@@ -774,6 +863,20 @@ fn fisher_and_gradient(
         }
     }
     (fisher, grad)
+}
+
+/// Per bin, S⁻¹·(S' − S)/h: the relative change of the model's spectra from `current`'s to
+/// `changed` over a step h.
+fn relative_change(changed: &[C], current: &Evaluation, l: usize, h: f64) -> Vec<DMatrix<C>> {
+    changed
+        .chunks(l * l)
+        .zip(current.spectra.chunks(l * l))
+        .zip(&current.inverses)
+        .map(|((a, b), inv)| {
+            let d = DMatrix::from_fn(l, l, |r, c| (a[r * l + c] - b[r * l + c]) / h);
+            inv * d
+        })
+        .collect()
 }
 
 /// Where Fisher scoring ended.
@@ -922,14 +1025,15 @@ fn scaled(raw: &[C], scale: &[f64]) -> Vec<C> {
 
 /// The fit's problem for `spectra`, the measured spectra scaled as the model is, and the first
 /// guess.
-fn prepare<'a>(
+/// The problem the fit solves on `spectra` and the measured spectra in its scaled channels.
+fn setup<'a>(
     spectra: &'a Spectra,
     roles: &[ChannelRole],
     nominal: &'a FullCar,
     camera_x_m: f64,
     road: RoadKinematics,
     options: FitOptions,
-) -> Result<(Problem<'a>, Vec<C>, Vec<f64>), ModalError> {
+) -> Result<(Problem<'a>, Vec<C>), ModalError> {
     let l = roles.len();
     if spectra.windows == 0 || spectra.channels != l {
         return Err(ModalError::Record(
@@ -961,6 +1065,20 @@ fn prepare<'a>(
             * bumpstop_models::road::BAND_CYCLES_PER_M.0
             * road.speed_mps,
     };
+    Ok((problem, measured))
+}
+
+/// [`setup`] and the fit's first guess.
+fn prepare<'a>(
+    spectra: &'a Spectra,
+    roles: &[ChannelRole],
+    nominal: &'a FullCar,
+    camera_x_m: f64,
+    road: RoadKinematics,
+    options: FitOptions,
+) -> Result<(Problem<'a>, Vec<C>, Vec<f64>), ModalError> {
+    let (problem, measured) = setup(spectra, roles, nominal, camera_x_m, road, options)?;
+    let (l, bins) = (roles.len(), spectra.frequencies_hz.len());
     // First guess: the nominal car, the input level matching the measured power.
     let mut start = vec![0.0; problem.parameters()];
     start[13] = (2.0 * std::f64::consts::PI * START_CORNER_HZ).ln();
@@ -1092,6 +1210,10 @@ pub fn fit(
         .as_ref()
         .map(|c| model_spread(&problem, &p, &modes, c))
         .unwrap_or_default();
+    let mass_response = evaluation
+        .as_ref()
+        .zip(covariance.as_ref())
+        .map(|(e, c)| mass_response(&problem, &p, e, c, spectra.information_per_bin()));
     let residual_dispersion =
         evaluation.map_or(f64::NAN, |e| dispersion(&e, problem.channels(), spectra));
     let delay = problem.delay_index().map(|i| {
@@ -1159,6 +1281,7 @@ pub fn fit(
             damper_ci95: interval(4),
             tire_ci95: interval(8),
             log_covariance: log_ratio_covariance(&half, covariance.as_ref()),
+            mass_response,
         },
         iterations,
         converged,
@@ -1168,7 +1291,61 @@ pub fn fit(
         residual_dispersion,
         road: problem.fitted_road(&p, delay.map_or(road.speed_mps, |d| d.speed_mps)),
         delay,
+        probe: LoadProbe {
+            spectra: spectra.clone(),
+            roles: roles.to_vec(),
+            nominal: nominal.clone(),
+            camera_x_m,
+            road,
+            options,
+            fitted: p,
+        },
     })
+}
+
+/// [`CornerRatios::mass_response`] at the fitted `p` (model `current`), with the parameters'
+/// `covariance` (the inverse of the information, `information_per_bin` times the unit one).
+fn mass_response(
+    problem: &Problem,
+    p: &[f64],
+    current: &Evaluation,
+    covariance: &DMatrix<f64>,
+    information_per_bin: f64,
+) -> [[f64; 6]; 12] {
+    let l = problem.channels();
+    let n = problem.parameters();
+    let h = 1e-6;
+    let parameters: Vec<Vec<DMatrix<C>>> = (0..n)
+        .map(|i| {
+            let mut q = p.to_vec();
+            q[i] += h;
+            relative_change(&problem.spectra(&q), current, l, h)
+        })
+        .collect();
+    let body = problem.nominal.mass_matrix();
+    let entries: Vec<Vec<DMatrix<C>>> = MASS_ENTRIES
+        .iter()
+        .map(|&(a, b)| {
+            // A step of a millionth of the entry's scale.
+            let step = 1e-6 * (body[(a, a)] * body[(b, b)]).sqrt();
+            let mut extra = SMatrix::<f64, 3, 3>::zeros();
+            extra[(a, b)] = step;
+            extra[(b, a)] = step;
+            let changed = problem.estimate.expected(&problem.density_with(p, &extra));
+            relative_change(&changed, current, l, step)
+        })
+        .collect();
+    // I₍p,m₎ = Σ_bins tr(S⁻¹∂_pS·S⁻¹∂_mS), scaled as the covariance is.
+    let cross = DMatrix::from_fn(n, MASS_ENTRIES.len(), |i, e| {
+        information_per_bin
+            * parameters[i]
+                .iter()
+                .zip(&entries[e])
+                .map(|(a, b)| (a * b).trace().re)
+                .sum::<f64>()
+    });
+    let shift = covariance * cross;
+    std::array::from_fn(|i| std::array::from_fn(|e| shift[(i, e)]))
 }
 
 /// [`RoadModelFit::residual_dispersion`] of the model evaluated in `e`.
@@ -1390,6 +1567,73 @@ mod tests {
             options,
         )
         .unwrap()
+    }
+
+    /// A load is what the fit's mass response says it is: fitted to the spectra the model itself
+    /// gives with 10 kg more on the body at the front seat or in the boot (no estimation
+    /// error), the car moves from where it was by the first-order response.
+    #[test]
+    fn the_mass_response_predicts_what_a_load_does_to_the_fit() {
+        let (s, record) = reference_case(3, "", 0.05, &["acc_FL", "acc_FR", "acc_RL", "acc_RR"]);
+        let road = RoadKinematics {
+            speed_mps: s.speed_mps,
+            wheelbase_m: s.vehicle.wheelbase_m,
+        };
+        let cfg = IdentifyConfig {
+            road: Some(road),
+            ..IdentifyConfig::default()
+        };
+        let input = correlations_of(&record, &cfg).unwrap();
+        let spectra = input.spectra.as_ref().unwrap();
+        let nominal = s.reference();
+        let (problem, measured, start) = prepare(
+            spectra,
+            &record.roles(),
+            &nominal,
+            0.0,
+            road,
+            FitOptions::default(),
+        )
+        .unwrap();
+        let at = scoring(&problem, &measured, &start, MAX_ITERATIONS);
+        let p = at.parameters;
+        let fisher = at.information.unwrap() * spectra.information_per_bin();
+        let covariance = fisher
+            .clone()
+            .pseudo_inverse(1e-12 * fisher.diagonal().amax())
+            .unwrap();
+        let evaluation = evaluate(&problem, &measured, &p).unwrap();
+        let response = mass_response(
+            &problem,
+            &p,
+            &evaluation,
+            &covariance,
+            spectra.information_per_bin(),
+        );
+        // Small loads (the response is first-order: at 80 kg the fit's road shape takes up part
+        // of a load, the damper ratios move half as much as the response says).
+        for (x_m, y_m) in [(1.2, 0.37), (3.06, 0.0)] {
+            let (mass, x, y) = (10.0, s.vehicle.cg_to_front_axle_m - x_m, y_m);
+            let mut extra = SMatrix::<f64, 3, 3>::zeros();
+            extra[(0, 0)] = mass;
+            extra[(0, 1)] = -mass * x;
+            extra[(1, 0)] = -mass * x;
+            extra[(1, 1)] = mass * x * x;
+            extra[(2, 2)] = mass * y * y;
+            let loaded = problem.estimate.expected(&problem.density_with(&p, &extra));
+            let moved = scoring(&problem, &loaded, &p, MAX_ITERATIONS).parameters;
+            let predicted = load_response(&response, x, y).map(|v| mass * v);
+            for i in 0..12 {
+                let change = moved[i] - p[i];
+                assert!(
+                    (change - predicted[i]).abs() < 0.15 * predicted[i].abs() + 0.001,
+                    "{mass} kg at {x_m} m, log-ratio {i}: the load moved it by {change:.4}, \
+                     predicted {:.4}",
+                    predicted[i]
+                );
+            }
+            assert!(predicted.iter().any(|v| v.abs() > 0.003), "{predicted:?}");
+        }
     }
 
     /// The largest |ratio − 1| of the corner parameters.
