@@ -92,7 +92,10 @@ fn write_dataset(args: &ExportEurocArgs, partial: &Path) -> Result<([usize; 2], 
     let mut truth_csv = String::from(
         "#timestamp [ns],p_RS_R_x [m],p_RS_R_y [m],p_RS_R_z [m],q_RS_w [],q_RS_x [],q_RS_y [],q_RS_z []\n",
     );
-    let stream = mcap::io::MessageReader::new(std::io::BufReader::with_capacity(1 << 20, file));
+    let stream = bumpstop_sensors::recording::message_reader(std::io::BufReader::with_capacity(
+        1 << 20,
+        file,
+    ));
     for message in stream {
         let m = message.map_err(|e| anyhow::anyhow!("{input}: corrupt or truncated MCAP: {e}"))?;
         let topic = m.channel.topic.as_str();

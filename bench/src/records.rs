@@ -516,7 +516,10 @@ fn mcap_samples(
     let reader = std::fs::File::open(path).with_context(|| format!("{file}: cannot read"))?;
     let imu_topic = topics.imu();
     let mut refused = 0u64;
-    for m in mcap::io::MessageReader::new(std::io::BufReader::with_capacity(1 << 20, reader)) {
+    for m in bumpstop_sensors::recording::message_reader(std::io::BufReader::with_capacity(
+        1 << 20,
+        reader,
+    )) {
         let m = m.map_err(|e| anyhow::anyhow!("{file}: not a readable MCAP file: {e}"))?;
         let topic = &m.channel.topic;
         if *topic == imu_topic {

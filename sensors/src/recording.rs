@@ -9,6 +9,20 @@ use std::path::{Path, PathBuf};
 
 use crate::messages::{Encoded, RosMessage, Time, definition, encode};
 
+/// Longest record a reader of a recording accepts, bytes (chosen: a record is at most a chunk or
+/// a 1280×480 stereo pair, a few MB; a damaged length field that says 8 EB must be an error, not
+/// an allocation).
+pub const MAX_RECORD_BYTES: usize = 256 << 20;
+
+/// A reader of a recording's messages, as every command reads one: records longer than
+/// [`MAX_RECORD_BYTES`] (compressed or not) and chunks whose CRC does not match are errors.
+pub fn message_reader<R: std::io::Read>(source: R) -> mcap::io::MessageReader<R> {
+    let options = mcap::sans_io::LinearReaderOptions::default()
+        .with_record_length_limit(MAX_RECORD_BYTES)
+        .with_validate_chunk_crcs(true);
+    mcap::io::MessageReader::new_with_options(source, options)
+}
+
 /// What can go wrong while recording.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
@@ -198,23 +212,7 @@ mod tests {
             "nothing under the real name while recording"
         );
         for k in 0..10 {
-            let stamp = Time::from_seconds(k as f64 * 0.0025);
-            let imu = Imu {
-                header: Header {
-                    stamp,
-                    frame_id: "imu".into(),
-                },
-                orientation: Default::default(),
-                orientation_covariance: [0.0; 9],
-                angular_velocity: Default::default(),
-                angular_velocity_covariance: [0.0; 9],
-                linear_acceleration: crate::messages::Vector3 {
-                    x: 0.0,
-                    y: 0.0,
-                    z: 9.81 + k as f64,
-                },
-                linear_acceleration_covariance: [0.0; 9],
-            };
+            let (stamp, imu) = imu_at(k);
             r.write("bumpstop/imu/data", stamp, &imu).unwrap();
         }
         assert_eq!(r.finish().unwrap(), 10);
@@ -240,5 +238,82 @@ mod tests {
         assert_eq!(m.log_time, 7_500_000);
         let imu: Imu = decode(&m.data).unwrap();
         assert_eq!(imu.linear_acceleration.z, 12.81);
+    }
+
+    /// The k-th of a run of IMU messages at 400 Hz, its acceleration 9.81 + k.
+    fn imu_at(k: usize) -> (Time, Imu) {
+        let stamp = Time::from_seconds(k as f64 * 0.0025);
+        let imu = Imu {
+            header: Header {
+                stamp,
+                frame_id: "imu".into(),
+            },
+            orientation: Default::default(),
+            orientation_covariance: [0.0; 9],
+            angular_velocity: Default::default(),
+            angular_velocity_covariance: [0.0; 9],
+            linear_acceleration: crate::messages::Vector3 {
+                x: 0.0,
+                y: 0.0,
+                z: 9.81 + k as f64,
+            },
+            linear_acceleration_covariance: [0.0; 9],
+        };
+        (stamp, imu)
+    }
+
+    /// Where the first record with opcode `op` starts in an MCAP file's bytes.
+    fn record_at(bytes: &[u8], op: u8) -> usize {
+        let mut at = 8; // past the magic
+        while bytes[at] != op {
+            let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap());
+            at += 9 + len as usize;
+        }
+        at
+    }
+
+    /// A damaged recording is an error to its reader, not a crash: a chunk whose length field
+    /// says 4 EB (the mcap crate's reader tried to allocate what it said and aborted), and a
+    /// chunk with one byte changed (its CRC no longer matches).
+    #[test]
+    fn a_damaged_recording_is_an_error_not_an_allocation() {
+        let dir = std::env::temp_dir().join(format!("bumpstop-damaged-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("imu.mcap");
+        let mut r = Recorder::create(&path).unwrap();
+        for k in 0..50 {
+            let (stamp, imu) = imu_at(k);
+            r.write("bumpstop/imu/data", stamp, &imu).unwrap();
+        }
+        r.finish().unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        let read = |b: &[u8]| -> (usize, Option<String>) {
+            let mut n = 0;
+            for m in message_reader(b) {
+                match m {
+                    Ok(_) => n += 1,
+                    Err(e) => return (n, Some(e.to_string())),
+                }
+            }
+            (n, None)
+        };
+        assert_eq!(read(&bytes), (50, None));
+        let chunk = record_at(&bytes, 0x06);
+        let mut long = bytes.clone();
+        long[chunk + 1..chunk + 9].copy_from_slice(&(1u64 << 62).to_le_bytes());
+        let (n, error) = read(&long);
+        assert_eq!(n, 0);
+        assert!(error.is_some(), "a 4 EB chunk read without an error");
+        let mut flipped = bytes.clone();
+        let last = chunk
+            + 9
+            + u64::from_le_bytes(bytes[chunk + 1..chunk + 9].try_into().unwrap()) as usize;
+        flipped[last - 10] ^= 0x40;
+        let (_, error) = read(&flipped);
+        assert!(
+            error.is_some_and(|e| e.to_lowercase().contains("crc")),
+            "a changed byte read as data"
+        );
+        std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -46,7 +46,8 @@ pub fn run(args: &ReplayArgs, out: &mut dyn Write) -> Result<()> {
     };
     let late = Duration::from_secs_f64(super::positive("--late-ms", args.late_ms)? * 1e-3);
     let file = std::fs::File::open(&args.input).with_context(|| format!("{input}: cannot read"))?;
-    let reader = mcap::io::MessageReader::new(BufReader::with_capacity(1 << 20, file));
+    let reader =
+        bumpstop_sensors::recording::message_reader(BufReader::with_capacity(1 << 20, file));
     let topics = Topics::new(&args.bus.namespace);
     let bus = Bus::open(&super::bus_config(&args.bus), Role::Source)?;
     let mut outlet = bus.outlet(&topics, "replay", pacing.lossless())?;

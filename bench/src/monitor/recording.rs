@@ -21,7 +21,10 @@ pub fn run_recording(
     let mut monitor = Monitor::with_options(topics.clone(), options);
     let mut truth = Truth::default();
     let mut samples = Vec::new();
-    for m in mcap::io::MessageReader::new(std::io::BufReader::with_capacity(1 << 20, file)) {
+    for m in bumpstop_sensors::recording::message_reader(std::io::BufReader::with_capacity(
+        1 << 20,
+        file,
+    )) {
         let m = m.map_err(|e| anyhow::anyhow!("{input}: not a readable MCAP file: {e}"))?;
         if m.channel.topic == topics.camera_pose() {
             truth.push(&m.data);
