@@ -359,6 +359,8 @@ fn record_drops_wrong_types_and_inconsistent_images_and_keeps_the_rest() {
 
 #[test]
 fn replay_refuses_missing_and_corrupt_recordings_and_still_ends_the_stream() {
+    // 10 s without images: two chunks of the recorder's 1 MiB. Cut in half, the first chunk is
+    // whole and replayed; the cut one is refused before any of its messages goes out.
     let dir = scratch("corrupt");
     let path = dir.join("run.mcap");
     ok(&bumpstop(&[
@@ -366,7 +368,7 @@ fn replay_refuses_missing_and_corrupt_recordings_and_still_ends_the_stream() {
         "--scenario",
         "bump-20kmh",
         "--duration-s",
-        "0.5",
+        "10",
         "--no-images",
         "--no-bus",
         "--record",

@@ -15,11 +15,12 @@ use crate::messages::{Encoded, RosMessage, Time, definition, encode};
 pub const MAX_RECORD_BYTES: usize = 256 << 20;
 
 /// A reader of a recording's messages, as every command reads one: records longer than
-/// [`MAX_RECORD_BYTES`] (compressed or not) and chunks whose CRC does not match are errors.
+/// [`MAX_RECORD_BYTES`] (compressed or not) are errors, and so is a chunk whose CRC does not
+/// match, before any of its messages is read.
 pub fn message_reader<R: std::io::Read>(source: R) -> mcap::io::MessageReader<R> {
     let options = mcap::sans_io::LinearReaderOptions::default()
         .with_record_length_limit(MAX_RECORD_BYTES)
-        .with_validate_chunk_crcs(true);
+        .with_prevalidate_chunk_crcs(true);
     mcap::io::MessageReader::new_with_options(source, options)
 }
 
