@@ -1201,11 +1201,7 @@ pub fn fit(
     };
     // The parameters' covariance the Welch estimate's information allows: the pseudo-inverse of
     // its Fisher information (see `model_spread`).
-    let covariance = information.and_then(|fisher| {
-        let fisher = fisher * spectra.information_per_bin();
-        let scale = fisher.diagonal().amax().max(1e-300);
-        fisher.pseudo_inverse(1e-12 * scale).ok()
-    });
+    let covariance = information.and_then(|fisher| covariance_of(fisher, spectra));
     let model_spread = covariance
         .as_ref()
         .map(|c| model_spread(&problem, &p, &modes, c))
@@ -1301,6 +1297,14 @@ pub fn fit(
             fitted: p,
         },
     })
+}
+
+/// The parameters' covariance from the unit Fisher information `fisher` on `spectra`: the
+/// pseudo-inverse of the information the Welch estimate holds.
+fn covariance_of(fisher: DMatrix<f64>, spectra: &Spectra) -> Option<DMatrix<f64>> {
+    let fisher = fisher * spectra.information_per_bin();
+    let scale = fisher.diagonal().amax().max(1e-300);
+    fisher.pseudo_inverse(1e-12 * scale).ok()
 }
 
 /// [`CornerRatios::mass_response`] at the fitted `p` (model `current`), with the parameters'
@@ -1479,13 +1483,11 @@ mod tests {
         (s, record)
     }
 
-    /// A start the spectra hardly see (the low-pass corner at the top of its range, springs 3 %
-    /// stiff) and the usual one lead to the same car: the fit ends where the likelihood is
-    /// stationary, not where its steps stopped being accepted. On this record the fit used to
-    /// stop after two steps, the corner's step there being thousands.
-    #[test]
-    fn the_fit_lands_on_the_same_car_from_a_start_it_hardly_sees() {
-        let (s, record) = reference_case(7, "", 0.05, &CAMERA_RIGID_BODY);
+    /// Scenario `s`'s road and the Welch spectra of `record` on it.
+    fn road_spectra(
+        s: &Scenario,
+        record: &bumpstop_models::channels::ChannelRecord,
+    ) -> (RoadKinematics, Spectra) {
         let road = RoadKinematics {
             speed_mps: s.speed_mps,
             wheelbase_m: s.vehicle.wheelbase_m,
@@ -1494,8 +1496,19 @@ mod tests {
             road: Some(road),
             ..IdentifyConfig::default()
         };
-        let input = correlations_of(&record, &cfg).unwrap();
-        let spectra = input.spectra.as_ref().unwrap();
+        let input = correlations_of(record, &cfg).unwrap();
+        (road, input.spectra.unwrap())
+    }
+
+    /// A start the spectra hardly see (the low-pass corner at the top of its range, springs 3 %
+    /// stiff) and the usual one lead to the same car: the fit ends where the likelihood is
+    /// stationary, not where its steps stopped being accepted. On this record the fit used to
+    /// stop after two steps, the corner's step there being thousands.
+    #[test]
+    fn the_fit_lands_on_the_same_car_from_a_start_it_hardly_sees() {
+        let (s, record) = reference_case(7, "", 0.05, &CAMERA_RIGID_BODY);
+        let (road, spectra) = road_spectra(&s, &record);
+        let spectra = &spectra;
         let nominal = s.reference();
         let camera_x_m = s.camera.mount(&s.vehicle).x_m;
         let (problem, measured, start) = prepare(
@@ -1522,11 +1535,7 @@ mod tests {
         // The same car to a tenth of each parameter's standard error (the fit stops where an
         // iteration would gain less than LIKELIHOOD_GAIN_FLOOR, so a direction the spectra
         // hardly see — this record's tires — is left where it lies to within that).
-        let fisher = a.information.clone().unwrap() * spectra.information_per_bin();
-        let covariance = fisher
-            .clone()
-            .pseudo_inverse(1e-12 * fisher.diagonal().amax())
-            .unwrap();
+        let covariance = covariance_of(a.information.clone().unwrap(), spectra).unwrap();
         for i in 0..12 {
             let tolerance = (0.1 * covariance[(i, i)].sqrt()).max(1e-3);
             assert!(
@@ -1549,17 +1558,9 @@ mod tests {
         record: &bumpstop_models::channels::ChannelRecord,
         options: FitOptions,
     ) -> RoadModelFit {
-        let road = RoadKinematics {
-            speed_mps: s.speed_mps,
-            wheelbase_m: s.vehicle.wheelbase_m,
-        };
-        let cfg = IdentifyConfig {
-            road: Some(road),
-            ..IdentifyConfig::default()
-        };
-        let input = correlations_of(record, &cfg).unwrap();
+        let (road, spectra) = road_spectra(s, record);
         fit(
-            input.spectra.as_ref().unwrap(),
+            &spectra,
             &record.roles(),
             &s.reference(),
             s.camera.mount(&s.vehicle).x_m,
@@ -1575,16 +1576,8 @@ mod tests {
     #[test]
     fn the_mass_response_predicts_what_a_load_does_to_the_fit() {
         let (s, record) = reference_case(3, "", 0.05, &["acc_FL", "acc_FR", "acc_RL", "acc_RR"]);
-        let road = RoadKinematics {
-            speed_mps: s.speed_mps,
-            wheelbase_m: s.vehicle.wheelbase_m,
-        };
-        let cfg = IdentifyConfig {
-            road: Some(road),
-            ..IdentifyConfig::default()
-        };
-        let input = correlations_of(&record, &cfg).unwrap();
-        let spectra = input.spectra.as_ref().unwrap();
+        let (road, spectra) = road_spectra(&s, &record);
+        let spectra = &spectra;
         let nominal = s.reference();
         let (problem, measured, start) = prepare(
             spectra,
@@ -1597,11 +1590,7 @@ mod tests {
         .unwrap();
         let at = scoring(&problem, &measured, &start, MAX_ITERATIONS);
         let p = at.parameters;
-        let fisher = at.information.unwrap() * spectra.information_per_bin();
-        let covariance = fisher
-            .clone()
-            .pseudo_inverse(1e-12 * fisher.diagonal().amax())
-            .unwrap();
+        let covariance = covariance_of(at.information.unwrap(), spectra).unwrap();
         let evaluation = evaluate(&problem, &measured, &p).unwrap();
         let response = mass_response(
             &problem,
