@@ -833,17 +833,8 @@ fn fisher_and_gradient(
     p: &[f64],
     current: &Evaluation,
 ) -> (DMatrix<f64>, Vec<f64>) {
-    let l = problem.channels();
-    let n = problem.parameters();
-    let h = 1e-6;
-    // A_i = S⁻¹·∂S/∂p_i per bin.
-    let derivatives: Vec<Vec<DMatrix<C>>> = (0..n)
-        .map(|i| {
-            let mut q = p.to_vec();
-            q[i] += h;
-            relative_change(&problem.spectra(&q), current, l, h)
-        })
-        .collect();
+    let (l, n) = (problem.channels(), problem.parameters());
+    let derivatives = parameter_derivatives(problem, p, current);
     let inv = &current.inverses;
     let mut grad = vec![0.0; n];
     let mut fisher = DMatrix::<f64>::zeros(n, n);
@@ -863,6 +854,23 @@ fn fisher_and_gradient(
         }
     }
     (fisher, grad)
+}
+
+/// A_i = S⁻¹·∂S/∂p_i per bin for every parameter i, at `p` (model `current`), by forward
+/// differences.
+fn parameter_derivatives(
+    problem: &Problem,
+    p: &[f64],
+    current: &Evaluation,
+) -> Vec<Vec<DMatrix<C>>> {
+    let (l, h) = (problem.channels(), 1e-6);
+    (0..problem.parameters())
+        .map(|i| {
+            let mut q = p.to_vec();
+            q[i] += h;
+            relative_change(&problem.spectra(&q), current, l, h)
+        })
+        .collect()
 }
 
 /// Per bin, S⁻¹·(S' − S)/h: the relative change of the model's spectra from `current`'s to
@@ -1316,16 +1324,8 @@ fn mass_response(
     covariance: &DMatrix<f64>,
     information_per_bin: f64,
 ) -> [[f64; 6]; 12] {
-    let l = problem.channels();
-    let n = problem.parameters();
-    let h = 1e-6;
-    let parameters: Vec<Vec<DMatrix<C>>> = (0..n)
-        .map(|i| {
-            let mut q = p.to_vec();
-            q[i] += h;
-            relative_change(&problem.spectra(&q), current, l, h)
-        })
-        .collect();
+    let (l, n) = (problem.channels(), problem.parameters());
+    let parameters = parameter_derivatives(problem, p, current);
     let body = problem.nominal.mass_matrix();
     let entries: Vec<Vec<DMatrix<C>>> = MASS_ENTRIES
         .iter()
