@@ -1031,8 +1031,6 @@ fn scaled(raw: &[C], scale: &[f64]) -> Vec<C> {
         .collect()
 }
 
-/// The fit's problem for `spectra`, the measured spectra scaled as the model is, and the first
-/// guess.
 /// The problem the fit solves on `spectra` and the measured spectra in its scaled channels.
 fn setup<'a>(
     spectra: &'a Spectra,
@@ -1076,7 +1074,8 @@ fn setup<'a>(
     Ok((problem, measured))
 }
 
-/// [`setup`] and the fit's first guess.
+/// The fit's problem for `spectra`, the measured spectra scaled as the model is ([`setup`]),
+/// and the first guess.
 fn prepare<'a>(
     spectra: &'a Spectra,
     roles: &[ChannelRole],
