@@ -37,6 +37,9 @@ pub enum Command {
     Record(RecordArgs),
     /// Publish an MCAP recording on the bus as if it were live sensors
     Replay(ReplayArgs),
+    /// Salvage an unfinished or damaged recording (e.g. FILE.mcap.partial of a killed `record`)
+    /// into a finished MCAP: every message up to the last complete chunk
+    Recover(RecoverArgs),
     /// Run the monitor (stereo markers + IMU -> camera vertical displacement) on a recording or the bus
     Monitor(MonitorArgs),
     /// Print the exact modes of the reference 7-DOF model (frequency, damping, shape)
@@ -212,6 +215,22 @@ pub struct SimArgs {
     pub no_bus: bool,
     #[command(flatten)]
     pub bus: BusArgs,
+}
+
+#[derive(Debug, Args)]
+pub struct RecoverArgs {
+    /// The recording to salvage
+    pub input: PathBuf,
+    /// Where to write the salvaged recording (must not exist). Default: INPUT without its
+    /// `.partial`, or INPUT with `.recovered.mcap` in place of `.mcap`
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Chunk compression of the output
+    #[arg(long, value_enum, default_value = "zstd")]
+    pub compression: CompressionArg,
+    /// Print what was salvaged as JSON
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]

@@ -10,6 +10,7 @@ pub mod merge;
 pub mod modes;
 pub mod monitor;
 pub mod record;
+pub mod recover;
 pub mod replay;
 pub mod sim;
 pub mod simulate_linear;
@@ -27,6 +28,7 @@ pub fn run(command: &Command, out: &mut dyn Write) -> anyhow::Result<()> {
         Command::Sim(a) => sim::run(a, out),
         Command::Record(a) => record::run(a, out),
         Command::Replay(a) => replay::run(a, out),
+        Command::Recover(a) => recover::run(a, out),
         Command::Monitor(a) => monitor::run(a, out),
         Command::Modes(a) => modes::run(a, out),
         Command::SimulateLinear(a) => simulate_linear::run(a, out),

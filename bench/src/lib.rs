@@ -21,6 +21,7 @@ pub mod commands;
 pub mod decoupling;
 pub mod diagnosis;
 pub mod euroc;
+pub mod fuzzing;
 pub mod harness;
 pub mod modal;
 pub mod monitor;

@@ -1,116 +1,16 @@
 //! The bus end to end: separate `bumpstop` processes (sim, record, replay) talking over Zenoh on
 //! loopback, each test on its own port, and the recordings they write compared byte for byte.
 
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+mod support;
+
+use std::process::Command;
 use std::time::{Duration, Instant};
+
+use support::*;
 
 use bumpstop_sensors::bus::{Bus, BusConfig, Role};
 use bumpstop_sensors::messages::{Encoded, Header, Image, Imu, RosMessage, Time};
 use bumpstop_sensors::topics::Topics;
-
-fn bumpstop(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_bumpstop"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn spawn(args: &[&str]) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_bumpstop"))
-        .args(args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("the binary starts")
-}
-
-/// Waits for a child for at most `limit`; a hang is a failure, not a stuck test.
-fn finish(mut child: Child, limit: Duration) -> Output {
-    let start = Instant::now();
-    while child.try_wait().unwrap().is_none() {
-        if start.elapsed() > limit {
-            child.kill().unwrap();
-            let o = child.wait_with_output().unwrap();
-            panic!("hung for {limit:?}: {}", String::from_utf8_lossy(&o.stderr));
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    child.wait_with_output().unwrap()
-}
-
-fn ok(o: &Output) -> String {
-    assert!(
-        o.status.success(),
-        "failed ({:?}): {}",
-        o.status,
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8(o.stdout.clone()).unwrap()
-}
-
-fn json(o: &Output) -> serde_json::Value {
-    let out = ok(o);
-    serde_json::from_str(&out).unwrap_or_else(|e| {
-        panic!(
-            "no JSON on stdout ({e}): {out}\nstderr: {}",
-            String::from_utf8_lossy(&o.stderr)
-        )
-    })
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("bumpstop-bus-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn endpoint() -> String {
-    bumpstop_sensors::bus::free_loopback_endpoint().unwrap()
-}
-
-/// Every message of a recording: (topic, log time, bytes), in file order.
-fn messages(path: &Path) -> Vec<(String, u64, Vec<u8>)> {
-    let bytes = std::fs::read(path).unwrap();
-    mcap::MessageStream::new(&bytes)
-        .unwrap()
-        .map(|m| {
-            let m = m.unwrap();
-            (m.channel.topic.clone(), m.log_time, m.data.into_owned())
-        })
-        .collect()
-}
-
-/// Messages grouped per topic in order (arrival across keys may interleave differently).
-fn per_topic(
-    messages: &[(String, u64, Vec<u8>)],
-) -> std::collections::BTreeMap<String, Vec<(u64, &[u8])>> {
-    let mut m = std::collections::BTreeMap::<String, Vec<(u64, &[u8])>>::new();
-    for (topic, t, bytes) in messages {
-        m.entry(topic.clone()).or_default().push((*t, bytes));
-    }
-    m
-}
-
-fn record(output: &Path, connect: &str) -> Child {
-    record_sources(output, ["--connect", connect], "1")
-}
-
-/// A recorder that stops after `sources` ends of stream ("0": only when interrupted).
-/// `bus` is the recorder's endpoint flag and endpoint (`--connect E` or `--listen E`).
-fn record_sources(output: &Path, bus: [&str; 2], sources: &str) -> Child {
-    spawn(&[
-        "record",
-        "-o",
-        output.to_str().unwrap(),
-        bus[0],
-        bus[1],
-        "--sources",
-        sources,
-        "--json",
-    ])
-}
 
 #[test]
 fn sim_to_record_to_replay_to_record_is_identical() {
@@ -212,30 +112,6 @@ fn sim_to_record_to_replay_to_record_is_identical() {
     let pose = &f["bumpstop/truth/camera_pose"];
     assert_eq!(pose["schema"], "geometry_msgs/msg/PoseStamped");
     assert!(pose["first"]["z"].as_f64().unwrap() > 1.0);
-}
-
-/// What Foxglove's reference reader and ROS 2 decoder make of a recording.
-fn foxglove(path: &Path) -> serde_json::Value {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let lib = root.join(".python");
-    assert!(
-        lib.join("mcap_ros2").is_dir(),
-        "{}: missing; run `bash .ci/setup`",
-        lib.display()
-    );
-    // Debian's interpreter, where set-up installed the decompressors (python3-zstandard, -lz4).
-    let python = if Path::new("/usr/bin/python3").exists() {
-        "/usr/bin/python3"
-    } else {
-        "python3"
-    };
-    let o = Command::new(python)
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/foxglove_decode.py"))
-        .arg(path)
-        .env("PYTHONPATH", &lib)
-        .output()
-        .expect("python3 runs");
-    json(&o)
 }
 
 #[test]

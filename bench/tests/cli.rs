@@ -238,6 +238,7 @@ fn every_command_has_help() {
         &["sim", "--help"],
         &["record", "--help"],
         &["replay", "--help"],
+        &["recover", "--help"],
         &["monitor", "--help"],
         &["bench", "monitor", "--help"],
         &["identify", "--help"],

@@ -576,25 +576,40 @@ pub struct Received {
 
 impl Received {
     fn from_sample(sample: &Sample) -> Self {
-        let encoding = sample.encoding().to_string();
+        let attachment = sample.attachment().map(|a| a.to_bytes());
+        Self::from_parts(
+            sample.key_expr().as_str(),
+            &sample.encoding().to_string(),
+            attachment.as_deref(),
+            sample.payload().to_bytes().into_owned(),
+        )
+    }
+
+    /// A message from what a sample carries: its key, its encoding as text
+    /// (`application/cdr;<type>`, or anything else: then no type), its attachment (the bench's
+    /// 16 bytes: sequence and send time, little-endian; any other length: neither) and payload.
+    pub fn from_parts(
+        key: &str,
+        encoding: &str,
+        attachment: Option<&[u8]>,
+        bytes: Vec<u8>,
+    ) -> Self {
         let type_name = encoding
             .split_once(';')
             .map(|(_, schema)| schema.to_string())
             .filter(|s| !s.is_empty());
-        let attachment = sample.attachment().map(|a| a.to_bytes().into_owned());
         let word = |i: usize| {
             attachment
-                .as_ref()
                 .filter(|a| a.len() == 16)
                 .map(|a| u64::from_le_bytes(a[8 * i..8 * i + 8].try_into().expect("8 bytes")))
         };
         Self {
-            topic: sample.key_expr().as_str().to_string(),
+            topic: key.to_string(),
             type_name,
             sequence: word(0),
             sent_wall_ns: word(1),
             received_wall_ns: wall_ns(),
-            bytes: sample.payload().to_bytes().into_owned(),
+            bytes,
         }
     }
 

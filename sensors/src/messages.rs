@@ -367,8 +367,12 @@ pub fn decode<T: DeserializeOwned + Serialize>(bytes: &[u8]) -> Result<T, Decode
             "expected the CDR little-endian encapsulation header 00 01 00 00".into(),
         ));
     }
-    let message = cdr::deserialize::<T>(bytes).map_err(|e| err(e.to_string()))?;
-    let used = 4 + cdr::calc_serialized_size(&message) as usize;
+    // cdr-encoding reads strings and byte sequences as slices of the input, so a length field
+    // beyond the message is an error; the `cdr` crate that encodes allocates (and zero-fills)
+    // whatever a length field says first: 4 GB for a damaged frame id.
+    let (message, used) = cdr_encoding::from_bytes::<T, byteorder::LittleEndian>(&bytes[4..])
+        .map_err(|e| err(e.to_string()))?;
+    let used = 4 + used;
     if bytes.len() > used + 3 {
         return Err(err(format!(
             "{} bytes left over after the message ({used} bytes)",
@@ -665,5 +669,87 @@ mod tests {
             Time::from_seconds(0.999_999_999_9),
             Time { sec: 1, nanosec: 0 }
         );
+    }
+}
+/// The largest single allocation each test thread asks for, so a test can tell that a decoder
+/// did not allocate what a damaged length field said.
+#[cfg(test)]
+mod largest_allocation {
+    use std::alloc::{GlobalAlloc, Layout, System};
+    use std::cell::Cell;
+
+    thread_local! {
+        static LARGEST: Cell<usize> = const { Cell::new(0) };
+    }
+
+    struct Tracking;
+
+    unsafe impl GlobalAlloc for Tracking {
+        unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+            let _ = LARGEST.try_with(|l| l.set(l.get().max(layout.size())));
+            // SAFETY: the caller's contract is System's.
+            unsafe { System.alloc(layout) }
+        }
+        unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+            // SAFETY: as above.
+            unsafe { System.dealloc(ptr, layout) }
+        }
+    }
+
+    #[global_allocator]
+    static GLOBAL: Tracking = Tracking;
+
+    /// The largest allocation `f` asked for on this thread, bytes.
+    pub fn during(f: impl FnOnce()) -> usize {
+        LARGEST.with(|l| l.set(0));
+        f();
+        LARGEST.with(|l| l.get())
+    }
+}
+
+#[cfg(test)]
+mod length_fields {
+    use super::*;
+
+    /// Found by fuzzing: a frame id, encoding or data length that says up to 4 GB made the
+    /// decoder allocate and zero it (7 s and 4 GB for one 316-byte message). Now an error, and
+    /// nothing larger than the message is allocated.
+    #[test]
+    fn a_length_field_beyond_the_message_is_an_error_not_an_allocation() {
+        let header = Header {
+            stamp: Time::from_seconds(1.0),
+            frame_id: "imu".into(),
+        };
+        let imu = encode(&Imu::level(header.clone()));
+        let image = encode(&Image {
+            header,
+            height: 2,
+            width: 2,
+            encoding: "mono8".into(),
+            is_bigendian: 0,
+            step: 2,
+            data: vec![1, 2, 3, 4],
+        });
+        // Offsets of the length fields: the frame id (both), then the image's encoding.
+        for (type_name, bytes, at) in [
+            (Imu::TYPE, &imu, 12),
+            (Image::TYPE, &image, 12),
+            (Image::TYPE, &image, 28),
+        ] {
+            for length in [u32::MAX, 0x8000_0000, 1 << 24] {
+                let mut b = bytes.clone();
+                b[at..at + 4].copy_from_slice(&length.to_le_bytes());
+                let mut result = None;
+                let largest = largest_allocation::during(|| result = Some(check(type_name, &b)));
+                assert!(
+                    result.unwrap().is_err(),
+                    "{type_name}: length {length:#x} read"
+                );
+                assert!(
+                    largest < 4096,
+                    "{type_name}: length {length:#x} at {at}: allocated {largest} bytes"
+                );
+            }
+        }
     }
 }

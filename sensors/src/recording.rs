@@ -1,11 +1,15 @@
 //! Recording to MCAP with the ROS 2 schemas (`ros2msg` schema encoding, `cdr` message encoding),
 //! the layout rosbag2 and Foxglove read. A recording is written to `<file>.partial` and renamed
 //! when it is finished, so a run that fails leaves no half-written file under the real name.
+//! Chunks are closed at least every [`FLUSH_INTERVAL`] of wall time, so a writer killed mid-run
+//! (SIGKILL, power cut of the process) leaves a `.partial` readable up to its last complete chunk,
+//! and [`salvage`] turns it into a finished recording.
 
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 use crate::messages::{Encoded, RosMessage, Time, definition, encode};
 
@@ -24,6 +28,39 @@ pub fn message_reader<R: std::io::Read>(source: R) -> mcap::io::MessageReader<R>
     mcap::io::MessageReader::new_with_options(source, options)
 }
 
+/// The recording's summary section (channels, statistics), if it has one and it reads: a
+/// truncated file has none. Records longer than [`MAX_RECORD_BYTES`], or than the file, are
+/// not read.
+pub fn summary(path: &Path) -> Option<mcap::Summary> {
+    use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
+    use std::io::{Read, Seek};
+    let mut file = File::open(path).ok()?;
+    let size = file.metadata().ok()?.len();
+    let mut reader = SummaryReader::new_with_options(
+        SummaryReaderOptions::default()
+            .with_file_size(size)
+            .with_record_length_limit(MAX_RECORD_BYTES),
+    );
+    while let Some(event) = reader.next_event() {
+        match event.ok()? {
+            SummaryReadEvent::ReadRequest(need) => {
+                let n = file.read(reader.insert(need)).ok()?;
+                reader.notify_read(n);
+            }
+            SummaryReadEvent::SeekRequest(to) => {
+                let at = file.seek(to).ok()?;
+                reader.notify_seeked(at);
+            }
+        }
+    }
+    reader.finish()
+}
+
+/// Longest a written message waits in an open chunk before the chunk is closed and handed to
+/// the operating system (chosen: what a killed writer may lose; a chunk a second costs little of
+/// zstd's gain, since a second of sensor data is tens of kB to MBs).
+pub const FLUSH_INTERVAL: Duration = Duration::from_secs(1);
+
 /// What can go wrong while recording.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
@@ -40,6 +77,8 @@ pub struct Recorder {
     /// Channel id and message type per topic.
     channels: BTreeMap<String, (u16, String)>,
     sequence: u32,
+    /// When the open chunk was last closed.
+    flushed: Instant,
     finished: bool,
 }
 
@@ -69,11 +108,20 @@ impl Recorder {
     }
 
     pub fn create_with(path: &Path, compression: Compression) -> Result<Self, RecordError> {
+        let partial = PathBuf::from(format!("{}.partial", path.display()));
+        Self::create_via(path, partial, compression)
+    }
+
+    /// A recording written at `partial` and renamed to `path` when finished.
+    fn create_via(
+        path: &Path,
+        partial: PathBuf,
+        compression: Compression,
+    ) -> Result<Self, RecordError> {
         let err = |e: &dyn std::fmt::Display| RecordError::Write {
             path: path.to_path_buf(),
             message: e.to_string(),
         };
-        let partial = PathBuf::from(format!("{}.partial", path.display()));
         let file = File::create(&partial).map_err(|e| err(&e))?;
         let options = match compression {
             Compression::None => mcap::WriteOptions::new().compression(None),
@@ -90,6 +138,7 @@ impl Recorder {
             schemas: BTreeMap::new(),
             channels: BTreeMap::new(),
             sequence: 0,
+            flushed: Instant::now(),
             finished: false,
         })
     }
@@ -171,7 +220,18 @@ impl Recorder {
         };
         self.writer
             .write_to_known_channel(&header, bytes)
-            .map_err(|e| self.err(e))
+            .map_err(|e| self.err(e))?;
+        if self.flushed.elapsed() >= FLUSH_INTERVAL {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Closes the open chunk and hands everything written so far to the operating system, so a
+    /// process killed from now on leaves it readable.
+    pub fn flush(&mut self) -> Result<(), RecordError> {
+        self.flushed = Instant::now();
+        self.writer.flush().map_err(|e| self.err(e))
     }
 
     /// Finishes the file and moves it to its real name; returns the number of messages.
@@ -189,11 +249,168 @@ impl Recorder {
 }
 
 impl Drop for Recorder {
-    /// A recording dropped before [`Recorder::finish`] (an error on the way) leaves nothing.
+    /// A recording dropped before [`Recorder::finish`] (an error on the way: a full disk, a
+    /// failed run) leaves nothing under its real name; its `.partial` is removed if it holds no
+    /// message, else kept for [`salvage`] (what was already written is not lost) and said.
     fn drop(&mut self) {
-        if !self.finished {
-            let _ = std::fs::remove_file(&self.partial);
+        if self.finished {
+            return;
         }
+        if self.sequence == 0 {
+            let _ = std::fs::remove_file(&self.partial);
+            return;
+        }
+        let _ = self.writer.flush();
+        eprintln!(
+            "recording: {} not finished; kept {} ({} messages written, readable up to its last \
+             complete chunk): `bumpstop recover {}` salvages it",
+            self.path.display(),
+            self.partial.display(),
+            self.sequence,
+            self.partial.display()
+        );
+    }
+}
+
+/// What [`salvage`] kept of a damaged or unfinished recording.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct Salvaged {
+    pub messages: u64,
+    pub channels: usize,
+    /// Bytes of the input read before it stopped, and its length.
+    pub read_bytes: u64,
+    pub input_bytes: u64,
+    /// Why reading stopped before a proper end, if it did (a cut chunk, a CRC mismatch, …).
+    pub stopped: Option<String>,
+}
+
+/// Copies every message of `input` that lies in a complete, CRC-checked chunk (or outside
+/// chunks) into a finished recording at `output` (written as `output.salvaging`, renamed when
+/// done; the input is only read), keeping its schemas, channels, stamps and chunk compression; reading stops at the
+/// first record that is cut or damaged. An input without a single salvageable message is an
+/// error, and so is an `output` that exists.
+pub fn salvage(
+    input: &Path,
+    output: &Path,
+    compression: Compression,
+) -> Result<Salvaged, RecordError> {
+    let err = |path: &Path, e: &dyn std::fmt::Display| RecordError::Write {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    };
+    if output.exists() {
+        return Err(err(output, &"exists; salvage writes a new file"));
+    }
+    let file = File::open(input).map_err(|e| err(input, &e))?;
+    let input_bytes = file.metadata().map_err(|e| err(input, &e))?.len();
+    let counted = Counted {
+        inner: std::io::BufReader::new(file),
+        read: 0,
+    };
+    let options = mcap::sans_io::LinearReaderOptions::default()
+        .with_record_length_limit(MAX_RECORD_BYTES)
+        .with_prevalidate_chunk_crcs(true)
+        .with_skip_end_magic(true);
+    let mut reader = mcap::io::MessageReader::new_with_options(counted, options);
+    // Not `<output>.partial`: that is the input when a killed writer's file is salvaged under
+    // the name it was meant to have.
+    let temporary = PathBuf::from(format!("{}.salvaging", output.display()));
+    if temporary == input {
+        return Err(err(
+            input,
+            &"is the salvage's own temporary file; rename it first",
+        ));
+    }
+    let mut recorder = Recorder::create_via(output, temporary, compression)?;
+    // Channel ids of the input → the output's.
+    let mut channels: BTreeMap<u16, u16> = BTreeMap::new();
+    let mut schemas: BTreeMap<u16, u16> = BTreeMap::new();
+    let mut messages = 0u64;
+    let mut stopped = None;
+    for message in reader.by_ref() {
+        let message = match message {
+            Ok(m) => m,
+            Err(e) => {
+                stopped = Some(e.to_string());
+                break;
+            }
+        };
+        let channel = &message.channel;
+        let id = match channels.get(&channel.id) {
+            Some(&id) => id,
+            None => {
+                let schema = match &channel.schema {
+                    None => 0,
+                    Some(s) => match schemas.get(&s.id) {
+                        Some(&id) => id,
+                        None => {
+                            let id = recorder
+                                .writer
+                                .add_schema(&s.name, &s.encoding, &s.data)
+                                .map_err(|e| recorder.err(e))?;
+                            schemas.insert(s.id, id);
+                            id
+                        }
+                    },
+                };
+                let id = recorder
+                    .writer
+                    .add_channel(
+                        schema,
+                        &channel.topic,
+                        &channel.message_encoding,
+                        &channel.metadata,
+                    )
+                    .map_err(|e| recorder.err(e))?;
+                channels.insert(channel.id, id);
+                id
+            }
+        };
+        let header = mcap::records::MessageHeader {
+            channel_id: id,
+            sequence: message.sequence,
+            log_time: message.log_time,
+            publish_time: message.publish_time,
+        };
+        recorder
+            .writer
+            .write_to_known_channel(&header, &message.data)
+            .map_err(|e| recorder.err(e))?;
+        messages += 1;
+        recorder.sequence = recorder.sequence.saturating_add(1);
+    }
+    let read_bytes = reader.into_inner().read;
+    if messages == 0 {
+        recorder.sequence = 0; // nothing worth keeping: the drop removes the partial output
+        return Err(err(
+            input,
+            &format!(
+                "no complete message to salvage{}",
+                stopped.map(|s| format!(" ({s})")).unwrap_or_default()
+            ),
+        ));
+    }
+    recorder.finish()?;
+    Ok(Salvaged {
+        messages,
+        channels: channels.len(),
+        read_bytes,
+        input_bytes,
+        stopped,
+    })
+}
+
+/// A reader that counts the bytes it gave.
+struct Counted<R> {
+    inner: R,
+    read: u64,
+}
+
+impl<R: std::io::Read> std::io::Read for Counted<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.read += n as u64;
+        Ok(n)
     }
 }
 
@@ -315,6 +532,68 @@ mod tests {
             error.is_some_and(|e| e.to_lowercase().contains("crc")),
             "a changed byte read as data"
         );
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// A writer killed mid-run (nothing dropped, nothing finished) leaves its `.partial` readable
+    /// up to its last closed chunk; `salvage` keeps exactly those messages, and a cut or damaged
+    /// tail stops it there; a finished recording comes through whole.
+    #[test]
+    fn a_killed_recording_is_salvaged_up_to_its_last_complete_chunk() {
+        let dir = std::env::temp_dir().join(format!("bumpstop-salvage-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("imu.mcap");
+        let partial = dir.join("imu.mcap.partial");
+        let mut r = Recorder::create_with(&path, Compression::Zstd).unwrap();
+        for k in 0..40 {
+            let (stamp, imu) = imu_at(k);
+            r.write("bumpstop/imu/data", stamp, &imu).unwrap();
+            if k == 29 {
+                r.flush().unwrap();
+            }
+        }
+        std::mem::forget(r); // killed: the last 10 messages never left the process
+        let salvaged = |input: &Path, out: &str| {
+            let output = dir.join(out);
+            let kept = salvage(input, &output, Compression::None);
+            let stamps: Vec<u64> = kept.as_ref().map_or(Vec::new(), |_| {
+                let bytes = std::fs::read(&output).unwrap();
+                mcap::MessageStream::new(&bytes)
+                    .unwrap()
+                    .map(|m| m.unwrap().log_time)
+                    .collect()
+            });
+            (kept, stamps)
+        };
+        let (kept, stamps) = salvaged(&partial, "a.mcap");
+        let kept = kept.unwrap();
+        assert_eq!((kept.messages, kept.channels), (30, 1));
+        assert!(kept.stopped.is_some(), "an unfinished file read as whole");
+        let expected: Vec<u64> = (0..30).map(|k| imu_at(k).0.nanoseconds()).collect();
+        assert_eq!(stamps, expected);
+        // Cut inside the one chunk: nothing to salvage, said as an error, no output left.
+        let bytes = std::fs::read(&partial).unwrap();
+        let chunk = record_at(&bytes, 0x06);
+        let cut = dir.join("cut.mcap");
+        std::fs::write(&cut, &bytes[..chunk + 40]).unwrap();
+        let (kept, _) = salvaged(&cut, "b.mcap");
+        assert!(kept.is_err_and(|e| e.to_string().contains("no complete message")));
+        assert!(!dir.join("b.mcap").exists() && !dir.join("b.mcap.salvaging").exists());
+        // Salvaged under the name the writer meant: the input is read, never overwritten.
+        let (kept, stamps) = salvaged(&partial, "imu.mcap");
+        assert_eq!((kept.unwrap().messages, stamps.len()), (30, 30));
+        assert!(partial.exists());
+        std::fs::remove_file(&path).unwrap();
+        // A finished recording comes through whole; an existing output is refused.
+        let mut r = Recorder::create(&path).unwrap();
+        for k in 0..40 {
+            let (stamp, imu) = imu_at(k);
+            r.write("bumpstop/imu/data", stamp, &imu).unwrap();
+        }
+        r.finish().unwrap();
+        let (kept, stamps) = salvaged(&path, "c.mcap");
+        assert_eq!((kept.unwrap().stopped, stamps.len()), (None, 40));
+        assert!(salvage(&path, &dir.join("c.mcap"), Compression::None).is_err());
         std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -21,7 +21,9 @@ use crate::cli::RecordArgs;
 const LOGGED_DROPS_PER_KEY: u64 = 5;
 
 /// Why a received message is refused, if it is.
-fn refuse(r: &Received) -> std::result::Result<(&str, bumpstop_sensors::messages::Time), String> {
+pub(crate) fn refuse(
+    r: &Received,
+) -> std::result::Result<(&str, bumpstop_sensors::messages::Time), String> {
     let by_key = Topics::type_for(&r.topic);
     let type_name = match (r.type_name.as_deref(), by_key) {
         (Some(said), Some(expected)) if said != expected => {

@@ -13,28 +13,6 @@ use bumpstop_sensors::topics::Topics;
 
 use crate::cli::ReplayArgs;
 
-/// The recording's summary section (channels, statistics), if it has one: a truncated file has
-/// not.
-fn summary(path: &std::path::Path) -> Option<mcap::Summary> {
-    use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader};
-    use std::io::{Read, Seek};
-    let mut file = std::fs::File::open(path).ok()?;
-    let mut reader = SummaryReader::new();
-    while let Some(event) = reader.next_event() {
-        match event.ok()? {
-            SummaryReadEvent::ReadRequest(need) => {
-                let n = file.read(reader.insert(need)).ok()?;
-                reader.notify_read(n);
-            }
-            SummaryReadEvent::SeekRequest(to) => {
-                let at = file.seek(to).ok()?;
-                reader.notify_seeked(at);
-            }
-        }
-    }
-    reader.finish()
-}
-
 pub fn run(args: &ReplayArgs, out: &mut dyn Write) -> Result<()> {
     let input = args.input.display().to_string();
     let pacing = if args.fast {
@@ -53,7 +31,7 @@ pub fn run(args: &ReplayArgs, out: &mut dyn Write) -> Result<()> {
     let mut outlet = bus.outlet(&topics, "replay", pacing.lossless())?;
     // Every key is declared, and waited for, before the first message where the file lists its
     // channels; otherwise keys are declared as they come.
-    if let Some(s) = summary(&args.input) {
+    if let Some(s) = bumpstop_sensors::recording::summary(&args.input) {
         for c in s.channels.values() {
             if let Some(schema) = &c.schema {
                 outlet.declare(&c.topic, &schema.name)?;

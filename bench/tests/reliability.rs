@@ -1,0 +1,295 @@
+//! Reliability end to end, on the real processes: a recorder killed with SIGKILL or stopped by
+//! a full disk loses at most its last second, and `recover` salvages the rest; every command
+//! that opens a Zenoh session listens on loopback only, read off the OS socket table.
+
+mod support;
+
+use std::collections::BTreeSet;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use support::*;
+
+/// The IMU's stamps in a recording, ns.
+fn imu_stamps(path: &Path) -> Vec<u64> {
+    messages(path)
+        .into_iter()
+        .filter(|(topic, _, _)| topic.ends_with("imu/data"))
+        .map(|(_, t, _)| t)
+        .collect()
+}
+
+/// The stamps are the run's first ones, 400 Hz without a gap: nothing before the loss was lost.
+fn assert_unbroken_from_the_start(stamps: &[u64]) {
+    assert!(!stamps.is_empty());
+    for (k, w) in stamps.windows(2).enumerate() {
+        assert_eq!(w[1] - w[0], 2_500_000, "a gap after IMU message {k}");
+    }
+    assert!(stamps[0] <= 2_500_000, "starts at {} ns", stamps[0]);
+}
+
+/// A bump drive with no images, paced in real time so the recorder sees it arrive over seconds.
+fn realtime_sim(e: &str, seconds: &str) -> std::process::Child {
+    spawn(&[
+        "sim",
+        "--scenario",
+        "bump-20kmh",
+        "--duration-s",
+        seconds,
+        "--no-images",
+        "--pacing",
+        "realtime",
+        "--listen",
+        e,
+        "--wait-for-subscribers",
+        "30",
+        "--wait-for-sinks",
+        "1",
+    ])
+}
+
+#[test]
+fn a_recorder_killed_mid_run_leaves_a_file_that_recover_salvages() {
+    let dir = scratch("sigkill");
+    let path = dir.join("run.mcap");
+    let partial = dir.join("run.mcap.partial");
+    let e = endpoint();
+    let recorder = record_sources(&path, ["--connect", &e], "0");
+    let sim = realtime_sim(&e, "8");
+    // Killed once some seconds of the drive have arrived.
+    let start = Instant::now();
+    while imu_seconds_on_disk(&partial) < 2.0 {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "nothing recorded"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    std::thread::sleep(Duration::from_millis(700));
+    let pid = recorder.id().to_string();
+    assert!(
+        Command::new("kill")
+            .args(["-KILL", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let o = finish(recorder, Duration::from_secs(10));
+    assert!(!o.status.success());
+    ok(&finish(sim, Duration::from_secs(60)));
+    assert!(!path.exists(), "an unfinished file under the real name");
+    assert!(partial.exists(), "the killed recorder's file is gone");
+
+    // Readable as it is up to its last complete chunk, then an error, not a crash.
+    let bytes = std::fs::read(&partial).unwrap();
+    let mut readable = 0u64;
+    let mut error = None;
+    for m in bumpstop_sensors::recording::message_reader(&bytes[..]) {
+        match m {
+            Ok(_) => readable += 1,
+            Err(e) => {
+                error = Some(e.to_string());
+                break;
+            }
+        }
+    }
+    assert!(error.is_some(), "a killed recording read as finished");
+
+    let v = json(&bumpstop(&["recover", partial.to_str().unwrap(), "--json"]));
+    assert_eq!(v["output"], path.to_str().unwrap());
+    assert_eq!(v["messages"].as_u64(), Some(readable), "{v}");
+    assert!(v["stopped"].is_string(), "{v}");
+    let stamps = imu_stamps(&path);
+    assert_unbroken_from_the_start(&stamps);
+    // Killed 0.7 s after 2 s were on disk: at most the last second (FLUSH_INTERVAL) is lost.
+    let kept_s = stamps.len() as f64 / 400.0;
+    assert!(kept_s >= 2.0, "{kept_s} s kept");
+    // A finished, indexed file that Foxglove's reader takes.
+    let f = foxglove(&path);
+    assert_eq!(
+        f["bumpstop/imu/data"]["count"].as_u64(),
+        Some(stamps.len() as u64),
+        "{f}"
+    );
+    // Recovering again is refused: the output exists.
+    let o = bumpstop(&["recover", partial.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("exists"));
+    let o = bumpstop(&["recover", dir.join("absent.mcap").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("absent.mcap: no such recording"));
+}
+
+/// Seconds of IMU data in the complete chunks of a recording being written (0 before the first).
+fn imu_seconds_on_disk(partial: &Path) -> f64 {
+    let Ok(bytes) = std::fs::read(partial) else {
+        return 0.0;
+    };
+    let n = bumpstop_sensors::recording::message_reader(&bytes[..])
+        .map_while(Result::ok)
+        .filter(|m| m.channel.topic.ends_with("imu/data"))
+        .count();
+    n as f64 / 400.0
+}
+
+/// A full disk, as a file-size limit on the recorder (its writes then fail with EFBIG): a clear
+/// error naming the file, a non-zero exit, and what reached the disk kept for `recover`.
+#[test]
+fn a_full_disk_is_an_error_that_keeps_what_was_written() {
+    let dir = scratch("full-disk");
+    let path = dir.join("run.mcap");
+    let partial = dir.join("run.mcap.partial");
+    let e = endpoint();
+    // 1200 KiB: about three seconds of IMU, poses and truth, uncompressed.
+    let script = format!(
+        "trap '' XFSZ; ulimit -f 1200; exec {} record -o {} --connect {e} --compression none",
+        env!("CARGO_BIN_EXE_bumpstop"),
+        path.display()
+    );
+    let recorder = Command::new("bash")
+        .args(["-c", &script])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let sim = realtime_sim(&e, "8");
+    let o = finish(recorder, Duration::from_secs(60));
+    ok(&finish(sim, Duration::from_secs(60)));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("run.mcap: cannot write"), "{stderr}");
+    assert!(stderr.contains("bumpstop recover"), "{stderr}");
+    assert!(!path.exists());
+    let v = json(&bumpstop(&["recover", partial.to_str().unwrap(), "--json"]));
+    assert!(v["messages"].as_u64().unwrap() > 0, "{v}");
+    let stamps = imu_stamps(&path);
+    assert_unbroken_from_the_start(&stamps);
+    assert!(stamps.len() >= 400, "{} IMU messages kept", stamps.len());
+}
+
+/// The local addresses of the sockets of process `pid` that accept traffic: TCP sockets in
+/// LISTEN, and bound UDP sockets, as `/proc/net/{tcp,tcp6,udp,udp6}` give them (hex).
+fn accepting_sockets(pid: u32) -> BTreeSet<String> {
+    let inodes: BTreeSet<String> = std::fs::read_dir(format!("/proc/{pid}/fd"))
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|fd| std::fs::read_link(fd.path()).ok())
+        .filter_map(|l| {
+            let l = l.to_string_lossy().into_owned();
+            l.strip_prefix("socket:[")
+                .and_then(|s| s.strip_suffix(']'))
+                .map(str::to_owned)
+        })
+        .collect();
+    let mut found = BTreeSet::new();
+    for table in ["tcp", "tcp6", "udp", "udp6"] {
+        let text = std::fs::read_to_string(format!("/proc/net/{table}")).unwrap_or_default();
+        for line in text.lines().skip(1) {
+            let f: Vec<&str> = line.split_whitespace().collect();
+            let (local, state, inode) = (f[1], f[3], f[9]);
+            let accepting = if table.starts_with("tcp") {
+                state == "0A"
+            } else {
+                true
+            };
+            if accepting && inodes.contains(inode) {
+                found.insert(format!("{table} {local}"));
+            }
+        }
+    }
+    found
+}
+
+/// Whether a `/proc/net` local address (`hex-ip:hex-port`) is on loopback: 127.0.0.0/8, ::1, or
+/// ::ffff:127.x.y.z.
+fn on_loopback(entry: &str) -> bool {
+    let (_, address) = entry.split_once(' ').unwrap();
+    let ip = address.split(':').next().unwrap();
+    match ip.len() {
+        8 => ip.ends_with("7F"),
+        32 => {
+            ip == "00000000000000000000000001000000"
+                || (ip.starts_with("0000000000000000FFFF0000") && ip.ends_with("7F"))
+        }
+        _ => false,
+    }
+}
+
+#[test]
+fn every_command_that_opens_a_session_listens_on_loopback_only() {
+    // The reading of the table: loopback in both families, and what is not.
+    assert!(on_loopback("tcp 0100007F:1D17") && on_loopback("tcp 0200007F:0050"));
+    assert!(on_loopback("tcp6 00000000000000000000000001000000:1D17"));
+    assert!(on_loopback("tcp6 0000000000000000FFFF00000100007F:1D17"));
+    assert!(!on_loopback("tcp 00000000:1D17") && !on_loopback("udp 0A00020F:1D17"));
+    assert!(!on_loopback("tcp6 00000000000000000000000000000000:1D17"));
+    let dir = scratch("sockets");
+    let recording = dir.join("r.mcap");
+    ok(&bumpstop(&[
+        "sim",
+        "--scenario",
+        "bump-20kmh",
+        "--duration-s",
+        "1",
+        "--no-images",
+        "--no-bus",
+        "--record",
+        recording.to_str().unwrap(),
+    ]));
+    let r = recording.to_str().unwrap();
+    let out = dir.join("out.mcap");
+    // Each with its defaults: no endpoint given.
+    let commands: [&[&str]; 8] = [
+        &[
+            "sim",
+            "--scenario",
+            "bump-20kmh",
+            "--duration-s",
+            "10",
+            "--no-images",
+        ],
+        &["record", "-o", out.to_str().unwrap(), "--sources", "0"],
+        &["replay", r],
+        &["monitor"],
+        &["monitor", "--diagnose", "--speed-kmh", "20"],
+        &["demo"],
+        &["validate", "paper"],
+        &["bench", "bus", "--seconds", "3"],
+    ];
+    for args in commands {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_bumpstop"))
+            .args(args)
+            .current_dir(&dir)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let start = Instant::now();
+        let mut seen = BTreeSet::new();
+        let mut listening_since = None;
+        // Watched until its session has listened for 2 s (or it ended, or 30 s passed).
+        while start.elapsed() < Duration::from_secs(30)
+            && listening_since.is_none_or(|t: Instant| t.elapsed() < Duration::from_secs(2))
+            && child.try_wait().unwrap().is_none()
+        {
+            seen.extend(accepting_sockets(child.id()));
+            if listening_since.is_none() && seen.iter().any(|s| s.starts_with("tcp")) {
+                listening_since = Some(Instant::now());
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = child.kill();
+        let _ = child.wait();
+        assert!(
+            seen.iter().any(|s| s.starts_with("tcp")),
+            "{args:?}: no listening socket seen: {seen:?}"
+        );
+        let open: Vec<&String> = seen.iter().filter(|s| !on_loopback(s)).collect();
+        assert!(
+            open.is_empty(),
+            "{args:?} accepts beyond loopback: {open:?}"
+        );
+    }
+}
