@@ -634,6 +634,9 @@ pub enum BenchCommand {
     Render(BenchRenderArgs),
     /// Loss, ordering, latency and throughput of 90 Hz stereo + 400 Hz IMU through Zenoh
     Bus(BenchBusArgs),
+    /// Faults injected on the bus (lost frames, a lost eye, IMU gaps, camera clock offset and
+    /// drift, duplicates, reordering): what the monitor flags, and its error against the clean run
+    Faults(BenchFaultsArgs),
     /// Monitor throughput (stereo pairs/s on one core) on rendered frames, and full-frame SGBM on the same
     Monitor(BenchMonitorArgs),
     /// Pixel noise of the `projected` camera mode: rendered cone tips against their projection
@@ -641,6 +644,13 @@ pub enum BenchCommand {
     /// The monitor on a seeded family of bumps (heights, lengths, speeds, cone layouts, both
     /// presets) per IMU grade: median and worst peak/RMS error of `exact` and `vision`
     Bumps(BenchBumpsArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct BenchFaultsArgs {
+    /// Print the figures as JSON
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]

@@ -3,6 +3,8 @@
 
 #[cfg(feature = "render")]
 pub mod bump_family;
+#[cfg(feature = "render")]
+pub mod bus_faults;
 pub mod bus_traffic;
 #[cfg(feature = "render")]
 pub mod closed_loop;

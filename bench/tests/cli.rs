@@ -246,6 +246,7 @@ fn every_command_has_help() {
         &["bench", "physics", "--help"],
         &["bench", "render", "--help"],
         &["bench", "bus", "--help"],
+        &["bench", "faults", "--help"],
         &["bench", "ssi", "--help"],
         &["bench", "modal", "--help"],
         &["diagnose", "--help"],

@@ -293,3 +293,57 @@ fn every_command_that_opens_a_session_listens_on_loopback_only() {
         );
     }
 }
+
+/// Faults injected on the bus into the bump drive (`bench faults`): every run ends, the bus
+/// tally and the monitor's flags account for what each fault did, and losses, repeats and
+/// reordering leave the displacement as good as the clean run's.
+#[test]
+fn faults_on_the_bus_are_flagged_and_lost_frames_do_not_degrade_the_displacement() {
+    let v = json(&finish(
+        spawn(&["bench", "faults", "--json"]),
+        Duration::from_secs(300),
+    ));
+    let runs = v.as_array().unwrap();
+    let run = |fault: &str| {
+        runs.iter()
+            .find(|r| r["fault"] == fault)
+            .unwrap_or_else(|| panic!("no {fault} run: {v}"))
+    };
+    let f = |r: &serde_json::Value, path: &[&str]| {
+        path.iter()
+            .fold(r, |r, k| &r[*k])
+            .as_f64()
+            .unwrap_or_else(|| panic!("{path:?}: {r}"))
+    };
+    let clean = run("clean");
+    let clean_vision = f(clean, &["report", "vision", "rms_error_mm"]);
+    assert!(clean_vision < 1.0, "{clean}");
+    assert_eq!(f(clean, &["missing"]) + f(clean, &["duplicated"]), 0.0);
+    let as_good_as_clean = |r: &serde_json::Value| {
+        for m in ["exact", "vision"] {
+            let e = f(r, &["report", m, "rms_error_mm"]);
+            let c = f(clean, &["report", m, "rms_error_mm"]);
+            assert!(e <= 1.3 * c + 0.05, "{m}: {e} mm against {c} mm clean: {r}");
+        }
+    };
+    let lost = run("drop-frames");
+    assert!(f(lost, &["missing"]) > 200.0 && f(lost, &["report", "counts", "alone"]) > 50.0);
+    as_good_as_clean(lost);
+    let duplicated = run("duplicate");
+    assert!(f(duplicated, &["duplicated"]) > 100.0, "{duplicated}");
+    as_good_as_clean(duplicated);
+    let late = run("reorder");
+    assert!(f(late, &["reordered"]) > 100.0, "{late}");
+    as_good_as_clean(late);
+    // A lost eye leaves its partner's frames alone for its 2 s (180 at 90 Hz); an IMU gap is
+    // flagged on the frames decoupled across it.
+    let eye = run("eye-lost");
+    assert!(f(eye, &["report", "counts", "alone"]) >= 170.0, "{eye}");
+    let imu = run("imu-gaps");
+    assert!(f(imu, &["missing"]) >= 250.0, "{imu}");
+    assert!(f(imu, &["report", "flagged", "imu_gap"]) > 20.0, "{imu}");
+    assert_eq!(
+        runs.iter().filter(|r| r["fault"] == "camera-clock").count(),
+        2
+    );
+}

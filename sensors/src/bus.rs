@@ -399,10 +399,30 @@ impl Outlet {
         type_name: &str,
         bytes: Vec<u8>,
     ) -> Result<(), BusError> {
+        let sequence = self.reserve(key, type_name)?;
+        self.send_as(key, bytes, sequence)
+    }
+
+    /// The next sequence number of `key`, counted as published (in the end of stream) whether
+    /// or not anything is sent under it: with [`Outlet::send_as`], how a fault injector loses,
+    /// repeats or reorders messages the way a link would.
+    pub fn reserve(&mut self, key: &str, type_name: &str) -> Result<u64, BusError> {
         self.declare(key, type_name)?;
         let p = self.publishers.get_mut(key).expect("declared above");
+        p.sequence += 1;
+        Ok(p.sequence - 1)
+    }
+
+    /// Sends `bytes` on a declared `key` under `sequence` (one [`Outlet::reserve`] gave).
+    pub fn send_as(&mut self, key: &str, bytes: Vec<u8>, sequence: u64) -> Result<(), BusError> {
+        let Some(p) = self.publishers.get_mut(key) else {
+            return Err(BusError::Key {
+                key: key.into(),
+                message: "not declared on this outlet".into(),
+            });
+        };
         let mut attachment = [0u8; 16];
-        attachment[..8].copy_from_slice(&p.sequence.to_le_bytes());
+        attachment[..8].copy_from_slice(&sequence.to_le_bytes());
         attachment[8..].copy_from_slice(&wall_ns().to_le_bytes());
         p.publisher
             .put(ZBytes::from(bytes))
@@ -411,9 +431,7 @@ impl Outlet {
             .map_err(|e| BusError::Key {
                 key: key.into(),
                 message: e.to_string(),
-            })?;
-        p.sequence += 1;
-        Ok(())
+            })
     }
 
     /// Waits until every declared key (and the end-of-stream key) has a subscriber, for at most
@@ -714,6 +732,8 @@ pub struct KeyTally {
     pub missing: u64,
     /// Messages older than one already received.
     pub reordered: u64,
+    /// Messages received again under the sequence number just received.
+    pub duplicated: u64,
     #[serde(skip)]
     next: Option<u64>,
 }
@@ -736,7 +756,12 @@ impl Tally {
                     t.gaps += 1;
                     t.missing += s - next;
                 }
-                Some(next) if s < next && s != 0 => t.reordered += 1,
+                Some(next) if s + 1 == next && s != 0 => t.duplicated += 1,
+                Some(next) if s < next && s != 0 => {
+                    // Late: it fills a gap counted when its successor came.
+                    t.reordered += 1;
+                    t.missing = t.missing.saturating_sub(1);
+                }
                 _ => {}
             }
             if t.next.is_none_or(|n| s >= n || s == 0) {
@@ -755,7 +780,10 @@ impl Tally {
         end.published
             .iter()
             .filter_map(|(key, &n)| {
-                let got = self.keys.get(key).map_or(0, |t| t.received + t.dropped);
+                let got = self
+                    .keys
+                    .get(key)
+                    .map_or(0, |t| t.received + t.dropped - t.duplicated);
                 (n > got).then(|| (key.clone(), n - got))
             })
             .collect()
@@ -775,6 +803,10 @@ impl Tally {
 
     pub fn total_reordered(&self) -> u64 {
         self.keys.values().map(|t| t.reordered).sum()
+    }
+
+    pub fn total_duplicated(&self) -> u64 {
+        self.keys.values().map(|t| t.duplicated).sum()
     }
 }
 
@@ -875,13 +907,16 @@ mod tests {
     }
 
     #[test]
-    fn tally_counts_gaps_reordering_and_restarts() {
+    fn tally_counts_gaps_reordering_duplicates_and_restarts() {
         let mut t = Tally::default();
-        for s in [0, 1, 2, 5, 4, 6, 0, 1] {
+        for s in [0, 1, 2, 5, 4, 6, 6, 0, 1] {
             t.receive("k", Some(s));
         }
         let k = &t.keys["k"];
-        assert_eq!((k.received, k.gaps, k.missing, k.reordered), (8, 1, 2, 1));
+        assert_eq!(
+            (k.received, k.gaps, k.missing, k.reordered, k.duplicated),
+            (9, 1, 1, 1, 1)
+        );
         let end = EndOfStream {
             source: "x".into(),
             stream: "1".into(),

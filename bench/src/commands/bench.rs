@@ -16,6 +16,7 @@ pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
         BenchCommand::Monitor(a) => monitor(a, out),
         BenchCommand::Projection(a) => projection(a, out),
         BenchCommand::Bumps(a) => bumps(a, out),
+        BenchCommand::Faults(a) => faults(a, out),
         BenchCommand::Physics(_) => anyhow::bail!(
             "bench physics: this bumpstop was built without the `sim` feature (MuJoCo)"
         ),
@@ -163,6 +164,75 @@ fn bumps(_: &crate::cli::BenchBumpsArgs, _: &mut dyn Write) -> Result<()> {
 #[cfg(not(feature = "render"))]
 fn projection(_: &crate::cli::BenchProjectionArgs, _: &mut dyn Write) -> Result<()> {
     anyhow::bail!("bench projection: this bumpstop was built without the `render` feature")
+}
+
+#[cfg(not(feature = "render"))]
+fn faults(_: &crate::cli::BenchFaultsArgs, _: &mut dyn Write) -> Result<()> {
+    anyhow::bail!("bench faults: this bumpstop was built without the `render` feature")
+}
+
+/// Faults injected on the bus into the bump drive: the bus tally's and the monitor's account of
+/// each, and its RMS error against truth over the clean run's.
+#[cfg(feature = "render")]
+fn faults(args: &crate::cli::BenchFaultsArgs, out: &mut dyn Write) -> Result<()> {
+    use crate::harness::bus_faults::{BusFault, run, scenario};
+
+    let runs = run(&scenario(), &BusFault::catalogue())?;
+    if args.json {
+        writeln!(out, "{}", serde_json::to_string_pretty(&runs)?)?;
+        return Ok(());
+    }
+    writeln!(
+        out,
+        "bench faults: 70 mm bump at 10 km/h, projected camera, ideal IMU, over a Zenoh bus on loopback"
+    )?;
+    writeln!(
+        out,
+        "{:<30} {:>5} {:>7} {:>5} {:>5} {:>6} {:>6} {:>6} {:>7} {:>14} {:>14} {:>13}",
+        "fault",
+        "gaps",
+        "missing",
+        "dup",
+        "late",
+        "pairs",
+        "alone",
+        "lost",
+        "imu gap",
+        "exact mm",
+        "vision mm",
+        "last 2 s e/v"
+    )?;
+    let mm = |m: &Option<crate::monitor::truth::MethodErrors>, r: Option<f64>| match m {
+        Some(m) => format!(
+            "{:.2}{}",
+            m.rms_error_mm,
+            r.map(|r| format!(" ({r:.1}x)")).unwrap_or_default()
+        ),
+        None => "-".into(),
+    };
+    for r in &runs {
+        writeln!(
+            out,
+            "{:<30} {:>5} {:>7} {:>5} {:>5} {:>6} {:>6} {:>6} {:>7} {:>14} {:>14} {:>13}",
+            r.name,
+            r.gaps,
+            r.missing,
+            r.duplicated,
+            r.reordered,
+            r.report.counts.pairs,
+            r.report.counts.alone,
+            r.report.flagged.marker_lost,
+            r.report.flagged.imu_gap,
+            mm(&r.report.exact, r.exact_ratio),
+            mm(&r.report.vision, r.vision_ratio),
+            format!(
+                "{:.2}/{:.2}",
+                r.exact_settled_mm.unwrap_or(f64::NAN),
+                r.vision_settled_mm.unwrap_or(f64::NAN)
+            )
+        )?;
+    }
+    Ok(())
 }
 
 /// How far rendered cone tips (the detector's centroids) lie from the `projected` mode's
@@ -1069,6 +1139,7 @@ pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
         BenchCommand::Monitor(a) => return monitor(a, out),
         BenchCommand::Projection(a) => return projection(a, out),
         BenchCommand::Bumps(a) => return bumps(a, out),
+        BenchCommand::Faults(a) => return faults(a, out),
     };
     let scenario = Scenario::load(&args.scenario)?;
     let seconds = args.seconds.unwrap_or(scenario.duration_s);

@@ -77,6 +77,7 @@ struct Summary {
     lost: u64,
     gaps: u64,
     reordered: u64,
+    duplicated: u64,
     stopped_by: &'static str,
     sources: Vec<EndOfStream>,
     latency_ms: Option<LatencyMs>,
@@ -159,6 +160,7 @@ pub fn run(args: &RecordArgs, out: &mut dyn Write) -> Result<()> {
         lost: lost.values().sum(),
         gaps: tally.total_gaps(),
         reordered: tally.total_reordered(),
+        duplicated: tally.total_duplicated(),
         stopped_by,
         sources,
         latency_ms: LatencyMs::of(latencies),
@@ -182,14 +184,15 @@ pub fn run(args: &RecordArgs, out: &mut dyn Write) -> Result<()> {
     }
     writeln!(
         out,
-        "wrote {}: {} messages (stopped by {}); dropped {}, lost {}, gaps {}, reordered {}",
+        "wrote {}: {} messages (stopped by {}); dropped {}, lost {}, gaps {}, reordered {}, duplicated {}",
         summary.file,
         summary.messages,
         summary.stopped_by,
         summary.dropped,
         summary.lost,
         summary.gaps,
-        summary.reordered
+        summary.reordered,
+        summary.duplicated
     )?;
     if let Some(l) = summary.latency_ms {
         writeln!(

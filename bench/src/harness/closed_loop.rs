@@ -11,6 +11,7 @@ use bumpstop_sensors::bus::{Bus, BusConfig, Delivery, Received, Role};
 use bumpstop_sensors::sim_source::SimSource;
 use bumpstop_sensors::topics::Topics;
 
+use super::bus_faults::{BusFault, Injector};
 use crate::monitor::truth::Truth;
 use crate::monitor::{Monitor, MonitorOptions, Sample};
 
@@ -25,6 +26,18 @@ pub fn run_over_bus(
     namespace: &str,
     options: MonitorOptions,
     tap: &mut dyn FnMut(&Received),
+) -> Result<(Vec<Sample>, Truth, Monitor)> {
+    let clean = Injector::new(BusFault::Clean, Topics::new(namespace));
+    run_over_bus_with(s, namespace, options, tap, clean)
+}
+
+/// [`run_over_bus`] with the simulator's messages sent through `injector`'s fault.
+pub fn run_over_bus_with(
+    s: &Scenario,
+    namespace: &str,
+    options: MonitorOptions,
+    tap: &mut dyn FnMut(&Received),
+    mut injector: Injector,
 ) -> Result<(Vec<Sample>, Truth, Monitor)> {
     let endpoint = bumpstop_sensors::bus::free_loopback_endpoint()?;
     let topics = Topics::new(namespace);
@@ -57,9 +70,10 @@ pub fn run_over_bus(
         let mut messages = Vec::new();
         while sim.next_step(&mut messages)? {
             for m in messages.drain(..) {
-                outlet.publish(m)?;
+                injector.publish(&mut outlet, m)?;
             }
         }
+        injector.flush(&mut outlet)?;
         outlet.finish()?;
         bus.close()?;
         Ok(())
