@@ -347,3 +347,210 @@ fn faults_on_the_bus_are_flagged_and_lost_frames_do_not_degrade_the_displacement
         2
     );
 }
+
+/// A TCP relay between two peers whose link can be cut (every connection closed, new ones
+/// refused) and restored.
+struct Relay {
+    port: u16,
+    cut: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    open: std::sync::Arc<std::sync::Mutex<Vec<std::net::TcpStream>>>,
+}
+
+impl Relay {
+    fn to(upstream: u16) -> Self {
+        use std::sync::atomic::Ordering;
+        let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let port = listener.local_addr().unwrap().port();
+        let cut = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let open = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let (c, o) = (cut.clone(), open.clone());
+        std::thread::spawn(move || {
+            for client in listener.incoming().flatten() {
+                if c.load(Ordering::SeqCst) {
+                    continue; // refused while cut
+                }
+                let Ok(server) = std::net::TcpStream::connect(("127.0.0.1", upstream)) else {
+                    continue;
+                };
+                let mut list = o.lock().unwrap();
+                list.push(client.try_clone().unwrap());
+                list.push(server.try_clone().unwrap());
+                for (mut from, mut to) in [
+                    (client.try_clone().unwrap(), server.try_clone().unwrap()),
+                    (server, client),
+                ] {
+                    std::thread::spawn(move || {
+                        let _ = std::io::copy(&mut from, &mut to);
+                        let _ = to.shutdown(std::net::Shutdown::Both);
+                    });
+                }
+            }
+        });
+        Self { port, cut, open }
+    }
+
+    fn cut(&self) {
+        self.cut.store(true, std::sync::atomic::Ordering::SeqCst);
+        for s in self.open.lock().unwrap().drain(..) {
+            let _ = s.shutdown(std::net::Shutdown::Both);
+        }
+    }
+
+    fn restore(&self) {
+        self.cut.store(false, std::sync::atomic::Ordering::SeqCst);
+    }
+}
+
+/// The link between a source and a recorder cut for 2 s mid-run and restored: the recorder
+/// reconnects, keeps recording, and counts what the cut cost as lost against the source's end
+/// of stream; neither hangs.
+#[test]
+fn a_link_cut_mid_run_reconnects_and_the_loss_is_counted() {
+    let dir = scratch("link-cut");
+    let path = dir.join("run.mcap");
+    let e = endpoint();
+    let upstream: u16 = e.rsplit(':').next().unwrap().parse().unwrap();
+    let relay = Relay::to(upstream);
+    // The recorder reaches the source only through the relay: no listening of its own, no
+    // gossip that could find the source another way.
+    let config = dir.join("through-relay.json5");
+    std::fs::write(
+        &config,
+        format!(
+            r#"{{ mode: "peer", scouting: {{ multicast: {{ enabled: false }}, gossip: {{ enabled: false }} }},
+               listen: {{ endpoints: [] }},
+               connect: {{ endpoints: ["tcp/127.0.0.1:{}"], timeout_ms: -1, exit_on_failure: false,
+                          retry: {{ period_init_ms: 50, period_max_ms: 200, period_increase_factor: 2 }} }} }}"#,
+            relay.port
+        ),
+    )
+    .unwrap();
+    let recorder = spawn(&[
+        "record",
+        "-o",
+        path.to_str().unwrap(),
+        "--zenoh-config",
+        config.to_str().unwrap(),
+        "--json",
+    ]);
+    let sim = spawn(&[
+        "sim",
+        "--scenario",
+        "bump-20kmh",
+        "--duration-s",
+        "8",
+        "--no-images",
+        "--pacing",
+        "realtime",
+        "--listen",
+        &e,
+        "--no-shared-memory",
+        "--wait-for-subscribers",
+        "30",
+        "--wait-for-sinks",
+        "1",
+    ]);
+    let start = std::time::Instant::now();
+    while imu_seconds_on_disk(&dir.join("run.mcap.partial")) < 1.0 {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "nothing recorded"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    relay.cut();
+    std::thread::sleep(Duration::from_secs(2));
+    relay.restore();
+    ok(&finish(sim, Duration::from_secs(60)));
+    let v = json(&finish(recorder, Duration::from_secs(60)));
+    assert_eq!(v["stopped_by"], "end of stream", "{v}");
+    let imu = &v["keys"]["bumpstop/imu/data"];
+    let (received, lost) = (
+        imu["received"].as_u64().unwrap(),
+        imu["lost"].as_u64().unwrap(),
+    );
+    assert_eq!(received + lost, 3200, "{v}");
+    // About the 2 s cut (800 IMU messages) lost, the rest received, before and after it.
+    assert!((500..=1600).contains(&lost), "{v}");
+    assert!(imu["gaps"].as_u64().unwrap() >= 1, "{v}");
+    let stamps = imu_stamps(&path);
+    assert_eq!(stamps.len() as u64, received);
+    assert!(
+        *stamps.last().unwrap() > 7_000_000_000,
+        "nothing after the cut: {v}"
+    );
+}
+
+/// A source killed mid-run and started again, and a sink restarted while its source runs: the
+/// recorder keeps recording the new run (its sequence restarts, counted as such), a new monitor
+/// joins mid-stream and measures from there.
+#[test]
+fn a_source_restarted_and_a_sink_restarted_mid_run_carry_on() {
+    let dir = scratch("restarts");
+    let path = dir.join("run.mcap");
+    let e = endpoint();
+    let recorder = record_sources(&path, ["--connect", &e], "1");
+    let first = realtime_sim(&e, "20");
+    let start = std::time::Instant::now();
+    while imu_seconds_on_disk(&dir.join("run.mcap.partial")) < 1.0 {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "nothing recorded"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let pid = first.id().to_string();
+    assert!(
+        Command::new("kill")
+            .args(["-KILL", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let _ = finish(first, Duration::from_secs(10));
+    ok(&finish(realtime_sim(&e, "2"), Duration::from_secs(60)));
+    let v = json(&finish(recorder, Duration::from_secs(60)));
+    assert_eq!(v["stopped_by"], "end of stream", "{v}");
+    // The second run whole (800 IMU messages), after the first's start.
+    let imu = &v["keys"]["bumpstop/imu/data"];
+    assert!(imu["received"].as_u64().unwrap() > 800 + 300, "{v}");
+    assert_eq!(v["lost"], 0, "{v}");
+    let stamps = imu_stamps(&path);
+    let restarts = stamps.windows(2).filter(|w| w[1] < w[0]).count();
+    assert_eq!(restarts, 1, "one restart of the sensor clock");
+
+    // A monitor killed while the source runs, and a new one started: it measures the rest.
+    let e = endpoint();
+    let sim = spawn(&[
+        "sim",
+        "--scenario",
+        "bump-20kmh",
+        "--duration-s",
+        "6",
+        "--camera",
+        "projected",
+        "--pacing",
+        "realtime",
+        "--listen",
+        &e,
+    ]);
+    let monitor = spawn(&["monitor", "--connect", &e, "--json"]);
+    std::thread::sleep(Duration::from_secs(3));
+    let pid = monitor.id().to_string();
+    assert!(
+        Command::new("kill")
+            .args(["-KILL", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let _ = finish(monitor, Duration::from_secs(10));
+    let again = spawn(&["monitor", "--connect", &e, "--json"]);
+    ok(&finish(sim, Duration::from_secs(60)));
+    let v = json(&finish(again, Duration::from_secs(60)));
+    let pairs = v["counts"]["pairs"].as_u64().unwrap_or(0);
+    assert!(
+        pairs > 90,
+        "the restarted monitor measured {pairs} pairs: {v}"
+    );
+}

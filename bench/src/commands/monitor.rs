@@ -52,9 +52,15 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
     }
     let online = online_settings(args)?;
     let mut verdicts = Vec::new();
+    let mut delivery = None;
     let (samples, mut truth, monitor) = match &args.input {
         Some(path) => run_recording(path, &args.bus.namespace, args.options())?,
-        None => run_bus(args, online, &mut verdicts)?,
+        None => run_bus(
+            args,
+            online,
+            &mut verdicts,
+            delivery.insert(Delivered::default()),
+        )?,
     };
     if let Some(csv) = &args.csv {
         write_csv(csv, &samples, &mut truth)?;
@@ -74,6 +80,9 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
                 .collect::<Result<_, _>>()?;
             map.insert("diagnosis".into(), published.into());
         }
+        if let (Some(d), Some(map)) = (&delivery, json.as_object_mut()) {
+            map.insert("bus".into(), serde_json::to_value(d)?);
+        }
         writeln!(out, "{}", serde_json::to_string_pretty(&json)?)?;
         return Ok(());
     }
@@ -87,6 +96,13 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
         report.counts.alone,
         report.counts.refused
     )?;
+    if let Some(d) = &delivery {
+        writeln!(
+            out,
+            "bus: {} messages received; lost {} ({} gaps), duplicated {}, late {}",
+            d.received, d.lost, d.gaps, d.duplicated, d.reordered
+        )?;
+    }
     writeln!(
         out,
         "flags: marker lost {}, handover {}, IMU gap {}",
@@ -180,12 +196,27 @@ fn online_settings(args: &MonitorArgs) -> Result<Option<Arc<OnlineSettings>>> {
     })))
 }
 
+/// What the monitor's deliveries on the bus said of the link (sensor keys and truth): messages
+/// received, lost against the source's end of stream (or, before it, the sequence gaps),
+/// repeated and late.
+#[derive(Debug, Default, serde::Serialize)]
+struct Delivered {
+    received: u64,
+    lost: u64,
+    gaps: u64,
+    duplicated: u64,
+    reordered: u64,
+}
+
 /// The monitor on the live bus, until a source ends its stream (or Ctrl-C).
 fn run_bus(
     args: &MonitorArgs,
     online: Option<Arc<OnlineSettings>>,
     verdicts: &mut Vec<Published>,
+    delivered: &mut Delivered,
 ) -> Result<(Vec<Sample>, Truth, Monitor)> {
+    let mut tally = bumpstop_sensors::bus::Tally::default();
+    let mut end = None;
     use bumpstop_sensors::bus::{Bus, Delivery, Role};
     let topics = Topics::new(&args.bus.namespace);
     let bus = Bus::open(&super::bus_config(&args.bus), Role::Sink)?;
@@ -269,6 +300,7 @@ fn run_bus(
         published = done;
         match inlet.recv_timeout(std::time::Duration::from_millis(50))? {
             Some(Delivery::Message(r)) => {
+                tally.receive(&r.topic, r.sequence);
                 if r.topic == topics.camera_pose() {
                     truth.push(&r.bytes);
                 } else {
@@ -280,10 +312,23 @@ fn run_bus(
                     samples.extend(monitor.feed(&r.topic, &r.bytes));
                 }
             }
-            Some(Delivery::End(_)) => break,
+            Some(Delivery::End(e)) => {
+                end = Some(e);
+                break;
+            }
             Some(Delivery::BadControl { .. }) | None => {}
         }
     }
+    *delivered = Delivered {
+        received: tally.total_received(),
+        lost: match &end {
+            Some(e) => tally.lost(e).values().sum(),
+            None => tally.keys.values().map(|k| k.missing).sum(),
+        },
+        gaps: tally.total_gaps(),
+        duplicated: tally.total_duplicated(),
+        reordered: tally.total_reordered(),
+    };
     samples.extend(monitor.finish());
     publish(&samples[published..], &mut outlet)?;
     if let Some(online) = online {
