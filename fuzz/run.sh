@@ -7,6 +7,7 @@
 #
 #   bash fuzz/run.sh [TARGET ...]      (after `bash .ci/setup`)
 #   RUNS=10000 bash fuzz/run.sh mcap   (a shorter run)
+#   MAX_TIME=300 bash fuzz/run.sh      (at most 300 s per target, however many inputs that is)
 #
 # Needs cargo-fuzz (installed from crates.io if missing) and a nightly toolchain where rustup has
 # one; otherwise the stable toolchain with RUSTC_BOOTSTRAP=1 (libFuzzer's instrumentation flags).
@@ -14,6 +15,7 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")"
 root=$(cd .. && pwd)
 runs=${RUNS:-1000000}
+max_time=${MAX_TIME:-0}
 # Per input, a timeout (s) well above the slowest seen; memory far above the peak seen.
 timeout_s=${TIMEOUT_S:-10}
 rss_limit_mb=${RSS_LIMIT_MB:-2048}
@@ -35,7 +37,7 @@ fi
 [ -f Cargo.lock ] || cp "$root/Cargo.lock" Cargo.lock
 
 # Seeds: the bench's own (examples/fuzz_seeds.rs), and real recordings and files.
-(cd "$root" && cargo build --release -p bumpstop --bin bumpstop --example fuzz_seeds)
+(cd "$root" && cargo build --release --workspace --bin bumpstop --example fuzz_seeds)
 bumpstop="$root/target/release/bumpstop"
 "$root/target/release/examples/fuzz_seeds" corpus
 rm -f corpus/mcap/*.mcap
@@ -63,13 +65,14 @@ for t in "${targets[@]}"; do
     start=$(date +%s)
     set +e
     "${fuzz[@]}" run -O -s none "$t" "corpus/$t" -- -runs="$runs" -max_len="$max_len" \
-        -timeout="$timeout_s" -rss_limit_mb="$rss_limit_mb" -print_final_stats=1 \
+        -timeout="$timeout_s" -rss_limit_mb="$rss_limit_mb" -max_total_time="$max_time" \
+        -print_final_stats=1 \
         -artifact_prefix="artifacts/$t/" >"$log" 2>&1
     rc=$?
     set -e
     seconds=$(( $(date +%s) - start ))
-    inputs=$(grep -o 'stat::number_of_executed_units: [0-9]*' "$log" | grep -o '[0-9]*$' || echo 0)
-    rss=$(grep -o 'stat::peak_rss_mb: [0-9]*' "$log" | grep -o '[0-9]*$' || echo '?')
+    inputs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo 0)
+    rss=$(grep -o 'stat::peak_rss_mb: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo '?')
     crashes=$(find "artifacts/$t" -name 'crash-*' | wc -l)
     timeouts=$(find "artifacts/$t" -name 'timeout-*' | wc -l)
     ooms=$(find "artifacts/$t" -name 'oom-*' | wc -l)
