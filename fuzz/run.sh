@@ -37,7 +37,7 @@ fi
 [ -f Cargo.lock ] || cp "$root/Cargo.lock" Cargo.lock
 
 # Seeds: the bench's own (examples/fuzz_seeds.rs), and real recordings and files.
-(cd "$root" && cargo build --release --workspace --bin bumpstop --example fuzz_seeds)
+(cd "$root" && cargo build --release --workspace --all-targets)
 bumpstop="$root/target/release/bumpstop"
 "$root/target/release/examples/fuzz_seeds" corpus
 rm -f corpus/mcap/*.mcap
