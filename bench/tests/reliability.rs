@@ -58,25 +58,9 @@ fn a_recorder_killed_mid_run_leaves_a_file_that_recover_salvages() {
     let recorder = record_sources(&path, ["--connect", &e], "0");
     let sim = realtime_sim(&e, "8");
     // Killed once some seconds of the drive have arrived.
-    let start = Instant::now();
-    while imu_seconds_on_disk(&partial) < 2.0 {
-        assert!(
-            start.elapsed() < Duration::from_secs(60),
-            "nothing recorded"
-        );
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    wait_for_on_disk(&partial, 2.0);
     std::thread::sleep(Duration::from_millis(700));
-    let pid = recorder.id().to_string();
-    assert!(
-        Command::new("kill")
-            .args(["-KILL", &pid])
-            .status()
-            .unwrap()
-            .success()
-    );
-    let o = finish(recorder, Duration::from_secs(10));
-    assert!(!o.status.success());
+    kill_hard(recorder);
     ok(&finish(sim, Duration::from_secs(60)));
     assert!(!path.exists(), "an unfinished file under the real name");
     assert!(partial.exists(), "the killed recorder's file is gone");
@@ -119,6 +103,33 @@ fn a_recorder_killed_mid_run_leaves_a_file_that_recover_salvages() {
     let o = bumpstop(&["recover", dir.join("absent.mcap").to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("absent.mcap: no such recording"));
+}
+
+/// Kills `child` with SIGKILL, as a crash or the OOM killer would, and reaps it.
+fn kill_hard(child: std::process::Child) {
+    let pid = child.id().to_string();
+    assert!(
+        Command::new("kill")
+            .args(["-KILL", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let o = finish(child, Duration::from_secs(10));
+    assert!(!o.status.success(), "it finished before it was killed");
+}
+
+/// Waits until the complete chunks of the recording being written at `partial` hold `seconds`
+/// of IMU data (at most a minute).
+fn wait_for_on_disk(partial: &Path, seconds: f64) {
+    let start = Instant::now();
+    while imu_seconds_on_disk(partial) < seconds {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "nothing recorded"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
 }
 
 /// Seconds of IMU data in the complete chunks of a recording being written (0 before the first).
@@ -450,14 +461,7 @@ fn a_link_cut_mid_run_reconnects_and_the_loss_is_counted() {
         "--wait-for-sinks",
         "1",
     ]);
-    let start = std::time::Instant::now();
-    while imu_seconds_on_disk(&dir.join("run.mcap.partial")) < 1.0 {
-        assert!(
-            start.elapsed() < Duration::from_secs(60),
-            "nothing recorded"
-        );
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    wait_for_on_disk(&dir.join("run.mcap.partial"), 1.0);
     relay.cut();
     std::thread::sleep(Duration::from_secs(2));
     relay.restore();
@@ -491,23 +495,8 @@ fn a_source_restarted_and_a_sink_restarted_mid_run_carry_on() {
     let e = endpoint();
     let recorder = record_sources(&path, ["--connect", &e], "1");
     let first = realtime_sim(&e, "20");
-    let start = std::time::Instant::now();
-    while imu_seconds_on_disk(&dir.join("run.mcap.partial")) < 1.0 {
-        assert!(
-            start.elapsed() < Duration::from_secs(60),
-            "nothing recorded"
-        );
-        std::thread::sleep(Duration::from_millis(100));
-    }
-    let pid = first.id().to_string();
-    assert!(
-        Command::new("kill")
-            .args(["-KILL", &pid])
-            .status()
-            .unwrap()
-            .success()
-    );
-    let _ = finish(first, Duration::from_secs(10));
+    wait_for_on_disk(&dir.join("run.mcap.partial"), 1.0);
+    kill_hard(first);
     ok(&finish(realtime_sim(&e, "2"), Duration::from_secs(60)));
     let v = json(&finish(recorder, Duration::from_secs(60)));
     assert_eq!(v["stopped_by"], "end of stream", "{v}");
@@ -536,15 +525,7 @@ fn a_source_restarted_and_a_sink_restarted_mid_run_carry_on() {
     ]);
     let monitor = spawn(&["monitor", "--connect", &e, "--json"]);
     std::thread::sleep(Duration::from_secs(3));
-    let pid = monitor.id().to_string();
-    assert!(
-        Command::new("kill")
-            .args(["-KILL", &pid])
-            .status()
-            .unwrap()
-            .success()
-    );
-    let _ = finish(monitor, Duration::from_secs(10));
+    kill_hard(monitor);
     let again = spawn(&["monitor", "--connect", &e, "--json"]);
     ok(&finish(sim, Duration::from_secs(60)));
     let v = json(&finish(again, Duration::from_secs(60)));
