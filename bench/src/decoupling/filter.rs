@@ -79,6 +79,11 @@ pub struct FilterSettings {
     pub level_markers_m: Option<f64>,
 }
 
+/// The default cone's centroid drop ([`ConeTip::centroid_drop_m`]), computed once: it
+/// integrates the silhouette numerically (about 0.5 ms), and every monitor builds two filters.
+static DEFAULT_CENTROID_DROP_M: std::sync::LazyLock<f64> =
+    std::sync::LazyLock::new(|| ConeTip::default().centroid_drop_m());
+
 impl Default for FilterSettings {
     fn default() -> Self {
         Self {
@@ -88,7 +93,7 @@ impl Default for FilterSettings {
             free_accel_noise: 3.0,
             bias_walk: 1e-3,
             bias_sigma: 0.01,
-            centroid_drop_m: ConeTip::default().centroid_drop_m(),
+            centroid_drop_m: *DEFAULT_CENTROID_DROP_M,
             pitch_shift_sigma: 1.0,
             min_frames: 3,
             settle_frames: 30,
