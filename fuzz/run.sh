@@ -71,8 +71,8 @@ for t in "${targets[@]}"; do
     rc=$?
     set -e
     seconds=$(( $(date +%s) - start ))
-    inputs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo 0)
-    rss=$(grep -o 'stat::peak_rss_mb: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo '?')
+    inputs=$(grep -ao 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo 0)
+    rss=$(grep -ao 'stat::peak_rss_mb: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo '?')
     crashes=$(find "artifacts/$t" -name 'crash-*' | wc -l)
     timeouts=$(find "artifacts/$t" -name 'timeout-*' | wc -l)
     ooms=$(find "artifacts/$t" -name 'oom-*' | wc -l)
