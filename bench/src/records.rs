@@ -805,6 +805,20 @@ mod tests {
         rec.finish().unwrap();
     }
 
+    /// Found by fuzzing (`fuzz/run.sh csv`): time stamps 3·10⁻¹¹ s apart made the reader ask
+    /// for 2.6 TB of segment buffers and abort; now a rate it refuses, naming the file.
+    #[test]
+    fn a_record_at_terahertz_is_refused_not_allocated() {
+        let path =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/fuzz-csv-rate-of-terahertz.csv");
+        let e = csv_correlations(&path, &[], &IdentifyConfig::default())
+            .err()
+            .expect("refused")
+            .to_string();
+        assert!(e.contains("fuzz-csv-rate-of-terahertz.csv"), "{e}");
+        assert!(e.contains("Hz"), "{e}");
+    }
+
     #[test]
     fn a_csv_rate_comes_from_the_whole_span_not_its_rounded_first_step() {
         // 120 s at 300 Hz with six-decimal stamps: the first step reads 0.003333 s (300.03 Hz),

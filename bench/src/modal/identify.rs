@@ -222,8 +222,19 @@ pub fn spectral_accumulator(
     })
 }
 
+/// The highest sample rate a record may have, Hz (chosen: a thousand times a vehicle record's
+/// 100 Hz, ten times a fast IMU's; found by fuzzing: a CSV whose time steps were 3·10⁻¹¹ s
+/// asked for 2.6 TB of segment buffers).
+pub const MAX_RATE_HZ: f64 = 100_000.0;
+
 /// Samples per ACS segment at `rate_hz`, checked against the block rows asked for.
 pub fn segment_samples(rate_hz: f64, cfg: &IdentifyConfig) -> Result<usize, ModalError> {
+    if !(rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= MAX_RATE_HZ) {
+        return Err(ModalError::Params(format!(
+            "a sample rate of {rate_hz} Hz: expected one above 0 and at most {MAX_RATE_HZ} Hz \
+             (are the time stamps in seconds?)"
+        )));
+    }
     let segment = (cfg.segment_s * rate_hz).round() as usize;
     let needed = 2 * cfg.ssi.block_rows + 1;
     if cfg.segment_s.is_nan() || cfg.segment_s <= 0.0 || segment <= needed {
