@@ -811,10 +811,10 @@ mod tests {
     fn a_record_at_terahertz_is_refused_not_allocated() {
         let path =
             Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/fuzz-csv-rate-of-terahertz.csv");
-        let e = csv_correlations(&path, &[], &IdentifyConfig::default())
-            .err()
-            .expect("refused")
-            .to_string();
+        let Err(e) = csv_correlations(&path, &[], &IdentifyConfig::default()) else {
+            panic!("a record at terahertz read");
+        };
+        let e = e.to_string();
         assert!(e.contains("fuzz-csv-rate-of-terahertz.csv"), "{e}");
         assert!(e.contains("Hz"), "{e}");
     }
