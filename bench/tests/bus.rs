@@ -239,19 +239,7 @@ fn replay_refuses_missing_and_corrupt_recordings_and_still_ends_the_stream() {
     // whole and replayed; the cut one is refused before any of its messages goes out.
     let dir = scratch("corrupt");
     let path = dir.join("run.mcap");
-    ok(&bumpstop(&[
-        "sim",
-        "--scenario",
-        "bump-20kmh",
-        "--duration-s",
-        "10",
-        "--no-images",
-        "--no-bus",
-        "--record",
-        path.to_str().unwrap(),
-        "--compression",
-        "none",
-    ]));
+    bump_recording(&path, "10", &["--compression", "none"]);
     let bytes = std::fs::read(&path).unwrap();
     let cut = dir.join("cut.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();

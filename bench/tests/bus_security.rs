@@ -137,17 +137,7 @@ fn the_hub_takes_only_the_device_s_own_keys_and_nothing_from_a_peer_without_cred
 fn a_peer_without_credentials_reads_nothing_from_the_hub() {
     let dir = secure_bus("secure-read");
     let source = dir.join("source.mcap");
-    ok(&bumpstop(&[
-        "sim",
-        "--scenario",
-        "bump-20kmh",
-        "--duration-s",
-        "0.5",
-        "--no-images",
-        "--no-bus",
-        "--record",
-        source.to_str().unwrap(),
-    ]));
+    bump_recording(&source, "0.5", &[]);
     let hub = tls_endpoint();
     let record = |name: &str, config: &str, extra: &[&str]| {
         let out = dir.join(name);

@@ -238,17 +238,7 @@ fn every_command_that_opens_a_session_listens_on_loopback_only() {
     assert!(!on_loopback("tcp6 00000000000000000000000000000000:1D17"));
     let dir = scratch("sockets");
     let recording = dir.join("r.mcap");
-    ok(&bumpstop(&[
-        "sim",
-        "--scenario",
-        "bump-20kmh",
-        "--duration-s",
-        "1",
-        "--no-images",
-        "--no-bus",
-        "--record",
-        recording.to_str().unwrap(),
-    ]));
+    bump_recording(&recording, "1", &[]);
     let r = recording.to_str().unwrap();
     let out = dir.join("out.mcap");
     // Each with its defaults: no endpoint given.

@@ -90,6 +90,24 @@ pub fn per_topic(
     m
 }
 
+/// Writes `seconds` of the bump drive without images (IMU, poses, truth) to `path` with
+/// `sim --no-bus --record`, plus any `extra` flags.
+pub fn bump_recording(path: &Path, seconds: &str, extra: &[&str]) {
+    let mut args = vec![
+        "sim",
+        "--scenario",
+        "bump-20kmh",
+        "--duration-s",
+        seconds,
+        "--no-images",
+        "--no-bus",
+        "--record",
+        path.to_str().unwrap(),
+    ];
+    args.extend(extra);
+    ok(&bumpstop(&args));
+}
+
 pub fn record(output: &Path, connect: &str) -> Child {
     record_sources(output, ["--connect", connect], "1")
 }
