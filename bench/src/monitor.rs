@@ -446,6 +446,7 @@ impl Monitor {
                     .last_frame_ns
                     .and_then(|t0| self.attitude.vertical_motion(t0, w.stamp_ns));
                 self.last_frame_ns = Some(w.stamp_ns);
+                self.attitude.hold_from(w.stamp_ns);
                 let v = self.vision_step(stamp_s, &seen, &q, motion, &geometry);
                 let tracks = &self.tracker.tracks;
                 let (e, fe) = self

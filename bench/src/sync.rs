@@ -168,6 +168,9 @@ pub struct AttitudeTrack {
     samples: VecDeque<ImuSample>,
     max_gap_ns: u64,
     keep_ns: u64,
+    /// Samples from this stamp on are kept beyond `keep_ns` (up to [`Self::MAX_HOLD_NS`]): the
+    /// accelerometer is integrated from the last frame decoupled, however long ago it was.
+    hold_from_ns: Option<u64>,
     /// Whether the attitude is the monitor's own, the gyro integrated and pulled towards the
     /// reported orientation with [`GYRO_TILT_GAIN_PER_S`] (where samples carry a gyro), rather
     /// than the orientation as reported.
@@ -184,6 +187,7 @@ impl AttitudeTrack {
             samples: VecDeque::new(),
             max_gap_ns,
             keep_ns,
+            hold_from_ns: None,
             from_gyro: true,
             refused: 0,
         }
@@ -246,14 +250,30 @@ impl AttitudeTrack {
             self.samples.insert(at, sample);
         }
         let newest = self.samples.back().map_or(0, |s| s.stamp_ns);
-        while self
-            .samples
-            .front()
-            .is_some_and(|s| s.stamp_ns + self.keep_ns < newest)
+        while let Some(front) = self.samples.front()
+            && front.stamp_ns + self.keep_ns < newest
         {
+            // The last sample at or before the hold still covers it.
+            let held = self.hold_from_ns.is_some_and(|h| {
+                front.stamp_ns + Self::MAX_HOLD_NS >= newest
+                    && self.samples.get(1).is_none_or(|s| s.stamp_ns > h)
+            });
+            if held {
+                break;
+            }
             self.samples.pop_front();
         }
         true
+    }
+
+    /// The longest a hold keeps samples behind the newest, ns (24 000 samples at 400 Hz).
+    pub const MAX_HOLD_NS: u64 = 60_000_000_000;
+
+    /// Keeps the samples from `stamp_ns` on, however old, until the next hold (within
+    /// [`Self::MAX_HOLD_NS`]): [`Self::vertical_motion`] from there stays known across a span
+    /// without frames (an eye lost for seconds).
+    pub fn hold_from(&mut self, stamp_ns: u64) {
+        self.hold_from_ns = Some(stamp_ns);
     }
 
     /// Stamp of the newest sample.
@@ -433,6 +453,30 @@ mod tests {
         assert!(track.vertical_motion(900_000_000, 1_100_000_000).is_none());
         track.push(1_002_500_000, level, [f64::NAN, 0.0, 0.0]);
         assert!(track.vertical_motion(999_000_000, 1_001_000_000).is_none());
+    }
+
+    #[test]
+    fn a_hold_keeps_the_motion_known_across_seconds_without_frames() {
+        // 2 s of attitude kept; a = 1 m/s² upwards for 5 s at 400 Hz. The last frame was at
+        // 0.5 s (held there), the next comes at 4.5 s: 4 s of motion, all of it.
+        let level = [1.0, 0.0, 0.0, 0.0];
+        let run = |hold: bool| {
+            let mut track = AttitudeTrack::new(20_000_000, 2_000_000_000);
+            for k in 0..=2000u64 {
+                if hold && k == 200 {
+                    track.hold_from(500_000_000);
+                }
+                track.push(k * 2_500_000, level, [0.0, 0.0, GRAVITY + 1.0]);
+            }
+            track.vertical_motion(500_000_000, 4_500_000_000)
+        };
+        assert!(
+            run(false).is_none(),
+            "without a hold the start is forgotten"
+        );
+        let m = run(true).expect("held");
+        assert!((m.dv_m_s - 4.0).abs() < 1e-9, "{m:?}");
+        assert!((m.dd_m - 8.0).abs() < 1e-9, "{m:?}");
     }
 
     #[test]
