@@ -644,6 +644,29 @@ pub enum BenchCommand {
     /// The monitor on a seeded family of bumps (heights, lengths, speeds, cone layouts, both
     /// presets) per IMU grade: median and worst peak/RMS error of `exact` and `vision`
     Bumps(BenchBumpsArgs),
+    /// A long realtime-paced run through the real processes (sim -> Zenoh -> monitor and record,
+    /// projected camera): messages lost, each process's memory at start and end, latencies
+    Soak(BenchSoakArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct BenchSoakArgs {
+    /// Simulated seconds, paced to the wall clock
+    #[arg(long, default_value_t = 3600.0)]
+    pub duration_s: f64,
+    /// Scenario file (TOML), or the name of a built-in scenario
+    #[arg(long, default_value = "road-b-20kmh")]
+    pub scenario: String,
+    /// Folder for the recording, the processes' logs and the memory samples (default: a new
+    /// folder under the system's temporary directory)
+    #[arg(long)]
+    pub dir: Option<std::path::PathBuf>,
+    /// Memory sampled every so many seconds
+    #[arg(long, default_value_t = 10.0)]
+    pub every_s: f64,
+    /// Print the figures as JSON
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]

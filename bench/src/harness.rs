@@ -14,6 +14,7 @@ pub mod modal_validation;
 #[cfg(feature = "sim")]
 pub mod physics;
 pub mod report;
+pub mod soak;
 pub mod suite;
 pub mod sweep;
 #[cfg(feature = "render")]

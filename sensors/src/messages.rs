@@ -527,9 +527,42 @@ impl Time {
     }
 }
 
+/// The stamp of a message that begins with a `std_msgs/Header` (images, camera info, IMU,
+/// poses, polygons), read from its first bytes without decoding the rest: `None` for bytes too
+/// short or not little-endian CDR.
+pub fn header_stamp(bytes: &[u8]) -> Option<Time> {
+    if bytes.len() < 12 || bytes[..2] != [0x00, 0x01] {
+        return None;
+    }
+    let word = |i: usize| bytes[i..i + 4].try_into().ok();
+    Some(Time {
+        sec: i32::from_le_bytes(word(4)?),
+        nanosec: u32::from_le_bytes(word(8)?),
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_header_stamp_is_read_from_the_first_bytes() {
+        let image = Image {
+            header: header("camera_left"),
+            height: 1,
+            width: 1,
+            encoding: "rgb8".into(),
+            is_bigendian: 0,
+            step: 3,
+            data: vec![1, 2, 3],
+        };
+        assert_eq!(
+            header_stamp(&encode(&image)),
+            Some(Time { sec: 1, nanosec: 2 })
+        );
+        assert_eq!(header_stamp(&[0, 1, 0, 0, 1]), None);
+        assert_eq!(header_stamp(&[0u8; 16]), None, "big-endian or no CDR");
+    }
 
     fn header(frame: &str) -> Header {
         Header {

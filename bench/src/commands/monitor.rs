@@ -7,6 +7,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use anyhow::Result;
+use bumpstop_models::Eye;
 use bumpstop_sensors::bus::Outlet;
 use bumpstop_sensors::messages::{Encoded, RosMessage, StringMessage, Time};
 use bumpstop_sensors::topics::Topics;
@@ -53,22 +54,27 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
     let online = online_settings(args)?;
     let mut verdicts = Vec::new();
     let mut delivery = None;
-    let (samples, mut truth, monitor) = match &args.input {
-        Some(path) => run_recording(path, &args.bus.namespace, args.options())?,
-        None => run_bus(
-            args,
-            online,
-            &mut verdicts,
-            delivery.insert(Delivered::default()),
-        )?,
+    let (report, monitor) = match &args.input {
+        Some(path) => {
+            let (samples, mut truth, monitor) =
+                run_recording(path, &args.bus.namespace, args.options())?;
+            if let Some(csv) = &args.csv {
+                write_csv(csv, &samples, &mut truth)?;
+            }
+            (compare(&samples, &mut truth, &monitor.counts), monitor)
+        }
+        None => {
+            let run = run_bus(args, online, &mut verdicts)?;
+            if let (Some(csv), Some((samples, mut truth))) = (&args.csv, run.kept) {
+                write_csv(csv, &samples, &mut truth)?;
+            }
+            delivery = Some(run.delivered);
+            (run.report, run.monitor)
+        }
     };
-    if let Some(csv) = &args.csv {
-        write_csv(csv, &samples, &mut truth)?;
-    }
     for line in &monitor.log {
         eprintln!("monitor: refused {line}");
     }
-    let report = compare(&samples, &mut truth, &monitor.counts);
     if args.json {
         let mut json = serde_json::to_value(&report)?;
         if args.diagnosis.diagnose
@@ -198,7 +204,7 @@ fn online_settings(args: &MonitorArgs) -> Result<Option<Arc<OnlineSettings>>> {
 
 /// What the monitor's deliveries on the bus said of the link (sensor keys and truth): messages
 /// received, lost against the source's end of stream (or, before it, the sequence gaps),
-/// repeated and late.
+/// repeated and late; and how long they took.
 #[derive(Debug, Default, serde::Serialize)]
 struct Delivered {
     received: u64,
@@ -206,6 +212,93 @@ struct Delivered {
     gaps: u64,
     duplicated: u64,
     reordered: u64,
+    latency_ms: Latencies,
+}
+
+/// Latencies on one machine's wall clock, ms.
+#[derive(Debug, Default, serde::Serialize)]
+struct Latencies {
+    /// From a source's send to the monitor's receipt, every message that carries its send time.
+    delivery: Option<Percentiles>,
+    /// From the send of a stereo pair's later eye to the publication of its displacement: the
+    /// bus, the pairing, the wait for the IMU to pass the frame and the monitor's work.
+    output: Option<Percentiles>,
+}
+
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+struct Percentiles {
+    count: u64,
+    p50: f64,
+    p99: f64,
+    p999: f64,
+    max: f64,
+}
+
+/// Latencies counted in bounded memory (microseconds, 3 significant digits, to an hour).
+struct Histogram(hdrhistogram::Histogram<u64>);
+
+impl Histogram {
+    fn new() -> Self {
+        Self(
+            hdrhistogram::Histogram::new_with_bounds(1, 3_600_000_000, 3)
+                .expect("valid histogram bounds"),
+        )
+    }
+
+    fn add(&mut self, ns: u64) {
+        self.0.saturating_record((ns / 1_000).max(1));
+    }
+
+    fn percentiles(&self) -> Option<Percentiles> {
+        let h = &self.0;
+        let ms = |us: u64| us as f64 * 1e-3;
+        (!h.is_empty()).then(|| Percentiles {
+            count: h.len(),
+            p50: ms(h.value_at_quantile(0.5)),
+            p99: ms(h.value_at_quantile(0.99)),
+            p999: ms(h.value_at_quantile(0.999)),
+            max: ms(h.max()),
+        })
+    }
+}
+
+/// When each camera frame's messages were sent, by stamp, until its displacement comes out.
+#[derive(Default)]
+struct FramesSent(std::collections::BTreeMap<u64, u64>);
+
+impl FramesSent {
+    /// Frames remembered at most (a minute at 90 Hz: frames that never pair are forgotten).
+    const LIMIT: usize = 5_400;
+
+    fn sent(&mut self, stamp_ns: u64, sent_wall_ns: u64) {
+        let e = self.0.entry(stamp_ns).or_insert(sent_wall_ns);
+        *e = (*e).max(sent_wall_ns);
+        while self.0.len() > Self::LIMIT {
+            self.0.pop_first();
+        }
+    }
+
+    /// The latest send of the frame at `stamp_ns` (eyes within the pairing's 1 ms), forgetting
+    /// it and everything before.
+    fn out(&mut self, stamp_ns: u64) -> Option<u64> {
+        let sent = self
+            .0
+            .range(stamp_ns.saturating_sub(1_000_000)..=stamp_ns + 1_000_000)
+            .map(|(_, &w)| w)
+            .max();
+        self.0 = self.0.split_off(&(stamp_ns + 1_000_001));
+        sent
+    }
+}
+
+/// A monitor run on the live bus.
+struct BusRun {
+    report: crate::monitor::truth::Report,
+    monitor: Monitor,
+    delivered: Delivered,
+    /// The samples and truth, kept whole for a CSV (otherwise each sample is compared with
+    /// truth and dropped, so that memory stays flat however long the run).
+    kept: Option<(Vec<Sample>, Truth)>,
 }
 
 /// The monitor on the live bus, until a source ends its stream (or Ctrl-C).
@@ -213,8 +306,7 @@ fn run_bus(
     args: &MonitorArgs,
     online: Option<Arc<OnlineSettings>>,
     verdicts: &mut Vec<Published>,
-    delivered: &mut Delivered,
-) -> Result<(Vec<Sample>, Truth, Monitor)> {
+) -> Result<BusRun> {
     let mut tally = bumpstop_sensors::bus::Tally::default();
     let mut end = None;
     use bumpstop_sensors::bus::{Bus, Delivery, Role};
@@ -226,7 +318,18 @@ fn run_bus(
     super::interrupted();
     let mut monitor = Monitor::with_options(topics.clone(), args.options());
     let mut truth = Truth::default();
-    let mut samples: Vec<Sample> = Vec::new();
+    let keep = args.csv.is_some();
+    let mut comparison = crate::monitor::truth::Comparison::default();
+    comparison.keep_truth = keep;
+    let mut kept: Vec<Sample> = Vec::new();
+    let camera_keys: Vec<String> = [Eye::Left, Eye::Right]
+        .into_iter()
+        .flat_map(|e| [topics.image(e), topics.markers(e)])
+        .collect();
+    let (mut delivery, mut output) = (Histogram::new(), Histogram::new());
+    let mut frames_sent = FramesSent::default();
+    // Samples not yet published.
+    let mut fresh: Vec<Sample> = Vec::new();
     // The output goes back on the bus, per method; consumers never slow the monitor down.
     let mut outlet = bus.outlet(&topics, "monitor", false)?;
     // Verdicts are few and none may be lost.
@@ -247,7 +350,6 @@ fn run_bus(
         verdicts.push(v);
         Ok(())
     };
-    let mut published = 0;
     let publish = |samples: &[Sample], outlet: &mut Outlet| -> Result<()> {
         use bumpstop_sensors::messages::{Header, Point, PointStamped};
         for s in samples {
@@ -283,24 +385,62 @@ fn run_bus(
         }
         Ok(())
     };
+    // Publishes the fresh samples, hands them to the running diagnosis (also without new
+    // samples: the worker's verdicts as they finish) and to the comparison with truth.
+    let mut settle = |fresh: &mut Vec<Sample>,
+                      finished: bool,
+                      outlet: &mut Outlet,
+                      online: &mut Option<Online>,
+                      truth: &mut Truth,
+                      frames_sent: &mut FramesSent|
+     -> Result<()> {
+        publish(fresh, outlet)?;
+        let now = bumpstop_sensors::bus::wall_ns();
+        for s in fresh.iter() {
+            if let Some(sent) = frames_sent.out(s.stamp_ns) {
+                output.add(now.saturating_sub(sent));
+            }
+        }
+        match (online.as_mut(), finished) {
+            (Some(o), false) => {
+                for v in o.push_samples(fresh) {
+                    post(v, outlet)?;
+                }
+            }
+            (Some(_), true) => {
+                let o = online.take().expect("checked");
+                for v in o.finish(fresh) {
+                    post(v, outlet)?;
+                }
+            }
+            (None, _) => {}
+        }
+        for s in fresh.drain(..) {
+            comparison.push(s, truth);
+            if keep {
+                kept.push(s);
+            }
+        }
+        Ok(())
+    };
     loop {
         if super::interrupted() {
             break;
         }
-        let done = samples.len();
-        if done > published {
-            publish(&samples[published..], &mut outlet)?;
-        }
-        // Also without new samples: the worker's verdicts as they finish.
-        if let Some(online) = online.as_mut() {
-            for v in online.push_samples(&samples[published..]) {
-                post(v, &mut outlet)?;
-            }
-        }
-        published = done;
+        settle(
+            &mut fresh,
+            false,
+            &mut outlet,
+            &mut online,
+            &mut truth,
+            &mut frames_sent,
+        )?;
         match inlet.recv_timeout(std::time::Duration::from_millis(50))? {
             Some(Delivery::Message(r)) => {
                 tally.receive(&r.topic, r.sequence);
+                if let Some(l) = r.latency() {
+                    delivery.add(l.as_nanos() as u64);
+                }
                 if r.topic == topics.camera_pose() {
                     truth.push(&r.bytes);
                 } else {
@@ -309,7 +449,14 @@ fn run_bus(
                     {
                         online.push_imu(&r.bytes);
                     }
-                    samples.extend(monitor.feed(&r.topic, &r.bytes));
+                    if let (true, Some(sent), Some(stamp)) = (
+                        camera_keys.contains(&r.topic),
+                        r.sent_wall_ns,
+                        bumpstop_sensors::messages::header_stamp(&r.bytes),
+                    ) {
+                        frames_sent.sent(stamp.nanoseconds(), sent);
+                    }
+                    fresh.extend(monitor.feed(&r.topic, &r.bytes));
                 }
             }
             Some(Delivery::End(e)) => {
@@ -319,7 +466,7 @@ fn run_bus(
             Some(Delivery::BadControl { .. }) | None => {}
         }
     }
-    *delivered = Delivered {
+    let delivered = Delivered {
         received: tally.total_received(),
         lost: match &end {
             Some(e) => tally.lost(e).values().sum(),
@@ -328,18 +475,33 @@ fn run_bus(
         gaps: tally.total_gaps(),
         duplicated: tally.total_duplicated(),
         reordered: tally.total_reordered(),
+        latency_ms: Latencies::default(),
     };
-    samples.extend(monitor.finish());
-    publish(&samples[published..], &mut outlet)?;
-    if let Some(online) = online {
-        for v in online.finish(&samples[published..]) {
-            post(v, &mut outlet)?;
-        }
-    }
+    fresh.extend(monitor.finish());
+    settle(
+        &mut fresh,
+        true,
+        &mut outlet,
+        &mut online,
+        &mut truth,
+        &mut frames_sent,
+    )?;
     drop(inlet);
     // The monitor's own end of stream: a recorder waiting for it (`record --sources 2`) gets
     // the last samples, which come after the sensors' end.
     outlet.finish()?;
     bus.close()?;
-    Ok((samples, truth, monitor))
+    let report = comparison.finish(&mut truth, &monitor.counts);
+    Ok(BusRun {
+        report,
+        monitor,
+        delivered: Delivered {
+            latency_ms: Latencies {
+                delivery: delivery.percentiles(),
+                output: output.percentiles(),
+            },
+            ..delivered
+        },
+        kept: keep.then_some((kept, truth)),
+    })
 }

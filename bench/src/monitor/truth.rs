@@ -40,6 +40,7 @@ pub struct Truth {
     poses: Vec<(u64, f64)>,
     /// Whether `poses` is out of stamp order (poses usually arrive in order).
     unsorted: bool,
+    newest_ns: Option<u64>,
 }
 
 impl Truth {
@@ -48,15 +49,43 @@ impl Truth {
             let stamp = p.header.stamp.nanoseconds();
             self.unsorted |= self.poses.last().is_some_and(|l| l.0 > stamp);
             self.poses.push((stamp, p.pose.position.z));
+            self.newest_ns = Some(self.newest_ns.map_or(stamp, |n| n.max(stamp)));
         }
     }
 
-    /// Height at a stamp, linearly interpolated.
-    pub fn at(&mut self, stamp_ns: u64) -> Option<f64> {
+    /// Stamp of the newest pose.
+    pub fn newest_ns(&self) -> Option<u64> {
+        self.newest_ns
+    }
+
+    /// Forgets the poses before `stamp_ns` but the last one (which still interpolates it).
+    pub fn forget_before(&mut self, stamp_ns: u64) {
+        self.sort();
+        let i = self.poses.partition_point(|p| p.0 < stamp_ns);
+        if i > 1 {
+            self.poses.drain(..i - 1);
+        }
+    }
+
+    fn sort(&mut self) {
         if self.unsorted {
             self.poses.sort_by_key(|p| p.0);
             self.unsorted = false;
         }
+    }
+
+    /// Poses held.
+    pub fn len(&self) -> usize {
+        self.poses.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.poses.is_empty()
+    }
+
+    /// Height at a stamp, linearly interpolated.
+    pub fn at(&mut self, stamp_ns: u64) -> Option<f64> {
+        self.sort();
         let i = self.poses.partition_point(|p| p.0 < stamp_ns);
         let (s1, z1) = *self.poses.get(i)?;
         if s1 == stamp_ns || i == 0 {
@@ -69,44 +98,125 @@ impl Truth {
 
 /// Compares the samples with truth (displacement from the first sample's stamp).
 pub fn compare(samples: &[Sample], truth: &mut Truth, counts: &Counts) -> Report {
-    let mut flagged = FlagCounts::default();
+    let mut c = Comparison::default();
     for s in samples {
-        flagged.marker_lost += s.flags.marker_lost as usize;
-        flagged.handover += s.flags.handover as usize;
-        flagged.imu_gap += s.flags.imu_gap as usize;
+        c.push(*s, truth);
     }
-    let zero = samples.first().and_then(|s| truth.at(s.stamp_ns));
-    let truth_dz: Vec<Option<f64>> = samples
-        .iter()
-        .map(|s| Some(truth.at(s.stamp_ns)? - zero?))
-        .collect();
-    let truth_peak = truth_dz.iter().flatten().copied().reduce(f64::max);
-    let errors = |get: fn(&Sample) -> Option<f64>| -> Option<MethodErrors> {
-        let pairs: Vec<(f64, f64)> = samples
-            .iter()
-            .zip(&truth_dz)
-            .filter_map(|(s, t)| Some((get(s)?, (*t)?)))
-            .collect();
-        if pairs.is_empty() {
-            return None;
-        }
-        let peak = pairs.iter().map(|p| p.0).fold(f64::MIN, f64::max);
-        let rms =
-            (pairs.iter().map(|p| (p.0 - p.1).powi(2)).sum::<f64>() / pairs.len() as f64).sqrt();
-        Some(MethodErrors {
-            samples: pairs.len(),
-            peak_mm: peak * 1e3,
-            peak_error_mm: (peak - truth_peak?) * 1e3,
-            rms_error_mm: rms * 1e3,
+    c.finish(truth, counts)
+}
+
+/// One method's error, summed as samples come.
+#[derive(Debug, Clone, Copy, Default)]
+struct Running {
+    samples: usize,
+    peak_m: f64,
+    squares: f64,
+}
+
+impl Running {
+    fn add(&mut self, value: Option<f64>, truth: Option<f64>) {
+        let (Some(v), Some(t)) = (value, truth) else {
+            return;
+        };
+        self.peak_m = if self.samples == 0 {
+            v
+        } else {
+            self.peak_m.max(v)
+        };
+        self.samples += 1;
+        self.squares += (v - t).powi(2);
+    }
+
+    fn errors(&self, truth_peak: Option<f64>) -> Option<MethodErrors> {
+        (self.samples > 0).then(|| MethodErrors {
+            samples: self.samples,
+            peak_mm: self.peak_m * 1e3,
+            peak_error_mm: truth_peak.map_or(f64::NAN, |t| (self.peak_m - t) * 1e3),
+            rms_error_mm: (self.squares / self.samples as f64).sqrt() * 1e3,
         })
-    };
-    Report {
-        samples: samples.len(),
-        truth_peak_mm: truth_peak.map(|p| p * 1e3),
-        exact: errors(|s| s.exact_m),
-        paper: errors(|s| s.paper_m),
-        vision: errors(|s| s.vision_m),
-        counts: counts.clone(),
-        flagged,
+    }
+}
+
+/// The comparison with truth as samples come, in bounded memory: a sample waits until truth
+/// has passed its stamp (truth usually runs ahead of the monitor, whose frames wait for the
+/// IMU), then is summed and dropped, and truth before it is forgotten. A sample waits at most
+/// [`Comparison::MAX_WAIT_NS`] of sensor time behind the newest: where no truth comes (real
+/// sensors) it counts towards the flags only.
+#[derive(Debug, Default)]
+pub struct Comparison {
+    waiting: std::collections::VecDeque<Sample>,
+    /// Truth at the first sample's stamp (the displacement's zero), once known; whether the
+    /// first sample has been taken.
+    zero: Option<f64>,
+    started: bool,
+    samples: usize,
+    truth_peak: Option<f64>,
+    exact: Running,
+    paper: Running,
+    vision: Running,
+    flagged: FlagCounts,
+    /// Whether truth is kept whole (for a CSV of the run) rather than forgotten behind the
+    /// samples.
+    pub keep_truth: bool,
+}
+
+impl Comparison {
+    /// How long a sample waits for truth, ns of sensor time.
+    pub const MAX_WAIT_NS: u64 = 5_000_000_000;
+
+    /// Takes a sample; those truth has passed are summed.
+    pub fn push(&mut self, sample: Sample, truth: &mut Truth) {
+        self.waiting.push_back(sample);
+        self.settle(truth, false);
+    }
+
+    fn settle(&mut self, truth: &mut Truth, end: bool) {
+        let newest = self.waiting.back().map_or(0, |s| s.stamp_ns);
+        while let Some(s) = self.waiting.front() {
+            let covered = truth.newest_ns().is_some_and(|t| t >= s.stamp_ns);
+            if !(end || covered || s.stamp_ns + Self::MAX_WAIT_NS < newest) {
+                break;
+            }
+            let s = self.waiting.pop_front().expect("front exists");
+            self.take(&s, truth);
+        }
+        if !self.keep_truth
+            && let Some(s) = self.waiting.front()
+        {
+            truth.forget_before(s.stamp_ns);
+        }
+    }
+
+    fn take(&mut self, s: &Sample, truth: &mut Truth) {
+        if !self.started {
+            self.started = true;
+            self.zero = truth.at(s.stamp_ns);
+        }
+        self.samples += 1;
+        self.flagged.marker_lost += s.flags.marker_lost as usize;
+        self.flagged.handover += s.flags.handover as usize;
+        self.flagged.imu_gap += s.flags.imu_gap as usize;
+        let t = self.zero.and_then(|z| Some(truth.at(s.stamp_ns)? - z));
+        if let Some(t) = t {
+            self.truth_peak = Some(self.truth_peak.map_or(t, |p| p.max(t)));
+        }
+        self.exact.add(s.exact_m, t);
+        self.paper.add(s.paper_m, t);
+        self.vision.add(s.vision_m, t);
+    }
+
+    /// Sums what still waits and reports.
+    pub fn finish(mut self, truth: &mut Truth, counts: &Counts) -> Report {
+        self.settle(truth, true);
+        let peak = self.truth_peak;
+        Report {
+            samples: self.samples,
+            truth_peak_mm: peak.map(|p| p * 1e3),
+            exact: self.exact.errors(peak),
+            paper: self.paper.errors(peak),
+            vision: self.vision.errors(peak),
+            counts: counts.clone(),
+            flagged: self.flagged,
+        }
     }
 }
