@@ -83,6 +83,10 @@ pub const CAMERA_ONLY_TILT_SIGMA_RAD: f64 = 0.05;
 /// projected bump runs: 0.3–3 s give the same errors within 0.4 mm RMS, 10 s and longer lag.
 pub const CAMERA_ONLY_TILT_CORRELATION_S: f64 = 1.0;
 
+/// The body's rates for the clock offset are taken from the attitude this far either side of a
+/// frame, ns (one sample at 400 Hz).
+pub const RATE_HALF_SPAN_NS: u64 = 2_500_000;
+
 /// How long a stereo pair waits for the IMU to pass its stamp (in sensor time of newer frames).
 pub const IMU_WAIT_NS: u64 = 100_000_000;
 
@@ -98,6 +102,17 @@ pub struct Sample {
     /// Stereo markers matched in this frame.
     pub markers: usize,
     pub flags: Flags,
+}
+
+/// The camera clock against the IMU's, as the markers and the gyro show it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ClockOffset {
+    /// Positive: the camera's stamps are late. With its standard deviation.
+    pub estimate_ms: f64,
+    pub sd_ms: f64,
+    /// What the monitor looks the IMU up with: the estimate once it was significant, else 0.
+    pub applied_ms: f64,
+    pub applied: bool,
 }
 
 /// What the monitor has seen and refused.
@@ -205,8 +220,9 @@ impl Monitor {
             && roll > 0.0
             && !self.vision.started()
         {
-            self.vision_attitude =
-                AttitudeCorrection::new(pitch.max(roll).sqrt(), TILT_CORRELATION_S);
+            self.vision_attitude = self
+                .vision_attitude
+                .with_tilt(pitch.max(roll).sqrt(), TILT_CORRELATION_S);
         }
     }
 
@@ -399,22 +415,47 @@ impl Monitor {
                 break;
             }
             let waited = self.newest_frame_ns.saturating_sub(w.stamp_ns) > IMU_WAIT_NS;
-            let (attitude, gap) = match self.attitude.at(w.stamp_ns) {
+            // The frame in the IMU's clock; the rates need the attitude a little beyond it.
+            let imu_ns = self.imu_stamp(w.stamp_ns);
+            let beyond = matches!(
+                self.attitude.at(imu_ns + RATE_HALF_SPAN_NS),
+                AttitudeAt::Pending
+            );
+            let (attitude, gap) = match self.attitude.at(imu_ns) {
                 _ if self.ignore_imu => (None, false),
+                _ if beyond && !(end || waited) => break,
                 AttitudeAt::Known(q) => (Some(q), false),
                 AttitudeAt::Gap { attitude, .. } => (Some(attitude), true),
-                AttitudeAt::Pending if !(end || waited) => break,
                 AttitudeAt::Pending | AttitudeAt::Lost => (None, true),
             };
             let w = self.waiting.pop_front().expect("front exists");
-            out.push(self.process(w, attitude, gap));
+            out.push(self.process(w, imu_ns, attitude, gap));
         }
         out
+    }
+
+    /// A camera stamp in the IMU's clock: less the clock offset `vision` estimates.
+    fn imu_stamp(&self, camera_ns: u64) -> u64 {
+        let offset_ns = (self.vision_attitude.clock_offset() * 1e9).round() as i64;
+        (camera_ns as i64 - offset_ns).max(0) as u64
+    }
+
+    /// The camera clock's offset against the IMU's as estimated (positive: camera stamps late),
+    /// ms; `None` before the markers have compared the two.
+    pub fn clock_offset(&self) -> Option<ClockOffset> {
+        let (offset, sd, applied) = self.vision_attitude.clock_estimate();
+        self.tilt_measured.then_some(ClockOffset {
+            estimate_ms: offset * 1e3,
+            sd_ms: sd * 1e3,
+            applied_ms: self.vision_attitude.clock_offset() * 1e3,
+            applied,
+        })
     }
 
     fn process(
         &mut self,
         w: Waiting,
+        imu_ns: u64,
         attitude: Option<nalgebra::UnitQuaternion<f64>>,
         imu_gap: bool,
     ) -> Sample {
@@ -444,10 +485,15 @@ impl Monitor {
             Some(q) => {
                 let motion = self
                     .last_frame_ns
-                    .and_then(|t0| self.attitude.vertical_motion(t0, w.stamp_ns));
-                self.last_frame_ns = Some(w.stamp_ns);
-                self.attitude.hold_from(w.stamp_ns);
-                let v = self.vision_step(stamp_s, &seen, &q, motion, &geometry);
+                    .and_then(|t0| self.attitude.vertical_motion(t0, imu_ns));
+                self.last_frame_ns = Some(imu_ns);
+                self.attitude.hold_from(imu_ns);
+                // Pitch (nose up) and roll (left side up) rates, as the correction turns.
+                let rates = self
+                    .attitude
+                    .body_rates(imu_ns, RATE_HALF_SPAN_NS)
+                    .map(|w| nalgebra::Vector2::new(-w.y, w.x));
+                let v = self.vision_step(stamp_s, &seen, &q, motion, rates, &geometry);
                 let tracks = &self.tracker.tracks;
                 let (e, fe) = self
                     .exact
@@ -467,7 +513,7 @@ impl Monitor {
                     );
                 }
                 let level = nalgebra::UnitQuaternion::identity();
-                let v = self.vision_step(stamp_s, &seen, &level, None, &geometry);
+                let v = self.vision_step(stamp_s, &seen, &level, None, None, &geometry);
                 flags.marker_lost = v.is_none();
                 (None, None, v)
             }
@@ -494,6 +540,7 @@ impl Monitor {
         seen: &BTreeSet<u64>,
         attitude: &nalgebra::UnitQuaternion<f64>,
         motion: Option<crate::sync::VerticalMotion>,
+        rates: Option<nalgebra::Vector2<f64>>,
         geometry: &RigGeometry,
     ) -> Option<f64> {
         let tracks = &self.tracker.tracks;
@@ -511,7 +558,9 @@ impl Monitor {
             } else {
                 AGREEMENT_CORRELATED_FRAMES
             };
-            self.vision_attitude.update(delta, covariance * correlated);
+            self.vision_attitude
+                .update(delta, covariance * correlated, rates);
+
             self.tilt_measured = true;
         }
         if self.camera_only() && !self.tilt_measured {

@@ -266,6 +266,17 @@ impl AttitudeTrack {
         true
     }
 
+    /// The body's angular rate at `stamp_ns` (x forward, y left, z up; rad/s) from the attitude
+    /// `half_ns` either side, or `None` where the samples do not cover both.
+    pub fn body_rates(&self, stamp_ns: u64, half_ns: u64) -> Option<Vector3<f64>> {
+        let q = |t: u64| match self.at(t) {
+            AttitudeAt::Known(q) => Some(q),
+            _ => None,
+        };
+        let (q0, q1) = (q(stamp_ns.checked_sub(half_ns)?)?, q(stamp_ns + half_ns)?);
+        Some((q0.inverse() * q1).scaled_axis() / (2.0 * half_ns as f64 * 1e-9))
+    }
+
     /// The longest a hold keeps samples behind the newest, ns (24 000 samples at 400 Hz).
     pub const MAX_HOLD_NS: u64 = 60_000_000_000;
 

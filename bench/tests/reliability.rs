@@ -340,6 +340,28 @@ fn faults_on_the_bus_are_flagged_and_lost_frames_do_not_degrade_the_displacement
     // flagged on the frames decoupled across it.
     let eye = run("eye-lost");
     assert!(f(eye, &["report", "counts", "alone"]) >= 170.0, "{eye}");
+    // Recovered: the motion across the 2 s integrated, the markers seen after it tied to the
+    // level height the last one left (a 30 mm step once).
+    assert!(f(eye, &["vision_settled_mm"]) < 1.5, "{eye}");
+    assert!(f(eye, &["exact_settled_mm"]) < 2.0, "{eye}");
+    // A camera clock late or drifting: the offset found on the bump and applied, after which
+    // the displacement is back to clean (it used to stay 60–80 mm off); the clean run's clocks
+    // are left alone.
+    assert_eq!(clean["clock_offset"]["applied"], false, "{clean}");
+    for r in runs.iter().filter(|r| r["fault"] == "camera-clock") {
+        assert_eq!(r["clock_offset"]["applied"], true, "{r}");
+        let truth = f(r, &["offset_ms"]) + 8.0e-3 * f(r, &["drift_ppm"]);
+        let (estimate, sd) = (
+            f(r, &["clock_offset", "estimate_ms"]),
+            f(r, &["clock_offset", "sd_ms"]),
+        );
+        assert!(
+            (estimate - truth).abs() < 3.0 * sd + 3.0,
+            "{estimate} ± {sd} ms against {truth}: {r}"
+        );
+        assert!(f(r, &["vision_settled_mm"]) < 1.5, "{r}");
+        assert!(f(r, &["report", "vision", "rms_error_mm"]) < 5.0, "{r}");
+    }
     let imu = run("imu-gaps");
     assert!(f(imu, &["missing"]) >= 250.0, "{imu}");
     assert!(f(imu, &["report", "flagged", "imu_gap"]) > 20.0, "{imu}");
@@ -524,4 +546,50 @@ fn a_source_restarted_and_a_sink_restarted_mid_run_carry_on() {
         pairs > 90,
         "the restarted monitor measured {pairs} pairs: {v}"
     );
+}
+
+/// A short soak through the real processes: nothing lost, each process's memory sampled, the
+/// monitor's latencies and the recording there (the hour's figures are in the README).
+#[test]
+fn a_soak_loses_nothing_and_reports_memory_and_latency() {
+    let dir = scratch("soak");
+    let v = json(&finish(
+        spawn(&[
+            "bench",
+            "soak",
+            "--duration-s",
+            "20",
+            "--every-s",
+            "2",
+            "--dir",
+            dir.to_str().unwrap(),
+            "--json",
+        ]),
+        Duration::from_secs(120),
+    ));
+    assert_eq!(v["monitor_lost"], 0, "{v}");
+    assert_eq!(v["record_lost"], 0, "{v}");
+    let memory = v["memory"].as_array().unwrap();
+    assert_eq!(memory.len(), 3, "{v}");
+    for m in memory {
+        assert!(m["end_mib"].as_f64().unwrap() > 1.0, "{m}");
+    }
+    let published = v["published"].as_u64().unwrap();
+    // 20 s of 400 Hz IMU alone is 8000 messages; the recorder has them all (and the monitor's).
+    assert!(published > 8_000, "{v}");
+    assert!(
+        v["record"]["messages"].as_u64().unwrap() >= published,
+        "{v}"
+    );
+    let output = &v["monitor"]["bus"]["latency_ms"]["output"];
+    assert!(output["count"].as_u64().unwrap() > 1_000, "{v}");
+    assert!(output["p99"].as_f64().unwrap() > 0.0, "{v}");
+    assert!(
+        v["monitor"]["exact"]["samples"].as_u64().unwrap() > 1_000,
+        "{v}"
+    );
+    let recording = Path::new(v["recording"].as_str().unwrap());
+    assert!(messages(recording).len() as u64 >= published);
+    let csv = std::fs::read_to_string(v["memory_csv"].as_str().unwrap()).unwrap();
+    assert!(csv.lines().count() >= 5, "{csv}");
 }

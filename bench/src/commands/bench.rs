@@ -189,7 +189,7 @@ fn faults(args: &crate::cli::BenchFaultsArgs, out: &mut dyn Write) -> Result<()>
     )?;
     writeln!(
         out,
-        "{:<30} {:>5} {:>7} {:>5} {:>5} {:>6} {:>6} {:>6} {:>7} {:>14} {:>14} {:>13}",
+        "{:<30} {:>5} {:>7} {:>5} {:>5} {:>6} {:>6} {:>6} {:>7} {:>14} {:>14} {:>13} {:>16}",
         "fault",
         "gaps",
         "missing",
@@ -201,7 +201,8 @@ fn faults(args: &crate::cli::BenchFaultsArgs, out: &mut dyn Write) -> Result<()>
         "imu gap",
         "exact mm",
         "vision mm",
-        "last 2 s e/v"
+        "last 2 s e/v",
+        "clock ms"
     )?;
     let mm = |m: &Option<crate::monitor::truth::MethodErrors>, r: Option<f64>| match m {
         Some(m) => format!(
@@ -214,7 +215,7 @@ fn faults(args: &crate::cli::BenchFaultsArgs, out: &mut dyn Write) -> Result<()>
     for r in &runs {
         writeln!(
             out,
-            "{:<30} {:>5} {:>7} {:>5} {:>5} {:>6} {:>6} {:>6} {:>7} {:>14} {:>14} {:>13}",
+            "{:<30} {:>5} {:>7} {:>5} {:>5} {:>6} {:>6} {:>6} {:>7} {:>14} {:>14} {:>13} {:>16}",
             r.name,
             r.gaps,
             r.missing,
@@ -230,7 +231,13 @@ fn faults(args: &crate::cli::BenchFaultsArgs, out: &mut dyn Write) -> Result<()>
                 "{:.2}/{:.2}",
                 r.exact_settled_mm.unwrap_or(f64::NAN),
                 r.vision_settled_mm.unwrap_or(f64::NAN)
-            )
+            ),
+            r.clock_offset.map_or("-".into(), |c| format!(
+                "{:+.1}±{:.1}{}",
+                c.estimate_ms,
+                c.sd_ms,
+                if c.applied { " on" } else { "" }
+            ))
         )?;
     }
     Ok(())

@@ -319,8 +319,7 @@ fn run_bus(
     let mut monitor = Monitor::with_options(topics.clone(), args.options());
     let mut truth = Truth::default();
     let keep = args.csv.is_some();
-    let mut comparison = crate::monitor::truth::Comparison::default();
-    comparison.keep_truth = keep;
+    let mut comparison = crate::monitor::truth::Comparison::new(keep);
     let mut kept: Vec<Sample> = Vec::new();
     let camera_keys: Vec<String> = [Eye::Left, Eye::Right]
         .into_iter()

@@ -33,7 +33,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use nalgebra::{DMatrix, DVector, Matrix2, Matrix4, UnitQuaternion, Vector2, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix2, Matrix3, Matrix4, UnitQuaternion, Vector2, Vector3};
 
 use super::{Flags, RigGeometry, pitch_up};
 use crate::sync::VerticalMotion;
@@ -109,12 +109,22 @@ impl Default for FilterSettings {
 /// variance is below this, m² (chosen: (2 cm)²).
 const LEVEL_REFERENCE_VARIANCE: f64 = 4e-4;
 
+/// The kept level height before any marker has left, m (unknown: a standard deviation far
+/// beyond any rig).
+const LEVEL_UNKNOWN_M: f64 = 10.0;
+
 // Global state indices.
 const D: usize = 0;
 const V: usize = 1;
 const BIAS: usize = 2;
 const KAPPA: usize = 3;
-const GLOBALS: usize = 4;
+/// The level markers' height as the last settled one left it ([`FilterSettings::level_markers_m`]):
+/// when every marker has left the view (an eye lost for seconds), the markers seen next tie
+/// their heights to it, which puts the displacement back where it was.
+const LEVEL: usize = 4;
+/// The states the motion model moves (d, v, bias, κ) and all the global ones.
+const MOVING: usize = 4;
+const GLOBALS: usize = 5;
 /// Per marker: H, a, b, c.
 const PER_MARKER: usize = 4;
 
@@ -137,39 +147,98 @@ fn corrected(attitude: &UnitQuaternion<f64>, d: [f64; 2]) -> UnitQuaternion<f64>
 
 /// The IMU attitude's pitch and roll error, as `vision` estimates it: a Gauss–Markov process
 /// (bounded by `sigma_rad`, correlated over `correlation_s`) starting at zero, updated by
-/// [`MarkerFilter::agreement`] each frame.
+/// [`MarkerFilter::agreement`] each frame — and, with it, the camera's clock against the IMU's.
+///
+/// A camera stamp late by τ against the IMU's clock looks the attitude up τ too late, so the
+/// markers see the rig turned by −ω·τ from it (ω the body's pitch and roll rates): the same
+/// agreement that measures a tilt error measures the offset wherever the body turns, and
+/// nowhere else (on the bump at once, on a smooth road slowly). The offset is a random walk
+/// (a drifting clock), estimated jointly with the tilt error, so the two do not compete for
+/// what the markers say. The clocks are taken to agree until the estimate says otherwise
+/// (beyond [`CLOCK_OFFSET_ENGAGE_SIGMAS`]): even a fraction of a millisecond of estimation
+/// noise moves the displacement on a sharp bump (`bench bumps`, ideal IMU: 0.33 → 0.48 mm RMS
+/// median with the estimate always applied).
 #[derive(Debug, Clone)]
 pub struct AttitudeCorrection {
     pub sigma_rad: f64,
     pub correlation_s: f64,
-    delta: Vector2<f64>,
-    p: Matrix2<f64>,
+    /// Pitch error, roll error (rad), camera clock offset (s).
+    x: Vector3<f64>,
+    p: Matrix3<f64>,
     last_stamp: Option<f64>,
+    /// Whether the offset is applied (found significant once).
+    engaged: bool,
 }
+
+/// The estimated offset is applied once it is this many standard deviations from 0. Chosen: on
+/// the 120 runs of `bench bumps` (seeds 1–40, three IMU grades, clocks agreeing) the estimate
+/// stayed within 0.38σ; at 4σ a 20 ms offset was applied too late on the bump to keep the
+/// markers' heights (10 mm left after it against 0.5 mm at 3σ).
+pub const CLOCK_OFFSET_ENGAGE_SIGMAS: f64 = 3.0;
+
+/// The camera clock's offset before anything is seen, s (one standard deviation).
+pub const CLOCK_OFFSET_SIGMA_S: f64 = 0.05;
+
+/// How fast the offset may wander, s/√s (a clock drifting by 1000 ppm moves 1 ms per second).
+pub const CLOCK_OFFSET_WALK: f64 = 1e-3;
+
+/// The offset used is bounded by this, s.
+pub const CLOCK_OFFSET_LIMIT_S: f64 = 0.2;
 
 impl AttitudeCorrection {
     pub fn new(sigma_rad: f64, correlation_s: f64) -> Self {
+        let mut p = Matrix3::identity() * sigma_rad * sigma_rad;
+        p[(2, 2)] = CLOCK_OFFSET_SIGMA_S.powi(2);
         Self {
             sigma_rad,
             correlation_s,
-            delta: Vector2::zeros(),
-            p: Matrix2::identity() * sigma_rad * sigma_rad,
+            x: Vector3::zeros(),
+            p,
             last_stamp: None,
+            engaged: false,
         }
+    }
+
+    /// The same tilt error model, keeping the clock offset as estimated.
+    pub fn with_tilt(&self, sigma_rad: f64, correlation_s: f64) -> Self {
+        let mut c = Self::new(sigma_rad, correlation_s);
+        c.x[2] = self.x[2];
+        c.p[(2, 2)] = self.p[(2, 2)];
+        c.last_stamp = self.last_stamp;
+        c.engaged = self.engaged;
+        c
     }
 
     /// The correction now (pitch nose up, roll left side up), rad.
     pub fn correction(&self) -> [f64; 2] {
-        [self.delta[0], self.delta[1]]
+        [self.x[0], self.x[1]]
+    }
+
+    /// The camera clock's offset against the IMU's as estimated (positive: camera stamps
+    /// late), s, its standard deviation, and whether it is applied.
+    pub fn clock_estimate(&self) -> (f64, f64, bool) {
+        (self.x[2], self.p[(2, 2)].sqrt(), self.engaged)
+    }
+
+    /// The offset to look the IMU up with, s: the estimate once significant, else 0.
+    pub fn clock_offset(&self) -> f64 {
+        if self.engaged {
+            self.x[2].clamp(-CLOCK_OFFSET_LIMIT_S, CLOCK_OFFSET_LIMIT_S)
+        } else {
+            0.0
+        }
     }
 
     /// Moves the estimate on to `stamp_s`.
     pub fn predict(&mut self, stamp_s: f64) {
         if let Some(t) = self.last_stamp {
-            let phi = (-(stamp_s - t).max(0.0) / self.correlation_s).exp();
-            self.delta *= phi;
-            self.p = self.p * phi * phi
-                + Matrix2::identity() * self.sigma_rad.powi(2) * (1.0 - phi * phi);
+            let dt = (stamp_s - t).max(0.0);
+            let phi = (-dt / self.correlation_s).exp();
+            let f = Matrix3::from_diagonal(&Vector3::new(phi, phi, 1.0));
+            self.x = f * self.x;
+            let q = self.sigma_rad.powi(2) * (1.0 - phi * phi);
+            self.p = f * self.p * f
+                + Matrix3::from_diagonal(&Vector3::new(q, q, CLOCK_OFFSET_WALK.powi(2) * dt));
         }
         self.last_stamp = Some(stamp_s);
     }
@@ -179,15 +248,53 @@ impl AttitudeCorrection {
         corrected(attitude, self.correction())
     }
 
-    /// Takes a further correction `relative` (measured on the corrected attitude) with its
-    /// covariance.
-    pub fn update(&mut self, relative: Vector2<f64>, covariance: Matrix2<f64>) {
-        let Some(gain) = (self.p + covariance).try_inverse().map(|s| self.p * s) else {
-            return;
-        };
-        self.delta += gain * relative;
-        self.p = (Matrix2::identity() - gain) * self.p;
+    /// Takes a further correction `relative` (measured on the corrected attitude, looked up at
+    /// the camera stamp less [`Self::clock_offset`]) with its covariance, and the body's pitch
+    /// and roll rates there (rad/s; `None`: the clock is not informed).
+    pub fn update(
+        &mut self,
+        relative: Vector2<f64>,
+        covariance: Matrix2<f64>,
+        rates: Option<Vector2<f64>>,
+    ) {
+        // relative = (δ − δ̂) − ω·(τ − τ_used), so H = [I | −ω] and the estimate expects
+        // −ω·(τ̂ − τ_used).
+        let w = rates.unwrap_or_else(Vector2::zeros);
+        let innovation = relative + w * (self.x[2] - self.clock_offset());
+        if self.engaged {
+            let h = nalgebra::Matrix2x3::new(1.0, 0.0, -w[0], 0.0, 1.0, -w[1]);
+            let Some(s_inv) = (h * self.p * h.transpose() + covariance).try_inverse() else {
+                return;
+            };
+            let gain = self.p * h.transpose() * s_inv;
+            self.x += gain * innovation;
+            self.p = (Matrix3::identity() - gain * h) * self.p;
+        } else {
+            // Until it is applied, the offset only listens: the tilt error is updated as if
+            // the clocks agreed (the offset taking none of what the markers say from it), and
+            // the offset from the same innovation, the tilt error's uncertainty counted as
+            // noise.
+            let p2: Matrix2<f64> = self.p.fixed_view::<2, 2>(0, 0).into();
+            let Some(s_inv) = (p2 + covariance).try_inverse() else {
+                return;
+            };
+            let gain = p2 * s_inv;
+            let tilt = gain * relative;
+            self.x[0] += tilt[0];
+            self.x[1] += tilt[1];
+            let p2 = (Matrix2::identity() - gain) * p2;
+            self.p.fixed_view_mut::<2, 2>(0, 0).copy_from(&p2);
+            let pt = self.p[(2, 2)];
+            let h = -w;
+            let st = (h * pt * h.transpose()) + self.p.fixed_view::<2, 2>(0, 0) + covariance;
+            if let Some(st_inv) = st.try_inverse() {
+                let k = st_inv * h * pt;
+                self.x[2] += k.dot(&innovation);
+                self.p[(2, 2)] = pt * (1.0 - k.dot(&h));
+            }
+        }
         self.p = (self.p + self.p.transpose()) * 0.5;
+        self.engaged |= self.x[2].abs() > CLOCK_OFFSET_ENGAGE_SIGMAS * self.p[(2, 2)].sqrt();
     }
 }
 
@@ -314,6 +421,7 @@ impl MarkerFilter {
             0.01f64.powi(2),
             s.bias_sigma.powi(2),
             s.pitch_shift_sigma.powi(2),
+            LEVEL_UNKNOWN_M.powi(2),
         ];
         self.p = DMatrix::from_diagonal(&DVector::from_row_slice(&var));
         self.slots.clear();
@@ -334,10 +442,35 @@ impl MarkerFilter {
         GLOBALS + PER_MARKER * k
     }
 
-    /// Drops the markers no longer tracked (marginalising them out).
+    /// The settled level marker among those `chosen` whose height is known best.
+    fn best_level_marker(&self, chosen: impl Fn(u64) -> bool) -> Option<usize> {
+        (0..self.slots.len())
+            .filter(|&k| {
+                let (id, slot) = &self.slots[k];
+                slot.level && slot.frames >= self.settings.settle_frames && chosen(*id)
+            })
+            .min_by(|&a, &b| {
+                let (a, b) = (self.block(a), self.block(b));
+                self.p[(a, a)].total_cmp(&self.p[(b, b)])
+            })
+    }
+
+    /// Drops the markers no longer tracked (marginalising them out). Where the last settled
+    /// level marker leaves, its height is kept as the level height first.
     fn forget(&mut self, live: &BTreeSet<u64>) {
         self.off_level.retain(|id| live.contains(id));
         self.level_evidence.retain(|id, _| live.contains(id));
+        if self.best_level_marker(|id| live.contains(&id)).is_none()
+            && let Some(k) = self.best_level_marker(|id| !live.contains(&id))
+        {
+            let b = self.block(k);
+            self.x[LEVEL] = self.x[b];
+            for j in 0..self.x.len() {
+                self.p[(LEVEL, j)] = self.p[(b, j)];
+                self.p[(j, LEVEL)] = self.p[(j, b)];
+            }
+            self.p[(LEVEL, LEVEL)] = self.p[(b, b)];
+        }
         let mut k = self.slots.len();
         while k > 0 {
             k -= 1;
@@ -408,19 +541,18 @@ impl MarkerFilter {
         for (i, sd) in sd.into_iter().enumerate() {
             p[(n + i, n + i)] = sd * sd;
         }
-        // Level markers: the new one's height is the best-known settled level marker's, give
-        // or take the spread (a copy of its row and column, plus the spread on the diagonal),
-        // so that a tilt error of the moment it enters is not frozen into its height.
+        // Level markers: the new one's height is the best-known settled level marker's — or,
+        // with none in view, the kept level height — give or take the spread (a copy of its
+        // row and column, plus the spread on the diagonal), so that a tilt error of the moment
+        // it enters is not frozen into its height.
         let level = self.settings.level_markers_m.is_some() && !self.off_level.contains(&id);
         if let Some(spread) = self.settings.level_markers_m.filter(|_| level) {
-            let known = (0..self.slots.len())
-                .filter(|k| {
-                    let slot = &self.slots[*k].1;
-                    slot.level && slot.frames >= self.settings.settle_frames
-                })
+            let reference = self
+                .best_level_marker(|_| true)
                 .map(|k| self.block(k))
-                .min_by(|a, b| self.p[(*a, *a)].total_cmp(&self.p[(*b, *b)]));
-            if let Some(b) = known.filter(|b| self.p[(*b, *b)] < LEVEL_REFERENCE_VARIANCE) {
+                .or(Some(LEVEL))
+                .filter(|b| self.p[(*b, *b)] < LEVEL_REFERENCE_VARIANCE);
+            if let Some(b) = reference {
                 x[n] = self.x[b];
                 for j in 0..n {
                     p[(n, j)] = self.p[(b, j)];
@@ -450,7 +582,7 @@ impl MarkerFilter {
             Some(m) => (m.dv_m_s, m.dd_m, s.accel_noise.powi(2)),
             None => (0.0, 0.0, s.free_accel_noise.powi(2)),
         };
-        // F differs from the identity only in the global block.
+        // F differs from the identity only in the moving block.
         let mut fg = Matrix4::<f64>::identity();
         fg[(D, V)] = dt;
         if motion.is_some() {
@@ -460,11 +592,11 @@ impl MarkerFilter {
         let x = &mut self.x;
         x[D] += dt * x[V] + dd + fg[(D, BIAS)] * x[BIAS];
         x[V] += dv + fg[(V, BIAS)] * x[BIAS];
-        // P ← F P Fᵀ: only the global rows and columns change.
-        let top = fg * self.p.view((0, 0), (GLOBALS, n));
-        self.p.view_mut((0, 0), (GLOBALS, n)).copy_from(&top);
-        let left = self.p.view((0, 0), (n, GLOBALS)) * fg.transpose();
-        self.p.view_mut((0, 0), (n, GLOBALS)).copy_from(&left);
+        // P ← F P Fᵀ: only the moving rows and columns change.
+        let top = fg * self.p.view((0, 0), (MOVING, n));
+        self.p.view_mut((0, 0), (MOVING, n)).copy_from(&top);
+        let left = self.p.view((0, 0), (n, MOVING)) * fg.transpose();
+        self.p.view_mut((0, 0), (n, MOVING)).copy_from(&left);
         let p = &mut self.p;
         p[(D, D)] += q * dt.powi(3) / 3.0;
         p[(D, V)] += q * dt * dt / 2.0;
@@ -844,5 +976,52 @@ impl MarkerFilter {
             .last_measured
             .is_some_and(|t| stamp_s - t <= self.settings.coast_s);
         (fresh.then(|| self.x[D]), flags)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The clock estimate on the corrections a body pitching at 1.5 Hz (0.2 rad/s) gives when
+    /// the camera's stamps are `late_s` late, with 0.5 mrad of noise, at 90 Hz.
+    fn clock_run(late_s: f64, frames: usize) -> AttitudeCorrection {
+        let mut c = AttitudeCorrection::new(0.01, 5.0);
+        let mut rng = 0x9e37_79b9_7f4a_7c15u64;
+        let mut noise = || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            ((rng >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.5e-3 * 12f64.sqrt()
+        };
+        for k in 0..frames {
+            let t = k as f64 / 90.0;
+            c.predict(t);
+            let w = Vector2::new(0.2 * (2.0 * std::f64::consts::PI * 1.5 * t).cos(), 0.0);
+            // The markers see the true tilt (none) less the correction, and the lag.
+            let [p, r] = c.correction();
+            let relative = Vector2::new(noise() - p, noise() - r) - w * (late_s - c.clock_offset());
+            c.update(relative, Matrix2::identity() * 0.25e-6, Some(w));
+        }
+        c
+    }
+
+    #[test]
+    fn a_late_camera_clock_is_found_where_the_body_turns_and_then_applied() {
+        let c = clock_run(0.02, 450);
+        let (estimate, sd, applied) = c.clock_estimate();
+        assert!(applied, "{estimate} ± {sd}");
+        assert!((estimate - 0.02).abs() < 2.0 * sd, "{estimate} ± {sd}");
+        assert!(sd < 5e-3, "{estimate} ± {sd}");
+        assert!((c.clock_offset() - estimate).abs() < 1e-12);
+    }
+
+    #[test]
+    fn clocks_that_agree_are_left_alone() {
+        let c = clock_run(0.0, 450);
+        let (estimate, sd, applied) = c.clock_estimate();
+        assert!(!applied, "{estimate} ± {sd}");
+        assert_eq!(c.clock_offset(), 0.0);
+        assert!(estimate.abs() < 3.0 * sd, "{estimate} ± {sd}");
     }
 }

@@ -98,6 +98,9 @@ pub struct BumpRun {
     pub exact: Option<MethodErrors>,
     pub vision: Option<MethodErrors>,
     pub pairs: u64,
+    /// The camera clock's offset against the IMU's as the monitor estimated it at the end (the
+    /// sim's clocks agree: the truth is 0).
+    pub clock_offset: Option<crate::monitor::ClockOffset>,
 }
 
 /// Drives `case` with `imu` and `camera`, the monitor fed the simulator's messages in order.
@@ -128,6 +131,7 @@ pub fn run_case(case: &BumpCase, imu: &str, camera: &str) -> Result<BumpRun, Str
         exact: report.exact,
         vision: report.vision,
         pairs: monitor.counts.pairs,
+        clock_offset: monitor.clock_offset(),
     })
 }
 

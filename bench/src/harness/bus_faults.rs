@@ -243,6 +243,8 @@ pub struct FaultRun {
     /// far the monitor recovered, mm.
     pub exact_settled_mm: Option<f64>,
     pub vision_settled_mm: Option<f64>,
+    /// The camera clock's offset against the IMU's as the monitor estimated it at the end.
+    pub clock_offset: Option<crate::monitor::ClockOffset>,
 }
 
 /// The end of the drive over which recovery is judged, s.
@@ -307,6 +309,7 @@ pub fn run(s: &Scenario, faults: &[BusFault]) -> Result<Vec<FaultRun>> {
             exact_ratio,
             exact_settled_mm,
             vision_settled_mm,
+            clock_offset: monitor.clock_offset(),
         });
     }
     Ok(runs)

@@ -187,7 +187,11 @@ pub fn run(setup: &SoakSetup, progress: &mut dyn FnMut(f64, &[Option<f64>])) -> 
     )?;
     let pids = [sim.child.id(), monitor.child.id(), record.child.id()];
     let start = Instant::now();
-    let mut csv = String::from("elapsed_s,sim_mib,monitor_mib,record_mib\n");
+    // Written as it goes: a soak stopped early leaves its samples.
+    let mut csv = std::fs::File::create(&memory_csv)
+        .with_context(|| format!("creating {}", memory_csv.display()))?;
+    use std::io::Write;
+    writeln!(csv, "elapsed_s,sim_mib,monitor_mib,record_mib")?;
     let mut samples: Vec<(f64, [Option<f64>; 3])> = Vec::new();
     let mut sim = Some(sim);
     let mut next = 0.0;
@@ -195,11 +199,13 @@ pub fn run(setup: &SoakSetup, progress: &mut dyn FnMut(f64, &[Option<f64>])) -> 
         let elapsed = start.elapsed().as_secs_f64();
         if elapsed >= next {
             let rss = pids.map(resident_mib);
-            csv += &format!(
-                "{elapsed:.1},{}\n",
+            writeln!(
+                csv,
+                "{elapsed:.1},{}",
                 rss.map(|r| r.map_or(String::new(), |m| format!("{m:.2}")))
                     .join(",")
-            );
+            )
+            .with_context(|| format!("writing {}", memory_csv.display()))?;
             samples.push((elapsed, rss));
             progress(elapsed, &rss);
             next += setup.every_s;
@@ -214,8 +220,6 @@ pub fn run(setup: &SoakSetup, progress: &mut dyn FnMut(f64, &[Option<f64>])) -> 
     let monitor_out = monitor.wait(&log("monitor"))?;
     let record_out = record.wait(&log("record"))?;
     let wall_s = start.elapsed().as_secs_f64();
-    std::fs::write(&memory_csv, csv)
-        .with_context(|| format!("writing {}", memory_csv.display()))?;
     let parse = |name: &str, text: &str| -> Result<serde_json::Value> {
         serde_json::from_str(text)
             .with_context(|| format!("`bumpstop {name} --json` printed no JSON report: {text}"))

@@ -96,9 +96,10 @@ impl Truth {
     }
 }
 
-/// Compares the samples with truth (displacement from the first sample's stamp).
+/// Compares the samples with truth (displacement from the first sample's stamp); truth is
+/// left whole.
 pub fn compare(samples: &[Sample], truth: &mut Truth, counts: &Counts) -> Report {
-    let mut c = Comparison::default();
+    let mut c = Comparison::new(true);
     for s in samples {
         c.push(*s, truth);
     }
@@ -149,18 +150,27 @@ pub struct Comparison {
     /// first sample has been taken.
     zero: Option<f64>,
     started: bool,
+    last_taken_ns: Option<u64>,
     samples: usize,
     truth_peak: Option<f64>,
     exact: Running,
     paper: Running,
     vision: Running,
     flagged: FlagCounts,
-    /// Whether truth is kept whole (for a CSV of the run) rather than forgotten behind the
-    /// samples.
-    pub keep_truth: bool,
+    /// Whether truth is kept whole rather than forgotten behind the samples.
+    keep_truth: bool,
 }
 
 impl Comparison {
+    /// A comparison that keeps truth whole (`keep_truth`: for a CSV of the run, or a caller
+    /// that reads truth after) or forgets it behind the samples.
+    pub fn new(keep_truth: bool) -> Self {
+        Self {
+            keep_truth,
+            ..Self::default()
+        }
+    }
+
     /// How long a sample waits for truth, ns of sensor time.
     pub const MAX_WAIT_NS: u64 = 5_000_000_000;
 
@@ -180,14 +190,20 @@ impl Comparison {
             let s = self.waiting.pop_front().expect("front exists");
             self.take(&s, truth);
         }
-        if !self.keep_truth
-            && let Some(s) = self.waiting.front()
-        {
-            truth.forget_before(s.stamp_ns);
+        // Truth is kept from the oldest sample still to come: the one waiting, else the newest
+        // taken (samples come in stamp order).
+        let oldest = self
+            .waiting
+            .front()
+            .map(|s| s.stamp_ns)
+            .or(self.last_taken_ns);
+        if let (false, Some(oldest)) = (self.keep_truth, oldest) {
+            truth.forget_before(oldest);
         }
     }
 
     fn take(&mut self, s: &Sample, truth: &mut Truth) {
+        self.last_taken_ns = Some(s.stamp_ns);
         if !self.started {
             self.started = true;
             self.zero = truth.at(s.stamp_ns);
@@ -218,5 +234,109 @@ impl Comparison {
             counts: counts.clone(),
             flagged: self.flagged,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bumpstop_sensors::messages::{Header, Point, Pose, Quaternion, Time, encode};
+
+    fn pose(stamp_ns: u64, z: f64) -> Vec<u8> {
+        encode(&PoseStamped {
+            header: Header {
+                stamp: Time::from_nanoseconds(stamp_ns),
+                frame_id: "world".into(),
+            },
+            pose: Pose {
+                position: Point { x: 0.0, y: 0.0, z },
+                orientation: Quaternion {
+                    x: 0.0,
+                    y: 0.0,
+                    z: 0.0,
+                    w: 1.0,
+                },
+            },
+        })
+    }
+
+    fn sample(stamp_ns: u64, exact: Option<f64>) -> Sample {
+        Sample {
+            stamp_ns,
+            exact_m: exact,
+            paper_m: None,
+            vision_m: None,
+            markers: 5,
+            flags: crate::decoupling::Flags {
+                marker_lost: exact.is_none(),
+                ..Default::default()
+            },
+        }
+    }
+
+    #[test]
+    fn the_running_comparison_sums_what_the_whole_run_would_and_forgets_truth_behind_it() {
+        // Truth at 1 kHz, 0.1 s ahead of the samples (100 Hz): z = 1 + 0.01·t; the samples
+        // read the displacement 2 mm high, every tenth lost.
+        let z = |ns: u64| 1.0 + 0.01 * ns as f64 * 1e-9;
+        let mut truth = Truth::default();
+        let mut running = Comparison::default();
+        let mut largest = 0;
+        let (frames, step) = (6_000u64, 10_000_000u64);
+        for t in (0..100_000_000).step_by(1_000_000) {
+            truth.push(&pose(t, z(t)));
+        }
+        for k in 0..frames {
+            let stamp = k * step;
+            for j in 0..10 {
+                let t = stamp + 100_000_000 + j * 1_000_000;
+                truth.push(&pose(t, z(t)));
+            }
+            let value = (k % 10 != 3).then(|| z(stamp) - z(0) + 0.002);
+            running.push(sample(stamp, value), &mut truth);
+            largest = largest.max(truth.len());
+        }
+        assert!(largest < 200, "truth kept: {largest} poses");
+        let report = running.finish(&mut truth, &Counts::default());
+        assert_eq!(report.samples, frames as usize);
+        assert_eq!(report.flagged.marker_lost, frames as usize / 10);
+        let exact = report.exact.expect("errors");
+        assert_eq!(exact.samples, frames as usize * 9 / 10);
+        assert!((exact.rms_error_mm - 2.0).abs() < 1e-6, "{exact:?}");
+        let truth_peak = report.truth_peak_mm.expect("truth");
+        // The last lost sample is frame 5993; the peak is 2 mm above truth's at the last frame.
+        assert!(
+            (truth_peak - 0.01 * 59.99 * 1e3).abs() < 1e-6,
+            "{truth_peak}"
+        );
+        assert!((exact.peak_error_mm - 2.0).abs() < 1e-6, "{exact:?}");
+    }
+
+    #[test]
+    fn a_comparison_of_a_whole_run_leaves_truth_whole() {
+        let mut truth = Truth::default();
+        for k in 0..1_000u64 {
+            truth.push(&pose(k * 1_000_000, 1.0));
+        }
+        let samples: Vec<Sample> = (0..100u64)
+            .map(|k| sample(k * 10_000_000, Some(0.0)))
+            .collect();
+        let report = compare(&samples, &mut truth, &Counts::default());
+        assert_eq!(report.exact.expect("errors").samples, 100);
+        assert_eq!(truth.len(), 1_000, "callers read truth after comparing");
+    }
+
+    #[test]
+    fn samples_without_truth_count_their_flags_and_wait_no_longer_than_the_limit() {
+        let mut truth = Truth::default();
+        let mut running = Comparison::default();
+        for k in 0..2_000u64 {
+            running.push(sample(k * 10_000_000, Some(0.0)), &mut truth);
+        }
+        // 5 s at 100 Hz wait; the rest were summed without truth.
+        assert!(running.waiting.len() <= 501, "{}", running.waiting.len());
+        let report = running.finish(&mut truth, &Counts::default());
+        assert_eq!(report.samples, 2_000);
+        assert!(report.exact.is_none() && report.truth_peak_mm.is_none());
     }
 }
