@@ -23,6 +23,7 @@ pub mod diagnosis;
 pub mod euroc;
 pub mod fuzzing;
 pub mod harness;
+pub mod latency;
 pub mod modal;
 pub mod monitor;
 pub mod output;

@@ -219,47 +219,10 @@ struct Delivered {
 #[derive(Debug, Default, serde::Serialize)]
 struct Latencies {
     /// From a source's send to the monitor's receipt, every message that carries its send time.
-    delivery: Option<Percentiles>,
+    delivery: Option<crate::latency::Percentiles>,
     /// From the send of a stereo pair's later eye to the publication of its displacement: the
     /// bus, the pairing, the wait for the IMU to pass the frame and the monitor's work.
-    output: Option<Percentiles>,
-}
-
-#[derive(Debug, Clone, Copy, serde::Serialize)]
-struct Percentiles {
-    count: u64,
-    p50: f64,
-    p99: f64,
-    p999: f64,
-    max: f64,
-}
-
-/// Latencies counted in bounded memory (microseconds, 3 significant digits, to an hour).
-struct Histogram(hdrhistogram::Histogram<u64>);
-
-impl Histogram {
-    fn new() -> Self {
-        Self(
-            hdrhistogram::Histogram::new_with_bounds(1, 3_600_000_000, 3)
-                .expect("valid histogram bounds"),
-        )
-    }
-
-    fn add(&mut self, ns: u64) {
-        self.0.saturating_record((ns / 1_000).max(1));
-    }
-
-    fn percentiles(&self) -> Option<Percentiles> {
-        let h = &self.0;
-        let ms = |us: u64| us as f64 * 1e-3;
-        (!h.is_empty()).then(|| Percentiles {
-            count: h.len(),
-            p50: ms(h.value_at_quantile(0.5)),
-            p99: ms(h.value_at_quantile(0.99)),
-            p999: ms(h.value_at_quantile(0.999)),
-            max: ms(h.max()),
-        })
-    }
+    output: Option<crate::latency::Percentiles>,
 }
 
 /// When each camera frame's messages were sent, by stamp, until its displacement comes out.
@@ -325,7 +288,10 @@ fn run_bus(
         .into_iter()
         .flat_map(|e| [topics.image(e), topics.markers(e)])
         .collect();
-    let (mut delivery, mut output) = (Histogram::new(), Histogram::new());
+    let (mut delivery, mut output) = (
+        crate::latency::Histogram::new(),
+        crate::latency::Histogram::new(),
+    );
     let mut frames_sent = FramesSent::default();
     // Samples not yet published.
     let mut fresh: Vec<Sample> = Vec::new();

@@ -47,6 +47,15 @@ pub struct LatencyMs {
 }
 
 impl LatencyMs {
+    /// From a histogram of the run's latencies (bounded memory however long it records).
+    pub fn of_histogram(h: &crate::latency::Histogram) -> Option<Self> {
+        h.percentiles().map(|p| Self {
+            median: p.p50,
+            p99: p.p99,
+            max: p.max,
+        })
+    }
+
     pub fn of(mut samples: Vec<f64>) -> Option<Self> {
         if samples.is_empty() {
             return None;
@@ -104,7 +113,7 @@ pub fn run(args: &RecordArgs, out: &mut dyn Write) -> Result<()> {
     let mut tally = Tally::default();
     let mut sources: Vec<EndOfStream> = Vec::new();
     let mut lost: BTreeMap<String, u64> = BTreeMap::new();
-    let mut latencies = Vec::new();
+    let mut latencies = crate::latency::Histogram::new();
     let stopped_by = loop {
         if super::interrupted() {
             break "interrupt";
@@ -121,7 +130,7 @@ pub fn run(args: &RecordArgs, out: &mut dyn Write) -> Result<()> {
                     recorder.write_raw(&r.topic, type_name, stamp, &r.bytes)?;
                     tally.receive(&r.topic, r.sequence);
                     if let Some(l) = r.latency() {
-                        latencies.push(l.as_secs_f64() * 1e3);
+                        latencies.add(l.as_nanos() as u64);
                     }
                 }
                 Err(why) => {
@@ -163,7 +172,7 @@ pub fn run(args: &RecordArgs, out: &mut dyn Write) -> Result<()> {
         duplicated: tally.total_duplicated(),
         stopped_by,
         sources,
-        latency_ms: LatencyMs::of(latencies),
+        latency_ms: LatencyMs::of_histogram(&latencies),
         keys: tally
             .keys
             .iter()

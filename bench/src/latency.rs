@@ -1,0 +1,68 @@
+//! Latencies counted in bounded memory, however long the run: an HDR histogram of
+//! microseconds (3 significant digits, up to an hour), read as percentiles in milliseconds.
+
+/// Percentiles of a latency, ms.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct Percentiles {
+    pub count: u64,
+    pub p50: f64,
+    pub p99: f64,
+    pub p999: f64,
+    pub max: f64,
+}
+
+/// Latencies counted in bounded memory (microseconds, 3 significant digits, to an hour).
+#[derive(Debug)]
+pub struct Histogram(hdrhistogram::Histogram<u64>);
+
+impl Histogram {
+    pub fn new() -> Self {
+        Self(
+            hdrhistogram::Histogram::new_with_bounds(1, 3_600_000_000, 3)
+                .expect("valid histogram bounds"),
+        )
+    }
+
+    /// Counts one latency, ns.
+    pub fn add(&mut self, ns: u64) {
+        self.0.saturating_record((ns / 1_000).max(1));
+    }
+
+    pub fn percentiles(&self) -> Option<Percentiles> {
+        let h = &self.0;
+        let ms = |us: u64| us as f64 * 1e-3;
+        (!h.is_empty()).then(|| Percentiles {
+            count: h.len(),
+            p50: ms(h.value_at_quantile(0.5)),
+            p99: ms(h.value_at_quantile(0.99)),
+            p999: ms(h.value_at_quantile(0.999)),
+            max: ms(h.max()),
+        })
+    }
+}
+
+impl Default for Histogram {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_hold_to_three_digits_in_fixed_memory() {
+        let mut h = Histogram::new();
+        // 1 … 100 000 µs, once each: the median 50 ms, p99 99 ms.
+        for us in 1..=100_000u64 {
+            h.add(us * 1_000);
+        }
+        let p = h.percentiles().expect("counted");
+        assert_eq!(p.count, 100_000);
+        assert!((p.p50 - 50.0).abs() < 0.1, "{p:?}");
+        assert!((p.p99 - 99.0).abs() < 0.1, "{p:?}");
+        assert!((p.max - 100.0).abs() < 0.1, "{p:?}");
+        assert!(Histogram::new().percentiles().is_none());
+    }
+}
