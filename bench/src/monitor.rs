@@ -83,6 +83,10 @@ pub const CAMERA_ONLY_TILT_SIGMA_RAD: f64 = 0.05;
 /// projected bump runs: 0.3–3 s give the same errors within 0.4 mm RMS, 10 s and longer lag.
 pub const CAMERA_ONLY_TILT_CORRELATION_S: f64 = 1.0;
 
+/// How far the attitude interpolated across a gap in the IMU may be off, rad (the body pitches
+/// by about this much over a bump in 250 ms).
+pub const IMU_GAP_TILT_SIGMA_RAD: f64 = 0.01;
+
 /// The body's rates for the clock offset are taken from the attitude this far either side of a
 /// frame, ns (one sample at 400 Hz).
 pub const RATE_HALF_SPAN_NS: u64 = 2_500_000;
@@ -493,6 +497,11 @@ impl Monitor {
                     .attitude
                     .body_rates(imu_ns, RATE_HALF_SPAN_NS)
                     .map(|w| nalgebra::Vector2::new(-w.y, w.x));
+                if imu_gap {
+                    // The attitude is interpolated across the gap: `vision` takes the tilt
+                    // from the markers for the frame.
+                    self.vision_attitude.loosen(IMU_GAP_TILT_SIGMA_RAD);
+                }
                 let v = self.vision_step(stamp_s, &seen, &q, motion, rates, &geometry);
                 let tracks = &self.tracker.tracks;
                 let (e, fe) = self

@@ -243,6 +243,16 @@ impl AttitudeCorrection {
         self.last_stamp = Some(stamp_s);
     }
 
+    /// The attitude to be corrected is not measured now (interpolated across a gap in the IMU):
+    /// its tilt error may be anything within `sigma_rad`, so the markers' agreement takes it.
+    pub fn loosen(&mut self, sigma_rad: f64) {
+        for i in 0..2 {
+            if self.p[(i, i)] < sigma_rad * sigma_rad {
+                self.p[(i, i)] = sigma_rad * sigma_rad;
+            }
+        }
+    }
+
     /// `attitude` corrected.
     pub fn apply(&self, attitude: &UnitQuaternion<f64>) -> UnitQuaternion<f64> {
         corrected(attitude, self.correction())
