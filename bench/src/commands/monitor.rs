@@ -89,6 +89,12 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
         if let (Some(d), Some(map)) = (&delivery, json.as_object_mut()) {
             map.insert("bus".into(), serde_json::to_value(d)?);
         }
+        if let Some(map) = json.as_object_mut() {
+            map.insert(
+                "clock_offset".into(),
+                serde_json::to_value(monitor.clock_offset())?,
+            );
+        }
         writeln!(out, "{}", serde_json::to_string_pretty(&json)?)?;
         return Ok(());
     }
@@ -107,6 +113,19 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
             out,
             "bus: {} messages received; lost {} ({} gaps), duplicated {}, late {}",
             d.received, d.lost, d.gaps, d.duplicated, d.reordered
+        )?;
+    }
+    if let Some(c) = monitor.clock_offset() {
+        writeln!(
+            out,
+            "camera clock against the IMU's: {:+.1} ± {:.1} ms ({})",
+            c.estimate_ms,
+            c.sd_ms,
+            if c.applied {
+                "applied"
+            } else {
+                "not significant: taken as 0"
+            }
         )?;
     }
     writeln!(
