@@ -153,11 +153,12 @@ fn corrected(attitude: &UnitQuaternion<f64>, d: [f64; 2]) -> UnitQuaternion<f64>
 /// markers see the rig turned by −ω·τ from it (ω the body's pitch and roll rates): the same
 /// agreement that measures a tilt error measures the offset wherever the body turns, and
 /// nowhere else (on the bump at once, on a smooth road slowly). The offset is a random walk
-/// (a drifting clock), estimated jointly with the tilt error, so the two do not compete for
-/// what the markers say. The clocks are taken to agree until the estimate says otherwise
-/// (beyond [`CLOCK_OFFSET_ENGAGE_SIGMAS`]): even a fraction of a millisecond of estimation
-/// noise moves the displacement on a sharp bump (`bench bumps`, ideal IMU: 0.33 → 0.48 mm RMS
-/// median with the estimate always applied).
+/// (a drifting clock). The clocks are taken to agree until the estimate says otherwise (beyond
+/// [`CLOCK_OFFSET_ENGAGE_SIGMAS`]): even a fraction of a millisecond of estimation noise moves
+/// the displacement on a sharp bump (`bench bumps`, ideal IMU: 0.33 → 0.48 mm RMS median with
+/// the estimate always applied). Until then the offset only listens — the tilt error is updated
+/// as if the clocks agreed (a joint update let the offset take part of the tilt's signal:
+/// consumer IMU 1.15 → 1.41 mm median) —; once applied, the two are estimated jointly.
 #[derive(Debug, Clone)]
 pub struct AttitudeCorrection {
     pub sigma_rad: f64,
