@@ -302,8 +302,8 @@ fn soak(args: &crate::cli::BenchSoakArgs, out: &mut dyn Write) -> Result<()> {
                 m.process, m.start_mib, m.end_mib, m.max_mib, m.growth_mib_per_h
             )?;
         }
-        for (name, key) in [("delivery", "delivery"), ("output", "output")] {
-            if let Some(l) = soak.monitor["bus"]["latency_ms"].get(key)
+        for name in ["delivery", "output"] {
+            if let Some(l) = soak.monitor["bus"]["latency_ms"].get(name)
                 && l.is_object()
             {
                 writeln!(
