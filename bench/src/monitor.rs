@@ -445,10 +445,10 @@ impl Monitor {
     }
 
     /// The camera clock's offset against the IMU's as estimated (positive: camera stamps late),
-    /// ms; `None` before the markers have compared the two.
+    /// ms; `None` before the markers have compared the two, and without an IMU.
     pub fn clock_offset(&self) -> Option<ClockOffset> {
         let (offset, sd, applied) = self.vision_attitude.clock_estimate();
-        self.tilt_measured.then_some(ClockOffset {
+        (self.tilt_measured && !self.camera_only()).then_some(ClockOffset {
             estimate_ms: offset * 1e3,
             sd_ms: sd * 1e3,
             applied_ms: self.vision_attitude.clock_offset() * 1e3,
