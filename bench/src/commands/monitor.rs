@@ -268,7 +268,13 @@ impl FramesSent {
             .range(stamp_ns.saturating_sub(1_000_000)..=stamp_ns + 1_000_000)
             .map(|(_, &w)| w)
             .max();
-        self.0 = self.0.split_off(&(stamp_ns + 1_000_001));
+        while self
+            .0
+            .first_key_value()
+            .is_some_and(|(&k, _)| k <= stamp_ns + 1_000_000)
+        {
+            self.0.pop_first();
+        }
         sent
     }
 }
