@@ -37,6 +37,9 @@ pub enum Command {
     Record(RecordArgs),
     /// Publish an MCAP recording on the bus as if it were live sensors
     Replay(ReplayArgs),
+    /// Publish a real IMU on a serial port (WIT-motion frames or CSV lines) as `sensor_msgs/Imu`
+    /// on `<ns>/imu/data`, stamped with the host clock
+    Imu(ImuArgs),
     /// Salvage an unfinished or damaged recording (e.g. FILE.mcap.partial of a killed `record`)
     /// into a finished MCAP: every message up to the last complete chunk
     Recover(RecoverArgs),
@@ -355,6 +358,61 @@ pub struct ReplayArgs {
     /// --wait-for-subscribers (default then: 30 s)
     #[arg(long, default_value_t = 0, value_name = "N")]
     pub wait_for_sinks: usize,
+    #[command(flatten)]
+    pub bus: BusArgs,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SerialProtocolArg {
+    /// WIT-motion's 11-byte frames (0x55, type, 4 × i16 LE, checksum): acceleration 0x51,
+    /// angular rate 0x52, angle 0x53, quaternion 0x59
+    Wit,
+    /// One line per reading: ax,ay,az,gx,gy,gz (m/s², rad/s) [,qw,qx,qy,qz]
+    Csv,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ImuProfileArg {
+    Ideal,
+    Consumer,
+    Tactical,
+}
+
+#[derive(Debug, Args)]
+pub struct ImuArgs {
+    /// Serial device of the unit, e.g. /dev/ttyUSB0. Its axes must be the rig's: x forward,
+    /// y left, z up
+    #[arg(long, value_name = "DEVICE")]
+    pub serial: String,
+    #[arg(long, default_value_t = 115_200)]
+    pub baud: u32,
+    #[arg(long, value_enum, default_value = "wit")]
+    pub protocol: SerialProtocolArg,
+    /// The unit's output rate; sets the covariances in the messages (the measured rate is
+    /// reported)
+    #[arg(long, default_value_t = 200.0)]
+    pub rate_hz: f64,
+    /// The noise class whose covariances the messages state
+    #[arg(long, value_enum, default_value = "consumer")]
+    pub profile: ImuProfileArg,
+    /// The unit's delay from sampling to sending, taken off every stamp (stamps are the host
+    /// clock at a reading's first byte, timed back from the read by the baud rate)
+    #[arg(long, default_value_t = 0.0)]
+    pub latency_ms: f64,
+    /// Stop after this many seconds (default: on Ctrl-C, or when the device hangs up)
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+    /// Before opening the port, wait up to this many seconds for a subscriber, then start
+    /// anyway (default: no wait)
+    #[arg(long, value_name = "SECONDS")]
+    pub wait_for_subscribers: Option<f64>,
+    /// Before opening the port, also wait until this many bench sinks (record, monitor) are
+    /// alive; fails if they are not within --wait-for-subscribers (default then: 30 s)
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    pub wait_for_sinks: usize,
+    /// Print the summary as JSON
+    #[arg(long)]
+    pub json: bool,
     #[command(flatten)]
     pub bus: BusArgs,
 }

@@ -6,6 +6,7 @@ pub mod demo;
 pub mod diagnose;
 pub mod export;
 pub mod identify;
+pub mod imu;
 pub mod merge;
 pub mod modes;
 pub mod monitor;
@@ -28,6 +29,7 @@ pub fn run(command: &Command, out: &mut dyn Write) -> anyhow::Result<()> {
         Command::Sim(a) => sim::run(a, out),
         Command::Record(a) => record::run(a, out),
         Command::Replay(a) => replay::run(a, out),
+        Command::Imu(a) => imu::run(a, out),
         Command::Recover(a) => recover::run(a, out),
         Command::Monitor(a) => monitor::run(a, out),
         Command::Modes(a) => modes::run(a, out),

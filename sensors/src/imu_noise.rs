@@ -99,16 +99,7 @@ impl ImuNoise {
                 true_orientation[2],
                 true_orientation[3],
             )),
-            Some(q) => {
-                let measured_up = Vector3::from(a);
-                let predicted_up = q.inverse() * Vector3::z();
-                let correction = match measured_up.try_normalize(1e-9) {
-                    Some(up) => up.cross(&predicted_up) * TILT_GAIN_PER_S,
-                    None => Vector3::zeros(),
-                };
-                let omega = Vector3::from(g) + correction;
-                q * UnitQuaternion::from_scaled_axis(omega / self.rate_hz)
-            }
+            Some(q) => tilt_filter_step(q, g, a, self.rate_hz),
         };
         self.attitude = Some(q);
         (g, a, [q.w, q.i, q.j, q.k])
@@ -129,6 +120,33 @@ impl ImuNoise {
             orientation,
         }
     }
+}
+
+/// One step of the onboard attitude filter at `rate_hz`: the gyro integrated over a sample, the
+/// tilt pulled
+/// towards the measured gravity direction with gain [`TILT_GAIN_PER_S`]. Real sources that get
+/// no orientation from their unit run the same filter.
+pub fn tilt_filter_step(
+    q: UnitQuaternion<f64>,
+    gyro_rad_per_s: [f64; 3],
+    accel_m_per_s2: [f64; 3],
+    rate_hz: f64,
+) -> UnitQuaternion<f64> {
+    let measured_up = Vector3::from(accel_m_per_s2);
+    let predicted_up = q.inverse() * Vector3::z();
+    let correction = match measured_up.try_normalize(1e-9) {
+        Some(up) => up.cross(&predicted_up) * TILT_GAIN_PER_S,
+        None => Vector3::zeros(),
+    };
+    let omega = Vector3::from(gyro_rad_per_s) + correction;
+    q * UnitQuaternion::from_scaled_axis(omega / rate_hz)
+}
+
+/// A diagonal covariance of one reading of white noise of `density` (per √Hz) sampled at
+/// `rate_hz`.
+pub fn reading_covariance(density: f64, rate_hz: f64) -> [f64; 9] {
+    let v = (density * density * rate_hz).max(1e-12);
+    [v, 0.0, 0.0, 0.0, v, 0.0, 0.0, 0.0, v]
 }
 
 pub(crate) fn gauss(rng: &mut ChaCha8Rng) -> f64 {

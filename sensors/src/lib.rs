@@ -19,6 +19,7 @@ pub mod osmesa;
 pub mod pacing;
 #[cfg(feature = "sim")]
 pub mod projector;
+pub mod real;
 pub mod recording;
 #[cfg(feature = "render")]
 pub mod render;

@@ -54,13 +54,6 @@ pub struct SimSource {
     pub imu_samples: u64,
 }
 
-/// A diagonal covariance of one reading of white noise of `density` (per √Hz) sampled at
-/// `rate_hz`.
-fn reading_covariance(density: f64, rate_hz: f64) -> [f64; 9] {
-    let v = (density * density * rate_hz).max(1e-12);
-    [v, 0.0, 0.0, 0.0, v, 0.0, 0.0, 0.0, v]
-}
-
 fn header(t: f64, frame: &str) -> Header {
     Header {
         stamp: Time::from_seconds(t),
@@ -112,11 +105,11 @@ impl SimSource {
                 let tilt = scenario.imu.tilt_sigma_rad().powi(2);
                 [tilt, 0.0, 0.0, 0.0, tilt, 0.0, 0.0, 0.0, 1e6]
             },
-            angular_velocity_covariance: reading_covariance(
+            angular_velocity_covariance: crate::imu_noise::reading_covariance(
                 scenario.imu.gyro.noise_density,
                 scenario.sim.imu_rate_hz,
             ),
-            linear_acceleration_covariance: reading_covariance(
+            linear_acceleration_covariance: crate::imu_noise::reading_covariance(
                 scenario.imu.accel.noise_density,
                 scenario.sim.imu_rate_hz,
             ),

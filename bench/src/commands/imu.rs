@@ -1,0 +1,213 @@
+//! `bumpstop imu`: a real IMU on a serial port, published on `<ns>/imu/data` as the simulator
+//! publishes its own (see `bumpstop_sensors::real::serial_imu` for stamps and covariances).
+//! The run ends on Ctrl-C, after `--duration-s`, or when the device hangs up (unplugged, or the
+//! other end of a pseudo-terminal closed); the bus then hears the end of stream.
+
+use std::io::{Read, Write};
+use std::time::{Duration, Instant};
+
+use anyhow::Result;
+use bumpstop_models::imu::ImuProfile;
+use bumpstop_sensors::bus::{Bus, Role, wall_ns};
+use bumpstop_sensors::messages::{Imu, RosMessage};
+use bumpstop_sensors::real::serial_imu::{self, Protocol, SerialImu, SerialReport, Settings};
+use bumpstop_sensors::topics::Topics;
+
+use crate::cli::{ImuArgs, ImuProfileArg, SerialProtocolArg};
+
+/// Linux's EIO: what a read of a serial device (or a pseudo-terminal's far end) gives once it
+/// is gone.
+const EIO: i32 = 5;
+
+/// Why a run stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+enum Ended {
+    Interrupted,
+    Duration,
+    HangUp,
+    EndOfInput,
+}
+
+pub fn run(args: &ImuArgs, out: &mut dyn Write) -> Result<()> {
+    if args.baud == 0 {
+        anyhow::bail!("--baud: expected a rate in bits per second > 0, got 0");
+    }
+    let rate_hz = super::positive("--rate-hz", args.rate_hz)?;
+    if !(args.latency_ms.is_finite() && args.latency_ms >= 0.0) {
+        anyhow::bail!(
+            "--latency-ms: expected a number ≥ 0, got {}",
+            args.latency_ms
+        );
+    }
+    let duration = args
+        .duration_s
+        .map(|d| super::positive("--duration-s", d).map(Duration::from_secs_f64))
+        .transpose()?;
+    let settings = Settings {
+        protocol: match args.protocol {
+            SerialProtocolArg::Wit => Protocol::Wit,
+            SerialProtocolArg::Csv => Protocol::Csv,
+        },
+        baud: args.baud,
+        rate_hz,
+        latency_ns: (args.latency_ms * 1e6).round() as u64,
+        profile: match args.profile {
+            ImuProfileArg::Ideal => ImuProfile::Ideal,
+            ImuProfileArg::Consumer => ImuProfile::Consumer,
+            ImuProfileArg::Tactical => ImuProfile::Tactical,
+        },
+        frame_id: "imu".into(),
+    };
+    // A device that is not there is said before any bus is opened.
+    if !std::path::Path::new(&args.serial).exists() {
+        anyhow::bail!("--serial {}: no such device", args.serial);
+    }
+    let topics = Topics::new(&args.bus.namespace);
+    let bus = Bus::open(&super::bus_config(&args.bus), Role::Source)?;
+    // Lossless on the bus: an IMU's few hundred messages a second never hold a sink back,
+    // and a dropped one would be a hole in the attitude.
+    let mut outlet = bus.outlet(&topics, "imu", true)?;
+    outlet.declare_lossless(&topics.imu(), Imu::TYPE)?;
+    super::wait_for_subscribers(
+        &outlet,
+        args.wait_for_subscribers,
+        args.wait_for_sinks,
+        false,
+        "imu",
+    )?;
+    let mut port = serial_imu::open(&args.serial, args.baud)?;
+    eprintln!(
+        "imu: reading {} ({}, {} baud)",
+        args.serial,
+        settings_name(args.protocol),
+        args.baud
+    );
+    let mut source = SerialImu::new(settings, &topics);
+    let start = Instant::now();
+    let mut buffer = [0u8; 4096];
+    let mut failure = None;
+    let ended = loop {
+        if super::interrupted() {
+            break Ended::Interrupted;
+        }
+        if duration.is_some_and(|d| start.elapsed() >= d) {
+            break Ended::Duration;
+        }
+        match port.read(&mut buffer) {
+            Ok(0) => break Ended::EndOfInput,
+            Ok(n) => {
+                for message in source.push(&buffer[..n], wall_ns()) {
+                    outlet.publish(message)?;
+                }
+            }
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::TimedOut
+                        | std::io::ErrorKind::Interrupted
+                        | std::io::ErrorKind::WouldBlock
+                ) => {}
+            // serialport reports a hang-up seen by its poll as a broken pipe.
+            Err(e)
+                if e.raw_os_error() == Some(EIO) || e.kind() == std::io::ErrorKind::BrokenPipe =>
+            {
+                break Ended::HangUp;
+            }
+            Err(e) => {
+                failure = Some(serial_imu::SerialError::Read {
+                    path: args.serial.clone(),
+                    message: e.to_string(),
+                });
+                break Ended::HangUp;
+            }
+        }
+    };
+    for message in source.finish() {
+        outlet.publish(message)?;
+    }
+    // The sinks hear the end of the stream even when the device failed.
+    super::finish_outlet(outlet, "imu")?;
+    bus.close()?;
+    if let Some(e) = failure {
+        return Err(e.into());
+    }
+    let report = source.report();
+    if args.json {
+        let json = serde_json::json!({
+            "device": args.serial,
+            "protocol": settings_name(args.protocol),
+            "ended": ended,
+            "seconds": start.elapsed().as_secs_f64(),
+            "report": report,
+        });
+        writeln!(out, "{}", serde_json::to_string_pretty(&json)?)?;
+    } else {
+        write_text(out, args, ended, start.elapsed(), &report)?;
+    }
+    if let Some(measured) = report.measured_rate_hz
+        && (measured / rate_hz - 1.0).abs() > 0.2
+    {
+        eprintln!(
+            "imu: the unit sent {measured:.1} readings/s, not the {rate_hz} of --rate-hz; the covariances in the messages assume --rate-hz"
+        );
+    }
+    Ok(())
+}
+
+fn settings_name(p: SerialProtocolArg) -> &'static str {
+    match p {
+        SerialProtocolArg::Wit => "wit",
+        SerialProtocolArg::Csv => "csv",
+    }
+}
+
+fn write_text(
+    out: &mut dyn Write,
+    args: &ImuArgs,
+    ended: Ended,
+    elapsed: Duration,
+    r: &SerialReport,
+) -> Result<()> {
+    let why = match ended {
+        Ended::Interrupted => "interrupted",
+        Ended::Duration => "--duration-s reached",
+        Ended::HangUp => "the device hung up",
+        Ended::EndOfInput => "end of input",
+    };
+    writeln!(
+        out,
+        "imu {} ({}, {} baud): {} readings published in {:.1} s; {why}",
+        args.serial,
+        settings_name(args.protocol),
+        args.baud,
+        r.published,
+        elapsed.as_secs_f64()
+    )?;
+    if let Some(f) = &r.frames {
+        writeln!(
+            out,
+            "  frames: {} good, {} bad checksums, {} bytes passed over, {} cycles incomplete",
+            f.frames, f.bad_checksums, f.skipped_bytes, r.incomplete_cycles
+        )?;
+    }
+    if let Some(l) = &r.lines {
+        writeln!(
+            out,
+            "  lines: {} readings, {} refused",
+            l.readings, l.bad_lines
+        )?;
+        for line in &l.first_bad {
+            writeln!(out, "    {line}")?;
+        }
+    }
+    writeln!(
+        out,
+        "  orientation: {} from the unit, {} from the source's filter",
+        r.orientation.unit, r.orientation.filter
+    )?;
+    if let Some(rate) = r.measured_rate_hz {
+        writeln!(out, "  measured rate: {rate:.1} Hz")?;
+    }
+    Ok(())
+}

@@ -1,0 +1,273 @@
+//! Real sensors end to end: `bumpstop imu` reading a pseudo-terminal pair as it would a USB
+//! serial adapter, publishing on the bus, with `record` as the sink that shows what came out.
+
+mod support;
+
+use std::io::{BufRead, BufReader, Write};
+use std::process::Child;
+use std::sync::mpsc;
+use std::time::Duration;
+
+use support::*;
+
+use bumpstop_sensors::messages::{Imu, decode};
+use bumpstop_sensors::real::wit;
+
+/// Waits until the child's stderr says `what`, then keeps draining it (so it never blocks);
+/// returns the lines read so far.
+fn wait_for_stderr(child: &mut Child, what: &str, limit: Duration) -> Vec<String> {
+    let stderr = child.stderr.take().expect("stderr is piped");
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    let mut seen = Vec::new();
+    while let Ok(line) = rx.recv_timeout(limit) {
+        let done = line.contains(what);
+        seen.push(line);
+        if done {
+            return seen;
+        }
+    }
+    panic!("no {what:?} on stderr within {limit:?}: {seen:?}");
+}
+
+/// A pseudo-terminal pair: the master end the test writes as the device, and the slave's
+/// path the source opens (the slave end itself is closed here: the source takes its lock).
+/// The master is reopened close-on-exec: a child holding it would keep the line up for ever.
+fn serial_line() -> (std::fs::File, String) {
+    use std::os::fd::{FromRawFd, IntoRawFd, OwnedFd};
+    let (master, slave) = serialport::TTYPort::pair().expect("a pseudo-terminal pair");
+    let name = serialport::SerialPort::name(&slave).expect("the slave has a path");
+    drop(slave);
+    // SAFETY: the descriptor was just released by its only owner.
+    let inheritable = unsafe { OwnedFd::from_raw_fd(master.into_raw_fd()) };
+    let master = inheritable.try_clone().expect("a close-on-exec duplicate");
+    drop(inheritable);
+    (std::fs::File::from(master), name)
+}
+
+/// Words of cycle `k`, every one different, covering both signs and most of the range.
+fn words(k: i32) -> [[i16; 4]; 3] {
+    let w = |a: i32| ((a * 7919) % 60000 - 30000) as i16;
+    [
+        [w(k), w(k + 1), w(k + 2), 2500],
+        [w(3 * k), w(3 * k + 5), w(3 * k + 11), 330],
+        [w(5 * k) / 4, w(5 * k + 3) / 8, w(5 * k + 9), 0],
+    ]
+}
+
+#[test]
+fn a_wit_unit_on_a_serial_line_is_published_exactly_as_encoded() {
+    let dir = scratch("serial-wit");
+    let output = dir.join("imu.mcap");
+    let e = endpoint();
+    let recorder = record(&output, &e);
+    let (mut device, path) = serial_line();
+    let mut imu = spawn(&[
+        "imu",
+        "--serial",
+        &path,
+        "--listen",
+        &e,
+        "--wait-for-sinks",
+        "1",
+        "--json",
+    ]);
+    wait_for_stderr(&mut imu, "imu: reading", Duration::from_secs(60));
+
+    // 400 cycles of acceleration, angular rate and angle. Every 7th cycle has one frame's
+    // checksum broken (in turn acceleration, rate, angle); every 11th is followed by garbage,
+    // every 13th by half a frame; the bytes go out in pieces that split frames.
+    let mut stream = Vec::new();
+    let mut expected = Vec::new();
+    let mut broken = 0;
+    for k in 0..400 {
+        let ws = words(k);
+        let mut frames = [
+            wit::encode(wit::TYPE_ACCELERATION, ws[0]),
+            wit::encode(wit::TYPE_ANGULAR_RATE, ws[1]),
+            wit::encode(wit::TYPE_ANGLE, ws[2]),
+        ];
+        let damaged = (k % 7 == 3).then_some((k / 7 % 3) as usize);
+        if let Some(f) = damaged {
+            frames[f][10] = frames[f][10].wrapping_add(1);
+            broken += 1;
+        }
+        if damaged != Some(0) && damaged != Some(1) {
+            expected.push((ws, damaged.is_none()));
+        }
+        stream.extend(frames.concat());
+        if k % 11 == 5 {
+            stream.extend([0x00, 0xFF, 0x55, 0x13, 0x37, 0x55, 0xAA, 0x01]);
+        }
+        if k % 13 == 8 {
+            stream.extend(&wit::encode(wit::TYPE_ANGULAR_RATE, [1, 2, 3, 4])[..6]);
+        }
+    }
+    let mut at = 0;
+    for k in 0.. {
+        if at >= stream.len() {
+            break;
+        }
+        let n = [1, 5, 11, 17, 64, 3][k % 6].min(stream.len() - at);
+        device.write_all(&stream[at..at + n]).unwrap();
+        at += n;
+        if k % 8 == 0 {
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+    device.flush().unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    drop(device); // the device hangs up: the source ends its stream
+
+    let report = json(&finish(imu, Duration::from_secs(60)));
+    assert_eq!(report["ended"], "hang-up", "{report}");
+    let r = &report["report"];
+    assert_eq!(r["published"], expected.len(), "{report}");
+    assert_eq!(r["frames"]["frames"], 3 * 400 - broken, "{report}");
+    assert!(
+        r["frames"]["bad_checksums"].as_u64().unwrap() >= broken as u64,
+        "{report}"
+    );
+    let angle_broken = expected.iter().filter(|(_, intact)| !intact).count();
+    assert_eq!(angle_broken, 19);
+    assert_eq!(
+        r["orientation"]["filter"], angle_broken,
+        "cycles whose angle was broken"
+    );
+    let recorded = json(&finish(recorder, Duration::from_secs(60)));
+    assert_eq!(recorded["lost"], 0, "{recorded}");
+
+    let messages = messages(&output);
+    let imus: Vec<Imu> = messages
+        .iter()
+        .filter(|(topic, _, _)| topic == "bumpstop/imu/data")
+        .map(|(_, _, bytes)| decode(bytes).unwrap())
+        .collect();
+    assert_eq!(imus.len(), expected.len());
+    let g = wit::STANDARD_GRAVITY_M_PER_S2;
+    let scale = |w: i16, range: f64| f64::from(w) / 32768.0 * range;
+    let mut last = 0;
+    for (imu, (ws, angle_intact)) in imus.iter().zip(&expected) {
+        let a = imu.linear_acceleration;
+        let w = imu.angular_velocity;
+        for (got, word) in [(a.x, ws[0][0]), (a.y, ws[0][1]), (a.z, ws[0][2])] {
+            assert!(
+                (got - scale(word, 16.0 * g)).abs() < 1e-9,
+                "{got} vs {word}"
+            );
+        }
+        let dps = 2000.0_f64.to_radians();
+        for (got, word) in [(w.x, ws[1][0]), (w.y, ws[1][1]), (w.z, ws[1][2])] {
+            assert!((got - scale(word, dps)).abs() < 1e-9, "{got} vs {word}");
+        }
+        if *angle_intact {
+            let o = imu.orientation;
+            let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                o.w, o.x, o.y, o.z,
+            ));
+            let (roll, pitch, yaw) = q.euler_angles();
+            let deg = 180.0_f64.to_radians();
+            let expect = [ws[2][0], ws[2][1], ws[2][2]].map(|w| scale(w, deg));
+            let wrap = |d: f64| {
+                (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+            };
+            for (got, want) in [(roll, expect[0]), (pitch, expect[1]), (yaw, expect[2])] {
+                assert!(wrap(got - want).abs() < 1e-9, "{got} vs {want}");
+            }
+        }
+        let stamp = imu.header.stamp.nanoseconds();
+        assert!(stamp > last, "stamps increase");
+        last = stamp;
+        assert!(imu.angular_velocity_covariance[0] > 0.0);
+        assert!(imu.orientation_covariance[0] > 0.0);
+    }
+}
+
+#[test]
+fn csv_lines_on_a_serial_line_are_published_and_bad_ones_named() {
+    let dir = scratch("serial-csv");
+    let output = dir.join("imu.mcap");
+    let e = endpoint();
+    let recorder = record(&output, &e);
+    let (mut device, path) = serial_line();
+    let mut imu = spawn(&[
+        "imu",
+        "--serial",
+        &path,
+        "--protocol",
+        "csv",
+        "--listen",
+        &e,
+        "--wait-for-sinks",
+        "1",
+        "--json",
+    ]);
+    wait_for_stderr(&mut imu, "imu: reading", Duration::from_secs(60));
+    let mut text = String::from("ax,ay,az,gx,gy,gz\n");
+    for k in 0..100 {
+        text.push_str(&format!(
+            "{},0.0,9.81,0.0,{},0.0\n",
+            k as f64 * 0.01,
+            -(k as f64) * 0.001
+        ));
+        if k == 50 {
+            text.push_str("1,2,3\n0,0,9.81,0,0,x\n");
+        }
+    }
+    device.write_all(text.as_bytes()).unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    drop(device);
+    let report = json(&finish(imu, Duration::from_secs(60)));
+    let r = &report["report"];
+    assert_eq!(r["published"], 100, "{report}");
+    assert_eq!(r["lines"]["bad_lines"], 2, "{report}");
+    assert!(
+        r["lines"]["first_bad"][0]
+            .as_str()
+            .unwrap()
+            .starts_with("line 53: 3 fields")
+    );
+    assert!(
+        r["lines"]["first_bad"][1]
+            .as_str()
+            .unwrap()
+            .starts_with("line 54: field 6")
+    );
+    json(&finish(recorder, Duration::from_secs(60)));
+    let imus: Vec<Imu> = messages(&output)
+        .iter()
+        .filter(|(topic, _, _)| topic == "bumpstop/imu/data")
+        .map(|(_, _, bytes)| decode(bytes).unwrap())
+        .collect();
+    assert_eq!(imus.len(), 100);
+    for (k, imu) in imus.iter().enumerate() {
+        assert!((imu.linear_acceleration.x - k as f64 * 0.01).abs() < 1e-12);
+        assert!((imu.angular_velocity.y + k as f64 * 0.001).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn a_missing_device_or_one_that_is_not_a_serial_port_is_named() {
+    let o = bumpstop(&["imu", "--serial", "/nonexistent/ttyUSB7"]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("--serial /nonexistent/ttyUSB7: no such device"),
+        "{e}"
+    );
+    assert_eq!(e.trim().lines().count(), 1, "{e}");
+    let e = endpoint();
+    let o = bumpstop(&["imu", "--serial", "/dev/null", "--listen", &e]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("/dev/null: cannot open the serial port"), "{e}");
+    let o = bumpstop(&["imu", "--serial", "/dev/null", "--protocol", "nmea"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("invalid value 'nmea'"));
+    let o = bumpstop(&["imu", "--serial", "/dev/null", "--baud", "0"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--baud: expected"));
+}
