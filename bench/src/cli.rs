@@ -123,6 +123,23 @@ pub struct BusArgs {
     pub namespace: String,
 }
 
+/// Reading a ROS 2 graph directly.
+#[derive(Debug, Clone, Args)]
+pub struct RosArgs {
+    /// Subscribe to a ROS 2 graph on rmw_zenoh in this domain: keys
+    /// `<domain>/<ns>/<topic>/<type>/<hash>` and their attachments, read as the bench's own
+    /// keys (a bridge such as zenoh-bridge-ros2dds needs no flag: it uses the bench's keys)
+    #[arg(long, value_name = "DOMAIN")]
+    pub ros_domain: Option<u32>,
+}
+
+impl RosArgs {
+    pub fn rmw_zenoh(&self) -> Option<bumpstop_sensors::ros2::RmwZenoh> {
+        self.ros_domain
+            .map(|domain| bumpstop_sensors::ros2::RmwZenoh { domain })
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum PacingArg {
     /// As fast as the slowest consumer takes it; nothing is lost
@@ -259,6 +276,8 @@ pub struct RecordArgs {
     pub json: bool,
     #[command(flatten)]
     pub bus: BusArgs,
+    #[command(flatten)]
+    pub ros: RosArgs,
 }
 
 #[derive(Debug, Args)]
@@ -289,6 +308,8 @@ pub struct MonitorArgs {
     pub diagnosis: OnlineDiagnosisArgs,
     #[command(flatten)]
     pub bus: BusArgs,
+    #[command(flatten)]
+    pub ros: RosArgs,
 }
 
 /// The running diagnosis of `monitor` on the live bus.

@@ -26,6 +26,7 @@ use zenoh::qos::CongestionControl;
 use zenoh::sample::{Locality, Sample};
 
 use crate::messages::Encoded;
+use crate::ros2::RmwZenoh;
 use crate::topics::Topics;
 
 /// Where a source listens and a sink connects when no endpoint is given.
@@ -229,7 +230,21 @@ impl Bus {
     /// Receives every message under `topics`' namespace; up to `capacity` samples wait in the
     /// queue, and while it is full the bus pushes back on the sources (lossless ones block).
     pub fn inlet(&self, topics: &Topics, capacity: usize) -> Result<Inlet, BusError> {
-        let key = topics.everything();
+        self.inlet_from(topics, None, capacity)
+    }
+
+    /// As [`Bus::inlet`]; with `ros`, the namespace is read from a ROS 2 graph's rmw_zenoh keys
+    /// in that domain instead (see [`crate::ros2`]), delivered as if on the bench's keys.
+    pub fn inlet_from(
+        &self,
+        topics: &Topics,
+        ros: Option<RmwZenoh>,
+        capacity: usize,
+    ) -> Result<Inlet, BusError> {
+        let key = match ros {
+            Some(r) => r.subscription(topics.namespace()),
+            None => topics.everything(),
+        };
         let subscriber = self
             .session
             .declare_subscriber(key.clone())
@@ -257,6 +272,7 @@ impl Bus {
             zid,
             _token: token,
             end_key: topics.end_of_stream(),
+            ros,
         })
     }
 
@@ -603,6 +619,23 @@ impl Received {
         )
     }
 
+    /// A sample of a ROS 2 graph on rmw_zenoh, on the bench's key it stands for; `None` if its
+    /// key is not an rmw_zenoh topic key of that domain.
+    fn from_rmw_zenoh(sample: &Sample, ros: RmwZenoh) -> Option<Self> {
+        let (topic, type_name) = ros.topic_and_type(sample.key_expr().as_str())?;
+        let attachment = sample
+            .attachment()
+            .and_then(|a| crate::ros2::Attachment::parse(&a.to_bytes()));
+        Some(Self {
+            topic,
+            type_name: Some(type_name),
+            sequence: attachment.and_then(|a| u64::try_from(a.sequence).ok()),
+            sent_wall_ns: attachment.and_then(|a| u64::try_from(a.source_time_ns).ok()),
+            received_wall_ns: wall_ns(),
+            bytes: sample.payload().to_bytes().into_owned(),
+        })
+    }
+
     /// A message from what a sample carries: its key, its encoding as text
     /// (`application/cdr;<type>`, or anything else: then no type), its attachment (the bench's
     /// 16 bytes: sequence and send time, little-endian; any other length: neither) and payload.
@@ -659,6 +692,7 @@ pub struct Inlet {
     /// Says this sink is alive, so that a finishing source waits for its acknowledgement.
     _token: zenoh::liveliness::LivelinessToken,
     end_key: String,
+    ros: Option<RmwZenoh>,
 }
 
 impl std::fmt::Debug for Inlet {
@@ -714,7 +748,17 @@ impl Inlet {
                     },
                 }
             } else {
-                Delivery::Message(Received::from_sample(&s))
+                match self.ros {
+                    Some(ros) => Received::from_rmw_zenoh(&s, ros).map_or_else(
+                        || Delivery::BadControl {
+                            topic: s.key_expr().as_str().to_string(),
+                            message: "not an rmw_zenoh topic key (<domain>/<topic>/<type>/<hash>)"
+                                .into(),
+                        },
+                        Delivery::Message,
+                    ),
+                    None => Delivery::Message(Received::from_sample(&s)),
+                }
             }
         }))
     }
@@ -734,6 +778,9 @@ pub struct KeyTally {
     pub reordered: u64,
     /// Messages received again under the sequence number just received.
     pub duplicated: u64,
+    /// Messages that came without a sequence number (e.g. through a ROS 2 bridge): received,
+    /// but neither gaps nor order can be told for them.
+    pub unsequenced: u64,
     #[serde(skip)]
     next: Option<u64>,
 }
@@ -750,6 +797,9 @@ impl Tally {
     pub fn receive(&mut self, topic: &str, sequence: Option<u64>) {
         let t = self.keys.entry(topic.to_string()).or_default();
         t.received += 1;
+        if sequence.is_none() {
+            t.unsequenced += 1;
+        }
         if let Some(s) = sequence {
             match t.next {
                 Some(next) if s > next => {
@@ -807,6 +857,10 @@ impl Tally {
 
     pub fn total_duplicated(&self) -> u64 {
         self.keys.values().map(|t| t.duplicated).sum()
+    }
+
+    pub fn total_unsequenced(&self) -> u64 {
+        self.keys.values().map(|t| t.unsequenced).sum()
     }
 }
 

@@ -23,6 +23,7 @@ pub mod real;
 pub mod recording;
 #[cfg(feature = "render")]
 pub mod render;
+pub mod ros2;
 #[cfg(feature = "sim")]
 pub mod sim;
 #[cfg(feature = "render")]

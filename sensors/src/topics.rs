@@ -19,6 +19,11 @@ impl Topics {
         }
     }
 
+    /// The namespace, without slashes at its ends.
+    pub fn namespace(&self) -> &str {
+        &self.ns
+    }
+
     fn key(&self, rest: &str) -> String {
         if self.ns.is_empty() {
             rest.to_string()

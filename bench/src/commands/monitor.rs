@@ -111,8 +111,8 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
     if let Some(d) = &delivery {
         writeln!(
             out,
-            "bus: {} messages received; lost {} ({} gaps), duplicated {}, late {}",
-            d.received, d.lost, d.gaps, d.duplicated, d.reordered
+            "bus: {} messages received; lost {} ({} gaps), duplicated {}, late {}, without sequence numbers {}",
+            d.received, d.lost, d.gaps, d.duplicated, d.reordered, d.unsequenced
         )?;
     }
     if let Some(c) = monitor.clock_offset() {
@@ -231,6 +231,8 @@ struct Delivered {
     gaps: u64,
     duplicated: u64,
     reordered: u64,
+    /// Received without a sequence number (e.g. through a ROS 2 bridge): not counted for loss.
+    unsequenced: u64,
     latency_ms: Latencies,
 }
 
@@ -302,7 +304,7 @@ fn run_bus(
     let bus = Bus::open(&super::bus_config(&args.bus), Role::Sink)?;
     // Images wait in a short queue: a monitor behind its camera pushes back on a lock-step
     // source rather than losing frames.
-    let inlet = bus.inlet(&topics, 64)?;
+    let inlet = bus.inlet_from(&topics, args.ros.rmw_zenoh(), 64)?;
     super::interrupted();
     let mut monitor = Monitor::with_options(topics.clone(), args.options());
     let mut truth = Truth::default();
@@ -465,6 +467,7 @@ fn run_bus(
         gaps: tally.total_gaps(),
         duplicated: tally.total_duplicated(),
         reordered: tally.total_reordered(),
+        unsequenced: tally.total_unsequenced(),
         latency_ms: Latencies::default(),
     };
     fresh.extend(monitor.finish());

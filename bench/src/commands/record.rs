@@ -87,6 +87,8 @@ struct Summary {
     gaps: u64,
     reordered: u64,
     duplicated: u64,
+    /// Received without a sequence number (e.g. through a ROS 2 bridge).
+    unsequenced: u64,
     stopped_by: &'static str,
     sources: Vec<EndOfStream>,
     latency_ms: Option<LatencyMs>,
@@ -107,7 +109,7 @@ pub fn run(args: &RecordArgs, out: &mut dyn Write) -> Result<()> {
     let mut recorder = Recorder::create_with(&args.output, super::compression(args.compression))?;
     super::interrupted();
     let bus = Bus::open(&super::bus_config(&args.bus), Role::Sink)?;
-    let inlet = bus.inlet(&topics, args.queue)?;
+    let inlet = bus.inlet_from(&topics, args.ros.rmw_zenoh(), args.queue)?;
     super::interrupted();
     let start = Instant::now();
     let mut tally = Tally::default();
@@ -170,6 +172,7 @@ pub fn run(args: &RecordArgs, out: &mut dyn Write) -> Result<()> {
         gaps: tally.total_gaps(),
         reordered: tally.total_reordered(),
         duplicated: tally.total_duplicated(),
+        unsequenced: tally.total_unsequenced(),
         stopped_by,
         sources,
         latency_ms: LatencyMs::of_histogram(&latencies),
@@ -193,7 +196,7 @@ pub fn run(args: &RecordArgs, out: &mut dyn Write) -> Result<()> {
     }
     writeln!(
         out,
-        "wrote {}: {} messages (stopped by {}); dropped {}, lost {}, gaps {}, reordered {}, duplicated {}",
+        "wrote {}: {} messages (stopped by {}); dropped {}, lost {}, gaps {}, reordered {}, duplicated {}, without sequence numbers {}",
         summary.file,
         summary.messages,
         summary.stopped_by,
@@ -201,7 +204,8 @@ pub fn run(args: &RecordArgs, out: &mut dyn Write) -> Result<()> {
         summary.lost,
         summary.gaps,
         summary.reordered,
-        summary.duplicated
+        summary.duplicated,
+        summary.unsequenced
     )?;
     if let Some(l) = summary.latency_ms {
         writeln!(
