@@ -10,6 +10,7 @@
 //! feature); never on `bench`. The monitor in `bench` builds without `sim`, so without MuJoCo.
 
 pub mod bus;
+pub mod calibration_file;
 pub mod imu_noise;
 #[cfg(feature = "sim")]
 pub mod linearise;
