@@ -37,6 +37,9 @@ pub enum Command {
     Record(RecordArgs),
     /// Publish an MCAP recording on the bus as if it were live sensors
     Replay(ReplayArgs),
+    /// Publish a real stereo camera (V4L2 device or video file, through OpenCV) as
+    /// `sensor_msgs/Image` (bgr8) and `sensor_msgs/CameraInfo` from a calibration
+    Camera(CameraArgs),
     /// Publish a real IMU on a serial port (WIT-motion frames or CSV lines) as `sensor_msgs/Imu`
     /// on `<ns>/imu/data`, stamped with the host clock
     Imu(ImuArgs),
@@ -230,8 +233,13 @@ pub struct SimArgs {
     /// --wait-for-subscribers (default then: 30 s)
     #[arg(long, default_value_t = 0, value_name = "N")]
     pub wait_for_sinks: usize,
-    /// Publish nothing (no Zenoh session); needs --record
-    #[arg(long, requires = "record")]
+    /// Also write both rendered eyes side by side to this video file, one frame per stereo
+    /// pair at --camera-rate-hz (`.mkv`: lossless FFV1; `.avi`: MJPG; `.mp4`: MPEG-4), so the
+    /// drive can be played through `bumpstop camera --file`
+    #[arg(long, value_name = "FILE")]
+    pub video: Option<PathBuf>,
+    /// Publish nothing (no Zenoh session); needs --record or --video
+    #[arg(long)]
     pub no_bus: bool,
     #[command(flatten)]
     pub bus: BusArgs,
@@ -282,9 +290,11 @@ pub struct RecordArgs {
 
 #[derive(Debug, Args)]
 pub struct MonitorArgs {
-    /// MCAP recording to read (default: subscribe to the bus until a source ends its stream)
+    /// MCAP recording to read (default: subscribe to the bus until a source ends its stream).
+    /// Repeatable: recordings of one drive made apart (e.g. a camera's and an IMU's) are read
+    /// together in log-time order
     #[arg(long)]
-    pub input: Option<PathBuf>,
+    pub input: Vec<PathBuf>,
     /// Write the displacement per frame and method to this CSV file (with truth where known)
     #[arg(long)]
     pub csv: Option<PathBuf>,
@@ -379,6 +389,61 @@ pub struct ReplayArgs {
     /// --wait-for-subscribers (default then: 30 s)
     #[arg(long, default_value_t = 0, value_name = "N")]
     pub wait_for_sinks: usize,
+    #[command(flatten)]
+    pub bus: BusArgs,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum LayoutArg {
+    /// One frame, the left eye in its left half (UVC stereo cameras, e.g. 1280x480)
+    SideBySide,
+    /// One device per eye (--device twice, left first), paired by capture time
+    TwoDevices,
+}
+
+#[derive(Debug, Args)]
+#[command(group(clap::ArgGroup::new("input").required(true).args(["device", "file"])))]
+pub struct CameraArgs {
+    /// V4L2 device, e.g. /dev/video0 (twice with --layout two-devices: left, then right)
+    #[arg(long, value_name = "DEVICE")]
+    pub device: Vec<String>,
+    /// Video file to play (e.g. written by `sim --video`), stamped in its own time from
+    /// --start-s
+    #[arg(long, value_name = "FILE")]
+    pub file: Option<PathBuf>,
+    #[arg(long, value_enum, default_value = "side-by-side")]
+    pub layout: LayoutArg,
+    /// Calibration folder (left.yaml and right.yaml, ROS camera_calibration format, as
+    /// `bumpstop calibrate` writes it); sets each eye's size and the CameraInfo published
+    #[arg(long, value_name = "DIR")]
+    pub calibration: PathBuf,
+    /// Frame rate asked of a device
+    #[arg(long, default_value_t = 30.0)]
+    pub fps: f64,
+    /// Stamp of a file's first frame, seconds (0: a `sim --video` file on sim time)
+    #[arg(long, default_value_t = 0.0)]
+    pub start_s: f64,
+    /// A file as fast as the slowest consumer takes it, nothing lost (default: at its frame
+    /// rate × --rate)
+    #[arg(long)]
+    pub fast: bool,
+    /// Speed of a file against the wall clock
+    #[arg(long, default_value_t = 1.0, conflicts_with = "fast")]
+    pub rate: f64,
+    /// Stop after this many seconds (default: at the end of a file, or on Ctrl-C)
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+    /// Before the first frame, wait up to this many seconds for a subscriber, then start
+    /// anyway (default: 1 s with --fast, 0 otherwise)
+    #[arg(long, value_name = "SECONDS")]
+    pub wait_for_subscribers: Option<f64>,
+    /// Before the first frame, also wait until this many bench sinks (record, monitor) are
+    /// alive; fails if they are not within --wait-for-subscribers (default then: 30 s)
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    pub wait_for_sinks: usize,
+    /// Print the summary as JSON
+    #[arg(long)]
+    pub json: bool,
     #[command(flatten)]
     pub bus: BusArgs,
 }

@@ -2,6 +2,7 @@
 
 pub mod baseline;
 pub mod bench;
+pub mod camera;
 pub mod demo;
 pub mod diagnose;
 pub mod export;
@@ -30,6 +31,7 @@ pub fn run(command: &Command, out: &mut dyn Write) -> anyhow::Result<()> {
         Command::Record(a) => record::run(a, out),
         Command::Replay(a) => replay::run(a, out),
         Command::Imu(a) => imu::run(a, out),
+        Command::Camera(a) => camera::run(a, out),
         Command::Recover(a) => recover::run(a, out),
         Command::Monitor(a) => monitor::run(a, out),
         Command::Modes(a) => modes::run(a, out),

@@ -3,8 +3,11 @@
 //!
 //! - [`wit`]: WIT-motion's binary serial frames;
 //! - [`imu_lines`]: a plain CSV line protocol for any other IMU;
-//! - [`serial_imu`]: a serial port read through either protocol, published as `sensor_msgs/Imu`.
+//! - [`serial_imu`]: a serial port read through either protocol, published as `sensor_msgs/Imu`;
+//! - [`camera`]: a stereo camera (V4L2 device or video file) read through OpenCV, and the
+//!   side-by-side video writer that lets a simulated drive play through the same path.
 
+pub mod camera;
 pub mod imu_lines;
 pub mod serial_imu;
 pub mod wit;

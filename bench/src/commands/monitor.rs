@@ -16,7 +16,7 @@ use crate::cli::MonitorArgs;
 use crate::diagnosis::baseline::Baseline;
 use crate::diagnosis::drive::DriveSetup;
 use crate::diagnosis::online::{Online, OnlineSettings, Published, Windowing};
-use crate::monitor::recording::run_recording;
+use crate::monitor::recording::run_recordings;
 use crate::monitor::truth::{Truth, compare};
 use crate::monitor::{Monitor, Sample};
 
@@ -54,16 +54,16 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
     let online = online_settings(args)?;
     let mut verdicts = Vec::new();
     let mut delivery = None;
-    let (report, monitor) = match &args.input {
-        Some(path) => {
+    let (report, monitor) = match args.input.is_empty() {
+        false => {
             let (samples, mut truth, monitor) =
-                run_recording(path, &args.bus.namespace, args.options())?;
+                run_recordings(&args.input, &args.bus.namespace, args.options())?;
             if let Some(csv) = &args.csv {
                 write_csv(csv, &samples, &mut truth)?;
             }
             (compare(&samples, &mut truth, &monitor.counts), monitor)
         }
-        None => {
+        true => {
             let run = run_bus(args, online, &mut verdicts)?;
             if let (Some(csv), Some((samples, mut truth))) = (&args.csv, run.kept) {
                 write_csv(csv, &samples, &mut truth)?;
@@ -175,7 +175,7 @@ fn online_settings(args: &MonitorArgs) -> Result<Option<Arc<OnlineSettings>>> {
     if !d.diagnose {
         return Ok(None);
     }
-    if args.input.is_some() {
+    if !args.input.is_empty() {
         anyhow::bail!(
             "--diagnose runs on the live bus; for a recording use `bumpstop diagnose --input`"
         );

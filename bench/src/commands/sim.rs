@@ -70,6 +70,9 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
     if let Some(camera) = args.camera {
         scenario.camera.mode = camera.into();
     }
+    if args.no_bus && args.record.is_none() && args.video.is_none() {
+        anyhow::bail!("--no-bus: needs --record or --video, or nothing would come of the run");
+    }
     let pacing = pacing(args.pacing, args.rate)?;
     let late = Duration::from_secs_f64(super::positive("--late-ms", args.late_ms)? * 1e-3);
     let topics = Topics::new(&args.bus.namespace);
@@ -111,6 +114,19 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
         .as_deref()
         .map(|p| Recorder::create_with(p, super::compression(args.compression)))
         .transpose()?;
+    let mut video = args
+        .video
+        .as_deref()
+        .map(|path| {
+            if args.no_images || scenario.camera.mode != bumpstop_models::CameraMode::Rendered {
+                anyhow::bail!(
+                    "--video {}: needs rendered images (not --no-images, not the projected camera)",
+                    path.display()
+                );
+            }
+            SideBySide::create(path, args.camera_rate_hz, &scenario)
+        })
+        .transpose()?;
     let mut pacer = Pacer::new(pacing, late);
     let total = source.duration_s();
     let bar = progress(total);
@@ -124,6 +140,9 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
             }
             if let Some(r) = recorder.as_mut() {
                 r.write_encoded(&m)?;
+            }
+            if let Some(v) = video.as_mut() {
+                v.take(&topics, &m)?;
             }
             if let Some(o) = outlet.as_mut() {
                 o.publish(m)?;
@@ -172,5 +191,106 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
         let n = r.finish()?;
         writeln!(out, "wrote {}: {n} messages", path.display())?;
     }
+    if let Some(v) = video {
+        let (path, frames) = v.finish()?;
+        writeln!(
+            out,
+            "wrote {}: {frames} stereo pairs side by side at {} frames/s, the first at 0 s of sim time",
+            path.display(),
+            args.camera_rate_hz
+        )?;
+    }
     Ok(())
+}
+
+/// `--video`: the rendered eyes of each pair, side by side, written under a temporary name and
+/// renamed into place once closed (a run that fails leaves no half-written video).
+#[cfg(feature = "render")]
+struct SideBySide {
+    out: Option<bumpstop_sensors::real::camera::VideoOut>,
+    partial: std::path::PathBuf,
+    path: std::path::PathBuf,
+    left: Option<(u64, Vec<u8>)>,
+}
+
+#[cfg(feature = "render")]
+impl SideBySide {
+    fn create(
+        path: &std::path::Path,
+        fps: f64,
+        scenario: &bumpstop_models::Scenario,
+    ) -> Result<Self> {
+        let info = scenario.camera.camera_info(bumpstop_models::Eye::Left);
+        // The container follows the extension: the temporary name keeps it.
+        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("video");
+        let partial = path.with_file_name(format!(
+            ".{name}.partial.{}",
+            path.extension().and_then(|e| e.to_str()).unwrap_or("")
+        ));
+        let out = bumpstop_sensors::real::camera::VideoOut::create(
+            &partial,
+            fps,
+            info.width,
+            info.height,
+        )
+        .map_err(|e| anyhow::anyhow!("--video {}: {e}", path.display()))?;
+        Ok(Self {
+            out: Some(out),
+            partial,
+            path: path.to_path_buf(),
+            left: None,
+        })
+    }
+
+    /// Takes the run's messages; writes a frame once both eyes of a stamp are in.
+    fn take(
+        &mut self,
+        topics: &bumpstop_sensors::topics::Topics,
+        m: &bumpstop_sensors::messages::Encoded,
+    ) -> Result<()> {
+        use bumpstop_models::Eye;
+        use bumpstop_sensors::messages::{Image, decode};
+        let eye = if m.topic == topics.image(Eye::Left) {
+            Eye::Left
+        } else if m.topic == topics.image(Eye::Right) {
+            Eye::Right
+        } else {
+            return Ok(());
+        };
+        let image: Image = decode(&m.bytes)?;
+        let stamp = image.header.stamp.nanoseconds();
+        match (eye, self.left.take()) {
+            (Eye::Left, _) => self.left = Some((stamp, image.data)),
+            (Eye::Right, Some((t, left))) if t == stamp => self
+                .out
+                .as_mut()
+                .expect("open until finished")
+                .write_rgb(&left, &image.data)
+                .map_err(|e| anyhow::anyhow!("--video {}: {e}", self.path.display()))?,
+            (Eye::Right, _) => {
+                anyhow::bail!("--video: a right eye at {stamp} ns without its left")
+            }
+        }
+        Ok(())
+    }
+
+    fn finish(mut self) -> Result<(std::path::PathBuf, u64)> {
+        let frames = self
+            .out
+            .take()
+            .expect("open until finished")
+            .finish()
+            .map_err(|e| anyhow::anyhow!("--video {}: {e}", self.path.display()))?;
+        std::fs::rename(&self.partial, &self.path)
+            .map_err(|e| anyhow::anyhow!("--video {}: cannot write: {e}", self.path.display()))?;
+        Ok((self.path.clone(), frames))
+    }
+}
+
+#[cfg(feature = "render")]
+impl Drop for SideBySide {
+    fn drop(&mut self) {
+        // Renamed on success; otherwise the partial file goes.
+        let _ = std::fs::remove_file(&self.partial);
+    }
 }

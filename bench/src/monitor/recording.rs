@@ -1,7 +1,7 @@
 //! The monitor run over an MCAP recording, as it would run on the bus: every message fed in
 //! order, the truth the recording carries kept aside.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use bumpstop_sensors::topics::Topics;
@@ -15,17 +15,53 @@ pub fn run_recording(
     namespace: &str,
     options: MonitorOptions,
 ) -> Result<(Vec<Sample>, Truth, Monitor)> {
-    let input = path.display().to_string();
-    let file = std::fs::File::open(path).with_context(|| format!("{input}: cannot read"))?;
+    run_recordings(&[path.to_path_buf()], namespace, options)
+}
+
+/// As [`run_recording`] over several recordings of one drive, their messages merged in
+/// log-time order (a tie goes to the file named first).
+pub fn run_recordings(
+    paths: &[PathBuf],
+    namespace: &str,
+    options: MonitorOptions,
+) -> Result<(Vec<Sample>, Truth, Monitor)> {
+    let mut readers = Vec::new();
+    for path in paths {
+        let input = path.display().to_string();
+        let file = std::fs::File::open(path).with_context(|| format!("{input}: cannot read"))?;
+        let reader = bumpstop_sensors::recording::message_reader(
+            std::io::BufReader::with_capacity(1 << 20, file),
+        )
+        .peekable();
+        readers.push((input, reader));
+    }
     let topics = Topics::new(namespace);
     let mut monitor = Monitor::with_options(topics.clone(), options);
     let mut truth = Truth::default();
     let mut samples = Vec::new();
-    for m in bumpstop_sensors::recording::message_reader(std::io::BufReader::with_capacity(
-        1 << 20,
-        file,
-    )) {
-        let m = m.map_err(|e| anyhow::anyhow!("{input}: not a readable MCAP file: {e}"))?;
+    loop {
+        // The reader whose next message is the earliest; a broken one is reported at once.
+        let mut next: Option<(usize, u64)> = None;
+        for (k, (input, reader)) in readers.iter_mut().enumerate() {
+            match reader.peek() {
+                None => {}
+                Some(Err(_)) => {
+                    let Some(Err(e)) = reader.next() else {
+                        unreachable!("peeked")
+                    };
+                    return Err(anyhow::anyhow!("{input}: not a readable MCAP file: {e}"));
+                }
+                Some(Ok(m)) => {
+                    if next.is_none_or(|(_, t)| m.log_time < t) {
+                        next = Some((k, m.log_time));
+                    }
+                }
+            }
+        }
+        let Some((k, _)) = next else { break };
+        let Some(Ok(m)) = readers[k].1.next() else {
+            unreachable!("peeked")
+        };
         if m.channel.topic == topics.camera_pose() {
             truth.push(&m.data);
         } else {

@@ -1,0 +1,186 @@
+//! `bumpstop camera`: a real stereo camera, or a video of one, on the bus as the simulator
+//! publishes its eyes: `sensor_msgs/Image` (bgr8) on `<ns>/camera/<eye>/image_raw` and the
+//! calibration's `sensor_msgs/CameraInfo` on `<ns>/camera/<eye>/camera_info`, both eyes of a
+//! pair under one stamp, frame ids `<ns>_left_optical` and `<ns>_right_optical`.
+
+use std::io::Write;
+use std::time::{Duration, Instant};
+
+use anyhow::Result;
+use bumpstop_models::Eye;
+use bumpstop_sensors::bus::{Bus, Role};
+use bumpstop_sensors::calibration_file::StereoCalibration;
+use bumpstop_sensors::messages::{CameraInfo, Encoded, Header, Image, RosMessage, Time};
+use bumpstop_sensors::pacing::{Pacer, Pacing};
+use bumpstop_sensors::real::camera::{Capture, CaptureSettings, Layout};
+use bumpstop_sensors::topics::Topics;
+
+use crate::cli::{CameraArgs, LayoutArg};
+
+pub fn run(args: &CameraArgs, out: &mut dyn Write) -> Result<()> {
+    let calibration = StereoCalibration::load(&args.calibration)
+        .map_err(|e| anyhow::anyhow!("--calibration: {e}"))?;
+    let (l, r) = (&calibration.left, &calibration.right);
+    if (l.width, l.height) != (r.width, r.height) {
+        anyhow::bail!(
+            "--calibration {}: the eyes are {}x{} and {}x{}; expected one size",
+            args.calibration.display(),
+            l.width,
+            l.height,
+            r.width,
+            r.height
+        );
+    }
+    if !(args.start_s.is_finite() && args.start_s >= 0.0) {
+        anyhow::bail!("--start-s: expected a number ≥ 0, got {}", args.start_s);
+    }
+    let duration = args
+        .duration_s
+        .map(|d| super::positive("--duration-s", d).map(Duration::from_secs_f64))
+        .transpose()?;
+    let settings = CaptureSettings {
+        layout: match args.layout {
+            LayoutArg::SideBySide => Layout::SideBySide,
+            LayoutArg::TwoDevices => Layout::TwoDevices,
+        },
+        eye_width: l.width,
+        eye_height: l.height,
+        fps: super::positive("--fps", args.fps)?,
+        start_ns: (args.start_s * 1e9).round() as u64,
+    };
+    let mut capture = match &args.file {
+        Some(path) => Capture::file(path, settings)?,
+        None => Capture::devices(&args.device, settings)?,
+    };
+    // A file is paced by its own stamps; a device by itself.
+    let pacing = match (&args.file, args.fast) {
+        (Some(_), true) => Pacing::Lockstep,
+        (Some(_), false) => Pacing::Realtime {
+            rate: super::positive("--rate", args.rate)?,
+        },
+        (None, _) => Pacing::Fast,
+    };
+    let topics = Topics::new(&args.bus.namespace);
+    let bus = Bus::open(&super::bus_config(&args.bus), Role::Source)?;
+    let mut outlet = bus.outlet(&topics, "camera", pacing.lossless())?;
+    for eye in [Eye::Left, Eye::Right] {
+        outlet.declare(&topics.image(eye), Image::TYPE)?;
+        outlet.declare(&topics.camera_info(eye), CameraInfo::TYPE)?;
+    }
+    super::wait_for_subscribers(
+        &outlet,
+        args.wait_for_subscribers,
+        args.wait_for_sinks,
+        pacing.lossless(),
+        "camera",
+    )?;
+    let ns = topics.namespace().replace('/', "_");
+    let frame_ids = [format!("{ns}_left_optical"), format!("{ns}_right_optical")];
+    let mut pacer = Pacer::new(pacing, Duration::from_millis(2));
+    let start = Instant::now();
+    let (mut pairs, mut first_ns, mut last_ns) = (0u64, None, 0u64);
+    let mut pairing = crate::latency::Histogram::new();
+    let mut interrupted = false;
+    let mut failure = None;
+    loop {
+        if super::interrupted() {
+            interrupted = true;
+            break;
+        }
+        if duration.is_some_and(|d| start.elapsed() >= d) {
+            break;
+        }
+        let frame = match capture.next_pair() {
+            Ok(Some(f)) => f,
+            Ok(None) => break,
+            Err(e) => {
+                failure = Some(e);
+                break;
+            }
+        };
+        first_ns.get_or_insert(frame.stamp_ns);
+        last_ns = frame.stamp_ns;
+        let t0 = first_ns.unwrap_or(frame.stamp_ns);
+        if let Some(span) = pacer.wait((frame.stamp_ns - t0) as f64 * 1e-9) {
+            eprintln!("camera: {span}");
+        }
+        if let Some(e) = frame.pairing_error_ns {
+            pairing.add(e);
+        }
+        let stamp = Time::from_nanoseconds(frame.stamp_ns);
+        for ((eye, data), (info, frame_id)) in [(Eye::Left, frame.left), (Eye::Right, frame.right)]
+            .into_iter()
+            .zip([l, r].into_iter().zip(&frame_ids))
+        {
+            let header = Header {
+                stamp,
+                frame_id: frame_id.clone(),
+            };
+            let image = Image {
+                header: header.clone(),
+                height: frame.height,
+                width: frame.width,
+                encoding: "bgr8".into(),
+                is_bigendian: 0,
+                step: 3 * frame.width,
+                data,
+            };
+            outlet.publish(Encoded::new(topics.image(eye), stamp, &image))?;
+            let info = CameraInfo {
+                header,
+                ..info.clone()
+            };
+            outlet.publish(Encoded::new(topics.camera_info(eye), stamp, &info))?;
+        }
+        pairs += 1;
+    }
+    if let Some(span) = pacer.finish() {
+        eprintln!("camera: {span}");
+    }
+    // The sinks hear the end of the stream even when the camera failed.
+    super::finish_outlet(outlet, "camera")?;
+    bus.close()?;
+    if let Some(e) = failure {
+        return Err(e.into());
+    }
+    let source = match &args.file {
+        Some(p) => p.display().to_string(),
+        None => args.device.join(" + "),
+    };
+    let span_s = (last_ns - first_ns.unwrap_or(last_ns)) as f64 * 1e-9;
+    let pairing_ms = pairing.percentiles();
+    if args.json {
+        let json = serde_json::json!({
+            "source": source,
+            "pairs": pairs,
+            "first_stamp_s": first_ns.map(|t| t as f64 * 1e-9),
+            "last_stamp_s": first_ns.map(|_| last_ns as f64 * 1e-9),
+            "seconds": start.elapsed().as_secs_f64(),
+            "interrupted": interrupted,
+            "pairing_error_ms": pairing_ms,
+            "baseline_m": calibration.baseline_m(),
+        });
+        writeln!(out, "{}", serde_json::to_string_pretty(&json)?)?;
+    } else {
+        writeln!(
+            out,
+            "{}camera {source}: {pairs} stereo pairs over {span_s:.2} s of stamps in {:.2} s ({}x{} eyes, baseline {:.1} mm)",
+            if interrupted { "interrupted: " } else { "" },
+            start.elapsed().as_secs_f64(),
+            l.width,
+            l.height,
+            calibration.baseline_m() * 1e3
+        )?;
+        if let Some(p) = pairing_ms {
+            writeln!(
+                out,
+                "  pairing error: median {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+                p.p50, p.p99, p.max
+            )?;
+        }
+        if let Some(line) = pacer.summary() {
+            writeln!(out, "{line}")?;
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,428 @@
+//! A real stereo camera through OpenCV's `VideoCapture`: a V4L2 device or a video file, read as
+//! stereo pairs of BGR eyes.
+//!
+//! - **Side by side** (UVC stereo cameras, e.g. the paper's 1280×480): one frame holds the left
+//!   eye in its left half and the right eye in its right half.
+//! - **Two devices**: one capture per eye, grabbed back to back and paired by capture time; the
+//!   pairing error (the time between the two grabs) is reported per pair.
+//!
+//! Stamps: for a file, its own time (`CAP_PROP_POS_MSEC`) after a stated start, so a video
+//! written by `sim --video` plays back on the simulator's clock; for a device, the host clock
+//! when the frame was grabbed (the clock the serial IMU stamps with).
+
+use std::path::Path;
+
+use opencv::core::{Mat, MatTraitConst, MatTraitConstManual};
+use opencv::prelude::*;
+use opencv::videoio::{self, VideoCapture};
+
+use crate::bus::wall_ns;
+
+/// How the eyes arrive.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Layout {
+    SideBySide,
+    TwoDevices,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum CameraError {
+    #[error("{source_name}: cannot open: {message}")]
+    Open {
+        source_name: String,
+        message: String,
+    },
+    #[error("{source_name}: {message}")]
+    Frame {
+        source_name: String,
+        message: String,
+    },
+    #[error("{source_name}: {0}", source_name = .1)]
+    OpenCv(opencv::Error, String),
+}
+
+/// One stereo pair: both eyes packed BGR, `width` × `height` each.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StereoFrame {
+    pub width: u32,
+    pub height: u32,
+    pub left: Vec<u8>,
+    pub right: Vec<u8>,
+    pub stamp_ns: u64,
+    /// Between the two eyes' grabs (two devices only).
+    pub pairing_error_ns: Option<u64>,
+}
+
+/// What the capture is asked for.
+#[derive(Debug, Clone)]
+pub struct CaptureSettings {
+    pub layout: Layout,
+    /// Each eye's size, as the calibration states it.
+    pub eye_width: u32,
+    pub eye_height: u32,
+    /// Frames per second asked of a device.
+    pub fps: f64,
+    /// For a file: the stamp of its first frame, ns.
+    pub start_ns: u64,
+}
+
+/// An open camera.
+pub struct Capture {
+    captures: Vec<(String, VideoCapture)>,
+    settings: CaptureSettings,
+    file: bool,
+    frame: Mat,
+}
+
+impl std::fmt::Debug for Capture {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Capture")
+            .field(
+                "sources",
+                &self.captures.iter().map(|(n, _)| n).collect::<Vec<_>>(),
+            )
+            .field("settings", &self.settings)
+            .finish()
+    }
+}
+
+impl Capture {
+    /// Opens a video file.
+    pub fn file(path: &Path, settings: CaptureSettings) -> Result<Self, CameraError> {
+        let name = path.display().to_string();
+        if !path.is_file() {
+            return Err(CameraError::Open {
+                source_name: name,
+                message: "no such file".into(),
+            });
+        }
+        if settings.layout == Layout::TwoDevices {
+            return Err(CameraError::Open {
+                source_name: name,
+                message: "a file holds one stream: use the side-by-side layout".into(),
+            });
+        }
+        let capture = VideoCapture::from_file(&name, videoio::CAP_FFMPEG)
+            .map_err(|e| CameraError::OpenCv(e, name.clone()))?;
+        Self::opened(vec![(name, capture)], settings, true)
+    }
+
+    /// Opens one V4L2 device (side by side) or two (one per eye, left first).
+    pub fn devices(paths: &[String], settings: CaptureSettings) -> Result<Self, CameraError> {
+        let wanted = match settings.layout {
+            Layout::SideBySide => 1,
+            Layout::TwoDevices => 2,
+        };
+        if paths.len() != wanted {
+            return Err(CameraError::Open {
+                source_name: paths.join(", "),
+                message: format!(
+                    "{} devices for the {} layout; expected {wanted}",
+                    paths.len(),
+                    match settings.layout {
+                        Layout::SideBySide => "side-by-side",
+                        Layout::TwoDevices => "two-devices",
+                    }
+                ),
+            });
+        }
+        let frame_width = match settings.layout {
+            Layout::SideBySide => 2 * settings.eye_width,
+            Layout::TwoDevices => settings.eye_width,
+        };
+        let mut captures = Vec::new();
+        for path in paths {
+            if !Path::new(path).exists() {
+                return Err(CameraError::Open {
+                    source_name: path.clone(),
+                    message: "no such device".into(),
+                });
+            }
+            let cv = |e| CameraError::OpenCv(e, path.clone());
+            let mut c = VideoCapture::from_file(path, videoio::CAP_V4L2).map_err(cv)?;
+            // MJPG first: asked for a size in the default YUYV, V4L2 gives a few frames a second.
+            let mjpg = videoio::VideoWriter::fourcc('M', 'J', 'P', 'G').map_err(cv)?;
+            c.set(videoio::CAP_PROP_FOURCC, f64::from(mjpg))
+                .map_err(cv)?;
+            c.set(videoio::CAP_PROP_FRAME_WIDTH, f64::from(frame_width))
+                .map_err(cv)?;
+            c.set(
+                videoio::CAP_PROP_FRAME_HEIGHT,
+                f64::from(settings.eye_height),
+            )
+            .map_err(cv)?;
+            c.set(videoio::CAP_PROP_FPS, settings.fps).map_err(cv)?;
+            captures.push((path.clone(), c));
+        }
+        Self::opened(captures, settings, false)
+    }
+
+    fn opened(
+        captures: Vec<(String, VideoCapture)>,
+        settings: CaptureSettings,
+        file: bool,
+    ) -> Result<Self, CameraError> {
+        for (name, c) in &captures {
+            if !c
+                .is_opened()
+                .map_err(|e| CameraError::OpenCv(e, name.clone()))?
+            {
+                return Err(CameraError::Open {
+                    source_name: name.clone(),
+                    message: "OpenCV could not open it (not a video, or no backend reads it)"
+                        .into(),
+                });
+            }
+        }
+        Ok(Self {
+            captures,
+            settings,
+            file,
+            frame: Mat::default(),
+        })
+    }
+
+    /// The frame rate the source states (a file's, or what a device agreed to).
+    pub fn fps(&self) -> Option<f64> {
+        let fps = self.captures[0].1.get(videoio::CAP_PROP_FPS).ok()?;
+        (fps.is_finite() && fps > 0.0).then_some(fps)
+    }
+
+    /// The next pair; `None` at the end of a file.
+    pub fn next_pair(&mut self) -> Result<Option<StereoFrame>, CameraError> {
+        match self.settings.layout {
+            Layout::SideBySide => {
+                let Some(stamp_ns) = self.grab(0)? else {
+                    return Ok(None);
+                };
+                let bytes = self.bgr(0, 2 * self.settings.eye_width)?;
+                let (w, h) = (
+                    self.settings.eye_width as usize,
+                    self.settings.eye_height as usize,
+                );
+                let (mut left, mut right) =
+                    (Vec::with_capacity(3 * w * h), Vec::with_capacity(3 * w * h));
+                for row in bytes.chunks_exact(6 * w) {
+                    left.extend_from_slice(&row[..3 * w]);
+                    right.extend_from_slice(&row[3 * w..]);
+                }
+                Ok(Some(StereoFrame {
+                    width: w as u32,
+                    height: h as u32,
+                    left,
+                    right,
+                    stamp_ns,
+                    pairing_error_ns: None,
+                }))
+            }
+            Layout::TwoDevices => {
+                let Some(left_ns) = self.grab(0)? else {
+                    return Ok(None);
+                };
+                let Some(right_ns) = self.grab(1)? else {
+                    return Ok(None);
+                };
+                let left = self.retrieve(0)?;
+                let right = self.retrieve(1)?;
+                Ok(Some(StereoFrame {
+                    width: self.settings.eye_width,
+                    height: self.settings.eye_height,
+                    left,
+                    right,
+                    // Both eyes carry one stamp: the midpoint of the two grabs.
+                    stamp_ns: left_ns + (right_ns.saturating_sub(left_ns)) / 2,
+                    pairing_error_ns: Some(right_ns.abs_diff(left_ns)),
+                }))
+            }
+        }
+    }
+
+    fn retrieve(&mut self, k: usize) -> Result<Vec<u8>, CameraError> {
+        let (name, c) = &mut self.captures[k];
+        c.retrieve(&mut self.frame, 0)
+            .map_err(|e| CameraError::OpenCv(e, name.clone()))?;
+        self.bgr(k, self.settings.eye_width)
+    }
+
+    /// Grabs the next frame of capture `k` (retrieved at once for side by side); its stamp.
+    fn grab(&mut self, k: usize) -> Result<Option<u64>, CameraError> {
+        let file = self.file;
+        let start_ns = self.settings.start_ns;
+        let side_by_side = self.settings.layout == Layout::SideBySide;
+        let (name, c) = &mut self.captures[k];
+        let cv = |e| CameraError::OpenCv(e, name.clone());
+        if !c.grab().map_err(cv)? {
+            return Ok(None);
+        }
+        let grabbed_ns = wall_ns();
+        if side_by_side {
+            c.retrieve(&mut self.frame, 0).map_err(cv)?;
+        }
+        if file {
+            let at_ms = c.get(videoio::CAP_PROP_POS_MSEC).map_err(cv)?;
+            return Ok(Some(start_ns + (at_ms * 1e6).round().max(0.0) as u64));
+        }
+        Ok(Some(grabbed_ns))
+    }
+
+    /// The frame held, checked to be `width` × eye height BGR, as packed bytes.
+    fn bgr(&self, k: usize, width: u32) -> Result<Vec<u8>, CameraError> {
+        let name = &self.captures[k].0;
+        let f = &self.frame;
+        let (w, h) = (f.cols(), f.rows());
+        if f.typ() != opencv::core::CV_8UC3 {
+            return Err(CameraError::Frame {
+                source_name: name.clone(),
+                message: format!("frame of OpenCV type {}; expected 8-bit BGR", f.typ()),
+            });
+        }
+        if w != width as i32 || h != self.settings.eye_height as i32 {
+            let layout = match self.settings.layout {
+                Layout::SideBySide => "side-by-side",
+                Layout::TwoDevices => "two-devices",
+            };
+            return Err(CameraError::Frame {
+                source_name: name.clone(),
+                message: format!(
+                    "frame {w}x{h} does not fit the {layout} layout with the calibration's {}x{} eyes (expected {width}x{})",
+                    self.settings.eye_width, self.settings.eye_height, self.settings.eye_height
+                ),
+            });
+        }
+        let bytes = if f.is_continuous() {
+            f.data_bytes()
+                .map_err(|e| CameraError::OpenCv(e, name.clone()))?
+                .to_vec()
+        } else {
+            f.try_clone()
+                .and_then(|m| m.data_bytes().map(<[u8]>::to_vec))
+                .map_err(|e| CameraError::OpenCv(e, name.clone()))?
+        };
+        Ok(bytes)
+    }
+}
+
+/// Writes stereo pairs side by side into a video file (`sim --video`): lossless FFV1 for
+/// `.mkv`, MJPG for `.avi`, MPEG-4 for `.mp4`.
+pub struct VideoOut {
+    writer: videoio::VideoWriter,
+    path: String,
+    eye_width: u32,
+    eye_height: u32,
+    frame: Mat,
+    pub frames: u64,
+}
+
+impl std::fmt::Debug for VideoOut {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("VideoOut")
+            .field("path", &self.path)
+            .field("frames", &self.frames)
+            .finish()
+    }
+}
+
+impl VideoOut {
+    pub fn create(
+        path: &Path,
+        fps: f64,
+        eye_width: u32,
+        eye_height: u32,
+    ) -> Result<Self, CameraError> {
+        let name = path.display().to_string();
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
+        let code = match ext.as_deref() {
+            Some("mkv") => ['F', 'F', 'V', '1'],
+            Some("avi") => ['M', 'J', 'P', 'G'],
+            Some("mp4") => ['m', 'p', '4', 'v'],
+            _ => {
+                return Err(CameraError::Open {
+                    source_name: name,
+                    message: "expected a .mkv (lossless FFV1), .avi (MJPG) or .mp4 (MPEG-4) file"
+                        .into(),
+                });
+            }
+        };
+        let cv = |e| CameraError::OpenCv(e, name.clone());
+        let fourcc =
+            videoio::VideoWriter::fourcc(code[0], code[1], code[2], code[3]).map_err(cv)?;
+        let size = opencv::core::Size::new(2 * eye_width as i32, eye_height as i32);
+        let writer = videoio::VideoWriter::new_with_backend(
+            &name,
+            videoio::CAP_FFMPEG,
+            fourcc,
+            fps,
+            size,
+            true,
+        )
+        .map_err(cv)?;
+        if !writer.is_opened().map_err(cv)? {
+            return Err(CameraError::Open {
+                source_name: name,
+                message: "OpenCV could not open it for writing (codec or path)".into(),
+            });
+        }
+        let frame = Mat::new_rows_cols_with_default(
+            eye_height as i32,
+            2 * eye_width as i32,
+            opencv::core::CV_8UC3,
+            opencv::core::Scalar::all(0.0),
+        )
+        .map_err(cv)?;
+        Ok(Self {
+            writer,
+            path: name,
+            eye_width,
+            eye_height,
+            frame,
+            frames: 0,
+        })
+    }
+
+    /// Writes one pair given as packed RGB eyes (the renderer's rgb8).
+    pub fn write_rgb(&mut self, left: &[u8], right: &[u8]) -> Result<(), CameraError> {
+        let w = self.eye_width as usize;
+        let expected = 3 * w * self.eye_height as usize;
+        if left.len() != expected || right.len() != expected {
+            return Err(CameraError::Frame {
+                source_name: self.path.clone(),
+                message: format!(
+                    "eyes of {} and {} bytes; expected {expected}",
+                    left.len(),
+                    right.len()
+                ),
+            });
+        }
+        let cv = |e| CameraError::OpenCv(e, self.path.clone());
+        let bytes = self.frame.data_bytes_mut().map_err(cv)?;
+        for ((row, l), r) in bytes
+            .chunks_exact_mut(6 * w)
+            .zip(left.chunks_exact(3 * w))
+            .zip(right.chunks_exact(3 * w))
+        {
+            let (row_left, row_right) = row.split_at_mut(3 * w);
+            for (dst, src) in [(row_left, l), (row_right, r)] {
+                for (d, s) in dst.chunks_exact_mut(3).zip(src.chunks_exact(3)) {
+                    d.copy_from_slice(&[s[2], s[1], s[0]]);
+                }
+            }
+        }
+        let (writer, frame) = (&mut self.writer, &self.frame);
+        writer
+            .write(frame)
+            .map_err(|e| CameraError::OpenCv(e, self.path.clone()))?;
+        self.frames += 1;
+        Ok(())
+    }
+
+    /// Closes the file.
+    pub fn finish(mut self) -> Result<u64, CameraError> {
+        self.writer
+            .release()
+            .map_err(|e| CameraError::OpenCv(e, self.path.clone()))?;
+        Ok(self.frames)
+    }
+}
