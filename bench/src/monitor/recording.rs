@@ -51,11 +51,10 @@ pub fn run_recordings(
                     };
                     return Err(anyhow::anyhow!("{input}: not a readable MCAP file: {e}"));
                 }
-                Some(Ok(m)) => {
-                    if next.is_none_or(|(_, t)| m.log_time < t) {
-                        next = Some((k, m.log_time));
-                    }
+                Some(Ok(m)) if next.is_none_or(|(_, t)| m.log_time < t) => {
+                    next = Some((k, m.log_time));
                 }
+                Some(Ok(_)) => {}
             }
         }
         let Some((k, _)) = next else { break };
