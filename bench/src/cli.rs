@@ -37,6 +37,9 @@ pub enum Command {
     Record(RecordArgs),
     /// Publish an MCAP recording on the bus as if it were live sensors
     Replay(ReplayArgs),
+    /// Calibrate a stereo camera from chessboard views (images, a video or a device) and write
+    /// the calibration in ROS camera_calibration YAML (left.yaml, right.yaml)
+    Calibrate(CalibrateArgs),
     /// Publish a real stereo camera (V4L2 device or video file, through OpenCV) as
     /// `sensor_msgs/Image` (bgr8) and `sensor_msgs/CameraInfo` from a calibration
     Camera(CameraArgs),
@@ -391,6 +394,48 @@ pub struct ReplayArgs {
     pub wait_for_sinks: usize,
     #[command(flatten)]
     pub bus: BusArgs,
+}
+
+#[derive(Debug, Args)]
+#[command(group(clap::ArgGroup::new("source").required(true).args(["images", "file", "device"])))]
+pub struct CalibrateArgs {
+    /// Folder of stereo pairs: left/ and right/ with matching file names, or a EuRoC folder
+    /// (mav0/cam0/data, mav0/cam1/data, as `export euroc` writes it)
+    #[arg(long, value_name = "DIR")]
+    pub images: Option<PathBuf>,
+    /// A stereo video (side by side), every frame a candidate view
+    #[arg(long, value_name = "FILE")]
+    pub file: Option<PathBuf>,
+    /// V4L2 device(s), as for `bumpstop camera`; views are taken until --views are found
+    #[arg(long, value_name = "DEVICE")]
+    pub device: Vec<String>,
+    #[arg(long, value_enum, default_value = "side-by-side")]
+    pub layout: LayoutArg,
+    /// Each eye's size for --file and --device, e.g. 640x480
+    #[arg(long, value_name = "WxH")]
+    pub eye_size: Option<String>,
+    /// Views with the board in both eyes to collect from a device
+    #[arg(long, default_value_t = 20)]
+    pub views: usize,
+    /// The board's inner corners, COLUMNSxROWS (a 10 x 7 squares board is 9x6)
+    #[arg(long, default_value = "9x6")]
+    pub board: String,
+    /// Side of one square, mm
+    #[arg(long)]
+    pub square_mm: f64,
+    /// Radial distortion terms to fit, 0–3 (k1, k2, k3)
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(0..=3))]
+    pub k_coefficients: u8,
+    /// Hold the tangential distortion terms at 0 (with a narrow lens they trade with the
+    /// principal point)
+    #[arg(long)]
+    pub zero_tangent_dist: bool,
+    /// Folder to write left.yaml and right.yaml into
+    #[arg(short, long, value_name = "DIR")]
+    pub output: PathBuf,
+    /// Print the result as JSON
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

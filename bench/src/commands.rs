@@ -2,6 +2,7 @@
 
 pub mod baseline;
 pub mod bench;
+pub mod calibrate;
 pub mod camera;
 pub mod demo;
 pub mod diagnose;
@@ -32,6 +33,7 @@ pub fn run(command: &Command, out: &mut dyn Write) -> anyhow::Result<()> {
         Command::Replay(a) => replay::run(a, out),
         Command::Imu(a) => imu::run(a, out),
         Command::Camera(a) => camera::run(a, out),
+        Command::Calibrate(a) => calibrate::run(a, out),
         Command::Recover(a) => recover::run(a, out),
         Command::Monitor(a) => monitor::run(a, out),
         Command::Modes(a) => modes::run(a, out),

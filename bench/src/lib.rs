@@ -11,11 +11,13 @@
 //!   per subcommand, and prints results as text or JSON.
 //! * [`harness`] runs scenarios: the bump demo, the physics benchmark, the modal accuracy
 //!   campaign.
+//! * [`calibration`] calibrates a stereo camera from chessboard views (OpenCV).
 //! * [`diagnosis`] gives the fault verdict: a drive's identification against a baseline of the
 //!   healthy car, model-based (corner ratios) and by the paper's modal signature.
 //!
 //! Depends on `bumpstop-models` and `bumpstop-sensors`; nothing depends on it.
 
+pub mod calibration;
 pub mod cli;
 pub mod commands;
 pub mod decoupling;

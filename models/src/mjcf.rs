@@ -36,6 +36,8 @@ pub mod names {
     pub const JOINT_ROLL: &str = "roll";
     pub const DRIVE: &str = "drive";
     pub const CAMERA_LEFT: &str = "camera_left";
+    /// The calibration chessboard's mocap body (`[scene.chessboard]`).
+    pub const CHESSBOARD: &str = "chessboard";
     pub const CAMERA_RIGHT: &str = "camera_right";
     pub const IMU_SITE: &str = "imu";
     pub const IMU_GYRO: &str = "imu_gyro";
@@ -167,6 +169,7 @@ pub fn scene(s: &Scenario) -> String {
     write_road(&mut x, s, field.as_ref(), travel);
     write_cones(&mut x, s, travel);
     write_markers(&mut x, s);
+    write_chessboard(&mut x, s);
     for c in Corner::ALL {
         let hub = add(g.cg_start, g.wheel_offset[c.index()]);
         let _ = writeln!(
@@ -421,6 +424,47 @@ fn write_markers(x: &mut String, s: &Scenario) {
             v3(*p)
         );
     }
+}
+
+/// The calibration chessboard: a mocap body the sensors move before each frame, its squares
+/// on the face towards −z (towards the camera at a pose of no rotation), never colliding.
+fn write_chessboard(x: &mut String, s: &Scenario) {
+    let Some(b) = &s.scene.chessboard else {
+        return;
+    };
+    let (cols, rows) = (b.inner_corners[0] as i64 + 1, b.inner_corners[1] as i64 + 1);
+    let q = b.square_m;
+    let _ = writeln!(
+        x,
+        "    <body name=\"{}\" mocap=\"true\" pos=\"0 0 -50\">",
+        names::CHESSBOARD
+    );
+    let _ = writeln!(
+        x,
+        "      <geom type=\"box\" size=\"{} {} 0.005\" rgba=\"1 1 1 1\" contype=\"0\" conaffinity=\"0\"/>",
+        f(q * (cols as f64 + 2.0) / 2.0),
+        f(q * (rows as f64 + 2.0) / 2.0)
+    );
+    for r in 0..rows {
+        for c in 0..cols {
+            if (r + c) % 2 == 1 {
+                continue;
+            }
+            let centre = [
+                (c as f64 - (cols as f64 - 1.0) / 2.0) * q,
+                (r as f64 - (rows as f64 - 1.0) / 2.0) * q,
+                -0.0055,
+            ];
+            let _ = writeln!(
+                x,
+                "      <geom type=\"box\" size=\"{} {} 0.0005\" pos=\"{}\" rgba=\"0 0 0 1\" contype=\"0\" conaffinity=\"0\"/>",
+                f(q / 2.0),
+                f(q / 2.0),
+                v3(centre)
+            );
+        }
+    }
+    let _ = writeln!(x, "    </body>");
 }
 
 fn write_cones(x: &mut String, s: &Scenario, travel: f64) {

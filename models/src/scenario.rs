@@ -12,7 +12,7 @@ use crate::road::{Bump, RandomProfile, Road, RoadClass, RoadSpectrum, Track};
 use crate::{Fault, FaultSpec, FullCar, Load, ModelError, VehicleOverrides, VehicleParams, config};
 
 /// The paper's scenarios, shipped in the binary (also in `models/scenarios/`).
-const BUILTIN: [(&str, &str); 4] = [
+const BUILTIN: [(&str, &str); 5] = [
     ("bump-5kmh", include_str!("../scenarios/bump-5kmh.toml")),
     ("bump-10kmh", include_str!("../scenarios/bump-10kmh.toml")),
     ("bump-20kmh", include_str!("../scenarios/bump-20kmh.toml")),
@@ -20,6 +20,7 @@ const BUILTIN: [(&str, &str); 4] = [
         "road-b-20kmh",
         include_str!("../scenarios/road-b-20kmh.toml"),
     ),
+    ("calibration", include_str!("../scenarios/calibration.toml")),
 ];
 
 /// MuJoCo integrator for the physics.
@@ -141,6 +142,25 @@ pub struct SceneLayout {
     /// front axle's start, y left, z up), e.g. to check the camera model against the renderer.
     #[serde(default)]
     pub markers: Vec<[f64; 3]>,
+    /// A chessboard held before the cameras, for stereo calibration on frames of known
+    /// intrinsics (`bumpstop calibrate`); none by default.
+    #[serde(default)]
+    pub chessboard: Option<Chessboard>,
+}
+
+/// `[scene.chessboard]`: a flat chessboard on a white plate (one square of margin), moved to
+/// pose k for the k-th stereo pair (cycling through the poses).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Chessboard {
+    /// Inner corners along the rows and down the columns, as OpenCV counts them (9 × 6 is a
+    /// board of 10 × 7 squares).
+    pub inner_corners: [u32; 2],
+    pub square_m: f64,
+    /// Each pose in the left eye's optical frame (x right, y down, z forward): the board's
+    /// centre x, y, z (m) and its rotation about x, y and z (degrees, applied in that order);
+    /// all zero but z: the board square to the camera, its rows along x.
+    pub poses: Vec<[f64; 6]>,
 }
 
 impl Default for SceneLayout {
@@ -152,6 +172,7 @@ impl Default for SceneLayout {
             cone_height_m: 0.7,
             road_width_m: 3.0,
             markers: Vec::new(),
+            chessboard: None,
         }
     }
 }
@@ -368,6 +389,37 @@ impl Scenario {
             ("scene.road_width_m", scene.road_width_m),
         ] {
             positive(key, v)?;
+        }
+        if let Some(board) = &scene.chessboard {
+            positive("scene.chessboard.square_m", board.square_m)?;
+            if board.inner_corners.iter().any(|&n| n < 2) {
+                return Err(ModelError::invalid(
+                    origin,
+                    "scene.chessboard.inner_corners",
+                    format!("expected at least 2 × 2, got {:?}", board.inner_corners),
+                ));
+            }
+            if board.poses.is_empty() {
+                return Err(ModelError::invalid(
+                    origin,
+                    "scene.chessboard.poses",
+                    "expected at least one pose [x, y, z, rx, ry, rz]",
+                ));
+            }
+            if let Some(k) = board
+                .poses
+                .iter()
+                .position(|p| p[2] < 0.3 || p.iter().any(|v| !v.is_finite()))
+            {
+                return Err(ModelError::invalid(
+                    origin,
+                    "scene.chessboard.poses",
+                    format!(
+                        "pose {k}: expected finite numbers and the board at least 0.3 m ahead (z), got {:?}",
+                        board.poses[k]
+                    ),
+                ));
+            }
         }
         if scene.road_width_m < vehicle.track_m + 0.3 {
             return Err(ModelError::invalid(

@@ -72,6 +72,12 @@ fn optical(eye: &([f64; 3], [f64; 9]), world: [f64; 3]) -> [f64; 3] {
     [along(0), -along(1), -along(2)]
 }
 
+/// The left eye's pose: position and MuJoCo's cam_xmat (row-major; columns x right, y up,
+/// z back), with the kinematics brought up to date.
+pub fn left_eye_pose(sim: &mut Simulation) -> Result<([f64; 3], [f64; 9]), SimError> {
+    left_eye(sim)
+}
+
 /// A world point in the left eye's optical frame (x right, y down, z forward), the frame in
 /// which both eyes' [`bumpstop_models::CameraInfo`] project; from MuJoCo's camera pose.
 pub fn to_left_optical(sim: &mut Simulation, world: [f64; 3]) -> Result<[f64; 3], SimError> {

@@ -261,6 +261,10 @@ impl SimSource {
             return self.project(out);
         };
         let t = self.sim.time_s();
+        if let Some(board) = self.sim.scenario().scene.chessboard.clone() {
+            let pose = board.poses[self.frames as usize % board.poses.len()];
+            place_chessboard(&mut self.sim, pose)?;
+        }
         let frame = r.render(&mut self.sim)?;
         for (eye, data, frame_id) in [
             (Eye::Left, frame.left, FRAME_LEFT),
@@ -285,4 +289,42 @@ impl SimSource {
         self.frames += 1;
         Ok(())
     }
+}
+
+/// Moves the chessboard to `pose` (x, y, z in m, then rotations about x, y, z in degrees, in
+/// the left eye's optical frame) and brings the kinematics up to date for the render. Only the
+/// mocap body moves; the physics state is untouched.
+fn place_chessboard(sim: &mut Simulation, pose: [f64; 6]) -> Result<(), SourceError> {
+    use mujoco_rs::prelude::*;
+    use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+    let (eye, m) = crate::projector::left_eye_pose(sim)?;
+    let body = sim
+        .model()
+        .name_to_id(
+            MjtObjBase::mjOBJ_BODY,
+            bumpstop_models::mjcf::names::CHESSBOARD,
+        )
+        .ok_or_else(|| SimError::Missing {
+            scenario: sim.scenario().name.clone(),
+            kind: "body",
+            name: bumpstop_models::mjcf::names::CHESSBOARD.into(),
+        })?;
+    let mocap = sim.model().body_mocapid()[body] as usize;
+    // World from optical: MuJoCo's camera axes with y and z turned (optical y down, z forward).
+    let cam = Matrix3::from_row_slice(&m);
+    let world_from_optical =
+        Matrix3::from_columns(&[cam.column(0).into_owned(), -cam.column(1), -cam.column(2)]);
+    let deg = std::f64::consts::PI / 180.0;
+    let optical_from_board = Rotation3::from_axis_angle(&Vector3::z_axis(), pose[5] * deg)
+        * Rotation3::from_axis_angle(&Vector3::y_axis(), pose[4] * deg)
+        * Rotation3::from_axis_angle(&Vector3::x_axis(), pose[3] * deg);
+    let rotation =
+        Rotation3::from_matrix_unchecked(world_from_optical * optical_from_board.matrix());
+    let q = UnitQuaternion::from_rotation_matrix(&rotation);
+    let position =
+        Vector3::from(eye) + world_from_optical * Vector3::new(pose[0], pose[1], pose[2]);
+    sim.data.mocap_pos_mut()[mocap] = [position.x, position.y, position.z];
+    sim.data.mocap_quat_mut()[mocap] = [q.w, q.i, q.j, q.k];
+    sim.data.kinematics();
+    Ok(())
 }

@@ -3,7 +3,8 @@
 //! points are remapped, never the frames), matching left/right tips along the epipolar rows,
 //! and the 3D point of each match by the paper's eq. (1)–(2):
 //! `Z = f·B/d`, `X = (u − cx)·Z/f`, `Y = (v − cy)·Z/f` with `d = u_left − u_right`, in the left
-//! eye's rectified optical frame (x right, y down, z forward).
+//! eye's rectified optical frame (x right, y down, z forward), then turned back by the left
+//! eye's rectification into its own optical frame.
 
 use bumpstop_sensors::messages::CameraInfo;
 use opencv::core::{self, Mat, Point2d, Vector};
@@ -74,6 +75,10 @@ pub struct StereoRig {
     pub cx: f64,
     pub cy: f64,
     pub baseline_m: f64,
+    /// The left eye's rectification R (rectified = R · unrectified), row-major: points are
+    /// turned back by its transpose into the left eye's own optical frame, the frame fixed to
+    /// the rig (a calibrated pair's rectified frame is turned from it by up to a few degrees).
+    left_rectification: [f64; 9],
 }
 
 /// A marker seen by both eyes.
@@ -83,7 +88,7 @@ pub struct StereoMarker {
     pub left: Blob,
     pub right: Blob,
     pub disparity_px: f64,
-    /// In the left eye's rectified optical frame, metres.
+    /// In the left eye's optical frame (x right, y down, z forward), metres.
     pub position_m: [f64; 3],
 }
 
@@ -108,6 +113,7 @@ impl StereoRig {
             cx: left.p[2],
             cy: left.p[6],
             baseline_m,
+            left_rectification: left.r,
         })
     }
 
@@ -145,15 +151,20 @@ impl StereoRig {
             let d = l.u - r.u;
             let z = self.fx * self.baseline_m / d;
             let v = (l.v + r.v) / 2.0;
+            let rectified = [
+                (l.u - self.cx) * z / self.fx,
+                (v - self.cy) * z / self.fy,
+                z,
+            ];
+            let m = &self.left_rectification;
+            let position_m = std::array::from_fn(|c| {
+                m[c] * rectified[0] + m[3 + c] * rectified[1] + m[6 + c] * rectified[2]
+            });
             out.push(StereoMarker {
                 left: l,
                 right: r,
                 disparity_px: d,
-                position_m: [
-                    (l.u - self.cx) * z / self.fx,
-                    (v - self.cy) * z / self.fy,
-                    z,
-                ],
+                position_m,
             });
         }
         out.sort_by(|a, b| a.position_m[2].total_cmp(&b.position_m[2]));
