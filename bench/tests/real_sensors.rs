@@ -271,3 +271,197 @@ fn a_missing_device_or_one_that_is_not_a_serial_port_is_named() {
     let o = bumpstop(&["imu", "--serial", "/dev/null", "--baud", "0"]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("--baud: expected"));
 }
+
+/// The RMS difference of two `monitor --csv` files' `column`, mm, over frames both have.
+fn rms_difference_mm(a: &std::path::Path, b: &std::path::Path, column: &str) -> f64 {
+    let read = |p: &std::path::Path| -> Vec<Option<f64>> {
+        let mut r = csv::Reader::from_path(p).unwrap();
+        let k = r
+            .headers()
+            .unwrap()
+            .iter()
+            .position(|h| h == column)
+            .unwrap();
+        r.records()
+            .map(|rec| rec.unwrap().get(k).and_then(|v| v.parse().ok()))
+            .collect()
+    };
+    let (a, b) = (read(a), read(b));
+    assert_eq!(a.len(), b.len(), "one row per frame in both");
+    let d: Vec<f64> = a
+        .iter()
+        .zip(&b)
+        .filter_map(|(x, y)| Some((x.as_ref()? - y.as_ref()?).powi(2)))
+        .collect();
+    assert!(
+        d.len() > a.len() * 9 / 10,
+        "{} of {} frames",
+        d.len(),
+        a.len()
+    );
+    (d.iter().sum::<f64>() / d.len() as f64).sqrt() * 1e3
+}
+
+/// Plays `video` through `camera --file` with `calibration` into a recording, beside the
+/// IMU's; the monitor's CSV of both together.
+fn through_the_camera(
+    dir: &std::path::Path,
+    video: &std::path::Path,
+    calibration: &std::path::Path,
+    imu: &std::path::Path,
+    name: &str,
+) -> std::path::PathBuf {
+    let cam = dir.join(format!("{name}.mcap"));
+    let e = endpoint();
+    let recorder = record(&cam, &e);
+    ok(&bumpstop(&[
+        "camera",
+        "--file",
+        video.to_str().unwrap(),
+        "--calibration",
+        calibration.to_str().unwrap(),
+        "--fast",
+        "--listen",
+        &e,
+        "--wait-for-sinks",
+        "1",
+    ]));
+    let r = json(&finish(recorder, Duration::from_secs(60)));
+    assert_eq!(r["lost"], 0, "{r}");
+    let csv = dir.join(format!("{name}.csv"));
+    ok(&bumpstop(&[
+        "monitor",
+        "--input",
+        cam.to_str().unwrap(),
+        "--input",
+        imu.to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
+    ]));
+    csv
+}
+
+#[test]
+fn a_drive_played_through_the_camera_path_with_its_calibration_gives_the_direct_displacement() {
+    use bumpstop_sensors::calibration_file::StereoCalibration;
+    use bumpstop_sensors::messages::CameraInfo;
+    let dir = scratch("camera-path");
+    let path = |name: &str| dir.join(name);
+    let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
+
+    // Calibration on the simulator's chessboard views, against the rig's own CameraInfo.
+    ok(&bumpstop(&[
+        "sim",
+        "--scenario",
+        "calibration",
+        "--no-bus",
+        "--record",
+        &s(&path("chess.mcap")),
+    ]));
+    ok(&bumpstop(&[
+        "export",
+        "euroc",
+        &s(&path("chess.mcap")),
+        "-o",
+        &s(&path("chess")),
+    ]));
+    let fit = json(&bumpstop(&[
+        "calibrate",
+        "--images",
+        &s(&path("chess")),
+        "--board",
+        "9x6",
+        "--square-mm",
+        "50",
+        "--zero-tangent-dist",
+        "-o",
+        &s(&path("calibrated")),
+        "--json",
+    ]));
+    let infos: Vec<CameraInfo> = messages(&path("chess.mcap"))
+        .iter()
+        .filter(|(topic, _, _)| topic.ends_with("/camera_info"))
+        .take(2)
+        .map(|(_, _, bytes)| decode(bytes).unwrap())
+        .collect();
+    let (fx, baseline_m) = (infos[0].k[0], -infos[1].p[3] / infos[1].p[0]);
+    assert_eq!(fit["views_used"], 40, "{fit}");
+    assert!(fit["reprojection_rms_px"].as_f64().unwrap() < 0.3, "{fit}");
+    for eye in 0..2 {
+        let got = fit["intrinsics"][eye]["fx"].as_f64().unwrap();
+        assert!((got / fx - 1.0).abs() < 0.005, "fx {got} against {fx}");
+    }
+    let got = fit["baseline_m"].as_f64().unwrap();
+    assert!(
+        (got / baseline_m - 1.0).abs() < 0.01,
+        "baseline {got} against {baseline_m}"
+    );
+    let calibrated = StereoCalibration::load(&path("calibrated")).unwrap();
+    assert!((calibrated.baseline_m() / baseline_m - 1.0).abs() < 0.01);
+
+    // The bump drive: rendered into a video and a recording; its IMU and truth alone.
+    ok(&bumpstop(&[
+        "sim",
+        "--scenario",
+        "bump-20kmh",
+        "--duration-s",
+        "3",
+        "--no-bus",
+        "--video",
+        &s(&path("drive.mkv")),
+        "--record",
+        &s(&path("direct.mcap")),
+    ]));
+    ok(&bumpstop(&[
+        "sim",
+        "--scenario",
+        "bump-20kmh",
+        "--duration-s",
+        "3",
+        "--no-images",
+        "--no-bus",
+        "--record",
+        &s(&path("imu.mcap")),
+    ]));
+    ok(&bumpstop(&[
+        "monitor",
+        "--input",
+        &s(&path("direct.mcap")),
+        "--csv",
+        &s(&path("direct.csv")),
+    ]));
+
+    // With the rig's own calibration in YAML the camera path changes nothing that matters:
+    // the video is lossless, the stamps are the simulator's.
+    StereoCalibration {
+        left: infos[0].clone(),
+        right: infos[1].clone(),
+    }
+    .save(&path("truth"))
+    .unwrap();
+    let exact_path = through_the_camera(
+        &dir,
+        &path("drive.mkv"),
+        &path("truth"),
+        &path("imu.mcap"),
+        "truth",
+    );
+    for column in ["exact_m", "vision_m"] {
+        let d = rms_difference_mm(&path("direct.csv"), &exact_path, column);
+        assert!(d < 0.5, "{column}: {d} mm RMS from the direct run");
+    }
+    // With `calibrate`'s: its principal point is a tenth of a pixel off, a tenth of a
+    // milliradian of pitch between camera and IMU, which the markers' ranges turn into mm.
+    let calibrated_path = through_the_camera(
+        &dir,
+        &path("drive.mkv"),
+        &path("calibrated"),
+        &path("imu.mcap"),
+        "calibrated",
+    );
+    for column in ["exact_m", "vision_m"] {
+        let d = rms_difference_mm(&path("direct.csv"), &calibrated_path, column);
+        eprintln!("{column} through calibrate's calibration: {d:.2} mm RMS from the direct run");
+        assert!(d < 3.0, "{column}: {d} mm RMS from the direct run");
+    }
+}
