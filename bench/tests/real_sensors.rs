@@ -465,3 +465,123 @@ fn a_drive_played_through_the_camera_path_with_its_calibration_gives_the_direct_
         assert!(d < 3.0, "{column}: {d} mm RMS from the direct run");
     }
 }
+
+#[test]
+fn a_camera_or_calibration_that_does_not_fit_is_named() {
+    use bumpstop_sensors::calibration_file::StereoCalibration;
+    let dir = scratch("camera-bad");
+    let s = |p: std::path::PathBuf| p.to_str().unwrap().to_string();
+    let video = s(dir.join("short.mkv"));
+    ok(&bumpstop(&[
+        "sim",
+        "--scenario",
+        "bump-20kmh",
+        "--duration-s",
+        "0.05",
+        "--no-bus",
+        "--video",
+        &video,
+    ]));
+    // A calibration for smaller eyes than the video's.
+    let info = |tx: f64| bumpstop_sensors::messages::CameraInfo {
+        header: Default::default(),
+        height: 240,
+        width: 320,
+        distortion_model: "plumb_bob".into(),
+        d: vec![0.0; 5],
+        k: [700.0, 0.0, 160.0, 0.0, 700.0, 120.0, 0.0, 0.0, 1.0],
+        r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        p: [
+            700.0, 0.0, 160.0, tx, 0.0, 700.0, 120.0, 0.0, 0.0, 0.0, 1.0, 0.0,
+        ],
+        binning_x: 0,
+        binning_y: 0,
+        roi: Default::default(),
+    };
+    let small = dir.join("small");
+    StereoCalibration {
+        left: info(0.0),
+        right: info(-91.0),
+    }
+    .save(&small)
+    .unwrap();
+    let e = endpoint();
+    for (args, expected) in [
+        (
+            vec![
+                "--file",
+                video.as_str(),
+                "--calibration",
+                small.to_str().unwrap(),
+            ],
+            "frame 1280x480 does not fit the side-by-side layout with the calibration's 320x240 eyes",
+        ),
+        (
+            vec![
+                "--file",
+                "/nonexistent/drive.mkv",
+                "--calibration",
+                small.to_str().unwrap(),
+            ],
+            "/nonexistent/drive.mkv: cannot open: no such file",
+        ),
+        (
+            vec![
+                "--device",
+                "/dev/video97",
+                "--calibration",
+                small.to_str().unwrap(),
+            ],
+            "/dev/video97: cannot open: no such device",
+        ),
+        (
+            vec![
+                "--file",
+                video.as_str(),
+                "--calibration",
+                "/nonexistent/calibration",
+            ],
+            "--calibration: /nonexistent/calibration/left.yaml: cannot read",
+        ),
+    ] {
+        let mut all = vec!["camera", "--listen", e.as_str()];
+        all.extend(args);
+        let o = bumpstop(&all);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{all:?}: {err}");
+        assert!(err.contains(expected), "{all:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+    }
+    // `sim --video` refuses what it cannot write, and leaves nothing behind.
+    let o = bumpstop(&[
+        "sim",
+        "--scenario",
+        "bump-20kmh",
+        "--duration-s",
+        "0.05",
+        "--no-bus",
+        "--video",
+        &s(dir.join("drive.webm")),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("expected a .mkv"));
+    let o = bumpstop(&[
+        "sim",
+        "--scenario",
+        "bump-20kmh",
+        "--duration-s",
+        "0.05",
+        "--no-bus",
+        "--camera",
+        "projected",
+        "--video",
+        &s(dir.join("p.mkv")),
+    ]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("needs rendered images"));
+    let left: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains("partial") || n == "p.mkv" || n == "drive.webm")
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+}
