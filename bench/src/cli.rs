@@ -298,6 +298,10 @@ pub struct MonitorArgs {
     /// together in log-time order
     #[arg(long)]
     pub input: Vec<PathBuf>,
+    /// Calibration folder (left.yaml and right.yaml, ROS camera_calibration format, as
+    /// `bumpstop calibrate` writes it) used for every frame instead of the camera info on the bus
+    #[arg(long, value_name = "DIR")]
+    pub calibration: Option<PathBuf>,
     /// Write the displacement per frame and method to this CSV file (with truth where known)
     #[arg(long)]
     pub csv: Option<PathBuf>,

@@ -22,7 +22,7 @@ use crate::decoupling::{
 };
 use crate::sync::{AttitudeAt, AttitudeTrack, Paired, StereoPairer};
 use crate::vision::tracking::{Tracker, TrackerSettings};
-use crate::vision::{Blob, MarkerSettings, StereoRig, detect};
+use crate::vision::{Blob, MarkerSettings, StereoRig, VisionError, detect};
 
 /// The IMU attitude's tilt error the `vision` method assumes when the IMU does not give its
 /// orientation covariance, rad (about 0.6°, a consumer MEMS attitude filter in motion).
@@ -142,6 +142,8 @@ pub struct Monitor {
     topics: Topics,
     infos: [Option<CameraInfo>; 2],
     rig: Option<(StereoRig, RigGeometry)>,
+    /// A calibration given to the monitor, which the bus's camera info does not replace.
+    fixed_calibration: bool,
     markers: MarkerSettings,
     pairer: StereoPairer<Vec<Blob>>,
     attitude: AttitudeTrack,
@@ -179,6 +181,7 @@ impl Monitor {
             topics,
             infos: [None, None],
             rig: None,
+            fixed_calibration: false,
             markers: MarkerSettings::default(),
             // Stamps of one pair agree within 1 ms; a frame waits 50 ms for its partner.
             pairer: StereoPairer::new(1_000_000, 50_000_000),
@@ -237,6 +240,30 @@ impl Monitor {
         }
     }
 
+    fn rig_of(l: &CameraInfo, r: &CameraInfo) -> Result<(StereoRig, RigGeometry), VisionError> {
+        let rig = StereoRig::new(l, r)?;
+        let geometry = RigGeometry {
+            baseline_m: rig.baseline_m,
+            focal_px: rig.fy,
+            width_px: l.width as f64,
+            height_px: l.height as f64,
+        };
+        Ok((rig, geometry))
+    }
+
+    /// Uses this calibration (e.g. from `calibrate`) for every frame; the camera info on the
+    /// bus is then passed over.
+    pub fn fix_calibration(
+        &mut self,
+        left: CameraInfo,
+        right: CameraInfo,
+    ) -> Result<(), VisionError> {
+        self.rig = Some(Self::rig_of(&left, &right)?);
+        self.infos = [Some(left), Some(right)];
+        self.fixed_calibration = true;
+        Ok(())
+    }
+
     /// Feeds one bus message (CDR bytes on its key); returns the samples it completes.
     pub fn feed(&mut self, topic: &str, bytes: &[u8]) -> Vec<Sample> {
         for eye in [Eye::Left, Eye::Right] {
@@ -251,21 +278,16 @@ impl Monitor {
                 return self.projected(topic, eye, bytes);
             }
             if topic == self.topics.camera_info(eye) {
+                if self.fixed_calibration {
+                    return self.drain(false);
+                }
                 match decode::<CameraInfo>(bytes) {
                     Ok(info) if self.infos[k].as_ref() != Some(&info) => {
                         self.infos[k] = Some(info);
                         self.rig = None;
                         if let [Some(l), Some(r)] = &self.infos {
-                            match StereoRig::new(l, r) {
-                                Ok(rig) => {
-                                    let geometry = RigGeometry {
-                                        baseline_m: rig.baseline_m,
-                                        focal_px: rig.fy,
-                                        width_px: l.width as f64,
-                                        height_px: l.height as f64,
-                                    };
-                                    self.rig = Some((rig, geometry));
-                                }
+                            match Self::rig_of(l, r) {
+                                Ok(rig) => self.rig = Some(rig),
                                 Err(e) => self.refuse(topic, e),
                             }
                         }

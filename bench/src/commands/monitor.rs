@@ -52,19 +52,29 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
         );
     }
     let online = online_settings(args)?;
+    let calibration = args
+        .calibration
+        .as_deref()
+        .map(bumpstop_sensors::calibration_file::StereoCalibration::load)
+        .transpose()
+        .map_err(|e| anyhow::anyhow!("--calibration: {e}"))?;
     let mut verdicts = Vec::new();
     let mut delivery = None;
     let (report, monitor) = match args.input.is_empty() {
         false => {
-            let (samples, mut truth, monitor) =
-                run_recordings(&args.input, &args.bus.namespace, args.options())?;
+            let (samples, mut truth, monitor) = run_recordings(
+                &args.input,
+                &args.bus.namespace,
+                args.options(),
+                calibration.as_ref(),
+            )?;
             if let Some(csv) = &args.csv {
                 write_csv(csv, &samples, &mut truth)?;
             }
             (compare(&samples, &mut truth, &monitor.counts), monitor)
         }
         true => {
-            let run = run_bus(args, online, &mut verdicts)?;
+            let run = run_bus(args, online, calibration.as_ref(), &mut verdicts)?;
             if let (Some(csv), Some((samples, mut truth))) = (&args.csv, run.kept) {
                 write_csv(csv, &samples, &mut truth)?;
             }
@@ -295,6 +305,7 @@ struct BusRun {
 fn run_bus(
     args: &MonitorArgs,
     online: Option<Arc<OnlineSettings>>,
+    calibration: Option<&bumpstop_sensors::calibration_file::StereoCalibration>,
     verdicts: &mut Vec<Published>,
 ) -> Result<BusRun> {
     let mut tally = bumpstop_sensors::bus::Tally::default();
@@ -307,6 +318,9 @@ fn run_bus(
     let inlet = bus.inlet_from(&topics, args.ros.rmw_zenoh(), 64)?;
     super::interrupted();
     let mut monitor = Monitor::with_options(topics.clone(), args.options());
+    if let Some(c) = calibration {
+        monitor.fix_calibration(c.left.clone(), c.right.clone())?;
+    }
     let mut truth = Truth::default();
     let keep = args.csv.is_some();
     let mut comparison = crate::monitor::truth::Comparison::new(keep);

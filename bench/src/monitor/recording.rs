@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
+use bumpstop_sensors::calibration_file::StereoCalibration;
 use bumpstop_sensors::topics::Topics;
 
 use super::truth::Truth;
@@ -15,15 +16,17 @@ pub fn run_recording(
     namespace: &str,
     options: MonitorOptions,
 ) -> Result<(Vec<Sample>, Truth, Monitor)> {
-    run_recordings(&[path.to_path_buf()], namespace, options)
+    run_recordings(&[path.to_path_buf()], namespace, options, None)
 }
 
 /// As [`run_recording`] over several recordings of one drive, their messages merged in
-/// log-time order (a tie goes to the file named first).
+/// log-time order (a tie goes to the file named first); with `calibration`, that one for
+/// every frame.
 pub fn run_recordings(
     paths: &[PathBuf],
     namespace: &str,
     options: MonitorOptions,
+    calibration: Option<&StereoCalibration>,
 ) -> Result<(Vec<Sample>, Truth, Monitor)> {
     let mut readers = Vec::new();
     for path in paths {
@@ -37,6 +40,9 @@ pub fn run_recordings(
     }
     let topics = Topics::new(namespace);
     let mut monitor = Monitor::with_options(topics.clone(), options);
+    if let Some(c) = calibration {
+        monitor.fix_calibration(c.left.clone(), c.right.clone())?;
+    }
     let mut truth = Truth::default();
     let mut samples = Vec::new();
     loop {
