@@ -23,7 +23,7 @@ rss_limit_mb=${RSS_LIMIT_MB:-2048}
 if [ $# -gt 0 ]; then
     targets=("$@")
 else
-    targets=(cdr sample monitor mcap scenario suite csv baseline)
+    targets=(cdr sample monitor mcap scenario suite csv baseline calibration serial)
 fi
 
 command -v cargo-fuzz >/dev/null || cargo install cargo-fuzz --locked

@@ -22,7 +22,7 @@ pub struct Target {
 }
 
 /// Every target.
-pub const TARGETS: [Target; 8] = [
+pub const TARGETS: [Target; 10] = [
     Target {
         name: "cdr",
         what: "a CDR message of each ROS 2 type the bench reads (first byte: the type)",
@@ -62,6 +62,16 @@ pub const TARGETS: [Target; 8] = [
         name: "baseline",
         what: "a baseline JSON file read by diagnose",
         run: baseline,
+    },
+    Target {
+        name: "calibration",
+        what: "a calibration file (ROS camera_calibration YAML) read by camera and monitor",
+        run: calibration,
+    },
+    Target {
+        name: "serial",
+        what: "a serial IMU's bytes (first byte: WIT frames or CSV lines) read by imu",
+        run: serial,
     },
 ];
 
@@ -193,6 +203,49 @@ fn baseline(data: &[u8]) {
     let _ = crate::diagnosis::baseline::Baseline::load(&path);
 }
 
+fn calibration(data: &[u8]) {
+    use bumpstop_sensors::calibration_file::{LEFT_FILE, RIGHT_FILE, StereoCalibration};
+    let dir =
+        std::env::temp_dir().join(format!("bumpstop-fuzz-{}-calibration", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("the fuzz scratch folder is writable");
+    // The same bytes for both eyes: the rig then has no baseline, which must be refused too.
+    std::fs::write(dir.join(LEFT_FILE), data).expect("writable");
+    std::fs::write(dir.join(RIGHT_FILE), data).expect("writable");
+    if let Ok(c) = StereoCalibration::load(&dir) {
+        let mut monitor = Monitor::new(Topics::new("bumpstop"));
+        let _ = monitor.fix_calibration(c.left, c.right);
+    }
+}
+
+fn serial(data: &[u8]) {
+    use bumpstop_sensors::real::serial_imu::{Protocol, SerialImu, Settings};
+    let Some((&which, bytes)) = data.split_first() else {
+        return;
+    };
+    let mut source = SerialImu::new(
+        Settings {
+            protocol: if which % 2 == 0 {
+                Protocol::Wit
+            } else {
+                Protocol::Csv
+            },
+            baud: 115_200,
+            rate_hz: 200.0,
+            latency_ns: 0,
+            profile: bumpstop_models::imu::ImuProfile::Consumer,
+            frame_id: "imu".into(),
+        },
+        &Topics::new("bumpstop"),
+    );
+    // Read in pieces as a port gives them, the piece size from the first byte.
+    let piece = 1 + (which as usize / 2) % 64;
+    for (k, chunk) in bytes.chunks(piece).enumerate() {
+        let _ = source.push(chunk, 1_000_000 + k as u64 * 1_000);
+    }
+    let _ = source.finish();
+    let _ = source.report();
+}
+
 /// Seeds a target starts from: messages and files of the bench's own making (`fuzz/run.sh`
 /// adds recordings of the simulator). Panics on a name not in [`TARGETS`].
 pub fn seeds(name: &str) -> Vec<Vec<u8>> {
@@ -258,6 +311,25 @@ pub fn seeds(name: &str) -> Vec<Vec<u8>> {
             )
             .unwrap(),
         ],
+        "calibration" => vec![
+            include_bytes!("../tests/data/calibration-left.yaml").to_vec(),
+            include_bytes!("../tests/data/calibration-right.yaml").to_vec(),
+        ],
+        "serial" => {
+            use bumpstop_sensors::real::wit;
+            let mut frames = vec![0u8];
+            for k in 0..20i16 {
+                frames.extend(wit::encode(wit::TYPE_ACCELERATION, [k, -k, 2048, 2500]));
+                frames.extend(wit::encode(wit::TYPE_ANGULAR_RATE, [3 * k, 0, -k, 330]));
+                frames.extend(wit::encode(wit::TYPE_ANGLE, [k, k, k, 0]));
+                frames.extend(wit::encode(wit::TYPE_QUATERNION, [32767, 0, 0, 0]));
+            }
+            let mut lines = b"\x01ax,ay,az,gx,gy,gz\n".to_vec();
+            for k in 0..20 {
+                lines.extend(format!("{k}.5,0,9.81,0.01,{k},0,1,0,0,0\n").bytes());
+            }
+            vec![frames, lines]
+        }
         other => panic!("no seeds for {other}"),
     }
 }

@@ -552,10 +552,19 @@ fn a_camera_or_calibration_that_does_not_fit_is_named() {
         assert!(err.contains(expected), "{all:?}: {err}");
         assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
     }
-    let o = bumpstop(&["monitor", "--input", &video, "--calibration", "/nonexistent/cal"]);
+    let o = bumpstop(&[
+        "monitor",
+        "--input",
+        &video,
+        "--calibration",
+        "/nonexistent/cal",
+    ]);
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("--calibration: /nonexistent/cal/left.yaml: cannot read"), "{err}");
+    assert!(
+        err.contains("--calibration: /nonexistent/cal/left.yaml: cannot read"),
+        "{err}"
+    );
     // `sim --video` refuses what it cannot write, and leaves nothing behind.
     let o = bumpstop(&[
         "sim",
