@@ -192,6 +192,7 @@ pub enum CompressionArg {
 }
 
 #[derive(Debug, Args)]
+#[command(group(clap::ArgGroup::new("outputs").args(["record", "video"]).multiple(true)))]
 pub struct SimArgs {
     /// Scenario file (TOML), or the name of a built-in scenario
     #[arg(long)]
@@ -242,7 +243,7 @@ pub struct SimArgs {
     #[arg(long, value_name = "FILE")]
     pub video: Option<PathBuf>,
     /// Publish nothing (no Zenoh session); needs --record or --video
-    #[arg(long)]
+    #[arg(long, requires = "outputs")]
     pub no_bus: bool,
     #[command(flatten)]
     pub bus: BusArgs,

@@ -59,17 +59,26 @@ fn words(k: i32) -> [[i16; 4]; 3] {
     ]
 }
 
-#[test]
-fn a_wit_unit_on_a_serial_line_is_published_exactly_as_encoded() {
-    let dir = scratch("serial-wit");
-    let output = dir.join("imu.mcap");
+/// A serial line with `bumpstop imu --protocol PROTOCOL` reading it and `record` keeping what
+/// it publishes: the device end, the two processes and the recording's path.
+struct SerialRun {
+    device: std::fs::File,
+    imu: Child,
+    recorder: Child,
+    output: std::path::PathBuf,
+}
+
+fn serial_run(name: &str, protocol: &str) -> SerialRun {
+    let output = scratch(name).join("imu.mcap");
     let e = endpoint();
     let recorder = record(&output, &e);
-    let (mut device, path) = serial_line();
+    let (device, path) = serial_line();
     let mut imu = spawn(&[
         "imu",
         "--serial",
         &path,
+        "--protocol",
+        protocol,
         "--listen",
         &e,
         "--wait-for-sinks",
@@ -77,6 +86,22 @@ fn a_wit_unit_on_a_serial_line_is_published_exactly_as_encoded() {
         "--json",
     ]);
     wait_for_stderr(&mut imu, "imu: reading", Duration::from_secs(60));
+    SerialRun {
+        device,
+        imu,
+        recorder,
+        output,
+    }
+}
+
+#[test]
+fn a_wit_unit_on_a_serial_line_is_published_exactly_as_encoded() {
+    let SerialRun {
+        mut device,
+        imu,
+        recorder,
+        output,
+    } = serial_run("serial-wit", "wit");
 
     // 400 cycles of acceleration, angular rate and angle. Every 7th cycle has one frame's
     // checksum broken (in turn acceleration, rate, angle); every 11th is followed by garbage,
@@ -189,24 +214,12 @@ fn a_wit_unit_on_a_serial_line_is_published_exactly_as_encoded() {
 
 #[test]
 fn csv_lines_on_a_serial_line_are_published_and_bad_ones_named() {
-    let dir = scratch("serial-csv");
-    let output = dir.join("imu.mcap");
-    let e = endpoint();
-    let recorder = record(&output, &e);
-    let (mut device, path) = serial_line();
-    let mut imu = spawn(&[
-        "imu",
-        "--serial",
-        &path,
-        "--protocol",
-        "csv",
-        "--listen",
-        &e,
-        "--wait-for-sinks",
-        "1",
-        "--json",
-    ]);
-    wait_for_stderr(&mut imu, "imu: reading", Duration::from_secs(60));
+    let SerialRun {
+        mut device,
+        imu,
+        recorder,
+        output,
+    } = serial_run("serial-csv", "csv");
     let mut text = String::from("ax,ay,az,gx,gy,gz\n");
     for k in 0..100 {
         text.push_str(&format!(

@@ -70,9 +70,6 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
     if let Some(camera) = args.camera {
         scenario.camera.mode = camera.into();
     }
-    if args.no_bus && args.record.is_none() && args.video.is_none() {
-        anyhow::bail!("--no-bus: needs --record or --video, or nothing would come of the run");
-    }
     let pacing = pacing(args.pacing, args.rate)?;
     let late = Duration::from_secs_f64(super::positive("--late-ms", args.late_ms)? * 1e-3);
     let topics = Topics::new(&args.bus.namespace);
