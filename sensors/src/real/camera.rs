@@ -182,12 +182,6 @@ impl Capture {
         })
     }
 
-    /// The frame rate the source states (a file's, or what a device agreed to).
-    pub fn fps(&self) -> Option<f64> {
-        let fps = self.captures[0].1.get(videoio::CAP_PROP_FPS).ok()?;
-        (fps.is_finite() && fps > 0.0).then_some(fps)
-    }
-
     /// The next pair; `None` at the end of a file.
     pub fn next_pair(&mut self) -> Result<Option<StereoFrame>, CameraError> {
         match self.settings.layout {
