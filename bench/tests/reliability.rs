@@ -595,3 +595,30 @@ fn a_soak_loses_nothing_and_reports_memory_and_latency() {
     let csv = std::fs::read_to_string(v["memory_csv"].as_str().unwrap()).unwrap();
     assert!(csv.lines().count() >= 5, "{csv}");
 }
+
+#[test]
+fn a_recording_the_mcap_crate_panics_on_is_a_one_line_error_everywhere() {
+    // libFuzzer's input (`mcap` target): an attachment too short for its CRC.
+    let input =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/fuzz-mcap-short-attachment.mcap");
+    let input = input.to_str().unwrap();
+    let dir = scratch("mcap-panic");
+    let out = dir.join("out");
+    let recovered = dir.join("recovered.mcap");
+    let e = endpoint();
+    for args in [
+        vec!["monitor", "--input", input],
+        vec!["identify", "--input", input],
+        vec!["export", "euroc", input, "-o", out.to_str().unwrap()],
+        vec!["replay", input, "--listen", &e],
+        vec!["recover", input, "-o", recovered.to_str().unwrap()],
+    ] {
+        let o = bumpstop(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        if args[0] != "recover" {
+            assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+            assert!(err.contains("malformed record"), "{args:?}: {err}");
+        }
+    }
+}

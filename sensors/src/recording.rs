@@ -20,12 +20,91 @@ pub const MAX_RECORD_BYTES: usize = 256 << 20;
 
 /// A reader of a recording's messages, as every command reads one: records longer than
 /// [`MAX_RECORD_BYTES`] (compressed or not) are errors, and so is a chunk whose CRC does not
-/// match, before any of its messages is read.
-pub fn message_reader<R: std::io::Read>(source: R) -> mcap::io::MessageReader<R> {
+/// match, before any of its messages is read; so is a record the mcap crate cannot parse
+/// without panicking ([`Messages`]).
+pub fn message_reader<R: std::io::Read>(source: R) -> Messages<R> {
     let options = mcap::sans_io::LinearReaderOptions::default()
         .with_record_length_limit(MAX_RECORD_BYTES)
         .with_prevalidate_chunk_crcs(true);
-    mcap::io::MessageReader::new_with_options(source, options)
+    Messages {
+        inner: mcap::io::MessageReader::new_with_options(source, options),
+        done: false,
+    }
+}
+
+/// A recording's messages, in file order. The mcap crate (0.26) panics on some malformed
+/// records (an attachment too short for its CRC slices its body backwards; fuzzing found it);
+/// such a panic is caught and becomes the error that ends the stream, and it prints nothing.
+pub struct Messages<R> {
+    inner: mcap::io::MessageReader<R>,
+    done: bool,
+}
+
+impl<R> std::fmt::Debug for Messages<R> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Messages")
+            .field("done", &self.done)
+            .finish()
+    }
+}
+
+/// Why a recording stopped reading.
+#[derive(Debug, thiserror::Error)]
+pub enum ReadError {
+    #[error(transparent)]
+    Mcap(#[from] mcap::McapError),
+    /// A record the mcap crate panicked on.
+    #[error("a malformed record ({0})")]
+    Malformed(String),
+}
+
+impl<R: std::io::Read> Iterator for Messages<R> {
+    type Item = Result<mcap::Message<'static>, ReadError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.done {
+            return None;
+        }
+        match quietly(|| self.inner.next()) {
+            Ok(item) => {
+                self.done = item.as_ref().is_none_or(|r| r.is_err());
+                item.map(|r| r.map_err(ReadError::from))
+            }
+            Err(why) => {
+                self.done = true;
+                Some(Err(ReadError::Malformed(why)))
+            }
+        }
+    }
+}
+
+thread_local! {
+    static QUIET: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Runs `f`, a call into a parser that may panic on malformed input; a panic is caught and
+/// returned as its message, without the panic hook printing it (the hook is chained: panics
+/// elsewhere, and on other threads, print as before).
+pub fn quietly<T>(f: impl FnOnce() -> T) -> Result<T, String> {
+    static HOOK: std::sync::Once = std::sync::Once::new();
+    HOOK.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if !QUIET.with(|q| q.get()) {
+                previous(info);
+            }
+        }));
+    });
+    QUIET.with(|q| q.set(true));
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    QUIET.with(|q| q.set(false));
+    result.map_err(|payload| {
+        payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "the reader panicked".into())
+    })
 }
 
 /// The recording's summary section (channels, statistics), if it has one and it reads: a
@@ -41,19 +120,23 @@ pub fn summary(path: &Path) -> Option<mcap::Summary> {
             .with_file_size(size)
             .with_record_length_limit(MAX_RECORD_BYTES),
     );
-    while let Some(event) = reader.next_event() {
-        match event.ok()? {
-            SummaryReadEvent::ReadRequest(need) => {
-                let n = file.read(reader.insert(need)).ok()?;
-                reader.notify_read(n);
-            }
-            SummaryReadEvent::SeekRequest(to) => {
-                let at = file.seek(to).ok()?;
-                reader.notify_seeked(at);
+    quietly(move || {
+        while let Some(event) = reader.next_event() {
+            match event.ok()? {
+                SummaryReadEvent::ReadRequest(need) => {
+                    let n = file.read(reader.insert(need)).ok()?;
+                    reader.notify_read(n);
+                }
+                SummaryReadEvent::SeekRequest(to) => {
+                    let at = file.seek(to).ok()?;
+                    reader.notify_seeked(at);
+                }
             }
         }
-    }
-    reader.finish()
+        reader.finish()
+    })
+    .ok()
+    .flatten()
 }
 
 /// Longest a written message waits in an open chunk before the chunk is closed and handed to
@@ -311,7 +394,10 @@ pub fn salvage(
         .with_record_length_limit(MAX_RECORD_BYTES)
         .with_prevalidate_chunk_crcs(true)
         .with_skip_end_magic(true);
-    let mut reader = mcap::io::MessageReader::new_with_options(counted, options);
+    let mut reader = Messages {
+        inner: mcap::io::MessageReader::new_with_options(counted, options),
+        done: false,
+    };
     // Not `<output>.partial`: that is the input when a killed writer's file is salvaged under
     // the name it was meant to have.
     let temporary = PathBuf::from(format!("{}.salvaging", output.display()));
@@ -379,7 +465,7 @@ pub fn salvage(
         messages += 1;
         recorder.sequence = recorder.sequence.saturating_add(1);
     }
-    let read_bytes = reader.into_inner().read;
+    let read_bytes = reader.inner.into_inner().read;
     if messages == 0 {
         recorder.sequence = 0; // nothing worth keeping: the drop removes the partial output
         return Err(err(
@@ -493,6 +579,19 @@ mod tests {
     /// A damaged recording is an error to its reader, not a crash: a chunk whose length field
     /// says 4 EB (the mcap crate's reader tried to allocate what it said and aborted), and a
     /// chunk with one byte changed (its CRC no longer matches).
+    #[test]
+    fn an_attachment_too_short_for_its_crc_is_an_error_not_a_panic() {
+        // libFuzzer's input: the magic, then an attachment (op 0x09) of 38 bytes whose header
+        // leaves no room for the CRC; the mcap crate slices its body from 35 to 34.
+        let bytes = include_bytes!("../../bench/tests/data/fuzz-mcap-short-attachment.mcap");
+        assert_eq!((bytes.len(), bytes[8]), (58, 0x09));
+        let items: Vec<_> = message_reader(&bytes[..]).collect();
+        assert_eq!(items.len(), 1, "one error, then the end");
+        let e = items[0].as_ref().unwrap_err().to_string();
+        assert!(e.contains("malformed record"), "{e}");
+        assert!(quietly(|| 1).is_ok());
+    }
+
     #[test]
     fn a_damaged_recording_is_an_error_not_an_allocation() {
         let dir = std::env::temp_dir().join(format!("bumpstop-damaged-{}", std::process::id()));
