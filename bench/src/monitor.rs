@@ -42,6 +42,19 @@ pub const AGREEMENT_CORRELATED_FRAMES: f64 = 300.0;
 /// agreement). Chosen: 2 and 5 mm give the same consumer-IMU errors within 1.5 mm RMS.
 pub const LEVEL_MARKER_SPREAD_M: f64 = 0.005;
 
+/// How far the camera's mount may be turned (pitch, roll) from the IMU's axes before `vision`
+/// has seen anything, rad (one standard deviation: about 0.6°, a camera and an IMU on one
+/// bracket squared by eye; a calibration's principal point adds a fraction of a milliradian).
+pub const MOUNT_SIGMA_RAD: f64 = 0.01;
+
+/// `vision` estimates the camera's mount as a lasting error of its own only where the IMU
+/// states its tilt to this or better, rad ([`MarkerFilter::mount`]). A coarser IMU's tilt
+/// error model (bounded by the figure it states, correlated over [`TILT_CORRELATION_S`]) takes
+/// a lasting offset of that size already; a mount state beside it took the consumer and
+/// tactical IMUs' changing tilt errors at the bump for a lasting mount (`bench bumps`, seeds
+/// 1–40: `vision` RMS median 1.15–1.34 → 1.35–3.4 mm, worst 16 → 140 mm).
+pub const MOUNT_TILT_SIGMA_RAD: f64 = 1e-3;
+
 /// What `vision` may assume about the markers' heights.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum MarkerHeights {
@@ -117,6 +130,16 @@ pub struct ClockOffset {
     /// What the monitor looks the IMU up with: the estimate once it was significant, else 0.
     pub applied_ms: f64,
     pub applied: bool,
+}
+
+/// The camera's mount against the IMU as `vision` estimates it ([`MarkerFilter::mount`]):
+/// pitch (nose up) and roll (left side up) of the camera's axes against the IMU's.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CameraMount {
+    pub pitch_mrad: f64,
+    pub pitch_sd_mrad: f64,
+    pub roll_mrad: f64,
+    pub roll_sd_mrad: f64,
 }
 
 /// What the monitor has seen and refused.
@@ -227,9 +250,14 @@ impl Monitor {
             && roll > 0.0
             && !self.vision.started()
         {
-            self.vision_attitude = self
-                .vision_attitude
-                .with_tilt(pitch.max(roll).sqrt(), TILT_CORRELATION_S);
+            let sigma = pitch.max(roll).sqrt();
+            self.vision_attitude = self.vision_attitude.with_tilt(sigma, TILT_CORRELATION_S);
+            self.vision.settings.mount_sigma_rad =
+                if sigma <= MOUNT_TILT_SIGMA_RAD && !self.ignore_imu {
+                    MOUNT_SIGMA_RAD
+                } else {
+                    0.0
+                };
         }
     }
 
@@ -478,6 +506,22 @@ impl Monitor {
         })
     }
 
+    /// The camera's mount against the IMU as `vision` estimates it; `None` where it is not
+    /// estimated (an IMU stating its tilt coarser than [`MOUNT_TILT_SIGMA_RAD`], or none) or
+    /// before the first marker.
+    pub fn camera_mount(&self) -> Option<CameraMount> {
+        if self.vision.settings.mount_sigma_rad <= 0.0 {
+            return None;
+        }
+        let (m, sd) = self.vision.mount()?;
+        Some(CameraMount {
+            pitch_mrad: m[0] * 1e3,
+            pitch_sd_mrad: sd[0] * 1e3,
+            roll_mrad: m[1] * 1e3,
+            roll_sd_mrad: sd[1] * 1e3,
+        })
+    }
+
     fn process(
         &mut self,
         w: Waiting,
@@ -576,7 +620,7 @@ impl Monitor {
     ) -> Option<f64> {
         let tracks = &self.tracker.tracks;
         self.vision_attitude.predict(stamp_s);
-        let predicted = self.vision_attitude.apply(attitude);
+        let predicted = self.vision.mounted(&self.vision_attitude.apply(attitude));
         if let Some((delta, covariance)) = self
             .vision
             .agreement(stamp_s, tracks, seen, &predicted, geometry)
@@ -589,8 +633,15 @@ impl Monitor {
             } else {
                 AGREEMENT_CORRELATED_FRAMES
             };
+            // The correction found stands for the IMU's tilt error and the camera's mount
+            // together: the tilt error takes it as its model says (a slow, bounded error), the
+            // mount as a lasting one, with the tilt error's uncertainty as noise — for an IMU
+            // that states its tilt to 1e-5 rad, all of it.
+            let tilt = self.vision_attitude.tilt_covariance();
             self.vision_attitude
                 .update(delta, covariance * correlated, rates);
+            self.vision
+                .observe_mount(delta, covariance * correlated + tilt);
 
             self.tilt_measured = true;
         }

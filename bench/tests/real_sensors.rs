@@ -465,6 +465,8 @@ fn a_drive_played_through_the_camera_path_with_its_calibration_gives_the_direct_
     }
     // With `calibrate`'s: its principal point is a tenth of a pixel off, a tenth of a
     // milliradian of pitch between camera and IMU, which the markers' ranges turn into mm.
+    // `vision` estimates that mount (the ideal IMU states its tilt to 1e-5 rad); `exact` takes
+    // the camera as calibrated.
     let calibrated_path = through_the_camera(
         &dir,
         &path("drive.mkv"),
@@ -472,10 +474,23 @@ fn a_drive_played_through_the_camera_path_with_its_calibration_gives_the_direct_
         &path("imu.mcap"),
         "calibrated",
     );
-    for column in ["exact_m", "vision_m"] {
+    for (column, bound_mm) in [("exact_m", 3.0), ("vision_m", 0.5)] {
         let d = rms_difference_mm(&path("direct.csv"), &calibrated_path, column);
         eprintln!("{column} through calibrate's calibration: {d:.2} mm RMS from the direct run");
-        assert!(d < 3.0, "{column}: {d} mm RMS from the direct run");
+        assert!(d < bound_mm, "{column}: {d} mm RMS from the direct run");
+    }
+    let report = json(&bumpstop(&[
+        "monitor",
+        "--input",
+        &s(&path("calibrated.mcap")),
+        "--input",
+        &s(&path("imu.mcap")),
+        "--json",
+    ]));
+    let mount = &report["camera_mount"];
+    for angle in ["pitch_mrad", "roll_mrad"] {
+        let a = mount[angle].as_f64().unwrap();
+        assert!(a.abs() < 1.0, "{angle}: {mount}");
     }
 }
 

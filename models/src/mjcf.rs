@@ -107,7 +107,10 @@ impl CarGeometry {
                 v.cg_height_m + v.tire_radius_m - loaded_radius_m[i]
             }),
             loaded_radius_m,
-            eye_offset: [[mount.x_m, half, mount.z_m], [mount.x_m, -half, mount.z_m]],
+            eye_offset: [half, -half].map(|y| {
+                let e = s.camera.tilt() * nalgebra::Vector3::new(0.0, y, 0.0);
+                [mount.x_m + e.x, e.y, mount.z_m + e.z]
+            }),
             imu_offset: [mount.x_m, 0.0, mount.z_m],
         }
     }
@@ -553,13 +556,20 @@ fn write_car(x: &mut String, s: &Scenario, g: &CarGeometry) {
     // look down their −z axis.
     let [fw, fh] = s.camera.sensor_mm;
     let [w, h] = s.camera.resolution;
+    // Image x to the right (−y), image y up (+z), both turned by the camera's tilt.
+    let tilt = s.camera.tilt();
+    let (cx, cy) = (
+        tilt * -nalgebra::Vector3::y(),
+        tilt * nalgebra::Vector3::z(),
+    );
+    let axes = v3([cx.x, cx.y, cx.z]) + " " + &v3([cy.x, cy.y, cy.z]);
     for (name, eye) in [
         (names::CAMERA_LEFT, g.eye_offset[0]),
         (names::CAMERA_RIGHT, g.eye_offset[1]),
     ] {
         let _ = writeln!(
             x,
-            "      <camera name=\"{name}\" mode=\"fixed\" pos=\"{}\" xyaxes=\"0 -1 0 0 0 1\" focal=\"{} {}\" sensorsize=\"{} {}\" resolution=\"{w} {h}\"/>",
+            "      <camera name=\"{name}\" mode=\"fixed\" pos=\"{}\" xyaxes=\"{axes}\" focal=\"{} {}\" sensorsize=\"{} {}\" resolution=\"{w} {h}\"/>",
             v3(eye),
             f(s.camera.focal_mm * 1e-3),
             f(s.camera.focal_mm * 1e-3),

@@ -23,6 +23,9 @@ pub struct CameraRig {
     /// without rendering.
     pub mode: CameraMode,
     pub projected_noise_px: [f64; 2],
+    /// The stereo camera turned against the IMU (and the body), pitch (nose up) and roll (left
+    /// side up), degrees: a camera not squared to its bracket. Default level, `[0, 0]`.
+    pub tilt_deg: [f64; 2],
 }
 
 /// How the cameras produce their frames.
@@ -44,6 +47,7 @@ impl Default for CameraRig {
             height_m: 1.45,
             mode: CameraMode::Rendered,
             projected_noise_px: PROJECTED_NOISE_PX,
+            tilt_deg: [0.0, 0.0],
         }
     }
 }
@@ -68,6 +72,14 @@ impl CameraRig {
             self.focal_mm / self.sensor_mm[0] * self.resolution[0] as f64,
             self.focal_mm / self.sensor_mm[1] * self.resolution[1] as f64,
         ]
+    }
+
+    /// The camera's axes in the body frame (x forward, y left, z up) as [`Self::tilt_deg`]
+    /// turns them: body ← camera rig.
+    pub fn tilt(&self) -> nalgebra::Rotation3<f64> {
+        let [pitch, roll] = self.tilt_deg.map(f64::to_radians);
+        nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::x_axis(), roll)
+            * nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::y_axis(), -pitch)
     }
 
     /// Full horizontal and vertical fields of view, radians.
@@ -101,6 +113,20 @@ impl CameraRig {
                 format!(
                     "expected [u, v] pixels >= 0, got {:?}",
                     self.projected_noise_px
+                ),
+            ));
+        }
+        if !self
+            .tilt_deg
+            .iter()
+            .all(|a| a.is_finite() && a.abs() <= 10.0)
+        {
+            return Err(ModelError::invalid(
+                origin,
+                "camera.tilt_deg",
+                format!(
+                    "expected [pitch, roll] degrees within ±10, got {:?}",
+                    self.tilt_deg
                 ),
             ));
         }

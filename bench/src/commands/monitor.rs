@@ -104,6 +104,10 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
                 "clock_offset".into(),
                 serde_json::to_value(monitor.clock_offset())?,
             );
+            map.insert(
+                "camera_mount".into(),
+                serde_json::to_value(monitor.camera_mount())?,
+            );
         }
         writeln!(out, "{}", serde_json::to_string_pretty(&json)?)?;
         return Ok(());
@@ -136,6 +140,13 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
             } else {
                 "not significant: taken as 0"
             }
+        )?;
+    }
+    if let Some(m) = monitor.camera_mount() {
+        writeln!(
+            out,
+            "camera mount against the IMU: pitch {:+.3} ± {:.3} mrad, roll {:+.3} ± {:.3} mrad",
+            m.pitch_mrad, m.pitch_sd_mrad, m.roll_mrad, m.roll_sd_mrad
         )?;
     }
     writeln!(

@@ -77,6 +77,9 @@ pub struct FilterSettings {
     /// height instead of each keeping the height learnt for it, which makes a lasting tilt error
     /// visible too. Markers that stand out (a cone on the bump) are left out of it.
     pub level_markers_m: Option<f64>,
+    /// How far the camera's mount may be turned (pitch, roll) from the IMU's axes, rad (one
+    /// standard deviation; 0: the camera sits as calibrated). See [`MarkerFilter::mount`].
+    pub mount_sigma_rad: f64,
 }
 
 /// The default cone's centroid drop ([`ConeTip::centroid_drop_m`]), computed once: it
@@ -101,6 +104,7 @@ impl Default for FilterSettings {
             strikes: 3,
             coast_s: 0.5,
             level_markers_m: None,
+            mount_sigma_rad: 0.0,
         }
     }
 }
@@ -122,9 +126,12 @@ const KAPPA: usize = 3;
 /// when every marker has left the view (an eye lost for seconds), the markers seen next tie
 /// their heights to it, which puts the displacement back where it was.
 const LEVEL: usize = 4;
+/// The camera's mount against the IMU, pitch (nose up) and roll (left side up), rad
+/// ([`FilterSettings::mount_sigma_rad`]).
+const MOUNT: [usize; 2] = [5, 6];
 /// The states the motion model moves (d, v, bias, κ) and all the global ones.
 const MOVING: usize = 4;
-const GLOBALS: usize = 5;
+const GLOBALS: usize = 7;
 /// Per marker: H, a, b, c.
 const PER_MARKER: usize = 4;
 
@@ -213,6 +220,11 @@ impl AttitudeCorrection {
     /// The correction now (pitch nose up, roll left side up), rad.
     pub fn correction(&self) -> [f64; 2] {
         [self.x[0], self.x[1]]
+    }
+
+    /// The tilt error's covariance now (pitch, roll), rad².
+    pub fn tilt_covariance(&self) -> Matrix2<f64> {
+        self.p.fixed_view::<2, 2>(0, 0).into()
     }
 
     /// The camera clock's offset against the IMU's as estimated (positive: camera stamps
@@ -424,6 +436,57 @@ impl MarkerFilter {
         self.last_stamp.is_some()
     }
 
+    /// The camera's mount against the IMU as estimated: pitch (nose up) and roll (left side
+    /// up) of the camera's axes against the IMU's, rad, and their standard deviations.
+    ///
+    /// The rig's geometry takes the camera's axes as the IMU's (turned by the fixed optical →
+    /// IMU permutation). A real camera sits on its bracket off that by a fraction of a degree,
+    /// and a calibration's principal point turns the optical axis too (0.15 px of cy on
+    /// 1422 px is 0.1 mrad): a lasting tilt of the camera, which puts each marker range × angle
+    /// off in height, changing as the car closes in. Estimated here, with the markers'
+    /// heights and the displacement, so that what an early, rough estimate put into them is
+    /// taken back out as it improves (a correction applied from outside the filter leaves it
+    /// frozen in the heights: 1.5 mm on the rendered bump from 0.08 mrad of noise at the first
+    /// frames).
+    pub fn mount(&self) -> Option<([f64; 2], [f64; 2])> {
+        self.started().then(|| {
+            (
+                MOUNT.map(|i| self.x[i]),
+                MOUNT.map(|i| self.p[(i, i)].sqrt()),
+            )
+        })
+    }
+
+    /// `attitude` turned by the mount as estimated now.
+    pub fn mounted(&self, attitude: &UnitQuaternion<f64>) -> UnitQuaternion<f64> {
+        match self.mount() {
+            Some((m, _)) => corrected(attitude, m),
+            None => *attitude,
+        }
+    }
+
+    /// A measurement of the mount's error: `relative` is what the markers' agreement found
+    /// on the attitude turned by the mount as estimated ([`Self::mounted`]), with covariance
+    /// `covariance` (add what else the agreement's correction may stand for, e.g. the IMU's own
+    /// tilt error). Nothing before the filter has started or without a mount to estimate.
+    pub fn observe_mount(&mut self, relative: Vector2<f64>, covariance: Matrix2<f64>) {
+        if !self.started() || self.settings.mount_sigma_rad <= 0.0 {
+            return;
+        }
+        let n = self.x.len();
+        let ph = DMatrix::from_fn(n, 2, |i, j| self.p[(i, MOUNT[j])]);
+        let s = Matrix2::from_fn(|i, j| self.p[(MOUNT[i], MOUNT[j])]) + covariance;
+        let Some(s_inv) = s.try_inverse() else {
+            return;
+        };
+        let s_inv = DMatrix::from_fn(2, 2, |i, j| s_inv[(i, j)]);
+        let gain = &ph * s_inv;
+        self.x += &gain * DVector::from_column_slice(relative.as_slice());
+        self.p -= &gain * ph.transpose();
+        let sym = (&self.p + self.p.transpose()) * 0.5;
+        self.p = sym;
+    }
+
     fn start(&mut self) {
         let s = &self.settings;
         self.x = DVector::zeros(GLOBALS);
@@ -433,6 +496,8 @@ impl MarkerFilter {
             s.bias_sigma.powi(2),
             s.pitch_shift_sigma.powi(2),
             LEVEL_UNKNOWN_M.powi(2),
+            s.mount_sigma_rad.powi(2),
+            s.mount_sigma_rad.powi(2),
         ];
         self.p = DMatrix::from_diagonal(&DVector::from_row_slice(&var));
         self.slots.clear();
@@ -900,6 +965,11 @@ impl MarkerFilter {
         self.last_stamp = Some(stamp_s);
         let live: BTreeSet<u64> = tracks.iter().map(|t| t.id).collect();
         self.forget(&live);
+        // Rays are turned by the mount as estimated now, and each height row carries its
+        // slope against the mount's error.
+        let mount_at = MOUNT.map(|i| self.x[i]);
+        let estimate_mount = self.settings.mount_sigma_rad > 0.0;
+        let attitude = &corrected(attitude, mount_at);
         let theta_sin = pitch_up(attitude).sin();
         let beta = self.settings.centroid_drop_m;
         let mut measured = BTreeSet::new();
@@ -945,10 +1015,29 @@ impl MarkerFilter {
                     .map(|(i, e)| (b + 1 + i, -slope * e)),
             );
             height_row.push((KAPPA, -slope * theta_sin));
+            // ∂(h + β·sin ε)/∂mount at the modelled range, by differences.
+            let mount_slope = if estimate_mount {
+                let f_hat = modelled(&self.x);
+                let seen = |m: [f64; 2]| {
+                    let l = Look::new(p, &corrected(attitude, m), rig);
+                    l.height(f_hat) + beta * l.depression_sin
+                };
+                let at = seen([0.0, 0.0]);
+                let eps = 1e-6;
+                [(seen([eps, 0.0]) - at) / eps, (seen([0.0, eps]) - at) / eps]
+            } else {
+                [0.0, 0.0]
+            };
+            if estimate_mount {
+                height_row.extend(MOUNT.iter().zip(mount_slope).map(|(&i, j)| (i, -j)));
+            }
             let sigma_h = z * self.settings.pixel_sigma / rig.focal_px / edge;
             let height_innovation = |x: &DVector<f64>| {
                 let f_hat = modelled(x);
-                -(x[b] - x[D] - look.height(f_hat) - beta * look.depression_sin)
+                let mount_step: f64 = (0..2)
+                    .map(|i| mount_slope[i] * (x[MOUNT[i]] - mount_at[i]))
+                    .sum();
+                -(x[b] - x[D] - look.height(f_hat) - mount_step - beta * look.depression_sin)
             };
             // Both must pass the gate before either is used.
             let range_innovation = range - modelled(&self.x);
