@@ -3,6 +3,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+mod support;
+
 fn bumpstop(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_bumpstop"))
         .args(args)
@@ -35,6 +37,7 @@ fn monitor_json(run: &Path, extra: &[&str]) -> serde_json::Value {
 }
 
 fn scratch(name: &str) -> PathBuf {
+    support::remove_stale_scratch("bumpstop-cli", name);
     let dir = std::env::temp_dir().join(format!("bumpstop-cli-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     dir
@@ -1048,6 +1051,66 @@ fn projected_camera_mode_feeds_the_monitor_without_rendering() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
         err.contains("bad-mode.toml") && err.contains("mode"),
+        "{err}"
+    );
+}
+
+#[test]
+fn vision_estimates_a_camera_tilted_against_the_imu() {
+    // The camera turned 0.3° nose up and 0.2° left side up on its bracket, the IMU level. An
+    // IMU that states its tilt to 1e-5 rad leaves the mount to `vision`, which estimates it
+    // with the markers' heights; `exact` takes the camera as calibrated, and the tilt is far
+    // from negligible for it. A consumer IMU's stated 0.5° takes the mount into its tilt
+    // error, and no mount is reported.
+    let dir = scratch("camera-tilt");
+    let (pitch, roll) = (0.3f64.to_radians() * 1e3, 0.2f64.to_radians() * 1e3);
+    for imu in ["ideal", "consumer"] {
+        let scenario = scenario_file(
+            &dir,
+            &format!("{imu}.toml"),
+            &format!(
+                "speed_kmh = 20.0\nduration_s = 3.0\n\
+                 [bump]\nheight_m = 0.07\nlength_m = 2.0\nposition_m = 10.0\n\
+                 [camera]\nmode = \"projected\"\ntilt_deg = [0.3, 0.2]\n\
+                 [imu]\nprofile = \"{imu}\"\nseed = 7\n"
+            ),
+        );
+        let run = dir.join(format!("{imu}.mcap"));
+        stdout(&sim_to_mcap(scenario.to_str().unwrap(), &run, &[]));
+        let v = monitor_json(&run, &[]);
+        let rms = |m: &str| v[m]["rms_error_mm"].as_f64().unwrap();
+        let mount = &v["camera_mount"];
+        if imu == "ideal" {
+            assert!(rms("vision") <= 0.5, "{v}");
+            assert!(
+                v["vision"]["peak_error_mm"].as_f64().unwrap().abs() <= 1.0,
+                "{v}"
+            );
+            assert!(rms("exact") > 10.0, "{v}");
+            for (angle, truth) in [("pitch", pitch), ("roll", roll)] {
+                let got = mount[format!("{angle}_mrad")].as_f64().unwrap();
+                let sd = mount[format!("{angle}_sd_mrad")].as_f64().unwrap();
+                assert!(sd < 0.5, "{angle}: {mount}");
+                assert!((got - truth).abs() < 3.29 * sd, "{angle} {truth}: {mount}");
+            }
+        } else {
+            assert!(mount.is_null(), "{v}");
+            assert!(rms("vision") <= 5.0, "{v}");
+        }
+    }
+    // A tilt beyond a bracket's names the key.
+    let bad = scenario_file(
+        &dir,
+        "bad-tilt.toml",
+        "speed_kmh = 10.0\nduration_s = 1.0\n[camera]\ntilt_deg = [12.0, 0.0]\n",
+    );
+    let out = dir.join("bad.mcap");
+    let o = sim_to_mcap(bad.to_str().unwrap(), &out, &[]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(!out.exists());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("bad-tilt.toml") && err.contains("camera.tilt_deg"),
         "{err}"
     );
 }
