@@ -360,6 +360,5 @@ fn fitted(
         }
     }
     bar.finish_and_clear();
-    let _ = std::fs::remove_dir_all(&scratch);
     Ok(out)
 }

@@ -80,7 +80,6 @@ pub fn run(args: &ValidateArgs, out: &mut dyn Write) -> Result<()> {
         results.push(validation::case_result(k, case, case_runs));
     }
     bar.finish_and_clear();
-    let _ = std::fs::remove_dir_all(&scratch);
     let cases: Vec<serde_json::Value> = results
         .iter()
         .map(serde_json::to_value)

@@ -320,9 +320,27 @@ pub fn case_result(index: usize, case: &Case, runs: Vec<Run>) -> CaseResult {
     }
 }
 
-/// A scratch folder for the runs' records (removed as each run ends).
-pub fn scratch_dir() -> Result<PathBuf> {
+/// A scratch folder for the runs' records (each removed as its run ends), removed with all in
+/// it when dropped: at the end, on an error and on a panic alike.
+#[derive(Debug)]
+pub struct Scratch(PathBuf);
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// The scratch folder of this process's runs.
+pub fn scratch_dir() -> Result<Scratch> {
     let dir = std::env::temp_dir().join(format!("bumpstop-validate-{}", std::process::id()));
     std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
-    Ok(dir)
+    Ok(Scratch(dir))
 }

@@ -56,7 +56,34 @@ pub fn json(o: &Output) -> serde_json::Value {
     })
 }
 
+/// Removes the scratch folders `<prefix>-<pid>-<name>` that earlier test processes (no longer
+/// running) left: the last run's stays for a look until the next, and no more pile up.
+pub fn remove_stale_scratch(prefix: &str, name: &str) {
+    let Ok(entries) = std::fs::read_dir(std::env::temp_dir()) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let file_name = entry.file_name();
+        let Some(rest) = file_name
+            .to_str()
+            .and_then(|n| n.strip_prefix(prefix))
+            .and_then(|n| n.strip_prefix('-'))
+            .and_then(|n| n.strip_suffix(name))
+            .and_then(|n| n.strip_suffix('-'))
+        else {
+            continue;
+        };
+        let Ok(pid) = rest.parse::<u32>() else {
+            continue;
+        };
+        if pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists() {
+            let _ = std::fs::remove_dir_all(entry.path());
+        }
+    }
+}
+
 pub fn scratch(name: &str) -> PathBuf {
+    remove_stale_scratch("bumpstop-bus", name);
     let dir = std::env::temp_dir().join(format!("bumpstop-bus-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
