@@ -454,7 +454,8 @@ pub enum LayoutArg {
 #[derive(Debug, Args)]
 #[command(group(clap::ArgGroup::new("input").required(true).args(["device", "file"])))]
 pub struct CameraArgs {
-    /// V4L2 device, e.g. /dev/video0 (twice with --layout two-devices: left, then right)
+    /// V4L2 device, e.g. /dev/video0 (twice with --layout two-devices: left, then right),
+    /// stamped with the driver's frame time moved onto the wall clock (else the grab's)
     #[arg(long, value_name = "DEVICE")]
     pub device: Vec<String>,
     /// Video file to play (e.g. written by `sim --video`), stamped in its own time from

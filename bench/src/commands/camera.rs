@@ -148,6 +148,14 @@ pub fn run(args: &CameraArgs, out: &mut dyn Write) -> Result<()> {
         None => args.device.join(" + "),
     };
     let span_s = (last_ns - first_ns.unwrap_or(last_ns)) as f64 * 1e-9;
+    // Where a device's stamps came from (a file's are its own time).
+    let stamps = match &args.file {
+        Some(_) => serde_json::json!("file"),
+        None => serde_json::json!({
+            "driver": capture.driver_stamps,
+            "grab": capture.grab_stamps,
+        }),
+    };
     let pairing_ms = pairing.percentiles();
     if args.json {
         let json = serde_json::json!({
@@ -158,6 +166,7 @@ pub fn run(args: &CameraArgs, out: &mut dyn Write) -> Result<()> {
             "seconds": start.elapsed().as_secs_f64(),
             "interrupted": interrupted,
             "pairing_error_ms": pairing_ms,
+            "stamps": stamps,
             "baseline_m": calibration.baseline_m(),
         });
         writeln!(out, "{}", serde_json::to_string_pretty(&json)?)?;
@@ -171,6 +180,13 @@ pub fn run(args: &CameraArgs, out: &mut dyn Write) -> Result<()> {
             l.height,
             calibration.baseline_m() * 1e3
         )?;
+        if args.file.is_none() {
+            writeln!(
+                out,
+                "  frame stamps: {} from the driver (monotonic clock, moved onto the wall clock), {} from the host clock at the grab",
+                capture.driver_stamps, capture.grab_stamps
+            )?;
+        }
         if let Some(p) = pairing_ms {
             writeln!(
                 out,

@@ -7,8 +7,13 @@
 //!   pairing error (the time between the two grabs) is reported per pair.
 //!
 //! Stamps: for a file, its own time (`CAP_PROP_POS_MSEC`) after a stated start, so a video
-//! written by `sim --video` plays back on the simulator's clock; for a device, the host clock
-//! when the frame was grabbed (the clock the serial IMU stamps with).
+//! written by `sim --video` plays back on the simulator's clock; for a device, the driver's
+//! timestamp of the frame where it gives one, moved onto the host's wall clock (the clock the
+//! serial IMU stamps with), else the wall clock when the frame was grabbed. OpenCV's V4L2
+//! backend reports the buffer's timestamp as `CAP_PROP_POS_MSEC`; V4L2 stamps buffers on
+//! `CLOCK_MONOTONIC` (UVC: when the frame's first bytes arrived), which OpenCV's tick count
+//! reads too. A driver's stamp on another clock, or none, is told apart by not lying within
+//! [`DEVICE_STAMP_MAX_AGE_NS`] before now.
 
 use std::path::Path;
 
@@ -17,6 +22,29 @@ use opencv::prelude::*;
 use opencv::videoio::{self, VideoCapture};
 
 use crate::bus::wall_ns;
+
+/// A device's frame stamp older than this at its grab is taken as not on the monotonic clock,
+/// ns (a frame waits in the driver's queue for a few frame periods at most).
+pub const DEVICE_STAMP_MAX_AGE_NS: u64 = 1_000_000_000;
+
+/// A driver's frame stamp (`buffer_ms` on the monotonic clock, ms; 0 or less: none) on the wall
+/// clock, given both clocks read together now; `None` where it is not a plausible monotonic
+/// stamp (in the future, or older than [`DEVICE_STAMP_MAX_AGE_NS`]).
+pub fn device_stamp_ns(buffer_ms: f64, monotonic_now_ns: u64, wall_now_ns: u64) -> Option<u64> {
+    if !(buffer_ms.is_finite() && buffer_ms > 0.0) {
+        return None;
+    }
+    let buffer_ns = (buffer_ms * 1e6).round() as u64;
+    let age = monotonic_now_ns.checked_sub(buffer_ns)?;
+    (age <= DEVICE_STAMP_MAX_AGE_NS).then(|| wall_now_ns.saturating_sub(age))
+}
+
+/// The monotonic clock now, ns, as OpenCV's tick count reads it (`CLOCK_MONOTONIC` on Linux).
+fn monotonic_ns() -> Result<u64, opencv::Error> {
+    let ticks = opencv::core::get_tick_count()? as f64;
+    let per_s = opencv::core::get_tick_frequency()?;
+    Ok((ticks / per_s * 1e9).round() as u64)
+}
 
 /// How the eyes arrive.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -72,6 +100,9 @@ pub struct Capture {
     settings: CaptureSettings,
     file: bool,
     frame: Mat,
+    /// Device frames stamped by the driver, and by the host clock at the grab.
+    pub driver_stamps: u64,
+    pub grab_stamps: u64,
 }
 
 impl std::fmt::Debug for Capture {
@@ -179,6 +210,8 @@ impl Capture {
             settings,
             file,
             frame: Mat::default(),
+            driver_stamps: 0,
+            grab_stamps: 0,
         })
     }
 
@@ -248,15 +281,26 @@ impl Capture {
         if !c.grab().map_err(cv)? {
             return Ok(None);
         }
-        let grabbed_ns = wall_ns();
+        let (grabbed_ns, monotonic_now) = (wall_ns(), monotonic_ns().map_err(cv)?);
         if side_by_side {
             c.retrieve(&mut self.frame, 0).map_err(cv)?;
         }
+        let at_ms = c.get(videoio::CAP_PROP_POS_MSEC).map_err(cv)?;
         if file {
-            let at_ms = c.get(videoio::CAP_PROP_POS_MSEC).map_err(cv)?;
             return Ok(Some(start_ns + (at_ms * 1e6).round().max(0.0) as u64));
         }
-        Ok(Some(grabbed_ns))
+        Ok(Some(
+            match device_stamp_ns(at_ms, monotonic_now, grabbed_ns) {
+                Some(t) => {
+                    self.driver_stamps += 1;
+                    t
+                }
+                None => {
+                    self.grab_stamps += 1;
+                    grabbed_ns
+                }
+            },
+        ))
     }
 
     /// The frame held, checked to be `width` × eye height BGR, as packed bytes.
@@ -418,5 +462,43 @@ impl VideoOut {
             .release()
             .map_err(|e| CameraError::OpenCv(e, self.path.clone()))?;
         Ok(self.frames)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_driver_stamp_moves_onto_the_wall_clock_by_its_age() {
+        // Monotonic now 5000.000 s, the frame at 4999.970 s: 30 ms old.
+        let wall = 1_766_000_000_000_000_000;
+        let t = device_stamp_ns(4_999_970.0, 5_000_000_000_000, wall).unwrap();
+        assert_eq!(wall - t, 30_000_000);
+    }
+
+    #[test]
+    fn no_stamp_or_one_on_another_clock_is_not_used() {
+        let (mono, wall) = (5_000_000_000_000, 1_766_000_000_000_000_000);
+        // None given (OpenCV reports 0 before the first frame, or -1).
+        assert_eq!(device_stamp_ns(0.0, mono, wall), None);
+        assert_eq!(device_stamp_ns(-1.0, mono, wall), None);
+        assert_eq!(device_stamp_ns(f64::NAN, mono, wall), None);
+        // In the future of the monotonic clock, or seconds old: another clock (e.g. the wall
+        // clock's epoch milliseconds, or a driver counting from its own start).
+        assert_eq!(device_stamp_ns(1.766e12, mono, wall), None);
+        assert_eq!(device_stamp_ns(1_000.0, mono, wall), None);
+        // Just within the bound.
+        assert!(device_stamp_ns(4_999_000.5, mono, wall).is_some());
+    }
+
+    #[test]
+    fn the_tick_count_reads_nanoseconds_of_a_steady_clock() {
+        // std's Instant (CLOCK_MONOTONIC on Linux) and the tick count advance together.
+        let (a, i) = (monotonic_ns().unwrap(), std::time::Instant::now());
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        let (b, d) = (monotonic_ns().unwrap(), i.elapsed());
+        let diff = (b - a) as i64 - d.as_nanos() as i64;
+        assert!(diff.abs() < 2_000_000, "{diff} ns");
     }
 }
