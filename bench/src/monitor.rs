@@ -368,6 +368,33 @@ impl Monitor {
             self.refuse(topic, e);
             return Vec::new();
         }
+        let k = match eye {
+            Eye::Left => 0,
+            Eye::Right => 1,
+        };
+        // (ROS: the size calibrated at; binned or cropped frames are smaller, and not checked.)
+        if let Some(info) = &self.infos[k]
+            && info.width > 0
+            && info.binning_x <= 1
+            && info.binning_y <= 1
+            && info.roi.width == 0
+            && (info.width, info.height) != (image.width, image.height)
+        {
+            let (w, h) = (info.width, info.height);
+            let source = if self.fixed_calibration {
+                "the calibration's"
+            } else {
+                "its camera info's"
+            };
+            self.refuse(
+                topic,
+                format!(
+                    "image {}x{} does not match {source} {w}x{h}",
+                    image.width, image.height
+                ),
+            );
+            return Vec::new();
+        }
         let rgb = match image.encoding.as_str() {
             "rgb8" if image.step == 3 * image.width => image.data,
             "bgr8" if image.step == 3 * image.width => {
@@ -718,6 +745,41 @@ mod tests {
             step: w * bytes_per_pixel,
             data,
         })
+    }
+
+    #[test]
+    fn frames_of_another_size_than_the_calibration_are_refused_and_named() {
+        let topics = Topics::new("bumpstop");
+        let rig = Scenario::builtin("bump-10kmh").unwrap().camera;
+        let [l, r] = [Eye::Left, Eye::Right]
+            .map(|eye| CameraInfo::from_calibration(&rig.camera_info(eye), header(0.0, "c")));
+        let half = |i: &CameraInfo| CameraInfo {
+            width: i.width / 2,
+            height: i.height / 2,
+            ..i.clone()
+        };
+        // A calibration given for half-size eyes, then the same on the bus.
+        let mut fixed = Monitor::new(topics.clone());
+        fixed.fix_calibration(half(&l), half(&r)).unwrap();
+        let mut bus = Monitor::new(topics.clone());
+        for (eye, info) in [(Eye::Left, half(&l)), (Eye::Right, half(&r))] {
+            bus.feed(&topics.camera_info(eye), &encode(&info));
+        }
+        for (m, source) in [
+            (&mut fixed, "the calibration's"),
+            (&mut bus, "its camera info's"),
+        ] {
+            m.feed(&topics.imu(), &imu(0.0, 1.0));
+            m.feed(&topics.image(Eye::Left), &image(0.01, "rgb8", 3, false));
+            assert_eq!(m.counts.refused, 1, "{:?}", m.log);
+            assert!(
+                m.log[0].contains("image 640x480 does not match")
+                    && m.log[0].contains(source)
+                    && m.log[0].contains("320x240"),
+                "{:?}",
+                m.log
+            );
+        }
     }
 
     #[test]
