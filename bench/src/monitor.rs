@@ -309,8 +309,19 @@ impl Monitor {
                 if self.fixed_calibration {
                     return self.drain(false);
                 }
+                // Each frame's info carries its own stamp: the rig is rebuilt only where the
+                // calibration itself changes.
+                let same = |a: &CameraInfo, b: &CameraInfo| {
+                    CameraInfo {
+                        header: Default::default(),
+                        ..a.clone()
+                    } == CameraInfo {
+                        header: Default::default(),
+                        ..b.clone()
+                    }
+                };
                 match decode::<CameraInfo>(bytes) {
-                    Ok(info) if self.infos[k].as_ref() != Some(&info) => {
+                    Ok(info) if !self.infos[k].as_ref().is_some_and(|i| same(i, &info)) => {
                         self.infos[k] = Some(info);
                         self.rig = None;
                         if let [Some(l), Some(r)] = &self.infos {
