@@ -1039,20 +1039,28 @@ fn projected_camera_mode_feeds_the_monitor_without_rendering() {
         assert!(m["rms_error_mm"].as_f64().unwrap() <= 0.5, "{method}: {v}");
     }
     // A bad mode names the key.
-    let bad = scenario_file(
+    sim_refuses_naming(
         &dir,
         "bad-mode.toml",
-        "speed_kmh = 10.0\nduration_s = 1.0\n[camera]\nmode = \"painted\"\n",
+        "[camera]\nmode = \"painted\"\n",
+        "mode",
+    );
+}
+
+/// `sim` on a 1 s scenario with `tables` added fails with one line naming the file and `key`,
+/// and writes nothing.
+fn sim_refuses_naming(dir: &Path, name: &str, tables: &str, key: &str) {
+    let bad = scenario_file(
+        dir,
+        name,
+        &format!("speed_kmh = 10.0\nduration_s = 1.0\n{tables}"),
     );
     let out = dir.join("bad.mcap");
     let o = sim_to_mcap(bad.to_str().unwrap(), &out, &[]);
     assert_eq!(o.status.code(), Some(1));
     assert!(!out.exists());
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        err.contains("bad-mode.toml") && err.contains("mode"),
-        "{err}"
-    );
+    assert!(err.contains(name) && err.contains(key), "{err}");
 }
 
 #[test]
@@ -1099,19 +1107,11 @@ fn vision_estimates_a_camera_tilted_against_the_imu() {
         }
     }
     // A tilt beyond a bracket's names the key.
-    let bad = scenario_file(
+    sim_refuses_naming(
         &dir,
         "bad-tilt.toml",
-        "speed_kmh = 10.0\nduration_s = 1.0\n[camera]\ntilt_deg = [12.0, 0.0]\n",
-    );
-    let out = dir.join("bad.mcap");
-    let o = sim_to_mcap(bad.to_str().unwrap(), &out, &[]);
-    assert_eq!(o.status.code(), Some(1));
-    assert!(!out.exists());
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        err.contains("bad-tilt.toml") && err.contains("camera.tilt_deg"),
-        "{err}"
+        "[camera]\ntilt_deg = [12.0, 0.0]\n",
+        "camera.tilt_deg",
     );
 }
 
