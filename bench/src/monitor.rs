@@ -142,6 +142,12 @@ pub struct CameraMount {
     pub roll_sd_mrad: f64,
 }
 
+/// Frames that do not fit the calibration given to the monitor: the calibration is not this
+/// camera's.
+#[derive(Debug, thiserror::Error)]
+#[error("the calibration does not fit the frames: {0}")]
+pub struct CalibrationMisfit(pub String);
+
 /// What the monitor has seen and refused.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
 pub struct Counts {
@@ -188,6 +194,9 @@ pub struct Monitor {
     pub counts: Counts,
     /// The last few refusals, for the report.
     pub log: Vec<String>,
+    /// A frame that did not fit the calibration given ([`Self::fix_calibration`]): the
+    /// calibration is not this camera's, which no later frame mends.
+    pub misfit: Option<String>,
 }
 
 impl std::fmt::Debug for Monitor {
@@ -225,6 +234,7 @@ impl Monitor {
             last_frame_ns: None,
             counts: Counts::default(),
             log: Vec::new(),
+            misfit: None,
         }
     }
 
@@ -397,13 +407,14 @@ impl Monitor {
             } else {
                 "its camera info's"
             };
-            self.refuse(
-                topic,
-                format!(
-                    "image {}x{} does not match {source} {w}x{h}",
-                    image.width, image.height
-                ),
+            let why = format!(
+                "image {}x{} does not match {source} {w}x{h}",
+                image.width, image.height
             );
+            if self.fixed_calibration && self.misfit.is_none() {
+                self.misfit = Some(format!("{topic}: {why}"));
+            }
+            self.refuse(topic, why);
             return Vec::new();
         }
         let rgb = match image.encoding.as_str() {

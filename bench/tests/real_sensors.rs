@@ -500,6 +500,7 @@ fn a_camera_or_calibration_that_does_not_fit_is_named() {
     let dir = scratch("camera-bad");
     let s = |p: std::path::PathBuf| p.to_str().unwrap().to_string();
     let video = s(dir.join("short.mkv"));
+    let recording = s(dir.join("short.mcap"));
     ok(&bumpstop(&[
         "sim",
         "--scenario",
@@ -509,6 +510,8 @@ fn a_camera_or_calibration_that_does_not_fit_is_named() {
         "--no-bus",
         "--video",
         &video,
+        "--record",
+        &recording,
     ]));
     // A calibration for smaller eyes than the video's.
     let info = |tx: f64| bumpstop_sensors::messages::CameraInfo {
@@ -593,6 +596,27 @@ fn a_camera_or_calibration_that_does_not_fit_is_named() {
         err.contains("--calibration: /nonexistent/cal/left.yaml: cannot read"),
         "{err}"
     );
+    // The monitor given a calibration that is not this camera's says so at the first frame,
+    // and writes nothing.
+    let csv = s(dir.join("misfit.csv"));
+    let o = bumpstop(&[
+        "monitor",
+        "--input",
+        &recording,
+        "--calibration",
+        small.to_str().unwrap(),
+        "--csv",
+        &csv,
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains(&format!("--calibration {}", small.display()))
+            && err.contains("image 640x480 does not match the calibration's 320x240"),
+        "{err}"
+    );
+    assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+    assert!(!std::path::Path::new(&csv).exists());
     // `sim --video` refuses what it cannot write, and leaves nothing behind.
     let o = bumpstop(&[
         "sim",

@@ -44,6 +44,17 @@ fn write_csv(path: &Path, samples: &[Sample], truth: &mut Truth) -> Result<()> {
     crate::output::write_atomically(path, text.as_bytes())
 }
 
+/// A misfit of the calibration named with the folder it came from.
+fn name_calibration(e: anyhow::Error, args: &MonitorArgs) -> anyhow::Error {
+    match (
+        &args.calibration,
+        e.is::<crate::monitor::CalibrationMisfit>(),
+    ) {
+        (Some(dir), true) => anyhow::anyhow!("--calibration {}: {e}", dir.display()),
+        _ => e,
+    }
+}
+
 pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
     if args.no_imu && args.marker_heights == crate::monitor::MarkerHeights::Unknown {
         anyhow::bail!(
@@ -67,14 +78,16 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
                 &args.bus.namespace,
                 args.options(),
                 calibration.as_ref(),
-            )?;
+            )
+            .map_err(|e| name_calibration(e, args))?;
             if let Some(csv) = &args.csv {
                 write_csv(csv, &samples, &mut truth)?;
             }
             (compare(&samples, &mut truth, &monitor.counts), monitor)
         }
         true => {
-            let run = run_bus(args, online, calibration.as_ref(), &mut verdicts)?;
+            let run = run_bus(args, online, calibration.as_ref(), &mut verdicts)
+                .map_err(|e| name_calibration(e, args))?;
             if let (Some(csv), Some((samples, mut truth))) = (&args.csv, run.kept) {
                 write_csv(csv, &samples, &mut truth)?;
             }
@@ -474,6 +487,9 @@ fn run_bus(
                         frames_sent.sent(stamp.nanoseconds(), sent);
                     }
                     fresh.extend(monitor.feed(&r.topic, &r.bytes));
+                    if let Some(misfit) = &monitor.misfit {
+                        return Err(crate::monitor::CalibrationMisfit(misfit.clone()).into());
+                    }
                 }
             }
             Some(Delivery::End(e)) => {

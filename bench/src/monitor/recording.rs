@@ -71,6 +71,9 @@ pub fn run_recordings(
             truth.push(&m.data);
         } else {
             samples.extend(monitor.feed(&m.channel.topic, &m.data));
+            if let Some(misfit) = &monitor.misfit {
+                return Err(super::CalibrationMisfit(misfit.clone()).into());
+            }
         }
     }
     samples.extend(monitor.finish());
