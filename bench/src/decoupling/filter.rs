@@ -296,7 +296,9 @@ impl AttitudeCorrection {
             // Until it is applied, the offset only listens: the tilt error is updated as if
             // the clocks agreed (the offset taking none of what the markers say from it), and
             // the offset from the same innovation, the tilt error's uncertainty counted as
-            // noise.
+            // noise — as updated: counted as it was before the update (the consistent
+            // variance), a consumer's 0.01 rad drowned what the tilt left of the signal, and
+            // the unit test's 20 ms were never found (0.5 ± 0.8 ms after 5 s).
             let p2: Matrix2<f64> = self.p.fixed_view::<2, 2>(0, 0).into();
             let Some(s_inv) = (p2 + covariance).try_inverse() else {
                 return;
