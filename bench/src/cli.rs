@@ -890,6 +890,10 @@ pub struct BenchBumpsArgs {
     /// Camera mode: projected cone tips (fast) or rendered frames
     #[arg(long, value_enum, default_value = "projected")]
     pub camera: CameraArg,
+    /// Turn each bump's camera against the IMU by a pitch and a roll drawn within ± this many
+    /// degrees (from its seed), and report the mount `vision` finds against it
+    #[arg(long, default_value_t = 0.0)]
+    pub camera_tilt_deg: f64,
     /// Print every run and the figures as JSON
     #[arg(long)]
     pub json: bool,

@@ -1106,6 +1106,24 @@ fn vision_estimates_a_camera_tilted_against_the_imu() {
             assert!(rms("vision") <= 5.0, "{v}");
         }
     }
+    // The family bench with tilted cameras: each case's mount against its drawn tilt.
+    let text = stdout(&bumpstop(&[
+        "bench",
+        "bumps",
+        "--cases",
+        "2",
+        "--imu",
+        "ideal",
+        "--camera-tilt-deg",
+        "0.6",
+    ]));
+    assert!(
+        text.contains("mount ideal: both angles inside their 90 % interval in 2 of 2 bumps"),
+        "{text}"
+    );
+    let o = bumpstop(&["bench", "bumps", "--camera-tilt-deg", "11"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--camera-tilt-deg: expected 0 to 10"));
     // A tilt beyond a bracket's names the key.
     sim_refuses_naming(
         &dir,

@@ -37,8 +37,17 @@ fn bumps(args: &crate::cli::BenchBumpsArgs, out: &mut dyn Write) -> Result<()> {
         crate::cli::CameraArg::Rendered => "rendered",
         crate::cli::CameraArg::Projected => "projected",
     };
+    if !(args.camera_tilt_deg.is_finite() && (0.0..=10.0).contains(&args.camera_tilt_deg)) {
+        anyhow::bail!(
+            "--camera-tilt-deg: expected 0 to 10 degrees, got {}",
+            args.camera_tilt_deg
+        );
+    }
     let seeds = args.first_seed..args.first_seed.saturating_add(args.cases);
-    let cases: Vec<BumpCase> = seeds.clone().map(BumpCase::seeded).collect();
+    let cases: Vec<BumpCase> = seeds
+        .clone()
+        .map(|seed| BumpCase::seeded(seed).tilted(args.camera_tilt_deg))
+        .collect();
     let bar = indicatif::ProgressBar::new(cases.len() as u64 * args.imu.len() as u64);
     let mut runs: Vec<BumpRun> = Vec::new();
     for imu in &args.imu {
@@ -68,6 +77,36 @@ fn bumps(args: &crate::cli::BenchBumpsArgs, out: &mut dyn Write) -> Result<()> {
                 Some(r.vision?.rms_error_mm - r.exact?.rms_error_mm)
             }),
         ];
+        let rows = if args.camera_tilt_deg > 0.0 {
+            let mount = |i: usize, sigmas: bool| {
+                move |r: &BumpRun| {
+                    r.mount_error()
+                        .map(|(e, z)| if sigmas { z[i].abs() } else { e[i].abs() })
+                }
+            };
+            let mut rows = rows;
+            rows.extend([
+                (
+                    "mount pitch |err| mrad".to_string(),
+                    spread(&mine, mount(0, false)),
+                ),
+                (
+                    "mount roll |err| mrad".to_string(),
+                    spread(&mine, mount(1, false)),
+                ),
+                (
+                    "mount pitch |err| σ".to_string(),
+                    spread(&mine, mount(0, true)),
+                ),
+                (
+                    "mount roll |err| σ".to_string(),
+                    spread(&mine, mount(1, true)),
+                ),
+            ]);
+            rows
+        } else {
+            rows
+        };
         summary.push((imu.name(), rows));
     }
     if args.json {
@@ -152,6 +191,36 @@ fn bumps(args: &crate::cli::BenchBumpsArgs, out: &mut dyn Write) -> Result<()> {
         let (n, of) = count(imu, pass);
         if of > 0 {
             writeln!(out, "target {imu} {what}: {n} of {of} bumps")?;
+        }
+    }
+    if args.camera_tilt_deg > 0.0 {
+        // The mount's interval: covering the drawn tilt (90 % interval) and none outside its
+        // own 99.9 % one, per IMU grade that estimates it.
+        for imu in &args.imu {
+            let z: Vec<f64> = runs
+                .iter()
+                .filter(|r| r.imu == imu.name())
+                .filter_map(|r| r.mount_error())
+                .map(|(_, z)| z[0].abs().max(z[1].abs()))
+                .collect();
+            if z.is_empty() {
+                writeln!(
+                    out,
+                    "mount {}: not estimated (the IMU states its tilt coarser than 1 mrad)",
+                    imu.name()
+                )?;
+                continue;
+            }
+            let within = |k: f64| z.iter().filter(|z| **z <= k).count();
+            writeln!(
+                out,
+                "mount {}: both angles inside their 90 % interval in {} of {} bumps, inside 99.9 % in {} of {}",
+                imu.name(),
+                within(1.645),
+                z.len(),
+                within(3.29),
+                z.len()
+            )?;
         }
     }
     Ok(())

@@ -36,6 +36,9 @@ pub struct BumpCase {
     /// The road's width, and the bump's across it: cones closer to the road's centre line
     /// than half of it stand on the bump where it passes under them.
     pub road_width_m: f64,
+    /// The camera turned against the IMU, pitch and roll, degrees ([`Self::tilted`]; 0 by
+    /// default).
+    pub camera_tilt_deg: [f64; 2],
 }
 
 impl BumpCase {
@@ -58,7 +61,16 @@ impl BumpCase {
             cone_spacing_m: within((2.5, 4.0)),
             cone_lateral_m: within((1.5, 2.2)),
             road_width_m: within((3.0, 5.0)),
+            camera_tilt_deg: [0.0, 0.0],
         }
+    }
+
+    /// The same case with its camera turned by a pitch and a roll drawn within ±`max_deg`
+    /// (from the case's seed, apart from the bump's draws: the bump stays the same).
+    pub fn tilted(mut self, max_deg: f64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ 0x7117_7117);
+        self.camera_tilt_deg = [(); 2].map(|_| max_deg * (2.0 * rng.random::<f64>() - 1.0));
+        self
     }
 
     /// The scenario: the car from rest on flat ground over the bump, until both axles are 4 m
@@ -70,7 +82,7 @@ impl BumpCase {
         let text = format!(
             "preset = \"{}\"\nspeed_kmh = {}\nduration_s = {duration}\n\
              [bump]\nheight_m = {}\nlength_m = {}\nposition_m = {}\n\
-             [camera]\nmode = \"{camera}\"\n\
+             [camera]\nmode = \"{camera}\"\ntilt_deg = [{}, {}]\n\
              [scene]\nfirst_cone_m = {}\ncone_spacing_m = {}\ncone_lateral_m = {}\n\
              road_width_m = {}\n\
              [imu]\nprofile = \"{imu}\"\nseed = {}\n",
@@ -79,6 +91,8 @@ impl BumpCase {
             self.height_m,
             self.length_m,
             self.position_m,
+            self.camera_tilt_deg[0],
+            self.camera_tilt_deg[1],
             self.first_cone_m,
             self.cone_spacing_m,
             self.cone_lateral_m,
@@ -101,6 +115,20 @@ pub struct BumpRun {
     /// The camera clock's offset against the IMU's as the monitor estimated it at the end (the
     /// sim's clocks agree: the truth is 0).
     pub clock_offset: Option<crate::monitor::ClockOffset>,
+    /// The camera's mount against the IMU as `vision` estimated it (the truth: the case's
+    /// `camera_tilt_deg`).
+    pub camera_mount: Option<crate::monitor::CameraMount>,
+}
+
+impl BumpRun {
+    /// The mount's error against the case's tilt (pitch, roll), in its own standard
+    /// deviations too: `([mrad; 2], [σ; 2])`.
+    pub fn mount_error(&self) -> Option<([f64; 2], [f64; 2])> {
+        let m = self.camera_mount?;
+        let truth = self.case.camera_tilt_deg.map(|d| d.to_radians() * 1e3);
+        let err = [m.pitch_mrad - truth[0], m.roll_mrad - truth[1]];
+        Some((err, [err[0] / m.pitch_sd_mrad, err[1] / m.roll_sd_mrad]))
+    }
 }
 
 /// Drives `case` with `imu` and `camera`, the monitor fed the simulator's messages in order.
@@ -132,6 +160,7 @@ pub fn run_case(case: &BumpCase, imu: &str, camera: &str) -> Result<BumpRun, Str
         vision: report.vision,
         pairs: monitor.counts.pairs,
         clock_offset: monitor.clock_offset(),
+        camera_mount: monitor.camera_mount(),
     })
 }
 
