@@ -305,10 +305,7 @@ impl Monitor {
     /// Feeds one bus message (CDR bytes on its key); returns the samples it completes.
     pub fn feed(&mut self, topic: &str, bytes: &[u8]) -> Vec<Sample> {
         for eye in [Eye::Left, Eye::Right] {
-            let k = match eye {
-                Eye::Left => 0,
-                Eye::Right => 1,
-            };
+            let k = eye.index();
             if topic == self.topics.image(eye) {
                 return self.image(topic, eye, bytes);
             }
@@ -319,19 +316,14 @@ impl Monitor {
                 if self.fixed_calibration {
                     return self.drain(false);
                 }
-                // Each frame's info carries its own stamp: the rig is rebuilt only where the
-                // calibration itself changes.
-                let same = |a: &CameraInfo, b: &CameraInfo| {
-                    CameraInfo {
-                        header: Default::default(),
-                        ..a.clone()
-                    } == CameraInfo {
-                        header: Default::default(),
-                        ..b.clone()
-                    }
-                };
-                match decode::<CameraInfo>(bytes) {
-                    Ok(info) if !self.infos[k].as_ref().is_some_and(|i| same(i, &info)) => {
+                // Each frame's info carries its own stamp, which is dropped: the rig is
+                // rebuilt only where the calibration itself changes.
+                let info = decode::<CameraInfo>(bytes).map(|info| CameraInfo {
+                    header: Default::default(),
+                    ..info
+                });
+                match info {
+                    Ok(info) if self.infos[k].as_ref() != Some(&info) => {
                         self.infos[k] = Some(info);
                         self.rig = None;
                         if let [Some(l), Some(r)] = &self.infos {
@@ -389,10 +381,7 @@ impl Monitor {
             self.refuse(topic, e);
             return Vec::new();
         }
-        let k = match eye {
-            Eye::Left => 0,
-            Eye::Right => 1,
-        };
+        let k = eye.index();
         // (ROS: the size calibrated at; binned or cropped frames are smaller, and not checked.)
         if let Some(info) = &self.infos[k]
             && info.width > 0

@@ -32,13 +32,6 @@ pub struct StereoPairer<T> {
     newest_ns: u64,
 }
 
-fn index(eye: Eye) -> usize {
-    match eye {
-        Eye::Left => 0,
-        Eye::Right => 1,
-    }
-}
-
 impl<T> StereoPairer<T> {
     /// Frames pair when their stamps differ by at most `tolerance_ns`; a frame still alone when
     /// a frame `horizon_ns` newer has arrived is given up on.
@@ -55,7 +48,7 @@ impl<T> StereoPairer<T> {
     pub fn push(&mut self, eye: Eye, stamp_ns: u64, frame: T) -> Vec<Paired<T>> {
         let mut out = Vec::new();
         self.newest_ns = self.newest_ns.max(stamp_ns);
-        let other = 1 - index(eye);
+        let other = 1 - eye.index();
         let lo = stamp_ns.saturating_sub(self.tolerance_ns);
         let partner = self.pending[other]
             .range(lo..=stamp_ns + self.tolerance_ns)
@@ -75,7 +68,7 @@ impl<T> StereoPairer<T> {
                 });
             }
             None => {
-                self.pending[index(eye)].insert(stamp_ns, frame);
+                self.pending[eye.index()].insert(stamp_ns, frame);
             }
         }
         let cutoff = self.newest_ns.saturating_sub(self.horizon_ns);

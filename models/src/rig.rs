@@ -171,6 +171,16 @@ pub enum Eye {
     Right,
 }
 
+impl Eye {
+    /// 0 for the left eye, 1 for the right: the order of per-eye pairs.
+    pub fn index(self) -> usize {
+        match self {
+            Eye::Left => 0,
+            Eye::Right => 1,
+        }
+    }
+}
+
 /// Calibration of one eye as ROS's `sensor_msgs/CameraInfo` carries it (plumb_bob, no
 /// distortion, rectified): K, D, R and P row-major; P of the right eye holds −fx·B. Pixel
 /// coordinates are those of ROS/OpenCV: the centre of the top-left pixel is (0, 0), so the

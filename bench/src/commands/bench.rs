@@ -66,7 +66,7 @@ fn bumps(args: &crate::cli::BenchBumpsArgs, out: &mut dyn Write) -> Result<()> {
             .collect();
         let figure =
             |name: &str, f: &dyn Fn(&BumpRun) -> Option<f64>| (name.to_string(), spread(&mine, f));
-        let rows = vec![
+        let mut rows = vec![
             figure("exact RMS", &|r| r.exact.map(|e| e.rms_error_mm)),
             figure("exact |peak|", &|r| r.exact.map(|e| e.peak_error_mm.abs())),
             figure("vision RMS", &|r| r.vision.map(|e| e.rms_error_mm)),
@@ -77,14 +77,13 @@ fn bumps(args: &crate::cli::BenchBumpsArgs, out: &mut dyn Write) -> Result<()> {
                 Some(r.vision?.rms_error_mm - r.exact?.rms_error_mm)
             }),
         ];
-        let rows = if args.camera_tilt_deg > 0.0 {
+        if args.camera_tilt_deg > 0.0 {
             let mount = |i: usize, sigmas: bool| {
                 move |r: &BumpRun| {
                     r.mount_error()
                         .map(|(e, z)| if sigmas { z[i].abs() } else { e[i].abs() })
                 }
             };
-            let mut rows = rows;
             rows.extend([
                 (
                     "mount pitch |err| mrad".to_string(),
@@ -103,10 +102,7 @@ fn bumps(args: &crate::cli::BenchBumpsArgs, out: &mut dyn Write) -> Result<()> {
                     spread(&mine, mount(1, true)),
                 ),
             ]);
-            rows
-        } else {
-            rows
-        };
+        }
         summary.push((imu.name(), rows));
     }
     if args.json {
