@@ -38,7 +38,7 @@ use serde::Serialize;
 use self::baseline::{BODY_MODES, Baseline};
 use self::drive::Drive;
 use self::hypotheses::{Departure, SecantSearch, Weighted, chi_square_p, chi_square_quantile};
-use crate::modal::road_model::{LoadProbe, load_response, scaled_car};
+use crate::modal::road_model::{CornerRatios, LoadProbe, load_response, scaled_car};
 
 /// The false-alarm rate a healthy car is called faulted with, unless asked otherwise.
 pub const DEFAULT_FALSE_ALARM: f64 = 0.05;
@@ -400,68 +400,19 @@ fn candidate(k: usize, t: hypotheses::Tested) -> Candidate {
     }
 }
 
-/// The model-based verdict: the road-model fit's corner ratios against the baseline's.
+/// The model-based verdict: the road-model fit's corner ratios against the baseline's. Where
+/// the fit of the car alone explains nothing, a load on the baseline's car may
+/// ([`carried_load`]).
 pub fn model_verdict(drive: &Drive, baseline: &Baseline, options: &DiagnosisOptions) -> Verdict {
-    const METHOD: &str = "model";
-    let Some(pass) = drive.model() else {
-        let why = drive.model_failure.clone().unwrap_or_else(|| {
-            "the road-model fit did not run: not every channel is of known meaning".into()
-        });
-        return Verdict::unknown(
-            METHOD,
-            options,
-            format!("the road-model fit gave no car: {why}"),
-        );
+    let ratios = match fitted_ratios(drive, options) {
+        Ok(ratios) => ratios,
+        Err(why) => {
+            return carried_load(drive, baseline, options, &why)
+                .unwrap_or_else(|| Verdict::unknown(MODEL_METHOD, options, why));
+        }
     };
-    let Some(ratios) = pass.corner_ratios.as_ref() else {
-        return Verdict::unknown(METHOD, options, "the road-model fit gave no ratios".into());
-    };
-    if !ratios.at_limit.is_empty() {
-        return Verdict::unknown(
-            METHOD,
-            options,
-            format!(
-                "the fit ended on the edge of its range ({}): the model does not explain the record",
-                ratios.at_limit.join(", ")
-            ),
-        );
-    }
-    if pass.converged == Some(false) {
-        return Verdict::unknown(
-            METHOD,
-            options,
-            "the fit stopped at its iteration limit before converging".into(),
-        );
-    }
-    if let Some(d) = pass.residual_dispersion
-        && (d.is_nan() || d > options.max_dispersion)
-    {
-        return Verdict::unknown(
-            METHOD,
-            options,
-            format!(
-                "residual dispersion {d:.2} is above {:.2}: the model does not explain the record \
-                 (a speed given wrong, another car, or measurement errors that are not noise)",
-                options.max_dispersion
-            ),
-        );
-    }
-    let x = ratios.log_ratios();
-    let departure = Departure {
-        d: DVector::from_fn(12, |i, _| x[i] - baseline.log_ratios[i]),
-        covariance: DMatrix::from_fn(12, 12, |i, j| {
-            ratios.log_covariance[i][j] + baseline.log_covariance[i][j]
-        }),
-    };
-    let weighted = Weighted::new(&departure);
-    let candidates = (0..12)
-        .filter_map(|k| {
-            let column = DVector::from_fn(12, |i, _| f64::from(u8::from(i == k)));
-            let response = |delta: f64| Some(&column * delta);
-            let t = weighted.test(&response)?;
-            Some((candidate(k, t), column.clone()))
-        })
-        .collect();
+    let weighted = Weighted::new(&departure(ratios, baseline));
+    let candidates = single_parts(&weighted);
     let load = VehicleParams::preset(&baseline.preset)
         .ok()
         .zip(ratios.mass_response.as_ref())
@@ -477,7 +428,149 @@ pub fn model_verdict(drive: &Drive, baseline: &Baseline, options: &DiagnosisOpti
                 _ => coarse,
             })
         });
-    decide(METHOD, options, &weighted, candidates, load)
+    decide(MODEL_METHOD, options, &weighted, candidates, load)
+}
+
+const MODEL_METHOD: &str = "model";
+
+/// The road-model fit's corner ratios, or why there are none a verdict could rest on.
+fn fitted_ratios<'a>(
+    drive: &'a Drive,
+    options: &DiagnosisOptions,
+) -> Result<&'a CornerRatios, String> {
+    let Some(pass) = drive.model() else {
+        let why = drive.model_failure.clone().unwrap_or_else(|| {
+            "the road-model fit did not run: not every channel is of known meaning".into()
+        });
+        return Err(format!("the road-model fit gave no car: {why}"));
+    };
+    let ratios = pass
+        .corner_ratios
+        .as_ref()
+        .ok_or_else(|| "the road-model fit gave no ratios".to_string())?;
+    explained(ratios, pass.converged, pass.residual_dispersion, options)?;
+    Ok(ratios)
+}
+
+/// Whether a fit's ratios may be judged: within their ranges, converged, and the record
+/// explained (its residual dispersion); else why not.
+fn explained(
+    ratios: &CornerRatios,
+    converged: Option<bool>,
+    dispersion: Option<f64>,
+    options: &DiagnosisOptions,
+) -> Result<(), String> {
+    if !ratios.at_limit.is_empty() {
+        return Err(format!(
+            "the fit ended on the edge of its range ({}): the model does not explain the record",
+            ratios.at_limit.join(", ")
+        ));
+    }
+    if converged == Some(false) {
+        return Err("the fit stopped at its iteration limit before converging".into());
+    }
+    if let Some(d) = dispersion
+        && (d.is_nan() || d > options.max_dispersion)
+    {
+        return Err(format!(
+            "residual dispersion {d:.2} is above {:.2}: the model does not explain the record              (a speed given wrong, another car, or measurement errors that are not noise)",
+            options.max_dispersion
+        ));
+    }
+    Ok(())
+}
+
+/// The fitted car's departure from the baseline's, in log-ratios, with both covariances.
+fn departure(ratios: &CornerRatios, baseline: &Baseline) -> Departure {
+    let x = ratios.log_ratios();
+    Departure {
+        d: DVector::from_fn(12, |i, _| x[i] - baseline.log_ratios[i]),
+        covariance: DMatrix::from_fn(12, 12, |i, j| {
+            ratios.log_covariance[i][j] + baseline.log_covariance[i][j]
+        }),
+    }
+}
+
+/// Each of the twelve single-part hypotheses tested, with its response.
+fn single_parts(weighted: &Weighted) -> Vec<(Candidate, DVector<f64>)> {
+    (0..12)
+        .filter_map(|k| {
+            let column = DVector::from_fn(12, |i, _| f64::from(u8::from(i == k)));
+            let response = |delta: f64| Some(&column * delta);
+            let t = weighted.test(&response)?;
+            Some((candidate(k, t), column.clone()))
+        })
+        .collect()
+}
+
+/// Degrees of freedom of a load fitted on the baseline's car: its mass and its place along
+/// the body (across it the model's body is symmetric, so it is not fitted).
+const CARRIED_LOAD_DOF: usize = 2;
+
+/// Where the fit of the car alone explains nothing (a boot load's pitch inertia on corner
+/// accelerations: the twelve parts walk to a car with dampers at 4.5× and an over-damped
+/// mode): a point load is fitted on the baseline's car, and where it explains the record
+/// (significant, converged, its dispersion within bounds), the twelve parts are fitted with the
+/// car carrying it and judged as any fit is. None where no load explains it.
+fn carried_load(
+    drive: &Drive,
+    baseline: &Baseline,
+    options: &DiagnosisOptions,
+    why: &str,
+) -> Option<Verdict> {
+    let probe = drive.load_probe.as_ref()?;
+    let vehicle = VehicleParams::preset(&baseline.preset).ok()?;
+    let ([front, rear], [_, side]) = body_extent(&vehicle);
+    let cg = vehicle.cg_to_front_axle_m;
+    let load = probe.fit_load(&baseline.log_ratios, (cg - rear, cg - front))?;
+    let threshold = chi_square_quantile(options.false_alarm, CARRIED_LOAD_DOF);
+    if !load.converged || load.statistic <= threshold {
+        return None;
+    }
+    let fit = probe.fit_carrying(&load, &baseline.log_ratios).ok()?;
+    explained(
+        &fit.ratios,
+        Some(fit.converged),
+        Some(fit.residual_dispersion),
+        options,
+    )
+    .ok()?;
+    let weighted = Weighted::new(&departure(&fit.ratios, baseline));
+    let mut verdict = decide(
+        MODEL_METHOD,
+        options,
+        &weighted,
+        single_parts(&weighted),
+        None,
+    );
+    // The load as the parts' fit refitted it beside them.
+    let point = fit.load.unwrap_or(load.load);
+    let h = 1.96 * point.mass_std_kg;
+    let x_m = cg - point.lever_m;
+    let estimate = LoadEstimate {
+        mass_kg: point.mass_kg,
+        mass_interval_kg: [(point.mass_kg - h).max(0.0), point.mass_kg + h],
+        x_m,
+        x_interval_m: [
+            x_m - 1.96 * point.lever_std_m,
+            x_m + 1.96 * point.lever_std_m,
+        ],
+        y_m: 0.0,
+        y_interval_m: [0.0, side],
+        statistic: load.statistic,
+        p_value: chi_square_p(load.statistic, CARRIED_LOAD_DOF),
+    };
+    let carried = format!(
+        "{} explains the record, which the car alone does not ({why})",
+        estimate.describe()
+    );
+    verdict.reason = Some(match (verdict.verdict, verdict.reason.take()) {
+        (_, Some(rest)) => format!("{carried}; carrying it, {rest}"),
+        (VerdictKind::Fault, None) => format!("{carried}; carrying it, one part departs"),
+        (_, None) => format!("{carried}; a load is not a fault"),
+    });
+    verdict.load = Some(estimate);
+    Some(verdict)
 }
 
 /// Most fits a load's exact test runs (chosen: the secant settles to a kilogram in 3–5).

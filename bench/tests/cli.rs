@@ -1901,6 +1901,59 @@ fn a_passenger_is_a_load_not_a_fault() {
 }
 
 #[test]
+fn a_boot_load_the_car_alone_cannot_explain_is_fitted_on_it() {
+    // The reference model's corner accelerations with 100 kg in the boot (pitch inertia 25 %
+    // up): the twelve parts alone walk to an over-damped car, so the load is fitted on the
+    // nominal car and the parts beside it — healthy, and a damper at 80 % found under the load.
+    let dir = scratch("diagnose-boot");
+    let boot = "[[loads]]\nmass_kg = 100.0\nx_m = 3.06\n";
+    let load_within = |v: &serde_json::Value| {
+        let load = &v["load"];
+        for (key, truth) in [("mass_interval_kg", 100.0), ("x_interval_m", 3.06)] {
+            let [lo, hi] = [0, 1].map(|i| load[key][i].as_f64().unwrap());
+            assert!(lo <= truth && truth <= hi, "{key} {lo}–{hi}: {v}");
+        }
+        assert!(
+            v["reason"]
+                .as_str()
+                .unwrap()
+                .contains("which the car alone does not"),
+            "{v}"
+        );
+    };
+    let healthy = dir.join("boot.csv");
+    simulate_linear(
+        road_scenario(&dir, "boot.toml", 2, boot).to_str().unwrap(),
+        &healthy,
+    );
+    let v = diagnose_corners(&healthy, &[]);
+    assert_eq!(v["verdict"], "healthy", "{v}");
+    load_within(&v);
+    let weak = dir.join("weak.csv");
+    let faults =
+        format!("{boot}[[faults]]\ncomponent = \"damper\"\ncorner = \"FL\"\nratio = 0.8\n");
+    simulate_linear(
+        road_scenario(&dir, "weak.toml", 3, &faults)
+            .to_str()
+            .unwrap(),
+        &weak,
+    );
+    let v = diagnose_corners(&weak, &[]);
+    assert_eq!(
+        (
+            v["verdict"].as_str(),
+            v["component"].as_str(),
+            v["corner"].as_str()
+        ),
+        (Some("fault"), Some("damper"), Some("FL")),
+        "{v}"
+    );
+    let [lo, hi] = [0, 1].map(|i| v["ratio_interval"][i].as_f64().unwrap());
+    assert!(lo < 0.8 && 0.8 < hi, "{v}");
+    load_within(&v);
+}
+
+#[test]
 fn diagnose_finds_a_weak_spring_through_the_monitor_on_a_random_road() {
     // The whole chain: MuJoCo on a class-B road, projected camera, consumer IMU, the monitor's
     // `exact` z and the gyro rates, the road-model fit, the verdict against the nominal car.

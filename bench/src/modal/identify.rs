@@ -454,7 +454,8 @@ pub fn identify_correlations(
 pub struct Passes {
     pub passes: Vec<Identification>,
     pub model_failure: Option<ModalError>,
-    /// The road-model fit kept, for a diagnosis' load hypothesis.
+    /// The road-model fit kept, for a diagnosis' load hypothesis (where the fit failed, its
+    /// spectra and start, to fit a load on the baseline's car).
     pub load_probe: Option<road_model::LoadProbe>,
 }
 
@@ -494,7 +495,18 @@ pub fn identify_passes(
                         out.push(pass);
                         load_probe = Some(probe);
                     }
-                    Err(e) => model_failure = Some(e),
+                    Err(e) => {
+                        // Kept for a diagnosis: a load the car alone cannot explain may.
+                        load_probe = road_model::LoadProbe::unfitted(
+                            spectra,
+                            &input.roles(),
+                            &projection.car,
+                            projection.camera_x_m,
+                            road,
+                            cfg.fit_options(),
+                        );
+                        model_failure = Some(e);
+                    }
                 }
             }
             Some(_) if known => {

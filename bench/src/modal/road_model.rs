@@ -24,6 +24,7 @@
 //! the exact speed.
 
 use bumpstop_models::channels::ChannelRole;
+use bumpstop_models::load::MAX_LOAD_KG;
 use bumpstop_models::{FullCar, Mode, ModeLabel};
 use nalgebra::{Complex, DMatrix, SMatrix};
 use serde::Serialize;
@@ -53,6 +54,14 @@ const MAX_NOISE_STEP: f64 = 3.0;
 /// Iterations of a [`LoadProbe`] fit, started at the car it is asked about (chosen: they
 /// converge in 5–20).
 const PROBE_ITERATIONS: usize = 60;
+/// Largest steps of a fitted load's mass and lever in one scoring step (chosen: a tenth of a
+/// heavy load, a fifth of a seat's pitch).
+const LOAD_MAX_STEP_KG: f64 = 25.0;
+const LOAD_MAX_STEP_M: f64 = 0.2;
+/// Masses a fitted load starts from, kg, each at [`LOAD_START_LEVERS`] levers spread over its
+/// range; the best start is scored (chosen: a passenger to three).
+const LOAD_START_KG: [f64; 3] = [50.0, 100.0, 200.0];
+const LOAD_START_LEVERS: usize = 7;
 /// Iterations of a jackknife replicate, warm-started from the full fit.
 const REPLICATE_ITERATIONS: usize = 20;
 /// First guesses (chosen): the input's low-pass corner well above the band, 1 % white noise.
@@ -337,13 +346,16 @@ pub struct RoadModelFit {
     pub delay: Option<FittedDelay>,
     /// The road spectrum's fitted shape, when fitted ([`FitOptions::road_shape`]).
     pub road: Option<FittedRoad>,
+    /// The load fitted with the parts, where the fit carried one ([`LoadProbe::fit_carrying`]).
+    pub load: Option<PointLoad>,
     /// The fit kept, to ask what it would make of another car ([`LoadProbe`]).
     pub probe: LoadProbe,
 }
 
 /// A fit kept with its spectra, so a diagnosis can ask exactly what the fit makes of a car
 /// with a load (the mass response is its first-order answer, good to 10 kg; at 80 kg the
-/// fitted road shape takes up part of a load and the dampers move half as far as it says).
+/// fitted road shape takes up part of a load and the dampers move half as far as it says), or
+/// fit a load on a known car where the twelve parts alone explain nothing ([`Self::fit_load`]).
 #[derive(Debug, Clone)]
 pub struct LoadProbe {
     spectra: Spectra,
@@ -352,10 +364,76 @@ pub struct LoadProbe {
     camera_x_m: f64,
     road: RoadKinematics,
     options: FitOptions,
+    /// The load the fit carried (zero for the car alone).
+    carried: SMatrix<f64, 3, 3>,
+    /// Where the fit ended (or, for a fit that failed, where it started).
     fitted: Vec<f64>,
 }
 
+/// A point load on the body's centreline as a fit found it, with its standard errors from the
+/// information.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PointLoad {
+    pub mass_kg: f64,
+    pub mass_std_kg: f64,
+    /// Forward of the nominal centre of gravity (the fit's frame).
+    pub lever_m: f64,
+    pub lever_std_m: f64,
+}
+
+/// A point load fitted on a known car ([`LoadProbe::fit_load`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FittedLoad {
+    pub load: PointLoad,
+    /// The likelihood-ratio statistic against the same car carrying nothing (its road and
+    /// noise refitted): about χ² with two degrees of freedom when it carries nothing.
+    pub statistic: f64,
+    pub converged: bool,
+    pub residual_dispersion: f64,
+    lever_range_m: (f64, f64),
+    /// Where the fit ended: a start for the parts' fit that carries it
+    /// ([`LoadProbe::fit_carrying`]).
+    parameters: Vec<f64>,
+}
+
 impl LoadProbe {
+    /// A probe for spectra whose own fit failed, started where that fit started.
+    pub fn unfitted(
+        spectra: &Spectra,
+        roles: &[ChannelRole],
+        nominal: &FullCar,
+        camera_x_m: f64,
+        road: RoadKinematics,
+        options: FitOptions,
+    ) -> Option<Self> {
+        let (_, _, start) = prepare(spectra, roles, nominal, camera_x_m, road, options).ok()?;
+        Some(Self {
+            spectra: spectra.clone(),
+            roles: roles.to_vec(),
+            nominal: nominal.clone(),
+            camera_x_m,
+            road,
+            options,
+            carried: SMatrix::zeros(),
+            fitted: start,
+        })
+    }
+
+    /// This probe's problem and its measured spectra.
+    fn problem(&self) -> Option<(Problem<'_>, Vec<C>)> {
+        let (mut problem, measured) = setup(
+            &self.spectra,
+            &self.roles,
+            &self.nominal,
+            self.camera_x_m,
+            self.road,
+            self.options,
+        )
+        .ok()?;
+        problem.carried = self.carried;
+        Some((problem, measured))
+    }
+
     /// The twelve log-ratios the fit finds on the model's own spectra (no estimation error) of
     /// the car with corner log-ratios `corners`, this fit's road and noise, and `extra` added
     /// to the body's mass matrix (z, pitch, roll about the nominal centre of gravity). None
@@ -365,15 +443,7 @@ impl LoadProbe {
         corners: &[f64; 12],
         extra: &[[f64; 3]; 3],
     ) -> Option<[f64; 12]> {
-        let (problem, _) = setup(
-            &self.spectra,
-            &self.roles,
-            &self.nominal,
-            self.camera_x_m,
-            self.road,
-            self.options,
-        )
-        .ok()?;
+        let (problem, _) = self.problem()?;
         let mut start = self.fitted.clone();
         start[..12].copy_from_slice(corners);
         let extra = SMatrix::<f64, 3, 3>::from_fn(|r, c| extra[r][c]);
@@ -386,6 +456,81 @@ impl LoadProbe {
             .iter()
             .all(|v| v.is_finite())
             .then(|| std::array::from_fn(|i| p[i]))
+    }
+
+    /// A point load on the centreline fitted to the measured spectra on the car with corner
+    /// log-ratios `corners` (held): its mass (0–[`MAX_LOAD_KG`]) and its lever forward of the
+    /// nominal centre of gravity (within `lever_range_m`), with the road and the noise. Started
+    /// from the best of a grid of masses and levers. None where no start is a valid model.
+    pub fn fit_load(&self, corners: &[f64; 12], lever_range_m: (f64, f64)) -> Option<FittedLoad> {
+        let (mut problem, measured) = self.problem()?;
+        problem.hold_corners = true;
+        let mut base = self.fitted.clone();
+        base[..12].copy_from_slice(corners);
+        // The same car carrying nothing, its road and noise refitted: what the load is weighed
+        // against.
+        let alone = scoring(&problem, &measured, &base, MAX_ITERATIONS);
+        let alone_value = alone.evaluation.as_ref()?.value;
+        problem.load_lever_range_m = Some(lever_range_m);
+        let (low, high) = lever_range_m;
+        let value = |q: &[f64]| evaluate(&problem, &measured, q).map_or(f64::INFINITY, |e| e.value);
+        let start = LOAD_START_KG
+            .iter()
+            .flat_map(|&m| {
+                (0..LOAD_START_LEVERS).map(move |k| {
+                    let lever = low + (high - low) * k as f64 / (LOAD_START_LEVERS - 1) as f64;
+                    (m, lever)
+                })
+            })
+            .map(|(m, lever)| {
+                let mut q = alone.parameters.clone();
+                q.extend([m, lever]);
+                (value(&q), q)
+            })
+            .filter(|(v, _)| v.is_finite())
+            .min_by(|a, b| a.0.total_cmp(&b.0))?
+            .1;
+        let scored = scoring(&problem, &measured, &start, MAX_ITERATIONS);
+        let evaluation = scored.evaluation.as_ref()?;
+        let p = &scored.parameters;
+        let covariance = scored
+            .information
+            .clone()
+            .and_then(|fisher| covariance_of(fisher, &self.spectra));
+        let information = self.spectra.information_per_bin();
+        Some(FittedLoad {
+            load: problem.fitted_load(p, covariance.as_ref())?,
+            statistic: (2.0 * information * (alone_value - evaluation.value)).max(0.0),
+            converged: scored.converged,
+            residual_dispersion: dispersion(evaluation, problem.channels(), &self.spectra),
+            lever_range_m,
+            parameters: p.clone(),
+        })
+    }
+
+    /// The twelve parts fitted with the load on board, started from `corners` and where the
+    /// load's own fit ended; the load is fitted again with them (on corner accelerations a
+    /// faulted part moves the load fitted on the healthy car by 10–15 kg), and the parts'
+    /// covariance counts its uncertainty ([`RoadModelFit::load`]).
+    pub fn fit_carrying(
+        &self,
+        load: &FittedLoad,
+        corners: &[f64; 12],
+    ) -> Result<RoadModelFit, ModalError> {
+        let (mut problem, measured) = self
+            .problem()
+            .ok_or_else(|| ModalError::Numerical("no model of these spectra".into()))?;
+        problem.load_lever_range_m = Some(load.lever_range_m);
+        let mut start = load.parameters.clone();
+        start[..12].copy_from_slice(corners);
+        fit_from(
+            &problem,
+            &measured,
+            &start,
+            &self.roles,
+            self.camera_x_m,
+            self.road,
+        )
     }
 }
 
@@ -440,6 +585,23 @@ fn rows(roles: &[ChannelRole], car: &FullCar, camera_x_m: f64) -> Result<Vec<Row
         .collect()
 }
 
+/// A point mass `mass_kg` on the body's centreline `lever_m` forward of the nominal centre of
+/// gravity, as it adds to the body's mass matrix (z, pitch, roll): its height moves as z −
+/// lever·pitch.
+pub fn point_load(mass_kg: f64, lever_m: f64) -> SMatrix<f64, 3, 3> {
+    SMatrix::<f64, 3, 3>::new(
+        mass_kg,
+        -mass_kg * lever_m,
+        0.0,
+        -mass_kg * lever_m,
+        mass_kg * lever_m * lever_m,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    )
+}
+
 /// `nominal` with its corner parameters scaled by e^p: p[0..4] the springs, p[4..8] the dampers,
 /// p[8..12] the tires, FL FR RL RR (the fit's first twelve parameters).
 pub fn scaled_car(nominal: &FullCar, p: &[f64]) -> FullCar {
@@ -479,6 +641,15 @@ struct Problem<'a> {
     /// Whether the delay and the road's shape are fitted too.
     options: FitOptions,
     road_corner: f64,
+    /// A load the car carries, added to the body's mass matrix (z, pitch, roll about the
+    /// nominal centre of gravity; zero for the car alone).
+    carried: SMatrix<f64, 3, 3>,
+    /// Whether the twelve corner parameters are held where they start (a load fitted on a
+    /// known car, [`LoadProbe::fit_load`]).
+    hold_corners: bool,
+    /// A point load on the centreline fitted too, its mass (kg) and lever (m forward of the
+    /// nominal centre of gravity) the last two parameters, the lever within this range.
+    load_lever_range_m: Option<(f64, f64)>,
 }
 
 impl Problem<'_> {
@@ -487,10 +658,46 @@ impl Problem<'_> {
     }
 
     fn parameters(&self) -> usize {
-        14 + self.channels()
-            + usize::from(self.options.fit_delay)
-            + self.shape_parameters()
-            + RED_SLOPES.len() * self.red_channels().len()
+        self.load_index()
+            + if self.load_lever_range_m.is_some() {
+                2
+            } else {
+                0
+            }
+    }
+
+    /// Index of the fitted load's mass (its lever follows), where one is fitted.
+    fn load_index(&self) -> usize {
+        self.red_index() + RED_SLOPES.len() * self.red_channels().len()
+    }
+
+    /// Whether parameter `i` is held where it starts by the problem itself.
+    fn held(&self, i: usize) -> bool {
+        self.hold_corners && i < 12
+    }
+
+    /// The load fitted at `p` with its standard errors from `covariance`, where one is fitted.
+    fn fitted_load(&self, p: &[f64], covariance: Option<&DMatrix<f64>>) -> Option<PointLoad> {
+        self.load_lever_range_m?;
+        let i = self.load_index();
+        let sd = |k: usize| covariance.map_or(f64::NAN, |c| c[(k, k)].max(0.0).sqrt());
+        Some(PointLoad {
+            mass_kg: p[i],
+            mass_std_kg: sd(i),
+            lever_m: p[i + 1],
+            lever_std_m: sd(i + 1),
+        })
+    }
+
+    /// What the body carries at `p`: [`Self::carried`] and the fitted load, if any.
+    fn load_mass(&self, p: &[f64]) -> SMatrix<f64, 3, 3> {
+        match self.load_lever_range_m {
+            Some(_) => {
+                let i = self.load_index();
+                self.carried + point_load(p[i], p[i + 1])
+            }
+            None => self.carried,
+        }
     }
 
     /// The channels with a red noise term (the camera's displacement), in order.
@@ -620,7 +827,13 @@ impl Problem<'_> {
     /// Largest change of parameter `i` in one scoring step: [`MAX_STEP`], or
     /// [`MAX_NOISE_STEP`] for the noise levels.
     fn max_step(&self, i: usize) -> f64 {
-        if (14..14 + self.channels()).contains(&i) || i >= self.red_index() {
+        if self.load_lever_range_m.is_some() && i >= self.load_index() {
+            if i == self.load_index() {
+                LOAD_MAX_STEP_KG
+            } else {
+                LOAD_MAX_STEP_M
+            }
+        } else if (14..14 + self.channels()).contains(&i) || i >= self.red_index() {
             MAX_NOISE_STEP
         } else {
             MAX_STEP
@@ -643,6 +856,12 @@ impl Problem<'_> {
                 0..=11 => (-bound, bound),
                 13 => (corner[0], corner[1]),
                 _ if Some(i) == self.delay_index() => self.delay_range(),
+                _ if self.load_lever_range_m.is_some() && i == self.load_index() => {
+                    (0.0, MAX_LOAD_KG)
+                }
+                _ if i >= self.load_index() => self
+                    .load_lever_range_m
+                    .unwrap_or((f64::NEG_INFINITY, f64::INFINITY)),
                 _ if Some(i) == self.shape_index() => ROAD_SLOPE_RANGE,
                 _ if self.shape_index().map(|s| s + 1) == Some(i) => match self.shape_form() {
                     RoadShape::Curved => ROAD_CURVATURE_RANGE,
@@ -718,6 +937,7 @@ impl Problem<'_> {
     fn density_with(&self, p: &[f64], extra: &SMatrix<f64, 3, 3>) -> Vec<C> {
         let car = self.car(p);
         let mut m = car.mass_matrix();
+        let extra = extra + self.load_mass(p);
         for r in 0..3 {
             for q in 0..3 {
                 m[(r, q)] += extra[(r, q)];
@@ -866,6 +1086,10 @@ fn parameter_derivatives(
     let (l, h) = (problem.channels(), 1e-6);
     (0..problem.parameters())
         .map(|i| {
+            if problem.held(i) {
+                // Held by the problem: it never moves, so its derivative is never used.
+                return vec![DMatrix::zeros(l, l); current.inverses.len()];
+            }
             let mut q = p.to_vec();
             q[i] += h;
             relative_change(&problem.spectra(&q), current, l, h)
@@ -929,7 +1153,7 @@ fn scoring(problem: &Problem, measured: &[C], start: &[f64], iterations: usize) 
         let mut improved = false;
         for _ in 0..12 {
             let mut held: Vec<bool> = (0..n)
-                .map(|i| at_edge(i, -grad[i]) || problem.break_is_idle(&p, i))
+                .map(|i| problem.held(i) || at_edge(i, -grad[i]) || problem.break_is_idle(&p, i))
                 .collect();
             let step = loop {
                 let mut damped = fisher.clone();
@@ -1070,6 +1294,9 @@ fn setup<'a>(
             * std::f64::consts::PI
             * bumpstop_models::road::BAND_CYCLES_PER_M.0
             * road.speed_mps,
+        carried: SMatrix::zeros(),
+        hold_corners: false,
+        load_lever_range_m: None,
     };
     Ok((problem, measured))
 }
@@ -1163,13 +1390,26 @@ pub fn fit(
     options: FitOptions,
 ) -> Result<RoadModelFit, ModalError> {
     let (problem, measured, start) = prepare(spectra, roles, nominal, camera_x_m, road, options)?;
+    fit_from(&problem, &measured, &start, roles, camera_x_m, road)
+}
+
+/// Scoring of `problem` from `start`, and the fit it ends at.
+fn fit_from(
+    problem: &Problem,
+    measured: &[C],
+    start: &[f64],
+    roles: &[ChannelRole],
+    camera_x_m: f64,
+    road: RoadKinematics,
+) -> Result<RoadModelFit, ModalError> {
+    let spectra = problem.estimate;
     let Scored {
         parameters: p,
         iterations,
         information,
         evaluation,
         converged,
-    } = scoring(&problem, &measured, &start, MAX_ITERATIONS);
+    } = scoring(problem, measured, start, MAX_ITERATIONS);
     if !p.iter().all(|v| v.is_finite()) {
         return Err(ModalError::Numerical("the road-model fit diverged".into()));
     }
@@ -1211,12 +1451,12 @@ pub fn fit(
     let covariance = information.and_then(|fisher| covariance_of(fisher, spectra));
     let model_spread = covariance
         .as_ref()
-        .map(|c| model_spread(&problem, &p, &modes, c))
+        .map(|c| model_spread(problem, &p, &modes, c))
         .unwrap_or_default();
     let mass_response = evaluation
         .as_ref()
         .zip(covariance.as_ref())
-        .map(|(e, c)| mass_response(&problem, &p, e, c, spectra.information_per_bin()));
+        .map(|(e, c)| mass_response(problem, &p, e, c, spectra.information_per_bin()));
     let residual_dispersion =
         evaluation.map_or(f64::NAN, |e| dispersion(&e, problem.channels(), spectra));
     let delay = problem.delay_index().map(|i| {
@@ -1240,7 +1480,7 @@ pub fn fit(
         (0..groups)
             .map(|g| {
                 let m = scaled(&spectra.estimate(Some(g)), &problem.scale);
-                problem.car(&scoring(&problem, &m, &p, REPLICATE_ITERATIONS).parameters)
+                problem.car(&scoring(problem, &m, &p, REPLICATE_ITERATIONS).parameters)
             })
             .collect()
     } else {
@@ -1294,14 +1534,17 @@ pub fn fit(
         residual_dispersion,
         road: problem.fitted_road(&p, delay.map_or(road.speed_mps, |d| d.speed_mps)),
         delay,
+        load: problem.fitted_load(&p, covariance.as_ref()),
         probe: LoadProbe {
             spectra: spectra.clone(),
             roles: roles.to_vec(),
-            nominal: nominal.clone(),
+            nominal: problem.nominal.clone(),
             camera_x_m,
             road,
-            options,
-            fitted: p,
+            options: problem.options,
+            // The probe's problem carries the fitted load as a fixed one.
+            carried: problem.load_mass(&p),
+            fitted: p[..problem.load_index()].to_vec(),
         },
     })
 }
@@ -1622,6 +1865,57 @@ mod tests {
             }
             assert!(predicted.iter().any(|v| v.abs() > 0.003), "{predicted:?}");
         }
+    }
+
+    /// A boot load (100 kg, 3.06 m behind the front axle: the pitch inertia 25 % up) on a car
+    /// with its right-rear spring at 80 %: fitted on the nominal car, the load comes out
+    /// 10–15 kg off, since the fault moves it; fitted again beside the twelve parts, both are
+    /// found. Ground truth: the reference model's response to the loaded, faulted car.
+    #[test]
+    fn a_load_is_fitted_on_a_known_car_and_again_beside_its_parts() {
+        let extra = "[[loads]]\nmass_kg = 100.0\nx_m = 3.06\n\
+                     [[faults]]\ncomponent = \"spring\"\ncorner = \"RR\"\nratio = 0.8\n";
+        let (s, record) = reference_case(1, extra, 0.05, &["acc_FL", "acc_FR", "acc_RL", "acc_RR"]);
+        let (road, spectra) = road_spectra(&s, &record);
+        let vehicle = bumpstop_models::VehicleParams::preset("default").unwrap();
+        let nominal = FullCar::new(&vehicle, &[]);
+        let probe = LoadProbe::unfitted(
+            &spectra,
+            &record.roles(),
+            &nominal,
+            0.0,
+            road,
+            FitOptions::default(),
+        )
+        .unwrap();
+        let cg = vehicle.cg_to_front_axle_m;
+        let lever = cg - 3.06;
+        let on_car = probe.fit_load(&[0.0; 12], (cg - 4.0, cg + 1.0)).unwrap();
+        assert!(on_car.converged, "{on_car:?}");
+        assert!(on_car.statistic > 100.0, "{on_car:?}");
+        assert!((on_car.load.lever_m - lever).abs() < 0.3, "{on_car:?}");
+        let fit = probe.fit_carrying(&on_car, &[0.0; 12]).unwrap();
+        assert!(fit.converged && fit.ratios.at_limit.is_empty(), "{fit:?}");
+        let load = fit.load.unwrap();
+        let within = |v: f64, truth: f64, sd: f64| (v - truth).abs() < 3.0 * sd;
+        assert!(within(load.mass_kg, 100.0, load.mass_std_kg), "{load:?}");
+        assert!(within(load.lever_m, lever, load.lever_std_m), "{load:?}");
+        assert!(load.mass_std_kg < 5.0, "{load:?}");
+        // The spring found at its ratio, every other part at the nominal car's.
+        let r = &fit.ratios;
+        for (i, (&v, ci)) in r.spring.iter().zip(&r.spring_ci95).enumerate() {
+            let truth = if i == 3 { 0.8 } else { 1.0 };
+            assert!(ci[0] < truth && truth < ci[1], "spring {i}: {v} ({ci:?})");
+        }
+        assert!(worst_ratio(r) < 0.25, "{r:?}");
+        for (v, ci) in r.damper.iter().zip(&r.damper_ci95) {
+            assert!(ci[0] < 1.0 && 1.0 < ci[1], "damper {v} ({ci:?})");
+        }
+        // The car alone (no load fitted) is not that car.
+        assert!(
+            fit.residual_dispersion < on_car.residual_dispersion,
+            "{fit:?}"
+        );
     }
 
     /// The largest |ratio − 1| of the corner parameters.
