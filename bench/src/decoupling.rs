@@ -30,7 +30,7 @@ use std::collections::BTreeSet;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
-pub use filter::{AttitudeCorrection, FilterSettings, MarkerFilter};
+pub use filter::{AttitudeCorrection, FilterSettings, MarkerFilter, across_gap};
 
 use crate::vision::tracking::Track;
 

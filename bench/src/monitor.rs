@@ -18,7 +18,7 @@ use bumpstop_sensors::topics::Topics;
 use serde::Serialize;
 
 use crate::decoupling::{
-    AttitudeCorrection, FilterSettings, Flags, MarkerFilter, Paper, RigGeometry,
+    AttitudeCorrection, FilterSettings, Flags, MarkerFilter, Paper, RigGeometry, across_gap,
 };
 use crate::sync::{AttitudeAt, AttitudeTrack, Paired, StereoPairer};
 use crate::vision::tracking::{Tracker, TrackerSettings};
@@ -608,9 +608,20 @@ impl Monitor {
                 }
                 let v = self.vision_step(stamp_s, &seen, &q, motion, rates, &geometry);
                 let tracks = &self.tracker.tracks;
-                let (e, fe) = self
-                    .exact
-                    .update(stamp_s, tracks, &seen, &q, motion, &geometry);
+                // Across an IMU gap `exact` takes what the interpolated attitude missed from
+                // its markers on their learnt heights, for that frame only.
+                let exact_attitude = if imu_gap {
+                    self.exact
+                        .agreement(stamp_s, tracks, &seen, &q, &geometry)
+                        .map_or(q, |(delta, covariance)| {
+                            across_gap(&q, delta, covariance, IMU_GAP_TILT_SIGMA_RAD)
+                        })
+                } else {
+                    q
+                };
+                let (e, fe) =
+                    self.exact
+                        .update(stamp_s, tracks, &seen, &exact_attitude, motion, &geometry);
                 let (p, fp) = self.paper.update(tracks, &seen, &q, &geometry);
                 flags.marker_lost = fe.marker_lost && fp.marker_lost;
                 flags.handover = fe.handover || fp.handover;

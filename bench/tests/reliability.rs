@@ -365,8 +365,10 @@ fn faults_on_the_bus_are_flagged_and_lost_frames_do_not_degrade_the_displacement
     let imu = run("imu-gaps");
     assert!(f(imu, &["missing"]) >= 250.0, "{imu}");
     assert!(f(imu, &["report", "flagged", "imu_gap"]) > 20.0, "{imu}");
-    // Across the gaps `vision` takes the tilt from the markers (it used to lose 5 mm RMS).
+    // Across the gaps both methods take the tilt from the markers (each used to lose 5 mm RMS):
+    // `vision` on the level markers' agreement, `exact` on its learnt heights'.
     assert!(f(imu, &["report", "vision", "rms_error_mm"]) < 2.0, "{imu}");
+    assert!(f(imu, &["report", "exact", "rms_error_mm"]) < 1.5, "{imu}");
     assert_eq!(
         runs.iter().filter(|r| r["fault"] == "camera-clock").count(),
         2

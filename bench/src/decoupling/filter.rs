@@ -148,6 +148,23 @@ struct Slot {
 }
 
 /// `attitude` turned by a pitch (nose up) and roll (left side up) correction, rad.
+/// An attitude interpolated across a gap in the IMU, corrected by one frame's markers'
+/// agreement (`delta`, `covariance`: [`MarkerFilter::agreement`]) under a prior of `sigma_rad`
+/// on its tilt error: the markers take what the interpolation missed, as far as they see it.
+pub fn across_gap(
+    attitude: &UnitQuaternion<f64>,
+    delta: Vector2<f64>,
+    covariance: Matrix2<f64>,
+    sigma_rad: f64,
+) -> UnitQuaternion<f64> {
+    let prior = Matrix2::identity() * sigma_rad * sigma_rad;
+    let gain = (prior + covariance)
+        .try_inverse()
+        .map_or(Matrix2::zeros(), |i| prior * i);
+    let d = gain * delta;
+    corrected(attitude, [d.x, d.y])
+}
+
 fn corrected(attitude: &UnitQuaternion<f64>, d: [f64; 2]) -> UnitQuaternion<f64> {
     attitude * UnitQuaternion::from_euler_angles(d[1], -d[0], 0.0)
 }
@@ -1084,6 +1101,41 @@ impl MarkerFilter {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Across a gap the markers' agreement corrects the interpolated attitude as far as its
+    /// covariance against the prior allows: all of a sharp one, none of one that says nothing.
+    #[test]
+    fn an_attitude_across_a_gap_takes_the_markers_tilt_as_far_as_they_see_it() {
+        let level = UnitQuaternion::identity();
+        let delta = Vector2::new(0.004, -0.002);
+        let sharp = across_gap(&level, delta, Matrix2::identity() * 1e-12, 0.01);
+        let [pitch, roll] = tilt_of(&sharp);
+        assert!((pitch - 0.004).abs() < 1e-8 && (roll + 0.002).abs() < 1e-8);
+        // As uncertain as the prior: half of it.
+        let even = across_gap(&level, delta, Matrix2::identity() * 1e-4, 0.01);
+        assert!((tilt_of(&even)[0] - 0.002).abs() < 1e-8);
+        let blind = across_gap(&level, delta, Matrix2::identity() * 1e6, 0.01);
+        assert!(tilt_of(&blind)[0].abs() < 1e-9);
+    }
+
+    /// Pitch (nose up) and roll (left side up) of `q`, as [`corrected`] turns them.
+    fn tilt_of(q: &UnitQuaternion<f64>) -> [f64; 2] {
+        let eps = 1e-7;
+        let y = |d: [f64; 2]| corrected(&UnitQuaternion::identity(), d);
+        // Solve by the small-angle Jacobian of `corrected` at the identity.
+        let angle = |a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>| {
+            let r = a.inverse() * b;
+            r.scaled_axis()
+        };
+        let (jp, jr) = (
+            angle(&UnitQuaternion::identity(), &y([eps, 0.0])) / eps,
+            angle(&UnitQuaternion::identity(), &y([0.0, eps])) / eps,
+        );
+        let v = angle(&UnitQuaternion::identity(), q);
+        let m = nalgebra::Matrix3x2::from_columns(&[jp, jr]);
+        let s = (m.transpose() * m).try_inverse().unwrap() * m.transpose() * v;
+        [s.x, s.y]
+    }
 
     /// The clock estimate on the corrections a body pitching at 1.5 Hz (0.2 rad/s) gives when
     /// the camera's stamps are `late_s` late, with 0.5 mrad of noise, at 90 Hz.
