@@ -473,7 +473,8 @@ fn explained(
         && (d.is_nan() || d > options.max_dispersion)
     {
         return Err(format!(
-            "residual dispersion {d:.2} is above {:.2}: the model does not explain the record              (a speed given wrong, another car, or measurement errors that are not noise)",
+            "residual dispersion {d:.2} is above {:.2}: the model does not explain the record \
+             (a speed given wrong, another car, or measurement errors that are not noise)",
             options.max_dispersion
         ));
     }
@@ -509,9 +510,9 @@ const CARRIED_LOAD_DOF: usize = 2;
 
 /// Where the fit of the car alone explains nothing (a boot load's pitch inertia on corner
 /// accelerations: the twelve parts walk to a car with dampers at 4.5× and an over-damped
-/// mode): a point load is fitted on the baseline's car, and where it explains the record
-/// (significant, converged, its dispersion within bounds), the twelve parts are fitted with the
-/// car carrying it and judged as any fit is. None where no load explains it.
+/// mode): a point load is fitted on the baseline's car, and where it is significant (and its
+/// fit converged), the twelve parts are fitted again with the load beside them and judged as
+/// any fit is (within their ranges, converged, the record explained). None where that fails.
 fn carried_load(
     drive: &Drive,
     baseline: &Baseline,

@@ -147,7 +147,6 @@ struct Slot {
     level: bool,
 }
 
-/// `attitude` turned by a pitch (nose up) and roll (left side up) correction, rad.
 /// An attitude interpolated across a gap in the IMU, corrected by one frame's markers'
 /// agreement (`delta`, `covariance`: [`MarkerFilter::agreement`]) under a prior of `sigma_rad`
 /// on its tilt error: the markers take what the interpolation missed, as far as they see it.
@@ -165,6 +164,7 @@ pub fn across_gap(
     corrected(attitude, [d.x, d.y])
 }
 
+/// `attitude` turned by a pitch (nose up) and roll (left side up) correction, rad.
 fn corrected(attitude: &UnitQuaternion<f64>, d: [f64; 2]) -> UnitQuaternion<f64> {
     attitude * UnitQuaternion::from_euler_angles(d[1], -d[0], 0.0)
 }
