@@ -38,7 +38,7 @@ use serde::Serialize;
 use self::baseline::{BODY_MODES, Baseline};
 use self::drive::Drive;
 use self::hypotheses::{Departure, SecantSearch, Weighted, chi_square_p, chi_square_quantile};
-use crate::modal::road_model::{CornerRatios, LoadProbe, load_response, scaled_car};
+use crate::modal::road_model::{CornerRatios, LoadProbe, load_response, point_load, scaled_car};
 
 /// The false-alarm rate a healthy car is called faulted with, unless asked otherwise.
 pub const DEFAULT_FALSE_ALARM: f64 = 0.05;
@@ -594,12 +594,7 @@ fn exact_load(
     let x = vehicle.cg_to_front_axle_m - coarse.x_m;
     let y = coarse.y_m;
     let response = |mass: f64| {
-        let extra = [
-            [mass, -mass * x, 0.0],
-            [-mass * x, mass * x * x, 0.0],
-            [0.0, 0.0, mass * y * y],
-        ];
-        let fitted = probe.fitted_log_ratios(&baseline.log_ratios, &extra)?;
+        let fitted = probe.fitted_log_ratios(&baseline.log_ratios, &point_load(mass, x, y))?;
         Some(DVector::from_fn(12, |i, _| {
             fitted[i] - baseline.log_ratios[i]
         }))

@@ -441,15 +441,14 @@ impl LoadProbe {
     pub fn fitted_log_ratios(
         &self,
         corners: &[f64; 12],
-        extra: &[[f64; 3]; 3],
+        extra: &SMatrix<f64, 3, 3>,
     ) -> Option<[f64; 12]> {
         let (problem, _) = self.problem()?;
         let mut start = self.fitted.clone();
         start[..12].copy_from_slice(corners);
-        let extra = SMatrix::<f64, 3, 3>::from_fn(|r, c| extra[r][c]);
         let spectra = problem
             .estimate
-            .expected(&problem.density_with(&start, &extra));
+            .expected(&problem.density_with(&start, extra));
         inverses(&spectra, problem.channels())?;
         let p = scoring(&problem, &spectra, &start, PROBE_ITERATIONS).parameters;
         p[..12]
@@ -585,20 +584,21 @@ fn rows(roles: &[ChannelRole], car: &FullCar, camera_x_m: f64) -> Result<Vec<Row
         .collect()
 }
 
-/// A point mass `mass_kg` on the body's centreline `lever_m` forward of the nominal centre of
-/// gravity, as it adds to the body's mass matrix (z, pitch, roll): its height moves as z −
-/// lever·pitch.
-pub fn point_load(mass_kg: f64, lever_m: f64) -> SMatrix<f64, 3, 3> {
+/// A point mass `mass_kg` on the body, `lever_m` forward of the nominal centre of gravity and
+/// `side_m` off the centreline, as it adds to the body's mass matrix (z, pitch, roll): its
+/// height moves as z − lever·pitch (its roll term is the body's symmetric share, m·side²).
+pub fn point_load(mass_kg: f64, lever_m: f64, side_m: f64) -> SMatrix<f64, 3, 3> {
+    let m = mass_kg;
     SMatrix::<f64, 3, 3>::new(
-        mass_kg,
-        -mass_kg * lever_m,
+        m,
+        -m * lever_m,
         0.0,
-        -mass_kg * lever_m,
-        mass_kg * lever_m * lever_m,
-        0.0,
-        0.0,
+        -m * lever_m,
+        m * lever_m * lever_m,
         0.0,
         0.0,
+        0.0,
+        m * side_m * side_m,
     )
 }
 
@@ -694,7 +694,7 @@ impl Problem<'_> {
         match self.load_lever_range_m {
             Some(_) => {
                 let i = self.load_index();
-                self.carried + point_load(p[i], p[i + 1])
+                self.carried + point_load(p[i], p[i + 1], 0.0)
             }
             None => self.carried,
         }
@@ -1845,12 +1845,7 @@ mod tests {
         // of a load, the damper ratios move half as much as the response says).
         for (x_m, y_m) in [(1.2, 0.37), (3.06, 0.0)] {
             let (mass, x, y) = (10.0, s.vehicle.cg_to_front_axle_m - x_m, y_m);
-            let mut extra = SMatrix::<f64, 3, 3>::zeros();
-            extra[(0, 0)] = mass;
-            extra[(0, 1)] = -mass * x;
-            extra[(1, 0)] = -mass * x;
-            extra[(1, 1)] = mass * x * x;
-            extra[(2, 2)] = mass * y * y;
+            let extra = point_load(mass, x, y);
             let loaded = problem.estimate.expected(&problem.density_with(&p, &extra));
             let moved = scoring(&problem, &loaded, &p, MAX_ITERATIONS).parameters;
             let predicted = load_response(&response, x, y).map(|v| mass * v);
