@@ -132,7 +132,7 @@ fn sample(data: &[u8]) {
         attachment,
         payload.to_vec(),
     );
-    let _ = crate::commands::record::refuse(&r);
+    let _ = r.checked();
     let _ = r.latency();
     if *key == topics.end_of_stream() {
         let _ = serde_json::from_slice::<EndOfStream>(&r.bytes);

@@ -1,5 +1,6 @@
 //! Latencies counted in bounded memory, however long the run: an HDR histogram of
-//! microseconds (3 significant digits, up to an hour), read as percentiles in milliseconds.
+//! microseconds (3 significant digits, up to an hour), read as percentiles in milliseconds; and
+//! the median, p99 and maximum the reports print ([`LatencyMs`]).
 
 /// Percentiles of a latency, ms.
 #[derive(Debug, Clone, Copy, serde::Serialize)]
@@ -44,6 +45,38 @@ impl Histogram {
 impl Default for Histogram {
     fn default() -> Self {
         Self::new()
+    }
+}
+
+/// Latency percentiles over received messages, in ms.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct LatencyMs {
+    pub median: f64,
+    pub p99: f64,
+    pub max: f64,
+}
+
+impl LatencyMs {
+    /// From a histogram of the run's latencies (bounded memory however long it records).
+    pub fn of_histogram(h: &Histogram) -> Option<Self> {
+        h.percentiles().map(|p| Self {
+            median: p.p50,
+            p99: p.p99,
+            max: p.max,
+        })
+    }
+
+    pub fn of(mut samples: Vec<f64>) -> Option<Self> {
+        if samples.is_empty() {
+            return None;
+        }
+        samples.sort_by(f64::total_cmp);
+        let at = |q: f64| samples[((samples.len() - 1) as f64 * q).round() as usize];
+        Some(Self {
+            median: at(0.5),
+            p99: at(0.99),
+            max: at(1.0),
+        })
     }
 }
 

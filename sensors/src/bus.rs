@@ -669,6 +669,25 @@ impl Received {
         self.sent_wall_ns
             .map(|s| Duration::from_nanos(self.received_wall_ns.saturating_sub(s)))
     }
+
+    /// Its type (from the sample's encoding or, failing that, from its key) and its header's
+    /// stamp, once its bytes decode as that type; else why it is refused.
+    pub fn checked(&self) -> Result<(&str, crate::messages::Time), String> {
+        let by_key = Topics::type_for(&self.topic);
+        let type_name = match (self.type_name.as_deref(), by_key) {
+            (Some(said), Some(expected)) if said != expected => {
+                return Err(format!("carries {expected}, got a message of type {said}"));
+            }
+            (Some(said), _) => said,
+            (None, Some(expected)) => expected,
+            (None, None) => {
+                return Err("no message type in the sample's encoding or its key".into());
+            }
+        };
+        crate::messages::check(type_name, &self.bytes)
+            .map(|stamp| (type_name, stamp))
+            .map_err(|e| e.to_string())
+    }
 }
 
 /// What an [`Inlet`] delivers.

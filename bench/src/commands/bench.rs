@@ -627,7 +627,7 @@ fn bus(args: &crate::cli::BenchBusArgs, out: &mut dyn Write) -> Result<()> {
         "bus: {} s of 90 Hz stereo {}x{} + camera info + 400 Hz IMU, real-time paced, lossless, two Zenoh sessions on loopback",
         args.seconds, args.width, args.height
     )?;
-    let ms = |l: Option<crate::commands::record::LatencyMs>| {
+    let ms = |l: Option<crate::latency::LatencyMs>| {
         l.map_or("-".to_string(), |l| {
             format!("{:.2} / {:.2} ms", l.median, l.p99)
         })

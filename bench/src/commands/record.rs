@@ -9,66 +9,16 @@ use std::io::Write;
 use std::time::{Duration, Instant};
 
 use anyhow::Result;
-use bumpstop_sensors::bus::{Bus, Delivery, EndOfStream, Received, Role, Tally};
-use bumpstop_sensors::messages::check;
+use bumpstop_sensors::bus::{Bus, Delivery, EndOfStream, Role, Tally};
 use bumpstop_sensors::recording::Recorder;
 use bumpstop_sensors::topics::Topics;
 use serde::Serialize;
 
 use crate::cli::RecordArgs;
+use crate::latency::LatencyMs;
 
 /// Drop reasons are logged in full for the first few per key, then only counted.
 const LOGGED_DROPS_PER_KEY: u64 = 5;
-
-/// Why a received message is refused, if it is.
-pub(crate) fn refuse(
-    r: &Received,
-) -> std::result::Result<(&str, bumpstop_sensors::messages::Time), String> {
-    let by_key = Topics::type_for(&r.topic);
-    let type_name = match (r.type_name.as_deref(), by_key) {
-        (Some(said), Some(expected)) if said != expected => {
-            return Err(format!("carries {expected}, got a message of type {said}"));
-        }
-        (Some(said), _) => said,
-        (None, Some(expected)) => expected,
-        (None, None) => return Err("no message type in the sample's encoding or its key".into()),
-    };
-    check(type_name, &r.bytes)
-        .map(|stamp| (type_name, stamp))
-        .map_err(|e| e.to_string())
-}
-
-/// Latency percentiles over received messages, in ms.
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct LatencyMs {
-    pub median: f64,
-    pub p99: f64,
-    pub max: f64,
-}
-
-impl LatencyMs {
-    /// From a histogram of the run's latencies (bounded memory however long it records).
-    pub fn of_histogram(h: &crate::latency::Histogram) -> Option<Self> {
-        h.percentiles().map(|p| Self {
-            median: p.p50,
-            p99: p.p99,
-            max: p.max,
-        })
-    }
-
-    pub fn of(mut samples: Vec<f64>) -> Option<Self> {
-        if samples.is_empty() {
-            return None;
-        }
-        samples.sort_by(f64::total_cmp);
-        let at = |q: f64| samples[((samples.len() - 1) as f64 * q).round() as usize];
-        Some(Self {
-            median: at(0.5),
-            p99: at(0.99),
-            max: at(1.0),
-        })
-    }
-}
 
 #[derive(Debug, Serialize)]
 struct KeySummary {
@@ -127,7 +77,7 @@ pub fn run(args: &RecordArgs, out: &mut dyn Write) -> Result<()> {
             continue;
         };
         match delivery {
-            Delivery::Message(r) => match refuse(&r) {
+            Delivery::Message(r) => match r.checked() {
                 Ok((type_name, stamp)) => {
                     recorder.write_raw(&r.topic, type_name, stamp, &r.bytes)?;
                     tally.receive(&r.topic, r.sequence);

@@ -15,7 +15,7 @@ use bumpstop_sensors::pacing::{Pacer, Pacing};
 use bumpstop_sensors::topics::Topics;
 use serde::Serialize;
 
-use crate::commands::record::LatencyMs;
+use crate::latency::LatencyMs;
 
 /// What to send.
 #[derive(Debug, Clone, Copy)]

@@ -509,7 +509,7 @@ impl LoadProbe {
 
     /// The twelve parts fitted with the load on board, started from `corners` and where the
     /// load's own fit ended; the load is fitted again with them (on corner accelerations a
-    /// faulted part moves the load fitted on the healthy car by 10–15 kg), and the parts'
+    /// faulted part moves the load fitted on the healthy car by 10–16 kg), and the parts'
     /// covariance counts its uncertainty ([`RoadModelFit::load`]).
     pub fn fit_carrying(
         &self,
@@ -1864,7 +1864,7 @@ mod tests {
 
     /// A boot load (100 kg, 3.06 m behind the front axle: the pitch inertia 25 % up) on a car
     /// with its right-rear spring at 80 %: fitted on the nominal car, the load comes out
-    /// 10–15 kg off, since the fault moves it; fitted again beside the twelve parts, both are
+    /// 10–16 kg off, since the fault moves it; fitted again beside the twelve parts, both are
     /// found. Ground truth: the reference model's response to the loaded, faulted car.
     #[test]
     fn a_load_is_fitted_on_a_known_car_and_again_beside_its_parts() {
