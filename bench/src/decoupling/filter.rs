@@ -1120,21 +1120,8 @@ mod tests {
 
     /// Pitch (nose up) and roll (left side up) of `q`, as [`corrected`] turns them.
     fn tilt_of(q: &UnitQuaternion<f64>) -> [f64; 2] {
-        let eps = 1e-7;
-        let y = |d: [f64; 2]| corrected(&UnitQuaternion::identity(), d);
-        // Solve by the small-angle Jacobian of `corrected` at the identity.
-        let angle = |a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>| {
-            let r = a.inverse() * b;
-            r.scaled_axis()
-        };
-        let (jp, jr) = (
-            angle(&UnitQuaternion::identity(), &y([eps, 0.0])) / eps,
-            angle(&UnitQuaternion::identity(), &y([0.0, eps])) / eps,
-        );
-        let v = angle(&UnitQuaternion::identity(), q);
-        let m = nalgebra::Matrix3x2::from_columns(&[jp, jr]);
-        let s = (m.transpose() * m).try_inverse().unwrap() * m.transpose() * v;
-        [s.x, s.y]
+        let (roll, pitch, _) = q.euler_angles();
+        [-pitch, roll]
     }
 
     /// The clock estimate on the corrections a body pitching at 1.5 Hz (0.2 rad/s) gives when

@@ -856,12 +856,8 @@ impl Problem<'_> {
                 0..=11 => (-bound, bound),
                 13 => (corner[0], corner[1]),
                 _ if Some(i) == self.delay_index() => self.delay_range(),
-                _ if self.load_lever_range_m.is_some() && i == self.load_index() => {
-                    (0.0, MAX_LOAD_KG)
-                }
-                _ if i >= self.load_index() => self
-                    .load_lever_range_m
-                    .unwrap_or((f64::NEG_INFINITY, f64::INFINITY)),
+                _ if i == self.load_index() => (0.0, MAX_LOAD_KG),
+                _ if i == self.load_index() + 1 => self.load_lever_range_m.expect("a load fitted"),
                 _ if Some(i) == self.shape_index() => ROAD_SLOPE_RANGE,
                 _ if self.shape_index().map(|s| s + 1) == Some(i) => match self.shape_form() {
                     RoadShape::Curved => ROAD_CURVATURE_RANGE,
