@@ -27,7 +27,7 @@ impl Simulation {
         let mut step_from = |x: &[f64]| {
             self.data.qpos_mut().copy_from_slice(&x[..nq]);
             self.data.qvel_mut().copy_from_slice(&x[nq..]);
-            self.place_followers();
+            self.place_followers(0.5);
             self.data.step();
             self.data
                 .qpos()

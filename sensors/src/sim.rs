@@ -250,12 +250,18 @@ impl Simulation {
     /// Puts each road follower under its hub at the road input for the hub's position.
     ///
     /// The input is the road at the hub's position at the step's start (held over the step, as
-    /// the reference model's zero-order hold has it). The follower itself sits half a step of
-    /// travel ahead: the hub moves v·dt during the step, and a follower left behind would tilt
-    /// the preloaded tire tendons and push the car forward (≈ 60 N, +0.09 % speed at 20 km/h).
-    pub(crate) fn place_followers(&mut self) {
+    /// the reference model's zero-order hold has it). For the step the follower sits half a
+    /// step of travel ahead (`ahead` = 0.5): the hub moves v·dt during the step, and a follower
+    /// left behind would tilt the preloaded tire tendons and push the car forward (≈ 60 N,
+    /// +0.09 % speed at 20 km/h). For the sensors it sits under the hub (`ahead` = 0), as a
+    /// tire's contact does: half a step ahead, the step's opening pass sees every tendon
+    /// leaning back by v·dt/2, a drag the rest of the step returns, and its accelerometers read
+    /// it (−0.055 m/s² forward at 20 km/h, ∝ speed: a real-grade IMU's attitude filter then
+    /// settled 5.6 mrad nose-down of the truth, and the monitor's `exact` ran away at
+    /// speed × 5.6 mrad).
+    pub(crate) fn place_followers(&mut self, ahead: f64) {
         let hubs = self.hub_positions();
-        let ahead = 0.5 * self.data.qvel()[self.ids.qvel_x] * self.scenario.sim.timestep_s;
+        let ahead = ahead * self.data.qvel()[self.ids.qvel_x] * self.scenario.sim.timestep_s;
         for c in Corner::ALL {
             let hub = hubs[c.index()];
             let input = self.scenario.road.wheel_input_m(track_of(c), hub.x);
@@ -263,9 +269,8 @@ impl Simulation {
         }
     }
 
-    /// Truth and IMU at the start of the step just taken: joint positions saved before the step,
-    /// sensors as MuJoCo evaluated them in the step's opening forward pass (its Runge–Kutta
-    /// stages skip sensors, a test checks that).
+    /// Truth and IMU at the start of the step about to be taken, from a forward pass with the
+    /// followers under their hubs ([`Self::place_followers`]).
     fn sample(&self, qpos: &[f64]) -> (TruthSample, ImuSample) {
         let d = &self.data;
         let s = d.sensordata();
@@ -311,12 +316,14 @@ impl Simulation {
     /// `imu` every IMU sample whose stamp falls in (previous step, this step], interpolated
     /// between the two (the IMU period need not be a multiple of the physics step).
     pub fn step(&mut self, imu: &mut Vec<ImuSample>) -> Result<TruthSample, SimError> {
-        self.place_followers();
+        self.place_followers(0.0);
+        self.data.forward();
         let mut qpos = [0.0; 16];
         let nq = self.data.qpos().len();
         qpos[..nq].copy_from_slice(self.data.qpos());
-        self.data.step();
         let (truth, now) = self.sample(&qpos[..nq]);
+        self.place_followers(0.5);
+        self.data.step();
         if !self.data.qpos().iter().all(|v| v.is_finite()) {
             return Err(SimError::Diverged {
                 scenario: self.scenario.name.clone(),
@@ -431,15 +438,30 @@ mod tests {
     }
 
     #[test]
-    fn sensors_after_a_step_are_those_of_its_start() {
-        let mut sim = bumpy();
-        sim.place_followers();
-        let mut probe = sim.data.clone();
-        probe.forward();
-        let expected = probe.sensordata().to_vec();
-        sim.data.step();
-        assert_eq!(sim.data.sensordata(), &expected[..]);
-        assert_ne!(probe.qpos(), sim.data.qpos(), "the step moved the state");
+    fn the_accelerometer_reads_the_motion_the_step_takes() {
+        // At a steady 20 km/h on a flat road the car does not accelerate: its accelerometer
+        // reads gravity alone (before, the followers half a step ahead made it read
+        // −0.055 m/s² forward with the Runge–Kutta integrator).
+        let s = Scenario::from_toml("speed_kmh = 20.0\nduration_s = 3.0\n", "flat").unwrap();
+        let mut sim = Simulation::new(&s).unwrap();
+        let (mut imu, mut truth) = (Vec::new(), Vec::new());
+        while sim.time_s() < 3.0 {
+            truth.push(sim.step(&mut imu).unwrap());
+        }
+        let steady: Vec<_> = imu.iter().filter(|m| m.time_s > 1.0).collect();
+        let forward = steady.iter().map(|m| m.accel_m_per_s2[0]).sum::<f64>() / steady.len() as f64;
+        let speed = |t: &TruthSample| t.travel_m;
+        let n = truth.len();
+        let k = truth.iter().position(|t| t.time_s > 1.0).unwrap();
+        let dt = truth[1].time_s - truth[0].time_s;
+        let v0 = (speed(&truth[k + 1]) - speed(&truth[k - 1])) / (2.0 * dt);
+        let v1 = (speed(&truth[n - 1]) - speed(&truth[n - 3])) / (2.0 * dt);
+        let accel = (v1 - v0) / (truth[n - 2].time_s - truth[k].time_s);
+        assert!(accel.abs() < 1e-3, "the car accelerates: {accel} m/s²");
+        assert!(
+            (forward - accel).abs() < 2e-3,
+            "accelerometer {forward} m/s² forward, the car {accel} m/s²"
+        );
     }
 
     #[test]
