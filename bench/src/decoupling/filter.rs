@@ -183,6 +183,13 @@ fn corrected(attitude: &UnitQuaternion<f64>, d: [f64; 2]) -> UnitQuaternion<f64>
 /// the estimate always applied). Until then the offset only listens — the tilt error is updated
 /// as if the clocks agreed (a joint update let the offset take part of the tilt's signal:
 /// consumer IMU 1.15 → 1.41 mm median) —; once applied, the two are estimated jointly.
+///
+/// Only a sharp lesson applies it: most of what the estimate knows must have come within the
+/// last [`CLOCK_RECENT_S`] ([`CLOCK_RECENT_SHARE`]), as a bump's pitch gives it. What a random
+/// road's gentle turning adds up over minutes is weighed with every slow error of the markers'
+/// agreement treated as white, and crossed 3σ by chance: a consumer IMU's 70 s road drive had
+/// 4.3 ms applied with the clocks agreeing, which quadrupled the displacement's error at the
+/// body modes and turned a fault into `unknown`.
 #[derive(Debug, Clone)]
 pub struct AttitudeCorrection {
     pub sigma_rad: f64,
@@ -193,7 +200,15 @@ pub struct AttitudeCorrection {
     last_stamp: Option<f64>,
     /// Whether the offset is applied (found significant once).
     engaged: bool,
+    /// The information (1/variance) the offset gained lately, faded over [`CLOCK_RECENT_S`].
+    recent_information: f64,
 }
+
+/// How recent a lesson must be to apply the offset, s ...
+pub const CLOCK_RECENT_S: f64 = 1.0;
+
+/// ... and the share of the offset's information it must hold.
+pub const CLOCK_RECENT_SHARE: f64 = 0.5;
 
 /// The estimated offset is applied once it is this many standard deviations from 0. Chosen: on
 /// the 120 runs of `bench bumps` (seeds 1–40, three IMU grades, clocks agreeing) the estimate
@@ -221,6 +236,7 @@ impl AttitudeCorrection {
             p,
             last_stamp: None,
             engaged: false,
+            recent_information: 0.0,
         }
     }
 
@@ -231,6 +247,7 @@ impl AttitudeCorrection {
         c.p[(2, 2)] = self.p[(2, 2)];
         c.last_stamp = self.last_stamp;
         c.engaged = self.engaged;
+        c.recent_information = self.recent_information;
         c
     }
 
@@ -269,6 +286,7 @@ impl AttitudeCorrection {
             let q = self.sigma_rad.powi(2) * (1.0 - phi * phi);
             self.p = f * self.p * f
                 + Matrix3::from_diagonal(&Vector3::new(q, q, CLOCK_OFFSET_WALK.powi(2) * dt));
+            self.recent_information *= (-dt / CLOCK_RECENT_S).exp();
         }
         self.last_stamp = Some(stamp_s);
     }
@@ -301,6 +319,7 @@ impl AttitudeCorrection {
         // −ω·(τ̂ − τ_used).
         let w = rates.unwrap_or_else(Vector2::zeros);
         let innovation = relative + w * (self.x[2] - self.clock_offset());
+        let before = self.p[(2, 2)];
         if self.engaged {
             let h = nalgebra::Matrix2x3::new(1.0, 0.0, -w[0], 0.0, 1.0, -w[1]);
             let Some(s_inv) = (h * self.p * h.transpose() + covariance).try_inverse() else {
@@ -336,7 +355,10 @@ impl AttitudeCorrection {
             }
         }
         self.p = (self.p + self.p.transpose()) * 0.5;
-        self.engaged |= self.x[2].abs() > CLOCK_OFFSET_ENGAGE_SIGMAS * self.p[(2, 2)].sqrt();
+        let information = 1.0 / self.p[(2, 2)];
+        self.recent_information += (information - 1.0 / before).max(0.0);
+        self.engaged |= self.x[2].abs() > CLOCK_OFFSET_ENGAGE_SIGMAS * self.p[(2, 2)].sqrt()
+            && self.recent_information >= CLOCK_RECENT_SHARE * information;
     }
 }
 
@@ -1127,7 +1149,17 @@ mod tests {
     /// The clock estimate on the corrections a body pitching at 1.5 Hz (0.2 rad/s) gives when
     /// the camera's stamps are `late_s` late, with 0.5 mrad of noise, at 90 Hz.
     fn clock_run(late_s: f64, frames: usize) -> AttitudeCorrection {
-        let mut c = AttitudeCorrection::new(0.01, 5.0);
+        clock_run_pitching(late_s, frames, 0.2, 0.01)
+    }
+
+    /// The same, the body pitching at `rate` rad/s, the IMU's tilt error within `tilt_rad`.
+    fn clock_run_pitching(
+        late_s: f64,
+        frames: usize,
+        rate: f64,
+        tilt_rad: f64,
+    ) -> AttitudeCorrection {
+        let mut c = AttitudeCorrection::new(tilt_rad, 5.0);
         let mut rng = 0x9e37_79b9_7f4a_7c15u64;
         let mut noise = || {
             rng ^= rng << 13;
@@ -1138,7 +1170,7 @@ mod tests {
         for k in 0..frames {
             let t = k as f64 / 90.0;
             c.predict(t);
-            let w = Vector2::new(0.2 * (2.0 * std::f64::consts::PI * 1.5 * t).cos(), 0.0);
+            let w = Vector2::new(rate * (2.0 * std::f64::consts::PI * 1.5 * t).cos(), 0.0);
             // The markers see the true tilt (none) less the correction, and the lag.
             let [p, r] = c.correction();
             let relative = Vector2::new(noise() - p, noise() - r) - w * (late_s - c.clock_offset());
@@ -1155,6 +1187,17 @@ mod tests {
         assert!((estimate - 0.02).abs() < 2.0 * sd, "{estimate} ± {sd}");
         assert!(sd < 5e-3, "{estimate} ± {sd}");
         assert!((c.clock_offset() - estimate).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_clock_offset_learnt_only_slowly_is_reported_but_not_applied() {
+        // A gentle road's turning (0.01 rad/s), an IMU that knows its tilt: a minute shows
+        // 20 ms, but no moment does.
+        let c = clock_run_pitching(0.02, 90 * 60, 0.01, 1e-4);
+        let (estimate, sd, applied) = c.clock_estimate();
+        assert!(estimate.abs() > 3.0 * sd, "{estimate} ± {sd}");
+        assert!(!applied, "{estimate} ± {sd}");
+        assert_eq!(c.clock_offset(), 0.0);
     }
 
     #[test]
