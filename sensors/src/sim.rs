@@ -450,12 +450,12 @@ mod tests {
         }
         let steady: Vec<_> = imu.iter().filter(|m| m.time_s > 1.0).collect();
         let forward = steady.iter().map(|m| m.accel_m_per_s2[0]).sum::<f64>() / steady.len() as f64;
-        let speed = |t: &TruthSample| t.travel_m;
+        // The car's own acceleration, from its travel: the speed after 1 s and at the end.
         let n = truth.len();
         let k = truth.iter().position(|t| t.time_s > 1.0).unwrap();
         let dt = truth[1].time_s - truth[0].time_s;
-        let v0 = (speed(&truth[k + 1]) - speed(&truth[k - 1])) / (2.0 * dt);
-        let v1 = (speed(&truth[n - 1]) - speed(&truth[n - 3])) / (2.0 * dt);
+        let speed_at = |i: usize| (truth[i + 1].travel_m - truth[i - 1].travel_m) / (2.0 * dt);
+        let (v0, v1) = (speed_at(k), speed_at(n - 2));
         let accel = (v1 - v0) / (truth[n - 2].time_s - truth[k].time_s);
         assert!(accel.abs() < 1e-3, "the car accelerates: {accel} m/s²");
         assert!(
