@@ -204,6 +204,10 @@ pub struct AttitudeCorrection {
     recent_information: f64,
 }
 
+/// An agreement whose innovation's χ² (2 degrees of freedom, under the tilt's, the clock's and
+/// its own covariance) is beyond this is left out, tilt and clock alike (χ²₂ at 1 − 3·10⁻⁷).
+pub const AGREEMENT_OUTLIER_CHI2: f64 = 30.0;
+
 /// How recent a lesson must be to apply the offset, s ...
 pub const CLOCK_RECENT_S: f64 = 1.0;
 
@@ -319,12 +323,18 @@ impl AttitudeCorrection {
         // −ω·(τ̂ − τ_used).
         let w = rates.unwrap_or_else(Vector2::zeros);
         let innovation = relative + w * (self.x[2] - self.clock_offset());
+        let h = nalgebra::Matrix2x3::new(1.0, 0.0, -w[0], 0.0, 1.0, -w[1]);
+        let Some(s_inv) = (h * self.p * h.transpose() + covariance).try_inverse() else {
+            return;
+        };
+        if innovation.dot(&(s_inv * innovation)) > AGREEMENT_OUTLIER_CHI2 {
+            // Neither the tilt nor the clock can have done this (a track gone to another
+            // cone): taken, one frame's 0.44 rad of roll on a steep road put the offset at
+            // −316 ms, applied, and every later frame looked the IMU up in its future.
+            return;
+        }
         let before = self.p[(2, 2)];
         if self.engaged {
-            let h = nalgebra::Matrix2x3::new(1.0, 0.0, -w[0], 0.0, 1.0, -w[1]);
-            let Some(s_inv) = (h * self.p * h.transpose() + covariance).try_inverse() else {
-                return;
-            };
             let gain = self.p * h.transpose() * s_inv;
             self.x += gain * innovation;
             self.p = (Matrix3::identity() - gain * h) * self.p;
@@ -1198,6 +1208,27 @@ mod tests {
         assert!(estimate.abs() > 3.0 * sd, "{estimate} ± {sd}");
         assert!(!applied, "{estimate} ± {sd}");
         assert_eq!(c.clock_offset(), 0.0);
+    }
+
+    #[test]
+    fn an_agreement_neither_tilt_nor_clock_explains_is_left_out() {
+        // Half a second of a gently turning body, then one frame's 0.44 rad of roll (the steep
+        // road's frame that once put the offset at −316 ms).
+        let mut c = AttitudeCorrection::new(0.01, 5.0);
+        let rates = Some(Vector2::new(0.02, 0.04));
+        for k in 0..45 {
+            c.predict(k as f64 / 90.0);
+            c.update(Vector2::zeros(), Matrix2::identity() * 4e-6, rates);
+        }
+        c.predict(0.5);
+        c.update(
+            Vector2::new(5e-4, 0.44),
+            Matrix2::identity() * 2.25e-4,
+            rates,
+        );
+        let (estimate, sd, applied) = c.clock_estimate();
+        assert!(!applied && estimate.abs() < 1e-3, "{estimate} ± {sd}");
+        assert!(c.correction()[1].abs() < 1e-3, "{:?}", c.correction());
     }
 
     #[test]
