@@ -55,6 +55,9 @@ pub const MOUNT_SIGMA_RAD: f64 = 0.01;
 /// 1–40: `vision` RMS median 1.15–1.34 → 1.35–3.4 mm, worst 16 → 140 mm).
 pub const MOUNT_TILT_SIGMA_RAD: f64 = 1e-3;
 
+/// 400 Hz IMU: more than 20 ms between samples is a gap.
+const IMU_MAX_GAP_NS: u64 = 20_000_000;
+
 /// What `vision` may assume about the markers' heights.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum MarkerHeights {
@@ -188,6 +191,8 @@ pub struct Monitor {
     ignore_imu: bool,
     /// Whether the markers' agreement has measured the tilt yet.
     tilt_measured: bool,
+    /// Stamp of the newest IMU message, for the sampling interval its gyro covariance is per.
+    newest_imu_ns: Option<u64>,
     newest_frame_ns: u64,
     /// Stamp of the last frame decoupled (the accelerometer is integrated from there).
     last_frame_ns: Option<u64>,
@@ -217,8 +222,7 @@ impl Monitor {
             markers: MarkerSettings::default(),
             // Stamps of one pair agree within 1 ms; a frame waits 50 ms for its partner.
             pairer: StereoPairer::new(1_000_000, 50_000_000),
-            // 400 Hz IMU: more than 20 ms between samples is a gap.
-            attitude: AttitudeTrack::new(20_000_000, 2_000_000_000),
+            attitude: AttitudeTrack::new(IMU_MAX_GAP_NS, 2_000_000_000),
             waiting: VecDeque::new(),
             tracker: Tracker::new(TrackerSettings::default()),
             exact: MarkerFilter::new(FilterSettings::default()),
@@ -230,6 +234,7 @@ impl Monitor {
             }),
             ignore_imu: false,
             tilt_measured: false,
+            newest_imu_ns: None,
             newest_frame_ns: 0,
             last_frame_ns: None,
             counts: Counts::default(),
@@ -268,6 +273,24 @@ impl Monitor {
                 } else {
                     0.0
                 };
+        }
+    }
+
+    /// The gyro's stated noise (ROS: per reading, (rad/s)²; all zeros is unknown), over the
+    /// interval since the last reading, gives its angle random walk, which sets the `exact`
+    /// method's tilt noise before it starts ([`FilterSettings::tilt_noise_for_gyro`]).
+    fn gyro_noise(&mut self, stamp_ns: u64, covariance: &[f64; 9]) {
+        let newest = self.newest_imu_ns.replace(stamp_ns);
+        let variance = covariance[0].max(covariance[4]);
+        let Some(dt) = newest
+            .filter(|&t| stamp_ns > t && stamp_ns - t <= IMU_MAX_GAP_NS)
+            .map(|t| (stamp_ns - t) as f64 * 1e-9)
+        else {
+            return;
+        };
+        if variance.is_finite() && variance > 0.0 && !self.exact.started() {
+            let density = (variance * dt).sqrt();
+            self.exact.settings.tilt_noise_rad = FilterSettings::tilt_noise_for_gyro(density);
         }
     }
 
@@ -351,6 +374,10 @@ impl Monitor {
                         imu.angular_velocity,
                     );
                     self.tilt_sigma(&imu.orientation_covariance);
+                    self.gyro_noise(
+                        imu.header.stamp.nanoseconds(),
+                        &imu.angular_velocity_covariance,
+                    );
                     if self.attitude.push_with_gyro(
                         imu.header.stamp.nanoseconds(),
                         [o.w, o.x, o.y, o.z],
@@ -871,6 +898,95 @@ mod tests {
             m.log.iter().any(|l| l.contains("header says")),
             "{:?}",
             m.log
+        );
+    }
+
+    /// RMS of `exact` − truth band-passed 0.5–20 Hz (the body modes' band), mm, after 10 s.
+    fn band_error_mm(samples: &[Sample], truth: &mut crate::monitor::truth::Truth) -> f64 {
+        use rustfft::{FftPlanner, num_complex::Complex};
+        let error: Vec<f64> = samples
+            .iter()
+            .filter(|s| s.stamp_ns > 10_000_000_000)
+            .filter_map(|s| Some(s.exact_m? - truth.at(s.stamp_ns)?))
+            .collect();
+        // The drift (a ramp: speed × the lasting tilt) taken out as a cubic, the record
+        // mirrored so that its ends meet: neither leaks into the band.
+        let n = error.len();
+        let t = |i: usize| 2.0 * i as f64 / (n - 1) as f64 - 1.0;
+        let basis = nalgebra::DMatrix::from_fn(n, 4, |i, j| t(i).powi(j as i32));
+        let fit = basis
+            .clone()
+            .svd(true, true)
+            .solve(&nalgebra::DVector::from_column_slice(&error), 1e-12)
+            .unwrap();
+        let detrended = nalgebra::DVector::from_column_slice(&error) - basis * fit;
+        let mut x: Vec<Complex<f64>> = detrended
+            .iter()
+            .chain(detrended.iter().rev())
+            .map(|&e| Complex::new(e, 0.0))
+            .collect();
+        let n = x.len();
+        let mut planner = FftPlanner::new();
+        planner.plan_fft_forward(n).process(&mut x);
+        // 90 Hz frames: bin k is k·90/n Hz (and its mirror).
+        let kept: f64 = (1..n)
+            .filter(|&k| {
+                let f = k.min(n - k) as f64 * 90.0 / n as f64;
+                (0.5..=20.0).contains(&f)
+            })
+            .map(|k| x[k].norm_sqr())
+            .sum();
+        (kept / (n as f64 * n as f64)).sqrt() * 1e3
+    }
+
+    /// A consumer MEMS gyro's angle random walk tilts every ray; stated on the IMU's messages,
+    /// it keeps the markers from carrying that tilt × range into `exact` at the body modes
+    /// (the accelerometer carries them). Same drive, the covariance zeroed: the error as before.
+    #[test]
+    fn a_gyros_stated_noise_keeps_its_tilt_out_of_the_displacement_at_the_body_modes() {
+        use bumpstop_sensors::sim_source::SimSource;
+        let scenario = Scenario::from_toml(
+            "speed_kmh = 20.0\nduration_s = 40.0\n[road]\nclass = \"B\"\nseed = 7\n\
+             [camera]\nmode = \"projected\"\n[imu]\nprofile = \"consumer\"\nseed = 10007\n",
+            "road",
+        )
+        .unwrap();
+        let topics = Topics::new("road");
+        let mut source = SimSource::new(&scenario, topics.clone(), 90.0, true).unwrap();
+        let mut drive = Vec::new();
+        let mut messages = Vec::new();
+        while source.next_step(&mut messages).unwrap() {
+            drive.append(&mut messages);
+        }
+        let run = |stated: bool| {
+            let mut monitor = Monitor::new(topics.clone());
+            let mut truth = crate::monitor::truth::Truth::default();
+            let mut samples = Vec::new();
+            for m in &drive {
+                if m.topic == topics.camera_pose() {
+                    truth.push(&m.bytes);
+                } else if m.topic == topics.imu() && !stated {
+                    let mut imu: Imu = decode(&m.bytes).unwrap();
+                    imu.angular_velocity_covariance = [0.0; 9];
+                    samples.extend(monitor.feed(&m.topic, &encode(&imu)));
+                } else {
+                    samples.extend(monitor.feed(&m.topic, &m.bytes));
+                }
+            }
+            samples.extend(monitor.finish());
+            (
+                band_error_mm(&samples, &mut truth),
+                monitor.exact.settings.tilt_noise_rad,
+            )
+        };
+        let (stated_mm, noise) = run(true);
+        let (unstated_mm, none) = run(false);
+        let density = 0.014f64.to_radians();
+        assert!((noise / FilterSettings::tilt_noise_for_gyro(density) - 1.0).abs() < 0.01);
+        assert_eq!(none, 0.0);
+        assert!(
+            stated_mm < 0.7 * unstated_mm,
+            "band error {stated_mm:.3} mm stated, {unstated_mm:.3} mm not"
         );
     }
 }

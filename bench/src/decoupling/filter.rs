@@ -80,6 +80,13 @@ pub struct FilterSettings {
     /// How far the camera's mount may be turned (pitch, roll) from the IMU's axes, rad (one
     /// standard deviation; 0: the camera sits as calibrated). See [`MarkerFilter::mount`].
     pub mount_sigma_rad: f64,
+    /// The attitude's error as it reaches each marker's height row: white per frame, rad
+    /// (0: the attitude taken as exact). A gyro's angle random walk tilts every ray, which
+    /// puts a marker range × angle off in height; on the markers alone that error, rising
+    /// towards low frequencies, follows the displacement down to the crossover with the
+    /// accelerometer. Stated, it moves that crossover down to where the accelerometer is the
+    /// better of the two ([`FilterSettings::tilt_noise_for_gyro`]).
+    pub tilt_noise_rad: f64,
 }
 
 /// The default cone's centroid drop ([`ConeTip::centroid_drop_m`]), computed once: it
@@ -105,7 +112,26 @@ impl Default for FilterSettings {
             coast_s: 0.5,
             level_markers_m: None,
             mount_sigma_rad: 0.0,
+            tilt_noise_rad: 0.0,
         }
+    }
+}
+
+/// [`FilterSettings::tilt_noise_rad`] per unit of the gyro's angle random walk, √s. Chosen on
+/// one 120 s class-B road at 20 km/h (road seed 7, consumer IMU, projected camera; the
+/// displacement's error band-passed 0.5–20 Hz, against the truth's 1.27 mm): 0 → 0.77 mm,
+/// 4 √s → 0.51, 12 → 0.39, 41 → 0.30, 120 → 0.26, 410 → 0.25 mm, while the whole drive's error
+/// grows from 209 mm to 214 (41 √s) and 231 mm (410 √s). As a per-frame noise it stands for
+/// the angle random walk's error at a crossover of about 0.4 rad/s (N/ω_c per √Hz), spread
+/// white over the frame's 90 Hz and its half-dozen markers (× √(90 · 6 / 2)).
+pub const TILT_NOISE_PER_GYRO_DENSITY_SQRT_S: f64 = 40.0;
+
+impl FilterSettings {
+    /// The per-frame tilt noise ([`Self::tilt_noise_rad`]) of a gyro whose angle random walk
+    /// is `density` rad/s/√Hz: a consumer MEMS gyro (0.014 °/s/√Hz) 0.01 rad, a tactical one
+    /// (0.1 °/√h) 1.2 mrad.
+    pub fn tilt_noise_for_gyro(density: f64) -> f64 {
+        TILT_NOISE_PER_GYRO_DENSITY_SQRT_S * density
     }
 }
 
@@ -1082,7 +1108,8 @@ impl MarkerFilter {
             if estimate_mount {
                 height_row.extend(MOUNT.iter().zip(mount_slope).map(|(&i, j)| (i, -j)));
             }
-            let sigma_h = z * self.settings.pixel_sigma / rig.focal_px / edge;
+            let sigma_h = (z * self.settings.pixel_sigma / rig.focal_px / edge)
+                .hypot(z * self.settings.tilt_noise_rad);
             let height_innovation = |x: &DVector<f64>| {
                 let f_hat = modelled(x);
                 let mount_step: f64 = (0..2)

@@ -293,21 +293,36 @@ pub struct ModelFailure {
     pub reason: String,
 }
 
-/// The passes of a seed, its road-model failure (if any) noted in `failures`.
+/// The passes of a seed, its road-model failure (if any) noted in `failures`. A seed whose
+/// record could not be made or read at all (the monitor blind throughout, no car in it) is
+/// noted there too and yields no pass: the campaign goes on, the seed counted as uncovered. A
+/// campaign set up wrong ([`ModalError::Params`]) stops.
 fn passes_noting(
-    passes: Passes,
+    passes: Result<Passes, ModalError>,
     seed: u64,
     record: &'static str,
     failures: &mut Vec<ModelFailure>,
-) -> Vec<Identification> {
-    if let Some(e) = passes.model_failure {
+) -> Result<Vec<Identification>, ModalError> {
+    let mut note = |reason: String| {
         failures.push(ModelFailure {
             seed,
             record,
-            reason: e.to_string(),
-        });
+            reason,
+        })
+    };
+    match passes {
+        Err(e @ ModalError::Params(_)) => Err(e),
+        Err(e) => {
+            note(e.to_string());
+            Ok(Vec::new())
+        }
+        Ok(passes) => {
+            if let Some(e) = passes.model_failure {
+                note(e.to_string());
+            }
+            Ok(passes.passes)
+        }
     }
-    passes.passes
 }
 
 /// How the road-model fit's delay fared over the seeds: relative errors τ̂/τ − 1 against the
@@ -360,8 +375,8 @@ pub fn run(c: &Campaign) -> Result<CampaignSummary, ModalError> {
         let s = seeded(&c.scenario, seed)?;
         let exact = s.reference().modes();
         let tau_s = s.vehicle.wheelbase_m / s.speed_mps;
-        let passes = identify_seed(c, &s, &s, seed)?;
-        for result in passes_noting(passes, seed, "record", &mut model_failures) {
+        let passes = identify_seed(c, &s, &s, seed);
+        for result in passes_noting(passes, seed, "record", &mut model_failures)? {
             if result
                 .corner_ratios
                 .as_ref()
@@ -561,10 +576,10 @@ pub fn fault_shifts(c: &Campaign, fault: Fault) -> Result<FaultCampaign, ModalEr
         let healthy = seeded(&c.scenario, seed)?;
         let mut faulted = healthy.clone();
         faulted.faults.push(fault);
-        let before = identify_seed(c, &healthy, &healthy, seed)?;
-        let before = passes_noting(before, seed, "healthy", &mut model_failures);
-        let after = identify_seed(c, &faulted, &healthy, seed)?;
-        let after = passes_noting(after, seed, "faulted", &mut model_failures);
+        let before = identify_seed(c, &healthy, &healthy, seed);
+        let before = passes_noting(before, seed, "healthy", &mut model_failures)?;
+        let after = identify_seed(c, &faulted, &healthy, seed);
+        let after = passes_noting(after, seed, "faulted", &mut model_failures)?;
         for b in &before {
             let Some(a) = after.iter().find(|a| a.method == b.method) else {
                 continue;
@@ -618,4 +633,37 @@ pub fn fault_shifts(c: &Campaign, fault: Fault) -> Result<FaultCampaign, ModalEr
         shifts: out,
         model_failures,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_unusable_seed_is_noted_and_the_campaign_goes_on_but_a_bad_setup_stops_it() {
+        let mut failures = Vec::new();
+        let blind = Err(ModalError::Record(
+            "seed 18: the monitor gave no displacement".into(),
+        ));
+        let passes = passes_noting(blind, 18, "record", &mut failures).expect("goes on");
+        assert!(passes.is_empty());
+        assert_eq!(failures.len(), 1);
+        assert_eq!(failures[0].seed, 18);
+        assert!(
+            failures[0].reason.contains("no displacement"),
+            "{failures:?}"
+        );
+
+        let unfit = Ok(Passes {
+            passes: Vec::new(),
+            model_failure: Some(ModalError::Numerical("order 26".into())),
+            load_probe: None,
+        });
+        passes_noting(unfit, 19, "healthy", &mut failures).expect("goes on");
+        assert_eq!((failures[1].seed, failures[1].record), (19, "healthy"));
+
+        let wrong = Err(ModalError::Params("no channel pitch_rate".into()));
+        assert!(passes_noting(wrong, 20, "record", &mut failures).is_err());
+        assert_eq!(failures.len(), 2);
+    }
 }
