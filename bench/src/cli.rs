@@ -991,6 +991,10 @@ pub struct BenchModalArgs {
     /// Number of seeded roads
     #[arg(long, default_value_t = 20)]
     pub seeds: u64,
+    /// The first road's seed (FIRST … FIRST + SEEDS − 1; seeds beyond 20 were never looked at
+    /// while tuning the monitor)
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    pub first_seed: u64,
     /// Record length per road, seconds
     #[arg(long, default_value_t = 120.0)]
     pub duration_s: f64,

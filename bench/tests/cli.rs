@@ -665,6 +665,30 @@ fn modal_campaign_reports_plain_and_corrected_for_every_exact_mode() {
     assert!(v["delay"]["max_error"].as_f64().unwrap() < 1e-3);
     let o = bumpstop(&["bench", "modal", "--seeds", "0"]);
     assert_eq!(o.status.code(), Some(1));
+    // Seeds never looked at: the campaign starts where it is told.
+    let args = [
+        "bench",
+        "modal",
+        "--seeds",
+        "1",
+        "--first-seed",
+        "37",
+        "--duration-s",
+        "60",
+        "--json",
+    ];
+    let v: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&args))).unwrap();
+    let bounce = v["modes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["method"] == "road-model" && r["label"] == "bounce")
+        .unwrap();
+    assert_eq!(bounce["per_seed"][0]["seed"], 37, "{bounce}");
+    let o = bumpstop(&["bench", "modal", "--first-seed", "0"]);
+    assert_eq!(o.status.code(), Some(2), "clap's usage error");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--first-seed"), "{err}");
 }
 
 #[test]

@@ -845,6 +845,7 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
     let campaign = Campaign {
         scenario: campaign_scenario(args)?,
         seeds: args.seeds,
+        first_seed: args.first_seed,
         noise_fraction: args.noise,
         channels: channels.clone(),
         fit_delay: !args.fixed_delay,
@@ -1415,8 +1416,10 @@ fn campaign_line(args: &crate::cli::BenchModalArgs, channels: &[String]) -> Stri
         None => "class-B roads".into(),
     };
     format!(
-        "{} {road} ({:?} records), {} s at {} km/h, {} % noise, channels {}{}{}",
+        "{} {road} (seeds {}–{}, {:?} records), {} s at {} km/h, {} % noise, channels {}{}{}",
         args.seeds,
+        args.first_seed,
+        args.first_seed + args.seeds - 1,
         args.source,
         args.duration_s,
         args.speed_kmh,

@@ -31,12 +31,14 @@ pub enum Source {
     Monitor,
 }
 
-/// One campaign: `seeds` roads of the scenario's class at its speed, `duration_s` each.
+/// One campaign: `seeds` roads of the scenario's class at its speed, `duration_s` each,
+/// seeded `first_seed` on.
 #[derive(Debug, Clone)]
 pub struct Campaign {
     /// The scenario with its `[road]`; each campaign seed replaces the road's seed.
     pub scenario: Scenario,
     pub seeds: u64,
+    pub first_seed: u64,
     pub noise_fraction: f64,
     pub channels: Vec<String>,
     pub source: Source,
@@ -361,7 +363,7 @@ pub struct CampaignSummary {
     pub dispersions: Vec<(u64, f64)>,
 }
 
-/// Runs the campaign over roads seeded 1 … seeds.
+/// Runs the campaign over roads seeded first_seed … first_seed + seeds − 1.
 pub fn run(c: &Campaign) -> Result<CampaignSummary, ModalError> {
     let mut rows: Vec<(Method, ModeLabel, SeedResult)> = Vec::new();
     let mut delays: Vec<(f64, f64, bool)> = Vec::new();
@@ -371,7 +373,7 @@ pub fn run(c: &Campaign) -> Result<CampaignSummary, ModalError> {
     let mut unconverged = Vec::new();
     let mut ratio_rows = Vec::new();
     let mut dispersions = Vec::new();
-    for seed in 1..=c.seeds {
+    for seed in c.first_seed..c.first_seed + c.seeds {
         let s = seeded(&c.scenario, seed)?;
         let exact = s.reference().modes();
         let tau_s = s.vehicle.wheelbase_m / s.speed_mps;
@@ -572,7 +574,7 @@ pub fn fault_shifts(c: &Campaign, fault: Fault) -> Result<FaultCampaign, ModalEr
     let faulted_modes = faulted_scenario.reference().modes();
     let mut rows: Vec<(Method, ModeLabel, f64, f64)> = Vec::new();
     let mut model_failures = Vec::new();
-    for seed in 1..=c.seeds {
+    for seed in c.first_seed..c.first_seed + c.seeds {
         let healthy = seeded(&c.scenario, seed)?;
         let mut faulted = healthy.clone();
         faulted.faults.push(fault);
