@@ -281,6 +281,9 @@ impl Monitor {
     /// method's tilt noise before it starts ([`FilterSettings::tilt_noise_for_gyro`]).
     fn gyro_noise(&mut self, stamp_ns: u64, covariance: &[f64; 9]) {
         let newest = self.newest_imu_ns.replace(stamp_ns);
+        if self.exact.started() {
+            return;
+        }
         let variance = covariance[0].max(covariance[4]);
         let Some(dt) = newest
             .filter(|&t| stamp_ns > t && stamp_ns - t <= IMU_MAX_GAP_NS)
@@ -288,7 +291,7 @@ impl Monitor {
         else {
             return;
         };
-        if variance.is_finite() && variance > 0.0 && !self.exact.started() {
+        if variance.is_finite() && variance > 0.0 {
             let density = (variance * dt).sqrt();
             self.exact.settings.tilt_noise_rad = FilterSettings::tilt_noise_for_gyro(density);
         }

@@ -1419,7 +1419,7 @@ fn campaign_line(args: &crate::cli::BenchModalArgs, channels: &[String]) -> Stri
         "{} {road} (seeds {}–{}, {:?} records), {} s at {} km/h, {} % noise, channels {}{}{}",
         args.seeds,
         args.first_seed,
-        args.first_seed + args.seeds - 1,
+        args.first_seed.saturating_add(args.seeds - 1),
         args.source,
         args.duration_s,
         args.speed_kmh,

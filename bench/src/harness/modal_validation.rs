@@ -373,7 +373,7 @@ pub fn run(c: &Campaign) -> Result<CampaignSummary, ModalError> {
     let mut unconverged = Vec::new();
     let mut ratio_rows = Vec::new();
     let mut dispersions = Vec::new();
-    for seed in c.first_seed..c.first_seed + c.seeds {
+    for seed in c.first_seed..c.first_seed.saturating_add(c.seeds) {
         let s = seeded(&c.scenario, seed)?;
         let exact = s.reference().modes();
         let tau_s = s.vehicle.wheelbase_m / s.speed_mps;
@@ -574,7 +574,7 @@ pub fn fault_shifts(c: &Campaign, fault: Fault) -> Result<FaultCampaign, ModalEr
     let faulted_modes = faulted_scenario.reference().modes();
     let mut rows: Vec<(Method, ModeLabel, f64, f64)> = Vec::new();
     let mut model_failures = Vec::new();
-    for seed in c.first_seed..c.first_seed + c.seeds {
+    for seed in c.first_seed..c.first_seed.saturating_add(c.seeds) {
         let healthy = seeded(&c.scenario, seed)?;
         let mut faulted = healthy.clone();
         faulted.faults.push(fault);
