@@ -122,8 +122,10 @@ impl Default for FilterSettings {
 /// displacement's error band-passed 0.5–20 Hz, against the truth's 1.27 mm): 0 → 0.77 mm,
 /// 4 √s → 0.51, 12 → 0.39, 41 → 0.30, 120 → 0.26, 410 → 0.25 mm, while the whole drive's error
 /// grows from 209 mm to 214 (41 √s) and 231 mm (410 √s). As a per-frame noise it stands for
-/// the angle random walk's error at a crossover of about 0.4 rad/s (N/ω_c per √Hz), spread
-/// white over the frame's 90 Hz and its half-dozen markers (× √(90 · 6 / 2)).
+/// the angle random walk's error at a crossover ω_c (N/ω_c per √Hz) spread white over the
+/// frame's 90 Hz and its half-dozen markers (× √(90 · 6 / 2)): 0.4 rad/s by that count. Measured,
+/// the gyro's attitude error reaches the displacement through 18–22 m/s / (iω) at the body modes
+/// (10 and 20 km/h), the filter's √2·ω_c × range: ω_c 0.5–1 rad/s for 15–25 m of range.
 pub const TILT_NOISE_PER_GYRO_DENSITY_SQRT_S: f64 = 40.0;
 
 impl FilterSettings {
