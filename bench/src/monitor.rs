@@ -730,6 +730,10 @@ impl Monitor {
             return None;
         }
         let corrected = self.vision_attitude.apply(attitude);
+        // What the correction does not know of the tilt reaches each marker's height row as
+        // its range times the angle.
+        self.vision.settings.tilt_noise_rad =
+            FilterSettings::tilt_noise_for_correction(self.vision_attitude.tilt_covariance());
         self.vision
             .update(stamp_s, tracks, seen, &corrected, motion, geometry)
             .0

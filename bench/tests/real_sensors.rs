@@ -306,11 +306,15 @@ fn rms_difference_mm(a: &std::path::Path, b: &std::path::Path, column: &str) -> 
         .zip(&b)
         .filter_map(|(x, y)| Some((x.as_ref()? - y.as_ref()?).powi(2)))
         .collect();
+    // Wherever the direct run gives the displacement, the other does too (`vision` starts
+    // once its level markers have settled: 30 frames of this 3 s drive give nothing).
+    let given = a.iter().filter(|x| x.is_some()).count();
     assert!(
-        d.len() > a.len() * 9 / 10,
-        "{} of {} frames",
+        given > a.len() * 3 / 4 && d.len() > given * 9 / 10,
+        "{} of {} frames ({} given by the direct run)",
         d.len(),
-        a.len()
+        a.len(),
+        given
     );
     (d.iter().sum::<f64>() / d.len() as f64).sqrt() * 1e3
 }

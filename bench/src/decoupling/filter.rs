@@ -85,7 +85,8 @@ pub struct FilterSettings {
     /// puts a marker range × angle off in height; on the markers alone that error, rising
     /// towards low frequencies, follows the displacement down to the crossover with the
     /// accelerometer. Stated, it moves that crossover down to where the accelerometer is the
-    /// better of the two ([`FilterSettings::tilt_noise_for_gyro`]).
+    /// better of the two ([`FilterSettings::tilt_noise_for_gyro`]; for `vision`, whose
+    /// attitude the markers correct, [`FilterSettings::tilt_noise_for_correction`]).
     pub tilt_noise_rad: f64,
 }
 
@@ -128,12 +129,29 @@ impl Default for FilterSettings {
 /// (10 and 20 km/h), the filter's √2·ω_c × range: ω_c 0.5–1 rad/s for 15–25 m of range.
 pub const TILT_NOISE_PER_GYRO_DENSITY_SQRT_S: f64 = 40.0;
 
+/// [`FilterSettings::tilt_noise_rad`] of `vision` per standard deviation of its corrected
+/// pitch ([`FilterSettings::tilt_noise_for_correction`]). The correction's error wanders over
+/// seconds, so each frame's share of it is worth more than white noise of that size; left out,
+/// a marker entering while the correction is off learns its height range × error off and keeps
+/// it (`bench bumps`, seeds 1–60, consumer IMU: `vision` RMS median 1.28 / 1.49 / 1.27 mm and
+/// worst 2.9 / 3.8 / 6.3 mm per 20 seeds). Chosen on those seeds: 1 → medians 1.08 / 1.12 /
+/// 1.10, worst 2.8 mm; 3 → 0.87 / 1.02 / 1.04, worst 2.2 mm; 10 → 1.21 / 1.36 / 1.10, worst
+/// 2.1 mm. The ideal IMU's states 10⁻⁵ rad: nothing.
+pub const TILT_NOISE_PER_CORRECTION_SD: f64 = 3.0;
+
 impl FilterSettings {
     /// The per-frame tilt noise ([`Self::tilt_noise_rad`]) of a gyro whose angle random walk
     /// is `density` rad/s/√Hz: a consumer MEMS gyro (0.014 °/s/√Hz) 0.01 rad, a tactical one
     /// (0.1 °/√h) 1.2 mrad.
     pub fn tilt_noise_for_gyro(density: f64) -> f64 {
         TILT_NOISE_PER_GYRO_DENSITY_SQRT_S * density
+    }
+
+    /// The per-frame tilt noise of an attitude corrected by the markers' agreement
+    /// ([`AttitudeCorrection`]), whose pitch error has the covariance `tilt` (rad²) states:
+    /// [`TILT_NOISE_PER_CORRECTION_SD`] of its standard deviation.
+    pub fn tilt_noise_for_correction(tilt: Matrix2<f64>) -> f64 {
+        TILT_NOISE_PER_CORRECTION_SD * tilt[(0, 0)].max(0.0).sqrt()
     }
 }
 
@@ -953,8 +971,14 @@ impl MarkerFilter {
             }
             self.trying = true;
             self.tried_level.clear();
-            // Only markers with evidence enough to have been found out take part, and none
-            // under suspicion (its evidence beyond [`Self::LEVEL_SUSPECT_SIGMAS`]).
+            // Only markers with evidence enough to have been found out take part, in the fit
+            // and in the filter: settled ([`FilterSettings::settle_frames`]). One frame's
+            // residual of a cone on a 30 mm bump 10 m ahead is about 1.5σ, so it takes a dozen
+            // frames to reach [`Self::LEVEL_RELEASE_SIGMAS`]; admitted after three, it tilted
+            // the correction by 3 mrad first (`bench bumps` seed 36: 16 mm RMS). (The filter
+            // taking markers after three frames while the fit waits: the demo's 5 km/h
+            // `vision` 0.54 mm RMS against 0.18.) None under suspicion (its evidence beyond
+            // [`Self::LEVEL_SUSPECT_SIGMAS`]) takes part.
             let mut k = rows.len();
             while k > 0 {
                 k -= 1;
@@ -963,7 +987,7 @@ impl MarkerFilter {
                         .get(&ids[k])
                         .map_or((false, false), |e| {
                             (
-                                e.frames >= self.settings.min_frames,
+                                e.frames >= self.settings.settle_frames,
                                 e.sigmas() > Self::LEVEL_SUSPECT_SIGMAS,
                             )
                         });

@@ -209,4 +209,20 @@ mod tests {
             assert_eq!(s.preset, c.preset);
         }
     }
+
+    /// Low, long bumps with a cone standing on them (seeds 36 and 43: 33 and 36 mm high,
+    /// 2.6–2.7 m long, the second cone on it): with an IMU that states its tilt to 0.5°, the
+    /// high cone tilted `vision`'s correction before it was found out (16 mm RMS on both), and
+    /// markers entering while the correction wandered kept its error in their heights (6 mm on
+    /// seed 43 after the first was mended).
+    #[test]
+    fn a_cone_on_a_low_long_bump_leaves_vision_within_a_few_millimetres() {
+        for seed in [36, 43] {
+            let run = run_case(&BumpCase::seeded(seed), "tactical", "projected").unwrap();
+            let vision = run.vision.expect("vision gave samples").rms_error_mm;
+            let exact = run.exact.expect("exact gave samples").rms_error_mm;
+            assert!(vision < 4.0, "seed {seed}: vision {vision:.2} mm RMS");
+            assert!(exact < 2.0, "seed {seed}: exact {exact:.2} mm RMS");
+        }
+    }
 }
