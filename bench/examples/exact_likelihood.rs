@@ -435,6 +435,7 @@ fn main() {
                 fit_delay: true,
                 road_shape: false,
                 red_noise: false,
+                coupled_noise: false,
             },
         )
         .unwrap();

@@ -47,6 +47,9 @@ pub struct IdentifyConfig {
     /// Give displacement and angle channels a red noise term too
     /// ([`road_model::FitOptions::red_noise`]).
     pub red_noise: bool,
+    /// Let the displacement's noise share the rate channels' ([`road_model::FitOptions::
+    /// coupled_noise`]).
+    pub coupled_noise: bool,
 }
 
 impl IdentifyConfig {
@@ -56,6 +59,7 @@ impl IdentifyConfig {
             fit_delay: self.fit_delay,
             road_shape: self.fit_road_shape,
             red_noise: self.red_noise,
+            coupled_noise: self.coupled_noise,
         }
     }
 }
@@ -74,6 +78,7 @@ impl Default for IdentifyConfig {
             fit_delay: true,
             fit_road_shape: true,
             red_noise: true,
+            coupled_noise: true,
         }
     }
 }

@@ -4,11 +4,13 @@
 //! tracks, displacement density ∝ 1/(ω² + a²) with a = 2π·0.011 cycles/m·v (the band's lower
 //! edge), and each rear wheel sees its front wheel's track τ later, τ fitted from
 //! wheelbase/speed (or held there). The output spectrum is then
-//! S(ω) = s·G(ω)·G(ω)ᴴ/((ω² + a²)·(1 + (ω/ω_c)⁴)) + diag(σ²), G =
+//! S(ω) = s·G(ω)·G(ω)ᴴ/((ω² + a²)·(1 + (ω/ω_c)⁴)) + N(ω), G =
 //! (channels ← road inputs of the 7-DOF model) × (inputs ← tracks, with e^{−iωτ} on the rear);
 //! the low-pass ω_c stands for what shortens the road a tire feels (its rigid-wheel envelope,
-//! the profile's sampling). The twelve corner parameters, the input level s, ω_c, the
-//! channels' white noise σ² and τ are fitted to the measured spectra by Whittle's likelihood,
+//! the profile's sampling), N the channels' noise: white (σ²), red for a displacement
+//! ([`FitOptions::red_noise`]), and the rate channels' noise shared with the displacement
+//! ([`FitOptions::coupled_noise`]). The twelve corner parameters, the input level s, ω_c, the
+//! noise's levels and couplings and τ are fitted to the measured spectra by Whittle's likelihood,
 //! Σ_ω ln det S + tr(S⁻¹Ŝ) (Fisher scoring with Levenberg–Marquardt damping), S read as the
 //! Welch estimate reads it ([`Spectra::expected`]: the window's mean over neighbouring bins,
 //! which the delay turns into power where the model at one frequency would hold only noise). The modes are those of the
@@ -97,6 +99,14 @@ pub struct FitOptions {
     /// noise is white. (Angles from an IMU's filter are not given one:
     /// with the road's shape free it made their noise split ambiguous; their rates are white.)
     pub red_noise: bool,
+    /// The camera displacement's error shares the gyro's noise (with [`Self::red_noise`], where
+    /// the rates are channels too): the monitor's markers carry the gyro's attitude error ×
+    /// range below their crossover with the accelerometer, so the displacement's error is
+    /// the rate channel's noise through T(ω) = Σ c_n·(ω₀/iω)ⁿ, n = 1, 2 ([`COUPLED_SLOPES`];
+    /// c_n fitted) — a cross-spectrum between the two channels that is noise, not car. Left
+    /// out, the fit reads it as the car's (a consumer IMU on a smooth road: the modes 0.7 %
+    /// low, the rear tires 4 % stiff).
+    pub coupled_noise: bool,
 }
 
 impl Default for FitOptions {
@@ -105,6 +115,7 @@ impl Default for FitOptions {
             fit_delay: true,
             road_shape: true,
             red_noise: true,
+            coupled_noise: true,
         }
     }
 }
@@ -122,6 +133,14 @@ const RED_NOISE_PIVOT_HZ: f64 = 0.5;
 /// ω⁻²) and what the fusion crossover lets through of the gyro's attitude error (ω⁻⁴).
 const RED_SLOPES: [i32; 2] = [2, 4];
 const START_RED_NOISE: f64 = 1e-3;
+/// The powers of ω₀/iω (ω₀ at [`RED_NOISE_PIVOT_HZ`]) through which the rate channels' noise
+/// reaches the displacement's error ([`FitOptions::coupled_noise`]): the markers' height of the
+/// gyro's attitude error (the noise integrated, × range: n = 1), and the same through the
+/// fusion filter's first-order marker tail above its crossover (n = 2).
+const COUPLED_SLOPES: [i32; 2] = [1, 2];
+/// Range of each coupling coefficient c_n, in the scaled channels (chosen: far beyond any
+/// measured; a rate channel without noise leaves it unseen, and the range keeps it finite).
+const COUPLED_LIMIT: f64 = 1e3;
 /// Lowest red noise level (its logarithm's bound), relative to the channel's mean density:
 /// below it the term is nothing beside the displacement's own power at the band's lower edge,
 /// and nearer zero the fit crawls towards it for its iterations (chosen).
@@ -668,7 +687,60 @@ impl Problem<'_> {
 
     /// Index of the fitted load's mass (its lever follows), where one is fitted.
     fn load_index(&self) -> usize {
+        self.coupled_index() + COUPLED_SLOPES.len() * self.coupled_pairs().len()
+    }
+
+    /// Index of the first coupling coefficient ([`COUPLED_SLOPES`] per
+    /// [`Self::coupled_pairs`]).
+    fn coupled_index(&self) -> usize {
         self.red_index() + RED_SLOPES.len() * self.red_channels().len()
+    }
+
+    /// The (displacement, rate) channel pairs whose noise is shared
+    /// ([`FitOptions::coupled_noise`]), in order.
+    fn coupled_pairs(&self) -> Vec<(usize, usize)> {
+        if !self.options.coupled_noise {
+            return Vec::new();
+        }
+        let rates: Vec<usize> = (0..self.channels())
+            .filter(|&a| self.rows[a].derivative == 1)
+            .collect();
+        self.red_channels()
+            .into_iter()
+            .flat_map(|z| rates.iter().map(move |&q| (z, q)))
+            .collect()
+    }
+
+    /// The coupling T(ω) of pair `k` ([`Self::coupled_pairs`]) at `f` Hz: the displacement's
+    /// error per unit of the rate channel's noise.
+    fn coupling(&self, p: &[f64], k: usize, f: f64) -> C {
+        let at = self.coupled_index() + COUPLED_SLOPES.len() * k;
+        let x = C::new(0.0, -RED_NOISE_PIVOT_HZ / f);
+        COUPLED_SLOPES
+            .iter()
+            .enumerate()
+            .map(|(j, &n)| x.powi(n) * p[at + j])
+            .sum()
+    }
+
+    /// The shared part of the noise between channels `a` and `b` at `f` Hz (`a ≠ b`;
+    /// [`Self::noise`] holds the displacement's own share): T·σ²_q for (z, q), its conjugate
+    /// for (q, z).
+    fn shared_noise(&self, p: &[f64], pairs: &[(usize, usize)], a: usize, b: usize, f: f64) -> C {
+        pairs
+            .iter()
+            .enumerate()
+            .map(|(k, &(z, q))| {
+                let white = p[14 + q].exp();
+                if (a, b) == (z, q) {
+                    self.coupling(p, k, f) * white
+                } else if (a, b) == (q, z) {
+                    self.coupling(p, k, f).conj() * white
+                } else {
+                    C::new(0.0, 0.0)
+                }
+            })
+            .sum()
     }
 
     /// Whether parameter `i` is held where it starts by the problem itself.
@@ -834,6 +906,7 @@ impl Problem<'_> {
                 LOAD_MAX_STEP_M
             }
         } else if (14..14 + self.channels()).contains(&i) || i >= self.red_index() {
+            // (The coupling coefficients, linear, with them.)
             MAX_NOISE_STEP
         } else {
             MAX_STEP
@@ -864,6 +937,7 @@ impl Problem<'_> {
                     RoadShape::TwoSlope => ROAD_BREAK_CHANGE_RANGE,
                 },
                 _ if self.shape_index().map(|s| s + 2) == Some(i) => self.break_range(),
+                _ if i >= self.coupled_index() => (-COUPLED_LIMIT, COUPLED_LIMIT),
                 _ if i >= self.red_index() => (RED_NOISE_FLOOR.ln(), f64::INFINITY),
                 _ if (14..14 + self.channels()).contains(&i) => {
                     (WHITE_NOISE_FLOOR.ln(), f64::INFINITY)
@@ -883,7 +957,9 @@ impl Problem<'_> {
         self.estimate.expected(&self.density(p))
     }
 
-    /// Channel `a`'s noise density at `f` Hz: white, plus the red parts where it has them.
+    /// Channel `a`'s noise density at `f` Hz: white, plus the red parts where it has them, plus
+    /// the rates' noise through their couplings ([`Self::coupled_pairs`]) where it is a
+    /// displacement.
     fn noise(&self, p: &[f64], a: usize, f: f64) -> f64 {
         // Channel a's place among the red channels, without the list (this runs per bin).
         let slot = (self.options.red_noise && self.rows[a].red)
@@ -898,7 +974,14 @@ impl Problem<'_> {
                 })
                 .sum()
         });
-        p[14 + a].exp() + red
+        let shared: f64 = self
+            .coupled_pairs()
+            .iter()
+            .enumerate()
+            .filter(|(_, (z, _))| *z == a)
+            .map(|(k, &(_, q))| self.coupling(p, k, f).norm_sqr() * p[14 + q].exp())
+            .sum();
+        p[14 + a].exp() + red + shared
     }
 
     /// Per channel, the share of the model's power in `band_hz` that is the car's (not noise).
@@ -947,6 +1030,7 @@ impl Problem<'_> {
         let l = self.channels();
         let level = p[12].exp();
         let tau_s = self.delay_s(p);
+        let pairs = self.coupled_pairs();
         let mut out = Vec::with_capacity(self.model_frequencies_hz.len() * l * l);
         for &f in &self.model_frequencies_hz {
             let w = 2.0 * std::f64::consts::PI * f;
@@ -987,6 +1071,8 @@ impl Problem<'_> {
                     let mut v = (g[a][0] * g[b][0].conj() + g[a][1] * g[b][1].conj()) * input;
                     if a == b {
                         v += self.noise(p, a, f);
+                    } else if !pairs.is_empty() {
+                        v += self.shared_noise(p, &pairs, a, b, f);
                     }
                     out.push(v);
                 }
@@ -2048,5 +2134,72 @@ mod tests {
             white_z > 3.29 && white_error > 3.0 * red_error,
             "white only: {white_error} ({white_z} sd) vs {red_error}"
         );
+    }
+
+    /// The displacement's error is the rate channels' noise through T(ω) (a monitor's markers
+    /// carry the gyro's attitude error): on the model's own spectra of such a record (no
+    /// estimation error) the fit that knows the noise is shared finds the car; the one that
+    /// takes each channel's noise as its own bends the car to explain the cross-spectrum (here
+    /// by up to 0.9 %; the real chain's record is less clean: a consumer IMU on class A, 20
+    /// seeds, read the modes 0.7 % low and the rear tires 4 % stiff).
+    #[test]
+    fn a_displacement_error_shared_with_the_gyro_is_noise_not_car() {
+        let (s, linear) = reference_case(5, "", 0.02, &CAMERA_RIGID_BODY);
+        // Rates from the angles (central differences): the record only gives the fit its
+        // windows and frequencies; what it fits is the model's own spectra below.
+        let rate = |v: &[f64]| -> Vec<f64> {
+            (0..v.len())
+                .map(|i| {
+                    let (a, b) = (i.saturating_sub(1), (i + 1).min(v.len() - 1));
+                    (v[b] - v[a]) * linear.rate_hz / (b - a) as f64
+                })
+                .collect()
+        };
+        let record = bumpstop_models::channels::ChannelRecord {
+            rate_hz: linear.rate_hz,
+            start_s: linear.start_s,
+            names: ["z", "pitch_rate", "roll_rate"].map(String::from).to_vec(),
+            data: vec![
+                linear.data[0].clone(),
+                rate(&linear.data[1]),
+                rate(&linear.data[2]),
+            ],
+        };
+        let (road, spectra) = road_spectra(&s, &record);
+        let nominal = s.reference();
+        let camera_x_m = s.camera.mount(&s.vehicle).x_m;
+        let roles = record.roles();
+        let problem_for = |coupled_noise| {
+            let options = FitOptions {
+                coupled_noise,
+                ..FitOptions::default()
+            };
+            prepare(&spectra, &roles, &nominal, camera_x_m, road, options).unwrap()
+        };
+        let (shared_problem, _, shared_start) = problem_for(true);
+        assert_eq!(
+            shared_problem.coupled_pairs(),
+            [(0, 1), (0, 2)],
+            "z with pitch_rate and with roll_rate"
+        );
+        // The truth: the nominal car, the rates' noise a tenth of their density, the
+        // displacement's error their noise through T = 4·(ω₀/iω)².
+        let mut truth = shared_start.clone();
+        truth[14 + 1] = 0.1f64.ln();
+        truth[14 + 2] = 0.1f64.ln();
+        for k in 0..2 {
+            truth[shared_problem.coupled_index() + COUPLED_SLOPES.len() * k + 1] = 4.0;
+        }
+        let model = shared_problem.spectra(&truth);
+        let shared = scoring(&shared_problem, &model, &shared_start, MAX_ITERATIONS).parameters;
+        let worst = |p: &[f64]| p[..12].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(
+            worst(&shared) < 2e-3,
+            "shared noise fitted: {:?}",
+            &shared[..12]
+        );
+        let (own_problem, _, own_start) = problem_for(false);
+        let own = scoring(&own_problem, &model, &own_start, MAX_ITERATIONS).parameters;
+        assert!(worst(&own) > 5e-3, "own noise: {:?}", &own[..12]);
     }
 }
