@@ -603,6 +603,18 @@ fn rows(roles: &[ChannelRole], car: &FullCar, camera_x_m: f64) -> Result<Vec<Row
         .collect()
 }
 
+/// The (displacement, rate) channel pairs of `rows` whose noise is shared
+/// ([`FitOptions::coupled_noise`]; the displacements those with red noise), in order.
+fn coupled_pairs(rows: &[Row], options: FitOptions) -> Vec<(usize, usize)> {
+    if !(options.coupled_noise && options.red_noise) {
+        return Vec::new();
+    }
+    let of = |keep: fn(&Row) -> bool| (0..rows.len()).filter(move |&a| keep(&rows[a]));
+    of(|r| r.red)
+        .flat_map(|z| of(|r| r.derivative == 1).map(move |q| (z, q)))
+        .collect()
+}
+
 /// A point mass `mass_kg` on the body, `lever_m` forward of the nominal centre of gravity and
 /// `side_m` off the centreline, as it adds to the body's mass matrix (z, pitch, roll): its
 /// height moves as z − lever·pitch (its roll term is the body's symmetric share, m·side²).
@@ -659,6 +671,8 @@ struct Problem<'a> {
     tau_s: f64,
     /// Whether the delay and the road's shape are fitted too.
     options: FitOptions,
+    /// The (displacement, rate) channel pairs whose noise is shared ([`coupled_pairs`]).
+    coupled: Vec<(usize, usize)>,
     road_corner: f64,
     /// A load the car carries, added to the body's mass matrix (z, pitch, roll about the
     /// nominal centre of gravity; zero for the car alone).
@@ -696,19 +710,9 @@ impl Problem<'_> {
         self.red_index() + RED_SLOPES.len() * self.red_channels().len()
     }
 
-    /// The (displacement, rate) channel pairs whose noise is shared
-    /// ([`FitOptions::coupled_noise`]), in order.
-    fn coupled_pairs(&self) -> Vec<(usize, usize)> {
-        if !self.options.coupled_noise {
-            return Vec::new();
-        }
-        let rates: Vec<usize> = (0..self.channels())
-            .filter(|&a| self.rows[a].derivative == 1)
-            .collect();
-        self.red_channels()
-            .into_iter()
-            .flat_map(|z| rates.iter().map(move |&q| (z, q)))
-            .collect()
+    /// The (displacement, rate) channel pairs whose noise is shared, in order.
+    fn coupled_pairs(&self) -> &[(usize, usize)] {
+        &self.coupled
     }
 
     /// The coupling T(ω) of pair `k` ([`Self::coupled_pairs`]) at `f` Hz: the displacement's
@@ -726,8 +730,8 @@ impl Problem<'_> {
     /// The shared part of the noise between channels `a` and `b` at `f` Hz (`a ≠ b`;
     /// [`Self::noise`] holds the displacement's own share): T·σ²_q for (z, q), its conjugate
     /// for (q, z).
-    fn shared_noise(&self, p: &[f64], pairs: &[(usize, usize)], a: usize, b: usize, f: f64) -> C {
-        pairs
+    fn shared_noise(&self, p: &[f64], a: usize, b: usize, f: f64) -> C {
+        self.coupled
             .iter()
             .enumerate()
             .map(|(k, &(z, q))| {
@@ -975,7 +979,7 @@ impl Problem<'_> {
                 .sum()
         });
         let shared: f64 = self
-            .coupled_pairs()
+            .coupled
             .iter()
             .enumerate()
             .filter(|(_, (z, _))| *z == a)
@@ -1030,7 +1034,6 @@ impl Problem<'_> {
         let l = self.channels();
         let level = p[12].exp();
         let tau_s = self.delay_s(p);
-        let pairs = self.coupled_pairs();
         let mut out = Vec::with_capacity(self.model_frequencies_hz.len() * l * l);
         for &f in &self.model_frequencies_hz {
             let w = 2.0 * std::f64::consts::PI * f;
@@ -1071,8 +1074,8 @@ impl Problem<'_> {
                     let mut v = (g[a][0] * g[b][0].conj() + g[a][1] * g[b][1].conj()) * input;
                     if a == b {
                         v += self.noise(p, a, f);
-                    } else if !pairs.is_empty() {
-                        v += self.shared_noise(p, &pairs, a, b, f);
+                    } else if !self.coupled.is_empty() {
+                        v += self.shared_noise(p, a, b, f);
                     }
                     out.push(v);
                 }
@@ -1364,9 +1367,11 @@ fn setup<'a>(
         })
         .collect();
     let measured = scaled(&measured_raw, &scale);
+    let rows = rows(roles, nominal, camera_x_m)?;
     let problem = Problem {
         nominal,
-        rows: rows(roles, nominal, camera_x_m)?,
+        coupled: coupled_pairs(&rows, options),
+        rows,
         scale: scale.clone(),
         estimate: spectra,
         model_frequencies_hz: spectra.model_frequencies_hz(),
