@@ -136,7 +136,7 @@ pub const TILT_NOISE_PER_GYRO_DENSITY_SQRT_S: f64 = 40.0;
 /// it (`bench bumps`, seeds 1–60, consumer IMU: `vision` RMS median 1.28 / 1.49 / 1.27 mm and
 /// worst 2.9 / 3.8 / 6.3 mm per 20 seeds). Chosen on those seeds: 1 → medians 1.08 / 1.12 /
 /// 1.10, worst 2.8 mm; 3 → 0.87 / 1.02 / 1.04, worst 2.2 mm; 10 → 1.21 / 1.36 / 1.10, worst
-/// 2.1 mm. The ideal IMU's states 10⁻⁵ rad: nothing.
+/// 2.1 mm (all with the settled admission below). The ideal IMU states 10⁻⁵ rad: nothing.
 pub const TILT_NOISE_PER_CORRECTION_SD: f64 = 3.0;
 
 impl FilterSettings {
