@@ -141,7 +141,8 @@ pub struct ModeSummary {
     pub coverage: f64,
     /// The seed of the largest |f/f_exact − 1| (none if no seed found the mode).
     pub worst_seed: Option<u64>,
-    /// Seeds whose error lies beyond their own 99.9 % interval (the 95 % half-width × 3.29/1.96).
+    /// Seeds whose error lies beyond their own 99.9 % interval
+    /// ([`crate::modal::identify::IdentifiedMode::frequency_ci999_hz`]).
     pub outside_999: Vec<u64>,
     /// Every seed that found the mode, in seed order: what the figures above summarise.
     pub per_seed: Vec<SeedResult>,
@@ -161,9 +162,6 @@ pub struct SeedResult {
     /// Whether the 99.9 % interval does.
     pub covered_999: bool,
 }
-
-/// The 99.9 % interval's half-width from the 95 % one (normal quantiles 3.29 and 1.96).
-const CI999_OVER_CI95: f64 = 3.2905 / 1.9600;
 
 /// How one corner parameter's ratio fared over the seeds (road-model fit), against the truth
 /// (the campaign's nominal is the scenario's own car, so the truth is 1).
@@ -406,7 +404,7 @@ pub fn run(c: &Campaign) -> Result<CampaignSummary, ModalError> {
                     .expect("labels come from the exact modes");
                 let miss = (m.frequency_hz - e.frequency_hz).abs();
                 let covered = miss <= m.frequency_ci95_hz;
-                let covered_999 = miss <= CI999_OVER_CI95 * m.frequency_ci95_hz;
+                let covered_999 = miss <= m.frequency_ci999_hz;
                 rows.push((
                     result.method,
                     label,
@@ -495,29 +493,24 @@ fn ratio_summaries(rows: &[(u64, crate::modal::road_model::CornerRatios)]) -> Ve
                 ["spring", "damper", "tire"][i / 4],
                 bumpstop_models::Corner::ALL[i % 4],
             );
-            let values: Vec<(u64, f64, [f64; 2])> = rows
+            let values: Vec<(u64, f64, [f64; 2], [f64; 2])> = rows
                 .iter()
                 .map(|(seed, r)| {
-                    let (v, ci) = match i / 4 {
-                        0 => (r.spring, r.spring_ci95),
-                        1 => (r.damper, r.damper_ci95),
-                        _ => (r.tire, r.tire_ci95),
+                    let (v, ci, ci999) = match i / 4 {
+                        0 => (r.spring, r.spring_ci95, r.spring_ci999),
+                        1 => (r.damper, r.damper_ci95, r.damper_ci999),
+                        _ => (r.tire, r.tire_ci95, r.tire_ci999),
                     };
-                    (*seed, v[i % 4], ci[i % 4])
+                    (*seed, v[i % 4], ci[i % 4], ci999[i % 4])
                 })
                 .collect();
             let (mean, sd) = mean_and_sd(values.iter().map(|v| v.1 - 1.0));
             let worst = values
                 .iter()
                 .max_by(|a, b| (a.1 - 1.0).abs().total_cmp(&(b.1 - 1.0).abs()));
-            // The intervals are symmetric in the logarithm: 99.9 % is the 95 % one's log
-            // half-width × 3.29/1.96.
             let outside_999 = values
                 .iter()
-                .filter(|(_, v, [lo, hi])| {
-                    let half = (hi / lo).ln() / 2.0 * CI999_OVER_CI95;
-                    v.ln().abs() > half
-                })
+                .filter(|(_, _, _, [lo, hi])| !(*lo <= 1.0 && 1.0 <= *hi))
                 .map(|v| v.0)
                 .collect();
             RatioSummary {
@@ -529,7 +522,7 @@ fn ratio_summaries(rows: &[(u64, crate::modal::road_model::CornerRatios)]) -> Ve
                 worst_seed: worst.map(|w| w.0),
                 coverage: values
                     .iter()
-                    .filter(|(_, _, [lo, hi])| *lo <= 1.0 && 1.0 <= *hi)
+                    .filter(|(_, _, [lo, hi], _)| *lo <= 1.0 && 1.0 <= *hi)
                     .count() as f64
                     / values.len() as f64,
                 outside_999,

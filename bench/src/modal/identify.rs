@@ -135,6 +135,9 @@ pub struct IdentifiedMode {
     /// degrees of freedom times the jackknife standard error (NaN without replicates); for the
     /// road-model fit at least 1.96 times the information's standard error.
     pub frequency_ci95_hz: f64,
+    /// The same at 99.9 % (t's and the normal's quantiles at that level: not a multiple of the
+    /// 95 % one where the jackknife's few replicates set it).
+    pub frequency_ci999_hz: f64,
     pub shape: Vec<ShapeComponent>,
     /// For rigid-body channels: the shape on the body corners FL, FR, RL, RR.
     pub corner_shape: Option<Vec<ShapeComponent>>,
@@ -552,8 +555,9 @@ fn model_pass(
     )?;
     let modes = road_model::modes_with_spread(&fit)
         .into_iter()
-        .filter_map(|(m, f_std, z_std, replicates, f_ci95)| {
-            let raw = projection.on_channels(&m, &roles)?;
+        .filter_map(|spread| {
+            let m = &spread.mode;
+            let raw = projection.on_channels(m, &roles)?;
             let big = *raw.iter().max_by(|a, b| a.norm().total_cmp(&b.norm()))?;
             let shape: Vec<Complex<f64>> = raw.iter().map(|v| v / big).collect();
             let reference = exact
@@ -563,15 +567,16 @@ fn model_pass(
             Some(IdentifiedMode {
                 label: Some(m.label),
                 frequency_hz: m.frequency_hz,
-                frequency_std_hz: f_std,
+                frequency_std_hz: spread.frequency_std_hz,
                 damping_ratio: m.damping_ratio,
-                damping_std: z_std,
+                damping_std: spread.damping_std,
                 mac_to_reference: reference.map(|r| mac(&shape, &r)),
                 cluster_frequency_spread_hz: 0.0,
                 cluster_damping_spread: 0.0,
                 poles_in_cluster: 0,
-                replicates,
-                frequency_ci95_hz: f_ci95,
+                replicates: spread.replicates,
+                frequency_ci95_hz: spread.frequency_half_widths_hz[0],
+                frequency_ci999_hz: spread.frequency_half_widths_hz[1],
                 shape: components(&input.names, &shape),
                 corner_shape: projection
                     .corners_from_rigid_body(&shape, &roles, m.eigenvalue)
@@ -724,6 +729,7 @@ fn run_pass(
                 poles_in_cluster: c.poles.len(),
                 replicates,
                 frequency_ci95_hz: t95(replicates) * f_std,
+                frequency_ci999_hz: student_t(replicates, LEVELS[1]) * f_std,
                 shape: components(&input.names, &c.shape),
                 corner_shape: projection
                     .corners_from_rigid_body(&c.shape, &roles, c.lambda())
@@ -828,18 +834,31 @@ fn jackknife(
         .collect())
 }
 
-/// Two-sided 95 % quantile of Student's t for a jackknife over `replicates` (replicates − 1
-/// degrees of freedom); NaN below two replicates.
-pub fn t95(replicates: usize) -> f64 {
-    const T: [f64; 12] = [
-        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
-    ];
-    match replicates {
-        0 | 1 => f64::NAN,
-        r if r - 1 <= T.len() => T[r - 2],
-        r if r <= 31 => 2.1,
-        _ => 1.96,
+/// The two interval levels the identification reports: 95 % (what it prints) and 99.9 % (what
+/// "no seed outside its own interval" is checked against).
+pub const LEVELS: [f64; 2] = [0.95, 0.999];
+
+/// Two-sided `level` quantile of Student's t for a jackknife over `replicates` (replicates − 1
+/// degrees of freedom); NaN below two replicates. Few replicates have heavy tails: with four,
+/// 3.18 at 95 % but 12.9 at 99.9 % (the normal's 1.96 and 3.29).
+pub fn student_t(replicates: usize, level: f64) -> f64 {
+    use statrs::distribution::{ContinuousCDF, StudentsT};
+    if replicates < 2 {
+        return f64::NAN;
     }
+    StudentsT::new(0.0, 1.0, (replicates - 1) as f64)
+        .map_or(f64::NAN, |t| t.inverse_cdf(0.5 + level / 2.0))
+}
+
+/// Two-sided `level` quantile of the normal distribution (1.96 at 95 %).
+pub fn normal_quantile(level: f64) -> f64 {
+    use statrs::distribution::{ContinuousCDF, Normal};
+    Normal::standard().inverse_cdf(0.5 + level / 2.0)
+}
+
+/// [`student_t`] at 95 %.
+pub fn t95(replicates: usize) -> f64 {
+    student_t(replicates, LEVELS[0])
 }
 
 fn components(names: &[String], shape: &[Complex<f64>]) -> Vec<ShapeComponent> {
@@ -852,4 +871,24 @@ fn components(names: &[String], shape: &[Complex<f64>]) -> Vec<ShapeComponent> {
             im: c.im,
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The quantiles the intervals are built with: Student's t's tail grows with the level far
+    /// faster than the normal's for a jackknife of few replicates, so a 99.9 % interval is not
+    /// the 95 % one × 3.29/1.96 (published t tables: 3.182 and 12.924 for 3 degrees of freedom,
+    /// 2.201 and 4.437 for 11).
+    #[test]
+    fn intervals_take_each_level_from_its_own_quantile() {
+        assert!((student_t(4, 0.95) - 3.182).abs() < 1e-3);
+        assert!((student_t(4, 0.999) - 12.924).abs() < 1e-3);
+        assert!((student_t(12, 0.95) - 2.201).abs() < 1e-3);
+        assert!((student_t(12, 0.999) - 4.437).abs() < 1e-3);
+        assert!((normal_quantile(0.95) - 1.960).abs() < 1e-3);
+        assert!((normal_quantile(0.999) - 3.291).abs() < 1e-3);
+        assert!(student_t(1, 0.95).is_nan());
+    }
 }

@@ -220,6 +220,12 @@ pub struct CornerRatios {
     pub spring_ci95: [[f64; 2]; 4],
     pub damper_ci95: [[f64; 2]; 4],
     pub tire_ci95: [[f64; 2]; 4],
+    /// The same at 99.9 %: t's and the normal's quantiles at that level, so not a multiple of
+    /// the 95 % interval where the jackknife's few replicates set it (with four, t's tail is
+    /// 4.1 times wider at 99.9 % than at 95 %, the normal's 1.7).
+    pub spring_ci999: [[f64; 2]; 4],
+    pub damper_ci999: [[f64; 2]; 4],
+    pub tire_ci999: [[f64; 2]; 4],
     /// Covariance of the twelve log-ratios (springs, dampers, tires, FL … RR): the variances
     /// those intervals imply ((half-width / 1.96)²; infinite where nothing is known), the
     /// correlations the information gives (none where it is missing). What a diagnosis weighs a
@@ -271,15 +277,17 @@ impl CornerRatios {
     }
 }
 
-/// Per corner parameter (springs, dampers, tires, FL … RR) the 95 % half-width of its
-/// log-ratio: the larger of the jackknife's over `replicates` (Student's t; their variance
-/// scaled by `variance_factor`) and the information's (1.96 × √ of `covariance`'s diagonal).
+/// Per corner parameter (springs, dampers, tires, FL … RR) the half-width of its log-ratio's
+/// interval at `level`: the larger of the jackknife's over `replicates` (Student's t; their
+/// variance scaled by `variance_factor`) and the information's (the normal quantile × √ of
+/// `covariance`'s diagonal).
 fn log_ratio_half_widths(
     nominal: &FullCar,
     p: &[f64],
     replicates: &[FullCar],
     variance_factor: f64,
     covariance: Option<&DMatrix<f64>>,
+    level: f64,
 ) -> [f64; 12] {
     let log_ratios = |car: &FullCar| -> [f64; 12] {
         std::array::from_fn(|i| {
@@ -299,9 +307,12 @@ fn log_ratio_half_widths(
         } else {
             let mean = reps.iter().map(|r| r[i]).sum::<f64>() / g;
             let d = reps.iter().map(|r| (r[i] - mean).powi(2)).sum::<f64>();
-            super::identify::t95(reps.len()) * ((g - 1.0) / g * d * variance_factor).sqrt()
+            super::identify::student_t(reps.len(), level)
+                * ((g - 1.0) / g * d * variance_factor).sqrt()
         };
-        let information = covariance.map_or(0.0, |c| 1.96 * c[(i, i)].max(0.0).sqrt());
+        let information = covariance.map_or(0.0, |c| {
+            super::identify::normal_quantile(level) * c[(i, i)].max(0.0).sqrt()
+        });
         // Where the information is missing and the jackknife too, nothing is known.
         let w = jackknife.max(information);
         if w > 0.0 || p[i].is_nan() {
@@ -1574,14 +1585,17 @@ fn fit_from(
         Vec::new()
     };
     let ratio = |offset: usize| std::array::from_fn(|i| p[offset + i].exp());
-    let half = log_ratio_half_widths(
-        problem.nominal,
-        &p,
-        &replicates,
-        spectra.jackknife_variance_factor(),
-        covariance.as_ref(),
-    );
-    let interval = |offset: usize| {
+    let [half, half_999] = super::identify::LEVELS.map(|level| {
+        log_ratio_half_widths(
+            problem.nominal,
+            &p,
+            &replicates,
+            spectra.jackknife_variance_factor(),
+            covariance.as_ref(),
+            level,
+        )
+    });
+    let interval = |offset: usize, half: &[f64; 12]| {
         std::array::from_fn(|i| {
             let (v, h) = (p[offset + i], half[offset + i]);
             [(v - h).exp(), (v + h).exp()]
@@ -1607,9 +1621,12 @@ fn fit_from(
             damper: ratio(4),
             tire: ratio(8),
             at_limit,
-            spring_ci95: interval(0),
-            damper_ci95: interval(4),
-            tire_ci95: interval(8),
+            spring_ci95: interval(0, &half),
+            damper_ci95: interval(4, &half),
+            tire_ci95: interval(8, &half),
+            spring_ci999: interval(0, &half_999),
+            damper_ci999: interval(4, &half_999),
+            tire_ci999: interval(8, &half_999),
             log_covariance: log_ratio_covariance(&half, covariance.as_ref()),
             mass_response,
         },
@@ -1725,14 +1742,26 @@ fn model_spread(
         .collect()
 }
 
+/// A fitted mode with its spread ([`modes_with_spread`]).
+#[derive(Debug, Clone)]
+pub struct ModeSpread {
+    pub mode: Mode,
+    pub frequency_std_hz: f64,
+    pub damping_std: f64,
+    /// Jackknife replicates that have the mode.
+    pub replicates: usize,
+    /// Half-widths of the frequency's intervals at [`super::identify::LEVELS`] (95 %, 99.9 %).
+    pub frequency_half_widths_hz: [f64; 2],
+}
+
 /// The fitted car's modes with standard errors of frequency and damping, the number of
-/// jackknife replicates and the 95 % half-width of the frequency (matched by label). Each error
+/// jackknife replicates and the half-widths of the frequency's intervals (matched by label). Each error
 /// is the larger of the jackknife's (NaN where fewer than three replicates have the mode; its
 /// interval uses Student's t) and the information's ([`RoadModelFit::model_spread`], normal
 /// quantile): the jackknife over a few windows scatters (its interval ranged 0.38–1.23 % for
 /// bounce over 20 camera-channel seeds), and no estimate from these spectra can do better than
 /// their information allows.
-pub fn modes_with_spread(fit: &RoadModelFit) -> Vec<(Mode, f64, f64, usize, f64)> {
+pub fn modes_with_spread(fit: &RoadModelFit) -> Vec<ModeSpread> {
     // Replicates that wandered to an over-damped car hold no mode.
     let replicate_modes: Vec<Vec<Mode>> = fit
         .replicates
@@ -1765,8 +1794,17 @@ pub fn modes_with_spread(fit: &RoadModelFit) -> Vec<(Mode, f64, f64, usize, f64)
                 .iter()
                 .find(|s| s.0 == m.label)
                 .map_or((f64::NAN, f64::NAN), |s| (s.1, s.2));
-            let ci95 = (super::identify::t95(reps.len()) * jf).max(1.96 * mf);
-            (m, jf.max(mf), jz.max(mz), reps.len(), ci95)
+            let frequency_half_widths_hz = super::identify::LEVELS.map(|level| {
+                (super::identify::student_t(reps.len(), level) * jf)
+                    .max(super::identify::normal_quantile(level) * mf)
+            });
+            ModeSpread {
+                mode: m,
+                frequency_std_hz: jf.max(mf),
+                damping_std: jz.max(mz),
+                replicates: reps.len(),
+                frequency_half_widths_hz,
+            }
         })
         .collect()
 }
@@ -2115,9 +2153,12 @@ mod tests {
                 .iter()
                 .take(3)
                 .zip(&exact)
-                .map(|((m, f_std, ..), e)| {
-                    let error = m.frequency_hz - e.frequency_hz;
-                    ((error / f_std).abs(), (error / e.frequency_hz).abs())
+                .map(|(m, e)| {
+                    let error = m.mode.frequency_hz - e.frequency_hz;
+                    (
+                        (error / m.frequency_std_hz).abs(),
+                        (error / e.frequency_hz).abs(),
+                    )
                 })
                 .fold((0.0, 0.0), |a: (f64, f64), b| (a.0.max(b.0), a.1.max(b.1)))
         };
