@@ -111,8 +111,15 @@ pub fn run(args: &RecordArgs, out: &mut dyn Write) -> Result<()> {
         }
     };
     drop(inlet);
-    bus.close()?;
+    // The file is finished before the session is closed: whatever the session's teardown
+    // does, everything received is on disk under its own name.
     let messages = recorder.finish()?;
+    if let Err(e) = bus.close() {
+        eprintln!(
+            "record: {} is complete; closing the bus failed: {e}",
+            args.output.display()
+        );
+    }
     let summary = Summary {
         file: args.output.display().to_string(),
         messages,

@@ -156,6 +156,10 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
     }
     bar.finish_and_clear();
     let published = outlet.map(|o| super::finish_outlet(o, "sim")).transpose()?;
+    // The files are finished before the session is closed, so that its teardown cannot leave
+    // them unfinished.
+    let recorded = recorder.map(|r| r.finish()).transpose()?;
+    let video = video.map(|v| v.finish()).transpose()?;
     if let Some(b) = bus {
         b.close()?;
     }
@@ -184,12 +188,10 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
     if let Some(line) = pacer.summary() {
         writeln!(out, "{line}")?;
     }
-    if let (Some(r), Some(path)) = (recorder, &args.record) {
-        let n = r.finish()?;
+    if let (Some(n), Some(path)) = (recorded, &args.record) {
         writeln!(out, "wrote {}: {n} messages", path.display())?;
     }
-    if let Some(v) = video {
-        let (path, frames) = v.finish()?;
+    if let Some((path, frames)) = video {
         writeln!(
             out,
             "wrote {}: {frames} stereo pairs side by side at {} frames/s, the first at 0 s of sim time",
