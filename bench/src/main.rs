@@ -11,8 +11,29 @@ fn main() {
     }
     bumpstop_sensors::bus::init_logging();
     let stdout = std::io::stdout();
-    if let Err(e) = bumpstop::commands::run(&cli.command, &mut stdout.lock()) {
-        eprintln!("bumpstop: error: {e:#}");
-        std::process::exit(1);
-    }
+    let outcome = bumpstop::commands::run(&cli.command, &mut stdout.lock());
+    let code = match outcome {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("bumpstop: error: {e:#}");
+            1
+        }
+    };
+    exit_without_static_destructors(code);
+}
+
+/// Ends the process once the command is done — every file written and closed, every session
+/// closed — without the exit handlers that drop statics. Zenoh's runtime threads outlive
+/// `main`, and its shared-memory statics are dropped by those handlers: a thread that touches
+/// one after it was dropped panics (`net-0` or `rx-1`: `AccessError { phase: … FINALIZED … }`
+/// in `static_init`; 2 of 40 `sim` runs with images sent to a recorder, and at `record`'s exit).
+/// What those handlers would still do is unlink this process's shared-memory segments, which
+/// Zenoh treats as it treats a crashed process's: the next Zenoh process on the machine removes
+/// them (`zenoh::shm::cleanup_orphaned_shm_segments`).
+fn exit_without_static_destructors(code: i32) -> ! {
+    use std::io::Write;
+    let _ = std::io::stdout().flush();
+    let _ = std::io::stderr().flush();
+    // SAFETY: _exit ends the process at once; nothing runs after it.
+    unsafe { libc::_exit(code) }
 }

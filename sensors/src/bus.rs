@@ -280,26 +280,11 @@ impl Bus {
         &self.session
     }
 
-    /// Closes the session, flushing what is queued. A panic in Zenoh's teardown on this thread
-    /// (one was seen, once, at a recorder's exit) is an error here, not the end of the caller.
+    /// Closes the session, flushing what is queued.
     pub fn close(self) -> Result<(), BusError> {
-        let closed =
-            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.session.close().wait()));
-        let message = match closed {
-            Ok(Ok(())) => return Ok(()),
-            Ok(Err(e)) => e.to_string(),
-            Err(panic) => format!(
-                "the session's teardown panicked: {}",
-                panic
-                    .downcast_ref::<&str>()
-                    .map(|s| s.to_string())
-                    .or_else(|| panic.downcast_ref::<String>().cloned())
-                    .unwrap_or_default()
-            ),
-        };
-        Err(BusError::Key {
+        self.session.close().wait().map_err(|e| BusError::Key {
             key: "session".into(),
-            message,
+            message: e.to_string(),
         })
     }
 }
