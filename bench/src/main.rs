@@ -27,9 +27,9 @@ fn main() {
 /// `main`, and its shared-memory statics are dropped by those handlers: a thread that touches
 /// one after it was dropped panics (`net-0` or `rx-1`: `AccessError { phase: … FINALIZED … }`
 /// in `static_init`; 2 of 40 `sim` runs with images sent to a recorder, and at `record`'s exit).
-/// What those handlers would still do is unlink this process's shared-memory segments, which
-/// Zenoh treats as it treats a crashed process's: the next Zenoh process on the machine removes
-/// them (`zenoh::shm::cleanup_orphaned_shm_segments`).
+/// Of what those handlers would still do, what outlives the process is its shared-memory
+/// segments, which they would unlink: Zenoh treats them as a crashed process's, and the next
+/// Zenoh process on the machine removes them (`zenoh::shm::cleanup_orphaned_shm_segments`).
 fn exit_without_static_destructors(code: i32) -> ! {
     use std::io::Write;
     let _ = std::io::stdout().flush();

@@ -1,6 +1,7 @@
 //! Reliability end to end, on the real processes: a recorder killed with SIGKILL or stopped by
 //! a full disk loses at most its last second, and `recover` salvages the rest; every command
-//! that opens a Zenoh session listens on loopback only, read off the OS socket table.
+//! that opens a Zenoh session listens on loopback only, read off the OS socket table; the
+//! processes end without a panic.
 
 mod support;
 
@@ -622,5 +623,48 @@ fn a_recording_the_mcap_crate_panics_on_is_a_one_line_error_everywhere() {
             assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
             assert!(err.contains("malformed record"), "{args:?}: {err}");
         }
+    }
+}
+
+/// Zenoh's runtime threads outlive `main`. While the binary ended through the exit handlers,
+/// which drop Zenoh's shared-memory statics, a thread still handling the peer's close now and
+/// then touched one of them and panicked (`AccessError { … FINALIZED … }`: 2 of 40 `sim` runs
+/// with images to a recorder); it ends with `_exit` now. Ten runs would catch that rate with a
+/// chance of about two in five; an exit path that panics more often, they catch.
+#[test]
+fn a_sim_with_images_and_its_recorder_end_without_a_panic() {
+    let dir = scratch("exit");
+    for run in 0..10 {
+        let path = dir.join(format!("run-{run}.mcap"));
+        let e = endpoint();
+        let recorder = record_sources(&path, ["--connect", &e], "1");
+        let sim = spawn(&[
+            "sim",
+            "--scenario",
+            "bump-20kmh",
+            "--duration-s",
+            "1",
+            "--camera-rate-hz",
+            "30",
+            "--pacing",
+            "realtime",
+            "--listen",
+            &e,
+            "--wait-for-subscribers",
+            "30",
+            "--wait-for-sinks",
+            "1",
+        ]);
+        let sim = finish(sim, Duration::from_secs(60));
+        let recorded = finish(recorder, Duration::from_secs(60));
+        for (name, o) in [("sim", &sim), ("record", &recorded)] {
+            ok(o);
+            let stderr = String::from_utf8_lossy(&o.stderr);
+            assert!(!stderr.contains("panicked"), "run {run}: {name}: {stderr}");
+        }
+        let v = json(&recorded);
+        assert_eq!(v["stopped_by"], "end of stream", "run {run}: {v}");
+        assert_eq!(v["lost"], 0, "run {run}: {v}");
+        assert!(path.exists(), "run {run}: no {}", path.display());
     }
 }
