@@ -8,6 +8,7 @@ use bumpstop_models::channels::{ChannelRecord, ChannelRole};
 use bumpstop_models::{Mode, ModeLabel};
 use nalgebra::Complex;
 use serde::Serialize;
+use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
 
 use super::ModalError;
 use super::cluster::{ClusterRule, PoleCluster, cluster};
@@ -842,7 +843,6 @@ pub const LEVELS: [f64; 2] = [0.95, 0.999];
 /// degrees of freedom); NaN below two replicates. Few replicates have heavy tails: with four,
 /// 3.18 at 95 % but 12.9 at 99.9 % (the normal's 1.96 and 3.29).
 pub fn student_t(replicates: usize, level: f64) -> f64 {
-    use statrs::distribution::{ContinuousCDF, StudentsT};
     if replicates < 2 {
         return f64::NAN;
     }
@@ -852,7 +852,6 @@ pub fn student_t(replicates: usize, level: f64) -> f64 {
 
 /// Two-sided `level` quantile of the normal distribution (1.96 at 95 %).
 pub fn normal_quantile(level: f64) -> f64 {
-    use statrs::distribution::{ContinuousCDF, Normal};
     Normal::standard().inverse_cdf(0.5 + level / 2.0)
 }
 

@@ -32,6 +32,7 @@ use nalgebra::{Complex, DMatrix, SMatrix};
 use serde::Serialize;
 
 use super::ModalError;
+use super::identify::{LEVELS, normal_quantile, student_t};
 use super::road::RoadKinematics;
 use super::spectra::Spectra;
 
@@ -307,12 +308,10 @@ fn log_ratio_half_widths(
         } else {
             let mean = reps.iter().map(|r| r[i]).sum::<f64>() / g;
             let d = reps.iter().map(|r| (r[i] - mean).powi(2)).sum::<f64>();
-            super::identify::student_t(reps.len(), level)
-                * ((g - 1.0) / g * d * variance_factor).sqrt()
+            student_t(reps.len(), level) * ((g - 1.0) / g * d * variance_factor).sqrt()
         };
-        let information = covariance.map_or(0.0, |c| {
-            super::identify::normal_quantile(level) * c[(i, i)].max(0.0).sqrt()
-        });
+        let information =
+            covariance.map_or(0.0, |c| normal_quantile(level) * c[(i, i)].max(0.0).sqrt());
         // Where the information is missing and the jackknife too, nothing is known.
         let w = jackknife.max(information);
         if w > 0.0 || p[i].is_nan() {
@@ -1585,7 +1584,7 @@ fn fit_from(
         Vec::new()
     };
     let ratio = |offset: usize| std::array::from_fn(|i| p[offset + i].exp());
-    let [half, half_999] = super::identify::LEVELS.map(|level| {
+    let [half, half_999] = LEVELS.map(|level| {
         log_ratio_half_widths(
             problem.nominal,
             &p,
@@ -1750,7 +1749,7 @@ pub struct ModeSpread {
     pub damping_std: f64,
     /// Jackknife replicates that have the mode.
     pub replicates: usize,
-    /// Half-widths of the frequency's intervals at [`super::identify::LEVELS`] (95 %, 99.9 %).
+    /// Half-widths of the frequency's intervals at [`LEVELS`] (95 %, 99.9 %).
     pub frequency_half_widths_hz: [f64; 2],
 }
 
@@ -1794,10 +1793,8 @@ pub fn modes_with_spread(fit: &RoadModelFit) -> Vec<ModeSpread> {
                 .iter()
                 .find(|s| s.0 == m.label)
                 .map_or((f64::NAN, f64::NAN), |s| (s.1, s.2));
-            let frequency_half_widths_hz = super::identify::LEVELS.map(|level| {
-                (super::identify::student_t(reps.len(), level) * jf)
-                    .max(super::identify::normal_quantile(level) * mf)
-            });
+            let frequency_half_widths_hz = LEVELS
+                .map(|level| (student_t(reps.len(), level) * jf).max(normal_quantile(level) * mf));
             ModeSpread {
                 mode: m,
                 frequency_std_hz: jf.max(mf),
