@@ -5,8 +5,8 @@
 //! cropped to valid pixels). The result is the pair of CameraInfo the bench publishes: the
 //! rectified P of the right eye carries −fx·B.
 
-use bumpstop_sensors::calibration_file::StereoCalibration;
-use bumpstop_sensors::messages::{CameraInfo, Header, RegionOfInterest};
+use bumpstop_transport::calibration_file::StereoCalibration;
+use bumpstop_transport::messages::{CameraInfo, Header, RegionOfInterest};
 use opencv::calib3d;
 use opencv::core::{self, Mat, Point2f, Point3f, Size, TermCriteria, Vector};
 use opencv::prelude::*;

@@ -140,9 +140,9 @@ pub struct RosArgs {
 }
 
 impl RosArgs {
-    pub fn rmw_zenoh(&self) -> Option<bumpstop_sensors::ros2::RmwZenoh> {
+    pub fn rmw_zenoh(&self) -> Option<bumpstop_transport::ros2::RmwZenoh> {
         self.ros_domain
-            .map(|domain| bumpstop_sensors::ros2::RmwZenoh { domain })
+            .map(|domain| bumpstop_transport::ros2::RmwZenoh { domain })
     }
 }
 

@@ -50,8 +50,8 @@ pub fn run(command: &Command, out: &mut dyn Write) -> anyhow::Result<()> {
 }
 
 /// The bus options as the sensors crate takes them.
-pub fn bus_config(args: &crate::cli::BusArgs) -> bumpstop_sensors::bus::BusConfig {
-    bumpstop_sensors::bus::BusConfig {
+pub fn bus_config(args: &crate::cli::BusArgs) -> bumpstop_transport::bus::BusConfig {
+    bumpstop_transport::bus::BusConfig {
         connect: args.connect.clone(),
         listen: args.listen.clone(),
         config_file: args.zenoh_config.clone(),
@@ -86,7 +86,7 @@ pub fn positive(flag: &str, value: f64) -> anyhow::Result<f64> {
 /// Waits for subscribers as `--wait-for-subscribers` says (default 1 s for lossless pacing, no
 /// wait otherwise); a source with nobody listening still runs, with a note on stderr.
 pub fn wait_for_subscribers(
-    outlet: &bumpstop_sensors::bus::Outlet,
+    outlet: &bumpstop_transport::bus::Outlet,
     flag: Option<f64>,
     sinks: usize,
     lossless: bool,
@@ -109,7 +109,7 @@ pub fn wait_for_subscribers(
         outlet.wait_for_sinks(sinks, timeout)?;
     }
     match outlet.wait_for_subscribers(timeout.saturating_sub(start.elapsed())) {
-        Err(bumpstop_sensors::bus::BusError::NoSubscriber { keys, .. }) => {
+        Err(bumpstop_transport::bus::BusError::NoSubscriber { keys, .. }) => {
             eprintln!(
                 "{who}: no subscriber on {} after {seconds} s; publishing anyway",
                 keys.join(", ")
@@ -122,14 +122,14 @@ pub fn wait_for_subscribers(
 
 /// Ends a source's run on the bus; sinks that did not acknowledge it are named on stderr.
 pub fn finish_outlet(
-    outlet: bumpstop_sensors::bus::Outlet,
+    outlet: bumpstop_transport::bus::Outlet,
     who: &str,
-) -> anyhow::Result<bumpstop_sensors::bus::EndOfStream> {
+) -> anyhow::Result<bumpstop_transport::bus::EndOfStream> {
     let finished = outlet.finish()?;
     if !finished.unacknowledged.is_empty() {
         eprintln!(
             "{who}: no acknowledgement of the end of stream after {} s from sinks {}; they may miss the last messages",
-            bumpstop_sensors::bus::Outlet::ACK_TIMEOUT.as_secs(),
+            bumpstop_transport::bus::Outlet::ACK_TIMEOUT.as_secs(),
             finished.unacknowledged.join(", ")
         );
     }
@@ -137,9 +137,9 @@ pub fn finish_outlet(
 }
 
 /// The chunk compression the flag names.
-pub fn compression(arg: crate::cli::CompressionArg) -> bumpstop_sensors::recording::Compression {
+pub fn compression(arg: crate::cli::CompressionArg) -> bumpstop_transport::recording::Compression {
     use crate::cli::CompressionArg;
-    use bumpstop_sensors::recording::Compression;
+    use bumpstop_transport::recording::Compression;
     match arg {
         CompressionArg::None => Compression::None,
         CompressionArg::Lz4 => Compression::Lz4,

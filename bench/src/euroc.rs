@@ -9,12 +9,12 @@ use std::io::Write;
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use bumpstop_sensors::messages::{CameraInfo, Image, Imu, PoseStamped, decode};
-use bumpstop_sensors::topics::Topics;
+use bumpstop_transport::messages::{CameraInfo, Image, Imu, PoseStamped, decode};
+use bumpstop_transport::topics::Topics;
 
 use crate::cli::ExportEurocArgs;
 
-fn nanoseconds(stamp: &bumpstop_sensors::messages::Time) -> u64 {
+fn nanoseconds(stamp: &bumpstop_transport::messages::Time) -> u64 {
     stamp.sec as u64 * 1_000_000_000 + stamp.nanosec as u64
 }
 
@@ -92,14 +92,14 @@ fn write_dataset(args: &ExportEurocArgs, partial: &Path) -> Result<([usize; 2], 
     let mut truth_csv = String::from(
         "#timestamp [ns],p_RS_R_x [m],p_RS_R_y [m],p_RS_R_z [m],q_RS_w [],q_RS_x [],q_RS_y [],q_RS_z []\n",
     );
-    let stream = bumpstop_sensors::recording::message_reader(std::io::BufReader::with_capacity(
+    let stream = bumpstop_transport::recording::message_reader(std::io::BufReader::with_capacity(
         1 << 20,
         file,
     ));
     for message in stream {
         let m = message.map_err(|e| anyhow::anyhow!("{input}: corrupt or truncated MCAP: {e}"))?;
         let topic = m.channel.topic.as_str();
-        let bad = |e: bumpstop_sensors::messages::DecodeError| {
+        let bad = |e: bumpstop_transport::messages::DecodeError| {
             anyhow::anyhow!("{input}: topic {topic}: {e}")
         };
         for (k, (eye, cam)) in eyes.iter().enumerate() {

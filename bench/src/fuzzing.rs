@@ -7,9 +7,9 @@
 use std::path::PathBuf;
 
 use bumpstop_models::Eye;
-use bumpstop_sensors::bus::{EndOfStream, Received};
-use bumpstop_sensors::messages::TYPES;
-use bumpstop_sensors::topics::Topics;
+use bumpstop_transport::bus::{EndOfStream, Received};
+use bumpstop_transport::messages::TYPES;
+use bumpstop_transport::topics::Topics;
 
 use crate::monitor::{Monitor, MonitorOptions};
 
@@ -101,7 +101,7 @@ fn cdr(data: &[u8]) {
     let Some((&which, bytes)) = data.split_first() else {
         return;
     };
-    let _ = bumpstop_sensors::messages::check(TYPES[which as usize % TYPES.len()], bytes);
+    let _ = bumpstop_transport::messages::check(TYPES[which as usize % TYPES.len()], bytes);
 }
 
 /// `data` cut into length-prefixed parts (one length byte each) and what is left.
@@ -163,7 +163,7 @@ fn scratch_file(name: &str, data: &[u8]) -> PathBuf {
 }
 
 fn mcap(data: &[u8]) {
-    use bumpstop_sensors::recording::{Compression, salvage, summary};
+    use bumpstop_transport::recording::{Compression, salvage, summary};
     let path = scratch_file("input.mcap", data);
     let _ = crate::monitor::recording::run_recording(&path, "bumpstop", MonitorOptions::default());
     for z in [
@@ -204,7 +204,7 @@ fn baseline(data: &[u8]) {
 }
 
 fn calibration(data: &[u8]) {
-    use bumpstop_sensors::calibration_file::{LEFT_FILE, RIGHT_FILE, StereoCalibration};
+    use bumpstop_transport::calibration_file::{LEFT_FILE, RIGHT_FILE, StereoCalibration};
     let dir =
         std::env::temp_dir().join(format!("bumpstop-fuzz-{}-calibration", std::process::id()));
     std::fs::create_dir_all(&dir).expect("the fuzz scratch folder is writable");
@@ -249,7 +249,7 @@ fn serial(data: &[u8]) {
 /// Seeds a target starts from: messages and files of the bench's own making (`fuzz/run.sh`
 /// adds recordings of the simulator). Panics on a name not in [`TARGETS`].
 pub fn seeds(name: &str) -> Vec<Vec<u8>> {
-    use bumpstop_sensors::messages::{Header, Imu, Time, encode};
+    use bumpstop_transport::messages::{Header, Imu, Time, encode};
     let imu = encode(&Imu::level(Header {
         stamp: Time::from_seconds(1.25),
         frame_id: "imu".into(),
@@ -277,7 +277,7 @@ pub fn seeds(name: &str) -> Vec<Vec<u8>> {
         "mcap" => {
             let path = std::env::temp_dir()
                 .join(format!("bumpstop-fuzz-seed-{}.mcap", std::process::id()));
-            let mut r = bumpstop_sensors::recording::Recorder::create(&path).unwrap();
+            let mut r = bumpstop_transport::recording::Recorder::create(&path).unwrap();
             let t = Topics::new("bumpstop");
             for k in 0..20 {
                 let stamp = Time::from_seconds(k as f64 * 0.0025);

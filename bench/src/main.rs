@@ -9,7 +9,7 @@ fn main() {
         // SAFETY: no other thread exists yet. MuJoCo reads this when it loads GL functions.
         unsafe { std::env::set_var("MUJOCO_GL", "osmesa") };
     }
-    bumpstop_sensors::bus::init_logging();
+    bumpstop_transport::bus::init_logging();
     let stdout = std::io::stdout();
     let outcome = bumpstop::commands::run(&cli.command, &mut stdout.lock());
     let code = match outcome {

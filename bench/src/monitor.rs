@@ -13,8 +13,8 @@ pub mod truth;
 use std::collections::{BTreeSet, VecDeque};
 
 use bumpstop_models::Eye;
-use bumpstop_sensors::messages::{CameraInfo, Image, Imu, PolygonStamped, decode};
-use bumpstop_sensors::topics::Topics;
+use bumpstop_transport::messages::{CameraInfo, Image, Imu, PolygonStamped, decode};
+use bumpstop_transport::topics::Topics;
 use serde::Serialize;
 
 use crate::decoupling::{
@@ -760,7 +760,7 @@ impl Monitor {
 mod tests {
     use super::*;
     use bumpstop_models::Scenario;
-    use bumpstop_sensors::messages::{Header, Quaternion, Time, Vector3, encode};
+    use bumpstop_transport::messages::{Header, Quaternion, Time, Vector3, encode};
 
     fn header(t: f64, frame: &str) -> Header {
         Header {
@@ -868,8 +868,8 @@ mod tests {
         // Projected tips with a NaN: refused, named.
         let tips = PolygonStamped {
             header: header(0.36, "camera_left"),
-            polygon: bumpstop_sensors::messages::Polygon {
-                points: vec![bumpstop_sensors::messages::Point32 {
+            polygon: bumpstop_transport::messages::Polygon {
+                points: vec![bumpstop_transport::messages::Point32 {
                     x: f32::NAN,
                     y: 240.0,
                     z: 50.0,

@@ -257,7 +257,7 @@ type Series = Vec<(u64, f64)>;
 
 /// Pitch and roll of an attitude world ← body built as pitch about y, then roll about x (the
 /// scene's hinge order; a heading about z in front of them changes neither).
-fn pitch_roll(q: &bumpstop_sensors::messages::Quaternion) -> Option<(f64, f64)> {
+fn pitch_roll(q: &bumpstop_transport::messages::Quaternion) -> Option<(f64, f64)> {
     let q = nalgebra::Quaternion::new(q.w, q.x, q.y, q.z);
     let n = q.norm();
     if !(n.is_finite() && n > 0.5 && n < 2.0) {
@@ -505,18 +505,18 @@ impl Span {
 /// `needed` (indices into [`MCAP_CHANNELS`]).
 fn mcap_samples(
     path: &Path,
-    topics: &bumpstop_sensors::topics::Topics,
+    topics: &bumpstop_transport::topics::Topics,
     z_topic: &str,
     z_source: ZSource,
     needed: &[usize],
     f: &mut dyn FnMut(usize, u64, f64) -> Result<()>,
 ) -> Result<u64> {
-    use bumpstop_sensors::messages::{Imu, PointStamped, PoseStamped, decode};
+    use bumpstop_transport::messages::{Imu, PointStamped, PoseStamped, decode};
     let file = path.display();
     let reader = std::fs::File::open(path).with_context(|| format!("{file}: cannot read"))?;
     let imu_topic = topics.imu();
     let mut refused = 0u64;
-    for m in bumpstop_sensors::recording::message_reader(std::io::BufReader::with_capacity(
+    for m in bumpstop_transport::recording::message_reader(std::io::BufReader::with_capacity(
         1 << 20,
         reader,
     )) {
@@ -584,7 +584,7 @@ pub fn resample_mcap(
     picked: &[usize],
     row: &mut dyn FnMut(&[f64]) -> Result<()>,
 ) -> Result<f64> {
-    use bumpstop_sensors::topics::Topics;
+    use bumpstop_transport::topics::Topics;
     let file = path.display();
     if !(rate_hz.is_finite() && rate_hz > 0.0) {
         bail!("--rate-hz: expected a rate > 0, got {rate_hz}");
@@ -748,8 +748,8 @@ pub fn resample_mcap(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use bumpstop_sensors::messages::{Header, Imu, Point, PointStamped, Quaternion, Time};
-    use bumpstop_sensors::recording::Recorder;
+    use bumpstop_transport::messages::{Header, Imu, Point, PointStamped, Quaternion, Time};
+    use bumpstop_transport::recording::Recorder;
 
     /// IMU at 400 Hz pitching as 0.01·sin(t), z at 30 Hz as sin(2t); `z_last` writes every z
     /// message after all IMU ones and in reverse (a recorder that flushed a topic late).

@@ -14,7 +14,7 @@ mod tests {
     use super::*;
     use bumpstop_models::{Eye, Scenario};
     use bumpstop_sensors::Simulation;
-    use bumpstop_sensors::messages::{CameraInfo, Header};
+    use bumpstop_transport::messages::{CameraInfo, Header};
     use bumpstop_sensors::render::{StereoRenderer, to_left_optical};
     use mujoco_rs::prelude::*;
 

@@ -8,9 +8,9 @@ use std::time::{Duration, Instant};
 
 use support::*;
 
-use bumpstop_sensors::bus::{Bus, BusConfig, Role};
-use bumpstop_sensors::messages::{Encoded, Header, Image, Imu, RosMessage, Time};
-use bumpstop_sensors::topics::Topics;
+use bumpstop_transport::bus::{Bus, BusConfig, Role};
+use bumpstop_transport::messages::{Encoded, Header, Image, Imu, RosMessage, Time};
+use bumpstop_transport::topics::Topics;
 
 #[test]
 fn sim_to_record_to_replay_to_record_is_identical() {
@@ -97,7 +97,7 @@ fn sim_to_record_to_replay_to_record_is_identical() {
             &serde_json::json!(921600)
         )
     );
-    let ours: Image = bumpstop_sensors::messages::decode(images[0].1).unwrap();
+    let ours: Image = bumpstop_transport::messages::decode(images[0].1).unwrap();
     let sum: u64 = ours.data[..1000].iter().map(|&b| b as u64).sum();
     assert_eq!(first["data_sum"], sum);
     let info = &f["bumpstop/camera/right/camera_info"]["first"];
@@ -375,16 +375,16 @@ fn the_monitor_on_the_live_bus_publishes_its_displacement() {
         .get("bumpstop/monitor/exact/displacement")
         .expect("the monitor's output on the bus");
     assert!(exact.len() > 30, "{} displacement messages", exact.len());
-    let first: bumpstop_sensors::messages::PointStamped =
-        bumpstop_sensors::messages::decode(exact[0].1).unwrap();
+    let first: bumpstop_transport::messages::PointStamped =
+        bumpstop_transport::messages::decode(exact[0].1).unwrap();
     assert!(first.point.z.abs() < 0.005, "{first:?}");
     // A quality record for every frame the monitor processed, flags included.
     let quality = got
         .get("bumpstop/monitor/quality")
         .expect("the monitor's quality on the bus");
     assert_eq!(quality.len() as u64, report["samples"].as_u64().unwrap());
-    let q: bumpstop_sensors::messages::StringMessage =
-        bumpstop_sensors::messages::decode(quality[0].1).unwrap();
+    let q: bumpstop_transport::messages::StringMessage =
+        bumpstop_transport::messages::decode(quality[0].1).unwrap();
     let q: serde_json::Value = serde_json::from_str(&q.data).unwrap();
     assert!(
         q["markers"].as_u64().is_some() && q["marker_lost"].is_boolean(),
@@ -477,8 +477,8 @@ fn the_monitor_publishes_a_running_verdict_that_record_keeps() {
         .expect("the verdicts recorded")
         .iter()
         .map(|(_, bytes)| {
-            let m: bumpstop_sensors::messages::StringMessage =
-                bumpstop_sensors::messages::decode(bytes).unwrap();
+            let m: bumpstop_transport::messages::StringMessage =
+                bumpstop_transport::messages::decode(bytes).unwrap();
             serde_json::from_str(&m.data).unwrap()
         })
         .collect();

@@ -876,7 +876,7 @@ fn render_benchmark_renders_stereo_pairs_through_egl() {
 
 #[test]
 fn osmesa_renders_the_frames_egl_renders() {
-    use bumpstop_sensors::messages::{Image, decode};
+    use bumpstop_transport::messages::{Image, decode};
     let dir = scratch("osmesa");
     let first_left = |gl: &str| {
         let path = dir.join(format!("{gl}.mcap"));
@@ -912,7 +912,7 @@ fn osmesa_renders_the_frames_egl_renders() {
 
 #[test]
 fn sim_records_images_camera_info_imu_and_truth_to_mcap() {
-    use bumpstop_sensors::messages::{CameraInfo, Image, Imu, decode};
+    use bumpstop_transport::messages::{CameraInfo, Image, Imu, decode};
     let dir = scratch("sim");
     let path = dir.join("run.mcap");
     stdout(&sim_to_mcap("bump-20kmh", &path, &["--duration-s", "0.2"]));
@@ -1380,8 +1380,8 @@ fn identify_reads_rigid_body_channels_from_an_mcap_recording() {
 
     // An IMU that stops for half a second: refused, naming the channel and the topic.
     let gap = dir.join("gap.mcap");
-    let mut rec = bumpstop_sensors::recording::Recorder::create(&gap).unwrap();
-    use bumpstop_sensors::messages::{Header, Imu, Point, PointStamped, Time};
+    let mut rec = bumpstop_transport::recording::Recorder::create(&gap).unwrap();
+    use bumpstop_transport::messages::{Header, Imu, Point, PointStamped, Time};
     for k in 0..2000u64 {
         let t = Time::from_nanoseconds(k * 5_000_000);
         let header = Header {

@@ -10,7 +10,7 @@ use std::time::Duration;
 
 use support::*;
 
-use bumpstop_sensors::messages::{Imu, decode};
+use bumpstop_transport::messages::{Imu, decode};
 use bumpstop_sensors::real::wit;
 
 /// Waits until the child's stderr says `what`, then keeps draining it (so it never blocks);
@@ -360,8 +360,8 @@ fn through_the_camera(
 
 #[test]
 fn a_drive_played_through_the_camera_path_with_its_calibration_gives_the_direct_displacement() {
-    use bumpstop_sensors::calibration_file::StereoCalibration;
-    use bumpstop_sensors::messages::CameraInfo;
+    use bumpstop_transport::calibration_file::StereoCalibration;
+    use bumpstop_transport::messages::CameraInfo;
     let dir = scratch("camera-path");
     let path = |name: &str| dir.join(name);
     let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
@@ -500,7 +500,7 @@ fn a_drive_played_through_the_camera_path_with_its_calibration_gives_the_direct_
 
 #[test]
 fn a_camera_or_calibration_that_does_not_fit_is_named() {
-    use bumpstop_sensors::calibration_file::StereoCalibration;
+    use bumpstop_transport::calibration_file::StereoCalibration;
     let dir = scratch("camera-bad");
     let s = |p: std::path::PathBuf| p.to_str().unwrap().to_string();
     let video = s(dir.join("short.mkv"));
@@ -518,7 +518,7 @@ fn a_camera_or_calibration_that_does_not_fit_is_named() {
         &recording,
     ]));
     // A calibration for smaller eyes than the video's.
-    let info = |tx: f64| bumpstop_sensors::messages::CameraInfo {
+    let info = |tx: f64| bumpstop_transport::messages::CameraInfo {
         header: Default::default(),
         height: 240,
         width: 320,

@@ -70,7 +70,7 @@ fn a_recorder_killed_mid_run_leaves_a_file_that_recover_salvages() {
     let bytes = std::fs::read(&partial).unwrap();
     let mut readable = 0u64;
     let mut error = None;
-    for m in bumpstop_sensors::recording::message_reader(&bytes[..]) {
+    for m in bumpstop_transport::recording::message_reader(&bytes[..]) {
         match m {
             Ok(_) => readable += 1,
             Err(e) => {
@@ -138,7 +138,7 @@ fn imu_seconds_on_disk(partial: &Path) -> f64 {
     let Ok(bytes) = std::fs::read(partial) else {
         return 0.0;
     };
-    let n = bumpstop_sensors::recording::message_reader(&bytes[..])
+    let n = bumpstop_transport::recording::message_reader(&bytes[..])
         .map_while(Result::ok)
         .filter(|m| m.channel.topic.ends_with("imu/data"))
         .count();

@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 
 use support::*;
 
-use bumpstop_sensors::bus::{Bus, BusConfig, Role};
+use bumpstop_transport::bus::{Bus, BusConfig, Role};
 use zenoh::Wait;
 use zenoh::qos::CongestionControl;
 
@@ -65,7 +65,7 @@ fn publish(session: &zenoh::Session, recording: &Path, style: Style) -> usize {
             Style::RmwZenoh => {
                 let sequence = sequences.entry(key).or_insert(0);
                 *sequence += 1;
-                let now = bumpstop_sensors::bus::wall_ns() as i64;
+                let now = bumpstop_transport::bus::wall_ns() as i64;
                 let mut attachment = Vec::with_capacity(33);
                 attachment.extend(sequence.to_le_bytes());
                 attachment.extend(now.to_le_bytes());

@@ -9,27 +9,21 @@
 //! Depends on `bumpstop-models` (what to simulate) and MuJoCo (behind the default `sim`
 //! feature); never on `bench`. The monitor in `bench` builds without `sim`, so without MuJoCo.
 
-pub mod bus;
-pub mod calibration_file;
 pub mod imu_noise;
 #[cfg(feature = "sim")]
 pub mod linearise;
-pub mod messages;
 #[cfg(feature = "render")]
 pub mod osmesa;
 pub mod pacing;
 #[cfg(feature = "sim")]
 pub mod projector;
 pub mod real;
-pub mod recording;
 #[cfg(feature = "render")]
 pub mod render;
-pub mod ros2;
 #[cfg(feature = "sim")]
 pub mod sim;
 #[cfg(feature = "render")]
 pub mod sim_source;
-pub mod topics;
 
 #[cfg(feature = "sim")]
 pub use linearise::{Linearisation, ModeMatch};

@@ -4,14 +4,14 @@
 
 use bumpstop_models::{CameraMode, Eye, Scenario};
 
-use crate::messages::{
+use bumpstop_transport::messages::{
     CameraInfo, Encoded, Header, Image, Imu, Point, Point32, Polygon, PolygonStamped, Pose,
     PoseStamped, Quaternion, Time, Vector3,
 };
 use crate::projector::Projector;
 use crate::render::StereoRenderer;
 use crate::sim::{ImuSample, SimError, Simulation};
-use crate::topics::Topics;
+use bumpstop_transport::topics::Topics;
 
 /// Frame names in the message headers.
 pub const FRAME_LEFT: &str = "camera_left";
@@ -120,7 +120,7 @@ impl SimSource {
 
     /// Every key the source publishes on, with its type.
     pub fn keys(&self) -> Vec<(String, &'static str)> {
-        use crate::messages::RosMessage;
+        use bumpstop_transport::messages::RosMessage;
         let mut keys = vec![
             (self.topics.imu(), Imu::TYPE),
             (self.topics.camera_pose(), PoseStamped::TYPE),

@@ -490,9 +490,9 @@ fn monitor(args: &crate::cli::BenchMonitorArgs, out: &mut dyn Write) -> Result<(
     use std::time::Instant;
 
     use bumpstop_models::{Eye, Scenario};
-    use bumpstop_sensors::messages::{Image, decode};
+    use bumpstop_transport::messages::{Image, decode};
     use bumpstop_sensors::sim_source::SimSource;
-    use bumpstop_sensors::topics::Topics;
+    use bumpstop_transport::topics::Topics;
     use opencv::calib3d::{StereoSGBM, StereoSGBM_MODE_SGBM};
     use opencv::core::Mat;
     use opencv::prelude::*;
@@ -704,7 +704,7 @@ fn render(args: &crate::cli::BenchRenderArgs, out: &mut dyn Write) -> Result<()>
     scenario.duration_s = args.seconds;
     let mut source = bumpstop_sensors::sim_source::SimSource::new(
         &scenario,
-        bumpstop_sensors::topics::Topics::new("bench"),
+        bumpstop_transport::topics::Topics::new("bench"),
         args.rate_hz,
         true,
     )
@@ -1246,10 +1246,10 @@ fn write_rigid_body_mcap(
     rigid: &bumpstop_models::channels::ChannelRecord,
     repeats: usize,
 ) -> Result<()> {
-    use bumpstop_sensors::messages::{Header, Imu, Point, PointStamped, Quaternion, Time};
+    use bumpstop_transport::messages::{Header, Imu, Point, PointStamped, Quaternion, Time};
     use nalgebra::{UnitQuaternion, Vector3};
-    let topics = bumpstop_sensors::topics::Topics::new("bumpstop");
-    let mut rec = bumpstop_sensors::recording::Recorder::create(path)?;
+    let topics = bumpstop_transport::topics::Topics::new("bumpstop");
+    let mut rec = bumpstop_transport::recording::Recorder::create(path)?;
     let n = rigid.len();
     for k in 0..n * repeats {
         let t = Time::from_nanoseconds((k as f64 * 1e9 / rigid.rate_hz).round() as u64);

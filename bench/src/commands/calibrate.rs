@@ -1,6 +1,6 @@
 //! `bumpstop calibrate`: chessboard views in (a folder of stereo pairs, a stereo video or a
 //! device), a stereo calibration out, in ROS camera_calibration YAML (see
-//! `bumpstop_sensors::calibration_file`), with the reprojection error.
+//! `bumpstop_transport::calibration_file`), with the reprojection error.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};

@@ -8,12 +8,12 @@ use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use bumpstop_models::Eye;
-use bumpstop_sensors::bus::{Bus, Role};
-use bumpstop_sensors::calibration_file::StereoCalibration;
-use bumpstop_sensors::messages::{CameraInfo, Encoded, Header, Image, RosMessage, Time};
+use bumpstop_transport::bus::{Bus, Role};
+use bumpstop_transport::calibration_file::StereoCalibration;
+use bumpstop_transport::messages::{CameraInfo, Encoded, Header, Image, RosMessage, Time};
 use bumpstop_sensors::pacing::{Pacer, Pacing};
 use bumpstop_sensors::real::camera::{Capture, CaptureSettings, Layout};
-use bumpstop_sensors::topics::Topics;
+use bumpstop_transport::topics::Topics;
 
 use crate::cli::{CameraArgs, LayoutArg};
 

@@ -8,10 +8,10 @@ use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use bumpstop_models::imu::ImuProfile;
-use bumpstop_sensors::bus::{Bus, Role, wall_ns};
-use bumpstop_sensors::messages::{Imu, RosMessage};
+use bumpstop_transport::bus::{Bus, Role, wall_ns};
+use bumpstop_transport::messages::{Imu, RosMessage};
 use bumpstop_sensors::real::serial_imu::{self, Protocol, SerialImu, SerialReport, Settings};
-use bumpstop_sensors::topics::Topics;
+use bumpstop_transport::topics::Topics;
 
 use crate::cli::{ImuArgs, ImuProfileArg, SerialProtocolArg};
 

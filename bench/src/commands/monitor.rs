@@ -8,9 +8,9 @@ use std::sync::Arc;
 
 use anyhow::Result;
 use bumpstop_models::Eye;
-use bumpstop_sensors::bus::Outlet;
-use bumpstop_sensors::messages::{Encoded, RosMessage, StringMessage, Time};
-use bumpstop_sensors::topics::Topics;
+use bumpstop_transport::bus::Outlet;
+use bumpstop_transport::messages::{Encoded, RosMessage, StringMessage, Time};
+use bumpstop_transport::topics::Topics;
 
 use crate::cli::MonitorArgs;
 use crate::diagnosis::baseline::Baseline;
@@ -66,7 +66,7 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
     let calibration = args
         .calibration
         .as_deref()
-        .map(bumpstop_sensors::calibration_file::StereoCalibration::load)
+        .map(bumpstop_transport::calibration_file::StereoCalibration::load)
         .transpose()
         .map_err(|e| anyhow::anyhow!("--calibration: {e}"))?;
     let mut verdicts = Vec::new();
@@ -329,12 +329,12 @@ struct BusRun {
 fn run_bus(
     args: &MonitorArgs,
     online: Option<Arc<OnlineSettings>>,
-    calibration: Option<&bumpstop_sensors::calibration_file::StereoCalibration>,
+    calibration: Option<&bumpstop_transport::calibration_file::StereoCalibration>,
     verdicts: &mut Vec<Published>,
 ) -> Result<BusRun> {
-    let mut tally = bumpstop_sensors::bus::Tally::default();
+    let mut tally = bumpstop_transport::bus::Tally::default();
     let mut end = None;
-    use bumpstop_sensors::bus::{Bus, Delivery, Role};
+    use bumpstop_transport::bus::{Bus, Delivery, Role};
     let topics = Topics::new(&args.bus.namespace);
     let bus = Bus::open(&super::bus_config(&args.bus), Role::Sink)?;
     // Images wait in a short queue: a monitor behind its camera pushes back on a lock-step
@@ -381,7 +381,7 @@ fn run_bus(
         Ok(())
     };
     let publish = |samples: &[Sample], outlet: &mut Outlet| -> Result<()> {
-        use bumpstop_sensors::messages::{Header, Point, PointStamped};
+        use bumpstop_transport::messages::{Header, Point, PointStamped};
         for s in samples {
             let stamp = Time::from_nanoseconds(s.stamp_ns);
             // Every frame's quality, with or without a displacement.
@@ -425,7 +425,7 @@ fn run_bus(
                       frames_sent: &mut FramesSent|
      -> Result<()> {
         publish(fresh, outlet)?;
-        let now = bumpstop_sensors::bus::wall_ns();
+        let now = bumpstop_transport::bus::wall_ns();
         for s in fresh.iter() {
             if let Some(sent) = frames_sent.out(s.stamp_ns) {
                 output.add(now.saturating_sub(sent));
@@ -482,7 +482,7 @@ fn run_bus(
                     if let (true, Some(sent), Some(stamp)) = (
                         camera_keys.contains(&r.topic),
                         r.sent_wall_ns,
-                        bumpstop_sensors::messages::header_stamp(&r.bytes),
+                        bumpstop_transport::messages::header_stamp(&r.bytes),
                     ) {
                         frames_sent.sent(stamp.nanoseconds(), sent);
                     }

@@ -9,9 +9,9 @@ use std::io::Write;
 use std::time::{Duration, Instant};
 
 use anyhow::Result;
-use bumpstop_sensors::bus::{Bus, Delivery, EndOfStream, Role, Tally};
-use bumpstop_sensors::recording::Recorder;
-use bumpstop_sensors::topics::Topics;
+use bumpstop_transport::bus::{Bus, Delivery, EndOfStream, Role, Tally};
+use bumpstop_transport::recording::Recorder;
+use bumpstop_transport::topics::Topics;
 use serde::Serialize;
 
 use crate::cli::RecordArgs;
@@ -23,7 +23,7 @@ const LOGGED_DROPS_PER_KEY: u64 = 5;
 #[derive(Debug, Serialize)]
 struct KeySummary {
     #[serde(flatten)]
-    tally: bumpstop_sensors::bus::KeyTally,
+    tally: bumpstop_transport::bus::KeyTally,
     lost: u64,
 }
 

@@ -1,12 +1,12 @@
 //! `bumpstop recover`: a finished recording from an unfinished or damaged one — every message in
 //! a complete, CRC-checked chunk, up to the first record that is cut or damaged
-//! (`bumpstop_sensors::recording::salvage`).
+//! (`bumpstop_transport::recording::salvage`).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Result, bail};
-use bumpstop_sensors::recording::salvage;
+use bumpstop_transport::recording::salvage;
 
 use crate::cli::RecoverArgs;
 

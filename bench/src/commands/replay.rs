@@ -7,9 +7,9 @@ use std::io::{BufReader, Write};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use bumpstop_sensors::bus::{Bus, Role};
+use bumpstop_transport::bus::{Bus, Role};
 use bumpstop_sensors::pacing::{Pacer, Pacing};
-use bumpstop_sensors::topics::Topics;
+use bumpstop_transport::topics::Topics;
 
 use crate::cli::ReplayArgs;
 
@@ -25,13 +25,13 @@ pub fn run(args: &ReplayArgs, out: &mut dyn Write) -> Result<()> {
     let late = Duration::from_secs_f64(super::positive("--late-ms", args.late_ms)? * 1e-3);
     let file = std::fs::File::open(&args.input).with_context(|| format!("{input}: cannot read"))?;
     let reader =
-        bumpstop_sensors::recording::message_reader(BufReader::with_capacity(1 << 20, file));
+        bumpstop_transport::recording::message_reader(BufReader::with_capacity(1 << 20, file));
     let topics = Topics::new(&args.bus.namespace);
     let bus = Bus::open(&super::bus_config(&args.bus), Role::Source)?;
     let mut outlet = bus.outlet(&topics, "replay", pacing.lossless())?;
     // Every key is declared, and waited for, before the first message where the file lists its
     // channels; otherwise keys are declared as they come.
-    if let Some(s) = bumpstop_sensors::recording::summary(&args.input) {
+    if let Some(s) = bumpstop_transport::recording::summary(&args.input) {
         for c in s.channels.values() {
             if let Some(schema) = &c.schema {
                 outlet.declare(&c.topic, &schema.name)?;

@@ -54,11 +54,11 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
     use std::time::{Duration, Instant};
 
     use bumpstop_models::Scenario;
-    use bumpstop_sensors::bus::{Bus, Role};
+    use bumpstop_transport::bus::{Bus, Role};
     use bumpstop_sensors::pacing::Pacer;
-    use bumpstop_sensors::recording::Recorder;
+    use bumpstop_transport::recording::Recorder;
     use bumpstop_sensors::sim_source::SimSource;
-    use bumpstop_sensors::topics::Topics;
+    use bumpstop_transport::topics::Topics;
 
     let mut scenario = Scenario::load(&args.scenario)?;
     if let Some(d) = args.duration_s {
@@ -244,11 +244,11 @@ impl SideBySide {
     /// Takes the run's messages; writes a frame once both eyes of a stamp are in.
     fn take(
         &mut self,
-        topics: &bumpstop_sensors::topics::Topics,
-        m: &bumpstop_sensors::messages::Encoded,
+        topics: &bumpstop_transport::topics::Topics,
+        m: &bumpstop_transport::messages::Encoded,
     ) -> Result<()> {
         use bumpstop_models::Eye;
-        use bumpstop_sensors::messages::{Image, decode};
+        use bumpstop_transport::messages::{Image, decode};
         let eye = if m.topic == topics.image(Eye::Left) {
             Eye::Left
         } else if m.topic == topics.image(Eye::Right) {

@@ -14,7 +14,7 @@ use std::sync::Arc;
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 
 use anyhow::Result;
-use bumpstop_sensors::messages::{Imu, decode};
+use bumpstop_transport::messages::{Imu, decode};
 
 use super::baseline::Baseline;
 use super::drive::{Drive, DriveSetup, config, identify_input};
@@ -461,7 +461,7 @@ mod tests {
     use super::*;
     use crate::decoupling::Flags;
     use crate::records::{RecordRead, ZSource};
-    use bumpstop_sensors::messages::{Header, Time, encode};
+    use bumpstop_transport::messages::{Header, Time, encode};
 
     fn settings(window_s: f64, every_s: f64) -> Arc<OnlineSettings> {
         Arc::new(OnlineSettings {

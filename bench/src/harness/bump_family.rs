@@ -5,7 +5,7 @@
 
 use bumpstop_models::Scenario;
 use bumpstop_sensors::sim_source::SimSource;
-use bumpstop_sensors::topics::Topics;
+use bumpstop_transport::topics::Topics;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;

@@ -7,11 +7,11 @@
 
 use anyhow::Result;
 use bumpstop_models::{CameraMode, Eye, Scenario};
-use bumpstop_sensors::bus::{Outlet, Tally};
-use bumpstop_sensors::messages::{
+use bumpstop_transport::bus::{Outlet, Tally};
+use bumpstop_transport::messages::{
     CameraInfo, Encoded, PolygonStamped, RosMessage, Time, decode, encode,
 };
-use bumpstop_sensors::topics::Topics;
+use bumpstop_transport::topics::Topics;
 use serde::Serialize;
 
 use crate::monitor::MonitorOptions;

@@ -9,10 +9,10 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use bumpstop_models::Eye;
-use bumpstop_sensors::bus::{Bus, BusConfig, Delivery, Role, Tally};
-use bumpstop_sensors::messages::{CameraInfo, Encoded, Header, Image, Imu, RosMessage, Time};
+use bumpstop_transport::bus::{Bus, BusConfig, Delivery, Role, Tally};
+use bumpstop_transport::messages::{CameraInfo, Encoded, Header, Image, Imu, RosMessage, Time};
 use bumpstop_sensors::pacing::{Pacer, Pacing};
-use bumpstop_sensors::topics::Topics;
+use bumpstop_transport::topics::Topics;
 use serde::Serialize;
 
 use crate::latency::LatencyMs;
@@ -117,7 +117,7 @@ fn restamp(m: &mut Encoded, t: f64) {
 
 /// Sends the traffic and reports what arrived.
 pub fn measure(traffic: Traffic) -> Result<BusFigures> {
-    let endpoint = bumpstop_sensors::bus::free_loopback_endpoint()?;
+    let endpoint = bumpstop_transport::bus::free_loopback_endpoint()?;
     let config = |listen: bool| BusConfig {
         listen: if listen {
             vec![endpoint.clone()]

@@ -7,9 +7,9 @@ use std::time::Duration;
 
 use anyhow::Result;
 use bumpstop_models::Scenario;
-use bumpstop_sensors::bus::{Bus, BusConfig, Delivery, Received, Role};
+use bumpstop_transport::bus::{Bus, BusConfig, Delivery, Received, Role};
 use bumpstop_sensors::sim_source::SimSource;
-use bumpstop_sensors::topics::Topics;
+use bumpstop_transport::topics::Topics;
 
 use super::bus_faults::{BusFault, Injector};
 use crate::monitor::truth::Truth;
@@ -39,7 +39,7 @@ pub fn run_over_bus_with(
     tap: &mut dyn FnMut(&Received),
     mut injector: Injector,
 ) -> Result<(Vec<Sample>, Truth, Monitor)> {
-    let endpoint = bumpstop_sensors::bus::free_loopback_endpoint()?;
+    let endpoint = bumpstop_transport::bus::free_loopback_endpoint()?;
     let topics = Topics::new(namespace);
     let sink = Bus::open(
         &BusConfig {

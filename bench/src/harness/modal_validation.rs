@@ -211,13 +211,13 @@ fn monitor_input(
     seed: u64,
     cfg: &IdentifyConfig,
 ) -> Result<crate::modal::identify::CorrelationInput, ModalError> {
-    use bumpstop_sensors::recording::Recorder;
+    use bumpstop_transport::recording::Recorder;
     use bumpstop_sensors::sim_source::SimSource;
     let failed = |e: String| ModalError::Record(format!("seed {seed}: {e}"));
     let dir = std::env::temp_dir().join(format!("bumpstop-campaign-{}", std::process::id()));
     std::fs::create_dir_all(&dir).map_err(|e| failed(e.to_string()))?;
     let path = dir.join(format!("seed-{seed}.mcap"));
-    let topics = bumpstop_sensors::topics::Topics::new("bumpstop");
+    let topics = bumpstop_transport::topics::Topics::new("bumpstop");
     let record = || -> Result<(), String> {
         let mut source =
             SimSource::new(s, topics.clone(), 90.0, true).map_err(|e| e.to_string())?;

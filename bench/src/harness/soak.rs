@@ -140,7 +140,7 @@ pub fn run(setup: &SoakSetup, progress: &mut dyn FnMut(f64, &[Option<f64>])) -> 
     bumpstop_models::Scenario::load(Path::new(&setup.scenario))?;
     std::fs::create_dir_all(&setup.dir)
         .with_context(|| format!("creating {}", setup.dir.display()))?;
-    let endpoint = bumpstop_sensors::bus::free_loopback_endpoint()?;
+    let endpoint = bumpstop_transport::bus::free_loopback_endpoint()?;
     let recording = setup.dir.join("soak.mcap");
     let memory_csv = setup.dir.join("memory.csv");
     let log = |name: &str| setup.dir.join(format!("{name}.log"));

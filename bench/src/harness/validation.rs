@@ -60,7 +60,7 @@ pub struct CaseResult {
 /// --diagnose` takes them from the bus — cut as one window over the whole drive and identified.
 fn drive_over_bus(s: &Scenario, setup: &DriveSetup, name: &str) -> Result<Drive> {
     use crate::diagnosis::online::{RunningDiagnosis, Windowing, identify_window};
-    let topics = bumpstop_sensors::topics::Topics::new("bumpstop");
+    let topics = bumpstop_transport::topics::Topics::new("bumpstop");
     let mut running = RunningDiagnosis::new(Windowing::whole("exact"));
     let imu = topics.imu();
     let (samples, _, _) = super::closed_loop::run_over_bus(

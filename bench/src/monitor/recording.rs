@@ -4,8 +4,8 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use bumpstop_sensors::calibration_file::StereoCalibration;
-use bumpstop_sensors::topics::Topics;
+use bumpstop_transport::calibration_file::StereoCalibration;
+use bumpstop_transport::topics::Topics;
 
 use super::truth::Truth;
 use super::{Monitor, MonitorOptions, Sample};
@@ -32,7 +32,7 @@ pub fn run_recordings(
     for path in paths {
         let input = path.display().to_string();
         let file = std::fs::File::open(path).with_context(|| format!("{input}: cannot read"))?;
-        let reader = bumpstop_sensors::recording::message_reader(
+        let reader = bumpstop_transport::recording::message_reader(
             std::io::BufReader::with_capacity(1 << 20, file),
         )
         .peekable();

@@ -1,7 +1,7 @@
 //! The monitor's displacement against the simulator's truth (`<ns>/truth/camera_pose`): peak and
 //! RMS error per method, and the flags it raised.
 
-use bumpstop_sensors::messages::{PoseStamped, decode};
+use bumpstop_transport::messages::{PoseStamped, decode};
 use serde::Serialize;
 
 use super::{Counts, Sample};
@@ -240,7 +240,7 @@ impl Comparison {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use bumpstop_sensors::messages::{Header, Point, Pose, Quaternion, Time, encode};
+    use bumpstop_transport::messages::{Header, Point, Pose, Quaternion, Time, encode};
 
     fn pose(stamp_ns: u64, z: f64) -> Vec<u8> {
         encode(&PoseStamped {

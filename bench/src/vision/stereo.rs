@@ -6,7 +6,7 @@
 //! eye's rectified optical frame (x right, y down, z forward), then turned back by the left
 //! eye's rectification into its own optical frame.
 
-use bumpstop_sensors::messages::CameraInfo;
+use bumpstop_transport::messages::CameraInfo;
 use opencv::core::{self, Mat, Point2d, Vector};
 use opencv::prelude::*;
 

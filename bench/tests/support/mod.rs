@@ -91,7 +91,7 @@ pub fn scratch(name: &str) -> PathBuf {
 }
 
 pub fn endpoint() -> String {
-    bumpstop_sensors::bus::free_loopback_endpoint().unwrap()
+    bumpstop_transport::bus::free_loopback_endpoint().unwrap()
 }
 
 /// Every message of a recording: (topic, log time, bytes), in file order.

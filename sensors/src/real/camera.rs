@@ -21,7 +21,7 @@ use opencv::core::{Mat, MatTraitConst, MatTraitConstManual};
 use opencv::prelude::*;
 use opencv::videoio::{self, VideoCapture};
 
-use crate::bus::wall_ns;
+use bumpstop_transport::bus::wall_ns;
 
 /// A device's frame stamp older than this at its grab is taken as not on the monotonic clock,
 /// ns (a frame waits in the driver's queue for a few frame periods at most).

@@ -22,8 +22,8 @@ use super::Reading;
 use super::imu_lines::{LineCounts, LineDecoder};
 use super::wit::{self, DecodeCounts, Frame};
 use crate::imu_noise::{reading_covariance, tilt_filter_step};
-use crate::messages::{Encoded, Header, Imu, Quaternion, Time, Vector3 as RosVector3};
-use crate::topics::Topics;
+use bumpstop_transport::messages::{Encoded, Header, Imu, Quaternion, Time, Vector3 as RosVector3};
+use bumpstop_transport::topics::Topics;
 
 /// How long one read of the port waits for bytes before the caller may look around (for an
 /// interrupt, a deadline).
@@ -327,7 +327,7 @@ fn level_from_gravity(accel_m_per_s2: [f64; 3]) -> UnitQuaternion<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::messages::decode;
+    use bumpstop_transport::messages::decode;
 
     fn settings(protocol: Protocol) -> Settings {
         Settings {
