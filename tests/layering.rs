@@ -1,5 +1,6 @@
-//! Dependencies point one way, models ← sensors ← bench, and the monitor side builds without
-//! MuJoCo: checked over `cargo tree`, as the layer rules of ARCHITECTURE.md say.
+//! Dependencies point one way, models ← transport ← {sensors, monitor} ← bench, and the monitor
+//! builds without MuJoCo, the sources or the command line: checked over `cargo tree`, as the
+//! layer rules of ARCHITECTURE.md say.
 
 use std::process::Command;
 
@@ -33,17 +34,32 @@ fn depends_on(tree: &str, krate: &str) -> bool {
         .any(|l| l.split_whitespace().next() == Some(krate))
 }
 
-#[test]
-fn models_depend_on_nothing_of_ours_nor_on_mujoco() {
-    let t = tree("bumpstop-models", &[]);
-    for k in ["bumpstop-sensors", "bumpstop", "mujoco-rs"] {
-        assert!(!depends_on(&t, k), "bumpstop-models must not depend on {k}");
-    }
-}
+/// Each crate of ours and what it must never depend on (directly or through others). The
+/// arrows point one way: models ← transport ← {sensors, monitor} ← bench.
+const FORBIDDEN: &[(&str, &[&str])] = &[
+    (
+        "bumpstop-models",
+        &["bumpstop-transport", "bumpstop-sensors", "bumpstop-monitor", "bumpstop", "mujoco-rs", "zenoh"],
+    ),
+    (
+        "bumpstop-transport",
+        &["bumpstop-sensors", "bumpstop-monitor", "bumpstop", "mujoco-rs", "opencv", "clap"],
+    ),
+    ("bumpstop-sensors", &["bumpstop-monitor", "bumpstop", "clap", "plotters"]),
+    (
+        "bumpstop-monitor",
+        &["bumpstop-sensors", "bumpstop", "mujoco-rs", "clap", "plotters", "anyhow", "indicatif"],
+    ),
+];
 
 #[test]
-fn sensors_do_not_depend_on_bench() {
-    assert!(!depends_on(&tree("bumpstop-sensors", &[]), "bumpstop"));
+fn every_crate_keeps_off_what_its_layer_forbids() {
+    for (package, forbidden) in FORBIDDEN {
+        let t = tree(package, &[]);
+        for k in *forbidden {
+            assert!(!depends_on(&t, k), "{package} must not depend on {k}");
+        }
+    }
 }
 
 #[test]

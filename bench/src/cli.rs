@@ -311,7 +311,7 @@ pub struct MonitorArgs {
     pub json: bool,
     /// What the `vision` method may assume about the markers' heights
     #[arg(long, value_enum, default_value_t)]
-    pub marker_heights: crate::monitor::MarkerHeights,
+    pub marker_heights: MarkerHeightsArg,
     /// Ignore the IMU: `vision` on the cameras alone (needs level markers); `exact` and
     /// `paper`, which need the IMU's attitude, give nothing. Without any IMU messages this is
     /// what happens anyway
@@ -321,7 +321,7 @@ pub struct MonitorArgs {
     /// the IMU's orientation, or that orientation as reported (its onboard filter corrects tilt
     /// from the accelerometer, which on a pitching body feels the lever-arm accelerations)
     #[arg(long, value_enum, default_value_t)]
-    pub attitude: crate::monitor::AttitudeSource,
+    pub attitude: AttitudeArg,
     #[command(flatten)]
     pub diagnosis: OnlineDiagnosisArgs,
     #[command(flatten)]
@@ -366,11 +366,52 @@ pub struct OnlineDiagnosisArgs {
 }
 
 impl MonitorArgs {
-    pub fn options(&self) -> crate::monitor::MonitorOptions {
-        crate::monitor::MonitorOptions {
-            marker_heights: self.marker_heights,
+    pub fn options(&self) -> bumpstop_monitor::MonitorOptions {
+        bumpstop_monitor::MonitorOptions {
+            marker_heights: self.marker_heights.into(),
             ignore_imu: self.no_imu,
-            attitude: self.attitude,
+            attitude: self.attitude.into(),
+        }
+    }
+}
+
+/// `--marker-heights`: what `vision` may assume about the markers' heights.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ValueEnum)]
+pub enum MarkerHeightsArg {
+    /// Identical markers on one flat ground, tips level within 5 mm (the scene's cones): a
+    /// lasting tilt error of the IMU shows as markers at different ranges disagreeing.
+    #[default]
+    Level,
+    /// Each marker's height learnt from its own track: only changes of the tilt error show.
+    Unknown,
+}
+
+impl From<MarkerHeightsArg> for bumpstop_monitor::MarkerHeights {
+    fn from(arg: MarkerHeightsArg) -> Self {
+        match arg {
+            MarkerHeightsArg::Level => Self::Level,
+            MarkerHeightsArg::Unknown => Self::Unknown,
+        }
+    }
+}
+
+/// `--attitude`: where the monitor's attitude comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ValueEnum)]
+pub enum AttitudeArg {
+    /// The gyro integrated, pulled slowly towards the IMU's orientation
+    /// ([`bumpstop_monitor::sync::GYRO_TILT_GAIN_PER_S`]): the motion from the gyro, without the onboard
+    /// filter's tilt corrections at the body modes (samples without a gyro: the orientation).
+    #[default]
+    Gyro,
+    /// The IMU's reported orientation as it is (its onboard filter's).
+    Orientation,
+}
+
+impl From<AttitudeArg> for bumpstop_monitor::AttitudeSource {
+    fn from(arg: AttitudeArg) -> Self {
+        match arg {
+            AttitudeArg::Gyro => Self::Gyro,
+            AttitudeArg::Orientation => Self::Orientation,
         }
     }
 }

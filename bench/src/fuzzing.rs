@@ -11,7 +11,7 @@ use bumpstop_transport::bus::{EndOfStream, Received};
 use bumpstop_transport::messages::TYPES;
 use bumpstop_transport::topics::Topics;
 
-use crate::monitor::{Monitor, MonitorOptions};
+use bumpstop_monitor::{Monitor, MonitorOptions};
 
 /// A fuzz target: its name and what it feeds the bytes to.
 #[derive(Debug, Clone, Copy)]
@@ -165,7 +165,7 @@ fn scratch_file(name: &str, data: &[u8]) -> PathBuf {
 fn mcap(data: &[u8]) {
     use bumpstop_transport::recording::{Compression, salvage, summary};
     let path = scratch_file("input.mcap", data);
-    let _ = crate::monitor::recording::run_recording(&path, "bumpstop", MonitorOptions::default());
+    let _ = bumpstop_monitor::recording::run_recording(&path, "bumpstop", MonitorOptions::default());
     for z in [
         crate::records::ZSource::Truth,
         crate::records::ZSource::Exact,

@@ -20,16 +20,13 @@
 pub mod calibration;
 pub mod cli;
 pub mod commands;
-pub mod decoupling;
 pub mod diagnosis;
 pub mod euroc;
 pub mod fuzzing;
 pub mod harness;
 pub mod latency;
 pub mod modal;
-pub mod monitor;
 pub mod output;
 pub mod plots;
 pub mod records;
-pub mod sync;
-pub mod vision;
+pub mod truth;

@@ -622,10 +622,10 @@ pub fn resample_mcap(
     if z_slot.is_some_and(|i| spans[i].count == 0) && z_source != ZSource::Truth {
         let method = z_source.method().expect("a monitor method");
         eprintln!("{file}: no `{z_topic}` recorded; running the monitor over the recording");
-        let (samples, _, _) = crate::monitor::recording::run_recording(
+        let (samples, _, _) = bumpstop_monitor::recording::run_recording(
             path,
             namespace,
-            crate::monitor::MonitorOptions::default(),
+            bumpstop_monitor::MonitorOptions::default(),
         )?;
         let mut z: Series = samples
             .iter()

@@ -162,7 +162,7 @@ fn bumps(args: &crate::cli::BenchBumpsArgs, out: &mut dyn Write) -> Result<()> {
         let mine: Vec<&BumpRun> = runs.iter().filter(|r| r.imu == imu).collect();
         (mine.iter().filter(|r| pass(r)).count(), mine.len())
     };
-    let within = |e: Option<crate::monitor::truth::MethodErrors>, mm: f64| {
+    let within = |e: Option<crate::truth::MethodErrors>, mm: f64| {
         e.is_some_and(|e| e.rms_error_mm <= mm)
     };
     let targets = [
@@ -269,7 +269,7 @@ fn faults(args: &crate::cli::BenchFaultsArgs, out: &mut dyn Write) -> Result<()>
         "last 2 s e/v",
         "clock ms"
     )?;
-    let mm = |m: &Option<crate::monitor::truth::MethodErrors>, r: Option<f64>| match m {
+    let mm = |m: &Option<crate::truth::MethodErrors>, r: Option<f64>| match m {
         Some(m) => format!(
             "{:.2}{}",
             m.rms_error_mm,
@@ -418,7 +418,7 @@ fn projection(args: &crate::cli::BenchProjectionArgs, out: &mut dyn Write) -> Re
     use bumpstop_sensors::projector::Projector;
     use bumpstop_sensors::render::StereoRenderer;
 
-    use crate::vision::{MarkerSettings, detect};
+    use bumpstop_monitor::vision::{MarkerSettings, detect};
 
     if args.frames == 0 {
         anyhow::bail!("--frames: expected at least 1");
@@ -516,7 +516,7 @@ fn monitor(args: &crate::cli::BenchMonitorArgs, out: &mut dyn Write) -> Result<(
             }
         }
     }
-    let mut monitor = crate::monitor::Monitor::new(topics.clone());
+    let mut monitor = bumpstop_monitor::Monitor::new(topics.clone());
     let begin = Instant::now();
     let mut samples = 0;
     for m in &all {

@@ -16,9 +16,9 @@ use crate::cli::MonitorArgs;
 use crate::diagnosis::baseline::Baseline;
 use crate::diagnosis::drive::DriveSetup;
 use crate::diagnosis::online::{Online, OnlineSettings, Published, Windowing};
-use crate::monitor::recording::run_recordings;
-use crate::monitor::truth::{Truth, compare};
-use crate::monitor::{Monitor, Sample};
+use bumpstop_monitor::recording::{RecordingError, run_recordings};
+use crate::truth::{Truth, compare};
+use bumpstop_monitor::{Monitor, Sample};
 
 fn write_csv(path: &Path, samples: &[Sample], truth: &mut Truth) -> Result<()> {
     let zero = samples.first().and_then(|s| truth.at(s.stamp_ns));
@@ -48,7 +48,7 @@ fn write_csv(path: &Path, samples: &[Sample], truth: &mut Truth) -> Result<()> {
 fn name_calibration(e: anyhow::Error, args: &MonitorArgs) -> anyhow::Error {
     match (
         &args.calibration,
-        e.is::<crate::monitor::CalibrationMisfit>(),
+        e.is::<bumpstop_monitor::CalibrationMisfit>(),
     ) {
         (Some(dir), true) => anyhow::anyhow!("--calibration {}: {e}", dir.display()),
         _ => e,
@@ -56,7 +56,7 @@ fn name_calibration(e: anyhow::Error, args: &MonitorArgs) -> anyhow::Error {
 }
 
 pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
-    if args.no_imu && args.marker_heights == crate::monitor::MarkerHeights::Unknown {
+    if args.no_imu && args.marker_heights == crate::cli::MarkerHeightsArg::Unknown {
         anyhow::bail!(
             "--no-imu with --marker-heights unknown: without the IMU only level markers give the \
              tilt; use --marker-heights level"
@@ -73,13 +73,17 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
     let mut delivery = None;
     let (report, monitor) = match args.input.is_empty() {
         false => {
-            let (samples, mut truth, monitor) = run_recordings(
+            let (samples, truth, monitor) = run_recordings(
                 &args.input,
                 &args.bus.namespace,
                 args.options(),
                 calibration.as_ref(),
             )
-            .map_err(|e| name_calibration(e, args))?;
+            .map_err(|e| match e {
+                RecordingError::Misfit(m) => name_calibration(m.into(), args),
+                e => e.into(),
+            })?;
+            let mut truth = Truth::from_messages(&truth);
             if let Some(csv) = &args.csv {
                 write_csv(csv, &samples, &mut truth)?;
             }
@@ -317,7 +321,7 @@ impl FramesSent {
 
 /// A monitor run on the live bus.
 struct BusRun {
-    report: crate::monitor::truth::Report,
+    report: crate::truth::Report,
     monitor: Monitor,
     delivered: Delivered,
     /// The samples and truth, kept whole for a CSV (otherwise each sample is compared with
@@ -347,7 +351,7 @@ fn run_bus(
     }
     let mut truth = Truth::default();
     let keep = args.csv.is_some();
-    let mut comparison = crate::monitor::truth::Comparison::new(keep);
+    let mut comparison = crate::truth::Comparison::new(keep);
     let mut kept: Vec<Sample> = Vec::new();
     let camera_keys: Vec<String> = [Eye::Left, Eye::Right]
         .into_iter()
@@ -488,7 +492,7 @@ fn run_bus(
                     }
                     fresh.extend(monitor.feed(&r.topic, &r.bytes));
                     if let Some(misfit) = &monitor.misfit {
-                        return Err(crate::monitor::CalibrationMisfit(misfit.clone()).into());
+                        return Err(bumpstop_monitor::CalibrationMisfit(misfit.clone()).into());
                     }
                 }
             }

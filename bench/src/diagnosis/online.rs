@@ -20,7 +20,7 @@ use super::baseline::Baseline;
 use super::drive::{Drive, DriveSetup, config, identify_input};
 use super::{Diagnosis, DiagnosisOptions, Verdict, diagnose};
 use crate::modal::identify::CorrelationStream;
-use crate::monitor::Sample;
+use bumpstop_monitor::Sample;
 
 /// The channels a window is identified on: the displacement and the gyro's rates.
 pub const CHANNELS: [&str; 3] = bumpstop_models::channels::CAMERA_WITH_RATES;
@@ -459,7 +459,7 @@ impl Online {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::decoupling::Flags;
+    use bumpstop_monitor::decoupling::Flags;
     use crate::records::{RecordRead, ZSource};
     use bumpstop_transport::messages::{Header, Time, encode};
 

@@ -10,8 +10,8 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use crate::monitor::truth::{MethodErrors, Truth, compare};
-use crate::monitor::{Monitor, MonitorOptions};
+use crate::truth::{MethodErrors, Truth, compare};
+use bumpstop_monitor::{Monitor, MonitorOptions};
 
 /// The family's ranges (the issue's): heights 30–100 mm, lengths 0.3–4 m, speeds 5–30 km/h;
 /// the bump 8–12 m ahead, cones first 6–10 m ahead, 2.5–4 m apart, 1.5–2.2 m to the side; the
@@ -114,10 +114,10 @@ pub struct BumpRun {
     pub pairs: u64,
     /// The camera clock's offset against the IMU's as the monitor estimated it at the end (the
     /// sim's clocks agree: the truth is 0).
-    pub clock_offset: Option<crate::monitor::ClockOffset>,
+    pub clock_offset: Option<bumpstop_monitor::ClockOffset>,
     /// The camera's mount against the IMU as `vision` estimated it (the truth: the case's
     /// `camera_tilt_deg`).
-    pub camera_mount: Option<crate::monitor::CameraMount>,
+    pub camera_mount: Option<bumpstop_monitor::CameraMount>,
 }
 
 impl BumpRun {

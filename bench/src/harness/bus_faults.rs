@@ -14,8 +14,8 @@ use bumpstop_transport::messages::{
 use bumpstop_transport::topics::Topics;
 use serde::Serialize;
 
-use crate::monitor::MonitorOptions;
-use crate::monitor::truth::{Report, compare};
+use bumpstop_monitor::MonitorOptions;
+use crate::truth::{Report, compare};
 
 /// A fault on the link, in sensor time.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -244,7 +244,7 @@ pub struct FaultRun {
     pub exact_settled_mm: Option<f64>,
     pub vision_settled_mm: Option<f64>,
     /// The camera clock's offset against the IMU's as the monitor estimated it at the end.
-    pub clock_offset: Option<crate::monitor::ClockOffset>,
+    pub clock_offset: Option<bumpstop_monitor::ClockOffset>,
 }
 
 /// The end of the drive over which recovery is judged, s.
@@ -253,10 +253,10 @@ pub const SETTLED_S: f64 = 2.0;
 /// RMS error of `get` against truth over the samples from `from_ns` on, mm (truth's zero at
 /// the first sample, as [`compare`] takes it).
 fn rms_from(
-    samples: &[crate::monitor::Sample],
-    truth: &mut crate::monitor::truth::Truth,
+    samples: &[bumpstop_monitor::Sample],
+    truth: &mut crate::truth::Truth,
     from_ns: u64,
-    get: fn(&crate::monitor::Sample) -> Option<f64>,
+    get: fn(&bumpstop_monitor::Sample) -> Option<f64>,
 ) -> Option<f64> {
     let zero = truth.at(samples.first()?.stamp_ns)?;
     let errors: Vec<f64> = samples

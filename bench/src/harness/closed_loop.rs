@@ -12,8 +12,8 @@ use bumpstop_sensors::sim_source::SimSource;
 use bumpstop_transport::topics::Topics;
 
 use super::bus_faults::{BusFault, Injector};
-use crate::monitor::truth::Truth;
-use crate::monitor::{Monitor, MonitorOptions, Sample};
+use crate::truth::Truth;
+use bumpstop_monitor::{Monitor, MonitorOptions, Sample};
 
 /// Longest the monitor waits for the simulator's next message before calling it stuck.
 pub const SILENCE: Duration = Duration::from_secs(60);

@@ -20,8 +20,8 @@ use bumpstop_models::reference::point_displacement_m;
 use bumpstop_models::road::Bump;
 use serde::Serialize;
 
-use crate::monitor::truth::{MethodErrors, Truth, compare};
-use crate::monitor::{Monitor, MonitorOptions, Sample};
+use crate::truth::{MethodErrors, Truth, compare};
+use bumpstop_monitor::{Monitor, MonitorOptions, Sample};
 
 /// The paper's three speeds, as built-in scenarios.
 pub const SCENARIOS: [&str; 3] = ["bump-5kmh", "bump-10kmh", "bump-20kmh"];

@@ -66,7 +66,7 @@ fn drive_over_bus(s: &Scenario, setup: &DriveSetup, name: &str) -> Result<Drive>
     let (samples, _, _) = super::closed_loop::run_over_bus(
         s,
         "bumpstop",
-        crate::monitor::MonitorOptions::default(),
+        bumpstop_monitor::MonitorOptions::default(),
         &mut |r| {
             if r.topic == imu {
                 running.push_imu(&r.bytes);
@@ -214,15 +214,15 @@ pub fn expect_name(e: Expect) -> &'static str {
 fn track(case: &Case, seed: u64) -> Run {
     let start = Instant::now();
     let limits = case.limits.unwrap_or(super::suite::DEFAULT_LIMITS);
-    let result = (|| -> Result<crate::monitor::truth::MethodErrors> {
+    let result = (|| -> Result<crate::truth::MethodErrors> {
         let s = case.seeded(seed)?;
         let (samples, mut truth, monitor) = super::closed_loop::run_over_bus(
             &s,
             "bumpstop",
-            crate::monitor::MonitorOptions::default(),
+            bumpstop_monitor::MonitorOptions::default(),
             &mut |_| {},
         )?;
-        let report = crate::monitor::truth::compare(&samples, &mut truth, &monitor.counts);
+        let report = crate::truth::compare(&samples, &mut truth, &monitor.counts);
         report
             .exact
             .context("no `exact` displacement with truth beside it")

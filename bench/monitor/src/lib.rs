@@ -2,13 +2,20 @@
 //! the camera's vertical displacement out, per method and frame, with quality flags. It knows
 //! nothing of the simulator: the same code runs on simulated, replayed or real sensors.
 //!
-//! Each image's cone tips are found on arrival; frames are paired by stamp ([`crate::sync`]);
-//! a pair waits until the IMU has passed its stamp (or gives up after [`IMU_WAIT_NS`] and is
-//! flagged), then its tips are matched and placed in 3D, tracked, and decoupled
-//! ([`crate::decoupling`]). Malformed messages are counted and logged, never fatal.
+//! Each image's cone tips are found on arrival ([`vision`]); frames are paired by stamp and the
+//! IMU's attitude interpolated to them ([`sync`]); a pair waits until the IMU has passed its
+//! stamp (or gives up after [`IMU_WAIT_NS`] and is flagged), then its tips are matched and
+//! placed in 3D, tracked, and decoupled ([`decoupling`]: `exact`, `vision`, `paper`).
+//! [`Monitor::feed`] takes one message and returns the samples it completes; [`recording`]
+//! runs it over MCAP files. Malformed messages are counted and logged, never fatal.
+//!
+//! Depends on `bumpstop-models` and `bumpstop-transport` (messages, keys, recordings) and on
+//! OpenCV; never on MuJoCo, the sensor sources, the harness or the command line.
 
+pub mod decoupling;
 pub mod recording;
-pub mod truth;
+pub mod sync;
+pub mod vision;
 
 use std::collections::{BTreeSet, VecDeque};
 
@@ -59,7 +66,7 @@ pub const MOUNT_TILT_SIGMA_RAD: f64 = 1e-3;
 const IMU_MAX_GAP_NS: u64 = 20_000_000;
 
 /// What `vision` may assume about the markers' heights.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum MarkerHeights {
     /// Identical markers on one flat ground, tips level within 5 mm (the scene's cones): a
     /// lasting tilt error of the IMU shows as markers at different ranges disagreeing.
@@ -70,7 +77,7 @@ pub enum MarkerHeights {
 }
 
 /// Where the monitor's attitude comes from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum AttitudeSource {
     /// The gyro integrated, pulled slowly towards the IMU's orientation
     /// ([`crate::sync::GYRO_TILT_GAIN_PER_S`]): the motion from the gyro, without the onboard
@@ -757,243 +764,4 @@ impl Monitor {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use bumpstop_models::Scenario;
-    use bumpstop_transport::messages::{Header, Quaternion, Time, Vector3, encode};
-
-    fn header(t: f64, frame: &str) -> Header {
-        Header {
-            stamp: Time::from_seconds(t),
-            frame_id: frame.into(),
-        }
-    }
-
-    fn imu(t: f64, w: f64) -> Vec<u8> {
-        encode(&Imu {
-            header: header(t, "imu"),
-            orientation: Quaternion {
-                x: 0.0,
-                y: 0.0,
-                z: 0.0,
-                w,
-            },
-            orientation_covariance: [0.0; 9],
-            angular_velocity: Vector3::default(),
-            angular_velocity_covariance: [0.0; 9],
-            linear_acceleration: Vector3::default(),
-            linear_acceleration_covariance: [0.0; 9],
-        })
-    }
-
-    fn image(t: f64, encoding: &str, bytes_per_pixel: u32, short: bool) -> Vec<u8> {
-        let (w, h) = (640u32, 480u32);
-        let mut data = vec![100u8; (w * h * bytes_per_pixel) as usize];
-        if short {
-            data.pop();
-        }
-        encode(&Image {
-            header: header(t, "camera_left"),
-            height: h,
-            width: w,
-            encoding: encoding.into(),
-            is_bigendian: 0,
-            step: w * bytes_per_pixel,
-            data,
-        })
-    }
-
-    #[test]
-    fn frames_of_another_size_than_the_calibration_are_refused_and_named() {
-        let topics = Topics::new("bumpstop");
-        let rig = Scenario::builtin("bump-10kmh").unwrap().camera;
-        let [l, r] = [Eye::Left, Eye::Right]
-            .map(|eye| CameraInfo::from_calibration(&rig.camera_info(eye), header(0.0, "c")));
-        let half = |i: &CameraInfo| CameraInfo {
-            width: i.width / 2,
-            height: i.height / 2,
-            ..i.clone()
-        };
-        // A calibration given for half-size eyes, then the same on the bus.
-        let mut fixed = Monitor::new(topics.clone());
-        fixed.fix_calibration(half(&l), half(&r)).unwrap();
-        let mut bus = Monitor::new(topics.clone());
-        for (eye, info) in [(Eye::Left, half(&l)), (Eye::Right, half(&r))] {
-            bus.feed(&topics.camera_info(eye), &encode(&info));
-        }
-        for (m, source) in [
-            (&mut fixed, "the calibration's"),
-            (&mut bus, "its camera info's"),
-        ] {
-            m.feed(&topics.imu(), &imu(0.0, 1.0));
-            m.feed(&topics.image(Eye::Left), &image(0.01, "rgb8", 3, false));
-            assert_eq!(m.counts.refused, 1, "{:?}", m.log);
-            assert!(
-                m.log[0].contains("image 640x480 does not match")
-                    && m.log[0].contains(source)
-                    && m.log[0].contains("320x240"),
-                "{:?}",
-                m.log
-            );
-        }
-    }
-
-    #[test]
-    fn bad_input_is_flagged_or_counted_never_fatal() {
-        let topics = Topics::new("bumpstop");
-        let mut m = Monitor::new(topics.clone());
-        let rig = Scenario::builtin("bump-10kmh").unwrap().camera;
-        for eye in [Eye::Left, Eye::Right] {
-            let info = CameraInfo::from_calibration(&rig.camera_info(eye), header(0.0, "c"));
-            assert!(m.feed(&topics.camera_info(eye), &encode(&info)).is_empty());
-        }
-        let mut samples = Vec::new();
-        // IMU at 400 Hz to 0.1 s, a gap to 0.3 s, then on; one NaN attitude.
-        for k in (0..=40).chain(120..=160) {
-            samples.extend(m.feed(&topics.imu(), &imu(k as f64 / 400.0, 1.0)));
-        }
-        samples.extend(m.feed(&topics.imu(), &imu(0.4005, f64::NAN)));
-        // A pair with nothing in view, a pair inside the IMU gap, a left frame without partner.
-        for t in [0.05, 0.2] {
-            for eye in [Eye::Left, Eye::Right] {
-                samples.extend(m.feed(&topics.image(eye), &image(t, "rgb8", 3, false)));
-            }
-        }
-        samples.extend(m.feed(&topics.image(Eye::Left), &image(0.3, "rgb8", 3, false)));
-        // Refused: a mono8 frame (no colour for the cones), one whose data disagrees with its
-        // header, bytes that are no image.
-        m.feed(&topics.image(Eye::Left), &image(0.35, "mono8", 1, false));
-        m.feed(&topics.image(Eye::Right), &image(0.35, "rgb8", 3, true));
-        m.feed(&topics.image(Eye::Right), &[0, 1, 0, 0, 9, 9]);
-        // Projected tips with a NaN: refused, named.
-        let tips = PolygonStamped {
-            header: header(0.36, "camera_left"),
-            polygon: bumpstop_transport::messages::Polygon {
-                points: vec![bumpstop_transport::messages::Point32 {
-                    x: f32::NAN,
-                    y: 240.0,
-                    z: 50.0,
-                }],
-            },
-        };
-        m.feed(&topics.markers(Eye::Left), &encode(&tips));
-        samples.extend(m.finish());
-        assert_eq!(samples.len(), 2, "{samples:?}");
-        assert!(
-            samples
-                .iter()
-                .all(|s| s.flags.marker_lost && s.exact_m.is_none())
-        );
-        assert!(!samples[0].flags.imu_gap);
-        assert!(samples[1].flags.imu_gap, "0.2 s lies in the IMU gap");
-        assert_eq!(m.counts.alone, 1);
-        assert_eq!(m.counts.refused, 5, "{:?}", m.log);
-        assert!(
-            m.log
-                .iter()
-                .any(|l| l.contains("markers") && l.contains("NaN")),
-            "{:?}",
-            m.log
-        );
-        assert!(
-            m.log.iter().any(|l| l.contains("imu") && l.contains("NaN")),
-            "{:?}",
-            m.log
-        );
-        assert!(m.log.iter().any(|l| l.contains("mono8")), "{:?}", m.log);
-        assert!(
-            m.log.iter().any(|l| l.contains("header says")),
-            "{:?}",
-            m.log
-        );
-    }
-
-    /// RMS of `exact` − truth band-passed 0.5–20 Hz (the body modes' band), mm, after 10 s.
-    fn band_error_mm(samples: &[Sample], truth: &mut crate::monitor::truth::Truth) -> f64 {
-        use rustfft::{FftPlanner, num_complex::Complex};
-        let error: Vec<f64> = samples
-            .iter()
-            .filter(|s| s.stamp_ns > 10_000_000_000)
-            .filter_map(|s| Some(s.exact_m? - truth.at(s.stamp_ns)?))
-            .collect();
-        // The drift (a ramp: speed × the lasting tilt) taken out as a cubic, the record
-        // mirrored so that its ends meet: neither leaks into the band.
-        let n = error.len();
-        let t = |i: usize| 2.0 * i as f64 / (n - 1) as f64 - 1.0;
-        let basis = nalgebra::DMatrix::from_fn(n, 4, |i, j| t(i).powi(j as i32));
-        let fit = basis
-            .clone()
-            .svd(true, true)
-            .solve(&nalgebra::DVector::from_column_slice(&error), 1e-12)
-            .unwrap();
-        let detrended = nalgebra::DVector::from_column_slice(&error) - basis * fit;
-        let mut x: Vec<Complex<f64>> = detrended
-            .iter()
-            .chain(detrended.iter().rev())
-            .map(|&e| Complex::new(e, 0.0))
-            .collect();
-        let n = x.len();
-        let mut planner = FftPlanner::new();
-        planner.plan_fft_forward(n).process(&mut x);
-        // 90 Hz frames: bin k is k·90/n Hz (and its mirror).
-        let kept: f64 = (1..n)
-            .filter(|&k| {
-                let f = k.min(n - k) as f64 * 90.0 / n as f64;
-                (0.5..=20.0).contains(&f)
-            })
-            .map(|k| x[k].norm_sqr())
-            .sum();
-        (kept / (n as f64 * n as f64)).sqrt() * 1e3
-    }
-
-    /// A consumer MEMS gyro's angle random walk tilts every ray; stated on the IMU's messages,
-    /// it keeps the markers from carrying that tilt × range into `exact` at the body modes
-    /// (the accelerometer carries them). Same drive, the covariance zeroed: the error as before.
-    #[test]
-    fn a_gyros_stated_noise_keeps_its_tilt_out_of_the_displacement_at_the_body_modes() {
-        use bumpstop_sensors::sim_source::SimSource;
-        let scenario = Scenario::from_toml(
-            "speed_kmh = 20.0\nduration_s = 40.0\n[road]\nclass = \"B\"\nseed = 7\n\
-             [camera]\nmode = \"projected\"\n[imu]\nprofile = \"consumer\"\nseed = 10007\n",
-            "road",
-        )
-        .unwrap();
-        let topics = Topics::new("road");
-        let mut source = SimSource::new(&scenario, topics.clone(), 90.0, true).unwrap();
-        let mut drive = Vec::new();
-        let mut messages = Vec::new();
-        while source.next_step(&mut messages).unwrap() {
-            drive.append(&mut messages);
-        }
-        let run = |stated: bool| {
-            let mut monitor = Monitor::new(topics.clone());
-            let mut truth = crate::monitor::truth::Truth::default();
-            let mut samples = Vec::new();
-            for m in &drive {
-                if m.topic == topics.camera_pose() {
-                    truth.push(&m.bytes);
-                } else if m.topic == topics.imu() && !stated {
-                    let mut imu: Imu = decode(&m.bytes).unwrap();
-                    imu.angular_velocity_covariance = [0.0; 9];
-                    samples.extend(monitor.feed(&m.topic, &encode(&imu)));
-                } else {
-                    samples.extend(monitor.feed(&m.topic, &m.bytes));
-                }
-            }
-            samples.extend(monitor.finish());
-            (
-                band_error_mm(&samples, &mut truth),
-                monitor.exact.settings.tilt_noise_rad,
-            )
-        };
-        let (stated_mm, noise) = run(true);
-        let (unstated_mm, none) = run(false);
-        let density = 0.014f64.to_radians();
-        assert!((noise / FilterSettings::tilt_noise_for_gyro(density) - 1.0).abs() < 0.01);
-        assert_eq!(none, 0.0);
-        assert!(
-            stated_mm < 0.7 * unstated_mm,
-            "band error {stated_mm:.3} mm stated, {unstated_mm:.3} mm not"
-        );
-    }
-}
+mod tests;

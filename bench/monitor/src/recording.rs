@@ -1,21 +1,45 @@
 //! The monitor run over an MCAP recording, as it would run on the bus: every message fed in
-//! order, the truth the recording carries kept aside.
+//! order, the truth the recording carries kept aside, unread, for whoever judges the run.
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
 use bumpstop_transport::calibration_file::StereoCalibration;
 use bumpstop_transport::topics::Topics;
 
-use super::truth::Truth;
-use super::{Monitor, MonitorOptions, Sample};
+use crate::vision::VisionError;
+use crate::{CalibrationMisfit, Monitor, MonitorOptions, Sample};
+
+/// Why a recording could not be run through the monitor.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordingError {
+    /// The file could not be opened.
+    #[error("{file}: cannot read")]
+    Read {
+        file: String,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file is not MCAP, or breaks off inside a record.
+    #[error("{file}: not a readable MCAP file: {message}")]
+    NotMcap { file: String, message: String },
+    /// The calibration given does not describe a camera.
+    #[error(transparent)]
+    Calibration(#[from] VisionError),
+    /// The recording's frames do not fit the calibration given.
+    #[error(transparent)]
+    Misfit(#[from] CalibrationMisfit),
+}
+
+/// What a run over recordings gives: the monitor's samples, the truth messages the recordings
+/// carried (`<ns>/truth/camera_pose` payloads, in order) and the monitor with its counts.
+pub type RecordingRun = (Vec<Sample>, Vec<Vec<u8>>, Monitor);
 
 /// Runs the monitor over a recording; returns its samples, the truth it carried and its counts.
 pub fn run_recording(
     path: &Path,
     namespace: &str,
     options: MonitorOptions,
-) -> Result<(Vec<Sample>, Truth, Monitor)> {
+) -> Result<RecordingRun, RecordingError> {
     run_recordings(&[path.to_path_buf()], namespace, options, None)
 }
 
@@ -27,11 +51,14 @@ pub fn run_recordings(
     namespace: &str,
     options: MonitorOptions,
     calibration: Option<&StereoCalibration>,
-) -> Result<(Vec<Sample>, Truth, Monitor)> {
+) -> Result<RecordingRun, RecordingError> {
     let mut readers = Vec::new();
     for path in paths {
         let input = path.display().to_string();
-        let file = std::fs::File::open(path).with_context(|| format!("{input}: cannot read"))?;
+        let file = std::fs::File::open(path).map_err(|source| RecordingError::Read {
+            file: input.clone(),
+            source,
+        })?;
         let reader = bumpstop_transport::recording::message_reader(
             std::io::BufReader::with_capacity(1 << 20, file),
         )
@@ -43,7 +70,7 @@ pub fn run_recordings(
     if let Some(c) = calibration {
         monitor.fix_calibration(c.left.clone(), c.right.clone())?;
     }
-    let mut truth = Truth::default();
+    let mut truth = Vec::new();
     let mut samples = Vec::new();
     loop {
         // The reader whose next message is the earliest; a broken one is reported at once.
@@ -55,7 +82,10 @@ pub fn run_recordings(
                     let Some(Err(e)) = reader.next() else {
                         unreachable!("peeked")
                     };
-                    return Err(anyhow::anyhow!("{input}: not a readable MCAP file: {e}"));
+                    return Err(RecordingError::NotMcap {
+                        file: input.clone(),
+                        message: e.to_string(),
+                    });
                 }
                 Some(Ok(m)) if next.is_none_or(|(_, t)| m.log_time < t) => {
                     next = Some((k, m.log_time));
@@ -68,11 +98,11 @@ pub fn run_recordings(
             unreachable!("peeked")
         };
         if m.channel.topic == topics.camera_pose() {
-            truth.push(&m.data);
+            truth.push(m.data.to_vec());
         } else {
             samples.extend(monitor.feed(&m.channel.topic, &m.data));
             if let Some(misfit) = &monitor.misfit {
-                return Err(super::CalibrationMisfit(misfit.clone()).into());
+                return Err(CalibrationMisfit(misfit.clone()).into());
             }
         }
     }

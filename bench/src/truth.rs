@@ -4,7 +4,7 @@
 use bumpstop_transport::messages::{PoseStamped, decode};
 use serde::Serialize;
 
-use super::{Counts, Sample};
+use bumpstop_monitor::{Counts, Sample};
 
 /// One method's error against truth.
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -44,6 +44,15 @@ pub struct Truth {
 }
 
 impl Truth {
+    /// The truth of these `<ns>/truth/camera_pose` payloads, in order.
+    pub fn from_messages(messages: &[Vec<u8>]) -> Self {
+        let mut truth = Self::default();
+        for m in messages {
+            truth.push(m);
+        }
+        truth
+    }
+
     pub fn push(&mut self, bytes: &[u8]) {
         if let Ok(p) = decode::<PoseStamped>(bytes) {
             let stamp = p.header.stamp.nanoseconds();
@@ -267,7 +276,7 @@ mod tests {
             paper_m: None,
             vision_m: None,
             markers: 5,
-            flags: crate::decoupling::Flags {
+            flags: bumpstop_monitor::decoupling::Flags {
                 marker_lost: exact.is_none(),
                 ..Default::default()
             },
