@@ -47,6 +47,10 @@ const FORBIDDEN: &[(&str, &[&str])] = &[
     ),
     ("bumpstop-sensors", &["bumpstop-monitor", "bumpstop", "clap", "plotters"]),
     (
+        "bumpstop-modal",
+        &["bumpstop-transport", "bumpstop-sensors", "bumpstop-monitor", "bumpstop", "mujoco-rs", "opencv", "zenoh", "clap", "plotters", "anyhow"],
+    ),
+    (
         "bumpstop-monitor",
         &["bumpstop-sensors", "bumpstop", "mujoco-rs", "clap", "plotters", "anyhow", "indicatif"],
     ),

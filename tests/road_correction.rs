@@ -4,9 +4,9 @@
 //! below the delay finds every mode together with its mirror image (negative damping), as the
 //! derivation in `bench/src/modal/road.rs` says.
 
-use bumpstop::modal::correlation::Correlations;
-use bumpstop::modal::labels::Projection;
-use bumpstop::modal::ssi::{Pole, SsiParams, identify_poles, mac};
+use bumpstop_modal::correlation::Correlations;
+use bumpstop_modal::labels::Projection;
+use bumpstop_modal::ssi::{Pole, SsiParams, identify_poles, mac};
 use bumpstop_models::Corner;
 use bumpstop_models::channels::ChannelRole;
 use bumpstop_models::{FullCar, Mode, VehicleParams};

@@ -22,9 +22,9 @@
 use std::f64::consts::PI;
 
 use bumpstop::harness::modal_validation::seeded;
-use bumpstop::modal::identify::{IdentifyConfig, correlations_of};
-use bumpstop::modal::road::RoadKinematics;
-use bumpstop::modal::road_model;
+use bumpstop_modal::identify::{IdentifyConfig, correlations_of};
+use bumpstop_modal::road::RoadKinematics;
+use bumpstop_modal::road_model;
 use bumpstop_models::channels::{CAMERA_RIGID_BODY, CORNER_ACCELERATIONS, ChannelRole};
 use bumpstop_models::linear_run::{Noise, linear_road_record};
 use bumpstop_models::road::{BAND_CYCLES_PER_M, N0_CYCLES_PER_M};

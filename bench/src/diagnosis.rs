@@ -16,7 +16,7 @@
 //! A load is not a fault, yet more mass on the same springs looks like softer springs (and
 //! dampers). The model-based verdict also tests a point load on the body, its mass and where it
 //! sits, through the fit's own first-order answer to a change of the body's mass
-//! ([`crate::modal::road_model::CornerRatios::mass_response`]); where a load explains the departure at least as well as
+//! ([`bumpstop_modal::road_model::CornerRatios::mass_response`]); where a load explains the departure at least as well as
 //! any one part does, the car is healthy and carries that load (its estimate is reported).
 //!
 //! A verdict is `healthy`, `fault` (with the part and its degree) or `unknown` (the fit failed or
@@ -38,7 +38,7 @@ use serde::Serialize;
 use self::baseline::{BODY_MODES, Baseline};
 use self::drive::Drive;
 use self::hypotheses::{Departure, SecantSearch, Weighted, chi_square_p, chi_square_quantile};
-use crate::modal::road_model::{CornerRatios, LoadProbe, load_response, point_load, scaled_car};
+use bumpstop_modal::road_model::{CornerRatios, LoadProbe, load_response, point_load, scaled_car};
 
 /// The false-alarm rate a healthy car is called faulted with, unless asked otherwise.
 pub const DEFAULT_FALSE_ALARM: f64 = 0.05;
@@ -801,8 +801,8 @@ pub fn modal_verdict(
 
 /// MAC of two shapes given on the same channels (matched by name).
 fn shape_mac(
-    a: &[crate::modal::identify::ShapeComponent],
-    b: &[crate::modal::identify::ShapeComponent],
+    a: &[bumpstop_modal::identify::ShapeComponent],
+    b: &[bumpstop_modal::identify::ShapeComponent],
 ) -> Option<f64> {
     use nalgebra::Complex;
     let (x, y): (Vec<Complex<f64>>, Vec<Complex<f64>>) = a
@@ -812,7 +812,7 @@ fn shape_mac(
             Some((Complex::new(x.re, x.im), Complex::new(y.re, y.im)))
         })
         .unzip();
-    (!x.is_empty()).then(|| crate::modal::ssi::mac(&x, &y))
+    (!x.is_empty()).then(|| bumpstop_modal::ssi::mac(&x, &y))
 }
 
 /// Both verdicts on one drive.

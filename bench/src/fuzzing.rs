@@ -194,7 +194,7 @@ fn csv(data: &[u8]) {
     let _ = crate::records::csv_correlations(
         &path,
         &[],
-        &crate::modal::identify::IdentifyConfig::default(),
+        &bumpstop_modal::identify::IdentifyConfig::default(),
     );
 }
 

@@ -25,7 +25,6 @@ pub mod euroc;
 pub mod fuzzing;
 pub mod harness;
 pub mod latency;
-pub mod modal;
 pub mod output;
 pub mod plots;
 pub mod records;

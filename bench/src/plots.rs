@@ -9,8 +9,8 @@ use bumpstop_models::channels::ChannelRole;
 use nalgebra::Complex;
 use plotters::prelude::*;
 
-use crate::modal::identify::{Identification, IdentifiedMode};
-use crate::modal::stabilisation::Stability;
+use bumpstop_modal::identify::{Identification, IdentifiedMode};
+use bumpstop_modal::stabilisation::Stability;
 
 pub const FONT_PATH: &str = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
 

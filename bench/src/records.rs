@@ -7,7 +7,7 @@ use std::path::Path;
 use anyhow::{Context, Result, bail};
 use bumpstop_models::channels::ChannelRecord;
 
-use crate::modal::identify::{CorrelationInput, CorrelationStream, IdentifyConfig};
+use bumpstop_modal::identify::{CorrelationInput, CorrelationStream, IdentifyConfig};
 
 /// Streams a record's rows through ACS-SSI's correlation accumulation, one segment in memory at
 /// a time: memory does not grow with the record (an hour at 100 Hz reads like two minutes).
@@ -42,7 +42,7 @@ pub fn csv_correlations(
         .map(|i| i + 1)
         .collect();
     let names: Vec<String> = columns.iter().map(|&c| header[c].clone()).collect();
-    let modal = |e: crate::modal::ModalError| anyhow::anyhow!("{file}: {e}");
+    let modal = |e: bumpstop_modal::ModalError| anyhow::anyhow!("{file}: {e}");
     // Two passes: the first finds the sample rate from the whole span (the first step alone,
     // rounded to the file's decimals, can be 1e-4 off: at 300 Hz with six decimals a 40 s
     // window then misses the record's end by a sample), the second streams the samples.
@@ -838,7 +838,7 @@ mod tests {
         }
         std::fs::write(&path, text).unwrap();
         let cfg = IdentifyConfig {
-            road: Some(crate::modal::road::RoadKinematics {
+            road: Some(bumpstop_modal::road::RoadKinematics {
                 speed_mps: 20.0 / 3.6,
                 wheelbase_m: 2.46,
             }),

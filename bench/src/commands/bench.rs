@@ -1021,7 +1021,7 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
         .modes
         .iter()
         .filter(|m| {
-            m.method == crate::modal::identify::Method::RoadModel && !m.outside_999.is_empty()
+            m.method == bumpstop_modal::identify::Method::RoadModel && !m.outside_999.is_empty()
         })
         .map(|m| format!("{} {:?}", m.label, m.outside_999))
         .collect();
@@ -1059,8 +1059,8 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
     use bumpstop_models::Scenario;
     use bumpstop_models::linear_run::{Noise, linear_road_record};
 
-    use crate::modal::identify::{IdentifyConfig, identify};
-    use crate::modal::labels::Projection;
+    use bumpstop_modal::identify::{IdentifyConfig, identify};
+    use bumpstop_modal::labels::Projection;
     let s = Scenario::from_toml(
         "speed_kmh = 20.0\nduration_s = 600.0\n[road]\nclass = \"B\"\nseed = 1\n",
         "bench",
@@ -1105,22 +1105,22 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
     };
     let (plain, fastest) = time(0)?;
     let (correlations, _) = timed(&|| {
-        crate::modal::identify::correlations_of(&record, &IdentifyConfig::default())?;
+        bumpstop_modal::identify::correlations_of(&record, &IdentifyConfig::default())?;
         Ok(())
     })?;
     let (with_jackknife, _) = time(IdentifyConfig::default().jackknife_groups)?;
     // The road-model fit on the same record (its spectra, the fit and its jackknife).
     let model_cfg = IdentifyConfig {
-        road: Some(crate::modal::road::RoadKinematics {
+        road: Some(bumpstop_modal::road::RoadKinematics {
             speed_mps: s.speed_mps,
             wheelbase_m: s.vehicle.wheelbase_m,
         }),
         ..IdentifyConfig::default()
     };
-    let input = crate::modal::identify::correlations_of(&record, &model_cfg)?;
+    let input = bumpstop_modal::identify::correlations_of(&record, &model_cfg)?;
     let spectra = input.spectra.as_ref().expect("the road is known");
     let t = Instant::now();
-    let fit = crate::modal::road_model::fit(
+    let fit = bumpstop_modal::road_model::fit(
         spectra,
         &input.roles(),
         &projection.car,
@@ -1142,7 +1142,7 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
     crate::records::write_csv(&hour_csv, &hour)?;
     drop(hour);
     let (_, growth_mb) = peak_growth_mb(|| {
-        crate::modal::identify::identify_correlations(
+        bumpstop_modal::identify::identify_correlations(
             &crate::records::csv_correlations(&hour_csv, &[], &IdentifyConfig::default())?,
             &projection,
             &exact,
@@ -1162,7 +1162,7 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
     let attitude = bumpstop_models::channels::CAMERA_RIGID_BODY;
     write_rigid_body_mcap(&hour_mcap, &rigid, 6)?;
     let (_, mcap_growth_mb) = peak_growth_mb(|| {
-        crate::modal::identify::identify_correlations(
+        bumpstop_modal::identify::identify_correlations(
             &crate::records::mcap_correlations(
                 &hour_mcap,
                 "bumpstop",
@@ -1439,7 +1439,7 @@ fn campaign_line(args: &crate::cli::BenchModalArgs, channels: &[String]) -> Stri
 }
 
 /// A method's name as the JSON spells it (`plain`, `road-corrected`, `road-model`).
-fn method_name(method: crate::modal::identify::Method) -> String {
+fn method_name(method: bumpstop_modal::identify::Method) -> String {
     serde_json::to_value(method)
         .ok()
         .and_then(|v| v.as_str().map(String::from))

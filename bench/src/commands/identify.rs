@@ -6,10 +6,10 @@ use anyhow::{Result, bail};
 use bumpstop_models::{FullCar, VehicleParams};
 
 use crate::cli::IdentifyArgs;
-use crate::modal::identify::{IdentifyConfig, Method, Passes, identify_passes};
-use crate::modal::labels::Projection;
-use crate::modal::road::RoadKinematics;
-use crate::modal::ssi::SsiParams;
+use bumpstop_modal::identify::{IdentifyConfig, Method, Passes, identify_passes};
+use bumpstop_modal::labels::Projection;
+use bumpstop_modal::road::RoadKinematics;
+use bumpstop_modal::ssi::SsiParams;
 
 pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
     let vehicle = VehicleParams::preset(&args.read.preset)?;
@@ -47,7 +47,7 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
     } = identify_passes(&input, &projection, &car.modes(), &cfg)
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.input.display()))?;
     // A failed road-model fit fails the command, after the SSI passes are written out.
-    let failed = |e: &crate::modal::ModalError| {
+    let failed = |e: &bumpstop_modal::ModalError| {
         anyhow::anyhow!(
             "{}: the road-model fit failed (the SSI passes above stand): {e}",
             args.input.display()
@@ -130,7 +130,7 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
                     "on the edge of their range (×{} either way), where the fit was stopped: {} — \
                      the model does not explain these spectra (check --speed-kmh, --preset and \
                      the channels)",
-                    crate::modal::road_model::MAX_RATIO,
+                    bumpstop_modal::road_model::MAX_RATIO,
                     c.at_limit.join(", ")
                 )?;
             }
@@ -149,7 +149,7 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
                 out,
                 "the fit stopped at its limit of {} iterations before converging: its result is \
                  where it stopped, not an optimum",
-                crate::modal::road_model::MAX_ITERATIONS
+                bumpstop_modal::road_model::MAX_ITERATIONS
             )?;
         }
         if let Some(d) = &r.fitted_delay {
@@ -169,7 +169,7 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
                     out,
                     "the delay ended on the edge of its range (±{:.0} % of wheelbase/speed): the \
                      speed given is that far off, or the model does not fit these spectra",
-                    (crate::modal::road_model::MAX_DELAY_RATIO - 1.0) * 100.0
+                    (bumpstop_modal::road_model::MAX_DELAY_RATIO - 1.0) * 100.0
                 )?;
             }
         }
@@ -207,7 +207,7 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
 }
 
 /// One line on the fitted road spectrum, as a road description gives it.
-fn describe_road(road: &crate::modal::road_model::FittedRoad) -> String {
+fn describe_road(road: &bumpstop_modal::road_model::FittedRoad) -> String {
     let mut line = match (road.waviness_low, road.break_hz, road.break_cycles_per_m) {
         (Some(low), Some(hz), Some(n)) => format!(
             "road spectrum: waviness {:.2} above a break at {hz:.2} Hz ({n:.3} cycles/m), {low:.2} \
@@ -217,7 +217,7 @@ fn describe_road(road: &crate::modal::road_model::FittedRoad) -> String {
         _ => format!(
             "road spectrum: waviness {:.2} at {} Hz, curvature {:+.2} (ISO 8608: 2, 0)",
             road.waviness,
-            crate::modal::road_model::ROAD_SHAPE_PIVOT_HZ,
+            bumpstop_modal::road_model::ROAD_SHAPE_PIVOT_HZ,
             road.curvature.unwrap_or(0.0)
         ),
     };

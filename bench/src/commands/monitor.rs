@@ -223,7 +223,7 @@ fn online_settings(args: &MonitorArgs) -> Result<Option<Arc<OnlineSettings>>> {
             "--diagnose-from truth: the running diagnosis reads the monitor's own output (exact, vision or paper)"
         );
     };
-    let segment_s = crate::modal::identify::IdentifyConfig::default().model_segment_s;
+    let segment_s = bumpstop_modal::identify::IdentifyConfig::default().model_segment_s;
     if !(d.window_s.is_finite() && d.window_s >= segment_s) {
         anyhow::bail!(
             "--window-s: expected at least {segment_s} s (one road-model segment), got {}",

@@ -10,8 +10,8 @@ use serde::{Deserialize, Serialize};
 
 use super::drive::{Drive, projection};
 use super::hypotheses::{Departure, Weighted, chi_square_p};
-use crate::modal::identify::{Identification, IdentifiedMode, ShapeComponent};
-use crate::modal::road_model::CornerRatios;
+use bumpstop_modal::identify::{Identification, IdentifiedMode, ShapeComponent};
+use bumpstop_modal::road_model::CornerRatios;
 
 /// The format tag a baseline file carries.
 pub const FORMAT: &str = "bumpstop-baseline/1";
@@ -201,7 +201,7 @@ impl Baseline {
     /// The healthy car: the preset's nominal car scaled by the baseline's ratios.
     pub fn car(&self) -> Result<FullCar> {
         let vehicle = VehicleParams::preset(&self.preset)?;
-        Ok(crate::modal::road_model::scaled_car(
+        Ok(bumpstop_modal::road_model::scaled_car(
             &projection(&vehicle).car,
             &self.log_ratios,
         ))

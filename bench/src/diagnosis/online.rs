@@ -19,7 +19,7 @@ use bumpstop_transport::messages::{Imu, decode};
 use super::baseline::Baseline;
 use super::drive::{Drive, DriveSetup, config, identify_input};
 use super::{Diagnosis, DiagnosisOptions, Verdict, diagnose};
-use crate::modal::identify::CorrelationStream;
+use bumpstop_modal::identify::CorrelationStream;
 use bumpstop_monitor::Sample;
 
 /// The channels a window is identified on: the displacement and the gyro's rates.

@@ -6,12 +6,12 @@ use bumpstop_models::road::{Road, Track};
 use bumpstop_models::{Fault, ModeLabel, Scenario};
 use serde::Serialize;
 
-use crate::modal::ModalError;
-use crate::modal::identify::{
+use bumpstop_modal::ModalError;
+use bumpstop_modal::identify::{
     Identification, IdentifyConfig, Method, Passes, correlations_of, identify_passes,
 };
-use crate::modal::labels::Projection;
-use crate::modal::road::RoadKinematics;
+use bumpstop_modal::labels::Projection;
+use bumpstop_modal::road::RoadKinematics;
 
 /// Where the records come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -137,12 +137,12 @@ pub struct ModeSummary {
     pub mean_damping_error: f64,
     pub min_mac: f64,
     /// Share of seeds whose 95 % interval (estimate ±
-    /// [`crate::modal::identify::IdentifiedMode::frequency_ci95_hz`]) holds the exact frequency.
+    /// [`bumpstop_modal::identify::IdentifiedMode::frequency_ci95_hz`]) holds the exact frequency.
     pub coverage: f64,
     /// The seed of the largest |f/f_exact − 1| (none if no seed found the mode).
     pub worst_seed: Option<u64>,
     /// Seeds whose error lies beyond their own 99.9 % interval
-    /// ([`crate::modal::identify::IdentifiedMode::frequency_ci999_hz`]).
+    /// ([`bumpstop_modal::identify::IdentifiedMode::frequency_ci999_hz`]).
     pub outside_999: Vec<u64>,
     /// Every seed that found the mode, in seed order: what the figures above summarise.
     pub per_seed: Vec<SeedResult>,
@@ -210,7 +210,7 @@ fn monitor_input(
     s: &Scenario,
     seed: u64,
     cfg: &IdentifyConfig,
-) -> Result<crate::modal::identify::CorrelationInput, ModalError> {
+) -> Result<bumpstop_modal::identify::CorrelationInput, ModalError> {
     use bumpstop_transport::recording::Recorder;
     use bumpstop_sensors::sim_source::SimSource;
     let failed = |e: String| ModalError::Record(format!("seed {seed}: {e}"));
@@ -244,7 +244,7 @@ fn monitor_input(
     _: &Scenario,
     _: u64,
     _: &IdentifyConfig,
-) -> Result<crate::modal::identify::CorrelationInput, ModalError> {
+) -> Result<bumpstop_modal::identify::CorrelationInput, ModalError> {
     Err(ModalError::Params(
         "monitor records need the `render` feature".into(),
     ))
@@ -350,10 +350,10 @@ pub struct CampaignSummary {
     pub delay: Option<DelaySummary>,
     pub model_failures: Vec<ModelFailure>,
     /// Seeds whose road-model fit ended with a corner parameter on the edge of its range
-    /// ([`crate::modal::road_model::CornerRatios::at_limit`]).
+    /// ([`bumpstop_modal::road_model::CornerRatios::at_limit`]).
     pub corners_at_limit: Vec<u64>,
     /// Seeds whose road-model fit stopped at its iteration limit still gaining
-    /// ([`crate::modal::road_model::RoadModelFit::converged`]).
+    /// ([`bumpstop_modal::road_model::RoadModelFit::converged`]).
     pub unconverged: Vec<u64>,
     /// The road-model fit's corner ratios, springs, dampers, tires, FL … RR.
     pub ratios: Vec<RatioSummary>,
@@ -483,7 +483,7 @@ pub fn run(c: &Campaign) -> Result<CampaignSummary, ModalError> {
 }
 
 /// The twelve corner ratios' figures over the seeds' fits (the truth is 1).
-fn ratio_summaries(rows: &[(u64, crate::modal::road_model::CornerRatios)]) -> Vec<RatioSummary> {
+fn ratio_summaries(rows: &[(u64, bumpstop_modal::road_model::CornerRatios)]) -> Vec<RatioSummary> {
     if rows.is_empty() {
         return Vec::new();
     }

@@ -7,7 +7,7 @@ use bumpstop_models::{Component, Corner, Fault, FullCar, Mode, ModeLabel, Vehicl
 use serde::Serialize;
 
 use crate::diagnosis::baseline::BODY_MODES;
-use crate::modal::ssi::mac;
+use bumpstop_modal::ssi::mac;
 
 /// One body mode at one ratio.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

@@ -1815,7 +1815,7 @@ mod tests {
     use rand::SeedableRng;
 
     use super::*;
-    use crate::modal::identify::{IdentifyConfig, correlations_of};
+    use crate::identify::{IdentifyConfig, correlations_of};
 
     /// A 120 s class-B road at 20 km/h (`road_extra` added to its `[road]`, road seed `seed`)
     /// and the reference model's 100 Hz record of `channels` on it, with white noise of
