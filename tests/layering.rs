@@ -51,6 +51,10 @@ const FORBIDDEN: &[(&str, &[&str])] = &[
         &["bumpstop-transport", "bumpstop-sensors", "bumpstop-monitor", "bumpstop", "mujoco-rs", "opencv", "zenoh", "clap", "plotters", "anyhow"],
     ),
     (
+        "bumpstop-diagnosis",
+        &["bumpstop-sensors", "bumpstop", "mujoco-rs", "clap", "plotters", "indicatif"],
+    ),
+    (
         "bumpstop-monitor",
         &["bumpstop-sensors", "bumpstop", "mujoco-rs", "clap", "plotters", "anyhow", "indicatif"],
     ),

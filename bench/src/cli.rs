@@ -356,12 +356,12 @@ pub struct OnlineDiagnosisArgs {
     pub every_s: f64,
     /// Which method's displacement the diagnosis reads
     #[arg(long, value_enum, default_value = "exact")]
-    pub diagnose_from: crate::records::ZSource,
+    pub diagnose_from: ZSourceArg,
     /// Chance that a healthy car is called faulted (shared over the twelve parts tested)
-    #[arg(long, default_value_t = crate::diagnosis::DEFAULT_FALSE_ALARM)]
+    #[arg(long, default_value_t = bumpstop_diagnosis::DEFAULT_FALSE_ALARM)]
     pub false_alarm: f64,
     /// Residual dispersion above which a window counts as not explained by the model
-    #[arg(long, default_value_t = crate::diagnosis::DEFAULT_MAX_DISPERSION)]
+    #[arg(long, default_value_t = bumpstop_diagnosis::DEFAULT_MAX_DISPERSION)]
     pub max_dispersion: f64,
 }
 
@@ -371,6 +371,31 @@ impl MonitorArgs {
             marker_heights: self.marker_heights.into(),
             ignore_imu: self.no_imu,
             attitude: self.attitude.into(),
+        }
+    }
+}
+
+/// `--z-from` / `--diagnose-from`: where the `z` channel of a record read from an MCAP
+/// recording comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ZSourceArg {
+    /// The monitor's `exact` displacement (recorded, or computed by running the monitor)
+    Exact,
+    /// The monitor's `vision` displacement
+    Vision,
+    /// The monitor's `paper` displacement
+    Paper,
+    /// The simulator's true camera pose (`truth/camera_pose`)
+    Truth,
+}
+
+impl From<ZSourceArg> for bumpstop_diagnosis::records::ZSource {
+    fn from(arg: ZSourceArg) -> Self {
+        match arg {
+            ZSourceArg::Exact => Self::Exact,
+            ZSourceArg::Vision => Self::Vision,
+            ZSourceArg::Paper => Self::Paper,
+            ZSourceArg::Truth => Self::Truth,
         }
     }
 }
@@ -636,7 +661,7 @@ pub struct SimulateLinearArgs {
 pub struct RecordReadArgs {
     /// MCAP input: where `z` comes from (a monitor method is computed if not recorded)
     #[arg(long, value_enum, default_value = "exact")]
-    pub z_from: crate::records::ZSource,
+    pub z_from: ZSourceArg,
     /// MCAP input: rate of the common grid the channels are resampled onto, Hz
     #[arg(long, default_value_t = 100.0)]
     pub rate_hz: f64,
@@ -653,9 +678,9 @@ pub struct RecordReadArgs {
 }
 
 impl RecordReadArgs {
-    pub fn record_read(&self) -> crate::records::RecordRead {
-        crate::records::RecordRead {
-            z_source: self.z_from,
+    pub fn record_read(&self) -> bumpstop_diagnosis::records::RecordRead {
+        bumpstop_diagnosis::records::RecordRead {
+            z_source: self.z_from.into(),
             rate_hz: self.rate_hz,
             namespace: self.namespace.clone(),
             channels: self.channels.clone(),
@@ -721,10 +746,10 @@ pub struct DiagnoseArgs {
     #[arg(long)]
     pub baseline: Option<PathBuf>,
     /// Chance that a healthy car is called faulted (shared over the twelve parts tested)
-    #[arg(long, default_value_t = crate::diagnosis::DEFAULT_FALSE_ALARM)]
+    #[arg(long, default_value_t = bumpstop_diagnosis::DEFAULT_FALSE_ALARM)]
     pub false_alarm: f64,
     /// Residual dispersion above which the record counts as not explained by the model
-    #[arg(long, default_value_t = crate::diagnosis::DEFAULT_MAX_DISPERSION)]
+    #[arg(long, default_value_t = bumpstop_diagnosis::DEFAULT_MAX_DISPERSION)]
     pub max_dispersion: f64,
     /// Print the result as JSON
     #[arg(long)]
@@ -757,7 +782,7 @@ pub struct ValidateArgs {
     #[command(flatten)]
     pub shard: ShardArgs,
     /// Chance that a healthy car is called faulted (the verdict's threshold)
-    #[arg(long, default_value_t = crate::diagnosis::DEFAULT_FALSE_ALARM)]
+    #[arg(long, default_value_t = bumpstop_diagnosis::DEFAULT_FALSE_ALARM)]
     pub false_alarm: f64,
     /// Print the report as JSON
     #[arg(long)]
@@ -1058,7 +1083,7 @@ pub struct BenchModalArgs {
     pub scenario: Option<PathBuf>,
     /// --source monitor: which of the monitor's displacements is z
     #[arg(long, value_enum, default_value = "exact")]
-    pub z_from: crate::records::ZSource,
+    pub z_from: ZSourceArg,
     /// Hold the road spectrum at ISO 8608's n⁻² instead of fitting its shape (as `identify
     /// --iso-road`)
     #[arg(long)]

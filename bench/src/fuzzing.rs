@@ -167,10 +167,10 @@ fn mcap(data: &[u8]) {
     let path = scratch_file("input.mcap", data);
     let _ = bumpstop_monitor::recording::run_recording(&path, "bumpstop", MonitorOptions::default());
     for z in [
-        crate::records::ZSource::Truth,
-        crate::records::ZSource::Exact,
+        bumpstop_diagnosis::records::ZSource::Truth,
+        bumpstop_diagnosis::records::ZSource::Exact,
     ] {
-        let _ = crate::records::resample_mcap(&path, "bumpstop", z, 100.0, &[], &mut |_| Ok(()));
+        let _ = bumpstop_diagnosis::records::resample_mcap(&path, "bumpstop", z, 100.0, &[], &mut |_| Ok(()));
     }
     let _ = summary(&path);
     let out = path.with_extension("salvaged.mcap");
@@ -191,7 +191,7 @@ fn suite(data: &[u8]) {
 
 fn csv(data: &[u8]) {
     let path = scratch_file("record.csv", data);
-    let _ = crate::records::csv_correlations(
+    let _ = bumpstop_diagnosis::records::csv_correlations(
         &path,
         &[],
         &bumpstop_modal::identify::IdentifyConfig::default(),
@@ -200,7 +200,7 @@ fn csv(data: &[u8]) {
 
 fn baseline(data: &[u8]) {
     let path = scratch_file("baseline.json", data);
-    let _ = crate::diagnosis::baseline::Baseline::load(&path);
+    let _ = bumpstop_diagnosis::baseline::Baseline::load(&path);
 }
 
 fn calibration(data: &[u8]) {
@@ -307,7 +307,7 @@ pub fn seeds(name: &str) -> Vec<Vec<u8>> {
         }
         "baseline" => vec![
             serde_json::to_vec_pretty(
-                &crate::diagnosis::baseline::Baseline::nominal("default").unwrap(),
+                &bumpstop_diagnosis::baseline::Baseline::nominal("default").unwrap(),
             )
             .unwrap(),
         ],

@@ -20,12 +20,9 @@
 pub mod calibration;
 pub mod cli;
 pub mod commands;
-pub mod diagnosis;
 pub mod euroc;
 pub mod fuzzing;
 pub mod harness;
 pub mod latency;
-pub mod output;
 pub mod plots;
-pub mod records;
 pub mod truth;

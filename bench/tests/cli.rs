@@ -1295,7 +1295,7 @@ fn identify_reads_rigid_body_channels_from_an_mcap_recording() {
         .and_then(|mut s| s.run())
         .unwrap()
         .truth;
-    use bumpstop::records::{ZSource, read_mcap};
+    use bumpstop_diagnosis::records::{ZSource, read_mcap};
     let true_at = |t: f64| {
         let k = truth.partition_point(|s| s.time_s < t - 1e-9);
         truth[k]
@@ -1305,10 +1305,10 @@ fn identify_reads_rigid_body_channels_from_an_mcap_recording() {
         "bumpstop",
         ZSource::Truth,
         100.0,
-        &bumpstop::records::MCAP_CHANNELS,
+        &bumpstop_diagnosis::records::MCAP_CHANNELS,
     )
     .unwrap();
-    assert_eq!(from_truth.names, bumpstop::records::MCAP_CHANNELS);
+    assert_eq!(from_truth.names, bumpstop_diagnosis::records::MCAP_CHANNELS);
     assert!(from_truth.len() > 2400, "{} samples", from_truth.len());
     let (mut worst_angle, mut worst_z, mut angle_scale): (f64, f64, f64) = (0.0, 0.0, 0.0);
     let (mut worst_rate, mut rate_scale): (f64, f64) = (0.0, 0.0);

@@ -5,8 +5,8 @@ use std::io::Write;
 use anyhow::Result;
 
 use crate::cli::BaselineArgs;
-use crate::diagnosis::baseline::Baseline;
-use crate::diagnosis::drive::{DriveSetup, identify};
+use bumpstop_diagnosis::baseline::Baseline;
+use bumpstop_diagnosis::drive::{DriveSetup, identify};
 
 pub fn run(args: &BaselineArgs, out: &mut dyn Write) -> Result<()> {
     let setup = DriveSetup {
@@ -16,7 +16,7 @@ pub fn run(args: &BaselineArgs, out: &mut dyn Write) -> Result<()> {
     };
     // Every input is checked before minutes go into identifying the first.
     for path in &args.input {
-        crate::records::regular_file(path)?;
+        bumpstop_diagnosis::records::regular_file(path)?;
     }
     let bar = indicatif::ProgressBar::with_draw_target(
         Some(args.input.len() as u64),
@@ -30,7 +30,7 @@ pub fn run(args: &BaselineArgs, out: &mut dyn Write) -> Result<()> {
     }
     bar.finish_and_clear();
     let baseline = Baseline::learn(&args.read.preset, &drives)?;
-    crate::output::write_atomically(
+    bumpstop_diagnosis::output::write_atomically(
         &args.output,
         serde_json::to_string_pretty(&baseline)?.as_bytes(),
     )?;

@@ -850,7 +850,7 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
         channels: channels.clone(),
         fit_delay: !args.fixed_delay,
         fit_road_shape: !args.iso_road,
-        z_from: args.z_from,
+        z_from: args.z_from.into(),
         speed_error: args.speed_error,
         source: match args.source {
             crate::cli::SourceArg::Reference => crate::harness::modal_validation::Source::Reference,
@@ -1139,11 +1139,11 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
         let once = c.clone();
         (0..5).for_each(|_| c.extend_from_slice(&once));
     }
-    crate::records::write_csv(&hour_csv, &hour)?;
+    bumpstop_diagnosis::records::write_csv(&hour_csv, &hour)?;
     drop(hour);
     let (_, growth_mb) = peak_growth_mb(|| {
         bumpstop_modal::identify::identify_correlations(
-            &crate::records::csv_correlations(&hour_csv, &[], &IdentifyConfig::default())?,
+            &bumpstop_diagnosis::records::csv_correlations(&hour_csv, &[], &IdentifyConfig::default())?,
             &projection,
             &exact,
             &IdentifyConfig::default(),
@@ -1163,10 +1163,10 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
     write_rigid_body_mcap(&hour_mcap, &rigid, 6)?;
     let (_, mcap_growth_mb) = peak_growth_mb(|| {
         bumpstop_modal::identify::identify_correlations(
-            &crate::records::mcap_correlations(
+            &bumpstop_diagnosis::records::mcap_correlations(
                 &hour_mcap,
                 "bumpstop",
-                crate::records::ZSource::Exact,
+                bumpstop_diagnosis::records::ZSource::Exact,
                 100.0,
                 &attitude.map(String::from),
                 &IdentifyConfig::default(),
@@ -1179,10 +1179,10 @@ fn ssi(args: &crate::cli::BenchSsiArgs, out: &mut dyn Write) -> Result<()> {
     })?;
     // Control: the same file read whole into memory first.
     let (_, in_memory_mb) = peak_growth_mb(|| {
-        crate::records::read_mcap(
+        bumpstop_diagnosis::records::read_mcap(
             &hour_mcap,
             "bumpstop",
-            crate::records::ZSource::Exact,
+            bumpstop_diagnosis::records::ZSource::Exact,
             100.0,
             &attitude,
         )

@@ -6,9 +6,9 @@ use std::io::Write;
 use anyhow::{Result, bail};
 
 use crate::cli::DiagnoseArgs;
-use crate::diagnosis::baseline::Baseline;
-use crate::diagnosis::drive::{DriveSetup, identify};
-use crate::diagnosis::{Diagnosis, DiagnosisOptions, Verdict, diagnose};
+use bumpstop_diagnosis::baseline::Baseline;
+use bumpstop_diagnosis::drive::{DriveSetup, identify};
+use bumpstop_diagnosis::{Diagnosis, DiagnosisOptions, Verdict, diagnose};
 
 pub fn run(args: &DiagnoseArgs, out: &mut dyn Write) -> Result<()> {
     let options = options(args.false_alarm, args.max_dispersion)?;

@@ -7,7 +7,7 @@ use anyhow::Result;
 use bumpstop_models::{Scenario, mjcf};
 
 use crate::cli::{ExportCommand, ExportMjcfArgs};
-use crate::output::write_atomically;
+use bumpstop_diagnosis::output::write_atomically;
 
 pub fn run(command: &ExportCommand, out: &mut dyn Write) -> Result<()> {
     match command {

@@ -39,7 +39,7 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
         car: car.clone(),
         camera_x_m: camera.mount(&vehicle).x_m,
     };
-    let input = crate::records::correlations(&args.input, &args.read.record_read(), &cfg)?;
+    let input = bumpstop_diagnosis::records::correlations(&args.input, &args.read.record_read(), &cfg)?;
     let Passes {
         passes: results,
         model_failure,

@@ -13,9 +13,9 @@ use bumpstop_transport::messages::{Encoded, RosMessage, StringMessage, Time};
 use bumpstop_transport::topics::Topics;
 
 use crate::cli::MonitorArgs;
-use crate::diagnosis::baseline::Baseline;
-use crate::diagnosis::drive::DriveSetup;
-use crate::diagnosis::online::{Online, OnlineSettings, Published, Windowing};
+use bumpstop_diagnosis::baseline::Baseline;
+use bumpstop_diagnosis::drive::DriveSetup;
+use bumpstop_diagnosis::online::{Online, OnlineSettings, Published, Windowing};
 use bumpstop_monitor::recording::{RecordingError, run_recordings};
 use crate::truth::{Truth, compare};
 use bumpstop_monitor::{Monitor, Sample};
@@ -41,7 +41,7 @@ fn write_csv(path: &Path, samples: &[Sample], truth: &mut Truth) -> Result<()> {
             s.flags.imu_gap as u8
         );
     }
-    crate::output::write_atomically(path, text.as_bytes())
+    bumpstop_diagnosis::output::write_atomically(path, text.as_bytes())
 }
 
 /// A misfit of the calibration named with the folder it came from.
@@ -218,7 +218,7 @@ fn online_settings(args: &MonitorArgs) -> Result<Option<Arc<OnlineSettings>>> {
             "--diagnose runs on the live bus; for a recording use `bumpstop diagnose --input`"
         );
     }
-    let Some(method) = d.diagnose_from.method() else {
+    let Some(method) = bumpstop_diagnosis::records::ZSource::from(d.diagnose_from).method() else {
         anyhow::bail!(
             "--diagnose-from truth: the running diagnosis reads the monitor's own output (exact, vision or paper)"
         );
@@ -238,15 +238,15 @@ fn online_settings(args: &MonitorArgs) -> Result<Option<Arc<OnlineSettings>>> {
     let setup = DriveSetup {
         preset: d.preset.clone(),
         speed_kmh: d.speed_kmh.unwrap_or(f64::NAN),
-        read: crate::records::RecordRead {
-            z_source: d.diagnose_from,
+        read: bumpstop_diagnosis::records::RecordRead {
+            z_source: d.diagnose_from.into(),
             rate_hz: 100.0,
             namespace: args.bus.namespace.clone(),
             channels: Vec::new(),
         },
     };
     // The speed fails here, not in the first window.
-    crate::diagnosis::drive::config(&setup)?;
+    bumpstop_diagnosis::drive::config(&setup)?;
     Ok(Some(Arc::new(OnlineSettings {
         windowing: Windowing {
             method,

@@ -18,7 +18,7 @@ pub fn run(args: &SimulateLinearArgs, out: &mut dyn Write) -> Result<()> {
         seed: args.noise_seed,
     });
     let record = linear_road_record(&scenario, args.rate_hz, noise)?;
-    crate::records::write_csv(&args.output, &record)?;
+    bumpstop_diagnosis::records::write_csv(&args.output, &record)?;
     writeln!(
         out,
         "wrote {} ({} samples x {} channels at {} Hz, scenario {})",

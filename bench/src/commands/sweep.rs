@@ -157,7 +157,7 @@ pub fn write_sweep(
         written.push(p);
     }
     let file = dir.join("sweep.json");
-    crate::output::write_atomically(&file, serde_json::to_string_pretty(json)?.as_bytes())?;
+    bumpstop_diagnosis::output::write_atomically(&file, serde_json::to_string_pretty(json)?.as_bytes())?;
     written.push(file);
     Ok(written)
 }
@@ -282,8 +282,8 @@ fn fitted(
     corner: Corner,
     shard: Option<(usize, usize)>,
 ) -> Result<Vec<Fitted>> {
-    use crate::diagnosis::baseline::Baseline;
-    use crate::diagnosis::{DiagnosisOptions, diagnose};
+    use bumpstop_diagnosis::baseline::Baseline;
+    use bumpstop_diagnosis::{DiagnosisOptions, diagnose};
     use crate::harness::suite::{Case, ChannelSet, Expect};
     use crate::harness::validation;
     if args.seeds == 0 {

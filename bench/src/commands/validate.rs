@@ -17,7 +17,7 @@ pub fn run(args: &ValidateArgs, out: &mut dyn Write) -> Result<()> {
     use crate::harness::{report, validation};
 
     let options =
-        super::diagnose::options(args.false_alarm, crate::diagnosis::DEFAULT_MAX_DISPERSION)?;
+        super::diagnose::options(args.false_alarm, bumpstop_diagnosis::DEFAULT_MAX_DISPERSION)?;
     let shard = super::shard(&args.shard)?;
     let suite = Suite::load(&args.suite)?;
     let dir = args
@@ -120,7 +120,7 @@ pub fn run(args: &ValidateArgs, out: &mut dyn Write) -> Result<()> {
         )?;
         for c in &results {
             let passed = c.runs.iter().filter(|r| r.passed).count();
-            let says = |pick: &dyn Fn(&validation::Run) -> Option<&crate::diagnosis::Verdict>| {
+            let says = |pick: &dyn Fn(&validation::Run) -> Option<&bumpstop_diagnosis::Verdict>| {
                 c.runs
                     .iter()
                     .map(|r| pick(r).map_or("error".to_string(), short))
@@ -169,8 +169,8 @@ pub fn run(args: &ValidateArgs, out: &mut dyn Write) -> Result<()> {
 
 /// A verdict in a few words.
 #[cfg(feature = "render")]
-fn short(v: &crate::diagnosis::Verdict) -> String {
-    use crate::diagnosis::VerdictKind;
+fn short(v: &bumpstop_diagnosis::Verdict) -> String {
+    use bumpstop_diagnosis::VerdictKind;
     match v.verdict {
         VerdictKind::Fault => format!(
             "{} {} {:.2}",

@@ -47,7 +47,7 @@ pub struct Campaign {
     /// The identification is told the speed × (1 + this): a speedometer's error.
     pub speed_error: f64,
     /// [`Source::Monitor`]: which of the monitor's displacements is `z`.
-    pub z_from: crate::records::ZSource,
+    pub z_from: bumpstop_diagnosis::records::ZSource,
     /// Fit the road spectrum's shape ([`IdentifyConfig::fit_road_shape`]).
     pub fit_road_shape: bool,
 }
@@ -231,7 +231,7 @@ fn monitor_input(
         recorder.finish().map(|_| ()).map_err(|e| e.to_string())
     };
     let input = record().and_then(|()| {
-        crate::records::mcap_correlations(&path, "bumpstop", c.z_from, 100.0, &c.channels, cfg)
+        bumpstop_diagnosis::records::mcap_correlations(&path, "bumpstop", c.z_from, 100.0, &c.channels, cfg)
             .map_err(|e| format!("{e:#}"))
     });
     let _ = std::fs::remove_file(&path);

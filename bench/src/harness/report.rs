@@ -57,7 +57,7 @@ pub fn calibration(cases: &[Value]) -> Value {
         }
         let rate = healthy[0]["verdict"]["false_alarm_rate"]
             .as_f64()
-            .unwrap_or(crate::diagnosis::DEFAULT_FALSE_ALARM);
+            .unwrap_or(bumpstop_diagnosis::DEFAULT_FALSE_ALARM);
         let mut stats: Vec<f64> = healthy
             .iter()
             .map(|r| {
@@ -374,7 +374,7 @@ pub fn write_all(dir: &Path, r: &Value) -> Result<Vec<std::path::PathBuf>> {
     let mut written = Vec::new();
     let mut put = |name: &str, bytes: &[u8]| -> Result<()> {
         let p = dir.join(name);
-        crate::output::write_atomically(&p, bytes)?;
+        bumpstop_diagnosis::output::write_atomically(&p, bytes)?;
         written.push(p);
         Ok(())
     };

@@ -6,7 +6,7 @@
 use bumpstop_models::{Component, Corner, Fault, FullCar, Mode, ModeLabel, VehicleParams};
 use serde::Serialize;
 
-use crate::diagnosis::baseline::BODY_MODES;
+use bumpstop_diagnosis::baseline::BODY_MODES;
 use bumpstop_modal::ssi::mac;
 
 /// One body mode at one ratio.

@@ -10,10 +10,10 @@ use bumpstop_models::Scenario;
 use serde::Serialize;
 
 use super::suite::{Case, ChannelSet, Expect};
-use crate::diagnosis::baseline::Baseline;
-use crate::diagnosis::drive::{Drive, DriveSetup, identify};
-use crate::diagnosis::{DiagnosisOptions, Verdict, VerdictKind, diagnose};
-use crate::records::{RecordRead, ZSource};
+use bumpstop_diagnosis::baseline::Baseline;
+use bumpstop_diagnosis::drive::{Drive, DriveSetup, identify};
+use bumpstop_diagnosis::{DiagnosisOptions, Verdict, VerdictKind, diagnose};
+use bumpstop_diagnosis::records::{RecordRead, ZSource};
 
 /// White noise on the reference model's corner accelerations, as a fraction of each channel's
 /// standard deviation (the modal campaign's).
@@ -59,7 +59,7 @@ pub struct CaseResult {
 /// it, and the monitor's `exact` displacement with the IMU's gyro rates — as `monitor
 /// --diagnose` takes them from the bus — cut as one window over the whole drive and identified.
 fn drive_over_bus(s: &Scenario, setup: &DriveSetup, name: &str) -> Result<Drive> {
-    use crate::diagnosis::online::{RunningDiagnosis, Windowing, identify_window};
+    use bumpstop_diagnosis::online::{RunningDiagnosis, Windowing, identify_window};
     let topics = bumpstop_transport::topics::Topics::new("bumpstop");
     let mut running = RunningDiagnosis::new(Windowing::whole("exact"));
     let imu = topics.imu();
@@ -128,7 +128,7 @@ pub fn drive(case: &Case, seed: u64, scratch: &Path) -> Result<Drive> {
                 seed: 10_000 + seed,
             };
             let record = linear_road_record(&s, 100.0, Some(noise))?;
-            crate::records::write_csv(&path, &record)?;
+            bumpstop_diagnosis::records::write_csv(&path, &record)?;
             let names = ["acc_FL", "acc_FR", "acc_RL", "acc_RR"];
             (path, names.map(String::from).to_vec())
         }

@@ -170,7 +170,7 @@ pub fn write_csv(path: &Path, record: &ChannelRecord) -> Result<()> {
 }
 
 /// Where the `z` channel of a record read from an MCAP recording comes from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ZSource {
     /// The monitor's `exact` displacement (recorded, or computed by running the monitor)
     Exact,

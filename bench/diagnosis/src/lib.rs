@@ -28,6 +28,8 @@ pub mod baseline;
 pub mod drive;
 pub mod hypotheses;
 pub mod online;
+pub mod output;
+pub mod records;
 
 use anyhow::{Result, bail};
 use bumpstop_models::load::{MAX_LOAD_KG, body_extent};
