@@ -54,6 +54,7 @@ const FORBIDDEN: &[(&str, &[&str])] = &[
         "bumpstop-diagnosis",
         &["bumpstop-sensors", "bumpstop", "mujoco-rs", "clap", "plotters", "indicatif"],
     ),
+    ("bumpstop-harness", &["bumpstop", "clap", "indicatif", "ctrlc"]),
     (
         "bumpstop-monitor",
         &["bumpstop-sensors", "bumpstop", "mujoco-rs", "clap", "plotters", "anyhow", "indicatif"],

@@ -1,7 +1,7 @@
 //! The monitor on a simulated drive: what the IMU's messages state about its noise changes what
 //! the monitor makes of it.
 
-use bumpstop::truth::Truth;
+use bumpstop_harness::truth::Truth;
 use bumpstop_models::Scenario;
 use bumpstop_monitor::decoupling::FilterSettings;
 use bumpstop_monitor::{Monitor, Sample};

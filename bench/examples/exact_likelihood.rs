@@ -21,7 +21,7 @@
 
 use std::f64::consts::PI;
 
-use bumpstop::harness::modal_validation::seeded;
+use bumpstop_harness::modal_validation::seeded;
 use bumpstop_modal::identify::{IdentifyConfig, correlations_of};
 use bumpstop_modal::road::RoadKinematics;
 use bumpstop_modal::road_model;

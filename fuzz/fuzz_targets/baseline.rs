@@ -1,4 +1,4 @@
 #![no_main]
-//! `bumpstop::fuzzing`'s `baseline` target.
+//! `bumpstop_harness::fuzzing`'s `baseline` target.
 
-libfuzzer_sys::fuzz_target!(|data: &[u8]| bumpstop::fuzzing::run("baseline", data));
+libfuzzer_sys::fuzz_target!(|data: &[u8]| bumpstop_harness::fuzzing::run("baseline", data));

@@ -1,4 +1,4 @@
 #![no_main]
-//! `bumpstop::fuzzing`'s `calibration` target.
+//! `bumpstop_harness::fuzzing`'s `calibration` target.
 
-libfuzzer_sys::fuzz_target!(|data: &[u8]| bumpstop::fuzzing::run("calibration", data));
+libfuzzer_sys::fuzz_target!(|data: &[u8]| bumpstop_harness::fuzzing::run("calibration", data));

@@ -1,4 +1,4 @@
 #![no_main]
-//! `bumpstop::fuzzing`'s `cdr` target.
+//! `bumpstop_harness::fuzzing`'s `cdr` target.
 
-libfuzzer_sys::fuzz_target!(|data: &[u8]| bumpstop::fuzzing::run("cdr", data));
+libfuzzer_sys::fuzz_target!(|data: &[u8]| bumpstop_harness::fuzzing::run("cdr", data));

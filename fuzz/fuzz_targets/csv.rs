@@ -1,4 +1,4 @@
 #![no_main]
-//! `bumpstop::fuzzing`'s `csv` target.
+//! `bumpstop_harness::fuzzing`'s `csv` target.
 
-libfuzzer_sys::fuzz_target!(|data: &[u8]| bumpstop::fuzzing::run("csv", data));
+libfuzzer_sys::fuzz_target!(|data: &[u8]| bumpstop_harness::fuzzing::run("csv", data));

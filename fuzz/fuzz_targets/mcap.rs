@@ -1,4 +1,4 @@
 #![no_main]
-//! `bumpstop::fuzzing`'s `mcap` target.
+//! `bumpstop_harness::fuzzing`'s `mcap` target.
 
-libfuzzer_sys::fuzz_target!(|data: &[u8]| bumpstop::fuzzing::run("mcap", data));
+libfuzzer_sys::fuzz_target!(|data: &[u8]| bumpstop_harness::fuzzing::run("mcap", data));

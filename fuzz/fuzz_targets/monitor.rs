@@ -1,4 +1,4 @@
 #![no_main]
-//! `bumpstop::fuzzing`'s `monitor` target.
+//! `bumpstop_harness::fuzzing`'s `monitor` target.
 
-libfuzzer_sys::fuzz_target!(|data: &[u8]| bumpstop::fuzzing::run("monitor", data));
+libfuzzer_sys::fuzz_target!(|data: &[u8]| bumpstop_harness::fuzzing::run("monitor", data));

@@ -1,4 +1,4 @@
 #![no_main]
-//! `bumpstop::fuzzing`'s `sample` target.
+//! `bumpstop_harness::fuzzing`'s `sample` target.
 
-libfuzzer_sys::fuzz_target!(|data: &[u8]| bumpstop::fuzzing::run("sample", data));
+libfuzzer_sys::fuzz_target!(|data: &[u8]| bumpstop_harness::fuzzing::run("sample", data));

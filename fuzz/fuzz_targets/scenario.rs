@@ -1,4 +1,4 @@
 #![no_main]
-//! `bumpstop::fuzzing`'s `scenario` target.
+//! `bumpstop_harness::fuzzing`'s `scenario` target.
 
-libfuzzer_sys::fuzz_target!(|data: &[u8]| bumpstop::fuzzing::run("scenario", data));
+libfuzzer_sys::fuzz_target!(|data: &[u8]| bumpstop_harness::fuzzing::run("scenario", data));

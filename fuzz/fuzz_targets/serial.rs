@@ -1,4 +1,4 @@
 #![no_main]
-//! `bumpstop::fuzzing`'s `serial` target.
+//! `bumpstop_harness::fuzzing`'s `serial` target.
 
-libfuzzer_sys::fuzz_target!(|data: &[u8]| bumpstop::fuzzing::run("serial", data));
+libfuzzer_sys::fuzz_target!(|data: &[u8]| bumpstop_harness::fuzzing::run("serial", data));

@@ -1,4 +1,4 @@
 #![no_main]
-//! `bumpstop::fuzzing`'s `suite` target.
+//! `bumpstop_harness::fuzzing`'s `suite` target.
 
-libfuzzer_sys::fuzz_target!(|data: &[u8]| bumpstop::fuzzing::run("suite", data));
+libfuzzer_sys::fuzz_target!(|data: &[u8]| bumpstop_harness::fuzzing::run("suite", data));

@@ -29,7 +29,7 @@ pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
 /// every bump, `vision` never worse than `exact` by more than 1 mm with the ideal IMU).
 #[cfg(feature = "render")]
 fn bumps(args: &crate::cli::BenchBumpsArgs, out: &mut dyn Write) -> Result<()> {
-    use crate::harness::bump_family::{BumpCase, BumpRun, run_case, spread};
+    use bumpstop_harness::bump_family::{BumpCase, BumpRun, run_case, spread};
     if args.cases == 0 {
         anyhow::bail!("--cases: expected at least 1");
     }
@@ -130,12 +130,12 @@ fn bumps(args: &crate::cli::BenchBumpsArgs, out: &mut dyn Write) -> Result<()> {
         "bumpstop bench bumps: {} bumps ({:.0}–{:.0} mm high, {:.1}–{:.1} m long, {:.0}–{:.0} km/h, \
          cone layouts and presets varied; seeds {}–{}), {camera} camera",
         cases.len(),
-        crate::harness::bump_family::HEIGHT_M.0 * 1e3,
-        crate::harness::bump_family::HEIGHT_M.1 * 1e3,
-        crate::harness::bump_family::LENGTH_M.0,
-        crate::harness::bump_family::LENGTH_M.1,
-        crate::harness::bump_family::SPEED_KMH.0,
-        crate::harness::bump_family::SPEED_KMH.1,
+        bumpstop_harness::bump_family::HEIGHT_M.0 * 1e3,
+        bumpstop_harness::bump_family::HEIGHT_M.1 * 1e3,
+        bumpstop_harness::bump_family::LENGTH_M.0,
+        bumpstop_harness::bump_family::LENGTH_M.1,
+        bumpstop_harness::bump_family::SPEED_KMH.0,
+        bumpstop_harness::bump_family::SPEED_KMH.1,
         seeds.start,
         seeds.end - 1
     )?;
@@ -162,7 +162,7 @@ fn bumps(args: &crate::cli::BenchBumpsArgs, out: &mut dyn Write) -> Result<()> {
         let mine: Vec<&BumpRun> = runs.iter().filter(|r| r.imu == imu).collect();
         (mine.iter().filter(|r| pass(r)).count(), mine.len())
     };
-    let within = |e: Option<crate::truth::MethodErrors>, mm: f64| {
+    let within = |e: Option<bumpstop_harness::truth::MethodErrors>, mm: f64| {
         e.is_some_and(|e| e.rms_error_mm <= mm)
     };
     let targets = [
@@ -241,7 +241,7 @@ fn faults(_: &crate::cli::BenchFaultsArgs, _: &mut dyn Write) -> Result<()> {
 /// each, and its RMS error against truth over the clean run's.
 #[cfg(feature = "render")]
 fn faults(args: &crate::cli::BenchFaultsArgs, out: &mut dyn Write) -> Result<()> {
-    use crate::harness::bus_faults::{BusFault, run, scenario};
+    use bumpstop_harness::bus_faults::{BusFault, run, scenario};
 
     let runs = run(&scenario(), &BusFault::catalogue())?;
     if args.json {
@@ -269,7 +269,7 @@ fn faults(args: &crate::cli::BenchFaultsArgs, out: &mut dyn Write) -> Result<()>
         "last 2 s e/v",
         "clock ms"
     )?;
-    let mm = |m: &Option<crate::truth::MethodErrors>, r: Option<f64>| match m {
+    let mm = |m: &Option<bumpstop_harness::truth::MethodErrors>, r: Option<f64>| match m {
         Some(m) => format!(
             "{:.2}{}",
             m.rms_error_mm,
@@ -311,7 +311,7 @@ fn faults(args: &crate::cli::BenchFaultsArgs, out: &mut dyn Write) -> Result<()>
 /// The soak: the real processes for an hour (by default) of realtime-paced road, and what they
 /// lost, how their memory went and how long the monitor took. Fails if anything was lost.
 fn soak(args: &crate::cli::BenchSoakArgs, out: &mut dyn Write) -> Result<()> {
-    use crate::harness::soak::{SoakSetup, run};
+    use bumpstop_harness::soak::{SoakSetup, run};
     let dir = args.dir.clone().unwrap_or_else(|| {
         std::env::temp_dir().join(format!("bumpstop-soak-{}", std::process::id()))
     });
@@ -592,7 +592,7 @@ fn monitor(args: &crate::cli::BenchMonitorArgs, out: &mut dyn Write) -> Result<(
 
 /// Bus benchmark: loss, ordering and latency of paced sensor traffic, then burst throughput.
 fn bus(args: &crate::cli::BenchBusArgs, out: &mut dyn Write) -> Result<()> {
-    use crate::harness::bus_traffic::{Traffic, measure};
+    use bumpstop_harness::bus_traffic::{Traffic, measure};
     crate::commands::positive("--seconds", args.seconds)?;
     if args.width == 0 || args.height == 0 {
         anyhow::bail!(
@@ -627,7 +627,7 @@ fn bus(args: &crate::cli::BenchBusArgs, out: &mut dyn Write) -> Result<()> {
         "bus: {} s of 90 Hz stereo {}x{} + camera info + 400 Hz IMU, real-time paced, lossless, two Zenoh sessions on loopback",
         args.seconds, args.width, args.height
     )?;
-    let ms = |l: Option<crate::latency::LatencyMs>| {
+    let ms = |l: Option<bumpstop_harness::latency::LatencyMs>| {
         l.map_or("-".to_string(), |l| {
             format!("{:.2} / {:.2} ms", l.median, l.p99)
         })
@@ -750,12 +750,12 @@ fn render(args: &crate::cli::BenchRenderArgs, out: &mut dyn Write) -> Result<()>
 /// Accuracy campaign: identification on the reference model's responses to seeded roads.
 fn modal_fault(
     args: &crate::cli::BenchModalArgs,
-    campaign: &crate::harness::modal_validation::Campaign,
+    campaign: &bumpstop_harness::modal_validation::Campaign,
     fault: bumpstop_models::Fault,
     channels: &[String],
     out: &mut dyn Write,
 ) -> Result<()> {
-    let campaign_result = crate::harness::modal_validation::fault_shifts(campaign, fault)?;
+    let campaign_result = bumpstop_harness::modal_validation::fault_shifts(campaign, fault)?;
     let rows = campaign_result.shifts;
     let name = args.fault.as_deref().unwrap_or_default();
     if args.json {
@@ -817,7 +817,7 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
     use bumpstop_models::channels::{CAMERA_RIGID_BODY, CORNER_ACCELERATIONS};
 
     use crate::cli::ChannelSetArg;
-    use crate::harness::modal_validation::{Campaign, run};
+    use bumpstop_harness::modal_validation::{Campaign, run};
     if !(args.duration_s.is_finite()
         && args.duration_s > 0.0
         && args.speed_kmh.is_finite()
@@ -853,12 +853,12 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
         z_from: args.z_from.into(),
         speed_error: args.speed_error,
         source: match args.source {
-            crate::cli::SourceArg::Reference => crate::harness::modal_validation::Source::Reference,
-            crate::cli::SourceArg::Mujoco => crate::harness::modal_validation::Source::Mujoco,
+            crate::cli::SourceArg::Reference => bumpstop_harness::modal_validation::Source::Reference,
+            crate::cli::SourceArg::Mujoco => bumpstop_harness::modal_validation::Source::Mujoco,
             crate::cli::SourceArg::IndependentRear => {
-                crate::harness::modal_validation::Source::IndependentRear
+                bumpstop_harness::modal_validation::Source::IndependentRear
             }
-            crate::cli::SourceArg::Monitor => crate::harness::modal_validation::Source::Monitor,
+            crate::cli::SourceArg::Monitor => bumpstop_harness::modal_validation::Source::Monitor,
         },
     };
     if let Some(text) = &args.fault {
@@ -1037,7 +1037,7 @@ fn modal(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
 
 /// One line per seed whose road-model fit failed (the campaign went on without it).
 fn model_failures(
-    failures: &[crate::harness::modal_validation::ModelFailure],
+    failures: &[bumpstop_harness::modal_validation::ModelFailure],
     out: &mut dyn Write,
 ) -> Result<()> {
     for f in failures {
@@ -1338,7 +1338,7 @@ pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
             IntegratorArg::Implicitfast => Integrator::Implicitfast,
             IntegratorArg::Euler => Integrator::Euler,
         };
-        figures.push(crate::harness::physics::measure(
+        figures.push(bumpstop_harness::physics::measure(
             &scenario, integrator, seconds,
         )?);
     }

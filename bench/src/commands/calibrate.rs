@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use bumpstop_sensors::real::camera::{Capture, CaptureSettings, Layout};
 
-use crate::calibration::{self, Board, Gray};
+use bumpstop_harness::calibration::{self, Board, Gray};
 use crate::cli::{CalibrateArgs, LayoutArg};
 
 pub fn run(args: &CalibrateArgs, out: &mut dyn Write) -> Result<()> {

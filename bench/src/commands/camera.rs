@@ -79,7 +79,7 @@ pub fn run(args: &CameraArgs, out: &mut dyn Write) -> Result<()> {
     let mut pacer = Pacer::new(pacing, Duration::from_millis(2));
     let start = Instant::now();
     let (mut pairs, mut first_ns, mut last_ns) = (0u64, None, 0u64);
-    let mut pairing = crate::latency::Histogram::new();
+    let mut pairing = bumpstop_harness::latency::Histogram::new();
     let mut interrupted = false;
     let mut failure = None;
     loop {

@@ -24,11 +24,11 @@ pub fn run(args: &DemoArgs, out: &mut dyn Write) -> Result<()> {
         crate::cli::ImuArg::Consumer => ImuProfile::Consumer,
         crate::cli::ImuArg::Tactical => ImuProfile::Tactical,
     };
-    let report = crate::harness::demo::run(imu)?;
+    let report = bumpstop_harness::demo::run(imu)?;
     if let Some(dir) = &args.plots {
         for r in &report.runs {
             let path = dir.join(format!("bump-{:.0}kmh.png", r.speed_kmh));
-            crate::plots::displacement(&path, r)?;
+            bumpstop_harness::plots::displacement(&path, r)?;
         }
     }
     if args.json {

@@ -12,7 +12,14 @@ use bumpstop_diagnosis::output::write_atomically;
 pub fn run(command: &ExportCommand, out: &mut dyn Write) -> Result<()> {
     match command {
         ExportCommand::Mjcf(args) => mjcf_file(args, out),
-        ExportCommand::Euroc(args) => crate::euroc::export(args, out),
+        ExportCommand::Euroc(args) => bumpstop_harness::euroc::export(
+            &bumpstop_harness::euroc::ExportRequest {
+                input: args.input.clone(),
+                output: args.output.clone(),
+                namespace: args.namespace.clone(),
+            },
+            out,
+        ),
     }
 }
 

@@ -70,11 +70,11 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
                 .to_string();
             if !r.bands.is_empty() {
                 let diagram = dir.join(format!("stabilisation-{method}.png"));
-                crate::plots::stabilisation_diagram(&diagram, r)?;
+                bumpstop_harness::plots::stabilisation_diagram(&diagram, r)?;
                 written.push(diagram);
             }
             let shapes = dir.join(format!("mode-shapes-{method}.png"));
-            crate::plots::mode_shapes(&shapes, r, &roles)?;
+            bumpstop_harness::plots::mode_shapes(&shapes, r, &roles)?;
             written.push(shapes);
         }
     }

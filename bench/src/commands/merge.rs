@@ -5,7 +5,7 @@ use std::io::Write;
 use anyhow::{Context, Result, bail};
 
 use crate::cli::MergeArgs;
-use crate::harness::report;
+use bumpstop_harness::report;
 
 pub fn run(args: &MergeArgs, out: &mut dyn Write) -> Result<()> {
     let mut reports = Vec::new();

@@ -17,7 +17,7 @@ use bumpstop_diagnosis::baseline::Baseline;
 use bumpstop_diagnosis::drive::DriveSetup;
 use bumpstop_diagnosis::online::{Online, OnlineSettings, Published, Windowing};
 use bumpstop_monitor::recording::{RecordingError, run_recordings};
-use crate::truth::{Truth, compare};
+use bumpstop_harness::truth::{Truth, compare};
 use bumpstop_monitor::{Monitor, Sample};
 
 fn write_csv(path: &Path, samples: &[Sample], truth: &mut Truth) -> Result<()> {
@@ -278,10 +278,10 @@ struct Delivered {
 #[derive(Debug, Default, serde::Serialize)]
 struct Latencies {
     /// From a source's send to the monitor's receipt, every message that carries its send time.
-    delivery: Option<crate::latency::Percentiles>,
+    delivery: Option<bumpstop_harness::latency::Percentiles>,
     /// From the send of a stereo pair's later eye to the publication of its displacement: the
     /// bus, the pairing, the wait for the IMU to pass the frame and the monitor's work.
-    output: Option<crate::latency::Percentiles>,
+    output: Option<bumpstop_harness::latency::Percentiles>,
 }
 
 /// When each camera frame's messages were sent, by stamp, until its displacement comes out.
@@ -321,7 +321,7 @@ impl FramesSent {
 
 /// A monitor run on the live bus.
 struct BusRun {
-    report: crate::truth::Report,
+    report: bumpstop_harness::truth::Report,
     monitor: Monitor,
     delivered: Delivered,
     /// The samples and truth, kept whole for a CSV (otherwise each sample is compared with
@@ -351,15 +351,15 @@ fn run_bus(
     }
     let mut truth = Truth::default();
     let keep = args.csv.is_some();
-    let mut comparison = crate::truth::Comparison::new(keep);
+    let mut comparison = bumpstop_harness::truth::Comparison::new(keep);
     let mut kept: Vec<Sample> = Vec::new();
     let camera_keys: Vec<String> = [Eye::Left, Eye::Right]
         .into_iter()
         .flat_map(|e| [topics.image(e), topics.markers(e)])
         .collect();
     let (mut delivery, mut output) = (
-        crate::latency::Histogram::new(),
-        crate::latency::Histogram::new(),
+        bumpstop_harness::latency::Histogram::new(),
+        bumpstop_harness::latency::Histogram::new(),
     );
     let mut frames_sent = FramesSent::default();
     // Samples not yet published.

@@ -15,7 +15,7 @@ use bumpstop_transport::topics::Topics;
 use serde::Serialize;
 
 use crate::cli::RecordArgs;
-use crate::latency::LatencyMs;
+use bumpstop_harness::latency::LatencyMs;
 
 /// Drop reasons are logged in full for the first few per key, then only counted.
 const LOGGED_DROPS_PER_KEY: u64 = 5;
@@ -65,7 +65,7 @@ pub fn run(args: &RecordArgs, out: &mut dyn Write) -> Result<()> {
     let mut tally = Tally::default();
     let mut sources: Vec<EndOfStream> = Vec::new();
     let mut lost: BTreeMap<String, u64> = BTreeMap::new();
-    let mut latencies = crate::latency::Histogram::new();
+    let mut latencies = bumpstop_harness::latency::Histogram::new();
     let stopped_by = loop {
         if super::interrupted() {
             break "interrupt";

@@ -8,7 +8,7 @@ use anyhow::{Context, Result, bail};
 use bumpstop_models::{Component, Corner, VehicleParams};
 
 use crate::cli::SweepArgs;
-use crate::harness::sweep::{exact_sweep, paper_findings};
+use bumpstop_harness::sweep::{exact_sweep, paper_findings};
 
 /// `COMPONENT:CORNER`, read as a fault's first two fields.
 fn part(text: &str, vehicle: &VehicleParams) -> Result<(Component, Corner)> {
@@ -135,7 +135,7 @@ pub const SWEEP_FORMAT: &str = "bumpstop-sweep/1";
 pub fn write_sweep(
     dir: &std::path::Path,
     json: &serde_json::Value,
-    points: &[crate::harness::sweep::SweepPoint],
+    points: &[bumpstop_harness::sweep::SweepPoint],
     fitted: &[Fitted],
 ) -> Result<Vec<std::path::PathBuf>> {
     std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
@@ -145,7 +145,7 @@ pub fn write_sweep(
         json["corner"].as_str().unwrap_or("?")
     );
     let png = dir.join("sweep.png");
-    crate::plots::sweep_plot(&png, &title, points)?;
+    bumpstop_harness::plots::sweep_plot(&png, &title, points)?;
     let mut written = vec![png];
     if !fitted.is_empty() {
         let p = dir.join("fitted.png");
@@ -153,7 +153,7 @@ pub fn write_sweep(
             .iter()
             .map(|f| (f.true_ratio, f.fitted_ratio, f.ratio_interval))
             .collect();
-        crate::plots::degree_plot(&p, &pts)?;
+        bumpstop_harness::plots::degree_plot(&p, &pts)?;
         written.push(p);
     }
     let file = dir.join("sweep.json");
@@ -284,8 +284,8 @@ fn fitted(
 ) -> Result<Vec<Fitted>> {
     use bumpstop_diagnosis::baseline::Baseline;
     use bumpstop_diagnosis::{DiagnosisOptions, diagnose};
-    use crate::harness::suite::{Case, ChannelSet, Expect};
-    use crate::harness::validation;
+    use bumpstop_harness::suite::{Case, ChannelSet, Expect};
+    use bumpstop_harness::validation;
     if args.seeds == 0 {
         return Ok(Vec::new());
     }
@@ -327,7 +327,7 @@ fn fitted(
             channels,
             expect: Expect::Fault,
             fault: Some(fault),
-            degree_tolerance: crate::harness::suite::DEFAULT_DEGREE_TOLERANCE,
+            degree_tolerance: bumpstop_harness::suite::DEFAULT_DEGREE_TOLERANCE,
             limits: None,
         };
         for seed in 1..=args.seeds {

@@ -13,8 +13,8 @@ pub fn run(_: &ValidateArgs, _: &mut dyn Write) -> Result<()> {
 
 #[cfg(feature = "render")]
 pub fn run(args: &ValidateArgs, out: &mut dyn Write) -> Result<()> {
-    use crate::harness::suite::{ChannelSet, Suite};
-    use crate::harness::{report, validation};
+    use bumpstop_harness::suite::{ChannelSet, Suite};
+    use bumpstop_harness::{report, validation};
 
     let options =
         super::diagnose::options(args.false_alarm, bumpstop_diagnosis::DEFAULT_MAX_DISPERSION)?;
@@ -128,7 +128,7 @@ pub fn run(args: &ValidateArgs, out: &mut dyn Write) -> Result<()> {
                     .join(", ")
             };
             // A tracks-truth case has no verdict: its figures against the truth instead.
-            let results = if c.expect == crate::harness::suite::Expect::TracksTruth {
+            let results = if c.expect == bumpstop_harness::suite::Expect::TracksTruth {
                 let figures: Vec<&str> = c.runs.iter().map(|r| r.judgement.as_str()).collect();
                 figures.join("; ")
             } else {

@@ -12,7 +12,16 @@ use anyhow::{Context, Result, bail};
 use bumpstop_transport::messages::{CameraInfo, Image, Imu, PoseStamped, decode};
 use bumpstop_transport::topics::Topics;
 
-use crate::cli::ExportEurocArgs;
+/// What to export: a recording, the folder to create, the namespace of its topics.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ExportRequest {
+    /// MCAP recording (from `bumpstop sim --record`).
+    pub input: std::path::PathBuf,
+    /// Output folder; must not exist yet.
+    pub output: std::path::PathBuf,
+    /// Namespace of the topics in the recording.
+    pub namespace: String,
+}
 
 fn nanoseconds(stamp: &bumpstop_transport::messages::Time) -> u64 {
     stamp.sec as u64 * 1_000_000_000 + stamp.nanosec as u64
@@ -26,7 +35,8 @@ fn camera_yaml(info: &CameraInfo, baseline_y_m: f64, rate_hz: f64) -> String {
     )
 }
 
-pub fn export(args: &ExportEurocArgs, out: &mut dyn Write) -> Result<()> {
+/// Writes the EuRoC layout of `args.input` into `args.output`, reporting progress on `out`.
+pub fn export(args: &ExportRequest, out: &mut dyn Write) -> Result<()> {
     if args.output.exists() {
         bail!(
             "{}: already exists; give a new folder",

@@ -186,7 +186,7 @@ fn scenario(data: &[u8]) {
 
 fn suite(data: &[u8]) {
     let text = String::from_utf8_lossy(data);
-    let _ = crate::harness::suite::Suite::parse(&text, "fuzz.toml", None);
+    let _ = crate::suite::Suite::parse(&text, "fuzz.toml", None);
 }
 
 fn csv(data: &[u8]) {
@@ -296,7 +296,7 @@ pub fn seeds(name: &str) -> Vec<Vec<u8>> {
             include_bytes!("../../models/scenarios/bump-20kmh.toml").to_vec(),
             include_bytes!("../../models/scenarios/road-b-20kmh.toml").to_vec(),
         ],
-        "suite" => vec![crate::harness::suite::BUILTIN[0].1.as_bytes().to_vec()],
+        "suite" => vec![crate::suite::BUILTIN[0].1.as_bytes().to_vec()],
         "csv" => {
             let mut s = String::from("t,z,pitch,roll\n");
             for k in 0..50 {

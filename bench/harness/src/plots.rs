@@ -231,7 +231,7 @@ pub fn mode_shapes(
 /// Measured vs true vertical displacement of the camera over time for one demo run (as the
 /// paper's Fig. 19–20 draw it).
 #[cfg(feature = "render")]
-pub fn displacement(path: &Path, run: &crate::harness::demo::DemoRun) -> Result<(), PlotError> {
+pub fn displacement(path: &Path, run: &crate::demo::DemoRun) -> Result<(), PlotError> {
     font()?;
     let err = draw_err(path);
     let mm = |v: Option<f64>| v.map(|v| v * 1e3);
@@ -269,7 +269,7 @@ pub fn displacement(path: &Path, run: &crate::harness::demo::DemoRun) -> Result<
         .label_style(("sans-serif", 15))
         .draw()
         .map_err(&err)?;
-    let series = |pick: fn(&crate::harness::demo::SeriesPoint) -> Option<f64>| {
+    let series = |pick: fn(&crate::demo::SeriesPoint) -> Option<f64>| {
         run.series
             .iter()
             .filter_map(move |s| pick(s).map(|v| (s.time_s, (v * 1e3).clamp(lo, hi))))
@@ -380,7 +380,7 @@ pub fn degree_plot(path: &Path, points: &[(f64, f64, [f64; 2])]) -> Result<(), P
 pub fn sweep_plot(
     path: &Path,
     title: &str,
-    points: &[crate::harness::sweep::SweepPoint],
+    points: &[crate::sweep::SweepPoint],
 ) -> Result<(), PlotError> {
     use bumpstop_models::ModeLabel;
     font()?;
@@ -391,7 +391,7 @@ pub fn sweep_plot(
     let (lo, hi) = points.iter().fold((f64::MAX, f64::MIN), |(a, b), p| {
         (a.min(p.ratio), b.max(p.ratio))
     });
-    let series = |label: ModeLabel, pick: fn(&crate::harness::sweep::SweptMode) -> f64| {
+    let series = |label: ModeLabel, pick: fn(&crate::sweep::SweptMode) -> f64| {
         points
             .iter()
             .filter_map(move |p| {
@@ -400,7 +400,7 @@ pub fn sweep_plot(
             })
             .collect::<Vec<_>>()
     };
-    type Pick = fn(&crate::harness::sweep::SweptMode) -> f64;
+    type Pick = fn(&crate::sweep::SweptMode) -> f64;
     let picks: [(&str, Pick); 3] = [
         ("natural frequency [Hz]", |m| m.frequency_hz),
         ("damping ratio", |m| m.damping_ratio),

@@ -1,0 +1,33 @@
+//! The harness: what runs the monitor, its identification and its verdict against ground
+//! truth, and reports. Scenario runners (the bump demo, bump families, injected bus faults, the
+//! physics benchmark, the modal accuracy campaign, soak, sweeps, validation suites), the
+//! comparison with the simulator's [`truth`], reports and [`plots`], latency histograms
+//! ([`latency`]), stereo [`calibration`] from chessboard views, the EuRoC export ([`euroc`]) and
+//! the decoders' [`fuzzing`] entry points.
+//!
+//! The runners that need MuJoCo sit behind the `sim` and `render` features (default).
+
+#[cfg(feature = "render")]
+pub mod bump_family;
+#[cfg(feature = "render")]
+pub mod bus_faults;
+pub mod bus_traffic;
+pub mod calibration;
+#[cfg(feature = "render")]
+pub mod closed_loop;
+#[cfg(feature = "render")]
+pub mod demo;
+pub mod euroc;
+pub mod fuzzing;
+pub mod latency;
+pub mod modal_validation;
+#[cfg(feature = "sim")]
+pub mod physics;
+pub mod plots;
+pub mod report;
+pub mod soak;
+pub mod suite;
+pub mod sweep;
+pub mod truth;
+#[cfg(feature = "render")]
+pub mod validation;
