@@ -1,0 +1,193 @@
+//! What a diagnosis says: the verdict's kind, the candidate parts with their statistics, the
+//! load that explains a departure, the modal changes, both verdicts on one drive.
+
+use super::*;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum VerdictKind {
+    Healthy,
+    Fault,
+    Unknown,
+}
+
+/// One single-part hypothesis as tested.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Candidate {
+    pub component: Component,
+    pub corner: Corner,
+    /// The part's best ratio to the baseline's, and its 95 % interval.
+    pub ratio: f64,
+    pub ratio_interval: [f64; 2],
+    /// Its likelihood-ratio statistic (χ² with one degree of freedom when nothing changed) and
+    /// tail probability (not adjusted for the twelve tried).
+    pub statistic: f64,
+    pub p_value: f64,
+}
+
+/// The whole departure from the baseline: d'Σ⁻¹d, χ² with `dof` degrees when nothing changed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Overall {
+    pub statistic: f64,
+    pub dof: usize,
+    pub threshold: f64,
+    pub p_value: f64,
+}
+
+/// A body mode against the baseline's (modal signature).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ModeChange {
+    pub label: String,
+    pub frequency_hz: f64,
+    pub baseline_frequency_hz: f64,
+    pub damping_ratio: f64,
+    pub baseline_damping_ratio: f64,
+    /// MAC of the identified shape against the baseline's (the reference model's for the
+    /// nominal baseline).
+    pub mac: Option<f64>,
+}
+
+/// A point load on the body that explains the departure: its mass (added to the baseline's
+/// car; a mass taken off is not tried — on the corner accelerations a boot load then looked
+/// like 240 kg taken off the front), where it sits (as a scenario's `loads` say it: behind the front
+/// axle; off the centreline, on either side — the model's body is left–right symmetric in its
+/// mass, see [`bumpstop_models::load`]), each with its 95 % profile interval over the grid
+/// tried, and its likelihood-ratio statistic (about χ² with three degrees of freedom when
+/// nothing changed).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LoadEstimate {
+    pub mass_kg: f64,
+    pub mass_interval_kg: [f64; 2],
+    pub x_m: f64,
+    pub x_interval_m: [f64; 2],
+    pub y_m: f64,
+    pub y_interval_m: [f64; 2],
+    pub statistic: f64,
+    pub p_value: f64,
+}
+
+/// A verdict and what it rests on.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Verdict {
+    /// "model" (corner ratios) or "modal" (the paper's modal signature).
+    pub method: &'static str,
+    pub verdict: VerdictKind,
+    pub component: Option<Component>,
+    /// The corner, or a corner and its mirror twin ("RL/RR") where the evidence cannot tell them
+    /// apart.
+    pub corner: Option<String>,
+    pub ratio: Option<f64>,
+    pub ratio_interval: Option<[f64; 2]>,
+    /// The largest single-part statistic, the threshold it is held to (the false-alarm rate
+    /// shared over the parts tried) and its p-value (adjusted for them).
+    pub statistic: Option<f64>,
+    pub threshold: Option<f64>,
+    pub p_value: Option<f64>,
+    pub reason: Option<String>,
+    pub false_alarm_rate: f64,
+    pub departure: Option<Overall>,
+    /// Every hypothesis tested, strongest first.
+    pub candidates: Vec<Candidate>,
+    /// Modal signature: the body modes compared, and those left out (not found by ACS-SSI, or
+    /// not in the baseline).
+    pub modes: Vec<ModeChange>,
+    pub missing_modes: Vec<String>,
+    /// The load that explains the departure best, where one is significant (model-based only).
+    pub load: Option<LoadEstimate>,
+}
+
+impl Verdict {
+    pub fn unknown(method: &'static str, options: &DiagnosisOptions, reason: String) -> Self {
+        Self {
+            method,
+            verdict: VerdictKind::Unknown,
+            component: None,
+            corner: None,
+            ratio: None,
+            ratio_interval: None,
+            statistic: None,
+            threshold: None,
+            p_value: None,
+            reason: Some(reason),
+            false_alarm_rate: options.false_alarm,
+            departure: None,
+            candidates: Vec::new(),
+            modes: Vec::new(),
+            missing_modes: Vec::new(),
+            load: None,
+        }
+    }
+
+    /// One line a person reads.
+    pub fn describe(&self) -> String {
+        let test = match (self.statistic, self.threshold, self.p_value) {
+            (Some(s), Some(t), Some(p)) => {
+                format!(" (statistic {s:.1}, threshold {t:.1}, p = {p:.2e})")
+            }
+            _ => String::new(),
+        };
+        match self.verdict {
+            VerdictKind::Healthy => match &self.load {
+                Some(l) => format!("healthy{test}, carrying {}", l.describe()),
+                None => format!("healthy{test}"),
+            },
+            VerdictKind::Fault => format!(
+                "fault: {} {} at {:.0} % of the baseline (95 % interval {:.0}–{:.0} %){test}",
+                self.component.map_or("?", |c| c.name()),
+                self.corner.as_deref().unwrap_or("?"),
+                self.ratio.unwrap_or(f64::NAN) * 100.0,
+                self.ratio_interval.map_or(f64::NAN, |i| i[0]) * 100.0,
+                self.ratio_interval.map_or(f64::NAN, |i| i[1]) * 100.0,
+            ),
+            VerdictKind::Unknown => format!(
+                "unknown: {}{test}",
+                self.reason.as_deref().unwrap_or("no reason given")
+            ),
+        }
+    }
+}
+
+impl LoadEstimate {
+    /// "a load of about 80 kg (95 % interval 62–98 kg) 1.2 m behind the front axle (1.0–1.4 m),
+    /// 0.4 m off the centreline (0.0–0.8 m)".
+    pub fn describe(&self) -> String {
+        format!(
+            "a load of about {:.0} kg (95 % interval {:.0}–{:.0} kg) {:.1} m behind the front \
+             axle ({:.1}–{:.1} m), {:.1} m off the centreline ({:.1}–{:.1} m)",
+            self.mass_kg,
+            self.mass_interval_kg[0],
+            self.mass_interval_kg[1],
+            self.x_m,
+            self.x_interval_m[0],
+            self.x_interval_m[1],
+            self.y_m,
+            self.y_interval_m[0],
+            self.y_interval_m[1],
+        )
+    }
+}
+
+/// Both verdicts on one drive.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Diagnosis {
+    pub input: String,
+    pub baseline: String,
+    pub model: Verdict,
+    pub modal: Verdict,
+}
+
+impl Diagnosis {
+    /// The JSON form: the model-based verdict's fields at the top, the modal signature beside it.
+    pub fn to_json(&self) -> serde_json::Value {
+        let mut top = serde_json::to_value(&self.model).expect("a verdict serialises");
+        if let Some(map) = top.as_object_mut() {
+            map.insert("input".into(), self.input.clone().into());
+            map.insert("baseline".into(), self.baseline.clone().into());
+            map.insert(
+                "modal_signature".into(),
+                serde_json::to_value(&self.modal).expect("a verdict serialises"),
+            );
+        }
+        top
+    }
+}

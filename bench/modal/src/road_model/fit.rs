@@ -1,0 +1,306 @@
+//! Setting up the fit from spectra and running it: starts, the delay and road-shape grids, the
+//! jackknife replicates.
+
+use super::*;
+
+/// The problem the fit solves on `spectra` and the measured spectra in its scaled channels.
+pub(super) fn setup<'a>(
+    spectra: &'a Spectra,
+    roles: &[ChannelRole],
+    nominal: &'a FullCar,
+    camera_x_m: f64,
+    road: RoadKinematics,
+    options: FitOptions,
+) -> Result<(Problem<'a>, Vec<C>), ModalError> {
+    let l = roles.len();
+    if spectra.windows == 0 || spectra.channels != l {
+        return Err(ModalError::Record(
+            "no whole spectral window for the road-model fit".into(),
+        ));
+    }
+    let measured_raw = spectra.estimate(None);
+    let bins = spectra.frequencies_hz.len();
+    let scale: Vec<f64> = (0..l)
+        .map(|a| {
+            let mean = (0..bins)
+                .map(|k| measured_raw[(k * l + a) * l + a].re)
+                .sum::<f64>()
+                / bins as f64;
+            1.0 / mean.max(1e-300).sqrt()
+        })
+        .collect();
+    let measured = scaled(&measured_raw, &scale);
+    let rows = rows(roles, nominal, camera_x_m)?;
+    let problem = Problem {
+        nominal,
+        coupled: coupled_pairs(&rows, options),
+        rows,
+        scale: scale.clone(),
+        estimate: spectra,
+        model_frequencies_hz: spectra.model_frequencies_hz(),
+        tau_s: road.delay_s(),
+        options,
+        road_corner: 2.0
+            * std::f64::consts::PI
+            * bumpstop_models::road::BAND_CYCLES_PER_M.0
+            * road.speed_mps,
+        carried: SMatrix::zeros(),
+        hold_corners: false,
+        load_lever_range_m: None,
+    };
+    Ok((problem, measured))
+}
+
+/// The fit's problem for `spectra`, the measured spectra scaled as the model is ([`setup`]),
+/// and the first guess.
+pub(super) fn prepare<'a>(
+    spectra: &'a Spectra,
+    roles: &[ChannelRole],
+    nominal: &'a FullCar,
+    camera_x_m: f64,
+    road: RoadKinematics,
+    options: FitOptions,
+) -> Result<(Problem<'a>, Vec<C>, Vec<f64>), ModalError> {
+    let (problem, measured) = setup(spectra, roles, nominal, camera_x_m, road, options)?;
+    let (l, bins) = (roles.len(), spectra.frequencies_hz.len());
+    // First guess: the nominal car, the input level matching the measured power.
+    let mut start = vec![0.0; problem.parameters()];
+    start[13] = (2.0 * std::f64::consts::PI * START_CORNER_HZ).ln();
+    start[14..14 + l]
+        .iter_mut()
+        .for_each(|v| *v = START_NOISE.ln());
+    let red = problem.red_index();
+    start[red..red + RED_SLOPES.len() * problem.red_channels().len()]
+        .iter_mut()
+        .for_each(|v| *v = START_RED_NOISE.ln());
+    if let Some(i) = problem.delay_index() {
+        start[i] = problem.tau_s.ln();
+    }
+    let model = problem.spectra(&start);
+    let trace = |s: &[C]| {
+        (0..bins)
+            .map(|k| (0..l).map(|a| s[(k * l + a) * l + a].re).sum::<f64>())
+            .sum::<f64>()
+    };
+    start[12] = (trace(&measured) / trace(&model).max(1e-300)).ln();
+    if let Some(i) = problem
+        .shape_index()
+        .filter(|_| problem.shape_form() == RoadShape::TwoSlope)
+    {
+        // A break of no size has no gradient in its frequency: start from the best of a grid
+        // of changes (within 0.6 of their range) and frequencies, the level matched to each.
+        let (changes, breaks) = BREAK_GRID;
+        let (d, b) = (ROAD_BREAK_CHANGE_RANGE, problem.break_range());
+        let candidates = (0..changes).flat_map(|j| {
+            (0..breaks).map(move |k| {
+                (
+                    0.6 * (d.0 + (d.1 - d.0) * j as f64 / (changes - 1) as f64),
+                    b.0 + (b.1 - b.0) * (k as f64 + 0.5) / breaks as f64,
+                )
+            })
+        });
+        let mut best = (f64::INFINITY, start.clone());
+        for (change, at) in candidates {
+            let mut q = start.clone();
+            q[i + 1] = change;
+            q[i + 2] = at;
+            q[12] += (trace(&measured) / trace(&problem.spectra(&q)).max(1e-300)).ln();
+            let v = evaluate(&problem, &measured, &q).map_or(f64::INFINITY, |e| e.value);
+            if v < best.0 {
+                best = (v, q);
+            }
+        }
+        start = best.1;
+    }
+    if let Some(i) = problem.delay_index() {
+        // The likelihood is not convex in the delay (started 5 % off, a corner-acceleration
+        // fit locked onto a car 14 % soft): start from the best of a grid over the range.
+        let (low, high) = problem.delay_range();
+        let value = |v: f64| {
+            let mut q = start.clone();
+            q[i] = v;
+            evaluate(&problem, &measured, &q).map_or(f64::INFINITY, |e| e.value)
+        };
+        start[i] = (0..=DELAY_GRID)
+            .map(|k| low + (high - low) * k as f64 / DELAY_GRID as f64)
+            .map(|v| (v, value(v)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map_or(start[i], |(v, _)| v);
+    }
+    Ok((problem, measured, start))
+}
+
+/// Fits the model to `spectra`; jackknife replicates leave out one group of windows each.
+pub fn fit(
+    spectra: &Spectra,
+    roles: &[ChannelRole],
+    nominal: &FullCar,
+    camera_x_m: f64,
+    road: RoadKinematics,
+    options: FitOptions,
+) -> Result<RoadModelFit, ModalError> {
+    let (problem, measured, start) = prepare(spectra, roles, nominal, camera_x_m, road, options)?;
+    fit_from(&problem, &measured, &start, roles, camera_x_m, road)
+}
+
+/// Scoring of `problem` from `start`, and the fit it ends at.
+pub(super) fn fit_from(
+    problem: &Problem,
+    measured: &[C],
+    start: &[f64],
+    roles: &[ChannelRole],
+    camera_x_m: f64,
+    road: RoadKinematics,
+) -> Result<RoadModelFit, ModalError> {
+    let spectra = problem.estimate;
+    let Scored {
+        parameters: p,
+        iterations,
+        information,
+        evaluation,
+        converged,
+    } = scoring(problem, measured, start, MAX_ITERATIONS);
+    if !p.iter().all(|v| v.is_finite()) {
+        return Err(ModalError::Numerical("the road-model fit diverged".into()));
+    }
+    // A record whose every channel is mostly noise at the body modes carries no car the fit
+    // could find: its corner parameters would be whatever the start was (channels of white
+    // noise: dispersion 1.05, one damper on the edge, the rest anything).
+    let shares = problem.signal_shares(&p, BODY_BAND_HZ);
+    let best = shares.iter().copied().fold(0.0, f64::max);
+    if best < MIN_SIGNAL_SHARE {
+        return Err(ModalError::Numerical(format!(
+            "the fitted noise explains these spectra: at the body modes ({}–{} Hz) at most {:.0} % \
+             of any channel's power is the car's (expected at least {:.0} %) — no car in this \
+             record; check --speed-kmh, --preset and the channels",
+            BODY_BAND_HZ.0,
+            BODY_BAND_HZ.1,
+            best * 100.0,
+            MIN_SIGNAL_SHARE * 100.0
+        )));
+    }
+    let car = problem.car(&p);
+    let Some(modes) = car.try_modes() else {
+        let ratios = |offset: usize| {
+            (0..4)
+                .map(|i| format!("{:.2}", p[offset + i].exp()))
+                .collect::<Vec<_>>()
+                .join(" ")
+        };
+        return Err(ModalError::Numerical(format!(
+            "the road-model fit reached a car with an over-damped mode (spring {}, damper {}, \
+             tire {} of nominal, FL FR RL RR): the model does not explain these spectra — check \
+             --speed-kmh, --preset and the channels",
+            ratios(0),
+            ratios(4),
+            ratios(8)
+        )));
+    };
+    // The parameters' covariance the Welch estimate's information allows: the pseudo-inverse of
+    // its Fisher information (see `model_spread`).
+    let covariance = information.and_then(|fisher| covariance_of(fisher, spectra));
+    let model_spread = covariance
+        .as_ref()
+        .map(|c| model_spread(problem, &p, &modes, c))
+        .unwrap_or_default();
+    let mass_response = evaluation
+        .as_ref()
+        .zip(covariance.as_ref())
+        .map(|(e, c)| mass_response(problem, &p, e, c, spectra.information_per_bin()));
+    let residual_dispersion =
+        evaluation.map_or(f64::NAN, |e| dispersion(&e, problem.channels(), spectra));
+    let delay = problem.delay_index().map(|i| {
+        let delay_s = p[i].exp();
+        // The information's standard error, as for the modes; the delay is fitted as its
+        // logarithm.
+        let std_s = covariance
+            .as_ref()
+            .map_or(f64::NAN, |c| delay_s * c[(i, i)].max(0.0).sqrt());
+        FittedDelay {
+            given_s: problem.tau_s,
+            delay_s,
+            std_s,
+            speed_mps: road.wheelbase_m / delay_s,
+            speed_std_mps: road.wheelbase_m / delay_s * std_s / delay_s,
+            at_limit: edge(problem.delay_range(), p[i]) != 0.0,
+        }
+    });
+    let groups = spectra.filled_groups();
+    let replicates = if groups >= 3 {
+        (0..groups)
+            .map(|g| {
+                let m = scaled(&spectra.estimate(Some(g)), &problem.scale);
+                problem.car(&scoring(problem, &m, &p, REPLICATE_ITERATIONS).parameters)
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let ratio = |offset: usize| std::array::from_fn(|i| p[offset + i].exp());
+    let [half, half_999] = LEVELS.map(|level| {
+        log_ratio_half_widths(
+            problem.nominal,
+            &p,
+            &replicates,
+            spectra.jackknife_variance_factor(),
+            covariance.as_ref(),
+            level,
+        )
+    });
+    let interval = |offset: usize, half: &[f64; 12]| {
+        std::array::from_fn(|i| {
+            let (v, h) = (p[offset + i], half[offset + i]);
+            [(v - h).exp(), (v + h).exp()]
+        })
+    };
+    let ranges = problem.ranges();
+    let at_limit = ["spring", "damper", "tire"]
+        .iter()
+        .enumerate()
+        .flat_map(|(k, kind)| {
+            let (p, ranges) = (&p, &ranges);
+            ["FL", "FR", "RL", "RR"]
+                .iter()
+                .enumerate()
+                .filter(move |(i, _)| edge(ranges[4 * k + i], p[4 * k + i]) != 0.0)
+                .map(move |(_, corner)| format!("{kind} {corner}"))
+        })
+        .collect();
+    Ok(RoadModelFit {
+        car,
+        ratios: CornerRatios {
+            spring: ratio(0),
+            damper: ratio(4),
+            tire: ratio(8),
+            at_limit,
+            spring_ci95: interval(0, &half),
+            damper_ci95: interval(4, &half),
+            tire_ci95: interval(8, &half),
+            spring_ci999: interval(0, &half_999),
+            damper_ci999: interval(4, &half_999),
+            tire_ci999: interval(8, &half_999),
+            log_covariance: log_ratio_covariance(&half, covariance.as_ref()),
+            mass_response,
+        },
+        iterations,
+        converged,
+        replicates,
+        variance_factor: spectra.jackknife_variance_factor(),
+        model_spread,
+        residual_dispersion,
+        road: problem.fitted_road(&p, delay.map_or(road.speed_mps, |d| d.speed_mps)),
+        delay,
+        load: problem.fitted_load(&p, covariance.as_ref()),
+        probe: LoadProbe {
+            spectra: spectra.clone(),
+            roles: roles.to_vec(),
+            nominal: problem.nominal.clone(),
+            camera_x_m,
+            road,
+            options: problem.options,
+            // The probe's problem carries the fitted load as a fixed one.
+            carried: problem.load_mass(&p),
+            fitted: p[..problem.load_index()].to_vec(),
+        },
+    })
+}

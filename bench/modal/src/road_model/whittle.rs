@@ -1,0 +1,259 @@
+//! Whittle's likelihood of a parameter vector and its Fisher scoring with Levenberg–Marquardt
+//! damping.
+
+use super::*;
+
+/// Per bin: S⁻¹ (l×l) and ln det S; `None` if some S is not positive definite.
+pub(super) fn inverses(s: &[C], l: usize) -> Option<(Vec<DMatrix<C>>, f64)> {
+    let mut out = Vec::with_capacity(s.len() / (l * l));
+    let mut logdet = 0.0;
+    for chunk in s.chunks(l * l) {
+        let m = DMatrix::from_row_slice(l, l, chunk);
+        let chol = m.cholesky()?;
+        logdet += 2.0 * (0..l).map(|i| chol.l_dirty()[(i, i)].re.ln()).sum::<f64>();
+        out.push(chol.inverse());
+    }
+    Some((out, logdet))
+}
+
+/// The model at `p`: its spectra, their inverses, per bin tr(S⁻¹Ŝ) and Whittle's negative
+/// log-likelihood Σ ln det S + tr(S⁻¹Ŝ) (up to constants); `None` where some S is not positive
+/// definite.
+pub(super) struct Evaluation {
+    pub(super) spectra: Vec<C>,
+    pub(super) inverses: Vec<DMatrix<C>>,
+    pub(super) traces: Vec<f64>,
+    pub(super) value: f64,
+}
+
+pub(super) fn evaluate(problem: &Problem, measured: &[C], p: &[f64]) -> Option<Evaluation> {
+    let l = problem.channels();
+    let spectra = problem.spectra(p);
+    let (inverses, logdet) = inverses(&spectra, l)?;
+    let traces: Vec<f64> = inverses
+        .iter()
+        .zip(measured.chunks(l * l))
+        .map(|(i, m)| {
+            (0..l)
+                .map(|a| (0..l).map(|b| (i[(a, b)] * m[b * l + a]).re).sum::<f64>())
+                .sum::<f64>()
+        })
+        .collect();
+    let value = logdet + traces.iter().sum::<f64>();
+    Some(Evaluation {
+        spectra,
+        inverses,
+        traces,
+        value,
+    })
+}
+
+/// Whittle's Fisher information per unit weight, Σ_bins tr(S⁻¹∂_iS·S⁻¹∂_jS), and the gradient of
+/// the objective at `p` (whose evaluation is `current`); derivatives by forward differences.
+pub(super) fn fisher_and_gradient(
+    problem: &Problem,
+    measured: &[C],
+    p: &[f64],
+    current: &Evaluation,
+) -> (DMatrix<f64>, Vec<f64>) {
+    let (l, n) = (problem.channels(), problem.parameters());
+    let derivatives = parameter_derivatives(problem, p, current);
+    let inv = &current.inverses;
+    let mut grad = vec![0.0; n];
+    let mut fisher = DMatrix::<f64>::zeros(n, n);
+    for (k, m) in measured.chunks(l * l).enumerate() {
+        let measured_k = DMatrix::from_row_slice(l, l, m);
+        let w = &inv[k] * measured_k; // S⁻¹Ŝ
+        for i in 0..n {
+            let a = &derivatives[i][k];
+            grad[i] += a.trace().re - (a * &w).trace().re;
+            for j in i..n {
+                let v = (a * &derivatives[j][k]).trace().re;
+                fisher[(i, j)] += v;
+                if j != i {
+                    fisher[(j, i)] += v;
+                }
+            }
+        }
+    }
+    (fisher, grad)
+}
+
+/// A_i = S⁻¹·∂S/∂p_i per bin for every parameter i, at `p` (model `current`), by forward
+/// differences.
+pub(super) fn parameter_derivatives(
+    problem: &Problem,
+    p: &[f64],
+    current: &Evaluation,
+) -> Vec<Vec<DMatrix<C>>> {
+    let (l, h) = (problem.channels(), 1e-6);
+    (0..problem.parameters())
+        .map(|i| {
+            if problem.held(i) {
+                // Held by the problem: it never moves, so its derivative is never used.
+                return vec![DMatrix::zeros(l, l); current.inverses.len()];
+            }
+            let mut q = p.to_vec();
+            q[i] += h;
+            relative_change(&problem.spectra(&q), current, l, h)
+        })
+        .collect()
+}
+
+/// Per bin, S⁻¹·(S' − S)/h: the relative change of the model's spectra from `current`'s to
+/// `changed` over a step h.
+pub(super) fn relative_change(changed: &[C], current: &Evaluation, l: usize, h: f64) -> Vec<DMatrix<C>> {
+    changed
+        .chunks(l * l)
+        .zip(current.spectra.chunks(l * l))
+        .zip(&current.inverses)
+        .map(|((a, b), inv)| {
+            let d = DMatrix::from_fn(l, l, |r, c| (a[r * l + c] - b[r * l + c]) / h);
+            inv * d
+        })
+        .collect()
+}
+
+/// Where Fisher scoring ended.
+pub(super) struct Scored {
+    pub(super) parameters: Vec<f64>,
+    pub(super) iterations: usize,
+    /// The Fisher information of the last point scored (the fitted point, or the one a step
+    /// before where the iterations ran out).
+    pub(super) information: Option<DMatrix<f64>>,
+    /// The model at `parameters`.
+    pub(super) evaluation: Option<Evaluation>,
+    /// Whether scoring stopped because no step gained anything more, rather than at its
+    /// iteration limit.
+    pub(super) converged: bool,
+}
+
+/// Fisher scoring from `start` for at most `iterations` (information and evaluation `None` if
+/// the start is not a valid model).
+pub(super) fn scoring(problem: &Problem, measured: &[C], start: &[f64], iterations: usize) -> Scored {
+    let n = problem.parameters();
+    let mut p = start.to_vec();
+    let Some(mut current) = evaluate(problem, measured, &p) else {
+        return Scored {
+            parameters: p,
+            iterations: 0,
+            information: None,
+            evaluation: None,
+            converged: false,
+        };
+    };
+    let mut mu = 1e-3;
+    let ranges = problem.ranges();
+    let mut used = 0;
+    let mut information = None;
+    let mut converged = false;
+    for it in 0..iterations {
+        used = it + 1;
+        let (fisher, grad) = fisher_and_gradient(problem, measured, &p, &current);
+        // A parameter on the edge of its range that the step would push beyond it is held for
+        // the step (else the clamp undoes most of the step and the rest crawls).
+        let at_edge = |i: usize, direction: f64| edge(ranges[i], p[i]) * direction > 0.0;
+        let mut improved = false;
+        for _ in 0..12 {
+            let mut held: Vec<bool> = (0..n)
+                .map(|i| problem.held(i) || at_edge(i, -grad[i]) || problem.break_is_idle(&p, i))
+                .collect();
+            let step = loop {
+                let mut damped = fisher.clone();
+                let mut rhs = nalgebra::DVector::from_iterator(n, grad.iter().map(|g| -g));
+                for i in 0..n {
+                    damped[(i, i)] += mu * fisher[(i, i)].max(1e-12);
+                    if held[i] {
+                        damped.row_mut(i).fill(0.0);
+                        damped.column_mut(i).fill(0.0);
+                        damped[(i, i)] = 1.0;
+                        rhs[i] = 0.0;
+                    }
+                }
+                let Some(step) = damped.lu().solve(&rhs) else {
+                    break None;
+                };
+                let pushed: Vec<usize> = (0..n)
+                    .filter(|&i| !held[i] && at_edge(i, step[i]))
+                    .collect();
+                if pushed.is_empty() {
+                    break Some(step);
+                }
+                pushed.into_iter().for_each(|i| held[i] = true);
+            };
+            let Some(step) = step else {
+                mu *= 10.0;
+                continue;
+            };
+            // What the quadratic model expects the whole step to gain.
+            let expected_gain = -grad
+                .iter()
+                .zip(step.iter())
+                .map(|(g, d)| g * d)
+                .sum::<f64>();
+            // A direction the spectra hardly see (the low-pass corner far above the band) has
+            // almost no information, so its step can be thousands: cap it.
+            // Noise levels may move further: a level far below the channel's power changes
+            // nothing (its step gains nothing until it is on its floor), and capped like the
+            // car's parameters it walked down for dozens of iterations with everything else's
+            // steps scaled down with it.
+            let shrink = (0..n)
+                .map(|i| problem.max_step(i) / step[i].abs().max(1e-300))
+                .fold(1.0, f64::min);
+            let step = step.scale(shrink);
+            let trial: Vec<f64> = p
+                .iter()
+                .zip(step.iter())
+                .zip(&ranges)
+                .map(|((v, d), (low, high))| (v + d).clamp(*low, *high))
+                .collect();
+            let Some(trial_eval) =
+                evaluate(problem, measured, &trial).filter(|e| e.value < current.value)
+            else {
+                mu *= 4.0;
+                continue;
+            };
+            let change = trial
+                .iter()
+                .zip(&p)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            p = trial;
+            current = trial_eval;
+            mu = (mu / 3.0).max(1e-9);
+            // Converged when nothing moves or nothing more is to be gained: a direction the
+            // likelihood hardly bends in (a tire the channels barely see) otherwise zig-zags
+            // for the rest of the iterations at a gain of 1e-10 of the value.
+            // Nor is a gain worth going on for that changes the log-likelihood (the value ×
+            // the bins' information) by less than [`LIKELIHOOD_GAIN_FLOOR`]: along a flat
+            // valley (a slope's break against the slope itself) the fit otherwise crawls at a
+            // hundred-thousandth per step to its iteration limit, moving nothing by a standard
+            // error.
+            let floor = (1e-9 * current.value.abs().max(1.0))
+                .max(LIKELIHOOD_GAIN_FLOOR / problem.estimate.information_per_bin());
+            improved = change > 1e-7 && expected_gain > floor;
+            break;
+        }
+        information = Some(fisher);
+        if !improved {
+            converged = true;
+            break;
+        }
+    }
+    Scored {
+        parameters: p,
+        iterations: used,
+        information,
+        evaluation: Some(current),
+        converged,
+    }
+}
+
+/// Spectra `[(bin·l + a)·l + b]` in the channels scaled by `scale`.
+pub(super) fn scaled(raw: &[C], scale: &[f64]) -> Vec<C> {
+    let l = scale.len();
+    raw.iter()
+        .enumerate()
+        .map(|(i, v)| v * scale[(i / l) % l] * scale[i % l])
+        .collect()
+}
