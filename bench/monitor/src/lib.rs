@@ -17,6 +17,12 @@ pub mod recording;
 pub mod sync;
 pub mod vision;
 
+mod options;
+mod sample;
+
+pub use options::*;
+pub use sample::*;
+
 use std::collections::{BTreeSet, VecDeque};
 
 use bumpstop_models::Eye;
@@ -30,145 +36,6 @@ use crate::decoupling::{
 use crate::sync::{AttitudeAt, AttitudeTrack, Paired, StereoPairer};
 use crate::vision::tracking::{Tracker, TrackerSettings};
 use crate::vision::{Blob, MarkerSettings, StereoRig, VisionError, detect};
-
-/// The IMU attitude's tilt error the `vision` method assumes when the IMU does not give its
-/// orientation covariance, rad (about 0.6°, a consumer MEMS attitude filter in motion).
-pub const DEFAULT_TILT_SIGMA_RAD: f64 = 0.01;
-
-/// How slowly the IMU's tilt error changes, s (an attitude filter's tilt time constant).
-pub const TILT_CORRELATION_S: f64 = 5.0;
-
-/// Frames over which the markers' agreement errors are taken as correlated when it rests on
-/// their learnt heights (markers of unknown heights: a height learnt under an earlier correction
-/// carries its error along); the per-frame covariance is scaled by it. Chosen, not measured: of
-/// 1, 30 and 300 on the consumer-IMU bump runs, 300 gave the smallest `vision` error.
-pub const AGREEMENT_CORRELATED_FRAMES: f64 = 300.0;
-
-/// How far the tips of the markers scatter in height by default, m: identical cones on one flat
-/// ground (the sim's scene is exactly level; a cone on the bump stands out and is left out of the
-/// agreement). Chosen: 2 and 5 mm give the same consumer-IMU errors within 1.5 mm RMS.
-pub const LEVEL_MARKER_SPREAD_M: f64 = 0.005;
-
-/// How far the camera's mount may be turned (pitch, roll) from the IMU's axes before `vision`
-/// has seen anything, rad (one standard deviation: about 0.6°, a camera and an IMU on one
-/// bracket squared by eye; a calibration's principal point adds a fraction of a milliradian).
-pub const MOUNT_SIGMA_RAD: f64 = 0.01;
-
-/// `vision` estimates the camera's mount as a lasting error of its own only where the IMU
-/// states its tilt to this or better, rad ([`MarkerFilter::mount`]). A coarser IMU's tilt
-/// error model (bounded by the figure it states, correlated over [`TILT_CORRELATION_S`]) takes
-/// a lasting offset of that size already; a mount state beside it took the consumer and
-/// tactical IMUs' changing tilt errors at the bump for a lasting mount (`bench bumps`, seeds
-/// 1–40: `vision` RMS median 1.15–1.34 → 1.35–3.4 mm, worst 16 → 140 mm).
-pub const MOUNT_TILT_SIGMA_RAD: f64 = 1e-3;
-
-/// 400 Hz IMU: more than 20 ms between samples is a gap.
-const IMU_MAX_GAP_NS: u64 = 20_000_000;
-
-/// What `vision` may assume about the markers' heights.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum MarkerHeights {
-    /// Identical markers on one flat ground, tips level within 5 mm (the scene's cones): a
-    /// lasting tilt error of the IMU shows as markers at different ranges disagreeing.
-    #[default]
-    Level,
-    /// Each marker's height learnt from its own track: only changes of the tilt error show.
-    Unknown,
-}
-
-/// Where the monitor's attitude comes from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum AttitudeSource {
-    /// The gyro integrated, pulled slowly towards the IMU's orientation
-    /// ([`crate::sync::GYRO_TILT_GAIN_PER_S`]): the motion from the gyro, without the onboard
-    /// filter's tilt corrections at the body modes (samples without a gyro: the orientation).
-    #[default]
-    Gyro,
-    /// The IMU's reported orientation as it is (its onboard filter's).
-    Orientation,
-}
-
-/// How a monitor is set up.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct MonitorOptions {
-    /// What `vision` may assume about the markers' heights.
-    pub marker_heights: MarkerHeights,
-    /// `vision` on the cameras alone, whatever IMU messages come.
-    pub ignore_imu: bool,
-    pub attitude: AttitudeSource,
-}
-
-/// Without an IMU, the tilt prior of `vision`: the rig's mount and the road's grade, rad.
-pub const CAMERA_ONLY_TILT_SIGMA_RAD: f64 = 0.05;
-
-/// Without an IMU, how fast the tilt may change, s (Gauss–Markov correlation time with the
-/// 0.05 rad prior: the body's pitching at 1–2 Hz must be followed frame by frame). Chosen on the
-/// projected bump runs: 0.3–3 s give the same errors within 0.4 mm RMS, 10 s and longer lag.
-pub const CAMERA_ONLY_TILT_CORRELATION_S: f64 = 1.0;
-
-/// How far the attitude interpolated across a gap in the IMU may be off, rad (the body pitches
-/// by about this much over a bump in 250 ms).
-pub const IMU_GAP_TILT_SIGMA_RAD: f64 = 0.01;
-
-/// The body's rates for the clock offset are taken from the attitude this far either side of a
-/// frame, ns (one sample at 400 Hz).
-pub const RATE_HALF_SPAN_NS: u64 = 2_500_000;
-
-/// How long a stereo pair waits for the IMU to pass its stamp (in sensor time of newer frames).
-pub const IMU_WAIT_NS: u64 = 100_000_000;
-
-/// One output sample.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Sample {
-    pub stamp_ns: u64,
-    /// Vertical displacement of the rig, metres, per method.
-    pub exact_m: Option<f64>,
-    pub paper_m: Option<f64>,
-    /// The attitude that makes the markers agree, pulled towards the IMU's.
-    pub vision_m: Option<f64>,
-    /// Stereo markers matched in this frame.
-    pub markers: usize,
-    pub flags: Flags,
-}
-
-/// The camera clock against the IMU's, as the markers and the gyro show it.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct ClockOffset {
-    /// Positive: the camera's stamps are late. With its standard deviation.
-    pub estimate_ms: f64,
-    pub sd_ms: f64,
-    /// What the monitor looks the IMU up with: the estimate once it was significant, else 0.
-    pub applied_ms: f64,
-    pub applied: bool,
-}
-
-/// The camera's mount against the IMU as `vision` estimates it ([`MarkerFilter::mount`]):
-/// pitch (nose up) and roll (left side up) of the camera's axes against the IMU's.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct CameraMount {
-    pub pitch_mrad: f64,
-    pub pitch_sd_mrad: f64,
-    pub roll_mrad: f64,
-    pub roll_sd_mrad: f64,
-}
-
-/// Frames that do not fit the calibration given to the monitor: the calibration is not this
-/// camera's.
-#[derive(Debug, thiserror::Error)]
-#[error("the calibration does not fit the frames: {0}")]
-pub struct CalibrationMisfit(pub String);
-
-/// What the monitor has seen and refused.
-#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
-pub struct Counts {
-    pub images: u64,
-    pub pairs: u64,
-    /// Frames whose partner never came.
-    pub alone: u64,
-    pub imu: u64,
-    /// Messages refused (malformed, wrong encoding, NaN attitude), each logged.
-    pub refused: u64,
-}
 
 struct Waiting {
     stamp_ns: u64,
