@@ -11,6 +11,7 @@ use nalgebra::Complex;
 use serde::Serialize;
 
 use super::ssi::{Pole, mac};
+use super::stats::{median, sample_sd};
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ClusterRule {
@@ -48,21 +49,6 @@ impl PoleCluster {
         let z = self.damping_ratio;
         Complex::new(-z * w, w * (1.0 - z * z).max(0.0).sqrt())
     }
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
-
-fn spread(v: &[f64]) -> f64 {
-    let m = v.iter().sum::<f64>() / v.len() as f64;
-    (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len().max(2) - 1) as f64).sqrt()
 }
 
 /// Clusters `stable` poles from a diagram of `orders` model orders.
@@ -107,9 +93,9 @@ pub fn cluster(stable: &[Pole], orders: usize, rule: &ClusterRule) -> Vec<PoleCl
             let rep = by_frequency[(by_frequency.len() - 1) / 2];
             PoleCluster {
                 frequency_hz: f,
-                frequency_spread_hz: spread(&freqs),
+                frequency_spread_hz: sample_sd(&freqs),
                 damping_ratio: median(damps.clone()),
-                damping_spread: spread(&damps),
+                damping_spread: sample_sd(&damps),
                 shape: rep.shape.clone(),
                 poles: g.into_iter().cloned().collect(),
             }

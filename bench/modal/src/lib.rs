@@ -17,6 +17,7 @@ pub mod road_model;
 pub mod spectra;
 pub mod ssi;
 pub mod stabilisation;
+pub mod stats;
 
 /// Why an identification could not run; a mode that is not found is a result, not an error.
 #[derive(Debug, thiserror::Error)]

@@ -32,7 +32,7 @@ use nalgebra::{Complex, DMatrix, SMatrix};
 use serde::Serialize;
 
 use super::ModalError;
-use super::identify::{LEVELS, normal_quantile, student_t};
+use super::stats::{LEVELS, normal_quantile, student_t};
 use super::road::RoadKinematics;
 use super::spectra::Spectra;
 
