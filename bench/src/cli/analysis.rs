@@ -1,0 +1,265 @@
+//! Flags of the offline commands: modes, simulate-linear, identify, diagnose, baseline, validate, merge, sweep, export.
+
+use super::*;
+
+#[derive(Debug, Args)]
+pub struct ModesArgs {
+    /// Vehicle preset: default or paper-verbatim
+    #[arg(long, default_value = "default")]
+    pub preset: String,
+    /// Fault as COMPONENT:CORNER:RATIO (spring|damper|tire, FL|FR|RL|RR, ratio in (0, 1.5]) or
+    /// tire:CORNER:PRESSUREkPa; repeatable
+    #[arg(long = "fault", value_name = "FAULT")]
+    pub faults: Vec<String>,
+    /// Take the car (preset, overrides, faults) from a scenario file instead
+    #[arg(long, conflicts_with = "preset")]
+    pub scenario: Option<PathBuf>,
+    /// Print the modes as JSON
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct SimulateLinearArgs {
+    /// Scenario (file or built-in name) with a `[road]` to drive over
+    #[arg(long, default_value = "road-b-20kmh")]
+    pub scenario: PathBuf,
+    /// Output sample rate; must divide the physics rate
+    #[arg(long, default_value_t = 100.0)]
+    pub rate_hz: f64,
+    /// White measurement noise, as a fraction of each channel's standard deviation
+    #[arg(long, default_value_t = 0.0)]
+    pub noise: f64,
+    /// Seed of the noise
+    #[arg(long, default_value_t = 1)]
+    pub noise_seed: u64,
+    /// Output CSV file (`time` + acc_FL, acc_FR, acc_RL, acc_RR, z, pitch, roll)
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+/// Where a channel record's channels come from and what car and speed it was driven with.
+#[derive(Debug, Clone, Args)]
+pub struct RecordReadArgs {
+    /// MCAP input: where `z` comes from (a monitor method is computed if not recorded)
+    #[arg(long, value_enum, default_value = "exact")]
+    pub z_from: ZSourceArg,
+    /// MCAP input: rate of the common grid the channels are resampled onto, Hz
+    #[arg(long, default_value_t = 100.0)]
+    pub rate_hz: f64,
+    /// MCAP input: namespace of the topics in the recording
+    #[arg(long, default_value = "bumpstop")]
+    pub namespace: String,
+    /// Channels to use, comma-separated (default: a CSV's every column; an MCAP's z,
+    /// pitch_rate, roll_rate — also pitch, roll)
+    #[arg(long, value_delimiter = ',')]
+    pub channels: Vec<String>,
+    /// Vehicle preset of the reference model that labels the modes
+    #[arg(long, default_value = "default")]
+    pub preset: String,
+}
+
+impl RecordReadArgs {
+    pub fn record_read(&self) -> bumpstop_diagnosis::records::RecordRead {
+        bumpstop_diagnosis::records::RecordRead {
+            z_source: self.z_from.into(),
+            rate_hz: self.rate_hz,
+            namespace: self.namespace.clone(),
+            channels: self.channels.clone(),
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct IdentifyArgs {
+    /// Channel record: CSV with a `time` column (s) and channels named acc_FL…acc_RR, z, pitch,
+    /// roll, pitch_rate, roll_rate (rad/s); or an MCAP recording, read as z (see --z-from),
+    /// pitch_rate, roll_rate (the IMU's gyro) — or pitch, roll (the IMU's orientation) with
+    /// --channels. A regular file, not a pipe: it is read twice
+    #[arg(long)]
+    pub input: PathBuf,
+    #[command(flatten)]
+    pub read: RecordReadArgs,
+    /// Speed during the record, km/h: enables the road-corrected pass and the road-model fit (with
+    /// --preset's car and wheelbase)
+    #[arg(long)]
+    pub speed_kmh: Option<f64>,
+    /// Road-model fit: hold the rear wheels' delay at wheelbase/speed. By default it is fitted
+    /// within ±10 % of that, and the delay and the speed it implies are printed; hold it only for
+    /// a speed known to better than 0.05 % (0.1 % off moves pitch by 1 % on corner accelerations)
+    #[arg(long, requires = "speed_kmh")]
+    pub fixed_delay: bool,
+    /// Road-model fit: hold the road spectrum at ISO 8608's n⁻². By default its slope and
+    /// curvature (in log-log) are fitted too, since measured roads have waviness 1.5–3.5, often
+    /// two slopes
+    #[arg(long, requires = "speed_kmh")]
+    pub iso_road: bool,
+    /// ACS segment length, seconds
+    #[arg(long, default_value_t = 10.0)]
+    pub segment_s: f64,
+    /// Block rows of the Toeplitz matrix
+    #[arg(long, default_value_t = 40)]
+    pub block_rows: usize,
+    /// Highest model order of the stabilisation diagram
+    #[arg(long, default_value_t = 80)]
+    pub max_order: usize,
+    /// Folder for the stabilisation diagrams and mode-shape plots (PNG); default: INPUT.plots/
+    #[arg(long, conflicts_with = "no_plots")]
+    pub plots: Option<PathBuf>,
+    /// Write no plots
+    #[arg(long)]
+    pub no_plots: bool,
+    /// Print the result as JSON
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct DiagnoseArgs {
+    /// Channel record (MCAP recording or CSV, as for `identify`)
+    #[arg(long)]
+    pub input: PathBuf,
+    #[command(flatten)]
+    pub read: RecordReadArgs,
+    /// Speed during the record, km/h (the road-model fit needs it)
+    #[arg(long)]
+    pub speed_kmh: f64,
+    /// Baseline of the healthy car (from `bumpstop baseline`); default: the preset's nominal car
+    #[arg(long)]
+    pub baseline: Option<PathBuf>,
+    /// Chance that a healthy car is called faulted (shared over the twelve parts tested)
+    #[arg(long, default_value_t = bumpstop_diagnosis::DEFAULT_FALSE_ALARM)]
+    pub false_alarm: f64,
+    /// Residual dispersion above which the record counts as not explained by the model
+    #[arg(long, default_value_t = bumpstop_diagnosis::DEFAULT_MAX_DISPERSION)]
+    pub max_dispersion: f64,
+    /// Print the result as JSON
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct BaselineArgs {
+    /// A healthy drive's channel record (repeatable; MCAP or CSV, as for `identify`)
+    #[arg(long, required = true)]
+    pub input: Vec<PathBuf>,
+    #[command(flatten)]
+    pub read: RecordReadArgs,
+    /// Speed during the drives, km/h
+    #[arg(long)]
+    pub speed_kmh: f64,
+    /// Where to write the baseline (JSON)
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct ValidateArgs {
+    /// Suite: a TOML file, or a built-in suite's name (paper, rendered)
+    #[arg(default_value = "paper")]
+    pub suite: String,
+    /// Folder for report.json, junit.xml, report.md and degree.png [default: validate-SUITE]
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    #[command(flatten)]
+    pub shard: ShardArgs,
+    /// Chance that a healthy car is called faulted (the verdict's threshold)
+    #[arg(long, default_value_t = bumpstop_diagnosis::DEFAULT_FALSE_ALARM)]
+    pub false_alarm: f64,
+    /// Print the report as JSON
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// The shards' report.json files (from `validate`) or sweep.json files (from `sweep`)
+    #[arg(required = true)]
+    pub reports: Vec<PathBuf>,
+    /// Folder for the merged report.json, junit.xml and report.md (or sweep.json and its plots)
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+/// Which share of the runs this process takes, for schedulers that start many.
+#[derive(Debug, Args)]
+pub struct ShardArgs {
+    /// Run shard I of N (run k runs on shard k mod N); default: SLURM_ARRAY_TASK_ID and
+    /// SLURM_ARRAY_TASK_COUNT, or JOB_COMPLETION_INDEX with --shard-count, where set
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// Number of shards where the index comes from JOB_COMPLETION_INDEX (Kubernetes)
+    #[arg(long)]
+    pub shard_count: Option<usize>,
+}
+
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    /// The part swept, COMPONENT:CORNER, e.g. spring:RR
+    #[arg(long, required_unless_present = "findings")]
+    pub fault: Option<String>,
+    /// Ratios of the part to sweep, comma-separated
+    #[arg(long, value_delimiter = ',', default_value = "1.0,0.9,0.8,0.7,0.6,0.5")]
+    pub ratios: Vec<f64>,
+    /// Vehicle preset
+    #[arg(long, default_value = "default")]
+    pub preset: String,
+    /// Road seeds per ratio for the fitted ratio (class-B road, 120 s, 20 km/h; 0: exact modes only)
+    #[arg(long, default_value_t = 0)]
+    pub seeds: u64,
+    /// Channels the fitted ratio comes from
+    #[arg(long, value_enum, default_value = "corners")]
+    pub channels: SweepChannels,
+    /// Folder for sweep.png and sweep.json [default: sweep-COMPONENT-CORNER]
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Check the paper's qualitative findings (§3.2, §4.3.4) on the reference model instead
+    #[arg(long)]
+    pub findings: bool,
+    /// With --seeds: the (ratio, seed) runs in order, run k on shard k mod N; `merge` joins
+    /// the shards' sweep.json
+    #[command(flatten)]
+    pub shard: ShardArgs,
+    /// Print the result as JSON
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SweepChannels {
+    /// The reference model's four body-corner accelerations, 5 % noise
+    Corners,
+    /// MuJoCo, projected camera, consumer IMU, the monitor's z and the gyro rates
+    Monitor,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum ExportCommand {
+    /// Write the MuJoCo scene (MJCF) of a scenario
+    Mjcf(ExportMjcfArgs),
+    /// Convert an MCAP recording to the EuRoC dataset layout (cam0, cam1, imu0, ground truth)
+    Euroc(ExportEurocArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ExportEurocArgs {
+    /// MCAP recording (from `bumpstop sim --record`)
+    pub input: PathBuf,
+    /// Output folder (created; must not exist yet)
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Namespace of the topics in the recording
+    #[arg(long, default_value = "bumpstop")]
+    pub namespace: String,
+}
+
+#[derive(Debug, Args)]
+pub struct ExportMjcfArgs {
+    /// Scenario file (TOML), or the name of a built-in scenario
+    #[arg(long)]
+    pub scenario: PathBuf,
+    /// Output file
+    #[arg(short, long)]
+    pub output: PathBuf,
+}

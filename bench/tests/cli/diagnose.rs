@@ -1,0 +1,279 @@
+//! `diagnose` and `baseline`: the weak part, its degree, and loads that are not faults.
+
+use super::*;
+
+#[test]
+fn diagnose_names_the_weak_part_and_its_degree_and_passes_the_healthy_car() {
+    // The reference model's records (the vibration-sensor channel set, 5 % noise): a damper at
+    // 70 % on one road, the healthy car on another.
+    let dir = scratch("diagnose");
+    let weak = dir.join("weak.csv");
+    let healthy = dir.join("healthy.csv");
+    let faults = "[[faults]]\ncomponent = \"damper\"\ncorner = \"RR\"\nratio = 0.7\n";
+    simulate_linear(
+        road_scenario(&dir, "weak.toml", 12, faults)
+            .to_str()
+            .unwrap(),
+        &weak,
+    );
+    simulate_linear(
+        road_scenario(&dir, "healthy.toml", 11, "")
+            .to_str()
+            .unwrap(),
+        &healthy,
+    );
+    let check_fault = |v: &serde_json::Value| {
+        assert_eq!(v["verdict"], "fault", "{v}");
+        assert_eq!(v["component"], "damper", "{v}");
+        assert_eq!(v["corner"], "RR", "{v}");
+        let ratio = v["ratio"].as_f64().unwrap();
+        let [lo, hi] = [0, 1].map(|i| v["ratio_interval"][i].as_f64().unwrap());
+        assert!(
+            (ratio - 0.7).abs() < 0.05 && lo < ratio && ratio < hi,
+            "{v}"
+        );
+        assert!(hi - lo < 0.2, "a degree worth stating: {lo}–{hi}");
+        assert!(v["statistic"].as_f64().unwrap() > v["threshold"].as_f64().unwrap());
+        assert!(v["p_value"].as_f64().unwrap() < 0.05);
+        assert!(v["reason"].is_null());
+    };
+    let v = diagnose_corners(&weak, &[]);
+    check_fault(&v);
+    assert_eq!(v["baseline"], "nominal");
+    assert_eq!(v["candidates"].as_array().unwrap().len(), 12);
+    assert_eq!(v["modal_signature"]["method"], "modal");
+    let v = diagnose_corners(&healthy, &[]);
+    assert_eq!(v["verdict"], "healthy", "{v}");
+    assert!(v["statistic"].as_f64().unwrap() < v["threshold"].as_f64().unwrap());
+    assert!(v["component"].is_null() && v["ratio"].is_null());
+    // A baseline learnt from the healthy drive, the weak one against it.
+    let file = dir.join("baseline.json");
+    let text = stdout(&bumpstop(&[
+        "baseline",
+        "--input",
+        healthy.to_str().unwrap(),
+        "--speed-kmh",
+        "20",
+        "--channels",
+        "acc_FL,acc_FR,acc_RL,acc_RR",
+        "-o",
+        file.to_str().unwrap(),
+    ]));
+    assert!(text.contains("from 1 drive(s)"), "{text}");
+    let v = diagnose_corners(&weak, &["--baseline", file.to_str().unwrap()]);
+    check_fault(&v);
+    assert_eq!(v["baseline"], "learnt");
+    // The text form says the same.
+    let text = stdout(&bumpstop(&[
+        "diagnose",
+        "--input",
+        weak.to_str().unwrap(),
+        "--speed-kmh",
+        "20",
+        "--channels",
+        "acc_FL,acc_FR,acc_RL,acc_RR",
+    ]));
+    assert!(
+        text.contains("model-based (corner ratios): fault: damper RR"),
+        "{text}"
+    );
+    assert!(text.contains("modal signature (ACS-SSI): "), "{text}");
+
+    // Bad input: one line naming what is wrong, non-zero exit, nothing written.
+    let empty = scenario_file(&dir, "empty.json", "");
+    let wrong = scenario_file(&dir, "wrong.json", "{\"format\": \"bumpstop-baseline/1\"}");
+    let cases: [(Vec<&str>, &str); 5] = [
+        (
+            vec!["--baseline", empty.to_str().unwrap()],
+            "empty.json: empty",
+        ),
+        (
+            vec!["--baseline", wrong.to_str().unwrap()],
+            "wrong.json: not a baseline",
+        ),
+        (
+            vec!["--false-alarm", "2"],
+            "--false-alarm: expected a probability",
+        ),
+        (
+            vec!["--max-dispersion=-1"],
+            "--max-dispersion: expected a number > 0",
+        ),
+        // Learnt on corner accelerations, asked of the body channels.
+        (
+            vec![
+                "--baseline",
+                file.to_str().unwrap(),
+                "--channels",
+                "z,pitch,roll",
+            ],
+            "differ from the baseline's",
+        ),
+    ];
+    for (extra, expected) in cases {
+        let mut args = vec![
+            "diagnose",
+            "--input",
+            weak.to_str().unwrap(),
+            "--speed-kmh",
+            "20",
+        ];
+        args.extend_from_slice(&extra);
+        if !extra.contains(&"--channels") {
+            args.extend_from_slice(&["--channels", "acc_FL,acc_FR,acc_RL,acc_RR"]);
+        }
+        let o = bumpstop(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{extra:?} passed");
+        assert!(err.contains(expected), "{extra:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+    }
+    let missing = dir.join("none.csv");
+    let out = dir.join("never.json");
+    let o = bumpstop(&[
+        "baseline",
+        "--input",
+        missing.to_str().unwrap(),
+        "--speed-kmh",
+        "20",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("none.csv"));
+    assert!(!out.exists(), "nothing written");
+}
+
+#[test]
+fn a_passenger_is_a_load_not_a_fault() {
+    // The reference model's corner accelerations with 80 kg on the front right seat: to a fit
+    // that holds the masses at the preset's the car departs from the nominal one far beyond
+    // chance, yet no part does on its own; a load at the seat explains it.
+    let dir = scratch("diagnose-load");
+    let csv = dir.join("seat.csv");
+    let loads = "[[loads]]\nmass_kg = 80.0\nx_m = 1.2\ny_m = -0.37\n";
+    simulate_linear(
+        road_scenario(&dir, "seat.toml", 2, loads).to_str().unwrap(),
+        &csv,
+    );
+    let v = diagnose_corners(&csv, &[]);
+    assert_eq!(v["verdict"], "healthy", "{v}");
+    let departure = &v["departure"];
+    assert!(
+        departure["statistic"].as_f64().unwrap() > departure["threshold"].as_f64().unwrap(),
+        "{v}"
+    );
+    let best = v["candidates"][0]["statistic"].as_f64().unwrap();
+    let load = &v["load"];
+    let within = |key: &str, truth: f64| {
+        let [lo, hi] = [0, 1].map(|i| load[key][i].as_f64().unwrap());
+        assert!(
+            lo <= truth && truth <= hi,
+            "{key} {lo}–{hi} misses {truth}: {v}"
+        );
+    };
+    within("mass_interval_kg", 80.0);
+    within("x_interval_m", 1.2);
+    within("y_interval_m", 0.37);
+    assert!(load["statistic"].as_f64().unwrap() > best, "{v}");
+    assert!(
+        v["reason"]
+            .as_str()
+            .unwrap()
+            .contains("a load is not a fault"),
+        "{v}"
+    );
+    // The healthy car on its own carries none.
+    let healthy = dir.join("healthy.csv");
+    simulate_linear(
+        road_scenario(&dir, "healthy.toml", 2, "").to_str().unwrap(),
+        &healthy,
+    );
+    let v = diagnose_corners(&healthy, &[]);
+    assert_eq!(v["verdict"], "healthy", "{v}");
+    assert!(v["load"].is_null(), "{v}");
+}
+
+#[test]
+fn a_boot_load_the_car_alone_cannot_explain_is_fitted_on_it() {
+    // The reference model's corner accelerations with 100 kg in the boot (pitch inertia 25 %
+    // up): the twelve parts alone walk to an over-damped car, so the load is fitted on the
+    // nominal car and the parts beside it — healthy, and a damper at 80 % found under the load.
+    let dir = scratch("diagnose-boot");
+    let boot = "[[loads]]\nmass_kg = 100.0\nx_m = 3.06\n";
+    let load_within = |v: &serde_json::Value| {
+        let load = &v["load"];
+        for (key, truth) in [("mass_interval_kg", 100.0), ("x_interval_m", 3.06)] {
+            let [lo, hi] = [0, 1].map(|i| load[key][i].as_f64().unwrap());
+            assert!(lo <= truth && truth <= hi, "{key} {lo}–{hi}: {v}");
+        }
+        assert!(
+            v["reason"]
+                .as_str()
+                .unwrap()
+                .contains("which the car alone does not"),
+            "{v}"
+        );
+    };
+    let healthy = dir.join("boot.csv");
+    simulate_linear(
+        road_scenario(&dir, "boot.toml", 2, boot).to_str().unwrap(),
+        &healthy,
+    );
+    let v = diagnose_corners(&healthy, &[]);
+    assert_eq!(v["verdict"], "healthy", "{v}");
+    load_within(&v);
+    let weak = dir.join("weak.csv");
+    let faults =
+        format!("{boot}[[faults]]\ncomponent = \"damper\"\ncorner = \"FL\"\nratio = 0.8\n");
+    simulate_linear(
+        road_scenario(&dir, "weak.toml", 3, &faults)
+            .to_str()
+            .unwrap(),
+        &weak,
+    );
+    let v = diagnose_corners(&weak, &[]);
+    assert_eq!(
+        (
+            v["verdict"].as_str(),
+            v["component"].as_str(),
+            v["corner"].as_str()
+        ),
+        (Some("fault"), Some("damper"), Some("FL")),
+        "{v}"
+    );
+    let [lo, hi] = [0, 1].map(|i| v["ratio_interval"][i].as_f64().unwrap());
+    assert!(lo < 0.8 && 0.8 < hi, "{v}");
+    load_within(&v);
+}
+
+#[test]
+fn diagnose_finds_a_weak_spring_through_the_monitor_on_a_random_road() {
+    // The whole chain: MuJoCo on a class-B road, projected camera, consumer IMU, the monitor's
+    // `exact` z and the gyro rates, the road-model fit, the verdict against the nominal car.
+    let dir = scratch("diagnose-chain");
+    let scenario = scenario_file(
+        &dir,
+        "weak.toml",
+        "speed_kmh = 20.0\nduration_s = 120.0\n[[faults]]\ncomponent = \"spring\"\n\
+         corner = \"RR\"\nratio = 0.7\n[road]\nclass = \"B\"\nseed = 5\n\
+         [camera]\nmode = \"projected\"\n[imu]\nprofile = \"consumer\"\nseed = 10005\n",
+    );
+    let run = dir.join("weak.mcap");
+    stdout(&sim_to_mcap(scenario.to_str().unwrap(), &run, &[]));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
+        "diagnose",
+        "--input",
+        run.to_str().unwrap(),
+        "--speed-kmh",
+        "20",
+        "--json",
+    ])))
+    .unwrap();
+    assert_eq!(v["verdict"], "fault", "{v}");
+    assert_eq!(v["component"], "spring", "{v}");
+    assert_eq!(v["corner"], "RR", "{v}");
+    let [lo, hi] = [0, 1].map(|i| v["ratio_interval"][i].as_f64().unwrap());
+    assert!(lo < 0.7 && 0.7 < hi, "interval {lo}–{hi}");
+    assert!((v["ratio"].as_f64().unwrap() - 0.7).abs() < 0.05, "{v}");
+}

@@ -1,0 +1,92 @@
+//! `modes`, `export mjcf` and `simulate-linear`: the reference model and its records.
+
+use super::*;
+
+#[test]
+fn modes_json_lists_seven_labelled_modes_and_faults_move_them() {
+    let parse = |args: &[&str]| -> serde_json::Value {
+        serde_json::from_str(&stdout(&bumpstop(args))).unwrap()
+    };
+    let healthy = parse(&["modes", "--json"]);
+    let modes = healthy["modes"].as_array().unwrap();
+    let labels: std::collections::BTreeSet<&str> =
+        modes.iter().map(|m| m["label"].as_str().unwrap()).collect();
+    assert_eq!(labels.len(), 7);
+    assert!(labels.contains("bounce") && labels.contains("wheel-hop RR"));
+    assert!(modes[0]["shape"]["z"]["re"].is_f64());
+    let pitch = |v: &serde_json::Value| {
+        v["modes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|m| m["label"] == "pitch")
+            .unwrap()["frequency_hz"]
+            .as_f64()
+            .unwrap()
+    };
+    let soft = parse(&["modes", "--fault", "spring:RR:0.6", "--json"]);
+    assert!(pitch(&soft) < pitch(&healthy));
+    let verbatim = parse(&["modes", "--preset", "paper-verbatim", "--json"]);
+    let hop = verbatim["modes"].as_array().unwrap().last().unwrap()["frequency_hz"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        hop < 8.0,
+        "23 200 N/m tires put wheel hop near 5 Hz, got {hop}"
+    );
+}
+
+#[test]
+fn exported_mjcf_loads_in_mujoco() {
+    let dir = scratch("mjcf");
+    for name in ["bump-10kmh", "road-b-20kmh"] {
+        let out = dir.join(format!("{name}.xml"));
+        stdout(&bumpstop(&[
+            "export",
+            "mjcf",
+            "--scenario",
+            name,
+            "-o",
+            out.to_str().unwrap(),
+        ]));
+        let model =
+            mujoco_rs::prelude::MjModel::from_xml(&out).unwrap_or_else(|e| panic!("{name}: {e:?}"));
+        assert_eq!(model.ffi().ncam, 2, "two eyes");
+        assert_eq!(model.ffi().nmocap, 4, "four road followers");
+        assert_eq!(
+            model.ffi().nv,
+            8,
+            "travel + bounce, pitch, roll + four wheels"
+        );
+    }
+}
+
+#[test]
+fn simulate_linear_writes_a_record_that_identify_reads() {
+    let dir = scratch("linear");
+    let csv = dir.join("road.csv");
+    simulate_linear("road-b-20kmh", &csv);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.starts_with("time,acc_FL,acc_FR,acc_RL,acc_RR,z,pitch,roll\n"));
+    assert_eq!(text.lines().count(), 1 + 12_000, "120 s at 100 Hz");
+    let v = identify_corners(&csv, &[]);
+    assert_eq!(pass_methods(&v), ["plain", "road-corrected", "road-model"]);
+    let passes = v["passes"].as_array().unwrap();
+    // The plain pass finds the lowest body mode, whatever its bias: a cluster between 1 and 2 Hz.
+    let plain = passes[0]["modes"].as_array().unwrap();
+    assert!(
+        plain
+            .iter()
+            .any(|m| (1.0..2.0).contains(&m["frequency_hz"].as_f64().unwrap())),
+        "{v}"
+    );
+    // The headline is the road-model fit's: all seven modes, labelled, with intervals.
+    assert_eq!(v["method"], "road-model");
+    let modes = v["modes"].as_array().unwrap();
+    assert_eq!(modes.len(), 7, "{v}");
+    assert!(
+        modes
+            .iter()
+            .all(|m| m["label"].is_string() && m["frequency_ci95_hz"].as_f64().unwrap() > 0.0)
+    );
+}
