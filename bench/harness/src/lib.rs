@@ -1,7 +1,8 @@
 //! The harness: what runs the monitor, its identification and its verdict against ground
 //! truth, and reports. Scenario runners (the bump demo, bump families, injected bus faults, the
 //! physics benchmark, the modal accuracy campaign, soak, sweeps, validation suites), the
-//! comparison with the simulator's [`truth`], reports and [`plots`], latency histograms
+//! live monitor node on the bus ([`monitor_node`]), the comparison with the simulator's
+//! [`truth`], reports and [`plots`], latency histograms
 //! ([`latency`]), stereo [`calibration`] from chessboard views, the EuRoC export ([`euroc`]) and
 //! the decoders' [`fuzzing`] entry points.
 //!
@@ -21,6 +22,7 @@ pub mod euroc;
 pub mod fuzzing;
 pub mod latency;
 pub mod modal_validation;
+pub mod monitor_node;
 #[cfg(feature = "sim")]
 pub mod physics;
 pub mod plots;

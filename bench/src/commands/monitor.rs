@@ -7,16 +7,14 @@ use std::path::Path;
 use std::sync::Arc;
 
 use anyhow::Result;
-use bumpstop_models::Eye;
-use bumpstop_transport::bus::Outlet;
-use bumpstop_transport::messages::{Encoded, RosMessage, StringMessage, Time};
 use bumpstop_transport::topics::Topics;
 
 use crate::cli::MonitorArgs;
 use bumpstop_diagnosis::baseline::Baseline;
 use bumpstop_diagnosis::drive::DriveSetup;
-use bumpstop_diagnosis::online::{Online, OnlineSettings, Published, Windowing};
+use bumpstop_diagnosis::online::{OnlineSettings, Windowing};
 use bumpstop_monitor::recording::{RecordingError, run_recordings};
+use bumpstop_harness::monitor_node::{self, NodeSetup};
 use bumpstop_harness::truth::{Truth, compare};
 use bumpstop_monitor::{Monitor, Sample};
 
@@ -90,8 +88,18 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
             (compare(&samples, &mut truth, &monitor.counts), monitor)
         }
         true => {
-            let run = run_bus(args, online, calibration.as_ref(), &mut verdicts)
+            let setup = NodeSetup {
+                bus: super::bus_config(&args.bus),
+                namespace: args.bus.namespace.clone(),
+                ros: args.ros.rmw_zenoh(),
+                options: args.options(),
+                calibration: calibration.as_ref(),
+                online,
+                keep_samples: args.csv.is_some(),
+            };
+            let run = monitor_node::run(setup, &super::interrupted)
                 .map_err(|e| name_calibration(e, args))?;
+            verdicts = run.verdicts;
             if let (Some(csv), Some((samples, mut truth))) = (&args.csv, run.kept) {
                 write_csv(csv, &samples, &mut truth)?;
             }
@@ -257,289 +265,4 @@ fn online_settings(args: &MonitorArgs) -> Result<Option<Arc<OnlineSettings>>> {
         baseline,
         options,
     })))
-}
-
-/// What the monitor's deliveries on the bus said of the link (sensor keys and truth): messages
-/// received, lost against the source's end of stream (or, before it, the sequence gaps),
-/// repeated and late; and how long they took.
-#[derive(Debug, Default, serde::Serialize)]
-struct Delivered {
-    received: u64,
-    lost: u64,
-    gaps: u64,
-    duplicated: u64,
-    reordered: u64,
-    /// Received without a sequence number (e.g. through a ROS 2 bridge): not counted for loss.
-    unsequenced: u64,
-    latency_ms: Latencies,
-}
-
-/// Latencies on one machine's wall clock, ms.
-#[derive(Debug, Default, serde::Serialize)]
-struct Latencies {
-    /// From a source's send to the monitor's receipt, every message that carries its send time.
-    delivery: Option<bumpstop_harness::latency::Percentiles>,
-    /// From the send of a stereo pair's later eye to the publication of its displacement: the
-    /// bus, the pairing, the wait for the IMU to pass the frame and the monitor's work.
-    output: Option<bumpstop_harness::latency::Percentiles>,
-}
-
-/// When each camera frame's messages were sent, by stamp, until its displacement comes out.
-#[derive(Default)]
-struct FramesSent(std::collections::BTreeMap<u64, u64>);
-
-impl FramesSent {
-    /// Frames remembered at most (a minute at 90 Hz: frames that never pair are forgotten).
-    const LIMIT: usize = 5_400;
-
-    fn sent(&mut self, stamp_ns: u64, sent_wall_ns: u64) {
-        let e = self.0.entry(stamp_ns).or_insert(sent_wall_ns);
-        *e = (*e).max(sent_wall_ns);
-        while self.0.len() > Self::LIMIT {
-            self.0.pop_first();
-        }
-    }
-
-    /// The latest send of the frame at `stamp_ns` (eyes within the pairing's 1 ms), forgetting
-    /// it and everything before.
-    fn out(&mut self, stamp_ns: u64) -> Option<u64> {
-        let sent = self
-            .0
-            .range(stamp_ns.saturating_sub(1_000_000)..=stamp_ns + 1_000_000)
-            .map(|(_, &w)| w)
-            .max();
-        while self
-            .0
-            .first_key_value()
-            .is_some_and(|(&k, _)| k <= stamp_ns + 1_000_000)
-        {
-            self.0.pop_first();
-        }
-        sent
-    }
-}
-
-/// A monitor run on the live bus.
-struct BusRun {
-    report: bumpstop_harness::truth::Report,
-    monitor: Monitor,
-    delivered: Delivered,
-    /// The samples and truth, kept whole for a CSV (otherwise each sample is compared with
-    /// truth and dropped, so that memory stays flat however long the run).
-    kept: Option<(Vec<Sample>, Truth)>,
-}
-
-/// The monitor on the live bus, until a source ends its stream (or Ctrl-C).
-fn run_bus(
-    args: &MonitorArgs,
-    online: Option<Arc<OnlineSettings>>,
-    calibration: Option<&bumpstop_transport::calibration_file::StereoCalibration>,
-    verdicts: &mut Vec<Published>,
-) -> Result<BusRun> {
-    let mut tally = bumpstop_transport::bus::Tally::default();
-    let mut end = None;
-    use bumpstop_transport::bus::{Bus, Delivery, Role};
-    let topics = Topics::new(&args.bus.namespace);
-    let bus = Bus::open(&super::bus_config(&args.bus), Role::Sink)?;
-    // Images wait in a short queue: a monitor behind its camera pushes back on a lock-step
-    // source rather than losing frames.
-    let inlet = bus.inlet_from(&topics, args.ros.rmw_zenoh(), 64)?;
-    super::interrupted();
-    let mut monitor = Monitor::with_options(topics.clone(), args.options());
-    if let Some(c) = calibration {
-        monitor.fix_calibration(c.left.clone(), c.right.clone())?;
-    }
-    let mut truth = Truth::default();
-    let keep = args.csv.is_some();
-    let mut comparison = bumpstop_harness::truth::Comparison::new(keep);
-    let mut kept: Vec<Sample> = Vec::new();
-    let camera_keys: Vec<String> = [Eye::Left, Eye::Right]
-        .into_iter()
-        .flat_map(|e| [topics.image(e), topics.markers(e)])
-        .collect();
-    let (mut delivery, mut output) = (
-        bumpstop_harness::latency::Histogram::new(),
-        bumpstop_harness::latency::Histogram::new(),
-    );
-    let mut frames_sent = FramesSent::default();
-    // Samples not yet published.
-    let mut fresh: Vec<Sample> = Vec::new();
-    // The output goes back on the bus, per method; consumers never slow the monitor down.
-    let mut outlet = bus.outlet(&topics, "monitor", false)?;
-    // Verdicts are few and none may be lost.
-    let diagnosis_key = topics.diagnosis();
-    let mut online = online.map(Online::start);
-    if online.is_some() {
-        outlet.declare_lossless(&diagnosis_key, StringMessage::TYPE)?;
-    }
-    let mut post = |v: Published, outlet: &mut Outlet| -> Result<()> {
-        let msg = StringMessage {
-            data: v.json.clone(),
-        };
-        outlet.publish(Encoded::new(
-            diagnosis_key.clone(),
-            Time::from_nanoseconds(v.end_ns),
-            &msg,
-        ))?;
-        verdicts.push(v);
-        Ok(())
-    };
-    let publish = |samples: &[Sample], outlet: &mut Outlet| -> Result<()> {
-        use bumpstop_transport::messages::{Header, Point, PointStamped};
-        for s in samples {
-            let stamp = Time::from_nanoseconds(s.stamp_ns);
-            // Every frame's quality, with or without a displacement.
-            let quality = StringMessage {
-                data: serde_json::json!({
-                    "stamp_ns": s.stamp_ns,
-                    "markers": s.markers,
-                    "marker_lost": s.flags.marker_lost,
-                    "handover": s.flags.handover,
-                    "imu_gap": s.flags.imu_gap,
-                })
-                .to_string(),
-            };
-            outlet.publish(Encoded::new(topics.quality(), stamp, &quality))?;
-            for (method, value) in [
-                ("exact", s.exact_m),
-                ("vision", s.vision_m),
-                ("paper", s.paper_m),
-            ] {
-                if let Some(z) = value {
-                    let msg = PointStamped {
-                        header: Header {
-                            stamp,
-                            frame_id: "rig".into(),
-                        },
-                        point: Point { x: 0.0, y: 0.0, z },
-                    };
-                    outlet.publish(Encoded::new(topics.displacement(method), stamp, &msg))?;
-                }
-            }
-        }
-        Ok(())
-    };
-    // Publishes the fresh samples, hands them to the running diagnosis (also without new
-    // samples: the worker's verdicts as they finish) and to the comparison with truth.
-    let mut settle = |fresh: &mut Vec<Sample>,
-                      finished: bool,
-                      outlet: &mut Outlet,
-                      online: &mut Option<Online>,
-                      truth: &mut Truth,
-                      frames_sent: &mut FramesSent|
-     -> Result<()> {
-        publish(fresh, outlet)?;
-        let now = bumpstop_transport::bus::wall_ns();
-        for s in fresh.iter() {
-            if let Some(sent) = frames_sent.out(s.stamp_ns) {
-                output.add(now.saturating_sub(sent));
-            }
-        }
-        match (online.as_mut(), finished) {
-            (Some(o), false) => {
-                for v in o.push_samples(fresh) {
-                    post(v, outlet)?;
-                }
-            }
-            (Some(_), true) => {
-                let o = online.take().expect("checked");
-                for v in o.finish(fresh) {
-                    post(v, outlet)?;
-                }
-            }
-            (None, _) => {}
-        }
-        for s in fresh.drain(..) {
-            comparison.push(s, truth);
-            if keep {
-                kept.push(s);
-            }
-        }
-        Ok(())
-    };
-    loop {
-        if super::interrupted() {
-            break;
-        }
-        settle(
-            &mut fresh,
-            false,
-            &mut outlet,
-            &mut online,
-            &mut truth,
-            &mut frames_sent,
-        )?;
-        match inlet.recv_timeout(std::time::Duration::from_millis(50))? {
-            Some(Delivery::Message(r)) => {
-                tally.receive(&r.topic, r.sequence);
-                if let Some(l) = r.latency() {
-                    delivery.add(l.as_nanos() as u64);
-                }
-                if r.topic == topics.camera_pose() {
-                    truth.push(&r.bytes);
-                } else {
-                    if r.topic == topics.imu()
-                        && let Some(online) = online.as_mut()
-                    {
-                        online.push_imu(&r.bytes);
-                    }
-                    if let (true, Some(sent), Some(stamp)) = (
-                        camera_keys.contains(&r.topic),
-                        r.sent_wall_ns,
-                        bumpstop_transport::messages::header_stamp(&r.bytes),
-                    ) {
-                        frames_sent.sent(stamp.nanoseconds(), sent);
-                    }
-                    fresh.extend(monitor.feed(&r.topic, &r.bytes));
-                    if let Some(misfit) = &monitor.misfit {
-                        return Err(bumpstop_monitor::CalibrationMisfit(misfit.clone()).into());
-                    }
-                }
-            }
-            Some(Delivery::End(e)) => {
-                end = Some(e);
-                break;
-            }
-            Some(Delivery::BadControl { .. }) | None => {}
-        }
-    }
-    let delivered = Delivered {
-        received: tally.total_received(),
-        lost: match &end {
-            Some(e) => tally.lost(e).values().sum(),
-            None => tally.keys.values().map(|k| k.missing).sum(),
-        },
-        gaps: tally.total_gaps(),
-        duplicated: tally.total_duplicated(),
-        reordered: tally.total_reordered(),
-        unsequenced: tally.total_unsequenced(),
-        latency_ms: Latencies::default(),
-    };
-    fresh.extend(monitor.finish());
-    settle(
-        &mut fresh,
-        true,
-        &mut outlet,
-        &mut online,
-        &mut truth,
-        &mut frames_sent,
-    )?;
-    drop(inlet);
-    // The monitor's own end of stream: a recorder waiting for it (`record --sources 2`) gets
-    // the last samples, which come after the sensors' end.
-    outlet.finish()?;
-    bus.close()?;
-    let report = comparison.finish(&mut truth, &monitor.counts);
-    Ok(BusRun {
-        report,
-        monitor,
-        delivered: Delivered {
-            latency_ms: Latencies {
-                delivery: delivery.percentiles(),
-                output: output.percentiles(),
-            },
-            ..delivered
-        },
-        kept: keep.then_some((kept, truth)),
-    })
 }
