@@ -1,31 +1,24 @@
-//! Sensor sources of bumpstop. Today: the MuJoCo [`Simulation`] of a
-//! [`bumpstop_models::Scenario`] — physics at the scenario's timestep, the IMU at its own rate
-//! ([`ImuSample`], ideal or with the noise and onboard attitude filter of [`imu_noise`]), and
-//! the ground truth of every step ([`TruthSample`], also as a channel record for modal
-//! identification); its [`Linearisation`] for checking the scene against the reference model;
-//! offscreen stereo rendering through EGL (`render` feature); and the wire format of the bus:
-//! ROS 2 messages in CDR ([`messages`]) on ROS-like keys ([`topics`]).
+//! The sensor sources of bumpstop, simulated and real, publishing the same messages on the same
+//! keys (the wire format and the bus are `bumpstop-transport`'s):
 //!
-//! Depends on `bumpstop-models` (what to simulate) and MuJoCo (behind the default `sim`
-//! feature); never on `bench`. The monitor in `bench` builds without `sim`, so without MuJoCo.
+//! * [`sim`]: the MuJoCo simulation of a scenario (physics, IMU, truth; `sim` feature), its
+//!   linearisation, stereo rendering through EGL or OSMesa and the projected camera, and the
+//!   simulator as a message source (`render` feature).
+//! * [`real`]: a serial IMU (WIT-motion frames or CSV lines) and a stereo camera read through
+//!   OpenCV.
+//! * [`imu_noise`]: the IMU noise model and the onboard attitude filter both kinds share.
+//! * [`pacing`]: how a source paces its messages against the wall clock.
+//!
+//! Depends on `bumpstop-models` and `bumpstop-transport`, and on MuJoCo behind `sim`; never on
+//! the monitor or the bench.
 
 pub mod imu_noise;
-#[cfg(feature = "sim")]
-pub mod linearise;
-#[cfg(feature = "render")]
-pub mod osmesa;
 pub mod pacing;
-#[cfg(feature = "sim")]
-pub mod projector;
 pub mod real;
-#[cfg(feature = "render")]
-pub mod render;
 #[cfg(feature = "sim")]
 pub mod sim;
-#[cfg(feature = "render")]
-pub mod sim_source;
 
 #[cfg(feature = "sim")]
-pub use linearise::{Linearisation, ModeMatch};
+pub use sim::linearise::{Linearisation, ModeMatch};
 #[cfg(feature = "sim")]
 pub use sim::{ImuSample, Record, SimError, Simulation, TruthSample};

@@ -8,8 +8,8 @@ use bumpstop_transport::messages::{
     CameraInfo, Encoded, Header, Image, Imu, Point, Point32, Polygon, PolygonStamped, Pose,
     PoseStamped, Quaternion, Time, Vector3,
 };
-use crate::projector::Projector;
-use crate::render::StereoRenderer;
+use crate::sim::projector::Projector;
+use crate::sim::render::StereoRenderer;
 use crate::sim::{ImuSample, SimError, Simulation};
 use bumpstop_transport::topics::Topics;
 
@@ -297,7 +297,7 @@ impl SimSource {
 fn place_chessboard(sim: &mut Simulation, pose: [f64; 6]) -> Result<(), SourceError> {
     use mujoco_rs::prelude::*;
     use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
-    let (eye, m) = crate::projector::left_eye_pose(sim)?;
+    let (eye, m) = crate::sim::projector::left_eye_pose(sim)?;
     let body = sim
         .model()
         .name_to_id(

@@ -9,7 +9,7 @@ use bumpstop_models::scenario::Gl;
 use mujoco_rs::prelude::*;
 use mujoco_rs::renderer::MjRenderer;
 
-use crate::osmesa::OsmesaContext;
+use crate::sim::osmesa::OsmesaContext;
 use crate::{SimError, Simulation};
 
 /// One rendered stereo pair.
@@ -180,7 +180,7 @@ impl StereoRenderer {
     }
 }
 
-pub use crate::projector::to_left_optical;
+pub use crate::sim::projector::to_left_optical;
 
 #[cfg(test)]
 mod tests {
