@@ -270,3 +270,6 @@ pub(super) fn single_parts(weighted: &Weighted) -> Vec<(Candidate, DVector<f64>)
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests;
