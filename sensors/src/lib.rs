@@ -8,6 +8,7 @@
 //!   OpenCV.
 //! * [`imu_noise`]: the IMU noise model and the onboard attitude filter both kinds share.
 //! * [`pacing`]: how a source paces its messages against the wall clock.
+//! * [`source`]: the lifecycle every source shares, and the runner that publishes one.
 //!
 //! Depends on `bumpstop-models` and `bumpstop-transport`, and on MuJoCo behind `sim`; never on
 //! the monitor or the bench.
@@ -17,6 +18,7 @@ pub mod pacing;
 pub mod real;
 #[cfg(feature = "sim")]
 pub mod sim;
+pub mod source;
 
 #[cfg(feature = "sim")]
 pub use sim::linearise::{Linearisation, ModeMatch};

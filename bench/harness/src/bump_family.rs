@@ -4,7 +4,7 @@
 //! with MuJoCo's true camera height.
 
 use bumpstop_models::Scenario;
-use bumpstop_sensors::sim_source::SimSource;
+use bumpstop_sensors::sim::source::SimSource;
 use bumpstop_transport::topics::Topics;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -211,10 +211,10 @@ mod tests {
     }
 
     /// Low, long bumps with a cone standing on them (seeds 36 and 43: 33 and 36 mm high,
-    /// 2.6–2.7 m long, the second cone on it): with an IMU that states its tilt to 0.5°, the
-    /// high cone tilted `vision`'s correction before it was found out (16 mm RMS on both), and
-    /// markers entering while the correction wandered kept its error in their heights (6 mm on
-    /// seed 43 after the first was mended).
+    /// 2.6–2.7 m long, the second cone on it), with an IMU that states its tilt to 0.5°: the
+    /// high cone must not tilt `vision`'s correction before it is found out, nor may markers
+    /// entering while the correction wanders keep its error in their heights (the history:
+    /// docs/results/2026-12-22-constants.md#level-markers-admission).
     #[test]
     fn a_cone_on_a_low_long_bump_leaves_vision_within_a_few_millimetres() {
         for seed in [36, 43] {

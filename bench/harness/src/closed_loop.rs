@@ -8,7 +8,7 @@ use std::time::Duration;
 use anyhow::Result;
 use bumpstop_models::Scenario;
 use bumpstop_transport::bus::{Bus, BusConfig, Delivery, Received, Role};
-use bumpstop_sensors::sim_source::SimSource;
+use bumpstop_sensors::sim::source::SimSource;
 use bumpstop_transport::topics::Topics;
 
 use super::bus_faults::{BusFault, Injector};

@@ -212,7 +212,7 @@ fn monitor_input(
     cfg: &IdentifyConfig,
 ) -> Result<bumpstop_modal::identify::CorrelationInput, ModalError> {
     use bumpstop_transport::recording::Recorder;
-    use bumpstop_sensors::sim_source::SimSource;
+    use bumpstop_sensors::sim::source::SimSource;
     let failed = |e: String| ModalError::Record(format!("seed {seed}: {e}"));
     let dir = std::env::temp_dir().join(format!("bumpstop-campaign-{}", std::process::id()));
     std::fs::create_dir_all(&dir).map_err(|e| failed(e.to_string()))?;

@@ -12,13 +12,14 @@ pub const TILT_CORRELATION_S: f64 = 5.0;
 
 /// Frames over which the markers' agreement errors are taken as correlated when it rests on
 /// their learnt heights (markers of unknown heights: a height learnt under an earlier correction
-/// carries its error along); the per-frame covariance is scaled by it. Chosen, not measured: of
-/// 1, 30 and 300 on the consumer-IMU bump runs, 300 gave the smallest `vision` error.
+/// carries its error along); the per-frame covariance is scaled by it. Chosen, not measured:
+/// the smallest `vision` error on the consumer-IMU bump runs
+/// (docs/results/2026-12-22-constants.md#agreement-correlated-frames).
 pub const AGREEMENT_CORRELATED_FRAMES: f64 = 300.0;
 
 /// How far the tips of the markers scatter in height by default, m: identical cones on one flat
 /// ground (the sim's scene is exactly level; a cone on the bump stands out and is left out of the
-/// agreement). Chosen: 2 and 5 mm give the same consumer-IMU errors within 1.5 mm RMS.
+/// agreement). Not critical: docs/results/2026-12-22-constants.md#level-marker-spread.
 pub const LEVEL_MARKER_SPREAD_M: f64 = 0.005;
 
 /// How far the camera's mount may be turned (pitch, roll) from the IMU's axes before `vision`
@@ -29,9 +30,9 @@ pub const MOUNT_SIGMA_RAD: f64 = 0.01;
 /// `vision` estimates the camera's mount as a lasting error of its own only where the IMU
 /// states its tilt to this or better, rad ([`MarkerFilter::mount`]). A coarser IMU's tilt
 /// error model (bounded by the figure it states, correlated over [`TILT_CORRELATION_S`]) takes
-/// a lasting offset of that size already; a mount state beside it took the consumer and
-/// tactical IMUs' changing tilt errors at the bump for a lasting mount (`bench bumps`, seeds
-/// 1–40: `vision` RMS median 1.15–1.34 → 1.35–3.4 mm, worst 16 → 140 mm).
+/// a lasting offset of that size already; a mount state beside it takes a consumer or
+/// tactical IMU's changing tilt error at the bump for a lasting mount
+/// (docs/results/2026-12-22-constants.md#the-cameras-mount).
 pub const MOUNT_TILT_SIGMA_RAD: f64 = 1e-3;
 
 /// 400 Hz IMU: more than 20 ms between samples is a gap.
@@ -74,8 +75,9 @@ pub struct MonitorOptions {
 pub const CAMERA_ONLY_TILT_SIGMA_RAD: f64 = 0.05;
 
 /// Without an IMU, how fast the tilt may change, s (Gauss–Markov correlation time with the
-/// 0.05 rad prior: the body's pitching at 1–2 Hz must be followed frame by frame). Chosen on the
-/// projected bump runs: 0.3–3 s give the same errors within 0.4 mm RMS, 10 s and longer lag.
+/// 0.05 rad prior: the body's pitching at 1–2 Hz must be followed frame by frame; much longer
+/// lags). Chosen on the projected bump runs:
+/// docs/results/2026-12-22-constants.md#camera-only-tilt-correlation.
 pub const CAMERA_ONLY_TILT_CORRELATION_S: f64 = 1.0;
 
 /// How far the attitude interpolated across a gap in the IMU may be off, rad (the body pitches

@@ -4,7 +4,7 @@
 //! pair under one stamp, frame ids `<ns>_left_optical` and `<ns>_right_optical`.
 
 use std::io::Write;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::Result;
 use bumpstop_models::Eye;
@@ -12,10 +12,79 @@ use bumpstop_transport::bus::{Bus, Role};
 use bumpstop_transport::calibration_file::StereoCalibration;
 use bumpstop_transport::messages::{CameraInfo, Encoded, Header, Image, RosMessage, Time};
 use bumpstop_sensors::pacing::{Pacer, Pacing};
-use bumpstop_sensors::real::camera::{Capture, CaptureSettings, Layout};
+use bumpstop_sensors::source::{Ended, Publishing, Source, publish};
+use bumpstop_sensors::real::camera::{Capture, CameraError, CaptureSettings, Layout};
 use bumpstop_transport::topics::Topics;
 
 use crate::cli::{CameraArgs, LayoutArg};
+
+/// A stereo camera (or a video of one) as a source: per pair, both eyes' images and camera
+/// infos under the pair's stamp.
+struct CameraSource {
+    capture: Capture,
+    infos: [CameraInfo; 2],
+    frame_ids: [String; 2],
+    topics: Topics,
+    pairs: u64,
+    first_ns: Option<u64>,
+    last_ns: u64,
+    /// How far apart the two eyes of a pair were grabbed.
+    pairing: bumpstop_harness::latency::Histogram,
+}
+
+impl Source for CameraSource {
+    type Error = CameraError;
+
+    fn keys(&self) -> Vec<(String, String)> {
+        [Eye::Left, Eye::Right]
+            .into_iter()
+            .flat_map(|eye| {
+                [
+                    (self.topics.image(eye), Image::TYPE.to_string()),
+                    (self.topics.camera_info(eye), CameraInfo::TYPE.to_string()),
+                ]
+            })
+            .collect()
+    }
+
+    fn next(&mut self, out: &mut Vec<Encoded>) -> Result<bool, CameraError> {
+        let Some(frame) = self.capture.next_pair()? else {
+            return Ok(false);
+        };
+        self.first_ns.get_or_insert(frame.stamp_ns);
+        self.last_ns = frame.stamp_ns;
+        if let Some(e) = frame.pairing_error_ns {
+            self.pairing.add(e);
+        }
+        let stamp = Time::from_nanoseconds(frame.stamp_ns);
+        for ((eye, data), (info, frame_id)) in [(Eye::Left, frame.left), (Eye::Right, frame.right)]
+            .into_iter()
+            .zip(self.infos.iter().zip(&self.frame_ids))
+        {
+            let header = Header {
+                stamp,
+                frame_id: frame_id.clone(),
+            };
+            let image = Image {
+                header: header.clone(),
+                height: frame.height,
+                width: frame.width,
+                encoding: "bgr8".into(),
+                is_bigendian: 0,
+                step: 3 * frame.width,
+                data,
+            };
+            out.push(Encoded::new(self.topics.image(eye), stamp, &image));
+            let info = CameraInfo {
+                header,
+                ..info.clone()
+            };
+            out.push(Encoded::new(self.topics.camera_info(eye), stamp, &info));
+        }
+        self.pairs += 1;
+        Ok(true)
+    }
+}
 
 pub fn run(args: &CameraArgs, out: &mut dyn Write) -> Result<()> {
     let calibration = StereoCalibration::load(&args.calibration)
@@ -48,7 +117,7 @@ pub fn run(args: &CameraArgs, out: &mut dyn Write) -> Result<()> {
         fps: super::positive("--fps", args.fps)?,
         start_ns: (args.start_s * 1e9).round() as u64,
     };
-    let mut capture = match &args.file {
+    let capture = match &args.file {
         Some(path) => Capture::file(path, settings)?,
         None => Capture::devices(&args.device, settings)?,
     };
@@ -61,12 +130,20 @@ pub fn run(args: &CameraArgs, out: &mut dyn Write) -> Result<()> {
         (None, _) => Pacing::Fast,
     };
     let topics = Topics::new(&args.bus.namespace);
+    let ns = topics.namespace().replace('/', "_");
+    let mut source = CameraSource {
+        capture,
+        infos: [l.clone(), r.clone()],
+        frame_ids: [format!("{ns}_left_optical"), format!("{ns}_right_optical")],
+        topics: topics.clone(),
+        pairs: 0,
+        first_ns: None,
+        last_ns: 0,
+        pairing: bumpstop_harness::latency::Histogram::new(),
+    };
     let bus = Bus::open(&super::bus_config(&args.bus), Role::Source)?;
     let mut outlet = bus.outlet(&topics, "camera", pacing.lossless())?;
-    for eye in [Eye::Left, Eye::Right] {
-        outlet.declare(&topics.image(eye), Image::TYPE)?;
-        outlet.declare(&topics.camera_info(eye), CameraInfo::TYPE)?;
-    }
+    bumpstop_sensors::source::declare(&source, &mut outlet)?;
     super::wait_for_subscribers(
         &outlet,
         args.wait_for_subscribers,
@@ -74,75 +151,35 @@ pub fn run(args: &CameraArgs, out: &mut dyn Write) -> Result<()> {
         pacing.lossless(),
         "camera",
     )?;
-    let ns = topics.namespace().replace('/', "_");
-    let frame_ids = [format!("{ns}_left_optical"), format!("{ns}_right_optical")];
     let mut pacer = Pacer::new(pacing, Duration::from_millis(2));
-    let start = Instant::now();
-    let (mut pairs, mut first_ns, mut last_ns) = (0u64, None, 0u64);
-    let mut pairing = bumpstop_harness::latency::Histogram::new();
-    let mut interrupted = false;
-    let mut failure = None;
-    loop {
-        if super::interrupted() {
-            interrupted = true;
-            break;
-        }
-        if duration.is_some_and(|d| start.elapsed() >= d) {
-            break;
-        }
-        let frame = match capture.next_pair() {
-            Ok(Some(f)) => f,
-            Ok(None) => break,
-            Err(e) => {
-                failure = Some(e);
-                break;
-            }
-        };
-        first_ns.get_or_insert(frame.stamp_ns);
-        last_ns = frame.stamp_ns;
-        let t0 = first_ns.unwrap_or(frame.stamp_ns);
-        if let Some(span) = pacer.wait((frame.stamp_ns - t0) as f64 * 1e-9) {
-            eprintln!("camera: {span}");
-        }
-        if let Some(e) = frame.pairing_error_ns {
-            pairing.add(e);
-        }
-        let stamp = Time::from_nanoseconds(frame.stamp_ns);
-        for ((eye, data), (info, frame_id)) in [(Eye::Left, frame.left), (Eye::Right, frame.right)]
-            .into_iter()
-            .zip([l, r].into_iter().zip(&frame_ids))
-        {
-            let header = Header {
-                stamp,
-                frame_id: frame_id.clone(),
-            };
-            let image = Image {
-                header: header.clone(),
-                height: frame.height,
-                width: frame.width,
-                encoding: "bgr8".into(),
-                is_bigendian: 0,
-                step: 3 * frame.width,
-                data,
-            };
-            outlet.publish(Encoded::new(topics.image(eye), stamp, &image))?;
-            let info = CameraInfo {
-                header,
-                ..info.clone()
-            };
-            outlet.publish(Encoded::new(topics.camera_info(eye), stamp, &info))?;
-        }
-        pairs += 1;
-    }
-    if let Some(span) = pacer.finish() {
-        eprintln!("camera: {span}");
-    }
+    let run = publish(
+        &mut source,
+        Publishing {
+            outlet: Some(&mut outlet),
+            pacer: &mut pacer,
+            interrupted: &super::interrupted,
+            duration,
+            tap: &mut |_| Ok(()),
+            missed: &mut |span| eprintln!("camera: {span}"),
+        },
+        &mut |_, _| {},
+    )?;
     // The sinks hear the end of the stream even when the camera failed.
     super::finish_outlet(outlet, "camera")?;
     bus.close()?;
-    if let Some(e) = failure {
+    if let Some(e) = run.failure {
         return Err(e.into());
     }
+    let interrupted = run.ended == Ended::Interrupted;
+    let CameraSource {
+        capture,
+        pairs,
+        first_ns,
+        last_ns,
+        pairing,
+        ..
+    } = source;
+    let start_elapsed = run.wall;
     let source = match &args.file {
         Some(p) => p.display().to_string(),
         None => args.device.join(" + "),
@@ -163,7 +200,7 @@ pub fn run(args: &CameraArgs, out: &mut dyn Write) -> Result<()> {
             "pairs": pairs,
             "first_stamp_s": first_ns.map(|t| t as f64 * 1e-9),
             "last_stamp_s": first_ns.map(|_| last_ns as f64 * 1e-9),
-            "seconds": start.elapsed().as_secs_f64(),
+            "seconds": start_elapsed.as_secs_f64(),
             "interrupted": interrupted,
             "pairing_error_ms": pairing_ms,
             "stamps": stamps,
@@ -175,7 +212,7 @@ pub fn run(args: &CameraArgs, out: &mut dyn Write) -> Result<()> {
             out,
             "{}camera {source}: {pairs} stereo pairs over {span_s:.2} s of stamps in {:.2} s ({}x{} eyes, baseline {:.1} mm)",
             if interrupted { "interrupted: " } else { "" },
-            start.elapsed().as_secs_f64(),
+            start_elapsed.as_secs_f64(),
             l.width,
             l.height,
             calibration.baseline_m() * 1e3

@@ -4,13 +4,16 @@
 //! other end of a pseudo-terminal closed); the bus then hears the end of stream.
 
 use std::io::{Read, Write};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::Result;
 use bumpstop_models::imu::ImuProfile;
 use bumpstop_transport::bus::{Bus, Role, wall_ns};
 use bumpstop_transport::messages::{Imu, RosMessage};
 use bumpstop_sensors::real::serial_imu::{self, Protocol, SerialImu, SerialReport, Settings};
+use bumpstop_sensors::pacing::{Pacer, Pacing};
+use bumpstop_sensors::source::{self, Publishing, Source, publish};
+use bumpstop_transport::messages::Encoded;
 use bumpstop_transport::topics::Topics;
 
 use crate::cli::{ImuArgs, ImuProfileArg, SerialProtocolArg};
@@ -27,6 +30,60 @@ enum Ended {
     Duration,
     HangUp,
     EndOfInput,
+}
+
+/// A serial port read through [`SerialImu`]: a batch per read, empty when the read timed out.
+struct SerialSource {
+    path: String,
+    port: serialport::TTYPort,
+    imu: SerialImu,
+    key: String,
+    buffer: [u8; 4096],
+    /// The device went away (rather than the input ending).
+    hung_up: bool,
+}
+
+impl Source for SerialSource {
+    type Error = serial_imu::SerialError;
+
+    fn keys(&self) -> Vec<(String, String)> {
+        vec![(self.key.clone(), Imu::TYPE.to_string())]
+    }
+
+    fn next(&mut self, out: &mut Vec<Encoded>) -> Result<bool, Self::Error> {
+        match self.port.read(&mut self.buffer) {
+            Ok(0) => Ok(false),
+            Ok(n) => {
+                out.extend(self.imu.push(&self.buffer[..n], wall_ns()));
+                Ok(true)
+            }
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::TimedOut
+                        | std::io::ErrorKind::Interrupted
+                        | std::io::ErrorKind::WouldBlock
+                ) =>
+            {
+                Ok(true)
+            }
+            // serialport reports a hang-up seen by its poll as a broken pipe.
+            Err(e)
+                if e.raw_os_error() == Some(EIO) || e.kind() == std::io::ErrorKind::BrokenPipe =>
+            {
+                self.hung_up = true;
+                Ok(false)
+            }
+            Err(e) => Err(serial_imu::SerialError::Read {
+                path: self.path.clone(),
+                message: e.to_string(),
+            }),
+        }
+    }
+
+    fn finish(&mut self, out: &mut Vec<Encoded>) {
+        out.extend(self.imu.finish());
+    }
 }
 
 pub fn run(args: &ImuArgs, out: &mut dyn Write) -> Result<()> {
@@ -76,74 +133,61 @@ pub fn run(args: &ImuArgs, out: &mut dyn Write) -> Result<()> {
         false,
         "imu",
     )?;
-    let mut port = serial_imu::open(&args.serial, args.baud)?;
+    let port = serial_imu::open(&args.serial, args.baud)?;
     eprintln!(
         "imu: reading {} ({}, {} baud)",
         args.serial,
         settings_name(args.protocol),
         args.baud
     );
-    let mut source = SerialImu::new(settings, &topics);
-    let start = Instant::now();
-    let mut buffer = [0u8; 4096];
-    let mut failure = None;
-    let ended = loop {
-        if super::interrupted() {
-            break Ended::Interrupted;
-        }
-        if duration.is_some_and(|d| start.elapsed() >= d) {
-            break Ended::Duration;
-        }
-        match port.read(&mut buffer) {
-            Ok(0) => break Ended::EndOfInput,
-            Ok(n) => {
-                for message in source.push(&buffer[..n], wall_ns()) {
-                    outlet.publish(message)?;
-                }
-            }
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    std::io::ErrorKind::TimedOut
-                        | std::io::ErrorKind::Interrupted
-                        | std::io::ErrorKind::WouldBlock
-                ) => {}
-            // serialport reports a hang-up seen by its poll as a broken pipe.
-            Err(e)
-                if e.raw_os_error() == Some(EIO) || e.kind() == std::io::ErrorKind::BrokenPipe =>
-            {
-                break Ended::HangUp;
-            }
-            Err(e) => {
-                failure = Some(serial_imu::SerialError::Read {
-                    path: args.serial.clone(),
-                    message: e.to_string(),
-                });
-                break Ended::HangUp;
-            }
-        }
+    let mut source = SerialSource {
+        path: args.serial.clone(),
+        port,
+        imu: SerialImu::new(settings, &topics),
+        key: topics.imu(),
+        buffer: [0; 4096],
+        hung_up: false,
     };
-    for message in source.finish() {
-        outlet.publish(message)?;
-    }
+    // A live device: every reading goes out as it comes.
+    let mut pacer = Pacer::new(Pacing::Fast, Duration::ZERO);
+    let run = publish(
+        &mut source,
+        Publishing {
+            outlet: Some(&mut outlet),
+            pacer: &mut pacer,
+            interrupted: &super::interrupted,
+            duration,
+            tap: &mut |_| Ok(()),
+            missed: &mut |_| {},
+        },
+        &mut |_, _| {},
+    )?;
     // The sinks hear the end of the stream even when the device failed.
     super::finish_outlet(outlet, "imu")?;
     bus.close()?;
-    if let Some(e) = failure {
+    if let Some(e) = run.failure {
         return Err(e.into());
     }
+    let ended = match run.ended {
+        source::Ended::Interrupted => Ended::Interrupted,
+        source::Ended::Duration => Ended::Duration,
+        _ if source.hung_up => Ended::HangUp,
+        _ => Ended::EndOfInput,
+    };
+    let source = source.imu;
+    let start_elapsed = run.wall;
     let report = source.report();
     if args.json {
         let json = serde_json::json!({
             "device": args.serial,
             "protocol": settings_name(args.protocol),
             "ended": ended,
-            "seconds": start.elapsed().as_secs_f64(),
+            "seconds": start_elapsed.as_secs_f64(),
             "report": report,
         });
         writeln!(out, "{}", serde_json::to_string_pretty(&json)?)?;
     } else {
-        write_text(out, args, ended, start.elapsed(), &report)?;
+        write_text(out, args, ended, start_elapsed, &report)?;
     }
     if let Some(measured) = report.measured_rate_hz
         && (measured / rate_hz - 1.0).abs() > 0.2

@@ -3,15 +3,81 @@
 //! as fast as the consumers take it (`--fast`, lossless). The file is streamed, so memory stays
 //! bounded whatever its length.
 
+use std::fs::File;
 use std::io::{BufReader, Write};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::{Context, Result};
 use bumpstop_transport::bus::{Bus, Role};
 use bumpstop_sensors::pacing::{Pacer, Pacing};
+use bumpstop_sensors::source::{Ended, Publishing, Source, publish};
+use bumpstop_transport::messages::{Encoded, Time};
+use bumpstop_transport::recording::Messages;
 use bumpstop_transport::topics::Topics;
 
 use crate::cli::ReplayArgs;
+
+/// An MCAP recording as a source: each message on its channel's key, stamped with its log
+/// time (what the replay is paced by).
+struct Replay {
+    input: String,
+    reader: Messages<BufReader<File>>,
+    keys: Vec<(String, String)>,
+    /// Messages read so far.
+    count: u64,
+}
+
+/// Why a recording could not be replayed to its end.
+#[derive(Debug)]
+struct ReplayError(String);
+
+impl std::fmt::Display for ReplayError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for ReplayError {}
+
+impl Source for Replay {
+    type Error = ReplayError;
+
+    fn keys(&self) -> Vec<(String, String)> {
+        self.keys.clone()
+    }
+
+    fn next(&mut self, out: &mut Vec<Encoded>) -> Result<bool, ReplayError> {
+        let Some(message) = self.reader.next() else {
+            return Ok(false);
+        };
+        let (input, count) = (&self.input, self.count);
+        let message = message.map_err(|e| {
+            ReplayError(format!(
+                "{input}: not a readable MCAP file after {count} messages: {e}"
+            ))
+        })?;
+        let Some(schema) = message.channel.schema.as_ref() else {
+            return Err(ReplayError(format!(
+                "{input}: channel {} has no schema; expected ROS 2 (ros2msg) schemas",
+                message.channel.topic
+            )));
+        };
+        if message.channel.message_encoding != "cdr" {
+            return Err(ReplayError(format!(
+                "{input}: channel {} is {:?}; expected cdr",
+                message.channel.topic, message.channel.message_encoding
+            )));
+        }
+        out.push(Encoded {
+            topic: message.channel.topic.clone(),
+            type_name: schema.name.clone(),
+            stamp: Time::from_nanoseconds(message.log_time),
+            bytes: message.data.into_owned(),
+        });
+        self.count += 1;
+        Ok(true)
+    }
+}
 
 pub fn run(args: &ReplayArgs, out: &mut dyn Write) -> Result<()> {
     let input = args.input.display().to_string();
@@ -23,21 +89,30 @@ pub fn run(args: &ReplayArgs, out: &mut dyn Write) -> Result<()> {
         }
     };
     let late = Duration::from_secs_f64(super::positive("--late-ms", args.late_ms)? * 1e-3);
-    let file = std::fs::File::open(&args.input).with_context(|| format!("{input}: cannot read"))?;
-    let reader =
-        bumpstop_transport::recording::message_reader(BufReader::with_capacity(1 << 20, file));
+    let file = File::open(&args.input).with_context(|| format!("{input}: cannot read"))?;
+    // Every key is declared, and waited for, before the first message where the file lists its
+    // channels; otherwise keys are declared as they come.
+    let keys = bumpstop_transport::recording::summary(&args.input)
+        .map(|s| {
+            s.channels
+                .values()
+                .filter_map(|c| Some((c.topic.clone(), c.schema.as_ref()?.name.clone())))
+                .collect()
+        })
+        .unwrap_or_default();
+    let mut source = Replay {
+        input: input.clone(),
+        reader: bumpstop_transport::recording::message_reader(BufReader::with_capacity(
+            1 << 20,
+            file,
+        )),
+        keys,
+        count: 0,
+    };
     let topics = Topics::new(&args.bus.namespace);
     let bus = Bus::open(&super::bus_config(&args.bus), Role::Source)?;
     let mut outlet = bus.outlet(&topics, "replay", pacing.lossless())?;
-    // Every key is declared, and waited for, before the first message where the file lists its
-    // channels; otherwise keys are declared as they come.
-    if let Some(s) = bumpstop_transport::recording::summary(&args.input) {
-        for c in s.channels.values() {
-            if let Some(schema) = &c.schema {
-                outlet.declare(&c.topic, &schema.name)?;
-            }
-        }
-    }
+    bumpstop_sensors::source::declare(&source, &mut outlet)?;
     super::wait_for_subscribers(
         &outlet,
         args.wait_for_subscribers,
@@ -51,71 +126,38 @@ pub fn run(args: &ReplayArgs, out: &mut dyn Write) -> Result<()> {
     bar.set_style(
         indicatif::ProgressStyle::with_template("{spinner} {msg}").expect("a valid template"),
     );
-    let start = Instant::now();
-    let (mut count, mut first_s, mut last_s) = (0u64, None, 0.0f64);
-    let mut failure = None;
-    let mut interrupted = false;
-    for message in reader {
-        let message = match message {
-            Ok(m) => m,
-            Err(e) => {
-                failure = Some(anyhow::anyhow!(
-                    "{input}: not a readable MCAP file after {count} messages: {e}"
+    let run = publish(
+        &mut source,
+        Publishing {
+            outlet: Some(&mut outlet),
+            pacer: &mut pacer,
+            interrupted: &super::interrupted,
+            duration: None,
+            tap: &mut |_| Ok(()),
+            missed: &mut |span| bar.println(format!("replay: {span}")),
+        },
+        &mut |_, run| {
+            if run.messages % 64 == 0 && run.messages > 0 {
+                let sensor = run.span_s();
+                bar.set_message(format!(
+                    "{} messages, sensor time {sensor:.2} s, {:.2}x real time",
+                    run.messages,
+                    sensor / run.wall.as_secs_f64().max(1e-9)
                 ));
-                break;
             }
-        };
-        let Some(schema) = message.channel.schema.as_ref() else {
-            failure = Some(anyhow::anyhow!(
-                "{input}: channel {} has no schema; expected ROS 2 (ros2msg) schemas",
-                message.channel.topic
-            ));
-            break;
-        };
-        if message.channel.message_encoding != "cdr" {
-            failure = Some(anyhow::anyhow!(
-                "{input}: channel {} is {:?}; expected cdr",
-                message.channel.topic,
-                message.channel.message_encoding
-            ));
-            break;
-        }
-        let t = message.log_time as f64 * 1e-9;
-        first_s.get_or_insert(t);
-        last_s = t;
-        if let Some(span) = pacer.wait(t) {
-            bar.println(format!("replay: {span}"));
-        }
-        outlet.publish_bytes(
-            &message.channel.topic,
-            &schema.name,
-            message.data.into_owned(),
-        )?;
-        count += 1;
-        if count % 64 == 0 {
-            let sensor = last_s - first_s.unwrap_or(last_s);
-            bar.set_message(format!(
-                "{count} messages, sensor time {sensor:.2} s, {:.2}x real time",
-                sensor / start.elapsed().as_secs_f64().max(1e-9)
-            ));
-        }
-        if super::interrupted() {
-            interrupted = true;
-            break;
-        }
-    }
-    if let Some(span) = pacer.finish() {
-        bar.println(format!("replay: {span}"));
-    }
+        },
+    )?;
     bar.finish_and_clear();
     // The consumers hear the end of the stream even when the file broke off.
     let end = super::finish_outlet(outlet, "replay")?;
     bus.close()?;
-    if let Some(e) = failure {
-        return Err(e);
+    let count = run.messages;
+    if let Some(e) = run.failure {
+        return Err(e.into());
     }
-    let wall = start.elapsed().as_secs_f64();
-    let sensor = last_s - first_s.unwrap_or(last_s);
+    let interrupted = run.ended == Ended::Interrupted;
+    let wall = run.wall.as_secs_f64();
+    let sensor = run.span_s();
     writeln!(
         out,
         "{}replayed {input}: {count} messages on {} keys, {sensor:.2} s of sensor time in {wall:.2} s ({:.2}x real time, {})",

@@ -51,13 +51,15 @@ pub fn show_progress(bar: &indicatif::ProgressBar, t_s: f64, total_s: f64, wall_
 
 #[cfg(feature = "render")]
 pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
-    use std::time::{Duration, Instant};
+    use std::time::Duration;
 
     use bumpstop_models::Scenario;
     use bumpstop_transport::bus::{Bus, Role};
     use bumpstop_sensors::pacing::Pacer;
     use bumpstop_transport::recording::Recorder;
-    use bumpstop_sensors::sim_source::SimSource;
+    use bumpstop_sensors::sim::source::SimSource;
+    use bumpstop_sensors::source::{Ended, Publishing, publish};
+    use bumpstop_transport::messages::Encoded;
     use bumpstop_transport::topics::Topics;
 
     let mut scenario = Scenario::load(&args.scenario)?;
@@ -80,7 +82,7 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
         !args.no_images,
     )
     .map_err(|e| match e {
-        bumpstop_sensors::sim_source::SourceError::Setting { field, message } => {
+        bumpstop_sensors::sim::source::SourceError::Setting { field, message } => {
             anyhow::anyhow!("--{}: {message}", field.replace('_', "-"))
         }
         e => e.into(),
@@ -95,9 +97,7 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
         .map(|b| b.outlet(&topics, "sim", pacing.lossless()))
         .transpose()?;
     if let Some(o) = outlet.as_mut() {
-        for (key, type_name) in source.keys() {
-            o.declare(&key, type_name)?;
-        }
+        bumpstop_sensors::source::declare(&source, o)?;
         super::wait_for_subscribers(
             o,
             args.wait_for_subscribers,
@@ -127,35 +127,35 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
     let mut pacer = Pacer::new(pacing, late);
     let total = source.duration_s();
     let bar = progress(total);
-    let start = Instant::now();
-    let mut messages = Vec::new();
-    let mut interrupted = false;
-    while source.next_step(&mut messages)? {
-        for m in messages.drain(..) {
-            if let Some(span) = pacer.wait(m.stamp.seconds()) {
-                bar.println(format!("sim: {span}"));
-            }
-            if let Some(r) = recorder.as_mut() {
-                r.write_encoded(&m)?;
-            }
-            if let Some(v) = video.as_mut() {
-                v.take(&topics, &m)?;
-            }
-            if let Some(o) = outlet.as_mut() {
-                o.publish(m)?;
-            }
+    let mut tap = |m: &Encoded| -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+        if let Some(r) = recorder.as_mut() {
+            r.write_encoded(m)?;
         }
-        show_progress(&bar, source.time_s(), total, start.elapsed().as_secs_f64());
-        if super::interrupted() {
-            interrupted = true;
-            break;
+        if let Some(v) = video.as_mut() {
+            v.take(&topics, m)?;
         }
-    }
-    if let Some(span) = pacer.finish() {
-        bar.println(format!("sim: {span}"));
-    }
+        Ok(())
+    };
+    let run = publish(
+        &mut source,
+        Publishing {
+            outlet: outlet.as_mut(),
+            pacer: &mut pacer,
+            interrupted: &super::interrupted,
+            duration: None,
+            tap: &mut tap,
+            missed: &mut |span| bar.println(format!("sim: {span}")),
+        },
+        &mut |source: &SimSource, run| {
+            show_progress(&bar, source.time_s(), total, run.wall.as_secs_f64())
+        },
+    )?;
+    let interrupted = run.ended == Ended::Interrupted;
     bar.finish_and_clear();
     let published = outlet.map(|o| super::finish_outlet(o, "sim")).transpose()?;
+    if let Some(e) = run.failure {
+        return Err(e.into());
+    }
     // The files are finished before the session is closed, so that its teardown cannot leave
     // them unfinished.
     let recorded = recorder.map(|r| r.finish()).transpose()?;
@@ -163,7 +163,7 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
     if let Some(b) = bus {
         b.close()?;
     }
-    let wall = start.elapsed().as_secs_f64();
+    let wall = run.wall.as_secs_f64();
     let simulated = source.time_s();
     writeln!(
         out,

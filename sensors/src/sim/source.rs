@@ -328,3 +328,18 @@ fn place_chessboard(sim: &mut Simulation, pose: [f64; 6]) -> Result<(), SourceEr
     sim.data.kinematics();
     Ok(())
 }
+
+impl crate::source::Source for SimSource {
+    type Error = SourceError;
+
+    fn keys(&self) -> Vec<(String, String)> {
+        SimSource::keys(self)
+            .into_iter()
+            .map(|(k, t)| (k, t.to_string()))
+            .collect()
+    }
+
+    fn next(&mut self, out: &mut Vec<Encoded>) -> Result<bool, SourceError> {
+        self.next_step(out)
+    }
+}

@@ -165,8 +165,9 @@ impl Evidence {
     }
 }
 
-/// The fading of [`Evidence`] per frame (chosen: a memory of about 100 frames; 0.95 and 0.98
-/// found the cones on one or two of the 20 tuning bumps too late).
+/// The fading of [`Evidence`] per frame: a memory of about 100 frames, chosen on the bump
+/// family's seeds 1–20, where shorter memories find a cone on the bump too late
+/// (docs/results/2026-12-22-constants.md#level-markers-admission).
 const LEVEL_EVIDENCE_FADE: f64 = 0.99;
 
 impl MarkerFilter {
@@ -200,9 +201,9 @@ impl MarkerFilter {
     /// 1422 px is 0.1 mrad): a lasting tilt of the camera, which puts each marker range × angle
     /// off in height, changing as the car closes in. Estimated here, with the markers'
     /// heights and the displacement, so that what an early, rough estimate put into them is
-    /// taken back out as it improves (a correction applied from outside the filter leaves it
-    /// frozen in the heights: 1.5 mm on the rendered bump from 0.08 mrad of noise at the first
-    /// frames).
+    /// taken back out as it improves (a correction applied from outside the filter leaves the
+    /// early estimate's error frozen in the heights;
+    /// docs/results/2026-12-22-constants.md#the-cameras-mount).
     pub fn mount(&self) -> Option<([f64; 2], [f64; 2])> {
         self.started().then(|| {
             (
@@ -315,7 +316,7 @@ impl MarkerFilter {
     /// markers do not tie to it, the agreement leaves it out). Its height stays as learnt: a
     /// cone on the bump that entered tied to a level one fails the gate and comes back with
     /// its own; made uncertain instead, a level marker wrongly found out re-learns it, and the
-    /// output steps by millimetres (the demo's 5 km/h run: 0.66 against 0.40 mm RMS).
+    /// output steps by millimetres (docs/results/2026-12-22-constants.md#level-markers-admission).
     fn release(&mut self, k: usize) {
         self.slots[k].1.level = false;
         self.off_level.insert(self.slots[k].0);

@@ -7,8 +7,8 @@ use super::*;
 pub(super) fn run(args: &crate::cli::BenchProjectionArgs, out: &mut dyn Write) -> Result<()> {
     use bumpstop_models::Scenario;
     use bumpstop_sensors::Simulation;
-    use bumpstop_sensors::projector::Projector;
-    use bumpstop_sensors::render::StereoRenderer;
+    use bumpstop_sensors::sim::projector::Projector;
+    use bumpstop_sensors::sim::render::StereoRenderer;
 
     use bumpstop_monitor::vision::{MarkerSettings, detect};
 

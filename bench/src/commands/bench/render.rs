@@ -8,7 +8,7 @@ pub(super) fn run(args: &crate::cli::BenchRenderArgs, out: &mut dyn Write) -> Re
 
     use bumpstop_models::Scenario;
     use bumpstop_sensors::Simulation;
-    use bumpstop_sensors::render::StereoRenderer;
+    use bumpstop_sensors::sim::render::StereoRenderer;
     let mut scenario = Scenario::load(&args.scenario)?;
     if let Some(gl) = args.gl {
         scenario.render.gl = gl.into();
@@ -36,7 +36,7 @@ pub(super) fn run(args: &crate::cli::BenchRenderArgs, out: &mut dyn Write) -> Re
     // What `bumpstop sim` does per step, short of the bus: physics, IMU, truth, frames at the
     // rate, every message encoded.
     scenario.duration_s = args.seconds;
-    let mut source = bumpstop_sensors::sim_source::SimSource::new(
+    let mut source = bumpstop_sensors::sim::source::SimSource::new(
         &scenario,
         bumpstop_transport::topics::Topics::new("bench"),
         args.rate_hz,

@@ -189,11 +189,10 @@ impl MarkerFilter {
             // Only markers with evidence enough to have been found out take part, in the fit
             // and in the filter: settled ([`FilterSettings::settle_frames`]). One frame's
             // residual of a cone on a 30 mm bump 10 m ahead is about 1.5σ, so it takes a dozen
-            // frames to reach [`Self::LEVEL_RELEASE_SIGMAS`]; admitted after three, it tilted
-            // the correction by 3 mrad first (`bench bumps` seed 36: 16 mm RMS). (The filter
-            // taking markers after three frames while the fit waits: the demo's 5 km/h
-            // `vision` 0.54 mm RMS against 0.18.) None under suspicion (its evidence beyond
-            // [`Self::LEVEL_SUSPECT_SIGMAS`]) takes part.
+            // frames to reach [`Self::LEVEL_RELEASE_SIGMAS`]; admitted earlier, it tilts the
+            // correction before it is found out. The filter waits as the fit does
+            // (docs/results/2026-12-22-constants.md#level-markers-admission). None under
+            // suspicion (its evidence beyond [`Self::LEVEL_SUSPECT_SIGMAS`]) takes part.
             let mut k = rows.len();
             while k > 0 {
                 k -= 1;

@@ -35,17 +35,15 @@ pub(super) fn corrected(attitude: &UnitQuaternion<f64>, d: [f64; 2]) -> UnitQuat
 /// nowhere else (on the bump at once, on a smooth road slowly). The offset is a random walk
 /// (a drifting clock). The clocks are taken to agree until the estimate says otherwise (beyond
 /// [`CLOCK_OFFSET_ENGAGE_SIGMAS`]): even a fraction of a millisecond of estimation noise moves
-/// the displacement on a sharp bump (`bench bumps`, ideal IMU: 0.33 → 0.48 mm RMS median with
-/// the estimate always applied). Until then the offset only listens — the tilt error is updated
-/// as if the clocks agreed (a joint update let the offset take part of the tilt's signal:
-/// consumer IMU 1.15 → 1.41 mm median) —; once applied, the two are estimated jointly.
+/// the displacement on a sharp bump. Until then the offset only listens — the tilt error is
+/// updated as if the clocks agreed (a joint update lets the offset take part of the tilt's
+/// signal) —; once applied, the two are estimated jointly.
 ///
 /// Only a sharp lesson applies it: most of what the estimate knows must have come within the
 /// last [`CLOCK_RECENT_S`] ([`CLOCK_RECENT_SHARE`]), as a bump's pitch gives it. What a random
 /// road's gentle turning adds up over minutes is weighed with every slow error of the markers'
-/// agreement treated as white, and crossed 3σ by chance: a consumer IMU's 70 s road drive had
-/// 4.3 ms applied with the clocks agreeing, which quadrupled the displacement's error at the
-/// body modes and turned a fault into `unknown`.
+/// agreement treated as white, and can cross 3σ by chance with the clocks agreeing. The
+/// figures behind each of these: docs/results/2026-12-22-constants.md#the-camera-clock-offset.
 #[derive(Debug, Clone)]
 pub struct AttitudeCorrection {
     pub sigma_rad: f64,
@@ -70,10 +68,10 @@ pub const CLOCK_RECENT_S: f64 = 1.0;
 /// ... and the share of the offset's information it must hold.
 pub const CLOCK_RECENT_SHARE: f64 = 0.5;
 
-/// The estimated offset is applied once it is this many standard deviations from 0. Chosen: on
-/// the 120 runs of `bench bumps` (seeds 1–40, three IMU grades, clocks agreeing) the estimate
-/// stayed within 0.38σ; at 4σ a 20 ms offset was applied too late on the bump to keep the
-/// markers' heights (10 mm left after it against 0.5 mm at 3σ).
+/// The estimated offset is applied once it is this many standard deviations from 0. Chosen on
+/// the bump family with the clocks agreeing (never applied by chance there) and with a 20 ms
+/// offset (applied early enough on the bump to keep the markers' heights, which 4σ is not):
+/// docs/results/2026-12-22-constants.md#the-camera-clock-offset.
 pub const CLOCK_OFFSET_ENGAGE_SIGMAS: f64 = 3.0;
 
 /// The camera clock's offset before anything is seen, s (one standard deviation).
@@ -185,8 +183,8 @@ impl AttitudeCorrection {
         };
         if innovation.dot(&(s_inv * innovation)) > AGREEMENT_OUTLIER_CHI2 {
             // Neither the tilt nor the clock can have done this (a track gone to another
-            // cone): taken, one frame's 0.44 rad of roll on a steep road put the offset at
-            // −316 ms, applied, and every later frame looked the IMU up in its future.
+            // cone): taken, one such frame can put the offset hundreds of milliseconds off,
+            // and every later frame would look the IMU up in its future.
             return;
         }
         let before = self.p[(2, 2)];
@@ -199,8 +197,8 @@ impl AttitudeCorrection {
             // the clocks agreed (the offset taking none of what the markers say from it), and
             // the offset from the same innovation, the tilt error's uncertainty counted as
             // noise — as updated: counted as it was before the update (the consistent
-            // variance), a consumer's 0.01 rad drowned what the tilt left of the signal, and
-            // the unit test's 20 ms were never found (0.5 ± 0.8 ms after 5 s).
+            // variance), a consumer IMU's tilt uncertainty drowns what the tilt leaves of the
+            // signal, and the offset is not found.
             let p2: Matrix2<f64> = self.p.fixed_view::<2, 2>(0, 0).into();
             let Some(s_inv) = (p2 + covariance).try_inverse() else {
                 return;

@@ -4,8 +4,8 @@
 use super::*;
 
 /// Filter settings. The centroid noise is about what `bumpstop bench projection` measures on
-/// rendered tips (0.17 px in v); the disparity noise, the motion and bias figures and the
-/// gate were chosen on the rendered bump runs.
+/// rendered tips; the disparity noise, the motion and bias figures and the gate were chosen on
+/// the rendered bump runs (docs/results/2026-12-22-constants.md#filter-settings).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FilterSettings {
     /// Marker centroid noise, pixels.
@@ -81,25 +81,23 @@ impl Default for FilterSettings {
     }
 }
 
-/// [`FilterSettings::tilt_noise_rad`] per unit of the gyro's angle random walk, √s. Chosen on
-/// one 120 s class-B road at 20 km/h (road seed 7, consumer IMU, projected camera; the
-/// displacement's error band-passed 0.5–20 Hz, against the truth's 1.27 mm): 0 → 0.77 mm,
-/// 4 √s → 0.51, 12 → 0.39, 41 → 0.30, 120 → 0.26, 410 → 0.25 mm, while the whole drive's error
-/// grows from 209 mm to 214 (41 √s) and 231 mm (410 √s). As a per-frame noise it stands for
-/// the angle random walk's error at a crossover ω_c (N/ω_c per √Hz) spread white over the
-/// frame's 90 Hz and its half-dozen markers (× √(90 · 6 / 2)): 0.4 rad/s by that count. Measured,
-/// the gyro's attitude error reaches the displacement through 18–22 m/s / (iω) at the body modes
-/// (10 and 20 km/h), the filter's √2·ω_c × range: ω_c 0.5–1 rad/s for 15–25 m of range.
+/// [`FilterSettings::tilt_noise_rad`] per unit of the gyro's angle random walk, √s. As a
+/// per-frame noise it stands for the angle random walk's error at a crossover ω_c (N/ω_c per
+/// √Hz) spread white over the frame's 90 Hz and its half-dozen markers (× √(90 · 6 / 2)):
+/// ω_c ≈ 0.4 rad/s by that count. Chosen on a class-B road drive (consumer IMU, projected
+/// camera) where the displacement's in-band error (0.5–20 Hz) stops falling while the whole
+/// drive's drift has hardly grown; the sweep:
+/// docs/results/2026-12-22-constants.md#tilt-noise-per-gyro-density.
 pub const TILT_NOISE_PER_GYRO_DENSITY_SQRT_S: f64 = 40.0;
 
 /// [`FilterSettings::tilt_noise_rad`] of `vision` per standard deviation of its corrected
 /// pitch ([`FilterSettings::tilt_noise_for_correction`]). The correction's error wanders over
 /// seconds, so each frame's share of it is worth more than white noise of that size; left out,
 /// a marker entering while the correction is off learns its height range × error off and keeps
-/// it (`bench bumps`, seeds 1–60, consumer IMU: `vision` RMS median 1.28 / 1.49 / 1.27 mm and
-/// worst 2.9 / 3.8 / 6.3 mm per 20 seeds). Chosen on those seeds: 1 → medians 1.08 / 1.12 /
-/// 1.10, worst 2.8 mm; 3 → 0.87 / 1.02 / 1.04, worst 2.2 mm; 10 → 1.21 / 1.36 / 1.10, worst
-/// 2.1 mm (all with the settled admission below). The ideal IMU states 10⁻⁵ rad: nothing.
+/// it. Chosen on the bump family's seeds 1–60 (consumer IMU) for the lowest median `vision`
+/// error at a worst seed near the lowest; the sweep:
+/// docs/results/2026-12-22-constants.md#tilt-noise-per-correction-sd. For the ideal IMU, which
+/// states 10⁻⁵ rad, it is nothing.
 pub const TILT_NOISE_PER_CORRECTION_SD: f64 = 3.0;
 
 impl FilterSettings {

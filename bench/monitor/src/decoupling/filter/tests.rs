@@ -78,8 +78,8 @@ fn a_clock_offset_learnt_only_slowly_is_reported_but_not_applied() {
 
 #[test]
 fn an_agreement_neither_tilt_nor_clock_explains_is_left_out() {
-    // Half a second of a gently turning body, then one frame's 0.44 rad of roll (the steep
-    // road's frame that once put the offset at −316 ms).
+    // Half a second of a gently turning body, then one frame's 0.44 rad of roll (a track gone
+    // to another cone on a steep road).
     let mut c = AttitudeCorrection::new(0.01, 5.0);
     let rates = Some(Vector2::new(0.02, 0.04));
     for k in 0..45 {
