@@ -5,7 +5,7 @@ use bumpstop_harness::truth::Truth;
 use bumpstop_models::Scenario;
 use bumpstop_monitor::decoupling::FilterSettings;
 use bumpstop_monitor::{Monitor, Sample};
-use bumpstop_sensors::sim_source::SimSource;
+use bumpstop_sensors::sim::source::SimSource;
 use bumpstop_transport::messages::{Imu, decode, encode};
 use bumpstop_transport::topics::Topics;
 
@@ -52,7 +52,7 @@ fn band_error_mm(samples: &[Sample], truth: &mut Truth) -> f64 {
 /// (the accelerometer carries them). Same drive, the covariance zeroed: the error as before.
 #[test]
 fn a_gyros_stated_noise_keeps_its_tilt_out_of_the_displacement_at_the_body_modes() {
-    use bumpstop_sensors::sim_source::SimSource;
+    use bumpstop_sensors::sim::source::SimSource;
     let scenario = Scenario::from_toml(
         "speed_kmh = 20.0\nduration_s = 40.0\n[road]\nclass = \"B\"\nseed = 7\n\
          [camera]\nmode = \"projected\"\n[imu]\nprofile = \"consumer\"\nseed = 10007\n",

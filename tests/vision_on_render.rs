@@ -5,7 +5,7 @@ use bumpstop_monitor::vision::{MarkerSettings, StereoRig, detect};
 use bumpstop_models::{Eye, Scenario};
 use bumpstop_sensors::Simulation;
 use bumpstop_transport::messages::{CameraInfo, Header};
-use bumpstop_sensors::render::{StereoRenderer, to_left_optical};
+use bumpstop_sensors::sim::render::{StereoRenderer, to_left_optical};
 use mujoco_rs::prelude::*;
 
 /// World positions (base centre) of the scene's cones, from the simulator's model.

@@ -342,12 +342,11 @@ fn faults_on_the_bus_are_flagged_and_lost_frames_do_not_degrade_the_displacement
     let eye = run("eye-lost");
     assert!(f(eye, &["report", "counts", "alone"]) >= 170.0, "{eye}");
     // Recovered: the motion across the 2 s integrated, the markers seen after it tied to the
-    // level height the last one left (a 30 mm step once).
+    // level height the last one left (no step where the view comes back).
     assert!(f(eye, &["vision_settled_mm"]) < 1.5, "{eye}");
     assert!(f(eye, &["exact_settled_mm"]) < 2.0, "{eye}");
     // A camera clock late or drifting: the offset found on the bump and applied, after which
-    // the displacement is back to clean (it used to stay 60–80 mm off); the clean run's clocks
-    // are left alone.
+    // the displacement is back to clean; the clean run's clocks are left alone.
     assert_eq!(clean["clock_offset"]["applied"], false, "{clean}");
     for r in runs.iter().filter(|r| r["fault"] == "camera-clock") {
         assert_eq!(r["clock_offset"]["applied"], true, "{r}");
@@ -366,8 +365,8 @@ fn faults_on_the_bus_are_flagged_and_lost_frames_do_not_degrade_the_displacement
     let imu = run("imu-gaps");
     assert!(f(imu, &["missing"]) >= 250.0, "{imu}");
     assert!(f(imu, &["report", "flagged", "imu_gap"]) > 20.0, "{imu}");
-    // Across the gaps both methods take the tilt from the markers (each used to lose 5 mm RMS):
-    // `vision` on the level markers' agreement, `exact` on its learnt heights'.
+    // Across the gaps both methods take the tilt from the markers: `vision` on the level
+    // markers' agreement, `exact` on its learnt heights'.
     assert!(f(imu, &["report", "vision", "rms_error_mm"]) < 2.0, "{imu}");
     assert!(f(imu, &["report", "exact", "rms_error_mm"]) < 1.5, "{imu}");
     assert_eq!(

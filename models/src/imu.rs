@@ -187,11 +187,11 @@ impl ImuNoiseSpec {
     }
 
     /// The attitude filter's tilt (pitch, roll) accuracy the IMU states in its messages, rad:
-    /// ideal 1e-5 rad (exact but for interpolation), otherwise 0.5°. Measured over the 70 mm
-    /// bump at 5–20 km/h, the onboard filter's pitch error is 2–4 mrad RMS, 6–12 mrad at most,
-    /// for the consumer and the tactical figures alike: the accelerations the accelerometer
-    /// feels at the bump (the rig's lever arm to the pitch centre), not the sensor's grade, make
-    /// it.
+    /// ideal 1e-5 rad (exact but for interpolation), otherwise 0.5°, which covers the onboard
+    /// filter's pitch error over the 70 mm bump at 5–20 km/h for the consumer and the tactical
+    /// figures alike: the accelerations the accelerometer feels at the bump (the rig's lever arm
+    /// to the pitch centre), not the sensor's grade, make it (the measurement:
+    /// docs/results/2026-12-22-constants.md#the-imus-stated-tilt).
     pub fn tilt_sigma_rad(&self) -> f64 {
         if self.is_ideal() {
             1e-5

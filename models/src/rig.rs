@@ -53,9 +53,9 @@ impl Default for CameraRig {
 }
 
 /// Pixel noise of a projected tip (u, v): the spread of rendered tip centroids about the
-/// projection of the same cone point (`bumpstop bench projection`, 360 frames of the 10 km/h
-/// bump, 5282 tips: mean +0.001 / +0.017 px, sd 0.026 / 0.168 px — rows quantise the tip's
-/// bottom edge, columns hardly matter on a symmetric silhouette).
+/// projection of the same cone point, as `bumpstop bench projection` measures it on the 10 km/h
+/// bump (rows quantise the tip's bottom edge, columns hardly matter on a symmetric silhouette;
+/// the measurement: docs/results/2026-12-22-constants.md#projected-pixel-noise).
 pub const PROJECTED_NOISE_PX: [f64; 2] = [0.026, 0.168];
 
 /// Where the rig sits on the body, relative to the centre of gravity (vehicle frame, metres).

@@ -54,9 +54,9 @@ use bumpstop_modal::road_model::{CornerRatios, LoadProbe, load_response, point_l
 
 /// The false-alarm rate a healthy car is called faulted with, unless asked otherwise.
 pub const DEFAULT_FALSE_ALARM: f64 = 0.05;
-/// Residual dispersion above which the road model is taken not to explain the record (the
-/// reference model's records: 0.92–1.17; the chain's `exact` channels on ISO and two-slope
-/// roads: 0.9–1.6; a speed held 10 % off: 6 and more).
+/// Residual dispersion above which the road model is taken not to explain the record (chosen
+/// between what records the model explains read and what a speed held 10 % off reads:
+/// docs/results/2026-12-22-constants.md#residual-dispersion).
 pub const DEFAULT_MAX_DISPERSION: f64 = 2.0;
 /// Once one part is isolated, what remains of the departure must be chance at this tail
 /// probability, else no single part explains it.

@@ -14,10 +14,11 @@ pub(super) const LOAD_DOF: usize = 3;
 pub(super) const CARRIED_LOAD_DOF: usize = 2;
 
 /// Where the fit of the car alone explains nothing (a boot load's pitch inertia on corner
-/// accelerations: the twelve parts walk to a car with dampers at 4.5× and an over-damped
-/// mode): a point load is fitted on the baseline's car, and where it is significant (and its
-/// fit converged), the twelve parts are fitted again with the load beside them and judged as
-/// any fit is (within their ranges, converged, the record explained). None where that fails.
+/// accelerations: the twelve parts walk to a car with dampers several times nominal and an
+/// over-damped mode): a point load is fitted on the baseline's car, and where it is
+/// significant (and its fit converged), the twelve parts are fitted again with the load beside
+/// them and judged as any fit is (within their ranges, converged, the record explained). None
+/// where that fails.
 pub(super) fn carried_load(
     drive: &Drive,
     baseline: &Baseline,

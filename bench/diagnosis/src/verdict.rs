@@ -48,12 +48,12 @@ pub struct ModeChange {
 }
 
 /// A point load on the body that explains the departure: its mass (added to the baseline's
-/// car; a mass taken off is not tried — on the corner accelerations a boot load then looked
-/// like 240 kg taken off the front), where it sits (as a scenario's `loads` say it: behind the front
-/// axle; off the centreline, on either side — the model's body is left–right symmetric in its
-/// mass, see [`bumpstop_models::load`]), each with its 95 % profile interval over the grid
-/// tried, and its likelihood-ratio statistic (about χ² with three degrees of freedom when
-/// nothing changed).
+/// car; a mass taken off is not tried — on the corner accelerations a boot load would then
+/// look like a mass taken off the front), where it sits (as a scenario's `loads` say it:
+/// behind the front axle; off the centreline, on either side — the model's body is left–right
+/// symmetric in its mass, see [`bumpstop_models::load`]), each with its 95 % profile interval
+/// over the grid tried, and its likelihood-ratio statistic (about χ² with three degrees of
+/// freedom when nothing changed).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct LoadEstimate {
     pub mass_kg: f64,

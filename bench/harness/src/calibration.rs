@@ -112,8 +112,8 @@ pub fn find_corners(
     if !found || corners.len() != (board.columns * board.rows) as usize {
         return Ok(None);
     }
-    // A 23-pixel window: on the simulator's views (squares of 20–40 px) the principal point
-    // came 0.2 px nearer the truth than with 11 pixels, at 0.07 px RMS reprojection.
+    // A 23-pixel window: chosen on the simulator's views (squares of 20–40 px) for the
+    // principal point nearest the truth (docs/results/2026-12-22-constants.md#calibration).
     opencv::imgproc::corner_sub_pix(
         &mat,
         &mut corners,
@@ -145,7 +145,7 @@ pub struct LensModel {
     /// Radial terms fitted, 0–3 (k1, k2, k3); the others are held at 0.
     pub k_coefficients: u8,
     /// Tangential terms (p1, p2) held at 0. With a narrow lens they trade with the principal
-    /// point: on the simulator's 25° eyes, fitted, they moved it 2 px.
+    /// point (docs/results/2026-12-22-constants.md#calibration).
     pub zero_tangent: bool,
 }
 

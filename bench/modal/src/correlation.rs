@@ -170,8 +170,9 @@ impl SegmentedCorrelations {
 
 /// faer's products of this shape run in hand-written AVX kernels (private-gemm-x86 0.1) that
 /// return with the upper halves of the vector registers dirty; until something clears them, every
-/// SSE instruction after pays a merge penalty (measured: the road-model fit that follows an
-/// identification ran 60 % slower). Compiled AVX code clears them on exit; this does the same.
+/// SSE instruction after pays a merge penalty (the road-model fit that follows an
+/// identification is slowed markedly: docs/results/2026-12-22-constants.md#the-eigensolver).
+/// Compiled AVX code clears them on exit; this does the same.
 fn clear_upper_vector_state() {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx") {

@@ -4,12 +4,10 @@
 //! basis), and each complex eigenvector by one step of inverse iteration on the Hessenberg matrix.
 //!
 //! Why not a library's: the identification runs 40 eigenproblems of orders 2…80 and has 30 ms
-//! for all of it. nalgebra's real Schur decomposition took 18 ms for them (its eigenvalues alone
-//! 12 ms), faer's eigenvalues alone 23 ms (its blocked QR starts at order 75). Here the
-//! reductions take ≈ 3 ms, the eigenvalues ≈ 6.6 ms (the QR sweeps never touch the converged
-//! part of the matrix) and the eigenvectors ≈ 4.4 ms (measured in `bench ssi`'s identification,
-//! which went from 28 to 22.5 ms). Checked against nalgebra's eigenvalues and against A·v = μ·v
-//! in the tests.
+//! for all of it, of which nalgebra's real Schur decomposition or faer's eigenvalues took most;
+//! here the QR sweeps never touch the converged part of the matrix (the timings:
+//! docs/results/2026-12-22-constants.md#the-eigensolver). Checked against nalgebra's eigenvalues
+//! and against A·v = μ·v in the tests.
 
 use nalgebra::Complex;
 
@@ -101,7 +99,7 @@ impl Hessenberg {
 
     /// All n eigenvalues: this module's QR where it converges, else nalgebra's real Schur
     /// decomposition of H (the fast sweep can cycle on a rare matrix despite its exceptional
-    /// shifts: seen at one order of a camera record on a w = 3.5 road); `None` if neither does.
+    /// shifts); `None` if neither does.
     pub fn eigenvalues_or_schur(&self) -> Option<Vec<C>> {
         self.eigenvalues().or_else(|| {
             let h = nalgebra::DMatrix::from_row_slice(self.n, self.n, &self.h);

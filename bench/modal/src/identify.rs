@@ -43,8 +43,8 @@ pub struct IdentifyConfig {
     pub model_band_hz: (f64, f64),
     /// Fit the rear wheels' delay too (within ±10 % of wheelbase/speed) rather than take it
     /// from the speed. On by default: held at wheelbase/speed, the fit is only as good as the
-    /// speed — on corner accelerations a speed 0.1 % off moves pitch by 1 %, 1 % off by 18 %
-    /// (20 seeds) — while the spectra pin the delay to 0.004 % (corners) or 0.13 % (camera).
+    /// speed, while the spectra pin the delay far better than any speedometer
+    /// (docs/results/2026-12-22-constants.md#the-rear-wheels-delay).
     pub fit_delay: bool,
     /// Fit the road spectrum's shape too (slope and curvature on top of ISO 8608's n⁻²): on by
     /// default, since measured roads have waviness 1.5–3.5, often two slopes, and a fit held to

@@ -20,10 +20,9 @@
 //! guess is the nominal car (a monitor knows the car it watches; the fault is what it looks for).
 //!
 //! The delay is fitted because the spectra know it far better than a speedometer: held at
-//! wheelbase/speed with the speed 0.1 % off, a corner-acceleration fit moves pitch by 1 %
-//! (1 % off: bounce +4.5 %, pitch +18 %, roll +12 %, 20 seeds), while fitted it lands within
-//! 0.008 % of the true delay from a speed 5 % off (camera channels: 0.25 %), the modes as with
-//! the exact speed.
+//! wheelbase/speed, a speed off by a fraction of a per cent moves the body modes by several
+//! times that, while fitted from a speed 5 % off it lands near the true delay and the modes come
+//! out as with the exact speed (docs/results/2026-12-22-constants.md#the-rear-wheels-delay).
 
 use bumpstop_models::channels::ChannelRole;
 use bumpstop_models::load::MAX_LOAD_KG;
@@ -58,9 +57,8 @@ pub const MAX_RATIO: f64 = 5.0;
 pub const MAX_DELAY_RATIO: f64 = 1.1;
 /// Steps of the grid over the delay's range the fit starts from (chosen: 1 % apart at ±10 %).
 const DELAY_GRID: usize = 20;
-/// Iteration limits (chosen; the campaigns' 120 s fits converge in 10–60, their replicates in
-/// about 10; a few roads' faulted cars need more: road seed 8 with the RR tire or damper at 80 %
-/// stopped unconverged at 80 and converges within 200, to the right part).
+/// Iteration limits (chosen with room above what the campaigns' fits need, faulted cars
+/// included: docs/results/2026-12-22-constants.md#road-model-iteration-limits).
 pub const MAX_ITERATIONS: usize = 200;
 /// Largest change of any parameter's logarithm in one scoring step (chosen: a factor 1.65).
 const MAX_STEP: f64 = 0.5;
@@ -117,8 +115,8 @@ pub struct FitOptions {
     /// range below their crossover with the accelerometer, so the displacement's error is
     /// the rate channel's noise through T(ω) = Σ c_n·(ω₀/iω)ⁿ, n = 1, 2 ([`COUPLED_SLOPES`];
     /// c_n fitted) — a cross-spectrum between the two channels that is noise, not car. Left
-    /// out, the fit reads it as the car's (a consumer IMU on a smooth road: the modes 0.7 %
-    /// low, the rear tires 4 % stiff).
+    /// out, the fit reads it as the car's
+    /// (docs/results/2026-12-22-constants.md#the-shared-gyro-noise).
     pub coupled_noise: bool,
 }
 
@@ -168,8 +166,9 @@ pub const ROAD_BREAK_CHANGE_RANGE: (f64, f64) = (-2.5, 2.5);
 /// Range of the break's frequency, Hz (chosen: from the band's lower edge to well above the
 /// body modes; beyond it a break is a single slope to the band).
 pub const ROAD_BREAK_RANGE_HZ: (f64, f64) = (0.5, 8.0);
-/// How sharply the slope breaks: the width of the bend in ln-frequency (chosen: measured on the
-/// chain's two-slope roads, a bend 0.4 wide leaves the dampers 6–7 % stiff, 0.15 wide 2.5–4 %).
+/// How sharply the slope breaks: the width of the bend in ln-frequency (chosen on the chain's
+/// two-slope roads for the dampers' least bias:
+/// docs/results/2026-12-22-constants.md#the-roads-shape).
 const ROAD_BREAK_WIDTH: f64 = 0.15;
 /// A change of waviness at the break below which its frequency is held (chosen: a hundredth
 /// of a waviness bends the spectrum by 0.3 % across the band).
@@ -189,12 +188,13 @@ pub enum RoadShape {
     /// A slope e and a curvature c·x²: smooth, for channel sets of displacements and angles
     /// only, whose spectra fall as ω⁻⁴ above the body modes so that their noise hides the road's
     /// shape there (a slope break, free to sit at the body modes, trades with the dampers:
-    /// reference camera channels on a two-slope road, dampers +7…+9 % with it).
+    /// docs/results/2026-12-22-constants.md#the-roads-shape).
     Curved,
     /// A slope e and a break: below the frequency f_b the waviness changes by d (ISO 8608's
     /// two-slope roads), bent over [`ROAD_BREAK_WIDTH`]. For channel sets with a rate or an
-    /// acceleration, which see the road's shape above the body modes (the chain's two-slope
-    /// roads: dampers +9…+10 % curved, +2.5…+4 % with the break).
+    /// acceleration, which see the road's shape above the body modes (on two-slope roads the
+    /// curved shape leaves the dampers biased, the break far less:
+    /// docs/results/2026-12-22-constants.md#the-roads-shape).
     TwoSlope,
 }
 
@@ -282,11 +282,11 @@ pub struct RoadModelFit {
     /// How well the fitted model explains the spectra: the variance over the bins of the
     /// standardised residual tr(S⁻¹Ŝ)/l, over the variance Gaussian spectra of the model would
     /// give it (1 / (l·K), K the windows less their overlap). About 1 when the model explains the
-    /// estimate (0.92–1.17 on the reference model's records); above when it cannot — a wrong
-    /// car, a speed held 10–30 % off (corner accelerations: 6–14 measured; the camera channels
-    /// 2.6–3.1, with parameters on the edge of their range) or beyond the fitted delay's reach, a road
-    /// not of two independent tracks, or measurement errors that are not white noise (the monitor's `vision` displacement: 17, with the modes
-    /// still within 1 %). A figure to read, not a verdict.
+    /// estimate; above when it cannot — a wrong car, a speed held 10–30 % off or beyond the
+    /// fitted delay's reach, a road not of two independent tracks, or measurement errors that
+    /// are not white noise (measured figures of each:
+    /// docs/results/2026-12-22-constants.md#residual-dispersion). A figure to read, not a
+    /// verdict.
     pub residual_dispersion: f64,
     /// The rear wheels' delay, when fitted rather than taken from the speed.
     pub delay: Option<FittedDelay>,

@@ -181,7 +181,7 @@ fn modal_campaign_told_a_wrong_speed_fits_the_delay_or_bends_the_car_when_held()
         "{wild}"
     );
     // Every seed is flagged: its fit refused, a parameter on the edge, or the dispersion far
-    // above 1 (6.8–9.5 measured; the right car reads 0.92–1.19).
+    // above 1 (above 3 here; the right car reads about 1).
     let dispersed: Vec<u64> = wild["dispersions"]
         .as_array()
         .unwrap()

@@ -360,8 +360,8 @@ fn identify_reads_rigid_body_channels_from_an_mcap_recording() {
 #[test]
 fn a_record_whose_eigenvalue_iteration_cycled_identifies_without_error() {
     // A camera record of a w = 3.5 road (../shared/data/identify-qr-failure.csv, kept as a
-    // regression case) on which one model order's QR iteration used to cycle and end the
-    // command: now that order falls back on a Schur decomposition (or is skipped, and named).
+    // regression case) on which one model order's QR iteration cycles: that order must fall
+    // back on a Schur decomposition (or be skipped, and named), not end the command.
     let csv = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/identify-qr-failure.csv");
     let v: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
         "identify",
@@ -385,8 +385,7 @@ fn a_consumer_imu_road_drive_identifies_the_healthy_car_through_the_monitor() {
     // The chain as a user runs it: a class-B road at 20 km/h, projected camera, consumer IMU,
     // recorded; `identify` runs the monitor over the recording (z from `exact`) and takes the
     // gyro's rates. The healthy car must come out: each body mode within its own 99.9 %
-    // interval (3.29 of its reported standard errors; sd 0.6 % over 20 campaign seeds) and
-    // every spring and damper ratio too.
+    // interval (3.29 of its reported standard errors) and every spring and damper ratio too.
     let dir = scratch("chain");
     let scenario = scenario_file(
         &dir,

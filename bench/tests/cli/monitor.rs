@@ -76,8 +76,8 @@ fn vision_estimates_a_camera_tilted_against_the_imu() {
 fn vision_finds_out_a_cone_standing_on_the_bump() {
     // A 92 mm x 2.3 m bump across a 5 m road: the cones 2.15 m to the side stand on it as it
     // passes under them, 92 mm above the others, and the nearest of them is the best measured.
-    // Taken as level it pulled `vision` 20 mm off with an ideal IMU and 53 mm with a consumer
-    // one; found out by its residuals, it keeps its own height.
+    // Taken as level it would pull `vision` off by centimetres; found out by its residuals, it
+    // keeps its own height.
     let dir = scratch("cone-on-bump");
     for (imu, bound_mm) in [("ideal", 1.0), ("consumer", 5.0)] {
         let scenario = scenario_file(
@@ -149,8 +149,8 @@ fn vision_beats_imu_only_exact_with_a_consumer_imu() {
         assert_eq!(cameras["counts"]["imu"].as_u64(), Some(0), "{cameras}");
         // Each frame's tilt comes from that frame's markers alone: the output scatters by
         // about 3.5 mm from frame to frame (5 km/h), so its peak is the noise's largest
-        // excursion; the RMS error is the figure (7.7 mm before a new marker had to be tried
-        // before it entered the agreement — an offset of −6.9 mm — 3.5 mm after).
+        // excursion; the RMS error is the figure (a new marker is tried before it enters the
+        // agreement, else it offsets it: docs/results/2026-12-22-constants.md#the-cameras-alone).
         let vision = &cameras["vision"];
         assert!(vision["rms_error_mm"].as_f64().unwrap() < 5.0, "{cameras}");
     }

@@ -255,10 +255,10 @@ impl Simulation {
     /// left behind would tilt the preloaded tire tendons and push the car forward (≈ 60 N,
     /// +0.09 % speed at 20 km/h). For the sensors it sits under the hub (`ahead` = 0), as a
     /// tire's contact does: half a step ahead, the step's opening pass sees every tendon
-    /// leaning back by v·dt/2, a drag the rest of the step returns, and its accelerometers read
-    /// it (−0.055 m/s² forward at 20 km/h, ∝ speed: a real-grade IMU's attitude filter then
-    /// settled 5.6 mrad nose-down of the truth, and the monitor's `exact` ran away at
-    /// speed × 5.6 mrad).
+    /// leaning back by v·dt/2, a drag the rest of the step returns, and its accelerometers would
+    /// read it (−0.055 m/s² forward at 20 km/h, ∝ speed), which an IMU's attitude filter takes
+    /// for a nose-down tilt and the monitor's `exact` turns into a drift of speed × that tilt
+    /// (docs/results/2026-12-22-constants.md#the-road-followers).
     pub(crate) fn place_followers(&mut self, ahead: f64) {
         let hubs = self.hub_positions();
         let ahead = ahead * self.data.qvel()[self.ids.qvel_x] * self.scenario.sim.timestep_s;
@@ -440,8 +440,8 @@ mod tests {
     #[test]
     fn the_accelerometer_reads_the_motion_the_step_takes() {
         // At a steady 20 km/h on a flat road the car does not accelerate: its accelerometer
-        // reads gravity alone (before, the followers half a step ahead made it read
-        // −0.055 m/s² forward with the Runge–Kutta integrator).
+        // reads gravity alone (followers half a step ahead would make it read a forward drag
+        // with the Runge–Kutta integrator).
         let s = Scenario::from_toml("speed_kmh = 20.0\nduration_s = 3.0\n", "flat").unwrap();
         let mut sim = Simulation::new(&s).unwrap();
         let (mut imu, mut truth) = (Vec::new(), Vec::new());

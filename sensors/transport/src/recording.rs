@@ -33,8 +33,8 @@ pub fn message_reader<R: std::io::Read>(source: R) -> Messages<R> {
 }
 
 /// A recording's messages, in file order. The mcap crate (0.26) panics on some malformed
-/// records (an attachment too short for its CRC slices its body backwards; fuzzing found it);
-/// such a panic is caught and becomes the error that ends the stream, and it prints nothing.
+/// records (an attachment too short for its CRC slices its body backwards); such a panic is
+/// caught and becomes the error that ends the stream, and it prints nothing.
 pub struct Messages<R> {
     inner: mcap::io::MessageReader<R>,
     done: bool,
@@ -577,8 +577,8 @@ mod tests {
     }
 
     /// A damaged recording is an error to its reader, not a crash: a chunk whose length field
-    /// says 4 EB (the mcap crate's reader tried to allocate what it said and aborted), and a
-    /// chunk with one byte changed (its CRC no longer matches).
+    /// says 4 EB (the mcap crate's reader would allocate what it says and abort), and a chunk
+    /// with one byte changed (its CRC no longer matches).
     #[test]
     fn an_attachment_too_short_for_its_crc_is_an_error_not_a_panic() {
         // libFuzzer's input: the magic, then an attachment (op 0x09) of 38 bytes whose header

@@ -56,8 +56,8 @@ fn write(path: &Path, z_last: bool) {
     rec.finish().unwrap();
 }
 
-/// Found by fuzzing (`fuzz/run.sh csv`): time stamps 3·10⁻¹¹ s apart made the reader ask
-/// for 2.6 TB of segment buffers and abort; now a rate it refuses, naming the file.
+/// Time stamps 3·10⁻¹¹ s apart are a rate the reader refuses, naming the file, rather than
+/// buffers it allocates (docs/results/2026-12-22-constants.md#limits-found-by-fuzzing).
 #[test]
 fn a_record_at_terahertz_is_refused_not_allocated() {
     let path =

@@ -27,8 +27,8 @@ pub fn spectral_accumulator(
 }
 
 /// The highest sample rate a record may have, Hz (chosen: a thousand times a vehicle record's
-/// 100 Hz, ten times a fast IMU's; found by fuzzing: a CSV whose time steps were 3·10⁻¹¹ s
-/// asked for 2.6 TB of segment buffers).
+/// 100 Hz, ten times a fast IMU's). A record whose time steps imply a higher rate is refused,
+/// never given segment buffers sized for it.
 pub const MAX_RATE_HZ: f64 = 100_000.0;
 
 /// Samples per ACS segment at `rate_hz`, checked against the block rows asked for.

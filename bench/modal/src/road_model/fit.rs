@@ -113,8 +113,8 @@ pub(super) fn prepare<'a>(
         start = best.1;
     }
     if let Some(i) = problem.delay_index() {
-        // The likelihood is not convex in the delay (started 5 % off, a corner-acceleration
-        // fit locked onto a car 14 % soft): start from the best of a grid over the range.
+        // The likelihood is not convex in the delay (started a few per cent off, a fit can
+        // lock onto a wrong car): start from the best of a grid over the range.
         let (low, high) = problem.delay_range();
         let value = |v: f64| {
             let mut q = start.clone();
@@ -164,8 +164,7 @@ pub(super) fn fit_from(
         return Err(ModalError::Numerical("the road-model fit diverged".into()));
     }
     // A record whose every channel is mostly noise at the body modes carries no car the fit
-    // could find: its corner parameters would be whatever the start was (channels of white
-    // noise: dispersion 1.05, one damper on the edge, the rest anything).
+    // could find: its corner parameters would be whatever the start was.
     let shares = problem.signal_shares(&p, BODY_BAND_HZ);
     let best = shares.iter().copied().fold(0.0, f64::max);
     if best < MIN_SIGNAL_SHARE {

@@ -56,8 +56,8 @@ fn road_spectra(
 
 /// A start the spectra hardly see (the low-pass corner at the top of its range, springs 3 %
 /// stiff) and the usual one lead to the same car: the fit ends where the likelihood is
-/// stationary, not where its steps stopped being accepted. On this record the fit used to
-/// stop after two steps, the corner's step there being thousands.
+/// stationary, not where its steps stopped being accepted (on this record the corner's step
+/// is thousands, and a fit stopping there would end after two steps).
 #[test]
 fn the_fit_lands_on_the_same_car_from_a_start_it_hardly_sees() {
     let (s, record) = reference_case(7, "", 0.05, &CAMERA_RIGID_BODY);
@@ -236,9 +236,9 @@ fn worst_ratio(r: &CornerRatios) -> f64 {
 }
 
 /// On a road of waviness 3 (measured roads: 1.5–3.5) the fit held to ISO 8608's n⁻² bends
-/// the healthy car to explain the road (tires 20–30 % stiff on corner accelerations, 20
-/// seeds), while the fit of the road's slope and curvature finds the car, its 12 ratios
-/// within their intervals. Ground truth: the reference model's response to that road.
+/// the healthy car to explain the road (some ratio more than 10 % off), while the fit of the
+/// road's slope and curvature finds the car, its 12 ratios within their intervals. Ground
+/// truth: the reference model's response to that road.
 #[test]
 fn the_road_spectrum_shape_is_fitted_not_forced_on_the_car() {
     let (s, record) = reference_case(
@@ -373,8 +373,8 @@ fn a_red_displacement_error_is_modelled_as_noise() {
 /// carry the gyro's attitude error): on the model's own spectra of such a record (no
 /// estimation error) the fit that knows the noise is shared finds the car; the one that
 /// takes each channel's noise as its own bends the car to explain the cross-spectrum (here
-/// by up to 0.9 %; the real chain's record is less clean: a consumer IMU on class A, 20
-/// seeds, read the modes 0.7 % low and the rear tires 4 % stiff).
+/// by up to 0.9 %; on the real chain's records:
+/// docs/results/2026-12-22-constants.md#the-shared-gyro-noise).
 #[test]
 fn a_displacement_error_shared_with_the_gyro_is_noise_not_car() {
     let (s, linear) = reference_case(5, "", 0.02, &CAMERA_RIGID_BODY);

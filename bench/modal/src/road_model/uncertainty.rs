@@ -178,9 +178,9 @@ pub struct ModeSpread {
 /// jackknife replicates and the half-widths of the frequency's intervals (matched by label).
 /// Each error is the larger of the jackknife's (NaN where fewer than three replicates have the
 /// mode; its intervals use Student's t) and the information's ([`RoadModelFit::model_spread`],
-/// the normal's quantiles): the jackknife over a few windows scatters (its interval ranged
-/// 0.38–1.23 % for bounce over 20 camera-channel seeds), and no estimate from these spectra can
-/// do better than their information allows.
+/// the normal's quantiles): the jackknife over a few windows scatters
+/// (docs/results/2026-12-22-constants.md#the-modes-spread), and no estimate from these spectra
+/// can do better than their information allows.
 pub fn modes_with_spread(fit: &RoadModelFit) -> Vec<ModeSpread> {
     // Replicates that wandered to an over-damped car hold no mode.
     let replicate_modes: Vec<Vec<Mode>> = fit

@@ -195,7 +195,7 @@ pub(super) fn scoring(problem: &Problem, measured: &[C], start: &[f64], iteratio
             // almost no information, so its step can be thousands: cap it.
             // Noise levels may move further: a level far below the channel's power changes
             // nothing (its step gains nothing until it is on its floor), and capped like the
-            // car's parameters it walked down for dozens of iterations with everything else's
+            // car's parameters it would walk down for dozens of iterations, everything else's
             // steps scaled down with it.
             let shrink = (0..n)
                 .map(|i| problem.max_step(i) / step[i].abs().max(1e-300))

@@ -8,7 +8,8 @@
 //! sky; that is several times cheaper than converting the frame to HSV first. A coarse pass
 //! (every second pixel of every second row) finds the 16-pixel tiles that hold orange; only
 //! they get the full-resolution mask, and morphology and components run per region of such
-//! tiles (1.05 → 0.4 ms an image; same blobs).
+//! tiles (the same blobs in a fraction of the time:
+//! docs/results/2026-12-22-constants.md#marker-segmentation).
 
 use opencv::core::{self, Mat, Size};
 use opencv::imgproc;

@@ -197,9 +197,8 @@ mod largest_allocation {
 mod length_fields {
     use super::*;
 
-    /// Found by fuzzing: a frame id, encoding or data length that says up to 4 GB made the
-    /// decoder allocate and zero it (7 s and 4 GB for one 316-byte message). Now an error, and
-    /// nothing larger than the message is allocated.
+    /// A frame id, encoding or data length that says more than the message holds (up to 4 GB)
+    /// is an error, and nothing larger than the message is allocated.
     #[test]
     fn a_length_field_beyond_the_message_is_an_error_not_an_allocation() {
         let header = Header {

@@ -85,8 +85,8 @@ impl Default for FilterSettings {
 /// per-frame noise it stands for the angle random walk's error at a crossover ω_c (N/ω_c per
 /// √Hz) spread white over the frame's 90 Hz and its half-dozen markers (× √(90 · 6 / 2)):
 /// ω_c ≈ 0.4 rad/s by that count. Chosen on a class-B road drive (consumer IMU, projected
-/// camera) where the displacement's in-band error (0.5–20 Hz) stops falling while the whole
-/// drive's drift has hardly grown; the sweep:
+/// camera) near where the displacement's in-band error (0.5–20 Hz) levels off, before the
+/// whole drive's drift grows; the sweep:
 /// docs/results/2026-12-22-constants.md#tilt-noise-per-gyro-density.
 pub const TILT_NOISE_PER_GYRO_DENSITY_SQRT_S: f64 = 40.0;
 
