@@ -5,7 +5,6 @@ use bumpstop_harness::truth::Truth;
 use bumpstop_models::Scenario;
 use bumpstop_monitor::decoupling::FilterSettings;
 use bumpstop_monitor::{Monitor, Sample};
-use bumpstop_sensors::sim::source::SimSource;
 use bumpstop_transport::messages::{Imu, decode, encode};
 use bumpstop_transport::topics::Topics;
 
@@ -84,7 +83,7 @@ fn a_gyros_stated_noise_keeps_its_tilt_out_of_the_displacement_at_the_body_modes
         samples.extend(monitor.finish());
         (
             band_error_mm(&samples, &mut truth),
-            monitor.exact.settings.tilt_noise_rad,
+            monitor.filter_settings().tilt_noise_rad,
         )
     };
     let (stated_mm, noise) = run(true);

@@ -36,7 +36,7 @@ mod modal_signature;
 mod model_based;
 mod verdict;
 
-pub use load::*;
+use load::*;
 pub use modal_signature::*;
 pub use model_based::*;
 pub use verdict::*;

@@ -70,7 +70,7 @@ pub fn export(args: &ExportRequest, out: &mut dyn Write) -> Result<()> {
 }
 
 /// Writes the dataset into `partial`; returns the frame counts per eye and the IMU count.
-fn write_dataset(args: &ExportEurocArgs, partial: &Path) -> Result<([usize; 2], usize)> {
+fn write_dataset(args: &ExportRequest, partial: &Path) -> Result<([usize; 2], usize)> {
     let input = args.input.display().to_string();
     // Streamed: memory stays bounded whatever the recording's length.
     let file = std::fs::File::open(&args.input).with_context(|| format!("{input}: cannot read"))?;

@@ -293,8 +293,8 @@ pub fn seeds(name: &str) -> Vec<Vec<u8>> {
             vec![bytes]
         }
         "scenario" => vec![
-            include_bytes!("../../models/scenarios/bump-20kmh.toml").to_vec(),
-            include_bytes!("../../models/scenarios/road-b-20kmh.toml").to_vec(),
+            include_bytes!("../../../models/scenarios/bump-20kmh.toml").to_vec(),
+            include_bytes!("../../../models/scenarios/road-b-20kmh.toml").to_vec(),
         ],
         "suite" => vec![crate::suite::BUILTIN[0].1.as_bytes().to_vec()],
         "csv" => {
@@ -312,8 +312,8 @@ pub fn seeds(name: &str) -> Vec<Vec<u8>> {
             .unwrap(),
         ],
         "calibration" => vec![
-            include_bytes!("../tests/data/calibration-left.yaml").to_vec(),
-            include_bytes!("../tests/data/calibration-right.yaml").to_vec(),
+            include_bytes!("../../tests/data/calibration-left.yaml").to_vec(),
+            include_bytes!("../../tests/data/calibration-right.yaml").to_vec(),
         ],
         "serial" => {
             use bumpstop_sensors::real::wit;

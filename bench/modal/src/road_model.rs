@@ -45,7 +45,7 @@ pub use fit::*;
 pub use load::*;
 pub use problem::*;
 pub use uncertainty::*;
-pub use whittle::*;
+use whittle::*;
 
 type C = Complex<f64>;
 

@@ -117,6 +117,12 @@ impl Monitor {
         }
     }
 
+    /// The settings the `exact` filter runs with (its tilt noise follows the IMU's stated
+    /// gyro noise once the first reading arrives).
+    pub fn filter_settings(&self) -> &FilterSettings {
+        &self.exact.settings
+    }
+
     /// A monitor set up as `options` say.
     pub fn with_options(topics: Topics, options: MonitorOptions) -> Self {
         let mut m = Self::new(topics);

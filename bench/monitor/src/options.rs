@@ -1,8 +1,6 @@
 //! How a monitor is set up: what `vision` may assume about the markers, where the attitude comes
 //! from, and the priors and limits its filters start from.
 
-use super::*;
-
 /// The IMU attitude's tilt error the `vision` method assumes when the IMU does not give its
 /// orientation covariance, rad (about 0.6°, a consumer MEMS attitude filter in motion).
 pub const DEFAULT_TILT_SIGMA_RAD: f64 = 0.01;

@@ -35,7 +35,7 @@ enum Ended {
 /// A serial port read through [`SerialImu`]: a batch per read, empty when the read timed out.
 struct SerialSource {
     path: String,
-    port: serialport::TTYPort,
+    port: serial_imu::Port,
     imu: SerialImu,
     key: String,
     buffer: [u8; 4096],

@@ -16,7 +16,7 @@ use bumpstop_diagnosis::online::{OnlineSettings, Windowing};
 use bumpstop_monitor::recording::{RecordingError, run_recordings};
 use bumpstop_harness::monitor_node::{self, NodeSetup};
 use bumpstop_harness::truth::{Truth, compare};
-use bumpstop_monitor::{Monitor, Sample};
+use bumpstop_monitor::Sample;
 
 fn write_csv(path: &Path, samples: &[Sample], truth: &mut Truth) -> Result<()> {
     let zero = samples.first().and_then(|s| truth.at(s.stamp_ns));

@@ -61,9 +61,12 @@ pub enum SerialError {
     Read { path: String, message: String },
 }
 
+/// A serial port as the operating system opened it.
+pub type Port = serialport::TTYPort;
+
 /// Opens `path` as a serial port at `baud`, 8N1, no flow control, with reads that give up
 /// after [`READ_TIMEOUT`].
-pub fn open(path: &str, baud: u32) -> Result<serialport::TTYPort, SerialError> {
+pub fn open(path: &str, baud: u32) -> Result<Port, SerialError> {
     let open_error = |message: String| SerialError::Open {
         path: path.to_string(),
         message,

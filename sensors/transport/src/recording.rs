@@ -583,7 +583,7 @@ mod tests {
     fn an_attachment_too_short_for_its_crc_is_an_error_not_a_panic() {
         // libFuzzer's input: the magic, then an attachment (op 0x09) of 38 bytes whose header
         // leaves no room for the CRC; the mcap crate slices its body from 35 to 34.
-        let bytes = include_bytes!("../../bench/tests/data/fuzz-mcap-short-attachment.mcap");
+        let bytes = include_bytes!("../../../bench/tests/data/fuzz-mcap-short-attachment.mcap");
         assert_eq!((bytes.len(), bytes[8]), (58, 0x09));
         let items: Vec<_> = message_reader(&bytes[..]).collect();
         assert_eq!(items.len(), 1, "one error, then the end");

@@ -61,7 +61,7 @@ fn write(path: &Path, z_last: bool) {
 #[test]
 fn a_record_at_terahertz_is_refused_not_allocated() {
     let path =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/fuzz-csv-rate-of-terahertz.csv");
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/data/fuzz-csv-rate-of-terahertz.csv");
     let Err(e) = csv_correlations(&path, &[], &IdentifyConfig::default()) else {
         panic!("a record at terahertz read");
     };

@@ -4,11 +4,11 @@
 use super::*;
 
 /// A band to run on the record's correlations: SSI settings, band of interest.
-struct BandPlan {
-    name: &'static str,
-    rate_hz: f64,
-    ssi: SsiParams,
-    band_hz: (f64, f64),
+pub(super) struct BandPlan {
+    pub(super) name: &'static str,
+    pub(super) rate_hz: f64,
+    pub(super) ssi: SsiParams,
+    pub(super) band_hz: (f64, f64),
 }
 
 /// Runs the plain pass and, if `cfg.road` is set, the road-corrected one.
@@ -182,7 +182,7 @@ fn model_pass(
     Ok((pass, fit.probe))
 }
 
-fn plain_plan(rate_hz: f64, cfg: &IdentifyConfig) -> Vec<BandPlan> {
+pub(super) fn plain_plan(rate_hz: f64, cfg: &IdentifyConfig) -> Vec<BandPlan> {
     let top = cfg.criteria.band_hz.1.min(0.45 * rate_hz);
     vec![BandPlan {
         name: "full",
@@ -196,7 +196,7 @@ fn plain_plan(rate_hz: f64, cfg: &IdentifyConfig) -> Vec<BandPlan> {
 /// the delay (proper modal decays), and lags below it (decays plus their mirror images, so twice
 /// the order; the mirrored poles have negative damping and are rejected as inadmissible). The
 /// first resolves the slow body modes best, the second the fast wheel-hop modes and bounce.
-fn corrected_plan(
+pub(super) fn corrected_plan(
     fs: f64,
     l: usize,
     cfg: &IdentifyConfig,

@@ -44,7 +44,6 @@ mod agreement;
 mod attitude_correction;
 mod settings;
 
-pub use agreement::*;
 pub use attitude_correction::*;
 pub use settings::*;
 

@@ -111,14 +111,14 @@ pub enum Delivery {
 
 /// Receives every message under a namespace, in arrival order.
 pub struct Inlet {
-    subscriber: Subscriber<FifoChannelHandler<Sample>>,
-    session: zenoh::Session,
-    topics: Topics,
-    zid: String,
+    pub(super) subscriber: Subscriber<FifoChannelHandler<Sample>>,
+    pub(super) session: zenoh::Session,
+    pub(super) topics: Topics,
+    pub(super) zid: String,
     /// Says this sink is alive, so that a finishing source waits for its acknowledgement.
-    _token: zenoh::liveliness::LivelinessToken,
-    end_key: String,
-    ros: Option<RmwZenoh>,
+    pub(super) _token: zenoh::liveliness::LivelinessToken,
+    pub(super) end_key: String,
+    pub(super) ros: Option<RmwZenoh>,
 }
 
 impl std::fmt::Debug for Inlet {

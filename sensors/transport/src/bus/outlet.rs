@@ -13,22 +13,22 @@ pub struct EndOfStream {
 }
 
 pub(super) struct KeyPublisher {
-    publisher: Publisher<'static>,
-    type_name: String,
-    sequence: u64,
+    pub(super) publisher: Publisher<'static>,
+    pub(super) type_name: String,
+    pub(super) sequence: u64,
 }
 
 /// Publishes encoded messages, one Zenoh publisher per key.
 pub struct Outlet {
-    session: zenoh::Session,
-    topics: Topics,
+    pub(super) session: zenoh::Session,
+    pub(super) topics: Topics,
     /// The end-of-stream publisher: declared first, so that a source can wait for sinks before
     /// it has any sensor key.
-    end: Publisher<'static>,
-    congestion: CongestionControl,
-    publishers: BTreeMap<String, KeyPublisher>,
-    end_key: String,
-    source: String,
+    pub(super) end: Publisher<'static>,
+    pub(super) congestion: CongestionControl,
+    pub(super) publishers: BTreeMap<String, KeyPublisher>,
+    pub(super) end_key: String,
+    pub(super) source: String,
 }
 
 impl std::fmt::Debug for Outlet {
