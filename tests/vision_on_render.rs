@@ -1,11 +1,11 @@
 //! The monitor's vision on rendered frames: cone tips found, matched and placed where the
 //! simulator put the cones.
 
-use bumpstop_monitor::vision::{MarkerSettings, StereoRig, detect};
 use bumpstop_models::{Eye, Scenario};
+use bumpstop_monitor::vision::{MarkerSettings, StereoRig, detect};
 use bumpstop_sensors::Simulation;
-use bumpstop_transport::messages::{CameraInfo, Header};
 use bumpstop_sensors::sim::render::{StereoRenderer, to_left_optical};
+use bumpstop_transport::messages::{CameraInfo, Header};
 use mujoco_rs::prelude::*;
 
 /// World positions (base centre) of the scene's cones, from the simulator's model.
@@ -25,8 +25,7 @@ fn rendered_cone_tips_triangulate_onto_the_true_cone_axes() {
         sim.step(&mut Vec::new()).unwrap();
     }
     let frame = StereoRenderer::new(&sim).unwrap().render(&mut sim).unwrap();
-    let info =
-        |eye| CameraInfo::from_calibration(&s.camera.camera_info(eye), Header::default());
+    let info = |eye| CameraInfo::from_calibration(&s.camera.camera_info(eye), Header::default());
     let rig = StereoRig::new(&info(Eye::Left), &info(Eye::Right)).unwrap();
     let settings = MarkerSettings::default();
     let (w, h) = (frame.width as u32, frame.height as u32);

@@ -10,8 +10,8 @@ use std::time::Duration;
 
 use support::*;
 
-use bumpstop_transport::messages::{Imu, decode};
 use bumpstop_sensors::real::wit;
+use bumpstop_transport::messages::{Imu, decode};
 
 /// Waits until the child's stderr says `what`, then keeps draining it (so it never blocks);
 /// returns the lines read so far.

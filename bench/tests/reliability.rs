@@ -553,7 +553,7 @@ fn a_source_restarted_and_a_sink_restarted_mid_run_carry_on() {
 }
 
 /// A short soak through the real processes: nothing lost, each process's memory sampled, the
-/// monitor's latencies and the recording there (the hour's figures are in the README).
+/// monitor's latencies and the recording there (the hour's figures are in docs/results/).
 #[test]
 fn a_soak_loses_nothing_and_reports_memory_and_latency() {
     let dir = scratch("soak");

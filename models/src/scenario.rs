@@ -1,6 +1,6 @@
 //! Scenarios: one TOML file says which car (preset, overrides, faults) drives over which road
 //! (bump and/or ISO 8608 profile) at which speed, with which sensors. The format is documented in
-//! the README; every key is checked, unknown keys are errors.
+//! docs/scenario-format.md; every key is checked, unknown keys are errors.
 
 use std::path::Path;
 

@@ -128,22 +128,23 @@ pub fn publish<S: Source>(
         failure: None,
     };
     let mut batch = Vec::new();
-    let mut send = |batch: &mut Vec<Encoded>, run: &mut Run<S::Error>| -> Result<(), PublishError> {
-        for m in batch.drain(..) {
-            let t = m.stamp.seconds();
-            run.first_s.get_or_insert(t);
-            run.last_s = t;
-            if let Some(span) = pacer.wait(t) {
-                missed(span);
+    let mut send =
+        |batch: &mut Vec<Encoded>, run: &mut Run<S::Error>| -> Result<(), PublishError> {
+            for m in batch.drain(..) {
+                let t = m.stamp.seconds();
+                run.first_s.get_or_insert(t);
+                run.last_s = t;
+                if let Some(span) = pacer.wait(t) {
+                    missed(span);
+                }
+                tap(&m).map_err(PublishError::Tap)?;
+                if let Some(o) = outlet.as_deref_mut() {
+                    o.publish(m)?;
+                }
+                run.messages += 1;
             }
-            tap(&m).map_err(PublishError::Tap)?;
-            if let Some(o) = outlet.as_deref_mut() {
-                o.publish(m)?;
-            }
-            run.messages += 1;
-        }
-        Ok(())
-    };
+            Ok(())
+        };
     loop {
         if interrupted() {
             run.ended = Ended::Interrupted;

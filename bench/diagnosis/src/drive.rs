@@ -6,13 +6,13 @@ use std::path::{Path, PathBuf};
 use anyhow::{Result, bail};
 use bumpstop_models::{FullCar, VehicleParams};
 
+use crate::records::RecordRead;
 use bumpstop_modal::identify::{
     CorrelationInput, Identification, IdentifyConfig, Method, Passes, identify_passes,
 };
 use bumpstop_modal::labels::Projection;
 use bumpstop_modal::road::RoadKinematics;
 use bumpstop_modal::road_model::LoadProbe;
-use crate::records::RecordRead;
 
 /// What a drive was: the car's preset, its speed, and how its record is read.
 #[derive(Debug, Clone, PartialEq)]

@@ -459,8 +459,8 @@ impl Online {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use bumpstop_monitor::decoupling::Flags;
     use crate::records::{RecordRead, ZSource};
+    use bumpstop_monitor::decoupling::Flags;
     use bumpstop_transport::messages::{Header, Time, encode};
 
     fn settings(window_s: f64, every_s: f64) -> Arc<OnlineSettings> {

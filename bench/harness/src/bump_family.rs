@@ -13,6 +13,9 @@ use serde::Serialize;
 use crate::truth::{MethodErrors, Truth, compare};
 use bumpstop_monitor::{Monitor, MonitorOptions};
 
+mod summary;
+pub use summary::*;
+
 /// The family's ranges (the issue's): heights 30–100 mm, lengths 0.3–4 m, speeds 5–30 km/h;
 /// the bump 8–12 m ahead, cones first 6–10 m ahead, 2.5–4 m apart, 1.5–2.2 m to the side; the
 /// road and the bump across it 3–5 m wide (so that in about half the cases the cones over the

@@ -9,13 +9,14 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use bumpstop_models::Eye;
-use bumpstop_transport::bus::{Bus, BusConfig, Delivery, Role, Tally};
-use bumpstop_transport::messages::{CameraInfo, Encoded, Header, Image, Imu, RosMessage, Time};
 use bumpstop_sensors::pacing::{Pacer, Pacing};
+use bumpstop_transport::bus::{Bus, BusConfig, EndOfStream, Received, Role, Tally};
+use bumpstop_transport::messages::{CameraInfo, Encoded, Header, Image, Imu, RosMessage, Time};
 use bumpstop_transport::topics::Topics;
 use serde::Serialize;
 
 use crate::latency::LatencyMs;
+use crate::sink::{Listening, Sink, Taken, listen};
 
 /// What to send.
 #[derive(Debug, Clone, Copy)]
@@ -59,6 +60,37 @@ struct Phase {
     first: Option<Instant>,
     last: Option<Instant>,
     bytes: u64,
+}
+
+/// Each phase's deliveries, handed on at its end of stream.
+struct PhaseSink {
+    phase: Phase,
+    done: mpsc::Sender<Phase>,
+}
+
+impl Sink for PhaseSink {
+    fn message(&mut self, r: Received) -> Result<Taken> {
+        let phase = &mut self.phase;
+        let now = Instant::now();
+        phase.first.get_or_insert(now);
+        phase.last = Some(now);
+        phase.bytes += r.bytes.len() as u64;
+        phase.tally.receive(&r.topic, r.sequence);
+        let ms = r.latency().map(|l| l.as_secs_f64() * 1e3);
+        match r.type_name.as_deref() {
+            Some(Image::TYPE) => phase.image_ms.extend(ms),
+            Some(Imu::TYPE) => phase.imu_ms.extend(ms),
+            _ => {}
+        }
+        Ok(Taken::Kept)
+    }
+
+    fn end(&mut self, end: &EndOfStream) -> Result<()> {
+        self.phase.lost = self.phase.tally.lost(end).values().sum();
+        self.done
+            .send(std::mem::take(&mut self.phase))
+            .context("bench bus: the source went away")
+    }
 }
 
 fn image(t: f64, eye: Eye, width: u32, height: u32, frame: u64) -> Image {
@@ -138,35 +170,20 @@ pub fn measure(traffic: Traffic) -> Result<BusFigures> {
     let inlet = sink.inlet(&topics, 256)?;
     let (done, phases) = mpsc::channel::<Phase>();
     let receiver = std::thread::spawn(move || -> Result<()> {
-        let mut phase = Phase::default();
-        let mut ends = 0;
-        while ends < 2 {
-            let Some(d) = inlet.recv_timeout(Duration::from_secs(30))? else {
-                anyhow::bail!("bench bus: nothing arrived for 30 s");
-            };
-            match d {
-                Delivery::Message(r) => {
-                    let now = Instant::now();
-                    phase.first.get_or_insert(now);
-                    phase.last = Some(now);
-                    phase.bytes += r.bytes.len() as u64;
-                    phase.tally.receive(&r.topic, r.sequence);
-                    let ms = r.latency().map(|l| l.as_secs_f64() * 1e3);
-                    match r.type_name.as_deref() {
-                        Some(Image::TYPE) => phase.image_ms.extend(ms),
-                        Some(Imu::TYPE) => phase.imu_ms.extend(ms),
-                        _ => {}
-                    }
-                }
-                Delivery::End(end) => {
-                    phase.lost = phase.tally.lost(&end).values().sum();
-                    ends += 1;
-                    done.send(std::mem::take(&mut phase))
-                        .context("bench bus: the source went away")?;
-                }
-                Delivery::BadControl { .. } => {}
-            }
-        }
+        let mut sink = PhaseSink {
+            phase: Phase::default(),
+            done,
+        };
+        listen(
+            &inlet,
+            &mut sink,
+            Listening {
+                interrupted: &|| false,
+                stop_after: None,
+                sources: 2,
+                silence: Some(Duration::from_secs(30)),
+            },
+        )?;
         Ok(())
     });
 

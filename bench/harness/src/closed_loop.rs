@@ -7,16 +7,39 @@ use std::time::Duration;
 
 use anyhow::Result;
 use bumpstop_models::Scenario;
-use bumpstop_transport::bus::{Bus, BusConfig, Delivery, Received, Role};
 use bumpstop_sensors::sim::source::SimSource;
+use bumpstop_transport::bus::{Bus, BusConfig, Received, Role};
 use bumpstop_transport::topics::Topics;
 
-use super::bus_faults::{BusFault, Injector};
+use crate::injector::{BusFault, Injector};
+use crate::sink::{Listening, Sink, Taken, listen};
 use crate::truth::Truth;
 use bumpstop_monitor::{Monitor, MonitorOptions, Sample};
 
 /// Longest the monitor waits for the simulator's next message before calling it stuck.
 pub const SILENCE: Duration = Duration::from_secs(60);
+
+/// The monitor in the loop: the truth kept apart, every other message tapped and fed.
+struct MonitorSink<'a> {
+    topics: Topics,
+    monitor: Monitor,
+    truth: Truth,
+    samples: Vec<Sample>,
+    tap: &'a mut dyn FnMut(&Received),
+}
+
+impl Sink for MonitorSink<'_> {
+    fn message(&mut self, r: Received) -> Result<Taken> {
+        if r.topic == self.topics.camera_pose() {
+            self.truth.push(&r.bytes);
+        } else {
+            (self.tap)(&r);
+            let samples = self.monitor.feed(&r.topic, &r.bytes);
+            self.samples.extend(samples);
+        }
+        Ok(Taken::Kept)
+    }
+}
 
 /// Runs `s` through the bus into a monitor set up with `options`, under `namespace`; `tap` sees
 /// each sensor message as it arrives. Returns every sample, the truth the bus carried, and the
@@ -41,14 +64,14 @@ pub fn run_over_bus_with(
 ) -> Result<(Vec<Sample>, Truth, Monitor)> {
     let endpoint = bumpstop_transport::bus::free_loopback_endpoint()?;
     let topics = Topics::new(namespace);
-    let sink = Bus::open(
+    let session = Bus::open(
         &BusConfig {
             connect: vec![endpoint.clone()],
             ..Default::default()
         },
         Role::Sink,
     )?;
-    let inlet = sink.inlet(&topics, 64)?;
+    let inlet = session.inlet(&topics, 64)?;
     let scenario = s.clone();
     let source_topics = topics.clone();
     // The simulator (MuJoCo and its GL context) lives on its own thread.
@@ -78,32 +101,36 @@ pub fn run_over_bus_with(
         bus.close()?;
         Ok(())
     });
-    let mut monitor = Monitor::with_options(topics.clone(), options);
-    let mut truth = Truth::default();
-    let mut samples = Vec::new();
-    let received = (|| -> Result<()> {
-        loop {
-            match inlet.recv_timeout(SILENCE)? {
-                Some(Delivery::Message(r)) if r.topic == topics.camera_pose() => {
-                    truth.push(&r.bytes)
-                }
-                Some(Delivery::Message(r)) => {
-                    tap(&r);
-                    samples.extend(monitor.feed(&r.topic, &r.bytes));
-                }
-                Some(Delivery::End(_)) => return Ok(()),
-                Some(Delivery::BadControl { .. }) => {}
-                None => anyhow::bail!("the simulator sent nothing for {} s", SILENCE.as_secs()),
-            }
-        }
-    })();
+    let mut sink = MonitorSink {
+        topics: topics.clone(),
+        monitor: Monitor::with_options(topics.clone(), options),
+        truth: Truth::default(),
+        samples: Vec::new(),
+        tap,
+    };
+    let received = listen(
+        &inlet,
+        &mut sink,
+        Listening {
+            interrupted: &|| false,
+            stop_after: None,
+            sources: 1,
+            silence: Some(SILENCE),
+        },
+    );
     // The simulator's own error says more than the silence it caused.
     drop(inlet);
     source
         .join()
         .map_err(|_| anyhow::anyhow!("the simulator thread panicked"))??;
     received?;
+    let MonitorSink {
+        mut monitor,
+        truth,
+        mut samples,
+        ..
+    } = sink;
     samples.extend(monitor.finish());
-    sink.close()?;
+    session.close()?;
     Ok((samples, truth, monitor))
 }

@@ -1,7 +1,7 @@
 //! The fuzz targets: every decoder and parser a user or a device can feed the bench, each a
 //! function of arbitrary bytes. An error is a fine answer; a panic, a hang or an allocation the
 //! input's length fields ask for is a bug. `fuzz/` runs them under libFuzzer (`cargo fuzz`,
-//! coverage-guided; `fuzz/run.sh` for the figures in the README); the tests below run each over
+//! coverage-guided; `fuzz/run.sh` for the figures in docs/results/); the tests below run each over
 //! its seed corpus and mutations of it, the smoke CI runs.
 
 use std::path::PathBuf;
@@ -165,12 +165,20 @@ fn scratch_file(name: &str, data: &[u8]) -> PathBuf {
 fn mcap(data: &[u8]) {
     use bumpstop_transport::recording::{Compression, salvage, summary};
     let path = scratch_file("input.mcap", data);
-    let _ = bumpstop_monitor::recording::run_recording(&path, "bumpstop", MonitorOptions::default());
+    let _ =
+        bumpstop_monitor::recording::run_recording(&path, "bumpstop", MonitorOptions::default());
     for z in [
         bumpstop_diagnosis::records::ZSource::Truth,
         bumpstop_diagnosis::records::ZSource::Exact,
     ] {
-        let _ = bumpstop_diagnosis::records::resample_mcap(&path, "bumpstop", z, 100.0, &[], &mut |_| Ok(()));
+        let _ = bumpstop_diagnosis::records::resample_mcap(
+            &path,
+            "bumpstop",
+            z,
+            100.0,
+            &[],
+            &mut |_| Ok(()),
+        );
     }
     let _ = summary(&path);
     let out = path.with_extension("salvaged.mcap");

@@ -6,6 +6,9 @@
 //! ([`latency`]), stereo [`calibration`] from chessboard views, the EuRoC export ([`euroc`]) and
 //! the decoders' [`fuzzing`] entry points.
 //!
+//! Every sink on the bus (the monitor node, the closed loop, the bus benchmark, `record`)
+//! receives through [`sink::listen`]; faults on the link are [`injector`]'s.
+//!
 //! The runners that need MuJoCo sit behind the `sim` and `render` features (default).
 
 #[cfg(feature = "render")]
@@ -20,6 +23,7 @@ pub mod closed_loop;
 pub mod demo;
 pub mod euroc;
 pub mod fuzzing;
+pub mod injector;
 pub mod latency;
 pub mod modal_validation;
 pub mod monitor_node;
@@ -27,7 +31,9 @@ pub mod monitor_node;
 pub mod physics;
 pub mod plots;
 pub mod report;
+pub mod sink;
 pub mod soak;
+pub mod ssi_bench;
 pub mod suite;
 pub mod sweep;
 pub mod truth;

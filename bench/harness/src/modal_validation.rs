@@ -181,14 +181,6 @@ pub struct RatioSummary {
     pub outside_999: Vec<u64>,
 }
 
-/// Mean and (population) standard deviation; zeros for no values.
-fn mean_and_sd(values: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
-    let n = values.clone().count().max(1) as f64;
-    let mean = values.clone().sum::<f64>() / n;
-    let var = values.map(|v| (v - mean).powi(2)).sum::<f64>() / n;
-    (mean, var.sqrt())
-}
-
 /// The scenario on the road of the same class, spectrum and extent generated from `seed`, with
 /// the IMU's noise seeded from it too (10 000 + seed).
 pub fn seeded(base: &Scenario, seed: u64) -> Result<Scenario, ModalError> {
@@ -211,8 +203,8 @@ fn monitor_input(
     seed: u64,
     cfg: &IdentifyConfig,
 ) -> Result<bumpstop_modal::identify::CorrelationInput, ModalError> {
-    use bumpstop_transport::recording::Recorder;
     use bumpstop_sensors::sim::source::SimSource;
+    use bumpstop_transport::recording::Recorder;
     let failed = |e: String| ModalError::Record(format!("seed {seed}: {e}"));
     let dir = std::env::temp_dir().join(format!("bumpstop-campaign-{}", std::process::id()));
     std::fs::create_dir_all(&dir).map_err(|e| failed(e.to_string()))?;
@@ -231,8 +223,15 @@ fn monitor_input(
         recorder.finish().map(|_| ()).map_err(|e| e.to_string())
     };
     let input = record().and_then(|()| {
-        bumpstop_diagnosis::records::mcap_correlations(&path, "bumpstop", c.z_from, 100.0, &c.channels, cfg)
-            .map_err(|e| format!("{e:#}"))
+        bumpstop_diagnosis::records::mcap_correlations(
+            &path,
+            "bumpstop",
+            c.z_from,
+            100.0,
+            &c.channels,
+            cfg,
+        )
+        .map_err(|e| format!("{e:#}"))
     });
     let _ = std::fs::remove_file(&path);
     input.map_err(failed)
@@ -430,7 +429,8 @@ pub fn run(c: &Campaign) -> Result<CampaignSummary, ModalError> {
                 .map(|r| &r.2)
                 .collect();
             let n = r.len().max(1) as f64;
-            let (mean, sd) = mean_and_sd(r.iter().map(|r| r.frequency_error));
+            let (mean, sd) =
+                bumpstop_modal::stats::mean_and_sd(r.iter().map(|r| r.frequency_error));
             let worst = r
                 .iter()
                 .max_by(|a, b| a.frequency_error.abs().total_cmp(&b.frequency_error.abs()));
@@ -459,7 +459,7 @@ pub fn run(c: &Campaign) -> Result<CampaignSummary, ModalError> {
     }
     let delay = (!delays.is_empty()).then(|| {
         let n = delays.len() as f64;
-        let (mean, sd) = mean_and_sd(delays.iter().map(|d| d.0));
+        let (mean, sd) = bumpstop_modal::stats::mean_and_sd(delays.iter().map(|d| d.0));
         DelaySummary {
             fitted: delays.len(),
             mean_error: mean,
@@ -504,7 +504,7 @@ fn ratio_summaries(rows: &[(u64, bumpstop_modal::road_model::CornerRatios)]) -> 
                     (*seed, v[i % 4], ci[i % 4], ci999[i % 4])
                 })
                 .collect();
-            let (mean, sd) = mean_and_sd(values.iter().map(|v| v.1 - 1.0));
+            let (mean, sd) = bumpstop_modal::stats::mean_and_sd(values.iter().map(|v| v.1 - 1.0));
             let worst = values
                 .iter()
                 .max_by(|a, b| (a.1 - 1.0).abs().total_cmp(&(b.1 - 1.0).abs()));
@@ -604,7 +604,7 @@ pub fn fault_shifts(c: &Campaign, fault: Fault) -> Result<FaultCampaign, ModalEr
                 .filter(|r| r.0 == method && r.1 == h.label)
                 .collect();
             let n = r.len().max(1) as f64;
-            let (mean, sd) = mean_and_sd(r.iter().map(|r| r.2));
+            let (mean, sd) = bumpstop_modal::stats::mean_and_sd(r.iter().map(|r| r.2));
             out.push(FaultShift {
                 method,
                 label: h.label.name(),

@@ -9,12 +9,16 @@ use anyhow::Result;
 use bumpstop_diagnosis::online::{Online, OnlineSettings, Published};
 use bumpstop_models::Eye;
 use bumpstop_monitor::{Monitor, MonitorOptions, Sample};
-use bumpstop_transport::bus::{Bus, BusConfig, Delivery, Outlet, Role, Tally, wall_ns};
+use bumpstop_transport::bus::{Bus, BusConfig, Outlet, Received, Role, wall_ns};
 use bumpstop_transport::calibration_file::StereoCalibration;
-use bumpstop_transport::messages::{Encoded, RosMessage, StringMessage, Time};
+use bumpstop_transport::messages::{
+    Encoded, Header, Point, PointStamped, RosMessage, StringMessage, Time, header_stamp,
+};
 use bumpstop_transport::ros2::RmwZenoh;
 use bumpstop_transport::topics::Topics;
 
+use crate::latency::Histogram;
+use crate::sink::{Listening, Sink, Taken, listen};
 use crate::truth::{Report, Truth};
 
 /// What the monitor's deliveries on the bus said of the link (sensor keys and truth): messages
@@ -106,65 +110,32 @@ pub struct NodeRun {
     pub kept: Option<(Vec<Sample>, Truth)>,
 }
 
-/// Runs the monitor on the live bus until a source ends its stream or `interrupted` says so:
-/// it publishes each frame's quality, the displacement per method and the running verdicts,
-/// compares the samples with the simulator's truth where it is on the bus, and tallies what the
-/// link delivered. `interrupted` is asked once before the loop (to install a handler) and then
-/// every 50 ms.
-pub fn run(setup: NodeSetup, interrupted: &dyn Fn() -> bool) -> Result<NodeRun> {
-    let mut verdicts = Vec::new();
-    let mut tally = Tally::default();
-    let mut end = None;
-    let topics = Topics::new(&setup.namespace);
-    let bus = Bus::open(&setup.bus, Role::Sink)?;
-    // Images wait in a short queue: a monitor behind its camera pushes back on a lock-step
-    // source rather than losing frames.
-    let inlet = bus.inlet_from(&topics, setup.ros, 64)?;
-    interrupted();
-    let mut monitor = Monitor::with_options(topics.clone(), setup.options);
-    if let Some(c) = setup.calibration {
-        monitor.fix_calibration(c.left.clone(), c.right.clone())?;
-    }
-    let mut truth = Truth::default();
-    let keep = setup.keep_samples;
-    let mut comparison = crate::truth::Comparison::new(keep);
-    let mut kept: Vec<Sample> = Vec::new();
-    let camera_keys: Vec<String> = [Eye::Left, Eye::Right]
-        .into_iter()
-        .flat_map(|e| [topics.image(e), topics.markers(e)])
-        .collect();
-    let (mut delivery, mut output) = (
-        crate::latency::Histogram::new(),
-        crate::latency::Histogram::new(),
-    );
-    let mut frames_sent = FramesSent::default();
-    // Samples not yet published.
-    let mut fresh: Vec<Sample> = Vec::new();
-    // The output goes back on the bus, per method; consumers never slow the monitor down.
-    let mut outlet = bus.outlet(&topics, "monitor", false)?;
-    // Verdicts are few and none may be lost.
-    let diagnosis_key = topics.diagnosis();
-    let mut online = setup.online.map(Online::start);
-    if online.is_some() {
-        outlet.declare_lossless(&diagnosis_key, StringMessage::TYPE)?;
-    }
-    let mut post = |v: Published, outlet: &mut Outlet| -> Result<()> {
-        let msg = StringMessage {
-            data: v.json.clone(),
-        };
-        outlet.publish(Encoded::new(
-            diagnosis_key.clone(),
-            Time::from_nanoseconds(v.end_ns),
-            &msg,
-        ))?;
-        verdicts.push(v);
-        Ok(())
-    };
-    let publish = |samples: &[Sample], outlet: &mut Outlet| -> Result<()> {
-        use bumpstop_transport::messages::{Header, Point, PointStamped};
-        for s in samples {
+/// The monitor as a [`Sink`]: what it has yet to publish, and where it goes.
+struct Node {
+    topics: Topics,
+    monitor: Monitor,
+    truth: Truth,
+    comparison: crate::truth::Comparison,
+    keep: bool,
+    kept: Vec<Sample>,
+    camera_keys: Vec<String>,
+    frames_sent: FramesSent,
+    /// From a frame's send to its displacement's publication, ns.
+    output: Histogram,
+    /// Samples not yet published.
+    fresh: Vec<Sample>,
+    /// The output goes back on the bus, per method; consumers never slow the monitor down.
+    outlet: Outlet,
+    online: Option<Online>,
+    diagnosis_key: String,
+    verdicts: Vec<Published>,
+}
+
+impl Node {
+    /// Every frame's quality, with or without a displacement, and each method's displacement.
+    fn publish(&mut self) -> Result<()> {
+        for s in &self.fresh {
             let stamp = Time::from_nanoseconds(s.stamp_ns);
-            // Every frame's quality, with or without a displacement.
             let quality = StringMessage {
                 data: serde_json::json!({
                     "stamp_ns": s.stamp_ns,
@@ -175,7 +146,8 @@ pub fn run(setup: NodeSetup, interrupted: &dyn Fn() -> bool) -> Result<NodeRun> 
                 })
                 .to_string(),
             };
-            outlet.publish(Encoded::new(topics.quality(), stamp, &quality))?;
+            self.outlet
+                .publish(Encoded::new(self.topics.quality(), stamp, &quality))?;
             for (method, value) in [
                 ("exact", s.exact_m),
                 ("vision", s.vision_m),
@@ -189,118 +161,173 @@ pub fn run(setup: NodeSetup, interrupted: &dyn Fn() -> bool) -> Result<NodeRun> 
                         },
                         point: Point { x: 0.0, y: 0.0, z },
                     };
-                    outlet.publish(Encoded::new(topics.displacement(method), stamp, &msg))?;
+                    self.outlet.publish(Encoded::new(
+                        self.topics.displacement(method),
+                        stamp,
+                        &msg,
+                    ))?;
                 }
             }
         }
         Ok(())
-    };
-    // Publishes the fresh samples, hands them to the running diagnosis (also without new
-    // samples: the worker's verdicts as they finish) and to the comparison with truth.
-    let mut settle = |fresh: &mut Vec<Sample>,
-                      finished: bool,
-                      outlet: &mut Outlet,
-                      online: &mut Option<Online>,
-                      truth: &mut Truth,
-                      frames_sent: &mut FramesSent|
-     -> Result<()> {
-        publish(fresh, outlet)?;
-        let now = wall_ns();
-        for s in fresh.iter() {
-            if let Some(sent) = frames_sent.out(s.stamp_ns) {
-                output.add(now.saturating_sub(sent));
-            }
-        }
-        match (online.as_mut(), finished) {
-            (Some(o), false) => {
-                for v in o.push_samples(fresh) {
-                    post(v, outlet)?;
-                }
-            }
-            (Some(_), true) => {
-                let o = online.take().expect("checked");
-                for v in o.finish(fresh) {
-                    post(v, outlet)?;
-                }
-            }
-            (None, _) => {}
-        }
-        for s in fresh.drain(..) {
-            comparison.push(s, truth);
-            if keep {
-                kept.push(s);
-            }
-        }
-        Ok(())
-    };
-    loop {
-        if interrupted() {
-            break;
-        }
-        settle(
-            &mut fresh,
-            false,
-            &mut outlet,
-            &mut online,
-            &mut truth,
-            &mut frames_sent,
-        )?;
-        match inlet.recv_timeout(std::time::Duration::from_millis(50))? {
-            Some(Delivery::Message(r)) => {
-                tally.receive(&r.topic, r.sequence);
-                if let Some(l) = r.latency() {
-                    delivery.add(l.as_nanos() as u64);
-                }
-                if r.topic == topics.camera_pose() {
-                    truth.push(&r.bytes);
-                } else {
-                    if r.topic == topics.imu()
-                        && let Some(online) = online.as_mut()
-                    {
-                        online.push_imu(&r.bytes);
-                    }
-                    if let (true, Some(sent), Some(stamp)) = (
-                        camera_keys.contains(&r.topic),
-                        r.sent_wall_ns,
-                        bumpstop_transport::messages::header_stamp(&r.bytes),
-                    ) {
-                        frames_sent.sent(stamp.nanoseconds(), sent);
-                    }
-                    fresh.extend(monitor.feed(&r.topic, &r.bytes));
-                    if let Some(misfit) = &monitor.misfit {
-                        return Err(bumpstop_monitor::CalibrationMisfit(misfit.clone()).into());
-                    }
-                }
-            }
-            Some(Delivery::End(e)) => {
-                end = Some(e);
-                break;
-            }
-            Some(Delivery::BadControl { .. }) | None => {}
-        }
     }
+
+    /// A running verdict on the bus (never dropped) and in the run's list.
+    fn post(&mut self, v: Published) -> Result<()> {
+        let msg = StringMessage {
+            data: v.json.clone(),
+        };
+        self.outlet.publish(Encoded::new(
+            self.diagnosis_key.clone(),
+            Time::from_nanoseconds(v.end_ns),
+            &msg,
+        ))?;
+        self.verdicts.push(v);
+        Ok(())
+    }
+
+    /// Publishes the fresh samples, hands them to the running diagnosis (also without new
+    /// samples: the worker's verdicts as they finish) and to the comparison with truth.
+    fn settle(&mut self, finished: bool) -> Result<()> {
+        self.publish()?;
+        let now = wall_ns();
+        for s in &self.fresh {
+            if let Some(sent) = self.frames_sent.out(s.stamp_ns) {
+                self.output.add(now.saturating_sub(sent));
+            }
+        }
+        let verdicts = match (self.online.as_mut(), finished) {
+            (Some(o), false) => o.push_samples(&self.fresh),
+            (Some(_), true) => {
+                let o = self.online.take().expect("checked");
+                o.finish(&self.fresh)
+            }
+            (None, _) => Vec::new(),
+        };
+        for v in verdicts {
+            self.post(v)?;
+        }
+        for s in self.fresh.drain(..) {
+            self.comparison.push(s, &mut self.truth);
+            if self.keep {
+                self.kept.push(s);
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Sink for Node {
+    fn idle(&mut self) -> Result<()> {
+        self.settle(false)
+    }
+
+    fn message(&mut self, r: Received) -> Result<Taken> {
+        if r.topic == self.topics.camera_pose() {
+            self.truth.push(&r.bytes);
+            return Ok(Taken::Kept);
+        }
+        if r.topic == self.topics.imu()
+            && let Some(online) = self.online.as_mut()
+        {
+            online.push_imu(&r.bytes);
+        }
+        if let (true, Some(sent), Some(stamp)) = (
+            self.camera_keys.contains(&r.topic),
+            r.sent_wall_ns,
+            header_stamp(&r.bytes),
+        ) {
+            self.frames_sent.sent(stamp.nanoseconds(), sent);
+        }
+        let samples = self.monitor.feed(&r.topic, &r.bytes);
+        self.fresh.extend(samples);
+        if let Some(misfit) = &self.monitor.misfit {
+            return Err(bumpstop_monitor::CalibrationMisfit(misfit.clone()).into());
+        }
+        Ok(Taken::Kept)
+    }
+}
+
+/// Runs the monitor on the live bus until a source ends its stream or `interrupted` says so:
+/// it publishes each frame's quality, the displacement per method and the running verdicts,
+/// compares the samples with the simulator's truth where it is on the bus, and tallies what the
+/// link delivered. `interrupted` is asked once before the loop (to install a handler) and then
+/// every 50 ms.
+pub fn run(setup: NodeSetup, interrupted: &dyn Fn() -> bool) -> Result<NodeRun> {
+    let topics = Topics::new(&setup.namespace);
+    let bus = Bus::open(&setup.bus, Role::Sink)?;
+    // Images wait in a short queue: a monitor behind its camera pushes back on a lock-step
+    // source rather than losing frames.
+    let inlet = bus.inlet_from(&topics, setup.ros, 64)?;
+    interrupted();
+    let mut monitor = Monitor::with_options(topics.clone(), setup.options);
+    if let Some(c) = setup.calibration {
+        monitor.fix_calibration(c.left.clone(), c.right.clone())?;
+    }
+    let mut outlet = bus.outlet(&topics, "monitor", false)?;
+    // Verdicts are few and none may be lost.
+    let diagnosis_key = topics.diagnosis();
+    let online = setup.online.map(Online::start);
+    if online.is_some() {
+        outlet.declare_lossless(&diagnosis_key, StringMessage::TYPE)?;
+    }
+    let mut node = Node {
+        camera_keys: [Eye::Left, Eye::Right]
+            .into_iter()
+            .flat_map(|e| [topics.image(e), topics.markers(e)])
+            .collect(),
+        topics,
+        monitor,
+        truth: Truth::default(),
+        comparison: crate::truth::Comparison::new(setup.keep_samples),
+        keep: setup.keep_samples,
+        kept: Vec::new(),
+        frames_sent: FramesSent::default(),
+        output: Histogram::new(),
+        fresh: Vec::new(),
+        outlet,
+        online,
+        diagnosis_key,
+        verdicts: Vec::new(),
+    };
+    let listened = listen(
+        &inlet,
+        &mut node,
+        Listening {
+            interrupted,
+            stop_after: None,
+            sources: 1,
+            silence: None,
+        },
+    )?;
+    let tally = &listened.tally;
     let delivered = Delivered {
         received: tally.total_received(),
-        lost: match &end {
-            Some(e) => tally.lost(e).values().sum(),
-            None => tally.keys.values().map(|k| k.missing).sum(),
-        },
+        lost: listened.total_lost(),
         gaps: tally.total_gaps(),
         duplicated: tally.total_duplicated(),
         reordered: tally.total_reordered(),
         unsequenced: tally.total_unsequenced(),
-        latency_ms: Latencies::default(),
+        latency_ms: Latencies {
+            delivery: listened.latency.percentiles(),
+            output: None,
+        },
     };
-    fresh.extend(monitor.finish());
-    settle(
-        &mut fresh,
-        true,
-        &mut outlet,
-        &mut online,
-        &mut truth,
-        &mut frames_sent,
-    )?;
+    let tail = node.monitor.finish();
+    node.fresh.extend(tail);
+    node.settle(true)?;
     drop(inlet);
+    let Node {
+        monitor,
+        mut truth,
+        comparison,
+        keep,
+        kept,
+        outlet,
+        output,
+        verdicts,
+        ..
+    } = node;
     // The monitor's own end of stream: a recorder waiting for it (`record --sources 2`) gets
     // the last samples, which come after the sensors' end.
     outlet.finish()?;
@@ -312,8 +339,8 @@ pub fn run(setup: NodeSetup, interrupted: &dyn Fn() -> bool) -> Result<NodeRun> 
         verdicts,
         delivered: Delivered {
             latency_ms: Latencies {
-                delivery: delivery.percentiles(),
                 output: output.percentiles(),
+                ..delivered.latency_ms
             },
             ..delivered
         },

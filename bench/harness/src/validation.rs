@@ -12,8 +12,8 @@ use serde::Serialize;
 use super::suite::{Case, ChannelSet, Expect};
 use bumpstop_diagnosis::baseline::Baseline;
 use bumpstop_diagnosis::drive::{Drive, DriveSetup, identify};
-use bumpstop_diagnosis::{DiagnosisOptions, Verdict, VerdictKind, diagnose};
 use bumpstop_diagnosis::records::{RecordRead, ZSource};
+use bumpstop_diagnosis::{DiagnosisOptions, Verdict, VerdictKind, diagnose};
 
 /// White noise on the reference model's corner accelerations, as a fraction of each channel's
 /// standard deviation (the modal campaign's).

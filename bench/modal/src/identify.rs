@@ -15,10 +15,10 @@ use super::correlation::{Correlations, SegmentedCorrelations};
 use super::labels::{Projection, assign};
 use super::road::RoadKinematics;
 use super::road_model::{self, CornerRatios};
-use super::stats::{LEVELS, student_t, t95};
 use super::spectra::{Spectra, SpectralAccumulator, differences_for};
 use super::ssi::{SsiParams, identify_poles, mac};
 use super::stabilisation::{DiagramPoint, StabilityCriteria, stabilise};
+use super::stats::{LEVELS, student_t, t95};
 
 mod passes;
 mod stream;

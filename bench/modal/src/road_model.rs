@@ -31,9 +31,9 @@ use nalgebra::{Complex, DMatrix, SMatrix};
 use serde::Serialize;
 
 use super::ModalError;
-use super::stats::{LEVELS, normal_quantile, student_t};
 use super::road::RoadKinematics;
 use super::spectra::Spectra;
+use super::stats::{LEVELS, normal_quantile, student_t};
 
 mod fit;
 mod load;

@@ -37,11 +37,18 @@ pub fn mean(values: &[f64]) -> f64 {
     values.iter().sum::<f64>() / values.len().max(1) as f64
 }
 
-/// The mean and the population standard deviation (divided by n) of `values`; zeros for none.
-pub fn mean_and_sd(values: &[f64]) -> (f64, f64) {
+/// The mean and the population variance (divided by n) of `values`; zeros for none.
+pub fn mean_and_variance(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
+    let values: Vec<f64> = values.into_iter().collect();
     let n = values.len().max(1) as f64;
     let mean = values.iter().sum::<f64>() / n;
     let variance = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    (mean, variance)
+}
+
+/// The mean and the population standard deviation (divided by n) of `values`; zeros for none.
+pub fn mean_and_sd(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
+    let (mean, variance) = mean_and_variance(values);
     (mean, variance.sqrt())
 }
 
@@ -87,11 +94,11 @@ mod tests {
     #[test]
     fn moments_and_median_of_a_known_set() {
         let v = [2.0, 4.0, 4.0, 4.0, 5.0, 5.0, 7.0, 9.0];
-        assert_eq!(mean_and_sd(&v), (5.0, 2.0));
+        assert_eq!(mean_and_sd(v), (5.0, 2.0));
         assert!((sample_sd(&v) - (32.0f64 / 7.0).sqrt()).abs() < 1e-12);
         assert_eq!(median(v.to_vec()), 4.5);
         assert_eq!(median(vec![3.0, 1.0, 2.0]), 2.0);
         assert!(median(Vec::new()).is_nan());
-        assert_eq!(mean_and_sd(&[]), (0.0, 0.0));
+        assert_eq!(mean_and_sd(Vec::new()), (0.0, 0.0));
     }
 }

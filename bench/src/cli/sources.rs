@@ -103,7 +103,6 @@ pub struct RecordArgs {
     pub ros: RosArgs,
 }
 
-
 #[derive(Debug, Args)]
 pub struct ReplayArgs {
     /// MCAP recording to publish

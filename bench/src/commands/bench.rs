@@ -7,9 +7,9 @@ use anyhow::Result;
 
 use crate::cli::BenchCommand;
 
-mod bus;
 #[cfg(feature = "render")]
 mod bumps;
+mod bus;
 #[cfg(feature = "render")]
 mod faults;
 mod modal;
@@ -53,7 +53,11 @@ pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
                 BenchCommand::Bumps(_) => ("bumps", "render"),
                 _ => ("faults", "render"),
             };
-            let what = if feature == "sim" { "the `sim` feature (MuJoCo)" } else { "the `render` feature" };
+            let what = if feature == "sim" {
+                "the `sim` feature (MuJoCo)"
+            } else {
+                "the `render` feature"
+            };
             anyhow::bail!("bench {name}: this bumpstop was built without {what}")
         }
     }

@@ -8,8 +8,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use bumpstop_sensors::real::camera::{Capture, CaptureSettings, Layout};
 
-use bumpstop_harness::calibration::{self, Board, Gray};
 use crate::cli::{CalibrateArgs, LayoutArg};
+use bumpstop_harness::calibration::{self, Board, Gray};
 
 pub fn run(args: &CalibrateArgs, out: &mut dyn Write) -> Result<()> {
     let board = Board::parse(&args.board, args.square_mm)?;

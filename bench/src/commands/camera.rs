@@ -8,12 +8,12 @@ use std::time::Duration;
 
 use anyhow::Result;
 use bumpstop_models::Eye;
+use bumpstop_sensors::pacing::{Pacer, Pacing};
+use bumpstop_sensors::real::camera::{CameraError, Capture, CaptureSettings, Layout};
+use bumpstop_sensors::source::{Ended, Publishing, Source, publish};
 use bumpstop_transport::bus::{Bus, Role};
 use bumpstop_transport::calibration_file::StereoCalibration;
 use bumpstop_transport::messages::{CameraInfo, Encoded, Header, Image, RosMessage, Time};
-use bumpstop_sensors::pacing::{Pacer, Pacing};
-use bumpstop_sensors::source::{Ended, Publishing, Source, publish};
-use bumpstop_sensors::real::camera::{Capture, CameraError, CaptureSettings, Layout};
 use bumpstop_transport::topics::Topics;
 
 use crate::cli::{CameraArgs, LayoutArg};

@@ -1,4 +1,4 @@
-//! `bumpstop demo`: the README's main job — the bump at three speeds, rendered, through the bus
+//! `bumpstop demo`: the main job — the bump at three speeds, rendered, through the bus
 //! and the monitor, against the simulator's truth.
 
 use std::io::Write;
@@ -73,7 +73,7 @@ pub fn run(args: &DemoArgs, out: &mut dyn Write) -> Result<()> {
         "Quasi-static camera rise with the front axle on the bump: {:.1} mm = half the bump height at mid-wheelbase\n\
          (the paper's ~35 mm); the dynamic peaks exceed it by the bounce/pitch overshoot (damping ratio ~0.21).\n\
          exact: rigid-body decoupling from the IMU attitude and the stereo markers; paper: eq. (3)-(7) as printed\n\
-         (see README: its rear-wheel case and its scale k do not hold as printed).",
+         (see docs/monitor.md: its rear-wheel case and its scale k do not hold as printed).",
         report.quasi_static_mm,
     )?;
     Ok(())

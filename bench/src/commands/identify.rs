@@ -1,17 +1,68 @@
 //! `bumpstop identify`: ACS-SSI on a channel record, plain and (with the speed) road-corrected.
 
 use std::io::Write;
+use std::path::PathBuf;
 
 use anyhow::{Result, bail};
+use bumpstop_models::channels::ChannelRole;
 use bumpstop_models::{FullCar, VehicleParams};
 
 use crate::cli::IdentifyArgs;
-use bumpstop_modal::identify::{IdentifyConfig, Method, Passes, identify_passes};
+use bumpstop_modal::identify::{Identification, IdentifyConfig, Method, Passes, identify_passes};
 use bumpstop_modal::labels::Projection;
 use bumpstop_modal::road::RoadKinematics;
 use bumpstop_modal::ssi::SsiParams;
 
 pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
+    let (cfg, car, projection) = setup(args)?;
+    let input =
+        bumpstop_diagnosis::records::correlations(&args.input, &args.read.record_read(), &cfg)?;
+    let Passes {
+        passes: results,
+        model_failure,
+        ..
+    } = identify_passes(&input, &projection, &car.modes(), &cfg)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", args.input.display()))?;
+    // A failed road-model fit fails the command, after the SSI passes are written out.
+    let failed = |e: &bumpstop_modal::ModalError| {
+        anyhow::anyhow!(
+            "{}: the road-model fit failed (the SSI passes above stand): {e}",
+            args.input.display()
+        )
+    };
+    let written = if args.no_plots {
+        Vec::new()
+    } else {
+        write_plots(args, &results, &input.roles())?
+    };
+    if args.json {
+        let passes: Vec<serde_json::Value> = results.iter().map(|r| serde_json::json!({ "method": r.method, "channels": r.channels, "segments": r.segments, "modes": r.modes, "corner_ratios": r.corner_ratios, "residual_dispersion": r.residual_dispersion, "fitted_delay": r.fitted_delay, "fitted_road": r.fitted_road, "converged": r.converged, "skipped_orders": r.skipped_orders })).collect();
+        // The headline: the road-model fit where it ran (the most accurate), else plain ACS-SSI.
+        let best = results
+            .iter()
+            .find(|r| r.method == Method::RoadModel)
+            .unwrap_or(&results[0]);
+        writeln!(
+            out,
+            "{}",
+            serde_json::to_string_pretty(
+                &serde_json::json!({ "method": best.method, "modes": best.modes, "passes": passes, "road_model_error": model_failure.as_ref().map(ToString::to_string) })
+            )?
+        )?;
+        return model_failure.as_ref().map_or(Ok(()), |e| Err(failed(e)));
+    }
+    for p in &written {
+        writeln!(out, "wrote {}", p.display())?;
+    }
+    for r in &results {
+        print_pass(r, args, out)?;
+    }
+    model_failure.as_ref().map_or(Ok(()), |e| Err(failed(e)))
+}
+
+/// The identification the flags ask for: its configuration, the preset's car and where the
+/// camera sits on it.
+fn setup(args: &IdentifyArgs) -> Result<(IdentifyConfig, FullCar, Projection)> {
     let vehicle = VehicleParams::preset(&args.read.preset)?;
     let road = match args.speed_kmh {
         Some(v) if v.is_finite() && v > 0.0 => Some(RoadKinematics {
@@ -39,171 +90,148 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
         car: car.clone(),
         camera_x_m: camera.mount(&vehicle).x_m,
     };
-    let input = bumpstop_diagnosis::records::correlations(&args.input, &args.read.record_read(), &cfg)?;
-    let Passes {
-        passes: results,
-        model_failure,
-        ..
-    } = identify_passes(&input, &projection, &car.modes(), &cfg)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", args.input.display()))?;
-    // A failed road-model fit fails the command, after the SSI passes are written out.
-    let failed = |e: &bumpstop_modal::ModalError| {
-        anyhow::anyhow!(
-            "{}: the road-model fit failed (the SSI passes above stand): {e}",
-            args.input.display()
-        )
-    };
+    Ok((cfg, car, projection))
+}
+
+/// Each pass's stabilisation diagram and mode shapes as PNGs in `--plots` (default: beside the
+/// input); the files written.
+fn write_plots(
+    args: &IdentifyArgs,
+    results: &[Identification],
+    roles: &[ChannelRole],
+) -> Result<Vec<PathBuf>> {
     let mut written = Vec::new();
-    if !args.no_plots {
-        let dir = args
-            .plots
-            .clone()
-            .unwrap_or_else(|| args.input.with_extension("plots"));
-        std::fs::create_dir_all(&dir).map_err(|e| {
-            anyhow::anyhow!("{}: cannot create the plot folder: {e}", dir.display())
-        })?;
-        let roles = input.roles();
-        for r in &results {
-            let method = serde_json::to_value(r.method)?
-                .as_str()
-                .unwrap_or("pass")
-                .to_string();
-            if !r.bands.is_empty() {
-                let diagram = dir.join(format!("stabilisation-{method}.png"));
-                bumpstop_harness::plots::stabilisation_diagram(&diagram, r)?;
-                written.push(diagram);
-            }
-            let shapes = dir.join(format!("mode-shapes-{method}.png"));
-            bumpstop_harness::plots::mode_shapes(&shapes, r, &roles)?;
-            written.push(shapes);
+    let dir = args
+        .plots
+        .clone()
+        .unwrap_or_else(|| args.input.with_extension("plots"));
+    std::fs::create_dir_all(&dir)
+        .map_err(|e| anyhow::anyhow!("{}: cannot create the plot folder: {e}", dir.display()))?;
+    for r in results {
+        let method = serde_json::to_value(r.method)?
+            .as_str()
+            .unwrap_or("pass")
+            .to_string();
+        if !r.bands.is_empty() {
+            let diagram = dir.join(format!("stabilisation-{method}.png"));
+            bumpstop_harness::plots::stabilisation_diagram(&diagram, r)?;
+            written.push(diagram);
         }
+        let shapes = dir.join(format!("mode-shapes-{method}.png"));
+        bumpstop_harness::plots::mode_shapes(&shapes, r, roles)?;
+        written.push(shapes);
     }
-    if args.json {
-        let passes: Vec<serde_json::Value> = results.iter().map(|r| serde_json::json!({ "method": r.method, "channels": r.channels, "segments": r.segments, "modes": r.modes, "corner_ratios": r.corner_ratios, "residual_dispersion": r.residual_dispersion, "fitted_delay": r.fitted_delay, "fitted_road": r.fitted_road, "converged": r.converged, "skipped_orders": r.skipped_orders })).collect();
-        // The headline: the road-model fit where it ran (the most accurate), else plain ACS-SSI.
-        let best = results
-            .iter()
-            .find(|r| r.method == Method::RoadModel)
-            .unwrap_or(&results[0]);
-        writeln!(
-            out,
-            "{}",
-            serde_json::to_string_pretty(
-                &serde_json::json!({ "method": best.method, "modes": best.modes, "passes": passes, "road_model_error": model_failure.as_ref().map(ToString::to_string) })
-            )?
-        )?;
-        return model_failure.as_ref().map_or(Ok(()), |e| Err(failed(e)));
-    }
-    for p in &written {
-        writeln!(out, "wrote {}", p.display())?;
-    }
-    for r in &results {
-        let (unit, length) = match r.method {
-            Method::RoadModel => ("Welch windows", IdentifyConfig::default().model_segment_s),
-            _ => ("segments", args.segment_s),
+    Ok(written)
+}
+
+/// One pass as text: what it ran on, the fit's corner ratios, delay, road and dispersion where
+/// it has them, then its modes.
+fn print_pass(r: &Identification, args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
+    let (unit, length) = match r.method {
+        Method::RoadModel => ("Welch windows", IdentifyConfig::default().model_segment_s),
+        _ => ("segments", args.segment_s),
+    };
+    writeln!(
+        out,
+        "{} on {} ({} {unit} of {length} s): {} modes",
+        r.method.describe(),
+        r.channels.join(", "),
+        r.segments,
+        r.modes.len()
+    )?;
+    if let Some(c) = &r.corner_ratios {
+        let fmt = |v: &[f64; 4]| {
+            v.iter()
+                .map(|x| format!("{x:.3}"))
+                .collect::<Vec<_>>()
+                .join(" ")
         };
         writeln!(
             out,
-            "{} on {} ({} {unit} of {length} s): {} modes",
-            r.method.describe(),
-            r.channels.join(", "),
-            r.segments,
-            r.modes.len()
+            "corner parameters / nominal (FL FR RL RR): spring {}, damper {}, tire {}",
+            fmt(&c.spring),
+            fmt(&c.damper),
+            fmt(&c.tire)
         )?;
-        if let Some(c) = &r.corner_ratios {
-            let fmt = |v: &[f64; 4]| {
-                v.iter()
-                    .map(|x| format!("{x:.3}"))
-                    .collect::<Vec<_>>()
-                    .join(" ")
-            };
+        if !c.at_limit.is_empty() {
             writeln!(
                 out,
-                "corner parameters / nominal (FL FR RL RR): spring {}, damper {}, tire {}",
-                fmt(&c.spring),
-                fmt(&c.damper),
-                fmt(&c.tire)
-            )?;
-            if !c.at_limit.is_empty() {
-                writeln!(
-                    out,
-                    "on the edge of their range (×{} either way), where the fit was stopped: {} — \
-                     the model does not explain these spectra (check --speed-kmh, --preset and \
-                     the channels)",
-                    bumpstop_modal::road_model::MAX_RATIO,
-                    c.at_limit.join(", ")
-                )?;
-            }
-        }
-        if !r.skipped_orders.is_empty() {
-            let orders: Vec<String> = r.skipped_orders.iter().map(ToString::to_string).collect();
-            writeln!(
-                out,
-                "model orders {} left out: no eigenvalue solver converged on them (the \
-                 stabilisation diagram goes on without them)",
-                orders.join(", ")
-            )?;
-        }
-        if r.converged == Some(false) {
-            writeln!(
-                out,
-                "the fit stopped at its limit of {} iterations before converging: its result is \
-                 where it stopped, not an optimum",
-                bumpstop_modal::road_model::MAX_ITERATIONS
-            )?;
-        }
-        if let Some(d) = &r.fitted_delay {
-            writeln!(
-                out,
-                "rear delay {:.5} s ± {:.5} (given {:.5} s): wheelbase / delay = {:.3} ± {:.3} \
-                 km/h (given {})",
-                d.delay_s,
-                d.std_s,
-                d.given_s,
-                d.speed_mps * 3.6,
-                d.speed_std_mps * 3.6,
-                args.speed_kmh.unwrap_or(f64::NAN)
-            )?;
-            if d.at_limit {
-                writeln!(
-                    out,
-                    "the delay ended on the edge of its range (±{:.0} % of wheelbase/speed): the \
-                     speed given is that far off, or the model does not fit these spectra",
-                    (bumpstop_modal::road_model::MAX_DELAY_RATIO - 1.0) * 100.0
-                )?;
-            }
-        }
-        if let Some(road) = &r.fitted_road {
-            writeln!(out, "{}", describe_road(road))?;
-        }
-        if let Some(d) = r.residual_dispersion {
-            writeln!(
-                out,
-                "residual dispersion {d:.2} (1 when the model explains the spectra within their \
-                 scatter; a wrong car, a speed beyond the delay's reach or held wrong, or \
-                 measurement errors other than white noise raise it)"
-            )?;
-        }
-        writeln!(
-            out,
-            "{:<14} {:>10} {:>9} {:>8} {:>8} {:>6} {:>6}",
-            "label", "f [Hz]", "±std", "zeta", "±std", "MAC", "poles"
-        )?;
-        for m in &r.modes {
-            writeln!(
-                out,
-                "{:<14} {:>10.4} {:>9.4} {:>8.4} {:>8.4} {:>6} {:>6}",
-                m.label.map_or("-".to_string(), |l| l.name()),
-                m.frequency_hz,
-                m.frequency_std_hz,
-                m.damping_ratio,
-                m.damping_std,
-                m.mac_to_reference.map_or("-".into(), |v| format!("{v:.3}")),
-                m.poles_in_cluster
+                "on the edge of their range (×{} either way), where the fit was stopped: {} — \
+                 the model does not explain these spectra (check --speed-kmh, --preset and \
+                 the channels)",
+                bumpstop_modal::road_model::MAX_RATIO,
+                c.at_limit.join(", ")
             )?;
         }
     }
-    model_failure.as_ref().map_or(Ok(()), |e| Err(failed(e)))
+    if !r.skipped_orders.is_empty() {
+        let orders: Vec<String> = r.skipped_orders.iter().map(ToString::to_string).collect();
+        writeln!(
+            out,
+            "model orders {} left out: no eigenvalue solver converged on them (the \
+             stabilisation diagram goes on without them)",
+            orders.join(", ")
+        )?;
+    }
+    if r.converged == Some(false) {
+        writeln!(
+            out,
+            "the fit stopped at its limit of {} iterations before converging: its result is \
+             where it stopped, not an optimum",
+            bumpstop_modal::road_model::MAX_ITERATIONS
+        )?;
+    }
+    if let Some(d) = &r.fitted_delay {
+        writeln!(
+            out,
+            "rear delay {:.5} s ± {:.5} (given {:.5} s): wheelbase / delay = {:.3} ± {:.3} \
+             km/h (given {})",
+            d.delay_s,
+            d.std_s,
+            d.given_s,
+            d.speed_mps * 3.6,
+            d.speed_std_mps * 3.6,
+            args.speed_kmh.unwrap_or(f64::NAN)
+        )?;
+        if d.at_limit {
+            writeln!(
+                out,
+                "the delay ended on the edge of its range (±{:.0} % of wheelbase/speed): the \
+                 speed given is that far off, or the model does not fit these spectra",
+                (bumpstop_modal::road_model::MAX_DELAY_RATIO - 1.0) * 100.0
+            )?;
+        }
+    }
+    if let Some(road) = &r.fitted_road {
+        writeln!(out, "{}", describe_road(road))?;
+    }
+    if let Some(d) = r.residual_dispersion {
+        writeln!(
+            out,
+            "residual dispersion {d:.2} (1 when the model explains the spectra within their \
+             scatter; a wrong car, a speed beyond the delay's reach or held wrong, or \
+             measurement errors other than white noise raise it)"
+        )?;
+    }
+    writeln!(
+        out,
+        "{:<14} {:>10} {:>9} {:>8} {:>8} {:>6} {:>6}",
+        "label", "f [Hz]", "±std", "zeta", "±std", "MAC", "poles"
+    )?;
+    for m in &r.modes {
+        writeln!(
+            out,
+            "{:<14} {:>10.4} {:>9.4} {:>8.4} {:>8.4} {:>6} {:>6}",
+            m.label.map_or("-".to_string(), |l| l.name()),
+            m.frequency_hz,
+            m.frequency_std_hz,
+            m.damping_ratio,
+            m.damping_std,
+            m.mac_to_reference.map_or("-".into(), |v| format!("{v:.3}")),
+            m.poles_in_cluster
+        )?;
+    }
+    Ok(())
 }
 
 /// One line on the fitted road spectrum, as a road description gives it.

@@ -8,12 +8,12 @@ use std::time::Duration;
 
 use anyhow::Result;
 use bumpstop_models::imu::ImuProfile;
-use bumpstop_transport::bus::{Bus, Role, wall_ns};
-use bumpstop_transport::messages::{Imu, RosMessage};
-use bumpstop_sensors::real::serial_imu::{self, Protocol, SerialImu, SerialReport, Settings};
 use bumpstop_sensors::pacing::{Pacer, Pacing};
+use bumpstop_sensors::real::serial_imu::{self, Protocol, SerialImu, SerialReport, Settings};
 use bumpstop_sensors::source::{self, Publishing, Source, publish};
+use bumpstop_transport::bus::{Bus, Role, wall_ns};
 use bumpstop_transport::messages::Encoded;
+use bumpstop_transport::messages::{Imu, RosMessage};
 use bumpstop_transport::topics::Topics;
 
 use crate::cli::{ImuArgs, ImuProfileArg, SerialProtocolArg};

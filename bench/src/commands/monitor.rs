@@ -12,11 +12,14 @@ use bumpstop_transport::topics::Topics;
 use crate::cli::MonitorArgs;
 use bumpstop_diagnosis::baseline::Baseline;
 use bumpstop_diagnosis::drive::DriveSetup;
+use bumpstop_diagnosis::online::Published;
 use bumpstop_diagnosis::online::{OnlineSettings, Windowing};
-use bumpstop_monitor::recording::{RecordingError, run_recordings};
-use bumpstop_harness::monitor_node::{self, NodeSetup};
+use bumpstop_harness::monitor_node::{self, Delivered, NodeSetup};
+use bumpstop_harness::truth::Report;
 use bumpstop_harness::truth::{Truth, compare};
+use bumpstop_monitor::Monitor;
 use bumpstop_monitor::Sample;
+use bumpstop_monitor::recording::{RecordingError, run_recordings};
 
 fn write_csv(path: &Path, samples: &[Sample], truth: &mut Truth) -> Result<()> {
     let zero = samples.first().and_then(|s| truth.at(s.stamp_ns));
@@ -111,32 +114,57 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
         eprintln!("monitor: refused {line}");
     }
     if args.json {
-        let mut json = serde_json::to_value(&report)?;
-        if args.diagnosis.diagnose
-            && let Some(map) = json.as_object_mut()
-        {
-            let published: Vec<serde_json::Value> = verdicts
-                .iter()
-                .map(|v| serde_json::from_str(&v.json))
-                .collect::<Result<_, _>>()?;
-            map.insert("diagnosis".into(), published.into());
-        }
-        if let (Some(d), Some(map)) = (&delivery, json.as_object_mut()) {
-            map.insert("bus".into(), serde_json::to_value(d)?);
-        }
-        if let Some(map) = json.as_object_mut() {
-            map.insert(
-                "clock_offset".into(),
-                serde_json::to_value(monitor.clock_offset())?,
-            );
-            map.insert(
-                "camera_mount".into(),
-                serde_json::to_value(monitor.camera_mount())?,
-            );
-        }
-        writeln!(out, "{}", serde_json::to_string_pretty(&json)?)?;
-        return Ok(());
+        write_json(args, &report, &monitor, &verdicts, delivery.as_ref(), out)
+    } else {
+        write_text(args, &report, &monitor, &verdicts, delivery.as_ref(), out)
     }
+}
+
+/// The run as JSON: the comparison with truth, the verdicts, the link, the clock and the mount.
+fn write_json(
+    args: &MonitorArgs,
+    report: &Report,
+    monitor: &Monitor,
+    verdicts: &[Published],
+    delivery: Option<&Delivered>,
+    out: &mut dyn Write,
+) -> Result<()> {
+    let mut json = serde_json::to_value(&report)?;
+    if args.diagnosis.diagnose
+        && let Some(map) = json.as_object_mut()
+    {
+        let published: Vec<serde_json::Value> = verdicts
+            .iter()
+            .map(|v| serde_json::from_str(&v.json))
+            .collect::<Result<_, _>>()?;
+        map.insert("diagnosis".into(), published.into());
+    }
+    if let (Some(d), Some(map)) = (&delivery, json.as_object_mut()) {
+        map.insert("bus".into(), serde_json::to_value(d)?);
+    }
+    if let Some(map) = json.as_object_mut() {
+        map.insert(
+            "clock_offset".into(),
+            serde_json::to_value(monitor.clock_offset())?,
+        );
+        map.insert(
+            "camera_mount".into(),
+            serde_json::to_value(monitor.camera_mount())?,
+        );
+    }
+    writeln!(out, "{}", serde_json::to_string_pretty(&json)?)?;
+    Ok(())
+}
+
+/// The run as text, one line per figure.
+fn write_text(
+    args: &MonitorArgs,
+    report: &Report,
+    monitor: &Monitor,
+    verdicts: &[Published],
+    delivery: Option<&Delivered>,
+    out: &mut dyn Write,
+) -> Result<()> {
     writeln!(
         out,
         "monitor: {} samples from {} stereo pairs ({} images, {} IMU samples; {} frames without partner, {} messages refused)",

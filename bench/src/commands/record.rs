@@ -6,10 +6,11 @@
 
 use std::collections::BTreeMap;
 use std::io::Write;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::Result;
-use bumpstop_transport::bus::{Bus, Delivery, EndOfStream, Role, Tally};
+use bumpstop_harness::sink::{Listened, Listening, Sink, Taken, listen};
+use bumpstop_transport::bus::{Bus, EndOfStream, Received, Role};
 use bumpstop_transport::recording::Recorder;
 use bumpstop_transport::topics::Topics;
 use serde::Serialize;
@@ -45,6 +46,40 @@ struct Summary {
     keys: BTreeMap<String, KeySummary>,
 }
 
+/// Writes each message that passes its checks; refuses, counts and logs the others.
+struct RecordSink<'a> {
+    recorder: &'a mut Recorder,
+    /// Messages refused per key.
+    drops: BTreeMap<String, u64>,
+}
+
+impl Sink for RecordSink<'_> {
+    fn message(&mut self, r: Received) -> Result<Taken> {
+        match r.checked() {
+            Ok((type_name, stamp)) => {
+                self.recorder
+                    .write_raw(&r.topic, type_name, stamp, &r.bytes)?;
+                Ok(Taken::Kept)
+            }
+            Err(why) => {
+                let n = self.drops.entry(r.topic.clone()).or_default();
+                *n += 1;
+                if *n <= LOGGED_DROPS_PER_KEY {
+                    eprintln!("record: dropped a message on {}: {why}", r.topic);
+                }
+                if *n == LOGGED_DROPS_PER_KEY {
+                    eprintln!("record: further drops on {} are only counted", r.topic);
+                }
+                Ok(Taken::Dropped)
+            }
+        }
+    }
+
+    fn bad_control(&mut self, topic: &str, message: &str) {
+        eprintln!("record: ignored a message on {topic}: {message}");
+    }
+}
+
 pub fn run(args: &RecordArgs, out: &mut dyn Write) -> Result<()> {
     let stop_after = args
         .stop_after_s
@@ -61,59 +96,31 @@ pub fn run(args: &RecordArgs, out: &mut dyn Write) -> Result<()> {
     let bus = Bus::open(&super::bus_config(&args.bus), Role::Sink)?;
     let inlet = bus.inlet_from(&topics, args.ros.rmw_zenoh(), args.queue)?;
     super::interrupted();
-    let start = Instant::now();
-    let mut tally = Tally::default();
-    let mut sources: Vec<EndOfStream> = Vec::new();
-    let mut lost: BTreeMap<String, u64> = BTreeMap::new();
-    let mut latencies = bumpstop_harness::latency::Histogram::new();
-    let stopped_by = loop {
-        if super::interrupted() {
-            break "interrupt";
-        }
-        if stop_after.is_some_and(|d| start.elapsed() >= d) {
-            break "time";
-        }
-        let Some(delivery) = inlet.recv_timeout(Duration::from_millis(50))? else {
-            continue;
-        };
-        match delivery {
-            Delivery::Message(r) => match r.checked() {
-                Ok((type_name, stamp)) => {
-                    recorder.write_raw(&r.topic, type_name, stamp, &r.bytes)?;
-                    tally.receive(&r.topic, r.sequence);
-                    if let Some(l) = r.latency() {
-                        latencies.add(l.as_nanos() as u64);
-                    }
-                }
-                Err(why) => {
-                    tally.drop(&r.topic);
-                    let n = tally.keys[&r.topic].dropped;
-                    if n <= LOGGED_DROPS_PER_KEY {
-                        eprintln!("record: dropped a message on {}: {why}", r.topic);
-                    }
-                    if n == LOGGED_DROPS_PER_KEY {
-                        eprintln!("record: further drops on {} are only counted", r.topic);
-                    }
-                }
-            },
-            Delivery::End(end) => {
-                for (k, n) in tally.lost(&end) {
-                    *lost.entry(k).or_default() += n;
-                }
-                sources.push(end);
-                if args.sources > 0 && sources.len() >= args.sources {
-                    break "end of stream";
-                }
-            }
-            Delivery::BadControl { topic, message } => {
-                eprintln!("record: ignored a message on {topic}: {message}");
-            }
-        }
+    let mut sink = RecordSink {
+        recorder: &mut recorder,
+        drops: BTreeMap::new(),
     };
+    let listened = listen(
+        &inlet,
+        &mut sink,
+        Listening {
+            interrupted: &super::interrupted,
+            stop_after,
+            sources: args.sources,
+            silence: None,
+        },
+    )?;
     drop(inlet);
     // The file is finished before the session is closed: whatever the session's teardown
     // does, everything received is on disk under its own name.
     let messages = recorder.finish()?;
+    let Listened {
+        stopped,
+        tally,
+        ends,
+        lost,
+        latency,
+    } = listened;
     if let Err(e) = bus.close() {
         eprintln!(
             "record: {} is complete; closing the bus failed: {e}",
@@ -130,9 +137,9 @@ pub fn run(args: &RecordArgs, out: &mut dyn Write) -> Result<()> {
         reordered: tally.total_reordered(),
         duplicated: tally.total_duplicated(),
         unsequenced: tally.total_unsequenced(),
-        stopped_by,
-        sources,
-        latency_ms: LatencyMs::of_histogram(&latencies),
+        stopped_by: stopped.name(),
+        sources: ends,
+        latency_ms: LatencyMs::of_histogram(&latency),
         keys: tally
             .keys
             .iter()

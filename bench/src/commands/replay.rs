@@ -8,9 +8,9 @@ use std::io::{BufReader, Write};
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use bumpstop_transport::bus::{Bus, Role};
 use bumpstop_sensors::pacing::{Pacer, Pacing};
 use bumpstop_sensors::source::{Ended, Publishing, Source, publish};
+use bumpstop_transport::bus::{Bus, Role};
 use bumpstop_transport::messages::{Encoded, Time};
 use bumpstop_transport::recording::Messages;
 use bumpstop_transport::topics::Topics;

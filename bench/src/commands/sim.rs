@@ -54,12 +54,12 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
     use std::time::Duration;
 
     use bumpstop_models::Scenario;
-    use bumpstop_transport::bus::{Bus, Role};
     use bumpstop_sensors::pacing::Pacer;
-    use bumpstop_transport::recording::Recorder;
     use bumpstop_sensors::sim::source::SimSource;
     use bumpstop_sensors::source::{Ended, Publishing, publish};
+    use bumpstop_transport::bus::{Bus, Role};
     use bumpstop_transport::messages::Encoded;
+    use bumpstop_transport::recording::Recorder;
     use bumpstop_transport::topics::Topics;
 
     let mut scenario = Scenario::load(&args.scenario)?;

@@ -157,7 +157,10 @@ pub fn write_sweep(
         written.push(p);
     }
     let file = dir.join("sweep.json");
-    bumpstop_diagnosis::output::write_atomically(&file, serde_json::to_string_pretty(json)?.as_bytes())?;
+    bumpstop_diagnosis::output::write_atomically(
+        &file,
+        serde_json::to_string_pretty(json)?.as_bytes(),
+    )?;
     written.push(file);
     Ok(written)
 }

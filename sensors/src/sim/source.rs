@@ -4,13 +4,13 @@
 
 use bumpstop_models::{CameraMode, Eye, Scenario};
 
+use crate::sim::projector::Projector;
+use crate::sim::render::StereoRenderer;
+use crate::sim::{ImuSample, SimError, Simulation};
 use bumpstop_transport::messages::{
     CameraInfo, Encoded, Header, Image, Imu, Point, Point32, Polygon, PolygonStamped, Pose,
     PoseStamped, Quaternion, Time, Vector3,
 };
-use crate::sim::projector::Projector;
-use crate::sim::render::StereoRenderer;
-use crate::sim::{ImuSample, SimError, Simulation};
 use bumpstop_transport::topics::Topics;
 
 /// Frame names in the message headers.

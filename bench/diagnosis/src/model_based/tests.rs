@@ -13,7 +13,13 @@ fn verdict_on(d: [f64; 12]) -> Verdict {
     };
     let weighted = Weighted::new(&departure);
     let options = DiagnosisOptions::default();
-    decide(MODEL_METHOD, &options, &weighted, single_parts(&weighted), None)
+    decide(
+        MODEL_METHOD,
+        &options,
+        &weighted,
+        single_parts(&weighted),
+        None,
+    )
 }
 
 #[test]
@@ -73,7 +79,12 @@ fn many_small_changes_depart_without_a_part() {
     let v = verdict_on([1.5 * SD; 12]);
     assert_eq!(v.verdict, VerdictKind::Unknown);
     assert!(v.departure.unwrap().statistic > v.departure.unwrap().threshold);
-    assert!(v.reason.as_deref().unwrap().contains("departs from the baseline"));
+    assert!(
+        v.reason
+            .as_deref()
+            .unwrap()
+            .contains("departs from the baseline")
+    );
 }
 
 #[test]

@@ -13,7 +13,11 @@ pub(super) struct Row {
     pub(super) red: bool,
 }
 
-pub(super) fn rows(roles: &[ChannelRole], car: &FullCar, camera_x_m: f64) -> Result<Vec<Row>, ModalError> {
+pub(super) fn rows(
+    roles: &[ChannelRole],
+    car: &FullCar,
+    camera_x_m: f64,
+) -> Result<Vec<Row>, ModalError> {
     roles
         .iter()
         .map(|r| {
@@ -171,7 +175,11 @@ impl Problem<'_> {
     }
 
     /// The load fitted at `p` with its standard errors from `covariance`, where one is fitted.
-    pub(super) fn fitted_load(&self, p: &[f64], covariance: Option<&DMatrix<f64>>) -> Option<PointLoad> {
+    pub(super) fn fitted_load(
+        &self,
+        p: &[f64],
+        covariance: Option<&DMatrix<f64>>,
+    ) -> Option<PointLoad> {
         self.load_lever_range_m?;
         let i = self.load_index();
         let sd = |k: usize| covariance.map_or(f64::NAN, |c| c[(k, k)].max(0.0).sqrt());

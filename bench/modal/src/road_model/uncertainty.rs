@@ -3,6 +3,7 @@
 //! spread.
 
 use super::*;
+use crate::stats::mean_and_variance;
 
 /// Per corner parameter (springs, dampers, tires, FL … RR) the half-width of its log-ratio's
 /// interval at `level`: the larger of the jackknife's over `replicates` (Student's t; their
@@ -50,7 +51,10 @@ pub(super) fn log_ratio_half_widths(
 
 /// [`CornerRatios::log_covariance`] from the 95 % half-widths and the information's covariance
 /// (whose correlations it keeps).
-pub(super) fn log_ratio_covariance(half: &[f64; 12], information: Option<&DMatrix<f64>>) -> [[f64; 12]; 12] {
+pub(super) fn log_ratio_covariance(
+    half: &[f64; 12],
+    information: Option<&DMatrix<f64>>,
+) -> [[f64; 12]; 12] {
     let sd: [f64; 12] = std::array::from_fn(|i| half[i] / 1.96);
     let correlation = |i: usize, j: usize| {
         if i == j {
@@ -120,10 +124,7 @@ pub(super) fn mass_response(
 
 /// [`RoadModelFit::residual_dispersion`] of the model evaluated in `e`.
 pub(super) fn dispersion(e: &Evaluation, l: usize, spectra: &Spectra) -> f64 {
-    let residuals = e.traces.iter().map(|t| t / l as f64);
-    let n = e.traces.len() as f64;
-    let mean = residuals.clone().sum::<f64>() / n;
-    let variance = residuals.map(|r| (r - mean).powi(2)).sum::<f64>() / n;
+    let (_, variance) = mean_and_variance(e.traces.iter().map(|t| t / l as f64));
     let windows = spectra.windows as f64 / spectra.jackknife_variance_factor();
     variance * l as f64 * windows
 }

@@ -102,7 +102,12 @@ pub(super) fn parameter_derivatives(
 
 /// Per bin, S⁻¹·(S' − S)/h: the relative change of the model's spectra from `current`'s to
 /// `changed` over a step h.
-pub(super) fn relative_change(changed: &[C], current: &Evaluation, l: usize, h: f64) -> Vec<DMatrix<C>> {
+pub(super) fn relative_change(
+    changed: &[C],
+    current: &Evaluation,
+    l: usize,
+    h: f64,
+) -> Vec<DMatrix<C>> {
     changed
         .chunks(l * l)
         .zip(current.spectra.chunks(l * l))
@@ -130,7 +135,12 @@ pub(super) struct Scored {
 
 /// Fisher scoring from `start` for at most `iterations` (information and evaluation `None` if
 /// the start is not a valid model).
-pub(super) fn scoring(problem: &Problem, measured: &[C], start: &[f64], iterations: usize) -> Scored {
+pub(super) fn scoring(
+    problem: &Problem,
+    measured: &[C],
+    start: &[f64],
+    iterations: usize,
+) -> Scored {
     let n = problem.parameters();
     let mut p = start.to_vec();
     let Some(mut current) = evaluate(problem, measured, &p) else {

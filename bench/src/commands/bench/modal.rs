@@ -69,10 +69,47 @@ fn modal_fault(
 }
 
 pub(super) fn run(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
+    let (campaign, channels) = campaign(args)?;
+    if let Some(text) = &args.fault {
+        let fault = bumpstop_models::Fault::parse(text, &campaign.scenario.vehicle)?;
+        return modal_fault(args, &campaign, fault, &channels, out);
+    }
+    let summary = bumpstop_harness::modal_validation::run(&campaign)?;
+    if args.json {
+        writeln!(
+            out,
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({
+                "channels": channels,
+                "modes": summary.modes,
+                "delay": summary.delay,
+                "model_failures": summary.model_failures,
+                "corners_at_limit": summary.corners_at_limit,
+                "unconverged": summary.unconverged,
+                "ratios": summary.ratios,
+                "dispersions": summary.dispersions
+            }))?
+        )?;
+        return Ok(());
+    }
+    writeln!(
+        out,
+        "modal identification on {}",
+        campaign_line(args, &channels)
+    )?;
+    print_modes(&summary.modes, out)?;
+    print_road_model(&summary, args.seeds, out)?;
+    model_failures(&summary.model_failures, out)
+}
+
+/// The campaign the flags ask for, checked, and its channel set.
+fn campaign(
+    args: &crate::cli::BenchModalArgs,
+) -> Result<(bumpstop_harness::modal_validation::Campaign, Vec<String>)> {
     use bumpstop_models::channels::{CAMERA_RIGID_BODY, CORNER_ACCELERATIONS};
 
     use crate::cli::ChannelSetArg;
-    use bumpstop_harness::modal_validation::{Campaign, run};
+    use bumpstop_harness::modal_validation::Campaign;
     if !(args.duration_s.is_finite()
         && args.duration_s > 0.0
         && args.speed_kmh.is_finite()
@@ -108,7 +145,9 @@ pub(super) fn run(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Res
         z_from: args.z_from.into(),
         speed_error: args.speed_error,
         source: match args.source {
-            crate::cli::SourceArg::Reference => bumpstop_harness::modal_validation::Source::Reference,
+            crate::cli::SourceArg::Reference => {
+                bumpstop_harness::modal_validation::Source::Reference
+            }
             crate::cli::SourceArg::Mujoco => bumpstop_harness::modal_validation::Source::Mujoco,
             crate::cli::SourceArg::IndependentRear => {
                 bumpstop_harness::modal_validation::Source::IndependentRear
@@ -116,34 +155,14 @@ pub(super) fn run(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Res
             crate::cli::SourceArg::Monitor => bumpstop_harness::modal_validation::Source::Monitor,
         },
     };
-    if let Some(text) = &args.fault {
-        let fault = bumpstop_models::Fault::parse(text, &campaign.scenario.vehicle)?;
-        return modal_fault(args, &campaign, fault, &channels, out);
-    }
-    let summary = run(&campaign)?;
-    if args.json {
-        writeln!(
-            out,
-            "{}",
-            serde_json::to_string_pretty(&serde_json::json!({
-                "channels": channels,
-                "modes": summary.modes,
-                "delay": summary.delay,
-                "model_failures": summary.model_failures,
-                "corners_at_limit": summary.corners_at_limit,
-                "unconverged": summary.unconverged,
-                "ratios": summary.ratios,
-                "dispersions": summary.dispersions
-            }))?
-        )?;
-        return Ok(());
-    }
-    let rows = summary.modes.clone();
-    writeln!(
-        out,
-        "modal identification on {}",
-        campaign_line(args, &channels)
-    )?;
+    Ok((campaign, channels))
+}
+
+/// One row per method and mode: found, frequency error, coverage, damping error, MAC.
+fn print_modes(
+    rows: &[bumpstop_harness::modal_validation::ModeSummary],
+    out: &mut dyn Write,
+) -> Result<()> {
     writeln!(
         out,
         "{:<15} {:<13} {:>9} {:>7} {:>12} {:>9} {:>9} {:>6} {:>9} {:>12} {:>8}",
@@ -196,14 +215,23 @@ pub(super) fn run(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Res
             r.min_mac
         )?;
     }
-    if let Some(d) = summary.delay {
+    Ok(())
+}
+
+/// The road-model fit's rear delay, corner ratios, dispersion and the seeds it could not explain.
+fn print_road_model(
+    summary: &bumpstop_harness::modal_validation::CampaignSummary,
+    seed_count: u64,
+    out: &mut dyn Write,
+) -> Result<()> {
+    if let Some(d) = &summary.delay {
         writeln!(
             out,
             "road-model rear delay (fitted in {}/{} seeds): error {:+.4} % mean, {:.4} % sd, \
              {:.4} % worst; over its standard error RMS {:.2}, coverage {:.2}; {} on the edge \
              of its range",
             d.fitted,
-            args.seeds,
+            seed_count,
             d.mean_error * 100.0,
             d.error_sd * 100.0,
             d.max_error * 100.0,
@@ -216,7 +244,7 @@ pub(super) fn run(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Res
         format!(
             "{} of {} seeds ({})",
             list.len(),
-            args.seeds,
+            seed_count,
             list.iter()
                 .map(u64::to_string)
                 .collect::<Vec<_>>()
@@ -287,7 +315,7 @@ pub(super) fn run(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Res
             outside.join("; ")
         )?;
     }
-    model_failures(&summary.model_failures, out)
+    Ok(())
 }
 
 /// One line per seed whose road-model fit failed (the campaign went on without it).
@@ -304,7 +332,6 @@ fn model_failures(
     }
     Ok(())
 }
-
 
 /// The campaign's scenario: `--scenario`'s (its road regenerated for `--speed-kmh` ×
 /// `--duration-s`), or a class-B road.

@@ -8,8 +8,8 @@ pub(super) fn run(args: &crate::cli::BenchMonitorArgs, out: &mut dyn Write) -> R
     use std::time::Instant;
 
     use bumpstop_models::{Eye, Scenario};
-    use bumpstop_transport::messages::{Image, decode};
     use bumpstop_sensors::sim::source::SimSource;
+    use bumpstop_transport::messages::{Image, decode};
     use bumpstop_transport::topics::Topics;
     use opencv::calib3d::{StereoSGBM, StereoSGBM_MODE_SGBM};
     use opencv::core::Mat;

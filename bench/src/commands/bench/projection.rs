@@ -43,12 +43,7 @@ pub(super) fn run(args: &crate::cli::BenchProjectionArgs, out: &mut dyn Write) -
             sim.step(&mut Vec::new())?;
         }
     }
-    let stats = |r: &[f64]| {
-        let n = r.len().max(1) as f64;
-        let mean = r.iter().sum::<f64>() / n;
-        let sd = (r.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();
-        (mean, sd)
-    };
+    let stats = |r: &[f64]| bumpstop_modal::stats::mean_and_sd(r.iter().copied());
     let ((mu, su), (mv, sv)) = (stats(&residuals[0]), stats(&residuals[1]));
     if args.json {
         writeln!(

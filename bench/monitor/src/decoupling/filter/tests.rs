@@ -29,12 +29,7 @@ fn clock_run(late_s: f64, frames: usize) -> AttitudeCorrection {
 }
 
 /// The same, the body pitching at `rate` rad/s, the IMU's tilt error within `tilt_rad`.
-fn clock_run_pitching(
-    late_s: f64,
-    frames: usize,
-    rate: f64,
-    tilt_rad: f64,
-) -> AttitudeCorrection {
+fn clock_run_pitching(late_s: f64, frames: usize, rate: f64, tilt_rad: f64) -> AttitudeCorrection {
     let mut c = AttitudeCorrection::new(tilt_rad, 5.0);
     let mut rng = 0x9e37_79b9_7f4a_7c15u64;
     let mut noise = || {

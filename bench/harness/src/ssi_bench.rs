@@ -1,0 +1,258 @@
+//! The SSI benchmark (`bumpstop bench ssi`): 600 s × 4 channels at 100 Hz (the reference
+//! model's class-B response at 20 km/h), 40 block rows, orders 2…80, full stabilisation and
+//! clustering, one core: the plain pass alone and with the jackknife, the correlations, the
+//! road-model fit, and the peak memory of an hour streamed from CSV and from MCAP.
+
+use anyhow::Result;
+use serde::Serialize;
+
+/// What the benchmark measured (times are medians of the repetitions).
+#[derive(Debug, Clone, Serialize)]
+pub struct SsiFigures {
+    pub samples: usize,
+    pub channels: usize,
+    pub identify_ms: f64,
+    pub identify_fastest_ms: f64,
+    pub repeat: usize,
+    pub correlations_ms: f64,
+    pub identify_with_jackknife_ms: f64,
+    pub target_ms: f64,
+    pub hour_csv_mb: f64,
+    pub hour_peak_rss_growth_mb: f64,
+    pub hour_mcap_mb: f64,
+    pub hour_mcap_peak_rss_growth_mb: f64,
+    pub hour_mcap_in_memory_growth_mb: f64,
+    pub road_model_fit_ms: f64,
+    pub road_model_iterations: usize,
+    pub road_model_windows: usize,
+    #[serde(skip)]
+    pub jackknife_groups: usize,
+    #[serde(skip)]
+    pub road_model_replicates: usize,
+}
+
+/// The identification target of one 600 s record, ms.
+pub const TARGET_MS: f64 = 30.0;
+
+/// Runs the benchmark, each timing `repeat` times.
+pub fn measure(repeat: usize) -> Result<SsiFigures> {
+    use std::time::Instant;
+
+    use bumpstop_models::Scenario;
+    use bumpstop_models::linear_run::{Noise, linear_road_record};
+
+    use bumpstop_modal::identify::{IdentifyConfig, identify};
+    use bumpstop_modal::labels::Projection;
+    let s = Scenario::from_toml(
+        "speed_kmh = 20.0\nduration_s = 600.0\n[road]\nclass = \"B\"\nseed = 1\n",
+        "bench",
+    )?;
+    let full = linear_road_record(
+        &s,
+        100.0,
+        Some(Noise {
+            fraction: 0.05,
+            seed: 1,
+        }),
+    )?;
+    let record = full
+        .select(&bumpstop_models::channels::CORNER_ACCELERATIONS)
+        .map_err(|m| anyhow::anyhow!("missing channel {m}"))?;
+    let exact = s.reference().modes();
+    let projection = Projection {
+        car: s.reference(),
+        camera_x_m: s.camera.mount(&s.vehicle).x_m,
+    };
+    // Median and fastest of the repetitions: on a shared machine the slow ones are its other
+    // work, not the code's.
+    let timed = |run: &dyn Fn() -> Result<()>| -> Result<(f64, f64)> {
+        let mut runs = Vec::new();
+        for _ in 0..repeat.max(1) {
+            let t = Instant::now();
+            run()?;
+            runs.push(t.elapsed().as_secs_f64());
+        }
+        runs.sort_by(f64::total_cmp);
+        Ok((runs[runs.len() / 2], runs[0]))
+    };
+    let time = |jackknife_groups: usize| {
+        let cfg = IdentifyConfig {
+            jackknife_groups,
+            ..IdentifyConfig::default()
+        };
+        timed(&|| {
+            identify(&record, &projection, &exact, &cfg)?;
+            Ok(())
+        })
+    };
+    let (plain, fastest) = time(0)?;
+    let (correlations, _) = timed(&|| {
+        bumpstop_modal::identify::correlations_of(&record, &IdentifyConfig::default())?;
+        Ok(())
+    })?;
+    let (with_jackknife, _) = time(IdentifyConfig::default().jackknife_groups)?;
+    // The road-model fit on the same record (its spectra, the fit and its jackknife).
+    let model_cfg = IdentifyConfig {
+        road: Some(bumpstop_modal::road::RoadKinematics {
+            speed_mps: s.speed_mps,
+            wheelbase_m: s.vehicle.wheelbase_m,
+        }),
+        ..IdentifyConfig::default()
+    };
+    let input = bumpstop_modal::identify::correlations_of(&record, &model_cfg)?;
+    let spectra = input.spectra.as_ref().expect("the road is known");
+    let t = Instant::now();
+    let fit = bumpstop_modal::road_model::fit(
+        spectra,
+        &input.roles(),
+        &projection.car,
+        projection.camera_x_m,
+        model_cfg.road.expect("set above"),
+        model_cfg.fit_options(),
+    )?;
+    let model_s = t.elapsed().as_secs_f64();
+    // Memory: an hour (the 600 s record six times) streamed from CSV through the correlation
+    // accumulation; the peak resident set grows by what one segment and the groups' sums hold.
+    let dir = std::env::temp_dir().join(format!("bumpstop-bench-ssi-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let hour_csv = dir.join("hour.csv");
+    let mut hour = record.clone();
+    for c in &mut hour.data {
+        let once = c.clone();
+        (0..5).for_each(|_| c.extend_from_slice(&once));
+    }
+    bumpstop_diagnosis::records::write_csv(&hour_csv, &hour)?;
+    drop(hour);
+    let (_, growth_mb) = peak_growth_mb(|| {
+        bumpstop_modal::identify::identify_correlations(
+            &bumpstop_diagnosis::records::csv_correlations(
+                &hour_csv,
+                &[],
+                &IdentifyConfig::default(),
+            )?,
+            &projection,
+            &exact,
+            &IdentifyConfig::default(),
+        )
+        .map_err(Into::into)
+    })?;
+    let hour_mb = (std::fs::metadata(&hour_csv)?.len() as f64) / 1e6;
+    std::fs::remove_file(&hour_csv)?;
+    // The same hour as an MCAP recording: the monitor's displacement and the IMU's attitude at
+    // 100 Hz, streamed by `identify` from the file.
+    let hour_mcap = dir.join("hour.mcap");
+    let rigid = full
+        .select(&bumpstop_models::channels::CAMERA_RIGID_BODY)
+        .map_err(|m| anyhow::anyhow!("missing channel {m}"))?;
+    // Written with the attitude only (no gyro), so read as z, pitch, roll.
+    let attitude = bumpstop_models::channels::CAMERA_RIGID_BODY;
+    write_rigid_body_mcap(&hour_mcap, &rigid, 6)?;
+    let (_, mcap_growth_mb) = peak_growth_mb(|| {
+        bumpstop_modal::identify::identify_correlations(
+            &bumpstop_diagnosis::records::mcap_correlations(
+                &hour_mcap,
+                "bumpstop",
+                bumpstop_diagnosis::records::ZSource::Exact,
+                100.0,
+                &attitude.map(String::from),
+                &IdentifyConfig::default(),
+            )?,
+            &projection,
+            &exact,
+            &IdentifyConfig::default(),
+        )
+        .map_err(Into::into)
+    })?;
+    // Control: the same file read whole into memory first.
+    let (_, in_memory_mb) = peak_growth_mb(|| {
+        bumpstop_diagnosis::records::read_mcap(
+            &hour_mcap,
+            "bumpstop",
+            bumpstop_diagnosis::records::ZSource::Exact,
+            100.0,
+            &attitude,
+        )
+    })?;
+    let mcap_mb = (std::fs::metadata(&hour_mcap)?.len() as f64) / 1e6;
+    std::fs::remove_dir_all(&dir)?;
+    Ok(SsiFigures {
+        samples: record.len(),
+        channels: record.names.len(),
+        identify_ms: plain * 1e3,
+        identify_fastest_ms: fastest * 1e3,
+        repeat: repeat.max(1),
+        correlations_ms: correlations * 1e3,
+        identify_with_jackknife_ms: with_jackknife * 1e3,
+        target_ms: TARGET_MS,
+        hour_csv_mb: hour_mb,
+        hour_peak_rss_growth_mb: growth_mb,
+        hour_mcap_mb: mcap_mb,
+        hour_mcap_peak_rss_growth_mb: mcap_growth_mb,
+        hour_mcap_in_memory_growth_mb: in_memory_mb,
+        road_model_fit_ms: model_s * 1e3,
+        road_model_iterations: fit.iterations,
+        road_model_windows: spectra.windows,
+        jackknife_groups: IdentifyConfig::default().jackknife_groups,
+        road_model_replicates: fit.replicates.len(),
+    })
+}
+
+/// Writes `rigid` (z, pitch, roll) `repeats` times over as an MCAP recording: z as the monitor's
+/// exact displacement, pitch and roll as the IMU's attitude (pitch about y, then roll about x).
+fn write_rigid_body_mcap(
+    path: &std::path::Path,
+    rigid: &bumpstop_models::channels::ChannelRecord,
+    repeats: usize,
+) -> Result<()> {
+    use bumpstop_transport::messages::{Header, Imu, Point, PointStamped, Quaternion, Time};
+    use nalgebra::{UnitQuaternion, Vector3};
+    let topics = bumpstop_transport::topics::Topics::new("bumpstop");
+    let mut rec = bumpstop_transport::recording::Recorder::create(path)?;
+    let n = rigid.len();
+    for k in 0..n * repeats {
+        let t = Time::from_nanoseconds((k as f64 * 1e9 / rigid.rate_hz).round() as u64);
+        let header = |frame: &str| Header {
+            stamp: t,
+            frame_id: frame.into(),
+        };
+        let [z, pitch, roll] = [0, 1, 2].map(|c| rigid.data[c][k % n]);
+        let point = PointStamped {
+            header: header("camera"),
+            point: Point { x: 0.0, y: 0.0, z },
+        };
+        rec.write(&topics.displacement("exact"), t, &point)?;
+        let q = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), pitch)
+            * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), roll);
+        let mut imu = Imu::level(header("imu"));
+        imu.orientation = Quaternion {
+            w: q.w,
+            x: q.i,
+            y: q.j,
+            z: q.k,
+        };
+        rec.write(&topics.imu(), t, &imu)?;
+    }
+    rec.finish()?;
+    Ok(())
+}
+
+/// What `f` returns and how far it raised the peak resident set above the resident set before
+/// it, MB (Linux: the peak is reset to the current set first).
+fn peak_growth_mb<T>(f: impl FnOnce() -> Result<T>) -> Result<(T, f64)> {
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
+    let before_kb = resident_kb("VmRSS");
+    let value = f()?;
+    Ok((value, (resident_kb("VmHWM") - before_kb).max(0.0) / 1024.0))
+}
+
+/// A field of /proc/self/status in kB (0 where it cannot be read).
+fn resident_kb(field: &str) -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with(field))
+                .and_then(|l| l.split_whitespace().nth(1)?.parse().ok())
+        })
+        .unwrap_or(0.0)
+}
