@@ -86,7 +86,7 @@ pub fn learn_baseline(
     drives: Option<&Case>,
     preset: &str,
     scratch: &Path,
-    progress: &dyn Fn(),
+    progress: &mut dyn FnMut(),
 ) -> Result<Baseline> {
     let Some(case) = drives else {
         return Baseline::nominal(preset);
@@ -343,4 +343,89 @@ pub fn scratch_dir() -> Result<Scratch> {
     let dir = std::env::temp_dir().join(format!("bumpstop-validate-{}", std::process::id()));
     std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
     Ok(Scratch(dir))
+}
+
+/// A suite run: each case's result, and the baselines they were judged against.
+#[derive(Debug)]
+pub struct SuiteRun {
+    pub cases: Vec<CaseResult>,
+    /// Per channel set: the baseline and the seeds it was learnt on.
+    pub baselines: Vec<(ChannelSet, Baseline, Option<Vec<u64>>)>,
+    /// Seeds driven (not counting the baselines').
+    pub runs: u64,
+}
+
+/// What a suite run is doing, for a progress display.
+#[derive(Debug, Clone)]
+pub enum Progress {
+    /// Runs in all (the cases' seeds and the baselines').
+    Total(u64),
+    /// Now running this.
+    Now(String),
+    /// One run finished.
+    Done,
+}
+
+/// Runs the cases of `suite` (as the user `named` it, for errors) that shard `(i, n)` holds
+/// (every `n`-th from `i`; all without a shard): a baseline per channel set they use, learnt
+/// first, then every seed of every case, judged with `options`.
+pub fn run_suite(
+    suite: &super::suite::Suite,
+    named: &str,
+    shard: Option<(usize, usize)>,
+    options: &DiagnosisOptions,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<SuiteRun> {
+    let mine: Vec<usize> = (0..suite.cases.len())
+        .filter(|k| shard.is_none_or(|(i, n)| k % n == i))
+        .collect();
+    let runs: u64 = mine
+        .iter()
+        .map(|&k| suite.cases[k].seeds.len() as u64)
+        .sum();
+    let mut sets: Vec<ChannelSet> = mine.iter().map(|&k| suite.cases[k].channels).collect();
+    sets.sort_by_key(|c| c.name());
+    sets.dedup();
+    let baseline_runs: u64 = sets
+        .iter()
+        .filter_map(|&c| suite.baseline_case(c))
+        .map(|c| c.seeds.len() as u64)
+        .sum();
+    progress(Progress::Total(runs + baseline_runs));
+    let scratch = scratch_dir()?;
+    let preset = &suite.cases[mine.first().copied().unwrap_or(0)]
+        .scenario
+        .preset;
+    let mut baselines = Vec::new();
+    for &set in &sets {
+        progress(Progress::Now(format!(
+            "learning the {} baseline",
+            set.name()
+        )));
+        let case = suite.baseline_case(set);
+        let b = learn_baseline(case, preset, &scratch, &mut || progress(Progress::Done))
+            .map_err(|e| anyhow::anyhow!("{named}: {e:#}"))?;
+        baselines.push((set, b, case.map(|c| c.seeds.clone())));
+    }
+    let mut cases = Vec::new();
+    for &k in &mine {
+        let case = &suite.cases[k];
+        let baseline = &baselines
+            .iter()
+            .find(|(s, ..)| *s == case.channels)
+            .expect("a baseline per channel set")
+            .1;
+        let mut case_runs = Vec::new();
+        for &seed in &case.seeds {
+            progress(Progress::Now(format!("{} seed {seed}", case.name)));
+            case_runs.push(run_seed(case, seed, &scratch, baseline, options));
+            progress(Progress::Done);
+        }
+        cases.push(case_result(k, case, case_runs));
+    }
+    Ok(SuiteRun {
+        cases,
+        baselines,
+        runs,
+    })
 }

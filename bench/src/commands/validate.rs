@@ -13,7 +13,8 @@ pub fn run(_: &ValidateArgs, _: &mut dyn Write) -> Result<()> {
 
 #[cfg(feature = "render")]
 pub fn run(args: &ValidateArgs, out: &mut dyn Write) -> Result<()> {
-    use bumpstop_harness::suite::{ChannelSet, Suite};
+    use bumpstop_harness::suite::Suite;
+    use bumpstop_harness::validation::Progress;
     use bumpstop_harness::{report, validation};
 
     let options =
@@ -24,73 +25,33 @@ pub fn run(args: &ValidateArgs, out: &mut dyn Write) -> Result<()> {
         .output
         .clone()
         .unwrap_or_else(|| std::path::PathBuf::from(format!("validate-{}", suite.name)));
-    let mine: Vec<usize> = (0..suite.cases.len())
-        .filter(|k| shard.is_none_or(|(i, n)| k % n == i))
-        .collect();
-    let runs: u64 = mine
-        .iter()
-        .map(|&k| suite.cases[k].seeds.len() as u64)
-        .sum();
-    let mut sets: Vec<ChannelSet> = mine.iter().map(|&k| suite.cases[k].channels).collect();
-    sets.sort_by_key(|c| c.name());
-    sets.dedup();
-    let baseline_runs: u64 = sets
-        .iter()
-        .filter_map(|&c| suite.baseline_case(c))
-        .map(|c| c.seeds.len() as u64)
-        .sum();
-    let scratch = validation::scratch_dir()?;
-    let bar = indicatif::ProgressBar::with_draw_target(
-        Some(runs + baseline_runs),
-        indicatif::ProgressDrawTarget::stderr(),
-    );
+    let bar =
+        indicatif::ProgressBar::with_draw_target(None, indicatif::ProgressDrawTarget::stderr());
     bar.set_style(
         indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} runs, {elapsed} {msg}")
             .expect("a valid template")
             .progress_chars("=> "),
     );
     let start = std::time::Instant::now();
-    let preset = &suite.cases[mine.first().copied().unwrap_or(0)]
-        .scenario
-        .preset;
-    let mut baselines = Vec::new();
-    for &set in &sets {
-        bar.set_message(format!("learning the {} baseline", set.name()));
-        let b =
-            validation::learn_baseline(suite.baseline_case(set), preset, &scratch, &|| bar.inc(1))
-                .map_err(|e| anyhow::anyhow!("{}: {e:#}", args.suite))?;
-        baselines.push((set, b));
-    }
-    let mut results = Vec::new();
-    for &k in &mine {
-        let case = &suite.cases[k];
-        let baseline = &baselines
-            .iter()
-            .find(|(s, _)| *s == case.channels)
-            .expect("a baseline per channel set")
-            .1;
-        let mut case_runs = Vec::new();
-        for &seed in &case.seeds {
-            bar.set_message(format!("{} seed {seed}", case.name));
-            case_runs.push(validation::run_seed(
-                case, seed, &scratch, baseline, &options,
-            ));
-            bar.inc(1);
-        }
-        results.push(validation::case_result(k, case, case_runs));
-    }
+    let run = validation::run_suite(&suite, &args.suite, shard, &options, &mut |p| match p {
+        Progress::Total(n) => bar.set_length(n),
+        Progress::Now(what) => bar.set_message(what),
+        Progress::Done => bar.inc(1),
+    })?;
     bar.finish_and_clear();
+    let (results, runs) = (run.cases, run.runs);
     let cases: Vec<serde_json::Value> = results
         .iter()
         .map(serde_json::to_value)
         .collect::<Result<_, _>>()?;
-    let baseline_json: Vec<serde_json::Value> = baselines
+    let baseline_json: Vec<serde_json::Value> = run
+        .baselines
         .iter()
-        .map(|(set, b)| {
+        .map(|(set, b, seeds)| {
             serde_json::json!({
                 "channels": set.name(),
                 "source": b.source,
-                "seeds": suite.baseline_case(*set).map(|c| c.seeds.clone()),
+                "seeds": seeds,
             })
         })
         .collect();
