@@ -14,6 +14,8 @@
 //! This crate must not depend on MuJoCo, the bus or the monitor: `sensors` and `bench` build on
 //! it, never the other way round.
 
+#![warn(missing_docs)]
+
 pub mod channels;
 pub mod cone;
 pub mod config;

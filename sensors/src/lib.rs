@@ -13,6 +13,8 @@
 //! Depends on `bumpstop-models` and `bumpstop-transport`, and on MuJoCo behind `sim`; never on
 //! the monitor or the bench.
 
+#![warn(missing_docs)]
+
 pub mod imu_noise;
 pub mod pacing;
 pub mod real;

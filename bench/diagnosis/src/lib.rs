@@ -24,6 +24,8 @@
 //! departure is not one part's): each with its statistic, threshold and p-value. A fault is a
 //! result, not an error.
 
+#![warn(missing_docs)]
+
 pub mod baseline;
 pub mod drive;
 pub mod hypotheses;
@@ -80,6 +82,44 @@ impl Default for DiagnosisOptions {
 }
 
 /// Diagnoses a drive against a baseline: both verdicts.
+///
+/// ```
+/// use bumpstop_diagnosis::baseline::Baseline;
+/// use bumpstop_diagnosis::drive::{DriveSetup, identify};
+/// use bumpstop_diagnosis::records::{RecordRead, ZSource, write_csv};
+/// use bumpstop_diagnosis::{DiagnosisOptions, VerdictKind, diagnose};
+/// use bumpstop_models::channels::CORNER_ACCELERATIONS;
+/// use bumpstop_models::{Component, Scenario, linear_run::linear_road_record};
+///
+/// // The reference car with its rear-right damper at half its damping, 120 s on a class-B
+/// // road at 20 km/h, as a CSV of corner accelerations.
+/// let s = Scenario::from_toml(
+///     "speed_kmh = 20.0\nduration_s = 120.0\n[road]\nclass = \"B\"\nseed = 3\n\
+///      [[faults]]\ncomponent = \"damper\"\ncorner = \"RR\"\nratio = 0.5\n",
+///     "doc",
+/// )
+/// .unwrap();
+/// let record = linear_road_record(&s, 100.0, None).unwrap();
+/// let path = std::env::temp_dir().join(format!("bumpstop-doc-{}.csv", std::process::id()));
+/// write_csv(&path, &record.select(&CORNER_ACCELERATIONS).unwrap()).unwrap();
+/// let setup = DriveSetup {
+///     preset: "default".into(),
+///     speed_kmh: 20.0,
+///     read: RecordRead {
+///         z_source: ZSource::Exact,
+///         rate_hz: 100.0,
+///         namespace: "bumpstop".into(),
+///         channels: Vec::new(),
+///     },
+/// };
+/// let drive = identify(&path, &setup).unwrap();
+/// let baseline = Baseline::nominal("default").unwrap();
+/// let d = diagnose(&drive, &baseline, "default", &DiagnosisOptions::default()).unwrap();
+/// std::fs::remove_file(&path).unwrap();
+/// assert_eq!(d.model.verdict, VerdictKind::Fault);
+/// assert_eq!(d.model.component, Some(Component::Damper));
+/// assert_eq!(d.model.corner.as_deref(), Some("RR"));
+/// ```
 pub fn diagnose(
     drive: &Drive,
     baseline: &Baseline,

@@ -11,6 +11,8 @@
 //!
 //! The runners that need MuJoCo sit behind the `sim` and `render` features (default).
 
+#![warn(missing_docs)]
+
 #[cfg(feature = "render")]
 pub mod bump_family;
 #[cfg(feature = "render")]

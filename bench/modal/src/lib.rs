@@ -7,6 +7,8 @@
 //! It takes any multichannel record ([`bumpstop_models::channels::ChannelRecord`]); it does not
 //! depend on MuJoCo.
 
+#![warn(missing_docs)]
+
 pub mod cluster;
 pub mod correlation;
 pub mod eigen;

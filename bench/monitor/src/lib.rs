@@ -12,6 +12,8 @@
 //! Depends on `bumpstop-models` and `bumpstop-transport` (messages, keys, recordings) and on
 //! OpenCV; never on MuJoCo, the sensor sources, the harness or the command line.
 
+#![warn(missing_docs)]
+
 pub mod decoupling;
 pub mod recording;
 pub mod sync;
@@ -209,6 +211,22 @@ impl Monitor {
     }
 
     /// Feeds one bus message (CDR bytes on its key); returns the samples it completes.
+    ///
+    /// ```
+    /// use bumpstop_monitor::Monitor;
+    /// use bumpstop_transport::messages::{Header, Imu, Time, encode};
+    /// use bumpstop_transport::topics::Topics;
+    ///
+    /// let topics = Topics::new("bumpstop");
+    /// let mut monitor = Monitor::new(topics.clone());
+    /// let header = Header { stamp: Time::from_nanoseconds(1_000_000), frame_id: "imu".into() };
+    /// // An IMU reading alone completes no sample: a displacement needs a stereo pair.
+    /// assert!(monitor.feed(&topics.imu(), &encode(&Imu::level(header))).is_empty());
+    /// assert_eq!(monitor.counts.imu, 1);
+    /// // Bytes that are no message are refused and counted, never a panic.
+    /// assert!(monitor.feed(&topics.imu(), b"not CDR").is_empty());
+    /// assert_eq!(monitor.counts.refused, 1);
+    /// ```
     pub fn feed(&mut self, topic: &str, bytes: &[u8]) -> Vec<Sample> {
         for eye in [Eye::Left, Eye::Right] {
             let k = eye.index();

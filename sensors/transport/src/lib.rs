@@ -13,6 +13,8 @@
 //! Depends on `bumpstop-models` only among the project's crates; never on MuJoCo, the sources
 //! (`bumpstop-sensors`) or the monitor.
 
+#![warn(missing_docs)]
+
 pub mod bus;
 pub mod calibration_file;
 pub mod messages;

@@ -48,12 +48,12 @@ pub struct Family {
 /// Runs the family `request` describes; `progress` hears each finished run.
 pub fn run_family(request: &FamilyRequest, progress: &mut dyn FnMut()) -> Result<Family, String> {
     if request.cases == 0 {
-        return Err("--cases: expected at least 1".into());
+        return Err("cases: expected at least 1".into());
     }
     let tilt = request.camera_tilt_deg;
     if !(tilt.is_finite() && (0.0..=10.0).contains(&tilt)) {
         return Err(format!(
-            "--camera-tilt-deg: expected 0 to 10 degrees, got {tilt}"
+            "camera_tilt_deg: expected 0 to 10 degrees, got {tilt}"
         ));
     }
     let seeds = request.first_seed..request.first_seed.saturating_add(request.cases);

@@ -12,6 +12,37 @@ pub(super) struct BandPlan {
 }
 
 /// Runs the plain pass and, if `cfg.road` is set, the road-corrected one.
+///
+/// ```
+/// use bumpstop_modal::identify::{IdentifyConfig, Method, identify};
+/// use bumpstop_modal::labels::Projection;
+/// use bumpstop_modal::road::RoadKinematics;
+/// use bumpstop_models::channels::CORNER_ACCELERATIONS;
+/// use bumpstop_models::{ModeLabel, Scenario, linear_run::linear_road_record};
+///
+/// // The reference car's corner accelerations over a class-B road, 120 s at 20 km/h.
+/// let s = Scenario::from_toml(
+///     "speed_kmh = 20.0\nduration_s = 120.0\n[road]\nclass = \"B\"\nseed = 1\n",
+///     "doc",
+/// )
+/// .unwrap();
+/// let record = linear_road_record(&s, 100.0, None).unwrap();
+/// let record = record.select(&CORNER_ACCELERATIONS).unwrap();
+/// let car = s.reference();
+/// let projection = Projection { car: car.clone(), camera_x_m: s.camera.mount(&s.vehicle).x_m };
+/// let exact = car.modes();
+/// // With the speed known, the road-model pass runs beside plain ACS-SSI.
+/// let road = RoadKinematics { speed_mps: s.speed_mps, wheelbase_m: s.vehicle.wheelbase_m };
+/// let cfg = IdentifyConfig { road: Some(road), ..IdentifyConfig::default() };
+/// let passes = identify(&record, &projection, &exact, &cfg).unwrap();
+/// assert_eq!(passes[0].method, Method::Plain);
+/// let fitted = passes.iter().find(|p| p.method == Method::RoadModel).unwrap();
+/// for label in [ModeLabel::Bounce, ModeLabel::Pitch, ModeLabel::Roll] {
+///     let truth = exact.iter().find(|m| m.label == label).unwrap().frequency_hz;
+///     let found = fitted.modes.iter().find(|m| m.label == Some(label)).unwrap();
+///     assert!((found.frequency_hz / truth - 1.0).abs() < 0.02, "{label:?}");
+/// }
+/// ```
 pub fn identify(
     record: &ChannelRecord,
     projection: &Projection,

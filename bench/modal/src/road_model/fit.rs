@@ -131,6 +131,33 @@ pub(super) fn prepare<'a>(
 }
 
 /// Fits the model to `spectra`; jackknife replicates leave out one group of windows each.
+///
+/// ```
+/// use bumpstop_modal::identify::{IdentifyConfig, correlations_of};
+/// use bumpstop_modal::road::RoadKinematics;
+/// use bumpstop_modal::road_model::fit;
+/// use bumpstop_models::channels::CORNER_ACCELERATIONS;
+/// use bumpstop_models::{Scenario, linear_run::linear_road_record};
+///
+/// // The healthy reference car over a class-B road: every corner ratio near 1.
+/// let s = Scenario::from_toml(
+///     "speed_kmh = 20.0\nduration_s = 120.0\n[road]\nclass = \"B\"\nseed = 2\n",
+///     "doc",
+/// )
+/// .unwrap();
+/// let record = linear_road_record(&s, 100.0, None).unwrap();
+/// let record = record.select(&CORNER_ACCELERATIONS).unwrap();
+/// let road = RoadKinematics { speed_mps: s.speed_mps, wheelbase_m: s.vehicle.wheelbase_m };
+/// let cfg = IdentifyConfig { road: Some(road), ..IdentifyConfig::default() };
+/// let input = correlations_of(&record, &cfg).unwrap();
+/// let camera_x_m = s.camera.mount(&s.vehicle).x_m;
+/// let spectra = input.spectra.as_ref().unwrap();
+/// let fitted = fit(spectra, &input.roles(), &s.reference(), camera_x_m, road, cfg.fit_options())
+///     .unwrap();
+/// for ratio in fitted.ratios.spring.iter().chain(&fitted.ratios.damper) {
+///     assert!((ratio - 1.0).abs() < 0.05, "{ratio}");
+/// }
+/// ```
 pub fn fit(
     spectra: &Spectra,
     roles: &[ChannelRole],

@@ -7,6 +7,15 @@ use super::*;
 /// every bump, `vision` never worse than `exact` by more than 1 mm with the ideal IMU).
 pub(super) fn run(args: &crate::cli::BenchBumpsArgs, out: &mut dyn Write) -> Result<()> {
     use bumpstop_harness::bump_family::{FamilyRequest, HEIGHT_M, LENGTH_M, SPEED_KMH, run_family};
+    if args.cases == 0 {
+        anyhow::bail!("--cases: expected at least 1");
+    }
+    if !(args.camera_tilt_deg.is_finite() && (0.0..=10.0).contains(&args.camera_tilt_deg)) {
+        anyhow::bail!(
+            "--camera-tilt-deg: expected 0 to 10 degrees, got {}",
+            args.camera_tilt_deg
+        );
+    }
     let camera = match args.camera {
         crate::cli::CameraArg::Rendered => "rendered",
         crate::cli::CameraArg::Projected => "projected",
