@@ -10,16 +10,24 @@ use crate::Corner;
 /// kept as [`ChannelRole::Other`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ChannelRole {
+    /// `acc_<corner>`: body vertical acceleration above that corner's suspension mount, m/s².
     CornerAcceleration(Corner),
+    /// `z`: camera vertical displacement, m.
     CameraZ,
+    /// `pitch`: pitch angle, rad.
     Pitch,
+    /// `roll`: roll angle, rad.
     Roll,
+    /// `pitch_rate`: gyro rate about the body's y axis, rad/s.
     PitchRate,
+    /// `roll_rate`: gyro rate about the body's x axis, rad/s.
     RollRate,
+    /// Any other name.
     Other,
 }
 
 impl ChannelRole {
+    /// The role of a channel with this name; [`ChannelRole::Other`] if it is not a known one.
     pub fn from_name(name: &str) -> Self {
         match name {
             "z" => ChannelRole::CameraZ,
@@ -44,6 +52,7 @@ impl ChannelRole {
         }
     }
 
+    /// The channel name of this role (`acc_FL`, `z`, …); `other` for [`ChannelRole::Other`].
     pub fn name(self) -> String {
         match self {
             ChannelRole::CornerAcceleration(c) => format!("acc_{c}"),
@@ -59,6 +68,7 @@ impl ChannelRole {
 
 /// The channel sets bumpstop knows by name.
 pub const CORNER_ACCELERATIONS: [&str; 4] = ["acc_FL", "acc_FR", "acc_RL", "acc_RR"];
+/// The camera's rigid-body motion: vertical displacement, pitch and roll.
 pub const CAMERA_RIGID_BODY: [&str; 3] = ["z", "pitch", "roll"];
 /// The camera's displacement with the gyro's rates: what a monitor measures without trusting an
 /// attitude filter.
@@ -76,21 +86,28 @@ pub fn vehicle_channel_names() -> Vec<String> {
 /// Equally sampled channels, `data[c][k]` is channel c at time `start_s + k / rate_hz`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ChannelRecord {
+    /// Sampling rate, Hz.
     pub rate_hz: f64,
+    /// Time of the first sample, s.
     pub start_s: f64,
+    /// Channel names, one per entry of `data`.
     pub names: Vec<String>,
+    /// Samples, `data[c][k]`; every channel has the same length.
     pub data: Vec<Vec<f64>>,
 }
 
 impl ChannelRecord {
+    /// Number of samples per channel (0 without channels).
     pub fn len(&self) -> usize {
         self.data.first().map_or(0, Vec::len)
     }
 
+    /// Whether there are no samples.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
 
+    /// The role of each channel, in order (see [`ChannelRole::from_name`]).
     pub fn roles(&self) -> Vec<ChannelRole> {
         self.names
             .iter()

@@ -7,9 +7,11 @@
 pub fn base_radius_m(cone_height_m: f64) -> f64 {
     0.18 * cone_height_m / 0.7
 }
+/// Radius of the scene cone's top, m.
 pub const TOP_RADIUS_M: f64 = 0.02;
 /// The band's bottom and top, as fractions of the cone's height.
 pub const BAND: [f64; 2] = [0.45, 0.7];
+/// How far the white band stands out from the cone's surface, m.
 pub const BAND_PROUD_M: f64 = 0.004;
 
 /// The cone's radius at height `z` above its base.
@@ -22,8 +24,11 @@ pub fn radius_at(cone_height_m: f64, z: f64) -> f64 {
 /// scene's 0.7 m cone; [`ConeTip::scaled`] for other heights.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ConeTip {
+    /// Radius at the tip's bottom (the top of the white band), m.
     pub bottom_radius_m: f64,
+    /// Radius at the tip's top, m.
     pub top_radius_m: f64,
+    /// Height of the tip, m.
     pub height_m: f64,
 }
 

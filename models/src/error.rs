@@ -9,7 +9,9 @@ pub enum ModelError {
     /// A file could not be read at all.
     #[error("{}: cannot read: {source}", file.display())]
     Read {
+        /// The file that could not be read.
         file: PathBuf,
+        /// The underlying I/O error.
         source: std::io::Error,
     },
     /// A TOML document is malformed or a key holds a value of the wrong kind.
@@ -17,9 +19,11 @@ pub enum ModelError {
     Invalid {
         /// File name, or `--flag` for command-line input.
         origin: String,
+        /// 1-based line in the document where known; `None` for values checked after parsing.
         line: Option<usize>,
         /// Dotted path of the key (`bump.height_m`), or `(document)` for syntax errors.
         key: String,
+        /// What was expected, or what is wrong.
         message: String,
     },
 }

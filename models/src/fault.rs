@@ -13,12 +13,16 @@ pub const MAX_RATIO: f64 = 1.5;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Component {
+    /// The suspension spring (scales its stiffness).
     Spring,
+    /// The damper (scales its damping coefficient).
     Damper,
+    /// The tire (scales its vertical stiffness).
     Tire,
 }
 
 impl Component {
+    /// The lower-case name used in scenarios and on the command line.
     pub fn name(self) -> &'static str {
         match self {
             Component::Spring => "spring",
@@ -31,8 +35,11 @@ impl Component {
 /// One fault: `component` of `corner` at `ratio` × nominal.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Fault {
+    /// The component that is scaled.
     pub component: Component,
+    /// The corner it belongs to.
     pub corner: Corner,
+    /// Factor on the nominal value, in (0, [`MAX_RATIO`]].
     pub ratio: f64,
 }
 
@@ -40,9 +47,13 @@ pub struct Fault {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FaultSpec {
+    /// The component that is scaled.
     pub component: Component,
+    /// The corner it belongs to.
     pub corner: Corner,
+    /// Factor on the nominal value; give exactly one of this or `pressure_kpa`.
     pub ratio: Option<f64>,
+    /// Tire pressure, kPa, converted to a ratio of the nominal pressure; tire faults only.
     pub pressure_kpa: Option<f64>,
 }
 

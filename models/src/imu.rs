@@ -28,6 +28,7 @@ pub struct TriadNoise {
 }
 
 impl TriadNoise {
+    /// No noise and no bias.
     pub const ZERO: TriadNoise = TriadNoise {
         noise_density: 0.0,
         bias_instability: 0.0,
@@ -35,6 +36,7 @@ impl TriadNoise {
         bias_correlation_s: 100.0,
     };
 
+    /// Whether the triad adds no noise: density, bias instability and bias random walk all 0.
     pub fn is_zero(&self) -> bool {
         self.noise_density == 0.0 && self.bias_instability == 0.0 && self.bias_random_walk == 0.0
     }
@@ -44,8 +46,11 @@ impl TriadNoise {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ImuProfile {
+    /// No noise.
     Ideal,
+    /// Automotive/phone-grade MEMS.
     Consumer,
+    /// Navigation-grade.
     Tactical,
 }
 
@@ -92,27 +97,40 @@ impl ImuProfile {
 #[derive(Debug, Clone, Default, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ImuFile {
+    /// Base profile; `ideal` when absent.
     pub profile: Option<ImuProfile>,
+    /// Seed of the pseudo-random noise; 1 when absent.
     pub seed: Option<u64>,
+    /// Per-key overrides of the profile's gyro noise.
     pub gyro: Option<TriadOverrides>,
+    /// Per-key overrides of the profile's accelerometer noise.
     pub accel: Option<TriadOverrides>,
 }
 
+/// The keys of `[imu.gyro]` or `[imu.accel]` that replace the profile's values.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TriadOverrides {
+    /// Replaces [`TriadNoise::noise_density`]; ≥ 0.
     pub noise_density: Option<f64>,
+    /// Replaces [`TriadNoise::bias_instability`]; ≥ 0.
     pub bias_instability: Option<f64>,
+    /// Replaces [`TriadNoise::bias_random_walk`]; ≥ 0.
     pub bias_random_walk: Option<f64>,
+    /// Replaces [`TriadNoise::bias_correlation_s`], s; > 0.
     pub bias_correlation_s: Option<f64>,
 }
 
 /// A checked IMU noise specification.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ImuNoiseSpec {
+    /// The profile the noise is based on.
     pub profile: ImuProfile,
+    /// Gyro triad noise.
     pub gyro: TriadNoise,
+    /// Accelerometer triad noise.
     pub accel: TriadNoise,
+    /// Seed of the pseudo-random noise.
     pub seed: u64,
 }
 
@@ -128,6 +146,7 @@ impl Default for ImuNoiseSpec {
 }
 
 impl ImuNoiseSpec {
+    /// The profile's noise with the file's overrides applied, checked; `origin` names the file.
     pub fn from_file(file: &ImuFile, origin: &str) -> Result<Self, ModelError> {
         let profile = file.profile.unwrap_or(ImuProfile::Ideal);
         let (mut gyro, mut accel) = profile.triads();
@@ -200,6 +219,7 @@ impl ImuNoiseSpec {
         }
     }
 
+    /// Whether neither triad adds noise.
     pub fn is_ideal(&self) -> bool {
         self.gyro.is_zero() && self.accel.is_zero()
     }

@@ -16,7 +16,9 @@ use crate::{ModelError, Scenario};
 /// the channel's own standard deviation, drawn from a ChaCha8 stream seeded by `seed`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Noise {
+    /// Noise standard deviation as a fraction of each channel's own standard deviation.
     pub fraction: f64,
+    /// Seed of the ChaCha8 noise stream.
     pub seed: u64,
 }
 

@@ -19,10 +19,12 @@ pub const MAX_LOAD_KG: f64 = 1000.0;
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Load {
+    /// Mass of the load, kg; in (0, [`MAX_LOAD_KG`]].
     pub mass_kg: f64,
     /// Where it sits: behind the front axle (the rear axle is at the wheelbase; a boot is beyond
     /// it) and left of the centreline.
     pub x_m: f64,
+    /// Lateral position, m left of the centreline; 0 when absent.
     #[serde(default)]
     pub y_m: f64,
 }

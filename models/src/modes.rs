@@ -18,13 +18,18 @@ use crate::reference::{DOF_NAMES, FullCar, NDOF};
 /// What a mode physically is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum ModeLabel {
+    /// Body vertical motion.
     Bounce,
+    /// Body rotation about y.
     Pitch,
+    /// Body rotation about x.
     Roll,
+    /// Vertical motion of one corner's wheel.
     WheelHop(Corner),
 }
 
 impl ModeLabel {
+    /// All seven labels: the body modes, then wheel hop per corner in corner order.
     pub const ALL: [ModeLabel; 7] = [
         ModeLabel::Bounce,
         ModeLabel::Pitch,
@@ -52,6 +57,7 @@ impl ModeLabel {
         }
     }
 
+    /// The label as text: `bounce`, `pitch`, `roll` or `wheel-hop FL` … `wheel-hop RR`.
     pub fn name(self) -> String {
         match self {
             ModeLabel::Bounce => "bounce".into(),
@@ -71,6 +77,7 @@ impl Serialize for ModeLabel {
 /// One exact mode.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Mode {
+    /// What the mode physically is.
     pub label: ModeLabel,
     /// Undamped natural frequency |λ|/2π.
     pub frequency_hz: f64,
@@ -78,6 +85,7 @@ pub struct Mode {
     pub damped_frequency_hz: f64,
     /// −Re(λ)/|λ|.
     pub damping_ratio: f64,
+    /// Eigenvalue λ of the state matrix, rad/s; Im(λ) > 0.
     pub eigenvalue: Complex<f64>,
     /// Displacement part of the eigenvector, scaled so its largest component is 1 (real).
     pub shape: [Complex<f64>; NDOF],

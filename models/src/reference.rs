@@ -10,32 +10,42 @@ use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 
 use crate::{CornerParams, Fault, VehicleParams, faulted_corners};
 
+/// Number of degrees of freedom: bounce, pitch, roll and the four wheels.
 pub const NDOF: usize = 7;
 /// Names of the 7 degrees of freedom, in order.
 pub const DOF_NAMES: [&str; NDOF] = [
     "z", "pitch", "roll", "wheel_FL", "wheel_FR", "wheel_RL", "wheel_RR",
 ];
 
+/// A 7 × 7 matrix over the degrees of freedom, in [`DOF_NAMES`] order.
 pub type Matrix7 = SMatrix<f64, NDOF, NDOF>;
+/// A vector over the degrees of freedom, in [`DOF_NAMES`] order.
 pub type Vector7 = SVector<f64, NDOF>;
 
 /// A full car with its (possibly faulted) corners.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FullCar {
+    /// Body (sprung) mass, kg.
     pub body_mass_kg: f64,
+    /// Body moment of inertia about y (pitch), kg·m².
     pub pitch_inertia_kg_m2: f64,
+    /// Body moment of inertia about x (roll), kg·m².
     pub roll_inertia_kg_m2: f64,
+    /// The corners, faults applied, in [`crate::Corner`] order.
     pub corners: [CornerParams; 4],
 }
 
 /// The state-space form ẋ = A·x + B·r with x = (q, q̇) and r the four road inputs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StateSpace {
+    /// State matrix A, 14 × 14.
     pub a: DMatrix<f64>,
+    /// Input matrix B, 14 × 4: per metre of road input at each tire.
     pub b: DMatrix<f64>,
 }
 
 impl FullCar {
+    /// The car of `vehicle` with `faults` applied to its corners.
     pub fn new(vehicle: &VehicleParams, faults: &[Fault]) -> Self {
         Self {
             body_mass_kg: vehicle.body_mass_kg,
@@ -45,6 +55,7 @@ impl FullCar {
         }
     }
 
+    /// Mass matrix M: diagonal, kg and kg·m².
     pub fn mass_matrix(&self) -> Matrix7 {
         let mut m = Matrix7::zeros();
         m[(0, 0)] = self.body_mass_kg;
@@ -78,10 +89,12 @@ impl FullCar {
         k
     }
 
+    /// Stiffness matrix K: suspension springs plus tires.
     pub fn stiffness_matrix(&self) -> Matrix7 {
         self.assemble(|c| c.spring_n_per_m, |c| c.tire_n_per_m)
     }
 
+    /// Damping matrix C: suspension dampers only (no tire damping).
     pub fn damping_matrix(&self) -> Matrix7 {
         self.assemble(|c| c.damper_n_s_per_m, |_| 0.0)
     }
@@ -104,6 +117,7 @@ impl FullCar {
             .expect("K is positive definite")
     }
 
+    /// The state-space form of M·q̈ + C·q̇ + K·q = K_r·r.
     pub fn state_space(&self) -> StateSpace {
         let m_inv = self
             .mass_matrix()

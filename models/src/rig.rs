@@ -9,11 +9,13 @@ use crate::{ModelError, VehicleParams};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CameraRig {
+    /// Lens focal length, mm.
     pub focal_mm: f64,
     /// Sensor width × height (1/4″: 3.6 × 2.7 mm).
     pub sensor_mm: [f64; 2],
     /// Image width × height of each eye, pixels.
     pub resolution: [u32; 2],
+    /// Distance between the two eyes' optical centres, m.
     pub baseline_m: f64,
     /// Height of the optical centres above the (flat) road at rest.
     pub height_m: f64,
@@ -22,6 +24,7 @@ pub struct CameraRig {
     /// camera model, with `projected_noise_px` (u, v) of Gaussian noise — minutes of road
     /// without rendering.
     pub mode: CameraMode,
+    /// Standard deviation of the Gaussian pixel noise (u, v) in `projected` mode, px.
     pub projected_noise_px: [f64; 2],
     /// The stereo camera turned against the IMU (and the body), pitch (nose up) and roll (left
     /// side up), degrees: a camera not squared to its bracket. Default level, `[0, 0]`.
@@ -32,8 +35,10 @@ pub struct CameraRig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum CameraMode {
+    /// Both eyes render images.
     #[default]
     Rendered,
+    /// Each eye publishes the cone tips' projected pixel positions instead of images.
     Projected,
 }
 
@@ -61,7 +66,9 @@ pub const PROJECTED_NOISE_PX: [f64; 2] = [0.026, 0.168];
 /// Where the rig sits on the body, relative to the centre of gravity (vehicle frame, metres).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RigMount {
+    /// Forward position relative to the centre of gravity, m.
     pub x_m: f64,
+    /// Height of the optical centres above the centre of gravity, m.
     pub z_m: f64,
 }
 
@@ -95,6 +102,7 @@ impl CameraRig {
         }
     }
 
+    /// Checks the rig's values; the camera must sit above the car's centre of gravity.
     pub fn validate(&self, origin: &str, vehicle: &VehicleParams) -> Result<(), ModelError> {
         let checks = [
             ("camera.focal_mm", self.focal_mm),
@@ -167,7 +175,9 @@ impl CameraRig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Eye {
+    /// The left eye.
     Left,
+    /// The right eye.
     Right,
 }
 
@@ -187,12 +197,19 @@ impl Eye {
 /// principal point of MuJoCo's centred camera is ((w − 1)/2, (h − 1)/2).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CameraInfo {
+    /// Image width, pixels.
     pub width: u32,
+    /// Image height, pixels.
     pub height: u32,
+    /// Distortion model name: `plumb_bob`.
     pub distortion_model: &'static str,
+    /// Distortion coefficients (all zero).
     pub d: [f64; 5],
+    /// Intrinsic matrix K, 3 × 3 row-major, pixels.
     pub k: [f64; 9],
+    /// Rectification rotation R, 3 × 3 row-major (identity).
     pub r: [f64; 9],
+    /// Projection matrix P, 3 × 4 row-major; the right eye's holds −fx·B (pixels × m).
     pub p: [f64; 12],
 }
 
@@ -215,6 +232,7 @@ impl CameraInfo {
 }
 
 impl CameraRig {
+    /// The calibration of `eye`: no distortion, principal point at the image centre.
     pub fn camera_info(&self, eye: Eye) -> CameraInfo {
         let [fx, fy] = self.focal_px();
         let [w, h] = self.resolution;

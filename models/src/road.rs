@@ -18,17 +18,26 @@ pub const BAND_CYCLES_PER_M: (f64, f64) = (0.011, 2.83);
 /// ISO 8608 road class, A (best) to H.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum RoadClass {
+    /// Class A, the smoothest: Gd(n0) = 16e-6 m³.
     A,
+    /// Class B: Gd(n0) = 64e-6 m³.
     B,
+    /// Class C: Gd(n0) = 256e-6 m³.
     C,
+    /// Class D: Gd(n0) = 1024e-6 m³.
     D,
+    /// Class E: Gd(n0) = 4096e-6 m³.
     E,
+    /// Class F: Gd(n0) = 16384e-6 m³.
     F,
+    /// Class G: Gd(n0) = 65536e-6 m³.
     G,
+    /// Class H, the roughest: Gd(n0) = 262144e-6 m³.
     H,
 }
 
 impl RoadClass {
+    /// All eight classes, A to H.
     pub const ALL: [RoadClass; 8] = [
         Self::A,
         Self::B,
@@ -108,19 +117,28 @@ impl RoadSpectrum {
 /// One of the two wheel tracks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Track {
+    /// The left wheels' track.
     Left,
+    /// The right wheels' track.
     Right,
 }
 
 /// A seeded two-track ISO 8608 profile sampled on a regular grid, linear between samples.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RandomProfile {
+    /// Road class: the level Gd(n0).
     pub class: RoadClass,
+    /// Shape of the displacement PSD.
     pub spectrum: RoadSpectrum,
+    /// Seed of the ChaCha8 stream the profile was drawn from.
     pub seed: u64,
+    /// Distance along the road of the first sample, m.
     pub start_m: f64,
+    /// Sample spacing, m.
     pub step_m: f64,
+    /// Left-track heights, one per sample, m.
     pub left_m: Vec<f64>,
+    /// Right-track heights, one per sample, m.
     pub right_m: Vec<f64>,
 }
 
@@ -232,6 +250,7 @@ impl RandomProfile {
         self.start_m + (self.left_m.len() - 1) as f64 * self.step_m
     }
 
+    /// Height of `track` at distance `x_m`, m: linear between samples, 0 outside the samples.
     pub fn height_m(&self, track: Track, x_m: f64) -> f64 {
         let samples = match track {
             Track::Left => &self.left_m,
@@ -270,6 +289,7 @@ fn fade_in(distance_m: f64) -> f64 {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Bump {
+    /// Height of the bump, m.
     pub height_m: f64,
     /// Extent along the road.
     pub length_m: f64,
@@ -290,7 +310,9 @@ impl Bump {
 /// Everything under the wheels: an optional random profile plus an optional bump.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Road {
+    /// The random profile, if any.
     pub profile: Option<RandomProfile>,
+    /// The bump, if any.
     pub bump: Option<Bump>,
     /// Radius of the rigid wheel whose envelope filters the surface.
     pub wheel_radius_m: f64,

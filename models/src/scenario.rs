@@ -36,6 +36,7 @@ pub enum Integrator {
 }
 
 impl Integrator {
+    /// The integrator's name as MJCF's `integrator` attribute takes it.
     pub fn mjcf_name(self) -> &'static str {
         match self {
             Integrator::Rk4 => "RK4",
@@ -76,8 +77,11 @@ fn default_road_step() -> f64 {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SimSettings {
+    /// Physics timestep, s.
     pub timestep_s: f64,
+    /// MuJoCo integrator.
     pub integrator: Integrator,
+    /// IMU sample rate, Hz; at most the physics rate.
     pub imu_rate_hz: f64,
 }
 
@@ -108,6 +112,7 @@ pub enum Gl {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RenderSettings {
+    /// OpenGL backend of the offscreen renderer.
     pub gl: Gl,
     /// The sun casts shadows (shadow map 4096 px).
     pub shadows: bool,
@@ -135,6 +140,7 @@ pub struct SceneLayout {
     pub cone_spacing_m: f64,
     /// Lateral offset of the cones from the centreline.
     pub cone_lateral_m: f64,
+    /// Height of each cone, m.
     pub cone_height_m: f64,
     /// Width of the road surface (and of the bump across it).
     pub road_width_m: f64,
@@ -156,6 +162,7 @@ pub struct Chessboard {
     /// Inner corners along the rows and down the columns, as OpenCV counts them (9 × 6 is a
     /// board of 10 × 7 squares).
     pub inner_corners: [u32; 2],
+    /// Side of one square, m.
     pub square_m: f64,
     /// Each pose in the left eye's optical frame (x right, y down, z forward): the board's
     /// centre x, y, z (m) and its rotation about x, y and z (degrees, applied in that order);
@@ -212,20 +219,31 @@ fn default_preset() -> String {
 /// A checked scenario, ready to generate a scene and a reference model.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scenario {
+    /// Scenario name: the file's `name` key, else its file stem.
     pub name: String,
+    /// Name of the vehicle preset the car starts from.
     pub preset: String,
     /// The car as it drives: the preset, its overrides and the loads on board.
     pub vehicle: VehicleParams,
+    /// Faults on the car's corners.
     pub faults: Vec<Fault>,
     /// The loads on board (already in `vehicle`).
     pub loads: Vec<Load>,
+    /// Driving speed, m/s (the file gives `speed_kmh`).
     pub speed_mps: f64,
+    /// Length of the run, s.
     pub duration_s: f64,
+    /// The road under the wheels.
     pub road: Road,
+    /// The stereo camera rig.
     pub camera: CameraRig,
+    /// Physics and sampling settings.
     pub sim: SimSettings,
+    /// The markers along the road.
     pub scene: SceneLayout,
+    /// IMU noise.
     pub imu: ImuNoiseSpec,
+    /// How the cameras' images are rendered.
     pub render: RenderSettings,
 }
 
@@ -235,6 +253,7 @@ impl Scenario {
         BUILTIN.iter().map(|(n, _)| *n).collect()
     }
 
+    /// A built-in scenario by name (see [`Scenario::builtin_names`]).
     pub fn builtin(name: &str) -> Result<Self, ModelError> {
         let (_, text) = BUILTIN.iter().find(|(n, _)| *n == name).ok_or_else(|| {
             ModelError::invalid(
@@ -263,6 +282,7 @@ impl Scenario {
         }
     }
 
+    /// Parses and checks a scenario from TOML text; `origin` names it in messages.
     pub fn from_toml(text: &str, origin: &str) -> Result<Self, ModelError> {
         let file: ScenarioFile = config::from_toml(text, origin)?;
         let unloaded = VehicleParams::preset_in(&file.preset, origin)?

@@ -15,31 +15,41 @@ pub const GRAVITY_M_PER_S2: f64 = 9.81;
 /// The four corners, in the order used by every array in bumpstop.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum Corner {
+    /// Front left.
     FL,
+    /// Front right.
     FR,
+    /// Rear left.
     RL,
+    /// Rear right.
     RR,
 }
 
 impl Corner {
+    /// All four corners in array order: FL, FR, RL, RR.
     pub const ALL: [Corner; 4] = [Corner::FL, Corner::FR, Corner::RL, Corner::RR];
 
+    /// Position of this corner in every per-corner array (0–3).
     pub fn index(self) -> usize {
         self as usize
     }
 
+    /// Whether the corner is on the front axle.
     pub fn is_front(self) -> bool {
         matches!(self, Corner::FL | Corner::FR)
     }
 
+    /// Whether the corner is on the left side (+y).
     pub fn is_left(self) -> bool {
         matches!(self, Corner::FL | Corner::RL)
     }
 
+    /// The short upper-case name: `FL`, `FR`, `RL` or `RR`.
     pub fn name(self) -> &'static str {
         ["FL", "FR", "RL", "RR"][self.index()]
     }
 
+    /// The corner with this name, ignoring case; `None` if there is none.
     pub fn parse(text: &str) -> Option<Corner> {
         Corner::ALL
             .into_iter()
@@ -57,21 +67,37 @@ impl std::fmt::Display for Corner {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct VehicleParams {
+    /// Sprung (body) mass, kg.
     pub body_mass_kg: f64,
+    /// Body moment of inertia about the y axis (pitch), kg·m².
     pub pitch_inertia_kg_m2: f64,
+    /// Body moment of inertia about the x axis (roll), kg·m².
     pub roll_inertia_kg_m2: f64,
+    /// Distance from the front to the rear axle, m.
     pub wheelbase_m: f64,
+    /// Distance between the left and right wheels, m; the corners sit at y = ±track/2.
     pub track_m: f64,
+    /// Distance from the centre of gravity forward to the front axle, m; less than the wheelbase.
     pub cg_to_front_axle_m: f64,
+    /// Height of the centre of gravity above the ground, m; scene geometry only (not 7-DOF).
     pub cg_height_m: f64,
+    /// Suspension spring stiffness of each front corner, N/m.
     pub spring_front_n_per_m: f64,
+    /// Suspension spring stiffness of each rear corner, N/m.
     pub spring_rear_n_per_m: f64,
+    /// Damping coefficient of each front corner, N·s/m.
     pub damper_front_n_s_per_m: f64,
+    /// Damping coefficient of each rear corner, N·s/m.
     pub damper_rear_n_s_per_m: f64,
+    /// Unsprung mass of each front wheel, kg.
     pub unsprung_front_kg: f64,
+    /// Unsprung mass of each rear wheel, kg.
     pub unsprung_rear_kg: f64,
+    /// Vertical stiffness of each tire, N/m.
     pub tire_stiffness_n_per_m: f64,
+    /// Unloaded tire radius, m; must be less than `cg_height_m`.
     pub tire_radius_m: f64,
+    /// Nominal tire pressure, kPa; a tire fault in kPa scales tire stiffness by pressure / this.
     pub tire_pressure_nominal_kpa: f64,
 }
 
@@ -79,21 +105,37 @@ pub struct VehicleParams {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct VehicleOverrides {
+    /// Overrides [`VehicleParams::body_mass_kg`], kg.
     pub body_mass_kg: Option<f64>,
+    /// Overrides [`VehicleParams::pitch_inertia_kg_m2`], kg·m².
     pub pitch_inertia_kg_m2: Option<f64>,
+    /// Overrides [`VehicleParams::roll_inertia_kg_m2`], kg·m².
     pub roll_inertia_kg_m2: Option<f64>,
+    /// Overrides [`VehicleParams::wheelbase_m`], m.
     pub wheelbase_m: Option<f64>,
+    /// Overrides [`VehicleParams::track_m`], m.
     pub track_m: Option<f64>,
+    /// Overrides [`VehicleParams::cg_to_front_axle_m`], m.
     pub cg_to_front_axle_m: Option<f64>,
+    /// Overrides [`VehicleParams::cg_height_m`], m.
     pub cg_height_m: Option<f64>,
+    /// Overrides [`VehicleParams::spring_front_n_per_m`], N/m.
     pub spring_front_n_per_m: Option<f64>,
+    /// Overrides [`VehicleParams::spring_rear_n_per_m`], N/m.
     pub spring_rear_n_per_m: Option<f64>,
+    /// Overrides [`VehicleParams::damper_front_n_s_per_m`], N·s/m.
     pub damper_front_n_s_per_m: Option<f64>,
+    /// Overrides [`VehicleParams::damper_rear_n_s_per_m`], N·s/m.
     pub damper_rear_n_s_per_m: Option<f64>,
+    /// Overrides [`VehicleParams::unsprung_front_kg`], kg.
     pub unsprung_front_kg: Option<f64>,
+    /// Overrides [`VehicleParams::unsprung_rear_kg`], kg.
     pub unsprung_rear_kg: Option<f64>,
+    /// Overrides [`VehicleParams::tire_stiffness_n_per_m`], N/m.
     pub tire_stiffness_n_per_m: Option<f64>,
+    /// Overrides [`VehicleParams::tire_radius_m`], m.
     pub tire_radius_m: Option<f64>,
+    /// Overrides [`VehicleParams::tire_pressure_nominal_kpa`], kPa.
     pub tire_pressure_nominal_kpa: Option<f64>,
 }
 
@@ -109,13 +151,19 @@ const PRESETS: [(&str, &str); 2] = [
 /// Mechanical parameters of one corner after faults are applied.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CornerParams {
+    /// Which corner this is.
     pub corner: Corner,
     /// Position of the suspension mount relative to the centre of gravity.
     pub x_m: f64,
+    /// Lateral position of the suspension mount relative to the centre of gravity, m (+ left).
     pub y_m: f64,
+    /// Suspension spring stiffness, N/m.
     pub spring_n_per_m: f64,
+    /// Damping coefficient, N·s/m.
     pub damper_n_s_per_m: f64,
+    /// Unsprung mass of the wheel, kg.
     pub unsprung_kg: f64,
+    /// Vertical tire stiffness, N/m.
     pub tire_n_per_m: f64,
 }
 

@@ -12,11 +12,14 @@ use std::time::{Duration, Instant};
 /// The pacing of a source.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Pacing {
+    /// As fast as the slowest consumer allows; the bus blocks the source, nothing is lost.
     Lockstep,
     /// Wall-clock pacing at `rate` × real time.
     Realtime {
+        /// Speed relative to real time (1 = real time, 2 = twice as fast).
         rate: f64,
     },
+    /// No waiting and no back-pressure.
     Fast,
 }
 
@@ -26,6 +29,7 @@ impl Pacing {
         matches!(self, Pacing::Lockstep)
     }
 
+    /// The pacing's name: `lockstep`, `realtime` or `fast`.
     pub fn name(&self) -> &'static str {
         match self {
             Pacing::Lockstep => "lockstep",
@@ -38,9 +42,13 @@ impl Pacing {
 /// A run of consecutive missed deadlines.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MissedSpan {
+    /// Sensor time of the span's first late message (s).
     pub first_s: f64,
+    /// Sensor time of its last late message (s).
     pub last_s: f64,
+    /// Late messages in the span.
     pub messages: u64,
+    /// Greatest lateness in the span, past the deadline.
     pub worst: Duration,
 }
 
@@ -67,6 +75,7 @@ pub struct Pacer {
     open: Option<MissedSpan>,
     /// Messages that missed their deadline, and the worst lateness.
     pub missed: u64,
+    /// Greatest lateness over the run, past the deadline.
     pub worst: Duration,
 }
 

@@ -19,6 +19,7 @@ use nalgebra::UnitQuaternion;
 pub struct Reading {
     /// Specific force: +g on z at rest and level, m/s².
     pub acceleration_m_per_s2: [f64; 3],
+    /// Angular rate about x, y, z (rad/s).
     pub angular_rate_rad_per_s: [f64; 3],
     /// Sensor to world, where the unit reports one.
     pub orientation: Option<UnitQuaternion<f64>>,

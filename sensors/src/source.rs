@@ -43,11 +43,15 @@ pub enum Ended {
 /// What a run published.
 #[derive(Debug)]
 pub struct Run<E> {
+    /// Why the run stopped.
     pub ended: Ended,
+    /// Messages published (handed to the tap and, with an outlet, to the bus).
     pub messages: u64,
     /// Sensor time of the first and the last message, s.
     pub first_s: Option<f64>,
+    /// Sensor time of the last message (s; 0 before the first).
     pub last_s: f64,
+    /// Wall time the run took.
     pub wall: Duration,
     /// The source's error, when it [`Ended::Failed`].
     pub failure: Option<E>,
@@ -64,8 +68,10 @@ impl<E> Run<E> {
 /// [`Run::failure`], not an error).
 #[derive(Debug, thiserror::Error)]
 pub enum PublishError {
+    /// Publishing on the bus failed.
     #[error(transparent)]
     Bus(#[from] BusError),
+    /// The tap (a recorder, a video writer) failed.
     #[error(transparent)]
     Tap(Box<dyn std::error::Error + Send + Sync>),
 }
@@ -74,6 +80,7 @@ pub enum PublishError {
 pub struct Publishing<'a> {
     /// The bus; none for a run that only records.
     pub outlet: Option<&'a mut Outlet>,
+    /// Paces the messages against the wall clock and counts missed deadlines.
     pub pacer: &'a mut Pacer,
     /// Asked after every batch; `true` stops the run.
     pub interrupted: &'a dyn Fn() -> bool,

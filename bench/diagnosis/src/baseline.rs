@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result, bail};
+use crate::errors::{Context, Result, bail, err};
 use bumpstop_models::{FullCar, ModeLabel, VehicleParams};
 use serde::{Deserialize, Serialize};
 
@@ -26,6 +26,7 @@ pub const BODY_MODES: [ModeLabel; 3] = [ModeLabel::Bounce, ModeLabel::Pitch, Mod
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Baseline {
+    /// The format tag, [`FORMAT`].
     pub format: String,
     /// The vehicle preset whose nominal car the ratios are relative to.
     pub preset: String,
@@ -33,10 +34,12 @@ pub struct Baseline {
     pub source: String,
     /// The channels the learnt ratios and shapes were identified on (empty for the nominal car).
     pub channels: Vec<String>,
+    /// The healthy drives a learnt baseline comes from (empty for the nominal car).
     pub drives: Vec<BaselineDrive>,
     /// The healthy car's corner log-ratios to the preset (springs, dampers, tires, FL … RR) and
     /// their covariance (of the mean over the drives).
     pub log_ratios: [f64; 12],
+    /// The covariance of `log_ratios` (zero for the nominal car).
     pub log_covariance: [[f64; 12]; 12],
     /// The body modes as the paper's ACS-SSI identifies them (bounce, pitch, roll: those it
     /// found in at least two drives), with the standard errors of their mean.
@@ -47,9 +50,13 @@ pub struct Baseline {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BaselineDrive {
+    /// The drive's record, as named when it was identified.
     pub input: String,
+    /// The speed the drive was identified at, km/h.
     pub speed_kmh: f64,
+    /// The drive's own corner log-ratios to the preset, in the order of [`Baseline::log_ratios`].
     pub log_ratios: [f64; 12],
+    /// The drive's road-model residual dispersion (NaN where the fit gave none).
     pub residual_dispersion: f64,
 }
 
@@ -57,10 +64,15 @@ pub struct BaselineDrive {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BaselineMode {
+    /// The mode's name: `bounce`, `pitch` or `roll`.
     pub label: String,
+    /// Natural frequency |λ|/2π, Hz.
     pub frequency_hz: f64,
+    /// Standard error of `frequency_hz`, Hz (0 for the nominal car).
     pub frequency_std_hz: f64,
+    /// Damping ratio −Re(λ)/|λ|.
     pub damping_ratio: f64,
+    /// Standard error of `damping_ratio` (0 for the nominal car).
     pub damping_std: f64,
     /// The mode's shape on the channels (learnt baselines; the nominal car's is the reference
     /// model's, which the identification's own MAC already compares with).
@@ -207,6 +219,7 @@ impl Baseline {
         ))
     }
 
+    /// The body mode of that label, where the baseline has it.
     pub fn mode(&self, label: ModeLabel) -> Option<&BaselineMode> {
         self.modes.iter().find(|m| m.label == label.name())
     }
@@ -237,7 +250,7 @@ impl Baseline {
         }
         let de = &mut serde_json::Deserializer::from_str(&text);
         let b: Self = serde_path_to_error::deserialize(de).map_err(|e| {
-            anyhow::anyhow!(
+            err!(
                 "{file}: not a baseline ({} at `{}`); expected the JSON `bumpstop baseline` writes",
                 e.inner(),
                 e.path()

@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Result, bail};
+use crate::errors::{Result, bail, err};
 use bumpstop_models::{FullCar, VehicleParams};
 
 use crate::records::RecordRead;
@@ -17,16 +17,22 @@ use bumpstop_modal::road_model::LoadProbe;
 /// What a drive was: the car's preset, its speed, and how its record is read.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DriveSetup {
+    /// The vehicle preset of the car driven.
     pub preset: String,
+    /// The speed the car was driven at, km/h (> 0): the road passes' kinematics.
     pub speed_kmh: f64,
+    /// How the record is read.
     pub read: RecordRead,
 }
 
 /// A record identified.
 #[derive(Debug, Clone)]
 pub struct Drive {
+    /// The record identified (a file, or a window of the bus).
     pub input: PathBuf,
+    /// The speed it was identified at, km/h.
     pub speed_kmh: f64,
+    /// The identification passes that ran (plain, road-corrected, road-model).
     pub passes: Vec<Identification>,
     /// Why the road-model fit gave no car, where it gave none.
     pub model_failure: Option<String>,
@@ -96,7 +102,7 @@ pub fn identify_input(
         model_failure,
         load_probe,
     } = identify_passes(input, &projection, &projection.car.modes(), cfg)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", source.display()))?;
+        .map_err(|e| err!("{}: {e}", source.display()))?;
     Ok(Drive {
         input: source.to_path_buf(),
         speed_kmh: setup.speed_kmh,

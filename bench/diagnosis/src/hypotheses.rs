@@ -21,7 +21,9 @@ const DEGREE_ITERATIONS: usize = 12;
 /// A departure from the baseline and how it scatters.
 #[derive(Debug, Clone)]
 pub struct Departure {
+    /// The departure d: measured − baseline.
     pub d: DVector<f64>,
+    /// Σ, the covariance of `d` (the measurement's plus the baseline's).
     pub covariance: DMatrix<f64>,
 }
 
@@ -29,8 +31,13 @@ pub struct Departure {
 /// curvature there) and the statistic.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Tested {
+    /// The best degree: the part's log-ratio to the baseline (a linear or secant hypothesis' own
+    /// units, e.g. kg for a load).
     pub log_degree: f64,
+    /// Standard error of `log_degree`, from the curvature at the best (infinite where there is
+    /// none).
     pub log_degree_std: f64,
+    /// The GLR statistic T_k: the fall of the Mahalanobis distance from size 0 to the best (≥ 0).
     pub statistic: f64,
 }
 
@@ -42,10 +49,13 @@ pub struct Weighted {
     keep: Vec<usize>,
     information: DMatrix<f64>,
     d: DVector<f64>,
+    /// The rank of Σ over the entries kept: [`Self::chi_square`]'s degrees of freedom.
     pub rank: usize,
 }
 
 impl Weighted {
+    /// The weight of `departure`; entries of infinite, zero or unknown variance, or whose
+    /// departure is not finite, are dropped.
     pub fn new(departure: &Departure) -> Self {
         let n = departure.d.len();
         let keep: Vec<usize> = (0..n)
@@ -233,10 +243,15 @@ impl Weighted {
 /// responses or until a step is under `tolerance`, each step at most `max_step`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SecantSearch {
+    /// The first size tried, in the hypothesis' units.
     pub start: f64,
+    /// The sizes allowed, (low, high).
     pub range: (f64, f64),
+    /// The most responses evaluated (the first at `start` included).
     pub evaluations: usize,
+    /// A step smaller than this ends the search.
     pub tolerance: f64,
+    /// The largest step taken.
     pub max_step: f64,
 }
 

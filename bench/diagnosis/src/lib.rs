@@ -33,6 +33,7 @@ pub mod online;
 pub mod output;
 pub mod records;
 
+mod errors;
 mod load;
 mod modal_signature;
 mod model_based;
@@ -43,7 +44,8 @@ pub use modal_signature::*;
 pub use model_based::*;
 pub use verdict::*;
 
-use anyhow::{Result, bail};
+pub use errors::{Context, DiagnosisError, Result};
+
 use bumpstop_models::load::{MAX_LOAD_KG, body_extent};
 use bumpstop_models::{Component, Corner, FullCar, VehicleParams};
 use nalgebra::{DMatrix, DVector};
@@ -69,6 +71,8 @@ pub const RESIDUAL_P: f64 = 1e-3;
 pub struct DiagnosisOptions {
     /// The chance a healthy car is called faulted.
     pub false_alarm: f64,
+    /// Residual dispersion above which the road model is taken not to explain the record, and
+    /// the model-based verdict is `unknown`.
     pub max_dispersion: f64,
 }
 

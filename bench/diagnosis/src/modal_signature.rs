@@ -2,6 +2,7 @@
 //! part and a degree through the reference model, with MAC against the baseline's shapes.
 
 use super::*;
+use crate::errors::bail;
 
 /// Frequencies then damping ratios of the body modes (NaN where a mode is missing).
 pub(super) fn modal_features(modes: &[bumpstop_models::Mode]) -> Option<DVector<f64>> {

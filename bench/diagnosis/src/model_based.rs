@@ -3,6 +3,7 @@
 //! Bonferroni threshold.
 
 use super::*;
+use crate::errors::bail;
 
 /// The twelve parts in the fit's order: springs, dampers, tires, FL … RR.
 pub(super) fn part(k: usize) -> (Component, Corner) {

@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 
-use anyhow::Result;
+use crate::errors::Result;
 use bumpstop_transport::messages::{Imu, decode};
 
 use super::baseline::Baseline;
@@ -30,7 +30,9 @@ pub const CHANNELS: [&str; 3] = bumpstop_models::channels::CAMERA_WITH_RATES;
 pub struct Windowing {
     /// Which of the monitor's methods gives `z`: "exact", "vision" or "paper".
     pub method: &'static str,
+    /// The window's length, s of sensor time (infinite: the whole stream).
     pub window_s: f64,
+    /// Sensor time between windows, s (infinite: only the stream's last).
     pub every_s: f64,
 }
 
@@ -48,17 +50,22 @@ impl Windowing {
 /// How the running diagnosis is set up.
 #[derive(Debug, Clone)]
 pub struct OnlineSettings {
+    /// How the stream is cut into windows.
     pub windowing: Windowing,
     /// The drive; `setup.read.rate_hz` is the grid the window is resampled onto.
     pub setup: DriveSetup,
+    /// The healthy car each window is diagnosed against.
     pub baseline: Baseline,
+    /// What each diagnosis holds to.
     pub options: DiagnosisOptions,
 }
 
 /// A window of channels, cut from the stream and ready to identify.
 #[derive(Debug, Clone)]
 pub struct Window {
+    /// The window's start, sensor-time stamp, ns.
     pub start_ns: u64,
+    /// The window's end, sensor-time stamp, ns.
     pub end_ns: u64,
     /// z, pitch rate, roll rate: (stamp ns, value), sorted.
     pub series: [Vec<(u64, f64)>; 3],
@@ -81,6 +88,7 @@ pub struct RunningDiagnosis {
 }
 
 impl RunningDiagnosis {
+    /// A running diagnosis that has received nothing yet.
     pub fn new(windowing: Windowing) -> Self {
         Self {
             windowing,
@@ -209,8 +217,15 @@ impl RunningDiagnosis {
 /// What a tick of the running diagnosis gives.
 #[derive(Debug)]
 pub enum Tick {
+    /// A full window to diagnose.
     Window(Window),
-    Collecting { end_ns: u64, held_s: f64 },
+    /// The window still fills; the verdict is `unknown`.
+    Collecting {
+        /// The tick's sensor-time stamp, ns.
+        end_ns: u64,
+        /// Sensor time the window holds so far, s.
+        held_s: f64,
+    },
 }
 
 fn seconds_ns(s: f64) -> u64 {
@@ -228,8 +243,11 @@ fn push(series: &mut VecDeque<(u64, f64)>, t: u64, v: f64) {
 /// One running verdict: the JSON the bus carries and a line a person reads.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Published {
+    /// The end of the window the verdict rests on, sensor-time stamp, ns.
     pub end_ns: u64,
+    /// The verdict as the bus carries it: the `diagnose` command's JSON with its window.
     pub json: String,
+    /// The model-based verdict in a line.
     pub summary: String,
 }
 
@@ -352,6 +370,7 @@ pub struct Worker {
 const QUEUE: usize = 2;
 
 impl Worker {
+    /// Starts the worker's thread, which diagnoses each window handed over with `settings`.
     pub fn spawn(settings: Arc<OnlineSettings>) -> Self {
         let (windows, inbox) = std::sync::mpsc::sync_channel::<Window>(QUEUE);
         let (outbox, verdicts) = std::sync::mpsc::channel();
@@ -416,6 +435,7 @@ pub struct Online {
 }
 
 impl Online {
+    /// Starts the running diagnosis and its worker.
     pub fn start(settings: Arc<OnlineSettings>) -> Self {
         Self {
             running: RunningDiagnosis::new(settings.windowing),
@@ -424,6 +444,7 @@ impl Online {
         }
     }
 
+    /// One IMU message's bytes (a malformed one is skipped).
     pub fn push_imu(&mut self, bytes: &[u8]) {
         self.running.push_imu(bytes);
     }

@@ -2,14 +2,14 @@
 
 /// Writes `contents` to `path` through a temporary file in the same folder, so a failure
 /// leaves no half-written output.
-pub fn write_atomically(path: &std::path::Path, contents: &[u8]) -> anyhow::Result<()> {
-    use anyhow::Context;
+pub fn write_atomically(path: &std::path::Path, contents: &[u8]) -> crate::Result<()> {
+    use crate::errors::{Context, bail};
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(std::path::Path::new("."));
     if !dir.is_dir() {
-        anyhow::bail!(
+        bail!(
             "{}: output folder {} does not exist",
             path.display(),
             dir.display()

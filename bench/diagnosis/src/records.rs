@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result, bail};
+use crate::errors::{Result, bail};
 use bumpstop_models::channels::ChannelRecord;
 
 use bumpstop_modal::identify::{CorrelationInput, CorrelationStream, IdentifyConfig};
@@ -31,6 +31,7 @@ pub enum ZSource {
 }
 
 impl ZSource {
+    /// The monitor's method of this source (`exact`, `vision`, `paper`); `None` for the truth.
     pub fn method(self) -> Option<&'static str> {
         match self {
             Self::Exact => Some("exact"),
@@ -45,9 +46,13 @@ impl ZSource {
 /// rate and the topics' namespace; for both, the channels picked (empty: the default set).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RecordRead {
+    /// Where an MCAP recording's `z` comes from.
     pub z_source: ZSource,
+    /// Rate of the grid an MCAP recording (or a bus window) is resampled onto, Hz.
     pub rate_hz: f64,
+    /// The namespace of an MCAP recording's topics.
     pub namespace: String,
+    /// The channels picked, by name (empty: the default set).
     pub channels: Vec<String>,
 }
 

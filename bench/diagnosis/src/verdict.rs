@@ -3,44 +3,62 @@
 
 use super::*;
 
+/// What a verdict says of the car.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum VerdictKind {
+    /// The car departs from the baseline by no more than chance, or a load explains it.
     Healthy,
+    /// One part departs: the verdict names it and its degree.
     Fault,
+    /// The record cannot tell (the verdict's `reason` says why).
     Unknown,
 }
 
 /// One single-part hypothesis as tested.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Candidate {
+    /// The part tested.
     pub component: Component,
+    /// Its corner.
     pub corner: Corner,
     /// The part's best ratio to the baseline's, and its 95 % interval.
     pub ratio: f64,
+    /// The 95 % interval of `ratio`.
     pub ratio_interval: [f64; 2],
     /// Its likelihood-ratio statistic (χ² with one degree of freedom when nothing changed) and
     /// tail probability (not adjusted for the twelve tried).
     pub statistic: f64,
+    /// The tail probability of `statistic`, not adjusted for the twelve tried.
     pub p_value: f64,
 }
 
 /// The whole departure from the baseline: d'Σ⁻¹d, χ² with `dof` degrees when nothing changed.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Overall {
+    /// d'Σ⁻¹d.
     pub statistic: f64,
+    /// Its degrees of freedom: the rank of Σ.
     pub dof: usize,
+    /// The χ² quantile at the false-alarm rate: a departure above it that no single part explains
+    /// makes the verdict `unknown`.
     pub threshold: f64,
+    /// The tail probability of `statistic`.
     pub p_value: f64,
 }
 
 /// A body mode against the baseline's (modal signature).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ModeChange {
+    /// The mode's name (`bounce`, `pitch`, `roll`).
     pub label: String,
+    /// The frequency ACS-SSI identifies on the drive, Hz.
     pub frequency_hz: f64,
+    /// The baseline's frequency, Hz.
     pub baseline_frequency_hz: f64,
+    /// The damping ratio ACS-SSI identifies on the drive.
     pub damping_ratio: f64,
+    /// The baseline's damping ratio.
     pub baseline_damping_ratio: f64,
     /// MAC of the identified shape against the baseline's (the reference model's for the
     /// nominal baseline).
@@ -56,13 +74,21 @@ pub struct ModeChange {
 /// freedom when nothing changed).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct LoadEstimate {
+    /// The load's mass, kg.
     pub mass_kg: f64,
+    /// Its 95 % interval, kg.
     pub mass_interval_kg: [f64; 2],
+    /// Where it sits, behind the front axle, m.
     pub x_m: f64,
+    /// Its 95 % interval, m.
     pub x_interval_m: [f64; 2],
+    /// How far off the centreline it sits (either side), m.
     pub y_m: f64,
+    /// Its 95 % interval, m.
     pub y_interval_m: [f64; 2],
+    /// The likelihood-ratio statistic.
     pub statistic: f64,
+    /// The tail probability of `statistic`.
     pub p_value: f64,
 }
 
@@ -71,32 +97,43 @@ pub struct LoadEstimate {
 pub struct Verdict {
     /// "model" (corner ratios) or "modal" (the paper's modal signature).
     pub method: &'static str,
+    /// Healthy, fault or unknown.
     pub verdict: VerdictKind,
+    /// The faulted part (faults only).
     pub component: Option<Component>,
     /// The corner, or a corner and its mirror twin ("RL/RR") where the evidence cannot tell them
     /// apart.
     pub corner: Option<String>,
+    /// The faulted part's best ratio to the baseline's (faults only).
     pub ratio: Option<f64>,
+    /// Its 95 % interval (faults only).
     pub ratio_interval: Option<[f64; 2]>,
     /// The largest single-part statistic, the threshold it is held to (the false-alarm rate
     /// shared over the parts tried) and its p-value (adjusted for them).
     pub statistic: Option<f64>,
+    /// The threshold `statistic` is held to.
     pub threshold: Option<f64>,
+    /// The p-value of `statistic`, adjusted for the parts tried.
     pub p_value: Option<f64>,
+    /// Why the verdict is `unknown`, or how a load found explains the departure.
     pub reason: Option<String>,
+    /// The false-alarm rate asked for ([`DiagnosisOptions::false_alarm`]).
     pub false_alarm_rate: f64,
+    /// The whole departure from the baseline, where anything could be weighed.
     pub departure: Option<Overall>,
     /// Every hypothesis tested, strongest first.
     pub candidates: Vec<Candidate>,
     /// Modal signature: the body modes compared, and those left out (not found by ACS-SSI, or
     /// not in the baseline).
     pub modes: Vec<ModeChange>,
+    /// The body modes left out, by name.
     pub missing_modes: Vec<String>,
     /// The load that explains the departure best, where one is significant (model-based only).
     pub load: Option<LoadEstimate>,
 }
 
 impl Verdict {
+    /// An `unknown` verdict of `method` for `reason`, resting on nothing tested.
     pub fn unknown(method: &'static str, options: &DiagnosisOptions, reason: String) -> Self {
         Self {
             method,
@@ -170,9 +207,13 @@ impl LoadEstimate {
 /// Both verdicts on one drive.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Diagnosis {
+    /// The record diagnosed.
     pub input: String,
+    /// The baseline's source: `nominal` or `learnt`.
     pub baseline: String,
+    /// The model-based verdict.
     pub model: Verdict,
+    /// The modal-signature verdict.
     pub modal: Verdict,
 }
 

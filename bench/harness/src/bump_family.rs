@@ -21,20 +21,31 @@ pub use summary::*;
 /// road and the bump across it 3–5 m wide (so that in about half the cases the cones over the
 /// bump stand on it); the two presets alternate.
 pub const HEIGHT_M: (f64, f64) = (0.03, 0.10);
+/// The family's bump lengths, lowest and highest, m.
 pub const LENGTH_M: (f64, f64) = (0.3, 4.0);
+/// The family's speeds, lowest and highest, km/h.
 pub const SPEED_KMH: (f64, f64) = (5.0, 30.0);
 
 /// One member of the family.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct BumpCase {
+    /// The seed the case is drawn from (the IMU's is `1000 + seed`).
     pub seed: u64,
+    /// The scenario preset: `paper-verbatim` for even seeds, `default` for odd ones.
     pub preset: &'static str,
+    /// The bump's height, m.
     pub height_m: f64,
+    /// The bump's length along the road, m.
     pub length_m: f64,
+    /// How far ahead of the car's start the bump begins, m.
     pub position_m: f64,
+    /// The car's speed, km/h.
     pub speed_kmh: f64,
+    /// How far ahead of the car's start the first cone stands, m.
     pub first_cone_m: f64,
+    /// Distance between successive cones along the road, m.
     pub cone_spacing_m: f64,
+    /// The cones' distance to the side of the road's centre line, m.
     pub cone_lateral_m: f64,
     /// The road's width, and the bump's across it: cones closer to the road's centre line
     /// than half of it stand on the bump where it passes under them.
@@ -109,11 +120,17 @@ impl BumpCase {
 /// A case's outcome for one IMU grade.
 #[derive(Debug, Clone, Serialize)]
 pub struct BumpRun {
+    /// The case driven.
     pub case: BumpCase,
+    /// The IMU profile (grade) it was driven with.
     pub imu: String,
+    /// Peak of the true displacement, mm; none when no sample met truth.
     pub truth_peak_mm: Option<f64>,
+    /// `exact`'s errors against truth; none when no sample of it met truth.
     pub exact: Option<MethodErrors>,
+    /// `vision`'s errors against truth; none when no sample of it met truth.
     pub vision: Option<MethodErrors>,
+    /// Stereo pairs the monitor formed.
     pub pairs: u64,
     /// The camera clock's offset against the IMU's as the monitor estimated it at the end (the
     /// sim's clocks agree: the truth is 0).
@@ -170,7 +187,9 @@ pub fn run_case(case: &BumpCase, imu: &str, camera: &str) -> Result<BumpRun, Str
 /// Median and worst of a figure over runs.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct Spread {
+    /// The figure's median over the runs that have it.
     pub median: f64,
+    /// The figure's largest value over those runs.
     pub worst: f64,
     /// The seed of the worst.
     pub worst_seed: u64,

@@ -18,23 +18,30 @@ use bumpstop_monitor::MonitorOptions;
 /// What one fault did.
 #[derive(Debug, Clone, Serialize)]
 pub struct FaultRun {
+    /// The fault injected.
     #[serde(flatten)]
     pub fault: BusFault,
+    /// The fault's name ([`BusFault::name`]).
     pub name: String,
     /// Sequence gaps and the messages they skipped, repeats and late messages, as the sink's
     /// tally of the bus counts them (sensor keys).
     pub gaps: u64,
+    /// Messages those gaps skipped (less late ones that filled them).
     pub missing: u64,
+    /// Messages received again under the sequence number just received.
     pub duplicated: u64,
+    /// Messages older than one already received.
     pub reordered: u64,
     /// The monitor against truth: its counts (pairs, frames alone, IMU) and flags per frame.
     pub report: Report,
     /// `vision`'s and `exact`'s RMS error over that of the clean run.
     pub vision_ratio: Option<f64>,
+    /// `exact`'s RMS error over that of the clean run.
     pub exact_ratio: Option<f64>,
     /// Their RMS errors over the drive's last [`SETTLED_S`], after every fault has passed: how
     /// far the monitor recovered, mm.
     pub exact_settled_mm: Option<f64>,
+    /// `vision`'s RMS error over the last [`SETTLED_S`], mm.
     pub vision_settled_mm: Option<f64>,
     /// The camera clock's offset against the IMU's as the monitor estimated it at the end.
     pub clock_offset: Option<bumpstop_monitor::ClockOffset>,

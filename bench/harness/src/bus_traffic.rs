@@ -21,30 +21,46 @@ use crate::sink::{Listening, Sink, Taken, listen};
 /// What to send.
 #[derive(Debug, Clone, Copy)]
 pub struct Traffic {
+    /// Length of the paced phase, s.
     pub seconds: f64,
+    /// Image width, px.
     pub width: u32,
+    /// Image height, px.
     pub height: u32,
+    /// Stereo pairs sent in the burst phase.
     pub burst_pairs: usize,
+    /// Whether both bus sessions open with shared memory.
     pub shared_memory: bool,
 }
 
 /// What arrived.
 #[derive(Debug, Clone, Serialize)]
 pub struct BusFigures {
+    /// Whether the bus sessions used shared memory.
     pub shared_memory: bool,
+    /// Length of the paced phase, s.
     pub seconds: f64,
+    /// Messages the source published in the paced phase.
     pub published: u64,
+    /// Messages the sink received in the paced phase.
     pub received: u64,
+    /// Messages of the paced phase that the source's end of stream counts but that never arrived.
     pub lost: u64,
+    /// Sequence gaps in the paced phase, all keys.
     pub gaps: u64,
+    /// Messages of the paced phase older than one already received.
     pub reordered: u64,
     /// Messages the generator sent more than 2 ms after their stamp's wall time, and the worst.
     pub missed_deadlines: u64,
+    /// The latest a message was sent after its stamp's wall time, ms.
     pub worst_late_ms: f64,
+    /// `Image` latency from `put` to receipt in the paced phase, ms; none without any measured.
     pub image_latency_ms: Option<LatencyMs>,
+    /// `Imu` latency from `put` to receipt in the paced phase, ms; none without any measured.
     pub imu_latency_ms: Option<LatencyMs>,
     /// Burst phase: stereo pairs per second and payload MB/s from first to last receipt.
     pub burst_pairs_per_s: Option<f64>,
+    /// Payload rate of the burst phase, MB/s (10⁶ bytes).
     pub burst_mb_per_s: Option<f64>,
 }
 

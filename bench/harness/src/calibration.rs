@@ -14,10 +14,13 @@ use opencv::prelude::*;
 /// Views with the board found in both eyes that a calibration needs at least.
 pub const MIN_PAIRS: usize = 6;
 
+/// Why a calibration failed.
 #[derive(Debug, thiserror::Error)]
 pub enum CalibrationError {
+    /// Input it cannot take (a malformed board, too few views), with the reason.
     #[error("{0}")]
     Input(String),
+    /// An error from OpenCV.
     #[error(transparent)]
     OpenCv(#[from] opencv::Error),
 }
@@ -25,8 +28,11 @@ pub enum CalibrationError {
 /// The chessboard: inner corners along and across, and the square's side.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Board {
+    /// Inner corners along the board.
     pub columns: u32,
+    /// Inner corners across the board.
     pub rows: u32,
+    /// A square's side, m.
     pub square_m: f64,
 }
 
@@ -84,8 +90,11 @@ pub type Corners = Vec<[f32; 2]>;
 /// A grey image, row-major.
 #[derive(Debug, Clone)]
 pub struct Gray {
+    /// Width, px.
     pub width: u32,
+    /// Height, px.
     pub height: u32,
+    /// One byte per pixel, row by row (`width × height` bytes).
     pub data: Vec<u8>,
 }
 
@@ -127,11 +136,13 @@ pub fn find_corners(
 /// What a stereo calibration found.
 #[derive(Debug, Clone)]
 pub struct StereoFit {
+    /// The rectified pair of CameraInfo (the right eye's P carries −fx·B).
     pub calibration: StereoCalibration,
     /// Reprojection error over both eyes and every view, RMS pixels (stereoCalibrate's).
     pub rms_px: f64,
     /// Each eye's reprojection error when calibrated alone.
     pub eye_rms_px: [f64; 2],
+    /// Views calibrated from (the board found in both eyes).
     pub pairs: usize,
     /// Each eye's focal lengths (fx, fy) and principal point (cx, cy) before rectification.
     pub intrinsics: [[f64; 4]; 2],

@@ -29,8 +29,11 @@ pub const SCENARIOS: [&str; 3] = ["bump-5kmh", "bump-10kmh", "bump-20kmh"];
 /// One method's figures at one speed.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct MethodFigures {
+    /// The method's peak displacement, mm.
     pub peak_mm: f64,
+    /// Its peak less truth's, mm.
     pub peak_error_mm: f64,
+    /// RMS of its error against truth, mm.
     pub rms_error_mm: f64,
 }
 
@@ -47,16 +50,20 @@ impl From<MethodErrors> for MethodFigures {
 /// One speed's result.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DemoRun {
+    /// The scenario's speed, km/h.
     pub speed_kmh: f64,
     /// Largest upward displacement of the camera (rig centre) from its height at the monitor's
     /// first sample, from truth.
     pub truth_peak_mm: f64,
     /// truth_peak_mm / quasi_static_mm.
     pub amplification: f64,
+    /// Each method's figures by name (`exact`, `vision`, `paper`), for those that gave samples.
     pub methods: BTreeMap<String, MethodFigures>,
     /// Stereo pairs the monitor processed, and samples flagged.
     pub pairs: u64,
+    /// Samples flagged with no usable marker.
     pub marker_lost: usize,
+    /// Samples flagged with a marker handover.
     pub handovers: usize,
     /// The per-frame series, for plots.
     #[serde(skip)]
@@ -66,19 +73,28 @@ pub struct DemoRun {
 /// One frame of a run: time and the displacement from truth and per method, metres.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SeriesPoint {
+    /// The frame's stamp, s.
     pub time_s: f64,
+    /// True displacement from the first sample's height, m; none where truth is missing.
     pub truth_m: Option<f64>,
+    /// `exact`'s displacement, m.
     pub exact_m: Option<f64>,
+    /// `vision`'s displacement, m.
     pub vision_m: Option<f64>,
+    /// `paper`'s displacement, m.
     pub paper_m: Option<f64>,
 }
 
+/// The demo's result: the IMU, the bump, and each speed's run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DemoReport {
+    /// The IMU profile every run used.
     pub imu: ImuProfile,
+    /// The bump driven over.
     pub bump: Bump,
     /// Camera rise with the front axle resting on the bump (reference model, static).
     pub quasi_static_mm: f64,
+    /// One run per scenario of [`SCENARIOS`], in that order.
     pub runs: Vec<DemoRun>,
 }
 

@@ -16,8 +16,11 @@ use bumpstop_monitor::{Monitor, MonitorOptions};
 /// A fuzz target: its name and what it feeds the bytes to.
 #[derive(Debug, Clone, Copy)]
 pub struct Target {
+    /// The target's name, as `fuzz/` and [`run`] call it.
     pub name: &'static str,
+    /// What the bytes are fed as, in words.
     pub what: &'static str,
+    /// Feeds the bytes to it.
     pub run: fn(&[u8]),
 }
 

@@ -16,34 +16,46 @@ use serde::Serialize;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[serde(tag = "fault", rename_all = "kebab-case")]
 pub enum BusFault {
+    /// No fault: every message passes.
     Clean,
     /// Each camera message lost with this probability.
     DropFrames {
+        /// Probability of loss per camera message, 0–1.
         fraction: f64,
     },
     /// One eye's camera messages lost over a span.
     EyeLost {
+        /// The eye lost.
         eye: Eye,
+        /// Start of the span, s of sensor time.
         from_s: f64,
+        /// Length of the span, s.
         for_s: f64,
     },
     /// The IMU's messages lost over spans of `for_s` starting every `every_s` from `from_s`.
     ImuGaps {
+        /// Start of the first gap, s of sensor time.
         from_s: f64,
+        /// Length of each gap, s.
         for_s: f64,
+        /// Period of the gaps, s.
         every_s: f64,
     },
     /// The camera's stamps offset from the IMU's clock, and drifting (ppm of sensor time).
     CameraClock {
+        /// Offset added to the camera's stamps, ms.
         offset_ms: f64,
+        /// Drift of the camera's stamps against sensor time, ppm.
         drift_ppm: f64,
     },
     /// Each sensor message sent twice under its sequence number with this probability.
     Duplicate {
+        /// Probability of a sensor message being sent twice, 0–1.
         fraction: f64,
     },
     /// Each sensor message held back behind the next on its key with this probability.
     Reorder {
+        /// Probability of a sensor message being held back, 0–1.
         fraction: f64,
     },
 }
@@ -108,6 +120,7 @@ pub struct Injector {
 }
 
 impl Injector {
+    /// An injector of `fault` on `topics`' keys; its draws are the same every run.
     pub fn new(fault: BusFault, topics: Topics) -> Self {
         Self {
             fault,

@@ -5,10 +5,15 @@
 /// Percentiles of a latency, ms.
 #[derive(Debug, Clone, Copy, serde::Serialize)]
 pub struct Percentiles {
+    /// Latencies counted.
     pub count: u64,
+    /// Median, ms.
     pub p50: f64,
+    /// 99th percentile, ms.
     pub p99: f64,
+    /// 99.9th percentile, ms.
     pub p999: f64,
+    /// Largest, ms.
     pub max: f64,
 }
 
@@ -17,6 +22,7 @@ pub struct Percentiles {
 pub struct Histogram(hdrhistogram::Histogram<u64>);
 
 impl Histogram {
+    /// An empty histogram.
     pub fn new() -> Self {
         Self(
             hdrhistogram::Histogram::new_with_bounds(1, 3_600_000_000, 3)
@@ -29,6 +35,7 @@ impl Histogram {
         self.0.saturating_record((ns / 1_000).max(1));
     }
 
+    /// The percentiles of what it counted, ms; none when it is empty.
     pub fn percentiles(&self) -> Option<Percentiles> {
         let h = &self.0;
         let ms = |us: u64| us as f64 * 1e-3;
@@ -51,8 +58,11 @@ impl Default for Histogram {
 /// Latency percentiles over received messages, in ms.
 #[derive(Debug, Clone, Copy, serde::Serialize)]
 pub struct LatencyMs {
+    /// Median, ms.
     pub median: f64,
+    /// 99th percentile, ms.
     pub p99: f64,
+    /// Largest, ms.
     pub max: f64,
 }
 
@@ -66,6 +76,7 @@ impl LatencyMs {
         })
     }
 
+    /// From the latencies themselves, ms (nearest rank); none when there are none.
     pub fn of(mut samples: Vec<f64>) -> Option<Self> {
         if samples.is_empty() {
             return None;

@@ -37,10 +37,16 @@ pub enum Source {
 pub struct Campaign {
     /// The scenario with its `[road]`; each campaign seed replaces the road's seed.
     pub scenario: Scenario,
+    /// How many roads, on consecutive seeds.
     pub seeds: u64,
+    /// The first road seed.
     pub first_seed: u64,
+    /// White noise added to each channel, a fraction of its standard deviation (0: none; unused
+    /// by [`Source::Monitor`]).
     pub noise_fraction: f64,
+    /// The channels identified, by name.
     pub channels: Vec<String>,
+    /// Where the records come from.
     pub source: Source,
     /// Fit the rear delay rather than take it from the speed ([`IdentifyConfig::fit_delay`]).
     pub fit_delay: bool,
@@ -122,19 +128,27 @@ fn record_of(
 /// How one exact mode fared over the seeds, for one method.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ModeSummary {
+    /// The identification method.
     pub method: Method,
+    /// The mode's label, by name.
     pub label: String,
+    /// The exact mode's frequency, Hz.
     pub exact_frequency_hz: f64,
+    /// The exact mode's damping ratio, a fraction of critical.
     pub exact_damping_ratio: f64,
     /// Seeds in which a mode got this label.
     pub found: usize,
+    /// Seeds in the campaign.
     pub seeds: u64,
     /// Mean and scatter over seeds of f/f_exact − 1.
     pub mean_frequency_error: f64,
+    /// Standard deviation over those seeds of f/f_exact − 1.
     pub frequency_error_sd: f64,
     /// The largest |f/f_exact − 1| of any seed.
     pub max_frequency_error: f64,
+    /// Mean over those seeds of ζ/ζ_exact − 1.
     pub mean_damping_error: f64,
+    /// The smallest MAC against the exact shape over those seeds (1 when none found the mode).
     pub min_mac: f64,
     /// Share of seeds whose 95 % interval (estimate ±
     /// [`bumpstop_modal::identify::IdentifiedMode::frequency_ci95_hz`]) holds the exact frequency.
@@ -151,11 +165,13 @@ pub struct ModeSummary {
 /// One seed's identification of one exact mode.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SeedResult {
+    /// The road seed.
     pub seed: u64,
     /// f/f_exact − 1.
     pub frequency_error: f64,
     /// ζ/ζ_exact − 1.
     pub damping_error: f64,
+    /// MAC of the identified shape against the exact one (0 where it has none).
     pub mac: f64,
     /// Whether the 95 % interval holds the exact frequency.
     pub covered: bool,
@@ -169,11 +185,15 @@ pub struct SeedResult {
 pub struct RatioSummary {
     /// e.g. "damper FR".
     pub name: String,
+    /// Seeds whose fit gave corner ratios.
     pub seeds: usize,
     /// Mean and scatter of ratio − 1.
     pub mean_error: f64,
+    /// Standard deviation of ratio − 1.
     pub error_sd: f64,
+    /// The largest |ratio − 1|.
     pub max_error: f64,
+    /// The seed of that largest.
     pub worst_seed: Option<u64>,
     /// Share of seeds whose 95 % interval holds 1.
     pub coverage: f64,
@@ -286,9 +306,11 @@ fn identify_seed(
 /// how many seeds each method found a mode in), and says why.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ModelFailure {
+    /// The road seed.
     pub seed: u64,
     /// Which record of the seed: "healthy" or "faulted" in a fault campaign, else "record".
     pub record: &'static str,
+    /// Why it failed, the error's message.
     pub reason: String,
 }
 
@@ -330,8 +352,11 @@ fn passes_noting(
 pub struct DelaySummary {
     /// Seeds whose road-model fit ran.
     pub fitted: usize,
+    /// Mean of τ̂/τ − 1 over the fitted seeds.
     pub mean_error: f64,
+    /// Standard deviation of τ̂/τ − 1.
     pub error_sd: f64,
+    /// The largest |τ̂/τ − 1|.
     pub max_error: f64,
     /// Root mean square of the error over the reported standard error.
     pub rms_standardised_error: f64,
@@ -345,8 +370,11 @@ pub struct DelaySummary {
 /// seeds whose road-model fit failed or ran to the edge of its range.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CampaignSummary {
+    /// Per method, then per exact mode, how it fared.
     pub modes: Vec<ModeSummary>,
+    /// The fitted delay's figures; none when no seed fitted one.
     pub delay: Option<DelaySummary>,
+    /// Seeds whose record or road-model fit failed, and why.
     pub model_failures: Vec<ModelFailure>,
     /// Seeds whose road-model fit ended with a corner parameter on the edge of its range
     /// ([`bumpstop_modal::road_model::CornerRatios::at_limit`]).
@@ -537,16 +565,25 @@ fn ratio_summaries(rows: &[(u64, bumpstop_modal::road_model::CornerRatios)]) -> 
 /// would).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FaultShift {
+    /// The identification method.
     pub method: Method,
+    /// The mode's label, by name.
     pub label: String,
+    /// The healthy car's exact frequency, Hz.
     pub exact_healthy_hz: f64,
+    /// The exact f_faulted/f_healthy − 1.
     pub exact_frequency_shift: f64,
+    /// The exact ζ_faulted/ζ_healthy − 1.
     pub exact_damping_shift: f64,
     /// Seeds in which the mode got its label in both records.
     pub found: usize,
+    /// Seeds in the campaign.
     pub seeds: u64,
+    /// Mean over those seeds of the identified f_faulted/f_healthy − 1.
     pub mean_frequency_shift: f64,
+    /// Standard deviation over those seeds of the identified f_faulted/f_healthy − 1.
     pub frequency_shift_sd: f64,
+    /// Mean over those seeds of the identified ζ_faulted/ζ_healthy − 1.
     pub mean_damping_shift: f64,
     /// Share of those seeds whose identified frequency change has the exact change's sign.
     pub sign_agreement: f64,
@@ -555,7 +592,9 @@ pub struct FaultShift {
 /// A fault campaign's outcome: per mode and method, and the seeds whose road-model fit failed.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FaultCampaign {
+    /// Per method, then per mode of both cars, the changes.
     pub shifts: Vec<FaultShift>,
+    /// Seeds whose record or road-model fit failed, and which record.
     pub model_failures: Vec<ModelFailure>,
 }
 

@@ -26,13 +26,20 @@ use crate::truth::{Report, Truth};
 /// repeated and late; and how long they took.
 #[derive(Debug, Default, serde::Serialize)]
 pub struct Delivered {
+    /// Messages received.
     pub received: u64,
+    /// Messages lost: against the sources' end of stream; before it, those the sequence gaps
+    /// skipped.
     pub lost: u64,
+    /// Jumps forward in the sequence.
     pub gaps: u64,
+    /// Messages received again under the sequence number just received.
     pub duplicated: u64,
+    /// Messages older than one already received.
     pub reordered: u64,
     /// Received without a sequence number (e.g. through a ROS 2 bridge): not counted for loss.
     pub unsequenced: u64,
+    /// Delivery and output latencies, ms.
     pub latency_ms: Latencies,
 }
 
@@ -84,10 +91,13 @@ impl FramesSent {
 /// Where and how the node runs.
 #[derive(Debug)]
 pub struct NodeSetup<'a> {
+    /// The bus to open, as a sink.
     pub bus: BusConfig,
+    /// The namespace whose sensors it reads and under which it publishes.
     pub namespace: String,
     /// Read a ROS 2 graph on rmw_zenoh in this domain as the bench's own keys.
     pub ros: Option<RmwZenoh>,
+    /// The monitor's options.
     pub options: MonitorOptions,
     /// A fixed stereo calibration instead of the camera info on the bus.
     pub calibration: Option<&'a StereoCalibration>,
@@ -101,8 +111,11 @@ pub struct NodeSetup<'a> {
 /// A monitor run on the live bus.
 #[derive(Debug)]
 pub struct NodeRun {
+    /// The samples against the truth on the bus (no errors where it carried none).
     pub report: Report,
+    /// The monitor after its run: its counts and estimates.
     pub monitor: Monitor,
+    /// What the link delivered.
     pub delivered: Delivered,
     /// The running verdicts, as published.
     pub verdicts: Vec<Published>,

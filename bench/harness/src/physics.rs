@@ -8,17 +8,24 @@ use bumpstop_models::scenario::Integrator;
 use bumpstop_sensors::{Linearisation, SimError, Simulation};
 use serde::Serialize;
 
+/// One integrator's speed and modal accuracy on a scenario.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PhysicsFigure {
+    /// The integrator stepped.
     pub integrator: Integrator,
+    /// The scenario's physics timestep, s.
     pub timestep_s: f64,
+    /// Simulated time stepped, s.
     pub simulated_s: f64,
+    /// Wall-clock time the steps took, s.
     pub wall_s: f64,
+    /// Wall-clock time per step, µs.
     pub us_per_step: f64,
     /// Simulated seconds per wall-clock second.
     pub real_time_factor: f64,
     /// Largest |relative error| over the seven modes of the linearised scene vs the reference.
     pub worst_frequency_error: f64,
+    /// Largest |relative error| of the modes' damping ratios vs the reference, a fraction.
     pub worst_damping_error: f64,
 }
 

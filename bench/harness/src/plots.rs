@@ -12,14 +12,28 @@ use plotters::prelude::*;
 use bumpstop_modal::identify::{Identification, IdentifiedMode};
 use bumpstop_modal::stabilisation::Stability;
 
+/// The TrueType font the plots' text is drawn in (DejaVu Sans, from fonts-dejavu-core).
 pub const FONT_PATH: &str = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
 
+/// Why a plot was not drawn.
 #[derive(Debug, thiserror::Error)]
 pub enum PlotError {
+    /// The font at `path` did not load; `message` says why.
     #[error("{}: cannot load the plot font ({message}); install fonts-dejavu-core (.ci/setup does)", path.display())]
-    Font { path: PathBuf, message: String },
+    Font {
+        /// The font file.
+        path: PathBuf,
+        /// What the font loader said.
+        message: String,
+    },
+    /// Drawing the plot to `path` failed; `message` says why.
     #[error("{}: cannot draw: {message}", path.display())]
-    Draw { path: PathBuf, message: String },
+    Draw {
+        /// The PNG being drawn.
+        path: PathBuf,
+        /// What the drawing backend said.
+        message: String,
+    },
 }
 
 fn font() -> Result<(), PlotError> {

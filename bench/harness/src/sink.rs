@@ -65,12 +65,16 @@ impl std::fmt::Debug for Listening<'_> {
 /// Why a run stopped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Stopped {
+    /// The interrupt was asked.
     Interrupt,
+    /// The wall-clock limit passed.
     Time,
+    /// The sources it waited for ended their streams.
     EndOfStream,
 }
 
 impl Stopped {
+    /// The reason in words, for reports.
     pub fn name(self) -> &'static str {
         match self {
             Stopped::Interrupt => "interrupt",
@@ -83,7 +87,9 @@ impl Stopped {
 /// What a run received.
 #[derive(Debug)]
 pub struct Listened {
+    /// Why it stopped.
     pub stopped: Stopped,
+    /// Delivery counts per key of the messages given to the sink (kept and dropped).
     pub tally: Tally,
     /// The sources' ends of stream, in arrival order.
     pub ends: Vec<EndOfStream>,

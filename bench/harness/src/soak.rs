@@ -17,6 +17,7 @@ use serde::Serialize;
 pub struct SoakSetup {
     /// Scenario file or built-in name (driven with the projected camera).
     pub scenario: String,
+    /// Length of the drive, s (paced in real time).
     pub duration_s: f64,
     /// Where the recording, the processes' logs and the memory samples go.
     pub dir: PathBuf,
@@ -27,11 +28,14 @@ pub struct SoakSetup {
 /// One process's resident memory over the soak, MiB.
 #[derive(Debug, Clone, Serialize)]
 pub struct Memory {
+    /// The process: `sim`, `monitor` or `record`.
     pub process: &'static str,
     /// At the first sample after [`WARM_UP_S`] (the run's first seconds set up the scene, the
     /// bus and the queues).
     pub start_mib: f64,
+    /// At the last sample, MiB.
     pub end_mib: f64,
+    /// The largest sampled, MiB.
     pub max_mib: f64,
     /// (end − start) per hour of soak, MiB/h.
     pub growth_mib_per_h: f64,
@@ -43,20 +47,28 @@ pub const WARM_UP_S: f64 = 30.0;
 /// The soak's figures.
 #[derive(Debug, Clone, Serialize)]
 pub struct Soak {
+    /// The scenario driven (file or built-in name).
     pub scenario: String,
+    /// Length of the drive, s.
     pub duration_s: f64,
+    /// Wall-clock time from the processes' start to the last one's exit, s.
     pub wall_s: f64,
+    /// Each process's resident memory, for those sampled.
     pub memory: Vec<Memory>,
     /// What the source said it published, and what the sim's pacing missed.
     pub published: u64,
+    /// The sim's line on the pacing deadlines it missed, where it printed one.
     pub pacing: Option<String>,
     /// The monitor's report (`monitor --json`: counts, bus tally and latencies, errors
     /// against truth) and the recorder's summary (`record --json`).
     pub monitor: serde_json::Value,
+    /// The recorder's summary (`record --json`).
     pub record: serde_json::Value,
     /// Messages lost on the way, as the monitor and the recorder count them.
     pub monitor_lost: u64,
+    /// Messages lost as the recorder counts them (`u64::MAX` where its summary does not say).
     pub record_lost: u64,
+    /// The recording the soak made (MCAP).
     pub recording: PathBuf,
     /// Memory samples: seconds since start, then MiB per process (sim, monitor, record).
     pub memory_csv: PathBuf,

@@ -9,24 +9,42 @@ use serde::Serialize;
 /// What the benchmark measured (times are medians of the repetitions).
 #[derive(Debug, Clone, Serialize)]
 pub struct SsiFigures {
+    /// Samples per channel of the 600 s record.
     pub samples: usize,
+    /// Channels identified (the corners' accelerations).
     pub channels: usize,
+    /// One identification of the record without the jackknife, ms.
     pub identify_ms: f64,
+    /// The fastest of those repetitions, ms.
     pub identify_fastest_ms: f64,
+    /// Repetitions of each timing (at least 1).
     pub repeat: usize,
+    /// The record's correlations alone, ms.
     pub correlations_ms: f64,
+    /// One identification with the default jackknife, ms.
     pub identify_with_jackknife_ms: f64,
+    /// The identification target, ms ([`TARGET_MS`]).
     pub target_ms: f64,
+    /// Size of the hour's CSV file, MB (10⁶ bytes).
     pub hour_csv_mb: f64,
+    /// How far identifying the hour streamed from CSV raised the peak resident set, MiB.
     pub hour_peak_rss_growth_mb: f64,
+    /// Size of the hour's MCAP recording, MB (10⁶ bytes).
     pub hour_mcap_mb: f64,
+    /// How far identifying the hour streamed from MCAP raised the peak resident set, MiB.
     pub hour_mcap_peak_rss_growth_mb: f64,
+    /// How far reading that MCAP whole into memory raised it (the control), MiB.
     pub hour_mcap_in_memory_growth_mb: f64,
+    /// The road-model fit with its jackknife on the record's spectra, timed once, ms.
     pub road_model_fit_ms: f64,
+    /// Iterations the road-model fit took.
     pub road_model_iterations: usize,
+    /// Windows averaged into the spectra the road model fits.
     pub road_model_windows: usize,
+    /// Jackknife groups of the default identification (not serialised).
     #[serde(skip)]
     pub jackknife_groups: usize,
+    /// Jackknife replicates of the road-model fit (not serialised).
     #[serde(skip)]
     pub road_model_replicates: usize,
 }
@@ -172,6 +190,7 @@ pub fn measure(repeat: usize) -> Result<SsiFigures> {
             100.0,
             &attitude,
         )
+        .map_err(Into::into)
     })?;
     let mcap_mb = (std::fs::metadata(&hour_mcap)?.len() as f64) / 1e6;
     std::fs::remove_dir_all(&dir)?;

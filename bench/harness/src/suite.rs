@@ -48,6 +48,7 @@ pub enum ChannelSet {
 }
 
 impl ChannelSet {
+    /// The set's name as a suite file spells it.
     pub fn name(self) -> &'static str {
         match self {
             Self::Monitor => "monitor",
@@ -60,7 +61,9 @@ impl ChannelSet {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Expect {
+    /// Healthy: no fault and no unknown.
     Healthy,
+    /// The case's one fault: its part and corner, its ratio within the case's tolerance.
     Fault,
     /// Healthy or unknown, never a fault: a load on a healthy car.
     NotFault,
@@ -72,7 +75,9 @@ pub enum Expect {
 /// How closely a `tracks-truth` case's displacement must follow the truth, mm.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct DisplacementLimits {
+    /// Largest RMS error against truth, mm.
     pub rms_error_mm: f64,
+    /// Largest peak error against truth, mm.
     pub peak_error_mm: f64,
 }
 
@@ -83,6 +88,7 @@ pub const DEFAULT_LIMITS: DisplacementLimits = DisplacementLimits {
 };
 
 impl Expect {
+    /// The verdict as a suite file spells it (`expect`).
     pub fn name(self) -> &'static str {
         match self {
             Self::Healthy => "healthy",
@@ -132,21 +138,30 @@ struct CaseFile {
 /// scenario's; [`Case::seeded`] sets them).
 #[derive(Debug, Clone)]
 pub struct Case {
+    /// The case's name, unique in its suite.
     pub name: String,
+    /// The scenario with the case's faults and loads applied.
     pub scenario: Scenario,
+    /// The road seeds it is driven on (at least one).
     pub seeds: Vec<u64>,
+    /// The channels it is identified on.
     pub channels: ChannelSet,
+    /// The verdict it must give.
     pub expect: Expect,
     /// The fault the verdict must name (for `expect = "fault"`: exactly one).
     pub fault: Option<Fault>,
+    /// How far a fault verdict's ratio may miss the fault's, a ratio.
     pub degree_tolerance: f64,
     /// For `expect = "tracks-truth"`.
     pub limits: Option<DisplacementLimits>,
 }
 
+/// A checked suite: its cases and the baseline drives it learns the healthy car from.
 #[derive(Debug, Clone)]
 pub struct Suite {
+    /// The suite's name (its `name`, else the file's stem).
     pub name: String,
+    /// The cases, in the file's order.
     pub cases: Vec<Case>,
     /// Per channel set in use, the healthy drives a baseline is learnt from (`baseline_seeds`:
     /// the suite's scenario, no faults, no loads); none: the preset's nominal car.

@@ -12,8 +12,11 @@ use bumpstop_modal::ssi::mac;
 /// One body mode at one ratio.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct SweptMode {
+    /// The mode.
     pub label: ModeLabel,
+    /// Natural frequency, Hz.
     pub frequency_hz: f64,
+    /// Damping ratio, a fraction of critical.
     pub damping_ratio: f64,
     /// 1 − MAC of the shape (all seven degrees of freedom) against the healthy car's.
     pub shape_change: f64,
@@ -22,7 +25,9 @@ pub struct SweptMode {
 /// The body modes at one ratio.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SweepPoint {
+    /// The part's scale against the healthy value (1: healthy).
     pub ratio: f64,
+    /// The body modes found at this ratio.
     pub modes: Vec<SweptMode>,
 }
 
@@ -70,7 +75,9 @@ pub fn exact_sweep(
 pub struct Finding {
     /// Where the paper says it.
     pub section: &'static str,
+    /// The claim, in words.
     pub claim: &'static str,
+    /// Whether the reference model agrees with it.
     pub agrees: bool,
     /// The figures that decide it.
     pub evidence: String,

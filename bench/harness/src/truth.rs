@@ -9,28 +9,43 @@ use bumpstop_monitor::{Counts, Sample};
 /// One method's error against truth.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct MethodErrors {
+    /// Samples of the method that truth covers.
     pub samples: usize,
+    /// The method's peak displacement, mm.
     pub peak_mm: f64,
+    /// Its peak less truth's, mm (NaN without a truth peak).
     pub peak_error_mm: f64,
+    /// RMS of its error against truth over those samples, mm.
     pub rms_error_mm: f64,
 }
 
 /// A monitor run against truth.
 #[derive(Debug, Clone, Serialize)]
 pub struct Report {
+    /// Samples taken, with or without truth.
     pub samples: usize,
+    /// Peak of the true displacement from the first sample's stamp, mm; none without truth.
     pub truth_peak_mm: Option<f64>,
+    /// `exact`'s errors; none when no sample of it met truth.
     pub exact: Option<MethodErrors>,
+    /// `paper`'s errors; none when no sample of it met truth.
     pub paper: Option<MethodErrors>,
+    /// `vision`'s errors; none when no sample of it met truth.
     pub vision: Option<MethodErrors>,
+    /// The monitor's counts of what it saw and refused.
     pub counts: Counts,
+    /// How many samples raised each flag.
     pub flagged: FlagCounts,
 }
 
+/// How many samples raised each quality flag.
 #[derive(Debug, Clone, Copy, Default, Serialize)]
 pub struct FlagCounts {
+    /// Samples with no usable marker.
     pub marker_lost: usize,
+    /// Samples at which the set of markers behind the output changed.
     pub handover: usize,
+    /// Samples whose attitude was interpolated across a gap in the IMU stream.
     pub imu_gap: usize,
 }
 
@@ -53,6 +68,7 @@ impl Truth {
         truth
     }
 
+    /// Takes one `<ns>/truth/camera_pose` payload; one that does not decode is ignored.
     pub fn push(&mut self, bytes: &[u8]) {
         if let Ok(p) = decode::<PoseStamped>(bytes) {
             let stamp = p.header.stamp.nanoseconds();
@@ -88,6 +104,7 @@ impl Truth {
         self.poses.len()
     }
 
+    /// Whether no pose is held.
     pub fn is_empty(&self) -> bool {
         self.poses.is_empty()
     }

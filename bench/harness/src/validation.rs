@@ -22,36 +22,52 @@ pub const CORNER_NOISE: f64 = 0.05;
 /// The truth a fault case is judged against.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Truth {
+    /// The part at fault.
     pub component: bumpstop_models::Component,
+    /// The corner it is at.
     pub corner: bumpstop_models::Corner,
+    /// Its scale against the healthy value (1: healthy).
     pub ratio: f64,
 }
 
 /// One seed of a case, run and judged.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Run {
+    /// The road seed.
     pub seed: u64,
+    /// Whether the run passed.
     pub passed: bool,
     /// Why it failed, or what it was judged on.
     pub judgement: String,
     /// The model-based verdict (the one judged) and the modal signature beside it; none where
     /// the run failed before a verdict.
     pub verdict: Option<Verdict>,
+    /// The modal signature's verdict, beside the judged one.
     pub modal_signature: Option<Verdict>,
+    /// The error the run failed with, where it failed.
     pub error: Option<String>,
+    /// Wall-clock time of the run, s.
     pub wall_s: f64,
 }
 
 /// A case's runs.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CaseResult {
+    /// The case's index in its suite.
     pub index: usize,
+    /// The case's name.
     pub name: String,
+    /// The channel set's name (`monitor` or `corners`).
     pub channels: &'static str,
+    /// The verdict it must give.
     pub expect: Expect,
+    /// The fault the verdict must name; none for a case without one.
     pub truth: Option<Truth>,
+    /// How far the verdict's ratio may miss the truth's, a ratio.
     pub degree_tolerance: f64,
+    /// Whether it had runs and every one passed.
     pub passed: bool,
+    /// One run per seed, in the case's order.
     pub runs: Vec<Run>,
 }
 
@@ -77,7 +93,7 @@ fn drive_over_bus(s: &Scenario, setup: &DriveSetup, name: &str) -> Result<Drive>
     let window = running
         .last()
         .context("the monitor gave no displacement, or the IMU no rates")?;
-    identify_window(&window, setup, name)
+    Ok(identify_window(&window, setup, name)?)
 }
 
 /// The baseline a case set is diagnosed against: learnt from `drives` of the healthy car, or
@@ -89,7 +105,7 @@ pub fn learn_baseline(
     progress: &mut dyn FnMut(),
 ) -> Result<Baseline> {
     let Some(case) = drives else {
-        return Baseline::nominal(preset);
+        return Ok(Baseline::nominal(preset)?);
     };
     let mut found = Vec::new();
     for &seed in &case.seeds {
@@ -136,7 +152,7 @@ pub fn drive(case: &Case, seed: u64, scratch: &Path) -> Result<Drive> {
     setup.read.channels = channels;
     let drive = identify(&path, &setup);
     let _ = std::fs::remove_file(&path);
-    drive
+    Ok(drive?)
 }
 
 /// A file-name-safe form of a case name.
@@ -200,6 +216,7 @@ fn judge(case: &Case, v: &Verdict) -> (bool, String) {
     }
 }
 
+/// What `e` expects, in words, for judgements.
 pub fn expect_name(e: Expect) -> &'static str {
     match e {
         Expect::Healthy => "healthy",
@@ -348,6 +365,7 @@ pub fn scratch_dir() -> Result<Scratch> {
 /// A suite run: each case's result, and the baselines they were judged against.
 #[derive(Debug)]
 pub struct SuiteRun {
+    /// The results of the cases run, in the suite's order.
     pub cases: Vec<CaseResult>,
     /// Per channel set: the baseline and the seeds it was learnt on.
     pub baselines: Vec<(ChannelSet, Baseline, Option<Vec<u64>>)>,

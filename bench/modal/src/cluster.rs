@@ -13,10 +13,14 @@ use serde::Serialize;
 use super::ssi::{Pole, mac};
 use super::stats::{median, sample_sd};
 
+/// How stable poles are clustered into modes (see the module notes).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ClusterRule {
+    /// Largest distance of a pole's frequency from a cluster's median, relative to the median.
     pub frequency_tol: f64,
+    /// Least MAC of a pole's shape with the cluster's first pole's.
     pub min_mac: f64,
+    /// Least share of the diagram's orders a cluster must hold poles of to be a mode.
     pub min_share: f64,
 }
 
@@ -33,10 +37,15 @@ impl Default for ClusterRule {
 /// A cluster of stable poles: one physical mode.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PoleCluster {
+    /// The member poles, at most one per model order.
     pub poles: Vec<Pole>,
+    /// Median frequency of the poles, Hz.
     pub frequency_hz: f64,
+    /// Sample standard deviation of their frequencies, Hz.
     pub frequency_spread_hz: f64,
+    /// Median damping ratio of the poles.
     pub damping_ratio: f64,
+    /// Sample standard deviation of their damping ratios.
     pub damping_spread: f64,
     /// Shape of the member at the median frequency (the lower middle one for an even count).
     pub shape: Vec<Complex<f64>>,

@@ -11,7 +11,9 @@ use faer::{Accum, Mat, MatRef, Par};
 /// accumulated over one or more segments (each segment's mean removed first).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Correlations {
+    /// Number of channels l.
     pub channels: usize,
+    /// The largest lag held, samples.
     pub max_lag: usize,
     /// Σ over segments of Σ_t y_a(t + k)·y_b(t), at `sums[(k·l + a)·l + b]`.
     sums: Vec<f64>,
@@ -20,6 +22,7 @@ pub struct Correlations {
 }
 
 impl Correlations {
+    /// An empty accumulation of `channels` channels to lag `max_lag` (no products yet).
     pub fn zero(channels: usize, max_lag: usize) -> Self {
         Self {
             channels,
@@ -116,12 +119,14 @@ impl Correlations {
 /// k mod G), so that memory does not grow with the record's length: G · (lags + 1) · l² sums.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SegmentedCorrelations {
+    /// One accumulation per jackknife group.
     pub groups: Vec<Correlations>,
     /// Segments added so far.
     pub segments: usize,
 }
 
 impl SegmentedCorrelations {
+    /// Empty accumulations in `groups` groups (at least one).
     pub fn new(channels: usize, max_lag: usize, groups: usize) -> Self {
         Self {
             groups: vec![Correlations::zero(channels, max_lag); groups.max(1)],
@@ -129,10 +134,12 @@ impl SegmentedCorrelations {
         }
     }
 
+    /// Number of channels.
     pub fn channels(&self) -> usize {
         self.groups[0].channels
     }
 
+    /// The largest lag held, samples.
     pub fn max_lag(&self) -> usize {
         self.groups[0].max_lag
     }

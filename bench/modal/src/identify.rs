@@ -30,7 +30,9 @@ pub use stream::*;
 pub struct IdentifyConfig {
     /// The plain pass (and the wheel-hop pass's orders).
     pub ssi: SsiParams,
+    /// When a pole is stable.
     pub criteria: StabilityCriteria,
+    /// How stable poles are clustered into modes.
     pub cluster: ClusterRule,
     /// ACS segment length.
     pub segment_s: f64,
@@ -40,6 +42,7 @@ pub struct IdentifyConfig {
     pub road: Option<RoadKinematics>,
     /// Welch window of the road-model fit's spectra, seconds (half-overlapping Hann).
     pub model_segment_s: f64,
+    /// The band of the road-model fit's spectra, (low, high) Hz.
     pub model_band_hz: (f64, f64),
     /// Fit the rear wheels' delay too (within ±10 % of wheelbase/speed) rather than take it
     /// from the speed. On by default: held at wheelbase/speed, the fit is only as good as the
@@ -93,7 +96,9 @@ impl Default for IdentifyConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
+    /// Classic covariance ACS-SSI.
     Plain,
+    /// ACS-SSI corrected for the rear wheels' delayed input ([`super::road`]).
     RoadCorrected,
     /// The reference structure with fitted corner parameters, driven by the delayed road
     /// ([`super::road_model`]).
@@ -101,8 +106,10 @@ pub enum Method {
 }
 
 impl Method {
+    /// Every method, in the order the passes run.
     pub const ALL: [Method; 3] = [Method::Plain, Method::RoadCorrected, Method::RoadModel];
 
+    /// The method's name as a person reads it.
     pub fn describe(self) -> &'static str {
         match self {
             Method::Plain => "plain ACS-SSI",
@@ -112,10 +119,14 @@ impl Method {
     }
 }
 
+/// One channel's component of a complex mode shape.
 #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct ShapeComponent {
+    /// The channel's name.
     pub channel: String,
+    /// Real part.
     pub re: f64,
+    /// Imaginary part.
     pub im: f64,
 }
 
@@ -124,16 +135,23 @@ pub struct ShapeComponent {
 pub struct IdentifiedMode {
     /// Serialised as its name (`bounce`, `wheel-hop RR`, …).
     pub label: Option<ModeLabel>,
+    /// Natural frequency, Hz (the cluster's median; the fitted car's mode's for the road-model
+    /// fit).
     pub frequency_hz: f64,
     /// Standard error: the jackknife's over segment groups (0 when not computed); for the
     /// road-model fit the larger of the jackknife's and the spectra's information's.
     pub frequency_std_hz: f64,
+    /// Damping ratio (the cluster's median; the fitted car's mode's for the road-model fit).
     pub damping_ratio: f64,
+    /// Standard error of the damping ratio, as `frequency_std_hz`.
     pub damping_std: f64,
+    /// MAC against the reference mode of its label on the channels (None where that is not known).
     pub mac_to_reference: Option<f64>,
     /// Scatter of the cluster's poles over model orders.
     pub cluster_frequency_spread_hz: f64,
+    /// The same for the damping ratio (0 for the road-model fit).
     pub cluster_damping_spread: f64,
+    /// Poles in the cluster (0 for the road-model fit).
     pub poles_in_cluster: usize,
     /// Jackknife replicates that found the mode.
     pub replicates: usize,
@@ -144,9 +162,11 @@ pub struct IdentifiedMode {
     /// The same at 99.9 % (t's and the normal's quantiles at that level: not a multiple of the
     /// 95 % one where the jackknife's few replicates set it).
     pub frequency_ci999_hz: f64,
+    /// The mode's shape on the channels, scaled so its largest component is 1 (real).
     pub shape: Vec<ShapeComponent>,
     /// For rigid-body channels: the shape on the body corners FL, FR, RL, RR.
     pub corner_shape: Option<Vec<ShapeComponent>>,
+    /// `shape` as complex values, in the order of the channels (not serialised).
     #[serde(skip)]
     pub shape_values: Vec<Complex<f64>>,
 }
@@ -154,21 +174,32 @@ pub struct IdentifiedMode {
 /// One band of one pass: its diagram and clusters.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Band {
+    /// What the band is: `full`, or which lags of the road-corrected pass.
     pub name: &'static str,
+    /// The sample rate SSI ran at, Hz.
     pub rate_hz: f64,
+    /// SSI's block rows ([`SsiParams::block_rows`]).
     pub block_rows: usize,
+    /// Lags skipped before the Toeplitz matrix ([`SsiParams::lag_offset`]).
     pub lag_offset: usize,
+    /// The band of interest, (low, high) Hz.
     pub band_hz: (f64, f64),
+    /// The band's stabilisation diagram.
     pub diagram: Vec<DiagramPoint>,
 }
 
+/// One pass's result: its method, the modes it found, and what they rest on.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Identification {
+    /// How the pass obtained its result.
     pub method: Method,
+    /// The channels identified on, by name.
     pub channels: Vec<String>,
     /// ACS segments, or Welch windows for the road-model fit.
     pub segments: usize,
+    /// The modes found, by ascending frequency.
     pub modes: Vec<IdentifiedMode>,
+    /// Each band's SSI run (empty for the road-model fit).
     pub bands: Vec<Band>,
     /// The road-model fit's corner parameters as ratios to the nominal car.
     pub corner_ratios: Option<CornerRatios>,
@@ -189,14 +220,18 @@ pub struct Identification {
 /// per jackknife group of segments, channel names and sample rate.
 #[derive(Debug, Clone)]
 pub struct CorrelationInput {
+    /// The channels' names.
     pub names: Vec<String>,
+    /// Sample rate, Hz.
     pub rate_hz: f64,
+    /// The correlations, per jackknife group of segments.
     pub corr: SegmentedCorrelations,
     /// Spectra for the road-model fit (when the road is known).
     pub spectra: Option<Spectra>,
 }
 
 impl CorrelationInput {
+    /// Each channel's role, read from its name.
     pub fn roles(&self) -> Vec<ChannelRole> {
         self.names
             .iter()

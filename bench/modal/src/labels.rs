@@ -16,13 +16,18 @@ use nalgebra::Complex;
 
 use super::ssi::mac;
 
+/// Least MAC of a cluster with an exact mode for the pair to be candidates.
 pub const MIN_LABEL_MAC: f64 = 0.6;
+/// Largest ratio of a cluster's and an exact mode's frequencies, either way, for the pair to be
+/// candidates.
 pub const MAX_FREQUENCY_RATIO: f64 = 1.35;
 
 /// Geometry needed to put 7-DOF shapes on channels: the car and the camera's x from the CG.
 #[derive(Debug, Clone)]
 pub struct Projection {
+    /// The reference car (its corners' positions place the corner channels).
     pub car: FullCar,
+    /// The camera's position forward of the centre of gravity, m.
     pub camera_x_m: f64,
 }
 

@@ -24,12 +24,21 @@ pub mod stats;
 /// Why an identification could not run; a mode that is not found is a result, not an error.
 #[derive(Debug, thiserror::Error)]
 pub enum ModalError {
+    /// One channel is unusable.
     #[error("channel `{channel}`: {message}")]
-    Channel { channel: String, message: String },
+    Channel {
+        /// The channel's name.
+        channel: String,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// The record as a whole is unusable (no channels, too short, …).
     #[error("record: {0}")]
     Record(String),
+    /// The identification's parameters do not fit the record.
     #[error("parameters: {0}")]
     Params(String),
+    /// A numerical step failed.
     #[error("numerical failure: {0}")]
     Numerical(String),
 }

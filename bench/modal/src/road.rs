@@ -25,7 +25,9 @@
 /// What the bench knows about the excitation.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RoadKinematics {
+    /// The car's speed, m/s.
     pub speed_mps: f64,
+    /// The car's wheelbase, m.
     pub wheelbase_m: f64,
 }
 

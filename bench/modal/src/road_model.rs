@@ -201,6 +201,7 @@ pub enum RoadShape {
 /// The fitted road shape, as a road description reads it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FittedRoad {
+    /// The shape fitted.
     pub shape: RoadShape,
     /// ISO 8608's waviness w (displacement density ∝ n^−w) above the break, or at the pivot
     /// for the curved shape.
@@ -208,7 +209,9 @@ pub struct FittedRoad {
     /// [`RoadShape::TwoSlope`]: the waviness below the break and where it is, Hz and (with the
     /// speed) cycles per metre.
     pub waviness_low: Option<f64>,
+    /// [`RoadShape::TwoSlope`]: the break's frequency, Hz.
     pub break_hz: Option<f64>,
+    /// [`RoadShape::TwoSlope`]: the break in cycles per metre (its frequency over the speed).
     pub break_cycles_per_m: Option<f64>,
     /// [`RoadShape::Curved`]: the curvature of the log-spectrum against ln-frequency.
     pub curvature: Option<f64>,
@@ -219,8 +222,11 @@ pub struct FittedRoad {
 /// Fitted corner parameters as ratios to the nominal car, FL, FR, RL, RR.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CornerRatios {
+    /// Spring stiffnesses as ratios to the nominal car's.
     pub spring: [f64; 4],
+    /// Damper coefficients as ratios to the nominal car's.
     pub damper: [f64; 4],
+    /// Tire stiffnesses as ratios to the nominal car's.
     pub tire: [f64; 4],
     /// The parameters that ended on the edge of their range ([`MAX_RATIO`] either way), e.g.
     /// "damper FR": the fit was stopped there rather than put there by the spectra, so the
@@ -231,13 +237,17 @@ pub struct CornerRatios {
     /// quantile), taken on the logarithm as fitted, as for the modes
     /// ([`modes_with_spread`]).
     pub spring_ci95: [[f64; 2]; 4],
+    /// The dampers' 95 % intervals, as `spring_ci95`.
     pub damper_ci95: [[f64; 2]; 4],
+    /// The tires' 95 % intervals, as `spring_ci95`.
     pub tire_ci95: [[f64; 2]; 4],
     /// The same at 99.9 %: t's and the normal's quantiles at that level, so not a multiple of
     /// the 95 % interval where the jackknife's few replicates set it (with four, t's tail is
     /// 4.1 times wider at 99.9 % than at 95 %, the normal's 1.7).
     pub spring_ci999: [[f64; 2]; 4],
+    /// The dampers' 99.9 % intervals, as `spring_ci999`.
     pub damper_ci999: [[f64; 2]; 4],
+    /// The tires' 99.9 % intervals, as `spring_ci999`.
     pub tire_ci999: [[f64; 2]; 4],
     /// Covariance of the twelve log-ratios (springs, dampers, tires, FL … RR): the variances
     /// those intervals imply ((half-width / 1.96)²; infinite where nothing is known), the
@@ -264,10 +274,14 @@ impl CornerRatios {
     }
 }
 
+/// What the road-model fit ([`fit`]) ends at: the car, its corner ratios, and what they rest on.
 #[derive(Debug, Clone)]
 pub struct RoadModelFit {
+    /// The fitted car: the nominal one with the fitted springs, dampers and tires.
     pub car: FullCar,
+    /// The fitted corner parameters as ratios to the nominal car.
     pub ratios: CornerRatios,
+    /// Scoring iterations run.
     pub iterations: usize,
     /// Whether the fit stopped because nothing more was to be gained, rather than at
     /// [`MAX_ITERATIONS`] (then its result is where it stopped, not an optimum).
@@ -304,9 +318,13 @@ pub struct RoadModelFit {
 pub struct FittedDelay {
     /// Wheelbase / the speed given, where the fit started.
     pub given_s: f64,
+    /// The fitted delay, s.
     pub delay_s: f64,
+    /// Its standard error, s.
     pub std_s: f64,
+    /// The speed it implies, wheelbase / delay, m/s.
     pub speed_mps: f64,
+    /// Its standard error, m/s.
     pub speed_std_mps: f64,
     /// Whether the delay ended on the edge of its range ([`MAX_DELAY_RATIO`] either way): the
     /// speed given is that far off, or the model does not fit.

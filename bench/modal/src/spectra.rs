@@ -35,6 +35,7 @@ pub fn differences_for(role: bumpstop_models::channels::ChannelRole) -> usize {
 /// Estimated spectra: per band bin an l×l Hermitian matrix, per jackknife group.
 #[derive(Debug, Clone)]
 pub struct Spectra {
+    /// Number of channels l.
     pub channels: usize,
     /// Frequencies of the bins, Hz.
     pub frequencies_hz: Vec<f64>,
@@ -42,6 +43,7 @@ pub struct Spectra {
     /// corrected for the differencing.
     groups: Vec<Vec<Complex<f64>>>,
     counts: Vec<usize>,
+    /// Windows accumulated, over all groups.
     pub windows: usize,
     /// Correlation of the periodograms of two neighbouring (half-overlapping) windows, ρ =
     /// (Σ w(n)·w(n + N/2) / Σ w²)² (Welch 1967): 1/36 for Hann.
@@ -329,6 +331,7 @@ impl SpectralAccumulator {
         self.spectra.windows += 1;
     }
 
+    /// The spectra of the whole windows pushed.
     pub fn finish(self) -> Spectra {
         self.spectra
     }

@@ -32,8 +32,11 @@ const PIVOT_TOLERANCE: f64 = 1e-8;
 pub struct SsiParams {
     /// Block rows i of the Toeplitz matrix: it uses lags 1 … 2i − 1.
     pub block_rows: usize,
+    /// Lowest model order.
     pub min_order: usize,
+    /// Highest model order (at most (block rows − 1) × channels).
     pub max_order: usize,
+    /// Step between the model orders.
     pub order_step: usize,
     /// Lags skipped before the Toeplitz matrix starts: block (r, c) holds R_{offset+i+r−c}.
     /// Zero is classic covariance SSI; see [`super::road`] for why a road needs more.
@@ -55,10 +58,13 @@ impl Default for SsiParams {
 /// One pole of one model order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Pole {
+    /// The model order.
     pub order: usize,
     /// Continuous-time eigenvalue, 1/s.
     pub lambda: Complex<f64>,
+    /// Natural frequency |λ|/2π, Hz.
     pub frequency_hz: f64,
+    /// Damping ratio −Re(λ)/|λ|.
     pub damping_ratio: f64,
     /// Mode shape on the measured channels, scaled so its largest component is 1 (real).
     pub shape: Vec<Complex<f64>>,
@@ -67,7 +73,9 @@ pub struct Pole {
 /// Poles of every model order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SsiResult {
+    /// Each model order with its poles (one per conjugate pair), by ascending frequency.
     pub orders: Vec<(usize, Vec<Pole>)>,
+    /// The Toeplitz matrix's singular values, largest first.
     pub singular_values: Vec<f64>,
     /// Orders left out because no eigenvalue solver converged on them (the diagram goes on
     /// without them).

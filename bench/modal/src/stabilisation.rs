@@ -9,12 +9,18 @@ use serde::Serialize;
 
 use super::ssi::{Pole, SsiResult, mac};
 
+/// When a pole is admissible and when stable (see the module notes).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct StabilityCriteria {
+    /// Largest frequency difference from a pole at the previous order, relative to the pole's.
     pub frequency_tol: f64,
+    /// Largest damping-ratio difference from that pole, relative to the pole's.
     pub damping_tol: f64,
+    /// Least MAC between the two poles' shapes.
     pub min_mac: f64,
+    /// Damping ratio at and above which a pole is rejected.
     pub max_damping: f64,
+    /// The band of interest, (low, high) Hz: a pole outside is rejected.
     pub band_hz: (f64, f64),
 }
 
@@ -44,11 +50,16 @@ pub enum Stability {
     Stable,
 }
 
+/// One pole of the stabilisation diagram.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DiagramPoint {
+    /// Its model order.
     pub order: usize,
+    /// Its frequency, Hz.
     pub frequency_hz: f64,
+    /// Its damping ratio.
     pub damping_ratio: f64,
+    /// How it fares.
     pub stability: Stability,
 }
 

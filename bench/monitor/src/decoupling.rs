@@ -48,9 +48,13 @@ pub struct Flags {
 /// The rig: eye offset and the paper's field-of-view scale.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RigGeometry {
+    /// Stereo baseline, m.
     pub baseline_m: f64,
+    /// Vertical focal length fy, pixels.
     pub focal_px: f64,
+    /// Image width, pixels.
     pub width_px: f64,
+    /// Image height, pixels.
     pub height_px: f64,
 }
 
@@ -103,6 +107,8 @@ pub struct Paper {
 }
 
 impl Paper {
+    /// Decouples one frame: the displacement of eq. (3)–(7) from the main marker among `tracks`
+    /// (`seen_now`: the ids matched this frame), or `None` with `marker_lost` when none is usable.
     pub fn update(
         &mut self,
         tracks: &[Track],

@@ -72,6 +72,7 @@ pub struct Monitor {
     newest_frame_ns: u64,
     /// Stamp of the last frame decoupled (the accelerometer is integrated from there).
     last_frame_ns: Option<u64>,
+    /// What the monitor has seen and refused so far.
     pub counts: Counts,
     /// The last few refusals, for the report.
     pub log: Vec<String>,
@@ -89,6 +90,7 @@ impl std::fmt::Debug for Monitor {
 }
 
 impl Monitor {
+    /// A monitor on `topics` with the default settings.
     pub fn new(topics: Topics) -> Self {
         Self {
             topics,

@@ -66,6 +66,7 @@ pub struct MonitorOptions {
     pub marker_heights: MarkerHeights,
     /// `vision` on the cameras alone, whatever IMU messages come.
     pub ignore_imu: bool,
+    /// Where the attitude comes from.
     pub attitude: AttitudeSource,
 }
 

@@ -15,13 +15,20 @@ pub enum RecordingError {
     /// The file could not be opened.
     #[error("{file}: cannot read")]
     Read {
+        /// The file's path as given.
         file: String,
+        /// The underlying I/O error.
         #[source]
         source: std::io::Error,
     },
     /// The file is not MCAP, or breaks off inside a record.
     #[error("{file}: not a readable MCAP file: {message}")]
-    NotMcap { file: String, message: String },
+    NotMcap {
+        /// The file's path as given.
+        file: String,
+        /// What the MCAP reader reported.
+        message: String,
+    },
     /// The calibration given does not describe a camera.
     #[error(transparent)]
     Calibration(#[from] VisionError),

@@ -11,14 +11,20 @@ use nalgebra::{UnitQuaternion, Vector3};
 /// What the pairer hands out.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Paired<T> {
+    /// A left and a right frame whose stamps agree within the tolerance.
     Pair {
+        /// The older of the two stamps, ns.
         stamp_ns: u64,
+        /// The left eye's frame.
         left: T,
+        /// The right eye's frame.
         right: T,
     },
     /// A frame whose partner did not arrive within the horizon.
     Alone {
+        /// The eye the frame came from.
         eye: Eye,
+        /// The frame's stamp, ns.
         stamp_ns: u64,
     },
 }
@@ -106,7 +112,9 @@ pub enum AttitudeAt {
     /// The samples around the stamp are further apart than the allowed gap; the interpolated
     /// value is given, flagged.
     Gap {
+        /// The attitude interpolated across the gap (world ← IMU).
         attitude: UnitQuaternion<f64>,
+        /// Time between the samples around the stamp, ns.
         gap_ns: u64,
     },
     /// No sample at or after the stamp yet: ask again later.
@@ -150,7 +158,9 @@ impl ImuSample {
 /// `∫(t₁ − s)·a(s) ds` (a linear between samples).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct VerticalMotion {
+    /// Change of vertical velocity, m/s.
     pub dv_m_s: f64,
+    /// Displacement beyond the initial velocity's, m.
     pub dd_m: f64,
 }
 
@@ -285,6 +295,7 @@ impl AttitudeTrack {
         self.samples.back().map(|s| s.stamp_ns)
     }
 
+    /// The attitude (world ← IMU) at `stamp_ns`, interpolated on the shorter arc, or why none.
     pub fn at(&self, stamp_ns: u64) -> AttitudeAt {
         let Some(newest) = self.samples.back() else {
             return AttitudeAt::Pending;

@@ -42,7 +42,10 @@ fn write_csv(path: &Path, samples: &[Sample], truth: &mut Truth) -> Result<()> {
             s.flags.imu_gap as u8
         );
     }
-    bumpstop_diagnosis::output::write_atomically(path, text.as_bytes())
+    Ok(bumpstop_diagnosis::output::write_atomically(
+        path,
+        text.as_bytes(),
+    )?)
 }
 
 /// A misfit of the calibration named with the folder it came from.

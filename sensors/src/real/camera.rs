@@ -49,22 +49,32 @@ fn monotonic_ns() -> Result<u64, opencv::Error> {
 /// How the eyes arrive.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Layout {
+    /// One frame holds both eyes, left half and right half.
     SideBySide,
+    /// One device per eye, left first.
     TwoDevices,
 }
 
+/// What can go wrong opening, reading or writing a camera or video file.
 #[derive(Debug, thiserror::Error)]
 pub enum CameraError {
+    /// The source cannot be opened.
     #[error("{source_name}: cannot open: {message}")]
     Open {
+        /// The file or device (paths joined by `, ` for a device count error).
         source_name: String,
+        /// Why it cannot be opened.
         message: String,
     },
+    /// A frame that does not fit the settings (type or size).
     #[error("{source_name}: {message}")]
     Frame {
+        /// The file or device the frame came from or went to.
         source_name: String,
+        /// What is wrong with the frame.
         message: String,
     },
+    /// An OpenCV call failed; the `String` names the file or device.
     #[error("{source_name}: {0}", source_name = .1)]
     OpenCv(opencv::Error, String),
 }
@@ -72,10 +82,15 @@ pub enum CameraError {
 /// One stereo pair: both eyes packed BGR, `width` × `height` each.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StereoFrame {
+    /// Width of each eye (pixels).
     pub width: u32,
+    /// Height of each eye (pixels).
     pub height: u32,
+    /// Left eye, packed BGR, row-major (3 bytes per pixel).
     pub left: Vec<u8>,
+    /// Right eye, packed BGR, row-major (3 bytes per pixel).
     pub right: Vec<u8>,
+    /// Stamp of the pair (ns; see the module's stamps; two devices: midpoint of the two grabs).
     pub stamp_ns: u64,
     /// Between the two eyes' grabs (two devices only).
     pub pairing_error_ns: Option<u64>,
@@ -84,9 +99,11 @@ pub struct StereoFrame {
 /// What the capture is asked for.
 #[derive(Debug, Clone)]
 pub struct CaptureSettings {
+    /// How the eyes arrive.
     pub layout: Layout,
     /// Each eye's size, as the calibration states it.
     pub eye_width: u32,
+    /// Each eye's height (pixels).
     pub eye_height: u32,
     /// Frames per second asked of a device.
     pub fps: f64,
@@ -102,6 +119,7 @@ pub struct Capture {
     frame: Mat,
     /// Device frames stamped by the driver, and by the host clock at the grab.
     pub driver_stamps: u64,
+    /// Device frames stamped with the host's wall clock at the grab (no plausible driver stamp).
     pub grab_stamps: u64,
 }
 
@@ -348,6 +366,7 @@ pub struct VideoOut {
     eye_width: u32,
     eye_height: u32,
     frame: Mat,
+    /// Pairs written so far.
     pub frames: u64,
 }
 
@@ -361,6 +380,8 @@ impl std::fmt::Debug for VideoOut {
 }
 
 impl VideoOut {
+    /// Opens `path` for writing pairs of `eye_width` × `eye_height` eyes (pixels) at `fps` (Hz);
+    /// the codec follows the extension (`.mkv`, `.avi` or `.mp4`).
     pub fn create(
         path: &Path,
         fps: f64,

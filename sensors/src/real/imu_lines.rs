@@ -24,7 +24,9 @@ const QUOTED: usize = 5;
 /// What the decoder met, for the source's report.
 #[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize)]
 pub struct LineCounts {
+    /// Lines decoded into readings.
     pub readings: u64,
+    /// Lines refused.
     pub bad_lines: u64,
     /// The first refused lines: `line N: why`.
     pub first_bad: Vec<String>,
@@ -39,10 +41,12 @@ pub struct LineDecoder {
     /// Bytes of the line in progress, its newline included once it comes.
     line_bytes: usize,
     line: u64,
+    /// What it has met so far.
     pub counts: LineCounts,
 }
 
 impl LineDecoder {
+    /// A decoder at the start of a stream.
     pub fn new() -> Self {
         Self::default()
     }

@@ -42,7 +42,9 @@ pub enum Protocol {
 /// What a source needs besides the bytes.
 #[derive(Debug, Clone)]
 pub struct Settings {
+    /// The unit's wire protocol.
     pub protocol: Protocol,
+    /// Line speed (baud); also times each byte's transmission for the stamps.
     pub baud: u32,
     /// The unit's output rate, for the readings' covariances.
     pub rate_hz: f64,
@@ -50,15 +52,29 @@ pub struct Settings {
     pub latency_ns: u64,
     /// The noise class the covariances are stated for.
     pub profile: ImuProfile,
+    /// Frame id of the published messages.
     pub frame_id: String,
 }
 
+/// What can go wrong with the serial port.
 #[derive(Debug, thiserror::Error)]
 pub enum SerialError {
+    /// The port at `path` cannot be opened; `message` says why.
     #[error("{path}: cannot open the serial port: {message}")]
-    Open { path: String, message: String },
+    Open {
+        /// Path of the serial port.
+        path: String,
+        /// Why it cannot be opened.
+        message: String,
+    },
+    /// Reading the port at `path` failed; `message` says why.
     #[error("{path}: read failed: {message}")]
-    Read { path: String, message: String },
+    Read {
+        /// Path of the serial port.
+        path: String,
+        /// Why the read failed.
+        message: String,
+    },
 }
 
 /// A serial port as the operating system opened it.
@@ -100,6 +116,7 @@ pub struct OrientationCounts {
 /// What a source met and published.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct SerialReport {
+    /// Messages published.
     pub published: u64,
     /// WIT frames, damaged ones and the bytes passed over (WIT only).
     pub frames: Option<DecodeCounts>,
@@ -107,10 +124,13 @@ pub struct SerialReport {
     pub incomplete_cycles: u64,
     /// CSV lines read and refused (CSV only).
     pub lines: Option<LineCounts>,
+    /// Where the published orientations came from.
     pub orientation: OrientationCounts,
     /// Readings per second of stamps, over the whole run.
     pub measured_rate_hz: Option<f64>,
+    /// Stamp of the first message published (ns since the Unix epoch).
     pub first_stamp_ns: Option<u64>,
+    /// Stamp of the last message published (ns since the Unix epoch).
     pub last_stamp_ns: Option<u64>,
 }
 
@@ -144,6 +164,8 @@ impl std::fmt::Debug for SerialImu {
 }
 
 impl SerialImu {
+    /// A source for a unit with `settings`, publishing on `topics`' IMU key; covariances follow
+    /// the settings' noise profile and rate.
     pub fn new(settings: Settings, topics: &Topics) -> Self {
         let (gyro, accel) = settings.profile.triads();
         let tilt = if settings.profile == ImuProfile::Ideal {
@@ -232,6 +254,8 @@ impl SerialImu {
         last.into_iter().map(|(r, t)| self.message(r, t)).collect()
     }
 
+    /// What the source has met and published so far, with the decoder's counts and the measured
+    /// rate.
     pub fn report(&self) -> SerialReport {
         let mut report = self.report.clone();
         match &self.decoding {

@@ -21,15 +21,22 @@ pub use super::Reading;
 pub const FRAME_LEN: usize = 11;
 /// The first byte of every frame.
 pub const HEADER: u8 = 0x55;
+/// Type byte of an acceleration frame.
 pub const TYPE_ACCELERATION: u8 = 0x51;
+/// Type byte of an angular-rate frame.
 pub const TYPE_ANGULAR_RATE: u8 = 0x52;
+/// Type byte of an angle (roll, pitch, yaw) frame.
 pub const TYPE_ANGLE: u8 = 0x53;
+/// Type byte of a quaternion frame.
 pub const TYPE_QUATERNION: u8 = 0x59;
 
 /// The g the device's acceleration is a fraction of: standard gravity (ISO 80000-3).
 pub const STANDARD_GRAVITY_M_PER_S2: f64 = 9.806_65;
+/// Full range of the acceleration words: ±16 g (g).
 pub const ACCELERATION_RANGE_G: f64 = 16.0;
+/// Full range of the angular-rate words: ±2000 °/s (°/s).
 pub const ANGULAR_RATE_RANGE_DEG_PER_S: f64 = 2000.0;
+/// Full range of the angle words: ±180° (°).
 pub const ANGLE_RANGE_DEG: f64 = 180.0;
 
 /// One decoded frame, in SI units.
@@ -97,10 +104,12 @@ pub struct DecodeCounts {
 #[derive(Debug, Default)]
 pub struct Decoder {
     pending: Vec<u8>,
+    /// What it has met so far.
     pub counts: DecodeCounts,
 }
 
 impl Decoder {
+    /// A decoder at the start of a stream.
     pub fn new() -> Self {
         Self::default()
     }
@@ -167,6 +176,7 @@ pub struct Cycles {
 }
 
 impl Cycles {
+    /// No cycle in progress.
     pub fn new() -> Self {
         Self::default()
     }

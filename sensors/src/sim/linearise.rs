@@ -58,9 +58,13 @@ impl Simulation {
 /// A mode of the linearised MuJoCo model paired with the exact mode it stands for.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModeMatch {
+    /// The reference model's exact mode.
     pub exact: Mode,
+    /// The MuJoCo model's continuous-time pole λ (1/s, Im λ > 0).
     pub pole: Complex<f64>,
+    /// Undamped natural frequency of the pole, |λ|/2π (Hz).
     pub frequency_hz: f64,
+    /// Damping ratio of the pole, −Re λ/|λ|.
     pub damping_ratio: f64,
 }
 
@@ -77,7 +81,9 @@ impl ModeMatch {
 /// The discrete-time transition matrix of one physics step, x⁺ = A·x, x = (qpos, qvel).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Linearisation {
+    /// The transition matrix A, (nq + nv) × (nq + nv).
     pub a: DMatrix<f64>,
+    /// The physics step Δt the matrix advances by (s).
     pub timestep_s: f64,
 }
 

@@ -29,8 +29,11 @@ const TABLE_MRAD: usize = 400;
 /// One projected tip: pixel position (u, v) and silhouette area, pixels.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ProjectedTip {
+    /// Column of the tip's centroid (pixels, CameraInfo's convention).
     pub u: f64,
+    /// Row of the tip's centroid (pixels, CameraInfo's convention).
     pub v: f64,
+    /// Silhouette area of the tip (pixels).
     pub area_px: f64,
 }
 
@@ -85,6 +88,8 @@ pub fn to_left_optical(sim: &mut Simulation, world: [f64; 3]) -> Result<[f64; 3]
 }
 
 impl Projector {
+    /// A projector for `sim`'s cones (geoms `cone_0`, `cone_1`, …) and rig; `seed` seeds the
+    /// pixel noise.
     pub fn new(sim: &Simulation, seed: u64) -> Self {
         let model = sim.model();
         let scenario = sim.scenario();

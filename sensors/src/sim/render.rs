@@ -15,10 +15,13 @@ use crate::{SimError, Simulation};
 /// One rendered stereo pair.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StereoFrame {
+    /// Width of each eye (pixels).
     pub width: usize,
+    /// Height of each eye (pixels).
     pub height: usize,
     /// RGB8, row-major, first row at the top.
     pub left: Vec<u8>,
+    /// The right eye, laid out as `left`.
     pub right: Vec<u8>,
 }
 
@@ -59,6 +62,8 @@ impl std::fmt::Debug for StereoRenderer {
 }
 
 impl StereoRenderer {
+    /// A renderer for `sim`'s two roof cameras at the scenario's resolution and OpenGL; OSMesa
+    /// needs `MUJOCO_GL=osmesa` set before the program starts.
     pub fn new(sim: &Simulation) -> Result<Self, SimError> {
         let model = sim.model();
         let scenario = &sim.scenario().name;

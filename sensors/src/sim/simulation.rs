@@ -18,25 +18,48 @@ use nalgebra::{Quaternion, Rotation3, UnitQuaternion, Vector3};
 /// What can go wrong when building or running a simulation.
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
+    /// MuJoCo rejected the generated scene of `scenario`; `message` is its error.
     #[error("MuJoCo rejected the scene of scenario `{scenario}`: {message}")]
-    Load { scenario: String, message: String },
+    Load {
+        /// Name of the scenario.
+        scenario: String,
+        /// MuJoCo's error.
+        message: String,
+    },
+    /// The scene lacks a named element the simulation needs.
     #[error("scene of scenario `{scenario}` lacks {kind} `{name}`")]
     Missing {
+        /// Name of the scenario.
         scenario: String,
+        /// Kind of element: `camera`, `site`, `joint`, `sensor`, `body`, …
         kind: &'static str,
+        /// Name of the missing element.
         name: String,
     },
+    /// Rendering `scenario` failed; `message` says why.
     #[error(
         "rendering scenario `{scenario}` failed: {message} (offscreen rendering needs EGL: libegl1 and Mesa, see .ci/setup)"
     )]
-    Render { scenario: String, message: String },
+    Render {
+        /// Name of the scenario.
+        scenario: String,
+        /// Why rendering failed.
+        message: String,
+    },
+    /// The state of `scenario` stopped being finite in the step that began at `time_s` (s).
     #[error("simulation of `{scenario}` diverged at t = {time_s:.4} s (state no longer finite)")]
-    Diverged { scenario: String, time_s: f64 },
+    Diverged {
+        /// Name of the scenario.
+        scenario: String,
+        /// Start of the step that diverged (s).
+        time_s: f64,
+    },
 }
 
 /// Ground truth at one physics step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TruthSample {
+    /// Simulation time of the sample (s).
     pub time_s: f64,
     /// Distance travelled by the car since the start.
     pub travel_m: f64,
@@ -44,6 +67,7 @@ pub struct TruthSample {
     pub body_z_m: f64,
     /// Body pitch (nose down positive) and roll (left up positive).
     pub pitch_rad: f64,
+    /// Body roll, left up positive (rad).
     pub roll_rad: f64,
     /// Vertical displacement of each hub from equilibrium (FL, FR, RL, RR).
     pub wheel_z_m: [f64; 4],
@@ -70,16 +94,22 @@ impl TruthSample {
 /// the onboard attitude filter of [`crate::imu_noise`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ImuSample {
+    /// Simulation time of the reading (s).
     pub time_s: f64,
+    /// Angular rate about the IMU's x, y, z (rad/s).
     pub gyro_rad_per_s: [f64; 3],
+    /// Specific force along the IMU's x, y, z (m/s²).
     pub accel_m_per_s2: [f64; 3],
+    /// Orientation, world ← IMU, as a unit quaternion (w, x, y, z).
     pub orientation: [f64; 4],
 }
 
 /// A whole run: truth at every physics step, IMU at its own rate.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Record {
+    /// Ground truth, one sample per physics step.
     pub truth: Vec<TruthSample>,
+    /// IMU readings at the IMU's rate.
     pub imu: Vec<ImuSample>,
 }
 
@@ -151,6 +181,8 @@ pub struct Simulation {
 }
 
 impl Simulation {
+    /// Loads `scenario`'s generated scene, with the car at its start speed; fails if MuJoCo rejects
+    /// the scene or it lacks an element the simulation needs.
     pub fn new(scenario: &Scenario) -> Result<Self, SimError> {
         let xml = mjcf::scene(scenario);
         let model = MjModel::from_xml_string(&xml).map_err(|e| SimError::Load {
@@ -215,14 +247,17 @@ impl Simulation {
         })
     }
 
+    /// The scenario simulated.
     pub fn scenario(&self) -> &Scenario {
         &self.scenario
     }
 
+    /// The MuJoCo model.
     pub fn model(&self) -> &MjModel {
         self.data.model()
     }
 
+    /// Simulation time now: steps taken × physics step (s).
     pub fn time_s(&self) -> f64 {
         self.step as f64 * self.scenario.sim.timestep_s
     }

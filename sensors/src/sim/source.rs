@@ -15,18 +15,25 @@ use bumpstop_transport::topics::Topics;
 
 /// Frame names in the message headers.
 pub const FRAME_LEFT: &str = "camera_left";
+/// Frame of the right eye's images, tips and camera info.
 pub const FRAME_RIGHT: &str = "camera_right";
+/// Frame of the IMU messages.
 pub const FRAME_IMU: &str = "imu";
+/// Frame of the true camera pose.
 pub const FRAME_WORLD: &str = "world";
 
 /// What the source was asked for that it cannot do.
 #[derive(Debug, thiserror::Error)]
 pub enum SourceError {
+    /// A setting the source cannot work with.
     #[error("{field}: {message}")]
     Setting {
+        /// Name of the setting (e.g. `camera_rate_hz`).
         field: &'static str,
+        /// What is wrong with it.
         message: String,
     },
+    /// The simulation failed to build or run.
     #[error(transparent)]
     Sim(#[from] SimError),
 }
@@ -51,6 +58,7 @@ pub struct SimSource {
     linear_acceleration_covariance: [f64; 9],
     /// Stereo pairs and IMU samples produced so far.
     pub frames: u64,
+    /// IMU samples produced so far.
     pub imu_samples: u64,
 }
 
@@ -139,6 +147,7 @@ impl SimSource {
         keys
     }
 
+    /// The running simulation.
     pub fn simulation(&self) -> &Simulation {
         &self.sim
     }
@@ -148,6 +157,7 @@ impl SimSource {
         self.sim.time_s()
     }
 
+    /// Sim time the scenario runs for: its steps × physics step (s).
     pub fn duration_s(&self) -> f64 {
         self.steps as f64 * self.sim.scenario().sim.timestep_s
     }

@@ -67,7 +67,9 @@ pub enum Role {
 /// The user's bus options: endpoints override the defaults and the configuration file.
 #[derive(Debug, Clone)]
 pub struct BusConfig {
+    /// Endpoints to connect to, e.g. `tcp/192.168.1.5:7447` (defaults: [`BusConfig::endpoints`]).
     pub connect: Vec<String>,
+    /// Endpoints to listen on (defaults: [`BusConfig::endpoints`]).
     pub listen: Vec<String>,
     /// A Zenoh JSON5 configuration file; without it, peer mode with multicast scouting off.
     pub config_file: Option<PathBuf>,
@@ -90,24 +92,57 @@ impl Default for BusConfig {
 /// What can go wrong on the bus.
 #[derive(Debug, thiserror::Error)]
 pub enum BusError {
+    /// The Zenoh configuration file at `path` is unusable; `message` says why.
     #[error("{}: not a usable Zenoh configuration: {message}", path.display())]
-    ConfigFile { path: PathBuf, message: String },
-    #[error("{field}: {message}")]
-    Config { field: String, message: String },
-    #[error("cannot open the Zenoh session (listen {listen:?}, connect {connect:?}): {message}")]
-    Open {
-        listen: Vec<String>,
-        connect: Vec<String>,
+    ConfigFile {
+        /// The configuration file.
+        path: PathBuf,
+        /// Zenoh's error.
         message: String,
     },
+    /// The configuration value of `field` is refused or cannot be made; `message` says why.
+    #[error("{field}: {message}")]
+    Config {
+        /// The configuration field (e.g. `listen/endpoints`).
+        field: String,
+        /// Why it is refused.
+        message: String,
+    },
+    /// The Zenoh session cannot be opened on these endpoints.
+    #[error("cannot open the Zenoh session (listen {listen:?}, connect {connect:?}): {message}")]
+    Open {
+        /// Endpoints it was to listen on.
+        listen: Vec<String>,
+        /// Endpoints it was to connect to.
+        connect: Vec<String>,
+        /// Zenoh's error.
+        message: String,
+    },
+    /// Declaring, publishing or receiving on `key` (or closing the session) failed; `message` says
+    /// why.
     #[error("{key}: {message}")]
-    Key { key: String, message: String },
+    Key {
+        /// The key (`session` when closing the session).
+        key: String,
+        /// Why it failed.
+        message: String,
+    },
+    /// `keys` still had no subscriber after waiting `waited_s` (s).
     #[error("no subscriber on {keys:?} after {waited_s} s")]
-    NoSubscriber { keys: Vec<String>, waited_s: f64 },
+    NoSubscriber {
+        /// Keys still without a subscriber.
+        keys: Vec<String>,
+        /// How long it waited (s).
+        waited_s: f64,
+    },
+    /// Fewer bench sinks than asked for were alive when the wait ran out.
     #[error("{live} of the {count} bench sinks asked for alive after {waited_s} s")]
     TooFewSinks {
+        /// Sinks alive at the end of the wait.
         live: usize,
+        /// Sinks asked for.
         count: usize,
+        /// How long it waited (s).
         waited_s: f64,
     },
 }
@@ -186,6 +221,7 @@ pub struct Bus {
 }
 
 impl Bus {
+    /// Opens a Zenoh session of `role` with `config`'s endpoints and options.
     pub fn open(config: &BusConfig, role: Role) -> Result<Self, BusError> {
         let zenoh_config = config.zenoh_config(role)?;
         let (listen, connect) = config.endpoints(role);
@@ -283,6 +319,7 @@ impl Bus {
         })
     }
 
+    /// The underlying Zenoh session.
     pub fn session(&self) -> &zenoh::Session {
         &self.session
     }

@@ -14,16 +14,36 @@ use crate::messages::{CameraInfo, Header, RegionOfInterest};
 
 /// File names of the two eyes in a calibration folder.
 pub const LEFT_FILE: &str = "left.yaml";
+/// File name of the right eye's calibration in a calibration folder.
 pub const RIGHT_FILE: &str = "right.yaml";
 
+/// What can go wrong loading or saving a calibration folder.
 #[derive(Debug, thiserror::Error)]
 pub enum CalibrationError {
+    /// The file at `path` cannot be read; `message` says why.
     #[error("{path}: cannot read: {message}")]
-    Read { path: String, message: String },
+    Read {
+        /// The file.
+        path: String,
+        /// Why it cannot be read.
+        message: String,
+    },
+    /// The file at `path` is not a valid calibration; `message` says what is wrong.
     #[error("{path}: {message}")]
-    Format { path: String, message: String },
+    Format {
+        /// The file.
+        path: String,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// The folder or file at `path` cannot be written; `message` says why.
     #[error("{path}: cannot write: {message}")]
-    Write { path: String, message: String },
+    Write {
+        /// The folder or file.
+        path: String,
+        /// Why it cannot be written.
+        message: String,
+    },
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -84,7 +104,9 @@ struct EyeFile {
 /// Both eyes' calibration, as the CameraInfo messages that carry it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StereoCalibration {
+    /// The left eye's calibration.
     pub left: CameraInfo,
+    /// The right eye's calibration (its `p` carries the baseline).
     pub right: CameraInfo,
 }
 

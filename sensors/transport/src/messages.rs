@@ -11,7 +11,9 @@ use serde::{Deserialize, Serialize};
 /// `builtin_interfaces/Time`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct Time {
+    /// Whole seconds of the stamp (s).
     pub sec: i32,
+    /// Nanoseconds past `sec` (ns, below 1 000 000 000).
     pub nanosec: u32,
 }
 
@@ -28,6 +30,7 @@ impl Time {
         Self { sec, nanosec }
     }
 
+    /// The stamp in seconds (s).
     pub fn seconds(&self) -> f64 {
         self.sec as f64 + self.nanosec as f64 * 1e-9
     }
@@ -36,21 +39,28 @@ impl Time {
 /// `std_msgs/Header`.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Header {
+    /// When the data was acquired, in sensor time (sim time or device clock).
     pub stamp: Time,
+    /// Coordinate frame the data is expressed in.
     pub frame_id: String,
 }
 
 /// `sensor_msgs/Image`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Image {
+    /// Acquisition stamp and the camera's frame.
     pub header: Header,
+    /// Image height: number of rows (pixels).
     pub height: u32,
+    /// Image width: number of columns (pixels).
     pub width: u32,
     /// `rgb8`, `bgr8` or `mono8` here.
     pub encoding: String,
+    /// Nonzero if multi-byte pixel values are big-endian.
     pub is_bigendian: u8,
     /// Bytes per row.
     pub step: u32,
+    /// Pixel data, row after row: `step` × `height` bytes.
     #[serde(with = "serde_bytes")]
     pub data: Vec<u8>,
 }
@@ -58,26 +68,43 @@ pub struct Image {
 /// `sensor_msgs/RegionOfInterest`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct RegionOfInterest {
+    /// Leftmost column of the region (pixels; 0 with the full image).
     pub x_offset: u32,
+    /// Top row of the region (pixels; 0 with the full image).
     pub y_offset: u32,
+    /// Region height (pixels; 0 means the full image).
     pub height: u32,
+    /// Region width (pixels; 0 means the full image).
     pub width: u32,
+    /// Whether a rectified region is to be computed from this raw one.
     pub do_rectify: bool,
 }
 
 /// `sensor_msgs/CameraInfo`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CameraInfo {
+    /// Stamp and camera frame of the images this calibration describes.
     pub header: Header,
+    /// Calibrated image height (pixels).
     pub height: u32,
+    /// Calibrated image width (pixels).
     pub width: u32,
+    /// Distortion model of `d` (e.g. `plumb_bob`, `rational_polynomial`, `equidistant`).
     pub distortion_model: String,
+    /// Distortion coefficients, in the order `distortion_model` defines.
     pub d: Vec<f64>,
+    /// Intrinsic matrix K of the raw image, 3×3 row-major: `[fx 0 cx; 0 fy cy; 0 0 1]` (pixels).
     pub k: [f64; 9],
+    /// Rectification rotation R, 3×3 row-major (identity for a monocular camera).
     pub r: [f64; 9],
+    /// Projection matrix P of the rectified image, 3×4 row-major:
+    /// `[fx' 0 cx' Tx; 0 fy' cy' Ty; 0 0 1 0]` (pixels; `Tx` = −fx' × baseline for the right eye).
     pub p: [f64; 12],
+    /// Horizontal binning factor (0 or 1: none).
     pub binning_x: u32,
+    /// Vertical binning factor (0 or 1: none).
     pub binning_y: u32,
+    /// Region of interest (all zeros: the full image).
     pub roi: RegionOfInterest,
 }
 
@@ -103,29 +130,43 @@ impl CameraInfo {
 /// `geometry_msgs/Quaternion`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Quaternion {
+    /// Vector part, x component.
     pub x: f64,
+    /// Vector part, y component.
     pub y: f64,
+    /// Vector part, z component.
     pub z: f64,
+    /// Scalar part (1 for the identity rotation).
     pub w: f64,
 }
 
 /// `geometry_msgs/Vector3`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Vector3 {
+    /// x component (unit set by the field that holds it).
     pub x: f64,
+    /// y component (unit set by the field that holds it).
     pub y: f64,
+    /// z component (unit set by the field that holds it).
     pub z: f64,
 }
 
 /// `sensor_msgs/Imu`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Imu {
+    /// Sample stamp and the IMU's frame.
     pub header: Header,
+    /// Orientation of the IMU frame as a unit quaternion.
     pub orientation: Quaternion,
+    /// Covariance of `orientation` about x, y, z, 3×3 row-major (rad²; all zeros: unknown).
     pub orientation_covariance: [f64; 9],
+    /// Angular velocity about the IMU's axes (rad/s).
     pub angular_velocity: Vector3,
+    /// Covariance of `angular_velocity`, 3×3 row-major ((rad/s)²; all zeros: unknown).
     pub angular_velocity_covariance: [f64; 9],
+    /// Linear acceleration along the IMU's axes, gravity included (m/s²).
     pub linear_acceleration: Vector3,
+    /// Covariance of `linear_acceleration`, 3×3 row-major ((m/s²)²; all zeros: unknown).
     pub linear_acceleration_covariance: [f64; 9],
 }
 
@@ -158,7 +199,9 @@ impl Imu {
 /// nested type after a `===` separator and a `MSG: pkg/Type` line, as rosbag2 and Foxglove read
 /// schemas from MCAP files).
 pub trait RosMessage: Serialize {
+    /// The ROS 2 type name, e.g. `sensor_msgs/msg/Image`.
     const TYPE: &'static str;
+    /// The type's `ros2msg` definition, nested types included.
     const DEFINITION: &'static str;
 }
 
@@ -236,22 +279,29 @@ impl RosMessage for Imu {
 /// `geometry_msgs/Point`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Point {
+    /// x coordinate (m).
     pub x: f64,
+    /// y coordinate (m).
     pub y: f64,
+    /// z coordinate (m).
     pub z: f64,
 }
 
 /// `geometry_msgs/Pose`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Pose {
+    /// Position of the frame's origin (m).
     pub position: Point,
+    /// Orientation as a unit quaternion.
     pub orientation: Quaternion,
 }
 
 /// `geometry_msgs/PoseStamped`: ground-truth poses.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct PoseStamped {
+    /// Stamp and the frame the pose is expressed in.
     pub header: Header,
+    /// The pose.
     pub pose: Pose,
 }
 
@@ -272,7 +322,9 @@ impl RosMessage for PoseStamped {
 /// `geometry_msgs/PointStamped`: the monitor's output (the rig's vertical displacement in z).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct PointStamped {
+    /// Stamp and the frame the point is expressed in.
     pub header: Header,
+    /// The point (m).
     pub point: Point,
 }
 
@@ -291,14 +343,18 @@ impl RosMessage for PointStamped {
 /// `geometry_msgs/Point32`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Point32 {
+    /// x coordinate (in [`PolygonStamped`]: u, pixels).
     pub x: f32,
+    /// y coordinate (in [`PolygonStamped`]: v, pixels).
     pub y: f32,
+    /// z coordinate (in [`PolygonStamped`]: tip area, pixels).
     pub z: f32,
 }
 
 /// `geometry_msgs/Polygon`.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Polygon {
+    /// The polygon's vertices.
     pub points: Vec<Point32>,
 }
 
@@ -306,7 +362,9 @@ pub struct Polygon {
 /// one point per tip: x = u, y = v (pixels, CameraInfo's convention), z = tip area (pixels).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct PolygonStamped {
+    /// Stamp of the image the tips were seen in, and the eye's camera frame.
     pub header: Header,
+    /// The tips, one point each.
     pub polygon: Polygon,
 }
 
@@ -326,6 +384,7 @@ impl RosMessage for PolygonStamped {
 /// `std_msgs/String`: the monitor's per-frame quality as JSON.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct StringMessage {
+    /// The string.
     pub data: String,
 }
 
@@ -338,8 +397,11 @@ impl RosMessage for StringMessage {
 #[derive(Debug, thiserror::Error)]
 #[error("cannot decode {type_name} ({bytes} bytes): {message}")]
 pub struct DecodeError {
+    /// Short name of the type decoded (e.g. `Image`).
     pub type_name: &'static str,
+    /// Length of the input (bytes).
     pub bytes: usize,
+    /// What the decoder reported.
     pub message: String,
 }
 
@@ -410,10 +472,13 @@ pub fn definition(type_name: &str) -> Option<&'static str> {
 /// What is wrong with a message received or read as `type_name`.
 #[derive(Debug, thiserror::Error)]
 pub enum MessageError {
+    /// A type name the bus does not carry.
     #[error("unknown message type {0:?} (expected one of {TYPES:?})")]
     UnknownType(String),
+    /// Bytes that do not decode as the type.
     #[error(transparent)]
     Decode(#[from] DecodeError),
+    /// A decoded message whose contents disagree (image size vs header, String without `stamp_ns`).
     #[error("{0}")]
     Inconsistent(String),
 }
@@ -496,13 +561,18 @@ impl Image {
 /// sensor stamp and CDR bytes.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Encoded {
+    /// The key (topic) it is published under.
     pub topic: String,
+    /// ROS 2 type name (`sensor_msgs/msg/Image`, …).
     pub type_name: String,
+    /// Sensor stamp of the message.
     pub stamp: Time,
+    /// CDR bytes, encapsulation header included.
     pub bytes: Vec<u8>,
 }
 
 impl Encoded {
+    /// Encodes `message` for `topic`; `stamp` is stored as given.
     pub fn new<T: RosMessage>(topic: impl Into<String>, stamp: Time, message: &T) -> Self {
         Self {
             topic: topic.into(),
@@ -519,6 +589,7 @@ impl Time {
         (self.sec.max(0) as u64) * 1_000_000_000 + self.nanosec as u64
     }
 
+    /// A stamp from nanoseconds since the clock's zero (ns).
     pub fn from_nanoseconds(ns: u64) -> Self {
         Self {
             sec: (ns / 1_000_000_000) as i32,

@@ -51,6 +51,7 @@ impl<R> std::fmt::Debug for Messages<R> {
 /// Why a recording stopped reading.
 #[derive(Debug, thiserror::Error)]
 pub enum ReadError {
+    /// An error the mcap crate reported.
     #[error(transparent)]
     Mcap(#[from] mcap::McapError),
     /// A record the mcap crate panicked on.
@@ -147,8 +148,14 @@ pub const FLUSH_INTERVAL: Duration = Duration::from_secs(1);
 /// What can go wrong while recording.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
+    /// A file (the recording, or the input of [`salvage`]) failed at `path`; `message` says why.
     #[error("{}: cannot write: {message}", path.display())]
-    Write { path: PathBuf, message: String },
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// Why it failed.
+        message: String,
+    },
 }
 
 /// An MCAP file being written.
@@ -177,8 +184,10 @@ impl std::fmt::Debug for Recorder {
 /// Chunk compression of a recording (Foxglove and rosbag2 read all three).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Compression {
+    /// No compression.
     #[default]
     None,
+    /// LZ4.
     Lz4,
     /// Zstandard at level 1: the fastest level, most of the size gain.
     Zstd,
@@ -190,6 +199,8 @@ impl Recorder {
         Self::create_with(path, Compression::None)
     }
 
+    /// A recording with chunk compression `compression`, written at `<path>.partial` and renamed
+    /// to `path` when finished.
     pub fn create_with(path: &Path, compression: Compression) -> Result<Self, RecordError> {
         let partial = PathBuf::from(format!("{}.partial", path.display()));
         Self::create_via(path, partial, compression)
@@ -358,10 +369,13 @@ impl Drop for Recorder {
 /// What [`salvage`] kept of a damaged or unfinished recording.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
 pub struct Salvaged {
+    /// Messages copied into the output.
     pub messages: u64,
+    /// Channels in the output.
     pub channels: usize,
     /// Bytes of the input read before it stopped, and its length.
     pub read_bytes: u64,
+    /// Length of the input (bytes).
     pub input_bytes: u64,
     /// Why reading stopped before a proper end, if it did (a cut chunk, a CRC mismatch, …).
     pub stopped: Option<String>,

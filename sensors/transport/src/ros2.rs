@@ -36,8 +36,11 @@ pub fn ros_type(dds_type: &str) -> Option<String> {
 /// rmw_zenoh's attachment.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Attachment {
+    /// The publisher's sequence number of the sample.
     pub sequence: i64,
+    /// The publisher's clock when it published (ns since the Unix epoch).
     pub source_time_ns: i64,
+    /// The publisher's 16-byte GID.
     pub gid: [u8; 16],
 }
 
@@ -60,6 +63,7 @@ impl Attachment {
 /// Reads rmw_zenoh's keys of one ROS domain.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RmwZenoh {
+    /// The ROS domain id: the first segment of its keys.
     pub domain: u32,
 }
 

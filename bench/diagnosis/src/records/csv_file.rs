@@ -1,6 +1,7 @@
 //! CSV channel records: read in one streamed pass into correlations, and written.
 
 use super::*;
+use crate::errors::{Context, bail, err};
 
 /// Streams a record's rows through ACS-SSI's correlation accumulation, one segment in memory at
 /// a time: memory does not grow with the record (an hour at 100 Hz reads like two minutes).
@@ -35,7 +36,7 @@ pub fn csv_correlations(
         .map(|i| i + 1)
         .collect();
     let names: Vec<String> = columns.iter().map(|&c| header[c].clone()).collect();
-    let modal = |e: bumpstop_modal::ModalError| anyhow::anyhow!("{file}: {e}");
+    let modal = |e: bumpstop_modal::ModalError| err!("{file}: {e}");
     // Two passes: the first finds the sample rate from the whole span (the first step alone,
     // rounded to the file's decimals, can be 1e-4 off: at 300 Hz with six decimals a 40 s
     // window then misses the record's end by a sample), the second streams the samples.
@@ -60,7 +61,7 @@ pub fn csv_correlations(
             let cells = if stream.is_some() { row.len() } else { 1 };
             for (c, cell) in row.iter().enumerate().take(cells) {
                 values[c] = cell.trim().parse().map_err(|_| {
-                    anyhow::anyhow!(
+                    err!(
                         "{file}:{line}: column `{}`: expected a number, got {cell:?}",
                         header[c]
                     )
@@ -87,8 +88,7 @@ pub fn csv_correlations(
                     .iter_mut()
                     .zip(&columns)
                     .for_each(|(p, &c)| *p = values[c]);
-                s.push(&picked)
-                    .map_err(|e| anyhow::anyhow!("{file}:{line}: {e}"))?;
+                s.push(&picked).map_err(|e| err!("{file}:{line}: {e}"))?;
             }
         }
         Ok(span)
@@ -132,7 +132,7 @@ pub(super) fn pick_channels<S: AsRef<str>>(
                 .iter()
                 .position(|a| a.as_ref() == c)
                 .ok_or_else(|| {
-                    anyhow::anyhow!(
+                    err!(
                         "--channels: `{c}` is not a channel of {file} (channels: {})",
                         available
                             .iter()
@@ -158,6 +158,6 @@ pub fn write_csv(path: &Path, record: &ChannelRecord) -> Result<()> {
     }
     let bytes = w
         .into_inner()
-        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        .map_err(|e| err!("{}: {e}", path.display()))?;
     crate::output::write_atomically(path, &bytes)
 }

@@ -2,6 +2,7 @@
 //! over the file), the truth, the IMU's angles and rates, resampled onto one grid.
 
 use super::*;
+use crate::errors::{Context, bail, err};
 
 /// Longest stretch without a sample that resampling bridges by interpolation.
 pub const MAX_MCAP_GAP_S: f64 = 0.1;
@@ -96,11 +97,11 @@ pub fn mcap_correlations(
         bail!("--rate-hz: expected a rate > 0, got {rate_hz}");
     }
     let mut stream =
-        CorrelationStream::new(&names, rate_hz, cfg).map_err(|e| anyhow::anyhow!("{file}: {e}"))?;
+        CorrelationStream::new(&names, rate_hz, cfg).map_err(|e| err!("{file}: {e}"))?;
     resample_mcap(path, namespace, z_source, rate_hz, &picked, &mut |row| {
-        stream.push(row).map_err(|e| anyhow::anyhow!("{file}: {e}"))
+        stream.push(row).map_err(|e| err!("{file}: {e}"))
     })?;
-    stream.finish().map_err(|e| anyhow::anyhow!("{file}: {e}"))
+    stream.finish().map_err(|e| err!("{file}: {e}"))
 }
 
 /// Calls `f(channel, stamp_ns, value)` for every sample of [`MCAP_CHANNELS`] in file order
@@ -124,7 +125,7 @@ pub(super) fn mcap_samples(
         1 << 20,
         reader,
     )) {
-        let m = m.map_err(|e| anyhow::anyhow!("{file}: not a readable MCAP file: {e}"))?;
+        let m = m.map_err(|e| err!("{file}: not a readable MCAP file: {e}"))?;
         let topic = &m.channel.topic;
         if *topic == imu_topic {
             let Ok(imu) = decode::<Imu>(&m.data) else {
@@ -288,7 +289,7 @@ pub fn resample_mcap(
             return Ok(());
         };
         grids[i].push(t, v).map_err(|(t0, t1)| {
-            anyhow::anyhow!(
+            err!(
                 "{file}: channel `{}` (`{}`): no sample between {:.3} s and {:.3} s, expected gaps under {MAX_MCAP_GAP_S} s",
                 MCAP_CHANNELS[c],
                 topic_of(c),

@@ -1,6 +1,7 @@
 //! Irregular stamped series onto a regular grid: linear interpolation, gaps refused.
 
 use super::*;
+use crate::errors::{Context, bail, err};
 
 /// Resamples in-memory time series (each sorted by stamp, stamps in ns; `names` name them in
 /// errors) onto one grid at `rate_hz` over `[start_ns, end_ns]`, handing each row to `row` —
@@ -40,7 +41,7 @@ pub fn resample_series(
         }
         for &(t, v) in s.iter() {
             g.push(t, v).map_err(|(t0, t1)| {
-                anyhow::anyhow!(
+                err!(
                     "channel `{name}`: no sample between {:.3} s and {:.3} s, expected gaps under {MAX_MCAP_GAP_S} s",
                     t0 as f64 * 1e-9,
                     t1 as f64 * 1e-9

@@ -6,8 +6,11 @@ use super::*;
 /// What to run: seeds `first_seed … first_seed + cases − 1`, each with every IMU grade.
 #[derive(Debug, Clone)]
 pub struct FamilyRequest {
+    /// The first case's seed.
     pub first_seed: u64,
+    /// How many cases, on consecutive seeds (at least 1).
     pub cases: u64,
+    /// The IMU profiles (grades) every case is driven with.
     pub imus: Vec<String>,
     /// `rendered` or `projected`.
     pub camera: String,
@@ -18,15 +21,20 @@ pub struct FamilyRequest {
 /// A target over one IMU grade's bumps: how many met it.
 #[derive(Debug, Clone, Serialize)]
 pub struct Target {
+    /// The IMU grade the target is for.
     pub imu: &'static str,
+    /// The target, in words (e.g. `exact ≤ 1 mm RMS`).
     pub what: &'static str,
+    /// Bumps that met it.
     pub met: usize,
+    /// Bumps of this grade run.
     pub of: usize,
 }
 
 /// How often one grade's mount estimate covered the drawn tilt (both angles).
 #[derive(Debug, Clone, Serialize)]
 pub struct MountCoverage {
+    /// The IMU grade.
     pub imu: String,
     /// Bumps inside the 90 % and the 99.9 % interval, of those estimated; none when the IMU
     /// states its tilt too coarsely for an estimate.
@@ -36,10 +44,13 @@ pub struct MountCoverage {
 /// The family's runs and what they say.
 #[derive(Debug, Clone)]
 pub struct Family {
+    /// The cases drawn, in seed order.
     pub cases: Vec<BumpCase>,
+    /// One run per IMU grade and case, grade by grade.
     pub runs: Vec<BumpRun>,
     /// Per IMU grade, each figure's spread over the bumps.
     pub figures: Vec<(String, Vec<(String, Option<Spread>)>)>,
+    /// The targets, for the grades run.
     pub targets: Vec<Target>,
     /// Per IMU grade, when the mount was tilted.
     pub mount: Vec<MountCoverage>,

@@ -72,7 +72,11 @@ pub fn identify_correlations(
 /// give one when it failed (the SSI passes stand without it).
 #[derive(Debug)]
 pub struct Passes {
+    /// The passes that ran, in order: plain; with a known road, road-corrected and road-model
+    /// (where its fit succeeds).
     pub passes: Vec<Identification>,
+    /// Why the road-model fit gave no pass, where it was tried and failed (none where it was not
+    /// tried: no known road, or a channel of no known meaning).
     pub model_failure: Option<ModalError>,
     /// The road-model fit kept, for a diagnosis' load hypothesis (where the fit failed, its
     /// spectra and start, to fit a load on the baseline's car).

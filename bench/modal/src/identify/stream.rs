@@ -109,6 +109,8 @@ pub struct CorrelationStream {
 }
 
 impl CorrelationStream {
+    /// A stream of the channels `names` sampled at `rate_hz`, to identify as `cfg` says; refuses no
+    /// channels, and a rate or segment length `cfg`'s block rows cannot use.
     pub fn new(names: &[String], rate_hz: f64, cfg: &IdentifyConfig) -> Result<Self, ModalError> {
         if names.is_empty() {
             return Err(ModalError::Record("no channels".into()));
@@ -179,6 +181,8 @@ impl CorrelationStream {
         Ok(())
     }
 
+    /// The correlations (and spectra) accumulated; refuses a constant channel, and a record without
+    /// one whole segment.
     pub fn finish(self) -> Result<CorrelationInput, ModalError> {
         for (name, (lo, hi)) in self.names.iter().zip(&self.range) {
             check_varies(name, *lo, *hi)?;

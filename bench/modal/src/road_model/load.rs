@@ -52,21 +52,27 @@ pub struct LoadProbe {
 /// information.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PointLoad {
+    /// The load's mass, kg.
     pub mass_kg: f64,
+    /// Its standard error, kg.
     pub mass_std_kg: f64,
     /// Forward of the nominal centre of gravity (the fit's frame).
     pub lever_m: f64,
+    /// The lever's standard error, m.
     pub lever_std_m: f64,
 }
 
 /// A point load fitted on a known car ([`LoadProbe::fit_load`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct FittedLoad {
+    /// The load found.
     pub load: PointLoad,
     /// The likelihood-ratio statistic against the same car carrying nothing (its road and
     /// noise refitted): about χ² with two degrees of freedom when it carries nothing.
     pub statistic: f64,
+    /// Whether the load's fit converged rather than ran out of iterations.
     pub converged: bool,
+    /// The fit's residual dispersion ([`RoadModelFit::residual_dispersion`]).
     pub residual_dispersion: f64,
     pub(super) lever_range_m: (f64, f64),
     /// Where the fit ended: a start for the parts' fit that carries it

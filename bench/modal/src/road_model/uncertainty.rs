@@ -166,8 +166,11 @@ pub(super) fn model_spread(
 /// A fitted mode with its spread ([`modes_with_spread`]).
 #[derive(Debug, Clone)]
 pub struct ModeSpread {
+    /// The fitted car's mode.
     pub mode: Mode,
+    /// Standard error of its frequency, Hz: the larger of the jackknife's and the information's.
     pub frequency_std_hz: f64,
+    /// Standard error of its damping ratio, the same way.
     pub damping_std: f64,
     /// Jackknife replicates that have the mode.
     pub replicates: usize,

@@ -129,6 +129,7 @@ impl Look {
 /// The filter.
 #[derive(Debug)]
 pub struct MarkerFilter {
+    /// The filter's settings; fixed once it has started ([`Self::started`]).
     pub settings: FilterSettings,
     x: DVector<f64>,
     p: DMatrix<f64>,
@@ -170,6 +171,7 @@ impl Evidence {
 const LEVEL_EVIDENCE_FADE: f64 = 0.99;
 
 impl MarkerFilter {
+    /// An empty filter with `settings`; it starts on the first marker it sees.
     pub fn new(settings: FilterSettings) -> Self {
         Self {
             settings,

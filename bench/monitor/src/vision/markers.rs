@@ -22,7 +22,9 @@ pub use bumpstop_models::cone::ConeTip;
 pub struct Blob {
     /// Area centroid, pixels (column, row).
     pub u: f64,
+    /// Row of the area centroid, pixels.
     pub v: f64,
+    /// Area of the tip, pixels.
     pub area: u32,
     /// Bounding box: left, top, width, height.
     pub bbox: [i32; 4],
@@ -31,15 +33,22 @@ pub struct Blob {
 /// What can go wrong in segmentation.
 #[derive(Debug, thiserror::Error)]
 pub enum VisionError {
+    /// The image buffer's length does not match its size as rgb8.
     #[error("image {width}x{height} with {bytes} bytes: expected {expected} bytes of rgb8")]
     Size {
+        /// Image width, pixels.
         width: u32,
+        /// Image height, pixels.
         height: u32,
+        /// Bytes the image holds.
         bytes: usize,
+        /// Bytes rgb8 needs at that size.
         expected: usize,
     },
+    /// The camera info does not describe a usable stereo pair.
     #[error("{0}")]
     Calibration(String),
+    /// An OpenCV call failed.
     #[error("OpenCV: {0}")]
     OpenCv(#[from] opencv::Error),
 }

@@ -70,10 +70,15 @@ impl EyeCalibration {
 #[derive(Debug)]
 pub struct StereoRig {
     eyes: [EyeCalibration; 2],
+    /// Horizontal focal length of the rectified pair, pixels.
     pub fx: f64,
+    /// Vertical focal length of the rectified pair, pixels.
     pub fy: f64,
+    /// Principal point's column, pixels.
     pub cx: f64,
+    /// Principal point's row, pixels.
     pub cy: f64,
+    /// Distance between the eyes' optical centres, m.
     pub baseline_m: f64,
     /// The left eye's rectification R (rectified = R · unrectified), row-major: points are
     /// turned back by its transpose into the left eye's own optical frame, the frame fixed to
@@ -86,7 +91,9 @@ pub struct StereoRig {
 pub struct StereoMarker {
     /// Rectified tips.
     pub left: Blob,
+    /// Rectified right tip.
     pub right: Blob,
+    /// Left column minus right column, pixels (> 0).
     pub disparity_px: f64,
     /// In the left eye's optical frame (x right, y down, z forward), metres.
     pub position_m: [f64; 3],

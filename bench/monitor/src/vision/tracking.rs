@@ -8,15 +8,19 @@ use super::stereo::StereoMarker;
 /// One observation of a track.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Observation {
+    /// Stamp of the frame, ns.
     pub stamp_ns: u64,
+    /// The stereo marker seen.
     pub marker: StereoMarker,
 }
 
 /// A marker followed over frames.
 #[derive(Debug, Clone)]
 pub struct Track {
+    /// Id, unique within its tracker; ids increase in order of creation.
     pub id: u64,
     last: Observation,
+    /// Frames in a row the track has gone unseen (0: seen in the newest frame).
     pub missed: u32,
     /// Frames seen in all.
     pub seen: u64,
@@ -53,12 +57,15 @@ impl Default for TrackerSettings {
 /// The set of live tracks.
 #[derive(Debug, Default)]
 pub struct Tracker {
+    /// The tracking settings.
     pub settings: TrackerSettings,
+    /// The live tracks.
     pub tracks: Vec<Track>,
     next_id: u64,
 }
 
 impl Tracker {
+    /// A tracker with `settings` and no tracks.
     pub fn new(settings: TrackerSettings) -> Self {
         Self {
             settings,

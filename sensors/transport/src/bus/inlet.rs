@@ -5,13 +5,17 @@ use super::*;
 /// One message as a sink received it.
 #[derive(Debug, Clone)]
 pub struct Received {
+    /// Its key: the bench's topic key (from rmw_zenoh: the key it stands for).
     pub topic: String,
     /// The type the sample's encoding names (`application/cdr;<type>`), if it names one.
     pub type_name: Option<String>,
     /// The publisher's sequence number and wall clock at sending, if attached.
     pub sequence: Option<u64>,
+    /// The publisher's wall clock at sending, if attached (ns since the Unix epoch).
     pub sent_wall_ns: Option<u64>,
+    /// This sink's wall clock at receipt (ns since the Unix epoch).
     pub received_wall_ns: u64,
+    /// The payload: the message's CDR bytes.
     pub bytes: Vec<u8>,
 }
 
@@ -100,11 +104,15 @@ impl Received {
 /// What an [`Inlet`] delivers.
 #[derive(Debug, Clone)]
 pub enum Delivery {
+    /// A message on a data key.
     Message(Received),
+    /// A source's end of stream (acknowledged to the source on receipt).
     End(EndOfStream),
     /// A sample on the end-of-stream key that is not an [`EndOfStream`].
     BadControl {
+        /// The key it came on.
         topic: String,
+        /// What is wrong with it.
         message: String,
     },
 }

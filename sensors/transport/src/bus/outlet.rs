@@ -5,6 +5,7 @@ use super::*;
 /// What a source says when it has published everything.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct EndOfStream {
+    /// The source's name, as given to [`Bus::outlet`] (`sim`, `replay`, `camera`, …).
     pub source: String,
     /// This run's id, under which sinks acknowledge it.
     pub stream: String,
@@ -276,7 +277,10 @@ impl Outlet {
 /// A finished run: what was announced, and the sinks that did not acknowledge it in time.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Finished {
+    /// The end of stream the source announced.
     pub end: EndOfStream,
+    /// Zenoh ids of the sinks, alive at the end, that did not acknowledge within
+    /// [`Outlet::ACK_TIMEOUT`].
     pub unacknowledged: Vec<String>,
 }
 

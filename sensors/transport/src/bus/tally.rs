@@ -11,6 +11,7 @@ pub struct KeyTally {
     pub dropped: u64,
     /// Jumps forward in the sequence and the messages they skipped.
     pub gaps: u64,
+    /// Messages the gaps skipped, less those that arrived late.
     pub missing: u64,
     /// Messages older than one already received.
     pub reordered: u64,
@@ -26,6 +27,7 @@ pub struct KeyTally {
 /// Delivery counts per key: what a sink checks "no loss, no reordering" with.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
 pub struct Tally {
+    /// Counts per key (topic).
     pub keys: BTreeMap<String, KeyTally>,
 }
 
@@ -77,26 +79,32 @@ impl Tally {
             .collect()
     }
 
+    /// Messages received over all keys.
     pub fn total_received(&self) -> u64 {
         self.keys.values().map(|t| t.received).sum()
     }
 
+    /// Messages refused over all keys.
     pub fn total_dropped(&self) -> u64 {
         self.keys.values().map(|t| t.dropped).sum()
     }
 
+    /// Sequence gaps over all keys.
     pub fn total_gaps(&self) -> u64 {
         self.keys.values().map(|t| t.gaps).sum()
     }
 
+    /// Late messages over all keys.
     pub fn total_reordered(&self) -> u64 {
         self.keys.values().map(|t| t.reordered).sum()
     }
 
+    /// Duplicated messages over all keys.
     pub fn total_duplicated(&self) -> u64 {
         self.keys.values().map(|t| t.duplicated).sum()
     }
 
+    /// Messages without a sequence number over all keys.
     pub fn total_unsequenced(&self) -> u64 {
         self.keys.values().map(|t| t.unsequenced).sum()
     }

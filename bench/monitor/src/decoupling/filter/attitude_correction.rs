@@ -46,7 +46,9 @@ pub(super) fn corrected(attitude: &UnitQuaternion<f64>, d: [f64; 2]) -> UnitQuat
 /// figures behind each of these: docs/results/2026-12-22-constants.md#the-camera-clock-offset.
 #[derive(Debug, Clone)]
 pub struct AttitudeCorrection {
+    /// Standard deviation that bounds the tilt error, rad.
     pub sigma_rad: f64,
+    /// Correlation time of the tilt error, s.
     pub correlation_s: f64,
     /// Pitch error, roll error (rad), camera clock offset (s).
     pub(super) x: Vector3<f64>,
@@ -84,6 +86,8 @@ pub const CLOCK_OFFSET_WALK: f64 = 1e-3;
 pub const CLOCK_OFFSET_LIMIT_S: f64 = 0.2;
 
 impl AttitudeCorrection {
+    /// A correction starting at zero tilt error and zero clock offset, the offset's prior
+    /// [`CLOCK_OFFSET_SIGMA_S`].
     pub fn new(sigma_rad: f64, correlation_s: f64) -> Self {
         let mut p = Matrix3::identity() * sigma_rad * sigma_rad;
         p[(2, 2)] = CLOCK_OFFSET_SIGMA_S.powi(2);

@@ -19,6 +19,7 @@ pub struct FilterSettings {
     pub free_accel_noise: f64,
     /// Accelerometer bias random walk, m/s²/√s, and its initial standard deviation, m/s².
     pub bias_walk: f64,
+    /// Initial standard deviation of the accelerometer bias, m/s².
     pub bias_sigma: f64,
     /// The tip centroid's drop per unit sine of depression (β), m.
     pub centroid_drop_m: f64,
@@ -26,6 +27,7 @@ pub struct FilterSettings {
     pub pitch_shift_sigma: f64,
     /// Frames a track needs before it is used, and before it informs the attitude correction.
     pub min_frames: u64,
+    /// Frames a track needs before it informs the attitude correction.
     pub settle_frames: u64,
     /// A marker whose range or height is further than this many standard deviations from the
     /// prediction is skipped for the frame (a stereo mismatch, a track that jumped to another
