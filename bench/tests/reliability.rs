@@ -645,8 +645,11 @@ fn a_sim_with_images_and_its_recorder_end_without_a_panic() {
             "1",
             "--camera-rate-hz",
             "30",
+            // Lock-step: the bus holds the sim back rather than drop a frame, so that "nothing
+            // lost" holds however busy the machine (realtime pacing drops what a slowed
+            // recorder cannot take, by design).
             "--pacing",
-            "realtime",
+            "lockstep",
             "--listen",
             &e,
             "--wait-for-subscribers",
