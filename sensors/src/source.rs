@@ -73,8 +73,14 @@ pub enum PublishError {
     Bus(#[from] BusError),
     /// The tap (a recorder, a video writer) failed.
     #[error(transparent)]
-    Tap(Box<dyn std::error::Error + Send + Sync>),
+    Tap(TapError),
 }
+
+/// What a tap may fail with.
+pub type TapError = Box<dyn std::error::Error + Send + Sync>;
+
+/// Sees each message before it is published (a recorder, a video writer).
+pub type Tap<'a> = &'a mut dyn FnMut(&Encoded) -> Result<(), TapError>;
 
 /// Where a run's messages go and when it stops.
 pub struct Publishing<'a> {
@@ -87,7 +93,7 @@ pub struct Publishing<'a> {
     /// Wall-clock limit of the run.
     pub duration: Option<Duration>,
     /// Each message before it is published (a recorder, a video writer).
-    pub tap: &'a mut dyn FnMut(&Encoded) -> Result<(), Box<dyn std::error::Error + Send + Sync>>,
+    pub tap: Tap<'a>,
     /// Each span of missed deadlines, once it closes.
     pub missed: &'a mut dyn FnMut(MissedSpan),
 }

@@ -132,7 +132,7 @@ fn write_json(
     delivery: Option<&Delivered>,
     out: &mut dyn Write,
 ) -> Result<()> {
-    let mut json = serde_json::to_value(&report)?;
+    let mut json = serde_json::to_value(report)?;
     if args.diagnosis.diagnose
         && let Some(map) = json.as_object_mut()
     {

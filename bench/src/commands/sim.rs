@@ -127,7 +127,7 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
     let mut pacer = Pacer::new(pacing, late);
     let total = source.duration_s();
     let bar = progress(total);
-    let mut tap = |m: &Encoded| -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+    let mut tap = |m: &Encoded| -> Result<(), bumpstop_sensors::source::TapError> {
         if let Some(r) = recorder.as_mut() {
             r.write_encoded(m)?;
         }

@@ -41,6 +41,12 @@ pub struct MountCoverage {
     pub inside: Option<(usize, usize, usize)>,
 }
 
+/// One figure's name and its spread over the bumps (none where no bump has it).
+pub type Figure = (String, Option<Spread>);
+
+/// A target: the grade it is for, what it asks, and the test of one run.
+type TargetTest<'a> = (&'static str, &'static str, &'a dyn Fn(&BumpRun) -> bool);
+
 /// The family's runs and what they say.
 #[derive(Debug, Clone)]
 pub struct Family {
@@ -49,7 +55,7 @@ pub struct Family {
     /// One run per IMU grade and case, grade by grade.
     pub runs: Vec<BumpRun>,
     /// Per IMU grade, each figure's spread over the bumps.
-    pub figures: Vec<(String, Vec<(String, Option<Spread>)>)>,
+    pub figures: Vec<(String, Vec<Figure>)>,
     /// The targets, for the grades run.
     pub targets: Vec<Target>,
     /// Per IMU grade, when the mount was tilted.
@@ -103,7 +109,7 @@ pub fn run_family(request: &FamilyRequest, progress: &mut dyn FnMut()) -> Result
 
 /// One grade's figures: RMS and peak errors of `exact` and `vision`, `vision` against `exact`,
 /// and with a tilted mount, its estimate's errors.
-fn figures(runs: &[BumpRun], imu: &str, tilted: bool) -> Vec<(String, Option<Spread>)> {
+fn figures(runs: &[BumpRun], imu: &str, tilted: bool) -> Vec<Figure> {
     let mine: Vec<BumpRun> = runs.iter().filter(|r| r.imu == imu).cloned().collect();
     let figure =
         |name: &str, f: &dyn Fn(&BumpRun) -> Option<f64>| (name.to_string(), spread(&mine, f));
@@ -151,7 +157,7 @@ fn figures(runs: &[BumpRun], imu: &str, tilted: bool) -> Vec<(String, Option<Spr
 /// than `exact` by more than 1 mm, and consumer `vision` ≤ 5 mm RMS; grades not run are left out.
 fn targets(runs: &[BumpRun]) -> Vec<Target> {
     let within = |e: Option<MethodErrors>, mm: f64| e.is_some_and(|e| e.rms_error_mm <= mm);
-    let targets: [(&'static str, &'static str, &dyn Fn(&BumpRun) -> bool); 4] = [
+    let targets: [TargetTest<'_>; 4] = [
         ("ideal", "exact ≤ 1 mm RMS", &|r| within(r.exact, 1.0)),
         ("ideal", "vision ≤ 1 mm RMS", &|r| within(r.vision, 1.0)),
         (
