@@ -556,7 +556,7 @@ fn the_running_diagnosis_refuses_what_it_cannot_do() {
         ),
         (
             vec!["monitor", "--diagnose", "--speed-kmh", "0"],
-            "--speed-kmh: expected a speed > 0",
+            "speed_kmh: expected a speed > 0",
         ),
         (
             vec![

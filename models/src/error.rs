@@ -1,4 +1,4 @@
-//! The one error type of the models crate: every message names the file (or flag), the key and
+//! The one error type of the models crate: every message names the file (or the caller's origin), the key and
 //! what was expected, on one line.
 
 use std::path::PathBuf;
@@ -17,7 +17,7 @@ pub enum ModelError {
     /// A TOML document is malformed or a key holds a value of the wrong kind.
     #[error("{origin}{}: {key}: {message}", line.map(|l| format!(":{l}")).unwrap_or_default())]
     Invalid {
-        /// File name, or `--flag` for command-line input.
+        /// Where the value came from: a file name, or what the caller names (a flag, a field).
         origin: String,
         /// 1-based line in the document where known; `None` for values checked after parsing.
         line: Option<usize>,

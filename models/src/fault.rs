@@ -80,10 +80,9 @@ impl Fault {
         })
     }
 
-    /// Parses the command-line form `COMPONENT:CORNER:RATIO`, e.g. `spring:RR:0.6`, or
-    /// `tire:RR:150kPa` for a tire pressure.
-    pub fn parse(text: &str, vehicle: &VehicleParams) -> Result<Self, ModelError> {
-        let origin = "--fault";
+    /// Parses the form `COMPONENT:CORNER:RATIO`, e.g. `spring:RR:0.6`, or `tire:RR:150kPa` for a
+    /// tire pressure; `origin` (a flag, a file's key) names the text in messages.
+    pub fn parse(text: &str, vehicle: &VehicleParams, origin: &str) -> Result<Self, ModelError> {
         let bad = |m: String| ModelError::invalid(origin, text, m);
         let parts: Vec<&str> = text.split(':').collect();
         let [component, corner, value] = parts[..] else {
@@ -200,12 +199,12 @@ mod tests {
 
     #[test]
     fn parses_ratio_and_pressure_forms() {
-        let f = Fault::parse("spring:RR:0.6", &v()).unwrap();
+        let f = Fault::parse("spring:RR:0.6", &v(), "fault").unwrap();
         assert_eq!(
             (f.component, f.corner, f.ratio),
             (Component::Spring, Corner::RR, 0.6)
         );
-        let t = Fault::parse("tire:rl:200kPa", &v()).unwrap();
+        let t = Fault::parse("tire:rl:200kPa", &v(), "fault").unwrap();
         assert_eq!((t.component, t.corner), (Component::Tire, Corner::RL));
         assert!((t.ratio - 0.8).abs() < 1e-12);
     }
@@ -221,9 +220,9 @@ mod tests {
             ("spring:RR", "COMPONENT:CORNER:RATIO"),
             ("damper:RR:150kPa", "tire faults only"),
         ] {
-            let e = Fault::parse(text, &v()).unwrap_err().to_string();
+            let e = Fault::parse(text, &v(), "fault").unwrap_err().to_string();
             assert!(
-                e.starts_with("--fault: ") && e.contains(needle),
+                e.starts_with("fault: ") && e.contains(needle),
                 "{text}: {e}"
             );
         }
@@ -232,8 +231,8 @@ mod tests {
     #[test]
     fn faults_scale_only_their_corner() {
         let faults = [
-            Fault::parse("damper:FR:0.5", &v()).unwrap(),
-            Fault::parse("tire:FR:0.8", &v()).unwrap(),
+            Fault::parse("damper:FR:0.5", &v(), "fault").unwrap(),
+            Fault::parse("tire:FR:0.8", &v(), "fault").unwrap(),
         ];
         let c = faulted_corners(&v(), &faults);
         let h = v().corners();

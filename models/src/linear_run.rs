@@ -55,7 +55,7 @@ pub fn linear_record(
             .map(|r| format!("{r}"))
             .collect();
         return Err(ModelError::invalid(
-            "--rate-hz",
+            "linear run",
             "rate_hz",
             format!(
                 "expected a rate dividing the physics rate ({physics_hz} Hz: e.g. {}), got {rate_hz}",

@@ -210,7 +210,7 @@ mod tests {
         let v = VehicleParams::preset("default").unwrap();
         let f: Vec<Fault> = faults
             .iter()
-            .map(|t| Fault::parse(t, &v).unwrap())
+            .map(|t| Fault::parse(t, &v, "fault").unwrap())
             .collect();
         FullCar::new(&v, &f).modes()
     }

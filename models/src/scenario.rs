@@ -257,7 +257,7 @@ impl Scenario {
     pub fn builtin(name: &str) -> Result<Self, ModelError> {
         let (_, text) = BUILTIN.iter().find(|(n, _)| *n == name).ok_or_else(|| {
             ModelError::invalid(
-                "--scenario",
+                "built-in scenarios",
                 "scenario",
                 format!(
                     "unknown built-in `{name}`, expected one of {}",

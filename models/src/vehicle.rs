@@ -180,9 +180,9 @@ impl VehicleParams {
         PRESETS.iter().map(|(n, _)| *n).collect()
     }
 
-    /// An embedded preset by name (`default`, `paper-verbatim`), asked for by `--preset`.
+    /// An embedded preset by name (`default`, `paper-verbatim`).
     pub fn preset(name: &str) -> Result<Self, ModelError> {
-        Self::preset_in(name, "--preset")
+        Self::preset_in(name, "vehicle presets")
     }
 
     /// An embedded preset named in `origin` (a file, or a flag), which error messages cite.

@@ -114,7 +114,7 @@ impl Baseline {
     /// others' beyond [`DRIVE_CONSISTENCY_P`].
     pub fn learn(preset: &str, drives: &[Drive]) -> Result<Self> {
         if drives.is_empty() {
-            bail!("a baseline needs at least one healthy drive (--input)");
+            bail!("a baseline needs at least one healthy drive");
         }
         let mut fits: Vec<(&Identification, &CornerRatios)> = Vec::new();
         for d in drives {

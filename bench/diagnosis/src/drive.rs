@@ -77,7 +77,7 @@ pub fn config(setup: &DriveSetup) -> Result<IdentifyConfig> {
     let vehicle = VehicleParams::preset(&setup.preset)?;
     let v = setup.speed_kmh;
     if !(v.is_finite() && v > 0.0) {
-        bail!("--speed-kmh: expected a speed > 0, got {v}");
+        bail!("speed_kmh: expected a speed > 0, got {v}");
     }
     Ok(IdentifyConfig {
         road: Some(RoadKinematics {

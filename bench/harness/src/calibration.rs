@@ -41,7 +41,7 @@ impl Board {
     pub fn parse(text: &str, square_mm: f64) -> Result<Self, CalibrationError> {
         let bad = || {
             CalibrationError::Input(format!(
-                "--board {text}: expected the inner corners as COLUMNSxROWS, e.g. 9x6"
+                "board `{text}`: expected the inner corners as COLUMNSxROWS, e.g. 9x6"
             ))
         };
         let (c, r) = text.split_once(['x', 'X']).ok_or_else(bad)?;
@@ -54,7 +54,7 @@ impl Board {
         }
         if !(square_mm.is_finite() && square_mm > 0.0) {
             return Err(CalibrationError::Input(format!(
-                "--square-mm: expected a side > 0, got {square_mm}"
+                "square_mm: expected a side > 0, got {square_mm}"
             )));
         }
         Ok(Self {

@@ -43,7 +43,7 @@ pub const TARGETS: [Target; 10] = [
     },
     Target {
         name: "mcap",
-        what: "an MCAP file read by monitor --input, identify, replay's summary and recover",
+        what: "an MCAP file read by the monitor, identify, replay's summary and recover",
         run: mcap,
     },
     Target {

@@ -140,13 +140,10 @@ impl Process {
 /// Runs the soak.
 pub fn run(setup: &SoakSetup, progress: &mut dyn FnMut(f64, &[Option<f64>])) -> Result<Soak> {
     if !(setup.duration_s.is_finite() && setup.duration_s > 0.0) {
-        anyhow::bail!(
-            "--duration-s: expected seconds > 0, got {}",
-            setup.duration_s
-        );
+        anyhow::bail!("duration_s: expected seconds > 0, got {}", setup.duration_s);
     }
     if !(setup.every_s.is_finite() && setup.every_s > 0.0) {
-        anyhow::bail!("--every-s: expected seconds > 0, got {}", setup.every_s);
+        anyhow::bail!("every_s: expected seconds > 0, got {}", setup.every_s);
     }
     // The scenario fails here, not in a child.
     bumpstop_models::Scenario::load(Path::new(&setup.scenario))?;

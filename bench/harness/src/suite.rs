@@ -253,7 +253,7 @@ impl Suite {
                 .map_err(|e| anyhow::anyhow!("{}{e:#}", at("")))?;
                 let mut faults = Vec::new();
                 for (k, text) in c.faults.iter().enumerate() {
-                    let f = Fault::parse(text, &scenario.vehicle)
+                    let f = Fault::parse(text, &scenario.vehicle, "fault")
                         .map_err(|e| anyhow::anyhow!("{}: {e}", at(&format!("faults[{k}]"))))?;
                     faults.push(f);
                 }

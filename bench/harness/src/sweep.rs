@@ -46,7 +46,7 @@ pub fn exact_sweep(
     ratios
         .iter()
         .map(|&ratio| {
-            let fault = Fault::new(component, corner, ratio, "--ratios", "ratio")?;
+            let fault = Fault::new(component, corner, ratio, "sweep", "ratios")?;
             let modes = FullCar::new(vehicle, &[fault])
                 .try_modes()
                 .unwrap_or_default();

@@ -63,7 +63,7 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
 /// The identification the flags ask for: its configuration, the preset's car and where the
 /// camera sits on it.
 fn setup(args: &IdentifyArgs) -> Result<(IdentifyConfig, FullCar, Projection)> {
-    let vehicle = VehicleParams::preset(&args.read.preset)?;
+    let vehicle = VehicleParams::preset_in(&args.read.preset, "--preset")?;
     let road = match args.speed_kmh {
         Some(v) if v.is_finite() && v > 0.0 => Some(RoadKinematics {
             speed_mps: v / 3.6,

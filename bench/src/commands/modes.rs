@@ -30,13 +30,13 @@ pub fn run(args: &ModesArgs, out: &mut dyn Write) -> Result<()> {
             )
         }
         None => (
-            VehicleParams::preset(&args.preset)?,
+            VehicleParams::preset_in(&args.preset, "--preset")?,
             Vec::new(),
             format!("preset {}", args.preset),
         ),
     };
     for text in &args.faults {
-        faults.push(Fault::parse(text, &vehicle)?);
+        faults.push(Fault::parse(text, &vehicle, "--fault")?);
     }
     let modes = FullCar::new(&vehicle, &faults).modes();
     if args.json {

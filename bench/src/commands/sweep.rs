@@ -15,12 +15,12 @@ fn part(text: &str, vehicle: &VehicleParams) -> Result<(Component, Corner)> {
     if text.split(':').count() != 2 {
         bail!("--fault: expected COMPONENT:CORNER, e.g. spring:RR, got {text}");
     }
-    let f = bumpstop_models::Fault::parse(&format!("{text}:1.0"), vehicle)?;
+    let f = bumpstop_models::Fault::parse(&format!("{text}:1.0"), vehicle, "--fault")?;
     Ok((f.component, f.corner))
 }
 
 pub fn run(args: &SweepArgs, out: &mut dyn Write) -> Result<()> {
-    let vehicle = VehicleParams::preset(&args.preset)?;
+    let vehicle = VehicleParams::preset_in(&args.preset, "--preset")?;
     if args.findings {
         let f = paper_findings(&vehicle)?;
         if args.json {
@@ -310,7 +310,7 @@ fn fitted(
     for (r, &ratio) in args.ratios.iter().enumerate() {
         let mut scenario = bumpstop_models::Scenario::builtin("road-b-20kmh")?;
         scenario.preset = args.preset.clone();
-        scenario.vehicle = VehicleParams::preset(&args.preset)?;
+        scenario.vehicle = VehicleParams::preset_in(&args.preset, "--preset")?;
         if channels == ChannelSet::Monitor {
             scenario.camera.mode = bumpstop_models::rig::CameraMode::Projected;
             scenario.imu = bumpstop_models::imu::ImuNoiseSpec::from_file(

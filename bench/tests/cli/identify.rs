@@ -75,7 +75,7 @@ fn identify_rejects_bad_records_naming_the_file_and_channel() {
         "--channels",
         "a,zz",
     ]);
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--channels: `zz` is not a channel"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("channels: `zz` is not a channel"));
     // Records are read twice: a folder (or a pipe) is refused before anything is read.
     let o = bumpstop(&["identify", "--input", dir.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(1));
@@ -139,7 +139,7 @@ fn a_road_model_fit_that_cannot_explain_the_record_says_so_and_keeps_the_ssi_pas
     assert!(
         err.contains("white.csv")
             && err.contains("road-model fit failed")
-            && err.contains("check --speed-kmh"),
+            && err.contains("check the speed"),
         "{err}"
     );
     assert!(
@@ -546,7 +546,7 @@ fn road_model_fit_finds_a_weak_spring_and_the_faulted_modes() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{err}");
         assert!(!err.contains("panicked"), "{err}");
-        assert!(err.contains("check --speed-kmh"), "{err}");
+        assert!(err.contains("check the speed"), "{err}");
     }
 }
 

@@ -98,7 +98,7 @@ impl StereoRenderer {
             Gl::Osmesa => {
                 if std::env::var("MUJOCO_GL").as_deref() != Ok("osmesa") {
                     return Err(fail(
-                        "OSMesa rendering needs MUJOCO_GL=osmesa in the environment before the program starts (bumpstop --gl osmesa sets it)".into(),
+                        "OSMesa rendering needs MUJOCO_GL=osmesa in the environment before the program starts".into(),
                     ));
                 }
                 let gl = OsmesaContext::new(w, h).map_err(fail)?;

@@ -133,7 +133,7 @@ pub(super) fn pick_channels<S: AsRef<str>>(
                 .position(|a| a.as_ref() == c)
                 .ok_or_else(|| {
                     err!(
-                        "--channels: `{c}` is not a channel of {file} (channels: {})",
+                        "channels: `{c}` is not a channel of {file} (channels: {})",
                         available
                             .iter()
                             .map(AsRef::as_ref)

@@ -94,7 +94,7 @@ pub fn mcap_correlations(
         .map(|&i| MCAP_CHANNELS[i].to_string())
         .collect();
     if !(rate_hz.is_finite() && rate_hz > 0.0) {
-        bail!("--rate-hz: expected a rate > 0, got {rate_hz}");
+        bail!("rate_hz: expected a rate > 0, got {rate_hz}");
     }
     let mut stream =
         CorrelationStream::new(&names, rate_hz, cfg).map_err(|e| err!("{file}: {e}"))?;
@@ -192,7 +192,7 @@ pub fn resample_mcap(
     use bumpstop_transport::topics::Topics;
     let file = path.display();
     if !(rate_hz.is_finite() && rate_hz > 0.0) {
-        bail!("--rate-hz: expected a rate > 0, got {rate_hz}");
+        bail!("rate_hz: expected a rate > 0, got {rate_hz}");
     }
     let topics = Topics::new(namespace);
     let z_topic = match z_source.method() {

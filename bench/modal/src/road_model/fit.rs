@@ -198,7 +198,7 @@ pub(super) fn fit_from(
         return Err(ModalError::Numerical(format!(
             "the fitted noise explains these spectra: at the body modes ({}–{} Hz) at most {:.0} % \
              of any channel's power is the car's (expected at least {:.0} %) — no car in this \
-             record; check --speed-kmh, --preset and the channels",
+             record; check the speed, the vehicle preset and the channels",
             BODY_BAND_HZ.0,
             BODY_BAND_HZ.1,
             best * 100.0,
@@ -216,7 +216,7 @@ pub(super) fn fit_from(
         return Err(ModalError::Numerical(format!(
             "the road-model fit reached a car with an over-damped mode (spring {}, damper {}, \
              tire {} of nominal, FL FR RL RR): the model does not explain these spectra — check \
-             --speed-kmh, --preset and the channels",
+             the speed, the vehicle preset and the channels",
             ratios(0),
             ratios(4),
             ratios(8)

@@ -71,7 +71,7 @@ fn modal_fault(
 pub(super) fn run(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Result<()> {
     let (campaign, channels) = campaign(args)?;
     if let Some(text) = &args.fault {
-        let fault = bumpstop_models::Fault::parse(text, &campaign.scenario.vehicle)?;
+        let fault = bumpstop_models::Fault::parse(text, &campaign.scenario.vehicle, "--fault")?;
         return modal_fault(args, &campaign, fault, &channels, out);
     }
     let summary = bumpstop_harness::modal_validation::run(&campaign)?;
