@@ -25,73 +25,7 @@ use crate::road::Track;
 use crate::scenario::Scenario;
 use crate::vehicle::{Corner, GRAVITY_M_PER_S2};
 
-/// Names shared with the simulator that loads the scene.
-pub mod names {
-    use crate::Corner;
-
-    /// The chassis (sprung body).
-    pub const CHASSIS: &str = "chassis";
-    /// The chassis's slide joint along x: the car's travel.
-    pub const JOINT_X: &str = "travel";
-    /// The chassis's slide joint along z: bounce.
-    pub const JOINT_Z: &str = "bounce";
-    /// The chassis's hinge about y: pitch.
-    pub const JOINT_PITCH: &str = "pitch";
-    /// The chassis's hinge about x: roll.
-    pub const JOINT_ROLL: &str = "roll";
-    /// The velocity actuator on [`JOINT_X`] that holds the scenario speed.
-    pub const DRIVE: &str = "drive";
-    /// The left stereo camera.
-    pub const CAMERA_LEFT: &str = "camera_left";
-    /// The calibration chessboard's mocap body (`[scene.chessboard]`).
-    pub const CHESSBOARD: &str = "chessboard";
-    /// The right stereo camera.
-    pub const CAMERA_RIGHT: &str = "camera_right";
-    /// The IMU's site on the chassis, at the camera mount.
-    pub const IMU_SITE: &str = "imu";
-    /// The gyro sensor at [`IMU_SITE`].
-    pub const IMU_GYRO: &str = "imu_gyro";
-    /// The accelerometer sensor at [`IMU_SITE`].
-    pub const IMU_ACCEL: &str = "imu_accel";
-    /// The orientation (frame quaternion) sensor of [`IMU_SITE`].
-    pub const IMU_QUAT: &str = "imu_quat";
-    /// The ground-truth position sensor of [`IMU_SITE`], the camera mount.
-    pub const TRUTH_CAMERA_POS: &str = "truth_camera_pos";
-
-    /// The ground-truth position sensor of a corner's [`hub`] site.
-    pub fn truth_hub(c: Corner) -> String {
-        format!("truth_hub_{c}")
-    }
-    /// Site on the body above a suspension mount (the classic corner vibration sensor).
-    pub fn body_corner(c: Corner) -> String {
-        format!("body_{c}")
-    }
-    /// The accelerometer at a corner's [`body_corner`] site.
-    pub fn corner_accel(c: Corner) -> String {
-        format!("accel_{c}")
-    }
-
-    /// A corner's wheel (unsprung) body.
-    pub fn wheel(c: Corner) -> String {
-        format!("wheel_{c}")
-    }
-    /// A wheel's slide joint, which carries the suspension spring and damper.
-    pub fn suspension(c: Corner) -> String {
-        format!("suspension_{c}")
-    }
-    /// The site at a wheel's mass centre, where its tire tendon attaches.
-    pub fn hub(c: Corner) -> String {
-        format!("hub_{c}")
-    }
-    /// The road-follower mocap body (and its site) under a corner's wheel.
-    pub fn follower(c: Corner) -> String {
-        format!("road_{c}")
-    }
-    /// A corner's tire: the spatial tendon from [`hub`] to [`follower`].
-    pub fn tire(c: Corner) -> String {
-        format!("tire_{c}")
-    }
-}
+pub mod names;
 
 /// Static geometry derived from a scenario, shared by the scene and the simulator.
 #[derive(Debug, Clone, PartialEq)]
@@ -163,26 +97,7 @@ pub fn scene(s: &Scenario) -> String {
     let g = CarGeometry::new(s);
     let mut x = String::new();
     let travel = s.speed_mps * s.duration_s;
-    let _ = writeln!(x, "<mujoco model=\"bumpstop {}\">", s.name);
-    let _ = writeln!(
-        x,
-        "  <compiler angle=\"radian\" inertiafromgeom=\"false\" autolimits=\"true\"/>"
-    );
-    let _ = writeln!(
-        x,
-        "  <option timestep=\"{}\" integrator=\"{}\" gravity=\"0 0 {}\">\n    <flag contact=\"disable\"/>\n  </option>",
-        f(s.sim.timestep_s),
-        s.sim.integrator.mjcf_name(),
-        f(-GRAVITY_M_PER_S2)
-    );
-    let [w, h] = s.camera.resolution;
-    let _ = writeln!(x, "  <statistic extent=\"20\" center=\"10 0 1\"/>");
-    let shadow = if s.render.shadows { 4096 } else { 0 };
-    let samples = s.render.multisample;
-    let _ = writeln!(
-        x,
-        "  <visual>\n    <global offwidth=\"{w}\" offheight=\"{h}\"/>\n    <quality shadowsize=\"{shadow}\" offsamples=\"{samples}\"/>\n    <map znear=\"0.005\" zfar=\"20\"/>\n    <headlight ambient=\"0.35 0.35 0.35\" diffuse=\"0.5 0.5 0.5\"/>\n  </visual>"
-    );
+    write_header(&mut x, s);
     let field = s.road.profile.as_ref().map(|p| HeightField::new(s, p));
     write_assets(&mut x, s, field.as_ref());
     let _ = writeln!(x, "  <worldbody>");
@@ -195,76 +110,11 @@ pub fn scene(s: &Scenario) -> String {
     write_cones(&mut x, s, travel);
     write_markers(&mut x, s);
     write_chessboard(&mut x, s);
-    for c in Corner::ALL {
-        let hub = add(g.cg_start, g.wheel_offset[c.index()]);
-        let _ = writeln!(
-            x,
-            "    <body name=\"{}\" mocap=\"true\" pos=\"{}\">\n      <site name=\"{}\" size=\"0.02\" rgba=\"1 0 0 0.5\" group=\"3\"/>\n    </body>",
-            names::follower(c),
-            v3([hub[0], hub[1], 0.0]),
-            names::follower(c)
-        );
-    }
+    write_followers(&mut x, &g);
     write_car(&mut x, s, &g);
     let _ = writeln!(x, "  </worldbody>");
-    let _ = writeln!(x, "  <tendon>");
-    let corners = s.reference().corners;
-    for c in Corner::ALL {
-        // Dead band [free length, 1 km]: no force once the tire is unloaded (lift-off).
-        let _ = writeln!(
-            x,
-            "    <spatial name=\"{}\" stiffness=\"{}\" springlength=\"{} 1000\" damping=\"0\" width=\"0.004\" rgba=\"0.1 0.1 0.1 1\" group=\"3\">\n      <site site=\"{}\"/>\n      <site site=\"{}\"/>\n    </spatial>",
-            names::tire(c),
-            f(corners[c.index()].tire_n_per_m),
-            f(g.tire_free_length_m[c.index()]),
-            names::hub(c),
-            names::follower(c)
-        );
-    }
-    let _ = writeln!(x, "  </tendon>");
-    let total_mass = s.vehicle.body_mass_kg + corners.iter().map(|c| c.unsprung_kg).sum::<f64>();
-    // A servo with a 0.1 s time constant holds the speed against the small drag of tilted tires.
-    let _ = writeln!(
-        x,
-        "  <actuator>\n    <velocity name=\"{}\" joint=\"{}\" kv=\"{}\"/>\n  </actuator>",
-        names::DRIVE,
-        names::JOINT_X,
-        f(total_mass * 10.0)
-    );
-    let _ = writeln!(
-        x,
-        "  <sensor>\n    <gyro name=\"{}\" site=\"{}\"/>\n    <accelerometer name=\"{}\" site=\"{}\"/>\n    <framequat name=\"{}\" objtype=\"site\" objname=\"{}\"/>",
-        names::IMU_GYRO,
-        names::IMU_SITE,
-        names::IMU_ACCEL,
-        names::IMU_SITE,
-        names::IMU_QUAT,
-        names::IMU_SITE
-    );
-    // Ground truth, evaluated by MuJoCo with the rest of the state at the start of each step.
-    let _ = writeln!(
-        x,
-        "    <framepos name=\"{}\" objtype=\"site\" objname=\"{}\"/>",
-        names::TRUTH_CAMERA_POS,
-        names::IMU_SITE
-    );
-    for c in Corner::ALL {
-        let _ = writeln!(
-            x,
-            "    <framepos name=\"{}\" objtype=\"site\" objname=\"{}\"/>",
-            names::truth_hub(c),
-            names::hub(c)
-        );
-    }
-    for c in Corner::ALL {
-        let _ = writeln!(
-            x,
-            "    <accelerometer name=\"{}\" site=\"{}\"/>",
-            names::corner_accel(c),
-            names::body_corner(c)
-        );
-    }
-    let _ = writeln!(x, "  </sensor>");
+    write_tendons(&mut x, s, &g);
+    write_actuator_and_sensors(&mut x, s);
     let _ = writeln!(x, "</mujoco>");
     x
 }
@@ -574,6 +424,137 @@ fn write_car(x: &mut String, s: &Scenario, g: &CarGeometry) {
         f(body_center_x),
         f((roof - 0.1) / 2.0 - 0.15 - 0.05)
     );
+    write_cameras(x, s, g);
+    let _ = writeln!(
+        x,
+        "      <site name=\"{}\" pos=\"{}\" size=\"0.02\" rgba=\"0 1 0 1\" group=\"3\"/>",
+        names::IMU_SITE,
+        v3(g.imu_offset)
+    );
+    for c in Corner::ALL {
+        let p = &corners[c.index()];
+        let _ = writeln!(
+            x,
+            "      <site name=\"{}\" pos=\"{} {} 0\" size=\"0.02\" group=\"3\"/>",
+            names::body_corner(c),
+            f(p.x_m),
+            f(p.y_m)
+        );
+    }
+    write_wheels(x, s, g, &corners, &suspension);
+    let _ = writeln!(x, "    </body>");
+}
+
+/// The compiler, the physics options (contacts off: the car rides its road followers) and the
+/// offscreen buffer's size and quality.
+fn write_header(x: &mut String, s: &Scenario) {
+    let _ = writeln!(x, "<mujoco model=\"bumpstop {}\">", s.name);
+    let _ = writeln!(
+        x,
+        "  <compiler angle=\"radian\" inertiafromgeom=\"false\" autolimits=\"true\"/>"
+    );
+    let _ = writeln!(
+        x,
+        "  <option timestep=\"{}\" integrator=\"{}\" gravity=\"0 0 {}\">\n    <flag contact=\"disable\"/>\n  </option>",
+        f(s.sim.timestep_s),
+        s.sim.integrator.mjcf_name(),
+        f(-GRAVITY_M_PER_S2)
+    );
+    let [w, h] = s.camera.resolution;
+    let _ = writeln!(x, "  <statistic extent=\"20\" center=\"10 0 1\"/>");
+    let shadow = if s.render.shadows { 4096 } else { 0 };
+    let samples = s.render.multisample;
+    let _ = writeln!(
+        x,
+        "  <visual>\n    <global offwidth=\"{w}\" offheight=\"{h}\"/>\n    <quality shadowsize=\"{shadow}\" offsamples=\"{samples}\"/>\n    <map znear=\"0.005\" zfar=\"20\"/>\n    <headlight ambient=\"0.35 0.35 0.35\" diffuse=\"0.5 0.5 0.5\"/>\n  </visual>"
+    );
+}
+
+/// One mocap body per corner, the road follower that carries the tire's lower end along the
+/// road; its height is set each step.
+fn write_followers(x: &mut String, g: &CarGeometry) {
+    for c in Corner::ALL {
+        let hub = add(g.cg_start, g.wheel_offset[c.index()]);
+        let _ = writeln!(
+            x,
+            "    <body name=\"{}\" mocap=\"true\" pos=\"{}\">\n      <site name=\"{}\" size=\"0.02\" rgba=\"1 0 0 0.5\" group=\"3\"/>\n    </body>",
+            names::follower(c),
+            v3([hub[0], hub[1], 0.0]),
+            names::follower(c)
+        );
+    }
+}
+
+/// The tires: spatial tendons from hub to follower, their spring set to the corner's tire
+/// stiffness.
+fn write_tendons(x: &mut String, s: &Scenario, g: &CarGeometry) {
+    let corners = s.reference().corners;
+    let _ = writeln!(x, "  <tendon>");
+    for c in Corner::ALL {
+        // Dead band [free length, 1 km]: no force once the tire is unloaded (lift-off).
+        let _ = writeln!(
+            x,
+            "    <spatial name=\"{}\" stiffness=\"{}\" springlength=\"{} 1000\" damping=\"0\" width=\"0.004\" rgba=\"0.1 0.1 0.1 1\" group=\"3\">\n      <site site=\"{}\"/>\n      <site site=\"{}\"/>\n    </spatial>",
+            names::tire(c),
+            f(corners[c.index()].tire_n_per_m),
+            f(g.tire_free_length_m[c.index()]),
+            names::hub(c),
+            names::follower(c)
+        );
+    }
+    let _ = writeln!(x, "  </tendon>");
+}
+
+/// The speed servo, the IMU's sensors and the ground-truth sensors.
+fn write_actuator_and_sensors(x: &mut String, s: &Scenario) {
+    let corners = s.reference().corners;
+    let total_mass = s.vehicle.body_mass_kg + corners.iter().map(|c| c.unsprung_kg).sum::<f64>();
+    // A servo with a 0.1 s time constant holds the speed against the small drag of tilted tires.
+    let _ = writeln!(
+        x,
+        "  <actuator>\n    <velocity name=\"{}\" joint=\"{}\" kv=\"{}\"/>\n  </actuator>",
+        names::DRIVE,
+        names::JOINT_X,
+        f(total_mass * 10.0)
+    );
+    let _ = writeln!(
+        x,
+        "  <sensor>\n    <gyro name=\"{}\" site=\"{}\"/>\n    <accelerometer name=\"{}\" site=\"{}\"/>\n    <framequat name=\"{}\" objtype=\"site\" objname=\"{}\"/>",
+        names::IMU_GYRO,
+        names::IMU_SITE,
+        names::IMU_ACCEL,
+        names::IMU_SITE,
+        names::IMU_QUAT,
+        names::IMU_SITE
+    );
+    // Ground truth, evaluated by MuJoCo with the rest of the state at the start of each step.
+    let _ = writeln!(
+        x,
+        "    <framepos name=\"{}\" objtype=\"site\" objname=\"{}\"/>",
+        names::TRUTH_CAMERA_POS,
+        names::IMU_SITE
+    );
+    for c in Corner::ALL {
+        let _ = writeln!(
+            x,
+            "    <framepos name=\"{}\" objtype=\"site\" objname=\"{}\"/>",
+            names::truth_hub(c),
+            names::hub(c)
+        );
+    }
+    for c in Corner::ALL {
+        let _ = writeln!(
+            x,
+            "    <accelerometer name=\"{}\" site=\"{}\"/>",
+            names::corner_accel(c),
+            names::body_corner(c)
+        );
+    }
+    let _ = writeln!(x, "  </sensor>");
+}
+
+/// The two eyes, fixed to the body at the rig's mount and tilt.
+fn write_cameras(x: &mut String, s: &Scenario, g: &CarGeometry) {
     // Cameras look along +x with image x to the right (−y) and image y up (+z): MuJoCo cameras
     // look down their −z axis.
     let [fw, fh] = s.camera.sensor_mm;
@@ -599,22 +580,18 @@ fn write_car(x: &mut String, s: &Scenario, g: &CarGeometry) {
             f(fh * 1e-3)
         );
     }
-    let _ = writeln!(
-        x,
-        "      <site name=\"{}\" pos=\"{}\" size=\"0.02\" rgba=\"0 1 0 1\" group=\"3\"/>",
-        names::IMU_SITE,
-        v3(g.imu_offset)
-    );
-    for c in Corner::ALL {
-        let p = &corners[c.index()];
-        let _ = writeln!(
-            x,
-            "      <site name=\"{}\" pos=\"{} {} 0\" size=\"0.02\" group=\"3\"/>",
-            names::body_corner(c),
-            f(p.x_m),
-            f(p.y_m)
-        );
-    }
+}
+
+/// The four wheels, each on a slide joint whose stiffness and damping are the corner's spring
+/// and damper.
+fn write_wheels(
+    x: &mut String,
+    s: &Scenario,
+    g: &CarGeometry,
+    corners: &[crate::CornerParams; 4],
+    suspension: &[f64; 4],
+) {
+    let v = &s.vehicle;
     for c in Corner::ALL {
         let i = c.index();
         let cp = &corners[i];
@@ -652,63 +629,7 @@ fn write_car(x: &mut String, s: &Scenario, g: &CarGeometry) {
         );
         let _ = writeln!(x, "      </body>");
     }
-    let _ = writeln!(x, "    </body>");
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn render_settings_reach_the_scene() {
-        let fast = Scenario::builtin("bump-10kmh").unwrap();
-        let x = scene(&fast);
-        assert!(x.contains("shadowsize=\"0\" offsamples=\"0\""));
-        assert!(x.contains("castshadow=\"false\""));
-        let slow = Scenario::from_toml(
-            "speed_kmh = 10.0\nduration_s = 1.0\n[render]\nshadows = true\nmultisample = 4\n",
-            "slow.toml",
-        )
-        .unwrap();
-        let x = scene(&slow);
-        assert!(x.contains("shadowsize=\"4096\" offsamples=\"4\""));
-        assert!(x.contains("castshadow=\"true\""));
-        let e = Scenario::from_toml("[render]\ngl = \"vulkan\"\n", "bad.toml").unwrap_err();
-        assert!(e.to_string().contains("render.gl"), "{e}");
-    }
-
-    /// Heights of the cones' bases in the scene, by cone number.
-    fn cone_bases(x: &str) -> Vec<f64> {
-        x.lines()
-            .filter(|l| l.contains("<geom name=\"cone_"))
-            .map(|l| {
-                let pos = l.split("pos=\"").nth(1).unwrap().split('"').next().unwrap();
-                pos.split(' ').nth(2).unwrap().parse().unwrap()
-            })
-            .collect()
-    }
-
-    #[test]
-    fn cones_stand_on_the_bump_only_where_it_is_under_them() {
-        let case = |road_width: f64| {
-            let toml = format!(
-                "speed_kmh = 10.0\nduration_s = 3.0\n[bump]\nheight_m = 0.08\nlength_m = 3.0\n\
-                 position_m = 10.0\n[scene]\nfirst_cone_m = 5.0\ncone_spacing_m = 1.0\n\
-                 cone_lateral_m = 1.9\nroad_width_m = {road_width}\n"
-            );
-            cone_bases(&scene(&Scenario::from_toml(&toml, "cones.toml").unwrap()))
-        };
-        // The road (and the bump across it) 3 m wide: cones 1.9 m to the side stand beside it.
-        let beside = case(3.0);
-        assert!(beside.len() > 10);
-        assert!(beside.iter().all(|z| z.abs() < 1e-9), "{beside:?}");
-        // 4 m wide: the cones over the bump stand on it, the others on the ground.
-        let over = case(4.0);
-        let on_bump = over.iter().filter(|z| (**z - 0.08).abs() < 1e-9).count();
-        assert!((2..=4).contains(&on_bump), "{over:?}");
-        assert_eq!(
-            on_bump + over.iter().filter(|z| z.abs() < 1e-9).count(),
-            over.len()
-        );
-    }
-}
+mod tests;

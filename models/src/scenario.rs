@@ -297,161 +297,21 @@ impl Scenario {
             .enumerate()
             .map(|(i, spec)| Fault::from_spec(spec, &vehicle, origin, &format!("faults[{i}]")))
             .collect::<Result<Vec<_>, _>>()?;
-        let positive = |key: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(v)
-            } else {
-                Err(ModelError::invalid(
-                    origin,
-                    key,
-                    format!("expected a number > 0, got {v}"),
-                ))
-            }
-        };
-        let speed_mps = positive("speed_kmh", file.speed_kmh)? / 3.6;
-        let duration_s = positive("duration_s", file.duration_s)?;
+        let speed_mps = positive(origin, "speed_kmh", file.speed_kmh)? / 3.6;
+        let duration_s = positive(origin, "duration_s", file.duration_s)?;
         if let Some(b) = &file.bump {
-            positive("bump.height_m", b.height_m)?;
-            positive("bump.length_m", b.length_m)?;
-            if !(b.position_m.is_finite() && b.position_m >= 0.0) {
-                return Err(ModelError::invalid(
-                    origin,
-                    "bump.position_m",
-                    format!("expected a distance >= 0, got {}", b.position_m),
-                ));
-            }
-            if b.height_m >= vehicle.tire_radius_m {
-                return Err(ModelError::invalid(
-                    origin,
-                    "bump.height_m",
-                    format!(
-                        "expected less than the tire radius ({} m), got {}",
-                        vehicle.tire_radius_m, b.height_m
-                    ),
-                ));
-            }
+            check_bump(b, &vehicle, origin)?;
         }
         let profile = match &file.road {
-            Some(r) => {
-                positive("road.step_m", r.step_m)?;
-                if r.step_m > 0.1 {
-                    return Err(ModelError::invalid(
-                        origin,
-                        "road.step_m",
-                        format!(
-                            "expected at most 0.1 m (the ISO band reaches 2.83 cycles/m), got {}",
-                            r.step_m
-                        ),
-                    ));
-                }
-                for (key, w) in [
-                    ("road.waviness", Some(r.waviness)),
-                    ("road.waviness_low", r.waviness_low),
-                ] {
-                    if let Some(w) = w.filter(|w| !(0.5..=5.0).contains(w)) {
-                        return Err(ModelError::invalid(
-                            origin,
-                            key,
-                            format!("expected a waviness within 0.5–5 (ISO 8608: 2), got {w}"),
-                        ));
-                    }
-                }
-                positive("road.break_cycles_per_m", r.break_cycles_per_m)?;
-                if let Some(cut) = r.cut_cycles_per_m {
-                    positive("road.cut_cycles_per_m", cut)?;
-                    let nyquist = 0.5 / r.step_m;
-                    if cut > nyquist {
-                        return Err(ModelError::invalid(
-                            origin,
-                            "road.cut_cycles_per_m",
-                            format!(
-                                "expected at most the profile's Nyquist frequency 0.5/step_m = \
-                                 {nyquist} cycles/m, got {cut}"
-                            ),
-                        ));
-                    }
-                }
-                let spectrum = RoadSpectrum {
-                    waviness: r.waviness,
-                    waviness_low: r.waviness_low,
-                    break_cycles_per_m: r.break_cycles_per_m,
-                    cut_cycles_per_m: r.cut_cycles_per_m,
-                };
-                // Long enough for the run plus the cameras' look-ahead.
-                let length = speed_mps * duration_s + 60.0;
-                Some(RandomProfile::generate_shaped(
-                    r.class, spectrum, r.seed, 0.0, length, r.step_m,
-                ))
-            }
+            // Long enough for the run plus the cameras' look-ahead.
+            Some(r) => Some(road_profile(r, speed_mps * duration_s + 60.0, origin)?),
             None => None,
         };
         let sim = file.sim;
-        positive("sim.timestep_s", sim.timestep_s)?;
-        positive("sim.imu_rate_hz", sim.imu_rate_hz)?;
-        if sim.imu_rate_hz * sim.timestep_s > 1.0 + 1e-9 {
-            return Err(ModelError::invalid(
-                origin,
-                "sim.imu_rate_hz",
-                format!(
-                    "expected at most the physics rate ({} Hz), got {}",
-                    1.0 / sim.timestep_s,
-                    sim.imu_rate_hz
-                ),
-            ));
-        }
+        check_sim(&sim, origin)?;
         file.camera.validate(origin, &vehicle)?;
         let scene = file.scene;
-        for (key, v) in [
-            ("scene.first_cone_m", scene.first_cone_m),
-            ("scene.cone_spacing_m", scene.cone_spacing_m),
-            ("scene.cone_lateral_m", scene.cone_lateral_m),
-            ("scene.cone_height_m", scene.cone_height_m),
-            ("scene.road_width_m", scene.road_width_m),
-        ] {
-            positive(key, v)?;
-        }
-        if let Some(board) = &scene.chessboard {
-            positive("scene.chessboard.square_m", board.square_m)?;
-            if board.inner_corners.iter().any(|&n| n < 2) {
-                return Err(ModelError::invalid(
-                    origin,
-                    "scene.chessboard.inner_corners",
-                    format!("expected at least 2 × 2, got {:?}", board.inner_corners),
-                ));
-            }
-            if board.poses.is_empty() {
-                return Err(ModelError::invalid(
-                    origin,
-                    "scene.chessboard.poses",
-                    "expected at least one pose [x, y, z, rx, ry, rz]",
-                ));
-            }
-            if let Some(k) = board
-                .poses
-                .iter()
-                .position(|p| p[2] < 0.3 || p.iter().any(|v| !v.is_finite()))
-            {
-                return Err(ModelError::invalid(
-                    origin,
-                    "scene.chessboard.poses",
-                    format!(
-                        "pose {k}: expected finite numbers and the board at least 0.3 m ahead (z), got {:?}",
-                        board.poses[k]
-                    ),
-                ));
-            }
-        }
-        if scene.road_width_m < vehicle.track_m + 0.3 {
-            return Err(ModelError::invalid(
-                origin,
-                "scene.road_width_m",
-                format!(
-                    "expected at least the track + 0.3 m ({} m), got {}",
-                    vehicle.track_m + 0.3,
-                    scene.road_width_m
-                ),
-            ));
-        }
+        check_scene(&scene, &vehicle, origin)?;
         Ok(Self {
             name: file.name.unwrap_or_else(|| {
                 Path::new(origin)
@@ -499,6 +359,174 @@ impl Scenario {
     pub fn steps(&self) -> usize {
         (self.duration_s / self.sim.timestep_s).round() as usize
     }
+}
+
+/// `v` when it is a finite number > 0, else an error naming `key`.
+fn positive(origin: &str, key: &str, v: f64) -> Result<f64, ModelError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(ModelError::invalid(
+            origin,
+            key,
+            format!("expected a number > 0, got {v}"),
+        ))
+    }
+}
+
+/// Checks the bump's size and place: a bump at least as high as the tire's radius would lift
+/// the wheel off its road follower.
+fn check_bump(b: &Bump, vehicle: &VehicleParams, origin: &str) -> Result<(), ModelError> {
+    positive(origin, "bump.height_m", b.height_m)?;
+    positive(origin, "bump.length_m", b.length_m)?;
+    if !(b.position_m.is_finite() && b.position_m >= 0.0) {
+        return Err(ModelError::invalid(
+            origin,
+            "bump.position_m",
+            format!("expected a distance >= 0, got {}", b.position_m),
+        ));
+    }
+    if b.height_m >= vehicle.tire_radius_m {
+        return Err(ModelError::invalid(
+            origin,
+            "bump.height_m",
+            format!(
+                "expected less than the tire radius ({} m), got {}",
+                vehicle.tire_radius_m, b.height_m
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Checks the random road's settings and generates `length` m of it.
+fn road_profile(r: &RoadSpec, length: f64, origin: &str) -> Result<RandomProfile, ModelError> {
+    positive(origin, "road.step_m", r.step_m)?;
+    if r.step_m > 0.1 {
+        return Err(ModelError::invalid(
+            origin,
+            "road.step_m",
+            format!(
+                "expected at most 0.1 m (the ISO band reaches 2.83 cycles/m), got {}",
+                r.step_m
+            ),
+        ));
+    }
+    for (key, w) in [
+        ("road.waviness", Some(r.waviness)),
+        ("road.waviness_low", r.waviness_low),
+    ] {
+        if let Some(w) = w.filter(|w| !(0.5..=5.0).contains(w)) {
+            return Err(ModelError::invalid(
+                origin,
+                key,
+                format!("expected a waviness within 0.5–5 (ISO 8608: 2), got {w}"),
+            ));
+        }
+    }
+    positive(origin, "road.break_cycles_per_m", r.break_cycles_per_m)?;
+    if let Some(cut) = r.cut_cycles_per_m {
+        positive(origin, "road.cut_cycles_per_m", cut)?;
+        let nyquist = 0.5 / r.step_m;
+        if cut > nyquist {
+            return Err(ModelError::invalid(
+                origin,
+                "road.cut_cycles_per_m",
+                format!(
+                    "expected at most the profile's Nyquist frequency 0.5/step_m = \
+                     {nyquist} cycles/m, got {cut}"
+                ),
+            ));
+        }
+    }
+    let spectrum = RoadSpectrum {
+        waviness: r.waviness,
+        waviness_low: r.waviness_low,
+        break_cycles_per_m: r.break_cycles_per_m,
+        cut_cycles_per_m: r.cut_cycles_per_m,
+    };
+    Ok(RandomProfile::generate_shaped(
+        r.class, spectrum, r.seed, 0.0, length, r.step_m,
+    ))
+}
+
+/// Checks the physics step and that the IMU samples no faster than the physics steps.
+fn check_sim(sim: &SimSettings, origin: &str) -> Result<(), ModelError> {
+    positive(origin, "sim.timestep_s", sim.timestep_s)?;
+    positive(origin, "sim.imu_rate_hz", sim.imu_rate_hz)?;
+    if sim.imu_rate_hz * sim.timestep_s > 1.0 + 1e-9 {
+        return Err(ModelError::invalid(
+            origin,
+            "sim.imu_rate_hz",
+            format!(
+                "expected at most the physics rate ({} Hz), got {}",
+                1.0 / sim.timestep_s,
+                sim.imu_rate_hz
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Checks the markers' layout, the calibration board's poses and that the road is wider than
+/// the car's track.
+fn check_scene(
+    scene: &SceneLayout,
+    vehicle: &VehicleParams,
+    origin: &str,
+) -> Result<(), ModelError> {
+    for (key, v) in [
+        ("scene.first_cone_m", scene.first_cone_m),
+        ("scene.cone_spacing_m", scene.cone_spacing_m),
+        ("scene.cone_lateral_m", scene.cone_lateral_m),
+        ("scene.cone_height_m", scene.cone_height_m),
+        ("scene.road_width_m", scene.road_width_m),
+    ] {
+        positive(origin, key, v)?;
+    }
+    if let Some(board) = &scene.chessboard {
+        positive(origin, "scene.chessboard.square_m", board.square_m)?;
+        if board.inner_corners.iter().any(|&n| n < 2) {
+            return Err(ModelError::invalid(
+                origin,
+                "scene.chessboard.inner_corners",
+                format!("expected at least 2 × 2, got {:?}", board.inner_corners),
+            ));
+        }
+        if board.poses.is_empty() {
+            return Err(ModelError::invalid(
+                origin,
+                "scene.chessboard.poses",
+                "expected at least one pose [x, y, z, rx, ry, rz]",
+            ));
+        }
+        if let Some(k) = board
+            .poses
+            .iter()
+            .position(|p| p[2] < 0.3 || p.iter().any(|v| !v.is_finite()))
+        {
+            return Err(ModelError::invalid(
+                origin,
+                "scene.chessboard.poses",
+                format!(
+                    "pose {k}: expected finite numbers and the board at least 0.3 m ahead (z), got {:?}",
+                    board.poses[k]
+                ),
+            ));
+        }
+    }
+    if scene.road_width_m < vehicle.track_m + 0.3 {
+        return Err(ModelError::invalid(
+            origin,
+            "scene.road_width_m",
+            format!(
+                "expected at least the track + 0.3 m ({} m), got {}",
+                vehicle.track_m + 0.3,
+                scene.road_width_m
+            ),
+        ));
+    }
+    Ok(())
 }
 
 #[cfg(test)]
