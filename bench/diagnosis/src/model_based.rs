@@ -67,57 +67,14 @@ pub(super) fn decide(
         verdict.reason = Some("nothing to test: no parameter of this record is known".into());
         return verdict;
     };
-    // A mirror twin: a hypothesis this evidence cannot tell from the best (same response).
-    let twins: Vec<&Candidate> = candidates
-        .iter()
-        .skip(1)
-        .filter(|(c, col)| {
-            c.component == best.component
-                && (c.statistic - best.statistic).abs() <= 1e-6 * best.statistic.max(1.0)
-                && (col - &column).norm() <= 1e-6 * column.norm().max(1e-12)
-        })
-        .map(|(c, _)| c)
-        .collect();
-    let corner = std::iter::once(best.corner.name())
-        .chain(twins.iter().map(|c| c.corner.name()))
-        .collect::<Vec<_>>();
-    let mut corner = corner;
-    corner.sort_unstable();
+    let corner = corners_of(&best, &column, &candidates);
     verdict.statistic = Some(best.statistic);
     verdict.threshold = Some(threshold);
     verdict.p_value = Some((best.p_value * tried as f64).min(1.0));
     verdict.candidates = candidates.into_iter().map(|(c, _)| c).collect();
-    // A significant load that leaves at least as likely a remainder as the best part explains
-    // the departure better: the car is healthy and loaded, or — if even the load leaves too
-    // much — not known.
     let load_threshold = chi_square_quantile(options.false_alarm, LOAD_DOF);
     if let Some(load) = load.filter(|l| l.statistic > load_threshold) {
-        let rest_p = |explained: f64, dof: usize| {
-            chi_square_p(
-                (total - explained).max(0.0),
-                weighted.rank.saturating_sub(dof),
-            )
-        };
-        let (load_p, part_p) = (rest_p(load.statistic, LOAD_DOF), rest_p(best.statistic, 1));
-        if load_p >= part_p {
-            if load_p < RESIDUAL_P && weighted.rank > LOAD_DOF {
-                verdict.verdict = VerdictKind::Unknown;
-                verdict.reason = Some(format!(
-                    "neither one part nor one load explains the departure: {} would leave \
-                     p = {load_p:.1e} — several parts changed, or a record the model does not fit",
-                    load.describe()
-                ));
-            } else {
-                verdict.verdict = VerdictKind::Healthy;
-                verdict.reason = Some(format!(
-                    "{} explains the departure better than any one part (what remains: \
-                     p = {load_p:.2}, against {part_p:.1e} for {} {}); a load is not a fault",
-                    load.describe(),
-                    best.component.name(),
-                    corner.join("/")
-                ));
-            }
-            verdict.load = Some(load);
+        if explained_by_load(&mut verdict, load, total, weighted.rank, &best, &corner) {
             return verdict;
         }
     }
@@ -153,6 +110,69 @@ pub(super) fn decide(
         verdict.verdict = VerdictKind::Healthy;
     }
     verdict
+}
+
+/// The best hypothesis's corner and those of its mirror twins (hypotheses this evidence cannot
+/// tell from the best: same part, same statistic, same response), sorted.
+fn corners_of(
+    best: &Candidate,
+    column: &DVector<f64>,
+    candidates: &[(Candidate, DVector<f64>)],
+) -> Vec<&'static str> {
+    let twins: Vec<&Candidate> = candidates
+        .iter()
+        .skip(1)
+        .filter(|(c, col)| {
+            c.component == best.component
+                && (c.statistic - best.statistic).abs() <= 1e-6 * best.statistic.max(1.0)
+                && (col - column).norm() <= 1e-6 * column.norm().max(1e-12)
+        })
+        .map(|(c, _)| c)
+        .collect();
+    let mut corner = std::iter::once(best.corner.name())
+        .chain(twins.iter().map(|c| c.corner.name()))
+        .collect::<Vec<_>>();
+    corner.sort_unstable();
+    corner
+}
+
+/// A significant load that leaves at least as likely a remainder as the best part explains the
+/// departure better: the car is healthy and loaded, or (if even the load leaves too much) not
+/// known. Returns whether the load decided `verdict`.
+fn explained_by_load(
+    verdict: &mut Verdict,
+    load: LoadEstimate,
+    total: f64,
+    rank: usize,
+    best: &Candidate,
+    corner: &[&str],
+) -> bool {
+    let rest_p = |explained: f64, dof: usize| {
+        chi_square_p((total - explained).max(0.0), rank.saturating_sub(dof))
+    };
+    let (load_p, part_p) = (rest_p(load.statistic, LOAD_DOF), rest_p(best.statistic, 1));
+    if load_p >= part_p {
+        if load_p < RESIDUAL_P && rank > LOAD_DOF {
+            verdict.verdict = VerdictKind::Unknown;
+            verdict.reason = Some(format!(
+                "neither one part nor one load explains the departure: {} would leave \
+                 p = {load_p:.1e} — several parts changed, or a record the model does not fit",
+                load.describe()
+            ));
+        } else {
+            verdict.verdict = VerdictKind::Healthy;
+            verdict.reason = Some(format!(
+                "{} explains the departure better than any one part (what remains: \
+                 p = {load_p:.2}, against {part_p:.1e} for {} {}); a load is not a fault",
+                load.describe(),
+                best.component.name(),
+                corner.join("/")
+            ));
+        }
+        verdict.load = Some(load);
+        return true;
+    }
+    false
 }
 
 pub(super) fn candidate(k: usize, t: hypotheses::Tested) -> Candidate {

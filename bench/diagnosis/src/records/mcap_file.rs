@@ -227,56 +227,13 @@ pub fn resample_mcap(
     if z_slot.is_some_and(|i| spans[i].count == 0) && z_source != ZSource::Truth {
         let method = z_source.method().expect("a monitor method");
         eprintln!("{file}: no `{z_topic}` recorded; running the monitor over the recording");
-        let (samples, _, _) = bumpstop_monitor::recording::run_recording(
-            path,
-            namespace,
-            bumpstop_monitor::MonitorOptions::default(),
-        )?;
-        let mut z: Series = samples
-            .iter()
-            .filter_map(|s| {
-                let v = match method {
-                    "exact" => s.exact_m,
-                    "vision" => s.vision_m,
-                    _ => s.paper_m,
-                };
-                v.map(|v| (s.stamp_ns, v))
-            })
-            .collect();
-        z.sort_by_key(|p| p.0);
-        z.dedup_by_key(|p| p.0);
+        let z = monitor_z(path, namespace, method)?;
         let i = z_slot.expect("z is picked");
         spans[i] = Span::default();
         z.iter().for_each(|p| spans[i].add(p.0));
         z_memory = Some(z);
     }
-    for (span, &c) in spans.iter().zip(picked) {
-        if span.count < 2 {
-            bail!(
-                "{file}: channel `{}`: expected samples on `{}`, found {}",
-                MCAP_CHANNELS[c],
-                topic_of(c),
-                span.count
-            );
-        }
-    }
-    let start = spans
-        .iter()
-        .map(|s| s.first_ns)
-        .max()
-        .context("no channels picked")?;
-    let end = spans
-        .iter()
-        .map(|s| s.last_ns)
-        .min()
-        .context("no channels picked")?;
-    if end <= start {
-        let names: Vec<&str> = picked.iter().map(|&c| MCAP_CHANNELS[c]).collect();
-        bail!(
-            "{file}: the channels {} do not overlap in time",
-            names.join(", ")
-        );
-    }
+    let (start, end) = overlap(&spans, picked, &file, &topic_of)?;
     let step_ns = 1e9 / rate_hz;
     let n = ((end - start) as f64 / step_ns).floor() as usize + 1;
     let mut grids: Vec<Resampler> = (0..n_picked)
@@ -325,19 +282,9 @@ pub fn resample_mcap(
             feed(&mut grids, 0, t, v)?;
         }
     } else {
-        let mut series: Vec<Series> = vec![Series::new(); MCAP_CHANNELS.len()];
-        mcap_samples(path, &topics, &z_topic, z_source, picked, &mut |c, t, v| {
-            if slot[c].is_some() {
-                series[c].push((t, v));
-            }
-            Ok(())
-        })?;
-        if let Some(z) = z_memory.take() {
-            series[0] = z;
-        }
-        for (c, s) in series.iter_mut().enumerate() {
-            s.sort_by_key(|p| p.0);
-            for &(t, v) in s.iter() {
+        let series = read_sorted(path, &topics, &z_topic, z_source, picked, z_memory.take())?;
+        for (c, s) in series.iter().enumerate() {
+            for &(t, v) in s {
                 feed(&mut grids, c, t, v)?;
             }
         }
@@ -348,4 +295,92 @@ pub fn resample_mcap(
         bail!("{file}: resampled {emitted} of {n} grid points (a bug: please report it)");
     }
     Ok(start as f64 * 1e-9)
+}
+
+/// Every picked channel's samples, read whole and sorted by stamp: for recordings whose stamps
+/// go back somewhere. `z`, when given, stands for channel 0.
+fn read_sorted(
+    path: &Path,
+    topics: &bumpstop_transport::topics::Topics,
+    z_topic: &str,
+    z_source: ZSource,
+    picked: &[usize],
+    z: Option<Series>,
+) -> Result<Vec<Series>> {
+    let mut series: Vec<Series> = vec![Series::new(); MCAP_CHANNELS.len()];
+    mcap_samples(path, topics, z_topic, z_source, picked, &mut |c, t, v| {
+        if picked.contains(&c) {
+            series[c].push((t, v));
+        }
+        Ok(())
+    })?;
+    if let Some(z) = z {
+        series[0] = z;
+    }
+    for s in &mut series {
+        s.sort_by_key(|p| p.0);
+    }
+    Ok(series)
+}
+
+/// The given monitor method's displacement from a run of the monitor over the recording, by
+/// stamp.
+fn monitor_z(path: &Path, namespace: &str, method: &str) -> Result<Series> {
+    let (samples, _, _) = bumpstop_monitor::recording::run_recording(
+        path,
+        namespace,
+        bumpstop_monitor::MonitorOptions::default(),
+    )?;
+    let mut z: Series = samples
+        .iter()
+        .filter_map(|s| {
+            let v = match method {
+                "exact" => s.exact_m,
+                "vision" => s.vision_m,
+                _ => s.paper_m,
+            };
+            v.map(|v| (s.stamp_ns, v))
+        })
+        .collect();
+    z.sort_by_key(|p| p.0);
+    z.dedup_by_key(|p| p.0);
+    Ok(z)
+}
+
+/// The span every picked channel covers, `(first, last)` stamps in ns: each channel needs two
+/// samples, and the spans must overlap.
+fn overlap(
+    spans: &[Span],
+    picked: &[usize],
+    file: &std::path::Display<'_>,
+    topic_of: &dyn Fn(usize) -> String,
+) -> Result<(u64, u64)> {
+    for (span, &c) in spans.iter().zip(picked) {
+        if span.count < 2 {
+            bail!(
+                "{file}: channel `{}`: expected samples on `{}`, found {}",
+                MCAP_CHANNELS[c],
+                topic_of(c),
+                span.count
+            );
+        }
+    }
+    let start = spans
+        .iter()
+        .map(|s| s.first_ns)
+        .max()
+        .context("no channels picked")?;
+    let end = spans
+        .iter()
+        .map(|s| s.last_ns)
+        .min()
+        .context("no channels picked")?;
+    if end <= start {
+        let names: Vec<&str> = picked.iter().map(|&c| MCAP_CHANNELS[c]).collect();
+        bail!(
+            "{file}: the channels {} do not overlap in time",
+            names.join(", ")
+        );
+    }
+    Ok((start, end))
 }
