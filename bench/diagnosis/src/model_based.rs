@@ -73,10 +73,10 @@ pub(super) fn decide(
     verdict.p_value = Some((best.p_value * tried as f64).min(1.0));
     verdict.candidates = candidates.into_iter().map(|(c, _)| c).collect();
     let load_threshold = chi_square_quantile(options.false_alarm, LOAD_DOF);
-    if let Some(load) = load.filter(|l| l.statistic > load_threshold) {
-        if explained_by_load(&mut verdict, load, total, weighted.rank, &best, &corner) {
-            return verdict;
-        }
+    if let Some(load) = load.filter(|l| l.statistic > load_threshold)
+        && explained_by_load(&mut verdict, load, total, weighted.rank, &best, &corner)
+    {
+        return verdict;
     }
     if best.statistic > threshold {
         let rest = (total - best.statistic).max(0.0);
