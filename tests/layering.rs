@@ -1,6 +1,7 @@
-//! Dependencies point one way — models ← transport ← sensors; transport ← monitor ← diagnosis;
-//! models ← modal ← diagnosis; all of them ← harness ← bumpstop — and the monitor builds without
-//! MuJoCo, the sources or the command line: checked over `cargo tree`, as ARCHITECTURE.md says.
+//! Dependencies point one way (models ← transport ← sensors; transport ← monitor ← diagnosis;
+//! models ← modal ← diagnosis; all of them ← harness ← bumpstop), and the lower layers keep off
+//! the simulator, the bus and the command line: checked over `cargo tree`, as ARCHITECTURE.md
+//! says.
 
 use std::process::Command;
 
@@ -34,109 +35,113 @@ fn depends_on(tree: &str, krate: &str) -> bool {
         .any(|l| l.split_whitespace().next() == Some(krate))
 }
 
-/// Each crate of ours and what it must never depend on (directly or through others). The
-/// arrows point one way, as the module doc says.
-const FORBIDDEN: &[(&str, &[&str])] = &[
-    (
-        "bumpstop-models",
-        &[
-            "bumpstop-transport",
-            "bumpstop-sensors",
-            "bumpstop-monitor",
-            "bumpstop-modal",
-            "bumpstop-diagnosis",
-            "bumpstop-harness",
-            "bumpstop",
-            "mujoco-rs",
-            "zenoh",
-        ],
-    ),
-    (
-        "bumpstop-transport",
-        &[
-            "bumpstop-sensors",
-            "bumpstop-monitor",
-            "bumpstop-modal",
-            "bumpstop-diagnosis",
-            "bumpstop-harness",
-            "bumpstop",
-            "mujoco-rs",
-            "opencv",
-            "clap",
-        ],
-    ),
+/// Our crates in layer order, each with the crates of ours it uses directly: the arrows of
+/// ARCHITECTURE.md, and the only ones there are. Listed lowest first, so every arrow points up
+/// the list and no circle can form.
+const ARROWS: &[(&str, &[&str])] = &[
+    ("bumpstop-models", &[]),
+    ("bumpstop-transport", &["bumpstop-models"]),
     (
         "bumpstop-sensors",
-        &[
-            "bumpstop-monitor",
-            "bumpstop-modal",
-            "bumpstop-diagnosis",
-            "bumpstop-harness",
-            "bumpstop",
-            "clap",
-            "plotters",
-        ],
+        &["bumpstop-models", "bumpstop-transport"],
     ),
     (
         "bumpstop-monitor",
-        &[
-            "bumpstop-sensors",
-            "bumpstop-modal",
-            "bumpstop-diagnosis",
-            "bumpstop-harness",
-            "bumpstop",
-            "mujoco-rs",
-            "clap",
-            "plotters",
-            "indicatif",
-            "ctrlc",
-        ],
+        &["bumpstop-models", "bumpstop-transport"],
     ),
-    (
-        "bumpstop-modal",
-        &[
-            "bumpstop-transport",
-            "bumpstop-sensors",
-            "bumpstop-monitor",
-            "bumpstop-diagnosis",
-            "bumpstop-harness",
-            "bumpstop",
-            "mujoco-rs",
-            "opencv",
-            "zenoh",
-            "clap",
-            "plotters",
-            "anyhow",
-        ],
-    ),
+    ("bumpstop-modal", &["bumpstop-models"]),
     (
         "bumpstop-diagnosis",
         &[
-            "bumpstop-sensors",
-            "bumpstop-harness",
-            "bumpstop",
-            "mujoco-rs",
-            "clap",
-            "plotters",
-            "indicatif",
+            "bumpstop-modal",
+            "bumpstop-models",
+            "bumpstop-monitor",
+            "bumpstop-transport",
         ],
     ),
     (
         "bumpstop-harness",
-        &["bumpstop", "clap", "indicatif", "ctrlc"],
+        &[
+            "bumpstop-diagnosis",
+            "bumpstop-modal",
+            "bumpstop-models",
+            "bumpstop-monitor",
+            "bumpstop-sensors",
+            "bumpstop-transport",
+        ],
+    ),
+    (
+        "bumpstop",
+        &[
+            "bumpstop-diagnosis",
+            "bumpstop-harness",
+            "bumpstop-modal",
+            "bumpstop-models",
+            "bumpstop-monitor",
+            "bumpstop-sensors",
+            "bumpstop-transport",
+        ],
     ),
 ];
 
+/// Outside crates a layer keeps off, directly or through others: the models and the fit run
+/// without the simulator or the bus, the monitor without MuJoCo or the command line.
+const KEEPS_OFF: &[(&str, &[&str])] = &[
+    ("bumpstop-models", &["mujoco-rs", "zenoh"]),
+    ("bumpstop-transport", &["mujoco-rs", "opencv", "clap"]),
+    ("bumpstop-sensors", &["clap", "plotters"]),
+    (
+        "bumpstop-monitor",
+        &["mujoco-rs", "clap", "plotters", "indicatif", "ctrlc"],
+    ),
+    (
+        "bumpstop-modal",
+        &["mujoco-rs", "opencv", "zenoh", "clap", "plotters", "anyhow"],
+    ),
+    (
+        "bumpstop-diagnosis",
+        &["mujoco-rs", "clap", "plotters", "indicatif"],
+    ),
+    ("bumpstop-harness", &["clap", "indicatif", "ctrlc"]),
+];
+
 /// What a crate must not use itself, though a dependency may (Zenoh brings anyhow): the
-/// system under test reports typed errors.
+/// libraries below the harness report typed errors.
 const FORBIDDEN_DIRECT: &[(&str, &[&str])] = &[
     ("bumpstop-monitor", &["anyhow"]),
     ("bumpstop-transport", &["anyhow"]),
+    ("bumpstop-diagnosis", &["anyhow"]),
 ];
+
+/// The crates of ours that `package` uses directly.
+fn ours_used_by(package: &str) -> Vec<String> {
+    let mut used: Vec<String> = tree(package, &["--depth", "1"])
+        .lines()
+        .filter_map(|l| l.split_whitespace().next())
+        .filter(|k| k.starts_with("bumpstop") && *k != package)
+        .map(str::to_string)
+        .collect();
+    used.sort();
+    used.dedup();
+    used
+}
+
+#[test]
+fn every_arrow_between_our_crates_is_a_listed_one() {
+    for (i, (package, arrows)) in ARROWS.iter().enumerate() {
+        let below: Vec<&str> = ARROWS[..i].iter().map(|(p, _)| *p).collect();
+        for a in *arrows {
+            assert!(below.contains(a), "{package} → {a} points down the layers");
+        }
+        let mut listed: Vec<String> = arrows.iter().map(|a| a.to_string()).collect();
+        listed.sort();
+        assert_eq!(ours_used_by(package), listed, "{package}'s arrows");
+    }
+}
 
 #[test]
 fn every_crate_keeps_off_what_its_layer_forbids() {
-    for (package, forbidden) in FORBIDDEN {
+    for (package, forbidden) in KEEPS_OFF {
         let t = tree(package, &[]);
         for k in *forbidden {
             assert!(!depends_on(&t, k), "{package} must not depend on {k}");
