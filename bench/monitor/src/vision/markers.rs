@@ -108,80 +108,140 @@ fn orange_regions(
     height: u32,
 ) -> Result<(Vec<u8>, Vec<[usize; 4]>), VisionError> {
     check_size(rgb, width, height)?;
-    let (w, h) = (width as usize, height as usize);
-    let (tw, th) = (w.div_ceil(TILE), h.div_ceil(TILE));
-    let mut hit = vec![false; tw * th];
-    for v in (0..h).step_by(2) {
-        let row = &rgb[v * w * 3..(v + 1) * w * 3];
-        for u in (0..w).step_by(2) {
-            let p = &row[u * 3..u * 3 + 3];
-            if is_orange(p[0], p[1], p[2]) {
-                hit[(v / TILE) * tw + u / TILE] = true;
-            }
+    let tiles = Tiles::new(width as usize, height as usize);
+    let hit = tiles.coarse_hits(rgb);
+    // Grow by a tile, then fill the mask there.
+    let marked = tiles.grown(&hit);
+    let mask = tiles.fine_mask(rgb, &marked);
+    let mut regions = tiles.connected_groups(&marked);
+    merge_overlapping(&mut regions);
+    Ok((mask, regions))
+}
+
+/// The image cut into [`TILE`]-pixel tiles: its size in pixels and in tiles, row-major tile
+/// indices.
+#[derive(Debug, Clone, Copy)]
+struct Tiles {
+    /// Image width and height, pixels.
+    w: usize,
+    h: usize,
+    /// Tiles across and down (the last ones may be partial).
+    tw: usize,
+    th: usize,
+}
+
+impl Tiles {
+    /// The tiling of a `w` × `h` image.
+    fn new(w: usize, h: usize) -> Self {
+        Self {
+            w,
+            h,
+            tw: w.div_ceil(TILE),
+            th: h.div_ceil(TILE),
         }
     }
-    // Grow by a tile, then fill the mask there.
-    let mut marked = vec![false; tw * th];
-    for ty in 0..th {
-        for tx in 0..tw {
-            if hit[ty * tw + tx] {
-                for y in ty.saturating_sub(1)..(ty + 2).min(th) {
-                    for x in tx.saturating_sub(1)..(tx + 2).min(tw) {
-                        marked[y * tw + x] = true;
+
+    /// Per tile, whether the coarse pass (every second pixel of every second row) found orange
+    /// in it.
+    fn coarse_hits(&self, rgb: &[u8]) -> Vec<bool> {
+        let Self { w, h, tw, th } = *self;
+        let mut hit = vec![false; tw * th];
+        for v in (0..h).step_by(2) {
+            let row = &rgb[v * w * 3..(v + 1) * w * 3];
+            for u in (0..w).step_by(2) {
+                let p = &row[u * 3..u * 3 + 3];
+                if is_orange(p[0], p[1], p[2]) {
+                    hit[(v / TILE) * tw + u / TILE] = true;
+                }
+            }
+        }
+        hit
+    }
+
+    /// The tiles `hit` and their eight neighbours: where a blob found by the coarse pass may
+    /// reach.
+    fn grown(&self, hit: &[bool]) -> Vec<bool> {
+        let Self { tw, th, .. } = *self;
+        let mut marked = vec![false; tw * th];
+        for ty in 0..th {
+            for tx in 0..tw {
+                if hit[ty * tw + tx] {
+                    for y in ty.saturating_sub(1)..(ty + 2).min(th) {
+                        for x in tx.saturating_sub(1)..(tx + 2).min(tw) {
+                            marked[y * tw + x] = true;
+                        }
                     }
                 }
             }
         }
+        marked
     }
-    let mut mask = vec![0u8; w * h];
-    for ty in 0..th {
-        for tx in 0..tw {
-            if !marked[ty * tw + tx] {
-                continue;
-            }
-            let (u0, u1) = (tx * TILE, ((tx + 1) * TILE).min(w));
-            for v in ty * TILE..((ty + 1) * TILE).min(h) {
-                let src = &rgb[(v * w + u0) * 3..(v * w + u1) * 3];
-                let dst = &mut mask[v * w + u0..v * w + u1];
-                for (m, p) in dst.iter_mut().zip(src.chunks_exact(3)) {
-                    *m = if is_orange(p[0], p[1], p[2]) { 255 } else { 0 };
-                }
-            }
-        }
-    }
-    // Connected groups of marked tiles, as pixel rectangles.
-    let mut seen = vec![false; tw * th];
-    let mut regions = Vec::new();
-    for start in 0..tw * th {
-        if !marked[start] || seen[start] {
-            continue;
-        }
-        let (mut x0, mut x1, mut y0, mut y1) = (tw, 0, th, 0);
-        let mut stack = vec![start];
-        seen[start] = true;
-        while let Some(i) = stack.pop() {
-            let (x, y) = (i % tw, i / tw);
-            (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
-            for (dx, dy) in (-1i64..=1).flat_map(|dx| (-1i64..=1).map(move |dy| (dx, dy))) {
-                let (nx, ny) = (x as i64 + dx, y as i64 + dy);
-                if nx < 0 || ny < 0 || nx >= tw as i64 || ny >= th as i64 {
+
+    /// The full-resolution orange mask (255 orange, 0 not) inside the `marked` tiles, 0
+    /// elsewhere.
+    fn fine_mask(&self, rgb: &[u8], marked: &[bool]) -> Vec<u8> {
+        let Self { w, h, tw, th } = *self;
+        let mut mask = vec![0u8; w * h];
+        for ty in 0..th {
+            for tx in 0..tw {
+                if !marked[ty * tw + tx] {
                     continue;
                 }
-                let j = ny as usize * tw + nx as usize;
-                if marked[j] && !seen[j] {
-                    seen[j] = true;
-                    stack.push(j);
+                let (u0, u1) = (tx * TILE, ((tx + 1) * TILE).min(w));
+                for v in ty * TILE..((ty + 1) * TILE).min(h) {
+                    let src = &rgb[(v * w + u0) * 3..(v * w + u1) * 3];
+                    let dst = &mut mask[v * w + u0..v * w + u1];
+                    for (m, p) in dst.iter_mut().zip(src.chunks_exact(3)) {
+                        *m = if is_orange(p[0], p[1], p[2]) { 255 } else { 0 };
+                    }
                 }
             }
         }
-        regions.push([
-            y0 * TILE,
-            ((y1 + 1) * TILE).min(h),
-            x0 * TILE,
-            ((x1 + 1) * TILE).min(w),
-        ]);
+        mask
     }
-    // Groups whose rectangles overlap are merged: no component is seen from two regions.
+
+    /// Connected groups (8-neighbourhood) of `marked` tiles, each as the pixel rectangle
+    /// [r0, r1, c0, c1] of its tiles' bounding box.
+    fn connected_groups(&self, marked: &[bool]) -> Vec<[usize; 4]> {
+        let Self { w, h, tw, th } = *self;
+        let mut seen = vec![false; tw * th];
+        let mut regions = Vec::new();
+        for start in 0..tw * th {
+            if !marked[start] || seen[start] {
+                continue;
+            }
+            let (mut x0, mut x1, mut y0, mut y1) = (tw, 0, th, 0);
+            let mut stack = vec![start];
+            seen[start] = true;
+            while let Some(i) = stack.pop() {
+                let (x, y) = (i % tw, i / tw);
+                (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
+                for (dx, dy) in (-1i64..=1).flat_map(|dx| (-1i64..=1).map(move |dy| (dx, dy))) {
+                    let (nx, ny) = (x as i64 + dx, y as i64 + dy);
+                    if nx < 0 || ny < 0 || nx >= tw as i64 || ny >= th as i64 {
+                        continue;
+                    }
+                    let j = ny as usize * tw + nx as usize;
+                    if marked[j] && !seen[j] {
+                        seen[j] = true;
+                        stack.push(j);
+                    }
+                }
+            }
+            regions.push([
+                y0 * TILE,
+                ((y1 + 1) * TILE).min(h),
+                x0 * TILE,
+                ((x1 + 1) * TILE).min(w),
+            ]);
+        }
+        regions
+    }
+}
+
+/// Merges regions whose rectangles overlap into their common bounding box until none do, so
+/// that no component is seen from two regions.
+fn merge_overlapping(regions: &mut Vec<[usize; 4]>) {
     let overlap =
         |a: &[usize; 4], b: &[usize; 4]| a[0] < b[1] && b[0] < a[1] && a[2] < b[3] && b[2] < a[3];
     let mut merged = true;
@@ -204,7 +264,6 @@ fn orange_regions(
             }
         }
     }
-    Ok((mask, regions))
 }
 
 /// Centroid of the mask's pixels inside `bbox` grown by a pixel sideways and upwards through
