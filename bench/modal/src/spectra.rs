@@ -170,83 +170,23 @@ impl SpectralAccumulator {
         let last_bin = ((band_hz.1.min(0.45 * rate_hz) / resolution).floor() as usize)
             .min(segment / 2)
             .max(first_bin);
-        let window: Vec<f64> = (0..segment)
-            .map(|k| {
-                let s = (std::f64::consts::PI * k as f64 / segment as f64).sin();
-                s * s
-            })
-            .collect();
-        let neighbour_correlation = {
-            let half = segment / 2;
-            let shared: f64 = (0..segment - half)
-                .map(|k| window[k] * window[k + half])
-                .sum();
-            (shared / window.iter().map(|w| w * w).sum::<f64>()).powi(2)
-        };
-        let bin_correlation_factor = {
-            let power: f64 = window.iter().map(|w| w * w).sum();
-            1.0 + 2.0
-                * (1..=8)
-                    .map(|j| {
-                        let c: f64 = window
-                            .iter()
-                            .enumerate()
-                            .map(|(n, w)| {
-                                w * w
-                                    * (2.0 * std::f64::consts::PI * (j * n) as f64 / segment as f64)
-                                        .cos()
-                            })
-                            .sum();
-                        (c / power).powi(2)
-                    })
-                    .sum::<f64>()
-        };
-        let kernel = {
-            // |W_j|² of the window's transform at whole bins, kept while above 1e-9 of the
-            // centre's (Hann: exactly three).
-            let at = |j: i64| {
-                window
-                    .iter()
-                    .enumerate()
-                    .map(|(n, w)| {
-                        Complex::from_polar(
-                            *w,
-                            -2.0 * std::f64::consts::PI * (j * n as i64) as f64 / segment as f64,
-                        )
-                    })
-                    .sum::<Complex<f64>>()
-                    .norm_sqr()
-            };
-            let centre = at(0);
-            let reach = (1..=8).take_while(|&j| at(j) > 1e-9 * centre).count() as i64;
-            let weights: Vec<f64> = (-reach..=reach).map(at).collect();
-            let total: f64 = weights.iter().sum();
-            weights.iter().map(|w| w / total).collect::<Vec<f64>>()
-        };
+        let window = hann_window(segment);
+        let neighbour_correlation = neighbour_correlation(&window, segment);
+        let bin_correlation_factor = bin_correlation_factor(&window, segment);
+        let kernel = leakage_kernel(&window, segment);
         let reach = kernel.len() / 2;
         let bins = last_bin - first_bin + 1;
-        let response = |bin: i64| -> Vec<Complex<f64>> {
-            let w = 2.0 * std::f64::consts::PI * bin as f64 / segment as f64;
-            let d = Complex::new(1.0 - w.cos(), w.sin());
-            differences
-                .iter()
-                .map(|&m| d.powi(m.min(2) as i32))
-                .collect()
-        };
         let filters: Vec<Complex<f64>> = (first_bin as i64 - reach as i64
             ..=last_bin as i64 + reach as i64)
-            .flat_map(response)
+            .flat_map(|bin| differencing_response(&differences, segment, bin))
             .collect();
-        let scale = 2.0 / (rate_hz * window.iter().map(|w| w * w).sum::<f64>());
-        let mut correction = Vec::with_capacity(bins * l * l);
-        for bin in first_bin..=last_bin {
-            let filter = response(bin as i64);
-            for fa in &filter {
-                for fb in &filter {
-                    correction.push(scale / (fa * fb.conj()));
-                }
-            }
-        }
+        let correction = density_correction(
+            rate_hz,
+            &window,
+            &differences,
+            segment,
+            first_bin..=last_bin,
+        );
         Self {
             segment,
             previous: vec![[0.0; 2]; l],
@@ -335,6 +275,104 @@ impl SpectralAccumulator {
     pub fn finish(self) -> Spectra {
         self.spectra
     }
+}
+
+/// The Hann window of `segment` samples, sin²(π·k/N).
+fn hann_window(segment: usize) -> Vec<f64> {
+    (0..segment)
+        .map(|k| {
+            let s = (std::f64::consts::PI * k as f64 / segment as f64).sin();
+            s * s
+        })
+        .collect()
+}
+
+/// [`Spectra::neighbour_correlation`] of `window`: (Σ w(n)·w(n + N/2) / Σ w²)², the correlation
+/// of two half-overlapping windows' periodograms.
+fn neighbour_correlation(window: &[f64], segment: usize) -> f64 {
+    let half = segment / 2;
+    let shared: f64 = (0..segment - half)
+        .map(|k| window[k] * window[k + half])
+        .sum();
+    (shared / window.iter().map(|w| w * w).sum::<f64>()).powi(2)
+}
+
+/// [`Spectra::bin_correlation_factor`] of `window`: 1 + 2·Σ_j c_j² over the correlations c_j of
+/// one window's transform at bins j = 1 … 8 apart on a white spectrum.
+fn bin_correlation_factor(window: &[f64], segment: usize) -> f64 {
+    let power: f64 = window.iter().map(|w| w * w).sum();
+    1.0 + 2.0
+        * (1..=8)
+            .map(|j| {
+                let c: f64 = window
+                    .iter()
+                    .enumerate()
+                    .map(|(n, w)| {
+                        w * w * (2.0 * std::f64::consts::PI * (j * n) as f64 / segment as f64).cos()
+                    })
+                    .sum();
+                (c / power).powi(2)
+            })
+            .sum::<f64>()
+}
+
+/// The weights |W_j|² / Σ|W_j|² of the window's transform at whole bins j = −J … J, kept while
+/// above 1e-9 of the centre's (Hann: exactly three): what a bin of the estimate averages over
+/// its neighbours ([`Spectra::expected`]).
+fn leakage_kernel(window: &[f64], segment: usize) -> Vec<f64> {
+    let at = |j: i64| {
+        window
+            .iter()
+            .enumerate()
+            .map(|(n, w)| {
+                Complex::from_polar(
+                    *w,
+                    -2.0 * std::f64::consts::PI * (j * n as i64) as f64 / segment as f64,
+                )
+            })
+            .sum::<Complex<f64>>()
+            .norm_sqr()
+    };
+    let centre = at(0);
+    let reach = (1..=8).take_while(|&j| at(j) > 1e-9 * centre).count() as i64;
+    let weights: Vec<f64> = (-reach..=reach).map(at).collect();
+    let total: f64 = weights.iter().sum();
+    weights.iter().map(|w| w / total).collect::<Vec<f64>>()
+}
+
+/// Per channel, the response D = (1 − e^{−iω·Δt})^d of its differencing filter (d at most 2)
+/// at FFT bin `bin` of a `segment`-sample window.
+fn differencing_response(differences: &[usize], segment: usize, bin: i64) -> Vec<Complex<f64>> {
+    let w = 2.0 * std::f64::consts::PI * bin as f64 / segment as f64;
+    let d = Complex::new(1.0 - w.cos(), w.sin());
+    differences
+        .iter()
+        .map(|&m| d.powi(m.min(2) as i32))
+        .collect()
+}
+
+/// [`SpectralAccumulator`]'s correction per bin of `bins` and channel pair: the one-sided
+/// density scale 2 / (fs·Σw²) over the differencing filters' response D_a·conj(D_b), which
+/// turns a window's X·Xᴴ into its share of the density of the undifferenced channels.
+fn density_correction(
+    rate_hz: f64,
+    window: &[f64],
+    differences: &[usize],
+    segment: usize,
+    bins: std::ops::RangeInclusive<usize>,
+) -> Vec<Complex<f64>> {
+    let l = differences.len();
+    let scale = 2.0 / (rate_hz * window.iter().map(|w| w * w).sum::<f64>());
+    let mut correction = Vec::with_capacity(bins.clone().count() * l * l);
+    for bin in bins {
+        let filter = differencing_response(differences, segment, bin as i64);
+        for fa in &filter {
+            for fb in &filter {
+                correction.push(scale / (fa * fb.conj()));
+            }
+        }
+    }
+    correction
 }
 
 #[cfg(test)]
