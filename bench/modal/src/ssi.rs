@@ -88,6 +88,35 @@ pub fn identify_poles(
     rate_hz: f64,
     p: &SsiParams,
 ) -> Result<SsiResult, ModalError> {
+    let max_order = checked_max_order(corr, p)?;
+    let l = corr.channels;
+    let (u, singular_values) = toeplitz_svd(corr, p)?;
+    let (m_t, w_t) = multi_order_matrices(&u, l, max_order);
+    let usable = m_t.nrows();
+    let mut orders = Vec::new();
+    let mut skipped_orders = Vec::new();
+    let mut n = p.min_order;
+    while n <= usable {
+        if singular_values[n - 1] <= singular_values[0] * 1e-13 {
+            break;
+        }
+        match order_poles(n, &m_t, &w_t, l, rate_hz) {
+            Some(poles) => orders.push((n, poles)),
+            None => skipped_orders.push(n),
+        }
+        n += p.order_step;
+    }
+    Ok(SsiResult {
+        orders,
+        singular_values,
+        skipped_orders,
+    })
+}
+
+/// The highest model order `p` allows on `corr` (at most the Toeplitz matrix's rows less one
+/// block row), or why `p` does not fit the correlations: too few lags for its block rows, or
+/// an empty range of orders.
+fn checked_max_order(corr: &Correlations, p: &SsiParams) -> Result<usize, ModalError> {
     let (i, l) = (p.block_rows, corr.channels);
     let last_lag = p.lag_offset + 2 * i - 1;
     if corr.max_lag < last_lag {
@@ -104,10 +133,18 @@ pub fn identify_poles(
             p.min_order, p.max_order, p.order_step, rows
         )));
     }
+    Ok(max_order)
+}
+
+/// The block Toeplitz matrix of `corr`'s lags from `p`, and its left singular vectors U and
+/// singular values (largest first) only: V is never used. An error where the SVD fails or the
+/// correlations are zero or not finite.
+fn toeplitz_svd(corr: &Correlations, p: &SsiParams) -> Result<(Mat<f64>, Vec<f64>), ModalError> {
+    let (i, l) = (p.block_rows, corr.channels);
+    let rows = i * l;
     let toeplitz = Mat::<f64>::from_fn(rows, rows, |r, c| {
         corr.at(p.lag_offset + i + r / l - c / l, r % l, c % l)
     });
-    // The left singular vectors and the singular values only (V is never used).
     let mut u = Mat::<f64>::zeros(rows, rows);
     let mut s = faer::diag::Diag::<f64>::zeros(rows);
     let scratch = svd::svd_scratch::<f64>(
@@ -135,10 +172,18 @@ pub fn identify_poles(
             "the correlations are zero or not finite".into(),
         ));
     }
+    Ok((u, singular_values))
+}
+
+/// Mᵀ and Wᵀ of the multi-order scheme from U's leading `max_order` columns (l channels): M =
+/// (QᵀU↓)·R⁻¹, whose leading n × n block is similar to order n's system matrix, and W =
+/// U_top·R⁻¹, which maps an eigenvector w of M_n to its mode shape W_n·w (R⁻¹ is upper
+/// triangular, so W_n is W's leading columns). Both are cut to the orders whose columns of U↑
+/// are independent (Mᵀ's size is that count).
+fn multi_order_matrices(u: &Mat<f64>, l: usize, max_order: usize) -> (Mat<f64>, Mat<f64>) {
+    let rows = u.nrows();
     let u_up = u.subrows(0, rows - l).subcols(0, max_order);
     let u_down = u.subrows(l, rows - l).subcols(0, max_order);
-    // M_n's eigenvector w is B_n's R_n⁻¹·w, whose shape is U_top·R_n⁻¹·w = W_n·w with
-    // W = U_top·R⁻¹ (R⁻¹ is upper triangular, so W_n is W's leading columns).
     let qr = u_up.qr();
     let r = qr.thin_R();
     let largest_pivot = (0..max_order).map(|k| r[(k, k)].abs()).fold(0.0, f64::max);
@@ -156,56 +201,52 @@ pub fn identify_poles(
     solve_lower_triangular_in_place(r.transpose(), m_t.as_mut(), Par::Seq);
     let mut w_t = u.subrows(0, l).subcols(0, usable).transpose().to_owned();
     solve_lower_triangular_in_place(r.transpose(), w_t.as_mut(), Par::Seq);
-    let mut orders = Vec::new();
-    let mut skipped_orders = Vec::new();
-    let mut n = p.min_order;
-    while n <= usable {
-        if singular_values[n - 1] <= singular_values[0] * 1e-13 {
-            break;
-        }
-        let hess = Hessenberg::new(n, |r, c| m_t[(c, r)]);
-        let Some(values) = hess.eigenvalues_or_schur() else {
-            skipped_orders.push(n);
-            n += p.order_step;
-            continue;
-        };
-        // Shapes of H's eigenvectors y: W_n·P·y.
-        let mut wp: Vec<Vec<f64>> = (0..l)
-            .map(|ch| (0..n).map(|j| w_t[(j, ch)]).collect())
+    (m_t, w_t)
+}
+
+/// The poles of model order `n` (one per conjugate pair, by ascending frequency) from M_n and
+/// W_n (`m_t`, `w_t` as [`multi_order_matrices`] gives them) at `rate_hz`; `None` where no
+/// eigenvalue solver converged on M_n. Poles whose shape or eigenvalue is not finite are left
+/// out.
+fn order_poles(
+    n: usize,
+    m_t: &Mat<f64>,
+    w_t: &Mat<f64>,
+    l: usize,
+    rate_hz: f64,
+) -> Option<Vec<Pole>> {
+    let hess = Hessenberg::new(n, |r, c| m_t[(c, r)]);
+    let values = hess.eigenvalues_or_schur()?;
+    // Shapes of H's eigenvectors y: W_n·P·y.
+    let mut wp: Vec<Vec<f64>> = (0..l)
+        .map(|ch| (0..n).map(|j| w_t[(j, ch)]).collect())
+        .collect();
+    hess.times_basis(&mut wp);
+    let mut poles = Vec::new();
+    let mut scratch = Scratch::default();
+    for mu in values.into_iter().filter(|v| v.im > 0.0) {
+        let x = hess.eigenvector(mu, &mut scratch);
+        let lambda = mu.ln() * rate_hz;
+        let raw: Vec<Complex<f64>> = (0..l)
+            .map(|ch| x.iter().zip(&wp[ch]).map(|(v, w)| v * *w).sum())
             .collect();
-        hess.times_basis(&mut wp);
-        let mut poles = Vec::new();
-        let mut scratch = Scratch::default();
-        for mu in values.into_iter().filter(|v| v.im > 0.0) {
-            let x = hess.eigenvector(mu, &mut scratch);
-            let lambda = mu.ln() * rate_hz;
-            let raw: Vec<Complex<f64>> = (0..l)
-                .map(|ch| x.iter().zip(&wp[ch]).map(|(v, w)| v * *w).sum())
-                .collect();
-            let big = *raw
-                .iter()
-                .max_by(|a, b| a.norm().total_cmp(&b.norm()))
-                .expect("channels");
-            if !(big.norm() > 0.0 && big.norm().is_finite() && lambda.re.is_finite()) {
-                continue;
-            }
-            poles.push(Pole {
-                order: n,
-                lambda,
-                frequency_hz: lambda.norm() / (2.0 * std::f64::consts::PI),
-                damping_ratio: -lambda.re / lambda.norm(),
-                shape: raw.iter().map(|v| v / big).collect(),
-            });
+        let big = *raw
+            .iter()
+            .max_by(|a, b| a.norm().total_cmp(&b.norm()))
+            .expect("channels");
+        if !(big.norm() > 0.0 && big.norm().is_finite() && lambda.re.is_finite()) {
+            continue;
         }
-        poles.sort_by(|a, b| a.frequency_hz.total_cmp(&b.frequency_hz));
-        orders.push((n, poles));
-        n += p.order_step;
+        poles.push(Pole {
+            order: n,
+            lambda,
+            frequency_hz: lambda.norm() / (2.0 * std::f64::consts::PI),
+            damping_ratio: -lambda.re / lambda.norm(),
+            shape: raw.iter().map(|v| v / big).collect(),
+        });
     }
-    Ok(SsiResult {
-        orders,
-        singular_values,
-        skipped_orders,
-    })
+    poles.sort_by(|a, b| a.frequency_hz.total_cmp(&b.frequency_hz));
+    Some(poles)
 }
 
 /// Modal assurance criterion |φᴴψ|² / (φᴴφ·ψᴴψ): 1 for collinear shapes, 0 for orthogonal ones.
