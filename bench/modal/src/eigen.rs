@@ -112,9 +112,11 @@ impl Hessenberg {
     /// converge.
     pub fn eigenvalues(&self) -> Option<Vec<C>> {
         let n = self.n;
-        let mut h = self.h.clone();
-        let at = |h: &[f64], r: usize, c: usize| h[r * n + c];
-        let norm = self.norm;
+        let mut qr = FrancisQr {
+            n,
+            h: self.h.clone(),
+            norm: self.norm,
+        };
         let mut out = Vec::with_capacity(n);
         // Exceptional shifts are applied to the diagonal and accumulated here.
         let mut shift = 0.0;
@@ -123,43 +125,17 @@ impl Hessenberg {
             let nn = hi as usize;
             let mut sweeps = 0;
             loop {
-                // The unreduced block [l, nn]: first negligible subdiagonal from the bottom.
-                let mut l = nn;
-                while l > 0 {
-                    let mut s = at(&h, l - 1, l - 1).abs() + at(&h, l, l).abs();
-                    if s == 0.0 {
-                        s = norm;
-                    }
-                    if at(&h, l, l - 1).abs() <= f64::EPSILON * s {
-                        h[l * n + l - 1] = 0.0;
-                        break;
-                    }
-                    l -= 1;
-                }
-                let mut x = at(&h, nn, nn);
+                let l = qr.unreduced_start(nn);
+                let mut x = qr.at(nn, nn);
                 if l == nn {
                     out.push(C::new(x + shift, 0.0));
                     hi -= 1;
                     break;
                 }
-                let mut y = at(&h, nn - 1, nn - 1);
-                let mut w = at(&h, nn, nn - 1) * at(&h, nn - 1, nn);
+                let mut y = qr.at(nn - 1, nn - 1);
+                let mut w = qr.at(nn, nn - 1) * qr.at(nn - 1, nn);
                 if l == nn - 1 {
-                    let p = 0.5 * (y - x);
-                    let q = p * p + w;
-                    let z = q.abs().sqrt();
-                    let centre = x + shift;
-                    if q >= 0.0 {
-                        let z = p + z.copysign(p);
-                        out.push(C::new(centre + z, 0.0));
-                        out.push(C::new(
-                            if z != 0.0 { centre - w / z } else { centre + z },
-                            0.0,
-                        ));
-                    } else {
-                        out.push(C::new(centre + p, z));
-                        out.push(C::new(centre + p, -z));
-                    }
+                    push_pair(&mut out, x, y, w, shift);
                     hi -= 2;
                     break;
                 }
@@ -167,109 +143,11 @@ impl Hessenberg {
                     return None;
                 }
                 if sweeps > 0 && sweeps % 10 == 0 {
-                    // An exceptional shift breaks a cycle of the standard one.
-                    shift += x;
-                    for i in 0..=nn {
-                        h[i * n + i] -= x;
-                    }
-                    let s = at(&h, nn, nn - 1).abs() + at(&h, nn - 1, nn - 2).abs();
-                    x = 0.75 * s;
-                    y = x;
-                    w = -0.4375 * s * s;
+                    (x, y, w) = qr.exceptional_shift(nn, x, &mut shift);
                 }
                 sweeps += 1;
-                // Start the bulge where two consecutive subdiagonals are small enough.
-                let mut m = nn - 2;
-                let (mut p, mut q, mut r);
-                loop {
-                    let z = at(&h, m, m);
-                    let (rr, ss) = (x - z, y - z);
-                    p = (rr * ss - w) / at(&h, m + 1, m) + at(&h, m, m + 1);
-                    q = at(&h, m + 1, m + 1) - z - rr - ss;
-                    r = at(&h, m + 2, m + 1);
-                    let s = p.abs() + q.abs() + r.abs();
-                    p /= s;
-                    q /= s;
-                    r /= s;
-                    if m == l {
-                        break;
-                    }
-                    let u = at(&h, m, m - 1).abs() * (q.abs() + r.abs());
-                    let v = p.abs()
-                        * (at(&h, m - 1, m - 1).abs() + z.abs() + at(&h, m + 1, m + 1).abs());
-                    if u <= f64::EPSILON * v {
-                        break;
-                    }
-                    m -= 1;
-                }
-                for i in m + 2..=nn {
-                    h[i * n + i - 2] = 0.0;
-                    if i != m + 2 {
-                        h[i * n + i - 3] = 0.0;
-                    }
-                }
-                // The double-shift sweep, on the unreduced block only.
-                for k in m..nn {
-                    let last = k == nn - 1;
-                    let mut scale = 1.0;
-                    if k != m {
-                        p = at(&h, k, k - 1);
-                        q = at(&h, k + 1, k - 1);
-                        r = if last { 0.0 } else { at(&h, k + 2, k - 1) };
-                        scale = p.abs() + q.abs() + r.abs();
-                        if scale == 0.0 {
-                            continue;
-                        }
-                        p /= scale;
-                        q /= scale;
-                        r /= scale;
-                    }
-                    let s = (p * p + q * q + r * r).sqrt().copysign(p);
-                    if s == 0.0 {
-                        continue;
-                    }
-                    if k == m {
-                        if l != m {
-                            h[k * n + k - 1] = -at(&h, k, k - 1);
-                        }
-                    } else {
-                        h[k * n + k - 1] = -s * scale;
-                    }
-                    p += s;
-                    let (xk, yk, zk) = (p / s, q / s, r / s);
-                    let (qk, rk) = (q / p, r / p);
-                    // Rows k … k + 2 (columns k … nn), then columns k … k + 2 (rows l … k + 3).
-                    let (upper, lower) = h.split_at_mut((k + 1) * n);
-                    let row0 = &mut upper[k * n + k..=k * n + nn];
-                    let (middle, bottom) = lower.split_at_mut(n);
-                    let row1 = &mut middle[k..=nn];
-                    if last {
-                        for (a, b) in row0.iter_mut().zip(row1.iter_mut()) {
-                            let d = *a + qk * *b;
-                            *b -= d * yk;
-                            *a -= d * xk;
-                        }
-                    } else {
-                        let row2 = &mut bottom[k..=nn];
-                        for ((a, b), c) in row0.iter_mut().zip(row1.iter_mut()).zip(row2) {
-                            let d = *a + qk * *b + rk * *c;
-                            *c -= d * zk;
-                            *b -= d * yk;
-                            *a -= d * xk;
-                        }
-                    }
-                    let width = if last { 2 } else { 3 };
-                    for i in l..=nn.min(k + 3) {
-                        let cols = &mut h[i * n + k..i * n + k + width];
-                        let mut d = xk * cols[0] + yk * cols[1];
-                        if !last {
-                            d += zk * cols[2];
-                            cols[2] -= d * rk;
-                        }
-                        cols[1] -= d * qk;
-                        cols[0] -= d;
-                    }
-                }
+                let (m, first) = qr.bulge_start(l, nn, x, y, w);
+                qr.double_shift_sweep(l, m, nn, first);
             }
         }
         Some(out)
@@ -352,6 +230,181 @@ impl Hessenberg {
             y.iter_mut().for_each(|v| *v /= big);
         }
         y
+    }
+}
+
+/// The eigenvalues of the trailing 2 × 2 block [[y, ·], [·, x]] whose off-diagonal product is
+/// `w`, with the accumulated exceptional `shift` added back: a real pair (the second from their
+/// product, which keeps it accurate) or a complex conjugate pair.
+fn push_pair(out: &mut Vec<C>, x: f64, y: f64, w: f64, shift: f64) {
+    let p = 0.5 * (y - x);
+    let q = p * p + w;
+    let z = q.abs().sqrt();
+    let centre = x + shift;
+    if q >= 0.0 {
+        let z = p + z.copysign(p);
+        out.push(C::new(centre + z, 0.0));
+        out.push(C::new(
+            if z != 0.0 { centre - w / z } else { centre + z },
+            0.0,
+        ));
+    } else {
+        out.push(C::new(centre + p, z));
+        out.push(C::new(centre + p, -z));
+    }
+}
+
+/// The Hessenberg matrix H (row-major, n × n, largest |entry| `norm`) as the Francis
+/// double-shift QR iteration reduces it, updates kept to the unreduced block.
+struct FrancisQr {
+    n: usize,
+    h: Vec<f64>,
+    norm: f64,
+}
+
+impl FrancisQr {
+    /// H's entry (r, c).
+    fn at(&self, r: usize, c: usize) -> f64 {
+        self.h[r * self.n + c]
+    }
+
+    /// The first row l of the unreduced block [l, nn]: the first negligible subdiagonal from the
+    /// bottom, which is set to zero (0 where there is none).
+    fn unreduced_start(&mut self, nn: usize) -> usize {
+        let n = self.n;
+        let mut l = nn;
+        while l > 0 {
+            let mut s = self.at(l - 1, l - 1).abs() + self.at(l, l).abs();
+            if s == 0.0 {
+                s = self.norm;
+            }
+            if self.at(l, l - 1).abs() <= f64::EPSILON * s {
+                self.h[l * n + l - 1] = 0.0;
+                break;
+            }
+            l -= 1;
+        }
+        l
+    }
+
+    /// An exceptional shift, which breaks a cycle of the standard one: `x` (H's entry (nn, nn))
+    /// is taken off the diagonal of rows 0 … nn and added to `shift`; returns the shift's x, y
+    /// and w to use instead of the trailing block's.
+    fn exceptional_shift(&mut self, nn: usize, x: f64, shift: &mut f64) -> (f64, f64, f64) {
+        let n = self.n;
+        *shift += x;
+        for i in 0..=nn {
+            self.h[i * n + i] -= x;
+        }
+        let s = self.at(nn, nn - 1).abs() + self.at(nn - 1, nn - 2).abs();
+        let x = 0.75 * s;
+        (x, x, -0.4375 * s * s)
+    }
+
+    /// Where the bulge starts: the row m ≥ l from which two consecutive subdiagonals are small
+    /// enough, and the first column (p, q, r) of the double shift's (H − σ₁)(H − σ₂) there,
+    /// scaled, for shifts with sum x + y and product x·y − w.
+    fn bulge_start(&self, l: usize, nn: usize, x: f64, y: f64, w: f64) -> (usize, [f64; 3]) {
+        let mut m = nn - 2;
+        let (mut p, mut q, mut r);
+        loop {
+            let z = self.at(m, m);
+            let (rr, ss) = (x - z, y - z);
+            p = (rr * ss - w) / self.at(m + 1, m) + self.at(m, m + 1);
+            q = self.at(m + 1, m + 1) - z - rr - ss;
+            r = self.at(m + 2, m + 1);
+            let s = p.abs() + q.abs() + r.abs();
+            p /= s;
+            q /= s;
+            r /= s;
+            if m == l {
+                break;
+            }
+            let u = self.at(m, m - 1).abs() * (q.abs() + r.abs());
+            let v = p.abs() * (self.at(m - 1, m - 1).abs() + z.abs() + self.at(m + 1, m + 1).abs());
+            if u <= f64::EPSILON * v {
+                break;
+            }
+            m -= 1;
+        }
+        (m, [p, q, r])
+    }
+
+    /// One double-shift QR sweep over rows and columns m … nn of the unreduced block [l, nn],
+    /// from the bulge's first column `first` ([`Self::bulge_start`]): each step's Householder
+    /// reflector chases the bulge one row down.
+    fn double_shift_sweep(&mut self, l: usize, m: usize, nn: usize, first: [f64; 3]) {
+        let n = self.n;
+        let h = &mut self.h;
+        let at = |h: &[f64], r: usize, c: usize| h[r * n + c];
+        let [mut p, mut q, mut r] = first;
+        for i in m + 2..=nn {
+            h[i * n + i - 2] = 0.0;
+            if i != m + 2 {
+                h[i * n + i - 3] = 0.0;
+            }
+        }
+        for k in m..nn {
+            let last = k == nn - 1;
+            let mut scale = 1.0;
+            if k != m {
+                p = at(h, k, k - 1);
+                q = at(h, k + 1, k - 1);
+                r = if last { 0.0 } else { at(h, k + 2, k - 1) };
+                scale = p.abs() + q.abs() + r.abs();
+                if scale == 0.0 {
+                    continue;
+                }
+                p /= scale;
+                q /= scale;
+                r /= scale;
+            }
+            let s = (p * p + q * q + r * r).sqrt().copysign(p);
+            if s == 0.0 {
+                continue;
+            }
+            if k == m {
+                if l != m {
+                    h[k * n + k - 1] = -at(h, k, k - 1);
+                }
+            } else {
+                h[k * n + k - 1] = -s * scale;
+            }
+            p += s;
+            let (xk, yk, zk) = (p / s, q / s, r / s);
+            let (qk, rk) = (q / p, r / p);
+            // Rows k … k + 2 (columns k … nn), then columns k … k + 2 (rows l … k + 3).
+            let (upper, lower) = h.split_at_mut((k + 1) * n);
+            let row0 = &mut upper[k * n + k..=k * n + nn];
+            let (middle, bottom) = lower.split_at_mut(n);
+            let row1 = &mut middle[k..=nn];
+            if last {
+                for (a, b) in row0.iter_mut().zip(row1.iter_mut()) {
+                    let d = *a + qk * *b;
+                    *b -= d * yk;
+                    *a -= d * xk;
+                }
+            } else {
+                let row2 = &mut bottom[k..=nn];
+                for ((a, b), c) in row0.iter_mut().zip(row1.iter_mut()).zip(row2) {
+                    let d = *a + qk * *b + rk * *c;
+                    *c -= d * zk;
+                    *b -= d * yk;
+                    *a -= d * xk;
+                }
+            }
+            let width = if last { 2 } else { 3 };
+            for i in l..=nn.min(k + 3) {
+                let cols = &mut h[i * n + k..i * n + k + width];
+                let mut d = xk * cols[0] + yk * cols[1];
+                if !last {
+                    d += zk * cols[2];
+                    cols[2] -= d * rk;
+                }
+                cols[1] -= d * qk;
+                cols[0] -= d;
+            }
+        }
     }
 }
 
