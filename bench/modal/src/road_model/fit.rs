@@ -190,38 +190,9 @@ pub(super) fn fit_from(
     if !p.iter().all(|v| v.is_finite()) {
         return Err(ModalError::Numerical("the road-model fit diverged".into()));
     }
-    // A record whose every channel is mostly noise at the body modes carries no car the fit
-    // could find: its corner parameters would be whatever the start was.
-    let shares = problem.signal_shares(&p, BODY_BAND_HZ);
-    let best = shares.iter().copied().fold(0.0, f64::max);
-    if best < MIN_SIGNAL_SHARE {
-        return Err(ModalError::Numerical(format!(
-            "the fitted noise explains these spectra: at the body modes ({}–{} Hz) at most {:.0} % \
-             of any channel's power is the car's (expected at least {:.0} %) — no car in this \
-             record; check the speed, the vehicle preset and the channels",
-            BODY_BAND_HZ.0,
-            BODY_BAND_HZ.1,
-            best * 100.0,
-            MIN_SIGNAL_SHARE * 100.0
-        )));
-    }
+    check_signal(problem, &p)?;
     let car = problem.car(&p);
-    let Some(modes) = car.try_modes() else {
-        let ratios = |offset: usize| {
-            (0..4)
-                .map(|i| format!("{:.2}", p[offset + i].exp()))
-                .collect::<Vec<_>>()
-                .join(" ")
-        };
-        return Err(ModalError::Numerical(format!(
-            "the road-model fit reached a car with an over-damped mode (spring {}, damper {}, \
-             tire {} of nominal, FL FR RL RR): the model does not explain these spectra — check \
-             the speed, the vehicle preset and the channels",
-            ratios(0),
-            ratios(4),
-            ratios(8)
-        )));
-    };
+    let modes = underdamped_modes(&car, &p)?;
     // The parameters' covariance the Welch estimate's information allows: the pseudo-inverse of
     // its Fisher information (see `model_spread`).
     let covariance = information.and_then(|fisher| covariance_of(fisher, spectra));
@@ -235,79 +206,12 @@ pub(super) fn fit_from(
         .map(|(e, c)| mass_response(problem, &p, e, c, spectra.information_per_bin()));
     let residual_dispersion =
         evaluation.map_or(f64::NAN, |e| dispersion(&e, problem.channels(), spectra));
-    let delay = problem.delay_index().map(|i| {
-        let delay_s = p[i].exp();
-        // The information's standard error, as for the modes; the delay is fitted as its
-        // logarithm.
-        let std_s = covariance
-            .as_ref()
-            .map_or(f64::NAN, |c| delay_s * c[(i, i)].max(0.0).sqrt());
-        FittedDelay {
-            given_s: problem.tau_s,
-            delay_s,
-            std_s,
-            speed_mps: road.wheelbase_m / delay_s,
-            speed_std_mps: road.wheelbase_m / delay_s * std_s / delay_s,
-            at_limit: edge(problem.delay_range(), p[i]) != 0.0,
-        }
-    });
-    let groups = spectra.filled_groups();
-    let replicates = if groups >= 3 {
-        (0..groups)
-            .map(|g| {
-                let m = scaled(&spectra.estimate(Some(g)), &problem.scale);
-                problem.car(&scoring(problem, &m, &p, REPLICATE_ITERATIONS).parameters)
-            })
-            .collect()
-    } else {
-        Vec::new()
-    };
-    let ratio = |offset: usize| std::array::from_fn(|i| p[offset + i].exp());
-    let [half, half_999] = LEVELS.map(|level| {
-        log_ratio_half_widths(
-            problem.nominal,
-            &p,
-            &replicates,
-            spectra.jackknife_variance_factor(),
-            covariance.as_ref(),
-            level,
-        )
-    });
-    let interval = |offset: usize, half: &[f64; 12]| {
-        std::array::from_fn(|i| {
-            let (v, h) = (p[offset + i], half[offset + i]);
-            [(v - h).exp(), (v + h).exp()]
-        })
-    };
-    let ranges = problem.ranges();
-    let at_limit = ["spring", "damper", "tire"]
-        .iter()
-        .enumerate()
-        .flat_map(|(k, kind)| {
-            let (p, ranges) = (&p, &ranges);
-            ["FL", "FR", "RL", "RR"]
-                .iter()
-                .enumerate()
-                .filter(move |(i, _)| edge(ranges[4 * k + i], p[4 * k + i]) != 0.0)
-                .map(move |(_, corner)| format!("{kind} {corner}"))
-        })
-        .collect();
+    let delay = fitted_delay(problem, &p, covariance.as_ref(), road);
+    let replicates = jackknife_replicates(problem, &p);
+    let ratios = corner_ratios(problem, &p, &replicates, covariance.as_ref(), mass_response);
     Ok(RoadModelFit {
         car,
-        ratios: CornerRatios {
-            spring: ratio(0),
-            damper: ratio(4),
-            tire: ratio(8),
-            at_limit,
-            spring_ci95: interval(0, &half),
-            damper_ci95: interval(4, &half),
-            tire_ci95: interval(8, &half),
-            spring_ci999: interval(0, &half_999),
-            damper_ci999: interval(4, &half_999),
-            tire_ci999: interval(8, &half_999),
-            log_covariance: log_ratio_covariance(&half, covariance.as_ref()),
-            mass_response,
-        },
+        ratios,
         iterations,
         converged,
         replicates,
@@ -329,4 +233,146 @@ pub(super) fn fit_from(
             fitted: p[..problem.load_index()].to_vec(),
         },
     })
+}
+
+/// That the fitted parameters `p` explain some channel's power at the body modes by the car: a
+/// record whose every channel is mostly noise there carries no car the fit could find (its
+/// corner parameters would be whatever the start was).
+fn check_signal(problem: &Problem, p: &[f64]) -> Result<(), ModalError> {
+    let shares = problem.signal_shares(p, BODY_BAND_HZ);
+    let best = shares.iter().copied().fold(0.0, f64::max);
+    if best < MIN_SIGNAL_SHARE {
+        return Err(ModalError::Numerical(format!(
+            "the fitted noise explains these spectra: at the body modes ({}–{} Hz) at most {:.0} % \
+             of any channel's power is the car's (expected at least {:.0} %) — no car in this \
+             record; check the speed, the vehicle preset and the channels",
+            BODY_BAND_HZ.0,
+            BODY_BAND_HZ.1,
+            best * 100.0,
+            MIN_SIGNAL_SHARE * 100.0
+        )));
+    }
+    Ok(())
+}
+
+/// The fitted car's modes, or an error naming its corner ratios (parameters `p`) where one mode
+/// is over-damped: then the model does not explain the spectra.
+fn underdamped_modes(car: &FullCar, p: &[f64]) -> Result<Vec<Mode>, ModalError> {
+    car.try_modes().ok_or_else(|| {
+        let ratios = |offset: usize| {
+            (0..4)
+                .map(|i| format!("{:.2}", p[offset + i].exp()))
+                .collect::<Vec<_>>()
+                .join(" ")
+        };
+        ModalError::Numerical(format!(
+            "the road-model fit reached a car with an over-damped mode (spring {}, damper {}, \
+             tire {} of nominal, FL FR RL RR): the model does not explain these spectra — check \
+             the speed, the vehicle preset and the channels",
+            ratios(0),
+            ratios(4),
+            ratios(8)
+        ))
+    })
+}
+
+/// The rear wheels' delay at `p` where the problem fits it, with the speed it implies on
+/// `road`'s wheelbase; standard errors from the information's `covariance`, as for the modes.
+fn fitted_delay(
+    problem: &Problem,
+    p: &[f64],
+    covariance: Option<&DMatrix<f64>>,
+    road: RoadKinematics,
+) -> Option<FittedDelay> {
+    problem.delay_index().map(|i| {
+        let delay_s = p[i].exp();
+        // The delay is fitted as its logarithm.
+        let std_s = covariance.map_or(f64::NAN, |c| delay_s * c[(i, i)].max(0.0).sqrt());
+        FittedDelay {
+            given_s: problem.tau_s,
+            delay_s,
+            std_s,
+            speed_mps: road.wheelbase_m / delay_s,
+            speed_std_mps: road.wheelbase_m / delay_s * std_s / delay_s,
+            at_limit: edge(problem.delay_range(), p[i]) != 0.0,
+        }
+    })
+}
+
+/// The jackknife replicates of the fitted car: per group of windows, the car scoring from `p`
+/// reaches on the estimate without that group (none with fewer than three groups).
+fn jackknife_replicates(problem: &Problem, p: &[f64]) -> Vec<FullCar> {
+    let spectra = problem.estimate;
+    let groups = spectra.filled_groups();
+    if groups >= 3 {
+        (0..groups)
+            .map(|g| {
+                let m = scaled(&spectra.estimate(Some(g)), &problem.scale);
+                problem.car(&scoring(problem, &m, p, REPLICATE_ITERATIONS).parameters)
+            })
+            .collect()
+    } else {
+        Vec::new()
+    }
+}
+
+/// The corner parameters at `p` as ratios to nominal, with their confidence intervals at
+/// [`LEVELS`] (from the jackknife `replicates` and the information's `covariance`), the corners
+/// at a limit of their range and the mass response.
+fn corner_ratios(
+    problem: &Problem,
+    p: &[f64],
+    replicates: &[FullCar],
+    covariance: Option<&DMatrix<f64>>,
+    mass_response: Option<[[f64; 6]; 12]>,
+) -> CornerRatios {
+    let spectra = problem.estimate;
+    let ratio = |offset: usize| std::array::from_fn(|i| p[offset + i].exp());
+    let [half, half_999] = LEVELS.map(|level| {
+        log_ratio_half_widths(
+            problem.nominal,
+            p,
+            replicates,
+            spectra.jackknife_variance_factor(),
+            covariance,
+            level,
+        )
+    });
+    let interval = |offset: usize, half: &[f64; 12]| {
+        std::array::from_fn(|i| {
+            let (v, h) = (p[offset + i], half[offset + i]);
+            [(v - h).exp(), (v + h).exp()]
+        })
+    };
+    CornerRatios {
+        spring: ratio(0),
+        damper: ratio(4),
+        tire: ratio(8),
+        at_limit: corners_at_limit(problem, p),
+        spring_ci95: interval(0, &half),
+        damper_ci95: interval(4, &half),
+        tire_ci95: interval(8, &half),
+        spring_ci999: interval(0, &half_999),
+        damper_ci999: interval(4, &half_999),
+        tire_ci999: interval(8, &half_999),
+        log_covariance: log_ratio_covariance(&half, covariance),
+        mass_response,
+    }
+}
+
+/// The corner parameters at `p` that sit on a limit of their range, as "spring FL" and so on.
+fn corners_at_limit(problem: &Problem, p: &[f64]) -> Vec<String> {
+    let ranges = problem.ranges();
+    ["spring", "damper", "tire"]
+        .iter()
+        .enumerate()
+        .flat_map(|(k, kind)| {
+            let ranges = &ranges;
+            ["FL", "FR", "RL", "RR"]
+                .iter()
+                .enumerate()
+                .filter(move |(i, _)| edge(ranges[4 * k + i], p[4 * k + i]) != 0.0)
+                .map(move |(_, corner)| format!("{kind} {corner}"))
+        })
+        .collect()
 }
