@@ -141,9 +141,8 @@ pub(super) fn scoring(
     start: &[f64],
     iterations: usize,
 ) -> Scored {
-    let n = problem.parameters();
-    let mut p = start.to_vec();
-    let Some(mut current) = evaluate(problem, measured, &p) else {
+    let p = start.to_vec();
+    let Some(current) = evaluate(problem, measured, &p) else {
         return Scored {
             parameters: p,
             iterations: 0,
@@ -152,47 +151,58 @@ pub(super) fn scoring(
             converged: false,
         };
     };
-    let mut mu = 1e-3;
+    let mut point = ScoringPoint {
+        p,
+        current,
+        mu: 1e-3,
+    };
     let ranges = problem.ranges();
     let mut used = 0;
     let mut information = None;
     let mut converged = false;
     for it in 0..iterations {
         used = it + 1;
-        let (fisher, grad) = fisher_and_gradient(problem, measured, &p, &current);
-        // A parameter on the edge of its range that the step would push beyond it is held for
-        // the step (else the clamp undoes most of the step and the rest crawls).
-        let at_edge = |i: usize, direction: f64| edge(ranges[i], p[i]) * direction > 0.0;
+        let (fisher, grad) = fisher_and_gradient(problem, measured, &point.p, &point.current);
+        let improved = point.step(problem, measured, &ranges, &fisher, &grad);
+        information = Some(fisher);
+        if !improved {
+            converged = true;
+            break;
+        }
+    }
+    Scored {
+        parameters: point.p,
+        iterations: used,
+        information,
+        evaluation: Some(point.current),
+        converged,
+    }
+}
+
+/// Where Fisher scoring stands: the parameters, the model there and the Levenberg–Marquardt
+/// damping μ.
+struct ScoringPoint {
+    p: Vec<f64>,
+    current: Evaluation,
+    mu: f64,
+}
+
+impl ScoringPoint {
+    /// One scoring iteration with the information `fisher` and gradient `grad` at the point:
+    /// damped steps, more damped each time, until one lowers the objective (at most 12 tries),
+    /// which the point moves to, less damped. Whether that step gained enough to go on.
+    fn step(
+        &mut self,
+        problem: &Problem,
+        measured: &[C],
+        ranges: &[(f64, f64)],
+        fisher: &DMatrix<f64>,
+        grad: &[f64],
+    ) -> bool {
         let mut improved = false;
         for _ in 0..12 {
-            let mut held: Vec<bool> = (0..n)
-                .map(|i| problem.held(i) || at_edge(i, -grad[i]) || problem.break_is_idle(&p, i))
-                .collect();
-            let step = loop {
-                let mut damped = fisher.clone();
-                let mut rhs = nalgebra::DVector::from_iterator(n, grad.iter().map(|g| -g));
-                for i in 0..n {
-                    damped[(i, i)] += mu * fisher[(i, i)].max(1e-12);
-                    if held[i] {
-                        damped.row_mut(i).fill(0.0);
-                        damped.column_mut(i).fill(0.0);
-                        damped[(i, i)] = 1.0;
-                        rhs[i] = 0.0;
-                    }
-                }
-                let Some(step) = damped.lu().solve(&rhs) else {
-                    break None;
-                };
-                let pushed: Vec<usize> = (0..n)
-                    .filter(|&i| !held[i] && at_edge(i, step[i]))
-                    .collect();
-                if pushed.is_empty() {
-                    break Some(step);
-                }
-                pushed.into_iter().for_each(|i| held[i] = true);
-            };
-            let Some(step) = step else {
-                mu *= 10.0;
+            let Some(step) = held_step(problem, ranges, &self.p, fisher, grad, self.mu) else {
+                self.mu *= 10.0;
                 continue;
             };
             // What the quadratic model expects the whole step to gain.
@@ -201,36 +211,28 @@ pub(super) fn scoring(
                 .zip(step.iter())
                 .map(|(g, d)| g * d)
                 .sum::<f64>();
-            // A direction the spectra hardly see (the low-pass corner far above the band) has
-            // almost no information, so its step can be thousands: cap it.
-            // Noise levels may move further: a level far below the channel's power changes
-            // nothing (its step gains nothing until it is on its floor), and capped like the
-            // car's parameters it would walk down for dozens of iterations, everything else's
-            // steps scaled down with it.
-            let shrink = (0..n)
-                .map(|i| problem.max_step(i) / step[i].abs().max(1e-300))
-                .fold(1.0, f64::min);
-            let step = step.scale(shrink);
-            let trial: Vec<f64> = p
+            let step = capped_step(problem, step);
+            let trial: Vec<f64> = self
+                .p
                 .iter()
                 .zip(step.iter())
-                .zip(&ranges)
+                .zip(ranges)
                 .map(|((v, d), (low, high))| (v + d).clamp(*low, *high))
                 .collect();
             let Some(trial_eval) =
-                evaluate(problem, measured, &trial).filter(|e| e.value < current.value)
+                evaluate(problem, measured, &trial).filter(|e| e.value < self.current.value)
             else {
-                mu *= 4.0;
+                self.mu *= 4.0;
                 continue;
             };
             let change = trial
                 .iter()
-                .zip(&p)
+                .zip(&self.p)
                 .map(|(a, b)| (a - b).abs())
                 .fold(0.0, f64::max);
-            p = trial;
-            current = trial_eval;
-            mu = (mu / 3.0).max(1e-9);
+            self.p = trial;
+            self.current = trial_eval;
+            self.mu = (self.mu / 3.0).max(1e-9);
             // Converged when nothing moves or nothing more is to be gained: a direction the
             // likelihood hardly bends in (a tire the channels barely see) otherwise zig-zags
             // for the rest of the iterations at a gain of 1e-10 of the value.
@@ -239,24 +241,67 @@ pub(super) fn scoring(
             // valley (a slope's break against the slope itself) the fit otherwise crawls at a
             // hundred-thousandth per step to its iteration limit, moving nothing by a standard
             // error.
-            let floor = (1e-9 * current.value.abs().max(1.0))
+            let floor = (1e-9 * self.current.value.abs().max(1.0))
                 .max(LIKELIHOOD_GAIN_FLOOR / problem.estimate.information_per_bin());
             improved = change > 1e-7 && expected_gain > floor;
             break;
         }
-        information = Some(fisher);
-        if !improved {
-            converged = true;
-            break;
+        improved
+    }
+}
+
+/// The Levenberg–Marquardt step at `p` with damping `mu` (information `fisher`, gradient
+/// `grad`), the problem's held parameters and those on the edge of their range that it would
+/// push beyond held fixed (else the clamp undoes most of the step and the rest crawls); `None`
+/// where the damped system is singular.
+fn held_step(
+    problem: &Problem,
+    ranges: &[(f64, f64)],
+    p: &[f64],
+    fisher: &DMatrix<f64>,
+    grad: &[f64],
+    mu: f64,
+) -> Option<nalgebra::DVector<f64>> {
+    let n = problem.parameters();
+    let at_edge = |i: usize, direction: f64| edge(ranges[i], p[i]) * direction > 0.0;
+    let mut held: Vec<bool> = (0..n)
+        .map(|i| problem.held(i) || at_edge(i, -grad[i]) || problem.break_is_idle(p, i))
+        .collect();
+    loop {
+        let mut damped = fisher.clone();
+        let mut rhs = nalgebra::DVector::from_iterator(n, grad.iter().map(|g| -g));
+        for i in 0..n {
+            damped[(i, i)] += mu * fisher[(i, i)].max(1e-12);
+            if held[i] {
+                damped.row_mut(i).fill(0.0);
+                damped.column_mut(i).fill(0.0);
+                damped[(i, i)] = 1.0;
+                rhs[i] = 0.0;
+            }
         }
+        let step = damped.lu().solve(&rhs)?;
+        let pushed: Vec<usize> = (0..n)
+            .filter(|&i| !held[i] && at_edge(i, step[i]))
+            .collect();
+        if pushed.is_empty() {
+            return Some(step);
+        }
+        pushed.into_iter().for_each(|i| held[i] = true);
     }
-    Scored {
-        parameters: p,
-        iterations: used,
-        information,
-        evaluation: Some(current),
-        converged,
-    }
+}
+
+/// `step` scaled down so that no parameter moves further than its [`Problem::max_step`].
+///
+/// A direction the spectra hardly see (the low-pass corner far above the band) has almost no
+/// information, so its step can be thousands: it is capped. Noise levels may move further: a
+/// level far below the channel's power changes nothing (its step gains nothing until it is on
+/// its floor), and capped like the car's parameters it would walk down for dozens of
+/// iterations, everything else's steps scaled down with it.
+fn capped_step(problem: &Problem, step: nalgebra::DVector<f64>) -> nalgebra::DVector<f64> {
+    let shrink = (0..problem.parameters())
+        .map(|i| problem.max_step(i) / step[i].abs().max(1e-300))
+        .fold(1.0, f64::min);
+    step.scale(shrink)
 }
 
 /// Spectra `[(bin·l + a)·l + b]` in the channels scaled by `scale`.
