@@ -139,69 +139,152 @@ impl Process {
 
 /// Runs the soak.
 pub fn run(setup: &SoakSetup, progress: &mut dyn FnMut(f64, &[Option<f64>])) -> Result<Soak> {
+    check_setup(setup)?;
+    std::fs::create_dir_all(&setup.dir)
+        .with_context(|| format!("creating {}", setup.dir.display()))?;
+    let endpoint = bumpstop_transport::bus::free_loopback_endpoint()?;
+    let recording = setup.dir.join("soak.mcap");
+    let memory_csv = setup.dir.join("memory.csv");
+    let Drive {
+        record,
+        monitor,
+        sim,
+    } = Drive::spawn(setup, &endpoint, &recording)?;
+    let pids = [sim.child.id(), monitor.child.id(), record.child.id()];
+    let start = Instant::now();
+    let (sim_out, samples) =
+        sample_until_sim_exits(setup, sim, pids, start, &memory_csv, progress)?;
+    // The sinks finish soon after the source's end (the recorder also waits for the monitor's).
+    let monitor_out = monitor.wait(&log_of(setup, "monitor"))?;
+    let record_out = record.wait(&log_of(setup, "record"))?;
+    let wall_s = start.elapsed().as_secs_f64();
+    let monitor_json = json_report("monitor", &monitor_out)?;
+    let record_json = json_report("record", &record_out)?;
+    let published = sim_out
+        .lines()
+        .find_map(|l| l.strip_prefix("published "))
+        .and_then(|l| l.split_whitespace().next()?.parse().ok())
+        .context("`bumpstop sim` did not say what it published")?;
+    let pacing = sim_out
+        .lines()
+        .find(|l| l.starts_with("missed "))
+        .map(str::to_string);
+    let memory = memory_over(&samples);
+    Ok(Soak {
+        scenario: setup.scenario.clone(),
+        duration_s: setup.duration_s,
+        wall_s,
+        memory,
+        published,
+        pacing,
+        monitor_lost: lost(&monitor_json, &["bus", "lost"]),
+        record_lost: lost(&record_json, &["lost"]),
+        monitor: monitor_json,
+        record: record_json,
+        recording,
+        memory_csv,
+    })
+}
+
+/// Rejects a setup the soak cannot run before any process starts: the durations, and the
+/// scenario (so it fails here, not in a child).
+fn check_setup(setup: &SoakSetup) -> Result<()> {
     if !(setup.duration_s.is_finite() && setup.duration_s > 0.0) {
         anyhow::bail!("duration_s: expected seconds > 0, got {}", setup.duration_s);
     }
     if !(setup.every_s.is_finite() && setup.every_s > 0.0) {
         anyhow::bail!("every_s: expected seconds > 0, got {}", setup.every_s);
     }
-    // The scenario fails here, not in a child.
     bumpstop_models::Scenario::load(Path::new(&setup.scenario))?;
-    std::fs::create_dir_all(&setup.dir)
-        .with_context(|| format!("creating {}", setup.dir.display()))?;
-    let endpoint = bumpstop_transport::bus::free_loopback_endpoint()?;
-    let recording = setup.dir.join("soak.mcap");
-    let memory_csv = setup.dir.join("memory.csv");
-    let log = |name: &str| setup.dir.join(format!("{name}.log"));
-    let s = |v: &[&str]| v.iter().map(|a| a.to_string()).collect::<Vec<_>>();
-    // The sinks first; the source waits until both are alive, then paces to the wall clock.
-    let record = Process::spawn(
-        "record",
-        &s(&[
+    Ok(())
+}
+
+/// Where a process of the soak logs its stderr.
+fn log_of(setup: &SoakSetup, name: &str) -> PathBuf {
+    setup.dir.join(format!("{name}.log"))
+}
+
+/// The soak's three processes on one loopback endpoint.
+struct Drive {
+    /// The recorder, writing the MCAP.
+    record: Process,
+    /// The monitor, reporting as JSON.
+    monitor: Process,
+    /// The source, paced to the wall clock.
+    sim: Process,
+}
+
+impl Drive {
+    /// Starts the sinks first; the source waits until both are alive, then paces to the wall
+    /// clock.
+    fn spawn(setup: &SoakSetup, endpoint: &str, recording: &Path) -> Result<Self> {
+        let s = |v: &[&str]| v.iter().map(|a| a.to_string()).collect::<Vec<_>>();
+        let record = Process::spawn(
             "record",
-            "-o",
-            recording.to_str().context("a recording path in UTF-8")?,
-            "--connect",
-            &endpoint,
-            "--sources",
-            "2",
-            "--json",
-        ]),
-        &log("record"),
-    )?;
-    let monitor = Process::spawn(
-        "monitor",
-        &s(&["monitor", "--json", "--connect", &endpoint]),
-        &log("monitor"),
-    )?;
-    let duration = format!("{}", setup.duration_s);
-    let sim = Process::spawn(
-        "sim",
-        &s(&[
+            &s(&[
+                "record",
+                "-o",
+                recording.to_str().context("a recording path in UTF-8")?,
+                "--connect",
+                endpoint,
+                "--sources",
+                "2",
+                "--json",
+            ]),
+            &log_of(setup, "record"),
+        )?;
+        let monitor = Process::spawn(
+            "monitor",
+            &s(&["monitor", "--json", "--connect", endpoint]),
+            &log_of(setup, "monitor"),
+        )?;
+        let duration = format!("{}", setup.duration_s);
+        let sim = Process::spawn(
             "sim",
-            "--scenario",
-            &setup.scenario,
-            "--camera",
-            "projected",
-            "--pacing",
-            "realtime",
-            "--duration-s",
-            &duration,
-            "--listen",
-            &endpoint,
-            "--wait-for-sinks",
-            "2",
-        ]),
-        &log("sim"),
-    )?;
-    let pids = [sim.child.id(), monitor.child.id(), record.child.id()];
-    let start = Instant::now();
-    // Written as it goes: a soak stopped early leaves its samples.
-    let mut csv = std::fs::File::create(&memory_csv)
-        .with_context(|| format!("creating {}", memory_csv.display()))?;
+            &s(&[
+                "sim",
+                "--scenario",
+                &setup.scenario,
+                "--camera",
+                "projected",
+                "--pacing",
+                "realtime",
+                "--duration-s",
+                &duration,
+                "--listen",
+                endpoint,
+                "--wait-for-sinks",
+                "2",
+            ]),
+            &log_of(setup, "sim"),
+        )?;
+        Ok(Self {
+            record,
+            monitor,
+            sim,
+        })
+    }
+}
+
+/// One memory sample: seconds since start, then MiB per process (sim, monitor, record).
+type Sample = (f64, [Option<f64>; 3]);
+
+/// Samples the processes' resident memory every `setup.every_s` until the source exits,
+/// writing each sample to `memory_csv` as it goes (a soak stopped early leaves its samples):
+/// the source's stdout and the samples.
+fn sample_until_sim_exits(
+    setup: &SoakSetup,
+    sim: Process,
+    pids: [u32; 3],
+    start: Instant,
+    memory_csv: &Path,
+    progress: &mut dyn FnMut(f64, &[Option<f64>]),
+) -> Result<(String, Vec<Sample>)> {
     use std::io::Write;
+    let mut csv = std::fs::File::create(memory_csv)
+        .with_context(|| format!("creating {}", memory_csv.display()))?;
     writeln!(csv, "elapsed_s,sim_mib,monitor_mib,record_mib")?;
-    let mut samples: Vec<(f64, [Option<f64>; 3])> = Vec::new();
+    let mut samples: Vec<Sample> = Vec::new();
     let mut sim = Some(sim);
     let mut next = 0.0;
     let sim_out = loop {
@@ -221,30 +304,23 @@ pub fn run(setup: &SoakSetup, progress: &mut dyn FnMut(f64, &[Option<f64>])) -> 
         }
         let p = sim.as_mut().expect("running");
         if p.child.try_wait()?.is_some() {
-            break sim.take().expect("running").wait(&log("sim"))?;
+            break sim.take().expect("running").wait(&log_of(setup, "sim"))?;
         }
         std::thread::sleep(Duration::from_millis(200));
     };
-    // The sinks finish soon after the source's end (the recorder also waits for the monitor's).
-    let monitor_out = monitor.wait(&log("monitor"))?;
-    let record_out = record.wait(&log("record"))?;
-    let wall_s = start.elapsed().as_secs_f64();
-    let parse = |name: &str, text: &str| -> Result<serde_json::Value> {
-        serde_json::from_str(text)
-            .with_context(|| format!("`bumpstop {name} --json` printed no JSON report: {text}"))
-    };
-    let monitor_json = parse("monitor", &monitor_out)?;
-    let record_json = parse("record", &record_out)?;
-    let published = sim_out
-        .lines()
-        .find_map(|l| l.strip_prefix("published "))
-        .and_then(|l| l.split_whitespace().next()?.parse().ok())
-        .context("`bumpstop sim` did not say what it published")?;
-    let pacing = sim_out
-        .lines()
-        .find(|l| l.starts_with("missed "))
-        .map(str::to_string);
-    let memory = PROCESSES
+    Ok((sim_out, samples))
+}
+
+/// A process's `--json` report parsed, or an error quoting what it printed instead.
+fn json_report(name: &str, text: &str) -> Result<serde_json::Value> {
+    serde_json::from_str(text)
+        .with_context(|| format!("`bumpstop {name} --json` printed no JSON report: {text}"))
+}
+
+/// Each sampled process's memory over the soak: start after [`WARM_UP_S`] (or the first
+/// sample), end, largest and growth per hour; processes never sampled are left out.
+fn memory_over(samples: &[Sample]) -> Vec<Memory> {
+    PROCESSES
         .iter()
         .enumerate()
         .filter_map(|(k, &process)| {
@@ -270,25 +346,13 @@ pub fn run(setup: &SoakSetup, progress: &mut dyn FnMut(f64, &[Option<f64>])) -> 
                 },
             })
         })
-        .collect();
-    let lost = |v: &serde_json::Value, path: &[&str]| {
-        path.iter()
-            .try_fold(v, |v, k| v.get(k))
-            .and_then(|v| v.as_u64())
-            .unwrap_or(u64::MAX)
-    };
-    Ok(Soak {
-        scenario: setup.scenario.clone(),
-        duration_s: setup.duration_s,
-        wall_s,
-        memory,
-        published,
-        pacing,
-        monitor_lost: lost(&monitor_json, &["bus", "lost"]),
-        record_lost: lost(&record_json, &["lost"]),
-        monitor: monitor_json,
-        record: record_json,
-        recording,
-        memory_csv,
-    })
+        .collect()
+}
+
+/// The lost count at `path` in a report (`u64::MAX` where the report does not say).
+fn lost(v: &serde_json::Value, path: &[&str]) -> u64 {
+    path.iter()
+        .try_fold(v, |v, k| v.get(k))
+        .and_then(|v| v.as_u64())
+        .unwrap_or(u64::MAX)
 }
