@@ -207,101 +207,28 @@ impl Suite {
                 if !names.insert(c.name.clone()) {
                     bail!("{}: a case of that name comes earlier", at("name"));
                 }
-                let channels = c.channels.or(file.channels).unwrap_or(ChannelSet::Monitor);
-                let tracks = c.expect == Expect::TracksTruth;
-                if tracks && channels != ChannelSet::Monitor {
-                    bail!(
-                        "{}: expect = \"tracks-truth\" checks the monitor's displacement: needs channels = \"monitor\"",
-                        at("channels")
-                    );
-                }
-                let limits = if tracks {
-                    let l = DisplacementLimits {
-                        rms_error_mm: c.max_rms_error_mm.unwrap_or(DEFAULT_LIMITS.rms_error_mm),
-                        peak_error_mm: c.max_peak_error_mm.unwrap_or(DEFAULT_LIMITS.peak_error_mm),
-                    };
-                    for (key, v) in [
-                        ("max_rms_error_mm", l.rms_error_mm),
-                        ("max_peak_error_mm", l.peak_error_mm),
-                    ] {
-                        if !(v.is_finite() && v > 0.0) {
-                            bail!("{}: expected millimetres > 0, got {v}", at(key));
-                        }
-                    }
-                    Some(l)
-                } else {
-                    if c.max_rms_error_mm.is_some() || c.max_peak_error_mm.is_some() {
-                        bail!(
-                            "{}: only a case with expect = \"tracks-truth\" has displacement limits",
-                            at("max_rms_error_mm")
-                        );
-                    }
-                    None
-                };
-                let mut scenario = base_scenario(
-                    c.scenario.as_deref().or(file.scenario.as_deref()),
-                    dir,
-                    !tracks,
-                    channels,
-                    Settings {
-                        imu: c.imu.or(file.imu),
-                        camera: c.camera.or(file.camera),
-                        duration_s: c.duration_s.or(file.duration_s),
-                    },
-                    origin,
-                )
-                .map_err(|e| anyhow::anyhow!("{}{e:#}", at("")))?;
-                let mut faults = Vec::new();
-                for (k, text) in c.faults.iter().enumerate() {
-                    let f = Fault::parse(text, &scenario.vehicle, "fault")
-                        .map_err(|e| anyhow::anyhow!("{}: {e}", at(&format!("faults[{k}]"))))?;
-                    faults.push(f);
-                }
-                scenario.faults.extend(faults.iter().copied());
-                for (k, load) in c.loads.iter().enumerate() {
-                    load.validate(&scenario.vehicle, origin, &format!("cases[{i}].loads[{k}]"))?;
-                }
-                scenario.vehicle = bumpstop_models::load::loaded(&scenario.vehicle, &c.loads);
-                scenario.loads.extend(c.loads.iter().copied());
-                let fault = match (c.expect, scenario.faults.as_slice()) {
-                    (Expect::Fault, [f]) => Some(*f),
-                    (Expect::Fault, _) => bail!(
-                        "{}: expect = \"fault\" needs exactly one fault, the case has {}",
-                        at("faults"),
-                        scenario.faults.len()
-                    ),
-                    (_, []) => None,
-                    (_, _) => bail!("{}: a case with faults must expect \"fault\"", at("expect")),
-                };
-                let seeds = c
-                    .seeds
-                    .clone()
-                    .or(file.seeds.clone())
-                    .unwrap_or_else(|| vec![1]);
-                if seeds.is_empty() {
-                    bail!("{}: expected at least one seed", at("seeds"));
-                }
-                let degree_tolerance = c.degree_tolerance.unwrap_or(DEFAULT_DEGREE_TOLERANCE);
-                if !(degree_tolerance.is_finite() && degree_tolerance > 0.0) {
-                    bail!(
-                        "{}: expected a ratio > 0, got {degree_tolerance}",
-                        at("degree_tolerance")
-                    );
-                }
-                Ok(Case {
-                    name: c.name.clone(),
-                    scenario,
-                    seeds,
-                    channels,
-                    expect: c.expect,
-                    fault,
-                    degree_tolerance,
-                    limits,
-                })
+                c.check(&file, i, &at, origin, dir)
             })
             .collect::<Result<Vec<_>>>()?;
+        let baselines = file.baselines(&cases, origin, dir)?;
+        Ok(Self {
+            baselines,
+            name: file.name.unwrap_or_else(|| {
+                Path::new(origin)
+                    .file_stem()
+                    .map_or("suite".into(), |s| s.to_string_lossy().into_owned())
+            }),
+            cases,
+        })
+    }
+}
+
+impl SuiteFile {
+    /// The baseline drives for each channel set the checked `cases` use, where the suite
+    /// names `baseline_seeds`: the suite's scenario and settings, healthy.
+    fn baselines(&self, cases: &[Case], origin: &str, dir: Option<&Path>) -> Result<Vec<Case>> {
         let mut baselines = Vec::new();
-        if let Some(seeds) = &file.baseline_seeds {
+        if let Some(seeds) = &self.baseline_seeds {
             if seeds.is_empty() {
                 bail!("{origin}: baseline_seeds: expected at least one seed, or no key");
             }
@@ -310,14 +237,14 @@ impl Suite {
                     continue;
                 }
                 let scenario = base_scenario(
-                    file.scenario.as_deref(),
+                    self.scenario.as_deref(),
                     dir,
                     true,
                     channels,
                     Settings {
-                        imu: file.imu,
-                        camera: file.camera,
-                        duration_s: file.duration_s,
+                        imu: self.imu,
+                        camera: self.camera,
+                        duration_s: self.duration_s,
                     },
                     origin,
                 )
@@ -334,15 +261,140 @@ impl Suite {
                 });
             }
         }
-        Ok(Self {
-            baselines,
-            name: file.name.unwrap_or_else(|| {
-                Path::new(origin)
-                    .file_stem()
-                    .map_or("suite".into(), |s| s.to_string_lossy().into_owned())
-            }),
-            cases,
+        Ok(baselines)
+    }
+}
+
+impl CaseFile {
+    /// The checked case `i` of `file`, the suite's defaults filled in; `at` names a key of the
+    /// case in errors.
+    fn check(
+        &self,
+        file: &SuiteFile,
+        i: usize,
+        at: &dyn Fn(&str) -> String,
+        origin: &str,
+        dir: Option<&Path>,
+    ) -> Result<Case> {
+        let channels = self
+            .channels
+            .or(file.channels)
+            .unwrap_or(ChannelSet::Monitor);
+        let tracks = self.expect == Expect::TracksTruth;
+        if tracks && channels != ChannelSet::Monitor {
+            bail!(
+                "{}: expect = \"tracks-truth\" checks the monitor's displacement: needs channels = \"monitor\"",
+                at("channels")
+            );
+        }
+        let limits = self.limits(tracks, at)?;
+        let mut scenario = base_scenario(
+            self.scenario.as_deref().or(file.scenario.as_deref()),
+            dir,
+            !tracks,
+            channels,
+            Settings {
+                imu: self.imu.or(file.imu),
+                camera: self.camera.or(file.camera),
+                duration_s: self.duration_s.or(file.duration_s),
+            },
+            origin,
+        )
+        .map_err(|e| anyhow::anyhow!("{}{e:#}", at("")))?;
+        self.apply_faults_and_loads(&mut scenario, i, at, origin)?;
+        let fault = match (self.expect, scenario.faults.as_slice()) {
+            (Expect::Fault, [f]) => Some(*f),
+            (Expect::Fault, _) => bail!(
+                "{}: expect = \"fault\" needs exactly one fault, the case has {}",
+                at("faults"),
+                scenario.faults.len()
+            ),
+            (_, []) => None,
+            (_, _) => bail!("{}: a case with faults must expect \"fault\"", at("expect")),
+        };
+        let seeds = self
+            .seeds
+            .clone()
+            .or(file.seeds.clone())
+            .unwrap_or_else(|| vec![1]);
+        if seeds.is_empty() {
+            bail!("{}: expected at least one seed", at("seeds"));
+        }
+        let degree_tolerance = self.degree_tolerance.unwrap_or(DEFAULT_DEGREE_TOLERANCE);
+        if !(degree_tolerance.is_finite() && degree_tolerance > 0.0) {
+            bail!(
+                "{}: expected a ratio > 0, got {degree_tolerance}",
+                at("degree_tolerance")
+            );
+        }
+        Ok(Case {
+            name: self.name.clone(),
+            scenario,
+            seeds,
+            channels,
+            expect: self.expect,
+            fault,
+            degree_tolerance,
+            limits,
         })
+    }
+
+    /// The displacement limits of a `tracks-truth` case (the defaults where it sets none),
+    /// checked; a case of another verdict must set none.
+    fn limits(
+        &self,
+        tracks: bool,
+        at: &dyn Fn(&str) -> String,
+    ) -> Result<Option<DisplacementLimits>> {
+        if tracks {
+            let l = DisplacementLimits {
+                rms_error_mm: self.max_rms_error_mm.unwrap_or(DEFAULT_LIMITS.rms_error_mm),
+                peak_error_mm: self
+                    .max_peak_error_mm
+                    .unwrap_or(DEFAULT_LIMITS.peak_error_mm),
+            };
+            for (key, v) in [
+                ("max_rms_error_mm", l.rms_error_mm),
+                ("max_peak_error_mm", l.peak_error_mm),
+            ] {
+                if !(v.is_finite() && v > 0.0) {
+                    bail!("{}: expected millimetres > 0, got {v}", at(key));
+                }
+            }
+            Ok(Some(l))
+        } else {
+            if self.max_rms_error_mm.is_some() || self.max_peak_error_mm.is_some() {
+                bail!(
+                    "{}: only a case with expect = \"tracks-truth\" has displacement limits",
+                    at("max_rms_error_mm")
+                );
+            }
+            Ok(None)
+        }
+    }
+
+    /// Parses the case's faults and checks its loads against `scenario`'s vehicle, then adds
+    /// both to it (the loads also onto the vehicle's masses).
+    fn apply_faults_and_loads(
+        &self,
+        scenario: &mut Scenario,
+        i: usize,
+        at: &dyn Fn(&str) -> String,
+        origin: &str,
+    ) -> Result<()> {
+        let mut faults = Vec::new();
+        for (k, text) in self.faults.iter().enumerate() {
+            let f = Fault::parse(text, &scenario.vehicle, "fault")
+                .map_err(|e| anyhow::anyhow!("{}: {e}", at(&format!("faults[{k}]"))))?;
+            faults.push(f);
+        }
+        scenario.faults.extend(faults.iter().copied());
+        for (k, load) in self.loads.iter().enumerate() {
+            load.validate(&scenario.vehicle, origin, &format!("cases[{i}].loads[{k}]"))?;
+        }
+        scenario.vehicle = bumpstop_models::load::loaded(&scenario.vehicle, &self.loads);
+        scenario.loads.extend(self.loads.iter().copied());
+        Ok(())
     }
 }
 
