@@ -166,45 +166,98 @@ fn restamp(m: &mut Encoded, t: f64) {
 /// Sends the traffic and reports what arrived.
 pub fn measure(traffic: Traffic) -> Result<BusFigures> {
     let endpoint = bumpstop_transport::bus::free_loopback_endpoint()?;
-    let config = |listen: bool| BusConfig {
+    let topics = Topics::new("bench");
+    let source = Bus::open(
+        &bus_config(&endpoint, true, traffic.shared_memory),
+        Role::Source,
+    )?;
+    let sink = Bus::open(
+        &bus_config(&endpoint, false, traffic.shared_memory),
+        Role::Sink,
+    )?;
+    let inlet = sink.inlet(&topics, 256)?;
+    let (done, phases) = mpsc::channel::<Phase>();
+    let receiver = std::thread::spawn(move || receive_phases(inlet, done));
+
+    let (published, pacer) = send_paced(&source, &topics, traffic)?;
+    let paced = phases
+        .recv_timeout(Duration::from_secs(60))
+        .context("bench bus: the sink did not finish the paced phase")?;
+    send_burst(&source, &topics, traffic)?;
+    let burst = phases
+        .recv_timeout(Duration::from_secs(120))
+        .context("bench bus: the sink did not finish the burst")?;
+    receiver
+        .join()
+        .map_err(|_| anyhow::anyhow!("bench bus: the receiver panicked"))??;
+    sink.close()?;
+    source.close()?;
+
+    let burst_s = match (burst.first, burst.last) {
+        (Some(a), Some(b)) if traffic.burst_pairs > 1 => Some((b - a).as_secs_f64()),
+        _ => None,
+    };
+    let per_pair = burst_s.map(|s| s / (traffic.burst_pairs - 1) as f64);
+    Ok(BusFigures {
+        shared_memory: traffic.shared_memory,
+        seconds: traffic.seconds,
+        published,
+        received: paced.tally.total_received(),
+        lost: paced.lost,
+        gaps: paced.tally.total_gaps(),
+        reordered: paced.tally.total_reordered(),
+        missed_deadlines: pacer.missed,
+        worst_late_ms: pacer.worst.as_secs_f64() * 1e3,
+        image_latency_ms: LatencyMs::of(paced.image_ms),
+        imu_latency_ms: LatencyMs::of(paced.imu_ms),
+        burst_pairs_per_s: per_pair.map(|p| 1.0 / p),
+        burst_mb_per_s: burst_s.map(|s| burst.bytes as f64 / s / 1e6),
+    })
+}
+
+/// The bus configuration of one side on the loopback `endpoint`: the source listens, the sink
+/// connects, as two processes would.
+fn bus_config(endpoint: &str, listen: bool, shared_memory: bool) -> BusConfig {
+    BusConfig {
         listen: if listen {
-            vec![endpoint.clone()]
+            vec![endpoint.to_string()]
         } else {
             vec![]
         },
         connect: if listen {
             vec![]
         } else {
-            vec![endpoint.clone()]
+            vec![endpoint.to_string()]
         },
         config_file: None,
-        shared_memory: traffic.shared_memory,
-    };
-    let topics = Topics::new("bench");
-    let source = Bus::open(&config(true), Role::Source)?;
-    let sink = Bus::open(&config(false), Role::Sink)?;
-    let inlet = sink.inlet(&topics, 256)?;
-    let (done, phases) = mpsc::channel::<Phase>();
-    let receiver = std::thread::spawn(move || -> Result<()> {
-        let mut sink = PhaseSink {
-            phase: Phase::default(),
-            done,
-        };
-        listen(
-            &inlet,
-            &mut sink,
-            Listening {
-                interrupted: &|| false,
-                stop_after: None,
-                sources: 2,
-                silence: Some(Duration::from_secs(30)),
-            },
-        )?;
-        Ok(())
-    });
+        shared_memory,
+    }
+}
 
-    // Phase 1: real-time paced 90 Hz stereo + 400 Hz IMU, lossless.
-    let mut outlet = source.outlet(&topics, "bench", true)?;
+/// The sink's side (run on its own thread): listens until both phases' sources have ended,
+/// handing each phase's deliveries on through `done`.
+fn receive_phases(inlet: bumpstop_transport::bus::Inlet, done: mpsc::Sender<Phase>) -> Result<()> {
+    let mut sink = PhaseSink {
+        phase: Phase::default(),
+        done,
+    };
+    listen(
+        &inlet,
+        &mut sink,
+        Listening {
+            interrupted: &|| false,
+            stop_after: None,
+            sources: 2,
+            silence: Some(Duration::from_secs(30)),
+        },
+    )?;
+    Ok(())
+}
+
+/// Phase 1: real-time paced 90 Hz stereo + 400 Hz IMU, lossless. What the source's end of
+/// stream says it published, and the pacer with the deadlines it missed.
+fn send_paced(source: &Bus, topics: &Topics, traffic: Traffic) -> Result<(u64, Pacer)> {
+    let mut outlet = source.outlet(topics, "bench", true)?;
     for eye in [Eye::Left, Eye::Right] {
         outlet.declare(&topics.image(eye), Image::TYPE)?;
         outlet.declare(&topics.camera_info(eye), CameraInfo::TYPE)?;
@@ -254,12 +307,14 @@ pub fn measure(traffic: Traffic) -> Result<BusFigures> {
         }
     }
     let published: u64 = outlet.finish()?.end.published.values().sum();
-    let paced = phases
-        .recv_timeout(Duration::from_secs(60))
-        .context("bench bus: the sink did not finish the paced phase")?;
+    Ok((published, pacer))
+}
 
-    // Phase 2: a burst of stereo pairs, as fast as the bus takes them.
-    let mut outlet = source.outlet(&topics, "bench-burst", true)?;
+/// Phase 2: a burst of stereo pairs, as fast as the bus takes them (up to 8 distinct pairs,
+/// sent round).
+fn send_burst(source: &Bus, topics: &Topics, traffic: Traffic) -> Result<()> {
+    let (w, h) = (traffic.width, traffic.height);
+    let mut outlet = source.outlet(topics, "bench-burst", true)?;
     let pairs: Vec<[Encoded; 2]> = (0..traffic.burst_pairs.min(8))
         .map(|k| {
             let t = k as f64 / CAMERA_HZ;
@@ -278,33 +333,5 @@ pub fn measure(traffic: Traffic) -> Result<BusFigures> {
         }
     }
     outlet.finish()?;
-    let burst = phases
-        .recv_timeout(Duration::from_secs(120))
-        .context("bench bus: the sink did not finish the burst")?;
-    receiver
-        .join()
-        .map_err(|_| anyhow::anyhow!("bench bus: the receiver panicked"))??;
-    sink.close()?;
-    source.close()?;
-
-    let burst_s = match (burst.first, burst.last) {
-        (Some(a), Some(b)) if traffic.burst_pairs > 1 => Some((b - a).as_secs_f64()),
-        _ => None,
-    };
-    let per_pair = burst_s.map(|s| s / (traffic.burst_pairs - 1) as f64);
-    Ok(BusFigures {
-        shared_memory: traffic.shared_memory,
-        seconds: traffic.seconds,
-        published,
-        received: paced.tally.total_received(),
-        lost: paced.lost,
-        gaps: paced.tally.total_gaps(),
-        reordered: paced.tally.total_reordered(),
-        missed_deadlines: pacer.missed,
-        worst_late_ms: pacer.worst.as_secs_f64() * 1e3,
-        image_latency_ms: LatencyMs::of(paced.image_ms),
-        imu_latency_ms: LatencyMs::of(paced.imu_ms),
-        burst_pairs_per_s: per_pair.map(|p| 1.0 / p),
-        burst_mb_per_s: burst_s.map(|s| burst.bytes as f64 / s / 1e6),
-    })
+    Ok(())
 }
