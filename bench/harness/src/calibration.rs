@@ -206,46 +206,14 @@ pub fn calibrate(
             views.len()
         )));
     }
-    let points = |c: &[[f32; 2]]| -> Vector<Point2f> {
-        c.iter().map(|p| Point2f::new(p[0], p[1])).collect()
-    };
-    let mut object: Vector<Vector<Point3f>> = Vector::new();
-    let (mut left, mut right): (Vector<Vector<Point2f>>, Vector<Vector<Point2f>>) =
-        (Vector::new(), Vector::new());
-    for (l, r) in views {
-        object.push(board.object_points());
-        left.push(points(l));
-        // OpenCV may find a board from either end; both eyes must number it alike.
-        let (dl, dr) = (
-            [l[l.len() - 1][0] - l[0][0], l[l.len() - 1][1] - l[0][1]],
-            [r[r.len() - 1][0] - r[0][0], r[r.len() - 1][1] - r[0][1]],
-        );
-        if dl[0] * dr[0] + dl[1] * dr[1] < 0.0 {
-            let reversed: Vec<[f32; 2]> = r.iter().rev().copied().collect();
-            right.push(points(&reversed));
-        } else {
-            right.push(points(r));
-        }
-    }
+    let points = ViewPoints::of(views, board);
     let size = Size::new(width as i32, height as i32);
     let criteria = TermCriteria::new(core::TermCriteria_COUNT + core::TermCriteria_EPS, 200, 1e-9)?;
-    let mut k = [Mat::default(), Mat::default()];
-    let mut d = [Mat::default(), Mat::default()];
-    let mut eye_rms_px = [0.0; 2];
-    for (e, image_points) in [&left, &right].into_iter().enumerate() {
-        let (mut rvecs, mut tvecs) = (Vector::<Mat>::new(), Vector::<Mat>::new());
-        eye_rms_px[e] = calib3d::calibrate_camera(
-            &object,
-            image_points,
-            size,
-            &mut k[e],
-            &mut d[e],
-            &mut rvecs,
-            &mut tvecs,
-            lens.flags(),
-            criteria,
-        )?;
-    }
+    let EyeCalibrations {
+        k,
+        d,
+        rms_px: eye_rms_px,
+    } = points.calibrate_eyes(size, lens, criteria)?;
     let [mut k1, mut k2] = k;
     let [mut d1, mut d2] = d;
     let (mut r, mut t, mut e, mut f) = (
@@ -255,9 +223,9 @@ pub fn calibrate(
         Mat::default(),
     );
     let rms_px = calib3d::stereo_calibrate(
-        &object,
-        &left,
-        &right,
+        &points.object,
+        &points.left,
+        &points.right,
         &mut k1,
         &mut d1,
         &mut k2,
@@ -270,6 +238,119 @@ pub fn calibrate(
         calib3d::CALIB_USE_INTRINSIC_GUESS | lens.flags(),
         criteria,
     )?;
+    let [(r1, p1), (r2, p2)] = rectify([&k1, &k2], [&d1, &d2], size, &r, &t)?;
+    let calibration = StereoCalibration {
+        left: camera_info(&k1, &d1, &r1, &p1, width, height)?,
+        right: camera_info(&k2, &d2, &r2, &p2, width, height)?,
+    };
+    let t = flat(&t)?;
+    let intrinsics = [&calibration.left.k, &calibration.right.k].map(|k| [k[0], k[4], k[2], k[5]]);
+    Ok(StereoFit {
+        baseline_m: (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt(),
+        calibration,
+        rms_px,
+        eye_rms_px,
+        pairs: views.len(),
+        intrinsics,
+    })
+}
+
+/// The views as OpenCV takes them: per view the board's corners in metres and each eye's
+/// corners in pixels, both eyes numbering the board alike.
+struct ViewPoints {
+    /// The board's corners, once per view.
+    object: Vector<Vector<Point3f>>,
+    /// The left eye's corners per view.
+    left: Vector<Vector<Point2f>>,
+    /// The right eye's corners per view, reversed where OpenCV numbered them from the other
+    /// end than the left eye's.
+    right: Vector<Vector<Point2f>>,
+}
+
+impl ViewPoints {
+    /// Collects the views' points of `board`.
+    fn of(views: &[(Corners, Corners)], board: &Board) -> Self {
+        let mut object: Vector<Vector<Point3f>> = Vector::new();
+        let (mut left, mut right): (Vector<Vector<Point2f>>, Vector<Vector<Point2f>>) =
+            (Vector::new(), Vector::new());
+        for (l, r) in views {
+            object.push(board.object_points());
+            left.push(points(l));
+            // OpenCV may find a board from either end; both eyes must number it alike.
+            let (dl, dr) = (
+                [l[l.len() - 1][0] - l[0][0], l[l.len() - 1][1] - l[0][1]],
+                [r[r.len() - 1][0] - r[0][0], r[r.len() - 1][1] - r[0][1]],
+            );
+            if dl[0] * dr[0] + dl[1] * dr[1] < 0.0 {
+                let reversed: Vec<[f32; 2]> = r.iter().rev().copied().collect();
+                right.push(points(&reversed));
+            } else {
+                right.push(points(r));
+            }
+        }
+        Self {
+            object,
+            left,
+            right,
+        }
+    }
+
+    /// Calibrates each eye alone, the start of the stereo calibration.
+    fn calibrate_eyes(
+        &self,
+        size: Size,
+        lens: LensModel,
+        criteria: TermCriteria,
+    ) -> Result<EyeCalibrations, CalibrationError> {
+        let mut k = [Mat::default(), Mat::default()];
+        let mut d = [Mat::default(), Mat::default()];
+        let mut eye_rms_px = [0.0; 2];
+        for (e, image_points) in [&self.left, &self.right].into_iter().enumerate() {
+            let (mut rvecs, mut tvecs) = (Vector::<Mat>::new(), Vector::<Mat>::new());
+            eye_rms_px[e] = calib3d::calibrate_camera(
+                &self.object,
+                image_points,
+                size,
+                &mut k[e],
+                &mut d[e],
+                &mut rvecs,
+                &mut tvecs,
+                lens.flags(),
+                criteria,
+            )?;
+        }
+        Ok(EyeCalibrations {
+            k,
+            d,
+            rms_px: eye_rms_px,
+        })
+    }
+}
+
+/// Each eye calibrated alone, left then right.
+struct EyeCalibrations {
+    /// The camera matrices.
+    k: [Mat; 2],
+    /// The distortion coefficients.
+    d: [Mat; 2],
+    /// The reprojection errors, RMS pixels.
+    rms_px: [f64; 2],
+}
+
+/// One eye's corners as OpenCV points.
+fn points(c: &[[f32; 2]]) -> Vector<Point2f> {
+    c.iter().map(|p| Point2f::new(p[0], p[1])).collect()
+}
+
+/// Rectifies the calibrated pair (zero disparity at infinity, cropped to valid pixels): each
+/// eye's rectifying rotation and projection, left then right.
+fn rectify(
+    k: [&Mat; 2],
+    d: [&Mat; 2],
+    size: Size,
+    r: &Mat,
+    t: &Mat,
+) -> Result<[(Mat, Mat); 2], CalibrationError> {
     let (mut r1, mut r2, mut p1, mut p2, mut q) = (
         Mat::default(),
         Mat::default(),
@@ -278,13 +359,13 @@ pub fn calibrate(
         Mat::default(),
     );
     calib3d::stereo_rectify(
-        &k1,
-        &d1,
-        &k2,
-        &d2,
+        k[0],
+        d[0],
+        k[1],
+        d[1],
         size,
-        &r,
-        &t,
+        r,
+        t,
         &mut r1,
         &mut r2,
         &mut p1,
@@ -296,38 +377,37 @@ pub fn calibrate(
         None,
         None,
     )?;
-    let flat = |m: &Mat| -> Result<Vec<f64>, CalibrationError> {
-        let mut m64 = Mat::default();
-        m.convert_to(&mut m64, core::CV_64F, 1.0, 0.0)?;
-        Ok(m64.try_clone()?.data_typed::<f64>()?.to_vec())
-    };
-    let info = |k: &Mat, d: &Mat, r: &Mat, p: &Mat| -> Result<CameraInfo, CalibrationError> {
-        Ok(CameraInfo {
-            header: Header::default(),
-            height,
-            width,
-            distortion_model: "plumb_bob".into(),
-            d: flat(d)?,
-            k: flat(k)?.try_into().expect("3x3"),
-            r: flat(r)?.try_into().expect("3x3"),
-            p: flat(p)?.try_into().expect("3x4"),
-            binning_x: 0,
-            binning_y: 0,
-            roi: RegionOfInterest::default(),
-        })
-    };
-    let calibration = StereoCalibration {
-        left: info(&k1, &d1, &r1, &p1)?,
-        right: info(&k2, &d2, &r2, &p2)?,
-    };
-    let t = flat(&t)?;
-    let intrinsics = [&calibration.left.k, &calibration.right.k].map(|k| [k[0], k[4], k[2], k[5]]);
-    Ok(StereoFit {
-        baseline_m: (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt(),
-        calibration,
-        rms_px,
-        eye_rms_px,
-        pairs: views.len(),
-        intrinsics,
+    Ok([(r1, p1), (r2, p2)])
+}
+
+/// A matrix's elements as f64, row by row.
+fn flat(m: &Mat) -> Result<Vec<f64>, CalibrationError> {
+    let mut m64 = Mat::default();
+    m.convert_to(&mut m64, core::CV_64F, 1.0, 0.0)?;
+    Ok(m64.try_clone()?.data_typed::<f64>()?.to_vec())
+}
+
+/// One eye's rectified CameraInfo (plumb-bob) from its camera matrix, distortion, rectifying
+/// rotation and projection.
+fn camera_info(
+    k: &Mat,
+    d: &Mat,
+    r: &Mat,
+    p: &Mat,
+    width: u32,
+    height: u32,
+) -> Result<CameraInfo, CalibrationError> {
+    Ok(CameraInfo {
+        header: Header::default(),
+        height,
+        width,
+        distortion_model: "plumb_bob".into(),
+        d: flat(d)?,
+        k: flat(k)?.try_into().expect("3x3"),
+        r: flat(r)?.try_into().expect("3x3"),
+        p: flat(p)?.try_into().expect("3x4"),
+        binning_x: 0,
+        binning_y: 0,
+        roi: RegionOfInterest::default(),
     })
 }
