@@ -13,6 +13,9 @@ use bumpstop_modal::identify::{
 use bumpstop_modal::labels::Projection;
 use bumpstop_modal::road::RoadKinematics;
 
+mod summary;
+use summary::*;
+
 /// Where the records come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -390,173 +393,29 @@ pub struct CampaignSummary {
 
 /// Runs the campaign over roads seeded first_seed … first_seed + seeds − 1.
 pub fn run(c: &Campaign) -> Result<CampaignSummary, ModalError> {
-    let mut rows: Vec<(Method, ModeLabel, SeedResult)> = Vec::new();
-    let mut delays: Vec<(f64, f64, bool)> = Vec::new();
+    let mut rows = CampaignRows::default();
     let mut exact_modes = Vec::new();
-    let mut model_failures = Vec::new();
-    let mut corners_at_limit = Vec::new();
-    let mut unconverged = Vec::new();
-    let mut ratio_rows = Vec::new();
-    let mut dispersions = Vec::new();
     for seed in c.first_seed..c.first_seed.saturating_add(c.seeds) {
         let s = seeded(&c.scenario, seed)?;
         let exact = s.reference().modes();
         let tau_s = s.vehicle.wheelbase_m / s.speed_mps;
         let passes = identify_seed(c, &s, &s, seed);
-        for result in passes_noting(passes, seed, "record", &mut model_failures)? {
-            if result
-                .corner_ratios
-                .as_ref()
-                .is_some_and(|r| !r.at_limit.is_empty())
-            {
-                corners_at_limit.push(seed);
-            }
-            if result.converged == Some(false) {
-                unconverged.push(seed);
-            }
-            if let Some(d) = result.fitted_delay {
-                delays.push((d.delay_s / tau_s - 1.0, d.std_s / tau_s, d.at_limit));
-            }
-            if let Some(r) = &result.corner_ratios {
-                ratio_rows.push((seed, r.clone()));
-            }
-            if let Some(d) = result.residual_dispersion {
-                dispersions.push((seed, d));
-            }
-            for m in &result.modes {
-                let Some(label) = m.label else { continue };
-                let e = exact
-                    .iter()
-                    .find(|e| e.label == label)
-                    .expect("labels come from the exact modes");
-                let miss = (m.frequency_hz - e.frequency_hz).abs();
-                let covered = miss <= m.frequency_ci95_hz;
-                let covered_999 = miss <= m.frequency_ci999_hz;
-                rows.push((
-                    result.method,
-                    label,
-                    SeedResult {
-                        seed,
-                        frequency_error: m.frequency_hz / e.frequency_hz - 1.0,
-                        damping_error: m.damping_ratio / e.damping_ratio - 1.0,
-                        mac: m.mac_to_reference.unwrap_or(0.0),
-                        covered,
-                        covered_999,
-                    },
-                ));
-            }
+        for result in passes_noting(passes, seed, "record", &mut rows.model_failures)? {
+            rows.take(seed, result, &exact, tau_s);
         }
         exact_modes = exact;
     }
-    let mut out = Vec::new();
-    for method in Method::ALL {
-        for e in &exact_modes {
-            let r: Vec<&SeedResult> = rows
-                .iter()
-                .filter(|r| r.0 == method && r.1 == e.label)
-                .map(|r| &r.2)
-                .collect();
-            let n = r.len().max(1) as f64;
-            let (mean, sd) =
-                bumpstop_modal::stats::mean_and_sd(r.iter().map(|r| r.frequency_error));
-            let worst = r
-                .iter()
-                .max_by(|a, b| a.frequency_error.abs().total_cmp(&b.frequency_error.abs()));
-            out.push(ModeSummary {
-                method,
-                label: e.label.name(),
-                exact_frequency_hz: e.frequency_hz,
-                exact_damping_ratio: e.damping_ratio,
-                found: r.len(),
-                seeds: c.seeds,
-                mean_frequency_error: mean,
-                frequency_error_sd: sd,
-                max_frequency_error: worst.map_or(0.0, |w| w.frequency_error.abs()),
-                mean_damping_error: r.iter().map(|r| r.damping_error).sum::<f64>() / n,
-                min_mac: r.iter().map(|r| r.mac).fold(1.0, f64::min),
-                coverage: r.iter().filter(|r| r.covered).count() as f64 / c.seeds as f64,
-                worst_seed: worst.map(|w| w.seed),
-                outside_999: r
-                    .iter()
-                    .filter(|r| !r.covered_999)
-                    .map(|r| r.seed)
-                    .collect(),
-                per_seed: r.into_iter().cloned().collect(),
-            });
-        }
-    }
-    let delay = (!delays.is_empty()).then(|| {
-        let n = delays.len() as f64;
-        let (mean, sd) = bumpstop_modal::stats::mean_and_sd(delays.iter().map(|d| d.0));
-        DelaySummary {
-            fitted: delays.len(),
-            mean_error: mean,
-            error_sd: sd,
-            max_error: delays.iter().map(|d| d.0.abs()).fold(0.0, f64::max),
-            rms_standardised_error: (delays.iter().map(|d| (d.0 / d.1).powi(2)).sum::<f64>() / n)
-                .sqrt(),
-            coverage: delays.iter().filter(|d| d.0.abs() <= 1.96 * d.1).count() as f64 / n,
-            at_limit: delays.iter().filter(|d| d.2).count(),
-        }
-    });
+    let out = mode_summaries(c.seeds, &rows.modes, &exact_modes);
+    let delay = delay_summary(&rows.delays);
     Ok(CampaignSummary {
         modes: out,
         delay,
-        model_failures,
-        corners_at_limit,
-        unconverged,
-        ratios: ratio_summaries(&ratio_rows),
-        dispersions,
+        model_failures: rows.model_failures,
+        corners_at_limit: rows.corners_at_limit,
+        unconverged: rows.unconverged,
+        ratios: ratio_summaries(&rows.ratios),
+        dispersions: rows.dispersions,
     })
-}
-
-/// The twelve corner ratios' figures over the seeds' fits (the truth is 1).
-fn ratio_summaries(rows: &[(u64, bumpstop_modal::road_model::CornerRatios)]) -> Vec<RatioSummary> {
-    if rows.is_empty() {
-        return Vec::new();
-    }
-    (0..12)
-        .map(|i| {
-            let (kind, corner) = (
-                ["spring", "damper", "tire"][i / 4],
-                bumpstop_models::Corner::ALL[i % 4],
-            );
-            let values: Vec<(u64, f64, [f64; 2], [f64; 2])> = rows
-                .iter()
-                .map(|(seed, r)| {
-                    let (v, ci, ci999) = match i / 4 {
-                        0 => (r.spring, r.spring_ci95, r.spring_ci999),
-                        1 => (r.damper, r.damper_ci95, r.damper_ci999),
-                        _ => (r.tire, r.tire_ci95, r.tire_ci999),
-                    };
-                    (*seed, v[i % 4], ci[i % 4], ci999[i % 4])
-                })
-                .collect();
-            let (mean, sd) = bumpstop_modal::stats::mean_and_sd(values.iter().map(|v| v.1 - 1.0));
-            let worst = values
-                .iter()
-                .max_by(|a, b| (a.1 - 1.0).abs().total_cmp(&(b.1 - 1.0).abs()));
-            let outside_999 = values
-                .iter()
-                .filter(|(_, _, _, [lo, hi])| !(*lo <= 1.0 && 1.0 <= *hi))
-                .map(|v| v.0)
-                .collect();
-            RatioSummary {
-                name: format!("{kind} {corner}"),
-                seeds: values.len(),
-                mean_error: mean,
-                error_sd: sd,
-                max_error: worst.map_or(0.0, |w| (w.1 - 1.0).abs()),
-                worst_seed: worst.map(|w| w.0),
-                coverage: values
-                    .iter()
-                    .filter(|(_, _, [lo, hi], _)| *lo <= 1.0 && 1.0 <= *hi)
-                    .count() as f64
-                    / values.len() as f64,
-                outside_999,
-            }
-        })
-        .collect()
 }
 
 /// How one mode's identified change under a fault compares with the exact change, for one
@@ -670,34 +529,4 @@ pub fn fault_shifts(c: &Campaign, fault: Fault) -> Result<FaultCampaign, ModalEr
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn an_unusable_seed_is_noted_and_the_campaign_goes_on_but_a_bad_setup_stops_it() {
-        let mut failures = Vec::new();
-        let blind = Err(ModalError::Record(
-            "seed 18: the monitor gave no displacement".into(),
-        ));
-        let passes = passes_noting(blind, 18, "record", &mut failures).expect("goes on");
-        assert!(passes.is_empty());
-        assert_eq!(failures.len(), 1);
-        assert_eq!(failures[0].seed, 18);
-        assert!(
-            failures[0].reason.contains("no displacement"),
-            "{failures:?}"
-        );
-
-        let unfit = Ok(Passes {
-            passes: Vec::new(),
-            model_failure: Some(ModalError::Numerical("order 26".into())),
-            load_probe: None,
-        });
-        passes_noting(unfit, 19, "healthy", &mut failures).expect("goes on");
-        assert_eq!((failures[1].seed, failures[1].record), (19, "healthy"));
-
-        let wrong = Err(ModalError::Params("no channel pitch_rate".into()));
-        assert!(passes_noting(wrong, 20, "record", &mut failures).is_err());
-        assert_eq!(failures.len(), 2);
-    }
-}
+mod tests;
