@@ -12,6 +12,7 @@ pub mod imu;
 pub mod merge;
 pub mod modes;
 pub mod monitor;
+pub mod publishing;
 pub mod record;
 pub mod recover;
 pub mod replay;
@@ -81,59 +82,6 @@ pub fn positive(flag: &str, value: f64) -> anyhow::Result<f64> {
     } else {
         anyhow::bail!("{flag}: expected a number > 0, got {value}")
     }
-}
-
-/// Waits for subscribers as `--wait-for-subscribers` says (default 1 s for lossless pacing, no
-/// wait otherwise); a source with nobody listening still runs, with a note on stderr.
-pub fn wait_for_subscribers(
-    outlet: &bumpstop_transport::bus::Outlet,
-    flag: Option<f64>,
-    sinks: usize,
-    lossless: bool,
-    who: &str,
-) -> anyhow::Result<()> {
-    let seconds = match flag {
-        Some(0.0) if sinks == 0 => return Ok(()),
-        Some(0.0) => anyhow::bail!(
-            "--wait-for-sinks {sinks} with --wait-for-subscribers 0: nothing would be waited for; give the wait in seconds"
-        ),
-        Some(s) => positive("--wait-for-subscribers", s)?,
-        None if sinks > 0 => 30.0,
-        None if lossless => 1.0,
-        None => return Ok(()),
-    };
-    let timeout = std::time::Duration::from_secs_f64(seconds);
-    let start = std::time::Instant::now();
-    if sinks > 0 {
-        // Those sinks first: the subscribers they bring count for the keys too.
-        outlet.wait_for_sinks(sinks, timeout)?;
-    }
-    match outlet.wait_for_subscribers(timeout.saturating_sub(start.elapsed())) {
-        Err(bumpstop_transport::bus::BusError::NoSubscriber { keys, .. }) => {
-            eprintln!(
-                "{who}: no subscriber on {} after {seconds} s; publishing anyway",
-                keys.join(", ")
-            );
-            Ok(())
-        }
-        r => Ok(r?),
-    }
-}
-
-/// Ends a source's run on the bus; sinks that did not acknowledge it are named on stderr.
-pub fn finish_outlet(
-    outlet: bumpstop_transport::bus::Outlet,
-    who: &str,
-) -> anyhow::Result<bumpstop_transport::bus::EndOfStream> {
-    let finished = outlet.finish()?;
-    if !finished.unacknowledged.is_empty() {
-        eprintln!(
-            "{who}: no acknowledgement of the end of stream after {} s from sinks {}; they may miss the last messages",
-            bumpstop_transport::bus::Outlet::ACK_TIMEOUT.as_secs(),
-            finished.unacknowledged.join(", ")
-        );
-    }
-    Ok(finished.end)
 }
 
 /// The chunk compression the flag names.

@@ -10,12 +10,12 @@ use anyhow::Result;
 use bumpstop_models::Eye;
 use bumpstop_sensors::pacing::{Pacer, Pacing};
 use bumpstop_sensors::real::camera::{CameraError, Capture, CaptureSettings, Layout};
-use bumpstop_sensors::source::{Ended, Publishing, Source, publish};
-use bumpstop_transport::bus::{Bus, Role};
+use bumpstop_sensors::source::{Ended, Run, Source};
 use bumpstop_transport::calibration_file::StereoCalibration;
 use bumpstop_transport::messages::{CameraInfo, Encoded, Header, Image, RosMessage, Time};
 use bumpstop_transport::topics::Topics;
 
+use super::publishing::{Pace, Session, Wait, publish};
 use crate::cli::{CameraArgs, LayoutArg};
 
 /// A stereo camera (or a video of one) as a source: per pair, both eyes' images and camera
@@ -86,7 +86,65 @@ impl Source for CameraSource {
     }
 }
 
+impl CameraSource {
+    /// The source over `capture`, each eye's images under its calibration's camera info.
+    fn new(capture: Capture, calibration: &StereoCalibration, topics: &Topics) -> Self {
+        let ns = topics.namespace().replace('/', "_");
+        Self {
+            capture,
+            infos: [calibration.left.clone(), calibration.right.clone()],
+            frame_ids: [format!("{ns}_left_optical"), format!("{ns}_right_optical")],
+            topics: topics.clone(),
+            pairs: 0,
+            first_ns: None,
+            last_ns: 0,
+            pairing: bumpstop_harness::latency::Histogram::new(),
+        }
+    }
+}
+
 pub fn run(args: &CameraArgs, out: &mut dyn Write) -> Result<()> {
+    let calibration = calibration(args)?;
+    let (settings, duration) = capture_settings(args, &calibration)?;
+    let capture = match &args.file {
+        Some(path) => Capture::file(path, settings)?,
+        None => Capture::devices(&args.device, settings)?,
+    };
+    let pacing = pacing(args)?;
+    let topics = Topics::new(&args.bus.namespace);
+    let mut source = CameraSource::new(capture, &calibration, &topics);
+    let wait = Wait {
+        subscribers: args.wait_for_subscribers,
+        sinks: args.wait_for_sinks,
+        lossless: pacing.lossless(),
+    };
+    let mut session = Session::open(
+        &args.bus,
+        &topics,
+        "camera",
+        pacing.lossless(),
+        source.keys(),
+        wait,
+    )?;
+    let mut pacer = Pacer::new(pacing, Duration::from_millis(2));
+    let mut run = publish(
+        &mut source,
+        Some(&mut session),
+        Pace {
+            pacer: &mut pacer,
+            duration,
+            tap: &mut |_| Ok(()),
+            missed: &mut |span| eprintln!("camera: {span}"),
+        },
+        &mut |_, _| {},
+    )?;
+    // The sinks hear the end of the stream even when the camera failed.
+    session.close(run.failure.take())?;
+    report(out, args, &calibration, source, &run, &pacer)
+}
+
+/// `--calibration`, loaded and checked: both eyes must be of one size, the capture's.
+fn calibration(args: &CameraArgs) -> Result<StereoCalibration> {
     let calibration = StereoCalibration::load(&args.calibration)
         .map_err(|e| anyhow::anyhow!("--calibration: {e}"))?;
     let (l, r) = (&calibration.left, &calibration.right);
@@ -100,6 +158,15 @@ pub fn run(args: &CameraArgs, out: &mut dyn Write) -> Result<()> {
             r.height
         );
     }
+    Ok(calibration)
+}
+
+/// The capture's settings and the run's `--duration-s`, from the flags and the calibration's
+/// eye size.
+fn capture_settings(
+    args: &CameraArgs,
+    calibration: &StereoCalibration,
+) -> Result<(CaptureSettings, Option<Duration>)> {
     if !(args.start_s.is_finite() && args.start_s >= 0.0) {
         anyhow::bail!("--start-s: expected a number ≥ 0, got {}", args.start_s);
     }
@@ -112,64 +179,36 @@ pub fn run(args: &CameraArgs, out: &mut dyn Write) -> Result<()> {
             LayoutArg::SideBySide => Layout::SideBySide,
             LayoutArg::TwoDevices => Layout::TwoDevices,
         },
-        eye_width: l.width,
-        eye_height: l.height,
+        eye_width: calibration.left.width,
+        eye_height: calibration.left.height,
         fps: super::positive("--fps", args.fps)?,
         start_ns: (args.start_s * 1e9).round() as u64,
     };
-    let capture = match &args.file {
-        Some(path) => Capture::file(path, settings)?,
-        None => Capture::devices(&args.device, settings)?,
-    };
-    // A file is paced by its own stamps; a device by itself.
-    let pacing = match (&args.file, args.fast) {
+    Ok((settings, duration))
+}
+
+/// The pacing: a file is paced by its own stamps (`--rate`, or lockstep with `--fast`); a
+/// device by itself.
+fn pacing(args: &CameraArgs) -> Result<Pacing> {
+    Ok(match (&args.file, args.fast) {
         (Some(_), true) => Pacing::Lockstep,
         (Some(_), false) => Pacing::Realtime {
             rate: super::positive("--rate", args.rate)?,
         },
         (None, _) => Pacing::Fast,
-    };
-    let topics = Topics::new(&args.bus.namespace);
-    let ns = topics.namespace().replace('/', "_");
-    let mut source = CameraSource {
-        capture,
-        infos: [l.clone(), r.clone()],
-        frame_ids: [format!("{ns}_left_optical"), format!("{ns}_right_optical")],
-        topics: topics.clone(),
-        pairs: 0,
-        first_ns: None,
-        last_ns: 0,
-        pairing: bumpstop_harness::latency::Histogram::new(),
-    };
-    let bus = Bus::open(&super::bus_config(&args.bus), Role::Source)?;
-    let mut outlet = bus.outlet(&topics, "camera", pacing.lossless())?;
-    bumpstop_sensors::source::declare(&source, &mut outlet)?;
-    super::wait_for_subscribers(
-        &outlet,
-        args.wait_for_subscribers,
-        args.wait_for_sinks,
-        pacing.lossless(),
-        "camera",
-    )?;
-    let mut pacer = Pacer::new(pacing, Duration::from_millis(2));
-    let run = publish(
-        &mut source,
-        Publishing {
-            outlet: Some(&mut outlet),
-            pacer: &mut pacer,
-            interrupted: &super::interrupted,
-            duration,
-            tap: &mut |_| Ok(()),
-            missed: &mut |span| eprintln!("camera: {span}"),
-        },
-        &mut |_, _| {},
-    )?;
-    // The sinks hear the end of the stream even when the camera failed.
-    super::finish_outlet(outlet, "camera")?;
-    bus.close()?;
-    if let Some(e) = run.failure {
-        return Err(e.into());
-    }
+    })
+}
+
+/// Prints what the run published, as JSON or text.
+fn report(
+    out: &mut dyn Write,
+    args: &CameraArgs,
+    calibration: &StereoCalibration,
+    source: CameraSource,
+    run: &Run<CameraError>,
+    pacer: &Pacer,
+) -> Result<()> {
+    let l = &calibration.left;
     let interrupted = run.ended == Ended::Interrupted;
     let CameraSource {
         capture,

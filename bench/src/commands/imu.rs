@@ -10,12 +10,13 @@ use anyhow::Result;
 use bumpstop_models::imu::ImuProfile;
 use bumpstop_sensors::pacing::{Pacer, Pacing};
 use bumpstop_sensors::real::serial_imu::{self, Protocol, SerialImu, SerialReport, Settings};
-use bumpstop_sensors::source::{self, Publishing, Source, publish};
-use bumpstop_transport::bus::{Bus, Role, wall_ns};
+use bumpstop_sensors::source::{self, Source};
+use bumpstop_transport::bus::wall_ns;
 use bumpstop_transport::messages::Encoded;
 use bumpstop_transport::messages::{Imu, RosMessage};
 use bumpstop_transport::topics::Topics;
 
+use super::publishing::{Pace, Session, Wait, publish};
 use crate::cli::{ImuArgs, ImuProfileArg, SerialProtocolArg};
 
 /// Linux's EIO: what a read of a serial device (or a pseudo-terminal's far end) gives once it
@@ -87,6 +88,88 @@ impl Source for SerialSource {
 }
 
 pub fn run(args: &ImuArgs, out: &mut dyn Write) -> Result<()> {
+    let settings = settings(args)?;
+    let duration = args
+        .duration_s
+        .map(|d| super::positive("--duration-s", d).map(Duration::from_secs_f64))
+        .transpose()?;
+    // A device that is not there is said before any bus is opened.
+    if !std::path::Path::new(&args.serial).exists() {
+        anyhow::bail!("--serial {}: no such device", args.serial);
+    }
+    let topics = Topics::new(&args.bus.namespace);
+    let wait = Wait {
+        subscribers: args.wait_for_subscribers,
+        sinks: args.wait_for_sinks,
+        lossless: false,
+    };
+    let keys = vec![(topics.imu(), Imu::TYPE.to_string())];
+    // Lossless on the bus: an IMU's few hundred messages a second never hold a sink back,
+    // and a dropped one would be a hole in the attitude.
+    let mut session = Session::open(&args.bus, &topics, "imu", true, keys, wait)?;
+    let port = serial_imu::open(&args.serial, args.baud)?;
+    eprintln!(
+        "imu: reading {} ({}, {} baud)",
+        args.serial,
+        settings_name(args.protocol),
+        args.baud
+    );
+    let rate_hz = settings.rate_hz;
+    let mut source = SerialSource {
+        path: args.serial.clone(),
+        port,
+        imu: SerialImu::new(settings, &topics),
+        key: topics.imu(),
+        buffer: [0; 4096],
+        hung_up: false,
+    };
+    // A live device: every reading goes out as it comes.
+    let mut pacer = Pacer::new(Pacing::Fast, Duration::ZERO);
+    let mut run = publish(
+        &mut source,
+        Some(&mut session),
+        Pace {
+            pacer: &mut pacer,
+            duration,
+            tap: &mut |_| Ok(()),
+            missed: &mut |_| {},
+        },
+        &mut |_, _| {},
+    )?;
+    // The sinks hear the end of the stream even when the device failed.
+    session.close(run.failure.take())?;
+    let ended = match run.ended {
+        source::Ended::Interrupted => Ended::Interrupted,
+        source::Ended::Duration => Ended::Duration,
+        _ if source.hung_up => Ended::HangUp,
+        _ => Ended::EndOfInput,
+    };
+    let report = source.imu.report();
+    if args.json {
+        let json = serde_json::json!({
+            "device": args.serial,
+            "protocol": settings_name(args.protocol),
+            "ended": ended,
+            "seconds": run.wall.as_secs_f64(),
+            "report": report,
+        });
+        writeln!(out, "{}", serde_json::to_string_pretty(&json)?)?;
+    } else {
+        write_text(out, args, ended, run.wall, &report)?;
+    }
+    if let Some(measured) = report.measured_rate_hz
+        && (measured / rate_hz - 1.0).abs() > 0.2
+    {
+        eprintln!(
+            "imu: the unit sent {measured:.1} readings/s, not the {rate_hz} of --rate-hz; the covariances in the messages assume --rate-hz"
+        );
+    }
+    Ok(())
+}
+
+/// The reader's settings from `--baud`, `--rate-hz`, `--latency-ms`, `--protocol` and
+/// `--profile`, checked.
+fn settings(args: &ImuArgs) -> Result<Settings> {
     if args.baud == 0 {
         anyhow::bail!("--baud: expected a rate in bits per second > 0, got 0");
     }
@@ -97,11 +180,7 @@ pub fn run(args: &ImuArgs, out: &mut dyn Write) -> Result<()> {
             args.latency_ms
         );
     }
-    let duration = args
-        .duration_s
-        .map(|d| super::positive("--duration-s", d).map(Duration::from_secs_f64))
-        .transpose()?;
-    let settings = Settings {
+    Ok(Settings {
         protocol: match args.protocol {
             SerialProtocolArg::Wit => Protocol::Wit,
             SerialProtocolArg::Csv => Protocol::Csv,
@@ -115,88 +194,7 @@ pub fn run(args: &ImuArgs, out: &mut dyn Write) -> Result<()> {
             ImuProfileArg::Tactical => ImuProfile::Tactical,
         },
         frame_id: "imu".into(),
-    };
-    // A device that is not there is said before any bus is opened.
-    if !std::path::Path::new(&args.serial).exists() {
-        anyhow::bail!("--serial {}: no such device", args.serial);
-    }
-    let topics = Topics::new(&args.bus.namespace);
-    let bus = Bus::open(&super::bus_config(&args.bus), Role::Source)?;
-    // Lossless on the bus: an IMU's few hundred messages a second never hold a sink back,
-    // and a dropped one would be a hole in the attitude.
-    let mut outlet = bus.outlet(&topics, "imu", true)?;
-    outlet.declare_lossless(&topics.imu(), Imu::TYPE)?;
-    super::wait_for_subscribers(
-        &outlet,
-        args.wait_for_subscribers,
-        args.wait_for_sinks,
-        false,
-        "imu",
-    )?;
-    let port = serial_imu::open(&args.serial, args.baud)?;
-    eprintln!(
-        "imu: reading {} ({}, {} baud)",
-        args.serial,
-        settings_name(args.protocol),
-        args.baud
-    );
-    let mut source = SerialSource {
-        path: args.serial.clone(),
-        port,
-        imu: SerialImu::new(settings, &topics),
-        key: topics.imu(),
-        buffer: [0; 4096],
-        hung_up: false,
-    };
-    // A live device: every reading goes out as it comes.
-    let mut pacer = Pacer::new(Pacing::Fast, Duration::ZERO);
-    let run = publish(
-        &mut source,
-        Publishing {
-            outlet: Some(&mut outlet),
-            pacer: &mut pacer,
-            interrupted: &super::interrupted,
-            duration,
-            tap: &mut |_| Ok(()),
-            missed: &mut |_| {},
-        },
-        &mut |_, _| {},
-    )?;
-    // The sinks hear the end of the stream even when the device failed.
-    super::finish_outlet(outlet, "imu")?;
-    bus.close()?;
-    if let Some(e) = run.failure {
-        return Err(e.into());
-    }
-    let ended = match run.ended {
-        source::Ended::Interrupted => Ended::Interrupted,
-        source::Ended::Duration => Ended::Duration,
-        _ if source.hung_up => Ended::HangUp,
-        _ => Ended::EndOfInput,
-    };
-    let source = source.imu;
-    let start_elapsed = run.wall;
-    let report = source.report();
-    if args.json {
-        let json = serde_json::json!({
-            "device": args.serial,
-            "protocol": settings_name(args.protocol),
-            "ended": ended,
-            "seconds": start_elapsed.as_secs_f64(),
-            "report": report,
-        });
-        writeln!(out, "{}", serde_json::to_string_pretty(&json)?)?;
-    } else {
-        write_text(out, args, ended, start_elapsed, &report)?;
-    }
-    if let Some(measured) = report.measured_rate_hz
-        && (measured / rate_hz - 1.0).abs() > 0.2
-    {
-        eprintln!(
-            "imu: the unit sent {measured:.1} readings/s, not the {rate_hz} of --rate-hz; the covariances in the messages assume --rate-hz"
-        );
-    }
-    Ok(())
+    })
 }
 
 fn settings_name(p: SerialProtocolArg) -> &'static str {

@@ -9,12 +9,12 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use bumpstop_sensors::pacing::{Pacer, Pacing};
-use bumpstop_sensors::source::{Ended, Publishing, Source, publish};
-use bumpstop_transport::bus::{Bus, Role};
+use bumpstop_sensors::source::{Ended, Source};
 use bumpstop_transport::messages::{Encoded, Time};
 use bumpstop_transport::recording::Messages;
 use bumpstop_transport::topics::Topics;
 
+use super::publishing::{Pace, Session, Wait, publish};
 use crate::cli::ReplayArgs;
 
 /// An MCAP recording as a source: each message on its channel's key, stamped with its log
@@ -79,6 +79,32 @@ impl Source for Replay {
     }
 }
 
+impl Replay {
+    /// Opens the recording at `path` (`input`, as messages name it) for streaming.
+    fn open(path: &std::path::Path, input: &str) -> Result<Self> {
+        let file = File::open(path).with_context(|| format!("{input}: cannot read"))?;
+        // Every key is declared, and waited for, before the first message where the file lists
+        // its channels; otherwise keys are declared as they come.
+        let keys = bumpstop_transport::recording::summary(path)
+            .map(|s| {
+                s.channels
+                    .values()
+                    .filter_map(|c| Some((c.topic.clone(), c.schema.as_ref()?.name.clone())))
+                    .collect()
+            })
+            .unwrap_or_default();
+        Ok(Self {
+            input: input.to_string(),
+            reader: bumpstop_transport::recording::message_reader(BufReader::with_capacity(
+                1 << 20,
+                file,
+            )),
+            keys,
+            count: 0,
+        })
+    }
+}
+
 pub fn run(args: &ReplayArgs, out: &mut dyn Write) -> Result<()> {
     let input = args.input.display().to_string();
     let pacing = if args.fast {
@@ -89,36 +115,20 @@ pub fn run(args: &ReplayArgs, out: &mut dyn Write) -> Result<()> {
         }
     };
     let late = Duration::from_secs_f64(super::positive("--late-ms", args.late_ms)? * 1e-3);
-    let file = File::open(&args.input).with_context(|| format!("{input}: cannot read"))?;
-    // Every key is declared, and waited for, before the first message where the file lists its
-    // channels; otherwise keys are declared as they come.
-    let keys = bumpstop_transport::recording::summary(&args.input)
-        .map(|s| {
-            s.channels
-                .values()
-                .filter_map(|c| Some((c.topic.clone(), c.schema.as_ref()?.name.clone())))
-                .collect()
-        })
-        .unwrap_or_default();
-    let mut source = Replay {
-        input: input.clone(),
-        reader: bumpstop_transport::recording::message_reader(BufReader::with_capacity(
-            1 << 20,
-            file,
-        )),
-        keys,
-        count: 0,
-    };
+    let mut source = Replay::open(&args.input, &input)?;
     let topics = Topics::new(&args.bus.namespace);
-    let bus = Bus::open(&super::bus_config(&args.bus), Role::Source)?;
-    let mut outlet = bus.outlet(&topics, "replay", pacing.lossless())?;
-    bumpstop_sensors::source::declare(&source, &mut outlet)?;
-    super::wait_for_subscribers(
-        &outlet,
-        args.wait_for_subscribers,
-        args.wait_for_sinks,
-        pacing.lossless(),
+    let wait = Wait {
+        subscribers: args.wait_for_subscribers,
+        sinks: args.wait_for_sinks,
+        lossless: pacing.lossless(),
+    };
+    let mut session = Session::open(
+        &args.bus,
+        &topics,
         "replay",
+        pacing.lossless(),
+        source.keys(),
+        wait,
     )?;
     let mut pacer = Pacer::new(pacing, late);
     let bar =
@@ -126,12 +136,11 @@ pub fn run(args: &ReplayArgs, out: &mut dyn Write) -> Result<()> {
     bar.set_style(
         indicatif::ProgressStyle::with_template("{spinner} {msg}").expect("a valid template"),
     );
-    let run = publish(
+    let mut run = publish(
         &mut source,
-        Publishing {
-            outlet: Some(&mut outlet),
+        Some(&mut session),
+        Pace {
             pacer: &mut pacer,
-            interrupted: &super::interrupted,
             duration: None,
             tap: &mut |_| Ok(()),
             missed: &mut |span| bar.println(format!("replay: {span}")),
@@ -149,12 +158,8 @@ pub fn run(args: &ReplayArgs, out: &mut dyn Write) -> Result<()> {
     )?;
     bar.finish_and_clear();
     // The consumers hear the end of the stream even when the file broke off.
-    let end = super::finish_outlet(outlet, "replay")?;
-    bus.close()?;
+    let end = session.close(run.failure.take())?;
     let count = run.messages;
-    if let Some(e) = run.failure {
-        return Err(e.into());
-    }
     let interrupted = run.ended == Ended::Interrupted;
     let wall = run.wall.as_secs_f64();
     let sensor = run.span_s();

@@ -53,77 +53,37 @@ pub fn show_progress(bar: &indicatif::ProgressBar, t_s: f64, total_s: f64, wall_
 pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
     use std::time::Duration;
 
-    use bumpstop_models::Scenario;
     use bumpstop_sensors::pacing::Pacer;
     use bumpstop_sensors::sim::source::SimSource;
-    use bumpstop_sensors::source::{Ended, Publishing, publish};
-    use bumpstop_transport::bus::{Bus, Role};
+    use bumpstop_sensors::source::{Ended, Source};
     use bumpstop_transport::messages::Encoded;
     use bumpstop_transport::recording::Recorder;
     use bumpstop_transport::topics::Topics;
 
-    let mut scenario = Scenario::load(&args.scenario)?;
-    if let Some(d) = args.duration_s {
-        scenario.duration_s = super::positive("--duration-s", d)?;
-    }
-    if let Some(gl) = args.gl {
-        scenario.render.gl = gl.into();
-    }
-    if let Some(camera) = args.camera {
-        scenario.camera.mode = camera.into();
-    }
+    use super::publishing::{Finished, Pace, Session, Wait, publish};
+
+    let scenario = scenario(args)?;
     let pacing = pacing(args.pacing, args.rate)?;
     let late = Duration::from_secs_f64(super::positive("--late-ms", args.late_ms)? * 1e-3);
     let topics = Topics::new(&args.bus.namespace);
-    let mut source = SimSource::new(
-        &scenario,
-        topics.clone(),
-        args.camera_rate_hz,
-        !args.no_images,
-    )
-    .map_err(|e| match e {
-        bumpstop_sensors::sim::source::SourceError::Setting { field, message } => {
-            anyhow::anyhow!("--{}: {message}", field.replace('_', "-"))
-        }
-        e => e.into(),
-    })?;
-    let bus = if args.no_bus {
-        None
-    } else {
-        Some(Bus::open(&super::bus_config(&args.bus), Role::Source)?)
+    let mut source = source(args, &scenario, &topics)?;
+    let wait = Wait {
+        subscribers: args.wait_for_subscribers,
+        sinks: args.wait_for_sinks,
+        lossless: pacing.lossless(),
     };
-    let mut outlet = bus
-        .as_ref()
-        .map(|b| b.outlet(&topics, "sim", pacing.lossless()))
+    let mut session = (!args.no_bus)
+        .then(|| {
+            let keys = Source::keys(&source);
+            Session::open(&args.bus, &topics, "sim", pacing.lossless(), keys, wait)
+        })
         .transpose()?;
-    if let Some(o) = outlet.as_mut() {
-        bumpstop_sensors::source::declare(&source, o)?;
-        super::wait_for_subscribers(
-            o,
-            args.wait_for_subscribers,
-            args.wait_for_sinks,
-            pacing.lossless(),
-            "sim",
-        )?;
-    }
     let mut recorder = args
         .record
         .as_deref()
         .map(|p| Recorder::create_with(p, super::compression(args.compression)))
         .transpose()?;
-    let mut video = args
-        .video
-        .as_deref()
-        .map(|path| {
-            if args.no_images || scenario.camera.mode != bumpstop_models::CameraMode::Rendered {
-                anyhow::bail!(
-                    "--video {}: needs rendered images (not --no-images, not the projected camera)",
-                    path.display()
-                );
-            }
-            SideBySide::create(path, args.camera_rate_hz, &scenario)
-        })
-        .transpose()?;
+    let mut video = video(args, &scenario)?;
     let mut pacer = Pacer::new(pacing, late);
     let total = source.duration_s();
     let bar = progress(total);
@@ -138,10 +98,9 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
     };
     let run = publish(
         &mut source,
-        Publishing {
-            outlet: outlet.as_mut(),
+        session.as_mut(),
+        Pace {
             pacer: &mut pacer,
-            interrupted: &super::interrupted,
             duration: None,
             tap: &mut tap,
             missed: &mut |span| bar.println(format!("sim: {span}")),
@@ -152,7 +111,7 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
     )?;
     let interrupted = run.ended == Ended::Interrupted;
     bar.finish_and_clear();
-    let published = outlet.map(|o| super::finish_outlet(o, "sim")).transpose()?;
+    let finished = session.map(Session::finish).transpose()?;
     if let Some(e) = run.failure {
         return Err(e.into());
     }
@@ -160,9 +119,7 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
     // them unfinished.
     let recorded = recorder.map(|r| r.finish()).transpose()?;
     let video = video.map(|v| v.finish()).transpose()?;
-    if let Some(b) = bus {
-        b.close()?;
-    }
+    let published = finished.map(Finished::close).transpose()?;
     let wall = run.wall.as_secs_f64();
     let simulated = source.time_s();
     writeln!(
@@ -188,6 +145,74 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
     if let Some(line) = pacer.summary() {
         writeln!(out, "{line}")?;
     }
+    report_files(out, args, recorded, video)
+}
+
+/// The scenario of `--scenario`, with the flags that override it (`--duration-s`, `--gl`,
+/// `--camera`).
+#[cfg(feature = "render")]
+fn scenario(args: &SimArgs) -> Result<bumpstop_models::Scenario> {
+    let mut scenario = bumpstop_models::Scenario::load(&args.scenario)?;
+    if let Some(d) = args.duration_s {
+        scenario.duration_s = super::positive("--duration-s", d)?;
+    }
+    if let Some(gl) = args.gl {
+        scenario.render.gl = gl.into();
+    }
+    if let Some(camera) = args.camera {
+        scenario.camera.mode = camera.into();
+    }
+    Ok(scenario)
+}
+
+/// The scenario's simulation as a source of the bus's messages; a setting it refuses is
+/// named by its flag.
+#[cfg(feature = "render")]
+fn source(
+    args: &SimArgs,
+    scenario: &bumpstop_models::Scenario,
+    topics: &bumpstop_transport::topics::Topics,
+) -> Result<bumpstop_sensors::sim::source::SimSource> {
+    use bumpstop_sensors::sim::source::{SimSource, SourceError};
+    SimSource::new(
+        scenario,
+        topics.clone(),
+        args.camera_rate_hz,
+        !args.no_images,
+    )
+    .map_err(|e| match e {
+        SourceError::Setting { field, message } => {
+            anyhow::anyhow!("--{}: {message}", field.replace('_', "-"))
+        }
+        e => e.into(),
+    })
+}
+
+/// `--video`, opened; it needs rendered images.
+#[cfg(feature = "render")]
+fn video(args: &SimArgs, scenario: &bumpstop_models::Scenario) -> Result<Option<SideBySide>> {
+    args.video
+        .as_deref()
+        .map(|path| {
+            if args.no_images || scenario.camera.mode != bumpstop_models::CameraMode::Rendered {
+                anyhow::bail!(
+                    "--video {}: needs rendered images (not --no-images, not the projected camera)",
+                    path.display()
+                );
+            }
+            SideBySide::create(path, args.camera_rate_hz, scenario)
+        })
+        .transpose()
+}
+
+/// Prints the files the run wrote: the recording's message count and the video's pairs.
+#[cfg(feature = "render")]
+fn report_files(
+    out: &mut dyn Write,
+    args: &SimArgs,
+    recorded: Option<u32>,
+    video: Option<(std::path::PathBuf, u64)>,
+) -> Result<()> {
     if let (Some(n), Some(path)) = (recorded, &args.record) {
         writeln!(out, "wrote {}: {n} messages", path.display())?;
     }
