@@ -13,12 +13,48 @@ use bumpstop_harness::calibration::{self, Board, Gray};
 
 pub fn run(args: &CalibrateArgs, out: &mut dyn Write) -> Result<()> {
     let board = Board::parse(&args.board, args.square_mm)?;
-    let mut views = Vec::new();
-    let mut candidates = 0usize;
-    let mut size = None;
-    // Takes one candidate view; whether the board was found in both eyes.
-    let mut take = |left: Gray, right: Gray, name: &str| -> Result<bool> {
-        candidates += 1;
+    let mut views = Views {
+        board,
+        views: Vec::new(),
+        candidates: 0,
+        size: None,
+    };
+    if let Some(dir) = &args.images {
+        for (name, l, r) in image_pairs(dir)? {
+            views.take(load_gray(&l)?, load_gray(&r)?, &name)?;
+        }
+    } else {
+        views.take_captured(args)?;
+    }
+    let (width, height) = views
+        .size
+        .ok_or_else(|| anyhow::anyhow!("no views: nothing to calibrate from"))?;
+    let lens = calibration::LensModel {
+        k_coefficients: args.k_coefficients,
+        zero_tangent: args.zero_tangent_dist,
+    };
+    let candidates = views.candidates;
+    let fit = calibration::calibrate(&views.views, &board, width, height, lens)
+        .map_err(|e| anyhow::anyhow!("{e} ({candidates} views looked at)"))?;
+    fit.calibration
+        .save(&args.output)
+        .map_err(|e| anyhow::anyhow!("--output: {e}"))?;
+    report(out, args, &board, candidates, &fit)
+}
+
+/// The views looked at so far: those with the board in both eyes, how many were candidates,
+/// and the one size they must all share.
+struct Views {
+    board: Board,
+    views: Vec<(calibration::Corners, calibration::Corners)>,
+    candidates: usize,
+    size: Option<(u32, u32)>,
+}
+
+impl Views {
+    /// Takes one candidate view; whether the board was found in both eyes.
+    fn take(&mut self, left: Gray, right: Gray, name: &str) -> Result<bool> {
+        self.candidates += 1;
         if (left.width, left.height) != (right.width, right.height) {
             anyhow::bail!(
                 "{name}: the eyes are {}x{} and {}x{}; expected one size",
@@ -28,8 +64,8 @@ pub fn run(args: &CalibrateArgs, out: &mut dyn Write) -> Result<()> {
                 right.height
             );
         }
-        match size {
-            None => size = Some((left.width, left.height)),
+        match self.size {
+            None => self.size = Some((left.width, left.height)),
             Some(s) if s != (left.width, left.height) => anyhow::bail!(
                 "{name}: {}x{}, where the views before it are {}x{}",
                 left.width,
@@ -40,19 +76,18 @@ pub fn run(args: &CalibrateArgs, out: &mut dyn Write) -> Result<()> {
             Some(_) => {}
         }
         if let (Some(l), Some(r)) = (
-            calibration::find_corners(&left, &board)?,
-            calibration::find_corners(&right, &board)?,
+            calibration::find_corners(&left, &self.board)?,
+            calibration::find_corners(&right, &self.board)?,
         ) {
-            views.push((l, r));
+            self.views.push((l, r));
             return Ok(true);
         }
         Ok(false)
-    };
-    if let Some(dir) = &args.images {
-        for (name, l, r) in image_pairs(dir)? {
-            take(load_gray(&l)?, load_gray(&r)?, &name)?;
-        }
-    } else {
+    }
+
+    /// Takes the pairs of `--file` or `--device`: a file to its end, a device until `--views`
+    /// boards were found (or Ctrl-C).
+    fn take_captured(&mut self, args: &CalibrateArgs) -> Result<()> {
         let (w, h) = eye_size(args.eye_size.as_deref())?;
         let settings = CaptureSettings {
             layout: match args.layout {
@@ -71,20 +106,8 @@ pub fn run(args: &CalibrateArgs, out: &mut dyn Write) -> Result<()> {
         let live = args.file.is_none();
         let (mut k, mut found) = (0, 0);
         while let Some(frame) = capture.next_pair()? {
-            let gray = |bgr: &[u8]| Gray {
-                width: frame.width,
-                height: frame.height,
-                data: bgr
-                    .chunks_exact(3)
-                    .map(|p| {
-                        (0.114 * f64::from(p[0])
-                            + 0.587 * f64::from(p[1])
-                            + 0.299 * f64::from(p[2]))
-                        .round() as u8
-                    })
-                    .collect(),
-            };
-            found += usize::from(take(
+            let gray = |bgr: &[u8]| bgr_to_gray(frame.width, frame.height, bgr);
+            found += usize::from(self.take(
                 gray(&frame.left),
                 gray(&frame.right),
                 &format!("frame {k}"),
@@ -94,18 +117,33 @@ pub fn run(args: &CalibrateArgs, out: &mut dyn Write) -> Result<()> {
                 break;
             }
         }
+        Ok(())
     }
-    let (width, height) =
-        size.ok_or_else(|| anyhow::anyhow!("no views: nothing to calibrate from"))?;
-    let lens = calibration::LensModel {
-        k_coefficients: args.k_coefficients,
-        zero_tangent: args.zero_tangent_dist,
-    };
-    let fit = calibration::calibrate(&views, &board, width, height, lens)
-        .map_err(|e| anyhow::anyhow!("{e} ({candidates} views looked at)"))?;
-    fit.calibration
-        .save(&args.output)
-        .map_err(|e| anyhow::anyhow!("--output: {e}"))?;
+}
+
+/// A bgr8 image as grey levels (ITU-R BT.601 weights), what the corner finder takes.
+fn bgr_to_gray(width: u32, height: u32, bgr: &[u8]) -> Gray {
+    Gray {
+        width,
+        height,
+        data: bgr
+            .chunks_exact(3)
+            .map(|p| {
+                (0.114 * f64::from(p[0]) + 0.587 * f64::from(p[1]) + 0.299 * f64::from(p[2]))
+                    .round() as u8
+            })
+            .collect(),
+    }
+}
+
+/// Prints the fit, as JSON or text.
+fn report(
+    out: &mut dyn Write,
+    args: &CalibrateArgs,
+    board: &Board,
+    candidates: usize,
+    fit: &calibration::StereoFit,
+) -> Result<()> {
     let p = &fit.calibration.left.p;
     if args.json {
         let json = serde_json::json!({
