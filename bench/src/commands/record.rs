@@ -46,6 +46,46 @@ struct Summary {
     keys: BTreeMap<String, KeySummary>,
 }
 
+impl Summary {
+    /// The summary of a run that wrote `messages` to `file`.
+    fn new(file: String, messages: u32, listened: Listened) -> Self {
+        let Listened {
+            stopped,
+            tally,
+            ends,
+            lost,
+            latency,
+        } = listened;
+        Summary {
+            file,
+            messages,
+            received: tally.total_received(),
+            dropped: tally.total_dropped(),
+            lost: lost.values().sum(),
+            gaps: tally.total_gaps(),
+            reordered: tally.total_reordered(),
+            duplicated: tally.total_duplicated(),
+            unsequenced: tally.total_unsequenced(),
+            stopped_by: stopped.name(),
+            sources: ends,
+            latency_ms: LatencyMs::of_histogram(&latency),
+            keys: tally
+                .keys
+                .iter()
+                .map(|(k, t)| {
+                    (
+                        k.clone(),
+                        KeySummary {
+                            tally: t.clone(),
+                            lost: lost.get(k).copied().unwrap_or(0),
+                        },
+                    )
+                })
+                .collect(),
+        }
+    }
+}
+
 /// Writes each message that passes its checks; refuses, counts and logs the others.
 struct RecordSink<'a> {
     recorder: &'a mut Recorder,
@@ -114,64 +154,36 @@ pub fn run(args: &RecordArgs, out: &mut dyn Write) -> Result<()> {
     // The file is finished before the session is closed: whatever the session's teardown
     // does, everything received is on disk under its own name.
     let messages = recorder.finish()?;
-    let Listened {
-        stopped,
-        tally,
-        ends,
-        lost,
-        latency,
-    } = listened;
     if let Err(e) = bus.close() {
         eprintln!(
             "record: {} is complete; closing the bus failed: {e}",
             args.output.display()
         );
     }
-    let summary = Summary {
-        file: args.output.display().to_string(),
-        messages,
-        received: tally.total_received(),
-        dropped: tally.total_dropped(),
-        lost: lost.values().sum(),
-        gaps: tally.total_gaps(),
-        reordered: tally.total_reordered(),
-        duplicated: tally.total_duplicated(),
-        unsequenced: tally.total_unsequenced(),
-        stopped_by: stopped.name(),
-        sources: ends,
-        latency_ms: LatencyMs::of_histogram(&latency),
-        keys: tally
-            .keys
-            .iter()
-            .map(|(k, t)| {
-                (
-                    k.clone(),
-                    KeySummary {
-                        tally: t.clone(),
-                        lost: lost.get(k).copied().unwrap_or(0),
-                    },
-                )
-            })
-            .collect(),
-    };
+    let summary = Summary::new(args.output.display().to_string(), messages, listened);
     if args.json {
         writeln!(out, "{}", serde_json::to_string_pretty(&summary)?)?;
         return Ok(());
     }
+    write_text(out, &summary)
+}
+
+/// Prints the summary as text: the totals, the latency and a line per key.
+fn write_text(out: &mut dyn Write, s: &Summary) -> Result<()> {
     writeln!(
         out,
         "wrote {}: {} messages (stopped by {}); dropped {}, lost {}, gaps {}, reordered {}, duplicated {}, without sequence numbers {}",
-        summary.file,
-        summary.messages,
-        summary.stopped_by,
-        summary.dropped,
-        summary.lost,
-        summary.gaps,
-        summary.reordered,
-        summary.duplicated,
-        summary.unsequenced
+        s.file,
+        s.messages,
+        s.stopped_by,
+        s.dropped,
+        s.lost,
+        s.gaps,
+        s.reordered,
+        s.duplicated,
+        s.unsequenced
     )?;
-    if let Some(l) = summary.latency_ms {
+    if let Some(l) = s.latency_ms {
         writeln!(
             out,
             "latency: median {:.2} ms, p99 {:.2} ms, max {:.2} ms",
@@ -183,11 +195,11 @@ pub fn run(args: &RecordArgs, out: &mut dyn Write) -> Result<()> {
         "{:<40} {:>9} {:>8} {:>6} {:>6} {:>9}",
         "key", "received", "dropped", "lost", "gaps", "reordered"
     )?;
-    for (k, s) in &summary.keys {
+    for (k, key) in &s.keys {
         writeln!(
             out,
             "{:<40} {:>9} {:>8} {:>6} {:>6} {:>9}",
-            k, s.tally.received, s.tally.dropped, s.lost, s.tally.gaps, s.tally.reordered
+            k, key.tally.received, key.tally.dropped, key.lost, key.tally.gaps, key.tally.reordered
         )?;
     }
     Ok(())
