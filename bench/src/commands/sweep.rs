@@ -22,31 +22,7 @@ fn part(text: &str, vehicle: &VehicleParams) -> Result<(Component, Corner)> {
 pub fn run(args: &SweepArgs, out: &mut dyn Write) -> Result<()> {
     let vehicle = VehicleParams::preset_in(&args.preset, "--preset")?;
     if args.findings {
-        let f = paper_findings(&vehicle)?;
-        if args.json {
-            writeln!(
-                out,
-                "{}",
-                serde_json::to_string_pretty(&serde_json::json!({ "findings": f }))?
-            )?;
-            return Ok(());
-        }
-        writeln!(
-            out,
-            "The paper's findings on the reference model (preset {}, right rear, healthy vs 60 %):",
-            args.preset
-        )?;
-        for x in &f {
-            writeln!(
-                out,
-                "{:<7} {:<10} {}\n        {}",
-                x.section,
-                if x.agrees { "agrees" } else { "DOES NOT" },
-                x.claim,
-                x.evidence
-            )?;
-        }
-        return Ok(());
+        return print_findings(out, args, &vehicle);
     }
     let (component, corner) = part(args.fault.as_deref().unwrap_or_default(), &vehicle)?;
     if args.ratios.is_empty() {
@@ -79,6 +55,46 @@ pub fn run(args: &SweepArgs, out: &mut dyn Write) -> Result<()> {
         writeln!(out, "{}", serde_json::to_string_pretty(&json)?)?;
         return Ok(());
     }
+    write_text(out, &title, &points, &fitted, &written)
+}
+
+/// `--findings`: the paper's qualitative findings checked on the reference model.
+fn print_findings(out: &mut dyn Write, args: &SweepArgs, vehicle: &VehicleParams) -> Result<()> {
+    let f = paper_findings(vehicle)?;
+    if args.json {
+        writeln!(
+            out,
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({ "findings": f }))?
+        )?;
+        return Ok(());
+    }
+    writeln!(
+        out,
+        "The paper's findings on the reference model (preset {}, right rear, healthy vs 60 %):",
+        args.preset
+    )?;
+    for x in &f {
+        writeln!(
+            out,
+            "{:<7} {:<10} {}\n        {}",
+            x.section,
+            if x.agrees { "agrees" } else { "DOES NOT" },
+            x.claim,
+            x.evidence
+        )?;
+    }
+    Ok(())
+}
+
+/// The sweep as text: the body modes per ratio, each fitted run, the files written.
+fn write_text(
+    out: &mut dyn Write,
+    title: &str,
+    points: &[bumpstop_harness::sweep::SweepPoint],
+    fitted: &[Fitted],
+    written: &[std::path::PathBuf],
+) -> Result<()> {
     writeln!(
         out,
         "{title}: the reference model's body modes (1 − MAC against the healthy car)"
@@ -88,7 +104,7 @@ pub fn run(args: &SweepArgs, out: &mut dyn Write) -> Result<()> {
         "{:>6}  {:>28}  {:>28}  {:>28}",
         "ratio", "bounce f / zeta / 1-MAC", "pitch", "roll"
     )?;
-    for p in &points {
+    for p in points {
         let cells: Vec<String> = p
             .modes
             .iter()
@@ -110,7 +126,7 @@ pub fn run(args: &SweepArgs, out: &mut dyn Write) -> Result<()> {
                 .join("  ")
         )?;
     }
-    for f in &fitted {
+    for f in fitted {
         writeln!(
             out,
             "seed {:>3} ratio {:.2}: fitted {:.3} ({:.3}–{:.3}), verdict {}",
@@ -122,7 +138,7 @@ pub fn run(args: &SweepArgs, out: &mut dyn Write) -> Result<()> {
             f.verdict
         )?;
     }
-    for p in &written {
+    for p in written {
         writeln!(out, "wrote {}", p.display())?;
     }
     Ok(())
