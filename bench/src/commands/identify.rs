@@ -140,29 +140,7 @@ fn print_pass(r: &Identification, args: &IdentifyArgs, out: &mut dyn Write) -> R
         r.modes.len()
     )?;
     if let Some(c) = &r.corner_ratios {
-        let fmt = |v: &[f64; 4]| {
-            v.iter()
-                .map(|x| format!("{x:.3}"))
-                .collect::<Vec<_>>()
-                .join(" ")
-        };
-        writeln!(
-            out,
-            "corner parameters / nominal (FL FR RL RR): spring {}, damper {}, tire {}",
-            fmt(&c.spring),
-            fmt(&c.damper),
-            fmt(&c.tire)
-        )?;
-        if !c.at_limit.is_empty() {
-            writeln!(
-                out,
-                "on the edge of their range (×{} either way), where the fit was stopped: {} — \
-                 the model does not explain these spectra (check --speed-kmh, --preset and \
-                 the channels)",
-                bumpstop_modal::road_model::MAX_RATIO,
-                c.at_limit.join(", ")
-            )?;
-        }
+        print_corner_ratios(c, out)?;
     }
     if !r.skipped_orders.is_empty() {
         let orders: Vec<String> = r.skipped_orders.iter().map(ToString::to_string).collect();
@@ -182,25 +160,7 @@ fn print_pass(r: &Identification, args: &IdentifyArgs, out: &mut dyn Write) -> R
         )?;
     }
     if let Some(d) = &r.fitted_delay {
-        writeln!(
-            out,
-            "rear delay {:.5} s ± {:.5} (given {:.5} s): wheelbase / delay = {:.3} ± {:.3} \
-             km/h (given {})",
-            d.delay_s,
-            d.std_s,
-            d.given_s,
-            d.speed_mps * 3.6,
-            d.speed_std_mps * 3.6,
-            args.speed_kmh.unwrap_or(f64::NAN)
-        )?;
-        if d.at_limit {
-            writeln!(
-                out,
-                "the delay ended on the edge of its range (±{:.0} % of wheelbase/speed): the \
-                 speed given is that far off, or the model does not fit these spectra",
-                (bumpstop_modal::road_model::MAX_DELAY_RATIO - 1.0) * 100.0
-            )?;
-        }
+        print_delay(d, args, out)?;
     }
     if let Some(road) = &r.fitted_road {
         writeln!(out, "{}", describe_road(road))?;
@@ -213,12 +173,80 @@ fn print_pass(r: &Identification, args: &IdentifyArgs, out: &mut dyn Write) -> R
              measurement errors other than white noise raise it)"
         )?;
     }
+    print_modes(&r.modes, out)
+}
+
+/// The fit's corner parameters against nominal, and those it stopped on the edge of their
+/// range.
+fn print_corner_ratios(
+    c: &bumpstop_modal::road_model::CornerRatios,
+    out: &mut dyn Write,
+) -> Result<()> {
+    let fmt = |v: &[f64; 4]| {
+        v.iter()
+            .map(|x| format!("{x:.3}"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    writeln!(
+        out,
+        "corner parameters / nominal (FL FR RL RR): spring {}, damper {}, tire {}",
+        fmt(&c.spring),
+        fmt(&c.damper),
+        fmt(&c.tire)
+    )?;
+    if !c.at_limit.is_empty() {
+        writeln!(
+            out,
+            "on the edge of their range (×{} either way), where the fit was stopped: {} — \
+             the model does not explain these spectra (check --speed-kmh, --preset and \
+             the channels)",
+            bumpstop_modal::road_model::MAX_RATIO,
+            c.at_limit.join(", ")
+        )?;
+    }
+    Ok(())
+}
+
+/// The fitted rear delay and the speed it implies, against the one given.
+fn print_delay(
+    d: &bumpstop_modal::road_model::FittedDelay,
+    args: &IdentifyArgs,
+    out: &mut dyn Write,
+) -> Result<()> {
+    writeln!(
+        out,
+        "rear delay {:.5} s ± {:.5} (given {:.5} s): wheelbase / delay = {:.3} ± {:.3} \
+         km/h (given {})",
+        d.delay_s,
+        d.std_s,
+        d.given_s,
+        d.speed_mps * 3.6,
+        d.speed_std_mps * 3.6,
+        args.speed_kmh.unwrap_or(f64::NAN)
+    )?;
+    if d.at_limit {
+        writeln!(
+            out,
+            "the delay ended on the edge of its range (±{:.0} % of wheelbase/speed): the \
+             speed given is that far off, or the model does not fit these spectra",
+            (bumpstop_modal::road_model::MAX_DELAY_RATIO - 1.0) * 100.0
+        )?;
+    }
+    Ok(())
+}
+
+/// The modes' table: label, frequency, damping with their spreads, MAC and pole count.
+fn print_modes(
+    modes: &[bumpstop_modal::identify::IdentifiedMode],
+    out: &mut dyn Write,
+) -> Result<()> {
     writeln!(
         out,
         "{:<14} {:>10} {:>9} {:>8} {:>8} {:>6} {:>6}",
         "label", "f [Hz]", "±std", "zeta", "±std", "MAC", "poles"
     )?;
-    for m in &r.modes {
+    for m in modes {
         writeln!(
             out,
             "{:<14} {:>10.4} {:>9.4} {:>8.4} {:>8.4} {:>6} {:>6}",
