@@ -371,118 +371,186 @@ fn standard_errors_pct(model: &Model, fitted: &Fitted) -> Vec<f64> {
         .collect()
 }
 
+/// The command line: the channels fitted, the seeds, the record's length and its noise.
+struct Args {
+    names: Vec<&'static str>,
+    seeds: Vec<u64>,
+    duration_s: f64,
+    noise: f64,
+}
+
+impl Args {
+    /// Reads the command line; panics with the usage on anything else.
+    fn parse() -> Self {
+        let args: Vec<String> = std::env::args().collect();
+        let usage = "usage: exact_likelihood camera|corners SEED[,SEED…] [DURATION_S] [NOISE]";
+        let names: Vec<&str> = match args.get(1).map(String::as_str) {
+            Some("camera") => CAMERA_RIGID_BODY.to_vec(),
+            Some("corners") => CORNER_ACCELERATIONS.to_vec(),
+            _ => panic!("{usage}"),
+        };
+        let seeds: Vec<u64> = args
+            .get(2)
+            .expect(usage)
+            .split(',')
+            .map(|s| s.parse().expect(usage))
+            .collect();
+        let duration_s: f64 = args.get(3).map_or(120.0, |s| s.parse().expect(usage));
+        let noise: f64 = args.get(4).map_or(0.05, |s| s.parse().expect(usage));
+        Self {
+            names,
+            seeds,
+            duration_s,
+            noise,
+        }
+    }
+}
+
+/// What every seed shares: the campaign's scenario, its reference car and exact modes, the
+/// camera's place and the road.
+struct Campaign {
+    base: Scenario,
+    nominal: FullCar,
+    exact: Vec<bumpstop_models::Mode>,
+    camera_x_m: f64,
+    profile: bumpstop_models::road::RandomProfile,
+    road: RoadKinematics,
+}
+
 fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    let usage = "usage: exact_likelihood camera|corners SEED[,SEED…] [DURATION_S] [NOISE]";
-    let names: Vec<&str> = match args.get(1).map(String::as_str) {
-        Some("camera") => CAMERA_RIGID_BODY.to_vec(),
-        Some("corners") => CORNER_ACCELERATIONS.to_vec(),
-        _ => panic!("{usage}"),
-    };
-    let seeds: Vec<u64> = args
-        .get(2)
-        .expect(usage)
-        .split(',')
-        .map(|s| s.parse().expect(usage))
-        .collect();
-    let duration_s: f64 = args.get(3).map_or(120.0, |s| s.parse().expect(usage));
-    let noise: f64 = args.get(4).map_or(0.05, |s| s.parse().expect(usage));
+    let args = Args::parse();
     // The campaign's records (`bench modal`): the same roads, noise seeds and rate.
     let base = Scenario::from_toml(
-        &format!("speed_kmh = 20.0\nduration_s = {duration_s}\n[road]\nclass = \"B\"\nseed = 1\n"),
+        &format!(
+            "speed_kmh = 20.0\nduration_s = {}\n[road]\nclass = \"B\"\nseed = 1\n",
+            args.duration_s
+        ),
         "exact_likelihood",
     )
     .unwrap();
     let nominal = base.reference();
-    let exact = nominal.modes();
-    let camera_x_m = base.camera.mount(&base.vehicle).x_m;
-    let profile = base.road.profile.clone().unwrap();
-    let road = RoadKinematics {
-        speed_mps: base.speed_mps,
-        wheelbase_m: base.vehicle.wheelbase_m,
+    let campaign = Campaign {
+        exact: nominal.modes(),
+        camera_x_m: base.camera.mount(&base.vehicle).x_m,
+        profile: base.road.profile.clone().unwrap(),
+        road: RoadKinematics {
+            speed_mps: base.speed_mps,
+            wheelbase_m: base.vehicle.wheelbase_m,
+        },
+        nominal,
+        base,
     };
+    println!("bounce/pitch/roll frequency errors, %");
+    for &seed in &args.seeds {
+        compare(&campaign, &args, seed);
+    }
+}
+
+/// One seed: the Whittle fit, the exact fit from it and the exact likelihood at the true car;
+/// prints their line.
+fn compare(c: &Campaign, args: &Args, seed: u64) {
     let fmt = |v: &[f64]| {
         v.iter()
             .map(|x| format!("{x:+.3}"))
             .collect::<Vec<_>>()
             .join(" ")
     };
-    println!("bounce/pitch/roll frequency errors, %");
-    for seed in seeds {
-        let s = seeded(&base, seed).unwrap();
-        let noise = (noise > 0.0).then_some(Noise {
-            fraction: noise,
-            seed: 10_000 + seed,
-        });
-        let record = linear_road_record(&s, 100.0, noise)
-            .unwrap()
-            .select(&names)
-            .unwrap();
-        let cfg = IdentifyConfig {
-            road: Some(road),
-            ..IdentifyConfig::default()
-        };
-        let input = correlations_of(&record, &cfg).unwrap();
-        let roles = record.roles();
-        let whittle = road_model::fit(
-            input.spectra.as_ref().unwrap(),
-            &roles,
-            &nominal,
-            camera_x_m,
-            road,
-            // The exact likelihood's tracks are ISO 8608's n⁻²: the same model on both sides.
-            road_model::FitOptions {
-                fit_delay: true,
-                road_shape: false,
-                red_noise: false,
-                coupled_noise: false,
-            },
-        )
+    let s = seeded(&c.base, seed).unwrap();
+    let noise = (args.noise > 0.0).then_some(Noise {
+        fraction: args.noise,
+        seed: 10_000 + seed,
+    });
+    let record = linear_road_record(&s, 100.0, noise)
+        .unwrap()
+        .select(&args.names)
         .unwrap();
-        let model = Model {
-            nominal: &nominal,
-            roles,
-            camera_x_m,
-            speed_mps: s.speed_mps,
-            dt_s: 1.0 / record.rate_hz,
-            taps: (1.1 * road.delay_s() * record.rate_hz).ceil() as usize + 2,
-            b2: 2.0 * PI * PI * profile.class.gd_n0_m3() * N0_CYCLES_PER_M * N0_CYCLES_PER_M,
-        };
-        let l = record.names.len();
-        let y: Vec<DVector<f64>> = {
-            let means: Vec<f64> = record
-                .data
-                .iter()
-                .map(|d| d.iter().sum::<f64>() / d.len() as f64)
-                .collect();
-            (0..record.len())
-                .map(|k| DVector::from_iterator(l, (0..l).map(|a| record.data[a][k] - means[a])))
-                .collect()
-        };
-        // From the Whittle fit's car and delay; noise at 1/1000 of each channel's power.
-        let mut start = vec![0.0; model.parameters()];
-        for i in 0..4 {
-            start[i] = whittle.ratios.spring[i].ln();
-            start[4 + i] = whittle.ratios.damper[i].ln();
-            start[8 + i] = whittle.ratios.tire[i].ln();
-        }
-        for a in 0..l {
-            let power = y.iter().map(|v| v[a] * v[a]).sum::<f64>() / y.len() as f64;
-            start[13 + a] = (1e-3 * power).ln();
-        }
-        start[model.parameters() - 1] = whittle.delay.map_or(road.delay_s(), |d| d.delay_s).ln();
-        let n = model.parameters();
-        let best = fit(&model, &y, &start, &vec![true; n]);
-        let mut truth = best.parameters.clone();
-        truth[..12].iter_mut().for_each(|v| *v = 0.0);
-        let nuisance: Vec<bool> = (0..n).map(|i| i >= 12).collect();
-        let at_truth = fit(&model, &y, &truth, &nuisance);
-        println!(
-            "seed {seed}: Whittle {} | exact {} (standard errors {}); true car: −2 ln L {:+.1} above",
-            fmt(&errors_pct(&whittle.car, &exact)),
-            fmt(&errors_pct(&model.car(&best.parameters), &exact)),
-            fmt(&standard_errors_pct(&model, &best)),
-            at_truth.value - best.value,
-        );
+    let roles = record.roles();
+    let whittle = whittle(c, &record, &roles);
+    let model = Model {
+        nominal: &c.nominal,
+        roles,
+        camera_x_m: c.camera_x_m,
+        speed_mps: s.speed_mps,
+        dt_s: 1.0 / record.rate_hz,
+        taps: (1.1 * c.road.delay_s() * record.rate_hz).ceil() as usize + 2,
+        b2: 2.0 * PI * PI * c.profile.class.gd_n0_m3() * N0_CYCLES_PER_M * N0_CYCLES_PER_M,
+    };
+    let y = demeaned(&record);
+    let start = start(&model, &whittle, &y, c.road);
+    let n = model.parameters();
+    let best = fit(&model, &y, &start, &vec![true; n]);
+    let mut truth = best.parameters.clone();
+    truth[..12].iter_mut().for_each(|v| *v = 0.0);
+    let nuisance: Vec<bool> = (0..n).map(|i| i >= 12).collect();
+    let at_truth = fit(&model, &y, &truth, &nuisance);
+    println!(
+        "seed {seed}: Whittle {} | exact {} (standard errors {}); true car: −2 ln L {:+.1} above",
+        fmt(&errors_pct(&whittle.car, &c.exact)),
+        fmt(&errors_pct(&model.car(&best.parameters), &c.exact)),
+        fmt(&standard_errors_pct(&model, &best)),
+        at_truth.value - best.value,
+    );
+}
+
+/// The road-model fit by Whittle's likelihood of the record's Welch spectra, delay free.
+fn whittle(
+    c: &Campaign,
+    record: &bumpstop_models::channels::ChannelRecord,
+    roles: &[ChannelRole],
+) -> road_model::RoadModelFit {
+    let cfg = IdentifyConfig {
+        road: Some(c.road),
+        ..IdentifyConfig::default()
+    };
+    let input = correlations_of(record, &cfg).unwrap();
+    road_model::fit(
+        input.spectra.as_ref().unwrap(),
+        roles,
+        &c.nominal,
+        c.camera_x_m,
+        c.road,
+        // The exact likelihood's tracks are ISO 8608's n⁻²: the same model on both sides.
+        road_model::FitOptions {
+            fit_delay: true,
+            road_shape: false,
+            red_noise: false,
+            coupled_noise: false,
+        },
+    )
+    .unwrap()
+}
+
+/// The record's samples, each channel less its mean.
+fn demeaned(record: &bumpstop_models::channels::ChannelRecord) -> Vec<DVector<f64>> {
+    let l = record.names.len();
+    let means: Vec<f64> = record
+        .data
+        .iter()
+        .map(|d| d.iter().sum::<f64>() / d.len() as f64)
+        .collect();
+    (0..record.len())
+        .map(|k| DVector::from_iterator(l, (0..l).map(|a| record.data[a][k] - means[a])))
+        .collect()
+}
+
+/// The exact fit's start: the Whittle fit's car and delay; noise at 1/1000 of each channel's
+/// power.
+fn start(
+    model: &Model,
+    whittle: &road_model::RoadModelFit,
+    y: &[DVector<f64>],
+    road: RoadKinematics,
+) -> Vec<f64> {
+    let mut start = vec![0.0; model.parameters()];
+    for i in 0..4 {
+        start[i] = whittle.ratios.spring[i].ln();
+        start[4 + i] = whittle.ratios.damper[i].ln();
+        start[8 + i] = whittle.ratios.tire[i].ln();
     }
+    for a in 0..model.roles.len() {
+        let power = y.iter().map(|v| v[a] * v[a]).sum::<f64>() / y.len() as f64;
+        start[13 + a] = (1e-3 * power).ln();
+    }
+    start[model.parameters() - 1] = whittle.delay.map_or(road.delay_s(), |d| d.delay_s).ln();
+    start
 }
