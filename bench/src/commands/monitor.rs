@@ -116,33 +116,78 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
     for line in &monitor.log {
         eprintln!("monitor: refused {line}");
     }
+    let outcome = Outcome {
+        report,
+        monitor: &monitor,
+        delivery,
+        diagnosis: args.diagnosis.diagnose.then(|| Diagnosis {
+            verdicts,
+            key: Topics::new(&args.bus.namespace).diagnosis(),
+        }),
+    };
     if args.json {
-        write_json(args, &report, &monitor, &verdicts, delivery.as_ref(), out)
+        write_json(&outcome, out)
     } else {
-        write_text(args, &report, &monitor, &verdicts, delivery.as_ref(), out)
+        write_text(&outcome, out)
+    }
+}
+
+/// What a run ends with, gathered once for the JSON and the text: the comparison with truth,
+/// the monitor (its clock and mount estimates), the link's delivery on the bus and, with
+/// `--diagnose`, the running diagnosis.
+struct Outcome<'a> {
+    report: Report,
+    monitor: &'a Monitor,
+    delivery: Option<Delivered>,
+    diagnosis: Option<Diagnosis>,
+}
+
+/// The running diagnosis' verdicts and the key they were published on; both renderings of
+/// its block are here.
+struct Diagnosis {
+    verdicts: Vec<Published>,
+    key: String,
+}
+
+impl Diagnosis {
+    /// The verdicts as published, for the JSON's `diagnosis` array.
+    fn json(&self) -> Result<serde_json::Value> {
+        let published: Vec<serde_json::Value> = self
+            .verdicts
+            .iter()
+            .map(|v| serde_json::from_str(&v.json))
+            .collect::<Result<_, _>>()?;
+        Ok(published.into())
+    }
+
+    /// The verdicts' count and key, and the last one's summary, as text.
+    fn write_text(&self, out: &mut dyn Write) -> Result<()> {
+        writeln!(
+            out,
+            "diagnosis: {} verdicts on {}",
+            self.verdicts.len(),
+            self.key
+        )?;
+        if let Some(last) = self.verdicts.last() {
+            writeln!(
+                out,
+                "  last, to {:.1} s: {}",
+                last.end_ns as f64 * 1e-9,
+                last.summary
+            )?;
+        }
+        Ok(())
     }
 }
 
 /// The run as JSON: the comparison with truth, the verdicts, the link, the clock and the mount.
-fn write_json(
-    args: &MonitorArgs,
-    report: &Report,
-    monitor: &Monitor,
-    verdicts: &[Published],
-    delivery: Option<&Delivered>,
-    out: &mut dyn Write,
-) -> Result<()> {
+fn write_json(o: &Outcome, out: &mut dyn Write) -> Result<()> {
+    let (report, monitor) = (&o.report, o.monitor);
     let mut json = serde_json::to_value(report)?;
-    if args.diagnosis.diagnose
-        && let Some(map) = json.as_object_mut()
-    {
-        let published: Vec<serde_json::Value> = verdicts
-            .iter()
-            .map(|v| serde_json::from_str(&v.json))
-            .collect::<Result<_, _>>()?;
-        map.insert("diagnosis".into(), published.into());
+    if let (Some(d), Some(map)) = (&o.diagnosis, json.as_object_mut()) {
+        map.insert("diagnosis".into(), d.json()?);
     }
-    if let (Some(d), Some(map)) = (&delivery, json.as_object_mut()) {
+    if let (Some(d), Some(map)) = (&o.delivery, json.as_object_mut()) {
         map.insert("bus".into(), serde_json::to_value(d)?);
     }
     if let Some(map) = json.as_object_mut() {
@@ -160,14 +205,8 @@ fn write_json(
 }
 
 /// The run as text, one line per figure.
-fn write_text(
-    args: &MonitorArgs,
-    report: &Report,
-    monitor: &Monitor,
-    verdicts: &[Published],
-    delivery: Option<&Delivered>,
-    out: &mut dyn Write,
-) -> Result<()> {
+fn write_text(o: &Outcome, out: &mut dyn Write) -> Result<()> {
+    let (report, monitor) = (&o.report, o.monitor);
     writeln!(
         out,
         "monitor: {} samples from {} stereo pairs ({} images, {} IMU samples; {} frames without partner, {} messages refused)",
@@ -178,7 +217,7 @@ fn write_text(
         report.counts.alone,
         report.counts.refused
     )?;
-    if let Some(d) = &delivery {
+    if let Some(d) = &o.delivery {
         writeln!(
             out,
             "bus: {} messages received; lost {} ({} gaps), duplicated {}, late {}, without sequence numbers {}",
@@ -226,22 +265,8 @@ fn write_text(
             }
         }
     }
-    if args.diagnosis.diagnose {
-        let topics = Topics::new(&args.bus.namespace);
-        writeln!(
-            out,
-            "diagnosis: {} verdicts on {}",
-            verdicts.len(),
-            topics.diagnosis()
-        )?;
-        if let Some(last) = verdicts.last() {
-            writeln!(
-                out,
-                "  last, to {:.1} s: {}",
-                last.end_ns as f64 * 1e-9,
-                last.summary
-            )?;
-        }
+    if let Some(d) = &o.diagnosis {
+        d.write_text(out)?;
     }
     Ok(())
 }
