@@ -57,7 +57,6 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
     use bumpstop_sensors::sim::source::SimSource;
     use bumpstop_sensors::source::{Ended, Source};
     use bumpstop_transport::messages::Encoded;
-    use bumpstop_transport::recording::Recorder;
     use bumpstop_transport::topics::Topics;
 
     use super::publishing::{Finished, Pace, Session, Wait, publish};
@@ -78,12 +77,7 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
             Session::open(&args.bus, &topics, "sim", pacing.lossless(), keys, wait)
         })
         .transpose()?;
-    let mut recorder = args
-        .record
-        .as_deref()
-        .map(|p| Recorder::create_with(p, super::compression(args.compression)))
-        .transpose()?;
-    let mut video = video(args, &scenario)?;
+    let (mut recorder, mut video) = outputs(args, &scenario)?;
     let mut pacer = Pacer::new(pacing, late);
     let total = source.duration_s();
     let bar = progress(total);
@@ -115,11 +109,13 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
     if let Some(e) = run.failure {
         return Err(e.into());
     }
-    // The files are finished before the session is closed, so that its teardown cannot leave
-    // them unfinished.
-    let recorded = recorder.map(|r| r.finish()).transpose()?;
-    let video = video.map(|v| v.finish()).transpose()?;
-    let published = finished.map(Finished::close).transpose()?;
+    // The files are finished before the session is closed (the fields are taken in order), so
+    // that its teardown cannot leave them unfinished.
+    let written = Written {
+        recorded: recorder.map(|r| r.finish()).transpose()?,
+        video: video.map(|v| v.finish()).transpose()?,
+        published: finished.map(Finished::close).transpose()?,
+    };
     let wall = run.wall.as_secs_f64();
     let simulated = source.time_s();
     writeln!(
@@ -133,19 +129,7 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
         source.frames,
         source.imu_samples
     )?;
-    if let Some(end) = published {
-        let n: u64 = end.published.values().sum();
-        writeln!(
-            out,
-            "published {n} messages on {} keys under {}",
-            end.published.len(),
-            topics.everything()
-        )?;
-    }
-    if let Some(line) = pacer.summary() {
-        writeln!(out, "{line}")?;
-    }
-    report_files(out, args, recorded, video)
+    report_outputs(out, args, &topics, &pacer, written)
 }
 
 /// The scenario of `--scenario`, with the flags that override it (`--duration-s`, `--gl`,
@@ -188,10 +172,28 @@ fn source(
     })
 }
 
-/// `--video`, opened; it needs rendered images.
+/// The files the run writes besides the bus: `--record`, then `--video` (which needs rendered
+/// images).
 #[cfg(feature = "render")]
-fn video(args: &SimArgs, scenario: &bumpstop_models::Scenario) -> Result<Option<SideBySide>> {
-    args.video
+fn outputs(
+    args: &SimArgs,
+    scenario: &bumpstop_models::Scenario,
+) -> Result<(
+    Option<bumpstop_transport::recording::Recorder>,
+    Option<SideBySide>,
+)> {
+    let recorder = args
+        .record
+        .as_deref()
+        .map(|p| {
+            bumpstop_transport::recording::Recorder::create_with(
+                p,
+                super::compression(args.compression),
+            )
+        })
+        .transpose()?;
+    let video = args
+        .video
         .as_deref()
         .map(|path| {
             if args.no_images || scenario.camera.mode != bumpstop_models::CameraMode::Rendered {
@@ -202,21 +204,44 @@ fn video(args: &SimArgs, scenario: &bumpstop_models::Scenario) -> Result<Option<
             }
             SideBySide::create(path, args.camera_rate_hz, scenario)
         })
-        .transpose()
+        .transpose()?;
+    Ok((recorder, video))
 }
 
-/// Prints the files the run wrote: the recording's message count and the video's pairs.
+/// What a run leaves behind once finished: the end of stream it announced, the recording's
+/// message count and the video with its pairs.
 #[cfg(feature = "render")]
-fn report_files(
-    out: &mut dyn Write,
-    args: &SimArgs,
+struct Written {
+    published: Option<bumpstop_transport::bus::EndOfStream>,
     recorded: Option<u32>,
     video: Option<(std::path::PathBuf, u64)>,
+}
+
+/// Prints what went on the bus, the deadlines missed, and the files written.
+#[cfg(feature = "render")]
+fn report_outputs(
+    out: &mut dyn Write,
+    args: &SimArgs,
+    topics: &bumpstop_transport::topics::Topics,
+    pacer: &bumpstop_sensors::pacing::Pacer,
+    written: Written,
 ) -> Result<()> {
-    if let (Some(n), Some(path)) = (recorded, &args.record) {
+    if let Some(end) = written.published {
+        let n: u64 = end.published.values().sum();
+        writeln!(
+            out,
+            "published {n} messages on {} keys under {}",
+            end.published.len(),
+            topics.everything()
+        )?;
+    }
+    if let Some(line) = pacer.summary() {
+        writeln!(out, "{line}")?;
+    }
+    if let (Some(n), Some(path)) = (written.recorded, &args.record) {
         writeln!(out, "wrote {}: {n} messages", path.display())?;
     }
-    if let Some((path, frames)) = video {
+    if let Some((path, frames)) = written.video {
         writeln!(
             out,
             "wrote {}: {frames} stereo pairs side by side at {} frames/s, the first at 0 s of sim time",
