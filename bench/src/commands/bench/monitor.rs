@@ -7,13 +7,9 @@ use super::*;
 pub(super) fn run(args: &crate::cli::BenchMonitorArgs, out: &mut dyn Write) -> Result<()> {
     use std::time::Instant;
 
-    use bumpstop_models::{Eye, Scenario};
+    use bumpstop_models::Scenario;
     use bumpstop_sensors::sim::source::SimSource;
-    use bumpstop_transport::messages::{Image, decode};
     use bumpstop_transport::topics::Topics;
-    use opencv::calib3d::{StereoSGBM, StereoSGBM_MODE_SGBM};
-    use opencv::core::Mat;
-    use opencv::prelude::*;
 
     if args.pairs == 0 {
         anyhow::bail!("--pairs: expected at least 1");
@@ -43,42 +39,7 @@ pub(super) fn run(args: &crate::cli::BenchMonitorArgs, out: &mut dyn Write) -> R
     samples += monitor.finish().len();
     let wall = begin.elapsed().as_secs_f64();
     let pairs = monitor.counts.pairs as f64;
-    // Full-frame SGBM on the same pairs (grey, 64 disparities, 5x5 blocks).
-    let images: Vec<Image> = all
-        .iter()
-        .filter(|m| m.topic == topics.image(Eye::Left) || m.topic == topics.image(Eye::Right))
-        .take(2 * args.sgbm_pairs)
-        .map(|m| decode::<Image>(&m.bytes))
-        .collect::<Result<_, _>>()?;
-    let mut sgbm = StereoSGBM::create(
-        0,
-        64,
-        5,
-        8 * 25,
-        32 * 25,
-        1,
-        63,
-        10,
-        100,
-        32,
-        StereoSGBM_MODE_SGBM,
-    )?;
-    let grey = |i: &Image| -> Result<Mat> {
-        let rgb = Mat::new_rows_cols_with_data(i.height as i32, (i.width * 3) as i32, &i.data)?;
-        let rgb = rgb.reshape(3, i.height as i32)?;
-        let mut g = Mat::default();
-        opencv::imgproc::cvt_color_def(&rgb, &mut g, opencv::imgproc::COLOR_RGB2GRAY)?;
-        Ok(g)
-    };
-    let begin = Instant::now();
-    let mut n_sgbm = 0;
-    for pair in images.chunks_exact(2) {
-        let (l, r) = (grey(&pair[0])?, grey(&pair[1])?);
-        let mut disparity = Mat::default();
-        sgbm.compute(&l, &r, &mut disparity)?;
-        n_sgbm += 1;
-    }
-    let sgbm_ms = begin.elapsed().as_secs_f64() * 1e3 / n_sgbm.max(1) as f64;
+    let (n_sgbm, sgbm_ms) = sgbm(&all, &topics, args.sgbm_pairs)?;
     let pairs_per_s = pairs / wall;
     if args.json {
         writeln!(
@@ -106,4 +67,57 @@ pub(super) fn run(args: &crate::cli::BenchMonitorArgs, out: &mut dyn Write) -> R
         )?;
     }
     Ok(())
+}
+
+/// Full-frame SGBM (grey, 64 disparities, 5x5 blocks) on the first `sgbm_pairs` stereo pairs
+/// of `all`: how many it ran on and the mean time a pair, ms.
+fn sgbm(
+    all: &[bumpstop_transport::messages::Encoded],
+    topics: &bumpstop_transport::topics::Topics,
+    sgbm_pairs: usize,
+) -> Result<(usize, f64)> {
+    use std::time::Instant;
+
+    use bumpstop_models::Eye;
+    use bumpstop_transport::messages::{Image, decode};
+    use opencv::calib3d::{StereoSGBM, StereoSGBM_MODE_SGBM};
+    use opencv::core::Mat;
+    use opencv::prelude::*;
+
+    let images: Vec<Image> = all
+        .iter()
+        .filter(|m| m.topic == topics.image(Eye::Left) || m.topic == topics.image(Eye::Right))
+        .take(2 * sgbm_pairs)
+        .map(|m| decode::<Image>(&m.bytes))
+        .collect::<Result<_, _>>()?;
+    let mut sgbm = StereoSGBM::create(
+        0,
+        64,
+        5,
+        8 * 25,
+        32 * 25,
+        1,
+        63,
+        10,
+        100,
+        32,
+        StereoSGBM_MODE_SGBM,
+    )?;
+    let grey = |i: &Image| -> Result<Mat> {
+        let rgb = Mat::new_rows_cols_with_data(i.height as i32, (i.width * 3) as i32, &i.data)?;
+        let rgb = rgb.reshape(3, i.height as i32)?;
+        let mut g = Mat::default();
+        opencv::imgproc::cvt_color_def(&rgb, &mut g, opencv::imgproc::COLOR_RGB2GRAY)?;
+        Ok(g)
+    };
+    let begin = Instant::now();
+    let mut n_sgbm: usize = 0;
+    for pair in images.chunks_exact(2) {
+        let (l, r) = (grey(&pair[0])?, grey(&pair[1])?);
+        let mut disparity = Mat::default();
+        sgbm.compute(&l, &r, &mut disparity)?;
+        n_sgbm += 1;
+    }
+    let sgbm_ms = begin.elapsed().as_secs_f64() * 1e3 / n_sgbm.max(1) as f64;
+    Ok((n_sgbm, sgbm_ms))
 }
