@@ -211,28 +211,8 @@ pub fn resample_mcap(
         .map(|c| picked.iter().position(|&p| p == c))
         .collect();
     let n_picked = picked.len();
-    let mut spans = vec![Span::default(); n_picked];
-    let refused = mcap_samples(path, &topics, &z_topic, z_source, picked, &mut |c, t, _| {
-        if let Some(i) = slot[c] {
-            spans[i].add(t);
-        }
-        Ok(())
-    })?;
-    if refused > 0 {
-        eprintln!("{file}: {refused} malformed or non-finite messages skipped");
-    }
-    // z from the monitor run over the recording, when the recording has none.
-    let mut z_memory: Option<Series> = None;
-    let z_slot = slot[0];
-    if z_slot.is_some_and(|i| spans[i].count == 0) && z_source != ZSource::Truth {
-        let method = z_source.method().expect("a monitor method");
-        eprintln!("{file}: no `{z_topic}` recorded; running the monitor over the recording");
-        let z = monitor_z(path, namespace, method)?;
-        let i = z_slot.expect("z is picked");
-        spans[i] = Span::default();
-        z.iter().for_each(|p| spans[i].add(p.0));
-        z_memory = Some(z);
-    }
+    let (spans, mut z_memory) =
+        first_pass(path, namespace, &topics, &z_topic, z_source, picked, &slot)?;
     let (start, end) = overlap(&spans, picked, &file, &topic_of)?;
     let step_ns = 1e9 / rate_hz;
     let n = ((end - start) as f64 / step_ns).floor() as usize + 1;
@@ -295,6 +275,44 @@ pub fn resample_mcap(
         bail!("{file}: resampled {emitted} of {n} grid points (a bug: please report it)");
     }
     Ok(start as f64 * 1e-9)
+}
+
+/// The first pass over the file: each picked channel's span, in `picked`'s order; and, when
+/// z is a monitor method the recording holds no output of, z from a run of the monitor over
+/// the recording (held in memory).
+fn first_pass(
+    path: &Path,
+    namespace: &str,
+    topics: &bumpstop_transport::topics::Topics,
+    z_topic: &str,
+    z_source: ZSource,
+    picked: &[usize],
+    slot: &[Option<usize>],
+) -> Result<(Vec<Span>, Option<Series>)> {
+    let file = path.display();
+    let mut spans = vec![Span::default(); picked.len()];
+    let refused = mcap_samples(path, topics, z_topic, z_source, picked, &mut |c, t, _| {
+        if let Some(i) = slot[c] {
+            spans[i].add(t);
+        }
+        Ok(())
+    })?;
+    if refused > 0 {
+        eprintln!("{file}: {refused} malformed or non-finite messages skipped");
+    }
+    // z from the monitor run over the recording, when the recording has none.
+    let mut z_memory: Option<Series> = None;
+    let z_slot = slot[0];
+    if z_slot.is_some_and(|i| spans[i].count == 0) && z_source != ZSource::Truth {
+        let method = z_source.method().expect("a monitor method");
+        eprintln!("{file}: no `{z_topic}` recorded; running the monitor over the recording");
+        let z = monitor_z(path, namespace, method)?;
+        let i = z_slot.expect("z is picked");
+        spans[i] = Span::default();
+        z.iter().for_each(|p| spans[i].add(p.0));
+        z_memory = Some(z);
+    }
+    Ok((spans, z_memory))
 }
 
 /// Every picked channel's samples, read whole and sorted by stamp: for recordings whose stamps
