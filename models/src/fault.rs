@@ -32,16 +32,54 @@ impl Component {
     }
 }
 
-/// One fault: `component` of `corner` at `ratio` × nominal.
+/// One fault: `component` of `corner` at `ratio` × nominal, reached as `onset` says.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Fault {
     /// The component that is scaled.
     pub component: Component,
     /// The corner it belongs to.
     pub corner: Corner,
-    /// Factor on the nominal value, in (0, [`MAX_RATIO`]].
+    /// Factor on the nominal value once the fault has developed, in (0, [`MAX_RATIO`]].
     pub ratio: f64,
+    /// When the fault begins and how long it takes to develop; present from the start when
+    /// [`Onset::is_immediate`].
+    #[serde(skip_serializing_if = "Onset::is_immediate")]
+    pub onset: Onset,
 }
+
+/// A fault's course in time: the part is healthy until `start_s`, then changes linearly to the
+/// fault's ratio over `ramp_s` (a step when 0). Tire pressure maps to stiffness linearly, so a
+/// tire's pressure falls linearly too.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct Onset {
+    /// Time the part starts to change, s from the drive's start.
+    pub start_s: f64,
+    /// Time it takes to reach the fault's size, s.
+    pub ramp_s: f64,
+}
+
+impl Onset {
+    /// Present from the first instant at full size: today's faults.
+    pub fn is_immediate(&self) -> bool {
+        self.start_s == 0.0 && self.ramp_s == 0.0
+    }
+
+    /// How much of the fault has developed at `t_s`: 0 before the start, 1 once the ramp is
+    /// over.
+    pub fn developed(&self, t_s: f64) -> f64 {
+        if t_s < self.start_s {
+            0.0
+        } else if self.ramp_s <= 0.0 {
+            1.0
+        } else {
+            ((t_s - self.start_s) / self.ramp_s).min(1.0)
+        }
+    }
+}
+
+/// Parts change in steps of this length: the simulator and the reference model update a
+/// developing fault's part together, at the same instants, so they stay equal at every step.
+pub const PART_HOLD_S: f64 = 0.01;
 
 /// A fault as written in a scenario: a ratio, or (for tires) a pressure in kPa.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -55,6 +93,12 @@ pub struct FaultSpec {
     pub ratio: Option<f64>,
     /// Tire pressure, kPa, converted to a ratio of the nominal pressure; tire faults only.
     pub pressure_kpa: Option<f64>,
+    /// Time the part starts to change, s (default 0: from the start).
+    #[serde(default)]
+    pub start_s: f64,
+    /// Time it takes to reach its size after `start_s`, s (default 0: a step).
+    #[serde(default)]
+    pub ramp_s: f64,
 }
 
 impl Fault {
@@ -77,7 +121,22 @@ impl Fault {
             component,
             corner,
             ratio,
+            onset: Onset::default(),
         })
+    }
+
+    /// The ratio in effect at `t_s`: 1 before the onset, then linear to [`Fault::ratio`].
+    pub fn ratio_at(&self, t_s: f64) -> f64 {
+        1.0 + (self.ratio - 1.0) * self.onset.developed(t_s)
+    }
+
+    /// The part as it is at `t_s`, as a fault present from the start.
+    pub fn at(&self, t_s: f64) -> Self {
+        Self {
+            ratio: self.ratio_at(t_s),
+            onset: Onset::default(),
+            ..*self
+        }
     }
 
     /// Parses the form `COMPONENT:CORNER:RATIO`, e.g. `spring:RR:0.6`, or `tire:RR:150kPa` for a
@@ -157,13 +216,27 @@ impl Fault {
         } else {
             "pressure_kpa"
         };
-        Self::new(
+        let mut fault = Self::new(
             spec.component,
             spec.corner,
             ratio,
             origin,
             &format!("{key}.{field}"),
-        )
+        )?;
+        for (name, v) in [("start_s", spec.start_s), ("ramp_s", spec.ramp_s)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(ModelError::invalid(
+                    origin,
+                    &format!("{key}.{name}"),
+                    format!("expected seconds >= 0, got {v}"),
+                ));
+            }
+        }
+        fault.onset = Onset {
+            start_s: spec.start_s,
+            ramp_s: spec.ramp_s,
+        };
+        Ok(fault)
     }
 
     /// The short form accepted by [`Fault::parse`].

@@ -64,13 +64,24 @@ pub fn linear_record(
         ));
     }
     let every = every.round() as usize;
-    let car = s.reference();
-    let ss = car.state_space();
-    let (phi, gamma) = ss.discretise(dt);
+    let car = s.reference_at(0.0);
+    let mut ss = car.state_space();
+    let (mut phi, mut gamma) = ss.discretise(dt);
     let mount = s.camera.mount(&s.vehicle);
     let mut x = DVector::zeros(2 * NDOF);
     let mut data = vec![Vec::new(); vehicle_channel_names().len()];
+    let (onsets, hold) = (s.has_onsets(), s.part_hold_steps());
+    let mut corners = car.corners;
     for (k, input) in inputs_m.iter().enumerate() {
+        if onsets && k % hold == 0 {
+            // A developing fault: the car as it is over this hold, as the simulator has it.
+            let now = s.reference_at(s.part_time_s(k));
+            if now.corners != corners {
+                corners = now.corners;
+                ss = now.state_space();
+                (phi, gamma) = ss.discretise(dt);
+            }
+        }
         let u = DVector::from_column_slice(input);
         if k % every == 0 {
             let xdot = &ss.a * &x + &ss.b * &u;
@@ -188,5 +199,48 @@ mod tests {
                 clean.names[c]
             );
         }
+    }
+
+    #[test]
+    fn a_fault_that_begins_mid_drive_changes_the_record_only_from_its_start() {
+        let toml = |faults: &str| {
+            format!(
+                "speed_kmh = 20.0\nduration_s = 20.0\n[road]\nclass = \"B\"\nseed = 3\n{faults}"
+            )
+        };
+        let healthy = Scenario::from_toml(&toml(""), "t").unwrap();
+        let onset = Scenario::from_toml(
+            &toml("[[faults]]\ncomponent = \"damper\"\ncorner = \"RR\"\nratio = 0.5\nstart_s = 10.0\n"),
+            "t",
+        )
+        .unwrap();
+        let always = Scenario::from_toml(
+            &toml("[[faults]]\ncomponent = \"damper\"\ncorner = \"RR\"\nratio = 0.5\n"),
+            "t",
+        )
+        .unwrap();
+        let [h, o, a] =
+            [&healthy, &onset, &always].map(|s| linear_road_record(s, 100.0, None).unwrap());
+        let first_change =
+            (0..o.len()).find(|&k| (0..o.names.len()).any(|c| o.data[c][k] != h.data[c][k]));
+        // Healthy before 10 s; from the sample at 10 s the damper's force (and so the
+        // accelerations) is the new car's.
+        assert_eq!(first_change, Some(1000));
+        let rms = |x: &[f64]| (x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64).sqrt();
+        let diff = |p: &ChannelRecord, q: &ChannelRecord| {
+            rms(&p.data[3][1500..]
+                .iter()
+                .zip(&q.data[3][1500..])
+                .map(|(a, b)| a - b)
+                .collect::<Vec<_>>())
+        };
+        // Seconds after the step the free response of the change has died out: the record
+        // follows the faulted car, not the healthy one.
+        assert!(
+            diff(&o, &a) < 0.05 * diff(&o, &h),
+            "{} {}",
+            diff(&o, &a),
+            diff(&o, &h)
+        );
     }
 }

@@ -48,7 +48,7 @@ impl CarGeometry {
     /// The geometry of a scenario's car at static equilibrium.
     pub fn new(s: &Scenario) -> Self {
         let v = &s.vehicle;
-        let corners = s.reference().corners;
+        let corners = s.reference_at(0.0).corners;
         let suspension = v.static_suspension_forces_n();
         let loaded_radius_m: [f64; 4] = std::array::from_fn(|i| {
             let tire_load = suspension[i] + corners[i].unsprung_kg * GRAVITY_M_PER_S2;
@@ -384,7 +384,7 @@ fn write_cones(x: &mut String, s: &Scenario, travel: f64) {
 
 fn write_car(x: &mut String, s: &Scenario, g: &CarGeometry) {
     let v = &s.vehicle;
-    let corners = s.reference().corners;
+    let corners = s.reference_at(0.0).corners;
     let suspension = v.static_suspension_forces_n();
     let _ = writeln!(
         x,
@@ -488,7 +488,7 @@ fn write_followers(x: &mut String, g: &CarGeometry) {
 /// The tires: spatial tendons from hub to follower, their spring set to the corner's tire
 /// stiffness.
 fn write_tendons(x: &mut String, s: &Scenario, g: &CarGeometry) {
-    let corners = s.reference().corners;
+    let corners = s.reference_at(0.0).corners;
     let _ = writeln!(x, "  <tendon>");
     for c in Corner::ALL {
         // Dead band [free length, 1 km]: no force once the tire is unloaded (lift-off).
@@ -507,7 +507,7 @@ fn write_tendons(x: &mut String, s: &Scenario, g: &CarGeometry) {
 
 /// The speed servo, the IMU's sensors and the ground-truth sensors.
 fn write_actuator_and_sensors(x: &mut String, s: &Scenario) {
-    let corners = s.reference().corners;
+    let corners = s.reference_at(0.0).corners;
     let total_mass = s.vehicle.body_mass_kg + corners.iter().map(|c| c.unsprung_kg).sum::<f64>();
     // A servo with a 0.1 s time constant holds the speed against the small drag of tilted tires.
     let _ = writeln!(

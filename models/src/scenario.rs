@@ -299,6 +299,18 @@ impl Scenario {
             .collect::<Result<Vec<_>, _>>()?;
         let speed_mps = positive(origin, "speed_kmh", file.speed_kmh)? / 3.6;
         let duration_s = positive(origin, "duration_s", file.duration_s)?;
+        for (i, f) in faults.iter().enumerate() {
+            if f.onset.start_s >= duration_s {
+                return Err(ModelError::invalid(
+                    origin,
+                    &format!("faults[{i}].start_s"),
+                    format!(
+                        "expected a start within the drive (duration_s = {duration_s}), got {}",
+                        f.onset.start_s
+                    ),
+                ));
+            }
+        }
         if let Some(b) = &file.bump {
             check_bump(b, &vehicle, origin)?;
         }
@@ -337,9 +349,37 @@ impl Scenario {
         })
     }
 
-    /// The reference model of this scenario's (faulted) car.
+    /// The reference model of this scenario's car with its faults fully developed (the car at
+    /// the drive's end; see [`Scenario::reference_at`] for any instant).
     pub fn reference(&self) -> FullCar {
         FullCar::new(&self.vehicle, &self.faults)
+    }
+
+    /// Whether a fault begins or develops during the drive.
+    pub fn has_onsets(&self) -> bool {
+        self.faults.iter().any(|f| !f.onset.is_immediate())
+    }
+
+    /// The faults as they are at `t_s`.
+    pub fn faults_at(&self, t_s: f64) -> Vec<Fault> {
+        self.faults.iter().map(|f| f.at(t_s)).collect()
+    }
+
+    /// The reference model of the car as it is at `t_s`.
+    pub fn reference_at(&self, t_s: f64) -> FullCar {
+        FullCar::new(&self.vehicle, &self.faults_at(t_s))
+    }
+
+    /// Physics steps a developing part is held over ([`crate::PART_HOLD_S`], at least one).
+    pub fn part_hold_steps(&self) -> usize {
+        ((crate::PART_HOLD_S / self.sim.timestep_s).round() as usize).max(1)
+    }
+
+    /// The time at which the parts in effect during physics step `step` are evaluated: the
+    /// start of its hold ([`Scenario::part_hold_steps`]).
+    pub fn part_time_s(&self, step: usize) -> f64 {
+        let hold = self.part_hold_steps();
+        (step / hold * hold) as f64 * self.sim.timestep_s
     }
 
     /// Road input under each wheel (FL, FR, RL, RR) when the front axle has travelled `x_m`
