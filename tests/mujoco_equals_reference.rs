@@ -152,3 +152,46 @@ fn random_road_channels_match_the_reference() {
         );
     }
 }
+
+#[test]
+fn a_fault_developing_during_the_drive_keeps_mujoco_equal_to_the_reference() {
+    // The RR tire loses 40 % over 8 s from t = 4 s and the FL damper halves at t = 12 s: MuJoCo
+    // changes those parts as the reference model does, at the same instants, so the channels
+    // still agree as for a car whose parts stay put; the car from the start does not.
+    let s = scenario(
+        "speed_kmh = 20.0\nduration_s = 20.0\n[road]\nclass = \"B\"\nseed = 4\n\
+         [[faults]]\ncomponent = \"tire\"\ncorner = \"RR\"\nratio = 0.6\nstart_s = 4.0\nramp_s = 8.0\n\
+         [[faults]]\ncomponent = \"damper\"\ncorner = \"FL\"\nratio = 0.5\nstart_s = 12.0\n",
+    );
+    let mut sim = bumpstop_sensors::Simulation::new(&s).unwrap();
+    let healthy = sim.parts();
+    assert_eq!((healthy.tire[3], healthy.damper[0]), (1.0, 1.0));
+    let record = sim.run().unwrap();
+    let end = sim.parts();
+    assert!((end.tire[3] - 0.6).abs() < 1e-12 && (end.damper[0] - 0.5).abs() < 1e-12);
+    let mujoco = record.channels(9);
+    let inputs: Vec<[f64; 4]> = record.truth.iter().map(|t| t.road_m).collect();
+    let reference = bumpstop_models::linear_run::linear_record(&s, &inputs, 100.0, None).unwrap();
+    let mut from_start = s.clone();
+    for f in &mut from_start.faults {
+        f.onset = bumpstop_models::Onset::default();
+    }
+    let fixed =
+        bumpstop_models::linear_run::linear_record(&from_start, &inputs, 100.0, None).unwrap();
+    for (c, name) in reference.names.iter().enumerate() {
+        let error = rms_difference(&mujoco.data[c], &reference.data[c]) / rms(&reference.data[c]);
+        let fixed_error = rms_difference(&mujoco.data[c], &fixed.data[c]) / rms(&fixed.data[c]);
+        println!(
+            "{name:7} RMS difference {:.3} % of the channel's RMS ({:.3} % against the faults from the start)",
+            error * 100.0,
+            fixed_error * 100.0
+        );
+        assert!(error < 0.02, "{name}: {error}");
+        if name == "acc_FL" || name == "acc_RR" {
+            assert!(
+                fixed_error > 3.0 * error,
+                "{name}: {fixed_error} vs {error}"
+            );
+        }
+    }
+}

@@ -253,6 +253,31 @@ impl Fault {
     }
 }
 
+/// Each part's ratio to nominal by corner (FL, FR, RL, RR): which parts a car has.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PartRatios {
+    /// Suspension springs.
+    pub spring: [f64; 4],
+    /// Dampers.
+    pub damper: [f64; 4],
+    /// Tires (stiffness; pressure in the same ratio).
+    pub tire: [f64; 4],
+}
+
+impl PartRatios {
+    /// The ratios of `corners` to `vehicle`'s healthy corners.
+    pub fn of(vehicle: &VehicleParams, corners: &[CornerParams; 4]) -> Self {
+        let healthy = vehicle.corners();
+        let ratio =
+            |f: fn(&CornerParams) -> f64| std::array::from_fn(|i| f(&corners[i]) / f(&healthy[i]));
+        Self {
+            spring: ratio(|c| c.spring_n_per_m),
+            damper: ratio(|c| c.damper_n_s_per_m),
+            tire: ratio(|c| c.tire_n_per_m),
+        }
+    }
+}
+
 /// Applies faults to the healthy corners; several faults on one part multiply.
 pub fn faulted_corners(vehicle: &VehicleParams, faults: &[Fault]) -> [CornerParams; 4] {
     let mut corners = vehicle.corners();
@@ -313,5 +338,23 @@ mod tests {
         assert_eq!(c[1].tire_n_per_m, h[1].tire_n_per_m * 0.8);
         assert_eq!(c[0], h[0]);
         assert_eq!(c[3], h[3]);
+    }
+
+    #[test]
+    fn a_fault_is_healthy_before_its_start_then_ramps_linearly_to_its_size() {
+        let mut f = Fault::parse("tire:RR:0.6", &v(), "fault").unwrap();
+        assert_eq!(f.ratio_at(0.0), 0.6, "present from the start by default");
+        f.onset = Onset {
+            start_s: 60.0,
+            ramp_s: 300.0,
+        };
+        assert_eq!(f.ratio_at(59.9), 1.0);
+        assert_eq!(f.ratio_at(60.0), 1.0);
+        assert!((f.ratio_at(210.0) - 0.8).abs() < 1e-12);
+        assert_eq!(f.ratio_at(360.0), 0.6);
+        assert_eq!(f.ratio_at(1e6), 0.6);
+        assert_eq!(f.at(210.0).onset, Onset::default());
+        f.onset.ramp_s = 0.0;
+        assert_eq!((f.ratio_at(59.9), f.ratio_at(60.0)), (1.0, 0.6), "a step");
     }
 }

@@ -33,7 +33,7 @@ pub mod scenario;
 pub mod vehicle;
 
 pub use error::ModelError;
-pub use fault::{Component, Fault, FaultSpec, Onset, PART_HOLD_S, faulted_corners};
+pub use fault::{Component, Fault, FaultSpec, Onset, PART_HOLD_S, PartRatios, faulted_corners};
 pub use load::Load;
 pub use modes::{Mode, ModeLabel};
 pub use reference::FullCar;

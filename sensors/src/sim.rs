@@ -7,6 +7,7 @@
 pub mod linearise;
 #[cfg(feature = "render")]
 pub mod osmesa;
+mod parts;
 pub mod projector;
 #[cfg(feature = "render")]
 pub mod render;

@@ -220,3 +220,63 @@ fn projected_tips_land_where_the_renderer_draws_them() {
         assert!(v[sd].as_f64().unwrap() < most, "{v}");
     }
 }
+
+#[test]
+fn a_fault_developing_during_the_drive_is_in_the_recorded_truth() {
+    use bumpstop_transport::messages::{StringMessage, decode};
+    let dir = scratch("onset");
+    let parts = |scenario: &Path| -> Vec<(u64, serde_json::Value)> {
+        let path = dir.join("run.mcap");
+        let _ = std::fs::remove_file(&path);
+        stdout(&sim_to_mcap(scenario.to_str().unwrap(), &path, &[]));
+        support::messages(&path)
+            .into_iter()
+            .filter(|(topic, _, _)| topic == "bumpstop/truth/parts")
+            .map(|(_, t, bytes)| {
+                let m: StringMessage = decode(&bytes).unwrap();
+                (t, serde_json::from_str(&m.data).unwrap())
+            })
+            .collect()
+    };
+    let base = "speed_kmh = 20.0\nduration_s = 3.0\n[camera]\nmode = \"projected\"\n";
+    // The RR tire loses 40 % between 1 s and 2 s: healthy at the start, a message per 10 ms
+    // hold while it changes, then nothing more.
+    let onset = scenario_file(
+        &dir,
+        "onset.toml",
+        &format!(
+            "{base}[[faults]]\ncomponent = \"tire\"\ncorner = \"RR\"\nratio = 0.6\nstart_s = 1.0\nramp_s = 1.0\n"
+        ),
+    );
+    let truth = parts(&onset);
+    let tire_rr = |v: &serde_json::Value| v["tire"][3].as_f64().unwrap();
+    assert_eq!(truth[0].0, 0);
+    assert_eq!(tire_rr(&truth[0].1), 1.0);
+    assert_eq!(
+        truth[0].1["spring"],
+        serde_json::json!([1.0, 1.0, 1.0, 1.0])
+    );
+    let (last_ns, last) = truth.last().unwrap();
+    assert!((tire_rr(last) - 0.6).abs() < 1e-12, "{last}");
+    assert!(
+        (*last_ns as f64 * 1e-9 - 2.0).abs() < 0.011,
+        "ends at {last_ns} ns"
+    );
+    assert!(
+        (95..=102).contains(&truth.len()),
+        "{} messages",
+        truth.len()
+    );
+    for w in truth.windows(2) {
+        assert!(
+            tire_rr(&w[1].1) < tire_rr(&w[0].1),
+            "{} then {}",
+            w[0].1,
+            w[1].1
+        );
+        assert!((w[1].1["time_s"].as_f64().unwrap() * 1e9 - w[1].0 as f64).abs() < 1.0);
+    }
+    // A car without faults publishes no parts.
+    let healthy = scenario_file(&dir, "healthy.toml", base);
+    assert!(parts(&healthy).is_empty());
+}

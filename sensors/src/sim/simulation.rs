@@ -178,6 +178,7 @@ pub struct Simulation {
     imu_taken: u64,
     last: Option<(TruthSample, ImuSample)>,
     noise: ImuNoise,
+    parts: Option<super::parts::Parts>,
 }
 
 impl Simulation {
@@ -232,6 +233,7 @@ impl Simulation {
             qpos_roll: qpos(names::JOINT_ROLL)?,
             qvel_x: joint(names::JOINT_X).map(|j| model.jnt_dofadr()[j] as usize)?,
         };
+        let parts = super::parts::Parts::new(scenario, &model)?;
         let mut data = MjData::new(model.clone());
         data.qvel_mut()[ids.qvel_x] = scenario.speed_mps;
         data.ctrl_mut()[0] = scenario.speed_mps;
@@ -244,6 +246,7 @@ impl Simulation {
             imu_taken: 0,
             last: None,
             noise: ImuNoise::new(&scenario.imu, scenario.sim.imu_rate_hz),
+            parts,
         })
     }
 
@@ -255,6 +258,16 @@ impl Simulation {
     /// The MuJoCo model.
     pub fn model(&self) -> &MjModel {
         self.data.model()
+    }
+
+    /// Each part's ratio to nominal in the step taken last (or about to be taken first): the
+    /// scenario's faults as they have developed.
+    pub fn parts(&self) -> bumpstop_models::PartRatios {
+        let corners = match &self.parts {
+            Some(p) => *p.current(),
+            None => self.scenario.reference_at(0.0).corners,
+        };
+        bumpstop_models::PartRatios::of(&self.scenario.vehicle, &corners)
     }
 
     /// Simulation time now: steps taken × physics step (s).
@@ -351,6 +364,9 @@ impl Simulation {
     /// `imu` every IMU sample whose stamp falls in (previous step, this step], interpolated
     /// between the two (the IMU period need not be a multiple of the physics step).
     pub fn step(&mut self, imu: &mut Vec<ImuSample>) -> Result<TruthSample, SimError> {
+        if let Some(parts) = &mut self.parts {
+            parts.update(&self.scenario, self.step as usize, &mut self.data);
+        }
         self.place_followers(0.0);
         self.data.forward();
         let mut qpos = [0.0; 16];

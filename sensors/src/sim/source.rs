@@ -2,14 +2,14 @@
 //! send — IMU samples (`<ns>/imu/data`), the true camera pose (`<ns>/truth/camera_pose`) and,
 //! when a frame is due, both eyes' images and camera info — all stamped in sim time.
 
-use bumpstop_models::{CameraMode, Eye, Scenario};
+use bumpstop_models::{CameraMode, Eye, PartRatios, Scenario};
 
 use crate::sim::projector::Projector;
 use crate::sim::render::StereoRenderer;
 use crate::sim::{ImuSample, SimError, Simulation};
 use bumpstop_transport::messages::{
     CameraInfo, Encoded, Header, Image, Imu, Point, Point32, Polygon, PolygonStamped, Pose,
-    PoseStamped, Quaternion, Time, Vector3,
+    PoseStamped, Quaternion, StringMessage, Time, Vector3,
 };
 use bumpstop_transport::topics::Topics;
 
@@ -60,6 +60,11 @@ pub struct SimSource {
     pub frames: u64,
     /// IMU samples produced so far.
     pub imu_samples: u64,
+    /// The parts last published on `<ns>/truth/parts`; `None` before the first, or always for
+    /// a car without faults.
+    parts: Option<PartRatios>,
+    /// Whether the scenario has faults, so the parts are published.
+    publish_parts: bool,
 }
 
 fn header(t: f64, frame: &str) -> Header {
@@ -123,6 +128,8 @@ impl SimSource {
             ),
             frames: 0,
             imu_samples: 0,
+            parts: None,
+            publish_parts: !scenario.faults.is_empty(),
         })
     }
 
@@ -143,6 +150,9 @@ impl SimSource {
             if self.renderer.is_some() || self.projector.is_some() {
                 keys.push((self.topics.camera_info(eye), CameraInfo::TYPE));
             }
+        }
+        if self.publish_parts {
+            keys.push((self.topics.parts(), StringMessage::TYPE));
         }
         keys
     }
@@ -216,10 +226,36 @@ impl SimSource {
             pose.header.stamp,
             &pose,
         ));
+        if self.publish_parts {
+            self.publish_parts(truth.time_s, out);
+        }
         if self.step.is_multiple_of(self.steps_per_frame) {
             self.render(out)?;
         }
         Ok(true)
+    }
+
+    /// The car's parts at `t`, when they differ from those last published.
+    fn publish_parts(&mut self, t: f64, out: &mut Vec<Encoded>) {
+        let now = self.sim.parts();
+        if self.parts == Some(now) {
+            return;
+        }
+        let msg = StringMessage {
+            data: serde_json::json!({
+                "time_s": t,
+                "spring": now.spring,
+                "damper": now.damper,
+                "tire": now.tire,
+            })
+            .to_string(),
+        };
+        out.push(Encoded::new(
+            self.topics.parts(),
+            Time::from_seconds(t),
+            &msg,
+        ));
+        self.parts = Some(now);
     }
 
     /// One eye's CameraInfo at `t`, as a message.

@@ -70,6 +70,14 @@ impl Topics {
         self.truth("camera_pose")
     }
 
+    /// Which parts the simulated car has (`std_msgs/String`, JSON: `time_s` and each part's
+    /// ratio to nominal by corner, FL FR RL RR: `spring`, `damper`, `tire`), published at the
+    /// drive's start and whenever a developing fault changes a part, when the scenario has
+    /// faults: `<ns>/truth/parts`.
+    pub fn parts(&self) -> String {
+        self.truth("parts")
+    }
+
     /// The monitor's output of one method (`geometry_msgs/PointStamped`, the rig's vertical
     /// displacement in `point.z`, metres): `<ns>/monitor/<method>/displacement`.
     pub fn displacement(&self, method: &str) -> String {
@@ -128,7 +136,10 @@ impl Topics {
             Some(Imu::TYPE)
         } else if key.ends_with("truth/camera_pose") {
             Some(PoseStamped::TYPE)
-        } else if key.ends_with("monitor/quality") || key.ends_with("monitor/diagnosis") {
+        } else if key.ends_with("monitor/quality")
+            || key.ends_with("monitor/diagnosis")
+            || key.ends_with("truth/parts")
+        {
             Some(StringMessage::TYPE)
         } else if key.ends_with("/displacement") {
             Some(PointStamped::TYPE)
