@@ -485,6 +485,34 @@ fn the_monitor_publishes_a_running_verdict_that_record_keeps() {
     assert_eq!(&kept, verdicts);
     // Nothing else under the namespace was refused: other sinks' acknowledgements are not data.
     assert_eq!(r["dropped"], 0, "{r}");
+    // The same drive replayed from its recording gives the same verdicts (but for the worker's
+    // time on each, which is wall time).
+    let replayed = json(&bumpstop(&[
+        "monitor",
+        "--input",
+        path.to_str().unwrap(),
+        "--diagnose",
+        "--speed-kmh",
+        "20",
+        "--window-s",
+        "60",
+        "--every-s",
+        "20",
+        "--json",
+    ]));
+    let without_time = |v: &serde_json::Value| {
+        let mut v = v.clone();
+        v.as_object_mut().unwrap().remove("took_s");
+        v
+    };
+    let replayed: Vec<serde_json::Value> = replayed["diagnosis"]
+        .as_array()
+        .expect("the replayed verdicts")
+        .iter()
+        .map(without_time)
+        .collect();
+    let live: Vec<serde_json::Value> = verdicts.iter().map(without_time).collect();
+    assert_eq!(replayed, live);
 }
 
 #[test]
@@ -532,17 +560,6 @@ fn a_source_told_to_wait_for_sinks_that_never_come_fails_naming_them() {
 #[test]
 fn the_running_diagnosis_refuses_what_it_cannot_do() {
     for (args, expected) in [
-        (
-            vec![
-                "monitor",
-                "--input",
-                "x.mcap",
-                "--diagnose",
-                "--speed-kmh",
-                "20",
-            ],
-            "--diagnose runs on the live bus",
-        ),
         (
             vec![
                 "monitor",

@@ -32,6 +32,7 @@ pub mod hypotheses;
 pub mod online;
 pub mod output;
 pub mod records;
+pub mod replay;
 
 mod errors;
 mod load;

@@ -117,10 +117,14 @@ impl RunningDiagnosis {
             return;
         };
         let w = imu.angular_velocity;
-        if w.x.is_finite() && w.y.is_finite() {
-            let t = imu.header.stamp.nanoseconds();
-            push(&mut self.series[1], t, w.y);
-            push(&mut self.series[2], t, w.x);
+        self.push_rates(imu.header.stamp.nanoseconds(), w.y, w.x);
+    }
+
+    /// The gyro's pitch and roll rates at stamp `t_ns` (rad/s; a non-finite pair is skipped).
+    pub fn push_rates(&mut self, t_ns: u64, pitch_rate: f64, roll_rate: f64) {
+        if pitch_rate.is_finite() && roll_rate.is_finite() {
+            push(&mut self.series[1], t_ns, pitch_rate);
+            push(&mut self.series[2], t_ns, roll_rate);
         }
     }
 

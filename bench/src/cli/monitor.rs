@@ -42,11 +42,13 @@ pub struct MonitorArgs {
 
 /// The running diagnosis of `monitor` on the live bus.
 #[derive(Debug, Args)]
-#[command(next_help_heading = "Running diagnosis (live bus)")]
+#[command(next_help_heading = "Running diagnosis")]
 pub struct OnlineDiagnosisArgs {
-    /// Publish a running fault verdict on `<ns>/monitor/diagnosis` (JSON, as `diagnose --json`
-    /// prints it, with the window it rests on): the last --window-s of the displacement and the
-    /// gyro's rates, every --every-s of sensor time, and once more at the end of the stream
+    /// A running fault verdict (JSON, as `diagnose --json` prints it, with the window it rests
+    /// on): the last --window-s of the displacement and the gyro's rates, every --every-s of
+    /// sensor time, and once more at the end of the stream. Live, each is published on
+    /// `<ns>/monitor/diagnosis`; over a recording (--input) the drive is replayed through it as
+    /// fast as it goes, every window diagnosed
     #[arg(long, requires = "speed_kmh")]
     pub diagnose: bool,
     /// Speed of the drive, km/h (the road-model fit needs it)

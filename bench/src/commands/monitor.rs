@@ -87,6 +87,11 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
                 RecordingError::Misfit(m) => name_calibration(m.into(), args),
                 e => e.into(),
             })?;
+            if let Some(settings) = &online {
+                let rates =
+                    bumpstop_diagnosis::replay::imu_rates(&args.input, &args.bus.namespace)?;
+                verdicts = bumpstop_diagnosis::replay::replay(settings, &samples, &rates);
+            }
             let mut truth = Truth::from_messages(&truth);
             if let Some(csv) = &args.csv {
                 write_csv(csv, &samples, &mut truth)?;
@@ -122,7 +127,10 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
         delivery,
         diagnosis: args.diagnosis.diagnose.then(|| Diagnosis {
             verdicts,
-            key: Topics::new(&args.bus.namespace).diagnosis(),
+            from: match args.input.is_empty() {
+                true => format!("on {}", Topics::new(&args.bus.namespace).diagnosis()),
+                false => "over the recording".into(),
+            },
         }),
     };
     if args.json {
@@ -142,11 +150,11 @@ struct Outcome<'a> {
     diagnosis: Option<Diagnosis>,
 }
 
-/// The running diagnosis' verdicts and the key they were published on; both renderings of
-/// its block are here.
+/// The running diagnosis' verdicts and where they went; both renderings of its block are here.
 struct Diagnosis {
     verdicts: Vec<Published>,
-    key: String,
+    /// Where the verdicts went: `on <key>` (published), `over the recording` (replayed).
+    from: String,
 }
 
 impl Diagnosis {
@@ -160,13 +168,13 @@ impl Diagnosis {
         Ok(published.into())
     }
 
-    /// The verdicts' count and key, and the last one's summary, as text.
+    /// The verdicts' count and where they went, and the last one's summary, as text.
     fn write_text(&self, out: &mut dyn Write) -> Result<()> {
         writeln!(
             out,
-            "diagnosis: {} verdicts on {}",
+            "diagnosis: {} verdicts {}",
             self.verdicts.len(),
-            self.key
+            self.from
         )?;
         if let Some(last) = self.verdicts.last() {
             writeln!(
@@ -276,11 +284,6 @@ fn online_settings(args: &MonitorArgs) -> Result<Option<Arc<OnlineSettings>>> {
     let d = &args.diagnosis;
     if !d.diagnose {
         return Ok(None);
-    }
-    if !args.input.is_empty() {
-        anyhow::bail!(
-            "--diagnose runs on the live bus; for a recording use `bumpstop diagnose --input`"
-        );
     }
     let Some(method) = bumpstop_diagnosis::records::ZSource::from(d.diagnose_from).method() else {
         anyhow::bail!(

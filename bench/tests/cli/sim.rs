@@ -274,7 +274,7 @@ fn a_fault_developing_during_the_drive_is_in_the_recorded_truth() {
             w[0].1,
             w[1].1
         );
-        assert!((w[1].1["time_s"].as_f64().unwrap() * 1e9 - w[1].0 as f64).abs() < 1.0);
+        assert_eq!(w[1].1["stamp_ns"].as_u64(), Some(w[1].0));
     }
     // A car without faults publishes no parts.
     let healthy = scenario_file(&dir, "healthy.toml", base);

@@ -241,20 +241,17 @@ impl SimSource {
         if self.parts == Some(now) {
             return;
         }
+        let stamp = Time::from_seconds(t);
         let msg = StringMessage {
             data: serde_json::json!({
-                "time_s": t,
+                "stamp_ns": stamp.nanoseconds(),
                 "spring": now.spring,
                 "damper": now.damper,
                 "tire": now.tire,
             })
             .to_string(),
         };
-        out.push(Encoded::new(
-            self.topics.parts(),
-            Time::from_seconds(t),
-            &msg,
-        ));
+        out.push(Encoded::new(self.topics.parts(), stamp, &msg));
         self.parts = Some(now);
     }
 

@@ -70,7 +70,7 @@ impl Topics {
         self.truth("camera_pose")
     }
 
-    /// Which parts the simulated car has (`std_msgs/String`, JSON: `time_s` and each part's
+    /// Which parts the simulated car has (`std_msgs/String`, JSON: `stamp_ns` and each part's
     /// ratio to nominal by corner, FL FR RL RR: `spring`, `damper`, `tire`), published at the
     /// drive's start and whenever a developing fault changes a part, when the scenario has
     /// faults: `<ns>/truth/parts`.
