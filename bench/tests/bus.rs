@@ -505,6 +505,24 @@ fn the_monitor_publishes_a_running_verdict_that_record_keeps() {
         v.as_object_mut().unwrap().remove("took_s");
         v
     };
+    // Its change detector raises the alarm within the two full windows, naming the part (each
+    // window of a 60 s window every 20 s weighs a third of an independent one).
+    let alarm = &replayed["first_alarm"];
+    assert_eq!(
+        (alarm["component"].as_str(), alarm["corner"].as_str()),
+        (Some("spring"), Some("RR")),
+        "{alarm}"
+    );
+    assert_eq!(alarm["direction"], "loss", "{alarm}");
+    assert!(
+        (59.5..70.5).contains(&alarm["time_s"].as_f64().unwrap()),
+        "{alarm}"
+    );
+    assert!(
+        (alarm["ratio"].as_f64().unwrap() - 0.6).abs() < 0.05,
+        "{alarm}"
+    );
+    assert_eq!(replayed["change_detector"]["false_alarms_per_hour"], 0.1);
     let replayed: Vec<serde_json::Value> = replayed["diagnosis"]
         .as_array()
         .expect("the replayed verdicts")

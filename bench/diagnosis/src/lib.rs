@@ -27,6 +27,7 @@
 #![warn(missing_docs)]
 
 pub mod baseline;
+pub mod change;
 pub mod drive;
 pub mod hypotheses;
 pub mod online;

@@ -9,8 +9,9 @@ use std::sync::Arc;
 use anyhow::Result;
 use bumpstop_transport::topics::Topics;
 
-use crate::cli::MonitorArgs;
+use crate::cli::{MonitorArgs, OnlineDiagnosisArgs};
 use bumpstop_diagnosis::baseline::Baseline;
+use bumpstop_diagnosis::change::{ChangeDetector, Design, FALSE_ALARMS_PER_HOUR};
 use bumpstop_diagnosis::drive::DriveSetup;
 use bumpstop_diagnosis::online::Published;
 use bumpstop_diagnosis::online::{OnlineSettings, Windowing};
@@ -121,17 +122,18 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
     for line in &monitor.log {
         eprintln!("monitor: refused {line}");
     }
+    let from = match args.input.is_empty() {
+        true => format!("on {}", Topics::new(&args.bus.namespace).diagnosis()),
+        false => "over the recording".into(),
+    };
     let outcome = Outcome {
         report,
         monitor: &monitor,
         delivery,
-        diagnosis: args.diagnosis.diagnose.then(|| Diagnosis {
-            verdicts,
-            from: match args.input.is_empty() {
-                true => format!("on {}", Topics::new(&args.bus.namespace).diagnosis()),
-                false => "over the recording".into(),
-            },
-        }),
+        diagnosis: match args.diagnosis.diagnose {
+            true => Some(Diagnosis::new(verdicts, from, &args.diagnosis)?),
+            false => None,
+        },
     };
     if args.json {
         write_json(&outcome, out)
@@ -150,14 +152,38 @@ struct Outcome<'a> {
     diagnosis: Option<Diagnosis>,
 }
 
-/// The running diagnosis' verdicts and where they went; both renderings of its block are here.
+/// The running diagnosis' verdicts, where they went, and the change detector over them; both
+/// renderings of its block are here.
 struct Diagnosis {
     verdicts: Vec<Published>,
     /// Where the verdicts went: `on <key>` (published), `over the recording` (replayed).
     from: String,
+    detector: ChangeDetector,
 }
 
 impl Diagnosis {
+    /// The verdicts, passed through the change detector in order.
+    fn new(verdicts: Vec<Published>, from: String, d: &OnlineDiagnosisArgs) -> Result<Self> {
+        let design = Design::for_false_alarms(FALSE_ALARMS_PER_HOUR, d.window_s);
+        let mut detector = ChangeDetector::new(design, d.every_s);
+        for v in &verdicts {
+            detector.push(&serde_json::from_str(&v.json)?);
+        }
+        Ok(Self {
+            verdicts,
+            from,
+            detector,
+        })
+    }
+
+    /// The first alarm (`null` without one) and the detector's design, for the JSON.
+    fn alarm_json(&self) -> Result<(serde_json::Value, serde_json::Value)> {
+        Ok((
+            serde_json::to_value(self.detector.first_alarm())?,
+            serde_json::to_value(self.detector.design())?,
+        ))
+    }
+
     /// The verdicts as published, for the JSON's `diagnosis` array.
     fn json(&self) -> Result<serde_json::Value> {
         let published: Vec<serde_json::Value> = self
@@ -184,6 +210,25 @@ impl Diagnosis {
                 last.summary
             )?;
         }
+        let design = self.detector.design();
+        match self.detector.first_alarm() {
+            Some(a) => writeln!(
+                out,
+                "  first alarm at {:.1} s: {} {} {} at {:.0} % (95 % interval {:.0}–{:.0} %)",
+                a.time_s,
+                a.component,
+                a.corner,
+                a.direction,
+                a.ratio * 100.0,
+                a.ratio_interval[0] * 100.0,
+                a.ratio_interval[1] * 100.0
+            )?,
+            None => writeln!(
+                out,
+                "  no alarm (change detector designed for {} false alarms per hour)",
+                design.false_alarms_per_hour
+            )?,
+        }
         Ok(())
     }
 }
@@ -194,6 +239,9 @@ fn write_json(o: &Outcome, out: &mut dyn Write) -> Result<()> {
     let mut json = serde_json::to_value(report)?;
     if let (Some(d), Some(map)) = (&o.diagnosis, json.as_object_mut()) {
         map.insert("diagnosis".into(), d.json()?);
+        let (alarm, design) = d.alarm_json()?;
+        map.insert("first_alarm".into(), alarm);
+        map.insert("change_detector".into(), design);
     }
     if let (Some(d), Some(map)) = (&o.delivery, json.as_object_mut()) {
         map.insert("bus".into(), serde_json::to_value(d)?);

@@ -1,0 +1,207 @@
+//! The change detector behind the running verdict's alarm: a two-sided CUSUM per part over the
+//! windows' standardised departures, so evidence accumulates across windows instead of each
+//! window being judged alone.
+//!
+//! Each window's verdict tests each part (spring, damper, tire at each corner) against the
+//! baseline: a ratio, its interval and a χ² statistic with one degree of freedom. Its signed
+//! square root `z = sign(ln ratio)·√χ²` is N(0, 1) for a part that has not changed. For each
+//! part, `S⁻ ← max(0, S⁻ + w·(−z − k))` gathers losses and `S⁺ ← max(0, S⁺ + w·(z − k))`
+//! gains; the first sum over `h` raises the alarm, naming that part.
+//!
+//! Windows overlap (a `window_s` window every `every_s`), so neighbouring `z` share data; each
+//! is weighed by `w = every_s / window_s`, which makes a window's worth of updates count as one
+//! independent observation. The design figures are then those of a CUSUM over independent
+//! windows (Siegmund's approximation of the average run length); the overlap's correlation
+//! lowers the sums' spread below that, so the false-alarm figure is an upper bound, which the
+//! healthy-driving campaign measures.
+
+use serde::Serialize;
+
+/// The reference value `k`: half the shift, in standard deviations of one window, that the
+/// detector is tuned to find fastest.
+pub const REFERENCE_SIGMA: f64 = 0.5;
+
+/// The design false-alarm rate: false alarms per hour of healthy driving.
+pub const FALSE_ALARMS_PER_HOUR: f64 = 0.1;
+
+/// Parts watched: three components at four corners, each for a loss and a gain.
+const SUMS: f64 = 24.0;
+
+/// A detector's constants and what they promise.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Design {
+    /// Reference value `k`, standard deviations of one window.
+    pub reference_sigma: f64,
+    /// Threshold `h` on each sum.
+    pub threshold: f64,
+    /// Length of the windows the verdicts rest on, s.
+    pub window_s: f64,
+    /// Design false alarms per hour of healthy driving (all parts together).
+    pub false_alarms_per_hour: f64,
+}
+
+impl Design {
+    /// The threshold that gives `per_hour` false alarms per hour over windows of `window_s`.
+    pub fn for_false_alarms(per_hour: f64, window_s: f64) -> Self {
+        let k = REFERENCE_SIGMA;
+        // Windows per hour × sums / ARL₀ = per_hour; ARL₀ grows with h, so bisect.
+        let wanted = SUMS * 3600.0 / window_s / per_hour;
+        let (mut lo, mut hi) = (0.0_f64, 100.0_f64);
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if run_length_windows(k, mid, 0.0) < wanted {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        Self {
+            reference_sigma: k,
+            threshold: hi,
+            window_s,
+            false_alarms_per_hour: per_hour,
+        }
+    }
+
+    /// The expected time from a change to the alarm, s, for a change of `shift_sigma` standard
+    /// deviations of one window (once the windows hold only the changed car).
+    pub fn expected_delay_s(&self, shift_sigma: f64) -> f64 {
+        run_length_windows(self.reference_sigma, self.threshold, shift_sigma.abs()) * self.window_s
+    }
+}
+
+/// Siegmund's approximation of a one-sided CUSUM's average run length, in independent windows,
+/// for N(μ, 1) observations, reference `k` and threshold `h`.
+fn run_length_windows(k: f64, h: f64, mu: f64) -> f64 {
+    let b = h + 1.166;
+    let d = mu - k;
+    if d.abs() < 1e-9 {
+        return b * b;
+    }
+    ((-2.0 * d * b).exp() + 2.0 * d * b - 1.0) / (2.0 * d * d)
+}
+
+/// The alarm: the first part whose sum crossed the threshold.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Alarm {
+    /// Sensor time from the drive's start to the end of the window that raised it, s.
+    pub time_s: f64,
+    /// The part's component (`spring`, `damper`, `tire`).
+    pub component: String,
+    /// Its corner (`FL`, `FR`, `RL`, `RR`).
+    pub corner: String,
+    /// Its ratio to the baseline in that window, and the ratio's 95 % interval.
+    pub ratio: f64,
+    /// The 95 % interval of `ratio`.
+    pub ratio_interval: [f64; 2],
+    /// The sum that crossed, and which way: `loss` or `gain`.
+    pub statistic: f64,
+    /// `loss` (ratio below the baseline's) or `gain`.
+    pub direction: &'static str,
+}
+
+/// The detector as verdicts come.
+#[derive(Debug, Clone)]
+pub struct ChangeDetector {
+    design: Design,
+    weight: f64,
+    /// Per part (component, corner): the loss and gain sums.
+    sums: Vec<((String, String), [f64; 2])>,
+    start_s: Option<f64>,
+    alarm: Option<Alarm>,
+}
+
+impl ChangeDetector {
+    /// A detector with `design`, for verdicts every `every_s`.
+    pub fn new(design: Design, every_s: f64) -> Self {
+        Self {
+            design,
+            weight: (every_s / design.window_s).min(1.0),
+            sums: Vec::new(),
+            start_s: None,
+            alarm: None,
+        }
+    }
+
+    /// One running verdict (its JSON, as published). Verdicts without tested parts (while the
+    /// window fills, or refused) leave the sums as they are. Returns the alarm when this
+    /// verdict raised it.
+    pub fn push(&mut self, verdict: &serde_json::Value) -> Option<&Alarm> {
+        let window = &verdict["window"];
+        if let Some(start) = window["start_s"].as_f64() {
+            self.start_s = Some(self.start_s.map_or(start, |s: f64| s.min(start)));
+        }
+        let (Some(end), Some(candidates)) =
+            (window["end_s"].as_f64(), verdict["candidates"].as_array())
+        else {
+            return None;
+        };
+        let (k, w, h) = (
+            self.design.reference_sigma,
+            self.weight,
+            self.design.threshold,
+        );
+        let mut crossed: Option<(f64, usize, &serde_json::Value)> = None;
+        for c in candidates {
+            let (Some(component), Some(corner), Some(ratio), Some(chi2)) = (
+                c["component"].as_str(),
+                c["corner"].as_str(),
+                c["ratio"].as_f64(),
+                c["statistic"].as_f64(),
+            ) else {
+                continue;
+            };
+            if !(ratio > 0.0 && chi2.is_finite()) {
+                continue;
+            }
+            let z = ratio.ln().signum() * chi2.max(0.0).sqrt();
+            let key = (component.to_string(), corner.to_string());
+            let i = match self.sums.iter().position(|(p, _)| *p == key) {
+                Some(i) => i,
+                None => {
+                    self.sums.push((key, [0.0, 0.0]));
+                    self.sums.len() - 1
+                }
+            };
+            let s = &mut self.sums[i].1;
+            s[0] = (s[0] + w * (-z - k)).max(0.0);
+            s[1] = (s[1] + w * (z - k)).max(0.0);
+            for (side, &value) in s.iter().enumerate() {
+                if value > h && crossed.is_none_or(|(best, _, _)| value > best) {
+                    crossed = Some((value, side, c));
+                }
+            }
+        }
+        if self.alarm.is_some() {
+            return None;
+        }
+        let (statistic, side, c) = crossed?;
+        let interval = &c["ratio_interval"];
+        self.alarm = Some(Alarm {
+            time_s: end - self.start_s.unwrap_or(0.0),
+            component: c["component"].as_str().unwrap_or_default().to_string(),
+            corner: c["corner"].as_str().unwrap_or_default().to_string(),
+            ratio: c["ratio"].as_f64().unwrap_or(f64::NAN),
+            ratio_interval: [
+                interval[0].as_f64().unwrap_or(f64::NAN),
+                interval[1].as_f64().unwrap_or(f64::NAN),
+            ],
+            statistic,
+            direction: if side == 0 { "loss" } else { "gain" },
+        });
+        self.alarm.as_ref()
+    }
+
+    /// The first alarm raised, if any.
+    pub fn first_alarm(&self) -> Option<&Alarm> {
+        self.alarm.as_ref()
+    }
+
+    /// The detector's constants.
+    pub fn design(&self) -> &Design {
+        &self.design
+    }
+}
+
+#[cfg(test)]
+mod tests;
