@@ -483,6 +483,12 @@ fn the_monitor_publishes_a_running_verdict_that_record_keeps() {
         })
         .collect();
     assert_eq!(&kept, verdicts);
+    // The change detector's alarm goes out with the verdicts (null before it), so the
+    // recording keeps it too.
+    assert!(verdicts[0]["alarm"].is_null(), "{}", verdicts[0]);
+    let last = verdicts.last().unwrap();
+    assert_eq!(last["alarm"]["component"], "spring", "{last}");
+    assert_eq!(last["alarm"]["corner"], "RR", "{last}");
     // Nothing else under the namespace was refused: other sinks' acknowledgements are not data.
     assert_eq!(r["dropped"], 0, "{r}");
     // The same drive replayed from its recording gives the same verdicts (but for the worker's

@@ -17,6 +17,8 @@
 
 use serde::Serialize;
 
+use crate::online::{Published, Windowing};
+
 /// The reference value `k`: half the shift, in standard deviations of one window, that the
 /// detector is tuned to find fastest.
 pub const REFERENCE_SIGMA: f64 = 0.5;
@@ -82,7 +84,7 @@ fn run_length_windows(k: f64, h: f64, mu: f64) -> f64 {
 }
 
 /// The alarm: the first part whose sum crossed the threshold.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct Alarm {
     /// Sensor time from the drive's start to the end of the window that raised it, s.
     pub time_s: f64,
@@ -97,7 +99,7 @@ pub struct Alarm {
     /// The sum that crossed, and which way: `loss` or `gain`.
     pub statistic: f64,
     /// `loss` (ratio below the baseline's) or `gain`.
-    pub direction: &'static str,
+    pub direction: String,
 }
 
 /// The detector as verdicts come.
@@ -120,6 +122,34 @@ impl ChangeDetector {
             sums: Vec::new(),
             start_s: None,
             alarm: None,
+        }
+    }
+
+    /// The detector for the running verdict's windowing, at the design false-alarm rate
+    /// [`FALSE_ALARMS_PER_HOUR`].
+    pub fn for_windowing(windowing: &Windowing) -> Self {
+        Self::new(
+            Design::for_false_alarms(FALSE_ALARMS_PER_HOUR, windowing.window_s),
+            windowing.every_s,
+        )
+    }
+
+    /// `verdict` pushed through the detector, with the alarm so far (`null` before the first)
+    /// under `"alarm"` in its JSON: what goes out on the bus.
+    pub fn mark(&mut self, verdict: Published) -> Published {
+        let Ok(mut json) = serde_json::from_str::<serde_json::Value>(&verdict.json) else {
+            return verdict;
+        };
+        self.push(&json);
+        if let Some(map) = json.as_object_mut() {
+            map.insert(
+                "alarm".into(),
+                serde_json::to_value(self.first_alarm()).unwrap_or_default(),
+            );
+        }
+        Published {
+            json: json.to_string(),
+            ..verdict
         }
     }
 
@@ -187,7 +217,7 @@ impl ChangeDetector {
                 interval[1].as_f64().unwrap_or(f64::NAN),
             ],
             statistic,
-            direction: if side == 0 { "loss" } else { "gain" },
+            direction: if side == 0 { "loss" } else { "gain" }.into(),
         });
         self.alarm.as_ref()
     }

@@ -9,6 +9,7 @@ use bumpstop_monitor::Sample;
 use bumpstop_transport::messages::{Imu, decode};
 use bumpstop_transport::topics::Topics;
 
+use crate::change::ChangeDetector;
 use crate::errors::{Context, Result, err};
 use crate::online::{
     OnlineSettings, Published, RunningDiagnosis, Tick, collecting, diagnose_window,
@@ -45,7 +46,8 @@ pub fn imu_rates(paths: &[PathBuf], namespace: &str) -> Result<Vec<(u64, f64, f6
 
 /// Every running verdict over a drive: `samples` (the monitor's, in stamp order) and the
 /// gyro's `rates` ([`imu_rates`]) fed in stamp order, a verdict at each tick of `settings`'
-/// windowing (`unknown` while the first window fills) and one on the stream's last window.
+/// windowing (`unknown` while the first window fills) and one on the stream's last window,
+/// each with the change detector's alarm so far ([`ChangeDetector::mark`]).
 pub fn replay(
     settings: &OnlineSettings,
     samples: &[Sample],
@@ -70,7 +72,8 @@ pub fn replay(
     if let Some(w) = running.last() {
         out.push(diagnose_window(&w, settings));
     }
-    out
+    let mut alarms = ChangeDetector::for_windowing(&settings.windowing);
+    out.into_iter().map(|v| alarms.mark(v)).collect()
 }
 
 /// The verdicts of every tick the stream has passed.

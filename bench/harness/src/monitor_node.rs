@@ -6,6 +6,7 @@
 use std::sync::Arc;
 
 use anyhow::Result;
+use bumpstop_diagnosis::change::ChangeDetector;
 use bumpstop_diagnosis::online::{Online, OnlineSettings, Published};
 use bumpstop_models::Eye;
 use bumpstop_monitor::{Monitor, MonitorOptions, Sample};
@@ -140,6 +141,8 @@ struct Node {
     /// The output goes back on the bus, per method; consumers never slow the monitor down.
     outlet: Outlet,
     online: Option<Online>,
+    /// The change detector the verdicts pass through before they go out.
+    alarms: Option<ChangeDetector>,
     diagnosis_key: String,
     verdicts: Vec<Published>,
 }
@@ -187,6 +190,10 @@ impl Node {
 
     /// A running verdict on the bus (never dropped) and in the run's list.
     fn post(&mut self, v: Published) -> Result<()> {
+        let v = match &mut self.alarms {
+            Some(detector) => detector.mark(v),
+            None => v,
+        };
         let msg = StringMessage {
             data: v.json.clone(),
         };
@@ -280,6 +287,10 @@ pub fn run(setup: NodeSetup, interrupted: &dyn Fn() -> bool) -> Result<NodeRun> 
     let mut outlet = bus.outlet(&topics, "monitor", false)?;
     // Verdicts are few and none may be lost.
     let diagnosis_key = topics.diagnosis();
+    let alarms = setup
+        .online
+        .as_ref()
+        .map(|s| ChangeDetector::for_windowing(&s.windowing));
     let online = setup.online.map(Online::start);
     if online.is_some() {
         outlet.declare_lossless(&diagnosis_key, StringMessage::TYPE)?;
@@ -300,6 +311,7 @@ pub fn run(setup: NodeSetup, interrupted: &dyn Fn() -> bool) -> Result<NodeRun> 
         fresh: Vec::new(),
         outlet,
         online,
+        alarms,
         diagnosis_key,
         verdicts: Vec::new(),
     };

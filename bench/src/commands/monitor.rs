@@ -11,7 +11,7 @@ use bumpstop_transport::topics::Topics;
 
 use crate::cli::{MonitorArgs, OnlineDiagnosisArgs};
 use bumpstop_diagnosis::baseline::Baseline;
-use bumpstop_diagnosis::change::{ChangeDetector, Design, FALSE_ALARMS_PER_HOUR};
+use bumpstop_diagnosis::change::{Alarm, Design, FALSE_ALARMS_PER_HOUR};
 use bumpstop_diagnosis::drive::DriveSetup;
 use bumpstop_diagnosis::online::Published;
 use bumpstop_diagnosis::online::{OnlineSettings, Windowing};
@@ -158,29 +158,34 @@ struct Diagnosis {
     verdicts: Vec<Published>,
     /// Where the verdicts went: `on <key>` (published), `over the recording` (replayed).
     from: String,
-    detector: ChangeDetector,
+    /// The first alarm, as the last verdict carries it, and the detector's design.
+    alarm: Option<Alarm>,
+    design: Design,
 }
 
 impl Diagnosis {
-    /// The verdicts, passed through the change detector in order.
+    /// The verdicts, each carrying the change detector's alarm so far.
     fn new(verdicts: Vec<Published>, from: String, d: &OnlineDiagnosisArgs) -> Result<Self> {
-        let design = Design::for_false_alarms(FALSE_ALARMS_PER_HOUR, d.window_s);
-        let mut detector = ChangeDetector::new(design, d.every_s);
-        for v in &verdicts {
-            detector.push(&serde_json::from_str(&v.json)?);
-        }
+        let alarm = match verdicts.last() {
+            Some(v) => {
+                let json: serde_json::Value = serde_json::from_str(&v.json)?;
+                serde_json::from_value(json["alarm"].clone())?
+            }
+            None => None,
+        };
         Ok(Self {
             verdicts,
             from,
-            detector,
+            alarm,
+            design: Design::for_false_alarms(FALSE_ALARMS_PER_HOUR, d.window_s),
         })
     }
 
     /// The first alarm (`null` without one) and the detector's design, for the JSON.
     fn alarm_json(&self) -> Result<(serde_json::Value, serde_json::Value)> {
         Ok((
-            serde_json::to_value(self.detector.first_alarm())?,
-            serde_json::to_value(self.detector.design())?,
+            serde_json::to_value(&self.alarm)?,
+            serde_json::to_value(self.design)?,
         ))
     }
 
@@ -210,8 +215,7 @@ impl Diagnosis {
                 last.summary
             )?;
         }
-        let design = self.detector.design();
-        match self.detector.first_alarm() {
+        match &self.alarm {
             Some(a) => writeln!(
                 out,
                 "  first alarm at {:.1} s: {} {} {} at {:.0} % (95 % interval {:.0}–{:.0} %)",
@@ -226,7 +230,7 @@ impl Diagnosis {
             None => writeln!(
                 out,
                 "  no alarm (change detector designed for {} false alarms per hour)",
-                design.false_alarms_per_hour
+                self.design.false_alarms_per_hour
             )?,
         }
         Ok(())

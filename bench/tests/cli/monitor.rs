@@ -168,3 +168,45 @@ fn vision_beats_imu_only_exact_with_a_consumer_imu() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("--no-imu") && err.contains("level"), "{err}");
 }
+
+#[test]
+fn a_fault_that_begins_mid_drive_raises_the_alarm_after_its_onset() {
+    // The right rear spring drops to 60 % at 50 s of a 100 s drive (projected camera, consumer
+    // IMU); the recording replayed through the running verdict (a 40 s window every 10 s): no
+    // alarm while the windows hold the healthy car, then one naming the spring.
+    let dir = scratch("onset-alarm");
+    let scenario = scenario_file(
+        &dir,
+        "onset.toml",
+        "speed_kmh = 20.0\nduration_s = 100.0\n[[faults]]\ncomponent = \"spring\"\n\
+         corner = \"RR\"\nratio = 0.6\nstart_s = 50.0\n[road]\nclass = \"B\"\nseed = 7\n\
+         [camera]\nmode = \"projected\"\n[imu]\nprofile = \"consumer\"\nseed = 10007\n",
+    );
+    let run = dir.join("run.mcap");
+    stdout(&sim_to_mcap(scenario.to_str().unwrap(), &run, &[]));
+    let report = monitor_json(
+        &run,
+        &[
+            "--diagnose",
+            "--speed-kmh",
+            "20",
+            "--window-s",
+            "40",
+            "--every-s",
+            "10",
+        ],
+    );
+    let verdicts = report["diagnosis"].as_array().expect("the verdicts");
+    for v in verdicts {
+        if v["window"]["end_s"].as_f64().unwrap() <= 50.0 {
+            assert!(v["alarm"].is_null(), "an alarm before the onset: {v}");
+        }
+    }
+    let alarm = &report["first_alarm"];
+    assert_eq!(alarm["component"], "spring", "{alarm}");
+    assert_eq!(alarm["corner"], "RR", "{alarm}");
+    assert_eq!(alarm["direction"], "loss", "{alarm}");
+    let after = alarm["time_s"].as_f64().unwrap() - 50.0;
+    println!("alarm {after:.0} s after the onset: {alarm}");
+    assert!(after > 0.0 && after <= 50.0, "{alarm}");
+}

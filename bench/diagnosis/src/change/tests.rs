@@ -86,7 +86,7 @@ fn a_loss_is_found_in_the_expected_time_and_named() {
             (
                 alarm.component.as_str(),
                 alarm.corner.as_str(),
-                alarm.direction
+                alarm.direction.as_str()
             ),
             ("damper", "RR", "loss"),
             "{alarm:?}"
