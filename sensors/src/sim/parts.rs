@@ -76,18 +76,19 @@ impl Parts {
     }
 
     /// Before physics step `step`: at the start of a hold, the parts of the car as it is then.
+    /// Returns whether they changed.
     pub(crate) fn update(
         &mut self,
         scenario: &Scenario,
         step: usize,
         data: &mut MjData<Arc<MjModel>>,
-    ) {
+    ) -> bool {
         if !step.is_multiple_of(self.hold) {
-            return;
+            return false;
         }
         let corners = scenario.reference_at(scenario.part_time_s(step)).corners;
         if corners == self.current {
-            return;
+            return false;
         }
         let mut model = match self.spare.take() {
             Some(m) => m,
@@ -103,6 +104,7 @@ impl Parts {
         self.write(m, &corners);
         self.spare = Some(data.swap_model(model));
         self.current = corners;
+        true
     }
 
     /// Every part of `corners` into `m`: the spare may be a hold or more behind.

@@ -179,6 +179,8 @@ pub struct Simulation {
     last: Option<(TruthSample, ImuSample)>,
     noise: ImuNoise,
     parts: Option<super::parts::Parts>,
+    /// Each part's ratio to nominal now, kept as the parts change.
+    ratios: bumpstop_models::PartRatios,
 }
 
 impl Simulation {
@@ -247,6 +249,10 @@ impl Simulation {
             last: None,
             noise: ImuNoise::new(&scenario.imu, scenario.sim.imu_rate_hz),
             parts,
+            ratios: bumpstop_models::PartRatios::of(
+                &scenario.vehicle,
+                &scenario.reference_at(0.0).corners,
+            ),
         })
     }
 
@@ -263,11 +269,7 @@ impl Simulation {
     /// Each part's ratio to nominal in the step taken last (or about to be taken first): the
     /// scenario's faults as they have developed.
     pub fn parts(&self) -> bumpstop_models::PartRatios {
-        let corners = match &self.parts {
-            Some(p) => *p.current(),
-            None => self.scenario.reference_at(0.0).corners,
-        };
-        bumpstop_models::PartRatios::of(&self.scenario.vehicle, &corners)
+        self.ratios
     }
 
     /// Simulation time now: steps taken × physics step (s).
@@ -364,8 +366,10 @@ impl Simulation {
     /// `imu` every IMU sample whose stamp falls in (previous step, this step], interpolated
     /// between the two (the IMU period need not be a multiple of the physics step).
     pub fn step(&mut self, imu: &mut Vec<ImuSample>) -> Result<TruthSample, SimError> {
-        if let Some(parts) = &mut self.parts {
-            parts.update(&self.scenario, self.step as usize, &mut self.data);
+        if let Some(parts) = &mut self.parts
+            && parts.update(&self.scenario, self.step as usize, &mut self.data)
+        {
+            self.ratios = bumpstop_models::PartRatios::of(&self.scenario.vehicle, parts.current());
         }
         self.place_followers(0.0);
         self.data.forward();
