@@ -35,12 +35,14 @@ use super::road::RoadKinematics;
 use super::spectra::Spectra;
 use super::stats::{LEVELS, normal_quantile, student_t};
 
+mod derivatives;
 mod fit;
 mod load;
 mod problem;
 mod uncertainty;
 mod whittle;
 
+use derivatives::*;
 pub use fit::*;
 pub use load::*;
 pub use problem::*;

@@ -264,6 +264,25 @@ impl Problem<'_> {
         })
     }
 
+    /// The road shape's logarithm's derivatives in its parameters at ω ([`Self::road_shape`];
+    /// the unused third is 0 for the curved shape).
+    pub(super) fn road_shape_gradient(&self, p: &[f64], w: f64) -> [f64; 3] {
+        let Some(i) = self.shape_index() else {
+            return [0.0; 3];
+        };
+        let pivot = 2.0 * std::f64::consts::PI * ROAD_SHAPE_PIVOT_HZ;
+        let x = ((w * w + self.road_corner * self.road_corner).sqrt() / pivot).ln();
+        match self.shape_form() {
+            RoadShape::Curved => [-x, x * x, 0.0],
+            RoadShape::TwoSlope => {
+                let u = (p[i + 2] - x) / ROAD_BREAK_WIDTH;
+                let softplus = u.max(0.0) + (-u.abs()).exp().ln_1p();
+                let sigmoid = 1.0 / (1.0 + (-u).exp());
+                [-x, ROAD_BREAK_WIDTH * softplus, p[i + 1] * sigmoid]
+            }
+        }
+    }
+
     /// Whether parameter `i` is the break's frequency while the break changes the slope by
     /// nothing that matters (below [`IDLE_BREAK_CHANGE`]): its likelihood is flat there, and
     /// steps in it gain nothing but keep the fit from converging. Held until the change grows.
@@ -444,6 +463,35 @@ impl Problem<'_> {
     /// [`Self::density`] with `extra` added to the body's mass matrix (z, pitch, roll, about the
     /// nominal centre of gravity): what a load on the body does ([`mass_response`]).
     pub(super) fn density_with(&self, p: &[f64], extra: &SMatrix<f64, 3, 3>) -> Vec<C> {
+        let dynamics = self.dynamics(p, extra);
+        let l = self.channels();
+        let mut out = Vec::with_capacity(self.model_frequencies_hz.len() * l * l);
+        for &f in &self.model_frequencies_hz {
+            let r = dynamics.respond(self, p, f);
+            for a in 0..l {
+                for b in 0..l {
+                    out.push(r.signal(a, b) + self.noise_between(p, a, b, f));
+                }
+            }
+        }
+        out
+    }
+
+    /// The noise's part of the density between channels `a` and `b` at `f` Hz: a channel's own
+    /// noise on the diagonal, the shared noise off it.
+    pub(super) fn noise_between(&self, p: &[f64], a: usize, b: usize, f: f64) -> C {
+        if a == b {
+            C::new(self.noise(p, a, f), 0.0)
+        } else if !self.coupled.is_empty() {
+            self.shared_noise(p, a, b, f)
+        } else {
+            C::new(0.0, 0.0)
+        }
+    }
+
+    /// The car at `p` with `extra` on the body's mass matrix, ready to respond at any
+    /// frequency.
+    pub(super) fn dynamics(&self, p: &[f64], extra: &SMatrix<f64, 3, 3>) -> Dynamics {
         let car = self.car(p);
         let mut m = car.mass_matrix();
         let extra = extra + self.load_mass(p);
@@ -452,61 +500,101 @@ impl Problem<'_> {
                 m[(r, q)] += extra[(r, q)];
             }
         }
-        let (k, c, kr) = (
-            car.stiffness_matrix(),
-            car.damping_matrix(),
-            car.road_input_matrix(),
-        );
-        let l = self.channels();
-        let level = p[12].exp();
-        let tau_s = self.delay_s(p);
-        let mut out = Vec::with_capacity(self.model_frequencies_hz.len() * l * l);
-        for &f in &self.model_frequencies_hz {
-            let w = 2.0 * std::f64::consts::PI * f;
-            let dynamic = SMatrix::<C, 7, 7>::from_fn(|r, q| {
-                C::new(k[(r, q)] - w * w * m[(r, q)], w * c[(r, q)])
-            });
-            let delay = C::from_polar(1.0, -w * tau_s);
-            // Road inputs FL, FR, RL, RR from the left and right tracks.
-            let tracks = SMatrix::<C, 4, 2>::from_fn(|i, t| {
-                let side = if i % 2 == 0 { 0 } else { 1 };
-                match (i < 2, side == t) {
-                    (_, false) => C::new(0.0, 0.0),
-                    (true, true) => C::new(1.0, 0.0),
-                    (false, true) => delay,
-                }
-            });
-            let rhs = kr.map(|v| C::new(v, 0.0)) * tracks;
-            let q = dynamic
-                .lu()
-                .solve(&rhs)
-                .unwrap_or_else(SMatrix::<C, 7, 2>::zeros);
-            let corner = p[13].exp();
-            let input = level * self.road_shape(p, w)
-                / ((w * w + self.road_corner * self.road_corner) * (1.0 + (w / corner).powi(4)));
-            let g: Vec<[C; 2]> = self
-                .rows
-                .iter()
-                .zip(&self.scale)
-                .map(|(row, s)| {
-                    let factor = C::new(0.0, w).powu(row.derivative) * s;
-                    std::array::from_fn(|t| {
-                        (0..3).map(|d| q[(d, t)] * row.lever[d]).sum::<C>() * factor
-                    })
-                })
-                .collect();
-            for a in 0..l {
-                for b in 0..l {
-                    let mut v = (g[a][0] * g[b][0].conj() + g[a][1] * g[b][1].conj()) * input;
-                    if a == b {
-                        v += self.noise(p, a, f);
-                    } else if !self.coupled.is_empty() {
-                        v += self.shared_noise(p, a, b, f);
-                    }
-                    out.push(v);
-                }
-            }
+        Dynamics {
+            m,
+            k: car.stiffness_matrix(),
+            c: car.damping_matrix(),
+            kr: car.road_input_matrix(),
+            level: p[12].exp(),
+            corner: p[13].exp(),
+            tau_s: self.delay_s(p),
         }
-        out
+    }
+}
+
+/// The model's car at one parameter vector: mass, stiffness, damping and road-input matrices,
+/// the input's level and low-pass corner, the rear delay.
+pub(super) struct Dynamics {
+    pub(super) m: SMatrix<f64, 7, 7>,
+    pub(super) k: SMatrix<f64, 7, 7>,
+    pub(super) c: SMatrix<f64, 7, 7>,
+    pub(super) kr: SMatrix<f64, 7, 4>,
+    pub(super) level: f64,
+    pub(super) corner: f64,
+    pub(super) tau_s: f64,
+}
+
+/// The car's response at one frequency ω to the two road tracks.
+pub(super) struct Response {
+    pub(super) w: f64,
+    /// The factorised dynamic stiffness Z = K − ω²M + iωC.
+    pub(super) lu: nalgebra::LU<C, nalgebra::Const<7>, nalgebra::Const<7>>,
+    /// Road inputs FL, FR, RL, RR from the left and right tracks (e^{−iωτ} on the rear).
+    pub(super) tracks: SMatrix<C, 4, 2>,
+    /// The degrees of freedom per unit of each track, Z⁻¹·K_r·tracks.
+    pub(super) q: SMatrix<C, 7, 2>,
+    /// The road's density factor at ω: level × shape / ((ω² + a²)·(1 + (ω/ω_c)⁴)).
+    pub(super) input: f64,
+    /// Per channel, its response to each track (scaled, differentiated as the channel is).
+    pub(super) g: Vec<[C; 2]>,
+    /// Per channel, what it multiplies the body's motion by: (iω)^derivative × its scale.
+    pub(super) factor: Vec<C>,
+}
+
+impl Response {
+    /// The car's part of the density between channels `a` and `b`.
+    pub(super) fn signal(&self, a: usize, b: usize) -> C {
+        (self.g[a][0] * self.g[b][0].conj() + self.g[a][1] * self.g[b][1].conj()) * self.input
+    }
+}
+
+impl Dynamics {
+    /// The response at `f` Hz on `problem`'s channels (parameters `p` for the road's shape).
+    pub(super) fn respond(&self, problem: &Problem, p: &[f64], f: f64) -> Response {
+        let w = 2.0 * std::f64::consts::PI * f;
+        let (k, m, c) = (&self.k, &self.m, &self.c);
+        let dynamic = SMatrix::<C, 7, 7>::from_fn(|r, q| {
+            C::new(k[(r, q)] - w * w * m[(r, q)], w * c[(r, q)])
+        });
+        let delay = C::from_polar(1.0, -w * self.tau_s);
+        let tracks = SMatrix::<C, 4, 2>::from_fn(|i, t| {
+            let side = if i % 2 == 0 { 0 } else { 1 };
+            match (i < 2, side == t) {
+                (_, false) => C::new(0.0, 0.0),
+                (true, true) => C::new(1.0, 0.0),
+                (false, true) => delay,
+            }
+        });
+        let rhs = self.kr.map(|v| C::new(v, 0.0)) * tracks;
+        let lu = dynamic.lu();
+        let q = lu.solve(&rhs).unwrap_or_else(SMatrix::<C, 7, 2>::zeros);
+        let a = problem.road_corner;
+        let input = self.level * problem.road_shape(p, w)
+            / ((w * w + a * a) * (1.0 + (w / self.corner).powi(4)));
+        let factor: Vec<C> = problem
+            .rows
+            .iter()
+            .zip(&problem.scale)
+            .map(|(row, s)| C::new(0.0, w).powu(row.derivative) * s)
+            .collect();
+        let g = problem
+            .rows
+            .iter()
+            .zip(&factor)
+            .map(|(row, factor)| {
+                std::array::from_fn(|t| {
+                    (0..3).map(|d| q[(d, t)] * row.lever[d]).sum::<C>() * factor
+                })
+            })
+            .collect();
+        Response {
+            w,
+            lu,
+            tracks,
+            q,
+            input,
+            g,
+            factor,
+        }
     }
 }

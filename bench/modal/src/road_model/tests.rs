@@ -1,5 +1,5 @@
 use bumpstop_models::Scenario;
-use bumpstop_models::channels::CAMERA_RIGID_BODY;
+use bumpstop_models::channels::{CAMERA_RIGID_BODY, CAMERA_WITH_RATES, CORNER_ACCELERATIONS};
 use bumpstop_models::linear_run::{Noise, linear_road_record};
 
 use rand::SeedableRng;
@@ -35,6 +35,30 @@ fn reference_case(
     .select(channels)
     .unwrap();
     (s, record)
+}
+
+/// `linear`'s z with the rates of its pitch and roll (central differences) for its angles.
+fn with_rates(
+    linear: &bumpstop_models::channels::ChannelRecord,
+) -> bumpstop_models::channels::ChannelRecord {
+    let rate = |v: &[f64]| -> Vec<f64> {
+        (0..v.len())
+            .map(|i| {
+                let (a, b) = (i.saturating_sub(1), (i + 1).min(v.len() - 1));
+                (v[b] - v[a]) * linear.rate_hz / (b - a) as f64
+            })
+            .collect()
+    };
+    bumpstop_models::channels::ChannelRecord {
+        rate_hz: linear.rate_hz,
+        start_s: linear.start_s,
+        names: CAMERA_WITH_RATES.map(String::from).to_vec(),
+        data: vec![
+            linear.data[0].clone(),
+            rate(&linear.data[1]),
+            rate(&linear.data[2]),
+        ],
+    }
 }
 
 /// Scenario `s`'s road and the Welch spectra of `record` on it.
@@ -378,26 +402,9 @@ fn a_red_displacement_error_is_modelled_as_noise() {
 #[test]
 fn a_displacement_error_shared_with_the_gyro_is_noise_not_car() {
     let (s, linear) = reference_case(5, "", 0.02, &CAMERA_RIGID_BODY);
-    // Rates from the angles (central differences): the record only gives the fit its
-    // windows and frequencies; what it fits is the model's own spectra below.
-    let rate = |v: &[f64]| -> Vec<f64> {
-        (0..v.len())
-            .map(|i| {
-                let (a, b) = (i.saturating_sub(1), (i + 1).min(v.len() - 1));
-                (v[b] - v[a]) * linear.rate_hz / (b - a) as f64
-            })
-            .collect()
-    };
-    let record = bumpstop_models::channels::ChannelRecord {
-        rate_hz: linear.rate_hz,
-        start_s: linear.start_s,
-        names: ["z", "pitch_rate", "roll_rate"].map(String::from).to_vec(),
-        data: vec![
-            linear.data[0].clone(),
-            rate(&linear.data[1]),
-            rate(&linear.data[2]),
-        ],
-    };
+    // The record only gives the fit its windows and frequencies; what it fits is the model's
+    // own spectra below.
+    let record = with_rates(&linear);
     let (road, spectra) = road_spectra(&s, &record);
     let nominal = s.reference();
     let camera_x_m = s.camera.mount(&s.vehicle).x_m;
@@ -434,4 +441,73 @@ fn a_displacement_error_shared_with_the_gyro_is_noise_not_car() {
     let (own_problem, _, own_start) = problem_for(false);
     let own = scoring(&own_problem, &model, &own_start, MAX_ITERATIONS).parameters;
     assert!(worst(&own) > 5e-3, "own noise: {:?}", &own[..12]);
+}
+
+/// The density's derivatives ([`density_derivatives`]) are its slopes: they agree with central
+/// differences of the density in every parameter, at a point away from the fit's start, on
+/// corner accelerations (the road's break), on camera z with the rates (red and shared noise)
+/// and on camera z with the angles (the curved road), a fitted load included.
+#[test]
+fn the_density_derivatives_are_the_density_s_slopes() {
+    for (k, channels) in [
+        &CORNER_ACCELERATIONS[..],
+        &CAMERA_WITH_RATES,
+        &CAMERA_RIGID_BODY,
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let (s, record) = if k == 1 {
+            let (s, linear) = reference_case(4, "", 0.05, &CAMERA_RIGID_BODY);
+            (s, with_rates(&linear))
+        } else {
+            reference_case(4, "", 0.05, channels)
+        };
+        let (road, spectra) = road_spectra(&s, &record);
+        let nominal = s.reference();
+        let camera_x_m = s.camera.mount(&s.vehicle).x_m;
+        let (mut problem, _, start) = prepare(
+            &spectra,
+            &record.roles(),
+            &nominal,
+            camera_x_m,
+            road,
+            FitOptions::default(),
+        )
+        .unwrap();
+        let mut p: Vec<f64> = start
+            .iter()
+            .enumerate()
+            .map(|(i, v)| v + 0.02 * ((i % 5) as f64 - 2.0))
+            .collect();
+        if k == 0 {
+            problem.load_lever_range_m = Some((-1.5, 1.5));
+            p.extend([60.0, 0.3]);
+        }
+        let analytic = density_derivatives(&problem, &p);
+        assert_eq!(analytic.len(), problem.parameters());
+        for (i, analytic) in analytic.iter().enumerate() {
+            let h = 1e-5 * p[i].abs().max(1.0);
+            let (mut up, mut down) = (p.clone(), p.clone());
+            up[i] += h;
+            down[i] -= h;
+            let numeric: Vec<C> = problem
+                .density(&up)
+                .iter()
+                .zip(&problem.density(&down))
+                .map(|(a, b)| (a - b) / (2.0 * h))
+                .collect();
+            let size = numeric.iter().map(|v| v.norm()).fold(0.0, f64::max);
+            let error = numeric
+                .iter()
+                .zip(analytic)
+                .map(|(a, b)| (a - b).norm())
+                .fold(0.0, f64::max);
+            assert!(size > 0.0, "{channels:?}: parameter {i} changes nothing");
+            assert!(
+                error < 1e-4 * size,
+                "{channels:?}: parameter {i}: derivative off by {error:.3e} of {size:.3e}"
+            );
+        }
+    }
 }

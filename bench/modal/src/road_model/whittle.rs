@@ -49,7 +49,7 @@ pub(super) fn evaluate(problem: &Problem, measured: &[C], p: &[f64]) -> Option<E
 }
 
 /// Whittle's Fisher information per unit weight, Σ_bins tr(S⁻¹∂_iS·S⁻¹∂_jS), and the gradient of
-/// the objective at `p` (whose evaluation is `current`); derivatives by forward differences.
+/// the objective at `p` (whose evaluation is `current`).
 pub(super) fn fisher_and_gradient(
     problem: &Problem,
     measured: &[C],
@@ -66,9 +66,9 @@ pub(super) fn fisher_and_gradient(
         let w = &inv[k] * measured_k; // S⁻¹Ŝ
         for i in 0..n {
             let a = &derivatives[i][k];
-            grad[i] += a.trace().re - (a * &w).trace().re;
+            grad[i] += a.trace().re - trace_of_product(a, &w);
             for j in i..n {
-                let v = (a * &derivatives[j][k]).trace().re;
+                let v = trace_of_product(a, &derivatives[j][k]);
                 fisher[(i, j)] += v;
                 if j != i {
                     fisher[(j, i)] += v;
@@ -79,24 +79,25 @@ pub(super) fn fisher_and_gradient(
     (fisher, grad)
 }
 
-/// A_i = S⁻¹·∂S/∂p_i per bin for every parameter i, at `p` (model `current`), by forward
-/// differences.
+/// The real part of tr(A·B), without forming the product.
+fn trace_of_product(a: &DMatrix<C>, b: &DMatrix<C>) -> f64 {
+    let l = a.nrows();
+    (0..l)
+        .map(|r| (0..l).map(|c| (a[(r, c)] * b[(c, r)]).re).sum::<f64>())
+        .sum()
+}
+
+/// A_i = S⁻¹·∂S/∂p_i per bin for every parameter i, at `p` (model `current`), from the
+/// density's derivatives ([`density_derivatives`]) read as the estimate reads the density.
 pub(super) fn parameter_derivatives(
     problem: &Problem,
     p: &[f64],
     current: &Evaluation,
 ) -> Vec<Vec<DMatrix<C>>> {
-    let (l, h) = (problem.channels(), 1e-6);
-    (0..problem.parameters())
-        .map(|i| {
-            if problem.held(i) {
-                // Held by the problem: it never moves, so its derivative is never used.
-                return vec![DMatrix::zeros(l, l); current.inverses.len()];
-            }
-            let mut q = p.to_vec();
-            q[i] += h;
-            relative_change(&problem.spectra(&q), current, l, h)
-        })
+    let l = problem.channels();
+    density_derivatives(problem, p)
+        .iter()
+        .map(|d| relative(&problem.estimate.expected(d), current, l))
         .collect()
 }
 
@@ -108,14 +109,20 @@ pub(super) fn relative_change(
     l: usize,
     h: f64,
 ) -> Vec<DMatrix<C>> {
-    changed
+    let difference: Vec<C> = changed
+        .iter()
+        .zip(&current.spectra)
+        .map(|(a, b)| (a - b) / h)
+        .collect();
+    relative(&difference, current, l)
+}
+
+/// Per bin, S⁻¹·D for a change D of the model's spectra (`[(bin·l + a)·l + b]`).
+pub(super) fn relative(change: &[C], current: &Evaluation, l: usize) -> Vec<DMatrix<C>> {
+    change
         .chunks(l * l)
-        .zip(current.spectra.chunks(l * l))
         .zip(&current.inverses)
-        .map(|((a, b), inv)| {
-            let d = DMatrix::from_fn(l, l, |r, c| (a[r * l + c] - b[r * l + c]) / h);
-            inv * d
-        })
+        .map(|(d, inv)| inv * DMatrix::from_row_slice(l, l, d))
         .collect()
 }
 
