@@ -72,6 +72,9 @@ pub enum Command {
     Baseline(BaselineArgs),
     /// Run a validation suite closed-loop (sim -> monitor -> identification -> verdict) against truth
     Validate(ValidateArgs),
+    /// The running verdict's campaign: false alarms per hour on healthy drives, and time to
+    /// detect parts failing mid-drive (steps and ramps), closed-loop
+    Detection(DetectionArgs),
     /// Join the JSON reports of a suite's shards into one report (JSON, JUnit XML, Markdown)
     Merge(MergeArgs),
     /// Sweep one part's fault size: the body modes (exact) and the fitted ratio (over seeds), plotted

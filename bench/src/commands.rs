@@ -5,6 +5,7 @@ pub mod bench;
 pub mod calibrate;
 pub mod camera;
 pub mod demo;
+pub mod detection;
 pub mod diagnose;
 pub mod export;
 pub mod identify;
@@ -43,6 +44,7 @@ pub fn run(command: &Command, out: &mut dyn Write) -> anyhow::Result<()> {
         Command::Diagnose(a) => diagnose::run(a, out),
         Command::Baseline(a) => baseline::run(a, out),
         Command::Validate(a) => validate::run(a, out),
+        Command::Detection(a) => detection::run(a, out),
         Command::Merge(a) => merge::run(a, out),
         Command::Sweep(a) => sweep::run(a, out),
         Command::Export(e) => export::run(e, out),

@@ -8,6 +8,9 @@
 //! part, `S⁻ ← max(0, S⁻ + w·(−z − k))` gathers losses and `S⁺ ← max(0, S⁺ + w·(z − k))`
 //! gains; the first sum over `h` raises the alarm, naming that part.
 //!
+//! A window whose departure a load on the body explains (a passenger got in) is no evidence
+//! against any part: it leaves the sums as they are.
+//!
 //! Windows overlap (a `window_s` window every `every_s`), so neighbouring `z` share data; each
 //! is weighed by `w = every_s / window_s`, which makes a window's worth of updates count as one
 //! independent observation. The design figures are then those of a CUSUM over independent
@@ -102,6 +105,74 @@ pub struct Alarm {
     pub direction: String,
 }
 
+/// One part's test in one window, as the detector reads it from the verdict's candidates.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct PartTest {
+    /// `spring`, `damper` or `tire`.
+    pub component: String,
+    /// `FL`, `FR`, `RL` or `RR`.
+    pub corner: String,
+    /// The part's ratio to the baseline in the window.
+    pub ratio: f64,
+    /// Its 95 % interval.
+    pub ratio_interval: [f64; 2],
+    /// Its χ² statistic (one degree of freedom) against the baseline.
+    pub statistic: f64,
+}
+
+/// A window's tests of every part: what the detector takes from one verdict.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct WindowTests {
+    /// The window's start and end, s of sensor time.
+    pub start_s: f64,
+    /// The window's end, s of sensor time.
+    pub end_s: f64,
+    /// The parts tested.
+    pub parts: Vec<PartTest>,
+    /// Whether a load on the body explains the window's departure (the verdict's `load`): then
+    /// the window is no evidence against any part.
+    #[serde(default)]
+    pub load: bool,
+}
+
+impl WindowTests {
+    /// The tests of a running verdict's JSON; `None` for one that tested nothing (while the
+    /// window fills, or refused).
+    pub fn of(verdict: &serde_json::Value) -> Option<Self> {
+        let window = &verdict["window"];
+        let (Some(end_s), Some(candidates)) =
+            (window["end_s"].as_f64(), verdict["candidates"].as_array())
+        else {
+            return None;
+        };
+        let parts = candidates
+            .iter()
+            .filter_map(|c| {
+                let interval = &c["ratio_interval"];
+                Some(PartTest {
+                    component: c["component"].as_str()?.to_string(),
+                    corner: c["corner"].as_str()?.to_string(),
+                    ratio: c["ratio"].as_f64()?,
+                    ratio_interval: [
+                        interval[0].as_f64().unwrap_or(f64::NAN),
+                        interval[1].as_f64().unwrap_or(f64::NAN),
+                    ],
+                    statistic: c["statistic"].as_f64()?,
+                })
+            })
+            .collect::<Vec<_>>();
+        if parts.is_empty() {
+            return None;
+        }
+        Some(Self {
+            start_s: window["start_s"].as_f64().unwrap_or(end_s),
+            end_s,
+            parts,
+            load: verdict["load"].is_object(),
+        })
+    }
+}
+
 /// The detector as verdicts come.
 #[derive(Debug, Clone)]
 pub struct ChangeDetector {
@@ -157,35 +228,32 @@ impl ChangeDetector {
     /// window fills, or refused) leave the sums as they are. Returns the alarm when this
     /// verdict raised it.
     pub fn push(&mut self, verdict: &serde_json::Value) -> Option<&Alarm> {
-        let window = &verdict["window"];
-        if let Some(start) = window["start_s"].as_f64() {
+        if let Some(start) = verdict["window"]["start_s"].as_f64() {
             self.start_s = Some(self.start_s.map_or(start, |s: f64| s.min(start)));
         }
-        let (Some(end), Some(candidates)) =
-            (window["end_s"].as_f64(), verdict["candidates"].as_array())
-        else {
+        let tests = WindowTests::of(verdict)?;
+        self.push_tests(&tests)
+    }
+
+    /// One window's tests ([`WindowTests`]), as [`Self::push`] takes them from a verdict; a
+    /// window a load explains leaves the sums as they are.
+    pub fn push_tests(&mut self, tests: &WindowTests) -> Option<&Alarm> {
+        self.start_s = Some(self.start_s.map_or(tests.start_s, |s| s.min(tests.start_s)));
+        if tests.load {
             return None;
-        };
+        }
         let (k, w, h) = (
             self.design.reference_sigma,
             self.weight,
             self.design.threshold,
         );
-        let mut crossed: Option<(f64, usize, &serde_json::Value)> = None;
-        for c in candidates {
-            let (Some(component), Some(corner), Some(ratio), Some(chi2)) = (
-                c["component"].as_str(),
-                c["corner"].as_str(),
-                c["ratio"].as_f64(),
-                c["statistic"].as_f64(),
-            ) else {
-                continue;
-            };
-            if !(ratio > 0.0 && chi2.is_finite()) {
+        let mut crossed: Option<(f64, usize, &PartTest)> = None;
+        for c in &tests.parts {
+            if !(c.ratio > 0.0 && c.statistic.is_finite()) {
                 continue;
             }
-            let z = ratio.ln().signum() * chi2.max(0.0).sqrt();
-            let key = (component.to_string(), corner.to_string());
+            let z = c.ratio.ln().signum() * c.statistic.max(0.0).sqrt();
+            let key = (c.component.clone(), c.corner.clone());
             let i = match self.sums.iter().position(|(p, _)| *p == key) {
                 Some(i) => i,
                 None => {
@@ -206,20 +274,24 @@ impl ChangeDetector {
             return None;
         }
         let (statistic, side, c) = crossed?;
-        let interval = &c["ratio_interval"];
         self.alarm = Some(Alarm {
-            time_s: end - self.start_s.unwrap_or(0.0),
-            component: c["component"].as_str().unwrap_or_default().to_string(),
-            corner: c["corner"].as_str().unwrap_or_default().to_string(),
-            ratio: c["ratio"].as_f64().unwrap_or(f64::NAN),
-            ratio_interval: [
-                interval[0].as_f64().unwrap_or(f64::NAN),
-                interval[1].as_f64().unwrap_or(f64::NAN),
-            ],
+            time_s: tests.end_s - self.start_s.unwrap_or(0.0),
+            component: c.component.clone(),
+            corner: c.corner.clone(),
+            ratio: c.ratio,
+            ratio_interval: c.ratio_interval,
             statistic,
             direction: if side == 0 { "loss" } else { "gain" }.into(),
         });
         self.alarm.as_ref()
+    }
+
+    /// The largest sum over the parts now, and its part: how near the detector is to an alarm.
+    pub fn largest(&self) -> Option<(f64, &(String, String))> {
+        self.sums
+            .iter()
+            .map(|(part, s)| (s[0].max(s[1]), part))
+            .max_by(|a, b| a.0.total_cmp(&b.0))
     }
 
     /// The first alarm raised, if any.

@@ -32,16 +32,19 @@ pub fn imu_rates(paths: &[PathBuf], namespace: &str) -> Result<Vec<(u64, f64, f6
             if m.channel.topic != topic {
                 continue;
             }
-            if let Ok(imu) = decode::<Imu>(&m.data) {
-                let w = imu.angular_velocity;
-                if w.x.is_finite() && w.y.is_finite() {
-                    rates.push((imu.header.stamp.nanoseconds(), w.y, w.x));
-                }
-            }
+            rates.extend(gyro_rates(&m.data));
         }
     }
     rates.sort_by_key(|r| r.0);
     Ok(rates)
+}
+
+/// The gyro's (stamp ns, pitch rate, roll rate) of one `imu/data` message; `None` where it
+/// does not decode or holds no finite rates.
+pub fn gyro_rates(bytes: &[u8]) -> Option<(u64, f64, f64)> {
+    let imu = decode::<Imu>(bytes).ok()?;
+    let w = imu.angular_velocity;
+    (w.x.is_finite() && w.y.is_finite()).then(|| (imu.header.stamp.nanoseconds(), w.y, w.x))
 }
 
 /// Every running verdict over a drive: `samples` (the monitor's, in stamp order) and the
@@ -53,8 +56,25 @@ pub fn replay(
     samples: &[Sample],
     rates: &[(u64, f64, f64)],
 ) -> Vec<Published> {
-    let mut running = RunningDiagnosis::new(settings.windowing);
     let mut out = Vec::new();
+    replay_while(settings, samples, rates, &mut |v| {
+        out.push(v.clone());
+        true
+    });
+    out
+}
+
+/// [`replay`], each verdict handed to `take` as it comes, until `take` returns false: the
+/// windows after that are never diagnosed.
+pub fn replay_while(
+    settings: &OnlineSettings,
+    samples: &[Sample],
+    rates: &[(u64, f64, f64)],
+    take: &mut dyn FnMut(&Published) -> bool,
+) {
+    let mut running = RunningDiagnosis::new(settings.windowing);
+    let mut alarms = ChangeDetector::for_windowing(&settings.windowing);
+    let mut emit = |v: Published| take(&alarms.mark(v));
     let mut next = 0;
     for s in samples {
         while next < rates.len() && rates[next].0 <= s.stamp_ns {
@@ -63,25 +83,36 @@ pub fn replay(
             next += 1;
         }
         running.push_sample(s);
-        ticks(&mut running, settings, &mut out);
+        if !ticks(&mut running, settings, &mut emit) {
+            return;
+        }
     }
     for &(t, pitch, roll) in &rates[next..] {
         running.push_rates(t, pitch, roll);
     }
-    ticks(&mut running, settings, &mut out);
-    if let Some(w) = running.last() {
-        out.push(diagnose_window(&w, settings));
+    if !ticks(&mut running, settings, &mut emit) {
+        return;
     }
-    let mut alarms = ChangeDetector::for_windowing(&settings.windowing);
-    out.into_iter().map(|v| alarms.mark(v)).collect()
+    if let Some(w) = running.last() {
+        emit(diagnose_window(&w, settings));
+    }
 }
 
-/// The verdicts of every tick the stream has passed.
-fn ticks(running: &mut RunningDiagnosis, settings: &OnlineSettings, out: &mut Vec<Published>) {
+/// The verdicts of every tick the stream has passed, each handed to `emit` until it returns
+/// false; whether every one was taken.
+fn ticks(
+    running: &mut RunningDiagnosis,
+    settings: &OnlineSettings,
+    emit: &mut dyn FnMut(Published) -> bool,
+) -> bool {
     while let Some(tick) = running.tick() {
-        out.push(match tick {
+        let verdict = match tick {
             Tick::Window(w) => diagnose_window(&w, settings),
             Tick::Collecting { end_ns, held_s } => collecting(settings, end_ns, held_s),
-        });
+        };
+        if !emit(verdict) {
+            return false;
+        }
     }
+    true
 }

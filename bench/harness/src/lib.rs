@@ -23,6 +23,8 @@ pub mod calibration;
 pub mod closed_loop;
 #[cfg(feature = "render")]
 pub mod demo;
+#[cfg(feature = "render")]
+pub mod detection;
 pub mod euroc;
 pub mod fuzzing;
 pub mod injector;

@@ -468,3 +468,98 @@ pub fn sweep_plot(
     root.present().map_err(&err)?;
     Ok(())
 }
+
+/// A change detector's ROC: per threshold, false alarms per hour of healthy driving against
+/// the share of faults detected within their target; the design threshold ringed.
+pub fn roc_plot(path: &Path, points: &[(f64, f64, f64)], design: f64) -> Result<(), PlotError> {
+    font()?;
+    let err = draw_err(path);
+    let root = BitMapBackend::new(path, (640, 520)).into_drawing_area();
+    root.fill(&WHITE).map_err(&err)?;
+    let hi = points.iter().map(|p| p.1).fold(0.2f64, f64::max) * 1.1;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "change detector: ROC over the threshold h",
+            ("sans-serif", 20),
+        )
+        .margin(14)
+        .x_label_area_size(40)
+        .y_label_area_size(52)
+        .build_cartesian_2d(0.0..hi, 0.0..1.05)
+        .map_err(&err)?;
+    chart
+        .configure_mesh()
+        .x_desc("false alarms per hour (healthy driving)")
+        .y_desc("faults detected within target")
+        .draw()
+        .map_err(&err)?;
+    chart
+        .draw_series(LineSeries::new(
+            points.iter().map(|p| (p.1, p.2)),
+            BLUE.stroke_width(2),
+        ))
+        .map_err(&err)?;
+    chart
+        .draw_series(
+            points
+                .iter()
+                .map(|p| Circle::new((p.1, p.2), 3, BLUE.filled())),
+        )
+        .map_err(&err)?;
+    chart
+        .draw_series(
+            points
+                .iter()
+                .filter(|p| p.0 == design)
+                .map(|p| Circle::new((p.1, p.2), 8, RED.stroke_width(2))),
+        )
+        .map_err(&err)?;
+    root.present().map_err(&err)
+}
+
+/// Times to detect per fault group (`(name, delays s)`), one column of points each.
+pub fn delay_plot(path: &Path, groups: &[(String, Vec<f64>)]) -> Result<(), PlotError> {
+    font()?;
+    let err = draw_err(path);
+    let root = BitMapBackend::new(path, (640, 520)).into_drawing_area();
+    root.fill(&WHITE).map_err(&err)?;
+    let hi = groups
+        .iter()
+        .flat_map(|g| g.1.iter().copied())
+        .fold(60.0f64, f64::max)
+        * 1.1;
+    let n = groups.len();
+    let mut chart = ChartBuilder::on(&root)
+        .caption("time to detect from the onset", ("sans-serif", 20))
+        .margin(14)
+        .x_label_area_size(40)
+        .y_label_area_size(52)
+        .build_cartesian_2d(-0.5..(n as f64 - 0.5), 0.0..hi)
+        .map_err(&err)?;
+    chart
+        .configure_mesh()
+        .x_labels(n.max(1))
+        .x_label_formatter(&|x| {
+            let k = x.round();
+            if (x - k).abs() < 0.01 && k >= 0.0 {
+                groups
+                    .get(k as usize)
+                    .map_or(String::new(), |g| g.0.clone())
+            } else {
+                String::new()
+            }
+        })
+        .y_desc("s")
+        .draw()
+        .map_err(&err)?;
+    for (k, (_, delays)) in groups.iter().enumerate() {
+        let m = delays.len().max(1) as f64;
+        chart
+            .draw_series(delays.iter().enumerate().map(|(i, &d)| {
+                let x = k as f64 + 0.3 * (i as f64 / m - 0.5);
+                Circle::new((x, d), 3, BLUE.mix(0.7).filled())
+            }))
+            .map_err(&err)?;
+    }
+    root.present().map_err(&err)
+}

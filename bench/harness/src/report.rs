@@ -151,7 +151,7 @@ pub fn merge(reports: &[(String, Value)]) -> Result<Value> {
     ))
 }
 
-fn xml_escape(s: &str) -> String {
+pub(crate) fn xml_escape(s: &str) -> String {
     let mut out = String::with_capacity(s.len());
     for c in s.chars() {
         match c {

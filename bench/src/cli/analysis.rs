@@ -1,4 +1,4 @@
-//! Flags of the offline commands: modes, simulate-linear, identify, diagnose, baseline, validate, merge, sweep, export.
+//! Flags of the offline commands: modes, simulate-linear, identify, diagnose, baseline, validate, detection, merge, sweep, export.
 
 use super::*;
 
@@ -172,8 +172,64 @@ pub struct ValidateArgs {
 }
 
 #[derive(Debug, Args)]
+pub struct DetectionArgs {
+    /// Hours of healthy driving the detector watches (drives of --watch-s each)
+    #[arg(long, default_value_t = 2.0)]
+    pub hours: f64,
+    /// What each healthy drive gives the detector to watch, s (after its first window)
+    #[arg(long, default_value_t = 600.0)]
+    pub watch_s: f64,
+    /// Losses of the failing part, fractions of its healthy value, comma-separated
+    #[arg(long, value_delimiter = ',', default_value = "0.2,0.1")]
+    pub losses: Vec<f64>,
+    /// How the faults develop, comma-separated
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "step,ramp")]
+    pub shapes: Vec<ShapeArg>,
+    /// A ramp's length, s
+    #[arg(long, default_value_t = 300.0)]
+    pub ramp_s: f64,
+    /// Parts that fail, comma-separated (spring, damper, tire)
+    #[arg(long, value_delimiter = ',', default_value = "spring,damper,tire")]
+    pub parts: Vec<String>,
+    /// Corners they fail at, comma-separated
+    #[arg(long, value_delimiter = ',', default_value = "FL,FR,RL,RR")]
+    pub corners: Vec<String>,
+    /// Seeds per fault (road, speed, IMU; seed k: class A/B/C by k mod 3, 10–30 km/h by k mod 5)
+    #[arg(long, default_value_t = 10)]
+    pub seeds: u64,
+    /// The first seed
+    #[arg(long, default_value_t = 1)]
+    pub first_seed: u64,
+    /// Onset of the fault, s from the drive's start
+    #[arg(long, default_value_t = 150.0)]
+    pub onset_s: f64,
+    /// The running verdict's window, s (as `monitor --diagnose --window-s`)
+    #[arg(long, default_value_t = 120.0)]
+    pub window_s: f64,
+    /// Folder for report.json, junit.xml, report.md, roc.png and delay.png
+    #[arg(short, long, default_value = "detection")]
+    pub output: PathBuf,
+    /// Keep the drives already in the folder's report.json (same plan and shard) and run the rest
+    #[arg(long)]
+    pub resume: bool,
+    #[command(flatten)]
+    pub shard: ShardArgs,
+    /// Print the summary as JSON
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ShapeArg {
+    /// The part fails at once
+    Step,
+    /// It fails linearly over --ramp-s
+    Ramp,
+}
+
+#[derive(Debug, Args)]
 pub struct MergeArgs {
-    /// The shards' report.json files (from `validate`) or sweep.json files (from `sweep`)
+    /// The shards' report.json files (from `validate` or `detection`) or sweep.json files (from `sweep`)
     #[arg(required = true)]
     pub reports: Vec<PathBuf>,
     /// Folder for the merged report.json, junit.xml and report.md (or sweep.json and its plots)

@@ -26,6 +26,13 @@ pub fn run(args: &MergeArgs, out: &mut dyn Write) -> Result<()> {
         }
         return Ok(());
     }
+    #[cfg(feature = "render")]
+    if reports
+        .first()
+        .is_some_and(|(_, v)| v["format"] == bumpstop_harness::detection::FORMAT)
+    {
+        return merge_detection(args, out);
+    }
     let merged = report::merge(&reports)?;
     for p in report::write_all(&args.output, &merged)? {
         writeln!(out, "wrote {}", p.display())?;
@@ -40,5 +47,31 @@ pub fn run(args: &MergeArgs, out: &mut dyn Write) -> Result<()> {
     if failed > 0 {
         bail!("{failed} case(s) failed");
     }
+    Ok(())
+}
+
+/// A detection campaign's shards joined, judged again and written.
+#[cfg(feature = "render")]
+fn merge_detection(args: &MergeArgs, out: &mut dyn Write) -> Result<()> {
+    use bumpstop_harness::detection::report::{Report, write_all};
+    let reports = args
+        .reports
+        .iter()
+        .map(|p| Ok((p.display().to_string(), Report::read(p)?)))
+        .collect::<Result<Vec<_>>>()?;
+    let merged = Report::merge(&reports)?;
+    let (summary, written) = write_all(&args.output, &merged)?;
+    for p in &written {
+        writeln!(out, "wrote {}", p.display())?;
+    }
+    writeln!(
+        out,
+        "{} drives: {:.3} false alarms per hour over {:.2} h; {} of {} fault groups pass",
+        merged.results.len(),
+        summary.healthy.per_hour,
+        summary.healthy.hours,
+        summary.groups.iter().filter(|g| g.passed).count(),
+        summary.groups.len()
+    )?;
     Ok(())
 }

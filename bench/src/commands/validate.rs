@@ -67,7 +67,7 @@ pub fn run(args: &ValidateArgs, out: &mut dyn Write) -> Result<()> {
 
 /// A progress bar on stderr over the suite's runs (hidden when stderr is not a terminal).
 #[cfg(feature = "render")]
-fn progress_bar() -> indicatif::ProgressBar {
+pub(crate) fn progress_bar() -> indicatif::ProgressBar {
     let bar =
         indicatif::ProgressBar::with_draw_target(None, indicatif::ProgressDrawTarget::stderr());
     bar.set_style(

@@ -9,6 +9,7 @@ mod support;
 
 mod bench;
 mod demo;
+mod detection;
 mod diagnose;
 mod identify;
 mod models;
