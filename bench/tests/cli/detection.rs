@@ -48,6 +48,12 @@ fn a_campaign_in_two_shards_merges_into_its_false_alarms_and_its_time_to_detect(
             "{}",
             String::from_utf8_lossy(&o.stderr)
         );
+        assert_eq!(report["shard"], name.as_str());
+        assert_eq!(
+            report["results"].as_array().map(Vec::len),
+            Some(1),
+            "{report}"
+        );
         out.join("report.json")
     };
     let (healthy, failing) = (shard(0), shard(1));
