@@ -195,3 +195,48 @@ fn a_fault_developing_during_the_drive_keeps_mujoco_equal_to_the_reference() {
         }
     }
 }
+
+#[test]
+fn a_load_put_on_board_during_the_drive_keeps_mujoco_equal_to_the_reference() {
+    // Two passengers get in at 6 s (80 kg front left) and 11 s (100 kg in the boot): MuJoCo puts
+    // their masses on the chassis as the reference model adds them to its mass matrix, at the
+    // same instants, so the channels agree as for a car that stays as it is; once they are on
+    // board, the car without them does not.
+    let s = scenario(
+        "speed_kmh = 20.0\nduration_s = 16.0\n[road]\nclass = \"B\"\nseed = 6\n\
+         [[loads]]\nmass_kg = 80.0\nx_m = 1.2\ny_m = 0.37\nstart_s = 6.0\n\
+         [[loads]]\nmass_kg = 100.0\nx_m = 3.3\nstart_s = 11.0\n",
+    );
+    assert!(s.has_onsets());
+    let record = bumpstop_sensors::Simulation::new(&s)
+        .unwrap()
+        .run()
+        .unwrap();
+    let mujoco = record.channels(9);
+    let inputs: Vec<[f64; 4]> = record.truth.iter().map(|t| t.road_m).collect();
+    let reference = bumpstop_models::linear_run::linear_record(&s, &inputs, 100.0, None).unwrap();
+    let mut empty = s.clone();
+    empty.loads.clear();
+    let unloaded =
+        bumpstop_models::linear_run::linear_record(&empty, &inputs, 100.0, None).unwrap();
+    // From a second after the second passenger got in.
+    let late = |d: &[f64]| d[12 * 100..].to_vec();
+    for (c, name) in reference.names.iter().enumerate() {
+        let error = rms_difference(&mujoco.data[c], &reference.data[c]) / rms(&reference.data[c]);
+        let (m, u) = (late(&mujoco.data[c]), late(&unloaded.data[c]));
+        let unloaded_error = rms_difference(&m, &u) / rms(&u);
+        println!(
+            "{name:7} RMS difference {:.3} % of the channel's RMS ({:.3} % against the car \
+             without them, once on board)",
+            error * 100.0,
+            unloaded_error * 100.0
+        );
+        assert!(error < 0.02, "{name}: {error}");
+        if name.starts_with("acc_") {
+            assert!(
+                unloaded_error > 3.0 * error,
+                "{name}: {unloaded_error} vs {error}"
+            );
+        }
+    }
+}

@@ -71,14 +71,15 @@ pub fn linear_record(
     let mut x = DVector::zeros(2 * NDOF);
     let mut data = vec![Vec::new(); vehicle_channel_names().len()];
     let (onsets, hold) = (s.has_onsets(), s.part_hold_steps());
-    let mut corners = car.corners;
+    let mut car = car;
     for (k, input) in inputs_m.iter().enumerate() {
         if onsets && k % hold == 0 {
-            // A developing fault: the car as it is over this hold, as the simulator has it.
+            // A developing fault or a load put on board: the car as it is over this hold, as
+            // the simulator has it.
             let now = s.reference_at(s.part_time_s(k));
-            if now.corners != corners {
-                corners = now.corners;
-                ss = now.state_space();
+            if now != car {
+                car = now;
+                ss = car.state_space();
                 (phi, gamma) = ss.discretise(dt);
             }
         }

@@ -8,7 +8,7 @@
 //! model is left–right symmetric in its mass (a passenger of 80 kg at 0.37 m would move a 1 500 kg
 //! body's CG by 1.9 cm sideways; that static lean is left out). The load sits at the CG's height.
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::{ModelError, VehicleParams};
 
@@ -16,7 +16,7 @@ use crate::{ModelError, VehicleParams};
 pub const MAX_LOAD_KG: f64 = 1000.0;
 
 /// A point mass on the body.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Load {
     /// Mass of the load, kg; in (0, [`MAX_LOAD_KG`]].
@@ -27,6 +27,10 @@ pub struct Load {
     /// Lateral position, m left of the centreline; 0 when absent.
     #[serde(default)]
     pub y_m: f64,
+    /// When it is put on board, s from the drive's start (a passenger getting in); 0, the
+    /// default: on board from the start.
+    #[serde(default)]
+    pub start_s: f64,
 }
 
 impl Load {
@@ -58,6 +62,12 @@ impl Load {
                 ),
             ));
         }
+        if !(self.start_s.is_finite() && self.start_s >= 0.0) {
+            return Err(bad(
+                "start_s",
+                format!("expected a time ≥ 0 s, got {}", self.start_s),
+            ));
+        }
         if !(self.y_m.is_finite() && self.y_m.abs() <= half) {
             return Err(bad(
                 "y_m",
@@ -77,6 +87,14 @@ impl Load {
 pub fn body_extent(vehicle: &VehicleParams) -> ([f64; 2], [f64; 2]) {
     let half = vehicle.track_m / 2.0 + 0.3;
     ([-1.0, vehicle.wheelbase_m + 1.5], [-half, half])
+}
+
+/// What a load put on board during the drive adds to the body's mass matrix (z, pitch, roll
+/// about the centre of gravity of `vehicle`, the car it joins): m·ℓ·ℓᵀ for its point's lever
+/// ℓ = (1, −x, y), x forward of that centre and y left of the centreline.
+pub fn mass_matrix(load: &Load, vehicle: &VehicleParams) -> nalgebra::Matrix3<f64> {
+    let lever = nalgebra::Vector3::new(1.0, -(vehicle.cg_to_front_axle_m - load.x_m), load.y_m);
+    load.mass_kg * lever * lever.transpose()
 }
 
 /// The car with `loads` on board.
@@ -105,11 +123,13 @@ mod tests {
             mass_kg: 100.0,
             x_m: v.wheelbase_m + 0.6,
             y_m: 0.0,
+            start_s: 0.0,
         };
         let seat = Load {
             mass_kg: 80.0,
             x_m: 1.2,
             y_m: -0.37,
+            start_s: 0.0,
         };
         let l = loaded(&v, &[boot, seat]);
         assert_eq!(l.body_mass_kg, v.body_mass_kg + 180.0);
@@ -140,6 +160,7 @@ mod tests {
                     mass_kg: 0.0,
                     x_m: 1.0,
                     y_m: 0.0,
+                    start_s: 0.0,
                 },
                 "loads[0].mass_kg",
             ),
@@ -148,6 +169,7 @@ mod tests {
                     mass_kg: 80.0,
                     x_m: 9.0,
                     y_m: 0.0,
+                    start_s: 0.0,
                 },
                 "loads[0].x_m",
             ),
@@ -156,6 +178,7 @@ mod tests {
                     mass_kg: 80.0,
                     x_m: 1.0,
                     y_m: f64::NAN,
+                    start_s: 0.0,
                 },
                 "loads[0].y_m",
             ),

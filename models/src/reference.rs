@@ -33,6 +33,10 @@ pub struct FullCar {
     pub roll_inertia_kg_m2: f64,
     /// The corners, faults applied, in [`crate::Corner`] order.
     pub corners: [CornerParams; 4],
+    /// Loads put on board during the drive, added to the body's block of the mass matrix (z,
+    /// pitch, roll about the centre of gravity; [`crate::load::mass_matrix`]); zero for a car
+    /// whose loads are in its parameters.
+    pub carried: nalgebra::Matrix3<f64>,
 }
 
 /// The state-space form ẋ = A·x + B·r with x = (q, q̇) and r the four road inputs.
@@ -52,10 +56,11 @@ impl FullCar {
             pitch_inertia_kg_m2: vehicle.pitch_inertia_kg_m2,
             roll_inertia_kg_m2: vehicle.roll_inertia_kg_m2,
             corners: faulted_corners(vehicle, faults),
+            carried: nalgebra::Matrix3::zeros(),
         }
     }
 
-    /// Mass matrix M: diagonal, kg and kg·m².
+    /// Mass matrix M: diagonal but for the loads [`Self::carried`], kg and kg·m².
     pub fn mass_matrix(&self) -> Matrix7 {
         let mut m = Matrix7::zeros();
         m[(0, 0)] = self.body_mass_kg;
@@ -64,6 +69,8 @@ impl FullCar {
         for (i, c) in self.corners.iter().enumerate() {
             m[(3 + i, 3 + i)] = c.unsprung_kg;
         }
+        let mut body = m.fixed_view_mut::<3, 3>(0, 0);
+        body += &self.carried;
         m
     }
 

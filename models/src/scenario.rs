@@ -223,11 +223,13 @@ pub struct Scenario {
     pub name: String,
     /// Name of the vehicle preset the car starts from.
     pub preset: String,
-    /// The car as it drives: the preset, its overrides and the loads on board.
+    /// The car as it drives off: the preset, its overrides and the loads on board from the
+    /// start.
     pub vehicle: VehicleParams,
     /// Faults on the car's corners.
     pub faults: Vec<Fault>,
-    /// The loads on board (already in `vehicle`).
+    /// The loads: those on board from the start (already in `vehicle`) and those put on board
+    /// during the drive (`start_s` > 0; [`Scenario::reference_at`]).
     pub loads: Vec<Load>,
     /// Driving speed, m/s (the file gives `speed_kmh`).
     pub speed_mps: f64,
@@ -290,7 +292,14 @@ impl Scenario {
         for (i, load) in file.loads.iter().enumerate() {
             load.validate(&unloaded, origin, &format!("loads[{i}]"))?;
         }
-        let vehicle = crate::load::loaded(&unloaded, &file.loads);
+        // The loads on board from the start are the car's; those put on board later join it.
+        let from_start: Vec<Load> = file
+            .loads
+            .iter()
+            .filter(|l| l.start_s == 0.0)
+            .copied()
+            .collect();
+        let vehicle = crate::load::loaded(&unloaded, &from_start);
         let faults = file
             .faults
             .iter()
@@ -299,6 +308,16 @@ impl Scenario {
             .collect::<Result<Vec<_>, _>>()?;
         let speed_mps = positive(origin, "speed_kmh", file.speed_kmh)? / 3.6;
         let duration_s = positive(origin, "duration_s", file.duration_s)?;
+        if let Some(i) = file.loads.iter().position(|l| l.start_s >= duration_s) {
+            return Err(ModelError::invalid(
+                origin,
+                &format!("loads[{i}].start_s"),
+                format!(
+                    "expected a start within the drive (duration_s = {duration_s}), got {}",
+                    file.loads[i].start_s
+                ),
+            ));
+        }
         for (i, f) in faults.iter().enumerate() {
             if f.onset.start_s >= duration_s {
                 return Err(ModelError::invalid(
@@ -349,15 +368,58 @@ impl Scenario {
         })
     }
 
-    /// The reference model of this scenario's car with its faults fully developed (the car at
-    /// the drive's end; see [`Scenario::reference_at`] for any instant).
+    /// The reference model of this scenario's car with its faults fully developed (with the
+    /// loads it drove off with; see [`Scenario::reference_at`] for any instant).
     pub fn reference(&self) -> FullCar {
         FullCar::new(&self.vehicle, &self.faults)
     }
 
-    /// Whether a fault begins or develops during the drive.
+    /// Whether the car changes during the drive: a fault begins or develops, or a load is put
+    /// on board.
     pub fn has_onsets(&self) -> bool {
-        self.faults.iter().any(|f| !f.onset.is_immediate())
+        self.faults.iter().any(|f| !f.onset.is_immediate()) || self.later_loads().next().is_some()
+    }
+
+    /// The loads put on board during the drive.
+    pub fn later_loads(&self) -> impl Iterator<Item = &Load> {
+        self.loads.iter().filter(|l| l.start_s > 0.0)
+    }
+
+    /// The loads put on board during the drive that are on board at `t_s`.
+    pub fn loads_joined(&self, t_s: f64) -> Vec<Load> {
+        self.later_loads()
+            .filter(|l| t_s >= l.start_s)
+            .copied()
+            .collect()
+    }
+
+    /// The static force on each suspension spring at `t_s`, N (FL FR RL RR): the car's own
+    /// ([`VehicleParams::static_suspension_forces_n`]) and, for each load put on board by then,
+    /// the share the car's stiffness at `t_s` gives each spring of its weight (off the
+    /// centreline too).
+    pub fn static_spring_forces_n(&self, t_s: f64) -> [f64; 4] {
+        let mut forces = self.vehicle.static_suspension_forces_n();
+        let joined = self.loads_joined(t_s);
+        if joined.is_empty() {
+            return forces;
+        }
+        let car = self.reference_at(t_s);
+        let mut weight = crate::reference::Vector7::zeros();
+        for l in &joined {
+            let lever = [1.0, -(self.vehicle.cg_to_front_axle_m - l.x_m), l.y_m];
+            for (d, v) in lever.iter().enumerate() {
+                weight[d] -= l.mass_kg * crate::vehicle::GRAVITY_M_PER_S2 * v;
+            }
+        }
+        let Some(q) = car.stiffness_matrix().lu().solve(&weight) else {
+            return forces;
+        };
+        for (i, c) in car.corners.iter().enumerate() {
+            let [a, b, e] = c.body_lever();
+            let extension = a * q[0] + b * q[1] + e * q[2] - q[3 + i];
+            forces[i] -= c.spring_n_per_m * extension;
+        }
+        forces
     }
 
     /// The faults as they are at `t_s`.
@@ -365,9 +427,14 @@ impl Scenario {
         self.faults.iter().map(|f| f.at(t_s)).collect()
     }
 
-    /// The reference model of the car as it is at `t_s`.
+    /// The reference model of the car as it is at `t_s`: its faults as they are then, the loads
+    /// put on board by then carried on the body (about the centre of gravity it drove off with).
     pub fn reference_at(&self, t_s: f64) -> FullCar {
-        FullCar::new(&self.vehicle, &self.faults_at(t_s))
+        let mut car = FullCar::new(&self.vehicle, &self.faults_at(t_s));
+        for l in self.loads_joined(t_s) {
+            car.carried += crate::load::mass_matrix(&l, &self.vehicle);
+        }
+        car
     }
 
     /// Physics steps a developing part is held over ([`crate::PART_HOLD_S`], at least one).

@@ -28,6 +28,14 @@ pub const FORMAT: &str = "bumpstop-detection-1";
 const CLASSES: [&str; 3] = ["A", "B", "C"];
 const SPEEDS_KMH: [f64; 5] = [10.0, 20.0, 30.0, 15.0, 25.0];
 
+/// Who gets in on a load drive, in turn: a front passenger, a rear one, luggage in the boot.
+pub const PASSENGERS: [(f64, f64, f64); 3] =
+    [(80.0, 1.2, -0.37), (80.0, 2.1, 0.37), (100.0, 3.3, 0.0)];
+
+fn default_load_drives() -> u64 {
+    10
+}
+
 /// How a fault develops from its onset.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -67,6 +75,10 @@ pub struct Plan {
     pub corners: Vec<Corner>,
     /// Seeds (roads, speeds, IMUs) per fault.
     pub seeds: u64,
+    /// Drives on which a passenger gets in at the onset ([`PASSENGERS`] in turn) and no part
+    /// fails: none may alarm.
+    #[serde(default = "default_load_drives")]
+    pub load_drives: u64,
     /// The first seed; seed k drives road class `A, B, C`[k mod 3] at the k-th of 10, 20, 30,
     /// 15, 25 km/h (mod 5).
     pub first_seed: u64,
@@ -91,6 +103,7 @@ impl Default for Plan {
             components: vec![Component::Spring, Component::Damper, Component::Tire],
             corners: vec![Corner::FL, Corner::FR, Corner::RL, Corner::RR],
             seeds: 10,
+            load_drives: default_load_drives(),
             first_seed: 1,
             onset_s: 150.0,
             targets_s: [120.0, 600.0],
@@ -139,6 +152,9 @@ pub struct Drive {
     pub duration_s: f64,
     /// The part failing, none for a healthy drive.
     pub onset: Option<Onset>,
+    /// A load put on board during the drive (and no part failing).
+    #[serde(default)]
+    pub load: Option<bumpstop_models::Load>,
 }
 
 impl Drive {
@@ -153,6 +169,12 @@ impl Drive {
             self.seed,
             10_000 + self.seed
         );
+        if let Some(l) = &self.load {
+            text.push_str(&format!(
+                "[[loads]]\nmass_kg = {}\nx_m = {}\ny_m = {}\nstart_s = {}\n",
+                l.mass_kg, l.x_m, l.y_m, l.start_s
+            ));
+        }
         if let Some(o) = &self.onset {
             text.push_str(&format!(
                 "[[faults]]\ncomponent = \"{}\"\ncorner = \"{}\"\nratio = {}\nstart_s = {}\n\
@@ -169,15 +191,17 @@ impl Drive {
 
     /// A name for messages: the fault (or healthy), road, speed and seed.
     pub fn label(&self) -> String {
-        let what = self.onset.map_or("healthy".to_string(), |o| {
-            format!(
+        let what = match (&self.onset, &self.load) {
+            (Some(o), _) => format!(
                 "{} {} −{:.0} % {}",
                 o.component.name(),
                 o.corner.name(),
                 o.loss * 100.0,
                 o.shape.name()
-            )
-        });
+            ),
+            (None, Some(l)) => format!("{:.0} kg on board at {:.0} s", l.mass_kg, l.start_s),
+            (None, None) => "healthy".into(),
+        };
         format!(
             "drive {} ({what}, class {}, {} km/h, seed {})",
             self.index, self.class, self.speed_kmh, self.seed
@@ -233,7 +257,8 @@ impl Plan {
         }
     }
 
-    /// Every drive, in order: the healthy ones first, then each fault × shape × seed.
+    /// Every drive, in order: the healthy ones first, then those a load joins, then each fault
+    /// × shape × seed.
     pub fn drives(&self) -> Vec<Drive> {
         let road = |seed: u64| {
             (
@@ -253,6 +278,26 @@ impl Plan {
                 speed_kmh,
                 duration_s: self.window_s + self.watch_s,
                 onset: None,
+                load: None,
+            });
+        }
+        for k in 0..self.load_drives {
+            let seed = self.first_seed + k;
+            let (class, speed_kmh) = road(seed);
+            let (mass_kg, x_m, y_m) = PASSENGERS[(k % 3) as usize];
+            out.push(Drive {
+                index: out.len(),
+                seed: 3_000 + seed,
+                class,
+                speed_kmh,
+                duration_s: self.onset_s + 2.0 * self.targets_s[0] + self.window_s,
+                onset: None,
+                load: Some(bumpstop_models::Load {
+                    mass_kg,
+                    x_m,
+                    y_m,
+                    start_s: self.onset_s,
+                }),
             });
         }
         for &shape in &self.shapes {
@@ -286,6 +331,7 @@ impl Plan {
                                 speed_kmh,
                                 duration_s: end,
                                 onset: Some(onset),
+                                load: None,
                             });
                         }
                     }

@@ -392,7 +392,13 @@ impl CaseFile {
         for (k, load) in self.loads.iter().enumerate() {
             load.validate(&scenario.vehicle, origin, &format!("cases[{i}].loads[{k}]"))?;
         }
-        scenario.vehicle = bumpstop_models::load::loaded(&scenario.vehicle, &self.loads);
+        let from_start: Vec<_> = self
+            .loads
+            .iter()
+            .filter(|l| l.start_s == 0.0)
+            .copied()
+            .collect();
+        scenario.vehicle = bumpstop_models::load::loaded(&scenario.vehicle, &from_start);
         scenario.loads.extend(self.loads.iter().copied());
         Ok(())
     }

@@ -197,6 +197,9 @@ pub struct DetectionArgs {
     /// Seeds per fault (road, speed, IMU; seed k: class A/B/C by k mod 3, 10–30 km/h by k mod 5)
     #[arg(long, default_value_t = 10)]
     pub seeds: u64,
+    /// Drives on which a passenger gets in at --onset-s and no part fails (none may alarm)
+    #[arg(long, default_value_t = 10)]
+    pub load_drives: u64,
     /// The first seed
     #[arg(long, default_value_t = 1)]
     pub first_seed: u64,

@@ -73,7 +73,8 @@ pub fn run(args: &DetectionArgs, out: &mut dyn Write) -> Result<()> {
         bail!("{failed} drive(s) failed to run (report.md lists them)");
     }
     let missed = summary.groups.iter().filter(|g| !g.passed).count()
-        + usize::from(summary.healthy.drives > 0 && !summary.healthy_passed);
+        + usize::from(summary.healthy.drives > 0 && !summary.healthy_passed)
+        + usize::from(summary.loads.drives > 0 && !summary.loads.passed);
     if missed > 0 {
         bail!("{missed} target(s) missed (report.md, junit.xml)");
     }
@@ -118,6 +119,7 @@ fn plan(args: &DetectionArgs) -> Result<bumpstop_harness::detection::Plan> {
         components,
         corners,
         seeds: args.seeds,
+        load_drives: args.load_drives,
         first_seed: args.first_seed,
         onset_s: args.onset_s,
         window_s: args.window_s,

@@ -13,9 +13,11 @@ pub fn run(args: &ModesArgs, out: &mut dyn Write) -> Result<()> {
     let (vehicle, mut faults, source) = match &args.scenario {
         Some(path) => {
             let s = Scenario::load(path)?;
+            // The modes of the car as it drives off.
             let loads: Vec<String> = s
                 .loads
                 .iter()
+                .filter(|l| l.start_s == 0.0)
                 .map(|l| {
                     format!(
                         " + {:.0} kg at {:.2} m behind the front axle",

@@ -5,7 +5,7 @@ use super::*;
 
 /// A short plan: one healthy drive (40 s watched) and the right rear spring losing 40 % at
 /// 40 s, with 40 s windows every 10 s.
-const PLAN: [&str; 18] = [
+const PLAN: [&str; 20] = [
     "detection",
     "--hours",
     "0.011",
@@ -24,6 +24,8 @@ const PLAN: [&str; 18] = [
     "--window-s",
     "40",
     "--onset-s=40",
+    "--load-drives",
+    "0",
 ];
 
 #[test]

@@ -31,6 +31,14 @@ pub const IMU_QUAT: &str = "imu_quat";
 /// The ground-truth position sensor of [`IMU_SITE`], the camera mount.
 pub const TRUTH_CAMERA_POS: &str = "truth_camera_pos";
 
+/// The welded body of the `k`-th load put on board during the drive.
+pub fn load(k: usize) -> String {
+    format!("load{k}")
+}
+/// Mass (kg) and inertia (kg·m²) of a [`load`] body before its load is on board: MuJoCo wants
+/// some, and this much changes nothing measurable.
+pub const ABSENT_LOAD_KG: f64 = 1e-9;
+
 /// The ground-truth position sensor of a corner's [`hub`] site.
 pub fn truth_hub(c: Corner) -> String {
     format!("truth_hub_{c}")

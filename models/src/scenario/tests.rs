@@ -125,3 +125,55 @@ fn rear_wheels_see_the_front_track_a_wheelbase_later() {
         assert!((now[0] - later[2]).abs() < 1e-12 && (now[1] - later[3]).abs() < 1e-12);
     }
 }
+
+#[test]
+fn a_load_put_on_board_later_joins_the_car_then_and_not_before() {
+    let s = Scenario::from_toml(
+        "speed_kmh = 20.0\nduration_s = 30.0\n[[loads]]\nmass_kg = 100.0\nx_m = 3.3\n\
+         [[loads]]\nmass_kg = 80.0\nx_m = 1.2\ny_m = 0.37\nstart_s = 10.0\n",
+        "s.toml",
+    )
+    .unwrap();
+    let unloaded = VehicleParams::preset("default").unwrap();
+    // The boot load is the car's from the start; the passenger joins at 10 s.
+    assert_eq!(s.vehicle.body_mass_kg, unloaded.body_mass_kg + 100.0);
+    assert!(s.has_onsets());
+    assert_eq!(s.reference_at(9.99), s.reference());
+    let joined = s.reference_at(10.0);
+    let m = joined.mass_matrix();
+    assert!((m[(0, 0)] - s.vehicle.body_mass_kg - 80.0).abs() < 1e-9);
+    // Off the centreline and ahead of the centre of gravity: it couples bounce with roll and
+    // pitch.
+    assert!(m[(0, 2)] > 0.0 && m[(0, 1)] < 0.0, "{m}");
+    // The springs carry the passenger too, more on the left, where the passenger sits.
+    let (before, after) = (
+        s.static_spring_forces_n(0.0),
+        s.static_spring_forces_n(10.0),
+    );
+    let added: Vec<f64> = (0..4).map(|i| after[i] - before[i]).collect();
+    let weight = 80.0 * crate::vehicle::GRAVITY_M_PER_S2;
+    assert!(
+        (added.iter().sum::<f64>() - weight).abs() < 1e-6 * weight,
+        "{added:?}"
+    );
+    assert!(added[0] > added[1] && added[2] > added[3], "{added:?}");
+}
+
+#[test]
+fn a_load_s_start_outside_the_drive_is_refused_naming_it() {
+    let load = |start: &str| {
+        err(&format!(
+            "{MINIMAL}[[loads]]\nmass_kg = 80.0\nx_m = 1.2\nstart_s = {start}\n"
+        ))
+    };
+    let late = load("2.0");
+    assert!(
+        late.contains("loads[0].start_s") && late.contains("within the drive"),
+        "{late}"
+    );
+    let negative = load("-1.0");
+    assert!(
+        negative.contains("loads[0].start_s") && negative.contains("≥ 0"),
+        "{negative}"
+    );
+}

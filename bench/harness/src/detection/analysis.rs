@@ -98,7 +98,10 @@ pub struct Healthy {
 
 /// The healthy drives' false alarms at threshold `h`.
 pub fn healthy(results: &[DriveResult], plan: &Plan, h: f64) -> Healthy {
-    let drives: Vec<&DriveResult> = results.iter().filter(|r| r.drive.onset.is_none()).collect();
+    let drives: Vec<&DriveResult> = results
+        .iter()
+        .filter(|r| r.drive.onset.is_none() && r.drive.load.is_none())
+        .collect();
     let hours: f64 = drives.iter().map(|r| watched_hours(r, plan)).sum();
     let alarms: Vec<(String, Vec<Alarm>)> = drives
         .iter()
@@ -113,6 +116,38 @@ pub fn healthy(results: &[DriveResult], plan: &Plan, h: f64) -> Healthy {
         per_hour: count as f64 / hours.max(1e-12),
         per_hour_ci95: poisson_interval(count, hours.max(1e-12)),
         alarms: alarms.into_iter().filter(|(_, a)| !a.is_empty()).collect(),
+    }
+}
+
+/// The drives a load joins, at threshold `h`: none may alarm.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Loads {
+    /// Drives.
+    pub drives: usize,
+    /// Drives that failed to run.
+    pub failed: usize,
+    /// The drives that alarmed, and their first alarm.
+    pub alarms: Vec<(String, Alarm)>,
+    /// Whether there were drives and none alarmed or failed.
+    pub passed: bool,
+}
+
+/// The drives a load joins, judged at threshold `h`.
+pub fn loads(results: &[DriveResult], plan: &Plan, h: f64) -> Loads {
+    let drives: Vec<&DriveResult> = results.iter().filter(|r| r.drive.load.is_some()).collect();
+    let alarms: Vec<(String, Alarm)> = drives
+        .iter()
+        .filter_map(|r| {
+            let a = self::alarms(r, plan, h, false).into_iter().next()?;
+            Some((r.drive.label(), a))
+        })
+        .collect();
+    let failed = drives.iter().filter(|r| r.error.is_some()).count();
+    Loads {
+        drives: drives.len(),
+        failed,
+        passed: !drives.is_empty() && failed == 0 && alarms.is_empty(),
+        alarms,
     }
 }
 
@@ -346,6 +381,8 @@ pub struct Summary {
     pub healthy: Healthy,
     /// Whether the healthy drives meet the design false-alarm rate.
     pub healthy_passed: bool,
+    /// The drives a load joins.
+    pub loads: Loads,
     /// The fault groups.
     pub groups: Vec<Group>,
     /// Every failing drive, judged.
@@ -399,6 +436,7 @@ pub fn summarise(results: &[DriveResult], plan: &Plan) -> Summary {
             && healthy.drives > 0
             && healthy.per_hour <= FALSE_ALARMS_PER_HOUR,
         healthy,
+        loads: loads(results, plan, h),
         groups,
         judged,
         roc: roc(results, plan),

@@ -205,6 +205,26 @@ pub fn markdown(summary: &Summary, report: &Report) -> String {
             );
         }
     }
+    let l = &summary.loads;
+    if l.drives > 0 {
+        let _ = writeln!(
+            x,
+            "\n## A passenger getting in\n\n{} drives on which a load is put on board at {} s \
+             (80 kg in front or behind, or 100 kg in the boot) and no part fails: **{} alarmed**: \
+             {}.\n",
+            l.drives,
+            p.onset_s,
+            l.alarms.len(),
+            if l.passed { "pass" } else { "FAIL" }
+        );
+        for (drive, a) in &l.alarms {
+            let _ = writeln!(
+                x,
+                "- {drive}: {} {} {} at {:.0} s (ratio {:.3})",
+                a.component, a.corner, a.direction, a.time_s, a.ratio
+            );
+        }
+    }
     let _ = writeln!(x, "\n## Faults starting mid-drive\n");
     let _ = writeln!(
         x,
@@ -284,6 +304,17 @@ pub fn junit(summary: &Summary, report: &Report) -> String {
                 summary.healthy.per_hour,
                 summary.healthy.per_hour_ci95[0],
                 summary.healthy.per_hour_ci95[1]
+            ),
+        ));
+    }
+    if summary.loads.drives > 0 {
+        cases.push((
+            "a load put on board".into(),
+            summary.loads.passed,
+            format!(
+                "{} of {} drives a load joins alarmed",
+                summary.loads.alarms.len(),
+                summary.loads.drives
             ),
         ));
     }

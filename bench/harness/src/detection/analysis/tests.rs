@@ -44,6 +44,7 @@ fn drive(onset: Option<Onset>, windows: Vec<WindowRecord>) -> DriveResult {
             speed_kmh: 20.0,
             duration_s: 600.0,
             onset,
+            load: None,
         },
         windows,
         error: None,
