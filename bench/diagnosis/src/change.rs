@@ -8,8 +8,10 @@
 //! part, `S⁻ ← max(0, S⁻ + w·(−z − k))` gathers losses and `S⁺ ← max(0, S⁺ + w·(z − k))`
 //! gains; the first sum over `h` raises the alarm, naming that part.
 //!
-//! A window whose departure a load on the body explains (a passenger got in) is no evidence
-//! against any part: it leaves the sums as they are.
+//! The sums move only on windows the single-part model fits: the car healthy, or one part
+//! changed. A window whose departure a load on the body explains (a passenger got in), or that
+//! neither one part nor a load explains (the verdict `unknown`: several parts changed), leaves
+//! them as they are — a passenger getting in reads as several parts softening at once.
 //!
 //! Windows overlap (a `window_s` window every `every_s`), so neighbouring `z` share data; each
 //! is weighed by `w = every_s / window_s`, which makes a window's worth of updates count as one
@@ -133,6 +135,11 @@ pub struct WindowTests {
     /// the window is no evidence against any part.
     #[serde(default)]
     pub load: bool,
+    /// Whether neither one part nor a load explains it (the verdict `unknown`: several parts
+    /// changed, or a record the model does not fit): then it is no evidence for one part
+    /// either.
+    #[serde(default)]
+    pub unexplained: bool,
 }
 
 impl WindowTests {
@@ -169,6 +176,7 @@ impl WindowTests {
             end_s,
             parts,
             load: verdict["load"].is_object(),
+            unexplained: verdict["verdict"] == "unknown",
         })
     }
 }
@@ -236,10 +244,11 @@ impl ChangeDetector {
     }
 
     /// One window's tests ([`WindowTests`]), as [`Self::push`] takes them from a verdict; a
-    /// window a load explains leaves the sums as they are.
+    /// window a load explains, or that neither one part nor a load explains, leaves the sums as
+    /// they are.
     pub fn push_tests(&mut self, tests: &WindowTests) -> Option<&Alarm> {
         self.start_s = Some(self.start_s.map_or(tests.start_s, |s| s.min(tests.start_s)));
-        if tests.load {
+        if tests.load || tests.unexplained {
             return None;
         }
         let (k, w, h) = (

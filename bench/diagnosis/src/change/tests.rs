@@ -106,3 +106,34 @@ fn a_loss_is_found_in_the_expected_time_and_named() {
         "mean delay {mean_windows:.2} windows, design {expected:.2}"
     );
 }
+
+/// Windows the single-part model does not fit leave the sums as they are: a load explains them
+/// (a passenger got in), or nothing does (`unknown`). The same departure in windows that name
+/// one part raises the alarm.
+#[test]
+fn windows_a_load_or_nothing_explains_are_no_evidence() {
+    let design = Design::for_false_alarms(FALSE_ALARMS_PER_HOUR, 120.0);
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut windows: Vec<serde_json::Value> =
+        (0..40).map(|k| verdict(k, 120.0, &mut rng, 8.0)).collect();
+    let alarm_with = |windows: &[serde_json::Value]| {
+        let mut d = ChangeDetector::new(design, 120.0);
+        windows.iter().any(|w| d.push(w).is_some())
+    };
+    for w in &mut windows {
+        w["verdict"] = "fault".into();
+    }
+    assert!(alarm_with(&windows));
+    for (k, w) in windows.iter_mut().enumerate() {
+        if k % 2 == 0 {
+            w["verdict"] = "healthy".into();
+            w["load"] = serde_json::json!({"mass_kg": 80.0});
+        } else {
+            w["verdict"] = "unknown".into();
+        }
+    }
+    assert!(!alarm_with(&windows));
+    let tests = WindowTests::of(&windows[1]).unwrap();
+    assert!(tests.unexplained && !tests.load);
+    assert!(WindowTests::of(&windows[0]).unwrap().load);
+}

@@ -36,7 +36,7 @@ pub fn alarms(result: &DriveResult, plan: &Plan, h: f64, renew: bool) -> Vec<Ala
     let mut detector = fresh();
     let mut out = Vec::new();
     for tests in tested(result) {
-        if let Some(a) = detector.push_tests(tests) {
+        if let Some(a) = detector.push_tests(&tests) {
             out.push(Alarm {
                 time_s: tests.end_s,
                 ..a.clone()
@@ -50,13 +50,16 @@ pub fn alarms(result: &DriveResult, plan: &Plan, h: f64, renew: bool) -> Vec<Ala
     out
 }
 
-/// The windows of a drive that tested parts, in order.
-fn tested(result: &DriveResult) -> impl Iterator<Item = &WindowTests> {
-    result
-        .windows
-        .iter()
-        .filter_map(|w| w.tests.as_ref())
-        .filter(|t| !t.parts.is_empty())
+/// The windows of a drive that tested parts, in order, each marked unexplained where its verdict
+/// was `unknown` (as the detector reads it live).
+fn tested(result: &DriveResult) -> impl Iterator<Item = WindowTests> + '_ {
+    result.windows.iter().filter_map(|w| {
+        let t = w.tests.as_ref().filter(|t| !t.parts.is_empty())?;
+        Some(WindowTests {
+            unexplained: w.verdict == "unknown",
+            ..t.clone()
+        })
+    })
 }
 
 /// Hours of driving the detector watched on a drive: a verdict's step per window tested.
@@ -102,7 +105,8 @@ pub fn healthy(results: &[DriveResult], plan: &Plan, h: f64) -> Healthy {
         .iter()
         .filter(|r| r.drive.onset.is_none() && r.drive.load.is_none())
         .collect();
-    let hours: f64 = drives.iter().map(|r| watched_hours(r, plan)).sum();
+    // (An empty sum is −0.)
+    let hours = drives.iter().map(|r| watched_hours(r, plan)).sum::<f64>() + 0.0;
     let alarms: Vec<(String, Vec<Alarm>)> = drives
         .iter()
         .map(|r| (r.drive.label(), self::alarms(r, plan, h, true)))

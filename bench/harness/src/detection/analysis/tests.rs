@@ -30,6 +30,7 @@ fn window(end_s: f64, ratio: f64, statistic: f64) -> WindowRecord {
             end_s,
             parts,
             load: false,
+            unexplained: false,
         }),
         took_s: Some(1.0),
     }
