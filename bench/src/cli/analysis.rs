@@ -212,7 +212,8 @@ pub struct DetectionArgs {
     /// Folder for report.json, junit.xml, report.md, roc.png and delay.png
     #[arg(short, long, default_value = "detection")]
     pub output: PathBuf,
-    /// Keep the drives already in the folder's report.json (same plan and shard) and run the rest
+    /// Keep the drives already in the folder's report.json (same plan and shard) and run the
+    /// rest, those that failed included
     #[arg(long)]
     pub resume: bool,
     #[command(flatten)]

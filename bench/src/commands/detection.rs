@@ -36,7 +36,12 @@ pub fn run(args: &DetectionArgs, out: &mut dyn Write) -> Result<()> {
                 previous.display()
             );
         }
-        report.results = kept.results;
+        // A drive that failed (a stopped machine, a full disk) runs again.
+        report.results = kept
+            .results
+            .into_iter()
+            .filter(|r| r.error.is_none())
+            .collect();
     }
     let drives: Vec<_> = plan
         .drives()
