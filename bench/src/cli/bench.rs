@@ -28,6 +28,34 @@ pub enum BenchCommand {
     /// A long realtime-paced run through the real processes (sim -> Zenoh -> monitor and record,
     /// projected camera): messages lost, each process's memory at start and end, latencies
     Soak(BenchSoakArgs),
+    /// What a running verdict costs: a drive closed-loop, each window's diagnosis timed against
+    /// the sensor time between verdicts, per window length
+    Verdict(BenchVerdictArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct BenchVerdictArgs {
+    /// Window lengths, s, comma-separated
+    #[arg(long, value_delimiter = ',', default_value = "60,120")]
+    pub window_s: Vec<f64>,
+    /// Sensor time between verdicts, s
+    #[arg(long, default_value_t = 10.0)]
+    pub every_s: f64,
+    /// Drive after the first window, s
+    #[arg(long, default_value_t = 100.0)]
+    pub watch_s: f64,
+    /// Road class
+    #[arg(long, default_value = "B")]
+    pub class: String,
+    /// Speed, km/h
+    #[arg(long, default_value_t = 20.0)]
+    pub speed_kmh: f64,
+    /// Road seed (the IMU's is 10 000 more)
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Print the figures as JSON
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]

@@ -23,6 +23,8 @@ mod projection;
 mod render;
 mod soak;
 mod ssi;
+#[cfg(feature = "render")]
+mod verdict;
 
 /// Runs the benchmark `command` names, writing its figures to `out`.
 pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
@@ -43,6 +45,8 @@ pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
         BenchCommand::Bumps(a) => bumps::run(a, out),
         #[cfg(feature = "render")]
         BenchCommand::Faults(a) => faults::run(a, out),
+        #[cfg(feature = "render")]
+        BenchCommand::Verdict(a) => verdict::run(a, out),
         #[allow(unreachable_patterns)]
         other => {
             let (name, feature) = match other {
@@ -51,6 +55,7 @@ pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
                 BenchCommand::Monitor(_) => ("monitor", "render"),
                 BenchCommand::Projection(_) => ("projection", "render"),
                 BenchCommand::Bumps(_) => ("bumps", "render"),
+                BenchCommand::Verdict(_) => ("verdict", "render"),
                 _ => ("faults", "render"),
             };
             let what = if feature == "sim" {

@@ -280,3 +280,32 @@ fn render_benchmark_renders_stereo_pairs_through_egl() {
     assert!(v["pairs_per_s"].as_f64().unwrap() > 1.0);
     assert_eq!(v["gl"], "egl");
 }
+
+#[test]
+fn verdict_benchmark_times_each_window_against_the_sensor_clock() {
+    let o = bumpstop(&[
+        "bench",
+        "verdict",
+        "--window-s",
+        "40",
+        "--watch-s",
+        "20",
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let w = &v["windows"][0];
+    assert_eq!(w["window_s"], 40.0);
+    // Windows at 40, 50 and 60 s, and the stream's last.
+    let n = w["windows"].as_u64().unwrap();
+    assert!((3..=4).contains(&n), "{w}");
+    let (mean, factor) = (
+        w["mean_s"].as_f64().unwrap(),
+        w["real_time_factor"].as_f64().unwrap(),
+    );
+    assert!(mean > 0.0 && (factor * mean - 10.0).abs() < 1e-9, "{w}");
+    assert!(w["max_s"].as_f64().unwrap() >= w["median_s"].as_f64().unwrap());
+    let bad = bumpstop(&["bench", "verdict", "--window-s", "5"]);
+    assert_eq!(bad.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("--window-s: expected at least"), "{err}");
+}
