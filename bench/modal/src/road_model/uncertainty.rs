@@ -97,7 +97,7 @@ pub(super) fn mass_response(
     let (l, n) = (problem.channels(), problem.parameters());
     let parameters = parameter_derivatives(problem, p, current);
     let body = problem.nominal.mass_matrix();
-    let entries: Vec<Vec<DMatrix<C>>> = MASS_ENTRIES
+    let entries: Vec<Vec<C>> = MASS_ENTRIES
         .iter()
         .map(|&(a, b)| {
             // A step of a millionth of the entry's scale.
@@ -113,9 +113,9 @@ pub(super) fn mass_response(
     let cross = DMatrix::from_fn(n, MASS_ENTRIES.len(), |i, e| {
         information_per_bin
             * parameters[i]
-                .iter()
-                .zip(&entries[e])
-                .map(|(a, b)| (a * b).trace().re)
+                .chunks(l * l)
+                .zip(entries[e].chunks(l * l))
+                .map(|(a, b)| trace_of_product(a, b, l))
                 .sum::<f64>()
     });
     let shift = covariance * cross;

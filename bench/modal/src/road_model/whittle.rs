@@ -58,17 +58,19 @@ pub(super) fn fisher_and_gradient(
 ) -> (DMatrix<f64>, Vec<f64>) {
     let (l, n) = (problem.channels(), problem.parameters());
     let derivatives = parameter_derivatives(problem, p, current);
-    let inv = &current.inverses;
+    // S⁻¹Ŝ per bin.
+    let w = relative(measured, current, l);
     let mut grad = vec![0.0; n];
     let mut fisher = DMatrix::<f64>::zeros(n, n);
-    for (k, m) in measured.chunks(l * l).enumerate() {
-        let measured_k = DMatrix::from_row_slice(l, l, m);
-        let w = &inv[k] * measured_k; // S⁻¹Ŝ
+    let ll = l * l;
+    for k in 0..current.inverses.len() {
+        let bins = k * ll..(k + 1) * ll;
+        let w_k = &w[bins.clone()];
         for i in 0..n {
-            let a = &derivatives[i][k];
-            grad[i] += a.trace().re - trace_of_product(a, &w);
+            let a = &derivatives[i][bins.clone()];
+            grad[i] += trace(a, l) - trace_of_product(a, w_k, l);
             for j in i..n {
-                let v = trace_of_product(a, &derivatives[j][k]);
+                let v = trace_of_product(a, &derivatives[j][bins.clone()], l);
                 fisher[(i, j)] += v;
                 if j != i {
                     fisher[(j, i)] += v;
@@ -79,21 +81,30 @@ pub(super) fn fisher_and_gradient(
     (fisher, grad)
 }
 
-/// The real part of tr(A·B), without forming the product.
-fn trace_of_product(a: &DMatrix<C>, b: &DMatrix<C>) -> f64 {
-    let l = a.nrows();
-    (0..l)
-        .map(|r| (0..l).map(|c| (a[(r, c)] * b[(c, r)]).re).sum::<f64>())
-        .sum()
+/// The real part of the trace of the l×l matrix `a` (row-major).
+fn trace(a: &[C], l: usize) -> f64 {
+    (0..l).map(|r| a[r * l + r].re).sum()
+}
+
+/// The real part of tr(A·B) for l×l matrices (row-major), without forming the product.
+pub(super) fn trace_of_product(a: &[C], b: &[C], l: usize) -> f64 {
+    let mut sum = 0.0;
+    for r in 0..l {
+        for c in 0..l {
+            sum += (a[r * l + c] * b[c * l + r]).re;
+        }
+    }
+    sum
 }
 
 /// A_i = S⁻¹·∂S/∂p_i per bin for every parameter i, at `p` (model `current`), from the
-/// density's derivatives ([`density_derivatives`]) read as the estimate reads the density.
+/// density's derivatives ([`density_derivatives`]) read as the estimate reads the density;
+/// each `[(bin·l + a)·l + b]`.
 pub(super) fn parameter_derivatives(
     problem: &Problem,
     p: &[f64],
     current: &Evaluation,
-) -> Vec<Vec<DMatrix<C>>> {
+) -> Vec<Vec<C>> {
     let l = problem.channels();
     density_derivatives(problem, p)
         .iter()
@@ -103,12 +114,7 @@ pub(super) fn parameter_derivatives(
 
 /// Per bin, S⁻¹·(S' − S)/h: the relative change of the model's spectra from `current`'s to
 /// `changed` over a step h.
-pub(super) fn relative_change(
-    changed: &[C],
-    current: &Evaluation,
-    l: usize,
-    h: f64,
-) -> Vec<DMatrix<C>> {
+pub(super) fn relative_change(changed: &[C], current: &Evaluation, l: usize, h: f64) -> Vec<C> {
     let difference: Vec<C> = changed
         .iter()
         .zip(&current.spectra)
@@ -117,13 +123,21 @@ pub(super) fn relative_change(
     relative(&difference, current, l)
 }
 
-/// Per bin, S⁻¹·D for a change D of the model's spectra (`[(bin·l + a)·l + b]`).
-pub(super) fn relative(change: &[C], current: &Evaluation, l: usize) -> Vec<DMatrix<C>> {
-    change
+/// Per bin, S⁻¹·D for a change D of the model's spectra (both `[(bin·l + a)·l + b]`).
+pub(super) fn relative(change: &[C], current: &Evaluation, l: usize) -> Vec<C> {
+    let mut out = vec![C::new(0.0, 0.0); change.len()];
+    for ((d, inv), o) in change
         .chunks(l * l)
         .zip(&current.inverses)
-        .map(|(d, inv)| inv * DMatrix::from_row_slice(l, l, d))
-        .collect()
+        .zip(out.chunks_mut(l * l))
+    {
+        for r in 0..l {
+            for c in 0..l {
+                o[r * l + c] = (0..l).map(|m| inv[(r, m)] * d[m * l + c]).sum();
+            }
+        }
+    }
+    out
 }
 
 /// Where Fisher scoring ended.
