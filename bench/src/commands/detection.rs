@@ -17,6 +17,8 @@ pub fn run(args: &DetectionArgs, out: &mut dyn Write) -> Result<()> {
     use bumpstop_harness::detection::report::{Report, write_all};
     use bumpstop_harness::detection::{FORMAT, run as run_drive};
 
+    // Ctrl-C from here on ends the campaign after the drive it is running.
+    super::interrupted();
     let plan = plan(args)?;
     let shard = super::shard(&args.shard)?;
     let shard_name = shard.map(|(i, n)| format!("{i}/{n}"));
@@ -51,10 +53,12 @@ pub fn run(args: &DetectionArgs, out: &mut dyn Write) -> Result<()> {
         .collect();
     let bar = super::validate::progress_bar();
     bar.set_length(drives.len() as u64);
+    let mut ran = 0;
     for d in &drives {
         if super::interrupted() {
             break;
         }
+        ran += 1;
         bar.set_message(d.label());
         report.results.push(run_drive(d, &plan, &baseline));
         report.results.sort_by_key(|r| r.drive.index);
@@ -72,6 +76,13 @@ pub fn run(args: &DetectionArgs, out: &mut dyn Write) -> Result<()> {
         for p in &written {
             writeln!(out, "wrote {}", p.display())?;
         }
+    }
+    if ran < drives.len() {
+        bail!(
+            "interrupted after {ran} of {} drives: {} holds them; --resume runs the rest",
+            drives.len(),
+            args.output.join("report.json").display()
+        );
     }
     let failed = report.results.iter().filter(|r| r.error.is_some()).count();
     if failed > 0 {

@@ -114,3 +114,61 @@ fn a_bad_plan_is_one_line_naming_its_flag() {
         assert_eq!(err.trim().lines().count(), 1, "{err}");
     }
 }
+
+/// Stopped with Ctrl-C during its first drive, the campaign finishes that drive, keeps it, says
+/// so and exits 1; `--resume` runs only the rest.
+#[test]
+fn an_interrupted_campaign_keeps_its_drives_and_resumes() {
+    let dir = scratch("detection-resume");
+    let out = dir.join("out");
+    let args = [
+        "detection",
+        "--hours",
+        "0.011",
+        "--watch-s",
+        "20",
+        "--seeds",
+        "0",
+        "--load-drives",
+        "0",
+        "--window-s",
+        "40",
+        "--onset-s",
+        "40",
+        "-o",
+        out.to_str().unwrap(),
+    ];
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_bumpstop"))
+        .args(args)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let report = out.join("report.json");
+    // Well into the first drive (the handler is installed before it starts).
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    assert!(!report.exists(), "the first drive ended within 2 s");
+    // SAFETY: signalling a child this test started.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("interrupted after 1 of 2 drives") && err.contains("--resume"),
+        "{err}"
+    );
+    let kept: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(kept["results"].as_array().unwrap().len(), 1);
+    let first = kept["results"][0].clone();
+    let mut resumed = args.to_vec();
+    resumed.push("--resume");
+    let o = bumpstop(&resumed);
+    let after: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let results = after["results"].as_array().unwrap();
+    assert_eq!(results.len(), 2, "{}", String::from_utf8_lossy(&o.stderr));
+    // The kept drive is the one run before, not run again.
+    assert_eq!(results[0], first);
+    assert_eq!(results[1]["drive"]["index"], 1);
+    std::fs::remove_dir_all(&dir).ok();
+}
