@@ -138,7 +138,7 @@ fn an_interrupted_campaign_keeps_its_drives_and_resumes() {
         "-o",
         out.to_str().unwrap(),
     ];
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_bumpstop"))
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_bumpstop"))
         .args(args)
         .stderr(std::process::Stdio::piped())
         .spawn()
