@@ -90,11 +90,14 @@ pub fn body_extent(vehicle: &VehicleParams) -> ([f64; 2], [f64; 2]) {
 }
 
 /// What a load put on board during the drive adds to the body's mass matrix (z, pitch, roll
-/// about the centre of gravity of `vehicle`, the car it joins): m·ℓ·ℓᵀ for its point's lever
-/// ℓ = (1, −x, y), x forward of that centre and y left of the centreline.
+/// about the centre of gravity of `vehicle`, the car it joins): m·ℓ·ℓᵀ for its lever
+/// ℓ = (1, −x, 0), x forward of that centre, and m·y² of roll inertia — as [`loaded`] puts a
+/// load on board from the start, the centre of gravity staying on the centreline.
 pub fn mass_matrix(load: &Load, vehicle: &VehicleParams) -> nalgebra::Matrix3<f64> {
-    let lever = nalgebra::Vector3::new(1.0, -(vehicle.cg_to_front_axle_m - load.x_m), load.y_m);
-    load.mass_kg * lever * lever.transpose()
+    let lever = nalgebra::Vector3::new(1.0, -(vehicle.cg_to_front_axle_m - load.x_m), 0.0);
+    let mut m = load.mass_kg * lever * lever.transpose();
+    m[(2, 2)] += load.mass_kg * load.y_m.powi(2);
+    m
 }
 
 /// The car with `loads` on board.

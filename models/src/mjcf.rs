@@ -585,17 +585,17 @@ fn write_cameras(x: &mut String, s: &Scenario, g: &CarGeometry) {
 
 /// The four wheels, each on a slide joint whose stiffness and damping are the corner's spring
 /// and damper.
-/// The loads put on board during the drive: point masses welded to the chassis at their seats,
-/// of no mass until the simulator puts them on board.
+/// The loads put on board during the drive: bodies welded to the chassis at their seats'
+/// distance behind the front axle, on the centreline (their offset from it is roll inertia, as
+/// for a load on board from the start), of no mass until the simulator puts them on board.
 fn write_later_loads(x: &mut String, s: &Scenario) {
     let v = &s.vehicle;
     for (k, l) in s.later_loads().enumerate() {
         let _ = writeln!(
             x,
-            "      <body name=\"{}\" pos=\"{} {} 0\">\n        <inertial pos=\"0 0 0\" mass=\"{}\" diaginertia=\"{} {} {}\"/>\n      </body>",
+            "      <body name=\"{}\" pos=\"{} 0 0\">\n        <inertial pos=\"0 0 0\" mass=\"{}\" diaginertia=\"{} {} {}\"/>\n      </body>",
             names::load(k),
             f(v.cg_to_front_axle_m - l.x_m),
-            f(l.y_m),
             f(names::ABSENT_LOAD_KG),
             f(names::ABSENT_LOAD_KG),
             f(names::ABSENT_LOAD_KG),

@@ -395,8 +395,8 @@ impl Scenario {
 
     /// The static force on each suspension spring at `t_s`, N (FL FR RL RR): the car's own
     /// ([`VehicleParams::static_suspension_forces_n`]) and, for each load put on board by then,
-    /// the share the car's stiffness at `t_s` gives each spring of its weight (off the
-    /// centreline too).
+    /// the share the car's stiffness at `t_s` gives each spring of its weight (on the
+    /// centreline, as [`crate::load::mass_matrix`] has it).
     pub fn static_spring_forces_n(&self, t_s: f64) -> [f64; 4] {
         let mut forces = self.vehicle.static_suspension_forces_n();
         let joined = self.loads_joined(t_s);
@@ -406,7 +406,7 @@ impl Scenario {
         let car = self.reference_at(t_s);
         let mut weight = crate::reference::Vector7::zeros();
         for l in &joined {
-            let lever = [1.0, -(self.vehicle.cg_to_front_axle_m - l.x_m), l.y_m];
+            let lever = [1.0, -(self.vehicle.cg_to_front_axle_m - l.x_m), 0.0];
             for (d, v) in lever.iter().enumerate() {
                 weight[d] -= l.mass_kg * crate::vehicle::GRAVITY_M_PER_S2 * v;
             }

@@ -142,10 +142,12 @@ fn a_load_put_on_board_later_joins_the_car_then_and_not_before() {
     let joined = s.reference_at(10.0);
     let m = joined.mass_matrix();
     assert!((m[(0, 0)] - s.vehicle.body_mass_kg - 80.0).abs() < 1e-9);
-    // Off the centreline and ahead of the centre of gravity: it couples bounce with roll and
-    // pitch.
-    assert!(m[(0, 2)] > 0.0 && m[(0, 1)] < 0.0, "{m}");
-    // The springs carry the passenger too, more on the left, where the passenger sits.
+    // Ahead of the centre of gravity it couples bounce with pitch; off the centreline it adds
+    // roll inertia, the centre of gravity staying central as for a load from the start.
+    assert!(m[(0, 1)] < 0.0 && m[(0, 2)] == 0.0, "{m}");
+    let before = s.reference_at(0.0).mass_matrix();
+    assert!((m[(2, 2)] - before[(2, 2)] - 80.0 * 0.37f64.powi(2)).abs() < 1e-9);
+    // The springs carry the passenger's weight too, left and right alike.
     let (before, after) = (
         s.static_spring_forces_n(0.0),
         s.static_spring_forces_n(10.0),
@@ -156,7 +158,8 @@ fn a_load_put_on_board_later_joins_the_car_then_and_not_before() {
         (added.iter().sum::<f64>() - weight).abs() < 1e-6 * weight,
         "{added:?}"
     );
-    assert!(added[0] > added[1] && added[2] > added[3], "{added:?}");
+    assert!((added[0] - added[1]).abs() < 1e-6 * weight, "{added:?}");
+    assert!(added.iter().all(|f| *f > 0.0), "{added:?}");
 }
 
 #[test]

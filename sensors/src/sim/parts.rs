@@ -25,8 +25,8 @@ pub(crate) struct Parts {
     spring_qpos: [usize; 4],
     damper_dof: [usize; 4],
     tire_tendon: [usize; 4],
-    /// The bodies of the loads put on board during the drive, and their masses.
-    load_body: Vec<(usize, f64)>,
+    /// The bodies of the loads put on board during the drive, their masses and roll inertias.
+    load_body: Vec<(usize, f64, f64)>,
     cg_height_m: f64,
     current: [CornerParams; 4],
     /// Which of those loads are on board.
@@ -64,7 +64,7 @@ impl Parts {
                 let name = names::load(k);
                 model
                     .name_to_id(MjtObjBase::mjOBJ_BODY, &name)
-                    .map(|id| (id, l.mass_kg))
+                    .map(|id| (id, l.mass_kg, l.mass_kg * l.y_m.powi(2)))
                     .ok_or_else(|| missing("body", name))
             })
             .collect::<Result<Vec<_>, _>>()?;
@@ -136,8 +136,11 @@ impl Parts {
             m.tendon_lengthspring_mut()[self.tire_tendon[i]][0] =
                 self.cg_height_m + tire_load_n / c.tire_n_per_m;
         }
-        for (&(body, mass_kg), &on) in self.load_body.iter().zip(on_board) {
-            m.body_mass_mut()[body] = if on { mass_kg } else { names::ABSENT_LOAD_KG };
+        let absent = names::ABSENT_LOAD_KG;
+        for (&(body, mass_kg, roll), &on) in self.load_body.iter().zip(on_board) {
+            m.body_mass_mut()[body] = if on { mass_kg } else { absent };
+            m.body_inertia_mut()[body] =
+                [if on { roll.max(absent) } else { absent }, absent, absent];
         }
     }
 
