@@ -368,16 +368,37 @@ pub fn degree_points(r: &Value) -> Vec<(f64, f64, [f64; 2])> {
     points
 }
 
+/// Files written atomically into one folder, in the order written.
+pub(crate) struct Folder {
+    dir: std::path::PathBuf,
+    /// The files written so far.
+    pub(crate) written: Vec<std::path::PathBuf>,
+}
+
+impl Folder {
+    /// `dir`, created if need be.
+    pub(crate) fn create(dir: &Path) -> Result<Self> {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("{}: cannot create", dir.display()))?;
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            written: Vec::new(),
+        })
+    }
+
+    /// Writes `bytes` as `name` in the folder, atomically.
+    pub(crate) fn put(&mut self, name: &str, bytes: &[u8]) -> Result<()> {
+        let p = self.dir.join(name);
+        bumpstop_diagnosis::output::write_atomically(&p, bytes)?;
+        self.written.push(p);
+        Ok(())
+    }
+}
+
 /// Writes report.json, junit.xml, report.md (and degree.png) into `dir`, each atomically.
 pub fn write_all(dir: &Path, r: &Value) -> Result<Vec<std::path::PathBuf>> {
-    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
-    let mut written = Vec::new();
-    let mut put = |name: &str, bytes: &[u8]| -> Result<()> {
-        let p = dir.join(name);
-        bumpstop_diagnosis::output::write_atomically(&p, bytes)?;
-        written.push(p);
-        Ok(())
-    };
+    let mut folder = Folder::create(dir)?;
+    let mut put = |name: &str, bytes: &[u8]| folder.put(name, bytes);
     put("report.json", serde_json::to_string_pretty(r)?.as_bytes())?;
     put("junit.xml", junit(r).as_bytes())?;
     let points = degree_points(r);
@@ -389,9 +410,9 @@ pub fn write_all(dir: &Path, r: &Value) -> Result<Vec<std::path::PathBuf>> {
     };
     put("report.md", markdown(r, plot).as_bytes())?;
     if plot.is_some() {
-        written.push(dir.join("degree.png"));
+        folder.written.push(dir.join("degree.png"));
     }
-    Ok(written)
+    Ok(folder.written)
 }
 
 #[cfg(test)]

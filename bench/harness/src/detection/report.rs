@@ -68,15 +68,9 @@ impl Report {
 /// Writes report.json (with the summary), junit.xml, report.md, roc.png and delay.png into
 /// `dir`; returns the files written.
 pub fn write_all(dir: &Path, report: &Report) -> Result<(Summary, Vec<PathBuf>)> {
-    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
+    let mut folder = crate::report::Folder::create(dir)?;
     let summary = summarise(&report.results, &report.plan);
-    let mut written = Vec::new();
-    let mut put = |name: &str, bytes: &[u8]| -> Result<()> {
-        let p = dir.join(name);
-        bumpstop_diagnosis::output::write_atomically(&p, bytes)?;
-        written.push(p);
-        Ok(())
-    };
+    let mut put = |name: &str, bytes: &[u8]| folder.put(name, bytes);
     let mut json = serde_json::to_value(report)?;
     json["summary"] = serde_json::to_value(&summary)?;
     put(
@@ -112,13 +106,13 @@ pub fn write_all(dir: &Path, report: &Report) -> Result<(Summary, Vec<PathBuf>)>
         .collect();
     if !summary.roc.is_empty() && summary.healthy.drives > 0 && !summary.judged.is_empty() {
         crate::plots::roc_plot(&dir.join("roc.png"), &roc, summary.threshold)?;
-        written.push(dir.join("roc.png"));
+        folder.written.push(dir.join("roc.png"));
     }
     if !delays.is_empty() {
         crate::plots::delay_plot(&dir.join("delay.png"), &delays)?;
-        written.push(dir.join("delay.png"));
+        folder.written.push(dir.join("delay.png"));
     }
-    Ok((summary, written))
+    Ok((summary, folder.written))
 }
 
 fn group_name(g: &Group) -> String {
