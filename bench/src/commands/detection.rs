@@ -141,15 +141,18 @@ fn plan(args: &DetectionArgs) -> Result<bumpstop_harness::detection::Plan> {
         window_s: args.window_s,
         ..Plan::default()
     };
-    plan.check().map_err(|e| {
-        // The plan names its fields; the user gave flags.
-        let text = e.to_string();
-        let (field, rest) = text.split_once(':').unwrap_or(("", &text));
-        let flag = match field {
-            "healthy_hours" => "--hours".to_string(),
-            f => format!("--{}", f.replace('_', "-")),
-        };
-        anyhow::anyhow!("{flag}:{rest}")
-    })?;
+    plan.check().map_err(flag_error)?;
     Ok(plan)
+}
+
+/// A plan's error, which names its field, as the flag the user gave.
+#[cfg(feature = "render")]
+pub(crate) fn flag_error(e: anyhow::Error) -> anyhow::Error {
+    let text = e.to_string();
+    let (field, rest) = text.split_once(':').unwrap_or(("", &text));
+    let flag = match field {
+        "healthy_hours" => "--hours".to_string(),
+        f => format!("--{}", f.replace('_', "-")),
+    };
+    anyhow::anyhow!("{flag}:{rest}")
 }

@@ -17,7 +17,7 @@ pub(super) fn run(args: &crate::cli::BenchVerdictArgs, out: &mut dyn Write) -> R
             ..Plan::default()
         };
         plan.check()
-            .map_err(|e| anyhow::anyhow!("--{}", e.to_string().replace('_', "-")))?;
+            .map_err(crate::commands::detection::flag_error)?;
         let drive = Drive {
             index: 0,
             seed: args.seed,
