@@ -92,8 +92,24 @@ fn v3(a: [f64; 3]) -> String {
     format!("{} {} {}", f(a[0]), f(a[1]), f(a[2]))
 }
 
-/// Writes the MJCF document of a scenario.
+/// Whether a scene holds the cones' geoms.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Cones {
+    /// Drawn: a renderer or a viewer sees them.
+    Drawn,
+    /// Left out: nothing renders them (the projected camera places its markers from
+    /// [`cone_positions`]), and MuJoCo's per-geom pass over hundreds of them at every physics
+    /// evaluation would cost more than the car.
+    Omitted,
+}
+
+/// Writes the MJCF document of a scenario, cones and all.
 pub fn scene(s: &Scenario) -> String {
+    scene_with(s, Cones::Drawn)
+}
+
+/// Writes the MJCF document of a scenario, with or without the cones' geoms.
+pub fn scene_with(s: &Scenario, cones: Cones) -> String {
     let g = CarGeometry::new(s);
     let mut x = String::new();
     let travel = s.speed_mps * s.duration_s;
@@ -107,7 +123,9 @@ pub fn scene(s: &Scenario) -> String {
         s.render.shadows
     );
     write_road(&mut x, s, field.as_ref(), travel);
-    write_cones(&mut x, s, travel);
+    if cones == Cones::Drawn {
+        write_cones(&mut x, s);
+    }
     write_markers(&mut x, s);
     write_chessboard(&mut x, s);
     write_followers(&mut x, &g);
@@ -342,34 +360,41 @@ fn write_chessboard(x: &mut String, s: &Scenario) {
     let _ = writeln!(x, "    </body>");
 }
 
-fn write_cones(x: &mut String, s: &Scenario, travel: f64) {
+/// Where each cone's base stands, as the scene writes it (the values MuJoCo parses back):
+/// along both sides of the road, alternating, from `scene.first_cone_m` ahead of the camera
+/// to past the end of the drive.
+pub fn cone_positions(s: &Scenario) -> Vec<[f64; 3]> {
     let g = CarGeometry::new(s);
     let camera_x0 = g.cg_start[0] + g.imu_offset[0];
     let l = &s.scene;
-    let last = camera_x0 + travel + 45.0;
-    let mut k = 0;
-    loop {
-        let cx = camera_x0 + l.first_cone_m + k as f64 * l.cone_spacing_m;
-        if cx > last {
-            break;
-        }
-        let side = if k % 2 == 0 { 1.0 } else { -1.0 };
-        let track = if side > 0.0 {
-            Track::Left
-        } else {
-            Track::Right
-        };
-        // A cone stands on the road's profile (the ground beside the road follows it) and on
-        // the bump only where the bump is under it: the bump spans the road's width.
-        let on_bump = l.cone_lateral_m <= l.road_width_m / 2.0;
-        let cz = if on_bump {
-            s.road.surface_height_m(track, cx)
-        } else {
-            s.road.profile_height_m(track, cx)
-        };
-        // Two world geoms a cone, no bodies: MuJoCo's per-body and per-geom passes over hundreds of
-        // cones would otherwise cost more than the car.
-        let p = v3([cx, side * l.cone_lateral_m, cz]);
+    let last = camera_x0 + s.speed_mps * s.duration_s + 45.0;
+    let written = |x: f64| f(x).parse::<f64>().unwrap_or(x);
+    (0..)
+        .map(|k| (k, camera_x0 + l.first_cone_m + k as f64 * l.cone_spacing_m))
+        .take_while(|&(_, cx)| cx <= last)
+        .map(|(k, cx)| {
+            let (side, track) = if k % 2 == 0 {
+                (1.0, Track::Left)
+            } else {
+                (-1.0, Track::Right)
+            };
+            // A cone stands on the road's profile (the ground beside the road follows it) and
+            // on the bump only where the bump is under it: the bump spans the road's width.
+            let cz = if l.cone_lateral_m <= l.road_width_m / 2.0 {
+                s.road.surface_height_m(track, cx)
+            } else {
+                s.road.profile_height_m(track, cx)
+            };
+            [cx, side * l.cone_lateral_m, cz].map(written)
+        })
+        .collect()
+}
+
+fn write_cones(x: &mut String, s: &Scenario) {
+    // Two world geoms a cone, no bodies: MuJoCo's per-body and per-geom passes over hundreds of
+    // cones would otherwise cost more than the car.
+    for (k, p) in cone_positions(s).into_iter().enumerate() {
+        let p = v3(p);
         let _ = writeln!(
             x,
             "    <geom name=\"cone_{k}\" type=\"mesh\" mesh=\"cone\" material=\"cone\" pos=\"{p}\"/>"
@@ -378,7 +403,6 @@ fn write_cones(x: &mut String, s: &Scenario, travel: f64) {
             x,
             "    <geom type=\"mesh\" mesh=\"cone_band\" material=\"band\" pos=\"{p}\"/>"
         );
-        k += 1;
     }
 }
 

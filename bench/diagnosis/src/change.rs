@@ -16,17 +16,19 @@
 //! Windows overlap (a `window_s` window every `every_s`), so neighbouring `z` share data; each
 //! is weighed by `w = every_s / window_s`, which makes a window's worth of updates count as one
 //! independent observation. The design figures are then those of a CUSUM over independent
-//! windows (Siegmund's approximation of the average run length); the overlap's correlation
-//! lowers the sums' spread below that, so the false-alarm figure is an upper bound, which the
-//! healthy-driving campaign measures.
+//! windows (Siegmund's approximation of the average run length). The healthy-driving campaign
+//! (`bumpstop detection`) measures how far real windows depart from those assumptions.
 
 use serde::Serialize;
 
 use crate::online::{Published, Windowing};
 
 /// The reference value `k`: half the shift, in standard deviations of one window, that the
-/// detector is tuned to find fastest.
-pub const REFERENCE_SIGMA: f64 = 0.5;
+/// detector is tuned to find fastest. The smallest loss it must find, a tire 10 % soft, is
+/// about 4 standard deviations of a 60 s window; a `k` that high also keeps the fit's small
+/// biases on some roads (up to about 1.4 standard deviations for one part over a whole healthy
+/// drive) from adding up to an alarm.
+pub const REFERENCE_SIGMA: f64 = 1.5;
 
 /// The design false-alarm rate: false alarms per hour of healthy driving.
 pub const FALSE_ALARMS_PER_HOUR: f64 = 0.1;

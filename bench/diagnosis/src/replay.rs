@@ -3,6 +3,7 @@
 //! each diagnosed in turn. None is skipped: a recording waits for its diagnosis, so a drive
 //! replayed gives every verdict the live monitor would have given with time to spare.
 
+use std::collections::VecDeque;
 use std::path::PathBuf;
 
 use bumpstop_monitor::Sample;
@@ -56,63 +57,109 @@ pub fn replay(
     samples: &[Sample],
     rates: &[(u64, f64, f64)],
 ) -> Vec<Published> {
+    let mut stream = Replay::new(settings);
     let mut out = Vec::new();
-    replay_while(settings, samples, rates, &mut |v| {
-        out.push(v.clone());
-        true
-    });
+    for &r in rates {
+        out.extend(stream.push_rate(r));
+    }
+    for s in samples {
+        out.extend(stream.push_sample(*s));
+    }
+    out.extend(stream.finish());
     out
 }
 
-/// [`replay`], each verdict handed to `take` as it comes, until `take` returns false: the
-/// windows after that are never diagnosed.
-pub fn replay_while(
-    settings: &OnlineSettings,
-    samples: &[Sample],
-    rates: &[(u64, f64, f64)],
-    take: &mut dyn FnMut(&Published) -> bool,
-) {
-    let mut running = RunningDiagnosis::new(settings.windowing);
-    let mut alarms = ChangeDetector::for_windowing(&settings.windowing);
-    let mut emit = |v: Published| take(&alarms.mark(v));
-    let mut next = 0;
-    for s in samples {
-        while next < rates.len() && rates[next].0 <= s.stamp_ns {
-            let (t, pitch, roll) = rates[next];
-            running.push_rates(t, pitch, roll);
-            next += 1;
-        }
-        running.push_sample(s);
-        if !ticks(&mut running, settings, &mut emit) {
-            return;
-        }
-    }
-    for &(t, pitch, roll) in &rates[next..] {
-        running.push_rates(t, pitch, roll);
-    }
-    if !ticks(&mut running, settings, &mut emit) {
-        return;
-    }
-    if let Some(w) = running.last() {
-        emit(diagnose_window(&w, settings));
-    }
+/// The running diagnosis of [`replay`] fed as a drive streams in, so that whoever feeds it can
+/// stop the drive once it has the verdicts it needs. Samples and rates may come in any
+/// interleaving (each in stamp order): a sample goes in once a later rate shows that every
+/// rate up to its stamp is in, the order [`replay`] feeds a whole recording in, so the
+/// verdicts are the same.
+#[derive(Debug)]
+pub struct Replay<'a> {
+    settings: &'a OnlineSettings,
+    running: RunningDiagnosis,
+    alarms: ChangeDetector,
+    samples: VecDeque<Sample>,
+    rates: VecDeque<(u64, f64, f64)>,
+    newest_rate_ns: Option<u64>,
+    skip_before_ns: u64,
 }
 
-/// The verdicts of every tick the stream has passed, each handed to `emit` until it returns
-/// false; whether every one was taken.
-fn ticks(
-    running: &mut RunningDiagnosis,
-    settings: &OnlineSettings,
-    emit: &mut dyn FnMut(Published) -> bool,
-) -> bool {
-    while let Some(tick) = running.tick() {
-        let verdict = match tick {
-            Tick::Window(w) => diagnose_window(&w, settings),
-            Tick::Collecting { end_ns, held_s } => collecting(settings, end_ns, held_s),
-        };
-        if !emit(verdict) {
-            return false;
+impl<'a> Replay<'a> {
+    /// An empty stream diagnosed with `settings`.
+    pub fn new(settings: &'a OnlineSettings) -> Self {
+        Self {
+            settings,
+            running: RunningDiagnosis::new(settings.windowing),
+            alarms: ChangeDetector::for_windowing(&settings.windowing),
+            samples: VecDeque::new(),
+            rates: VecDeque::new(),
+            newest_rate_ns: None,
+            skip_before_ns: 0,
         }
     }
-    true
+
+    /// From now on, windows that end before `end_ns` pass without a diagnosis or a verdict
+    /// (for a caller that needs only a later one).
+    pub fn skip_before(&mut self, end_ns: u64) {
+        self.skip_before_ns = end_ns;
+    }
+
+    /// One of the gyro's (stamp ns, pitch rate, roll rate); the verdicts it lets through.
+    pub fn push_rate(&mut self, rate: (u64, f64, f64)) -> Vec<Published> {
+        self.newest_rate_ns = Some(self.newest_rate_ns.map_or(rate.0, |t| t.max(rate.0)));
+        self.rates.push_back(rate);
+        self.feed(false)
+    }
+
+    /// One of the monitor's samples; the verdicts it lets through.
+    pub fn push_sample(&mut self, sample: Sample) -> Vec<Published> {
+        self.samples.push_back(sample);
+        self.feed(false)
+    }
+
+    /// At the end of the stream: the verdicts of what is held, and one on the last window.
+    pub fn finish(mut self) -> Vec<Published> {
+        let mut out = self.feed(true);
+        while let Some((t, pitch, roll)) = self.rates.pop_front() {
+            self.running.push_rates(t, pitch, roll);
+        }
+        self.ticks(&mut out);
+        if let Some(w) = self.running.last() {
+            out.push(self.alarms.mark(diagnose_window(&w, self.settings)));
+        }
+        out
+    }
+
+    /// Passes on every held sample whose rates are all in (`all`: every held sample).
+    fn feed(&mut self, all: bool) -> Vec<Published> {
+        let mut out = Vec::new();
+        while let Some(s) = self.samples.front() {
+            let stamp = s.stamp_ns;
+            if !all && self.newest_rate_ns.is_none_or(|t| t <= stamp) {
+                break;
+            }
+            while let Some(&(t, pitch, roll)) = self.rates.front().filter(|r| r.0 <= stamp) {
+                self.running.push_rates(t, pitch, roll);
+                self.rates.pop_front();
+            }
+            if let Some(s) = self.samples.pop_front() {
+                self.running.push_sample(&s);
+            }
+            self.ticks(&mut out);
+        }
+        out
+    }
+
+    /// The verdicts of every tick the stream has passed.
+    fn ticks(&mut self, out: &mut Vec<Published>) {
+        while let Some(tick) = self.running.tick() {
+            let verdict = match tick {
+                Tick::Window(w) if w.end_ns < self.skip_before_ns => continue,
+                Tick::Window(w) => diagnose_window(&w, self.settings),
+                Tick::Collecting { end_ns, held_s } => collecting(self.settings, end_ns, held_s),
+            };
+            out.push(self.alarms.mark(verdict));
+        }
+    }
 }

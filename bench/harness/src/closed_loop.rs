@@ -1,8 +1,11 @@
 //! A scenario closed-loop over a real bus: the simulator on its own thread (as a separate
 //! process would be) publishing lock-step on a private Zenoh bus on loopback, the monitor in a
 //! second session seeing only the bus messages. What else a harness needs from the stream — the
-//! truth, the IMU's rates for a diagnosis — it taps from the same deliveries.
+//! truth, the IMU's rates for a diagnosis — it taps from the same deliveries, and it may end
+//! the drive early once it has what it needs.
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Duration;
 
 use anyhow::Result;
@@ -19,22 +22,37 @@ use bumpstop_monitor::{Monitor, MonitorOptions, Sample};
 /// Longest the monitor waits for the simulator's next message before calling it stuck.
 pub const SILENCE: Duration = Duration::from_secs(60);
 
-/// The monitor in the loop: the truth kept apart, every other message tapped and fed.
+/// With a watch that may take its time ([`run_over_bus_until`]): the most messages the
+/// simulator sends ahead of those the monitor's side has taken. It waits on its own side
+/// rather than fill the bus's queues, which would stall Zenoh's transport; and it stops close
+/// to where the watch ends the drive.
+const IN_FLIGHT: u64 = 256;
+
+/// What sees each sensor message after the monitor, with the samples it gave; `false` ends the
+/// drive there.
+pub type Watch<'a> = &'a mut dyn FnMut(&Received, &[Sample]) -> bool;
+
+/// The monitor in the loop: the truth kept apart, every other message fed and then watched.
 struct MonitorSink<'a> {
     topics: Topics,
     monitor: Monitor,
     truth: Truth,
     samples: Vec<Sample>,
-    tap: &'a mut dyn FnMut(&Received),
+    watch: Watch<'a>,
+    stop: Arc<AtomicBool>,
+    taken: Arc<AtomicU64>,
 }
 
 impl Sink for MonitorSink<'_> {
     fn message(&mut self, r: Received) -> Result<Taken> {
+        self.taken.fetch_add(1, Ordering::Relaxed);
         if r.topic == self.topics.camera_pose() {
             self.truth.push(&r.bytes);
         } else {
-            (self.tap)(&r);
             let samples = self.monitor.feed(&r.topic, &r.bytes);
+            if !(self.watch)(&r, &samples) {
+                self.stop.store(true, Ordering::Relaxed);
+            }
             self.samples.extend(samples);
         }
         Ok(Taken::Kept)
@@ -50,8 +68,24 @@ pub fn run_over_bus(
     options: MonitorOptions,
     tap: &mut dyn FnMut(&Received),
 ) -> Result<(Vec<Sample>, Truth, Monitor)> {
+    run_over_bus_until(s, namespace, options, &mut |r, _| {
+        tap(r);
+        true
+    })
+}
+
+/// [`run_over_bus`], `watch` seeing each sensor message after the monitor, with the samples it
+/// gave: the first `false` stops the simulator there, and the run returns what came so far.
+/// The watch may take its time (diagnose a window): the simulator waits for it, at most
+/// [`IN_FLIGHT`] messages ahead.
+pub fn run_over_bus_until(
+    s: &Scenario,
+    namespace: &str,
+    options: MonitorOptions,
+    watch: Watch<'_>,
+) -> Result<(Vec<Sample>, Truth, Monitor)> {
     let clean = Injector::new(BusFault::Clean, Topics::new(namespace));
-    run_over_bus_with(s, namespace, options, tap, clean)
+    run_through(s, namespace, options, watch, clean, true)
 }
 
 /// [`run_over_bus`] with the simulator's messages sent through `injector`'s fault.
@@ -60,8 +94,27 @@ pub fn run_over_bus_with(
     namespace: &str,
     options: MonitorOptions,
     tap: &mut dyn FnMut(&Received),
-    mut injector: Injector,
+    injector: Injector,
 ) -> Result<(Vec<Sample>, Truth, Monitor)> {
+    let mut watch = |r: &Received, _: &[Sample]| {
+        tap(r);
+        true
+    };
+    run_through(s, namespace, options, &mut watch, injector, false)
+}
+
+/// The closed loop; with `gated`, the simulator stays within [`IN_FLIGHT`] messages of the
+/// monitor's side.
+fn run_through(
+    s: &Scenario,
+    namespace: &str,
+    options: MonitorOptions,
+    watch: Watch<'_>,
+    mut injector: Injector,
+    gated: bool,
+) -> Result<(Vec<Sample>, Truth, Monitor)> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let taken = Arc::new(AtomicU64::new(0));
     let endpoint = bumpstop_transport::bus::free_loopback_endpoint()?;
     let topics = Topics::new(namespace);
     let session = Bus::open(
@@ -71,9 +124,11 @@ pub fn run_over_bus_with(
         },
         Role::Sink,
     )?;
-    let inlet = session.inlet(&topics, 64)?;
+    let inlet = session.inlet(&topics, if gated { 2 * IN_FLIGHT as usize } else { 64 })?;
     let scenario = s.clone();
     let source_topics = topics.clone();
+    let stopped = stop.clone();
+    let received = taken.clone();
     // The simulator (MuJoCo and its GL context) lives on its own thread.
     let source = std::thread::spawn(move || -> Result<()> {
         let bus = Bus::open(
@@ -90,14 +145,24 @@ pub fn run_over_bus_with(
         }
         outlet.wait_for_sinks(1, Duration::from_secs(30))?;
         outlet.wait_for_subscribers(Duration::from_secs(30))?;
-        let mut messages = Vec::new();
-        while sim.next_step(&mut messages)? {
+        let (mut messages, mut sent) = (Vec::new(), 0_u64);
+        while !stopped.load(Ordering::Relaxed) && sim.next_step(&mut messages)? {
             for m in messages.drain(..) {
                 injector.publish(&mut outlet, m)?;
+                sent += 1;
+            }
+            while gated
+                && sent > received.load(Ordering::Relaxed) + IN_FLIGHT
+                && !stopped.load(Ordering::Relaxed)
+            {
+                std::thread::sleep(Duration::from_micros(200));
             }
         }
-        injector.flush(&mut outlet)?;
-        outlet.finish()?;
+        // A drive ended early has no end of stream: its sink has left.
+        if !stopped.load(Ordering::Relaxed) {
+            injector.flush(&mut outlet)?;
+            outlet.finish()?;
+        }
         bus.close()?;
         Ok(())
     });
@@ -106,18 +171,27 @@ pub fn run_over_bus_with(
         monitor: Monitor::with_options(topics.clone(), options),
         truth: Truth::default(),
         samples: Vec::new(),
-        tap,
+        watch,
+        stop: stop.clone(),
+        taken,
     };
     let received = listen(
         &inlet,
         &mut sink,
         Listening {
-            interrupted: &|| false,
+            interrupted: &|| stop.load(Ordering::Relaxed),
             stop_after: None,
             sources: 1,
             silence: Some(SILENCE),
         },
     );
+    // A drive ended early: what the simulator sends while it notices is drained, not left to
+    // stall its publisher.
+    if stop.load(Ordering::Relaxed) {
+        while !source.is_finished() {
+            let _ = inlet.recv_timeout(Duration::from_millis(10));
+        }
+    }
     // The simulator's own error says more than the silence it caused.
     drop(inlet);
     source

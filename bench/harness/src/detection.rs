@@ -14,9 +14,9 @@ use serde::{Deserialize, Serialize};
 use bumpstop_diagnosis::baseline::Baseline;
 use bumpstop_diagnosis::change::WindowTests;
 use bumpstop_diagnosis::drive::DriveSetup;
-use bumpstop_diagnosis::online::{OnlineSettings, Windowing};
+use bumpstop_diagnosis::online::{OnlineSettings, Published, Windowing};
 use bumpstop_diagnosis::records::{RecordRead, ZSource};
-use bumpstop_diagnosis::replay::{gyro_rates, replay_while};
+use bumpstop_diagnosis::replay::{Replay, gyro_rates};
 
 pub mod analysis;
 pub mod report;
@@ -257,8 +257,8 @@ impl Plan {
         }
     }
 
-    /// Every drive, in order: the healthy ones first, then those a load joins, then each fault
-    /// × shape × seed.
+    /// Every drive, in order: the healthy ones first, then those a load joins, then each loss ×
+    /// shape × part × corner × seed (the first loss's table whole before the next's).
     pub fn drives(&self) -> Vec<Drive> {
         let road = |seed: u64| {
             (
@@ -300,8 +300,8 @@ impl Plan {
                 }),
             });
         }
-        for &shape in &self.shapes {
-            for &loss in &self.losses {
+        for &loss in &self.losses {
+            for &shape in &self.shapes {
                 for &component in &self.components {
                     for &corner in &self.corners {
                         for k in 0..self.seeds {
@@ -393,22 +393,6 @@ fn run_into(result: &mut DriveResult, plan: &Plan, baseline: &Baseline) -> Resul
     let s = drive.scenario()?;
     let topics = bumpstop_transport::topics::Topics::new("bumpstop");
     let imu = topics.imu();
-    let mut rates = Vec::new();
-    let (samples, _, _) = super::closed_loop::run_over_bus(
-        &s,
-        "bumpstop",
-        bumpstop_monitor::MonitorOptions::default(),
-        &mut |r| {
-            if r.topic == imu {
-                rates.extend(gyro_rates(&r.bytes));
-            }
-        },
-    )
-    .with_context(|| drive.label())?;
-    rates.sort_by_key(|r| r.0);
-    if samples.is_empty() {
-        bail!("{}: the monitor gave no displacement", drive.label());
-    }
     let settings = OnlineSettings {
         windowing: Windowing {
             method: "exact",
@@ -428,17 +412,70 @@ fn run_into(result: &mut DriveResult, plan: &Plan, baseline: &Baseline) -> Resul
         baseline: baseline.clone(),
         options: bumpstop_diagnosis::DiagnosisOptions::default(),
     };
-    let enough_s = drive.onset.map(|o| o.settled_s(plan.window_s));
+    // The windows are diagnosed as the drive streams in; a failing drive ends once the detector
+    // has alarmed and a settled window has been judged, and the windows between the alarm and
+    // the settled one are not diagnosed.
+    let settled_s = drive.onset.map(|o| o.settled_s(plan.window_s));
+    let mut stream = Replay::new(&settings);
+    let (mut fed, mut state) = (0, Progress::default());
     let windows = &mut result.windows;
-    replay_while(&settings, &samples, &rates, &mut |v| {
-        let json: serde_json::Value = serde_json::from_str(&v.json).unwrap_or_default();
-        let record = window_record(&json);
-        let alarmed = !json["alarm"].is_null();
-        let past = enough_s.is_some_and(|t| record.end_s >= t);
-        windows.push(record);
-        !(alarmed && past)
-    });
+    let mut keep = |verdicts: Vec<Published>, state: &mut Progress| {
+        for v in verdicts {
+            if state.done {
+                return;
+            }
+            let json: serde_json::Value = serde_json::from_str(&v.json).unwrap_or_default();
+            let record = window_record(&json);
+            state.alarmed |= !json["alarm"].is_null();
+            state.done = state.alarmed && settled_s.is_some_and(|t| record.end_s >= t - 1e-6);
+            windows.push(record);
+        }
+    };
+    let skip = |stream: &mut Replay, state: &Progress| {
+        if let (true, Some(t)) = (state.alarmed, settled_s) {
+            stream.skip_before(((t - 1e-6) * 1e9) as u64);
+        }
+    };
+    let (samples, _, _) = super::closed_loop::run_over_bus_until(
+        &s,
+        "bumpstop",
+        bumpstop_monitor::MonitorOptions::default(),
+        &mut |r, samples| {
+            if r.topic == imu
+                && let Some(rate) = gyro_rates(&r.bytes)
+            {
+                keep(stream.push_rate(rate), &mut state);
+                skip(&mut stream, &state);
+            }
+            for x in samples {
+                keep(stream.push_sample(*x), &mut state);
+                skip(&mut stream, &state);
+            }
+            fed += samples.len();
+            !state.done
+        },
+    )
+    .with_context(|| drive.label())?;
+    if samples.is_empty() {
+        bail!("{}: the monitor gave no displacement", drive.label());
+    }
+    if !state.done {
+        for x in &samples[fed..] {
+            keep(stream.push_sample(*x), &mut state);
+            skip(&mut stream, &state);
+        }
+        keep(stream.finish(), &mut state);
+    }
     Ok(())
+}
+
+/// How far a drive's verdicts have come.
+#[derive(Debug, Default)]
+struct Progress {
+    /// The detector has alarmed.
+    alarmed: bool,
+    /// The verdicts needed are in.
+    done: bool,
 }
 
 /// What the campaign keeps of a running verdict's JSON (the simulator stamps in sim time, so

@@ -8,7 +8,7 @@
 //! Occlusion between cones is not modelled (on the scenes' staggered rows it does not occur
 //! before the cones leave the view).
 
-use bumpstop_models::cone::{self, ConeTip, mesh_centre_height_m};
+use bumpstop_models::cone::{self, ConeTip};
 use bumpstop_models::{CameraInfo, Eye};
 use mujoco_rs::prelude::*;
 use rand::SeedableRng;
@@ -88,20 +88,12 @@ pub fn to_left_optical(sim: &mut Simulation, world: [f64; 3]) -> Result<[f64; 3]
 }
 
 impl Projector {
-    /// A projector for `sim`'s cones (geoms `cone_0`, `cone_1`, …) and rig; `seed` seeds the
-    /// pixel noise.
+    /// A projector for `sim`'s cones (where the scene stands them,
+    /// [`bumpstop_models::mjcf::cone_positions`]) and rig; `seed` seeds the pixel noise.
     pub fn new(sim: &Simulation, seed: u64) -> Self {
-        let model = sim.model();
         let scenario = sim.scenario();
         let h = scenario.scene.cone_height_m;
-        let centre = mesh_centre_height_m(h);
-        let cones = (0..)
-            .map_while(|k| model.name_to_id(MjtObjBase::mjOBJ_GEOM, &format!("cone_{k}")))
-            .map(|id| {
-                let [x, y, z] = model.geom_pos()[id];
-                [x, y, z - centre]
-            })
-            .collect();
+        let cones = bumpstop_models::mjcf::cone_positions(scenario);
         let rig = &scenario.camera;
         let tip = ConeTip::scaled(h);
         Self {

@@ -185,9 +185,14 @@ pub struct Simulation {
 
 impl Simulation {
     /// Loads `scenario`'s generated scene, with the car at its start speed; fails if MuJoCo rejects
-    /// the scene or it lacks an element the simulation needs.
+    /// the scene or it lacks an element the simulation needs. With the projected camera the
+    /// scene leaves the cones' geoms out: nothing renders them.
     pub fn new(scenario: &Scenario) -> Result<Self, SimError> {
-        let xml = mjcf::scene(scenario);
+        let cones = match scenario.camera.mode {
+            bumpstop_models::CameraMode::Projected => mjcf::Cones::Omitted,
+            _ => mjcf::Cones::Drawn,
+        };
+        let xml = mjcf::scene_with(scenario, cones);
         let model = MjModel::from_xml_string(&xml).map_err(|e| SimError::Load {
             scenario: scenario.name.clone(),
             message: format!("{e:?}"),
@@ -490,6 +495,45 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The projected camera's markers stand where the rendered scene draws its cones; its own
+    /// scene has no cone geoms for MuJoCo to pose at every evaluation.
+    #[test]
+    fn the_cones_are_drawn_where_the_projector_places_them() {
+        let rendered = Scenario::builtin("bump-20kmh").unwrap();
+        assert_eq!(rendered.camera.mode, bumpstop_models::CameraMode::Rendered);
+        let sim = Simulation::new(&rendered).unwrap();
+        let placed = mjcf::cone_positions(&rendered);
+        assert!(placed.len() > 10, "{} cones", placed.len());
+        let centre = bumpstop_models::cone::mesh_centre_height_m(rendered.scene.cone_height_m);
+        for (k, p) in placed.iter().enumerate() {
+            let id = sim
+                .model()
+                .name_to_id(MjtObjBase::mjOBJ_GEOM, &format!("cone_{k}"))
+                .unwrap();
+            let g = sim.model().geom_pos()[id];
+            let drawn = [g[0], g[1], g[2] - centre];
+            // MuJoCo finds the mesh's centre from its single-precision vertices: nanometres.
+            for a in 0..3 {
+                assert!(
+                    (drawn[a] - p[a]).abs() < 1e-8,
+                    "cone {k}: {drawn:?} vs {p:?}"
+                );
+            }
+        }
+        let mut projected = rendered.clone();
+        projected.camera.mode = bumpstop_models::CameraMode::Projected;
+        let sim = Simulation::new(&projected).unwrap();
+        assert_eq!(
+            sim.model().name_to_id(MjtObjBase::mjOBJ_GEOM, "cone_0"),
+            None
+        );
+        assert!(
+            sim.model().ffi().ngeom < 20,
+            "{} geoms",
+            sim.model().ffi().ngeom
+        );
     }
 
     #[test]

@@ -52,8 +52,8 @@ fn run(design: Design, seed: u64, shift: f64, onset: usize) -> (usize, Alarm) {
 #[test]
 fn the_design_threshold_gives_its_false_alarm_rate() {
     let design = Design::for_false_alarms(FALSE_ALARMS_PER_HOUR, 120.0);
-    // 0.1 an hour over 24 sums: each sum's run length 7 200 windows, h a little over 7.
-    assert!((7.0..7.1).contains(&design.threshold), "{design:?}");
+    // 0.1 an hour over 24 sums: each sum's run length 7 200 windows, h about 2.3 for k = 1.5.
+    assert!((2.25..2.35).contains(&design.threshold), "{design:?}");
     // Healthy driving, windows independent: the mean time to a false alarm is 10 h = 300
     // windows of 120 s.
     let runs = 300;

@@ -174,22 +174,26 @@ pub fn markdown(summary: &Summary, report: &Report) -> String {
         p.window_s, p.every_s, summary.threshold
     );
     let _ = writeln!(x, "## Healthy driving\n");
-    let _ = writeln!(
-        x,
-        "{} drives, {:.2} h watched: **{} false alarms, {:.3} per hour** (95 % interval \
-         {:.3}–{:.3}; design ≤ 0.1): {}.\n",
-        h.drives,
-        h.hours,
-        h.false_alarms,
-        h.per_hour,
-        h.per_hour_ci95[0],
-        h.per_hour_ci95[1],
-        if summary.healthy_passed {
-            "pass"
-        } else {
-            "FAIL"
-        }
-    );
+    if h.drives == 0 {
+        let _ = writeln!(x, "None in this plan.\n");
+    } else {
+        let _ = writeln!(
+            x,
+            "{} drives, {:.2} h watched: **{} false alarms, {:.3} per hour** (95 % interval \
+             {:.3}–{:.3}; design ≤ 0.1): {}.\n",
+            h.drives,
+            h.hours,
+            h.false_alarms,
+            h.per_hour,
+            h.per_hour_ci95[0],
+            h.per_hour_ci95[1],
+            if summary.healthy_passed {
+                "pass"
+            } else {
+                "FAIL"
+            }
+        );
+    }
     for (drive, alarms) in &h.alarms {
         for a in alarms {
             let _ = writeln!(

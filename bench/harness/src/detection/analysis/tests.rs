@@ -95,8 +95,8 @@ fn a_drive_is_judged_on_its_alarm_after_the_onset_and_its_settled_window() {
     let j = judge(&result, &plan, h).unwrap();
     assert!(!j.early);
     assert!(j.right, "{j:?}");
-    // z = −20 a window, weighed 1/12: (20 − 0.5)/12 = 1.625 a window, over 7.03 at the 5th.
-    assert_eq!(j.delay_s.map(|d| d.round()), Some(50.0), "{j:?}");
+    // z = −20 a window, weighed 1/12: (20 − 1.5)/12 = 1.54 a window, over h = 2.30 at the 2nd.
+    assert_eq!(j.delay_s.map(|d| d.round()), Some(20.0), "{j:?}");
     assert_eq!(j.settled, Some([0.82, 0.8]));
     let g = group(Shape::Step, 0.2, "all".into(), &[&j], &plan);
     assert_eq!(g.detected, 1.0);
