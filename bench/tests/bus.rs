@@ -393,17 +393,22 @@ fn the_monitor_on_the_live_bus_publishes_its_displacement() {
 }
 
 #[test]
-fn the_monitor_publishes_a_running_verdict_that_record_keeps() {
-    // sim → bus → monitor --diagnose → bus → record: MuJoCo on a class-B road with the right
-    // rear spring at 60 %, projected camera, consumer IMU. A 60 s window every 20 s of a 70 s
-    // drive: two verdicts while the window fills, one on 0–60 s, one on the last 60 s.
+fn the_monitor_publishes_a_running_verdict_and_its_alarm_that_record_keeps() {
+    // sim → bus → monitor --diagnose → bus → record: MuJoCo on a class-B road, the right rear
+    // spring dropping to 60 % at 30 s, projected camera, consumer IMU, paced at 5× real time. A
+    // 60 s window every 20 s of a 100 s drive: two verdicts while the window fills, then the
+    // windows ending at 60, 80 and 100 s; the alarm goes out with the verdict that raises it.
     let dir = scratch("diagnosis");
     let scenario = dir.join("weak.toml");
+    let onset_s = 30.0;
     std::fs::write(
         &scenario,
-        "speed_kmh = 20.0\nduration_s = 70.0\n[[faults]]\ncomponent = \"spring\"\n\
-         corner = \"RR\"\nratio = 0.6\n[road]\nclass = \"B\"\nseed = 7\n\
-         [camera]\nmode = \"projected\"\n[imu]\nprofile = \"consumer\"\nseed = 10007\n",
+        format!(
+            "speed_kmh = 20.0\nduration_s = 100.0\n[[faults]]\ncomponent = \"spring\"\n\
+             corner = \"RR\"\nratio = 0.6\nstart_s = {onset_s}\n[road]\nclass = \"B\"\n\
+             seed = 7\n[camera]\nmode = \"projected\"\n[imu]\nprofile = \"consumer\"\n\
+             seed = 10007\n"
+        ),
     )
     .unwrap();
     let path = dir.join("run.mcap");
@@ -422,7 +427,8 @@ fn the_monitor_publishes_a_running_verdict_that_record_keeps() {
         "20",
         "--json",
     ]);
-    // Both sinks get the drive from its first message.
+    // Both sinks get the drive from its first message; real-time pacing gives the monitor's
+    // worker the sensor time between verdicts to diagnose each window in.
     ok(&bumpstop(&[
         "sim",
         "--scenario",
@@ -433,44 +439,70 @@ fn the_monitor_publishes_a_running_verdict_that_record_keeps() {
         &e_recorder,
         "--wait-for-sinks",
         "2",
+        "--pacing",
+        "realtime",
+        "--rate",
+        "5",
     ]));
     let report = json(&finish(monitor, Duration::from_secs(180)));
     let verdicts = report["diagnosis"].as_array().expect("the verdicts");
-    let summary: Vec<(f64, &str)> = verdicts
+    let ends: Vec<f64> = verdicts
         .iter()
-        .map(|v| {
-            (
-                v["window"]["end_s"].as_f64().unwrap(),
-                v["verdict"].as_str().unwrap(),
-            )
-        })
+        .map(|v| v["window"]["end_s"].as_f64().unwrap())
         .collect();
-    assert_eq!(summary.len(), 4, "{summary:?}");
-    for ((v, end), (_, verdict)) in verdicts.iter().zip([20.0, 40.0, 60.0, 70.0]).zip(summary) {
+    assert_eq!(ends.len(), 5, "{ends:?}");
+    for (v, end) in verdicts.iter().zip([20.0, 40.0, 60.0, 80.0, 100.0]) {
         assert!(
             (v["window"]["end_s"].as_f64().unwrap() - end).abs() < 0.5,
             "{v}"
         );
+        assert_eq!(v["windows_skipped"], 0, "{v}");
         if end < 60.0 {
-            assert_eq!(verdict, "unknown", "{v}");
+            assert_eq!(v["verdict"], "unknown", "{v}");
             assert!(
                 v["reason"].as_str().unwrap().starts_with("collecting"),
                 "{v}"
             );
-        } else {
-            // The scenario's truth: spring RR at 60 %.
-            assert!((v["window"]["duration_s"].as_f64().unwrap() - 60.0).abs() < 0.5);
-            assert_eq!(v["windows_skipped"], 0, "{v}");
-            assert_eq!(verdict, "fault", "{v}");
-            assert_eq!(v["component"], "spring", "{v}");
-            assert_eq!(v["corner"], "RR", "{v}");
-            assert!((v["ratio"].as_f64().unwrap() - 0.6).abs() < 0.05, "{v}");
-            assert!(v["statistic"].as_f64() > v["threshold"].as_f64(), "{v}");
         }
     }
+    // The last window holds only the changed car: the spring at its 60 %.
+    let last = verdicts.last().unwrap();
+    assert_eq!(last["verdict"], "fault", "{last}");
+    assert_eq!(
+        (last["component"].as_str(), last["corner"].as_str()),
+        (Some("spring"), Some("RR"))
+    );
+    assert!(
+        (last["ratio"].as_f64().unwrap() - 0.6).abs() < 0.05,
+        "{last}"
+    );
+    // The alarm: null until the verdict that raises it, stamped with that window's end in
+    // sensor time, after the onset, and carried by every verdict after it.
+    let raised = verdicts
+        .iter()
+        .position(|v| !v["alarm"].is_null())
+        .expect("an alarm");
+    let alarm = &verdicts[raised]["alarm"];
+    assert_eq!(
+        (
+            alarm["component"].as_str(),
+            alarm["corner"].as_str(),
+            alarm["direction"].as_str()
+        ),
+        (Some("spring"), Some("RR"), Some("loss")),
+        "{alarm}"
+    );
+    let time_s = alarm["time_s"].as_f64().unwrap();
+    assert!(
+        (time_s - ends[raised]).abs() < 0.5,
+        "{alarm} from the window ending {}",
+        ends[raised]
+    );
+    assert!(time_s > onset_s, "{alarm}");
+    assert!(verdicts[raised..].iter().all(|v| v["alarm"] == *alarm));
     let r = json(&finish(recorder, Duration::from_secs(60)));
     assert_eq!(r["keys"]["bumpstop/monitor/diagnosis"]["lost"], 0, "{r}");
-    // The recording keeps every verdict as the monitor gave it.
+    // The recording keeps every verdict as the monitor gave it, the alarm with them.
     let all = messages(&path);
     let kept: Vec<serde_json::Value> = per_topic(&all)
         .get("bumpstop/monitor/diagnosis")
@@ -483,16 +515,10 @@ fn the_monitor_publishes_a_running_verdict_that_record_keeps() {
         })
         .collect();
     assert_eq!(&kept, verdicts);
-    // The change detector's alarm goes out with the verdicts (null before it), so the
-    // recording keeps it too.
-    assert!(verdicts[0]["alarm"].is_null(), "{}", verdicts[0]);
-    let last = verdicts.last().unwrap();
-    assert_eq!(last["alarm"]["component"], "spring", "{last}");
-    assert_eq!(last["alarm"]["corner"], "RR", "{last}");
     // Nothing else under the namespace was refused: other sinks' acknowledgements are not data.
     assert_eq!(r["dropped"], 0, "{r}");
-    // The same drive replayed from its recording gives the same verdicts (but for the worker's
-    // time on each, which is wall time).
+    // The same drive replayed from its recording gives the same verdicts and the same first
+    // alarm (but for the worker's time on each, which is wall time).
     let replayed = json(&bumpstop(&[
         "monitor",
         "--input",
@@ -511,23 +537,7 @@ fn the_monitor_publishes_a_running_verdict_that_record_keeps() {
         v.as_object_mut().unwrap().remove("took_s");
         v
     };
-    // Its change detector raises the alarm within the two full windows, naming the part (each
-    // window of a 60 s window every 20 s weighs a third of an independent one).
-    let alarm = &replayed["first_alarm"];
-    assert_eq!(
-        (alarm["component"].as_str(), alarm["corner"].as_str()),
-        (Some("spring"), Some("RR")),
-        "{alarm}"
-    );
-    assert_eq!(alarm["direction"], "loss", "{alarm}");
-    assert!(
-        (59.5..70.5).contains(&alarm["time_s"].as_f64().unwrap()),
-        "{alarm}"
-    );
-    assert!(
-        (alarm["ratio"].as_f64().unwrap() - 0.6).abs() < 0.05,
-        "{alarm}"
-    );
+    assert_eq!(&replayed["first_alarm"], alarm);
     assert_eq!(replayed["change_detector"]["false_alarms_per_hour"], 0.1);
     let replayed: Vec<serde_json::Value> = replayed["diagnosis"]
         .as_array()

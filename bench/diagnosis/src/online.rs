@@ -482,13 +482,13 @@ impl Online {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::records::{RecordRead, ZSource};
     use bumpstop_monitor::decoupling::Flags;
     use bumpstop_transport::messages::{Header, Time, encode};
 
-    fn settings(window_s: f64, every_s: f64) -> Arc<OnlineSettings> {
+    pub(crate) fn settings(window_s: f64, every_s: f64) -> Arc<OnlineSettings> {
         Arc::new(OnlineSettings {
             windowing: Windowing {
                 method: "exact",
@@ -510,7 +510,7 @@ mod tests {
         })
     }
 
-    fn sample(t: f64) -> Sample {
+    pub(crate) fn sample(t: f64) -> Sample {
         Sample {
             stamp_ns: (t * 1e9) as u64,
             exact_m: Some((2.0 * t).sin() * 1e-3),

@@ -163,3 +163,61 @@ impl<'a> Replay<'a> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::online::tests::{sample, settings};
+
+    /// The verdicts without their timing.
+    fn untimed(verdicts: Vec<Published>) -> Vec<serde_json::Value> {
+        verdicts
+            .into_iter()
+            .map(|v| {
+                let mut json: serde_json::Value = serde_json::from_str(&v.json).unwrap();
+                json.as_object_mut().unwrap().remove("took_s");
+                json
+            })
+            .collect()
+    }
+
+    /// Streamed live, the rates arriving late, the verdicts are those of the whole recording
+    /// replayed.
+    #[test]
+    fn a_stream_gives_the_verdicts_of_its_recording() {
+        let settings = settings(40.0, 20.0);
+        let samples: Vec<Sample> = (0..41 * 30).map(|k| sample(k as f64 / 30.0)).collect();
+        let rates: Vec<(u64, f64, f64)> = (0..41 * 100)
+            .map(|k| {
+                let t = k as f64 / 100.0;
+                (
+                    (t * 1e9) as u64,
+                    (3.0 * t).cos() * 0.01,
+                    (5.0 * t).cos() * 0.01,
+                )
+            })
+            .collect();
+        let whole = untimed(replay(&settings, &samples, &rates));
+        assert_eq!(whole.len(), 2, "collecting at 20 s, then the last window");
+        assert!(
+            whole[1]["window"]["duration_s"].as_f64() > Some(39.0),
+            "{}",
+            whole[1]
+        );
+        // Live: each rate arriving 50 ms after its stamp, the samples held until it does.
+        let mut stream = Replay::new(&settings);
+        let (mut live, mut next) = (Vec::new(), 0);
+        for s in &samples {
+            while next < rates.len() && rates[next].0 + 50_000_000 <= s.stamp_ns {
+                live.extend(stream.push_rate(rates[next]));
+                next += 1;
+            }
+            live.extend(stream.push_sample(*s));
+        }
+        for &r in &rates[next..] {
+            live.extend(stream.push_rate(r));
+        }
+        live.extend(stream.finish());
+        assert_eq!(untimed(live), whole);
+    }
+}
