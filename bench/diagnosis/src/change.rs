@@ -1,12 +1,14 @@
-//! The change detector behind the running verdict's alarm: a two-sided CUSUM per part over the
+//! The change detector behind the running verdict's alarm: a one-sided CUSUM per part over the
 //! windows' standardised departures, so evidence accumulates across windows instead of each
-//! window being judged alone.
+//! window being judged alone. It watches losses: springs break, dampers lose oil, tires lose
+//! pressure.
 //!
 //! Each window's verdict tests each part (spring, damper, tire at each corner) against the
 //! baseline: a ratio, its interval and a χ² statistic with one degree of freedom. Its signed
 //! square root `z = sign(ln ratio)·√χ²` is N(0, 1) for a part that has not changed. For each
-//! part, `S⁻ ← max(0, S⁻ + w·(−z − k))` gathers losses and `S⁺ ← max(0, S⁺ + w·(z − k))`
-//! gains; the first sum over `h` raises the alarm, naming that part.
+//! part, `S ← max(0, S + w·(−z − k))` gathers its loss; the first sum over `h` raises the
+//! alarm, naming that part. A part reading above its baseline is no alarm: on a healthy car the
+//! fit reads a damper several percent high for minutes on some stretches of road.
 //!
 //! The sums move only on windows the single-part model fits: the car healthy, or one part
 //! changed. A window whose departure a load on the body explains (a passenger got in), or that
@@ -33,8 +35,8 @@ pub const REFERENCE_SIGMA: f64 = 1.5;
 /// The design false-alarm rate: false alarms per hour of healthy driving.
 pub const FALSE_ALARMS_PER_HOUR: f64 = 0.1;
 
-/// Parts watched: three components at four corners, each for a loss and a gain.
-const SUMS: f64 = 24.0;
+/// Parts watched: three components at four corners, each for a loss.
+const SUMS: f64 = 12.0;
 
 /// A detector's constants and what they promise.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -103,9 +105,9 @@ pub struct Alarm {
     pub ratio: f64,
     /// The 95 % interval of `ratio`.
     pub ratio_interval: [f64; 2],
-    /// The sum that crossed, and which way: `loss` or `gain`.
+    /// The sum that crossed.
     pub statistic: f64,
-    /// `loss` (ratio below the baseline's) or `gain`.
+    /// `loss`: the ratio below the baseline's.
     pub direction: String,
 }
 
@@ -188,8 +190,8 @@ impl WindowTests {
 pub struct ChangeDetector {
     design: Design,
     weight: f64,
-    /// Per part (component, corner): the loss and gain sums.
-    sums: Vec<((String, String), [f64; 2])>,
+    /// Per part (component, corner): its loss sum.
+    sums: Vec<((String, String), f64)>,
     start_s: Option<f64>,
     alarm: Option<Alarm>,
 }
@@ -258,7 +260,7 @@ impl ChangeDetector {
             self.weight,
             self.design.threshold,
         );
-        let mut crossed: Option<(f64, usize, &PartTest)> = None;
+        let mut crossed: Option<(f64, &PartTest)> = None;
         for c in &tests.parts {
             if !(c.ratio > 0.0 && c.statistic.is_finite()) {
                 continue;
@@ -268,23 +270,20 @@ impl ChangeDetector {
             let i = match self.sums.iter().position(|(p, _)| *p == key) {
                 Some(i) => i,
                 None => {
-                    self.sums.push((key, [0.0, 0.0]));
+                    self.sums.push((key, 0.0));
                     self.sums.len() - 1
                 }
             };
             let s = &mut self.sums[i].1;
-            s[0] = (s[0] + w * (-z - k)).max(0.0);
-            s[1] = (s[1] + w * (z - k)).max(0.0);
-            for (side, &value) in s.iter().enumerate() {
-                if value > h && crossed.is_none_or(|(best, _, _)| value > best) {
-                    crossed = Some((value, side, c));
-                }
+            *s = (*s + w * (-z - k)).max(0.0);
+            if *s > h && crossed.is_none_or(|(best, _)| *s > best) {
+                crossed = Some((*s, c));
             }
         }
         if self.alarm.is_some() {
             return None;
         }
-        let (statistic, side, c) = crossed?;
+        let (statistic, c) = crossed?;
         self.alarm = Some(Alarm {
             time_s: tests.end_s - self.start_s.unwrap_or(0.0),
             component: c.component.clone(),
@@ -292,7 +291,7 @@ impl ChangeDetector {
             ratio: c.ratio,
             ratio_interval: c.ratio_interval,
             statistic,
-            direction: if side == 0 { "loss" } else { "gain" }.into(),
+            direction: "loss".into(),
         });
         self.alarm.as_ref()
     }
@@ -301,7 +300,7 @@ impl ChangeDetector {
     pub fn largest(&self) -> Option<(f64, &(String, String))> {
         self.sums
             .iter()
-            .map(|(part, s)| (s[0].max(s[1]), part))
+            .map(|(part, s)| (*s, part))
             .max_by(|a, b| a.0.total_cmp(&b.0))
     }
 

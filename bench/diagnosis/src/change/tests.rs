@@ -52,8 +52,8 @@ fn run(design: Design, seed: u64, shift: f64, onset: usize) -> (usize, Alarm) {
 #[test]
 fn the_design_threshold_gives_its_false_alarm_rate() {
     let design = Design::for_false_alarms(FALSE_ALARMS_PER_HOUR, 120.0);
-    // 0.1 an hour over 24 sums: each sum's run length 7 200 windows, h about 2.3 for k = 1.5.
-    assert!((2.25..2.35).contains(&design.threshold), "{design:?}");
+    // 0.1 an hour over 12 sums: each sum's run length 3 600 windows, h about 2.07 for k = 1.5.
+    assert!((2.02..2.12).contains(&design.threshold), "{design:?}");
     // Healthy driving, windows independent: the mean time to a false alarm is 10 h = 300
     // windows of 120 s.
     let runs = 300;
@@ -107,6 +107,16 @@ fn a_loss_is_found_in_the_expected_time_and_named() {
     );
 }
 
+/// A part reading above its baseline, however long, is no alarm: the detector watches losses.
+#[test]
+fn a_gain_is_no_alarm() {
+    let design = Design::for_false_alarms(FALSE_ALARMS_PER_HOUR, 120.0);
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let mut d = ChangeDetector::new(design, 120.0);
+    assert!((0..100).all(|k| d.push(&verdict(k, 120.0, &mut rng, 8.0)).is_none()));
+    assert!(d.largest().is_some_and(|(s, _)| s < design.threshold));
+}
+
 /// Windows the single-part model does not fit leave the sums as they are: a load explains them
 /// (a passenger got in), or nothing does (`unknown`). The same departure in windows that name
 /// one part raises the alarm.
@@ -115,7 +125,7 @@ fn windows_a_load_or_nothing_explains_are_no_evidence() {
     let design = Design::for_false_alarms(FALSE_ALARMS_PER_HOUR, 120.0);
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let mut windows: Vec<serde_json::Value> =
-        (0..40).map(|k| verdict(k, 120.0, &mut rng, 8.0)).collect();
+        (0..40).map(|k| verdict(k, 120.0, &mut rng, -8.0)).collect();
     let alarm_with = |windows: &[serde_json::Value]| {
         let mut d = ChangeDetector::new(design, 120.0);
         windows.iter().any(|w| d.push(w).is_some())

@@ -95,7 +95,7 @@ fn a_drive_is_judged_on_its_alarm_after_the_onset_and_its_settled_window() {
     let j = judge(&result, &plan, h).unwrap();
     assert!(!j.early);
     assert!(j.right, "{j:?}");
-    // z = −20 a window, weighed 1/12: (20 − 1.5)/12 = 1.54 a window, over h = 2.30 at the 2nd.
+    // z = −20 a window, weighed 1/12: (20 − 1.5)/12 = 1.54 a window, over h = 2.07 at the 2nd.
     assert_eq!(j.delay_s.map(|d| d.round()), Some(20.0), "{j:?}");
     assert_eq!(j.settled, Some([0.82, 0.8]));
     let g = group(Shape::Step, 0.2, "all".into(), &[&j], &plan);
@@ -111,7 +111,7 @@ fn an_alarm_before_the_onset_is_not_a_detection() {
     let windows = (0..30)
         .map(|k| window(120.0 + 10.0 * k as f64, 0.82, 400.0))
         .collect();
-    // 1.625 a window from 120 s: over 4 at 140 s.
+    // 1.54 a window from 120 s: over 4 at 140 s.
     let j = judge(&drive(Some(step()), windows), &plan, 4.0).unwrap();
     assert!(j.early && !j.right && j.delay_s.is_none(), "{j:?}");
 }
@@ -128,7 +128,7 @@ fn false_alarms_restart_the_detector() {
     let once = alarms(&result, &plan, 7.0, false);
     let renewed = alarms(&result, &plan, 7.0, true);
     assert_eq!(once.len(), 1);
-    // (10 − 0.5)/12 a window: one alarm each 9 windows.
+    // (10 − 1.5)/12 = 0.71 a window: one alarm each 10 windows.
     assert_eq!(renewed.len(), 6, "{renewed:?}");
     let h = healthy(&[result], &plan, 7.0);
     assert!((h.hours - 60.0 * 10.0 / 3600.0).abs() < 1e-9);
