@@ -119,7 +119,7 @@ impl<'a> Replay<'a> {
     }
 
     /// At the end of the stream: the verdicts of what is held, and one on the last window.
-    pub fn finish(mut self) -> Vec<Published> {
+    pub fn finish(&mut self) -> Vec<Published> {
         let mut out = self.feed(true);
         while let Some((t, pitch, roll)) = self.rates.pop_front() {
             self.running.push_rates(t, pitch, roll);

@@ -419,7 +419,8 @@ fn run_into(result: &mut DriveResult, plan: &Plan, baseline: &Baseline) -> Resul
     let mut stream = Replay::new(&settings);
     let (mut fed, mut state) = (0, Progress::default());
     let windows = &mut result.windows;
-    let mut keep = |verdicts: Vec<Published>, state: &mut Progress| {
+    // Keeps a batch of verdicts; once the alarm is in, the stream skips to the settled window.
+    let mut keep = |stream: &mut Replay, verdicts: Vec<Published>, state: &mut Progress| {
         for v in verdicts {
             if state.done {
                 return;
@@ -430,8 +431,6 @@ fn run_into(result: &mut DriveResult, plan: &Plan, baseline: &Baseline) -> Resul
             state.done = state.alarmed && settled_s.is_some_and(|t| record.end_s >= t - 1e-6);
             windows.push(record);
         }
-    };
-    let skip = |stream: &mut Replay, state: &Progress| {
         if let (true, Some(t)) = (state.alarmed, settled_s) {
             stream.skip_before(((t - 1e-6) * 1e9) as u64);
         }
@@ -444,12 +443,12 @@ fn run_into(result: &mut DriveResult, plan: &Plan, baseline: &Baseline) -> Resul
             if r.topic == imu
                 && let Some(rate) = gyro_rates(&r.bytes)
             {
-                keep(stream.push_rate(rate), &mut state);
-                skip(&mut stream, &state);
+                let v = stream.push_rate(rate);
+                keep(&mut stream, v, &mut state);
             }
             for x in samples {
-                keep(stream.push_sample(*x), &mut state);
-                skip(&mut stream, &state);
+                let v = stream.push_sample(*x);
+                keep(&mut stream, v, &mut state);
             }
             fed += samples.len();
             !state.done
@@ -461,10 +460,11 @@ fn run_into(result: &mut DriveResult, plan: &Plan, baseline: &Baseline) -> Resul
     }
     if !state.done {
         for x in &samples[fed..] {
-            keep(stream.push_sample(*x), &mut state);
-            skip(&mut stream, &state);
+            let v = stream.push_sample(*x);
+            keep(&mut stream, v, &mut state);
         }
-        keep(stream.finish(), &mut state);
+        let v = stream.finish();
+        keep(&mut stream, v, &mut state);
     }
     Ok(())
 }
