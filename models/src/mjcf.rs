@@ -103,19 +103,48 @@ pub enum Cones {
     Omitted,
 }
 
-/// Writes the MJCF document of a scenario, cones and all.
-pub fn scene(s: &Scenario) -> String {
-    scene_with(s, Cones::Drawn)
+/// Where a scene keeps its road's height samples.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Heights {
+    /// In the height field's `elevation` attribute: a document MuJoCo loads on its own.
+    Inline,
+    /// Left out (MuJoCo loads the field as zeros): the loader copies [`road_heights`] into the
+    /// model. MuJoCo's parser can fail on an attribute of a million numbers.
+    Apart,
 }
 
-/// Writes the MJCF document of a scenario, with or without the cones' geoms.
-pub fn scene_with(s: &Scenario, cones: Cones) -> String {
+/// Writes the MJCF document of a scenario, cones and heights and all.
+pub fn scene(s: &Scenario) -> String {
+    scene_with(s, Cones::Drawn, Heights::Inline)
+}
+
+/// The road's height-field samples as MuJoCo's model holds them (normalised, each the value
+/// the inline `elevation` attribute writes, rows in the reverse of the document's order), or
+/// none when the road is flat.
+pub fn road_heights(s: &Scenario) -> Option<Vec<f32>> {
+    let field = HeightField::new(s, s.road.profile.as_ref()?);
+    let written: Vec<f32> = field
+        .written()
+        .map(|v| v.parse::<f32>().unwrap_or(0.0))
+        .collect();
+    Some(
+        written
+            .chunks(field.ncol)
+            .rev()
+            .flatten()
+            .copied()
+            .collect(),
+    )
+}
+
+/// Writes the MJCF document of a scenario, with or without the cones' geoms and the heights.
+pub fn scene_with(s: &Scenario, cones: Cones, heights: Heights) -> String {
     let g = CarGeometry::new(s);
     let mut x = String::new();
     let travel = s.speed_mps * s.duration_s;
     write_header(&mut x, s);
     let field = s.road.profile.as_ref().map(|p| HeightField::new(s, p));
-    write_assets(&mut x, s, field.as_ref());
+    write_assets(&mut x, s, field.as_ref(), heights);
     let _ = writeln!(x, "  <worldbody>");
     let _ = writeln!(
         x,
@@ -157,7 +186,7 @@ fn frustum(name: &str, r0: f64, r1: f64, z0: f64, z1: f64) -> String {
     )
 }
 
-fn write_assets(x: &mut String, s: &Scenario, field: Option<&HeightField>) {
+fn write_assets(x: &mut String, s: &Scenario, field: Option<&HeightField>, heights: Heights) {
     let h = s.scene.cone_height_m;
     let radius_at = |z: f64| cone::radius_at(h, z);
     let _ = writeln!(x, "  <asset>");
@@ -208,7 +237,7 @@ fn write_assets(x: &mut String, s: &Scenario, field: Option<&HeightField>) {
         band1,
     ));
     if let Some(hf) = field {
-        x.push_str(&hf.asset(s.scene.road_width_m));
+        x.push_str(&hf.asset(s.scene.road_width_m, heights));
     }
     let _ = writeln!(x, "  </asset>");
 }
@@ -253,16 +282,26 @@ impl HeightField {
         }
     }
 
-    fn asset(&self, road_width_m: f64) -> String {
-        let data: Vec<String> = self.elevation.iter().map(|v| format!("{v:.6}")).collect();
+    /// Each sample as the document writes it.
+    fn written(&self) -> impl Iterator<Item = String> + '_ {
+        self.elevation.iter().map(|v| format!("{v:.6}"))
+    }
+
+    fn asset(&self, road_width_m: f64, heights: Heights) -> String {
+        let elevation = match heights {
+            Heights::Inline => format!(
+                " elevation=\"{}\"",
+                self.written().collect::<Vec<_>>().join(" ")
+            ),
+            Heights::Apart => String::new(),
+        };
         format!(
-            "    <hfield name=\"road\" nrow=\"{}\" ncol=\"{}\" size=\"{} {} {} 0.05\" elevation=\"{}\"/>\n",
+            "    <hfield name=\"road\" nrow=\"{}\" ncol=\"{}\" size=\"{} {} {} 0.05\"{elevation}/>\n",
             self.nrow,
             self.ncol,
             f((self.x_range_m.1 - self.x_range_m.0) / 2.0),
             f(road_width_m / 2.0),
             f(self.span_m),
-            data.join(" ")
         )
     }
 

@@ -186,17 +186,30 @@ pub struct Simulation {
 impl Simulation {
     /// Loads `scenario`'s generated scene, with the car at its start speed; fails if MuJoCo rejects
     /// the scene or it lacks an element the simulation needs. With the projected camera the
-    /// scene leaves the cones' geoms out: nothing renders them.
+    /// scene leaves the cones' geoms out: nothing renders them. The road's heights are copied
+    /// into the model, not parsed from the document.
     pub fn new(scenario: &Scenario) -> Result<Self, SimError> {
         let cones = match scenario.camera.mode {
             bumpstop_models::CameraMode::Projected => mjcf::Cones::Omitted,
             _ => mjcf::Cones::Drawn,
         };
-        let xml = mjcf::scene_with(scenario, cones);
-        let model = MjModel::from_xml_string(&xml).map_err(|e| SimError::Load {
+        let xml = mjcf::scene_with(scenario, cones, mjcf::Heights::Apart);
+        let load = |message: String| SimError::Load {
             scenario: scenario.name.clone(),
-            message: format!("{e:?}"),
-        })?;
+            message,
+        };
+        let mut model = MjModel::from_xml_string(&xml).map_err(|e| load(format!("{e:?}")))?;
+        if let Some(heights) = mjcf::road_heights(scenario) {
+            let data = model.hfield_data_mut();
+            if data.len() != heights.len() {
+                return Err(load(format!(
+                    "the road's height field holds {} samples, the profile gives {}",
+                    data.len(),
+                    heights.len()
+                )));
+            }
+            data.copy_from_slice(&heights);
+        }
         let model = Arc::new(model);
         let missing = |kind, name: &str| SimError::Missing {
             scenario: scenario.name.clone(),
@@ -534,6 +547,20 @@ mod tests {
             "{} geoms",
             sim.model().ffi().ngeom
         );
+    }
+
+    /// The heights copied into the model are, bit for bit, those MuJoCo parses from the
+    /// document that writes them inline.
+    #[test]
+    fn the_road_copied_in_is_the_road_written_out() {
+        let mut s = Scenario::builtin("road-b-20kmh").unwrap();
+        s.duration_s = 8.0;
+        let sim = Simulation::new(&s).unwrap();
+        let parsed = MjModel::from_xml_string(&mjcf::scene(&s)).unwrap();
+        assert!(parsed.hfield_data().len() > 1000);
+        let bits = |d: &[f32]| d.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(sim.model().hfield_data()), bits(parsed.hfield_data()));
+        assert!(parsed.hfield_data().iter().any(|&v| v > 0.5));
     }
 
     #[test]
