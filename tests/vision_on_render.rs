@@ -8,9 +8,8 @@ use bumpstop_sensors::sim::render::{StereoRenderer, to_left_optical};
 use bumpstop_transport::messages::{CameraInfo, Header};
 use mujoco_rs::prelude::*;
 
-/// World positions (base centre) of the scene's cones, from the simulator's model.
-fn cones(sim: &Simulation) -> Vec<[f64; 3]> {
-    let model = sim.model();
+/// World positions of the scene's cones, from the model the renderer draws.
+fn cones(model: &MjModel) -> Vec<[f64; 3]> {
     (0..)
         .map_while(|k| model.name_to_id(MjtObjBase::mjOBJ_GEOM, &format!("cone_{k}")))
         .map(|id| model.geom_pos()[id])
@@ -24,7 +23,8 @@ fn rendered_cone_tips_triangulate_onto_the_true_cone_axes() {
     for _ in 0..90 {
         sim.step(&mut Vec::new()).unwrap();
     }
-    let frame = StereoRenderer::new(&sim).unwrap().render(&mut sim).unwrap();
+    let mut renderer = StereoRenderer::new(&sim).unwrap();
+    let frame = renderer.render(&sim).unwrap();
     let info = |eye| CameraInfo::from_calibration(&s.camera.camera_info(eye), Header::default());
     let rig = StereoRig::new(&info(Eye::Left), &info(Eye::Right)).unwrap();
     let settings = MarkerSettings::default();
@@ -32,7 +32,7 @@ fn rendered_cone_tips_triangulate_onto_the_true_cone_axes() {
     let left = detect(&frame.left, w, h, &settings).unwrap();
     let right = detect(&frame.right, w, h, &settings).unwrap();
     let markers = rig.triangulate(&left, &right).unwrap();
-    let truth: Vec<[f64; 3]> = cones(&sim)
+    let truth: Vec<[f64; 3]> = cones(renderer.model())
         .into_iter()
         .map(|c| to_left_optical(&mut sim, c).unwrap())
         .filter(|p| p[2] > 1.0)

@@ -92,67 +92,52 @@ fn v3(a: [f64; 3]) -> String {
     format!("{} {} {}", f(a[0]), f(a[1]), f(a[2]))
 }
 
-/// Whether a scene holds the cones' geoms.
+/// What a scene is for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Cones {
-    /// Drawn: a renderer or a viewer sees them.
-    Drawn,
-    /// Left out: nothing renders them (the projected camera places its markers from
-    /// [`cone_positions`]), and MuJoCo's per-geom pass over hundreds of them at every physics
-    /// evaluation would cost more than the car.
-    Omitted,
+pub enum Purpose {
+    /// What the cameras and a viewer see: ground, road, bump, cones and car.
+    Visual,
+    /// The physics alone: none of the static geometry (ground, road, bump, cones), which
+    /// neither collides (contacts are off) nor moves, so that MuJoCo does not pose it at every
+    /// evaluation. The car's bodies, joints, sites, sensors, markers and chessboard are those of
+    /// the visual scene, so a state of one is a state of the other.
+    Physics,
 }
 
-/// Where a scene keeps its road's height samples.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Heights {
-    /// In the height field's `elevation` attribute: a document MuJoCo loads on its own.
-    Inline,
-    /// Left out (MuJoCo loads the field as zeros): the loader copies [`road_heights`] into the
-    /// model. MuJoCo's parser can fail on an attribute of a million numbers.
-    Apart,
-}
+/// Length of a road tile (m): the road is drawn as tiles, so that a renderer draws only those
+/// near its camera at full resolution.
+pub const TILE_M: f64 = 25.0;
 
-/// Writes the MJCF document of a scenario, cones and heights and all.
+/// Every how many profile samples a coarse tile keeps one.
+pub const COARSE_EVERY: usize = 10;
+
+/// Geom group of the coarse tiles: hidden in MuJoCo's viewer, which shows the fine ones.
+pub const COARSE_GROUP: usize = 4;
+
+/// Writes the MJCF document of a scenario as the cameras see it.
 pub fn scene(s: &Scenario) -> String {
-    scene_with(s, Cones::Drawn, Heights::Inline)
+    scene_for(s, Purpose::Visual)
 }
 
-/// The road's height-field samples as MuJoCo's model holds them (normalised, each the value
-/// the inline `elevation` attribute writes, rows in the reverse of the document's order), or
-/// none when the road is flat.
-pub fn road_heights(s: &Scenario) -> Option<Vec<f32>> {
-    let field = HeightField::new(s, s.road.profile.as_ref()?);
-    let written: Vec<f32> = field
-        .written()
-        .map(|v| v.parse::<f32>().unwrap_or(0.0))
-        .collect();
-    Some(
-        written
-            .chunks(field.ncol)
-            .rev()
-            .flatten()
-            .copied()
-            .collect(),
-    )
-}
-
-/// Writes the MJCF document of a scenario, with or without the cones' geoms and the heights.
-pub fn scene_with(s: &Scenario, cones: Cones, heights: Heights) -> String {
+/// Writes the MJCF document of a scenario for `purpose`.
+pub fn scene_for(s: &Scenario, purpose: Purpose) -> String {
     let g = CarGeometry::new(s);
     let mut x = String::new();
     let travel = s.speed_mps * s.duration_s;
     write_header(&mut x, s);
-    let field = s.road.profile.as_ref().map(|p| HeightField::new(s, p));
-    write_assets(&mut x, s, field.as_ref(), heights);
+    let tiles = match (purpose, s.road.profile.as_ref()) {
+        (Purpose::Visual, Some(p)) => RoadTiles::new(s, p),
+        _ => RoadTiles::default(),
+    };
+    write_assets(&mut x, s, &tiles);
     let _ = writeln!(x, "  <worldbody>");
     let _ = writeln!(
         x,
         "    <light name=\"sun\" directional=\"true\" castshadow=\"{}\" pos=\"0 0 50\" dir=\"0.3 0.2 -1\" diffuse=\"0.7 0.7 0.7\"/>",
         s.render.shadows
     );
-    write_road(&mut x, s, field.as_ref(), travel);
-    if cones == Cones::Drawn {
+    if purpose == Purpose::Visual {
+        write_road(&mut x, s, &tiles, travel);
         write_cones(&mut x, s);
     }
     write_markers(&mut x, s);
@@ -186,7 +171,7 @@ fn frustum(name: &str, r0: f64, r1: f64, z0: f64, z1: f64) -> String {
     )
 }
 
-fn write_assets(x: &mut String, s: &Scenario, field: Option<&HeightField>, heights: Heights) {
+fn write_assets(x: &mut String, s: &Scenario, tiles: &RoadTiles) {
     let h = s.scene.cone_height_m;
     let radius_at = |z: f64| cone::radius_at(h, z);
     let _ = writeln!(x, "  <asset>");
@@ -236,17 +221,27 @@ fn write_assets(x: &mut String, s: &Scenario, field: Option<&HeightField>, heigh
         band0,
         band1,
     ));
-    if let Some(hf) = field {
-        x.push_str(&hf.asset(s.scene.road_width_m, heights));
-    }
+    tiles.write_assets(x, s.scene.road_width_m);
     let _ = writeln!(x, "  </asset>");
 }
 
-/// A random profile as a MuJoCo height field: rows across the road at −w/2, −t/2, 0, t/2, w/2
-/// (each track runs exactly along a row), columns at the profile's samples, so the visible
-/// surface is the one the tires feel. Between the tracks the surface blends linearly; outside
-/// them it holds the track's height.
-struct HeightField {
+/// A random profile as MuJoCo height fields, one tile per [`TILE_M`] of road, each once at
+/// the profile's resolution and once at every [`COARSE_EVERY`]-th sample: rows across the road
+/// at −w/2, −t/2, 0, t/2, w/2 (each track runs exactly along a row), columns at the profile's
+/// samples, so the visible surface is the one the tires feel. Between the tracks the surface
+/// blends linearly; outside them it holds the track's height. Neighbouring tiles share their
+/// edge column.
+#[derive(Default)]
+struct RoadTiles {
+    tiles: Vec<Tile>,
+    /// Length of the whole road (m), over which the asphalt's texture repeats 400 times.
+    length_m: f64,
+}
+
+struct Tile {
+    /// Name of the tile's height field and geom.
+    name: String,
+    coarse: bool,
     nrow: usize,
     ncol: usize,
     /// Normalised to [0, 1] as MuJoCo stores it, row-major.
@@ -256,84 +251,136 @@ struct HeightField {
     x_range_m: (f64, f64),
 }
 
-impl HeightField {
+/// Name of road tile `k`'s height field and geom at full resolution.
+pub fn road_tile(k: usize) -> String {
+    format!("road_{k}")
+}
+
+/// Name of road tile `k`'s coarse height field and geom.
+pub fn coarse_road_tile(k: usize) -> String {
+    format!("road_coarse_{k}")
+}
+
+impl RoadTiles {
     fn new(s: &Scenario, p: &crate::road::RandomProfile) -> Self {
         let (w, t) = (s.scene.road_width_m / 2.0, s.vehicle.track_m / 2.0);
         let ys = [-w, -t, 0.0, t, w];
-        let ncol = p.left_m.len();
-        let raw: Vec<f64> = ys
-            .iter()
-            .flat_map(|&y| {
-                let u = ((y + t) / (2.0 * t)).clamp(0.0, 1.0);
-                (0..ncol).map(move |i| p.right_m[i] * (1.0 - u) + p.left_m[i] * u)
-            })
-            .collect();
-        let (lo, hi) = raw
-            .iter()
-            .fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
-        let span = (hi - lo).max(1e-6);
+        let n = p.left_m.len();
+        let height = |y: f64, i: usize| {
+            let u = ((y + t) / (2.0 * t)).clamp(0.0, 1.0);
+            p.right_m[i] * (1.0 - u) + p.left_m[i] * u
+        };
+        let dx = p.step_m;
+        let per_tile = ((TILE_M / dx).round() as usize).max(COARSE_EVERY);
+        let mut tiles = Vec::new();
+        let mut start = 0;
+        let mut k = 0;
+        while start + 1 < n {
+            let end = (start + per_tile).min(n - 1);
+            for coarse in [false, true] {
+                let mut columns: Vec<usize> = if coarse {
+                    (start..=end).step_by(COARSE_EVERY).collect()
+                } else {
+                    (start..=end).collect()
+                };
+                if columns.last() != Some(&end) {
+                    columns.push(end);
+                }
+                let raw: Vec<f64> = ys
+                    .iter()
+                    .flat_map(|&y| columns.iter().map(move |&i| height(y, i)))
+                    .collect();
+                let (lo, hi) = raw
+                    .iter()
+                    .fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+                let span = (hi - lo).max(1e-6);
+                tiles.push(Tile {
+                    name: if coarse {
+                        coarse_road_tile(k)
+                    } else {
+                        road_tile(k)
+                    },
+                    coarse,
+                    nrow: ys.len(),
+                    ncol: columns.len(),
+                    elevation: raw.iter().map(|v| (v - lo) / span).collect(),
+                    lowest_m: lo,
+                    span_m: span,
+                    x_range_m: (p.start_m + start as f64 * dx, p.start_m + end as f64 * dx),
+                });
+            }
+            start = end;
+            k += 1;
+        }
         Self {
-            nrow: ys.len(),
-            ncol,
-            elevation: raw.iter().map(|v| (v - lo) / span).collect(),
-            lowest_m: lo,
-            span_m: span,
-            x_range_m: (p.start_m, p.end_m()),
+            tiles,
+            length_m: p.end_m() - p.start_m,
         }
     }
 
-    /// Each sample as the document writes it.
-    fn written(&self) -> impl Iterator<Item = String> + '_ {
-        self.elevation.iter().map(|v| format!("{v:.6}"))
+    fn write_assets(&self, x: &mut String, road_width_m: f64) {
+        for t in &self.tiles {
+            let data: Vec<String> = t.elevation.iter().map(|v| format!("{v:.6}")).collect();
+            let length = t.x_range_m.1 - t.x_range_m.0;
+            let _ = writeln!(
+                x,
+                "    <hfield name=\"{}\" nrow=\"{}\" ncol=\"{}\" size=\"{} {} {} 0.05\" elevation=\"{}\"/>",
+                t.name,
+                t.nrow,
+                t.ncol,
+                f(length / 2.0),
+                f(road_width_m / 2.0),
+                f(t.span_m),
+                data.join(" ")
+            );
+            // The texture's repeats spread over the tiles as over the whole road.
+            let _ = writeln!(
+                x,
+                "    <material name=\"{}\" texture=\"asphalt\" texrepeat=\"{} 2\"/>",
+                t.name,
+                f(400.0 * length / self.length_m)
+            );
+        }
     }
 
-    fn asset(&self, road_width_m: f64, heights: Heights) -> String {
-        let elevation = match heights {
-            Heights::Inline => format!(
-                " elevation=\"{}\"",
-                self.written().collect::<Vec<_>>().join(" ")
-            ),
-            Heights::Apart => String::new(),
-        };
-        format!(
-            "    <hfield name=\"road\" nrow=\"{}\" ncol=\"{}\" size=\"{} {} {} 0.05\"{elevation}/>\n",
-            self.nrow,
-            self.ncol,
-            f((self.x_range_m.1 - self.x_range_m.0) / 2.0),
-            f(road_width_m / 2.0),
-            f(self.span_m),
-        )
-    }
-
-    fn geom(&self) -> String {
-        format!(
-            "    <geom name=\"road\" type=\"hfield\" hfield=\"road\" pos=\"{} 0 {}\" material=\"asphalt\"/>\n",
-            f((self.x_range_m.0 + self.x_range_m.1) / 2.0),
-            f(self.lowest_m)
-        )
+    fn write_geoms(&self, x: &mut String) {
+        for t in &self.tiles {
+            let group = if t.coarse { COARSE_GROUP } else { 0 };
+            let _ = writeln!(
+                x,
+                "    <geom name=\"{}\" type=\"hfield\" hfield=\"{}\" pos=\"{} 0 {}\" material=\"{}\" group=\"{group}\"/>",
+                t.name,
+                t.name,
+                f((t.x_range_m.0 + t.x_range_m.1) / 2.0),
+                f(t.lowest_m),
+                t.name
+            );
+        }
     }
 }
 
-fn write_road(x: &mut String, s: &Scenario, field: Option<&HeightField>, travel: f64) {
+fn write_road(x: &mut String, s: &Scenario, tiles: &RoadTiles, travel: f64) {
     let length = travel + 120.0;
+    // A plane's third size is the spacing of the grid MuJoCo draws it with: coarse, as the
+    // lights are directional and the grid's vertices cost a software renderer more than the
+    // pixels.
     let _ = writeln!(
         x,
-        "    <geom name=\"ground\" type=\"plane\" size=\"{} {} 0.1\" pos=\"{} 0 -0.002\" material=\"grass\"/>",
+        "    <geom name=\"ground\" type=\"plane\" size=\"{} {} 10\" pos=\"{} 0 -0.002\" material=\"grass\"/>",
         f(length),
         f(length),
         f(length / 2.0 - 20.0)
     );
-    match field {
-        Some(hf) => x.push_str(&hf.geom()),
-        None => {
-            let _ = writeln!(
-                x,
-                "    <geom name=\"road\" type=\"box\" size=\"{} {} 0.01\" pos=\"{} 0 -0.01\" material=\"asphalt\"/>",
-                f(length / 2.0),
-                f(s.scene.road_width_m / 2.0),
-                f(length / 2.0 - 20.0)
-            );
-        }
+    if tiles.tiles.is_empty() {
+        let _ = writeln!(
+            x,
+            "    <geom name=\"road\" type=\"box\" size=\"{} {} 0.01\" pos=\"{} 0 -0.01\" material=\"asphalt\"/>",
+            f(length / 2.0),
+            f(s.scene.road_width_m / 2.0),
+            f(length / 2.0 - 20.0)
+        );
+    } else {
+        tiles.write_geoms(x);
     }
     if let Some(b) = s.road.bump {
         let _ = writeln!(

@@ -1,16 +1,32 @@
 //! Offscreen stereo rendering of a simulation: both eyes of the roof camera through EGL (Mesa's
 //! llvmpipe on a CPU-only machine, the NVIDIA driver where one exists) or OSMesa (scenario
 //! `[render] gl`), RGB with top-down rows.
-//! The car's own body and wheels (geom group 1) are hidden, as a roof camera looking ahead
-//! does not see them; multisampling and shadows are off unless the scenario's `[render]` asks.
+//!
+//! The renderer keeps its own copy of the scene as the cameras see it ([`mjcf::Purpose::Visual`]);
+//! the physics runs without the static geometry. Each frame takes the physics state, poses the
+//! visual copy, and draws only what the camera can use: road tiles behind the camera are left
+//! out, tiles beyond [`FINE_ROAD_M`] are drawn coarse. The car's own body and wheels (geom
+//! group 1) and its tendons are hidden, as a roof camera looking ahead does not see them; the
+//! horizon's haze is off; multisampling and shadows are off unless the scenario's `[render]`
+//! asks.
 
-use bumpstop_models::mjcf::names;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use bumpstop_models::mjcf::{self, names};
 use bumpstop_models::scenario::Gl;
 use mujoco_rs::prelude::*;
-use mujoco_rs::renderer::MjRenderer;
 
+use crate::sim::egl::EglContext;
 use crate::sim::osmesa::OsmesaContext;
 use crate::{SimError, Simulation};
+
+/// How far ahead of the camera (m) the road is drawn at the profile's resolution; beyond it a
+/// centimetre of height is under half a pixel.
+pub const FINE_ROAD_M: f64 = 30.0;
+
+/// How far behind the camera (m) a road tile may end and still be drawn.
+const BEHIND_M: f64 = 5.0;
 
 /// One rendered stereo pair.
 #[derive(Debug, Clone, PartialEq)]
@@ -25,30 +41,59 @@ pub struct StereoFrame {
     pub right: Vec<u8>,
 }
 
-/// MuJoCo's renderer on an OSMesa context. Fields drop in order: MuJoCo's GL resources go
-/// while the OSMesa context is still current.
-struct OsmesaBackend {
-    scene: MjvScene,
-    context: MjrContext,
-    option: MjvOption,
-    gl: OsmesaContext,
-    rgb: Vec<u8>,
+/// Where a renderer's time went, summed over its frames.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RenderTimes {
+    /// Stereo pairs rendered.
+    pub pairs: u64,
+    /// Posing the visual scene from the physics state and building MuJoCo's scene of it.
+    pub scene: Duration,
+    /// Handing the scene to OpenGL (a software renderer also transforms and bins it here).
+    pub draw: Duration,
+    /// Reading the pixels back: waits for the rasteriser, then copies and flips the rows.
+    pub read: Duration,
 }
 
-enum Backend {
-    Egl(Box<MjRenderer>),
-    Osmesa(Box<OsmesaBackend>),
+/// The OpenGL context a renderer draws in.
+enum Context {
+    Egl(EglContext),
+    Osmesa(OsmesaContext),
+}
+
+impl Context {
+    fn make_current(&mut self) -> Result<(), String> {
+        match self {
+            Self::Egl(c) => c.make_current(),
+            Self::Osmesa(c) => c.make_current(),
+        }
+    }
+}
+
+/// A road tile's geom and where it lies along the road.
+#[derive(Debug, Clone, Copy)]
+struct TileGeom {
+    id: i32,
+    coarse: bool,
+    x_range_m: (f64, f64),
 }
 
 /// A stereo renderer with the scenario's camera resolution, on the scenario's OpenGL
-/// (`[render] gl`).
+/// (`[render] gl`). Fields drop in order: MuJoCo's GL resources go while the context lives.
 pub struct StereoRenderer {
-    backend: Backend,
+    scene: MjvScene,
+    context: MjrContext,
+    gl_context: Context,
+    option: MjvOption,
+    /// The visual scene's state, posed from the physics at each frame.
+    data: MjData<Arc<MjModel>>,
+    tiles: Vec<TileGeom>,
     gl: Gl,
     left: usize,
     right: usize,
     width: usize,
     height: usize,
+    rgb: Vec<u8>,
+    times: RenderTimes,
 }
 
 impl std::fmt::Debug for StereoRenderer {
@@ -65,62 +110,62 @@ impl StereoRenderer {
     /// A renderer for `sim`'s two roof cameras at the scenario's resolution and OpenGL; OSMesa
     /// needs `MUJOCO_GL=osmesa` set before the program starts.
     pub fn new(sim: &Simulation) -> Result<Self, SimError> {
-        let model = sim.model();
-        let scenario = &sim.scenario().name;
+        let scenario = sim.scenario();
         let fail = |message: String| SimError::Render {
-            scenario: scenario.clone(),
+            scenario: scenario.name.clone(),
             message,
         };
+        let model =
+            MjModel::from_xml_string(&mjcf::scene(scenario)).map_err(|e| SimError::Load {
+                scenario: scenario.name.clone(),
+                message: format!("{e:?}"),
+            })?;
+        let model = Arc::new(model);
         let camera = |name: &str| {
             model
                 .name_to_id(MjtObjBase::mjOBJ_CAMERA, name)
                 .ok_or_else(|| SimError::Missing {
-                    scenario: scenario.clone(),
+                    scenario: scenario.name.clone(),
                     kind: "camera",
                     name: name.to_string(),
                 })
         };
         let (left, right) = (camera(names::CAMERA_LEFT)?, camera(names::CAMERA_RIGHT)?);
-        let [w, h] = sim.scenario().camera.resolution;
-        let mut opts = MjvOption::default();
-        opts.geomgroup[1] = 0;
-        let gl = sim.scenario().render.gl;
-        let backend = match gl {
-            Gl::Egl => Backend::Egl(Box::new(
-                MjRenderer::builder()
-                    .width(w)
-                    .height(h)
-                    .camera(MjvCamera::new_fixed(left))
-                    .opts(opts)
-                    .build(model)
-                    .map_err(|e| fail(format!("{e}")))?,
-            )),
+        let tiles = road_tiles(&model);
+        let [w, h] = scenario.camera.resolution;
+        let mut option = MjvOption::default();
+        option.geomgroup[1] = 0;
+        option.geomgroup[mjcf::COARSE_GROUP] = 1;
+        option.flags[MjtVisFlag::mjVIS_TENDON as usize] = 0;
+        let gl = scenario.render.gl;
+        let gl_context = match gl {
+            Gl::Egl => Context::Egl(EglContext::new(w, h).map_err(&fail)?),
             Gl::Osmesa => {
                 if std::env::var("MUJOCO_GL").as_deref() != Ok("osmesa") {
                     return Err(fail(
                         "OSMesa rendering needs MUJOCO_GL=osmesa in the environment before the program starts".into(),
                     ));
                 }
-                let gl = OsmesaContext::new(w, h).map_err(fail)?;
-                // SAFETY: the OSMesa context was made current on this thread just above.
-                let mut context = unsafe { MjrContext::new(model) };
-                context.offscreen();
-                Backend::Osmesa(Box::new(OsmesaBackend {
-                    scene: MjvScene::new(model, model.ffi().ngeom as usize + 100),
-                    context,
-                    option: opts,
-                    gl,
-                    rgb: vec![0; w as usize * h as usize * 3],
-                }))
+                Context::Osmesa(OsmesaContext::new(w, h).map_err(&fail)?)
             }
         };
+        // SAFETY: the context was made current on this thread just above.
+        let mut context = unsafe { MjrContext::new(&model) };
+        context.offscreen();
         Ok(Self {
-            backend,
+            scene: MjvScene::new(&model, model.ffi().ngeom as usize + 100),
+            context,
+            gl_context,
+            option,
+            data: MjData::new(model),
+            tiles,
             gl,
             left,
             right,
             width: w as usize,
             height: h as usize,
+            rgb: vec![0; w as usize * h as usize * 3],
+            times: RenderTimes::default(),
         })
     }
 
@@ -129,60 +174,140 @@ impl StereoRenderer {
         self.gl
     }
 
+    /// Where this renderer's time went so far.
+    pub fn times(&self) -> RenderTimes {
+        self.times
+    }
+
+    /// The visual scene's model, with the static geometry the physics leaves out.
+    pub fn model(&self) -> &MjModel {
+        self.data.model()
+    }
+
     /// Renders both eyes for the simulation's current state (time [`Simulation::time_s`]).
-    pub fn render(&mut self, sim: &mut Simulation) -> Result<StereoFrame, SimError> {
-        // After an RK4 step MuJoCo's poses are those of its last stage: recompute them for the
-        // state the step ended in.
-        sim.data.kinematics();
-        sim.data.camlight();
-        let scenario = sim.scenario().name.clone();
+    pub fn render(&mut self, sim: &Simulation) -> Result<StereoFrame, SimError> {
         let fail = |message: String| SimError::Render {
-            scenario: scenario.clone(),
+            scenario: sim.scenario().name.clone(),
             message,
         };
-        let (width, height) = (self.width, self.height);
-        let mut eye = |id: usize, backend: &mut Backend| -> Result<Vec<u8>, SimError> {
-            match backend {
-                Backend::Egl(r) => {
-                    r.set_camera(MjvCamera::new_fixed(id));
-                    r.sync_data(&mut sim.data)
-                        .map_err(|e| fail(format!("{e}")))?;
-                    r.render().map_err(|e| fail(format!("{e}")))?;
-                    Ok(r.rgb_flat().expect("RGB rendering is on").to_vec())
-                }
-                Backend::Osmesa(o) => {
-                    o.gl.make_current().map_err(&fail)?;
-                    let mut camera = MjvCamera::new_fixed(id);
-                    o.scene.update(
-                        &mut sim.data,
-                        &o.option,
-                        &MjvPerturb::default(),
-                        &mut camera,
-                    );
-                    let viewport = MjrRectangle::new(0, 0, width as i32, height as i32);
-                    o.scene.render(&viewport, &o.context);
-                    o.context
-                        .read_pixels(Some(&mut o.rgb), None, &viewport)
-                        .map_err(|e| fail(format!("{e}")))?;
-                    // OpenGL reads rows bottom-up.
-                    let row = width * 3;
-                    let mut image = Vec::with_capacity(o.rgb.len());
-                    for r in (0..height).rev() {
-                        image.extend_from_slice(&o.rgb[r * row..(r + 1) * row]);
-                    }
-                    Ok(image)
-                }
-            }
-        };
-        let left = eye(self.left, &mut self.backend)?;
-        let right = eye(self.right, &mut self.backend)?;
+        let start = Instant::now();
+        self.pose(sim);
+        self.times.scene += start.elapsed();
+        self.gl_context.make_current().map_err(&fail)?;
+        let left = self.eye(self.left).map_err(&fail)?;
+        let right = self.eye(self.right).map_err(&fail)?;
+        self.times.pairs += 1;
         Ok(StereoFrame {
-            width,
-            height,
+            width: self.width,
+            height: self.height,
             left,
             right,
         })
     }
+
+    /// Poses the visual scene as the physics stands. After an RK4 step MuJoCo's own poses are
+    /// those of its last stage; these are computed for the state the step ended in.
+    fn pose(&mut self, sim: &Simulation) {
+        let physics = &sim.data;
+        self.data.qpos_mut().copy_from_slice(physics.qpos());
+        self.data
+            .mocap_pos_mut()
+            .copy_from_slice(physics.mocap_pos());
+        self.data
+            .mocap_quat_mut()
+            .copy_from_slice(physics.mocap_quat());
+        self.data.kinematics();
+        self.data.camlight();
+    }
+
+    /// One eye's image, rows top-down.
+    fn eye(&mut self, camera: usize) -> Result<Vec<u8>, String> {
+        let start = Instant::now();
+        let mut cam = MjvCamera::new_fixed(camera);
+        self.scene.update(
+            &mut self.data,
+            &self.option,
+            &MjvPerturb::default(),
+            &mut cam,
+        );
+        let camera_x = self.data.cam_xpos()[camera][0];
+        self.keep_road_near(camera_x);
+        // SAFETY: a flag of the scene's own flag array.
+        unsafe { self.scene.ffi_mut().flags[MjtRndFlag::mjRND_HAZE as usize] = 0 };
+        let drawn = Instant::now();
+        self.times.scene += drawn - start;
+        let viewport = MjrRectangle::new(0, 0, self.width as i32, self.height as i32);
+        self.scene.render(&viewport, &self.context);
+        let read = Instant::now();
+        self.times.draw += read - drawn;
+        self.context
+            .read_pixels(Some(&mut self.rgb), None, &viewport)
+            .map_err(|e| e.to_string())?;
+        // OpenGL reads rows bottom-up.
+        let row = self.width * 3;
+        let mut image = Vec::with_capacity(self.rgb.len());
+        for r in (0..self.height).rev() {
+            image.extend_from_slice(&self.rgb[r * row..(r + 1) * row]);
+        }
+        self.times.read += read.elapsed();
+        Ok(image)
+    }
+
+    /// Leaves out of the scene the road tiles behind a camera at `camera_x`, and of each tile
+    /// ahead either its coarse or its fine copy.
+    fn keep_road_near(&mut self, camera_x: f64) {
+        if self.tiles.is_empty() {
+            return;
+        }
+        let wanted = |geom: &MjvGeom| {
+            if geom.objtype != MjtObj::mjOBJ_GEOM as i32 {
+                return true;
+            }
+            let Some(t) = self.tiles.iter().find(|t| t.id == geom.objid) else {
+                return true;
+            };
+            let (x0, x1) = t.x_range_m;
+            x1 >= camera_x - BEHIND_M && t.coarse == (x0 >= camera_x + FINE_ROAD_M)
+        };
+        // SAFETY: geoms are moved within the scene's own buffer, and the count only shrinks.
+        unsafe {
+            let n = self.scene.ngeom() as usize;
+            let geoms = self.scene.geoms_mut();
+            let mut kept = 0;
+            for k in 0..n {
+                if wanted(&geoms[k]) {
+                    geoms.swap(kept, k);
+                    kept += 1;
+                }
+            }
+            self.scene.ffi_mut().ngeom = kept as i32;
+        }
+    }
+}
+
+/// The road tiles of a visual scene's model, by geom.
+fn road_tiles(model: &MjModel) -> Vec<TileGeom> {
+    let mut tiles = Vec::new();
+    for coarse in [false, true] {
+        for k in 0.. {
+            let name = if coarse {
+                mjcf::coarse_road_tile(k)
+            } else {
+                mjcf::road_tile(k)
+            };
+            let Some(id) = model.name_to_id(MjtObjBase::mjOBJ_GEOM, &name) else {
+                break;
+            };
+            let x = model.geom_pos()[id][0];
+            let half = model.hfield_size()[model.geom_dataid()[id] as usize][0];
+            tiles.push(TileGeom {
+                id: id as i32,
+                coarse,
+                x_range_m: (x - half, x + half),
+            });
+        }
+    }
+    tiles
 }
 
 pub use crate::sim::projector::to_left_optical;
@@ -213,7 +338,7 @@ mod tests {
         for _ in 0..50 {
             sim.step(&mut Vec::new()).unwrap();
         }
-        let frame = StereoRenderer::new(&sim).unwrap().render(&mut sim).unwrap();
+        let frame = StereoRenderer::new(&sim).unwrap().render(&sim).unwrap();
         for (eye, image) in [(Eye::Left, &frame.left), (Eye::Right, &frame.right)] {
             let info = s.camera.camera_info(eye);
             for m in markers {
@@ -257,7 +382,7 @@ mod tests {
         let mut sim = Simulation::new(&s).unwrap();
         sim.step(&mut Vec::new()).unwrap();
         let mut r = StereoRenderer::new(&sim).unwrap();
-        let f = r.render(&mut sim).unwrap();
+        let f = r.render(&sim).unwrap();
         assert_eq!((f.width, f.height), (640, 480));
         assert_eq!(f.left.len(), 640 * 480 * 3);
         let orange = |img: &[u8]| {

@@ -184,32 +184,15 @@ pub struct Simulation {
 }
 
 impl Simulation {
-    /// Loads `scenario`'s generated scene, with the car at its start speed; fails if MuJoCo rejects
-    /// the scene or it lacks an element the simulation needs. With the projected camera the
-    /// scene leaves the cones' geoms out: nothing renders them. The road's heights are copied
-    /// into the model, not parsed from the document.
+    /// Loads `scenario`'s generated scene for the physics ([`mjcf::Purpose::Physics`]: no static
+    /// geometry), with the car at its start speed; fails if MuJoCo rejects the scene or it
+    /// lacks an element the simulation needs.
     pub fn new(scenario: &Scenario) -> Result<Self, SimError> {
-        let cones = match scenario.camera.mode {
-            bumpstop_models::CameraMode::Projected => mjcf::Cones::Omitted,
-            _ => mjcf::Cones::Drawn,
-        };
-        let xml = mjcf::scene_with(scenario, cones, mjcf::Heights::Apart);
-        let load = |message: String| SimError::Load {
+        let xml = mjcf::scene_for(scenario, mjcf::Purpose::Physics);
+        let model = MjModel::from_xml_string(&xml).map_err(|e| SimError::Load {
             scenario: scenario.name.clone(),
-            message,
-        };
-        let mut model = MjModel::from_xml_string(&xml).map_err(|e| load(format!("{e:?}")))?;
-        if let Some(heights) = mjcf::road_heights(scenario) {
-            let data = model.hfield_data_mut();
-            if data.len() != heights.len() {
-                return Err(load(format!(
-                    "the road's height field holds {} samples, the profile gives {}",
-                    data.len(),
-                    heights.len()
-                )));
-            }
-            data.copy_from_slice(&heights);
-        }
+            message: format!("{e:?}"),
+        })?;
         let model = Arc::new(model);
         let missing = |kind, name: &str| SimError::Missing {
             scenario: scenario.name.clone(),
@@ -510,22 +493,20 @@ mod tests {
         }
     }
 
-    /// The projected camera's markers stand where the rendered scene draws its cones; its own
-    /// scene has no cone geoms for MuJoCo to pose at every evaluation.
+    /// The projected camera's markers stand where the visual scene draws its cones; the
+    /// physics has no static geoms for MuJoCo to pose at every evaluation.
     #[test]
     fn the_cones_are_drawn_where_the_projector_places_them() {
-        let rendered = Scenario::builtin("bump-20kmh").unwrap();
-        assert_eq!(rendered.camera.mode, bumpstop_models::CameraMode::Rendered);
-        let sim = Simulation::new(&rendered).unwrap();
-        let placed = mjcf::cone_positions(&rendered);
+        let s = Scenario::builtin("bump-20kmh").unwrap();
+        let visual = MjModel::from_xml_string(&mjcf::scene(&s)).unwrap();
+        let placed = mjcf::cone_positions(&s);
         assert!(placed.len() > 10, "{} cones", placed.len());
-        let centre = bumpstop_models::cone::mesh_centre_height_m(rendered.scene.cone_height_m);
+        let centre = bumpstop_models::cone::mesh_centre_height_m(s.scene.cone_height_m);
         for (k, p) in placed.iter().enumerate() {
-            let id = sim
-                .model()
+            let id = visual
                 .name_to_id(MjtObjBase::mjOBJ_GEOM, &format!("cone_{k}"))
                 .unwrap();
-            let g = sim.model().geom_pos()[id];
+            let g = visual.geom_pos()[id];
             let drawn = [g[0], g[1], g[2] - centre];
             // MuJoCo finds the mesh's centre from its single-precision vertices: nanometres.
             for a in 0..3 {
@@ -535,32 +516,15 @@ mod tests {
                 );
             }
         }
-        let mut projected = rendered.clone();
-        projected.camera.mode = bumpstop_models::CameraMode::Projected;
-        let sim = Simulation::new(&projected).unwrap();
-        assert_eq!(
-            sim.model().name_to_id(MjtObjBase::mjOBJ_GEOM, "cone_0"),
-            None
-        );
+        let sim = Simulation::new(&s).unwrap();
+        for name in ["cone_0", "ground", "road", "bump"] {
+            assert_eq!(sim.model().name_to_id(MjtObjBase::mjOBJ_GEOM, name), None);
+        }
         assert!(
             sim.model().ffi().ngeom < 20,
             "{} geoms",
             sim.model().ffi().ngeom
         );
-    }
-
-    /// The heights copied into the model are, bit for bit, those MuJoCo parses from the
-    /// document that writes them inline.
-    #[test]
-    fn the_road_copied_in_is_the_road_written_out() {
-        let mut s = Scenario::builtin("road-b-20kmh").unwrap();
-        s.duration_s = 8.0;
-        let sim = Simulation::new(&s).unwrap();
-        let parsed = MjModel::from_xml_string(&mjcf::scene(&s)).unwrap();
-        assert!(parsed.hfield_data().len() > 1000);
-        let bits = |d: &[f32]| d.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-        assert_eq!(bits(sim.model().hfield_data()), bits(parsed.hfield_data()));
-        assert!(parsed.hfield_data().iter().any(|&v| v > 0.5));
     }
 
     #[test]

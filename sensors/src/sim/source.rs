@@ -157,6 +157,11 @@ impl SimSource {
         keys
     }
 
+    /// Where the renderer's time went so far; none without rendered images.
+    pub fn render_times(&self) -> Option<crate::sim::render::RenderTimes> {
+        self.renderer.as_ref().map(StereoRenderer::times)
+    }
+
     /// The running simulation.
     pub fn simulation(&self) -> &Simulation {
         &self.sim
@@ -308,7 +313,7 @@ impl SimSource {
             let pose = board.poses[self.frames as usize % board.poses.len()];
             place_chessboard(&mut self.sim, pose)?;
         }
-        let frame = r.render(&mut self.sim)?;
+        let frame = r.render(&self.sim)?;
         for (eye, data, frame_id) in [
             (Eye::Left, frame.left, FRAME_LEFT),
             (Eye::Right, frame.right, FRAME_RIGHT),

@@ -23,7 +23,7 @@ pub(super) fn run(args: &crate::cli::BenchProjectionArgs, out: &mut dyn Write) -
     let settings = MarkerSettings::default();
     let mut residuals: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
     for _ in 0..args.frames {
-        let frame = renderer.render(&mut sim)?;
+        let frame = renderer.render(&sim)?;
         let tips = projector.project(&mut sim, true)?;
         let (w, h) = (frame.width as u32, frame.height as u32);
         for (rgb, tips) in [(&frame.left, &tips[0]), (&frame.right, &tips[1])] {

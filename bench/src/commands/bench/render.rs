@@ -8,7 +8,7 @@ pub(super) fn run(args: &crate::cli::BenchRenderArgs, out: &mut dyn Write) -> Re
 
     use bumpstop_models::Scenario;
     use bumpstop_sensors::Simulation;
-    use bumpstop_sensors::sim::render::StereoRenderer;
+    use bumpstop_sensors::sim::render::{RenderTimes, StereoRenderer};
     let mut scenario = Scenario::load(&args.scenario)?;
     if let Some(gl) = args.gl {
         scenario.render.gl = gl.into();
@@ -20,18 +20,20 @@ pub(super) fn run(args: &crate::cli::BenchRenderArgs, out: &mut dyn Write) -> Re
     {
         anyhow::bail!("--seconds and --rate-hz: expected numbers > 0");
     }
-    let mut sim = Simulation::new(&scenario)?;
+    let sim = Simulation::new(&scenario)?;
     let mut renderer = StereoRenderer::new(&sim)?;
     // The first frames compile shaders and upload textures: not part of the rate.
     for _ in 0..5 {
-        renderer.render(&mut sim)?;
+        renderer.render(&sim)?;
     }
     let pairs = 40;
+    let before = renderer.times();
     let start = Instant::now();
     for _ in 0..pairs {
-        renderer.render(&mut sim)?;
+        renderer.render(&sim)?;
     }
     let pair_s = start.elapsed().as_secs_f64() / pairs as f64;
+    let alone = stages(&before, &renderer.times());
     drop(renderer);
     // What `bumpstop sim` does per step, short of the bus: physics, IMU, truth, frames at the
     // rate, every message encoded.
@@ -50,6 +52,11 @@ pub(super) fn run(args: &crate::cli::BenchRenderArgs, out: &mut dyn Write) -> Re
     }
     let wall = start.elapsed().as_secs_f64();
     let rtf = source.time_s() / wall;
+    let looped = source.render_times().unwrap_or_default();
+    let rendering_s = (looped.scene + looped.draw + looped.read).as_secs_f64();
+    // The rest of a frame period: physics, IMU, truth and encoding the messages.
+    let rest_ms = (wall - rendering_s) / looped.pairs.max(1) as f64 * 1e3;
+    let in_loop = stages(&RenderTimes::default(), &looped);
     let frames = source.frames;
     let [w, h] = scenario.camera.resolution;
     let gl = format!("{:?}", scenario.render.gl).to_lowercase();
@@ -57,7 +64,7 @@ pub(super) fn run(args: &crate::cli::BenchRenderArgs, out: &mut dyn Write) -> Re
         writeln!(
             out,
             "{}",
-            serde_json::json!({ "gl": gl, "width": w, "height": h, "pairs_per_s": 1.0 / pair_s, "ms_per_pair": pair_s * 1e3, "frame_rate_hz": args.rate_hz, "frames": frames, "real_time_factor_with_rendering": rtf, "target_pairs_per_s": 45.0 })
+            serde_json::json!({ "gl": gl, "width": w, "height": h, "pairs_per_s": 1.0 / pair_s, "ms_per_pair": pair_s * 1e3, "stages_ms_per_pair": alone, "frame_rate_hz": args.rate_hz, "frames": frames, "real_time_factor_with_rendering": rtf, "stages_ms_per_pair_with_physics": in_loop, "physics_and_encoding_ms_per_pair": rest_ms, "target_pairs_per_s": 45.0 })
         )?;
         return Ok(());
     }
@@ -75,8 +82,39 @@ pub(super) fn run(args: &crate::cli::BenchRenderArgs, out: &mut dyn Write) -> Re
     )?;
     writeln!(
         out,
+        "    per pair: scene {:.2} ms, draw {:.2} ms, read back {:.2} ms",
+        alone.scene, alone.draw, alone.read
+    )?;
+    writeln!(
+        out,
         "  physics + pairs at {:.0} Hz:        {:8.2} x real time ({frames} pairs in {:.2} s, messages encoded)",
         args.rate_hz, rtf, wall
     )?;
+    writeln!(
+        out,
+        "    per pair: scene {:.2} ms, draw {:.2} ms, read back {:.2} ms; physics, IMU, truth and encoding {:.2} ms",
+        in_loop.scene, in_loop.draw, in_loop.read, rest_ms
+    )?;
     Ok(())
+}
+
+/// Milliseconds per pair in each stage between two readings of a renderer's times.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+struct Stages {
+    scene: f64,
+    draw: f64,
+    read: f64,
+}
+
+fn stages(
+    before: &bumpstop_sensors::sim::render::RenderTimes,
+    after: &bumpstop_sensors::sim::render::RenderTimes,
+) -> Stages {
+    let pairs = (after.pairs - before.pairs).max(1) as f64;
+    let ms = |a: std::time::Duration, b: std::time::Duration| (a - b).as_secs_f64() * 1e3 / pairs;
+    Stages {
+        scene: ms(after.scene, before.scene),
+        draw: ms(after.draw, before.draw),
+        read: ms(after.read, before.read),
+    }
 }
