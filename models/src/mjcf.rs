@@ -104,15 +104,23 @@ pub enum Purpose {
     Physics,
 }
 
-/// Length of a road tile (m): the road is drawn as tiles, so that a renderer draws only those
-/// near its camera at full resolution.
-pub const TILE_M: f64 = 25.0;
+/// Length of a road tile (m): the road is drawn as tiles, so that a renderer draws each at the
+/// detail its distance needs.
+pub const TILE_M: f64 = 10.0;
 
-/// Every how many profile samples a coarse tile keeps one.
-pub const COARSE_EVERY: usize = 10;
+/// The road's levels of detail: every how many profile samples each copy of a tile keeps.
+/// Level 0 is the profile itself.
+pub const ROAD_STRIDES: [usize; 4] = [1, 4, 10, 40];
 
-/// Geom group of the coarse tiles: hidden in MuJoCo's viewer, which shows the fine ones.
+/// Geom group of the tiles' coarser copies: hidden in MuJoCo's viewer, which shows level 0.
 pub const COARSE_GROUP: usize = 4;
+
+/// The sky: a wall of one colour this far ahead of the camera (m), inside MuJoCo's far clip
+/// plane (400 m for this scene); a renderer keeps it there as the car drives.
+pub const SKY_M: f64 = 300.0;
+
+/// Name of the sky's geom.
+pub const SKY: &str = "sky";
 
 /// Writes the MJCF document of a scenario as the cameras see it.
 pub fn scene(s: &Scenario) -> String {
@@ -139,6 +147,11 @@ pub fn scene_for(s: &Scenario, purpose: Purpose) -> String {
     if purpose == Purpose::Visual {
         write_road(&mut x, s, &tiles, travel);
         write_cones(&mut x, s);
+        let _ = writeln!(
+            x,
+            "    <geom name=\"{SKY}\" type=\"box\" size=\"0.5 250 250\" pos=\"{} 0 0\" material=\"sky\"/>",
+            f(SKY_M)
+        );
     }
     write_markers(&mut x, s);
     write_chessboard(&mut x, s);
@@ -175,17 +188,16 @@ fn write_assets(x: &mut String, s: &Scenario, tiles: &RoadTiles) {
     let h = s.scene.cone_height_m;
     let radius_at = |z: f64| cone::radius_at(h, z);
     let _ = writeln!(x, "  <asset>");
+    // Sky and grass are plain colours: a software renderer pays for every textured pixel,
+    // and neither carries anything a camera measures. Lit by the headlight and the sun, the
+    // sky's face towards the camera shows about 1.05 × its colour.
     let _ = writeln!(
         x,
-        "    <texture name=\"sky\" type=\"skybox\" builtin=\"gradient\" rgb1=\"0.55 0.7 0.9\" rgb2=\"0.9 0.93 0.97\" width=\"64\" height=\"64\"/>"
+        "    <material name=\"sky\" rgba=\"0.71 0.79 0.9 1\" specular=\"0\" shininess=\"0\"/>"
     );
     let _ = writeln!(
         x,
-        "    <texture name=\"grass\" type=\"2d\" builtin=\"checker\" rgb1=\"0.32 0.45 0.25\" rgb2=\"0.28 0.40 0.22\" width=\"64\" height=\"64\"/>"
-    );
-    let _ = writeln!(
-        x,
-        "    <material name=\"grass\" texture=\"grass\" texrepeat=\"200 200\"/>"
+        "    <material name=\"grass\" rgba=\"0.3 0.425 0.235 1\"/>"
     );
     let _ = writeln!(
         x,
@@ -225,8 +237,8 @@ fn write_assets(x: &mut String, s: &Scenario, tiles: &RoadTiles) {
     let _ = writeln!(x, "  </asset>");
 }
 
-/// A random profile as MuJoCo height fields, one tile per [`TILE_M`] of road, each once at
-/// the profile's resolution and once at every [`COARSE_EVERY`]-th sample: rows across the road
+/// A random profile as MuJoCo height fields, one tile per [`TILE_M`] of road, each at every
+/// level of detail of [`ROAD_STRIDES`]: rows across the road
 /// at −w/2, −t/2, 0, t/2, w/2 (each track runs exactly along a row), columns at the profile's
 /// samples, so the visible surface is the one the tires feel. Between the tracks the surface
 /// blends linearly; outside them it holds the track's height. Neighbouring tiles share their
@@ -241,7 +253,7 @@ struct RoadTiles {
 struct Tile {
     /// Name of the tile's height field and geom.
     name: String,
-    coarse: bool,
+    level: usize,
     nrow: usize,
     ncol: usize,
     /// Normalised to [0, 1] as MuJoCo stores it, row-major.
@@ -251,14 +263,9 @@ struct Tile {
     x_range_m: (f64, f64),
 }
 
-/// Name of road tile `k`'s height field and geom at full resolution.
-pub fn road_tile(k: usize) -> String {
-    format!("road_{k}")
-}
-
-/// Name of road tile `k`'s coarse height field and geom.
-pub fn coarse_road_tile(k: usize) -> String {
-    format!("road_coarse_{k}")
+/// Name of road tile `k`'s height field and geom at level of detail `level`.
+pub fn road_tile(level: usize, k: usize) -> String {
+    format!("road_{level}_{k}")
 }
 
 impl RoadTiles {
@@ -271,18 +278,15 @@ impl RoadTiles {
             p.right_m[i] * (1.0 - u) + p.left_m[i] * u
         };
         let dx = p.step_m;
-        let per_tile = ((TILE_M / dx).round() as usize).max(COARSE_EVERY);
+        let coarsest = ROAD_STRIDES[ROAD_STRIDES.len() - 1];
+        let per_tile = ((TILE_M / dx).round() as usize).max(coarsest);
         let mut tiles = Vec::new();
         let mut start = 0;
         let mut k = 0;
         while start + 1 < n {
             let end = (start + per_tile).min(n - 1);
-            for coarse in [false, true] {
-                let mut columns: Vec<usize> = if coarse {
-                    (start..=end).step_by(COARSE_EVERY).collect()
-                } else {
-                    (start..=end).collect()
-                };
+            for (level, &stride) in ROAD_STRIDES.iter().enumerate() {
+                let mut columns: Vec<usize> = (start..=end).step_by(stride).collect();
                 if columns.last() != Some(&end) {
                     columns.push(end);
                 }
@@ -295,12 +299,8 @@ impl RoadTiles {
                     .fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
                 let span = (hi - lo).max(1e-6);
                 tiles.push(Tile {
-                    name: if coarse {
-                        coarse_road_tile(k)
-                    } else {
-                        road_tile(k)
-                    },
-                    coarse,
+                    name: road_tile(level, k),
+                    level,
                     nrow: ys.len(),
                     ncol: columns.len(),
                     elevation: raw.iter().map(|v| (v - lo) / span).collect(),
@@ -345,7 +345,7 @@ impl RoadTiles {
 
     fn write_geoms(&self, x: &mut String) {
         for t in &self.tiles {
-            let group = if t.coarse { COARSE_GROUP } else { 0 };
+            let group = if t.level > 0 { COARSE_GROUP } else { 0 };
             let _ = writeln!(
                 x,
                 "    <geom name=\"{}\" type=\"hfield\" hfield=\"{}\" pos=\"{} 0 {}\" material=\"{}\" group=\"{group}\"/>",

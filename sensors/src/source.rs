@@ -4,6 +4,7 @@
 //! end of the source, on an interrupt or after a wall-clock duration. Opening the bus, waiting
 //! for subscribers and announcing the end of stream stay with the caller, who owns the outlet.
 
+use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use bumpstop_transport::bus::{BusError, Outlet};
@@ -55,6 +56,23 @@ pub struct Run<E> {
     pub wall: Duration,
     /// The source's error, when it [`Ended::Failed`].
     pub failure: Option<E>,
+    /// Where the run's wall time went.
+    pub times: RunTimes,
+    /// Messages that missed their deadline (real-time pacing), by key.
+    pub late: BTreeMap<String, u64>,
+}
+
+/// Where a run's wall time went, stage by stage.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RunTimes {
+    /// In the source, making its messages.
+    pub producing: Duration,
+    /// Waiting for the messages' deadlines (real-time pacing).
+    pub waiting: Duration,
+    /// In the taps: recording, video.
+    pub tapping: Duration,
+    /// Handing the messages to the bus (lock-step pacing: also waiting for a consumer).
+    pub publishing: Duration,
 }
 
 impl<E> Run<E> {
@@ -139,6 +157,8 @@ pub fn publish<S: Source>(
         last_s: 0.0,
         wall: Duration::ZERO,
         failure: None,
+        times: RunTimes::default(),
+        late: BTreeMap::new(),
     };
     let mut batch = Vec::new();
     let mut send =
@@ -147,13 +167,22 @@ pub fn publish<S: Source>(
                 let t = m.stamp.seconds();
                 run.first_s.get_or_insert(t);
                 run.last_s = t;
+                let (missed_before, waited) = (pacer.missed, Instant::now());
                 if let Some(span) = pacer.wait(t) {
                     missed(span);
                 }
+                if pacer.missed > missed_before {
+                    *run.late.entry(m.topic.clone()).or_default() += 1;
+                }
+                let tapped = Instant::now();
+                run.times.waiting += tapped - waited;
                 tap(&m).map_err(PublishError::Tap)?;
+                let published = Instant::now();
+                run.times.tapping += published - tapped;
                 if let Some(o) = outlet.as_deref_mut() {
                     o.publish(m)?;
                 }
+                run.times.publishing += published.elapsed();
                 run.messages += 1;
             }
             Ok(())
@@ -167,7 +196,10 @@ pub fn publish<S: Source>(
             run.ended = Ended::Duration;
             break;
         }
-        match source.next(&mut batch) {
+        let produced = Instant::now();
+        let next = source.next(&mut batch);
+        run.times.producing += produced.elapsed();
+        match next {
             Ok(more) => {
                 send(&mut batch, &mut run)?;
                 run.wall = start.elapsed();

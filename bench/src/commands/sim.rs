@@ -129,7 +129,49 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
         source.frames,
         source.imu_samples
     )?;
-    report_outputs(out, args, &topics, &pacer, written)
+    writeln!(out, "{}", stages(&source, &run))?;
+    report_outputs(out, args, &topics, &pacer, written)?;
+    for (key, n) in &run.late {
+        writeln!(out, "  late on {key}: {n}")?;
+    }
+    Ok(())
+}
+
+/// Where a run's wall time went, stage by stage, in one line.
+#[cfg(feature = "render")]
+fn stages<E>(
+    source: &bumpstop_sensors::sim::source::SimSource,
+    run: &bumpstop_sensors::source::Run<E>,
+) -> String {
+    let s = |d: std::time::Duration| d.as_secs_f64();
+    let t = run.times;
+    let mut line = format!("where the time went: physics {:.2} s", s(source.physics));
+    if let Some(r) = source.render_times() {
+        line += &format!(
+            ", rendering {:.2} s (scene {:.2}, draw {:.2}, read back {:.2}), encoding images {:.2} s",
+            s(r.scene + r.draw + r.read),
+            s(r.scene),
+            s(r.draw),
+            s(r.read),
+            s(source.encoding)
+        );
+    }
+    let rest = t.producing.saturating_sub(
+        source.physics
+            + source
+                .render_times()
+                .map_or(std::time::Duration::ZERO, |r| {
+                    r.scene + r.draw + r.read + source.encoding
+                }),
+    );
+    line += &format!(
+        ", the rest of the source {:.2} s, recording {:.2} s, bus {:.2} s, waiting for deadlines {:.2} s",
+        s(rest),
+        s(t.tapping),
+        s(t.publishing),
+        s(t.waiting)
+    );
+    line
 }
 
 /// The scenario of `--scenario`, with the flags that override it (`--duration-s`, `--gl`,

@@ -5,10 +5,11 @@
 //! The renderer keeps its own copy of the scene as the cameras see it ([`mjcf::Purpose::Visual`]);
 //! the physics runs without the static geometry. Each frame takes the physics state, poses the
 //! visual copy, and draws only what the camera can use: road tiles behind the camera are left
-//! out, tiles beyond [`FINE_ROAD_M`] are drawn coarse. The car's own body and wheels (geom
+//! out, those ahead are drawn at the detail their distance needs ([`LEVEL_FROM_M`]), and cones
+//! further than [`CONES_DRAWN_M`] are not drawn. The car's own body and wheels (geom
 //! group 1) and its tendons are hidden, as a roof camera looking ahead does not see them; the
-//! horizon's haze is off; multisampling and shadows are off unless the scenario's `[render]`
-//! asks.
+//! sky is a wall of one colour kept ahead of the camera, without haze; multisampling and
+//! shadows are off unless the scenario's `[render]` asks.
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -21,12 +22,18 @@ use crate::sim::egl::EglContext;
 use crate::sim::osmesa::OsmesaContext;
 use crate::{SimError, Simulation};
 
-/// How far ahead of the camera (m) the road is drawn at the profile's resolution; beyond it a
-/// centimetre of height is under half a pixel.
-pub const FINE_ROAD_M: f64 = 30.0;
+/// From how far ahead of the camera (m) a road tile is drawn at each level of detail of
+/// [`mjcf::ROAD_STRIDES`] (by where the tile starts): the profile's 5 cm samples within 10 m,
+/// then 20 cm, 50 cm and 2 m, each about what a pixel row spans on the road there.
+pub const LEVEL_FROM_M: [f64; 4] = [f64::NEG_INFINITY, 10.0, 25.0, 60.0];
 
-/// How far behind the camera (m) a road tile may end and still be drawn.
+/// How far behind the camera (m) a road tile may end, or a cone stand, and still be drawn.
 const BEHIND_M: f64 = 5.0;
+
+/// How far ahead of the camera (m) cones are drawn: beyond it a cone's silhouette is a few
+/// pixels, far under the smallest the monitor takes
+/// ([`crate::sim::projector::MIN_AREA_PX`]).
+pub const CONES_DRAWN_M: f64 = 100.0;
 
 /// One rendered stereo pair.
 #[derive(Debug, Clone, PartialEq)]
@@ -69,12 +76,13 @@ impl Context {
     }
 }
 
-/// A road tile's geom and where it lies along the road.
+/// A static geom the renderer draws only near the camera.
 #[derive(Debug, Clone, Copy)]
-struct TileGeom {
-    id: i32,
-    coarse: bool,
-    x_range_m: (f64, f64),
+enum Near {
+    /// A road tile's copy at a level of detail, and where the tile lies along the road.
+    Tile { level: usize, x_range_m: (f64, f64) },
+    /// A cone's body or band, and where it stands along the road.
+    Cone { x_m: f64 },
 }
 
 /// A stereo renderer with the scenario's camera resolution, on the scenario's OpenGL
@@ -86,7 +94,9 @@ pub struct StereoRenderer {
     option: MjvOption,
     /// The visual scene's state, posed from the physics at each frame.
     data: MjData<Arc<MjModel>>,
-    tiles: Vec<TileGeom>,
+    /// By geom id: the static geoms drawn only near the camera.
+    near: Vec<Option<Near>>,
+    sky: Option<i32>,
     gl: Gl,
     left: usize,
     right: usize,
@@ -131,7 +141,10 @@ impl StereoRenderer {
                 })
         };
         let (left, right) = (camera(names::CAMERA_LEFT)?, camera(names::CAMERA_RIGHT)?);
-        let tiles = road_tiles(&model);
+        let near = near_geoms(&model);
+        let sky = model
+            .name_to_id(MjtObjBase::mjOBJ_GEOM, mjcf::SKY)
+            .map(|id| id as i32);
         let [w, h] = scenario.camera.resolution;
         let mut option = MjvOption::default();
         option.geomgroup[1] = 0;
@@ -158,7 +171,8 @@ impl StereoRenderer {
             gl_context,
             option,
             data: MjData::new(model),
-            tiles,
+            near,
+            sky,
             gl,
             left,
             right,
@@ -230,8 +244,9 @@ impl StereoRenderer {
             &MjvPerturb::default(),
             &mut cam,
         );
-        let camera_x = self.data.cam_xpos()[camera][0];
-        self.keep_road_near(camera_x);
+        let eye = self.data.cam_xpos()[camera];
+        self.keep_near(eye[0]);
+        self.keep_sky_ahead(eye);
         // SAFETY: a flag of the scene's own flag array.
         unsafe { self.scene.ffi_mut().flags[MjtRndFlag::mjRND_HAZE as usize] = 0 };
         let drawn = Instant::now();
@@ -253,21 +268,47 @@ impl StereoRenderer {
         Ok(image)
     }
 
-    /// Leaves out of the scene the road tiles behind a camera at `camera_x`, and of each tile
-    /// ahead either its coarse or its fine copy.
-    fn keep_road_near(&mut self, camera_x: f64) {
-        if self.tiles.is_empty() {
+    /// Puts the sky [`mjcf::SKY_M`] ahead of a camera at `eye`.
+    fn keep_sky_ahead(&mut self, eye: [f64; 3]) {
+        let Some(sky) = self.sky else {
             return;
+        };
+        let n = self.scene.ngeom() as usize;
+        // SAFETY: one geom of the scene's own buffer changes its position.
+        let geoms = unsafe { self.scene.geoms_mut() };
+        if let Some(g) = geoms[..n]
+            .iter_mut()
+            .find(|g| g.objtype == MjtObj::mjOBJ_GEOM as i32 && g.objid == sky)
+        {
+            g.pos = [(eye[0] + mjcf::SKY_M) as f32, eye[1] as f32, eye[2] as f32];
         }
+    }
+
+    /// Leaves out of the scene what a camera at `camera_x` cannot use: the road tiles behind
+    /// it, of each tile ahead every copy but the one at the detail its distance needs, and the
+    /// cones behind it or beyond [`CONES_DRAWN_M`].
+    fn keep_near(&mut self, camera_x: f64) {
         let wanted = |geom: &MjvGeom| {
             if geom.objtype != MjtObj::mjOBJ_GEOM as i32 {
                 return true;
             }
-            let Some(t) = self.tiles.iter().find(|t| t.id == geom.objid) else {
-                return true;
-            };
-            let (x0, x1) = t.x_range_m;
-            x1 >= camera_x - BEHIND_M && t.coarse == (x0 >= camera_x + FINE_ROAD_M)
+            match self.near.get(geom.objid as usize).copied().flatten() {
+                None => true,
+                Some(Near::Cone { x_m }) => {
+                    x_m >= camera_x - BEHIND_M && x_m <= camera_x + CONES_DRAWN_M
+                }
+                Some(Near::Tile {
+                    level,
+                    x_range_m: (x0, x1),
+                }) => {
+                    let ahead = x0 - camera_x;
+                    let wanted = LEVEL_FROM_M
+                        .iter()
+                        .rposition(|&from| ahead >= from)
+                        .unwrap_or(0);
+                    x1 >= camera_x - BEHIND_M && level == wanted
+                }
+            }
         };
         // SAFETY: geoms are moved within the scene's own buffer, and the count only shrinks.
         unsafe {
@@ -285,29 +326,33 @@ impl StereoRenderer {
     }
 }
 
-/// The road tiles of a visual scene's model, by geom.
-fn road_tiles(model: &MjModel) -> Vec<TileGeom> {
-    let mut tiles = Vec::new();
-    for coarse in [false, true] {
+/// The static geoms of a visual scene's model drawn only near the camera, by geom id: the road
+/// tiles, and the cones (the world's mesh geoms).
+fn near_geoms(model: &MjModel) -> Vec<Option<Near>> {
+    let ngeom = model.ffi().ngeom as usize;
+    let mut near = vec![None; ngeom];
+    for (id, slot) in near.iter_mut().enumerate() {
+        if model.geom_bodyid()[id] == 0 && model.geom_type()[id] == MjtGeomBase::mjGEOM_MESH {
+            *slot = Some(Near::Cone {
+                x_m: model.geom_pos()[id][0],
+            });
+        }
+    }
+    for level in 0..mjcf::ROAD_STRIDES.len() {
         for k in 0.. {
-            let name = if coarse {
-                mjcf::coarse_road_tile(k)
-            } else {
-                mjcf::road_tile(k)
-            };
-            let Some(id) = model.name_to_id(MjtObjBase::mjOBJ_GEOM, &name) else {
+            let Some(id) = model.name_to_id(MjtObjBase::mjOBJ_GEOM, &mjcf::road_tile(level, k))
+            else {
                 break;
             };
             let x = model.geom_pos()[id][0];
             let half = model.hfield_size()[model.geom_dataid()[id] as usize][0];
-            tiles.push(TileGeom {
-                id: id as i32,
-                coarse,
+            near[id] = Some(Near::Tile {
+                level,
                 x_range_m: (x - half, x + half),
             });
         }
     }
-    tiles
+    near
 }
 
 pub use crate::sim::projector::to_left_optical;
@@ -374,6 +419,59 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// What the right eye's scene held after a frame: each road tile once, at the level its
+    /// distance asks, none behind; no cone beyond the drawn distance; the sky ahead.
+    #[test]
+    fn the_scene_holds_what_the_camera_can_use() {
+        let mut s = Scenario::builtin("road-b-20kmh").unwrap();
+        s.duration_s = 30.0;
+        let mut sim = Simulation::new(&s).unwrap();
+        for _ in 0..9000 {
+            sim.step(&mut Vec::new()).unwrap();
+        }
+        let mut r = StereoRenderer::new(&sim).unwrap();
+        r.render(&sim).unwrap();
+        let eye = r.data.cam_xpos()[r.right];
+        let geoms = &r.scene.geoms()[..r.scene.ngeom() as usize];
+        let mut tiles = std::collections::BTreeMap::new();
+        let (mut cones, mut sky) = (0, None);
+        for g in geoms
+            .iter()
+            .filter(|g| g.objtype == MjtObj::mjOBJ_GEOM as i32)
+        {
+            match r.near[g.objid as usize] {
+                Some(Near::Tile { level, x_range_m }) => {
+                    assert!(
+                        x_range_m.1 >= eye[0] - BEHIND_M,
+                        "{x_range_m:?} behind {eye:?}"
+                    );
+                    let ahead = x_range_m.0 - eye[0];
+                    let expected = LEVEL_FROM_M.iter().rposition(|&f| ahead >= f).unwrap();
+                    assert_eq!(level, expected, "tile at {x_range_m:?}, camera at {eye:?}");
+                    *tiles.entry((x_range_m.0 * 1e3).round() as i64).or_insert(0) += 1;
+                }
+                Some(Near::Cone { x_m }) => {
+                    assert!(x_m <= eye[0] + CONES_DRAWN_M && x_m >= eye[0] - BEHIND_M);
+                    cones += 1;
+                }
+                None if Some(g.objid) == r.sky => sky = Some(g.pos),
+                None => {}
+            }
+        }
+        assert!(tiles.values().all(|&n| n == 1), "{tiles:?}");
+        // The road ahead to the end of the drive, without a gap: 10 m tiles.
+        assert!(
+            tiles.len() as f64
+                >= (s.speed_mps * s.duration_s + 120.0 - eye[0]) / mjcf::TILE_M - 1.0
+        );
+        assert!(cones > 20, "{cones} cones");
+        let sky = sky.expect("the sky is drawn");
+        assert!(
+            (f64::from(sky[0]) - eye[0] - mjcf::SKY_M).abs() < 0.01,
+            "{sky:?} vs {eye:?}"
+        );
     }
 
     #[test]

@@ -60,6 +60,10 @@ pub struct SimSource {
     pub frames: u64,
     /// IMU samples produced so far.
     pub imu_samples: u64,
+    /// Time spent in the physics steps (IMU and truth included).
+    pub physics: std::time::Duration,
+    /// Time spent encoding the images into their messages.
+    pub encoding: std::time::Duration,
     /// The parts last published on `<ns>/truth/parts`; `None` before the first, or always for
     /// a car without faults.
     parts: Option<PartRatios>,
@@ -128,6 +132,8 @@ impl SimSource {
             ),
             frames: 0,
             imu_samples: 0,
+            physics: std::time::Duration::ZERO,
+            encoding: std::time::Duration::ZERO,
             parts: None,
             publish_parts: !scenario.faults.is_empty(),
         })
@@ -187,7 +193,9 @@ impl SimSource {
         if self.step == 0 {
             self.render(out)?;
         }
+        let stepped = std::time::Instant::now();
         let truth = self.sim.step(&mut self.imu)?;
+        self.physics += stepped.elapsed();
         self.step += 1;
         for s in self.imu.drain(..) {
             let [w, x, y, z] = s.orientation;
@@ -314,6 +322,7 @@ impl SimSource {
             place_chessboard(&mut self.sim, pose)?;
         }
         let frame = r.render(&self.sim)?;
+        let encoding = std::time::Instant::now();
         for (eye, data, frame_id) in [
             (Eye::Left, frame.left, FRAME_LEFT),
             (Eye::Right, frame.right, FRAME_RIGHT),
@@ -334,6 +343,7 @@ impl SimSource {
             ));
             out.push(self.camera_info(eye, t, frame_id));
         }
+        self.encoding += encoding.elapsed();
         self.frames += 1;
         Ok(())
     }
