@@ -48,11 +48,14 @@ pub struct StereoFrame {
     pub right: Vec<u8>,
 }
 
-/// Where a renderer's time went, summed over its frames.
+/// Where a renderer's time went, summed over its frames; the stages over both eyes' threads,
+/// which run at once.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct RenderTimes {
     /// Stereo pairs rendered.
     pub pairs: u64,
+    /// Wall time from a frame's request to both its images.
+    pub wall: Duration,
     /// Posing the visual scene from the physics state and building MuJoCo's scene of it.
     pub scene: Duration,
     /// Handing the scene to OpenGL (a software renderer also transforms and bins it here).
@@ -85,24 +88,90 @@ enum Near {
     Cone { x_m: f64 },
 }
 
+/// The physics state a frame is drawn from: what poses the visual scene.
+#[derive(Debug, Clone)]
+struct Pose {
+    qpos: Vec<f64>,
+    mocap_pos: Vec<[f64; 3]>,
+    mocap_quat: Vec<[f64; 4]>,
+}
+
+/// What an eye's thread answers: its image and the time it took, stage by stage.
+type EyeAnswer = Result<(Vec<u8>, RenderTimes), String>;
+
+/// One eye's renderer on the thread that made its OpenGL context.
+struct EyeThread {
+    to: Option<std::sync::mpsc::Sender<Arc<Pose>>>,
+    from: std::sync::mpsc::Receiver<EyeAnswer>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Drop for EyeThread {
+    fn drop(&mut self) {
+        // Closing the channel ends the thread's loop; its renderer drops on its own thread.
+        self.to.take();
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl EyeThread {
+    fn spawn(setup: EyeSetup) -> Result<Self, String> {
+        let (to, poses) = std::sync::mpsc::channel::<Arc<Pose>>();
+        let (answer, from) = std::sync::mpsc::channel::<EyeAnswer>();
+        let thread = std::thread::Builder::new()
+            .name(format!("render-{}", setup.camera))
+            .spawn(move || {
+                let mut eye = match EyeRenderer::new(setup) {
+                    Ok(eye) => {
+                        let _ = answer.send(Ok((Vec::new(), RenderTimes::default())));
+                        eye
+                    }
+                    Err(e) => {
+                        let _ = answer.send(Err(e));
+                        return;
+                    }
+                };
+                while let Ok(pose) = poses.recv() {
+                    if answer.send(eye.render(&pose)).is_err() {
+                        return;
+                    }
+                }
+            })
+            .map_err(|e| format!("cannot start a render thread: {e}"))?;
+        let me = Self {
+            to: Some(to),
+            from,
+            thread: Some(thread),
+        };
+        me.answer()?;
+        Ok(me)
+    }
+
+    fn send(&self, pose: &Arc<Pose>) -> Result<(), String> {
+        self.to
+            .as_ref()
+            .and_then(|to| to.send(pose.clone()).ok())
+            .ok_or_else(|| "a render thread ended".to_string())
+    }
+
+    fn answer(&self) -> EyeAnswer {
+        self.from
+            .recv()
+            .map_err(|_| "a render thread ended".to_string())?
+    }
+}
+
 /// A stereo renderer with the scenario's camera resolution, on the scenario's OpenGL
-/// (`[render] gl`). Fields drop in order: MuJoCo's GL resources go while the context lives.
+/// (`[render] gl`): each eye on a thread and an OpenGL context of its own, so that one eye's
+/// geometry is transformed while the other's is rasterised.
 pub struct StereoRenderer {
-    scene: MjvScene,
-    context: MjrContext,
-    gl_context: Context,
-    option: MjvOption,
-    /// The visual scene's state, posed from the physics at each frame.
-    data: MjData<Arc<MjModel>>,
-    /// By geom id: the static geoms drawn only near the camera.
-    near: Vec<Option<Near>>,
-    sky: Option<i32>,
+    eyes: [EyeThread; 2],
+    model: Arc<MjModel>,
     gl: Gl,
-    left: usize,
-    right: usize,
     width: usize,
     height: usize,
-    rgb: Vec<u8>,
     times: RenderTimes,
 }
 
@@ -141,44 +210,30 @@ impl StereoRenderer {
                 })
         };
         let (left, right) = (camera(names::CAMERA_LEFT)?, camera(names::CAMERA_RIGHT)?);
-        let near = near_geoms(&model);
-        let sky = model
-            .name_to_id(MjtObjBase::mjOBJ_GEOM, mjcf::SKY)
-            .map(|id| id as i32);
-        let [w, h] = scenario.camera.resolution;
-        let mut option = MjvOption::default();
-        option.geomgroup[1] = 0;
-        option.geomgroup[mjcf::COARSE_GROUP] = 1;
-        option.flags[MjtVisFlag::mjVIS_TENDON as usize] = 0;
         let gl = scenario.render.gl;
-        let gl_context = match gl {
-            Gl::Egl => Context::Egl(EglContext::new(w, h).map_err(&fail)?),
-            Gl::Osmesa => {
-                if std::env::var("MUJOCO_GL").as_deref() != Ok("osmesa") {
-                    return Err(fail(
-                        "OSMesa rendering needs MUJOCO_GL=osmesa in the environment before the program starts".into(),
-                    ));
-                }
-                Context::Osmesa(OsmesaContext::new(w, h).map_err(&fail)?)
-            }
-        };
-        // SAFETY: the context was made current on this thread just above.
-        let mut context = unsafe { MjrContext::new(&model) };
-        context.offscreen();
-        Ok(Self {
-            scene: MjvScene::new(&model, model.ffi().ngeom as usize + 100),
-            context,
-            gl_context,
-            option,
-            data: MjData::new(model),
-            near,
-            sky,
+        if gl == Gl::Osmesa && std::env::var("MUJOCO_GL").as_deref() != Ok("osmesa") {
+            return Err(fail(
+                "OSMesa rendering needs MUJOCO_GL=osmesa in the environment before the program starts".into(),
+            ));
+        }
+        let [w, h] = scenario.camera.resolution;
+        let setup = |camera| EyeSetup {
+            model: model.clone(),
+            camera,
             gl,
-            left,
-            right,
+            width: w,
+            height: h,
+        };
+        let eyes = [
+            EyeThread::spawn(setup(left)).map_err(&fail)?,
+            EyeThread::spawn(setup(right)).map_err(&fail)?,
+        ];
+        Ok(Self {
+            eyes,
+            model,
+            gl,
             width: w as usize,
             height: h as usize,
-            rgb: vec![0; w as usize * h as usize * 3],
             times: RenderTimes::default(),
         })
     }
@@ -188,14 +243,14 @@ impl StereoRenderer {
         self.gl
     }
 
-    /// Where this renderer's time went so far.
+    /// Where this renderer's time went so far, summed over both eyes' threads.
     pub fn times(&self) -> RenderTimes {
         self.times
     }
 
     /// The visual scene's model, with the static geometry the physics leaves out.
     pub fn model(&self) -> &MjModel {
-        self.data.model()
+        &self.model
     }
 
     /// Renders both eyes for the simulation's current state (time [`Simulation::time_s`]).
@@ -205,12 +260,28 @@ impl StereoRenderer {
             message,
         };
         let start = Instant::now();
-        self.pose(sim);
+        let physics = &sim.data;
+        let pose = Arc::new(Pose {
+            qpos: physics.qpos().to_vec(),
+            mocap_pos: physics.mocap_pos().to_vec(),
+            mocap_quat: physics.mocap_quat().to_vec(),
+        });
         self.times.scene += start.elapsed();
-        self.gl_context.make_current().map_err(&fail)?;
-        let left = self.eye(self.left).map_err(&fail)?;
-        let right = self.eye(self.right).map_err(&fail)?;
+        for eye in &self.eyes {
+            eye.send(&pose).map_err(&fail)?;
+        }
+        let mut images = Vec::with_capacity(2);
+        for eye in &self.eyes {
+            let (image, t) = eye.answer().map_err(&fail)?;
+            self.times.scene += t.scene;
+            self.times.draw += t.draw;
+            self.times.read += t.read;
+            images.push(image);
+        }
         self.times.pairs += 1;
+        self.times.wall += start.elapsed();
+        let right = images.pop().unwrap_or_default();
+        let left = images.pop().unwrap_or_default();
         Ok(StereoFrame {
             width: self.width,
             height: self.height,
@@ -218,43 +289,103 @@ impl StereoRenderer {
             right,
         })
     }
+}
 
-    /// Poses the visual scene as the physics stands. After an RK4 step MuJoCo's own poses are
-    /// those of its last stage; these are computed for the state the step ended in.
-    fn pose(&mut self, sim: &Simulation) {
-        let physics = &sim.data;
-        self.data.qpos_mut().copy_from_slice(physics.qpos());
-        self.data
-            .mocap_pos_mut()
-            .copy_from_slice(physics.mocap_pos());
-        self.data
-            .mocap_quat_mut()
-            .copy_from_slice(physics.mocap_quat());
-        self.data.kinematics();
-        self.data.camlight();
+/// What an eye's renderer is made from.
+struct EyeSetup {
+    model: Arc<MjModel>,
+    camera: usize,
+    gl: Gl,
+    width: u32,
+    height: u32,
+}
+
+/// One eye: its OpenGL context, MuJoCo's scene and rendering context, and the visual scene's
+/// state. Fields drop in order: MuJoCo's GL resources go while the OpenGL context lives.
+struct EyeRenderer {
+    scene: MjvScene,
+    context: MjrContext,
+    gl_context: Context,
+    option: MjvOption,
+    /// The visual scene's state, posed from the physics at each frame.
+    data: MjData<Arc<MjModel>>,
+    /// By geom id: the static geoms drawn only near the camera.
+    near: Vec<Option<Near>>,
+    sky: Option<i32>,
+    camera: usize,
+    width: usize,
+    height: usize,
+    rgb: Vec<u8>,
+}
+
+impl EyeRenderer {
+    /// Opens the OpenGL context on this thread and uploads the model to it.
+    fn new(setup: EyeSetup) -> Result<Self, String> {
+        let EyeSetup {
+            model,
+            camera,
+            gl,
+            width,
+            height,
+        } = setup;
+        let mut option = MjvOption::default();
+        option.geomgroup[1] = 0;
+        option.geomgroup[mjcf::COARSE_GROUP] = 1;
+        option.flags[MjtVisFlag::mjVIS_TENDON as usize] = 0;
+        let gl_context = match gl {
+            Gl::Egl => Context::Egl(EglContext::new(width, height)?),
+            Gl::Osmesa => Context::Osmesa(OsmesaContext::new(width, height)?),
+        };
+        // SAFETY: the context was made current on this thread just above.
+        let mut context = unsafe { MjrContext::new(&model) };
+        context.offscreen();
+        Ok(Self {
+            scene: MjvScene::new(&model, model.ffi().ngeom as usize + 100),
+            context,
+            gl_context,
+            option,
+            near: near_geoms(&model),
+            sky: model
+                .name_to_id(MjtObjBase::mjOBJ_GEOM, mjcf::SKY)
+                .map(|id| id as i32),
+            data: MjData::new(model),
+            camera,
+            width: width as usize,
+            height: height as usize,
+            rgb: vec![0; width as usize * height as usize * 3],
+        })
     }
 
-    /// One eye's image, rows top-down.
-    fn eye(&mut self, camera: usize) -> Result<Vec<u8>, String> {
+    /// The eye's image of the visual scene posed as `pose`, rows top-down. MuJoCo's own poses
+    /// after an RK4 step are those of its last stage; these are computed for the state the
+    /// step ended in.
+    fn render(&mut self, pose: &Pose) -> EyeAnswer {
+        let mut times = RenderTimes::default();
         let start = Instant::now();
-        let mut cam = MjvCamera::new_fixed(camera);
+        self.gl_context.make_current()?;
+        self.data.qpos_mut().copy_from_slice(&pose.qpos);
+        self.data.mocap_pos_mut().copy_from_slice(&pose.mocap_pos);
+        self.data.mocap_quat_mut().copy_from_slice(&pose.mocap_quat);
+        self.data.kinematics();
+        self.data.camlight();
+        let mut cam = MjvCamera::new_fixed(self.camera);
         self.scene.update(
             &mut self.data,
             &self.option,
             &MjvPerturb::default(),
             &mut cam,
         );
-        let eye = self.data.cam_xpos()[camera];
+        let eye = self.data.cam_xpos()[self.camera];
         self.keep_near(eye[0]);
         self.keep_sky_ahead(eye);
         // SAFETY: a flag of the scene's own flag array.
         unsafe { self.scene.ffi_mut().flags[MjtRndFlag::mjRND_HAZE as usize] = 0 };
         let drawn = Instant::now();
-        self.times.scene += drawn - start;
+        times.scene = drawn - start;
         let viewport = MjrRectangle::new(0, 0, self.width as i32, self.height as i32);
         self.scene.render(&viewport, &self.context);
         let read = Instant::now();
-        self.times.draw += read - drawn;
+        times.draw = read - drawn;
         self.context
             .read_pixels(Some(&mut self.rgb), None, &viewport)
             .map_err(|e| e.to_string())?;
@@ -264,8 +395,8 @@ impl StereoRenderer {
         for r in (0..self.height).rev() {
             image.extend_from_slice(&self.rgb[r * row..(r + 1) * row]);
         }
-        self.times.read += read.elapsed();
-        Ok(image)
+        times.read = read.elapsed();
+        Ok((image, times))
     }
 
     /// Puts the sky [`mjcf::SKY_M`] ahead of a camera at `eye`.
@@ -421,7 +552,7 @@ mod tests {
         }
     }
 
-    /// What the right eye's scene held after a frame: each road tile once, at the level its
+    /// What an eye's scene held after a frame: each road tile once, at the level its
     /// distance asks, none behind; no cone beyond the drawn distance; the sky ahead.
     #[test]
     fn the_scene_holds_what_the_camera_can_use() {
@@ -431,9 +562,25 @@ mod tests {
         for _ in 0..9000 {
             sim.step(&mut Vec::new()).unwrap();
         }
-        let mut r = StereoRenderer::new(&sim).unwrap();
-        r.render(&sim).unwrap();
-        let eye = r.data.cam_xpos()[r.right];
+        let model = Arc::new(MjModel::from_xml_string(&mjcf::scene(&s)).unwrap());
+        let camera = model
+            .name_to_id(MjtObjBase::mjOBJ_CAMERA, names::CAMERA_RIGHT)
+            .unwrap();
+        let mut r = EyeRenderer::new(EyeSetup {
+            model,
+            camera,
+            gl: Gl::Egl,
+            width: 640,
+            height: 480,
+        })
+        .unwrap();
+        let pose = Pose {
+            qpos: sim.data.qpos().to_vec(),
+            mocap_pos: sim.data.mocap_pos().to_vec(),
+            mocap_quat: sim.data.mocap_quat().to_vec(),
+        };
+        r.render(&pose).unwrap();
+        let eye = r.data.cam_xpos()[camera];
         let geoms = &r.scene.geoms()[..r.scene.ngeom() as usize];
         let mut tiles = std::collections::BTreeMap::new();
         let (mut cones, mut sky) = (0, None);

@@ -53,7 +53,7 @@ pub(super) fn run(args: &crate::cli::BenchRenderArgs, out: &mut dyn Write) -> Re
     let wall = start.elapsed().as_secs_f64();
     let rtf = source.time_s() / wall;
     let looped = source.render_times().unwrap_or_default();
-    let rendering_s = (looped.scene + looped.draw + looped.read).as_secs_f64();
+    let rendering_s = looped.wall.as_secs_f64();
     // The rest of a frame period: physics, IMU, truth and encoding the messages.
     let rest_ms = (wall - rendering_s) / looped.pairs.max(1) as f64 * 1e3;
     let in_loop = stages(&RenderTimes::default(), &looped);
@@ -82,7 +82,7 @@ pub(super) fn run(args: &crate::cli::BenchRenderArgs, out: &mut dyn Write) -> Re
     )?;
     writeln!(
         out,
-        "    per pair: scene {:.2} ms, draw {:.2} ms, read back {:.2} ms",
+        "    per pair, both eyes' threads: scene {:.2} ms, draw {:.2} ms, read back {:.2} ms",
         alone.scene, alone.draw, alone.read
     )?;
     writeln!(
@@ -92,7 +92,7 @@ pub(super) fn run(args: &crate::cli::BenchRenderArgs, out: &mut dyn Write) -> Re
     )?;
     writeln!(
         out,
-        "    per pair: scene {:.2} ms, draw {:.2} ms, read back {:.2} ms; physics, IMU, truth and encoding {:.2} ms",
+        "    per pair, both eyes' threads: scene {:.2} ms, draw {:.2} ms, read back {:.2} ms; on the main thread, physics, IMU, truth and encoding {:.2} ms",
         in_loop.scene, in_loop.draw, in_loop.read, rest_ms
     )?;
     Ok(())
