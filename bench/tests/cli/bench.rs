@@ -269,16 +269,21 @@ fn fault_campaign_compares_identified_changes_with_the_exact_ones() {
 }
 
 #[test]
-fn render_benchmark_renders_stereo_pairs_through_egl() {
-    let o = bumpstop(&["bench", "render", "--seconds", "0.1", "--json"]);
-    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
-    assert_eq!(
-        (v["width"].as_u64(), v["height"].as_u64()),
-        (Some(640), Some(480))
-    );
-    assert_eq!(v["frames"], 10, "frames at 0, 1/90, …, 9/90 s within 0.1 s");
-    assert!(v["pairs_per_s"].as_f64().unwrap() > 1.0);
-    assert_eq!(v["gl"], "egl");
+fn render_benchmark_renders_stereo_pairs_through_egl_and_osmesa() {
+    // Each GL twice in one process: a renderer alone, then one in the simulator's loop.
+    for gl in ["egl", "osmesa"] {
+        let o = bumpstop(&["bench", "render", "--seconds", "0.1", "--gl", gl, "--json"]);
+        let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+        assert_eq!(
+            (v["width"].as_u64(), v["height"].as_u64()),
+            (Some(640), Some(480))
+        );
+        assert_eq!(v["frames"], 10, "frames at 0, 1/90, …, 9/90 s within 0.1 s");
+        assert!(v["pairs_per_s"].as_f64().unwrap() > 1.0);
+        assert_eq!(v["gl"], gl);
+        // The GL renderer obtained is named (Mesa's software one here, a GPU's where one is).
+        assert!(!v["gl_renderer"].as_str().unwrap().is_empty(), "{v}");
+    }
 }
 
 #[test]

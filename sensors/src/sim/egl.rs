@@ -10,6 +10,7 @@ use glutin::api::egl::display::Display;
 use glutin::api::egl::surface::Surface;
 use glutin::config::{ConfigSurfaceTypes, ConfigTemplateBuilder};
 use glutin::context::{ContextApi, ContextAttributesBuilder, GlProfile, Version};
+use glutin::display::GetGlDisplay;
 use glutin::prelude::{GlDisplay, NotCurrentGlContext, PossiblyCurrentGlContext};
 use glutin::surface::{PbufferSurface, SurfaceAttributesBuilder};
 
@@ -74,10 +75,40 @@ impl EglContext {
         Ok(Self { context, surface })
     }
 
+    /// The GL renderer the context runs on (`glGetString(GL_RENDERER)`: `llvmpipe …` is Mesa's
+    /// software renderer), read with the context current.
+    pub fn renderer(&self) -> Option<String> {
+        let f = self.context.display().get_proc_address(c"glGetString");
+        // SAFETY: a non-null address for glGetString has its C signature.
+        unsafe { gl_string(f, GL_RENDERER) }
+    }
+
     /// Makes the context current on this thread.
     pub fn make_current(&self) -> Result<(), String> {
         self.context
             .make_current(&self.surface)
             .map_err(|e| e.to_string())
     }
+}
+
+/// `GL_RENDERER`.
+pub(crate) const GL_RENDERER: u32 = 0x1F01;
+
+/// Calls `glGetString(name)` through its address `f`, if any, and copies the string.
+///
+/// # Safety
+/// `f` is null or the address of `glGetString`, and a GL context is current on this thread.
+pub(crate) unsafe fn gl_string(f: *const std::ffi::c_void, name: u32) -> Option<String> {
+    if f.is_null() {
+        return None;
+    }
+    // SAFETY: the caller's contract.
+    let get: unsafe extern "C" fn(u32) -> *const std::ffi::c_char =
+        unsafe { std::mem::transmute(f) };
+    let s = unsafe { get(name) };
+    (!s.is_null()).then(|| {
+        unsafe { std::ffi::CStr::from_ptr(s) }
+            .to_string_lossy()
+            .into_owned()
+    })
 }

@@ -43,13 +43,15 @@ impl OsmesaContext {
     /// makes it current on this thread.
     pub fn new(width: u32, height: u32) -> Result<Self, String> {
         // Global, so that MuJoCo's GL loader finds OSMesaGetProcAddress before any other GL
-        // library the process has loaded (OpenCV brings libGLX).
+        // library the process has loaded (OpenCV brings libGLX); never unloaded, as MuJoCo keeps
+        // the GL functions it loaded from it for the next context.
+        const RTLD_NODELETE: i32 = 0x1000;
         let library = LIBRARIES
             .iter()
             .find_map(|name| {
                 use libloading::os::unix::{Library, RTLD_GLOBAL, RTLD_NOW};
                 // SAFETY: loading Mesa's OSMesa runs only its library initialisers.
-                unsafe { Library::open(Some(name), RTLD_NOW | RTLD_GLOBAL) }
+                unsafe { Library::open(Some(name), RTLD_NOW | RTLD_GLOBAL | RTLD_NODELETE) }
                     .ok()
                     .map(libloading::Library::from)
             })
@@ -75,6 +77,20 @@ impl OsmesaContext {
         };
         me.make_current()?;
         Ok(me)
+    }
+
+    /// The GL renderer the context runs on (`glGetString(GL_RENDERER)`), read with the context
+    /// current.
+    pub fn renderer(&self) -> Option<String> {
+        type GetProcAddress = unsafe extern "C" fn(*const std::ffi::c_char) -> *const c_void;
+        // SAFETY: the symbol's type is that of GL/osmesa.h; the returned address is
+        // glGetString's.
+        unsafe {
+            let lookup: libloading::Symbol<GetProcAddress> =
+                self.library.get(b"OSMesaGetProcAddress\0").ok()?;
+            let f = lookup(c"glGetString".as_ptr());
+            crate::sim::egl::gl_string(f, crate::sim::egl::GL_RENDERER)
+        }
     }
 
     /// Makes the context current on this thread.

@@ -71,6 +71,13 @@ enum Context {
 }
 
 impl Context {
+    fn renderer(&self) -> Option<String> {
+        match self {
+            Self::Egl(c) => c.renderer(),
+            Self::Osmesa(c) => c.renderer(),
+        }
+    }
+
     fn make_current(&mut self) -> Result<(), String> {
         match self {
             Self::Egl(c) => c.make_current(),
@@ -117,7 +124,8 @@ impl Drop for EyeThread {
 }
 
 impl EyeThread {
-    fn spawn(setup: EyeSetup) -> Result<Self, String> {
+    /// Starts the eye's thread; gives it and the name of the GL renderer it obtained.
+    fn spawn(setup: EyeSetup) -> Result<(Self, String), String> {
         let (to, poses) = std::sync::mpsc::channel::<Arc<Pose>>();
         let (answer, from) = std::sync::mpsc::channel::<EyeAnswer>();
         let thread = std::thread::Builder::new()
@@ -125,7 +133,9 @@ impl EyeThread {
             .spawn(move || {
                 let mut eye = match EyeRenderer::new(setup) {
                     Ok(eye) => {
-                        let _ = answer.send(Ok((Vec::new(), RenderTimes::default())));
+                        // The first answer names the GL renderer.
+                        let name = eye.gl_context.renderer().unwrap_or_default();
+                        let _ = answer.send(Ok((name.into_bytes(), RenderTimes::default())));
                         eye
                     }
                     Err(e) => {
@@ -145,8 +155,8 @@ impl EyeThread {
             from,
             thread: Some(thread),
         };
-        me.answer()?;
-        Ok(me)
+        let (name, _) = me.answer()?;
+        Ok((me, String::from_utf8_lossy(&name).into_owned()))
     }
 
     fn send(&self, pose: &Arc<Pose>) -> Result<(), String> {
@@ -168,6 +178,8 @@ impl EyeThread {
 /// geometry is transformed while the other's is rasterised.
 pub struct StereoRenderer {
     eyes: [EyeThread; 2],
+    /// The GL renderer's name, as `glGetString(GL_RENDERER)` gives it.
+    renderer: String,
     model: Arc<MjModel>,
     gl: Gl,
     width: usize,
@@ -224,12 +236,11 @@ impl StereoRenderer {
             width: w,
             height: h,
         };
-        let eyes = [
-            EyeThread::spawn(setup(left)).map_err(&fail)?,
-            EyeThread::spawn(setup(right)).map_err(&fail)?,
-        ];
+        let (left, renderer) = EyeThread::spawn(setup(left)).map_err(&fail)?;
+        let (right, _) = EyeThread::spawn(setup(right)).map_err(&fail)?;
         Ok(Self {
-            eyes,
+            eyes: [left, right],
+            renderer,
             model,
             gl,
             width: w as usize,
@@ -241,6 +252,12 @@ impl StereoRenderer {
     /// The OpenGL this renderer runs on.
     pub fn gl(&self) -> Gl {
         self.gl
+    }
+
+    /// The GL renderer obtained (`llvmpipe (LLVM …)` is Mesa's software renderer: EGL falls
+    /// back to it where no GPU driver answers).
+    pub fn gl_renderer(&self) -> &str {
+        &self.renderer
     }
 
     /// Where this renderer's time went so far, summed over both eyes' threads.

@@ -34,6 +34,7 @@ pub(super) fn run(args: &crate::cli::BenchRenderArgs, out: &mut dyn Write) -> Re
     }
     let pair_s = start.elapsed().as_secs_f64() / pairs as f64;
     let alone = stages(&before, &renderer.times());
+    let gl_renderer = renderer.gl_renderer().to_string();
     drop(renderer);
     // What `bumpstop sim` does per step, short of the bus: physics, IMU, truth, frames at the
     // rate, every message encoded.
@@ -64,13 +65,13 @@ pub(super) fn run(args: &crate::cli::BenchRenderArgs, out: &mut dyn Write) -> Re
         writeln!(
             out,
             "{}",
-            serde_json::json!({ "gl": gl, "width": w, "height": h, "pairs_per_s": 1.0 / pair_s, "ms_per_pair": pair_s * 1e3, "stages_ms_per_pair": alone, "frame_rate_hz": args.rate_hz, "frames": frames, "real_time_factor_with_rendering": rtf, "stages_ms_per_pair_with_physics": in_loop, "physics_and_encoding_ms_per_pair": rest_ms, "target_pairs_per_s": 45.0 })
+            serde_json::json!({ "gl": gl, "gl_renderer": gl_renderer, "width": w, "height": h, "pairs_per_s": 1.0 / pair_s, "ms_per_pair": pair_s * 1e3, "stages_ms_per_pair": alone, "frame_rate_hz": args.rate_hz, "frames": frames, "real_time_factor_with_rendering": rtf, "stages_ms_per_pair_with_physics": in_loop, "physics_and_encoding_ms_per_pair": rest_ms, "target_pairs_per_s": 45.0 })
         )?;
         return Ok(());
     }
     writeln!(
         out,
-        "offscreen stereo rendering ({gl}), {w}x{h} per eye, scenario {}",
+        "offscreen stereo rendering ({gl}: {gl_renderer}), {w}x{h} per eye, scenario {}",
         scenario.name
     )?;
     writeln!(
