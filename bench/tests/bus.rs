@@ -395,7 +395,7 @@ fn the_monitor_on_the_live_bus_publishes_its_displacement() {
 #[test]
 fn the_monitor_publishes_a_running_verdict_and_its_alarm_that_record_keeps() {
     // sim → bus → monitor --diagnose → bus → record: MuJoCo on a class-B road, the right rear
-    // spring dropping to 60 % at 30 s, projected camera, consumer IMU, paced at 5× real time. A
+    // spring dropping to 60 % at 30 s, projected camera, consumer IMU, paced at 2× real time. A
     // 60 s window every 20 s of a 100 s drive: two verdicts while the window fills, then the
     // windows ending at 60, 80 and 100 s; the alarm goes out with the verdict that raises it.
     let dir = scratch("diagnosis");
@@ -442,7 +442,7 @@ fn the_monitor_publishes_a_running_verdict_and_its_alarm_that_record_keeps() {
         "--pacing",
         "realtime",
         "--rate",
-        "5",
+        "2",
     ]));
     let report = json(&finish(monitor, Duration::from_secs(180)));
     let verdicts = report["diagnosis"].as_array().expect("the verdicts");
