@@ -98,6 +98,22 @@ pub struct DemoArgs {
     /// IMU noise profile of the runs
     #[arg(long, value_enum, default_value = "ideal")]
     pub imu: ImuArg,
+    #[command(flatten)]
+    pub view: LiveViewArgs,
+}
+
+/// The live view in Foxglove's app, for the commands that run or watch a drive.
+#[derive(Debug, Clone, Args)]
+pub struct LiveViewArgs {
+    /// Serve a live view of the run to Foxglove's app (WebSocket) on HOST:PORT; without a
+    /// value 127.0.0.1:8765, this machine only. Layout: docs/live-view-layout.json
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1,
+          default_missing_value = bumpstop_harness::live_view::DEFAULT_ADDRESS)]
+    pub foxglove: Option<String>,
+    /// Stereo pairs per second of sensor time the live view shows
+    #[arg(long, default_value_t = bumpstop_harness::live_view::DEFAULT_PAIRS_PER_S,
+          value_name = "PAIRS", requires = "foxglove")]
+    pub foxglove_pairs_per_s: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

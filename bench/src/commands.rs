@@ -10,6 +10,7 @@ pub mod diagnose;
 pub mod export;
 pub mod identify;
 pub mod imu;
+pub mod live_view;
 pub mod merge;
 pub mod modes;
 pub mod monitor;

@@ -15,6 +15,7 @@ use bumpstop_transport::bus::{Bus, BusConfig, Received, Role};
 use bumpstop_transport::topics::Topics;
 
 use crate::injector::{BusFault, Injector};
+use crate::live_view::LiveView;
 use crate::sink::{Listening, Sink, Taken, listen};
 use crate::truth::Truth;
 use bumpstop_monitor::{Monitor, MonitorOptions, Sample};
@@ -41,15 +42,23 @@ struct MonitorSink<'a> {
     watch: Watch<'a>,
     stop: Arc<AtomicBool>,
     taken: Arc<AtomicU64>,
+    view: Option<&'a mut LiveView>,
 }
 
 impl Sink for MonitorSink<'_> {
     fn message(&mut self, r: Received) -> Result<Taken> {
         self.taken.fetch_add(1, Ordering::Relaxed);
+        if let Some(v) = self.view.as_deref_mut() {
+            v.see(&r.topic, &r.bytes);
+        }
         if r.topic == self.topics.camera_pose() {
             self.truth.push(&r.bytes);
         } else {
             let samples = self.monitor.feed(&r.topic, &r.bytes);
+            if let Some(v) = self.view.as_deref_mut() {
+                v.samples(&samples);
+                v.frame_markers(&self.monitor.take_frame_markers());
+            }
             if !(self.watch)(&r, &samples) {
                 self.stop.store(true, Ordering::Relaxed);
             }
@@ -85,7 +94,27 @@ pub fn run_over_bus_until(
     watch: Watch<'_>,
 ) -> Result<(Vec<Sample>, Truth, Monitor)> {
     let clean = Injector::new(BusFault::Clean, Topics::new(namespace));
-    run_through(s, namespace, options, watch, clean, true)
+    run_through(s, namespace, options, watch, clean, true, None)
+}
+
+/// [`run_over_bus`] shown live in `view`: every message the monitor receives, its samples and
+/// the tips it found.
+pub fn run_over_bus_viewed(
+    s: &Scenario,
+    namespace: &str,
+    options: MonitorOptions,
+    view: &mut LiveView,
+) -> Result<(Vec<Sample>, Truth, Monitor)> {
+    let clean = Injector::new(BusFault::Clean, Topics::new(namespace));
+    run_through(
+        s,
+        namespace,
+        options,
+        &mut |_, _| true,
+        clean,
+        true,
+        Some(view),
+    )
 }
 
 /// [`run_over_bus`] with the simulator's messages sent through `injector`'s fault.
@@ -100,7 +129,7 @@ pub fn run_over_bus_with(
         tap(r);
         true
     };
-    run_through(s, namespace, options, &mut watch, injector, false)
+    run_through(s, namespace, options, &mut watch, injector, false, None)
 }
 
 /// The closed loop; with `gated`, the simulator stays within [`IN_FLIGHT`] messages of the
@@ -112,6 +141,7 @@ fn run_through(
     watch: Watch<'_>,
     mut injector: Injector,
     gated: bool,
+    view: Option<&mut LiveView>,
 ) -> Result<(Vec<Sample>, Truth, Monitor)> {
     let stop = Arc::new(AtomicBool::new(false));
     let taken = Arc::new(AtomicU64::new(0));
@@ -166,14 +196,19 @@ fn run_through(
         bus.close()?;
         Ok(())
     });
+    let mut monitor = Monitor::with_options(topics.clone(), options);
+    if view.is_some() {
+        monitor.keep_frame_markers();
+    }
     let mut sink = MonitorSink {
         topics: topics.clone(),
-        monitor: Monitor::with_options(topics.clone(), options),
+        monitor,
         truth: Truth::default(),
         samples: Vec::new(),
         watch,
         stop: stop.clone(),
         taken,
+        view,
     };
     let received = listen(
         &inlet,

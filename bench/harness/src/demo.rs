@@ -20,6 +20,7 @@ use bumpstop_models::reference::point_displacement_m;
 use bumpstop_models::road::Bump;
 use serde::Serialize;
 
+use crate::live_view::LiveView;
 use crate::truth::{MethodErrors, Truth, compare};
 use bumpstop_monitor::{Monitor, MonitorOptions, Sample};
 
@@ -100,12 +101,20 @@ pub struct DemoReport {
 
 /// Runs one scenario through the bus into the monitor.
 pub fn run_scenario(s: &Scenario) -> Result<(Vec<Sample>, Truth, Monitor)> {
-    super::closed_loop::run_over_bus(s, "demo", MonitorOptions::default(), &mut |_| {})
+    super::closed_loop::run_over_bus(s, NAMESPACE, MonitorOptions::default(), &mut |_| {})
         .context("demo")
 }
 
+/// The namespace the demo's runs use.
+pub const NAMESPACE: &str = "demo";
+
 /// Runs the three bump scenarios end to end with the IMU of `imu`.
 pub fn run(imu: ImuProfile) -> Result<DemoReport> {
+    run_viewed(imu, None)
+}
+
+/// [`run`], each run shown live in `view`.
+pub fn run_viewed(imu: ImuProfile, mut view: Option<&mut LiveView>) -> Result<DemoReport> {
     let (gyro, accel) = imu.triads();
     let scenarios: Vec<Scenario> = SCENARIOS
         .iter()
@@ -131,7 +140,13 @@ pub fn run(imu: ImuProfile) -> Result<DemoReport> {
     ) * 1e3;
     let mut runs = Vec::new();
     for s in &scenarios {
-        let (samples, mut truth, monitor) = run_scenario(s)?;
+        let (samples, mut truth, monitor) = match view.as_deref_mut() {
+            Some(v) => {
+                super::closed_loop::run_over_bus_viewed(s, NAMESPACE, MonitorOptions::default(), v)
+                    .context("demo")?
+            }
+            None => run_scenario(s)?,
+        };
         let report = compare(&samples, &mut truth, &monitor.counts);
         let truth_peak_mm = report.truth_peak_mm.context("demo: no truth on the bus")?;
         let mut methods = BTreeMap::new();

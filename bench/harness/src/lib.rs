@@ -29,6 +29,7 @@ pub mod euroc;
 pub mod fuzzing;
 pub mod injector;
 pub mod latency;
+pub mod live_view;
 pub mod modal_validation;
 pub mod monitor_node;
 #[cfg(feature = "sim")]

@@ -19,6 +19,7 @@ use bumpstop_transport::ros2::RmwZenoh;
 use bumpstop_transport::topics::Topics;
 
 use crate::latency::Histogram;
+use crate::live_view::LiveView;
 use crate::sink::{Listening, Sink, Taken, listen};
 use crate::truth::{Report, Truth};
 
@@ -107,6 +108,8 @@ pub struct NodeSetup<'a> {
     /// Keep every sample and the truth for the caller (a CSV); otherwise each sample is compared
     /// with truth and dropped, so that memory stays flat however long the run.
     pub keep_samples: bool,
+    /// A live view shown what the node receives and gives.
+    pub view: Option<&'a mut LiveView>,
 }
 
 /// A monitor run on the live bus.
@@ -125,7 +128,7 @@ pub struct NodeRun {
 }
 
 /// The monitor as a [`Sink`]: what it has yet to publish, and where it goes.
-struct Node {
+struct Node<'a> {
     topics: Topics,
     monitor: Monitor,
     truth: Truth,
@@ -145,9 +148,12 @@ struct Node {
     alarms: Option<ChangeDetector>,
     diagnosis_key: String,
     verdicts: Vec<Published>,
+    view: Option<&'a mut LiveView>,
+    /// Sensor time the view is next shown the clock offset, ns.
+    next_offset_ns: u64,
 }
 
-impl Node {
+impl Node<'_> {
     /// Every frame's quality, with or without a displacement, and each method's displacement.
     fn publish(&mut self) -> Result<()> {
         for s in &self.fresh {
@@ -194,6 +200,9 @@ impl Node {
             Some(detector) => detector.mark(v),
             None => v,
         };
+        if let Some(view) = self.view.as_deref_mut() {
+            view.verdict(&v.json);
+        }
         let msg = StringMessage {
             data: v.json.clone(),
         };
@@ -210,6 +219,7 @@ impl Node {
     /// samples: the worker's verdicts as they finish) and to the comparison with truth.
     fn settle(&mut self, finished: bool) -> Result<()> {
         self.publish()?;
+        self.show();
         let now = wall_ns();
         for s in &self.fresh {
             if let Some(sent) = self.frames_sent.out(s.stamp_ns) {
@@ -237,12 +247,33 @@ impl Node {
     }
 }
 
-impl Sink for Node {
+impl Node<'_> {
+    /// The fresh samples, the frames' tips and, once a second of sensor time, the clock
+    /// offset, to the live view.
+    fn show(&mut self) {
+        let Some(view) = self.view.as_deref_mut() else {
+            return;
+        };
+        view.samples(&self.fresh);
+        view.frame_markers(&self.monitor.take_frame_markers());
+        if let (Some(last), Some(offset)) = (self.fresh.last(), self.monitor.clock_offset())
+            && last.stamp_ns >= self.next_offset_ns
+        {
+            self.next_offset_ns = last.stamp_ns + 1_000_000_000;
+            view.clock_offset(last.stamp_ns, &offset);
+        }
+    }
+}
+
+impl Sink for Node<'_> {
     fn idle(&mut self) -> Result<()> {
         self.settle(false)
     }
 
     fn message(&mut self, r: Received) -> Result<Taken> {
+        if let Some(view) = self.view.as_deref_mut() {
+            view.see(&r.topic, &r.bytes);
+        }
         if r.topic == self.topics.camera_pose() {
             self.truth.push(&r.bytes);
             return Ok(Taken::Kept);
@@ -281,6 +312,9 @@ pub fn run(setup: NodeSetup, interrupted: &dyn Fn() -> bool) -> Result<NodeRun> 
     let inlet = bus.inlet_from(&topics, setup.ros, 64)?;
     interrupted();
     let mut monitor = Monitor::with_options(topics.clone(), setup.options);
+    if setup.view.is_some() {
+        monitor.keep_frame_markers();
+    }
     if let Some(c) = setup.calibration {
         monitor.fix_calibration(c.left.clone(), c.right.clone())?;
     }
@@ -314,6 +348,8 @@ pub fn run(setup: NodeSetup, interrupted: &dyn Fn() -> bool) -> Result<NodeRun> 
         alarms,
         diagnosis_key,
         verdicts: Vec::new(),
+        view: setup.view,
+        next_offset_ns: 0,
     };
     let listened = listen(
         &inlet,

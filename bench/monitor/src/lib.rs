@@ -79,6 +79,8 @@ pub struct Monitor {
     /// A frame that did not fit the calibration given ([`Self::fix_calibration`]): the
     /// calibration is not this camera's, which no later frame mends.
     pub misfit: Option<String>,
+    /// Each decoupled frame's tips, kept for [`Self::take_frame_markers`] when asked for.
+    frame_markers: Option<Vec<FrameMarkers>>,
 }
 
 impl std::fmt::Debug for Monitor {
@@ -118,6 +120,7 @@ impl Monitor {
             counts: Counts::default(),
             log: Vec::new(),
             misfit: None,
+            frame_markers: None,
         }
     }
 
@@ -462,6 +465,20 @@ impl Monitor {
         (camera_ns as i64 - offset_ns).max(0) as u64
     }
 
+    /// Keeps each decoupled frame's tips from now on, for [`Self::take_frame_markers`] (a live
+    /// view draws them on the images).
+    pub fn keep_frame_markers(&mut self) {
+        self.frame_markers.get_or_insert_with(Vec::new);
+    }
+
+    /// The frames' tips kept since the last call (none unless [`Self::keep_frame_markers`]).
+    pub fn take_frame_markers(&mut self) -> Vec<FrameMarkers> {
+        self.frame_markers
+            .as_mut()
+            .map(std::mem::take)
+            .unwrap_or_default()
+    }
+
     /// The camera clock's offset against the IMU's as estimated (positive: camera stamps late),
     /// ms; `None` before the markers have compared the two, and without an IMU.
     pub fn clock_offset(&self) -> Option<ClockOffset> {
@@ -576,6 +593,26 @@ impl Monitor {
                 (None, None, None)
             }
         };
+        if let Some(log) = self.frame_markers.as_mut() {
+            // The track each marker joined (or began) in this frame.
+            let track_ids: Vec<Option<u64>> = markers
+                .iter()
+                .map(|m| {
+                    self.tracker
+                        .tracks
+                        .iter()
+                        .find(|t| t.missed == 0 && t.last().marker == *m)
+                        .map(|t| t.id)
+                })
+                .collect();
+            log.push(FrameMarkers::of(
+                w.stamp_ns,
+                [&w.left, &w.right],
+                &markers,
+                &track_ids,
+                flags.handover,
+            ));
+        }
         Sample {
             stamp_ns: w.stamp_ns,
             exact_m: exact,

@@ -67,3 +67,70 @@ pub struct Counts {
     /// Messages refused (malformed, wrong encoding, NaN attitude), each logged.
     pub refused: u64,
 }
+
+/// One decoupled frame's cone tips as each eye saw them (image pixels), with the track of each
+/// tip the stereo matching paired: what a live view draws on the images.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FrameMarkers {
+    /// Stamp of the stereo pair, ns.
+    pub stamp_ns: u64,
+    /// Per eye (left, right): every tip detected, in image pixels.
+    pub eyes: [Vec<MarkedTip>; 2],
+    /// Whether a filter handed its reference over to other markers at this frame.
+    pub handover: bool,
+}
+
+/// A detected tip in one eye.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MarkedTip {
+    /// Column, pixels.
+    pub u: f64,
+    /// Row, pixels.
+    pub v: f64,
+    /// The track it belongs to, when the stereo matching paired it.
+    pub track: Option<u64>,
+}
+
+impl FrameMarkers {
+    /// The tips of `eyes` (as detected), each given the track of the stereo marker whose
+    /// rectified tip lies nearest it (within [`Self::MATCH_PX`]).
+    pub fn of(
+        stamp_ns: u64,
+        eyes: [&[crate::vision::Blob]; 2],
+        markers: &[crate::vision::StereoMarker],
+        track_ids: &[Option<u64>],
+        handover: bool,
+    ) -> Self {
+        let eye = |k: usize| {
+            eyes[k]
+                .iter()
+                .map(|b| {
+                    let track = markers
+                        .iter()
+                        .zip(track_ids)
+                        .filter_map(|(m, &id)| {
+                            let t = if k == 0 { m.left } else { m.right };
+                            Some(((t.u - b.u).hypot(t.v - b.v), id?))
+                        })
+                        .filter(|(d, _)| *d <= Self::MATCH_PX)
+                        .min_by(|a, b| a.0.total_cmp(&b.0))
+                        .map(|(_, id)| id);
+                    MarkedTip {
+                        u: b.u,
+                        v: b.v,
+                        track,
+                    }
+                })
+                .collect()
+        };
+        Self {
+            stamp_ns,
+            eyes: [eye(0), eye(1)],
+            handover,
+        }
+    }
+
+    /// How far a detected tip may lie from its rectified position and still be named by its
+    /// track, pixels (the lens's distortion moves tips by less near the centre).
+    pub const MATCH_PX: f64 = 6.0;
+}

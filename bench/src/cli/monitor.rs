@@ -38,6 +38,8 @@ pub struct MonitorArgs {
     pub bus: BusArgs,
     #[command(flatten)]
     pub ros: RosArgs,
+    #[command(flatten)]
+    pub view: LiveViewArgs,
 }
 
 /// The running diagnosis of `monitor` on the live bus.

@@ -58,6 +58,8 @@ pub struct SimArgs {
     pub no_bus: bool,
     #[command(flatten)]
     pub bus: BusArgs,
+    #[command(flatten)]
+    pub view: LiveViewArgs,
 }
 
 #[derive(Debug, Args)]
@@ -127,6 +129,8 @@ pub struct ReplayArgs {
     pub wait_for_sinks: usize,
     #[command(flatten)]
     pub bus: BusArgs,
+    #[command(flatten)]
+    pub view: LiveViewArgs,
 }
 
 #[derive(Debug, Args)]
@@ -225,6 +229,8 @@ pub struct CameraArgs {
     pub json: bool,
     #[command(flatten)]
     pub bus: BusArgs,
+    #[command(flatten)]
+    pub view: LiveViewArgs,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

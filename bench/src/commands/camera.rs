@@ -106,12 +106,14 @@ impl CameraSource {
 pub fn run(args: &CameraArgs, out: &mut dyn Write) -> Result<()> {
     let calibration = calibration(args)?;
     let (settings, duration) = capture_settings(args, &calibration)?;
+    let topics = Topics::new(&args.bus.namespace);
+    let mut view =
+        super::live_view::start(&args.view, &topics, &super::live_view::default_car(), false)?;
     let capture = match &args.file {
         Some(path) => Capture::file(path, settings)?,
         None => Capture::devices(&args.device, settings)?,
     };
     let pacing = pacing(args)?;
-    let topics = Topics::new(&args.bus.namespace);
     let mut source = CameraSource::new(capture, &calibration, &topics);
     let wait = Wait {
         subscribers: args.wait_for_subscribers,
@@ -133,11 +135,17 @@ pub fn run(args: &CameraArgs, out: &mut dyn Write) -> Result<()> {
         Pace {
             pacer: &mut pacer,
             duration,
-            tap: &mut |_| Ok(()),
+            tap: &mut |m| {
+                if let Some(v) = view.as_mut() {
+                    v.see(&m.topic, &m.bytes);
+                }
+                Ok(())
+            },
             missed: &mut |span| eprintln!("camera: {span}"),
         },
         &mut |_, _| {},
     )?;
+    super::live_view::finish(view);
     // The sinks hear the end of the stream even when the camera failed.
     session.close(run.failure.take())?;
     report(out, args, &calibration, source, &run, &pacer)

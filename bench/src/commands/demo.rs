@@ -24,7 +24,13 @@ pub fn run(args: &DemoArgs, out: &mut dyn Write) -> Result<()> {
         crate::cli::ImuArg::Consumer => ImuProfile::Consumer,
         crate::cli::ImuArg::Tactical => ImuProfile::Tactical,
     };
-    let report = bumpstop_harness::demo::run(imu)?;
+    let first = bumpstop_models::Scenario::builtin(bumpstop_harness::demo::SCENARIOS[0])
+        .expect("the built-in scenarios are valid");
+    let topics = bumpstop_transport::topics::Topics::new(bumpstop_harness::demo::NAMESPACE);
+    let mut view = super::live_view::start(&args.view, &topics, &first, true)?;
+    let report = bumpstop_harness::demo::run_viewed(imu, view.as_mut());
+    super::live_view::finish(view);
+    let report = report?;
     if let Some(dir) = &args.plots {
         for r in &report.runs {
             let path = dir.join(format!("bump-{:.0}kmh.png", r.speed_kmh));

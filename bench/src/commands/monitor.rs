@@ -67,6 +67,12 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
              tilt; use --marker-heights level"
         );
     }
+    if args.view.foxglove.is_some() && !args.input.is_empty() {
+        anyhow::bail!(
+            "--foxglove with --input: the live view watches the live bus; to watch a recording, \
+             run `bumpstop replay --foxglove FILE` and this monitor without --input"
+        );
+    }
     let online = online_settings(args)?;
     let calibration = args
         .calibration
@@ -74,6 +80,12 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
         .map(bumpstop_transport::calibration_file::StereoCalibration::load)
         .transpose()
         .map_err(|e| anyhow::anyhow!("--calibration: {e}"))?;
+    let mut view = super::live_view::start(
+        &args.view,
+        &bumpstop_transport::topics::Topics::new(&args.bus.namespace),
+        &super::live_view::default_car(),
+        false,
+    )?;
     let mut verdicts = Vec::new();
     let mut delivery = None;
     let (report, monitor) = match args.input.is_empty() {
@@ -108,9 +120,11 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
                 calibration: calibration.as_ref(),
                 online,
                 keep_samples: args.csv.is_some(),
+                view: view.as_mut(),
             };
             let run = monitor_node::run(setup, &super::interrupted)
                 .map_err(|e| name_calibration(e, args))?;
+            super::live_view::finish(view.take());
             verdicts = run.verdicts;
             if let (Some(csv), Some((samples, mut truth))) = (&args.csv, run.kept) {
                 write_csv(csv, &samples, &mut truth)?;

@@ -115,8 +115,10 @@ pub fn run(args: &ReplayArgs, out: &mut dyn Write) -> Result<()> {
         }
     };
     let late = Duration::from_secs_f64(super::positive("--late-ms", args.late_ms)? * 1e-3);
-    let mut source = Replay::open(&args.input, &input)?;
     let topics = Topics::new(&args.bus.namespace);
+    let mut view =
+        super::live_view::start(&args.view, &topics, &super::live_view::default_car(), false)?;
+    let mut source = Replay::open(&args.input, &input)?;
     let wait = Wait {
         subscribers: args.wait_for_subscribers,
         sinks: args.wait_for_sinks,
@@ -142,7 +144,12 @@ pub fn run(args: &ReplayArgs, out: &mut dyn Write) -> Result<()> {
         Pace {
             pacer: &mut pacer,
             duration: None,
-            tap: &mut |_| Ok(()),
+            tap: &mut |m| {
+                if let Some(v) = view.as_mut() {
+                    v.see(&m.topic, &m.bytes);
+                }
+                Ok(())
+            },
             missed: &mut |span| bar.println(format!("replay: {span}")),
         },
         &mut |_, run| {
@@ -157,6 +164,7 @@ pub fn run(args: &ReplayArgs, out: &mut dyn Write) -> Result<()> {
         },
     )?;
     bar.finish_and_clear();
+    super::live_view::finish(view);
     // The consumers hear the end of the stream even when the file broke off.
     let end = session.close(run.failure.take())?;
     let count = run.messages;

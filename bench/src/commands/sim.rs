@@ -65,6 +65,7 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
     let pacing = pacing(args.pacing, args.rate)?;
     let late = Duration::from_secs_f64(super::positive("--late-ms", args.late_ms)? * 1e-3);
     let topics = Topics::new(&args.bus.namespace);
+    let mut view = super::live_view::start(&args.view, &topics, &scenario, true)?;
     let mut source = source(args, &scenario, &topics)?;
     let wait = Wait {
         subscribers: args.wait_for_subscribers,
@@ -88,6 +89,9 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
         if let Some(v) = video.as_mut() {
             v.take(&topics, m)?;
         }
+        if let Some(v) = view.as_mut() {
+            v.see(&m.topic, &m.bytes);
+        }
         Ok(())
     };
     let run = publish(
@@ -105,6 +109,7 @@ pub fn run(args: &SimArgs, out: &mut dyn Write) -> Result<()> {
     )?;
     let interrupted = run.ended == Ended::Interrupted;
     bar.finish_and_clear();
+    super::live_view::finish(view);
     let finished = session.map(Session::finish).transpose()?;
     if let Some(e) = run.failure {
         return Err(e.into());
