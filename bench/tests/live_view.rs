@@ -1,17 +1,15 @@
 //! The live view end to end: `sim` → Zenoh → `monitor --foxglove`, watched by a client written
-//! from Foxglove's WebSocket protocol specification (`support/foxglove_client.rs`), and a
+//! from Foxglove's WebSocket protocol specification (`live_view::viewer`, not the SDK's), and a
 //! second viewer that subscribes and then stops reading.
 
-#[path = "support/foxglove_client.rs"]
-mod foxglove_client;
 mod support;
 
 use std::collections::BTreeMap;
 use std::time::Duration;
 
 use bumpstop_harness::live_view::channels;
+use bumpstop_harness::live_view::viewer::{Client, Received};
 use bumpstop_monitor::vision::markers::is_orange;
-use foxglove_client::{Client, Received};
 use prost::Message;
 use support::*;
 
@@ -54,7 +52,7 @@ fn a_viewer_watches_a_sim_to_monitor_run_and_a_stalled_one_holds_nothing_up() {
         "--foxglove",
         &address,
     ]);
-    let mut viewer = Client::connect(port, Duration::from_secs(30));
+    let mut viewer = Client::connect(port, Duration::from_secs(30)).unwrap();
     let documented: Vec<&str> = channels::ALL.iter().map(|c| c.topic).collect();
     viewer.await_channels(Duration::from_secs(10), |c| {
         c.channels.len() >= documented.len()
@@ -71,13 +69,13 @@ fn a_viewer_watches_a_sim_to_monitor_run_and_a_stalled_one_holds_nothing_up() {
         assert_eq!(c.encoding, spec.encoding, "{}", c.topic);
         assert_eq!(c.schema_name, spec.schema, "{}", c.topic);
     }
-    viewer.subscribe_all();
+    viewer.subscribe_all().unwrap();
     // A second viewer subscribes to everything and never reads again.
-    let mut stalled = Client::connect(port, Duration::from_secs(5));
+    let mut stalled = Client::connect(port, Duration::from_secs(5)).unwrap();
     stalled.await_channels(Duration::from_secs(5), |c| {
         c.channels.len() >= documented.len()
     });
-    stalled.subscribe_all();
+    stalled.subscribe_all().unwrap();
 
     let sim = spawn(&[
         "sim",
@@ -90,7 +88,7 @@ fn a_viewer_watches_a_sim_to_monitor_run_and_a_stalled_one_holds_nothing_up() {
         "--wait-for-sinks",
         "1",
     ]);
-    let received: Vec<Received> = viewer.drain(Duration::from_secs(240));
+    let received: Vec<Received> = viewer.drain_all(Duration::from_secs(240));
     let sim = finish(sim, Duration::from_secs(240));
     ok(&sim);
     let monitor = finish(monitor, Duration::from_secs(60));

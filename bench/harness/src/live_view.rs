@@ -12,6 +12,7 @@
 pub mod channels;
 mod images;
 pub mod scene;
+pub mod viewer;
 
 use std::net::SocketAddr;
 use std::sync::Arc;

@@ -31,6 +31,22 @@ pub enum BenchCommand {
     /// What a running verdict costs: a drive closed-loop, each window's diagnosis timed against
     /// the sensor time between verdicts, per window length
     Verdict(BenchVerdictArgs),
+    /// What the live view costs: the rendered bump closed-loop without --foxglove, with it and
+    /// no viewer, with a viewer reading everything, and with one that stopped reading
+    LiveView(BenchLiveViewArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct BenchLiveViewArgs {
+    /// Rounds, each running every case once, in turn
+    #[arg(long, default_value_t = 2)]
+    pub rounds: usize,
+    /// Simulated seconds of each run (the 10 km/h bump scenario)
+    #[arg(long, default_value_t = 4.0)]
+    pub duration_s: f64,
+    /// Print the figures as JSON
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]

@@ -12,6 +12,8 @@ mod bumps;
 mod bus;
 #[cfg(feature = "render")]
 mod faults;
+#[cfg(feature = "render")]
+mod live_view;
 mod modal;
 #[cfg(feature = "render")]
 mod monitor;
@@ -47,6 +49,8 @@ pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
         BenchCommand::Faults(a) => faults::run(a, out),
         #[cfg(feature = "render")]
         BenchCommand::Verdict(a) => verdict::run(a, out),
+        #[cfg(feature = "render")]
+        BenchCommand::LiveView(a) => live_view::run(a, out),
         #[allow(unreachable_patterns)]
         other => {
             let (name, feature) = match other {
@@ -56,6 +60,7 @@ pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
                 BenchCommand::Projection(_) => ("projection", "render"),
                 BenchCommand::Bumps(_) => ("bumps", "render"),
                 BenchCommand::Verdict(_) => ("verdict", "render"),
+                BenchCommand::LiveView(_) => ("live-view", "render"),
                 _ => ("faults", "render"),
             };
             let what = if feature == "sim" {

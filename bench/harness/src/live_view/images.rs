@@ -1,6 +1,6 @@
-//! The eyes' frames, JPEG-compressed on a thread of their own: the run hands a frame over
-//! without waiting, and a frame that finds the thread still busy with the last ones is dropped
-//! and counted.
+//! The eyes' frames, JPEG-compressed (OpenCV's libjpeg-turbo) on a thread of their own: the run
+//! hands a frame over without waiting, and a frame that finds the thread still busy with the
+//! last ones is dropped and counted.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -17,7 +17,7 @@ use super::channels::{self, Channels};
 const QUEUE: usize = 4;
 
 /// JPEG quality (1–100).
-const QUALITY: u8 = 80;
+const QUALITY: i32 = 80;
 
 /// One eye's frame as the bus carries it.
 struct Frame {
@@ -118,26 +118,33 @@ fn encode_all(frames: Receiver<Frame>, channels: &Channels, counts: &FrameCounts
     }
 }
 
-/// A `sensor_msgs/Image` (CDR) as JPEG into `out`; its frame id, or none for an image the view
-/// cannot convert (packed rgb8, bgr8 and mono8 are shown).
+/// A `sensor_msgs/Image` (CDR) as JPEG into `out` (OpenCV's libjpeg); its frame id, or none for
+/// an image the view cannot convert (packed rgb8, bgr8 and mono8 are shown).
 fn compress(cdr: &[u8], out: &mut Vec<u8>) -> Option<String> {
-    let image: Image = decode(cdr).ok()?;
+    use opencv::core::{Mat, Vector};
+    use opencv::prelude::*;
+    let mut image: Image = decode(cdr).ok()?;
     image.check_size().ok()?;
-    let (w, h) = (image.width, image.height);
-    let rgb: Vec<u8> = match image.encoding.as_str() {
-        "rgb8" if image.step == 3 * w => image.data,
-        "bgr8" if image.step == 3 * w => {
-            let mut d = image.data;
-            d.chunks_exact_mut(3).for_each(|p| p.swap(0, 2));
-            d
+    let (w, h) = (image.width as i32, image.height as i32);
+    let channels = match image.encoding.as_str() {
+        "rgb8" if image.step == 3 * image.width => {
+            // OpenCV writes BGR.
+            image.data.chunks_exact_mut(3).for_each(|p| p.swap(0, 2));
+            3
         }
-        "mono8" if image.step == w => image.data.iter().flat_map(|&g| [g, g, g]).collect(),
+        "bgr8" if image.step == 3 * image.width => 3,
+        "mono8" if image.step == image.width => 1,
         _ => return None,
     };
+    let flat = Mat::new_rows_cols_with_data(h, w * channels, &image.data).ok()?;
+    let pixels = flat.reshape(channels, h).ok()?;
+    let params = Vector::<i32>::from_slice(&[opencv::imgcodecs::IMWRITE_JPEG_QUALITY, QUALITY]);
+    let mut jpeg = Vector::<u8>::new();
+    if !opencv::imgcodecs::imencode(".jpg", &pixels, &mut jpeg, &params).ok()? {
+        return None;
+    }
     out.clear();
-    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut *out, QUALITY)
-        .encode(&rgb, w, h, image::ColorType::Rgb8)
-        .ok()?;
+    out.extend_from_slice(jpeg.as_slice());
     Some(image.header.frame_id)
 }
 

@@ -1,9 +1,9 @@
-//! A Foxglove WebSocket client written from the protocol's public specification
-//! (foxglove/ws-protocol, `docs/spec.md`), not from the SDK: the subprotocol offered in the
+//! A viewer: a Foxglove WebSocket client written from the protocol's public specification
+//! (foxglove/ws-protocol, `docs/spec.md`), not from the SDK — the subprotocol offered in the
 //! handshake, `serverInfo` and `advertise` as JSON text frames, `subscribe` sent as JSON, and
-//! each message as a binary frame — opcode 0x01, the subscription id (u32, little-endian), the
-//! log time (u64 ns, little-endian), then the payload.
-#![allow(dead_code)] // each test uses its own part
+//! each message as a binary frame: opcode 0x01, the subscription id (u32, little-endian), the
+//! log time (u64 ns, little-endian), then the payload. The live view's tests and its cost
+//! benchmark watch it with this.
 
 use std::collections::BTreeMap;
 use std::net::TcpStream;
@@ -18,22 +18,31 @@ pub const SUBPROTOCOL: &str = "foxglove.sdk.v1";
 /// An advertised channel.
 #[derive(Debug, Clone)]
 pub struct Channel {
+    /// The server's id of it.
     pub id: u64,
+    /// Its topic.
     pub topic: String,
+    /// Its message encoding (`json`, `protobuf`).
     pub encoding: String,
+    /// Its schema's name.
     pub schema_name: String,
+    /// Its schema's encoding (`jsonschema`, `protobuf`).
     pub schema_encoding: String,
 }
 
 /// A message received on a subscription.
 #[derive(Debug, Clone)]
 pub struct Received {
+    /// The channel's topic.
     pub topic: String,
+    /// Its log time, ns.
     pub log_time_ns: u64,
+    /// The message.
     pub payload: Vec<u8>,
 }
 
 /// A connected client.
+#[derive(Debug)]
 pub struct Client {
     socket: WebSocket<TcpStream>,
     /// Channels advertised so far, by id.
@@ -47,16 +56,15 @@ pub struct Client {
 impl Client {
     /// Connects to `ws://127.0.0.1:port`, retrying until `within` has passed (the server may
     /// still be starting).
-    pub fn connect(port: u16, within: Duration) -> Self {
+    pub fn connect(port: u16, within: Duration) -> Result<Self, String> {
         let start = Instant::now();
         loop {
             match Self::try_connect(port) {
-                Ok(c) => return c,
-                Err(e) if start.elapsed() < within => {
-                    let _ = e;
+                Ok(c) => return Ok(c),
+                Err(_) if start.elapsed() < within => {
                     std::thread::sleep(Duration::from_millis(100));
                 }
-                Err(e) => panic!("no Foxglove server on port {port}: {e}"),
+                Err(e) => return Err(format!("no Foxglove server on port {port}: {e}")),
             }
         }
     }
@@ -96,12 +104,12 @@ impl Client {
     pub fn await_channels(&mut self, within: Duration, until: impl Fn(&Self) -> bool) {
         let start = Instant::now();
         while !until(self) && start.elapsed() < within {
-            let _ = self.next();
+            let _ = self.read();
         }
     }
 
     /// Subscribes to every channel advertised, one subscription each.
-    pub fn subscribe_all(&mut self) {
+    pub fn subscribe_all(&mut self) -> Result<(), String> {
         let subs: Vec<serde_json::Value> = self
             .channels
             .keys()
@@ -114,12 +122,12 @@ impl Client {
         let text = serde_json::json!({"op": "subscribe", "subscriptions": subs}).to_string();
         self.socket
             .send(Message::text(text))
-            .expect("the subscription is sent");
+            .map_err(|e| e.to_string())
     }
 
     /// The next message on a subscription, `None` when nothing came within the read timeout or
     /// the frame was a control message; `Err` once the server has closed the connection.
-    pub fn next(&mut self) -> Result<Option<Received>, String> {
+    pub fn read(&mut self) -> Result<Option<Received>, String> {
         match self.socket.read() {
             Ok(Message::Text(t)) => {
                 self.control(&t);
@@ -140,13 +148,17 @@ impl Client {
     }
 
     fn control(&mut self, text: &str) {
-        let v: serde_json::Value = serde_json::from_str(text).expect("control frames are JSON");
+        let Ok(v) = serde_json::from_str::<serde_json::Value>(text) else {
+            return;
+        };
         match v["op"].as_str() {
             Some("serverInfo") => self.server_info = Some(v),
             Some("advertise") => {
                 for c in v["channels"].as_array().into_iter().flatten() {
                     let s = |k: &str| c[k].as_str().unwrap_or_default().to_string();
-                    let id = c["id"].as_u64().expect("a channel id");
+                    let Some(id) = c["id"].as_u64() else {
+                        continue;
+                    };
                     self.channels.insert(
                         id,
                         Channel {
@@ -186,16 +198,34 @@ impl Client {
     }
 
     /// Every message until the server closes the connection or `within` passes.
-    pub fn drain(&mut self, within: Duration) -> Vec<Received> {
+    pub fn drain_all(&mut self, within: Duration) -> Vec<Received> {
         let start = Instant::now();
         let mut out = Vec::new();
         while start.elapsed() < within {
-            match self.next() {
+            match self.read() {
                 Ok(Some(m)) => out.push(m),
                 Ok(None) => {}
                 Err(_) => break,
             }
         }
         out
+    }
+
+    /// Reads until the server closes the connection or `within` passes; messages and payload
+    /// bytes received.
+    pub fn count_all(&mut self, within: Duration) -> (u64, u64) {
+        let start = Instant::now();
+        let (mut messages, mut bytes) = (0, 0);
+        while start.elapsed() < within {
+            match self.read() {
+                Ok(Some(m)) => {
+                    messages += 1;
+                    bytes += m.payload.len() as u64;
+                }
+                Ok(None) => {}
+                Err(_) => break,
+            }
+        }
+        (messages, bytes)
     }
 }
