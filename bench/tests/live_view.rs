@@ -143,6 +143,28 @@ fn a_viewer_watches_a_sim_to_monitor_run_and_a_stalled_one_holds_nothing_up() {
         }
     }
     assert!(circles >= 100, "circles on shown frames: {circles}");
+    // Each track's id with the methods measuring by it: exact and vision hold several, paper
+    // one main marker.
+    let labels: Vec<String> = by_topic
+        .get("/left/annotations")
+        .into_iter()
+        .flatten()
+        .flat_map(|m| {
+            foxglove::messages::ImageAnnotations::decode(m.payload.as_slice())
+                .unwrap()
+                .texts
+                .into_iter()
+                .map(|t| t.text)
+        })
+        .collect();
+    for (method, letter) in [("exact", 'e'), ("vision", 'v'), ("paper", 'p')] {
+        assert!(
+            labels.iter().any(|l| l
+                .split_once(' ')
+                .is_some_and(|(id, m)| id.parse::<u64>().is_ok() && m.contains(letter))),
+            "a track {method} measures by is labelled: {labels:?}"
+        );
+    }
     assert!(
         on as f64 >= 0.95 * circles as f64,
         "{on} of {circles} circles on an orange tip"
@@ -267,4 +289,61 @@ fn a_bad_or_taken_address_is_one_line_and_exit_1_before_anything_runs() {
         assert!(!recording.exists(), "{args:?} wrote nothing");
         assert!(!dir.join("never.mcap.partial").exists(), "{args:?}");
     }
+}
+
+#[test]
+fn replay_shows_a_recording_after_the_fact_at_its_rate() {
+    let dir = scratch("live-view-replay");
+    let path = dir.join("run.mcap");
+    ok(&bumpstop(&[
+        "sim",
+        "--scenario",
+        "bump-20kmh",
+        "--duration-s",
+        "1.0",
+        "--no-bus",
+        "--record",
+        path.to_str().unwrap(),
+    ]));
+    let port = free_port();
+    let address = format!("127.0.0.1:{port}");
+    let replay = spawn(&[
+        "replay",
+        path.to_str().unwrap(),
+        "--rate",
+        "0.5",
+        "--wait-for-subscribers",
+        "3",
+        "--connect",
+        &endpoint(),
+        "--foxglove",
+        &address,
+    ]);
+    let mut viewer = Client::connect(port, Duration::from_secs(30)).unwrap();
+    let n = channels::ALL.len();
+    viewer.await_channels(Duration::from_secs(10), |c| c.channels.len() >= n);
+    viewer.subscribe_all().unwrap();
+    let started = std::time::Instant::now();
+    let received = viewer.drain_all(Duration::from_secs(120));
+    let replay = finish(replay, Duration::from_secs(60));
+    ok(&replay);
+    let count = |t: &str| received.iter().filter(|m| m.topic == t).count();
+    // 1 s of sensor time at half speed: frames at 10 pairs per second of sensor time.
+    assert!(
+        started.elapsed() >= Duration::from_millis(1500),
+        "paced at --rate"
+    );
+    assert!(
+        (8..=12).contains(&count("/left/image")),
+        "{}",
+        count("/left/image")
+    );
+    assert!((8..=12).contains(&count("/right/image")));
+    assert!(count("/displacement/truth") >= 90);
+    assert!(count("/imu") >= 300);
+    assert!(count("/scene") >= 1 && count("/tf") >= 90);
+    let image = received.iter().find(|m| m.topic == "/left/image").unwrap();
+    let msg = foxglove::messages::CompressedImage::decode(image.payload.as_slice()).unwrap();
+    let rgb = image::load_from_memory(&msg.data).unwrap().to_rgb8();
+    assert_eq!((rgb.width(), rgb.height()), (640, 480));
 }

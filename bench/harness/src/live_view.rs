@@ -19,7 +19,7 @@ use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
 use bumpstop_models::{Eye, Scenario};
-use bumpstop_monitor::{ClockOffset, FrameMarkers, Sample};
+use bumpstop_monitor::{ClockOffset, FrameMarkers, Sample, UsedBy};
 use bumpstop_transport::messages::{
     CameraInfo, Imu, PointStamped, PolygonStamped, PoseStamped, StringMessage, decode, header_stamp,
 };
@@ -302,8 +302,15 @@ impl LiveView {
                     continue;
                 }
                 self.next_marks_ns[k] = f.stamp_ns + self.period_ns;
-                let tips: Vec<(f64, f64, Option<u64>)> =
-                    f.eyes[k].iter().map(|t| (t.u, t.v, t.track)).collect();
+                let tips: Vec<Tip> = f.eyes[k]
+                    .iter()
+                    .map(|t| Tip {
+                        u: t.u,
+                        v: t.v,
+                        track: t.track,
+                        used: t.used,
+                    })
+                    .collect();
                 let a = annotations(f.stamp_ns, &tips, f.handover);
                 self.channels.log_message(spec, f.stamp_ns, &a);
             }
@@ -468,11 +475,16 @@ impl LiveView {
             return;
         }
         self.next_marks_ns[k] = stamp + self.period_ns;
-        let tips: Vec<(f64, f64, Option<u64>)> = m
+        let tips: Vec<Tip> = m
             .polygon
             .points
             .iter()
-            .map(|p| (p.x as f64, p.y as f64, None))
+            .map(|p| Tip {
+                u: p.x as f64,
+                v: p.y as f64,
+                track: None,
+                used: UsedBy::default(),
+            })
             .collect();
         self.channels
             .log_message(spec, stamp, &annotations(stamp, &tips, false));
@@ -493,43 +505,69 @@ fn header_or_zero(bytes: &[u8]) -> u64 {
     header_stamp(bytes).map_or(0, |s| s.nanoseconds())
 }
 
-/// Circles on the tips (green: on a track, with its id beside it; orange: seen in this eye
-/// only), and a note when a filter handed over.
-fn annotations(
-    stamp_ns: u64,
-    tips: &[(f64, f64, Option<u64>)],
-    handover: bool,
-) -> ImageAnnotations {
+/// A tip as drawn.
+struct Tip {
+    u: f64,
+    v: f64,
+    track: Option<u64>,
+    used: UsedBy,
+}
+
+/// Circles on the tips — green: a method measures by its track; blue: on a track no method uses;
+/// orange: seen in this eye only — each track's id beside it with the methods using it (`e`
+/// exact, `v` vision, `p` paper), and a note when a filter handed over.
+fn annotations(stamp_ns: u64, tips: &[Tip], handover: bool) -> ImageAnnotations {
     let ts = scene::stamp(stamp_ns);
     let colour = |r, g, b| Some(Color { r, g, b, a: 1.0 });
+    let of = |t: &Tip| match (t.track, t.used) {
+        (None, _) => colour(1.0, 0.55, 0.0),
+        (
+            Some(_),
+            UsedBy {
+                exact: false,
+                vision: false,
+                paper: false,
+            },
+        ) => colour(0.3, 0.6, 1.0),
+        _ => colour(0.1, 0.9, 0.2),
+    };
     let circles = tips
         .iter()
-        .map(|&(u, v, track)| CircleAnnotation {
+        .map(|t| CircleAnnotation {
             timestamp: ts,
-            position: Some(Point2 { x: u, y: v }),
+            position: Some(Point2 { x: t.u, y: t.v }),
             diameter: 10.0,
             thickness: 2.0,
             fill_color: None,
-            outline_color: if track.is_some() {
-                colour(0.1, 0.9, 0.2)
-            } else {
-                colour(1.0, 0.55, 0.0)
-            },
+            outline_color: of(t),
             metadata: Vec::new(),
         })
         .collect();
     let mut texts: Vec<TextAnnotation> = tips
         .iter()
-        .filter_map(|&(u, v, track)| {
+        .filter_map(|t| {
+            let id = t.track?;
+            let methods: String = [
+                (t.used.exact, 'e'),
+                (t.used.vision, 'v'),
+                (t.used.paper, 'p'),
+            ]
+            .into_iter()
+            .filter_map(|(on, c)| on.then_some(c))
+            .collect();
             Some(TextAnnotation {
                 timestamp: ts,
                 position: Some(Point2 {
-                    x: u + 7.0,
-                    y: v - 7.0,
+                    x: t.u + 7.0,
+                    y: t.v - 7.0,
                 }),
-                text: track?.to_string(),
+                text: if methods.is_empty() {
+                    id.to_string()
+                } else {
+                    format!("{id} {methods}")
+                },
                 font_size: 12.0,
-                text_color: colour(0.1, 0.9, 0.2),
+                text_color: of(t),
                 background_color: None,
                 metadata: Vec::new(),
             })

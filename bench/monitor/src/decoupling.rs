@@ -107,6 +107,11 @@ pub struct Paper {
 }
 
 impl Paper {
+    /// The track of the main marker the displacement is taken from now.
+    pub fn main_marker(&self) -> Option<u64> {
+        self.main.map(|m| m.0)
+    }
+
     /// Decouples one frame: the displacement of eq. (3)–(7) from the main marker among `tracks`
     /// (`seen_now`: the ids matched this frame), or `None` with `marker_lost` when none is usable.
     pub fn update(

@@ -605,11 +605,21 @@ impl Monitor {
                         .map(|t| t.id)
                 })
                 .collect();
+            let (exact, vision): (BTreeSet<u64>, BTreeSet<u64>) = (
+                self.exact.marker_ids().collect(),
+                self.vision.marker_ids().collect(),
+            );
+            let main = self.paper.main_marker();
             log.push(FrameMarkers::of(
                 w.stamp_ns,
                 [&w.left, &w.right],
                 &markers,
                 &track_ids,
+                &|id| UsedBy {
+                    exact: exact.contains(&id),
+                    vision: vision.contains(&id),
+                    paper: main == Some(id),
+                },
                 flags.handover,
             ));
         }

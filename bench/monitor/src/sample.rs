@@ -89,16 +89,31 @@ pub struct MarkedTip {
     pub v: f64,
     /// The track it belongs to, when the stereo matching paired it.
     pub track: Option<u64>,
+    /// Which methods measure by its track.
+    pub used: UsedBy,
+}
+
+/// Which methods measure the displacement by a track.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct UsedBy {
+    /// `exact`'s filter holds a state for it.
+    pub exact: bool,
+    /// `vision`'s filter holds a state for it.
+    pub vision: bool,
+    /// It is `paper`'s main marker.
+    pub paper: bool,
 }
 
 impl FrameMarkers {
     /// The tips of `eyes` (as detected), each given the track of the stereo marker whose
-    /// rectified tip lies nearest it (within [`Self::MATCH_PX`]).
+    /// rectified tip lies nearest it (within [`Self::MATCH_PX`]) and the methods `used` says
+    /// measure by that track.
     pub fn of(
         stamp_ns: u64,
         eyes: [&[crate::vision::Blob]; 2],
         markers: &[crate::vision::StereoMarker],
         track_ids: &[Option<u64>],
+        used: &dyn Fn(u64) -> UsedBy,
         handover: bool,
     ) -> Self {
         let eye = |k: usize| {
@@ -119,6 +134,7 @@ impl FrameMarkers {
                         u: b.u,
                         v: b.v,
                         track,
+                        used: track.map(used).unwrap_or_default(),
                     }
                 })
                 .collect()

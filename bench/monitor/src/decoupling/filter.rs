@@ -189,6 +189,11 @@ impl MarkerFilter {
         }
     }
 
+    /// The tracks the filter holds a state for: the markers it measures the displacement by.
+    pub fn marker_ids(&self) -> impl Iterator<Item = u64> + '_ {
+        self.slots.iter().map(|(id, _)| *id)
+    }
+
     /// Whether the filter has seen its first marker (settings are fixed from then on).
     pub fn started(&self) -> bool {
         self.last_stamp.is_some()
