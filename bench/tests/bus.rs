@@ -35,13 +35,16 @@ fn sim_to_record_to_replay_to_record_is_identical() {
         "--record",
         direct.to_str().unwrap(),
     ]));
-    assert!(sim.contains("published 834 messages on 6 keys"), "{sim}");
+    assert!(sim.contains("published 879 messages on 7 keys"), "{sim}");
     let r1 = json(&finish(recorder, Duration::from_secs(60)));
     assert_eq!(r1["stopped_by"], "end of stream");
     for field in ["lost", "dropped", "gaps", "reordered"] {
         assert_eq!(r1[field], 0, "{field}: {r1}");
     }
-    assert_eq!(r1["messages"], 834, "46 pairs × 4 + 200 IMU + 450 poses");
+    assert_eq!(
+        r1["messages"], 879,
+        "46 pairs × 4 + 200 IMU + 450 poses + 45 wheels (each frame after the first)"
+    );
 
     let e2 = endpoint();
     let recorder = record(&second, &e2);
@@ -58,13 +61,13 @@ fn sim_to_record_to_replay_to_record_is_identical() {
     let r2 = json(&finish(recorder, Duration::from_secs(60)));
     assert_eq!(
         (r2["lost"].as_u64(), r2["messages"].as_u64()),
-        (Some(0), Some(834)),
+        (Some(0), Some(879)),
         "{r2}"
     );
 
     // Same keys, stamps and bytes — images, camera info, IMU and truth — in every recording.
     let (a, b, d) = (messages(&first), messages(&second), messages(&direct));
-    assert_eq!(a.len(), 834);
+    assert_eq!(a.len(), 879);
     let (pa, pb, pd) = (per_topic(&a), per_topic(&b), per_topic(&d));
     assert_eq!(pa, pb, "replayed and recorded again");
     assert_eq!(pa, pd, "through the bus vs written by the sim itself");
@@ -109,6 +112,9 @@ fn sim_to_record_to_replay_to_record_is_identical() {
         (&serde_json::json!(0), &serde_json::json!("imu"))
     );
     assert!((imu["az"].as_f64().unwrap() - 9.81).abs() < 0.5, "{imu}");
+    let wheels = &f["bumpstop/truth/wheels"];
+    assert_eq!(wheels["schema"], "std_msgs/msg/String");
+    assert_eq!(wheels["first"]["data"]["wheel_z_m"].as_array().map(Vec::len), Some(4));
     let pose = &f["bumpstop/truth/camera_pose"];
     assert_eq!(pose["schema"], "geometry_msgs/msg/PoseStamped");
     assert!(pose["first"]["z"].as_f64().unwrap() > 1.0);
@@ -300,9 +306,9 @@ fn record_finishes_its_file_on_ctrl_c_and_refuses_an_unwritable_path() {
     assert!(status.success());
     let v = json(&finish(recorder, Duration::from_secs(30)));
     assert_eq!(v["stopped_by"], "interrupt");
-    // 0.3 s: 120 IMU samples and 270 poses, all in a finished file.
-    assert_eq!(v["messages"], 390, "{v}");
-    assert_eq!(messages(&path).len(), 390);
+    // 0.3 s: 120 IMU samples, 270 poses and 27 wheels, all in a finished file.
+    assert_eq!(v["messages"], 417, "{v}");
+    assert_eq!(messages(&path).len(), 417);
     assert!(!dir.join("run.mcap.partial").exists());
 
     let o = bumpstop(&["record", "-o", "/nonexistent/dir/run.mcap"]);

@@ -11,9 +11,12 @@ from mcap_ros2.decoder import DecoderFactory
 
 
 def first_fields(msg):
+    name = type(msg).__name__
+    if name == "String":
+        # std_msgs/String has no header: its JSON text.
+        return {"data": json.loads(msg.data)}
     fields = {"stamp_ns": msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
               "frame_id": msg.header.frame_id}
-    name = type(msg).__name__
     if name == "Image":
         fields.update(width=msg.width, height=msg.height, encoding=msg.encoding,
                       step=msg.step, data_len=len(msg.data), data_sum=sum(msg.data[:1000]))

@@ -210,11 +210,53 @@ fn a_viewer_watches_a_sim_to_monitor_run_and_a_stalled_one_holds_nothing_up() {
     assert!((2..=4).contains(&count("/left/calibration")));
     assert!(count("/imu") > 500);
     assert_eq!(count("/tf"), count("/displacement/truth"));
-    // The scene once a second of sensor time: the car.
-    let scene = by_topic.get("/scene").expect("the scene");
-    let update = foxglove::messages::SceneUpdate::decode(scene[0].payload.as_slice())
-        .expect("a SceneUpdate");
-    assert!(update.entities.iter().any(|e| e.id == "car"));
+    // The scene: the car once a second of sensor time, its wheels where the truth has them.
+    let updates: Vec<foxglove::messages::SceneUpdate> = by_topic
+        .get("/scene")
+        .expect("the scene")
+        .iter()
+        .map(|m| foxglove::messages::SceneUpdate::decode(m.payload.as_slice()).unwrap())
+        .collect();
+    assert!(
+        updates
+            .iter()
+            .any(|u| u.entities.iter().any(|e| e.id == "car"))
+    );
+    let wheels: Vec<_> = updates
+        .iter()
+        .flat_map(|u| &u.entities)
+        .filter(|e| e.id == "wheels")
+        .collect();
+    assert!(
+        (60..=100).contains(&wheels.len()),
+        "wheels at 30 Hz: {}",
+        wheels.len()
+    );
+    assert!(
+        wheels
+            .iter()
+            .all(|e| e.cylinders.len() == 4 && e.frame_id == "world")
+    );
+    // The front hubs go over the bump: at 20 km/h it comes under them within the 3 s.
+    let hub_z = |e: &foxglove::messages::SceneEntity| {
+        e.cylinders[0]
+            .pose
+            .as_ref()
+            .unwrap()
+            .position
+            .as_ref()
+            .unwrap()
+            .z
+    };
+    let (low, high) = wheels
+        .iter()
+        .map(|e| hub_z(e))
+        .fold((f64::MAX, f64::MIN), |(a, b), z| (a.min(z), b.max(z)));
+    assert!(
+        high - low > 0.03,
+        "the front left hub rose {} m",
+        high - low
+    );
     assert!(count("/view/stats") >= 2);
     // The monitor's own report: every pair decoupled, the view notwithstanding.
     assert!(

@@ -43,6 +43,8 @@ pub const BACKLOG: usize = 256;
 const EVERY_NS: u64 = 1_000_000_000;
 /// Sensor time between truths shown (the rig's pose and displacement), ns: 100 Hz.
 const TRUTH_EVERY_NS: u64 = 10_000_000;
+/// Sensor time between the wheels shown, ns: 30 Hz.
+const WHEELS_EVERY_NS: u64 = 33_333_333;
 
 /// How the view is set up.
 #[derive(Debug, Clone)]
@@ -120,6 +122,9 @@ pub struct LiveView {
     next_calibration_ns: [u64; 2],
     /// The truth's first height, the zero of its displacement.
     truth_zero_m: Option<f64>,
+    /// Whether the bus carries the wheels' truth (then it poses them).
+    wheel_truth: bool,
+    next_wheels_ns: u64,
     /// The newest truth stamp ([`Self::new_drive_at`]).
     newest_truth_ns: u64,
     port: u16,
@@ -178,6 +183,8 @@ impl LiveView {
             next_calibration_ns: [0; 2],
             truth_zero_m: None,
             newest_truth_ns: 0,
+            wheel_truth: false,
+            next_wheels_ns: 0,
             port,
         })
     }
@@ -253,6 +260,12 @@ impl LiveView {
                 && let Ok(p) = decode::<PoseStamped>(bytes)
             {
                 self.truth(&p);
+            }
+        } else if topic == t.wheels() {
+            if self.channels.wanted(channels::SCENE)
+                && let Ok(m) = decode::<StringMessage>(bytes)
+            {
+                self.wheels(&m.data);
             }
         } else if topic == t.parts() {
             if let Ok(m) = decode::<StringMessage>(bytes) {
@@ -410,9 +423,39 @@ impl LiveView {
             self.next_scene_ns = 0;
             self.next_truth_ns = 0;
             self.next_calibration_ns = [0; 2];
+            self.next_wheels_ns = 0;
             self.truth_zero_m = None;
         }
         self.newest_truth_ns = stamp_ns;
+    }
+
+    /// The wheels' truth (its JSON), shown at most [`WHEELS_EVERY_NS`] apart.
+    fn wheels(&mut self, json: &str) {
+        let Ok(v) = serde_json::from_str::<serde_json::Value>(json) else {
+            return;
+        };
+        let (Some(stamp), Some(travel), Some(z)) = (
+            v["stamp_ns"].as_u64(),
+            v["travel_m"].as_f64(),
+            v["wheel_z_m"].as_array(),
+        ) else {
+            return;
+        };
+        let z: Vec<f64> = z.iter().filter_map(|x| x.as_f64()).collect();
+        let Ok(z) = <[f64; 4]>::try_from(z) else {
+            return;
+        };
+        if !self.wheel_truth {
+            // The body stops carrying fixed wheels from its next update on.
+            self.wheel_truth = true;
+            self.next_scene_ns = 0;
+        }
+        if stamp < self.next_wheels_ns {
+            return;
+        }
+        self.next_wheels_ns = stamp + WHEELS_EVERY_NS;
+        self.channels
+            .log_message(channels::SCENE, stamp, &self.scene.wheels(stamp, travel, z));
     }
 
     fn truth(&mut self, p: &PoseStamped) {
@@ -433,8 +476,12 @@ impl LiveView {
         );
         if stamp >= self.next_scene_ns {
             self.next_scene_ns = stamp + EVERY_NS;
-            self.channels
-                .log_message(channels::SCENE, stamp, &self.scene.update(stamp));
+            let fixed_wheels = !self.wheel_truth;
+            self.channels.log_message(
+                channels::SCENE,
+                stamp,
+                &self.scene.update(stamp, fixed_wheels),
+            );
             let c = self.counts();
             self.channels.log_json(
                 channels::STATS,

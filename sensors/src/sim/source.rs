@@ -1,6 +1,7 @@
 //! The simulator as a sensor source: each physics step becomes the bus messages a real rig would
 //! send — IMU samples (`<ns>/imu/data`), the true camera pose (`<ns>/truth/camera_pose`) and,
-//! when a frame is due, both eyes' images and camera info — all stamped in sim time.
+//! when a frame is due, both eyes' images and camera info and where the wheels are
+//! (`<ns>/truth/wheels`) — all stamped in sim time.
 
 use bumpstop_models::{CameraMode, Eye, PartRatios, Scenario};
 
@@ -160,6 +161,7 @@ impl SimSource {
         if self.publish_parts {
             keys.push((self.topics.parts(), StringMessage::TYPE));
         }
+        keys.push((self.topics.wheels(), StringMessage::TYPE));
         keys
     }
 
@@ -244,8 +246,24 @@ impl SimSource {
         }
         if self.step.is_multiple_of(self.steps_per_frame) {
             self.render(out)?;
+            self.wheels(&truth, out);
         }
         Ok(true)
+    }
+
+    /// Where the wheels are in `truth`, at the camera's rate.
+    fn wheels(&self, truth: &crate::sim::simulation::TruthSample, out: &mut Vec<Encoded>) {
+        let stamp = Time::from_seconds(truth.time_s);
+        let msg = StringMessage {
+            data: serde_json::json!({
+                "stamp_ns": stamp.nanoseconds(),
+                "travel_m": truth.travel_m,
+                "wheel_z_m": truth.wheel_z_m,
+                "road_m": truth.road_m,
+            })
+            .to_string(),
+        };
+        out.push(Encoded::new(self.topics.wheels(), stamp, &msg));
     }
 
     /// The car's parts at `t`, when they differ from those last published.

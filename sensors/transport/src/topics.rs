@@ -78,6 +78,13 @@ impl Topics {
         self.truth("parts")
     }
 
+    /// Where the simulated car's wheels are (`std_msgs/String`, JSON: `stamp_ns`, `travel_m`
+    /// the distance driven, `wheel_z_m` each hub's rise from equilibrium and `road_m` the road
+    /// under each tire, FL FR RL RR), at the camera's rate: `<ns>/truth/wheels`.
+    pub fn wheels(&self) -> String {
+        self.truth("wheels")
+    }
+
     /// The monitor's output of one method (`geometry_msgs/PointStamped`, the rig's vertical
     /// displacement in `point.z`, metres): `<ns>/monitor/<method>/displacement`.
     pub fn displacement(&self, method: &str) -> String {
@@ -139,6 +146,7 @@ impl Topics {
         } else if key.ends_with("monitor/quality")
             || key.ends_with("monitor/diagnosis")
             || key.ends_with("truth/parts")
+            || key.ends_with("truth/wheels")
         {
             Some(StringMessage::TYPE)
         } else if key.ends_with("/displacement") {

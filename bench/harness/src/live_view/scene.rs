@@ -97,9 +97,54 @@ impl SceneModel {
         }
     }
 
+    /// The wheels where the truth has them: each hub `travel_m` along the road from its start
+    /// and `wheel_z_m` above its equilibrium (FL, FR, RL, RR), in the world's frame.
+    pub fn wheels(&self, stamp_ns: u64, travel_m: f64, wheel_z_m: [f64; 4]) -> SceneUpdate {
+        let g = &self.geometry;
+        let cylinders = (0..4)
+            .map(|k| {
+                let w = g.wheel_offset[k];
+                self.wheel([
+                    g.cg_start[0] + travel_m + w[0],
+                    g.cg_start[1] + w[1],
+                    g.loaded_radius_m[k] + wheel_z_m[k],
+                ])
+            })
+            .collect();
+        SceneUpdate {
+            deletions: Vec::new(),
+            entities: vec![SceneEntity {
+                timestamp: stamp(stamp_ns),
+                frame_id: WORLD.into(),
+                id: "wheels".into(),
+                cylinders,
+                ..Default::default()
+            }],
+        }
+    }
+
+    /// A wheel with its hub at `centre` (its axis along y).
+    fn wheel(&self, centre: [f64; 3]) -> CylinderPrimitive {
+        // Cylinders stand on z: turned 90° about x.
+        let axle = Quaternion {
+            x: std::f64::consts::FRAC_1_SQRT_2,
+            y: 0.0,
+            z: 0.0,
+            w: std::f64::consts::FRAC_1_SQRT_2,
+        };
+        CylinderPrimitive {
+            pose: at(centre, axle),
+            size: v3([2.0 * self.wheel_radius_m, 2.0 * self.wheel_radius_m, 0.2]),
+            bottom_scale: 1.0,
+            top_scale: 1.0,
+            color: colour(0.1, 0.1, 0.1, 0.9),
+        }
+    }
+
     /// The car, drawn in the rig's frame (so the truth's pose of the rig poses it), and the road
-    /// and cones in the world's.
-    pub fn update(&self, stamp_ns: u64) -> SceneUpdate {
+    /// and cones in the world's. With `wheels`, the body carries its wheels at equilibrium (no
+    /// wheel truth to pose them by).
+    pub fn update(&self, stamp_ns: u64, wheels: bool) -> SceneUpdate {
         let g = &self.geometry;
         // The CG from the rig, in the body's axes.
         let cg = [-g.imu_offset[0], -g.imu_offset[1], -g.imu_offset[2]];
@@ -110,24 +155,14 @@ impl SceneModel {
             size: v3([(front - rear) + 0.8, width, 0.5]),
             color: colour(0.2, 0.45, 0.8, 0.6),
         };
-        // Cylinders stand on z; a wheel's axis is y: turned 90° about x.
-        let axle = Quaternion {
-            x: std::f64::consts::FRAC_1_SQRT_2,
-            y: 0.0,
-            z: 0.0,
-            w: std::f64::consts::FRAC_1_SQRT_2,
+        let wheels = if wheels {
+            g.wheel_offset
+                .iter()
+                .map(|w| self.wheel([cg[0] + w[0], cg[1] + w[1], cg[2] + w[2]]))
+                .collect()
+        } else {
+            Vec::new()
         };
-        let wheels = g
-            .wheel_offset
-            .iter()
-            .map(|w| CylinderPrimitive {
-                pose: at([cg[0] + w[0], cg[1] + w[1], cg[2] + w[2]], axle),
-                size: v3([2.0 * self.wheel_radius_m, 2.0 * self.wheel_radius_m, 0.2]),
-                bottom_scale: 1.0,
-                top_scale: 1.0,
-                color: colour(0.1, 0.1, 0.1, 0.9),
-            })
-            .collect();
         let mut entities = vec![SceneEntity {
             timestamp: stamp(stamp_ns),
             frame_id: RIG.into(),
@@ -241,12 +276,28 @@ mod tests {
     #[test]
     fn the_scene_holds_the_car_and_with_the_scenario_the_road_and_its_cones() {
         let s = Scenario::builtin("bump-10kmh").expect("built in");
-        let with = SceneModel::new(&s, true).update(0);
+        let with = SceneModel::new(&s, true).update(0, true);
         assert_eq!(with.entities.len(), 2);
         assert_eq!(with.entities[0].cylinders.len(), 4, "four wheels");
         assert_eq!(with.entities[1].cylinders.len(), cone_positions(&s).len());
         assert!(with.entities[1].lines.iter().all(|l| l.points.len() > 100));
-        let without = SceneModel::new(&s, false).update(0);
+        let without = SceneModel::new(&s, false).update(0, true);
         assert_eq!(without.entities.len(), 1);
+        let posed = SceneModel::new(&s, false);
+        assert!(posed.update(0, false).entities[0].cylinders.is_empty());
+        // A hub 0.07 m up at the front left, 10 m down the road.
+        let w = posed.wheels(0, 10.0, [0.07, 0.0, 0.0, 0.0]);
+        let hubs: Vec<[f64; 3]> = w.entities[0]
+            .cylinders
+            .iter()
+            .map(|c| {
+                let p = c.pose.as_ref().unwrap().position.as_ref().unwrap();
+                [p.x, p.y, p.z]
+            })
+            .collect();
+        let g = CarGeometry::new(&s);
+        assert!((hubs[0][0] - (g.cg_start[0] + 10.0 + g.wheel_offset[0][0])).abs() < 1e-12);
+        assert!((hubs[0][2] - hubs[1][2] - 0.07).abs() < 1e-12, "{hubs:?}");
+        assert!(hubs[0][1] > 0.0 && hubs[1][1] < 0.0, "left is +y: {hubs:?}");
     }
 }
