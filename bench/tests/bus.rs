@@ -114,7 +114,12 @@ fn sim_to_record_to_replay_to_record_is_identical() {
     assert!((imu["az"].as_f64().unwrap() - 9.81).abs() < 0.5, "{imu}");
     let wheels = &f["bumpstop/truth/wheels"];
     assert_eq!(wheels["schema"], "std_msgs/msg/String");
-    assert_eq!(wheels["first"]["data"]["wheel_z_m"].as_array().map(Vec::len), Some(4));
+    assert_eq!(
+        wheels["first"]["data"]["wheel_z_m"]
+            .as_array()
+            .map(Vec::len),
+        Some(4)
+    );
     let pose = &f["bumpstop/truth/camera_pose"];
     assert_eq!(pose["schema"], "geometry_msgs/msg/PoseStamped");
     assert!(pose["first"]["z"].as_f64().unwrap() > 1.0);

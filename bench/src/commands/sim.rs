@@ -6,6 +6,9 @@ use std::io::Write;
 
 use anyhow::Result;
 
+#[cfg(feature = "render")]
+use bumpstop_transport::recording::background::BackgroundRecorder;
+
 use crate::cli::SimArgs;
 
 #[cfg(not(feature = "render"))]
@@ -225,18 +228,17 @@ fn source(
 fn outputs(
     args: &SimArgs,
     scenario: &bumpstop_models::Scenario,
-) -> Result<(
-    Option<bumpstop_transport::recording::Recorder>,
-    Option<SideBySide>,
-)> {
+) -> Result<(Option<BackgroundRecorder>, Option<SideBySide>)> {
+    // The file is compressed and written on a thread of its own, beside the renderer's.
     let recorder = args
         .record
         .as_deref()
         .map(|p| {
-            bumpstop_transport::recording::Recorder::create_with(
+            let r = bumpstop_transport::recording::Recorder::create_with(
                 p,
                 super::compression(args.compression),
-            )
+            )?;
+            BackgroundRecorder::start(r)
         })
         .transpose()?;
     let video = args

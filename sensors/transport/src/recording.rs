@@ -13,6 +13,8 @@ use std::time::{Duration, Instant};
 
 use crate::messages::{Encoded, RosMessage, Time, definition, encode};
 
+pub mod background;
+
 /// Longest record a reader of a recording accepts, bytes (chosen: a record is at most a chunk or
 /// a 1280×480 stereo pair, a few MB; a damaged length field that says 8 EB must be an error, not
 /// an allocation).
