@@ -62,6 +62,10 @@ pub enum Command {
     Monitor(MonitorArgs),
     /// Print the exact modes of the reference 7-DOF model (frequency, damping, shape)
     Modes(ModesArgs),
+    /// Classify a road profile (CSV: distance, left, right) per ISO 8608: each track's
+    /// displacement PSD, Gd(n0) and its class, the waviness (and a second slope where the data
+    /// ask for it)
+    Road(RoadArgs),
     /// The reference model's response to a scenario's road, as a channel record (CSV)
     SimulateLinear(SimulateLinearArgs),
     /// Identify modes (ACS-SSI) in a channel record
@@ -100,6 +104,18 @@ pub struct DemoArgs {
     pub imu: ImuArg,
     #[command(flatten)]
     pub view: LiveViewArgs,
+}
+
+#[derive(Debug, Args)]
+pub struct RoadArgs {
+    /// The profile: CSV with a header `distance_m,left_m,right_m` (or `_mm`), evenly spaced
+    pub file: PathBuf,
+    /// Draw each track's PSD against the class limits into this PNG
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// Print the classification as JSON
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// The live view in Foxglove's app, for the commands that run or watch a drive.

@@ -18,6 +18,7 @@ pub mod publishing;
 pub mod record;
 pub mod recover;
 pub mod replay;
+pub mod road;
 pub mod sim;
 pub mod simulate_linear;
 pub mod sweep;
@@ -40,6 +41,7 @@ pub fn run(command: &Command, out: &mut dyn Write) -> anyhow::Result<()> {
         Command::Recover(a) => recover::run(a, out),
         Command::Monitor(a) => monitor::run(a, out),
         Command::Modes(a) => modes::run(a, out),
+        Command::Road(a) => road::run(a, out),
         Command::SimulateLinear(a) => simulate_linear::run(a, out),
         Command::Identify(a) => identify::run(a, out),
         Command::Diagnose(a) => diagnose::run(a, out),

@@ -10,6 +10,9 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+pub mod classify;
+pub mod profile_file;
+
 /// ISO 8608 reference spatial frequency n0, cycles/m.
 pub const N0_CYCLES_PER_M: f64 = 0.1;
 /// ISO 8608's band of spatial frequencies, 0.011–2.83 cycles/m; profiles follow Gd(n) over it.

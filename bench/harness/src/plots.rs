@@ -563,3 +563,82 @@ pub fn delay_plot(path: &Path, groups: &[(String, Vec<f64>)]) -> Result<(), Plot
     }
     root.present().map_err(&err)
 }
+
+/// A profile's displacement PSD per track against ISO 8608's class limits (log–log): each
+/// track's bins and its fitted slope(s), the limits between classes A–H as grey lines.
+pub fn road_psd(
+    path: &Path,
+    tracks: &[(&str, &bumpstop_models::road::classify::TrackClass)],
+) -> Result<(), PlotError> {
+    use bumpstop_models::road::N0_CYCLES_PER_M;
+    font()?;
+    let err = draw_err(path);
+    let root = BitMapBackend::new(path, (720, 520)).into_drawing_area();
+    root.fill(&WHITE).map_err(&err)?;
+    let (lo, hi) = (0.01_f64, 3.0_f64);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "displacement PSD against ISO 8608's classes",
+            ("sans-serif", 20),
+        )
+        .margin(14)
+        .x_label_area_size(40)
+        .y_label_area_size(64)
+        .build_cartesian_2d((lo..hi).log_scale(), (1e-9_f64..1e-1).log_scale())
+        .map_err(&err)?;
+    chart
+        .configure_mesh()
+        .x_desc("spatial frequency n, cycles/m")
+        .y_desc("Gd(n), m³")
+        .y_label_formatter(&|v| format!("{v:.0e}"))
+        .draw()
+        .map_err(&err)?;
+    // The limits between classes: Gd(n0) = 32e-6 · 4^k, waviness 2.
+    for k in 0..8 {
+        let g = 32e-6 * 4f64.powi(k);
+        chart
+            .draw_series(LineSeries::new(
+                [lo, hi].map(|n| (n, g * (n / N0_CYCLES_PER_M).powi(-2))),
+                RGBColor(190, 190, 190),
+            ))
+            .map_err(&err)?;
+    }
+    let colours = [BLUE, RED];
+    for ((name, t), colour) in tracks.iter().zip(colours) {
+        chart
+            .draw_series(
+                t.psd
+                    .iter()
+                    .map(|b| Circle::new((b.n_cycles_per_m, b.gd_m3), 3, colour.filled())),
+            )
+            .map_err(&err)?
+            .label(format!(
+                "{name}: class {:?}, w {:.2}",
+                t.class,
+                t.reported().waviness
+            ))
+            .legend(move |(x, y)| Circle::new((x, y), 4, colour.filled()));
+        let s = t.reported();
+        let line = |n: f64| {
+            let w = match s.waviness_low {
+                Some(low) if n < N0_CYCLES_PER_M => low,
+                _ => s.waviness,
+            };
+            (n, s.gd_n0_m3 * (n / N0_CYCLES_PER_M).powf(-w))
+        };
+        let [a, b] = t.band_cycles_per_m;
+        let points: Vec<(f64, f64)> = (0..=40)
+            .map(|i| line(a * (b / a).powf(i as f64 / 40.0)))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(points, colour.stroke_width(2)))
+            .map_err(&err)?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(&err)?;
+    root.present().map_err(&err)
+}

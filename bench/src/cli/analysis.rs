@@ -300,6 +300,18 @@ pub enum ExportCommand {
     Mjcf(ExportMjcfArgs),
     /// Convert an MCAP recording to the EuRoC dataset layout (cam0, cam1, imu0, ground truth)
     Euroc(ExportEurocArgs),
+    /// Write a scenario's road profile as CSV (distance_m, left_m, right_m), as `road` reads it
+    Road(ExportRoadArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ExportRoadArgs {
+    /// Scenario file (TOML), or the name of a built-in scenario, with a random road
+    #[arg(long)]
+    pub scenario: PathBuf,
+    /// The CSV file to write
+    #[arg(short, long)]
+    pub output: PathBuf,
 }
 
 #[derive(Debug, Args)]

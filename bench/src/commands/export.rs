@@ -6,7 +6,7 @@ use std::io::Write;
 use anyhow::Result;
 use bumpstop_models::{Scenario, mjcf};
 
-use crate::cli::{ExportCommand, ExportMjcfArgs};
+use crate::cli::{ExportCommand, ExportMjcfArgs, ExportRoadArgs};
 use bumpstop_diagnosis::output::write_atomically;
 
 pub fn run(command: &ExportCommand, out: &mut dyn Write) -> Result<()> {
@@ -20,7 +20,30 @@ pub fn run(command: &ExportCommand, out: &mut dyn Write) -> Result<()> {
             },
             out,
         ),
+        ExportCommand::Road(args) => road_file(args, out),
     }
+}
+
+fn road_file(args: &ExportRoadArgs, out: &mut dyn Write) -> Result<()> {
+    let scenario = Scenario::load(&args.scenario)?;
+    let Some(profile) = &scenario.road.profile else {
+        anyhow::bail!(
+            "--scenario {}: its road has no random profile ([road] class); nothing to write",
+            args.scenario.display()
+        );
+    };
+    let file = bumpstop_models::road::profile_file::ProfileFile::from(profile);
+    write_atomically(&args.output, file.csv().as_bytes())?;
+    writeln!(
+        out,
+        "wrote {} ({} samples every {} m, class {:?}, scenario {})",
+        args.output.display(),
+        file.left_m.len(),
+        file.step_m,
+        profile.class,
+        scenario.name
+    )?;
+    Ok(())
 }
 
 fn mjcf_file(args: &ExportMjcfArgs, out: &mut dyn Write) -> Result<()> {

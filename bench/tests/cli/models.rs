@@ -90,3 +90,55 @@ fn simulate_linear_writes_a_record_that_identify_reads() {
             .all(|m| m["label"].is_string() && m["frequency_ci95_hz"].as_f64().unwrap() > 0.0)
     );
 }
+
+#[test]
+fn road_classifies_an_exported_profile_and_refuses_bad_files() {
+    let dir = scratch("road");
+    let csv = dir.join("road-c.csv");
+    let png = dir.join("road-c.png");
+    // 2.5 km of a class-C road of waviness 2.5.
+    let scenario = dir.join("road-c.toml");
+    std::fs::write(
+        &scenario,
+        "speed_kmh = 30.0\nduration_s = 300.0\n[road]\nclass = \"C\"\nseed = 5\nwaviness = 2.5\n",
+    )
+    .unwrap();
+    stdout(&bumpstop(&[
+        "export",
+        "road",
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "-o",
+        csv.to_str().unwrap(),
+    ]));
+    let json: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
+        "road",
+        csv.to_str().unwrap(),
+        "--json",
+        "--plot",
+        png.to_str().unwrap(),
+    ])))
+    .unwrap();
+    for t in json["tracks"].as_array().unwrap() {
+        assert_eq!(t["class"], "C", "{t}");
+        let w = t["waviness"].as_f64().unwrap();
+        assert!((w - 2.5).abs() <= 0.1, "{t}");
+    }
+    assert!(std::fs::metadata(&png).unwrap().len() > 10_000);
+    let gap = dir.join("gap.csv");
+    std::fs::write(
+        &gap,
+        "distance_m,left_m,right_m\n0,0,0\n0.1,0,0\n0.2,0,0\n0.9,0,0\n",
+    )
+    .unwrap();
+    for (file, says) in [
+        (gap.to_str().unwrap(), "a gap at 0.200 m"),
+        ("/nonexistent/road.csv", "cannot read"),
+    ] {
+        let o = bumpstop(&["road", file]);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{stderr}");
+        assert!(stderr.contains(file) && stderr.contains(says), "{stderr}");
+        assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    }
+}
