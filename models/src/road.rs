@@ -126,7 +126,9 @@ pub enum Track {
     Right,
 }
 
-/// A seeded two-track ISO 8608 profile sampled on a regular grid, linear between samples.
+/// A two-track profile sampled on a regular grid, linear between samples: a seeded ISO 8608
+/// one, or one read from a file (`[road] file`: its class as classified — A where it is too
+/// short to classify — seed 0, the ISO spectrum's default shape).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RandomProfile {
     /// Road class: the level Gd(n0).

@@ -49,8 +49,11 @@ impl Integrator {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RoadSpec {
-    class: RoadClass,
-    seed: u64,
+    class: Option<RoadClass>,
+    seed: Option<u64>,
+    /// A measured profile (CSV: `distance_m,left_m,right_m`) instead of a random one; relative
+    /// to the scenario file's folder.
+    file: Option<std::path::PathBuf>,
     #[serde(default = "default_road_step")]
     step_m: f64,
     #[serde(default = "default_waviness")]
@@ -506,8 +509,79 @@ fn check_bump(b: &Bump, vehicle: &VehicleParams, origin: &str) -> Result<(), Mod
     Ok(())
 }
 
-/// Checks the random road's settings and generates `length` m of it.
+/// The road's profile, `length` m of it at least: generated from its class and seed, or read
+/// from its file.
 fn road_profile(r: &RoadSpec, length: f64, origin: &str) -> Result<RandomProfile, ModelError> {
+    match (&r.file, r.class, r.seed) {
+        (Some(file), None, None) => file_profile(file, length, origin),
+        (None, Some(class), Some(seed)) => random_profile(r, class, seed, length, origin),
+        (Some(_), _, _) => Err(ModelError::invalid(
+            origin,
+            "road.file",
+            "a measured profile has no class or seed: give road.file alone, or road.class and \
+             road.seed",
+        )),
+        (None, _, _) => Err(ModelError::invalid(
+            origin,
+            "road",
+            "expected road.class and road.seed (a random road) or road.file (a measured profile)",
+        )),
+    }
+}
+
+/// A measured profile from `file` (relative to the scenario's folder): both tracks from its
+/// first sample on, each less its first height (the car starts level, on the first sample);
+/// it must cover `length` m, be sampled at most every 0.1 m.
+fn file_profile(
+    file: &std::path::Path,
+    length: f64,
+    origin: &str,
+) -> Result<RandomProfile, ModelError> {
+    let path = match Path::new(origin).parent() {
+        Some(dir) if file.is_relative() && Path::new(origin).is_file() => dir.join(file),
+        _ => file.to_path_buf(),
+    };
+    let invalid = |what: String| ModelError::invalid(origin, "road.file", what);
+    let p =
+        crate::road::profile_file::ProfileFile::read(&path).map_err(|e| invalid(e.to_string()))?;
+    let covered = p.step_m * (p.left_m.len() - 1) as f64;
+    if covered < length {
+        return Err(invalid(format!(
+            "{}: {covered:.1} m of profile; the drive needs {length:.1} m (speed × duration, and \
+             60 m for the car and the cameras' view)",
+            path.display()
+        )));
+    }
+    if p.step_m > 0.1 {
+        return Err(invalid(format!(
+            "{}: samples every {} m; expected at most 0.1 m (the ISO band reaches 2.83 cycles/m)",
+            path.display(),
+            p.step_m
+        )));
+    }
+    let level = |h: &[f64]| h.iter().map(|v| v - h[0]).collect::<Vec<f64>>();
+    let (left_m, right_m) = (level(&p.left_m), level(&p.right_m));
+    let class =
+        crate::road::classify::classify(&left_m, p.step_m).map_or(RoadClass::A, |c| c.class);
+    Ok(RandomProfile {
+        class,
+        spectrum: RoadSpectrum::default(),
+        seed: 0,
+        start_m: 0.0,
+        step_m: p.step_m,
+        left_m,
+        right_m,
+    })
+}
+
+/// Checks the random road's settings and generates `length` m of it.
+fn random_profile(
+    r: &RoadSpec,
+    class: RoadClass,
+    seed: u64,
+    length: f64,
+    origin: &str,
+) -> Result<RandomProfile, ModelError> {
     positive(origin, "road.step_m", r.step_m)?;
     if r.step_m > 0.1 {
         return Err(ModelError::invalid(
@@ -553,7 +627,7 @@ fn road_profile(r: &RoadSpec, length: f64, origin: &str) -> Result<RandomProfile
         cut_cycles_per_m: r.cut_cycles_per_m,
     };
     Ok(RandomProfile::generate_shaped(
-        r.class, spectrum, r.seed, 0.0, length, r.step_m,
+        class, spectrum, seed, 0.0, length, r.step_m,
     ))
 }
 

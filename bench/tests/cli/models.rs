@@ -142,3 +142,87 @@ fn road_classifies_an_exported_profile_and_refuses_bad_files() {
         assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
     }
 }
+
+#[test]
+fn a_road_from_a_file_drives_as_the_road_it_was_exported_from() {
+    let dir = scratch("road-file");
+    let csv = dir.join("b.csv");
+    stdout(&bumpstop(&[
+        "export",
+        "road",
+        "--scenario",
+        "road-b-20kmh",
+        "-o",
+        csv.to_str().unwrap(),
+    ]));
+    let from_file = dir.join("from-file.toml");
+    std::fs::write(
+        &from_file,
+        "speed_kmh = 20.0\nduration_s = 120.0\n[road]\nfile = \"b.csv\"\n",
+    )
+    .unwrap();
+    let (a, b) = (dir.join("generated.csv"), dir.join("file.csv"));
+    for (scenario, out) in [("road-b-20kmh", &a), (from_file.to_str().unwrap(), &b)] {
+        stdout(&bumpstop(&[
+            "simulate-linear",
+            "--scenario",
+            scenario,
+            "--noise",
+            "0",
+            "-o",
+            out.to_str().unwrap(),
+        ]));
+    }
+    let read = |p: &std::path::Path| -> Vec<Vec<f64>> {
+        std::fs::read_to_string(p)
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').filter_map(|f| f.parse().ok()).collect())
+            .collect()
+    };
+    let (ra, rb) = (read(&a), read(&b));
+    assert_eq!(ra.len(), rb.len());
+    assert!(ra.len() > 10_000, "{} rows", ra.len());
+    // The file holds the heights to 0.1 µm: the responses agree to a micro-fraction of their size.
+    let scale = ra.iter().flatten().fold(0.0_f64, |m, v| m.max(v.abs()));
+    let worst = ra
+        .iter()
+        .zip(&rb)
+        .flat_map(|(x, y)| x.iter().zip(y).map(|(p, q)| (p - q).abs()))
+        .fold(0.0_f64, f64::max);
+    assert!(worst <= 1e-4 * scale, "worst {worst} of {scale}");
+
+    // A profile too short for the drive, or given with a class, is one line naming it.
+    let long = dir.join("long.toml");
+    std::fs::write(
+        &long,
+        "speed_kmh = 20.0\nduration_s = 600.0\n[road]\nfile = \"b.csv\"\n",
+    )
+    .unwrap();
+    let both = dir.join("both.toml");
+    std::fs::write(
+        &both,
+        "speed_kmh = 20.0\nduration_s = 10.0\n[road]\nfile = \"b.csv\"\nclass = \"B\"\n",
+    )
+    .unwrap();
+    for (scenario, says) in [
+        (&long, "m of profile; the drive needs"),
+        (&both, "no class or seed"),
+    ] {
+        let o = bumpstop(&[
+            "simulate-linear",
+            "--scenario",
+            scenario.to_str().unwrap(),
+            "-o",
+            b.to_str().unwrap(),
+        ]);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_ne!(o.status.code(), Some(0), "{stderr}");
+        assert!(
+            stderr.contains("road.file") && stderr.contains(says),
+            "{stderr}"
+        );
+        assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    }
+}
