@@ -34,6 +34,25 @@ pub enum BenchCommand {
     /// What the live view costs: the rendered bump closed-loop without --foxglove, with it and
     /// no viewer, with a viewer reading everything, and with one that stopped reading
     LiveView(BenchLiveViewArgs),
+    /// `road`'s ISO 8608 classification on seeded families of generated profiles: classes A–E,
+    /// waviness 1.5–3.5 (one slope, and two meeting at n0): class right, waviness error
+    Road(BenchRoadArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct BenchRoadArgs {
+    /// Seeds per class and shape
+    #[arg(long, default_value_t = 10)]
+    pub seeds: u64,
+    /// The first seed
+    #[arg(long, default_value_t = 1)]
+    pub first_seed: u64,
+    /// Length of each profile, m
+    #[arg(long, default_value_t = 2000.0)]
+    pub length_m: f64,
+    /// Print the figures as JSON
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]

@@ -23,6 +23,7 @@ mod physics;
 mod projection;
 #[cfg(feature = "render")]
 mod render;
+mod road;
 mod soak;
 mod ssi;
 #[cfg(feature = "render")]
@@ -35,6 +36,7 @@ pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
         BenchCommand::Modal(a) => modal::run(a, out),
         BenchCommand::Bus(a) => bus::run(a, out),
         BenchCommand::Soak(a) => soak::run(a, out),
+        BenchCommand::Road(a) => road::run(a, out),
         #[cfg(feature = "sim")]
         BenchCommand::Physics(a) => physics::run(a, out),
         #[cfg(feature = "render")]
