@@ -145,6 +145,8 @@ pub struct RandomProfile {
     pub left_m: Vec<f64>,
     /// Right-track heights, one per sample, m.
     pub right_m: Vec<f64>,
+    /// The file it was read from (`[road] file`); none for a generated one.
+    pub file: Option<std::path::PathBuf>,
 }
 
 /// Distance over which a profile fades in from flat, so a car settled on flat ground starts smoothly.
@@ -187,6 +189,7 @@ impl RandomProfile {
             step_m,
             left_m: track(1),
             right_m: track(2),
+            file: None,
         }
     }
 
@@ -235,6 +238,7 @@ impl RandomProfile {
             step_m,
             left_m: track(1),
             right_m: track(2),
+            file: None,
         }
     }
 

@@ -571,6 +571,7 @@ fn file_profile(
         step_m: p.step_m,
         left_m,
         right_m,
+        file: Some(path),
     })
 }
 

@@ -102,6 +102,13 @@ fn record_of(
                 .profile
                 .as_ref()
                 .ok_or_else(|| params("the campaign needs a [road]".into()))?;
+            if profile.file.is_some() {
+                return Err(params(
+                    "independent rear tracks are drawn from the road's seed: a road from a file \
+                     has none"
+                        .into(),
+                ));
+            }
             let rear = Road {
                 profile: Some(profile.reseeded(profile.seed + 1_000_000)),
                 ..s.road.clone()
@@ -211,6 +218,13 @@ pub fn seeded(base: &Scenario, seed: u64) -> Result<Scenario, ModalError> {
         base.road.profile.as_ref().ok_or_else(|| {
             ModalError::Params("a campaign needs a scenario with a [road]".into())
         })?;
+    if let Some(file) = &p.file {
+        return Err(ModalError::Params(format!(
+            "a seeded campaign draws a road per seed: its scenario's road must be random \
+             ([road] class and seed), not the profile of {}",
+            file.display()
+        )));
+    }
     let mut s = base.clone();
     s.road.profile = Some(p.reseeded(seed));
     s.imu.seed = 10_000 + seed;

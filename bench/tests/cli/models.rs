@@ -193,6 +193,22 @@ fn a_road_from_a_file_drives_as_the_road_it_was_exported_from() {
         .fold(0.0_f64, f64::max);
     assert!(worst <= 1e-4 * scale, "worst {worst} of {scale}");
 
+    // A seeded family draws a road per seed: not from a file.
+    let o = bumpstop(&[
+        "bench",
+        "modal",
+        "--seeds",
+        "1",
+        "--scenario",
+        from_file.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_ne!(o.status.code(), Some(0), "{stderr}");
+    assert!(
+        stderr.contains("must be random") && stderr.contains("b.csv"),
+        "{stderr}"
+    );
+
     // A profile too short for the drive, or given with a class, is one line naming it.
     let long = dir.join("long.toml");
     std::fs::write(

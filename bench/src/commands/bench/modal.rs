@@ -353,6 +353,14 @@ fn campaign_scenario(args: &crate::cli::BenchModalArgs) -> Result<bumpstop_model
             path.display()
         );
     };
+    if let Some(file) = &p.file {
+        anyhow::bail!(
+            "{}: a seeded campaign draws a road per seed: its scenario's road must be random \
+             ([road] class and seed), not the profile of {}",
+            path.display(),
+            file.display()
+        );
+    }
     s.speed_mps = args.speed_kmh / 3.6;
     s.duration_s = args.duration_s;
     // Long enough for the run plus the cameras' look-ahead, as the scenario's own.
