@@ -220,6 +220,11 @@ fn run_through(
             silence: Some(SILENCE),
         },
     );
+    // A sink that gave up (the simulator silent for SILENCE, a bus error) stops the simulator
+    // too: it would otherwise wait at the gate for a monitor that no longer takes anything.
+    if received.is_err() {
+        stop.store(true, Ordering::Relaxed);
+    }
     // A drive ended early: what the simulator sends while it notices is drained, not left to
     // stall its publisher.
     if stop.load(Ordering::Relaxed) {
