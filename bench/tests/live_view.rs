@@ -42,7 +42,7 @@ fn a_viewer_watches_a_sim_to_monitor_run_and_a_stalled_one_holds_nothing_up() {
     let e = endpoint();
     let port = free_port();
     let address = format!("127.0.0.1:{port}");
-    let monitor = spawn(&[
+    let monitor = Reaped::spawn(&[
         "monitor",
         "--connect",
         &e,
@@ -77,7 +77,7 @@ fn a_viewer_watches_a_sim_to_monitor_run_and_a_stalled_one_holds_nothing_up() {
     });
     stalled.subscribe_all().unwrap();
 
-    let sim = spawn(&[
+    let sim = Reaped::spawn(&[
         "sim",
         "--scenario",
         "bump-20kmh",
@@ -89,9 +89,9 @@ fn a_viewer_watches_a_sim_to_monitor_run_and_a_stalled_one_holds_nothing_up() {
         "1",
     ]);
     let received: Vec<Received> = viewer.drain_all(Duration::from_secs(240));
-    let sim = finish(sim, Duration::from_secs(240));
+    let sim = finish(sim.take(), Duration::from_secs(240));
     ok(&sim);
-    let monitor = finish(monitor, Duration::from_secs(60));
+    let monitor = finish(monitor.take(), Duration::from_secs(60));
     let report = json(&monitor);
     drop(stalled);
 
@@ -349,7 +349,7 @@ fn replay_shows_a_recording_after_the_fact_at_its_rate() {
     ]));
     let port = free_port();
     let address = format!("127.0.0.1:{port}");
-    let replay = spawn(&[
+    let replay = Reaped::spawn(&[
         "replay",
         path.to_str().unwrap(),
         "--rate",
@@ -367,7 +367,7 @@ fn replay_shows_a_recording_after_the_fact_at_its_rate() {
     viewer.subscribe_all().unwrap();
     let started = std::time::Instant::now();
     let received = viewer.drain_all(Duration::from_secs(120));
-    let replay = finish(replay, Duration::from_secs(60));
+    let replay = finish(replay.take(), Duration::from_secs(60));
     ok(&replay);
     let count = |t: &str| received.iter().filter(|m| m.topic == t).count();
     // 1 s of sensor time at half speed: frames at 10 pairs per second of sensor time.

@@ -22,6 +22,30 @@ pub fn spawn(args: &[&str]) -> Child {
         .expect("the binary starts")
 }
 
+/// A child killed when dropped: a test that fails half-way leaves no process behind.
+pub struct Reaped(Option<Child>);
+
+impl Reaped {
+    /// `bumpstop args`, started and reaped.
+    pub fn spawn(args: &[&str]) -> Self {
+        Self(Some(spawn(args)))
+    }
+
+    /// The child, no longer killed on drop (for [`finish`]).
+    pub fn take(mut self) -> Child {
+        self.0.take().expect("taken once")
+    }
+}
+
+impl Drop for Reaped {
+    fn drop(&mut self) {
+        if let Some(c) = self.0.as_mut() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
 /// Waits for a child for at most `limit`; a hang is a failure, not a stuck test.
 pub fn finish(mut child: Child, limit: Duration) -> Output {
     let start = Instant::now();
