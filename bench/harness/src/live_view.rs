@@ -394,10 +394,16 @@ impl LiveView {
     pub fn stop(mut self) -> LiveViewCounts {
         self.encoder.stop();
         let counts = self.counts();
+        self.shut();
+        counts
+    }
+
+    /// Stops the encoder (what is queued is sent) and the server, once.
+    fn shut(&mut self) {
+        self.encoder.stop();
         if let Some(s) = self.server.take() {
             s.stop().wait_blocking();
         }
-        counts
     }
 
     fn displacement(&self, spec: ChannelSpec, stamp_ns: u64, z_m: f64) {
@@ -540,10 +546,7 @@ impl LiveView {
 
 impl Drop for LiveView {
     fn drop(&mut self) {
-        self.encoder.stop();
-        if let Some(s) = self.server.take() {
-            s.stop().wait_blocking();
-        }
+        self.shut();
     }
 }
 

@@ -19,9 +19,11 @@ pub mod recording;
 pub mod sync;
 pub mod vision;
 
+mod frame_markers;
 mod options;
 mod sample;
 
+pub use frame_markers::*;
 pub use options::*;
 pub use sample::*;
 
@@ -39,7 +41,7 @@ use crate::sync::{AttitudeAt, AttitudeTrack, Paired, StereoPairer};
 use crate::vision::tracking::{Tracker, TrackerSettings};
 use crate::vision::{Blob, MarkerSettings, StereoRig, VisionError, detect};
 
-struct Waiting {
+pub(crate) struct Waiting {
     stamp_ns: u64,
     left: Vec<Blob>,
     right: Vec<Blob>,
@@ -465,20 +467,6 @@ impl Monitor {
         (camera_ns as i64 - offset_ns).max(0) as u64
     }
 
-    /// Keeps each decoupled frame's tips from now on, for [`Self::take_frame_markers`] (a live
-    /// view draws them on the images).
-    pub fn keep_frame_markers(&mut self) {
-        self.frame_markers.get_or_insert_with(Vec::new);
-    }
-
-    /// The frames' tips kept since the last call (none unless [`Self::keep_frame_markers`]).
-    pub fn take_frame_markers(&mut self) -> Vec<FrameMarkers> {
-        self.frame_markers
-            .as_mut()
-            .map(std::mem::take)
-            .unwrap_or_default()
-    }
-
     /// The camera clock's offset against the IMU's as estimated (positive: camera stamps late),
     /// ms; `None` before the markers have compared the two, and without an IMU.
     pub fn clock_offset(&self) -> Option<ClockOffset> {
@@ -593,36 +581,7 @@ impl Monitor {
                 (None, None, None)
             }
         };
-        if let Some(log) = self.frame_markers.as_mut() {
-            // The track each marker joined (or began) in this frame.
-            let track_ids: Vec<Option<u64>> = markers
-                .iter()
-                .map(|m| {
-                    self.tracker
-                        .tracks
-                        .iter()
-                        .find(|t| t.missed == 0 && t.last().marker == *m)
-                        .map(|t| t.id)
-                })
-                .collect();
-            let (exact, vision): (BTreeSet<u64>, BTreeSet<u64>) = (
-                self.exact.marker_ids().collect(),
-                self.vision.marker_ids().collect(),
-            );
-            let main = self.paper.main_marker();
-            log.push(FrameMarkers::of(
-                w.stamp_ns,
-                [&w.left, &w.right],
-                &markers,
-                &track_ids,
-                &|id| UsedBy {
-                    exact: exact.contains(&id),
-                    vision: vision.contains(&id),
-                    paper: main == Some(id),
-                },
-                flags.handover,
-            ));
-        }
+        self.log_frame_markers(&w, &markers, flags.handover);
         Sample {
             stamp_ns: w.stamp_ns,
             exact_m: exact,

@@ -1,4 +1,5 @@
 use super::*;
+use crate::road::RoadSpectrum;
 
 const MINIMAL: &str = "speed_kmh = 10.0\nduration_s = 2.0\n";
 
