@@ -19,6 +19,7 @@ pub mod bump_family;
 pub mod bus_faults;
 pub mod bus_traffic;
 pub mod calibration;
+pub mod calibration_views;
 #[cfg(feature = "render")]
 pub mod closed_loop;
 #[cfg(feature = "render")]

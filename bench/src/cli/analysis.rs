@@ -302,6 +302,50 @@ pub enum ExportCommand {
     Euroc(ExportEurocArgs),
     /// Write a scenario's road profile as CSV (distance_m, left_m, right_m), as `road` reads it
     Road(ExportRoadArgs),
+    /// Write a stereo chessboard set made through a known lens pair (left/, right/ PNGs and
+    /// truth.json), as `calibrate --images` reads it: the calibration's test set
+    CalibrationViews(ExportCalibrationViewsArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ExportCalibrationViewsArgs {
+    /// The lens family: wide (plumb-bob, k1 about -0.28), rational or fisheye
+    #[arg(long, value_enum, default_value = "wide")]
+    pub lens: LensFamilyArg,
+    /// Seed of the rig, the poses, the blur and the noise
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Views with the board whole in both eyes (9x6 inner corners of 60 mm squares, 16–40 px)
+    #[arg(long, default_value_t = 40)]
+    pub views: usize,
+    /// Views with the board cut by an image edge
+    #[arg(long, default_value_t = 4)]
+    pub partial: usize,
+    /// Output folder (created; must not exist yet)
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum LensFamilyArg {
+    /// Strong barrel distortion, 752x480 eyes 110 mm apart (plumb-bob with k3 fits it)
+    Wide,
+    /// A distortion the rational model fits and plumb-bob does not
+    Rational,
+    /// An equidistant fisheye of about 150 degrees
+    Fisheye,
+}
+
+impl LensFamilyArg {
+    /// The harness's family.
+    pub fn family(self) -> bumpstop_harness::calibration_views::LensFamily {
+        use bumpstop_harness::calibration_views::LensFamily;
+        match self {
+            Self::Wide => LensFamily::Wide,
+            Self::Rational => LensFamily::Rational,
+            Self::Fisheye => LensFamily::Fisheye,
+        }
+    }
 }
 
 #[derive(Debug, Args)]

@@ -37,6 +37,35 @@ pub enum BenchCommand {
     /// `road`'s ISO 8608 classification on seeded families of generated profiles: classes A–E,
     /// waviness 1.5–3.5 (one slope, and two meeting at n0): class right, waviness error
     Road(BenchRoadArgs),
+    /// `calibrate` on seeded stereo chessboard sets made through known lenses (wide, rational,
+    /// fisheye; blur, small and large boards, partial and unsynchronised views): fx and
+    /// baseline against the truth, views rejected, coverage
+    Calibration(BenchCalibrationArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct BenchCalibrationArgs {
+    /// Lens families, comma-separated
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "wide,rational,fisheye"
+    )]
+    pub lens: Vec<LensFamilyArg>,
+    /// Sets per family
+    #[arg(long, default_value_t = 10)]
+    pub seeds: u64,
+    /// The first seed
+    #[arg(long, default_value_t = 1)]
+    pub first_seed: u64,
+    /// Also fit each set as `calibrate` did before (the classic detector, an 11-px refinement
+    /// window), beside
+    #[arg(long)]
+    pub before: bool,
+    /// Print the figures as JSON
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]

@@ -160,11 +160,15 @@ pub struct CalibrateArgs {
     /// Side of one square, mm
     #[arg(long)]
     pub square_mm: f64,
-    /// Radial distortion terms to fit, 0–3 (k1, k2, k3)
-    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(0..=3))]
+    /// The lens model: a pinhole with polynomial distortion, or an equidistant fisheye
+    #[arg(long, value_enum, default_value = "pinhole")]
+    pub camera_model: CameraModelArg,
+    /// Radial distortion terms to fit: pinhole 0–3 (k1–k3, `plumb_bob`) or 4–6 (the rational
+    /// model's k4–k6 too, `rational_polynomial`); fisheye 0–4 (`equidistant`)
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(0..=6))]
     pub k_coefficients: u8,
-    /// Hold the tangential distortion terms at 0 (with a narrow lens they trade with the
-    /// principal point)
+    /// Hold the tangential distortion terms at 0 (pinhole; with a narrow lens they trade with
+    /// the principal point)
     #[arg(long)]
     pub zero_tangent_dist: bool,
     /// Folder to write left.yaml and right.yaml into
@@ -173,6 +177,14 @@ pub struct CalibrateArgs {
     /// Print the result as JSON
     #[arg(long)]
     pub json: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CameraModelArg {
+    /// Pinhole with plumb-bob or rational distortion
+    Pinhole,
+    /// Equidistant fisheye (OpenCV's fisheye model)
+    Fisheye,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

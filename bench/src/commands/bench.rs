@@ -10,6 +10,7 @@ use crate::cli::BenchCommand;
 #[cfg(feature = "render")]
 mod bumps;
 mod bus;
+mod calibration;
 #[cfg(feature = "render")]
 mod faults;
 #[cfg(feature = "render")]
@@ -37,6 +38,7 @@ pub fn run(command: &BenchCommand, out: &mut dyn Write) -> Result<()> {
         BenchCommand::Bus(a) => bus::run(a, out),
         BenchCommand::Soak(a) => soak::run(a, out),
         BenchCommand::Road(a) => road::run(a, out),
+        BenchCommand::Calibration(a) => calibration::run(a, out),
         #[cfg(feature = "sim")]
         BenchCommand::Physics(a) => physics::run(a, out),
         #[cfg(feature = "render")]

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use bumpstop_sensors::real::camera::{Capture, CaptureSettings, Layout};
 
-use crate::cli::{CalibrateArgs, LayoutArg};
+use crate::cli::{CalibrateArgs, CameraModelArg, LayoutArg};
 use bumpstop_harness::calibration::{self, Board, Gray};
 
 pub fn run(args: &CalibrateArgs, out: &mut dyn Write) -> Result<()> {
@@ -16,7 +16,8 @@ pub fn run(args: &CalibrateArgs, out: &mut dyn Write) -> Result<()> {
     let mut views = Views {
         board,
         views: Vec::new(),
-        candidates: 0,
+        names: Vec::new(),
+        not_found: Vec::new(),
         size: None,
     };
     if let Some(dir) = &args.images {
@@ -29,32 +30,34 @@ pub fn run(args: &CalibrateArgs, out: &mut dyn Write) -> Result<()> {
     let (width, height) = views
         .size
         .ok_or_else(|| anyhow::anyhow!("no views: nothing to calibrate from"))?;
-    let lens = calibration::LensModel {
-        k_coefficients: args.k_coefficients,
-        zero_tangent: args.zero_tangent_dist,
+    let camera = match args.camera_model {
+        CameraModelArg::Pinhole => calibration::CameraModel::Pinhole,
+        CameraModelArg::Fisheye => calibration::CameraModel::Fisheye,
     };
-    let candidates = views.candidates;
+    let lens = calibration::LensModel::new(camera, args.k_coefficients, args.zero_tangent_dist)
+        .map_err(|e| anyhow::anyhow!("--{}", e.to_string().replace('_', "-")))?;
+    let candidates = views.names.len() + views.not_found.len();
     let fit = calibration::calibrate(&views.views, &board, width, height, lens)
         .map_err(|e| anyhow::anyhow!("{e} ({candidates} views looked at)"))?;
     fit.calibration
         .save(&args.output)
         .map_err(|e| anyhow::anyhow!("--output: {e}"))?;
-    report(out, args, &board, candidates, &fit)
+    report(out, args, &board, &views, lens, &fit)
 }
 
-/// The views looked at so far: those with the board in both eyes, how many were candidates,
-/// and the one size they must all share.
+/// The views looked at so far: those with the board in both eyes and their names, those
+/// without, and the one size they must all share.
 struct Views {
     board: Board,
     views: Vec<(calibration::Corners, calibration::Corners)>,
-    candidates: usize,
+    names: Vec<String>,
+    not_found: Vec<String>,
     size: Option<(u32, u32)>,
 }
 
 impl Views {
     /// Takes one candidate view; whether the board was found in both eyes.
     fn take(&mut self, left: Gray, right: Gray, name: &str) -> Result<bool> {
-        self.candidates += 1;
         if (left.width, left.height) != (right.width, right.height) {
             anyhow::bail!(
                 "{name}: the eyes are {}x{} and {}x{}; expected one size",
@@ -75,13 +78,19 @@ impl Views {
             ),
             Some(_) => {}
         }
-        if let (Some(l), Some(r)) = (
-            calibration::find_corners(&left, &self.board)?,
-            calibration::find_corners(&right, &self.board)?,
-        ) {
+        // The right eye is searched only where the left eye saw the board: a search that
+        // fails takes the longest.
+        let l = calibration::find_corners(&left, &self.board)?;
+        let r = match l {
+            Some(_) => calibration::find_corners(&right, &self.board)?,
+            None => None,
+        };
+        if let (Some(l), Some(r)) = (l, r) {
             self.views.push((l, r));
+            self.names.push(name.to_string());
             return Ok(true);
         }
+        self.not_found.push(name.to_string());
         Ok(false)
     }
 
@@ -141,15 +150,39 @@ fn report(
     out: &mut dyn Write,
     args: &CalibrateArgs,
     board: &Board,
-    candidates: usize,
+    views: &Views,
+    lens: calibration::LensModel,
     fit: &calibration::StereoFit,
 ) -> Result<()> {
     let p = &fit.calibration.left.p;
+    let candidates = views.names.len() + views.not_found.len();
+    let rejected: Vec<(&String, &calibration::ViewError)> = views
+        .names
+        .iter()
+        .zip(&fit.views)
+        .filter(|(_, e)| !e.used)
+        .collect();
+    let coverage = &fit.coverage;
     if args.json {
+        let measures = |f: &dyn Fn(usize) -> serde_json::Value| -> serde_json::Value {
+            calibration::coverage::MEASURES
+                .iter()
+                .enumerate()
+                .map(|(i, m)| (m.to_lowercase(), f(i)))
+                .collect::<serde_json::Map<_, _>>()
+                .into()
+        };
         let json = serde_json::json!({
             "output": args.output.display().to_string(),
+            "distortion_model": lens.distortion_model(),
             "views": candidates,
             "views_used": fit.pairs,
+            "views_without_board": views.not_found,
+            "views_rejected": rejected.iter().map(|(n, _)| n).collect::<Vec<_>>(),
+            "view_errors": views.names.iter().zip(&fit.views).map(|(n, e)| serde_json::json!({
+                "name": n, "left_rms_px": e.left_rms_px, "right_rms_px": e.right_rms_px,
+                "used": e.used,
+            })).collect::<Vec<_>>(),
             "reprojection_rms_px": fit.rms_px,
             "eye_reprojection_rms_px": fit.eye_rms_px,
             "intrinsics": fit.intrinsics.map(|[fx, fy, cx, cy]| serde_json::json!({
@@ -159,35 +192,92 @@ fn report(
             "baseline_m": fit.baseline_m,
             "rectified": {"fx": p[0], "fy": p[5], "cx": p[2], "cy": p[6],
                           "baseline_m": fit.calibration.baseline_m()},
+            "coverage": {
+                "range": measures(&|i| serde_json::json!([coverage.range[i].0, coverage.range[i].1])),
+                "progress": measures(&|i| serde_json::json!(coverage.progress[i])),
+                "enough": coverage.enough(),
+                "more_views": coverage.short(),
+            },
         });
         writeln!(out, "{}", serde_json::to_string_pretty(&json)?)?;
-    } else {
+        return Ok(());
+    }
+    writeln!(
+        out,
+        "calibrated from {} of {candidates} views (board {}x{}, {} mm squares, {}): reprojection error {:.3} px RMS (left alone {:.3}, right alone {:.3})",
+        fit.pairs,
+        board.columns,
+        board.rows,
+        board.square_m * 1e3,
+        lens.distortion_model(),
+        fit.rms_px,
+        fit.eye_rms_px[0],
+        fit.eye_rms_px[1]
+    )?;
+    if !views.not_found.is_empty() {
         writeln!(
             out,
-            "calibrated from {} of {candidates} views (board {}x{}, {} mm squares): reprojection error {:.3} px RMS (left alone {:.3}, right alone {:.3})",
-            fit.pairs,
-            board.columns,
-            board.rows,
-            board.square_m * 1e3,
-            fit.rms_px,
-            fit.eye_rms_px[0],
-            fit.eye_rms_px[1]
-        )?;
-        for (eye, [fx, fy, cx, cy]) in ["left", "right"].into_iter().zip(fit.intrinsics) {
-            writeln!(
-                out,
-                "  {eye}: fx {fx:.2} fy {fy:.2} cx {cx:.2} cy {cy:.2} px"
-            )?;
-        }
-        writeln!(
-            out,
-            "  baseline {:.2} mm; rectified fx {:.2} px; wrote {}/left.yaml and right.yaml",
-            fit.baseline_m * 1e3,
-            p[0],
-            args.output.display()
+            "  board not found in both eyes: {} view(s) ({})",
+            views.not_found.len(),
+            abbreviated(&views.not_found)
         )?;
     }
+    for (name, e) in &rejected {
+        writeln!(
+            out,
+            "  rejected {name}: {:.2} px left, {:.2} px right, against the others' median {:.3} px",
+            e.left_rms_px,
+            e.right_rms_px,
+            median_used(&fit.views)
+        )?;
+    }
+    for (eye, [fx, fy, cx, cy]) in ["left", "right"].into_iter().zip(fit.intrinsics) {
+        writeln!(
+            out,
+            "  {eye}: fx {fx:.2} fy {fy:.2} cx {cx:.2} cy {cy:.2} px"
+        )?;
+    }
+    writeln!(
+        out,
+        "  coverage: {}",
+        calibration::coverage::MEASURES
+            .iter()
+            .enumerate()
+            .map(|(i, m)| format!("{m} {:.0} %", coverage.progress[i] * 100.0))
+            .collect::<Vec<_>>()
+            .join(", ")
+    )?;
+    if !coverage.enough() {
+        writeln!(out, "  more views needed: {}", coverage.short().join("; "))?;
+    }
+    writeln!(
+        out,
+        "  baseline {:.2} mm; rectified fx {:.2} px; wrote {}/left.yaml and right.yaml",
+        fit.baseline_m * 1e3,
+        p[0],
+        args.output.display()
+    )?;
     Ok(())
+}
+
+/// The median error of the views used, px.
+fn median_used(errors: &[calibration::ViewError]) -> f64 {
+    let mut used: Vec<f64> = errors
+        .iter()
+        .filter(|e| e.used)
+        .map(|e| e.worst_px())
+        .collect();
+    used.sort_by(f64::total_cmp);
+    used.get(used.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+/// Up to five names, then how many more.
+fn abbreviated(names: &[String]) -> String {
+    let mut text = names.iter().take(5).cloned().collect::<Vec<_>>().join(", ");
+    if names.len() > 5 {
+        text += &format!(" and {} more", names.len() - 5);
+    }
+    text
 }
 
 fn eye_size(text: Option<&str>) -> Result<(u32, u32)> {

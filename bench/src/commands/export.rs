@@ -6,7 +6,7 @@ use std::io::Write;
 use anyhow::Result;
 use bumpstop_models::{Scenario, mjcf};
 
-use crate::cli::{ExportCommand, ExportMjcfArgs, ExportRoadArgs};
+use crate::cli::{ExportCalibrationViewsArgs, ExportCommand, ExportMjcfArgs, ExportRoadArgs};
 use bumpstop_diagnosis::output::write_atomically;
 
 pub fn run(command: &ExportCommand, out: &mut dyn Write) -> Result<()> {
@@ -21,7 +21,38 @@ pub fn run(command: &ExportCommand, out: &mut dyn Write) -> Result<()> {
             out,
         ),
         ExportCommand::Road(args) => road_file(args, out),
+        ExportCommand::CalibrationViews(args) => calibration_views(args, out),
     }
+}
+
+fn calibration_views(args: &ExportCalibrationViewsArgs, out: &mut dyn Write) -> Result<()> {
+    use bumpstop_harness::calibration_views::{SetSpec, make};
+    if args.views < bumpstop_harness::calibration::MIN_PAIRS {
+        anyhow::bail!(
+            "--views {}: a calibration needs at least {}",
+            args.views,
+            bumpstop_harness::calibration::MIN_PAIRS
+        );
+    }
+    let spec = SetSpec {
+        whole_views: args.views,
+        partial_views: args.partial,
+        ..SetSpec::new(args.lens.family(), args.seed)
+    };
+    let set = make(&spec);
+    set.write(&args.output)?;
+    writeln!(
+        out,
+        "wrote {} ({} stereo views: {} whole, {} partial, 1 unsynchronised; {} lens, seed {}; baseline {:.2} mm; truth in truth.json)",
+        args.output.display(),
+        set.views.len(),
+        args.views,
+        args.partial,
+        spec.lens.name(),
+        args.seed,
+        set.rig.baseline_m() * 1e3
+    )?;
+    Ok(())
 }
 
 fn road_file(args: &ExportRoadArgs, out: &mut dyn Write) -> Result<()> {

@@ -8,6 +8,7 @@ use std::process::{Command, Output};
 mod support;
 
 mod bench;
+mod calibrate;
 mod demo;
 mod detection;
 mod diagnose;

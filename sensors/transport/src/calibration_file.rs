@@ -196,13 +196,26 @@ fn load_eye(path: &Path) -> Result<CameraInfo, CalibrationError> {
         .projection_matrix
         .checked("projection_matrix", 3, Some(4))
         .map_err(format)?;
-    if !matches!(
-        file.distortion_model.as_str(),
-        "plumb_bob" | "rational_polynomial" | "equidistant"
-    ) {
+    let counts: &[usize] = match file.distortion_model.as_str() {
+        "plumb_bob" => &[0, 4, 5],
+        "rational_polynomial" => &[0, 8],
+        "equidistant" => &[0, 4],
+        other => {
+            return Err(format(format!(
+                "distortion_model: {other:?}; expected plumb_bob, rational_polynomial or equidistant"
+            )));
+        }
+    };
+    if !counts.contains(&d.len()) {
         return Err(format(format!(
-            "distortion_model: {:?}; expected plumb_bob, rational_polynomial or equidistant",
-            file.distortion_model
+            "distortion_coefficients: {} values; distortion_model {} takes {}",
+            d.len(),
+            file.distortion_model,
+            counts[1..]
+                .iter()
+                .map(|n| n.to_string())
+                .collect::<Vec<_>>()
+                .join(" or ")
         )));
     }
     if p[0] <= 0.0 || p[5] <= 0.0 {
@@ -310,6 +323,23 @@ mod tests {
         .unwrap();
         let e = StereoCalibration::load(&dir).unwrap_err().to_string();
         assert!(e.contains("projection_matrix: 3x3; expected 3x4"), "{e}");
+        // A model given the wrong number of coefficients.
+        std::fs::write(
+            &left,
+            text.replace(
+                "distortion_model: plumb_bob",
+                "distortion_model: equidistant",
+            ),
+        )
+        .unwrap();
+        let e = StereoCalibration::load(&dir).unwrap_err().to_string();
+        assert!(
+            e.contains("left.yaml")
+                && e.contains(
+                    "distortion_coefficients: 5 values; distortion_model equidistant takes 4"
+                ),
+            "{e}"
+        );
         std::fs::remove_file(dir.join(RIGHT_FILE)).unwrap();
         std::fs::write(&left, &text).unwrap();
         let e = StereoCalibration::load(&dir).unwrap_err().to_string();

@@ -1,6 +1,7 @@
 //! Stereo geometry of the markers: rectification of the marker points from each eye's
-//! calibration (`sensor_msgs/CameraInfo`: K, D, R, P — OpenCV's `undistortPoints`, so only the
-//! points are remapped, never the frames), matching left/right tips along the epipolar rows,
+//! calibration (`sensor_msgs/CameraInfo`: K, D, R, P — OpenCV's `undistortPoints`, or its
+//! fisheye namesake for the `equidistant` model, so only the points are remapped, never the
+//! frames), matching left/right tips along the epipolar rows,
 //! and the 3D point of each match by the paper's eq. (1)–(2):
 //! `Z = f·B/d`, `X = (u − cx)·Z/f`, `Y = (v − cy)·Z/f` with `d = u_left − u_right`, in the left
 //! eye's rectified optical frame (x right, y down, z forward), then turned back by the left
@@ -20,6 +21,7 @@ struct EyeCalibration {
     r: Mat,
     p: Mat,
     identity: bool,
+    fisheye: bool,
 }
 
 impl EyeCalibration {
@@ -44,6 +46,7 @@ impl EyeCalibration {
             r,
             p,
             identity,
+            fisheye: info.distortion_model == "equidistant",
         })
     }
 
@@ -53,7 +56,19 @@ impl EyeCalibration {
         }
         let src: Vector<Point2d> = blobs.iter().map(|b| Point2d::new(b.u, b.v)).collect();
         let mut dst: Vector<Point2d> = Vector::new();
-        opencv::calib3d::undistort_points(&src, &mut dst, &self.k, &self.d, &self.r, &self.p)?;
+        // Iterated to convergence: a wide lens's strong distortion needs more than the default
+        // few steps at the image's edges.
+        let criteria =
+            core::TermCriteria::new(core::TermCriteria_COUNT + core::TermCriteria_EPS, 100, 1e-9)?;
+        if self.fisheye {
+            opencv::calib3d::fisheye_undistort_points(
+                &src, &mut dst, &self.k, &self.d, &self.r, &self.p, criteria,
+            )?;
+        } else {
+            opencv::calib3d::undistort_points_iter(
+                &src, &mut dst, &self.k, &self.d, &self.r, &self.p, criteria,
+            )?;
+        }
         Ok(blobs
             .iter()
             .zip(dst.iter())
@@ -176,5 +191,93 @@ impl StereoRig {
         }
         out.sort_by(|a, b| a.position_m[2].total_cmp(&b.position_m[2]));
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bumpstop_transport::messages::{Header, RegionOfInterest};
+    use opencv::core::Point3d;
+
+    /// One eye `x` m right of the left one, unrectified lens `model` with `d`, rectified to
+    /// its own pinhole of the same K.
+    fn eye(model: &str, d: &[f64], x: f64) -> CameraInfo {
+        let (f, cx, cy) = (300.0, 376.0, 240.0);
+        CameraInfo {
+            header: Header::default(),
+            height: 480,
+            width: 752,
+            distortion_model: model.into(),
+            d: d.to_vec(),
+            k: [f, 0.0, cx, 0.0, f, cy, 0.0, 0.0, 1.0],
+            r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            p: [f, 0.0, cx, -f * x, 0.0, f, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+            binning_x: 0,
+            binning_y: 0,
+            roi: RegionOfInterest::default(),
+        }
+    }
+
+    /// Where OpenCV's own lens model puts `point` (left eye's frame) in the eye at `x`.
+    fn seen(info: &CameraInfo, x: f64, point: [f64; 3]) -> Blob {
+        let object: Vector<Point3d> = [Point3d::new(point[0] - x, point[1], point[2])]
+            .into_iter()
+            .collect();
+        let zero = Mat::zeros(3, 1, core::CV_64F).unwrap().to_mat().unwrap();
+        let k = Mat::new_rows_cols_with_data(3, 3, &info.k)
+            .unwrap()
+            .try_clone()
+            .unwrap();
+        let d = Mat::new_rows_cols_with_data(1, info.d.len() as i32, &info.d)
+            .unwrap()
+            .try_clone()
+            .unwrap();
+        let mut image: Vector<Point2d> = Vector::new();
+        if info.distortion_model == "equidistant" {
+            opencv::calib3d::fisheye_project_points_vec_def(
+                &object, &mut image, &zero, &zero, &k, &d,
+            )
+            .unwrap();
+        } else {
+            opencv::calib3d::project_points_def(&object, &zero, &zero, &k, &d, &mut image).unwrap();
+        }
+        let p = image.get(0).unwrap();
+        Blob {
+            u: p.x,
+            v: p.y,
+            area: 50,
+            bbox: [0; 4],
+        }
+    }
+
+    #[test]
+    fn a_point_seen_through_a_strong_lens_or_a_fisheye_triangulates_where_it_is() {
+        let baseline = 0.11;
+        for (model, d) in [
+            ("plumb_bob", vec![-0.28, 0.074, 2e-4, -1e-4, -0.005]),
+            (
+                "rational_polynomial",
+                vec![2.5, 0.5, 1e-4, 1e-4, 0.02, 2.9, 1.2, 0.1],
+            ),
+            ("equidistant", vec![0.01, -0.005, 0.001, 0.0]),
+        ] {
+            let (left, right) = (eye(model, &d, 0.0), eye(model, &d, baseline));
+            let rig = StereoRig::new(&left, &right).unwrap();
+            // Near the image's corner, where the distortion is strongest.
+            for point in [[0.2, -0.1, 2.0], [1.6, 0.9, 2.0]] {
+                let found = rig
+                    .triangulate(&[seen(&left, 0.0, point)], &[seen(&right, baseline, point)])
+                    .unwrap();
+                assert_eq!(found.len(), 1, "{model} at {point:?}");
+                for (got, want) in found[0].position_m.iter().zip(point) {
+                    assert!(
+                        (got - want).abs() < 1e-4,
+                        "{model}: {:?} against {point:?}",
+                        found[0].position_m
+                    );
+                }
+            }
+        }
     }
 }
