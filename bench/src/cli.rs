@@ -108,8 +108,13 @@ pub struct DemoArgs {
 
 #[derive(Debug, Args)]
 pub struct RoadArgs {
-    /// The profile: CSV with a header `distance_m,left_m,right_m` (or `_mm`), evenly spaced
+    /// The profile: CSV with a header `distance_m,left_m,right_m` (or `_mm`), evenly spaced,
+    /// or an OpenCRG surface (`.crg`, any of its four data formats)
     pub file: PathBuf,
+    /// For an OpenCRG surface: the distance between the wheel paths, centred on its reference
+    /// line, m (default: the default car's track)
+    #[arg(long)]
+    pub track_m: Option<f64>,
     /// Draw each track's PSD against the class limits into this PNG
     #[arg(long)]
     pub plot: Option<PathBuf>,

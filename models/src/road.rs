@@ -11,6 +11,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 pub mod classify;
+pub mod crg;
 pub mod profile_file;
 
 /// ISO 8608 reference spatial frequency n0, cycles/m.

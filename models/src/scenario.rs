@@ -308,7 +308,12 @@ impl Scenario {
         }
         let profile = match &file.road {
             // Long enough for the run plus the cameras' look-ahead.
-            Some(r) => Some(road_profile(r, speed_mps * duration_s + 60.0, origin)?),
+            Some(r) => Some(road_profile(
+                r,
+                speed_mps * duration_s + 60.0,
+                vehicle.track_m,
+                origin,
+            )?),
             None => None,
         };
         let sim = file.sim;

@@ -173,6 +173,19 @@ pub fn calibrate(
     height: u32,
     lens: LensModel,
 ) -> Result<StereoFit, CalibrationError> {
+    calibrate_views(views, board, width, height, lens, true)
+}
+
+/// [`calibrate`], dropping the views that disagree or (`reject` false) using every view, as
+/// `calibrate` did before it dropped any (kept for `bench calibration --before`).
+pub fn calibrate_views(
+    views: &[(Corners, Corners)],
+    board: &Board,
+    width: u32,
+    height: u32,
+    lens: LensModel,
+    reject: bool,
+) -> Result<StereoFit, CalibrationError> {
     if views.len() < MIN_PAIRS {
         return Err(CalibrationError::Input(format!(
             "the board was found in both eyes in {} views; expected at least {MIN_PAIRS}",
@@ -183,7 +196,11 @@ pub fn calibrate(
     let size = Size::new(width as i32, height as i32);
     // Views whose eyes disagree grossly on the board's pose go first: the pair's fit would
     // not converge with them (OpenCV's fisheye asserts).
-    let mut used: Vec<bool> = all.out_of_step(lens, size)?.iter().map(|o| !o).collect();
+    let mut used: Vec<bool> = if reject {
+        all.out_of_step(lens, size)?.iter().map(|o| !o).collect()
+    } else {
+        vec![true; views.len()]
+    };
     if used.iter().filter(|u| **u).count() < MIN_PAIRS {
         return Err(CalibrationError::Input(format!(
             "the eyes agree on the board's pose in {} of {} views; expected at least {MIN_PAIRS} (are the eyes' images taken together?)",
@@ -203,7 +220,7 @@ pub fn calibrate(
         let mut kept: Vec<f64> = (0..views.len()).filter(|&i| used[i]).map(worst).collect();
         kept.sort_by(f64::total_cmp);
         let limit = (kept[kept.len() / 2] * REJECT_FACTOR).max(REJECT_FLOOR_PX);
-        if rounds > 2 * views.len() {
+        if !reject || rounds > 2 * views.len() {
             break (fit, errors);
         }
         let back: Vec<usize> = (0..views.len())

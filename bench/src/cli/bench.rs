@@ -60,7 +60,7 @@ pub struct BenchCalibrationArgs {
     #[arg(long, default_value_t = 1)]
     pub first_seed: u64,
     /// Also fit each set as `calibrate` did before (the classic detector, an 11-px refinement
-    /// window), beside
+    /// window, every view used), beside
     #[arg(long)]
     pub before: bool,
     /// Print the figures as JSON

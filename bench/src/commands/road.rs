@@ -10,7 +10,11 @@ use crate::cli::RoadArgs;
 
 pub fn run(args: &RoadArgs, out: &mut dyn Write) -> Result<()> {
     let file = args.file.display().to_string();
-    let profile = ProfileFile::read(&args.file)?;
+    let track_m = match args.track_m {
+        Some(t) => crate::commands::positive("--track-m", t)?,
+        None => bumpstop_models::VehicleParams::preset_in("default", "--track-m")?.track_m,
+    };
+    let profile = ProfileFile::read_for(&args.file, track_m)?;
     let track = |name: &str, h: &[f64]| -> Result<TrackClass> {
         classify(h, profile.step_m).map_err(|e| anyhow::anyhow!("{file}: {name} track: {e}"))
     };

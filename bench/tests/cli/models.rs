@@ -242,3 +242,101 @@ fn a_road_from_a_file_drives_as_the_road_it_was_exported_from() {
         assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
     }
 }
+
+#[test]
+fn an_opencrg_surface_in_each_format_drives_as_opencrgs_own_reader_reads_it() {
+    let dir = scratch("crg");
+    // ASAM's writer makes the surface in each format; its reader gives the wheel paths of the
+    // default car (track 1.46 m).
+    let o = support::reference_python(
+        "crg_reference.py",
+        &[dir.as_os_str(), "1.46".as_ref(), "7".as_ref()],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let read = |p: &std::path::Path| -> Vec<[f64; 2]> {
+        std::fs::read_to_string(p)
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| {
+                let f: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+                [f[1], f[2]]
+            })
+            .collect()
+    };
+    let expected = read(&dir.join("expected.csv"));
+    let first = expected[0];
+    for format in ["LRFI", "LDFI", "KRBI", "KDBI"] {
+        let crg = format!("road.{format}.crg");
+        let scenario = scenario_file(
+            &dir,
+            &format!("{format}.toml"),
+            &format!("speed_kmh = 20.0\nduration_s = 40.0\n[road]\nfile = \"{crg}\"\n"),
+        );
+        let csv = dir.join(format!("{format}.csv"));
+        stdout(&bumpstop(&[
+            "export",
+            "road",
+            "--scenario",
+            scenario.to_str().unwrap(),
+            "-o",
+            csv.to_str().unwrap(),
+        ]));
+        // The drive starts level: each track less its first height.
+        let got = read(&csv);
+        assert_eq!(got.len(), expected.len(), "{format}");
+        let worst = got
+            .iter()
+            .zip(&expected)
+            .flat_map(|(g, e)| {
+                [
+                    (g[0] - (e[0] - first[0])).abs(),
+                    (g[1] - (e[1] - first[1])).abs(),
+                ]
+            })
+            .fold(0.0_f64, f64::max);
+        assert!(worst < 1e-6, "{format}: {worst} m off OpenCRG's reader");
+        let json: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
+            "road",
+            dir.join(&crg).to_str().unwrap(),
+            "--json",
+        ])))
+        .unwrap();
+        assert_eq!(json["samples"], 6000, "{format}");
+    }
+    // The reference model drives it.
+    let response = dir.join("response.csv");
+    stdout(&bumpstop(&[
+        "simulate-linear",
+        "--scenario",
+        dir.join("KDBI.toml").to_str().unwrap(),
+        "--noise",
+        "0",
+        "-o",
+        response.to_str().unwrap(),
+    ]));
+    assert!(std::fs::read_to_string(&response).unwrap().lines().count() > 1000);
+    // A surface narrower than the car, and one with modifiers, are named.
+    let narrow = bumpstop(&[
+        "road",
+        dir.join("road.KDBI.crg").to_str().unwrap(),
+        "--track-m",
+        "3.2",
+    ]);
+    assert!(!narrow.status.success());
+    let e = String::from_utf8_lossy(&narrow.stderr);
+    assert!(
+        e.contains("road.KDBI.crg") && e.contains("needs ±1.6 m"),
+        "{e}"
+    );
+    let text = std::fs::read_to_string(dir.join("road.LRFI.crg")).unwrap();
+    let mods = dir.join("mods.crg");
+    std::fs::write(
+        &mods,
+        text.replacen("$ROAD_CRG\n", "$ROAD_CRG_MODS\nscale_z = 2\n$ROAD_CRG\n", 1),
+    )
+    .unwrap();
+    let o = bumpstop(&["road", mods.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("$ROAD_CRG_MODS"));
+}

@@ -180,11 +180,17 @@ pub fn record_sources(output: &Path, bus: [&str; 2], sources: &str) -> Child {
 
 /// What Foxglove's reference reader and ROS 2 decoder make of a recording.
 pub fn foxglove(path: &Path) -> serde_json::Value {
+    json(&reference_python("foxglove_decode.py", &[path.as_os_str()]))
+}
+
+/// Runs `bench/tests/SCRIPT` with the reference tools set-up unpacked into `.python`
+/// (Foxglove's MCAP reader and ROS 2 decoder, ASAM's OpenCRG reader and writer).
+pub fn reference_python(script: &str, args: &[&std::ffi::OsStr]) -> Output {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let lib = root.join(".python");
     assert!(
-        lib.join("mcap_ros2").is_dir(),
-        "{}: missing; run `bash .ci/setup`",
+        lib.join("mcap_ros2").is_dir() && lib.join("pycrg").is_dir(),
+        "{}: missing or old; run `bash .ci/setup`",
         lib.display()
     );
     // Debian's interpreter, where set-up installed the decompressors (python3-zstandard, -lz4).
@@ -193,11 +199,14 @@ pub fn foxglove(path: &Path) -> serde_json::Value {
     } else {
         "python3"
     };
-    let o = Command::new(python)
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/foxglove_decode.py"))
-        .arg(path)
+    Command::new(python)
+        .arg(
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("tests")
+                .join(script),
+        )
+        .args(args)
         .env("PYTHONPATH", &lib)
         .output()
-        .expect("python3 runs");
-    json(&o)
+        .expect("python3 runs")
 }

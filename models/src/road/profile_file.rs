@@ -1,6 +1,7 @@
 //! A longitudinal road profile as a CSV file: a header naming the columns and their unit —
 //! `distance_m` (or `_mm`), `left_m`, `right_m` (or `_mm`) — then one row per sample, evenly
-//! spaced along the road. Written by `bumpstop export road`; read by `bumpstop road`.
+//! spaced along the road. Written by `bumpstop export road`; read by `bumpstop road`, which
+//! takes an OpenCRG surface ([`super::crg`]) as well.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -43,7 +44,26 @@ fn unit(header: &str, name: &str) -> Option<f64> {
 }
 
 impl ProfileFile {
-    /// Reads `path`.
+    /// Reads `path`: an OpenCRG surface (`.crg`), its tracks at ±`track_m`/2 of the reference
+    /// line, or a CSV profile, its two tracks as they are.
+    pub fn read_for(path: &Path, track_m: f64) -> Result<Self, ProfileError> {
+        let is_crg = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("crg"));
+        if !is_crg {
+            return Self::read(path);
+        }
+        let fail = |what: String| ProfileError {
+            file: path.display().to_string(),
+            what,
+        };
+        let bytes = std::fs::read(path).map_err(|e| fail(format!("cannot read: {e}")))?;
+        super::crg::CrgGrid::parse(&bytes)
+            .and_then(|grid| grid.tracks(track_m))
+            .map_err(fail)
+    }
+
+    /// Reads the CSV profile `path`.
     pub fn read(path: &Path) -> Result<Self, ProfileError> {
         let fail = |what: String| ProfileError {
             file: path.display().to_string(),

@@ -14,8 +14,8 @@ use crate::road::{RandomProfile, RoadClass, RoadSpectrum};
 pub(super) struct RoadSpec {
     class: Option<RoadClass>,
     seed: Option<u64>,
-    /// A measured profile (CSV: `distance_m,left_m,right_m`) instead of a random one; relative
-    /// to the scenario file's folder.
+    /// A measured profile (CSV: `distance_m,left_m,right_m`, or an OpenCRG `.crg` surface)
+    /// instead of a random one; relative to the scenario file's folder.
     file: Option<std::path::PathBuf>,
     #[serde(default = "default_road_step")]
     step_m: f64,
@@ -44,10 +44,11 @@ fn default_road_step() -> f64 {
 pub(super) fn road_profile(
     r: &RoadSpec,
     length: f64,
+    track_m: f64,
     origin: &str,
 ) -> Result<RandomProfile, ModelError> {
     match (&r.file, r.class, r.seed) {
-        (Some(file), None, None) => file_profile(file, length, origin),
+        (Some(file), None, None) => file_profile(file, length, track_m, origin),
         (None, Some(class), Some(seed)) => random_profile(r, class, seed, length, origin),
         (Some(_), _, _) => Err(ModelError::invalid(
             origin,
@@ -63,12 +64,14 @@ pub(super) fn road_profile(
     }
 }
 
-/// A measured profile from `file` (relative to the scenario's folder): both tracks from its
+/// A measured profile from `file` (relative to the scenario's folder; CSV, or OpenCRG with
+/// the tracks `track_m` apart about its reference line): both tracks from its
 /// first sample on, each less its first height (the car starts level, on the first sample);
 /// it must cover `length` m, be sampled at most every 0.1 m.
 fn file_profile(
     file: &std::path::Path,
     length: f64,
+    track_m: f64,
     origin: &str,
 ) -> Result<RandomProfile, ModelError> {
     let path = match Path::new(origin).parent() {
@@ -76,8 +79,8 @@ fn file_profile(
         _ => file.to_path_buf(),
     };
     let invalid = |what: String| ModelError::invalid(origin, "road.file", what);
-    let p =
-        crate::road::profile_file::ProfileFile::read(&path).map_err(|e| invalid(e.to_string()))?;
+    let p = crate::road::profile_file::ProfileFile::read_for(&path, track_m)
+        .map_err(|e| invalid(e.to_string()))?;
     let covered = p.step_m * (p.left_m.len() - 1) as f64;
     if covered < length {
         return Err(invalid(format!(

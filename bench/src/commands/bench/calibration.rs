@@ -62,11 +62,19 @@ fn found(set: &CalibrationSet, detector: Detector, window: CornerWindow) -> Resu
     Ok(found)
 }
 
-/// `calibrate`'s fit of `views` (made as `kinds`) against the set's truth.
-fn fit(set: &CalibrationSet, found: &Found, lens: LensModel) -> Result<Fitted> {
+/// `calibrate`'s fit of the views found (dropping those that disagree where `reject`), against
+/// the set's truth.
+fn fit(set: &CalibrationSet, found: &Found, lens: LensModel, reject: bool) -> Result<Fitted> {
     let (views, kinds) = (&found.views, &found.kinds);
     let board = &set.spec.board;
-    let f = calibration::calibrate(views, board, set.rig.width, set.rig.height, lens)?;
+    let f = calibration::calibrate_views(
+        views,
+        board,
+        set.rig.width,
+        set.rig.height,
+        lens,
+        reject,
+    )?;
     let truth = &set.rig.eyes;
     let rejected = |kind: &str| {
         f.views
@@ -109,10 +117,11 @@ pub(super) fn run(args: &crate::cli::BenchCalibrationArgs, out: &mut dyn Write) 
                 &set,
                 &found(&set, Detector::Sector, CornerWindow::FromSpacing)?,
                 model,
+                true,
             )?;
             let before = if args.before {
                 let old = found(&set, Detector::Classic, CornerWindow::Fixed(11))?;
-                Some(fit(&set, &old, model)?)
+                Some(fit(&set, &old, model, false)?)
             } else {
                 None
             };
