@@ -2,7 +2,7 @@
 writer: a seeded grid written in each of the four data formats, and the elevation the reader
 gives at every cross section on two wheel paths.
 
-usage: crg_reference.py OUT_DIR TRACK_M SEED
+usage: crg_reference.py OUT_DIR TRACK_M SEED [LENGTH_M, default 300]
 writes OUT_DIR/road.<fmt>.crg for LRFI, LDFI, KRBI, KDBI, and OUT_DIR/expected.csv
 (u_m,left_m,right_m: the reader's elevation at v = +TRACK_M/2 and -TRACK_M/2)."""
 
@@ -12,13 +12,18 @@ import numpy as np
 import pycrg
 
 out, track, seed = sys.argv[1], float(sys.argv[2]), int(sys.argv[3])
+length = float(sys.argv[4]) if len(sys.argv) > 4 else 300.0
 rng = np.random.default_rng(seed)
-du, nu = 0.05, 6000  # 300 m
+du = 0.05
+nu = int(round(length / du))
 v = np.linspace(-1.5, 1.5, 13)  # 0.25 m apart: the wheel paths fall between long sections
-# A rough road: a random walk along u, a little different across; the outer long sections
-# empty here and there, as measured surfaces are at their edges.
-walk = np.cumsum(rng.normal(0.0, 1.5e-3, nu))
-z = walk[:, None] + np.cumsum(rng.normal(0.0, 1e-3, (nu, v.size)), axis=1) * 0.3
+# A rough road: two random walks along u (ISO 8608's n^-2, class B), one common to the width,
+# one tilting it; a little roughness across; the outer long sections empty here and there, as
+# measured surfaces are at their edges.
+common = np.cumsum(rng.normal(0.0, 7e-4, nu))
+tilt = np.cumsum(rng.normal(0.0, 5e-4, nu))
+z = common[:, None] + tilt[:, None] * (v[None, :] / 1.5)
+z = z + np.cumsum(rng.normal(0.0, 1e-4, (nu, v.size)), axis=1)
 z[rng.random(nu) < 0.05, 0] = np.nan
 z[rng.random(nu) < 0.05, -1] = np.nan
 for fmt in ("LRFI", "LDFI", "KRBI", "KDBI"):

@@ -67,14 +67,8 @@ fn found(set: &CalibrationSet, detector: Detector, window: CornerWindow) -> Resu
 fn fit(set: &CalibrationSet, found: &Found, lens: LensModel, reject: bool) -> Result<Fitted> {
     let (views, kinds) = (&found.views, &found.kinds);
     let board = &set.spec.board;
-    let f = calibration::calibrate_views(
-        views,
-        board,
-        set.rig.width,
-        set.rig.height,
-        lens,
-        reject,
-    )?;
+    let f =
+        calibration::calibrate_views(views, board, set.rig.width, set.rig.height, lens, reject)?;
     let truth = &set.rig.eyes;
     let rejected = |kind: &str| {
         f.views
