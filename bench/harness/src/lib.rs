@@ -3,7 +3,8 @@
 //! physics benchmark, the modal accuracy campaign, soak, sweeps, validation suites), the
 //! live monitor node on the bus ([`monitor_node`]), the comparison with the simulator's
 //! [`truth`], reports and [`plots`], latency histograms
-//! ([`latency`]), stereo [`calibration`] from chessboard views, the EuRoC export ([`euroc`]) and
+//! ([`latency`]), stereo [`calibration`] from chessboard views and its test sets made through
+//! known lenses ([`calibration_views`]), the EuRoC export ([`euroc`]) and
 //! the decoders' [`fuzzing`] entry points.
 //!
 //! Every sink on the bus (the monitor node, the closed loop, the bus benchmark, `record`)

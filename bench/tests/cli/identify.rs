@@ -393,19 +393,7 @@ fn a_consumer_imu_road_drive_identifies_the_healthy_car_through_the_monitor() {
         "speed_kmh = 20.0\nduration_s = 120.0\n[road]\nclass = \"B\"\nseed = 31\n\
          [camera]\nmode = \"projected\"\n[imu]\nprofile = \"consumer\"\nseed = 5\n",
     );
-    let run = dir.join("road.mcap");
-    stdout(&sim_to_mcap(scenario.to_str().unwrap(), &run, &[]));
-    let v: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
-        "identify",
-        "--input",
-        run.to_str().unwrap(),
-        "--speed-kmh",
-        "20",
-        "--no-plots",
-        "--json",
-    ])))
-    .unwrap();
-    assert_the_healthy_car(&v);
+    assert_the_healthy_car(&driven_and_identified(&scenario, &dir.join("road.mcap")));
 }
 
 #[test]
@@ -602,6 +590,22 @@ fn a_fitted_delay_takes_a_rough_speed_to_the_right_modes_and_the_true_speed() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("--speed-kmh"));
 }
 
+/// `scenario` driven into the recording `run` (no bus), then `identify --json` on it at 20
+/// km/h through the monitor.
+fn driven_and_identified(scenario: &std::path::Path, run: &std::path::Path) -> serde_json::Value {
+    stdout(&sim_to_mcap(scenario.to_str().unwrap(), run, &[]));
+    serde_json::from_str(&stdout(&bumpstop(&[
+        "identify",
+        "--input",
+        run.to_str().unwrap(),
+        "--speed-kmh",
+        "20",
+        "--no-plots",
+        "--json",
+    ])))
+    .unwrap()
+}
+
 /// The healthy car out of `identify`'s report `v`: each body mode within its own 99.9 %
 /// interval (3.29 of its reported standard errors) and 3 %, and every spring and damper ratio's
 /// 99.9 % interval holding 1.
@@ -692,18 +696,7 @@ fn drives_on_an_opencrg_surface_and_a_csv_profile_identify_the_healthy_car_throu
                  [camera]\nmode = \"projected\"\n[imu]\nprofile = \"consumer\"\nseed = 5\n"
             ),
         );
-        let run = dir.join(format!("{file}.mcap"));
-        stdout(&sim_to_mcap(scenario.to_str().unwrap(), &run, &[]));
-        let v: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
-            "identify",
-            "--input",
-            run.to_str().unwrap(),
-            "--speed-kmh",
-            "20",
-            "--no-plots",
-            "--json",
-        ])))
-        .unwrap();
+        let v = driven_and_identified(&scenario, &dir.join(format!("{file}.mcap")));
         eprintln!("{file}: {}", v["modes"]);
         assert_the_healthy_car(&v);
     }
