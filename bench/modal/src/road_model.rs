@@ -331,7 +331,14 @@ pub struct FittedDelay {
     /// Whether the delay ended on the edge of its range ([`MAX_DELAY_RATIO`] either way): the
     /// speed given is that far off, or the model does not fit.
     pub at_limit: bool,
+    /// Whether the speed the delay implies is more than [`SPEED_DISAGREEMENT`] off the speed
+    /// given: the speed given is wrong, or the record's speed changed.
+    pub speed_disagrees: bool,
 }
+
+/// How far the speed the fitted delay implies may be from the speed given before it is
+/// reported as a disagreement.
+pub const SPEED_DISAGREEMENT: f64 = 0.03;
 
 #[cfg(test)]
 mod tests;

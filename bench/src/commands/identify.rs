@@ -225,6 +225,15 @@ fn print_delay(
         d.speed_std_mps * 3.6,
         args.speed_kmh.unwrap_or(f64::NAN)
     )?;
+    if d.speed_disagrees && !d.at_limit {
+        writeln!(
+            out,
+            "the speed the delay implies is {:+.1} % off the speed given (more than {:.0} %): \
+             the speed given is wrong, or the drive's speed changed",
+            (d.given_s / d.delay_s - 1.0) * 100.0,
+            bumpstop_modal::road_model::SPEED_DISAGREEMENT * 100.0
+        )?;
+    }
     if d.at_limit {
         writeln!(
             out,

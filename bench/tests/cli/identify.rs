@@ -551,6 +551,8 @@ fn a_fitted_delay_takes_a_rough_speed_to_the_right_modes_and_the_true_speed() {
         assert!((speed_kmh - 20.0).abs() < 0.04, "told {told}: {delay}");
         assert!(std_kmh > 0.0 && std_kmh < 0.04, "told {told}: {delay}");
         assert_eq!(delay["at_limit"], false, "told {told}: {delay}");
+        // 5 % off: more than the 3 % a speed may be off before it is reported.
+        assert_eq!(delay["speed_disagrees"], true, "told {told}: {delay}");
         assert!(
             (delay["given_s"].as_f64().unwrap() * told.parse::<f64>().unwrap() / 3.6 - 2.46).abs()
                 < 1e-9,
@@ -573,6 +575,13 @@ fn a_fitted_delay_takes_a_rough_speed_to_the_right_modes_and_the_true_speed() {
         road_model_pass(&far)["fitted_delay"]["at_limit"],
         true,
         "{far}"
+    );
+    // 1 % off: within what a speedometer may be.
+    let near = identify_corners_told(&csv, "20.2", &["--no-plots"]);
+    assert_eq!(
+        road_model_pass(&near)["fitted_delay"]["speed_disagrees"],
+        false,
+        "{near}"
     );
     let held = identify_corners_told(&csv, "20.2", &["--fixed-delay", "--no-plots"]);
     assert!(road_model_pass(&held)["fitted_delay"].is_null(), "{held}");

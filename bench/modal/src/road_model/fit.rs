@@ -295,6 +295,8 @@ fn fitted_delay(
             speed_mps: road.wheelbase_m / delay_s,
             speed_std_mps: road.wheelbase_m / delay_s * std_s / delay_s,
             at_limit: edge(problem.delay_range(), p[i]) != 0.0,
+            // The speeds' ratio is the delays' inverse one.
+            speed_disagrees: (problem.tau_s / delay_s - 1.0).abs() > SPEED_DISAGREEMENT,
         }
     })
 }
