@@ -35,15 +35,15 @@ fn sim_to_record_to_replay_to_record_is_identical() {
         "--record",
         direct.to_str().unwrap(),
     ]));
-    assert!(sim.contains("published 879 messages on 7 keys"), "{sim}");
+    assert!(sim.contains("published 924 messages on 8 keys"), "{sim}");
     let r1 = json(&finish(recorder, Duration::from_secs(60)));
     assert_eq!(r1["stopped_by"], "end of stream");
     for field in ["lost", "dropped", "gaps", "reordered"] {
         assert_eq!(r1[field], 0, "{field}: {r1}");
     }
     assert_eq!(
-        r1["messages"], 879,
-        "46 pairs × 4 + 200 IMU + 450 poses + 45 wheels (each frame after the first)"
+        r1["messages"], 924,
+        "46 pairs × 4 + 200 IMU + 450 poses + 45 wheels and 45 twists (each frame after the first)"
     );
 
     let e2 = endpoint();
@@ -61,13 +61,13 @@ fn sim_to_record_to_replay_to_record_is_identical() {
     let r2 = json(&finish(recorder, Duration::from_secs(60)));
     assert_eq!(
         (r2["lost"].as_u64(), r2["messages"].as_u64()),
-        (Some(0), Some(879)),
+        (Some(0), Some(924)),
         "{r2}"
     );
 
     // Same keys, stamps and bytes — images, camera info, IMU and truth — in every recording.
     let (a, b, d) = (messages(&first), messages(&second), messages(&direct));
-    assert_eq!(a.len(), 879);
+    assert_eq!(a.len(), 924);
     let (pa, pb, pd) = (per_topic(&a), per_topic(&b), per_topic(&d));
     assert_eq!(pa, pb, "replayed and recorded again");
     assert_eq!(pa, pd, "through the bus vs written by the sim itself");
@@ -119,6 +119,13 @@ fn sim_to_record_to_replay_to_record_is_identical() {
             .as_array()
             .map(Vec::len),
         Some(4)
+    );
+    let twist = &f["bumpstop/vehicle/twist"];
+    assert_eq!(twist["schema"], "geometry_msgs/msg/TwistStamped");
+    assert_eq!(twist["first"]["frame_id"], "base_link");
+    assert!(
+        (twist["first"]["vx"].as_f64().unwrap() - 20.0 / 3.6).abs() < 1e-3,
+        "{twist}"
     );
     let pose = &f["bumpstop/truth/camera_pose"];
     assert_eq!(pose["schema"], "geometry_msgs/msg/PoseStamped");
@@ -311,9 +318,9 @@ fn record_finishes_its_file_on_ctrl_c_and_refuses_an_unwritable_path() {
     assert!(status.success());
     let v = json(&finish(recorder, Duration::from_secs(30)));
     assert_eq!(v["stopped_by"], "interrupt");
-    // 0.3 s: 120 IMU samples, 270 poses and 27 wheels, all in a finished file.
-    assert_eq!(v["messages"], 417, "{v}");
-    assert_eq!(messages(&path).len(), 417);
+    // 0.3 s: 120 IMU samples, 270 poses, 27 wheels and 27 twists, all in a finished file.
+    assert_eq!(v["messages"], 444, "{v}");
+    assert_eq!(messages(&path).len(), 444);
     assert!(!dir.join("run.mcap.partial").exists());
 
     let o = bumpstop(&["record", "-o", "/nonexistent/dir/run.mcap"]);
@@ -642,7 +649,7 @@ fn the_running_diagnosis_refuses_what_it_cannot_do() {
             ],
             "/no/such.json",
         ),
-        (vec!["monitor", "--diagnose"], "--speed-kmh"),
+        (vec!["monitor", "--speed-kmh", "20"], "--diagnose"),
     ] {
         let o = bumpstop(&args);
         let err = String::from_utf8_lossy(&o.stderr);

@@ -118,15 +118,15 @@ fn the_hub_takes_only_the_device_s_own_keys_and_nothing_from_a_peer_without_cred
     assert_eq!(v["keys"]["bumpstop/imu/data"]["received"], 400, "{v}");
     assert_eq!(v["keys"]["bumpstop/imu/data"]["lost"], 0, "{v}");
     let published = &v["sources"][0]["published"];
-    let truth_published = published
+    let refused_published = published
         .as_object()
         .unwrap()
         .iter()
-        .filter(|(k, _)| k.contains("/truth/"))
+        .filter(|(k, _)| k.contains("/truth/") || k.ends_with("/vehicle/twist"))
         .map(|(_, n)| n.as_u64().unwrap())
         .sum::<u64>();
-    assert!(truth_published > 0, "{v}");
-    assert_eq!(v["lost"].as_u64(), Some(truth_published), "{v}");
+    assert!(refused_published > 0, "{v}");
+    assert_eq!(v["lost"].as_u64(), Some(refused_published), "{v}");
     // The file holds exactly the device's second of IMU data, from its start.
     let imu: Vec<u64> = messages(&recording).iter().map(|m| m.1).collect();
     assert_eq!(imu.len(), 400);

@@ -28,6 +28,8 @@ def first_fields(msg):
                       gx=msg.angular_velocity.x)
     elif name == "PoseStamped":
         fields.update(z=msg.pose.position.z, w=msg.pose.orientation.w)
+    elif name == "TwistStamped":
+        fields.update(vx=msg.twist.linear.x)
     return fields
 
 

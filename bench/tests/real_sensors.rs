@@ -11,7 +11,7 @@ use std::time::Duration;
 use support::*;
 
 use bumpstop_sensors::real::wit;
-use bumpstop_transport::messages::{Imu, decode};
+use bumpstop_transport::messages::{Imu, Time, TwistStamped, decode};
 
 /// Waits until the child's stderr says `what`, then keeps draining it (so it never blocks);
 /// returns the lines read so far.
@@ -230,6 +230,10 @@ fn csv_lines_on_a_serial_line_are_published_and_bad_ones_named() {
         if k == 50 {
             text.push_str("1,2,3\n0,0,9.81,0,0,x\n");
         }
+        // The vehicle's speed from its CAN, after every tenth reading from the 60th.
+        if k >= 60 && k % 10 == 9 {
+            text.push_str(&format!("speed,{}\n", 5.0 + k as f64 * 0.01));
+        }
     }
     device.write_all(text.as_bytes()).unwrap();
     std::thread::sleep(Duration::from_millis(500));
@@ -237,6 +241,8 @@ fn csv_lines_on_a_serial_line_are_published_and_bad_ones_named() {
     let report = json(&finish(imu, Duration::from_secs(60)));
     let r = &report["report"];
     assert_eq!(r["published"], 100, "{report}");
+    assert_eq!(r["speeds_published"], 4, "{report}");
+    assert_eq!(r["lines"]["speeds"], 4, "{report}");
     assert_eq!(r["lines"]["bad_lines"], 2, "{report}");
     assert!(
         r["lines"]["first_bad"][0]
@@ -260,6 +266,31 @@ fn csv_lines_on_a_serial_line_are_published_and_bad_ones_named() {
     for (k, imu) in imus.iter().enumerate() {
         assert!((imu.linear_acceleration.x - k as f64 * 0.01).abs() < 1e-12);
         assert!((imu.angular_velocity.y + k as f64 * 0.001).abs() < 1e-12);
+    }
+    let twists: Vec<TwistStamped> = messages(&output)
+        .iter()
+        .filter(|(topic, _, _)| topic == "bumpstop/vehicle/twist")
+        .map(|(_, _, bytes)| decode(bytes).unwrap())
+        .collect();
+    let speeds: Vec<f64> = twists.iter().map(|t| t.twist.linear.x).collect();
+    assert_eq!(speeds.len(), 4);
+    for (v, k) in speeds.iter().zip([69.0, 79.0, 89.0, 99.0]) {
+        assert!((v - (5.0 + k * 0.01)).abs() < 1e-12, "{speeds:?}");
+    }
+    assert!(twists.iter().all(|t| t.header.frame_id == "base_link"));
+    // Stamped on the host clock as the readings are: after the reading before it in the
+    // stream, before the one after it.
+    let ns = |t: &Time| t.nanoseconds();
+    for (t, k) in twists.iter().zip([69, 79, 89, 99]) {
+        let stamp = ns(&t.header.stamp);
+        assert!(stamp > ns(&imus[k].header.stamp), "speed after reading {k}");
+        if k < 99 {
+            assert!(
+                stamp < ns(&imus[k + 1].header.stamp),
+                "speed before reading {}",
+                k + 1
+            );
+        }
     }
 }
 

@@ -199,7 +199,7 @@ impl Baseline {
                 .zip(&fits)
                 .map(|((d, l), (m, _))| BaselineDrive {
                     input: d.input.display().to_string(),
-                    speed_kmh: d.speed_kmh,
+                    speed_kmh: d.speed.kmh,
                     log_ratios: *l,
                     residual_dispersion: m.residual_dispersion.unwrap_or(f64::NAN),
                 })

@@ -7,6 +7,7 @@ use crate::errors::{Result, bail, err};
 use bumpstop_models::{FullCar, VehicleParams};
 
 use crate::records::RecordRead;
+use crate::speed::DriveSpeed;
 use bumpstop_modal::identify::{
     CorrelationInput, Identification, IdentifyConfig, Method, Passes, identify_passes,
 };
@@ -19,8 +20,9 @@ use bumpstop_modal::road_model::LoadProbe;
 pub struct DriveSetup {
     /// The vehicle preset of the car driven.
     pub preset: String,
-    /// The speed the car was driven at, km/h (> 0): the road passes' kinematics.
-    pub speed_kmh: f64,
+    /// The speed the car was driven at, km/h (> 0): the road passes' kinematics; `None`: the
+    /// speed the record holds ([`DriveSpeed::recorded`]).
+    pub speed_kmh: Option<f64>,
     /// How the record is read.
     pub read: RecordRead,
 }
@@ -30,8 +32,8 @@ pub struct DriveSetup {
 pub struct Drive {
     /// The record identified (a file, or a window of the bus).
     pub input: PathBuf,
-    /// The speed it was identified at, km/h.
-    pub speed_kmh: f64,
+    /// The speed it was identified at, and where it came from.
+    pub speed: DriveSpeed,
     /// The identification passes that ran (plain, road-corrected, road-model).
     pub passes: Vec<Identification>,
     /// Why the road-model fit gave no car, where it gave none.
@@ -64,18 +66,21 @@ pub fn projection(vehicle: &VehicleParams) -> Projection {
     }
 }
 
-/// Identifies the record at `path` with every pass a diagnosis reads.
+/// Identifies the record at `path` with every pass a diagnosis reads, at the speed given or,
+/// where none is, the one the record holds.
 pub fn identify(path: &Path, setup: &DriveSetup) -> Result<Drive> {
-    let cfg = config(setup)?;
+    crate::records::regular_file(path)?;
+    let speed = DriveSpeed::of_record(path, setup.speed_kmh, &setup.read.namespace)?;
+    let cfg = config(setup, speed.kmh)?;
     let input = crate::records::correlations(path, &setup.read, &cfg)?;
-    identify_input(&input, path, setup, &cfg)
+    identify_input(&input, path, setup, speed, &cfg)
 }
 
-/// The identification's set-up for a drive: its preset's wheelbase and its speed for the road
-/// passes.
-pub fn config(setup: &DriveSetup) -> Result<IdentifyConfig> {
+/// The identification's set-up for a drive: its preset's wheelbase and its speed (km/h) for
+/// the road passes.
+pub fn config(setup: &DriveSetup, speed_kmh: f64) -> Result<IdentifyConfig> {
     let vehicle = VehicleParams::preset(&setup.preset)?;
-    let v = setup.speed_kmh;
+    let v = speed_kmh;
     if !(v.is_finite() && v > 0.0) {
         bail!("speed_kmh: expected a speed > 0, got {v}");
     }
@@ -89,11 +94,12 @@ pub fn config(setup: &DriveSetup) -> Result<IdentifyConfig> {
 }
 
 /// Identifies a record already reduced to its correlations (`source` names it: a file, or a
-/// window of the bus).
+/// window of the bus) at `speed` (the one `cfg` was made for).
 pub fn identify_input(
     input: &CorrelationInput,
     source: &Path,
     setup: &DriveSetup,
+    speed: DriveSpeed,
     cfg: &IdentifyConfig,
 ) -> Result<Drive> {
     let projection = projection(&VehicleParams::preset(&setup.preset)?);
@@ -105,7 +111,7 @@ pub fn identify_input(
         .map_err(|e| err!("{}: {e}", source.display()))?;
     Ok(Drive {
         input: source.to_path_buf(),
-        speed_kmh: setup.speed_kmh,
+        speed,
         passes,
         model_failure: model_failure.map(|e| e.to_string()),
         load_probe,

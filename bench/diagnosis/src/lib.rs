@@ -34,6 +34,7 @@ pub mod online;
 pub mod output;
 pub mod records;
 pub mod replay;
+pub mod speed;
 
 mod errors;
 mod load;
@@ -110,7 +111,7 @@ impl Default for DiagnosisOptions {
 /// write_csv(&path, &record.select(&CORNER_ACCELERATIONS).unwrap()).unwrap();
 /// let setup = DriveSetup {
 ///     preset: "default".into(),
-///     speed_kmh: 20.0,
+///     speed_kmh: Some(20.0),
 ///     read: RecordRead {
 ///         z_source: ZSource::Exact,
 ///         rate_hz: 100.0,
@@ -138,5 +139,6 @@ pub fn diagnose(
         baseline: baseline.source.clone(),
         model: model_verdict(drive, baseline, options),
         modal: modal_verdict(drive, baseline, options)?,
+        speed: Some(speed::SpeedCheck::of(drive)),
     })
 }

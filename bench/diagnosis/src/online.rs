@@ -1,5 +1,5 @@
-//! The running diagnosis: the monitor's displacement and the IMU's gyro rates kept over a sliding
-//! window; every so often of sensor time the window is identified and diagnosed on a worker
+//! The running diagnosis: the monitor's displacement and the IMU's gyro rates (and the car's
+//! speed, where it publishes one) kept over a sliding window; every so often of sensor time the window is identified and diagnosed on a worker
 //! thread, so the monitor never waits for it. Each verdict is the `diagnose` command's JSON
 //! with the window it rests on.
 //!
@@ -18,6 +18,7 @@ use bumpstop_transport::messages::{Imu, decode};
 
 use super::baseline::Baseline;
 use super::drive::{Drive, DriveSetup, config, identify_input};
+use super::speed::DriveSpeed;
 use super::{Diagnosis, DiagnosisOptions, Verdict, diagnose};
 use bumpstop_modal::identify::CorrelationStream;
 use bumpstop_monitor::Sample;
@@ -69,6 +70,8 @@ pub struct Window {
     pub end_ns: u64,
     /// z, pitch rate, roll rate: (stamp ns, value), sorted.
     pub series: [Vec<(u64, f64)>; 3],
+    /// The car's speed over the window, (stamp ns, m/s), sorted (empty where none came).
+    pub speed: Vec<(u64, f64)>,
     /// Windows dropped before this one because the worker was busy.
     pub skipped: u64,
     /// The stream's last window.
@@ -80,6 +83,7 @@ pub struct Window {
 pub struct RunningDiagnosis {
     windowing: Windowing,
     series: [VecDeque<(u64, f64)>; 3],
+    speed: VecDeque<(u64, f64)>,
     /// Where both channels first had a sample, and the next tick after it.
     first_ns: Option<u64>,
     next_tick_ns: u64,
@@ -93,6 +97,7 @@ impl RunningDiagnosis {
         Self {
             windowing,
             series: Default::default(),
+            speed: VecDeque::new(),
             first_ns: None,
             next_tick_ns: 0,
             last_end_ns: None,
@@ -125,6 +130,20 @@ impl RunningDiagnosis {
         if pitch_rate.is_finite() && roll_rate.is_finite() {
             push(&mut self.series[1], t_ns, pitch_rate);
             push(&mut self.series[2], t_ns, roll_rate);
+        }
+    }
+
+    /// One `vehicle/twist` message's bytes (a malformed one is skipped).
+    pub fn push_twist(&mut self, bytes: &[u8]) {
+        if let Some((t, v)) = crate::speed::twist_speed(bytes) {
+            self.push_speed(t, v);
+        }
+    }
+
+    /// The car's forward speed at stamp `t_ns` (m/s; a non-finite one is skipped).
+    pub fn push_speed(&mut self, t_ns: u64, speed_mps: f64) {
+        if speed_mps.is_finite() {
+            push(&mut self.speed, t_ns, speed_mps);
         }
     }
 
@@ -202,6 +221,12 @@ impl RunningDiagnosis {
                 copy(&self.series[1]),
                 copy(&self.series[2]),
             ],
+            speed: self
+                .speed
+                .iter()
+                .filter(|p| p.0 >= start_ns && p.0 <= end_ns)
+                .copied()
+                .collect(),
             skipped: 0,
             last,
         }
@@ -210,7 +235,7 @@ impl RunningDiagnosis {
     /// Forgets what is older than a second before `start_ns`.
     fn trim(&mut self, start_ns: u64) {
         let keep = start_ns.saturating_sub(1_000_000_000);
-        for s in &mut self.series {
+        for s in self.series.iter_mut().chain([&mut self.speed]) {
             while s.len() > 2 && s[1].0 < keep {
                 s.pop_front();
             }
@@ -278,7 +303,12 @@ fn verdict_json(
         );
         map.insert("windows_skipped".into(), skipped.into());
         map.insert("z_from".into(), settings.windowing.method.into());
-        map.insert("speed_kmh".into(), settings.setup.speed_kmh.into());
+        let speed = diagnosis
+            .speed
+            .as_ref()
+            .map(|s| s.speed.kmh)
+            .or(settings.setup.speed_kmh);
+        map.insert("speed_kmh".into(), speed.into());
     }
     Published {
         end_ns,
@@ -294,6 +324,7 @@ fn unknown(settings: &OnlineSettings, input: String, reason: String) -> Diagnosi
         baseline: settings.baseline.source.clone(),
         model: Verdict::unknown("model", &settings.options, reason.clone()),
         modal: Verdict::unknown("modal", &settings.options, reason),
+        speed: None,
     }
 }
 
@@ -332,10 +363,18 @@ pub fn diagnose_window(window: &Window, settings: &OnlineSettings) -> Published 
 }
 
 /// Identifies one window as a drive (`name` names it), its channels resampled onto
-/// `setup.read.rate_hz`.
+/// `setup.read.rate_hz`, at the speed given or else the one the window holds.
 pub fn identify_window(window: &Window, setup: &DriveSetup, name: &str) -> Result<Drive> {
     let rate_hz = setup.read.rate_hz;
-    let cfg = config(setup)?;
+    let speed = match setup.speed_kmh {
+        Some(v) => DriveSpeed::given(v)?,
+        None => DriveSpeed::steady(
+            &window.speed,
+            (window.start_ns, window.end_ns),
+            &bumpstop_transport::topics::Topics::new(&setup.read.namespace).twist(),
+        )?,
+    };
+    let cfg = config(setup, speed.kmh)?;
     let names: Vec<String> = CHANNELS.iter().map(|c| c.to_string()).collect();
     let mut stream = CorrelationStream::new(&names, rate_hz, &cfg)?;
     let series: Vec<&[(u64, f64)]> = window.series.iter().map(Vec::as_slice).collect();
@@ -347,7 +386,7 @@ pub fn identify_window(window: &Window, setup: &DriveSetup, name: &str) -> Resul
         &mut |row| Ok(stream.push(row)?),
     )?;
     let input = stream.finish()?;
-    identify_input(&input, &PathBuf::from(name), setup, &cfg)
+    identify_input(&input, &PathBuf::from(name), setup, speed, &cfg)
 }
 
 fn run_window(window: &Window, settings: &OnlineSettings, name: &str) -> Result<Diagnosis> {
@@ -453,6 +492,11 @@ impl Online {
         self.running.push_imu(bytes);
     }
 
+    /// One `vehicle/twist` message's bytes (a malformed one is skipped).
+    pub fn push_twist(&mut self, bytes: &[u8]) {
+        self.running.push_twist(bytes);
+    }
+
     /// The monitor's new samples; the verdicts ready to publish (while the window fills, and
     /// those the worker has finished).
     pub fn push_samples(&mut self, samples: &[Sample]) -> Vec<Published> {
@@ -497,7 +541,7 @@ pub(crate) mod tests {
             },
             setup: DriveSetup {
                 preset: "default".into(),
-                speed_kmh: 20.0,
+                speed_kmh: Some(20.0),
                 read: RecordRead {
                     z_source: ZSource::Exact,
                     rate_hz: 100.0,
@@ -632,5 +676,36 @@ pub(crate) mod tests {
         );
         assert_eq!(v["modal_signature"]["verdict"], "unknown", "{v}");
         assert!(v["ratio"].is_null() && v["component"].is_null(), "{v}");
+    }
+
+    #[test]
+    fn a_window_takes_the_speed_it_holds_and_one_that_changes_is_an_unknown_verdict() {
+        let mut given = (*settings(20.0, 10.0)).clone();
+        given.setup.speed_kmh = None;
+        let settings = Arc::new(given);
+        let mut r = RunningDiagnosis::new(settings.windowing);
+        // Speeding up from 18 to 21.6 km/h over the 30 s, at 10 Hz.
+        for k in 0..300u64 {
+            r.push_speed(k * 100_000_000, 5.0 + k as f64 / 300.0);
+        }
+        feed(&mut r, 0.0, 30.0);
+        let w = r.last().unwrap();
+        assert!(w.speed.iter().all(|p| p.0 >= w.start_ns && p.0 <= w.end_ns));
+        assert!(w.speed.len() >= 199, "{}", w.speed.len());
+        let v: serde_json::Value =
+            serde_json::from_str(&diagnose_window(&w, &settings).json).unwrap();
+        assert_eq!(v["verdict"], "unknown", "{v}");
+        let reason = v["reason"].as_str().unwrap();
+        assert!(reason.contains("`bumpstop/vehicle/twist`"), "{v}");
+        assert!(reason.contains("changes from"), "{v}");
+        // A window without a speed, and none given, says where it looked.
+        let mut bare = RunningDiagnosis::new(settings.windowing);
+        feed(&mut bare, 0.0, 25.0);
+        let v: serde_json::Value =
+            serde_json::from_str(&diagnose_window(&bare.last().unwrap(), &settings).json).unwrap();
+        assert!(
+            v["reason"].as_str().unwrap().contains("0 speed samples"),
+            "{v}"
+        );
     }
 }

@@ -16,12 +16,21 @@ use crate::online::{
     OnlineSettings, Published, RunningDiagnosis, Tick, collecting, diagnose_window,
 };
 
-/// The gyro's (stamp ns, pitch rate, roll rate) on `<namespace>/imu/data` of the recordings of
-/// one drive, in stamp order; messages that do not decode or hold no finite rates are passed
-/// over, as the live monitor passes them over.
-pub fn imu_rates(paths: &[PathBuf], namespace: &str) -> Result<Vec<(u64, f64, f64)>> {
-    let topic = Topics::new(namespace).imu();
-    let mut rates = Vec::new();
+/// What the running diagnosis reads of a drive's recordings besides the monitor's samples.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Recorded {
+    /// The gyro's (stamp ns, pitch rate, roll rate) on `<ns>/imu/data`, in stamp order.
+    pub rates: Vec<(u64, f64, f64)>,
+    /// The car's (stamp ns, forward speed m/s) on `<ns>/vehicle/twist`, in stamp order.
+    pub speeds: Vec<(u64, f64)>,
+}
+
+/// The gyro's rates and the car's speed in the recordings of one drive; messages that do not
+/// decode or hold no finite values are passed over, as the live monitor passes them over.
+pub fn recorded(paths: &[PathBuf], namespace: &str) -> Result<Recorded> {
+    let topics = Topics::new(namespace);
+    let (topic, twist) = (topics.imu(), topics.twist());
+    let (mut rates, mut speeds) = (Vec::new(), Vec::new());
     for path in paths {
         let file = path.display();
         let reader = std::fs::File::open(path).with_context(|| format!("{file}: cannot read"))?;
@@ -30,14 +39,16 @@ pub fn imu_rates(paths: &[PathBuf], namespace: &str) -> Result<Vec<(u64, f64, f6
             reader,
         )) {
             let m = m.map_err(|e| err!("{file}: not a readable MCAP file: {e}"))?;
-            if m.channel.topic != topic {
-                continue;
+            if m.channel.topic == topic {
+                rates.extend(gyro_rates(&m.data));
+            } else if m.channel.topic == twist {
+                speeds.extend(crate::speed::twist_speed(&m.data));
             }
-            rates.extend(gyro_rates(&m.data));
         }
     }
     rates.sort_by_key(|r| r.0);
-    Ok(rates)
+    speeds.sort_by_key(|r| r.0);
+    Ok(Recorded { rates, speeds })
 }
 
 /// The gyro's (stamp ns, pitch rate, roll rate) of one `imu/data` message; `None` where it
@@ -49,17 +60,20 @@ pub fn gyro_rates(bytes: &[u8]) -> Option<(u64, f64, f64)> {
 }
 
 /// Every running verdict over a drive: `samples` (the monitor's, in stamp order) and the
-/// gyro's `rates` ([`imu_rates`]) fed in stamp order, a verdict at each tick of `settings`'
+/// gyro's rates and the car's speed ([`recorded`]) fed in stamp order, a verdict at each tick of `settings`'
 /// windowing (`unknown` while the first window fills) and one on the stream's last window,
 /// each with the change detector's alarm so far ([`ChangeDetector::mark`]).
 pub fn replay(
     settings: &OnlineSettings,
     samples: &[Sample],
-    rates: &[(u64, f64, f64)],
+    recorded: &Recorded,
 ) -> Vec<Published> {
     let mut stream = Replay::new(settings);
+    for &(t, v) in &recorded.speeds {
+        stream.push_speed(t, v);
+    }
     let mut out = Vec::new();
-    for &r in rates {
+    for &r in &recorded.rates {
         out.extend(stream.push_rate(r));
     }
     for s in samples {
@@ -110,6 +124,12 @@ impl<'a> Replay<'a> {
         self.newest_rate_ns = Some(self.newest_rate_ns.map_or(rate.0, |t| t.max(rate.0)));
         self.rates.push_back(rate);
         self.feed(false)
+    }
+
+    /// One of the car's (stamp ns, forward speed m/s), in stamp order: held for the windows it
+    /// falls in, ahead of the samples if it comes early.
+    pub fn push_speed(&mut self, t_ns: u64, speed_mps: f64) {
+        self.running.push_speed(t_ns, speed_mps);
     }
 
     /// One of the monitor's samples; the verdicts it lets through.
@@ -197,7 +217,11 @@ mod tests {
                 )
             })
             .collect();
-        let whole = untimed(replay(&settings, &samples, &rates));
+        let recorded = Recorded {
+            rates: rates.clone(),
+            speeds: Vec::new(),
+        };
+        let whole = untimed(replay(&settings, &samples, &recorded));
         assert_eq!(whole.len(), 2, "collecting at 20 s, then the last window");
         assert!(
             whole[1]["window"]["duration_s"].as_f64() > Some(39.0),

@@ -215,6 +215,9 @@ pub struct Diagnosis {
     pub model: Verdict,
     /// The modal-signature verdict.
     pub modal: Verdict,
+    /// The drive's speed and what its fitted rear delay says of it; `None` where no window
+    /// was identified.
+    pub speed: Option<crate::speed::SpeedCheck>,
 }
 
 impl Diagnosis {
@@ -227,6 +230,10 @@ impl Diagnosis {
             map.insert(
                 "modal_signature".into(),
                 serde_json::to_value(&self.modal).expect("a verdict serialises"),
+            );
+            map.insert(
+                "speed".into(),
+                serde_json::to_value(&self.speed).expect("a speed serialises"),
             );
         }
         top

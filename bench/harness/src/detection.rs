@@ -401,7 +401,7 @@ fn run_into(result: &mut DriveResult, plan: &Plan, baseline: &Baseline) -> Resul
         },
         setup: DriveSetup {
             preset: s.preset.clone(),
-            speed_kmh: drive.speed_kmh,
+            speed_kmh: Some(drive.speed_kmh),
             read: RecordRead {
                 z_source: ZSource::Exact,
                 rate_hz: 100.0,

@@ -278,10 +278,12 @@ impl Sink for Node<'_> {
             self.truth.push(&r.bytes);
             return Ok(Taken::Kept);
         }
-        if r.topic == self.topics.imu()
-            && let Some(online) = self.online.as_mut()
-        {
-            online.push_imu(&r.bytes);
+        if let Some(online) = self.online.as_mut() {
+            if r.topic == self.topics.imu() {
+                online.push_imu(&r.bytes);
+            } else if r.topic == self.topics.twist() {
+                online.push_twist(&r.bytes);
+            }
         }
         if let (true, Some(sent), Some(stamp)) = (
             self.camera_keys.contains(&r.topic),

@@ -122,7 +122,7 @@ pub fn drive(case: &Case, seed: u64, scratch: &Path) -> Result<Drive> {
     let s = case.seeded(seed)?;
     let mut setup = DriveSetup {
         preset: s.preset.clone(),
-        speed_kmh: s.speed_mps * 3.6,
+        speed_kmh: Some(s.speed_mps * 3.6),
         read: RecordRead {
             z_source: ZSource::Exact,
             rate_hz: 100.0,

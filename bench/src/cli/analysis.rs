@@ -81,18 +81,19 @@ pub struct IdentifyArgs {
     #[command(flatten)]
     pub read: RecordReadArgs,
     /// Speed during the record, km/h: enables the road-corrected pass and the road-model fit (with
-    /// --preset's car and wheelbase)
+    /// --preset's car and wheelbase). Default: the speed an MCAP recording holds on
+    /// `<ns>/vehicle/twist` (refused where it changes more than 3 %); none, for a CSV record
     #[arg(long)]
     pub speed_kmh: Option<f64>,
     /// Road-model fit: hold the rear wheels' delay at wheelbase/speed. By default it is fitted
     /// within ±10 % of that, and the delay and the speed it implies are printed; hold it only for
     /// a speed known to better than 0.05 % (0.1 % off moves pitch by 1 % on corner accelerations)
-    #[arg(long, requires = "speed_kmh")]
+    #[arg(long)]
     pub fixed_delay: bool,
     /// Road-model fit: hold the road spectrum at ISO 8608's n⁻². By default its slope and
     /// curvature (in log-log) are fitted too, since measured roads have waviness 1.5–3.5, often
     /// two slopes
-    #[arg(long, requires = "speed_kmh")]
+    #[arg(long)]
     pub iso_road: bool,
     /// ACS segment length, seconds
     #[arg(long, default_value_t = 10.0)]
@@ -121,9 +122,10 @@ pub struct DiagnoseArgs {
     pub input: PathBuf,
     #[command(flatten)]
     pub read: RecordReadArgs,
-    /// Speed during the record, km/h (the road-model fit needs it)
+    /// Speed during the record, km/h (the road-model fit needs it); default: the speed an MCAP
+    /// recording holds on `<ns>/vehicle/twist`, refused where it changes more than 3 %
     #[arg(long)]
-    pub speed_kmh: f64,
+    pub speed_kmh: Option<f64>,
     /// Baseline of the healthy car (from `bumpstop baseline`); default: the preset's nominal car
     #[arg(long)]
     pub baseline: Option<PathBuf>,
@@ -145,9 +147,10 @@ pub struct BaselineArgs {
     pub input: Vec<PathBuf>,
     #[command(flatten)]
     pub read: RecordReadArgs,
-    /// Speed during the drives, km/h
+    /// Speed during the drives, km/h; default: each MCAP recording's own, from
+    /// `<ns>/vehicle/twist`
     #[arg(long)]
-    pub speed_kmh: f64,
+    pub speed_kmh: Option<f64>,
     /// Where to write the baseline (JSON)
     #[arg(short, long)]
     pub output: PathBuf,

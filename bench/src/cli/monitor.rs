@@ -51,10 +51,11 @@ pub struct OnlineDiagnosisArgs {
     /// sensor time, and once more at the end of the stream. Live, each is published on
     /// `<ns>/monitor/diagnosis`; over a recording (--input) the drive is replayed through it as
     /// fast as it goes, every window diagnosed
-    #[arg(long, requires = "speed_kmh")]
-    pub diagnose: bool,
-    /// Speed of the drive, km/h (the road-model fit needs it)
     #[arg(long)]
+    pub diagnose: bool,
+    /// Speed of the drive, km/h (the road-model fit needs it); default: each window's speed
+    /// from `<ns>/vehicle/twist`, refused where it changes more than 3 % in the window
+    #[arg(long, requires = "diagnose")]
     pub speed_kmh: Option<f64>,
     /// Baseline of the healthy car (from `bumpstop baseline`); default: the preset's nominal car
     #[arg(long)]

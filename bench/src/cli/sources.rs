@@ -250,7 +250,9 @@ pub enum SerialProtocolArg {
     /// WIT-motion's 11-byte frames (0x55, type, 4 × i16 LE, checksum): acceleration 0x51,
     /// angular rate 0x52, angle 0x53, quaternion 0x59
     Wit,
-    /// One line per reading: ax,ay,az,gx,gy,gz (m/s², rad/s) [,qw,qx,qy,qz]
+    /// One line per reading: ax,ay,az,gx,gy,gz (m/s², rad/s) [,qw,qx,qy,qz]; and `speed,v`
+    /// lines (the vehicle's speed, m/s, from its CAN or GNSS), published on
+    /// `<ns>/vehicle/twist`
     Csv,
 }
 

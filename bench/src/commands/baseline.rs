@@ -14,9 +14,14 @@ pub fn run(args: &BaselineArgs, out: &mut dyn Write) -> Result<()> {
         speed_kmh: args.speed_kmh,
         read: args.read.record_read(),
     };
-    // Every input is checked before minutes go into identifying the first.
+    // Every input, and its speed, is checked before minutes go into identifying the first.
     for path in &args.input {
         bumpstop_diagnosis::records::regular_file(path)?;
+        bumpstop_diagnosis::speed::DriveSpeed::of_record(
+            path,
+            args.speed_kmh,
+            &args.read.namespace,
+        )?;
     }
     let bar = indicatif::ProgressBar::with_draw_target(
         Some(args.input.len() as u64),

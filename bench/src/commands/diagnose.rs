@@ -49,6 +49,9 @@ pub fn options(false_alarm: f64, max_dispersion: f64) -> Result<DiagnosisOptions
 
 fn write_text(d: &Diagnosis, out: &mut dyn Write) -> Result<()> {
     writeln!(out, "{}: against the {} baseline", d.input, d.baseline)?;
+    if let Some(s) = &d.speed {
+        writeln!(out, "{}", s.describe())?;
+    }
     writeln!(out, "model-based (corner ratios): {}", d.model.describe())?;
     write_candidates(&d.model, out)?;
     writeln!(out, "modal signature (ACS-SSI): {}", d.modal.describe())?;

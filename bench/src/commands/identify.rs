@@ -8,13 +8,14 @@ use bumpstop_models::channels::ChannelRole;
 use bumpstop_models::{FullCar, VehicleParams};
 
 use crate::cli::IdentifyArgs;
+use bumpstop_diagnosis::speed::DriveSpeed;
 use bumpstop_modal::identify::{Identification, IdentifyConfig, Method, Passes, identify_passes};
 use bumpstop_modal::labels::Projection;
 use bumpstop_modal::road::RoadKinematics;
 use bumpstop_modal::ssi::SsiParams;
 
 pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
-    let (cfg, car, projection) = setup(args)?;
+    let (cfg, car, projection, speed) = setup(args)?;
     let input =
         bumpstop_diagnosis::records::correlations(&args.input, &args.read.record_read(), &cfg)?;
     let Passes {
@@ -46,7 +47,7 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
             out,
             "{}",
             serde_json::to_string_pretty(
-                &serde_json::json!({ "method": best.method, "modes": best.modes, "passes": passes, "road_model_error": model_failure.as_ref().map(ToString::to_string) })
+                &serde_json::json!({ "method": best.method, "modes": best.modes, "speed": speed, "passes": passes, "road_model_error": model_failure.as_ref().map(ToString::to_string) })
             )?
         )?;
         return model_failure.as_ref().map_or(Ok(()), |e| Err(failed(e)));
@@ -54,24 +55,46 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
     for p in &written {
         writeln!(out, "wrote {}", p.display())?;
     }
+    match &speed {
+        Some(s) => writeln!(out, "{}", describe_speed(s))?,
+        None => writeln!(
+            out,
+            "speed: none given or recorded: plain ACS-SSI only (--speed-kmh adds the road passes)"
+        )?,
+    }
     for r in &results {
-        print_pass(r, args, out)?;
+        print_pass(r, args, speed.as_ref(), out)?;
     }
     model_failure.as_ref().map_or(Ok(()), |e| Err(failed(e)))
 }
 
-/// The identification the flags ask for: its configuration, the preset's car and where the
-/// camera sits on it.
-fn setup(args: &IdentifyArgs) -> Result<(IdentifyConfig, FullCar, Projection)> {
+/// The identification the flags ask for: its configuration, the preset's car, where the
+/// camera sits on it, and the speed (given, else recorded; none for a record without one).
+fn setup(args: &IdentifyArgs) -> Result<(IdentifyConfig, FullCar, Projection, Option<DriveSpeed>)> {
     let vehicle = VehicleParams::preset_in(&args.read.preset, "--preset")?;
-    let road = match args.speed_kmh {
-        Some(v) if v.is_finite() && v > 0.0 => Some(RoadKinematics {
-            speed_mps: v / 3.6,
-            wheelbase_m: vehicle.wheelbase_m,
-        }),
+    bumpstop_diagnosis::records::regular_file(&args.input)?;
+    let speed = match args.speed_kmh {
+        Some(v) if v.is_finite() && v > 0.0 => Some(DriveSpeed::given(v)?),
         Some(v) => bail!("--speed-kmh: expected a speed > 0, got {v}"),
+        None if bumpstop_diagnosis::records::is_mcap(&args.input) => {
+            DriveSpeed::recorded(&args.input, &args.read.namespace)?
+        }
         None => None,
     };
+    if speed.is_none() && (args.fixed_delay || args.iso_road) {
+        bail!(
+            "{}: the record holds no speed: give --speed-kmh",
+            if args.fixed_delay {
+                "--fixed-delay"
+            } else {
+                "--iso-road"
+            }
+        );
+    }
+    let road = speed.as_ref().map(|s| RoadKinematics {
+        speed_mps: s.kmh / 3.6,
+        wheelbase_m: vehicle.wheelbase_m,
+    });
     let cfg = IdentifyConfig {
         ssi: SsiParams {
             block_rows: args.block_rows,
@@ -90,7 +113,7 @@ fn setup(args: &IdentifyArgs) -> Result<(IdentifyConfig, FullCar, Projection)> {
         car: car.clone(),
         camera_x_m: camera.mount(&vehicle).x_m,
     };
-    Ok((cfg, car, projection))
+    Ok((cfg, car, projection, speed))
 }
 
 /// Each pass's stabilisation diagram and mode shapes as PNGs in `--plots` (default: beside the
@@ -126,7 +149,12 @@ fn write_plots(
 
 /// One pass as text: what it ran on, the fit's corner ratios, delay, road and dispersion where
 /// it has them, then its modes.
-fn print_pass(r: &Identification, args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
+fn print_pass(
+    r: &Identification,
+    args: &IdentifyArgs,
+    speed: Option<&DriveSpeed>,
+    out: &mut dyn Write,
+) -> Result<()> {
     let (unit, length) = match r.method {
         Method::RoadModel => ("Welch windows", IdentifyConfig::default().model_segment_s),
         _ => ("segments", args.segment_s),
@@ -160,7 +188,7 @@ fn print_pass(r: &Identification, args: &IdentifyArgs, out: &mut dyn Write) -> R
         )?;
     }
     if let Some(d) = &r.fitted_delay {
-        print_delay(d, args, out)?;
+        print_delay(d, speed, out)?;
     }
     if let Some(road) = &r.fitted_road {
         writeln!(out, "{}", describe_road(road))?;
@@ -208,28 +236,39 @@ fn print_corner_ratios(
     Ok(())
 }
 
-/// The fitted rear delay and the speed it implies, against the one given.
+/// The speed the record was identified at, and where it came from.
+fn describe_speed(s: &DriveSpeed) -> String {
+    match (&s.topic, s.range_kmh) {
+        (Some(topic), Some([lo, hi])) => format!(
+            "speed: {:.2} km/h, recorded on `{topic}` ({lo:.2}–{hi:.2} km/h)",
+            s.kmh
+        ),
+        _ => format!("speed: {:.2} km/h, given", s.kmh),
+    }
+}
+
+/// The fitted rear delay and the speed it implies, against the record's.
 fn print_delay(
     d: &bumpstop_modal::road_model::FittedDelay,
-    args: &IdentifyArgs,
+    speed: Option<&DriveSpeed>,
     out: &mut dyn Write,
 ) -> Result<()> {
     writeln!(
         out,
-        "rear delay {:.5} s ± {:.5} (given {:.5} s): wheelbase / delay = {:.3} ± {:.3} \
-         km/h (given {})",
+        "rear delay {:.5} s ± {:.5} (from the speed {:.5} s): wheelbase / delay = {:.3} ± {:.3} \
+         km/h (the record's {:.3})",
         d.delay_s,
         d.std_s,
         d.given_s,
         d.speed_mps * 3.6,
         d.speed_std_mps * 3.6,
-        args.speed_kmh.unwrap_or(f64::NAN)
+        speed.map_or(f64::NAN, |s| s.kmh)
     )?;
     if d.speed_disagrees && !d.at_limit {
         writeln!(
             out,
-            "the speed the delay implies is {:+.1} % off the speed given (more than {:.0} %): \
-             the speed given is wrong, or the drive's speed changed",
+            "the speed the delay implies is {:+.1} % off the record's speed (more than {:.0} %): \
+             that speed is wrong, or the drive's speed changed",
             (d.given_s / d.delay_s - 1.0) * 100.0,
             bumpstop_modal::road_model::SPEED_DISAGREEMENT * 100.0
         )?;
@@ -238,7 +277,7 @@ fn print_delay(
         writeln!(
             out,
             "the delay ended on the edge of its range (±{:.0} % of wheelbase/speed): the \
-             speed given is that far off, or the model does not fit these spectra",
+             record's speed is that far off, or the model does not fit these spectra",
             (bumpstop_modal::road_model::MAX_DELAY_RATIO - 1.0) * 100.0
         )?;
     }

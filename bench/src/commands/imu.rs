@@ -1,5 +1,6 @@
 //! `bumpstop imu`: a real IMU on a serial port, published on `<ns>/imu/data` as the simulator
-//! publishes its own (see `bumpstop_sensors::real::serial_imu` for stamps and covariances).
+//! publishes its own (see `bumpstop_sensors::real::serial_imu` for stamps and covariances);
+//! with the line protocol, its `speed` lines on `<ns>/vehicle/twist`.
 //! The run ends on Ctrl-C, after `--duration-s`, or when the device hangs up (unplugged, or the
 //! other end of a pseudo-terminal closed); the bus then hears the end of stream.
 
@@ -13,7 +14,7 @@ use bumpstop_sensors::real::serial_imu::{self, Protocol, SerialImu, SerialReport
 use bumpstop_sensors::source::{self, Source};
 use bumpstop_transport::bus::wall_ns;
 use bumpstop_transport::messages::Encoded;
-use bumpstop_transport::messages::{Imu, RosMessage};
+use bumpstop_transport::messages::{Imu, RosMessage, TwistStamped};
 use bumpstop_transport::topics::Topics;
 
 use super::publishing::{Pace, Session, Wait, publish};
@@ -38,7 +39,7 @@ struct SerialSource {
     path: String,
     port: serial_imu::Port,
     imu: SerialImu,
-    key: String,
+    keys: Vec<(String, String)>,
     buffer: [u8; 4096],
     /// The device went away (rather than the input ending).
     hung_up: bool,
@@ -48,7 +49,7 @@ impl Source for SerialSource {
     type Error = serial_imu::SerialError;
 
     fn keys(&self) -> Vec<(String, String)> {
-        vec![(self.key.clone(), Imu::TYPE.to_string())]
+        self.keys.clone()
     }
 
     fn next(&mut self, out: &mut Vec<Encoded>) -> Result<bool, Self::Error> {
@@ -103,10 +104,13 @@ pub fn run(args: &ImuArgs, out: &mut dyn Write) -> Result<()> {
         sinks: args.wait_for_sinks,
         lossless: false,
     };
-    let keys = vec![(topics.imu(), Imu::TYPE.to_string())];
+    let mut keys = vec![(topics.imu(), Imu::TYPE.to_string())];
+    if settings.protocol == Protocol::Csv {
+        keys.push((topics.twist(), TwistStamped::TYPE.to_string()));
+    }
     // Lossless on the bus: an IMU's few hundred messages a second never hold a sink back,
     // and a dropped one would be a hole in the attitude.
-    let mut session = Session::open(&args.bus, &topics, "imu", true, keys, wait)?;
+    let mut session = Session::open(&args.bus, &topics, "imu", true, keys.clone(), wait)?;
     let port = serial_imu::open(&args.serial, args.baud)?;
     eprintln!(
         "imu: reading {} ({}, {} baud)",
@@ -119,7 +123,7 @@ pub fn run(args: &ImuArgs, out: &mut dyn Write) -> Result<()> {
         path: args.serial.clone(),
         port,
         imu: SerialImu::new(settings, &topics),
-        key: topics.imu(),
+        keys,
         buffer: [0; 4096],
         hung_up: false,
     };
@@ -236,8 +240,8 @@ fn write_text(
     if let Some(l) = &r.lines {
         writeln!(
             out,
-            "  lines: {} readings, {} refused",
-            l.readings, l.bad_lines
+            "  lines: {} readings, {} speeds, {} refused",
+            l.readings, l.speeds, l.bad_lines
         )?;
         for line in &l.first_bad {
             writeln!(out, "    {line}")?;

@@ -101,9 +101,9 @@ pub fn run(args: &MonitorArgs, out: &mut dyn Write) -> Result<()> {
                 e => e.into(),
             })?;
             if let Some(settings) = &online {
-                let rates =
-                    bumpstop_diagnosis::replay::imu_rates(&args.input, &args.bus.namespace)?;
-                verdicts = bumpstop_diagnosis::replay::replay(settings, &samples, &rates);
+                let recorded =
+                    bumpstop_diagnosis::replay::recorded(&args.input, &args.bus.namespace)?;
+                verdicts = bumpstop_diagnosis::replay::replay(settings, &samples, &recorded);
             }
             let mut truth = Truth::from_messages(&truth);
             if let Some(csv) = &args.csv {
@@ -370,7 +370,7 @@ fn online_settings(args: &MonitorArgs) -> Result<Option<Arc<OnlineSettings>>> {
     let baseline = Baseline::for_drive(d.baseline.as_deref(), &d.preset)?;
     let setup = DriveSetup {
         preset: d.preset.clone(),
-        speed_kmh: d.speed_kmh.unwrap_or(f64::NAN),
+        speed_kmh: d.speed_kmh,
         read: bumpstop_diagnosis::records::RecordRead {
             z_source: d.diagnose_from.into(),
             rate_hz: 100.0,
@@ -378,8 +378,11 @@ fn online_settings(args: &MonitorArgs) -> Result<Option<Arc<OnlineSettings>>> {
             channels: Vec::new(),
         },
     };
-    // The speed fails here, not in the first window.
-    bumpstop_diagnosis::drive::config(&setup)?;
+    // A speed given fails here, not in the first window.
+    if let Some(v) = d.speed_kmh {
+        bumpstop_diagnosis::speed::DriveSpeed::given(v)
+            .map_err(|e| anyhow::anyhow!("--speed-kmh: {e}"))?;
+    }
     Ok(Some(Arc::new(OnlineSettings {
         windowing: Windowing {
             method,

@@ -128,6 +128,11 @@ fn diagnose_names_the_weak_part_and_its_degree_and_passes_the_healthy_car() {
         assert!(err.contains(expected), "{extra:?}: {err}");
         assert_eq!(err.trim().lines().count(), 1, "{err}");
     }
+    // A CSV record holds no speed: without --speed-kmh it is refused before any fit.
+    let o = bumpstop(&["diagnose", "--input", weak.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("a CSV record holds no speed"), "{err}");
     let missing = dir.join("none.csv");
     let out = dir.join("never.json");
     let o = bumpstop(&[
@@ -261,19 +266,35 @@ fn diagnose_finds_a_weak_spring_through_the_monitor_on_a_random_road() {
     );
     let run = dir.join("weak.mcap");
     stdout(&sim_to_mcap(scenario.to_str().unwrap(), &run, &[]));
-    let v: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
-        "diagnose",
-        "--input",
-        run.to_str().unwrap(),
-        "--speed-kmh",
-        "20",
-        "--json",
-    ])))
-    .unwrap();
-    assert_eq!(v["verdict"], "fault", "{v}");
-    assert_eq!(v["component"], "spring", "{v}");
-    assert_eq!(v["corner"], "RR", "{v}");
-    let [lo, hi] = [0, 1].map(|i| v["ratio_interval"][i].as_f64().unwrap());
-    assert!(lo < 0.7 && 0.7 < hi, "interval {lo}–{hi}");
-    assert!((v["ratio"].as_f64().unwrap() - 0.7).abs() < 0.05, "{v}");
+    let diagnosis = |speed: &[&str]| -> serde_json::Value {
+        let mut args = vec!["diagnose", "--input", run.to_str().unwrap(), "--json"];
+        args.extend_from_slice(speed);
+        serde_json::from_str(&stdout(&bumpstop(&args))).unwrap()
+    };
+    let given = diagnosis(&["--speed-kmh", "20"]);
+    // Without --speed-kmh: the speed the simulator recorded on `vehicle/twist`.
+    let recorded = diagnosis(&[]);
+    for v in [&given, &recorded] {
+        assert_eq!(v["verdict"], "fault", "{v}");
+        assert_eq!(v["component"], "spring", "{v}");
+        assert_eq!(v["corner"], "RR", "{v}");
+        let [lo, hi] = [0, 1].map(|i| v["ratio_interval"][i].as_f64().unwrap());
+        assert!(lo < 0.7 && 0.7 < hi, "interval {lo}–{hi}");
+        assert!((v["ratio"].as_f64().unwrap() - 0.7).abs() < 0.05, "{v}");
+        // The rear delay's speed agrees with the speed the fit ran at.
+        let fitted = v["speed"]["fitted_kmh"].as_f64().unwrap();
+        assert!((fitted / 20.0 - 1.0).abs() < 0.03, "{v}");
+        assert_eq!(v["speed"]["disagrees"], false, "{v}");
+    }
+    assert_eq!(given["speed"]["from"], "given");
+    assert_eq!(recorded["speed"]["from"], "recorded");
+    assert_eq!(recorded["speed"]["topic"], "bumpstop/vehicle/twist");
+    // MuJoCo holds the car at its speed to within 2e-6 of it (20.00004 km/h here).
+    assert!((recorded["speed"]["kmh"].as_f64().unwrap() - 20.0).abs() < 1e-3);
+    // As right as with it: the same ratio to the digits a speed 1e-6 off can move.
+    let ratio = |v: &serde_json::Value| v["ratio"].as_f64().unwrap();
+    assert!(
+        (ratio(&given) - ratio(&recorded)).abs() < 1e-4,
+        "{given} {recorded}"
+    );
 }

@@ -173,7 +173,8 @@ fn vision_beats_imu_only_exact_with_a_consumer_imu() {
 fn a_fault_that_begins_mid_drive_raises_the_alarm_after_its_onset() {
     // The right rear spring drops to 60 % at 50 s of a 100 s drive (projected camera, consumer
     // IMU); the recording replayed through the running verdict (a 40 s window every 10 s): no
-    // alarm while the windows hold the healthy car, then one naming the spring.
+    // alarm while the windows hold the healthy car, then one naming the spring. The speed is
+    // the one the simulator recorded on `vehicle/twist`.
     let dir = scratch("onset-alarm");
     let scenario = scenario_file(
         &dir,
@@ -184,19 +185,17 @@ fn a_fault_that_begins_mid_drive_raises_the_alarm_after_its_onset() {
     );
     let run = dir.join("run.mcap");
     stdout(&sim_to_mcap(scenario.to_str().unwrap(), &run, &[]));
-    let report = monitor_json(
-        &run,
-        &[
-            "--diagnose",
-            "--speed-kmh",
-            "20",
-            "--window-s",
-            "40",
-            "--every-s",
-            "10",
-        ],
-    );
+    let report = monitor_json(&run, &["--diagnose", "--window-s", "40", "--every-s", "10"]);
     let verdicts = report["diagnosis"].as_array().expect("the verdicts");
+    let diagnosed: Vec<_> = verdicts.iter().filter(|v| !v["speed"].is_null()).collect();
+    assert!(diagnosed.len() >= 6, "{report}");
+    for v in diagnosed {
+        assert_eq!(v["speed"]["from"], "recorded", "{v}");
+        assert!(
+            (v["speed_kmh"].as_f64().unwrap() - 20.0).abs() < 0.01,
+            "{v}"
+        );
+    }
     for v in verdicts {
         if v["window"]["end_s"].as_f64().unwrap() <= 50.0 {
             assert!(v["alarm"].is_null(), "an alarm before the onset: {v}");

@@ -1,5 +1,7 @@
 //! A real IMU on a serial port: bytes in either protocol ([`super::wit`], [`super::imu_lines`])
-//! turned into `sensor_msgs/Imu` messages on `<ns>/imu/data`, the simulator's key and message.
+//! turned into `sensor_msgs/Imu` messages on `<ns>/imu/data`, the simulator's key and message;
+//! the line protocol's speed lines into `geometry_msgs/TwistStamped` on `<ns>/vehicle/twist`
+//! (frame `base_link`), stamped the same way.
 //!
 //! Stamps are the host clock (ns since the Unix epoch, the clock a camera source on the same
 //! host stamps with). A reading is stamped at the arrival of its first byte, timed back from
@@ -19,10 +21,12 @@ use nalgebra::{UnitQuaternion, Vector3};
 use serde::Serialize;
 
 use super::Reading;
-use super::imu_lines::{LineCounts, LineDecoder};
+use super::imu_lines::{Line, LineCounts, LineDecoder};
 use super::wit::{self, DecodeCounts, Frame};
 use crate::imu_noise::{reading_covariance, tilt_filter_step};
-use bumpstop_transport::messages::{Encoded, Header, Imu, Quaternion, Time, Vector3 as RosVector3};
+use bumpstop_transport::messages::{
+    Encoded, Header, Imu, Quaternion, Time, Twist, TwistStamped, Vector3 as RosVector3,
+};
 use bumpstop_transport::topics::Topics;
 
 /// How long one read of the port waits for bytes before the caller may look around (for an
@@ -116,8 +120,10 @@ pub struct OrientationCounts {
 /// What a source met and published.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct SerialReport {
-    /// Messages published.
+    /// IMU messages published.
     pub published: u64,
+    /// Speed messages published (the line protocol's `speed` lines).
+    pub speeds_published: u64,
     /// WIT frames, damaged ones and the bytes passed over (WIT only).
     pub frames: Option<DecodeCounts>,
     /// WIT output cycles that missed their acceleration or angular rate.
@@ -148,6 +154,9 @@ enum Decoding {
 pub struct SerialImu {
     settings: Settings,
     topic: String,
+    twist_topic: String,
+    /// Stamp of the last speed published.
+    last_speed_ns: Option<u64>,
     decoding: Decoding,
     filter: Option<UnitQuaternion<f64>>,
     covariances: [[f64; 9]; 3],
@@ -190,6 +199,8 @@ impl SerialImu {
         Self {
             settings,
             topic: topics.imu(),
+            twist_topic: topics.twist(),
+            last_speed_ns: None,
             decoding,
             filter: None,
             covariances,
@@ -218,7 +229,7 @@ impl SerialImu {
                 for (frame, from_start) in decoder.push_placed(bytes) {
                     let opens = matches!(frame, Frame::Acceleration(_));
                     if let Some(r) = cycles.push(frame) {
-                        readings.extend(cycle_start_ns.map(|t| (r, t)));
+                        readings.extend(cycle_start_ns.map(|t| (Line::Reading(r), t)));
                     }
                     if opens {
                         *cycle_start_ns = Some(arrival(from_start));
@@ -233,8 +244,40 @@ impl SerialImu {
         }
         readings
             .into_iter()
-            .map(|(r, t)| self.message(r, t))
+            .map(|(line, t)| self.line_message(line, t))
             .collect()
+    }
+
+    fn line_message(&mut self, line: Line, arrival_ns: u64) -> Encoded {
+        match line {
+            Line::Reading(r) => self.message(r, arrival_ns),
+            Line::Speed(v) => self.speed_message(v, arrival_ns),
+        }
+    }
+
+    /// A speed as the vehicle's velocity in its own frame, stamped as the readings are.
+    fn speed_message(&mut self, speed_mps: f64, arrival_ns: u64) -> Encoded {
+        let mut stamp = arrival_ns.saturating_sub(self.settings.latency_ns);
+        if let Some(last) = self.last_speed_ns {
+            stamp = stamp.max(last + 1);
+        }
+        self.last_speed_ns = Some(stamp);
+        self.report.speeds_published += 1;
+        let msg = TwistStamped {
+            header: Header {
+                stamp: Time::from_nanoseconds(stamp),
+                frame_id: "base_link".into(),
+            },
+            twist: Twist {
+                linear: RosVector3 {
+                    x: speed_mps,
+                    y: 0.0,
+                    z: 0.0,
+                },
+                angular: RosVector3::default(),
+            },
+        };
+        Encoded::new(self.twist_topic.clone(), msg.header.stamp, &msg)
     }
 
     /// Ends the stream: the reading in progress, if whole, is published.
@@ -244,14 +287,16 @@ impl SerialImu {
                 cycles,
                 cycle_start_ns,
                 ..
-            } => cycles.close().zip(cycle_start_ns.take()),
+            } => cycles.close().map(Line::Reading).zip(cycle_start_ns.take()),
             Decoding::Csv(lines) => {
                 // A last line without its newline arrived no later than now.
                 let t = self.report.last_stamp_ns.map_or(0, |t| t + 1);
                 lines.finish().map(|r| (r, t + self.settings.latency_ns))
             }
         };
-        last.into_iter().map(|(r, t)| self.message(r, t)).collect()
+        last.into_iter()
+            .map(|(line, t)| self.line_message(line, t))
+            .collect()
     }
 
     /// What the source has met and published so far, with the decoder's counts and the measured

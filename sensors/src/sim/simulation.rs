@@ -63,6 +63,8 @@ pub struct TruthSample {
     pub time_s: f64,
     /// Distance travelled by the car since the start.
     pub travel_m: f64,
+    /// The car's forward speed over the road (m/s).
+    pub speed_mps: f64,
     /// Body bounce at the centre of gravity, from equilibrium.
     pub body_z_m: f64,
     /// Body pitch (nose down positive) and roll (left up positive).
@@ -343,6 +345,7 @@ impl Simulation {
         let truth = TruthSample {
             time_s,
             travel_m: qpos[ids.qpos_x],
+            speed_mps: d.qvel()[ids.qvel_x],
             body_z_m: qpos[ids.qpos_z],
             pitch_rad: qpos[ids.qpos_pitch],
             roll_rad: qpos[ids.qpos_roll],

@@ -1,7 +1,8 @@
 //! The simulator as a sensor source: each physics step becomes the bus messages a real rig would
 //! send — IMU samples (`<ns>/imu/data`), the true camera pose (`<ns>/truth/camera_pose`) and,
-//! when a frame is due, both eyes' images and camera info and where the wheels are
-//! (`<ns>/truth/wheels`) — all stamped in sim time.
+//! when a frame is due, both eyes' images and camera info, where the wheels are
+//! (`<ns>/truth/wheels`) and the car's velocity (`<ns>/vehicle/twist`, as a rig's CAN gives
+//! it) — all stamped in sim time.
 
 use bumpstop_models::{CameraMode, Eye, PartRatios, Scenario};
 
@@ -10,7 +11,7 @@ use crate::sim::render::StereoRenderer;
 use crate::sim::{ImuSample, SimError, Simulation};
 use bumpstop_transport::messages::{
     CameraInfo, Encoded, Header, Image, Imu, Point, Point32, Polygon, PolygonStamped, Pose,
-    PoseStamped, Quaternion, StringMessage, Time, Vector3,
+    PoseStamped, Quaternion, StringMessage, Time, Twist, TwistStamped, Vector3,
 };
 use bumpstop_transport::topics::Topics;
 
@@ -22,6 +23,8 @@ pub const FRAME_RIGHT: &str = "camera_right";
 pub const FRAME_IMU: &str = "imu";
 /// Frame of the true camera pose.
 pub const FRAME_WORLD: &str = "world";
+/// Frame of the vehicle's velocity (x forward).
+pub const FRAME_VEHICLE: &str = "base_link";
 
 /// What the source was asked for that it cannot do.
 #[derive(Debug, thiserror::Error)]
@@ -162,6 +165,7 @@ impl SimSource {
             keys.push((self.topics.parts(), StringMessage::TYPE));
         }
         keys.push((self.topics.wheels(), StringMessage::TYPE));
+        keys.push((self.topics.twist(), TwistStamped::TYPE));
         keys
     }
 
@@ -247,6 +251,7 @@ impl SimSource {
         if self.step.is_multiple_of(self.steps_per_frame) {
             self.render(out)?;
             self.wheels(&truth, out);
+            self.twist(&truth, out);
         }
         Ok(true)
     }
@@ -264,6 +269,22 @@ impl SimSource {
             .to_string(),
         };
         out.push(Encoded::new(self.topics.wheels(), stamp, &msg));
+    }
+
+    /// The car's velocity in `truth`, in its own frame, at the camera's rate.
+    fn twist(&self, truth: &crate::sim::simulation::TruthSample, out: &mut Vec<Encoded>) {
+        let msg = TwistStamped {
+            header: header(truth.time_s, FRAME_VEHICLE),
+            twist: Twist {
+                linear: Vector3 {
+                    x: truth.speed_mps,
+                    y: 0.0,
+                    z: 0.0,
+                },
+                angular: Vector3::default(),
+            },
+        };
+        out.push(Encoded::new(self.topics.twist(), msg.header.stamp, &msg));
     }
 
     /// The car's parts at `t`, when they differ from those last published.

@@ -231,6 +231,9 @@ macro_rules! definition_of {
     ("geometry_msgs/Point32") => {
         "float32 x\nfloat32 y\nfloat32 z\n"
     };
+    ("geometry_msgs/Twist") => {
+        "geometry_msgs/Vector3 linear\ngeometry_msgs/Vector3 angular\n"
+    };
     ("geometry_msgs/Pose") => {
         "geometry_msgs/Point position\ngeometry_msgs/Quaternion orientation\n"
     };
@@ -381,6 +384,38 @@ impl RosMessage for PolygonStamped {
     );
 }
 
+/// `geometry_msgs/Twist`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Twist {
+    /// Linear velocity along the frame's axes (m/s).
+    pub linear: Vector3,
+    /// Angular velocity about the frame's axes (rad/s).
+    pub angular: Vector3,
+}
+
+/// `geometry_msgs/TwistStamped`: the vehicle's velocity in its own frame (`base_link`: x
+/// forward), `twist.linear.x` its speed over the road.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct TwistStamped {
+    /// Stamp and the frame the velocity is expressed in.
+    pub header: Header,
+    /// The velocity.
+    pub twist: Twist,
+}
+
+impl RosMessage for TwistStamped {
+    const TYPE: &'static str = "geometry_msgs/msg/TwistStamped";
+    const DEFINITION: &'static str = concat!(
+        "std_msgs/Header header\ngeometry_msgs/Twist twist\n",
+        nested!(
+            "std_msgs/Header",
+            "builtin_interfaces/Time",
+            "geometry_msgs/Twist",
+            "geometry_msgs/Vector3"
+        )
+    );
+}
+
 /// `std_msgs/String`: the monitor's per-frame quality as JSON.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct StringMessage {
@@ -445,13 +480,14 @@ pub fn decode<T: DeserializeOwned + Serialize>(bytes: &[u8]) -> Result<T, Decode
 }
 
 /// The ROS 2 types the bus carries, by name (`sensor_msgs/msg/Image`, …).
-pub const TYPES: [&str; 7] = [
+pub const TYPES: [&str; 8] = [
     Image::TYPE,
     CameraInfo::TYPE,
     Imu::TYPE,
     PoseStamped::TYPE,
     PointStamped::TYPE,
     PolygonStamped::TYPE,
+    TwistStamped::TYPE,
     StringMessage::TYPE,
 ];
 
@@ -464,6 +500,7 @@ pub fn definition(type_name: &str) -> Option<&'static str> {
         PoseStamped::TYPE => Some(PoseStamped::DEFINITION),
         PointStamped::TYPE => Some(PointStamped::DEFINITION),
         PolygonStamped::TYPE => Some(PolygonStamped::DEFINITION),
+        TwistStamped::TYPE => Some(TwistStamped::DEFINITION),
         StringMessage::TYPE => Some(StringMessage::DEFINITION),
         _ => None,
     }
@@ -501,6 +538,7 @@ pub fn check(type_name: &str, bytes: &[u8]) -> Result<Time, MessageError> {
         PoseStamped::TYPE => decode::<PoseStamped>(bytes)?.header.stamp,
         PointStamped::TYPE => decode::<PointStamped>(bytes)?.header.stamp,
         PolygonStamped::TYPE => decode::<PolygonStamped>(bytes)?.header.stamp,
+        TwistStamped::TYPE => decode::<TwistStamped>(bytes)?.header.stamp,
         StringMessage::TYPE => {
             // The bench's JSON strings carry their stamp (`"stamp_ns"`).
             let m: StringMessage = decode(bytes)?;

@@ -85,6 +85,14 @@ impl Topics {
         self.truth("wheels")
     }
 
+    /// The vehicle's velocity (`geometry_msgs/TwistStamped`, frame `base_link`: x forward;
+    /// `twist.linear.x` the speed over the road, m/s), at the camera's rate from the simulator,
+    /// or from a rig's CAN or GNSS: `<ns>/vehicle/twist`. The analysis commands take the drive's
+    /// speed from it where `--speed-kmh` is not given.
+    pub fn twist(&self) -> String {
+        self.key("vehicle/twist")
+    }
+
     /// The monitor's output of one method (`geometry_msgs/PointStamped`, the rig's vertical
     /// displacement in `point.z`, metres): `<ns>/monitor/<method>/displacement`.
     pub fn displacement(&self, method: &str) -> String {
@@ -133,7 +141,7 @@ impl Topics {
     pub fn type_for(key: &str) -> Option<&'static str> {
         use crate::messages::{
             CameraInfo, Image, Imu, PointStamped, PolygonStamped, PoseStamped, RosMessage,
-            StringMessage,
+            StringMessage, TwistStamped,
         };
         if key.ends_with("/image_raw") || key == "image_raw" {
             Some(Image::TYPE)
@@ -153,6 +161,8 @@ impl Topics {
             Some(PointStamped::TYPE)
         } else if key.ends_with("/markers") {
             Some(PolygonStamped::TYPE)
+        } else if key.ends_with("vehicle/twist") {
+            Some(TwistStamped::TYPE)
         } else {
             None
         }
@@ -181,6 +191,11 @@ mod tests {
             Some("sensor_msgs/msg/Image")
         );
         assert_eq!(Topics::type_for(&t.imu()), Some("sensor_msgs/msg/Imu"));
+        assert_eq!(t.twist(), "bumpstop/vehicle/twist");
+        assert_eq!(
+            Topics::type_for(&t.twist()),
+            Some("geometry_msgs/msg/TwistStamped")
+        );
         assert_eq!(Topics::type_for(&t.end_of_stream()), None);
     }
 }

@@ -238,3 +238,37 @@ mod length_fields {
         }
     }
 }
+
+#[test]
+fn a_twist_has_the_ros2_cdr_layout_and_round_trips() {
+    let twist = TwistStamped {
+        header: header("base_link"),
+        twist: Twist {
+            linear: Vector3 {
+                x: 5.5,
+                y: 0.0,
+                z: -0.25,
+            },
+            angular: Vector3 {
+                x: 0.0,
+                y: 0.0,
+                z: 0.125,
+            },
+        },
+    };
+    let bytes = encode(&twist);
+    // Encapsulation 4, stamp 8, string length 4 + "base_link\0" 10 = 26; the doubles start at
+    // the payload's next multiple of 8 (offset 24 of the payload, 28 of the bytes).
+    assert_eq!(bytes.len(), 4 + 24 + 6 * 8);
+    assert_eq!(f64::from_le_bytes(bytes[28..36].try_into().unwrap()), 5.5);
+    assert_eq!(decode::<TwistStamped>(&bytes).unwrap(), twist);
+    assert_eq!(
+        check(TwistStamped::TYPE, &bytes).unwrap(),
+        twist.header.stamp
+    );
+    assert!(
+        definition(TwistStamped::TYPE)
+            .unwrap()
+            .contains("MSG: geometry_msgs/Twist")
+    );
+}
