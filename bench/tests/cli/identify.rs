@@ -303,8 +303,9 @@ fn identify_reads_rigid_body_channels_from_an_mcap_recording() {
     let mean = diffs.iter().sum::<f64>() / diffs.len() as f64;
     let rms = (diffs.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / diffs.len() as f64).sqrt();
     assert!(rms < 3e-3, "monitor z vs truth: {rms} m RMS");
-    // The command reads it: modes as JSON.
-    let v: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
+    // The command reads it: modes as JSON. The recording holds the car's speed, so the road
+    // passes run too, and the road-model fit refuses 25 s: the SSI passes stand, and it says so.
+    let o = bumpstop(&[
         "identify",
         "--input",
         run.to_str().unwrap(),
@@ -314,8 +315,15 @@ fn identify_reads_rigid_body_channels_from_an_mcap_recording() {
         "5",
         "--no-plots",
         "--json",
-    ])))
-    .unwrap();
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("shorter than the road-model fit's 40 s segment"),
+        "{err}"
+    );
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["speed"]["from"], "recorded", "{v}");
     // By default: the displacement and the gyro's rates (not the IMU's attitude filter).
     assert_eq!(
         v["passes"][0]["channels"],
@@ -595,8 +603,10 @@ fn a_fitted_delay_takes_a_rough_speed_to_the_right_modes_and_the_true_speed() {
         csv.to_str().unwrap(),
         "--fixed-delay",
     ]);
-    assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--speed-kmh"));
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("--fixed-delay: the record holds no speed")
+    );
 }
 
 /// `scenario` driven into the recording `run` (no bus), then `identify --json` on it at 20
