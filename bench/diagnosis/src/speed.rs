@@ -154,25 +154,40 @@ impl DriveSpeed {
             .map_err(|e| err!("{file}: {e}"))
     }
 
-    /// The speed of a record: given, else recorded in it (MCAP recordings only: a CSV record
-    /// holds no speed).
-    pub fn of_record(path: &Path, given_kmh: Option<f64>, namespace: &str) -> Result<Self> {
-        match given_kmh {
-            Some(v) => Self::given(v),
-            None if crate::records::is_mcap(path) => {
-                Self::recorded(path, namespace)?.ok_or_else(|| {
-                    err!(
-                        "{}: no speed recorded on `{}`; give the speed (--speed-kmh)",
-                        path.display(),
-                        Topics::new(namespace).twist()
-                    )
-                })
-            }
-            None => bail!(
-                "{}: a CSV record holds no speed; give the speed (--speed-kmh)",
-                path.display()
-            ),
+    /// The speed in a record: an MCAP recording's `vehicle/twist` ([`Self::recorded`]), or a
+    /// CSV record's [`crate::records::SPEED_COLUMN`]; `None` where it holds none.
+    pub fn in_record(path: &Path, namespace: &str) -> Result<Option<Self>> {
+        if crate::records::is_mcap(path) {
+            return Self::recorded(path, namespace);
         }
+        let column = format!("column `{}`", crate::records::SPEED_COLUMN);
+        crate::records::csv_speeds(path)?
+            .map(|(samples, span)| {
+                Self::steady(&samples, span, &column).map_err(|e| err!("{}: {e}", path.display()))
+            })
+            .transpose()
+    }
+
+    /// The speed of a record: given, else the one it holds ([`Self::in_record`]).
+    pub fn of_record(path: &Path, given_kmh: Option<f64>, namespace: &str) -> Result<Self> {
+        if let Some(v) = given_kmh {
+            return Self::given(v);
+        }
+        Self::in_record(path, namespace)?.ok_or_else(|| {
+            if crate::records::is_mcap(path) {
+                err!(
+                    "{}: no speed recorded on `{}`; give the speed (--speed-kmh)",
+                    path.display(),
+                    Topics::new(namespace).twist()
+                )
+            } else {
+                err!(
+                    "{}: no `{}` column (the car's speed, m/s); give the speed (--speed-kmh)",
+                    path.display(),
+                    crate::records::SPEED_COLUMN
+                )
+            }
+        })
     }
 }
 

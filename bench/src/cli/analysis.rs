@@ -73,16 +73,17 @@ impl RecordReadArgs {
 #[derive(Debug, Args)]
 pub struct IdentifyArgs {
     /// Channel record: CSV with a `time` column (s) and channels named acc_FL…acc_RR, z, pitch,
-    /// roll, pitch_rate, roll_rate (rad/s); or an MCAP recording, read as z (see --z-from),
-    /// pitch_rate, roll_rate (the IMU's gyro) — or pitch, roll (the IMU's orientation) with
-    /// --channels. A regular file, not a pipe: it is read twice
+    /// roll, pitch_rate, roll_rate (rad/s), and optionally the car's speed `speed_mps`; or an
+    /// MCAP recording, read as z (see --z-from), pitch_rate, roll_rate (the IMU's gyro) — or
+    /// pitch, roll (the IMU's orientation) with --channels. A regular file, not a pipe: it is read twice
     #[arg(long)]
     pub input: PathBuf,
     #[command(flatten)]
     pub read: RecordReadArgs,
     /// Speed during the record, km/h: enables the road-corrected pass and the road-model fit (with
-    /// --preset's car and wheelbase). Default: the speed an MCAP recording holds on
-    /// `<ns>/vehicle/twist` (refused where it changes more than 3 %); none, for a CSV record
+    /// --preset's car and wheelbase). Default: the speed the record holds — an MCAP recording's
+    /// `<ns>/vehicle/twist`, a CSV record's `speed_mps` column — refused where it changes more
+    /// than 3 %
     #[arg(long)]
     pub speed_kmh: Option<f64>,
     /// Road-model fit: hold the rear wheels' delay at wheelbase/speed. By default it is fitted
@@ -122,8 +123,9 @@ pub struct DiagnoseArgs {
     pub input: PathBuf,
     #[command(flatten)]
     pub read: RecordReadArgs,
-    /// Speed during the record, km/h (the road-model fit needs it); default: the speed an MCAP
-    /// recording holds on `<ns>/vehicle/twist`, refused where it changes more than 3 %
+    /// Speed during the record, km/h (the road-model fit needs it); default: the speed the
+    /// record holds (an MCAP recording's `<ns>/vehicle/twist`, a CSV record's `speed_mps`
+    /// column), refused where it changes more than 3 %
     #[arg(long)]
     pub speed_kmh: Option<f64>,
     /// Baseline of the healthy car (from `bumpstop baseline`); default: the preset's nominal car
@@ -147,8 +149,8 @@ pub struct BaselineArgs {
     pub input: Vec<PathBuf>,
     #[command(flatten)]
     pub read: RecordReadArgs,
-    /// Speed during the drives, km/h; default: each MCAP recording's own, from
-    /// `<ns>/vehicle/twist`
+    /// Speed during the drives, km/h; default: each record's own (`<ns>/vehicle/twist`, or a
+    /// CSV record's `speed_mps` column)
     #[arg(long)]
     pub speed_kmh: Option<f64>,
     /// Where to write the baseline (JSON)

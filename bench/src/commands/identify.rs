@@ -76,10 +76,7 @@ fn setup(args: &IdentifyArgs) -> Result<(IdentifyConfig, FullCar, Projection, Op
     let speed = match args.speed_kmh {
         Some(v) if v.is_finite() && v > 0.0 => Some(DriveSpeed::given(v)?),
         Some(v) => bail!("--speed-kmh: expected a speed > 0, got {v}"),
-        None if bumpstop_diagnosis::records::is_mcap(&args.input) => {
-            DriveSpeed::recorded(&args.input, &args.read.namespace)?
-        }
-        None => None,
+        None => DriveSpeed::in_record(&args.input, &args.read.namespace)?,
     };
     if speed.is_none() && (args.fixed_delay || args.iso_road) {
         bail!(

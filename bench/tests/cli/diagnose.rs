@@ -128,11 +128,48 @@ fn diagnose_names_the_weak_part_and_its_degree_and_passes_the_healthy_car() {
         assert!(err.contains(expected), "{extra:?}: {err}");
         assert_eq!(err.trim().lines().count(), 1, "{err}");
     }
-    // A CSV record holds no speed: without --speed-kmh it is refused before any fit.
+    // A CSV record without a `speed_mps` column: without --speed-kmh it is refused before any
+    // fit.
     let o = bumpstop(&["diagnose", "--input", weak.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("a CSV record holds no speed"), "{err}");
+    assert!(err.contains("no `speed_mps` column"), "{err}");
+    // The same record with the car's speed in a `speed_mps` column: read from it, the same
+    // verdict as told. One that brakes from 20 to 16 km/h is refused, naming the column.
+    let with_speed = |name: &str, speed: &dyn Fn(f64) -> f64| {
+        let text = std::fs::read_to_string(&weak).unwrap();
+        let mut lines = text.lines();
+        let mut out = format!("{},speed_mps\n", lines.next().unwrap());
+        for line in lines {
+            let t: f64 = line.split(',').next().unwrap().parse().unwrap();
+            out += &format!("{line},{}\n", speed(t));
+        }
+        let path = dir.join(name);
+        std::fs::write(&path, out).unwrap();
+        path
+    };
+    let steady = with_speed("weak-speed.csv", &|t| (20.0 + 0.01 * (t * 3.0).sin()) / 3.6);
+    let corners = ["--channels", "acc_FL,acc_FR,acc_RL,acc_RR", "--json"];
+    let mut args = vec!["diagnose", "--input", steady.to_str().unwrap()];
+    args.extend_from_slice(&corners);
+    let read: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&args))).unwrap();
+    let told = diagnose_corners(&weak, &[]);
+    assert_eq!(read["speed"]["from"], "recorded", "{read}");
+    assert_eq!(read["speed"]["topic"], "column `speed_mps`", "{read}");
+    for field in ["verdict", "component", "corner"] {
+        assert_eq!(read[field], told[field], "{field}: {read}");
+    }
+    assert!((read["ratio"].as_f64().unwrap() - told["ratio"].as_f64().unwrap()).abs() < 1e-3);
+    let braking = with_speed("weak-braking.csv", &|t| (20.0 - t / 30.0) / 3.6);
+    let mut args = vec!["diagnose", "--input", braking.to_str().unwrap()];
+    args.extend_from_slice(&corners);
+    let o = bumpstop(&args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("column `speed_mps`") && err.contains("the speed changes from"),
+        "{err}"
+    );
     let missing = dir.join("none.csv");
     let out = dir.join("never.json");
     let o = bumpstop(&[

@@ -1,7 +1,12 @@
-//! CSV channel records: read in one streamed pass into correlations, and written.
+//! CSV channel records: read in one streamed pass into correlations, and written. A column
+//! [`SPEED_COLUMN`] is the car's speed, not a channel.
 
 use super::*;
 use crate::errors::{Context, bail, err};
+
+/// The column of a CSV record that holds the car's forward speed, m/s (optional; not a
+/// channel).
+pub const SPEED_COLUMN: &str = "speed_mps";
 
 /// Streams a record's rows through ACS-SSI's correlation accumulation, one segment in memory at
 /// a time: memory does not grow with the record (an hour at 100 Hz reads like two minutes).
@@ -31,9 +36,20 @@ pub fn csv_correlations(
     if header.len() < 2 {
         bail!("{file}:1: expected at least one channel column after `time`");
     }
-    let columns: Vec<usize> = pick_channels(channels, &header[1..], &file)?
+    // Channel columns: all after `time` but the speed.
+    let channel_columns: Vec<usize> = (1..header.len())
+        .filter(|&c| header[c] != SPEED_COLUMN)
+        .collect();
+    if channel_columns.is_empty() {
+        bail!("{file}:1: expected at least one channel column after `time`");
+    }
+    let available: Vec<&str> = channel_columns
+        .iter()
+        .map(|&c| header[c].as_str())
+        .collect();
+    let columns: Vec<usize> = pick_channels(channels, &available, &file)?
         .into_iter()
-        .map(|i| i + 1)
+        .map(|i| channel_columns[i])
         .collect();
     let names: Vec<String> = columns.iter().map(|&c| header[c].clone()).collect();
     let modal = |e: bumpstop_modal::ModalError| err!("{file}: {e}");
@@ -106,6 +122,52 @@ pub fn csv_correlations(
         bail!("{file}: changed while being read");
     }
     stream.finish().map_err(modal)
+}
+
+/// A speed column's samples, (stamp ns from the record's first time, m/s), and the record's
+/// span, (first, last) ns.
+pub type SpeedSamples = (Vec<(u64, f64)>, (u64, u64));
+
+/// The car's speed in a CSV record's [`SPEED_COLUMN`]; `None` where it has no such column.
+pub fn csv_speeds(path: &Path) -> Result<Option<SpeedSamples>> {
+    let file = path.display();
+    let mut reader =
+        csv::Reader::from_path(path).with_context(|| format!("{file}: cannot read"))?;
+    let header: Vec<String> = reader
+        .headers()
+        .with_context(|| format!("{file}: cannot read the header"))?
+        .iter()
+        .map(|h| h.trim().to_string())
+        .collect();
+    let Some(column) = header.iter().position(|h| h == SPEED_COLUMN) else {
+        return Ok(None);
+    };
+    let mut samples = Vec::new();
+    let mut first: Option<f64> = None;
+    let mut last_ns = 0;
+    for (i, row) in reader.records().enumerate() {
+        let line = i + 2;
+        let row = row.with_context(|| format!("{file}:{line}: malformed row"))?;
+        let cell = |c: usize| -> Result<f64> {
+            let text = row.get(c).unwrap_or("").trim();
+            text.parse().map_err(|_| {
+                err!(
+                    "{file}:{line}: column `{}`: expected a number, got {text:?}",
+                    header[c]
+                )
+            })
+        };
+        let t = cell(0)?;
+        let t0 = *first.get_or_insert(t);
+        let ns = ((t - t0).max(0.0) * 1e9).round() as u64;
+        last_ns = ns;
+        let v = cell(column)?;
+        if !v.is_finite() {
+            bail!("{file}:{line}: column `{SPEED_COLUMN}`: expected a finite speed, got {v}");
+        }
+        samples.push((ns, v));
+    }
+    Ok(Some((samples, (0, last_ns))))
 }
 
 /// First and last time of a CSV record and its number of rows.

@@ -149,3 +149,29 @@ fn mcap_channels_are_interpolated_onto_the_grid_whatever_the_file_order() {
     assert!(err.contains("`zz` is not a channel") && err.contains("z, pitch, roll"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_csv_speed_column_is_the_car_s_speed_not_a_channel() {
+    let path =
+        std::env::temp_dir().join(format!("bumpstop-records-{}-speed.csv", std::process::id()));
+    let mut text = String::from("time,z,speed_mps,pitch\n");
+    for k in 0..6000 {
+        let t = k as f64 / 100.0;
+        text += &format!("{t},{},{},{}\n", (2.0 * t).sin(), 5.0, (3.0 * t).cos());
+    }
+    std::fs::write(&path, text).unwrap();
+    let input = csv_correlations(&path, &[], &IdentifyConfig::default()).unwrap();
+    assert_eq!(input.names, ["z", "pitch"]);
+    let (speeds, span) = csv_speeds(&path).unwrap().unwrap();
+    assert_eq!(speeds.len(), 6000);
+    assert_eq!(span, (0, 59_990_000_000));
+    let e = csv_correlations(
+        &path,
+        &["speed_mps".to_string()],
+        &IdentifyConfig::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("channels: z, pitch"), "{e}");
+    std::fs::remove_file(&path).unwrap();
+}
