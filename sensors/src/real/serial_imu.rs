@@ -7,7 +7,7 @@
 //! host stamps with). A reading is stamped at the arrival of its first byte, timed back from
 //! when the read returned by the transmission time of the bytes after it (10 bits a byte at
 //! the baud rate), less a stated latency: the unit's own delay from sampling to sending,
-//! `Settings::latency_ns`. Stamps are kept strictly increasing.
+//! `Settings::latency_ns`. Stamps are kept strictly increasing, readings and speeds together.
 //!
 //! Covariances are the noise profile's: a reading's white noise (density² × rate) for the gyro
 //! and accelerometer, and the profile's tilt accuracy for pitch and roll (yaw unknown, 10⁶).
@@ -155,8 +155,8 @@ pub struct SerialImu {
     settings: Settings,
     topic: String,
     twist_topic: String,
-    /// Stamp of the last speed published.
-    last_speed_ns: Option<u64>,
+    /// Stamp of the last message published, reading or speed: stamps rise in line order.
+    last_any_ns: Option<u64>,
     decoding: Decoding,
     filter: Option<UnitQuaternion<f64>>,
     covariances: [[f64; 9]; 3],
@@ -200,7 +200,7 @@ impl SerialImu {
             settings,
             topic: topics.imu(),
             twist_topic: topics.twist(),
-            last_speed_ns: None,
+            last_any_ns: None,
             decoding,
             filter: None,
             covariances,
@@ -257,11 +257,7 @@ impl SerialImu {
 
     /// A speed as the vehicle's velocity in its own frame, stamped as the readings are.
     fn speed_message(&mut self, speed_mps: f64, arrival_ns: u64) -> Encoded {
-        let mut stamp = arrival_ns.saturating_sub(self.settings.latency_ns);
-        if let Some(last) = self.last_speed_ns {
-            stamp = stamp.max(last + 1);
-        }
-        self.last_speed_ns = Some(stamp);
+        let stamp = self.rising_stamp(arrival_ns);
         self.report.speeds_published += 1;
         let msg = TwistStamped {
             header: Header {
@@ -320,12 +316,20 @@ impl SerialImu {
         report
     }
 
-    fn message(&mut self, r: Reading, arrival_ns: u64) -> Encoded {
+    /// The stamp of a line that arrived at `arrival_ns`: less the unit's latency, and after
+    /// every stamp before it.
+    fn rising_stamp(&mut self, arrival_ns: u64) -> u64 {
         let mut stamp = arrival_ns.saturating_sub(self.settings.latency_ns);
-        let previous = self.report.last_stamp_ns;
-        if let Some(last) = previous {
+        if let Some(last) = self.last_any_ns {
             stamp = stamp.max(last + 1);
         }
+        self.last_any_ns = Some(stamp);
+        stamp
+    }
+
+    fn message(&mut self, r: Reading, arrival_ns: u64) -> Encoded {
+        let previous = self.report.last_stamp_ns;
+        let stamp = self.rising_stamp(arrival_ns);
         let orientation = match r.orientation {
             Some(q) => {
                 self.report.orientation.unit += 1;
