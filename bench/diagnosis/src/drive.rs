@@ -71,6 +71,11 @@ pub fn projection(vehicle: &VehicleParams) -> Projection {
 pub fn identify(path: &Path, setup: &DriveSetup) -> Result<Drive> {
     crate::records::regular_file(path)?;
     let speed = DriveSpeed::of_record(path, setup.speed_kmh, &setup.read.namespace)?;
+    identify_at(path, setup, speed)
+}
+
+/// Identifies the record at `path` at `speed` (its [`DriveSpeed::of_record`], already read).
+pub fn identify_at(path: &Path, setup: &DriveSetup, speed: DriveSpeed) -> Result<Drive> {
     let cfg = config(setup, speed.kmh)?;
     let input = crate::records::correlations(path, &setup.read, &cfg)?;
     identify_input(&input, path, setup, speed, &cfg)

@@ -29,6 +29,42 @@ pub enum SpeedFrom {
     Recorded,
 }
 
+/// Where in a record its speed was read: a bus key, or a CSV record's
+/// [`crate::records::SPEED_COLUMN`]. Written as the key, or as "column `speed_mps`"; shown in
+/// prose in backticks.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum SpeedSource {
+    /// A key of the recording or the bus (`<ns>/vehicle/twist`).
+    Key(String),
+    /// A CSV record's speed column.
+    Column,
+}
+
+impl SpeedSource {
+    /// The source as JSON carries it.
+    pub fn name(&self) -> String {
+        match self {
+            Self::Key(k) => k.clone(),
+            Self::Column => format!("column `{}`", crate::records::SPEED_COLUMN),
+        }
+    }
+}
+
+impl std::fmt::Display for SpeedSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Key(k) => write!(f, "`{k}`"),
+            Self::Column => f.write_str(&self.name()),
+        }
+    }
+}
+
+impl Serialize for SpeedSource {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        s.serialize_str(&self.name())
+    }
+}
+
 /// The speed a drive is identified at.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DriveSpeed {
@@ -36,9 +72,9 @@ pub struct DriveSpeed {
     pub kmh: f64,
     /// Where it came from.
     pub from: SpeedFrom,
-    /// The key it was read from, where recorded.
+    /// Where in the record it was read, where recorded.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub topic: Option<String>,
+    pub topic: Option<SpeedSource>,
     /// The recorded speed's 1st and 99th percentiles, km/h.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub range_kmh: Option<[f64; 2]>,
@@ -61,28 +97,28 @@ impl DriveSpeed {
     /// The one speed of `samples` ((stamp ns, m/s), any order) over `span` (first and last
     /// stamp of the record, ns), read from `topic`: their mean, unless they span less than
     /// [`MIN_SPEED_COVERAGE`] of it, or move more than [`MAX_SPEED_CHANGE`] about the mean.
-    pub fn steady(samples: &[(u64, f64)], span: (u64, u64), topic: &str) -> Result<Self> {
+    pub fn steady(samples: &[(u64, f64)], span: (u64, u64), topic: SpeedSource) -> Result<Self> {
         let record_s = span.1.saturating_sub(span.0) as f64 * 1e-9;
-        let mut v: Vec<f64> = samples
+        let inside: Vec<(u64, f64)> = samples
             .iter()
             .filter(|s| s.0 >= span.0 && s.0 <= span.1)
-            .map(|s| s.1)
+            .copied()
             .collect();
-        if v.len() < 2 {
+        if inside.len() < 2 {
             bail!(
-                "`{topic}`: {} speed samples in the record's {record_s:.1} s; give the speed \
+                "{topic}: {} speed samples in the record's {record_s:.1} s; give the speed \
                  (--speed-kmh)",
-                v.len()
+                inside.len()
             );
         }
-        let (first, last) = samples
+        let (first, last) = inside
             .iter()
-            .filter(|s| s.0 >= span.0 && s.0 <= span.1)
             .fold((u64::MAX, 0), |(a, b), s| (a.min(s.0), b.max(s.0)));
+        let mut v: Vec<f64> = inside.iter().map(|s| s.1).collect();
         let covered_s = (last - first) as f64 * 1e-9;
         if covered_s < MIN_SPEED_COVERAGE * record_s {
             bail!(
-                "`{topic}`: the speed covers {covered_s:.1} s of the record's {record_s:.1} s \
+                "{topic}: the speed covers {covered_s:.1} s of the record's {record_s:.1} s \
                  (expected at least {:.0} %); give the speed (--speed-kmh)",
                 MIN_SPEED_COVERAGE * 100.0
             );
@@ -94,14 +130,14 @@ impl DriveSpeed {
         let kmh = |mps: f64| mps * 3.6;
         if mean.is_nan() || mean <= 0.0 {
             bail!(
-                "`{topic}`: the car does not move forward (mean speed {:.2} km/h); the road \
+                "{topic}: the car does not move forward (mean speed {:.2} km/h); the road \
                  passes need a drive",
                 kmh(mean)
             );
         }
         if hi > mean * (1.0 + MAX_SPEED_CHANGE) || lo < mean * (1.0 - MAX_SPEED_CHANGE) {
             bail!(
-                "`{topic}`: the speed changes from {:.1} to {:.1} km/h in the record (more than \
+                "{topic}: the speed changes from {:.1} to {:.1} km/h in the record (more than \
                  ±{:.0} % about its mean {:.1} km/h), and the road passes assume one speed: cut \
                  the record to a steady stretch, or give the speed to assume (--speed-kmh)",
                 kmh(lo),
@@ -113,7 +149,7 @@ impl DriveSpeed {
         Ok(Self {
             kmh: kmh(mean),
             from: SpeedFrom::Recorded,
-            topic: Some(topic.to_string()),
+            topic: Some(topic),
             range_kmh: Some([kmh(lo), kmh(hi)]),
         })
     }
@@ -149,9 +185,20 @@ impl DriveSpeed {
         if span.0 >= span.1 {
             bail!("{file}: no IMU messages on `{imu}` to take the speed over");
         }
-        Self::steady(&samples, span, &twist)
+        Self::steady(&samples, span, SpeedSource::Key(twist))
             .map(Some)
             .map_err(|e| err!("{file}: {e}"))
+    }
+
+    /// The speed in a line: its value and where it came from.
+    pub fn describe(&self) -> String {
+        match (&self.topic, self.range_kmh) {
+            (Some(topic), Some([lo, hi])) => format!(
+                "speed {:.2} km/h, recorded on {topic} ({lo:.2}–{hi:.2} km/h)",
+                self.kmh
+            ),
+            _ => format!("speed {:.2} km/h, given", self.kmh),
+        }
     }
 
     /// The speed in a record: an MCAP recording's `vehicle/twist` ([`Self::recorded`]), or a
@@ -160,10 +207,10 @@ impl DriveSpeed {
         if crate::records::is_mcap(path) {
             return Self::recorded(path, namespace);
         }
-        let column = format!("column `{}`", crate::records::SPEED_COLUMN);
         crate::records::csv_speeds(path)?
             .map(|(samples, span)| {
-                Self::steady(&samples, span, &column).map_err(|e| err!("{}: {e}", path.display()))
+                Self::steady(&samples, span, SpeedSource::Column)
+                    .map_err(|e| err!("{}: {e}", path.display()))
             })
             .transpose()
     }
@@ -222,13 +269,7 @@ impl SpeedCheck {
     /// The check in a line: the speed, where it came from, and what the delay says.
     pub fn describe(&self) -> String {
         let s = &self.speed;
-        let mut line = match (&s.topic, s.range_kmh) {
-            (Some(topic), Some([lo, hi])) => format!(
-                "speed {:.2} km/h, recorded on `{topic}` ({lo:.2}–{hi:.2})",
-                s.kmh
-            ),
-            _ => format!("speed {:.2} km/h, given", s.kmh),
-        };
+        let mut line = s.describe();
         if let (Some(f), Some(sd)) = (self.fitted_kmh, self.fitted_std_kmh) {
             line += &format!("; the rear delay implies {f:.2} ± {sd:.2} km/h");
             if self.disagrees {
@@ -256,6 +297,10 @@ mod tests {
 
     const S: u64 = 1_000_000_000;
 
+    fn key() -> SpeedSource {
+        SpeedSource::Key("ns/vehicle/twist".into())
+    }
+
     fn series(speed: impl Fn(f64) -> f64, seconds: u64) -> Vec<(u64, f64)> {
         (0..seconds * 10)
             .map(|k| (k * S / 10, speed(k as f64 / 10.0)))
@@ -265,7 +310,7 @@ mod tests {
     #[test]
     fn a_steady_speed_is_its_mean_with_the_range_it_held() {
         let s = series(|t| 5.0 + 0.05 * (t * 3.0).sin(), 120);
-        let d = DriveSpeed::steady(&s, (0, 120 * S), "ns/vehicle/twist").unwrap();
+        let d = DriveSpeed::steady(&s, (0, 120 * S), key()).unwrap();
         assert!((d.kmh - 18.0).abs() < 0.01, "{d:?}");
         assert_eq!(d.from, SpeedFrom::Recorded);
         let [lo, hi] = d.range_kmh.unwrap();
@@ -276,14 +321,14 @@ mod tests {
     fn a_speed_that_changes_in_the_record_is_refused_naming_its_range() {
         // 18 to 21.6 km/h over two minutes.
         let s = series(|t| 5.0 + t / 120.0, 120);
-        let e = DriveSpeed::steady(&s, (0, 120 * S), "ns/vehicle/twist")
+        let e = DriveSpeed::steady(&s, (0, 120 * S), key())
             .unwrap_err()
             .to_string();
         assert!(e.contains("`ns/vehicle/twist`"), "{e}");
         assert!(e.contains("changes from 18.0 to 21.6 km/h"), "{e}");
         assert!(e.contains("--speed-kmh"), "{e}");
         // The same drive's first 20 s held one speed (17.9–18.3 km/h, within 3 %).
-        let d = DriveSpeed::steady(&s, (0, 20 * S), "ns/vehicle/twist").unwrap();
+        let d = DriveSpeed::steady(&s, (0, 20 * S), key()).unwrap();
         assert!((d.kmh - 18.3).abs() < 0.05, "{d:?}");
     }
 
@@ -330,7 +375,7 @@ mod tests {
         let steady = recording("steady", 30, Some(&|_| 20.0 / 3.6));
         let d = DriveSpeed::of_record(&steady, None, "ns").unwrap();
         assert!((d.kmh - 20.0).abs() < 1e-9, "{d:?}");
-        assert_eq!(d.topic.as_deref(), Some("ns/vehicle/twist"));
+        assert_eq!(d.topic, Some(key()));
         // A speed given overrides the recording's.
         assert_eq!(
             DriveSpeed::of_record(&steady, Some(25.0), "ns")
@@ -359,16 +404,16 @@ mod tests {
     #[test]
     fn a_speed_over_part_of_the_record_or_standing_still_is_refused() {
         let s = series(|_| 5.0, 60);
-        let e = DriveSpeed::steady(&s, (0, 120 * S), "k")
+        let e = DriveSpeed::steady(&s, (0, 120 * S), key())
             .unwrap_err()
             .to_string();
         assert!(e.contains("covers 59.9 s of the record's 120.0 s"), "{e}");
         let still = series(|_| 0.0, 120);
-        let e = DriveSpeed::steady(&still, (0, 120 * S), "k")
+        let e = DriveSpeed::steady(&still, (0, 120 * S), key())
             .unwrap_err()
             .to_string();
         assert!(e.contains("does not move forward"), "{e}");
-        let e = DriveSpeed::steady(&[], (0, S), "k")
+        let e = DriveSpeed::steady(&[], (0, S), key())
             .unwrap_err()
             .to_string();
         assert!(e.contains("0 speed samples"), "{e}");

@@ -6,7 +6,7 @@ use anyhow::Result;
 
 use crate::cli::BaselineArgs;
 use bumpstop_diagnosis::baseline::Baseline;
-use bumpstop_diagnosis::drive::{DriveSetup, identify};
+use bumpstop_diagnosis::drive::{DriveSetup, identify_at};
 
 pub fn run(args: &BaselineArgs, out: &mut dyn Write) -> Result<()> {
     let setup = DriveSetup {
@@ -15,22 +15,23 @@ pub fn run(args: &BaselineArgs, out: &mut dyn Write) -> Result<()> {
         read: args.read.record_read(),
     };
     // Every input, and its speed, is checked before minutes go into identifying the first.
+    let mut speeds = Vec::new();
     for path in &args.input {
         bumpstop_diagnosis::records::regular_file(path)?;
-        bumpstop_diagnosis::speed::DriveSpeed::of_record(
+        speeds.push(bumpstop_diagnosis::speed::DriveSpeed::of_record(
             path,
             args.speed_kmh,
             &args.read.namespace,
-        )?;
+        )?);
     }
     let bar = indicatif::ProgressBar::with_draw_target(
         Some(args.input.len() as u64),
         indicatif::ProgressDrawTarget::stderr(),
     );
     let mut drives = Vec::new();
-    for path in &args.input {
+    for (path, speed) in args.input.iter().zip(speeds) {
         bar.set_message(path.display().to_string());
-        drives.push(identify(path, &setup)?);
+        drives.push(identify_at(path, &setup, speed)?);
         bar.inc(1);
     }
     bar.finish_and_clear();

@@ -56,10 +56,10 @@ pub fn run(args: &IdentifyArgs, out: &mut dyn Write) -> Result<()> {
         writeln!(out, "wrote {}", p.display())?;
     }
     match &speed {
-        Some(s) => writeln!(out, "{}", describe_speed(s))?,
+        Some(s) => writeln!(out, "{}", s.describe())?,
         None => writeln!(
             out,
-            "speed: none given or recorded: plain ACS-SSI only (--speed-kmh adds the road passes)"
+            "no speed given or recorded: plain ACS-SSI only (--speed-kmh adds the road passes)"
         )?,
     }
     for r in &results {
@@ -231,17 +231,6 @@ fn print_corner_ratios(
         )?;
     }
     Ok(())
-}
-
-/// The speed the record was identified at, and where it came from.
-fn describe_speed(s: &DriveSpeed) -> String {
-    match (&s.topic, s.range_kmh) {
-        (Some(topic), Some([lo, hi])) => format!(
-            "speed: {:.2} km/h, recorded on `{topic}` ({lo:.2}–{hi:.2} km/h)",
-            s.kmh
-        ),
-        _ => format!("speed: {:.2} km/h, given", s.kmh),
-    }
 }
 
 /// The fitted rear delay and the speed it implies, against the record's.

@@ -9,6 +9,7 @@ mod support;
 
 mod bench;
 mod calibrate;
+mod chain;
 mod demo;
 mod detection;
 mod diagnose;

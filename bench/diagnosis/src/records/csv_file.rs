@@ -19,14 +19,7 @@ pub fn csv_correlations(
 ) -> Result<CorrelationInput> {
     let file = path.display();
     regular_file(path)?;
-    let mut reader =
-        csv::Reader::from_path(path).with_context(|| format!("{file}: cannot read"))?;
-    let header: Vec<String> = reader
-        .headers()
-        .with_context(|| format!("{file}: cannot read the header"))?
-        .iter()
-        .map(|h| h.trim().to_string())
-        .collect();
+    let (_, header) = open_csv(path)?;
     if header.first().map(String::as_str) != Some("time") {
         bail!(
             "{file}:1: expected the first column to be `time` (seconds), got {:?}",
@@ -124,6 +117,20 @@ pub fn csv_correlations(
     stream.finish().map_err(modal)
 }
 
+/// A CSV file's reader, and its header's names trimmed.
+fn open_csv(path: &Path) -> Result<(csv::Reader<std::fs::File>, Vec<String>)> {
+    let file = path.display();
+    let mut reader =
+        csv::Reader::from_path(path).with_context(|| format!("{file}: cannot read"))?;
+    let header = reader
+        .headers()
+        .with_context(|| format!("{file}: cannot read the header"))?
+        .iter()
+        .map(|h| h.trim().to_string())
+        .collect();
+    Ok((reader, header))
+}
+
 /// A speed column's samples, (stamp ns from the record's first time, m/s), and the record's
 /// span, (first, last) ns.
 pub type SpeedSamples = (Vec<(u64, f64)>, (u64, u64));
@@ -131,14 +138,7 @@ pub type SpeedSamples = (Vec<(u64, f64)>, (u64, u64));
 /// The car's speed in a CSV record's [`SPEED_COLUMN`]; `None` where it has no such column.
 pub fn csv_speeds(path: &Path) -> Result<Option<SpeedSamples>> {
     let file = path.display();
-    let mut reader =
-        csv::Reader::from_path(path).with_context(|| format!("{file}: cannot read"))?;
-    let header: Vec<String> = reader
-        .headers()
-        .with_context(|| format!("{file}: cannot read the header"))?
-        .iter()
-        .map(|h| h.trim().to_string())
-        .collect();
+    let (mut reader, header) = open_csv(path)?;
     let Some(column) = header.iter().position(|h| h == SPEED_COLUMN) else {
         return Ok(None);
     };
