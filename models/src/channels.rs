@@ -74,6 +74,9 @@ pub const CAMERA_RIGID_BODY: [&str; 3] = ["z", "pitch", "roll"];
 /// attitude filter.
 pub const CAMERA_WITH_RATES: [&str; 3] = ["z", "pitch_rate", "roll_rate"];
 
+/// The body's pitch and roll rates, rad/s: what a gyro on the body records.
+pub const BODY_RATES: [&str; 2] = ["pitch_rate", "roll_rate"];
+
 /// The full set a vehicle record carries: corner accelerations, then the camera's rigid body.
 pub fn vehicle_channel_names() -> Vec<String> {
     CORNER_ACCELERATIONS

@@ -1,6 +1,7 @@
 //! The reference model driven over a scenario's road: the channels a perfect sensor set would
-//! record (body-corner accelerations, camera vertical displacement, pitch, roll), optionally with
-//! white measurement noise. Cheap data with an exact answer, for tests and users.
+//! record (body-corner accelerations, camera vertical displacement, pitch, roll, and on asking
+//! the body's pitch and roll rates), optionally with white measurement noise. Cheap data with an
+//! exact answer, for tests and users.
 
 use std::f64::consts::PI;
 
@@ -8,7 +9,7 @@ use nalgebra::DVector;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::channels::{ChannelRecord, vehicle_channel_names};
+use crate::channels::{BODY_RATES, ChannelRecord, vehicle_channel_names};
 use crate::reference::NDOF;
 use crate::{ModelError, Scenario};
 
@@ -30,15 +31,46 @@ pub fn linear_road_record(
     rate_hz: f64,
     noise: Option<Noise>,
 ) -> Result<ChannelRecord, ModelError> {
+    without_rates(linear_road_record_with_rates(s, rate_hz, noise)?)
+}
+
+/// [`linear_road_record`] with the body's pitch and roll rates after its channels
+/// ([`BODY_RATES`], rad/s: what a perfect gyro records); the other channels and their noise are
+/// the same.
+pub fn linear_road_record_with_rates(
+    s: &Scenario,
+    rate_hz: f64,
+    noise: Option<Noise>,
+) -> Result<ChannelRecord, ModelError> {
     let dt = s.sim.timestep_s;
     let inputs: Vec<[f64; 4]> = (0..s.steps())
         .map(|k| s.wheel_inputs_m(s.speed_mps * k as f64 * dt))
         .collect();
-    linear_record(s, &inputs, rate_hz, noise)
+    record_with_rates(s, &inputs, rate_hz, noise)
 }
 
 /// The same for given tire inputs, one per physics step (e.g. those a simulator applied).
 pub fn linear_record(
+    s: &Scenario,
+    inputs_m: &[[f64; 4]],
+    rate_hz: f64,
+    noise: Option<Noise>,
+) -> Result<ChannelRecord, ModelError> {
+    without_rates(record_with_rates(s, inputs_m, rate_hz, noise)?)
+}
+
+/// `record` less its last channels, the rates.
+fn without_rates(record: ChannelRecord) -> Result<ChannelRecord, ModelError> {
+    let names = vehicle_channel_names();
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    record
+        .select(&names)
+        .map_err(|name| ModelError::invalid("linear run", "channels", format!("no {name}")))
+}
+
+/// [`linear_record`] with the rates: noise is drawn channel after channel, so the rates, last,
+/// leave the others' as they are without them.
+fn record_with_rates(
     s: &Scenario,
     inputs_m: &[[f64; 4]],
     rate_hz: f64,
@@ -69,7 +101,11 @@ pub fn linear_record(
     let (mut phi, mut gamma) = ss.discretise(dt);
     let mount = s.camera.mount(&s.vehicle);
     let mut x = DVector::zeros(2 * NDOF);
-    let mut data = vec![Vec::new(); vehicle_channel_names().len()];
+    let names: Vec<String> = vehicle_channel_names()
+        .into_iter()
+        .chain(BODY_RATES.map(String::from))
+        .collect();
+    let mut data = vec![Vec::new(); names.len()];
     let (onsets, hold) = (s.has_onsets(), s.part_hold_steps());
     let mut car = car;
     for (k, input) in inputs_m.iter().enumerate() {
@@ -93,13 +129,16 @@ pub fn linear_record(
             data[4].push(q[0] - mount.x_m * q[1]);
             data[5].push(q[1]);
             data[6].push(q[2]);
+            let qd = x.rows(NDOF, NDOF);
+            data[7].push(qd[1]);
+            data[8].push(qd[2]);
         }
         x = &phi * &x + &gamma * &u;
     }
     let mut record = ChannelRecord {
         rate_hz,
         start_s: 0.0,
-        names: vehicle_channel_names(),
+        names,
         data,
     };
     if let Some(n) = noise {
@@ -163,6 +202,33 @@ mod tests {
         // A second difference at 100 Hz errs by (ω·dt)²/12: 5 % at the 12 Hz wheel hop, 8 % at
         // the 16 Hz the envelope still lets through.
         assert!(worst < 0.1 * scale, "worst {worst} of {scale}");
+        // The rates are the angles' central differences (to (ω·dt)²/6), the rest as without.
+        let rated = linear_road_record_with_rates(&s, 100.0, None).unwrap();
+        assert_eq!(rated.names[7..], ["pitch_rate", "roll_rate"]);
+        assert_eq!(rated.data[..7], r.data[..]);
+        let noise = Some(Noise {
+            fraction: 0.05,
+            seed: 7,
+        });
+        assert_eq!(
+            linear_road_record_with_rates(&s, 100.0, noise)
+                .unwrap()
+                .data[..7],
+            linear_road_record(&s, 100.0, noise).unwrap().data[..]
+        );
+        for (angle, rate) in [(5, 7), (6, 8)] {
+            let (mut worst, mut scale): (f64, f64) = (0.0, 0.0);
+            for k in 500..1999 {
+                let difference = (r.data[angle][k + 1] - r.data[angle][k - 1]) / (2.0 * dt);
+                worst = worst.max((difference - rated.data[rate][k]).abs());
+                scale = scale.max(rated.data[rate][k].abs());
+            }
+            assert!(
+                worst < 0.1 * scale,
+                "{}: worst {worst} of {scale}",
+                rated.names[rate]
+            );
+        }
         assert!(
             linear_road_record(&s, 250.0, None).is_err(),
             "250 Hz does not divide 900 Hz"

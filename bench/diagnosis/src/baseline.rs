@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use super::drive::{Drive, projection};
 use super::hypotheses::{Departure, Weighted, chi_square_p};
 use bumpstop_modal::identify::{Identification, IdentifiedMode, ShapeComponent};
-use bumpstop_modal::road_model::CornerRatios;
+use bumpstop_modal::road_model::{CornerRatios, corner_parameter_name};
 
 /// The format tag a baseline file carries.
 pub const FORMAT: &str = "bumpstop-baseline/1";
@@ -41,6 +41,11 @@ pub struct Baseline {
     pub log_ratios: [f64; 12],
     /// The covariance of `log_ratios` (zero for the nominal car).
     pub log_covariance: [[f64; 12]; 12],
+    /// The parts the drives do not determine, e.g. "tire FL" (some drive's fit held them at
+    /// nominal, [`CornerRatios::undetermined`]): their log-ratio is 0 and their covariance's
+    /// row and column 0, and a diagnosis against this baseline does not test them.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub undetermined: Vec<String>,
     /// The body modes as the paper's ACS-SSI identifies them (bounce, pitch, roll: those it
     /// found in at least two drives), with the standard errors of their mean.
     pub modes: Vec<BaselineMode>,
@@ -104,6 +109,7 @@ impl Baseline {
             drives: Vec::new(),
             log_ratios: [0.0; 12],
             log_covariance: [[0.0; 12]; 12],
+            undetermined: Vec::new(),
             modes,
         })
     }
@@ -150,10 +156,24 @@ impl Baseline {
             fits.push((m, r));
         }
         let n = fits.len() as f64;
-        let logs: Vec<[f64; 12]> = fits.iter().map(|(_, r)| r.log_ratios()).collect();
+        // A part some drive does not determine is not learnt: held at nominal, not tested.
+        let free: [bool; 12] = std::array::from_fn(|k| {
+            let name = corner_parameter_name(k);
+            fits.iter().any(|(_, r)| r.undetermined.contains(&name))
+        });
+        let logs: Vec<[f64; 12]> = fits
+            .iter()
+            .map(|(_, r)| {
+                let l = r.log_ratios();
+                std::array::from_fn(|i| if free[i] { 0.0 } else { l[i] })
+            })
+            .collect();
         let mean: [f64; 12] = std::array::from_fn(|i| logs.iter().map(|l| l[i]).sum::<f64>() / n);
         let covariance: [[f64; 12]; 12] = std::array::from_fn(|i| {
             std::array::from_fn(|j| {
+                if free[i] || free[j] {
+                    return 0.0;
+                }
                 fits.iter()
                     .map(|(_, r)| r.log_covariance[i][j])
                     .sum::<f64>()
@@ -166,6 +186,10 @@ impl Baseline {
                 let others = n - 1.0;
                 let rest: [f64; 12] = std::array::from_fn(|i| (mean[i] * n - logs[k][i]) / others);
                 let cov = nalgebra::DMatrix::from_fn(12, 12, |i, j| {
+                    if free[i] || free[j] {
+                        // Not weighed.
+                        return if i == j { f64::INFINITY } else { 0.0 };
+                    }
                     let own = fits[k].1.log_covariance[i][j];
                     let rest_cov = (covariance[i][j] * n * n - own) / (others * others);
                     own + rest_cov
@@ -206,6 +230,10 @@ impl Baseline {
                 .collect(),
             log_ratios: mean,
             log_covariance: covariance,
+            undetermined: (0..12)
+                .filter(|&k| free[k])
+                .map(corner_parameter_name)
+                .collect(),
             modes,
         })
     }
@@ -264,6 +292,14 @@ impl Baseline {
             && b.log_covariance.iter().flatten().all(|v| v.is_finite());
         if !finite {
             bail!("{file}: log_ratios and log_covariance must be finite numbers");
+        }
+        for part in &b.undetermined {
+            if !(0..12).any(|k| corner_parameter_name(k) == *part) {
+                bail!(
+                    "{file}: undetermined: `{part}` is not a part (expected e.g. `tire FL`: \
+                     spring, damper or tire, then FL, FR, RL or RR)"
+                );
+            }
         }
         for m in &b.modes {
             if !BODY_MODES.iter().any(|l| l.name() == m.label) {

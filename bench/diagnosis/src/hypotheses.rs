@@ -92,6 +92,11 @@ impl Weighted {
         }
     }
 
+    /// Whether entry `i` of the departure is weighed (its variance finite and positive).
+    pub fn weighs(&self, i: usize) -> bool {
+        self.keep.contains(&i)
+    }
+
     fn restrict(&self, full: &DVector<f64>) -> DVector<f64> {
         DVector::from_fn(self.keep.len(), |a, _| full[self.keep[a]])
     }

@@ -57,7 +57,9 @@ use serde::Serialize;
 use self::baseline::{BODY_MODES, Baseline};
 use self::drive::Drive;
 use self::hypotheses::{Departure, SecantSearch, Weighted, chi_square_p, chi_square_quantile};
-use bumpstop_modal::road_model::{CornerRatios, LoadProbe, load_response, point_load, scaled_car};
+use bumpstop_modal::road_model::{
+    CornerRatios, LoadProbe, corner_parameter_name, load_response, point_load, scaled_car,
+};
 
 /// The false-alarm rate a healthy car is called faulted with, unless asked otherwise.
 pub const DEFAULT_FALSE_ALARM: f64 = 0.05;

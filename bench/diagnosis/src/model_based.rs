@@ -201,6 +201,10 @@ pub fn model_verdict(drive: &Drive, baseline: &Baseline, options: &DiagnosisOpti
     };
     let weighted = Weighted::new(&departure(ratios, baseline));
     let candidates = single_parts(&weighted);
+    let untested: Vec<String> = (0..12)
+        .filter(|&k| !weighted.weighs(k))
+        .map(corner_parameter_name)
+        .collect();
     let load = VehicleParams::preset(&baseline.preset)
         .ok()
         .zip(ratios.mass_response.as_ref())
@@ -216,7 +220,9 @@ pub fn model_verdict(drive: &Drive, baseline: &Baseline, options: &DiagnosisOpti
                 _ => coarse,
             })
         });
-    decide(MODEL_METHOD, options, &weighted, candidates, load)
+    let mut verdict = decide(MODEL_METHOD, options, &weighted, candidates, load);
+    verdict.untested = untested;
+    verdict
 }
 
 pub(super) const MODEL_METHOD: &str = "model";
@@ -269,20 +275,30 @@ pub(super) fn explained(
     Ok(())
 }
 
-/// The fitted car's departure from the baseline's, in log-ratios, with both covariances.
+/// The fitted car's departure from the baseline's, in log-ratios, with both covariances; a
+/// part either does not determine has no bound on its variance (so it is not weighed).
 pub(super) fn departure(ratios: &CornerRatios, baseline: &Baseline) -> Departure {
     let x = ratios.log_ratios();
+    let free: Vec<bool> = (0..12)
+        .map(|k| {
+            let name = corner_parameter_name(k);
+            ratios.undetermined.contains(&name) || baseline.undetermined.contains(&name)
+        })
+        .collect();
     Departure {
         d: DVector::from_fn(12, |i, _| x[i] - baseline.log_ratios[i]),
-        covariance: DMatrix::from_fn(12, 12, |i, j| {
-            ratios.log_covariance[i][j] + baseline.log_covariance[i][j]
+        covariance: DMatrix::from_fn(12, 12, |i, j| match (free[i], free[j]) {
+            (true, true) if i == j => f64::INFINITY,
+            (false, false) => ratios.log_covariance[i][j] + baseline.log_covariance[i][j],
+            _ => 0.0,
         }),
     }
 }
 
-/// Each of the twelve single-part hypotheses tested, with its response.
+/// Each of the twelve single-part hypotheses the departure weighs, tested, with its response.
 pub(super) fn single_parts(weighted: &Weighted) -> Vec<(Candidate, DVector<f64>)> {
     (0..12)
+        .filter(|&k| weighted.weighs(k))
         .filter_map(|k| {
             let column = DVector::from_fn(12, |i, _| f64::from(u8::from(i == k)));
             let response = |delta: f64| Some(&column * delta);

@@ -130,6 +130,9 @@ pub struct Verdict {
     pub missing_modes: Vec<String>,
     /// The load that explains the departure best, where one is significant (model-based only).
     pub load: Option<LoadEstimate>,
+    /// Parts the record (or the baseline) does not determine, e.g. "tire FL": the fit held them
+    /// at nominal, and they were not tested (model-based only).
+    pub untested: Vec<String>,
 }
 
 impl Verdict {
@@ -152,6 +155,7 @@ impl Verdict {
             modes: Vec::new(),
             missing_modes: Vec::new(),
             load: None,
+            untested: Vec::new(),
         }
     }
 

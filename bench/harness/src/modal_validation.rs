@@ -1,7 +1,7 @@
 //! Closed-loop check of modal identification on the reference model's road responses: many
 //! seeded roads, each identified, every labelled mode compared with the exact one.
 
-use bumpstop_models::linear_run::{Noise, linear_record, linear_road_record};
+use bumpstop_models::linear_run::{Noise, linear_record, linear_road_record_with_rates};
 use bumpstop_models::road::{Road, Track};
 use bumpstop_models::{Fault, ModeLabel, Scenario};
 use serde::Serialize;
@@ -20,7 +20,7 @@ use summary::*;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Source {
-    /// The reference model's exact response ([`linear_road_record`]).
+    /// The reference model's exact response ([`linear_road_record_with_rates`]).
     Reference,
     /// MuJoCo truth signals (body-corner accelerometers, camera pose), with the `sim` feature.
     Mujoco,
@@ -73,7 +73,7 @@ fn record_of(
                 fraction: c.noise_fraction,
                 seed: 10_000 + seed,
             });
-            linear_road_record(s, 100.0, noise).map_err(|e| params(e.to_string()))
+            linear_road_record_with_rates(s, 100.0, noise).map_err(|e| params(e.to_string()))
         }
         #[cfg(feature = "sim")]
         Source::Mujoco => {
@@ -195,8 +195,12 @@ pub struct SeedResult {
 pub struct RatioSummary {
     /// e.g. "damper FR".
     pub name: String,
-    /// Seeds whose fit gave corner ratios.
+    /// Seeds whose fit gave corner ratios and determined this one (the figures below are over
+    /// them).
     pub seeds: usize,
+    /// Seeds whose fit did not determine it and held it at nominal
+    /// ([`bumpstop_modal::road_model::CornerRatios::undetermined`]).
+    pub undetermined: Vec<u64>,
     /// Mean and scatter of ratio − 1.
     pub mean_error: f64,
     /// Standard deviation of ratio − 1.
@@ -399,6 +403,9 @@ pub struct CampaignSummary {
     /// Seeds whose road-model fit stopped at its iteration limit still gaining
     /// ([`bumpstop_modal::road_model::RoadModelFit::converged`]).
     pub unconverged: Vec<u64>,
+    /// Seeds whose road-model fit held some corner parameter it could not determine
+    /// ([`bumpstop_modal::road_model::CornerRatios::undetermined`]).
+    pub corners_undetermined: Vec<u64>,
     /// The road-model fit's corner ratios, springs, dampers, tires, FL … RR.
     pub ratios: Vec<RatioSummary>,
     /// Per seed the road-model fit's residual dispersion.
@@ -427,6 +434,12 @@ pub fn run(c: &Campaign) -> Result<CampaignSummary, ModalError> {
         model_failures: rows.model_failures,
         corners_at_limit: rows.corners_at_limit,
         unconverged: rows.unconverged,
+        corners_undetermined: rows
+            .ratios
+            .iter()
+            .filter(|(_, r)| !r.undetermined.is_empty())
+            .map(|(seed, _)| *seed)
+            .collect(),
         ratios: ratio_summaries(&rows.ratios),
         dispersions: rows.dispersions,
     })

@@ -77,6 +77,16 @@ const LOAD_MAX_STEP_M: f64 = 0.2;
 /// range; the best start is scored (chosen: a passenger to three).
 const LOAD_START_KG: [f64; 3] = [50.0, 100.0, 200.0];
 const LOAD_START_LEVERS: usize = 7;
+/// A corner parameter whose 95 % interval is wider than a factor of 2 (the log-ratio's
+/// half-width above ln √2) is not determined by the record: the fit holds it at nominal and
+/// refits the rest ([`CornerRatios::undetermined`]; chosen: left free, the tires that camera z
+/// with pitch and roll angles hardly see on steep roads span factors of 2–800 and pull the
+/// dampers with them, while the parameters these and other channel sets determine span less
+/// than 1.5: docs/results/2026-12-24-channel-sets.md).
+pub const UNDETERMINED_HALF_WIDTH: f64 = 0.5 * std::f64::consts::LN_2;
+/// Rounds of holding and refitting at most (each round's refit has its own jackknife, which
+/// may find a parameter wide that the one before did not).
+const HOLD_ROUNDS: usize = 4;
 /// Iterations of a jackknife replicate, warm-started from the full fit.
 const REPLICATE_ITERATIONS: usize = 20;
 /// First guesses (chosen): the input's low-pass corner well above the band, 1 % white noise.
@@ -234,6 +244,11 @@ pub struct CornerRatios {
     /// "damper FR": the fit was stopped there rather than put there by the spectra, so the
     /// model does not explain them (a speed held wrong, the wrong preset or channels).
     pub at_limit: Vec<String>,
+    /// The parameters the record does not determine (a 95 % interval wider than a factor of 2,
+    /// [`UNDETERMINED_HALF_WIDTH`], once the less determined ones are held), e.g.
+    /// "tire FL": held at nominal while the others were fitted, so their ratio is 1 and their
+    /// interval unbounded (0 to infinity), and a diagnosis does not test them.
+    pub undetermined: Vec<String>,
     /// 95 % intervals of each ratio, `[low, high]`, in the order of the ratios: the larger of
     /// the jackknife's (Student's t over the replicates) and the information's (normal
     /// quantile), taken on the logarithm as fitted, as for the modes

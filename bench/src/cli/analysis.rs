@@ -33,6 +33,10 @@ pub struct SimulateLinearArgs {
     /// Seed of the noise
     #[arg(long, default_value_t = 1)]
     pub noise_seed: u64,
+    /// Also write the body's exact pitch and roll rates (`pitch_rate`, `roll_rate`, rad/s: what
+    /// a perfect gyro records), after the other columns
+    #[arg(long)]
+    pub rates: bool,
     /// Output CSV file (`time` + acc_FL, acc_FR, acc_RL, acc_RR, z, pitch, roll)
     #[arg(short, long)]
     pub output: PathBuf,

@@ -52,6 +52,12 @@ pub fn run(args: &BaselineArgs, out: &mut dyn Write) -> Result<()> {
         let cells: Vec<String> = (0..4)
             .map(|i| {
                 let j = 4 * k + i;
+                if baseline
+                    .undetermined
+                    .contains(&bumpstop_modal::road_model::corner_parameter_name(j))
+                {
+                    return "not determined".into();
+                }
                 format!(
                     "{:+.1} ± {:.1} %",
                     pct(j),

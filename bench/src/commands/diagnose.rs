@@ -54,6 +54,13 @@ fn write_text(d: &Diagnosis, out: &mut dyn Write) -> Result<()> {
     }
     writeln!(out, "model-based (corner ratios): {}", d.model.describe())?;
     write_candidates(&d.model, out)?;
+    if !d.model.untested.is_empty() {
+        writeln!(
+            out,
+            "  not tested (the record does not determine them; held at nominal): {}",
+            d.model.untested.join(", ")
+        )?;
+    }
     writeln!(out, "modal signature (ACS-SSI): {}", d.modal.describe())?;
     for m in &d.modal.modes {
         writeln!(

@@ -220,6 +220,14 @@ fn print_corner_ratios(
         fmt(&c.damper),
         fmt(&c.tire)
     )?;
+    if !c.undetermined.is_empty() {
+        writeln!(
+            out,
+            "not determined by this record (a 95 % interval wider than a factor of 2), held at nominal while \
+             the rest were fitted: {} — a diagnosis does not test them",
+            c.undetermined.join(", ")
+        )?;
+    }
     if !c.at_limit.is_empty() {
         writeln!(
             out,

@@ -4,7 +4,7 @@ use std::io::Write;
 
 use anyhow::{Result, bail};
 use bumpstop_models::Scenario;
-use bumpstop_models::linear_run::{Noise, linear_road_record};
+use bumpstop_models::linear_run::{Noise, linear_road_record, linear_road_record_with_rates};
 
 use crate::cli::SimulateLinearArgs;
 
@@ -17,7 +17,11 @@ pub fn run(args: &SimulateLinearArgs, out: &mut dyn Write) -> Result<()> {
         fraction: args.noise,
         seed: args.noise_seed,
     });
-    let record = linear_road_record(&scenario, args.rate_hz, noise)?;
+    let record = if args.rates {
+        linear_road_record_with_rates(&scenario, args.rate_hz, noise)?
+    } else {
+        linear_road_record(&scenario, args.rate_hz, noise)?
+    };
     bumpstop_diagnosis::records::write_csv(&args.output, &record)?;
     writeln!(
         out,

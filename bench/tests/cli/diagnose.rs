@@ -186,6 +186,106 @@ fn diagnose_names_the_weak_part_and_its_degree_and_passes_the_healthy_car() {
     assert!(!out.exists(), "nothing written");
 }
 
+/// On camera z with pitch and roll angles over a steep road (waviness 3) the tires are not
+/// determined: `diagnose` holds them, says so, calls the healthy car healthy and still finds a
+/// weak damper, against the preset and against a baseline learnt on the same channels.
+#[test]
+fn parts_the_channels_do_not_determine_are_not_tested() {
+    let dir = scratch("undetermined");
+    let steep = |name: &str, seed: u32, faults: &str| {
+        let csv = dir.join(format!("{name}.csv"));
+        let scenario = scenario_file(
+            &dir,
+            &format!("{name}.toml"),
+            &format!(
+                "speed_kmh = 20.0\nduration_s = 120.0\n[road]\nclass = \"B\"\nseed = {seed}\n\
+                 waviness = 3.0\n{faults}"
+            ),
+        );
+        simulate_linear(scenario.to_str().unwrap(), &csv);
+        csv
+    };
+    let healthy = [41, 42, 43].map(|seed| steep(&format!("healthy{seed}"), seed, ""));
+    let weak = steep(
+        "weak",
+        44,
+        "[[faults]]\ncomponent = \"damper\"\ncorner = \"RR\"\nratio = 0.6\n",
+    );
+    let diagnose = |csv: &Path, extra: &[&str]| -> serde_json::Value {
+        let mut args = vec![
+            "diagnose",
+            "--input",
+            csv.to_str().unwrap(),
+            "--speed-kmh",
+            "20",
+            "--channels",
+            "z,pitch,roll",
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        serde_json::from_str(&stdout(&bumpstop(&args))).unwrap()
+    };
+    let tires_untested = |v: &serde_json::Value| {
+        let untested: Vec<&str> = v["untested"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| p.as_str().unwrap())
+            .collect();
+        assert!(untested.iter().any(|p| p.starts_with("tire")), "{v}");
+        for c in v["candidates"].as_array().unwrap() {
+            let part = format!(
+                "{} {}",
+                c["component"].as_str().unwrap(),
+                c["corner"].as_str().unwrap()
+            );
+            assert!(!untested.contains(&part.as_str()), "{part} tested: {v}");
+        }
+    };
+    let v = diagnose(&healthy[2], &[]);
+    assert_eq!(v["verdict"], "healthy", "{v}");
+    tires_untested(&v);
+    let v = diagnose(&weak, &[]);
+    assert_eq!(
+        (&v["verdict"], &v["component"], &v["corner"]),
+        (&"fault".into(), &"damper".into(), &"RR".into()),
+        "{v}"
+    );
+    assert!((v["ratio"].as_f64().unwrap() - 0.6).abs() < 0.06, "{v}");
+    tires_untested(&v);
+    // A baseline learnt on these channels holds the tires too, and says so.
+    let file = dir.join("baseline.json");
+    let text = stdout(&bumpstop(&[
+        "baseline",
+        "--input",
+        healthy[0].to_str().unwrap(),
+        "--input",
+        healthy[1].to_str().unwrap(),
+        "--speed-kmh",
+        "20",
+        "--channels",
+        "z,pitch,roll",
+        "-o",
+        file.to_str().unwrap(),
+    ]));
+    assert!(
+        text.contains("tire    / preset (FL FR RL RR): not determined"),
+        "{text}"
+    );
+    let b: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+    assert!(!b["undetermined"].as_array().unwrap().is_empty(), "{b}");
+    let learnt = ["--baseline", file.to_str().unwrap()];
+    assert_eq!(diagnose(&healthy[2], &learnt)["verdict"], "healthy");
+    let v = diagnose(&weak, &learnt);
+    assert_eq!(
+        (&v["verdict"], &v["component"], &v["corner"]),
+        (&"fault".into(), &"damper".into(), &"RR".into()),
+        "{v}"
+    );
+    tires_untested(&v);
+}
+
 #[test]
 fn a_passenger_is_a_load_not_a_fault() {
     // The reference model's corner accelerations with 80 kg on the front right seat: to a fit

@@ -189,8 +189,8 @@ fn a_road_model_fit_that_cannot_explain_the_record_says_so_and_keeps_the_ssi_pas
     )));
     assert!(text.contains("on the edge of their range"), "{text}");
     // The same record with its channels mislabelled (z read as roll, pitch as z, roll as
-    // pitch): the fit runs into the edge of the range or onto an over-damped car, and says so
-    // either way.
+    // pitch): the fit runs into the edge of a range (its parameters' or its delay's) or onto an
+    // over-damped car, and says so either way.
     let record = std::fs::read_to_string(&csv).unwrap();
     let swapped: String = record
         .lines()
@@ -212,7 +212,11 @@ fn a_road_model_fit_that_cannot_explain_the_record_says_so_and_keeps_the_ssi_pas
         String::from_utf8_lossy(&o.stderr),
     );
     if o.status.success() {
-        assert!(text.contains("on the edge of their range"), "{text}");
+        assert!(
+            text.contains("on the edge of their range")
+                || text.contains("the delay ended on the edge of its range"),
+            "{text}"
+        );
     } else {
         assert_eq!(o.status.code(), Some(1), "{err}");
         assert!(err.contains("does not explain these spectra"), "{err}");

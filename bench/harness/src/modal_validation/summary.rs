@@ -154,8 +154,12 @@ pub(super) fn ratio_summaries(
                 ["spring", "damper", "tire"][i / 4],
                 bumpstop_models::Corner::ALL[i % 4],
             );
+            let name = format!("{kind} {corner}");
+            let held =
+                |r: &bumpstop_modal::road_model::CornerRatios| r.undetermined.contains(&name);
             let values: Vec<(u64, f64, [f64; 2], [f64; 2])> = rows
                 .iter()
+                .filter(|(_, r)| !held(r))
                 .map(|(seed, r)| {
                     let (v, ci, ci999) = match i / 4 {
                         0 => (r.spring, r.spring_ci95, r.spring_ci999),
@@ -175,7 +179,12 @@ pub(super) fn ratio_summaries(
                 .map(|v| v.0)
                 .collect();
             RatioSummary {
-                name: format!("{kind} {corner}"),
+                undetermined: rows
+                    .iter()
+                    .filter(|(_, r)| held(r))
+                    .map(|(seed, _)| *seed)
+                    .collect(),
+                name,
                 seeds: values.len(),
                 mean_error: mean,
                 error_sd: sd,
@@ -185,7 +194,7 @@ pub(super) fn ratio_summaries(
                     .iter()
                     .filter(|(_, _, [lo, hi], _)| *lo <= 1.0 && 1.0 <= *hi)
                     .count() as f64
-                    / values.len() as f64,
+                    / values.len().max(1) as f64,
                 outside_999,
             }
         })

@@ -45,7 +45,7 @@ pub(super) fn setup<'a>(
             * bumpstop_models::road::BAND_CYCLES_PER_M.0
             * road.speed_mps,
         carried: SMatrix::zeros(),
-        hold_corners: false,
+        held_corners: [false; 12],
         load_lever_range_m: None,
     };
     Ok((problem, measured))
@@ -166,8 +166,71 @@ pub fn fit(
     road: RoadKinematics,
     options: FitOptions,
 ) -> Result<RoadModelFit, ModalError> {
-    let (problem, measured, start) = prepare(spectra, roles, nominal, camera_x_m, road, options)?;
-    fit_from(&problem, &measured, &start, roles, camera_x_m, road)
+    let (mut problem, measured, start) =
+        prepare(spectra, roles, nominal, camera_x_m, road, options)?;
+    let (mut fitted, mut information) =
+        fit_with_information(&problem, &measured, &start, roles, camera_x_m, road)?;
+    // Parameters the record does not determine, held at nominal and the rest refitted: left
+    // free, they wander and take the others with them
+    // (docs/results/2026-12-24-channel-sets.md).
+    for _ in 0..HOLD_ROUNDS {
+        let more = undetermined(&problem, &fitted.ratios, information.as_ref());
+        if more.is_empty() {
+            break;
+        }
+        more.iter().for_each(|&i| problem.held_corners[i] = true);
+        let mut restart = fitted.probe.fitted.clone();
+        more.iter().for_each(|&i| restart[i] = 0.0);
+        (fitted, information) =
+            fit_with_information(&problem, &measured, &restart, roles, camera_x_m, road)?;
+    }
+    underdamped(fitted)
+}
+
+/// The corner parameters of `ratios` (the fit of `problem`, unit Fisher information
+/// `information`) to hold next because the record does not determine them, none where every
+/// 95 % half-width is within [`UNDETERMINED_HALF_WIDTH`]. Held one at a time, the widest
+/// first, by the information's half-widths conditional on those already held: a parameter that
+/// only wandered with another is determined once that one is held. Where the information finds
+/// none (the jackknife's spread is what is wide), the widest by its reported interval.
+fn undetermined(
+    problem: &Problem,
+    ratios: &CornerRatios,
+    information: Option<&DMatrix<f64>>,
+) -> Vec<usize> {
+    let reported: Vec<f64> = [ratios.spring_ci95, ratios.damper_ci95, ratios.tire_ci95]
+        .into_iter()
+        .flatten()
+        .map(|[lo, hi]| 0.5 * (hi / lo).ln())
+        .collect();
+    let wide = |half: &[f64], held: &[bool; 12]| {
+        (0..12)
+            .filter(|&i| !held[i] && half[i].is_finite() && half[i] > UNDETERMINED_HALF_WIDTH)
+            .max_by(|&a, &b| half[a].total_cmp(&half[b]))
+    };
+    let mut held = problem.held_corners;
+    let Some(widest) = wide(&reported, &held) else {
+        return Vec::new();
+    };
+    let z = normal_quantile(LEVELS[0]);
+    let conditional = |held: &[bool; 12]| -> Option<Vec<f64>> {
+        let mut f = information?.clone();
+        for i in (0..12).filter(|&i| held[i]) {
+            f.row_mut(i).fill(0.0);
+            f.column_mut(i).fill(0.0);
+        }
+        let c = covariance_of(f, problem.estimate)?;
+        Some((0..12).map(|i| z * c[(i, i)].max(0.0).sqrt()).collect())
+    };
+    let mut out = Vec::new();
+    while let Some(i) = conditional(&held).and_then(|half| wide(&half, &held)) {
+        held[i] = true;
+        out.push(i);
+    }
+    if out.is_empty() {
+        out.push(widest);
+    }
+    out
 }
 
 /// Scoring of `problem` from `start`, and the fit it ends at.
@@ -179,6 +242,18 @@ pub(super) fn fit_from(
     camera_x_m: f64,
     road: RoadKinematics,
 ) -> Result<RoadModelFit, ModalError> {
+    underdamped(fit_with_information(problem, measured, start, roles, camera_x_m, road)?.0)
+}
+
+/// [`fit_from`], with the unit Fisher information of the point it ended at.
+fn fit_with_information(
+    problem: &Problem,
+    measured: &[C],
+    start: &[f64],
+    roles: &[ChannelRole],
+    camera_x_m: f64,
+    road: RoadKinematics,
+) -> Result<(RoadModelFit, Option<DMatrix<f64>>), ModalError> {
     let spectra = problem.estimate;
     let Scored {
         parameters: p,
@@ -192,10 +267,14 @@ pub(super) fn fit_from(
     }
     check_signal(problem, &p)?;
     let car = problem.car(&p);
-    let modes = underdamped_modes(&car, &p)?;
+    // An over-damped car (a tire the record does not see wandered off) is refused once the
+    // parameters it does not determine are held ([`fit`]).
+    let modes = car.try_modes().unwrap_or_default();
     // The parameters' covariance the Welch estimate's information allows: the pseudo-inverse of
     // its Fisher information (see `model_spread`).
-    let covariance = information.and_then(|fisher| covariance_of(fisher, spectra));
+    let covariance = information
+        .clone()
+        .and_then(|fisher| covariance_of(fisher, spectra));
     let model_spread = covariance
         .as_ref()
         .map(|c| model_spread(problem, &p, &modes, c))
@@ -209,7 +288,7 @@ pub(super) fn fit_from(
     let delay = fitted_delay(problem, &p, covariance.as_ref(), road);
     let replicates = jackknife_replicates(problem, &p);
     let ratios = corner_ratios(problem, &p, &replicates, covariance.as_ref(), mass_response);
-    Ok(RoadModelFit {
+    let fit = RoadModelFit {
         car,
         ratios,
         iterations,
@@ -231,8 +310,10 @@ pub(super) fn fit_from(
             // The probe's problem carries the fitted load as a fixed one.
             carried: problem.load_mass(&p),
             fitted: p[..problem.load_index()].to_vec(),
+            held: problem.held_corners,
         },
-    })
+    };
+    Ok((fit, information))
 }
 
 /// That the fitted parameters `p` explain some channel's power at the body modes by the car: a
@@ -255,25 +336,27 @@ fn check_signal(problem: &Problem, p: &[f64]) -> Result<(), ModalError> {
     Ok(())
 }
 
-/// The fitted car's modes, or an error naming its corner ratios (parameters `p`) where one mode
-/// is over-damped: then the model does not explain the spectra.
-fn underdamped_modes(car: &FullCar, p: &[f64]) -> Result<Vec<Mode>, ModalError> {
-    car.try_modes().ok_or_else(|| {
-        let ratios = |offset: usize| {
-            (0..4)
-                .map(|i| format!("{:.2}", p[offset + i].exp()))
-                .collect::<Vec<_>>()
-                .join(" ")
-        };
-        ModalError::Numerical(format!(
-            "the road-model fit reached a car with an over-damped mode (spring {}, damper {}, \
+/// `fit`, or an error naming its corner ratios where one mode of its car is over-damped: then
+/// the model does not explain the spectra.
+fn underdamped(fit: RoadModelFit) -> Result<RoadModelFit, ModalError> {
+    if fit.car.try_modes().is_some() {
+        return Ok(fit);
+    }
+    let p = fit.ratios.log_ratios();
+    let ratios = |offset: usize| {
+        (0..4)
+            .map(|i| format!("{:.2}", p[offset + i].exp()))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    Err(ModalError::Numerical(format!(
+        "the road-model fit reached a car with an over-damped mode (spring {}, damper {}, \
              tire {} of nominal, FL FR RL RR): the model does not explain these spectra — check \
              the speed, the vehicle preset and the channels",
-            ratios(0),
-            ratios(4),
-            ratios(8)
-        ))
-    })
+        ratios(0),
+        ratios(4),
+        ratios(8)
+    )))
 }
 
 /// The rear wheels' delay at `p` where the problem fits it, with the speed it implies on
@@ -332,6 +415,7 @@ fn corner_ratios(
     let ratio = |offset: usize| std::array::from_fn(|i| p[offset + i].exp());
     let [half, half_999] = LEVELS.map(|level| {
         log_ratio_half_widths(
+            &problem.held_corners,
             problem.nominal,
             p,
             replicates,
@@ -347,6 +431,10 @@ fn corner_ratios(
         })
     };
     CornerRatios {
+        undetermined: (0..12)
+            .filter(|&i| problem.held_corners[i])
+            .map(corner_parameter_name)
+            .collect(),
         spring: ratio(0),
         damper: ratio(4),
         tire: ratio(8),
@@ -365,16 +453,8 @@ fn corner_ratios(
 /// The corner parameters at `p` that sit on a limit of their range, as "spring FL" and so on.
 fn corners_at_limit(problem: &Problem, p: &[f64]) -> Vec<String> {
     let ranges = problem.ranges();
-    ["spring", "damper", "tire"]
-        .iter()
-        .enumerate()
-        .flat_map(|(k, kind)| {
-            let ranges = &ranges;
-            ["FL", "FR", "RL", "RR"]
-                .iter()
-                .enumerate()
-                .filter(move |(i, _)| edge(ranges[4 * k + i], p[4 * k + i]) != 0.0)
-                .map(move |(_, corner)| format!("{kind} {corner}"))
-        })
+    (0..12)
+        .filter(|&i| edge(ranges[i], p[i]) != 0.0)
+        .map(corner_parameter_name)
         .collect()
 }

@@ -46,6 +46,9 @@ pub struct LoadProbe {
     pub(super) carried: SMatrix<f64, 3, 3>,
     /// Where the fit ended (or, for a fit that failed, where it started).
     pub(super) fitted: Vec<f64>,
+    /// The corner parameters the fit held at nominal ([`CornerRatios::undetermined`]): held
+    /// there by the probe's fits too.
+    pub(super) held: [bool; 12],
 }
 
 /// A point load on the body's centreline as a fit found it, with its standard errors from the
@@ -100,7 +103,17 @@ impl LoadProbe {
             options,
             carried: SMatrix::zeros(),
             fitted: start,
+            held: [false; 12],
         })
+    }
+
+    /// `p` with the parameters the fit held set back to nominal, where the fit held them.
+    fn release_held(&self, p: &mut [f64]) {
+        for (v, held) in p.iter_mut().zip(self.held) {
+            if held {
+                *v = 0.0;
+            }
+        }
     }
 
     /// This probe's problem and its measured spectra.
@@ -115,13 +128,15 @@ impl LoadProbe {
         )
         .ok()?;
         problem.carried = self.carried;
+        problem.held_corners = self.held;
         Some((problem, measured))
     }
 
     /// The twelve log-ratios the fit finds on the model's own spectra (no estimation error) of
     /// the car with corner log-ratios `corners`, this fit's road and noise, and `extra` added
-    /// to the body's mass matrix (z, pitch, roll about the nominal centre of gravity). None
-    /// where that model has no valid spectra.
+    /// to the body's mass matrix (z, pitch, roll about the nominal centre of gravity); the
+    /// parameters the fit held, held at nominal as it held them. None where that model has no
+    /// valid spectra.
     pub fn fitted_log_ratios(
         &self,
         corners: &[f64; 12],
@@ -134,6 +149,7 @@ impl LoadProbe {
             .estimate
             .expected(&problem.density_with(&start, extra));
         inverses(&spectra, problem.channels())?;
+        self.release_held(&mut start);
         let p = scoring(&problem, &spectra, &start, PROBE_ITERATIONS).parameters;
         p[..12]
             .iter()
@@ -147,7 +163,7 @@ impl LoadProbe {
     /// from the best of a grid of masses and levers. None where no start is a valid model.
     pub fn fit_load(&self, corners: &[f64; 12], lever_range_m: (f64, f64)) -> Option<FittedLoad> {
         let (mut problem, measured) = self.problem()?;
-        problem.hold_corners = true;
+        problem.held_corners = [true; 12];
         let mut base = self.fitted.clone();
         base[..12].copy_from_slice(corners);
         // The same car carrying nothing, its road and noise refitted: what the load is weighed
@@ -206,6 +222,7 @@ impl LoadProbe {
         problem.load_lever_range_m = Some(load.lever_range_m);
         let mut start = load.parameters.clone();
         start[..12].copy_from_slice(corners);
+        self.release_held(&mut start);
         fit_from(
             &problem,
             &measured,

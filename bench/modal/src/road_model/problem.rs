@@ -67,6 +67,13 @@ pub fn scaled_car(nominal: &FullCar, p: &[f64]) -> FullCar {
     car
 }
 
+/// The name of corner parameter `k` (springs, dampers, tires, FL … RR), e.g. "damper FR".
+pub fn corner_parameter_name(k: usize) -> String {
+    let kind = ["spring", "damper", "tire"][k / 4];
+    let corner = ["FL", "FR", "RL", "RR"][k % 4];
+    format!("{kind} {corner}")
+}
+
 /// Which edge of `range` the parameter `v` is on: −1 the low one, +1 the high one, 0 neither
 /// (within 1e-9 of a bound counts as on it).
 pub(super) fn edge((low, high): (f64, f64), v: f64) -> f64 {
@@ -99,9 +106,10 @@ pub(super) struct Problem<'a> {
     /// A load the car carries, added to the body's mass matrix (z, pitch, roll about the
     /// nominal centre of gravity; zero for the car alone).
     pub(super) carried: SMatrix<f64, 3, 3>,
-    /// Whether the twelve corner parameters are held where they start (a load fitted on a
-    /// known car, [`LoadProbe::fit_load`]).
-    pub(super) hold_corners: bool,
+    /// Per corner parameter, whether it is held where it starts: all twelve for a load fitted
+    /// on a known car ([`LoadProbe::fit_load`]), those the record does not determine at
+    /// nominal ([`fit`]).
+    pub(super) held_corners: [bool; 12],
     /// A point load on the centreline fitted too, its mass (kg) and lever (m forward of the
     /// nominal centre of gravity) the last two parameters, the lever within this range.
     pub(super) load_lever_range_m: Option<(f64, f64)>,
@@ -171,7 +179,7 @@ impl Problem<'_> {
 
     /// Whether parameter `i` is held where it starts by the problem itself.
     pub(super) fn held(&self, i: usize) -> bool {
-        self.hold_corners && i < 12
+        i < 12 && self.held_corners[i]
     }
 
     /// The load fitted at `p` with its standard errors from `covariance`, where one is fitted.

@@ -511,3 +511,49 @@ fn the_density_derivatives_are_the_density_s_slopes() {
         }
     }
 }
+
+/// On a steep road (waviness 3) camera z with pitch and roll angles hardly see the wheel hop:
+/// left free, the tires wander by factors of 2–800 and pull the dampers with them. The fit
+/// holds what the record does not determine at nominal, names it, and the rest come out right
+/// within their intervals; corner accelerations on the same road determine all twelve. Ground
+/// truth: the healthy reference model.
+#[test]
+fn parameters_the_channels_do_not_determine_are_held_and_named() {
+    let (s, record) = reference_case(31, "waviness = 3.0\n", 0.05, &CAMERA_RIGID_BODY);
+    let r = fit_of(&s, &record, FitOptions::default()).ratios;
+    assert!(
+        r.undetermined.iter().any(|p| p.starts_with("tire")),
+        "{:?}",
+        r.undetermined
+    );
+    let values: Vec<f64> = r.log_ratios().iter().map(|v| v.exp()).collect();
+    let ci95: Vec<[f64; 2]> = [r.spring_ci95, r.damper_ci95, r.tire_ci95].concat();
+    let ci999: Vec<[f64; 2]> = [r.spring_ci999, r.damper_ci999, r.tire_ci999].concat();
+    for k in 0..12 {
+        let (name, v, [lo, hi], [lo999, hi999]) =
+            (corner_parameter_name(k), values[k], ci95[k], ci999[k]);
+        if r.undetermined.contains(&name) {
+            assert!(
+                v == 1.0 && lo == 0.0 && hi.is_infinite(),
+                "{name}: {v} [{lo}, {hi}]"
+            );
+            assert!(r.log_covariance[k][k].is_infinite(), "{name}");
+        } else {
+            assert!(
+                lo999 <= 1.0 && 1.0 <= hi999,
+                "{name}: {v} [{lo999}, {hi999}]"
+            );
+            assert!(hi / lo <= 2.0, "{name} not determined: [{lo}, {hi}]");
+        }
+    }
+    for v in &r.spring {
+        assert!((v - 1.0).abs() < 0.05, "springs {:?}", r.spring);
+    }
+    let (s, record) = reference_case(31, "waviness = 3.0\n", 0.05, &CORNER_ACCELERATIONS);
+    let corners = fit_of(&s, &record, FitOptions::default()).ratios;
+    assert!(
+        corners.undetermined.is_empty(),
+        "{:?}",
+        corners.undetermined
+    );
+}

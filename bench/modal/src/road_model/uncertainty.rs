@@ -8,8 +8,9 @@ use crate::stats::mean_and_variance;
 /// Per corner parameter (springs, dampers, tires, FL … RR) the half-width of its log-ratio's
 /// interval at `level`: the larger of the jackknife's over `replicates` (Student's t; their
 /// variance scaled by `variance_factor`) and the information's (the normal quantile × √ of
-/// `covariance`'s diagonal).
+/// `covariance`'s diagonal); infinite for those the fit `held`.
 pub(super) fn log_ratio_half_widths(
+    held: &[bool; 12],
     nominal: &FullCar,
     p: &[f64],
     replicates: &[FullCar],
@@ -30,6 +31,9 @@ pub(super) fn log_ratio_half_widths(
     let reps: Vec<[f64; 12]> = replicates.iter().map(log_ratios).collect();
     let g = reps.len() as f64;
     std::array::from_fn(|i| {
+        if held[i] {
+            return f64::INFINITY;
+        }
         let jackknife = if reps.len() < 3 {
             0.0
         } else {

@@ -300,7 +300,9 @@ fn held_step(
                 rhs[i] = 0.0;
             }
         }
-        let step = damped.lu().solve(&rhs)?;
+        let mut step = damped.lu().solve(&rhs)?;
+        // Exactly: the solve leaves rounding in the held rows.
+        (0..n).filter(|&i| held[i]).for_each(|i| step[i] = 0.0);
         let pushed: Vec<usize> = (0..n)
             .filter(|&i| !held[i] && at_edge(i, step[i]))
             .collect();

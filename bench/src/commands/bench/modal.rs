@@ -86,6 +86,7 @@ pub(super) fn run(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Res
                 "model_failures": summary.model_failures,
                 "corners_at_limit": summary.corners_at_limit,
                 "unconverged": summary.unconverged,
+                "corners_undetermined": summary.corners_undetermined,
                 "ratios": summary.ratios,
                 "dispersions": summary.dispersions
             }))?
@@ -266,17 +267,32 @@ fn print_road_model(
             seeds(&summary.unconverged)
         )?;
     }
+    if !summary.corners_undetermined.is_empty() {
+        writeln!(
+            out,
+            "road-model fit held corner parameters the record does not determine in {} (the \
+             ratios below leave them out)",
+            seeds(&summary.corners_undetermined)
+        )?;
+    }
     for (i, r) in summary.ratios.iter().enumerate() {
         if i == 0 {
             writeln!(
                 out,
-                "road-model corner ratios (truth 1): {:<10} {:>9} {:>8} {:>9} {:>6} {:>9} {:>11}",
-                "parameter", "mean err", "sd", "max |err|", "(seed)", "coverage", "out 99.9 %"
+                "road-model corner ratios (truth 1): {:<10} {:>9} {:>8} {:>9} {:>6} {:>9} {:>11} {:>5}",
+                "parameter",
+                "mean err",
+                "sd",
+                "max |err|",
+                "(seed)",
+                "coverage",
+                "out 99.9 %",
+                "held"
             )?;
         }
         writeln!(
             out,
-            "{:>35} {:<10} {:>8.2}% {:>7.2}% {:>8.2}% {:>6} {:>9.2} {:>11}",
+            "{:>35} {:<10} {:>8.2}% {:>7.2}% {:>8.2}% {:>6} {:>9.2} {:>11} {:>5}",
             "",
             r.name,
             r.mean_error * 100.0,
@@ -284,7 +300,8 @@ fn print_road_model(
             r.max_error * 100.0,
             r.worst_seed.map_or("-".into(), |s| format!("({s})")),
             r.coverage,
-            r.outside_999.len()
+            r.outside_999.len(),
+            r.undetermined.len()
         )?;
     }
     if !summary.dispersions.is_empty() {
