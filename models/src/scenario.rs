@@ -243,6 +243,16 @@ impl Scenario {
         Self::from_toml(text, &format!("{name}.toml"))
     }
 
+    /// This scenario driven over the measured profile in `file` (CSV or OpenCRG, as `[road]
+    /// file`; relative to the working folder), which must cover the drive: its road replaced,
+    /// all else kept. `origin` (e.g. a flag) names where the file was given in messages.
+    pub fn on_road_file(&self, file: &Path, origin: &str) -> Result<Self, ModelError> {
+        let length = self.speed_mps * self.duration_s + 60.0;
+        let mut s = self.clone();
+        s.road.profile = Some(file_profile(file, length, self.vehicle.track_m, origin)?);
+        Ok(s)
+    }
+
     /// Loads a scenario file; a name of a built-in scenario is accepted where no such file exists.
     pub fn load(path: &Path) -> Result<Self, ModelError> {
         match std::fs::read_to_string(path) {
@@ -565,7 +575,7 @@ fn check_scene(
 
 mod road_spec;
 
-use road_spec::{RoadSpec, road_profile};
+use road_spec::{RoadSpec, file_profile, road_profile};
 
 #[cfg(test)]
 mod tests;

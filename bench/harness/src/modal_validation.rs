@@ -59,6 +59,29 @@ pub struct Campaign {
     pub z_from: bumpstop_diagnosis::records::ZSource,
     /// Fit the road spectrum's shape ([`IdentifyConfig::fit_road_shape`]).
     pub fit_road_shape: bool,
+    /// Measured profiles driven instead of seeded roads (CSV or OpenCRG, as `[road] file`): the
+    /// seeds number them, `first_seed` the first; each seed's noise is seeded as a seeded
+    /// road's is. Empty: a road generated per seed.
+    pub road_files: Vec<std::path::PathBuf>,
+}
+
+impl Campaign {
+    /// The scenario of `seed`: on the road generated from it ([`seeded`]), or on its road file.
+    pub fn scenario_of(&self, seed: u64) -> Result<Scenario, ModalError> {
+        if self.road_files.is_empty() {
+            return seeded(&self.scenario, seed);
+        }
+        let file = usize::try_from(seed - self.first_seed)
+            .ok()
+            .and_then(|i| self.road_files.get(i))
+            .ok_or_else(|| ModalError::Params(format!("no road file for seed {seed}")))?;
+        let mut s = self
+            .scenario
+            .on_road_file(file, "--road-file")
+            .map_err(|e| ModalError::Params(e.to_string()))?;
+        s.imu.seed = 10_000 + seed;
+        Ok(s)
+    }
 }
 
 fn record_of(
@@ -417,7 +440,7 @@ pub fn run(c: &Campaign) -> Result<CampaignSummary, ModalError> {
     let mut rows = CampaignRows::default();
     let mut exact_modes = Vec::new();
     for seed in c.first_seed..c.first_seed.saturating_add(c.seeds) {
-        let s = seeded(&c.scenario, seed)?;
+        let s = c.scenario_of(seed)?;
         let exact = s.reference().modes();
         let tau_s = s.vehicle.wheelbase_m / s.speed_mps;
         let passes = identify_seed(c, &s, &s, seed);
@@ -493,7 +516,7 @@ pub fn fault_shifts(c: &Campaign, fault: Fault) -> Result<FaultCampaign, ModalEr
     let mut rows: Vec<(Method, ModeLabel, f64, f64)> = Vec::new();
     let mut model_failures = Vec::new();
     for seed in c.first_seed..c.first_seed.saturating_add(c.seeds) {
-        let healthy = seeded(&c.scenario, seed)?;
+        let healthy = c.scenario_of(seed)?;
         let mut faulted = healthy.clone();
         faulted.faults.push(fault);
         let before = identify_seed(c, &healthy, &healthy, seed);

@@ -293,6 +293,11 @@ pub struct BenchModalArgs {
     /// --speed-kmh and --duration-s override its own
     #[arg(long)]
     pub scenario: Option<PathBuf>,
+    /// Drive this measured profile (CSV or OpenCRG, as `[road] file`) instead of seeded roads;
+    /// repeat for a family: one record each, numbered from --first-seed, whose noise and IMU
+    /// are seeded as a seeded road's
+    #[arg(long, value_name = "FILE", conflicts_with = "seeds")]
+    pub road_file: Vec<PathBuf>,
     /// --source monitor: which of the monitor's displacements is z
     #[arg(long, value_enum, default_value = "exact")]
     pub z_from: ZSourceArg,

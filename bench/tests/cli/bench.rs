@@ -98,6 +98,77 @@ fn modal_campaign_reports_plain_and_corrected_for_every_exact_mode() {
     assert!(err.contains("--first-seed"), "{err}");
 }
 
+/// Road files as the campaign's roads: profiles exported from seeded roads and driven from
+/// their files give the seeded campaign's figures; a file too short for the drive is refused,
+/// naming it, before any record is made.
+#[test]
+fn modal_campaign_drives_road_files_as_it_drives_seeded_roads() {
+    let dir = scratch("modal-files");
+    let mut files = Vec::new();
+    for seed in [37, 38] {
+        let scenario = scenario_file(
+            &dir,
+            &format!("road-{seed}.toml"),
+            &format!("speed_kmh = 20.0\nduration_s = 60.0\n[road]\nclass = \"B\"\nseed = {seed}\n"),
+        );
+        let csv = dir.join(format!("road-{seed}.csv"));
+        stdout(&bumpstop(&[
+            "export",
+            "road",
+            "--scenario",
+            scenario.to_str().unwrap(),
+            "-o",
+            csv.to_str().unwrap(),
+        ]));
+        files.push(csv);
+    }
+    let bounce = |args: &[&str]| -> Vec<f64> {
+        let v: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(args))).unwrap();
+        let row = v["modes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["method"] == "road-model" && r["label"] == "bounce")
+            .unwrap()
+            .clone();
+        row["per_seed"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| p["frequency_error"].as_f64().unwrap())
+            .collect()
+    };
+    let base = [
+        "bench",
+        "modal",
+        "--duration-s",
+        "60",
+        "--first-seed",
+        "37",
+        "--json",
+    ];
+    let seeded = bounce(&[&base[..], &["--seeds", "2"]].concat());
+    let [a, b] = [0, 1].map(|i| files[i].to_str().unwrap());
+    let from_files = bounce(&[&base[..], &["--road-file", a, "--road-file", b]].concat());
+    assert_eq!(from_files.len(), 2);
+    for (s, f) in seeded.iter().zip(&from_files) {
+        assert!(
+            (s - f).abs() < 1e-4,
+            "seeded {seeded:?}, from files {from_files:?}"
+        );
+    }
+    // Too short for 120 s at 20 km/h (727 m): refused, naming the file.
+    let o = bumpstop(&["bench", "modal", "--duration-s", "120", "--road-file", a]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("road-37.csv") && err.contains("the drive needs"),
+        "{err}"
+    );
+    let o = bumpstop(&["bench", "modal", "--seeds", "2", "--road-file", a]);
+    assert_eq!(o.status.code(), Some(2), "clap's usage error");
+}
+
 #[test]
 fn modal_campaign_told_a_wrong_speed_fits_the_delay_or_bends_the_car_when_held() {
     let campaign = |extra: &[&str]| -> serde_json::Value {

@@ -68,7 +68,7 @@ pub(super) fn road_profile(
 /// the tracks `track_m` apart about its reference line): both tracks from its
 /// first sample on, each less its first height (the car starts level, on the first sample);
 /// it must cover `length` m, be sampled at most every 0.1 m.
-fn file_profile(
+pub(super) fn file_profile(
     file: &std::path::Path,
     length: f64,
     track_m: f64,

@@ -99,7 +99,7 @@ pub(super) fn run(args: &crate::cli::BenchModalArgs, out: &mut dyn Write) -> Res
         campaign_line(args, &channels)
     )?;
     print_modes(&summary.modes, out)?;
-    print_road_model(&summary, args.seeds, out)?;
+    print_road_model(&summary, campaign.seeds, out)?;
     model_failures(&summary.model_failures, out)
 }
 
@@ -127,6 +127,7 @@ fn campaign(
     if args.seeds == 0 {
         anyhow::bail!("--seeds: expected at least 1");
     }
+    let seeds = seed_count(args);
     let channels: Vec<String> = match args.channels {
         ChannelSetArg::Corners => CORNER_ACCELERATIONS.iter().map(|s| s.to_string()).collect(),
         ChannelSetArg::Camera => CAMERA_RIGID_BODY.iter().map(|s| s.to_string()).collect(),
@@ -137,7 +138,7 @@ fn campaign(
     };
     let campaign = Campaign {
         scenario: campaign_scenario(args)?,
-        seeds: args.seeds,
+        seeds,
         first_seed: args.first_seed,
         noise_fraction: args.noise,
         channels: channels.clone(),
@@ -155,7 +156,12 @@ fn campaign(
             }
             crate::cli::SourceArg::Monitor => bumpstop_harness::modal_validation::Source::Monitor,
         },
+        road_files: args.road_file.clone(),
     };
+    // Every road file read and checked before the first record is made.
+    for seed in campaign.first_seed..campaign.first_seed + campaign.seeds {
+        campaign.scenario_of(seed)?;
+    }
     Ok((campaign, channels))
 }
 
@@ -354,6 +360,22 @@ fn model_failures(
 /// `--duration-s`), or a class-B road.
 fn campaign_scenario(args: &crate::cli::BenchModalArgs) -> Result<bumpstop_models::Scenario> {
     use bumpstop_models::Scenario;
+    if !args.road_file.is_empty() {
+        // The files are the roads: the scenario gives the car, its sensors and the drive.
+        let mut s = match &args.scenario {
+            Some(path) => Scenario::load(path)?,
+            None => Scenario::from_toml(
+                &format!(
+                    "speed_kmh = {}\nduration_s = {}\n",
+                    args.speed_kmh, args.duration_s
+                ),
+                "bench modal",
+            )?,
+        };
+        s.speed_mps = args.speed_kmh / 3.6;
+        s.duration_s = args.duration_s;
+        return Ok(s);
+    }
     let Some(path) = &args.scenario else {
         return Ok(Scenario::from_toml(
             &format!(
@@ -392,16 +414,32 @@ fn campaign_scenario(args: &crate::cli::BenchModalArgs) -> Result<bumpstop_model
     Ok(s)
 }
 
+/// The campaign's records: one per road file, else --seeds.
+fn seed_count(args: &crate::cli::BenchModalArgs) -> u64 {
+    match args.road_file.len() {
+        0 => args.seeds,
+        n => n as u64,
+    }
+}
+
 fn campaign_line(args: &crate::cli::BenchModalArgs, channels: &[String]) -> String {
-    let road = match &args.scenario {
-        Some(p) => format!("roads of {}", p.display()),
-        None => "class-B roads".into(),
+    let road = match (args.road_file.as_slice(), &args.scenario) {
+        ([], None) => "class-B roads".into(),
+        ([], Some(p)) => format!("roads of {}", p.display()),
+        (files, _) => format!(
+            "road files ({})",
+            files
+                .iter()
+                .map(|f| f.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
     };
+    let seeds = seed_count(args);
     format!(
-        "{} {road} (seeds {}–{}, {:?} records), {} s at {} km/h, {} % noise, channels {}{}{}",
-        args.seeds,
+        "{seeds} {road} (seeds {}–{}, {:?} records), {} s at {} km/h, {} % noise, channels {}{}{}",
         args.first_seed,
-        args.first_seed.saturating_add(args.seeds - 1),
+        args.first_seed.saturating_add(seeds - 1),
         args.source,
         args.duration_s,
         args.speed_kmh,
