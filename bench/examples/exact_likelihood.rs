@@ -509,12 +509,14 @@ fn whittle(
         &c.nominal,
         c.camera_x_m,
         c.road,
-        // The exact likelihood's tracks are ISO 8608's n⁻²: the same model on both sides.
+        // The exact likelihood's tracks are ISO 8608's n⁻², independent: the same model on
+        // both sides.
         road_model::FitOptions {
             fit_delay: true,
             road_shape: false,
             red_noise: false,
             coupled_noise: false,
+            coherent_tracks: false,
         },
     )
     .unwrap()

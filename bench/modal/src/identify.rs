@@ -59,6 +59,8 @@ pub struct IdentifyConfig {
     /// Let the displacement's noise share the rate channels' ([`road_model::FitOptions::
     /// coupled_noise`]).
     pub coupled_noise: bool,
+    /// Fit the tracks' coherence ([`road_model::FitOptions::coherent_tracks`]).
+    pub coherent_tracks: bool,
 }
 
 impl IdentifyConfig {
@@ -69,6 +71,7 @@ impl IdentifyConfig {
             road_shape: self.fit_road_shape,
             red_noise: self.red_noise,
             coupled_noise: self.coupled_noise,
+            coherent_tracks: self.coherent_tracks,
         }
     }
 }
@@ -88,6 +91,7 @@ impl Default for IdentifyConfig {
             fit_road_shape: true,
             red_noise: true,
             coupled_noise: true,
+            coherent_tracks: true,
         }
     }
 }

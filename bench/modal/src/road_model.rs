@@ -1,9 +1,9 @@
 //! Road-model fit: the delayed-input correction done by modelling the input rather than by
 //! dropping lags. The car's masses, inertias and geometry are known (the reference model's);
-//! the spring, damper and tire of every corner are not. The road is two independent ISO 8608
-//! tracks, displacement density ∝ 1/(ω² + a²) with a = 2π·0.011 cycles/m·v (the band's lower
-//! edge), and each rear wheel sees its front wheel's track τ later, τ fitted from
-//! wheelbase/speed (or held there). The output spectrum is then
+//! the spring, damper and tire of every corner are not. The road is two ISO 8608 tracks of
+//! fitted coherence ([`FitOptions::coherent_tracks`]), displacement density ∝ 1/(ω² + a²)
+//! with a = 2π·0.011 cycles/m·v (the band's lower edge), and each rear wheel sees its front
+//! wheel's track τ later, τ fitted from wheelbase/speed (or held there). The output spectrum is then
 //! S(ω) = s·G(ω)·G(ω)ᴴ/((ω² + a²)·(1 + (ω/ω_c)⁴)) + N(ω), G =
 //! (channels ← road inputs of the 7-DOF model) × (inputs ← tracks, with e^{−iωτ} on the rear);
 //! the low-pass ω_c stands for what shortens the road a tire feels (its rigid-wheel envelope,
@@ -130,6 +130,11 @@ pub struct FitOptions {
     /// out, the fit reads it as the car's
     /// (docs/results/2026-12-22-constants.md#the-shared-gyro-noise).
     pub coupled_noise: bool,
+    /// The two tracks are coherent, γ = tanh(θ) fitted (one coherence at every frequency):
+    /// measured roads' left and right tracks share much of their unevenness (a surface that
+    /// rises and falls across its width), which independent tracks would read as a car with
+    /// less roll; else the tracks are independent.
+    pub coherent_tracks: bool,
 }
 
 impl Default for FitOptions {
@@ -139,9 +144,14 @@ impl Default for FitOptions {
             road_shape: true,
             red_noise: true,
             coupled_noise: true,
+            coherent_tracks: true,
         }
     }
 }
+
+/// Range of the tracks' coherence parameter θ, γ = tanh(θ) (chosen: |γ| up to 0.987, short of
+/// one common track, where the model's roll would have no input at all).
+const COHERENCE_RANGE: (f64, f64) = (-2.5, 2.5);
 
 /// Range of the fitted change of the road's waviness from ISO 8608's 2 (chosen: waviness 0.5–4,
 /// measured roads span 1.5–3.5).
@@ -227,6 +237,9 @@ pub struct FittedRoad {
     pub break_cycles_per_m: Option<f64>,
     /// [`RoadShape::Curved`]: the curvature of the log-spectrum against ln-frequency.
     pub curvature: Option<f64>,
+    /// The left and right tracks' fitted coherence γ ([`FitOptions::coherent_tracks`]; 0
+    /// where they are taken as independent).
+    pub coherence: f64,
     /// Shape parameters that ended on the edge of their range, e.g. "break frequency".
     pub at_limit: Vec<String>,
 }
@@ -314,7 +327,7 @@ pub struct RoadModelFit {
     /// standardised residual tr(S⁻¹Ŝ)/l, over the variance Gaussian spectra of the model would
     /// give it (1 / (l·K), K the windows less their overlap). About 1 when the model explains the
     /// estimate; above when it cannot — a wrong car, a speed held 10–30 % off or beyond the
-    /// fitted delay's reach, a road not of two independent tracks, or measurement errors that
+    /// fitted delay's reach, a road not of two tracks of one spectrum, or measurement errors that
     /// are not white noise (measured figures of each:
     /// docs/results/2026-12-22-constants.md#residual-dispersion). A figure to read, not a
     /// verdict.

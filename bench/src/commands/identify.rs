@@ -319,6 +319,10 @@ fn describe_road(road: &bumpstop_modal::road_model::FittedRoad) -> String {
             road.curvature.unwrap_or(0.0)
         ),
     };
+    line.push_str(&format!(
+        "; left–right coherence {:.2} (independent tracks: 0)",
+        road.coherence
+    ));
     if !road.at_limit.is_empty() {
         line.push_str(&format!(
             "; on the edge of its range: {}",

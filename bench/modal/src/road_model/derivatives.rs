@@ -50,6 +50,9 @@ pub(super) fn density_derivatives(problem: &Problem, p: &[f64]) -> Vec<Vec<C>> {
         if let Some(i) = problem.delay_index() {
             through(&delay_response(&r, &y, &dynamics), &mut out[i]);
         }
+        if let Some(i) = problem.coherence_index() {
+            through(&coherence_response(&r, &y, &dynamics), &mut out[i]);
+        }
         if let Some(i) = problem.shape_index() {
             let gradient = problem.road_shape_gradient(p, r.w);
             for (j, g) in gradient.iter().take(problem.shape_parameters()).enumerate() {
@@ -163,6 +166,26 @@ fn delay_response(r: &Response, y: &[[C; 7]], dynamics: &Dynamics) -> Vec<[C; 2]
         std::array::from_fn(|d| {
             (2..4)
                 .map(|i| r.tracks[(i, t)] * turn * dynamics.kr[(d, i)])
+                .sum()
+        })
+    });
+    project(y, &force)
+}
+
+/// The channels' responses' change per unit of the coherence parameter θ (γ = tanh θ): the
+/// right wheels' inputs γ·first + √(1 − γ²)·second change by (1 − γ²)·first − γ·√(1 − γ²)·second.
+fn coherence_response(r: &Response, y: &[[C; 7]], dynamics: &Dynamics) -> Vec<[C; 2]> {
+    let g = dynamics.coherence;
+    let change = [1.0 - g * g, -g * (1.0 - g * g).max(0.0).sqrt()];
+    let delay = C::from_polar(1.0, -r.w * dynamics.tau_s);
+    let force: [[C; 7]; 2] = std::array::from_fn(|t| {
+        std::array::from_fn(|d| {
+            [1, 3]
+                .iter()
+                .map(|&i| {
+                    let at = if i < 2 { C::new(1.0, 0.0) } else { delay };
+                    at * change[t] * dynamics.kr[(d, i)]
+                })
                 .sum()
         })
     });

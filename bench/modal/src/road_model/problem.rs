@@ -220,7 +220,22 @@ impl Problem<'_> {
 
     /// Index of the first red noise level ([`RED_SLOPES`] per [`Self::red_channels`]).
     pub(super) fn red_index(&self) -> usize {
-        14 + self.channels() + usize::from(self.options.fit_delay) + self.shape_parameters()
+        14 + self.channels()
+            + usize::from(self.options.fit_delay)
+            + self.shape_parameters()
+            + usize::from(self.options.coherent_tracks)
+    }
+
+    /// Index of the tracks' coherence parameter θ (γ = tanh θ), where it is fitted.
+    pub(super) fn coherence_index(&self) -> Option<usize> {
+        self.options.coherent_tracks.then(|| {
+            14 + self.channels() + usize::from(self.options.fit_delay) + self.shape_parameters()
+        })
+    }
+
+    /// The tracks' coherence γ at `p` (0 where they are independent).
+    pub(super) fn coherence(&self, p: &[f64]) -> f64 {
+        self.coherence_index().map_or(0.0, |i| p[i].tanh())
     }
 
     /// The form of the road's shape these channels can see ([`RoadShape`]).
@@ -314,6 +329,10 @@ impl Problem<'_> {
         let on_edge =
             |k: usize, name: &str| (edge(ranges[i + k], p[i + k]) != 0.0).then(|| name.to_string());
         let waviness = 2.0 + p[i];
+        let coherence_edge = self
+            .coherence_index()
+            .filter(|&c| edge(ranges[c], p[c]) != 0.0)
+            .map(|_| "coherence".to_string());
         Some(match self.shape_form() {
             RoadShape::Curved => FittedRoad {
                 shape: RoadShape::Curved,
@@ -322,7 +341,8 @@ impl Problem<'_> {
                 break_hz: None,
                 break_cycles_per_m: None,
                 curvature: Some(p[i + 1]),
-                at_limit: [on_edge(0, "slope"), on_edge(1, "curvature")]
+                coherence: self.coherence(p),
+                at_limit: [on_edge(0, "slope"), on_edge(1, "curvature"), coherence_edge]
                     .into_iter()
                     .flatten()
                     .collect(),
@@ -336,10 +356,12 @@ impl Problem<'_> {
                     break_hz: Some(break_hz),
                     break_cycles_per_m: Some(break_hz / speed_mps),
                     curvature: None,
+                    coherence: self.coherence(p),
                     at_limit: [
                         on_edge(0, "slope"),
                         on_edge(1, "change of slope"),
                         on_edge(2, "break frequency"),
+                        coherence_edge,
                     ]
                     .into_iter()
                     .flatten()
@@ -386,6 +408,7 @@ impl Problem<'_> {
                 0..=11 => (-bound, bound),
                 13 => (corner[0], corner[1]),
                 _ if Some(i) == self.delay_index() => self.delay_range(),
+                _ if Some(i) == self.coherence_index() => COHERENCE_RANGE,
                 _ if i == self.load_index() => (0.0, MAX_LOAD_KG),
                 _ if i == self.load_index() + 1 => self.load_lever_range_m.expect("a load fitted"),
                 _ if Some(i) == self.shape_index() => ROAD_SLOPE_RANGE,
@@ -516,6 +539,7 @@ impl Problem<'_> {
             level: p[12].exp(),
             corner: p[13].exp(),
             tau_s: self.delay_s(p),
+            coherence: self.coherence(p),
         }
     }
 }
@@ -530,6 +554,8 @@ pub(super) struct Dynamics {
     pub(super) level: f64,
     pub(super) corner: f64,
     pub(super) tau_s: f64,
+    /// The tracks' coherence γ.
+    pub(super) coherence: f64,
 }
 
 /// The car's response at one frequency ω to the two road tracks.
@@ -537,7 +563,9 @@ pub(super) struct Response {
     pub(super) w: f64,
     /// The factorised dynamic stiffness Z = K − ω²M + iωC.
     pub(super) lu: nalgebra::LU<C, nalgebra::Const<7>, nalgebra::Const<7>>,
-    /// Road inputs FL, FR, RL, RR from the left and right tracks (e^{−iωτ} on the rear).
+    /// Road inputs FL, FR, RL, RR from two independent unit inputs (e^{−iωτ} on the rear):
+    /// the left track is the first, the right one γ·first + √(1 − γ²)·second, so that the
+    /// tracks have coherence γ.
     pub(super) tracks: SMatrix<C, 4, 2>,
     /// The degrees of freedom per unit of each track, Z⁻¹·K_r·tracks.
     pub(super) q: SMatrix<C, 7, 2>,
@@ -565,13 +593,20 @@ impl Dynamics {
             C::new(k[(r, q)] - w * w * m[(r, q)], w * c[(r, q)])
         });
         let delay = C::from_polar(1.0, -w * self.tau_s);
+        let (g, rest) = (
+            self.coherence,
+            (1.0 - self.coherence.powi(2)).max(0.0).sqrt(),
+        );
         let tracks = SMatrix::<C, 4, 2>::from_fn(|i, t| {
-            let side = if i % 2 == 0 { 0 } else { 1 };
-            match (i < 2, side == t) {
-                (_, false) => C::new(0.0, 0.0),
-                (true, true) => C::new(1.0, 0.0),
-                (false, true) => delay,
-            }
+            let at = if i < 2 { C::new(1.0, 0.0) } else { delay };
+            // FL and RL ride the left track, FR and RR the right one.
+            let weight = match (i % 2, t) {
+                (0, 0) => 1.0,
+                (0, _) => 0.0,
+                (_, 0) => g,
+                _ => rest,
+            };
+            at * weight
         });
         let rhs = self.kr.map(|v| C::new(v, 0.0)) * tracks;
         let lu = dynamic.lu();

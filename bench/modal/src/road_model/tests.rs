@@ -149,7 +149,7 @@ fn fit_of(
 }
 
 /// A load is what the fit's mass response says it is: fitted to the spectra the model itself
-/// gives with 10 kg more on the body at the front seat or in the boot (no estimation
+/// gives with 5 kg more on the body at the front seat or in the boot (no estimation
 /// error), the car moves from where it was by the first-order response.
 #[test]
 fn the_mass_response_predicts_what_a_load_does_to_the_fit() {
@@ -178,9 +178,10 @@ fn the_mass_response_predicts_what_a_load_does_to_the_fit() {
         spectra.information_per_bin(),
     );
     // Small loads (the response is first-order: at 80 kg the fit's road shape takes up part
-    // of a load, the damper ratios move half as much as the response says).
+    // of a load, the damper ratios move half as much as the response says; with the tracks'
+    // coherence fitted, 10 kg in the boot already moves the front dampers 1.6 times as far).
     for (x_m, y_m) in [(1.2, 0.37), (3.06, 0.0)] {
-        let (mass, x, y) = (10.0, s.vehicle.cg_to_front_axle_m - x_m, y_m);
+        let (mass, x, y) = (5.0, s.vehicle.cg_to_front_axle_m - x_m, y_m);
         let extra = point_load(mass, x, y);
         let loaded = problem.estimate.expected(&problem.density_with(&p, &extra));
         let moved = scoring(&problem, &loaded, &p, MAX_ITERATIONS).parameters;
@@ -194,7 +195,7 @@ fn the_mass_response_predicts_what_a_load_does_to_the_fit() {
                 predicted[i]
             );
         }
-        assert!(predicted.iter().any(|v| v.abs() > 0.003), "{predicted:?}");
+        assert!(predicted.iter().any(|v| v.abs() > 0.0015), "{predicted:?}");
     }
 }
 
@@ -555,5 +556,59 @@ fn parameters_the_channels_do_not_determine_are_held_and_named() {
         corners.undetermined.is_empty(),
         "{:?}",
         corners.undetermined
+    );
+}
+
+/// A surface whose left and right tracks share their unevenness (coherence 0.8: the right
+/// track 0.8 × the left plus 0.6 × an independent one). Read as independent tracks, camera z
+/// with the rates sees less roll than such a car gives and bends the dampers; with the
+/// coherence fitted it finds γ and the car. Ground truth: the reference model on that road.
+#[test]
+fn the_tracks_coherence_is_fitted_not_forced_to_nothing() {
+    use bumpstop_models::linear_run::linear_road_record_with_rates;
+    let (mut s, _) = reference_case(33, "", 0.05, &CAMERA_RIGID_BODY);
+    let p = s.road.profile.clone().unwrap();
+    let other = p.reseeded(p.seed + 1);
+    let mut coherent = p.clone();
+    coherent.right_m = p
+        .left_m
+        .iter()
+        .zip(&other.right_m)
+        .map(|(l, r)| 0.8 * l + 0.6 * r)
+        .collect();
+    s.road.profile = Some(coherent);
+    let noise = Noise {
+        fraction: 0.05,
+        seed: 10_033,
+    };
+    let record = linear_road_record_with_rates(&s, 100.0, Some(noise))
+        .unwrap()
+        .select(&CAMERA_WITH_RATES)
+        .unwrap();
+    let mean_damper = |f: &RoadModelFit| f.ratios.damper.iter().sum::<f64>() / 4.0 - 1.0;
+    let fitted = fit_of(&s, &record, FitOptions::default());
+    let coherence = fitted.road.as_ref().unwrap().coherence;
+    assert!((coherence - 0.8).abs() < 0.05, "coherence {coherence}");
+    assert!(
+        mean_damper(&fitted).abs() < 0.02,
+        "{:?}",
+        fitted.ratios.damper
+    );
+    let r = &fitted.ratios;
+    for (v, [lo, hi]) in r.damper.iter().zip(&r.damper_ci95) {
+        assert!(*lo <= 1.0 && 1.0 <= *hi, "damper {v} [{lo}, {hi}]");
+    }
+    let independent = fit_of(
+        &s,
+        &record,
+        FitOptions {
+            coherent_tracks: false,
+            ..FitOptions::default()
+        },
+    );
+    assert!(
+        mean_damper(&independent) < -0.035,
+        "{:?}",
+        independent.ratios.damper
     );
 }
