@@ -4,7 +4,7 @@
 //! ```toml
 //! name = "my-suite"
 //! scenario = "road-b-20kmh"   # default for every case: a file (relative to the suite) or a built-in
-//! seeds = [1, 2]              # road seed N, IMU seed 10 000 + N
+//! seeds = [1, 2]              # road seed N, IMU seed 10 000 + N (a road file: the IMU's only)
 //! channels = "monitor"        # monitor (z + gyro rates, MuJoCo) | corners (reference model)
 //! imu = "consumer"            # ideal | consumer | tactical (monitor channels)
 //! duration_s = 120.0          # default: the scenario's
@@ -463,9 +463,15 @@ fn base_scenario(
 
 impl Case {
     /// The case's scenario on road seed `seed`, IMU seed 10 000 + `seed` (a scenario without a
-    /// random road, such as a bump: the IMU seed only).
+    /// random road, such as a bump or a measured profile, `[road] file`: the IMU seed only).
     pub fn seeded(&self, seed: u64) -> Result<Scenario> {
-        if self.scenario.road.profile.is_none() {
+        if self
+            .scenario
+            .road
+            .profile
+            .as_ref()
+            .is_none_or(|p| p.file.is_some())
+        {
             let mut s = self.scenario.clone();
             s.imu.seed = 10_000 + seed;
             return Ok(s);

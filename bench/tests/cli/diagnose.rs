@@ -211,20 +211,7 @@ fn parts_the_channels_do_not_determine_are_not_tested() {
         44,
         "[[faults]]\ncomponent = \"damper\"\ncorner = \"RR\"\nratio = 0.6\n",
     );
-    let diagnose = |csv: &Path, extra: &[&str]| -> serde_json::Value {
-        let mut args = vec![
-            "diagnose",
-            "--input",
-            csv.to_str().unwrap(),
-            "--speed-kmh",
-            "20",
-            "--channels",
-            "z,pitch,roll",
-            "--json",
-        ];
-        args.extend_from_slice(extra);
-        serde_json::from_str(&stdout(&bumpstop(&args))).unwrap()
-    };
+    let diagnose = |csv: &Path, extra: &[&str]| diagnose_on(csv, "z,pitch,roll", extra);
     let tires_untested = |v: &serde_json::Value| {
         let untested: Vec<&str> = v["untested"]
             .as_array()

@@ -165,6 +165,11 @@ fn sim_refuses_naming(dir: &Path, name: &str, tables: &str, key: &str) {
 
 /// `diagnose --json` on the corner accelerations of `csv` (20 km/h), with `extra` arguments.
 fn diagnose_corners(csv: &Path, extra: &[&str]) -> serde_json::Value {
+    diagnose_on(csv, "acc_FL,acc_FR,acc_RL,acc_RR", extra)
+}
+
+/// `diagnose --json` on `channels` of `csv` (20 km/h), with `extra` arguments.
+fn diagnose_on(csv: &Path, channels: &str, extra: &[&str]) -> serde_json::Value {
     let mut args = vec![
         "diagnose",
         "--input",
@@ -172,7 +177,7 @@ fn diagnose_corners(csv: &Path, extra: &[&str]) -> serde_json::Value {
         "--speed-kmh",
         "20",
         "--channels",
-        "acc_FL,acc_FR,acc_RL,acc_RR",
+        channels,
         "--json",
     ];
     args.extend_from_slice(extra);

@@ -255,3 +255,57 @@ fn sweep_shards_merge_to_the_whole_sweep() {
     ]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("given twice"));
 }
+
+/// A suite whose scenario drives a measured profile (`[road] file`): every seed drives that
+/// road, with its own noise; the healthy car passes and a weak damper is found on it.
+#[test]
+fn validate_runs_a_suite_on_a_road_from_a_file() {
+    let dir = scratch("validate-file");
+    let seeded = scenario_file(
+        &dir,
+        "seeded.toml",
+        "speed_kmh = 20.0\nduration_s = 120.0\n[road]\nclass = \"B\"\nseed = 61\n",
+    );
+    stdout(&bumpstop(&[
+        "export",
+        "road",
+        "--scenario",
+        seeded.to_str().unwrap(),
+        "-o",
+        dir.join("road.csv").to_str().unwrap(),
+    ]));
+    scenario_file(
+        &dir,
+        "drive.toml",
+        "speed_kmh = 20.0\nduration_s = 120.0\n[road]\nfile = \"road.csv\"\n",
+    );
+    let suite = scenario_file(
+        &dir,
+        "file.toml",
+        "name = \"file\"\nscenario = \"drive.toml\"\nseeds = [1, 2]\nchannels = \"corners\"\n\
+         [[cases]]\nname = \"healthy\"\nexpect = \"healthy\"\n\
+         [[cases]]\nname = \"damper RR 70 %\"\nfaults = [\"damper:RR:0.7\"]\nexpect = \"fault\"\n",
+    );
+    let out = dir.join("out");
+    stdout(&bumpstop(&[
+        "validate",
+        suite.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let cases = report["cases"].as_array().unwrap();
+    assert!(cases.iter().all(|c| c["passed"] == true), "{report}");
+    let runs = cases[1]["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 2, "{report}");
+    assert!(
+        runs.iter().all(|r| r["verdict"]["component"] == "damper"),
+        "{report}"
+    );
+    // Two seeds, one road: the verdicts differ by their noise only.
+    assert_ne!(
+        runs[0]["verdict"]["ratio"], runs[1]["verdict"]["ratio"],
+        "{report}"
+    );
+}
