@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use super::drive::{Drive, projection};
 use super::hypotheses::{Departure, Weighted, chi_square_p};
 use bumpstop_modal::identify::{Identification, IdentifiedMode, ShapeComponent};
-use bumpstop_modal::road_model::{CornerRatios, corner_parameter_name};
+use bumpstop_modal::road_model::{CornerRatios, corner_parameter_name, named_parameters};
 
 /// The format tag a baseline file carries.
 pub const FORMAT: &str = "bumpstop-baseline/1";
@@ -157,10 +157,7 @@ impl Baseline {
         }
         let n = fits.len() as f64;
         // A part some drive does not determine is not learnt: held at nominal, not tested.
-        let free: [bool; 12] = std::array::from_fn(|k| {
-            let name = corner_parameter_name(k);
-            fits.iter().any(|(_, r)| r.undetermined.contains(&name))
-        });
+        let free: [bool; 12] = std::array::from_fn(|k| fits.iter().any(|(_, r)| r.held()[k]));
         let logs: Vec<[f64; 12]> = fits
             .iter()
             .map(|(_, r)| {
@@ -236,6 +233,11 @@ impl Baseline {
                 .collect(),
             modes,
         })
+    }
+
+    /// Which of the twelve parts the baseline does not determine, [`Self::undetermined`].
+    pub fn held(&self) -> [bool; 12] {
+        named_parameters(&self.undetermined)
     }
 
     /// The healthy car: the preset's nominal car scaled by the baseline's ratios.

@@ -279,12 +279,8 @@ pub(super) fn explained(
 /// part either does not determine has no bound on its variance (so it is not weighed).
 pub(super) fn departure(ratios: &CornerRatios, baseline: &Baseline) -> Departure {
     let x = ratios.log_ratios();
-    let free: Vec<bool> = (0..12)
-        .map(|k| {
-            let name = corner_parameter_name(k);
-            ratios.undetermined.contains(&name) || baseline.undetermined.contains(&name)
-        })
-        .collect();
+    let (drive, base) = (ratios.held(), baseline.held());
+    let free: [bool; 12] = std::array::from_fn(|k| drive[k] || base[k]);
     Departure {
         d: DVector::from_fn(12, |i, _| x[i] - baseline.log_ratios[i]),
         covariance: DMatrix::from_fn(12, 12, |i, j| match (free[i], free[j]) {

@@ -294,6 +294,11 @@ pub struct CornerRatios {
 }
 
 impl CornerRatios {
+    /// Which of the twelve parameters (the fit's order) the fit held, [`Self::undetermined`].
+    pub fn held(&self) -> [bool; 12] {
+        named_parameters(&self.undetermined)
+    }
+
     /// The twelve log-ratios in the fit's order: springs, dampers, tires, FL … RR.
     pub fn log_ratios(&self) -> [f64; 12] {
         std::array::from_fn(|i| match i / 4 {

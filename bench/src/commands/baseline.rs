@@ -52,10 +52,7 @@ pub fn run(args: &BaselineArgs, out: &mut dyn Write) -> Result<()> {
         let cells: Vec<String> = (0..4)
             .map(|i| {
                 let j = 4 * k + i;
-                if baseline
-                    .undetermined
-                    .contains(&bumpstop_modal::road_model::corner_parameter_name(j))
-                {
+                if baseline.held()[j] {
                     return "not determined".into();
                 }
                 format!(

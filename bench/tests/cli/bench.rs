@@ -112,14 +112,7 @@ fn modal_campaign_drives_road_files_as_it_drives_seeded_roads() {
             &format!("speed_kmh = 20.0\nduration_s = 60.0\n[road]\nclass = \"B\"\nseed = {seed}\n"),
         );
         let csv = dir.join(format!("road-{seed}.csv"));
-        stdout(&bumpstop(&[
-            "export",
-            "road",
-            "--scenario",
-            scenario.to_str().unwrap(),
-            "-o",
-            csv.to_str().unwrap(),
-        ]));
+        export_road(&scenario, &csv);
         files.push(csv);
     }
     let bounce = |args: &[&str]| -> Vec<f64> {

@@ -109,14 +109,7 @@ fn drives_on_an_opencrg_surface_and_a_csv_profile_identify_the_healthy_car_throu
         "seeded.toml",
         "speed_kmh = 20.0\nduration_s = 120.0\n[road]\nclass = \"B\"\nseed = 47\n",
     );
-    stdout(&bumpstop(&[
-        "export",
-        "road",
-        "--scenario",
-        seeded.to_str().unwrap(),
-        "-o",
-        dir.join("profile.csv").to_str().unwrap(),
-    ]));
+    export_road(&seeded, &dir.join("profile.csv"));
     for file in ["road.KRBI.crg", "profile.csv"] {
         let scenario = scenario_file(
             &dir,

@@ -184,6 +184,18 @@ fn diagnose_on(csv: &Path, channels: &str, extra: &[&str]) -> serde_json::Value 
     serde_json::from_str(&stdout(&bumpstop(&args))).unwrap()
 }
 
+/// `export road`: the profile `scenario` drives, written to `csv`.
+fn export_road(scenario: &Path, csv: &Path) {
+    stdout(&bumpstop(&[
+        "export",
+        "road",
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "-o",
+        csv.to_str().unwrap(),
+    ]));
+}
+
 /// A class-B road at 20 km/h for 120 s, seed `seed`, with `faults` (TOML `[[faults]]` tables).
 fn road_scenario(dir: &Path, name: &str, seed: u32, faults: &str) -> PathBuf {
     scenario_file(

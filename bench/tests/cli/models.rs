@@ -103,14 +103,7 @@ fn road_classifies_an_exported_profile_and_refuses_bad_files() {
         "speed_kmh = 30.0\nduration_s = 300.0\n[road]\nclass = \"C\"\nseed = 5\nwaviness = 2.5\n",
     )
     .unwrap();
-    stdout(&bumpstop(&[
-        "export",
-        "road",
-        "--scenario",
-        scenario.to_str().unwrap(),
-        "-o",
-        csv.to_str().unwrap(),
-    ]));
+    export_road(&scenario, &csv);
     let json: serde_json::Value = serde_json::from_str(&stdout(&bumpstop(&[
         "road",
         csv.to_str().unwrap(),
@@ -274,14 +267,7 @@ fn an_opencrg_surface_in_each_format_drives_as_opencrgs_own_reader_reads_it() {
             &format!("speed_kmh = 20.0\nduration_s = 40.0\n[road]\nfile = \"{crg}\"\n"),
         );
         let csv = dir.join(format!("{format}.csv"));
-        stdout(&bumpstop(&[
-            "export",
-            "road",
-            "--scenario",
-            scenario.to_str().unwrap(),
-            "-o",
-            csv.to_str().unwrap(),
-        ]));
+        export_road(&scenario, &csv);
         // The drive starts level: each track less its first height.
         let got = read(&csv);
         assert_eq!(got.len(), expected.len(), "{format}");

@@ -266,14 +266,7 @@ fn validate_runs_a_suite_on_a_road_from_a_file() {
         "seeded.toml",
         "speed_kmh = 20.0\nduration_s = 120.0\n[road]\nclass = \"B\"\nseed = 61\n",
     );
-    stdout(&bumpstop(&[
-        "export",
-        "road",
-        "--scenario",
-        seeded.to_str().unwrap(),
-        "-o",
-        dir.join("road.csv").to_str().unwrap(),
-    ]));
+    export_road(&seeded, &dir.join("road.csv"));
     scenario_file(
         &dir,
         "drive.toml",

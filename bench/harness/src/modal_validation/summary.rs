@@ -150,13 +150,8 @@ pub(super) fn ratio_summaries(
     }
     (0..12)
         .map(|i| {
-            let (kind, corner) = (
-                ["spring", "damper", "tire"][i / 4],
-                bumpstop_models::Corner::ALL[i % 4],
-            );
-            let name = format!("{kind} {corner}");
-            let held =
-                |r: &bumpstop_modal::road_model::CornerRatios| r.undetermined.contains(&name);
+            let name = bumpstop_modal::road_model::corner_parameter_name(i);
+            let held = |r: &bumpstop_modal::road_model::CornerRatios| r.held()[i];
             let values: Vec<(u64, f64, [f64; 2], [f64; 2])> = rows
                 .iter()
                 .filter(|(_, r)| !held(r))

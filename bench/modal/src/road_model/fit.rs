@@ -169,7 +169,7 @@ pub fn fit(
     let (mut problem, measured, start) =
         prepare(spectra, roles, nominal, camera_x_m, road, options)?;
     let (mut fitted, mut information) =
-        fit_with_information(&problem, &measured, &start, roles, camera_x_m, road)?;
+        fit_from(&problem, &measured, &start, roles, camera_x_m, road)?;
     // Parameters the record does not determine, held at nominal and the rest refitted: left
     // free, they wander and take the others with them
     // (docs/results/2026-12-24-channel-sets.md).
@@ -181,8 +181,7 @@ pub fn fit(
         more.iter().for_each(|&i| problem.held_corners[i] = true);
         let mut restart = fitted.probe.fitted.clone();
         more.iter().for_each(|&i| restart[i] = 0.0);
-        (fitted, information) =
-            fit_with_information(&problem, &measured, &restart, roles, camera_x_m, road)?;
+        (fitted, information) = fit_from(&problem, &measured, &restart, roles, camera_x_m, road)?;
     }
     underdamped(fitted)
 }
@@ -233,20 +232,9 @@ fn undetermined(
     out
 }
 
-/// Scoring of `problem` from `start`, and the fit it ends at.
+/// Scoring of `problem` from `start`: the fit it ends at (its car not checked for
+/// over-damped modes, [`underdamped`]) and the unit Fisher information there.
 pub(super) fn fit_from(
-    problem: &Problem,
-    measured: &[C],
-    start: &[f64],
-    roles: &[ChannelRole],
-    camera_x_m: f64,
-    road: RoadKinematics,
-) -> Result<RoadModelFit, ModalError> {
-    underdamped(fit_with_information(problem, measured, start, roles, camera_x_m, road)?.0)
-}
-
-/// [`fit_from`], with the unit Fisher information of the point it ended at.
-fn fit_with_information(
     problem: &Problem,
     measured: &[C],
     start: &[f64],
@@ -338,7 +326,7 @@ fn check_signal(problem: &Problem, p: &[f64]) -> Result<(), ModalError> {
 
 /// `fit`, or an error naming its corner ratios where one mode of its car is over-damped: then
 /// the model does not explain the spectra.
-fn underdamped(fit: RoadModelFit) -> Result<RoadModelFit, ModalError> {
+pub(super) fn underdamped(fit: RoadModelFit) -> Result<RoadModelFit, ModalError> {
     if fit.car.try_modes().is_some() {
         return Ok(fit);
     }

@@ -223,14 +223,15 @@ impl LoadProbe {
         let mut start = load.parameters.clone();
         start[..12].copy_from_slice(corners);
         self.release_held(&mut start);
-        fit_from(
+        let (fit, _) = fit_from(
             &problem,
             &measured,
             &start,
             &self.roles,
             self.camera_x_m,
             self.road,
-        )
+        )?;
+        underdamped(fit)
     }
 }
 

@@ -74,6 +74,12 @@ pub fn corner_parameter_name(k: usize) -> String {
     format!("{kind} {corner}")
 }
 
+/// Which of the twelve corner parameters `names` lists (as [`corner_parameter_name`] writes
+/// them).
+pub fn named_parameters(names: &[String]) -> [bool; 12] {
+    std::array::from_fn(|k| names.contains(&corner_parameter_name(k)))
+}
+
 /// Which edge of `range` the parameter `v` is on: −1 the low one, +1 the high one, 0 neither
 /// (within 1e-9 of a bound counts as on it).
 pub(super) fn edge((low, high): (f64, f64), v: f64) -> f64 {
