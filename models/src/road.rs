@@ -270,7 +270,8 @@ impl RandomProfile {
         if u < 0.0 || u >= (samples.len() - 1) as f64 {
             return 0.0;
         }
-        let i = u.floor() as usize;
+        // u ≥ 0: truncation is the floor, without a call to libm's.
+        let i = u as usize;
         let w = u - i as f64;
         samples[i] * (1.0 - w) + samples[i + 1] * w
     }

@@ -8,6 +8,7 @@ use std::sync::Arc;
 
 use bumpstop_models::channels::{ChannelRecord, vehicle_channel_names};
 use bumpstop_models::mjcf::{self, CarGeometry, names, track_of};
+use bumpstop_models::scenario::Integrator;
 use bumpstop_models::vehicle::GRAVITY_M_PER_S2;
 use bumpstop_models::{Corner, Scenario};
 
@@ -313,12 +314,45 @@ impl Simulation {
     /// for a nose-down tilt and the monitor's `exact` turns into a drift of speed × that tilt
     /// (docs/results/2026-12-22-constants.md#the-road-followers).
     pub(crate) fn place_followers(&mut self, ahead: f64) {
+        let under = self.followers_under_hubs();
+        self.place_followers_from(&under, ahead);
+    }
+
+    /// Each follower's position under its hub: the hub's x and y, the road input at that x.
+    /// The input is the costly part (the wheel's envelope), so a step computes it once.
+    fn followers_under_hubs(&self) -> [[f64; 3]; 4] {
         let hubs = self.hub_positions();
+        std::array::from_fn(|i| {
+            let hub = hubs[i];
+            let input = self
+                .scenario
+                .road
+                .wheel_input_m(track_of(Corner::ALL[i]), hub.x);
+            [hub.x, hub.y, input]
+        })
+    }
+
+    fn place_followers_from(&mut self, under: &[[f64; 3]; 4], ahead: f64) {
         let ahead = ahead * self.data.qvel()[self.ids.qvel_x] * self.scenario.sim.timestep_s;
         for c in Corner::ALL {
-            let hub = hubs[c.index()];
-            let input = self.scenario.road.wheel_input_m(track_of(c), hub.x);
-            self.data.mocap_pos_mut()[self.ids.mocap[c.index()]] = [hub.x + ahead, hub.y, input];
+            let [x, y, input] = under[c.index()];
+            self.data.mocap_pos_mut()[self.ids.mocap[c.index()]] = [x + ahead, y, input];
+        }
+    }
+
+    /// `mj_step` without the sensors: its opening forward pass runs with the followers half a
+    /// step ahead, where no sample is read ([`Self::sample`] reads the pass before it). The
+    /// sensors feed nothing back, so the state is the one `mj_step` gives, bit for bit.
+    fn integrate(&mut self) {
+        let d = &mut self.data;
+        d.check_pos();
+        d.check_vel();
+        d.forward_skip(MjtStage::mjSTAGE_NONE, true);
+        d.check_acc();
+        match self.scenario.sim.integrator {
+            Integrator::Rk4 => d.runge_kutta(4),
+            Integrator::Euler => d.euler(),
+            Integrator::Implicitfast => d.implicit(),
         }
     }
 
@@ -375,14 +409,15 @@ impl Simulation {
         {
             self.ratios = bumpstop_models::PartRatios::of(&self.scenario.vehicle, parts.current());
         }
-        self.place_followers(0.0);
+        let under = self.followers_under_hubs();
+        self.place_followers_from(&under, 0.0);
         self.data.forward();
         let mut qpos = [0.0; 16];
         let nq = self.data.qpos().len();
         qpos[..nq].copy_from_slice(self.data.qpos());
         let (truth, now) = self.sample(&qpos[..nq]);
-        self.place_followers(0.5);
-        self.data.step();
+        self.place_followers_from(&under, 0.5);
+        self.integrate();
         if !self.data.qpos().iter().all(|v| v.is_finite()) {
             return Err(SimError::Diverged {
                 scenario: self.scenario.name.clone(),

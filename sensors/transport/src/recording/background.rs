@@ -1,6 +1,7 @@
 //! A recording written on a thread of its own: the run hands each message over and goes on
 //! while the chunks are compressed and written; the order is kept and nothing is dropped (a full
-//! queue makes the run wait).
+//! queue makes the run wait). Messages cross to the writer in batches: one hand-over per
+//! message cost the run a wake-up of the writer's thread each time, more than encoding it.
 
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
@@ -8,16 +9,25 @@ use std::thread::JoinHandle;
 use super::{RecordError, Recorder};
 use crate::messages::Encoded;
 
-/// Messages waiting for the writer at most (about a third of a second of rendered stereo at
-/// 90 Hz): beyond, the run waits for it.
-pub const QUEUE: usize = 64;
+/// Batches waiting for the writer at most: beyond, the run waits for it.
+pub const QUEUE: usize = 8;
+
+/// A batch is handed over once it holds this many messages (a seventh of a second of a
+/// projected drive's traffic)…
+pub const BATCH_MESSAGES: usize = 256;
+
+/// …or this many bytes (a few rendered images), whichever comes first. The queue holds at most
+/// `QUEUE` such batches: about a third of a second of rendered stereo at 90 Hz.
+pub const BATCH_BYTES: usize = 1 << 20;
 
 /// A [`Recorder`] on its own thread.
 #[derive(Debug)]
 pub struct BackgroundRecorder {
     path: std::path::PathBuf,
-    queue: Option<SyncSender<Encoded>>,
+    queue: Option<SyncSender<Vec<Encoded>>>,
     writer: Option<JoinHandle<Result<Recorder, RecordError>>>,
+    batch: Vec<Encoded>,
+    batch_bytes: usize,
 }
 
 impl BackgroundRecorder {
@@ -37,14 +47,27 @@ impl BackgroundRecorder {
             path,
             queue: Some(queue),
             writer: Some(writer),
+            batch: Vec::with_capacity(BATCH_MESSAGES),
+            batch_bytes: 0,
         })
     }
 
-    /// Hands `message` to the writer, waiting while its queue is full; the writer's error, once
-    /// it has failed.
+    /// Adds `message` to the batch, and hands a full batch to the writer, waiting while its
+    /// queue is full; the writer's error, once it has failed.
     pub fn write_encoded(&mut self, message: &Encoded) -> Result<(), RecordError> {
+        self.batch_bytes += message.bytes.len();
+        self.batch.push(message.clone());
+        if self.batch.len() >= BATCH_MESSAGES || self.batch_bytes >= BATCH_BYTES {
+            self.hand_over()?;
+        }
+        Ok(())
+    }
+
+    fn hand_over(&mut self) -> Result<(), RecordError> {
+        let batch = std::mem::replace(&mut self.batch, Vec::with_capacity(BATCH_MESSAGES));
+        self.batch_bytes = 0;
         let sent = match &self.queue {
-            Some(q) => q.send(message.clone()).is_ok(),
+            Some(q) => q.send(batch).is_ok(),
             None => false,
         };
         if sent {
@@ -64,6 +87,9 @@ impl BackgroundRecorder {
     /// Waits for the writer to write what is queued, then finishes the file; the number of
     /// messages written.
     pub fn finish(mut self) -> Result<u32, RecordError> {
+        if !self.batch.is_empty() {
+            self.hand_over()?;
+        }
         self.queue = None;
         self.join()?.finish()
     }
@@ -84,8 +110,8 @@ impl BackgroundRecorder {
 }
 
 impl Drop for BackgroundRecorder {
-    /// A recording not finished: the writer stops, and the unfinished file is left as
-    /// [`Recorder`] leaves one.
+    /// A recording not finished: the writer stops (with the batch not yet handed over), and the
+    /// unfinished file is left as [`Recorder`] leaves one.
     fn drop(&mut self) {
         self.queue = None;
         if let Some(w) = self.writer.take() {
@@ -94,9 +120,14 @@ impl Drop for BackgroundRecorder {
     }
 }
 
-fn write_all(mut recorder: Recorder, messages: Receiver<Encoded>) -> Result<Recorder, RecordError> {
-    for m in messages {
-        recorder.write_encoded(&m)?;
+fn write_all(
+    mut recorder: Recorder,
+    batches: Receiver<Vec<Encoded>>,
+) -> Result<Recorder, RecordError> {
+    for batch in batches {
+        for m in &batch {
+            recorder.write_encoded(m)?;
+        }
     }
     Ok(recorder)
 }
@@ -132,6 +163,42 @@ mod tests {
     }
 
     #[test]
+    fn large_and_small_messages_keep_their_order() {
+        let dir =
+            std::env::temp_dir().join(format!("bumpstop-background-l-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("run.mcap");
+        let mut r = BackgroundRecorder::start(Recorder::create(&path).unwrap()).unwrap();
+        let mut sizes = Vec::new();
+        for k in 0..40_u64 {
+            let stamp = Time::from_nanoseconds(k * 1_000_000);
+            let imu = Imu::level(Header {
+                stamp,
+                frame_id: "imu".into(),
+            });
+            let mut m = Encoded::new("t/imu/data", stamp, &imu);
+            if k % 3 == 0 {
+                // An image's worth: a batch fills by its bytes after a few of these.
+                m.bytes.resize(400_000, k as u8);
+            }
+            sizes.push(m.bytes.len());
+            r.write_encoded(&m).unwrap();
+        }
+        assert_eq!(r.finish().unwrap(), 40);
+        let bytes = std::fs::read(&path).unwrap();
+        let read: Vec<(u64, usize)> = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .map(|m| {
+                let m = m.unwrap();
+                (m.log_time, m.data.len())
+            })
+            .collect();
+        let expected: Vec<(u64, usize)> = (0..40).map(|k| k * 1_000_000).zip(sizes).collect();
+        assert_eq!(read, expected);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
     fn a_writer_that_fails_says_why_on_the_next_message() {
         let dir =
             std::env::temp_dir().join(format!("bumpstop-background-f-{}", std::process::id()));
@@ -147,7 +214,7 @@ mod tests {
             ..Encoded::new("t/x", Time::default(), &imu)
         };
         let mut failed = None;
-        for _ in 0..(QUEUE + 2) {
+        for _ in 0..((QUEUE + 2) * BATCH_MESSAGES) {
             if let Err(e) = r.write_encoded(&wrong) {
                 failed = Some(e);
                 break;
