@@ -54,7 +54,8 @@ pub struct StereoFrame {
 pub struct RenderTimes {
     /// Stereo pairs rendered.
     pub pairs: u64,
-    /// Wall time from a frame's request to both its images.
+    /// Wall time the caller spent submitting frames and waiting for their images (frames
+    /// drawing while the caller steps the physics cost none).
     pub wall: Duration,
     /// Posing the visual scene from the physics state and building MuJoCo's scene of it.
     pub scene: Duration,
@@ -173,11 +174,23 @@ impl EyeThread {
     }
 }
 
+/// Stereo pairs a [`StereoRenderer`] draws at once: each has its two eyes' threads and
+/// contexts, so that one pair's triangles are set up while the one before it is rasterised and
+/// read back.
+pub const FRAMES_IN_FLIGHT: usize = 2;
+
 /// A stereo renderer with the scenario's camera resolution, on the scenario's OpenGL
-/// (`[render] gl`): each eye on a thread and an OpenGL context of its own, so that one eye's
-/// geometry is transformed while the other's is rasterised.
+/// (`[render] gl`): each eye of each of [`FRAMES_IN_FLIGHT`] pairs on a thread and an OpenGL
+/// context of its own, so that one eye's geometry is transformed while another's is
+/// rasterised. Frames are submitted ([`Self::submit`]) and collected ([`Self::collect`]) in
+/// order.
 pub struct StereoRenderer {
-    eyes: [EyeThread; 2],
+    pairs: Vec<[EyeThread; 2]>,
+    /// The pair the next frame goes to.
+    next: usize,
+    /// The pairs of the frames submitted and not yet collected, oldest first.
+    in_flight: std::collections::VecDeque<usize>,
+    scenario: String,
     /// The GL renderer's name, as `glGetString(GL_RENDERER)` gives it.
     renderer: String,
     model: Arc<MjModel>,
@@ -236,10 +249,19 @@ impl StereoRenderer {
             width: w,
             height: h,
         };
-        let (left, renderer) = EyeThread::spawn(setup(left)).map_err(&fail)?;
-        let (right, _) = EyeThread::spawn(setup(right)).map_err(&fail)?;
+        let mut pairs = Vec::with_capacity(FRAMES_IN_FLIGHT);
+        let mut renderer = String::new();
+        for _ in 0..FRAMES_IN_FLIGHT {
+            let (l, name) = EyeThread::spawn(setup(left)).map_err(&fail)?;
+            let (r, _) = EyeThread::spawn(setup(right)).map_err(&fail)?;
+            renderer = name;
+            pairs.push([l, r]);
+        }
         Ok(Self {
-            eyes: [left, right],
+            pairs,
+            next: 0,
+            in_flight: std::collections::VecDeque::with_capacity(FRAMES_IN_FLIGHT),
+            scenario: scenario.name.clone(),
             renderer,
             model,
             gl,
@@ -270,12 +292,28 @@ impl StereoRenderer {
         &self.model
     }
 
-    /// Renders both eyes for the simulation's current state (time [`Simulation::time_s`]).
-    pub fn render(&mut self, sim: &Simulation) -> Result<StereoFrame, SimError> {
+    /// Frames submitted and not yet collected.
+    pub fn in_flight(&self) -> usize {
+        self.in_flight.len()
+    }
+
+    /// Whether another frame can be submitted before the oldest is collected.
+    pub fn can_submit(&self) -> bool {
+        self.in_flight.len() < self.pairs.len()
+    }
+
+    /// Starts drawing both eyes for the simulation's current state (time
+    /// [`Simulation::time_s`]); an error when [`FRAMES_IN_FLIGHT`] frames are already drawing.
+    pub fn submit(&mut self, sim: &Simulation) -> Result<(), SimError> {
         let fail = |message: String| SimError::Render {
             scenario: sim.scenario().name.clone(),
             message,
         };
+        if !self.can_submit() {
+            return Err(fail(format!(
+                "{FRAMES_IN_FLIGHT} frames are drawing: collect one before submitting another"
+            )));
+        }
         let start = Instant::now();
         let physics = &sim.data;
         let pose = Arc::new(Pose {
@@ -284,11 +322,39 @@ impl StereoRenderer {
             mocap_quat: physics.mocap_quat().to_vec(),
         });
         self.times.scene += start.elapsed();
-        for eye in &self.eyes {
+        for eye in &self.pairs[self.next] {
             eye.send(&pose).map_err(&fail)?;
         }
+        self.in_flight.push_back(self.next);
+        self.next = (self.next + 1) % self.pairs.len();
+        self.times.wall += start.elapsed();
+        Ok(())
+    }
+
+    /// Draws both eyes for the simulation's current state and waits for them (with no other
+    /// frame drawing).
+    pub fn render(&mut self, sim: &Simulation) -> Result<StereoFrame, SimError> {
+        self.submit(sim)?;
+        while self.in_flight.len() > 1 {
+            self.collect()?;
+        }
+        self.collect()
+    }
+
+    /// Waits for the oldest frame submitted and gives its images; an error when none is
+    /// drawing.
+    pub fn collect(&mut self) -> Result<StereoFrame, SimError> {
+        let start = Instant::now();
+        let fail = |message: String| SimError::Render {
+            scenario: self.scenario.clone(),
+            message,
+        };
+        let pair = self
+            .in_flight
+            .pop_front()
+            .ok_or_else(|| fail("no frame is drawing".into()))?;
         let mut images = Vec::with_capacity(2);
-        for eye in &self.eyes {
+        for eye in &self.pairs[pair] {
             let (image, t) = eye.answer().map_err(&fail)?;
             self.times.scene += t.scene;
             self.times.draw += t.draw;

@@ -73,6 +73,20 @@ pub struct SimSource {
     parts: Option<PartRatios>,
     /// Whether the scenario has faults, so the parts are published.
     publish_parts: bool,
+    /// Messages produced behind a frame still drawing, in stamp order: they leave once the
+    /// frames before them have their images.
+    waiting: std::collections::VecDeque<Waiting>,
+}
+
+/// A message held back, or the place of a frame's messages (both eyes' images and camera
+/// info) while it draws.
+#[derive(Debug)]
+enum Waiting {
+    Message(Encoded),
+    Frame {
+        time_s: f64,
+        messages: Option<Vec<Encoded>>,
+    },
 }
 
 fn header(t: f64, frame: &str) -> Header {
@@ -140,6 +154,7 @@ impl SimSource {
             encoding: std::time::Duration::ZERO,
             parts: None,
             publish_parts: !scenario.faults.is_empty(),
+            waiting: std::collections::VecDeque::new(),
         })
     }
 
@@ -190,11 +205,53 @@ impl SimSource {
     }
 
     /// Advances one physics step and appends its messages to `out` in stamp order; `false`
-    /// once the scenario's duration is done.
+    /// once the scenario's duration is done. With rendered images, a step's messages wait
+    /// behind a frame still drawing and come out, in order, with a later step's (the last step
+    /// gives all that is left).
     pub fn next_step(&mut self, out: &mut Vec<Encoded>) -> Result<bool, SourceError> {
         if self.step >= self.steps {
             return Ok(false);
         }
+        let mut produced = Vec::new();
+        self.produce_step(&mut produced)?;
+        if self.renderer.is_none() {
+            out.append(&mut produced);
+            return Ok(true);
+        }
+        self.waiting
+            .extend(produced.into_iter().map(Waiting::Message));
+        if self.step >= self.steps {
+            while self.renderer.as_ref().is_some_and(|r| r.in_flight() > 0) {
+                self.collect_frame()?;
+            }
+        }
+        while let Some(w) = self.waiting.front_mut() {
+            match w {
+                Waiting::Message(_) => {
+                    if let Some(Waiting::Message(m)) = self.waiting.pop_front() {
+                        out.push(m);
+                    }
+                }
+                Waiting::Frame {
+                    messages: Some(_), ..
+                } => {
+                    if let Some(Waiting::Frame {
+                        messages: Some(mut m),
+                        ..
+                    }) = self.waiting.pop_front()
+                    {
+                        out.append(&mut m);
+                    }
+                }
+                Waiting::Frame { messages: None, .. } => break,
+            }
+        }
+        Ok(true)
+    }
+
+    /// One physics step's messages, a frame's as a [`Waiting::Frame`] placeholder when its
+    /// images are still drawing.
+    fn produce_step(&mut self, out: &mut Vec<Encoded>) -> Result<(), SourceError> {
         // Frames at exact multiples of the frame period: the first one of the initial state.
         if self.step == 0 {
             self.render(out)?;
@@ -253,7 +310,7 @@ impl SimSource {
             self.wheels(&truth, out);
             self.twist(&truth, out);
         }
-        Ok(true)
+        Ok(())
     }
 
     /// Where the wheels are in `truth`, at the camera's rate.
@@ -352,7 +409,7 @@ impl SimSource {
     /// Both eyes' images and camera info of the current state, if rendering; the projected
     /// tips in the `projected` camera mode.
     fn render(&mut self, out: &mut Vec<Encoded>) -> Result<(), SourceError> {
-        let Some(r) = self.renderer.as_mut() else {
+        let Some(full) = self.renderer.as_ref().map(|r| !r.can_submit()) else {
             return self.project(out);
         };
         let t = self.sim.time_s();
@@ -360,14 +417,48 @@ impl SimSource {
             let pose = board.poses[self.frames as usize % board.poses.len()];
             place_chessboard(&mut self.sim, pose)?;
         }
-        let frame = r.render(&self.sim)?;
+        if full {
+            self.collect_frame()?;
+        }
+        if let Some(r) = self.renderer.as_mut() {
+            r.submit(&self.sim)?;
+        }
+        // What this step produced so far goes ahead of the frame; the rest waits behind it.
+        self.waiting.extend(out.drain(..).map(Waiting::Message));
+        self.waiting.push_back(Waiting::Frame {
+            time_s: t,
+            messages: None,
+        });
+        self.frames += 1;
+        Ok(())
+    }
+
+    /// Waits for the oldest frame drawing and puts its images and camera info in its place.
+    fn collect_frame(&mut self) -> Result<(), SourceError> {
+        let Some(r) = self.renderer.as_mut() else {
+            return Ok(());
+        };
+        let frame = r.collect()?;
+        let Some(time_s) = self.waiting.iter().find_map(|w| match w {
+            Waiting::Frame {
+                time_s,
+                messages: None,
+            } => Some(*time_s),
+            _ => None,
+        }) else {
+            return Err(SourceError::Sim(SimError::Render {
+                scenario: self.sim.scenario().name.clone(),
+                message: "a frame came back that was not waited for".into(),
+            }));
+        };
         let encoding = std::time::Instant::now();
+        let mut messages = Vec::with_capacity(4);
         for (eye, data, frame_id) in [
             (Eye::Left, frame.left, FRAME_LEFT),
             (Eye::Right, frame.right, FRAME_RIGHT),
         ] {
             let image = Image {
-                header: header(t, frame_id),
+                header: header(time_s, frame_id),
                 height: frame.height as u32,
                 width: frame.width as u32,
                 encoding: "rgb8".into(),
@@ -375,15 +466,23 @@ impl SimSource {
                 step: 3 * frame.width as u32,
                 data,
             };
-            out.push(Encoded::new(
+            messages.push(Encoded::new(
                 self.topics.image(eye),
                 image.header.stamp,
                 &image,
             ));
-            out.push(self.camera_info(eye, t, frame_id));
+            messages.push(self.camera_info(eye, time_s, frame_id));
+        }
+        let slot = self.waiting.iter_mut().find_map(|w| match w {
+            Waiting::Frame {
+                messages: m @ None, ..
+            } => Some(m),
+            _ => None,
+        });
+        if let Some(slot) = slot {
+            *slot = Some(messages);
         }
         self.encoding += encoding.elapsed();
-        self.frames += 1;
         Ok(())
     }
 }
@@ -438,5 +537,73 @@ impl crate::source::Source for SimSource {
 
     fn next(&mut self, out: &mut Vec<Encoded>) -> Result<bool, SourceError> {
         self.next_step(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Frames draw while the physics goes on, yet every message leaves in stamp order, each
+    /// image with its camera info, and the last step gives the frames still drawing.
+    #[test]
+    fn rendered_frames_leave_in_stamp_order_and_none_is_lost() {
+        let mut s = Scenario::builtin("bump-20kmh").unwrap();
+        s.duration_s = 0.2;
+        let topics = Topics::new("t");
+        let mut source = SimSource::new(&s, topics.clone(), 90.0, true).unwrap();
+        let mut all = Vec::new();
+        let mut calls_without_images = 0;
+        loop {
+            let mut out = Vec::new();
+            if !source.next_step(&mut out).unwrap() {
+                break;
+            }
+            let images = out
+                .iter()
+                .filter(|m| m.topic == topics.image(Eye::Left))
+                .count();
+            if images == 0 && source.step.is_multiple_of(source.steps_per_frame) {
+                calls_without_images += 1;
+            }
+            all.extend(out);
+        }
+        assert!(
+            calls_without_images > 0,
+            "a frame's images came out with the step that drew it: nothing was drawn ahead"
+        );
+        // Each topic in stamp order, and each image in its place in the truth stream: after
+        // every true pose stamped before it, before every one stamped after it.
+        let stamp = |k: usize| all[k].stamp.nanoseconds();
+        let pose = topics.camera_pose();
+        for topic in [topics.imu(), pose.clone(), topics.image(Eye::Left)] {
+            let at: Vec<usize> = (0..all.len()).filter(|&k| all[k].topic == topic).collect();
+            assert!(
+                at.windows(2).all(|w| stamp(w[0]) < stamp(w[1])),
+                "{topic} out of stamp order"
+            );
+        }
+        for k in (0..all.len()).filter(|&k| all[k].topic == topics.image(Eye::Left)) {
+            let misplaced = (0..all.len()).find(|&j| {
+                all[j].topic == pose
+                    && ((j < k && stamp(j) > stamp(k)) || (j > k && stamp(j) < stamp(k)))
+            });
+            assert!(
+                misplaced.is_none(),
+                "image at {} out of its place",
+                stamp(k)
+            );
+        }
+        let frames = (s.duration_s * 90.0).round() as usize + 1;
+        for eye in [Eye::Left, Eye::Right] {
+            let (image, info) = (topics.image(eye), topics.camera_info(eye));
+            let at: Vec<usize> = (0..all.len()).filter(|&k| all[k].topic == image).collect();
+            assert_eq!(at.len(), frames, "{eye:?} images");
+            for k in at {
+                assert_eq!(all[k + 1].topic, info, "an image without its camera info");
+                assert_eq!(all[k + 1].stamp, all[k].stamp);
+            }
+        }
+        assert_eq!(source.frames as usize, frames);
     }
 }

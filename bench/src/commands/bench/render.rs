@@ -29,8 +29,15 @@ pub(super) fn run(args: &crate::cli::BenchRenderArgs, out: &mut dyn Write) -> Re
     let pairs = 40;
     let before = renderer.times();
     let start = Instant::now();
+    // As `sim` draws them: a frame submitted while the one before it is still drawing.
     for _ in 0..pairs {
-        renderer.render(&sim)?;
+        if !renderer.can_submit() {
+            renderer.collect()?;
+        }
+        renderer.submit(&sim)?;
+    }
+    while renderer.in_flight() > 0 {
+        renderer.collect()?;
     }
     let pair_s = start.elapsed().as_secs_f64() / pairs as f64;
     let alone = stages(&before, &renderer.times());
