@@ -156,7 +156,7 @@ fn stages<E>(
     let mut line = format!("where the time went: physics {:.2} s", s(source.physics));
     if let Some(r) = source.render_times() {
         line += &format!(
-            ", rendering {:.2} s (on the eyes' two threads together: scene {:.2}, draw {:.2}, read back {:.2}), encoding images {:.2} s",
+            ", rendering {:.2} s (on the eyes' threads together: scene {:.2}, draw {:.2}, read back {:.2}), encoding images {:.2} s",
             s(r.wall),
             s(r.scene),
             s(r.draw),

@@ -172,6 +172,17 @@ impl EyeThread {
             .recv()
             .map_err(|_| "a render thread ended".to_string())?
     }
+
+    /// The answer if it is in, without waiting.
+    fn try_answer(&self) -> Option<EyeAnswer> {
+        match self.from.try_recv() {
+            Ok(answer) => Some(answer),
+            Err(std::sync::mpsc::TryRecvError::Empty) => None,
+            Err(std::sync::mpsc::TryRecvError::Disconnected) => {
+                Some(Err("a render thread ended".to_string()))
+            }
+        }
+    }
 }
 
 /// Stereo pairs a [`StereoRenderer`] draws at once: each has its two eyes' threads and
@@ -190,6 +201,8 @@ pub struct StereoRenderer {
     next: usize,
     /// The pairs of the frames submitted and not yet collected, oldest first.
     in_flight: std::collections::VecDeque<usize>,
+    /// The oldest frame's images that are in, by eye.
+    arrived: [Option<(Vec<u8>, RenderTimes)>; 2],
     scenario: String,
     /// The GL renderer's name, as `glGetString(GL_RENDERER)` gives it.
     renderer: String,
@@ -261,6 +274,7 @@ impl StereoRenderer {
             pairs,
             next: 0,
             in_flight: std::collections::VecDeque::with_capacity(FRAMES_IN_FLIGHT),
+            arrived: [None, None],
             scenario: scenario.name.clone(),
             renderer,
             model,
@@ -341,6 +355,28 @@ impl StereoRenderer {
         self.collect()
     }
 
+    /// The oldest frame's images if both eyes have finished it, without waiting.
+    pub fn poll(&mut self) -> Result<Option<StereoFrame>, SimError> {
+        let Some(&pair) = self.in_flight.front() else {
+            return Ok(None);
+        };
+        for (k, eye) in self.pairs[pair].iter().enumerate() {
+            if self.arrived[k].is_none()
+                && let Some(answer) = eye.try_answer()
+            {
+                self.arrived[k] = Some(answer.map_err(|message| SimError::Render {
+                    scenario: self.scenario.clone(),
+                    message,
+                })?);
+            }
+        }
+        if self.arrived.iter().all(Option::is_some) {
+            self.collect().map(Some)
+        } else {
+            Ok(None)
+        }
+    }
+
     /// Waits for the oldest frame submitted and gives its images; an error when none is
     /// drawing.
     pub fn collect(&mut self) -> Result<StereoFrame, SimError> {
@@ -354,8 +390,11 @@ impl StereoRenderer {
             .pop_front()
             .ok_or_else(|| fail("no frame is drawing".into()))?;
         let mut images = Vec::with_capacity(2);
-        for eye in &self.pairs[pair] {
-            let (image, t) = eye.answer().map_err(&fail)?;
+        for (k, eye) in self.pairs[pair].iter().enumerate() {
+            let (image, t) = match self.arrived[k].take() {
+                Some(answer) => answer,
+                None => eye.answer().map_err(&fail)?,
+            };
             self.times.scene += t.scene;
             self.times.draw += t.draw;
             self.times.read += t.read;

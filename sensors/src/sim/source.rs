@@ -225,6 +225,16 @@ impl SimSource {
                 self.collect_frame()?;
             }
         }
+        // Frames already drawn leave now, not when the next frame needs their place.
+        while let Some(frame) = self
+            .renderer
+            .as_mut()
+            .map(|r| r.poll())
+            .transpose()?
+            .flatten()
+        {
+            self.place_frame(frame)?;
+        }
         while let Some(w) = self.waiting.front_mut() {
             match w {
                 Waiting::Message(_) => {
@@ -439,6 +449,11 @@ impl SimSource {
             return Ok(());
         };
         let frame = r.collect()?;
+        self.place_frame(frame)
+    }
+
+    /// Puts `frame`'s images and camera info in the place of the oldest frame waited for.
+    fn place_frame(&mut self, frame: crate::sim::render::StereoFrame) -> Result<(), SourceError> {
         let Some(time_s) = self.waiting.iter().find_map(|w| match w {
             Waiting::Frame {
                 time_s,
