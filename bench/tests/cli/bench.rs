@@ -344,6 +344,7 @@ fn render_benchmark_renders_stereo_pairs_through_egl_and_osmesa() {
         );
         assert_eq!(v["frames"], 10, "frames at 0, 1/90, …, 9/90 s within 0.1 s");
         assert!(v["pairs_per_s"].as_f64().unwrap() > 1.0);
+        assert_eq!(v["target_pairs_per_s"], 90.0, "the camera's rate");
         assert_eq!(v["gl"], gl);
         // The GL renderer obtained is named (Mesa's software one here, a GPU's where one is).
         assert!(!v["gl_renderer"].as_str().unwrap().is_empty(), "{v}");

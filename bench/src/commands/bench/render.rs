@@ -72,7 +72,7 @@ pub(super) fn run(args: &crate::cli::BenchRenderArgs, out: &mut dyn Write) -> Re
         writeln!(
             out,
             "{}",
-            serde_json::json!({ "gl": gl, "gl_renderer": gl_renderer, "width": w, "height": h, "pairs_per_s": 1.0 / pair_s, "ms_per_pair": pair_s * 1e3, "stages_ms_per_pair": alone, "frame_rate_hz": args.rate_hz, "frames": frames, "real_time_factor_with_rendering": rtf, "stages_ms_per_pair_with_physics": in_loop, "physics_and_encoding_ms_per_pair": rest_ms, "target_pairs_per_s": 45.0 })
+            serde_json::json!({ "gl": gl, "gl_renderer": gl_renderer, "width": w, "height": h, "pairs_per_s": 1.0 / pair_s, "ms_per_pair": pair_s * 1e3, "stages_ms_per_pair": alone, "frame_rate_hz": args.rate_hz, "frames": frames, "real_time_factor_with_rendering": rtf, "stages_ms_per_pair_with_physics": in_loop, "physics_and_encoding_ms_per_pair": rest_ms, "target_pairs_per_s": args.rate_hz })
         )?;
         return Ok(());
     }
@@ -83,14 +83,15 @@ pub(super) fn run(args: &crate::cli::BenchRenderArgs, out: &mut dyn Write) -> Re
     )?;
     writeln!(
         out,
-        "  stereo pairs:                    {:8.1} /s ({:.1} ms a pair; target 45 /s: ratio {:.2})",
+        "  stereo pairs:                    {:8.1} /s ({:.1} ms a pair; target {:.0} /s, the camera's rate: ratio {:.2})",
         1.0 / pair_s,
         pair_s * 1e3,
-        1.0 / pair_s / 45.0
+        args.rate_hz,
+        1.0 / pair_s / args.rate_hz
     )?;
     writeln!(
         out,
-        "    per pair, both eyes' threads: scene {:.2} ms, draw {:.2} ms, read back {:.2} ms",
+        "    per pair, the eyes' threads together: scene {:.2} ms, draw {:.2} ms, read back {:.2} ms",
         alone.scene, alone.draw, alone.read
     )?;
     writeln!(
@@ -100,7 +101,7 @@ pub(super) fn run(args: &crate::cli::BenchRenderArgs, out: &mut dyn Write) -> Re
     )?;
     writeln!(
         out,
-        "    per pair, both eyes' threads: scene {:.2} ms, draw {:.2} ms, read back {:.2} ms; on the main thread, physics, IMU, truth and encoding {:.2} ms",
+        "    per pair, the eyes' threads together: scene {:.2} ms, draw {:.2} ms, read back {:.2} ms; on the main thread, physics, IMU, truth and encoding {:.2} ms",
         in_loop.scene, in_loop.draw, in_loop.read, rest_ms
     )?;
     Ok(())
