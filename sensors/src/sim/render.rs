@@ -185,10 +185,12 @@ impl EyeThread {
     }
 }
 
-/// Stereo pairs a [`StereoRenderer`] draws at once: each has its two eyes' threads and
-/// contexts, so that one pair's triangles are set up while the one before it is rasterised and
-/// read back.
-pub const FRAMES_IN_FLIGHT: usize = 2;
+/// Stereo pairs a [`StereoRenderer`] draws at once, each with its two eyes' threads and
+/// contexts; the simulator steps on while they draw. One: with two pairs (four contexts) Mesa's
+/// llvmpipe crashed once in nine rendered 120 s drives, a segfault in `swrast_dri.so` on an
+/// eye's thread. Its contexts share one screen, and a read-back looks through every context's
+/// scene while the others are drawing (docs/results/2026-12-25-real-time.md).
+pub const FRAMES_IN_FLIGHT: usize = 1;
 
 /// A stereo renderer with the scenario's camera resolution, on the scenario's OpenGL
 /// (`[render] gl`): each eye of each of [`FRAMES_IN_FLIGHT`] pairs on a thread and an OpenGL

@@ -568,24 +568,24 @@ mod tests {
         let topics = Topics::new("t");
         let mut source = SimSource::new(&s, topics.clone(), 90.0, true).unwrap();
         let mut all = Vec::new();
-        let mut calls_without_images = 0;
+        let mut drawn_ahead = 0;
+        let dt = s.sim.timestep_s;
         loop {
             let mut out = Vec::new();
             if !source.next_step(&mut out).unwrap() {
                 break;
             }
-            let images = out
+            // A frame drawn ahead leaves with a later step than the one it shows.
+            drawn_ahead += out
                 .iter()
                 .filter(|m| m.topic == topics.image(Eye::Left))
+                .filter(|m| (m.stamp.nanoseconds() as f64 * 1e-9 / dt).round() < source.step as f64)
                 .count();
-            if images == 0 && source.step.is_multiple_of(source.steps_per_frame) {
-                calls_without_images += 1;
-            }
             all.extend(out);
         }
         assert!(
-            calls_without_images > 0,
-            "a frame's images came out with the step that drew it: nothing was drawn ahead"
+            drawn_ahead > 0,
+            "every frame came out with the step that drew it"
         );
         // Each topic in stamp order, and each image in its place in the truth stream: after
         // every true pose stamped before it, before every one stamped after it.
