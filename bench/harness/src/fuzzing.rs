@@ -158,24 +158,33 @@ fn monitor(mut data: &[u8]) {
     let _ = monitor.finish();
 }
 
-/// A file of the process's own holding `data`, for the readers that take a path.
-fn scratch_file(name: &str, data: &[u8]) -> PathBuf {
+/// A file of the process's own holding `data`, for the readers that take a path; removed when
+/// dropped.
+struct Scratch(PathBuf);
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
+
+fn scratch_file(name: &str, data: &[u8]) -> Scratch {
     let path = std::env::temp_dir().join(format!("bumpstop-fuzz-{}-{name}", std::process::id()));
     std::fs::write(&path, data).expect("the fuzz scratch file is writable");
-    path
+    Scratch(path)
 }
 
 fn mcap(data: &[u8]) {
     use bumpstop_transport::recording::{Compression, salvage, summary};
-    let path = scratch_file("input.mcap", data);
-    let _ =
-        bumpstop_monitor::recording::run_recording(&path, "bumpstop", MonitorOptions::default());
+    let scratch = scratch_file("input.mcap", data);
+    let path = &scratch.0;
+    let _ = bumpstop_monitor::recording::run_recording(path, "bumpstop", MonitorOptions::default());
     for z in [
         bumpstop_diagnosis::records::ZSource::Truth,
         bumpstop_diagnosis::records::ZSource::Exact,
     ] {
         let _ = bumpstop_diagnosis::records::resample_mcap(
-            &path,
+            path,
             "bumpstop",
             z,
             100.0,
@@ -183,10 +192,10 @@ fn mcap(data: &[u8]) {
             &mut |_| Ok(()),
         );
     }
-    let _ = summary(&path);
+    let _ = summary(path);
     let out = path.with_extension("salvaged.mcap");
     let _ = std::fs::remove_file(&out);
-    let _ = salvage(&path, &out, Compression::None);
+    let _ = salvage(path, &out, Compression::None);
     let _ = std::fs::remove_file(&out);
 }
 
@@ -201,17 +210,17 @@ fn suite(data: &[u8]) {
 }
 
 fn csv(data: &[u8]) {
-    let path = scratch_file("record.csv", data);
+    let scratch = scratch_file("record.csv", data);
     let _ = bumpstop_diagnosis::records::csv_correlations(
-        &path,
+        &scratch.0,
         &[],
         &bumpstop_modal::identify::IdentifyConfig::default(),
     );
 }
 
 fn baseline(data: &[u8]) {
-    let path = scratch_file("baseline.json", data);
-    let _ = bumpstop_diagnosis::baseline::Baseline::load(&path);
+    let scratch = scratch_file("baseline.json", data);
+    let _ = bumpstop_diagnosis::baseline::Baseline::load(&scratch.0);
 }
 
 fn calibration(data: &[u8]) {
@@ -226,6 +235,7 @@ fn calibration(data: &[u8]) {
         let mut monitor = Monitor::new(Topics::new("bumpstop"));
         let _ = monitor.fix_calibration(c.left, c.right);
     }
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 fn serial(data: &[u8]) {
