@@ -212,12 +212,12 @@ impl SimSource {
         if self.step >= self.steps {
             return Ok(false);
         }
-        let mut produced = Vec::new();
-        self.produce_step(&mut produced)?;
         if self.renderer.is_none() {
-            out.append(&mut produced);
+            self.produce_step(out)?;
             return Ok(true);
         }
+        let mut produced = Vec::new();
+        self.produce_step(&mut produced)?;
         self.waiting
             .extend(produced.into_iter().map(Waiting::Message));
         if self.step >= self.steps {
@@ -235,25 +235,16 @@ impl SimSource {
         {
             self.place_frame(frame)?;
         }
-        while let Some(w) = self.waiting.front_mut() {
-            match w {
-                Waiting::Message(_) => {
-                    if let Some(Waiting::Message(m)) = self.waiting.pop_front() {
-                        out.push(m);
-                    }
-                }
-                Waiting::Frame {
-                    messages: Some(_), ..
-                } => {
-                    if let Some(Waiting::Frame {
-                        messages: Some(mut m),
-                        ..
-                    }) = self.waiting.pop_front()
-                    {
-                        out.append(&mut m);
-                    }
-                }
-                Waiting::Frame { messages: None, .. } => break,
+        while let Some(w) = self.waiting.front() {
+            if matches!(w, Waiting::Frame { messages: None, .. }) {
+                break;
+            }
+            match self.waiting.pop_front() {
+                Some(Waiting::Message(m)) => out.push(m),
+                Some(Waiting::Frame {
+                    messages: Some(m), ..
+                }) => out.extend(m),
+                _ => {}
             }
         }
         Ok(true)
@@ -454,11 +445,12 @@ impl SimSource {
 
     /// Puts `frame`'s images and camera info in the place of the oldest frame waited for.
     fn place_frame(&mut self, frame: crate::sim::render::StereoFrame) -> Result<(), SourceError> {
-        let Some(time_s) = self.waiting.iter().find_map(|w| match w {
+        // The oldest frame waited for is the first placeholder without its messages.
+        let Some((k, time_s)) = self.waiting.iter().enumerate().find_map(|(k, w)| match w {
             Waiting::Frame {
                 time_s,
                 messages: None,
-            } => Some(*time_s),
+            } => Some((k, *time_s)),
             _ => None,
         }) else {
             return Err(SourceError::Sim(SimError::Render {
@@ -488,13 +480,7 @@ impl SimSource {
             ));
             messages.push(self.camera_info(eye, time_s, frame_id));
         }
-        let slot = self.waiting.iter_mut().find_map(|w| match w {
-            Waiting::Frame {
-                messages: m @ None, ..
-            } => Some(m),
-            _ => None,
-        });
-        if let Some(slot) = slot {
+        if let Some(Waiting::Frame { messages: slot, .. }) = self.waiting.get_mut(k) {
             *slot = Some(messages);
         }
         self.encoding += encoding.elapsed();
