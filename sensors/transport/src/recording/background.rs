@@ -110,9 +110,14 @@ impl BackgroundRecorder {
 }
 
 impl Drop for BackgroundRecorder {
-    /// A recording not finished: the writer stops (with the batch not yet handed over), and the
-    /// unfinished file is left as [`Recorder`] leaves one.
+    /// A recording not finished: the writer writes the batch not yet handed over and stops,
+    /// and the unfinished file is left as [`Recorder`] leaves one.
     fn drop(&mut self) {
+        if !self.batch.is_empty()
+            && let Some(q) = &self.queue
+        {
+            let _ = q.send(std::mem::take(&mut self.batch));
+        }
         self.queue = None;
         if let Some(w) = self.writer.take() {
             let _ = w.join();
@@ -195,6 +200,35 @@ mod tests {
             .collect();
         let expected: Vec<(u64, usize)> = (0..40).map(|k| k * 1_000_000).zip(sizes).collect();
         assert_eq!(read, expected);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_recording_dropped_unfinished_keeps_its_last_batch() {
+        let dir =
+            std::env::temp_dir().join(format!("bumpstop-background-d-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("run.mcap");
+        let mut r = BackgroundRecorder::start(Recorder::create(&path).unwrap()).unwrap();
+        // Fewer than a batch: none was handed over before the drop.
+        for k in 0..10_u64 {
+            let stamp = Time::from_nanoseconds(k * 2_500_000);
+            let imu = Imu::level(Header {
+                stamp,
+                frame_id: "imu".into(),
+            });
+            r.write_encoded(&Encoded::new("t/imu/data", stamp, &imu))
+                .unwrap();
+        }
+        drop(r);
+        let partial = dir.join("run.mcap.partial");
+        let salvaged = crate::recording::salvage(
+            &partial,
+            &dir.join("salvaged.mcap"),
+            crate::recording::Compression::None,
+        )
+        .unwrap();
+        assert_eq!(salvaged.messages, 10);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
